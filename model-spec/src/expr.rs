@@ -1,0 +1,385 @@
+//! Expressions of a spec: parsed with `syn` (Rust expression syntax) into a small AST whose
+//! spans are byte ranges of the spec file.
+//!
+//! Grammar: number literals, names, `a + b`, `a - b`, `a * b`, `a / b`, `-a`, `(a)`, `v[i]`
+//! (element `i`, 0-based, of a vector definition), and the calls `sin`, `cos`, `tan`, `sqrt`,
+//! `exp`, `ln` (one argument) and `pow(x, n)` with an integer literal `n`.
+
+use crate::diag::{ErrorKind, Span};
+use syn::spanned::Spanned;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BinOp {
+    Add,
+    Sub,
+    Mul,
+    Div,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Func {
+    Sin,
+    Cos,
+    Tan,
+    Sqrt,
+    Exp,
+    Ln,
+}
+
+impl Func {
+    pub const ALL: [(&'static str, Func); 6] = [
+        ("sin", Func::Sin),
+        ("cos", Func::Cos),
+        ("tan", Func::Tan),
+        ("sqrt", Func::Sqrt),
+        ("exp", Func::Exp),
+        ("ln", Func::Ln),
+    ];
+    pub fn name(self) -> &'static str {
+        Func::ALL
+            .iter()
+            .find(|(_, f)| *f == self)
+            .map(|(n, _)| *n)
+            .unwrap_or("?")
+    }
+}
+
+/// Names of the functions the grammar knows (for help texts).
+pub const FUNCTIONS: &str = "sin, cos, tan, sqrt, exp, ln, pow(x, n)";
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum ExprKind {
+    Num(f64),
+    Name(String),
+    /// `v[i]`: the name, the index, and the span of the name.
+    Index(String, usize, Span),
+    Neg(Box<Expr>),
+    Bin(BinOp, Box<Expr>, Box<Expr>),
+    Call(Func, Box<Expr>),
+    Powi(Box<Expr>, i32),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Expr {
+    pub kind: ExprKind,
+    pub span: Span,
+}
+
+impl Expr {
+    /// Every name the expression reads, with its span and whether it was indexed.
+    pub fn names(&self, out: &mut Vec<(String, Span, Option<usize>)>) {
+        match &self.kind {
+            ExprKind::Num(_) => {}
+            ExprKind::Name(n) => out.push((n.clone(), self.span, None)),
+            ExprKind::Index(n, i, s) => out.push((n.clone(), *s, Some(*i))),
+            ExprKind::Neg(a) | ExprKind::Call(_, a) | ExprKind::Powi(a, _) => a.names(out),
+            ExprKind::Bin(_, a, b) => {
+                a.names(out);
+                b.names(out);
+            }
+        }
+    }
+}
+
+/// An expression error: kind, span in the file, message and optional help.
+#[derive(Clone, Debug)]
+pub struct ExprError {
+    pub kind: ErrorKind,
+    pub span: Span,
+    pub message: String,
+    pub help: Option<String>,
+}
+
+/// Parse `text`, whose first byte sits at `offset` in the file. When `exact` is false (a TOML
+/// string with escapes), spans inside the text cannot be mapped and every span is the string's.
+pub fn parse(text: &str, offset: usize, exact: bool, whole: Span) -> Result<Expr, ExprError> {
+    let map = |r: std::ops::Range<usize>| -> Span {
+        if exact {
+            Span::new(offset + r.start, offset + r.end)
+        } else {
+            whole
+        }
+    };
+    if text.trim().is_empty() {
+        return Err(ExprError {
+            kind: ErrorKind::ExprSyntax,
+            span: whole,
+            message: "empty expression".into(),
+            help: None,
+        });
+    }
+    let parsed: syn::Expr = match syn::parse_str(text) {
+        Ok(e) => e,
+        Err(e) => {
+            let r = e.span().byte_range();
+            let span = if r.start == 0 && r.end == 0 {
+                // syn reports "unexpected end of input" at the call site: point at the end.
+                let end = text.trim_end().len();
+                map(end..end + 1)
+            } else {
+                map(r)
+            };
+            return Err(ExprError {
+                kind: ErrorKind::ExprSyntax,
+                span,
+                message: format!("expression syntax: {e}"),
+                help: None,
+            });
+        }
+    };
+    Lower { map: &map }.lower(&parsed)
+}
+
+struct Lower<'a> {
+    map: &'a dyn Fn(std::ops::Range<usize>) -> Span,
+}
+
+impl Lower<'_> {
+    fn span_of<T: Spanned>(&self, t: &T) -> Span {
+        (self.map)(t.span().byte_range())
+    }
+
+    fn err<T: Spanned>(
+        &self,
+        kind: ErrorKind,
+        t: &T,
+        message: String,
+        help: Option<&str>,
+    ) -> ExprError {
+        ExprError {
+            kind,
+            span: self.span_of(t),
+            message,
+            help: help.map(str::to_string),
+        }
+    }
+
+    fn lower(&self, e: &syn::Expr) -> Result<Expr, ExprError> {
+        let span = self.span_of(e);
+        let kind = match e {
+            syn::Expr::Lit(l) => ExprKind::Num(self.number(&l.lit)?),
+            syn::Expr::Paren(p) => return self.lower(&p.expr).map(|inner| Expr { span, ..inner }),
+            syn::Expr::Group(g) => return self.lower(&g.expr),
+            syn::Expr::Path(p) => ExprKind::Name(self.ident(&p.path)?),
+            syn::Expr::Unary(u) => match u.op {
+                syn::UnOp::Neg(_) => ExprKind::Neg(Box::new(self.lower(&u.expr)?)),
+                _ => {
+                    return Err(self.err(
+                        ErrorKind::UnsupportedOperator,
+                        &u.op,
+                        format!("unsupported unary operator `{}`", tokens(&u.op)),
+                        Some("only unary minus is allowed"),
+                    ))
+                }
+            },
+            syn::Expr::Binary(b) => {
+                let op = match b.op {
+                    syn::BinOp::Add(_) => BinOp::Add,
+                    syn::BinOp::Sub(_) => BinOp::Sub,
+                    syn::BinOp::Mul(_) => BinOp::Mul,
+                    syn::BinOp::Div(_) => BinOp::Div,
+                    syn::BinOp::BitXor(_) => {
+                        return Err(self.err(
+                            ErrorKind::UnsupportedOperator,
+                            &b.op,
+                            "unsupported operator `^`".into(),
+                            Some("write a power as pow(x, n) with an integer n"),
+                        ))
+                    }
+                    _ => {
+                        return Err(self.err(
+                            ErrorKind::UnsupportedOperator,
+                            &b.op,
+                            format!("unsupported operator `{}`", tokens(&b.op)),
+                            Some("the operators are + - * / and unary -"),
+                        ))
+                    }
+                };
+                ExprKind::Bin(
+                    op,
+                    Box::new(self.lower(&b.left)?),
+                    Box::new(self.lower(&b.right)?),
+                )
+            }
+            syn::Expr::Index(ix) => {
+                let name = match &*ix.expr {
+                    syn::Expr::Path(p) => self.ident(&p.path)?,
+                    other => {
+                        return Err(self.err(
+                            ErrorKind::ExprSyntax,
+                            other,
+                            "only a named vector can be indexed".into(),
+                            Some("write name[i] with a vector definition `name`"),
+                        ))
+                    }
+                };
+                let i = match &*ix.index {
+                    syn::Expr::Lit(syn::ExprLit {
+                        lit: syn::Lit::Int(i),
+                        ..
+                    }) if i.suffix().is_empty() => i.base10_parse::<usize>().map_err(|_| {
+                        self.err(
+                            ErrorKind::ExprSyntax,
+                            &ix.index,
+                            "index is not a valid integer".into(),
+                            None,
+                        )
+                    })?,
+                    other => {
+                        return Err(self.err(
+                            ErrorKind::ExprSyntax,
+                            other,
+                            "an index must be an integer literal".into(),
+                            None,
+                        ))
+                    }
+                };
+                ExprKind::Index(name, i, self.span_of(&*ix.expr))
+            }
+            syn::Expr::Call(c) => {
+                let fname = match &*c.func {
+                    syn::Expr::Path(p) => self.ident(&p.path)?,
+                    other => {
+                        return Err(self.err(
+                            ErrorKind::UnsupportedFunction,
+                            other,
+                            "only named functions can be called".into(),
+                            Some(FUNCTIONS),
+                        ))
+                    }
+                };
+                let args: Vec<&syn::Expr> = c.args.iter().collect();
+                if fname == "pow" || fname == "powi" {
+                    if args.len() != 2 {
+                        return Err(self.err(
+                            ErrorKind::UnsupportedFunction,
+                            c,
+                            format!("`{fname}` takes 2 arguments (x, n), found {}", args.len()),
+                            None,
+                        ));
+                    }
+                    let n = self.int_exponent(args[1])?;
+                    ExprKind::Powi(Box::new(self.lower(args[0])?), n)
+                } else if let Some((_, f)) = Func::ALL.iter().find(|(n, _)| *n == fname) {
+                    if args.len() != 1 {
+                        return Err(self.err(
+                            ErrorKind::UnsupportedFunction,
+                            c,
+                            format!("`{fname}` takes 1 argument, found {}", args.len()),
+                            None,
+                        ));
+                    }
+                    ExprKind::Call(*f, Box::new(self.lower(args[0])?))
+                } else {
+                    return Err(self.err(
+                        ErrorKind::UnsupportedFunction,
+                        &*c.func,
+                        format!("unsupported function `{fname}`"),
+                        Some(&format!("the functions are {FUNCTIONS}")),
+                    ));
+                }
+            }
+            syn::Expr::MethodCall(m) => {
+                return Err(self.err(
+                    ErrorKind::UnsupportedFunction,
+                    &m.method,
+                    format!(
+                        "method calls are not part of the grammar (`.{}()`)",
+                        m.method
+                    ),
+                    Some(&format!("call a function instead: {FUNCTIONS}")),
+                ))
+            }
+            other => {
+                return Err(self.err(
+                    ErrorKind::ExprSyntax,
+                    other,
+                    "not an arithmetic expression".into(),
+                    Some("numbers, names, + - * /, parentheses, v[i] and function calls"),
+                ))
+            }
+        };
+        Ok(Expr { kind, span })
+    }
+
+    fn int_exponent(&self, e: &syn::Expr) -> Result<i32, ExprError> {
+        let (neg, inner) = match e {
+            syn::Expr::Unary(syn::ExprUnary {
+                op: syn::UnOp::Neg(_),
+                expr,
+                ..
+            }) => (true, &**expr),
+            other => (false, other),
+        };
+        match inner {
+            syn::Expr::Lit(syn::ExprLit {
+                lit: syn::Lit::Int(i),
+                ..
+            }) if i.suffix().is_empty() => {
+                let n: i32 = i.base10_parse().map_err(|_| {
+                    self.err(
+                        ErrorKind::ExprSyntax,
+                        e,
+                        "exponent out of range".into(),
+                        None,
+                    )
+                })?;
+                Ok(if neg { -n } else { n })
+            }
+            _ => Err(self.err(
+                ErrorKind::ExprSyntax,
+                e,
+                "the exponent of pow(x, n) must be an integer literal".into(),
+                Some("write sqrt(x) for x^(1/2)"),
+            )),
+        }
+    }
+
+    fn ident(&self, p: &syn::Path) -> Result<String, ExprError> {
+        match p.get_ident() {
+            Some(i) => Ok(i.to_string()),
+            None => Err(self.err(
+                ErrorKind::ExprSyntax,
+                p,
+                format!("`{}` is not a plain name", tokens(p)),
+                None,
+            )),
+        }
+    }
+
+    fn number(&self, lit: &syn::Lit) -> Result<f64, ExprError> {
+        let (text, suffix) = match lit {
+            syn::Lit::Int(i) => (i.base10_digits().to_string(), i.suffix().to_string()),
+            syn::Lit::Float(f) => (f.base10_digits().to_string(), f.suffix().to_string()),
+            _ => {
+                return Err(self.err(
+                    ErrorKind::ExprSyntax,
+                    lit,
+                    "only number literals are allowed".into(),
+                    None,
+                ))
+            }
+        };
+        if !suffix.is_empty() {
+            return Err(self.err(
+                ErrorKind::ExprSyntax,
+                lit,
+                format!("number literal with a type suffix `{suffix}`"),
+                Some("write plain numbers: 12, 0.5, 1e-3"),
+            ));
+        }
+        match text.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(self.err(
+                ErrorKind::NonFinite,
+                lit,
+                format!("number literal `{}` is not a finite f64", tokens(lit)),
+                None,
+            )),
+        }
+    }
+}
+
+fn tokens<T: quote::ToTokens>(t: &T) -> String {
+    t.to_token_stream().to_string()
+}

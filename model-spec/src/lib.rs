@@ -1,0 +1,226 @@
+//! The spec format of a lumped flexible-arm model, its loader and its validator.
+//!
+//! A spec is a TOML file (see `flebot2.toml` beside this crate, and the README's "How to write
+//! a spec") that declares the coordinates, the numeric parameters with their units and sources,
+//! named definitions (expressions), the tip kinematics, the lumped bodies, rotor inertias, the
+//! elastic energy, the gravity vector, the actuators and the controller settings, plus an
+//! optional transcription of a printed model (`[printed]`) that the derivation never reads.
+//!
+//! [`load`] returns a validated [`Spec`] or a [`SpecError`] whose every [`Diagnostic`] names
+//! the file, line, column and offending text. Loading never panics on any input.
+//!
+//! This crate knows nothing of derivatives or code: that is `flebot-codegen`'s job.
+
+pub mod diag;
+pub mod expr;
+mod load;
+
+pub use diag::{Diagnostic, ErrorKind, Severity, Source, Span, SpecError};
+pub use expr::{BinOp, Expr, ExprKind, Func};
+
+/// The FLEBOT II spec, embedded.
+pub const FLEBOT2_TOML: &str = include_str!("../flebot2.toml");
+/// Path of the FLEBOT II spec relative to the workspace root.
+pub const FLEBOT2_PATH: &str = "model-spec/flebot2.toml";
+/// The second, different spec: a planar two-link arm with one flexible link.
+pub const PLANAR2_TOML: &str = include_str!("../planar2.toml");
+pub const PLANAR2_PATH: &str = "model-spec/planar2.toml";
+
+/// A coordinate (joint angle or deflection).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coord {
+    pub name: String,
+    pub span: Span,
+}
+
+/// A numeric parameter with its provenance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Parameter {
+    pub name: String,
+    pub span: Span,
+    pub value: f64,
+    pub value_span: Span,
+    pub unit: Option<String>,
+    pub source: Option<String>,
+    /// The value the source prints, when the spec uses another one (see `note`).
+    pub printed: Option<f64>,
+    pub note: Option<String>,
+}
+
+/// The value of a definition: a scalar expression, a vector or a matrix of them.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Value {
+    Scalar(Expr),
+    Vector(Vec<Expr>),
+    Matrix(Vec<Vec<Expr>>),
+}
+
+impl Value {
+    /// (rows, cols): a scalar is (1, 1) and a vector of n is (n, 1).
+    pub fn shape(&self) -> (usize, usize) {
+        match self {
+            Value::Scalar(_) => (1, 1),
+            Value::Vector(v) => (v.len(), 1),
+            Value::Matrix(m) => (m.len(), m.first().map_or(0, |r| r.len())),
+        }
+    }
+    /// The entries in row-major order.
+    pub fn entries(&self) -> Vec<&Expr> {
+        match self {
+            Value::Scalar(e) => vec![e],
+            Value::Vector(v) => v.iter().collect(),
+            Value::Matrix(m) => m.iter().flatten().collect(),
+        }
+    }
+}
+
+/// A named expression.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Definition {
+    pub name: String,
+    pub span: Span,
+    pub value: Value,
+    /// Whether it depends (transitively) on a coordinate.
+    pub depends_on_coordinates: bool,
+}
+
+/// A lumped point mass.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Body {
+    pub name: String,
+    pub span: Span,
+    pub mass: Expr,
+    pub position: Vec<Expr>,
+}
+
+/// Motor drivers of speed-reference type, eq (11): `tau = Psi (V_ref - Omega theta_dot)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Actuators {
+    pub psi: Vec<Expr>,
+    pub omega: Vec<Expr>,
+}
+
+/// One conjugate pair `re +- im j` of closed-loop poles, for one deflection.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PolePair {
+    pub re: f64,
+    pub im: f64,
+    pub span: Span,
+}
+
+/// Controller settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Controller {
+    /// Sampling period, s.
+    pub ts: f64,
+    pub ts_span: Span,
+    /// The scale factor k of eq (14).
+    pub scale: Expr,
+    /// One pair per deflection, in the order of the deflections.
+    pub poles: Vec<PolePair>,
+    pub poles_span: Span,
+    /// Diagonal of K_P and K_I, eq (13).
+    pub kp: Vec<f64>,
+    pub ki: Vec<f64>,
+    /// Driver voltage limit, V (optional).
+    pub voltage_limit: Option<f64>,
+    /// Smallest admissible singular value of J_theta, m/rad (optional).
+    pub singularity_threshold: Option<f64>,
+}
+
+/// A transcription of a printed model: its own definitions and the quantities as printed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Printed {
+    pub source: Option<String>,
+    /// Topologically sorted.
+    pub definitions: Vec<Definition>,
+    pub quantities: Vec<Definition>,
+    /// Names used in the transcription that it never defines (as printed: reported, not fatal).
+    pub undefined: Vec<(String, Span)>,
+}
+
+/// A validated spec.
+#[derive(Clone, Debug)]
+pub struct Spec {
+    pub source: Source,
+    pub name: String,
+    pub title: Option<String>,
+    pub reference: Option<String>,
+    pub joints: Vec<Coord>,
+    pub deflections: Vec<Coord>,
+    pub parameters: Vec<Parameter>,
+    /// Topologically sorted: every definition comes after the ones it reads.
+    pub definitions: Vec<Definition>,
+    pub tip: Vec<Expr>,
+    pub bodies: Vec<Body>,
+    /// Rotor inertia per joint (may be empty: no rotors).
+    pub rotors: Vec<Expr>,
+    pub elastic: Expr,
+    pub gravity: Vec<Expr>,
+    pub actuators: Option<Actuators>,
+    pub controller: Controller,
+    pub printed: Option<Printed>,
+    /// Findings that do not stop the spec from compiling.
+    pub warnings: Vec<Diagnostic>,
+}
+
+impl Spec {
+    pub fn n_r(&self) -> usize {
+        self.joints.len()
+    }
+    pub fn n_f(&self) -> usize {
+        self.deflections.len()
+    }
+    /// Dimension of the tip position p.
+    pub fn m(&self) -> usize {
+        self.tip.len()
+    }
+    pub fn parameter(&self, name: &str) -> Option<&Parameter> {
+        self.parameters.iter().find(|p| p.name == name)
+    }
+    pub fn definition(&self, name: &str) -> Option<&Definition> {
+        self.definitions.iter().find(|d| d.name == name)
+    }
+}
+
+/// Load and validate a spec from its text; `name` is the file name used in diagnostics.
+pub fn load(name: &str, text: &str) -> Result<Spec, SpecError> {
+    load::load(Source::new(name, text))
+}
+
+/// Read and load a spec file.
+pub fn load_file(path: impl AsRef<std::path::Path>) -> Result<Spec, SpecError> {
+    let path = path.as_ref();
+    let name = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => load(&name, &text),
+        Err(e) => {
+            let src = Source::new(name, "");
+            let d = src.diagnostic(
+                Severity::Error,
+                ErrorKind::Io,
+                Span::default(),
+                format!("cannot read spec: {e}"),
+            );
+            Err(SpecError {
+                diagnostics: vec![d],
+            })
+        }
+    }
+}
+
+/// The embedded FLEBOT II spec.
+pub fn flebot2() -> Spec {
+    load(FLEBOT2_PATH, FLEBOT2_TOML).unwrap_or_else(|e| unreachable_spec(e))
+}
+
+/// The embedded planar two-link spec.
+pub fn planar2() -> Spec {
+    load(PLANAR2_PATH, PLANAR2_TOML).unwrap_or_else(|e| unreachable_spec(e))
+}
+
+#[cold]
+fn unreachable_spec(e: SpecError) -> ! {
+    // The embedded specs are checked by the build script of flebot-runtime and by tests.
+    panic!("embedded spec does not load:\n{e}")
+}
