@@ -108,7 +108,14 @@ pub fn parse(text: &str, offset: usize, exact: bool, whole: Span) -> Result<Expr
             help: None,
         });
     }
-    let parsed: syn::Expr = match syn::parse_str(text) {
+    // Lex first: a lexing error (an unbalanced delimiter, a stray character) carries the position
+    // of the offending character. Through `syn::parse_str` it became "cannot parse string into
+    // token stream" with an empty span, and one at byte 0 was taken for the end of input below.
+    let tokens: proc_macro2::TokenStream = match text.parse() {
+        Ok(t) => t,
+        Err(e) => return Err(lex_error(text, e.span().byte_range().start, &map)),
+    };
+    let parsed: syn::Expr = match syn::parse2(tokens) {
         Ok(e) => e,
         Err(e) => {
             let r = e.span().byte_range();
@@ -128,6 +135,50 @@ pub fn parse(text: &str, offset: usize, exact: bool, whole: Span) -> Result<Expr
         }
     };
     Lower { map: &map }.lower(&parsed)
+}
+
+/// The error for a text that does not lex, at byte `at` of `text` (where the lexer stopped).
+fn lex_error(text: &str, at: usize, map: &dyn Fn(std::ops::Range<usize>) -> Span) -> ExprError {
+    let at = (0..=at.min(text.len()))
+        .rev()
+        .find(|&i| text.is_char_boundary(i))
+        .unwrap_or(0);
+    let rest = &text[at..];
+    let Some(c) = rest.chars().next() else {
+        let end = text.trim_end().len();
+        return ExprError {
+            kind: ErrorKind::ExprSyntax,
+            span: map(end..end + 1),
+            message: "expression syntax: unexpected end of input".into(),
+            help: None,
+        };
+    };
+    let closing = |open: char| match open {
+        '(' => ')',
+        '[' => ']',
+        _ => '}',
+    };
+    let (message, help) = match c {
+        '(' | '[' | '{' => (
+            format!("expression syntax: unclosed `{c}`"),
+            Some(format!("add the matching `{}`", closing(c))),
+        ),
+        ')' | ']' | '}' => (
+            format!("expression syntax: unmatched `{c}`"),
+            Some("every `(` needs a `)` and every `[` a `]`, properly nested".to_string()),
+        ),
+        '/' if rest.starts_with("/*") => ("expression syntax: unterminated comment".into(), None),
+        _ => (
+            format!("expression syntax: unexpected character `{c}`"),
+            None,
+        ),
+    };
+    ExprError {
+        kind: ErrorKind::ExprSyntax,
+        span: map(at..at + c.len_utf8()),
+        message,
+        help,
+    }
 }
 
 struct Lower<'a> {

@@ -454,13 +454,20 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
     let mut joints = Vec::new();
     let mut deflections = Vec::new();
     let mut coords_span = top;
+    // How many joints and deflections the spec declares, valid or not: the shape checks below
+    // must not report every vector as too long because one name was rejected.
+    let (mut n_r, mut n_f) = (0usize, 0usize);
     if let Some((ks, v)) = cx.req(root, "coordinates", "the spec", top) {
         coords_span = ks;
         if let Some(t) = cx.table(v, "[coordinates]") {
             cx.check_keys(t, "[coordinates]", &["joints", "deflections"]);
-            for (key, out) in [("joints", &mut joints), ("deflections", &mut deflections)] {
+            for (key, out, count) in [
+                ("joints", &mut joints, &mut n_r),
+                ("deflections", &mut deflections, &mut n_f),
+            ] {
                 if let Some((_, a)) = cx.req(t, key, "[coordinates]", ks) {
                     if let Some(arr) = cx.array(a, &format!("coordinates.{key}")) {
+                        *count = arr.len();
                         if arr.is_empty() {
                             cx.error(
                                 ErrorKind::Shape,
@@ -483,8 +490,6 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
             }
         }
     }
-    let n_r = joints.len();
-    let n_f = deflections.len();
 
     // [parameters]
     let mut parameters = Vec::new();
@@ -972,9 +977,15 @@ fn load_controller(
             "the diagonal, one per tip coordinate",
         )?;
         if let Some(i) = g.iter().position(|x| *x <= 0.0) {
+            // Point at the offending entry, not at the whole array.
+            let at = v
+                .get_ref()
+                .as_array()
+                .and_then(|a| a.get(i))
+                .map_or(sp(v), sp);
             cx.error(
                 ErrorKind::BadSetting,
-                sp(v),
+                at,
                 format!("controller.{key}[{i}] = {}: the gain must be positive definite (every diagonal entry > 0)", g[i]),
             );
             return None;

@@ -1,1 +1,117 @@
+//! Generated, allocation-free model functions of the FLEBOT II arm (and of the planar
+//! two-link example spec), behind one trait, [`ArmModel`]. `build.rs` compiles the specs in
+//! `model-spec/` into `OUT_DIR`; this crate `include!`s them. With the default `std` feature
+//! off it is `#![no_std]` and uses `libm`.
+//!
+//! Nothing here is written by hand for a particular arm: the modules [`flebot2`] and
+//! [`planar2`] are generated.
+#![cfg_attr(not(feature = "std"), no_std)]
 
+use nalgebra::{SMatrix, SVector};
+
+pub mod math;
+
+/// A factorisation in a generated function met a non-positive pivot: the matrix is singular
+/// at this configuration (or an input was not finite).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Singular {
+    /// Which matrix, e.g. "M22(theta, 0)".
+    pub matrix: &'static str,
+    /// 1-based pivot of its LDLᵀ factorisation.
+    pub pivot: usize,
+}
+
+impl core::fmt::Display for Singular {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "{} is singular here (LDLᵀ pivot {} not positive)",
+            self.matrix, self.pivot
+        )
+    }
+}
+
+/// A generated arm model with `NR` joints and `NF` deflections (tip dimension `NR`).
+/// Every function writes into caller-provided fixed-size buffers: no allocation.
+pub trait ArmModel<const NR: usize, const NF: usize> {
+    const NAME: &'static str;
+    /// Sampling period, s.
+    const TS: f64;
+    /// Scale factor k of eq (14).
+    const K: f64;
+    /// Closed-loop poles [a, b] per deflection (a ± b j).
+    const POLES: [[f64; 2]; NF];
+    const KP: [f64; NR];
+    const KI: [f64; NR];
+    const PSI: [f64; NR];
+    const OMEGA: [f64; NR];
+    const VOLTAGE_LIMIT: Option<f64>;
+    const SINGULARITY_THRESHOLD: Option<f64>;
+
+    fn tip_position(theta: &SVector<f64, NR>, e: &SVector<f64, NF>, p: &mut SVector<f64, NR>);
+    fn jacobians(
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        j_theta: &mut SMatrix<f64, NR, NR>,
+        j_e: &mut SMatrix<f64, NR, NF>,
+    );
+    fn mass_matrix(
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        m11: &mut SMatrix<f64, NR, NR>,
+        m12: &mut SMatrix<f64, NR, NF>,
+        m21: &mut SMatrix<f64, NF, NR>,
+        m22: &mut SMatrix<f64, NF, NF>,
+    );
+    fn stiffness(
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        k22: &mut SMatrix<f64, NF, NF>,
+        k22_tilde: &mut SMatrix<f64, NF, NF>,
+    );
+    fn gravity(
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        g1: &mut SVector<f64, NR>,
+        g2: &mut SVector<f64, NF>,
+    );
+    fn coriolis(
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        theta_dot: &SVector<f64, NR>,
+        e_dot: &SVector<f64, NF>,
+        h1: &mut SVector<f64, NR>,
+        h2: &mut SVector<f64, NF>,
+    );
+    fn elastic_force(
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        u1: &mut SVector<f64, NR>,
+        u2: &mut SVector<f64, NF>,
+    );
+    /// (elastic energy U, gravitational potential V_g).
+    fn potential(theta: &SVector<f64, NR>, e: &SVector<f64, NF>) -> (f64, f64);
+    fn m21_pinv(theta: &SVector<f64, NR>, out: &mut SMatrix<f64, NR, NF>) -> Result<(), Singular>;
+    fn r_matrix(theta: &SVector<f64, NR>, out: &mut SMatrix<f64, NR, NF>) -> Result<(), Singular>;
+    fn gains(
+        theta: &SVector<f64, NR>,
+        k1: &mut SMatrix<f64, NF, NF>,
+        k2: &mut SMatrix<f64, NF, NF>,
+    );
+    fn gains_paper(
+        theta: &SVector<f64, NR>,
+        k1: &mut SMatrix<f64, NF, NF>,
+        k2: &mut SMatrix<f64, NF, NF>,
+    );
+    fn e_bar_gravity(theta: &SVector<f64, NR>, out: &mut SVector<f64, NF>) -> Result<(), Singular>;
+}
+
+/// FLEBOT II, generated from `model-spec/flebot2.toml`.
+pub mod flebot2 {
+    include!(concat!(env!("OUT_DIR"), "/flebot2.rs"));
+}
+
+/// The planar two-link arm with one flexible link, generated from `model-spec/planar2.toml`.
+pub mod planar2 {
+    include!(concat!(env!("OUT_DIR"), "/planar2.rs"));
+}

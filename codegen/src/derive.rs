@@ -1,0 +1,437 @@
+//! Derivation of every generated quantity from a spec's kinematics, bodies and energies.
+//! Nothing here knows about FLEBOT II: it works for any spec that validates.
+
+use std::collections::{BTreeSet, HashMap};
+
+use model_spec::Spec;
+
+use crate::diff::Differentiator;
+use crate::ir::{Graph, Id, OpCount};
+use crate::linalg::{ldlt_solve, Guard, Mat};
+use crate::lower::{base_env, Bound, Coords, Env};
+
+/// An input argument of a generated function.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Input {
+    Theta,
+    E,
+    ThetaDot,
+    EDot,
+}
+
+impl Input {
+    pub fn name(self) -> &'static str {
+        match self {
+            Input::Theta => "theta",
+            Input::E => "e",
+            Input::ThetaDot => "theta_dot",
+            Input::EDot => "e_dot",
+        }
+    }
+}
+
+/// One output matrix of a generated function.
+#[derive(Clone, Debug)]
+pub struct Output {
+    pub name: String,
+    pub mat: Mat,
+}
+
+/// A generated function: inputs, outputs, the pivots it must check.
+#[derive(Clone, Debug)]
+pub struct Function {
+    pub name: String,
+    pub doc: String,
+    pub inputs: Vec<Input>,
+    pub outputs: Vec<Output>,
+    pub guards: Vec<Guard>,
+    /// Whether the function factorises a matrix and so returns `Result` (even when every
+    /// pivot folded to a positive constant for this spec).
+    pub fallible: bool,
+}
+
+impl Function {
+    pub fn roots(&self) -> Vec<Id> {
+        let mut r: Vec<Id> = self
+            .outputs
+            .iter()
+            .flat_map(|o| o.mat.data.iter().copied())
+            .collect();
+        r.extend(self.guards.iter().map(|g| g.node));
+        r
+    }
+    pub fn output(&self, name: &str) -> Option<&Output> {
+        self.outputs.iter().find(|o| o.name == name)
+    }
+}
+
+/// Options of the derivation.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    /// Parameters kept symbolic (run-time inputs) instead of folded.
+    pub symbolic: BTreeSet<String>,
+}
+
+/// Everything derived from a spec.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub name: String,
+    pub graph: Graph,
+    pub coords: Coords,
+    pub n_r: usize,
+    pub n_f: usize,
+    pub m: usize,
+    pub functions: Vec<Function>,
+    /// Scale factor k of eq (14) (a node: constant unless parameters stay symbolic).
+    pub k: Id,
+}
+
+/// A derivation failure: a property of the model, not of the spec's syntax.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeriveError(pub String);
+
+impl std::fmt::Display for DeriveError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+impl std::error::Error for DeriveError {}
+
+impl Model {
+    pub fn function(&self, name: &str) -> Option<&Function> {
+        self.functions.iter().find(|f| f.name == name)
+    }
+    pub fn op_count(&self, f: &Function) -> OpCount {
+        self.graph.op_count(&f.roots())
+    }
+}
+
+fn jacobian(g: &mut Graph, f: &[Id], vars: &[Id], diffs: &mut [Differentiator]) -> Mat {
+    let mut data = Vec::with_capacity(f.len() * vars.len());
+    for &fi in f {
+        for d in diffs.iter_mut() {
+            data.push(d.diff(g, fi));
+        }
+    }
+    Mat::new(f.len(), vars.len(), data)
+}
+
+fn var_of(g: &Graph, id: Id) -> u32 {
+    match g.node(id) {
+        crate::ir::Node::Var(v) => v,
+        _ => unreachable!("coordinate nodes are variables"),
+    }
+}
+
+/// Derive every quantity of a spec.
+pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
+    let mut g = Graph::new();
+    let coords = Coords::declare(&mut g, spec);
+    let mut env: Env = base_env(&mut g, spec, &coords, &opts.symbolic);
+    env.bind_all(&mut g, &spec.definitions);
+    let unres = |e: crate::lower::Unresolved| DeriveError(format!("cannot lower `{}`", e.0));
+    let tip = env.lower_vec(&mut g, &spec.tip).map_err(unres)?;
+    env.names.insert("tip".into(), Bound::Vector(tip.clone()));
+
+    let (n_r, n_f, m) = (spec.n_r(), spec.n_f(), spec.m());
+    let n_q = n_r + n_f;
+    let q = coords.q();
+    let qd = coords.q_dot();
+    let qvars: Vec<u32> = q.iter().map(|&id| var_of(&g, id)).collect();
+    let mut diffs: Vec<Differentiator> = qvars.iter().map(|&v| Differentiator::new(v)).collect();
+
+    // Kinematics: p, J_theta, J_e (eq 1-4).
+    let j = jacobian(&mut g, &tip, &q, &mut diffs);
+    let j_theta = j.block(0, m, 0, n_r);
+    let j_e = j.block(0, m, n_r, n_q);
+
+    // Mass matrix M = sum m J_b^T J_b + diag(I_m, 0).
+    let mut mass = Mat::zeros(&mut g, n_q, n_q);
+    let mut body_pos = Vec::new();
+    let mut v_grav = g.zero();
+    let gvec = env.lower_vec(&mut g, &spec.gravity).map_err(unres)?;
+    for b in &spec.bodies {
+        let mb = env.lower(&mut g, &b.mass).map_err(unres)?;
+        let r = env.lower_vec(&mut g, &b.position).map_err(unres)?;
+        let jb = jacobian(&mut g, &r, &q, &mut diffs);
+        let jtj = jb.transpose().mul(&mut g, &jb);
+        let contrib = jtj.scale(&mut g, mb);
+        mass = mass.add(&mut g, &contrib);
+        // V_g = -m g . r
+        let mut dot = g.zero();
+        for (gi, ri) in gvec.iter().zip(&r) {
+            let p = g.mul(*gi, *ri);
+            dot = g.add(dot, p);
+        }
+        let w = g.mul(mb, dot);
+        v_grav = g.sub(v_grav, w);
+        body_pos.extend(r);
+    }
+    let rotors = env.lower_vec(&mut g, &spec.rotors).map_err(unres)?;
+    for (i, im) in rotors.iter().enumerate() {
+        let v = g.add(mass.at(i, i), *im);
+        mass.set(i, i, v);
+    }
+    let m11 = mass.block(0, n_r, 0, n_r);
+    let m12 = mass.block(0, n_r, n_r, n_q);
+    let m21 = mass.block(n_r, n_q, 0, n_r);
+    let m22 = mass.block(n_r, n_q, n_r, n_q);
+
+    // Potentials and generalised forces.
+    let u = env.lower(&mut g, &spec.elastic).map_err(unres)?;
+    let du: Vec<Id> = diffs.iter_mut().map(|d| d.diff(&mut g, u)).collect();
+    let dv: Vec<Id> = diffs.iter_mut().map(|d| d.diff(&mut g, v_grav)).collect();
+    let g1 = Mat::col(dv[..n_r].to_vec());
+    let g2 = Mat::col(dv[n_r..].to_vec());
+    let u1 = Mat::col(du[..n_r].to_vec());
+    let u2 = Mat::col(du[n_r..].to_vec());
+
+    // K22 = d2U/de2.
+    let mut k22 = Mat::zeros(&mut g, n_f, n_f);
+    for i in 0..n_f {
+        for jj in 0..n_f {
+            let v = diffs[n_r + jj].diff(&mut g, du[n_r + i]);
+            k22.set(i, jj, v);
+        }
+    }
+    let k = env.lower(&mut g, &spec.controller.scale).map_err(unres)?;
+    if let Some(kv) = g.as_const(k) {
+        if kv <= 0.0 {
+            return Err(DeriveError(format!(
+                "controller.scale evaluates to {kv}: the scale factor k must be > 0"
+            )));
+        }
+    }
+    let k22_tilde = k22.map(|&x| g.div(x, k));
+
+    // Coriolis and centrifugal terms: h = Mdot qdot - dT/dq, T = 1/2 qdot^T M qdot.
+    let mqd = mass.mul(&mut g, &Mat::col(qd.clone()));
+    let mut t2 = g.zero();
+    for (a, b) in qd.iter().zip(&mqd.data) {
+        let p = g.mul(*a, *b);
+        t2 = g.add(t2, p);
+    }
+    let half = g.constant(0.5);
+    let kin = g.mul(half, t2);
+    let mut h = Vec::with_capacity(n_q);
+    for i in 0..n_q {
+        let mut acc = g.zero();
+        for kk in 0..n_q {
+            let d = diffs[kk].diff(&mut g, mqd.data[i]);
+            let p = g.mul(d, qd[kk]);
+            acc = g.add(acc, p);
+        }
+        let dt = diffs[i].diff(&mut g, kin);
+        h.push(g.sub(acc, dt));
+    }
+    let h1 = Mat::col(h[..n_r].to_vec());
+    let h2 = Mat::col(h[n_r..].to_vec());
+
+    // Quantities at (theta, e = 0).
+    let zero = g.zero();
+    let e_zero: HashMap<u32, Id> = coords.e.iter().map(|&id| (var_of(&g, id), zero)).collect();
+    let at0 = |g: &mut Graph, m: &Mat| -> Mat {
+        Mat::new(m.rows, m.cols, g.substitute(&m.data, &e_zero))
+    };
+    let m21_0 = at0(&mut g, &m21);
+    let m22_0 = at0(&mut g, &m22);
+    let k22_0 = at0(&mut g, &k22);
+    let k22t_0 = at0(&mut g, &k22_tilde);
+    let g2_0 = at0(&mut g, &g2);
+
+    // M21+ (eq 48) and R = M21+ M22 (eq 56).
+    let mut pinv_guards = Vec::new();
+    let m21t = m21_0.transpose();
+    let (m21_pinv, r_mat) = if n_f >= n_r {
+        let a = m21t.mul(&mut g, &m21_0);
+        let pinv = ldlt_solve(&mut g, &a, &m21t, "M21ᵀM21(theta, 0)", &mut pinv_guards)
+            .map_err(DeriveError)?;
+        let rhs = m21t.mul(&mut g, &m22_0);
+        let mut rg = Vec::new();
+        let r = ldlt_solve(&mut g, &a, &rhs, "M21ᵀM21(theta, 0)", &mut rg).map_err(DeriveError)?;
+        (pinv, r)
+    } else {
+        let a = m21_0.mul(&mut g, &m21t);
+        let x = ldlt_solve(&mut g, &a, &m21_0, "M21M21ᵀ(theta, 0)", &mut pinv_guards)
+            .map_err(DeriveError)?;
+        let pinv = x.transpose();
+        let r = pinv.mul(&mut g, &m22_0);
+        (pinv, r)
+    };
+
+    // Gains, eq (46): K1 = [I - (L1 + L2) + L1 L2] M22 Ts^-2 - K22, K2 = [2I - (L1 + L2)] M22 / Ts.
+    let ts = spec.controller.ts;
+    let c1: Vec<f64> = spec
+        .controller
+        .poles
+        .iter()
+        .map(|p| 1.0 - 2.0 * p.re + p.re * p.re + p.im * p.im)
+        .collect();
+    let c2: Vec<f64> = spec
+        .controller
+        .poles
+        .iter()
+        .map(|p| 2.0 - 2.0 * p.re)
+        .collect();
+    let d1 = Mat::diag(&mut g, &c1);
+    let d2 = Mat::diag(&mut g, &c2);
+    let inv_ts2 = g.constant(1.0 / (ts * ts));
+    let inv_ts = g.constant(1.0 / ts);
+    let dm = d1.mul(&mut g, &m22_0);
+    let dm = dm.scale(&mut g, inv_ts2);
+    let gain_k1 = dm.sub(&mut g, &k22_0);
+    let gain_k1_paper = dm.sub(&mut g, &k22t_0);
+    let gain_k2 = d2.mul(&mut g, &m22_0);
+    let gain_k2 = gain_k2.scale(&mut g, inv_ts);
+
+    // Fast subsystem, eq (34)-(35): G = [[I, Ts I], [-M22^-1 K22 Ts, I]], H = [0; M22^-1 Ts].
+    let ts_c = g.constant(ts);
+    let eye = Mat::identity(&mut g, n_f);
+    let ts_eye = eye.scale(&mut g, ts_c);
+    let zeros_ff = Mat::zeros(&mut g, n_f, n_f);
+    let fast = |g: &mut Graph, stiff: &Mat| -> Result<(Mat, Mat, Vec<Guard>), DeriveError> {
+        let mut guards = Vec::new();
+        let rhs = Mat::blocks(stiff, &eye, &zeros_ff, &zeros_ff).block(0, n_f, 0, 2 * n_f);
+        let x = ldlt_solve(g, &m22_0, &rhs, "M22(theta, 0)", &mut guards).map_err(DeriveError)?;
+        let minv_k = x.block(0, n_f, 0, n_f);
+        let minv = x.block(0, n_f, n_f, 2 * n_f);
+        let lower_left = minv_k.scale(g, ts_c).neg(g);
+        let gm = Mat::blocks(&eye, &ts_eye, &lower_left, &eye);
+        let hm = Mat::vstack(&zeros_ff, &minv.scale(g, ts_c));
+        Ok((gm, hm, guards))
+    };
+    let (gm, hm, fast_guards) = fast(&mut g, &k22_0)?;
+    let (gm_p, hm_p, fast_guards_p) = fast(&mut g, &k22t_0)?;
+
+    // Gravity-only quasi-static deflection: K22 e_bar = -g2 at (theta, 0).
+    let mut eb_guards = Vec::new();
+    let neg_g2 = g2_0.neg(&mut g);
+    let e_bar = ldlt_solve(&mut g, &k22_0, &neg_g2, "K22(theta, 0)", &mut eb_guards)
+        .map_err(DeriveError)?;
+
+    let te = vec![Input::Theta, Input::E];
+    let th = vec![Input::Theta];
+    let out = |name: &str, mat: Mat| Output {
+        name: name.to_string(),
+        mat,
+    };
+    let f = |name: &str, doc: &str, inputs: &[Input], outputs: Vec<Output>, guards: Vec<Guard>| {
+        Function {
+            name: name.into(),
+            doc: doc.into(),
+            inputs: inputs.to_vec(),
+            outputs,
+            fallible: name == "m21_pinv"
+                || name.starts_with("r_matrix")
+                || name.starts_with("fast_subsystem")
+                || name == "e_bar_gravity",
+            guards,
+        }
+    };
+    let functions = vec![
+        f("tip_position", "Tip position p = f(theta, e), eq (1).", &te, vec![out("p", Mat::col(tip.clone()))], vec![]),
+        f(
+            "jacobians",
+            "Rigid and flexible Jacobians J_theta = dp/dtheta and J_e = dp/de, eq (3)-(4).",
+            &te,
+            vec![out("J_theta", j_theta), out("J_e", j_e)],
+            vec![],
+        ),
+        f(
+            "mass_matrix",
+            "Blocks of the mass matrix M(q) = sum m J_b^T J_b + diag(I_m, 0), eq (7)-(8).",
+            &te,
+            vec![out("M11", m11), out("M12", m12), out("M21", m21), out("M22", m22)],
+            vec![],
+        ),
+        f(
+            "stiffness",
+            "Stiffness K22 = d2U/de2 and the scaled K22~ = K22 / k, eq (8), (14)-(16).",
+            &te,
+            vec![out("K22", k22), out("K22_tilde", k22_tilde)],
+            vec![],
+        ),
+        f("gravity", "Gravity terms g1, g2 = dV_g/dq, eq (7)-(8).", &te, vec![out("g1", g1), out("g2", g2)], vec![]),
+        f(
+            "coriolis",
+            "Coriolis and centrifugal terms h = Mdot qdot - d(1/2 qdot^T M qdot)/dq, eq (7)-(8).",
+            &[Input::Theta, Input::E, Input::ThetaDot, Input::EDot],
+            vec![out("h1", h1), out("h2", h2)],
+            vec![],
+        ),
+        f(
+            "elastic_force",
+            "Elastic generalised forces dU/dtheta and dU/de (K22 e for a quadratic energy).",
+            &te,
+            vec![out("u1", u1), out("u2", u2)],
+            vec![],
+        ),
+        f(
+            "potential",
+            "Elastic energy U and gravitational potential V_g (for energy checks).",
+            &te,
+            vec![out("U", Mat::col(vec![u])), out("V_g", Mat::col(vec![v_grav]))],
+            vec![],
+        ),
+        f(
+            "body_positions",
+            "Positions of the lumped bodies, one column per body, in spec order.",
+            &te,
+            vec![out("r", Mat::new(spec.bodies.len(), m, body_pos).transpose())],
+            vec![],
+        ),
+        f(
+            "m21_pinv",
+            "Pseudo-inverse M21+ of M21(theta, 0), eq (48), by an LDLᵀ solve of the normal equations.",
+            &th,
+            vec![out("M21_pinv", m21_pinv)],
+            pinv_guards.clone(),
+        ),
+        f("r_matrix", "R = M21+ M22 at (theta, 0), eq (56).", &th, vec![out("R", r_mat)], pinv_guards),
+        f(
+            "gains",
+            "Pole-assignment gains K1, K2 of eq (46) at (theta, 0) in physical time (K22, not K22~), with the spec's Ts and poles folded in.",
+            &th,
+            vec![out("K1", gain_k1), out("K2", gain_k2.clone())],
+            vec![],
+        ),
+        f(
+            "gains_paper",
+            "Pole-assignment gains K1, K2 of eq (46) as printed (with K22~ = K22/k), at (theta, 0).",
+            &th,
+            vec![out("K1", gain_k1_paper), out("K2", gain_k2)],
+            vec![],
+        ),
+        f(
+            "fast_subsystem",
+            "Discrete fast subsystem G, H of eq (34)-(35) at (theta, 0), physical time (K22).",
+            &th,
+            vec![out("G", gm), out("H", hm)],
+            fast_guards,
+        ),
+        f(
+            "fast_subsystem_paper",
+            "Discrete fast subsystem G, H of eq (34)-(35) as printed (K22~), at (theta, 0).",
+            &th,
+            vec![out("G", gm_p), out("H", hm_p)],
+            fast_guards_p,
+        ),
+        f(
+            "e_bar_gravity",
+            "Quasi-static deflection under gravity alone: e_bar = -K22^-1 g2 at (theta, 0), eq (18) without motion terms.",
+            &th,
+            vec![out("e_bar", e_bar)],
+            eb_guards,
+        ),
+    ];
+    Ok(Model {
+        name: spec.name.clone(),
+        graph: g,
+        coords,
+        n_r,
+        n_f,
+        m,
+        functions,
+        k,
+    })
+}

@@ -1,0 +1,580 @@
+//! Emission of straight-line Rust with `quote`, formatted by `prettyplease`. Pure: it returns
+//! text; writing is [`crate::write_if_changed`]'s job.
+
+use std::collections::{BTreeMap, HashMap};
+
+use proc_macro2::{Ident, Literal, Span, TokenStream};
+use quote::{format_ident, quote};
+
+use crate::derive::{Function, Input, Model};
+use crate::ir::{Graph, Id, Node, OpCount, VarKind};
+
+/// Paths the generated code refers to (it is `include!`d into a module of the runtime).
+#[derive(Clone, Debug)]
+pub struct EmitOptions {
+    /// Module with `sin`, `cos`, `tan`, `sqrt`, `exp`, `ln`, `powi` (std or libm).
+    pub math: String,
+    /// Type of the error a guarded function returns, constructed as
+    /// `Singular { matrix: &'static str, pivot: usize }`.
+    pub singular: String,
+    /// The trait `ArmModel<NR, NF>` the generated `Model` implements (None: no impl).
+    pub arm_trait: Option<String>,
+    /// The nalgebra crate path.
+    pub nalgebra: String,
+    /// Where the spec came from (for the header).
+    pub spec_path: String,
+}
+
+impl Default for EmitOptions {
+    fn default() -> Self {
+        EmitOptions {
+            math: "crate::math".into(),
+            singular: "crate::Singular".into(),
+            arm_trait: Some("crate::ArmModel".into()),
+            nalgebra: "nalgebra".into(),
+            spec_path: "<spec>".into(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct EmitError(pub String);
+
+impl std::fmt::Display for EmitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+impl std::error::Error for EmitError {}
+
+fn path(s: &str) -> Result<syn::Path, EmitError> {
+    syn::parse_str(s).map_err(|e| EmitError(format!("invalid path `{s}`: {e}")))
+}
+
+fn lit(x: f64) -> TokenStream {
+    let l = Literal::f64_unsuffixed(x.abs());
+    if x.is_sign_negative() && x != 0.0 {
+        quote!((-#l))
+    } else {
+        quote!(#l)
+    }
+}
+
+/// A safe Rust identifier for a spec name.
+fn ident_for(name: &str) -> Ident {
+    let taken = |s: &str| {
+        syn::parse_str::<Ident>(s).is_err()
+            || s.starts_with("t_")
+            || s.starts_with("s_")
+            || s.starts_with("c_")
+            || matches!(s, "theta" | "e" | "theta_dot" | "e_dot" | "o")
+    };
+    if taken(name) {
+        format_ident!("in_{}", name)
+    } else {
+        Ident::new(name, Span::call_site())
+    }
+}
+
+struct FnEmitter<'a> {
+    g: &'a Graph,
+    names: HashMap<Id, TokenStream>,
+    math: syn::Path,
+}
+
+impl FnEmitter<'_> {
+    fn operand(&self, id: Id) -> TokenStream {
+        if let Some(c) = self.g.as_const(id) {
+            return lit(c);
+        }
+        self.names[&id].clone()
+    }
+
+    fn expr(&self, n: Node) -> TokenStream {
+        let m = &self.math;
+        let o = |id: Id| self.operand(id);
+        match n {
+            Node::Const(_) | Node::Var(_) => unreachable!("leaves are not statements"),
+            Node::Add(a, b) => {
+                let (a, b) = (o(a), o(b));
+                quote!(#a + #b)
+            }
+            Node::Sub(a, b) => {
+                let (a, b) = (o(a), o(b));
+                quote!(#a - #b)
+            }
+            Node::Mul(a, b) => {
+                let (a, b) = (o(a), o(b));
+                quote!(#a * #b)
+            }
+            Node::Div(a, b) => {
+                let (a, b) = (o(a), o(b));
+                quote!(#a / #b)
+            }
+            Node::Neg(a) => {
+                let a = o(a);
+                quote!(-#a)
+            }
+            Node::Powi(a, 2) => {
+                let a = o(a);
+                quote!(#a * #a)
+            }
+            Node::Powi(a, 3) => {
+                let a = o(a);
+                quote!(#a * #a * #a)
+            }
+            Node::Powi(a, k) => {
+                let a = o(a);
+                quote!(#m::powi(#a, #k))
+            }
+            Node::Sin(a) => {
+                let a = o(a);
+                quote!(#m::sin(#a))
+            }
+            Node::Cos(a) => {
+                let a = o(a);
+                quote!(#m::cos(#a))
+            }
+            Node::Tan(a) => {
+                let a = o(a);
+                quote!(#m::tan(#a))
+            }
+            Node::Sqrt(a) => {
+                let a = o(a);
+                quote!(#m::sqrt(#a))
+            }
+            Node::Exp(a) => {
+                let a = o(a);
+                quote!(#m::exp(#a))
+            }
+            Node::Ln(a) => {
+                let a = o(a);
+                quote!(#m::ln(#a))
+            }
+        }
+    }
+}
+
+fn input_type(model: &Model, na: &syn::Path, i: Input) -> TokenStream {
+    let n = match i {
+        Input::Theta | Input::ThetaDot => model.n_r,
+        Input::E | Input::EDot => model.n_f,
+    };
+    quote!(&#na::SVector<f64, #n>)
+}
+
+/// Emit one function.
+fn emit_function(
+    model: &Model,
+    f: &Function,
+    opts: &EmitOptions,
+    counts: &OpCount,
+) -> Result<TokenStream, EmitError> {
+    let g = &model.graph;
+    let na = path(&opts.nalgebra)?;
+    let singular = path(&opts.singular)?;
+    let mut em = FnEmitter {
+        g,
+        names: HashMap::new(),
+        math: path(&opts.math)?,
+    };
+    let roots = f.roots();
+    let order = g.schedule(&roots);
+    let mut stmts = Vec::new();
+    let mut tmp = 0usize;
+    for id in &order {
+        match g.node(*id) {
+            Node::Const(_) => {}
+            Node::Var(v) => {
+                let var = g.var_info(v);
+                let name = ident_for(&var.name);
+                let src = match &var.kind {
+                    VarKind::Joint(i) => {
+                        let i = ulit(*i);
+                        quote!(theta.data.0[0][#i])
+                    }
+                    VarKind::Deflection(i) => {
+                        let i = ulit(*i);
+                        quote!(e.data.0[0][#i])
+                    }
+                    VarKind::JointRate(i) => {
+                        let i = ulit(*i);
+                        quote!(theta_dot.data.0[0][#i])
+                    }
+                    VarKind::DeflectionRate(i) => {
+                        let i = ulit(*i);
+                        quote!(e_dot.data.0[0][#i])
+                    }
+                    VarKind::Param(p) => {
+                        return Err(EmitError(format!(
+                            "parameter `{p}` is symbolic: emission of run-time parameters is not supported yet (the interpreter evaluates it)"
+                        )))
+                    }
+                };
+                let needed = match var.kind {
+                    VarKind::Joint(_) => f.inputs.contains(&Input::Theta),
+                    VarKind::Deflection(_) => f.inputs.contains(&Input::E),
+                    VarKind::JointRate(_) => f.inputs.contains(&Input::ThetaDot),
+                    VarKind::DeflectionRate(_) => f.inputs.contains(&Input::EDot),
+                    VarKind::Param(_) => false,
+                };
+                if !needed {
+                    return Err(EmitError(format!(
+                        "function `{}` reads `{}`, which is not among its inputs",
+                        f.name, var.name
+                    )));
+                }
+                stmts.push(quote!(let #name: f64 = #src;));
+                em.names.insert(*id, quote!(#name));
+            }
+            n => {
+                let name = match n {
+                    Node::Sin(a) | Node::Cos(a) if matches!(g.node(a), Node::Var(_)) => {
+                        let Node::Var(v) = g.node(a) else {
+                            unreachable!()
+                        };
+                        let base = &g.var_info(v).name;
+                        let pre = if matches!(n, Node::Sin(_)) { "s" } else { "c" };
+                        format_ident!("{}_{}", pre, base)
+                    }
+                    _ => {
+                        tmp += 1;
+                        format_ident!("t_{}", tmp)
+                    }
+                };
+                let e = em.expr(n);
+                stmts.push(quote!(let #name = #e;));
+                em.names.insert(*id, quote!(#name));
+            }
+        }
+    }
+    let mut params = Vec::new();
+    for i in &f.inputs {
+        let ident = format_ident!("{}", i.name());
+        let ty = input_type(model, &na, *i);
+        params.push(quote!(#ident: #ty));
+    }
+    let mut writes = Vec::new();
+    for o in &f.outputs {
+        let ident = format_ident!("{}", o.name.to_lowercase());
+        let (r, c) = (o.mat.rows, o.mat.cols);
+        let (rl, cl) = (ulit(r), ulit(c));
+        params.push(quote!(#ident: &mut #na::SMatrix<f64, #rl, #cl>));
+        for rr in 0..r {
+            for cc in 0..c {
+                let v = em.operand(o.mat.at(rr, cc));
+                let (rr, cc) = (ulit(rr), ulit(cc));
+                writes.push(quote!(#ident.data.0[#cc][#rr] = #v;));
+            }
+        }
+    }
+    let name = format_ident!("{}", f.name);
+    let doc = format!(" {}", f.doc);
+    let doc_ops = format!(" Generated: {counts}.");
+    if !f.fallible {
+        Ok(quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #doc_ops]
+            #[inline]
+            #[allow(unused_variables, clippy::all)]
+            pub fn #name(#(#params),*) {
+                #(#stmts)*
+                #(#writes)*
+            }
+        })
+    } else {
+        let checks: Vec<TokenStream> = f
+            .guards
+            .iter()
+            .map(|gd| {
+                let v = em.operand(gd.node);
+                let (m, p) = (&gd.matrix, ulit(gd.pivot));
+                quote!(if !(#v > 0.0) { return Err(#singular { matrix: #m, pivot: #p }); })
+            })
+            .collect();
+        let doc_err = " Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).";
+        Ok(quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #doc_ops]
+            #[doc = ""]
+            #[doc = #doc_err]
+            #[inline]
+            #[allow(unused_variables, clippy::all)]
+            pub fn #name(#(#params),*) -> Result<(), #singular> {
+                #(#stmts)*
+                #(#checks)*
+                #(#writes)*
+                Ok(())
+            }
+        })
+    }
+}
+
+/// Numeric value of a constant expression of the spec (actuators, settings).
+fn const_of(model: &Model, id: Id, what: &str) -> Result<f64, EmitError> {
+    model
+        .graph
+        .as_const(id)
+        .ok_or_else(|| EmitError(format!("{what} is not a constant (a symbolic parameter?)")))
+}
+
+/// Constants of the spec the runtime needs, evaluated.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    pub ts: f64,
+    pub k: f64,
+    pub poles: Vec<[f64; 2]>,
+    pub kp: Vec<f64>,
+    pub ki: Vec<f64>,
+    pub psi: Vec<f64>,
+    pub omega: Vec<f64>,
+    pub voltage_limit: Option<f64>,
+    pub singularity_threshold: Option<f64>,
+}
+
+pub fn settings(spec: &model_spec::Spec, model: &mut Model) -> Result<Settings, EmitError> {
+    let mut g = std::mem::take(&mut model.graph);
+    let mut env = crate::lower::base_env(&mut g, spec, &model.coords, &Default::default());
+    env.bind_all(&mut g, &spec.definitions);
+    let mut vals = |es: &[model_spec::Expr], what: &str| -> Result<Vec<f64>, EmitError> {
+        es.iter()
+            .map(|e| {
+                let id = env
+                    .lower(&mut g, e)
+                    .map_err(|u| EmitError(format!("{what}: cannot lower {}", u.0)))?;
+                g.as_const(id)
+                    .ok_or_else(|| EmitError(format!("{what} is not constant")))
+            })
+            .collect()
+    };
+    let (psi, omega) = match &spec.actuators {
+        Some(a) => (
+            vals(&a.psi, "actuators.psi")?,
+            vals(&a.omega, "actuators.omega")?,
+        ),
+        None => (vec![], vec![]),
+    };
+    model.graph = g;
+    let c = &spec.controller;
+    Ok(Settings {
+        ts: c.ts,
+        k: const_of(model, model.k, "controller.scale")?,
+        poles: c.poles.iter().map(|p| [p.re, p.im]).collect(),
+        kp: c.kp.clone(),
+        ki: c.ki.clone(),
+        psi,
+        omega,
+        voltage_limit: c.voltage_limit,
+        singularity_threshold: c.singularity_threshold,
+    })
+}
+
+fn ulit(n: usize) -> Literal {
+    Literal::usize_unsuffixed(n)
+}
+
+fn arr(xs: &[f64]) -> TokenStream {
+    let l = xs.iter().map(|x| lit(*x));
+    quote!([#(#l),*])
+}
+
+/// Emit the whole module. Returns the formatted source and each function's op count.
+pub fn emit(
+    spec: &model_spec::Spec,
+    model: &mut Model,
+    opts: &EmitOptions,
+) -> Result<(String, BTreeMap<String, OpCount>), EmitError> {
+    let s = settings(spec, model)?;
+    let mut items = Vec::new();
+    let mut counts = BTreeMap::new();
+    let mut ordered = Vec::new();
+    for f in &model.functions {
+        let c = model.op_count(f);
+        items.push(emit_function(model, f, opts, &c)?);
+        counts.insert(f.name.clone(), c);
+        ordered.push((f.name.clone(), c));
+    }
+    let (n_r, n_f, m) = (ulit(model.n_r), ulit(model.n_f), ulit(model.m));
+    let name = &model.name;
+    let ts = lit(s.ts);
+    let k = lit(s.k);
+    let mu = lit(1.0 / s.k);
+    let eps = lit((1.0 / s.k).sqrt());
+    let poles: Vec<TokenStream> = s.poles.iter().map(|p| arr(p)).collect();
+    let kp = arr(&s.kp);
+    let ki = arr(&s.ki);
+    let (psi, omega) = (arr(&s.psi), arr(&s.omega));
+    let n_act = ulit(s.psi.len());
+    let opt = |x: Option<f64>| match x {
+        Some(v) => {
+            let l = lit(v);
+            quote!(Some(#l))
+        }
+        None => quote!(None),
+    };
+    let vl = opt(s.voltage_limit);
+    let st = opt(s.singularity_threshold);
+    let param_entries = spec.parameters.iter().map(|p| {
+        let (n, v) = (&p.name, lit(p.value));
+        let u = p.unit.clone().unwrap_or_default();
+        quote!((#n, #v, #u))
+    });
+    let n_params = ulit(spec.parameters.len());
+    let op_entries = ordered.iter().map(|(n, c)| {
+        let t = ulit(c.total());
+        quote!((#n, #t))
+    });
+    let n_fns = ulit(ordered.len());
+    let header_items = quote! {
+        /// Name of the spec this module was generated from.
+        pub const NAME: &str = #name;
+        /// Number of joints (theta).
+        pub const N_R: usize = #n_r;
+        /// Number of deflections (e).
+        pub const N_F: usize = #n_f;
+        /// Dimension of the tip position p.
+        pub const M: usize = #m;
+        /// Sampling period Ts, s.
+        pub const TS: f64 = #ts;
+        /// Scale factor k of eq (14).
+        pub const K: f64 = #k;
+        /// mu = 1 / k.
+        pub const MU: f64 = #mu;
+        /// epsilon = sqrt(mu).
+        pub const EPSILON: f64 = #eps;
+        /// Closed-loop poles [a, b] (a +- b j), one pair per deflection, eq (53).
+        pub const POLES: [[f64; 2]; #n_f] = [#(#poles),*];
+        /// Diagonal of K_P, eq (13).
+        pub const KP: [f64; #m] = #kp;
+        /// Diagonal of K_I, eq (13).
+        pub const KI: [f64; #m] = #ki;
+        /// Driver gains Psi, eq (11) (empty when the spec has no actuators).
+        pub const PSI: [f64; #n_act] = #psi;
+        /// Back-emf coefficients Omega, eq (11).
+        pub const OMEGA: [f64; #n_act] = #omega;
+        /// Driver voltage limit, V.
+        pub const VOLTAGE_LIMIT: Option<f64> = #vl;
+        /// Smallest admissible singular value of J_theta.
+        pub const SINGULARITY_THRESHOLD: Option<f64> = #st;
+        /// The spec's parameters: (name, value, unit).
+        pub const PARAMETERS: [(&str, f64, &str); #n_params] = [#(#param_entries),*];
+        /// Operation count of each generated function.
+        pub const OP_COUNTS: [(&str, usize); #n_fns] = [#(#op_entries),*];
+    };
+    let trait_impl = match &opts.arm_trait {
+        Some(t) => {
+            let t = path(t)?;
+            let na = path(&opts.nalgebra)?;
+            let singular = path(&opts.singular)?;
+            quote! {
+                /// The generated model as a value implementing the runtime's model trait.
+                #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+                pub struct Model;
+
+                impl #t<#n_r, #n_f> for Model {
+                    const NAME: &'static str = NAME;
+                    const TS: f64 = TS;
+                    const K: f64 = K;
+                    const POLES: [[f64; 2]; #n_f] = POLES;
+                    const KP: [f64; #n_r] = KP;
+                    const KI: [f64; #n_r] = KI;
+                    const PSI: [f64; #n_r] = PSI;
+                    const OMEGA: [f64; #n_r] = OMEGA;
+                    const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
+                    const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
+                    #[inline]
+                    fn tip_position(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, p: &mut #na::SVector<f64, #n_r>) {
+                        tip_position(theta, e, p)
+                    }
+                    #[inline]
+                    fn jacobians(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, j_theta: &mut #na::SMatrix<f64, #n_r, #n_r>, j_e: &mut #na::SMatrix<f64, #n_r, #n_f>) {
+                        jacobians(theta, e, j_theta, j_e)
+                    }
+                    #[inline]
+                    fn mass_matrix(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, m11: &mut #na::SMatrix<f64, #n_r, #n_r>, m12: &mut #na::SMatrix<f64, #n_r, #n_f>, m21: &mut #na::SMatrix<f64, #n_f, #n_r>, m22: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                        mass_matrix(theta, e, m11, m12, m21, m22)
+                    }
+                    #[inline]
+                    fn stiffness(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, k22: &mut #na::SMatrix<f64, #n_f, #n_f>, k22_tilde: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                        stiffness(theta, e, k22, k22_tilde)
+                    }
+                    #[inline]
+                    fn gravity(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, g1: &mut #na::SVector<f64, #n_r>, g2: &mut #na::SVector<f64, #n_f>) {
+                        gravity(theta, e, g1, g2)
+                    }
+                    #[inline]
+                    fn coriolis(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, h1: &mut #na::SVector<f64, #n_r>, h2: &mut #na::SVector<f64, #n_f>) {
+                        coriolis(theta, e, theta_dot, e_dot, h1, h2)
+                    }
+                    #[inline]
+                    fn elastic_force(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, u1: &mut #na::SVector<f64, #n_r>, u2: &mut #na::SVector<f64, #n_f>) {
+                        elastic_force(theta, e, u1, u2)
+                    }
+                    #[inline]
+                    fn potential(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>) -> (f64, f64) {
+                        let mut u = #na::SVector::<f64, 1>::zeros();
+                        let mut v = #na::SVector::<f64, 1>::zeros();
+                        potential(theta, e, &mut u, &mut v);
+                        (u.data.0[0][0], v.data.0[0][0])
+                    }
+                    #[inline]
+                    fn m21_pinv(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
+                        m21_pinv(theta, out)
+                    }
+                    #[inline]
+                    fn r_matrix(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
+                        r_matrix(theta, out)
+                    }
+                    #[inline]
+                    fn gains(theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                        gains(theta, k1, k2)
+                    }
+                    #[inline]
+                    fn gains_paper(theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                        gains_paper(theta, k1, k2)
+                    }
+                    #[inline]
+                    fn e_bar_gravity(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
+                        e_bar_gravity(theta, out)
+                    }
+                }
+            }
+        }
+        None => quote!(),
+    };
+    let file = quote! {
+        #header_items
+        #(#items)*
+        #trait_impl
+    };
+    let parsed: syn::File = syn::parse2(file).map_err(|e| {
+        EmitError(format!(
+            "internal error: generated code does not parse: {e}"
+        ))
+    })?;
+    let body = prettyplease::unparse(&parsed);
+    let mut header = String::new();
+    header.push_str(&format!(
+        "// @generated by flebot-codegen from {}. Do not edit: edit the spec.\n",
+        opts.spec_path
+    ));
+    header.push_str(&format!(
+        "// Model `{name}`: n_r = {} joints, n_f = {} deflections, tip dimension {}.\n",
+        model.n_r, model.n_f, model.m
+    ));
+    header.push_str(
+        "// Operation counts (after constant folding and common-subexpression elimination):\n",
+    );
+    let total: usize = ordered.iter().map(|(_, c)| c.total()).sum();
+    for (n, c) in &ordered {
+        header.push_str(&format!("//   {n:<22} {c}\n"));
+    }
+    header.push_str(&format!(
+        "//   {:<22} {total} ops in all functions (shared work counted per function)\n",
+        "total"
+    ));
+    header.push('\n');
+    Ok((header + &body, counts))
+}

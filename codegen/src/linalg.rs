@@ -1,0 +1,237 @@
+//! Small symbolic matrices over the IR (row-major `Vec<Id>`), and a straight-line LDLᵀ solve
+//! that exploits structural zeros: a zero entry folds away every product it takes part in, so
+//! the generated code only does the work the structure needs. No pivoting: it is used on
+//! matrices that are symmetric positive definite where the model is sound (M22, K22, M21ᵀM21),
+//! and every pivot is guarded at run time.
+
+use crate::ir::{Graph, Id};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mat {
+    pub rows: usize,
+    pub cols: usize,
+    pub data: Vec<Id>,
+}
+
+/// A pivot that must be positive (relative to the diagonal entry it came from) for a
+/// factorisation to be valid: `node > 0` at run time, or the function reports the matrix as
+/// singular.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Guard {
+    pub node: Id,
+    /// What is factorised, e.g. "M22(theta, 0)".
+    pub matrix: String,
+    pub pivot: usize,
+}
+
+/// Relative size below which an LDLᵀ pivot counts as zero: `d_j <= PIVOT_TOL * A_jj`.
+pub const PIVOT_TOL: f64 = 1e-12;
+
+impl Mat {
+    pub fn new(rows: usize, cols: usize, data: Vec<Id>) -> Mat {
+        assert_eq!(data.len(), rows * cols, "matrix data of wrong length");
+        Mat { rows, cols, data }
+    }
+    pub fn zeros(g: &mut Graph, rows: usize, cols: usize) -> Mat {
+        let z = g.zero();
+        Mat::new(rows, cols, vec![z; rows * cols])
+    }
+    pub fn identity(g: &mut Graph, n: usize) -> Mat {
+        let mut m = Mat::zeros(g, n, n);
+        let one = g.one();
+        for i in 0..n {
+            m.data[i * n + i] = one;
+        }
+        m
+    }
+    pub fn diag(g: &mut Graph, d: &[f64]) -> Mat {
+        let n = d.len();
+        let mut m = Mat::zeros(g, n, n);
+        for (i, x) in d.iter().enumerate() {
+            m.data[i * n + i] = g.constant(*x);
+        }
+        m
+    }
+    pub fn col(v: Vec<Id>) -> Mat {
+        let n = v.len();
+        Mat::new(n, 1, v)
+    }
+    pub fn at(&self, r: usize, c: usize) -> Id {
+        self.data[r * self.cols + c]
+    }
+    pub fn set(&mut self, r: usize, c: usize, v: Id) {
+        self.data[r * self.cols + c] = v;
+    }
+    pub fn transpose(&self) -> Mat {
+        let mut data = Vec::with_capacity(self.data.len());
+        for c in 0..self.cols {
+            for r in 0..self.rows {
+                data.push(self.at(r, c));
+            }
+        }
+        Mat::new(self.cols, self.rows, data)
+    }
+    /// Rows `r0..r1`, columns `c0..c1`.
+    pub fn block(&self, r0: usize, r1: usize, c0: usize, c1: usize) -> Mat {
+        let mut data = Vec::new();
+        for r in r0..r1 {
+            for c in c0..c1 {
+                data.push(self.at(r, c));
+            }
+        }
+        Mat::new(r1 - r0, c1 - c0, data)
+    }
+    /// [[a, b], [c, d]]
+    pub fn blocks(a: &Mat, b: &Mat, c: &Mat, d: &Mat) -> Mat {
+        let rows = a.rows + c.rows;
+        let cols = a.cols + b.cols;
+        let mut data = Vec::with_capacity(rows * cols);
+        for r in 0..a.rows {
+            data.extend((0..a.cols).map(|k| a.at(r, k)));
+            data.extend((0..b.cols).map(|k| b.at(r, k)));
+        }
+        for r in 0..c.rows {
+            data.extend((0..c.cols).map(|k| c.at(r, k)));
+            data.extend((0..d.cols).map(|k| d.at(r, k)));
+        }
+        Mat::new(rows, cols, data)
+    }
+    /// [a; b]
+    pub fn vstack(a: &Mat, b: &Mat) -> Mat {
+        let mut data = a.data.clone();
+        data.extend_from_slice(&b.data);
+        Mat::new(a.rows + b.rows, a.cols, data)
+    }
+
+    pub fn mul(&self, g: &mut Graph, o: &Mat) -> Mat {
+        assert_eq!(self.cols, o.rows, "matrix product of mismatched shapes");
+        let mut data = Vec::with_capacity(self.rows * o.cols);
+        for r in 0..self.rows {
+            for c in 0..o.cols {
+                let mut acc = g.zero();
+                for k in 0..self.cols {
+                    let p = g.mul(self.at(r, k), o.at(k, c));
+                    acc = g.add(acc, p);
+                }
+                data.push(acc);
+            }
+        }
+        Mat::new(self.rows, o.cols, data)
+    }
+    pub fn add(&self, g: &mut Graph, o: &Mat) -> Mat {
+        let data = self
+            .data
+            .iter()
+            .zip(&o.data)
+            .map(|(a, b)| g.add(*a, *b))
+            .collect();
+        Mat::new(self.rows, self.cols, data)
+    }
+    pub fn sub(&self, g: &mut Graph, o: &Mat) -> Mat {
+        let data = self
+            .data
+            .iter()
+            .zip(&o.data)
+            .map(|(a, b)| g.sub(*a, *b))
+            .collect();
+        Mat::new(self.rows, self.cols, data)
+    }
+    pub fn scale(&self, g: &mut Graph, s: Id) -> Mat {
+        let data = self.data.iter().map(|a| g.mul(s, *a)).collect();
+        Mat::new(self.rows, self.cols, data)
+    }
+    pub fn neg(&self, g: &mut Graph) -> Mat {
+        let data = self.data.iter().map(|a| g.neg(*a)).collect();
+        Mat::new(self.rows, self.cols, data)
+    }
+    pub fn map(&self, f: impl FnMut(&Id) -> Id) -> Mat {
+        Mat::new(self.rows, self.cols, self.data.iter().map(f).collect())
+    }
+}
+
+/// X = A⁻¹ B for a symmetric A (only its lower triangle is read), by LDLᵀ without pivoting.
+/// Pushes one guard per pivot that is not a positive constant; fails when a pivot is a
+/// non-positive constant (the matrix is singular at every configuration).
+pub fn ldlt_solve(
+    g: &mut Graph,
+    a: &Mat,
+    b: &Mat,
+    name: &str,
+    guards: &mut Vec<Guard>,
+) -> Result<Mat, String> {
+    let n = a.rows;
+    assert_eq!(a.cols, n, "ldlt of a non-square matrix");
+    assert_eq!(b.rows, n, "ldlt right-hand side of wrong height");
+    let zero = g.zero();
+    let mut l = vec![zero; n * n];
+    let mut d = vec![zero; n];
+    for j in 0..n {
+        // d_j = A_jj - sum_k L_jk^2 d_k
+        let mut s = a.at(j, j);
+        for k in 0..j {
+            let ljk = l[j * n + k];
+            let t = g.mul(ljk, ljk);
+            let t = g.mul(t, d[k]);
+            s = g.sub(s, t);
+        }
+        d[j] = s;
+        match g.as_const(s) {
+            Some(x) if x > 0.0 => {}
+            Some(x) => {
+                return Err(format!(
+                    "{name} is singular at every configuration (LDLᵀ pivot {} is the constant {x})",
+                    j + 1
+                ))
+            }
+            None => {
+                let tol = g.constant(PIVOT_TOL);
+                let scaled = g.mul(tol, a.at(j, j));
+                let node = g.sub(s, scaled);
+                guards.push(Guard {
+                    node,
+                    matrix: name.to_string(),
+                    pivot: j + 1,
+                });
+            }
+        }
+        for i in j + 1..n {
+            // L_ij = (A_ij - sum_k L_ik L_jk d_k) / d_j
+            let mut s = a.at(i, j);
+            for k in 0..j {
+                let t = g.mul(l[i * n + k], l[j * n + k]);
+                let t = g.mul(t, d[k]);
+                s = g.sub(s, t);
+            }
+            l[i * n + j] = g.div(s, d[j]);
+        }
+    }
+    let mut x = Mat::zeros(g, n, b.cols);
+    for c in 0..b.cols {
+        // L y = b
+        let mut y = vec![zero; n];
+        for i in 0..n {
+            let mut s = b.at(i, c);
+            for k in 0..i {
+                let t = g.mul(l[i * n + k], y[k]);
+                s = g.sub(s, t);
+            }
+            y[i] = s;
+        }
+        // D z = y
+        let z: Vec<Id> = (0..n).map(|i| g.div(y[i], d[i])).collect();
+        // Lᵀ x = z
+        let mut xs = vec![zero; n];
+        for i in (0..n).rev() {
+            let mut s = z[i];
+            for k in i + 1..n {
+                let t = g.mul(l[k * n + i], xs[k]);
+                s = g.sub(s, t);
+            }
+            xs[i] = s;
+        }
+        for i in 0..n {
+            x.set(i, c, xs[i]);
+        }
+    }
+    Ok(x)
+}

@@ -1,0 +1,68 @@
+//! The scalar functions generated code calls: `std`'s when the `std` feature is on (so that
+//! generated code and the interpreter agree to the bit), `libm`'s otherwise.
+
+#[cfg(feature = "std")]
+mod imp {
+    #[inline(always)]
+    pub fn sin(x: f64) -> f64 {
+        x.sin()
+    }
+    #[inline(always)]
+    pub fn cos(x: f64) -> f64 {
+        x.cos()
+    }
+    #[inline(always)]
+    pub fn tan(x: f64) -> f64 {
+        x.tan()
+    }
+    #[inline(always)]
+    pub fn sqrt(x: f64) -> f64 {
+        x.sqrt()
+    }
+    #[inline(always)]
+    pub fn exp(x: f64) -> f64 {
+        x.exp()
+    }
+    #[inline(always)]
+    pub fn ln(x: f64) -> f64 {
+        x.ln()
+    }
+    #[inline(always)]
+    pub fn powi(x: f64, n: i32) -> f64 {
+        x.powi(n)
+    }
+}
+
+#[cfg(not(feature = "std"))]
+mod imp {
+    #[inline(always)]
+    pub fn sin(x: f64) -> f64 {
+        libm::sin(x)
+    }
+    #[inline(always)]
+    pub fn cos(x: f64) -> f64 {
+        libm::cos(x)
+    }
+    #[inline(always)]
+    pub fn tan(x: f64) -> f64 {
+        libm::tan(x)
+    }
+    #[inline(always)]
+    pub fn sqrt(x: f64) -> f64 {
+        libm::sqrt(x)
+    }
+    #[inline(always)]
+    pub fn exp(x: f64) -> f64 {
+        libm::exp(x)
+    }
+    #[inline(always)]
+    pub fn ln(x: f64) -> f64 {
+        libm::log(x)
+    }
+    #[inline(always)]
+    pub fn powi(x: f64, n: i32) -> f64 {
+        libm::pow(x, n as f64)
+    }
+}
+
+pub use imp::*;
