@@ -283,6 +283,9 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     let gain_k1_paper = dm.sub(&mut g, &k22t_0);
     let gain_k2 = d2.mul(&mut g, &m22_0);
     let gain_k2 = gain_k2.scale(&mut g, inv_ts);
+    let (gain_k1_tick, gain_k1_paper_tick, gain_k2_tick) =
+        (gain_k1.clone(), gain_k1_paper.clone(), gain_k2.clone());
+    let (j_theta_tick, m21_pinv_tick) = (j_theta.clone(), m21_pinv.clone());
 
     // Fast subsystem, eq (34)-(35): G = [[I, Ts I], [-M22^-1 K22 Ts, I]], H = [0; M22^-1 Ts].
     let ts_c = g.constant(ts);
@@ -309,6 +312,27 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     let e_bar = ldlt_solve(&mut g, &k22_0, &neg_g2, "K22(theta, 0)", &mut eb_guards)
         .map_err(DeriveError)?;
 
+    // Terms of the quasi-static deflection of eq (18) along the slow motion, at e = 0, e_dot = 0:
+    // h2(theta, theta_dot, 0, 0) and Jdot_theta theta_dot (for theta_ddot from p_ddot_d).
+    let mut zero_e_ed = e_zero.clone();
+    for &id in &coords.e_dot {
+        zero_e_ed.insert(var_of(&g, id), zero);
+    }
+    let h2_slow = Mat::new(n_f, 1, g.substitute(&h2.data, &zero_e_ed));
+    let jtd = j_theta.mul(&mut g, &Mat::col(coords.theta_dot.clone()));
+    let mut jdot_td = Vec::with_capacity(m);
+    for i in 0..m {
+        let mut acc = g.zero();
+        for kk in 0..n_r {
+            let d = diffs[kk].diff(&mut g, jtd.data[i]);
+            let p = g.mul(d, coords.theta_dot[kk]);
+            acc = g.add(acc, p);
+        }
+        jdot_td.push(acc);
+    }
+    let jdot_td = Mat::new(m, 1, g.substitute(&jdot_td, &e_zero));
+    let control_guards = pinv_guards.clone();
+
     let te = vec![Input::Theta, Input::E];
     let th = vec![Input::Theta];
     let out = |name: &str, mat: Mat| Output {
@@ -324,7 +348,8 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
             fallible: name == "m21_pinv"
                 || name.starts_with("r_matrix")
                 || name.starts_with("fast_subsystem")
-                || name == "e_bar_gravity",
+                || name == "e_bar_gravity"
+                || name == "control_terms",
             guards,
         }
     };
@@ -422,6 +447,26 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
             &th,
             vec![out("e_bar", e_bar)],
             eb_guards,
+        ),
+        f(
+            "control_terms",
+            "Everything one controller tick reads, in one straight-line function so that shared work is done once: p, J_theta at (theta, e) (eq 13); M21+, the gains K1, K2 (physical) and K1 with K22~ (paper) at (theta, 0) (eq 46-48); M21, K22, g2 and h2(theta, theta_dot, 0, 0) at e = 0 and Jdot_theta theta_dot, the terms of eq (18).",
+            &[Input::Theta, Input::E, Input::ThetaDot],
+            vec![
+                out("p", Mat::col(tip.clone())),
+                out("J_theta", j_theta_tick),
+                out("M21_pinv", m21_pinv_tick),
+                out("K1", gain_k1_tick),
+                out("K1_paper", gain_k1_paper_tick),
+                out("K2", gain_k2_tick),
+                out("M21_0", m21_0.clone()),
+                out("M22_0", m22_0.clone()),
+                out("K22_0", k22_0.clone()),
+                out("g2_0", g2_0.clone()),
+                out("h2_0", h2_slow),
+                out("Jdot_theta_dot", jdot_td),
+            ],
+            control_guards,
         ),
     ];
     Ok(Model {

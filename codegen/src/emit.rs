@@ -19,6 +19,8 @@ pub struct EmitOptions {
     pub singular: String,
     /// The trait `ArmModel<NR, NF>` the generated `Model` implements (None: no impl).
     pub arm_trait: Option<String>,
+    /// The struct the trait's `control_terms` fills (fields named like the outputs).
+    pub control_terms: String,
     /// The nalgebra crate path.
     pub nalgebra: String,
     /// Where the spec came from (for the header).
@@ -31,6 +33,7 @@ impl Default for EmitOptions {
             math: "crate::math".into(),
             singular: "crate::Singular".into(),
             arm_trait: Some("crate::ArmModel".into()),
+            control_terms: "crate::ControlTerms".into(),
             nalgebra: "nalgebra".into(),
             spec_path: "<spec>".into(),
         }
@@ -468,6 +471,7 @@ pub fn emit(
             let t = path(t)?;
             let na = path(&opts.nalgebra)?;
             let singular = path(&opts.singular)?;
+            let ct = path(&opts.control_terms)?;
             quote! {
                 /// The generated model as a value implementing the runtime's model trait.
                 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -534,6 +538,10 @@ pub fn emit(
                     #[inline]
                     fn gains_paper(theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
                         gains_paper(theta, k1, k2)
+                    }
+                    #[inline]
+                    fn control_terms(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, out: &mut #ct<#n_r, #n_f>) -> Result<(), #singular> {
+                        control_terms(theta, e, theta_dot, &mut out.p, &mut out.j_theta, &mut out.m21_pinv, &mut out.k1, &mut out.k1_paper, &mut out.k2, &mut out.m21_0, &mut out.m22_0, &mut out.k22_0, &mut out.g2_0, &mut out.h2_0, &mut out.jdot_theta_dot)
                     }
                     #[inline]
                     fn e_bar_gravity(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {

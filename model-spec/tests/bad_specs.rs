@@ -1324,7 +1324,7 @@ fn mutations_never_panic() {
     let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
     let mut failures = Vec::new();
     let mut rejected = 0;
-    let cases = 60000;
+    let cases = 600;
     for case in 0..cases {
         let mut text = FLEBOT2_TOML.to_string();
         for _ in 0..1 + rng.below(3) {

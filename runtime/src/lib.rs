@@ -9,6 +9,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
+pub mod controller;
 pub mod math;
 
 /// A factorisation in a generated function met a non-positive pivot: the matrix is singular
@@ -28,6 +29,55 @@ impl core::fmt::Display for Singular {
             "{} is singular here (LDLᵀ pivot {} not positive)",
             self.matrix, self.pivot
         )
+    }
+}
+
+/// Everything one controller tick reads, filled by one generated straight-line function
+/// ([`ArmModel::control_terms`]) so that shared subexpressions are computed once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlTerms<const NR: usize, const NF: usize> {
+    /// Tip position p(theta, e).
+    pub p: SVector<f64, NR>,
+    /// J_theta(theta, e).
+    pub j_theta: SMatrix<f64, NR, NR>,
+    /// M21+(theta, 0), eq (48).
+    pub m21_pinv: SMatrix<f64, NR, NF>,
+    /// K1 of eq (46), physical time (K22).
+    pub k1: SMatrix<f64, NF, NF>,
+    /// K1 of eq (46) as printed (K22~).
+    pub k1_paper: SMatrix<f64, NF, NF>,
+    /// K2 of eq (46).
+    pub k2: SMatrix<f64, NF, NF>,
+    /// M21(theta, 0).
+    pub m21_0: SMatrix<f64, NF, NR>,
+    /// M22(theta, 0).
+    pub m22_0: SMatrix<f64, NF, NF>,
+    /// K22(theta, 0).
+    pub k22_0: SMatrix<f64, NF, NF>,
+    /// g2(theta, 0).
+    pub g2_0: SVector<f64, NF>,
+    /// h2(theta, theta_dot, 0, 0).
+    pub h2_0: SVector<f64, NF>,
+    /// Jdot_theta(theta, 0) theta_dot.
+    pub jdot_theta_dot: SVector<f64, NR>,
+}
+
+impl<const NR: usize, const NF: usize> Default for ControlTerms<NR, NF> {
+    fn default() -> Self {
+        ControlTerms {
+            p: SVector::zeros(),
+            j_theta: SMatrix::zeros(),
+            m21_pinv: SMatrix::zeros(),
+            k1: SMatrix::zeros(),
+            k1_paper: SMatrix::zeros(),
+            k2: SMatrix::zeros(),
+            m21_0: SMatrix::zeros(),
+            m22_0: SMatrix::zeros(),
+            k22_0: SMatrix::zeros(),
+            g2_0: SVector::zeros(),
+            h2_0: SVector::zeros(),
+            jdot_theta_dot: SVector::zeros(),
+        }
     }
 }
 
@@ -104,6 +154,13 @@ pub trait ArmModel<const NR: usize, const NF: usize> {
         k2: &mut SMatrix<f64, NF, NF>,
     );
     fn e_bar_gravity(theta: &SVector<f64, NR>, out: &mut SVector<f64, NF>) -> Result<(), Singular>;
+    /// All the terms of one controller tick (see [`ControlTerms`]).
+    fn control_terms(
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        theta_dot: &SVector<f64, NR>,
+        out: &mut ControlTerms<NR, NF>,
+    ) -> Result<(), Singular>;
 }
 
 /// FLEBOT II, generated from `model-spec/flebot2.toml`.

@@ -1,0 +1,735 @@
+//! The composite controller of the paper, one tick per sampling period: the Cartesian PI law
+//! for gross motion, eq (13), plus the pole-assignment law that damps the vibrations,
+//! eq (24)-(48). Generic over any generated [`ArmModel`]; no allocation, no panic for any
+//! `f64` input.
+//!
+//! Per tick (`Ts` seconds, the command held by the drivers until the next tick):
+//! 1. `p = f(θ, e)`, `J_θ(θ, e)` and the fast-subsystem terms at `(θ, 0)` from one generated
+//!    function ([`ArmModel::control_terms`]).
+//! 2. Gross motion: `u = ṗ_d + K_P (p_d − p) + K_I z`, `V_refg = Ω J_θ⁻¹ u`, with
+//!    `z = ∫(p_d − p) dt`.
+//! 3. Quasi-static deflection ē, eq (18): `K22 ē = −(g2 + M21 θ̈̄ + h2)` at e = 0 with
+//!    `θ̈̄ = J_θ⁻¹(p̈_d − J̇_θ θ̇)`, the joint acceleration the desired path asks for (from the
+//!    reference and the tachometers: no derivative of a strain signal); or gravity only.
+//! 4. Vibration: `χ2 = e − ē`, `χ1 = ∫ χ2 dt`, `V_reff = Ω M21⁺ (K1 χ1 + K2 χ2)`.
+//! 5. `V_ref = V_refg + V_reff`, clamped per joint at the driver limit; while any channel is
+//!    clamped both integrators hold (conditional integration: no wind-up).
+//!
+//! Singularity measure: `σ̂ = 1 / ‖J_θ⁻¹‖_F`, a lower bound of the smallest singular value
+//! `σ_min` of `J_θ` (`σ̂ ≤ σ_min ≤ √n_r · σ̂`), in metres per radian. Below the threshold the
+//! tick fails with [`ControlError::NearSingular`], or, when configured, takes a damped
+//! least-squares step `J_θᵀ (J_θ J_θᵀ + λ² I)⁻¹ u`.
+
+use core::marker::PhantomData;
+
+use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
+
+use crate::{ArmModel, ControlTerms, Singular};
+
+/// Which quasi-static deflection ē the vibration law regulates around.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Ebar {
+    /// Eq (18) with gravity, the slow acceleration of the desired path and h2.
+    Eq18,
+    /// Gravity only: `ē = −K22⁻¹ g2` (the crude variant).
+    Gravity,
+}
+
+/// Which gain law of eq (46).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GainLaw {
+    /// Physical time: K22 in eq (46) (the default, consistent with sampling Ts in seconds).
+    Physical,
+    /// As printed: K̃22 = K22 / k (derived in the stretched time τ = t/ε, sampled in seconds).
+    Paper,
+}
+
+/// What to do when `J_θ` is near singular.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SingularityPolicy {
+    /// Return [`ControlError::NearSingular`].
+    Error,
+    /// Damped least squares with damping `λ` (m/rad).
+    DampedLeastSquares { damping: f64 },
+}
+
+/// A setting that failed validation, naming the setting.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SettingsError {
+    /// `Ts` must be finite and > 0.
+    SamplingTime { value: f64 },
+    /// A pole is NaN or infinite.
+    PoleNotFinite { index: usize },
+    /// A pole lies on or outside the unit circle.
+    PoleOutsideUnitCircle { index: usize, re: f64, im: f64 },
+    /// Poles must come as conjugate pairs, two per deflection: entries 2i and 2i+1.
+    PolesNotConjugate { index: usize },
+    /// Wrong number of poles (two per deflection).
+    PoleCount { expected: usize, found: usize },
+    /// `K_P` or `K_I` is not symmetric.
+    GainNotSymmetric { gain: &'static str },
+    /// `K_P` or `K_I` is not positive definite (or not finite).
+    GainNotPositiveDefinite { gain: &'static str },
+    /// The driver voltage limit must be > 0 (infinite: no limit).
+    VoltageLimit { value: f64 },
+    /// The singularity threshold must be finite and >= 0.
+    SingularityThreshold { value: f64 },
+    /// The damping of the damped least-squares step must be finite and > 0.
+    Damping { value: f64 },
+    /// A measurement range limit must be > 0 (infinite: no limit).
+    Range { setting: &'static str, value: f64 },
+}
+
+impl SettingsError {
+    /// The name of the setting at fault.
+    pub fn setting(&self) -> &'static str {
+        match self {
+            SettingsError::SamplingTime { .. } => "Ts",
+            SettingsError::PoleNotFinite { .. }
+            | SettingsError::PoleOutsideUnitCircle { .. }
+            | SettingsError::PolesNotConjugate { .. }
+            | SettingsError::PoleCount { .. } => "poles",
+            SettingsError::GainNotSymmetric { gain }
+            | SettingsError::GainNotPositiveDefinite { gain } => gain,
+            SettingsError::VoltageLimit { .. } => "voltage_limit",
+            SettingsError::SingularityThreshold { .. } => "singularity_threshold",
+            SettingsError::Damping { .. } => "damping",
+            SettingsError::Range { setting, .. } => setting,
+        }
+    }
+}
+
+impl core::fmt::Display for SettingsError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            SettingsError::SamplingTime { value } => write!(f, "Ts = {value}: the sampling period must be finite and > 0 s"),
+            SettingsError::PoleNotFinite { index } => write!(f, "poles[{index}] is not finite"),
+            SettingsError::PoleOutsideUnitCircle { index, re, im } => write!(
+                f,
+                "poles[{index}] = {re} {im:+}j has modulus {}: poles must lie strictly inside the unit circle",
+                libm::hypot(re, im)
+            ),
+            SettingsError::PolesNotConjugate { index } => {
+                write!(f, "poles[{index}] and poles[{}] are not a conjugate pair", index + 1)
+            }
+            SettingsError::PoleCount { expected, found } => {
+                write!(f, "poles: expected {expected} (a conjugate pair per deflection), found {found}")
+            }
+            SettingsError::GainNotSymmetric { gain } => write!(f, "{gain} is not symmetric"),
+            SettingsError::GainNotPositiveDefinite { gain } => write!(f, "{gain} is not positive definite"),
+            SettingsError::VoltageLimit { value } => write!(f, "voltage_limit = {value} must be > 0 V"),
+            SettingsError::SingularityThreshold { value } => {
+                write!(f, "singularity_threshold = {value} must be finite and >= 0")
+            }
+            SettingsError::Damping { value } => write!(f, "damping = {value} must be finite and > 0"),
+            SettingsError::Range { setting, value } => write!(f, "{setting} = {value} must be > 0"),
+        }
+    }
+}
+
+/// Validated controller settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings<const NR: usize, const NF: usize> {
+    pub ts: f64,
+    /// [a, b] per deflection: the pair a ± b j.
+    pub poles: [[f64; 2]; NF],
+    pub kp: SMatrix<f64, NR, NR>,
+    pub ki: SMatrix<f64, NR, NR>,
+    /// Driver voltage limit per joint, V (infinite: none).
+    pub voltage_limit: f64,
+    /// Threshold on σ̂ = 1/‖J_θ⁻¹‖_F, m/rad.
+    pub singularity_threshold: f64,
+    pub singularity: SingularityPolicy,
+    pub ebar: Ebar,
+    pub gains: GainLaw,
+    /// Whether the vibration law is on (off: the PI law alone).
+    pub vibration: bool,
+    /// Largest admissible |e_i|, m (a strain gauge reading beyond it is a sensor fault).
+    pub max_deflection: f64,
+    /// Largest admissible |θ̇_i|, rad/s.
+    pub max_joint_rate: f64,
+    /// Whether Ts and the poles are the spec's, so that the generated gains apply.
+    spec_gains: bool,
+}
+
+/// Builder of [`Settings`]: starts from the spec's values; every override is validated by
+/// [`SettingsBuilder::build`].
+#[derive(Clone, Debug)]
+pub struct SettingsBuilder<A, const NR: usize, const NF: usize> {
+    ts: f64,
+    poles: PolesIn<NF>,
+    kp: SMatrix<f64, NR, NR>,
+    ki: SMatrix<f64, NR, NR>,
+    voltage_limit: f64,
+    singularity_threshold: f64,
+    singularity: SingularityPolicy,
+    ebar: Ebar,
+    gains: GainLaw,
+    vibration: bool,
+    max_deflection: f64,
+    max_joint_rate: f64,
+    _a: PhantomData<A>,
+}
+
+#[derive(Clone, Debug)]
+enum PolesIn<const NF: usize> {
+    Pairs([[f64; 2]; NF]),
+    /// A list of complex poles (re, im), 2 per deflection, checked for conjugacy.
+    List {
+        poles: [(f64, f64); 16],
+        len: usize,
+    },
+}
+
+/// Default smallest admissible σ̂ of J_θ when the spec gives none, m/rad.
+pub const DEFAULT_SINGULARITY_THRESHOLD: f64 = 1e-3;
+
+impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Default for SettingsBuilder<A, NR, NF> {
+    fn default() -> Self {
+        SettingsBuilder {
+            ts: A::TS,
+            poles: PolesIn::Pairs(A::POLES),
+            kp: SMatrix::from_diagonal(&SVector::from(A::KP)),
+            ki: SMatrix::from_diagonal(&SVector::from(A::KI)),
+            voltage_limit: A::VOLTAGE_LIMIT.unwrap_or(f64::INFINITY),
+            singularity_threshold: A::SINGULARITY_THRESHOLD
+                .unwrap_or(DEFAULT_SINGULARITY_THRESHOLD),
+            singularity: SingularityPolicy::Error,
+            ebar: Ebar::Eq18,
+            gains: GainLaw::Physical,
+            vibration: true,
+            max_deflection: 0.1,
+            max_joint_rate: 20.0,
+            _a: PhantomData,
+        }
+    }
+}
+
+impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, NR, NF> {
+    pub fn new() -> Self {
+        Self::default()
+    }
+    pub fn ts(mut self, ts: f64) -> Self {
+        self.ts = ts;
+        self
+    }
+    /// Poles as conjugate pairs [a, b] (a ± b j), one per deflection.
+    pub fn pole_pairs(mut self, pairs: [[f64; 2]; NF]) -> Self {
+        self.poles = PolesIn::Pairs(pairs);
+        self
+    }
+    /// Poles as a list of complex numbers (re, im), two per deflection: entries 2i and 2i+1
+    /// must be conjugates. At most 16 poles.
+    pub fn poles(mut self, list: &[(f64, f64)]) -> Self {
+        let mut poles = [(0.0, 0.0); 16];
+        let len = list.len();
+        for (d, s) in poles.iter_mut().zip(list) {
+            *d = *s;
+        }
+        self.poles = PolesIn::List { poles, len };
+        self
+    }
+    pub fn kp(mut self, kp: SMatrix<f64, NR, NR>) -> Self {
+        self.kp = kp;
+        self
+    }
+    pub fn ki(mut self, ki: SMatrix<f64, NR, NR>) -> Self {
+        self.ki = ki;
+        self
+    }
+    pub fn voltage_limit(mut self, v: f64) -> Self {
+        self.voltage_limit = v;
+        self
+    }
+    pub fn singularity_threshold(mut self, s: f64) -> Self {
+        self.singularity_threshold = s;
+        self
+    }
+    pub fn singularity_policy(mut self, p: SingularityPolicy) -> Self {
+        self.singularity = p;
+        self
+    }
+    pub fn ebar(mut self, e: Ebar) -> Self {
+        self.ebar = e;
+        self
+    }
+    pub fn gain_law(mut self, g: GainLaw) -> Self {
+        self.gains = g;
+        self
+    }
+    pub fn vibration(mut self, on: bool) -> Self {
+        self.vibration = on;
+        self
+    }
+    pub fn max_deflection(mut self, m: f64) -> Self {
+        self.max_deflection = m;
+        self
+    }
+    pub fn max_joint_rate(mut self, m: f64) -> Self {
+        self.max_joint_rate = m;
+        self
+    }
+
+    pub fn build(self) -> Result<Settings<NR, NF>, SettingsError> {
+        if !(self.ts.is_finite() && self.ts > 0.0) {
+            return Err(SettingsError::SamplingTime { value: self.ts });
+        }
+        let poles = match self.poles {
+            PolesIn::Pairs(p) => p,
+            PolesIn::List { poles, len } => {
+                if len != 2 * NF {
+                    return Err(SettingsError::PoleCount {
+                        expected: 2 * NF,
+                        found: len,
+                    });
+                }
+                let mut pairs = [[0.0; 2]; NF];
+                for (i, pair) in pairs.iter_mut().enumerate() {
+                    let (a, b) = (poles[2 * i], poles[2 * i + 1]);
+                    for (k, z) in [(2 * i, a), (2 * i + 1, b)] {
+                        if !(z.0.is_finite() && z.1.is_finite()) {
+                            return Err(SettingsError::PoleNotFinite { index: k });
+                        }
+                    }
+                    let tol = 1e-12 * (1.0 + libm::fabs(a.1));
+                    if libm::fabs(a.0 - b.0) > tol || libm::fabs(a.1 + b.1) > tol {
+                        return Err(SettingsError::PolesNotConjugate { index: 2 * i });
+                    }
+                    *pair = [a.0, libm::fabs(a.1)];
+                }
+                pairs
+            }
+        };
+        for (i, p) in poles.iter().enumerate() {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return Err(SettingsError::PoleNotFinite { index: 2 * i });
+            }
+            if !(libm::hypot(p[0], p[1]) < 1.0) {
+                return Err(SettingsError::PoleOutsideUnitCircle {
+                    index: 2 * i,
+                    re: p[0],
+                    im: p[1],
+                });
+            }
+        }
+        check_gain(&self.kp, "K_P")?;
+        check_gain(&self.ki, "K_I")?;
+        if !(self.voltage_limit > 0.0) {
+            return Err(SettingsError::VoltageLimit {
+                value: self.voltage_limit,
+            });
+        }
+        if !(self.singularity_threshold.is_finite() && self.singularity_threshold >= 0.0) {
+            return Err(SettingsError::SingularityThreshold {
+                value: self.singularity_threshold,
+            });
+        }
+        if let SingularityPolicy::DampedLeastSquares { damping } = self.singularity {
+            if !(damping.is_finite() && damping > 0.0) {
+                return Err(SettingsError::Damping { value: damping });
+            }
+        }
+        if !(self.max_deflection > 0.0) {
+            return Err(SettingsError::Range {
+                setting: "max_deflection",
+                value: self.max_deflection,
+            });
+        }
+        if !(self.max_joint_rate > 0.0) {
+            return Err(SettingsError::Range {
+                setting: "max_joint_rate",
+                value: self.max_joint_rate,
+            });
+        }
+        let spec_gains = self.ts == A::TS && poles == A::POLES;
+        Ok(Settings {
+            ts: self.ts,
+            poles,
+            kp: self.kp,
+            ki: self.ki,
+            voltage_limit: self.voltage_limit,
+            singularity_threshold: self.singularity_threshold,
+            singularity: self.singularity,
+            ebar: self.ebar,
+            gains: self.gains,
+            vibration: self.vibration,
+            max_deflection: self.max_deflection,
+            max_joint_rate: self.max_joint_rate,
+            spec_gains,
+        })
+    }
+}
+
+fn check_gain<const N: usize>(
+    k: &SMatrix<f64, N, N>,
+    gain: &'static str,
+) -> Result<(), SettingsError> {
+    let scale = k.iter().fold(0.0f64, |m, x| m.max(libm::fabs(*x)));
+    if !k.iter().all(|x| x.is_finite()) || scale == 0.0 {
+        return Err(SettingsError::GainNotPositiveDefinite { gain });
+    }
+    for r in 0..N {
+        for c in 0..r {
+            if libm::fabs(k[(r, c)] - k[(c, r)]) > 1e-12 * scale {
+                return Err(SettingsError::GainNotSymmetric { gain });
+            }
+        }
+    }
+    if Cholesky::<f64, Const<N>>::new(*k).is_none() {
+        return Err(SettingsError::GainNotPositiveDefinite { gain });
+    }
+    Ok(())
+}
+
+/// The measurements of one tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement<const NR: usize, const NF: usize> {
+    /// Joint angles (encoders), rad.
+    pub theta: SVector<f64, NR>,
+    /// Deflections (strain gauges), m.
+    pub e: SVector<f64, NF>,
+    /// Joint rates (tachometers), rad/s.
+    pub theta_dot: SVector<f64, NR>,
+}
+
+/// The reference of one tick: the desired tip position and its derivatives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reference<const NR: usize> {
+    pub p: SVector<f64, NR>,
+    pub p_dot: SVector<f64, NR>,
+    pub p_ddot: SVector<f64, NR>,
+}
+
+/// The command of one tick, V.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Command<const NR: usize> {
+    /// V_ref = V_refg + V_reff, after the driver limit.
+    pub v_ref: SVector<f64, NR>,
+    /// The gross-motion part, eq (13).
+    pub v_refg: SVector<f64, NR>,
+    /// The vibration part, eq (47).
+    pub v_reff: SVector<f64, NR>,
+    /// Whether any channel was clamped (the integrators held).
+    pub saturated: bool,
+    /// Whether J_θ was near singular and the damped least-squares step was taken.
+    pub damped: bool,
+    /// σ̂ = 1/‖J_θ⁻¹‖_F this tick, m/rad (0 when J_θ is exactly singular).
+    pub sigma: f64,
+}
+
+/// Which signal a measurement error is about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Signal {
+    Theta,
+    E,
+    ThetaDot,
+    P,
+    PDot,
+    PDdot,
+}
+
+impl Signal {
+    pub fn name(self) -> &'static str {
+        match self {
+            Signal::Theta => "measurement.theta",
+            Signal::E => "measurement.e",
+            Signal::ThetaDot => "measurement.theta_dot",
+            Signal::P => "reference.p",
+            Signal::PDot => "reference.p_dot",
+            Signal::PDdot => "reference.p_ddot",
+        }
+    }
+}
+
+/// Why a tick failed. The controller state is untouched when a tick fails.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ControlError {
+    /// A NaN or an infinity in an input.
+    NonFinite { signal: Signal, index: usize },
+    /// A measurement beyond its admissible range.
+    OutOfRange {
+        signal: Signal,
+        index: usize,
+        value: f64,
+        limit: f64,
+    },
+    /// J_θ near singular: σ̂ below the threshold.
+    NearSingular { sigma: f64, threshold: f64 },
+    /// A matrix of the fast subsystem is singular here (M21ᵀM21 or K22).
+    Model(Singular),
+    /// The command came out non-finite (inputs finite but extreme).
+    NonFiniteCommand,
+}
+
+impl core::fmt::Display for ControlError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            ControlError::NonFinite { signal, index } => write!(f, "{}[{index}] is not finite", signal.name()),
+            ControlError::OutOfRange { signal, index, value, limit } => {
+                write!(f, "{}[{index}] = {value} is beyond its range ±{limit}", signal.name())
+            }
+            ControlError::NearSingular { sigma, threshold } => write!(
+                f,
+                "J_theta is near singular: 1/|J_theta^-1|_F = {sigma:.3e} m/rad < threshold {threshold:.3e}"
+            ),
+            ControlError::Model(s) => write!(f, "{s}"),
+            ControlError::NonFiniteCommand => write!(f, "the command is not finite"),
+        }
+    }
+}
+
+/// The controller's state between ticks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct State<const NR: usize, const NF: usize> {
+    /// z = ∫(p_d − p) dt, m·s.
+    pub z: SVector<f64, NR>,
+    /// χ1 = ∫(e − ē) dt, m·s.
+    pub chi1: SVector<f64, NF>,
+}
+
+impl<const NR: usize, const NF: usize> Default for State<NR, NF> {
+    fn default() -> Self {
+        State {
+            z: SVector::zeros(),
+            chi1: SVector::zeros(),
+        }
+    }
+}
+
+/// The composite controller (Model: the generated `A` and the settings; Data: the state and
+/// a preallocated workspace).
+#[derive(Clone, Debug)]
+pub struct Controller<A, const NR: usize, const NF: usize> {
+    settings: Settings<NR, NF>,
+    state: State<NR, NF>,
+    terms: ControlTerms<NR, NF>,
+    /// ē of the last successful tick.
+    e_bar: SVector<f64, NF>,
+    _a: PhantomData<A>,
+}
+
+fn check_finite<const N: usize>(v: &SVector<f64, N>, signal: Signal) -> Result<(), ControlError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(index) => Err(ControlError::NonFinite { signal, index }),
+        None => Ok(()),
+    }
+}
+
+fn check_range<const N: usize>(
+    v: &SVector<f64, N>,
+    signal: Signal,
+    limit: f64,
+) -> Result<(), ControlError> {
+    match v.iter().position(|x| libm::fabs(*x) > limit) {
+        Some(index) => Err(ControlError::OutOfRange {
+            signal,
+            index,
+            value: v[index],
+            limit,
+        }),
+        None => Ok(()),
+    }
+}
+
+impl<A, const NR: usize, const NF: usize> Controller<A, NR, NF>
+where
+    A: ArmModel<NR, NF>,
+    Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
+{
+    pub fn new(settings: Settings<NR, NF>) -> Self {
+        Controller {
+            settings,
+            state: State::default(),
+            terms: ControlTerms::default(),
+            e_bar: SVector::zeros(),
+            _a: PhantomData,
+        }
+    }
+
+    /// With the spec's settings.
+    pub fn from_spec() -> Result<Self, SettingsError> {
+        Ok(Self::new(SettingsBuilder::<A, NR, NF>::default().build()?))
+    }
+
+    pub fn settings(&self) -> &Settings<NR, NF> {
+        &self.settings
+    }
+    pub fn state(&self) -> &State<NR, NF> {
+        &self.state
+    }
+    /// Set the integrator state (e.g. to continue from an earlier run).
+    pub fn set_state(&mut self, s: State<NR, NF>) {
+        self.state = s;
+    }
+    pub fn reset(&mut self) {
+        self.state = State::default();
+    }
+    /// ē of the last successful tick.
+    pub fn e_bar(&self) -> &SVector<f64, NF> {
+        &self.e_bar
+    }
+
+    /// The gains K1, K2 in force at this tick's configuration (reads the workspace of the
+    /// last `control_terms` evaluation).
+    fn gains(&self, k1: &mut SMatrix<f64, NF, NF>, k2: &mut SMatrix<f64, NF, NF>) {
+        let t = &self.terms;
+        let s = &self.settings;
+        if s.spec_gains {
+            *k1 = match s.gains {
+                GainLaw::Physical => t.k1,
+                GainLaw::Paper => t.k1_paper,
+            };
+            *k2 = t.k2;
+            return;
+        }
+        // Eq (46) with overridden Ts or poles: K1 = diag(1 - 2a + a² + b²) M22 / Ts² - K22,
+        // K2 = diag(2 - 2a) M22 / Ts.
+        let stiff = match s.gains {
+            GainLaw::Physical => t.k22_0,
+            GainLaw::Paper => t.k22_0 / A::K,
+        };
+        for r in 0..NF {
+            let [a, b] = s.poles[r];
+            let c1 = 1.0 - 2.0 * a + a * a + b * b;
+            let c2 = 2.0 - 2.0 * a;
+            for c in 0..NF {
+                k1[(r, c)] = c1 * t.m22_0[(r, c)] / (s.ts * s.ts) - stiff[(r, c)];
+                k2[(r, c)] = c2 * t.m22_0[(r, c)] / s.ts;
+            }
+        }
+    }
+
+    /// One tick. On error the state is left untouched.
+    pub fn tick(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+    ) -> Result<Command<NR>, ControlError> {
+        check_finite(&m.theta, Signal::Theta)?;
+        check_finite(&m.e, Signal::E)?;
+        check_finite(&m.theta_dot, Signal::ThetaDot)?;
+        check_finite(&r.p, Signal::P)?;
+        check_finite(&r.p_dot, Signal::PDot)?;
+        check_finite(&r.p_ddot, Signal::PDdot)?;
+        let s = self.settings;
+        check_range(&m.e, Signal::E, s.max_deflection)?;
+        check_range(&m.theta_dot, Signal::ThetaDot, s.max_joint_rate)?;
+
+        A::control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
+            .map_err(ControlError::Model)?;
+        let t = &self.terms;
+
+        // Gross motion, eq (13).
+        let err = r.p - t.p;
+        let u = r.p_dot + s.kp * err + s.ki * self.state.z;
+        let inv = t.j_theta.try_inverse();
+        let sigma = match &inv {
+            Some(ji) => {
+                let n = ji.norm();
+                if n.is_finite() && n > 0.0 {
+                    1.0 / n
+                } else {
+                    0.0
+                }
+            }
+            None => 0.0,
+        };
+        let mut damped = false;
+        // The map y -> J_theta^-1 y (or its damped least-squares stand-in).
+        let solve = |y: &SVector<f64, NR>| -> Option<SVector<f64, NR>> {
+            match (&inv, sigma >= s.singularity_threshold) {
+                (Some(ji), true) => Some(ji * y),
+                _ => match s.singularity {
+                    SingularityPolicy::Error => None,
+                    SingularityPolicy::DampedLeastSquares { damping } => {
+                        let jjt = t.j_theta * t.j_theta.transpose()
+                            + SMatrix::<f64, NR, NR>::identity() * (damping * damping);
+                        Cholesky::<f64, Const<NR>>::new(jjt).map(|c| {
+                            let mut x: SVector<f64, NR> = *y;
+                            c.solve_mut(&mut x);
+                            t.j_theta.transpose() * x
+                        })
+                    }
+                },
+            }
+        };
+        if !(inv.is_some() && sigma >= s.singularity_threshold) {
+            damped = true;
+        }
+        let Some(qd_cmd) = solve(&u) else {
+            return Err(ControlError::NearSingular {
+                sigma,
+                threshold: s.singularity_threshold,
+            });
+        };
+        let omega = SVector::<f64, NR>::from(A::OMEGA);
+        let v_refg = omega.component_mul(&qd_cmd);
+
+        // Vibration damping, eq (18), (24)-(48).
+        let mut v_reff = SVector::<f64, NR>::zeros();
+        let mut chi1_next = self.state.chi1;
+        let mut e_bar = SVector::<f64, NF>::zeros();
+        if s.vibration {
+            let Some(k22) = Cholesky::<f64, Const<NF>>::new(t.k22_0) else {
+                return Err(ControlError::Model(Singular {
+                    matrix: "K22(theta, 0)",
+                    pivot: 0,
+                }));
+            };
+            let mut load = t.g2_0;
+            if s.ebar == Ebar::Eq18 {
+                let Some(qdd) = solve(&(r.p_ddot - t.jdot_theta_dot)) else {
+                    return Err(ControlError::NearSingular {
+                        sigma,
+                        threshold: s.singularity_threshold,
+                    });
+                };
+                load += t.m21_0 * qdd + t.h2_0;
+            }
+            let mut x: SVector<f64, NF> = load;
+            k22.solve_mut(&mut x);
+            e_bar = -x;
+            let chi2 = m.e - e_bar;
+            let (mut k1, mut k2) = (
+                SMatrix::<f64, NF, NF>::zeros(),
+                SMatrix::<f64, NF, NF>::zeros(),
+            );
+            self.gains(&mut k1, &mut k2);
+            let w = k1 * self.state.chi1 + k2 * chi2;
+            v_reff = omega.component_mul(&(t.m21_pinv * w));
+            chi1_next = self.state.chi1 + chi2 * s.ts;
+        }
+
+        // Driver limit and anti-windup.
+        let mut v_ref = v_refg + v_reff;
+        let mut saturated = false;
+        for v in v_ref.iter_mut() {
+            if libm::fabs(*v) > s.voltage_limit {
+                *v = libm::copysign(s.voltage_limit, *v);
+                saturated = true;
+            }
+        }
+        if !v_ref
+            .iter()
+            .chain(v_refg.iter())
+            .chain(v_reff.iter())
+            .all(|x| x.is_finite())
+            || !chi1_next.iter().all(|x| x.is_finite())
+        {
+            return Err(ControlError::NonFiniteCommand);
+        }
+        if !saturated {
+            self.state.z += err * s.ts;
+            self.state.chi1 = chi1_next;
+        }
+        self.e_bar = e_bar;
+        Ok(Command {
+            v_ref,
+            v_refg,
+            v_reff,
+            saturated,
+            damped,
+            sigma,
+        })
+    }
+}
