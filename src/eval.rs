@@ -105,7 +105,7 @@ pub struct State {
 }
 
 /// The keys of `flebot eval --json`, in order.
-pub const KEYS: [&str; 22] = [
+pub const KEYS: [&str; 24] = [
     "p",
     "J_theta",
     "J_e",
@@ -128,7 +128,67 @@ pub const KEYS: [&str; 22] = [
     "k",
     "mu",
     "epsilon",
+    "poles_designed",
+    "poles_achieved",
 ];
+
+fn dm(q: &Quantity) -> nalgebra::DMatrix<f64> {
+    nalgebra::DMatrix::from_row_slice(q.rows, q.cols, &q.data)
+}
+
+/// Eigenvalues of a real square matrix as an n×2 quantity of [re, im] rows, sorted by
+/// increasing real part, then decreasing imaginary part (deterministic).
+fn eigen_pairs(name: &str, a: nalgebra::DMatrix<f64>) -> Quantity {
+    let ev = a.complex_eigenvalues();
+    let mut pairs: Vec<(f64, f64)> = ev.iter().map(|z| (z.re, z.im)).collect();
+    pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then(y.1.total_cmp(&x.1)));
+    let data = pairs.iter().flat_map(|(r, i)| [*r, *i]).collect();
+    Quantity {
+        name: name.into(),
+        rows: pairs.len(),
+        cols: 2,
+        data,
+        kind: Kind::Matrix,
+        error: None,
+    }
+}
+
+/// `poles_designed` (eigenvalues of G − H K) and `poles_achieved` (of G − H M21 M21⁺ K, the
+/// loop the law closes when n_f > n_r), from the quantities G, H, K1, K2 already evaluated and
+/// M21(θ, 0), M21⁺(θ, 0).
+pub fn poles(
+    qs: &[Quantity],
+    m21_0: Option<&Quantity>,
+    m21_pinv: Option<&Quantity>,
+) -> Vec<Quantity> {
+    let get = |n: &str| qs.iter().find(|q| q.name == n && q.error.is_none());
+    let (Some(g), Some(h), Some(k1), Some(k2), Some(m21), Some(pinv)) = (
+        get("G"),
+        get("H"),
+        get("K1"),
+        get("K2"),
+        m21_0.filter(|q| q.error.is_none()),
+        m21_pinv.filter(|q| q.error.is_none()),
+    ) else {
+        let why = "G, H, K1, K2 or M21+ unavailable at this configuration".to_string();
+        return vec![
+            Quantity::missing("poles_designed", why.clone()),
+            Quantity::missing("poles_achieved", why),
+        ];
+    };
+    let (g, h) = (dm(g), dm(h));
+    let nf = k1.rows;
+    let mut k = nalgebra::DMatrix::zeros(nf, 2 * nf);
+    k.view_mut((0, 0), (nf, nf)).copy_from(&dm(k1));
+    k.view_mut((0, nf), (nf, nf)).copy_from(&dm(k2));
+    let designed = &g - &h * &k;
+    let proj = dm(m21) * dm(pinv);
+    let achieved = &g - &h * proj * &k;
+    vec![
+        eigen_pairs("poles_designed", designed),
+        eigen_pairs("poles_achieved", achieved),
+    ]
+}
 
 /// Evaluate through a generated module (any module `build.rs` produced: they share names).
 #[macro_export]
@@ -213,6 +273,16 @@ macro_rules! eval_generated {
         out.push(Quantity::scalar("k", gm::K));
         out.push(Quantity::scalar("mu", gm::MU));
         out.push(Quantity::scalar("epsilon", gm::EPSILON));
+        let e0 = SVector::<f64, NF>::zeros();
+        gm::mass_matrix(&theta, &e0, &mut m11, &mut m12, &mut m21, &mut m22);
+        let m21_0 = Quantity::matrix("M21_0", &m21);
+        let mut pinv = SMatrix::<f64, NR, NF>::zeros();
+        let pinv_q = match gm::m21_pinv(&theta, &mut pinv) {
+            Ok(()) => Quantity::matrix("M21_pinv", &pinv),
+            Err(err) => Quantity::missing("M21_pinv", err.to_string()),
+        };
+        let extra = $crate::eval::poles(&out, Some(&m21_0), Some(&pinv_q));
+        out.extend(extra);
         out
     }};
 }
@@ -276,6 +346,30 @@ pub fn eval_interpreted(spec: &model_spec::Spec, s: &State) -> Result<Vec<Quanti
     out.push(Quantity::scalar("k", k));
     out.push(Quantity::scalar("mu", 1.0 / k));
     out.push(Quantity::scalar("epsilon", (1.0 / k).sqrt()));
+    let zeros = vec![0.0; s.e.len()];
+    let vars0 =
+        codegen::interp::var_values(&model, &s.theta, &zeros, &s.theta_dot, &zeros, &|_| None);
+    let pick = |func: &str, output: &str, vars: &[f64]| -> Option<Quantity> {
+        let prog = interp.program(func)?;
+        Some(match prog.eval::<f64>(vars) {
+            Ok(vals) => {
+                let v = vals.into_iter().find(|v| v.name == output)?;
+                Quantity {
+                    name: output.into(),
+                    rows: v.rows,
+                    cols: v.cols,
+                    data: v.data,
+                    kind: Kind::Matrix,
+                    error: None,
+                }
+            }
+            Err(err) => Quantity::missing(output, err.to_string()),
+        })
+    };
+    let m21_0 = pick("mass_matrix", "M21", &vars0);
+    let pinv = pick("m21_pinv", "M21_pinv", &vars0);
+    let extra = poles(&out, m21_0.as_ref(), pinv.as_ref());
+    out.extend(extra);
     Ok(out)
 }
 
