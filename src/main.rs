@@ -44,6 +44,9 @@ enum Cmd {
     Codegen {
         #[arg(long)]
         spec: Option<PathBuf>,
+        /// Print op counts and the generation time to stderr.
+        #[arg(long)]
+        stats: bool,
     },
     /// Validate a spec; exits non-zero with file:line:column diagnostics on errors.
     Check { file: PathBuf },
@@ -111,7 +114,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             Ok(())
         }
-        Cmd::Codegen { spec } => {
+        Cmd::Codegen { spec, stats } => {
             let loaded = load_spec(spec.as_ref())?;
             let opts = codegen::EmitOptions {
                 spec_path: spec
@@ -121,6 +124,19 @@ fn run(cli: Cli) -> Result<(), String> {
             };
             let g = codegen::generate(&loaded, &opts).map_err(|e| e.to_string())?;
             print!("{}", g.code);
+            if stats {
+                let total: usize = g.op_counts.values().map(|c| c.total()).sum();
+                for (name, c) in &g.op_counts {
+                    eprintln!("{name:<22} {c}");
+                }
+                eprintln!(
+                    "{}: {} functions, {total} ops, {} IR nodes, derived and emitted in {:.1} ms",
+                    loaded.name,
+                    g.op_counts.len(),
+                    g.graph_nodes,
+                    g.elapsed.as_secs_f64() * 1e3
+                );
+            }
             Ok(())
         }
         Cmd::Check { file } => match model_spec::load_file(&file) {
