@@ -1,8 +1,13 @@
 //! The scalar functions generated code calls: `std`'s when the `std` feature is on (so that
 //! generated code and the interpreter agree to the bit), `libm`'s otherwise.
+//!
+//! Both sets are modules of their own: [`libm_fns`] is always compiled (libm is always a
+//! dependency), so that a build with `std` can check the no_std path against the std one
+//! without building the crate twice (see `tests/libm_matches_std.rs`).
 
+/// The `std` implementations (only with the `std` feature).
 #[cfg(feature = "std")]
-mod imp {
+pub mod std_fns {
     #[inline(always)]
     pub fn sin(x: f64) -> f64 {
         x.sin()
@@ -33,8 +38,8 @@ mod imp {
     }
 }
 
-#[cfg(not(feature = "std"))]
-mod imp {
+/// The `libm` implementations: what generated code calls without the `std` feature.
+pub mod libm_fns {
     #[inline(always)]
     pub fn sin(x: f64) -> f64 {
         libm::sin(x)
@@ -65,4 +70,7 @@ mod imp {
     }
 }
 
-pub use imp::*;
+#[cfg(not(feature = "std"))]
+pub use libm_fns::*;
+#[cfg(feature = "std")]
+pub use std_fns::*;

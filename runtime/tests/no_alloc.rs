@@ -1,0 +1,455 @@
+//! Every generated function of `runtime::flebot2` and `runtime::planar2` (and every method of
+//! their `ArmModel` impls) runs without touching the heap: a counting global allocator sees
+//! zero `alloc`/`alloc_zeroed`/`realloc` calls over 1000 calls of each on varying inputs
+//! (including non-finite ones, which drive the fallible functions down their `Err` path).
+//!
+//! Only allocations made by the thread inside a measured region are counted, and measured
+//! regions are serialised, so the test harness's own threads cannot disturb the count.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::collections::BTreeSet;
+use std::hint::black_box;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
+
+use nalgebra::{SMatrix, SVector};
+use runtime::ArmModel;
+
+/// Calls of each function per measured region.
+const CALLS: usize = 1000;
+
+struct Counting;
+
+/// alloc + alloc_zeroed + realloc calls made while a thread was tracking.
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+/// One measured region at a time (tests run on several threads).
+static SERIAL: Mutex<()> = Mutex::new(());
+
+thread_local! {
+    // `const` initialiser and no destructor: reading it never allocates.
+    static TRACKING: Cell<bool> = const { Cell::new(false) };
+}
+
+#[inline]
+fn note() {
+    if TRACKING.try_with(Cell::get).unwrap_or(false) {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Stops tracking even when the measured closure panics.
+struct StopTracking;
+impl Drop for StopTracking {
+    fn drop(&mut self) {
+        TRACKING.with(|t| t.set(false));
+    }
+}
+
+/// Run `f` and return how many allocations this thread made during it.
+fn count_allocs<R>(f: impl FnOnce() -> R) -> (R, usize) {
+    let _serial = SERIAL.lock().unwrap_or_else(PoisonError::into_inner);
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let r = {
+        let _stop = StopTracking;
+        TRACKING.with(|t| t.set(true));
+        f()
+    };
+    let after = ALLOCS.load(Ordering::SeqCst);
+    (r, after - before)
+}
+
+fn assert_no_alloc(what: &str, f: impl FnOnce()) {
+    let ((), n) = count_allocs(f);
+    assert_eq!(n, 0, "{what} allocated {n} times in {CALLS} calls");
+}
+
+/// Output buffer of any fixed size (the size is inferred from the function it is passed to).
+fn zeros<const R: usize, const C: usize>() -> SMatrix<f64, R, C> {
+    SMatrix::zeros()
+}
+
+/// xorshift64*: deterministic, allocation-free.
+struct Rng(u64);
+impl Rng {
+    fn unit(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let x = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+}
+
+struct Inputs<const NR: usize, const NF: usize> {
+    theta: SVector<f64, NR>,
+    e: SVector<f64, NF>,
+    theta_dot: SVector<f64, NR>,
+    e_dot: SVector<f64, NF>,
+}
+
+/// The i-th input: random, and every 50th one non-finite (to reach the `Err` paths).
+fn inputs<const NR: usize, const NF: usize>(rng: &mut Rng, i: usize) -> Inputs<NR, NF> {
+    let mut x = Inputs {
+        theta: SVector::from_fn(|_, _| rng.range(-3.2, 3.2)),
+        e: SVector::from_fn(|_, _| rng.range(-0.02, 0.02)),
+        theta_dot: SVector::from_fn(|_, _| rng.range(-3.0, 3.0)),
+        e_dot: SVector::from_fn(|_, _| rng.range(-0.5, 0.5)),
+    };
+    match i % 50 {
+        7 => x.theta[0] = f64::NAN,
+        23 => x.theta[NR - 1] = f64::INFINITY,
+        41 => x.e[0] = f64::NAN,
+        _ => {}
+    }
+    x
+}
+
+/// Call `f` CALLS times on varying inputs inside a measured region; `f` returns whether the
+/// call succeeded (always true for infallible functions).
+fn measure<const NR: usize, const NF: usize>(
+    called: &mut BTreeSet<&'static str>,
+    name: &'static str,
+    mut f: impl FnMut(&Inputs<NR, NF>) -> bool,
+) -> usize {
+    called.insert(name);
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ name.len() as u64);
+    let mut ok = 0usize;
+    assert_no_alloc(name, || {
+        for i in 0..CALLS {
+            let x = inputs::<NR, NF>(&mut rng, i);
+            if f(black_box(&x)) {
+                ok += 1;
+            }
+        }
+    });
+    ok
+}
+
+/// Every free function of a generated module, then every `ArmModel` method of its `Model`.
+macro_rules! exercise {
+    ($m:ident) => {{
+        use runtime::$m as gm;
+        const NR: usize = gm::N_R;
+        const NF: usize = gm::N_F;
+        let mut called = BTreeSet::new();
+        let c = &mut called;
+
+        // Preallocated outputs, reused by every call.
+        let mut p = zeros();
+        let (mut jt, mut je) = (zeros(), zeros());
+        let (mut m11, mut m12, mut m21, mut m22) = (zeros(), zeros(), zeros(), zeros());
+        let (mut k22, mut k22t) = (zeros(), zeros());
+        let (mut g1, mut g2) = (zeros(), zeros());
+        let (mut h1, mut h2) = (zeros(), zeros());
+        let (mut u1, mut u2) = (zeros(), zeros());
+        let (mut u, mut vg) = (zeros(), zeros());
+        let mut bodies = zeros();
+        let mut pinv = zeros();
+        let mut r = zeros();
+        let (mut k1, mut k2) = (zeros(), zeros());
+        let (mut gg, mut hh) = (zeros(), zeros());
+        let mut eb = zeros();
+        let mut ct = (
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+            zeros(),
+        );
+
+        measure::<NR, NF>(c, "tip_position", |x| {
+            gm::tip_position(&x.theta, &x.e, &mut p);
+            black_box(&mut p);
+            true
+        });
+        measure::<NR, NF>(c, "jacobians", |x| {
+            gm::jacobians(&x.theta, &x.e, &mut jt, &mut je);
+            black_box((&mut jt, &mut je));
+            true
+        });
+        measure::<NR, NF>(c, "mass_matrix", |x| {
+            gm::mass_matrix(&x.theta, &x.e, &mut m11, &mut m12, &mut m21, &mut m22);
+            black_box((&mut m11, &mut m12, &mut m21, &mut m22));
+            true
+        });
+        measure::<NR, NF>(c, "stiffness", |x| {
+            gm::stiffness(&x.theta, &x.e, &mut k22, &mut k22t);
+            black_box((&mut k22, &mut k22t));
+            true
+        });
+        measure::<NR, NF>(c, "gravity", |x| {
+            gm::gravity(&x.theta, &x.e, &mut g1, &mut g2);
+            black_box((&mut g1, &mut g2));
+            true
+        });
+        measure::<NR, NF>(c, "coriolis", |x| {
+            gm::coriolis(&x.theta, &x.e, &x.theta_dot, &x.e_dot, &mut h1, &mut h2);
+            black_box((&mut h1, &mut h2));
+            true
+        });
+        measure::<NR, NF>(c, "elastic_force", |x| {
+            gm::elastic_force(&x.theta, &x.e, &mut u1, &mut u2);
+            black_box((&mut u1, &mut u2));
+            true
+        });
+        measure::<NR, NF>(c, "potential", |x| {
+            gm::potential(&x.theta, &x.e, &mut u, &mut vg);
+            black_box((&mut u, &mut vg));
+            true
+        });
+        measure::<NR, NF>(c, "body_positions", |x| {
+            gm::body_positions(&x.theta, &x.e, &mut bodies);
+            black_box(&mut bodies);
+            true
+        });
+        let fallible = [
+            (
+                "m21_pinv",
+                measure::<NR, NF>(c, "m21_pinv", |x| {
+                    black_box(gm::m21_pinv(&x.theta, &mut pinv)).is_ok()
+                }),
+            ),
+            (
+                "r_matrix",
+                measure::<NR, NF>(c, "r_matrix", |x| {
+                    black_box(gm::r_matrix(&x.theta, &mut r)).is_ok()
+                }),
+            ),
+            (
+                "fast_subsystem",
+                measure::<NR, NF>(c, "fast_subsystem", |x| {
+                    black_box(gm::fast_subsystem(&x.theta, &mut gg, &mut hh)).is_ok()
+                }),
+            ),
+            (
+                "fast_subsystem_paper",
+                measure::<NR, NF>(c, "fast_subsystem_paper", |x| {
+                    black_box(gm::fast_subsystem_paper(&x.theta, &mut gg, &mut hh)).is_ok()
+                }),
+            ),
+            (
+                "e_bar_gravity",
+                measure::<NR, NF>(c, "e_bar_gravity", |x| {
+                    black_box(gm::e_bar_gravity(&x.theta, &mut eb)).is_ok()
+                }),
+            ),
+            (
+                "control_terms",
+                measure::<NR, NF>(c, "control_terms", |x| {
+                    let o = &mut ct;
+                    let r = gm::control_terms(
+                        &x.theta,
+                        &x.e,
+                        &x.theta_dot,
+                        &mut o.0,
+                        &mut o.1,
+                        &mut o.2,
+                        &mut o.3,
+                        &mut o.4,
+                        &mut o.5,
+                        &mut o.6,
+                        &mut o.7,
+                        &mut o.8,
+                        &mut o.9,
+                        &mut o.10,
+                        &mut o.11,
+                    );
+                    black_box(&mut *o);
+                    black_box(r).is_ok()
+                }),
+            ),
+        ];
+        measure::<NR, NF>(c, "gains", |x| {
+            gm::gains(&x.theta, &mut k1, &mut k2);
+            black_box((&mut k1, &mut k2));
+            true
+        });
+        measure::<NR, NF>(c, "gains_paper", |x| {
+            gm::gains_paper(&x.theta, &mut k1, &mut k2);
+            black_box((&mut k1, &mut k2));
+            true
+        });
+        // The Ok path of each fallible function was taken, and the Err path of at least one
+        // (a function whose pivots are constant has no run-time guard and never fails).
+        for (name, ok) in fallible {
+            assert!(ok > 0, "{name}: no call of {CALLS} succeeded");
+        }
+        let failing = fallible.iter().filter(|(_, ok)| *ok < CALLS).count();
+        assert!(
+            failing >= 1,
+            "no fallible function took its Err path: {fallible:?}"
+        );
+
+        // Every generated function is covered: OP_COUNTS lists them all.
+        let generated: BTreeSet<&str> = gm::OP_COUNTS.iter().map(|(n, _)| *n).collect();
+        assert_eq!(
+            called,
+            generated,
+            "the functions called here differ from the ones generated in {}",
+            stringify!($m)
+        );
+
+        // The same through the trait.
+        type Mo = gm::Model;
+        let mut t = BTreeSet::new();
+        let t = &mut t;
+        measure::<NR, NF>(t, "ArmModel::tip_position", |x| {
+            <Mo as ArmModel<NR, NF>>::tip_position(&x.theta, &x.e, &mut p);
+            black_box(&mut p);
+            true
+        });
+        measure::<NR, NF>(t, "ArmModel::jacobians", |x| {
+            <Mo as ArmModel<NR, NF>>::jacobians(&x.theta, &x.e, &mut jt, &mut je);
+            black_box((&mut jt, &mut je));
+            true
+        });
+        measure::<NR, NF>(t, "ArmModel::mass_matrix", |x| {
+            <Mo as ArmModel<NR, NF>>::mass_matrix(
+                &x.theta, &x.e, &mut m11, &mut m12, &mut m21, &mut m22,
+            );
+            black_box((&mut m11, &mut m12, &mut m21, &mut m22));
+            true
+        });
+        measure::<NR, NF>(t, "ArmModel::stiffness", |x| {
+            <Mo as ArmModel<NR, NF>>::stiffness(&x.theta, &x.e, &mut k22, &mut k22t);
+            black_box((&mut k22, &mut k22t));
+            true
+        });
+        measure::<NR, NF>(t, "ArmModel::gravity", |x| {
+            <Mo as ArmModel<NR, NF>>::gravity(&x.theta, &x.e, &mut g1, &mut g2);
+            black_box((&mut g1, &mut g2));
+            true
+        });
+        measure::<NR, NF>(t, "ArmModel::coriolis", |x| {
+            <Mo as ArmModel<NR, NF>>::coriolis(
+                &x.theta,
+                &x.e,
+                &x.theta_dot,
+                &x.e_dot,
+                &mut h1,
+                &mut h2,
+            );
+            black_box((&mut h1, &mut h2));
+            true
+        });
+        measure::<NR, NF>(t, "ArmModel::elastic_force", |x| {
+            <Mo as ArmModel<NR, NF>>::elastic_force(&x.theta, &x.e, &mut u1, &mut u2);
+            black_box((&mut u1, &mut u2));
+            true
+        });
+        measure::<NR, NF>(t, "ArmModel::potential", |x| {
+            black_box(<Mo as ArmModel<NR, NF>>::potential(&x.theta, &x.e));
+            true
+        });
+        measure::<NR, NF>(t, "ArmModel::m21_pinv", |x| {
+            black_box(<Mo as ArmModel<NR, NF>>::m21_pinv(&x.theta, &mut pinv)).is_ok()
+        });
+        measure::<NR, NF>(t, "ArmModel::r_matrix", |x| {
+            black_box(<Mo as ArmModel<NR, NF>>::r_matrix(&x.theta, &mut r)).is_ok()
+        });
+        measure::<NR, NF>(t, "ArmModel::gains", |x| {
+            <Mo as ArmModel<NR, NF>>::gains(&x.theta, &mut k1, &mut k2);
+            black_box((&mut k1, &mut k2));
+            true
+        });
+        measure::<NR, NF>(t, "ArmModel::gains_paper", |x| {
+            <Mo as ArmModel<NR, NF>>::gains_paper(&x.theta, &mut k1, &mut k2);
+            black_box((&mut k1, &mut k2));
+            true
+        });
+        measure::<NR, NF>(t, "ArmModel::e_bar_gravity", |x| {
+            black_box(<Mo as ArmModel<NR, NF>>::e_bar_gravity(&x.theta, &mut eb)).is_ok()
+        });
+        let mut terms = runtime::ControlTerms::<NR, NF>::default();
+        measure::<NR, NF>(t, "ArmModel::control_terms", |x| {
+            let r =
+                <Mo as ArmModel<NR, NF>>::control_terms(&x.theta, &x.e, &x.theta_dot, &mut terms);
+            black_box(&mut terms);
+            black_box(r).is_ok()
+        });
+        assert_eq!(t.len(), 14);
+    }};
+}
+
+#[test]
+fn flebot2_functions_do_not_allocate() {
+    exercise!(flebot2);
+}
+
+#[test]
+fn planar2_functions_do_not_allocate() {
+    exercise!(planar2);
+}
+
+// The counter really counts: without these, a broken allocator hook would make the tests above
+// pass vacuously.
+
+#[test]
+fn counter_sees_alloc_and_realloc() {
+    let ((), n) = count_allocs(|| {
+        let mut v: Vec<u64> = black_box(Vec::with_capacity(1));
+        for i in 0..64 {
+            v.push(black_box(i));
+        }
+        black_box(&v);
+    });
+    // One alloc, then at least one realloc as the vector grows.
+    assert!(n >= 2, "counted {n} allocations, expected at least 2");
+
+    let ((), n) = count_allocs(|| {
+        black_box(vec![0u8; 1024]); // alloc_zeroed
+    });
+    assert!(n >= 1, "counted {n} allocations of a zeroed Vec");
+
+    // Allocations outside a measured region are not counted against it.
+    let ((), n) = count_allocs(|| {
+        black_box(1 + 1);
+    });
+    assert_eq!(n, 0);
+}
+
+#[test]
+#[should_panic(expected = "allocated")]
+fn an_allocating_call_fails_the_check() {
+    let theta = SVector::<f64, 3>::new(0.1, 0.2, 0.3);
+    let e = SVector::<f64, 4>::zeros();
+    let mut p = SVector::<f64, 3>::zeros();
+    assert_no_alloc("tip_position + Vec", || {
+        for _ in 0..CALLS {
+            runtime::flebot2::tip_position(black_box(&theta), black_box(&e), &mut p);
+            black_box(vec![p[0]; 3]);
+        }
+    });
+}
