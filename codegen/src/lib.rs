@@ -17,6 +17,7 @@ pub mod interp;
 pub mod ir;
 pub mod linalg;
 pub mod lower;
+pub mod printed;
 
 use std::collections::BTreeMap;
 use std::path::Path;
