@@ -339,114 +339,116 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         name: name.to_string(),
         mat,
     };
-    let f = |name: &str, doc: &str, inputs: &[Input], outputs: Vec<Output>, guards: Vec<Guard>| {
+    // `guards` is Some for a function that factorises a matrix (it returns Result, even when
+    // every pivot folded to a positive constant for this spec), None otherwise.
+    let f = |name: &str,
+             doc: &str,
+             inputs: &[Input],
+             outputs: Vec<Output>,
+             guards: Option<Vec<Guard>>| {
         Function {
             name: name.into(),
             doc: doc.into(),
             inputs: inputs.to_vec(),
             outputs,
-            fallible: name == "m21_pinv"
-                || name.starts_with("r_matrix")
-                || name.starts_with("fast_subsystem")
-                || name == "e_bar_gravity"
-                || name == "control_terms",
-            guards,
+            fallible: guards.is_some(),
+            guards: guards.unwrap_or_default(),
         }
     };
     let functions = vec![
-        f("tip_position", "Tip position p = f(theta, e), eq (1).", &te, vec![out("p", Mat::col(tip.clone()))], vec![]),
+        f("tip_position", "Tip position p = f(theta, e), eq (1).", &te, vec![out("p", Mat::col(tip.clone()))], None),
         f(
             "jacobians",
             "Rigid and flexible Jacobians J_theta = dp/dtheta and J_e = dp/de, eq (3)-(4).",
             &te,
             vec![out("J_theta", j_theta), out("J_e", j_e)],
-            vec![],
+            None,
         ),
         f(
             "mass_matrix",
             "Blocks of the mass matrix M(q) = sum m J_b^T J_b + diag(I_m, 0), eq (7)-(8).",
             &te,
             vec![out("M11", m11), out("M12", m12), out("M21", m21), out("M22", m22)],
-            vec![],
+            None,
         ),
         f(
             "stiffness",
             "Stiffness K22 = d2U/de2 and the scaled K22~ = K22 / k, eq (8), (14)-(16).",
             &te,
             vec![out("K22", k22), out("K22_tilde", k22_tilde)],
-            vec![],
+            None,
         ),
-        f("gravity", "Gravity terms g1, g2 = dV_g/dq, eq (7)-(8).", &te, vec![out("g1", g1), out("g2", g2)], vec![]),
+        f("gravity", "Gravity terms g1, g2 = dV_g/dq, eq (7)-(8).", &te, vec![out("g1", g1), out("g2", g2)], None),
         f(
             "coriolis",
             "Coriolis and centrifugal terms h = Mdot qdot - d(1/2 qdot^T M qdot)/dq, eq (7)-(8).",
             &[Input::Theta, Input::E, Input::ThetaDot, Input::EDot],
             vec![out("h1", h1), out("h2", h2)],
-            vec![],
+            None,
         ),
         f(
             "elastic_force",
             "Elastic generalised forces dU/dtheta and dU/de (K22 e for a quadratic energy).",
             &te,
             vec![out("u1", u1), out("u2", u2)],
-            vec![],
+            None,
         ),
         f(
             "potential",
             "Elastic energy U and gravitational potential V_g (for energy checks).",
             &te,
             vec![out("U", Mat::col(vec![u])), out("V_g", Mat::col(vec![v_grav]))],
-            vec![],
+            None,
         ),
         f(
             "body_positions",
             "Positions of the lumped bodies, one column per body, in spec order.",
             &te,
             vec![out("r", Mat::new(spec.bodies.len(), m, body_pos).transpose())],
-            vec![],
+            None,
         ),
         f(
             "m21_pinv",
             "Pseudo-inverse M21+ of M21(theta, 0), eq (48), by an LDLᵀ solve of the normal equations.",
             &th,
             vec![out("M21_pinv", m21_pinv)],
-            pinv_guards.clone(),
+            Some(pinv_guards.clone()),
         ),
-        f("r_matrix", "R = M21+ M22 at (theta, 0), eq (56).", &th, vec![out("R", r_mat)], pinv_guards),
+        f("r_matrix", "R = M21+ M22 at (theta, 0), eq (56).", &th, vec![out("R", r_mat)], Some(pinv_guards)),
         f(
             "gains",
             "Pole-assignment gains K1, K2 of eq (46) at (theta, 0) in physical time (K22, not K22~), with the spec's Ts and poles folded in.",
             &th,
             vec![out("K1", gain_k1), out("K2", gain_k2.clone())],
-            vec![],
+            None,
         ),
         f(
             "gains_paper",
             "Pole-assignment gains K1, K2 of eq (46) as printed (with K22~ = K22/k), at (theta, 0).",
             &th,
             vec![out("K1", gain_k1_paper), out("K2", gain_k2)],
-            vec![],
+            None,
         ),
         f(
             "fast_subsystem",
             "Discrete fast subsystem G, H of eq (34)-(35) at (theta, 0), physical time (K22).",
             &th,
             vec![out("G", gm), out("H", hm)],
-            fast_guards,
+            Some(fast_guards),
         ),
         f(
             "fast_subsystem_paper",
             "Discrete fast subsystem G, H of eq (34)-(35) as printed (K22~), at (theta, 0).",
             &th,
             vec![out("G", gm_p), out("H", hm_p)],
-            fast_guards_p,
+            Some(fast_guards_p),
         ),
         f(
             "e_bar_gravity",
             "Quasi-static deflection under gravity alone: e_bar = -K22^-1 g2 at (theta, 0), eq (18) without motion terms.",
             &th,
             vec![out("e_bar", e_bar)],
-            eb_guards,
+            Some(eb_guards),
         ),
         f(
             "control_terms",
@@ -466,7 +468,7 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
                 out("h2_0", h2_slow),
                 out("Jdot_theta_dot", jdot_td),
             ],
-            control_guards,
+            Some(control_guards),
         ),
     ];
     Ok(Model {
