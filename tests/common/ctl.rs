@@ -1,0 +1,637 @@
+//! Helpers of the controller tests (`tests/controller_tick.rs`): a reference implementation of one
+//! controller tick written directly from eq (13), (18), (46)-(48) on nalgebra `DMatrix`es,
+//! with every model quantity from the interpreter's NON-fused programs (`tip_position`,
+//! `jacobians`, `mass_matrix`, `stiffness`, `gravity`, `coriolis`, never `control_terms`),
+//! `J̇_θ θ̇` by dual numbers, `J_θ⁻¹` by `try_inverse`, `M21⁺` by SVD; strategies of inputs;
+//! conversions to the runtime's fixed-size types; and a recorder of the worst errors.
+//!
+//! Shares no code with `runtime::controller` and no generated function.
+#![allow(dead_code)]
+
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::sync::OnceLock;
+
+use codegen::interp::var_values;
+use codegen::{Interpreter, Model};
+use model_spec::Spec;
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+use num_dual::Dual64;
+use proptest::prelude::*;
+use proptest::test_runner::{Config, TestCaseError, TestError, TestRunner};
+use runtime::controller::{
+    Ebar, GainLaw, Measurement, Reference, Settings, SingularityPolicy, State,
+};
+
+/// Cases per property (the brief asks for at least 256).
+pub const CASES: u32 = 256;
+
+// ---------------------------------------------------------------------------------------------
+// The model through the interpreter
+// ---------------------------------------------------------------------------------------------
+
+/// A spec, its derived model and the interpreter of its programs, plus the constants the
+/// control law reads, lowered from the spec itself (not from the generated module).
+pub struct Arm {
+    pub spec: Spec,
+    pub model: Model,
+    pub interp: Interpreter,
+    pub n_r: usize,
+    pub n_f: usize,
+    /// Ω of eq (11), lowered from `[actuators] omega`.
+    pub omega: DVector<f64>,
+    /// The scale factor k of eq (14).
+    pub k: f64,
+}
+
+pub fn flebot2() -> &'static Arm {
+    static A: OnceLock<Arm> = OnceLock::new();
+    A.get_or_init(|| Arm::new(model_spec::flebot2()))
+}
+
+pub fn planar2() -> &'static Arm {
+    static A: OnceLock<Arm> = OnceLock::new();
+    A.get_or_init(|| Arm::new(model_spec::planar2()))
+}
+
+/// Outputs of one program by name, as matrices.
+pub type Outs = BTreeMap<String, DMatrix<f64>>;
+
+impl Arm {
+    fn new(spec: Spec) -> Arm {
+        let model = codegen::derive(&spec, &Default::default()).expect("spec derives");
+        let interp = Interpreter::new(&model);
+        let omega = {
+            let mut g = codegen::Graph::new();
+            let coords = codegen::lower::Coords::declare(&mut g, &spec);
+            let mut env = codegen::lower::base_env(&mut g, &spec, &coords, &Default::default());
+            env.bind_all(&mut g, &spec.definitions);
+            let a = spec.actuators.as_ref().expect("the spec has actuators");
+            DVector::from_iterator(
+                a.omega.len(),
+                a.omega.iter().map(|e| {
+                    let id = env.lower(&mut g, e).expect("omega lowers");
+                    g.as_const(id).expect("omega is a constant")
+                }),
+            )
+        };
+        let k = model.graph.as_const(model.k).expect("k is a constant");
+        Arm {
+            n_r: model.n_r,
+            n_f: model.n_f,
+            spec,
+            model,
+            interp,
+            omega,
+            k,
+        }
+    }
+
+    /// Evaluate a program (on f64) at (θ, e, θ̇, ė).
+    pub fn eval(
+        &self,
+        prog: &str,
+        theta: &[f64],
+        e: &[f64],
+        theta_dot: &[f64],
+        e_dot: &[f64],
+    ) -> Result<Outs, String> {
+        let vars = var_values(&self.model, theta, e, theta_dot, e_dot, &|_| None);
+        let p = self
+            .interp
+            .program(prog)
+            .unwrap_or_else(|| panic!("no program {prog}"));
+        p.eval::<f64>(&vars).map_err(|e| e.to_string()).map(|vals| {
+            vals.into_iter()
+                .map(|v| (v.name, DMatrix::from_row_slice(v.rows, v.cols, &v.data)))
+                .collect()
+        })
+    }
+
+    /// A program at (θ, e) with zero rates (panics if a pivot fails).
+    pub fn at(&self, prog: &str, theta: &[f64], e: &[f64]) -> Outs {
+        let zr = vec![0.0; self.n_r];
+        let zf = vec![0.0; self.n_f];
+        self.eval(prog, theta, e, &zr, &zf)
+            .unwrap_or_else(|err| panic!("{prog} at {theta:?}, {e:?}: {err}"))
+    }
+
+    /// A program at (θ, 0).
+    pub fn at0(&self, prog: &str, theta: &[f64]) -> Outs {
+        self.at(prog, theta, &vec![0.0; self.n_f])
+    }
+
+    pub fn tip(&self, theta: &[f64], e: &[f64]) -> DVector<f64> {
+        self.at("tip_position", theta, e)["p"]
+            .column(0)
+            .into_owned()
+    }
+
+    pub fn j_theta(&self, theta: &[f64], e: &[f64]) -> DMatrix<f64> {
+        self.at("jacobians", theta, e)["J_theta"].clone()
+    }
+
+    /// `J̇_θ(θ, 0) θ̇`: the `jacobians` program on dual numbers θ + ε θ̇ (e = 0), times θ̇.
+    pub fn jdot_theta_dot(&self, theta: &[f64], theta_dot: &[f64]) -> DVector<f64> {
+        let th: Vec<Dual64> = theta
+            .iter()
+            .zip(theta_dot)
+            .map(|(a, b)| Dual64::new(*a, *b))
+            .collect();
+        let c = |n: usize| vec![Dual64::from(0.0); n];
+        let vars = var_values(
+            &self.model,
+            &th,
+            &c(self.n_f),
+            &c(self.n_r),
+            &c(self.n_f),
+            &|_| None,
+        );
+        let outs = self
+            .interp
+            .program("jacobians")
+            .expect("jacobians")
+            .eval::<Dual64>(&vars)
+            .expect("jacobians has no pivots");
+        let jt = outs.iter().find(|v| v.name == "J_theta").expect("J_theta");
+        let jdot = DMatrix::from_row_slice(
+            jt.rows,
+            jt.cols,
+            &jt.data.iter().map(|d| d.eps).collect::<Vec<_>>(),
+        );
+        jdot * DVector::from_column_slice(theta_dot)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The reference tick
+// ---------------------------------------------------------------------------------------------
+
+/// The inputs of one tick and the prior integrator state, as plain vectors.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Inputs {
+    pub theta: Vec<f64>,
+    pub e: Vec<f64>,
+    pub theta_dot: Vec<f64>,
+    pub p_d: Vec<f64>,
+    pub p_d_dot: Vec<f64>,
+    pub p_d_ddot: Vec<f64>,
+    pub z: Vec<f64>,
+    pub chi1: Vec<f64>,
+}
+
+/// The settings the reference reads (plain numbers: no runtime type in the computation).
+#[derive(Clone, Debug)]
+pub struct RefSettings {
+    pub ts: f64,
+    /// [a, b]: the pair a ± b j, per deflection.
+    pub poles: Vec<[f64; 2]>,
+    pub kp: DMatrix<f64>,
+    pub ki: DMatrix<f64>,
+    /// ē of eq (18) (true) or gravity only (false).
+    pub eq18: bool,
+    /// K̃22 = K22/k in eq (46) (true) or K22 (false).
+    pub paper: bool,
+    pub vibration: bool,
+    pub voltage_limit: f64,
+    pub threshold: f64,
+    /// Damped least squares below the threshold (None: an error).
+    pub damping: Option<f64>,
+}
+
+impl RefSettings {
+    /// Read the numbers of validated runtime settings.
+    pub fn of<const NR: usize, const NF: usize>(s: &Settings<NR, NF>) -> RefSettings {
+        RefSettings {
+            ts: s.ts,
+            poles: s.poles.to_vec(),
+            kp: DMatrix::from_iterator(NR, NR, s.kp.iter().copied()),
+            ki: DMatrix::from_iterator(NR, NR, s.ki.iter().copied()),
+            eq18: s.ebar == Ebar::Eq18,
+            paper: s.gains == GainLaw::Paper,
+            vibration: s.vibration,
+            voltage_limit: s.voltage_limit,
+            threshold: s.singularity_threshold,
+            damping: match s.singularity {
+                SingularityPolicy::Error => None,
+                SingularityPolicy::DampedLeastSquares { damping } => Some(damping),
+            },
+        }
+    }
+}
+
+/// What the reference computes for one tick.
+#[derive(Clone, Debug)]
+pub struct RefTick {
+    pub p: DVector<f64>,
+    /// σ̂ = 1/‖J_θ⁻¹‖_F (0 when J_θ has no inverse).
+    pub sigma: f64,
+    pub damped: bool,
+    pub u: DVector<f64>,
+    pub v_refg: DVector<f64>,
+    pub v_reff: DVector<f64>,
+    pub v_ref: DVector<f64>,
+    pub saturated: bool,
+    /// The smallest singular value of J_θ, by SVD.
+    pub sigma_min: f64,
+    /// Sizes of the terms v_reff and ē are made of (componentwise bounds, ∞-norm):
+    /// `|Ω| |M21⁺| (|K1| |χ1| + |K2| (|e| + |ē|))` and `|K22⁻¹| (|g2| + |M21| |θ̈̄| + |h2|)`.
+    /// A relative error against them is immune to cancellation among the terms.
+    pub v_reff_terms: f64,
+    pub e_bar_terms: f64,
+    pub e_bar: DVector<f64>,
+    pub chi2: DVector<f64>,
+    pub k1: DMatrix<f64>,
+    pub k2: DMatrix<f64>,
+    /// The integrator state after the tick.
+    pub z: DVector<f64>,
+    pub chi1: DVector<f64>,
+}
+
+#[derive(Clone, Debug)]
+pub enum RefOutcome {
+    Ok(Box<RefTick>),
+    NearSingular { sigma: f64 },
+}
+
+/// `Jᵀ (J Jᵀ + λ² I)⁻¹ y` by an LU solve.
+pub fn dls(j: &DMatrix<f64>, lambda: f64, y: &DVector<f64>) -> DVector<f64> {
+    let n = j.nrows();
+    let a = j * j.transpose() + DMatrix::<f64>::identity(n, n) * (lambda * lambda);
+    j.transpose() * a.lu().solve(y).expect("J Jᵀ + λ² I is invertible")
+}
+
+/// M21⁺ by SVD.
+pub fn pinv(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let smax = m.singular_values().max();
+    m.clone()
+        .pseudo_inverse(1e-13 * smax)
+        .expect("SVD pseudo-inverse")
+}
+
+/// K1, K2 of eq (46): `K1 = [I − (Λ1+Λ2) + Λ1Λ2] M22 Ts⁻² − K22` (or `− K22/k`),
+/// `K2 = [2I − (Λ1+Λ2)] M22 Ts⁻¹`, with `Λ1,2 = diag(a_i ± j b_i)`.
+pub fn gains_eq46(
+    m22: &DMatrix<f64>,
+    stiff: &DMatrix<f64>,
+    poles: &[[f64; 2]],
+    ts: f64,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = m22.nrows();
+    let sum = DMatrix::from_diagonal(&DVector::from_iterator(n, poles.iter().map(|p| 2.0 * p[0])));
+    let prod = DMatrix::from_diagonal(&DVector::from_iterator(
+        n,
+        poles.iter().map(|p| p[0] * p[0] + p[1] * p[1]),
+    ));
+    let eye = DMatrix::<f64>::identity(n, n);
+    let k1 = (&eye - &sum + &prod) * m22 / (ts * ts) - stiff;
+    let k2 = (&eye * 2.0 - &sum) * m22 / ts;
+    (k1, k2)
+}
+
+impl Arm {
+    /// One tick of the composite controller, written from the paper.
+    pub fn reference_tick(&self, s: &RefSettings, x: &Inputs) -> RefOutcome {
+        let (nr, nf) = (self.n_r, self.n_f);
+        let zf = vec![0.0; nf];
+        let v = |a: &[f64]| DVector::from_column_slice(a);
+        let th = &x.theta;
+
+        // Model quantities: p and J_θ at (θ, e); the fast-subsystem terms at e = 0, ė = 0.
+        let p = self.tip(th, &x.e);
+        let j = self.j_theta(th, &x.e);
+        let mass = self.at0("mass_matrix", th);
+        let (m21, m22) = (mass["M21"].clone(), mass["M22"].clone());
+        let k22 = self.at0("stiffness", th)["K22"].clone();
+        let g2 = self.at0("gravity", th)["g2"].column(0).into_owned();
+        let h2 = self
+            .eval("coriolis", th, &zf, &x.theta_dot, &zf)
+            .expect("coriolis")["h2"]
+            .column(0)
+            .into_owned();
+        let jdot_td = self.jdot_theta_dot(th, &x.theta_dot);
+
+        // Gross motion, eq (13).
+        let err = v(&x.p_d) - &p;
+        let z = v(&x.z);
+        let u = v(&x.p_d_dot) + &s.kp * &err + &s.ki * &z;
+        let jinv = j.clone().try_inverse();
+        let sigma = match &jinv {
+            Some(ji) => {
+                let n = ji.norm();
+                if n.is_finite() && n > 0.0 {
+                    1.0 / n
+                } else {
+                    0.0
+                }
+            }
+            None => 0.0,
+        };
+        let regular = jinv.is_some() && sigma >= s.threshold;
+        if !regular && s.damping.is_none() {
+            return RefOutcome::NearSingular { sigma };
+        }
+        let omega = DMatrix::from_diagonal(&self.omega);
+        let qd_cmd = if regular {
+            jinv.as_ref().expect("regular") * &u
+        } else {
+            dls(&j, s.damping.expect("damped"), &u)
+        };
+        let v_refg = &omega * qd_cmd;
+
+        // Vibration, eq (18), (46)-(48).
+        let stiff = if s.paper { &k22 / self.k } else { k22.clone() };
+        let (k1, k2) = gains_eq46(&m22, &stiff, &s.poles, s.ts);
+        let (mut v_reff, mut e_bar, mut chi2) =
+            (DVector::zeros(nr), DVector::zeros(nf), DVector::zeros(nf));
+        let (mut v_reff_terms, mut e_bar_terms) = (0.0, 0.0);
+        let chi1 = v(&x.chi1);
+        let mut chi1_next = chi1.clone();
+        if s.vibration {
+            let mut load = g2.clone();
+            let mut load_terms = g2.abs();
+            if s.eq18 {
+                let y = v(&x.p_d_ddot) - &jdot_td;
+                let qdd = if regular {
+                    j.clone().lu().solve(&y).expect("J_theta is regular")
+                } else {
+                    dls(&j, s.damping.expect("damped"), &y)
+                };
+                load_terms += m21.abs() * qdd.abs() + h2.abs();
+                load += &m21 * qdd + &h2;
+            }
+            e_bar = -k22.clone().lu().solve(&load).expect("K22 is regular");
+            let k22_inv = k22.clone().try_inverse().expect("K22 is regular");
+            e_bar_terms = (k22_inv.abs() * load_terms).amax();
+            chi2 = v(&x.e) - &e_bar;
+            let m21_pinv = pinv(&m21);
+            v_reff = &omega * &m21_pinv * (&k1 * &chi1 + &k2 * &chi2);
+            let chi2_terms = v(&x.e).abs() + e_bar.abs();
+            v_reff_terms =
+                (omega.abs() * m21_pinv.abs() * (k1.abs() * chi1.abs() + k2.abs() * chi2_terms))
+                    .amax();
+            chi1_next = &chi1 + &chi2 * s.ts;
+        }
+
+        let mut v_ref = &v_refg + &v_reff;
+        let mut saturated = false;
+        for c in v_ref.iter_mut() {
+            if c.abs() > s.voltage_limit {
+                *c = s.voltage_limit.copysign(*c);
+                saturated = true;
+            }
+        }
+        let (z_next, chi1_next) = if saturated {
+            (z, chi1)
+        } else {
+            (&z + &err * s.ts, chi1_next)
+        };
+        RefOutcome::Ok(Box::new(RefTick {
+            p,
+            sigma,
+            damped: !regular,
+            u,
+            v_refg,
+            v_reff,
+            v_ref,
+            saturated,
+            sigma_min: j.singular_values().min(),
+            v_reff_terms,
+            e_bar_terms,
+            e_bar,
+            chi2,
+            k1,
+            k2,
+            z: z_next,
+            chi1: chi1_next,
+        }))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Inputs: strategies and conversions
+// ---------------------------------------------------------------------------------------------
+
+/// A box of states and references.
+#[derive(Clone, Debug)]
+pub struct Region {
+    pub theta: Vec<(f64, f64)>,
+    pub e_max: f64,
+    pub theta_dot_max: f64,
+    /// |p_d − p|_∞ bound (so that |p_d − p| ≤ 5 cm).
+    pub dp_max: f64,
+    pub p_dot_max: f64,
+    pub p_ddot_max: f64,
+    pub z_max: f64,
+    pub chi1_max: f64,
+}
+
+/// The brief's FLEBOT II working region: θ1 ∈ [-1, 1], θ2 ∈ [0.5, 1.3], θ3 ∈ [-1.8, -0.5],
+/// |e| ≤ 0.02, |θ̇| ≤ 2, p_d within 5 cm of p.
+pub fn flebot2_region() -> Region {
+    Region {
+        theta: vec![(-1.0, 1.0), (0.5, 1.3), (-1.8, -0.5)],
+        e_max: 0.02,
+        theta_dot_max: 2.0,
+        dp_max: 0.05 / 3f64.sqrt(),
+        p_dot_max: 0.5,
+        p_ddot_max: 2.0,
+        z_max: 0.05,
+        chi1_max: 0.01,
+    }
+}
+
+/// planar2: the elbow q2 away from 0 and π (det J_θ = L1 L2 sin q2).
+pub fn planar2_region() -> Region {
+    Region {
+        theta: vec![(-1.0, 1.0), (0.5, 2.6)],
+        dp_max: 0.05 / 2f64.sqrt(),
+        ..flebot2_region()
+    }
+}
+
+fn sym(m: f64, n: usize) -> proptest::collection::VecStrategy<std::ops::RangeInclusive<f64>> {
+    proptest::collection::vec(-m..=m, n)
+}
+
+/// Random inputs of a region: p_d = p(θ, e) + a random offset.
+pub fn inputs(arm: &'static Arm, r: &Region) -> impl Strategy<Value = Inputs> {
+    let (nr, nf) = (arm.n_r, arm.n_f);
+    let theta: Vec<_> = r.theta.iter().map(|&(a, b)| a..=b).collect();
+    (
+        theta,
+        sym(r.e_max, nf),
+        sym(r.theta_dot_max, nr),
+        sym(r.dp_max, nr),
+        sym(r.p_dot_max, nr),
+        sym(r.p_ddot_max, nr),
+        sym(r.z_max, nr),
+        sym(r.chi1_max, nf),
+    )
+        .prop_map(
+            move |(theta, e, theta_dot, dp, p_d_dot, p_d_ddot, z, chi1)| {
+                let p = arm.tip(&theta, &e);
+                let p_d = p.iter().zip(&dp).map(|(a, b)| a + b).collect();
+                Inputs {
+                    theta,
+                    e,
+                    theta_dot,
+                    p_d,
+                    p_d_dot,
+                    p_d_ddot,
+                    z,
+                    chi1,
+                }
+            },
+        )
+}
+
+pub fn sv<const N: usize>(x: &[f64]) -> SVector<f64, N> {
+    SVector::<f64, N>::from_column_slice(x)
+}
+
+pub fn to_d<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64> {
+    DMatrix::from_iterator(R, C, m.iter().copied())
+}
+
+pub fn to_dv<const N: usize>(m: &SVector<f64, N>) -> DVector<f64> {
+    DVector::from_iterator(N, m.iter().copied())
+}
+
+impl Inputs {
+    pub fn measurement<const NR: usize, const NF: usize>(&self) -> Measurement<NR, NF> {
+        Measurement {
+            theta: sv(&self.theta),
+            e: sv(&self.e),
+            theta_dot: sv(&self.theta_dot),
+        }
+    }
+    pub fn reference<const NR: usize>(&self) -> Reference<NR> {
+        Reference {
+            p: sv(&self.p_d),
+            p_dot: sv(&self.p_d_dot),
+            p_ddot: sv(&self.p_d_ddot),
+        }
+    }
+    pub fn state<const NR: usize, const NF: usize>(&self) -> State<NR, NF> {
+        State {
+            z: sv(&self.z),
+            chi1: sv(&self.chi1),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Errors and the runner
+// ---------------------------------------------------------------------------------------------
+
+/// max|a − b| / scale (0 when a == b exactly; infinite when a is not finite).
+pub fn err_over(a: &DMatrix<f64>, b: &DMatrix<f64>, scale: f64) -> f64 {
+    assert_eq!(a.shape(), b.shape(), "shapes differ");
+    if a.iter().any(|x| !x.is_finite()) {
+        return f64::INFINITY;
+    }
+    let d = a
+        .iter()
+        .zip(b.iter())
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    if d == 0.0 {
+        0.0
+    } else {
+        d / scale
+    }
+}
+
+/// The largest absolute entry.
+pub fn inf_norm(m: &DMatrix<f64>) -> f64 {
+    m.iter().fold(0.0f64, |a, x| a.max(x.abs()))
+}
+
+/// Records the worst value of each named check over a property's cases.
+#[derive(Default)]
+pub struct Worst(RefCell<BTreeMap<String, f64>>);
+
+impl Worst {
+    pub fn record(&self, what: &str, err: f64) {
+        let mut m = self.0.borrow_mut();
+        let e = m.entry(what.to_string()).or_insert(0.0);
+        if err > *e || err.is_nan() {
+            *e = err;
+        }
+    }
+
+    /// |a − b|_∞ ≤ tol · scale; records the error.
+    pub fn close_scaled(
+        &self,
+        what: &str,
+        a: &DMatrix<f64>,
+        b: &DMatrix<f64>,
+        scale: f64,
+        tol: f64,
+    ) -> Result<(), TestCaseError> {
+        if a.shape() != b.shape() {
+            return Err(TestCaseError::fail(format!(
+                "{what}: shapes {:?} and {:?} differ",
+                a.shape(),
+                b.shape()
+            )));
+        }
+        let err = err_over(a, b, scale);
+        self.record(what, err);
+        if !(err <= tol) {
+            return Err(TestCaseError::fail(format!(
+                "{what}: relative error {err:e} > {tol:e} (scale {scale:e})\n got {a}\n want {b}"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Relative to the reference's own size: |a − b|_∞ ≤ tol · |b|_∞.
+    pub fn close(
+        &self,
+        what: &str,
+        a: &DMatrix<f64>,
+        b: &DMatrix<f64>,
+        tol: f64,
+    ) -> Result<(), TestCaseError> {
+        self.close_scaled(what, a, b, inf_norm(b), tol)
+    }
+
+    pub fn get(&self, what: &str) -> Option<f64> {
+        self.0.borrow().get(what).copied()
+    }
+
+    pub fn print(&self, test: &str) {
+        for (k, v) in self.0.borrow().iter() {
+            println!("[{test}] worst {k}: {v:.3e}");
+        }
+    }
+}
+
+/// Run a property over `CASES` cases, print the worst values, panic with the minimal failing
+/// input when it fails.
+pub fn check<S: Strategy>(
+    test: &str,
+    strategy: S,
+    body: impl Fn(&Worst, S::Value) -> Result<(), TestCaseError>,
+) -> Worst
+where
+    S::Value: std::fmt::Debug,
+{
+    let config = Config {
+        cases: CASES,
+        failure_persistence: None,
+        ..Config::with_cases(CASES)
+    };
+    let mut runner = TestRunner::new(config);
+    let worst = Worst::default();
+    let result = runner.run(&strategy, |v| body(&worst, v));
+    worst.print(test);
+    match result {
+        Ok(()) => worst,
+        Err(TestError::Fail(why, input)) => {
+            panic!("{test} failed: {why}\nminimal failing input: {input:#?}")
+        }
+        Err(TestError::Abort(why)) => panic!("{test} aborted: {why}"),
+    }
+}
