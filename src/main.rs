@@ -50,6 +50,131 @@ enum Cmd {
     },
     /// Validate a spec; exits non-zero with file:line:column diagnostics on errors.
     Check { file: PathBuf },
+    /// Audit the paper's printed model (the spec's [printed] transcription) against the
+    /// first-principles derivation, with dimensional analysis.
+    Audit {
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Simulate the paper's trials 1 and 2 in closed loop (controller + plant) and print the
+    /// figures of merit beside the paper's.
+    Simulate(SimulateArgs),
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// Duration T of the motion, s.
+    #[arg(long = "T", default_value_t = 4.0)]
+    t_motion: f64,
+    /// Hold of p_d(T) after T, s.
+    #[arg(long, default_value_t = 1.5)]
+    hold: f64,
+    /// The PI law of eq (13) alone (no vibration law).
+    #[arg(long)]
+    no_vibration: bool,
+    /// Quasi-static deflection: eq18 (gravity, h2 and the desired path's acceleration), gravity
+    /// (gravity only), or eq18-commanded (eq 18 with the slow acceleration the gross-motion law
+    /// commands).
+    #[arg(long, value_enum, default_value_t = EbarArg::Eq18)]
+    ebar: EbarArg,
+    /// Gain law of eq (46): physical (K22) or paper-literal (K22~ = K22/k).
+    #[arg(long, value_enum, default_value_t = GainsArg::Physical)]
+    gains: GainsArg,
+    /// Payload of the simulated arm, kg (0.3, 0.45 or 0.6; the controller's model has 0.3).
+    #[arg(long = "plant-payload", default_value_t = 0.3)]
+    plant_payload: f64,
+    /// Sensor noise at the default levels: encoders 3e-5 rad, strain gauges 2e-5 m,
+    /// tachometers 5e-3 rad/s (standard deviations).
+    #[arg(long)]
+    noise: bool,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Time constant of the strain gauges' first-order low-pass, ms (0: none).
+    #[arg(long = "gauge-filter-ms", default_value_t = 0.0)]
+    gauge_filter_ms: f64,
+    /// RK4 substeps of the plant per sampling period.
+    #[arg(long, default_value_t = runtime::plant::DEFAULT_SUBSTEPS)]
+    substeps: usize,
+    /// Start trial 1 with the controller's integrators at zero (default: holding the start).
+    #[arg(long)]
+    cold_start: bool,
+    /// Run the ablations too (PI only, gravity-only e_bar, paper gains, T = 4..1 s, payloads).
+    #[arg(long)]
+    suite: bool,
+    /// Print one JSON object {"trials": [...], "ablations": [...]}.
+    #[arg(long)]
+    json: bool,
+    /// Write per-trial CSV time series, SVG figures and index.html into this directory.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum EbarArg {
+    /// Eq (18) with the desired path's acceleration (default).
+    Eq18,
+    /// Gravity only.
+    Gravity,
+    /// Eq (18) with the slow acceleration the gross-motion law commands.
+    #[value(name = "eq18-commanded")]
+    Commanded,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum GainsArg {
+    Physical,
+    Paper,
+}
+
+fn simulate(a: SimulateArgs) -> Result<(), String> {
+    use flebot::simulate as sim;
+    let opts = sim::Options {
+        t_motion: a.t_motion,
+        hold: a.hold,
+        vibration: !a.no_vibration,
+        ebar: match a.ebar {
+            EbarArg::Eq18 | EbarArg::Commanded => runtime::controller::Ebar::Eq18,
+            EbarArg::Gravity => runtime::controller::Ebar::Gravity,
+        },
+        slow_acceleration: match a.ebar {
+            EbarArg::Commanded => runtime::controller::SlowAcceleration::Commanded,
+            _ => runtime::controller::SlowAcceleration::Desired,
+        },
+        gains: match a.gains {
+            GainsArg::Physical => runtime::controller::GainLaw::Physical,
+            GainsArg::Paper => runtime::controller::GainLaw::Paper,
+        },
+        plant_payload: a.plant_payload,
+        noise: a.noise.then_some(sim::DEFAULT_NOISE),
+        gauge_filter: a.gauge_filter_ms * 1e-3,
+        seed: a.seed,
+        substeps: a.substeps,
+        cold_start: a.cold_start,
+        record: a.out.is_some(),
+    };
+    opts.validate()?;
+    let trials = sim::run(&opts)?;
+    let ablations = if a.suite {
+        sim::suite(&opts)?
+    } else {
+        Vec::new()
+    };
+    if let Some(dir) = &a.out {
+        let files = sim::write_outputs(dir, &opts, &trials, &ablations)?;
+        eprintln!("wrote {} files to {}", files.len(), dir.display());
+    }
+    if a.json {
+        println!("{}", sim::report_json(&opts, &trials, &ablations));
+    } else {
+        print!("{}", sim::trials_table(&opts, &trials));
+        if !ablations.is_empty() {
+            println!();
+            print!("{}", sim::ablations_table(&ablations));
+        }
+    }
+    Ok(())
 }
 
 fn parse_list(flag: &str, s: Option<&str>, n: usize) -> Result<Vec<f64>, String> {
@@ -139,8 +264,11 @@ fn run(cli: Cli) -> Result<(), String> {
             }
             Ok(())
         }
+        Cmd::Simulate(a) => simulate(a),
+        Cmd::Audit { json } => flebot::audit::run(json),
         Cmd::Check { file } => match model_spec::load_file(&file) {
-            Ok(spec) => {
+            Ok(mut spec) => {
+                spec.warnings.extend(model_spec::units::check(&spec));
                 for w in &spec.warnings {
                     eprint!("{w}");
                 }

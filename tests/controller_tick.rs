@@ -27,7 +27,7 @@ use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use runtime::controller::{
     Command, ControlError, Controller, Ebar, GainLaw, Settings, SettingsBuilder, SettingsError,
-    Signal, SingularityPolicy, State, DEFAULT_SINGULARITY_THRESHOLD,
+    Signal, SingularityPolicy, SlowAcceleration, State, DEFAULT_SINGULARITY_THRESHOLD,
 };
 use runtime::{flebot2, planar2, ArmModel};
 
@@ -309,8 +309,12 @@ where
 
     let tally = Tally::default();
     let fixed = |b: SettingsBuilder<A, NR, NF>| b.build().expect("valid settings");
-    let variants: [(&str, Settings<NR, NF>); 4] = [
+    let variants: [(&str, Settings<NR, NF>); 5] = [
         ("default", fixed(SettingsBuilder::default())),
+        (
+            "commanded slow acceleration",
+            fixed(SettingsBuilder::default().slow_acceleration(SlowAcceleration::Commanded)),
+        ),
         (
             "gravity-only e_bar",
             fixed(SettingsBuilder::default().ebar(Ebar::Gravity)),
@@ -336,7 +340,7 @@ where
     });
     tally.print(name);
     assert!(
-        tally.ok.get() >= 4 * ctl::CASES as usize * 9 / 10,
+        tally.ok.get() >= 5 * ctl::CASES as usize * 9 / 10,
         "too few regular cases"
     );
     assert!(w.get("default v_reff").is_some());

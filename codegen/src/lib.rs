@@ -10,6 +10,7 @@
 //! It is not a general computer-algebra system: no simplification beyond folding, local
 //! rewrites and hash-consing, and no control flow in generated code except pivot guards.
 
+pub mod audit;
 pub mod derive;
 pub mod diff;
 pub mod emit;

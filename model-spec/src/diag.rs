@@ -60,6 +60,9 @@ pub enum ErrorKind {
     NotConstant,
     /// A controller setting out of its admissible range.
     BadSetting,
+    /// A dimensional inconsistency: a sum of unlike dimensions, a transcendental function of a
+    /// dimensioned argument, a unit that does not parse, or a slot of the wrong dimension.
+    Dimension,
 }
 
 impl ErrorKind {
@@ -81,6 +84,7 @@ impl ErrorKind {
             ErrorKind::NonFinite => "non-finite",
             ErrorKind::NotConstant => "not-constant",
             ErrorKind::BadSetting => "bad-setting",
+            ErrorKind::Dimension => "dimension",
         }
     }
 }

@@ -14,6 +14,7 @@
 pub mod diag;
 pub mod expr;
 mod load;
+pub mod units;
 
 pub use diag::{Diagnostic, ErrorKind, Severity, Source, Span, SpecError};
 pub use expr::{BinOp, Expr, ExprKind, Func};

@@ -869,7 +869,7 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
             diagnostics: warnings,
         });
     };
-    Ok(Spec {
+    let spec = Spec {
         source: source.clone(),
         name,
         title,
@@ -887,7 +887,16 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
         controller,
         printed,
         warnings,
-    })
+    };
+    // Dimensional analysis of the model (what the code is generated from): its errors fail the
+    // load. The printed transcription's dimensional findings are `units::check`'s warnings.
+    let dimension_errors = crate::units::check_model(&spec);
+    if !dimension_errors.is_empty() {
+        let mut diagnostics = spec.warnings;
+        diagnostics.extend(dimension_errors);
+        return Err(SpecError { diagnostics });
+    }
+    Ok(spec)
 }
 
 fn load_controller(

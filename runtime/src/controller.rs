@@ -8,9 +8,10 @@
 //!    function ([`ArmModel::control_terms`]).
 //! 2. Gross motion: `u = ṗ_d + K_P (p_d − p) + K_I z`, `V_refg = Ω J_θ⁻¹ u`, with
 //!    `z = ∫(p_d − p) dt`.
-//! 3. Quasi-static deflection ē, eq (18): `K22 ē = −(g2 + M21 θ̈̄ + h2)` at e = 0 with
-//!    `θ̈̄ = J_θ⁻¹(p̈_d − J̇_θ θ̇)`, the joint acceleration the desired path asks for (from the
-//!    reference and the tachometers: no derivative of a strain signal); or gravity only.
+//! 3. Quasi-static deflection ē, eq (18): `K22 ē = −(g2 + M21 θ̈̄ + h2)` at e = 0 with, by
+//!    default, `θ̈̄ = J_θ⁻¹(p̈_d − J̇_θ θ̇)`, the joint acceleration the desired path asks for
+//!    (from the reference and the tachometers: no derivative of a strain signal); or the
+//!    acceleration the PI law commands ([`SlowAcceleration`]); or gravity only.
 //! 4. Vibration: `χ2 = e − ē`, `χ1 = ∫ χ2 dt`, `V_reff = Ω M21⁺ (K1 χ1 + K2 χ2)`.
 //! 5. `V_ref = V_refg + V_reff`, clamped per joint at the driver limit; while any channel is
 //!    clamped both integrators hold (conditional integration: no wind-up).
@@ -33,6 +34,21 @@ pub enum Ebar {
     Eq18,
     /// Gravity only: `ē = −K22⁻¹ g2` (the crude variant).
     Gravity,
+}
+
+/// Which slow joint acceleration θ̈̄ eq (18) uses. `Desired` is the default: it reads only the
+/// reference and, quadratically, the tachometers, so sensor noise hardly reaches ē; `Commanded`
+/// follows the catch-up motion of the PI law too (better when starting far from the path) but
+/// passes tachometer and position noise through K_P and K_I into ē.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SlowAcceleration {
+    /// The acceleration the gross-motion law commands: `θ̈̄ = J_θ⁻¹(u̇ − J̇_θ θ̇)` with
+    /// `u̇ = p̈_d + K_P(ṗ_d − J_θ θ̇) + K_I(p_d − p)`, the derivative of eq (13)'s bracket taken
+    /// analytically (tachometers and encoders only; no derivative of a strain signal; the
+    /// `J_e ė` part of ṗ is left out).
+    Commanded,
+    /// The acceleration of the desired path: `θ̈̄ = J_θ⁻¹(p̈_d − J̇_θ θ̇)`.
+    Desired,
 }
 
 /// Which gain law of eq (46).
@@ -141,6 +157,8 @@ pub struct Settings<const NR: usize, const NF: usize> {
     pub singularity_threshold: f64,
     pub singularity: SingularityPolicy,
     pub ebar: Ebar,
+    /// The slow acceleration of eq (18) (with `Ebar::Eq18`).
+    pub slow_acceleration: SlowAcceleration,
     pub gains: GainLaw,
     /// Whether the vibration law is on (off: the PI law alone).
     pub vibration: bool,
@@ -164,6 +182,7 @@ pub struct SettingsBuilder<A, const NR: usize, const NF: usize> {
     singularity_threshold: f64,
     singularity: SingularityPolicy,
     ebar: Ebar,
+    slow_acceleration: SlowAcceleration,
     gains: GainLaw,
     vibration: bool,
     max_deflection: f64,
@@ -196,6 +215,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Default for Settings
                 .unwrap_or(DEFAULT_SINGULARITY_THRESHOLD),
             singularity: SingularityPolicy::Error,
             ebar: Ebar::Eq18,
+            slow_acceleration: SlowAcceleration::Desired,
             gains: GainLaw::Physical,
             vibration: true,
             max_deflection: 0.1,
@@ -251,6 +271,10 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
     }
     pub fn ebar(mut self, e: Ebar) -> Self {
         self.ebar = e;
+        self
+    }
+    pub fn slow_acceleration(mut self, a: SlowAcceleration) -> Self {
+        self.slow_acceleration = a;
         self
     }
     pub fn gain_law(mut self, g: GainLaw) -> Self {
@@ -351,6 +375,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
             singularity_threshold: self.singularity_threshold,
             singularity: self.singularity,
             ebar: self.ebar,
+            slow_acceleration: self.slow_acceleration,
             gains: self.gains,
             vibration: self.vibration,
             max_deflection: self.max_deflection,
@@ -678,7 +703,13 @@ where
             };
             let mut load = t.g2_0;
             if s.ebar == Ebar::Eq18 {
-                let Some(qdd) = solve(&(r.p_ddot - t.jdot_theta_dot)) else {
+                let accel = match s.slow_acceleration {
+                    SlowAcceleration::Desired => r.p_ddot - t.jdot_theta_dot,
+                    SlowAcceleration::Commanded => {
+                        r.p_ddot + s.kp * (r.p_dot - t.j_theta * m.theta_dot) + s.ki * err - t.jdot_theta_dot
+                    }
+                };
+                let Some(qdd) = solve(&accel) else {
                     return Err(ControlError::NearSingular {
                         sigma,
                         threshold: s.singularity_threshold,

@@ -11,6 +11,7 @@ use nalgebra::{SMatrix, SVector};
 
 pub mod controller;
 pub mod math;
+pub mod plant;
 
 /// A factorisation in a generated function met a non-positive pivot: the matrix is singular
 /// at this configuration (or an input was not finite).
@@ -171,4 +172,15 @@ pub mod flebot2 {
 /// The planar two-link arm with one flexible link, generated from `model-spec/planar2.toml`.
 pub mod planar2 {
     include!(concat!(env!("OUT_DIR"), "/planar2.rs"));
+}
+
+/// FLEBOT II with a 0.45 kg payload (`mp = 0.45` substituted into `model-spec/flebot2.toml`):
+/// a plant model for payload-mismatch runs (the parameters are folded into the code).
+pub mod flebot2_mp045 {
+    include!(concat!(env!("OUT_DIR"), "/flebot2_mp045.rs"));
+}
+
+/// FLEBOT II with a 0.60 kg payload (`mp = 0.6` substituted into `model-spec/flebot2.toml`).
+pub mod flebot2_mp060 {
+    include!(concat!(env!("OUT_DIR"), "/flebot2_mp060.rs"));
 }

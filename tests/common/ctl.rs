@@ -20,7 +20,7 @@ use num_dual::Dual64;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestError, TestRunner};
 use runtime::controller::{
-    Ebar, GainLaw, Measurement, Reference, Settings, SingularityPolicy, State,
+    Ebar, GainLaw, Measurement, Reference, Settings, SingularityPolicy, SlowAcceleration, State,
 };
 
 /// Cases per property (the brief asks for at least 256).
@@ -190,6 +190,8 @@ pub struct RefSettings {
     pub ki: DMatrix<f64>,
     /// ē of eq (18) (true) or gravity only (false).
     pub eq18: bool,
+    /// θ̈̄ of eq (18): the PI law's commanded acceleration (true) or the desired path's (false).
+    pub commanded: bool,
     /// K̃22 = K22/k in eq (46) (true) or K22 (false).
     pub paper: bool,
     pub vibration: bool,
@@ -208,6 +210,7 @@ impl RefSettings {
             kp: DMatrix::from_iterator(NR, NR, s.kp.iter().copied()),
             ki: DMatrix::from_iterator(NR, NR, s.ki.iter().copied()),
             eq18: s.ebar == Ebar::Eq18,
+            commanded: s.slow_acceleration == SlowAcceleration::Commanded,
             paper: s.gains == GainLaw::Paper,
             vibration: s.vibration,
             voltage_limit: s.voltage_limit,
@@ -351,7 +354,12 @@ impl Arm {
             let mut load = g2.clone();
             let mut load_terms = g2.abs();
             if s.eq18 {
-                let y = v(&x.p_d_ddot) - &jdot_td;
+                // θ̈̄ = J⁻¹(ẏ − J̇θ̇): ẏ = p̈_d (desired), or the derivative of eq (13)'s
+                // bracket with ṗ ≈ J_θ θ̇ (commanded).
+                let mut y = v(&x.p_d_ddot) - &jdot_td;
+                if s.commanded {
+                    y += &s.kp * (v(&x.p_d_dot) - &j * v(&x.theta_dot)) + &s.ki * &err;
+                }
                 let qdd = if regular {
                     j.clone().lu().solve(&y).expect("J_theta is regular")
                 } else {

@@ -1,0 +1,685 @@
+//! The plant: a simulator of the arm that a generated model describes, for closing the loop
+//! around a [`Controller`](crate::controller::Controller). Generic over any generated
+//! [`ArmModel`]; no allocation, `no_std`-compatible.
+//!
+//! # Equations of motion
+//!
+//! `M(q) q̈ + h(q, q̇) + ∂(U + V_g)/∂q + D q̇ = [τ; 0]` with `q = [θ | e]`, where
+//! - `M` is [`ArmModel::mass_matrix`] (blocks M11, M12, M21, M22),
+//! - `h` is [`ArmModel::coriolis`],
+//! - `∂U/∂q = [u1; u2]` is [`ArmModel::elastic_force`], `∂V_g/∂q = [g1; g2]` is
+//!   [`ArmModel::gravity`],
+//! - `τ = Ψ (V_ref − Ω θ̇)`, the velocity-reference motor drivers of eq (11) (`A::PSI`,
+//!   `A::OMEGA`), `V_ref` held constant over each sampling period `Ts` (zero-order hold),
+//! - `D = diag(0, d)` is a light structural damping on the deflections only:
+//!   `d_i = 2 ζ √(K22_ii · M22_ii)` (a damping ratio ζ per deflection as if each were a single
+//!   mass on a spring), with `K22` and `M22` evaluated at the initial configuration and
+//!   **ζ = 0.01** by default ([`DEFAULT_DAMPING_RATIO`]).
+//!
+//! The accelerations come from the block Schur complement, with no matrix larger than
+//! NR×NR or NF×NF: `M11 = L Lᵀ` (Cholesky), `S = M22 − M21 M11⁻¹ M12` (Cholesky),
+//! `ë = S⁻¹ (r2 − M21 M11⁻¹ r1)`, `θ̈ = M11⁻¹ (r1 − M12 ë)`.
+//!
+//! # Integration
+//!
+//! Classical fixed-step RK4 with `N` substeps per `Ts` ([`DEFAULT_SUBSTEPS`] = 16, so
+//! `h = Ts/16 ≈ 0.49 ms` at 128 Hz). The stiffest part of the FLEBOT II plant is not a
+//! deflection mode but the drivers' back-emf damping: a real eigenvalue near
+//! `−Ψ_i Ω_i / m_i` with `m_i` the inertia a driver sees (between the Schur complement
+//! `(M11 − M12 M22⁻¹ M21)_ii`, deflections free, and `M11_ii`); [`Plant::time_scales`] reports
+//! these time constants and the mode frequencies `√(K22_ii / M22_ii)` for a check that every
+//! `λ h` lies well inside RK4's stability region (|λ h| < 2.78 on the real axis, < 2.83 on the
+//! imaginary one).
+//!
+//! # Sensors
+//!
+//! Encoders `θ`, strain gauges `e` and tachometers `θ̇`, each with optional additive Gaussian
+//! noise of a given standard deviation (a seeded xorshift64* generator with Box–Muller: no
+//! `rand`, no `std`), and the strain gauges with an optional first-order low-pass of time
+//! constant `gauge_filter` (s), integrated exactly over each substep on the true deflection;
+//! the noise is added when sampling, after the filter.
+//!
+//! # Initial states
+//!
+//! [`static_deflection`] solves `u2(θ, e) + g2(θ, e) = 0` for `e` by Newton with `K22` as the
+//! Jacobian (exact for an elastic energy quadratic in `e` and a gravity potential linear in
+//! `e`); [`static_equilibrium`] adds Newton on `p(θ, e*(θ)) = p_target` from a guess of `θ` (the
+//! guess picks the inverse-kinematics branch); [`holding_voltage`] is the `V_ref` that holds
+//! a configuration at rest, `Ψ⁻¹ (u1 + g1)`.
+
+use core::marker::PhantomData;
+
+use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
+
+use crate::controller::Measurement;
+use crate::{math, ArmModel, Singular};
+
+/// Default substeps per sampling period.
+pub const DEFAULT_SUBSTEPS: usize = 16;
+/// Default structural damping ratio ζ of every deflection.
+pub const DEFAULT_DAMPING_RATIO: f64 = 0.01;
+
+/// Why a plant operation failed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PlantError {
+    /// A setting out of its range.
+    Settings { setting: &'static str, value: f64 },
+    /// The mass matrix (or `K22`, or `J_θ`) is not invertible here.
+    Singular(Singular),
+    /// The state or an acceleration became NaN or infinite at time `t`.
+    NonFinite { t: f64 },
+    /// A Newton iteration did not converge.
+    NoConvergence { what: &'static str, residual: f64 },
+}
+
+impl core::fmt::Display for PlantError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            PlantError::Settings { setting, value } => {
+                write!(f, "plant setting {setting} = {value} is out of range")
+            }
+            PlantError::Singular(s) => write!(f, "{s}"),
+            PlantError::NonFinite { t } => write!(f, "the plant state is not finite at t = {t} s"),
+            PlantError::NoConvergence { what, residual } => {
+                write!(f, "{what} did not converge (residual {residual:.3e})")
+            }
+        }
+    }
+}
+
+/// Standard deviations of the additive sensor noise (0: none).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Noise {
+    /// Encoders, rad.
+    pub theta: f64,
+    /// Strain gauges, m.
+    pub e: f64,
+    /// Tachometers, rad/s.
+    pub theta_dot: f64,
+}
+
+/// Settings of a [`Plant`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantSettings {
+    /// Zero-order-hold period of `V_ref` (the controller's sampling period), s.
+    pub ts: f64,
+    /// RK4 substeps per `ts` (≥ 1).
+    pub substeps: usize,
+    /// Structural damping ratio ζ of each deflection (≥ 0; 0: undamped).
+    pub damping_ratio: f64,
+    /// Whether the motor drivers act (`τ = Ψ(V_ref − Ω θ̇)`); off: `τ = 0`.
+    pub drivers: bool,
+    pub noise: Noise,
+    /// Time constant of the strain gauges' first-order low-pass, s (0: none).
+    pub gauge_filter: f64,
+    /// Seed of the noise generator.
+    pub seed: u64,
+}
+
+impl PlantSettings {
+    /// The defaults for model `A`: `ts = A::TS`, 16 substeps, ζ = 0.01, drivers on, no noise,
+    /// no gauge filter, seed 1.
+    pub fn for_model<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>() -> Self {
+        PlantSettings {
+            ts: A::TS,
+            substeps: DEFAULT_SUBSTEPS,
+            damping_ratio: DEFAULT_DAMPING_RATIO,
+            drivers: true,
+            noise: Noise::default(),
+            gauge_filter: 0.0,
+            seed: 1,
+        }
+    }
+
+    fn validate(&self) -> Result<(), PlantError> {
+        let bad = |setting, value| Err(PlantError::Settings { setting, value });
+        if !(self.ts.is_finite() && self.ts > 0.0) {
+            return bad("ts", self.ts);
+        }
+        if self.substeps == 0 {
+            return bad("substeps", 0.0);
+        }
+        if !(self.damping_ratio.is_finite() && self.damping_ratio >= 0.0) {
+            return bad("damping_ratio", self.damping_ratio);
+        }
+        for (name, v) in [
+            ("noise.theta", self.noise.theta),
+            ("noise.e", self.noise.e),
+            ("noise.theta_dot", self.noise.theta_dot),
+            ("gauge_filter", self.gauge_filter),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, v);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The mechanical state `(θ, e, θ̇, ė)`. Also used for its time derivative
+/// `(θ̇, ė, θ̈, ë)` inside the integrator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantState<const NR: usize, const NF: usize> {
+    pub theta: SVector<f64, NR>,
+    pub e: SVector<f64, NF>,
+    pub theta_dot: SVector<f64, NR>,
+    pub e_dot: SVector<f64, NF>,
+}
+
+impl<const NR: usize, const NF: usize> Default for PlantState<NR, NF> {
+    fn default() -> Self {
+        PlantState {
+            theta: SVector::zeros(),
+            e: SVector::zeros(),
+            theta_dot: SVector::zeros(),
+            e_dot: SVector::zeros(),
+        }
+    }
+}
+
+impl<const NR: usize, const NF: usize> PlantState<NR, NF> {
+    /// At rest at `(θ, e)`.
+    pub fn at_rest(theta: SVector<f64, NR>, e: SVector<f64, NF>) -> Self {
+        PlantState {
+            theta,
+            e,
+            ..Default::default()
+        }
+    }
+
+    /// `self + h · d`.
+    fn axpy(&self, h: f64, d: &Self) -> Self {
+        PlantState {
+            theta: self.theta + d.theta * h,
+            e: self.e + d.e * h,
+            theta_dot: self.theta_dot + d.theta_dot * h,
+            e_dot: self.e_dot + d.e_dot * h,
+        }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.theta
+            .iter()
+            .chain(self.e.iter())
+            .chain(self.theta_dot.iter())
+            .chain(self.e_dot.iter())
+            .all(|x| x.is_finite())
+    }
+}
+
+/// Kinetic, elastic and gravitational energy, J.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Energy {
+    pub kinetic: f64,
+    pub elastic: f64,
+    pub gravity: f64,
+}
+
+impl Energy {
+    /// `T + U + V_g`.
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.elastic + self.gravity
+    }
+}
+
+/// The time scales that bound the integration step (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimeScales<const NR: usize, const NF: usize> {
+    /// The RK4 step `h = ts / substeps`, s.
+    pub substep: f64,
+    /// `M11_ii / (Ψ_i Ω_i)`, s: the driver time constant with the deflections locked.
+    pub driver_tau: SVector<f64, NR>,
+    /// `(M11 − M12 M22⁻¹ M21)_ii / (Ψ_i Ω_i)`, s: with the deflections free (shorter).
+    pub driver_tau_free: SVector<f64, NR>,
+    /// `√(K22_ii / M22_ii)`, rad/s.
+    pub mode_omega: SVector<f64, NF>,
+}
+
+impl<const NR: usize, const NF: usize> TimeScales<NR, NF> {
+    /// `h / min(driver_tau_free)`: the largest |λ h| of the driver poles.
+    pub fn driver_lambda_h(&self) -> f64 {
+        self.substep
+            / self
+                .driver_tau_free
+                .iter()
+                .fold(f64::INFINITY, |m, x| m.min(*x))
+    }
+    /// `h · max(mode_omega)`.
+    pub fn mode_omega_h(&self) -> f64 {
+        self.substep * self.mode_omega.iter().fold(0.0f64, |m, x| m.max(*x))
+    }
+}
+
+/// A seeded xorshift64* generator with Box–Muller normal deviates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rng {
+    s: u64,
+    spare: Option<f64>,
+}
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        // splitmix64 of the seed: any seed (0 too) gives a non-zero, well-mixed state.
+        let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        Rng {
+            s: if z == 0 { 0x2545_F491_4F6C_DD1D } else { z },
+            spare: None,
+        }
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        let mut x = self.s;
+        x ^= x >> 12;
+        x ^= x << 25;
+        x ^= x >> 27;
+        self.s = x;
+        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+    /// Standard normal.
+    pub fn normal(&mut self) -> f64 {
+        if let Some(z) = self.spare.take() {
+            return z;
+        }
+        let u1 = 1.0 - self.uniform(); // (0, 1]
+        let u2 = self.uniform();
+        let r = math::sqrt(-2.0 * math::ln(u1));
+        let a = 2.0 * core::f64::consts::PI * u2;
+        self.spare = Some(r * math::sin(a));
+        r * math::cos(a)
+    }
+}
+
+/// Scratch of one acceleration evaluation.
+#[derive(Clone, Copy, Debug)]
+struct Terms<const NR: usize, const NF: usize> {
+    m11: SMatrix<f64, NR, NR>,
+    m12: SMatrix<f64, NR, NF>,
+    m21: SMatrix<f64, NF, NR>,
+    m22: SMatrix<f64, NF, NF>,
+}
+
+fn mass<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    theta: &SVector<f64, NR>,
+    e: &SVector<f64, NF>,
+) -> Terms<NR, NF> {
+    let mut t = Terms {
+        m11: SMatrix::zeros(),
+        m12: SMatrix::zeros(),
+        m21: SMatrix::zeros(),
+        m22: SMatrix::zeros(),
+    };
+    A::mass_matrix(theta, e, &mut t.m11, &mut t.m12, &mut t.m21, &mut t.m22);
+    t
+}
+
+/// Solve `M [a; b] = [r1; r2]` by the Schur complement of M11.
+fn solve_mass<const NR: usize, const NF: usize>(
+    t: &Terms<NR, NF>,
+    r1: &SVector<f64, NR>,
+    r2: &SVector<f64, NF>,
+) -> Result<(SVector<f64, NR>, SVector<f64, NF>), PlantError> {
+    let c11 = Cholesky::<f64, Const<NR>>::new(t.m11).ok_or(PlantError::Singular(Singular {
+        matrix: "M11(q)",
+        pivot: 0,
+    }))?;
+    let x = c11.solve(&t.m12); // M11⁻¹ M12
+    let y1 = c11.solve(r1); // M11⁻¹ r1
+    let s = t.m22 - t.m21 * x;
+    let cs = Cholesky::<f64, Const<NF>>::new(s).ok_or(PlantError::Singular(Singular {
+        matrix: "M22 - M21 M11^-1 M12",
+        pivot: 0,
+    }))?;
+    let b = cs.solve(&(r2 - t.m21 * y1));
+    let a = y1 - x * b;
+    Ok((a, b))
+}
+
+/// The simulated arm (Model: `A` and the settings; Data: the state, the held command, the
+/// sensor filter and the noise generator).
+#[derive(Clone, Debug)]
+pub struct Plant<A, const NR: usize, const NF: usize> {
+    settings: PlantSettings,
+    state: PlantState<NR, NF>,
+    t: f64,
+    /// Diagonal of the structural damping on e, N·s/m.
+    damping: SVector<f64, NF>,
+    /// Output of the strain gauges' low-pass.
+    gauge: SVector<f64, NF>,
+    rng: Rng,
+    _a: PhantomData<A>,
+}
+
+impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
+    /// A plant at `initial` (time 0). The structural damping is computed here from `M22` and
+    /// `K22` at `initial`'s configuration.
+    pub fn new(initial: PlantState<NR, NF>, settings: PlantSettings) -> Result<Self, PlantError> {
+        settings.validate()?;
+        if !initial.is_finite() {
+            return Err(PlantError::NonFinite { t: 0.0 });
+        }
+        let t = mass::<A, NR, NF>(&initial.theta, &initial.e);
+        let (mut k22, mut k22t) = (SMatrix::zeros(), SMatrix::zeros());
+        A::stiffness(&initial.theta, &initial.e, &mut k22, &mut k22t);
+        let mut damping = SVector::<f64, NF>::zeros();
+        for i in 0..NF {
+            let km = k22[(i, i)] * t.m22[(i, i)];
+            damping[i] = 2.0 * settings.damping_ratio * math::sqrt(km.max(0.0));
+        }
+        Ok(Plant {
+            settings,
+            state: initial,
+            t: 0.0,
+            damping,
+            gauge: initial.e,
+            rng: Rng::new(settings.seed),
+            _a: PhantomData,
+        })
+    }
+
+    pub fn settings(&self) -> &PlantSettings {
+        &self.settings
+    }
+    pub fn state(&self) -> &PlantState<NR, NF> {
+        &self.state
+    }
+    /// Replace the state (the damping, the clock and the noise generator are kept; the gauge
+    /// filter restarts at the new `e`).
+    pub fn set_state(&mut self, s: PlantState<NR, NF>) {
+        self.state = s;
+        self.gauge = s.e;
+    }
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+    pub fn set_time(&mut self, t: f64) {
+        self.t = t;
+    }
+    /// Diagonal of D on e, N·s/m.
+    pub fn damping(&self) -> &SVector<f64, NF> {
+        &self.damping
+    }
+    pub fn set_damping(&mut self, d: SVector<f64, NF>) {
+        self.damping = d;
+    }
+    /// The RK4 step, s.
+    pub fn substep(&self) -> f64 {
+        self.settings.ts / self.settings.substeps as f64
+    }
+
+    /// Tip position `p(θ, e)` of the true state.
+    pub fn tip(&self) -> SVector<f64, NR> {
+        let mut p = SVector::zeros();
+        A::tip_position(&self.state.theta, &self.state.e, &mut p);
+        p
+    }
+
+    /// Energy of the true state.
+    pub fn energy(&self) -> Energy {
+        energy::<A, NR, NF>(&self.state)
+    }
+
+    /// Driver torques `Ψ(V_ref − Ω θ̇)` (zero with the drivers off).
+    pub fn torque(
+        &self,
+        theta_dot: &SVector<f64, NR>,
+        v_ref: &SVector<f64, NR>,
+    ) -> SVector<f64, NR> {
+        if !self.settings.drivers {
+            return SVector::zeros();
+        }
+        let mut tau = SVector::zeros();
+        for i in 0..NR {
+            tau[i] = A::PSI[i] * (v_ref[i] - A::OMEGA[i] * theta_dot[i]);
+        }
+        tau
+    }
+
+    /// `(θ̈, ë)` at state `s` under command `v_ref`.
+    pub fn acceleration(
+        &self,
+        s: &PlantState<NR, NF>,
+        v_ref: &SVector<f64, NR>,
+    ) -> Result<(SVector<f64, NR>, SVector<f64, NF>), PlantError> {
+        let t = mass::<A, NR, NF>(&s.theta, &s.e);
+        let (mut h1, mut h2) = (SVector::zeros(), SVector::zeros());
+        A::coriolis(&s.theta, &s.e, &s.theta_dot, &s.e_dot, &mut h1, &mut h2);
+        let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
+        A::elastic_force(&s.theta, &s.e, &mut u1, &mut u2);
+        let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
+        A::gravity(&s.theta, &s.e, &mut g1, &mut g2);
+        let r1 = self.torque(&s.theta_dot, v_ref) - h1 - u1 - g1;
+        let r2 = -h2 - u2 - g2 - self.damping.component_mul(&s.e_dot);
+        solve_mass(&t, &r1, &r2)
+    }
+
+    fn derivative(
+        &self,
+        s: &PlantState<NR, NF>,
+        v_ref: &SVector<f64, NR>,
+    ) -> Result<PlantState<NR, NF>, PlantError> {
+        let (a, b) = self.acceleration(s, v_ref)?;
+        Ok(PlantState {
+            theta: s.theta_dot,
+            e: s.e_dot,
+            theta_dot: a,
+            e_dot: b,
+        })
+    }
+
+    /// One RK4 step of length `h` under `v_ref` (no time bookkeeping).
+    fn rk4(&self, h: f64, v_ref: &SVector<f64, NR>) -> Result<PlantState<NR, NF>, PlantError> {
+        let x = &self.state;
+        let k1 = self.derivative(x, v_ref)?;
+        let k2 = self.derivative(&x.axpy(0.5 * h, &k1), v_ref)?;
+        let k3 = self.derivative(&x.axpy(0.5 * h, &k2), v_ref)?;
+        let k4 = self.derivative(&x.axpy(h, &k3), v_ref)?;
+        let mut next = x.axpy(h / 6.0, &k1);
+        next = next.axpy(h / 3.0, &k2);
+        next = next.axpy(h / 3.0, &k3);
+        next = next.axpy(h / 6.0, &k4);
+        Ok(next)
+    }
+
+    /// Advance one sampling period `ts` with `v_ref` held (zero-order hold), in `substeps` RK4
+    /// steps. On error the state is that of the last good substep.
+    pub fn step(&mut self, v_ref: &SVector<f64, NR>) -> Result<(), PlantError> {
+        let n = self.settings.substeps;
+        let h = self.substep();
+        let alpha = if self.settings.gauge_filter > 0.0 {
+            1.0 - math::exp(-h / self.settings.gauge_filter)
+        } else {
+            1.0
+        };
+        let t0 = self.t;
+        for k in 0..n {
+            let next = self.rk4(h, v_ref)?;
+            if !next.is_finite() {
+                return Err(PlantError::NonFinite {
+                    t: t0 + (k + 1) as f64 * h,
+                });
+            }
+            self.state = next;
+            if self.settings.gauge_filter > 0.0 {
+                self.gauge += (next.e - self.gauge) * alpha;
+            } else {
+                self.gauge = next.e;
+            }
+            self.t = t0 + (k + 1) as f64 * h;
+        }
+        Ok(())
+    }
+
+    /// Sample the sensors: encoders, strain gauges (through their low-pass) and tachometers,
+    /// each with its noise.
+    pub fn measure(&mut self) -> Measurement<NR, NF> {
+        let nz = self.settings.noise;
+        let mut m = Measurement {
+            theta: self.state.theta,
+            e: self.gauge,
+            theta_dot: self.state.theta_dot,
+        };
+        if nz.theta > 0.0 {
+            m.theta
+                .iter_mut()
+                .for_each(|x| *x += nz.theta * self.rng.normal());
+        }
+        if nz.e > 0.0 {
+            m.e.iter_mut().for_each(|x| *x += nz.e * self.rng.normal());
+        }
+        if nz.theta_dot > 0.0 {
+            m.theta_dot
+                .iter_mut()
+                .for_each(|x| *x += nz.theta_dot * self.rng.normal());
+        }
+        m
+    }
+
+    /// The time scales at the current configuration.
+    pub fn time_scales(&self) -> Result<TimeScales<NR, NF>, PlantError> {
+        let s = &self.state;
+        let t = mass::<A, NR, NF>(&s.theta, &s.e);
+        let c22 = Cholesky::<f64, Const<NF>>::new(t.m22).ok_or(PlantError::Singular(Singular {
+            matrix: "M22(q)",
+            pivot: 0,
+        }))?;
+        let free = t.m11 - t.m12 * c22.solve(&t.m21);
+        let (mut k22, mut k22t) = (SMatrix::zeros(), SMatrix::zeros());
+        A::stiffness(&s.theta, &s.e, &mut k22, &mut k22t);
+        let mut ts = TimeScales {
+            substep: self.substep(),
+            driver_tau: SVector::zeros(),
+            driver_tau_free: SVector::zeros(),
+            mode_omega: SVector::zeros(),
+        };
+        for i in 0..NR {
+            let po = A::PSI[i] * A::OMEGA[i];
+            ts.driver_tau[i] = t.m11[(i, i)] / po;
+            ts.driver_tau_free[i] = free[(i, i)] / po;
+        }
+        for i in 0..NF {
+            ts.mode_omega[i] = math::sqrt(k22[(i, i)] / t.m22[(i, i)]);
+        }
+        Ok(ts)
+    }
+}
+
+/// `T + U + V_g` parts of a state of model `A`.
+pub fn energy<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    s: &PlantState<NR, NF>,
+) -> Energy {
+    let t = mass::<A, NR, NF>(&s.theta, &s.e);
+    let kinetic = 0.5
+        * ((s.theta_dot.transpose() * t.m11 * s.theta_dot)[0]
+            + 2.0 * (s.theta_dot.transpose() * t.m12 * s.e_dot)[0]
+            + (s.e_dot.transpose() * t.m22 * s.e_dot)[0]);
+    let (elastic, gravity) = A::potential(&s.theta, &s.e);
+    Energy {
+        kinetic,
+        elastic,
+        gravity,
+    }
+}
+
+/// The static deflection at joint angles `θ`: `e` with `u2(θ, e) + g2(θ, e) = 0`, by Newton
+/// with `K22(θ, e)` from `e_guess`.
+pub fn static_deflection<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    theta: &SVector<f64, NR>,
+    e_guess: &SVector<f64, NF>,
+) -> Result<SVector<f64, NF>, PlantError> {
+    let mut e = *e_guess;
+    let mut residual = f64::INFINITY;
+    for _ in 0..50 {
+        let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
+        A::elastic_force(theta, &e, &mut u1, &mut u2);
+        let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
+        A::gravity(theta, &e, &mut g1, &mut g2);
+        let r: SVector<f64, NF> = u2 + g2;
+        let (mut k22, mut k22t) = (SMatrix::zeros(), SMatrix::zeros());
+        A::stiffness(theta, &e, &mut k22, &mut k22t);
+        let Some(c) = Cholesky::<f64, Const<NF>>::new(k22) else {
+            return Err(PlantError::Singular(Singular {
+                matrix: "K22(theta, e)",
+                pivot: 0,
+            }));
+        };
+        let de = c.solve(&r);
+        e -= de;
+        residual = de.norm();
+        if !residual.is_finite() {
+            break;
+        }
+        if residual <= 1e-14 * (1.0 + e.norm()) {
+            return Ok(e);
+        }
+    }
+    Err(PlantError::NoConvergence {
+        what: "static deflection (u2 + g2 = 0)",
+        residual,
+    })
+}
+
+/// `V_ref` that holds the arm at rest at `(θ, e)`: `Ψ⁻¹ (u1 + g1)` (the drivers then give
+/// exactly the static joint torque).
+pub fn holding_voltage<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    theta: &SVector<f64, NR>,
+    e: &SVector<f64, NF>,
+) -> SVector<f64, NR> {
+    let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
+    A::elastic_force(theta, e, &mut u1, &mut u2);
+    let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
+    A::gravity(theta, e, &mut g1, &mut g2);
+    let mut v = u1 + g1;
+    for i in 0..NR {
+        v[i] /= A::PSI[i];
+    }
+    v
+}
+
+/// The arm at rest in static equilibrium under gravity with its tip at `p`: Newton on
+/// `p(θ, e*(θ)) = p` from `theta_guess` (which selects the inverse-kinematics branch), with
+/// `e*(θ)` from [`static_deflection`] and the step `J_θ(θ, e*)⁻¹ (p − p(θ, e*))`.
+pub fn static_equilibrium<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    p: &SVector<f64, NR>,
+    theta_guess: &SVector<f64, NR>,
+) -> Result<PlantState<NR, NF>, PlantError>
+where
+    Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
+{
+    let mut theta = *theta_guess;
+    let mut e = SVector::<f64, NF>::zeros();
+    let mut residual = f64::INFINITY;
+    for _ in 0..100 {
+        e = static_deflection::<A, NR, NF>(&theta, &e)?;
+        let mut tip = SVector::zeros();
+        A::tip_position(&theta, &e, &mut tip);
+        let r = p - tip;
+        residual = r.norm();
+        if !residual.is_finite() {
+            break;
+        }
+        if residual <= 1e-13 {
+            return Ok(PlantState::at_rest(theta, e));
+        }
+        let mut jt = SMatrix::<f64, NR, NR>::zeros();
+        let mut je = SMatrix::<f64, NR, NF>::zeros();
+        A::jacobians(&theta, &e, &mut jt, &mut je);
+        let Some(step) = jt.try_inverse().map(|ji| ji * r) else {
+            return Err(PlantError::Singular(Singular {
+                matrix: "J_theta(theta, e)",
+                pivot: 0,
+            }));
+        };
+        theta += step;
+    }
+    Err(PlantError::NoConvergence {
+        what: "inverse kinematics at static equilibrium",
+        residual,
+    })
+}

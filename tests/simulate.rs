@@ -1,0 +1,253 @@
+//! `flebot simulate`: trials 1 and 2 of the paper in closed loop, with bounds measured on this
+//! simulator (see the numbers beside each bound; the margins are modest on purpose, so that a
+//! change of the plant or of the controller that moves the figures shows here), the ablations
+//! that fail as they should, the outputs and the CLI.
+
+use flebot::simulate::{self as sim, Options};
+use runtime::controller::Ebar;
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+#[test]
+fn desired_path_and_derivatives() {
+    let t_motion = 4.0;
+    let (p0, v0, a0) = sim::desired(0.0, t_motion);
+    assert!((p0 - nalgebra::Vector3::new(0.59, 0.50, 0.0)).norm() < 1e-15);
+    assert_eq!(v0.norm(), 0.0);
+    assert_eq!(a0.norm(), 0.0);
+    let (p1, v1, _) = sim::desired(t_motion, t_motion);
+    assert!((p1 - p0).norm() < 1e-12, "a closed orbit");
+    assert_eq!(v1.norm(), 0.0);
+    for t in [0.3, 1.1, 2.0, 3.7] {
+        let h = 1e-5;
+        let (pp, vp, _) = sim::desired(t + h, t_motion);
+        let (pm, vm, _) = sim::desired(t - h, t_motion);
+        let (_, v, a) = sim::desired(t, t_motion);
+        assert!(((pp - pm) / (2.0 * h) - v).norm() < 1e-8);
+        assert!(((vp - vm) / (2.0 * h) - a).norm() < 1e-7);
+    }
+}
+
+#[test]
+fn trials_one_and_two_with_the_composite_law() {
+    let opts = Options {
+        record: true,
+        ..Options::default()
+    };
+    let trials = sim::run(&opts).expect("runs");
+    assert_eq!(trials.len(), 2);
+    let (t1, t2) = (&trials[0], &trials[1]);
+    assert!(t1.stable && t2.stable, "{:?} {:?}", t1.failure, t2.failure);
+    // The start: the paper's point, elbow branch theta3 < 0 (measured theta =
+    // [-0.1164, 1.3915, -1.1713] rad, ey2 = -18.15 mm of static sag).
+    assert!((t1.p0 - nalgebra::Vector3::from(sim::START)).norm() < 1e-12);
+    assert!((t1.theta0 - nalgebra::Vector3::new(-0.1164, 1.3915, -1.1713)).amax() < 1e-4);
+    // Trial 2 starts where trial 1 ends.
+    let last = t1.series.last().unwrap();
+    assert_eq!(t2.theta0, last.theta);
+    assert_eq!(t2.e0, last.e);
+    assert!((t2.p0 - last.p).norm() < 1e-15);
+    assert_eq!(t1.series.len(), 705);
+
+    let m1 = t1.metrics.as_ref().unwrap();
+    let m2 = t2.metrics.as_ref().unwrap();
+    // Trial 1 (measured: final [6.21, -11.68, 0.73] mm, norm 13.2; rms 25.7, max 42.9 mm over
+    // [1 s, T]; peak |e - e_bar| 4.94 mm; residual 0.015 mm; max V_ref 2.83 V; never within
+    // 5 mm at T).
+    assert!(norm(&m1.final_error_mm) < 15.0, "{:?}", m1.final_error_mm);
+    assert!(m1.rms_error_mm < 29.0, "{}", m1.rms_error_mm);
+    assert!(m1.max_error_mm < 48.0, "{}", m1.max_error_mm);
+    assert!(
+        m1.peak_deflection_mm.iter().all(|d| *d < 6.0),
+        "{:?}",
+        m1.peak_deflection_mm
+    );
+    assert!(m1.residual_vibration_mm.iter().all(|d| *d < 0.05));
+    assert!(
+        m1.max_vref_v.iter().all(|v| *v < 3.5),
+        "{:?}",
+        m1.max_vref_v
+    );
+    // Trial 2 (measured: final [0.02, -1.22, -3.09] mm, norm 3.3; converged at 3.53 s; rms
+    // 6.1, max 8.0 mm; peak 0.08 mm; residual 0.012 mm; max V_ref 3.07 V).
+    assert!(norm(&m2.final_error_mm) < 4.5, "{:?}", m2.final_error_mm);
+    assert!(m2.rms_error_mm < 7.5, "{}", m2.rms_error_mm);
+    assert!(m2.max_error_mm < 10.0, "{}", m2.max_error_mm);
+    assert!(
+        m2.convergence_time_s.is_some_and(|t| t < 3.9),
+        "{:?}",
+        m2.convergence_time_s
+    );
+    assert!(m2.peak_deflection_mm.iter().all(|d| *d < 0.2));
+    assert!(m2.residual_vibration_mm.iter().all(|d| *d < 0.05));
+    // Trial 2 is better than trial 1, as in the paper.
+    assert!(m2.rms_error_mm < m1.rms_error_mm / 2.0);
+    assert!(norm(&m2.peak_deflection_mm) < norm(&m1.peak_deflection_mm) / 10.0);
+}
+
+#[test]
+fn pi_alone_destabilises_the_deflections() {
+    // Tip feedback through stiff velocity servos is non-collocated: with zeta = 0.01 the PI
+    // law alone lets the deflections grow (measured: e[0] beyond 0.1 m at 0.555 s).
+    let opts = Options {
+        vibration: false,
+        ..Options::default()
+    };
+    let trials = sim::run(&opts).unwrap();
+    let t1 = &trials[0];
+    assert!(!t1.stable);
+    let (time, why) = t1.failure.as_ref().unwrap();
+    assert!(*time < 1.0 && why.contains("deflection"), "{time} {why}");
+    assert!(!trials[1].stable);
+}
+
+#[test]
+fn crude_e_bar_and_paper_gains_track_worse() {
+    let base = &sim::run(&Options::default()).unwrap()[1];
+    let base = base.metrics.as_ref().unwrap().rms_error_mm;
+    // Gravity-only e_bar (measured: trial 2 rms 103.7 mm).
+    let g = sim::run(&Options {
+        ebar: Ebar::Gravity,
+        ..Options::default()
+    })
+    .unwrap();
+    assert!(g[1].stable);
+    assert!(g[1].metrics.as_ref().unwrap().rms_error_mm > 10.0 * base);
+    // Paper-literal gains (measured: trial 2 rms 11.9 mm).
+    let p = sim::run(&Options {
+        gains: runtime::controller::GainLaw::Paper,
+        ..Options::default()
+    })
+    .unwrap();
+    assert!(p[1].stable);
+    let rms = p[1].metrics.as_ref().unwrap().rms_error_mm;
+    assert!(rms > base && rms < 15.0, "{rms}");
+}
+
+#[test]
+fn faster_motions_and_heavier_payloads_fail_cleanly() {
+    // T = 1.5 s diverges in trial 1 (measured at 0.70 s, deflection).
+    let fast = sim::run(&Options {
+        t_motion: 1.5,
+        ..Options::default()
+    })
+    .unwrap();
+    assert!(!fast[0].stable);
+    assert!(fast[0].metrics.is_none());
+    // A 0.45 kg payload that the controller does not know: the lasting e - e_bar gap is
+    // integrated by chi1 and drives the joints away (measured: diverges at 1.91 s).
+    let heavy = sim::run(&Options {
+        plant_payload: 0.45,
+        ..Options::default()
+    })
+    .unwrap();
+    assert!(!heavy[0].stable);
+    let (time, _) = heavy[0].failure.as_ref().unwrap();
+    assert!(*time > 0.5, "{time}");
+    // An unsupported payload is an error, not a run.
+    let err = sim::run(&Options {
+        plant_payload: 0.5,
+        ..Options::default()
+    })
+    .unwrap_err();
+    assert!(err.contains("0.3, 0.45, 0.6"), "{err}");
+}
+
+#[test]
+fn json_and_files() {
+    let opts = Options {
+        record: true,
+        ..Options::default()
+    };
+    let trials = sim::run(&opts).unwrap();
+    let j = sim::report_json(&opts, &trials, &[]);
+    let ts = j["trials"].as_array().unwrap();
+    assert_eq!(ts.len(), 2);
+    for (t, name) in ts.iter().zip(["trial 1", "trial 2"]) {
+        assert_eq!(t["name"], name);
+        assert_eq!(t["T"], 4.0);
+        assert_eq!(t["stable"], true);
+        for key in [
+            "final_error_mm",
+            "convergence_time_s",
+            "rms_error_mm",
+            "max_error_mm",
+            "peak_deflection_mm",
+            "residual_vibration_mm",
+            "max_vref_V",
+        ] {
+            assert!(t.get(key).is_some(), "{key}");
+        }
+        assert_eq!(t["final_error_mm"].as_array().unwrap().len(), 3);
+        assert_eq!(t["peak_deflection_mm"].as_array().unwrap().len(), 4);
+    }
+    assert_eq!(j["ablations"].as_array().unwrap().len(), 0);
+
+    let dir = std::env::temp_dir().join(format!("flebot-simulate-test-{}", std::process::id()));
+    let files = sim::write_outputs(&dir, &opts, &trials, &[]).unwrap();
+    let csv = std::fs::read_to_string(dir.join("trial1.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("t,p_x,p_y,p_z,p_d_x"));
+    assert!(
+        header.contains("e_bar_ey2")
+            && header.contains("theta_ddot_3")
+            && header.ends_with("v_ref_3")
+    );
+    assert_eq!(lines.count(), 705);
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    for f in [
+        "trial1_deflection_ey2.svg",
+        "trial2_trace_yz.svg",
+        "trial2_accel_joint1.svg",
+    ] {
+        assert!(html.contains(f), "{f}");
+        let svg = std::fs::read_to_string(dir.join(f)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
+    }
+    assert!(html.contains("Fig. 5") && html.contains("Fig. 30"));
+    // No temporary file left behind.
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp"), "{name}");
+    }
+    assert_eq!(files.len(), 2 + 2 * 16 + 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn cli_simulate() {
+    let exe = env!("CARGO_BIN_EXE_flebot");
+    let out = std::process::Command::new(exe)
+        .args(["simulate", "--json", "--T", "4"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["trials"][0]["name"], "trial 1");
+    assert!(j["ablations"].is_array());
+
+    let out = std::process::Command::new(exe)
+        .args(["simulate"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    assert!(
+        text.contains("[+2.2 -0.5 +0.9]") && text.contains("[-0.6 +0.5 +0.6]"),
+        "{text}"
+    );
+
+    let out = std::process::Command::new(exe)
+        .args(["simulate", "--plant-payload", "0.5"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("supported: 0.3, 0.45, 0.6 kg"));
+}
