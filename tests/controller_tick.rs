@@ -764,9 +764,10 @@ fn settings_validation() {
         );
     }
     assert!(b().singularity_threshold(0.0).build().is_ok());
+    // The spec's threshold, or the default when the spec gives none.
     assert_eq!(
         b().build().unwrap().singularity_threshold,
-        DEFAULT_SINGULARITY_THRESHOLD
+        flebot2::SINGULARITY_THRESHOLD.unwrap_or(DEFAULT_SINGULARITY_THRESHOLD)
     );
 
     // Damping of the damped least-squares step.
@@ -836,7 +837,13 @@ fn saturation_clamps_and_holds_the_integrators() {
     let (m, r) = (x.measurement::<3, 4>(), x.reference::<3>());
     let s0: State<3, 4> = x.state();
 
-    let mut free = Controller::<F2, 3, 4>::from_spec().unwrap();
+    // No driver limit (the spec's 10 V would clamp this command too).
+    let mut free = Controller::<F2, 3, 4>::new(
+        SettingsBuilder::<F2, 3, 4>::default()
+            .voltage_limit(f64::INFINITY)
+            .build()
+            .unwrap(),
+    );
     free.set_state(s0);
     let c_free = free.tick(&m, &r).unwrap();
     assert!(!c_free.saturated);
@@ -902,7 +909,13 @@ fn held_error_with_saturation_does_not_wind_up() {
     let limited = F2Builder::default().voltage_limit(0.05).build().unwrap();
     let mut c = Controller::<F2, 3, 4>::new(limited);
     c.set_state(s0);
-    let mut free = Controller::<F2, 3, 4>::from_spec().unwrap();
+    // No driver limit (the spec's 10 V would clamp this command too).
+    let mut free = Controller::<F2, 3, 4>::new(
+        SettingsBuilder::<F2, 3, 4>::default()
+            .voltage_limit(f64::INFINITY)
+            .build()
+            .unwrap(),
+    );
     free.set_state(s0);
     const N: usize = 2000;
     let mut last = None;
@@ -1012,7 +1025,10 @@ fn near_singular_is_an_error_or_a_damped_step() {
         c.set_state(s0);
         match c.tick(&m, &r) {
             Err(ControlError::NearSingular { sigma, threshold }) => {
-                assert_eq!(threshold, DEFAULT_SINGULARITY_THRESHOLD);
+                assert_eq!(
+                    threshold,
+                    flebot2::SINGULARITY_THRESHOLD.unwrap_or(DEFAULT_SINGULARITY_THRESHOLD)
+                );
                 assert!(sigma < 1e-9, "{what}: σ̂ = {sigma}");
             }
             other => panic!("{what}: {other:?}"),

@@ -128,16 +128,22 @@ fn crude_e_bar_and_paper_gains_track_worse() {
 
 #[test]
 fn faster_motions_and_heavier_payloads_fail_cleanly() {
-    // T = 1.5 s diverges in trial 1 (measured at 0.70 s, deflection).
+    // T = 1.5 s is intolerable: with the spec's 10 V driver limit trial 1 stays bounded but
+    // misses the path (measured: rms 123.8 mm over [1 s, T], V_ref at the limit), and trial 2
+    // stops cleanly when J_theta comes near singular (measured at 0.63 s).
     let fast = sim::run(&Options {
         t_motion: 1.5,
         ..Options::default()
     })
     .unwrap();
-    assert!(!fast[0].stable);
-    assert!(fast[0].metrics.is_none());
+    let m = fast[0].metrics.as_ref().unwrap();
+    assert!(m.rms_error_mm > 100.0, "{}", m.rms_error_mm);
+    assert!(m.max_vref_v.iter().any(|v| *v >= 10.0 - 1e-9), "{:?}", m.max_vref_v);
+    assert!(!fast[1].stable);
+    assert!(fast[1].metrics.is_none());
+    assert!(fast[1].failure.as_ref().unwrap().1.contains("near singular"));
     // A 0.45 kg payload that the controller does not know: the lasting e - e_bar gap is
-    // integrated by chi1 and drives the joints away (measured: diverges at 1.91 s).
+    // integrated by chi1 and drives the joints away (measured: diverges at 2.43 s).
     let heavy = sim::run(&Options {
         plant_payload: 0.45,
         ..Options::default()

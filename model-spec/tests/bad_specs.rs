@@ -1103,10 +1103,7 @@ fn negative_kp_entry() {
 
 #[test]
 fn zero_voltage_limit() {
-    let t = edit(
-        "KI = [16.0, 16.0, 8.0]\n",
-        "KI = [16.0, 16.0, 8.0]\nvoltage_limit = 0\n",
-    );
+    let t = edit("voltage_limit = 10.0\n", "voltage_limit = 0\n");
     check(
         &t,
         ErrorKind::BadSetting,
