@@ -138,10 +138,19 @@ fn faster_motions_and_heavier_payloads_fail_cleanly() {
     .unwrap();
     let m = fast[0].metrics.as_ref().unwrap();
     assert!(m.rms_error_mm > 100.0, "{}", m.rms_error_mm);
-    assert!(m.max_vref_v.iter().any(|v| *v >= 10.0 - 1e-9), "{:?}", m.max_vref_v);
+    assert!(
+        m.max_vref_v.iter().any(|v| *v >= 10.0 - 1e-9),
+        "{:?}",
+        m.max_vref_v
+    );
     assert!(!fast[1].stable);
     assert!(fast[1].metrics.is_none());
-    assert!(fast[1].failure.as_ref().unwrap().1.contains("near singular"));
+    assert!(fast[1]
+        .failure
+        .as_ref()
+        .unwrap()
+        .1
+        .contains("near singular"));
     // A 0.45 kg payload that the controller does not know: the lasting e - e_bar gap is
     // integrated by chi1 and drives the joints away (measured: diverges at 2.43 s).
     let heavy = sim::run(&Options {

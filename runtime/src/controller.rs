@@ -706,7 +706,8 @@ where
                 let accel = match s.slow_acceleration {
                     SlowAcceleration::Desired => r.p_ddot - t.jdot_theta_dot,
                     SlowAcceleration::Commanded => {
-                        r.p_ddot + s.kp * (r.p_dot - t.j_theta * m.theta_dot) + s.ki * err - t.jdot_theta_dot
+                        r.p_ddot + s.kp * (r.p_dot - t.j_theta * m.theta_dot) + s.ki * err
+                            - t.jdot_theta_dot
                     }
                 };
                 let Some(qdd) = solve(&accel) else {
