@@ -10,6 +10,7 @@
 use nalgebra::{SMatrix, SVector};
 
 pub mod controller;
+pub mod data;
 pub mod math;
 pub mod plant;
 
