@@ -1,0 +1,59 @@
+//! Runs N controller ticks of one implementation (benches/common/mod.rs) over the benchmark's
+//! seeded inputs, for an instruction count under callgrind:
+//!
+//! ```text
+//! cargo build --release --example tick_once
+//! valgrind --tool=callgrind target/release/examples/tick_once generated 10000
+//! ```
+//!
+//! Implementations: `generated`, `nalgebra_static`, `nalgebra_dynamic`, `interpreter`, `none`
+//! (setup only). Instructions per tick = the difference of the totals of two runs with
+//! different N, divided by the difference of N (setup cancels).
+
+use std::hint::black_box;
+
+#[path = "../benches/common/mod.rs"]
+mod common;
+use common::*;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let which = args.get(1).map(String::as_str).unwrap_or("generated");
+    let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1000);
+    let cases = cases(64, 0x5EED);
+    let mut gen = Generated::new();
+    let law = gen.law();
+    let mut sum = 0.0;
+    match which {
+        "generated" => {
+            for i in 0..n {
+                let c = gen.tick(black_box(&cases[i % 64])).expect("tick");
+                sum += black_box(c).v_ref[0];
+            }
+        }
+        "nalgebra_static" => {
+            let s = Static { law };
+            for i in 0..n {
+                sum += black_box(s.tick(black_box(&cases[i % 64])).expect("tick")).v_ref[0];
+            }
+        }
+        "nalgebra_dynamic" => {
+            let d = Dynamic::new(&law);
+            for i in 0..n {
+                sum += black_box(d.tick(black_box(&cases[i % 64])).expect("tick")).v_ref[0];
+            }
+        }
+        "interpreter" => {
+            let mut it = Interp::new(&law);
+            for i in 0..n {
+                sum += black_box(it.tick(black_box(&cases[i % 64])).expect("tick")).v_ref[0];
+            }
+        }
+        "none" => {}
+        other => {
+            eprintln!("unknown implementation `{other}`: generated, nalgebra_static, nalgebra_dynamic, interpreter, none");
+            std::process::exit(2);
+        }
+    }
+    println!("{which} x {n}: checksum {sum:.6e}");
+}
