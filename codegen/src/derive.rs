@@ -230,8 +230,10 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     // Quantities at (theta, e = 0).
     let zero = g.zero();
     let e_zero: HashMap<u32, Id> = coords.e.iter().map(|&id| (var_of(&g, id), zero)).collect();
+    // At e = 0, with sin² + cos² = 1 applied where it lowers the cost (trig.rs).
     let at0 = |g: &mut Graph, m: &Mat| -> Mat {
-        Mat::new(m.rows, m.cols, g.substitute(&m.data, &e_zero))
+        let sub = g.substitute(&m.data, &e_zero);
+        Mat::new(m.rows, m.cols, crate::trig::simplify(g, &sub))
     };
     let m21_0 = at0(&mut g, &m21);
     let m22_0 = at0(&mut g, &m22);
@@ -318,7 +320,8 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     for &id in &coords.e_dot {
         zero_e_ed.insert(var_of(&g, id), zero);
     }
-    let h2_slow = Mat::new(n_f, 1, g.substitute(&h2.data, &zero_e_ed));
+    let h2_sub = g.substitute(&h2.data, &zero_e_ed);
+    let h2_slow = Mat::new(n_f, 1, crate::trig::simplify(&mut g, &h2_sub));
     let jtd = j_theta.mul(&mut g, &Mat::col(coords.theta_dot.clone()));
     let mut jdot_td = Vec::with_capacity(m);
     for i in 0..m {
@@ -330,7 +333,8 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         }
         jdot_td.push(acc);
     }
-    let jdot_td = Mat::new(m, 1, g.substitute(&jdot_td, &e_zero));
+    let jdot_sub = g.substitute(&jdot_td, &e_zero);
+    let jdot_td = Mat::new(m, 1, crate::trig::simplify(&mut g, &jdot_sub));
     let control_guards = pinv_guards.clone();
 
     let te = vec![Input::Theta, Input::E];

@@ -280,7 +280,7 @@ fn emit_function(
             #[doc = ""]
             #[doc = #doc_ops]
             #[inline]
-            #[allow(unused_variables, clippy::all)]
+            #[allow(unused_variables, unused_parens, clippy::all)]
             pub fn #name(#(#params),*) {
                 #(#stmts)*
                 #(#writes)*
@@ -304,7 +304,7 @@ fn emit_function(
             #[doc = ""]
             #[doc = #doc_err]
             #[inline]
-            #[allow(unused_variables, clippy::all)]
+            #[allow(unused_variables, unused_parens, clippy::all)]
             pub fn #name(#(#params),*) -> Result<(), #singular> {
                 #(#stmts)*
                 #(#checks)*

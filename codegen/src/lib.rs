@@ -19,6 +19,7 @@ pub mod ir;
 pub mod linalg;
 pub mod lower;
 pub mod printed;
+pub mod trig;
 
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -39,8 +39,9 @@ fn data_matches_the_free_functions() {
 
 #[test]
 fn singular_configuration_is_reported() {
-    // A non-finite angle makes every pivot NaN: the guarded functions say which matrix.
-    let theta = SVector::<f64, 3>::new(f64::NAN, 1.0, -1.0);
+    // A non-finite angle makes the pivots NaN: the guarded functions say which matrix (θ2:
+    // at e = 0 the quantities do not depend on θ1, which the generated code knows).
+    let theta = SVector::<f64, 3>::new(0.1, f64::NAN, -1.0);
     let mut d = Data::<3, 4>::default();
     let err = fast_subsystem::<flebot2::Model, 3, 4>(&mut d, &theta).unwrap_err();
     assert!(err.matrix.contains("M21"), "{err}");
