@@ -47,25 +47,25 @@ pub fn chain_spec(n: usize) -> String {
         writeln!(
             s,
             "L{i} = {{ value = {:?}, unit = \"m\", source = \"synthetic\" }}",
-            0.5 - 0.05 * f
+            0.5 * 0.9f64.powf(f)
         )
         .unwrap();
         writeln!(
             s,
             "k{i} = {{ value = {:?}, unit = \"N/m\", source = \"synthetic\" }}",
-            2000.0 - 200.0 * f
+            2000.0 * 0.8f64.powf(f)
         )
         .unwrap();
         writeln!(
             s,
             "m{i} = {{ value = {:?}, unit = \"kg\", source = \"synthetic\" }}",
-            1.5 - 0.2 * f
+            1.5 * 0.8f64.powf(f)
         )
         .unwrap();
         writeln!(
             s,
             "J{i} = {{ value = {:?}, unit = \"kg*m^2\", source = \"synthetic\" }}",
-            0.2 - 0.02 * f
+            0.2 * 0.8f64.powf(f)
         )
         .unwrap();
         writeln!(
