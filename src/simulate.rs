@@ -550,7 +550,7 @@ pub fn suite(base: &Options) -> Result<Vec<Ablation>, String> {
         with(&|o| o.noise = Some(DEFAULT_NOISE)),
     ));
     list.push((
-        "RK4 h = Ts/32 (numerical check)".into(),
+        format!("RK4 h = Ts/{} (numerical check)", 2 * base.substeps),
         with(&|o| o.substeps = 2 * base.substeps),
     ));
     let results: Vec<Result<Ablation, String>> = std::thread::scope(|sc| {

@@ -22,8 +22,10 @@
 //!
 //! # Integration
 //!
-//! Classical fixed-step RK4 with `N` substeps per `Ts` ([`DEFAULT_SUBSTEPS`] = 16, so
-//! `h = Ts/16 ≈ 0.49 ms` at 128 Hz). The stiffest part of the FLEBOT II plant is not a
+//! Classical fixed-step RK4 with `N` substeps per `Ts` ([`DEFAULT_SUBSTEPS`] = 64, so
+//! `h = Ts/64 ≈ 0.12 ms` at 128 Hz, 3.4 times below the fastest driver time constant of FLEBOT
+//! II, 0.42 ms; Ts/16 is already stable and gives the same trial figures to three decimals,
+//! `flebot simulate --substeps 16`). The stiffest part of the FLEBOT II plant is not a
 //! deflection mode but the drivers' back-emf damping: a real eigenvalue near
 //! `−Ψ_i Ω_i / m_i` with `m_i` the inertia a driver sees (between the Schur complement
 //! `(M11 − M12 M22⁻¹ M21)_ii`, deflections free, and `M11_ii`); [`Plant::time_scales`] reports
@@ -55,7 +57,7 @@ use crate::controller::Measurement;
 use crate::{math, ArmModel, Singular};
 
 /// Default substeps per sampling period.
-pub const DEFAULT_SUBSTEPS: usize = 16;
+pub const DEFAULT_SUBSTEPS: usize = 64;
 /// Default structural damping ratio ζ of every deflection.
 pub const DEFAULT_DAMPING_RATIO: f64 = 0.01;
 

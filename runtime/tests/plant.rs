@@ -83,14 +83,25 @@ fn drift(substeps: usize, secs: f64) -> f64 {
 
 #[test]
 fn unforced_undamped_plant_conserves_energy() {
+    // At Ts/16 and Ts/32, and at the default substep and half of it.
     let d16 = drift(16, 5.0);
     let d32 = drift(32, 5.0);
-    println!("relative energy drift over 5 s: {d16:.3e} at Ts/16, {d32:.3e} at Ts/32");
+    let n = runtime::plant::DEFAULT_SUBSTEPS;
+    let dn = drift(n, 5.0);
+    let d2n = drift(2 * n, 5.0);
+    println!(
+        "relative energy drift over 5 s: {d16:.3e} at Ts/16, {d32:.3e} at Ts/32, {dn:.3e} at Ts/{n} (default), {d2n:.3e} at Ts/{}",
+        2 * n
+    );
     assert!(d16 < 1e-6, "drift {d16}");
     assert!(
         d32 < d16 / 8.0,
         "drift must shrink like h^4: {d16} -> {d32}"
     );
+    // At Ts/64 and below the drift is at the round-off floor (about 1e-11): it no longer
+    // shrinks like h^4, which the Ts/16 -> Ts/32 pair above checks.
+    assert!(dn < 1e-9, "drift at the default substep {dn}");
+    assert!(d2n < 1e-9, "drift at half the default substep {d2n}");
 }
 
 #[test]
