@@ -522,20 +522,6 @@ fn reads_parameters(e: &Expr, spec: &Spec, printed_defs: &BTreeMap<String, &Expr
     })
 }
 
-fn levenshtein(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1];
-        for (j, cb) in b.iter().enumerate() {
-            let sub = prev[j] + usize::from(ca != *cb);
-            cur.push(sub.min(prev[j + 1] + 1).min(cur[j] + 1));
-        }
-        prev = cur;
-    }
-    prev[b.len()]
-}
-
 /// A copy of `e` with the subexpression at `target` replaced.
 fn replace(e: &Expr, target: model_spec::Span, with: &dyn Fn(&Expr) -> Expr) -> Expr {
     if e.span == target {
@@ -1117,7 +1103,9 @@ impl Cx<'_> {
             .env
             .names
             .iter()
-            .filter(|(n, b)| matches!(b, Bound::Scalar(_)) && levenshtein(n, u) == 1)
+            .filter(|(n, b)| {
+                matches!(b, Bound::Scalar(_)) && model_spec::diag::levenshtein(n, u) == 1
+            })
             .map(|(n, _)| n.clone())
             .collect();
         cands.sort();
@@ -1380,7 +1368,7 @@ impl Cx<'_> {
                         .iter()
                         .filter(|(c, en)| {
                             !en.vector
-                                && levenshtein(n, c) == 1
+                                && model_spec::diag::levenshtein(n, c) == 1
                                 && matches!(
                                     self.printed.env.names.get(c.as_str()),
                                     Some(Bound::Scalar(_))

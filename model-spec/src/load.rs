@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use toml::de::{DeArray, DeTable, DeValue};
 use toml::Spanned;
 
-use crate::diag::{Diagnostic, ErrorKind, Severity, Source, Span, SpecError};
+use crate::diag::{levenshtein, Diagnostic, ErrorKind, Severity, Source, Span, SpecError};
 use crate::expr::{self, Expr};
 use crate::{
     Actuators, Body, Controller, Coord, Definition, Parameter, PolePair, Printed, Spec, Value,
@@ -1096,20 +1096,6 @@ fn suggest<'a>(n: &str, cands: impl Iterator<Item = &'a String>) -> Option<&'a S
         }
     }
     best.map(|(_, c)| c)
-}
-
-fn levenshtein(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1];
-        for (j, cb) in b.iter().enumerate() {
-            let sub = prev[j] + usize::from(ca != *cb);
-            cur.push(sub.min(prev[j + 1] + 1).min(cur[j] + 1));
-        }
-        prev = cur;
-    }
-    prev[b.len()]
 }
 
 /// Resolve a list of definitions in `scope`: check names, detect cycles, sort topologically.
