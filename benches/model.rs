@@ -15,7 +15,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use runtime::flebot2 as gen;
+use flebot_models::flebot2 as gen;
 
 mod common;
 use common::*;

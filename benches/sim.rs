@@ -9,9 +9,9 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::SVector;
-use runtime::controller::{Controller, Reference};
-use runtime::flebot2::Model;
-use runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
+use flebot_runtime::controller::{Controller, Reference};
+use flebot_models::flebot2::Model;
+use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
 
 type V3 = SVector<f64, 3>;
 
@@ -22,7 +22,7 @@ fn sim(c: &mut Criterion) {
         &V3::from(flebot::simulate::START_GUESS),
     )
     .expect("static equilibrium");
-    let v_hold = holding_voltage::<Model, 3, 4>(&start.theta, &start.e);
+    let v_hold = holding_voltage::<Model, 3, 4>(&start.theta, &start.e).expect("FLEBOT II has drivers");
     // A moving state: the same configuration with joint and deflection rates.
     let mut moving = start;
     moving.theta_dot = V3::new(0.4, -0.3, 0.5);
@@ -31,7 +31,7 @@ fn sim(c: &mut Criterion) {
         Plant::<Model, 3, 4>::new(start, PlantSettings::for_model::<Model, 3, 4>()).unwrap();
     let mut ctl = Controller::<Model, 3, 4>::from_spec().unwrap();
     let mut tip = V3::zeros();
-    runtime::flebot2::tip_position(&start.theta, &start.e, &mut tip);
+    flebot_models::flebot2::tip_position(&start.theta, &start.e, &mut tip);
     let r = Reference {
         p: tip,
         p_dot: V3::zeros(),

@@ -58,7 +58,8 @@ fn tick(c: &mut Criterion) {
 /// Where the time of a tick goes: the model evaluation and the law of each implementation,
 /// separately (the law on precomputed model terms).
 fn tick_parts(c: &mut Criterion) {
-    use runtime::{flebot2::Model, ArmModel, ControlTerms};
+    use flebot_models::flebot2::Model;
+    use flebot_runtime::{ArmModel, ControlTerms};
     let cases = cases(N_CASES, SEED);
     let gen = Generated::new();
     let law = gen.law();

@@ -1,12 +1,12 @@
 //! `flebot audit`: the paper's printed model (the spec's `[printed]` transcription of the
 //! Appendix and eq 54–56) against the first-principles derivation, with dimensional analysis.
 //!
-//! The comparison engine is `codegen::audit`; this module fixes what the paper needs: the
+//! The comparison engine is `flebot_codegen::audit`; this module fixes what the paper needs: the
 //! configurations of the working region, the trajectory of eq (50) (for the reach of Table I's
 //! L3), and the two renderings (a table, or JSON with `--json`). Deterministic: the same spec
 //! gives the same output, byte for byte.
 
-use codegen::audit::{self, fmt_num, Config, Finding, Options, Report, Status, Targets};
+use flebot_codegen::audit::{self, fmt_num, Config, Finding, Options, Report, Status, Targets};
 use serde_json::{json, Value};
 
 /// Number of configurations (each at e = 0 and at one e ≠ 0).
@@ -65,7 +65,7 @@ pub fn trajectory_eq50() -> Targets {
 }
 
 /// Audit a spec with the paper's settings.
-pub fn audit_spec(spec: &model_spec::Spec) -> Result<Report, String> {
+pub fn audit_spec(spec: &flebot_model_spec::Spec) -> Result<Report, String> {
     let (thetas, deflections) = configurations(spec.n_f());
     let opts = Options {
         thetas,
@@ -78,7 +78,7 @@ pub fn audit_spec(spec: &model_spec::Spec) -> Result<Report, String> {
 
 /// Audit the embedded FLEBOT II spec.
 pub fn audit_flebot2() -> Result<Report, String> {
-    let spec = model_spec::load(model_spec::FLEBOT2_PATH, model_spec::FLEBOT2_TOML)
+    let spec = flebot_model_spec::load(flebot_models::FLEBOT2_PATH, flebot_models::FLEBOT2_TOML)
         .map_err(|e| e.to_string())?;
     audit_spec(&spec)
 }
@@ -170,7 +170,7 @@ pub fn to_json(r: &Report) -> Value {
     json!({
         "findings": r.findings.iter().map(finding_json).collect::<Vec<_>>(),
         "summary": {
-            "spec": model_spec::FLEBOT2_PATH,
+            "spec": flebot_models::FLEBOT2_PATH,
             "entries": r.findings.len(),
             "matches": r.findings.len() - n_mis,
             "mismatches": n_mis,
@@ -196,7 +196,7 @@ pub fn to_text(r: &Report) -> String {
     let _ = writeln!(
         s,
         "flebot audit: {} [printed] (the paper's Appendix, eq 54-56, Table I) against the first-principles derivation",
-        model_spec::FLEBOT2_PATH
+        flebot_models::FLEBOT2_PATH
     );
     let _ = writeln!(
         s,

@@ -6,3 +6,27 @@
 pub mod audit;
 pub mod eval;
 pub mod simulate;
+
+/// The specs flebot ships, loaded (their text and paths are `flebot_models::*_TOML`,
+/// `*_PATH`). They are checked by `flebot-models`' build script, so loading cannot fail.
+pub mod specs {
+    use flebot_model_spec::{load, Spec, SpecError};
+    use flebot_models::{FLEBOT2_PATH, FLEBOT2_TOML, PLANAR2_PATH, PLANAR2_TOML};
+
+    /// The embedded FLEBOT II spec.
+    pub fn flebot2() -> Spec {
+        load(FLEBOT2_PATH, FLEBOT2_TOML).unwrap_or_else(|e| unreachable_spec(e))
+    }
+
+    /// The embedded planar two-link spec.
+    pub fn planar2() -> Spec {
+        load(PLANAR2_PATH, PLANAR2_TOML).unwrap_or_else(|e| unreachable_spec(e))
+    }
+
+    #[cold]
+    fn unreachable_spec(e: SpecError) -> ! {
+        // The embedded specs are compiled by the build script of flebot-models, which fails
+        // the build on a bad spec.
+        panic!("embedded spec does not load:\n{e}")
+    }
+}

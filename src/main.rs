@@ -95,7 +95,7 @@ struct SimulateArgs {
     #[arg(long = "gauge-filter-ms", default_value_t = 0.0)]
     gauge_filter_ms: f64,
     /// RK4 substeps of the plant per sampling period.
-    #[arg(long, default_value_t = runtime::plant::DEFAULT_SUBSTEPS)]
+    #[arg(long, default_value_t = flebot_runtime::plant::DEFAULT_SUBSTEPS)]
     substeps: usize,
     /// Start trial 1 with the controller's integrators at zero (default: holding the start).
     #[arg(long)]
@@ -135,16 +135,16 @@ fn simulate(a: SimulateArgs) -> Result<(), String> {
         hold: a.hold,
         vibration: !a.no_vibration,
         ebar: match a.ebar {
-            EbarArg::Eq18 | EbarArg::Commanded => runtime::controller::Ebar::Eq18,
-            EbarArg::Gravity => runtime::controller::Ebar::Gravity,
+            EbarArg::Eq18 | EbarArg::Commanded => flebot_runtime::controller::Ebar::Eq18,
+            EbarArg::Gravity => flebot_runtime::controller::Ebar::Gravity,
         },
         slow_acceleration: match a.ebar {
-            EbarArg::Commanded => runtime::controller::SlowAcceleration::Commanded,
-            _ => runtime::controller::SlowAcceleration::Desired,
+            EbarArg::Commanded => flebot_runtime::controller::SlowAcceleration::Commanded,
+            _ => flebot_runtime::controller::SlowAcceleration::Desired,
         },
         gains: match a.gains {
-            GainsArg::Physical => runtime::controller::GainLaw::Physical,
-            GainsArg::Paper => runtime::controller::GainLaw::Paper,
+            GainsArg::Physical => flebot_runtime::controller::GainLaw::Physical,
+            GainsArg::Paper => flebot_runtime::controller::GainLaw::Paper,
         },
         plant_payload: a.plant_payload,
         noise: a.noise.then_some(sim::DEFAULT_NOISE),
@@ -197,10 +197,10 @@ fn parse_list(flag: &str, s: Option<&str>, n: usize) -> Result<Vec<f64>, String>
         .collect()
 }
 
-fn load_spec(path: Option<&PathBuf>) -> Result<model_spec::Spec, String> {
+fn load_spec(path: Option<&PathBuf>) -> Result<flebot_model_spec::Spec, String> {
     match path {
-        Some(p) => model_spec::load_file(p).map_err(|e| e.to_string()),
-        None => model_spec::load(model_spec::FLEBOT2_PATH, model_spec::FLEBOT2_TOML)
+        Some(p) => flebot_model_spec::load_file(p).map_err(|e| e.to_string()),
+        None => flebot_model_spec::load(flebot_models::FLEBOT2_PATH, flebot_models::FLEBOT2_TOML)
             .map_err(|e| e.to_string()),
     }
 }
@@ -224,7 +224,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 e_dot: parse_list("e-dot", e_dot.as_deref(), n_f)?,
             };
             let qs = match spec {
-                None => flebot::eval_generated!(runtime::flebot2, &state),
+                None => flebot::eval_generated!(flebot_models::flebot2, &state),
                 Some(_) => eval::eval_interpreted(&loaded, &state)?,
             };
             for q in &qs {
@@ -241,13 +241,10 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Cmd::Codegen { spec, stats } => {
             let loaded = load_spec(spec.as_ref())?;
-            let opts = codegen::EmitOptions {
-                spec_path: spec
-                    .map(|p| p.display().to_string())
-                    .unwrap_or_else(|| model_spec::FLEBOT2_PATH.into()),
-                ..Default::default()
-            };
-            let g = codegen::generate(&loaded, &opts).map_err(|e| e.to_string())?;
+            let origin = spec
+                .map(|p| p.display().to_string())
+                .unwrap_or_else(|| flebot_models::FLEBOT2_PATH.into());
+            let g = flebot_codegen::generate(&loaded, &origin).map_err(|e| e.to_string())?;
             print!("{}", g.code);
             if stats {
                 let total: usize = g.op_counts.values().map(|c| c.total()).sum();
@@ -266,13 +263,13 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Cmd::Simulate(a) => simulate(a),
         Cmd::Audit { json } => flebot::audit::run(json),
-        Cmd::Check { file } => match model_spec::load_file(&file) {
+        Cmd::Check { file } => match flebot_model_spec::load_file(&file) {
             Ok(mut spec) => {
-                spec.warnings.extend(model_spec::units::check(&spec));
+                spec.warnings.extend(flebot_model_spec::units::check(&spec));
                 for w in &spec.warnings {
                     eprint!("{w}");
                 }
-                codegen::derive(&spec, &Default::default())
+                flebot_codegen::derive(&spec, &Default::default())
                     .map_err(|e| format!("{}: model: {e}", file.display()))?;
                 println!(
                     "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})",

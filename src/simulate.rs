@@ -1,6 +1,6 @@
 //! `flebot simulate`: the paper's trials 1 and 2 (DESIGN.md section 4) in closed loop: the
-//! composite controller ([`runtime::controller::Controller`] on the generated FLEBOT II model)
-//! driving the simulated arm ([`runtime::plant::Plant`]), with the figures of merit the paper
+//! composite controller ([`flebot_runtime::controller::Controller`] on the generated FLEBOT II model)
+//! driving the simulated arm ([`flebot_runtime::plant::Plant`]), with the figures of merit the paper
 //! reports, ablations of the control law, and CSV / SVG / HTML output.
 //!
 //! - Desired path, eq (50)-(51): `p_d = [0.59 + 0.09 sin 2πs, 0.59 − 0.09 cos 2πs, 0.09 sin 2πs]`
@@ -13,20 +13,20 @@
 //!   then sags about a millimetre before the integrator takes over).
 //! - Trial 2 starts from the state in which trial 1 ends: plant state and controller state.
 //! - The plant may carry a different payload than the controller's model knows (0.3 kg):
-//!   0.45 and 0.6 kg are compiled in as the models `runtime::flebot2_mp045` / `_mp060`.
+//!   0.45 and 0.6 kg are compiled in as the models `flebot_models::flebot2_mp045` / `_mp060`.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{SMatrix, SVector};
-use runtime::controller::{
+use flebot_runtime::controller::{
     ControlError, Controller, Ebar, GainLaw, Reference, SettingsBuilder, SlowAcceleration, State,
 };
-use runtime::flebot2;
-use runtime::plant::{
+use flebot_models::flebot2;
+use flebot_runtime::plant::{
     holding_voltage, static_equilibrium, Noise, Plant, PlantSettings, PlantState,
 };
-use runtime::ArmModel;
+use flebot_runtime::ArmModel;
 use serde_json::{json, Value};
 
 type V3 = SVector<f64, 3>;
@@ -98,7 +98,7 @@ impl Default for Options {
             noise: None,
             gauge_filter: 0.0,
             seed: 1,
-            substeps: runtime::plant::DEFAULT_SUBSTEPS,
+            substeps: flebot_runtime::plant::DEFAULT_SUBSTEPS,
             cold_start: false,
             record: false,
         }
@@ -158,7 +158,7 @@ impl Options {
             self.plant_payload,
             Ctl::TS * 1e3,
             self.substeps,
-            runtime::plant::DEFAULT_DAMPING_RATIO,
+            flebot_runtime::plant::DEFAULT_DAMPING_RATIO,
             match self.noise {
                 None => "off".to_string(),
                 Some(n) => format!(
@@ -433,16 +433,19 @@ fn controller(opts: &Options) -> Result<Controller<Ctl, 3, 4>, String> {
 
 /// The integrator state under which the controller holds the arm at rest at `s` of plant
 /// model `P`: `V_refg = Ω J_θ⁻¹ K_I z` equal to the holding voltage, `χ1 = 0`.
-pub fn holding_state<P: ArmModel<3, 4>>(s: &PlantState<3, 4>) -> State<3, 4> {
-    let v = holding_voltage::<P, 3, 4>(&s.theta, &s.e);
+pub fn holding_state<P: ArmModel<3, 4>>(s: &PlantState<3, 4>) -> Result<State<3, 4>, String> {
+    let v = holding_voltage::<P, 3, 4>(&s.theta, &s.e).map_err(|e| e.to_string())?;
+    let omega = Ctl::DRIVERS
+        .ok_or_else(|| format!("model {} has no drivers", Ctl::NAME))?
+        .omega;
     let (mut jt, mut je) = (SMatrix::<f64, 3, 3>::zeros(), SMatrix::<f64, 3, 4>::zeros());
     Ctl::jacobians(&s.theta, &s.e, &mut jt, &mut je);
-    let qd = V3::from_fn(|i, _| v[i] / Ctl::OMEGA[i]);
+    let qd = V3::from_fn(|i, _| v[i] / omega[i]);
     let u = jt * qd;
-    State {
+    Ok(State {
         z: V3::from_fn(|i, _| u[i] / Ctl::KI[i]),
         chi1: V4::zeros(),
-    }
+    })
 }
 
 fn run_pair<P: ArmModel<3, 4>>(opts: &Options) -> Result<Vec<Trial>, String> {
@@ -458,7 +461,7 @@ fn run_pair<P: ArmModel<3, 4>>(opts: &Options) -> Result<Vec<Trial>, String> {
     let mut plant = Plant::<P, 3, 4>::new(start, settings).map_err(|e| e.to_string())?;
     let mut ctl = controller(opts)?;
     if !opts.cold_start {
-        ctl.set_state(holding_state::<P>(&start));
+        ctl.set_state(holding_state::<P>(&start)?);
     }
     let t1 = run_trial("trial 1", &mut plant, &mut ctl, opts);
     if !t1.stable {
@@ -486,11 +489,11 @@ pub fn run(opts: &Options) -> Result<Vec<Trial>, String> {
     opts.validate()?;
     let p = opts.plant_payload;
     if (p - 0.3).abs() < 1e-9 {
-        run_pair::<runtime::flebot2::Model>(opts)
+        run_pair::<flebot_models::flebot2::Model>(opts)
     } else if (p - 0.45).abs() < 1e-9 {
-        run_pair::<runtime::flebot2_mp045::Model>(opts)
+        run_pair::<flebot_models::flebot2_mp045::Model>(opts)
     } else {
-        run_pair::<runtime::flebot2_mp060::Model>(opts)
+        run_pair::<flebot_models::flebot2_mp060::Model>(opts)
     }
 }
 
@@ -657,7 +660,7 @@ pub fn report_json(opts: &Options, trials: &[Trial], ablations: &[Ablation]) -> 
 
 /// The deflection names of the spec (ey2, ey3, ez2, ez3).
 pub fn deflection_names() -> Vec<String> {
-    model_spec::flebot2()
+    crate::specs::flebot2()
         .deflections
         .iter()
         .map(|c| c.name.clone())

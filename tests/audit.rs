@@ -7,9 +7,10 @@
 //!   the right diagnosis, and nothing else changes.
 //! - The corrections the README's "Errata of the source" gives make their entries match.
 
-use codegen::audit::{Finding, Report, Status};
+use flebot_codegen::audit::{Finding, Report, Status};
 use flebot::audit::{audit_flebot2, audit_spec, to_json, to_text};
-use model_spec::{load, FLEBOT2_PATH, FLEBOT2_TOML};
+use flebot_model_spec::load;
+use flebot_models::{FLEBOT2_PATH, FLEBOT2_TOML};
 
 const M: Status = Status::Match;
 const X: Status = Status::Mismatch;

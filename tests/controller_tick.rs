@@ -1,4 +1,4 @@
-//! The composite controller (`runtime::controller`) against implementations that share none
+//! The composite controller (`flebot_runtime::controller`) against implementations that share none
 //! of its code:
 //! 1. one tick against a reference written from eq (13), (18), (46)-(48) on `DMatrix`es with
 //!    the interpreter's non-fused programs (`tests/common/ctl.rs`), to 1e-9 relative, for the
@@ -25,11 +25,12 @@ use ctl::{check, Arm, Inputs, RefOutcome, RefSettings, Region, Worst};
 use nalgebra::{Complex, Const, DMatrix, DVector, DimMin, SMatrix, SVector};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
-use runtime::controller::{
+use flebot_runtime::controller::{
     Command, ControlError, Controller, Ebar, GainLaw, Settings, SettingsBuilder, SettingsError,
     Signal, SingularityPolicy, SlowAcceleration, State, DEFAULT_SINGULARITY_THRESHOLD,
 };
-use runtime::{flebot2, planar2, ArmModel};
+use flebot_models::{flebot2, planar2};
+use flebot_runtime::ArmModel;
 
 type F2 = flebot2::Model;
 type P2 = planar2::Model;
@@ -299,7 +300,7 @@ where
     // The reference reads Ω and k from the spec; the generated module must agree.
     assert_eq!(
         arm.omega.as_slice(),
-        &A::OMEGA[..],
+        &A::DRIVERS.expect("the model has drivers").omega[..],
         "Ω of the spec vs the module"
     );
     assert!(
@@ -1296,12 +1297,12 @@ where
     A: ArmModel<NR, NF>,
     Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
 {
-    let m = runtime::controller::Measurement::<NR, NF> {
+    let m = flebot_runtime::controller::Measurement::<NR, NF> {
         theta: ctl::sv(&x.theta),
         e: ctl::sv(&x.e),
         theta_dot: ctl::sv(&x.theta_dot),
     };
-    let r = runtime::controller::Reference::<NR> {
+    let r = flebot_runtime::controller::Reference::<NR> {
         p: ctl::sv(&x.p),
         p_dot: ctl::sv(&x.p_dot),
         p_ddot: ctl::sv(&x.p_ddot),

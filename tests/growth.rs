@@ -1,6 +1,6 @@
 //! How the model compiler's cost grows with the size of the arm: synthetic specs of a planar
-//! chain of n flexible links (n = 1..6), loaded with `model_spec::load` and run through
-//! `codegen::generate`; the codegen time, the generated op counts, and the release compile time
+//! chain of n flexible links (n = 1..6), loaded with `flebot_model_spec::load` and run through
+//! `flebot_codegen::generate`; the codegen time, the generated op counts, and the release compile time
 //! of each generated module (in a throw-away cargo project under `target/growth/`), with
 //! log-log slopes.
 //!
@@ -172,13 +172,12 @@ pub fn chain_spec(n: usize) -> String {
     s
 }
 
-/// Emission options for a stand-alone module: no runtime trait.
-fn emit_options(name: &str) -> codegen::EmitOptions {
-    codegen::EmitOptions {
-        arm_trait: None,
-        spec_path: format!("<synthetic {name}>"),
-        ..Default::default()
-    }
+/// Emission for a stand-alone module: no runtime trait; the stub crate is its own runtime
+/// (`crate::math`, `crate::Singular`, `crate::nalgebra`).
+fn emit_config() -> flebot_codegen::Config {
+    let mut c = flebot_codegen::Config::new();
+    c.runtime_path("crate").model_trait(false);
+    c
 }
 
 #[derive(Clone, Debug)]
@@ -198,9 +197,11 @@ struct Row {
 
 fn generate(name: &str, n: usize, text: &str) -> (Row, String) {
     let t0 = Instant::now();
-    let spec = model_spec::load(name, text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+    let spec = flebot_model_spec::load(name, text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
     let load = t0.elapsed();
-    let g = codegen::generate(&spec, &emit_options(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let g = emit_config()
+        .generate(&spec, &format!("<synthetic {name}>"))
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
     let ops = |f: &str| g.op_counts.get(f).map(|c| c.total()).unwrap_or(0);
     let row = Row {
         name: name.to_string(),
@@ -232,6 +233,7 @@ fn small_chains_load_and_generate() {
 
 const STUB_LIB: &str = r#"//! Stand-alone build of one generated module (benchmark of the release compile time).
 #![allow(clippy::all, unused)]
+pub use nalgebra;
 pub mod math {
     #[inline(always)] pub fn sin(x: f64) -> f64 { x.sin() }
     #[inline(always)] pub fn cos(x: f64) -> f64 { x.cos() }
@@ -341,7 +343,7 @@ fn growth_table() {
     let mut rows = Vec::new();
 
     // FLEBOT II itself, for reference.
-    let text = std::fs::read_to_string(workspace_root().join("model-spec/flebot2.toml")).unwrap();
+    let text = std::fs::read_to_string(workspace_root().join("models/flebot2.toml")).unwrap();
     let mut all = vec![("flebot2".to_string(), 3usize, text)];
     for n in 1..=max_n {
         all.push((format!("chain{n}"), n, chain_spec(n)));

@@ -1,12 +1,12 @@
 //! (8) The paper's own numbers where they are consistent, and the printed Jacobians against the
 //! derived ones. The printed transcription (`[printed]` of the spec) is evaluated with
-//! `codegen::printed`, in its own scope (parameters, coordinates, printed definitions).
+//! `flebot_codegen::printed`, in its own scope (parameters, coordinates, printed definitions).
 
 mod common;
 
 use std::collections::BTreeMap;
 
-use codegen::printed::Printed;
+use flebot_codegen::printed::Printed;
 use common::{flebot2, State};
 
 fn printed() -> Printed {
@@ -62,9 +62,9 @@ fn k_mu_epsilon_match_eq_54_55() {
     );
     assert_eq!((k, mu, eps), (462.0, 0.00216, 0.0465), "transcription");
     let (dk, dmu, deps) = (
-        runtime::flebot2::K,
-        runtime::flebot2::MU,
-        runtime::flebot2::EPSILON,
+        flebot_models::flebot2::K,
+        flebot_models::flebot2::MU,
+        flebot_models::flebot2::EPSILON,
     );
     println!(
         "k = {dk:.3} N/m ({:+.2} % of 462), mu = {dmu:.6} ({:+.2} % of 0.00216), \

@@ -4,7 +4,7 @@
 //! that fail as they should, the outputs and the CLI.
 
 use flebot::simulate::{self as sim, Options};
-use runtime::controller::Ebar;
+use flebot_runtime::controller::Ebar;
 
 fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
@@ -117,7 +117,7 @@ fn crude_e_bar_and_paper_gains_track_worse() {
     assert!(g[1].metrics.as_ref().unwrap().rms_error_mm > 10.0 * base);
     // Paper-literal gains (measured: trial 2 rms 11.9 mm).
     let p = sim::run(&Options {
-        gains: runtime::controller::GainLaw::Paper,
+        gains: flebot_runtime::controller::GainLaw::Paper,
         ..Options::default()
     })
     .unwrap();

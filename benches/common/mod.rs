@@ -25,12 +25,12 @@
     clippy::neg_cmp_op_on_partial_ord
 )]
 
-use codegen::ir::VarKind;
-use codegen::{Interpreter, Model};
+use flebot_codegen::ir::VarKind;
+use flebot_codegen::{Interpreter, Model};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
-use runtime::controller::{Command, ControlError, Controller, Measurement, Reference, State};
-use runtime::flebot2 as gen;
+use flebot_runtime::controller::{Command, ControlError, Controller, Measurement, Reference, State};
+use flebot_models::flebot2 as gen;
 
 pub const NR: usize = 3;
 pub const NF: usize = 4;
@@ -634,13 +634,13 @@ const PROGS: [&str; 6] = [
 ];
 
 /// An output of a program run as a matrix (row-major in the program).
-fn mat(v: codegen::interp::Value<f64>) -> DMatrix<f64> {
+fn mat(v: flebot_codegen::interp::Value<f64>) -> DMatrix<f64> {
     DMatrix::from_row_slice(v.rows, v.cols, &v.data)
 }
 
 impl Interp {
     pub fn new(law: &Law) -> Self {
-        let model = codegen::derive(&model_spec::flebot2(), &Default::default()).expect("derives");
+        let model = flebot_codegen::derive(&flebot::specs::flebot2(), &Default::default()).expect("derives");
         let interp = Interpreter::new(&model);
         let prog = PROGS.map(|n| {
             interp
@@ -677,7 +677,7 @@ impl Interp {
     }
 
     /// Run program `k` on the current variables; its outputs (row-major).
-    fn run(&mut self, k: usize) -> Vec<codegen::interp::Value<f64>> {
+    fn run(&mut self, k: usize) -> Vec<flebot_codegen::interp::Value<f64>> {
         let p = &self.interp.programs[self.prog[k]];
         p.run(&self.vars, &mut self.scratch).expect("no pivots");
         p.outputs_of(&self.scratch)
@@ -746,12 +746,12 @@ pub struct Inertia {
 
 impl Inertia {
     pub fn flebot2() -> Inertia {
-        let spec = model_spec::flebot2();
-        let mut g = codegen::Graph::new();
-        let coords = codegen::lower::Coords::declare(&mut g, &spec);
-        let mut env = codegen::lower::base_env(&mut g, &spec, &coords, &Default::default());
+        let spec = flebot::specs::flebot2();
+        let mut g = flebot_codegen::Graph::new();
+        let coords = flebot_codegen::lower::Coords::declare(&mut g, &spec);
+        let mut env = flebot_codegen::lower::base_env(&mut g, &spec, &coords, &Default::default());
         env.bind_all(&mut g, &spec.definitions);
-        let mut num = |e: &model_spec::Expr| {
+        let mut num = |e: &flebot_model_spec::Expr| {
             let id = env.lower(&mut g, e).expect("lowers");
             g.as_const(id).expect("a constant")
         };

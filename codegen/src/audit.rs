@@ -25,8 +25,8 @@
 
 use std::collections::BTreeMap;
 
-use model_spec::units::{self, Analysis, Dim, IssueKind};
-use model_spec::{BinOp, Expr, ExprKind, Spec};
+use flebot_model_spec::units::{self, Analysis, Dim, IssueKind};
+use flebot_model_spec::{BinOp, Expr, ExprKind, Spec};
 
 use crate::derive::{derive, Model};
 use crate::interp::{self, Interpreter, Program};
@@ -523,7 +523,7 @@ fn reads_parameters(e: &Expr, spec: &Spec, printed_defs: &BTreeMap<String, &Expr
 }
 
 /// A copy of `e` with the subexpression at `target` replaced.
-fn replace(e: &Expr, target: model_spec::Span, with: &dyn Fn(&Expr) -> Expr) -> Expr {
+fn replace(e: &Expr, target: flebot_model_spec::Span, with: &dyn Fn(&Expr) -> Expr) -> Expr {
     if e.span == target {
         return with(e);
     }
@@ -594,7 +594,7 @@ impl Cx<'_> {
         }
     }
 
-    fn quantity(&self, name: &str) -> Option<&model_spec::Definition> {
+    fn quantity(&self, name: &str) -> Option<&flebot_model_spec::Definition> {
         self.spec
             .printed
             .as_ref()?
@@ -685,7 +685,7 @@ impl Cx<'_> {
                 p.definitions
                     .iter()
                     .filter_map(|d| match &d.value {
-                        model_spec::Value::Scalar(e) => Some((d.name.clone(), e.clone())),
+                        flebot_model_spec::Value::Scalar(e) => Some((d.name.clone(), e.clone())),
                         _ => None,
                     })
                     .collect()
@@ -1104,7 +1104,7 @@ impl Cx<'_> {
             .names
             .iter()
             .filter(|(n, b)| {
-                matches!(b, Bound::Scalar(_)) && model_spec::diag::levenshtein(n, u) == 1
+                matches!(b, Bound::Scalar(_)) && flebot_model_spec::diag::levenshtein(n, u) == 1
             })
             .map(|(n, _)| n.clone())
             .collect();
@@ -1152,12 +1152,12 @@ impl Cx<'_> {
         &mut self,
         expr: &Expr,
         text: &str,
-        left: (model_spec::Span, Dim),
-        right: (model_spec::Span, Dim),
+        left: (flebot_model_spec::Span, Dim),
+        right: (flebot_model_spec::Span, Dim),
         pairs: &[Pair],
         tol: Tol,
     ) -> Vec<String> {
-        let mut tries: Vec<(model_spec::Span, String, i32)> = Vec::new();
+        let mut tries: Vec<(flebot_model_spec::Span, String, i32)> = Vec::new();
         let params: Vec<(String, Dim)> = self
             .dims
             .parameters
@@ -1231,15 +1231,15 @@ impl Cx<'_> {
 #[derive(Clone, Debug, PartialEq)]
 enum Edit {
     /// `a + b` ↔ `a - b` (the node's span).
-    Flip(model_spec::Span),
+    Flip(flebot_model_spec::Span),
     /// `-a` → `a`.
-    DropNeg(model_spec::Span),
+    DropNeg(flebot_model_spec::Span),
     /// A name replaced by another one.
-    Rename(model_spec::Span, String),
+    Rename(flebot_model_spec::Span, String),
 }
 
 impl Edit {
-    fn span(&self) -> model_spec::Span {
+    fn span(&self) -> flebot_model_spec::Span {
         match self {
             Edit::Flip(s) | Edit::DropNeg(s) | Edit::Rename(s, _) => *s,
         }
@@ -1368,7 +1368,7 @@ impl Cx<'_> {
                         .iter()
                         .filter(|(c, en)| {
                             !en.vector
-                                && model_spec::diag::levenshtein(n, c) == 1
+                                && flebot_model_spec::diag::levenshtein(n, c) == 1
                                 && matches!(
                                     self.printed.env.names.get(c.as_str()),
                                     Some(Bound::Scalar(_))
@@ -1601,7 +1601,7 @@ pub fn audit(spec: &Spec, opts: &Options) -> Result<Report, String> {
     let dims = units::analyse(spec);
     let dimension_warnings = units::check(spec)
         .into_iter()
-        .filter(|d| d.severity == model_spec::Severity::Warning)
+        .filter(|d| d.severity == flebot_model_spec::Severity::Warning)
         .map(|d| format!("{}:{}:{}: {}", d.file, d.line, d.column, d.message))
         .collect();
     let mut cx = Cx {
@@ -2152,7 +2152,7 @@ fn implied_parameters(cx: &Cx, k_printed: f64) -> Vec<(String, f64)> {
 
 /// Parameters whose printed value differs from the one the spec uses.
 fn parameter_findings(cx: &mut Cx) {
-    let params: Vec<model_spec::Parameter> = cx
+    let params: Vec<flebot_model_spec::Parameter> = cx
         .spec
         .parameters
         .iter()
@@ -2296,7 +2296,7 @@ fn parameter_findings(cx: &mut Cx) {
 }
 
 /// The text of a parameter's `printed = ...` literal.
-fn find_printed_literal(text: &str, p: &model_spec::Parameter) -> Option<String> {
+fn find_printed_literal(text: &str, p: &flebot_model_spec::Parameter) -> Option<String> {
     let line_end = text[p.span.start..]
         .find('\n')
         .map_or(text.len(), |i| p.span.start + i);

@@ -3,7 +3,7 @@
 
 use std::collections::{BTreeSet, HashMap};
 
-use model_spec::Spec;
+use flebot_model_spec::Spec;
 
 use crate::diff::Differentiator;
 use crate::ir::{Graph, Id, OpCount};

@@ -9,35 +9,19 @@ use quote::{format_ident, quote};
 use crate::derive::{Function, Input, Model};
 use crate::ir::{Graph, Id, Node, OpCount, VarKind};
 
-/// Paths the generated code refers to (it is `include!`d into a module of the runtime).
-#[derive(Clone, Debug)]
-pub struct EmitOptions {
-    /// Module with `sin`, `cos`, `tan`, `sqrt`, `exp`, `ln`, `powi` (std or libm).
-    pub math: String,
-    /// Type of the error a guarded function returns, constructed as
-    /// `Singular { matrix: &'static str, pivot: usize }`.
-    pub singular: String,
-    /// The trait `ArmModel<NR, NF>` the generated `Model` implements (None: no impl).
-    pub arm_trait: Option<String>,
-    /// The struct the trait's `control_terms` fills (fields named like the outputs).
-    pub control_terms: String,
-    /// The nalgebra crate path.
-    pub nalgebra: String,
-    /// Where the spec came from (for the header).
-    pub spec_path: String,
-}
-
-impl Default for EmitOptions {
-    fn default() -> Self {
-        EmitOptions {
-            math: "crate::math".into(),
-            singular: "crate::Singular".into(),
-            arm_trait: Some("crate::ArmModel".into()),
-            control_terms: "crate::ControlTerms".into(),
-            nalgebra: "nalgebra".into(),
-            spec_path: "<spec>".into(),
-        }
-    }
+/// What emission needs besides the model: where the runtime is, whether to implement its
+/// model trait, and where the spec came from. Built by [`crate::Config`]; crate-private so
+/// that the public surface is the builder.
+#[derive(Debug)]
+pub(crate) struct EmitOptions {
+    /// Path of the runtime crate (`::flebot_runtime`). The generated code names
+    /// `RT::math` (`sin`, `cos`, `tan`, `sqrt`, `exp`, `ln`, `powi`), `RT::Singular`,
+    /// `RT::ArmModel`, `RT::ControlTerms`, `RT::Drivers` and `RT::nalgebra`, and nothing else.
+    pub runtime: syn::Path,
+    /// Emit `struct Model` and its `RT::ArmModel` impl.
+    pub model_trait: bool,
+    /// Where the spec came from, for the header (escaped there: one line, printable).
+    pub origin: String,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -50,8 +34,22 @@ impl std::fmt::Display for EmitError {
 }
 impl std::error::Error for EmitError {}
 
-fn path(s: &str) -> Result<syn::Path, EmitError> {
-    syn::parse_str(s).map_err(|e| EmitError(format!("invalid path `{s}`: {e}")))
+/// Parse a Rust path (`::flebot_runtime`, `crate::rt`).
+pub(crate) fn parse_path(s: &str) -> Result<syn::Path, EmitError> {
+    syn::parse_str(s).map_err(|e| EmitError(format!("invalid Rust path `{s}`: {e}")))
+}
+
+/// `RT::name`.
+fn rt(opts: &EmitOptions, name: &str) -> TokenStream {
+    let base = &opts.runtime;
+    let name = format_ident!("{}", name);
+    quote!(#base::#name)
+}
+
+/// The attributes every generated item carries, so that a user's crate compiles it without a
+/// warning whatever it uses of it (and whatever clippy groups it enables).
+fn allow_attrs() -> TokenStream {
+    quote!(#[allow(dead_code, unused_variables, unused_parens, clippy::all, clippy::pedantic)])
 }
 
 fn lit(x: f64) -> TokenStream {
@@ -82,7 +80,7 @@ fn ident_for(name: &str) -> Ident {
 struct FnEmitter<'a> {
     g: &'a Graph,
     names: HashMap<Id, TokenStream>,
-    math: syn::Path,
+    math: TokenStream,
 }
 
 impl FnEmitter<'_> {
@@ -158,7 +156,7 @@ impl FnEmitter<'_> {
     }
 }
 
-fn input_type(model: &Model, na: &syn::Path, i: Input) -> TokenStream {
+fn input_type(model: &Model, na: &TokenStream, i: Input) -> TokenStream {
     let n = match i {
         Input::Theta | Input::ThetaDot => model.n_r,
         Input::E | Input::EDot => model.n_f,
@@ -174,12 +172,12 @@ fn emit_function(
     counts: &OpCount,
 ) -> Result<TokenStream, EmitError> {
     let g = &model.graph;
-    let na = path(&opts.nalgebra)?;
-    let singular = path(&opts.singular)?;
+    let na = rt(opts, "nalgebra");
+    let singular = rt(opts, "Singular");
     let mut em = FnEmitter {
         g,
         names: HashMap::new(),
-        math: path(&opts.math)?,
+        math: rt(opts, "math"),
     };
     let roots = f.roots();
     let order = g.schedule(&roots);
@@ -274,13 +272,14 @@ fn emit_function(
     let name = format_ident!("{}", f.name);
     let doc = format!(" {}", f.doc);
     let doc_ops = format!(" Generated: {counts}.");
+    let allow = allow_attrs();
     if !f.fallible {
         Ok(quote! {
             #[doc = #doc]
             #[doc = ""]
             #[doc = #doc_ops]
             #[inline]
-            #[allow(unused_variables, unused_parens, clippy::all)]
+            #allow
             pub fn #name(#(#params),*) {
                 #(#stmts)*
                 #(#writes)*
@@ -304,7 +303,7 @@ fn emit_function(
             #[doc = ""]
             #[doc = #doc_err]
             #[inline]
-            #[allow(unused_variables, unused_parens, clippy::all)]
+            #allow
             pub fn #name(#(#params),*) -> Result<(), #singular> {
                 #(#stmts)*
                 #(#checks)*
@@ -337,11 +336,11 @@ pub struct Settings {
     pub singularity_threshold: Option<f64>,
 }
 
-pub fn settings(spec: &model_spec::Spec, model: &mut Model) -> Result<Settings, EmitError> {
+pub fn settings(spec: &flebot_model_spec::Spec, model: &mut Model) -> Result<Settings, EmitError> {
     let mut g = std::mem::take(&mut model.graph);
     let mut env = crate::lower::base_env(&mut g, spec, &model.coords, &Default::default());
     env.bind_all(&mut g, &spec.definitions);
-    let mut vals = |es: &[model_spec::Expr], what: &str| -> Result<Vec<f64>, EmitError> {
+    let mut vals = |es: &[flebot_model_spec::Expr], what: &str| -> Result<Vec<f64>, EmitError> {
         es.iter()
             .map(|e| {
                 let id = env
@@ -374,6 +373,20 @@ pub fn settings(spec: &model_spec::Spec, model: &mut Model) -> Result<Settings, 
     })
 }
 
+/// `s` as one line of printable text for a `//` comment: control characters (a newline in a
+/// path would end the comment and inject code) are written as escapes.
+fn header_text(s: &str) -> String {
+    s.chars()
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect()
+}
+
 fn ulit(n: usize) -> Literal {
     Literal::usize_unsuffixed(n)
 }
@@ -384,8 +397,8 @@ fn arr(xs: &[f64]) -> TokenStream {
 }
 
 /// Emit the whole module. Returns the formatted source and each function's op count.
-pub fn emit(
-    spec: &model_spec::Spec,
+pub(crate) fn emit(
+    spec: &flebot_model_spec::Spec,
     model: &mut Model,
     opts: &EmitOptions,
 ) -> Result<(String, BTreeMap<String, OpCount>), EmitError> {
@@ -430,52 +443,78 @@ pub fn emit(
         quote!((#n, #t))
     });
     let n_fns = ulit(ordered.len());
+    let allow = allow_attrs();
     let header_items = quote! {
         /// Name of the spec this module was generated from.
+        #allow
         pub const NAME: &str = #name;
         /// Number of joints (theta).
+        #allow
         pub const N_R: usize = #n_r;
         /// Number of deflections (e).
+        #allow
         pub const N_F: usize = #n_f;
         /// Dimension of the tip position p.
+        #allow
         pub const M: usize = #m;
         /// Sampling period Ts, s.
+        #allow
         pub const TS: f64 = #ts;
         /// Scale factor k of eq (14).
+        #allow
         pub const K: f64 = #k;
         /// mu = 1 / k.
+        #allow
         pub const MU: f64 = #mu;
         /// epsilon = sqrt(mu).
+        #allow
         pub const EPSILON: f64 = #eps;
         /// Closed-loop poles [a, b] (a +- b j), one pair per deflection, eq (53).
+        #allow
         pub const POLES: [[f64; 2]; #n_f] = [#(#poles),*];
         /// Diagonal of K_P, eq (13).
+        #allow
         pub const KP: [f64; #m] = #kp;
         /// Diagonal of K_I, eq (13).
+        #allow
         pub const KI: [f64; #m] = #ki;
         /// Driver gains Psi, eq (11) (empty when the spec has no actuators).
+        #allow
         pub const PSI: [f64; #n_act] = #psi;
         /// Back-emf coefficients Omega, eq (11).
+        #allow
         pub const OMEGA: [f64; #n_act] = #omega;
         /// Driver voltage limit, V.
+        #allow
         pub const VOLTAGE_LIMIT: Option<f64> = #vl;
         /// Smallest admissible singular value of J_theta.
+        #allow
         pub const SINGULARITY_THRESHOLD: Option<f64> = #st;
         /// The spec's parameters: (name, value, unit).
+        #allow
         pub const PARAMETERS: [(&str, f64, &str); #n_params] = [#(#param_entries),*];
         /// Operation count of each generated function.
+        #allow
         pub const OP_COUNTS: [(&str, usize); #n_fns] = [#(#op_entries),*];
     };
-    let trait_impl = match &opts.arm_trait {
-        Some(t) => {
-            let t = path(t)?;
-            let na = path(&opts.nalgebra)?;
-            let singular = path(&opts.singular)?;
-            let ct = path(&opts.control_terms)?;
+    let trait_impl = if opts.model_trait {
+            let t = rt(opts, "ArmModel");
+            let na = rt(opts, "nalgebra");
+            let singular = rt(opts, "Singular");
+            let ct = rt(opts, "ControlTerms");
+            let drivers_ty = rt(opts, "Drivers");
+            let drivers = if s.psi.is_empty() {
+                quote!(None)
+            } else {
+                quote!(Some(#drivers_ty { psi: PSI, omega: OMEGA }))
+            };
             quote! {
                 /// The generated model as a value implementing the runtime's model trait.
                 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+                #allow
                 pub struct Model;
+
+                #allow
 
                 impl #t<#n_r, #n_f> for Model {
                     const NAME: &'static str = NAME;
@@ -484,8 +523,7 @@ pub fn emit(
                     const POLES: [[f64; 2]; #n_f] = POLES;
                     const KP: [f64; #n_r] = KP;
                     const KI: [f64; #n_r] = KI;
-                    const PSI: [f64; #n_r] = PSI;
-                    const OMEGA: [f64; #n_r] = OMEGA;
+                    const DRIVERS: Option<#drivers_ty<#n_r>> = #drivers;
                     const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
                     const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
                     #[inline]
@@ -549,8 +587,8 @@ pub fn emit(
                     }
                 }
             }
-        }
-        None => quote!(),
+    } else {
+        quote!()
     };
     let file = quote! {
         #header_items
@@ -566,7 +604,7 @@ pub fn emit(
     let mut header = String::new();
     header.push_str(&format!(
         "// @generated by flebot-codegen from {}. Do not edit: edit the spec.\n",
-        opts.spec_path
+        header_text(&opts.origin)
     ));
     header.push_str(&format!(
         "// Model `{name}`: n_r = {} joints, n_f = {} deflections, tip dimension {}.\n",

@@ -1,4 +1,4 @@
-//! The model compiler: turns a validated `model_spec::Spec` into straight-line Rust.
+//! The model compiler: turns a validated `flebot_model_spec::Spec` into straight-line Rust.
 //!
 //! Pipeline: [`lower`] (spec expressions to the hash-consed [`ir`], parameters folded or kept
 //! symbolic) → [`derive`] (p, J_θ, J_e, M, K22, g, h, R, gains, G, H, ē by symbolic
@@ -22,15 +22,18 @@ pub mod printed;
 pub mod trig;
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 pub use derive::{derive, Function, Input, Model, Options};
-pub use emit::{EmitOptions, Settings};
+pub use emit::Settings;
 pub use interp::{Interpreter, Program, Real};
 pub use ir::{Graph, Id, OpCount};
 
-/// The output of [`generate`].
+/// The default path of the runtime crate in generated code.
+pub const DEFAULT_RUNTIME_PATH: &str = "::flebot_runtime";
+
+/// The output of [`generate`] and [`Config::generate`].
 #[derive(Clone, Debug)]
 pub struct Generated {
     pub code: String,
@@ -40,13 +43,23 @@ pub struct Generated {
     pub elapsed: Duration,
 }
 
-/// Why generation failed.
-#[derive(Debug)]
+/// Why generation failed. `Display` (and `Debug`, so that a build script's
+/// `fn main() -> Result<(), Box<dyn Error>>` shows it readably) gives the diagnostics with
+/// file:line:column, as `flebot check` does.
 pub enum Error {
-    Spec(model_spec::SpecError),
+    /// The spec does not load or validate.
+    Spec(flebot_model_spec::SpecError),
+    /// The derivation failed (e.g. a mass matrix singular at every configuration).
     Derive(derive::DeriveError),
+    /// Emission failed.
     Emit(emit::EmitError),
-    Io(std::io::Error),
+    /// A [`Config`] setting is wrong (a variant names no parameter, `OUT_DIR` unset, …).
+    Config(String),
+    /// Reading a spec or writing a module failed.
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 }
 
 impl std::fmt::Display for Error {
@@ -55,23 +68,225 @@ impl std::fmt::Display for Error {
             Error::Spec(e) => write!(f, "{e}"),
             Error::Derive(e) => write!(f, "model: {e}"),
             Error::Emit(e) => write!(f, "emission: {e}"),
-            Error::Io(e) => write!(f, "i/o: {e}"),
+            Error::Config(e) => write!(f, "flebot-codegen configuration: {e}"),
+            Error::Io { path, source } => write!(f, "{}: {source}", path.display()),
         }
     }
 }
-impl std::error::Error for Error {}
+impl std::fmt::Debug for Error {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{self}")
+    }
+}
+impl std::error::Error for Error {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Error::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
 
-/// Derive and emit a spec. Pure: returns the text.
-pub fn generate(spec: &model_spec::Spec, opts: &EmitOptions) -> Result<Generated, Error> {
-    let t0 = Instant::now();
-    let mut model = derive(spec, &Options::default()).map_err(Error::Derive)?;
-    let (code, op_counts) = emit::emit(spec, &mut model, opts).map_err(Error::Emit)?;
-    Ok(Generated {
-        code,
-        op_counts,
-        graph_nodes: model.graph.len(),
-        elapsed: t0.elapsed(),
-    })
+/// A spec with some parameter values replaced, under a model name of its own.
+#[derive(Clone, Debug)]
+struct Variant {
+    name: String,
+    overrides: Vec<(String, f64)>,
+}
+
+/// The build-script API, in the style of `prost-build`: a builder of how specs become Rust
+/// modules in `OUT_DIR`.
+///
+/// ```no_run
+/// // build.rs
+/// fn main() -> Result<(), flebot_codegen::Error> {
+///     flebot_codegen::Config::new()
+///         .variant("arm_heavy", &[("m_payload", 0.8)])
+///         .compile_specs(&["arm.toml"])
+/// }
+/// ```
+#[derive(Clone, Debug)]
+pub struct Config {
+    out_dir: Option<PathBuf>,
+    runtime_path: String,
+    model_trait: bool,
+    variants: Vec<Variant>,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config::new()
+    }
+}
+
+impl Config {
+    /// Modules into `$OUT_DIR`, referring to the runtime as `::flebot_runtime`, with the
+    /// `ArmModel` impl, no variants.
+    pub fn new() -> Self {
+        Config {
+            out_dir: None,
+            runtime_path: DEFAULT_RUNTIME_PATH.to_string(),
+            model_trait: true,
+            variants: Vec::new(),
+        }
+    }
+
+    /// Write the modules here instead of `$OUT_DIR`.
+    pub fn out_dir(&mut self, dir: impl Into<PathBuf>) -> &mut Self {
+        self.out_dir = Some(dir.into());
+        self
+    }
+
+    /// The path by which generated code names the runtime crate (default
+    /// `::flebot_runtime`; e.g. `::my_runtime` when it is renamed in `Cargo.toml`). The path
+    /// must provide `math`, `Singular`, `ArmModel`, `ControlTerms`, `Drivers` and `nalgebra`.
+    pub fn runtime_path(&mut self, path: impl Into<String>) -> &mut Self {
+        self.runtime_path = path.into();
+        self
+    }
+
+    /// Whether to emit `struct Model` and its `ArmModel` impl (default true). Without it the
+    /// module is free functions and constants, and needs of the runtime path only `math`,
+    /// `Singular` and `nalgebra`.
+    pub fn model_trait(&mut self, on: bool) -> &mut Self {
+        self.model_trait = on;
+        self
+    }
+
+    /// Also compile each spec with these parameters set to these values, as the module
+    /// `name` (`$OUT_DIR/<name>.rs`). Parameters are folded into the code, so a model with
+    /// another payload is another module. It is an error if the spec has no such parameter,
+    /// a value is not finite, or `name` is not a Rust identifier; with variants,
+    /// [`Config::compile_specs`] takes one spec.
+    pub fn variant(&mut self, name: impl Into<String>, overrides: &[(&str, f64)]) -> &mut Self {
+        self.variants.push(Variant {
+            name: name.into(),
+            overrides: overrides.iter().map(|(p, v)| (p.to_string(), *v)).collect(),
+        });
+        self
+    }
+
+    fn emit_options(&self, origin: &str) -> Result<emit::EmitOptions, Error> {
+        Ok(emit::EmitOptions {
+            runtime: emit::parse_path(&self.runtime_path).map_err(Error::Emit)?,
+            model_trait: self.model_trait,
+            origin: origin.to_string(),
+        })
+    }
+
+    /// Derive and emit one loaded spec. Pure: returns the text. `origin` names where the
+    /// spec came from in the module's header.
+    pub fn generate(&self, spec: &flebot_model_spec::Spec, origin: &str) -> Result<Generated, Error> {
+        let opts = self.emit_options(origin)?;
+        let t0 = Instant::now();
+        let mut model = derive(spec, &Options::default()).map_err(Error::Derive)?;
+        let (code, op_counts) = emit::emit(spec, &mut model, &opts).map_err(Error::Emit)?;
+        Ok(Generated {
+            code,
+            op_counts,
+            graph_nodes: model.graph.len(),
+            elapsed: t0.elapsed(),
+        })
+    }
+
+    /// The spec with a variant's overrides applied, or a [`Error::Config`] naming what is
+    /// wrong.
+    fn apply_variant(
+        spec: &flebot_model_spec::Spec,
+        origin: &str,
+        v: &Variant,
+    ) -> Result<flebot_model_spec::Spec, Error> {
+        if syn::parse_str::<proc_macro2::Ident>(&v.name).is_err() {
+            return Err(Error::Config(format!(
+                "variant name `{}` is not a Rust identifier (it names the generated module)",
+                v.name
+            )));
+        }
+        let mut out = spec.clone();
+        out.name = v.name.clone();
+        for (param, value) in &v.overrides {
+            let Some(p) = out.parameters.iter_mut().find(|p| &p.name == param) else {
+                return Err(Error::Config(format!(
+                    "variant `{}`: {origin} has no parameter `{param}`",
+                    v.name
+                )));
+            };
+            if !value.is_finite() {
+                return Err(Error::Config(format!(
+                    "variant `{}`: {param} = {value} is not finite",
+                    v.name
+                )));
+            }
+            p.value = *value;
+        }
+        Ok(out)
+    }
+
+    /// For each spec: load and validate it, derive, emit `<out_dir>/<model name>.rs` (and
+    /// one module per variant) if changed, and print `cargo:rerun-if-changed` for it. On
+    /// failure the diagnostics (file:line:column, as `flebot check`) are also printed as
+    /// `cargo:warning` lines, so that cargo shows them, and the first error is returned.
+    pub fn compile_specs(&self, specs: &[impl AsRef<Path>]) -> Result<(), Error> {
+        if !self.variants.is_empty() && specs.len() != 1 {
+            return Err(cargo_warn(Error::Config(format!(
+                "{} variants given for {} specs: compile a spec with variants in a call of its own",
+                self.variants.len(),
+                specs.len()
+            ))));
+        }
+        let out_dir = match &self.out_dir {
+            Some(d) => d.clone(),
+            None => std::env::var_os("OUT_DIR").map(PathBuf::from).ok_or_else(|| {
+                cargo_warn(Error::Config(
+                    "OUT_DIR is not set: call from a build script, or set Config::out_dir".into(),
+                ))
+            })?,
+        };
+        for path in specs {
+            let path = path.as_ref();
+            println!("cargo:rerun-if-changed={}", path.display());
+            self.compile_one(path, &out_dir).map_err(cargo_warn)?;
+        }
+        Ok(())
+    }
+
+    fn compile_one(&self, path: &Path, out_dir: &Path) -> Result<(), Error> {
+        let spec = flebot_model_spec::load_file(path).map_err(Error::Spec)?;
+        let origin = path.display().to_string();
+        let mut models = vec![(spec.clone(), origin.clone())];
+        for v in &self.variants {
+            let what: Vec<String> = v.overrides.iter().map(|(p, x)| format!("{p} = {x:?}")).collect();
+            models.push((
+                Self::apply_variant(&spec, &origin, v)?,
+                format!("{origin} with {}", what.join(", ")),
+            ));
+        }
+        for (spec, origin) in &models {
+            let g = self.generate(spec, origin)?;
+            let out = out_dir.join(format!("{}.rs", spec.name));
+            write_if_changed(&out, &g.code).map_err(|source| Error::Io { path: out, source })?;
+        }
+        Ok(())
+    }
+}
+
+/// Print `e` as `cargo:warning` lines (one per line of its text) and pass it on.
+fn cargo_warn(e: Error) -> Error {
+    for line in e.to_string().lines() {
+        println!("cargo:warning={line}");
+    }
+    e
+}
+
+/// Compile one spec into `$OUT_DIR/<model name>.rs` with the default [`Config`]: the
+/// one-line build script, `flebot_codegen::compile_spec("arm.toml")`.
+pub fn compile_spec(path: impl AsRef<Path>) -> Result<(), Error> {
+    Config::new().compile_specs(&[path.as_ref()])
+}
+
+/// Derive and emit a spec with the default [`Config`]. Pure: returns the text.
+pub fn generate(spec: &flebot_model_spec::Spec, origin: &str) -> Result<Generated, Error> {
+    Config::new().generate(spec, origin)
 }
 
 /// Write `contents` to `path` unless the file already holds exactly that (so that an
@@ -87,20 +302,4 @@ pub fn write_if_changed(path: &Path, contents: &str) -> std::io::Result<bool> {
     std::fs::write(&tmp, contents)?;
     std::fs::rename(&tmp, path)?;
     Ok(true)
-}
-
-/// Load a spec file, generate its module and write it to `out` if changed. Used by build
-/// scripts: on failure the error's `Display` holds file:line:column diagnostics.
-pub fn compile_file(
-    spec_path: &Path,
-    out: &Path,
-    mut opts: EmitOptions,
-) -> Result<Generated, Error> {
-    let spec = model_spec::load_file(spec_path).map_err(Error::Spec)?;
-    if opts.spec_path == "<spec>" {
-        opts.spec_path = spec_path.display().to_string();
-    }
-    let generated = generate(&spec, &opts)?;
-    write_if_changed(out, &generated.code).map_err(Error::Io)?;
-    Ok(generated)
 }

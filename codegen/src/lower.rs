@@ -3,7 +3,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use model_spec::{BinOp, Definition, Expr, ExprKind, Func, Spec, Value};
+use flebot_model_spec::{BinOp, Definition, Expr, ExprKind, Func, Spec, Value};
 
 use crate::ir::{Graph, Id, VarKind};
 

@@ -5,7 +5,7 @@
 
 use std::collections::BTreeSet;
 
-use model_spec::{Definition, Spec};
+use flebot_model_spec::{Definition, Spec};
 
 use crate::interp::{Program, Real, SingularAt};
 use crate::ir::{Graph, Id, VarKind};

@@ -4,10 +4,10 @@
 
 use std::collections::BTreeSet;
 
-use codegen::interp::var_values;
-use codegen::{derive, Interpreter, Options};
+use flebot_codegen::interp::var_values;
+use flebot_codegen::{derive, Interpreter, Options};
 
-fn eval_all(model: &codegen::Model, mp: f64) -> Vec<(String, Vec<f64>)> {
+fn eval_all(model: &flebot_codegen::Model, mp: f64) -> Vec<(String, Vec<f64>)> {
     let interp = Interpreter::new(model);
     let theta = [0.3, 1.0, -1.2];
     let e = [0.01, -0.005, 0.004, 0.012];
@@ -25,7 +25,7 @@ fn eval_all(model: &codegen::Model, mp: f64) -> Vec<(String, Vec<f64>)> {
 
 #[test]
 fn symbolic_payload_matches_folded_and_varies() {
-    let spec = model_spec::flebot2();
+    let spec = flebot_model_spec::load("models/flebot2.toml", include_str!("../../models/flebot2.toml")).unwrap();
     let folded = derive(&spec, &Options::default()).unwrap();
     let symbolic = derive(
         &spec,
@@ -58,7 +58,7 @@ fn symbolic_payload_matches_folded_and_varies() {
 
 #[test]
 fn emission_of_symbolic_parameter_is_a_clear_error() {
-    let spec = model_spec::flebot2();
+    let spec = flebot_model_spec::load("models/flebot2.toml", include_str!("../../models/flebot2.toml")).unwrap();
     let mut model = derive(
         &spec,
         &Options {
@@ -66,6 +66,6 @@ fn emission_of_symbolic_parameter_is_a_clear_error() {
         },
     )
     .unwrap();
-    let err = codegen::emit::emit(&spec, &mut model, &Default::default()).unwrap_err();
+    let err = flebot_codegen::emit::emit(&spec, &mut model, &Default::default()).unwrap_err();
     assert!(err.0.contains("`mp` is symbolic"), "{}", err.0);
 }

@@ -1,8 +1,8 @@
 //! sin² + cos² = 1: the rewrite finds rotational symmetry, keeps values, and never costs more.
 
-use codegen::interp::{var_values, Program};
-use codegen::ir::{Graph, VarKind};
-use codegen::{derive, Input};
+use flebot_codegen::interp::{var_values, Program};
+use flebot_codegen::ir::{Graph, VarKind};
+use flebot_codegen::{derive, Input};
 
 #[test]
 fn rotation_cancels_and_values_are_kept() {
@@ -21,7 +21,7 @@ fn rotation_cancels_and_values_are_kept() {
     let yy = g.mul(y, y);
     let zz = g.mul(z, z);
     let r = g.add(yy, zz);
-    let out = codegen::trig::simplify(&mut g, &[r]);
+    let out = flebot_codegen::trig::simplify(&mut g, &[r]);
     let tv = g.var_index(&VarKind::Joint(0)).unwrap();
     assert!(g.depends_on(r, tv));
     assert!(!g.depends_on(out[0], tv), "sin/cos of t should be gone");
@@ -54,7 +54,7 @@ fn nothing_to_gain_keeps_the_original() {
     let s = g.sin(t);
     let two = g.constant(2.0);
     let e = g.mul(two, s);
-    assert_eq!(codegen::trig::simplify(&mut g, &[e]), vec![e]);
+    assert_eq!(flebot_codegen::trig::simplify(&mut g, &[e]), vec![e]);
 }
 
 #[test]
@@ -62,7 +62,7 @@ fn flebot2_fast_subsystem_does_not_depend_on_theta1() {
     // The arm is symmetric about the joint-1 axis and gravity acts along it: at e = 0, M21,
     // M22, K22, g2 and so R, the gains, G and H cannot depend on θ1, and after the rewrite the
     // generated code does not compute sin θ1 or cos θ1 for them.
-    let spec = model_spec::flebot2();
+    let spec = flebot_model_spec::load("models/flebot2.toml", include_str!("../../models/flebot2.toml")).unwrap();
     let model = derive(&spec, &Default::default()).unwrap();
     let t1 = model.graph.var_index(&VarKind::Joint(0)).unwrap();
     for name in [
@@ -85,7 +85,7 @@ fn flebot2_fast_subsystem_does_not_depend_on_theta1() {
     assert!(f.roots().iter().any(|r| model.graph.depends_on(*r, t1)));
     // And the values are those of the unsimplified expressions: the interpreter's R equals
     // the SVD route elsewhere (tests/controller.rs); here, R is the same at two θ1.
-    let interp = codegen::Interpreter::new(&model);
+    let interp = flebot_codegen::Interpreter::new(&model);
     let prog = interp.program("r_matrix").unwrap();
     let at = |t1: f64| {
         let vars = var_values(

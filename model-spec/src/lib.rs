@@ -1,6 +1,6 @@
 //! The spec format of a lumped flexible-arm model, its loader and its validator.
 //!
-//! A spec is a TOML file (see `flebot2.toml` beside this crate, and the README's "How to write
+//! A spec is a TOML file (see `models/flebot2.toml` in the workspace, and the README's "How to write
 //! a spec") that declares the coordinates, the numeric parameters with their units and sources,
 //! named definitions (expressions), the tip kinematics, the lumped bodies, rotor inertias, the
 //! elastic energy, the gravity vector, the actuators and the controller settings, plus an
@@ -18,14 +18,6 @@ pub mod units;
 
 pub use diag::{Diagnostic, ErrorKind, Severity, Source, Span, SpecError};
 pub use expr::{BinOp, Expr, ExprKind, Func};
-
-/// The FLEBOT II spec, embedded.
-pub const FLEBOT2_TOML: &str = include_str!("../flebot2.toml");
-/// Path of the FLEBOT II spec relative to the workspace root.
-pub const FLEBOT2_PATH: &str = "model-spec/flebot2.toml";
-/// The second, different spec: a planar two-link arm with one flexible link.
-pub const PLANAR2_TOML: &str = include_str!("../planar2.toml");
-pub const PLANAR2_PATH: &str = "model-spec/planar2.toml";
 
 /// A coordinate (joint angle or deflection).
 #[derive(Clone, Debug, PartialEq)]
@@ -208,20 +200,4 @@ pub fn load_file(path: impl AsRef<std::path::Path>) -> Result<Spec, SpecError> {
             })
         }
     }
-}
-
-/// The embedded FLEBOT II spec.
-pub fn flebot2() -> Spec {
-    load(FLEBOT2_PATH, FLEBOT2_TOML).unwrap_or_else(|e| unreachable_spec(e))
-}
-
-/// The embedded planar two-link spec.
-pub fn planar2() -> Spec {
-    load(PLANAR2_PATH, PLANAR2_TOML).unwrap_or_else(|e| unreachable_spec(e))
-}
-
-#[cold]
-fn unreachable_spec(e: SpecError) -> ! {
-    // The embedded specs are checked by the build script of flebot-runtime and by tests.
-    panic!("embedded spec does not load:\n{e}")
 }

@@ -3,10 +3,13 @@
 //! edited text itself (the byte offset of the offending text, converted to line and column), so
 //! they stay exact without hard-coded numbers.
 
-use model_spec::{
-    load, Diagnostic, ErrorKind, Severity, SpecError, FLEBOT2_PATH, FLEBOT2_TOML, PLANAR2_PATH,
-    PLANAR2_TOML,
-};
+use flebot_model_spec::{load, Diagnostic, ErrorKind, Severity, SpecError};
+
+// The specs flebot ships (they live in the `flebot-models` crate).
+const FLEBOT2_TOML: &str = include_str!("../../models/flebot2.toml");
+const FLEBOT2_PATH: &str = "models/flebot2.toml";
+const PLANAR2_TOML: &str = include_str!("../../models/planar2.toml");
+const PLANAR2_PATH: &str = "models/planar2.toml";
 
 const FILE: &str = "bad.toml";
 

@@ -2,10 +2,14 @@
 //! sections) or `units::check` warn (the printed transcription), at the right line and column.
 //! Expected positions are computed from the edited text itself.
 
-use model_spec::units::{self, parse_unit, Dim};
-use model_spec::{
-    load, Diagnostic, ErrorKind, Severity, FLEBOT2_PATH, FLEBOT2_TOML, PLANAR2_PATH, PLANAR2_TOML,
-};
+use flebot_model_spec::units::{self, parse_unit, Dim};
+use flebot_model_spec::{load, Diagnostic, ErrorKind, Severity};
+
+// The specs flebot ships (they live in the `flebot-models` crate).
+const FLEBOT2_TOML: &str = include_str!("../../models/flebot2.toml");
+const FLEBOT2_PATH: &str = "models/flebot2.toml";
+const PLANAR2_TOML: &str = include_str!("../../models/planar2.toml");
+const PLANAR2_PATH: &str = "models/planar2.toml";
 
 const FILE: &str = "dims.toml";
 

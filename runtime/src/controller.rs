@@ -94,6 +94,11 @@ pub enum SettingsError {
     Damping { value: f64 },
     /// A measurement range limit must be > 0 (infinite: no limit).
     Range { setting: &'static str, value: f64 },
+    /// The model has no motor drivers (its spec has no `[actuators]`): the law commands
+    /// driver voltages `V_ref = Ω θ̇_ref` and needs Ω.
+    NoDrivers,
+    /// A driver's back-emf coefficient Ω must be finite and > 0.
+    DriverGain { joint: usize, value: f64 },
 }
 
 impl SettingsError {
@@ -111,6 +116,7 @@ impl SettingsError {
             SettingsError::SingularityThreshold { .. } => "singularity_threshold",
             SettingsError::Damping { .. } => "damping",
             SettingsError::Range { setting, .. } => setting,
+            SettingsError::NoDrivers | SettingsError::DriverGain { .. } => "actuators",
         }
     }
 }
@@ -139,6 +145,14 @@ impl core::fmt::Display for SettingsError {
             }
             SettingsError::Damping { value } => write!(f, "damping = {value} must be finite and > 0"),
             SettingsError::Range { setting, value } => write!(f, "{setting} = {value} must be > 0"),
+            SettingsError::NoDrivers => write!(
+                f,
+                "the model has no [actuators]: the controller commands driver voltages V_ref = Omega theta_dot_ref and needs the drivers' Omega"
+            ),
+            SettingsError::DriverGain { joint, value } => write!(
+                f,
+                "actuators.omega[{joint}] = {value} must be finite and > 0"
+            ),
         }
     }
 }
@@ -166,6 +180,8 @@ pub struct Settings<const NR: usize, const NF: usize> {
     pub max_deflection: f64,
     /// Largest admissible |θ̇_i|, rad/s.
     pub max_joint_rate: f64,
+    /// The drivers' back-emf coefficients Ω (V·s/rad): `V_refg = Ω θ̇_cmd`.
+    pub omega: SVector<f64, NR>,
     /// Whether Ts and the poles are the spec's, so that the generated gains apply.
     spec_gains: bool,
 }
@@ -298,6 +314,12 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
         if !(self.ts.is_finite() && self.ts > 0.0) {
             return Err(SettingsError::SamplingTime { value: self.ts });
         }
+        let drivers = A::DRIVERS.ok_or(SettingsError::NoDrivers)?;
+        for (joint, &value) in drivers.omega.iter().enumerate() {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(SettingsError::DriverGain { joint, value });
+            }
+        }
         let poles = match self.poles {
             PolesIn::Pairs(p) => p,
             PolesIn::List { poles, len } => {
@@ -380,6 +402,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
             vibration: self.vibration,
             max_deflection: self.max_deflection,
             max_joint_rate: self.max_joint_rate,
+            omega: SVector::from(drivers.omega),
             spec_gains,
         })
     }
@@ -687,8 +710,7 @@ where
                 threshold: s.singularity_threshold,
             });
         };
-        let omega = SVector::<f64, NR>::from(A::OMEGA);
-        let v_refg = omega.component_mul(&qd_cmd);
+        let v_refg = s.omega.component_mul(&qd_cmd);
 
         // Vibration damping, eq (18), (24)-(48).
         let mut v_reff = SVector::<f64, NR>::zeros();
@@ -728,7 +750,7 @@ where
             );
             self.gains(&mut k1, &mut k2);
             let w = k1 * self.state.chi1 + k2 * chi2;
-            v_reff = omega.component_mul(&(t.m21_pinv * w));
+            v_reff = s.omega.component_mul(&(t.m21_pinv * w));
             chi1_next = self.state.chi1 + chi2 * s.ts;
         }
 

@@ -1,13 +1,46 @@
-//! Generated, allocation-free model functions of the FLEBOT II arm (and of the planar
-//! two-link example spec), behind one trait, [`ArmModel`]. `build.rs` compiles the specs in
-//! `model-spec/` into `OUT_DIR`; this crate `include!`s them. With the default `std` feature
-//! off it is `#![no_std]` and uses `libm`.
+//! The run-time half of flebot, for any arm: the [`ArmModel`] trait that generated models
+//! implement, the composite [`controller`], the [`plant`] simulator, the [`math`] functions
+//! generated code calls (std or libm) and the [`Data`](data) workspace. It knows no arm and
+//! has no build script: a user's crate generates its model with `flebot-codegen` in its own
+//! `build.rs` and includes it with [`include_model!`]:
 //!
-//! Nothing here is written by hand for a particular arm: the modules [`flebot2`] and
-//! [`planar2`] are generated.
+//! ```ignore
+//! // build.rs
+//! fn main() -> Result<(), flebot_codegen::Error> {
+//!     flebot_codegen::compile_spec("arm.toml")
+//! }
+//! // src/main.rs
+//! pub mod arm {
+//!     flebot_runtime::include_model!("arm");
+//! }
+//! ```
+//!
+//! With the default `std` feature off it is `#![no_std]` and uses `libm`. Generated code
+//! names nalgebra through this crate ([`nalgebra`]), so a user need not pin its version.
 #![cfg_attr(not(feature = "std"), no_std)]
 
+pub use nalgebra;
 use nalgebra::{SMatrix, SVector};
+
+/// Include the module that `flebot_codegen` generated for the model `$name` (the spec's
+/// `[model] name`, or a variant's name) from `OUT_DIR`:
+/// `pub mod arm { flebot_runtime::include_model!("arm"); }`, like `tonic::include_proto!`.
+#[macro_export]
+macro_rules! include_model {
+    ($name:literal) => {
+        include!(concat!(env!("OUT_DIR"), "/", $name, ".rs"));
+    };
+}
+
+/// The speed-reference motor drivers of a joint set, `τ = Ψ (V_ref − Ω θ̇)` (eq 11): the
+/// spec's `[actuators]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drivers<const NR: usize> {
+    /// Ψ, N·m/V per joint.
+    pub psi: [f64; NR],
+    /// Ω, V·s/rad per joint.
+    pub omega: [f64; NR],
+}
 
 pub mod controller;
 pub mod data;
@@ -95,8 +128,9 @@ pub trait ArmModel<const NR: usize, const NF: usize> {
     const POLES: [[f64; 2]; NF];
     const KP: [f64; NR];
     const KI: [f64; NR];
-    const PSI: [f64; NR];
-    const OMEGA: [f64; NR];
+    /// The motor drivers (`None` when the spec has no `[actuators]`: the model functions
+    /// work, but the controller and the plant, which speak in driver voltages, refuse it).
+    const DRIVERS: Option<Drivers<NR>>;
     const VOLTAGE_LIMIT: Option<f64>;
     const SINGULARITY_THRESHOLD: Option<f64>;
 
@@ -163,25 +197,4 @@ pub trait ArmModel<const NR: usize, const NF: usize> {
         theta_dot: &SVector<f64, NR>,
         out: &mut ControlTerms<NR, NF>,
     ) -> Result<(), Singular>;
-}
-
-/// FLEBOT II, generated from `model-spec/flebot2.toml`.
-pub mod flebot2 {
-    include!(concat!(env!("OUT_DIR"), "/flebot2.rs"));
-}
-
-/// The planar two-link arm with one flexible link, generated from `model-spec/planar2.toml`.
-pub mod planar2 {
-    include!(concat!(env!("OUT_DIR"), "/planar2.rs"));
-}
-
-/// FLEBOT II with a 0.45 kg payload (`mp = 0.45` substituted into `model-spec/flebot2.toml`):
-/// a plant model for payload-mismatch runs (the parameters are folded into the code).
-pub mod flebot2_mp045 {
-    include!(concat!(env!("OUT_DIR"), "/flebot2_mp045.rs"));
-}
-
-/// FLEBOT II with a 0.60 kg payload (`mp = 0.6` substituted into `model-spec/flebot2.toml`).
-pub mod flebot2_mp060 {
-    include!(concat!(env!("OUT_DIR"), "/flebot2_mp060.rs"));
 }

@@ -9,8 +9,8 @@
 //! - `h` is [`ArmModel::coriolis`],
 //! - `∂U/∂q = [u1; u2]` is [`ArmModel::elastic_force`], `∂V_g/∂q = [g1; g2]` is
 //!   [`ArmModel::gravity`],
-//! - `τ = Ψ (V_ref − Ω θ̇)`, the velocity-reference motor drivers of eq (11) (`A::PSI`,
-//!   `A::OMEGA`), `V_ref` held constant over each sampling period `Ts` (zero-order hold),
+//! - `τ = Ψ (V_ref − Ω θ̇)`, the velocity-reference motor drivers of eq (11) (`A::DRIVERS`:
+//!   Ψ, Ω), `V_ref` held constant over each sampling period `Ts` (zero-order hold),
 //! - `D = diag(0, d)` is a light structural damping on the deflections only:
 //!   `d_i = 2 ζ √(K22_ii · M22_ii)` (a damping ratio ζ per deflection as if each were a single
 //!   mass on a spring), with `K22` and `M22` evaluated at the initial configuration and
@@ -54,7 +54,7 @@ use core::marker::PhantomData;
 use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 
 use crate::controller::Measurement;
-use crate::{math, ArmModel, Singular};
+use crate::{math, ArmModel, Drivers, Singular};
 
 /// Default substeps per sampling period.
 pub const DEFAULT_SUBSTEPS: usize = 64;
@@ -72,6 +72,9 @@ pub enum PlantError {
     NonFinite { t: f64 },
     /// A Newton iteration did not converge.
     NoConvergence { what: &'static str, residual: f64 },
+    /// The model has no motor drivers (its spec has no `[actuators]`), and the operation
+    /// needs them.
+    NoDrivers,
 }
 
 impl core::fmt::Display for PlantError {
@@ -85,6 +88,10 @@ impl core::fmt::Display for PlantError {
             PlantError::NoConvergence { what, residual } => {
                 write!(f, "{what} did not converge (residual {residual:.3e})")
             }
+            PlantError::NoDrivers => write!(
+                f,
+                "the model has no motor drivers (its spec has no [actuators]): the plant needs Psi and Omega to turn V_ref into torque"
+            ),
         }
     }
 }
@@ -352,6 +359,7 @@ pub struct Plant<A, const NR: usize, const NF: usize> {
     /// Diagonal of the structural damping on e, N·s/m.
     damping: SVector<f64, NF>,
     /// Output of the strain gauges' low-pass.
+    drivers: Drivers<NR>,
     gauge: SVector<f64, NF>,
     rng: Rng,
     _a: PhantomData<A>,
@@ -362,6 +370,14 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
     /// `K22` at `initial`'s configuration.
     pub fn new(initial: PlantState<NR, NF>, settings: PlantSettings) -> Result<Self, PlantError> {
         settings.validate()?;
+        let drivers = match (A::DRIVERS, settings.drivers) {
+            (Some(d), _) => d,
+            (None, true) => return Err(PlantError::NoDrivers),
+            (None, false) => Drivers {
+                psi: [0.0; NR],
+                omega: [0.0; NR],
+            },
+        };
         if !initial.is_finite() {
             return Err(PlantError::NonFinite { t: 0.0 });
         }
@@ -378,6 +394,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
             state: initial,
             t: 0.0,
             damping,
+            drivers,
             gauge: initial.e,
             rng: Rng::new(settings.seed),
             _a: PhantomData,
@@ -438,7 +455,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         }
         let mut tau = SVector::zeros();
         for i in 0..NR {
-            tau[i] = A::PSI[i] * (v_ref[i] - A::OMEGA[i] * theta_dot[i]);
+            tau[i] = self.drivers.psi[i] * (v_ref[i] - self.drivers.omega[i] * theta_dot[i]);
         }
         tau
     }
@@ -561,7 +578,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
             mode_omega: SVector::zeros(),
         };
         for i in 0..NR {
-            let po = A::PSI[i] * A::OMEGA[i];
+            let po = self.drivers.psi[i] * self.drivers.omega[i];
             ts.driver_tau[i] = t.m11[(i, i)] / po;
             ts.driver_tau_free[i] = free[(i, i)] / po;
         }
@@ -628,20 +645,21 @@ pub fn static_deflection<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 }
 
 /// `V_ref` that holds the arm at rest at `(θ, e)`: `Ψ⁻¹ (u1 + g1)` (the drivers then give
-/// exactly the static joint torque).
+/// exactly the static joint torque). [`PlantError::NoDrivers`] for a model without drivers.
 pub fn holding_voltage<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     theta: &SVector<f64, NR>,
     e: &SVector<f64, NF>,
-) -> SVector<f64, NR> {
+) -> Result<SVector<f64, NR>, PlantError> {
+    let drivers = A::DRIVERS.ok_or(PlantError::NoDrivers)?;
     let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
     A::elastic_force(theta, e, &mut u1, &mut u2);
     let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
     A::gravity(theta, e, &mut g1, &mut g2);
     let mut v = u1 + g1;
     for i in 0..NR {
-        v[i] /= A::PSI[i];
+        v[i] /= drivers.psi[i];
     }
-    v
+    Ok(v)
 }
 
 /// The arm at rest in static equilibrium under gravity with its tip at `p`: Newton on

@@ -5,21 +5,21 @@
 //! `J̇_θ θ̇` by dual numbers, `J_θ⁻¹` by `try_inverse`, `M21⁺` by SVD; strategies of inputs;
 //! conversions to the runtime's fixed-size types; and a recorder of the worst errors.
 //!
-//! Shares no code with `runtime::controller` and no generated function.
+//! Shares no code with `flebot_runtime::controller` and no generated function.
 #![allow(dead_code)]
 
 use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
-use codegen::interp::var_values;
-use codegen::{Interpreter, Model};
-use model_spec::Spec;
+use flebot_codegen::interp::var_values;
+use flebot_codegen::{Interpreter, Model};
+use flebot_model_spec::Spec;
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestError, TestRunner};
-use runtime::controller::{
+use flebot_runtime::controller::{
     Ebar, GainLaw, Measurement, Reference, Settings, SingularityPolicy, SlowAcceleration, State,
 };
 
@@ -46,12 +46,12 @@ pub struct Arm {
 
 pub fn flebot2() -> &'static Arm {
     static A: OnceLock<Arm> = OnceLock::new();
-    A.get_or_init(|| Arm::new(model_spec::flebot2()))
+    A.get_or_init(|| Arm::new(flebot::specs::flebot2()))
 }
 
 pub fn planar2() -> &'static Arm {
     static A: OnceLock<Arm> = OnceLock::new();
-    A.get_or_init(|| Arm::new(model_spec::planar2()))
+    A.get_or_init(|| Arm::new(flebot::specs::planar2()))
 }
 
 /// Outputs of one program by name, as matrices.
@@ -59,12 +59,12 @@ pub type Outs = BTreeMap<String, DMatrix<f64>>;
 
 impl Arm {
     fn new(spec: Spec) -> Arm {
-        let model = codegen::derive(&spec, &Default::default()).expect("spec derives");
+        let model = flebot_codegen::derive(&spec, &Default::default()).expect("spec derives");
         let interp = Interpreter::new(&model);
         let omega = {
-            let mut g = codegen::Graph::new();
-            let coords = codegen::lower::Coords::declare(&mut g, &spec);
-            let mut env = codegen::lower::base_env(&mut g, &spec, &coords, &Default::default());
+            let mut g = flebot_codegen::Graph::new();
+            let coords = flebot_codegen::lower::Coords::declare(&mut g, &spec);
+            let mut env = flebot_codegen::lower::base_env(&mut g, &spec, &coords, &Default::default());
             env.bind_all(&mut g, &spec.definitions);
             let a = spec.actuators.as_ref().expect("the spec has actuators");
             DVector::from_iterator(

@@ -7,9 +7,9 @@
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
-use codegen::interp::{var_values, Value};
-use codegen::{Interpreter, Model, Program, Real};
-use model_spec::Spec;
+use flebot_codegen::interp::{var_values, Value};
+use flebot_codegen::{Interpreter, Model, Program, Real};
+use flebot_model_spec::Spec;
 use nalgebra::{DMatrix, SMatrix, SVector};
 use num_dual::{Dual64, HyperDual64};
 use proptest::prelude::*;
@@ -184,9 +184,9 @@ pub fn flebot2() -> &'static Ctx {
     static C: OnceLock<Ctx> = OnceLock::new();
     C.get_or_init(|| {
         Ctx::new(
-            model_spec::flebot2(),
+            flebot::specs::flebot2(),
             gen_flebot2,
-            runtime::flebot2::OP_COUNTS
+            flebot_models::flebot2::OP_COUNTS
                 .iter()
                 .map(|(n, _)| *n)
                 .collect(),
@@ -198,9 +198,9 @@ pub fn planar2() -> &'static Ctx {
     static C: OnceLock<Ctx> = OnceLock::new();
     C.get_or_init(|| {
         Ctx::new(
-            model_spec::planar2(),
+            flebot::specs::planar2(),
             gen_planar2,
-            runtime::planar2::OP_COUNTS
+            flebot_models::planar2::OP_COUNTS
                 .iter()
                 .map(|(n, _)| *n)
                 .collect(),
@@ -388,8 +388,8 @@ macro_rules! generated_all {
     };
 }
 
-generated_all!(gen_flebot2, runtime::flebot2);
-generated_all!(gen_planar2, runtime::planar2);
+generated_all!(gen_flebot2, flebot_models::flebot2);
+generated_all!(gen_planar2, flebot_models::planar2);
 
 impl Ctx {
     fn new(
@@ -397,7 +397,7 @@ impl Ctx {
         generated: fn(&State) -> Outputs,
         generated_names: Vec<&'static str>,
     ) -> Ctx {
-        let model = codegen::derive(&spec, &Default::default()).expect("spec derives");
+        let model = flebot_codegen::derive(&spec, &Default::default()).expect("spec derives");
         let interp = Interpreter::new(&model);
         Ctx {
             n_r: model.n_r,
@@ -513,10 +513,10 @@ impl Ctx {
     }
 
     /// A constant expression of the spec (a body mass, a rotor inertia), lowered alone.
-    pub fn constant(&self, e: &model_spec::Expr) -> f64 {
-        let mut g = codegen::Graph::new();
-        let coords = codegen::lower::Coords::declare(&mut g, &self.spec);
-        let mut env = codegen::lower::base_env(&mut g, &self.spec, &coords, &Default::default());
+    pub fn constant(&self, e: &flebot_model_spec::Expr) -> f64 {
+        let mut g = flebot_codegen::Graph::new();
+        let coords = flebot_codegen::lower::Coords::declare(&mut g, &self.spec);
+        let mut env = flebot_codegen::lower::base_env(&mut g, &self.spec, &coords, &Default::default());
         env.bind_all(&mut g, &self.spec.definitions);
         let id = env.lower(&mut g, e).expect("lowers");
         g.as_const(id).expect("a constant")

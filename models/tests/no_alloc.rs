@@ -1,4 +1,4 @@
-//! Every generated function of `runtime::flebot2` and `runtime::planar2` (and every method of
+//! Every generated function of `flebot_models::flebot2` and `flebot_models::planar2` (and every method of
 //! their `ArmModel` impls) runs without touching the heap: a counting global allocator sees
 //! zero `alloc`/`alloc_zeroed`/`realloc` calls over 1000 calls of each on varying inputs
 //! (including non-finite ones, which drive the fallible functions down their `Err` path).
@@ -10,7 +10,7 @@ use std::collections::BTreeSet;
 use std::hint::black_box;
 
 use nalgebra::{SMatrix, SVector};
-use runtime::ArmModel;
+use flebot_runtime::ArmModel;
 
 /// Calls of each function per measured region.
 const CALLS: usize = 1000;
@@ -91,7 +91,7 @@ fn measure<const NR: usize, const NF: usize>(
 /// Every free function of a generated module, then every `ArmModel` method of its `Model`.
 macro_rules! exercise {
     ($m:ident) => {{
-        use runtime::$m as gm;
+        use flebot_models::$m as gm;
         const NR: usize = gm::N_R;
         const NF: usize = gm::N_F;
         let mut called = BTreeSet::new();
@@ -330,7 +330,7 @@ macro_rules! exercise {
         measure::<NR, NF>(t, "ArmModel::e_bar_gravity", |x| {
             black_box(<Mo as ArmModel<NR, NF>>::e_bar_gravity(&x.theta, &mut eb)).is_ok()
         });
-        let mut terms = runtime::ControlTerms::<NR, NF>::default();
+        let mut terms = flebot_runtime::ControlTerms::<NR, NF>::default();
         measure::<NR, NF>(t, "ArmModel::control_terms", |x| {
             let r =
                 <Mo as ArmModel<NR, NF>>::control_terms(&x.theta, &x.e, &x.theta_dot, &mut terms);
@@ -386,7 +386,7 @@ fn an_allocating_call_fails_the_check() {
     let mut p = SVector::<f64, 3>::zeros();
     assert_no_alloc("tip_position + Vec", || {
         for _ in 0..CALLS {
-            runtime::flebot2::tip_position(black_box(&theta), black_box(&e), &mut p);
+            flebot_models::flebot2::tip_position(black_box(&theta), black_box(&e), &mut p);
             black_box(vec![p[0]; 3]);
         }
     });

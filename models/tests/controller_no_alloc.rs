@@ -12,12 +12,12 @@
 use std::hint::black_box;
 
 use nalgebra::SVector;
-use runtime::controller::{
+use flebot_runtime::controller::{
     ControlError, Controller, Ebar, GainLaw, Measurement, Reference, Settings, SettingsBuilder,
     SingularityPolicy,
 };
-use runtime::flebot2::Model as F2;
-use runtime::ArmModel;
+use flebot_models::flebot2::Model as F2;
+use flebot_runtime::ArmModel;
 
 mod common;
 use common::{count_allocs, ALLOCS};
@@ -62,7 +62,7 @@ struct Outcome {
 fn run(settings: Settings<3, 4>, theta0: [f64; 3], radius: f64, fault_every: usize) -> Outcome {
     let mut c = Controller::<F2, 3, 4>::new(settings);
     let ts = settings.ts;
-    let omega = SVector::<f64, 3>::from(F2::OMEGA);
+    let omega = SVector::<f64, 3>::from(F2::DRIVERS.expect("flebot2 has drivers").omega);
     let mut theta = SVector::<f64, 3>::from(theta0);
     let mut theta_dot = SVector::<f64, 3>::zeros();
     let mut p0 = SVector::<f64, 3>::zeros();

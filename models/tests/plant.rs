@@ -5,12 +5,13 @@
 //! generator.
 
 use nalgebra::{DMatrix, SMatrix, SVector};
-use runtime::controller::{Controller, Reference, State};
-use runtime::plant::{
+use flebot_runtime::controller::{Controller, Reference, State};
+use flebot_runtime::plant::{
     energy, holding_voltage, static_deflection, static_equilibrium, Noise, Plant, PlantSettings,
     PlantState, Rng,
 };
-use runtime::{flebot2, flebot2_mp045, flebot2_mp060, ArmModel};
+use flebot_models::{flebot2, flebot2_mp045, flebot2_mp060};
+use flebot_runtime::ArmModel;
 
 type V3 = SVector<f64, 3>;
 type V4 = SVector<f64, 4>;
@@ -86,7 +87,7 @@ fn unforced_undamped_plant_conserves_energy() {
     // At Ts/16 and Ts/32, and at the default substep and half of it.
     let d16 = drift(16, 5.0);
     let d32 = drift(32, 5.0);
-    let n = runtime::plant::DEFAULT_SUBSTEPS;
+    let n = flebot_runtime::plant::DEFAULT_SUBSTEPS;
     let dn = drift(n, 5.0);
     let d2n = drift(2 * n, 5.0);
     println!(
@@ -138,7 +139,7 @@ fn drivers_dissipate_and_deflections_settle() {
 #[test]
 fn holding_voltage_keeps_the_equilibrium() {
     let s = start::<flebot2::Model>();
-    let v = holding_voltage::<flebot2::Model, 3, 4>(&s.theta, &s.e);
+    let v = holding_voltage::<flebot2::Model, 3, 4>(&s.theta, &s.e).unwrap();
     let mut plant =
         Plant::<flebot2::Model, 3, 4>::new(s, PlantSettings::for_model::<flebot2::Model, 3, 4>())
             .unwrap();
@@ -160,10 +161,11 @@ fn controller_holds_the_start_point() {
     let s = start::<A>();
     let mut plant = Plant::<A, 3, 4>::new(s, PlantSettings::for_model::<A, 3, 4>()).unwrap();
     let mut ctl = Controller::<A, 3, 4>::from_spec().unwrap();
-    let v = holding_voltage::<A, 3, 4>(&s.theta, &s.e);
+    let v = holding_voltage::<A, 3, 4>(&s.theta, &s.e).unwrap();
     let (mut jt, mut je) = (SMatrix::<f64, 3, 3>::zeros(), SMatrix::<f64, 3, 4>::zeros());
     A::jacobians(&s.theta, &s.e, &mut jt, &mut je);
-    let qd = V3::from_fn(|i, _| v[i] / A::OMEGA[i]);
+    let omega = A::DRIVERS.unwrap().omega;
+    let qd = V3::from_fn(|i, _| v[i] / omega[i]);
     let z = V3::from_fn(|i, _| (jt * qd)[i] / A::KI[i]);
     ctl.set_state(State {
         z,
@@ -260,7 +262,7 @@ fn check_step<A: ArmModel<3, 4>>(label: &str) {
     let plant = Plant::<A, 3, 4>::new(s, PlantSettings::for_model::<A, 3, 4>()).unwrap();
     let ts = plant.time_scales().unwrap();
     let h = ts.substep;
-    let v = holding_voltage::<A, 3, 4>(&s.theta, &s.e);
+    let v = holding_voltage::<A, 3, 4>(&s.theta, &s.e).unwrap();
     let eig = linearise(&plant, &s, &v).complex_eigenvalues();
     let (mut worst_gain, mut worst_lh) = (0.0f64, 0.0f64);
     let mut fastest = 0.0f64;
@@ -401,7 +403,7 @@ fn gauge_low_pass_lags_the_true_deflection() {
     // low-pass on the gauges attenuates that ring, an unfiltered gauge reads e exactly.
     let mut s = start::<flebot2::Model>();
     s.e[1] += 0.005;
-    let v = holding_voltage::<flebot2::Model, 3, 4>(&s.theta, &s.e);
+    let v = holding_voltage::<flebot2::Model, 3, 4>(&s.theta, &s.e).unwrap();
     let base = PlantSettings::for_model::<flebot2::Model, 3, 4>();
     let mut raw = Plant::<flebot2::Model, 3, 4>::new(s, base).unwrap();
     let mut filt = Plant::<flebot2::Model, 3, 4>::new(

@@ -1,34 +1,19 @@
 //! The no_std (libm) path of the generated code agrees with the std path to 1e-12 relative
 //! (normwise per output: see [`Stats::cmp`]).
 //!
-//! Without building the crate twice: the very files `build.rs` wrote to `OUT_DIR` are
-//! `include!`d a second time here, in modules whose `crate::math` is
-//! `runtime::math::libm_fns` (the functions the crate calls without its `std` feature),
-//! while `runtime::flebot2` / `runtime::planar2` themselves were built with `std`. The
-//! generated code uses nothing of nalgebra but its storage, so this is the no_std build's
-//! arithmetic exactly.
+//! The generated modules call `flebot_runtime::math`, which is `std`'s functions with the
+//! runtime's `std` feature and `libm`'s without it. This test compares every generated
+//! function of every model against the IR interpreter (which runs on `std`'s f64 functions):
+//! bit-identical with `std` (as `tests/generated_vs_interpreter.rs` at the root asserts), and
+//! within 1e-12 with libm, which CI checks by running this test with the feature off:
+//!
+//!     cargo test -p flebot-models --no-default-features --test libm_matches_std
 
 use std::collections::BTreeSet;
 
+use flebot_codegen::interp::var_values;
+use flebot_codegen::Interpreter;
 use nalgebra::SMatrix;
-
-// What the generated code names through `crate::` (`ArmModel`, `Singular`, ...).
-use runtime::*;
-
-/// The generated code's `crate::math`, here libm's.
-mod math {
-    pub use runtime::math::libm_fns::*;
-}
-
-#[allow(dead_code)]
-mod libm_flebot2 {
-    include!(concat!(env!("OUT_DIR"), "/flebot2.rs"));
-}
-
-#[allow(dead_code)]
-mod libm_planar2 {
-    include!(concat!(env!("OUT_DIR"), "/planar2.rs"));
-}
 
 const TOL: f64 = 1e-12;
 const CASES: usize = 500;
@@ -93,14 +78,21 @@ impl Stats {
     }
 }
 
-/// Run `f` of the std module and of the libm module into fresh outputs.
+/// Run `f` through the interpreter (the std reference; outputs made column-major like
+/// nalgebra's storage) and through the generated module into fresh outputs.
 macro_rules! both {
-    ($sm:ident, $lm:ident, $f:ident ($($arg:expr),*) => $($o:ident),+) => {{
-        let mut a = ($({ let $o = zeros(); $o },)+);
-        let mut b = a;
-        let ($($o,)+) = &mut a;
-        let ra = $sm::$f($($arg,)* $($o),+);
-        let sa = [$($o.as_slice().to_vec()),+];
+    ($ip:ident, $vars:expr, $lm:ident, $f:ident ($($arg:expr),*) => $($o:ident),+) => {{
+        let prog = $ip.program(stringify!($f)).expect("the interpreter has every function");
+        let (ra, sa) = match prog.eval::<f64>($vars) {
+            Ok(vals) => (
+                Ok(()),
+                vals.iter()
+                    .map(|v| (0..v.cols).flat_map(|c| (0..v.rows).map(move |r| (r, c))).map(|(r, c)| v.at(r, c)).collect::<Vec<f64>>())
+                    .collect::<Vec<_>>(),
+            ),
+            Err(_) => (Err(()), Vec::new()),
+        };
+        let mut b = ($({ let $o = zeros(); $o },)+);
         let ($($o,)+) = &mut b;
         let rb = $lm::$f($($arg,)* $($o),+);
         let sb = [$($o.as_slice().to_vec()),+];
@@ -110,17 +102,20 @@ macro_rules! both {
 }
 
 macro_rules! infallible {
-    ($st:ident, $sm:ident, $lm:ident, $case:expr, $f:ident ($($arg:expr),*) => $($o:ident),+) => {{
-        let ((), (), sa, sb, names) = both!($sm, $lm, $f($($arg),*) => $($o),+);
-        for i in 0..names.len() {
-            $st.cmp(stringify!($f), names[i], $case, &sa[i], &sb[i]);
+    ($st:ident, $ip:ident, $vars:expr, $lm:ident, $case:expr, $f:ident ($($arg:expr),*) => $($o:ident),+) => {{
+        let (ra, (), sa, sb, names) = both!($ip, $vars, $lm, $f($($arg),*) => $($o),+);
+        $st.ok(stringify!($f), $case, ra.is_ok(), true);
+        if ra.is_ok() {
+            for i in 0..names.len() {
+                $st.cmp(stringify!($f), names[i], $case, &sa[i], &sb[i]);
+            }
         }
     }};
 }
 
 macro_rules! fallible {
-    ($st:ident, $sm:ident, $lm:ident, $case:expr, $f:ident ($($arg:expr),*) => $($o:ident),+) => {{
-        let (ra, rb, sa, sb, names) = both!($sm, $lm, $f($($arg),*) => $($o),+);
+    ($st:ident, $ip:ident, $vars:expr, $lm:ident, $case:expr, $f:ident ($($arg:expr),*) => $($o:ident),+) => {{
+        let (ra, rb, sa, sb, names) = both!($ip, $vars, $lm, $f($($arg),*) => $($o),+);
         $st.ok(stringify!($f), $case, ra.is_ok(), rb.is_ok());
         if ra.is_ok() && rb.is_ok() {
             for i in 0..names.len() {
@@ -131,11 +126,14 @@ macro_rules! fallible {
 }
 
 macro_rules! compare {
-    ($s:ident, $l:ident) => {{
-        use runtime::$s as sm;
-        use $l as lm;
+    ($l:ident, $toml:expr) => {{
+        use flebot_models::$l as lm;
+        use lm as sm;
         const NR: usize = sm::N_R;
         const NF: usize = sm::N_F;
+        let spec = flebot_model_spec::load(stringify!($l), $toml).unwrap();
+        let model = flebot_codegen::derive(&spec, &Default::default()).unwrap();
+        let ip = Interpreter::new(&model);
         let mut st = Stats::default();
         let mut rng = Rng(0x0123_4567_89AB_CDEF);
         for case in 0..CASES {
@@ -143,24 +141,25 @@ macro_rules! compare {
             let e = nalgebra::SVector::<f64, NF>::from_fn(|_, _| rng.range(-0.02, 0.02));
             let thd = nalgebra::SVector::<f64, NR>::from_fn(|_, _| rng.range(-3.0, 3.0));
             let ed = nalgebra::SVector::<f64, NF>::from_fn(|_, _| rng.range(-0.5, 0.5));
+            let vars = &var_values(&model, th.as_slice(), e.as_slice(), thd.as_slice(), ed.as_slice(), &|_| None);
             let (th, e, thd, ed) = (&th, &e, &thd, &ed);
-            infallible!(st, sm, lm, case, tip_position(th, e) => p);
-            infallible!(st, sm, lm, case, jacobians(th, e) => j_theta, j_e);
-            infallible!(st, sm, lm, case, mass_matrix(th, e) => m11, m12, m21, m22);
-            infallible!(st, sm, lm, case, stiffness(th, e) => k22, k22_tilde);
-            infallible!(st, sm, lm, case, gravity(th, e) => g1, g2);
-            infallible!(st, sm, lm, case, coriolis(th, e, thd, ed) => h1, h2);
-            infallible!(st, sm, lm, case, elastic_force(th, e) => u1, u2);
-            infallible!(st, sm, lm, case, potential(th, e) => u, v_g);
-            infallible!(st, sm, lm, case, body_positions(th, e) => r);
-            fallible!(st, sm, lm, case, m21_pinv(th) => m21_pinv);
-            fallible!(st, sm, lm, case, r_matrix(th) => r);
-            infallible!(st, sm, lm, case, gains(th) => k1, k2);
-            infallible!(st, sm, lm, case, gains_paper(th) => k1, k2);
-            fallible!(st, sm, lm, case, fast_subsystem(th) => g, h);
-            fallible!(st, sm, lm, case, fast_subsystem_paper(th) => g, h);
-            fallible!(st, sm, lm, case, e_bar_gravity(th) => e_bar);
-            fallible!(st, sm, lm, case, control_terms(th, e, thd) =>
+            infallible!(st, ip, vars, lm, case, tip_position(th, e) => p);
+            infallible!(st, ip, vars, lm, case, jacobians(th, e) => j_theta, j_e);
+            infallible!(st, ip, vars, lm, case, mass_matrix(th, e) => m11, m12, m21, m22);
+            infallible!(st, ip, vars, lm, case, stiffness(th, e) => k22, k22_tilde);
+            infallible!(st, ip, vars, lm, case, gravity(th, e) => g1, g2);
+            infallible!(st, ip, vars, lm, case, coriolis(th, e, thd, ed) => h1, h2);
+            infallible!(st, ip, vars, lm, case, elastic_force(th, e) => u1, u2);
+            infallible!(st, ip, vars, lm, case, potential(th, e) => u, v_g);
+            infallible!(st, ip, vars, lm, case, body_positions(th, e) => r);
+            fallible!(st, ip, vars, lm, case, m21_pinv(th) => m21_pinv);
+            fallible!(st, ip, vars, lm, case, r_matrix(th) => r);
+            infallible!(st, ip, vars, lm, case, gains(th) => k1, k2);
+            infallible!(st, ip, vars, lm, case, gains_paper(th) => k1, k2);
+            fallible!(st, ip, vars, lm, case, fast_subsystem(th) => g, h);
+            fallible!(st, ip, vars, lm, case, fast_subsystem_paper(th) => g, h);
+            fallible!(st, ip, vars, lm, case, e_bar_gravity(th) => e_bar);
+            fallible!(st, ip, vars, lm, case, control_terms(th, e, thd) =>
                 p, j_theta, m21_pinv, k1, k1_paper, k2, m21_0, m22_0, k22_0, g2_0, h2_0,
                 jdot_theta_dot);
         }
@@ -187,29 +186,39 @@ macro_rules! compare {
     }};
 }
 
+/// Which math the generated code calls in this build.
+const PATH: &str = if cfg!(feature = "std") { "std" } else { "libm" };
+
 #[test]
 fn flebot2_libm_matches_std() {
-    let st = compare!(flebot2, libm_flebot2);
+    eprintln!("generated code on the {PATH} path");
+    let st = compare!(flebot2, flebot_models::FLEBOT2_TOML);
     assert!(st.compared > 100_000);
 }
 
 #[test]
 fn planar2_libm_matches_std() {
-    let st = compare!(planar2, libm_planar2);
+    eprintln!("generated code on the {PATH} path");
+    let st = compare!(planar2, flebot_models::PLANAR2_TOML);
     assert!(st.compared > 10_000);
 }
 
 /// The comparison is not vacuous: the two math modules are different implementations (they
-/// disagree in the last bit somewhere), and the libm-built module really calls libm.
+/// disagree in the last bit somewhere), and this build's generated code calls the one its
+/// feature says.
 #[test]
 fn the_two_paths_are_different_code() {
     let xs = (1..20_000).map(|i| i as f64 * 1.2345e-3);
     let differ = xs
         .clone()
-        .filter(|&x| runtime::math::std_fns::sin(x) != runtime::math::libm_fns::sin(x))
+        .filter(|&x| x.sin() != libm::sin(x))
         .count()
-        + xs.filter(|&x| runtime::math::std_fns::powi(x, 3) != runtime::math::libm_fns::powi(x, 3))
-            .count();
+        + xs.filter(|&x| x.powi(3) != libm::pow(x, 3.0)).count();
     assert!(differ > 0, "std and libm agree to the bit everywhere tried");
-    assert_eq!(math::sin(0.5).to_bits(), libm::sin(0.5).to_bits());
+    let x = (1..20_000)
+        .map(|i| i as f64 * 1.2345e-3)
+        .find(|&x| x.sin() != libm::sin(x))
+        .unwrap();
+    let want = if cfg!(feature = "std") { x.sin() } else { libm::sin(x) };
+    assert_eq!(flebot_runtime::math::sin(x).to_bits(), want.to_bits(), "{PATH} path");
 }

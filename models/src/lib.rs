@@ -1,0 +1,35 @@
+//! The arms flebot ships, generated from their specs by `build.rs` through the public build
+//! API (`flebot_codegen::compile_spec`, `Config::variant`) and included with
+//! [`flebot_runtime::include_model!`], exactly as a user's crate does for its own arm.
+//!
+//! Nothing here is written by hand for a particular arm: every module is generated.
+#![cfg_attr(not(feature = "std"), no_std)]
+
+/// FLEBOT II (Konno, Deman and Uchiyama), generated from `models/flebot2.toml`.
+pub mod flebot2 {
+    flebot_runtime::include_model!("flebot2");
+}
+
+/// The planar two-link arm with one flexible link, generated from `models/planar2.toml`.
+pub mod planar2 {
+    flebot_runtime::include_model!("planar2");
+}
+
+/// FLEBOT II with a 0.45 kg payload (`mp = 0.45`): a plant model for payload-mismatch runs.
+pub mod flebot2_mp045 {
+    flebot_runtime::include_model!("flebot2_mp045");
+}
+
+/// FLEBOT II with a 0.60 kg payload (`mp = 0.6`).
+pub mod flebot2_mp060 {
+    flebot_runtime::include_model!("flebot2_mp060");
+}
+
+/// The FLEBOT II spec, embedded (what `flebot` runs when no spec is given).
+pub const FLEBOT2_TOML: &str = include_str!("../flebot2.toml");
+/// Path of the FLEBOT II spec relative to the workspace root.
+pub const FLEBOT2_PATH: &str = "models/flebot2.toml";
+/// The planar two-link spec, embedded.
+pub const PLANAR2_TOML: &str = include_str!("../planar2.toml");
+/// Path of the planar two-link spec relative to the workspace root.
+pub const PLANAR2_PATH: &str = "models/planar2.toml";
