@@ -177,16 +177,27 @@ impl Config {
     /// Derive and emit one loaded spec. Pure: returns the text. `origin` names where the
     /// spec came from in the module's header.
     pub fn generate(&self, spec: &flebot_model_spec::Spec, origin: &str) -> Result<Generated, Error> {
-        let opts = self.emit_options(origin)?;
         let t0 = Instant::now();
         let mut model = derive(spec, &Options::default()).map_err(Error::Derive)?;
-        let (code, op_counts) = emit::emit(spec, &mut model, &opts).map_err(Error::Emit)?;
+        let (code, op_counts) = self.emit(spec, &mut model, origin)?;
         Ok(Generated {
             code,
             op_counts,
             graph_nodes: model.graph.len(),
             elapsed: t0.elapsed(),
         })
+    }
+
+    /// Emit an already derived model of `spec` (e.g. one derived with [`Options`] of its
+    /// own): the module's text and each function's op count.
+    pub fn emit(
+        &self,
+        spec: &flebot_model_spec::Spec,
+        model: &mut Model,
+        origin: &str,
+    ) -> Result<(String, BTreeMap<String, OpCount>), Error> {
+        let opts = self.emit_options(origin)?;
+        emit::emit(spec, model, &opts).map_err(Error::Emit)
     }
 
     /// The spec with a variant's overrides applied, or a [`Error::Config`] naming what is

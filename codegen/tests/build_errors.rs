@@ -282,15 +282,15 @@ fn variants_replace_parameter_values_and_name_the_module() {
     assert_ne!(base.split_once('\n').unwrap().1, heavy.split_once('\n').unwrap().1);
 
     // What can be wrong with a variant, each named.
-    let cases: [(&mut Config, &str); 4] = [
-        (Config::new().variant("v", &[("nope", 1.0)]), "has no parameter `nope`"),
-        (Config::new().variant("v", &[("m2", f64::NAN)]), "m2 = NaN is not finite"),
-        (Config::new().variant("not-an-ident", &[("m2", 1.0)]), "`not-an-ident` is not a Rust identifier"),
-        (Config::new().variant("fn", &[("m2", 1.0)]), "`fn` is not a Rust identifier"),
+    let cases: [(&str, (&str, f64), &str); 4] = [
+        ("v", ("nope", 1.0), "has no parameter `nope`"),
+        ("v", ("m2", f64::NAN), "m2 = NaN is not finite"),
+        ("not-an-ident", ("m2", 1.0), "`not-an-ident` is not a Rust identifier"),
+        ("fn", ("m2", 1.0), "`fn` is not a Rust identifier"),
     ];
-    for (config, want) in cases {
+    for (name, over, want) in cases {
         let d = TempDir::new("variant-bad");
-        let err = compile_with(&d, config, text).unwrap_err();
+        let err = compile_with(&d, Config::new().variant(name, &[over]), text).unwrap_err();
         assert!(matches!(err, Error::Config(_)), "{err}");
         assert!(err.to_string().contains(want), "expected `{want}` in `{err}`");
         assert_eq!(d.files(), ["arm.toml"], "a bad variant wrote output");

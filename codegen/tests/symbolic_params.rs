@@ -66,6 +66,9 @@ fn emission_of_symbolic_parameter_is_a_clear_error() {
         },
     )
     .unwrap();
-    let err = flebot_codegen::emit::emit(&spec, &mut model, &Default::default()).unwrap_err();
-    assert!(err.0.contains("`mp` is symbolic"), "{}", err.0);
+    let err = flebot_codegen::Config::new()
+        .emit(&spec, &mut model, "flebot2.toml")
+        .unwrap_err();
+    assert!(matches!(err, flebot_codegen::Error::Emit(_)), "{err}");
+    assert!(err.to_string().contains("`mp` is symbolic"), "{err}");
 }
