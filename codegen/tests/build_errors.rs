@@ -250,18 +250,28 @@ fn generated_code_names_the_runtime_only_through_its_path() {
     assert!(!code.contains("crate::"), "a crate-relative path in generated code");
     // Every path the code names outside itself starts with the runtime path (or is core's
     // Option/Result/Some/None/Ok/Err, which need no path).
-    for line in code.lines().filter(|l| !l.trim_start().starts_with("//")) {
-        for (i, _) in line.match_indices("::") {
-            let before = &line[..i];
-            let word_start = before
-                .rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
-                .map_or(0, |k| k + 1);
-            let path = &line[word_start..];
-            assert!(
-                path.starts_with("::my_rt::") || path.starts_with("Self::"),
-                "a path not under the runtime path: `{}` in `{line}`",
-                &path[..path.len().min(40)]
-            );
+    let code_lines = code.lines().filter(|l| {
+        let l = l.trim_start();
+        !(l.starts_with("//") || l.starts_with("#[allow("))
+    });
+    for line in code_lines {
+        // Each maximal run of path characters that holds `::` and does not continue a path
+        // past generic arguments (`SVector::<f64, 1>::zeros`).
+        let is_path_char = |c: char| c.is_alphanumeric() || c == '_' || c == ':';
+        let mut rest = line;
+        let mut prev = ' ';
+        while let Some(start) = rest.find(is_path_char) {
+            let before = rest[..start].chars().last().unwrap_or(prev);
+            let len = rest[start..].find(|c: char| !is_path_char(c)).unwrap_or(rest.len() - start);
+            let token = &rest[start..start + len];
+            if token.contains("::") && before != '>' {
+                assert!(
+                    token.starts_with("::my_rt::") || token.starts_with("Self::"),
+                    "a path not under the runtime path: `{token}` in `{line}`"
+                );
+            }
+            prev = token.chars().last().unwrap_or(prev);
+            rest = &rest[start + len..];
         }
     }
     // An invalid runtime path is a configuration error, not generated code that fails later.
