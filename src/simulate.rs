@@ -431,23 +431,6 @@ fn controller(opts: &Options) -> Result<Controller<Ctl, 3, 4>, String> {
     Ok(Controller::new(settings))
 }
 
-/// The integrator state under which the controller holds the arm at rest at `s` of plant
-/// model `P`: `V_refg = Ω J_θ⁻¹ K_I z` equal to the holding voltage, `χ1 = 0`.
-pub fn holding_state<P: ArmModel<3, 4>>(s: &PlantState<3, 4>) -> Result<State<3, 4>, String> {
-    let v = holding_voltage::<P, 3, 4>(&s.theta, &s.e).map_err(|e| e.to_string())?;
-    let omega = Ctl::DRIVERS
-        .ok_or_else(|| format!("model {} has no drivers", Ctl::NAME))?
-        .omega;
-    let (mut jt, mut je) = (SMatrix::<f64, 3, 3>::zeros(), SMatrix::<f64, 3, 4>::zeros());
-    Ctl::jacobians(&s.theta, &s.e, &mut jt, &mut je);
-    let qd = V3::from_fn(|i, _| v[i] / omega[i]);
-    let u = jt * qd;
-    Ok(State {
-        z: V3::from_fn(|i, _| u[i] / Ctl::KI[i]),
-        chi1: V4::zeros(),
-    })
-}
-
 fn run_pair<P: ArmModel<3, 4>>(opts: &Options) -> Result<Vec<Trial>, String> {
     let start = static_equilibrium::<P, 3, 4>(&V3::from(START), &V3::from(START_GUESS))
         .map_err(|e| format!("trial 1 start: {e}"))?;
@@ -461,7 +444,10 @@ fn run_pair<P: ArmModel<3, 4>>(opts: &Options) -> Result<Vec<Trial>, String> {
     let mut plant = Plant::<P, 3, 4>::new(start, settings).map_err(|e| e.to_string())?;
     let mut ctl = controller(opts)?;
     if !opts.cold_start {
-        ctl.set_state(holding_state::<P>(&start)?);
+        // The integrators hold the plant's own static equilibrium (with the plant's payload).
+        let v = holding_voltage::<P, 3, 4>(&start.theta, &start.e).map_err(|e| e.to_string())?;
+        ctl.hold_at(&start.theta, &start.e, &v)
+            .map_err(|e| format!("trial 1 start: {e}"))?;
     }
     let t1 = run_trial("trial 1", &mut plant, &mut ctl, opts);
     if !t1.stable {

@@ -509,6 +509,9 @@ pub enum ControlError {
     NonFiniteCommand,
 }
 
+impl core::error::Error for ControlError {}
+impl core::error::Error for SettingsError {}
+
 impl core::fmt::Display for ControlError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match *self {
@@ -612,6 +615,38 @@ where
     pub fn reset(&mut self) {
         self.state = State::default();
     }
+    /// Set the integrators for a bumpless start at rest at `(θ, e)` with the reference at
+    /// the arm's tip and at rest: `χ1 = 0` and `z` such that the gross-motion command
+    /// `V_refg = Ω J_θ⁻¹ K_I z` equals `v_hold`, the voltage that holds the arm there
+    /// (e.g. [`crate::plant::holding_voltage`] at a static equilibrium), so that the first
+    /// tick neither drops nor jerks the arm.
+    pub fn hold_at(
+        &mut self,
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        v_hold: &SVector<f64, NR>,
+    ) -> Result<(), ControlError> {
+        let v = *v_hold;
+        let (mut jt, mut je) = (SMatrix::<f64, NR, NR>::zeros(), SMatrix::<f64, NR, NF>::zeros());
+        A::jacobians(theta, e, &mut jt, &mut je);
+        let qd = v.component_div(&self.settings.omega);
+        let u = jt * qd;
+        let z = self
+            .settings
+            .ki
+            .cholesky()
+            .map(|c| c.solve(&u))
+            .ok_or(ControlError::NonFiniteCommand)?;
+        if !z.iter().all(|x| x.is_finite()) {
+            return Err(ControlError::NonFiniteCommand);
+        }
+        self.state = State {
+            z,
+            chi1: SVector::zeros(),
+        };
+        Ok(())
+    }
+
     /// ē of the last successful tick.
     pub fn e_bar(&self) -> &SVector<f64, NF> {
         &self.e_bar

@@ -67,6 +67,8 @@ impl core::fmt::Display for Singular {
     }
 }
 
+impl core::error::Error for Singular {}
+
 /// Everything one controller tick reads, filled by one generated straight-line function
 /// ([`ArmModel::control_terms`]) so that shared subexpressions are computed once.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -96,6 +96,8 @@ impl core::fmt::Display for PlantError {
     }
 }
 
+impl core::error::Error for PlantError {}
+
 /// Standard deviations of the additive sensor noise (0: none).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Noise {

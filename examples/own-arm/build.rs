@@ -1,0 +1,3 @@
+fn main() -> Result<(), flebot_codegen::Error> {
+    flebot_codegen::compile_spec("arm.toml")
+}
