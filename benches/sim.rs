@@ -8,10 +8,10 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use nalgebra::SVector;
-use flebot_runtime::controller::{Controller, Reference};
 use flebot_models::flebot2::Model;
+use flebot_runtime::controller::{Controller, Reference};
 use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
+use nalgebra::SVector;
 
 type V3 = SVector<f64, 3>;
 
@@ -22,7 +22,8 @@ fn sim(c: &mut Criterion) {
         &V3::from(flebot::simulate::START_GUESS),
     )
     .expect("static equilibrium");
-    let v_hold = holding_voltage::<Model, 3, 4>(&start.theta, &start.e).expect("FLEBOT II has drivers");
+    let v_hold =
+        holding_voltage::<Model, 3, 4>(&start.theta, &start.e).expect("FLEBOT II has drivers");
     // A moving state: the same configuration with joint and deflection rates.
     let mut moving = start;
     moving.theta_dot = V3::new(0.4, -0.3, 0.5);

@@ -311,11 +311,16 @@ const SOURCES: [(&str, &str, &str, Kind); 19] = [
 ];
 
 /// Evaluate a spec through the IR interpreter.
-pub fn eval_interpreted(spec: &flebot_model_spec::Spec, s: &State) -> Result<Vec<Quantity>, String> {
+pub fn eval_interpreted(
+    spec: &flebot_model_spec::Spec,
+    s: &State,
+) -> Result<Vec<Quantity>, String> {
     let model = flebot_codegen::derive(spec, &Default::default()).map_err(|e| e.to_string())?;
     let interp = flebot_codegen::Interpreter::new(&model);
     let vars =
-        flebot_codegen::interp::var_values(&model, &s.theta, &s.e, &s.theta_dot, &s.e_dot, &|_| None);
+        flebot_codegen::interp::var_values(&model, &s.theta, &s.e, &s.theta_dot, &s.e_dot, &|_| {
+            None
+        });
     let mut out = Vec::new();
     for (key, func, output, kind) in SOURCES {
         let prog = interp
@@ -348,7 +353,9 @@ pub fn eval_interpreted(spec: &flebot_model_spec::Spec, s: &State) -> Result<Vec
     out.push(Quantity::scalar("epsilon", (1.0 / k).sqrt()));
     let zeros = vec![0.0; s.e.len()];
     let vars0 =
-        flebot_codegen::interp::var_values(&model, &s.theta, &zeros, &s.theta_dot, &zeros, &|_| None);
+        flebot_codegen::interp::var_values(&model, &s.theta, &zeros, &s.theta_dot, &zeros, &|_| {
+            None
+        });
     let pick = |func: &str, output: &str, vars: &[f64]| -> Option<Quantity> {
         let prog = interp.program(func)?;
         Some(match prog.eval::<f64>(vars) {

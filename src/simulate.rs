@@ -1,4 +1,4 @@
-//! `flebot simulate`: the paper's trials 1 and 2 (DESIGN.md section 4) in closed loop: the
+//! `flebot simulate`: the paper's trials 1 and 2 (docs/DESIGN.md section 4) in closed loop: the
 //! composite controller ([`flebot_runtime::controller::Controller`] on the generated FLEBOT II model)
 //! driving the simulated arm ([`flebot_runtime::plant::Plant`]), with the figures of merit the paper
 //! reports, ablations of the control law, and CSV / SVG / HTML output.
@@ -18,15 +18,13 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use nalgebra::{SMatrix, SVector};
-use flebot_runtime::controller::{
-    ControlError, Controller, Ebar, GainLaw, Reference, SettingsBuilder, SlowAcceleration, State,
-};
 use flebot_models::flebot2;
-use flebot_runtime::plant::{
-    holding_voltage, static_equilibrium, Noise, Plant, PlantSettings, PlantState,
+use flebot_runtime::controller::{
+    ControlError, Controller, Ebar, GainLaw, Reference, SettingsBuilder, SlowAcceleration,
 };
+use flebot_runtime::plant::{holding_voltage, static_equilibrium, Noise, Plant, PlantSettings};
 use flebot_runtime::ArmModel;
+use nalgebra::SVector;
 use serde_json::{json, Value};
 
 type V3 = SVector<f64, 3>;

@@ -22,15 +22,15 @@ mod ctl;
 use std::cell::Cell;
 
 use ctl::{check, Arm, Inputs, RefOutcome, RefSettings, Region, Worst};
-use nalgebra::{Complex, Const, DMatrix, DVector, DimMin, SMatrix, SVector};
-use proptest::prelude::*;
-use proptest::test_runner::TestCaseError;
+use flebot_models::{flebot2, planar2};
 use flebot_runtime::controller::{
     Command, ControlError, Controller, Ebar, GainLaw, Settings, SettingsBuilder, SettingsError,
     Signal, SingularityPolicy, SlowAcceleration, State, DEFAULT_SINGULARITY_THRESHOLD,
 };
-use flebot_models::{flebot2, planar2};
 use flebot_runtime::ArmModel;
+use nalgebra::{Complex, Const, DMatrix, DVector, DimMin, SMatrix, SVector};
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
 
 type F2 = flebot2::Model;
 type P2 = planar2::Model;

@@ -197,7 +197,8 @@ struct Row {
 
 fn generate(name: &str, n: usize, text: &str) -> (Row, String) {
     let t0 = Instant::now();
-    let spec = flebot_model_spec::load(name, text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+    let spec =
+        flebot_model_spec::load(name, text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
     let load = t0.elapsed();
     let g = emit_config()
         .generate(&spec, &format!("<synthetic {name}>"))

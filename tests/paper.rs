@@ -6,8 +6,8 @@ mod common;
 
 use std::collections::BTreeMap;
 
-use flebot_codegen::printed::Printed;
 use common::{flebot2, State};
+use flebot_codegen::printed::Printed;
 
 fn printed() -> Printed {
     Printed::new(&flebot2().spec).expect("flebot2 has a [printed] section")

@@ -27,10 +27,12 @@
 
 use flebot_codegen::ir::VarKind;
 use flebot_codegen::{Interpreter, Model};
+use flebot_models::flebot2 as gen;
+use flebot_runtime::controller::{
+    Command, ControlError, Controller, Measurement, Reference, State,
+};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
-use flebot_runtime::controller::{Command, ControlError, Controller, Measurement, Reference, State};
-use flebot_models::flebot2 as gen;
 
 pub const NR: usize = 3;
 pub const NF: usize = 4;
@@ -640,7 +642,8 @@ fn mat(v: flebot_codegen::interp::Value<f64>) -> DMatrix<f64> {
 
 impl Interp {
     pub fn new(law: &Law) -> Self {
-        let model = flebot_codegen::derive(&flebot::specs::flebot2(), &Default::default()).expect("derives");
+        let model = flebot_codegen::derive(&flebot::specs::flebot2(), &Default::default())
+            .expect("derives");
         let interp = Interpreter::new(&model);
         let prog = PROGS.map(|n| {
             interp

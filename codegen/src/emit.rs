@@ -498,95 +498,95 @@ pub(crate) fn emit(
         pub const OP_COUNTS: [(&str, usize); #n_fns] = [#(#op_entries),*];
     };
     let trait_impl = if opts.model_trait {
-            let t = rt(opts, "ArmModel");
-            let na = rt(opts, "nalgebra");
-            let singular = rt(opts, "Singular");
-            let ct = rt(opts, "ControlTerms");
-            let drivers_ty = rt(opts, "Drivers");
-            let drivers = if s.psi.is_empty() {
-                quote!(None)
-            } else {
-                quote!(Some(#drivers_ty { psi: PSI, omega: OMEGA }))
-            };
-            quote! {
-                /// The generated model as a value implementing the runtime's model trait.
-                #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-                #allow
-                pub struct Model;
+        let t = rt(opts, "ArmModel");
+        let na = rt(opts, "nalgebra");
+        let singular = rt(opts, "Singular");
+        let ct = rt(opts, "ControlTerms");
+        let drivers_ty = rt(opts, "Drivers");
+        let drivers = if s.psi.is_empty() {
+            quote!(None)
+        } else {
+            quote!(Some(#drivers_ty { psi: PSI, omega: OMEGA }))
+        };
+        quote! {
+            /// The generated model as a value implementing the runtime's model trait.
+            #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+            #allow
+            pub struct Model;
 
-                #allow
+            #allow
 
-                impl #t<#n_r, #n_f> for Model {
-                    const NAME: &'static str = NAME;
-                    const TS: f64 = TS;
-                    const K: f64 = K;
-                    const POLES: [[f64; 2]; #n_f] = POLES;
-                    const KP: [f64; #n_r] = KP;
-                    const KI: [f64; #n_r] = KI;
-                    const DRIVERS: Option<#drivers_ty<#n_r>> = #drivers;
-                    const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
-                    const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
-                    #[inline]
-                    fn tip_position(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, p: &mut #na::SVector<f64, #n_r>) {
-                        tip_position(theta, e, p)
-                    }
-                    #[inline]
-                    fn jacobians(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, j_theta: &mut #na::SMatrix<f64, #n_r, #n_r>, j_e: &mut #na::SMatrix<f64, #n_r, #n_f>) {
-                        jacobians(theta, e, j_theta, j_e)
-                    }
-                    #[inline]
-                    fn mass_matrix(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, m11: &mut #na::SMatrix<f64, #n_r, #n_r>, m12: &mut #na::SMatrix<f64, #n_r, #n_f>, m21: &mut #na::SMatrix<f64, #n_f, #n_r>, m22: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                        mass_matrix(theta, e, m11, m12, m21, m22)
-                    }
-                    #[inline]
-                    fn stiffness(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, k22: &mut #na::SMatrix<f64, #n_f, #n_f>, k22_tilde: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                        stiffness(theta, e, k22, k22_tilde)
-                    }
-                    #[inline]
-                    fn gravity(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, g1: &mut #na::SVector<f64, #n_r>, g2: &mut #na::SVector<f64, #n_f>) {
-                        gravity(theta, e, g1, g2)
-                    }
-                    #[inline]
-                    fn coriolis(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, h1: &mut #na::SVector<f64, #n_r>, h2: &mut #na::SVector<f64, #n_f>) {
-                        coriolis(theta, e, theta_dot, e_dot, h1, h2)
-                    }
-                    #[inline]
-                    fn elastic_force(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, u1: &mut #na::SVector<f64, #n_r>, u2: &mut #na::SVector<f64, #n_f>) {
-                        elastic_force(theta, e, u1, u2)
-                    }
-                    #[inline]
-                    fn potential(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>) -> (f64, f64) {
-                        let mut u = #na::SVector::<f64, 1>::zeros();
-                        let mut v = #na::SVector::<f64, 1>::zeros();
-                        potential(theta, e, &mut u, &mut v);
-                        (u.data.0[0][0], v.data.0[0][0])
-                    }
-                    #[inline]
-                    fn m21_pinv(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
-                        m21_pinv(theta, out)
-                    }
-                    #[inline]
-                    fn r_matrix(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
-                        r_matrix(theta, out)
-                    }
-                    #[inline]
-                    fn gains(theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                        gains(theta, k1, k2)
-                    }
-                    #[inline]
-                    fn gains_paper(theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                        gains_paper(theta, k1, k2)
-                    }
-                    #[inline]
-                    fn control_terms(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, out: &mut #ct<#n_r, #n_f>) -> Result<(), #singular> {
-                        control_terms(theta, e, theta_dot, &mut out.p, &mut out.j_theta, &mut out.m21_pinv, &mut out.k1, &mut out.k1_paper, &mut out.k2, &mut out.m21_0, &mut out.m22_0, &mut out.k22_0, &mut out.g2_0, &mut out.h2_0, &mut out.jdot_theta_dot)
-                    }
-                    #[inline]
-                    fn e_bar_gravity(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
-                        e_bar_gravity(theta, out)
-                    }
+            impl #t<#n_r, #n_f> for Model {
+                const NAME: &'static str = NAME;
+                const TS: f64 = TS;
+                const K: f64 = K;
+                const POLES: [[f64; 2]; #n_f] = POLES;
+                const KP: [f64; #n_r] = KP;
+                const KI: [f64; #n_r] = KI;
+                const DRIVERS: Option<#drivers_ty<#n_r>> = #drivers;
+                const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
+                const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
+                #[inline]
+                fn tip_position(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, p: &mut #na::SVector<f64, #n_r>) {
+                    tip_position(theta, e, p)
+                }
+                #[inline]
+                fn jacobians(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, j_theta: &mut #na::SMatrix<f64, #n_r, #n_r>, j_e: &mut #na::SMatrix<f64, #n_r, #n_f>) {
+                    jacobians(theta, e, j_theta, j_e)
+                }
+                #[inline]
+                fn mass_matrix(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, m11: &mut #na::SMatrix<f64, #n_r, #n_r>, m12: &mut #na::SMatrix<f64, #n_r, #n_f>, m21: &mut #na::SMatrix<f64, #n_f, #n_r>, m22: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                    mass_matrix(theta, e, m11, m12, m21, m22)
+                }
+                #[inline]
+                fn stiffness(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, k22: &mut #na::SMatrix<f64, #n_f, #n_f>, k22_tilde: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                    stiffness(theta, e, k22, k22_tilde)
+                }
+                #[inline]
+                fn gravity(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, g1: &mut #na::SVector<f64, #n_r>, g2: &mut #na::SVector<f64, #n_f>) {
+                    gravity(theta, e, g1, g2)
+                }
+                #[inline]
+                fn coriolis(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, h1: &mut #na::SVector<f64, #n_r>, h2: &mut #na::SVector<f64, #n_f>) {
+                    coriolis(theta, e, theta_dot, e_dot, h1, h2)
+                }
+                #[inline]
+                fn elastic_force(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, u1: &mut #na::SVector<f64, #n_r>, u2: &mut #na::SVector<f64, #n_f>) {
+                    elastic_force(theta, e, u1, u2)
+                }
+                #[inline]
+                fn potential(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>) -> (f64, f64) {
+                    let mut u = #na::SVector::<f64, 1>::zeros();
+                    let mut v = #na::SVector::<f64, 1>::zeros();
+                    potential(theta, e, &mut u, &mut v);
+                    (u.data.0[0][0], v.data.0[0][0])
+                }
+                #[inline]
+                fn m21_pinv(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
+                    m21_pinv(theta, out)
+                }
+                #[inline]
+                fn r_matrix(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
+                    r_matrix(theta, out)
+                }
+                #[inline]
+                fn gains(theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                    gains(theta, k1, k2)
+                }
+                #[inline]
+                fn gains_paper(theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                    gains_paper(theta, k1, k2)
+                }
+                #[inline]
+                fn control_terms(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, out: &mut #ct<#n_r, #n_f>) -> Result<(), #singular> {
+                    control_terms(theta, e, theta_dot, &mut out.p, &mut out.j_theta, &mut out.m21_pinv, &mut out.k1, &mut out.k1_paper, &mut out.k2, &mut out.m21_0, &mut out.m22_0, &mut out.k22_0, &mut out.g2_0, &mut out.h2_0, &mut out.jdot_theta_dot)
+                }
+                #[inline]
+                fn e_bar_gravity(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
+                    e_bar_gravity(theta, out)
                 }
             }
+        }
     } else {
         quote!()
     };

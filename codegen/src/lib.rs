@@ -176,7 +176,11 @@ impl Config {
 
     /// Derive and emit one loaded spec. Pure: returns the text. `origin` names where the
     /// spec came from in the module's header.
-    pub fn generate(&self, spec: &flebot_model_spec::Spec, origin: &str) -> Result<Generated, Error> {
+    pub fn generate(
+        &self,
+        spec: &flebot_model_spec::Spec,
+        origin: &str,
+    ) -> Result<Generated, Error> {
         let t0 = Instant::now();
         let mut model = derive(spec, &Options::default()).map_err(Error::Derive)?;
         let (code, op_counts) = self.emit(spec, &mut model, origin)?;
@@ -247,11 +251,14 @@ impl Config {
         }
         let out_dir = match &self.out_dir {
             Some(d) => d.clone(),
-            None => std::env::var_os("OUT_DIR").map(PathBuf::from).ok_or_else(|| {
-                cargo_warn(Error::Config(
-                    "OUT_DIR is not set: call from a build script, or set Config::out_dir".into(),
-                ))
-            })?,
+            None => std::env::var_os("OUT_DIR")
+                .map(PathBuf::from)
+                .ok_or_else(|| {
+                    cargo_warn(Error::Config(
+                        "OUT_DIR is not set: call from a build script, or set Config::out_dir"
+                            .into(),
+                    ))
+                })?,
         };
         for path in specs {
             let path = path.as_ref();
@@ -266,7 +273,11 @@ impl Config {
         let origin = path.display().to_string();
         let mut models = vec![(spec.clone(), origin.clone())];
         for v in &self.variants {
-            let what: Vec<String> = v.overrides.iter().map(|(p, x)| format!("{p} = {x:?}")).collect();
+            let what: Vec<String> = v
+                .overrides
+                .iter()
+                .map(|(p, x)| format!("{p} = {x:?}"))
+                .collect();
             models.push((
                 Self::apply_variant(&spec, &origin, v)?,
                 format!("{origin} with {}", what.join(", ")),

@@ -88,7 +88,11 @@ fn compile_bad(dir: &TempDir, text: &str) -> (PathBuf, String) {
         Err(e) => e,
     };
     assert!(matches!(err, Error::Spec(_)), "not a spec error: {err:?}");
-    assert_eq!(dir.files(), ["bad.toml"], "an output or a stray file was written");
+    assert_eq!(
+        dir.files(),
+        ["bad.toml"],
+        "an output or a stray file was written"
+    );
     // `fn main() -> Result<(), flebot_codegen::Error>` in build.rs prints the Debug form.
     assert_eq!(format!("{err:?}"), err.to_string());
     (spec, err.to_string())
@@ -218,7 +222,11 @@ fn compile_specs_does_not_rewrite_an_unchanged_output() {
     let old = set_old_mtime(&out);
 
     compile().unwrap();
-    assert_eq!(fs::read_to_string(&out).unwrap(), first, "generation is not deterministic");
+    assert_eq!(
+        fs::read_to_string(&out).unwrap(),
+        first,
+        "generation is not deterministic"
+    );
     assert_eq!(
         fs::metadata(&out).unwrap().modified().unwrap(),
         old,
@@ -243,11 +251,17 @@ fn generated_code_names_the_runtime_only_through_its_path() {
     let text = include_str!("../../models/planar2.toml");
     compile_with(&dir, Config::new().runtime_path("::my_rt"), text).unwrap();
     let code = fs::read_to_string(dir.path().join("planar2.rs")).unwrap();
-    assert!(code.contains("::my_rt::nalgebra::SVector"), "nalgebra not through the runtime");
+    assert!(
+        code.contains("::my_rt::nalgebra::SVector"),
+        "nalgebra not through the runtime"
+    );
     assert!(code.contains("::my_rt::math::sin") || code.contains("::my_rt::math::cos"));
     assert!(code.contains("impl ::my_rt::ArmModel<2, 1> for Model"));
     assert!(!code.contains("flebot_runtime"), "the default path leaked");
-    assert!(!code.contains("crate::"), "a crate-relative path in generated code");
+    assert!(
+        !code.contains("crate::"),
+        "a crate-relative path in generated code"
+    );
     // Every path the code names outside itself starts with the runtime path (or is core's
     // Option/Result/Some/None/Ok/Err, which need no path).
     let code_lines = code.lines().filter(|l| {
@@ -262,7 +276,9 @@ fn generated_code_names_the_runtime_only_through_its_path() {
         let mut prev = ' ';
         while let Some(start) = rest.find(is_path_char) {
             let before = rest[..start].chars().last().unwrap_or(prev);
-            let len = rest[start..].find(|c: char| !is_path_char(c)).unwrap_or(rest.len() - start);
+            let len = rest[start..]
+                .find(|c: char| !is_path_char(c))
+                .unwrap_or(rest.len() - start);
             let token = &rest[start..start + len];
             if token.contains("::") && before != '>' {
                 assert!(
@@ -276,33 +292,54 @@ fn generated_code_names_the_runtime_only_through_its_path() {
     }
     // An invalid runtime path is a configuration error, not generated code that fails later.
     let err = compile_with(&dir, Config::new().runtime_path("not a path"), text).unwrap_err();
-    assert!(err.to_string().contains("invalid Rust path `not a path`"), "{err}");
+    assert!(
+        err.to_string().contains("invalid Rust path `not a path`"),
+        "{err}"
+    );
 }
 
 #[test]
 fn variants_replace_parameter_values_and_name_the_module() {
     let dir = TempDir::new("variant");
     let text = include_str!("../../models/planar2.toml");
-    compile_with(&dir, Config::new().variant("planar2_heavy", &[("m2", 0.9)]), text).unwrap();
+    compile_with(
+        &dir,
+        Config::new().variant("planar2_heavy", &[("m2", 0.9)]),
+        text,
+    )
+    .unwrap();
     assert_eq!(dir.files(), ["arm.toml", "planar2.rs", "planar2_heavy.rs"]);
     let heavy = fs::read_to_string(dir.path().join("planar2_heavy.rs")).unwrap();
     assert!(heavy.contains("pub const NAME: &str = \"planar2_heavy\";"));
-    assert!(heavy.contains("(\"m2\", 0.9, \"kg\")"), "the parameter table keeps the new value");
+    assert!(
+        heavy.contains("(\"m2\", 0.9, \"kg\")"),
+        "the parameter table keeps the new value"
+    );
     let base = fs::read_to_string(dir.path().join("planar2.rs")).unwrap();
-    assert_ne!(base.split_once('\n').unwrap().1, heavy.split_once('\n').unwrap().1);
+    assert_ne!(
+        base.split_once('\n').unwrap().1,
+        heavy.split_once('\n').unwrap().1
+    );
 
     // What can be wrong with a variant, each named.
     let cases: [(&str, (&str, f64), &str); 4] = [
         ("v", ("nope", 1.0), "has no parameter `nope`"),
         ("v", ("m2", f64::NAN), "m2 = NaN is not finite"),
-        ("not-an-ident", ("m2", 1.0), "`not-an-ident` is not a Rust identifier"),
+        (
+            "not-an-ident",
+            ("m2", 1.0),
+            "`not-an-ident` is not a Rust identifier",
+        ),
         ("fn", ("m2", 1.0), "`fn` is not a Rust identifier"),
     ];
     for (name, over, want) in cases {
         let d = TempDir::new("variant-bad");
         let err = compile_with(&d, Config::new().variant(name, &[over]), text).unwrap_err();
         assert!(matches!(err, Error::Config(_)), "{err}");
-        assert!(err.to_string().contains(want), "expected `{want}` in `{err}`");
+        assert!(
+            err.to_string().contains(want),
+            "expected `{want}` in `{err}`"
+        );
         assert_eq!(d.files(), ["arm.toml"], "a bad variant wrote output");
     }
     // Variants with two specs are ambiguous.
@@ -320,6 +357,11 @@ fn the_header_is_one_comment_line_whatever_the_path() {
     let evil = "arm.toml\npub fn injected() {}\r\n//";
     let code = flebot_codegen::generate(&spec, evil).unwrap().code;
     let first = code.lines().next().unwrap();
-    assert!(first.starts_with("// @generated by flebot-codegen from arm.toml\\npub fn injected() {}\\r\\n//."));
-    assert!(!code.lines().any(|l| l.starts_with("pub fn injected")), "the path injected code");
+    assert!(first.starts_with(
+        "// @generated by flebot-codegen from arm.toml\\npub fn injected() {}\\r\\n//."
+    ));
+    assert!(
+        !code.lines().any(|l| l.starts_with("pub fn injected")),
+        "the path injected code"
+    );
 }

@@ -25,7 +25,11 @@ fn eval_all(model: &flebot_codegen::Model, mp: f64) -> Vec<(String, Vec<f64>)> {
 
 #[test]
 fn symbolic_payload_matches_folded_and_varies() {
-    let spec = flebot_model_spec::load("models/flebot2.toml", include_str!("../../models/flebot2.toml")).unwrap();
+    let spec = flebot_model_spec::load(
+        "models/flebot2.toml",
+        include_str!("../../models/flebot2.toml"),
+    )
+    .unwrap();
     let folded = derive(&spec, &Options::default()).unwrap();
     let symbolic = derive(
         &spec,
@@ -58,7 +62,11 @@ fn symbolic_payload_matches_folded_and_varies() {
 
 #[test]
 fn emission_of_symbolic_parameter_is_a_clear_error() {
-    let spec = flebot_model_spec::load("models/flebot2.toml", include_str!("../../models/flebot2.toml")).unwrap();
+    let spec = flebot_model_spec::load(
+        "models/flebot2.toml",
+        include_str!("../../models/flebot2.toml"),
+    )
+    .unwrap();
     let mut model = derive(
         &spec,
         &Options {

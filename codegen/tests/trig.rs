@@ -62,7 +62,11 @@ fn flebot2_fast_subsystem_does_not_depend_on_theta1() {
     // The arm is symmetric about the joint-1 axis and gravity acts along it: at e = 0, M21,
     // M22, K22, g2 and so R, the gains, G and H cannot depend on θ1, and after the rewrite the
     // generated code does not compute sin θ1 or cos θ1 for them.
-    let spec = flebot_model_spec::load("models/flebot2.toml", include_str!("../../models/flebot2.toml")).unwrap();
+    let spec = flebot_model_spec::load(
+        "models/flebot2.toml",
+        include_str!("../../models/flebot2.toml"),
+    )
+    .unwrap();
     let model = derive(&spec, &Default::default()).unwrap();
     let t1 = model.graph.var_index(&VarKind::Joint(0)).unwrap();
     for name in [

@@ -11,13 +11,13 @@
 
 use std::hint::black_box;
 
-use nalgebra::SVector;
+use flebot_models::flebot2::Model as F2;
 use flebot_runtime::controller::{
     ControlError, Controller, Ebar, GainLaw, Measurement, Reference, Settings, SettingsBuilder,
     SingularityPolicy,
 };
-use flebot_models::flebot2::Model as F2;
 use flebot_runtime::ArmModel;
+use nalgebra::SVector;
 
 mod common;
 use common::{count_allocs, ALLOCS};

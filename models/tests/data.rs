@@ -1,8 +1,8 @@
 //! The Data workspace holds what the generated functions compute, for both specs.
 
-use nalgebra::{SMatrix, SVector};
-use flebot_runtime::data::{dynamics, fast_subsystem, kinematics, Data};
 use flebot_models::{flebot2, planar2};
+use flebot_runtime::data::{dynamics, fast_subsystem, kinematics, Data};
+use nalgebra::{SMatrix, SVector};
 
 #[test]
 fn data_matches_the_free_functions() {

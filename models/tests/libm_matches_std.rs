@@ -209,16 +209,21 @@ fn planar2_libm_matches_std() {
 #[test]
 fn the_two_paths_are_different_code() {
     let xs = (1..20_000).map(|i| i as f64 * 1.2345e-3);
-    let differ = xs
-        .clone()
-        .filter(|&x| x.sin() != libm::sin(x))
-        .count()
+    let differ = xs.clone().filter(|&x| x.sin() != libm::sin(x)).count()
         + xs.filter(|&x| x.powi(3) != libm::pow(x, 3.0)).count();
     assert!(differ > 0, "std and libm agree to the bit everywhere tried");
     let x = (1..20_000)
         .map(|i| i as f64 * 1.2345e-3)
         .find(|&x| x.sin() != libm::sin(x))
         .unwrap();
-    let want = if cfg!(feature = "std") { x.sin() } else { libm::sin(x) };
-    assert_eq!(flebot_runtime::math::sin(x).to_bits(), want.to_bits(), "{PATH} path");
+    let want = if cfg!(feature = "std") {
+        x.sin()
+    } else {
+        libm::sin(x)
+    };
+    assert_eq!(
+        flebot_runtime::math::sin(x).to_bits(),
+        want.to_bits(),
+        "{PATH} path"
+    );
 }

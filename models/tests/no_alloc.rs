@@ -9,8 +9,8 @@
 use std::collections::BTreeSet;
 use std::hint::black_box;
 
-use nalgebra::{SMatrix, SVector};
 use flebot_runtime::ArmModel;
+use nalgebra::{SMatrix, SVector};
 
 /// Calls of each function per measured region.
 const CALLS: usize = 1000;

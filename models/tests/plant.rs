@@ -4,14 +4,14 @@
 //! start point), the RK4 step inside its stability region, the payload variants, the noise
 //! generator.
 
-use nalgebra::{DMatrix, SMatrix, SVector};
+use flebot_models::{flebot2, flebot2_mp045, flebot2_mp060};
 use flebot_runtime::controller::{Controller, Reference, State};
 use flebot_runtime::plant::{
     energy, holding_voltage, static_deflection, static_equilibrium, Noise, Plant, PlantSettings,
     PlantState, Rng,
 };
-use flebot_models::{flebot2, flebot2_mp045, flebot2_mp060};
 use flebot_runtime::ArmModel;
+use nalgebra::{DMatrix, SMatrix, SVector};
 
 type V3 = SVector<f64, 3>;
 type V4 = SVector<f64, 4>;

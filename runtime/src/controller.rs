@@ -627,7 +627,10 @@ where
         v_hold: &SVector<f64, NR>,
     ) -> Result<(), ControlError> {
         let v = *v_hold;
-        let (mut jt, mut je) = (SMatrix::<f64, NR, NR>::zeros(), SMatrix::<f64, NR, NF>::zeros());
+        let (mut jt, mut je) = (
+            SMatrix::<f64, NR, NR>::zeros(),
+            SMatrix::<f64, NR, NF>::zeros(),
+        );
         A::jacobians(theta, e, &mut jt, &mut je);
         let qd = v.component_div(&self.settings.omega);
         let u = jt * qd;

@@ -15,13 +15,13 @@ use std::sync::OnceLock;
 use flebot_codegen::interp::var_values;
 use flebot_codegen::{Interpreter, Model};
 use flebot_model_spec::Spec;
+use flebot_runtime::controller::{
+    Ebar, GainLaw, Measurement, Reference, Settings, SingularityPolicy, SlowAcceleration, State,
+};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestError, TestRunner};
-use flebot_runtime::controller::{
-    Ebar, GainLaw, Measurement, Reference, Settings, SingularityPolicy, SlowAcceleration, State,
-};
 
 /// Cases per property (the brief asks for at least 256).
 pub const CASES: u32 = 256;
@@ -64,7 +64,8 @@ impl Arm {
         let omega = {
             let mut g = flebot_codegen::Graph::new();
             let coords = flebot_codegen::lower::Coords::declare(&mut g, &spec);
-            let mut env = flebot_codegen::lower::base_env(&mut g, &spec, &coords, &Default::default());
+            let mut env =
+                flebot_codegen::lower::base_env(&mut g, &spec, &coords, &Default::default());
             env.bind_all(&mut g, &spec.definitions);
             let a = spec.actuators.as_ref().expect("the spec has actuators");
             DVector::from_iterator(

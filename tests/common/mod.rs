@@ -516,7 +516,8 @@ impl Ctx {
     pub fn constant(&self, e: &flebot_model_spec::Expr) -> f64 {
         let mut g = flebot_codegen::Graph::new();
         let coords = flebot_codegen::lower::Coords::declare(&mut g, &self.spec);
-        let mut env = flebot_codegen::lower::base_env(&mut g, &self.spec, &coords, &Default::default());
+        let mut env =
+            flebot_codegen::lower::base_env(&mut g, &self.spec, &coords, &Default::default());
         env.bind_all(&mut g, &self.spec.definitions);
         let id = env.lower(&mut g, e).expect("lowers");
         g.as_const(id).expect("a constant")

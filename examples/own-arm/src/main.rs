@@ -65,7 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         max_err * 1e3,
         max_defl * 1e3
     );
-    if !(final_err < 2e-3) {
+    if final_err.is_nan() || final_err >= 2e-3 {
         return Err(format!(
             "the arm did not reach the goal: {:.3} mm off",
             final_err * 1e3
