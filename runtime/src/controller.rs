@@ -634,10 +634,7 @@ where
         A::jacobians(theta, e, &mut jt, &mut je);
         let qd = v.component_div(&self.settings.omega);
         let u = jt * qd;
-        let z = self
-            .settings
-            .ki
-            .cholesky()
+        let z = Cholesky::<f64, Const<NR>>::new(self.settings.ki)
             .map(|c| c.solve(&u))
             .ok_or(ControlError::NonFiniteCommand)?;
         if !z.iter().all(|x| x.is_finite()) {
