@@ -633,10 +633,10 @@ where
         );
         A::jacobians(theta, e, &mut jt, &mut je);
         let qd = v.component_div(&self.settings.omega);
-        let u = jt * qd;
-        let z = Cholesky::<f64, Const<NR>>::new(self.settings.ki)
-            .map(|c| c.solve(&u))
-            .ok_or(ControlError::NonFiniteCommand)?;
+        let mut z: SVector<f64, NR> = jt * qd;
+        Cholesky::<f64, Const<NR>>::new(self.settings.ki)
+            .ok_or(ControlError::NonFiniteCommand)?
+            .solve_mut(&mut z);
         if !z.iter().all(|x| x.is_finite()) {
             return Err(ControlError::NonFiniteCommand);
         }
