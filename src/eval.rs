@@ -139,6 +139,10 @@ fn dm(q: &Quantity) -> nalgebra::DMatrix<f64> {
 /// Eigenvalues of a real square matrix as an n×2 quantity of [re, im] rows, sorted by
 /// increasing real part, then decreasing imaginary part (deterministic).
 fn eigen_pairs(name: &str, a: nalgebra::DMatrix<f64>) -> Quantity {
+    // nalgebra's eigenvalue iteration does not terminate on NaN or infinite entries.
+    if !a.iter().all(|x| x.is_finite()) {
+        return Quantity::missing(name, "the closed-loop matrix is not finite here".into());
+    }
     let ev = a.complex_eigenvalues();
     let mut pairs: Vec<(f64, f64)> = ev.iter().map(|z| (z.re, z.im)).collect();
     pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then(y.1.total_cmp(&x.1)));
@@ -415,4 +419,22 @@ pub fn to_text(qs: &[Quantity]) -> String {
         }
     }
     s
+}
+
+/// The quantities, or an error naming every one that has a NaN or an infinite entry at this
+/// state (a result is never printed with a NaN in it).
+pub fn require_finite(qs: Vec<Quantity>) -> Result<Vec<Quantity>, String> {
+    let bad: Vec<&str> = qs
+        .iter()
+        .filter(|q| !q.data.iter().all(|x| x.is_finite()))
+        .map(|q| q.name.as_str())
+        .collect();
+    if bad.is_empty() {
+        Ok(qs)
+    } else {
+        Err(format!(
+            "not finite at this state: {} (the spec divides by zero, or takes sqrt or ln of a negative value, here)",
+            bad.join(", ")
+        ))
+    }
 }

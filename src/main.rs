@@ -223,10 +223,10 @@ fn run(cli: Cli) -> Result<(), String> {
                 theta_dot: parse_list("theta-dot", theta_dot.as_deref(), n_r)?,
                 e_dot: parse_list("e-dot", e_dot.as_deref(), n_f)?,
             };
-            let qs = match spec {
+            let qs = eval::require_finite(match spec {
                 None => flebot::eval_generated!(flebot_models::flebot2, &state),
                 Some(_) => eval::eval_interpreted(&loaded, &state)?,
-            };
+            })?;
             for q in &qs {
                 if let Some(err) = &q.error {
                     eprintln!("warning: {}: {err}", q.name);

@@ -6,7 +6,7 @@ use std::collections::{BTreeSet, HashMap};
 use flebot_model_spec::Spec;
 
 use crate::diff::Differentiator;
-use crate::ir::{Graph, Id, OpCount};
+use crate::ir::{Graph, Id, Node, OpCount};
 use crate::linalg::{ldlt_solve, Guard, Mat};
 use crate::lower::{base_env, Bound, Coords, Env};
 
@@ -475,6 +475,7 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
             Some(control_guards),
         ),
     ];
+    check_finite(&g, &functions)?;
     Ok(Model {
         name: spec.name.clone(),
         graph: g,
@@ -485,4 +486,42 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         functions,
         k,
     })
+}
+
+/// Refuse a model in which a derived constant is NaN or infinite: folding never makes one (it
+/// keeps the operation instead), so such a value shows as a constant operation that was not
+/// folded. The loader refuses non-finite constants of the spec's own expressions; this
+/// catches those that only derivation makes (e.g. a gain 1/Ts^2 with a tiny Ts, or a stiffness
+/// so large that K22 squared overflows).
+fn check_finite(g: &Graph, functions: &[Function]) -> Result<(), DeriveError> {
+    let bad = |id: Id| {
+        let n = g.node(id);
+        match n {
+            Node::Const(_) => g.as_const(id).is_some_and(|x| !x.is_finite()),
+            Node::Var(_) => false,
+            _ => n.children().all(|k| g.as_const(k).is_some()),
+        }
+    };
+    let roots: Vec<Id> = functions.iter().flat_map(|f| f.roots()).collect();
+    if !g.schedule(&roots).into_iter().any(bad) {
+        return Ok(());
+    }
+    // Name the first function output that reads one (the error path only).
+    for f in functions {
+        for o in &f.outputs {
+            for r in 0..o.mat.rows {
+                for c in 0..o.mat.cols {
+                    if g.schedule(&[o.mat.at(r, c)]).into_iter().any(bad) {
+                        return Err(DeriveError(format!(
+                            "{}({}, {}) of `{}` has a constant that is not finite: a parameter or setting is out of range (too large, too small, or zero where it divides)",
+                            o.name, r + 1, c + 1, f.name
+                        )));
+                    }
+                }
+            }
+        }
+    }
+    Err(DeriveError(
+        "a guard of a generated function has a constant that is not finite".into(),
+    ))
 }

@@ -96,7 +96,14 @@ impl Differentiator {
                     return g.zero();
                 }
                 let c = g.constant(n as f64);
-                let p = g.powi(a, n - 1);
+                let p = match n.checked_sub(1) {
+                    Some(m) => g.powi(a, m),
+                    // n = i32::MIN: x^(n-1) = x^(n/2) x^(n/2 - 1).
+                    None => {
+                        let (h, h1) = (g.powi(a, n / 2), g.powi(a, n / 2 - 1));
+                        g.mul(h, h1)
+                    }
+                };
                 let cp = g.mul(c, p);
                 g.mul(cp, da)
             }

@@ -3,11 +3,11 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use proc_macro2::{Ident, Literal, Span, TokenStream};
+use proc_macro2::{Ident, Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::derive::{Function, Input, Model};
-use crate::ir::{Graph, Id, Node, OpCount, VarKind};
+use crate::ir::{Graph, Id, Node, OpCount, Var, VarKind};
 
 /// What emission needs besides the model: where the runtime is, whether to implement its
 /// model trait, and where the spec came from. Built by [`crate::Config`]; crate-private so
@@ -49,10 +49,26 @@ fn rt(opts: &EmitOptions, name: &str) -> TokenStream {
 /// The attributes every generated item carries, so that a user's crate compiles it without a
 /// warning whatever it uses of it (and whatever clippy groups it enables).
 fn allow_attrs() -> TokenStream {
-    quote!(#[allow(dead_code, unused_variables, unused_parens, clippy::all, clippy::pedantic)])
+    quote!(#[allow(
+        dead_code,
+        unused_variables,
+        unused_parens,
+        non_snake_case,
+        clippy::all,
+        clippy::pedantic
+    )])
 }
 
+/// A float literal. Only finite values reach it: derivation refuses non-finite constants
+/// (`derive::check_finite`) and [`emit`] the non-finite settings; a NaN would make
+/// `Literal::f64_unsuffixed` panic, so one that got through anyway becomes a compile error
+/// of the generated code, never a panic or a silent NaN.
 fn lit(x: f64) -> TokenStream {
+    if !x.is_finite() {
+        return quote!(compile_error!(
+            "flebot-codegen: a non-finite constant reached emission"
+        ));
+    }
     let l = Literal::f64_unsuffixed(x.abs());
     if x.is_sign_negative() && x != 0.0 {
         quote!((-#l))
@@ -61,19 +77,20 @@ fn lit(x: f64) -> TokenStream {
     }
 }
 
-/// A safe Rust identifier for a spec name.
-fn ident_for(name: &str) -> Ident {
-    let taken = |s: &str| {
-        syn::parse_str::<Ident>(s).is_err()
-            || s.starts_with("t_")
-            || s.starts_with("s_")
-            || s.starts_with("c_")
-            || matches!(s, "theta" | "e" | "theta_dot" | "e_dot" | "o")
-    };
-    if taken(name) {
-        format_ident!("in_{}", name)
-    } else {
-        Ident::new(name, Span::call_site())
+/// The local of a variable in generated code: `q_<name>` for a coordinate, `qd_<name>` for
+/// its rate, `p_<name>` for a parameter. With the temporaries `t_<n>` and the sines and
+/// cosines `s_<local>` / `c_<local>` these prefixes are hygienic: no two spec names give the
+/// same local (the loader makes names unique and Rust identifiers), and no local equals a
+/// function argument (`theta`, `e`, `theta_dot`, `e_dot`) or an output (`p`, `j_theta`, `m11`,
+/// `r`, `u`, …), none of which starts with one of these prefixes.
+fn local_for(var: &Var) -> Ident {
+    let name = var.name.as_str();
+    match var.kind {
+        VarKind::Joint(_) | VarKind::Deflection(_) => format_ident!("q_{}", name),
+        VarKind::JointRate(_) | VarKind::DeflectionRate(_) => {
+            format_ident!("qd_{}", name.strip_suffix("_dot").unwrap_or(name))
+        }
+        VarKind::Param(_) => format_ident!("p_{}", name),
     }
 }
 
@@ -188,7 +205,7 @@ fn emit_function(
             Node::Const(_) => {}
             Node::Var(v) => {
                 let var = g.var_info(v);
-                let name = ident_for(&var.name);
+                let name = local_for(var);
                 let src = match &var.kind {
                     VarKind::Joint(i) => {
                         let i = ulit(*i);
@@ -234,7 +251,7 @@ fn emit_function(
                         let Node::Var(v) = g.node(a) else {
                             unreachable!()
                         };
-                        let base = &g.var_info(v).name;
+                        let base = local_for(g.var_info(v));
                         let pre = if matches!(n, Node::Sin(_)) { "s" } else { "c" };
                         format_ident!("{}_{}", pre, base)
                     }
@@ -411,6 +428,29 @@ pub(crate) fn emit(
         items.push(emit_function(model, f, opts, &c)?);
         counts.insert(f.name.clone(), c);
         ordered.push((f.name.clone(), c));
+    }
+    // Every number written into the module must be finite (a literal cannot be NaN or inf).
+    let mut numbers: Vec<(&str, f64)> = vec![
+        ("controller.Ts", s.ts),
+        ("controller.scale k", s.k),
+        ("mu = 1/k", 1.0 / s.k),
+        ("epsilon = sqrt(1/k)", (1.0 / s.k).sqrt()),
+    ];
+    numbers.extend(s.poles.iter().flatten().map(|x| ("controller.poles", *x)));
+    numbers.extend(s.kp.iter().map(|x| ("controller.KP", *x)));
+    numbers.extend(s.ki.iter().map(|x| ("controller.KI", *x)));
+    numbers.extend(s.psi.iter().map(|x| ("actuators.psi", *x)));
+    numbers.extend(s.omega.iter().map(|x| ("actuators.omega", *x)));
+    numbers.extend(s.voltage_limit.map(|x| ("controller.voltage_limit", x)));
+    numbers.extend(
+        s.singularity_threshold
+            .map(|x| ("controller.singularity_threshold", x)),
+    );
+    numbers.extend(spec.parameters.iter().map(|p| (p.name.as_str(), p.value)));
+    if let Some((what, x)) = numbers.iter().find(|(_, x)| !x.is_finite()) {
+        return Err(EmitError(format!(
+            "{what} = {x} is not finite: it cannot be written into the generated module"
+        )));
     }
     let (n_r, n_f, m) = (ulit(model.n_r), ulit(model.n_f), ulit(model.m));
     let name = &model.name;

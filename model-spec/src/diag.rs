@@ -63,6 +63,12 @@ pub enum ErrorKind {
     /// A dimensional inconsistency: a sum of unlike dimensions, a transcendental function of a
     /// dimensioned argument, a unit that does not parse, or a slot of the wrong dimension.
     Dimension,
+    /// Beyond a documented limit of the format (file size, expression length, nesting depth,
+    /// token length, operator count, `pow` exponent): see `flebot_model_spec::limits`.
+    Limit,
+    /// A physical value out of its range: a mass, stiffness, inertia, time or driver gain that
+    /// is not positive, a length that is zero.
+    Physical,
 }
 
 impl ErrorKind {
@@ -85,6 +91,8 @@ impl ErrorKind {
             ErrorKind::NotConstant => "not-constant",
             ErrorKind::BadSetting => "bad-setting",
             ErrorKind::Dimension => "dimension",
+            ErrorKind::Limit => "limit",
+            ErrorKind::Physical => "physical",
         }
     }
 }

@@ -108,6 +108,16 @@ pub fn parse(text: &str, offset: usize, exact: bool, whole: Span) -> Result<Expr
             help: None,
         });
     }
+    // Bounded before any recursive parser sees it: deep nesting would overflow the stack of
+    // the lexer, syn and every pass over the tree, and very long tokens take super-linear time.
+    if let Err((r, message, help)) = within_limits(text) {
+        return Err(ExprError {
+            kind: ErrorKind::Limit,
+            span: map(r),
+            message,
+            help: Some(help),
+        });
+    }
     // Lex first: a lexing error (an unbalanced delimiter, a stray character) carries the position
     // of the offending character. Through `syn::parse_str` it became "cannot parse string into
     // token stream" with an empty span, and one at byte 0 was taken for the end of input below.
@@ -135,6 +145,95 @@ pub fn parse(text: &str, offset: usize, exact: bool, whole: Span) -> Result<Expr
         }
     };
     Lower { map: &map }.lower(&parsed)
+}
+
+/// Check `text` against [`crate::limits`] in one linear scan: its length, the nesting depth
+/// (brackets, parentheses of calls, and runs of unary minus, which nest like parentheses),
+/// the length of each number or name, and the number of binary operators. Returns the byte
+/// range at fault, a message and a help text.
+fn within_limits(text: &str) -> Result<(), (std::ops::Range<usize>, String, String)> {
+    use crate::limits::*;
+    if text.len() > MAX_EXPR_BYTES {
+        return Err((
+            0..text.len().min(40),
+            format!(
+                "expression of {} bytes: at most {MAX_EXPR_BYTES}",
+                text.len()
+            ),
+            "split it into named [definitions]".into(),
+        ));
+    }
+    let bytes = text.as_bytes();
+    let mut brackets = 0usize;
+    let mut unary = 0usize;
+    let mut operators = 0usize;
+    // Whether the last significant character ends an operand (then `-` is binary).
+    let mut after_operand = false;
+    let mut i = 0;
+    while i < bytes.len() {
+        let c = bytes[i];
+        if c.is_ascii_alphanumeric() || c == b'_' || c == b'.' || c >= 0x80 {
+            let start = i;
+            while i < bytes.len() {
+                let d = bytes[i];
+                let exp_sign = (d == b'+' || d == b'-')
+                    && matches!(bytes[i - 1], b'e' | b'E')
+                    && bytes[start].is_ascii_digit();
+                if d.is_ascii_alphanumeric() || d == b'_' || d == b'.' || d >= 0x80 || exp_sign {
+                    i += 1;
+                } else {
+                    break;
+                }
+            }
+            if i - start > MAX_TOKEN_BYTES {
+                return Err((
+                    start..i,
+                    format!(
+                        "a number or name of {} bytes: at most {MAX_TOKEN_BYTES}",
+                        i - start
+                    ),
+                    "write long numbers with an exponent (1.5e-3)".into(),
+                ));
+            }
+            unary = 0;
+            after_operand = true;
+            continue;
+        }
+        match c {
+            b'(' | b'[' => {
+                brackets += 1;
+                after_operand = false;
+            }
+            b')' | b']' => {
+                brackets = brackets.saturating_sub(1);
+                unary = 0;
+                after_operand = true;
+            }
+            b'-' if !after_operand => unary += 1,
+            b'+' | b'-' | b'*' | b'/' => {
+                operators += 1;
+                after_operand = false;
+                if operators > MAX_OPERATORS {
+                    return Err((
+                        i..i + 1,
+                        format!("more than {MAX_OPERATORS} binary operators in one expression"),
+                        "split it into named [definitions]".into(),
+                    ));
+                }
+            }
+            b',' => after_operand = false,
+            _ => {}
+        }
+        if brackets + unary > MAX_DEPTH {
+            return Err((
+                i..i + 1,
+                format!("expression nested deeper than {MAX_DEPTH} levels"),
+                "name the inner parts in [definitions]".into(),
+            ));
+        }
+        i += 1;
+    }
+    Ok(())
 }
 
 /// The error for a text that does not lex, at byte `at` of `text` (where the lexer stopped).
@@ -375,6 +474,18 @@ impl Lower<'_> {
                         None,
                     )
                 })?;
+                if n > crate::limits::MAX_POW_EXPONENT {
+                    return Err(self.err(
+                        ErrorKind::Limit,
+                        e,
+                        format!(
+                            "exponent {}{n} of pow(x, n): |n| must be at most {}",
+                            if neg { "-" } else { "" },
+                            crate::limits::MAX_POW_EXPONENT
+                        ),
+                        Some("write the power as a product of smaller ones"),
+                    ));
+                }
                 Ok(if neg { -n } else { n })
             }
             _ => Err(self.err(

@@ -11,10 +11,28 @@
 //!
 //! This crate knows nothing of derivatives or code: that is `flebot-codegen`'s job.
 
+mod consts;
 pub mod diag;
 pub mod expr;
 mod load;
 pub mod units;
+
+/// The limits of the format, each checked before the work it bounds, with a typed error
+/// ([`ErrorKind::Limit`]) naming the place (README "Limits and failure behaviour").
+pub mod limits {
+    /// Largest spec file, bytes (checked before it is read to the end).
+    pub const MAX_FILE_BYTES: u64 = 4 << 20;
+    /// Longest expression, bytes.
+    pub const MAX_EXPR_BYTES: usize = 4096;
+    /// Deepest nesting of parentheses, brackets, calls and unary minus in one expression.
+    pub const MAX_DEPTH: usize = 64;
+    /// Longest number literal or name, bytes.
+    pub const MAX_TOKEN_BYTES: usize = 64;
+    /// Most binary operators in one expression.
+    pub const MAX_OPERATORS: usize = 512;
+    /// Largest |n| of `pow(x, n)`.
+    pub const MAX_POW_EXPONENT: i32 = 64;
+}
 
 pub use diag::{Diagnostic, ErrorKind, Severity, Source, Span, SpecError};
 pub use expr::{BinOp, Expr, ExprKind, Func};
@@ -185,19 +203,36 @@ pub fn load(name: &str, text: &str) -> Result<Spec, SpecError> {
 pub fn load_file(path: impl AsRef<std::path::Path>) -> Result<Spec, SpecError> {
     let path = path.as_ref();
     let name = path.display().to_string();
-    match std::fs::read_to_string(path) {
-        Ok(text) => load(&name, &text),
-        Err(e) => {
-            let src = Source::new(name, "");
-            let d = src.diagnostic(
-                Severity::Error,
-                ErrorKind::Io,
-                Span::default(),
-                format!("cannot read spec: {e}"),
-            );
-            Err(SpecError {
-                diagnostics: vec![d],
-            })
-        }
+    let fail = |kind, message: String| {
+        let src = Source::new(name.clone(), "");
+        Err(SpecError {
+            diagnostics: vec![src.diagnostic(Severity::Error, kind, Span::default(), message)],
+        })
+    };
+    match read_bounded(path, limits::MAX_FILE_BYTES) {
+        Ok(Some(text)) => load(&name, &text),
+        Ok(None) => fail(
+            ErrorKind::Limit,
+            format!(
+                "cannot read spec: larger than {} MiB",
+                limits::MAX_FILE_BYTES >> 20
+            ),
+        ),
+        Err(e) => fail(ErrorKind::Io, format!("cannot read spec: {e}")),
     }
+}
+
+/// The file's text, or `None` if it holds more than `max` bytes (read no further than that:
+/// `/dev/zero` ends at once), or an I/O or UTF-8 error.
+fn read_bounded(path: &std::path::Path, max: u64) -> std::io::Result<Option<String>> {
+    use std::io::Read;
+    let f = std::fs::File::open(path)?;
+    let mut bytes = Vec::new();
+    f.take(max + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max {
+        return Ok(None);
+    }
+    String::from_utf8(bytes)
+        .map(Some)
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))
 }

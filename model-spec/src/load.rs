@@ -869,7 +869,7 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
             diagnostics: warnings,
         });
     };
-    let spec = Spec {
+    let mut spec = Spec {
         source: source.clone(),
         name,
         title,
@@ -894,6 +894,16 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
     if !dimension_errors.is_empty() {
         let mut diagnostics = spec.warnings;
         diagnostics.extend(dimension_errors);
+        return Err(SpecError { diagnostics });
+    }
+    // Constants that are not finite, and physical values out of range.
+    let (errors, warnings): (Vec<_>, Vec<_>) = crate::consts::check(&spec)
+        .into_iter()
+        .partition(|d| d.severity == Severity::Error);
+    spec.warnings.extend(warnings);
+    if !errors.is_empty() {
+        let mut diagnostics = spec.warnings;
+        diagnostics.extend(errors);
         return Err(SpecError { diagnostics });
     }
     Ok(spec)

@@ -64,7 +64,7 @@ impl Dim {
     pub fn mul(self, o: Dim) -> Dim {
         let mut r = self.0;
         for (a, b) in r.iter_mut().zip(o.0) {
-            *a += b;
+            *a = a.saturating_add(b);
         }
         Dim(r)
     }
@@ -334,11 +334,18 @@ impl UnitParser<'_> {
                     Some("e.g. m^2, s^-1"),
                 ));
             }
-            let n: i32 = self.text[start..self.i].parse().map_err(|_| UnitError {
-                message: "exponent out of range".into(),
-                at: start..self.i,
-                help: None,
-            })?;
+            let n: i32 = self.text[start..self.i]
+                .parse()
+                .ok()
+                .filter(|n: &i32| n.unsigned_abs() <= crate::limits::MAX_POW_EXPONENT as u32)
+                .ok_or_else(|| UnitError {
+                    message: format!(
+                        "exponent out of range (|n| <= {})",
+                        crate::limits::MAX_POW_EXPONENT
+                    ),
+                    at: start..self.i,
+                    help: None,
+                })?;
             if paren {
                 if self.peek() != Some(b')') {
                     return Err(self.err_here("expected `)` after the exponent", None));

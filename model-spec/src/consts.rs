@@ -1,0 +1,270 @@
+//! Constant evaluation of the model's expressions and physical validation, as part of
+//! loading: every subexpression that depends on no coordinate is evaluated, and one that
+//! comes out NaN or infinite (`0 / 0`, `ln(0)`, `sqrt(-1)`, `1e308 * 1e308`, a division by a
+//! constant zero) is an error at its own span; masses, inertias, stiffnesses, times and driver
+//! gains must be positive; values far outside the usual range of SI quantities get warnings.
+//! The printed transcription (`[printed]`) is not evaluated: it is evidence, not the model.
+
+use std::collections::HashMap;
+
+use crate::diag::{Diagnostic, ErrorKind, Severity};
+use crate::expr::{BinOp, Expr, ExprKind, Func};
+use crate::units::{parse_unit, Dim};
+use crate::{Spec, Value};
+
+/// A value of the constant evaluation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum V {
+    /// A finite constant.
+    C(f64),
+    /// Depends on a coordinate (or on something already reported).
+    Var,
+}
+
+struct Eval<'a> {
+    spec: &'a Spec,
+    scalars: HashMap<&'a str, V>,
+    vectors: HashMap<&'a str, Vec<V>>,
+    out: Vec<Diagnostic>,
+}
+
+impl<'a> Eval<'a> {
+    fn error(&mut self, e: &Expr, message: String, help: &str) {
+        let mut d =
+            self.spec
+                .source
+                .diagnostic(Severity::Error, ErrorKind::NonFinite, e.span, message);
+        d.help = Some(help.to_string());
+        self.out.push(d);
+    }
+
+    fn eval(&mut self, e: &Expr) -> V {
+        let v = match &e.kind {
+            ExprKind::Num(x) => return V::C(*x),
+            ExprKind::Name(n) => return self.scalars.get(n.as_str()).copied().unwrap_or(V::Var),
+            ExprKind::Index(n, i, _) => {
+                return self
+                    .vectors
+                    .get(n.as_str())
+                    .and_then(|v| v.get(*i).copied())
+                    .unwrap_or(V::Var)
+            }
+            ExprKind::Neg(a) => match self.eval(a) {
+                V::C(x) => -x,
+                V::Var => return V::Var,
+            },
+            ExprKind::Bin(op, a, b) => {
+                let (a, b) = (self.eval(a), self.eval(b));
+                let (V::C(x), V::C(y)) = (a, b) else {
+                    return V::Var;
+                };
+                match op {
+                    BinOp::Add => x + y,
+                    BinOp::Sub => x - y,
+                    BinOp::Mul => x * y,
+                    BinOp::Div => x / y,
+                }
+            }
+            ExprKind::Call(f, a) => {
+                let V::C(x) = self.eval(a) else {
+                    return V::Var;
+                };
+                match f {
+                    Func::Sin => x.sin(),
+                    Func::Cos => x.cos(),
+                    Func::Tan => x.tan(),
+                    Func::Sqrt => x.sqrt(),
+                    Func::Exp => x.exp(),
+                    Func::Ln => x.ln(),
+                }
+            }
+            ExprKind::Powi(a, n) => {
+                let V::C(x) = self.eval(a) else {
+                    return V::Var;
+                };
+                x.powi(*n)
+            }
+        };
+        if v.is_finite() {
+            V::C(v)
+        } else {
+            let text = self
+                .spec
+                .source
+                .diagnostic(Severity::Error, ErrorKind::NonFinite, e.span, "")
+                .snippet;
+            self.error(
+                e,
+                format!("`{text}` is a constant that evaluates to {v}"),
+                "a constant subexpression must be finite: check the parameters it reads and divisions by zero",
+            );
+            V::Var
+        }
+    }
+
+    /// Evaluate `e`, and when it is a constant check it with `ok` (its message on failure).
+    fn positive(&mut self, e: &Expr, what: &str, allow_zero: bool) {
+        if let V::C(x) = self.eval(e) {
+            let bad = if allow_zero { x < 0.0 } else { x <= 0.0 };
+            if bad {
+                let cmp = if allow_zero { ">= 0" } else { "> 0" };
+                let mut d = self.spec.source.diagnostic(
+                    Severity::Error,
+                    ErrorKind::Physical,
+                    e.span,
+                    format!("{what} = {x}: must be {cmp}"),
+                );
+                d.help = Some("a physical quantity of this kind cannot be negative or zero".into());
+                self.out.push(d);
+            }
+        }
+    }
+}
+
+/// What sign a parameter of this dimension must have.
+enum Sign {
+    Positive(&'static str),
+    /// Negative is plausible (an offset), but unusual for a length: a warning.
+    LengthLike,
+    Any,
+}
+
+fn sign_of(d: Dim) -> Sign {
+    let d = d.without_rad();
+    let is = |x: [i32; 5]| d == Dim(x);
+    if is([0, 1, 0, 0, 0]) {
+        Sign::Positive("a mass")
+    } else if is([2, 1, 0, 0, 0]) {
+        Sign::Positive("an inertia")
+    } else if is([0, 1, -2, 0, 0]) || is([2, 1, -2, 0, 0]) || is([3, 1, -2, 0, 0]) {
+        Sign::Positive("a stiffness (N/m, N*m/rad, EI or GJ)")
+    } else if is([0, 0, 1, 0, 0]) || is([0, 0, -1, 0, 0]) {
+        Sign::Positive("a time or a frequency")
+    } else if is([0, 0, 1, 1, 0]) || is([2, 1, -2, -1, 0]) {
+        Sign::Positive("a driver gain (N*m/V or V*s/rad)")
+    } else if is([1, 0, 0, 0, 0]) {
+        Sign::LengthLike
+    } else {
+        Sign::Any
+    }
+}
+
+/// Errors and warnings of the constant evaluation and the physical checks.
+pub(crate) fn check(spec: &Spec) -> Vec<Diagnostic> {
+    let mut ev = Eval {
+        spec,
+        scalars: HashMap::new(),
+        vectors: HashMap::new(),
+        out: Vec::new(),
+    };
+    for p in &spec.parameters {
+        ev.scalars.insert(&p.name, V::C(p.value));
+        let dim = p.unit.as_deref().and_then(|u| parse_unit(u).ok());
+        let warn = |ev: &mut Eval, message: String, help: &str| {
+            let mut d = spec.source.diagnostic(
+                Severity::Warning,
+                ErrorKind::Physical,
+                p.value_span,
+                message,
+            );
+            d.help = Some(help.into());
+            ev.out.push(d);
+        };
+        match dim.map(sign_of).unwrap_or(Sign::Any) {
+            Sign::Positive(what) if !(p.value > 0.0) => {
+                let mut d = spec.source.diagnostic(
+                    Severity::Error,
+                    ErrorKind::Physical,
+                    p.value_span,
+                    format!(
+                        "parameter `{}` = {} is {what} ({}): it must be > 0",
+                        p.name,
+                        p.value,
+                        p.unit.as_deref().unwrap_or("")
+                    ),
+                );
+                d.help = Some(
+                    "masses, inertias, stiffnesses, times and driver gains are positive".into(),
+                );
+                ev.out.push(d);
+            }
+            Sign::LengthLike if !(p.value > 0.0) => warn(
+                &mut ev,
+                format!(
+                    "parameter `{}` = {} m is not a positive length",
+                    p.name, p.value
+                ),
+                "fine for an offset; a link length must be > 0",
+            ),
+            _ => {}
+        }
+        let a = p.value.abs();
+        if a != 0.0 && !(1e-9..=1e9).contains(&a) {
+            warn(
+                &mut ev,
+                format!(
+                    "parameter `{}` = {:e} is far outside the usual range of SI values",
+                    p.name, p.value
+                ),
+                "check the unit: values are in SI (m, kg, s, N, V)",
+            );
+        }
+    }
+    for c in spec.joints.iter().chain(&spec.deflections) {
+        ev.scalars.insert(&c.name, V::Var);
+    }
+    for d in &spec.definitions {
+        match &d.value {
+            Value::Scalar(e) => {
+                let v = ev.eval(e);
+                ev.scalars.insert(&d.name, v);
+            }
+            Value::Vector(es) => {
+                let vs = es.iter().map(|e| ev.eval(e)).collect();
+                ev.vectors.insert(&d.name, vs);
+            }
+            Value::Matrix(rows) => {
+                for e in rows.iter().flatten() {
+                    ev.eval(e);
+                }
+            }
+        }
+    }
+    for e in &spec.tip {
+        ev.eval(e);
+    }
+    for b in &spec.bodies {
+        ev.positive(&b.mass, &format!("the mass of body `{}`", b.name), false);
+        for e in &b.position {
+            ev.eval(e);
+        }
+    }
+    for (i, e) in spec.rotors.iter().enumerate() {
+        ev.positive(e, &format!("rotors.inertia[{i}]"), true);
+    }
+    ev.eval(&spec.elastic);
+    for e in &spec.gravity {
+        ev.eval(e);
+    }
+    if let Some(a) = &spec.actuators {
+        for (i, e) in a.psi.iter().enumerate() {
+            ev.positive(e, &format!("actuators.psi[{i}]"), false);
+        }
+        for (i, e) in a.omega.iter().enumerate() {
+            ev.positive(e, &format!("actuators.omega[{i}]"), false);
+        }
+    }
+    ev.positive(&spec.controller.scale, "controller.scale", false);
+    let ts = spec.controller.ts;
+    if ts.is_finite() && ts > 0.0 && !(1e-6..=10.0).contains(&ts) {
+        let mut d = spec.source.diagnostic(
+            Severity::Warning,
+            ErrorKind::Physical,
+            spec.controller.ts_span,
+            format!("controller.Ts = {ts:e} s is far outside the usual range (1 us to 10 s)"),
+        );
+        d.help = Some("Ts is in seconds: 128 Hz is 0.0078125".into());
+        ev.out.push(d);
+    }
+    ev.out
+}
