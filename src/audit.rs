@@ -266,16 +266,12 @@ pub fn to_text(r: &Report) -> String {
     s
 }
 
-/// `flebot audit [--json]`.
-pub fn run(json: bool) -> Result<(), String> {
+/// `flebot audit [--json]`: the report's text.
+pub fn run(json: bool) -> Result<String, String> {
     let r = audit_flebot2()?;
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&to_json(&r)).map_err(|e| e.to_string())?
-        );
+        Ok(serde_json::to_string_pretty(&to_json(&r)).map_err(|e| e.to_string())? + "\n")
     } else {
-        print!("{}", to_text(&r));
+        Ok(to_text(&r))
     }
-    Ok(())
 }

@@ -128,7 +128,7 @@ enum GainsArg {
     Paper,
 }
 
-fn simulate(a: SimulateArgs) -> Result<(), String> {
+fn simulate(a: SimulateArgs) -> Result<(), Fail> {
     use flebot::simulate as sim;
     let opts = sim::Options {
         t_motion: a.t_motion,
@@ -154,7 +154,18 @@ fn simulate(a: SimulateArgs) -> Result<(), String> {
         cold_start: a.cold_start,
         record: a.out.is_some(),
     };
-    opts.validate()?;
+    opts.validate().map_err(Fail::Usage)?;
+    if let Some(dir) = &a.out {
+        // Before the run, not after it: the directory must exist (or be made) and be writable.
+        std::fs::create_dir_all(dir)
+            .map_err(|e| Fail::Usage(format!("--out {}: {e}", dir.display())))?;
+        let probe = dir.join(".flebot-write-test");
+        std::fs::write(&probe, b"")
+            .and_then(|()| std::fs::remove_file(&probe))
+            .map_err(|e| {
+                Fail::Usage(format!("--out {}: cannot write there: {e}", dir.display()))
+            })?;
+    }
     let trials = sim::run(&opts)?;
     let ablations = if a.suite {
         sim::suite(&opts)?
@@ -163,18 +174,24 @@ fn simulate(a: SimulateArgs) -> Result<(), String> {
     };
     if let Some(dir) = &a.out {
         let files = sim::write_outputs(dir, &opts, &trials, &ablations)?;
-        eprintln!("wrote {} files to {}", files.len(), dir.display());
+        note(&format!(
+            "wrote {} files to {}\n",
+            files.len(),
+            dir.display()
+        ));
     }
     if a.json {
-        println!("{}", sim::report_json(&opts, &trials, &ablations));
+        out(&format!(
+            "{}\n",
+            sim::report_json(&opts, &trials, &ablations)
+        ))
     } else {
-        print!("{}", sim::trials_table(&opts, &trials));
+        out(&sim::trials_table(&opts, &trials))?;
         if !ablations.is_empty() {
-            println!();
-            print!("{}", sim::ablations_table(&ablations));
+            out(&format!("\n{}", sim::ablations_table(&ablations)))?;
         }
+        Ok(())
     }
-    Ok(())
 }
 
 fn parse_list(flag: &str, s: Option<&str>, n: usize) -> Result<Vec<f64>, String> {
@@ -205,7 +222,7 @@ fn load_spec(path: Option<&PathBuf>) -> Result<flebot_model_spec::Spec, String> 
     }
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+fn run(cli: Cli) -> Result<(), Fail> {
     match cli.cmd {
         Cmd::Eval {
             theta,
@@ -218,10 +235,11 @@ fn run(cli: Cli) -> Result<(), String> {
             let loaded = load_spec(spec.as_ref())?;
             let (n_r, n_f) = (loaded.n_r(), loaded.n_f());
             let state = State {
-                theta: parse_list("theta", Some(&theta), n_r)?,
-                e: parse_list("e", e.as_deref(), n_f)?,
-                theta_dot: parse_list("theta-dot", theta_dot.as_deref(), n_r)?,
-                e_dot: parse_list("e-dot", e_dot.as_deref(), n_f)?,
+                theta: parse_list("theta", Some(&theta), n_r).map_err(Fail::Usage)?,
+                e: parse_list("e", e.as_deref(), n_f).map_err(Fail::Usage)?,
+                theta_dot: parse_list("theta-dot", theta_dot.as_deref(), n_r)
+                    .map_err(Fail::Usage)?,
+                e_dot: parse_list("e-dot", e_dot.as_deref(), n_f).map_err(Fail::Usage)?,
             };
             let qs = eval::require_finite(match spec {
                 None => flebot::eval_generated!(flebot_models::flebot2, &state),
@@ -229,15 +247,14 @@ fn run(cli: Cli) -> Result<(), String> {
             })?;
             for q in &qs {
                 if let Some(err) = &q.error {
-                    eprintln!("warning: {}: {err}", q.name);
+                    note(&format!("warning: {}: {err}\n", q.name));
                 }
             }
             if json {
-                println!("{}", eval::to_json(&qs));
+                out(&format!("{}\n", eval::to_json(&qs)))
             } else {
-                print!("{}", eval::to_text(&qs));
+                out(&eval::to_text(&qs))
             }
-            Ok(())
         }
         Cmd::Codegen { spec, stats } => {
             let loaded = load_spec(spec.as_ref())?;
@@ -245,34 +262,34 @@ fn run(cli: Cli) -> Result<(), String> {
                 .map(|p| p.display().to_string())
                 .unwrap_or_else(|| flebot_models::FLEBOT2_PATH.into());
             let g = flebot_codegen::generate(&loaded, &origin).map_err(|e| e.to_string())?;
-            print!("{}", g.code);
+            out(&g.code)?;
             if stats {
                 let total: usize = g.op_counts.values().map(|c| c.total()).sum();
                 for (name, c) in &g.op_counts {
-                    eprintln!("{name:<22} {c}");
+                    note(&format!("{name:<22} {c}\n"));
                 }
-                eprintln!(
-                    "{}: {} functions, {total} ops, {} IR nodes, derived and emitted in {:.1} ms",
+                note(&format!(
+                    "{}: {} functions, {total} ops, {} IR nodes, derived and emitted in {:.1} ms\n",
                     loaded.name,
                     g.op_counts.len(),
                     g.graph_nodes,
                     g.elapsed.as_secs_f64() * 1e3
-                );
+                ));
             }
             Ok(())
         }
         Cmd::Simulate(a) => simulate(a),
-        Cmd::Audit { json } => flebot::audit::run(json),
+        Cmd::Audit { json } => out(&flebot::audit::run(json)?),
         Cmd::Check { file } => match flebot_model_spec::load_file(&file) {
             Ok(mut spec) => {
                 spec.warnings.extend(flebot_model_spec::units::check(&spec));
                 for w in &spec.warnings {
-                    eprint!("{w}");
+                    note(&w.to_string());
                 }
                 flebot_codegen::derive(&spec, &Default::default())
                     .map_err(|e| format!("{}: model: {e}", file.display()))?;
-                println!(
-                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})",
+                out(&format!(
+                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n",
                     file.display(),
                     spec.n_r(),
                     spec.n_f(),
@@ -280,20 +297,57 @@ fn run(cli: Cli) -> Result<(), String> {
                     spec.definitions.len(),
                     spec.warnings.len(),
                     if spec.warnings.len() == 1 { "" } else { "s" }
-                );
-                Ok(())
+                ))
             }
-            Err(e) => Err(e.to_string()),
+            Err(e) => Err(e.to_string().into()),
         },
+    }
+}
+
+/// Write to standard output. A closed pipe (`flebot … | head -c1`) ends the program quietly
+/// with status 0, as the reader asked for no more; any other failure (`> /dev/full`) is an
+/// error that names it (status 1). Never a panic.
+fn out(s: &str) -> Result<(), Fail> {
+    use std::io::Write;
+    let mut o = std::io::stdout().lock();
+    match o.write_all(s.as_bytes()).and_then(|()| o.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        Err(e) => Err(Fail::Input(format!(
+            "error: cannot write to standard output: {e}"
+        ))),
+    }
+}
+
+/// Write to standard error, ignoring failure (there is nowhere left to report it).
+fn note(s: &str) {
+    use std::io::Write;
+    let _ = std::io::stderr().lock().write_all(s.as_bytes());
+}
+
+/// Why a command failed: bad input (a spec, a file, a write: status 1) or bad usage (a flag
+/// out of its range: status 2, as clap gives for a malformed command line).
+enum Fail {
+    Input(String),
+    Usage(String),
+}
+
+impl From<String> for Fail {
+    fn from(e: String) -> Self {
+        Fail::Input(e)
     }
 }
 
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("{e}");
-            ExitCode::FAILURE
+        Err(Fail::Input(e)) => {
+            note(&format!("{e}\n"));
+            ExitCode::from(1)
+        }
+        Err(Fail::Usage(e)) => {
+            note(&format!("{e}\n"));
+            ExitCode::from(2)
         }
     }
 }

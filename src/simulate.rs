@@ -103,14 +103,33 @@ impl Default for Options {
     }
 }
 
+/// Shortest motion, s: the metrics are taken over [1 s, T].
+pub const MIN_T: f64 = 1.0;
+/// Longest motion, s (with the hold, the time series of 10 minutes is kept in memory).
+pub const MAX_T: f64 = 300.0;
+/// Longest hold after the motion, s.
+pub const MAX_HOLD: f64 = 300.0;
+/// Most RK4 substeps per Ts (1024: h = 7.6 µs, far below any time scale of the arm).
+pub const MAX_SUBSTEPS: usize = 1024;
+/// Longest strain-gauge filter time constant, s.
+pub const MAX_GAUGE_FILTER: f64 = 1.0;
+
 impl Options {
     /// Check the options; an unsupported payload is a clear error.
+    /// Check every option against its range (README "Limits and failure behaviour").
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.t_motion.is_finite() && self.t_motion > 0.0) {
-            return Err(format!("--T {}: the duration must be > 0 s", self.t_motion));
+        if !(self.t_motion.is_finite() && (MIN_T..=MAX_T).contains(&self.t_motion)) {
+            return Err(format!(
+                "--T {}: the duration of the motion must be between {MIN_T} s (the metrics \
+                 window is [1 s, T]) and {MAX_T} s",
+                self.t_motion
+            ));
         }
-        if !(self.hold.is_finite() && self.hold >= 0.0) {
-            return Err(format!("--hold {}: must be >= 0 s", self.hold));
+        if !(self.hold.is_finite() && (0.0..=MAX_HOLD).contains(&self.hold)) {
+            return Err(format!(
+                "--hold {}: must be between 0 and {MAX_HOLD} s",
+                self.hold
+            ));
         }
         if !PAYLOADS
             .iter()
@@ -118,18 +137,23 @@ impl Options {
         {
             return Err(format!(
                 "--plant-payload {}: no plant model is compiled for this payload; supported: \
-                 0.3, 0.45, 0.6 kg (add a variant to VARIANTS in runtime/build.rs and a module \
-                 in runtime/src/lib.rs for another)",
+                 0.3, 0.45, 0.6 kg (another needs a variant in models/build.rs and a module \
+                 in models/src/lib.rs)",
                 self.plant_payload
             ));
         }
-        if self.substeps == 0 {
-            return Err("--substeps must be >= 1".into());
-        }
-        if !(self.gauge_filter.is_finite() && self.gauge_filter >= 0.0) {
+        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
             return Err(format!(
-                "--gauge-filter-ms: {} s must be >= 0",
-                self.gauge_filter
+                "--substeps {}: must be between 1 and {MAX_SUBSTEPS}",
+                self.substeps
+            ));
+        }
+        if !(self.gauge_filter.is_finite() && (0.0..=MAX_GAUGE_FILTER).contains(&self.gauge_filter))
+        {
+            return Err(format!(
+                "--gauge-filter-ms {}: must be between 0 and {} ms",
+                self.gauge_filter * 1e3,
+                MAX_GAUGE_FILTER * 1e3
             ));
         }
         Ok(())
