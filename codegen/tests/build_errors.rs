@@ -266,7 +266,8 @@ fn generated_code_names_the_runtime_only_through_its_path() {
     // Option/Result/Some/None/Ok/Err, which need no path).
     let code_lines = code.lines().filter(|l| {
         let l = l.trim_start();
-        !(l.starts_with("//") || l.starts_with("#[allow("))
+        // Comments, and the allow attribute (on one line or spread over several).
+        !(l.starts_with("//") || l.starts_with("#[allow(") || l.starts_with("clippy::"))
     });
     for line in code_lines {
         // Each maximal run of path characters that holds `::` and does not continue a path
