@@ -15,6 +15,21 @@
 //! 4. Vibration: `χ2 = e − ē`, `χ1 = ∫ χ2 dt`, `V_reff = Ω M21⁺ (K1 χ1 + K2 χ2)`.
 //! 5. `V_ref = V_refg + V_reff`, clamped per joint at the driver limit; while any channel is
 //!    clamped both integrators hold (conditional integration: no wind-up).
+//! 6. Integrator bound (clamping anti-windup, for hostile inputs): after every successful
+//!    tick, the voltage each integral term stands for on its own at that tick's
+//!    configuration, `V_z = Ω J_θ⁻¹ K_I z` and `V_χ = Ω M21⁺ K1 χ1`, is at most
+//!    `integrator_limit` per joint (`|V_z|_∞ ≤ L`, `|V_χ|_∞ ≤ L`); a state beyond it is scaled
+//!    back onto it along its own direction. Conditional integration alone cannot prevent
+//!    wind-up under a reference whose feed-forward cancels its error (unsaturated ticks with
+//!    a huge error) nor with no driver limit, and a wound-up state would then hold the drivers
+//!    in saturation, where it is frozen, for ever; with the bound the integral term alone
+//!    cannot ask more than the drivers can give, so the proportional term can always bring the
+//!    command back inside the limit and the integrators unwind. The default `L`
+//!    ([`SettingsBuilder::integrator_limit`]) is 20 times the spec's driver limit: inactive in
+//!    every run of `flebot simulate` and its suite (the integrators stand for at most 3.1 V in
+//!    the paper's trials and 116 V near the singularities of the saturating ablations), so
+//!    those figures are unchanged; it still bounds z and χ1 and lets them unwind after a
+//!    fault. `integrator_limit = voltage_limit` is the tight setting.
 //!
 //! Singularity measure: `σ̂ = 1 / ‖J_θ⁻¹‖_F`, a lower bound of the smallest singular value
 //! `σ_min` of `J_θ` (`σ̂ ≤ σ_min ≤ √n_r · σ̂`), in metres per radian. Below the threshold the
@@ -99,6 +114,8 @@ pub enum SettingsError {
     NoDrivers,
     /// A driver's back-emf coefficient Ω must be finite and > 0.
     DriverGain { joint: usize, value: f64 },
+    /// The integrator limit must be finite and > 0 V.
+    IntegratorLimit { value: f64 },
 }
 
 impl SettingsError {
@@ -117,6 +134,7 @@ impl SettingsError {
             SettingsError::Damping { .. } => "damping",
             SettingsError::Range { setting, .. } => setting,
             SettingsError::NoDrivers | SettingsError::DriverGain { .. } => "actuators",
+            SettingsError::IntegratorLimit { .. } => "integrator_limit",
         }
     }
 }
@@ -153,6 +171,9 @@ impl core::fmt::Display for SettingsError {
                 f,
                 "actuators.omega[{joint}] = {value} must be finite and > 0"
             ),
+            SettingsError::IntegratorLimit { value } => {
+                write!(f, "integrator_limit = {value} must be finite and > 0 V")
+            }
         }
     }
 }
@@ -182,6 +203,9 @@ pub struct Settings<const NR: usize, const NF: usize> {
     pub max_joint_rate: f64,
     /// The drivers' back-emf coefficients Ω (V·s/rad): `V_refg = Ω θ̇_cmd`.
     pub omega: SVector<f64, NR>,
+    /// Bound `L` of the integrators, V (default 200 V for the spec's 10 V): after every successful tick `|Ω J_θ⁻¹ K_I z|_∞ ≤ L`
+    /// and `|Ω M21⁺ K1 χ1|_∞ ≤ L` at that tick's configuration (the module doc, step 6).
+    pub integrator_limit: f64,
     /// Whether Ts and the poles are the spec's, so that the generated gains apply.
     spec_gains: bool,
 }
@@ -203,6 +227,8 @@ pub struct SettingsBuilder<A, const NR: usize, const NF: usize> {
     vibration: bool,
     max_deflection: f64,
     max_joint_rate: f64,
+    /// None: the default of [`SettingsBuilder::integrator_limit`].
+    integrator_limit: Option<f64>,
     _a: PhantomData<A>,
 }
 
@@ -218,6 +244,16 @@ enum PolesIn<const NF: usize> {
 
 /// Default smallest admissible σ̂ of J_θ when the spec gives none, m/rad.
 pub const DEFAULT_SINGULARITY_THRESHOLD: f64 = 1e-3;
+
+/// Default integrator limit as a multiple of the spec's driver limit. Near a singularity
+/// `J_θ⁻¹` grows, and so does the voltage a given z stands for: in the saturating runs of
+/// `flebot simulate --suite` (T = 1 s, a 0.45 kg payload) it reaches 116 V (χ1: 34 V), in
+/// the paper's trials 3.1 V (χ1: 2.4 V); 20 × 10 V keeps the bound inactive in all of them.
+pub const INTEGRATOR_HEADROOM: f64 = 20.0;
+
+/// Default integrator limit with no driver limit at all (no saturation, so no lock-up to
+/// prevent: the bound only keeps the integrators finite and bounded), V.
+pub const UNLIMITED_INTEGRATOR_LIMIT: f64 = 1e3;
 
 impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Default for SettingsBuilder<A, NR, NF> {
     fn default() -> Self {
@@ -236,6 +272,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Default for Settings
             vibration: true,
             max_deflection: 0.1,
             max_joint_rate: 20.0,
+            integrator_limit: None,
             _a: PhantomData,
         }
     }
@@ -307,6 +344,19 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
     }
     pub fn max_joint_rate(mut self, m: f64) -> Self {
         self.max_joint_rate = m;
+        self
+    }
+    /// The integrator bound `L`, V (finite, > 0): the largest per-joint voltage that each
+    /// integral term, `Ω J_θ⁻¹ K_I z` and `Ω M21⁺ K1 χ1`, may stand for on its own (the module
+    /// doc, step 6). Default: while a driver limit is in force, [`INTEGRATOR_HEADROOM`] times
+    /// the spec's `voltage_limit` (the drivers' range as specified; an override of
+    /// [`Self::voltage_limit`] does not rescale it), or times the overriding limit when the
+    /// spec gives none; with no driver limit at all, [`UNLIMITED_INTEGRATOR_LIMIT`]. Setting
+    /// it to the driver limit itself makes the integral terms alone unable to saturate the
+    /// drivers (the tightest bound that still lets them hold any voltage the drivers can
+    /// give), at the price of changing saturating runs near singularities.
+    pub fn integrator_limit(mut self, l: f64) -> Self {
+        self.integrator_limit = Some(l);
         self
     }
 
@@ -387,6 +437,22 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
                 value: self.max_joint_rate,
             });
         }
+        let integrator_limit = match self.integrator_limit {
+            Some(l) => l,
+            None if !self.voltage_limit.is_finite() => UNLIMITED_INTEGRATOR_LIMIT,
+            None => {
+                INTEGRATOR_HEADROOM
+                    * match A::VOLTAGE_LIMIT {
+                        Some(v) if v.is_finite() && v > 0.0 => v,
+                        _ => self.voltage_limit,
+                    }
+            }
+        };
+        if !(integrator_limit.is_finite() && integrator_limit > 0.0) {
+            return Err(SettingsError::IntegratorLimit {
+                value: integrator_limit,
+            });
+        }
         let spec_gains = self.ts == A::TS && poles == A::POLES;
         Ok(Settings {
             ts: self.ts,
@@ -403,6 +469,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
             max_deflection: self.max_deflection,
             max_joint_rate: self.max_joint_rate,
             omega: SVector::from(drivers.omega),
+            integrator_limit,
             spec_gains,
         })
     }
@@ -556,7 +623,39 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     terms: ControlTerms<NR, NF>,
     /// ē of the last successful tick.
     e_bar: SVector<f64, NF>,
+    /// `[|Ω J_θ⁻¹ K_I z|_∞, |Ω M21⁺ K1 χ1|_∞]` after the last successful tick, V.
+    integral_voltage: [f64; 2],
     _a: PhantomData<A>,
+}
+
+/// The integrator bound of step 6: `x` itself when the voltage it stands for on its own,
+/// `|map(x)|_∞`, is at most `limit`, else `x` scaled back along its direction onto the bound;
+/// with that voltage. Computed on `x / |x|_∞` so that no intermediate overflows. `None` when
+/// `x` or the map is not finite.
+fn bound_state<const N: usize, const M: usize>(
+    x: &SVector<f64, N>,
+    limit: f64,
+    map: impl Fn(&SVector<f64, N>) -> Option<SVector<f64, M>>,
+) -> Option<(SVector<f64, N>, f64)> {
+    if !x.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let xmax = x.amax();
+    if xmax == 0.0 {
+        return Some((*x, 0.0));
+    }
+    let d = x / xmax;
+    let vd = map(&d)?;
+    let md = vd.amax();
+    if !md.is_finite() {
+        return None;
+    }
+    let v = xmax * md;
+    if v <= limit {
+        Some((*x, v))
+    } else {
+        Some((d * (limit / md), limit))
+    }
 }
 
 fn check_finite<const N: usize>(v: &SVector<f64, N>, signal: Signal) -> Result<(), ControlError> {
@@ -593,6 +692,7 @@ where
             state: State::default(),
             terms: ControlTerms::default(),
             e_bar: SVector::zeros(),
+            integral_voltage: [0.0; 2],
             _a: PhantomData,
         }
     }
@@ -650,6 +750,14 @@ where
     /// ē of the last successful tick.
     pub fn e_bar(&self) -> &SVector<f64, NF> {
         &self.e_bar
+    }
+
+    /// The voltages the integrators stand for on their own after the last successful tick,
+    /// at its configuration: `[|Ω J_θ⁻¹ K_I z|_∞, |Ω M21⁺ K1 χ1|_∞]`, V; each at most
+    /// `settings().integrator_limit` (the module doc, step 6). Zeros before the first tick;
+    /// the second is 0 with the vibration law off (χ1 then commands nothing).
+    pub fn integral_voltage(&self) -> [f64; 2] {
+        self.integral_voltage
     }
 
     /// The gains K1, K2 in force at this tick's configuration (reads the workspace of the
@@ -751,6 +859,7 @@ where
         let mut v_reff = SVector::<f64, NR>::zeros();
         let mut chi1_next = self.state.chi1;
         let mut e_bar = SVector::<f64, NF>::zeros();
+        let mut k1 = SMatrix::<f64, NF, NF>::zeros();
         if s.vibration {
             let Some(k22) = Cholesky::<f64, Const<NF>>::new(t.k22_0) else {
                 return Err(ControlError::Model(Singular {
@@ -779,10 +888,7 @@ where
             k22.solve_mut(&mut x);
             e_bar = -x;
             let chi2 = m.e - e_bar;
-            let (mut k1, mut k2) = (
-                SMatrix::<f64, NF, NF>::zeros(),
-                SMatrix::<f64, NF, NF>::zeros(),
-            );
+            let mut k2 = SMatrix::<f64, NF, NF>::zeros();
             self.gains(&mut k1, &mut k2);
             let w = k1 * self.state.chi1 + k2 * chi2;
             v_reff = s.omega.component_mul(&(t.m21_pinv * w));
@@ -807,9 +913,33 @@ where
         {
             return Err(ControlError::NonFiniteCommand);
         }
-        if !saturated {
-            self.state.z += err * s.ts;
-            self.state.chi1 = chi1_next;
+        // Conditional integration, then the integrator bound (step 6), applied to the held
+        // state too: a state beyond the bound (wound up, set from outside, or from another
+        // configuration) is brought back onto it. A candidate that is not finite is not taken.
+        let (z_next, chi1_cand) = if saturated {
+            (self.state.z, self.state.chi1)
+        } else {
+            (self.state.z + err * s.ts, chi1_next)
+        };
+        let lim = s.integrator_limit;
+        let z_map = |d: &SVector<f64, NR>| solve(&(s.ki * d)).map(|q| s.omega.component_mul(&q));
+        let bounded_z =
+            bound_state(&z_next, lim, z_map).or_else(|| bound_state(&self.state.z, lim, z_map));
+        let bounded_chi1 = if s.vibration {
+            let chi_map =
+                |d: &SVector<f64, NF>| Some(s.omega.component_mul(&(t.m21_pinv * (k1 * d))));
+            bound_state(&chi1_cand, lim, chi_map)
+                .or_else(|| bound_state(&self.state.chi1, lim, chi_map))
+        } else {
+            Some((chi1_cand, 0.0))
+        };
+        if let Some((z, v)) = bounded_z {
+            self.state.z = z;
+            self.integral_voltage[0] = v;
+        }
+        if let Some((chi1, v)) = bounded_chi1 {
+            self.state.chi1 = chi1;
+            self.integral_voltage[1] = v;
         }
         self.e_bar = e_bar;
         Ok(Command {
