@@ -87,7 +87,13 @@ pub fn pipeline_text(data: &[u8]) -> String {
             let len: usize = parts
                 .iter()
                 .enumerate()
-                .map(|(j, p)| if j % 2 == 1 { p.len().saturating_mul(k) } else { p.len() })
+                .map(|(j, p)| {
+                    if j % 2 == 1 {
+                        p.len().saturating_mul(k)
+                    } else {
+                        p.len()
+                    }
+                })
                 .fold(0, usize::saturating_add);
             if len > MAX_SPEC_LEN {
                 continue;
@@ -178,7 +184,11 @@ pub fn pipeline(data: &[u8]) {
     let mut states: Vec<[Vec<f64>; 4]> = Vec::new();
     let z = |n| vec![0.0; n];
     states.push([z(nr), z(nf), z(nr), z(nf)]);
-    for scale in [(3.2, 0.02, 2.0, 0.2), (3.2, 0.02, 2.0, 0.2), (1e6, 10.0, 1e6, 1e3)] {
+    for scale in [
+        (3.2, 0.02, 2.0, 0.2),
+        (3.2, 0.02, 2.0, 0.2),
+        (1e6, 10.0, 1e6, 1e3),
+    ] {
         states.push([
             (0..nr).map(|_| g.uniform(scale.0)).collect(),
             (0..nf).map(|_| g.uniform(scale.1)).collect(),

@@ -143,7 +143,12 @@ fn eigen_pairs(name: &str, a: nalgebra::DMatrix<f64>) -> Quantity {
     if !a.iter().all(|x| x.is_finite()) {
         return Quantity::missing(name, "the closed-loop matrix is not finite here".into());
     }
-    let ev = a.complex_eigenvalues();
+    // nalgebra's Schur decomposition indexes out of bounds on a 0×0 matrix (a rigid arm).
+    let ev = if a.nrows() == 0 {
+        nalgebra::DVector::<nalgebra::Complex<f64>>::zeros(0)
+    } else {
+        a.complex_eigenvalues()
+    };
     let mut pairs: Vec<(f64, f64)> = ev.iter().map(|z| (z.re, z.im)).collect();
     pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then(y.1.total_cmp(&x.1)));
     let data = pairs.iter().flat_map(|(r, i)| [*r, *i]).collect();

@@ -326,9 +326,9 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     let mut jdot_td = Vec::with_capacity(m);
     for i in 0..m {
         let mut acc = g.zero();
-        for kk in 0..n_r {
-            let d = diffs[kk].diff(&mut g, jtd.data[i]);
-            let p = g.mul(d, coords.theta_dot[kk]);
+        for (dk, &td) in diffs.iter_mut().zip(&coords.theta_dot).take(n_r) {
+            let d = dk.diff(&mut g, jtd.data[i]);
+            let p = g.mul(d, td);
             acc = g.add(acc, p);
         }
         jdot_td.push(acc);

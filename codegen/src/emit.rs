@@ -181,6 +181,10 @@ fn input_type(model: &Model, na: &TokenStream, i: Input) -> TokenStream {
     quote!(&#na::SVector<f64, #n>)
 }
 
+/// Most intermediates a generated function keeps in `let` bindings; a function with more
+/// keeps them in one array `t` (see `emit_function`).
+pub const MAX_LETS: usize = 1536;
+
 /// Emit one function.
 fn emit_function(
     model: &Model,
@@ -200,6 +204,19 @@ fn emit_function(
     let order = g.schedule(&roots);
     let mut stmts = Vec::new();
     let mut tmp = 0usize;
+    // Every `let` opens a lexical scope nested in the previous one, and LLVM's debug-info
+    // writer recurses once per level: a few thousand lets in one function overflow the stack
+    // of rustc's code-generation threads in a debug build (llvm/llvm-project#92724; here
+    // from about 3 000). Large functions keep their intermediates in one array instead.
+    let computed = order
+        .iter()
+        .filter(|id| !matches!(g.node(**id), Node::Const(_) | Node::Var(_)))
+        .count();
+    let in_array = computed > MAX_LETS;
+    if in_array {
+        let n = ulit(computed);
+        stmts.push(quote!(let mut t = [0.0f64; #n];));
+    }
     for id in &order {
         match g.node(*id) {
             Node::Const(_) => {}
@@ -244,6 +261,13 @@ fn emit_function(
                 }
                 stmts.push(quote!(let #name: f64 = #src;));
                 em.names.insert(*id, quote!(#name));
+            }
+            n if in_array => {
+                let i = ulit(tmp);
+                tmp += 1;
+                let e = em.expr(n);
+                stmts.push(quote!(t[#i] = #e;));
+                em.names.insert(*id, quote!(t[#i]));
             }
             n => {
                 let name = match n {

@@ -215,8 +215,8 @@ impl Graph {
                     return c;
                 }
             }
-            (Some(x), None) if x == 0.0 => return b,
-            (None, Some(y)) if y == 0.0 => return a,
+            (Some(0.0), None) => return b,
+            (None, Some(0.0)) => return a,
             _ => {}
         }
         if let Node::Neg(nb) = self.node(b) {
@@ -239,8 +239,8 @@ impl Graph {
                     return c;
                 }
             }
-            (Some(x), None) if x == 0.0 => return self.neg(b),
-            (None, Some(y)) if y == 0.0 => return a,
+            (Some(0.0), None) => return self.neg(b),
+            (None, Some(0.0)) => return a,
             _ => {}
         }
         if let Node::Neg(nb) = self.node(b) {
@@ -321,8 +321,8 @@ impl Graph {
                     return c;
                 }
             }
-            (Some(x), _) if x == 0.0 => return a,
-            (_, Some(y)) if y == 1.0 => return a,
+            (Some(0.0), _) => return a,
+            (_, Some(1.0)) => return a,
             (_, Some(y)) if y != 0.0 && (1.0 / y).is_finite() => {
                 // Division by a constant: multiply by its reciprocal.
                 let r = self.constant(1.0 / y);

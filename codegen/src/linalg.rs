@@ -229,8 +229,8 @@ pub fn ldlt_solve(
             }
             xs[i] = s;
         }
-        for i in 0..n {
-            x.set(i, c, xs[i]);
+        for (i, &xi) in xs.iter().enumerate().take(n) {
+            x.set(i, c, xi);
         }
     }
     Ok(x)

@@ -120,8 +120,16 @@ impl Expander<'_> {
     }
 }
 
-/// Rewrite sin(x)^k as sin(x)^(k-2) (1 - cos(x)^2) wherever cos(x) is an atom too.
-fn reduce(g: &Graph, p: &Poly) -> Poly {
+/// Largest number of rewriting steps [`reduce`] may take on one polynomial before giving up.
+/// A monomial with k squared sines whose cosines are atoms too expands into 2^k terms (a
+/// spec of nested `cos(cos(…))` gives k = 24 in the mass matrix): the rewrite is abandoned,
+/// and the expression kept as it was, long before that.
+pub const MAX_REDUCE_STEPS: usize = 16 * MAX_TERMS;
+
+/// Rewrite sin(x)^k as sin(x)^(k-2) (1 - cos(x)^2) wherever cos(x) is an atom too; `None`
+/// when that would take more than [`MAX_REDUCE_STEPS`] steps or give more than
+/// [`MAX_TERMS`] terms.
+fn reduce(g: &Graph, p: &Poly) -> Option<Poly> {
     // sin atom -> its cos atom
     let mut pairs: BTreeMap<Id, Id> = BTreeMap::new();
     let atoms: Vec<Id> = p
@@ -137,7 +145,7 @@ fn reduce(g: &Graph, p: &Poly) -> Poly {
         }
     }
     if pairs.is_empty() {
-        return p.clone();
+        return Some(p.clone());
     }
     let mut work: Vec<(Mono, f64, f64)> = p
         .terms
@@ -145,7 +153,12 @@ fn reduce(g: &Graph, p: &Poly) -> Poly {
         .map(|(m, (c, g))| (m.clone(), *c, *g))
         .collect();
     let mut out = Poly::default();
+    let mut steps = 0usize;
     while let Some((m, c, mag)) = work.pop() {
+        steps += 1;
+        if steps > MAX_REDUCE_STEPS || out.terms.len() > MAX_TERMS {
+            return None;
+        }
         let hit = m.iter().position(|(a, e)| *e >= 2 && pairs.contains_key(a));
         match hit {
             None => out.add_term(m, c, mag),
@@ -165,7 +178,7 @@ fn reduce(g: &Graph, p: &Poly) -> Poly {
         }
     }
     out.prune();
-    out
+    Some(out)
 }
 
 fn rebuild(g: &mut Graph, p: &Poly) -> Id {
@@ -195,7 +208,13 @@ pub fn simplify(g: &mut Graph, roots: &[Id]) -> Vec<Id> {
             None => return roots.to_vec(),
         }
     }
-    let reduced: Vec<Poly> = polys.iter().map(|p| reduce(g, p)).collect();
+    let mut reduced: Vec<Poly> = Vec::with_capacity(polys.len());
+    for p in &polys {
+        match reduce(g, p) {
+            Some(r) => reduced.push(r),
+            None => return roots.to_vec(),
+        }
+    }
     let new: Vec<Id> = reduced.iter().map(|p| rebuild(g, p)).collect();
     if g.op_count(&new).total() < g.op_count(roots).total() {
         new

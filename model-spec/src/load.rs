@@ -396,13 +396,13 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
             cx.check_keys(t, "[model]", &["name", "title", "reference"]);
             if let Some((_, n)) = cx.req(t, "name", "[model]", ks) {
                 if let Some(s) = cx.string(n, "model.name") {
-                    if valid_ident(&s) {
+                    if valid_ident(&s) && syn::parse_str::<syn::Ident>(&s).is_ok() {
                         name = s;
                     } else {
                         cx.error(
                             ErrorKind::InvalidName,
                             sp(n),
-                            format!("model.name `{s}` is not an identifier (it names the generated module)"),
+                            format!("model.name `{s}` is not an identifier or is a Rust keyword (it names the generated module)"),
                         );
                     }
                 }
@@ -437,6 +437,17 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
             );
             return false;
         }
+        // Expressions are parsed as Rust expressions and compiled to Rust: a keyword (`use`,
+        // `type`, `self`, `match`, …) can be neither.
+        if syn::parse_str::<syn::Ident>(n).is_err() {
+            cx.error_help(
+                ErrorKind::InvalidName,
+                span,
+                format!("`{n}` is reserved (a Rust keyword)"),
+                format!("rename it, e.g. `{n}_`"),
+            );
+            return false;
+        }
         if let Some(first) = names.get(n) {
             let at = cx.loc(*first);
             cx.error(
@@ -468,7 +479,8 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
                 if let Some((_, a)) = cx.req(t, key, "[coordinates]", ks) {
                     if let Some(arr) = cx.array(a, &format!("coordinates.{key}")) {
                         *count = arr.len();
-                        if arr.is_empty() {
+                        // A rigid arm has no deflections; every arm has a joint.
+                        if arr.is_empty() && key == "joints" {
                             cx.error(
                                 ErrorKind::Shape,
                                 sp(a),
@@ -646,7 +658,13 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
     if let Some((ks, v)) = cx.req(root, "energy", "the spec", top) {
         if let Some(t) = cx.table(v, "[energy]") {
             cx.check_keys(t, "[energy]", &["elastic", "gravity"]);
-            if let Some((_, ev)) = cx.req(t, "elastic", "[energy]", ks) {
+            // A rigid arm (no deflections) stores no elastic energy: the key may be left out.
+            if n_f == 0 && cx.get(t, "elastic").is_none() {
+                elastic = Some(Expr {
+                    kind: crate::ExprKind::Num(0.0),
+                    span: ks,
+                });
+            } else if let Some((_, ev)) = cx.req(t, "elastic", "[energy]", ks) {
                 elastic = cx.expr(ev, "energy.elastic");
             }
             if let Some((_, gv)) = cx.req(t, "gravity", "[energy]", ks) {
@@ -948,9 +966,16 @@ fn load_controller(
         }
         Some((x, s))
     });
-    let scale = cx
-        .req(t, "scale", "[controller]", ks)
-        .and_then(|(_, v)| cx.expr(v, "controller.scale"));
+    // The scale factor k only scales the fast subsystem: a rigid arm needs none.
+    let scale = if n_f == 0 && cx.get(t, "scale").is_none() {
+        Some(Expr {
+            kind: crate::ExprKind::Num(1.0),
+            span: ks,
+        })
+    } else {
+        cx.req(t, "scale", "[controller]", ks)
+            .and_then(|(_, v)| cx.expr(v, "controller.scale"))
+    };
     let poles = cx.req(t, "poles", "[controller]", ks).and_then(|(_, v)| {
         let a = cx.array(v, "controller.poles")?;
         if a.len() != n_f {
@@ -1189,21 +1214,19 @@ fn resolve_defs(
                         state[child] = 1;
                         stack.push((child, 0));
                     }
-                    1 => {
-                        if !reported {
-                            let pos = stack.iter().position(|(n, _)| *n == child).unwrap_or(0);
-                            let mut path: Vec<&str> = stack[pos..]
-                                .iter()
-                                .map(|(n, _)| raw[*n].0.as_str())
-                                .collect();
-                            path.push(&raw[child].0);
-                            cx.error(
-                                ErrorKind::CyclicDefinition,
-                                raw[child].1,
-                                format!("cyclic definition: {}", path.join(" -> ")),
-                            );
-                            reported = true;
-                        }
+                    1 if !reported => {
+                        let pos = stack.iter().position(|(n, _)| *n == child).unwrap_or(0);
+                        let mut path: Vec<&str> = stack[pos..]
+                            .iter()
+                            .map(|(n, _)| raw[*n].0.as_str())
+                            .collect();
+                        path.push(&raw[child].0);
+                        cx.error(
+                            ErrorKind::CyclicDefinition,
+                            raw[child].1,
+                            format!("cyclic definition: {}", path.join(" -> ")),
+                        );
+                        reported = true;
                     }
                     _ => {}
                 }

@@ -754,13 +754,16 @@ pub fn analyse(spec: &Spec) -> Analysis {
             );
         }
     }
-    slot(
-        &scope,
-        &spec.controller.scale,
-        "controller.scale (a stiffness: energy per deflection^2)",
-        Dim::J.div(Dim::M.powi(2)),
-        &mut issues,
-    );
+    // A rigid arm has no fast subsystem for k to scale (its default is the number 1).
+    if !spec.deflections.is_empty() {
+        slot(
+            &scope,
+            &spec.controller.scale,
+            "controller.scale (a stiffness: energy per deflection^2)",
+            Dim::J.div(Dim::M.powi(2)),
+            &mut issues,
+        );
+    }
     if let Some((u, span, exact)) = &units.ts {
         match parse_unit(u) {
             Ok(d) if d.compatible(Dim::S) => {}

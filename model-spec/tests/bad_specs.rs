@@ -648,6 +648,32 @@ fn definition_named_pow() {
     );
 }
 
+#[test]
+fn parameter_named_like_a_rust_keyword() {
+    // Expressions are parsed as Rust: before this check `use` loaded as a parameter name and
+    // every expression reading it failed with "expected an expression".
+    let t = edit("\n# Gravity\n", "\n# Gravity\nuse = { value = 1.0 }\n");
+    check(
+        &t,
+        ErrorKind::InvalidName,
+        "`use` is reserved (a Rust keyword)",
+        at(&t, "\nuse = { value = 1.0 }", "use"),
+        "use",
+    );
+}
+
+#[test]
+fn model_named_like_a_rust_keyword() {
+    let t = edit("name = \"flebot2\"", "name = \"match\"");
+    check(
+        &t,
+        ErrorKind::InvalidName,
+        "model.name `match` is not an identifier or is a Rust keyword",
+        at(&t, "name = \"match\"", "\"match\""),
+        "\"match\"",
+    );
+}
+
 // ---- cycles ----------------------------------------------------------------------------------
 
 #[test]
@@ -1175,14 +1201,40 @@ fn minimal_missing_section() {
 }
 
 #[test]
-fn minimal_empty_deflections() {
-    let t = edit_text(MINIMAL, "deflections = [\"w\"]", "deflections = []");
+fn minimal_empty_joints() {
+    let t = edit_text(MINIMAL, "joints = [\"q\"]", "joints = []");
     check_first(
         &t,
         ErrorKind::Shape,
-        "coordinates.deflections is empty",
-        at(&t, "deflections = []", "[]"),
+        "coordinates.joints is empty",
+        at(&t, "joints = []", "[]"),
         "[]",
+    );
+}
+
+#[test]
+fn minimal_rigid_arm_loads_and_poles_must_match() {
+    // A rigid arm: no deflections, so `elastic` and `scale` may be left out ...
+    let rigid = edit_text(
+        &edit_text(
+            &edit_text(MINIMAL, "deflections = [\"w\"]", "deflections = []"),
+            "elastic = '0.5 * k * pow(w, 2)'\n",
+            "",
+        ),
+        "scale = 'k'\n",
+        "",
+    );
+    let t = edit_text(&rigid, "L * cos(q) + w", "L * cos(q)");
+    let ok = edit_text(&t, "poles = [[0.5, 0.5]]", "poles = []");
+    let s = load(FILE, &ok).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((s.n_r(), s.n_f()), (1, 0));
+    // ... but the poles must still be one pair per deflection: none.
+    check_first(
+        &t,
+        ErrorKind::Shape,
+        "controller.poles has 1 pairs, expected 0 (one per deflection)",
+        at(&t, "poles = [[0.5, 0.5]]", "[[0.5, 0.5]]"),
+        "[[0.5, 0.5]]",
     );
 }
 

@@ -205,9 +205,7 @@ fn ten_thousand_ticks_allocate_nothing() {
         let total = out.ok + out.non_finite + out.out_of_range + out.near_singular + out.other_err;
         assert_eq!(total, TICKS);
         assert_eq!(out.other_err, 0, "{name}: {out:?}");
-        if faults == 0 {
-            assert_eq!(out.ok, TICKS, "{name}: {out:?}");
-        } else {
+        if let Some(faulty) = TICKS.checked_div(faults) {
             // Every fault kind occurred, and only the faulty ticks failed (the singular arm
             // too, unless the damped step takes it).
             assert!(
@@ -217,12 +215,14 @@ fn ten_thousand_ticks_allocate_nothing() {
             let failed = out.non_finite + out.out_of_range + out.near_singular;
             if let SingularityPolicy::Error = settings.singularity {
                 assert!(out.near_singular > 0, "{name}: {out:?}");
-                assert_eq!(failed, TICKS / faults, "{name}: {out:?}");
+                assert_eq!(failed, faulty, "{name}: {out:?}");
             } else {
                 assert_eq!(out.near_singular, 0, "{name}: {out:?}");
                 assert!(out.damped > 0, "{name}: {out:?}");
-                assert!(failed < TICKS / faults, "{name}: {out:?}");
+                assert!(failed < faulty, "{name}: {out:?}");
             }
+        } else {
+            assert_eq!(out.ok, TICKS, "{name}: {out:?}");
         }
         if name == "driver limit" {
             assert!(out.saturated > 0, "{name}: {out:?}");

@@ -222,8 +222,17 @@ struct Tally {
     not_recovered: usize,
     /// Longest recovery, s.
     worst_recovery: f64,
-    /// Plant failures (non-finite state, or a deflection beyond 0.1 m): each one a failure.
+    /// Plant failures (a step that failed: a non-finite state): each one a failure.
     plant_failures: usize,
+    /// Ticks with a deflection beyond the controller's `max_deflection` (0.1 m; the
+    /// controller refuses such a measurement, `OutOfRange`, and the drivers get 0 V) during
+    /// a fault (the hostile reference or the blind controller drove the arm there: counted,
+    /// not a failure) …
+    excursions_fault: usize,
+    /// … and under a sane reference (each one a failure).
+    excursions_sane: usize,
+    /// Largest |e|_∞ over the run, m.
+    max_e: f64,
     /// Ok commands that were not finite (each one a failure).
     bad_commands: usize,
     /// Ticks after which z or χ1 was not finite or beyond the bound (each one a failure).
@@ -259,6 +268,8 @@ impl Tally {
             recovered,
             not_recovered,
             plant_failures,
+            excursions_fault,
+            excursions_sane,
             bad_commands,
             bad_states
         );
@@ -270,6 +281,7 @@ impl Tally {
         self.worst_chi = self.worst_chi.max(o.worst_chi);
         self.max_z = self.max_z.max(o.max_z);
         self.max_chi = self.max_chi.max(o.max_chi);
+        self.max_e = self.max_e.max(o.max_e);
         if self.first_failure.is_none() {
             self.first_failure = o.first_failure;
         }
@@ -326,13 +338,27 @@ enum Phase {
         target: V3,
         frozen: Measurement<3, 4>,
     },
-    /// Holding the sane reference `at` after a fault ended at `since`.
-    Recover { at: V3, since: f64 },
+    /// After a fault that ended at `since`: a sane move back from where the tip was then,
+    /// `from`, to `at` (quintic over `dur`, then held), as any supervisor would command it
+    /// (a step back to `at` would saturate the drivers, and a saturated command leaves the
+    /// vibrations undamped: that is the reference's fault, not the controller's).
+    Recover {
+        from: V3,
+        at: V3,
+        since: f64,
+        dur: f64,
+    },
 }
 
 fn soak_settings() -> Settings<3, 4> {
     SettingsBuilder::<F2, 3, 4>::default()
         .singularity_policy(SingularityPolicy::DampedLeastSquares { damping: 0.02 })
+        .integrator_limit(
+            std::env::var("SOAK_IL")
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(200.0),
+        )
         .build()
         .unwrap()
 }
@@ -410,13 +436,10 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
                 }
             }
             Phase::Fault { end, .. } if t >= end => {
-                // The sane reference: the home point, at rest.
-                phase = Phase::Recover {
-                    at: home(),
-                    since: t,
-                };
+                // The sane reference: back to the home point, at rest.
+                phase = recover_from(tip, t);
             }
-            Phase::Recover { at, since } => {
+            Phase::Recover { at, since, .. } => {
                 if (at - tip).norm() < RECOVERY_BAND && plant.state().theta_dot.amax() < 0.05 {
                     out.recovered += 1;
                     out.worst_recovery = out.worst_recovery.max(t - since);
@@ -449,13 +472,12 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
             Phase::Move {
                 from, to, t0, dur, ..
             } => r = quintic(&from, &to, t - t0, dur),
-            Phase::Recover { at, .. } => {
-                r = Reference {
-                    p: at,
-                    p_dot: V3::zeros(),
-                    p_ddot: V3::zeros(),
-                }
-            }
+            Phase::Recover {
+                from,
+                at,
+                since,
+                dur,
+            } => r = quintic(&from, &at, t - since, dur),
             Phase::Fault {
                 kind,
                 target,
@@ -565,22 +587,52 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
         out.max_z = out.max_z.max(s.z.amax());
         out.max_chi = out.max_chi.max(s.chi1.amax());
         // The plant.
-        let failed = plant.step(&v).is_err() || plant.state().e.amax() > 0.1;
-        if failed {
+        if plant.step(&v).is_err() {
             out.plant_failures += 1;
             out.fail(seg, k, "plant diverged");
             // Start again from home (counted as a failure above).
             plant.set_state(st0);
             ctl.hold_at(&st0.theta, &st0.e, &v_hold).expect("hold");
-            phase = Phase::Recover {
-                at: home(),
-                since: t,
-            };
+            phase = recover_from(home(), t);
+        }
+        let e_max = plant.state().e.amax();
+        out.max_e = out.max_e.max(e_max);
+        if e_max > settings.max_deflection {
+            match phase {
+                Phase::Fault { .. } => out.excursions_fault += 1,
+                _ => {
+                    out.excursions_sane += 1;
+                    out.fail(
+                        seg,
+                        k,
+                        "deflection beyond max_deflection under a sane reference",
+                    );
+                }
+            }
         }
         out.ticks += 1;
     }
     out.sim_s = plant.time();
     out
+}
+
+/// How fast the supervisor brings the tip back after a fault, m/s.
+const RECOVERY_SPEED: f64 = 0.1;
+
+/// The recovery move after a fault ended at `t` with the tip at `tip`: a quintic back home
+/// at about [`RECOVERY_SPEED`], 1 to 10 s long.
+fn recover_from(tip: V3, t: f64) -> Phase {
+    let from = if tip.iter().all(|x| x.is_finite()) {
+        tip
+    } else {
+        home()
+    };
+    Phase::Recover {
+        from,
+        at: home(),
+        since: t,
+        dur: ((from - home()).norm() / RECOVERY_SPEED).clamp(1.0, 10.0),
+    }
 }
 
 fn to_of(p: &Phase) -> V3 {
@@ -611,9 +663,9 @@ fn soak() {
         let t0 = Instant::now();
         let (tally, n) = count_allocs(|| segment(seg, settings, st0, v_hold));
         println!(
-            "[soak] segment {seg}: {} ticks, {:.0} s simulated, {:.1} s wall, {n} allocations, faults {:?}, recovered {} / not {}, worst recovery {:.2} s, plant failures {}, worst |V_z|/L {:.3e}, |V_chi|/L {:.3e}, first failure {:?}",
+            "[soak] segment {seg}: {} ticks, {:.0} s simulated, {:.1} s wall, {n} allocations, faults {:?}, recovered {} / not {}, worst recovery {:.2} s, plant failures {}, |e| excursions {} in faults / {} sane, worst |V_z|/L {:.3e}, |V_chi|/L {:.3e}, first failure {:?}",
             tally.ticks, tally.sim_s, t0.elapsed().as_secs_f64(), tally.faults, tally.recovered,
-            tally.not_recovered, tally.worst_recovery, tally.plant_failures, tally.worst_z,
+            tally.not_recovered, tally.worst_recovery, tally.plant_failures, tally.excursions_fault, tally.excursions_sane, tally.worst_z,
             tally.worst_chi, tally.first_failure
         );
         allocs += n;
@@ -637,6 +689,10 @@ fn soak() {
         t.recovered, t.not_recovered, t.worst_recovery, t.plant_failures, t.bad_commands, t.bad_states
     );
     println!(
+        "[soak] ticks with |e| > max_deflection: {} during faults, {} under sane references; max |e| {:.3} m",
+        t.excursions_fault, t.excursions_sane, t.max_e
+    );
+    println!(
         "[soak] worst integrator voltage / bound ({} V): z {:.4e}, chi1 {:.4e}; max |z| {:.4} m·s, max |chi1| {:.3e} m·s; {allocs} allocations",
         settings.integrator_limit, t.worst_z, t.worst_chi, t.max_z, t.max_chi
     );
@@ -651,5 +707,6 @@ fn soak() {
     assert_eq!(t.bad_states, 0, "first failure {:?}", t.first_failure);
     assert_eq!(t.plant_failures, 0, "first failure {:?}", t.first_failure);
     assert_eq!(t.not_recovered, 0, "first failure {:?}", t.first_failure);
+    assert_eq!(t.excursions_sane, 0, "first failure {:?}", t.first_failure);
     assert!(t.faults.iter().all(|n| *n > 0), "{:?}", t.faults);
 }

@@ -233,6 +233,10 @@ pub struct SettingsBuilder<A, const NR: usize, const NF: usize> {
 }
 
 #[derive(Clone, Debug)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "the builder must not allocate (no_std): a fixed array, not a Box"
+)]
 enum PolesIn<const NF: usize> {
     Pairs([[f64; 2]; NF]),
     /// A list of complex poles (re, im), 2 per deflection, checked for conjugacy.

@@ -27,6 +27,10 @@ fn note() {
     }
 }
 
+#[allow(
+    unsafe_code,
+    reason = "a counting GlobalAlloc must implement an unsafe trait; it only forwards to System"
+)]
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         note();

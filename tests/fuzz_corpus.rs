@@ -225,7 +225,9 @@ fn replay(target: &str) {
             .map(|(p, m)| {
                 format!(
                     "  {}: {m}",
-                    p.strip_prefix(env!("CARGO_MANIFEST_DIR")).unwrap_or(p).display()
+                    p.strip_prefix(env!("CARGO_MANIFEST_DIR"))
+                        .unwrap_or(p)
+                        .display()
                 )
             })
             .collect();
