@@ -355,3 +355,18 @@ fn eval_never_prints_a_nan() {
         "{err}"
     );
 }
+
+#[test]
+fn rewrites_have_a_budget_not_exponential_time() {
+    // sin(x)² → 1 − cos(x)² on a product of 24 squared sines whose cosines are atoms too (the
+    // mass matrix of a tip at cos(cos(…cos(q1)…))) expands into 2²⁴ terms: before the rewrite
+    // had a step budget, depth 16 took 8.8 s and depth 20 more than 100 s.
+    let nested = (0..24).fold("q1".to_string(), |acc, _| format!("cos({acc})"));
+    let text = planar("c1 = 'cos(q1)'", &format!("c1 = '{nested}'"));
+    let f = Scratch::new("nested_cos.toml", &text);
+    let (o, t) = flebot(&["codegen", "--spec", f.path()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(t < Duration::from_secs(10), "codegen took {t:?}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("pub fn mass_matrix"));
+}

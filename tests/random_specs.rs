@@ -220,11 +220,11 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
     let mut link: Vec<Vec<String>> = Vec::new();
     let mut base: Vec<Vec<String>> = Vec::new();
     let mut bend: Vec<Vec<String>> = vec![Vec::new(); n_f];
-    for i in 0..n_r {
+    for (i, len) in lengths.iter().enumerate() {
         let mut comps = Vec::new();
         let mut bases = Vec::new();
         for _ in 0..dim {
-            let b = format!("{} * {}", lengths[i], trig(d, i));
+            let b = format!("{len} * {}", trig(d, i));
             let mut c = b.clone();
             for (m, _) in owner.iter().enumerate().filter(|(_, o)| **o == i) {
                 let sign = if d.coin() { "+" } else { "-" };
@@ -345,7 +345,7 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
     writeln!(text, "[kinematics]\ntip = [{}]\n", quoted(tip)).unwrap();
     writeln!(text, "{bodies}").unwrap();
     writeln!(text, "[rotors]\ninertia = [{}]\n", quoted(&rotors)).unwrap();
-    write!(text, "[energy]\n").unwrap();
+    writeln!(text, "[energy]").unwrap();
     if !elastic.is_empty() {
         writeln!(text, "elastic = '{}'", elastic.join(" + ")).unwrap();
     }

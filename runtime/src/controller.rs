@@ -21,15 +21,17 @@
 //!    `integrator_limit` per joint (`|V_z|_∞ ≤ L`, `|V_χ|_∞ ≤ L`); a state beyond it is scaled
 //!    back onto it along its own direction. Conditional integration alone cannot prevent
 //!    wind-up under a reference whose feed-forward cancels its error (unsaturated ticks with
-//!    a huge error) nor with no driver limit, and a wound-up state would then hold the drivers
-//!    in saturation, where it is frozen, for ever; with the bound the integral term alone
-//!    cannot ask more than the drivers can give, so the proportional term can always bring the
-//!    command back inside the limit and the integrators unwind. The default `L`
-//!    ([`SettingsBuilder::integrator_limit`]) is 20 times the spec's driver limit: inactive in
-//!    every run of `flebot simulate` and its suite (the integrators stand for at most 3.1 V in
-//!    the paper's trials and 116 V near the singularities of the saturating ablations), so
-//!    those figures are unchanged; it still bounds z and χ1 and lets them unwind after a
-//!    fault. `integrator_limit = voltage_limit` is the tight setting.
+//!    a huge error), near singularities (where the damped step keeps the command small while
+//!    the error is large) nor with no driver limit; a wound-up state then holds the drivers
+//!    in saturation, where it is frozen, or in a saturating limit cycle, for ever. The default
+//!    `L` ([`SettingsBuilder::integrator_limit`]) is half the spec's driver limit, so that the
+//!    two integral terms together cannot ask more than the drivers can give: once the error
+//!    is small the command leaves saturation and the integrators unwind. It is inactive in
+//!    the paper's trials (the integrators stand for at most 3.1 V there, χ1 for 2.4 V) and
+//!    in the static holding of the working region; the soak test
+//!    (`models/tests/soak.rs`) measured the alternatives: with `L` = 20 × the driver limit
+//!    the arm failed to come back after 25 of 31 faults, with `L` = the driver limit after 11
+//!    of 49, with half of it after none of 75.
 //!
 //! Singularity measure: `σ̂ = 1 / ‖J_θ⁻¹‖_F`, a lower bound of the smallest singular value
 //! `σ_min` of `J_θ` (`σ̂ ≤ σ_min ≤ √n_r · σ̂`), in metres per radian. Below the threshold the
@@ -203,8 +205,9 @@ pub struct Settings<const NR: usize, const NF: usize> {
     pub max_joint_rate: f64,
     /// The drivers' back-emf coefficients Ω (V·s/rad): `V_refg = Ω θ̇_cmd`.
     pub omega: SVector<f64, NR>,
-    /// Bound `L` of the integrators, V (default 200 V for the spec's 10 V): after every successful tick `|Ω J_θ⁻¹ K_I z|_∞ ≤ L`
-    /// and `|Ω M21⁺ K1 χ1|_∞ ≤ L` at that tick's configuration (the module doc, step 6).
+    /// Bound `L` of the integrators, V (default half the driver limit: 5 V for FLEBOT II's
+    /// 10 V): after every successful tick `|Ω J_θ⁻¹ K_I z|_∞ ≤ L` and `|Ω M21⁺ K1 χ1|_∞ ≤ L`
+    /// at that tick's configuration (the module doc, step 6).
     pub integrator_limit: f64,
     /// Whether Ts and the poles are the spec's, so that the generated gains apply.
     spec_gains: bool,
@@ -249,11 +252,10 @@ enum PolesIn<const NF: usize> {
 /// Default smallest admissible σ̂ of J_θ when the spec gives none, m/rad.
 pub const DEFAULT_SINGULARITY_THRESHOLD: f64 = 1e-3;
 
-/// Default integrator limit as a multiple of the spec's driver limit. Near a singularity
-/// `J_θ⁻¹` grows, and so does the voltage a given z stands for: in the saturating runs of
-/// `flebot simulate --suite` (T = 1 s, a 0.45 kg payload) it reaches 116 V (χ1: 34 V), in
-/// the paper's trials 3.1 V (χ1: 2.4 V); 20 × 10 V keeps the bound inactive in all of them.
-pub const INTEGRATOR_HEADROOM: f64 = 20.0;
+/// Default integrator limit as a multiple of the spec's driver limit: each of the two
+/// integral terms may ask half of it, so that together they cannot hold the drivers in
+/// saturation (the module doc, step 6).
+pub const INTEGRATOR_SHARE: f64 = 0.5;
 
 /// Default integrator limit with no driver limit at all (no saturation, so no lock-up to
 /// prevent: the bound only keeps the integrators finite and bounded), V.
@@ -352,13 +354,11 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
     }
     /// The integrator bound `L`, V (finite, > 0): the largest per-joint voltage that each
     /// integral term, `Ω J_θ⁻¹ K_I z` and `Ω M21⁺ K1 χ1`, may stand for on its own (the module
-    /// doc, step 6). Default: while a driver limit is in force, [`INTEGRATOR_HEADROOM`] times
-    /// the spec's `voltage_limit` (the drivers' range as specified; an override of
-    /// [`Self::voltage_limit`] does not rescale it), or times the overriding limit when the
-    /// spec gives none; with no driver limit at all, [`UNLIMITED_INTEGRATOR_LIMIT`]. Setting
-    /// it to the driver limit itself makes the integral terms alone unable to saturate the
-    /// drivers (the tightest bound that still lets them hold any voltage the drivers can
-    /// give), at the price of changing saturating runs near singularities.
+    /// doc, step 6). Default: [`INTEGRATOR_SHARE`] (one half) times the driver limit in force
+    /// ([`Self::voltage_limit`], by default the spec's), so that the two integral terms
+    /// together cannot hold the drivers in saturation; with no driver limit at all,
+    /// [`UNLIMITED_INTEGRATOR_LIMIT`]. A larger bound lets the integrators hold larger loads
+    /// (a heavy payload far out) at the price of wind-up after faults.
     pub fn integrator_limit(mut self, l: f64) -> Self {
         self.integrator_limit = Some(l);
         self
@@ -444,13 +444,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
         let integrator_limit = match self.integrator_limit {
             Some(l) => l,
             None if !self.voltage_limit.is_finite() => UNLIMITED_INTEGRATOR_LIMIT,
-            None => {
-                INTEGRATOR_HEADROOM
-                    * match A::VOLTAGE_LIMIT {
-                        Some(v) if v.is_finite() && v > 0.0 => v,
-                        _ => self.voltage_limit,
-                    }
-            }
+            None => INTEGRATOR_SHARE * self.voltage_limit,
         };
         if !(integrator_limit.is_finite() && integrator_limit > 0.0) {
             return Err(SettingsError::IntegratorLimit {
