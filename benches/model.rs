@@ -25,7 +25,7 @@ const N: usize = 64;
 fn model(c: &mut Criterion) {
     let xs = states(N, 0xF00D);
     let inertia = Inertia::flebot2();
-    let dlaw = DynLaw::of(&Generated::new().law());
+    let dlaw = DynLaw::of(&<Generated>::new().law());
     let mut i = 0usize;
     let mut next = || {
         i = (i + 1) % N;
@@ -38,7 +38,7 @@ fn model(c: &mut Criterion) {
             let (th, e, _, _) = next();
             let (mut m11, mut m12, mut m21, mut m22) =
                 (M33::zeros(), M34::zeros(), M43::zeros(), M44::zeros());
-            gen::mass_matrix(th, e, &mut m11, &mut m12, &mut m21, &mut m22);
+            gen::Model::default().mass_matrix(th, e, &mut m11, &mut m12, &mut m21, &mut m22);
             black_box((m11, m12, m21, m22))
         })
     });
@@ -55,7 +55,7 @@ fn model(c: &mut Criterion) {
         b.iter(|| {
             let (th, e, td, ed) = next();
             let (mut h1, mut h2) = (V3::zeros(), V4::zeros());
-            gen::coriolis(th, e, td, ed, &mut h1, &mut h2);
+            gen::Model::default().coriolis(th, e, td, ed, &mut h1, &mut h2);
             black_box((h1, h2))
         })
     });
@@ -72,7 +72,7 @@ fn model(c: &mut Criterion) {
         b.iter(|| {
             let (th, e, _, _) = next();
             let (mut j, mut je) = (M33::zeros(), M34::zeros());
-            gen::jacobians(th, e, &mut j, &mut je);
+            gen::Model::default().jacobians(th, e, &mut j, &mut je);
             black_box((j, je))
         })
     });
@@ -89,7 +89,7 @@ fn model(c: &mut Criterion) {
         b.iter(|| {
             let (th, _, _, _) = next();
             let mut r = M34::zeros();
-            black_box(gen::r_matrix(th, &mut r)).ok();
+            black_box(gen::Model::default().r_matrix(th, &mut r)).ok();
             black_box(r)
         })
     });
@@ -112,7 +112,7 @@ fn model(c: &mut Criterion) {
         b.iter(|| {
             let (th, _, _, _) = next();
             let (mut k1, mut k2) = (M44::zeros(), M44::zeros());
-            gen::gains(th, &mut k1, &mut k2);
+            gen::Model::default().gains(th, &mut k1, &mut k2);
             black_box((k1, k2))
         })
     });

@@ -17,13 +17,14 @@ type V3 = SVector<f64, 3>;
 
 fn sim(c: &mut Criterion) {
     // The start of trial 1: at rest in static equilibrium, tip at [0.542, 0.556, -0.065] m.
-    let start = static_equilibrium::<Model, 3, 4>(
+    let start = static_equilibrium(
+        &Model::default(),
         &V3::from(flebot::simulate::START),
         &V3::from(flebot::simulate::START_GUESS),
     )
     .expect("static equilibrium");
     let v_hold =
-        holding_voltage::<Model, 3, 4>(&start.theta, &start.e).expect("FLEBOT II has drivers");
+        holding_voltage(&Model::default(), &start.theta, &start.e).expect("FLEBOT II has drivers");
     // A moving state: the same configuration with joint and deflection rates.
     let mut moving = start;
     moving.theta_dot = V3::new(0.4, -0.3, 0.5);
@@ -32,7 +33,7 @@ fn sim(c: &mut Criterion) {
         Plant::<Model, 3, 4>::new(start, PlantSettings::for_model::<Model, 3, 4>()).unwrap();
     let mut ctl = Controller::<Model, 3, 4>::from_spec().unwrap();
     let mut tip = V3::zeros();
-    flebot_models::flebot2::tip_position(&start.theta, &start.e, &mut tip);
+    flebot_models::flebot2::Model::default().tip_position(&start.theta, &start.e, &mut tip);
     let r = Reference {
         p: tip,
         p_dot: V3::zeros(),

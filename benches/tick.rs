@@ -1,5 +1,7 @@
 //! One controller tick of FLEBOT II, four ways (see benches/common/mod.rs):
-//! `generated` (the runtime's `Controller::tick`), `nalgebra_static` and `nalgebra_dynamic`
+//! `generated` (the runtime's `Controller::tick` on the fully folded module;
+//! `generated_runtime_mp` with the payload a run-time parameter, `generated_runtime_all` with
+//! every mass and stiffness one), `nalgebra_static` and `nalgebra_dynamic`
 //! (the same law by hand on fixed-size and heap matrices, from the generated non-fused model
 //! functions, with `try_inverse` and the SVD pseudo-inverse), and `interpreter` (the IR
 //! interpreter evaluating the model each tick, then the heap law). `tests/bench_impls.rs`
@@ -20,7 +22,9 @@ const SEED: u64 = 0x5EED;
 
 fn tick(c: &mut Criterion) {
     let cases = cases(N_CASES, SEED);
-    let mut gen = Generated::new();
+    let mut gen: Generated = Generated::new();
+    let mut gen_mp: Generated<flebot_models::flebot2::Model> = Generated::new();
+    let mut gen_all: Generated<flebot_models::flebot2_all::Model> = Generated::new();
     let law = gen.law();
     let stat = Static { law };
     let dynm = Dynamic::new(&law);
@@ -32,6 +36,18 @@ fn tick(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % N_CASES;
             black_box(gen.tick(black_box(&cases[i])))
+        })
+    });
+    g.bench_function("generated_runtime_mp", |b| {
+        b.iter(|| {
+            i = (i + 1) % N_CASES;
+            black_box(gen_mp.tick(black_box(&cases[i])))
+        })
+    });
+    g.bench_function("generated_runtime_all", |b| {
+        b.iter(|| {
+            i = (i + 1) % N_CASES;
+            black_box(gen_all.tick(black_box(&cases[i])))
         })
     });
     g.bench_function("nalgebra_static", |b| {
@@ -53,15 +69,28 @@ fn tick(c: &mut Criterion) {
         })
     });
     g.finish();
+    // The cost of changing a run-time parameter: checks and the parameter-only work.
+    let mut g = c.benchmark_group("set_params");
+    let mut mp = flebot_models::flebot2::Model::default();
+    let mut all = flebot_models::flebot2_all::Model::default();
+    let (p_mp, p_all) = (*mp.params(), *all.params());
+    g.bench_function("runtime_mp", |b| {
+        b.iter(|| black_box(mp.set_params(black_box(p_mp))))
+    });
+    g.bench_function("runtime_all", |b| {
+        b.iter(|| black_box(all.set_params(black_box(p_all))))
+    });
+    g.finish();
 }
 
 /// Where the time of a tick goes: the model evaluation and the law of each implementation,
 /// separately (the law on precomputed model terms).
 fn tick_parts(c: &mut Criterion) {
-    use flebot_models::flebot2::Model;
+    use flebot_models::flebot2_folded::Model;
     use flebot_runtime::{ArmModel, ControlTerms};
+    let model = Model::default();
     let cases = cases(N_CASES, SEED);
-    let gen = Generated::new();
+    let gen: Generated = Generated::new();
     let law = gen.law();
     let dynm = Dynamic::new(&law);
     let mut interp = Interp::new(&law);
@@ -76,7 +105,14 @@ fn tick_parts(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % N_CASES;
             let m = &black_box(&cases[i]).m;
-            black_box(Model::control_terms(&m.theta, &m.e, &m.theta_dot, &mut out)).ok();
+            black_box(ArmModel::control_terms(
+                &model,
+                &m.theta,
+                &m.e,
+                &m.theta_dot,
+                &mut out,
+            ))
+            .ok();
             black_box(&out);
         })
     });

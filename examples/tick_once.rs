@@ -21,7 +21,7 @@ fn main() {
     let which = args.get(1).map(String::as_str).unwrap_or("generated");
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1000);
     let cases = cases(64, 0x5EED);
-    let mut gen = Generated::new();
+    let mut gen: Generated = Generated::new();
     let law = gen.law();
     let mut sum = 0.0;
     match which {

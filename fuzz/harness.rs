@@ -12,7 +12,6 @@ use flebot_runtime::controller::{Controller, Measurement, Reference};
 use flebot_runtime::plant::{
     holding_voltage, static_deflection, static_equilibrium, Plant, PlantSettings, PlantState,
 };
-use flebot_runtime::ArmModel;
 use nalgebra::SVector;
 
 /// Inputs of `pipeline` whose spec text is longer than this are skipped (bounded work).
@@ -355,17 +354,17 @@ pub fn tick_and_plant(data: &[u8]) {
     // The static solvers at arbitrary points.
     if flags & 128 != 0 {
         let (th, e) = (r.vec::<3>(), r.vec::<4>());
-        if let Ok(e) = static_deflection::<F2, 3, 4>(&th, &e) {
+        if let Ok(e) = static_deflection(&F2::default(), &th, &e) {
             assert!(finite(&e), "static_deflection Ok non-finite: {e}");
-            if let Ok(v) = holding_voltage::<F2, 3, 4>(&th, &e) {
+            if let Ok(v) = holding_voltage(&F2::default(), &th, &e) {
                 assert!(finite(&v), "holding_voltage Ok non-finite: {v}");
             }
         }
         let (p, guess) = (r.vec::<3>(), r.vec::<3>());
-        if let Ok(s) = static_equilibrium::<F2, 3, 4>(&p, &guess) {
+        if let Ok(s) = static_equilibrium(&F2::default(), &p, &guess) {
             assert!(s.is_finite(), "static_equilibrium Ok non-finite: {s:?}");
             let mut tip = SVector::<f64, 3>::zeros();
-            F2::tip_position(&s.theta, &s.e, &mut tip);
+            F2::default().tip_position(&s.theta, &s.e, &mut tip);
             assert!(finite(&tip));
         }
     }

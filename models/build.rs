@@ -1,10 +1,19 @@
 // The build script the README's "Your own arm" tells a user to write, for the arms flebot
-// ships. The payload variants are plant models for the simulator's payload-mismatch runs
-// (parameters are folded into the code, so another payload is another module).
+// ships. FLEBOT II keeps its payload `mp` as a run-time parameter (`runtime = true` in the
+// spec): the simulator sets the plant's and the controller's payloads independently. More
+// modules exist for the benchmarks and the tests that compare the modes: every parameter
+// folded, and every mass and stiffness (and, for the planar arm, length) at run time.
 fn main() -> Result<(), flebot_codegen::Error> {
-    flebot_codegen::compile_spec("planar2.toml")?;
     flebot_codegen::Config::new()
-        .variant("flebot2_mp045", &[("mp", 0.45)])
-        .variant("flebot2_mp060", &[("mp", 0.60)])
-        .compile_specs(&["flebot2.toml"])
+        .runtime_variant("flebot2_folded", &[])
+        .runtime_variant(
+            "flebot2_all",
+            &[
+                "m3", "mp", "E2I2", "E3I3", "G2J2", "G3J3", "Im1", "Im2", "Im3",
+            ],
+        )
+        .compile_specs(&["flebot2.toml"])?;
+    flebot_codegen::Config::new()
+        .runtime_variant("planar2_all", &["L1", "L2", "EI", "m2", "mp", "J1", "J2"])
+        .compile_specs(&["planar2.toml"])
 }

@@ -215,13 +215,13 @@ macro_rules! eval_generated {
         let e_dot = SVector::<f64, NF>::from_column_slice(&s.e_dot);
         let mut out: Vec<Quantity> = Vec::new();
         let mut p = SVector::<f64, NR>::zeros();
-        gm::tip_position(&theta, &e, &mut p);
+        gm::Model::default().tip_position(&theta, &e, &mut p);
         out.push(Quantity::vector("p", &p));
         let (mut jt, mut je) = (
             SMatrix::<f64, NR, NR>::zeros(),
             SMatrix::<f64, NR, NF>::zeros(),
         );
-        gm::jacobians(&theta, &e, &mut jt, &mut je);
+        gm::Model::default().jacobians(&theta, &e, &mut jt, &mut je);
         out.push(Quantity::matrix("J_theta", &jt));
         out.push(Quantity::matrix("J_e", &je));
         let (mut m11, mut m12, mut m21, mut m22) = (
@@ -230,7 +230,7 @@ macro_rules! eval_generated {
             SMatrix::<f64, NF, NR>::zeros(),
             SMatrix::<f64, NF, NF>::zeros(),
         );
-        gm::mass_matrix(&theta, &e, &mut m11, &mut m12, &mut m21, &mut m22);
+        gm::Model::default().mass_matrix(&theta, &e, &mut m11, &mut m12, &mut m21, &mut m22);
         out.push(Quantity::matrix("M11", &m11));
         out.push(Quantity::matrix("M12", &m12));
         out.push(Quantity::matrix("M21", &m21));
@@ -239,19 +239,19 @@ macro_rules! eval_generated {
             SMatrix::<f64, NF, NF>::zeros(),
             SMatrix::<f64, NF, NF>::zeros(),
         );
-        gm::stiffness(&theta, &e, &mut k22, &mut k22t);
+        gm::Model::default().stiffness(&theta, &e, &mut k22, &mut k22t);
         out.push(Quantity::matrix("K22", &k22));
         out.push(Quantity::matrix("K22_tilde", &k22t));
         let (mut g1, mut g2) = (SVector::<f64, NR>::zeros(), SVector::<f64, NF>::zeros());
-        gm::gravity(&theta, &e, &mut g1, &mut g2);
+        gm::Model::default().gravity(&theta, &e, &mut g1, &mut g2);
         out.push(Quantity::vector("g1", &g1));
         out.push(Quantity::vector("g2", &g2));
         let (mut h1, mut h2) = (SVector::<f64, NR>::zeros(), SVector::<f64, NF>::zeros());
-        gm::coriolis(&theta, &e, &theta_dot, &e_dot, &mut h1, &mut h2);
+        gm::Model::default().coriolis(&theta, &e, &theta_dot, &e_dot, &mut h1, &mut h2);
         out.push(Quantity::vector("h1", &h1));
         out.push(Quantity::vector("h2", &h2));
         let mut r = SMatrix::<f64, NR, NF>::zeros();
-        out.push(match gm::r_matrix(&theta, &mut r) {
+        out.push(match gm::Model::default().r_matrix(&theta, &mut r) {
             Ok(()) => Quantity::matrix("R", &r),
             Err(err) => Quantity::missing("R", err.to_string()),
         });
@@ -259,12 +259,12 @@ macro_rules! eval_generated {
             SMatrix::<f64, NF, NF>::zeros(),
             SMatrix::<f64, NF, NF>::zeros(),
         );
-        gm::gains(&theta, &mut k1, &mut k2);
+        gm::Model::default().gains(&theta, &mut k1, &mut k2);
         out.push(Quantity::matrix("K1", &k1));
         out.push(Quantity::matrix("K2", &k2));
         let mut gg = SMatrix::<f64, { 2 * NF }, { 2 * NF }>::zeros();
         let mut hh = SMatrix::<f64, { 2 * NF }, NF>::zeros();
-        match gm::fast_subsystem(&theta, &mut gg, &mut hh) {
+        match gm::Model::default().fast_subsystem(&theta, &mut gg, &mut hh) {
             Ok(()) => {
                 out.push(Quantity::matrix("G", &gg));
                 out.push(Quantity::matrix("H", &hh));
@@ -275,7 +275,7 @@ macro_rules! eval_generated {
             }
         }
         let mut eb = SVector::<f64, NF>::zeros();
-        out.push(match gm::e_bar_gravity(&theta, &mut eb) {
+        out.push(match gm::Model::default().e_bar_gravity(&theta, &mut eb) {
             Ok(()) => Quantity::vector("e_bar_gravity", &eb),
             Err(err) => Quantity::missing("e_bar_gravity", err.to_string()),
         });
@@ -283,10 +283,10 @@ macro_rules! eval_generated {
         out.push(Quantity::scalar("mu", gm::MU));
         out.push(Quantity::scalar("epsilon", gm::EPSILON));
         let e0 = SVector::<f64, NF>::zeros();
-        gm::mass_matrix(&theta, &e0, &mut m11, &mut m12, &mut m21, &mut m22);
+        gm::Model::default().mass_matrix(&theta, &e0, &mut m11, &mut m12, &mut m21, &mut m22);
         let m21_0 = Quantity::matrix("M21_0", &m21);
         let mut pinv = SMatrix::<f64, NR, NF>::zeros();
-        let pinv_q = match gm::m21_pinv(&theta, &mut pinv) {
+        let pinv_q = match gm::Model::default().m21_pinv(&theta, &mut pinv) {
             Ok(()) => Quantity::matrix("M21_pinv", &pinv),
             Err(err) => Quantity::missing("M21_pinv", err.to_string()),
         };

@@ -81,9 +81,14 @@ struct SimulateArgs {
     /// Gain law of eq (46): physical (K22) or paper-literal (K22~ = K22/k).
     #[arg(long, value_enum, default_value_t = GainsArg::Physical)]
     gains: GainsArg,
-    /// Payload of the simulated arm, kg (0.3, 0.45 or 0.6; the controller's model has 0.3).
+    /// Payload of the simulated arm, kg (any value > 0: the run-time parameter `mp` of the
+    /// plant's model).
     #[arg(long = "plant-payload", default_value_t = 0.3)]
     plant_payload: f64,
+    /// The payload the controller's model believes, kg (any value > 0; independent of the
+    /// plant's).
+    #[arg(long = "controller-payload", default_value_t = 0.3)]
+    controller_payload: f64,
     /// Sensor noise at the default levels: encoders 3e-5 rad, strain gauges 2e-5 m,
     /// tachometers 5e-3 rad/s (standard deviations).
     #[arg(long)]
@@ -147,6 +152,7 @@ fn simulate(a: SimulateArgs) -> Result<(), Fail> {
             GainsArg::Paper => flebot_runtime::controller::GainLaw::Paper,
         },
         plant_payload: a.plant_payload,
+        controller_payload: a.controller_payload,
         noise: a.noise.then_some(sim::DEFAULT_NOISE),
         gauge_filter: a.gauge_filter_ms * 1e-3,
         seed: a.seed,

@@ -43,6 +43,9 @@ pub const CONVERGENCE_BAND: f64 = 0.005;
 pub const MAX_DEFLECTION: f64 = 0.1;
 /// Payloads with a compiled plant model, kg.
 pub const PAYLOADS: [f64; 3] = [0.3, 0.45, 0.6];
+/// The run-time parameter of the FLEBOT II spec that is the payload (`runtime = true` in
+/// `models/flebot2.toml`).
+pub const PAYLOAD_PARAM: &str = "mp";
 /// Sensor noise of `--noise` (standard deviations): encoders 3e-5 rad (the quantisation of a
 /// 2^16-count encoder, 2π/2^16/√12), strain gauges 2e-5 m (0.02 mm), tachometers 5e-3 rad/s.
 pub const DEFAULT_NOISE: Noise = Noise {
@@ -68,8 +71,11 @@ pub struct Options {
     /// default, or the commanded slow motion's).
     pub slow_acceleration: SlowAcceleration,
     pub gains: GainLaw,
-    /// Payload of the plant, kg (one of [`PAYLOADS`]).
+    /// Payload of the plant, kg (any positive value: the spec's run-time parameter
+    /// [`PAYLOAD_PARAM`] of the plant's model).
     pub plant_payload: f64,
+    /// The payload the controller's model believes, kg (independent of the plant's).
+    pub controller_payload: f64,
     /// Sensor noise (None: exact sensors).
     pub noise: Option<Noise>,
     /// Time constant of the strain gauges' low-pass, s (0: none).
@@ -93,6 +99,7 @@ impl Default for Options {
             slow_acceleration: SlowAcceleration::Desired,
             gains: GainLaw::Physical,
             plant_payload: 0.3,
+            controller_payload: 0.3,
             noise: None,
             gauge_filter: 0.0,
             seed: 1,
@@ -131,16 +138,11 @@ impl Options {
                 self.hold
             ));
         }
-        if !PAYLOADS
-            .iter()
-            .any(|p| (p - self.plant_payload).abs() < 1e-9)
-        {
-            return Err(format!(
-                "--plant-payload {}: no plant model is compiled for this payload; supported: \
-                 0.3, 0.45, 0.6 kg (another needs a variant in models/build.rs and a module \
-                 in models/src/lib.rs)",
-                self.plant_payload
-            ));
+        for (flag, v) in [
+            ("--plant-payload", self.plant_payload),
+            ("--controller-payload", self.controller_payload),
+        ] {
+            model_with_payload(v).map_err(|e| format!("{flag} {v}: {e}"))?;
         }
         if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
             return Err(format!(
@@ -361,7 +363,7 @@ fn run_trial<P: ArmModel<3, 4>>(
         None
     };
     let mut p0 = V3::zeros();
-    P::tip_position(&start.theta, &start.e, &mut p0);
+    plant.model().tip_position(&start.theta, &start.e, &mut p0);
     Trial {
         name: name.into(),
         t_motion: opts.t_motion,
@@ -450,11 +452,13 @@ fn controller(opts: &Options) -> Result<Controller<Ctl, 3, 4>, String> {
         .max_deflection(MAX_DEFLECTION)
         .build()
         .map_err(|e| format!("controller settings: {} ({e})", e.setting()))?;
-    Ok(Controller::new(settings))
+    let model = model_with_payload(opts.controller_payload)
+        .map_err(|e| format!("--controller-payload: {e}"))?;
+    Ok(Controller::with_model(model, settings))
 }
 
-fn run_pair<P: ArmModel<3, 4>>(opts: &Options) -> Result<Vec<Trial>, String> {
-    let start = static_equilibrium::<P, 3, 4>(&V3::from(START), &V3::from(START_GUESS))
+fn run_pair<P: ArmModel<3, 4>>(model: P, opts: &Options) -> Result<Vec<Trial>, String> {
+    let start = static_equilibrium(&model, &V3::from(START), &V3::from(START_GUESS))
         .map_err(|e| format!("trial 1 start: {e}"))?;
     let settings = PlantSettings {
         substeps: opts.substeps,
@@ -463,11 +467,12 @@ fn run_pair<P: ArmModel<3, 4>>(opts: &Options) -> Result<Vec<Trial>, String> {
         seed: opts.seed,
         ..PlantSettings::for_model::<P, 3, 4>()
     };
-    let mut plant = Plant::<P, 3, 4>::new(start, settings).map_err(|e| e.to_string())?;
+    let mut plant = Plant::with_model(model, start, settings).map_err(|e| e.to_string())?;
     let mut ctl = controller(opts)?;
     if !opts.cold_start {
         // The integrators hold the plant's own static equilibrium (with the plant's payload).
-        let v = holding_voltage::<P, 3, 4>(&start.theta, &start.e).map_err(|e| e.to_string())?;
+        let v =
+            holding_voltage(plant.model(), &start.theta, &start.e).map_err(|e| e.to_string())?;
         ctl.hold_at(&start.theta, &start.e, &v)
             .map_err(|e| format!("trial 1 start: {e}"))?;
     }
@@ -495,14 +500,16 @@ fn run_pair<P: ArmModel<3, 4>>(opts: &Options) -> Result<Vec<Trial>, String> {
 /// Trials 1 and 2 with `opts`.
 pub fn run(opts: &Options) -> Result<Vec<Trial>, String> {
     opts.validate()?;
-    let p = opts.plant_payload;
-    if (p - 0.3).abs() < 1e-9 {
-        run_pair::<flebot_models::flebot2::Model>(opts)
-    } else if (p - 0.45).abs() < 1e-9 {
-        run_pair::<flebot_models::flebot2_mp045::Model>(opts)
-    } else {
-        run_pair::<flebot_models::flebot2_mp060::Model>(opts)
-    }
+    let plant =
+        model_with_payload(opts.plant_payload).map_err(|e| format!("--plant-payload: {e}"))?;
+    run_pair(plant, opts)
+}
+
+/// The FLEBOT II model with its payload parameter set (checked: finite, > 0).
+pub fn model_with_payload(payload: f64) -> Result<Ctl, flebot_runtime::ParamError> {
+    let mut m = Ctl::default();
+    m.set_param(PAYLOAD_PARAM, payload)?;
+    Ok(m)
 }
 
 /// One ablation: a name and its options.

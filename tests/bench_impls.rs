@@ -45,7 +45,7 @@ fn check_out(what: &str, i: usize, got: &Out, want: &Out, worst: &mut f64) {
 #[test]
 fn tick_implementations_agree_with_generated() {
     let cases = cases(64, 0x5EED);
-    let mut gen = Generated::new();
+    let mut gen: Generated = Generated::new();
     let law = gen.law();
     let stat = Static { law };
     let dynm = Dynamic::new(&law);
@@ -72,7 +72,7 @@ fn tick_implementations_agree_with_generated() {
 #[test]
 fn general_model_functions_agree_with_generated() {
     let inertia = Inertia::flebot2();
-    let gen = Generated::new();
+    let gen: Generated = Generated::new();
     let dlaw = DynLaw::of(&gen.law());
     for (i, (th, e, td, ed)) in states(16, 0xF00D).iter().enumerate() {
         // Mass matrix: Σ m JᵀJ with central-difference body Jacobians.
@@ -86,7 +86,7 @@ fn general_model_functions_agree_with_generated() {
 
         // Coriolis: central-difference ∂M/∂q.
         let (mut h1, mut h2) = (V3::zeros(), V4::zeros());
-        flebot_models::flebot2::coriolis(th, e, td, ed, &mut h1, &mut h2);
+        flebot_models::flebot2::Model::default().coriolis(th, e, td, ed, &mut h1, &mut h2);
         let hg = coriolis_general(th, e, td, ed);
         let hw = nalgebra::DVector::from_iterator(NQ, h1.iter().chain(h2.iter()).copied());
         let err = (&hg - &hw).amax() / hw.amax().max(1.0);
@@ -94,7 +94,7 @@ fn general_model_functions_agree_with_generated() {
 
         // Jacobians: central differences of tip_position.
         let (mut j, mut je) = (M33::zeros(), M34::zeros());
-        flebot_models::flebot2::jacobians(th, e, &mut j, &mut je);
+        flebot_models::flebot2::Model::default().jacobians(th, e, &mut j, &mut je);
         let jg = jacobians_fd(th, e);
         let mut jw = DMatrix::<f64>::zeros(NR, NQ);
         jw.view_mut((0, 0), (NR, NR)).copy_from(&j);
@@ -104,7 +104,9 @@ fn general_model_functions_agree_with_generated() {
 
         // R: SVD pseudo-inverse (exact methods: 1e-9).
         let mut r = M34::zeros();
-        flebot_models::flebot2::r_matrix(th, &mut r).expect("r_matrix");
+        flebot_models::flebot2::Model::default()
+            .r_matrix(th, &mut r)
+            .expect("r_matrix");
         let rd = r_matrix_svd_dynamic(th).expect("svd");
         let rw = DMatrix::from_column_slice(NR, NF, r.as_slice());
         assert!(rel_d(&rd, &rw) < 1e-9, "r_matrix dynamic, case {i}");
@@ -113,7 +115,7 @@ fn general_model_functions_agree_with_generated() {
 
         // Gains, eq (46).
         let (mut k1, mut k2) = (M44::zeros(), M44::zeros());
-        flebot_models::flebot2::gains(th, &mut k1, &mut k2);
+        flebot_models::flebot2::Model::default().gains(th, &mut k1, &mut k2);
         let (g1, g2) = gains_general(&dlaw, th);
         let w1 = DMatrix::from_column_slice(NF, NF, k1.as_slice());
         let w2 = DMatrix::from_column_slice(NF, NF, k2.as_slice());

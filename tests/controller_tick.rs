@@ -304,7 +304,7 @@ where
         "Ω of the spec vs the module"
     );
     assert!(
-        (arm.k - A::K).abs() <= 1e-12 * A::K,
+        (arm.k - A::default().scale()).abs() <= 1e-12 * A::default().scale(),
         "k of the spec vs the module"
     );
 
@@ -564,9 +564,9 @@ fn gains_match_numeric_pole_placement() {
 
             let (mut k1, mut k2) = (SMatrix::<f64, 4, 4>::zeros(), SMatrix::<f64, 4, 4>::zeros());
             if paper {
-                flebot2::gains_paper(&th, &mut k1, &mut k2);
+                flebot2::Model::default().gains_paper(&th, &mut k1, &mut k2);
             } else {
-                flebot2::gains(&th, &mut k1, &mut k2);
+                flebot2::Model::default().gains(&th, &mut k1, &mut k2);
             }
             let (k1, k2) = (ctl::to_d(&k1), ctl::to_d(&k2));
             w.close(

@@ -43,7 +43,7 @@ fn main() {
     assert!(A::DRIVERS.is_none());
     assert!(noact::PSI.is_empty() && noact::OMEGA.is_empty());
     let mut p = Vector2::zeros();
-    A::tip_position(&Vector2::new(0.1, 0.2), &Vector1::new(0.0), &mut p);
+    A::default().tip_position(&Vector2::new(0.1, 0.2), &Vector1::new(0.0), &mut p);
     assert!(p.iter().all(|x| x.is_finite()) && p.norm() > 0.1);
     assert!(matches!(Controller::<A, 2, 1>::from_spec(), Err(SettingsError::NoDrivers)));
     let at_rest = PlantState::at_rest(Vector2::new(0.1, 0.2), Vector1::new(0.0));
@@ -148,7 +148,7 @@ fn dump_{model}() {{
     macro_rules! d {{
         ($f:ident ($($a:expr),*) => $($o:ident),+) => {{{{
             $(let mut $o = z();)+
-            let r = m::$f($($a,)* $(&mut $o),+);
+            let r = m::Model::default().$f($($a,)* $(&mut $o),+);
             if format!("{{r:?}}").starts_with("Err") {{ println!("{model} {{}} err", stringify!($f)); }}
             else {{ $(show(stringify!($f), stringify!($o), &$o);)+ }}
         }}}};

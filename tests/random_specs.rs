@@ -463,7 +463,7 @@ fn dump_{name}() {{
     macro_rules! d {{
         ($f:ident ($($a:expr),*) => $($o:ident),+) => {{{{
             $(let mut $o = z();)+
-            let r = m::$f($($a,)* $(&mut $o),+);
+            let r = m::Model::default().$f($($a,)* $(&mut $o),+);
             if format!("{{r:?}}").starts_with("Err") {{ println!("{name} {{}} err", stringify!($f)); }}
             else {{ $(show(stringify!($f), stringify!($o), &$o);)+ }}
         }}}};
@@ -480,7 +480,7 @@ fn dump_{name}() {{
     let s = &states[0];
     let th0 = SVector::<f64, {nr}>::from_column_slice(&s[0..{nr}]);
     let mut tip = SVector::<f64, {nr}>::zeros();
-    m::Model::tip_position(&th0, &SVector::zeros(), &mut tip);
+    m::Model::default().tip_position(&th0, &SVector::zeros(), &mut tip);
     let (mut ok, mut err) = (0, 0);
     if let Ok(mut c) = Controller::<m::Model, {nr}, {nf}>::from_spec() {{
         if let Ok(mut plant) = Plant::<m::Model, {nr}, {nf}>::new(

@@ -27,10 +27,13 @@
 
 use flebot_codegen::ir::VarKind;
 use flebot_codegen::{Interpreter, Model};
-use flebot_models::flebot2 as gen;
+// The baselines read the fully folded module (as the generated tick did before run-time
+// parameters); `Generated<M>` runs any FLEBOT II module.
+use flebot_models::flebot2_folded as gen;
 use flebot_runtime::controller::{
     Command, ControlError, Controller, Measurement, Reference, State,
 };
+use flebot_runtime::ArmModel;
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
 
@@ -104,7 +107,7 @@ pub fn cases(n: usize, seed: u64) -> Vec<Case> {
             let e = V4::from_fn(|_, _| g.sym(E_MAX));
             let theta_dot = V3::from_fn(|_, _| g.sym(2.0));
             let mut p = V3::zeros();
-            gen::tip_position(&theta, &e, &mut p);
+            gen::Model::default().tip_position(&theta, &e, &mut p);
             let dp = 0.05 / 3f64.sqrt();
             let p_d = p + V3::from_fn(|_, _| g.sym(dp));
             Case {
@@ -173,7 +176,7 @@ pub struct Law {
 }
 
 impl Law {
-    pub fn of(c: &Controller<gen::Model, NR, NF>) -> Law {
+    pub fn of<M: ArmModel<NR, NF>>(c: &Controller<M, NR, NF>) -> Law {
         let s = c.settings();
         Law {
             ts: s.ts,
@@ -240,17 +243,17 @@ fn finish(
 // generated: the runtime's controller
 // ---------------------------------------------------------------------------------------------
 
-pub struct Generated {
-    pub ctl: Controller<gen::Model, NR, NF>,
+pub struct Generated<M: ArmModel<NR, NF> = gen::Model> {
+    pub ctl: Controller<M, NR, NF>,
 }
 
-impl Default for Generated {
+impl<M: ArmModel<NR, NF>> Default for Generated<M> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl Generated {
+impl<M: ArmModel<NR, NF>> Generated<M> {
     pub fn new() -> Self {
         Generated {
             ctl: Controller::from_spec().expect("the spec's settings are valid"),
@@ -304,8 +307,8 @@ pub fn jdot_theta_dot_fd(theta: &V3, theta_dot: &V3) -> V3 {
     let h = FD_STEP / theta_dot.amax().max(1.0);
     let z = V4::zeros();
     let (mut jp, mut jm, mut je) = (M33::zeros(), M33::zeros(), M34::zeros());
-    gen::jacobians(&(theta + theta_dot * h), &z, &mut jp, &mut je);
-    gen::jacobians(&(theta - theta_dot * h), &z, &mut jm, &mut je);
+    gen::Model::default().jacobians(&(theta + theta_dot * h), &z, &mut jp, &mut je);
+    gen::Model::default().jacobians(&(theta - theta_dot * h), &z, &mut jm, &mut je);
     (jp - jm) * theta_dot / (2.0 * h)
 }
 
@@ -314,18 +317,18 @@ pub fn static_terms(m: &Measurement<NR, NF>) -> StaticTerms {
     let (th, e, td) = (&m.theta, &m.e, &m.theta_dot);
     let z4 = V4::zeros();
     let mut p = V3::zeros();
-    gen::tip_position(th, e, &mut p);
+    gen::Model::default().tip_position(th, e, &mut p);
     let (mut j, mut je) = (M33::zeros(), M34::zeros());
-    gen::jacobians(th, e, &mut j, &mut je);
+    gen::Model::default().jacobians(th, e, &mut j, &mut je);
     let (mut m11, mut m12, mut m21, mut m22) =
         (M33::zeros(), M34::zeros(), M43::zeros(), M44::zeros());
-    gen::mass_matrix(th, &z4, &mut m11, &mut m12, &mut m21, &mut m22);
+    gen::Model::default().mass_matrix(th, &z4, &mut m11, &mut m12, &mut m21, &mut m22);
     let (mut k22, mut k22t) = (M44::zeros(), M44::zeros());
-    gen::stiffness(th, &z4, &mut k22, &mut k22t);
+    gen::Model::default().stiffness(th, &z4, &mut k22, &mut k22t);
     let (mut g1, mut g2) = (V3::zeros(), V4::zeros());
-    gen::gravity(th, &z4, &mut g1, &mut g2);
+    gen::Model::default().gravity(th, &z4, &mut g1, &mut g2);
     let (mut h1, mut h2) = (V3::zeros(), V4::zeros());
-    gen::coriolis(th, &z4, td, &z4, &mut h1, &mut h2);
+    gen::Model::default().coriolis(th, &z4, td, &z4, &mut h1, &mut h2);
     StaticTerms {
         p,
         j,
@@ -559,23 +562,23 @@ pub fn dyn_terms(c: &DynCase) -> DynTerms {
     let td = V3::from_column_slice(c.theta_dot.as_slice());
     let z4 = V4::zeros();
     let mut p = V3::zeros();
-    gen::tip_position(&th, &e, &mut p);
+    gen::Model::default().tip_position(&th, &e, &mut p);
     let (mut j, mut je) = (M33::zeros(), M34::zeros());
-    gen::jacobians(&th, &e, &mut j, &mut je);
+    gen::Model::default().jacobians(&th, &e, &mut j, &mut je);
     let (mut m11, mut m12, mut m21, mut m22) =
         (M33::zeros(), M34::zeros(), M43::zeros(), M44::zeros());
-    gen::mass_matrix(&th, &z4, &mut m11, &mut m12, &mut m21, &mut m22);
+    gen::Model::default().mass_matrix(&th, &z4, &mut m11, &mut m12, &mut m21, &mut m22);
     let (mut k22, mut k22t) = (M44::zeros(), M44::zeros());
-    gen::stiffness(&th, &z4, &mut k22, &mut k22t);
+    gen::Model::default().stiffness(&th, &z4, &mut k22, &mut k22t);
     let (mut g1, mut g2) = (V3::zeros(), V4::zeros());
-    gen::gravity(&th, &z4, &mut g1, &mut g2);
+    gen::Model::default().gravity(&th, &z4, &mut g1, &mut g2);
     let (mut h1, mut h2) = (V3::zeros(), V4::zeros());
-    gen::coriolis(&th, &z4, &td, &z4, &mut h1, &mut h2);
+    gen::Model::default().coriolis(&th, &z4, &td, &z4, &mut h1, &mut h2);
     // J̇θ̇ by the central difference, on the heap.
     let h = FD_STEP / c.theta_dot.amax().max(1.0);
     let (mut jp, mut jm) = (M33::zeros(), M33::zeros());
-    gen::jacobians(&(th + td * h), &z4, &mut jp, &mut je);
-    gen::jacobians(&(th - td * h), &z4, &mut jm, &mut je);
+    gen::Model::default().jacobians(&(th + td * h), &z4, &mut jp, &mut je);
+    gen::Model::default().jacobians(&(th - td * h), &z4, &mut jm, &mut je);
     let jdot_td = (dm(&jp) - dm(&jm)) * &c.theta_dot / (2.0 * h);
     DynTerms {
         p: dv(&p),
@@ -787,7 +790,7 @@ pub fn fd_jacobian(q: &DVector<f64>, f: impl Fn(&DVector<f64>) -> DVector<f64>) 
 fn body_positions_stacked(q: &DVector<f64>) -> DVector<f64> {
     let (th, e) = split_q(q);
     let mut r = SMatrix::<f64, 3, 2>::zeros();
-    gen::body_positions(&th, &e, &mut r);
+    gen::Model::default().body_positions(&th, &e, &mut r);
     DVector::from_column_slice(r.as_slice())
 }
 
@@ -812,7 +815,7 @@ pub fn mass_full(q: &DVector<f64>) -> DMatrix<f64> {
     let (th, e) = split_q(q);
     let (mut m11, mut m12, mut m21, mut m22) =
         (M33::zeros(), M34::zeros(), M43::zeros(), M44::zeros());
-    gen::mass_matrix(&th, &e, &mut m11, &mut m12, &mut m21, &mut m22);
+    gen::Model::default().mass_matrix(&th, &e, &mut m11, &mut m12, &mut m21, &mut m22);
     let mut m = DMatrix::<f64>::zeros(NQ, NQ);
     m.view_mut((0, 0), (NR, NR)).copy_from(&m11);
     m.view_mut((0, NR), (NR, NF)).copy_from(&m12);
@@ -848,7 +851,7 @@ pub fn jacobians_fd(theta: &V3, e: &V4) -> DMatrix<f64> {
     fd_jacobian(&q, |q| {
         let (th, e) = split_q(q);
         let mut p = V3::zeros();
-        gen::tip_position(&th, &e, &mut p);
+        gen::Model::default().tip_position(&th, &e, &mut p);
         DVector::from_column_slice(p.as_slice())
     })
 }
@@ -859,7 +862,7 @@ pub fn m21_m22_0(theta: &V3) -> (M43, M44) {
     let z4 = V4::zeros();
     let (mut m11, mut m12, mut m21, mut m22) =
         (M33::zeros(), M34::zeros(), M43::zeros(), M44::zeros());
-    gen::mass_matrix(theta, &z4, &mut m11, &mut m12, &mut m21, &mut m22);
+    gen::Model::default().mass_matrix(theta, &z4, &mut m11, &mut m12, &mut m21, &mut m22);
     (m21, m22)
 }
 
@@ -881,7 +884,7 @@ pub fn r_matrix_svd_static(theta: &V3) -> Result<M34, &'static str> {
 pub fn gains_general(law: &DynLaw, theta: &V3) -> (DMatrix<f64>, DMatrix<f64>) {
     let (_, m22) = m21_m22_0(theta);
     let (mut k22, mut k22t) = (M44::zeros(), M44::zeros());
-    gen::stiffness(theta, &V4::zeros(), &mut k22, &mut k22t);
+    gen::Model::default().stiffness(theta, &V4::zeros(), &mut k22, &mut k22t);
     let (m22, k22) = (dm(&m22), dm(&k22));
     let k1 = &law.d1 * &m22 / (law.ts * law.ts) - k22;
     let k2 = &law.d2 * &m22 / law.ts;

@@ -185,24 +185,75 @@ fn input_type(model: &Model, na: &TokenStream, i: Input) -> TokenStream {
 /// keeps them in one array `t` (see `emit_function`).
 pub const MAX_LETS: usize = 1536;
 
-/// Emit one function.
-fn emit_function(
-    model: &Model,
-    f: &Function,
-    opts: &EmitOptions,
-    counts: &OpCount,
-) -> Result<TokenStream, EmitError> {
-    let g = &model.graph;
-    let na = rt(opts, "nalgebra");
-    let singular = rt(opts, "Singular");
-    let mut em = FnEmitter {
-        g,
-        names: HashMap::new(),
-        math: rt(opts, "math"),
-    };
-    let roots = f.roots();
-    let order = g.schedule(&roots);
+/// The run-time parameter plan: the nodes that depend on run-time parameters only (not on
+/// θ, e or their rates) are computed once when the parameters are set (`Model::d`), and the
+/// per-call code reads them from there.
+pub(crate) struct Hoist {
+    /// Hoisted node -> its index in `Model::d`.
+    pub index: HashMap<Id, usize>,
+    /// The hoisted nodes in index order.
+    pub order: Vec<Id>,
+    /// Per node of the graph: depends on a run-time parameter and on no coordinate.
+    pub param_only: Vec<bool>,
+}
+
+/// Plan the hoisting over every root of the module (outputs, pivot checks, k).
+pub(crate) fn plan_hoist(g: &Graph, roots: &[Id]) -> Hoist {
+    let sched = g.schedule(roots);
+    let n = g.len();
+    let (mut state, mut param) = (vec![false; n], vec![false; n]);
+    for &id in &sched {
+        let i = id.index();
+        match g.node(id) {
+            Node::Const(_) => {}
+            Node::Var(v) => match g.var_info(v).kind {
+                VarKind::Param(_) => param[i] = true,
+                _ => state[i] = true,
+            },
+            node => {
+                for c in node.children() {
+                    state[i] |= state[c.index()];
+                    param[i] |= param[c.index()];
+                }
+            }
+        }
+    }
+    let param_only: Vec<bool> = (0..n).map(|i| param[i] && !state[i]).collect();
+    let mut set = std::collections::BTreeSet::new();
+    for &r in roots {
+        if param_only[r.index()] {
+            set.insert(r);
+        }
+    }
+    for &id in &sched {
+        if state[id.index()] {
+            for c in g.node(id).children() {
+                if param_only[c.index()] {
+                    set.insert(c);
+                }
+            }
+        }
+    }
+    let order: Vec<Id> = set.into_iter().collect();
+    let index = order.iter().enumerate().map(|(i, id)| (*id, i)).collect();
+    Hoist {
+        index,
+        order,
+        param_only,
+    }
+}
+
+/// The statements computing the nodes `order` (a schedule: children first), with `names`
+/// already holding the operands that are not computed here. Intermediates are `let`s, or one
+/// array when there are more than [`MAX_LETS`] of them (see [`emit_function`]).
+fn emit_body(
+    em: &mut FnEmitter<'_>,
+    order: &[Id],
+    var_source: &dyn Fn(&Var) -> Result<TokenStream, EmitError>,
+) -> Result<(Vec<TokenStream>, Vec<Id>), EmitError> {
+    let g = em.g;
     let mut stmts = Vec::new();
+    let mut emitted = Vec::new();
     let mut tmp = 0usize;
     // Every `let` opens a lexical scope nested in the previous one, and LLVM's debug-info
     // writer recurses once per level: a few thousand lets in one function overflow the stack
@@ -210,6 +261,7 @@ fn emit_function(
     // from about 3 000). Large functions keep their intermediates in one array instead.
     let computed = order
         .iter()
+        .filter(|id| !em.names.contains_key(id))
         .filter(|id| !matches!(g.node(**id), Node::Const(_) | Node::Var(_)))
         .count();
     let in_array = computed > MAX_LETS;
@@ -217,48 +269,16 @@ fn emit_function(
         let n = ulit(computed);
         stmts.push(quote!(let mut t = [0.0f64; #n];));
     }
-    for id in &order {
+    for id in order {
+        if em.names.contains_key(id) {
+            continue;
+        }
         match g.node(*id) {
             Node::Const(_) => {}
             Node::Var(v) => {
                 let var = g.var_info(v);
                 let name = local_for(var);
-                let src = match &var.kind {
-                    VarKind::Joint(i) => {
-                        let i = ulit(*i);
-                        quote!(theta.data.0[0][#i])
-                    }
-                    VarKind::Deflection(i) => {
-                        let i = ulit(*i);
-                        quote!(e.data.0[0][#i])
-                    }
-                    VarKind::JointRate(i) => {
-                        let i = ulit(*i);
-                        quote!(theta_dot.data.0[0][#i])
-                    }
-                    VarKind::DeflectionRate(i) => {
-                        let i = ulit(*i);
-                        quote!(e_dot.data.0[0][#i])
-                    }
-                    VarKind::Param(p) => {
-                        return Err(EmitError(format!(
-                            "parameter `{p}` is symbolic: emission of run-time parameters is not supported yet (the interpreter evaluates it)"
-                        )))
-                    }
-                };
-                let needed = match var.kind {
-                    VarKind::Joint(_) => f.inputs.contains(&Input::Theta),
-                    VarKind::Deflection(_) => f.inputs.contains(&Input::E),
-                    VarKind::JointRate(_) => f.inputs.contains(&Input::ThetaDot),
-                    VarKind::DeflectionRate(_) => f.inputs.contains(&Input::EDot),
-                    VarKind::Param(_) => false,
-                };
-                if !needed {
-                    return Err(EmitError(format!(
-                        "function `{}` reads `{}`, which is not among its inputs",
-                        f.name, var.name
-                    )));
-                }
+                let src = var_source(var)?;
                 stmts.push(quote!(let #name: f64 = #src;));
                 em.names.insert(*id, quote!(#name));
             }
@@ -268,6 +288,7 @@ fn emit_function(
                 let e = em.expr(n);
                 stmts.push(quote!(t[#i] = #e;));
                 em.names.insert(*id, quote!(t[#i]));
+                emitted.push(*id);
             }
             n => {
                 let name = match n {
@@ -287,9 +308,83 @@ fn emit_function(
                 let e = em.expr(n);
                 stmts.push(quote!(let #name = #e;));
                 em.names.insert(*id, quote!(#name));
+                emitted.push(*id);
             }
         }
     }
+    Ok((stmts, emitted))
+}
+
+/// Emit one function, as a method of the generated `Model` (it reads the hoisted
+/// parameter-only values from `self.d`). Returns the method and its op count (of the
+/// per-call code: the hoisted work is counted once, in `set_params`).
+fn emit_function(
+    model: &Model,
+    f: &Function,
+    opts: &EmitOptions,
+    hoist: &Hoist,
+) -> Result<(TokenStream, OpCount), EmitError> {
+    let g = &model.graph;
+    let na = rt(opts, "nalgebra");
+    let singular = rt(opts, "Singular");
+    let mut em = FnEmitter {
+        g,
+        names: HashMap::new(),
+        math: rt(opts, "math"),
+    };
+    let roots = f.roots();
+    let order: Vec<Id> = g
+        .schedule(&roots)
+        .into_iter()
+        .filter(|id| !hoist.param_only[id.index()] || hoist.index.contains_key(id))
+        .collect();
+    for id in &order {
+        if let Some(&i) = hoist.index.get(id) {
+            let i = ulit(i);
+            em.names.insert(*id, quote!(self.d[#i]));
+        }
+    }
+    let var_source = |var: &Var| -> Result<TokenStream, EmitError> {
+        let src = match &var.kind {
+            VarKind::Joint(i) => {
+                let i = ulit(*i);
+                quote!(theta.data.0[0][#i])
+            }
+            VarKind::Deflection(i) => {
+                let i = ulit(*i);
+                quote!(e.data.0[0][#i])
+            }
+            VarKind::JointRate(i) => {
+                let i = ulit(*i);
+                quote!(theta_dot.data.0[0][#i])
+            }
+            VarKind::DeflectionRate(i) => {
+                let i = ulit(*i);
+                quote!(e_dot.data.0[0][#i])
+            }
+            VarKind::Param(p) => {
+                return Err(EmitError(format!(
+                    "internal error: run-time parameter `{p}` was not hoisted"
+                )))
+            }
+        };
+        let needed = match var.kind {
+            VarKind::Joint(_) => f.inputs.contains(&Input::Theta),
+            VarKind::Deflection(_) => f.inputs.contains(&Input::E),
+            VarKind::JointRate(_) => f.inputs.contains(&Input::ThetaDot),
+            VarKind::DeflectionRate(_) => f.inputs.contains(&Input::EDot),
+            VarKind::Param(_) => false,
+        };
+        if !needed {
+            return Err(EmitError(format!(
+                "function `{}` reads `{}`, which is not among its inputs",
+                f.name, var.name
+            )));
+        }
+        Ok(src)
+    };
+    let (stmts, emitted) = emit_body(&mut em, &order, &var_source)?;
+    let counts = g.op_count_nodes(emitted);
     let mut params = Vec::new();
     for i in &f.inputs {
         let ident = format_ident!("{}", i.name());
@@ -315,17 +410,20 @@ fn emit_function(
     let doc_ops = format!(" Generated: {counts}.");
     let allow = allow_attrs();
     if !f.fallible {
-        Ok(quote! {
-            #[doc = #doc]
-            #[doc = ""]
-            #[doc = #doc_ops]
-            #[inline]
-            #allow
-            pub fn #name(#(#params),*) {
-                #(#stmts)*
-                #(#writes)*
-            }
-        })
+        Ok((
+            quote! {
+                #[doc = #doc]
+                #[doc = ""]
+                #[doc = #doc_ops]
+                #[inline]
+                #allow
+                pub fn #name(&self, #(#params),*) {
+                    #(#stmts)*
+                    #(#writes)*
+                }
+            },
+            counts,
+        ))
     } else {
         let checks: Vec<TokenStream> = f
             .guards
@@ -337,37 +435,45 @@ fn emit_function(
             })
             .collect();
         let doc_err = " Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).";
-        Ok(quote! {
-            #[doc = #doc]
-            #[doc = ""]
-            #[doc = #doc_ops]
-            #[doc = ""]
-            #[doc = #doc_err]
-            #[inline]
-            #allow
-            pub fn #name(#(#params),*) -> Result<(), #singular> {
-                #(#stmts)*
-                #(#checks)*
-                #(#writes)*
-                Ok(())
-            }
-        })
+        Ok((
+            quote! {
+                #[doc = #doc]
+                #[doc = ""]
+                #[doc = #doc_ops]
+                #[doc = ""]
+                #[doc = #doc_err]
+                #[inline]
+                #allow
+                pub fn #name(&self, #(#params),*) -> Result<(), #singular> {
+                    #(#stmts)*
+                    #(#checks)*
+                    #(#writes)*
+                    Ok(())
+                }
+            },
+            counts,
+        ))
     }
 }
 
 /// Numeric value of a constant expression of the spec (actuators, settings).
-fn const_of(model: &Model, id: Id, what: &str) -> Result<f64, EmitError> {
-    model
-        .graph
-        .as_const(id)
-        .ok_or_else(|| EmitError(format!("{what} is not a constant (a symbolic parameter?)")))
+/// The names of the run-time parameters of a derived model (its parameter variables).
+pub(crate) fn runtime_params(g: &Graph) -> std::collections::BTreeSet<String> {
+    g.vars()
+        .iter()
+        .filter_map(|v| match &v.kind {
+            VarKind::Param(p) => Some(p.clone()),
+            _ => None,
+        })
+        .collect()
 }
 
 /// Constants of the spec the runtime needs, evaluated.
 #[derive(Clone, Debug)]
 pub struct Settings {
     pub ts: f64,
-    pub k: f64,
+    /// The scale factor k when it is a constant (it depends on run-time parameters otherwise).
+    pub k: Option<f64>,
     pub poles: Vec<[f64; 2]>,
     pub kp: Vec<f64>,
     pub ki: Vec<f64>,
@@ -379,7 +485,8 @@ pub struct Settings {
 
 pub fn settings(spec: &flebot_model_spec::Spec, model: &mut Model) -> Result<Settings, EmitError> {
     let mut g = std::mem::take(&mut model.graph);
-    let mut env = crate::lower::base_env(&mut g, spec, &model.coords, &Default::default());
+    let symbolic = runtime_params(&g);
+    let mut env = crate::lower::base_env(&mut g, spec, &model.coords, &symbolic);
     env.bind_all(&mut g, &spec.definitions);
     let mut vals = |es: &[flebot_model_spec::Expr], what: &str| -> Result<Vec<f64>, EmitError> {
         es.iter()
@@ -387,8 +494,11 @@ pub fn settings(spec: &flebot_model_spec::Spec, model: &mut Model) -> Result<Set
                 let id = env
                     .lower(&mut g, e)
                     .map_err(|u| EmitError(format!("{what}: cannot lower {}", u.0)))?;
-                g.as_const(id)
-                    .ok_or_else(|| EmitError(format!("{what} is not constant")))
+                g.as_const(id).ok_or_else(|| {
+                    EmitError(format!(
+                        "{what} reads a run-time parameter: driver gains are compile-time constants (fold the parameter)"
+                    ))
+                })
             })
             .collect()
     };
@@ -403,7 +513,7 @@ pub fn settings(spec: &flebot_model_spec::Spec, model: &mut Model) -> Result<Set
     let c = &spec.controller;
     Ok(Settings {
         ts: c.ts,
-        k: const_of(model, model.k, "controller.scale")?,
+        k: model.graph.as_const(model.k),
         poles: c.poles.iter().map(|p| [p.re, p.im]).collect(),
         kp: c.kp.clone(),
         ki: c.ki.clone(),
@@ -437,29 +547,38 @@ fn arr(xs: &[f64]) -> TokenStream {
     quote!([#(#l),*])
 }
 
-/// Emit the whole module. Returns the formatted source and each function's op count.
+/// Emit the whole module. Returns the formatted source and each function's op count (the
+/// per-call code; with run-time parameters also `set_params`, the work done once per
+/// parameter set).
 pub(crate) fn emit(
     spec: &flebot_model_spec::Spec,
     model: &mut Model,
     opts: &EmitOptions,
 ) -> Result<(String, BTreeMap<String, OpCount>), EmitError> {
     let s = settings(spec, model)?;
+    let runtime = runtime_params(&model.graph);
+    // Every root of the module: the outputs and pivot checks of every function, and k.
+    let mut all_roots: Vec<Id> = model.functions.iter().flat_map(|f| f.roots()).collect();
+    all_roots.push(model.k);
+    let hoist = plan_hoist(&model.graph, &all_roots);
     let mut items = Vec::new();
     let mut counts = BTreeMap::new();
     let mut ordered = Vec::new();
     for f in &model.functions {
-        let c = model.op_count(f);
-        items.push(emit_function(model, f, opts, &c)?);
+        let (item, c) = emit_function(model, f, opts, &hoist)?;
+        items.push(item);
         counts.insert(f.name.clone(), c);
         ordered.push((f.name.clone(), c));
     }
     // Every number written into the module must be finite (a literal cannot be NaN or inf).
-    let mut numbers: Vec<(&str, f64)> = vec![
-        ("controller.Ts", s.ts),
-        ("controller.scale k", s.k),
-        ("mu = 1/k", 1.0 / s.k),
-        ("epsilon = sqrt(1/k)", (1.0 / s.k).sqrt()),
-    ];
+    let mut numbers: Vec<(&str, f64)> = vec![("controller.Ts", s.ts)];
+    if let Some(k) = s.k {
+        numbers.extend([
+            ("controller.scale k", k),
+            ("mu = 1/k", 1.0 / k),
+            ("epsilon = sqrt(1/k)", (1.0 / k).sqrt()),
+        ]);
+    }
     numbers.extend(s.poles.iter().flatten().map(|x| ("controller.poles", *x)));
     numbers.extend(s.kp.iter().map(|x| ("controller.KP", *x)));
     numbers.extend(s.ki.iter().map(|x| ("controller.KI", *x)));
@@ -479,9 +598,6 @@ pub(crate) fn emit(
     let (n_r, n_f, m) = (ulit(model.n_r), ulit(model.n_f), ulit(model.m));
     let name = &model.name;
     let ts = lit(s.ts);
-    let k = lit(s.k);
-    let mu = lit(1.0 / s.k);
-    let eps = lit((1.0 / s.k).sqrt());
     let poles: Vec<TokenStream> = s.poles.iter().map(|p| arr(p)).collect();
     let kp = arr(&s.kp);
     let ki = arr(&s.ki);
@@ -502,12 +618,147 @@ pub(crate) fn emit(
         quote!((#n, #v, #u))
     });
     let n_params = ulit(spec.parameters.len());
+    let allow = allow_attrs();
+    let pinfo = rt(opts, "ParamInfo");
+    let perr = rt(opts, "ParamError");
+
+    // The run-time parameters: `Params`, their metadata, and the work done once per set.
+    let rparams: Vec<&flebot_model_spec::Parameter> = spec
+        .parameters
+        .iter()
+        .filter(|p| runtime.contains(&p.name))
+        .collect();
+    let fields: Vec<Ident> = rparams
+        .iter()
+        .map(|p| format_ident!("{}", p.name))
+        .collect();
+    let defaults: Vec<TokenStream> = rparams.iter().map(|p| lit(p.value)).collect();
+    let field_docs: Vec<String> = rparams
+        .iter()
+        .map(|p| {
+            let mut d = format!(" `{}`", p.name);
+            if let Some(u) = &p.unit {
+                d.push_str(&format!(", {u}"));
+            }
+            if let Some(src) = &p.source {
+                d.push_str(&format!(" ({src})"));
+            }
+            d
+        })
+        .collect();
+    let infos: Vec<TokenStream> = rparams
+        .iter()
+        .map(|p| {
+            let n = &p.name;
+            let u = p.unit.clone().unwrap_or_default();
+            let src = p.source.clone().unwrap_or_default();
+            let v = lit(p.value);
+            let pos = match flebot_model_spec::consts::positive_quantity(p.unit.as_deref()) {
+                Some(w) => quote!(Some(#w)),
+                None => quote!(None),
+            };
+            quote!(#pinfo { name: #n, unit: #u, source: #src, default: #v, positive: #pos })
+        })
+        .collect();
+    let idx: Vec<Literal> = (0..rparams.len()).map(ulit).collect();
+    let names: Vec<&str> = rparams.iter().map(|p| p.name.as_str()).collect();
+    let n_rt = ulit(rparams.len());
+    // Model::d: the hoisted nodes, computed from `p: &Params`.
+    let mut dem = FnEmitter {
+        g: &model.graph,
+        names: HashMap::new(),
+        math: rt(opts, "math"),
+    };
+    let dorder = model.graph.schedule(&hoist.order);
+    let dsource = |var: &Var| -> Result<TokenStream, EmitError> {
+        match &var.kind {
+            VarKind::Param(p) => {
+                let f = format_ident!("{}", p);
+                Ok(quote!(p.#f))
+            }
+            _ => Err(EmitError(format!(
+                "internal error: a hoisted value reads the coordinate `{}`",
+                var.name
+            ))),
+        }
+    };
+    let (dstmts, demitted) = emit_body(&mut dem, &dorder, &dsource)?;
+    // `Model::default()` cannot fail: what depends on the parameters alone must be finite at
+    // the spec's values.
+    if !hoist.order.is_empty() {
+        let n = hoist.order.len();
+        let prog = crate::interp::Program::from_roots(
+            &model.graph,
+            "derived",
+            &[],
+            &[("d".to_string(), n, 1, hoist.order.clone())],
+            &[],
+        );
+        let vars: Vec<f64> = model
+            .graph
+            .vars()
+            .iter()
+            .map(|v| match &v.kind {
+                VarKind::Param(p) => spec
+                    .parameters
+                    .iter()
+                    .find(|q| &q.name == p)
+                    .map_or(f64::NAN, |q| q.value),
+                _ => 0.0,
+            })
+            .collect();
+        let ok = prog
+            .eval::<f64>(&vars)
+            .map(|v| {
+                v.iter()
+                    .all(|o| (0..o.rows).all(|r| o.at(r, 0).is_finite()))
+            })
+            .unwrap_or(false);
+        if !ok {
+            return Err(EmitError(
+                "a value that depends on the run-time parameters alone is not finite at the spec's values".into(),
+            ));
+        }
+    }
+    let dvals: Vec<TokenStream> = hoist.order.iter().map(|id| dem.operand(*id)).collect();
+    let n_d = ulit(hoist.order.len());
+    if !runtime.is_empty() {
+        counts.insert(
+            "set_params".to_string(),
+            model.graph.op_count_nodes(demitted),
+        );
+        ordered.push(("set_params".to_string(), counts["set_params"]));
+    }
     let op_entries = ordered.iter().map(|(n, c)| {
         let t = ulit(c.total());
         quote!((#n, #t))
     });
     let n_fns = ulit(ordered.len());
-    let allow = allow_attrs();
+    // k: a constant, or computed with the hoisted values.
+    let scale_items = match s.k {
+        Some(k) => {
+            let (kl, mu, eps) = (lit(k), lit(1.0 / k), lit((1.0 / k).sqrt()));
+            quote! {
+                /// Scale factor k of eq (14).
+                #allow
+                pub const K: f64 = #kl;
+                /// mu = 1 / k.
+                #allow
+                pub const MU: f64 = #mu;
+                /// epsilon = sqrt(mu).
+                #allow
+                pub const EPSILON: f64 = #eps;
+            }
+        }
+        None => quote!(),
+    };
+    let scale_expr = match s.k {
+        Some(_) => quote!(K),
+        None => {
+            let i = ulit(hoist.index[&model.k]);
+            quote!(self.d[#i])
+        }
+    };
     let header_items = quote! {
         /// Name of the spec this module was generated from.
         #allow
@@ -524,15 +775,7 @@ pub(crate) fn emit(
         /// Sampling period Ts, s.
         #allow
         pub const TS: f64 = #ts;
-        /// Scale factor k of eq (14).
-        #allow
-        pub const K: f64 = #k;
-        /// mu = 1 / k.
-        #allow
-        pub const MU: f64 = #mu;
-        /// epsilon = sqrt(mu).
-        #allow
-        pub const EPSILON: f64 = #eps;
+        #scale_items
         /// Closed-loop poles [a, b] (a +- b j), one pair per deflection, eq (53).
         #allow
         pub const POLES: [[f64; 2]; #n_f] = [#(#poles),*];
@@ -554,12 +797,121 @@ pub(crate) fn emit(
         /// Smallest admissible singular value of J_theta.
         #allow
         pub const SINGULARITY_THRESHOLD: Option<f64> = #st;
-        /// The spec's parameters: (name, value, unit).
+        /// The spec's parameters: (name, value, unit); the run-time ones at their defaults.
         #allow
         pub const PARAMETERS: [(&str, f64, &str); #n_params] = [#(#param_entries),*];
-        /// Operation count of each generated function.
+        /// Operation count of each generated function (per call; `set_params`: once per
+        /// parameter set).
         #allow
         pub const OP_COUNTS: [(&str, usize); #n_fns] = [#(#op_entries),*];
+
+        /// The run-time parameters (`runtime = true` in the spec, or
+        /// `Config::runtime_parameters`); every other parameter is folded into the code.
+        /// `Default` is the spec's values.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #allow
+        pub struct Params {
+            #(#[doc = #field_docs] pub #fields: f64,)*
+        }
+
+        #allow
+        impl Default for Params {
+            fn default() -> Self {
+                Params { #(#fields: #defaults,)* }
+            }
+        }
+
+        /// Name, unit, source, default and sign rule of each run-time parameter, in the order
+        /// of the fields of [`Params`].
+        #allow
+        pub const PARAM_INFO: [#pinfo; #n_rt] = [#(#infos),*];
+
+        #allow
+        impl Params {
+            /// The value of the run-time parameter `name`.
+            pub fn get(&self, name: &str) -> Option<f64> {
+                match name {
+                    #(#names => Some(self.#fields),)*
+                    _ => None,
+                }
+            }
+            /// Set the run-time parameter `name` (checked: finite, and > 0 where its unit
+            /// says so).
+            pub fn set(&mut self, name: &str, value: f64) -> Result<(), #perr> {
+                match name {
+                    #(#names => {
+                        PARAM_INFO[#idx].check(value)?;
+                        self.#fields = value;
+                        Ok(())
+                    })*
+                    _ => Err(#perr::Unknown),
+                }
+            }
+            /// Check every value: finite, and > 0 where its unit says so.
+            pub fn validate(&self) -> Result<(), #perr> {
+                #(PARAM_INFO[#idx].check(self.#fields)?;)*
+                Ok(())
+            }
+        }
+
+        /// The values that depend on the run-time parameters only, computed once per set.
+        #allow
+        fn derived(p: &Params) -> [f64; #n_d] {
+            #(#dstmts)*
+            [#(#dvals),*]
+        }
+
+        /// The generated model with its run-time parameters: the functions are its methods.
+        /// Construction and `set_params` check the parameters and compute what depends on
+        /// them alone; the methods do no allocation and do not panic.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #allow
+        pub struct Model {
+            params: Params,
+            d: [f64; #n_d],
+        }
+
+        #allow
+        impl Default for Model {
+            /// The spec's parameter values (checked when the module was generated).
+            fn default() -> Self {
+                let params = Params::default();
+                Model { params, d: derived(&params) }
+            }
+        }
+
+        #allow
+        impl Model {
+            /// The model with these run-time parameters, or the first one that is wrong.
+            pub fn new(params: Params) -> Result<Model, #perr> {
+                params.validate()?;
+                let d = derived(&params);
+                if d.iter().any(|x| !x.is_finite()) {
+                    return Err(#perr::NonFiniteModel);
+                }
+                Ok(Model { params, d })
+            }
+            /// The run-time parameters in force.
+            pub fn params(&self) -> &Params {
+                &self.params
+            }
+            /// Replace the run-time parameters; on an error the model is unchanged.
+            pub fn set_params(&mut self, params: Params) -> Result<(), #perr> {
+                *self = Model::new(params)?;
+                Ok(())
+            }
+            /// Set one run-time parameter by name; on an error the model is unchanged.
+            pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> {
+                let mut p = self.params;
+                p.set(name, value)?;
+                self.set_params(p)
+            }
+            /// The scale factor k of eq (14).
+            pub fn scale(&self) -> f64 {
+                #scale_expr
+            }
+            #(#items)*
+        }
     };
     let trait_impl = if opts.model_trait {
         let t = rt(opts, "ArmModel");
@@ -573,81 +925,86 @@ pub(crate) fn emit(
             quote!(Some(#drivers_ty { psi: PSI, omega: OMEGA }))
         };
         quote! {
-            /// The generated model as a value implementing the runtime's model trait.
-            #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
             #allow
-            pub struct Model;
-
-            #allow
-
             impl #t<#n_r, #n_f> for Model {
+                type Params = Params;
                 const NAME: &'static str = NAME;
                 const TS: f64 = TS;
-                const K: f64 = K;
                 const POLES: [[f64; 2]; #n_f] = POLES;
                 const KP: [f64; #n_r] = KP;
                 const KI: [f64; #n_r] = KI;
                 const DRIVERS: Option<#drivers_ty<#n_r>> = #drivers;
                 const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
                 const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
+                const PARAM_INFO: &'static [#pinfo] = &PARAM_INFO;
                 #[inline]
-                fn tip_position(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, p: &mut #na::SVector<f64, #n_r>) {
-                    tip_position(theta, e, p)
+                fn params(&self) -> &Params { Model::params(self) }
+                #[inline]
+                fn set_params(&mut self, p: Params) -> Result<(), #perr> { Model::set_params(self, p) }
+                #[inline]
+                fn param(&self, name: &str) -> Option<f64> { self.params.get(name) }
+                #[inline]
+                fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> { Model::set_param(self, name, value) }
+                #[inline]
+                fn scale(&self) -> f64 { Model::scale(self) }
+                #[inline]
+                fn tip_position(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, p: &mut #na::SVector<f64, #n_r>) {
+                    Model::tip_position(self, theta, e, p)
                 }
                 #[inline]
-                fn jacobians(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, j_theta: &mut #na::SMatrix<f64, #n_r, #n_r>, j_e: &mut #na::SMatrix<f64, #n_r, #n_f>) {
-                    jacobians(theta, e, j_theta, j_e)
+                fn jacobians(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, j_theta: &mut #na::SMatrix<f64, #n_r, #n_r>, j_e: &mut #na::SMatrix<f64, #n_r, #n_f>) {
+                    Model::jacobians(self, theta, e, j_theta, j_e)
                 }
                 #[inline]
-                fn mass_matrix(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, m11: &mut #na::SMatrix<f64, #n_r, #n_r>, m12: &mut #na::SMatrix<f64, #n_r, #n_f>, m21: &mut #na::SMatrix<f64, #n_f, #n_r>, m22: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    mass_matrix(theta, e, m11, m12, m21, m22)
+                fn mass_matrix(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, m11: &mut #na::SMatrix<f64, #n_r, #n_r>, m12: &mut #na::SMatrix<f64, #n_r, #n_f>, m21: &mut #na::SMatrix<f64, #n_f, #n_r>, m22: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                    Model::mass_matrix(self, theta, e, m11, m12, m21, m22)
                 }
                 #[inline]
-                fn stiffness(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, k22: &mut #na::SMatrix<f64, #n_f, #n_f>, k22_tilde: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    stiffness(theta, e, k22, k22_tilde)
+                fn stiffness(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, k22: &mut #na::SMatrix<f64, #n_f, #n_f>, k22_tilde: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                    Model::stiffness(self, theta, e, k22, k22_tilde)
                 }
                 #[inline]
-                fn gravity(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, g1: &mut #na::SVector<f64, #n_r>, g2: &mut #na::SVector<f64, #n_f>) {
-                    gravity(theta, e, g1, g2)
+                fn gravity(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, g1: &mut #na::SVector<f64, #n_r>, g2: &mut #na::SVector<f64, #n_f>) {
+                    Model::gravity(self, theta, e, g1, g2)
                 }
                 #[inline]
-                fn coriolis(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, h1: &mut #na::SVector<f64, #n_r>, h2: &mut #na::SVector<f64, #n_f>) {
-                    coriolis(theta, e, theta_dot, e_dot, h1, h2)
+                fn coriolis(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, h1: &mut #na::SVector<f64, #n_r>, h2: &mut #na::SVector<f64, #n_f>) {
+                    Model::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
                 }
                 #[inline]
-                fn elastic_force(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, u1: &mut #na::SVector<f64, #n_r>, u2: &mut #na::SVector<f64, #n_f>) {
-                    elastic_force(theta, e, u1, u2)
+                fn elastic_force(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, u1: &mut #na::SVector<f64, #n_r>, u2: &mut #na::SVector<f64, #n_f>) {
+                    Model::elastic_force(self, theta, e, u1, u2)
                 }
                 #[inline]
-                fn potential(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>) -> (f64, f64) {
+                fn potential(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>) -> (f64, f64) {
                     let mut u = #na::SVector::<f64, 1>::zeros();
                     let mut v = #na::SVector::<f64, 1>::zeros();
-                    potential(theta, e, &mut u, &mut v);
+                    Model::potential(self, theta, e, &mut u, &mut v);
                     (u.data.0[0][0], v.data.0[0][0])
                 }
                 #[inline]
-                fn m21_pinv(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
-                    m21_pinv(theta, out)
+                fn m21_pinv(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
+                    Model::m21_pinv(self, theta, out)
                 }
                 #[inline]
-                fn r_matrix(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
-                    r_matrix(theta, out)
+                fn r_matrix(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
+                    Model::r_matrix(self, theta, out)
                 }
                 #[inline]
-                fn gains(theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    gains(theta, k1, k2)
+                fn gains(&self, theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                    Model::gains(self, theta, k1, k2)
                 }
                 #[inline]
-                fn gains_paper(theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    gains_paper(theta, k1, k2)
+                fn gains_paper(&self, theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
+                    Model::gains_paper(self, theta, k1, k2)
                 }
                 #[inline]
-                fn control_terms(theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, out: &mut #ct<#n_r, #n_f>) -> Result<(), #singular> {
-                    control_terms(theta, e, theta_dot, &mut out.p, &mut out.j_theta, &mut out.m21_pinv, &mut out.k1, &mut out.k1_paper, &mut out.k2, &mut out.m21_0, &mut out.m22_0, &mut out.k22_0, &mut out.g2_0, &mut out.h2_0, &mut out.jdot_theta_dot)
+                fn control_terms(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, out: &mut #ct<#n_r, #n_f>) -> Result<(), #singular> {
+                    Model::control_terms(self, theta, e, theta_dot, &mut out.p, &mut out.j_theta, &mut out.m21_pinv, &mut out.k1, &mut out.k1_paper, &mut out.k2, &mut out.m21_0, &mut out.m22_0, &mut out.k22_0, &mut out.g2_0, &mut out.h2_0, &mut out.jdot_theta_dot)
                 }
                 #[inline]
-                fn e_bar_gravity(theta: &#na::SVector<f64, #n_r>, out: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
-                    e_bar_gravity(theta, out)
+                fn e_bar_gravity(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
+                    Model::e_bar_gravity(self, theta, out)
                 }
             }
         }
@@ -656,7 +1013,6 @@ pub(crate) fn emit(
     };
     let file = quote! {
         #header_items
-        #(#items)*
         #trait_impl
     };
     let parsed: syn::File = syn::parse2(file).map_err(|e| {

@@ -448,8 +448,13 @@ impl Graph {
 
     /// Operation counts of the nodes reachable from `roots` (each shared node counted once).
     pub fn op_count(&self, roots: &[Id]) -> OpCount {
+        self.op_count_nodes(self.schedule(roots))
+    }
+
+    /// Operations of exactly these nodes (each counted once per appearance).
+    pub fn op_count_nodes(&self, ids: impl IntoIterator<Item = Id>) -> OpCount {
         let mut c = OpCount::default();
-        for id in self.schedule(roots) {
+        for id in ids {
             match self.node(id) {
                 Node::Const(_) | Node::Var(_) => {}
                 Node::Add(..) | Node::Sub(..) => c.add += 1,

@@ -21,7 +21,7 @@ pub mod lower;
 pub mod printed;
 pub mod trig;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -92,6 +92,8 @@ impl std::error::Error for Error {
 struct Variant {
     name: String,
     overrides: Vec<(String, f64)>,
+    /// The variant's own run-time parameters (None: the configuration's).
+    runtime: Option<Vec<String>>,
 }
 
 /// The build-script API, in the style of `prost-build`: a builder of how specs become Rust
@@ -111,6 +113,8 @@ pub struct Config {
     runtime_path: String,
     model_trait: bool,
     variants: Vec<Variant>,
+    /// None: the spec's `runtime = true` parameters.
+    runtime: Option<Vec<String>>,
 }
 
 impl Default for Config {
@@ -128,7 +132,55 @@ impl Config {
             runtime_path: DEFAULT_RUNTIME_PATH.to_string(),
             model_trait: true,
             variants: Vec::new(),
+            runtime: None,
         }
+    }
+
+    /// Keep exactly these parameters as run-time data (fields of the generated `Params`,
+    /// set with `set_params`) and fold every other one, whatever the spec's `runtime = true`
+    /// says; `&[]` folds them all. Without this call the spec's flags decide. A parameter
+    /// that feeds a compile-time setting (the drivers' Ψ and Ω, `Ts`, the poles) cannot be a
+    /// run-time one: generation says which.
+    pub fn runtime_parameters(&mut self, names: &[&str]) -> &mut Self {
+        self.runtime = Some(names.iter().map(|n| n.to_string()).collect());
+        self
+    }
+
+    /// Also compile each spec as the module `name` with its own set of run-time parameters
+    /// (as [`Config::runtime_parameters`]) and the spec's values: e.g. a fully folded module
+    /// beside one with the payload at run time.
+    pub fn runtime_variant(&mut self, name: impl Into<String>, runtime: &[&str]) -> &mut Self {
+        self.variants.push(Variant {
+            name: name.into(),
+            overrides: Vec::new(),
+            runtime: Some(runtime.iter().map(|n| n.to_string()).collect()),
+        });
+        self
+    }
+
+    /// The derivation options for `spec`: its run-time parameters, checked to exist.
+    fn derive_options(
+        spec: &flebot_model_spec::Spec,
+        runtime: Option<&Vec<String>>,
+    ) -> Result<Options, Error> {
+        let names: BTreeSet<String> = match runtime {
+            Some(list) => list.iter().cloned().collect(),
+            None => spec
+                .parameters
+                .iter()
+                .filter(|p| p.runtime)
+                .map(|p| p.name.clone())
+                .collect(),
+        };
+        for n in &names {
+            if !spec.parameters.iter().any(|p| &p.name == n) {
+                return Err(Error::Config(format!(
+                    "run-time parameter `{n}`: {} has no such parameter",
+                    spec.name
+                )));
+            }
+        }
+        Ok(Options { symbolic: names })
     }
 
     /// Write the modules here instead of `$OUT_DIR`.
@@ -162,6 +214,7 @@ impl Config {
         self.variants.push(Variant {
             name: name.into(),
             overrides: overrides.iter().map(|(p, v)| (p.to_string(), *v)).collect(),
+            runtime: None,
         });
         self
     }
@@ -181,8 +234,18 @@ impl Config {
         spec: &flebot_model_spec::Spec,
         origin: &str,
     ) -> Result<Generated, Error> {
+        self.generate_with(spec, origin, self.runtime.as_ref())
+    }
+
+    fn generate_with(
+        &self,
+        spec: &flebot_model_spec::Spec,
+        origin: &str,
+        runtime: Option<&Vec<String>>,
+    ) -> Result<Generated, Error> {
         let t0 = Instant::now();
-        let mut model = derive(spec, &Options::default()).map_err(Error::Derive)?;
+        let opts = Self::derive_options(spec, runtime)?;
+        let mut model = derive(spec, &opts).map_err(Error::Derive)?;
         let (code, op_counts) = self.emit(spec, &mut model, origin)?;
         Ok(Generated {
             code,
@@ -271,20 +334,24 @@ impl Config {
     fn compile_one(&self, path: &Path, out_dir: &Path) -> Result<(), Error> {
         let spec = flebot_model_spec::load_file(path).map_err(Error::Spec)?;
         let origin = path.display().to_string();
-        let mut models = vec![(spec.clone(), origin.clone())];
+        let mut models = vec![(spec.clone(), origin.clone(), self.runtime.clone())];
         for v in &self.variants {
-            let what: Vec<String> = v
+            let mut what: Vec<String> = v
                 .overrides
                 .iter()
                 .map(|(p, x)| format!("{p} = {x:?}"))
                 .collect();
+            if let Some(r) = &v.runtime {
+                what.push(format!("run-time parameters [{}]", r.join(", ")));
+            }
             models.push((
                 Self::apply_variant(&spec, &origin, v)?,
                 format!("{origin} with {}", what.join(", ")),
+                v.runtime.clone().or_else(|| self.runtime.clone()),
             ));
         }
-        for (spec, origin) in &models {
-            let g = self.generate(spec, origin)?;
+        for (spec, origin, runtime) in &models {
+            let g = self.generate_with(spec, origin, runtime.as_ref())?;
             let out = out_dir.join(format!("{}.rs", spec.name));
             write_if_changed(&out, &g.code).map_err(|source| Error::Io { path: out, source })?;
         }

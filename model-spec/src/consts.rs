@@ -122,6 +122,16 @@ impl<'a> Eval<'a> {
 }
 
 /// What sign a parameter of this dimension must have.
+/// What a parameter with this unit is when its unit says it must be > 0 (`"a mass"`, `"a
+/// stiffness"`, …), or `None` (any sign, or no unit). The rule the loader applies to values
+/// in the spec; generated code applies it to run-time parameters.
+pub fn positive_quantity(unit: Option<&str>) -> Option<&'static str> {
+    match parse_unit(unit?).ok().map(sign_of)? {
+        Sign::Positive(what) => Some(what),
+        _ => None,
+    }
+}
+
 enum Sign {
     Positive(&'static str),
     /// Negative is plausible (an offset), but unusual for a length: a warning.

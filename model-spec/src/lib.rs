@@ -11,7 +11,7 @@
 //!
 //! This crate knows nothing of derivatives or code: that is `flebot-codegen`'s job.
 
-mod consts;
+pub mod consts;
 pub mod diag;
 pub mod expr;
 mod load;
@@ -56,6 +56,9 @@ pub struct Parameter {
     /// The value the source prints, when the spec uses another one (see `note`).
     pub printed: Option<f64>,
     pub note: Option<String>,
+    /// `runtime = true`: generated code reads this parameter at run time (a field of the
+    /// generated `Params`) instead of folding its value in.
+    pub runtime: bool,
 }
 
 /// The value of a definition: a scalar expression, a vector or a matrix of them.

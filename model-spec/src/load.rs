@@ -510,9 +510,27 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
             for (k, pv) in cx.entries(t) {
                 let pname = k.get_ref().to_string();
                 let what = format!("parameter `{pname}`");
+                let mut runtime = false;
                 let (value, value_span, unit, psource, printed, note) = match pv.get_ref() {
                     DeValue::Table(pt) => {
-                        cx.check_keys(pt, &what, &["value", "unit", "source", "printed", "note"]);
+                        cx.check_keys(
+                            pt,
+                            &what,
+                            &["value", "unit", "source", "printed", "note", "runtime"],
+                        );
+                        if let Some((_, rv)) = cx.get(pt, "runtime") {
+                            match rv.get_ref() {
+                                DeValue::Boolean(b) => runtime = *b,
+                                other => cx.error(
+                                    ErrorKind::WrongType,
+                                    sp(rv),
+                                    format!(
+                                        "{what} runtime must be true or false, found {}",
+                                        other.type_str()
+                                    ),
+                                ),
+                            }
+                        }
                         let Some((_, vv)) = cx.req(pt, "value", &what, sp(k)) else {
                             continue;
                         };
@@ -554,6 +572,7 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
                         source: psource,
                         printed,
                         note,
+                        runtime,
                     });
                 }
             }

@@ -15,14 +15,20 @@ pub mod planar2 {
     flebot_runtime::include_model!("planar2");
 }
 
-/// FLEBOT II with a 0.45 kg payload (`mp = 0.45`): a plant model for payload-mismatch runs.
-pub mod flebot2_mp045 {
-    flebot_runtime::include_model!("flebot2_mp045");
+/// FLEBOT II with every parameter folded (the benchmarks' `generated`, and the reference of
+/// the run-time parameter tests).
+pub mod flebot2_folded {
+    flebot_runtime::include_model!("flebot2_folded");
 }
 
-/// FLEBOT II with a 0.60 kg payload (`mp = 0.6`).
-pub mod flebot2_mp060 {
-    flebot_runtime::include_model!("flebot2_mp060");
+/// FLEBOT II with every mass and stiffness a run-time parameter.
+pub mod flebot2_all {
+    flebot_runtime::include_model!("flebot2_all");
+}
+
+/// The planar arm with every mass, length and stiffness a run-time parameter.
+pub mod planar2_all {
+    flebot_runtime::include_model!("planar2_all");
 }
 
 /// The FLEBOT II spec, embedded (what `flebot` runs when no spec is given).

@@ -66,7 +66,7 @@ fn run(settings: Settings<3, 4>, theta0: [f64; 3], radius: f64, fault_every: usi
     let mut theta = SVector::<f64, 3>::from(theta0);
     let mut theta_dot = SVector::<f64, 3>::zeros();
     let mut p0 = SVector::<f64, 3>::zeros();
-    F2::tip_position(&theta, &SVector::zeros(), &mut p0);
+    F2::default().tip_position(&theta, &SVector::zeros(), &mut p0);
     let mut out = Outcome::default();
     let w = 2.0 * std::f64::consts::PI / 4.0;
     let mut p = SVector::<f64, 3>::zeros();
@@ -82,7 +82,9 @@ fn run(settings: Settings<3, 4>, theta0: [f64; 3], radius: f64, fault_every: usi
         // start the arm hangs in its static sag under gravity.
         let mut base = *c.e_bar();
         if k == 0 {
-            F2::e_bar_gravity(&theta, &mut base).expect("regular start");
+            F2::default()
+                .e_bar_gravity(&theta, &mut base)
+                .expect("regular start");
         }
         let e = base + SVector::<f64, 4>::new(1.0, -0.5, 0.7, 0.3) * (2e-4 * libm::sin(40.0 * t));
         let mut m = Measurement {
@@ -132,7 +134,7 @@ fn run(settings: Settings<3, 4>, theta0: [f64; 3], radius: f64, fault_every: usi
         theta += theta_dot * ts;
         if k >= TICKS / 2 {
             // The tip the controller sees: p(θ, e) at the new θ.
-            F2::tip_position(&theta, &e, &mut p);
+            F2::default().tip_position(&theta, &e, &mut p);
             out.late_error = out.late_error.max((reference.p - p).amax());
         }
     }

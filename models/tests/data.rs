@@ -11,18 +11,18 @@ fn data_matches_the_free_functions() {
     let td = SVector::<f64, 3>::new(0.4, -0.3, 0.8);
     let ed = SVector::<f64, 4>::new(0.01, 0.02, -0.01, 0.0);
     let mut d = Data::<3, 4>::default();
-    kinematics::<flebot2::Model, 3, 4>(&mut d, &theta, &e);
-    dynamics::<flebot2::Model, 3, 4>(&mut d, &theta, &e, &td, &ed);
-    fast_subsystem::<flebot2::Model, 3, 4>(&mut d, &theta).unwrap();
+    kinematics(&flebot2::Model::default(), &mut d, &theta, &e);
+    dynamics(&flebot2::Model::default(), &mut d, &theta, &e, &td, &ed);
+    fast_subsystem(&flebot2::Model::default(), &mut d, &theta).unwrap();
 
     let mut p = SVector::<f64, 3>::zeros();
-    flebot2::tip_position(&theta, &e, &mut p);
+    flebot2::Model::default().tip_position(&theta, &e, &mut p);
     assert_eq!(d.p, p);
     let (mut h1, mut h2) = (SVector::<f64, 3>::zeros(), SVector::<f64, 4>::zeros());
-    flebot2::coriolis(&theta, &e, &td, &ed, &mut h1, &mut h2);
+    flebot2::Model::default().coriolis(&theta, &e, &td, &ed, &mut h1, &mut h2);
     assert_eq!((d.h1, d.h2), (h1, h2));
     let mut r = SMatrix::<f64, 3, 4>::zeros();
-    flebot2::r_matrix(&theta, &mut r).unwrap();
+    flebot2::Model::default().r_matrix(&theta, &mut r).unwrap();
     assert_eq!(d.r, r);
     assert_ne!(d.m22, SMatrix::<f64, 4, 4>::zeros());
     assert!(d.energy.0 > 0.0);
@@ -30,10 +30,10 @@ fn data_matches_the_free_functions() {
     let mut d2 = Data::<2, 1>::default();
     let q = SVector::<f64, 2>::new(0.2, 1.0);
     let w = SVector::<f64, 1>::new(0.003);
-    kinematics::<planar2::Model, 2, 1>(&mut d2, &q, &w);
-    fast_subsystem::<planar2::Model, 2, 1>(&mut d2, &q).unwrap();
+    kinematics(&planar2::Model::default(), &mut d2, &q, &w);
+    fast_subsystem(&planar2::Model::default(), &mut d2, &q).unwrap();
     let mut p2 = SVector::<f64, 2>::zeros();
-    planar2::tip_position(&q, &w, &mut p2);
+    planar2::Model::default().tip_position(&q, &w, &mut p2);
     assert_eq!(d2.p, p2);
 }
 
@@ -43,6 +43,6 @@ fn singular_configuration_is_reported() {
     // at e = 0 the quantities do not depend on θ1, which the generated code knows).
     let theta = SVector::<f64, 3>::new(0.1, f64::NAN, -1.0);
     let mut d = Data::<3, 4>::default();
-    let err = fast_subsystem::<flebot2::Model, 3, 4>(&mut d, &theta).unwrap_err();
+    let err = fast_subsystem(&flebot2::Model::default(), &mut d, &theta).unwrap_err();
     assert!(err.matrix.contains("M21"), "{err}");
 }

@@ -94,7 +94,7 @@ macro_rules! both {
         };
         let mut b = ($({ let $o = zeros(); $o },)+);
         let ($($o,)+) = &mut b;
-        let rb = $lm::$f($($arg,)* $($o),+);
+        let rb = $lm::Model::default().$f($($arg,)* $($o),+);
         let sb = [$($o.as_slice().to_vec()),+];
         let names = [$(stringify!($o)),+];
         (ra, rb, sa, sb, names)

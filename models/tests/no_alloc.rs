@@ -128,47 +128,48 @@ macro_rules! exercise {
         );
 
         measure::<NR, NF>(c, "tip_position", |x| {
-            gm::tip_position(&x.theta, &x.e, &mut p);
+            gm::Model::default().tip_position(&x.theta, &x.e, &mut p);
             black_box(&mut p);
             true
         });
         measure::<NR, NF>(c, "jacobians", |x| {
-            gm::jacobians(&x.theta, &x.e, &mut jt, &mut je);
+            gm::Model::default().jacobians(&x.theta, &x.e, &mut jt, &mut je);
             black_box((&mut jt, &mut je));
             true
         });
         measure::<NR, NF>(c, "mass_matrix", |x| {
-            gm::mass_matrix(&x.theta, &x.e, &mut m11, &mut m12, &mut m21, &mut m22);
+            gm::Model::default()
+                .mass_matrix(&x.theta, &x.e, &mut m11, &mut m12, &mut m21, &mut m22);
             black_box((&mut m11, &mut m12, &mut m21, &mut m22));
             true
         });
         measure::<NR, NF>(c, "stiffness", |x| {
-            gm::stiffness(&x.theta, &x.e, &mut k22, &mut k22t);
+            gm::Model::default().stiffness(&x.theta, &x.e, &mut k22, &mut k22t);
             black_box((&mut k22, &mut k22t));
             true
         });
         measure::<NR, NF>(c, "gravity", |x| {
-            gm::gravity(&x.theta, &x.e, &mut g1, &mut g2);
+            gm::Model::default().gravity(&x.theta, &x.e, &mut g1, &mut g2);
             black_box((&mut g1, &mut g2));
             true
         });
         measure::<NR, NF>(c, "coriolis", |x| {
-            gm::coriolis(&x.theta, &x.e, &x.theta_dot, &x.e_dot, &mut h1, &mut h2);
+            gm::Model::default().coriolis(&x.theta, &x.e, &x.theta_dot, &x.e_dot, &mut h1, &mut h2);
             black_box((&mut h1, &mut h2));
             true
         });
         measure::<NR, NF>(c, "elastic_force", |x| {
-            gm::elastic_force(&x.theta, &x.e, &mut u1, &mut u2);
+            gm::Model::default().elastic_force(&x.theta, &x.e, &mut u1, &mut u2);
             black_box((&mut u1, &mut u2));
             true
         });
         measure::<NR, NF>(c, "potential", |x| {
-            gm::potential(&x.theta, &x.e, &mut u, &mut vg);
+            gm::Model::default().potential(&x.theta, &x.e, &mut u, &mut vg);
             black_box((&mut u, &mut vg));
             true
         });
         measure::<NR, NF>(c, "body_positions", |x| {
-            gm::body_positions(&x.theta, &x.e, &mut bodies);
+            gm::Model::default().body_positions(&x.theta, &x.e, &mut bodies);
             black_box(&mut bodies);
             true
         });
@@ -176,38 +177,40 @@ macro_rules! exercise {
             (
                 "m21_pinv",
                 measure::<NR, NF>(c, "m21_pinv", |x| {
-                    black_box(gm::m21_pinv(&x.theta, &mut pinv)).is_ok()
+                    black_box(gm::Model::default().m21_pinv(&x.theta, &mut pinv)).is_ok()
                 }),
             ),
             (
                 "r_matrix",
                 measure::<NR, NF>(c, "r_matrix", |x| {
-                    black_box(gm::r_matrix(&x.theta, &mut r)).is_ok()
+                    black_box(gm::Model::default().r_matrix(&x.theta, &mut r)).is_ok()
                 }),
             ),
             (
                 "fast_subsystem",
                 measure::<NR, NF>(c, "fast_subsystem", |x| {
-                    black_box(gm::fast_subsystem(&x.theta, &mut gg, &mut hh)).is_ok()
+                    black_box(gm::Model::default().fast_subsystem(&x.theta, &mut gg, &mut hh))
+                        .is_ok()
                 }),
             ),
             (
                 "fast_subsystem_paper",
                 measure::<NR, NF>(c, "fast_subsystem_paper", |x| {
-                    black_box(gm::fast_subsystem_paper(&x.theta, &mut gg, &mut hh)).is_ok()
+                    black_box(gm::Model::default().fast_subsystem_paper(&x.theta, &mut gg, &mut hh))
+                        .is_ok()
                 }),
             ),
             (
                 "e_bar_gravity",
                 measure::<NR, NF>(c, "e_bar_gravity", |x| {
-                    black_box(gm::e_bar_gravity(&x.theta, &mut eb)).is_ok()
+                    black_box(gm::Model::default().e_bar_gravity(&x.theta, &mut eb)).is_ok()
                 }),
             ),
             (
                 "control_terms",
                 measure::<NR, NF>(c, "control_terms", |x| {
                     let o = &mut ct;
-                    let r = gm::control_terms(
+                    let r = gm::Model::default().control_terms(
                         &x.theta,
                         &x.e,
                         &x.theta_dot,
@@ -230,12 +233,12 @@ macro_rules! exercise {
             ),
         ];
         measure::<NR, NF>(c, "gains", |x| {
-            gm::gains(&x.theta, &mut k1, &mut k2);
+            gm::Model::default().gains(&x.theta, &mut k1, &mut k2);
             black_box((&mut k1, &mut k2));
             true
         });
         measure::<NR, NF>(c, "gains_paper", |x| {
-            gm::gains_paper(&x.theta, &mut k1, &mut k2);
+            gm::Model::default().gains_paper(&x.theta, &mut k1, &mut k2);
             black_box((&mut k1, &mut k2));
             true
         });
@@ -264,34 +267,47 @@ macro_rules! exercise {
         let mut t = BTreeSet::new();
         let t = &mut t;
         measure::<NR, NF>(t, "ArmModel::tip_position", |x| {
-            <Mo as ArmModel<NR, NF>>::tip_position(&x.theta, &x.e, &mut p);
+            <Mo as ArmModel<NR, NF>>::tip_position(&Mo::default(), &x.theta, &x.e, &mut p);
             black_box(&mut p);
             true
         });
         measure::<NR, NF>(t, "ArmModel::jacobians", |x| {
-            <Mo as ArmModel<NR, NF>>::jacobians(&x.theta, &x.e, &mut jt, &mut je);
+            <Mo as ArmModel<NR, NF>>::jacobians(&Mo::default(), &x.theta, &x.e, &mut jt, &mut je);
             black_box((&mut jt, &mut je));
             true
         });
         measure::<NR, NF>(t, "ArmModel::mass_matrix", |x| {
             <Mo as ArmModel<NR, NF>>::mass_matrix(
-                &x.theta, &x.e, &mut m11, &mut m12, &mut m21, &mut m22,
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+                &mut m11,
+                &mut m12,
+                &mut m21,
+                &mut m22,
             );
             black_box((&mut m11, &mut m12, &mut m21, &mut m22));
             true
         });
         measure::<NR, NF>(t, "ArmModel::stiffness", |x| {
-            <Mo as ArmModel<NR, NF>>::stiffness(&x.theta, &x.e, &mut k22, &mut k22t);
+            <Mo as ArmModel<NR, NF>>::stiffness(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+                &mut k22,
+                &mut k22t,
+            );
             black_box((&mut k22, &mut k22t));
             true
         });
         measure::<NR, NF>(t, "ArmModel::gravity", |x| {
-            <Mo as ArmModel<NR, NF>>::gravity(&x.theta, &x.e, &mut g1, &mut g2);
+            <Mo as ArmModel<NR, NF>>::gravity(&Mo::default(), &x.theta, &x.e, &mut g1, &mut g2);
             black_box((&mut g1, &mut g2));
             true
         });
         measure::<NR, NF>(t, "ArmModel::coriolis", |x| {
             <Mo as ArmModel<NR, NF>>::coriolis(
+                &Mo::default(),
                 &x.theta,
                 &x.e,
                 &x.theta_dot,
@@ -303,37 +319,67 @@ macro_rules! exercise {
             true
         });
         measure::<NR, NF>(t, "ArmModel::elastic_force", |x| {
-            <Mo as ArmModel<NR, NF>>::elastic_force(&x.theta, &x.e, &mut u1, &mut u2);
+            <Mo as ArmModel<NR, NF>>::elastic_force(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+                &mut u1,
+                &mut u2,
+            );
             black_box((&mut u1, &mut u2));
             true
         });
         measure::<NR, NF>(t, "ArmModel::potential", |x| {
-            black_box(<Mo as ArmModel<NR, NF>>::potential(&x.theta, &x.e));
+            black_box(<Mo as ArmModel<NR, NF>>::potential(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+            ));
             true
         });
         measure::<NR, NF>(t, "ArmModel::m21_pinv", |x| {
-            black_box(<Mo as ArmModel<NR, NF>>::m21_pinv(&x.theta, &mut pinv)).is_ok()
+            black_box(<Mo as ArmModel<NR, NF>>::m21_pinv(
+                &Mo::default(),
+                &x.theta,
+                &mut pinv,
+            ))
+            .is_ok()
         });
         measure::<NR, NF>(t, "ArmModel::r_matrix", |x| {
-            black_box(<Mo as ArmModel<NR, NF>>::r_matrix(&x.theta, &mut r)).is_ok()
+            black_box(<Mo as ArmModel<NR, NF>>::r_matrix(
+                &Mo::default(),
+                &x.theta,
+                &mut r,
+            ))
+            .is_ok()
         });
         measure::<NR, NF>(t, "ArmModel::gains", |x| {
-            <Mo as ArmModel<NR, NF>>::gains(&x.theta, &mut k1, &mut k2);
+            <Mo as ArmModel<NR, NF>>::gains(&Mo::default(), &x.theta, &mut k1, &mut k2);
             black_box((&mut k1, &mut k2));
             true
         });
         measure::<NR, NF>(t, "ArmModel::gains_paper", |x| {
-            <Mo as ArmModel<NR, NF>>::gains_paper(&x.theta, &mut k1, &mut k2);
+            <Mo as ArmModel<NR, NF>>::gains_paper(&Mo::default(), &x.theta, &mut k1, &mut k2);
             black_box((&mut k1, &mut k2));
             true
         });
         measure::<NR, NF>(t, "ArmModel::e_bar_gravity", |x| {
-            black_box(<Mo as ArmModel<NR, NF>>::e_bar_gravity(&x.theta, &mut eb)).is_ok()
+            black_box(<Mo as ArmModel<NR, NF>>::e_bar_gravity(
+                &Mo::default(),
+                &x.theta,
+                &mut eb,
+            ))
+            .is_ok()
         });
         let mut terms = flebot_runtime::ControlTerms::<NR, NF>::default();
         measure::<NR, NF>(t, "ArmModel::control_terms", |x| {
-            let r =
-                <Mo as ArmModel<NR, NF>>::control_terms(&x.theta, &x.e, &x.theta_dot, &mut terms);
+            let r = <Mo as ArmModel<NR, NF>>::control_terms(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+                &x.theta_dot,
+                &mut terms,
+            );
             black_box(&mut terms);
             black_box(r).is_ok()
         });
@@ -386,7 +432,11 @@ fn an_allocating_call_fails_the_check() {
     let mut p = SVector::<f64, 3>::zeros();
     assert_no_alloc("tip_position + Vec", || {
         for _ in 0..CALLS {
-            flebot_models::flebot2::tip_position(black_box(&theta), black_box(&e), &mut p);
+            flebot_models::flebot2::Model::default().tip_position(
+                black_box(&theta),
+                black_box(&e),
+                &mut p,
+            );
             black_box(vec![p[0]; 3]);
         }
     });

@@ -4,7 +4,7 @@
 //! start point), the RK4 step inside its stability region, the payload variants, the noise
 //! generator.
 
-use flebot_models::{flebot2, flebot2_mp045, flebot2_mp060};
+use flebot_models::flebot2;
 use flebot_runtime::controller::{Controller, Reference, State};
 use flebot_runtime::plant::{
     energy, holding_voltage, static_deflection, static_equilibrium, Noise, Plant, PlantSettings,
@@ -27,19 +27,30 @@ fn guess() -> V3 {
 }
 
 fn start<A: ArmModel<3, 4>>() -> PlantState<3, 4> {
-    static_equilibrium::<A, 3, 4>(&p0(), &guess()).expect("static equilibrium")
+    start_of(&A::default())
+}
+
+fn start_of<A: ArmModel<3, 4>>(model: &A) -> PlantState<3, 4> {
+    static_equilibrium(model, &p0(), &guess()).expect("static equilibrium")
+}
+
+/// FLEBOT II with payload `mp` (its run-time parameter).
+fn with_payload(mp: f64) -> flebot2::Model {
+    let mut m = flebot2::Model::default();
+    m.set_param("mp", mp).unwrap();
+    m
 }
 
 #[test]
 fn static_equilibrium_is_one() {
     let s = start::<flebot2::Model>();
     let mut p = V3::zeros();
-    flebot2::Model::tip_position(&s.theta, &s.e, &mut p);
+    flebot2::Model::default().tip_position(&s.theta, &s.e, &mut p);
     assert!((p - p0()).norm() < 1e-12, "tip {p} vs {}", p0());
     let (mut u1, mut u2) = (V3::zeros(), V4::zeros());
-    flebot2::Model::elastic_force(&s.theta, &s.e, &mut u1, &mut u2);
+    flebot2::Model::default().elastic_force(&s.theta, &s.e, &mut u1, &mut u2);
     let (mut g1, mut g2) = (V3::zeros(), V4::zeros());
-    flebot2::Model::gravity(&s.theta, &s.e, &mut g1, &mut g2);
+    flebot2::Model::default().gravity(&s.theta, &s.e, &mut g1, &mut g2);
     assert!((u2 + g2).norm() < 1e-9, "u2 + g2 = {}", u2 + g2);
     // Working region of the paper's elbow branch (theta3 < 0).
     assert!(
@@ -48,7 +59,7 @@ fn static_equilibrium_is_one() {
         s.theta
     );
     // A second Newton solve from the answer changes nothing.
-    let e = static_deflection::<flebot2::Model, 3, 4>(&s.theta, &V4::zeros()).unwrap();
+    let e = static_deflection(&flebot2::Model::default(), &s.theta, &V4::zeros()).unwrap();
     assert!((e - s.e).norm() < 1e-14);
     println!(
         "trial-1 start: theta = {:?}, e = {:?} mm",
@@ -124,7 +135,7 @@ fn drivers_dissipate_and_deflections_settle() {
     // The vibration is gone: e is at the static deflection of wherever the (slowly sagging)
     // joints are.
     let st = plant.state();
-    let e_star = static_deflection::<flebot2::Model, 3, 4>(&st.theta, &st.e).unwrap();
+    let e_star = static_deflection(&flebot2::Model::default(), &st.theta, &st.e).unwrap();
     let gap = (st.e - e_star).amax();
     println!(
         "after 20 s at V_ref = 0: |e - e*| = {:.3e} m, |theta_dot| = {:.3e} rad/s, sag {:?} rad",
@@ -139,7 +150,7 @@ fn drivers_dissipate_and_deflections_settle() {
 #[test]
 fn holding_voltage_keeps_the_equilibrium() {
     let s = start::<flebot2::Model>();
-    let v = holding_voltage::<flebot2::Model, 3, 4>(&s.theta, &s.e).unwrap();
+    let v = holding_voltage(&flebot2::Model::default(), &s.theta, &s.e).unwrap();
     let mut plant =
         Plant::<flebot2::Model, 3, 4>::new(s, PlantSettings::for_model::<flebot2::Model, 3, 4>())
             .unwrap();
@@ -161,9 +172,9 @@ fn controller_holds_the_start_point() {
     let s = start::<A>();
     let mut plant = Plant::<A, 3, 4>::new(s, PlantSettings::for_model::<A, 3, 4>()).unwrap();
     let mut ctl = Controller::<A, 3, 4>::from_spec().unwrap();
-    let v = holding_voltage::<A, 3, 4>(&s.theta, &s.e).unwrap();
+    let v = holding_voltage(&A::default(), &s.theta, &s.e).unwrap();
     let (mut jt, mut je) = (SMatrix::<f64, 3, 3>::zeros(), SMatrix::<f64, 3, 4>::zeros());
-    A::jacobians(&s.theta, &s.e, &mut jt, &mut je);
+    A::default().jacobians(&s.theta, &s.e, &mut jt, &mut je);
     let omega = A::DRIVERS.unwrap().omega;
     let qd = V3::from_fn(|i, _| v[i] / omega[i]);
     let z = V3::from_fn(|i, _| (jt * qd)[i] / A::KI[i]);
@@ -257,12 +268,12 @@ fn linearise<A: ArmModel<3, 4>>(
     j
 }
 
-fn check_step<A: ArmModel<3, 4>>(label: &str) {
-    let s = start::<A>();
-    let plant = Plant::<A, 3, 4>::new(s, PlantSettings::for_model::<A, 3, 4>()).unwrap();
+fn check_step<A: ArmModel<3, 4>>(model: A, label: &str) {
+    let s = start_of(&model);
+    let v = holding_voltage(&model, &s.theta, &s.e).unwrap();
+    let plant = Plant::with_model(model, s, PlantSettings::for_model::<A, 3, 4>()).unwrap();
     let ts = plant.time_scales().unwrap();
     let h = ts.substep;
-    let v = holding_voltage::<A, 3, 4>(&s.theta, &s.e).unwrap();
     let eig = linearise(&plant, &s, &v).complex_eigenvalues();
     let (mut worst_gain, mut worst_lh) = (0.0f64, 0.0f64);
     let mut fastest = 0.0f64;
@@ -312,26 +323,25 @@ fn check_step<A: ArmModel<3, 4>>(label: &str) {
 
 #[test]
 fn rk4_step_is_well_inside_the_stability_region() {
-    check_step::<flebot2::Model>("mp = 0.30");
-    check_step::<flebot2_mp045::Model>("mp = 0.45");
-    check_step::<flebot2_mp060::Model>("mp = 0.60");
+    for mp in [0.1, 0.3, 0.45, 0.6, 0.8] {
+        check_step(with_payload(mp), &format!("mp = {mp:.2}"));
+    }
 }
 
 #[test]
-fn payload_variants_differ_only_by_the_payload() {
-    assert_eq!(flebot2_mp045::NAME, "flebot2_mp045");
-    assert_eq!(flebot2_mp060::NAME, "flebot2_mp060");
+fn the_payload_parameter_changes_only_the_payload() {
     let s = start::<flebot2::Model>();
     let mut p = V3::zeros();
-    flebot2::Model::tip_position(&s.theta, &s.e, &mut p);
-    let (u, vg) = flebot2::Model::potential(&s.theta, &s.e);
+    flebot2::Model::default().tip_position(&s.theta, &s.e, &mut p);
+    let pot = |m: &flebot2::Model| flebot_runtime::ArmModel::potential(m, &s.theta, &s.e);
+    let (u, vg) = pot(&flebot2::Model::default());
     for (du, dvg, dm) in [
         {
-            let (u2, vg2) = flebot2_mp045::Model::potential(&s.theta, &s.e);
+            let (u2, vg2) = pot(&with_payload(0.45));
             (u2 - u, vg2 - vg, 0.15)
         },
         {
-            let (u2, vg2) = flebot2_mp060::Model::potential(&s.theta, &s.e);
+            let (u2, vg2) = pot(&with_payload(0.6));
             (u2 - u, vg2 - vg, 0.30)
         },
     ] {
@@ -340,18 +350,18 @@ fn payload_variants_differ_only_by_the_payload() {
         assert!((dvg - expect).abs() < 1e-12, "{dvg} vs {expect}");
     }
     // A heavier payload sags more.
-    let e3 = static_deflection::<flebot2::Model, 3, 4>(&s.theta, &V4::zeros()).unwrap();
-    let e6 = static_deflection::<flebot2_mp060::Model, 3, 4>(&s.theta, &V4::zeros()).unwrap();
+    let e3 = static_deflection(&flebot2::Model::default(), &s.theta, &V4::zeros()).unwrap();
+    let e6 = static_deflection(&with_payload(0.6), &s.theta, &V4::zeros()).unwrap();
     assert!(e6.norm() > e3.norm());
     // Kinetic energy: the extra payload adds 1/2 dm |p_dot|^2.
     let mut st = s;
     st.theta_dot = V3::new(0.3, -0.2, 0.1);
     st.e_dot = V4::new(0.01, 0.0, -0.01, 0.02);
     let (mut jt, mut je) = (SMatrix::<f64, 3, 3>::zeros(), SMatrix::<f64, 3, 4>::zeros());
-    flebot2::Model::jacobians(&st.theta, &st.e, &mut jt, &mut je);
+    flebot2::Model::default().jacobians(&st.theta, &st.e, &mut jt, &mut je);
     let pd = jt * st.theta_dot + je * st.e_dot;
-    let dk = energy::<flebot2_mp060::Model, 3, 4>(&st).kinetic
-        - energy::<flebot2::Model, 3, 4>(&st).kinetic;
+    let dk =
+        energy(&with_payload(0.6), &st).kinetic - energy(&flebot2::Model::default(), &st).kinetic;
     assert!((dk - 0.5 * 0.3 * pd.norm_squared()).abs() < 1e-12);
 }
 
@@ -403,7 +413,7 @@ fn gauge_low_pass_lags_the_true_deflection() {
     // low-pass on the gauges attenuates that ring, an unfiltered gauge reads e exactly.
     let mut s = start::<flebot2::Model>();
     s.e[1] += 0.005;
-    let v = holding_voltage::<flebot2::Model, 3, 4>(&s.theta, &s.e).unwrap();
+    let v = holding_voltage(&flebot2::Model::default(), &s.theta, &s.e).unwrap();
     let base = PlantSettings::for_model::<flebot2::Model, 3, 4>();
     let mut raw = Plant::<flebot2::Model, 3, 4>::new(s, base).unwrap();
     let mut filt = Plant::<flebot2::Model, 3, 4>::new(
@@ -416,7 +426,7 @@ fn gauge_low_pass_lags_the_true_deflection() {
     .unwrap();
     assert_eq!(filt.measure().e, s.e);
     let (mut swing_raw, mut swing_filt) = (0.0f64, 0.0f64);
-    let e_star = static_deflection::<flebot2::Model, 3, 4>(&s.theta, &s.e).unwrap();
+    let e_star = static_deflection(&flebot2::Model::default(), &s.theta, &s.e).unwrap();
     for k in 0..128 {
         raw.step(&v).unwrap();
         filt.step(&v).unwrap();

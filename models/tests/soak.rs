@@ -42,7 +42,7 @@ fn omega() -> V3 {
 /// model (independently of the controller).
 fn z_voltage(s: &Settings<3, 4>, theta: &V3, e: &V4, z: &V3) -> f64 {
     let (mut jt, mut je) = (SMatrix::<f64, 3, 3>::zeros(), SMatrix::<f64, 3, 4>::zeros());
-    F2::jacobians(theta, e, &mut jt, &mut je);
+    F2::default().jacobians(theta, e, &mut jt, &mut je);
     let y = s.ki * z;
     let sigma = jt.try_inverse().map_or(0.0, |ji| 1.0 / ji.norm());
     let q = match (jt.try_inverse(), s.singularity) {
@@ -72,8 +72,8 @@ fn absurd_reference_stays_bounded_and_recovers() {
     let limit = 0.5 * F2::VOLTAGE_LIMIT.unwrap();
     assert_eq!(s.integrator_limit, limit);
     let mut c = Controller::<F2, 3, 4>::new(s);
-    let st = static_equilibrium::<F2, 3, 4>(&home(), &V3::new(-0.1, 1.3, -1.2)).unwrap();
-    let v_hold = holding_voltage::<F2, 3, 4>(&st.theta, &st.e).unwrap();
+    let st = static_equilibrium(&F2::default(), &home(), &V3::new(-0.1, 1.3, -1.2)).unwrap();
+    let v_hold = holding_voltage(&F2::default(), &st.theta, &st.e).unwrap();
     c.hold_at(&st.theta, &st.e, &v_hold).unwrap();
     let ts = s.ts;
     let om = omega();
@@ -89,14 +89,16 @@ fn absurd_reference_stays_bounded_and_recovers() {
     let (mut worst, mut recovered_at, mut errors) = (0.0f64, None, 0usize);
     for k in 0..FAULT + AFTER {
         let mut e = V4::zeros();
-        F2::e_bar_gravity(&theta, &mut e).expect("regular");
+        F2::default()
+            .e_bar_gravity(&theta, &mut e)
+            .expect("regular");
         let m = Measurement {
             theta,
             e,
             theta_dot,
         };
         let mut p = V3::zeros();
-        F2::tip_position(&theta, &e, &mut p);
+        F2::default().tip_position(&theta, &e, &mut p);
         let r = if k < FAULT {
             let p_d = V3::new(1e6, -1e6, 1e6);
             Reference {
@@ -135,7 +137,7 @@ fn absurd_reference_stays_bounded_and_recovers() {
         }
         theta += theta_dot * ts;
         if k >= FAULT && recovered_at.is_none() {
-            F2::tip_position(&theta, &e, &mut p);
+            F2::default().tip_position(&theta, &e, &mut p);
             if (home() - p).norm() < 1e-3 {
                 recovered_at = Some((k - FAULT) as f64 * ts);
             }
@@ -143,8 +145,8 @@ fn absurd_reference_stays_bounded_and_recovers() {
     }
     let mut p = V3::zeros();
     let mut e = V4::zeros();
-    F2::e_bar_gravity(&theta, &mut e).unwrap();
-    F2::tip_position(&theta, &e, &mut p);
+    F2::default().e_bar_gravity(&theta, &mut e).unwrap();
+    F2::default().tip_position(&theta, &e, &mut p);
     println!(
         "[absurd reference] worst |V_z| / L = {worst:.3}, {errors} tick errors, back within 1 mm after {recovered_at:?} s, final error {:.2e} m",
         (home() - p).norm()
@@ -676,8 +678,8 @@ fn to_of(p: &Phase) -> V3 {
 #[ignore = "soak: about 5 minutes in release; cargo test --release -p flebot-models --test soak -- --ignored --nocapture"]
 fn soak() {
     let settings = soak_settings();
-    let st0 = static_equilibrium::<F2, 3, 4>(&home(), &V3::new(-0.1, 1.3, -1.2)).unwrap();
-    let v_hold = holding_voltage::<F2, 3, 4>(&st0.theta, &st0.e).unwrap();
+    let st0 = static_equilibrium(&F2::default(), &home(), &V3::new(-0.1, 1.3, -1.2)).unwrap();
+    let v_hold = holding_voltage(&F2::default(), &st0.theta, &st0.e).unwrap();
     let mut total = Tally::default();
     let mut allocs = 0usize;
     let start = Instant::now();

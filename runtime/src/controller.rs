@@ -42,7 +42,7 @@ use core::marker::PhantomData;
 
 use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 
-use crate::{ArmModel, ControlTerms, Singular};
+use crate::{ArmModel, ControlTerms, ParamError, Singular};
 
 /// Which quasi-static deflection ē the vibration law regulates around.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -623,7 +623,9 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     e_bar: SVector<f64, NF>,
     /// `[|Ω J_θ⁻¹ K_I z|_∞, |Ω M21⁺ K1 χ1|_∞]` after the last successful tick, V.
     integral_voltage: [f64; 2],
-    _a: PhantomData<A>,
+    /// The controller's model of the arm, with its run-time parameters (its belief, e.g.
+    /// about the payload: independent of the plant's).
+    model: A,
 }
 
 /// The integrator bound of step 6: `x` itself when the voltage it stands for on its own,
@@ -684,15 +686,37 @@ where
     A: ArmModel<NR, NF>,
     Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
 {
+    /// With the model's default run-time parameters (the spec's values).
     pub fn new(settings: Settings<NR, NF>) -> Self {
+        Self::with_model(A::default(), settings)
+    }
+
+    /// With a model whose run-time parameters are already set.
+    pub fn with_model(model: A, settings: Settings<NR, NF>) -> Self {
         Controller {
             settings,
             state: State::default(),
             terms: ControlTerms::default(),
             e_bar: SVector::zeros(),
             integral_voltage: [0.0; 2],
-            _a: PhantomData,
+            model,
         }
+    }
+
+    /// The controller's model (and its run-time parameters).
+    pub fn model(&self) -> &A {
+        &self.model
+    }
+
+    /// Replace the model's run-time parameters (checked; on an error nothing changes). The
+    /// integrator state is kept.
+    pub fn set_params(&mut self, p: A::Params) -> Result<(), ParamError> {
+        self.model.set_params(p)
+    }
+
+    /// Set one run-time parameter of the model by name (checked).
+    pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), ParamError> {
+        self.model.set_param(name, value)
     }
 
     /// With the spec's settings.
@@ -729,7 +753,7 @@ where
             SMatrix::<f64, NR, NR>::zeros(),
             SMatrix::<f64, NR, NF>::zeros(),
         );
-        A::jacobians(theta, e, &mut jt, &mut je);
+        self.model.jacobians(theta, e, &mut jt, &mut je);
         let qd = v.component_div(&self.settings.omega);
         let mut z: SVector<f64, NR> = jt * qd;
         Cholesky::<f64, Const<NR>>::new(self.settings.ki)
@@ -775,7 +799,7 @@ where
         // K2 = diag(2 - 2a) M22 / Ts.
         let stiff = match s.gains {
             GainLaw::Physical => t.k22_0,
-            GainLaw::Paper => t.k22_0 / A::K,
+            GainLaw::Paper => t.k22_0 / self.model.scale(),
         };
         for r in 0..NF {
             let [a, b] = s.poles[r];
@@ -804,7 +828,8 @@ where
         check_range(&m.e, Signal::E, s.max_deflection)?;
         check_range(&m.theta_dot, Signal::ThetaDot, s.max_joint_rate)?;
 
-        A::control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
+        self.model
+            .control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
             .map_err(ControlError::Model)?;
         let t = &self.terms;
 

@@ -75,25 +75,27 @@ impl<const NR: usize, const NF: usize> Default for Data<NR, NF> {
 
 /// p, J_θ, J_e at (θ, e).
 pub fn kinematics<'d, A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
     data: &'d mut Data<NR, NF>,
     theta: &SVector<f64, NR>,
     e: &SVector<f64, NF>,
 ) -> &'d Data<NR, NF> {
-    A::tip_position(theta, e, &mut data.p);
-    A::jacobians(theta, e, &mut data.j_theta, &mut data.j_e);
+    model.tip_position(theta, e, &mut data.p);
+    model.jacobians(theta, e, &mut data.j_theta, &mut data.j_e);
     data
 }
 
 /// M, K22, g, h, ∂U/∂q and the energies at (θ, e, θ̇, ė): everything the equations of motion
 /// `M q̈ + h + ∂(U + V_g)/∂q = [τ; 0]` need.
 pub fn dynamics<'d, A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
     data: &'d mut Data<NR, NF>,
     theta: &SVector<f64, NR>,
     e: &SVector<f64, NF>,
     theta_dot: &SVector<f64, NR>,
     e_dot: &SVector<f64, NF>,
 ) -> &'d Data<NR, NF> {
-    A::mass_matrix(
+    model.mass_matrix(
         theta,
         e,
         &mut data.m11,
@@ -101,11 +103,11 @@ pub fn dynamics<'d, A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
         &mut data.m21,
         &mut data.m22,
     );
-    A::stiffness(theta, e, &mut data.k22, &mut data.k22_tilde);
-    A::gravity(theta, e, &mut data.g1, &mut data.g2);
-    A::coriolis(theta, e, theta_dot, e_dot, &mut data.h1, &mut data.h2);
-    A::elastic_force(theta, e, &mut data.u1, &mut data.u2);
-    data.energy = A::potential(theta, e);
+    model.stiffness(theta, e, &mut data.k22, &mut data.k22_tilde);
+    model.gravity(theta, e, &mut data.g1, &mut data.g2);
+    model.coriolis(theta, e, theta_dot, e_dot, &mut data.h1, &mut data.h2);
+    model.elastic_force(theta, e, &mut data.u1, &mut data.u2);
+    data.energy = model.potential(theta, e);
     data
 }
 
@@ -113,12 +115,13 @@ pub fn dynamics<'d, A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 /// On a singular factorisation the outputs computed before it are kept and the error says
 /// which matrix failed.
 pub fn fast_subsystem<'d, A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
     data: &'d mut Data<NR, NF>,
     theta: &SVector<f64, NR>,
 ) -> Result<&'d Data<NR, NF>, Singular> {
-    A::gains(theta, &mut data.k1, &mut data.k2);
-    A::m21_pinv(theta, &mut data.m21_pinv)?;
-    A::r_matrix(theta, &mut data.r)?;
-    A::e_bar_gravity(theta, &mut data.e_bar_gravity)?;
+    model.gains(theta, &mut data.k1, &mut data.k2);
+    model.m21_pinv(theta, &mut data.m21_pinv)?;
+    model.r_matrix(theta, &mut data.r)?;
+    model.e_bar_gravity(theta, &mut data.e_bar_gravity)?;
     Ok(data)
 }

@@ -69,6 +69,89 @@ impl core::fmt::Display for Singular {
 
 impl core::error::Error for Singular {}
 
+/// A run-time parameter of a generated model: what `PARAM_INFO` lists, field by field of the
+/// generated `Params`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamInfo {
+    pub name: &'static str,
+    /// The spec's unit (`"kg"`, `"N*m^2"`; empty when it gives none).
+    pub unit: &'static str,
+    /// The spec's source (empty when it gives none).
+    pub source: &'static str,
+    /// The spec's value: the default.
+    pub default: f64,
+    /// What the unit makes the parameter (`"a mass"`, …) when it must be > 0.
+    pub positive: Option<&'static str>,
+}
+
+impl ParamInfo {
+    /// Check a value for this parameter: finite, and > 0 where the unit says so.
+    pub fn check(&self, value: f64) -> Result<(), ParamError> {
+        if !value.is_finite() {
+            return Err(ParamError::NotFinite {
+                name: self.name,
+                value,
+            });
+        }
+        match self.positive {
+            Some(what) if !(value > 0.0) => Err(ParamError::NotPositive {
+                name: self.name,
+                value,
+                what,
+                unit: self.unit,
+            }),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// A run-time parameter value that a generated model refuses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ParamError {
+    /// The model has no run-time parameter of that name (it is folded, or does not exist).
+    Unknown,
+    NotFinite {
+        name: &'static str,
+        value: f64,
+    },
+    /// The unit makes it `what` (a mass, a stiffness, …), which must be > 0.
+    NotPositive {
+        name: &'static str,
+        value: f64,
+        what: &'static str,
+        unit: &'static str,
+    },
+    /// Every parameter is valid on its own, but a value that depends on them (e.g. a
+    /// reciprocal of a sum) is not finite.
+    NonFiniteModel,
+}
+
+impl core::fmt::Display for ParamError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ParamError::Unknown => write!(f, "no such run-time parameter"),
+            ParamError::NotFinite { name, value } => {
+                write!(f, "parameter {name} = {value} is not finite")
+            }
+            ParamError::NotPositive {
+                name,
+                value,
+                what,
+                unit,
+            } => write!(
+                f,
+                "parameter {name} = {value} is {what} ({unit}): it must be > 0"
+            ),
+            ParamError::NonFiniteModel => write!(
+                f,
+                "these parameter values make a model quantity that is not finite"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for ParamError {}
+
 /// Everything one controller tick reads, filled by one generated straight-line function
 /// ([`ArmModel::control_terms`]) so that shared subexpressions are computed once.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -120,12 +203,13 @@ impl<const NR: usize, const NF: usize> Default for ControlTerms<NR, NF> {
 
 /// A generated arm model with `NR` joints and `NF` deflections (tip dimension `NR`).
 /// Every function writes into caller-provided fixed-size buffers: no allocation.
-pub trait ArmModel<const NR: usize, const NF: usize> {
+pub trait ArmModel<const NR: usize, const NF: usize>: Clone + Default {
+    /// The generated `Params`: one `f64` field per run-time parameter (empty when all are
+    /// folded).
+    type Params: Clone + Copy + Default + core::fmt::Debug + PartialEq;
     const NAME: &'static str;
     /// Sampling period, s.
     const TS: f64;
-    /// Scale factor k of eq (14).
-    const K: f64;
     /// Closed-loop poles [a, b] per deflection (a ± b j).
     const POLES: [[f64; 2]; NF];
     const KP: [f64; NR];
@@ -135,15 +219,36 @@ pub trait ArmModel<const NR: usize, const NF: usize> {
     const DRIVERS: Option<Drivers<NR>>;
     const VOLTAGE_LIMIT: Option<f64>;
     const SINGULARITY_THRESHOLD: Option<f64>;
+    /// The run-time parameters, in the order of the fields of [`ArmModel::Params`].
+    const PARAM_INFO: &'static [ParamInfo];
 
-    fn tip_position(theta: &SVector<f64, NR>, e: &SVector<f64, NF>, p: &mut SVector<f64, NR>);
+    /// The run-time parameters in force.
+    fn params(&self) -> &Self::Params;
+    /// Replace them (checked); on an error the model is unchanged. Computes what depends on
+    /// the parameters alone, once.
+    fn set_params(&mut self, p: Self::Params) -> Result<(), ParamError>;
+    /// One run-time parameter by name.
+    fn param(&self, name: &str) -> Option<f64>;
+    /// Set one run-time parameter by name (checked); on an error the model is unchanged.
+    fn set_param(&mut self, name: &str, value: f64) -> Result<(), ParamError>;
+    /// Scale factor k of eq (14).
+    fn scale(&self) -> f64;
+
+    fn tip_position(
+        &self,
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        p: &mut SVector<f64, NR>,
+    );
     fn jacobians(
+        &self,
         theta: &SVector<f64, NR>,
         e: &SVector<f64, NF>,
         j_theta: &mut SMatrix<f64, NR, NR>,
         j_e: &mut SMatrix<f64, NR, NF>,
     );
     fn mass_matrix(
+        &self,
         theta: &SVector<f64, NR>,
         e: &SVector<f64, NF>,
         m11: &mut SMatrix<f64, NR, NR>,
@@ -152,18 +257,21 @@ pub trait ArmModel<const NR: usize, const NF: usize> {
         m22: &mut SMatrix<f64, NF, NF>,
     );
     fn stiffness(
+        &self,
         theta: &SVector<f64, NR>,
         e: &SVector<f64, NF>,
         k22: &mut SMatrix<f64, NF, NF>,
         k22_tilde: &mut SMatrix<f64, NF, NF>,
     );
     fn gravity(
+        &self,
         theta: &SVector<f64, NR>,
         e: &SVector<f64, NF>,
         g1: &mut SVector<f64, NR>,
         g2: &mut SVector<f64, NF>,
     );
     fn coriolis(
+        &self,
         theta: &SVector<f64, NR>,
         e: &SVector<f64, NF>,
         theta_dot: &SVector<f64, NR>,
@@ -172,28 +280,44 @@ pub trait ArmModel<const NR: usize, const NF: usize> {
         h2: &mut SVector<f64, NF>,
     );
     fn elastic_force(
+        &self,
         theta: &SVector<f64, NR>,
         e: &SVector<f64, NF>,
         u1: &mut SVector<f64, NR>,
         u2: &mut SVector<f64, NF>,
     );
     /// (elastic energy U, gravitational potential V_g).
-    fn potential(theta: &SVector<f64, NR>, e: &SVector<f64, NF>) -> (f64, f64);
-    fn m21_pinv(theta: &SVector<f64, NR>, out: &mut SMatrix<f64, NR, NF>) -> Result<(), Singular>;
-    fn r_matrix(theta: &SVector<f64, NR>, out: &mut SMatrix<f64, NR, NF>) -> Result<(), Singular>;
+    fn potential(&self, theta: &SVector<f64, NR>, e: &SVector<f64, NF>) -> (f64, f64);
+    fn m21_pinv(
+        &self,
+        theta: &SVector<f64, NR>,
+        out: &mut SMatrix<f64, NR, NF>,
+    ) -> Result<(), Singular>;
+    fn r_matrix(
+        &self,
+        theta: &SVector<f64, NR>,
+        out: &mut SMatrix<f64, NR, NF>,
+    ) -> Result<(), Singular>;
     fn gains(
+        &self,
         theta: &SVector<f64, NR>,
         k1: &mut SMatrix<f64, NF, NF>,
         k2: &mut SMatrix<f64, NF, NF>,
     );
     fn gains_paper(
+        &self,
         theta: &SVector<f64, NR>,
         k1: &mut SMatrix<f64, NF, NF>,
         k2: &mut SMatrix<f64, NF, NF>,
     );
-    fn e_bar_gravity(theta: &SVector<f64, NR>, out: &mut SVector<f64, NF>) -> Result<(), Singular>;
+    fn e_bar_gravity(
+        &self,
+        theta: &SVector<f64, NR>,
+        out: &mut SVector<f64, NF>,
+    ) -> Result<(), Singular>;
     /// All the terms of one controller tick (see [`ControlTerms`]).
     fn control_terms(
+        &self,
         theta: &SVector<f64, NR>,
         e: &SVector<f64, NF>,
         theta_dot: &SVector<f64, NR>,

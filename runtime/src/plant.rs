@@ -49,8 +49,6 @@
 //! guess picks the inverse-kinematics branch); [`holding_voltage`] is the `V_ref` that holds
 //! a configuration at rest, `Ψ⁻¹ (u1 + g1)`.
 
-use core::marker::PhantomData;
-
 use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 
 use crate::controller::Measurement;
@@ -316,6 +314,7 @@ struct Terms<const NR: usize, const NF: usize> {
 }
 
 fn mass<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
     theta: &SVector<f64, NR>,
     e: &SVector<f64, NF>,
 ) -> Terms<NR, NF> {
@@ -325,7 +324,7 @@ fn mass<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
         m21: SMatrix::zeros(),
         m22: SMatrix::zeros(),
     };
-    A::mass_matrix(theta, e, &mut t.m11, &mut t.m12, &mut t.m21, &mut t.m22);
+    model.mass_matrix(theta, e, &mut t.m11, &mut t.m12, &mut t.m21, &mut t.m22);
     t
 }
 
@@ -364,13 +363,24 @@ pub struct Plant<A, const NR: usize, const NF: usize> {
     drivers: Drivers<NR>,
     gauge: SVector<f64, NF>,
     rng: Rng,
-    _a: PhantomData<A>,
+    /// The plant's model of the arm with its run-time parameters (the true payload: a
+    /// controller may believe another).
+    model: A,
 }
 
 impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
     /// A plant at `initial` (time 0). The structural damping is computed here from `M22` and
     /// `K22` at `initial`'s configuration.
     pub fn new(initial: PlantState<NR, NF>, settings: PlantSettings) -> Result<Self, PlantError> {
+        Self::with_model(A::default(), initial, settings)
+    }
+
+    /// A plant of `model` (with its run-time parameters already set) at `initial`.
+    pub fn with_model(
+        model: A,
+        initial: PlantState<NR, NF>,
+        settings: PlantSettings,
+    ) -> Result<Self, PlantError> {
         settings.validate()?;
         let drivers = match (A::DRIVERS, settings.drivers) {
             (Some(d), _) => d,
@@ -383,9 +393,9 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         if !initial.is_finite() {
             return Err(PlantError::NonFinite { t: 0.0 });
         }
-        let t = mass::<A, NR, NF>(&initial.theta, &initial.e);
+        let t = mass(&model, &initial.theta, &initial.e);
         let (mut k22, mut k22t) = (SMatrix::zeros(), SMatrix::zeros());
-        A::stiffness(&initial.theta, &initial.e, &mut k22, &mut k22t);
+        model.stiffness(&initial.theta, &initial.e, &mut k22, &mut k22t);
         let mut damping = SVector::<f64, NF>::zeros();
         for i in 0..NF {
             let km = k22[(i, i)] * t.m22[(i, i)];
@@ -399,8 +409,24 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
             drivers,
             gauge: initial.e,
             rng: Rng::new(settings.seed),
-            _a: PhantomData,
+            model,
         })
+    }
+
+    /// The plant's model (and its run-time parameters).
+    pub fn model(&self) -> &A {
+        &self.model
+    }
+
+    /// Replace the plant's run-time parameters (checked; on an error nothing changes). The
+    /// state and the structural damping are kept.
+    pub fn set_params(&mut self, p: A::Params) -> Result<(), crate::ParamError> {
+        self.model.set_params(p)
+    }
+
+    /// Set one run-time parameter of the plant's model by name (checked).
+    pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), crate::ParamError> {
+        self.model.set_param(name, value)
     }
 
     pub fn settings(&self) -> &PlantSettings {
@@ -437,13 +463,14 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
     /// Tip position `p(θ, e)` of the true state.
     pub fn tip(&self) -> SVector<f64, NR> {
         let mut p = SVector::zeros();
-        A::tip_position(&self.state.theta, &self.state.e, &mut p);
+        self.model
+            .tip_position(&self.state.theta, &self.state.e, &mut p);
         p
     }
 
     /// Energy of the true state.
     pub fn energy(&self) -> Energy {
-        energy::<A, NR, NF>(&self.state)
+        energy(&self.model, &self.state)
     }
 
     /// Driver torques `Ψ(V_ref − Ω θ̇)` (zero with the drivers off).
@@ -468,13 +495,14 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         s: &PlantState<NR, NF>,
         v_ref: &SVector<f64, NR>,
     ) -> Result<(SVector<f64, NR>, SVector<f64, NF>), PlantError> {
-        let t = mass::<A, NR, NF>(&s.theta, &s.e);
+        let t = mass(&self.model, &s.theta, &s.e);
         let (mut h1, mut h2) = (SVector::zeros(), SVector::zeros());
-        A::coriolis(&s.theta, &s.e, &s.theta_dot, &s.e_dot, &mut h1, &mut h2);
+        self.model
+            .coriolis(&s.theta, &s.e, &s.theta_dot, &s.e_dot, &mut h1, &mut h2);
         let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
-        A::elastic_force(&s.theta, &s.e, &mut u1, &mut u2);
+        self.model.elastic_force(&s.theta, &s.e, &mut u1, &mut u2);
         let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
-        A::gravity(&s.theta, &s.e, &mut g1, &mut g2);
+        self.model.gravity(&s.theta, &s.e, &mut g1, &mut g2);
         let r1 = self.torque(&s.theta_dot, v_ref) - h1 - u1 - g1;
         let r2 = -h2 - u2 - g2 - self.damping.component_mul(&s.e_dot);
         solve_mass(&t, &r1, &r2)
@@ -565,14 +593,14 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
     /// The time scales at the current configuration.
     pub fn time_scales(&self) -> Result<TimeScales<NR, NF>, PlantError> {
         let s = &self.state;
-        let t = mass::<A, NR, NF>(&s.theta, &s.e);
+        let t = mass(&self.model, &s.theta, &s.e);
         let c22 = Cholesky::<f64, Const<NF>>::new(t.m22).ok_or(PlantError::Singular(Singular {
             matrix: "M22(q)",
             pivot: 0,
         }))?;
         let free = t.m11 - t.m12 * c22.solve(&t.m21);
         let (mut k22, mut k22t) = (SMatrix::zeros(), SMatrix::zeros());
-        A::stiffness(&s.theta, &s.e, &mut k22, &mut k22t);
+        self.model.stiffness(&s.theta, &s.e, &mut k22, &mut k22t);
         let mut ts = TimeScales {
             substep: self.substep(),
             driver_tau: SVector::zeros(),
@@ -593,14 +621,15 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
 
 /// `T + U + V_g` parts of a state of model `A`.
 pub fn energy<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
     s: &PlantState<NR, NF>,
 ) -> Energy {
-    let t = mass::<A, NR, NF>(&s.theta, &s.e);
+    let t = mass(model, &s.theta, &s.e);
     let kinetic = 0.5
         * ((s.theta_dot.transpose() * t.m11 * s.theta_dot)[0]
             + 2.0 * (s.theta_dot.transpose() * t.m12 * s.e_dot)[0]
             + (s.e_dot.transpose() * t.m22 * s.e_dot)[0]);
-    let (elastic, gravity) = A::potential(&s.theta, &s.e);
+    let (elastic, gravity) = model.potential(&s.theta, &s.e);
     Energy {
         kinetic,
         elastic,
@@ -611,6 +640,7 @@ pub fn energy<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 /// The static deflection at joint angles `θ`: `e` with `u2(θ, e) + g2(θ, e) = 0`, by Newton
 /// with `K22(θ, e)` from `e_guess`.
 pub fn static_deflection<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
     theta: &SVector<f64, NR>,
     e_guess: &SVector<f64, NF>,
 ) -> Result<SVector<f64, NF>, PlantError> {
@@ -618,12 +648,12 @@ pub fn static_deflection<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     let mut residual = f64::INFINITY;
     for _ in 0..50 {
         let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
-        A::elastic_force(theta, &e, &mut u1, &mut u2);
+        model.elastic_force(theta, &e, &mut u1, &mut u2);
         let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
-        A::gravity(theta, &e, &mut g1, &mut g2);
+        model.gravity(theta, &e, &mut g1, &mut g2);
         let r: SVector<f64, NF> = u2 + g2;
         let (mut k22, mut k22t) = (SMatrix::zeros(), SMatrix::zeros());
-        A::stiffness(theta, &e, &mut k22, &mut k22t);
+        model.stiffness(theta, &e, &mut k22, &mut k22t);
         let Some(c) = Cholesky::<f64, Const<NF>>::new(k22) else {
             return Err(PlantError::Singular(Singular {
                 matrix: "K22(theta, e)",
@@ -649,14 +679,15 @@ pub fn static_deflection<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 /// `V_ref` that holds the arm at rest at `(θ, e)`: `Ψ⁻¹ (u1 + g1)` (the drivers then give
 /// exactly the static joint torque). [`PlantError::NoDrivers`] for a model without drivers.
 pub fn holding_voltage<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
     theta: &SVector<f64, NR>,
     e: &SVector<f64, NF>,
 ) -> Result<SVector<f64, NR>, PlantError> {
     let drivers = A::DRIVERS.ok_or(PlantError::NoDrivers)?;
     let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
-    A::elastic_force(theta, e, &mut u1, &mut u2);
+    model.elastic_force(theta, e, &mut u1, &mut u2);
     let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
-    A::gravity(theta, e, &mut g1, &mut g2);
+    model.gravity(theta, e, &mut g1, &mut g2);
     let mut v = u1 + g1;
     for i in 0..NR {
         v[i] /= drivers.psi[i];
@@ -668,6 +699,7 @@ pub fn holding_voltage<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 /// `p(θ, e*(θ)) = p` from `theta_guess` (which selects the inverse-kinematics branch), with
 /// `e*(θ)` from [`static_deflection`] and the step `J_θ(θ, e*)⁻¹ (p − p(θ, e*))`.
 pub fn static_equilibrium<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
     p: &SVector<f64, NR>,
     theta_guess: &SVector<f64, NR>,
 ) -> Result<PlantState<NR, NF>, PlantError>
@@ -678,9 +710,9 @@ where
     let mut e = SVector::<f64, NF>::zeros();
     let mut residual = f64::INFINITY;
     for _ in 0..100 {
-        e = static_deflection::<A, NR, NF>(&theta, &e)?;
+        e = static_deflection(model, &theta, &e)?;
         let mut tip = SVector::zeros();
-        A::tip_position(&theta, &e, &mut tip);
+        model.tip_position(&theta, &e, &mut tip);
         let r = p - tip;
         residual = r.norm();
         if !residual.is_finite() {
@@ -691,7 +723,7 @@ where
         }
         let mut jt = SMatrix::<f64, NR, NR>::zeros();
         let mut je = SMatrix::<f64, NR, NF>::zeros();
-        A::jacobians(&theta, &e, &mut jt, &mut je);
+        model.jacobians(&theta, &e, &mut jt, &mut je);
         let Some(step) = jt.try_inverse().map(|ji| ji * r) else {
             return Err(PlantError::Singular(Singular {
                 matrix: "J_theta(theta, e)",

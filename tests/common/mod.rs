@@ -231,12 +231,12 @@ macro_rules! generated_all {
             let mut out = Outputs::new();
             {
                 let mut p = z();
-                gm::tip_position(&th, &e, &mut p);
+                gm::Model::default().tip_position(&th, &e, &mut p);
                 out.insert("tip_position".into(), ok(vec![("p", to_d(&p))]));
             }
             {
                 let (mut a, mut b) = (z(), z());
-                gm::jacobians(&th, &e, &mut a, &mut b);
+                gm::Model::default().jacobians(&th, &e, &mut a, &mut b);
                 out.insert(
                     "jacobians".into(),
                     ok(vec![("J_theta", to_d(&a)), ("J_e", to_d(&b))]),
@@ -244,7 +244,7 @@ macro_rules! generated_all {
             }
             {
                 let (mut a, mut b, mut c, mut d) = (z(), z(), z(), z());
-                gm::mass_matrix(&th, &e, &mut a, &mut b, &mut c, &mut d);
+                gm::Model::default().mass_matrix(&th, &e, &mut a, &mut b, &mut c, &mut d);
                 out.insert(
                     "mass_matrix".into(),
                     ok(vec![
@@ -257,7 +257,7 @@ macro_rules! generated_all {
             }
             {
                 let (mut a, mut b) = (z(), z());
-                gm::stiffness(&th, &e, &mut a, &mut b);
+                gm::Model::default().stiffness(&th, &e, &mut a, &mut b);
                 out.insert(
                     "stiffness".into(),
                     ok(vec![("K22", to_d(&a)), ("K22_tilde", to_d(&b))]),
@@ -265,7 +265,7 @@ macro_rules! generated_all {
             }
             {
                 let (mut a, mut b) = (z(), z());
-                gm::gravity(&th, &e, &mut a, &mut b);
+                gm::Model::default().gravity(&th, &e, &mut a, &mut b);
                 out.insert(
                     "gravity".into(),
                     ok(vec![("g1", to_d(&a)), ("g2", to_d(&b))]),
@@ -273,7 +273,7 @@ macro_rules! generated_all {
             }
             {
                 let (mut a, mut b) = (z(), z());
-                gm::coriolis(&th, &e, &td, &ed, &mut a, &mut b);
+                gm::Model::default().coriolis(&th, &e, &td, &ed, &mut a, &mut b);
                 out.insert(
                     "coriolis".into(),
                     ok(vec![("h1", to_d(&a)), ("h2", to_d(&b))]),
@@ -281,7 +281,7 @@ macro_rules! generated_all {
             }
             {
                 let (mut a, mut b) = (z(), z());
-                gm::elastic_force(&th, &e, &mut a, &mut b);
+                gm::Model::default().elastic_force(&th, &e, &mut a, &mut b);
                 out.insert(
                     "elastic_force".into(),
                     ok(vec![("u1", to_d(&a)), ("u2", to_d(&b))]),
@@ -289,7 +289,7 @@ macro_rules! generated_all {
             }
             {
                 let (mut a, mut b) = (z(), z());
-                gm::potential(&th, &e, &mut a, &mut b);
+                gm::Model::default().potential(&th, &e, &mut a, &mut b);
                 out.insert(
                     "potential".into(),
                     ok(vec![("U", to_d(&a)), ("V_g", to_d(&b))]),
@@ -297,12 +297,14 @@ macro_rules! generated_all {
             }
             {
                 let mut a = z();
-                gm::body_positions(&th, &e, &mut a);
+                gm::Model::default().body_positions(&th, &e, &mut a);
                 out.insert("body_positions".into(), ok(vec![("r", to_d(&a))]));
             }
             {
                 let mut a = z();
-                let r = gm::m21_pinv(&th, &mut a).map_err(|e| e.to_string());
+                let r = gm::Model::default()
+                    .m21_pinv(&th, &mut a)
+                    .map_err(|e| e.to_string());
                 out.insert(
                     "m21_pinv".into(),
                     r.and_then(|()| ok(vec![("M21_pinv", to_d(&a))])),
@@ -310,7 +312,9 @@ macro_rules! generated_all {
             }
             {
                 let mut a = z();
-                let r = gm::r_matrix(&th, &mut a).map_err(|e| e.to_string());
+                let r = gm::Model::default()
+                    .r_matrix(&th, &mut a)
+                    .map_err(|e| e.to_string());
                 out.insert(
                     "r_matrix".into(),
                     r.and_then(|()| ok(vec![("R", to_d(&a))])),
@@ -318,12 +322,12 @@ macro_rules! generated_all {
             }
             {
                 let (mut a, mut b) = (z(), z());
-                gm::gains(&th, &mut a, &mut b);
+                gm::Model::default().gains(&th, &mut a, &mut b);
                 out.insert("gains".into(), ok(vec![("K1", to_d(&a)), ("K2", to_d(&b))]));
             }
             {
                 let (mut a, mut b) = (z(), z());
-                gm::gains_paper(&th, &mut a, &mut b);
+                gm::Model::default().gains_paper(&th, &mut a, &mut b);
                 out.insert(
                     "gains_paper".into(),
                     ok(vec![("K1", to_d(&a)), ("K2", to_d(&b))]),
@@ -331,7 +335,9 @@ macro_rules! generated_all {
             }
             {
                 let (mut a, mut b) = (z(), z());
-                let r = gm::fast_subsystem(&th, &mut a, &mut b).map_err(|e| e.to_string());
+                let r = gm::Model::default()
+                    .fast_subsystem(&th, &mut a, &mut b)
+                    .map_err(|e| e.to_string());
                 out.insert(
                     "fast_subsystem".into(),
                     r.and_then(|()| ok(vec![("G", to_d(&a)), ("H", to_d(&b))])),
@@ -339,7 +345,9 @@ macro_rules! generated_all {
             }
             {
                 let (mut a, mut b) = (z(), z());
-                let r = gm::fast_subsystem_paper(&th, &mut a, &mut b).map_err(|e| e.to_string());
+                let r = gm::Model::default()
+                    .fast_subsystem_paper(&th, &mut a, &mut b)
+                    .map_err(|e| e.to_string());
                 out.insert(
                     "fast_subsystem_paper".into(),
                     r.and_then(|()| ok(vec![("G", to_d(&a)), ("H", to_d(&b))])),
@@ -347,7 +355,9 @@ macro_rules! generated_all {
             }
             {
                 let mut a = z();
-                let r = gm::e_bar_gravity(&th, &mut a).map_err(|e| e.to_string());
+                let r = gm::Model::default()
+                    .e_bar_gravity(&th, &mut a)
+                    .map_err(|e| e.to_string());
                 out.insert(
                     "e_bar_gravity".into(),
                     r.and_then(|()| ok(vec![("e_bar", to_d(&a))])),
@@ -358,11 +368,12 @@ macro_rules! generated_all {
                     (z(), z(), z(), z(), z(), z());
                 let (mut m21, mut m22, mut k22, mut g2, mut h2, mut jd) =
                     (z(), z(), z(), z(), z(), z());
-                let r = gm::control_terms(
-                    &th, &e, &td, &mut p, &mut jt, &mut pinv, &mut k1, &mut k1p, &mut k2, &mut m21,
-                    &mut m22, &mut k22, &mut g2, &mut h2, &mut jd,
-                )
-                .map_err(|e| e.to_string());
+                let r = gm::Model::default()
+                    .control_terms(
+                        &th, &e, &td, &mut p, &mut jt, &mut pinv, &mut k1, &mut k1p, &mut k2,
+                        &mut m21, &mut m22, &mut k22, &mut g2, &mut h2, &mut jd,
+                    )
+                    .map_err(|e| e.to_string());
                 out.insert(
                     "control_terms".into(),
                     r.and_then(|()| {
