@@ -271,8 +271,36 @@ fn run(cli: Cli) -> Result<(), Fail> {
             out(&g.code)?;
             if stats {
                 let total: usize = g.op_counts.values().map(|c| c.total()).sum();
-                for (name, c) in &g.op_counts {
-                    note(&format!("{name:<22} {c}\n"));
+                let runtime: Vec<&str> = loaded
+                    .parameters
+                    .iter()
+                    .filter(|p| p.runtime)
+                    .map(|p| p.name.as_str())
+                    .collect();
+                if runtime.is_empty() {
+                    for (name, c) in &g.op_counts {
+                        note(&format!("{name:<22} {c}\n"));
+                    }
+                } else {
+                    // Both modes: the spec's run-time parameters, and every parameter folded.
+                    let folded = flebot_codegen::Config::new()
+                        .runtime_parameters(&[])
+                        .generate(&loaded, &origin)
+                        .map_err(|e| e.to_string())?;
+                    note(&format!(
+                        "{:<22} {:>8} {:>8}  (run-time: {})\n",
+                        "function",
+                        "run-time",
+                        "folded",
+                        runtime.join(", ")
+                    ));
+                    for (name, c) in &g.op_counts {
+                        let f = folded
+                            .op_counts
+                            .get(name)
+                            .map_or("-".to_string(), |f| f.total().to_string());
+                        note(&format!("{name:<22} {:>8} {f:>8}  {c}\n", c.total()));
+                    }
                 }
                 note(&format!(
                     "{}: {} functions, {total} ops, {} IR nodes, derived and emitted in {:.1} ms\n",

@@ -31,7 +31,7 @@ use flebot_codegen::{Interpreter, Model};
 // parameters); `Generated<M>` runs any FLEBOT II module.
 use flebot_models::flebot2_folded as gen;
 use flebot_runtime::controller::{
-    Command, ControlError, Controller, Measurement, Reference, State,
+    Command, ControlError, Controller, Measurement, Reference, SettingsBuilder, State,
 };
 use flebot_runtime::ArmModel;
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
@@ -256,7 +256,15 @@ impl<M: ArmModel<NR, NF>> Default for Generated<M> {
 impl<M: ArmModel<NR, NF>> Generated<M> {
     pub fn new() -> Self {
         Generated {
-            ctl: Controller::from_spec().expect("the spec's settings are valid"),
+            // The baselines implement the paper's law (conditional integration) without the
+            // runtime's integrator bound (`controller.rs` step 6): a bound this large is never
+            // reached, so all four compute the same law; its cost is paid every tick anyway.
+            ctl: Controller::new(
+                SettingsBuilder::<M, NR, NF>::default()
+                    .integrator_limit(1e12)
+                    .build()
+                    .expect("the spec's settings are valid"),
+            ),
         }
     }
     pub fn law(&self) -> Law {

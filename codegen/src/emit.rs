@@ -16,7 +16,8 @@ use crate::ir::{Graph, Id, Node, OpCount, Var, VarKind};
 pub(crate) struct EmitOptions {
     /// Path of the runtime crate (`::flebot_runtime`). The generated code names
     /// `RT::math` (`sin`, `cos`, `tan`, `sqrt`, `exp`, `ln`, `powi`), `RT::Singular`,
-    /// `RT::ArmModel`, `RT::ControlTerms`, `RT::Drivers` and `RT::nalgebra`, and nothing else.
+    /// `RT::ArmModel`, `RT::ControlTerms`, `RT::Drivers`, `RT::ParamInfo`, `RT::ParamError` and
+    /// `RT::nalgebra`, and nothing else.
     pub runtime: syn::Path,
     /// Emit `struct Model` and its `RT::ArmModel` impl.
     pub model_trait: bool,
@@ -897,7 +898,7 @@ pub(crate) fn emit(
             }
             /// Replace the run-time parameters; on an error the model is unchanged.
             pub fn set_params(&mut self, params: Params) -> Result<(), #perr> {
-                *self = Model::new(params)?;
+                *self = Self::new(params)?;
                 Ok(())
             }
             /// Set one run-time parameter by name; on an error the model is unchanged.
@@ -938,73 +939,73 @@ pub(crate) fn emit(
                 const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
                 const PARAM_INFO: &'static [#pinfo] = &PARAM_INFO;
                 #[inline]
-                fn params(&self) -> &Params { Model::params(self) }
+                fn params(&self) -> &Params { Self::params(self) }
                 #[inline]
-                fn set_params(&mut self, p: Params) -> Result<(), #perr> { Model::set_params(self, p) }
+                fn set_params(&mut self, p: Params) -> Result<(), #perr> { Self::set_params(self, p) }
                 #[inline]
                 fn param(&self, name: &str) -> Option<f64> { self.params.get(name) }
                 #[inline]
-                fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> { Model::set_param(self, name, value) }
+                fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> { Self::set_param(self, name, value) }
                 #[inline]
-                fn scale(&self) -> f64 { Model::scale(self) }
+                fn scale(&self) -> f64 { Self::scale(self) }
                 #[inline]
                 fn tip_position(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, p: &mut #na::SVector<f64, #n_r>) {
-                    Model::tip_position(self, theta, e, p)
+                    Self::tip_position(self, theta, e, p)
                 }
                 #[inline]
                 fn jacobians(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, j_theta: &mut #na::SMatrix<f64, #n_r, #n_r>, j_e: &mut #na::SMatrix<f64, #n_r, #n_f>) {
-                    Model::jacobians(self, theta, e, j_theta, j_e)
+                    Self::jacobians(self, theta, e, j_theta, j_e)
                 }
                 #[inline]
                 fn mass_matrix(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, m11: &mut #na::SMatrix<f64, #n_r, #n_r>, m12: &mut #na::SMatrix<f64, #n_r, #n_f>, m21: &mut #na::SMatrix<f64, #n_f, #n_r>, m22: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Model::mass_matrix(self, theta, e, m11, m12, m21, m22)
+                    Self::mass_matrix(self, theta, e, m11, m12, m21, m22)
                 }
                 #[inline]
                 fn stiffness(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, k22: &mut #na::SMatrix<f64, #n_f, #n_f>, k22_tilde: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Model::stiffness(self, theta, e, k22, k22_tilde)
+                    Self::stiffness(self, theta, e, k22, k22_tilde)
                 }
                 #[inline]
                 fn gravity(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, g1: &mut #na::SVector<f64, #n_r>, g2: &mut #na::SVector<f64, #n_f>) {
-                    Model::gravity(self, theta, e, g1, g2)
+                    Self::gravity(self, theta, e, g1, g2)
                 }
                 #[inline]
                 fn coriolis(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, h1: &mut #na::SVector<f64, #n_r>, h2: &mut #na::SVector<f64, #n_f>) {
-                    Model::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
+                    Self::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
                 }
                 #[inline]
                 fn elastic_force(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, u1: &mut #na::SVector<f64, #n_r>, u2: &mut #na::SVector<f64, #n_f>) {
-                    Model::elastic_force(self, theta, e, u1, u2)
+                    Self::elastic_force(self, theta, e, u1, u2)
                 }
                 #[inline]
                 fn potential(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>) -> (f64, f64) {
                     let mut u = #na::SVector::<f64, 1>::zeros();
                     let mut v = #na::SVector::<f64, 1>::zeros();
-                    Model::potential(self, theta, e, &mut u, &mut v);
+                    Self::potential(self, theta, e, &mut u, &mut v);
                     (u.data.0[0][0], v.data.0[0][0])
                 }
                 #[inline]
                 fn m21_pinv(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
-                    Model::m21_pinv(self, theta, out)
+                    Self::m21_pinv(self, theta, out)
                 }
                 #[inline]
                 fn r_matrix(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
-                    Model::r_matrix(self, theta, out)
+                    Self::r_matrix(self, theta, out)
                 }
                 #[inline]
                 fn gains(&self, theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Model::gains(self, theta, k1, k2)
+                    Self::gains(self, theta, k1, k2)
                 }
                 #[inline]
                 fn gains_paper(&self, theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Model::gains_paper(self, theta, k1, k2)
+                    Self::gains_paper(self, theta, k1, k2)
                 }
                 #[inline]
                 fn control_terms(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, out: &mut #ct<#n_r, #n_f>) -> Result<(), #singular> {
-                    Model::control_terms(self, theta, e, theta_dot, &mut out.p, &mut out.j_theta, &mut out.m21_pinv, &mut out.k1, &mut out.k1_paper, &mut out.k2, &mut out.m21_0, &mut out.m22_0, &mut out.k22_0, &mut out.g2_0, &mut out.h2_0, &mut out.jdot_theta_dot)
+                    Self::control_terms(self, theta, e, theta_dot, &mut out.p, &mut out.j_theta, &mut out.m21_pinv, &mut out.k1, &mut out.k1_paper, &mut out.k2, &mut out.m21_0, &mut out.m22_0, &mut out.k22_0, &mut out.g2_0, &mut out.h2_0, &mut out.jdot_theta_dot)
                 }
                 #[inline]
                 fn e_bar_gravity(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
-                    Model::e_bar_gravity(self, theta, out)
+                    Self::e_bar_gravity(self, theta, out)
                 }
             }
         }

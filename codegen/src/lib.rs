@@ -191,7 +191,7 @@ impl Config {
 
     /// The path by which generated code names the runtime crate (default
     /// `::flebot_runtime`; e.g. `::my_runtime` when it is renamed in `Cargo.toml`). The path
-    /// must provide `math`, `Singular`, `ArmModel`, `ControlTerms`, `Drivers` and `nalgebra`.
+    /// must provide `math`, `Singular`, `ArmModel`, `ControlTerms`, `Drivers`, `ParamInfo`, `ParamError` and `nalgebra`.
     pub fn runtime_path(&mut self, path: impl Into<String>) -> &mut Self {
         self.runtime_path = path.into();
         self

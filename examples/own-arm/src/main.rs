@@ -20,14 +20,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // At rest in static equilibrium with the tip at `start` (elbow up), the integrators set
     // to hold it there.
-    let rest = static_equilibrium::<Arm, NR, NF>(&start, &Vector2::new(-0.2, 1.6))?;
-    let mut plant = Plant::<Arm, NR, NF>::new(rest, PlantSettings::for_model::<Arm, NR, NF>())?;
+    // The model value carries the spec's run-time parameters (none here: see README
+    // "Run-time parameters"); the plant and the controller each hold their own.
+    let model = Arm::default();
+    let rest = static_equilibrium(&model, &start, &Vector2::new(-0.2, 1.6))?;
+    let v_hold = holding_voltage(&model, &rest.theta, &rest.e)?;
+    let mut plant = Plant::with_model(model, rest, PlantSettings::for_model::<Arm, NR, NF>())?;
     let mut ctl = Controller::<Arm, NR, NF>::from_spec()?;
-    ctl.hold_at(
-        &rest.theta,
-        &rest.e,
-        &holding_voltage::<Arm, NR, NF>(&rest.theta, &rest.e)?,
-    )?;
+    ctl.hold_at(&rest.theta, &rest.e, &v_hold)?;
 
     let steps = ((t_move + t_hold) / arm::TS).round() as usize;
     let (mut max_err, mut max_defl) = (0.0f64, 0.0f64);

@@ -76,7 +76,7 @@ macro_rules! check_fn {
     ($ip:expr, $vars:expr, $seen:expr, $f:ident ($($arg:expr),*) => $($o:ident),+) => {{
         let mut outs = ($({ let $o = zeros(); $o },)+);
         let ($($o,)+) = &mut outs;
-        let ok = Outcome::succeeded(arm::$f($($arg,)* $($o),+));
+        let ok = Outcome::succeeded(arm::Model::default().$f($($arg,)* $($o),+));
         let gen: Vec<Vec<f64>> = vec![$($o.as_slice().to_vec()),+];
         check_one($ip, $vars, stringify!($f), ok, &gen);
         $seen.push(stringify!($f));

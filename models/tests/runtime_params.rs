@@ -1,0 +1,299 @@
+//! Run-time parameters (`runtime = true`, `Config::runtime_parameters`): generated code that
+//! reads parameters from the model value computes what the folded code computes.
+//!
+//! - At the spec's values, every function of a module with run-time parameters equals the
+//!   fully folded module's to 1e-14 (normwise per output: the folded code combined some
+//!   constants at build time in another order, so the last bits may differ).
+//! - At random parameter values within ±50 % of the spec's, every function equals the IR
+//!   interpreter evaluating the same derivation with those values, bit for bit.
+//! - Setting parameters checks them: a NaN, an infinity, a mass ≤ 0 or an unknown name is an
+//!   error naming the parameter, and the model is unchanged.
+
+use flebot_codegen::interp::var_values;
+use flebot_codegen::{Interpreter, Options};
+use flebot_models::{flebot2, flebot2_all, flebot2_folded, planar2, planar2_all};
+use flebot_runtime::{ArmModel, ParamError};
+use nalgebra::{SMatrix, SVector};
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+
+fn zeros<const R: usize, const C: usize>() -> SMatrix<f64, R, C> {
+    SMatrix::zeros()
+}
+
+/// Every generated function of module `$m` on the model value `$model` at one state, as
+/// `(function, output, column-major values)`; `None` values for an `Err`.
+macro_rules! dump {
+    ($m:ident, $model:expr, $th:expr, $e:expr, $thd:expr, $ed:expr) => {{
+        use flebot_models::$m as m;
+        let model: &m::Model = $model;
+        let (th, e, thd, ed) = ($th, $e, $thd, $ed);
+        let mut out: Vec<(&'static str, &'static str, Option<Vec<f64>>)> = Vec::new();
+        macro_rules! d {
+            ($f:ident ($($a:expr),*) => $($o:ident),+) => {{
+                $(let mut $o = zeros();)+
+                let r = model.$f($($a,)* $(&mut $o),+);
+                let ok = !format!("{r:?}").starts_with("Err");
+                $(out.push((stringify!($f), stringify!($o), ok.then(|| $o.as_slice().to_vec())));)+
+            }};
+        }
+        d!(tip_position(th, e) => p);
+        d!(jacobians(th, e) => j_theta, j_e);
+        d!(mass_matrix(th, e) => m11, m12, m21, m22);
+        d!(stiffness(th, e) => k22, k22_tilde);
+        d!(gravity(th, e) => g1, g2);
+        d!(coriolis(th, e, thd, ed) => h1, h2);
+        d!(elastic_force(th, e) => u1, u2);
+        d!(potential(th, e) => u, v_g);
+        d!(body_positions(th, e) => r);
+        d!(m21_pinv(th) => m21_pinv);
+        d!(r_matrix(th) => r);
+        d!(gains(th) => k1, k2);
+        d!(gains_paper(th) => k1, k2);
+        d!(fast_subsystem(th) => g, h);
+        d!(fast_subsystem_paper(th) => g, h);
+        d!(e_bar_gravity(th) => e_bar);
+        d!(control_terms(th, e, thd) => p, j_theta, m21_pinv, k1, k1_paper, k2, m21_0, m22_0, k22_0, g2_0, h2_0, jdot_theta_dot);
+        out
+    }};
+}
+
+/// The same list from the interpreter on `spec` derived with `module`'s run-time
+/// parameters symbolic, at parameter values `params`.
+fn interpreted(
+    toml: &str,
+    info: &[flebot_runtime::ParamInfo],
+    params: &[f64],
+    th: &[f64],
+    e: &[f64],
+    thd: &[f64],
+    ed: &[f64],
+) -> Vec<(String, String, Option<Vec<f64>>)> {
+    let spec = flebot_model_spec::load("spec", toml).unwrap();
+    let opts = Options {
+        symbolic: info.iter().map(|p| p.name.to_string()).collect(),
+    };
+    let model = flebot_codegen::derive(&spec, &opts).unwrap();
+    let ip = Interpreter::new(&model);
+    let lookup = |n: &str| info.iter().position(|p| p.name == n).map(|i| params[i]);
+    let vars = var_values(&model, th, e, thd, ed, &lookup);
+    let mut out = Vec::new();
+    for f in &model.functions {
+        let prog = ip.program(&f.name).unwrap();
+        match prog.eval::<f64>(&vars) {
+            Ok(vals) => {
+                for v in vals {
+                    let data = (0..v.cols)
+                        .flat_map(|c| (0..v.rows).map(move |r| (r, c)))
+                        .map(|(r, c)| v.at(r, c))
+                        .collect();
+                    out.push((f.name.clone(), v.name.to_lowercase(), Some(data)));
+                }
+            }
+            Err(_) => {
+                for o in &f.outputs {
+                    out.push((f.name.clone(), o.name.to_lowercase(), None));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Largest normwise relative difference of two dumps (per output: |a − b| / max |a|, |b|).
+fn max_rel(
+    a: &[(&str, &str, Option<Vec<f64>>)],
+    b: &[(impl AsRef<str>, impl AsRef<str>, Option<Vec<f64>>)],
+    what: &str,
+) -> f64 {
+    assert_eq!(a.len(), b.len(), "{what}: outputs");
+    let mut worst = 0.0f64;
+    for ((fa, oa, va), (fb, ob, vb)) in a.iter().zip(b) {
+        assert_eq!(
+            (*fa, *oa),
+            (fb.as_ref(), ob.as_ref()),
+            "{what}: output order"
+        );
+        match (va, vb) {
+            (None, None) => {}
+            (Some(x), Some(y)) => {
+                let scale = x.iter().chain(y).fold(0.0f64, |m, v| m.max(v.abs()));
+                for (p, q) in x.iter().zip(y) {
+                    if p.to_bits() != q.to_bits() {
+                        let r = (p - q).abs() / scale.max(f64::MIN_POSITIVE);
+                        assert!(r.is_finite(), "{what}: {fa}.{oa}: {p} vs {q}");
+                        worst = worst.max(r);
+                    }
+                }
+            }
+            _ => panic!("{what}: {fa}.{oa}: one side failed, the other did not"),
+        }
+    }
+    worst
+}
+
+fn runner() -> TestRunner {
+    TestRunner::new_with_rng(
+        Config::default(),
+        TestRng::from_seed(RngAlgorithm::ChaCha, &[7u8; 32]),
+    )
+}
+
+fn pick<S: Strategy>(r: &mut TestRunner, s: S) -> S::Value {
+    s.new_tree(r).unwrap().current()
+}
+
+fn state<const NR: usize, const NF: usize>(
+    r: &mut TestRunner,
+) -> (
+    SVector<f64, NR>,
+    SVector<f64, NF>,
+    SVector<f64, NR>,
+    SVector<f64, NF>,
+) {
+    (
+        SVector::from_fn(|_, _| pick(r, -3.0..3.0)),
+        SVector::from_fn(|_, _| pick(r, -0.02..0.02)),
+        SVector::from_fn(|_, _| pick(r, -2.0..2.0)),
+        SVector::from_fn(|_, _| pick(r, -0.5..0.5)),
+    )
+}
+
+const CASES: usize = 200;
+
+#[test]
+fn at_the_spec_values_runtime_modules_equal_the_folded_module() {
+    let mut r = runner();
+    let (mut w_mp, mut w_all, mut w_planar) = (0.0f64, 0.0f64, 0.0f64);
+    for _ in 0..CASES {
+        let (th, e, thd, ed) = state::<3, 4>(&mut r);
+        let folded = dump!(flebot2_folded, &Default::default(), &th, &e, &thd, &ed);
+        let mp = dump!(flebot2, &Default::default(), &th, &e, &thd, &ed);
+        let all = dump!(flebot2_all, &Default::default(), &th, &e, &thd, &ed);
+        w_mp = w_mp.max(max_rel(&mp, &folded, "flebot2 (mp) vs folded"));
+        w_all = w_all.max(max_rel(&all, &folded, "flebot2_all vs folded"));
+        let (q, w, qd, wd) = state::<2, 1>(&mut r);
+        let p_folded = dump!(planar2, &Default::default(), &q, &w, &qd, &wd);
+        let p_all = dump!(planar2_all, &Default::default(), &q, &w, &qd, &wd);
+        w_planar = w_planar.max(max_rel(&p_all, &p_folded, "planar2_all vs planar2"));
+    }
+    eprintln!(
+        "max normwise relative difference to the folded module: flebot2 (mp) {w_mp:e}, flebot2_all {w_all:e}, planar2_all {w_planar:e}"
+    );
+    for w in [w_mp, w_all, w_planar] {
+        assert!(w <= 1e-14, "{w:e}");
+    }
+    // The modes differ in what they fold: the comparison is not of one module with itself.
+    assert!(flebot2::PARAM_INFO.len() == 1 && flebot2_folded::PARAM_INFO.is_empty());
+    assert_eq!(flebot2_all::PARAM_INFO.len(), 9);
+}
+
+/// Parameters of `info` at random within ±50 % of their defaults.
+fn random_params(r: &mut TestRunner, info: &[flebot_runtime::ParamInfo]) -> Vec<f64> {
+    info.iter().map(|p| p.default * pick(r, 0.5..1.5)).collect()
+}
+
+macro_rules! against_interpreter {
+    ($m:ident, $toml:expr, $nr:literal, $nf:literal) => {{
+        use flebot_models::$m as m;
+        let mut r = runner();
+        let mut worst = 0.0f64;
+        let mut differing = 0usize;
+        for _ in 0..CASES / 4 {
+            let values = random_params(&mut r, &m::PARAM_INFO);
+            let mut model = m::Model::default();
+            for (p, v) in m::PARAM_INFO.iter().zip(&values) {
+                model.set_param(p.name, *v).unwrap();
+            }
+            for (p, v) in m::PARAM_INFO.iter().zip(&values) {
+                assert_eq!(ArmModel::param(&model, p.name), Some(*v));
+            }
+            for _ in 0..4 {
+                let (th, e, thd, ed) = state::<$nr, $nf>(&mut r);
+                let gen = dump!($m, &model, &th, &e, &thd, &ed);
+                let ip = interpreted(
+                    $toml,
+                    &m::PARAM_INFO,
+                    &values,
+                    th.as_slice(),
+                    e.as_slice(),
+                    thd.as_slice(),
+                    ed.as_slice(),
+                );
+                let w = max_rel(&gen, &ip, stringify!($m));
+                if w > 0.0 {
+                    differing += 1;
+                }
+                worst = worst.max(w);
+            }
+        }
+        eprintln!(
+            "{}: {} parameter sets x 4 states, {differing} not bit-identical, max normwise relative difference {worst:e}",
+            stringify!($m),
+            CASES / 4
+        );
+        assert_eq!(worst, 0.0, "generated with run-time parameters differs from the interpreter");
+    }};
+}
+
+#[test]
+fn at_random_parameters_generated_code_equals_the_interpreter() {
+    against_interpreter!(flebot2, flebot_models::FLEBOT2_TOML, 3, 4);
+    against_interpreter!(flebot2_all, flebot_models::FLEBOT2_TOML, 3, 4);
+    against_interpreter!(planar2_all, flebot_models::PLANAR2_TOML, 2, 1);
+}
+
+#[test]
+fn a_changed_parameter_changes_the_model() {
+    let (th, e) = (
+        SVector::<f64, 3>::new(0.2, 1.1, -1.0),
+        SVector::<f64, 4>::zeros(),
+    );
+    let mut heavy = flebot2::Model::default();
+    heavy.set_param("mp", 0.6).unwrap();
+    let (_, vg0) = ArmModel::potential(&flebot2::Model::default(), &th, &e);
+    let (_, vg1) = ArmModel::potential(&heavy, &th, &e);
+    let mut p = SVector::<f64, 3>::zeros();
+    heavy.tip_position(&th, &e, &mut p);
+    // The extra 0.3 kg at the tip adds -g dm p_x (the spec's gravity acts along x).
+    let dvg = vg1 - vg0;
+    assert!((dvg + 9.8062 * 0.3 * p[0]).abs() < 1e-12, "{dvg}");
+}
+
+#[test]
+fn bad_parameter_values_are_refused_and_leave_the_model_unchanged() {
+    let mut m = flebot2_all::Model::default();
+    let before = m;
+    for (name, v) in [
+        ("mp", f64::NAN),
+        ("mp", f64::INFINITY),
+        ("mp", 0.0),
+        ("mp", -0.3),
+        ("E3I3", -1.0),
+        ("Im1", 0.0),
+    ] {
+        let err = m.set_param(name, v).unwrap_err();
+        match err {
+            ParamError::NotFinite { name: n, .. } | ParamError::NotPositive { name: n, .. } => {
+                assert_eq!(n, name)
+            }
+            other => panic!("{name} = {v}: {other:?}"),
+        }
+        assert!(err.to_string().contains(name), "{err}");
+        assert_eq!(m, before, "a refused value changed the model");
+    }
+    assert_eq!(m.set_param("L2", 0.5), Err(ParamError::Unknown));
+    assert_eq!(m.set_param("nosuch", 1.0), Err(ParamError::Unknown));
+    // A whole parameter set is checked too.
+    let mut p = *m.params();
+    p.m3 = f64::NAN;
+    assert!(m.set_params(p).is_err());
+    assert_eq!(m, before);
+    // The controller and the plant keep their own copies.
+    let mut ctl =
+        flebot_runtime::controller::Controller::<flebot2::Model, 3, 4>::from_spec().unwrap();
+    ctl.set_param("mp", 0.45).unwrap();
+    assert_eq!(ArmModel::param(ctl.model(), "mp"), Some(0.45));
+    assert!(ctl.set_param("mp", -1.0).is_err());
+    assert_eq!(ArmModel::param(ctl.model(), "mp"), Some(0.45));
+}
