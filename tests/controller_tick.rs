@@ -222,7 +222,10 @@ where
                 s_c,
                 TOL_TICK,
             )?;
-            if r.saturated {
+            // Saturated: the integrators hold, unless the integrator bound (step 6) scaled a
+            // held state that lies beyond it (the reference says so; compared just above).
+            let bounded = r.z != col_s(&x.z) || r.chi1 != col_s(&x.chi1);
+            if r.saturated && !bounded {
                 prop_assert_eq!(*c.state(), s0, "{}: the state moved while saturated", tag);
             }
             Ok(())
@@ -842,6 +845,7 @@ fn saturation_clamps_and_holds_the_integrators() {
     let mut free = Controller::<F2, 3, 4>::new(
         SettingsBuilder::<F2, 3, 4>::default()
             .voltage_limit(f64::INFINITY)
+            .integrator_limit(1e9)
             .build()
             .unwrap(),
     );
@@ -862,7 +866,11 @@ fn saturation_clamps_and_holds_the_integrators() {
     mags.sort_by(f64::total_cmp);
     println!("[saturation] |V_ref| per channel, sorted: {mags:?}");
     for limit in [0.5 * (mags[0] + mags[1]), 0.5 * (mags[1] + mags[2]), 1e-3] {
-        let s = F2Builder::default().voltage_limit(limit).build().unwrap();
+        let s = F2Builder::default()
+            .voltage_limit(limit)
+            .integrator_limit(1e9)
+            .build()
+            .unwrap();
         let mut c = Controller::<F2, 3, 4>::new(s);
         c.set_state(s0);
         let cmd = c.tick(&m, &r).unwrap();
@@ -888,6 +896,7 @@ fn saturation_clamps_and_holds_the_integrators() {
     // A limit above every channel: not saturated, the same as no limit.
     let s = F2Builder::default()
         .voltage_limit(2.0 * mags[2])
+        .integrator_limit(1e9)
         .build()
         .unwrap();
     let mut c = Controller::<F2, 3, 4>::new(s);
@@ -907,13 +916,19 @@ fn held_error_with_saturation_does_not_wind_up() {
     let arm = ctl::flebot2();
     let err = &col_s(&x.p_d) - &col(&arm.tip(&x.theta, &x.e));
 
-    let limited = F2Builder::default().voltage_limit(0.05).build().unwrap();
+    // Conditional integration on its own: the integrator bound (step 6) out of the way.
+    let limited = F2Builder::default()
+        .voltage_limit(0.05)
+        .integrator_limit(1e9)
+        .build()
+        .unwrap();
     let mut c = Controller::<F2, 3, 4>::new(limited);
     c.set_state(s0);
     // No driver limit (the spec's 10 V would clamp this command too).
     let mut free = Controller::<F2, 3, 4>::new(
         SettingsBuilder::<F2, 3, 4>::default()
             .voltage_limit(f64::INFINITY)
+            .integrator_limit(1e9)
             .build()
             .unwrap(),
     );

@@ -127,40 +127,41 @@ fn crude_e_bar_and_paper_gains_track_worse() {
 }
 
 #[test]
-fn faster_motions_and_heavier_payloads_fail_cleanly() {
-    // T = 1.5 s is intolerable: with the spec's 10 V driver limit trial 1 stays bounded but
-    // misses the path (measured: rms 123.8 mm over [1 s, T], V_ref at the limit), and trial 2
-    // stops cleanly when J_theta comes near singular (measured at 0.63 s).
+fn faster_motions_and_heavier_payloads_stay_bounded_but_miss() {
+    // T = 1.5 s is intolerable: with the spec's 10 V driver limit both trials stay bounded
+    // (the integrator bound keeps the integral terms within half the driver range) but miss
+    // the path with V_ref at the limit (measured 2026-12-16: rms 124.4 and 110.2 mm over
+    // [1 s, T]; before the bound trial 2 stopped near a singularity at 0.63 s).
     let fast = sim::run(&Options {
         t_motion: 1.5,
         ..Options::default()
     })
     .unwrap();
-    let m = fast[0].metrics.as_ref().unwrap();
-    assert!(m.rms_error_mm > 100.0, "{}", m.rms_error_mm);
-    assert!(
-        m.max_vref_v.iter().any(|v| *v >= 10.0 - 1e-9),
-        "{:?}",
-        m.max_vref_v
-    );
-    assert!(!fast[1].stable);
-    assert!(fast[1].metrics.is_none());
-    assert!(fast[1]
-        .failure
-        .as_ref()
-        .unwrap()
-        .1
-        .contains("near singular"));
-    // A 0.45 kg payload that the controller does not know: the lasting e - e_bar gap is
-    // integrated by chi1 and drives the joints away (measured: diverges at 2.43 s).
+    for t in &fast {
+        let m = t.metrics.as_ref().expect("bounded");
+        assert!(m.rms_error_mm > 100.0, "{}: {}", t.name, m.rms_error_mm);
+        assert!(
+            m.max_vref_v.iter().any(|v| *v >= 10.0 - 1e-9),
+            "{}: {:?}",
+            t.name,
+            m.max_vref_v
+        );
+    }
+    // A 0.45 kg payload that the controller does not know: the lasting e - e_bar gap keeps
+    // the drivers at their limit in a limit cycle (measured: rms 186.9 mm, residual vibration
+    // 10 mm; before the bound it diverged at 2.43 s).
     let heavy = sim::run(&Options {
         plant_payload: 0.45,
         ..Options::default()
     })
     .unwrap();
-    assert!(!heavy[0].stable);
-    let (time, _) = heavy[0].failure.as_ref().unwrap();
-    assert!(*time > 0.5, "{time}");
+    let m = heavy[0].metrics.as_ref().expect("bounded");
+    assert!(m.rms_error_mm > 100.0, "{}", m.rms_error_mm);
+    assert!(
+        m.residual_vibration_mm.iter().any(|v| *v > 1.0),
+        "{:?}",
+        m.residual_vibration_mm
+    );
     // An unsupported payload is an error, not a run.
     let err = sim::run(&Options {
         plant_payload: 0.5,

@@ -29,7 +29,7 @@ use flebot_codegen::ir::VarKind;
 use flebot_codegen::{Interpreter, Model};
 use flebot_models::flebot2 as gen;
 use flebot_runtime::controller::{
-    Command, ControlError, Controller, Measurement, Reference, State,
+    Command, ControlError, Controller, Measurement, Reference, SettingsBuilder, State,
 };
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
@@ -253,7 +253,15 @@ impl Default for Generated {
 impl Generated {
     pub fn new() -> Self {
         Generated {
-            ctl: Controller::from_spec().expect("the spec's settings are valid"),
+            // The baselines implement the paper's law (conditional integration) without the
+            // runtime's integrator bound (`controller.rs` step 6): a bound this large is never
+            // reached, so all four compute the same law; its cost is paid every tick anyway.
+            ctl: Controller::new(
+                SettingsBuilder::<gen::Model, NR, NF>::default()
+                    .integrator_limit(1e12)
+                    .build()
+                    .expect("the spec's settings are valid"),
+            ),
         }
     }
     pub fn law(&self) -> Law {

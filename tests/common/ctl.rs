@@ -200,6 +200,8 @@ pub struct RefSettings {
     pub threshold: f64,
     /// Damped least squares below the threshold (None: an error).
     pub damping: Option<f64>,
+    /// The integrator bound, V (step 6 of the controller's module doc).
+    pub integrator_limit: f64,
 }
 
 impl RefSettings {
@@ -220,6 +222,7 @@ impl RefSettings {
                 SingularityPolicy::Error => None,
                 SingularityPolicy::DampedLeastSquares { damping } => Some(damping),
             },
+            integrator_limit: s.integrator_limit,
         }
     }
 }
@@ -350,6 +353,7 @@ impl Arm {
             (DVector::zeros(nr), DVector::zeros(nf), DVector::zeros(nf));
         let (mut v_reff_terms, mut e_bar_terms) = (0.0, 0.0);
         let chi1 = v(&x.chi1);
+        let mut chi1_map = DMatrix::zeros(nr, nf);
         let mut chi1_next = chi1.clone();
         if s.vibration {
             let mut load = g2.clone();
@@ -374,6 +378,7 @@ impl Arm {
             e_bar_terms = (k22_inv.abs() * load_terms).amax();
             chi2 = v(&x.e) - &e_bar;
             let m21_pinv = pinv(&m21);
+            chi1_map = &omega * &m21_pinv * &k1;
             v_reff = &omega * &m21_pinv * (&k1 * &chi1 + &k2 * &chi2);
             let chi2_terms = v(&x.e).abs() + e_bar.abs();
             v_reff_terms =
@@ -395,6 +400,28 @@ impl Arm {
         } else {
             (&z + &err * s.ts, chi1_next)
         };
+        // Step 6: each integral term stands for at most `integrator_limit` per joint at this
+        // configuration, `|Ω J_θ⁻¹ K_I z|_∞` and `|Ω M21⁺ K1 χ1|_∞`; beyond it the state is
+        // scaled back along its direction.
+        let bound = |x: DVector<f64>, volts: f64| {
+            if volts <= s.integrator_limit {
+                x
+            } else {
+                x * (s.integrator_limit / volts)
+            }
+        };
+        let z_volts = {
+            let y = &s.ki * &z_next;
+            let q = if regular {
+                j.clone().lu().solve(&y).expect("J_theta is regular")
+            } else {
+                dls(&j, s.damping.expect("damped"), &y)
+            };
+            (&omega * q).amax()
+        };
+        let chi_volts = (&chi1_map * &chi1_next).amax();
+        let z_next = bound(z_next, z_volts);
+        let chi1_next = bound(chi1_next, chi_volts);
         RefOutcome::Ok(Box::new(RefTick {
             p,
             sigma,
