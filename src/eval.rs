@@ -199,13 +199,20 @@ pub fn poles(
     ]
 }
 
-/// Evaluate through a generated module (any module `build.rs` produced: they share names).
+/// Evaluate through a generated module (any module `build.rs` produced: they share names),
+/// with its default model (the spec's values), or with the given model value (e.g. one whose
+/// run-time parameters were set with `set_param`).
 #[macro_export]
 macro_rules! eval_generated {
     ($m:path, $state:expr) => {{
+        use $m as gm0;
+        $crate::eval_generated!($m, $state, gm0::Model::default())
+    }};
+    ($m:path, $state:expr, $model:expr) => {{
         use nalgebra::{SMatrix, SVector};
         use $crate::eval::Quantity;
         use $m as gm;
+        let model: gm::Model = $model;
         const NR: usize = gm::N_R;
         const NF: usize = gm::N_F;
         let s: &$crate::eval::State = $state;
@@ -215,13 +222,13 @@ macro_rules! eval_generated {
         let e_dot = SVector::<f64, NF>::from_column_slice(&s.e_dot);
         let mut out: Vec<Quantity> = Vec::new();
         let mut p = SVector::<f64, NR>::zeros();
-        gm::Model::default().tip_position(&theta, &e, &mut p);
+        model.tip_position(&theta, &e, &mut p);
         out.push(Quantity::vector("p", &p));
         let (mut jt, mut je) = (
             SMatrix::<f64, NR, NR>::zeros(),
             SMatrix::<f64, NR, NF>::zeros(),
         );
-        gm::Model::default().jacobians(&theta, &e, &mut jt, &mut je);
+        model.jacobians(&theta, &e, &mut jt, &mut je);
         out.push(Quantity::matrix("J_theta", &jt));
         out.push(Quantity::matrix("J_e", &je));
         let (mut m11, mut m12, mut m21, mut m22) = (
@@ -230,7 +237,7 @@ macro_rules! eval_generated {
             SMatrix::<f64, NF, NR>::zeros(),
             SMatrix::<f64, NF, NF>::zeros(),
         );
-        gm::Model::default().mass_matrix(&theta, &e, &mut m11, &mut m12, &mut m21, &mut m22);
+        model.mass_matrix(&theta, &e, &mut m11, &mut m12, &mut m21, &mut m22);
         out.push(Quantity::matrix("M11", &m11));
         out.push(Quantity::matrix("M12", &m12));
         out.push(Quantity::matrix("M21", &m21));
@@ -239,19 +246,19 @@ macro_rules! eval_generated {
             SMatrix::<f64, NF, NF>::zeros(),
             SMatrix::<f64, NF, NF>::zeros(),
         );
-        gm::Model::default().stiffness(&theta, &e, &mut k22, &mut k22t);
+        model.stiffness(&theta, &e, &mut k22, &mut k22t);
         out.push(Quantity::matrix("K22", &k22));
         out.push(Quantity::matrix("K22_tilde", &k22t));
         let (mut g1, mut g2) = (SVector::<f64, NR>::zeros(), SVector::<f64, NF>::zeros());
-        gm::Model::default().gravity(&theta, &e, &mut g1, &mut g2);
+        model.gravity(&theta, &e, &mut g1, &mut g2);
         out.push(Quantity::vector("g1", &g1));
         out.push(Quantity::vector("g2", &g2));
         let (mut h1, mut h2) = (SVector::<f64, NR>::zeros(), SVector::<f64, NF>::zeros());
-        gm::Model::default().coriolis(&theta, &e, &theta_dot, &e_dot, &mut h1, &mut h2);
+        model.coriolis(&theta, &e, &theta_dot, &e_dot, &mut h1, &mut h2);
         out.push(Quantity::vector("h1", &h1));
         out.push(Quantity::vector("h2", &h2));
         let mut r = SMatrix::<f64, NR, NF>::zeros();
-        out.push(match gm::Model::default().r_matrix(&theta, &mut r) {
+        out.push(match model.r_matrix(&theta, &mut r) {
             Ok(()) => Quantity::matrix("R", &r),
             Err(err) => Quantity::missing("R", err.to_string()),
         });
@@ -259,12 +266,12 @@ macro_rules! eval_generated {
             SMatrix::<f64, NF, NF>::zeros(),
             SMatrix::<f64, NF, NF>::zeros(),
         );
-        gm::Model::default().gains(&theta, &mut k1, &mut k2);
+        model.gains(&theta, &mut k1, &mut k2);
         out.push(Quantity::matrix("K1", &k1));
         out.push(Quantity::matrix("K2", &k2));
         let mut gg = SMatrix::<f64, { 2 * NF }, { 2 * NF }>::zeros();
         let mut hh = SMatrix::<f64, { 2 * NF }, NF>::zeros();
-        match gm::Model::default().fast_subsystem(&theta, &mut gg, &mut hh) {
+        match model.fast_subsystem(&theta, &mut gg, &mut hh) {
             Ok(()) => {
                 out.push(Quantity::matrix("G", &gg));
                 out.push(Quantity::matrix("H", &hh));
@@ -275,7 +282,7 @@ macro_rules! eval_generated {
             }
         }
         let mut eb = SVector::<f64, NF>::zeros();
-        out.push(match gm::Model::default().e_bar_gravity(&theta, &mut eb) {
+        out.push(match model.e_bar_gravity(&theta, &mut eb) {
             Ok(()) => Quantity::vector("e_bar_gravity", &eb),
             Err(err) => Quantity::missing("e_bar_gravity", err.to_string()),
         });
@@ -283,10 +290,10 @@ macro_rules! eval_generated {
         out.push(Quantity::scalar("mu", gm::MU));
         out.push(Quantity::scalar("epsilon", gm::EPSILON));
         let e0 = SVector::<f64, NF>::zeros();
-        gm::Model::default().mass_matrix(&theta, &e0, &mut m11, &mut m12, &mut m21, &mut m22);
+        model.mass_matrix(&theta, &e0, &mut m11, &mut m12, &mut m21, &mut m22);
         let m21_0 = Quantity::matrix("M21_0", &m21);
         let mut pinv = SMatrix::<f64, NR, NF>::zeros();
-        let pinv_q = match gm::Model::default().m21_pinv(&theta, &mut pinv) {
+        let pinv_q = match model.m21_pinv(&theta, &mut pinv) {
             Ok(()) => Quantity::matrix("M21_pinv", &pinv),
             Err(err) => Quantity::missing("M21_pinv", err.to_string()),
         };
@@ -442,4 +449,78 @@ pub fn require_finite(qs: Vec<Quantity>) -> Result<Vec<Quantity>, String> {
             bad.join(", ")
         ))
     }
+}
+
+/// Why `flebot eval --param` cannot set a parameter.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParamIssue {
+    /// The spec has no parameter of that name (a usage error): the message names it and lists
+    /// the spec's parameters.
+    Unknown(String),
+    /// The model refuses the value (not finite, or ≤ 0 for a mass, a stiffness, …).
+    Refused(String),
+}
+
+/// `NAME=VALUE` of `--param`: a name and a finite number.
+pub fn parse_param(s: &str) -> Result<(String, f64), String> {
+    let Some((name, value)) = s.split_once('=') else {
+        return Err(format!(
+            "--param `{s}`: expected NAME=VALUE (e.g. --param mp=0.45)"
+        ));
+    };
+    let (name, value) = (name.trim(), value.trim());
+    if name.is_empty() {
+        return Err(format!("--param `{s}`: the parameter name is empty"));
+    }
+    match value.parse::<f64>() {
+        Ok(x) if x.is_finite() => Ok((name.to_string(), x)),
+        Ok(_) => Err(format!("--param {name}: `{value}` is not finite")),
+        Err(_) => Err(format!("--param {name}: `{value}` is not a number")),
+    }
+}
+
+/// The message for a parameter `name` that `spec` does not have: names it and lists the
+/// spec's parameters.
+pub fn unknown_parameter(spec: &flebot_model_spec::Spec, name: &str) -> String {
+    let known: Vec<&str> = spec.parameters.iter().map(|p| p.name.as_str()).collect();
+    format!(
+        "--param {name}: the spec {} has no parameter `{name}` (its parameters: {})",
+        spec.name,
+        if known.is_empty() {
+            "none".to_string()
+        } else {
+            known.join(", ")
+        }
+    )
+}
+
+/// Replace the values of parameters of `spec` (the interpreter path of `flebot eval
+/// --param`): each name must be a parameter of the spec, and each value finite and > 0 where
+/// the parameter's unit makes it a mass, an inertia, a stiffness, a time or a driver gain (the
+/// rule the loader applies to the spec's values and generated models to run-time parameters).
+pub fn set_spec_parameters(
+    spec: &mut flebot_model_spec::Spec,
+    params: &[(String, f64)],
+) -> Result<(), ParamIssue> {
+    for (name, value) in params {
+        let Some(i) = spec.parameters.iter().position(|p| &p.name == name) else {
+            return Err(ParamIssue::Unknown(unknown_parameter(spec, name)));
+        };
+        let p = &mut spec.parameters[i];
+        if !value.is_finite() {
+            return Err(ParamIssue::Refused(format!(
+                "--param {name}={value}: parameter {name} = {value} is not finite"
+            )));
+        }
+        if let Some(what) = flebot_model_spec::consts::positive_quantity(p.unit.as_deref()) {
+            if !(*value > 0.0) {
+                return Err(ParamIssue::Refused(format!(
+                    "--param {name}={value}: parameter {name} = {value} is {what} ({}): it must be > 0",
+                    p.unit.as_deref().unwrap_or("")
+                )));
+            }
+        }
+        p.value = *value;
+    }
+    Ok(())
 }

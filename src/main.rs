@@ -39,6 +39,12 @@ enum Cmd {
         /// Evaluate this spec with the interpreter instead of the generated FLEBOT II code.
         #[arg(long)]
         spec: Option<PathBuf>,
+        /// Set a parameter of the spec first (repeatable). A run-time parameter of the
+        /// generated FLEBOT II model (`mp`) is set on it; any other one (folded into the
+        /// generated code), and any with --spec, means evaluating through the interpreter
+        /// with the spec's value replaced.
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        param: Vec<String>,
     },
     /// Print the generated Rust for a spec (the embedded FLEBOT II spec by default).
     Codegen {
@@ -65,10 +71,10 @@ enum Cmd {
 #[derive(clap::Args)]
 struct SimulateArgs {
     /// Duration T of the motion, s.
-    #[arg(long = "T", default_value_t = 4.0)]
+    #[arg(long = "T", default_value_t = 4.0, allow_negative_numbers = true)]
     t_motion: f64,
     /// Hold of p_d(T) after T, s.
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = 1.5, allow_negative_numbers = true)]
     hold: f64,
     /// The PI law of eq (13) alone (no vibration law).
     #[arg(long)]
@@ -83,11 +89,19 @@ struct SimulateArgs {
     gains: GainsArg,
     /// Payload of the simulated arm, kg (any value > 0: the run-time parameter `mp` of the
     /// plant's model).
-    #[arg(long = "plant-payload", default_value_t = 0.3)]
+    #[arg(
+        long = "plant-payload",
+        default_value_t = 0.3,
+        allow_negative_numbers = true
+    )]
     plant_payload: f64,
     /// The payload the controller's model believes, kg (any value > 0; independent of the
     /// plant's).
-    #[arg(long = "controller-payload", default_value_t = 0.3)]
+    #[arg(
+        long = "controller-payload",
+        default_value_t = 0.3,
+        allow_negative_numbers = true
+    )]
     controller_payload: f64,
     /// Sensor noise at the default levels: encoders 3e-5 rad, strain gauges 2e-5 m,
     /// tachometers 5e-3 rad/s (standard deviations).
@@ -97,7 +111,11 @@ struct SimulateArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Time constant of the strain gauges' first-order low-pass, ms (0: none).
-    #[arg(long = "gauge-filter-ms", default_value_t = 0.0)]
+    #[arg(
+        long = "gauge-filter-ms",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     gauge_filter_ms: f64,
     /// RK4 substeps of the plant per sampling period.
     #[arg(long, default_value_t = flebot_runtime::plant::DEFAULT_SUBSTEPS)]
@@ -105,7 +123,9 @@ struct SimulateArgs {
     /// Start trial 1 with the controller's integrators at zero (default: holding the start).
     #[arg(long)]
     cold_start: bool,
-    /// Run the ablations too (PI only, gravity-only e_bar, paper gains, T = 4..1 s, payloads).
+    /// Run the ablations too (PI only, gravity-only e_bar, paper gains, T = 4..1 s, cold
+    /// start, noise, half the RK4 step) and a payload sweep (plant 0.10..0.80 kg, controller at
+    /// 0.3 kg and told the truth).
     #[arg(long)]
     suite: bool,
     /// Print one JSON object {"trials": [...], "ablations": [...]}.
@@ -196,6 +216,10 @@ fn simulate(a: SimulateArgs) -> Result<(), Fail> {
         if !ablations.is_empty() {
             out(&format!("\n{}", sim::ablations_table(&ablations)))?;
         }
+        let sweep = sim::sweep_table(&ablations);
+        if !sweep.is_empty() {
+            out(&format!("\n{sweep}"))?;
+        }
         Ok(())
     }
 }
@@ -237,8 +261,23 @@ fn run(cli: Cli) -> Result<(), Fail> {
             e_dot,
             json,
             spec,
+            param,
         } => {
-            let loaded = load_spec(spec.as_ref())?;
+            let mut params: Vec<(String, f64)> = Vec::new();
+            for p in &param {
+                let (name, value) = eval::parse_param(p).map_err(Fail::Usage)?;
+                if params.iter().any(|(n, _)| *n == name) {
+                    return Err(Fail::Usage(format!("--param {name}: given twice")));
+                }
+                params.push((name, value));
+            }
+            let mut loaded = load_spec(spec.as_ref())?;
+            if let Some((name, _)) = params
+                .iter()
+                .find(|(n, _)| !loaded.parameters.iter().any(|p| p.name == *n))
+            {
+                return Err(Fail::Usage(eval::unknown_parameter(&loaded, name)));
+            }
             let (n_r, n_f) = (loaded.n_r(), loaded.n_f());
             let state = State {
                 theta: parse_list("theta", Some(&theta), n_r).map_err(Fail::Usage)?,
@@ -247,9 +286,28 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     .map_err(Fail::Usage)?,
                 e_dot: parse_list("e-dot", e_dot.as_deref(), n_f).map_err(Fail::Usage)?,
             };
-            let qs = eval::require_finite(match spec {
-                None => flebot::eval_generated!(flebot_models::flebot2, &state),
-                Some(_) => eval::eval_interpreted(&loaded, &state)?,
+            // The generated code when every parameter given is one of its run-time
+            // parameters; else the interpreter on the spec with the values replaced.
+            let generated = spec.is_none()
+                && params.iter().all(|(n, _)| {
+                    flebot_models::flebot2::PARAM_INFO
+                        .iter()
+                        .any(|i| i.name == n)
+                });
+            let qs = eval::require_finite(if generated {
+                let mut model = flebot_models::flebot2::Model::default();
+                for (name, value) in &params {
+                    model
+                        .set_param(name, *value)
+                        .map_err(|e| Fail::Input(format!("--param {name}={value}: {e}")))?;
+                }
+                flebot::eval_generated!(flebot_models::flebot2, &state, model)
+            } else {
+                eval::set_spec_parameters(&mut loaded, &params).map_err(|e| match e {
+                    eval::ParamIssue::Unknown(m) => Fail::Usage(m),
+                    eval::ParamIssue::Refused(m) => Fail::Input(m),
+                })?;
+                eval::eval_interpreted(&loaded, &state)?
             })?;
             for q in &qs {
                 if let Some(err) = &q.error {

@@ -12,8 +12,12 @@
 //!   as if the controller had been holding the arm there (`cold_start` sets `z = 0`: the arm
 //!   then sags about a millimetre before the integrator takes over).
 //! - Trial 2 starts from the state in which trial 1 ends: plant state and controller state.
-//! - The plant may carry a different payload than the controller's model knows (0.3 kg):
-//!   0.45 and 0.6 kg are compiled in as the models `flebot_models::flebot2_mp045` / `_mp060`.
+//! - The plant may carry a different payload than the controller's model believes: both are
+//!   the spec's run-time parameter `mp` ([`PAYLOAD_PARAM`]) of one generated model, any value
+//!   > 0 ([`Options::plant_payload`], [`Options::controller_payload`]; 0.3 kg by default).
+//! - The suite ([`suite`]) adds ablations of the control law and a payload sweep
+//!   ([`SWEEP_PAYLOADS`]: the plant's payload against a controller that keeps believing
+//!   [`SWEEP_CONTROLLER_PAYLOAD`] and one told the truth).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -41,8 +45,12 @@ pub const START_GUESS: [f64; 3] = [-0.1, 1.3, -1.2];
 pub const CONVERGENCE_BAND: f64 = 0.005;
 /// A deflection beyond this is a divergence, m.
 pub const MAX_DEFLECTION: f64 = 0.1;
-/// Payloads with a compiled plant model, kg.
-pub const PAYLOADS: [f64; 3] = [0.3, 0.45, 0.6];
+/// The plant payloads of the suite's sweep, kg: 0.10, 0.15, …, 0.80.
+pub const SWEEP_PAYLOADS: [f64; 15] = [
+    0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.55, 0.60, 0.65, 0.70, 0.75, 0.80,
+];
+/// The payload the controller keeps believing in the sweep's first series, kg (the spec's).
+pub const SWEEP_CONTROLLER_PAYLOAD: f64 = 0.3;
 /// The run-time parameter of the FLEBOT II spec that is the payload (`runtime = true` in
 /// `models/flebot2.toml`).
 pub const PAYLOAD_PARAM: &str = "mp";
@@ -122,7 +130,6 @@ pub const MAX_SUBSTEPS: usize = 1024;
 pub const MAX_GAUGE_FILTER: f64 = 1.0;
 
 impl Options {
-    /// Check the options; an unsupported payload is a clear error.
     /// Check every option against its range (README "Limits and failure behaviour").
     pub fn validate(&self) -> Result<(), String> {
         if !(self.t_motion.is_finite() && (MIN_T..=MAX_T).contains(&self.t_motion)) {
@@ -164,7 +171,7 @@ impl Options {
     /// One line saying what runs.
     pub fn describe(&self) -> String {
         format!(
-            "{} law{}, e_bar {}, gains {}, T = {} s + {} s hold, plant payload {} kg (controller 0.3 kg), \
+            "{} law{}, e_bar {}, gains {}, T = {} s + {} s hold, plant payload {} kg (controller {} kg), \
              Ts = {} ms, RK4 h = Ts/{}, zeta = {}, noise {}, gauge filter {}, {} start",
             if self.vibration { "composite" } else { "PI-only" },
             if self.vibration { " (eq 13 + eq 46-48)" } else { " (eq 13)" },
@@ -180,6 +187,7 @@ impl Options {
             self.t_motion,
             self.hold,
             self.plant_payload,
+            self.controller_payload,
             Ctl::TS * 1e3,
             self.substeps,
             flebot_runtime::plant::DEFAULT_DAMPING_RATIO,
@@ -517,79 +525,168 @@ pub fn model_with_payload(payload: f64) -> Result<Ctl, flebot_runtime::ParamErro
 pub struct Ablation {
     pub name: String,
     pub options: Options,
+    /// Set on the rows of the payload sweep.
+    pub sweep: Option<SweepPoint>,
     pub trials: Vec<Trial>,
 }
 
-/// The ablation suite around `base`: PI only; gravity-only ē; paper-literal gains;
-/// T = 4, 3, 2, 1.5, 1 s; plant payload 0.3, 0.45, 0.6 kg (controller at 0.3 kg); plus a cold
-/// integrator start, the default sensor noise, and a numerical check with half the RK4 step.
-pub fn suite(base: &Options) -> Result<Vec<Ablation>, String> {
-    let mut list: Vec<(String, Options)> = Vec::new();
+/// Where a row of the payload sweep sits: the plant's payload, and whether the controller
+/// keeps believing [`SWEEP_CONTROLLER_PAYLOAD`] or is told the plant's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SweepPoint {
+    pub plant_payload: f64,
+    pub controller_payload: f64,
+    /// The controller's payload is the plant's.
+    pub told: bool,
+}
+
+impl SweepPoint {
+    /// The row's name: `plant payload 0.45 kg (controller 0.30 kg)` or `plant payload 0.45
+    /// kg (controller told)`.
+    pub fn name(&self) -> String {
+        if self.told {
+            format!(
+                "plant payload {:.2} kg (controller told)",
+                self.plant_payload
+            )
+        } else {
+            format!(
+                "plant payload {:.2} kg (controller {:.2} kg)",
+                self.plant_payload, self.controller_payload
+            )
+        }
+    }
+}
+
+/// The ablations around `base`, without running them: PI only; gravity-only ē; eq 18 with the
+/// commanded slow acceleration; paper-literal gains; T = 4, 3, 2, 1.5, 1 s; a cold integrator
+/// start, the default sensor noise, and a numerical check with half the RK4 step; then the
+/// payload sweep: each plant payload of [`SWEEP_PAYLOADS`] with the controller at
+/// [`SWEEP_CONTROLLER_PAYLOAD`], and with the controller told the plant's payload.
+pub fn suite_plan(base: &Options) -> Vec<Ablation> {
+    let mut list = Vec::new();
     let with = |f: &dyn Fn(&mut Options)| {
         let mut o = base.clone();
         o.record = false;
         f(&mut o);
         o
     };
-    list.push((
+    let mut push = |name: String, options: Options, sweep: Option<SweepPoint>| {
+        list.push(Ablation {
+            name,
+            options,
+            sweep,
+            trials: Vec::new(),
+        })
+    };
+    push(
         "PI only (no vibration law)".into(),
         with(&|o| o.vibration = false),
-    ));
-    list.push((
+        None,
+    );
+    push(
         "gravity-only e_bar".into(),
         with(&|o| o.ebar = Ebar::Gravity),
-    ));
-    list.push((
+        None,
+    );
+    push(
         "eq 18 e_bar, commanded slow acceleration".into(),
         with(&|o| {
             o.ebar = Ebar::Eq18;
             o.slow_acceleration = SlowAcceleration::Commanded
         }),
-    ));
-    list.push((
+        None,
+    );
+    push(
         "paper-literal gains (K22~)".into(),
         with(&|o| o.gains = GainLaw::Paper),
-    ));
+        None,
+    );
     for t in [4.0, 3.0, 2.0, 1.5, 1.0] {
-        list.push((format!("T = {t} s"), with(&|o| o.t_motion = t)));
+        push(format!("T = {t} s"), with(&|o| o.t_motion = t), None);
     }
-    for m in PAYLOADS {
-        list.push((
-            format!("plant payload {m:.2} kg"),
-            with(&|o| o.plant_payload = m),
-        ));
-    }
-    list.push((
+    push(
         "cold integrator start".into(),
         with(&|o| o.cold_start = true),
-    ));
-    list.push((
+        None,
+    );
+    push(
         "sensor noise (default levels)".into(),
         with(&|o| o.noise = Some(DEFAULT_NOISE)),
-    ));
-    list.push((
+        None,
+    );
+    push(
         format!("RK4 h = Ts/{} (numerical check)", 2 * base.substeps),
         with(&|o| o.substeps = 2 * base.substeps),
-    ));
-    let results: Vec<Result<Ablation, String>> = std::thread::scope(|sc| {
-        let handles: Vec<_> = list
-            .into_iter()
-            .map(|(name, options)| {
+        None,
+    );
+    for told in [false, true] {
+        for m in SWEEP_PAYLOADS {
+            let point = SweepPoint {
+                plant_payload: m,
+                controller_payload: if told { m } else { SWEEP_CONTROLLER_PAYLOAD },
+                told,
+            };
+            let options = with(&|o| {
+                o.plant_payload = point.plant_payload;
+                o.controller_payload = point.controller_payload;
+            });
+            push(point.name(), options, Some(point));
+        }
+    }
+    list
+}
+
+/// Run the ablations of [`suite_plan`] around `base`, on as many threads as the machine has
+/// cores (each run is independent and deterministic: the order of the result is the plan's).
+pub fn suite(base: &Options) -> Result<Vec<Ablation>, String> {
+    run_ablations(suite_plan(base))
+}
+
+/// Run each ablation's trials (a bounded pool of scoped threads pulling from a shared
+/// index); the first error, in the plan's order, is returned.
+pub fn run_ablations(mut plan: Vec<Ablation>) -> Result<Vec<Ablation>, String> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, plan.len().max(1));
+    let next = AtomicUsize::new(0);
+    let results: Vec<(usize, Result<Vec<Trial>, String>)> = std::thread::scope(|sc| {
+        let plan = &plan;
+        let next = &next;
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
                 sc.spawn(move || {
-                    run(&options).map(|trials| Ablation {
-                        name,
-                        options,
-                        trials,
-                    })
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(a) = plan.get(i) else { break };
+                        done.push((i, run(&a.options)));
+                    }
+                    done
                 })
             })
             .collect();
         handles
             .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err("ablation panicked".into())))
+            .flat_map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| vec![(usize::MAX, Err("ablation panicked".into()))])
+            })
             .collect()
     });
-    results.into_iter().collect()
+    let mut slots: Vec<Option<Result<Vec<Trial>, String>>> = vec![None; plan.len()];
+    for (i, r) in results {
+        match slots.get_mut(i) {
+            Some(s) => *s = Some(r),
+            None => return Err(r.err().unwrap_or_else(|| "ablation panicked".into())),
+        }
+    }
+    for (a, r) in plan.iter_mut().zip(slots) {
+        let r = r.ok_or_else(|| format!("{}: not run", a.name))?;
+        a.trials = r.map_err(|e| format!("{}: {e}", a.name))?;
+    }
+    Ok(plan)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -668,6 +765,11 @@ pub fn report_json(opts: &Options, trials: &[Trial], ablations: &[Ablation]) -> 
         "ablations": ablations.iter().map(|a| json!({
             "name": a.name,
             "options": a.options.describe(),
+            "sweep": a.sweep.map(|p| json!({
+                "plant_payload_kg": p.plant_payload,
+                "controller_payload_kg": p.controller_payload,
+                "controller_told": p.told,
+            })),
             "trials": a.trials.iter().map(trial_json).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
     })
@@ -823,7 +925,7 @@ pub fn ablations_table(ablations: &[Ablation]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{:34} {:7} {:6} {:24} {:>7} {:>8} {:>8} {:>9} {:>9} {:>8}",
+        "{:42} {:7} {:6} {:24} {:>7} {:>8} {:>8} {:>9} {:>9} {:>8}",
         "ablation",
         "trial",
         "stable",
@@ -842,7 +944,7 @@ pub fn ablations_table(ablations: &[Ablation]) -> String {
                 (Some(m), _) => {
                     let _ = writeln!(
                         out,
-                        "{:34} {:7} {:6} {:24} {:>7} {:>8.3} {:>8.3} {:>9.3} {:>9.4} {:>8.3}",
+                        "{:42} {:7} {:6} {:24} {:>7} {:>8.3} {:>8.3} {:>9.3} {:>9.4} {:>8.3}",
                         a.name,
                         tn,
                         "yes",
@@ -860,13 +962,94 @@ pub fn ablations_table(ablations: &[Ablation]) -> String {
                 (None, Some((time, why))) => {
                     let _ = writeln!(
                         out,
-                        "{:34} {:7} {:6} failed at {time:.3} s: {why}",
+                        "{:42} {:7} {:6} failed at {time:.3} s: {why}",
                         a.name, tn, "NO"
                     );
                 }
                 (None, None) => {}
             }
         }
+    }
+    out
+}
+
+/// The rows of the payload sweep among `ablations`: (plant payload, the row with the
+/// controller at [`SWEEP_CONTROLLER_PAYLOAD`], the row with the controller told), by payload.
+pub fn sweep_rows(ablations: &[Ablation]) -> Vec<(f64, Option<&Ablation>, Option<&Ablation>)> {
+    let mut rows: Vec<(f64, Option<&Ablation>, Option<&Ablation>)> = Vec::new();
+    for a in ablations {
+        let Some(p) = a.sweep else { continue };
+        let i = match rows.iter().position(|r| r.0 == p.plant_payload) {
+            Some(i) => i,
+            None => {
+                rows.push((p.plant_payload, None, None));
+                rows.len() - 1
+            }
+        };
+        if p.told {
+            rows[i].2 = Some(a);
+        } else {
+            rows[i].1 = Some(a);
+        }
+    }
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    rows
+}
+
+/// How a trial that did not reach its end ended: `diverged` (the plant: a deflection beyond
+/// [`MAX_DEFLECTION`], a non-finite state) or `stopped` (the controller refused a tick, e.g.
+/// J_theta near singular).
+pub fn failure_kind(t: &Trial) -> Option<&'static str> {
+    let (_, why) = t.failure.as_ref()?;
+    Some(if why.starts_with("controller") {
+        "stopped"
+    } else if why.starts_with("not run") {
+        "not run"
+    } else {
+        "diverged"
+    })
+}
+
+/// The payload sweep as a compact text table: rms |p_d − p| over [1 s, T] of trials 1 and 2
+/// for each plant payload, controller at [`SWEEP_CONTROLLER_PAYLOAD`] and told the truth
+/// (empty when `ablations` has no sweep).
+pub fn sweep_table(ablations: &[Ablation]) -> String {
+    let rows = sweep_rows(ablations);
+    let mut out = String::new();
+    if rows.is_empty() {
+        return out;
+    }
+    let cell = |a: Option<&Ablation>| -> String {
+        let Some(a) = a else { return "-".into() };
+        let parts: Vec<String> = a
+            .trials
+            .iter()
+            .map(|t| match (&t.metrics, &t.failure) {
+                (Some(m), _) => format!("{:.3}", m.rms_error_mm),
+                (None, Some((time, _))) => match failure_kind(t) {
+                    Some("not run") => "-".into(),
+                    Some(k) => format!("{k} {time:.2} s"),
+                    None => "-".into(),
+                },
+                (None, None) => "-".into(),
+            })
+            .collect();
+        parts.join(" / ")
+    };
+    let _ = writeln!(
+        out,
+        "payload sweep: rms |p_d-p| over [1 s, T] mm, trial 1 / trial 2"
+    );
+    let header = format!(
+        "{:>9}  {:34} {}",
+        "plant kg",
+        format!("controller {SWEEP_CONTROLLER_PAYLOAD:.2} kg"),
+        "controller told"
+    );
+    let _ = writeln!(out, "{}", header.trim_end());
+    for (m, fixed, told) in rows {
+        let line = format!("{m:>9.2}  {:34} {}", cell(fixed), cell(told));
+        let _ = writeln!(out, "{}", line.trim_end());
     }
     out
 }
@@ -1207,6 +1390,152 @@ fn trial_figures(dir: &Path, t: &Trial, index: usize) -> Result<Vec<Fig>, String
     Ok(figs)
 }
 
+/// The file of the payload sweep's figure in `--out`.
+pub const SWEEP_FIGURE: &str = "payload_sweep.svg";
+
+/// The payload sweep as an SVG: trial 1's rms tracking error over [1 s, T] (mm, log scale)
+/// against the plant's payload, one series with the controller at
+/// [`SWEEP_CONTROLLER_PAYLOAD`] and one with the controller told the truth; a run whose
+/// trial 1 diverged or stopped is a cross at the top edge (and a gap in its line). None when
+/// `ablations` has no sweep.
+pub fn sweep_figure(ablations: &[Ablation]) -> Result<Option<String>, String> {
+    use plotters::prelude::*;
+    let rows = sweep_rows(ablations);
+    if rows.is_empty() {
+        return Ok(None);
+    }
+    // Per series: (payload, Some(rms) | None: unstable).
+    let series = [false, true].map(|told| {
+        let label = if told {
+            "controller told the truth".to_string()
+        } else {
+            format!("controller believes {SWEEP_CONTROLLER_PAYLOAD:.2} kg")
+        };
+        let pts: Vec<(f64, Option<f64>)> = rows
+            .iter()
+            .filter_map(|(m, fixed, t)| {
+                let a = if told { t } else { fixed };
+                let trial = a.as_ref()?.trials.first()?;
+                Some((
+                    *m,
+                    trial
+                        .metrics
+                        .as_ref()
+                        .map(|x| x.rms_error_mm)
+                        .filter(|x| x.is_finite() && *x > 0.0),
+                ))
+            })
+            .collect();
+        (label, pts)
+    });
+    let finite: Vec<f64> = series
+        .iter()
+        .flat_map(|(_, p)| p.iter().filter_map(|x| x.1))
+        .collect();
+    let (lo, hi) = if finite.is_empty() {
+        (1.0, 100.0)
+    } else {
+        (
+            finite.iter().copied().fold(f64::INFINITY, f64::min),
+            finite.iter().copied().fold(0.0, f64::max),
+        )
+    };
+    // Room below the smallest value for the legend, and above the largest for the unstable
+    // markers.
+    let (y0, y1) = (lo / 6.0, (hi * 6.0).max(lo * 20.0));
+    // Labels at 1, 2, 5 times the powers of ten in range.
+    let keys: Vec<f64> = (-3..=5)
+        .flat_map(|k| [1.0, 2.0, 5.0].map(|f| f * 10f64.powi(k)))
+        .filter(|y| (y0..=y1).contains(y))
+        .collect();
+    let x0 = rows[0].0 - 0.03;
+    let x1 = rows[rows.len() - 1].0 + 0.03;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (720, 460)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "Payload sweep: trial 1 rms tracking error vs the plant's payload",
+                ("sans-serif", 18),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, (y0..y1).log_scale().with_key_points(keys))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("plant payload mp [kg]")
+            .y_desc("rms |p_d - p| over [1 s, T] [mm] (log)")
+            .x_label_formatter(&|x| format!("{x:.2}"))
+            .y_label_formatter(&|y| {
+                let s = format!("{y:.3}");
+                s.trim_end_matches('0').trim_end_matches('.').to_string()
+            })
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let colors = [RGBColor(214, 39, 40), RGBColor(31, 119, 180)];
+        for (i, (label, pts)) in series.iter().enumerate() {
+            let color = colors[i];
+            let style = ShapeStyle {
+                color: color.to_rgba(),
+                filled: false,
+                stroke_width: 2,
+            };
+            // Lines through consecutive stable runs only: an unstable run is a gap.
+            let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+            for &(m, r) in pts {
+                match r {
+                    Some(r) => segments.last_mut().expect("a segment").push((m, r)),
+                    None => segments.push(Vec::new()),
+                }
+            }
+            for seg in segments.iter().filter(|s| s.len() > 1) {
+                chart
+                    .draw_series(LineSeries::new(seg.clone(), style))
+                    .map_err(|e| e.to_string())?;
+            }
+            chart
+                .draw_series(
+                    pts.iter()
+                        .filter_map(|&(m, r)| r.map(|r| Circle::new((m, r), 3, style.filled()))),
+                )
+                .map_err(|e| e.to_string())?
+                .label(label.as_str())
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (20, 0)], style)
+                        + Circle::new((10, 0), 3, style.filled())
+                });
+            // Unstable runs: crosses near the top edge (the two series a little apart).
+            let y_mark = y1 / if i == 0 { 1.35 } else { 1.9 };
+            let unstable: Vec<(f64, f64)> = pts
+                .iter()
+                .filter(|(_, r)| r.is_none())
+                .map(|&(m, _)| (m, y_mark))
+                .collect();
+            if !unstable.is_empty() {
+                chart
+                    .draw_series(unstable.iter().map(|&p| Cross::new(p, 5, style)))
+                    .map_err(|e| e.to_string())?
+                    .label(format!("{label}: trial 1 diverged or stopped (top edge)"))
+                    .legend(move |(x, y)| Cross::new((x + 10, y), 5, style));
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(Some(svg))
+}
+
 fn html_escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
@@ -1265,6 +1594,24 @@ pub fn write_outputs(
             html,
             "<h2>Ablations</h2>\n<pre>{}</pre>\n",
             html_escape(&ablations_table(ablations))
+        );
+    }
+    if let Some(svg) = sweep_figure(ablations)? {
+        let path = dir.join(SWEEP_FIGURE);
+        write_atomic(&path, svg.as_bytes())?;
+        written.push(path);
+        let caption = format!(
+            "Trial 1's rms tracking error over [1 s, T] against the plant's payload: the \
+             controller believing {SWEEP_CONTROLLER_PAYLOAD:.2} kg, and told the truth; a cross \
+             at the top edge is a run whose trial 1 diverged or stopped"
+        );
+        let _ = write!(
+            html,
+            "<h2>Payload sweep</h2>\n<div class=\"figs\"><figure style=\"width:720px\">\
+             <img src=\"{SWEEP_FIGURE}\" alt=\"{c}\" style=\"width:720px\">\
+             <figcaption>{c}</figcaption></figure></div>\n<pre>{}</pre>\n",
+            html_escape(&sweep_table(ablations)),
+            c = html_escape(&caption)
         );
     }
     html.push_str(&sections);

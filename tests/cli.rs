@@ -473,3 +473,233 @@ fn codegen_is_deterministic_and_equals_generate() {
         "`flebot codegen --spec models/planar2.toml` differs from flebot_codegen::generate"
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// eval --param
+// ---------------------------------------------------------------------------------------------
+
+/// The numbers of `flebot eval --json` with these arguments, by key (checked shapes).
+fn eval_values(args: &[&str]) -> Vec<(String, Vec<f64>)> {
+    check_shapes(&eval_json(args), 3, 4, 3)
+}
+
+fn value<'a>(vals: &'a [(String, Vec<f64>)], key: &str) -> &'a [f64] {
+    &vals.iter().find(|(k, _)| k == key).unwrap().1
+}
+
+/// `flebot eval` with these arguments fails with this status; its stderr.
+fn fails_with(code: i32, args: &[&str]) -> String {
+    let o = flebot(args);
+    assert_eq!(
+        o.status.code(),
+        Some(code),
+        "flebot {args:?}: status {}, expected {code}; stderr:\n{}",
+        o.status,
+        stderr(&o)
+    );
+    assert!(stdout(&o).is_empty(), "flebot {args:?}: {}", stdout(&o));
+    let err = stderr(&o);
+    assert!(
+        !err.contains("panicked"),
+        "flebot {args:?} panicked:\n{err}"
+    );
+    err
+}
+
+fn parse_state(s: &[&str; 4]) -> flebot::eval::State {
+    let parse = |t: &str| -> Vec<f64> { t.split(',').map(|x| x.parse().unwrap()).collect() };
+    flebot::eval::State {
+        theta: parse(s[0]),
+        e: parse(s[1]),
+        theta_dot: parse(s[2]),
+        e_dot: parse(s[3]),
+    }
+}
+
+/// Quantities as `flebot eval --json` prints them, parsed back (serde_json's float parsing may
+/// be an ulp off: compare what went through the same printing and parsing).
+fn as_printed(qs: &[flebot::eval::Quantity]) -> Map<String, Value> {
+    let text = flebot::eval::to_json(qs).to_string();
+    match serde_json::from_str::<Value>(&text).unwrap() {
+        Value::Object(m) => m,
+        v => panic!("not an object: {v}"),
+    }
+}
+
+/// Entrywise |a - b| <= tol * (the larger entry of a and b in magnitude): relative to the
+/// quantity (an entry that vanishes analytically may differ by rounding).
+fn assert_close_to_scale(what: &str, a: &[f64], b: &[f64], tol: f64) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths differ");
+    let scale = a.iter().chain(b).fold(0.0f64, |m, x| m.max(x.abs()));
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!(
+            (x - y).abs() <= tol * scale,
+            "{what}[{i}]: {x:e} vs {y:e} (difference {:e}, tolerance {:e})",
+            (x - y).abs(),
+            tol * scale
+        );
+    }
+}
+
+/// [re, im] rows of eigenvalues, equal as multisets to `tol` relative to the largest modulus.
+fn assert_same_poles(what: &str, a: &[f64], b: &[f64], tol: f64) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths differ");
+    let scale = a.iter().chain(b).fold(0.0f64, |m, x| m.max(x.abs()));
+    let mut unmatched: Vec<(f64, f64)> = b.chunks(2).map(|p| (p[0], p[1])).collect();
+    for p in a.chunks(2) {
+        let i = unmatched
+            .iter()
+            .position(|q| (p[0] - q.0).abs() <= tol * scale && (p[1] - q.1).abs() <= tol * scale)
+            .unwrap_or_else(|| panic!("{what}: pole {p:?} has no match in {b:?}"));
+        unmatched.swap_remove(i);
+    }
+}
+
+#[test]
+fn eval_param_mp_generated_equals_interpreter_and_moves_the_model() {
+    for s in &FLEBOT2_STATES {
+        let mut gen_args = state_args(s);
+        gen_args.extend(["--param", "mp=0.45"]);
+        let gen = eval_values(&gen_args);
+        let mut int_args = gen_args.clone();
+        int_args.extend(["--spec", "models/flebot2.toml"]);
+        let int = eval_values(&int_args);
+        // Through the generated code (Model::set_param) and through the interpreter on the
+        // spec with mp = 0.45: the same numbers, to 1e-9 relative to each quantity's largest
+        // entry (entries that vanish analytically may differ by rounding).
+        for ((k, a), (k2, b)) in gen.iter().zip(&int) {
+            assert_eq!(k, k2);
+            let what = format!("{k} at theta = {}", s[0]);
+            if k.starts_with("poles_") {
+                // Eigenvalues: as sets (a conjugate pair whose real parts differ in the last
+                // bit may come in either order).
+                assert_same_poles(&what, a, b, 1e-9);
+            } else {
+                assert_close_to_scale(&what, a, b, 1e-9);
+            }
+        }
+        // And it is the generated model with mp set (through the same JSON printing and
+        // parsing: bit for bit).
+        let mut model = flebot_models::flebot2::Model::default();
+        model.set_param("mp", 0.45).unwrap();
+        let lib = flebot::eval_generated!(flebot_models::flebot2, &parse_state(s), model);
+        assert_eq!(eval_json(&gen_args), as_printed(&lib));
+        // The payload shows: M11, g1 and the tip mass M22 differ from the default's.
+        let default = eval_values(&state_args(s));
+        for key in ["M11", "M22", "g1"] {
+            assert_ne!(
+                value(&gen, key),
+                value(&default, key),
+                "{key} at theta = {} did not change with mp = 0.45",
+                s[0]
+            );
+        }
+        // Kinematics do not depend on the payload.
+        assert_eq!(value(&gen, "p"), value(&default, "p"));
+    }
+}
+
+#[test]
+fn eval_param_folded_parameter_goes_through_the_interpreter() {
+    let s = &FLEBOT2_STATES[1];
+    let mut args = state_args(s);
+    args.extend(["--param", "L2=0.55"]);
+    let l2 = eval_values(&args);
+    let default = eval_values(&state_args(s));
+    assert_ne!(value(&l2, "J_theta"), value(&default, "J_theta"));
+    assert_ne!(value(&l2, "p"), value(&default, "p"));
+    // The same as the interpreter on the spec file with L2 replaced.
+    let mut with_spec = args.clone();
+    with_spec.extend(["--spec", "models/flebot2.toml"]);
+    assert_eq!(eval_values(&with_spec), l2);
+    // Against the interpreter on the embedded spec edited by hand.
+    let mut spec = flebot::specs::flebot2();
+    spec.parameters
+        .iter_mut()
+        .find(|p| p.name == "L2")
+        .unwrap()
+        .value = 0.55;
+    let direct = flebot::eval::eval_interpreted(&spec, &parse_state(s)).unwrap();
+    assert_eq!(eval_json(&args), as_printed(&direct));
+    // A run-time and a folded parameter together: the interpreter, both replaced.
+    let mut both = args.clone();
+    both.extend(["--param", "mp=0.45"]);
+    let b = eval_values(&both);
+    assert_ne!(value(&b, "M11"), value(&l2, "M11"));
+    assert_eq!(value(&b, "p"), value(&l2, "p"));
+    // And on another spec.
+    let planar = eval_values_planar(&["--theta", "0.3,-1.1", "--param", "mp=1.0"]);
+    assert_close("planar2 M22 with mp = 1", value(&planar, "M22"), &[1.0]);
+}
+
+fn eval_values_planar(args: &[&str]) -> Vec<(String, Vec<f64>)> {
+    let mut all = vec!["--spec", "models/planar2.toml"];
+    all.extend_from_slice(args);
+    check_shapes(&eval_json(&all), 2, 1, 2)
+}
+
+#[test]
+fn eval_param_errors() {
+    let th = ["eval", "--theta", "0.1,0.2,0.3", "--json"];
+    let with = |extra: &[&'static str]| -> Vec<&'static str> {
+        let mut v = th.to_vec();
+        v.extend_from_slice(extra);
+        v
+    };
+    // Unknown: a usage error naming it and listing the spec's parameters.
+    for extra in [
+        &["--param", "nosuch=1"][..],
+        &["--param", "mp=0.4", "--param", "nosuch=1"],
+        &["--param", "nosuch=1", "--spec", "models/flebot2.toml"],
+    ] {
+        let err = fails_with(2, &with(extra));
+        assert!(
+            err.contains("`nosuch`") && err.contains("L2") && err.contains("mp"),
+            "{extra:?}: {err}"
+        );
+    }
+    let err = fails_with(
+        2,
+        &[
+            "eval",
+            "--spec",
+            "models/planar2.toml",
+            "--theta",
+            "0,0",
+            "--param",
+            "L3=1",
+        ],
+    );
+    assert!(err.contains("`L3`") && err.contains("L2"), "{err}");
+    // A value the model refuses: status 1, the ParamError naming mp, on both paths.
+    for extra in [
+        &["--param", "mp=-1"][..],
+        &["--param", "mp=0"],
+        &["--param", "mp=-1", "--spec", "models/flebot2.toml"],
+        &["--param", "mp=-1", "--param", "L2=0.5"],
+    ] {
+        let err = fails_with(1, &with(extra));
+        assert!(
+            err.contains("mp") && err.contains("must be > 0"),
+            "{extra:?}: {err}"
+        );
+    }
+    // A stiffness too (interpreter path).
+    let err = fails_with(1, &with(&["--param", "E2I2=-3"]));
+    assert!(err.contains("E2I2") && err.contains("must be > 0"), "{err}");
+    // Malformed NAME=VALUE or a non-finite value: usage errors.
+    for (arg, needle) in [
+        ("mp", "NAME=VALUE"),
+        ("=1", "name is empty"),
+        ("mp=abc", "not a number"),
+        ("mp=", "not a number"),
+        ("mp=nan", "not finite"),
+        ("mp=inf", "not finite"),
+        ("L2=1e999", "not finite"),
+    ] {
+        let err = fails_with(2, &with(&["--param", arg]));
+        assert!(err.contains(needle), "--param {arg}: {err}");
+    }
+    let err = fails_with(2, &with(&["--param", "mp=0.4", "--param", "mp=0.5"]));
+    assert!(err.contains("mp") && err.contains("twice"), "{err}");
+}

@@ -129,45 +129,71 @@ fn crude_e_bar_and_paper_gains_track_worse() {
 #[test]
 fn faster_motions_and_heavier_payloads_fail_cleanly() {
     // T = 1.5 s is intolerable: with the spec's 10 V driver limit trial 1 stays bounded but
-    // misses the path (measured: rms 123.8 mm over [1 s, T], V_ref at the limit), and trial 2
-    // stops cleanly when J_theta comes near singular (measured at 0.63 s).
+    // misses the path (measured: rms 124.4 mm over [1 s, T], V_ref at the limit), and so does
+    // trial 2 (measured: rms 110.2 mm, at the limit; before the integrators were bounded it
+    // stopped near a singularity of J_theta).
     let fast = sim::run(&Options {
         t_motion: 1.5,
         ..Options::default()
     })
     .unwrap();
-    let m = fast[0].metrics.as_ref().unwrap();
-    assert!(m.rms_error_mm > 100.0, "{}", m.rms_error_mm);
-    assert!(
-        m.max_vref_v.iter().any(|v| *v >= 10.0 - 1e-9),
-        "{:?}",
-        m.max_vref_v
-    );
-    assert!(!fast[1].stable);
-    assert!(fast[1].metrics.is_none());
-    assert!(fast[1]
-        .failure
-        .as_ref()
-        .unwrap()
-        .1
-        .contains("near singular"));
+    for t in &fast {
+        let m = t
+            .metrics
+            .as_ref()
+            .unwrap_or_else(|| panic!("{}: {:?}", t.name, t.failure));
+        assert!(m.rms_error_mm > 100.0, "{}: {}", t.name, m.rms_error_mm);
+        assert!(
+            m.max_vref_v.iter().any(|v| *v >= 10.0 - 1e-9),
+            "{}: {:?}",
+            t.name,
+            m.max_vref_v
+        );
+        assert!(m.max_vref_v.iter().all(|v| *v <= 10.0 + 1e-9));
+    }
     // A 0.45 kg payload that the controller does not know: the lasting e - e_bar gap is
-    // integrated by chi1 and drives the joints away (measured: diverges at 2.43 s).
+    // integrated by chi1 and drives the arm into a limit cycle at the 10 V limit (measured:
+    // rms 186.9 mm over [1 s, T], residual vibration 10.1 mm); told the truth, the controller
+    // tracks about as well as at 0.3 kg (measured: rms 28.3 mm, max V_ref 2.71 V).
     let heavy = sim::run(&Options {
         plant_payload: 0.45,
         ..Options::default()
     })
     .unwrap();
-    assert!(!heavy[0].stable);
-    let (time, _) = heavy[0].failure.as_ref().unwrap();
-    assert!(*time > 0.5, "{time}");
-    // An unsupported payload is an error, not a run.
-    let err = sim::run(&Options {
-        plant_payload: 0.5,
+    let heavy_rms = heavy[0]
+        .metrics
+        .as_ref()
+        .map_or(f64::INFINITY, |m| m.rms_error_mm);
+    assert!(heavy_rms > 100.0, "{heavy_rms}");
+    let told = sim::run(&Options {
+        plant_payload: 0.45,
+        controller_payload: 0.45,
         ..Options::default()
     })
-    .unwrap_err();
-    assert!(err.contains("0.3, 0.45, 0.6"), "{err}");
+    .unwrap();
+    assert!(told[0].stable && told[1].stable, "{:?}", told[0].failure);
+    let m = told[0].metrics.as_ref().unwrap();
+    assert!(m.rms_error_mm < 32.0, "{}", m.rms_error_mm);
+    assert!(m.max_vref_v.iter().all(|v| *v < 5.0), "{:?}", m.max_vref_v);
+    // Any positive payload runs; zero, a negative or a non-finite one is an error naming the
+    // flag, not a run.
+    for (plant, controller, flag) in [
+        (0.0, 0.3, "--plant-payload"),
+        (-1.0, 0.3, "--plant-payload"),
+        (f64::NAN, 0.3, "--plant-payload"),
+        (f64::INFINITY, 0.3, "--plant-payload"),
+        (0.3, 0.0, "--controller-payload"),
+        (0.3, -0.2, "--controller-payload"),
+        (0.3, f64::NAN, "--controller-payload"),
+    ] {
+        let err = sim::run(&Options {
+            plant_payload: plant,
+            controller_payload: controller,
+            ..Options::default()
+        })
+        .unwrap_err();
+        assert!(err.contains(flag) && err.contains("mp"), "{err}");
+    }
 }
 
 #[test]
@@ -259,10 +285,164 @@ fn cli_simulate() {
         "{text}"
     );
 
+    // Any positive payload, for the plant and the controller.
     let out = std::process::Command::new(exe)
-        .args(["simulate", "--plant-payload", "0.5"])
+        .args([
+            "simulate",
+            "--T",
+            "1",
+            "--hold",
+            "0",
+            "--plant-payload",
+            "0.37",
+            "--controller-payload",
+            "0.37",
+        ])
         .output()
         .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("supported: 0.3, 0.45, 0.6 kg"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("plant payload 0.37 kg (controller 0.37 kg)"),
+        "{text}"
+    );
+    // Zero, negative and non-finite payloads: usage errors naming the flag.
+    for flag in ["--plant-payload", "--controller-payload"] {
+        for v in ["0", "-1", "nan", "inf"] {
+            let out = std::process::Command::new(exe)
+                .args(["simulate", "--T", "1", "--hold", "0", flag, v])
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{flag} {v}: {err}");
+            assert!(out.stdout.is_empty(), "{flag} {v}");
+            assert!(
+                err.contains(&format!("{flag} ")) && err.contains("mp"),
+                "{flag} {v}: {err}"
+            );
+        }
+    }
+}
+
+/// The suite: the ablations, then the payload sweep (15 plant payloads, each with the
+/// controller at 0.3 kg and told the truth), in the text, the JSON and the figure. Short
+/// motions (T = 1 s, no hold) keep it fast; the T ablations still run their own T.
+#[test]
+fn suite_has_the_payload_sweep() {
+    let base = Options {
+        t_motion: 1.0,
+        hold: 0.0,
+        ..Options::default()
+    };
+    let abl = sim::suite(&base).unwrap();
+    let others = [
+        "PI only (no vibration law)",
+        "gravity-only e_bar",
+        "eq 18 e_bar, commanded slow acceleration",
+        "paper-literal gains (K22~)",
+        "T = 4 s",
+        "T = 3 s",
+        "T = 2 s",
+        "T = 1.5 s",
+        "T = 1 s",
+        "cold integrator start",
+        "sensor noise (default levels)",
+        "RK4 h = Ts/128 (numerical check)",
+    ];
+    let names: Vec<&str> = abl.iter().map(|a| a.name.as_str()).collect();
+    assert_eq!(&names[..others.len()], &others[..]);
+    assert_eq!(abl.len(), others.len() + 30, "{names:?}");
+    let sweep: Vec<&sim::Ablation> = abl.iter().filter(|a| a.sweep.is_some()).collect();
+    assert_eq!(sweep.len(), 30);
+    assert!(abl[..others.len()].iter().all(|a| a.sweep.is_none()));
+    let payloads: Vec<f64> = (0..15).map(|i| (10 + 5 * i) as f64 / 100.0).collect();
+    assert_eq!(&sim::SWEEP_PAYLOADS[..], &payloads[..]);
+    for (k, told) in [false, true].into_iter().enumerate() {
+        for (i, m) in payloads.iter().enumerate() {
+            let a = sweep[15 * k + i];
+            let p = a.sweep.unwrap();
+            let ctl = if told { *m } else { 0.3 };
+            assert_eq!(
+                (p.plant_payload, p.controller_payload, p.told),
+                (*m, ctl, told)
+            );
+            assert_eq!(a.options.plant_payload, *m);
+            assert_eq!(a.options.controller_payload, ctl);
+            assert_eq!((a.options.t_motion, a.options.hold), (1.0, 0.0));
+            let name = if told {
+                format!("plant payload {m:.2} kg (controller told)")
+            } else {
+                format!("plant payload {m:.2} kg (controller 0.30 kg)")
+            };
+            assert_eq!(a.name, name);
+            assert_eq!(a.trials.len(), 2, "{name}");
+            // What ran is what the row says (plant payload in the description).
+            assert!(a
+                .options
+                .describe()
+                .contains(&format!("plant payload {m} kg (controller {ctl} kg)")));
+        }
+    }
+    // At 0.3 kg both series are the base run; elsewhere telling the controller changes it.
+    let row = |m: f64, told: bool| {
+        sweep
+            .iter()
+            .find(|a| a.sweep.unwrap().plant_payload == m && a.sweep.unwrap().told == told)
+            .unwrap()
+    };
+    assert_eq!(row(0.3, false).trials, row(0.3, true).trials);
+    for m in [0.1, 0.45, 0.8] {
+        assert_ne!(row(m, false).trials[0], row(m, true).trials[0], "{m}");
+    }
+
+    // Text: the ablations table has every row; the sweep table one line per payload.
+    let table = sim::ablations_table(&abl);
+    for a in &abl {
+        assert!(table.contains(&a.name), "{}", a.name);
+    }
+    let st = sim::sweep_table(&abl);
+    let lines: Vec<&str> = st.lines().collect();
+    assert_eq!(lines.len(), 2 + 15, "{st}");
+    for (line, m) in lines[2..].iter().zip(&payloads) {
+        assert!(line.trim_start().starts_with(&format!("{m:.2} ")), "{line}");
+    }
+    assert!(sim::sweep_table(&abl[..others.len()]).is_empty());
+
+    // JSON: each sweep row says where it sits.
+    let j = sim::report_json(&base, &[], &abl);
+    let ja = j["ablations"].as_array().unwrap();
+    assert_eq!(ja.len(), abl.len());
+    let js: Vec<&serde_json::Value> = ja.iter().filter(|a| !a["sweep"].is_null()).collect();
+    assert_eq!(js.len(), 30);
+    assert_eq!(js[7]["name"], "plant payload 0.45 kg (controller 0.30 kg)");
+    assert_eq!(js[7]["sweep"]["plant_payload_kg"], 0.45);
+    assert_eq!(js[7]["sweep"]["controller_payload_kg"], 0.3);
+    assert_eq!(js[7]["sweep"]["controller_told"], false);
+    assert_eq!(js[22]["name"], "plant payload 0.45 kg (controller told)");
+    assert_eq!(js[22]["sweep"]["controller_payload_kg"], 0.45);
+    assert_eq!(js[22]["trials"].as_array().unwrap().len(), 2);
+
+    // The figure: both series; written with index.html by --out.
+    let svg = sim::sweep_figure(&abl).unwrap().unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
+    assert!(svg.contains("controller told the truth") && svg.contains("0.30 kg"));
+    assert!(sim::sweep_figure(&abl[..others.len()]).unwrap().is_none());
+    let dir = std::env::temp_dir().join(format!("flebot-sweep-test-{}", std::process::id()));
+    let files = sim::write_outputs(&dir, &base, &[], &abl).unwrap();
+    assert!(files.contains(&dir.join(sim::SWEEP_FIGURE)), "{files:?}");
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    assert!(
+        html.contains(&format!("<img src=\"{}\"", sim::SWEEP_FIGURE)),
+        "{html}"
+    );
+    assert!(html.contains("plant payload 0.80 kg (controller told)"));
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp"), "{name}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }
