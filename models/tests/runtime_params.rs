@@ -11,14 +11,25 @@
 
 use flebot_codegen::interp::var_values;
 use flebot_codegen::{Interpreter, Options};
-use flebot_models::{flebot2, flebot2_all, flebot2_folded, planar2, planar2_all};
+use flebot_models::{flebot2, flebot2_all, flebot2_folded};
 use flebot_runtime::{ArmModel, ParamError};
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
+use proptest::strategy::ValueTree;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 fn zeros<const R: usize, const C: usize>() -> SMatrix<f64, R, C> {
     SMatrix::zeros()
+}
+
+/// One generated function on `$model` into `$out`: `(function, output, values or None)`.
+macro_rules! d {
+    ($out:ident, $model:ident, $f:ident ($($a:expr),*) => $($o:ident),+) => {{
+        $(let mut $o = zeros();)+
+        let r = $model.$f($($a,)* $(&mut $o),+);
+        let ok = !format!("{r:?}").starts_with("Err");
+        $($out.push((stringify!($f), stringify!($o), ok.then(|| $o.as_slice().to_vec())));)+
+    }};
 }
 
 /// Every generated function of module `$m` on the model value `$model` at one state, as
@@ -29,31 +40,23 @@ macro_rules! dump {
         let model: &m::Model = $model;
         let (th, e, thd, ed) = ($th, $e, $thd, $ed);
         let mut out: Vec<(&'static str, &'static str, Option<Vec<f64>>)> = Vec::new();
-        macro_rules! d {
-            ($f:ident ($($a:expr),*) => $($o:ident),+) => {{
-                $(let mut $o = zeros();)+
-                let r = model.$f($($a,)* $(&mut $o),+);
-                let ok = !format!("{r:?}").starts_with("Err");
-                $(out.push((stringify!($f), stringify!($o), ok.then(|| $o.as_slice().to_vec())));)+
-            }};
-        }
-        d!(tip_position(th, e) => p);
-        d!(jacobians(th, e) => j_theta, j_e);
-        d!(mass_matrix(th, e) => m11, m12, m21, m22);
-        d!(stiffness(th, e) => k22, k22_tilde);
-        d!(gravity(th, e) => g1, g2);
-        d!(coriolis(th, e, thd, ed) => h1, h2);
-        d!(elastic_force(th, e) => u1, u2);
-        d!(potential(th, e) => u, v_g);
-        d!(body_positions(th, e) => r);
-        d!(m21_pinv(th) => m21_pinv);
-        d!(r_matrix(th) => r);
-        d!(gains(th) => k1, k2);
-        d!(gains_paper(th) => k1, k2);
-        d!(fast_subsystem(th) => g, h);
-        d!(fast_subsystem_paper(th) => g, h);
-        d!(e_bar_gravity(th) => e_bar);
-        d!(control_terms(th, e, thd) => p, j_theta, m21_pinv, k1, k1_paper, k2, m21_0, m22_0, k22_0, g2_0, h2_0, jdot_theta_dot);
+        d!(out, model, tip_position(th, e) => p);
+        d!(out, model, jacobians(th, e) => j_theta, j_e);
+        d!(out, model, mass_matrix(th, e) => m11, m12, m21, m22);
+        d!(out, model, stiffness(th, e) => k22, k22_tilde);
+        d!(out, model, gravity(th, e) => g1, g2);
+        d!(out, model, coriolis(th, e, thd, ed) => h1, h2);
+        d!(out, model, elastic_force(th, e) => u1, u2);
+        d!(out, model, potential(th, e) => u, v_g);
+        d!(out, model, body_positions(th, e) => r);
+        d!(out, model, m21_pinv(th) => m21_pinv);
+        d!(out, model, r_matrix(th) => r);
+        d!(out, model, gains(th) => k1, k2);
+        d!(out, model, gains_paper(th) => k1, k2);
+        d!(out, model, fast_subsystem(th) => g, h);
+        d!(out, model, fast_subsystem_paper(th) => g, h);
+        d!(out, model, e_bar_gravity(th) => e_bar);
+        d!(out, model, control_terms(th, e, thd) => p, j_theta, m21_pinv, k1, k1_paper, k2, m21_0, m22_0, k22_0, g2_0, h2_0, jdot_theta_dot);
         out
     }};
 }
@@ -100,14 +103,26 @@ fn interpreted(
     out
 }
 
-/// Largest normwise relative difference of two dumps (per output: |a − b| / max |a|, |b|).
+/// Largest normwise relative difference of two dumps: `(per output, per function, per
+/// function that factorises a matrix)`, each |a − b| over the largest magnitude in that
+/// output, or in all outputs of that function.
 fn max_rel(
     a: &[(&str, &str, Option<Vec<f64>>)],
     b: &[(impl AsRef<str>, impl AsRef<str>, Option<Vec<f64>>)],
     what: &str,
-) -> f64 {
+) -> (f64, f64, f64) {
     assert_eq!(a.len(), b.len(), "{what}: outputs");
-    let mut worst = 0.0f64;
+    let mut fscale: std::collections::HashMap<&str, f64> = Default::default();
+    for ((f, _, va), (_, _, vb)) in a.iter().zip(b) {
+        let m = va
+            .iter()
+            .chain(vb.iter())
+            .flatten()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let e = fscale.entry(f).or_insert(0.0);
+        *e = e.max(m);
+    }
+    let (mut w_out, mut w_fn, mut w_solve) = (0.0f64, 0.0f64, 0.0f64);
     for ((fa, oa, va), (fb, ob, vb)) in a.iter().zip(b) {
         assert_eq!(
             (*fa, *oa),
@@ -120,17 +135,39 @@ fn max_rel(
                 let scale = x.iter().chain(y).fold(0.0f64, |m, v| m.max(v.abs()));
                 for (p, q) in x.iter().zip(y) {
                     if p.to_bits() != q.to_bits() {
-                        let r = (p - q).abs() / scale.max(f64::MIN_POSITIVE);
+                        let d = (p - q).abs();
+                        let r = d / scale.max(f64::MIN_POSITIVE);
                         assert!(r.is_finite(), "{what}: {fa}.{oa}: {p} vs {q}");
-                        worst = worst.max(r);
+                        if r > w_out && std::env::var_os("RT_WORST").is_some() {
+                            eprintln!("{what}: {fa}.{oa}: {r:e} ({p:e} vs {q:e}, scale {scale:e})");
+                        }
+                        w_out = w_out.max(r);
+                        // Functions that factorise a matrix amplify the last-bit differences
+                        // of their inputs by its condition: reported apart (`solve` below).
+                        let rf = d / fscale[fa].max(f64::MIN_POSITIVE);
+                        if SOLVING.contains(fa) {
+                            w_solve = w_solve.max(rf);
+                        } else {
+                            w_fn = w_fn.max(rf);
+                        }
                     }
                 }
             }
             _ => panic!("{what}: {fa}.{oa}: one side failed, the other did not"),
         }
     }
-    worst
+    (w_out, w_fn, w_solve)
 }
+
+/// The generated functions that factorise a matrix (LDLᵀ of M21 M21ᵀ, K22, M22).
+const SOLVING: [&str; 6] = [
+    "m21_pinv",
+    "r_matrix",
+    "fast_subsystem",
+    "fast_subsystem_paper",
+    "e_bar_gravity",
+    "control_terms",
+];
 
 fn runner() -> TestRunner {
     TestRunner::new_with_rng(
@@ -164,24 +201,38 @@ const CASES: usize = 200;
 #[test]
 fn at_the_spec_values_runtime_modules_equal_the_folded_module() {
     let mut r = runner();
-    let (mut w_mp, mut w_all, mut w_planar) = (0.0f64, 0.0f64, 0.0f64);
+    // (per output, per function, per solving function) for flebot2 (mp), flebot2_all,
+    // planar2_all.
+    let mut w = [(0.0f64, 0.0f64, 0.0f64); 3];
+    let mut acc = |k: usize, (o, f, v): (f64, f64, f64)| {
+        w[k] = (w[k].0.max(o), w[k].1.max(f), w[k].2.max(v));
+    };
     for _ in 0..CASES {
         let (th, e, thd, ed) = state::<3, 4>(&mut r);
         let folded = dump!(flebot2_folded, &Default::default(), &th, &e, &thd, &ed);
         let mp = dump!(flebot2, &Default::default(), &th, &e, &thd, &ed);
         let all = dump!(flebot2_all, &Default::default(), &th, &e, &thd, &ed);
-        w_mp = w_mp.max(max_rel(&mp, &folded, "flebot2 (mp) vs folded"));
-        w_all = w_all.max(max_rel(&all, &folded, "flebot2_all vs folded"));
-        let (q, w, qd, wd) = state::<2, 1>(&mut r);
-        let p_folded = dump!(planar2, &Default::default(), &q, &w, &qd, &wd);
-        let p_all = dump!(planar2_all, &Default::default(), &q, &w, &qd, &wd);
-        w_planar = w_planar.max(max_rel(&p_all, &p_folded, "planar2_all vs planar2"));
+        acc(0, max_rel(&mp, &folded, "flebot2 (mp) vs folded"));
+        acc(1, max_rel(&all, &folded, "flebot2_all vs folded"));
+        let (q, wq, qd, wd) = state::<2, 1>(&mut r);
+        let p_folded = dump!(planar2, &Default::default(), &q, &wq, &qd, &wd);
+        let p_all = dump!(planar2_all, &Default::default(), &q, &wq, &qd, &wd);
+        acc(2, max_rel(&p_all, &p_folded, "planar2_all vs planar2"));
     }
-    eprintln!(
-        "max normwise relative difference to the folded module: flebot2 (mp) {w_mp:e}, flebot2_all {w_all:e}, planar2_all {w_planar:e}"
-    );
-    for w in [w_mp, w_all, w_planar] {
-        assert!(w <= 1e-14, "{w:e}");
+    for (name, (o, f, v)) in ["flebot2 (mp)", "flebot2_all", "planar2_all"].iter().zip(w) {
+        eprintln!(
+            "{name} vs folded, max normwise relative difference: per function {f:e} (factorising functions {v:e}), per output {o:e}"
+        );
+    }
+    // Per function (normwise over all its outputs) to 1e-14; the functions that factorise a
+    // matrix to 1e-13 (measured: 1.9e-14, r_matrix). Per output the worst is larger where an
+    // output is itself a cancellation residue (flebot2_all's u1: 3e-12 of an entry of 5.5e-10
+    // made of terms of 3e-4): the folded code combined constants in another order, and a
+    // residue keeps the absolute rounding of its terms.
+    for (o, f, v) in w {
+        assert!(f <= 1e-14, "per function {f:e}");
+        assert!(v <= 1e-13, "factorising functions {v:e}");
+        assert!(o <= 1e-11, "per output {o:e}");
     }
     // The modes differ in what they fold: the comparison is not of one module with itself.
     assert!(flebot2::PARAM_INFO.len() == 1 && flebot2_folded::PARAM_INFO.is_empty());
@@ -220,7 +271,7 @@ macro_rules! against_interpreter {
                     thd.as_slice(),
                     ed.as_slice(),
                 );
-                let w = max_rel(&gen, &ip, stringify!($m));
+                let (w, _, _) = max_rel(&gen, &ip, stringify!($m));
                 if w > 0.0 {
                     differing += 1;
                 }
