@@ -454,7 +454,6 @@ fn dump_{name}() {{
     use flebot_runtime::nalgebra::{{SMatrix, SVector}};
     use flebot_runtime::controller::{{Controller, Measurement, Reference}};
     use flebot_runtime::plant::{{Plant, PlantSettings, PlantState}};
-    use flebot_runtime::ArmModel;
     fn z<const R: usize, const C: usize>() -> SMatrix<f64, R, C> {{ SMatrix::zeros() }}
     fn show<const R: usize, const C: usize>(f: &str, o: &str, x: &SMatrix<f64, R, C>) {{
         let bits: Vec<String> = x.as_slice().iter().map(|v| format!("{{:016x}}", v.to_bits())).collect();

@@ -876,7 +876,7 @@ pub(crate) fn emit(
         impl Default for Model {
             /// The spec's parameter values (checked when the module was generated).
             fn default() -> Self {
-                let params = Params::default();
+                let params = <Params as Default>::default();
                 Model { params, d: derived(&params) }
             }
         }

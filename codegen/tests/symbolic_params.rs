@@ -61,7 +61,9 @@ fn symbolic_payload_matches_folded_and_varies() {
 }
 
 #[test]
-fn emission_of_symbolic_parameter_is_a_clear_error() {
+fn emission_of_a_symbolic_parameter_is_a_run_time_field() {
+    // Emission of a model derived with `mp` symbolic: once an error ("emission of run-time
+    // parameters is not supported"), now a field of `Params` read through `Model::d`.
     let spec = flebot_model_spec::load(
         "models/flebot2.toml",
         include_str!("../../models/flebot2.toml"),
@@ -74,9 +76,33 @@ fn emission_of_symbolic_parameter_is_a_clear_error() {
         },
     )
     .unwrap();
+    let (code, counts) = flebot_codegen::Config::new()
+        .emit(&spec, &mut model, "flebot2.toml")
+        .unwrap();
+    assert!(code.contains("pub struct Params {") && code.contains("pub mp: f64,"));
+    assert!(
+        code.contains("let p_mp: f64 = p.mp;"),
+        "mp read once, in derived()"
+    );
+    assert!(
+        code.contains("self.d["),
+        "the functions read the hoisted values"
+    );
+    assert!(counts["set_params"].total() > 0);
+    // A parameter that feeds a compile-time setting cannot be a run-time one.
+    let mut model = derive(
+        &spec,
+        &Options {
+            symbolic: BTreeSet::from(["Psi1".to_string()]),
+        },
+    )
+    .unwrap();
     let err = flebot_codegen::Config::new()
         .emit(&spec, &mut model, "flebot2.toml")
         .unwrap_err();
-    assert!(matches!(err, flebot_codegen::Error::Emit(_)), "{err}");
-    assert!(err.to_string().contains("`mp` is symbolic"), "{err}");
+    assert!(
+        err.to_string()
+            .contains("actuators.psi reads a run-time parameter"),
+        "{err}"
+    );
 }

@@ -163,7 +163,13 @@ macro_rules! compare {
                 p, j_theta, m21_pinv, k1, k1_paper, k2, m21_0, m22_0, k22_0, g2_0, h2_0,
                 jdot_theta_dot);
         }
-        let generated: BTreeSet<&str> = sm::OP_COUNTS.iter().map(|(n, _)| *n).collect();
+        // `set_params` (the once-per-parameter-set work) has no outputs to compare here:
+        // `runtime_params.rs` compares modules with and without run-time parameters.
+        let generated: BTreeSet<&str> = sm::OP_COUNTS
+            .iter()
+            .map(|(n, _)| *n)
+            .filter(|n| *n != "set_params")
+            .collect();
         assert_eq!(
             st.called, generated,
             "the functions compared here differ from the ones generated"

@@ -127,6 +127,13 @@ macro_rules! exercise {
             zeros(),
         );
 
+        // Setting the run-time parameters (a module without any still has `set_params`
+        // when its OP_COUNTS lists it: only modules with run-time parameters do).
+        if gm::OP_COUNTS.iter().any(|(n, _)| *n == "set_params") {
+            let mut model = gm::Model::default();
+            let p0 = *model.params();
+            measure::<NR, NF>(c, "set_params", |_| model.set_params(black_box(p0)).is_ok());
+        }
         measure::<NR, NF>(c, "tip_position", |x| {
             gm::Model::default().tip_position(&x.theta, &x.e, &mut p);
             black_box(&mut p);

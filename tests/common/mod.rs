@@ -186,9 +186,12 @@ pub fn flebot2() -> &'static Ctx {
         Ctx::new(
             flebot::specs::flebot2(),
             gen_flebot2,
+            // `set_params` is the once-per-parameter-set work, not a function with outputs
+            // (`models/tests/runtime_params.rs` covers it).
             flebot_models::flebot2::OP_COUNTS
                 .iter()
                 .map(|(n, _)| *n)
+                .filter(|n| *n != "set_params")
                 .collect(),
         )
     })
@@ -408,7 +411,17 @@ impl Ctx {
         generated: fn(&State) -> Outputs,
         generated_names: Vec<&'static str>,
     ) -> Ctx {
-        let model = flebot_codegen::derive(&spec, &Default::default()).expect("spec derives");
+        // The spec's run-time parameters stay symbolic, as in the generated module (at the
+        // spec's values: `vars`), so that the interpreter evaluates the same graph.
+        let opts = flebot_codegen::Options {
+            symbolic: spec
+                .parameters
+                .iter()
+                .filter(|p| p.runtime)
+                .map(|p| p.name.clone())
+                .collect(),
+        };
+        let model = flebot_codegen::derive(&spec, &opts).expect("spec derives");
         let interp = Interpreter::new(&model);
         Ctx {
             n_r: model.n_r,
@@ -468,7 +481,10 @@ impl Ctx {
     }
 
     pub fn vars<T: Real>(&self, theta: &[T], e: &[T], theta_dot: &[T], e_dot: &[T]) -> Vec<T> {
-        var_values(&self.model, theta, e, theta_dot, e_dot, &|_| None)
+        let spec = &self.spec;
+        var_values(&self.model, theta, e, theta_dot, e_dot, &|n| {
+            spec.parameter(n).map(|p| T::cst(p.value))
+        })
     }
 
     /// Run a program on any `Real` (panics on a singular pivot).
