@@ -6,8 +6,9 @@
 //! valgrind --tool=callgrind target/release/examples/tick_once generated 10000
 //! ```
 //!
-//! Implementations: `generated`, `nalgebra_static`, `nalgebra_dynamic`, `interpreter`, `none`
-//! (setup only). Instructions per tick = the difference of the totals of two runs with
+//! Implementations: `generated` (the fully folded module), `generated_runtime_mp` (the payload
+//! at run time), `generated_runtime_all` (every mass and stiffness at run time),
+//! `nalgebra_static`, `nalgebra_dynamic`, `interpreter`, `none` (setup only). Instructions per tick = the difference of the totals of two runs with
 //! different N, divided by the difference of N (setup cancels).
 
 use std::hint::black_box;
@@ -31,6 +32,20 @@ fn main() {
                 sum += black_box(c).v_ref[0];
             }
         }
+        "generated_runtime_mp" => {
+            let mut g: Generated<flebot_models::flebot2::Model> = Generated::new();
+            for i in 0..n {
+                let c = g.tick(black_box(&cases[i % 64])).expect("tick");
+                sum += black_box(c).v_ref[0];
+            }
+        }
+        "generated_runtime_all" => {
+            let mut g: Generated<flebot_models::flebot2_all::Model> = Generated::new();
+            for i in 0..n {
+                let c = g.tick(black_box(&cases[i % 64])).expect("tick");
+                sum += black_box(c).v_ref[0];
+            }
+        }
         "nalgebra_static" => {
             let s = Static { law };
             for i in 0..n {
@@ -51,7 +66,7 @@ fn main() {
         }
         "none" => {}
         other => {
-            eprintln!("unknown implementation `{other}`: generated, nalgebra_static, nalgebra_dynamic, interpreter, none");
+            eprintln!("unknown implementation `{other}`: generated, generated_runtime_mp, generated_runtime_all, nalgebra_static, nalgebra_dynamic, interpreter, none");
             std::process::exit(2);
         }
     }
