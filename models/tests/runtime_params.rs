@@ -138,9 +138,6 @@ fn max_rel(
                         let d = (p - q).abs();
                         let r = d / scale.max(f64::MIN_POSITIVE);
                         assert!(r.is_finite(), "{what}: {fa}.{oa}: {p} vs {q}");
-                        if r > w_out && std::env::var_os("RT_WORST").is_some() {
-                            eprintln!("{what}: {fa}.{oa}: {r:e} ({p:e} vs {q:e}, scale {scale:e})");
-                        }
                         w_out = w_out.max(r);
                         // Functions that factorise a matrix amplify the last-bit differences
                         // of their inputs by its condition: reported apart (`solve` below).

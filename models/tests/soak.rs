@@ -540,26 +540,6 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
             }
         }
         last_m = m;
-        if let Some((a, b)) = trace_range() {
-            if (a..b).contains(&k) && k % 8 == 0 {
-                let st = plant.state();
-                let ph = match phase {
-                    Phase::Move { .. } => "move",
-                    Phase::Fault { kind, .. } => match kind {
-                        Fault::AbsurdReference => "absurd",
-                        Fault::OutOfReach => "reach",
-                        Fault::CancellingFeedForward => "cancel",
-                        Fault::NonFiniteMeasurement => "nanmeas",
-                        Fault::NonFiniteReference => "nanref",
-                        Fault::FrozenSensors => "frozen",
-                        Fault::ZeroSensors => "zero",
-                        Fault::NoiseBurst => "noise",
-                    },
-                    Phase::Recover { .. } => "recover",
-                };
-                eprintln!("[trace] k {k} t {t:.2} {ph} tip_err {:.4} r.p {:?} th {:.3?} thd {:.2?} e {:.4?} z {:.3?} chi1 {:.4?} iv {:.2?}", (r.p - tip).norm(), r.p.as_slice(), st.theta.as_slice(), st.theta_dot.as_slice(), st.e.as_slice(), ctl.state().z.as_slice(), ctl.state().chi1.as_slice(), ctl.integral_voltage());
-            }
-        }
         // The tick. On an error the drivers get 0 V (they stop the joints).
         let v = match black_box(ctl.tick(black_box(&m), black_box(&r))) {
             Ok(cmd) => {
@@ -651,12 +631,6 @@ fn recover_from(tip: V3, t: f64) -> Phase {
         since: t,
         dur: ((from - home()).norm() / RECOVERY_SPEED).clamp(1.0, 10.0),
     }
-}
-
-fn trace_range() -> Option<(usize, usize)> {
-    let v = std::env::var("SOAK_TRACE").ok()?;
-    let (a, b) = v.split_once(',')?;
-    Some((a.parse().ok()?, b.parse().ok()?))
 }
 
 fn to_of(p: &Phase) -> V3 {
