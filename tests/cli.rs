@@ -230,11 +230,14 @@ fn eval_text_output_names_every_key() {
     }
 }
 
-/// Entrywise: |a - b| <= 1e-12 * max(|a|, |b|).
+/// Entrywise: |a - b| <= 1e-12 * max(|a|, |b|, largest |entry| of the quantity / 1e3), so that
+/// an entry that is zero in exact arithmetic but a round-off residue in floating point (R(2,2)
+/// of FLEBOT II, about 1e-15 against entries of 8) is compared at the scale of its matrix.
 fn assert_close(what: &str, a: &[f64], b: &[f64]) {
     assert_eq!(a.len(), b.len(), "{what}: lengths differ");
+    let scale = a.iter().chain(b).fold(0.0f64, |m, x| m.max(x.abs())) * 1e-3;
     for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        let tol = 1e-12 * x.abs().max(y.abs());
+        let tol = 1e-12 * x.abs().max(y.abs()).max(scale);
         assert!(
             (x - y).abs() <= tol,
             "{what}[{i}]: {x:e} vs {y:e} (difference {:e}, tolerance {tol:e})",

@@ -173,7 +173,7 @@ pub fn chain_spec(n: usize) -> String {
 }
 
 /// Emission for a stand-alone module: no runtime trait; the stub crate is its own runtime
-/// (`crate::math`, `crate::Singular`, `crate::nalgebra`).
+/// (`crate::math`, `crate::Singular`, `crate::ParamError`, … re-exported from flebot-runtime).
 fn emit_config() -> flebot_codegen::Config {
     let mut c = flebot_codegen::Config::new();
     c.runtime_path("crate").model_trait(false);
@@ -234,18 +234,7 @@ fn small_chains_load_and_generate() {
 
 const STUB_LIB: &str = r#"//! Stand-alone build of one generated module (benchmark of the release compile time).
 #![allow(clippy::all, unused)]
-pub use nalgebra;
-pub mod math {
-    #[inline(always)] pub fn sin(x: f64) -> f64 { x.sin() }
-    #[inline(always)] pub fn cos(x: f64) -> f64 { x.cos() }
-    #[inline(always)] pub fn tan(x: f64) -> f64 { x.tan() }
-    #[inline(always)] pub fn sqrt(x: f64) -> f64 { x.sqrt() }
-    #[inline(always)] pub fn exp(x: f64) -> f64 { x.exp() }
-    #[inline(always)] pub fn ln(x: f64) -> f64 { x.ln() }
-    #[inline(always)] pub fn powi(x: f64, n: i32) -> f64 { x.powi(n) }
-}
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Singular { pub matrix: &'static str, pub pivot: usize }
+pub use flebot_runtime::{math, nalgebra, ParamError, ParamInfo, Singular};
 pub mod model { include!("model.rs"); }
 "#;
 
@@ -260,8 +249,9 @@ fn write_project(dir: &Path, crate_name: &str, code: &str) {
     std::fs::create_dir_all(dir.join("src")).unwrap();
     let manifest = format!(
         "[package]\nname = \"{crate_name}\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n\
-         [dependencies]\nnalgebra = {{ version = \"0.35\", default-features = false, features = [\"std\"] }}\n\n\
-         [workspace]\n"
+         [dependencies]\nflebot-runtime = {{ path = {runtime:?} }}\n\n\
+         [workspace]\n",
+        runtime = workspace_root().join("runtime").display().to_string()
     );
     std::fs::write(dir.join("Cargo.toml"), manifest).unwrap();
     // The workspace's lock file pins the same (cached) versions.
@@ -493,4 +483,21 @@ fn growth_table() {
     println!("\n{table}\n{fitted}");
     std::fs::create_dir_all(&base).unwrap();
     std::fs::write(base.join("table.md"), format!("{table}\n{fitted}")).unwrap();
+}
+
+/// Write the chain specs to `target/growth/chainN.toml` (n = 1..GROWTH_MAX_N, default 6), for
+/// `flebot codegen --stats --spec target/growth/chain8.toml` and the like:
+/// `cargo test --release --test growth -- --ignored write_chain_specs`.
+#[test]
+#[ignore]
+fn write_chain_specs() {
+    let max_n: usize = std::env::var("GROWTH_MAX_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(6);
+    let dir = workspace_root().join("target/growth");
+    std::fs::create_dir_all(&dir).unwrap();
+    for n in 1..=max_n {
+        std::fs::write(dir.join(format!("chain{n}.toml")), chain_spec(n)).unwrap();
+    }
 }

@@ -172,6 +172,10 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         let v = g.add(mass.at(i, i), *im);
         mass.set(i, i, v);
     }
+    // Expanded with sin² + cos² = 1 and rebuilt nested where that is cheaper (trig.rs): the
+    // rotational symmetry of the arm shows, and h below is derived from the leaner form.
+    let mass_built = mass.clone();
+    let mass = Mat::new(n_q, n_q, crate::trig::simplify(&mut g, &mass.data));
     let m11 = mass.block(0, n_r, 0, n_r);
     let m12 = mass.block(0, n_r, n_r, n_q);
     let m21 = mass.block(n_r, n_q, 0, n_r);
@@ -204,26 +208,38 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     }
     let k22_tilde = k22.map(|&x| g.div(x, k));
 
-    // Coriolis and centrifugal terms: h = Mdot qdot - dT/dq, T = 1/2 qdot^T M qdot.
-    let mqd = mass.mul(&mut g, &Mat::col(qd.clone()));
-    let mut t2 = g.zero();
-    for (a, b) in qd.iter().zip(&mqd.data) {
-        let p = g.mul(*a, *b);
-        t2 = g.add(t2, p);
-    }
-    let half = g.constant(0.5);
-    let kin = g.mul(half, t2);
-    let mut h = Vec::with_capacity(n_q);
-    for i in 0..n_q {
-        let mut acc = g.zero();
-        for kk in 0..n_q {
-            let d = diffs[kk].diff(&mut g, mqd.data[i]);
-            let p = g.mul(d, qd[kk]);
-            acc = g.add(acc, p);
+    // Coriolis and centrifugal terms: h = Mdot qdot - dT/dq, T = 1/2 qdot^T M qdot, derived
+    // from the rewritten M and from M as built, whichever is cheaper (the rewritten M is
+    // smaller, but its derivatives need not be).
+    let coriolis = |g: &mut Graph, mass: &Mat, diffs: &mut [Differentiator]| -> Vec<Id> {
+        let mqd = mass.mul(g, &Mat::col(qd.clone()));
+        let mut t2 = g.zero();
+        for (a, b) in qd.iter().zip(&mqd.data) {
+            let p = g.mul(*a, *b);
+            t2 = g.add(t2, p);
         }
-        let dt = diffs[i].diff(&mut g, kin);
-        h.push(g.sub(acc, dt));
-    }
+        let half = g.constant(0.5);
+        let kin = g.mul(half, t2);
+        let mut h = Vec::with_capacity(n_q);
+        for i in 0..n_q {
+            let mut acc = g.zero();
+            for kk in 0..n_q {
+                let d = diffs[kk].diff(g, mqd.data[i]);
+                let p = g.mul(d, qd[kk]);
+                acc = g.add(acc, p);
+            }
+            let dt = diffs[i].diff(g, kin);
+            h.push(g.sub(acc, dt));
+        }
+        h
+    };
+    let h_built = coriolis(&mut g, &mass_built, &mut diffs);
+    let h_rewritten = coriolis(&mut g, &mass, &mut diffs);
+    let h = if g.op_count(&h_rewritten).total() <= g.op_count(&h_built).total() {
+        h_rewritten
+    } else {
+        h_built
+    };
     let h1 = Mat::col(h[..n_r].to_vec());
     let h2 = Mat::col(h[n_r..].to_vec());
 
@@ -475,6 +491,10 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
             Some(control_guards),
         ),
     ];
+    let mut functions = functions;
+    for f in &mut functions {
+        simplify_outputs(&mut g, f);
+    }
     check_finite(&g, &functions)?;
     Ok(Model {
         name: spec.name.clone(),
@@ -486,6 +506,26 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         functions,
         k,
     })
+}
+
+/// The last pass over a function: its outputs rewritten together (trig.rs), entry by entry
+/// where that lowers the function's operation count. Guards are left as they are: they are
+/// the pivots the outputs divide by, and stay atoms of the rewrite.
+fn simplify_outputs(g: &mut Graph, f: &mut Function) {
+    let roots: Vec<Id> = f
+        .outputs
+        .iter()
+        .flat_map(|o| o.mat.data.iter().copied())
+        .collect();
+    let new = crate::trig::simplify(g, &roots);
+    let mut it = new.into_iter();
+    for o in &mut f.outputs {
+        for x in o.mat.data.iter_mut() {
+            if let Some(n) = it.next() {
+                *x = n;
+            }
+        }
+    }
 }
 
 /// Refuse a model in which a derived constant is NaN or infinite: folding never makes one (it

@@ -18,7 +18,7 @@
 //! | exp a     | exp a · a'                    |
 //! | ln a      | a' / a                        |
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use crate::ir::{Graph, Id, Node};
 
@@ -32,7 +32,7 @@ impl Differentiator {
     pub fn new(var: u32) -> Self {
         Differentiator {
             var,
-            memo: HashMap::new(),
+            memo: HashMap::default(),
         }
     }
 

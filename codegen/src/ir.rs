@@ -3,7 +3,7 @@
 //! elimination for free). Constructors fold constants and apply a few rewrites that only ever
 //! make an expression smaller (x + 0, x * 1, x * 0, -(-x), c1 * (c2 * x), ...).
 
-use std::collections::HashMap;
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 /// A node's index in the arena.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -117,7 +117,20 @@ pub struct Graph {
     nodes: Vec<Node>,
     memo: HashMap<Node, Id>,
     vars: Vec<Var>,
+    /// Term operations the polynomial rewrite (trig.rs) has done on this graph so far: the
+    /// rewrite stops when it reaches [`REWRITE_BUDGET`], so that a large arm's derivation
+    /// stays fast (its code is then less lean, never wrong).
+    pub rewrite_work: usize,
 }
+
+/// Term operations the polynomial rewrite may do in one derivation (FLEBOT II's derivation
+/// does about 76 000, 1/27 of it; the synthetic chain of ten flexible links of
+/// tests/growth.rs would do about 7 million, and stops at this bound).
+pub const REWRITE_BUDGET: usize = 1 << 21;
+
+/// Relative size below which a sum of constants that cancel is taken as exactly zero
+/// (the same bound as the polynomial rewrite's, trig.rs).
+pub const ROUNDOFF: f64 = 64.0 * f64::EPSILON;
 
 fn bits(x: f64) -> u64 {
     // One zero, so that 0.0 and -0.0 are the same node.
@@ -208,10 +221,22 @@ impl Graph {
         x.is_finite().then(|| self.constant(x))
     }
 
+    /// Fold a sum of two constants; a sum within round-off of zero (the two cancel to a few
+    /// units in the last place of the larger) is zero: such a residue is an artefact of the
+    /// order in which constants were folded, not a value of the model, and keeping it would
+    /// turn structural zeros into run-time work.
+    fn fold_sum(&mut self, x: f64, y: f64) -> Option<Id> {
+        let s = x + y;
+        if s != 0.0 && s.abs() <= ROUNDOFF * x.abs().max(y.abs()) {
+            return Some(self.zero());
+        }
+        self.fold(s)
+    }
+
     pub fn add(&mut self, a: Id, b: Id) -> Id {
         match (self.as_const(a), self.as_const(b)) {
             (Some(x), Some(y)) => {
-                if let Some(c) = self.fold(x + y) {
+                if let Some(c) = self.fold_sum(x, y) {
                     return c;
                 }
             }
@@ -235,7 +260,7 @@ impl Graph {
         }
         match (self.as_const(a), self.as_const(b)) {
             (Some(x), Some(y)) => {
-                if let Some(c) = self.fold(x - y) {
+                if let Some(c) = self.fold_sum(x, -y) {
                     return c;
                 }
             }
@@ -431,19 +456,20 @@ impl Graph {
 
     /// Every node reachable from `roots`, in arena order (children before parents).
     pub fn schedule(&self, roots: &[Id]) -> Vec<Id> {
-        let mut seen = vec![false; self.nodes.len()];
+        // Sparse: the rewrites leave many unreachable nodes in the arena, and a schedule of a
+        // few roots should not cost a pass over all of them.
+        let mut seen = HashSet::default();
         let mut stack: Vec<Id> = roots.to_vec();
+        let mut out = Vec::new();
         while let Some(id) = stack.pop() {
-            if seen[id.index()] {
+            if !seen.insert(id) {
                 continue;
             }
-            seen[id.index()] = true;
+            out.push(id);
             stack.extend(self.nodes[id.index()].children());
         }
-        (0..self.nodes.len() as u32)
-            .map(Id)
-            .filter(|id| seen[id.index()])
-            .collect()
+        out.sort_unstable();
+        out
     }
 
     /// Operation counts of the nodes reachable from `roots` (each shared node counted once).
@@ -486,9 +512,14 @@ impl Graph {
     }
 
     /// Replace variables by expressions (e.g. the deflections by 0) and refold.
-    pub fn substitute(&mut self, roots: &[Id], map: &HashMap<u32, Id>) -> Vec<Id> {
+    pub fn substitute<S: std::hash::BuildHasher>(
+        &mut self,
+        roots: &[Id],
+        map: &std::collections::HashMap<u32, Id, S>,
+    ) -> Vec<Id> {
         let order = self.schedule(roots);
-        let mut new: HashMap<Id, Id> = HashMap::with_capacity(order.len());
+        let mut new: HashMap<Id, Id> =
+            HashMap::with_capacity_and_hasher(order.len(), Default::default());
         for id in order {
             let n = self.node(id);
             let r = match n {

@@ -1,18 +1,28 @@
-//! Trigonometric simplification: sin² x + cos² x = 1.
+//! Polynomial rewriting: sin² x + cos² x = 1, and nested (Horner) rebuilding.
 //!
 //! An expression built from `+ − ×`, constants and integer powers is expanded into a
 //! polynomial over its other nodes ("atoms": variables, sin, cos, quotients, ...). Every
 //! `sin(x)^k` with k ≥ 2 whose `cos(x)` is also an atom of the expression is rewritten as
-//! `sin(x)^(k−2) (1 − cos(x)²)`, like terms are collected, and the polynomial is rebuilt.
-//! Terms whose coefficients cancel to round-off (|c| ≤ 64 ε · the largest coefficient of the
-//! terms that produced them) are dropped. This is how rotational symmetry shows: the mass
-//! matrix of an arm turning about a vertical axis does not depend on that joint angle at
-//! e = 0, but only after (C₁a − S₁b)² + (S₁a + C₁b)² = a² + b².
+//! `sin(x)^(k−2) (1 − cos(x)²)`, like terms are collected, and the polynomial is rebuilt,
+//! nested: the atom in the most terms is factored out (`p = a·q + r`, recursively), a common
+//! coefficient is factored out of a sum, and signs are kept outside nodes so that x and −x are
+//! one node. Terms whose coefficients cancel to round-off (|c| ≤ 64 ε · the largest coefficient
+//! of the terms that produced them) are dropped. This is how rotational symmetry shows: the
+//! mass matrix of an arm turning about a vertical axis does not depend on that joint angle,
+//! but only after (C₁a − S₁b)² + (S₁a + C₁b)² = a² + b².
 //!
-//! The caller keeps the rewritten expressions only when they cost fewer operations (expansion
-//! can also lose a good factorisation), and expansion gives up beyond [`MAX_TERMS`] terms.
+//! Expanding everything loses good factorisations (a square of a long sum), so [`simplify`]
+//! first works angle by angle: the expressions as polynomials in sin x and cos x only, every
+//! subexpression free of them an opaque coefficient (a and b above stay as they are); then
+//! once fully expanded. After each pass, root by root, the rewritten form is kept only when it
+//! lowers the operation count of the whole set (shared nodes counted once). Expansion gives up
+//! beyond [`MAX_TERMS`] terms, after [`EXPAND_BUDGET`] term operations in one pass, and once a
+//! derivation has spent [`crate::ir::REWRITE_BUDGET`]: the rewrite is best-effort, and the
+//! generator's time stays polynomial in the size of the arm.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
+
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use crate::ir::{Graph, Id, Node};
 
@@ -67,58 +77,128 @@ impl Poly {
     }
     fn prune(&mut self) {
         self.terms
-            .retain(|_, (c, mag)| c.abs() > 64.0 * f64::EPSILON * *mag);
+            .retain(|_, (c, mag)| c.abs() > crate::ir::ROUNDOFF * *mag);
     }
 }
 
+/// The product of two monomials (a merge of two sorted lists).
 fn mono_mul(a: &Mono, b: &Mono) -> Mono {
-    let mut r: BTreeMap<Id, u32> = a.iter().copied().collect();
-    for (id, e) in b {
-        *r.entry(*id).or_insert(0) += e;
+    let mut r = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        match a[i].0.cmp(&b[j].0) {
+            std::cmp::Ordering::Less => {
+                r.push(a[i]);
+                i += 1;
+            }
+            std::cmp::Ordering::Greater => {
+                r.push(b[j]);
+                j += 1;
+            }
+            std::cmp::Ordering::Equal => {
+                r.push((a[i].0, a[i].1 + b[j].1));
+                i += 1;
+                j += 1;
+            }
+        }
     }
-    r.into_iter().collect()
+    r.extend_from_slice(&a[i..]);
+    r.extend_from_slice(&b[j..]);
+    r
 }
 
 struct Expander<'g> {
     g: &'g Graph,
     memo: HashMap<Id, Option<Poly>>,
+    /// When set, only these nodes are expanded; every other node is an atom (an opaque
+    /// coefficient), so that a rewrite about one angle keeps the rest of an expression as it is.
+    expand: Option<HashSet<Id>>,
+    /// Term operations done so far, and the most this pass may do ([`EXPAND_BUDGET`], or
+    /// less when the graph's [`crate::ir::REWRITE_BUDGET`] is nearly spent).
+    work: usize,
+    limit: usize,
 }
 
 impl Expander<'_> {
-    fn poly(&mut self, id: Id) -> Option<Poly> {
-        if let Some(p) = self.memo.get(&id) {
-            return p.clone();
+    /// Whether a node is an atom of the expansion (its children are not looked at).
+    fn is_atom(&self, id: Id) -> bool {
+        if self.expand.as_ref().is_some_and(|e| !e.contains(&id)) {
+            return true;
         }
-        // Children first (iteratively over the schedule, so deep graphs do not recurse).
-        for c in self.g.schedule(&[id]) {
-            if !self.memo.contains_key(&c) {
-                let p = self.node_poly(c);
-                self.memo.insert(c, p);
+        !matches!(
+            self.g.node(id),
+            Node::Const(_) | Node::Add(..) | Node::Sub(..) | Node::Neg(_) | Node::Mul(..)
+        ) && !matches!(self.g.node(id), Node::Powi(_, n) if (0..=8).contains(&n))
+    }
+
+    /// The polynomials of `roots` (None where expansion gives up). Only the nodes above the
+    /// atoms are visited, children before parents (ids are in arena order), without recursion.
+    fn polys(&mut self, roots: &[Id]) -> Vec<Option<Poly>> {
+        let mut seen = HashSet::default();
+        let mut stack: Vec<Id> = roots.to_vec();
+        let mut order = Vec::new();
+        while let Some(id) = stack.pop() {
+            if self.memo.contains_key(&id) || !seen.insert(id) {
+                continue;
+            }
+            order.push(id);
+            if !self.is_atom(id) {
+                stack.extend(self.g.node(id).children());
             }
         }
-        self.memo[&id].clone()
+        order.sort_unstable();
+        for id in order {
+            let p = self.node_poly(id);
+            self.memo.insert(id, p);
+        }
+        roots.iter().map(|r| self.memo[r].clone()).collect()
     }
 
     fn node_poly(&mut self, id: Id) -> Option<Poly> {
-        let get = |s: &Self, c: Id| s.memo.get(&c).cloned().flatten();
+        if self.is_atom(id) {
+            return Some(Poly::atom(id));
+        }
+        let size = |s: &Self, c: Id| {
+            s.memo
+                .get(&c)
+                .and_then(|p| p.as_ref())
+                .map_or(0, |p| p.terms.len())
+        };
+        let work = match self.g.node(id) {
+            Node::Mul(a, b) => size(self, a).saturating_mul(size(self, b)),
+            Node::Powi(a, n) => size(self, a).saturating_pow(n.unsigned_abs().min(8)),
+            n => n.children().map(|c| size(self, c)).sum(),
+        };
+        self.work = self.work.saturating_add(work);
+        if self.work > self.limit {
+            return None;
+        }
+        let memo = &self.memo;
+        let get = |c: Id| memo.get(&c).and_then(|p| p.as_ref());
         Some(match self.g.node(id) {
             Node::Const(b) => Poly::constant(f64::from_bits(b)),
-            Node::Add(a, b) => get(self, a)?.add(&get(self, b)?, 1.0),
-            Node::Sub(a, b) => get(self, a)?.add(&get(self, b)?, -1.0),
-            Node::Neg(a) => Poly::default().add(&get(self, a)?, -1.0),
-            Node::Mul(a, b) => get(self, a)?.mul(&get(self, b)?)?,
+            Node::Add(a, b) => get(a)?.add(get(b)?, 1.0),
+            Node::Sub(a, b) => get(a)?.add(get(b)?, -1.0),
+            Node::Neg(a) => Poly::default().add(get(a)?, -1.0),
+            Node::Mul(a, b) => get(a)?.mul(get(b)?)?,
             Node::Powi(a, n) if (0..=8).contains(&n) => {
-                let base = get(self, a)?;
+                let base = get(a)?;
                 let mut r = Poly::constant(1.0);
                 for _ in 0..n {
-                    r = r.mul(&base)?;
+                    r = r.mul(base)?;
                 }
                 r
             }
-            _ => Poly::atom(id),
+            _ => unreachable!("atoms are handled above"),
         })
     }
 }
+
+/// Largest number of term operations (a product of polynomials of m and n terms costs m·n)
+/// one expansion pass may do before it gives up on the roots it has not reached: the
+/// rewrite is best-effort, and keeps the generator's time polynomial in the size of the arm.
+/// FLEBOT II's largest pass (the Coriolis terms) does about 20 000, 1/13 of it.
+pub const EXPAND_BUDGET: usize = 1 << 18;
 
 /// Largest number of rewriting steps [`reduce`] may take on one polynomial before giving up.
 /// A monomial with k squared sines whose cosines are atoms too expands into 2^k terms (a
@@ -181,44 +261,276 @@ fn reduce(g: &Graph, p: &Poly) -> Option<Poly> {
     Some(out)
 }
 
-fn rebuild(g: &mut Graph, p: &Poly) -> Id {
+/// A monomial's product, atoms in id order (so that equal monomials are one node).
+fn product(g: &mut Graph, m: &[(Id, u32)]) -> Id {
+    let mut t = g.one();
+    for (a, e) in m {
+        let f = g.powi(*a, *e as i32);
+        t = g.mul(t, f);
+    }
+    t
+}
+
+/// Rebuild a polynomial as a sum of monomials (the form the expansion gives).
+fn rebuild_flat(g: &mut Graph, p: &Poly) -> Id {
     let mut acc = g.zero();
     for (m, (c, _)) in &p.terms {
-        let mut t = g.constant(*c);
-        for (a, e) in m {
-            let f = g.powi(*a, *e as i32);
-            t = g.mul(t, f);
-        }
+        let pm = product(g, m);
+        let cm = g.constant(*c);
+        let t = g.mul(cm, pm);
         acc = g.add(acc, t);
     }
     acc
 }
 
-/// Simplify a set of expressions together; returns the new roots, or the old ones when the
-/// rewrite does not lower their (shared) operation count or expansion gives up.
+/// Rebuild a polynomial in nested (multivariate Horner) form: the atom that occurs in the
+/// most terms is factored out, `p = a·q + r`, and both parts are rebuilt the same way; a
+/// common coefficient magnitude is factored out of a sum. Signs are kept out of the nodes
+/// (a part is built as ±node, and combined by `+` or `−`), so that x and −x are one node.
+/// Sub-polynomials that come out equal in different outputs are one node (hash-consing), so
+/// the choice of atoms is made deterministically (most terms, then lowest id).
+fn rebuild_horner(g: &mut Graph, p: &Poly) -> Id {
+    let mut terms: Vec<(Mono, f64)> = p.terms.iter().map(|(m, (c, _))| (m.clone(), *c)).collect();
+    terms.retain(|(_, c)| *c != 0.0);
+    let (n, negated) = horner(g, terms);
+    if negated {
+        g.neg(n)
+    } else {
+        n
+    }
+}
+
+/// `±a ± b` for signed parts.
+fn signed_add(g: &mut Graph, (a, na): (Id, bool), (b, nb): (Id, bool)) -> (Id, bool) {
+    match (na, nb) {
+        (false, false) => (g.add(a, b), false),
+        (false, true) => (g.sub(a, b), false),
+        (true, false) => (g.sub(b, a), false),
+        (true, true) => (g.add(a, b), true),
+    }
+}
+
+/// A polynomial as (node, negated): its value is the node, or minus it.
+fn horner(g: &mut Graph, terms: Vec<(Mono, f64)>) -> (Id, bool) {
+    match terms.len() {
+        0 => return (g.zero(), false),
+        1 => {
+            let (m, c) = &terms[0];
+            let pm = product(g, m);
+            let cm = g.constant(c.abs());
+            return (g.mul(cm, pm), *c < 0.0);
+        }
+        _ => {}
+    }
+    // Common coefficient magnitude: c·(x ± y ± ...) costs one multiply instead of several.
+    let c0 = terms[0].1.abs();
+    if c0 != 1.0 && terms.iter().all(|(_, c)| c.abs() == c0) {
+        let inner: Vec<(Mono, f64)> = terms.iter().map(|(m, c)| (m.clone(), c.signum())).collect();
+        let (q, nq) = horner(g, inner);
+        let cm = g.constant(c0);
+        return (g.mul(cm, q), nq);
+    }
+    // The atom in the most terms.
+    let mut count: BTreeMap<Id, usize> = BTreeMap::new();
+    for (m, _) in &terms {
+        for (a, _) in m {
+            *count.entry(*a).or_insert(0) += 1;
+        }
+    }
+    let best = count
+        .iter()
+        .max_by(|x, y| x.1.cmp(y.1).then(y.0.cmp(x.0)))
+        .map(|(a, n)| (*a, *n));
+    match best {
+        Some((a, n)) if n >= 2 => {
+            let (mut with, mut without) = (Vec::new(), Vec::new());
+            for (m, c) in terms {
+                match m.iter().position(|(x, _)| *x == a) {
+                    Some(i) => {
+                        let mut q = m;
+                        if q[i].1 == 1 {
+                            q.remove(i);
+                        } else {
+                            q[i].1 -= 1;
+                        }
+                        with.push((q, c));
+                    }
+                    None => without.push((m, c)),
+                }
+            }
+            let (q, nq) = horner(g, with);
+            let aq = (g.mul(a, q), nq);
+            if without.is_empty() {
+                return aq;
+            }
+            let r = horner(g, without);
+            signed_add(g, r, aq)
+        }
+        _ => {
+            // No atom shared by two terms: a plain sum.
+            let mut it = terms.into_iter();
+            let first = it.next().map(|t| horner(g, vec![t]));
+            let mut acc = first.unwrap_or((g.zero(), false));
+            for t in it {
+                let x = horner(g, vec![t]);
+                acc = signed_add(g, acc, x);
+            }
+            acc
+        }
+    }
+}
+
+/// The (sin x, cos x) pairs that occur in `roots`.
+fn trig_pairs(g: &Graph, roots: &[Id]) -> Vec<(Id, Id)> {
+    let sched = g.schedule(roots);
+    let mut pairs = Vec::new();
+    for &a in &sched {
+        if let Node::Sin(x) = g.node(a) {
+            if let Some(&c) = sched.iter().find(|&&c| g.node(c) == Node::Cos(x)) {
+                pairs.push((a, c));
+            }
+        }
+    }
+    pairs
+}
+
+/// Simplify a set of expressions together. Two kinds of pass, each keeping, root by root,
+/// whichever form lowers the operation count of the whole set:
+/// - for each angle x whose sine and cosine both occur: the expressions expanded as
+///   polynomials in sin x and cos x only (every subexpression free of them is an opaque
+///   coefficient), sin² x + cos² x = 1 applied, and rebuilt nested; this is how a rotation
+///   cancels, e.g. (C₁a − S₁b)² + (S₁a + C₁b)² = a² + b² with a and b kept as they are;
+/// - the expressions expanded completely, reduced the same way, and rebuilt nested or flat.
+///
+/// A root whose expansion gives up is kept as it was.
 pub fn simplify(g: &mut Graph, roots: &[Id]) -> Vec<Id> {
+    // Work on distinct roots (M_ij and M_ji are one node and must stay one).
+    let mut uniq: Vec<Id> = roots.to_vec();
+    uniq.sort_unstable();
+    uniq.dedup();
+    let new = simplify_distinct(g, &uniq);
+    let map: HashMap<Id, Id> = uniq.into_iter().zip(new).collect();
+    roots.iter().map(|r| map[r]).collect()
+}
+
+fn simplify_distinct(g: &mut Graph, roots: &[Id]) -> Vec<Id> {
+    let mut cur = roots.to_vec();
+    for (s, c) in trig_pairs(g, roots) {
+        let sched = g.schedule(&cur);
+        let mut dep = HashSet::default();
+        for id in sched {
+            if id == s || id == c || g.node(id).children().any(|k| dep.contains(&k)) {
+                dep.insert(id);
+            }
+        }
+        cur = pass(g, &cur, Some(dep));
+    }
+    pass(g, &cur, None)
+}
+
+/// One expansion pass (see [`simplify`]).
+fn pass(g: &mut Graph, roots: &[Id], expand: Option<HashSet<Id>>) -> Vec<Id> {
     let mut ex = Expander {
         g,
-        memo: HashMap::new(),
+        memo: HashMap::default(),
+        expand,
+        work: 0,
+        limit: EXPAND_BUDGET.min(crate::ir::REWRITE_BUDGET.saturating_sub(g.rewrite_work)),
     };
-    let mut polys = Vec::with_capacity(roots.len());
-    for &r in roots {
-        match ex.poly(r) {
-            Some(p) => polys.push(p),
-            None => return roots.to_vec(),
+    let polys = ex.polys(roots);
+    let work = ex.work;
+    g.rewrite_work = g.rewrite_work.saturating_add(work);
+    let reduced: Vec<Option<Poly>> = polys
+        .iter()
+        .map(|p| p.as_ref().and_then(|p| reduce(g, p)))
+        .collect();
+    if reduced.iter().all(Option::is_none) {
+        return roots.to_vec();
+    }
+    // Two candidate forms per root: nested, and the flat sum of the older rewrite.
+    let mut best: Vec<Id> = roots.to_vec();
+    let mut best_cost = Live::new(g, &best).cost;
+    for build in [rebuild_horner as fn(&mut Graph, &Poly) -> Id, rebuild_flat] {
+        let cand: Vec<Id> = roots
+            .iter()
+            .zip(&reduced)
+            .map(|(&r, p)| p.as_ref().map_or(r, |p| build(g, p)))
+            .collect();
+        if cand == roots {
+            continue;
+        }
+        // All rewritten, then entry by entry whichever of the two forms is cheaper overall.
+        let mut cur = if Live::new(g, &cand).cost < best_cost {
+            cand.clone()
+        } else {
+            best.clone()
+        };
+        let mut live = Live::new(g, &cur);
+        for i in 0..cur.len() {
+            let alt = if cur[i] == cand[i] { best[i] } else { cand[i] };
+            if alt == cur[i] {
+                continue;
+            }
+            let before = live.cost;
+            live.remove(g, cur[i]);
+            live.add(g, alt);
+            if live.cost < before {
+                cur[i] = alt;
+            } else {
+                live.remove(g, alt);
+                live.add(g, cur[i]);
+            }
+        }
+        if live.cost < best_cost {
+            best = cur;
+            best_cost = live.cost;
         }
     }
-    let mut reduced: Vec<Poly> = Vec::with_capacity(polys.len());
-    for p in &polys {
-        match reduce(g, p) {
-            Some(r) => reduced.push(r),
-            None => return roots.to_vec(),
+    best
+}
+
+/// The nodes reachable from a multiset of roots, with reference counts, and their total
+/// operation count: adding or removing a root updates the cost in time proportional to the
+/// nodes it alone reaches.
+struct Live {
+    count: HashMap<Id, u32>,
+    cost: usize,
+}
+
+impl Live {
+    fn new(g: &Graph, roots: &[Id]) -> Live {
+        let mut l = Live {
+            count: HashMap::default(),
+            cost: 0,
+        };
+        for &r in roots {
+            l.add(g, r);
+        }
+        l
+    }
+    fn add(&mut self, g: &Graph, root: Id) {
+        let mut stack = vec![root];
+        while let Some(id) = stack.pop() {
+            let c = self.count.entry(id).or_insert(0);
+            *c += 1;
+            if *c == 1 {
+                self.cost += g.op_count_nodes([id]).total();
+                stack.extend(g.node(id).children());
+            }
         }
     }
-    let new: Vec<Id> = reduced.iter().map(|p| rebuild(g, p)).collect();
-    if g.op_count(&new).total() < g.op_count(roots).total() {
-        new
-    } else {
-        roots.to_vec()
+    fn remove(&mut self, g: &Graph, root: Id) {
+        let mut stack = vec![root];
+        while let Some(id) = stack.pop() {
+            let Some(c) = self.count.get_mut(&id) else {
+                continue;
+            };
+            *c -= 1;
+            if *c == 0 {
+                self.count.remove(&id);
+                self.cost -= g.op_count_nodes([id]).total();
+                stack.extend(g.node(id).children());
+            }
+        }
     }
 }

@@ -84,9 +84,20 @@ fn flebot2_fast_subsystem_does_not_depend_on_theta1() {
             );
         }
     }
-    // ... while the mass matrix at (θ, e) still does (it is not simplified at e ≠ 0).
-    let f = model.function("mass_matrix").unwrap();
-    assert!(f.roots().iter().any(|r| model.graph.depends_on(*r, t1)));
+    // The mass matrix at (θ, e) does not either (the kinetic energy is invariant under a
+    // rotation about the joint-1 axis, and the rewrite finds it at e ≠ 0 too), while the tip
+    // position and the Jacobians, which turn with joint 1, do.
+    for name in ["mass_matrix", "coriolis"] {
+        let f = model.function(name).unwrap();
+        assert!(
+            f.roots().iter().all(|r| !model.graph.depends_on(*r, t1)),
+            "{name} still reads theta1"
+        );
+    }
+    for name in ["tip_position", "jacobians"] {
+        let f = model.function(name).unwrap();
+        assert!(f.roots().iter().any(|r| model.graph.depends_on(*r, t1)));
+    }
     // And the values are those of the unsimplified expressions: the interpreter's R equals
     // the SVD route elsewhere (tests/controller.rs); here, R is the same at two θ1.
     let interp = flebot_codegen::Interpreter::new(&model);
