@@ -247,25 +247,26 @@ pub(crate) fn plan_hoist(g: &Graph, roots: &[Id]) -> Hoist {
 /// The statements computing the nodes `order` (a schedule: children first), with `names`
 /// already holding the operands that are not computed here. Intermediates are `let`s, or one
 /// array when there are more than [`MAX_LETS`] of them (see [`emit_function`]).
+/// The number of intermediates `emit_body` would compute for `order`.
+fn computed_count(em: &FnEmitter<'_>, order: &[Id]) -> usize {
+    order
+        .iter()
+        .filter(|id| !em.names.contains_key(id))
+        .filter(|id| !matches!(em.g.node(**id), Node::Const(_) | Node::Var(_)))
+        .count()
+}
+
 fn emit_body(
     em: &mut FnEmitter<'_>,
     order: &[Id],
     var_source: &dyn Fn(&Var) -> Result<TokenStream, EmitError>,
+    in_array: bool,
 ) -> Result<(Vec<TokenStream>, Vec<Id>), EmitError> {
     let g = em.g;
     let mut stmts = Vec::new();
     let mut emitted = Vec::new();
     let mut tmp = 0usize;
-    // Every `let` opens a lexical scope nested in the previous one, and LLVM's debug-info
-    // writer recurses once per level: a few thousand lets in one function overflow the stack
-    // of rustc's code-generation threads in a debug build (llvm/llvm-project#92724; here
-    // from about 3 000). Large functions keep their intermediates in one array instead.
-    let computed = order
-        .iter()
-        .filter(|id| !em.names.contains_key(id))
-        .filter(|id| !matches!(g.node(**id), Node::Const(_) | Node::Var(_)))
-        .count();
-    let in_array = computed > MAX_LETS;
+    let computed = computed_count(em, order);
     if in_array {
         let n = ulit(computed);
         stmts.push(quote!(let mut t = [0.0f64; #n];));
@@ -384,27 +385,72 @@ fn emit_function(
         }
         Ok(src)
     };
-    let (stmts, emitted) = emit_body(&mut em, &order, &var_source)?;
-    let counts = g.op_count_nodes(emitted);
+    // Every `let` opens a lexical scope nested in the previous one, and LLVM's debug-info
+    // writer recurses once per level: a few thousand lets in one function overflow the stack
+    // of rustc's code-generation threads in a debug build (llvm/llvm-project#92724; here
+    // from about 3 000). A function with more than MAX_LETS intermediates therefore has two
+    // bodies: with debug assertions (the dev profile, which has debug info) its intermediates
+    // are one array; without (release), `let`s, which LLVM compiles about 4 times faster
+    // (a chain of 7 flexible links: 3.3 s against 13.8 s).
+    let two_bodies = computed_count(&em, &order) > MAX_LETS;
+    let base_names = em.names.clone();
+    let mut bodies = Vec::new();
+    let mut counts = OpCount::default();
+    for in_array in if two_bodies {
+        vec![true, false]
+    } else {
+        vec![false]
+    } {
+        em.names = base_names.clone();
+        let (stmts, emitted) = emit_body(&mut em, &order, &var_source, in_array)?;
+        counts = g.op_count_nodes(emitted);
+        let checks: Vec<TokenStream> = f
+            .guards
+            .iter()
+            .map(|gd| {
+                let v = em.operand(gd.node);
+                let (m, p) = (&gd.matrix, ulit(gd.pivot));
+                quote!(if !(#v > 0.0) { return Err(#singular { matrix: #m, pivot: #p }); })
+            })
+            .collect();
+        let mut writes = Vec::new();
+        for o in &f.outputs {
+            let ident = format_ident!("{}", o.name.to_lowercase());
+            for rr in 0..o.mat.rows {
+                for cc in 0..o.mat.cols {
+                    let v = em.operand(o.mat.at(rr, cc));
+                    let (rr, cc) = (ulit(rr), ulit(cc));
+                    writes.push(quote!(#ident.data.0[#cc][#rr] = #v;));
+                }
+            }
+        }
+        bodies.push(quote! {
+            #(#stmts)*
+            #(#checks)*
+            #(#writes)*
+        });
+    }
+    let body = if two_bodies {
+        let (a, b) = (&bodies[0], &bodies[1]);
+        quote! {
+            #[cfg(debug_assertions)]
+            let () = { #a };
+            #[cfg(not(debug_assertions))]
+            let () = { #b };
+        }
+    } else {
+        bodies.remove(0)
+    };
     let mut params = Vec::new();
     for i in &f.inputs {
         let ident = format_ident!("{}", i.name());
         let ty = input_type(model, &na, *i);
         params.push(quote!(#ident: #ty));
     }
-    let mut writes = Vec::new();
     for o in &f.outputs {
         let ident = format_ident!("{}", o.name.to_lowercase());
-        let (r, c) = (o.mat.rows, o.mat.cols);
-        let (rl, cl) = (ulit(r), ulit(c));
+        let (rl, cl) = (ulit(o.mat.rows), ulit(o.mat.cols));
         params.push(quote!(#ident: &mut #na::SMatrix<f64, #rl, #cl>));
-        for rr in 0..r {
-            for cc in 0..c {
-                let v = em.operand(o.mat.at(rr, cc));
-                let (rr, cc) = (ulit(rr), ulit(cc));
-                writes.push(quote!(#ident.data.0[#cc][#rr] = #v;));
-            }
-        }
     }
     let name = format_ident!("{}", f.name);
     let doc = format!(" {}", f.doc);
@@ -419,22 +465,12 @@ fn emit_function(
                 #[inline]
                 #allow
                 pub fn #name(&self, #(#params),*) {
-                    #(#stmts)*
-                    #(#writes)*
+                    #body
                 }
             },
             counts,
         ))
     } else {
-        let checks: Vec<TokenStream> = f
-            .guards
-            .iter()
-            .map(|gd| {
-                let v = em.operand(gd.node);
-                let (m, p) = (&gd.matrix, ulit(gd.pivot));
-                quote!(if !(#v > 0.0) { return Err(#singular { matrix: #m, pivot: #p }); })
-            })
-            .collect();
         let doc_err = " Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).";
         Ok((
             quote! {
@@ -446,9 +482,7 @@ fn emit_function(
                 #[inline]
                 #allow
                 pub fn #name(&self, #(#params),*) -> Result<(), #singular> {
-                    #(#stmts)*
-                    #(#checks)*
-                    #(#writes)*
+                    #body
                     Ok(())
                 }
             },
@@ -683,7 +717,10 @@ pub(crate) fn emit(
             ))),
         }
     };
-    let (dstmts, demitted) = emit_body(&mut dem, &dorder, &dsource)?;
+    let (dstmts, demitted) = {
+        let big = computed_count(&dem, &dorder) > MAX_LETS;
+        emit_body(&mut dem, &dorder, &dsource, big)?
+    };
     // `Model::default()` cannot fail: what depends on the parameters alone must be finite at
     // the spec's values.
     if !hoist.order.is_empty() {
