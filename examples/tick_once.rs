@@ -8,7 +8,9 @@
 //!
 //! Implementations: `generated` (the fully folded module), `generated_runtime_mp` (the payload
 //! at run time), `generated_runtime_all` (every mass and stiffness at run time),
-//! `nalgebra_static`, `nalgebra_dynamic`, `interpreter`, `none` (setup only). Instructions per tick = the difference of the totals of two runs with
+//! `nalgebra_static`, `nalgebra_dynamic`, `interpreter`, `none` (setup only), and
+//! `plant_step`: N steps of the plant over one sampling period each, from benches/sim.rs's
+//! moving state at the holding voltage (the `sim/plant_step` benchmark). Instructions per tick = the difference of the totals of two runs with
 //! different N, divided by the difference of N (setup cancels).
 
 use std::hint::black_box;
@@ -64,11 +66,38 @@ fn main() {
                 sum += black_box(it.tick(black_box(&cases[i % 64])).expect("tick")).v_ref[0];
             }
         }
+        "plant_step" => sum = plant_steps(n),
         "none" => {}
         other => {
-            eprintln!("unknown implementation `{other}`: generated, generated_runtime_mp, generated_runtime_all, nalgebra_static, nalgebra_dynamic, interpreter, none");
+            eprintln!("unknown implementation `{other}`: generated, generated_runtime_mp, generated_runtime_all, nalgebra_static, nalgebra_dynamic, interpreter, plant_step, none");
             std::process::exit(2);
         }
     }
     println!("{which} x {n}: checksum {sum:.6e}");
+}
+
+/// N plant steps (one Ts each) as `sim/plant_step` does them; returns a checksum.
+fn plant_steps(n: usize) -> f64 {
+    use flebot_models::flebot2::Model;
+    use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
+    type V3 = nalgebra::SVector<f64, 3>;
+    let start = static_equilibrium(
+        &Model::default(),
+        &V3::from(flebot::simulate::START),
+        &V3::from(flebot::simulate::START_GUESS),
+    )
+    .expect("static equilibrium");
+    let v_hold = holding_voltage(&Model::default(), &start.theta, &start.e).expect("drivers");
+    let mut moving = start;
+    moving.theta_dot = V3::new(0.4, -0.3, 0.5);
+    moving.e_dot = nalgebra::SVector::<f64, 4>::new(0.02, -0.01, 0.015, -0.02);
+    let mut plant =
+        Plant::<Model, 3, 4>::new(start, PlantSettings::for_model::<Model, 3, 4>()).expect("plant");
+    let mut sum = 0.0;
+    for _ in 0..n {
+        plant.set_state(black_box(moving));
+        black_box(plant.step(black_box(&v_hold))).ok();
+        sum += plant.state().theta[0];
+    }
+    sum
 }
