@@ -375,7 +375,7 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
             guards: guards.unwrap_or_default(),
         }
     };
-    let functions = vec![
+    let mut functions = vec![
         f("tip_position", "Tip position p = f(theta, e), eq (1).", &te, vec![out("p", Mat::col(tip.clone()))], None),
         f(
             "jacobians",
@@ -491,7 +491,6 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
             Some(control_guards),
         ),
     ];
-    let mut functions = functions;
     for f in &mut functions {
         simplify_outputs(&mut g, f);
     }
