@@ -235,7 +235,7 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     };
     let h_built = coriolis(&mut g, &mass_built, &mut diffs);
     let h_rewritten = coriolis(&mut g, &mass, &mut diffs);
-    let h = if g.op_count(&h_rewritten).total() <= g.op_count(&h_built).total() {
+    let h = if crate::trig::cost(&g, &h_rewritten) <= crate::trig::cost(&g, &h_built) {
         h_rewritten
     } else {
         h_built
@@ -508,15 +508,16 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
 }
 
 /// The last pass over a function: its outputs rewritten together (trig.rs), entry by entry
-/// where that lowers the function's operation count. Guards are left as they are: they are
-/// the pivots the outputs divide by, and stay atoms of the rewrite.
+/// where that lowers the function's cost. Guards are left as they are (they are the pivots
+/// the outputs divide by, and stay atoms of the rewrite), and counted in every comparison.
 fn simplify_outputs(g: &mut Graph, f: &mut Function) {
     let roots: Vec<Id> = f
         .outputs
         .iter()
         .flat_map(|o| o.mat.data.iter().copied())
         .collect();
-    let new = crate::trig::simplify(g, &roots);
+    let guards: Vec<Id> = f.guards.iter().map(|gd| gd.node).collect();
+    let new = crate::trig::simplify_beside(g, &roots, &guards);
     let mut it = new.into_iter();
     for o in &mut f.outputs {
         for x in o.mat.data.iter_mut() {

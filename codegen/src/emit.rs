@@ -244,9 +244,6 @@ pub(crate) fn plan_hoist(g: &Graph, roots: &[Id]) -> Hoist {
     }
 }
 
-/// The statements computing the nodes `order` (a schedule: children first), with `names`
-/// already holding the operands that are not computed here. Intermediates are `let`s, or one
-/// array when there are more than [`MAX_LETS`] of them (see [`emit_function`]).
 /// The number of intermediates `emit_body` would compute for `order`.
 fn computed_count(em: &FnEmitter<'_>, order: &[Id]) -> usize {
     order
@@ -256,6 +253,9 @@ fn computed_count(em: &FnEmitter<'_>, order: &[Id]) -> usize {
         .count()
 }
 
+/// The statements computing the nodes `order` (a schedule: children first), with `names`
+/// already holding the operands that are not computed here. Intermediates are `let`s, or one
+/// array `t` when `in_array` (see [`emit_function`]).
 fn emit_body(
     em: &mut FnEmitter<'_>,
     order: &[Id],

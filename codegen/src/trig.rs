@@ -56,13 +56,19 @@ impl Poly {
         e.0 += c;
         e.1 = e.1.max(mag);
     }
-    fn add(&self, o: &Poly, sign: f64) -> Poly {
+    /// `self + sign·o`; `None` if a coefficient overflows.
+    fn add(&self, o: &Poly, sign: f64) -> Option<Poly> {
         let mut r = self.clone();
         for (m, (c, mag)) in &o.terms {
             r.add_term(m.clone(), sign * c, *mag);
         }
-        r
+        r.terms
+            .values()
+            .all(|(c, g)| c.is_finite() && g.is_finite())
+            .then_some(r)
     }
+    /// `self · o`; `None` beyond [`MAX_TERMS`] terms, or if a coefficient product overflows or
+    /// underflows (the graph's own folding refuses those too, and keeps the operation).
     fn mul(&self, o: &Poly) -> Option<Poly> {
         if self.terms.len().saturating_mul(o.terms.len()) > MAX_TERMS * 4 {
             return None;
@@ -70,10 +76,17 @@ impl Poly {
         let mut r = Poly::default();
         for (ma, (ca, ga)) in &self.terms {
             for (mb, (cb, gb)) in &o.terms {
-                r.add_term(mono_mul(ma, mb), ca * cb, ga * gb);
+                if *ca == 0.0 || *cb == 0.0 {
+                    continue; // a term that cancelled (pruned later)
+                }
+                let (c, g) = (ca * cb, ga * gb);
+                if !c.is_normal() || !g.is_finite() {
+                    return None;
+                }
+                r.add_term(mono_mul(ma, mb), c, g);
             }
         }
-        (r.terms.len() <= MAX_TERMS).then_some(r)
+        (r.terms.len() <= MAX_TERMS && r.terms.values().all(|(c, _)| c.is_finite())).then_some(r)
     }
     fn prune(&mut self) {
         self.terms
@@ -177,9 +190,9 @@ impl Expander<'_> {
         let get = |c: Id| memo.get(&c).and_then(|p| p.as_ref());
         Some(match self.g.node(id) {
             Node::Const(b) => Poly::constant(f64::from_bits(b)),
-            Node::Add(a, b) => get(a)?.add(get(b)?, 1.0),
-            Node::Sub(a, b) => get(a)?.add(get(b)?, -1.0),
-            Node::Neg(a) => Poly::default().add(get(a)?, -1.0),
+            Node::Add(a, b) => get(a)?.add(get(b)?, 1.0)?,
+            Node::Sub(a, b) => get(a)?.add(get(b)?, -1.0)?,
+            Node::Neg(a) => Poly::default().add(get(a)?, -1.0)?,
             Node::Mul(a, b) => get(a)?.mul(get(b)?)?,
             Node::Powi(a, n) if (0..=8).contains(&n) => {
                 let base = get(a)?;
@@ -404,16 +417,23 @@ fn trig_pairs(g: &Graph, roots: &[Id]) -> Vec<(Id, Id)> {
 ///
 /// A root whose expansion gives up is kept as it was.
 pub fn simplify(g: &mut Graph, roots: &[Id]) -> Vec<Id> {
+    simplify_beside(g, roots, &[])
+}
+
+/// [`simplify`], with `fixed` roots that are computed beside `roots` and not rewritten (a
+/// function's pivot checks): their nodes count in every cost comparison, so that a rewrite
+/// that only seems cheaper because it stops sharing with them is not taken.
+pub fn simplify_beside(g: &mut Graph, roots: &[Id], fixed: &[Id]) -> Vec<Id> {
     // Work on distinct roots (M_ij and M_ji are one node and must stay one).
     let mut uniq: Vec<Id> = roots.to_vec();
     uniq.sort_unstable();
     uniq.dedup();
-    let new = simplify_distinct(g, &uniq);
+    let new = simplify_distinct(g, &uniq, fixed);
     let map: HashMap<Id, Id> = uniq.into_iter().zip(new).collect();
     roots.iter().map(|r| map[r]).collect()
 }
 
-fn simplify_distinct(g: &mut Graph, roots: &[Id]) -> Vec<Id> {
+fn simplify_distinct(g: &mut Graph, roots: &[Id], fixed: &[Id]) -> Vec<Id> {
     let mut cur = roots.to_vec();
     for (s, c) in trig_pairs(g, roots) {
         let sched = g.schedule(&cur);
@@ -423,13 +443,13 @@ fn simplify_distinct(g: &mut Graph, roots: &[Id]) -> Vec<Id> {
                 dep.insert(id);
             }
         }
-        cur = pass(g, &cur, Some(dep));
+        cur = pass(g, &cur, fixed, Some(dep));
     }
-    pass(g, &cur, None)
+    pass(g, &cur, fixed, None)
 }
 
 /// One expansion pass (see [`simplify`]).
-fn pass(g: &mut Graph, roots: &[Id], expand: Option<HashSet<Id>>) -> Vec<Id> {
+fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) -> Vec<Id> {
     let mut ex = Expander {
         g,
         memo: HashMap::default(),
@@ -449,7 +469,8 @@ fn pass(g: &mut Graph, roots: &[Id], expand: Option<HashSet<Id>>) -> Vec<Id> {
     }
     // Two candidate forms per root: nested, and the flat sum of the older rewrite.
     let mut best: Vec<Id> = roots.to_vec();
-    let mut best_cost = Live::new(g, &best).cost;
+    let with_fixed = |v: &[Id]| -> Vec<Id> { v.iter().chain(fixed).copied().collect() };
+    let mut best_cost = Live::new(g, &with_fixed(&best)).cost;
     for build in [rebuild_horner as fn(&mut Graph, &Poly) -> Id, rebuild_flat] {
         let cand: Vec<Id> = roots
             .iter()
@@ -460,12 +481,12 @@ fn pass(g: &mut Graph, roots: &[Id], expand: Option<HashSet<Id>>) -> Vec<Id> {
             continue;
         }
         // All rewritten, then entry by entry whichever of the two forms is cheaper overall.
-        let mut cur = if Live::new(g, &cand).cost < best_cost {
+        let mut cur = if Live::new(g, &with_fixed(&cand)).cost < best_cost {
             cand.clone()
         } else {
             best.clone()
         };
-        let mut live = Live::new(g, &cur);
+        let mut live = Live::new(g, &with_fixed(&cur));
         for i in 0..cur.len() {
             let alt = if cur[i] == cand[i] { best[i] } else { cand[i] };
             if alt == cur[i] {
@@ -489,8 +510,28 @@ fn pass(g: &mut Graph, roots: &[Id], expand: Option<HashSet<Id>>) -> Vec<Id> {
     best
 }
 
+/// What a node costs when the rewrite chooses between two forms: an operation counts 1, a
+/// division [`DIV_WEIGHT`], a sine, cosine, tangent, exponential, logarithm or square root
+/// [`CALL_WEIGHT`] (a library call is tens of additions' time), so that no rewrite trades
+/// one sin for a few multiplications. The op counts reported stay plain counts.
+fn weight(g: &Graph, id: Id) -> usize {
+    let c = g.op_count_nodes([id]);
+    c.add + c.mul + c.neg + DIV_WEIGHT * c.div + CALL_WEIGHT * (c.transcendental + c.sqrt)
+}
+
+/// Weight of a division in [`cost`].
+pub const DIV_WEIGHT: usize = 4;
+/// Weight of a sin, cos, tan, exp, ln or sqrt in [`cost`].
+pub const CALL_WEIGHT: usize = 16;
+
+/// The weighted cost of the nodes reachable from `roots` (each shared node once), as the
+/// rewrite weighs them (see [`weight`]).
+pub fn cost(g: &Graph, roots: &[Id]) -> usize {
+    g.schedule(roots).into_iter().map(|id| weight(g, id)).sum()
+}
+
 /// The nodes reachable from a multiset of roots, with reference counts, and their total
-/// operation count: adding or removing a root updates the cost in time proportional to the
+/// weighted cost: adding or removing a root updates the cost in time proportional to the
 /// nodes it alone reaches.
 struct Live {
     count: HashMap<Id, u32>,
@@ -514,7 +555,7 @@ impl Live {
             let c = self.count.entry(id).or_insert(0);
             *c += 1;
             if *c == 1 {
-                self.cost += g.op_count_nodes([id]).total();
+                self.cost += weight(g, id);
                 stack.extend(g.node(id).children());
             }
         }
@@ -528,7 +569,7 @@ impl Live {
             *c -= 1;
             if *c == 0 {
                 self.count.remove(&id);
-                self.cost -= g.op_count_nodes([id]).total();
+                self.cost -= weight(g, id);
                 stack.extend(g.node(id).children());
             }
         }

@@ -115,3 +115,64 @@ fn flebot2_fast_subsystem_does_not_depend_on_theta1() {
     };
     assert_eq!(at(0.3), at(-0.8));
 }
+
+/// Evaluate one root at (θ, e) = (vars) with the interpreter.
+fn eval_root(g: &Graph, root: flebot_codegen::ir::Id, vars: &[f64]) -> f64 {
+    Program::from_roots(
+        g,
+        "x",
+        &[Input::Theta, Input::E],
+        &[("v".into(), 1, 1, vec![root])],
+        &[],
+    )
+    .eval::<f64>(vars)
+    .unwrap()[0]
+        .data[0]
+}
+
+#[test]
+fn extreme_coefficients_are_not_folded_into_infinities_or_zeros() {
+    // (1e200 a)(1e200 b) + (sin² t + cos² t): expanding would multiply the coefficients to
+    // 1e400 = inf (and 1e-200 · 1e-200 to 0); the rewrite must keep such products as they are.
+    for c in [1e200, 1e-200] {
+        let mut g = Graph::new();
+        let t = g.var("t", VarKind::Joint(0));
+        let a = g.var("a", VarKind::Deflection(0));
+        let b = g.var("b", VarKind::Deflection(1));
+        let k = g.constant(c);
+        let ka = g.mul(k, a);
+        let kb = g.mul(k, b);
+        let p = g.mul(ka, kb);
+        let (s, co) = (g.sin(t), g.cos(t));
+        let (ss, cc) = (g.mul(s, s), g.mul(co, co));
+        let one = g.add(ss, cc);
+        let r = g.add(p, one);
+        let out = flebot_codegen::trig::simplify(&mut g, &[r]);
+        let (x, y) = (1.0 / c, 2.0 / c);
+        let vars = [0.4, x, y];
+        let before = eval_root(&g, r, &vars);
+        let after = eval_root(&g, out[0], &vars);
+        assert!(
+            before.is_finite() && (before - 3.0).abs() < 1e-12,
+            "{before}"
+        );
+        assert!(
+            (after - before).abs() <= 1e-14 * before.abs(),
+            "c = {c:e}: {before} became {after}"
+        );
+    }
+}
+
+#[test]
+fn constants_that_cancel_to_round_off_are_zero() {
+    // 0.1 + 0.2 - 0.3 is 5.6e-17 in floating point, a residue of the order of folding: the
+    // graph folds it to exactly 0. A difference well above round-off is kept.
+    let mut g = Graph::new();
+    let (a, b, c) = (g.constant(0.1), g.constant(0.2), g.constant(0.3));
+    let ab = g.add(a, b);
+    let r = g.sub(ab, c);
+    assert_eq!(g.as_const(r), Some(0.0));
+    let d = g.constant(0.3 + 1e-12);
+    let r2 = g.sub(d, c);
+    assert!(g.as_const(r2).is_some_and(|x| (x - 1e-12).abs() < 1e-16));
+}
