@@ -15,10 +15,10 @@
 //! first works angle by angle: the expressions as polynomials in sin x and cos x only, every
 //! subexpression free of them an opaque coefficient (a and b above stay as they are); then
 //! once fully expanded. After each pass, root by root, the rewritten form is kept only when it
-//! lowers the operation count of the whole set (shared nodes counted once). Expansion gives up
-//! beyond [`MAX_TERMS`] terms, after [`EXPAND_BUDGET`] term operations in one pass, and once a
-//! derivation has spent [`crate::ir::REWRITE_BUDGET`]: the rewrite is best-effort, and the
-//! generator's time stays polynomial in the size of the arm.
+//! lowers the weighted cost of the whole set (shared nodes counted once; see [`cost`]).
+//! Expansion gives up beyond [`MAX_TERMS`] terms, after [`EXPAND_BUDGET`] term operations in
+//! one pass, and once a derivation has spent [`crate::ir::REWRITE_BUDGET`]: the rewrite is
+//! best-effort, and the generator's time stays polynomial in the size of the arm.
 
 use std::collections::BTreeMap;
 
@@ -408,7 +408,7 @@ fn trig_pairs(g: &Graph, roots: &[Id]) -> Vec<(Id, Id)> {
 }
 
 /// Simplify a set of expressions together. Two kinds of pass, each keeping, root by root,
-/// whichever form lowers the operation count of the whole set:
+/// whichever form lowers the cost of the whole set (shared nodes once; see [`cost`]):
 /// - for each angle x whose sine and cosine both occur: the expressions expanded as
 ///   polynomials in sin x and cos x only (every subexpression free of them is an opaque
 ///   coefficient), sin² x + cos² x = 1 applied, and rebuilt nested; this is how a rotation
