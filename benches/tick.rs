@@ -38,6 +38,12 @@ fn tick(c: &mut Criterion) {
             black_box(gen.tick(black_box(&cases[i])))
         })
     });
+    g.bench_function("handwritten", |b| {
+        b.iter(|| {
+            i = (i + 1) % N_CASES;
+            black_box(gen.tick_reference(black_box(&cases[i])))
+        })
+    });
     g.bench_function("generated_runtime_mp", |b| {
         b.iter(|| {
             i = (i + 1) % N_CASES;

@@ -6,7 +6,8 @@
 //! valgrind --tool=callgrind target/release/examples/tick_once generated 10000
 //! ```
 //!
-//! Implementations: `generated` (the fully folded module), `generated_runtime_mp` (the payload
+//! Implementations: `generated` (the fully folded module), `handwritten` (its reference tick,
+//! `Controller::tick_reference`), `generated_runtime_mp` (the payload
 //! at run time), `generated_runtime_all` (every mass and stiffness at run time),
 //! `nalgebra_static`, `nalgebra_dynamic`, `interpreter`, `none` (setup only), and
 //! `plant_step`: N steps of the plant over one sampling period each, from benches/sim.rs's
@@ -31,6 +32,12 @@ fn main() {
         "generated" => {
             for i in 0..n {
                 let c = gen.tick(black_box(&cases[i % 64])).expect("tick");
+                sum += black_box(c).v_ref[0];
+            }
+        }
+        "handwritten" => {
+            for i in 0..n {
+                let c = gen.tick_reference(black_box(&cases[i % 64])).expect("tick");
                 sum += black_box(c).v_ref[0];
             }
         }
@@ -69,7 +76,7 @@ fn main() {
         "plant_step" => sum = plant_steps(n),
         "none" => {}
         other => {
-            eprintln!("unknown implementation `{other}`: generated, generated_runtime_mp, generated_runtime_all, nalgebra_static, nalgebra_dynamic, interpreter, plant_step, none");
+            eprintln!("unknown implementation `{other}`: generated, handwritten, generated_runtime_mp, generated_runtime_all, nalgebra_static, nalgebra_dynamic, interpreter, plant_step, none");
             std::process::exit(2);
         }
     }

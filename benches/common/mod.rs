@@ -276,6 +276,11 @@ impl<M: ArmModel<NR, NF>> Generated<M> {
         self.ctl.set_state(c.s);
         self.ctl.tick(&c.m, &c.r)
     }
+    /// The hand-written reference tick (`Controller::tick_reference`) on the same model.
+    pub fn tick_reference(&mut self, c: &Case) -> Result<Command<NR>, ControlError> {
+        self.ctl.set_state(c.s);
+        self.ctl.tick_reference(&c.m, &c.r)
+    }
     /// The tick as an [`Out`] (for the tests).
     pub fn out(&mut self, c: &Case) -> Result<Out, ControlError> {
         let cmd = self.tick(c)?;
@@ -684,7 +689,7 @@ impl Interp {
                 VarKind::Joint(i) => theta[*i],
                 VarKind::Deflection(i) => e.map_or(0.0, |e| e[*i]),
                 VarKind::JointRate(i) => td[*i],
-                VarKind::DeflectionRate(_) => 0.0,
+                VarKind::DeflectionRate(_) | VarKind::Arg { .. } => 0.0,
                 VarKind::Param(_) => f64::NAN,
             };
         }

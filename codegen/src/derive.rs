@@ -17,6 +17,17 @@ pub enum Input {
     E,
     ThetaDot,
     EDot,
+    /// Generalised force on the joints, `f_theta` (forward dynamics).
+    FTheta,
+    /// Generalised force on the deflections, `f_e`.
+    FE,
+    /// Added to the diagonal of M11, `shift_theta` (an implicit integrator's `M + γhC`).
+    ShiftTheta,
+    /// Added to the diagonal of M22, `shift_e`.
+    ShiftE,
+    /// The rest of a controller tick's inputs, `x: &ControlInput` (the reference, the
+    /// integrator state and the law's coefficients; see the runtime's `ControlInput`).
+    Control,
 }
 
 impl Input {
@@ -26,8 +37,50 @@ impl Input {
             Input::E => "e",
             Input::ThetaDot => "theta_dot",
             Input::EDot => "e_dot",
+            Input::FTheta => "f_theta",
+            Input::FE => "f_e",
+            Input::ShiftTheta => "shift_theta",
+            Input::ShiftE => "shift_e",
+            Input::Control => "x",
         }
     }
+}
+
+/// An argument vector or matrix of a generated function as IR variables
+/// ([`VarKind::Arg`](crate::ir::VarKind::Arg)): `input`'s field `field` (the argument itself
+/// when `None`), read column-major through nalgebra's storage.
+fn arg_mat(g: &mut Graph, input: Input, field: Option<&str>, rows: usize, cols: usize) -> Mat {
+    let arg = input.name();
+    let path = match field {
+        Some(f) => format!("{arg}.{f}"),
+        None => arg.to_string(),
+    };
+    let mut data = Vec::with_capacity(rows * cols);
+    for r in 0..rows {
+        for c in 0..cols {
+            let name = if cols == 1 {
+                format!("{}_{r}", path.replace('.', "_"))
+            } else {
+                format!("{}_{r}_{c}", path.replace('.', "_"))
+            };
+            let kind = crate::ir::VarKind::Arg {
+                arg: arg.to_string(),
+                access: format!("{path}.data.0[{c}][{r}]"),
+            };
+            data.push(g.var(&name, kind));
+        }
+    }
+    Mat::new(rows, cols, data)
+}
+
+/// A scalar field of an argument (`x.ts`).
+fn arg_scalar(g: &mut Graph, input: Input, field: &str) -> Id {
+    let arg = input.name();
+    let kind = crate::ir::VarKind::Arg {
+        arg: arg.to_string(),
+        access: format!("{arg}.{field}"),
+    };
+    g.var(&format!("{arg}_{field}"), kind)
 }
 
 /// One output matrix of a generated function.
@@ -494,6 +547,46 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     for f in &mut functions {
         simplify_outputs(&mut g, f);
     }
+    let fd = forward_dynamics(&mut g, &functions, n_r, n_f)?;
+    functions.push(fd);
+    if n_r <= crate::linalg::MAX_ADJUGATE && m == n_r {
+        let tick = control_tick(&mut g, &functions, &coords, n_r, n_f, None)?;
+        functions.push(tick);
+        // The same tick with the spec's settings folded in, when its drivers are constants.
+        let omega: Option<Vec<Id>> = spec.actuators.as_ref().and_then(|a| {
+            let w: Vec<Id> = a
+                .omega
+                .iter()
+                .filter_map(|e| env.lower(&mut g, e).ok())
+                .collect();
+            (w.len() == n_r && w.iter().all(|&id| g.as_const(id).is_some())).then_some(w)
+        });
+        if let Some(omega) = omega {
+            let c = &spec.controller;
+            let folded = SpecLaw {
+                kp: c.kp.clone(),
+                ki: c.ki.clone(),
+                omega,
+                c1: c1.clone(),
+                c2: c2.clone(),
+                ts,
+            };
+            let tick = control_tick(&mut g, &functions, &coords, n_r, n_f, Some(&folded))?;
+            functions.push(tick);
+        }
+    }
+    for f in &mut functions {
+        let new = crate::trig::expand_angle_sums(&mut g, &f.roots());
+        let mut it = new.into_iter();
+        for o in &mut f.outputs {
+            for x in o.mat.data.iter_mut() {
+                *x = it.next().unwrap_or(*x);
+            }
+        }
+        for gd in &mut f.guards {
+            gd.node = it.next().unwrap_or(gd.node);
+        }
+    }
     check_finite(&g, &functions)?;
     Ok(Model {
         name: spec.name.clone(),
@@ -504,6 +597,271 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         m,
         functions,
         k,
+    })
+}
+
+/// One output of an already derived function (the simplified form).
+fn output_of(functions: &[Function], func: &str, out: &str) -> Mat {
+    functions
+        .iter()
+        .find(|f| f.name == func)
+        .and_then(|f| f.output(out))
+        .map(|o| o.mat.clone())
+        .unwrap_or_else(|| unreachable!("{func}.{out} is derived before it is used"))
+}
+
+/// Forward dynamics for the plant: `q̈ = (M(q) + diag(shift))⁻¹ (f − h(q, q̇) − g(q) − ∂U/∂q)`
+/// from the simplified M, h, g and ∂U/∂q, by one straight-line LDLᵀ of the whole (shifted)
+/// mass matrix, structural zeros folded away. `shift = 0` is plain forward dynamics; an
+/// implicit integrator passes `γ h C` (C the damping of the drivers and the structure).
+fn forward_dynamics(
+    g: &mut Graph,
+    functions: &[Function],
+    n_r: usize,
+    n_f: usize,
+) -> Result<Function, DeriveError> {
+    let n_q = n_r + n_f;
+    let (m11, m12, m21, m22) = (
+        output_of(functions, "mass_matrix", "M11"),
+        output_of(functions, "mass_matrix", "M12"),
+        output_of(functions, "mass_matrix", "M21"),
+        output_of(functions, "mass_matrix", "M22"),
+    );
+    let mut mass = Mat::blocks(&m11, &m12, &m21, &m22);
+    let shift = Mat::vstack(
+        &arg_mat(g, Input::ShiftTheta, None, n_r, 1),
+        &arg_mat(g, Input::ShiftE, None, n_f, 1),
+    );
+    for i in 0..n_q {
+        let v = g.add(mass.at(i, i), shift.data[i]);
+        mass.set(i, i, v);
+    }
+    let f = Mat::vstack(
+        &arg_mat(g, Input::FTheta, None, n_r, 1),
+        &arg_mat(g, Input::FE, None, n_f, 1),
+    );
+    let col = |func: &str, a: &str, b: &str| {
+        Mat::vstack(
+            &output_of(functions, func, a),
+            &output_of(functions, func, b),
+        )
+    };
+    let h = col("coriolis", "h1", "h2");
+    let grav = col("gravity", "g1", "g2");
+    let du = col("elastic_force", "u1", "u2");
+    let rhs = f.sub(g, &h).sub(g, &grav).sub(g, &du);
+    let mut guards = Vec::new();
+    let qdd = ldlt_solve(g, &mass, &rhs, "M(q) + diag(shift)", &mut guards).map_err(DeriveError)?;
+    Ok(Function {
+        name: "forward_dynamics".into(),
+        doc: "Forward dynamics q_ddot = (M(q) + diag(shift))^-1 (f - h(q, q_dot) - g(q) - dU/dq), f = [f_theta; f_e], by one LDLᵀ of the shifted mass matrix (the plant; shift = 0 for plain forward dynamics).".into(),
+        inputs: vec![
+            Input::Theta,
+            Input::E,
+            Input::ThetaDot,
+            Input::EDot,
+            Input::FTheta,
+            Input::FE,
+            Input::ShiftTheta,
+            Input::ShiftE,
+        ],
+        outputs: vec![
+            Output {
+                name: "theta_ddot".into(),
+                mat: qdd.block(0, n_r, 0, 1),
+            },
+            Output {
+                name: "e_ddot".into(),
+                mat: qdd.block(n_r, n_q, 0, 1),
+            },
+        ],
+        guards,
+        fallible: true,
+    })
+}
+
+/// The whole computation of one controller tick, from the model terms of `control_terms` to
+/// the commands, straight-line (the runtime's `Controller::tick` keeps the branches: input
+/// checks, the singularity test, the driver limit, conditional integration and the integrator
+/// bound, and falls back on its reference implementation whenever this one cannot be used).
+/// With `x` the runtime's `ControlInput` (reference p_d, ṗ_d, p̈_d; integrators z, χ1; gains
+/// K_P, K_I; Ω; the pole coefficients c1 = (1 − 2a + a² + b²)/Ts², c2 = (2 − 2a)/Ts per
+/// deflection; κ = 1 (physical) or 1/k (as printed); Ts; the switches eq18 and commanded):
+///
+/// - gross motion, eq (13): `err = p_d − p`, `u = ṗ_d + K_P err + K_I z`,
+///   `J⁻¹ = adj(J_θ)/det J_θ`, `σ̂ = 1/‖J⁻¹‖_F`, `V_refg = Ω ∘ J⁻¹ u`;
+/// - ē, eq (18): `θ̈̄ = J⁻¹(p̈_d − J̇θ̇ + commanded·(K_P(ṗ_d − J_θθ̇) + K_I err))`,
+///   `K22 ē = −(g2 + eq18·(M21 θ̈̄ + h2))` (LDLᵀ);
+/// - vibration, eq (46)-(48): `χ2 = e − ē`, `K1 χ = c1 ∘ (M22 χ) − κ K22 χ`,
+///   `K2 χ = c2 ∘ (M22 χ)`, `V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2)`;
+/// - what the integrator bound needs, by linearity: the voltages of the held integrators,
+///   `Ω ∘ J⁻¹ K_I z` and `Ω ∘ M21⁺ K1 χ1`, and of one step of them, `Ω ∘ J⁻¹ K_I err Ts` and
+///   `Ω ∘ M21⁺ K1 χ2 Ts`.
+/// The spec's settings, folded into `control_tick_spec`: diagonal K_P and K_I, the drivers'
+/// Ω, the pole coefficients c1 = (1 − 2a + a² + b²), c2 = 2 − 2a (not yet divided by Ts², Ts),
+/// Ts; physical time (κ = 1), ē of eq (18) with the desired slow acceleration.
+struct SpecLaw {
+    kp: Vec<f64>,
+    ki: Vec<f64>,
+    omega: Vec<Id>,
+    c1: Vec<f64>,
+    c2: Vec<f64>,
+    ts: f64,
+}
+
+fn control_tick(
+    g: &mut Graph,
+    functions: &[Function],
+    coords: &Coords,
+    n_r: usize,
+    n_f: usize,
+    folded: Option<&SpecLaw>,
+) -> Result<Function, DeriveError> {
+    let t = |name: &str| output_of(functions, "control_terms", name);
+    let (p, jt, pinv) = (t("p"), t("J_theta"), t("M21_pinv"));
+    let (m21, m22, k22) = (t("M21_0"), t("M22_0"), t("K22_0"));
+    let (g2, h2, jdot) = (t("g2_0"), t("h2_0"), t("Jdot_theta_dot"));
+    let x = Input::Control;
+    let v = |g: &mut Graph, f: &str, n: usize| arg_mat(g, x, Some(f), n, 1);
+    let (p_d, pd_d, pdd_d) = (
+        v(g, "p_d", n_r),
+        v(g, "p_dot_d", n_r),
+        v(g, "p_ddot_d", n_r),
+    );
+    let (z, chi1) = (v(g, "z", n_r), v(g, "chi1", n_f));
+    let (kp, ki, omega, c1, c2, kappa, ts, eq18, commanded) = match folded {
+        None => (
+            arg_mat(g, x, Some("kp"), n_r, n_r),
+            arg_mat(g, x, Some("ki"), n_r, n_r),
+            v(g, "omega", n_r),
+            v(g, "c1", n_f),
+            v(g, "c2", n_f),
+            arg_scalar(g, x, "kappa"),
+            arg_scalar(g, x, "ts"),
+            arg_scalar(g, x, "eq18"),
+            arg_scalar(g, x, "commanded"),
+        ),
+        Some(l) => {
+            let cst =
+                |g: &mut Graph, xs: &[f64]| Mat::col(xs.iter().map(|&v| g.constant(v)).collect());
+            let c1: Vec<f64> = l.c1.iter().map(|c| c / (l.ts * l.ts)).collect();
+            let c2: Vec<f64> = l.c2.iter().map(|c| c / l.ts).collect();
+            (
+                Mat::diag(g, &l.kp),
+                Mat::diag(g, &l.ki),
+                Mat::col(l.omega.clone()),
+                cst(g, &c1),
+                cst(g, &c2),
+                g.constant(1.0),
+                g.constant(l.ts),
+                g.constant(1.0),
+                g.zero(),
+            )
+        }
+    };
+    let theta_dot = Mat::col(coords.theta_dot.clone());
+    let e = Mat::col(coords.e.clone());
+    let hadamard = |g: &mut Graph, a: &Mat, b: &Mat| -> Mat {
+        let data = a
+            .data
+            .iter()
+            .zip(&b.data)
+            .map(|(x, y)| g.mul(*x, *y))
+            .collect();
+        Mat::new(a.rows, 1, data)
+    };
+
+    // Gross motion, eq (13).
+    let err = p_d.sub(g, &p);
+    let kp_err = kp.mul(g, &err);
+    let ki_z = ki.mul(g, &z);
+    let u = pd_d.add(g, &kp_err).add(g, &ki_z);
+    let (adj, det) = crate::linalg::adjugate(g, &jt);
+    let one = g.constant(1.0);
+    let inv_det = g.div(one, det);
+    let jinv = adj.scale(g, inv_det);
+    let mut sq = g.zero();
+    for &a in &jinv.data {
+        let a2 = g.mul(a, a);
+        sq = g.add(sq, a2);
+    }
+    let norm = g.sqrt(sq);
+    let sigma = g.div(one, norm);
+    let qd_cmd = jinv.mul(g, &u);
+    let v_refg = hadamard(g, &omega, &qd_cmd);
+
+    // Quasi-static deflection, eq (18).
+    let jtd = jt.mul(g, &theta_dot);
+    let rate_err = pd_d.sub(g, &jtd);
+    let kp_rate = kp.mul(g, &rate_err);
+    let ki_err = ki.mul(g, &err);
+    let extra = kp_rate.add(g, &ki_err).scale(g, commanded);
+    let accel = pdd_d.sub(g, &jdot).add(g, &extra);
+    let qdd = jinv.mul(g, &accel);
+    let motion = m21.mul(g, &qdd).add(g, &h2).scale(g, eq18);
+    let load = g2.add(g, &motion);
+    let mut guards = Vec::new();
+    let e_bar = ldlt_solve(g, &k22, &load, "K22(theta, 0)", &mut guards)
+        .map_err(DeriveError)?
+        .neg(g);
+    // The pivots of M21+ (computed in control_terms) stay checked here too.
+    let pinv_guards = functions
+        .iter()
+        .find(|f| f.name == "control_terms")
+        .map(|f| f.guards.clone())
+        .unwrap_or_default();
+    let mut all_guards = pinv_guards;
+    all_guards.extend(guards);
+
+    // Vibration, eq (46)-(48).
+    let chi2 = e.sub(g, &e_bar);
+    let m_chi1 = m22.mul(g, &chi1);
+    let m_chi2 = m22.mul(g, &chi2);
+    let k_chi1 = k22.mul(g, &chi1).scale(g, kappa);
+    let k_chi2 = k22.mul(g, &chi2).scale(g, kappa);
+    let k1_chi1 = hadamard(g, &c1, &m_chi1).sub(g, &k_chi1);
+    let k1_chi2 = hadamard(g, &c1, &m_chi2).sub(g, &k_chi2);
+    let k2_chi2 = hadamard(g, &c2, &m_chi2);
+    let w = k1_chi1.add(g, &k2_chi2);
+    let pinv_w = pinv.mul(g, &w);
+    let v_reff = hadamard(g, &omega, &pinv_w);
+
+    // The integrator bound's voltages.
+    let jinv_ki_z = jinv.mul(g, &ki_z);
+    let vz_held = hadamard(g, &omega, &jinv_ki_z);
+    let jinv_ki_err = jinv.mul(g, &ki_err).scale(g, ts);
+    let vz_step = hadamard(g, &omega, &jinv_ki_err);
+    let pinv_k1_chi1 = pinv.mul(g, &k1_chi1);
+    let vchi_held = hadamard(g, &omega, &pinv_k1_chi1);
+    let pinv_k1_chi2 = pinv.mul(g, &k1_chi2).scale(g, ts);
+    let vchi_step = hadamard(g, &omega, &pinv_k1_chi2);
+
+    let out = |name: &str, mat: Mat| Output {
+        name: name.to_string(),
+        mat,
+    };
+    let (name, doc) = match folded {
+        None => ("control_tick", "One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`."),
+        Some(_) => ("control_tick_spec", "`control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`."),
+    };
+    Ok(Function {
+        name: name.into(),
+        doc: doc.into(),
+        inputs: vec![Input::Theta, Input::E, Input::ThetaDot, Input::Control],
+        outputs: vec![
+            out("v_refg", v_refg),
+            out("v_reff", v_reff),
+            out("err", err),
+            out("chi2", chi2),
+            out("e_bar", e_bar),
+            out("sigma", Mat::col(vec![sigma])),
+            out("vz_held", vz_held),
+            out("vz_step", vz_step),
+            out("vchi_held", vchi_held),
+            out("vchi_step", vchi_step),
+        ],
+        guards: all_guards,
+        fallible: true,
     })
 }
 

@@ -92,6 +92,7 @@ fn local_for(var: &Var) -> Ident {
             format_ident!("qd_{}", name.strip_suffix("_dot").unwrap_or(name))
         }
         VarKind::Param(_) => format_ident!("p_{}", name),
+        VarKind::Arg { .. } => format_ident!("a_{}", name),
     }
 }
 
@@ -174,10 +175,16 @@ impl FnEmitter<'_> {
     }
 }
 
-fn input_type(model: &Model, na: &TokenStream, i: Input) -> TokenStream {
+fn input_type(model: &Model, opts: &EmitOptions, i: Input) -> TokenStream {
+    let na = rt(opts, "nalgebra");
     let n = match i {
-        Input::Theta | Input::ThetaDot => model.n_r,
-        Input::E | Input::EDot => model.n_f,
+        Input::Theta | Input::ThetaDot | Input::FTheta | Input::ShiftTheta => model.n_r,
+        Input::E | Input::EDot | Input::FE | Input::ShiftE => model.n_f,
+        Input::Control => {
+            let ci = rt(opts, "ControlInput");
+            let (r, f) = (ulit(model.n_r), ulit(model.n_f));
+            return quote!(&#ci<#r, #f>);
+        }
     };
     quote!(&#na::SVector<f64, #n>)
 }
@@ -369,13 +376,19 @@ fn emit_function(
                     "internal error: run-time parameter `{p}` was not hoisted"
                 )))
             }
+            VarKind::Arg { access, .. } => syn::parse_str::<syn::Expr>(access)
+                .map(|e| quote!(#e))
+                .map_err(|err| {
+                    EmitError(format!("internal error: argument access `{access}`: {err}"))
+                })?,
         };
-        let needed = match var.kind {
+        let needed = match &var.kind {
             VarKind::Joint(_) => f.inputs.contains(&Input::Theta),
             VarKind::Deflection(_) => f.inputs.contains(&Input::E),
             VarKind::JointRate(_) => f.inputs.contains(&Input::ThetaDot),
             VarKind::DeflectionRate(_) => f.inputs.contains(&Input::EDot),
             VarKind::Param(_) => false,
+            VarKind::Arg { arg, .. } => f.inputs.iter().any(|i| i.name() == arg),
         };
         if !needed {
             return Err(EmitError(format!(
@@ -444,7 +457,7 @@ fn emit_function(
     let mut params = Vec::new();
     for i in &f.inputs {
         let ident = format_ident!("{}", i.name());
-        let ty = input_type(model, &na, *i);
+        let ty = input_type(model, opts, *i);
         params.push(quote!(#ident: #ty));
     }
     for o in &f.outputs {
@@ -962,6 +975,25 @@ pub(crate) fn emit(
         } else {
             quote!(Some(#drivers_ty { psi: PSI, omega: OMEGA }))
         };
+        let ci = rt(opts, "ControlInput");
+        let co = rt(opts, "ControlOutput");
+        let tick_method = |fname: &str| {
+            if model.function(fname).is_none() {
+                return quote!();
+            }
+            let f = format_ident!("{}", fname);
+            quote! {
+                #[inline]
+                fn #f(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, x: &#ci<#n_r, #n_f>, out: &mut #co<#n_r, #n_f>) -> Option<Result<(), #singular>> {
+                    let mut sigma = #na::SVector::<f64, 1>::zeros();
+                    let r = Self::#f(self, theta, e, theta_dot, x, &mut out.v_refg, &mut out.v_reff, &mut out.err, &mut out.chi2, &mut out.e_bar, &mut sigma, &mut out.vz_held, &mut out.vz_step, &mut out.vchi_held, &mut out.vchi_step);
+                    out.sigma = sigma.data.0[0][0];
+                    Some(r)
+                }
+            }
+        };
+        let control_tick = tick_method("control_tick");
+        let control_tick_spec = tick_method("control_tick_spec");
         quote! {
             #allow
             impl #t<#n_r, #n_f> for Model {
@@ -1044,6 +1076,12 @@ pub(crate) fn emit(
                 fn e_bar_gravity(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
                     Self::e_bar_gravity(self, theta, out)
                 }
+                #[inline]
+                fn forward_dynamics(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, f_theta: &#na::SVector<f64, #n_r>, f_e: &#na::SVector<f64, #n_f>, shift_theta: &#na::SVector<f64, #n_r>, shift_e: &#na::SVector<f64, #n_f>, theta_ddot: &mut #na::SVector<f64, #n_r>, e_ddot: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
+                    Self::forward_dynamics(self, theta, e, theta_dot, e_dot, f_theta, f_e, shift_theta, shift_e, theta_ddot, e_ddot)
+                }
+                #control_tick
+                #control_tick_spec
             }
         }
     } else {

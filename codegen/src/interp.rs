@@ -291,7 +291,8 @@ impl Program {
     }
 }
 
-/// The values of a model's variables at a state (symbolic parameters from `params`).
+/// The values of a model's variables at a state (symbolic parameters from `params`); the
+/// other arguments of a function (forces, references, gains: [`VarKind::Arg`]) are 0.
 pub fn var_values<T: Real>(
     model: &Model,
     theta: &[T],
@@ -299,6 +300,20 @@ pub fn var_values<T: Real>(
     theta_dot: &[T],
     e_dot: &[T],
     params: &dyn Fn(&str) -> Option<T>,
+) -> Vec<T> {
+    var_values_with(model, theta, e, theta_dot, e_dot, params, &|_| None)
+}
+
+/// [`var_values`] with the other arguments from `args`, by their access expression (as
+/// [`Model::arg_access`] names them, e.g. `f_theta.data.0[0][1]`); 0 where it gives none.
+pub fn var_values_with<T: Real>(
+    model: &Model,
+    theta: &[T],
+    e: &[T],
+    theta_dot: &[T],
+    e_dot: &[T],
+    params: &dyn Fn(&str) -> Option<T>,
+    args: &dyn Fn(&str) -> Option<T>,
 ) -> Vec<T> {
     model
         .graph
@@ -310,6 +325,7 @@ pub fn var_values<T: Real>(
             VarKind::JointRate(i) => theta_dot.get(*i).copied().unwrap_or(T::cst(0.0)),
             VarKind::DeflectionRate(i) => e_dot.get(*i).copied().unwrap_or(T::cst(0.0)),
             VarKind::Param(name) => params(name).unwrap_or(T::cst(f64::NAN)),
+            VarKind::Arg { access, .. } => args(access).unwrap_or(T::cst(0.0)),
         })
         .collect()
 }

@@ -28,6 +28,10 @@ pub enum VarKind {
     DeflectionRate(usize),
     /// A spec parameter kept symbolic (a run-time input) instead of being folded.
     Param(String),
+    /// An entry of another argument of a generated function (a force, a reference, a gain):
+    /// `arg` is the function parameter it belongs to, `access` the Rust expression that reads
+    /// it there (e.g. `x.kp.data.0[1][0]`).
+    Arg { arg: String, access: String },
 }
 
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]

@@ -163,8 +163,12 @@ pub fn ldlt_solve(
     assert_eq!(a.cols, n, "ldlt of a non-square matrix");
     assert_eq!(b.rows, n, "ldlt right-hand side of wrong height");
     let zero = g.zero();
+    let one = g.constant(1.0);
     let mut l = vec![zero; n * n];
     let mut d = vec![zero; n];
+    // 1/d_j, once per pivot: every other division is a multiplication by it (a division
+    // costs several multiplications' time, and there are n² of them otherwise).
+    let mut inv_d = vec![zero; n];
     for j in 0..n {
         // d_j = A_jj - sum_k L_jk^2 d_k
         let mut s = a.at(j, j);
@@ -175,6 +179,7 @@ pub fn ldlt_solve(
             s = g.sub(s, t);
         }
         d[j] = s;
+        inv_d[j] = g.div(one, s);
         match g.as_const(s) {
             Some(x) if x > 0.0 => {}
             Some(x) => {
@@ -202,7 +207,7 @@ pub fn ldlt_solve(
                 let t = g.mul(t, d[k]);
                 s = g.sub(s, t);
             }
-            l[i * n + j] = g.div(s, d[j]);
+            l[i * n + j] = g.mul(s, inv_d[j]);
         }
     }
     let mut x = Mat::zeros(g, n, b.cols);
@@ -218,7 +223,7 @@ pub fn ldlt_solve(
             y[i] = s;
         }
         // D z = y
-        let z: Vec<Id> = (0..n).map(|i| g.div(y[i], d[i])).collect();
+        let z: Vec<Id> = (0..n).map(|i| g.mul(y[i], inv_d[i])).collect();
         // Lᵀ x = z
         let mut xs = vec![zero; n];
         for i in (0..n).rev() {
@@ -234,4 +239,69 @@ pub fn ldlt_solve(
         }
     }
     Ok(x)
+}
+
+/// The adjugate and the determinant of a small square matrix, by cofactors (straight-line, no
+/// pivoting, no division): `A⁻¹ = adj(A) / det(A)` where `det(A) ≠ 0`. The minors are shared
+/// (memoised by their row and column sets), so an n×n matrix costs O(n² 2ⁿ) nodes before
+/// folding: meant for n ≤ [`MAX_ADJUGATE`].
+pub fn adjugate(g: &mut Graph, a: &Mat) -> (Mat, Id) {
+    let n = a.rows;
+    assert_eq!(a.cols, n, "adjugate of a non-square matrix");
+    assert!(n <= 16, "adjugate of a matrix larger than 16x16");
+    let mut memo: std::collections::HashMap<(u32, u32), Id> = std::collections::HashMap::new();
+    let all = (1u32 << n) - 1;
+    let mut adj = Mat::zeros(g, n, n);
+    if n == 0 {
+        return (adj, g.constant(1.0));
+    }
+    for i in 0..n {
+        for j in 0..n {
+            let m = minor(g, a, all & !(1 << i), all & !(1 << j), &mut memo);
+            let c = if (i + j) % 2 == 0 { m } else { g.neg(m) };
+            // adj(A)_ji = cofactor C_ij
+            adj.set(j, i, c);
+        }
+    }
+    // det A = sum_j A_0j C_0j (C_0j = adj_j0)
+    let mut det = g.zero();
+    for j in 0..n {
+        let t = g.mul(a.at(0, j), adj.at(j, 0));
+        det = g.add(det, t);
+    }
+    (adj, det)
+}
+
+/// Largest matrix [`adjugate`] is meant for (its node count grows as n² 2ⁿ).
+pub const MAX_ADJUGATE: usize = 4;
+
+/// Determinant of the submatrix of `a` on the rows and columns in the bit sets (equal sizes),
+/// by expansion along its first row.
+fn minor(
+    g: &mut Graph,
+    a: &Mat,
+    rows: u32,
+    cols: u32,
+    memo: &mut std::collections::HashMap<(u32, u32), Id>,
+) -> Id {
+    if rows == 0 {
+        return g.constant(1.0);
+    }
+    if let Some(&d) = memo.get(&(rows, cols)) {
+        return d;
+    }
+    let r0 = rows.trailing_zeros() as usize;
+    let mut det = g.zero();
+    let mut sign = true;
+    for c in 0..a.cols {
+        if cols & (1 << c) == 0 {
+            continue;
+        }
+        let sub = minor(g, a, rows & !(1 << r0), cols & !(1 << c), memo);
+        let t = g.mul(a.at(r0, c), sub);
+        det = if sign { g.add(det, t) } else { g.sub(det, t) };
+        sign = !sign;
+    }
+    memo.insert((rows, cols), det);
+    det
 }

@@ -106,7 +106,7 @@ impl Printed {
                 VarKind::Deflection(i) => get(e, *i),
                 VarKind::JointRate(i) => get(theta_dot, *i),
                 VarKind::DeflectionRate(i) => get(e_dot, *i),
-                VarKind::Param(_) => T::cst(f64::NAN),
+                VarKind::Param(_) | VarKind::Arg { .. } => T::cst(f64::NAN),
             })
             .collect()
     }

@@ -575,3 +575,60 @@ impl Live {
         }
     }
 }
+
+/// `sin(a ± b)` and `cos(a ± b)` by the addition formulas wherever the sines and cosines of
+/// `a` and `b` are computed by the same roots anyway: two multiplications and an addition
+/// instead of a library call (FLEBOT II's `sin(theta2 + theta3)`: one `sincos` less per
+/// call of every function that reads it). Returns the new roots.
+pub fn expand_angle_sums(g: &mut Graph, roots: &[Id]) -> Vec<Id> {
+    let order = g.schedule(roots);
+    let ids: HashMap<Node, Id> = order.iter().map(|&id| (g.node(id), id)).collect();
+    let has = |x: Id| ids.contains_key(&Node::Sin(x)) && ids.contains_key(&Node::Cos(x));
+    let mut new: HashMap<Id, Id> = HashMap::default();
+    for &id in &order {
+        let n = g.node(id);
+        let r = match n {
+            Node::Sin(arg) | Node::Cos(arg) => {
+                let split = match g.node(arg) {
+                    Node::Add(a, b) if has(a) && has(b) => Some((a, b, false)),
+                    Node::Sub(a, b) if has(a) && has(b) => Some((a, b, true)),
+                    _ => None,
+                };
+                match split {
+                    Some((a, b, minus)) => {
+                        // The original nodes: computed by these roots anyway (a rebuilt
+                        // copy has the same value).
+                        let (sa, ca) = (ids[&Node::Sin(a)], ids[&Node::Cos(a)]);
+                        let (sb, cb) = (ids[&Node::Sin(b)], ids[&Node::Cos(b)]);
+                        if matches!(n, Node::Sin(_)) {
+                            let (x, y) = (g.mul(sa, cb), g.mul(ca, sb));
+                            if minus {
+                                g.sub(x, y)
+                            } else {
+                                g.add(x, y)
+                            }
+                        } else {
+                            let (x, y) = (g.mul(ca, cb), g.mul(sa, sb));
+                            if minus {
+                                g.add(x, y)
+                            } else {
+                                g.sub(x, y)
+                            }
+                        }
+                    }
+                    None => {
+                        let m = &new;
+                        g.rebuild(n, |c| m[&c])
+                    }
+                }
+            }
+            Node::Const(_) | Node::Var(_) => id,
+            _ => {
+                let m = &new;
+                g.rebuild(n, |c| m[&c])
+            }
+        };
+        new.insert(id, r);
+    }
+    roots.iter().map(|r| new[r]).collect()
+}

@@ -42,7 +42,7 @@ use core::marker::PhantomData;
 
 use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 
-use crate::{ArmModel, ControlTerms, ParamError, Singular};
+use crate::{ArmModel, ControlInput, ControlOutput, ControlTerms, ParamError, Singular};
 
 /// Which quasi-static deflection ē the vibration law regulates around.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -211,6 +211,21 @@ pub struct Settings<const NR: usize, const NF: usize> {
     pub integrator_limit: f64,
     /// Whether Ts and the poles are the spec's, so that the generated gains apply.
     spec_gains: bool,
+}
+
+impl<const NR: usize, const NF: usize> Settings<NR, NF> {
+    /// Whether the law's settings are the spec's (diagonal K_P, K_I, Ts and the poles), in
+    /// physical time with ē of eq (18) and the desired slow acceleration: the settings that
+    /// [`ArmModel::control_tick_spec`] folds in.
+    pub fn is_spec_law<A: ArmModel<NR, NF>>(&self) -> bool {
+        self.spec_gains
+            && self.kp == SMatrix::from_diagonal(&SVector::from(A::KP))
+            && self.ki == SMatrix::from_diagonal(&SVector::from(A::KI))
+            && self.gains == GainLaw::Physical
+            && self.ebar == Ebar::Eq18
+            && self.slow_acceleration == SlowAcceleration::Desired
+            && A::DRIVERS.is_some_and(|d| self.omega == SVector::from(d.omega))
+    }
 }
 
 /// Builder of [`Settings`]: starts from the spec's values; every override is validated by
@@ -619,6 +634,13 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     settings: Settings<NR, NF>,
     state: State<NR, NF>,
     terms: ControlTerms<NR, NF>,
+    /// The generated tick's inputs: the law's coefficients, set once from the settings, and
+    /// the reference and state, per tick.
+    input: ControlInput<NR, NF>,
+    /// The generated tick's outputs.
+    out: ControlOutput<NR, NF>,
+    /// Whether the settings are the spec's, so that `control_tick_spec` applies.
+    spec_tick: bool,
     /// ē of the last successful tick.
     e_bar: SVector<f64, NF>,
     /// `[|Ω J_θ⁻¹ K_I z|_∞, |Ω M21⁺ K1 χ1|_∞]` after the last successful tick, V.
@@ -656,6 +678,32 @@ fn bound_state<const N: usize, const M: usize>(
     } else {
         Some((d * (limit / md), limit))
     }
+}
+
+/// The generated tick's coefficients from validated settings (the per-tick fields are
+/// filled by the tick).
+fn law_input<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    s: &Settings<NR, NF>,
+) -> ControlInput<NR, NF> {
+    let mut x = ControlInput {
+        kp: s.kp,
+        ki: s.ki,
+        omega: s.omega,
+        ts: s.ts,
+        kappa: 1.0,
+        eq18: if s.ebar == Ebar::Eq18 { 1.0 } else { 0.0 },
+        commanded: if s.slow_acceleration == SlowAcceleration::Commanded {
+            1.0
+        } else {
+            0.0
+        },
+        ..ControlInput::default()
+    };
+    for (i, [a, b]) in s.poles.iter().copied().enumerate() {
+        x.c1[i] = (1.0 - 2.0 * a + a * a + b * b) / (s.ts * s.ts);
+        x.c2[i] = (2.0 - 2.0 * a) / s.ts;
+    }
+    x
 }
 
 fn check_finite<const N: usize>(v: &SVector<f64, N>, signal: Signal) -> Result<(), ControlError> {
@@ -697,6 +745,9 @@ where
             settings,
             state: State::default(),
             terms: ControlTerms::default(),
+            input: law_input::<A, NR, NF>(&settings),
+            out: ControlOutput::default(),
+            spec_tick: settings.is_spec_law::<A>(),
             e_bar: SVector::zeros(),
             integral_voltage: [0.0; 2],
             model,
@@ -813,21 +864,190 @@ where
     }
 
     /// One tick. On error the state is left untouched.
+    ///
+    /// Runs the model's generated tick ([`ArmModel::control_tick`]: the whole law as one
+    /// straight-line function) and keeps here only the branches: the input checks, the
+    /// singularity test, the driver limit, conditional integration and the integrator bound.
+    /// Whenever the generated tick cannot decide alone — the model has none, a pivot check
+    /// failed, J_θ is below the singularity threshold (an error, or the damped step), or a
+    /// value is not finite — the tick is the reference implementation's
+    /// ([`Self::tick_reference`]), so the two give the same result on every input (to
+    /// rounding: `models/tests/generated_tick.rs`).
     pub fn tick(
         &mut self,
         m: &Measurement<NR, NF>,
         r: &Reference<NR>,
     ) -> Result<Command<NR>, ControlError> {
+        self.check_inputs(m, r)?;
+        if let Some(c) = self.generated_unchecked(m, r) {
+            return Ok(c);
+        }
+        self.tick_unchecked(m, r)
+    }
+
+    /// The generated path of [`Self::tick`] alone: the command when the generated tick
+    /// decides, `Ok(None)` (state untouched) where `tick` falls back on the reference. For
+    /// tests and benchmarks.
+    pub fn tick_generated(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+    ) -> Result<Option<Command<NR>>, ControlError> {
+        self.check_inputs(m, r)?;
+        Ok(self.generated_unchecked(m, r))
+    }
+
+    /// The reference implementation of [`Self::tick`], by hand from the generated model
+    /// terms ([`ArmModel::control_terms`]) with nalgebra: the readable statement of the law,
+    /// and what the generated tick is tested against.
+    pub fn tick_reference(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+    ) -> Result<Command<NR>, ControlError> {
+        self.check_inputs(m, r)?;
+        self.tick_unchecked(m, r)
+    }
+
+    /// Every input finite, and the measurements within their ranges.
+    fn check_inputs(&self, m: &Measurement<NR, NF>, r: &Reference<NR>) -> Result<(), ControlError> {
+        let s = &self.settings;
+        // Fast path: x * 0 is 0 for every finite x and NaN otherwise, so one sum tells.
+        let mut acc = 0.0;
+        for v in [&m.theta, &m.theta_dot, &r.p, &r.p_dot, &r.p_ddot] {
+            for x in v.iter() {
+                acc += x * 0.0;
+            }
+        }
+        let mut in_range = true;
+        for x in m.e.iter() {
+            acc += x * 0.0;
+            in_range &= libm::fabs(*x) <= s.max_deflection;
+        }
+        for x in m.theta_dot.iter() {
+            in_range &= libm::fabs(*x) <= s.max_joint_rate;
+        }
+        if acc == 0.0 && in_range {
+            return Ok(());
+        }
         check_finite(&m.theta, Signal::Theta)?;
         check_finite(&m.e, Signal::E)?;
         check_finite(&m.theta_dot, Signal::ThetaDot)?;
         check_finite(&r.p, Signal::P)?;
         check_finite(&r.p_dot, Signal::PDot)?;
         check_finite(&r.p_ddot, Signal::PDdot)?;
-        let s = self.settings;
         check_range(&m.e, Signal::E, s.max_deflection)?;
         check_range(&m.theta_dot, Signal::ThetaDot, s.max_joint_rate)?;
+        Ok(())
+    }
 
+    /// The tick through the generated law, or `None` when it must be the reference's (see
+    /// [`Self::tick`]). Changes the state only when it returns `Some`.
+    fn generated_unchecked(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+    ) -> Option<Command<NR>> {
+        let s = &self.settings;
+        let x = &mut self.input;
+        x.p_d = r.p;
+        x.p_dot_d = r.p_dot;
+        x.p_ddot_d = r.p_ddot;
+        x.z = self.state.z;
+        x.chi1 = self.state.chi1;
+        if s.gains == GainLaw::Paper {
+            x.kappa = 1.0 / self.model.scale();
+        }
+        let r = if self.spec_tick {
+            self.model
+                .control_tick_spec(&m.theta, &m.e, &m.theta_dot, x, &mut self.out)
+        } else {
+            self.model
+                .control_tick(&m.theta, &m.e, &m.theta_dot, x, &mut self.out)
+        };
+        match r {
+            Some(Ok(())) => {}
+            _ => return None,
+        }
+        let o = &self.out;
+        // Below the threshold the reference decides (an error, or the damped step).
+        if !(o.sigma >= s.singularity_threshold) {
+            return None;
+        }
+        let v_refg = o.v_refg;
+        let (v_reff, chi1_next, e_bar) = if s.vibration {
+            (o.v_reff, self.state.chi1 + o.chi2 * s.ts, o.e_bar)
+        } else {
+            (SVector::zeros(), self.state.chi1, SVector::zeros())
+        };
+        let mut v_ref = v_refg + v_reff;
+        let mut saturated = false;
+        for v in v_ref.iter_mut() {
+            if libm::fabs(*v) > s.voltage_limit {
+                *v = libm::copysign(s.voltage_limit, *v);
+                saturated = true;
+            }
+        }
+        // Conditional integration, and the integrator bound by linearity: the voltage a
+        // candidate state stands for is the held state's plus one step's.
+        let (z, vz, chi1, vchi) = if saturated {
+            (self.state.z, o.vz_held, self.state.chi1, o.vchi_held)
+        } else {
+            (
+                self.state.z + o.err * s.ts,
+                o.vz_held + o.vz_step,
+                chi1_next,
+                o.vchi_held + o.vchi_step,
+            )
+        };
+        let mut acc = 0.0;
+        for v in [&v_ref, &v_refg, &v_reff, &z, &vz, &vchi] {
+            for x in v.iter() {
+                acc += x * 0.0;
+            }
+        }
+        for x in chi1_next.iter().chain(chi1.iter()) {
+            acc += x * 0.0;
+        }
+        if acc != 0.0 {
+            return None;
+        }
+        let lim = s.integrator_limit;
+        let bound = |v: &SVector<f64, NR>| {
+            let a = v.amax();
+            if a <= lim {
+                (1.0, a)
+            } else {
+                (lim / a, lim)
+            }
+        };
+        let (fz, volt_z) = bound(&vz);
+        let (fchi, volt_chi) = if s.vibration {
+            bound(&vchi)
+        } else {
+            (1.0, 0.0)
+        };
+        self.state.z = if fz == 1.0 { z } else { z * fz };
+        self.state.chi1 = if fchi == 1.0 { chi1 } else { chi1 * fchi };
+        self.integral_voltage = [volt_z, volt_chi];
+        self.e_bar = e_bar;
+        Some(Command {
+            v_ref,
+            v_refg,
+            v_reff,
+            saturated,
+            damped: false,
+            sigma: o.sigma,
+        })
+    }
+
+    /// The reference tick after the input checks.
+    fn tick_unchecked(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+    ) -> Result<Command<NR>, ControlError> {
+        let s = self.settings;
         self.model
             .control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
             .map_err(ControlError::Model)?;

@@ -201,6 +201,97 @@ impl<const NR: usize, const NF: usize> Default for ControlTerms<NR, NF> {
     }
 }
 
+/// The inputs of one generated controller tick ([`ArmModel::control_tick`]) beside the
+/// measurement: the reference, the integrator state and the law's coefficients (filled by the
+/// [`controller`] from its settings).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlInput<const NR: usize, const NF: usize> {
+    /// Desired tip position p_d and its derivatives.
+    pub p_d: SVector<f64, NR>,
+    pub p_dot_d: SVector<f64, NR>,
+    pub p_ddot_d: SVector<f64, NR>,
+    /// z = ∫(p_d − p) dt.
+    pub z: SVector<f64, NR>,
+    /// χ1 = ∫(e − ē) dt.
+    pub chi1: SVector<f64, NF>,
+    pub kp: SMatrix<f64, NR, NR>,
+    pub ki: SMatrix<f64, NR, NR>,
+    /// The drivers' Ω, V·s/rad.
+    pub omega: SVector<f64, NR>,
+    /// `(1 − 2a + a² + b²) / Ts²` per deflection (the pole pair a ± b j), eq (46).
+    pub c1: SVector<f64, NF>,
+    /// `(2 − 2a) / Ts` per deflection.
+    pub c2: SVector<f64, NF>,
+    /// Stiffness factor of K1: 1 (physical time) or 1/k (as printed).
+    pub kappa: f64,
+    pub ts: f64,
+    /// 1 for eq (18) with the motion terms, 0 for gravity only.
+    pub eq18: f64,
+    /// 1 for the commanded slow acceleration, 0 for the desired one.
+    pub commanded: f64,
+}
+
+impl<const NR: usize, const NF: usize> Default for ControlInput<NR, NF> {
+    fn default() -> Self {
+        ControlInput {
+            p_d: SVector::zeros(),
+            p_dot_d: SVector::zeros(),
+            p_ddot_d: SVector::zeros(),
+            z: SVector::zeros(),
+            chi1: SVector::zeros(),
+            kp: SMatrix::zeros(),
+            ki: SMatrix::zeros(),
+            omega: SVector::zeros(),
+            c1: SVector::zeros(),
+            c2: SVector::zeros(),
+            kappa: 1.0,
+            ts: 1.0,
+            eq18: 1.0,
+            commanded: 0.0,
+        }
+    }
+}
+
+/// What one generated controller tick computes (see [`ArmModel::control_tick`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlOutput<const NR: usize, const NF: usize> {
+    /// Gross-motion command Ω ∘ J_θ⁻¹ u, eq (13), before the driver limit.
+    pub v_refg: SVector<f64, NR>,
+    /// Vibration command Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47).
+    pub v_reff: SVector<f64, NR>,
+    /// p_d − p.
+    pub err: SVector<f64, NR>,
+    /// χ2 = e − ē.
+    pub chi2: SVector<f64, NF>,
+    /// ē of eq (18).
+    pub e_bar: SVector<f64, NF>,
+    /// σ̂ = 1/‖J_θ⁻¹‖_F (not finite or 0 where J_θ is singular).
+    pub sigma: f64,
+    /// Ω ∘ J_θ⁻¹ K_I z and Ω ∘ J_θ⁻¹ K_I (p_d − p) Ts: the integrator bound's voltages.
+    pub vz_held: SVector<f64, NR>,
+    pub vz_step: SVector<f64, NR>,
+    /// Ω ∘ M21⁺ K1 χ1 and Ω ∘ M21⁺ K1 χ2 Ts.
+    pub vchi_held: SVector<f64, NR>,
+    pub vchi_step: SVector<f64, NR>,
+}
+
+impl<const NR: usize, const NF: usize> Default for ControlOutput<NR, NF> {
+    fn default() -> Self {
+        ControlOutput {
+            v_refg: SVector::zeros(),
+            v_reff: SVector::zeros(),
+            err: SVector::zeros(),
+            chi2: SVector::zeros(),
+            e_bar: SVector::zeros(),
+            sigma: 0.0,
+            vz_held: SVector::zeros(),
+            vz_step: SVector::zeros(),
+            vchi_held: SVector::zeros(),
+            vchi_step: SVector::zeros(),
+        }
+    }
+}
+
 /// A generated arm model with `NR` joints and `NF` deflections (tip dimension `NR`).
 /// Every function writes into caller-provided fixed-size buffers: no allocation.
 pub trait ArmModel<const NR: usize, const NF: usize>: Clone + Default {
@@ -323,4 +414,48 @@ pub trait ArmModel<const NR: usize, const NF: usize>: Clone + Default {
         theta_dot: &SVector<f64, NR>,
         out: &mut ControlTerms<NR, NF>,
     ) -> Result<(), Singular>;
+    /// Forward dynamics for the plant:
+    /// `[θ̈; ë] = (M(q) + diag([shift_theta; shift_e]))⁻¹ ([f_theta; f_e] − h − g − ∂U/∂q)`,
+    /// one straight-line LDLᵀ of the (shifted) mass matrix.
+    #[allow(clippy::too_many_arguments)]
+    fn forward_dynamics(
+        &self,
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        theta_dot: &SVector<f64, NR>,
+        e_dot: &SVector<f64, NF>,
+        f_theta: &SVector<f64, NR>,
+        f_e: &SVector<f64, NF>,
+        shift_theta: &SVector<f64, NR>,
+        shift_e: &SVector<f64, NF>,
+        theta_ddot: &mut SVector<f64, NR>,
+        e_ddot: &mut SVector<f64, NF>,
+    ) -> Result<(), Singular>;
+    /// One controller tick as one generated straight-line function (see [`ControlOutput`]),
+    /// or `None` when the model has none (more joints than the generator's closed-form
+    /// J_θ⁻¹ handles): the [`controller`] then runs its reference implementation.
+    fn control_tick(
+        &self,
+        _theta: &SVector<f64, NR>,
+        _e: &SVector<f64, NF>,
+        _theta_dot: &SVector<f64, NR>,
+        _x: &ControlInput<NR, NF>,
+        _out: &mut ControlOutput<NR, NF>,
+    ) -> Option<Result<(), Singular>> {
+        None
+    }
+    /// [`ArmModel::control_tick`] with the spec's settings folded in (diagonal K_P and K_I,
+    /// Ts and the poles, physical time, ē of eq (18) with the desired slow acceleration): the
+    /// controller uses it when its settings are these. Reads only the reference and the
+    /// integrator state from `x`.
+    fn control_tick_spec(
+        &self,
+        _theta: &SVector<f64, NR>,
+        _e: &SVector<f64, NF>,
+        _theta_dot: &SVector<f64, NR>,
+        _x: &ControlInput<NR, NF>,
+        _out: &mut ControlOutput<NR, NF>,
+    ) -> Option<Result<(), Singular>> {
+        None
+    }
 }

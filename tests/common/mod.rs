@@ -397,6 +397,53 @@ macro_rules! generated_all {
                     }),
                 );
             }
+            {
+                // The other arguments are 0, as `var_values` gives them to the interpreter
+                // (`tests/generated_tick.rs` and the plant tests cover them at other values).
+                let (zr, zf) = (z(), z());
+                let (mut a, mut b) = (z(), z());
+                let r = gm::Model::default()
+                    .forward_dynamics(&th, &e, &td, &ed, &zr, &zf, &zr, &zf, &mut a, &mut b)
+                    .map_err(|e| e.to_string());
+                out.insert(
+                    "forward_dynamics".into(),
+                    r.and_then(|()| ok(vec![("theta_ddot", to_d(&a)), ("e_ddot", to_d(&b))])),
+                );
+            }
+            for (name, spec_law) in [("control_tick", false), ("control_tick_spec", true)] {
+                let x = flebot_runtime::ControlInput {
+                    kappa: 0.0,
+                    ts: 0.0,
+                    eq18: 0.0,
+                    commanded: 0.0,
+                    ..Default::default()
+                };
+                let mut o = flebot_runtime::ControlOutput::default();
+                let m = gm::Model::default();
+                let r = if spec_law {
+                    flebot_runtime::ArmModel::control_tick_spec(&m, &th, &e, &td, &x, &mut o)
+                } else {
+                    flebot_runtime::ArmModel::control_tick(&m, &th, &e, &td, &x, &mut o)
+                };
+                let Some(r) = r else { continue };
+                out.insert(
+                    name.into(),
+                    r.map_err(|e| e.to_string()).and_then(|()| {
+                        ok(vec![
+                            ("v_refg", to_d(&o.v_refg)),
+                            ("v_reff", to_d(&o.v_reff)),
+                            ("err", to_d(&o.err)),
+                            ("chi2", to_d(&o.chi2)),
+                            ("e_bar", to_d(&o.e_bar)),
+                            ("sigma", DMatrix::from_element(1, 1, o.sigma)),
+                            ("vz_held", to_d(&o.vz_held)),
+                            ("vz_step", to_d(&o.vz_step)),
+                            ("vchi_held", to_d(&o.vchi_held)),
+                            ("vchi_step", to_d(&o.vchi_step)),
+                        ])
+                    }),
+                );
+            }
             out
         }
     };
