@@ -10,7 +10,8 @@
 use flebot_models::flebot2::Model as F2;
 use flebot_runtime::controller::{Controller, Measurement, Reference};
 use flebot_runtime::plant::{
-    holding_voltage, static_deflection, static_equilibrium, Plant, PlantSettings, PlantState,
+    holding_voltage, static_deflection, static_equilibrium, Integrator, Plant, PlantSettings,
+    PlantState,
 };
 use nalgebra::SVector;
 
@@ -314,7 +315,14 @@ pub fn tick_and_plant(data: &[u8]) {
         e_dot: r.vec(),
     };
     let mut settings = PlantSettings::for_model::<F2, 3, 4>();
-    settings.substeps = 1 + (flags >> 3 & 3) as usize;
+    // Steps per Ts 1 to 4; RK4 or ROS34PW2 by the lowest bit of theta[0] (no byte more read:
+    // the corpus decodes as before).
+    let steps = 1 + (flags >> 3 & 3) as usize;
+    settings.integrator = if state.theta[0].to_bits() & 1 == 0 {
+        Integrator::Rk4 { substeps: steps }
+    } else {
+        Integrator::RosenbrockW { steps }
+    };
     settings.drivers = flags & 32 == 0;
     if flags & 64 != 0 {
         settings.damping_ratio = r.f64();
@@ -323,7 +331,6 @@ pub fn tick_and_plant(data: &[u8]) {
         settings.noise.theta = r.f64();
         settings.noise.e = r.f64();
         settings.noise.theta_dot = r.f64();
-        settings.substeps = settings.substeps.min(4);
     }
     if let Ok(mut plant) = Plant::<F2, 3, 4>::new(state, settings) {
         let _ = plant.energy();

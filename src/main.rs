@@ -117,9 +117,16 @@ struct SimulateArgs {
         allow_negative_numbers = true
     )]
     gauge_filter_ms: f64,
-    /// RK4 substeps of the plant per sampling period.
-    #[arg(long, default_value_t = flebot_runtime::plant::DEFAULT_SUBSTEPS)]
-    substeps: usize,
+    /// The plant's integrator: rosw (ROS34PW2, linearly implicit in the damping; the default)
+    /// or rk4 (the default when --substeps is given).
+    #[arg(long, value_enum)]
+    integrator: Option<IntegratorArg>,
+    /// RK4 substeps of the plant per sampling period (selects rk4; default 64).
+    #[arg(long)]
+    substeps: Option<usize>,
+    /// ROS34PW2 steps of the plant per sampling period (default 8).
+    #[arg(long = "rosw-steps")]
+    rosw_steps: Option<usize>,
     /// Start trial 1 with the controller's integrators at zero (default: holding the start).
     #[arg(long)]
     cold_start: bool,
@@ -147,6 +154,14 @@ enum EbarArg {
     Commanded,
 }
 
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+enum IntegratorArg {
+    /// ROS34PW2, linearly implicit in the drivers' and structural damping.
+    Rosw,
+    /// Classical RK4.
+    Rk4,
+}
+
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum GainsArg {
     Physical,
@@ -155,6 +170,25 @@ enum GainsArg {
 
 fn simulate(a: SimulateArgs) -> Result<(), Fail> {
     use flebot::simulate as sim;
+    use flebot_runtime::plant::{Integrator, DEFAULT_ROSW_STEPS, DEFAULT_SUBSTEPS};
+    let integrator = match (a.integrator, a.substeps, a.rosw_steps) {
+        (Some(IntegratorArg::Rosw), Some(_), _) | (Some(IntegratorArg::Rk4), _, Some(_)) => {
+            return Err(Fail::Usage(
+                "--substeps is for --integrator rk4, --rosw-steps for --integrator rosw".into(),
+            ))
+        }
+        (_, Some(_), Some(_)) => {
+            return Err(Fail::Usage(
+                "--substeps (rk4) and --rosw-steps (rosw) exclude each other".into(),
+            ))
+        }
+        (Some(IntegratorArg::Rk4), n, None) | (None, n @ Some(_), None) => Integrator::Rk4 {
+            substeps: n.unwrap_or(DEFAULT_SUBSTEPS),
+        },
+        (Some(IntegratorArg::Rosw) | None, None, n) => Integrator::RosenbrockW {
+            steps: n.unwrap_or(DEFAULT_ROSW_STEPS),
+        },
+    };
     let opts = sim::Options {
         t_motion: a.t_motion,
         hold: a.hold,
@@ -176,7 +210,7 @@ fn simulate(a: SimulateArgs) -> Result<(), Fail> {
         noise: a.noise.then_some(sim::DEFAULT_NOISE),
         gauge_filter: a.gauge_filter_ms * 1e-3,
         seed: a.seed,
-        substeps: a.substeps,
+        integrator,
         cold_start: a.cold_start,
         record: a.out.is_some(),
     };

@@ -26,7 +26,9 @@ use flebot_models::flebot2;
 use flebot_runtime::controller::{
     ControlError, Controller, Ebar, GainLaw, Reference, SettingsBuilder, SlowAcceleration,
 };
-use flebot_runtime::plant::{holding_voltage, static_equilibrium, Noise, Plant, PlantSettings};
+use flebot_runtime::plant::{
+    holding_voltage, static_equilibrium, Integrator, Noise, Plant, PlantSettings,
+};
 use flebot_runtime::ArmModel;
 use nalgebra::SVector;
 use serde_json::{json, Value};
@@ -89,8 +91,9 @@ pub struct Options {
     /// Time constant of the strain gauges' low-pass, s (0: none).
     pub gauge_filter: f64,
     pub seed: u64,
-    /// RK4 substeps per Ts.
-    pub substeps: usize,
+    /// The plant's integrator and its steps per Ts (default [`Integrator::DEFAULT`];
+    /// `--integrator`, `--substeps` for RK4, `--rosw-steps` for ROS34PW2).
+    pub integrator: Integrator,
     /// Start trial 1 with the controller's integrators at zero instead of holding.
     pub cold_start: bool,
     /// Keep the time series (for CSV and figures).
@@ -111,7 +114,7 @@ impl Default for Options {
             noise: None,
             gauge_filter: 0.0,
             seed: 1,
-            substeps: flebot_runtime::plant::DEFAULT_SUBSTEPS,
+            integrator: Integrator::DEFAULT,
             cold_start: false,
             record: false,
         }
@@ -124,7 +127,8 @@ pub const MIN_T: f64 = 1.0;
 pub const MAX_T: f64 = 300.0;
 /// Longest hold after the motion, s.
 pub const MAX_HOLD: f64 = 300.0;
-/// Most RK4 substeps per Ts (1024: h = 7.6 µs, far below any time scale of the arm).
+/// Most integration steps per Ts, RK4 or ROS34PW2 (1024: h = 7.6 µs, far below any time scale
+/// of the arm).
 pub const MAX_SUBSTEPS: usize = 1024;
 /// Longest strain-gauge filter time constant, s.
 pub const MAX_GAUGE_FILTER: f64 = 1.0;
@@ -151,11 +155,12 @@ impl Options {
         ] {
             model_with_payload(v).map_err(|e| format!("{flag} {v}: {e}"))?;
         }
-        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
-            return Err(format!(
-                "--substeps {}: must be between 1 and {MAX_SUBSTEPS}",
-                self.substeps
-            ));
+        let (flag, n) = match self.integrator {
+            Integrator::Rk4 { substeps } => ("--substeps", substeps),
+            Integrator::RosenbrockW { steps } => ("--rosw-steps", steps),
+        };
+        if !(1..=MAX_SUBSTEPS).contains(&n) {
+            return Err(format!("{flag} {n}: must be between 1 and {MAX_SUBSTEPS}"));
         }
         if !(self.gauge_filter.is_finite() && (0.0..=MAX_GAUGE_FILTER).contains(&self.gauge_filter))
         {
@@ -172,7 +177,7 @@ impl Options {
     pub fn describe(&self) -> String {
         format!(
             "{} law{}, e_bar {}, gains {}, T = {} s + {} s hold, plant payload {} kg (controller {} kg), \
-             Ts = {} ms, RK4 h = Ts/{}, zeta = {}, noise {}, gauge filter {}, {} start",
+             Ts = {} ms, plant {}, zeta = {}, noise {}, gauge filter {}, {} start",
             if self.vibration { "composite" } else { "PI-only" },
             if self.vibration { " (eq 13 + eq 46-48)" } else { " (eq 13)" },
             match (self.ebar, self.slow_acceleration) {
@@ -189,7 +194,7 @@ impl Options {
             self.plant_payload,
             self.controller_payload,
             Ctl::TS * 1e3,
-            self.substeps,
+            self.integrator,
             flebot_runtime::plant::DEFAULT_DAMPING_RATIO,
             match self.noise {
                 None => "off".to_string(),
@@ -469,7 +474,7 @@ fn run_pair<P: ArmModel<3, 4>>(model: P, opts: &Options) -> Result<Vec<Trial>, S
     let start = static_equilibrium(&model, &V3::from(START), &V3::from(START_GUESS))
         .map_err(|e| format!("trial 1 start: {e}"))?;
     let settings = PlantSettings {
-        substeps: opts.substeps,
+        integrator: opts.integrator,
         noise: opts.noise.unwrap_or_default(),
         gauge_filter: opts.gauge_filter,
         seed: opts.seed,
@@ -560,7 +565,7 @@ impl SweepPoint {
 
 /// The ablations around `base`, without running them: PI only; gravity-only ē; eq 18 with the
 /// commanded slow acceleration; paper-literal gains; T = 4, 3, 2, 1.5, 1 s; a cold integrator
-/// start, the default sensor noise, and a numerical check with half the RK4 step; then the
+/// start, the default sensor noise, and a numerical check with RK4 at half its default step; then the
 /// payload sweep: each plant payload of [`SWEEP_PAYLOADS`] with the controller at
 /// [`SWEEP_CONTROLLER_PAYLOAD`], and with the controller told the plant's payload.
 pub fn suite_plan(base: &Options) -> Vec<Ablation> {
@@ -615,9 +620,19 @@ pub fn suite_plan(base: &Options) -> Vec<Ablation> {
         with(&|o| o.noise = Some(DEFAULT_NOISE)),
         None,
     );
+    // An independent check of the integrator: RK4 at half the default RK4 step (or at half
+    // the step of an RK4 base).
+    let check = match base.integrator {
+        Integrator::Rk4 { substeps } => Integrator::Rk4 {
+            substeps: 2 * substeps,
+        },
+        Integrator::RosenbrockW { .. } => Integrator::Rk4 {
+            substeps: 2 * flebot_runtime::plant::DEFAULT_SUBSTEPS,
+        },
+    };
     push(
-        format!("RK4 h = Ts/{} (numerical check)", 2 * base.substeps),
-        with(&|o| o.substeps = 2 * base.substeps),
+        format!("{check} (numerical check)"),
+        with(&|o| o.integrator = check),
         None,
     );
     for told in [false, true] {

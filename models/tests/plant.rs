@@ -7,8 +7,8 @@
 use flebot_models::flebot2;
 use flebot_runtime::controller::{Controller, Reference, State};
 use flebot_runtime::plant::{
-    energy, holding_voltage, static_deflection, static_equilibrium, Noise, Plant, PlantSettings,
-    PlantState, Rng,
+    energy, holding_voltage, static_deflection, static_equilibrium, Integrator, Noise, Plant,
+    PlantSettings, PlantState, Rng, DEFAULT_SUBSTEPS,
 };
 use flebot_runtime::ArmModel;
 use nalgebra::{DMatrix, SMatrix, SVector};
@@ -75,7 +75,7 @@ fn drift(substeps: usize, secs: f64) -> f64 {
     s.theta_dot = V3::new(0.4, -0.3, 0.5);
     s.e_dot = V4::new(0.02, -0.03, 0.025, 0.015);
     let settings = PlantSettings {
-        substeps,
+        integrator: Integrator::Rk4 { substeps },
         damping_ratio: 0.0,
         drivers: false,
         ..PlantSettings::for_model::<flebot2::Model, 3, 4>()
@@ -98,7 +98,7 @@ fn unforced_undamped_plant_conserves_energy() {
     // At Ts/16 and Ts/32, and at the default substep and half of it.
     let d16 = drift(16, 5.0);
     let d32 = drift(32, 5.0);
-    let n = flebot_runtime::plant::DEFAULT_SUBSTEPS;
+    let n = DEFAULT_SUBSTEPS;
     let dn = drift(n, 5.0);
     let d2n = drift(2 * n, 5.0);
     println!(
@@ -271,7 +271,14 @@ fn linearise<A: ArmModel<3, 4>>(
 fn check_step<A: ArmModel<3, 4>>(model: A, label: &str) {
     let s = start_of(&model);
     let v = holding_voltage(&model, &s.theta, &s.e).unwrap();
-    let plant = Plant::with_model(model, s, PlantSettings::for_model::<A, 3, 4>()).unwrap();
+    // RK4 at its default step (the default integrator is ROS34PW2: see plant_integrator.rs).
+    let settings = PlantSettings {
+        integrator: Integrator::Rk4 {
+            substeps: DEFAULT_SUBSTEPS,
+        },
+        ..PlantSettings::for_model::<A, 3, 4>()
+    };
+    let plant = Plant::with_model(model, s, settings).unwrap();
     let ts = plant.time_scales().unwrap();
     let h = ts.substep;
     let eig = linearise(&plant, &s, &v).complex_eigenvalues();

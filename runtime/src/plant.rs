@@ -22,16 +22,56 @@
 //!
 //! # Integration
 //!
-//! Classical fixed-step RK4 with `N` substeps per `Ts` ([`DEFAULT_SUBSTEPS`] = 64, so
-//! `h = Ts/64 ≈ 0.12 ms` at 128 Hz, 3.4 times below the fastest driver time constant of FLEBOT
-//! II, 0.42 ms; Ts/16 is already stable and gives the same trial figures to three decimals,
-//! `flebot simulate --substeps 16`). The stiffest part of the FLEBOT II plant is not a
-//! deflection mode but the drivers' back-emf damping: a real eigenvalue near
-//! `−Ψ_i Ω_i / m_i` with `m_i` the inertia a driver sees (between the Schur complement
-//! `(M11 − M12 M22⁻¹ M21)_ii`, deflections free, and `M11_ii`); [`Plant::time_scales`] reports
-//! these time constants and the mode frequencies `√(K22_ii / M22_ii)` for a check that every
-//! `λ h` lies well inside RK4's stability region (|λ h| < 2.78 on the real axis, < 2.83 on the
-//! imaginary one).
+//! Every integrator evaluates the model only through one private function, the shifted
+//! forward dynamics `(M(q) + diag(shift))⁻¹ (f − h − g − ∂U/∂q)` (`Plant::dynamics`; `shift =
+//! 0` is the plain forward dynamics). Two are selectable ([`Integrator`]):
+//!
+//! - **ROS34PW2** (the default, [`DEFAULT_ROSW_STEPS`] = 8 steps per `Ts`, `h ≈ 0.98 ms`; 4
+//!   evaluations per step, 32 per `Ts`): the 4-stage, order-3, L-stable, stiffly accurate
+//!   Rosenbrock-W method of Rang & Angermann (BIT 45, 2005). The stiffest part of the FLEBOT II
+//!   plant is not a deflection mode but the drivers' back-emf damping, linear in the velocity:
+//!   the force is `F(q, q̇) − C q̇` with `C = diag(Ψ_i Ω_i, d_i)`, which puts a real eigenvalue
+//!   near `−Ψ_i Ω_i / m_i` (time constant 0.42 ms against `Ts` = 7.8 ms; `m_i` the inertia a
+//!   driver sees). The W matrix uses the Jacobian approximation `J = [[0, I], [0, −M⁻¹C]]`
+//!   (the kinematics `q̇ = v` and the damping), so that stage `i`, at
+//!   `Y_i = y + h Σ_{j<i} α_ij s_j = (Q_i, V_i)`, is **one** shifted call:
+//!   `(M(Q_i) + γ h C) a_i = F(Q_i, V_i) − C w_i` with `w_i = V_i + h Σ_{j<i} γ_ij a_j`, and
+//!   the position slope is `w_i + γ h a_i` (the identity block of `J`: the positions integrate
+//!   the implicit velocity, which is what keeps the drivers' fast transient after each jump
+//!   of the zero-order-held `V_ref` out of the positions; with the explicit `V_i` instead the
+//!   tip errors are 25 times larger). `γ h Ψ Ω / m` is about 2 at this step, and the method is
+//!   L-stable, so the step is bounded by the accuracy on the 3–8 Hz modes, not by the drivers.
+//!   The W matrix is the stage's own `M(Q_i) + γ h C` (what the one shifted solve gives), not
+//!   one matrix per step; with the drivers on, the measured order is about 2 to 2.5 from
+//!   `Ts/4` on and lower at larger steps (order reduction at `h/τ` near 9); 3 with `C = 0`.
+//! - **RK4**, classical and explicit, `substeps` per `Ts` (4 evaluations each; the former
+//!   default was 64, [`DEFAULT_SUBSTEPS`]); stable while `h` stays below about 2.3 driver time
+//!   constants (Ts/8), see [`Plant::time_scales`] (|λ h| < 2.78 on the real axis, < 2.83 on
+//!   the imaginary one).
+//!
+//! Measured on FLEBOT II (`tests/plant_integrator.rs`, `integrator_study`; reference RK4 at
+//! `Ts/1024`; the forced run is 4 s open loop from a moving state under the holding voltage
+//! plus a sine and a square wave per joint; the trials are `flebot simulate`'s 1 and 2 in
+//! closed loop; energy drift: max |E − E0| / (E0 − E_eq) over 5 s, drivers off, ζ = 0, from a
+//! deflected moving state; wall time on a shared 2-core machine, release):
+//!
+//! | method | calls/Ts | µs/Ts | forced end / max tip error, mm | trials 1, 2 end, mm | trials max, mm | energy drift |
+//! |---|---|---|---|---|---|---|
+//! | RK4 Ts/64 | 256 | 183 | 1.0e-8 / 1.8e-7 | 7.2e-8, 3.7e-7 | 1.3e-6 | 5.1e-12 |
+//! | RK4 Ts/32 | 128 | 92 | 2.1e-7 / 3.4e-6 | 1.5e-6, 7.7e-6 | 2.8e-5 | 6.0e-11 |
+//! | RK4 Ts/16 | 64 | 48 | 6.2e-6 / 7.3e-5 | 4.5e-5, 2.3e-4 | 8.3e-4 | 1.8e-9 |
+//! | RK4 Ts/8 | 32 | 26 | 6.7e-4 / 2.8e-3 | 3.6e-3, 1.2e-2 | 5.5e-2 | 5.6e-8 |
+//! | ROS34PW2 Ts/2 | 8 | 9 | 1.8e-2 / 2.4e-2 | 6.4e-3, 9.0e-3 | 8.6e-2 | 3.0e-3 |
+//! | ROS34PW2 Ts/4 | 16 | 15 | 3.5e-3 / 5.3e-3 | 2.1e-3, 7.7e-3 | 3.6e-2 | 3.6e-4 |
+//! | **ROS34PW2 Ts/8** | 32 | 28 | 6.1e-4 / 1.0e-3 | 1.9e-4, 7.3e-4 | 4.2e-3 | 4.5e-5 |
+//!
+//! The default keeps every tip error, end and maximum, below 0.01 mm with a margin (Ts/4
+//! meets the end errors but not the maxima of the trials). RK4 at the same 32 calls is 10
+//! times less accurate in closed loop (its step is at 2.3 driver time constants, at the
+//! edge of its stability region); RK4 at Ts/16 is more accurate still, at twice the cost.
+//! Unforced and undamped (`C = 0`), the W-method dissipates the elastic modes slightly
+//! (order 3: the drift shrinks 8 times per halving of `h`); RK4 conserves energy to round-off
+//! at Ts/64.
 //!
 //! # Sensors
 //!
@@ -54,8 +94,66 @@ use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 use crate::controller::Measurement;
 use crate::{math, ArmModel, Drivers, Singular};
 
-/// Default substeps per sampling period.
+/// Default RK4 substeps per sampling period (for [`Integrator::Rk4`]).
 pub const DEFAULT_SUBSTEPS: usize = 64;
+/// Default ROS34PW2 steps per sampling period (for [`Integrator::RosenbrockW`]).
+pub const DEFAULT_ROSW_STEPS: usize = 8;
+/// Most integration steps per sampling period any integrator accepts.
+pub const MAX_STEPS: usize = 1 << 16;
+
+/// The integrator of a [`Plant`] (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Classical explicit RK4, `substeps` equal steps per `ts` (4 model evaluations each).
+    Rk4 { substeps: usize },
+    /// ROS34PW2, a 4-stage, order-3, L-stable, stiffly accurate Rosenbrock-W method that
+    /// treats the linear damping `C q̇` (drivers' back-emf and structural damping) linearly
+    /// implicitly; `steps` equal steps per `ts` (4 model evaluations each).
+    RosenbrockW { steps: usize },
+}
+
+impl Integrator {
+    /// The default: [`Integrator::RosenbrockW`] with [`DEFAULT_ROSW_STEPS`].
+    pub const DEFAULT: Integrator = Integrator::RosenbrockW {
+        steps: DEFAULT_ROSW_STEPS,
+    };
+
+    /// Integration steps per sampling period.
+    pub fn steps(&self) -> usize {
+        match *self {
+            Integrator::Rk4 { substeps } => substeps,
+            Integrator::RosenbrockW { steps } => steps,
+        }
+    }
+
+    /// Model evaluations (calls of the shifted forward dynamics) per sampling period.
+    pub fn calls_per_period(&self) -> usize {
+        4 * self.steps()
+    }
+
+    /// The same method with `n` steps per sampling period.
+    pub fn with_steps(&self, n: usize) -> Integrator {
+        match *self {
+            Integrator::Rk4 { .. } => Integrator::Rk4 { substeps: n },
+            Integrator::RosenbrockW { .. } => Integrator::RosenbrockW { steps: n },
+        }
+    }
+}
+
+impl Default for Integrator {
+    fn default() -> Self {
+        Integrator::DEFAULT
+    }
+}
+
+impl core::fmt::Display for Integrator {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Integrator::Rk4 { substeps } => write!(f, "RK4 h = Ts/{substeps}"),
+            Integrator::RosenbrockW { steps } => write!(f, "ROS34PW2 h = Ts/{steps}"),
+        }
+    }
+}
 /// Default structural damping ratio ζ of every deflection.
 pub const DEFAULT_DAMPING_RATIO: f64 = 0.01;
 
@@ -112,8 +210,8 @@ pub struct Noise {
 pub struct PlantSettings {
     /// Zero-order-hold period of `V_ref` (the controller's sampling period), s.
     pub ts: f64,
-    /// RK4 substeps per `ts` (≥ 1).
-    pub substeps: usize,
+    /// The integrator and its steps per `ts` (1 to [`MAX_STEPS`]).
+    pub integrator: Integrator,
     /// Structural damping ratio ζ of each deflection (≥ 0; 0: undamped).
     pub damping_ratio: f64,
     /// Whether the motor drivers act (`τ = Ψ(V_ref − Ω θ̇)`); off: `τ = 0`.
@@ -126,12 +224,12 @@ pub struct PlantSettings {
 }
 
 impl PlantSettings {
-    /// The defaults for model `A`: `ts = A::TS`, 16 substeps, ζ = 0.01, drivers on, no noise,
-    /// no gauge filter, seed 1.
+    /// The defaults for model `A`: `ts = A::TS`, [`Integrator::DEFAULT`] (ROS34PW2 at
+    /// `Ts/8`), ζ = 0.01, drivers on, no noise, no gauge filter, seed 1.
     pub fn for_model<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>() -> Self {
         PlantSettings {
             ts: A::TS,
-            substeps: DEFAULT_SUBSTEPS,
+            integrator: Integrator::DEFAULT,
             damping_ratio: DEFAULT_DAMPING_RATIO,
             drivers: true,
             noise: Noise::default(),
@@ -145,8 +243,13 @@ impl PlantSettings {
         if !(self.ts.is_finite() && self.ts > 0.0) {
             return bad("ts", self.ts);
         }
-        if self.substeps == 0 {
-            return bad("substeps", 0.0);
+        let n = self.integrator.steps();
+        if !(1..=MAX_STEPS).contains(&n) {
+            let name = match self.integrator {
+                Integrator::Rk4 { .. } => "integrator.substeps",
+                Integrator::RosenbrockW { .. } => "integrator.steps",
+            };
+            return bad(name, n as f64);
         }
         if !(self.damping_ratio.is_finite() && self.damping_ratio >= 0.0) {
             return bad("damping_ratio", self.damping_ratio);
@@ -234,7 +337,7 @@ impl Energy {
 /// The time scales that bound the integration step (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TimeScales<const NR: usize, const NF: usize> {
-    /// The RK4 step `h = ts / substeps`, s.
+    /// The integration step `h = ts / steps`, s.
     pub substep: f64,
     /// `M11_ii / (Ψ_i Ω_i)`, s: the driver time constant with the deflections locked.
     pub driver_tau: SVector<f64, NR>,
@@ -303,6 +406,44 @@ impl Rng {
         r * math::cos(a)
     }
 }
+
+/// ROS34PW2 (J. Rang, L. Angermann, BIT 45 (2005) 761–787), untransformed form: the
+/// diagonal `γ`, the propagation table `α_ij`, the stage table `γ_ij` (j < i) and the weights
+/// `b_i` (stiffly accurate: `b_i = α_4i + γ_4i`, `b_4 = γ`).
+const ROSW_GAMMA: f64 = 4.358_665_215_084_59e-1;
+const ROSW_ALPHA: [[f64; 4]; 4] = [
+    [0.0; 4],
+    [8.717_330_430_169_180_1e-1, 0.0, 0.0, 0.0],
+    [
+        8.445_706_001_536_942_3e-1,
+        -1.129_906_423_648_418_5e-1,
+        0.0,
+        0.0,
+    ],
+    [0.0, 0.0, 1.0, 0.0],
+];
+const ROSW_GAMMA_IJ: [[f64; 4]; 4] = [
+    [0.0; 4],
+    [-8.717_330_430_169_180_1e-1, 0.0, 0.0, 0.0],
+    [
+        -9.033_805_701_304_408_2e-1,
+        5.418_067_238_809_532_6e-2,
+        0.0,
+        0.0,
+    ],
+    [
+        2.421_238_070_609_534_6e-1,
+        -1.223_250_583_904_514_7,
+        5.452_602_553_351_021_4e-1,
+        0.0,
+    ],
+];
+const ROSW_B: [f64; 4] = [
+    2.421_238_070_609_534_6e-1,
+    -1.223_250_583_904_514_7,
+    1.545_260_255_335_102,
+    4.358_665_215_084_59e-1,
+];
 
 /// Scratch of one acceleration evaluation.
 #[derive(Clone, Copy, Debug)]
@@ -455,9 +596,9 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
     pub fn set_damping(&mut self, d: SVector<f64, NF>) {
         self.damping = d;
     }
-    /// The RK4 step, s.
+    /// The integration step `ts / steps`, s.
     pub fn substep(&self) -> f64 {
-        self.settings.ts / self.settings.substeps as f64
+        self.settings.ts / self.settings.integrator.steps() as f64
     }
 
     /// Tip position `p(θ, e)` of the true state.
@@ -489,13 +630,34 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         tau
     }
 
-    /// `(θ̈, ë)` at state `s` under command `v_ref`.
-    pub fn acceleration(
+    /// The linear damping `C = diag(Ψ_i Ω_i (drivers on; 0 off), d_i)` of the velocity.
+    fn damping_diag(&self) -> (SVector<f64, NR>, SVector<f64, NF>) {
+        let mut c = SVector::zeros();
+        if self.settings.drivers {
+            for i in 0..NR {
+                c[i] = self.drivers.psi[i] * self.drivers.omega[i];
+            }
+        }
+        (c, self.damping)
+    }
+
+    /// `(M(q) + diag(shift))⁻¹ (f − h − g − ∂U/∂q)`, `f = [f_theta; f_e]`: the only
+    /// evaluation of the model any integrator makes (`shift = 0`: the forward dynamics).
+    fn dynamics(
         &self,
         s: &PlantState<NR, NF>,
-        v_ref: &SVector<f64, NR>,
+        f_theta: &SVector<f64, NR>,
+        f_e: &SVector<f64, NF>,
+        shift_theta: &SVector<f64, NR>,
+        shift_e: &SVector<f64, NF>,
     ) -> Result<(SVector<f64, NR>, SVector<f64, NF>), PlantError> {
-        let t = mass(&self.model, &s.theta, &s.e);
+        let mut t = mass(&self.model, &s.theta, &s.e);
+        for i in 0..NR {
+            t.m11[(i, i)] += shift_theta[i];
+        }
+        for i in 0..NF {
+            t.m22[(i, i)] += shift_e[i];
+        }
         let (mut h1, mut h2) = (SVector::zeros(), SVector::zeros());
         self.model
             .coriolis(&s.theta, &s.e, &s.theta_dot, &s.e_dot, &mut h1, &mut h2);
@@ -503,9 +665,25 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         self.model.elastic_force(&s.theta, &s.e, &mut u1, &mut u2);
         let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
         self.model.gravity(&s.theta, &s.e, &mut g1, &mut g2);
-        let r1 = self.torque(&s.theta_dot, v_ref) - h1 - u1 - g1;
-        let r2 = -h2 - u2 - g2 - self.damping.component_mul(&s.e_dot);
+        let r1 = f_theta - h1 - u1 - g1;
+        let r2 = f_e - h2 - u2 - g2;
         solve_mass(&t, &r1, &r2)
+    }
+
+    /// `(θ̈, ë)` at state `s` under command `v_ref`.
+    pub fn acceleration(
+        &self,
+        s: &PlantState<NR, NF>,
+        v_ref: &SVector<f64, NR>,
+    ) -> Result<(SVector<f64, NR>, SVector<f64, NF>), PlantError> {
+        let f_e = -self.damping.component_mul(&s.e_dot);
+        self.dynamics(
+            s,
+            &self.torque(&s.theta_dot, v_ref),
+            &f_e,
+            &SVector::zeros(),
+            &SVector::zeros(),
+        )
     }
 
     fn derivative(
@@ -536,10 +714,56 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         Ok(next)
     }
 
-    /// Advance one sampling period `ts` with `v_ref` held (zero-order hold), in `substeps` RK4
-    /// steps. On error the state is that of the last good substep.
+    /// One ROS34PW2 step of length `h` under `v_ref` (no time bookkeeping); see the module
+    /// doc. Stage `i`: `Y_i = y + h Σ_{j<i} α_ij s_j`, `s_i = (V_i, a_i)` with
+    /// `(M(Q_i) + γ h C) a_i = F(Y_i) − C (V_i + h Σ_{j<i} γ_ij a_j)`: one shifted
+    /// [`dynamics`](Self::dynamics) call; `y' = y + h Σ b_i s_i`.
+    fn rosw(&self, h: f64, v_ref: &SVector<f64, NR>) -> Result<PlantState<NR, NF>, PlantError> {
+        let x = &self.state;
+        let (c_theta, c_e) = self.damping_diag();
+        let (shift_theta, shift_e) = (c_theta * (ROSW_GAMMA * h), c_e * (ROSW_GAMMA * h));
+        let mut k = [PlantState::<NR, NF>::default(); 4];
+        for i in 0..4 {
+            let mut y = *x;
+            // w = V_i + h Σ_{j<i} γ_ij a_j: the velocity the damping acts on.
+            let (mut w_theta, mut w_e) = (SVector::<f64, NR>::zeros(), SVector::<f64, NF>::zeros());
+            for j in 0..i {
+                if ROSW_ALPHA[i][j] != 0.0 {
+                    y = y.axpy(h * ROSW_ALPHA[i][j], &k[j]);
+                }
+                w_theta += k[j].theta_dot * (h * ROSW_GAMMA_IJ[i][j]);
+                w_e += k[j].e_dot * (h * ROSW_GAMMA_IJ[i][j]);
+            }
+            w_theta += y.theta_dot;
+            w_e += y.e_dot;
+            let f_e = -c_e.component_mul(&w_e);
+            let (a, b) = self.dynamics(
+                &y,
+                &self.torque(&w_theta, v_ref),
+                &f_e,
+                &shift_theta,
+                &shift_e,
+            )?;
+            // The position rows of J (q̇ = v, the identity block) make the positions integrate
+            // the implicit stage velocity w + γ h a, not the explicit V_i.
+            k[i] = PlantState {
+                theta: w_theta + a * (ROSW_GAMMA * h),
+                e: w_e + b * (ROSW_GAMMA * h),
+                theta_dot: a,
+                e_dot: b,
+            };
+        }
+        let mut next = *x;
+        for (ki, bi) in k.iter().zip(ROSW_B) {
+            next = next.axpy(h * bi, ki);
+        }
+        Ok(next)
+    }
+
+    /// Advance one sampling period `ts` with `v_ref` held (zero-order hold), in the
+    /// integrator's steps. On error the state is that of the last good step.
     pub fn step(&mut self, v_ref: &SVector<f64, NR>) -> Result<(), PlantError> {
-        let n = self.settings.substeps;
+        let n = self.settings.integrator.steps();
         let h = self.substep();
         let alpha = if self.settings.gauge_filter > 0.0 {
             1.0 - math::exp(-h / self.settings.gauge_filter)
@@ -548,7 +772,10 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         };
         let t0 = self.t;
         for k in 0..n {
-            let next = self.rk4(h, v_ref)?;
+            let next = match self.settings.integrator {
+                Integrator::Rk4 { .. } => self.rk4(h, v_ref)?,
+                Integrator::RosenbrockW { .. } => self.rosw(h, v_ref)?,
+            };
             if !next.is_finite() {
                 return Err(PlantError::NonFinite {
                     t: t0 + (k + 1) as f64 * h,
