@@ -1,7 +1,8 @@
-//! The closed loop's other costs: one plant step (one sampling period Ts = 7.8125 ms: 16 RK4
-//! substeps, 64 evaluations of the generated mass matrix, Coriolis, elastic and gravity terms
-//! and a block Schur solve), the plant step plus one controller tick, and the paper's trials 1
-//! and 2 end to end (`flebot::simulate::run` with the default options: T = 4 s + 1.5 s hold
+//! The closed loop's other costs: one plant step (one sampling period Ts = 7.8125 ms) with the
+//! default integrator (`plant_step`: ROS34PW2 at Ts/8, 32 evaluations of the generated mass
+//! matrix, Coriolis, elastic and gravity terms and a shifted block Schur solve) and with the
+//! former default (`plant_step_rk4_64`: RK4 at Ts/64, 256 evaluations), the plant step plus
+//! one controller tick, and the paper's trials 1 and 2 end to end (`flebot::simulate::run` with the default options: T = 4 s + 1.5 s hold
 //! each, 2 × 704 ticks, static-equilibrium start, metrics; no recording).
 
 use std::hint::black_box;
@@ -10,7 +11,9 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, Criterion};
 use flebot_models::flebot2::Model;
 use flebot_runtime::controller::{Controller, Reference};
-use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
+use flebot_runtime::plant::{
+    holding_voltage, static_equilibrium, Integrator, Plant, PlantSettings, DEFAULT_SUBSTEPS,
+};
 use nalgebra::SVector;
 
 type V3 = SVector<f64, 3>;
@@ -31,6 +34,16 @@ fn sim(c: &mut Criterion) {
     moving.e_dot = SVector::<f64, 4>::new(0.02, -0.01, 0.015, -0.02);
     let mut plant =
         Plant::<Model, 3, 4>::new(start, PlantSettings::for_model::<Model, 3, 4>()).unwrap();
+    let mut rk4 = Plant::<Model, 3, 4>::new(
+        start,
+        PlantSettings {
+            integrator: Integrator::Rk4 {
+                substeps: DEFAULT_SUBSTEPS,
+            },
+            ..PlantSettings::for_model::<Model, 3, 4>()
+        },
+    )
+    .unwrap();
     let mut ctl = Controller::<Model, 3, 4>::from_spec().unwrap();
     let mut tip = V3::zeros();
     flebot_models::flebot2::Model::default().tip_position(&start.theta, &start.e, &mut tip);
@@ -46,6 +59,13 @@ fn sim(c: &mut Criterion) {
             plant.set_state(black_box(moving));
             black_box(plant.step(black_box(&v_hold))).ok();
             black_box(plant.state().theta)
+        })
+    });
+    g.bench_function("plant_step_rk4_64", |b| {
+        b.iter(|| {
+            rk4.set_state(black_box(moving));
+            black_box(rk4.step(black_box(&v_hold))).ok();
+            black_box(rk4.state().theta)
         })
     });
     g.bench_function("plant_step_and_tick", |b| {

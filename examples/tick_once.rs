@@ -10,7 +10,8 @@
 //! at run time), `generated_runtime_all` (every mass and stiffness at run time),
 //! `nalgebra_static`, `nalgebra_dynamic`, `interpreter`, `none` (setup only), and
 //! `plant_step`: N steps of the plant over one sampling period each, from benches/sim.rs's
-//! moving state at the holding voltage (the `sim/plant_step` benchmark). Instructions per tick = the difference of the totals of two runs with
+//! moving state at the holding voltage (the `sim/plant_step` benchmark: the default
+//! integrator), and `plant_step_rk4_64` the same with RK4 at Ts/64 (`sim/plant_step_rk4_64`). Instructions per tick = the difference of the totals of two runs with
 //! different N, divided by the difference of N (setup cancels).
 
 use std::hint::black_box;
@@ -66,20 +67,24 @@ fn main() {
                 sum += black_box(it.tick(black_box(&cases[i % 64])).expect("tick")).v_ref[0];
             }
         }
-        "plant_step" => sum = plant_steps(n),
+        "plant_step" => sum = plant_steps(n, None),
+        "plant_step_rk4_64" => sum = plant_steps(n, Some(64)),
         "none" => {}
         other => {
-            eprintln!("unknown implementation `{other}`: generated, generated_runtime_mp, generated_runtime_all, nalgebra_static, nalgebra_dynamic, interpreter, plant_step, none");
+            eprintln!("unknown implementation `{other}`: generated, generated_runtime_mp, generated_runtime_all, nalgebra_static, nalgebra_dynamic, interpreter, plant_step, plant_step_rk4_64, none");
             std::process::exit(2);
         }
     }
     println!("{which} x {n}: checksum {sum:.6e}");
 }
 
-/// N plant steps (one Ts each) as `sim/plant_step` does them; returns a checksum.
-fn plant_steps(n: usize) -> f64 {
+/// N plant steps (one Ts each) as `sim/plant_step` does them (RK4 with `rk4` substeps, or the
+/// default integrator); returns a checksum.
+fn plant_steps(n: usize, rk4: Option<usize>) -> f64 {
     use flebot_models::flebot2::Model;
-    use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
+    use flebot_runtime::plant::{
+        holding_voltage, static_equilibrium, Integrator, Plant, PlantSettings,
+    };
     type V3 = nalgebra::SVector<f64, 3>;
     let start = static_equilibrium(
         &Model::default(),
@@ -91,8 +96,11 @@ fn plant_steps(n: usize) -> f64 {
     let mut moving = start;
     moving.theta_dot = V3::new(0.4, -0.3, 0.5);
     moving.e_dot = nalgebra::SVector::<f64, 4>::new(0.02, -0.01, 0.015, -0.02);
-    let mut plant =
-        Plant::<Model, 3, 4>::new(start, PlantSettings::for_model::<Model, 3, 4>()).expect("plant");
+    let mut settings = PlantSettings::for_model::<Model, 3, 4>();
+    if let Some(substeps) = rk4 {
+        settings.integrator = Integrator::Rk4 { substeps };
+    }
+    let mut plant = Plant::<Model, 3, 4>::new(start, settings).expect("plant");
     let mut sum = 0.0;
     for _ in 0..n {
         plant.set_state(black_box(moving));
