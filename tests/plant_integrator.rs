@@ -381,3 +381,68 @@ fn hostile_integrator_settings_are_rejected() {
         assert!(o.validate().is_err(), "{integrator:?}");
     }
 }
+
+/// The generated forward dynamics (`ArmModel::forward_dynamics`, the plant's only model
+/// evaluation) against the hand-written block Schur solve on the separate generated model
+/// functions (`Plant::dynamics_reference`), to 1e-12 normwise relative, with random forces
+/// and non-negative diagonal shifts (an implicit stage's γhC), over the working region.
+mod forward_dynamics {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn check<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+        theta: &[f64],
+        v: &[f64],
+        shift: f64,
+    ) -> Result<(), TestCaseError> {
+        let sv = |x: &[f64]| SVector::<f64, NR>::from_iterator(x.iter().copied());
+        let sf = |x: &[f64]| SVector::<f64, NF>::from_iterator(x.iter().copied());
+        let s = PlantState {
+            theta: sv(theta),
+            e: sf(&v[..NF]).map(|x| 0.02 * x),
+            theta_dot: sv(&v[NF..NF + NR]).map(|x| 2.0 * x),
+            e_dot: sf(&v[NF + NR..2 * NF + NR]).map(|x| 0.3 * x),
+        };
+        let plant = Plant::<A, NR, NF>::new(
+            PlantState::at_rest(s.theta, s.e),
+            PlantSettings::for_model::<A, NR, NF>(),
+        )
+        .expect("plant");
+        let f_theta = sv(&v[2 * NF + NR..2 * NF + 2 * NR]).map(|x| 20.0 * x);
+        let f_e = sf(&v[2 * NF + 2 * NR..3 * NF + 2 * NR]);
+        let shift_theta = SVector::<f64, NR>::repeat(shift);
+        let shift_e = SVector::<f64, NF>::repeat(0.01 * shift);
+        let (a, b) = plant
+            .dynamics(&s, &f_theta, &f_e, &shift_theta, &shift_e)
+            .expect("generated");
+        let (ra, rb) = plant
+            .dynamics_reference(&s, &f_theta, &f_e, &shift_theta, &shift_e)
+            .expect("reference");
+        // Normwise over q̈ = [θ̈; ë] (one block can be round-off while the other is not).
+        let scale = a.amax().max(b.amax()).max(ra.amax()).max(rb.amax());
+        let err = (a - ra).amax().max((b - rb).amax()) / scale;
+        prop_assert!(err <= 1e-12, "q_ddot differs by {err:.3e} at {s:?}");
+        Ok(())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]
+        #[test]
+        fn flebot2_generated_equals_reference(
+            theta in (-3.0..3.0f64, -0.2..1.4f64, -2.4..-0.4f64),
+            v in proptest::collection::vec(-1.0..1.0f64, 18),
+            shift in prop_oneof![Just(0.0), 0.0..0.5f64],
+        ) {
+            check::<Model, 3, 4>(&[theta.0, theta.1, theta.2], &v, shift)?;
+        }
+
+        #[test]
+        fn planar2_generated_equals_reference(
+            theta in (-3.0..3.0f64, 0.3..2.8f64),
+            v in proptest::collection::vec(-1.0..1.0f64, 7),
+            shift in prop_oneof![Just(0.0), 0.0..0.5f64],
+        ) {
+            check::<flebot_models::planar2::Model, 2, 1>(&[theta.0, theta.1], &v, shift)?;
+        }
+    }
+}

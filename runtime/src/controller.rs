@@ -634,8 +634,8 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     settings: Settings<NR, NF>,
     state: State<NR, NF>,
     terms: ControlTerms<NR, NF>,
-    /// The generated tick's inputs: the law's coefficients, set once from the settings, and
-    /// the reference and state, per tick.
+    /// The generated tick's coefficients, set once from the settings (the reference and
+    /// the state are filled per tick).
     input: ControlInput<NR, NF>,
     /// The generated tick's outputs.
     out: ControlOutput<NR, NF>,
@@ -678,6 +678,14 @@ fn bound_state<const N: usize, const M: usize>(
     } else {
         Some((d * (limit / md), limit))
     }
+}
+
+/// `Σ x·0`: 0 when every entry is finite, NaN otherwise (`∞·0` and `NaN·0` are NaN); a
+/// few multiply-adds, no branch. Callers add the sums of several vectors pairwise so that
+/// the additions do not form one long dependency chain.
+#[inline(always)]
+fn nan_unless_finite(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |acc, x| acc + x * 0.0)
 }
 
 /// The generated tick's coefficients from validated settings (the per-tick fields are
@@ -912,22 +920,20 @@ where
     /// Every input finite, and the measurements within their ranges.
     fn check_inputs(&self, m: &Measurement<NR, NF>, r: &Reference<NR>) -> Result<(), ControlError> {
         let s = &self.settings;
-        // Fast path: x * 0 is 0 for every finite x and NaN otherwise, so one sum tells.
-        let mut acc = 0.0;
-        for v in [&m.theta, &m.theta_dot, &r.p, &r.p_dot, &r.p_ddot] {
-            for x in v.iter() {
-                acc += x * 0.0;
-            }
-        }
+        // Fast path: one branch-free pass; the checks below name the culprit.
+        let f = |v: &[f64]| nan_unless_finite(v);
+        let sum = (f(m.theta.as_slice()) + f(m.e.as_slice()))
+            + (f(m.theta_dot.as_slice()) + f(r.p.as_slice()))
+            + (f(r.p_dot.as_slice()) + f(r.p_ddot.as_slice()));
+        let ok = sum == 0.0;
         let mut in_range = true;
-        for x in m.e.iter() {
-            acc += x * 0.0;
+        for x in m.e.as_slice() {
             in_range &= libm::fabs(*x) <= s.max_deflection;
         }
-        for x in m.theta_dot.iter() {
+        for x in m.theta_dot.as_slice() {
             in_range &= libm::fabs(*x) <= s.max_joint_rate;
         }
-        if acc == 0.0 && in_range {
+        if ok && in_range {
             return Ok(());
         }
         check_finite(&m.theta, Signal::Theta)?;
@@ -982,7 +988,7 @@ where
         };
         let mut v_ref = v_refg + v_reff;
         let mut saturated = false;
-        for v in v_ref.iter_mut() {
+        for v in v_ref.as_mut_slice() {
             if libm::fabs(*v) > s.voltage_limit {
                 *v = libm::copysign(s.voltage_limit, *v);
                 saturated = true;
@@ -1000,21 +1006,20 @@ where
                 o.vchi_held + o.vchi_step,
             )
         };
-        let mut acc = 0.0;
-        for v in [&v_ref, &v_refg, &v_reff, &z, &vz, &vchi] {
-            for x in v.iter() {
-                acc += x * 0.0;
-            }
-        }
-        for x in chi1_next.iter().chain(chi1.iter()) {
-            acc += x * 0.0;
-        }
-        if acc != 0.0 {
+        let f = |v: &[f64]| nan_unless_finite(v);
+        let sum = ((f(v_ref.as_slice()) + f(v_refg.as_slice()))
+            + (f(v_reff.as_slice()) + f(z.as_slice())))
+            + ((f(vz.as_slice()) + f(vchi.as_slice()))
+                + (f(chi1_next.as_slice()) + f(chi1.as_slice())));
+        if sum != 0.0 {
             return None;
         }
         let lim = s.integrator_limit;
         let bound = |v: &SVector<f64, NR>| {
-            let a = v.amax();
+            let a = v
+                .as_slice()
+                .iter()
+                .fold(0.0f64, |m, x| m.max(libm::fabs(*x)));
             if a <= lim {
                 (1.0, a)
             } else {

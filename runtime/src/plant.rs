@@ -632,8 +632,38 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
     }
 
     /// `(M(q) + diag(shift))⁻¹ (f − h − g − ∂U/∂q)`, `f = [f_theta; f_e]`: the only
-    /// evaluation of the model any integrator makes (`shift = 0`: the forward dynamics).
-    fn dynamics(
+    /// evaluation of the model any integrator makes (`shift = 0`: the forward dynamics), one
+    /// call of the generated [`ArmModel::forward_dynamics`].
+    pub fn dynamics(
+        &self,
+        s: &PlantState<NR, NF>,
+        f_theta: &SVector<f64, NR>,
+        f_e: &SVector<f64, NF>,
+        shift_theta: &SVector<f64, NR>,
+        shift_e: &SVector<f64, NF>,
+    ) -> Result<(SVector<f64, NR>, SVector<f64, NF>), PlantError> {
+        let (mut a, mut b) = (SVector::zeros(), SVector::zeros());
+        self.model
+            .forward_dynamics(
+                &s.theta,
+                &s.e,
+                &s.theta_dot,
+                &s.e_dot,
+                f_theta,
+                f_e,
+                shift_theta,
+                shift_e,
+                &mut a,
+                &mut b,
+            )
+            .map_err(PlantError::Singular)?;
+        Ok((a, b))
+    }
+
+    /// [`Self::dynamics`] by hand from the separate generated model functions and a block
+    /// Schur-complement solve with nalgebra (Cholesky of M11 + shift, then of the Schur
+    /// complement): the reference the generated forward dynamics is tested against.
+    pub fn dynamics_reference(
         &self,
         s: &PlantState<NR, NF>,
         f_theta: &SVector<f64, NR>,
