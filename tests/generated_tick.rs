@@ -1,6 +1,7 @@
 //! The generated tick (`ArmModel::control_tick`, through `Controller::tick`) against the
 //! hand-written reference tick (`Controller::tick_reference`, nalgebra on the generated model
-//! terms), to 1e-12 relative, over the working region and every setting: the defaults, the
+//! terms), to 1e-12 relative (to the magnitude of the terms each quantity is summed from, see
+//! `Scales`; the worst is about 1e-15), over the working region and every setting: the defaults, the
 //! commanded slow acceleration, ē by gravity only, the paper's gain law, overridden Ts and
 //! poles, a driver limit (saturation and conditional integration), the damped least-squares
 //! policy with a random singularity threshold, the vibration law off, and a small integrator
@@ -24,7 +25,7 @@ use flebot_runtime::controller::{
     SlowAcceleration,
 };
 use flebot_runtime::ArmModel;
-use nalgebra::{Const, DimMin, SVector};
+use nalgebra::{Const, DimMin, SMatrix, SVector};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
@@ -96,34 +97,159 @@ where
     prop_assert_eq!(cmd.saturated, want.saturated, "{}: saturated", tag);
     prop_assert_eq!(cmd.damped, want.damped, "{}: damped", tag);
     let (gs, rs) = (generated.state(), reference.state());
+    let sc = Scales::of::<A, NR, NF>(&settings, &m, &r, &x.state(), reference.e_bar());
+    let d = |a: &[f64], b: &[f64], scale: f64| {
+        let diff = a
+            .iter()
+            .zip(b)
+            .fold(0.0f64, |acc, (p, q)| acc.max((p - q).abs()));
+        if diff == 0.0 {
+            0.0
+        } else {
+            diff / scale
+        }
+    };
+    let (vg, vr) = (generated.integral_voltage(), reference.integral_voltage());
     let errs = [
-        ("v_ref", rel(&cmd.v_ref, &want.v_ref)),
-        ("v_refg", rel(&cmd.v_refg, &want.v_refg)),
-        ("v_reff", rel(&cmd.v_reff, &want.v_reff)),
+        (
+            "v_ref",
+            d(
+                cmd.v_ref.as_slice(),
+                want.v_ref.as_slice(),
+                sc.v_refg.max(sc.v_reff),
+            ),
+        ),
+        (
+            "v_refg",
+            d(cmd.v_refg.as_slice(), want.v_refg.as_slice(), sc.v_refg),
+        ),
+        (
+            "v_reff",
+            d(cmd.v_reff.as_slice(), want.v_reff.as_slice(), sc.v_reff),
+        ),
         ("sigma", rel1(cmd.sigma, want.sigma)),
-        ("z", rel(&gs.z, &rs.z)),
-        ("chi1", rel(&gs.chi1, &rs.chi1)),
-        ("e_bar", rel(generated.e_bar(), reference.e_bar())),
+        ("z", d(gs.z.as_slice(), rs.z.as_slice(), sc.z)),
+        ("chi1", d(gs.chi1.as_slice(), rs.chi1.as_slice(), sc.chi1)),
         (
-            "integral voltage z",
-            rel1(
-                generated.integral_voltage()[0],
-                reference.integral_voltage()[0],
+            "e_bar",
+            d(
+                generated.e_bar().as_slice(),
+                reference.e_bar().as_slice(),
+                sc.e_bar,
             ),
         ),
-        (
-            "integral voltage chi1",
-            rel1(
-                generated.integral_voltage()[1],
-                reference.integral_voltage()[1],
-            ),
-        ),
+        ("integral voltage z", d(&vg[..1], &vr[..1], sc.vz)),
+        ("integral voltage chi1", d(&vg[1..], &vr[1..], sc.vchi)),
     ];
     for (what, e) in errs {
         w.record(&format!("{tag} {what}"), e);
         prop_assert!(e <= TOL, "{}: {} differs by {:.3e} relative", tag, what, e);
     }
     Ok(())
+}
+
+/// The scale of each compared quantity: the magnitude of the terms it is computed from, the
+/// usual forward-error bound of a sum of products `|Σ a_i b_i|` ≤ `Σ |a_i| |b_i|` (an
+/// evaluation in another order differs by a few ε times that, however much the terms cancel:
+/// ē = −K22⁻¹(g2 + M21 θ̈̄ + h2) is a small difference of large terms when the arm accelerates,
+/// and K1χ1 + K2χ2 when χ1 and χ2 nearly balance). Each scale is at least the quantity itself.
+struct Scales {
+    v_refg: f64,
+    v_reff: f64,
+    e_bar: f64,
+    z: f64,
+    chi1: f64,
+    vz: f64,
+    vchi: f64,
+}
+
+impl Scales {
+    fn of<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+        s: &Settings<NR, NF>,
+        m: &flebot_runtime::controller::Measurement<NR, NF>,
+        r: &flebot_runtime::controller::Reference<NR>,
+        st: &flebot_runtime::controller::State<NR, NF>,
+        e_bar: &SVector<f64, NF>,
+    ) -> Scales
+    where
+        Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
+    {
+        let model = A::default();
+        let mut t = flebot_runtime::ControlTerms::<NR, NF>::default();
+        if model
+            .control_terms(&m.theta, &m.e, &m.theta_dot, &mut t)
+            .is_err()
+        {
+            return Scales {
+                v_refg: 1.0,
+                v_reff: 1.0,
+                e_bar: 1.0,
+                z: 1.0,
+                chi1: 1.0,
+                vz: 1.0,
+                vchi: 1.0,
+            };
+        }
+        let jinv = abs_d(&t.j_theta.try_inverse().unwrap_or_else(SMatrix::zeros));
+        let omega = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(
+            s.omega.as_slice(),
+        ));
+        let pinv = abs_d(&t.m21_pinv);
+        let col = |v: &[f64]| nalgebra::DVector::from_iterator(v.len(), v.iter().map(|x| x.abs()));
+        let err = col((r.p - t.p).as_slice());
+        let (kp, ki) = (abs_d(&s.kp), abs_d(&s.ki));
+        let u = col(r.p_dot.as_slice()) + &kp * &err + &ki * col(st.z.as_slice());
+        let v_refg = (&omega * &jinv * u).amax();
+        // ē's terms.
+        let k22inv = abs_d(&t.k22_0.try_inverse().unwrap_or_else(SMatrix::zeros));
+        let jtd = col((t.j_theta * m.theta_dot).as_slice());
+        let accel = col(r.p_ddot.as_slice())
+            + col(t.jdot_theta_dot.as_slice())
+            + &kp * (col(r.p_dot.as_slice()) + jtd)
+            + &ki * &err;
+        let m21 = abs_d(&t.m21_0);
+        let load = col(t.g2_0.as_slice()) + &m21 * (&jinv * accel) + col(t.h2_0.as_slice());
+        let e_bar_s = (&k22inv * load).amax().max(e_bar.amax());
+        let chi2 = m.e.amax() + e_bar_s;
+        // K1 = diag(c1) M22 − κ K22, K2 = diag(c2) M22 (eq 46), with any gain law.
+        let kappa = 1.0f64.max(1.0 / model.scale());
+        let (m22, k22) = (abs_d(&t.m22_0), abs_d(&t.k22_0));
+        let (mut c1, mut c2) = (
+            nalgebra::DMatrix::zeros(NF, NF),
+            nalgebra::DMatrix::zeros(NF, NF),
+        );
+        for (i, [pa, pb]) in s.poles.iter().enumerate() {
+            c1[(i, i)] = (1.0 - 2.0 * pa + pa * pa + pb * pb).abs() / (s.ts * s.ts);
+            c2[(i, i)] = (2.0 - 2.0 * pa).abs() / s.ts;
+        }
+        let k1 = &c1 * &m22 + &k22 * kappa;
+        let k2 = &c2 * &m22;
+        let chi1_new = st.chi1.amax() + s.ts * chi2;
+        let ones = nalgebra::DVector::from_element(NF, 1.0);
+        let p = &omega * &pinv;
+        let v_reff = (&p * (&k1 * col(st.chi1.as_slice()) + &k2 * &ones * chi2)).amax();
+        let vz = (&omega
+            * &jinv
+            * &ki
+            * nalgebra::DVector::from_element(NR, st.z.amax() + s.ts * err.amax()))
+        .amax();
+        let vchi = (&p * &k1 * &ones * chi1_new).amax();
+        let floor = |x: f64| if x > 0.0 { x } else { f64::MIN_POSITIVE };
+        Scales {
+            v_refg: floor(v_refg),
+            v_reff: floor(v_reff),
+            e_bar: floor(e_bar_s),
+            z: floor(st.z.amax() + s.ts * err.amax()),
+            chi1: floor(chi1_new),
+            vz: floor(vz),
+            vchi: floor(vchi),
+        }
+    }
+}
+
+/// |m| entrywise, on the heap.
+fn abs_d<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> nalgebra::DMatrix<f64> {
+    nalgebra::DMatrix::from_iterator(R, C, m.iter().map(|x| x.abs()))
 }
 
 /// Variant settings beyond the fixed ones.

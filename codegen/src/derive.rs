@@ -680,6 +680,19 @@ fn forward_dynamics(
     })
 }
 
+/// The spec's settings, folded into `control_tick_spec`: diagonal K_P and K_I, the drivers'
+/// Ω, the pole coefficients `c1 = 1 − 2a + a² + b²` and `c2 = 2 − 2a` (not yet divided by
+/// Ts² and Ts) and Ts; physical time (κ = 1), ē of eq (18) with the desired slow
+/// acceleration.
+struct SpecLaw {
+    kp: Vec<f64>,
+    ki: Vec<f64>,
+    omega: Vec<Id>,
+    c1: Vec<f64>,
+    c2: Vec<f64>,
+    ts: f64,
+}
+
 /// The whole computation of one controller tick, from the model terms of `control_terms` to
 /// the commands, straight-line (the runtime's `Controller::tick` keeps the branches: input
 /// checks, the singularity test, the driver limit, conditional integration and the integrator
@@ -697,18 +710,6 @@ fn forward_dynamics(
 /// - what the integrator bound needs, by linearity: the voltages of the held integrators,
 ///   `Ω ∘ J⁻¹ K_I z` and `Ω ∘ M21⁺ K1 χ1`, and of one step of them, `Ω ∘ J⁻¹ K_I err Ts` and
 ///   `Ω ∘ M21⁺ K1 χ2 Ts`.
-/// The spec's settings, folded into `control_tick_spec`: diagonal K_P and K_I, the drivers'
-/// Ω, the pole coefficients c1 = (1 − 2a + a² + b²), c2 = 2 − 2a (not yet divided by Ts², Ts),
-/// Ts; physical time (κ = 1), ē of eq (18) with the desired slow acceleration.
-struct SpecLaw {
-    kp: Vec<f64>,
-    ki: Vec<f64>,
-    omega: Vec<Id>,
-    c1: Vec<f64>,
-    c2: Vec<f64>,
-    ts: f64,
-}
-
 fn control_tick(
     g: &mut Graph,
     functions: &[Function],

@@ -162,6 +162,15 @@ macro_rules! compare {
             fallible!(st, ip, vars, lm, case, control_terms(th, e, thd) =>
                 p, j_theta, m21_pinv, k1, k1_paper, k2, m21_0, m22_0, k22_0, g2_0, h2_0,
                 jdot_theta_dot);
+            // The other arguments are 0, as `var_values` gives them to the interpreter.
+            let (zr, zf) = (nalgebra::SVector::<f64, NR>::zeros(), nalgebra::SVector::<f64, NF>::zeros());
+            fallible!(st, ip, vars, lm, case, forward_dynamics(th, e, thd, ed, &zr, &zf, &zr, &zf) =>
+                theta_ddot, e_ddot);
+            let x = flebot_runtime::ControlInput { kappa: 0.0, ts: 0.0, eq18: 0.0, commanded: 0.0, ..Default::default() };
+            fallible!(st, ip, vars, lm, case, control_tick(th, e, thd, &x) =>
+                v_refg, v_reff, err, chi2, e_bar, sigma, vz_held, vz_step, vchi_held, vchi_step);
+            fallible!(st, ip, vars, lm, case, control_tick_spec(th, e, thd, &x) =>
+                v_refg, v_reff, err, chi2, e_bar, sigma, vz_held, vz_step, vchi_held, vchi_step);
         }
         // `set_params` (the once-per-parameter-set work) has no outputs to compare here:
         // `runtime_params.rs` compares modules with and without run-time parameters.

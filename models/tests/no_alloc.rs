@@ -112,6 +112,17 @@ macro_rules! exercise {
         let (mut k1, mut k2) = (zeros(), zeros());
         let (mut gg, mut hh) = (zeros(), zeros());
         let mut eb = zeros();
+        let mut fd = (zeros(), zeros());
+        let tick_in = flebot_runtime::ControlInput::<NR, NF> {
+            p_d: nalgebra::SVector::repeat(0.5),
+            kp: nalgebra::SMatrix::identity(),
+            ki: nalgebra::SMatrix::identity(),
+            omega: nalgebra::SVector::repeat(1.0),
+            c1: nalgebra::SVector::repeat(100.0),
+            c2: nalgebra::SVector::repeat(10.0),
+            ..Default::default()
+        };
+        let mut tick_out = flebot_runtime::ControlOutput::<NR, NF>::default();
         let mut ct = (
             zeros(),
             zeros(),
@@ -236,6 +247,56 @@ macro_rules! exercise {
                     );
                     black_box(&mut *o);
                     black_box(r).is_ok()
+                }),
+            ),
+            (
+                "forward_dynamics",
+                measure::<NR, NF>(c, "forward_dynamics", |x| {
+                    let r = <gm::Model as ArmModel<NR, NF>>::forward_dynamics(
+                        &gm::Model::default(),
+                        &x.theta,
+                        &x.e,
+                        &x.theta_dot,
+                        &x.e_dot,
+                        &x.theta_dot,
+                        &x.e_dot,
+                        &x.theta_dot.abs(),
+                        &x.e_dot.abs(),
+                        &mut fd.0,
+                        &mut fd.1,
+                    );
+                    black_box(&mut fd);
+                    black_box(r).is_ok()
+                }),
+            ),
+            (
+                "control_tick",
+                measure::<NR, NF>(c, "control_tick", |x| {
+                    let r = <gm::Model as ArmModel<NR, NF>>::control_tick(
+                        &gm::Model::default(),
+                        &x.theta,
+                        &x.e,
+                        &x.theta_dot,
+                        &tick_in,
+                        &mut tick_out,
+                    );
+                    black_box(&mut tick_out);
+                    black_box(r).is_some_and(|r| r.is_ok())
+                }),
+            ),
+            (
+                "control_tick_spec",
+                measure::<NR, NF>(c, "control_tick_spec", |x| {
+                    let r = <gm::Model as ArmModel<NR, NF>>::control_tick_spec(
+                        &gm::Model::default(),
+                        &x.theta,
+                        &x.e,
+                        &x.theta_dot,
+                        &tick_in,
+                        &mut tick_out,
+                    );
+                    black_box(&mut tick_out);
+                    black_box(r).is_some_and(|r| r.is_ok())
                 }),
             ),
         ];

@@ -690,9 +690,7 @@ fn nan_unless_finite(v: &[f64]) -> f64 {
 
 /// The generated tick's coefficients from validated settings (the per-tick fields are
 /// filled by the tick).
-fn law_input<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
-    s: &Settings<NR, NF>,
-) -> ControlInput<NR, NF> {
+fn law_input<const NR: usize, const NF: usize>(s: &Settings<NR, NF>) -> ControlInput<NR, NF> {
     let mut x = ControlInput {
         kp: s.kp,
         ki: s.ki,
@@ -753,7 +751,7 @@ where
             settings,
             state: State::default(),
             terms: ControlTerms::default(),
-            input: law_input::<A, NR, NF>(&settings),
+            input: law_input(&settings),
             out: ControlOutput::default(),
             spec_tick: settings.is_spec_law::<A>(),
             e_bar: SVector::zeros(),
