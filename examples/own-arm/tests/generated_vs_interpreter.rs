@@ -123,6 +123,15 @@ fn generated_equals_interpreter() {
         check_fn!(&ip, vars, seen, e_bar_gravity(th) => e_bar);
         check_fn!(&ip, vars, seen, control_terms(th, e, thd) =>
             p, j_theta, m21_pinv, k1, k1_paper, k2, m21_0, m22_0, k22_0, g2_0, h2_0, jdot_theta_dot);
+        // The other arguments are 0, as `var_values` gives them to the interpreter.
+        let (zr, zf) = (th * 0.0, e * 0.0);
+        check_fn!(&ip, vars, seen, forward_dynamics(th, e, thd, ed, &zr, &zf, &zr, &zf) =>
+            theta_ddot, e_ddot);
+        let x = flebot_runtime::ControlInput { kappa: 0.0, ts: 0.0, eq18: 0.0, commanded: 0.0, ..Default::default() };
+        check_fn!(&ip, vars, seen, control_tick(th, e, thd, &x) =>
+            v_refg, v_reff, err, chi2, e_bar, sigma, vz_held, vz_step, vchi_held, vchi_step);
+        check_fn!(&ip, vars, seen, control_tick_spec(th, e, thd, &x) =>
+            v_refg, v_reff, err, chi2, e_bar, sigma, vz_held, vz_step, vchi_held, vchi_step);
         // Every generated function was compared.
         let mut all: Vec<&str> = arm::OP_COUNTS.iter().map(|(n, _)| *n).collect();
         all.sort_unstable();
