@@ -916,6 +916,7 @@ where
     }
 
     /// Every input finite, and the measurements within their ranges.
+    #[inline(always)]
     fn check_inputs(&self, m: &Measurement<NR, NF>, r: &Reference<NR>) -> Result<(), ControlError> {
         let s = &self.settings;
         // Fast path: one branch-free pass; the checks below name the culprit.
