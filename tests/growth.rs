@@ -234,7 +234,7 @@ fn small_chains_load_and_generate() {
 
 const STUB_LIB: &str = r#"//! Stand-alone build of one generated module (benchmark of the release compile time).
 #![allow(clippy::all, unused)]
-pub use flebot_runtime::{math, nalgebra, ParamError, ParamInfo, Singular};
+pub use flebot_runtime::{math, nalgebra, ControlInput, ControlOutput, ParamError, ParamInfo, Singular};
 pub mod model { include!("model.rs"); }
 "#;
 

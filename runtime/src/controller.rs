@@ -3,9 +3,15 @@
 //! eq (24)-(48). Generic over any generated [`ArmModel`]; no allocation, no panic for any
 //! `f64` input.
 //!
+//! Steps 1–5 below (and the voltages step 6 bounds) are one generated straight-line function
+//! per spec, [`ArmModel::control_tick_spec`] (the spec's settings folded in) or
+//! [`ArmModel::control_tick`] (any settings); [`Controller::tick`] keeps the branches and
+//! hands over to the hand-written statement of the same steps, [`Controller::tick_reference`],
+//! wherever the generated function cannot decide alone (see [`Controller::tick`]).
+//!
 //! Per tick (`Ts` seconds, the command held by the drivers until the next tick):
 //! 1. `p = f(θ, e)`, `J_θ(θ, e)` and the fast-subsystem terms at `(θ, 0)` from one generated
-//!    function ([`ArmModel::control_terms`]).
+//!    function ([`ArmModel::control_terms`], in the reference).
 //! 2. Gross motion: `u = ṗ_d + K_P (p_d − p) + K_I z`, `V_refg = Ω J_θ⁻¹ u`, with
 //!    `z = ∫(p_d − p) dt`.
 //! 3. Quasi-static deflection ē, eq (18): `K22 ē = −(g2 + M21 θ̈̄ + h2)` at e = 0 with, by
