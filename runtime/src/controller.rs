@@ -643,8 +643,6 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     /// The generated tick's coefficients, set once from the settings (the reference and
     /// the state are filled per tick).
     input: ControlInput<NR, NF>,
-    /// The generated tick's outputs.
-    out: ControlOutput<NR, NF>,
     /// Whether the settings are the spec's, so that `control_tick_spec` applies.
     spec_tick: bool,
     /// ē of the last successful tick.
@@ -758,7 +756,6 @@ where
             state: State::default(),
             terms: ControlTerms::default(),
             input: law_input(&settings),
-            out: ControlOutput::default(),
             spec_tick: settings.is_spec_law::<A>(),
             e_bar: SVector::zeros(),
             integral_voltage: [0.0; 2],
@@ -969,18 +966,21 @@ where
         if s.gains == GainLaw::Paper {
             x.kappa = 1.0 / self.model.scale();
         }
+        // A local, not a field: once the generated function is inlined its outputs stay in
+        // registers.
+        let mut out = ControlOutput::default();
         let r = if self.spec_tick {
             self.model
-                .control_tick_spec(&m.theta, &m.e, &m.theta_dot, x, &mut self.out)
+                .control_tick_spec(&m.theta, &m.e, &m.theta_dot, x, &mut out)
         } else {
             self.model
-                .control_tick(&m.theta, &m.e, &m.theta_dot, x, &mut self.out)
+                .control_tick(&m.theta, &m.e, &m.theta_dot, x, &mut out)
         };
         match r {
             Some(Ok(())) => {}
             _ => return None,
         }
-        let o = &self.out;
+        let o = &out;
         // Below the threshold the reference decides (an error, or the damped step).
         if !(o.sigma >= s.singularity_threshold) {
             return None;
@@ -1037,8 +1037,9 @@ where
         } else {
             (1.0, 0.0)
         };
-        self.state.z = if fz == 1.0 { z } else { z * fz };
-        self.state.chi1 = if fchi == 1.0 { chi1 } else { chi1 * fchi };
+        // x · 1 is x exactly.
+        self.state.z = z * fz;
+        self.state.chi1 = chi1 * fchi;
         self.integral_voltage = [volt_z, volt_chi];
         self.e_bar = e_bar;
         Some(Command {
