@@ -304,8 +304,9 @@ pub fn var_values<T: Real>(
     var_values_with(model, theta, e, theta_dot, e_dot, params, &|_| None)
 }
 
-/// [`var_values`] with the other arguments from `args`, by their access expression (as
-/// [`Model::arg_access`] names them, e.g. `f_theta.data.0[0][1]`); 0 where it gives none.
+/// [`var_values`] with the other arguments from `args`, by the access expression of their
+/// [`VarKind::Arg`] (e.g. `f_theta.data.0[0][1]`, `x.kp.data.0[1][0]`, `x.ts`); 0 where it
+/// gives none.
 pub fn var_values_with<T: Real>(
     model: &Model,
     theta: &[T],
