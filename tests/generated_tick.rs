@@ -5,10 +5,13 @@
 //! commanded slow acceleration, ē by gravity only, the paper's gain law, overridden Ts and
 //! poles, a driver limit (saturation and conditional integration), the damped least-squares
 //! policy with a random singularity threshold, the vibration law off, and a small integrator
-//! limit (the bound scaling both integrators). Where the generated path hands over to the
+//! limit (the bound scaling both integrators), and K_P, K_I with off-diagonal entries. Where
+//! the generated path hands over to the
 //! reference (below the singularity threshold, a failed pivot, a non-finite value), `tick`
 //! must still equal `tick_reference` exactly; the generated path must decide at least 80 % of
-//! the cases of every variant, so that this test cannot pass by always falling back.
+//! the cases of every fixed variant (60 % of the random settings, whose singularity
+//! thresholds reach 0.2 m/rad), so that this test cannot pass by always falling back. Then
+//! settings changed after `build`, and hostile magnitudes (the same decisions, values to 1e-9).
 //!
 //! (`tests/controller_tick.rs` checks `tick` against a third implementation on `DMatrix`es
 //! written from the paper's equations.)
@@ -264,6 +267,9 @@ struct Variant {
     dls: Option<(f64, f64)>,
     vibration: bool,
     integrator_limit: Option<f64>,
+    /// K_P, K_I with off-diagonal entries: diagonals in [2, 20], off-diagonals small enough
+    /// for diagonal dominance (so positive definite), not symmetric in their draw order.
+    gains: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 fn variant(nf: usize) -> impl Strategy<Value = Variant> {
@@ -280,12 +286,16 @@ fn variant(nf: usize) -> impl Strategy<Value = Variant> {
             proptest::option::of((0.005..0.05f64, 1e-4..0.2f64)),
             prop::bool::weighted(0.8),
             proptest::option::of(0.01..2.0f64),
+            proptest::option::of((
+                proptest::collection::vec(-1.0..1.0f64, 9),
+                proptest::collection::vec(-1.0..1.0f64, 9),
+            )),
         ),
     )
         .prop_map(
             |(
                 (ts, poles, paper, gravity, commanded),
-                (limit, dls, vibration, integrator_limit),
+                (limit, dls, vibration, integrator_limit, gains),
             )| {
                 Variant {
                     ts,
@@ -297,6 +307,7 @@ fn variant(nf: usize) -> impl Strategy<Value = Variant> {
                     dls,
                     vibration,
                     integrator_limit,
+                    gains,
                 }
             },
         )
@@ -333,6 +344,20 @@ fn build<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(v: &Variant) -> 
     }
     if let Some(l) = v.integrator_limit {
         b = b.integrator_limit(l);
+    }
+    if let Some((a, c)) = &v.gains {
+        let spd = |u: &[f64]| {
+            SMatrix::<f64, NR, NR>::from_fn(|i, j| {
+                let d = |k: usize| 11.0 + 9.0 * u[k * NR + k];
+                if i == j {
+                    d(i)
+                } else {
+                    let (lo, hi) = (i.min(j), i.max(j));
+                    0.9 * d(lo).min(d(hi)) * u[lo * NR + hi] / NR as f64
+                }
+            })
+        };
+        b = b.kp(spd(a)).ki(spd(c));
     }
     b.build().expect("valid settings")
 }
@@ -402,6 +427,25 @@ where
         t.cases.get()
     );
     assert!(t.generated.get() * 10 >= t.cases.get() * 6);
+
+    // The fields of `Settings` are public: a change after `build` (here Ts) must reach both
+    // paths (a review found the spec's folded tick still used after such a change).
+    let t = Tally::default();
+    let name_m = format!("{name} settings changed after build");
+    let mut changed = SettingsBuilder::<A, NR, NF>::default()
+        .build()
+        .expect("valid");
+    changed.ts *= 2.0;
+    let mut changed_cmd = SettingsBuilder::<A, NR, NF>::default()
+        .slow_acceleration(SlowAcceleration::Commanded)
+        .build()
+        .expect("valid");
+    changed_cmd.ts *= 2.0;
+    check(&name_m, ctl::inputs(arm, region), |w, x| {
+        compare::<A, NR, NF>(changed, &x, w, "Ts changed", &t)?;
+        compare::<A, NR, NF>(changed_cmd, &x, w, "Ts changed, commanded", &t)
+    });
+    assert!(t.generated.get() * 10 >= t.cases.get() * 8);
 }
 
 #[test]
@@ -421,4 +465,140 @@ fn flebot2_folded_generated_tick_equals_reference_tick() {
 #[test]
 fn planar2_generated_tick_equals_reference_tick() {
     property::<planar2::Model, 2, 1>(ctl::planar2(), &ctl::planar2_region(), "planar2");
+}
+
+/// Hostile magnitudes (after a review found σ̂ = ∞ accepted: det J_θ overflowing while its
+/// adjugate did not): deflections, integrator states and references from 0 to 1e300, with no
+/// range limits on the measurements, six settings. `tick` must decide as `tick_reference` does
+/// (the same `Ok`/`Err` kind, the same flags) and, where both command, agree to 1e-9 of the
+/// largest entry (the 1e-12 accuracy above is for the working region; here the values overflow
+/// and lose digits in both). At least a fifth of the cases must be decided by the generated
+/// path.
+#[test]
+fn hostile_magnitudes_decide_as_the_reference() {
+    type M = flebot2::Model;
+    let b = || {
+        SettingsBuilder::<M, 3, 4>::default()
+            .max_deflection(f64::INFINITY)
+            .max_joint_rate(f64::INFINITY)
+    };
+    let variants: [(&str, Settings<3, 4>); 6] = [
+        ("spec", b().build().unwrap()),
+        ("paper", b().gain_law(GainLaw::Paper).build().unwrap()),
+        ("vibration off", b().vibration(false).build().unwrap()),
+        (
+            "threshold 0",
+            b().singularity_threshold(0.0).build().unwrap(),
+        ),
+        (
+            "damped",
+            b().singularity_policy(SingularityPolicy::DampedLeastSquares { damping: 0.01 })
+                .build()
+                .unwrap(),
+        ),
+        (
+            "no limit",
+            b().voltage_limit(f64::INFINITY).build().unwrap(),
+        ),
+    ];
+    let mag = || {
+        prop_oneof![
+            Just(0.0),
+            Just(1e-3),
+            Just(0.05),
+            Just(1.0),
+            Just(1e10),
+            Just(1e100),
+            Just(1e110),
+            Just(1e200),
+            Just(1e300)
+        ]
+    };
+    let unit = |n: usize| proptest::collection::vec(-1.0..1.0f64, n);
+    let strategy = (
+        (proptest::collection::vec(-3.0..3.0f64, 3), unit(4), mag()),
+        (unit(3), unit(4), mag()),
+        (unit(9), unit(3)),
+    );
+    let decided = Cell::new(0usize);
+    let total = Cell::new(0usize);
+    check(
+        "flebot2 hostile magnitudes",
+        strategy,
+        |_w, ((theta, e, me), (z, chi1, mz), (r, td))| {
+            let m = flebot_runtime::controller::Measurement::<3, 4> {
+                theta: SVector::from_column_slice(&theta),
+                e: SVector::from_iterator(e.iter().map(|x| x * me)),
+                theta_dot: SVector::from_column_slice(&td),
+            };
+            let rf = flebot_runtime::controller::Reference::<3> {
+                p: SVector::from_column_slice(&r[0..3]),
+                p_dot: SVector::from_iterator(r[3..6].iter().map(|x| 0.1 * x)),
+                p_ddot: SVector::from_iterator(r[6..9].iter().map(|x| 0.1 * x)),
+            };
+            let st = flebot_runtime::controller::State::<3, 4> {
+                z: SVector::from_iterator(z.iter().map(|x| x * mz)),
+                chi1: SVector::from_iterator(chi1.iter().map(|x| 1e-3 * x * mz)),
+            };
+            for (tag, s) in &variants {
+                let mut c0 = Controller::<M, 3, 4>::new(*s);
+                c0.set_state(st);
+                let (mut a, mut b, mut g) = (c0.clone(), c0.clone(), c0.clone());
+                let got = a.tick(&m, &rf);
+                let want = b.tick_reference(&m, &rf);
+                total.set(total.get() + 1);
+                if matches!(g.tick_generated(&m, &rf), Ok(Some(_))) {
+                    decided.set(decided.get() + 1);
+                }
+                match (&got, &want) {
+                    (Ok(x), Ok(y)) => {
+                        prop_assert_eq!(x.saturated, y.saturated, "{}: saturated", tag);
+                        prop_assert_eq!(x.damped, y.damped, "{}: damped", tag);
+                        let close = |p: &[f64], q: &[f64]| {
+                            let sc = p.iter().chain(q).fold(0.0f64, |m, v| m.max(v.abs()));
+                            p.iter()
+                                .zip(q)
+                                .all(|(u, v)| u == v || (u - v).abs() <= 1e-9 * sc)
+                        };
+                        for (what, p, q) in [
+                            ("v_ref", x.v_ref.as_slice(), y.v_ref.as_slice()),
+                            ("v_refg", x.v_refg.as_slice(), y.v_refg.as_slice()),
+                            ("v_reff", x.v_reff.as_slice(), y.v_reff.as_slice()),
+                            ("z", a.state().z.as_slice(), b.state().z.as_slice()),
+                            ("chi1", a.state().chi1.as_slice(), b.state().chi1.as_slice()),
+                            ("e_bar", a.e_bar().as_slice(), b.e_bar().as_slice()),
+                            ("sigma", &[x.sigma][..], &[y.sigma][..]),
+                            (
+                                "integral voltage",
+                                &a.integral_voltage()[..],
+                                &b.integral_voltage()[..],
+                            ),
+                        ] {
+                            prop_assert!(close(p, q), "{}: {} {:?} vs {:?}", tag, what, p, q);
+                        }
+                    }
+                    (Err(x), Err(y)) => prop_assert_eq!(
+                        std::mem::discriminant(x),
+                        std::mem::discriminant(y),
+                        "{}: {:?} vs {:?}",
+                        tag,
+                        x,
+                        y
+                    ),
+                    _ => {
+                        return Err(TestCaseError::fail(format!(
+                            "{tag}: tick {got:?} but reference {want:?}"
+                        )))
+                    }
+                }
+            }
+            Ok(())
+        },
+    );
+    println!(
+        "generated path decided {} of {}",
+        decided.get(),
+        total.get()
+    );
+    assert!(decided.get() * 5 >= total.get());
 }

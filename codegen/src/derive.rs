@@ -576,7 +576,16 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         }
     }
     for f in &mut functions {
-        let new = crate::trig::expand_angle_sums(&mut g, &f.roots());
+        // A nested sum (sin(a + b + c) beside sin(a + b)) keeps the inner call after one pass
+        // (the expansion reads the original sin(a + b)); a second pass removes it.
+        let mut new = f.roots();
+        for _ in 0..4 {
+            let next = crate::trig::expand_angle_sums(&mut g, &new);
+            if next == new {
+                break;
+            }
+            new = next;
+        }
         let mut it = new.into_iter();
         for o in &mut f.outputs {
             for x in o.mat.data.iter_mut() {

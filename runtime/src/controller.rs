@@ -188,6 +188,7 @@ impl core::fmt::Display for SettingsError {
 
 /// Validated controller settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive] // settings come from `SettingsBuilder::build`, which validates them
 pub struct Settings<const NR: usize, const NF: usize> {
     pub ts: f64,
     /// [a, b] per deflection: the pair a ± b j.
@@ -215,16 +216,20 @@ pub struct Settings<const NR: usize, const NF: usize> {
     /// 10 V): after every successful tick `|Ω J_θ⁻¹ K_I z|_∞ ≤ L` and `|Ω M21⁺ K1 χ1|_∞ ≤ L`
     /// at that tick's configuration (the module doc, step 6).
     pub integrator_limit: f64,
-    /// Whether Ts and the poles are the spec's, so that the generated gains apply.
-    spec_gains: bool,
 }
 
 impl<const NR: usize, const NF: usize> Settings<NR, NF> {
+    /// Whether Ts and the poles are the spec's, so that the generated gains apply (checked
+    /// on the values in force: the fields are public).
+    pub fn spec_gains<A: ArmModel<NR, NF>>(&self) -> bool {
+        self.ts == A::TS && self.poles == A::POLES
+    }
+
     /// Whether the law's settings are the spec's (diagonal K_P, K_I, Ts and the poles), in
     /// physical time with ē of eq (18) and the desired slow acceleration: the settings that
     /// [`ArmModel::control_tick_spec`] folds in.
     pub fn is_spec_law<A: ArmModel<NR, NF>>(&self) -> bool {
-        self.spec_gains
+        self.spec_gains::<A>()
             && self.kp == SMatrix::from_diagonal(&SVector::from(A::KP))
             && self.ki == SMatrix::from_diagonal(&SVector::from(A::KI))
             && self.gains == GainLaw::Physical
@@ -472,7 +477,6 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
                 value: integrator_limit,
             });
         }
-        let spec_gains = self.ts == A::TS && poles == A::POLES;
         Ok(Settings {
             ts: self.ts,
             poles,
@@ -489,7 +493,6 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
             max_joint_rate: self.max_joint_rate,
             omega: SVector::from(drivers.omega),
             integrator_limit,
-            spec_gains,
         })
     }
 }
@@ -847,7 +850,7 @@ where
     fn gains(&self, k1: &mut SMatrix<f64, NF, NF>, k2: &mut SMatrix<f64, NF, NF>) {
         let t = &self.terms;
         let s = &self.settings;
-        if s.spec_gains {
+        if s.spec_gains::<A>() {
             *k1 = match s.gains {
                 GainLaw::Physical => t.k1,
                 GainLaw::Paper => t.k1_paper,
@@ -881,7 +884,7 @@ where
     /// failed, J_θ is below the singularity threshold (an error, or the damped step), or a
     /// value is not finite — the tick is the reference implementation's
     /// ([`Self::tick_reference`]), so the two give the same result on every input (to
-    /// rounding: `models/tests/generated_tick.rs`).
+    /// rounding: `tests/generated_tick.rs`).
     pub fn tick(
         &mut self,
         m: &Measurement<NR, NF>,
@@ -982,7 +985,9 @@ where
         }
         let o = &out;
         // Below the threshold the reference decides (an error, or the damped step).
-        if !(o.sigma >= s.singularity_threshold) {
+        // σ̂ = ∞ (det J_θ overflowed while its adjugate did not) is a singular J_θ to the
+        // reference (σ̂ = 0 there), so it decides that too.
+        if !(o.sigma >= s.singularity_threshold && o.sigma < f64::INFINITY) {
             return None;
         }
         let v_refg = o.v_refg;

@@ -27,8 +27,9 @@
 //! 0` is the plain forward dynamics). Two are selectable ([`Integrator`]):
 //!
 //! - **ROS34PW2** (the default, [`DEFAULT_ROSW_STEPS`] = 8 steps per `Ts`, `h ≈ 0.98 ms`; 4
-//!   evaluations per step, 32 per `Ts`): the 4-stage, order-3, L-stable, stiffly accurate
-//!   Rosenbrock-W method of Rang & Angermann (BIT 45, 2005). The stiffest part of the FLEBOT II
+//!   evaluations per step, 32 per `Ts`): the 4-stage, stiffly accurate Rosenbrock-W method of
+//!   Rang & Angermann (BIT 45, 2005), of order 3 and L-stable with one W matrix per step (here
+//!   each stage's own, see below: measured order 2–2.5 with the drivers on). The stiffest part of the FLEBOT II
 //!   plant is not a deflection mode but the drivers' back-emf damping, linear in the velocity:
 //!   the force is `F(q, q̇) − C q̇` with `C = diag(Ψ_i Ω_i, d_i)`, which puts a real eigenvalue
 //!   near `−Ψ_i Ω_i / m_i` (time constant 0.42 ms against `Ts` = 7.8 ms; `m_i` the inertia a
@@ -106,7 +107,8 @@ pub const MAX_STEPS: usize = 1 << 16;
 pub enum Integrator {
     /// Classical explicit RK4, `substeps` equal steps per `ts` (4 model evaluations each).
     Rk4 { substeps: usize },
-    /// ROS34PW2, a 4-stage, order-3, L-stable, stiffly accurate Rosenbrock-W method that
+    /// ROS34PW2, a 4-stage, stiffly accurate Rosenbrock-W method (order 3, L-stable with one W
+    /// per step; each stage uses its own M here, see the module doc) that
     /// treats the linear damping `C q̇` (drivers' back-emf and structural damping) linearly
     /// implicitly; `steps` equal steps per `ts` (4 model evaluations each).
     RosenbrockW { steps: usize },
