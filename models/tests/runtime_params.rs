@@ -78,14 +78,31 @@ fn interpreted(
     thd: &[f64],
     ed: &[f64],
 ) -> Vec<(String, String, Option<Vec<f64>>)> {
-    let spec = flebot_model_spec::load("spec", toml).unwrap();
-    let opts = Options {
-        symbolic: info.iter().map(|p| p.name.to_string()).collect(),
+    // Derived once per (spec, run-time parameters): the derivation is the slow part.
+    type Derived = std::sync::Arc<(flebot_codegen::Model, Interpreter)>;
+    type Entry = (String, Vec<String>, Derived);
+    static CACHE: std::sync::Mutex<Vec<Entry>> = std::sync::Mutex::new(Vec::new());
+    let names: Vec<String> = info.iter().map(|p| p.name.to_string()).collect();
+    let derived = {
+        let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+        match cache.iter().find(|(t, n, _)| t == toml && *n == names) {
+            Some((_, _, d)) => d.clone(),
+            None => {
+                let spec = flebot_model_spec::load("spec", toml).unwrap();
+                let opts = Options {
+                    symbolic: names.iter().cloned().collect(),
+                };
+                let model = flebot_codegen::derive(&spec, &opts).unwrap();
+                let ip = Interpreter::new(&model);
+                let d = std::sync::Arc::new((model, ip));
+                cache.push((toml.to_string(), names.clone(), d.clone()));
+                d
+            }
+        }
     };
-    let model = flebot_codegen::derive(&spec, &opts).unwrap();
-    let ip = Interpreter::new(&model);
+    let (model, ip) = (&derived.0, &derived.1);
     let lookup = |n: &str| info.iter().position(|p| p.name == n).map(|i| params[i]);
-    let vars = var_values(&model, th, e, thd, ed, &lookup);
+    let vars = var_values(model, th, e, thd, ed, &lookup);
     let mut out = Vec::new();
     for f in &model.functions {
         let prog = ip.program(&f.name).unwrap();
