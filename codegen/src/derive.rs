@@ -771,15 +771,6 @@ fn control_tick(
     };
     let theta_dot = Mat::col(coords.theta_dot.clone());
     let e = Mat::col(coords.e.clone());
-    let hadamard = |g: &mut Graph, a: &Mat, b: &Mat| -> Mat {
-        let data = a
-            .data
-            .iter()
-            .zip(&b.data)
-            .map(|(x, y)| g.mul(*x, *y))
-            .collect();
-        Mat::new(a.rows, 1, data)
-    };
 
     // Gross motion, eq (13).
     let err = p_d.sub(g, &p);
@@ -798,7 +789,7 @@ fn control_tick(
     let norm = g.sqrt(sq);
     let sigma = g.div(one, norm);
     let qd_cmd = jinv.mul(g, &u);
-    let v_refg = hadamard(g, &omega, &qd_cmd);
+    let v_refg = omega.hadamard(g, &qd_cmd);
 
     // Quasi-static deflection, eq (18).
     let jtd = jt.mul(g, &theta_dot);
@@ -829,22 +820,22 @@ fn control_tick(
     let m_chi2 = m22.mul(g, &chi2);
     let k_chi1 = k22.mul(g, &chi1).scale(g, kappa);
     let k_chi2 = k22.mul(g, &chi2).scale(g, kappa);
-    let k1_chi1 = hadamard(g, &c1, &m_chi1).sub(g, &k_chi1);
-    let k1_chi2 = hadamard(g, &c1, &m_chi2).sub(g, &k_chi2);
-    let k2_chi2 = hadamard(g, &c2, &m_chi2);
+    let k1_chi1 = c1.hadamard(g, &m_chi1).sub(g, &k_chi1);
+    let k1_chi2 = c1.hadamard(g, &m_chi2).sub(g, &k_chi2);
+    let k2_chi2 = c2.hadamard(g, &m_chi2);
     let w = k1_chi1.add(g, &k2_chi2);
     let pinv_w = pinv.mul(g, &w);
-    let v_reff = hadamard(g, &omega, &pinv_w);
+    let v_reff = omega.hadamard(g, &pinv_w);
 
     // The integrator bound's voltages.
     let jinv_ki_z = jinv.mul(g, &ki_z);
-    let vz_held = hadamard(g, &omega, &jinv_ki_z);
+    let vz_held = omega.hadamard(g, &jinv_ki_z);
     let jinv_ki_err = jinv.mul(g, &ki_err).scale(g, ts);
-    let vz_step = hadamard(g, &omega, &jinv_ki_err);
+    let vz_step = omega.hadamard(g, &jinv_ki_err);
     let pinv_k1_chi1 = pinv.mul(g, &k1_chi1);
-    let vchi_held = hadamard(g, &omega, &pinv_k1_chi1);
+    let vchi_held = omega.hadamard(g, &pinv_k1_chi1);
     let pinv_k1_chi2 = pinv.mul(g, &k1_chi2).scale(g, ts);
-    let vchi_step = hadamard(g, &omega, &pinv_k1_chi2);
+    let vchi_step = omega.hadamard(g, &pinv_k1_chi2);
 
     let out = |name: &str, mat: Mat| Output {
         name: name.to_string(),

@@ -127,6 +127,16 @@ impl Mat {
             .collect();
         Mat::new(self.rows, self.cols, data)
     }
+    /// The entrywise product.
+    pub fn hadamard(&self, g: &mut Graph, o: &Mat) -> Mat {
+        let data = self
+            .data
+            .iter()
+            .zip(&o.data)
+            .map(|(a, b)| g.mul(*a, *b))
+            .collect();
+        Mat::new(self.rows, self.cols, data)
+    }
     pub fn sub(&self, g: &mut Graph, o: &Mat) -> Mat {
         let data = self
             .data
