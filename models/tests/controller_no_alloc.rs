@@ -20,8 +20,7 @@ use flebot_runtime::ArmModel;
 use nalgebra::SVector;
 
 mod common;
-use common::{count_allocs, ALLOCS};
-use std::sync::atomic::Ordering;
+use common::count_allocs;
 
 #[test]
 fn the_counter_counts() {
@@ -35,10 +34,10 @@ fn the_counter_counts() {
     assert!(n >= 2, "an allocation and a reallocation, counted {n}");
     let (_, n) = count_allocs(|| black_box(1u64 + black_box(2)));
     assert_eq!(n, 0);
-    // Allocations outside a measured region are not counted.
-    let before = ALLOCS.load(Ordering::SeqCst);
-    black_box(vec![0u8; 16]);
-    assert_eq!(ALLOCS.load(Ordering::SeqCst), before);
+    // A region counts only its own allocations, not those before it on the same thread.
+    let kept = black_box(vec![0u8; 16]);
+    let (_, n) = count_allocs(|| black_box(kept.len()));
+    assert_eq!(n, 0);
 }
 
 const TICKS: usize = 10_000;
