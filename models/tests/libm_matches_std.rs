@@ -9,6 +9,8 @@
 //!
 //!     cargo test -p flebot-models --no-default-features --test libm_matches_std
 
+use rand::rngs::SmallRng;
+use rand::{RngExt, SeedableRng};
 use std::collections::BTreeSet;
 
 use flebot_codegen::interp::var_values;
@@ -20,17 +22,6 @@ const CASES: usize = 500;
 
 fn zeros<const R: usize, const C: usize>() -> SMatrix<f64, R, C> {
     SMatrix::zeros()
-}
-
-struct Rng(u64);
-impl Rng {
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let x = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
-        lo + (hi - lo) * ((x >> 11) as f64 / (1u64 << 53) as f64)
-    }
 }
 
 #[derive(Default)]
@@ -135,12 +126,12 @@ macro_rules! compare {
         let model = flebot_codegen::derive(&spec, &Default::default()).unwrap();
         let ip = Interpreter::new(&model);
         let mut st = Stats::default();
-        let mut rng = Rng(0x0123_4567_89AB_CDEF);
+        let mut rng = SmallRng::seed_from_u64(0x0123_4567_89AB_CDEF);
         for case in 0..CASES {
-            let th = nalgebra::SVector::<f64, NR>::from_fn(|_, _| rng.range(-3.2, 3.2));
-            let e = nalgebra::SVector::<f64, NF>::from_fn(|_, _| rng.range(-0.02, 0.02));
-            let thd = nalgebra::SVector::<f64, NR>::from_fn(|_, _| rng.range(-3.0, 3.0));
-            let ed = nalgebra::SVector::<f64, NF>::from_fn(|_, _| rng.range(-0.5, 0.5));
+            let th = nalgebra::SVector::<f64, NR>::from_fn(|_, _| rng.random_range(-3.2..3.2));
+            let e = nalgebra::SVector::<f64, NF>::from_fn(|_, _| rng.random_range(-0.02..0.02));
+            let thd = nalgebra::SVector::<f64, NR>::from_fn(|_, _| rng.random_range(-3.0..3.0));
+            let ed = nalgebra::SVector::<f64, NF>::from_fn(|_, _| rng.random_range(-0.5..0.5));
             let vars = &var_values(&model, th.as_slice(), e.as_slice(), thd.as_slice(), ed.as_slice(), &|_| None);
             let (th, e, thd, ed) = (&th, &e, &thd, &ed);
             infallible!(st, ip, vars, lm, case, tip_position(th, e) => p);

@@ -6,6 +6,8 @@
 //! Only allocations made by the thread inside a measured region are counted, and measured
 //! regions are serialised, so the test harness's own threads cannot disturb the count.
 
+use rand::rngs::SmallRng;
+use rand::{RngExt, SeedableRng};
 use std::collections::BTreeSet;
 use std::hint::black_box;
 
@@ -28,21 +30,6 @@ fn zeros<const R: usize, const C: usize>() -> SMatrix<f64, R, C> {
     SMatrix::zeros()
 }
 
-/// xorshift64*: deterministic, allocation-free.
-struct Rng(u64);
-impl Rng {
-    fn unit(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let x = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
-        (x >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-}
-
 struct Inputs<const NR: usize, const NF: usize> {
     theta: SVector<f64, NR>,
     e: SVector<f64, NF>,
@@ -51,12 +38,12 @@ struct Inputs<const NR: usize, const NF: usize> {
 }
 
 /// The i-th input: random, and every 50th one non-finite (to reach the `Err` paths).
-fn inputs<const NR: usize, const NF: usize>(rng: &mut Rng, i: usize) -> Inputs<NR, NF> {
+fn inputs<const NR: usize, const NF: usize>(rng: &mut SmallRng, i: usize) -> Inputs<NR, NF> {
     let mut x = Inputs {
-        theta: SVector::from_fn(|_, _| rng.range(-3.2, 3.2)),
-        e: SVector::from_fn(|_, _| rng.range(-0.02, 0.02)),
-        theta_dot: SVector::from_fn(|_, _| rng.range(-3.0, 3.0)),
-        e_dot: SVector::from_fn(|_, _| rng.range(-0.5, 0.5)),
+        theta: SVector::from_fn(|_, _| rng.random_range(-3.2..3.2)),
+        e: SVector::from_fn(|_, _| rng.random_range(-0.02..0.02)),
+        theta_dot: SVector::from_fn(|_, _| rng.random_range(-3.0..3.0)),
+        e_dot: SVector::from_fn(|_, _| rng.random_range(-0.5..0.5)),
     };
     match i % 50 {
         7 => x.theta[0] = f64::NAN,
@@ -75,7 +62,7 @@ fn measure<const NR: usize, const NF: usize>(
     mut f: impl FnMut(&Inputs<NR, NF>) -> bool,
 ) -> usize {
     called.insert(name);
-    let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ name.len() as u64);
+    let mut rng = SmallRng::seed_from_u64(0x9E37_79B9_7F4A_7C15 ^ name.len() as u64);
     let mut ok = 0usize;
     assert_no_alloc(name, || {
         for i in 0..CALLS {

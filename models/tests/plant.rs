@@ -1,14 +1,14 @@
 //! The plant simulator: energy conservation of the unforced, undamped plant (and its drift
 //! shrinking with the step), dissipation with the drivers on, the static equilibrium staying
 //! put (open loop with the holding voltage, and closed loop with the controller holding its
-//! start point), the RK4 step inside its stability region, the payload variants, the noise
-//! generator.
+//! start point), the RK4 step inside its stability region, the payload variants, the sensor
+//! noise.
 
 use flebot_models::flebot2;
 use flebot_runtime::controller::{Controller, Reference, State};
 use flebot_runtime::plant::{
     energy, holding_voltage, static_deflection, static_equilibrium, Integrator, Noise, Plant,
-    PlantSettings, PlantState, Rng, DEFAULT_SUBSTEPS,
+    PlantSettings, PlantState, DEFAULT_SUBSTEPS,
 };
 use flebot_runtime::ArmModel;
 use nalgebra::{DMatrix, SMatrix, SVector};
@@ -373,35 +373,33 @@ fn the_payload_parameter_changes_only_the_payload() {
 }
 
 #[test]
-fn noise_generator_is_seeded_and_normal() {
-    let (mut a, mut b) = (Rng::new(7), Rng::new(7));
-    let n = 200_000;
-    let (mut sum, mut sq) = (0.0, 0.0);
-    for _ in 0..n {
-        let x = a.normal();
-        assert_eq!(x, b.normal());
-        sum += x;
-        sq += x * x;
-    }
-    let mean = sum / n as f64;
-    let var = sq / n as f64 - mean * mean;
-    assert!(mean.abs() < 0.01, "mean {mean}");
-    assert!((var - 1.0).abs() < 0.02, "variance {var}");
-    assert_ne!(Rng::new(1).next_u64(), Rng::new(2).next_u64());
-
-    // Sensor noise of the plant has the asked standard deviation; the gauge low-pass
-    // smooths a step of e.
+fn sensor_noise_is_seeded_and_has_the_asked_deviation() {
+    // The same seed gives the same measurements; another seed others.
     let s = start::<flebot2::Model>();
-    let settings = PlantSettings {
+    let noisy = |seed| PlantSettings {
         noise: Noise {
             theta: 1e-4,
             e: 2e-5,
             theta_dot: 1e-2,
         },
-        seed: 3,
+        seed,
         ..PlantSettings::for_model::<flebot2::Model, 3, 4>()
     };
-    let mut plant = Plant::<flebot2::Model, 3, 4>::new(s, settings).unwrap();
+    let mut a = Plant::<flebot2::Model, 3, 4>::new(s, noisy(7)).unwrap();
+    let mut b = Plant::<flebot2::Model, 3, 4>::new(s, noisy(7)).unwrap();
+    let mut c = Plant::<flebot2::Model, 3, 4>::new(s, noisy(8)).unwrap();
+    for _ in 0..100 {
+        let (ma, mb, mc) = (a.measure(), b.measure(), c.measure());
+        assert_eq!(
+            (ma.theta, ma.e, ma.theta_dot),
+            (mb.theta, mb.e, mb.theta_dot)
+        );
+        assert_ne!(ma.e, mc.e);
+    }
+
+    // Sensor noise of the plant has the asked standard deviation; the gauge low-pass
+    // smooths a step of e.
+    let mut plant = Plant::<flebot2::Model, 3, 4>::new(s, noisy(3)).unwrap();
     let (mut se, mut st) = (0.0, 0.0);
     let k = 20_000;
     for _ in 0..k {
@@ -412,6 +410,14 @@ fn noise_generator_is_seeded_and_normal() {
     let (sd_e, sd_t) = ((se / (4 * k) as f64).sqrt(), (st / (3 * k) as f64).sqrt());
     assert!((sd_e / 2e-5 - 1.0).abs() < 0.03, "{sd_e}");
     assert!((sd_t / 1e-4 - 1.0).abs() < 0.03, "{sd_t}");
+    // And the deviations are normal: about 68.3 % within one standard deviation.
+    let mut within = 0usize;
+    for _ in 0..k {
+        let m = plant.measure();
+        within += (m.e - s.e).iter().filter(|x| x.abs() < 2e-5).count();
+    }
+    let share = within as f64 / (4 * k) as f64;
+    assert!((share - 0.6827).abs() < 0.01, "{share}");
 }
 
 #[test]

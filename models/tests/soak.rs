@@ -18,10 +18,13 @@ use flebot_runtime::controller::{
     ControlError, Controller, Measurement, Reference, Settings, SettingsBuilder, SingularityPolicy,
 };
 use flebot_runtime::plant::{
-    holding_voltage, static_equilibrium, Noise, Plant, PlantSettings, PlantState, Rng,
+    holding_voltage, static_equilibrium, Noise, Plant, PlantSettings, PlantState,
 };
 use flebot_runtime::ArmModel;
 use nalgebra::{SMatrix, SVector};
+use rand::rngs::SmallRng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
 
 mod common;
 use common::count_allocs;
@@ -311,12 +314,12 @@ fn quintic(a: &V3, b: &V3, t: f64, dur: f64) -> Reference<3> {
     }
 }
 
-fn sym(rng: &mut Rng) -> f64 {
-    2.0 * rng.uniform() - 1.0
+fn sym(rng: &mut SmallRng) -> f64 {
+    2.0 * rng.random::<f64>() - 1.0
 }
 
-fn non_finite(rng: &mut Rng) -> f64 {
-    match rng.next_u64() % 3 {
+fn non_finite(rng: &mut SmallRng) -> f64 {
+    match rng.random_range(0..3u32) {
         0 => f64::NAN,
         1 => f64::INFINITY,
         _ => f64::NEG_INFINITY,
@@ -365,7 +368,7 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
     let mut out = Tally::default();
     let ts = settings.ts;
     let limit = settings.integrator_limit;
-    let mut rng = Rng::new(0x50AC_0000 + seg as u64);
+    let mut rng = SmallRng::seed_from_u64(0x50AC_0000 + seg as u64);
     let plant_settings = PlantSettings {
         noise: NOISE,
         seed: 1000 + seg as u64,
@@ -389,8 +392,8 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
         match phase {
             Phase::Move { to, end, .. } if t >= end => {
                 // A fault one time in two, else another sane move.
-                if rng.uniform() < 0.5 {
-                    let kind = FAULTS[(rng.next_u64() % 8) as usize];
+                if rng.random::<f64>() < 0.5 {
+                    let kind = FAULTS[rng.random_range(0..8usize)];
                     // Reference faults that drive the arm hard last 0.05 .. 0.5 s, sensor
                     // faults 0.05 .. 2 s.
                     let longest = match kind {
@@ -399,14 +402,14 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
                         | Fault::CancellingFeedForward => 0.5,
                         _ => 2.0,
                     };
-                    let dur = 0.05 + (longest - 0.05) * rng.uniform();
+                    let dur = 0.05 + (longest - 0.05) * rng.random::<f64>();
                     let dir = V3::new(sym(&mut rng), sym(&mut rng), sym(&mut rng));
                     let dir = if dir.norm() > 1e-3 {
                         dir.normalize()
                     } else {
                         V3::x()
                     };
-                    let target = dir * (1.1 + 1.9 * rng.uniform());
+                    let target = dir * (1.1 + 1.9 * rng.random::<f64>());
                     out.faults[FAULTS.iter().position(|f| *f == kind).unwrap()] += 1;
                     let _ = to;
                     phase = Phase::Fault {
@@ -422,13 +425,13 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
                             0.08 * sym(&mut rng),
                             0.08 * sym(&mut rng),
                         );
-                    let dur = 1.5 + 2.5 * rng.uniform();
+                    let dur = 1.5 + 2.5 * rng.random::<f64>();
                     phase = Phase::Move {
                         from: to_of(&phase),
                         to,
                         t0: t,
                         dur,
-                        end: t + dur + 1.0 + 2.0 * rng.uniform(),
+                        end: t + dur + 1.0 + 2.0 * rng.random::<f64>(),
                     };
                 }
             }
@@ -489,7 +492,8 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
                 match kind {
                     Fault::AbsurdReference => {
                         for x in r.p.iter_mut() {
-                            *x = sym(&mut rng).signum() * 10f64.powf(300.0 + 8.0 * rng.uniform());
+                            *x = sym(&mut rng).signum()
+                                * 10f64.powf(300.0 + 8.0 * rng.random::<f64>());
                         }
                     }
                     Fault::OutOfReach => r.p = target,
@@ -498,20 +502,20 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
                         r.p_dot = -(settings.kp * (r.p - tip));
                     }
                     Fault::NonFiniteMeasurement => {
-                        if rng.uniform() < 0.5 {
+                        if rng.random::<f64>() < 0.5 {
                             let x = non_finite(&mut rng);
-                            match rng.next_u64() % 3 {
-                                0 => m.theta[(rng.next_u64() % 3) as usize] = x,
-                                1 => m.e[(rng.next_u64() % 4) as usize] = x,
-                                _ => m.theta_dot[(rng.next_u64() % 3) as usize] = x,
+                            match rng.random_range(0..3u32) {
+                                0 => m.theta[rng.random_range(0..3usize)] = x,
+                                1 => m.e[rng.random_range(0..4usize)] = x,
+                                _ => m.theta_dot[rng.random_range(0..3usize)] = x,
                             }
                         }
                     }
                     Fault::NonFiniteReference => {
-                        if rng.uniform() < 0.5 {
+                        if rng.random::<f64>() < 0.5 {
                             let x = non_finite(&mut rng);
-                            let i = (rng.next_u64() % 3) as usize;
-                            match rng.next_u64() % 3 {
+                            let i = rng.random_range(0..3usize);
+                            match rng.random_range(0..3u32) {
                                 0 => r.p[i] = x,
                                 1 => r.p_dot[i] = x,
                                 _ => r.p_ddot[i] = x,
@@ -527,14 +531,15 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
                         }
                     }
                     Fault::NoiseBurst => {
-                        m.theta
-                            .iter_mut()
-                            .for_each(|x| *x += 100.0 * NOISE.theta * rng.normal());
-                        m.e.iter_mut()
-                            .for_each(|x| *x += 100.0 * NOISE.e * rng.normal());
-                        m.theta_dot
-                            .iter_mut()
-                            .for_each(|x| *x += 100.0 * NOISE.theta_dot * rng.normal());
+                        m.theta.iter_mut().for_each(|x| {
+                            *x += 100.0 * NOISE.theta * rng.sample::<f64, _>(StandardNormal)
+                        });
+                        m.e.iter_mut().for_each(|x| {
+                            *x += 100.0 * NOISE.e * rng.sample::<f64, _>(StandardNormal)
+                        });
+                        m.theta_dot.iter_mut().for_each(|x| {
+                            *x += 100.0 * NOISE.theta_dot * rng.sample::<f64, _>(StandardNormal)
+                        });
                     }
                 }
             }

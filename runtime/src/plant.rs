@@ -77,8 +77,8 @@
 //! # Sensors
 //!
 //! Encoders `θ`, strain gauges `e` and tachometers `θ̇`, each with optional additive Gaussian
-//! noise of a given standard deviation (a seeded xorshift64* generator with Box–Muller: no
-//! `rand`, no `std`), and the strain gauges with an optional first-order low-pass of time
+//! noise of a given standard deviation (`rand`'s seeded `SmallRng` and `rand_distr`'s
+//! `StandardNormal`, both without `std`), and the strain gauges with an optional first-order low-pass of time
 //! constant `gauge_filter` (s), integrated exactly over each substep on the true deflection;
 //! the noise is added when sampling, after the filter.
 //!
@@ -91,6 +91,10 @@
 //! a configuration at rest, `Ψ⁻¹ (u1 + g1)`.
 
 use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
+
+use rand::rngs::SmallRng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
 
 use crate::controller::Measurement;
 use crate::{math, ArmModel, Drivers, Singular};
@@ -364,51 +368,6 @@ impl<const NR: usize, const NF: usize> TimeScales<NR, NF> {
     }
 }
 
-/// A seeded xorshift64* generator with Box–Muller normal deviates.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Rng {
-    s: u64,
-    spare: Option<f64>,
-}
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        // splitmix64 of the seed: any seed (0 too) gives a non-zero, well-mixed state.
-        let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        Rng {
-            s: if z == 0 { 0x2545_F491_4F6C_DD1D } else { z },
-            spare: None,
-        }
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        let mut x = self.s;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.s = x;
-        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-    /// Standard normal.
-    pub fn normal(&mut self) -> f64 {
-        if let Some(z) = self.spare.take() {
-            return z;
-        }
-        let u1 = 1.0 - self.uniform(); // (0, 1]
-        let u2 = self.uniform();
-        let r = math::sqrt(-2.0 * math::ln(u1));
-        let a = 2.0 * core::f64::consts::PI * u2;
-        self.spare = Some(r * math::sin(a));
-        r * math::cos(a)
-    }
-}
-
 /// ROS34PW2 (J. Rang, L. Angermann, BIT 45 (2005) 761–787), untransformed form: the
 /// diagonal `γ`, the propagation table `α_ij`, the stage table `γ_ij` (j < i) and the weights
 /// `b_i` (stiffly accurate: `b_i = α_4i + γ_4i`, `b_4 = γ`).
@@ -495,7 +454,7 @@ pub struct Plant<A, const NR: usize, const NF: usize> {
     /// Output of the strain gauges' low-pass.
     drivers: Drivers<NR>,
     gauge: SVector<f64, NF>,
-    rng: Rng,
+    rng: SmallRng,
     /// The plant's model of the arm with its run-time parameters (the true payload: a
     /// controller may believe another).
     model: A,
@@ -541,7 +500,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
             damping,
             drivers,
             gauge: initial.e,
-            rng: Rng::new(settings.seed),
+            rng: SmallRng::seed_from_u64(settings.seed),
             model,
         })
     }
@@ -826,15 +785,16 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         if nz.theta > 0.0 {
             m.theta
                 .iter_mut()
-                .for_each(|x| *x += nz.theta * self.rng.normal());
+                .for_each(|x| *x += nz.theta * self.rng.sample::<f64, _>(StandardNormal));
         }
         if nz.e > 0.0 {
-            m.e.iter_mut().for_each(|x| *x += nz.e * self.rng.normal());
+            m.e.iter_mut()
+                .for_each(|x| *x += nz.e * self.rng.sample::<f64, _>(StandardNormal));
         }
         if nz.theta_dot > 0.0 {
             m.theta_dot
                 .iter_mut()
-                .for_each(|x| *x += nz.theta_dot * self.rng.normal());
+                .for_each(|x| *x += nz.theta_dot * self.rng.sample::<f64, _>(StandardNormal));
         }
         m
     }
