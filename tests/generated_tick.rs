@@ -24,8 +24,8 @@ use std::cell::Cell;
 use ctl::{check, Arm, Inputs, Region, Worst};
 use flebot_models::{flebot2, planar2};
 use flebot_runtime::controller::{
-    Command, Controller, Ebar, GainLaw, Settings, SettingsBuilder, SingularityPolicy,
-    SlowAcceleration,
+    eq46_coefficients, Command, Controller, Ebar, GainLaw, Settings, SettingsBuilder,
+    SingularityPolicy, SlowAcceleration,
 };
 use flebot_runtime::ArmModel;
 use nalgebra::{Const, DimMin, SMatrix, SVector};
@@ -221,9 +221,9 @@ impl Scales {
             nalgebra::DMatrix::zeros(NF, NF),
             nalgebra::DMatrix::zeros(NF, NF),
         );
-        for (i, [pa, pb]) in s.poles.iter().enumerate() {
-            c1[(i, i)] = (1.0 - 2.0 * pa + pa * pa + pb * pb).abs() / (s.ts * s.ts);
-            c2[(i, i)] = (2.0 - 2.0 * pa).abs() / s.ts;
+        for (i, pole) in s.poles.iter().enumerate() {
+            let (a, b) = eq46_coefficients(*pole, s.ts);
+            (c1[(i, i)], c2[(i, i)]) = (a.abs(), b.abs());
         }
         let k1 = &c1 * &m22 + &k22 * kappa;
         let k2 = &c2 * &m22;

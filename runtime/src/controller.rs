@@ -697,6 +697,18 @@ fn nan_unless_finite(v: &[f64]) -> f64 {
 
 /// The generated tick's coefficients from validated settings (the per-tick fields are
 /// filled by the tick).
+/// The coefficients of eq (46) for one deflection's closed-loop pole pair λ1,2 = a ± b j at
+/// sampling period `ts`: `K1 = c1 M22 − K22` and `K2 = c2 M22` row by row, with
+/// `c1 = (1 − λ1)(1 − λ2) / Ts² = (1 − 2a + a² + b²) / Ts²` and
+/// `c2 = ((1 − λ1) + (1 − λ2)) / Ts = (2 − 2a) / Ts`. The one place eq (46) is written: the
+/// controller, the generator (for the spec's poles) and the tests' references use it.
+pub fn eq46_coefficients([a, b]: [f64; 2], ts: f64) -> (f64, f64) {
+    (
+        (1.0 - 2.0 * a + a * a + b * b) / (ts * ts),
+        (2.0 - 2.0 * a) / ts,
+    )
+}
+
 fn law_input<const NR: usize, const NF: usize>(s: &Settings<NR, NF>) -> ControlInput<NR, NF> {
     let mut x = ControlInput {
         kp: s.kp,
@@ -712,9 +724,8 @@ fn law_input<const NR: usize, const NF: usize>(s: &Settings<NR, NF>) -> ControlI
         },
         ..ControlInput::default()
     };
-    for (i, [a, b]) in s.poles.iter().copied().enumerate() {
-        x.c1[i] = (1.0 - 2.0 * a + a * a + b * b) / (s.ts * s.ts);
-        x.c2[i] = (2.0 - 2.0 * a) / s.ts;
+    for (i, pole) in s.poles.iter().copied().enumerate() {
+        (x.c1[i], x.c2[i]) = eq46_coefficients(pole, s.ts);
     }
     x
 }
@@ -858,19 +869,16 @@ where
             *k2 = t.k2;
             return;
         }
-        // Eq (46) with overridden Ts or poles: K1 = diag(1 - 2a + a² + b²) M22 / Ts² - K22,
-        // K2 = diag(2 - 2a) M22 / Ts.
+        // Eq (46) with overridden Ts or poles: K1 = diag(c1) M22 − K22, K2 = diag(c2) M22.
         let stiff = match s.gains {
             GainLaw::Physical => t.k22_0,
             GainLaw::Paper => t.k22_0 / self.model.scale(),
         };
         for r in 0..NF {
-            let [a, b] = s.poles[r];
-            let c1 = 1.0 - 2.0 * a + a * a + b * b;
-            let c2 = 2.0 - 2.0 * a;
+            let (c1, c2) = eq46_coefficients(s.poles[r], s.ts);
             for c in 0..NF {
-                k1[(r, c)] = c1 * t.m22_0[(r, c)] / (s.ts * s.ts) - stiff[(r, c)];
-                k2[(r, c)] = c2 * t.m22_0[(r, c)] / s.ts;
+                k1[(r, c)] = c1 * t.m22_0[(r, c)] - stiff[(r, c)];
+                k2[(r, c)] = c2 * t.m22_0[(r, c)];
             }
         }
     }
@@ -1209,5 +1217,30 @@ where
             damped,
             sigma,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::eq46_coefficients;
+
+    /// Per deflection the closed loop of eq (46) is `z² − (2 − c2 Ts) z + (1 − c2 Ts + c1 Ts²)`
+    /// (the M22 of the row cancels): its roots must be the designed pair a ± b j.
+    #[test]
+    fn eq46_coefficients_place_the_pole_pair() {
+        for (a, b, ts) in [(0.9, 0.05, 1.0 / 128.0), (0.5, 0.0, 0.01), (-0.3, 0.7, 2.0)] {
+            let (c1, c2) = eq46_coefficients([a, b], ts);
+            let sum = 2.0 - c2 * ts;
+            let product = 1.0 - c2 * ts + c1 * ts * ts;
+            assert!(
+                (sum - 2.0 * a).abs() < 1e-14,
+                "λ1 + λ2 = {sum}, not {}",
+                2.0 * a
+            );
+            assert!(
+                (product - (a * a + b * b)).abs() < 1e-14,
+                "λ1 λ2 = {product}"
+            );
+        }
     }
 }

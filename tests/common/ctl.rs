@@ -16,7 +16,8 @@ use flebot_codegen::interp::var_values;
 use flebot_codegen::{Interpreter, Model};
 use flebot_model_spec::Spec;
 use flebot_runtime::controller::{
-    Ebar, GainLaw, Measurement, Reference, Settings, SingularityPolicy, SlowAcceleration, State,
+    eq46_coefficients, Ebar, GainLaw, Measurement, Reference, Settings, SingularityPolicy,
+    SlowAcceleration, State,
 };
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
@@ -276,8 +277,9 @@ pub fn pinv(m: &DMatrix<f64>) -> DMatrix<f64> {
         .expect("SVD pseudo-inverse")
 }
 
-/// K1, K2 of eq (46): `K1 = [I − (Λ1+Λ2) + Λ1Λ2] M22 Ts⁻² − K22` (or `− K22/k`),
-/// `K2 = [2I − (Λ1+Λ2)] M22 Ts⁻¹`, with `Λ1,2 = diag(a_i ± j b_i)`.
+/// K1, K2 of eq (46): `K1 = diag(c1) M22 − K22` (or `− K22/k`), `K2 = diag(c2) M22`, with
+/// the coefficients of [`eq46_coefficients`] (`c1 = (1 − λ1)(1 − λ2)/Ts²`,
+/// `c2 = (2 − λ1 − λ2)/Ts`, λ1,2 = a_i ± j b_i), as dense matrix products.
 pub fn gains_eq46(
     m22: &DMatrix<f64>,
     stiff: &DMatrix<f64>,
@@ -285,15 +287,10 @@ pub fn gains_eq46(
     ts: f64,
 ) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = m22.nrows();
-    let sum = DMatrix::from_diagonal(&DVector::from_iterator(n, poles.iter().map(|p| 2.0 * p[0])));
-    let prod = DMatrix::from_diagonal(&DVector::from_iterator(
-        n,
-        poles.iter().map(|p| p[0] * p[0] + p[1] * p[1]),
-    ));
-    let eye = DMatrix::<f64>::identity(n, n);
-    let k1 = (&eye - &sum + &prod) * m22 / (ts * ts) - stiff;
-    let k2 = (&eye * 2.0 - &sum) * m22 / ts;
-    (k1, k2)
+    let c: Vec<(f64, f64)> = poles.iter().map(|p| eq46_coefficients(*p, ts)).collect();
+    let c1 = DMatrix::from_diagonal(&DVector::from_iterator(n, c.iter().map(|c| c.0)));
+    let c2 = DMatrix::from_diagonal(&DVector::from_iterator(n, c.iter().map(|c| c.1)));
+    (&c1 * m22 - stiff, &c2 * m22)
 }
 
 impl Arm {
