@@ -1076,94 +1076,78 @@ where
             .control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
             .map_err(ControlError::Model)?;
         let t = &self.terms;
-
         // Gross motion, eq (13).
         let err = r.p - t.p;
         let u = r.p_dot + s.kp * err + s.ki * self.state.z;
-        let inv = t.j_theta.try_inverse();
-        let sigma = match &inv {
-            Some(ji) => {
-                let n = ji.norm();
-                if n.is_finite() && n > 0.0 {
-                    1.0 / n
-                } else {
-                    0.0
-                }
-            }
-            None => 0.0,
-        };
-        let mut damped = false;
-        // The map y -> J_theta^-1 y (or its damped least-squares stand-in).
-        let solve = |y: &SVector<f64, NR>| -> Option<SVector<f64, NR>> {
-            match (&inv, sigma >= s.singularity_threshold) {
-                (Some(ji), true) => Some(ji * y),
-                _ => match s.singularity {
-                    SingularityPolicy::Error => None,
-                    SingularityPolicy::DampedLeastSquares { damping } => {
-                        let jjt = t.j_theta * t.j_theta.transpose()
-                            + SMatrix::<f64, NR, NR>::identity() * (damping * damping);
-                        Cholesky::<f64, Const<NR>>::new(jjt).map(|c| {
-                            let mut x: SVector<f64, NR> = *y;
-                            c.solve_mut(&mut x);
-                            t.j_theta.transpose() * x
-                        })
-                    }
-                },
-            }
-        };
-        if !(inv.is_some() && sigma >= s.singularity_threshold) {
-            damped = true;
-        }
-        let Some(qd_cmd) = solve(&u) else {
-            return Err(ControlError::NearSingular {
-                sigma,
-                threshold: s.singularity_threshold,
-            });
-        };
+        let j = JInverse::new(t.j_theta, s.singularity_threshold, s.singularity);
+        let qd_cmd = j.solve(&u).ok_or(j.near_singular())?;
         let v_refg = s.omega.component_mul(&qd_cmd);
-
-        // Vibration damping, eq (18), (24)-(48).
-        let mut v_reff = SVector::<f64, NR>::zeros();
-        let mut chi1_next = self.state.chi1;
-        let mut e_bar = SVector::<f64, NF>::zeros();
-        let mut k1 = SMatrix::<f64, NF, NF>::zeros();
-        if s.vibration {
-            let Some(k22) = Cholesky::<f64, Const<NF>>::new(t.k22_0) else {
-                return Err(ControlError::Model(Singular {
-                    matrix: "K22(theta, 0)",
-                    pivot: 0,
-                }));
-            };
-            let mut load = t.g2_0;
-            if s.ebar == Ebar::Eq18 {
-                let accel = match s.slow_acceleration {
-                    SlowAcceleration::Desired => r.p_ddot - t.jdot_theta_dot,
-                    SlowAcceleration::Commanded => {
-                        r.p_ddot + s.kp * (r.p_dot - t.j_theta * m.theta_dot) + s.ki * err
-                            - t.jdot_theta_dot
-                    }
-                };
-                let Some(qdd) = solve(&accel) else {
-                    return Err(ControlError::NearSingular {
-                        sigma,
-                        threshold: s.singularity_threshold,
-                    });
-                };
-                load += t.m21_0 * qdd + t.h2_0;
+        let vib = if s.vibration {
+            self.vibration(m, r, &err, &j)?
+        } else {
+            Vibration {
+                v_reff: SVector::zeros(),
+                chi1_next: self.state.chi1,
+                e_bar: SVector::zeros(),
+                k1: SMatrix::zeros(),
             }
-            let mut x: SVector<f64, NF> = load;
-            k22.solve_mut(&mut x);
-            e_bar = -x;
-            let chi2 = m.e - e_bar;
-            let mut k2 = SMatrix::<f64, NF, NF>::zeros();
-            self.gains(&mut k1, &mut k2);
-            let w = k1 * self.state.chi1 + k2 * chi2;
-            v_reff = s.omega.component_mul(&(t.m21_pinv * w));
-            chi1_next = self.state.chi1 + chi2 * s.ts;
-        }
+        };
+        self.limit_and_integrate(&err, v_refg, vib, &j)
+    }
 
-        // Driver limit and anti-windup.
-        let mut v_ref = v_refg + v_reff;
+    /// Vibration damping of the reference tick, eq (18), (24)-(48).
+    fn vibration(
+        &self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+        err: &SVector<f64, NR>,
+        j: &JInverse<NR>,
+    ) -> Result<Vibration<NR, NF>, ControlError> {
+        let (s, t) = (&self.settings, &self.terms);
+        let Some(k22) = Cholesky::<f64, Const<NF>>::new(t.k22_0) else {
+            return Err(ControlError::Model(Singular {
+                matrix: "K22(theta, 0)",
+                pivot: 0,
+            }));
+        };
+        let mut load = t.g2_0;
+        if s.ebar == Ebar::Eq18 {
+            let accel = match s.slow_acceleration {
+                SlowAcceleration::Desired => r.p_ddot - t.jdot_theta_dot,
+                SlowAcceleration::Commanded => {
+                    r.p_ddot + s.kp * (r.p_dot - t.j_theta * m.theta_dot) + s.ki * err
+                        - t.jdot_theta_dot
+                }
+            };
+            let qdd = j.solve(&accel).ok_or(j.near_singular())?;
+            load += t.m21_0 * qdd + t.h2_0;
+        }
+        let mut x: SVector<f64, NF> = load;
+        k22.solve_mut(&mut x);
+        let e_bar = -x;
+        let chi2 = m.e - e_bar;
+        let (mut k1, mut k2) = (SMatrix::zeros(), SMatrix::zeros());
+        self.gains(&mut k1, &mut k2);
+        let w = k1 * self.state.chi1 + k2 * chi2;
+        Ok(Vibration {
+            v_reff: s.omega.component_mul(&(t.m21_pinv * w)),
+            chi1_next: self.state.chi1 + chi2 * s.ts,
+            e_bar,
+            k1,
+        })
+    }
+
+    /// The end of the reference tick: the driver limit, conditional integration and the
+    /// integrator bound; commits the state.
+    fn limit_and_integrate(
+        &mut self,
+        err: &SVector<f64, NR>,
+        v_refg: SVector<f64, NR>,
+        vib: Vibration<NR, NF>,
+        j: &JInverse<NR>,
+    ) -> Result<Command<NR>, ControlError> {
+        let (s, t) = (self.settings, &self.terms);
+        let mut v_ref = v_refg + vib.v_reff;
         let mut saturated = false;
         for v in v_ref.iter_mut() {
             if libm::fabs(*v) > s.voltage_limit {
@@ -1174,9 +1158,9 @@ where
         if !v_ref
             .iter()
             .chain(v_refg.iter())
-            .chain(v_reff.iter())
+            .chain(vib.v_reff.iter())
             .all(|x| x.is_finite())
-            || !chi1_next.iter().all(|x| x.is_finite())
+            || !vib.chi1_next.iter().all(|x| x.is_finite())
         {
             return Err(ControlError::NonFiniteCommand);
         }
@@ -1186,15 +1170,15 @@ where
         let (z_next, chi1_cand) = if saturated {
             (self.state.z, self.state.chi1)
         } else {
-            (self.state.z + err * s.ts, chi1_next)
+            (self.state.z + err * s.ts, vib.chi1_next)
         };
         let lim = s.integrator_limit;
-        let z_map = |d: &SVector<f64, NR>| solve(&(s.ki * d)).map(|q| s.omega.component_mul(&q));
+        let z_map = |d: &SVector<f64, NR>| j.solve(&(s.ki * d)).map(|q| s.omega.component_mul(&q));
         let bounded_z =
             bound_state(&z_next, lim, z_map).or_else(|| bound_state(&self.state.z, lim, z_map));
         let bounded_chi1 = if s.vibration {
             let chi_map =
-                |d: &SVector<f64, NF>| Some(s.omega.component_mul(&(t.m21_pinv * (k1 * d))));
+                |d: &SVector<f64, NF>| Some(s.omega.component_mul(&(t.m21_pinv * (vib.k1 * d))));
             bound_state(&chi1_cand, lim, chi_map)
                 .or_else(|| bound_state(&self.state.chi1, lim, chi_map))
         } else {
@@ -1208,15 +1192,87 @@ where
             self.state.chi1 = chi1;
             self.integral_voltage[1] = v;
         }
-        self.e_bar = e_bar;
+        self.e_bar = vib.e_bar;
         Ok(Command {
             v_ref,
             v_refg,
-            v_reff,
+            v_reff: vib.v_reff,
             saturated,
-            damped,
-            sigma,
+            damped: !j.regular,
+            sigma: j.sigma,
         })
+    }
+}
+
+/// What the reference tick's vibration law computes (zeros, and χ1 held, when it is off).
+struct Vibration<const NR: usize, const NF: usize> {
+    v_reff: SVector<f64, NR>,
+    chi1_next: SVector<f64, NF>,
+    e_bar: SVector<f64, NF>,
+    k1: SMatrix<f64, NF, NF>,
+}
+
+/// The map `y ↦ J_θ⁻¹ y` of one reference tick, or its damped least-squares stand-in where
+/// J_θ is singular or below the singularity threshold (`None` under
+/// [`SingularityPolicy::Error`]).
+struct JInverse<const NR: usize> {
+    j: SMatrix<f64, NR, NR>,
+    inv: Option<SMatrix<f64, NR, NR>>,
+    /// σ̂ = 1/‖J_θ⁻¹‖_F (0 where J_θ has no inverse or its norm is not finite).
+    sigma: f64,
+    threshold: f64,
+    /// J_θ⁻¹ exists and σ̂ ≥ the threshold.
+    regular: bool,
+    policy: SingularityPolicy,
+}
+
+impl<const NR: usize> JInverse<NR> {
+    fn new(j: SMatrix<f64, NR, NR>, threshold: f64, policy: SingularityPolicy) -> Self {
+        let inv = j.try_inverse();
+        let sigma = match &inv {
+            Some(ji) => {
+                let n = ji.norm();
+                if n.is_finite() && n > 0.0 {
+                    1.0 / n
+                } else {
+                    0.0
+                }
+            }
+            None => 0.0,
+        };
+        JInverse {
+            j,
+            inv,
+            sigma,
+            threshold,
+            regular: inv.is_some() && sigma >= threshold,
+            policy,
+        }
+    }
+
+    fn near_singular(&self) -> ControlError {
+        ControlError::NearSingular {
+            sigma: self.sigma,
+            threshold: self.threshold,
+        }
+    }
+
+    fn solve(&self, y: &SVector<f64, NR>) -> Option<SVector<f64, NR>> {
+        match (&self.inv, self.regular) {
+            (Some(ji), true) => Some(ji * y),
+            _ => match self.policy {
+                SingularityPolicy::Error => None,
+                SingularityPolicy::DampedLeastSquares { damping } => {
+                    let jjt = self.j * self.j.transpose()
+                        + SMatrix::<f64, NR, NR>::identity() * (damping * damping);
+                    Cholesky::<f64, Const<NR>>::new(jjt).map(|c| {
+                        let mut x: SVector<f64, NR> = *y;
+                        c.solve_mut(&mut x);
+                        self.j.transpose() * x
+                    })
+                }
+            },
+        }
     }
 }
 
