@@ -293,30 +293,126 @@ pub fn gains_eq46(
     (&c1 * m22 - stiff, &c2 * m22)
 }
 
+/// The model quantities one reference tick reads: p and J_θ at (θ, e); the fast-subsystem
+/// terms at e = 0, ė = 0.
+struct RefTerms {
+    p: DVector<f64>,
+    j: DMatrix<f64>,
+    m21: DMatrix<f64>,
+    m22: DMatrix<f64>,
+    k22: DMatrix<f64>,
+    g2: DVector<f64>,
+    h2: DVector<f64>,
+    jdot_td: DVector<f64>,
+}
+
+/// J_θ⁻¹ y by LU where J_θ is regular, else the damped least-squares step.
+fn ref_solve(j: &DMatrix<f64>, regular: bool, s: &RefSettings, y: &DVector<f64>) -> DVector<f64> {
+    if regular {
+        j.clone().lu().solve(y).expect("J_theta is regular")
+    } else {
+        dls(j, s.damping.expect("damped"), y)
+    }
+}
+
+/// What the vibration law of the reference computes (zeros and χ1 held when it is off).
+struct RefVibration {
+    v_reff: DVector<f64>,
+    e_bar: DVector<f64>,
+    chi2: DVector<f64>,
+    v_reff_terms: f64,
+    e_bar_terms: f64,
+    chi1_map: DMatrix<f64>,
+    chi1_next: DVector<f64>,
+}
+
 impl Arm {
+    fn ref_terms(&self, x: &Inputs) -> RefTerms {
+        let zf = vec![0.0; self.n_f];
+        let th = &x.theta;
+        let mass = self.at0("mass_matrix", th);
+        RefTerms {
+            p: self.tip(th, &x.e),
+            j: self.j_theta(th, &x.e),
+            m21: mass["M21"].clone(),
+            m22: mass["M22"].clone(),
+            k22: self.at0("stiffness", th)["K22"].clone(),
+            g2: self.at0("gravity", th)["g2"].column(0).into_owned(),
+            h2: self
+                .eval("coriolis", th, &zf, &x.theta_dot, &zf)
+                .expect("coriolis")["h2"]
+                .column(0)
+                .into_owned(),
+            jdot_td: self.jdot_theta_dot(th, &x.theta_dot),
+        }
+    }
+
+    /// Vibration, eq (18), (46)-(48).
+    #[allow(clippy::too_many_arguments)]
+    fn ref_vibration(
+        &self,
+        s: &RefSettings,
+        x: &Inputs,
+        t: &RefTerms,
+        err: &DVector<f64>,
+        regular: bool,
+        (k1, k2): (&DMatrix<f64>, &DMatrix<f64>),
+        omega: &DMatrix<f64>,
+    ) -> RefVibration {
+        let (nr, nf) = (self.n_r, self.n_f);
+        let v = |a: &[f64]| DVector::from_column_slice(a);
+        let chi1 = v(&x.chi1);
+        if !s.vibration {
+            return RefVibration {
+                v_reff: DVector::zeros(nr),
+                e_bar: DVector::zeros(nf),
+                chi2: DVector::zeros(nf),
+                v_reff_terms: 0.0,
+                e_bar_terms: 0.0,
+                chi1_map: DMatrix::zeros(nr, nf),
+                chi1_next: chi1,
+            };
+        }
+        let mut load = t.g2.clone();
+        let mut load_terms = t.g2.abs();
+        if s.eq18 {
+            // θ̈̄ = J⁻¹(ẏ − J̇θ̇): ẏ = p̈_d (desired), or the derivative of eq (13)'s
+            // bracket with ṗ ≈ J_θ θ̇ (commanded).
+            let mut y = v(&x.p_d_ddot) - &t.jdot_td;
+            if s.commanded {
+                y += &s.kp * (v(&x.p_d_dot) - &t.j * v(&x.theta_dot)) + &s.ki * err;
+            }
+            let qdd = ref_solve(&t.j, regular, s, &y);
+            load_terms += t.m21.abs() * qdd.abs() + t.h2.abs();
+            load += &t.m21 * qdd + &t.h2;
+        }
+        let e_bar = -t.k22.clone().lu().solve(&load).expect("K22 is regular");
+        let k22_inv = t.k22.clone().try_inverse().expect("K22 is regular");
+        let chi2 = v(&x.e) - &e_bar;
+        let m21_pinv = pinv(&t.m21);
+        let chi2_terms = v(&x.e).abs() + e_bar.abs();
+        RefVibration {
+            v_reff: omega * &m21_pinv * (k1 * &chi1 + k2 * &chi2),
+            v_reff_terms: (omega.abs()
+                * m21_pinv.abs()
+                * (k1.abs() * chi1.abs() + k2.abs() * chi2_terms))
+                .amax(),
+            e_bar_terms: (k22_inv.abs() * load_terms).amax(),
+            chi1_map: omega * &m21_pinv * k1,
+            chi1_next: &chi1 + &chi2 * s.ts,
+            e_bar,
+            chi2,
+        }
+    }
+
     /// One tick of the composite controller, written from the paper.
     pub fn reference_tick(&self, s: &RefSettings, x: &Inputs) -> RefOutcome {
-        let (nr, nf) = (self.n_r, self.n_f);
-        let zf = vec![0.0; nf];
         let v = |a: &[f64]| DVector::from_column_slice(a);
-        let th = &x.theta;
-
-        // Model quantities: p and J_θ at (θ, e); the fast-subsystem terms at e = 0, ė = 0.
-        let p = self.tip(th, &x.e);
-        let j = self.j_theta(th, &x.e);
-        let mass = self.at0("mass_matrix", th);
-        let (m21, m22) = (mass["M21"].clone(), mass["M22"].clone());
-        let k22 = self.at0("stiffness", th)["K22"].clone();
-        let g2 = self.at0("gravity", th)["g2"].column(0).into_owned();
-        let h2 = self
-            .eval("coriolis", th, &zf, &x.theta_dot, &zf)
-            .expect("coriolis")["h2"]
-            .column(0)
-            .into_owned();
-        let jdot_td = self.jdot_theta_dot(th, &x.theta_dot);
+        let t = self.ref_terms(x);
+        let j = &t.j;
 
         // Gross motion, eq (13).
-        let err = v(&x.p_d) - &p;
+        let err = v(&x.p_d) - &t.p;
         let z = v(&x.z);
         let u = v(&x.p_d_dot) + &s.kp * &err + &s.ki * &z;
         let jinv = j.clone().try_inverse();
@@ -339,52 +435,18 @@ impl Arm {
         let qd_cmd = if regular {
             jinv.as_ref().expect("regular") * &u
         } else {
-            dls(&j, s.damping.expect("damped"), &u)
+            dls(j, s.damping.expect("damped"), &u)
         };
         let v_refg = &omega * qd_cmd;
+        let stiff = if s.paper {
+            &t.k22 / self.k
+        } else {
+            t.k22.clone()
+        };
+        let (k1, k2) = gains_eq46(&t.m22, &stiff, &s.poles, s.ts);
+        let vib = self.ref_vibration(s, x, &t, &err, regular, (&k1, &k2), &omega);
 
-        // Vibration, eq (18), (46)-(48).
-        let stiff = if s.paper { &k22 / self.k } else { k22.clone() };
-        let (k1, k2) = gains_eq46(&m22, &stiff, &s.poles, s.ts);
-        let (mut v_reff, mut e_bar, mut chi2) =
-            (DVector::zeros(nr), DVector::zeros(nf), DVector::zeros(nf));
-        let (mut v_reff_terms, mut e_bar_terms) = (0.0, 0.0);
-        let chi1 = v(&x.chi1);
-        let mut chi1_map = DMatrix::zeros(nr, nf);
-        let mut chi1_next = chi1.clone();
-        if s.vibration {
-            let mut load = g2.clone();
-            let mut load_terms = g2.abs();
-            if s.eq18 {
-                // θ̈̄ = J⁻¹(ẏ − J̇θ̇): ẏ = p̈_d (desired), or the derivative of eq (13)'s
-                // bracket with ṗ ≈ J_θ θ̇ (commanded).
-                let mut y = v(&x.p_d_ddot) - &jdot_td;
-                if s.commanded {
-                    y += &s.kp * (v(&x.p_d_dot) - &j * v(&x.theta_dot)) + &s.ki * &err;
-                }
-                let qdd = if regular {
-                    j.clone().lu().solve(&y).expect("J_theta is regular")
-                } else {
-                    dls(&j, s.damping.expect("damped"), &y)
-                };
-                load_terms += m21.abs() * qdd.abs() + h2.abs();
-                load += &m21 * qdd + &h2;
-            }
-            e_bar = -k22.clone().lu().solve(&load).expect("K22 is regular");
-            let k22_inv = k22.clone().try_inverse().expect("K22 is regular");
-            e_bar_terms = (k22_inv.abs() * load_terms).amax();
-            chi2 = v(&x.e) - &e_bar;
-            let m21_pinv = pinv(&m21);
-            chi1_map = &omega * &m21_pinv * &k1;
-            v_reff = &omega * &m21_pinv * (&k1 * &chi1 + &k2 * &chi2);
-            let chi2_terms = v(&x.e).abs() + e_bar.abs();
-            v_reff_terms =
-                (omega.abs() * m21_pinv.abs() * (k1.abs() * chi1.abs() + k2.abs() * chi2_terms))
-                    .amax();
-            chi1_next = &chi1 + &chi2 * s.ts;
-        }
-
-        let mut v_ref = &v_refg + &v_reff;
+        let mut v_ref = &v_refg + &vib.v_reff;
         let mut saturated = false;
         for c in v_ref.iter_mut() {
             if c.abs() > s.voltage_limit {
@@ -393,9 +455,9 @@ impl Arm {
             }
         }
         let (z_next, chi1_next) = if saturated {
-            (z, chi1)
+            (z, v(&x.chi1))
         } else {
-            (&z + &err * s.ts, chi1_next)
+            (&z + &err * s.ts, vib.chi1_next.clone())
         };
         // Step 6: each integral term stands for at most `integrator_limit` per joint at this
         // configuration, `|Ω J_θ⁻¹ K_I z|_∞` and `|Ω M21⁺ K1 χ1|_∞`; beyond it the state is
@@ -407,36 +469,26 @@ impl Arm {
                 x * (s.integrator_limit / volts)
             }
         };
-        let z_volts = {
-            let y = &s.ki * &z_next;
-            let q = if regular {
-                j.clone().lu().solve(&y).expect("J_theta is regular")
-            } else {
-                dls(&j, s.damping.expect("damped"), &y)
-            };
-            (&omega * q).amax()
-        };
-        let chi_volts = (&chi1_map * &chi1_next).amax();
-        let z_next = bound(z_next, z_volts);
-        let chi1_next = bound(chi1_next, chi_volts);
+        let z_volts = (&omega * ref_solve(j, regular, s, &(&s.ki * &z_next))).amax();
+        let chi_volts = (&vib.chi1_map * &chi1_next).amax();
         RefOutcome::Ok(Box::new(RefTick {
-            p,
             sigma,
             damped: !regular,
             u,
             v_refg,
-            v_reff,
             v_ref,
             saturated,
             sigma_min: j.singular_values().min(),
-            v_reff_terms,
-            e_bar_terms,
-            e_bar,
-            chi2,
+            v_reff_terms: vib.v_reff_terms,
+            e_bar_terms: vib.e_bar_terms,
+            z: bound(z_next, z_volts),
+            chi1: bound(chi1_next, chi_volts),
+            p: t.p,
+            v_reff: vib.v_reff,
+            e_bar: vib.e_bar,
+            chi2: vib.chi2,
             k1,
             k2,
-            z: z_next,
-            chi1: chi1_next,
         }))
     }
 }
