@@ -21,7 +21,7 @@ mod ctl;
 
 use std::cell::Cell;
 
-use ctl::{check, Arm, Inputs, RefOutcome, RefSettings, Region, Worst};
+use ctl::{check, Arm, Inputs, RefOutcome, RefSettings, RefTick, Region, Worst};
 use flebot_models::{flebot2, planar2};
 use flebot_runtime::controller::{
     Command, ControlError, Controller, Ebar, GainLaw, Settings, SettingsBuilder, SettingsError,
@@ -81,6 +81,133 @@ impl Tally {
     }
 }
 
+fn rel(a: f64, b: f64) -> f64 {
+    if a == b {
+        0.0
+    } else {
+        (a - b).abs() / b.abs()
+    }
+}
+
+/// [`compare_tick`] where both the reference and the controller computed a command.
+#[allow(clippy::too_many_arguments)]
+fn compare_ok<A, const NR: usize, const NF: usize>(
+    r: &RefTick,
+    cmd: &Command<NR>,
+    c: &Controller<A, NR, NF>,
+    x: &Inputs,
+    rs: &RefSettings,
+    w: &Worst,
+    tag: &str,
+    tally: &Tally,
+) -> Result<(), TestCaseError>
+where
+    A: ArmModel<NR, NF>,
+    Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
+{
+    let s0: State<NR, NF> = x.state();
+    Tally::bump(&tally.ok);
+    if cmd.saturated {
+        Tally::bump(&tally.saturated);
+    }
+    if cmd.damped {
+        Tally::bump(&tally.damped);
+    }
+    let sig = rel(cmd.sigma, r.sigma);
+    w.record(&format!("{tag} sigma"), sig);
+    prop_assert!(sig <= TOL_TICK, "{tag}: σ̂ {} vs {}", cmd.sigma, r.sigma);
+    prop_assert_eq!(cmd.saturated, r.saturated, "{}: saturated", tag);
+    prop_assert_eq!(cmd.damped, r.damped, "{}: damped", tag);
+    // σ̂ = 1/‖J_θ⁻¹‖_F bounds σ_min (by SVD): σ̂ ≤ σ_min ≤ √n_r σ̂ (away from the
+    // singularity, where both are more than rounding).
+    let (lo, hi) = (
+        r.sigma_min / cmd.sigma,
+        r.sigma_min / (cmd.sigma * (NR as f64).sqrt()),
+    );
+    prop_assert!(
+        r.damped || (lo >= 1.0 - 1e-12 && hi <= 1.0 + 1e-12),
+        "{tag}: σ̂ = {} vs σ_min = {}",
+        cmd.sigma,
+        r.sigma_min
+    );
+    // v_reff and ē relative to the size of the terms they are sums of (so that a
+    // cancellation among the terms cannot fail an exact computation); the plain
+    // relative errors are recorded too.
+    let n_g = ctl::inf_norm(&col(&r.v_refg));
+    let n_f = r.v_reff_terms;
+    w.close(
+        &format!("{tag} v_refg"),
+        &dv(&cmd.v_refg),
+        &col(&r.v_refg),
+        TOL_TICK,
+    )?;
+    w.close_scaled(
+        &format!("{tag} v_reff"),
+        &dv(&cmd.v_reff),
+        &col(&r.v_reff),
+        n_f,
+        TOL_TICK,
+    )?;
+    let plain = ctl::err_over(
+        &dv(&cmd.v_reff),
+        &col(&r.v_reff),
+        ctl::inf_norm(&col(&r.v_reff)),
+    );
+    w.record(&format!("{tag} v_reff (plain relative)"), plain);
+    // v_ref is a sum: its error is relative to the size of its terms (or of the limit
+    // when clamped).
+    let s_ref = if r.saturated {
+        rs.voltage_limit.min(n_g.max(n_f))
+    } else {
+        n_g.max(n_f)
+    };
+    w.close_scaled(
+        &format!("{tag} v_ref"),
+        &dv(&cmd.v_ref),
+        &col(&r.v_ref),
+        s_ref,
+        TOL_TICK,
+    )?;
+    w.close_scaled(
+        &format!("{tag} e_bar"),
+        &dv(c.e_bar()),
+        &col(&r.e_bar),
+        r.e_bar_terms,
+        TOL_TICK,
+    )?;
+    let plain = ctl::err_over(
+        &dv(c.e_bar()),
+        &col(&r.e_bar),
+        ctl::inf_norm(&col(&r.e_bar)),
+    );
+    w.record(&format!("{tag} e_bar (plain relative)"), plain);
+    // The next state: z + Ts (p_d − p) and χ1 + Ts χ2, relative to their terms.
+    let err = &col_s(&x.p_d) - &col(&r.p);
+    let s_z = ctl::inf_norm(&col_s(&x.z)).max(rs.ts * ctl::inf_norm(&err));
+    let s_c = ctl::inf_norm(&col_s(&x.chi1)).max(rs.ts * ctl::inf_norm(&col(&r.chi2)));
+    w.close_scaled(
+        &format!("{tag} state.z"),
+        &dv(&c.state().z),
+        &col(&r.z),
+        s_z,
+        TOL_TICK,
+    )?;
+    w.close_scaled(
+        &format!("{tag} state.chi1"),
+        &dv(&c.state().chi1),
+        &col(&r.chi1),
+        s_c,
+        TOL_TICK,
+    )?;
+    // Saturated: the integrators hold, unless the integrator bound (step 6) scaled a
+    // held state that lies beyond it (the reference says so; compared just above).
+    let bounded = r.z != col_s(&x.z) || r.chi1 != col_s(&x.chi1);
+    if r.saturated && !bounded {
+        prop_assert_eq!(*c.state(), s0, "{}: the state moved while saturated", tag);
+    }
+    Ok(())
+}
+
 /// Tick a fresh controller from the inputs' prior state and compare everything with the
 /// reference: v_ref, v_refg, v_reff, σ̂, the flags, ē, and the next state.
 fn compare_tick<A, const NR: usize, const NF: usize>(
@@ -101,13 +228,6 @@ where
     let s0: State<NR, NF> = x.state();
     c.set_state(s0);
     let got = c.tick(&x.measurement(), &x.reference());
-    let rel = |a: f64, b: f64| {
-        if a == b {
-            0.0
-        } else {
-            (a - b).abs() / b.abs()
-        }
-    };
     match (want, got) {
         (
             RefOutcome::NearSingular { sigma },
@@ -128,108 +248,7 @@ where
             prop_assert_eq!(*c.state(), s0, "{}: state changed by a failed tick", tag);
             Ok(())
         }
-        (RefOutcome::Ok(r), Ok(cmd)) => {
-            Tally::bump(&tally.ok);
-            if cmd.saturated {
-                Tally::bump(&tally.saturated);
-            }
-            if cmd.damped {
-                Tally::bump(&tally.damped);
-            }
-            let sig = rel(cmd.sigma, r.sigma);
-            w.record(&format!("{tag} sigma"), sig);
-            prop_assert!(sig <= TOL_TICK, "{tag}: σ̂ {} vs {}", cmd.sigma, r.sigma);
-            prop_assert_eq!(cmd.saturated, r.saturated, "{}: saturated", tag);
-            prop_assert_eq!(cmd.damped, r.damped, "{}: damped", tag);
-            // σ̂ = 1/‖J_θ⁻¹‖_F bounds σ_min (by SVD): σ̂ ≤ σ_min ≤ √n_r σ̂ (away from the
-            // singularity, where both are more than rounding).
-            let (lo, hi) = (
-                r.sigma_min / cmd.sigma,
-                r.sigma_min / (cmd.sigma * (NR as f64).sqrt()),
-            );
-            prop_assert!(
-                r.damped || (lo >= 1.0 - 1e-12 && hi <= 1.0 + 1e-12),
-                "{tag}: σ̂ = {} vs σ_min = {}",
-                cmd.sigma,
-                r.sigma_min
-            );
-            // v_reff and ē relative to the size of the terms they are sums of (so that a
-            // cancellation among the terms cannot fail an exact computation); the plain
-            // relative errors are recorded too.
-            let n_g = ctl::inf_norm(&col(&r.v_refg));
-            let n_f = r.v_reff_terms;
-            w.close(
-                &format!("{tag} v_refg"),
-                &dv(&cmd.v_refg),
-                &col(&r.v_refg),
-                TOL_TICK,
-            )?;
-            w.close_scaled(
-                &format!("{tag} v_reff"),
-                &dv(&cmd.v_reff),
-                &col(&r.v_reff),
-                n_f,
-                TOL_TICK,
-            )?;
-            let plain = ctl::err_over(
-                &dv(&cmd.v_reff),
-                &col(&r.v_reff),
-                ctl::inf_norm(&col(&r.v_reff)),
-            );
-            w.record(&format!("{tag} v_reff (plain relative)"), plain);
-            // v_ref is a sum: its error is relative to the size of its terms (or of the limit
-            // when clamped).
-            let s_ref = if r.saturated {
-                rs.voltage_limit.min(n_g.max(n_f))
-            } else {
-                n_g.max(n_f)
-            };
-            w.close_scaled(
-                &format!("{tag} v_ref"),
-                &dv(&cmd.v_ref),
-                &col(&r.v_ref),
-                s_ref,
-                TOL_TICK,
-            )?;
-            w.close_scaled(
-                &format!("{tag} e_bar"),
-                &dv(c.e_bar()),
-                &col(&r.e_bar),
-                r.e_bar_terms,
-                TOL_TICK,
-            )?;
-            let plain = ctl::err_over(
-                &dv(c.e_bar()),
-                &col(&r.e_bar),
-                ctl::inf_norm(&col(&r.e_bar)),
-            );
-            w.record(&format!("{tag} e_bar (plain relative)"), plain);
-            // The next state: z + Ts (p_d − p) and χ1 + Ts χ2, relative to their terms.
-            let err = &col_s(&x.p_d) - &col(&r.p);
-            let s_z = ctl::inf_norm(&col_s(&x.z)).max(rs.ts * ctl::inf_norm(&err));
-            let s_c = ctl::inf_norm(&col_s(&x.chi1)).max(rs.ts * ctl::inf_norm(&col(&r.chi2)));
-            w.close_scaled(
-                &format!("{tag} state.z"),
-                &dv(&c.state().z),
-                &col(&r.z),
-                s_z,
-                TOL_TICK,
-            )?;
-            w.close_scaled(
-                &format!("{tag} state.chi1"),
-                &dv(&c.state().chi1),
-                &col(&r.chi1),
-                s_c,
-                TOL_TICK,
-            )?;
-            // Saturated: the integrators hold, unless the integrator bound (step 6) scaled a
-            // held state that lies beyond it (the reference says so; compared just above).
-            let bounded = r.z != col_s(&x.z) || r.chi1 != col_s(&x.chi1);
-            if r.saturated && !bounded {
-                prop_assert_eq!(*c.state(), s0, "{}: the state moved while saturated", tag);
-            }
-            Ok(())
-        }
+        (RefOutcome::Ok(r), Ok(cmd)) => compare_ok(&r, &cmd, &c, x, &rs, w, tag, tally),
         (want, got) => {
             // Only acceptable on the threshold itself (the two σ̂ differ by rounding).
             let sigma = match &want {
@@ -613,11 +632,10 @@ fn assert_rejects(b: F2Builder, want: SettingsError, setting: &str) {
 }
 
 #[test]
-fn settings_validation() {
+fn settings_validation_sampling_time() {
     use SettingsError as E;
     let b = F2Builder::default;
     assert!(b().build().is_ok(), "the spec's settings are valid");
-
     // Ts.
     for ts in [
         0.0,
@@ -630,7 +648,12 @@ fn settings_validation() {
         assert_rejects(b().ts(ts), E::SamplingTime { value: ts }, "Ts");
     }
     assert!(b().ts(1e-3).build().is_ok());
+}
 
+#[test]
+fn settings_validation_pole_pairs() {
+    use SettingsError as E;
+    let b = F2Builder::default;
     // A pole outside or on the unit circle (index of the first pole of the pair).
     let spec = F2::POLES;
     for (k, bad) in [
@@ -659,16 +682,25 @@ fn settings_validation() {
     let mut p = spec;
     p[1] = [0.5, f64::INFINITY];
     assert_rejects(b().pole_pairs(p), E::PoleNotFinite { index: 2 }, "poles");
+}
 
+/// The spec's poles as a list of conjugates, each pair in either order.
+fn pole_list(p: &[[f64; 2]; 4], flip: bool) -> Vec<(f64, f64)> {
+    p.iter()
+        .flat_map(|[a, b]| {
+            let s = if flip { -1.0 } else { 1.0 };
+            [(*a, s * b), (*a, -s * b)]
+        })
+        .collect()
+}
+
+#[test]
+fn settings_validation_pole_lists() {
+    use SettingsError as E;
+    let b = F2Builder::default;
+    let spec = F2::POLES;
     // As a list: conjugate pairs in either order build and give the same pairs.
-    let list = |p: &[[f64; 2]; 4], flip: bool| -> Vec<(f64, f64)> {
-        p.iter()
-            .flat_map(|[a, b]| {
-                let s = if flip { -1.0 } else { 1.0 };
-                [(*a, s * b), (*a, -s * b)]
-            })
-            .collect()
-    };
+    let list = pole_list;
     for flip in [false, true] {
         let s = b()
             .poles(&list(&spec, flip))
@@ -715,7 +747,12 @@ fn settings_validation() {
             "poles",
         );
     }
+}
 
+#[test]
+fn settings_validation_gains() {
+    use SettingsError as E;
+    let b = F2Builder::default;
     // K_P, K_I.
     let mut kp = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::from(F2::KP));
     kp[(0, 1)] = 0.5;
@@ -747,7 +784,12 @@ fn settings_validation() {
         E::GainNotPositiveDefinite { gain: "K_P" },
         "K_P",
     );
+}
 
+#[test]
+fn settings_validation_limits_and_ranges() {
+    use SettingsError as E;
+    let b = F2Builder::default;
     // Voltage limit.
     for v in [0.0, -1.0, f64::NAN, f64::NEG_INFINITY] {
         assert_rejects(
@@ -1092,8 +1134,11 @@ fn near_singular_is_an_error_or_a_damped_step() {
             w.print(&format!("singular, λ = {damping}"));
         }
     }
+}
 
-    // Away from the singularity the damped-policy controller takes the regular step.
+#[test]
+fn away_from_the_singularity_the_damped_policy_takes_the_regular_step() {
+    let arm = ctl::flebot2();
     let theta = vec![0.3, 1.0, -1.0];
     let x = Inputs {
         theta: theta.clone(),
@@ -1139,6 +1184,52 @@ fn near_singular_is_an_error_or_a_damped_step() {
 // ---------------------------------------------------------------------------------------------
 // 6. Non-finite and out-of-range inputs
 // ---------------------------------------------------------------------------------------------
+
+/// Out of range: |e_i| > max_deflection (0.03), |θ̇_i| > max_joint_rate (5) are typed errors
+/// that leave the state, and the limits themselves are admissible.
+fn out_of_range_is_a_typed_error(c: &mut Controller<F2, 3, 4>, x: &Inputs) {
+    let (state, e_bar) = (*c.state(), *c.e_bar());
+    for index in 0..4 {
+        for value in [0.0300001, -0.035, 0.5, 1e300] {
+            let mut y = x.clone();
+            y.e[index] = value;
+            assert_eq!(
+                c.tick(&y.measurement(), &y.reference()),
+                Err(ControlError::OutOfRange {
+                    signal: Signal::E,
+                    index,
+                    value,
+                    limit: 0.03
+                })
+            );
+            assert_eq!(*c.state(), state);
+            assert_eq!(*c.e_bar(), e_bar);
+        }
+        let mut y = x.clone();
+        y.e[index] = -0.03;
+        let mut probe = c.clone();
+        assert!(
+            probe.tick(&y.measurement(), &y.reference()).is_ok(),
+            "|e| = limit is admissible"
+        );
+    }
+    for index in 0..3 {
+        for value in [5.000001, -6.0, 1e10] {
+            let mut y = x.clone();
+            y.theta_dot[index] = value;
+            assert_eq!(
+                c.tick(&y.measurement(), &y.reference()),
+                Err(ControlError::OutOfRange {
+                    signal: Signal::ThetaDot,
+                    index,
+                    value,
+                    limit: 5.0
+                })
+            );
+            assert_eq!(*c.state(), state);
+        }
+    }
+}
 
 #[test]
 fn bad_inputs_are_typed_errors_and_leave_the_state() {
@@ -1202,48 +1293,7 @@ fn bad_inputs_are_typed_errors_and_leave_the_state() {
         })
     );
 
-    // Out of range: |e_i| > max_deflection, |θ̇_i| > max_joint_rate (the limits themselves
-    // are admissible).
-    for index in 0..4 {
-        for value in [0.0300001, -0.035, 0.5, 1e300] {
-            let mut y = x.clone();
-            y.e[index] = value;
-            assert_eq!(
-                c.tick(&y.measurement(), &y.reference()),
-                Err(ControlError::OutOfRange {
-                    signal: Signal::E,
-                    index,
-                    value,
-                    limit: 0.03
-                })
-            );
-            assert_eq!(*c.state(), state);
-            assert_eq!(*c.e_bar(), e_bar);
-        }
-        let mut y = x.clone();
-        y.e[index] = -0.03;
-        let mut probe = c.clone();
-        assert!(
-            probe.tick(&y.measurement(), &y.reference()).is_ok(),
-            "|e| = limit is admissible"
-        );
-    }
-    for index in 0..3 {
-        for value in [5.000001, -6.0, 1e10] {
-            let mut y = x.clone();
-            y.theta_dot[index] = value;
-            assert_eq!(
-                c.tick(&y.measurement(), &y.reference()),
-                Err(ControlError::OutOfRange {
-                    signal: Signal::ThetaDot,
-                    index,
-                    value,
-                    limit: 5.0
-                })
-            );
-            assert_eq!(*c.state(), state);
-        }
-    }
+    out_of_range_is_a_typed_error(&mut c, &x);
     // The default limit on e is 0.1 m.
     let mut d = Controller::<F2, 3, 4>::from_spec().unwrap();
     let mut y = x.clone();
