@@ -146,58 +146,70 @@ struct Arm {
     text: String,
 }
 
-fn random_arm(d: &mut Draw, case: usize) -> Arm {
-    let n_r = 1 + case % 4;
-    let n_f = (case / 4) % 5;
-    let dim = n_r;
-    let mut names = Names { used: Vec::new() };
-    // The model name names the scratch program's module: snake case.
-    let tag: String = names
-        .fresh(d, "m")
-        .to_lowercase()
-        .chars()
-        .filter(char::is_ascii_alphanumeric)
-        .collect();
-    let name = format!("arm{case}_{tag}");
-    let joints: Vec<String> = (0..n_r).map(|_| names.fresh(d, "q")).collect();
-    let defl: Vec<String> = (0..n_f).map(|_| names.fresh(d, "w")).collect();
-    let mut params = String::new();
-    let mut param = |names: &mut Names, d: &mut Draw, lo: f64, hi: f64, unit: &str| -> String {
-        let n = names.fresh(d, "P");
-        let v = d.f(lo, hi);
-        writeln!(params, "{n} = {{ value = {v:e}, unit = \"{unit}\" }}").unwrap();
-        n
-    };
-    let lengths: Vec<String> = (0..n_r)
-        .map(|_| param(&mut names, d, 0.2, 0.8, "m"))
-        .collect();
-    let masses: Vec<String> = (0..n_r)
-        .map(|_| param(&mut names, d, 0.2, 3.0, "kg"))
-        .collect();
-    let stiff: Vec<String> = (0..n_f)
-        .map(|_| param(&mut names, d, 50.0, 500.0, "N/m"))
-        .collect();
-    let rotors: Vec<String> = (0..n_r)
-        .map(|_| param(&mut names, d, 0.01, 0.2, "kg*m^2"))
-        .collect();
-    let psi: Vec<String> = (0..n_r)
-        .map(|_| param(&mut names, d, 10.0, 100.0, "N*m/V"))
-        .collect();
-    let omega: Vec<String> = (0..n_r)
-        .map(|_| param(&mut names, d, 1.0, 4.0, "V*s/rad"))
-        .collect();
-    let grav = param(&mut names, d, 5.0, 12.0, "m/s^2");
-    let cross = (n_f >= 2).then(|| param(&mut names, d, 1.0, 20.0, "N/m"));
-    let quartic = (n_f >= 1 && d.coin()).then(|| param(&mut names, d, 1e3, 1e4, "N/m^3"));
+/// The drawing state of one random arm: the generator, the names taken, the parameter table.
+struct Gen<'a> {
+    d: &'a mut Draw,
+    names: Names,
+    params: String,
+}
 
+impl Gen<'_> {
+    fn name(&mut self, fallback: &str) -> String {
+        self.names.fresh(self.d, fallback)
+    }
+    /// A fresh parameter of a random value in [lo, hi): its name.
+    fn param(&mut self, lo: f64, hi: f64, unit: &str) -> String {
+        let n = self.names.fresh(self.d, "P");
+        let v = self.d.f(lo, hi);
+        writeln!(self.params, "{n} = {{ value = {v:e}, unit = \"{unit}\" }}").unwrap();
+        n
+    }
+    fn params(&mut self, k: usize, lo: f64, hi: f64, unit: &str) -> Vec<String> {
+        (0..k).map(|_| self.param(lo, hi, unit)).collect()
+    }
+}
+
+/// The parameters of a random arm, by role.
+struct ArmParams {
+    lengths: Vec<String>,
+    masses: Vec<String>,
+    stiff: Vec<String>,
+    rotors: Vec<String>,
+    psi: Vec<String>,
+    omega: Vec<String>,
+    grav: String,
+    cross: Option<String>,
+    quartic: Option<String>,
+}
+
+/// The links of a random arm: definitions (cumulative angles and the first link as a vector
+/// definition), each link's components (rigid part `base`, and with the bends), each
+/// deflection's bend terms, and the links' ends.
+struct Links {
+    defs: String,
+    base: Vec<Vec<String>>,
+    bend: Vec<Vec<String>>,
+    ends: Vec<Vec<String>>,
+    owner: Vec<usize>,
+}
+
+fn quoted(v: &[String]) -> String {
+    v.iter()
+        .map(|c| format!("'{c}'"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn random_links(g: &mut Gen, joints: &[String], defl: &[String], lengths: &[String]) -> Links {
+    let (n_r, n_f, dim) = (joints.len(), defl.len(), joints.len());
     // Cumulative angles, as definitions (scalars), and a vector definition: the first link.
     let mut defs = String::new();
     let mut angle = Vec::new();
     for i in 0..n_r {
-        let a = names.fresh(d, "a");
+        let a = g.name("a");
         let sum = joints[..=i].join(" + ");
-        let offset = if d.coin() {
-            format!(" + {}", d.f(-0.5, 0.5))
+        let offset = if g.d.coin() {
+            format!(" + {}", g.d.f(-0.5, 0.5))
         } else {
             String::new()
         };
@@ -216,7 +228,7 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
         t
     };
     // Each deflection bends a random link (perpendicular-ish: another trig direction).
-    let owner: Vec<usize> = (0..n_f).map(|_| d.index(n_r)).collect();
+    let owner: Vec<usize> = (0..n_f).map(|_| g.d.index(n_r)).collect();
     let mut link: Vec<Vec<String>> = Vec::new();
     let mut base: Vec<Vec<String>> = Vec::new();
     let mut bend: Vec<Vec<String>> = vec![Vec::new(); n_f];
@@ -224,11 +236,11 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
         let mut comps = Vec::new();
         let mut bases = Vec::new();
         for _ in 0..dim {
-            let b = format!("{len} * {}", trig(d, i));
+            let b = format!("{len} * {}", trig(g.d, i));
             let mut c = b.clone();
             for (m, _) in owner.iter().enumerate().filter(|(_, o)| **o == i) {
-                let sign = if d.coin() { "+" } else { "-" };
-                let w = format!("{sign} {} * {}", defl[m], trig(d, i));
+                let sign = if g.d.coin() { "+" } else { "-" };
+                let w = format!("{sign} {} * {}", defl[m], trig(g.d, i));
                 c = format!("{c} {w}");
                 bend[m].push(w);
             }
@@ -238,13 +250,7 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
         link.push(comps);
         base.push(bases);
     }
-    let first = names.fresh(d, "link");
-    let quoted = |v: &[String]| {
-        v.iter()
-            .map(|c| format!("'{c}'"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
+    let first = g.name("link");
     writeln!(defs, "{first} = [{}]", quoted(&link[0])).unwrap();
     // Ends of the links: sums of the link vectors (the first through the vector definition).
     let ends: Vec<Vec<String>> = (0..n_r)
@@ -260,14 +266,26 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
                 .collect()
         })
         .collect();
-    let tip = &ends[n_r - 1];
+    Links {
+        defs,
+        base,
+        bend,
+        ends,
+        owner,
+    }
+}
 
+/// The `[[bodies]]`: one at each link's end (the last at the tip), and a lumped mass in the
+/// middle of each bent link, moved by its own deflection (without it an arm with more
+/// deflections than body coordinates has a singular M22).
+fn random_bodies(g: &mut Gen, l: &Links, masses: &[String]) -> String {
+    let (n_r, n_f, dim) = (l.ends.len(), l.bend.len(), l.ends.len());
     let mut bodies = String::new();
     for i in 0..n_r {
         let pos = if i == n_r - 1 {
             (0..dim).map(|k| format!("tip[{k}]")).collect::<Vec<_>>()
         } else {
-            ends[i].clone()
+            l.ends[i].clone()
         };
         writeln!(
             bodies,
@@ -277,21 +295,17 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
         )
         .unwrap();
     }
-    // A lumped mass in the middle of each bent link, moved by its own deflection: without
-    // it an arm with more deflections than body coordinates has a singular M22.
-    let mid_masses: Vec<String> = (0..n_f)
-        .map(|_| param(&mut names, d, 0.05, 0.5, "kg"))
-        .collect();
+    let mid_masses = g.params(n_f, 0.05, 0.5, "kg");
     for m in 0..n_f {
-        let i = owner[m];
+        let i = l.owner[m];
         let pos: Vec<String> = (0..dim)
             .map(|k| {
                 let start = if i == 0 {
                     "0".to_string()
                 } else {
-                    format!("({})", ends[i - 1][k])
+                    format!("({})", l.ends[i - 1][k])
                 };
-                format!("{start} + 0.5 * {} {}", base[i][k], bend[m][k])
+                format!("{start} + 0.5 * {} {}", l.base[i][k], l.bend[m][k])
             })
             .collect();
         writeln!(
@@ -302,24 +316,84 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
         )
         .unwrap();
     }
-    let mut elastic: Vec<String> = (0..n_f)
-        .map(|m| format!("0.5 * {} * pow({}, 2)", stiff[m], defl[m]))
+    bodies
+}
+
+fn random_arm(d: &mut Draw, case: usize) -> Arm {
+    let n_r = 1 + case % 4;
+    let n_f = (case / 4) % 5;
+    let mut g = Gen {
+        d,
+        names: Names { used: Vec::new() },
+        params: String::new(),
+    };
+    // The model name names the scratch program's module: snake case.
+    let tag: String = g
+        .name("m")
+        .to_lowercase()
+        .chars()
+        .filter(char::is_ascii_alphanumeric)
         .collect();
-    if let Some(kc) = &cross {
+    let name = format!("arm{case}_{tag}");
+    let joints: Vec<String> = (0..n_r).map(|_| g.name("q")).collect();
+    let defl: Vec<String> = (0..n_f).map(|_| g.name("w")).collect();
+    let p = ArmParams {
+        lengths: g.params(n_r, 0.2, 0.8, "m"),
+        masses: g.params(n_r, 0.2, 3.0, "kg"),
+        stiff: g.params(n_f, 50.0, 500.0, "N/m"),
+        rotors: g.params(n_r, 0.01, 0.2, "kg*m^2"),
+        psi: g.params(n_r, 10.0, 100.0, "N*m/V"),
+        omega: g.params(n_r, 1.0, 4.0, "V*s/rad"),
+        grav: g.param(5.0, 12.0, "m/s^2"),
+        cross: (n_f >= 2).then(|| g.param(1.0, 20.0, "N/m")),
+        quartic: None,
+    };
+    let p = ArmParams {
+        quartic: (n_f >= 1 && g.d.coin()).then(|| g.param(1e3, 1e4, "N/m^3")),
+        ..p
+    };
+    let links = random_links(&mut g, &joints, &defl, &p.lengths);
+    let bodies = random_bodies(&mut g, &links, &p.masses);
+    let text = spec_text(&mut g, &name, &joints, &defl, &p, &links, &bodies);
+    Arm {
+        name,
+        n_r,
+        n_f,
+        text,
+    }
+}
+
+/// The spec text of a random arm from its parts (draws the controller's settings).
+fn spec_text(
+    g: &mut Gen,
+    name: &str,
+    joints: &[String],
+    defl: &[String],
+    p: &ArmParams,
+    links: &Links,
+    bodies: &str,
+) -> String {
+    let (n_r, n_f, dim) = (joints.len(), defl.len(), joints.len());
+    let tip = &links.ends[n_r - 1];
+    let mut elastic: Vec<String> = (0..n_f)
+        .map(|m| format!("0.5 * {} * pow({}, 2)", p.stiff[m], defl[m]))
+        .collect();
+    if let Some(kc) = &p.cross {
         elastic.push(format!("0.5 * {kc} * {} * {}", defl[0], defl[1]));
     }
-    if let Some(k4) = &quartic {
+    if let Some(k4) = &p.quartic {
         elastic.push(format!("0.25 * {k4} * pow({}, 4)", defl[0]));
     }
     let gravity: Vec<String> = (0..dim)
         .map(|k| {
             if k + 1 == dim.min(3) {
-                format!("-{grav}")
+                format!("-{}", p.grav)
             } else {
                 "0".into()
             }
         })
         .collect();
+    let d = &mut *g.d;
     let poles: Vec<String> = (0..n_f)
         .map(|_| format!("[{}, {}]", d.f(0.6, 0.9), d.f(0.0, 0.2)))
         .collect();
@@ -336,15 +410,15 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
     writeln!(
         text,
         "[coordinates]\njoints = [{}]\ndeflections = [{}]\n",
-        list(&joints),
-        list(&defl)
+        list(joints),
+        list(defl)
     )
     .unwrap();
-    writeln!(text, "[parameters]\n{params}").unwrap();
-    writeln!(text, "[definitions]\n{defs}").unwrap();
+    writeln!(text, "[parameters]\n{}", g.params).unwrap();
+    writeln!(text, "[definitions]\n{}", links.defs).unwrap();
     writeln!(text, "[kinematics]\ntip = [{}]\n", quoted(tip)).unwrap();
     writeln!(text, "{bodies}").unwrap();
-    writeln!(text, "[rotors]\ninertia = [{}]\n", quoted(&rotors)).unwrap();
+    writeln!(text, "[rotors]\ninertia = [{}]\n", quoted(&p.rotors)).unwrap();
     writeln!(text, "[energy]").unwrap();
     if !elastic.is_empty() {
         writeln!(text, "elastic = '{}'", elastic.join(" + ")).unwrap();
@@ -353,13 +427,13 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
     writeln!(
         text,
         "[actuators]\npsi = [{}]\nomega = [{}]\n",
-        quoted(&psi),
-        quoted(&omega)
+        quoted(&p.psi),
+        quoted(&p.omega)
     )
     .unwrap();
     writeln!(text, "[controller]\nTs = {{ value = 0.005, unit = \"s\" }}").unwrap();
     if n_f > 0 {
-        writeln!(text, "scale = '{}'", stiff[0]).unwrap();
+        writeln!(text, "scale = '{}'", p.stiff[0]).unwrap();
     }
     writeln!(
         text,
@@ -369,12 +443,7 @@ fn random_arm(d: &mut Draw, case: usize) -> Arm {
         ki.join(", ")
     )
     .unwrap();
-    Arm {
-        name,
-        n_r,
-        n_f,
-        text,
-    }
+    text
 }
 
 /// Random states (θ, e, θ̇, ė) at which every function is evaluated.
