@@ -23,24 +23,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// The TOML text of the n-link chain.
-pub fn chain_spec(n: usize) -> String {
-    assert!(n >= 1);
-    let q: Vec<String> = (1..=n).map(|i| format!("\"q{i}\"")).collect();
-    let w: Vec<String> = (1..=n).map(|i| format!("\"w{i}\"")).collect();
-    let mut s = String::new();
-    writeln!(
-        s,
-        "[model]\nname = \"chain{n}\"\ntitle = \"Synthetic planar chain of {n} flexible links\"\n"
-    )
-    .unwrap();
-    writeln!(
-        s,
-        "[coordinates]\njoints = [{}]\ndeflections = [{}]\n",
-        q.join(", "),
-        w.join(", ")
-    )
-    .unwrap();
+/// The chain's `[parameters]`: per link a length, a stiffness, a mass, a rotor inertia and
+/// the drivers' Ψ and Ω, each link a little smaller than the one before; then gravity.
+fn chain_parameters(s: &mut String, n: usize) {
     writeln!(s, "[parameters]").unwrap();
     for i in 1..=n {
         let f = (i - 1) as f64;
@@ -84,6 +69,10 @@ pub fn chain_spec(n: usize) -> String {
         "g = {{ value = 9.81, unit = \"m/s^2\", source = \"standard gravity\" }}\n"
     )
     .unwrap();
+}
+
+/// The chain's `[definitions]`: cumulative angles and the ends of the links.
+fn chain_definitions(s: &mut String, n: usize) {
     writeln!(s, "[definitions]").unwrap();
     for i in 1..=n {
         let sum: Vec<String> = (1..=i).map(|j| format!("q{j}")).collect();
@@ -101,6 +90,28 @@ pub fn chain_spec(n: usize) -> String {
         )
         .unwrap();
     }
+}
+
+/// The TOML text of the n-link chain.
+pub fn chain_spec(n: usize) -> String {
+    assert!(n >= 1);
+    let q: Vec<String> = (1..=n).map(|i| format!("\"q{i}\"")).collect();
+    let w: Vec<String> = (1..=n).map(|i| format!("\"w{i}\"")).collect();
+    let mut s = String::new();
+    writeln!(
+        s,
+        "[model]\nname = \"chain{n}\"\ntitle = \"Synthetic planar chain of {n} flexible links\"\n"
+    )
+    .unwrap();
+    writeln!(
+        s,
+        "[coordinates]\njoints = [{}]\ndeflections = [{}]\n",
+        q.join(", "),
+        w.join(", ")
+    )
+    .unwrap();
+    chain_parameters(&mut s, n);
+    chain_definitions(&mut s, n);
     // The loader wants the tip, every body position and gravity in one space of dimension
     // n_r: [x, y] for n = 2; [x, y, L_3 a_3, ..] for n > 2 with the bodies at [x, y, 0, ..];
     // for n = 1 only the vertical coordinate (a planar arm is not expressible).
@@ -321,27 +332,11 @@ fn fits(ns: &[f64], ys: &[f64]) -> (f64, f64, f64, f64) {
     (b, rb, c, rc)
 }
 
-#[test]
-#[ignore = "minutes: compiles six generated modules in release mode; run with --release -- --ignored --nocapture"]
-fn growth_table() {
-    let max_n: usize = std::env::var("GROWTH_MAX_N")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(6);
-    let compile = std::env::var("GROWTH_NO_COMPILE").is_err();
-    let base = workspace_root().join("target/growth");
-    let target = base.join("target");
-    let mut rows = Vec::new();
-
-    // FLEBOT II itself, for reference.
-    let text = std::fs::read_to_string(workspace_root().join("models/flebot2.toml")).unwrap();
-    let mut all = vec![("flebot2".to_string(), 3usize, text)];
-    for n in 1..=max_n {
-        all.push((format!("chain{n}"), n, chain_spec(n)));
-    }
-    let mut codes = Vec::new();
-    let mut overhead = Duration::ZERO;
-    for (name, n, text) in &all {
+/// Generate every spec (best of 3 for the codegen time: a shared machine): the rows and the
+/// generated modules.
+fn measure_codegen(all: &[(String, usize, String)]) -> (Vec<Row>, Vec<String>) {
+    let (mut rows, mut codes) = (Vec::new(), Vec::new());
+    for (name, n, text) in all {
         // Best of 3 for the codegen time (a shared machine).
         let mut best: Option<(Row, String)> = None;
         for _ in 0..3 {
@@ -360,36 +355,44 @@ fn growth_table() {
         codes.push(code);
     }
 
-    if compile {
-        // Warm-up: nalgebra and the stub alone, so that each timed build compiles only the
-        // generated module.
-        let warm = base.join("warmup");
-        write_project(&warm, "growth_warmup", "");
-        let t = cargo_build(&warm, &target);
-        eprintln!("warm-up build (nalgebra): {:.1} s", t.as_secs_f64());
-        // Clean a crate's own artefacts so that its build is from scratch, then build.
-        let timed = |dir: &Path, crate_name: &str| {
-            let _ = Command::new(env!("CARGO"))
-                .args(["clean", "--release", "--offline", "-p", crate_name])
-                .current_dir(dir)
-                .env("CARGO_TARGET_DIR", &target)
-                .output();
-            cargo_build(dir, &target)
-        };
-        // The fixed cost of a build (cargo, rustc start-up, the stub, linking nalgebra's
-        // metadata): the stub crate without a generated module, best of 3.
-        overhead = (0..3).map(|_| timed(&warm, "growth_warmup")).min().unwrap();
-        eprintln!("fixed cost of a build: {:.2} s", overhead.as_secs_f64());
-        for (row, code) in rows.iter_mut().zip(&codes) {
-            let dir = base.join(&row.name);
-            let crate_name = format!("growth_{}", row.name);
-            write_project(&dir, &crate_name, code);
-            let t = timed(&dir, &crate_name);
-            eprintln!("{}: release compile {:.2} s", row.name, t.as_secs_f64());
-            row.compile = Some(t);
-        }
-    }
+    (rows, codes)
+}
 
+/// Compile each generated module in release mode from scratch; returns the fixed cost of a
+/// build (the stub crate alone, best of 3).
+fn measure_compile(base: &Path, target: &Path, rows: &mut [Row], codes: &[String]) -> Duration {
+    // Warm-up: nalgebra and the stub alone, so that each timed build compiles only the
+    // generated module.
+    let warm = base.join("warmup");
+    write_project(&warm, "growth_warmup", "");
+    let t = cargo_build(&warm, &target);
+    eprintln!("warm-up build (nalgebra): {:.1} s", t.as_secs_f64());
+    // Clean a crate's own artefacts so that its build is from scratch, then build.
+    let timed = |dir: &Path, crate_name: &str| {
+        let _ = Command::new(env!("CARGO"))
+            .args(["clean", "--release", "--offline", "-p", crate_name])
+            .current_dir(dir)
+            .env("CARGO_TARGET_DIR", &target)
+            .output();
+        cargo_build(dir, &target)
+    };
+    // The fixed cost of a build (cargo, rustc start-up, the stub, linking nalgebra's
+    // metadata): the stub crate without a generated module, best of 3.
+    let overhead = (0..3).map(|_| timed(&warm, "growth_warmup")).min().unwrap();
+    eprintln!("fixed cost of a build: {:.2} s", overhead.as_secs_f64());
+    for (row, code) in rows.iter_mut().zip(codes) {
+        let dir = base.join(&row.name);
+        let crate_name = format!("growth_{}", row.name);
+        write_project(&dir, &crate_name, code);
+        let t = timed(&dir, &crate_name);
+        eprintln!("{}: release compile {:.2} s", row.name, t.as_secs_f64());
+        row.compile = Some(t);
+    }
+    overhead
+}
+
+/// The growth table proper, one row per spec.
+fn rows_table(rows: &[Row], overhead: Duration) -> String {
     let mut table = String::new();
     writeln!(
         table,
@@ -397,7 +400,7 @@ fn growth_table() {
     )
     .unwrap();
     writeln!(table, "|---|---|---|---|---|---|---|---|---|---|---|---|").unwrap();
-    for r in &rows {
+    for r in rows {
         writeln!(
             table,
             "| {} | {}{} | {:.2} | {:.1} | {} | {} | {} | {} | {} | {:.0} | {} | {} |",
@@ -427,6 +430,11 @@ fn growth_table() {
         overhead.as_secs_f64()
     )
     .unwrap();
+    table
+}
+
+/// Slopes and fits of each quantity over the chains.
+fn fitted_table(rows: &[Row], overhead: Duration, max_n: usize) -> String {
     let chain: Vec<&Row> = rows.iter().filter(|r| r.name != "flebot2").collect();
     let mut fitted = String::new();
     let series: Vec<(&str, Box<dyn Fn(&Row) -> f64>)> = vec![
@@ -480,6 +488,34 @@ fn growth_table() {
         )
         .unwrap();
     }
+    fitted
+}
+
+#[test]
+#[ignore = "minutes: compiles six generated modules in release mode; run with --release -- --ignored --nocapture"]
+fn growth_table() {
+    let max_n: usize = std::env::var("GROWTH_MAX_N")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(6);
+    let compile = std::env::var("GROWTH_NO_COMPILE").is_err();
+    let base = workspace_root().join("target/growth");
+    let target = base.join("target");
+
+    // FLEBOT II itself, for reference.
+    let text = std::fs::read_to_string(workspace_root().join("models/flebot2.toml")).unwrap();
+    let mut all = vec![("flebot2".to_string(), 3usize, text)];
+    for n in 1..=max_n {
+        all.push((format!("chain{n}"), n, chain_spec(n)));
+    }
+    let (mut rows, codes) = measure_codegen(&all);
+    let overhead = if compile {
+        measure_compile(&base, &target, &mut rows, &codes)
+    } else {
+        Duration::ZERO
+    };
+    let table = rows_table(&rows, overhead);
+    let fitted = fitted_table(&rows, overhead, max_n);
     println!("\n{table}\n{fitted}");
     std::fs::create_dir_all(&base).unwrap();
     std::fs::write(base.join("table.md"), format!("{table}\n{fitted}")).unwrap();
