@@ -474,15 +474,16 @@ fn planar2_generated_tick_equals_reference_tick() {
 /// largest entry (the 1e-12 accuracy above is for the working region; here the values overflow
 /// and lose digits in both). At least a fifth of the cases must be decided by the generated
 /// path.
-#[test]
-fn hostile_magnitudes_decide_as_the_reference() {
+/// The settings the hostile-magnitude test runs: the spec's and five variants, with no
+/// measurement range (so that every magnitude reaches the law).
+fn hostile_variants() -> [(&'static str, Settings<3, 4>); 6] {
     type M = flebot2::Model;
     let b = || {
         SettingsBuilder::<M, 3, 4>::default()
             .max_deflection(f64::INFINITY)
             .max_joint_rate(f64::INFINITY)
     };
-    let variants: [(&str, Settings<3, 4>); 6] = [
+    [
         ("spec", b().build().unwrap()),
         ("paper", b().gain_law(GainLaw::Paper).build().unwrap()),
         ("vibration off", b().vibration(false).build().unwrap()),
@@ -500,7 +501,47 @@ fn hostile_magnitudes_decide_as_the_reference() {
             "no limit",
             b().voltage_limit(f64::INFINITY).build().unwrap(),
         ),
-    ];
+    ]
+}
+
+/// The generated and the reference tick (each command with its controller after the tick)
+/// agree: the same flags, and every value to 1e-9 of the larger magnitude.
+fn same_commands(
+    tag: &str,
+    (x, a): (&Command<3>, &Controller<flebot2::Model, 3, 4>),
+    (y, b): (&Command<3>, &Controller<flebot2::Model, 3, 4>),
+) -> Result<(), TestCaseError> {
+    prop_assert_eq!(x.saturated, y.saturated, "{}: saturated", tag);
+    prop_assert_eq!(x.damped, y.damped, "{}: damped", tag);
+    let close = |p: &[f64], q: &[f64]| {
+        let sc = p.iter().chain(q).fold(0.0f64, |m, v| m.max(v.abs()));
+        p.iter()
+            .zip(q)
+            .all(|(u, v)| u == v || (u - v).abs() <= 1e-9 * sc)
+    };
+    for (what, p, q) in [
+        ("v_ref", x.v_ref.as_slice(), y.v_ref.as_slice()),
+        ("v_refg", x.v_refg.as_slice(), y.v_refg.as_slice()),
+        ("v_reff", x.v_reff.as_slice(), y.v_reff.as_slice()),
+        ("z", a.state().z.as_slice(), b.state().z.as_slice()),
+        ("chi1", a.state().chi1.as_slice(), b.state().chi1.as_slice()),
+        ("e_bar", a.e_bar().as_slice(), b.e_bar().as_slice()),
+        ("sigma", &[x.sigma][..], &[y.sigma][..]),
+        (
+            "integral voltage",
+            &a.integral_voltage()[..],
+            &b.integral_voltage()[..],
+        ),
+    ] {
+        prop_assert!(close(p, q), "{}: {} {:?} vs {:?}", tag, what, p, q);
+    }
+    Ok(())
+}
+
+#[test]
+fn hostile_magnitudes_decide_as_the_reference() {
+    type M = flebot2::Model;
+    let variants = hostile_variants();
     let mag = || {
         prop_oneof![
             Just(0.0),
@@ -551,32 +592,7 @@ fn hostile_magnitudes_decide_as_the_reference() {
                     decided.set(decided.get() + 1);
                 }
                 match (&got, &want) {
-                    (Ok(x), Ok(y)) => {
-                        prop_assert_eq!(x.saturated, y.saturated, "{}: saturated", tag);
-                        prop_assert_eq!(x.damped, y.damped, "{}: damped", tag);
-                        let close = |p: &[f64], q: &[f64]| {
-                            let sc = p.iter().chain(q).fold(0.0f64, |m, v| m.max(v.abs()));
-                            p.iter()
-                                .zip(q)
-                                .all(|(u, v)| u == v || (u - v).abs() <= 1e-9 * sc)
-                        };
-                        for (what, p, q) in [
-                            ("v_ref", x.v_ref.as_slice(), y.v_ref.as_slice()),
-                            ("v_refg", x.v_refg.as_slice(), y.v_refg.as_slice()),
-                            ("v_reff", x.v_reff.as_slice(), y.v_reff.as_slice()),
-                            ("z", a.state().z.as_slice(), b.state().z.as_slice()),
-                            ("chi1", a.state().chi1.as_slice(), b.state().chi1.as_slice()),
-                            ("e_bar", a.e_bar().as_slice(), b.e_bar().as_slice()),
-                            ("sigma", &[x.sigma][..], &[y.sigma][..]),
-                            (
-                                "integral voltage",
-                                &a.integral_voltage()[..],
-                                &b.integral_voltage()[..],
-                            ),
-                        ] {
-                            prop_assert!(close(p, q), "{}: {} {:?} vs {:?}", tag, what, p, q);
-                        }
-                    }
+                    (Ok(x), Ok(y)) => same_commands(tag, (x, &a), (y, &b))?,
                     (Err(x), Err(y)) => prop_assert_eq!(
                         std::mem::discriminant(x),
                         std::mem::discriminant(y),
