@@ -363,11 +363,237 @@ fn soak_settings() -> Settings<3, 4> {
         .unwrap()
 }
 
+/// The phase after this tick's check: a new sane move or a fault when a move ends, the
+/// recovery when a fault ends, the end of a recovery (counted) when the tip is back.
+#[allow(clippy::too_many_arguments)]
+fn next_phase(
+    phase: &mut Phase,
+    rng: &mut SmallRng,
+    out: &mut Tally,
+    (seg, k, t): (usize, usize, f64),
+    tip: V3,
+    rate: f64,
+    last_m: Measurement<3, 4>,
+) {
+    match *phase {
+        Phase::Move { to, end, .. } if t >= end => {
+            // A fault one time in two, else another sane move.
+            if rng.random::<f64>() < 0.5 {
+                let kind = FAULTS[rng.random_range(0..8usize)];
+                // Reference faults that drive the arm hard last 0.05 .. 0.5 s, sensor
+                // faults 0.05 .. 2 s.
+                let longest = match kind {
+                    Fault::AbsurdReference | Fault::OutOfReach | Fault::CancellingFeedForward => {
+                        0.5
+                    }
+                    _ => 2.0,
+                };
+                let dur = 0.05 + (longest - 0.05) * rng.random::<f64>();
+                let dir = V3::new(sym(rng), sym(rng), sym(rng));
+                let dir = if dir.norm() > 1e-3 {
+                    dir.normalize()
+                } else {
+                    V3::x()
+                };
+                let target = dir * (1.1 + 1.9 * rng.random::<f64>());
+                out.faults[FAULTS.iter().position(|f| *f == kind).unwrap()] += 1;
+                let _ = to;
+                *phase = Phase::Fault {
+                    kind,
+                    end: t + dur,
+                    target,
+                    frozen: last_m,
+                };
+            } else {
+                let to = home() + V3::new(0.08 * sym(rng), 0.08 * sym(rng), 0.08 * sym(rng));
+                let dur = 1.5 + 2.5 * rng.random::<f64>();
+                *phase = Phase::Move {
+                    from: to_of(phase),
+                    to,
+                    t0: t,
+                    dur,
+                    end: t + dur + 1.0 + 2.0 * rng.random::<f64>(),
+                };
+            }
+        }
+        Phase::Fault { end, .. } if t >= end => {
+            // The sane reference: back to the home point, at rest.
+            *phase = recover_from(tip, t);
+        }
+        Phase::Recover { at, since, .. } => {
+            if (at - tip).norm() < RECOVERY_BAND && rate < 0.05 {
+                out.recovered += 1;
+                out.worst_recovery = out.worst_recovery.max(t - since);
+                *phase = Phase::Move {
+                    from: at,
+                    to: at,
+                    t0: t,
+                    dur: 1.0,
+                    end: t + 1.0,
+                };
+            } else if t - since > RECOVERY_TIME {
+                out.not_recovered += 1;
+                out.worst_recovery = out.worst_recovery.max(t - since);
+                out.fail(seg, k, "no recovery");
+                *phase = Phase::Move {
+                    from: at,
+                    to: at,
+                    t0: t,
+                    dur: 1.0,
+                    end: t + 1.0,
+                };
+            }
+        }
+        _ => {}
+    }
+}
+
+/// This tick's measurement and reference: the plant's and the phase's, or the fault's.
+fn tick_inputs(
+    phase: &Phase,
+    rng: &mut SmallRng,
+    mut m: Measurement<3, 4>,
+    t: f64,
+    tip: V3,
+    kp: &SMatrix<f64, 3, 3>,
+) -> (Measurement<3, 4>, Reference<3>) {
+    let mut r;
+    match *phase {
+        Phase::Move {
+            from, to, t0, dur, ..
+        } => r = quintic(&from, &to, t - t0, dur),
+        Phase::Recover {
+            from,
+            at,
+            since,
+            dur,
+        } => r = quintic(&from, &at, t - since, dur),
+        Phase::Fault {
+            kind,
+            target,
+            frozen,
+            ..
+        } => {
+            r = Reference {
+                p: home(),
+                p_dot: V3::zeros(),
+                p_ddot: V3::zeros(),
+            };
+            match kind {
+                Fault::AbsurdReference => {
+                    for x in r.p.iter_mut() {
+                        *x = sym(rng).signum() * 10f64.powf(300.0 + 8.0 * rng.random::<f64>());
+                    }
+                }
+                Fault::OutOfReach => r.p = target,
+                Fault::CancellingFeedForward => {
+                    r.p = target * 1e6;
+                    r.p_dot = -(kp * (r.p - tip));
+                }
+                Fault::NonFiniteMeasurement => {
+                    if rng.random::<f64>() < 0.5 {
+                        let x = non_finite(rng);
+                        match rng.random_range(0..3u32) {
+                            0 => m.theta[rng.random_range(0..3usize)] = x,
+                            1 => m.e[rng.random_range(0..4usize)] = x,
+                            _ => m.theta_dot[rng.random_range(0..3usize)] = x,
+                        }
+                    }
+                }
+                Fault::NonFiniteReference => {
+                    if rng.random::<f64>() < 0.5 {
+                        let x = non_finite(rng);
+                        let i = rng.random_range(0..3usize);
+                        match rng.random_range(0..3u32) {
+                            0 => r.p[i] = x,
+                            1 => r.p_dot[i] = x,
+                            _ => r.p_ddot[i] = x,
+                        }
+                    }
+                }
+                Fault::FrozenSensors => m = frozen,
+                Fault::ZeroSensors => {
+                    m = Measurement {
+                        theta: V3::zeros(),
+                        e: V4::zeros(),
+                        theta_dot: V3::zeros(),
+                    }
+                }
+                Fault::NoiseBurst => {
+                    m.theta.iter_mut().for_each(|x| {
+                        *x += 100.0 * NOISE.theta * rng.sample::<f64, _>(StandardNormal)
+                    });
+                    m.e.iter_mut()
+                        .for_each(|x| *x += 100.0 * NOISE.e * rng.sample::<f64, _>(StandardNormal));
+                    m.theta_dot.iter_mut().for_each(|x| {
+                        *x += 100.0 * NOISE.theta_dot * rng.sample::<f64, _>(StandardNormal)
+                    });
+                }
+            }
+        }
+    }
+    (m, r)
+}
+
+/// The tick (on an error the drivers get 0 V: they stop the joints), tallied, and the
+/// integrators checked: finite and within the bound after every tick. Returns the voltages.
+fn tick_and_check(
+    ctl: &mut Controller<F2, 3, 4>,
+    m: &Measurement<3, 4>,
+    r: &Reference<3>,
+    out: &mut Tally,
+    (seg, k): (usize, usize),
+) -> V3 {
+    let limit = ctl.settings().integrator_limit;
+    let v = match black_box(ctl.tick(black_box(m), black_box(r))) {
+        Ok(cmd) => {
+            out.ok += 1;
+            out.saturated += usize::from(cmd.saturated);
+            out.damped += usize::from(cmd.damped);
+            if !cmd
+                .v_ref
+                .iter()
+                .chain(cmd.v_refg.iter())
+                .chain(cmd.v_reff.iter())
+                .all(|x| x.is_finite())
+            {
+                out.bad_commands += 1;
+                out.fail(seg, k, "non-finite Ok command");
+                V3::zeros()
+            } else {
+                cmd.v_ref
+            }
+        }
+        Err(e) => {
+            match e {
+                ControlError::NonFinite { .. } => out.non_finite += 1,
+                ControlError::OutOfRange { .. } => out.out_of_range += 1,
+                ControlError::NearSingular { .. } => out.near_singular += 1,
+                ControlError::Model(_) => out.model += 1,
+                ControlError::NonFiniteCommand => out.non_finite_command += 1,
+            }
+            V3::zeros()
+        }
+    };
+    // The integrators: finite and within the bound after every tick.
+    let s = ctl.state();
+    let [vz, vc] = ctl.integral_voltage();
+    let finite = s.z.iter().chain(s.chi1.iter()).all(|x| x.is_finite());
+    if !finite || !(vz <= limit * (1.0 + 1e-12)) || !(vc <= limit * (1.0 + 1e-12)) {
+        out.bad_states += 1;
+        out.fail(seg, k, "integrator not finite or beyond the bound");
+    }
+    out.worst_z = out.worst_z.max(vz / limit);
+    out.worst_chi = out.worst_chi.max(vc / limit);
+    out.max_z = out.max_z.max(s.z.amax());
+    out.max_chi = out.max_chi.max(s.chi1.amax());
+    v
+}
+
 /// One segment: `SEGMENT_TICKS` ticks of the controller closing the loop around the plant.
 fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: V3) -> Tally {
     let mut out = Tally::default();
     let ts = settings.ts;
-    let limit = settings.integrator_limit;
     let mut rng = SmallRng::seed_from_u64(0x50AC_0000 + seg as u64);
     let plant_settings = PlantSettings {
         noise: NOISE,
@@ -388,206 +614,18 @@ fn segment(seg: usize, settings: Settings<3, 4>, st0: PlantState<3, 4>, v_hold: 
     for k in 0..SEGMENT_TICKS {
         let t = k as f64 * ts;
         let tip = plant.tip();
-        // Next phase.
-        match phase {
-            Phase::Move { to, end, .. } if t >= end => {
-                // A fault one time in two, else another sane move.
-                if rng.random::<f64>() < 0.5 {
-                    let kind = FAULTS[rng.random_range(0..8usize)];
-                    // Reference faults that drive the arm hard last 0.05 .. 0.5 s, sensor
-                    // faults 0.05 .. 2 s.
-                    let longest = match kind {
-                        Fault::AbsurdReference
-                        | Fault::OutOfReach
-                        | Fault::CancellingFeedForward => 0.5,
-                        _ => 2.0,
-                    };
-                    let dur = 0.05 + (longest - 0.05) * rng.random::<f64>();
-                    let dir = V3::new(sym(&mut rng), sym(&mut rng), sym(&mut rng));
-                    let dir = if dir.norm() > 1e-3 {
-                        dir.normalize()
-                    } else {
-                        V3::x()
-                    };
-                    let target = dir * (1.1 + 1.9 * rng.random::<f64>());
-                    out.faults[FAULTS.iter().position(|f| *f == kind).unwrap()] += 1;
-                    let _ = to;
-                    phase = Phase::Fault {
-                        kind,
-                        end: t + dur,
-                        target,
-                        frozen: last_m,
-                    };
-                } else {
-                    let to = home()
-                        + V3::new(
-                            0.08 * sym(&mut rng),
-                            0.08 * sym(&mut rng),
-                            0.08 * sym(&mut rng),
-                        );
-                    let dur = 1.5 + 2.5 * rng.random::<f64>();
-                    phase = Phase::Move {
-                        from: to_of(&phase),
-                        to,
-                        t0: t,
-                        dur,
-                        end: t + dur + 1.0 + 2.0 * rng.random::<f64>(),
-                    };
-                }
-            }
-            Phase::Fault { end, .. } if t >= end => {
-                // The sane reference: back to the home point, at rest.
-                phase = recover_from(tip, t);
-            }
-            Phase::Recover { at, since, .. } => {
-                if (at - tip).norm() < RECOVERY_BAND && plant.state().theta_dot.amax() < 0.05 {
-                    out.recovered += 1;
-                    out.worst_recovery = out.worst_recovery.max(t - since);
-                    phase = Phase::Move {
-                        from: at,
-                        to: at,
-                        t0: t,
-                        dur: 1.0,
-                        end: t + 1.0,
-                    };
-                } else if t - since > RECOVERY_TIME {
-                    out.not_recovered += 1;
-                    out.worst_recovery = out.worst_recovery.max(t - since);
-                    out.fail(seg, k, "no recovery");
-                    phase = Phase::Move {
-                        from: at,
-                        to: at,
-                        t0: t,
-                        dur: 1.0,
-                        end: t + 1.0,
-                    };
-                }
-            }
-            _ => {}
-        }
-        // This tick's inputs.
-        let mut m = plant.measure();
-        let mut r;
-        match phase {
-            Phase::Move {
-                from, to, t0, dur, ..
-            } => r = quintic(&from, &to, t - t0, dur),
-            Phase::Recover {
-                from,
-                at,
-                since,
-                dur,
-            } => r = quintic(&from, &at, t - since, dur),
-            Phase::Fault {
-                kind,
-                target,
-                frozen,
-                ..
-            } => {
-                r = Reference {
-                    p: home(),
-                    p_dot: V3::zeros(),
-                    p_ddot: V3::zeros(),
-                };
-                match kind {
-                    Fault::AbsurdReference => {
-                        for x in r.p.iter_mut() {
-                            *x = sym(&mut rng).signum()
-                                * 10f64.powf(300.0 + 8.0 * rng.random::<f64>());
-                        }
-                    }
-                    Fault::OutOfReach => r.p = target,
-                    Fault::CancellingFeedForward => {
-                        r.p = target * 1e6;
-                        r.p_dot = -(settings.kp * (r.p - tip));
-                    }
-                    Fault::NonFiniteMeasurement => {
-                        if rng.random::<f64>() < 0.5 {
-                            let x = non_finite(&mut rng);
-                            match rng.random_range(0..3u32) {
-                                0 => m.theta[rng.random_range(0..3usize)] = x,
-                                1 => m.e[rng.random_range(0..4usize)] = x,
-                                _ => m.theta_dot[rng.random_range(0..3usize)] = x,
-                            }
-                        }
-                    }
-                    Fault::NonFiniteReference => {
-                        if rng.random::<f64>() < 0.5 {
-                            let x = non_finite(&mut rng);
-                            let i = rng.random_range(0..3usize);
-                            match rng.random_range(0..3u32) {
-                                0 => r.p[i] = x,
-                                1 => r.p_dot[i] = x,
-                                _ => r.p_ddot[i] = x,
-                            }
-                        }
-                    }
-                    Fault::FrozenSensors => m = frozen,
-                    Fault::ZeroSensors => {
-                        m = Measurement {
-                            theta: V3::zeros(),
-                            e: V4::zeros(),
-                            theta_dot: V3::zeros(),
-                        }
-                    }
-                    Fault::NoiseBurst => {
-                        m.theta.iter_mut().for_each(|x| {
-                            *x += 100.0 * NOISE.theta * rng.sample::<f64, _>(StandardNormal)
-                        });
-                        m.e.iter_mut().for_each(|x| {
-                            *x += 100.0 * NOISE.e * rng.sample::<f64, _>(StandardNormal)
-                        });
-                        m.theta_dot.iter_mut().for_each(|x| {
-                            *x += 100.0 * NOISE.theta_dot * rng.sample::<f64, _>(StandardNormal)
-                        });
-                    }
-                }
-            }
-        }
+        next_phase(
+            &mut phase,
+            &mut rng,
+            &mut out,
+            (seg, k, t),
+            tip,
+            plant.state().theta_dot.amax(),
+            last_m,
+        );
+        let (m, r) = tick_inputs(&phase, &mut rng, plant.measure(), t, tip, &settings.kp);
         last_m = m;
-        // The tick. On an error the drivers get 0 V (they stop the joints).
-        let v = match black_box(ctl.tick(black_box(&m), black_box(&r))) {
-            Ok(cmd) => {
-                out.ok += 1;
-                out.saturated += usize::from(cmd.saturated);
-                out.damped += usize::from(cmd.damped);
-                if !cmd
-                    .v_ref
-                    .iter()
-                    .chain(cmd.v_refg.iter())
-                    .chain(cmd.v_reff.iter())
-                    .all(|x| x.is_finite())
-                {
-                    out.bad_commands += 1;
-                    out.fail(seg, k, "non-finite Ok command");
-                    V3::zeros()
-                } else {
-                    cmd.v_ref
-                }
-            }
-            Err(e) => {
-                match e {
-                    ControlError::NonFinite { .. } => out.non_finite += 1,
-                    ControlError::OutOfRange { .. } => out.out_of_range += 1,
-                    ControlError::NearSingular { .. } => out.near_singular += 1,
-                    ControlError::Model(_) => out.model += 1,
-                    ControlError::NonFiniteCommand => out.non_finite_command += 1,
-                }
-                V3::zeros()
-            }
-        };
-        // The integrators: finite and within the bound after every tick.
-        let s = ctl.state();
-        let [vz, vc] = ctl.integral_voltage();
-        let finite = s.z.iter().chain(s.chi1.iter()).all(|x| x.is_finite());
-        if !finite || !(vz <= limit * (1.0 + 1e-12)) || !(vc <= limit * (1.0 + 1e-12)) {
-            out.bad_states += 1;
-            out.fail(seg, k, "integrator not finite or beyond the bound");
-        }
-        out.worst_z = out.worst_z.max(vz / limit);
-        out.worst_chi = out.worst_chi.max(vc / limit);
-        out.max_z = out.max_z.max(s.z.amax());
-        out.max_chi = out.max_chi.max(s.chi1.amax());
+        let v = tick_and_check(&mut ctl, &m, &r, &mut out, (seg, k));
         // The plant.
         if plant.step(&v).is_err() {
             out.plant_failures += 1;
