@@ -14,6 +14,9 @@ use flebot_runtime::plant::{
     PlantState,
 };
 use nalgebra::SVector;
+use rand::rngs::SmallRng;
+use rand::{RngExt, SeedableRng};
+use std::hash::{Hash, Hasher};
 
 /// Inputs of `pipeline` whose spec text is longer than this are skipped (bounded work).
 pub const MAX_SPEC_LEN: usize = 64 * 1024;
@@ -119,28 +122,12 @@ pub fn pipeline_text(data: &[u8]) -> String {
     s
 }
 
-/// A small deterministic generator of the evaluation states (FNV-1a seed, splitmix64).
-struct Gen(u64);
-impl Gen {
-    fn new(data: &[u8]) -> Self {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in data {
-            h ^= *b as u64;
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-        Gen(h)
-    }
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [-a, a].
-    fn uniform(&mut self, a: f64) -> f64 {
-        ((self.next() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * a
-    }
+/// The evaluation states' generator: `rand`'s `SmallRng`, seeded by a hash of the input (so
+/// that an input always gives the same states).
+fn states_rng(data: &[u8]) -> SmallRng {
+    let mut h = std::hash::DefaultHasher::new();
+    data.hash(&mut h);
+    SmallRng::seed_from_u64(h.finish())
 }
 
 /// Accepted spec → derive → interpreter (every program at a few states) → emission.
@@ -178,7 +165,7 @@ pub fn pipeline(data: &[u8]) {
     };
     let interp = flebot_codegen::Interpreter::new(&model);
     let (nr, nf) = (model.n_r, model.n_f);
-    let mut g = Gen::new(data);
+    let mut g = states_rng(data);
     // States: the origin, two pseudo-random ones near the working range, one large, one
     // with non-finite values.
     let mut states: Vec<[Vec<f64>; 4]> = Vec::new();
@@ -190,14 +177,14 @@ pub fn pipeline(data: &[u8]) {
         (1e6, 10.0, 1e6, 1e3),
     ] {
         states.push([
-            (0..nr).map(|_| g.uniform(scale.0)).collect(),
-            (0..nf).map(|_| g.uniform(scale.1)).collect(),
-            (0..nr).map(|_| g.uniform(scale.2)).collect(),
-            (0..nf).map(|_| g.uniform(scale.3)).collect(),
+            (0..nr).map(|_| g.random_range(-scale.0..=scale.0)).collect(),
+            (0..nf).map(|_| g.random_range(-scale.1..=scale.1)).collect(),
+            (0..nr).map(|_| g.random_range(-scale.2..=scale.2)).collect(),
+            (0..nf).map(|_| g.random_range(-scale.3..=scale.3)).collect(),
         ]);
     }
     let weird = [f64::NAN, f64::INFINITY, -f64::INFINITY, 1e308, -0.0, 5e-324];
-    let mut pick = || weird[(g.next() % weird.len() as u64) as usize];
+    let mut pick = || weird[g.random_range(0..weird.len())];
     states.push([
         (0..nr).map(|_| pick()).collect(),
         (0..nf).map(|_| pick()).collect(),
