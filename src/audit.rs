@@ -1,12 +1,12 @@
 //! `flebot audit`: the paper's printed model (the spec's `[printed]` transcription of the
 //! Appendix and eq 54–56) against the first-principles derivation, with dimensional analysis.
 //!
-//! The comparison engine is `flebot_codegen::audit`; this module fixes what the paper needs: the
+//! The comparison engine is the `flebot_audit` crate; this module fixes what the paper needs: the
 //! configurations of the working region, the trajectory of eq (50) (for the reach of Table I's
 //! L3), and the two renderings (a table, or JSON with `--json`). Deterministic: the same spec
 //! gives the same output, byte for byte.
 
-use flebot_codegen::audit::{self, fmt_num, Config, Finding, Options, Report, Status, Targets};
+use flebot_audit::{self as audit, fmt_num, Config, Finding, Options, Report, Status, Targets};
 use serde_json::{json, Value};
 
 /// Number of configurations (each at e = 0 and at one e ≠ 0).

@@ -8,7 +8,7 @@
 //! - The corrections the README's "Errata of the source" gives make their entries match.
 
 use flebot::audit::{audit_flebot2, audit_spec, to_json, to_text};
-use flebot_codegen::audit::{Finding, Report, Status};
+use flebot_audit::{Finding, Report, Status};
 use flebot_model_spec::load;
 use flebot_models::{FLEBOT2_PATH, FLEBOT2_TOML};
 

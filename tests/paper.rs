@@ -1,13 +1,13 @@
 //! (8) The paper's own numbers where they are consistent, and the printed Jacobians against the
 //! derived ones. The printed transcription (`[printed]` of the spec) is evaluated with
-//! `flebot_codegen::printed`, in its own scope (parameters, coordinates, printed definitions).
+//! `flebot_audit::printed`, in its own scope (parameters, coordinates, printed definitions).
 
 mod common;
 
 use std::collections::BTreeMap;
 
 use common::{flebot2, State};
-use flebot_codegen::printed::Printed;
+use flebot_audit::printed::Printed;
 
 fn printed() -> Printed {
     Printed::new(&flebot2().spec).expect("flebot2 has a [printed] section")

@@ -10,7 +10,6 @@
 //! It is not a general computer-algebra system: no simplification beyond folding, local
 //! rewrites and hash-consing, and no control flow in generated code except pivot guards.
 
-pub mod audit;
 pub mod derive;
 pub mod diff;
 pub mod emit;
@@ -18,7 +17,6 @@ pub mod interp;
 pub mod ir;
 pub mod linalg;
 pub mod lower;
-pub mod printed;
 pub mod trig;
 
 use std::collections::{BTreeMap, BTreeSet};

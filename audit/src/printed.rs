@@ -7,9 +7,9 @@ use std::collections::BTreeSet;
 
 use flebot_model_spec::{Definition, Spec};
 
-use crate::interp::{Program, Real, SingularAt};
-use crate::ir::{Graph, Id, VarKind};
-use crate::lower::{base_env, Coords, Env, Unresolved};
+use flebot_codegen::interp::{Program, Real, SingularAt};
+use flebot_codegen::ir::{Graph, Id, VarKind};
+use flebot_codegen::lower::{base_env, Coords, Env, Unresolved};
 
 /// A printed quantity or definition lowered entry by entry (row-major).
 #[derive(Clone, Debug)]
