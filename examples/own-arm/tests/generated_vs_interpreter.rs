@@ -5,23 +5,13 @@
 use flebot_codegen::interp::var_values;
 use flebot_codegen::Interpreter;
 use flebot_runtime::nalgebra::{SMatrix, SVector};
+use rand::rngs::SmallRng;
+use rand::{RngExt, SeedableRng};
 
 mod arm {
     flebot_runtime::include_model!("twoflex");
 }
 use arm::{N_F as NF, N_R as NR};
-
-/// A small deterministic generator of uniform numbers in [lo, hi).
-struct Uniform(u64);
-impl Uniform {
-    fn next(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
-    }
-}
 
 fn zeros<const R: usize, const C: usize>() -> SMatrix<f64, R, C> {
     SMatrix::zeros()
@@ -89,12 +79,12 @@ fn generated_equals_interpreter() {
         .unwrap_or_else(|e| panic!("{e}"));
     let model = flebot_codegen::derive(&spec, &Default::default()).unwrap();
     let ip = Interpreter::new(&model);
-    let mut rng = Uniform(7);
+    let mut rng = SmallRng::seed_from_u64(7);
     for _ in 0..500 {
-        let th = SVector::<f64, NR>::from_fn(|_, _| rng.next(-3.0, 3.0));
-        let e = SVector::<f64, NF>::from_fn(|_, _| rng.next(-0.02, 0.02));
-        let thd = SVector::<f64, NR>::from_fn(|_, _| rng.next(-3.0, 3.0));
-        let ed = SVector::<f64, NF>::from_fn(|_, _| rng.next(-0.5, 0.5));
+        let th = SVector::<f64, NR>::from_fn(|_, _| rng.random_range(-3.0..3.0));
+        let e = SVector::<f64, NF>::from_fn(|_, _| rng.random_range(-0.02..0.02));
+        let thd = SVector::<f64, NR>::from_fn(|_, _| rng.random_range(-3.0..3.0));
+        let ed = SVector::<f64, NF>::from_fn(|_, _| rng.random_range(-0.5..0.5));
         let vars = &var_values(
             &model,
             th.as_slice(),
