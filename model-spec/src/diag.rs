@@ -19,6 +19,27 @@ impl Span {
     }
 }
 
+/// Where the text of a string value lies in the file: the span of its content when byte
+/// offsets inside the string map 1:1 to the file (`exact`: a one-line string without escapes),
+/// else the span of the whole string token.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub struct TextSpan {
+    pub span: Span,
+    pub exact: bool,
+}
+
+impl TextSpan {
+    /// The file span of the byte range `r` of the string's text (the whole token when the
+    /// string does not map 1:1).
+    pub fn at(&self, r: std::ops::Range<usize>) -> Span {
+        if self.exact {
+            Span::new(self.span.start + r.start, self.span.start + r.end)
+        } else {
+            self.span
+        }
+    }
+}
+
 impl From<std::ops::Range<usize>> for Span {
     fn from(r: std::ops::Range<usize>) -> Self {
         Span::new(r.start, r.end)

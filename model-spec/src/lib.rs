@@ -34,7 +34,7 @@ pub mod limits {
     pub const MAX_POW_EXPONENT: i32 = 64;
 }
 
-pub use diag::{Diagnostic, ErrorKind, Severity, Source, Span, SpecError};
+pub use diag::{Diagnostic, ErrorKind, Severity, Source, Span, SpecError, TextSpan};
 pub use expr::{BinOp, Expr, ExprKind, Func};
 
 /// A coordinate (joint angle or deflection).
@@ -52,6 +52,8 @@ pub struct Parameter {
     pub value: f64,
     pub value_span: Span,
     pub unit: Option<String>,
+    /// Where the unit string is (set by the loader whenever `unit` is).
+    pub unit_span: Option<TextSpan>,
     pub source: Option<String>,
     /// The value the source prints, when the spec uses another one (see `note`).
     pub printed: Option<f64>,
@@ -128,6 +130,9 @@ pub struct Controller {
     /// Sampling period, s.
     pub ts: f64,
     pub ts_span: Span,
+    /// The unit written for Ts (`Ts = { value, unit }`), checked by the unit analysis.
+    pub ts_unit: Option<String>,
+    pub ts_unit_span: Option<TextSpan>,
     /// The scale factor k of eq (14).
     pub scale: Expr,
     /// One pair per deflection, in the order of the deflections.

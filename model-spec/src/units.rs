@@ -33,8 +33,6 @@
 use std::collections::BTreeMap;
 use std::fmt;
 
-use toml::de::{DeTable, DeValue};
-
 use crate::diag::{Diagnostic, ErrorKind, Severity, Source, Span};
 use crate::expr::{BinOp, Expr, ExprKind, Func};
 use crate::{Spec, Value};
@@ -536,16 +534,20 @@ impl Scope {
         }
     }
 
-    /// Infer a value entry by entry and bind it.
-    fn bind(&mut self, name: &str, v: &Value, issues: &mut Vec<Issue>) -> Vec<EntryDims> {
-        let entries: Vec<EntryDims> = v
-            .entries()
+    /// Infer a value entry by entry (row-major).
+    fn infer_entries(&self, v: &Value) -> Vec<EntryDims> {
+        v.entries()
             .into_iter()
             .map(|e| {
-                let (dim, is) = self.infer(e);
-                EntryDims { dim, issues: is }
+                let (dim, issues) = self.infer(e);
+                EntryDims { dim, issues }
             })
-            .collect();
+            .collect()
+    }
+
+    /// Infer a value entry by entry and bind it.
+    fn bind(&mut self, name: &str, v: &Value, issues: &mut Vec<Issue>) -> Vec<EntryDims> {
+        let entries = self.infer_entries(v);
         let inconsistent = entries.iter().any(|e| !e.issues.is_empty());
         for e in &entries {
             issues.extend(e.issues.iter().cloned());
@@ -607,29 +609,42 @@ pub fn coordinate_dims(spec: &Spec) -> Vec<Dim> {
 /// Analyse a spec's dimensions.
 pub fn analyse(spec: &Spec) -> Analysis {
     let mut a = Analysis::default();
-    let units = unit_spans(&spec.source);
+    let base = base_scope(spec, &mut a);
+    // The model.
+    let mut scope = base.clone();
+    let mut issues = Vec::new();
+    for d in &spec.definitions {
+        let e = scope.bind(&d.name, &d.value, &mut issues);
+        a.definitions.insert(d.name.clone(), e);
+    }
+    model_slots(spec, &mut scope, &mut issues);
+    sampling_period_unit(spec, &mut issues);
+    a.model_issues.extend(issues);
+    a.scope = scope;
+    // The printed transcription, in its own scope.
+    if let Some(p) = &spec.printed {
+        analyse_printed(p, base, &mut a);
+    }
+    a
+}
+
+/// The scope of parameters (with the dimensions of their units; a unit that does not parse is
+/// an issue of the model) and coordinates.
+fn base_scope(spec: &Spec, a: &mut Analysis) -> Scope {
     let mut base = Scope::default();
     for p in &spec.parameters {
-        let d = match &p.unit {
-            None => None,
-            Some(u) => match parse_unit(u) {
-                Ok(d) => Some(d),
-                Err(err) => {
-                    let span = match units.params.get(&p.name) {
-                        Some(&(s, true)) => Span::new(s.start + err.at.start, s.start + err.at.end),
-                        Some(&(s, false)) => s,
-                        None => p.span,
-                    };
-                    a.model_issues.push(Issue {
-                        kind: IssueKind::Unit,
-                        span,
-                        message: format!("parameter `{}`: {} in \"{u}\"", p.name, err.message),
-                        help: err.help,
-                    });
-                    None
-                }
-            },
-        };
+        let d = p.unit.as_ref().and_then(|u| match parse_unit(u) {
+            Ok(d) => Some(d),
+            Err(err) => {
+                a.model_issues.push(Issue {
+                    kind: IssueKind::Unit,
+                    span: p.unit_span.map_or(p.span, |at| at.at(err.at.clone())),
+                    message: format!("parameter `{}`: {} in \"{u}\"", p.name, err.message),
+                    help: err.help,
+                });
+                None
+            }
+        });
         a.parameters.insert(p.name.clone(), d);
         base.insert_scalar(&p.name, d);
     }
@@ -639,21 +654,24 @@ pub fn analyse(spec: &Spec) -> Analysis {
     for c in &spec.deflections {
         base.insert_scalar(&c.name, Some(Dim::M));
     }
+    base
+}
 
-    // The model.
-    let mut scope = base.clone();
-    let mut issues = Vec::new();
-    for d in &spec.definitions {
-        let e = scope.bind(&d.name, &d.value, &mut issues);
-        a.definitions.insert(d.name.clone(), e);
-    }
-    let slot = |scope: &Scope, e: &Expr, what: &str, expected: Dim, issues: &mut Vec<Issue>| {
-        let (d, is) = scope.infer(e);
+/// Checks expressions in the model's slots against their expected dimensions.
+struct Slots<'a> {
+    scope: &'a Scope,
+    issues: &'a mut Vec<Issue>,
+}
+
+impl Slots<'_> {
+    /// The dimension of `e`; an issue when it is known, consistent and not `expected`.
+    fn check(&mut self, e: &Expr, what: &str, expected: Dim) -> Option<Dim> {
+        let (d, is) = self.scope.infer(e);
         let bad = !is.is_empty();
-        issues.extend(is);
+        self.issues.extend(is);
         if let (Some(d), false) = (d, bad) {
             if !d.compatible(expected) {
-                issues.push(Issue {
+                self.issues.push(Issue {
                     kind: IssueKind::Expected { found: d, expected },
                     span: e.span,
                     message: format!(
@@ -666,17 +684,25 @@ pub fn analyse(spec: &Spec) -> Analysis {
             }
         }
         d
-    };
-    let mut tip_dims = Vec::new();
-    for (i, e) in spec.tip.iter().enumerate() {
-        tip_dims.push(slot(
-            &scope,
-            e,
-            &format!("kinematics.tip entry {i} (a position)"),
-            Dim::M,
-            &mut issues,
-        ));
     }
+
+    /// Every entry of a vector slot, named `{what} entry {i}{note}`.
+    fn entries(&mut self, es: &[Expr], what: &str, note: &str, expected: Dim) -> Vec<Option<Dim>> {
+        es.iter()
+            .enumerate()
+            .map(|(i, e)| self.check(e, &format!("{what} entry {i}{note}"), expected))
+            .collect()
+    }
+}
+
+/// The slots of the model: tip and body positions, masses, rotor inertias, the energies, the
+/// actuator constants and the scale factor. Binds `tip` in `scope`.
+fn model_slots(spec: &Spec, scope: &mut Scope, issues: &mut Vec<Issue>) {
+    let tip_dims = Slots {
+        scope,
+        issues: &mut *issues,
+    }
+    .entries(&spec.tip, "kinematics.tip", " (a position)", Dim::M);
     scope.names.insert(
         "tip".into(),
         Entry {
@@ -685,142 +711,95 @@ pub fn analyse(spec: &Spec) -> Analysis {
             inconsistent: false,
         },
     );
+    let mut s = Slots { scope, issues };
     for b in &spec.bodies {
-        slot(
-            &scope,
-            &b.mass,
-            &format!("body `{}` mass", b.name),
-            Dim::KG,
-            &mut issues,
+        s.check(&b.mass, &format!("body `{}` mass", b.name), Dim::KG);
+        s.entries(
+            &b.position,
+            &format!("body `{}` position", b.name),
+            "",
+            Dim::M,
         );
-        for (i, e) in b.position.iter().enumerate() {
-            slot(
-                &scope,
-                e,
-                &format!("body `{}` position entry {i}", b.name),
-                Dim::M,
-                &mut issues,
-            );
-        }
     }
     // Energies per generalised coordinate: an inertia is energy / (rate of the joint)^2.
     let per_rad2 = Dim::J.mul(Dim::S.powi(2)).div(Dim::RAD.powi(2));
-    for (i, e) in spec.rotors.iter().enumerate() {
-        slot(
-            &scope,
-            e,
-            &format!("rotors.inertia entry {i} (kg*m^2 per rad^2)"),
-            per_rad2,
-            &mut issues,
-        );
-    }
-    slot(
-        &scope,
-        &spec.elastic,
-        "energy.elastic (an energy)",
-        Dim::J,
-        &mut issues,
+    s.entries(
+        &spec.rotors,
+        "rotors.inertia",
+        " (kg*m^2 per rad^2)",
+        per_rad2,
     );
+    s.check(&spec.elastic, "energy.elastic (an energy)", Dim::J);
     let accel = Dim::M.div(Dim::S.powi(2));
-    for (i, e) in spec.gravity.iter().enumerate() {
-        slot(
-            &scope,
-            e,
-            &format!("energy.gravity entry {i} (an acceleration)"),
-            accel,
-            &mut issues,
-        );
-    }
+    s.entries(&spec.gravity, "energy.gravity", " (an acceleration)", accel);
     if let Some(act) = &spec.actuators {
         // tau = Psi (V_ref - Omega theta_dot): Omega theta_dot is a voltage, Psi V a torque.
         let omega = Dim::V.mul(Dim::S).div(Dim::RAD);
         let psi = Dim::J.div(Dim::RAD).div(Dim::V);
-        for (i, e) in act.psi.iter().enumerate() {
-            slot(
-                &scope,
-                e,
-                &format!("actuators.psi entry {i} (torque per volt)"),
-                psi,
-                &mut issues,
-            );
-        }
-        for (i, e) in act.omega.iter().enumerate() {
-            slot(
-                &scope,
-                e,
-                &format!("actuators.omega entry {i} (volt per joint rate)"),
-                omega,
-                &mut issues,
-            );
-        }
+        s.entries(&act.psi, "actuators.psi", " (torque per volt)", psi);
+        s.entries(
+            &act.omega,
+            "actuators.omega",
+            " (volt per joint rate)",
+            omega,
+        );
     }
     // A rigid arm has no fast subsystem for k to scale (its default is the number 1).
     if !spec.deflections.is_empty() {
-        slot(
-            &scope,
+        s.check(
             &spec.controller.scale,
             "controller.scale (a stiffness: energy per deflection^2)",
             Dim::J.div(Dim::M.powi(2)),
-            &mut issues,
         );
     }
-    if let Some((u, span, exact)) = &units.ts {
-        match parse_unit(u) {
-            Ok(d) if d.compatible(Dim::S) => {}
-            Ok(d) => issues.push(Issue {
-                kind: IssueKind::Expected {
-                    found: d,
-                    expected: Dim::S,
-                },
-                span: *span,
-                message: format!(
-                    "controller.Ts has unit {}, expected s (the sampling period)",
-                    d.describe()
-                ),
-                help: None,
-            }),
-            Err(err) => issues.push(Issue {
-                kind: IssueKind::Unit,
-                span: if *exact {
-                    Span::new(span.start + err.at.start, span.start + err.at.end)
-                } else {
-                    *span
-                },
-                message: format!("controller.Ts: {} in \"{u}\"", err.message),
-                help: err.help,
-            }),
-        }
-    }
-    a.model_issues.extend(issues);
-    a.scope = scope;
+}
 
-    // The printed transcription, in its own scope.
-    if let Some(p) = &spec.printed {
-        let mut pscope = base.clone();
-        let mut issues = Vec::new();
-        for d in &p.definitions {
-            let e = pscope.bind(&d.name, &d.value, &mut issues);
-            a.printed_definitions.insert(d.name.clone(), e);
-        }
-        for q in &p.quantities {
-            let entries: Vec<EntryDims> = q
-                .value
-                .entries()
-                .into_iter()
-                .map(|e| {
-                    let (dim, is) = pscope.infer(e);
-                    EntryDims { dim, issues: is }
-                })
-                .collect();
-            for e in &entries {
-                issues.extend(e.issues.iter().cloned());
-            }
-            a.printed_quantities.insert(q.name.clone(), entries);
-        }
-        a.printed_issues = issues;
-        a.printed_scope = pscope;
+/// The unit of `controller.Ts`, when the spec writes one: a time.
+fn sampling_period_unit(spec: &Spec, issues: &mut Vec<Issue>) {
+    let c = &spec.controller;
+    let (Some(u), Some(at)) = (&c.ts_unit, c.ts_unit_span) else {
+        return;
+    };
+    match parse_unit(u) {
+        Ok(d) if d.compatible(Dim::S) => {}
+        Ok(d) => issues.push(Issue {
+            kind: IssueKind::Expected {
+                found: d,
+                expected: Dim::S,
+            },
+            span: at.span,
+            message: format!(
+                "controller.Ts has unit {}, expected s (the sampling period)",
+                d.describe()
+            ),
+            help: None,
+        }),
+        Err(err) => issues.push(Issue {
+            kind: IssueKind::Unit,
+            span: at.at(err.at.clone()),
+            message: format!("controller.Ts: {} in \"{u}\"", err.message),
+            help: err.help,
+        }),
     }
-    a
+}
+
+/// The printed transcription's definitions and quantities, in its own scope.
+fn analyse_printed(p: &crate::Printed, base: Scope, a: &mut Analysis) {
+    let mut pscope = base;
+    let mut issues = Vec::new();
+    for d in &p.definitions {
+        let e = pscope.bind(&d.name, &d.value, &mut issues);
+        a.printed_definitions.insert(d.name.clone(), e);
+    }
+    for q in &p.quantities {
+        let entries = pscope.infer_entries(&q.value);
+        for e in &entries {
+            issues.extend(e.issues.iter().cloned());
+        }
+        a.printed_quantities.insert(q.name.clone(), entries);
+    }
+    a.printed_issues = issues;
+    a.printed_scope = pscope;
 }
 
 fn to_diagnostics(src: &Source, issues: &[Issue], sev: Severity) -> Vec<Diagnostic> {
@@ -854,76 +833,6 @@ pub fn check(spec: &Spec) -> Vec<Diagnostic> {
 pub(crate) fn check_model(spec: &Spec) -> Vec<Diagnostic> {
     let a = analyse(spec);
     to_diagnostics(&spec.source, &a.model_issues, Severity::Error)
-}
-
-/// Where the unit strings are: per parameter the span of the string's content and whether
-/// offsets inside it map 1:1 to the file; and controller.Ts's unit.
-struct UnitSpans {
-    params: BTreeMap<String, (Span, bool)>,
-    ts: Option<(String, Span, bool)>,
-}
-
-fn as_table<'a, 'i>(v: &'a DeValue<'i>) -> Option<&'a DeTable<'i>> {
-    match v {
-        DeValue::Table(t) => Some(t),
-        _ => None,
-    }
-}
-
-fn unit_spans(src: &Source) -> UnitSpans {
-    let mut out = UnitSpans {
-        params: BTreeMap::new(),
-        ts: None,
-    };
-    let Ok(root) = DeTable::parse(&src.text) else {
-        return out;
-    };
-    let root = root.get_ref();
-    let find = |t: &DeTable<'_>, key: &str| -> Option<(Span, String)> {
-        t.iter()
-            .find(|(k, _)| k.get_ref() == key)
-            .and_then(|(_, v)| {
-                let span: Span = v.span().into();
-                match v.get_ref() {
-                    DeValue::String(s) => Some((span, s.to_string())),
-                    _ => None,
-                }
-            })
-    };
-    let content = |span: Span| -> (Span, bool) {
-        let raw = src.text.get(span.start..span.end).unwrap_or("");
-        let single = (raw.starts_with('\'') && !raw.starts_with("'''"))
-            || (raw.starts_with('"') && !raw.starts_with("\"\"\"") && !raw.contains('\\'));
-        if single && span.end >= span.start + 2 {
-            (Span::new(span.start + 1, span.end - 1), true)
-        } else {
-            (span, false)
-        }
-    };
-    if let Some((_, pv)) = root.iter().find(|(k, _)| k.get_ref() == "parameters") {
-        if let Some(pt) = as_table(pv.get_ref()) {
-            for (k, v) in pt.iter() {
-                if let Some(t) = as_table(v.get_ref()) {
-                    if let Some((span, _)) = find(t, "unit") {
-                        out.params.insert(k.get_ref().to_string(), content(span));
-                    }
-                }
-            }
-        }
-    }
-    if let Some((_, cv)) = root.iter().find(|(k, _)| k.get_ref() == "controller") {
-        if let Some(ct) = as_table(cv.get_ref()) {
-            if let Some((_, tv)) = ct.iter().find(|(k, _)| k.get_ref() == "Ts") {
-                if let Some(t) = as_table(tv.get_ref()) {
-                    if let Some((span, s)) = find(t, "unit") {
-                        let (c, exact) = content(span);
-                        out.ts = Some((s, c, exact));
-                    }
-                }
-            }
-        }
-    }
-    out
 }
 
 #[cfg(test)]

@@ -1,0 +1,151 @@
+//! Walks the TOML document (with spans on every value), parses the expressions, then resolves
+//! names, detects cycles and checks shapes and settings. Collects every error it can find.
+//!
+//! One function per section ([`sections`], [`controller`]) reads the document; [`resolve`]
+//! then works on what they found; the dimensional and constant checks run on the built
+//! [`Spec`], whose parameters and `controller.Ts` keep where their unit strings are.
+
+mod controller;
+mod cx;
+mod resolve;
+mod sections;
+
+use toml::de::DeTable;
+
+use crate::diag::{ErrorKind, Severity, Source, Span, SpecError};
+use crate::expr::Expr;
+use crate::{Actuators, Body, Controller, Parameter, Spec};
+use cx::Cx;
+use sections::{Coordinates, Energy, Model, RawDef, RawPrinted};
+
+/// What the sections hold, read but not yet resolved.
+struct Sections {
+    model: Model,
+    coords: Coordinates,
+    parameters: Vec<Parameter>,
+    defs: Vec<RawDef>,
+    tip: Vec<Expr>,
+    bodies: Vec<Body>,
+    rotors: Vec<Expr>,
+    energy: Energy,
+    actuators: Option<Actuators>,
+    controller: Option<Controller>,
+    printed: Option<RawPrinted>,
+}
+
+pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
+    let mut cx = Cx::new(&source);
+    let root = match DeTable::parse(&source.text) {
+        Ok(t) => t,
+        Err(e) => {
+            let span = e.span().map(Span::from).unwrap_or_default();
+            let msg = e.message().trim().to_string();
+            cx.error(ErrorKind::TomlSyntax, span, format!("TOML: {msg}"));
+            return Err(SpecError {
+                diagnostics: cx.diags,
+            });
+        }
+    };
+    let mut s = read_sections(&mut cx, root.get_ref());
+    if cx.has_errors() {
+        return Err(SpecError {
+            diagnostics: cx.diags,
+        });
+    }
+    let mut scope = resolve::base_scope(&s);
+    let base = scope.clone();
+    let defs = std::mem::take(&mut s.defs);
+    let definitions = resolve::model(&mut cx, &s, defs, &mut scope);
+    let printed = s
+        .printed
+        .take()
+        .map(|p| resolve::printed(&mut cx, &base, p));
+    if cx.has_errors() {
+        return Err(SpecError {
+            diagnostics: cx.diags,
+        });
+    }
+    let (Some(elastic), Some(controller)) = (s.energy.elastic, s.controller) else {
+        // Unreachable: a missing key was reported as an error above.
+        return Err(SpecError {
+            diagnostics: cx.diags,
+        });
+    };
+    let spec = Spec {
+        source: source.clone(),
+        name: s.model.name,
+        title: s.model.title,
+        reference: s.model.reference,
+        joints: s.coords.joints,
+        deflections: s.coords.deflections,
+        parameters: s.parameters,
+        definitions,
+        tip: s.tip,
+        bodies: s.bodies,
+        rotors: s.rotors,
+        elastic,
+        gravity: s.energy.gravity,
+        actuators: s.actuators,
+        controller,
+        printed,
+        warnings: cx.diags,
+    };
+    checked(spec)
+}
+
+/// Every section, in file-format order (the order of the diagnostics).
+fn read_sections(cx: &mut Cx, root: &DeTable<'_>) -> Sections {
+    cx.check_keys(root, "the spec", &sections::SECTIONS);
+    let model = sections::model(cx, root);
+    let coords = sections::coordinates(cx, root);
+    let parameters = sections::parameters(cx, root);
+    let defs = sections::definitions(cx, root);
+    let tip = sections::kinematics(cx, root, coords.n_r);
+    let m = if tip.is_empty() {
+        coords.n_r
+    } else {
+        tip.len()
+    };
+    let bodies = sections::bodies(cx, root, m);
+    let rotors = sections::rotors(cx, root, coords.n_r);
+    let energy = sections::energy(cx, root, coords.n_f, m);
+    let actuators = sections::actuators(cx, root, coords.n_r);
+    let controller = controller::controller(cx, root, coords.n_f, m);
+    let printed = sections::printed(cx, root);
+    Sections {
+        model,
+        coords,
+        parameters,
+        defs,
+        tip,
+        bodies,
+        rotors,
+        energy,
+        actuators,
+        controller,
+        printed,
+    }
+}
+
+/// The dimensional analysis of the model (what the code is generated from) and the constant
+/// checks: their errors fail the load, their warnings join the spec's. The printed
+/// transcription's dimensional findings are `units::check`'s warnings.
+fn checked(mut spec: Spec) -> Result<Spec, SpecError> {
+    let dimension_errors = crate::units::check_model(&spec);
+    if !dimension_errors.is_empty() {
+        let mut diagnostics = spec.warnings;
+        diagnostics.extend(dimension_errors);
+        return Err(SpecError { diagnostics });
+    }
+    // Constants that are not finite, and physical values out of range.
+    let (errors, warnings): (Vec<_>, Vec<_>) = crate::consts::check(&spec)
+        .into_iter()
+        .partition(|d| d.severity == Severity::Error);
+    spec.warnings.extend(warnings);
+    if !errors.is_empty() {
+        let mut diagnostics = spec.warnings;
+        diagnostics.extend(errors);
+        return Err(SpecError { diagnostics });
+    }
+    Ok(spec)
+}
