@@ -311,124 +311,10 @@ impl Lower<'_> {
             syn::Expr::Paren(p) => return self.lower(&p.expr).map(|inner| Expr { span, ..inner }),
             syn::Expr::Group(g) => return self.lower(&g.expr),
             syn::Expr::Path(p) => ExprKind::Name(self.ident(&p.path)?),
-            syn::Expr::Unary(u) => match u.op {
-                syn::UnOp::Neg(_) => ExprKind::Neg(Box::new(self.lower(&u.expr)?)),
-                _ => {
-                    return Err(self.err(
-                        ErrorKind::UnsupportedOperator,
-                        &u.op,
-                        format!("unsupported unary operator `{}`", tokens(&u.op)),
-                        Some("only unary minus is allowed"),
-                    ))
-                }
-            },
-            syn::Expr::Binary(b) => {
-                let op = match b.op {
-                    syn::BinOp::Add(_) => BinOp::Add,
-                    syn::BinOp::Sub(_) => BinOp::Sub,
-                    syn::BinOp::Mul(_) => BinOp::Mul,
-                    syn::BinOp::Div(_) => BinOp::Div,
-                    syn::BinOp::BitXor(_) => {
-                        return Err(self.err(
-                            ErrorKind::UnsupportedOperator,
-                            &b.op,
-                            "unsupported operator `^`".into(),
-                            Some("write a power as pow(x, n) with an integer n"),
-                        ))
-                    }
-                    _ => {
-                        return Err(self.err(
-                            ErrorKind::UnsupportedOperator,
-                            &b.op,
-                            format!("unsupported operator `{}`", tokens(&b.op)),
-                            Some("the operators are + - * / and unary -"),
-                        ))
-                    }
-                };
-                ExprKind::Bin(
-                    op,
-                    Box::new(self.lower(&b.left)?),
-                    Box::new(self.lower(&b.right)?),
-                )
-            }
-            syn::Expr::Index(ix) => {
-                let name = match &*ix.expr {
-                    syn::Expr::Path(p) => self.ident(&p.path)?,
-                    other => {
-                        return Err(self.err(
-                            ErrorKind::ExprSyntax,
-                            other,
-                            "only a named vector can be indexed".into(),
-                            Some("write name[i] with a vector definition `name`"),
-                        ))
-                    }
-                };
-                let i = match &*ix.index {
-                    syn::Expr::Lit(syn::ExprLit {
-                        lit: syn::Lit::Int(i),
-                        ..
-                    }) if i.suffix().is_empty() => i.base10_parse::<usize>().map_err(|_| {
-                        self.err(
-                            ErrorKind::ExprSyntax,
-                            &ix.index,
-                            "index is not a valid integer".into(),
-                            None,
-                        )
-                    })?,
-                    other => {
-                        return Err(self.err(
-                            ErrorKind::ExprSyntax,
-                            other,
-                            "an index must be an integer literal".into(),
-                            None,
-                        ))
-                    }
-                };
-                ExprKind::Index(name, i, self.span_of(&*ix.expr))
-            }
-            syn::Expr::Call(c) => {
-                let fname = match &*c.func {
-                    syn::Expr::Path(p) => self.ident(&p.path)?,
-                    other => {
-                        return Err(self.err(
-                            ErrorKind::UnsupportedFunction,
-                            other,
-                            "only named functions can be called".into(),
-                            Some(FUNCTIONS),
-                        ))
-                    }
-                };
-                let args: Vec<&syn::Expr> = c.args.iter().collect();
-                if fname == "pow" || fname == "powi" {
-                    if args.len() != 2 {
-                        return Err(self.err(
-                            ErrorKind::UnsupportedFunction,
-                            c,
-                            format!("`{fname}` takes 2 arguments (x, n), found {}", args.len()),
-                            None,
-                        ));
-                    }
-                    let n = self.int_exponent(args[1])?;
-                    ExprKind::Powi(Box::new(self.lower(args[0])?), n)
-                } else if let Some((_, f)) = Func::ALL.iter().find(|(n, _)| *n == fname) {
-                    if args.len() != 1 {
-                        return Err(self.err(
-                            ErrorKind::UnsupportedFunction,
-                            c,
-                            format!("`{fname}` takes 1 argument, found {}", args.len()),
-                            None,
-                        ));
-                    }
-                    ExprKind::Call(*f, Box::new(self.lower(args[0])?))
-                } else {
-                    return Err(self.err(
-                        ErrorKind::UnsupportedFunction,
-                        &*c.func,
-                        format!("unsupported function `{fname}`"),
-                        Some(&format!("the functions are {FUNCTIONS}")),
-                    ));
-                }
-            }
+            syn::Expr::Unary(u) => self.unary(u)?,
+            syn::Expr::Binary(b) => self.binary(b)?,
+            syn::Expr::Index(ix) => self.index(ix)?,
+            syn::Expr::Call(c) => self.call(c)?,
             syn::Expr::MethodCall(m) => {
                 return Err(self.err(
                     ErrorKind::UnsupportedFunction,
@@ -450,6 +336,135 @@ impl Lower<'_> {
             }
         };
         Ok(Expr { kind, span })
+    }
+
+    /// `-a` (the only unary operator).
+    fn unary(&self, u: &syn::ExprUnary) -> Result<ExprKind, ExprError> {
+        match u.op {
+            syn::UnOp::Neg(_) => Ok(ExprKind::Neg(Box::new(self.lower(&u.expr)?))),
+            _ => Err(self.err(
+                ErrorKind::UnsupportedOperator,
+                &u.op,
+                format!("unsupported unary operator `{}`", tokens(&u.op)),
+                Some("only unary minus is allowed"),
+            )),
+        }
+    }
+
+    /// `a + b`, `a - b`, `a * b`, `a / b`.
+    fn binary(&self, b: &syn::ExprBinary) -> Result<ExprKind, ExprError> {
+        let op = match b.op {
+            syn::BinOp::Add(_) => BinOp::Add,
+            syn::BinOp::Sub(_) => BinOp::Sub,
+            syn::BinOp::Mul(_) => BinOp::Mul,
+            syn::BinOp::Div(_) => BinOp::Div,
+            syn::BinOp::BitXor(_) => {
+                return Err(self.err(
+                    ErrorKind::UnsupportedOperator,
+                    &b.op,
+                    "unsupported operator `^`".into(),
+                    Some("write a power as pow(x, n) with an integer n"),
+                ))
+            }
+            _ => {
+                return Err(self.err(
+                    ErrorKind::UnsupportedOperator,
+                    &b.op,
+                    format!("unsupported operator `{}`", tokens(&b.op)),
+                    Some("the operators are + - * / and unary -"),
+                ))
+            }
+        };
+        Ok(ExprKind::Bin(
+            op,
+            Box::new(self.lower(&b.left)?),
+            Box::new(self.lower(&b.right)?),
+        ))
+    }
+
+    /// The name that `e` must be (a vector that is indexed, a function that is called), or
+    /// the error `kind`, `message`, `help` at `e`.
+    fn name_of(
+        &self,
+        e: &syn::Expr,
+        kind: ErrorKind,
+        message: &str,
+        help: &str,
+    ) -> Result<String, ExprError> {
+        match e {
+            syn::Expr::Path(p) => self.ident(&p.path),
+            other => Err(self.err(kind, other, message.into(), Some(help))),
+        }
+    }
+
+    /// `v[i]`: a named vector and an integer literal.
+    fn index(&self, ix: &syn::ExprIndex) -> Result<ExprKind, ExprError> {
+        let name = self.name_of(
+            &ix.expr,
+            ErrorKind::ExprSyntax,
+            "only a named vector can be indexed",
+            "write name[i] with a vector definition `name`",
+        )?;
+        let i = match &*ix.index {
+            syn::Expr::Lit(syn::ExprLit {
+                lit: syn::Lit::Int(i),
+                ..
+            }) if i.suffix().is_empty() => i.base10_parse::<usize>().map_err(|_| {
+                self.err(
+                    ErrorKind::ExprSyntax,
+                    &ix.index,
+                    "index is not a valid integer".into(),
+                    None,
+                )
+            })?,
+            other => {
+                return Err(self.err(
+                    ErrorKind::ExprSyntax,
+                    other,
+                    "an index must be an integer literal".into(),
+                    None,
+                ))
+            }
+        };
+        Ok(ExprKind::Index(name, i, self.span_of(&*ix.expr)))
+    }
+
+    /// `pow(x, n)` (or `powi`) and the one-argument functions of [`Func`].
+    fn call(&self, c: &syn::ExprCall) -> Result<ExprKind, ExprError> {
+        let fname = self.name_of(
+            &c.func,
+            ErrorKind::UnsupportedFunction,
+            "only named functions can be called",
+            FUNCTIONS,
+        )?;
+        let args: Vec<&syn::Expr> = c.args.iter().collect();
+        let arity = |n: usize, what: &str| {
+            if args.len() == n {
+                Ok(())
+            } else {
+                Err(self.err(
+                    ErrorKind::UnsupportedFunction,
+                    c,
+                    format!("`{fname}` takes {what}, found {}", args.len()),
+                    None,
+                ))
+            }
+        };
+        if fname == "pow" || fname == "powi" {
+            arity(2, "2 arguments (x, n)")?;
+            let n = self.int_exponent(args[1])?;
+            Ok(ExprKind::Powi(Box::new(self.lower(args[0])?), n))
+        } else if let Some((_, f)) = Func::ALL.iter().find(|(n, _)| *n == fname) {
+            arity(1, "1 argument")?;
+            Ok(ExprKind::Call(*f, Box::new(self.lower(args[0])?)))
+        } else {
+            Err(self.err(
+                ErrorKind::UnsupportedFunction,
+                &*c.func,
+                format!("unsupported function `{fname}`"),
+                Some(&format!("the functions are {FUNCTIONS}")),
+            ))
+        }
     }
 
     fn int_exponent(&self, e: &syn::Expr) -> Result<i32, ExprError> {

@@ -3,37 +3,20 @@
 //! edited text itself (the byte offset of the offending text, converted to line and column), so
 //! they stay exact without hard-coded numbers.
 
-use flebot_model_spec::{load, Diagnostic, ErrorKind, Severity, SpecError};
+mod common;
 
-// The specs flebot ships (they live in the `flebot-models` crate).
-const FLEBOT2_TOML: &str = include_str!("../../models/flebot2.toml");
-const FLEBOT2_PATH: &str = "models/flebot2.toml";
-const PLANAR2_TOML: &str = include_str!("../../models/planar2.toml");
-const PLANAR2_PATH: &str = "models/planar2.toml";
+use common::{
+    edit_text, line_col, FLEBOT2_PATH, FLEBOT2_TOML, MINIMAL, PLANAR2_PATH, PLANAR2_TOML,
+};
+use flebot_model_spec::{load, Diagnostic, ErrorKind, Severity, SpecError};
+use rand::rngs::SmallRng;
+use rand::{RngExt, SeedableRng};
 
 const FILE: &str = "bad.toml";
-
-/// 1-based line and column (in characters) of a byte offset, computed independently of the
-/// loader.
-fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset];
-    let line = before.matches('\n').count() + 1;
-    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-    (line, text[line_start..offset].chars().count() + 1)
-}
 
 /// FLEBOT II with the one occurrence of `from` (it must be unique) replaced by `to`.
 fn edit(from: &str, to: &str) -> String {
     edit_text(FLEBOT2_TOML, from, to)
-}
-
-fn edit_text(text: &str, from: &str, to: &str) -> String {
-    assert_eq!(
-        text.matches(from).count(),
-        1,
-        "the edit target {from:?} must occur exactly once"
-    );
-    text.replacen(from, to, 1)
 }
 
 /// Byte offset of the first `needle` inside the one occurrence of `context` in `text`.
@@ -1144,38 +1127,6 @@ fn zero_voltage_limit() {
 
 // ---- small self-contained specs --------------------------------------------------------------
 
-const MINIMAL: &str = r#"[model]
-name = "mini"
-
-[coordinates]
-joints = ["q"]
-deflections = ["w"]
-
-[parameters]
-L = 1.0
-k = { value = 10.0, unit = "N/m" }
-m = 2
-
-[kinematics]
-tip = ['L * cos(q) + w']
-
-[[bodies]]
-name = "tip_mass"
-mass = 'm'
-position = ['tip[0]']
-
-[energy]
-elastic = '0.5 * k * pow(w, 2)'
-gravity = ['0']
-
-[controller]
-Ts = 0.01
-scale = 'k'
-poles = [[0.5, 0.5]]
-KP = [1]
-KI = [2]
-"#;
-
 #[test]
 fn minimal_spec_loads() {
     let s = load(FILE, MINIMAL).unwrap_or_else(|e| panic!("{e}"));
@@ -1256,23 +1207,6 @@ fn minimal_bodies_not_an_array() {
 
 // ---- no input panics -------------------------------------------------------------------------
 
-/// xorshift64: deterministic pseudo-random numbers without a dependency.
-struct XorShift(u64);
-
-impl XorShift {
-    fn next(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        self.0 = x;
-        x
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
-
 /// Text that tends to break parsers: delimiters, quotes, escapes, line ends, non-ASCII.
 const PIECES: [&str; 32] = [
     "'",
@@ -1336,34 +1270,34 @@ fn diagnostics_consistent(text: &str, diags: &[Diagnostic]) -> Result<(), String
 }
 
 /// Delete, duplicate or replace a random range of characters of `text`.
-fn mutate(rng: &mut XorShift, text: &mut String) {
+fn mutate(rng: &mut SmallRng, text: &mut String) {
     // Char boundaries (and the end) of the current text: every edit keeps valid UTF-8.
     let bounds: Vec<usize> = text
         .char_indices()
         .map(|(i, _)| i)
         .chain([text.len()])
         .collect();
-    let i = rng.below(bounds.len());
-    let len = if rng.below(4) == 0 {
-        rng.below(200)
+    let i = rng.random_range(0..bounds.len());
+    let len = if rng.random_range(0..4) == 0 {
+        rng.random_range(0..200)
     } else {
-        rng.below(6)
+        rng.random_range(0..6)
     };
     let (a, b) = (bounds[i], bounds[(i + len).min(bounds.len() - 1)]);
-    match rng.below(3) {
+    match rng.random_range(0..3) {
         0 => text.replace_range(a..b, ""),
         1 => {
             let dup = text[a..b].to_string();
             text.insert_str(b, &dup);
         }
         _ => {
-            let with = if rng.below(2) == 0 {
-                PIECES[rng.below(PIECES.len())].to_string()
+            let with = if rng.random_range(0..2) == 0 {
+                PIECES[rng.random_range(0..PIECES.len())].to_string()
             } else {
                 // A random piece of the original spec (empty when not on char boundaries).
                 let src = FLEBOT2_TOML;
-                let s = rng.below(src.len());
-                let e = (s + rng.below(30)).min(src.len());
+                let s = rng.random_range(0..src.len());
+                let e = (s + rng.random_range(0..30)).min(src.len());
                 src.get(s..e).unwrap_or("").to_string()
             };
             text.replace_range(a..b, &with);
@@ -1373,13 +1307,13 @@ fn mutate(rng: &mut XorShift, text: &mut String) {
 
 #[test]
 fn mutations_never_panic() {
-    let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
+    let mut rng = SmallRng::seed_from_u64(0x9E37_79B9_7F4A_7C15);
     let mut failures = Vec::new();
     let mut rejected = 0;
     let cases = 600;
     for case in 0..cases {
         let mut text = FLEBOT2_TOML.to_string();
-        for _ in 0..1 + rng.below(3) {
+        for _ in 0..1 + rng.random_range(0..3) {
             mutate(&mut rng, &mut text);
         }
         let outcome = std::panic::catch_unwind(|| match load(FILE, &text) {

@@ -2,23 +2,15 @@
 //! sections) or `units::check` warn (the printed transcription), at the right line and column.
 //! Expected positions are computed from the edited text itself.
 
+mod common;
+
+use common::{
+    edit_text, line_col, FLEBOT2_PATH, FLEBOT2_TOML, MINIMAL, PLANAR2_PATH, PLANAR2_TOML,
+};
 use flebot_model_spec::units::{self, parse_unit, Dim};
 use flebot_model_spec::{load, Diagnostic, ErrorKind, Severity};
 
-// The specs flebot ships (they live in the `flebot-models` crate).
-const FLEBOT2_TOML: &str = include_str!("../../models/flebot2.toml");
-const FLEBOT2_PATH: &str = "models/flebot2.toml";
-const PLANAR2_TOML: &str = include_str!("../../models/planar2.toml");
-const PLANAR2_PATH: &str = "models/planar2.toml";
-
 const FILE: &str = "dims.toml";
-
-fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset];
-    let line = before.matches('\n').count() + 1;
-    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-    (line, text[line_start..offset].chars().count() + 1)
-}
 
 /// FLEBOT II with the first occurrence of `from` replaced by `to`. The model's definitions come
 /// before the printed transcription, which repeats some of them: the first occurrence must be
@@ -308,39 +300,14 @@ fn printed_errors_are_warnings() {
 
 #[test]
 fn parameters_without_units_are_not_checked() {
-    let text = r#"[model]
-name = "mini"
-
-[coordinates]
-joints = ["q"]
-deflections = ["w"]
-
-[parameters]
-L = 1.0
-k = { value = 10.0, unit = "N/m" }
-m = { value = 2.0, unit = "kg" }
-c = { value = 3.0, unit = "" }
-
-[kinematics]
-tip = ['L * cos(q) + w']
-
-[[bodies]]
-name = "tip_mass"
-mass = 'm'
-position = ['tip[0]']
-
-[energy]
-elastic = '0.5 * k * pow(w, 2) * c'
-gravity = ['0']
-
-[controller]
-Ts = 0.01
-scale = 'k'
-poles = [[0.5, 0.5]]
-KP = [1]
-KI = [2]
-"#;
-    let s = load(FILE, text).unwrap_or_else(|e| panic!("{e}"));
+    // MINIMAL with units on m and on a dimensionless c that the energy reads.
+    let text = edit_text(
+        MINIMAL,
+        "m = 2\n",
+        "m = { value = 2.0, unit = \"kg\" }\nc = { value = 3.0, unit = \"\" }\n",
+    );
+    let text = edit_text(&text, "pow(w, 2)'", "pow(w, 2) * c'");
+    let s = load(FILE, &text).unwrap_or_else(|e| panic!("{e}"));
     assert!(units::check(&s).is_empty());
     // With a unit, L is checked: a mass plus a length.
     let t = text.replace("L = 1.0", "L = { value = 1.0, unit = \"kg\" }");
