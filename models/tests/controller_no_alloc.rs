@@ -13,8 +13,7 @@ use std::hint::black_box;
 
 use flebot_models::flebot2::Model as F2;
 use flebot_runtime::controller::{
-    ControlError, Controller, Ebar, GainLaw, Measurement, Reference, Settings, SettingsBuilder,
-    SingularityPolicy,
+    Controller, Ebar, GainLaw, Measurement, Reference, Settings, SettingsBuilder, SingularityPolicy,
 };
 use flebot_runtime::ArmModel;
 use nalgebra::SVector;
@@ -45,13 +44,7 @@ const TICKS: usize = 10_000;
 /// What a run saw.
 #[derive(Debug, Default, Clone, Copy)]
 struct Outcome {
-    ok: usize,
-    saturated: usize,
-    damped: usize,
-    non_finite: usize,
-    out_of_range: usize,
-    near_singular: usize,
-    other_err: usize,
+    counts: common::TickCounts,
     /// Largest tracking error |p_d − p|_∞ over the last half of the run, m.
     late_error: f64,
 }
@@ -114,21 +107,12 @@ fn run(settings: Settings<3, 4>, theta0: [f64; 3], radius: f64, fault_every: usi
         // and this crude plant has no structural dynamics to work a jump of χ1 off again.
         let mut probe = c.clone();
         let ticked = if kind == 5 { &mut probe } else { &mut c };
-        match black_box(ticked.tick(black_box(&m), black_box(&r))) {
-            Ok(cmd) => {
-                out.ok += 1;
-                out.saturated += usize::from(cmd.saturated);
-                out.damped += usize::from(cmd.damped);
-                // Ideal velocity servo, eq (12): θ̇ = Ω⁻¹ V_ref. A command computed from a
-                // faulty reading is not applied (the drivers hold the last one).
-                if !faulty {
-                    theta_dot = cmd.v_ref.component_div(&omega);
-                }
-            }
-            Err(ControlError::NonFinite { .. }) => out.non_finite += 1,
-            Err(ControlError::OutOfRange { .. }) => out.out_of_range += 1,
-            Err(ControlError::NearSingular { .. }) => out.near_singular += 1,
-            Err(_) => out.other_err += 1,
+        let result = black_box(ticked.tick(black_box(&m), black_box(&r)));
+        out.counts.record(&result);
+        // Ideal velocity servo, eq (12): θ̇ = Ω⁻¹ V_ref. A command computed from a faulty
+        // reading is not applied (the drivers hold the last one).
+        if let (Ok(cmd), false) = (result, faulty) {
+            theta_dot = cmd.v_ref.component_div(&omega);
         }
         theta += theta_dot * ts;
         if k >= TICKS / 2 {
@@ -203,30 +187,28 @@ fn ten_thousand_ticks_allocate_nothing() {
         let (out, allocs) = count_allocs(|| run(settings, theta0, radius, faults));
         println!("[no-alloc] {name}: {out:?}, {allocs} allocations in {TICKS} ticks");
         assert_eq!(allocs, 0, "{name}: {allocs} allocations in {TICKS} ticks");
-        let total = out.ok + out.non_finite + out.out_of_range + out.near_singular + out.other_err;
+        let c = &out.counts;
+        let total = c.ok + c.errors();
         assert_eq!(total, TICKS);
-        assert_eq!(out.other_err, 0, "{name}: {out:?}");
+        assert_eq!(c.model + c.non_finite_command, 0, "{name}: {out:?}");
         if let Some(faulty) = TICKS.checked_div(faults) {
             // Every fault kind occurred, and only the faulty ticks failed (the singular arm
             // too, unless the damped step takes it).
-            assert!(
-                out.non_finite > 0 && out.out_of_range > 0,
-                "{name}: {out:?}"
-            );
-            let failed = out.non_finite + out.out_of_range + out.near_singular;
+            assert!(c.non_finite > 0 && c.out_of_range > 0, "{name}: {out:?}");
+            let failed = c.non_finite + c.out_of_range + c.near_singular;
             if let SingularityPolicy::Error = settings.singularity {
-                assert!(out.near_singular > 0, "{name}: {out:?}");
+                assert!(c.near_singular > 0, "{name}: {out:?}");
                 assert_eq!(failed, faulty, "{name}: {out:?}");
             } else {
-                assert_eq!(out.near_singular, 0, "{name}: {out:?}");
-                assert!(out.damped > 0, "{name}: {out:?}");
+                assert_eq!(c.near_singular, 0, "{name}: {out:?}");
+                assert!(c.damped > 0, "{name}: {out:?}");
                 assert!(failed < faulty, "{name}: {out:?}");
             }
         } else {
-            assert_eq!(out.ok, TICKS, "{name}: {out:?}");
+            assert_eq!(c.ok, TICKS, "{name}: {out:?}");
         }
         if name == "driver limit" {
-            assert!(out.saturated > 0, "{name}: {out:?}");
+            assert!(c.saturated > 0, "{name}: {out:?}");
         } else {
             // The loop tracks: the run exercised the controller, not a diverging plant.
             assert!(out.late_error < 0.01, "{name}: {out:?}");

@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use flebot_models::flebot2::Model as F2;
 use flebot_runtime::controller::{
-    ControlError, Controller, Measurement, Reference, Settings, SettingsBuilder, SingularityPolicy,
+    Controller, Measurement, Reference, Settings, SettingsBuilder, SingularityPolicy,
 };
 use flebot_runtime::plant::{
     holding_voltage, static_equilibrium, Noise, Plant, PlantSettings, PlantState,
@@ -213,14 +213,7 @@ const FAULTS: [Fault; 8] = [
 struct Tally {
     ticks: usize,
     sim_s: f64,
-    ok: usize,
-    saturated: usize,
-    damped: usize,
-    non_finite: usize,
-    out_of_range: usize,
-    near_singular: usize,
-    model: usize,
-    non_finite_command: usize,
+    counts: common::TickCounts,
     faults: [usize; 8],
     /// Faults after which the tip came back within the band in time.
     recovered: usize,
@@ -263,14 +256,6 @@ impl Tally {
         sum!(
             ticks,
             sim_s,
-            ok,
-            saturated,
-            damped,
-            non_finite,
-            out_of_range,
-            near_singular,
-            model,
-            non_finite_command,
             recovered,
             not_recovered,
             plant_failures,
@@ -279,6 +264,7 @@ impl Tally {
             bad_commands,
             bad_states
         );
+        self.counts.add(&o.counts);
         for i in 0..8 {
             self.faults[i] += o.faults[i];
         }
@@ -545,11 +531,10 @@ fn tick_and_check(
     (seg, k): (usize, usize),
 ) -> V3 {
     let limit = ctl.settings().integrator_limit;
-    let v = match black_box(ctl.tick(black_box(m), black_box(r))) {
+    let result = black_box(ctl.tick(black_box(m), black_box(r)));
+    out.counts.record(&result);
+    let v = match result {
         Ok(cmd) => {
-            out.ok += 1;
-            out.saturated += usize::from(cmd.saturated);
-            out.damped += usize::from(cmd.damped);
             if !cmd
                 .v_ref
                 .iter()
@@ -564,16 +549,7 @@ fn tick_and_check(
                 cmd.v_ref
             }
         }
-        Err(e) => {
-            match e {
-                ControlError::NonFinite { .. } => out.non_finite += 1,
-                ControlError::OutOfRange { .. } => out.out_of_range += 1,
-                ControlError::NearSingular { .. } => out.near_singular += 1,
-                ControlError::Model(_) => out.model += 1,
-                ControlError::NonFiniteCommand => out.non_finite_command += 1,
-            }
-            V3::zeros()
-        }
+        Err(_) => V3::zeros(),
     };
     // The integrators: finite and within the bound after every tick.
     let s = ctl.state();
@@ -723,7 +699,7 @@ fn soak() {
     );
     println!(
         "[soak] ticks: {} ok ({} saturated, {} damped), errors: non-finite input {}, out of range {}, near singular {}, model {}, non-finite command {}",
-        t.ok, t.saturated, t.damped, t.non_finite, t.out_of_range, t.near_singular, t.model, t.non_finite_command
+        t.counts.ok, t.counts.saturated, t.counts.damped, t.counts.non_finite, t.counts.out_of_range, t.counts.near_singular, t.counts.model, t.counts.non_finite_command
     );
     println!(
         "[soak] recovered {} / not {}, worst recovery {:.2} s; plant failures {}; bad commands {}, bad integrator states {}",

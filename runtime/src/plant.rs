@@ -846,6 +846,19 @@ pub fn energy<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     }
 }
 
+/// The static generalised forces at `(θ, e)`: `(u1 + g1, u2 + g2)` (elastic plus gravity).
+fn static_forces<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
+    theta: &SVector<f64, NR>,
+    e: &SVector<f64, NF>,
+) -> (SVector<f64, NR>, SVector<f64, NF>) {
+    let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
+    model.elastic_force(theta, e, &mut u1, &mut u2);
+    let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
+    model.gravity(theta, e, &mut g1, &mut g2);
+    (u1 + g1, u2 + g2)
+}
+
 /// The static deflection at joint angles `θ`: `e` with `u2(θ, e) + g2(θ, e) = 0`, by Newton
 /// with `K22(θ, e)` from `e_guess`.
 pub fn static_deflection<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
@@ -856,11 +869,7 @@ pub fn static_deflection<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     let mut e = *e_guess;
     let mut residual = f64::INFINITY;
     for _ in 0..50 {
-        let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
-        model.elastic_force(theta, &e, &mut u1, &mut u2);
-        let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
-        model.gravity(theta, &e, &mut g1, &mut g2);
-        let r: SVector<f64, NF> = u2 + g2;
+        let (_, r) = static_forces(model, theta, &e);
         let (mut k22, mut k22t) = (SMatrix::zeros(), SMatrix::zeros());
         model.stiffness(theta, &e, &mut k22, &mut k22t);
         let Some(c) = Cholesky::<f64, Const<NF>>::new(k22) else {
@@ -893,11 +902,7 @@ pub fn holding_voltage<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     e: &SVector<f64, NF>,
 ) -> Result<SVector<f64, NR>, PlantError> {
     let drivers = A::DRIVERS.ok_or(PlantError::NoDrivers)?;
-    let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
-    model.elastic_force(theta, e, &mut u1, &mut u2);
-    let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
-    model.gravity(theta, e, &mut g1, &mut g2);
-    let mut v = u1 + g1;
+    let (mut v, _) = static_forces(model, theta, e);
     for i in 0..NR {
         v[i] /= drivers.psi[i];
     }
