@@ -13,6 +13,7 @@
 
 pub mod consts;
 pub mod diag;
+pub mod experiment;
 pub mod expr;
 mod load;
 pub mod units;

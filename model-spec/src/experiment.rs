@@ -1,0 +1,951 @@
+//! The experiment as data: what `flebot simulate` runs on an arm, read from a TOML file (the
+//! FLEBOT II trials are `experiments/flebot2-trials.toml`; README "Experiments").
+//!
+//! A file gives the desired tip path (the geometric path `p(s)` and the time law `s(t)`, as
+//! expressions in the spec grammar, [`crate::expr`]), the timing, the start point and the first
+//! guess of its inverse kinematics, the working region, the payload cases, the figures-of-merit
+//! settings, the sensor noise levels and the figures the paper reports. [`load`] returns a
+//! checked [`Experiment`] or an [`ExperimentError`] whose every [`Diagnostic`] names the file,
+//! line, column and offending text, as the spec loader's do. Loading never panics.
+//!
+//! Checked here: the sections and keys, the types, every number finite and in its range, the
+//! names the path reads, and the dimensions against each other (the path, the start point and
+//! the reported errors have one length; the guess and the region another). The dimensions
+//! against an arm, and the path's values, are checked where the arm and an evaluator are (the
+//! `flebot` CLI and `flebot_codegen::experiment`).
+
+use std::fmt;
+
+use toml::de::{DeArray, DeTable, DeValue};
+use toml::Spanned;
+
+use crate::diag::{Diagnostic, ErrorKind, Severity, Source, Span};
+use crate::expr::{self, Expr};
+
+/// Shortest motion T, s (the metrics window is [1 s, T]).
+pub const MIN_T: f64 = 1.0;
+/// Longest motion T, s (with the hold, the time series of 10 minutes is kept in memory).
+pub const MAX_T: f64 = 300.0;
+/// Longest hold after the motion, s.
+pub const MAX_HOLD: f64 = 300.0;
+/// Most trials run one after the other.
+pub const MAX_TRIALS: usize = 16;
+/// Most points of `path.samples`.
+pub const MAX_SAMPLES: usize = 4096;
+/// Most payloads of a sweep.
+pub const MAX_SWEEP: usize = 256;
+/// Most task-space dimensions and joints.
+pub const MAX_DIM: usize = 16;
+/// The names a path may read besides its definitions: time, duration, path parameter, π.
+pub const PATH_NAMES: [&str; 4] = ["t", "T", "s", "pi"];
+/// The figures of a trial that the paper numbers (the keys of `figures`), in the order the
+/// report writes them.
+pub const FIGURES: [&str; 5] = ["deflection", "tracking", "error", "accel", "trace"];
+
+/// A checked experiment.
+#[derive(Clone, Debug)]
+pub struct Experiment {
+    pub source: Source,
+    /// Short name of the arm and its experiment, for titles (`FLEBOT II`).
+    pub name: String,
+    /// The embedded arm it runs on (`flebot2`), and where the file says so.
+    pub arm: String,
+    pub arm_span: Span,
+    /// Trials run one after the other, each from the state in which the previous one ends.
+    pub trials: usize,
+    /// Duration T of the motion, s.
+    pub t_motion: f64,
+    /// Hold of p_d(T) after T, s.
+    pub hold: f64,
+    pub path: Path,
+    pub start: Start,
+    pub region: Region,
+    pub payload: Option<Payload>,
+    pub metrics: MetricsSettings,
+    /// Sensor noise standard deviations of `--noise` (None: the file gives none).
+    pub noise: Option<NoiseLevels>,
+    /// What the paper reports, per trial (may be fewer than `trials`).
+    pub paper: Vec<PaperTrial>,
+}
+
+/// A named expression of the path.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathDefinition {
+    pub name: String,
+    pub span: Span,
+    pub value: Expr,
+}
+
+/// The desired path: p_d(t) = p(s(t)) on [0, T], p_d(0) before, p_d(T) after.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Path {
+    /// The geometric path p(s), one expression per task-space coordinate (reads s, pi and
+    /// definitions that do not read t or T).
+    pub p: Vec<Expr>,
+    /// The time law s(t) (reads t, T, pi and definitions that do not read s).
+    pub s: Expr,
+    /// Named expressions, in file order; each reads the names above it.
+    pub definitions: Vec<PathDefinition>,
+    /// Points of p(s) at s = k / samples (the audit's targets).
+    pub samples: usize,
+}
+
+impl Path {
+    /// Dimension of the task space.
+    pub fn dim(&self) -> usize {
+        self.p.len()
+    }
+}
+
+/// Trial 1's start: the tip position at rest in static equilibrium, and the first guess of θ
+/// for its inverse kinematics.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Start {
+    pub tip: Vec<f64>,
+    pub guess: Vec<f64>,
+}
+
+/// The working region: a box of joint angles, rad, and |e_i| ≤ e_max, m.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Region {
+    pub theta: Vec<(f64, f64)>,
+    pub e_max: f64,
+}
+
+/// The payload cases.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Payload {
+    /// The arm's run-time parameter that is the payload.
+    pub parameter: String,
+    pub parameter_span: Span,
+    /// The plant's and the controller's payload, kg.
+    pub plant: f64,
+    pub controller: f64,
+    /// The suite's sweep of the plant's payload, kg.
+    pub sweep: Vec<f64>,
+    /// What the controller keeps believing in the sweep's first series, kg.
+    pub sweep_controller: f64,
+}
+
+/// How the figures of merit are taken.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MetricsSettings {
+    /// Tracking band of the convergence time, m.
+    pub band: f64,
+    /// A deflection beyond this is a divergence, m.
+    pub divergence: f64,
+}
+
+/// Sensor noise standard deviations: encoders, rad; strain gauges, m; tachometers, rad/s.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NoiseLevels {
+    pub theta: f64,
+    pub e: f64,
+    pub theta_dot: f64,
+}
+
+/// What the paper reports for one trial.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PaperTrial {
+    /// p_d(T) − p(T), mm.
+    pub final_error_mm: Option<Vec<f64>>,
+    /// Convergence time, s (approximate).
+    pub convergence_time_s: Option<f64>,
+    /// The paper's number of the first figure of each kind ([`FIGURES`]).
+    pub figures: Vec<(String, usize)>,
+}
+
+impl PaperTrial {
+    /// The paper's figure number of the `i`-th figure of kind `what`.
+    pub fn figure(&self, what: &str, i: usize) -> Option<usize> {
+        self.figures
+            .iter()
+            .find(|(k, _)| k == what)
+            .map(|(_, n)| n + i)
+    }
+}
+
+/// Why an experiment file was refused: every error found, located in the file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExperimentError {
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+impl ExperimentError {
+    /// The first error (there is always one).
+    pub fn first(&self) -> &Diagnostic {
+        &self.diagnostics[0]
+    }
+}
+
+impl fmt::Display for ExperimentError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let n = self.diagnostics.len();
+        for d in &self.diagnostics {
+            write!(f, "{d}")?;
+        }
+        write!(f, "{n} error{} in experiment", if n == 1 { "" } else { "s" })
+    }
+}
+
+impl std::error::Error for ExperimentError {}
+
+/// Load and check an experiment from its text (`name` is the file name used in messages).
+pub fn load(name: &str, text: &str) -> Result<Experiment, ExperimentError> {
+    let source = Source::new(name, text);
+    let mut cx = Cx {
+        src: &source,
+        diags: Vec::new(),
+    };
+    let parsed = match DeTable::parse(text) {
+        Ok(t) => t,
+        Err(e) => {
+            let span = e.span().map(Span::from).unwrap_or_default();
+            cx.error(
+                ErrorKind::TomlSyntax,
+                span,
+                format!("TOML: {}", e.message().trim()),
+            );
+            return Err(cx.fail());
+        }
+    };
+    let exp = sections(&mut cx, parsed.get_ref());
+    match exp {
+        Some(e) if cx.diags.is_empty() => Ok(Experiment { source, ..e }),
+        _ => Err(cx.fail()),
+    }
+}
+
+/// Read and load an experiment file.
+pub fn load_file(path: impl AsRef<std::path::Path>) -> Result<Experiment, ExperimentError> {
+    let path = path.as_ref();
+    let name = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => load(&name, &text),
+        Err(e) => {
+            let src = Source::new(name, "");
+            let d = src.diagnostic(
+                Severity::Error,
+                ErrorKind::Io,
+                Span::default(),
+                format!("cannot read the experiment: {e}"),
+            );
+            Err(ExperimentError {
+                diagnostics: vec![d],
+            })
+        }
+    }
+}
+
+type V<'i> = Spanned<DeValue<'i>>;
+
+/// The entries of a table in file order.
+fn entries<'a, 'i>(t: &'a DeTable<'i>) -> Vec<(String, Span, &'a V<'i>)> {
+    let mut v: Vec<_> = t
+        .iter()
+        .map(|(k, v)| (k.get_ref().to_string(), sp(k), v))
+        .collect();
+    v.sort_by_key(|(_, s, _)| s.start);
+    v
+}
+
+struct Cx<'s> {
+    src: &'s Source,
+    diags: Vec<Diagnostic>,
+}
+
+fn sp<T>(s: &Spanned<T>) -> Span {
+    s.span().into()
+}
+
+impl Cx<'_> {
+    fn fail(&mut self) -> ExperimentError {
+        ExperimentError {
+            diagnostics: std::mem::take(&mut self.diags),
+        }
+    }
+
+    fn error(&mut self, kind: ErrorKind, span: Span, msg: impl Into<String>) {
+        let d = self.src.diagnostic(Severity::Error, kind, span, msg);
+        self.diags.push(d);
+    }
+
+    fn error_help(&mut self, kind: ErrorKind, span: Span, msg: impl Into<String>, help: String) {
+        let mut d = self.src.diagnostic(Severity::Error, kind, span, msg);
+        d.help = Some(help);
+        self.diags.push(d);
+    }
+
+    /// The entries of a table in file order, unknown keys reported.
+    fn keys<'a, 'i>(
+        &mut self,
+        t: &'a DeTable<'i>,
+        section: &str,
+        allowed: &[&str],
+    ) -> Vec<(String, Span, &'a V<'i>)> {
+        let v = entries(t);
+        for (k, s, _) in &v {
+            if !allowed.contains(&k.as_str()) {
+                self.error_help(
+                    ErrorKind::UnknownKey,
+                    *s,
+                    format!("unknown key `{k}` in {section}"),
+                    format!("expected one of: {}", allowed.join(", ")),
+                );
+            }
+        }
+        v
+    }
+
+    fn req<'a, 'i>(
+        &mut self,
+        t: &'a DeTable<'i>,
+        key: &str,
+        section: &str,
+        at: Span,
+    ) -> Option<&'a V<'i>> {
+        let r = t.iter().find(|(k, _)| k.get_ref() == key).map(|(_, v)| v);
+        if r.is_none() {
+            self.error(
+                ErrorKind::MissingKey,
+                at,
+                format!("missing key `{key}` in {section}"),
+            );
+        }
+        r
+    }
+
+    fn opt<'a, 'i>(&self, t: &'a DeTable<'i>, key: &str) -> Option<&'a V<'i>> {
+        t.iter().find(|(k, _)| k.get_ref() == key).map(|(_, v)| v)
+    }
+
+    fn table<'a, 'i>(&mut self, v: &'a V<'i>, what: &str) -> Option<&'a DeTable<'i>> {
+        match v.get_ref() {
+            DeValue::Table(t) => Some(t),
+            other => {
+                self.wrong(v, what, "a table", other);
+                None
+            }
+        }
+    }
+
+    fn array<'a, 'i>(&mut self, v: &'a V<'i>, what: &str) -> Option<&'a DeArray<'i>> {
+        match v.get_ref() {
+            DeValue::Array(a) => Some(a),
+            other => {
+                self.wrong(v, what, "an array", other);
+                None
+            }
+        }
+    }
+
+    fn wrong(&mut self, v: &V<'_>, what: &str, expected: &str, found: &DeValue<'_>) {
+        self.error(
+            ErrorKind::WrongType,
+            sp(v),
+            format!("{what} must be {expected}, found {}", found.type_str()),
+        );
+    }
+
+    fn string(&mut self, v: &V<'_>, what: &str) -> Option<String> {
+        match v.get_ref() {
+            DeValue::String(s) => Some(s.to_string()),
+            other => {
+                self.wrong(v, what, "a string", other);
+                None
+            }
+        }
+    }
+
+    fn number(&mut self, v: &V<'_>, what: &str) -> Option<f64> {
+        let parsed = match v.get_ref() {
+            DeValue::Integer(i) => i64::from_str_radix(i.as_str(), i.radix())
+                .ok()
+                .map(|x| x as f64),
+            DeValue::Float(f) => f.as_str().replace('_', "").parse::<f64>().ok(),
+            other => {
+                self.wrong(v, what, "a number", other);
+                return None;
+            }
+        };
+        match parsed {
+            Some(x) if x.is_finite() => Some(x),
+            _ => {
+                self.error(
+                    ErrorKind::NonFinite,
+                    sp(v),
+                    format!("{what} is not a finite number"),
+                );
+                None
+            }
+        }
+    }
+
+    /// A number in `[lo, hi]` (`lo_open`: `> lo`), with the unit for the message.
+    fn ranged(&mut self, v: &V<'_>, what: &str, lo: f64, lo_open: bool, hi: f64) -> Option<f64> {
+        let x = self.number(v, what)?;
+        let ok = if lo_open { x > lo } else { x >= lo } && x <= hi;
+        if !ok {
+            let open = if lo_open { "(" } else { "[" };
+            self.error(
+                ErrorKind::BadSetting,
+                sp(v),
+                format!("{what} = {x} is out of its range {open}{lo}, {hi}]"),
+            );
+            return None;
+        }
+        Some(x)
+    }
+
+    fn count(&mut self, v: &V<'_>, what: &str, lo: usize, hi: usize) -> Option<usize> {
+        let x = match v.get_ref() {
+            DeValue::Integer(i) => i64::from_str_radix(i.as_str(), i.radix()).ok(),
+            other => {
+                self.wrong(v, what, "an integer", other);
+                return None;
+            }
+        };
+        match x.and_then(|x| usize::try_from(x).ok()) {
+            Some(n) if (lo..=hi).contains(&n) => Some(n),
+            _ => {
+                self.error(
+                    ErrorKind::BadSetting,
+                    sp(v),
+                    format!("{what} must be an integer between {lo} and {hi}"),
+                );
+                None
+            }
+        }
+    }
+
+    /// An array of numbers, each in `(lo, hi]` or `[lo, hi]`; `len` bounds its length.
+    fn numbers(
+        &mut self,
+        v: &V<'_>,
+        what: &str,
+        len: (usize, usize),
+        range: Option<(f64, bool, f64)>,
+    ) -> Option<Vec<f64>> {
+        let a = self.array(v, what)?;
+        if !(len.0..=len.1).contains(&a.len()) {
+            self.error(
+                ErrorKind::Shape,
+                sp(v),
+                format!(
+                    "{what} has {} entries, expected {}",
+                    a.len(),
+                    if len.0 == len.1 {
+                        len.0.to_string()
+                    } else {
+                        format!("{} to {}", len.0, len.1)
+                    }
+                ),
+            );
+            return None;
+        }
+        let mut out = Vec::with_capacity(a.len());
+        let mut ok = true;
+        for (i, e) in a.iter().enumerate() {
+            let w = format!("{what} entry {i}");
+            let x = match range {
+                Some((lo, open, hi)) => self.ranged(e, &w, lo, open, hi),
+                None => self.number(e, &w),
+            };
+            ok &= x.is_some();
+            out.extend(x);
+        }
+        ok.then_some(out)
+    }
+
+    /// Where the content of a string token starts, and whether offsets map 1:1.
+    fn string_content(&self, span: Span) -> (usize, bool) {
+        let raw = self.src.text.get(span.start..span.end).unwrap_or("");
+        let triple = raw.starts_with("'''") || raw.starts_with("\"\"\"");
+        let skip = if triple { 3 } else { 1 };
+        let mut offset = span.start + skip;
+        if triple {
+            let rest = self.src.text.get(offset..).unwrap_or("");
+            offset += if rest.starts_with("\r\n") {
+                2
+            } else {
+                usize::from(rest.starts_with('\n'))
+            };
+        }
+        let exact = raw.starts_with('\'') || !raw.contains('\\');
+        (offset, exact)
+    }
+
+    fn expr(&mut self, v: &V<'_>, what: &str) -> Option<Expr> {
+        let span = sp(v);
+        let DeValue::String(s) = v.get_ref() else {
+            let found = v.get_ref();
+            self.wrong(v, what, "an expression string", found);
+            return None;
+        };
+        let (offset, exact) = self.string_content(span);
+        match expr::parse(s, offset, exact, span) {
+            Ok(e) => Some(e),
+            Err(e) => {
+                let mut d = self.src.diagnostic(
+                    Severity::Error,
+                    e.kind,
+                    e.span,
+                    format!("{what}: {}", e.message),
+                );
+                d.help = e.help;
+                self.diags.push(d);
+                None
+            }
+        }
+    }
+}
+
+const SECTIONS: [&str; 9] = [
+    "experiment",
+    "timing",
+    "path",
+    "start",
+    "region",
+    "payload",
+    "metrics",
+    "noise",
+    "paper",
+];
+
+/// The sections of the file, each by its own reader; None when one of them failed.
+fn sections(cx: &mut Cx<'_>, root: &DeTable<'_>) -> Option<Experiment> {
+    let top = Span::new(0, 0);
+    cx.keys(root, "the experiment file", &SECTIONS);
+    let section = |cx: &mut Cx<'_>, name: &str| {
+        cx.req(root, name, "the experiment file", top)
+            .and_then(|v| cx.table(v, &format!("[{name}]")).map(|t| (t, sp(v))))
+    };
+    let head = section(cx, "experiment").and_then(|(t, s)| experiment_section(cx, t, s));
+    let timing = section(cx, "timing").and_then(|(t, s)| timing_section(cx, t, s));
+    let path = section(cx, "path").and_then(|(t, s)| path_section(cx, t, s));
+    let start = section(cx, "start").and_then(|(t, s)| start_section(cx, t, s));
+    let region = section(cx, "region").and_then(|(t, s)| region_section(cx, t, s));
+    let metrics = section(cx, "metrics").and_then(|(t, s)| metrics_section(cx, t, s));
+    let optional = |cx: &mut Cx<'_>, name: &str| {
+        cx.opt(root, name)
+            .map(|v| cx.table(v, &format!("[{name}]")).map(|t| (t, sp(v))))
+    };
+    let payload = optional(cx, "payload").map(|t| t.and_then(|(t, s)| payload_section(cx, t, s)));
+    let noise = optional(cx, "noise").map(|t| t.and_then(|(t, _)| noise_section(cx, t)));
+    let paper = optional(cx, "paper").map(|t| t.and_then(|(t, s)| paper_section(cx, t, s)));
+    let ((name, arm, arm_span, trials), (t_motion, hold)) = (head?, timing?);
+    let exp = Experiment {
+        source: Source::new("", ""),
+        name,
+        arm,
+        arm_span,
+        trials,
+        t_motion,
+        hold,
+        path: path?,
+        start: start?,
+        region: region?,
+        payload: present(payload)?,
+        metrics: metrics?,
+        noise: present(noise)?,
+        paper: present(paper)?.unwrap_or_default(),
+    };
+    dimensions(cx, root, &exp);
+    Some(exp)
+}
+
+/// An optional section: absent is `Some(None)`, present and read `Some(Some(_))`, present but
+/// refused `None`.
+fn present<T>(x: Option<Option<T>>) -> Option<Option<T>> {
+    match x {
+        None => Some(None),
+        Some(x) => x.map(Some),
+    }
+}
+
+fn experiment_section(
+    cx: &mut Cx<'_>,
+    t: &DeTable<'_>,
+    at: Span,
+) -> Option<(String, String, Span, usize)> {
+    cx.keys(t, "[experiment]", &["name", "arm", "trials"]);
+    let w = "[experiment]";
+    let name = cx.req(t, "name", w, at).and_then(|v| cx.string(v, "name"));
+    let arm = cx
+        .req(t, "arm", w, at)
+        .and_then(|v| cx.string(v, "arm").map(|s| (s, sp(v))));
+    let trials = cx
+        .req(t, "trials", w, at)
+        .and_then(|v| cx.count(v, "trials", 1, MAX_TRIALS));
+    let (arm, arm_span) = arm?;
+    Some((name?, arm, arm_span, trials?))
+}
+
+fn timing_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<(f64, f64)> {
+    cx.keys(t, "[timing]", &["T", "hold"]);
+    let t_motion = cx
+        .req(t, "T", "[timing]", at)
+        .and_then(|v| cx.ranged(v, "T (s)", MIN_T, false, MAX_T));
+    let hold = cx
+        .req(t, "hold", "[timing]", at)
+        .and_then(|v| cx.ranged(v, "hold (s)", 0.0, false, MAX_HOLD));
+    Some((t_motion?, hold?))
+}
+
+/// What a path name depends on: the time (t, T) and the path parameter (s).
+#[derive(Clone, Copy, Default)]
+struct Reads {
+    time: bool,
+    s: bool,
+}
+
+fn path_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Path> {
+    cx.keys(t, "[path]", &["p", "s", "samples", "definitions"]);
+    let mut scope: Vec<(String, Reads)> = vec![
+        ("t".into(), Reads { time: true, s: false }),
+        ("T".into(), Reads { time: true, s: false }),
+        ("s".into(), Reads { time: false, s: true }),
+        ("pi".into(), Reads::default()),
+    ];
+    let mut definitions = Vec::new();
+    let mut ok = true;
+    if let Some(v) = cx.opt(t, "definitions") {
+        let dt = cx.table(v, "[path.definitions]")?;
+        for (name, span, v) in entries(dt) {
+            if scope.iter().any(|(n, _)| *n == name) || !is_ident(&name) {
+                cx.error(
+                    ErrorKind::InvalidName,
+                    span,
+                    format!(
+                        "path definition `{name}`: not a free name (taken, or not an \
+                         identifier; t, T, s and pi are the path's own)"
+                    ),
+                );
+                ok = false;
+                continue;
+            }
+            let Some(e) = cx.expr(v, &format!("path definition `{name}`")) else {
+                ok = false;
+                continue;
+            };
+            let reads = reads(cx, &e, &scope, &format!("path definition `{name}`"));
+            ok &= reads.is_some();
+            scope.push((name.clone(), reads.unwrap_or_default()));
+            definitions.push(PathDefinition {
+                name,
+                span,
+                value: e,
+            });
+        }
+    }
+    let p = cx.req(t, "p", "[path]", at).and_then(|v| {
+        let a = cx.array(v, "p")?;
+        if !(1..=MAX_DIM).contains(&a.len()) {
+            cx.error(
+                ErrorKind::Shape,
+                sp(v),
+                format!("p has {} entries, expected 1 to {MAX_DIM}", a.len()),
+            );
+            return None;
+        }
+        let mut out = Vec::new();
+        for (i, e) in a.iter().enumerate() {
+            let what = format!("p entry {i}");
+            let x = cx.expr(e, &what)?;
+            let r = reads(cx, &x, &scope, &what)?;
+            if r.time {
+                cx.error_help(
+                    ErrorKind::NotConstant,
+                    x.span,
+                    format!("{what} reads the time: p is the geometric path p(s)"),
+                    "write the time law in `s` and let p read s".into(),
+                );
+                return None;
+            }
+            out.push(x);
+        }
+        Some(out)
+    });
+    let s = cx.req(t, "s", "[path]", at).and_then(|v| {
+        let x = cx.expr(v, "s")?;
+        let r = reads(cx, &x, &scope, "s")?;
+        if r.s {
+            cx.error(
+                ErrorKind::CyclicDefinition,
+                x.span,
+                "s, the time law s(t), reads s",
+            );
+            return None;
+        }
+        Some(x)
+    });
+    let samples = cx
+        .req(t, "samples", "[path]", at)
+        .and_then(|v| cx.count(v, "samples", 1, MAX_SAMPLES));
+    let (p, s, samples) = (p?, s?, samples?);
+    ok.then_some(Path {
+        p,
+        s,
+        definitions,
+        samples,
+    })
+}
+
+fn is_ident(n: &str) -> bool {
+    let mut c = n.chars();
+    c.next()
+        .is_some_and(|f| f.is_ascii_alphabetic() || f == '_')
+        && c.all(|x| x.is_ascii_alphanumeric() || x == '_')
+        && !expr::Func::ALL.iter().any(|(f, _)| *f == n)
+        && n != "pow"
+}
+
+/// What `e` reads, every name resolved in `scope` (an unknown or indexed name is an error).
+fn reads(cx: &mut Cx<'_>, e: &Expr, scope: &[(String, Reads)], what: &str) -> Option<Reads> {
+    let mut names = Vec::new();
+    e.names(&mut names);
+    let mut r = Reads::default();
+    let mut ok = true;
+    for (n, span, index) in names {
+        match scope.iter().find(|(k, _)| *k == n) {
+            Some((_, x)) if index.is_none() => {
+                r.time |= x.time;
+                r.s |= x.s;
+            }
+            _ => {
+                let known: Vec<&str> = scope.iter().map(|(k, _)| k.as_str()).collect();
+                cx.error_help(
+                    ErrorKind::UnknownSymbol,
+                    span,
+                    format!("{what}: `{n}` is not a name of the path (nor a scalar one)"),
+                    format!("the names in scope here: {}", known.join(", ")),
+                );
+                ok = false;
+            }
+        }
+    }
+    ok.then_some(r)
+}
+
+fn start_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Start> {
+    cx.keys(t, "[start]", &["tip", "guess"]);
+    let tip = cx
+        .req(t, "tip", "[start]", at)
+        .and_then(|v| cx.numbers(v, "tip (m)", (1, MAX_DIM), None));
+    let guess = cx
+        .req(t, "guess", "[start]", at)
+        .and_then(|v| cx.numbers(v, "guess (rad)", (1, MAX_DIM), None));
+    Some(Start {
+        tip: tip?,
+        guess: guess?,
+    })
+}
+
+fn region_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Region> {
+    cx.keys(t, "[region]", &["theta", "e_max"]);
+    let theta = cx.req(t, "theta", "[region]", at).and_then(|v| {
+        let a = cx.array(v, "theta")?;
+        let mut out = Vec::new();
+        for (i, r) in a.iter().enumerate() {
+            let what = format!("theta entry {i} ([low, high], rad)");
+            let lh = cx.numbers(r, &what, (2, 2), None)?;
+            if !(lh[0] < lh[1]) {
+                cx.error(
+                    ErrorKind::BadSetting,
+                    sp(r),
+                    format!("{what}: low {} is not below high {}", lh[0], lh[1]),
+                );
+                return None;
+            }
+            out.push((lh[0], lh[1]));
+        }
+        if !(1..=MAX_DIM).contains(&out.len()) {
+            cx.error(
+                ErrorKind::Shape,
+                sp(v),
+                format!("theta has {} entries, expected 1 to {MAX_DIM}", out.len()),
+            );
+            return None;
+        }
+        Some(out)
+    });
+    let e_max = cx
+        .req(t, "e_max", "[region]", at)
+        .and_then(|v| cx.ranged(v, "e_max (m)", 0.0, false, 1.0));
+    Some(Region {
+        theta: theta?,
+        e_max: e_max?,
+    })
+}
+
+fn payload_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Payload> {
+    let w = "[payload]";
+    cx.keys(
+        t,
+        w,
+        &[
+            "parameter",
+            "plant",
+            "controller",
+            "sweep",
+            "sweep_controller",
+        ],
+    );
+    let kg = |cx: &mut Cx<'_>, key: &str| {
+        cx.req(t, key, w, at)
+            .and_then(|v| cx.ranged(v, &format!("{key} (kg)"), 0.0, true, 1e6))
+    };
+    let parameter = cx
+        .req(t, "parameter", w, at)
+        .and_then(|v| cx.string(v, "parameter").map(|s| (s, sp(v))));
+    let plant = kg(cx, "plant");
+    let controller = kg(cx, "controller");
+    let sweep_controller = kg(cx, "sweep_controller");
+    let sweep = cx.req(t, "sweep", w, at).and_then(|v| {
+        cx.numbers(
+            v,
+            "sweep (kg)",
+            (1, MAX_SWEEP),
+            Some((0.0, true, 1e6)),
+        )
+    });
+    let (parameter, parameter_span) = parameter?;
+    Some(Payload {
+        parameter,
+        parameter_span,
+        plant: plant?,
+        controller: controller?,
+        sweep: sweep?,
+        sweep_controller: sweep_controller?,
+    })
+}
+
+fn metrics_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<MetricsSettings> {
+    cx.keys(t, "[metrics]", &["band", "divergence"]);
+    let band = cx
+        .req(t, "band", "[metrics]", at)
+        .and_then(|v| cx.ranged(v, "band (m)", 0.0, true, 10.0));
+    let divergence = cx
+        .req(t, "divergence", "[metrics]", at)
+        .and_then(|v| cx.ranged(v, "divergence (m)", 0.0, true, 10.0));
+    Some(MetricsSettings {
+        band: band?,
+        divergence: divergence?,
+    })
+}
+
+fn noise_section(cx: &mut Cx<'_>, t: &DeTable<'_>) -> Option<NoiseLevels> {
+    let keys = cx.keys(t, "[noise]", &["theta", "e", "theta_dot"]);
+    let mut x = [0.0; 3];
+    let mut ok = true;
+    for (k, _, v) in keys {
+        let Some(i) = ["theta", "e", "theta_dot"].iter().position(|n| *n == k) else {
+            continue;
+        };
+        let r = cx.ranged(v, &format!("noise {k}"), 0.0, false, 1.0);
+        ok &= r.is_some();
+        x[i] = r.unwrap_or(0.0);
+    }
+    ok.then_some(NoiseLevels {
+        theta: x[0],
+        e: x[1],
+        theta_dot: x[2],
+    })
+}
+
+fn paper_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Vec<PaperTrial>> {
+    cx.keys(t, "[paper]", &["trials"]);
+    let v = cx.req(t, "trials", "[paper]", at)?;
+    let a = cx.array(v, "paper.trials")?;
+    let mut out = Vec::new();
+    for (i, e) in a.iter().enumerate() {
+        let what = format!("[[paper.trials]] {}", i + 1);
+        let tt = cx.table(e, &what)?;
+        cx.keys(tt, &what, &["final_error_mm", "convergence_time_s", "figures"]);
+        let fe = match cx.opt(tt, "final_error_mm") {
+            Some(v) => Some(cx.numbers(v, "final_error_mm", (1, MAX_DIM), None)?),
+            None => None,
+        };
+        let ct = match cx.opt(tt, "convergence_time_s") {
+            Some(v) => Some(cx.ranged(v, "convergence_time_s", 0.0, false, MAX_T)?),
+            None => None,
+        };
+        let mut figures = Vec::new();
+        if let Some(v) = cx.opt(tt, "figures") {
+            let ft = cx.table(v, "figures")?;
+            for (k, _, n) in cx.keys(ft, "figures", &FIGURES) {
+                let n = cx.count(n, &format!("figure number {k}"), 1, 10_000)?;
+                figures.push((k, n));
+            }
+        }
+        out.push(PaperTrial {
+            final_error_mm: fe,
+            convergence_time_s: ct,
+            figures,
+        });
+    }
+    Some(out)
+}
+
+/// The dimensions against each other: path, start tip and reported errors; guess and region;
+/// at most `trials` reported trials.
+fn dimensions(cx: &mut Cx<'_>, root: &DeTable<'_>, e: &Experiment) {
+    let span_of = |section: &str, key: &str| -> Span {
+        let t = root.iter().find(|(k, _)| k.get_ref() == section);
+        let Some((_, v)) = t else {
+            return Span::default();
+        };
+        match v.get_ref() {
+            DeValue::Table(t) => t
+                .iter()
+                .find(|(k, _)| k.get_ref() == key)
+                .map_or(sp(v), |(_, v)| sp(v)),
+            _ => sp(v),
+        }
+    };
+    let m = e.path.dim();
+    if e.start.tip.len() != m {
+        cx.error(
+            ErrorKind::Shape,
+            span_of("start", "tip"),
+            format!(
+                "tip has {} entries, but the path p has {m} (one per task-space coordinate)",
+                e.start.tip.len()
+            ),
+        );
+    }
+    if e.region.theta.len() != e.start.guess.len() {
+        cx.error(
+            ErrorKind::Shape,
+            span_of("region", "theta"),
+            format!(
+                "theta has {} ranges, but the start's guess has {} joint angles",
+                e.region.theta.len(),
+                e.start.guess.len()
+            ),
+        );
+    }
+    if e.paper.len() > e.trials {
+        cx.error(
+            ErrorKind::Shape,
+            span_of("paper", "trials"),
+            format!(
+                "the paper reports {} trials, but the experiment runs {}",
+                e.paper.len(),
+                e.trials
+            ),
+        );
+    }
+    for (i, p) in e.paper.iter().enumerate() {
+        if p.final_error_mm.as_ref().is_some_and(|f| f.len() != m) {
+            cx.error(
+                ErrorKind::Shape,
+                span_of("paper", "trials"),
+                format!(
+                    "[[paper.trials]] {}: final_error_mm must have {m} entries, as the path",
+                    i + 1
+                ),
+            );
+        }
+    }
+}
