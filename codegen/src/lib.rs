@@ -14,6 +14,7 @@ pub mod audit;
 pub mod derive;
 pub mod diff;
 pub mod emit;
+pub mod experiment;
 pub mod interp;
 pub mod ir;
 pub mod linalg;
