@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use flebot::eval::{self, State};
+use flebot::simulate as sim;
 
 #[derive(Parser)]
 #[command(
@@ -70,12 +71,17 @@ enum Cmd {
 
 #[derive(clap::Args)]
 struct SimulateArgs {
-    /// Duration T of the motion, s.
-    #[arg(long = "T", default_value_t = 4.0, allow_negative_numbers = true)]
-    t_motion: f64,
-    /// Hold of p_d(T) after T, s.
-    #[arg(long, default_value_t = 1.5, allow_negative_numbers = true)]
-    hold: f64,
+    /// The experiment to run (default: the FLEBOT II trials, experiments/flebot2-trials.toml,
+    /// embedded): its path, start point, timing, payload cases and reported figures. It names
+    /// the embedded arm it runs on (flebot2, planar2 or planar2_all).
+    #[arg(long)]
+    experiment: Option<PathBuf>,
+    /// Duration T of the motion, s (default: the experiment's).
+    #[arg(long = "T", allow_negative_numbers = true)]
+    t_motion: Option<f64>,
+    /// Hold of p_d(T) after T, s (default: the experiment's).
+    #[arg(long, allow_negative_numbers = true)]
+    hold: Option<f64>,
     /// The PI law of eq (13) alone (no vibration law).
     #[arg(long)]
     no_vibration: bool,
@@ -87,24 +93,16 @@ struct SimulateArgs {
     /// Gain law of eq (46): physical (K22) or paper-literal (K22~ = K22/k).
     #[arg(long, value_enum, default_value_t = GainsArg::Physical)]
     gains: GainsArg,
-    /// Payload of the simulated arm, kg (any value > 0: the run-time parameter `mp` of the
-    /// plant's model).
-    #[arg(
-        long = "plant-payload",
-        default_value_t = 0.3,
-        allow_negative_numbers = true
-    )]
-    plant_payload: f64,
+    /// Payload of the simulated arm, kg (any value > 0: the experiment's payload parameter,
+    /// `mp` for FLEBOT II; default: the experiment's, 0.3 kg).
+    #[arg(long = "plant-payload", allow_negative_numbers = true)]
+    plant_payload: Option<f64>,
     /// The payload the controller's model believes, kg (any value > 0; independent of the
-    /// plant's).
-    #[arg(
-        long = "controller-payload",
-        default_value_t = 0.3,
-        allow_negative_numbers = true
-    )]
-    controller_payload: f64,
-    /// Sensor noise at the default levels: encoders 3e-5 rad, strain gauges 2e-5 m,
-    /// tachometers 5e-3 rad/s (standard deviations).
+    /// plant's; default: the experiment's).
+    #[arg(long = "controller-payload", allow_negative_numbers = true)]
+    controller_payload: Option<f64>,
+    /// Sensor noise at the experiment's levels (FLEBOT II: encoders 3e-5 rad, strain gauges
+    /// 2e-5 m, tachometers 5e-3 rad/s, standard deviations).
     #[arg(long)]
     noise: bool,
     /// Seed of the sensor noise.
@@ -131,8 +129,8 @@ struct SimulateArgs {
     #[arg(long)]
     cold_start: bool,
     /// Run the ablations too (PI only, gravity-only e_bar, paper gains, T = 4..1 s, cold
-    /// start, noise, half the RK4 step) and a payload sweep (plant 0.10..0.80 kg, controller at
-    /// 0.3 kg and told the truth).
+    /// start, noise, half the RK4 step) and the experiment's payload sweep (FLEBOT II: plant
+    /// 0.10..0.80 kg, controller at 0.3 kg and told the truth).
     #[arg(long)]
     suite: bool,
     /// Print one JSON object {"trials": [...], "ablations": [...]}.
@@ -168,10 +166,9 @@ enum GainsArg {
     Paper,
 }
 
-fn simulate(a: SimulateArgs) -> Result<(), Fail> {
-    use flebot::simulate as sim;
+fn integrator(a: &SimulateArgs) -> Result<flebot_runtime::plant::Integrator, Fail> {
     use flebot_runtime::plant::{Integrator, DEFAULT_ROSW_STEPS, DEFAULT_SUBSTEPS};
-    let integrator = match (a.integrator, a.substeps, a.rosw_steps) {
+    Ok(match (a.integrator, a.substeps, a.rosw_steps) {
         (Some(IntegratorArg::Rosw), Some(_), _) | (Some(IntegratorArg::Rk4), _, Some(_)) => {
             return Err(Fail::Usage(
                 "--substeps is for --integrator rk4, --rosw-steps for --integrator rosw".into(),
@@ -188,33 +185,100 @@ fn simulate(a: SimulateArgs) -> Result<(), Fail> {
         (Some(IntegratorArg::Rosw) | None, None, n) => Integrator::RosenbrockW {
             steps: n.unwrap_or(DEFAULT_ROSW_STEPS),
         },
+    })
+}
+
+/// The options of a run: the experiment's, with the flags given.
+fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fail> {
+    use flebot_runtime::controller::{Ebar, GainLaw, SlowAcceleration};
+    let base = sim::Options::for_setup(setup);
+    let exp = &setup.experiment;
+    if exp.payload.is_none() && (a.plant_payload.is_some() || a.controller_payload.is_some()) {
+        return Err(Fail::Usage(format!(
+            "--plant-payload, --controller-payload: the experiment {} has no [payload] section",
+            exp.source.name
+        )));
+    }
+    let noise = match (a.noise, setup.noise()) {
+        (false, _) => None,
+        (true, Some(n)) => Some(n),
+        (true, None) => {
+            return Err(Fail::Usage(format!(
+                "--noise: the experiment {} has no [noise] levels",
+                exp.source.name
+            )))
+        }
     };
-    let opts = sim::Options {
-        t_motion: a.t_motion,
-        hold: a.hold,
+    Ok(sim::Options {
+        t_motion: a.t_motion.unwrap_or(base.t_motion),
+        hold: a.hold.unwrap_or(base.hold),
         vibration: !a.no_vibration,
         ebar: match a.ebar {
-            EbarArg::Eq18 | EbarArg::Commanded => flebot_runtime::controller::Ebar::Eq18,
-            EbarArg::Gravity => flebot_runtime::controller::Ebar::Gravity,
+            EbarArg::Eq18 | EbarArg::Commanded => Ebar::Eq18,
+            EbarArg::Gravity => Ebar::Gravity,
         },
         slow_acceleration: match a.ebar {
-            EbarArg::Commanded => flebot_runtime::controller::SlowAcceleration::Commanded,
-            _ => flebot_runtime::controller::SlowAcceleration::Desired,
+            EbarArg::Commanded => SlowAcceleration::Commanded,
+            _ => SlowAcceleration::Desired,
         },
         gains: match a.gains {
-            GainsArg::Physical => flebot_runtime::controller::GainLaw::Physical,
-            GainsArg::Paper => flebot_runtime::controller::GainLaw::Paper,
+            GainsArg::Physical => GainLaw::Physical,
+            GainsArg::Paper => GainLaw::Paper,
         },
-        plant_payload: a.plant_payload,
-        controller_payload: a.controller_payload,
-        noise: a.noise.then_some(sim::DEFAULT_NOISE),
+        plant_payload: a.plant_payload.unwrap_or(base.plant_payload),
+        controller_payload: a.controller_payload.unwrap_or(base.controller_payload),
+        noise,
         gauge_filter: a.gauge_filter_ms * 1e-3,
         seed: a.seed,
-        integrator,
+        integrator: integrator(a)?,
         cold_start: a.cold_start,
         record: a.out.is_some(),
+    })
+}
+
+/// `flebot simulate`: load the experiment, and run it on the embedded arm it names.
+fn simulate(a: SimulateArgs) -> Result<(), Fail> {
+    use flebot::specs;
+    use flebot_models::{flebot2, planar2, planar2_all};
+    let exp = match &a.experiment {
+        None => return simulate_arm::<flebot2::Model, 3, 4>(&a, sim::Setup::flebot2()),
+        Some(p) => flebot_model_spec::experiment::load_file(p).map_err(|e| e.to_string())?,
     };
-    opts.validate().map_err(Fail::Usage)?;
+    let names = |s: flebot_model_spec::Spec| s.deflections.into_iter().map(|c| c.name).collect();
+    match exp.arm.as_str() {
+        "flebot2" => {
+            let setup = sim::Setup::new::<flebot2::Model, 3, 4>(exp, names(specs::flebot2()))?;
+            simulate_arm::<flebot2::Model, 3, 4>(&a, &setup)
+        }
+        "planar2" => {
+            let setup = sim::Setup::new::<planar2::Model, 2, 1>(exp, names(specs::planar2()))?;
+            simulate_arm::<planar2::Model, 2, 1>(&a, &setup)
+        }
+        "planar2_all" => {
+            let setup = sim::Setup::new::<planar2_all::Model, 2, 1>(exp, names(specs::planar2()))?;
+            simulate_arm::<planar2_all::Model, 2, 1>(&a, &setup)
+        }
+        other => {
+            let (l, c) = exp.source.line_col(exp.arm_span.start);
+            Err(Fail::Input(format!(
+                "{}:{l}:{c}: arm `{other}` is not an embedded arm (flebot2, planar2, \
+                 planar2_all); a crate of its own runs its arm with flebot::simulate::run_arm",
+                exp.source.name
+            )))
+        }
+    }
+}
+
+fn simulate_arm<A, const NR: usize, const NF: usize>(
+    a: &SimulateArgs,
+    setup: &sim::Setup,
+) -> Result<(), Fail>
+where
+    A: flebot_runtime::ArmModel<NR, NF> + Send + Sync,
+    nalgebra::Const<NR>: nalgebra::DimMin<nalgebra::Const<NR>, Output = nalgebra::Const<NR>>,
+{
+    let opts = sim_options(a, setup)?;
+    opts.validate::<A, NR, NF>(setup).map_err(Fail::Usage)?;
     if let Some(dir) = &a.out {
         // Before the run, not after it: the directory must exist (or be made) and be writable.
         std::fs::create_dir_all(dir)
@@ -226,14 +290,14 @@ fn simulate(a: SimulateArgs) -> Result<(), Fail> {
                 Fail::Usage(format!("--out {}: cannot write there: {e}", dir.display()))
             })?;
     }
-    let trials = sim::run(&opts)?;
+    let trials = sim::run_arm::<A, NR, NF>(setup, &opts)?;
     let ablations = if a.suite {
-        sim::suite(&opts)?
+        sim::suite_arm::<A, NR, NF>(setup, &opts)?
     } else {
         Vec::new()
     };
     if let Some(dir) = &a.out {
-        let files = sim::write_outputs(dir, &opts, &trials, &ablations)?;
+        let files = sim::write_outputs(setup, dir, &opts, &trials, &ablations)?;
         note(&format!(
             "wrote {} files to {}\n",
             files.len(),
@@ -241,21 +305,18 @@ fn simulate(a: SimulateArgs) -> Result<(), Fail> {
         ));
     }
     if a.json {
-        out(&format!(
-            "{}\n",
-            sim::report_json(&opts, &trials, &ablations)
-        ))
-    } else {
-        out(&sim::trials_table(&opts, &trials))?;
-        if !ablations.is_empty() {
-            out(&format!("\n{}", sim::ablations_table(&ablations)))?;
-        }
-        let sweep = sim::sweep_table(&ablations);
-        if !sweep.is_empty() {
-            out(&format!("\n{sweep}"))?;
-        }
-        Ok(())
+        let report = sim::report_json(setup, &opts, &trials, &ablations);
+        return out(&format!("{report}\n"));
     }
+    out(&sim::trials_table(setup, &opts, &trials))?;
+    if !ablations.is_empty() {
+        out(&format!("\n{}", sim::ablations_table(&ablations)))?;
+    }
+    let sweep = sim::sweep_table(setup, &ablations);
+    if !sweep.is_empty() {
+        out(&format!("\n{sweep}"))?;
+    }
+    Ok(())
 }
 
 fn parse_list(flag: &str, s: Option<&str>, n: usize) -> Result<Vec<f64>, String> {

@@ -66,6 +66,9 @@ pub struct Experiment {
     pub noise: Option<NoiseLevels>,
     /// What the paper reports, per trial (may be fewer than `trials`).
     pub paper: Vec<PaperTrial>,
+    /// The deflections in the order of the paper's figures, each with its caption (empty:
+    /// the arm's order, no caption).
+    pub deflection_figures: Vec<(String, String)>,
 }
 
 /// A named expression of the path.
@@ -184,7 +187,11 @@ impl fmt::Display for ExperimentError {
         for d in &self.diagnostics {
             write!(f, "{d}")?;
         }
-        write!(f, "{n} error{} in experiment", if n == 1 { "" } else { "s" })
+        write!(
+            f,
+            "{n} error{} in experiment",
+            if n == 1 { "" } else { "s" }
+        )
     }
 }
 
@@ -533,6 +540,7 @@ fn sections(cx: &mut Cx<'_>, root: &DeTable<'_>) -> Option<Experiment> {
     let payload = optional(cx, "payload").map(|t| t.and_then(|(t, s)| payload_section(cx, t, s)));
     let noise = optional(cx, "noise").map(|t| t.and_then(|(t, _)| noise_section(cx, t)));
     let paper = optional(cx, "paper").map(|t| t.and_then(|(t, s)| paper_section(cx, t, s)));
+    let (paper, deflection_figures) = present(paper)?.unwrap_or_default();
     let ((name, arm, arm_span, trials), (t_motion, hold)) = (head?, timing?);
     let exp = Experiment {
         source: Source::new("", ""),
@@ -548,7 +556,8 @@ fn sections(cx: &mut Cx<'_>, root: &DeTable<'_>) -> Option<Experiment> {
         payload: present(payload)?,
         metrics: metrics?,
         noise: present(noise)?,
-        paper: present(paper)?.unwrap_or_default(),
+        paper,
+        deflection_figures,
     };
     dimensions(cx, root, &exp);
     Some(exp)
@@ -602,9 +611,27 @@ struct Reads {
 fn path_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Path> {
     cx.keys(t, "[path]", &["p", "s", "samples", "definitions"]);
     let mut scope: Vec<(String, Reads)> = vec![
-        ("t".into(), Reads { time: true, s: false }),
-        ("T".into(), Reads { time: true, s: false }),
-        ("s".into(), Reads { time: false, s: true }),
+        (
+            "t".into(),
+            Reads {
+                time: true,
+                s: false,
+            },
+        ),
+        (
+            "T".into(),
+            Reads {
+                time: true,
+                s: false,
+            },
+        ),
+        (
+            "s".into(),
+            Reads {
+                time: false,
+                s: true,
+            },
+        ),
         ("pi".into(), Reads::default()),
     ];
     let mut definitions = Vec::new();
@@ -801,14 +828,9 @@ fn payload_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Payload
     let plant = kg(cx, "plant");
     let controller = kg(cx, "controller");
     let sweep_controller = kg(cx, "sweep_controller");
-    let sweep = cx.req(t, "sweep", w, at).and_then(|v| {
-        cx.numbers(
-            v,
-            "sweep (kg)",
-            (1, MAX_SWEEP),
-            Some((0.0, true, 1e6)),
-        )
-    });
+    let sweep = cx
+        .req(t, "sweep", w, at)
+        .and_then(|v| cx.numbers(v, "sweep (kg)", (1, MAX_SWEEP), Some((0.0, true, 1e6))));
     let (parameter, parameter_span) = parameter?;
     Some(Payload {
         parameter,
@@ -853,15 +875,38 @@ fn noise_section(cx: &mut Cx<'_>, t: &DeTable<'_>) -> Option<NoiseLevels> {
     })
 }
 
-fn paper_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Vec<PaperTrial>> {
-    cx.keys(t, "[paper]", &["trials"]);
+type Paper = (Vec<PaperTrial>, Vec<(String, String)>);
+
+fn paper_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Paper> {
+    cx.keys(t, "[paper]", &["trials", "deflections"]);
+    let mut deflections = Vec::new();
+    if let Some(v) = cx.opt(t, "deflections") {
+        for (i, e) in cx.array(v, "deflections")?.iter().enumerate() {
+            let what = format!("deflections entry {i} ([name, caption])");
+            let a = cx.array(e, &what)?;
+            let pair: Vec<String> = a.iter().filter_map(|x| cx.string(x, &what)).collect();
+            if pair.len() != 2 {
+                cx.error(
+                    ErrorKind::Shape,
+                    sp(e),
+                    format!("{what} must be two strings"),
+                );
+                return None;
+            }
+            deflections.push((pair[0].clone(), pair[1].clone()));
+        }
+    }
     let v = cx.req(t, "trials", "[paper]", at)?;
     let a = cx.array(v, "paper.trials")?;
     let mut out = Vec::new();
     for (i, e) in a.iter().enumerate() {
         let what = format!("[[paper.trials]] {}", i + 1);
         let tt = cx.table(e, &what)?;
-        cx.keys(tt, &what, &["final_error_mm", "convergence_time_s", "figures"]);
+        cx.keys(
+            tt,
+            &what,
+            &["final_error_mm", "convergence_time_s", "figures"],
+        );
         let fe = match cx.opt(tt, "final_error_mm") {
             Some(v) => Some(cx.numbers(v, "final_error_mm", (1, MAX_DIM), None)?),
             None => None,
@@ -884,7 +929,7 @@ fn paper_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Vec<Paper
             figures,
         });
     }
-    Some(out)
+    Some((out, deflections))
 }
 
 /// The dimensions against each other: path, start tip and reported errors; guess and region;

@@ -1,0 +1,199 @@
+//! What to simulate: the options of a run (`flebot simulate`'s flags), their ranges, and the
+//! one line that describes them.
+
+use flebot_runtime::controller::{Ebar, GainLaw, SlowAcceleration};
+use flebot_runtime::plant::{Integrator, Noise};
+use flebot_runtime::ArmModel;
+
+pub use flebot_model_spec::experiment::{MAX_HOLD, MAX_T, MIN_T};
+
+use super::Setup;
+
+/// What to simulate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Options {
+    /// Duration T of the motion, s.
+    pub t_motion: f64,
+    /// Hold of p_d(T) after T, s.
+    pub hold: f64,
+    /// The vibration law on (off: the PI law alone).
+    pub vibration: bool,
+    pub ebar: Ebar,
+    /// With `Ebar::Eq18`: which slow acceleration eq (18) uses (the desired path's, the
+    /// default, or the commanded slow motion's).
+    pub slow_acceleration: SlowAcceleration,
+    pub gains: GainLaw,
+    /// Payload of the plant, kg (any positive value: the experiment's payload parameter, a
+    /// run-time parameter of the plant's model; unused when the experiment has none).
+    pub plant_payload: f64,
+    /// The payload the controller's model believes, kg (independent of the plant's).
+    pub controller_payload: f64,
+    /// Sensor noise (None: exact sensors).
+    pub noise: Option<Noise>,
+    /// Time constant of the strain gauges' low-pass, s (0: none).
+    pub gauge_filter: f64,
+    pub seed: u64,
+    /// The plant's integrator and its steps per Ts (default [`Integrator::DEFAULT`];
+    /// `--integrator`, `--substeps` for RK4, `--rosw-steps` for ROS34PW2).
+    pub integrator: Integrator,
+    /// Start trial 1 with the controller's integrators at zero instead of holding.
+    pub cold_start: bool,
+    /// Keep the time series (for CSV and figures).
+    pub record: bool,
+}
+
+/// The options of the embedded FLEBOT II trials.
+impl Default for Options {
+    fn default() -> Self {
+        Options::for_setup(Setup::flebot2())
+    }
+}
+
+/// Most integration steps per Ts, RK4 or ROS34PW2 (1024: h = 7.6 µs, far below any time scale
+/// of the arm).
+pub const MAX_SUBSTEPS: usize = 1024;
+/// Longest strain-gauge filter time constant, s.
+pub const MAX_GAUGE_FILTER: f64 = 1.0;
+
+impl Options {
+    /// The experiment's own timing and payloads, the composite law, exact sensors.
+    pub fn for_setup(setup: &Setup) -> Self {
+        let e = &setup.experiment;
+        let (plant_payload, controller_payload) = e
+            .payload
+            .as_ref()
+            .map_or((0.0, 0.0), |p| (p.plant, p.controller));
+        Options {
+            t_motion: e.t_motion,
+            hold: e.hold,
+            vibration: true,
+            ebar: Ebar::Eq18,
+            slow_acceleration: SlowAcceleration::Desired,
+            gains: GainLaw::Physical,
+            plant_payload,
+            controller_payload,
+            noise: None,
+            gauge_filter: 0.0,
+            seed: 1,
+            integrator: Integrator::DEFAULT,
+            cold_start: false,
+            record: false,
+        }
+    }
+
+    /// Check every option against its range (README "Limits and failure behaviour") and the
+    /// payloads against the arm `A`'s payload parameter.
+    pub fn validate<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+        &self,
+        setup: &Setup,
+    ) -> Result<(), String> {
+        if !(self.t_motion.is_finite() && (MIN_T..=MAX_T).contains(&self.t_motion)) {
+            return Err(format!(
+                "--T {}: the duration of the motion must be between {MIN_T} s (the metrics \
+                 window is [1 s, T]) and {MAX_T} s",
+                self.t_motion
+            ));
+        }
+        setup.path.check(self.t_motion).map_err(|e| {
+            format!(
+                "--T {}: {}: [path]: {e}",
+                self.t_motion, setup.experiment.source.name
+            )
+        })?;
+        if !(self.hold.is_finite() && (0.0..=MAX_HOLD).contains(&self.hold)) {
+            return Err(format!(
+                "--hold {}: must be between 0 and {MAX_HOLD} s",
+                self.hold
+            ));
+        }
+        for (flag, v) in [
+            ("--plant-payload", self.plant_payload),
+            ("--controller-payload", self.controller_payload),
+        ] {
+            model_with_payload::<A, NR, NF>(setup, v).map_err(|e| format!("{flag} {v}: {e}"))?;
+        }
+        let (flag, n) = match self.integrator {
+            Integrator::Rk4 { substeps } => ("--substeps", substeps),
+            Integrator::RosenbrockW { steps } => ("--rosw-steps", steps),
+        };
+        if !(1..=MAX_SUBSTEPS).contains(&n) {
+            return Err(format!("{flag} {n}: must be between 1 and {MAX_SUBSTEPS}"));
+        }
+        if !(self.gauge_filter.is_finite() && (0.0..=MAX_GAUGE_FILTER).contains(&self.gauge_filter))
+        {
+            return Err(format!(
+                "--gauge-filter-ms {}: must be between 0 and {} ms",
+                self.gauge_filter * 1e3,
+                MAX_GAUGE_FILTER * 1e3
+            ));
+        }
+        Ok(())
+    }
+
+    /// One line saying what runs (`ts`: the arm's sampling period, s).
+    pub fn describe(&self, setup: &Setup) -> String {
+        let payload = if setup.experiment.payload.is_some() {
+            format!(
+                ", plant payload {} kg (controller {} kg)",
+                self.plant_payload, self.controller_payload
+            )
+        } else {
+            String::new()
+        };
+        format!(
+            "{} law{}, e_bar {}, gains {}, T = {} s + {} s hold{payload}, \
+             Ts = {} ms, plant {}, zeta = {}, noise {}, gauge filter {}, {} start",
+            if self.vibration {
+                "composite"
+            } else {
+                "PI-only"
+            },
+            if self.vibration {
+                " (eq 13 + eq 46-48)"
+            } else {
+                " (eq 13)"
+            },
+            match (self.ebar, self.slow_acceleration) {
+                (Ebar::Eq18, SlowAcceleration::Desired) => "eq 18 (desired path's acceleration)",
+                (Ebar::Eq18, SlowAcceleration::Commanded) =>
+                    "eq 18 (commanded slow motion's acceleration)",
+                (Ebar::Gravity, _) => "gravity-only",
+            },
+            match self.gains {
+                GainLaw::Physical => "physical (K22)",
+                GainLaw::Paper => "paper-literal (K22~)",
+            },
+            self.t_motion,
+            self.hold,
+            setup.ts * 1e3,
+            self.integrator,
+            flebot_runtime::plant::DEFAULT_DAMPING_RATIO,
+            match self.noise {
+                None => "off".to_string(),
+                Some(n) => format!(
+                    "on (sigma theta {} rad, e {} m, theta_dot {} rad/s, seed {})",
+                    n.theta, n.e, n.theta_dot, self.seed
+                ),
+            },
+            if self.gauge_filter > 0.0 {
+                format!("{} ms", self.gauge_filter * 1e3)
+            } else {
+                "off".into()
+            },
+            if self.cold_start { "cold" } else { "holding" }
+        )
+    }
+}
+
+/// The arm's model with the experiment's payload parameter set to `payload` (checked: finite,
+/// > 0); the default model when the experiment has no payload.
+pub fn model_with_payload<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    setup: &Setup,
+    payload: f64,
+) -> Result<A, flebot_runtime::ParamError> {
+    let mut m = A::default();
+    if let Some(p) = &setup.experiment.payload {
+        m.set_param(&p.parameter, payload)?;
+    }
+    Ok(m)
+}

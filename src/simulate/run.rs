@@ -1,0 +1,246 @@
+//! The run loop: the composite controller on the arm's generated model driving the simulated
+//! arm, tick by tick along the experiment's desired path, trial after trial.
+
+use flebot_runtime::controller::{Controller, Reference, SettingsBuilder};
+use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
+use flebot_runtime::ArmModel;
+use nalgebra::SVector;
+use nalgebra::{Const, DimMin};
+
+use super::metrics::{metrics, Metrics};
+use super::options::model_with_payload;
+use super::{Options, Setup};
+
+/// One sample of a trial (at a tick).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample<const NR: usize, const NF: usize> {
+    pub t: f64,
+    /// True tip position, m.
+    pub p: SVector<f64, NR>,
+    pub p_d: SVector<f64, NR>,
+    /// True deflections, m.
+    pub e: SVector<f64, NF>,
+    /// The controller's ē of this tick, m.
+    pub e_bar: SVector<f64, NF>,
+    pub theta: SVector<f64, NR>,
+    pub theta_dot: SVector<f64, NR>,
+    /// Central finite difference of θ̇ over the ticks, rad/s².
+    pub theta_ddot: SVector<f64, NR>,
+    /// The command held over the next Ts, V.
+    pub v_ref: SVector<f64, NR>,
+}
+
+/// The outcome of one trial.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trial<const NR: usize, const NF: usize> {
+    pub name: String,
+    pub t_motion: f64,
+    pub stable: bool,
+    /// (time, reason) of a divergence or controller error.
+    pub failure: Option<(f64, String)>,
+    /// The state it started from.
+    pub theta0: SVector<f64, NR>,
+    pub e0: SVector<f64, NF>,
+    pub p0: SVector<f64, NR>,
+    /// None when the trial did not reach its end.
+    pub metrics: Option<Metrics<NR, NF>>,
+    /// Time series (when recorded).
+    pub series: Vec<Sample<NR, NF>>,
+}
+
+/// The experiment's trials on the arm `A` with `opts`: trial 1 from rest in static
+/// equilibrium at the start point, each next one from the state (plant and controller) in which
+/// the previous one ends.
+pub fn run_arm<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    setup: &Setup,
+    opts: &Options,
+) -> Result<Vec<Trial<NR, NF>>, String>
+where
+    Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
+{
+    opts.validate::<A, NR, NF>(setup)?;
+    let model = model_with_payload::<A, NR, NF>(setup, opts.plant_payload)
+        .map_err(|e| format!("--plant-payload: {e}"))?;
+    let exp = &setup.experiment;
+    let start = static_equilibrium(
+        &model,
+        &SVector::from_column_slice(&exp.start.tip),
+        &SVector::from_column_slice(&exp.start.guess),
+    )
+    .map_err(|e| format!("trial 1 start: {e}"))?;
+    let settings = PlantSettings {
+        integrator: opts.integrator,
+        noise: opts.noise.unwrap_or_default(),
+        gauge_filter: opts.gauge_filter,
+        seed: opts.seed,
+        ..PlantSettings::for_model::<A, NR, NF>()
+    };
+    let mut plant = Plant::with_model(model, start, settings).map_err(|e| e.to_string())?;
+    let mut ctl = controller::<A, NR, NF>(setup, opts)?;
+    if !opts.cold_start {
+        // The integrators hold the plant's own static equilibrium (with the plant's payload).
+        let v =
+            holding_voltage(plant.model(), &start.theta, &start.e).map_err(|e| e.to_string())?;
+        ctl.hold_at(&start.theta, &start.e, &v)
+            .map_err(|e| format!("trial 1 start: {e}"))?;
+    }
+    let mut trials: Vec<Trial<NR, NF>> = Vec::with_capacity(exp.trials);
+    for k in 1..=exp.trials {
+        let name = format!("trial {k}");
+        let failed = trials.iter().find(|t| !t.stable).map(|t| t.name.clone());
+        trials.push(match failed {
+            Some(f) => not_run(name, opts, &format!("not run: {f} failed")),
+            // The same plant (state, gauge filter, noise generator) and the same controller
+            // state (integrators) as the previous trial's end.
+            None => run_trial(setup, &name, &mut plant, &mut ctl, opts),
+        });
+    }
+    Ok(trials)
+}
+
+fn not_run<const NR: usize, const NF: usize>(
+    name: String,
+    opts: &Options,
+    why: &str,
+) -> Trial<NR, NF> {
+    Trial {
+        name,
+        t_motion: opts.t_motion,
+        stable: false,
+        failure: Some((0.0, why.into())),
+        theta0: SVector::from_element(f64::NAN),
+        e0: SVector::from_element(f64::NAN),
+        p0: SVector::from_element(f64::NAN),
+        metrics: None,
+        series: Vec::new(),
+    }
+}
+
+fn controller<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    setup: &Setup,
+    opts: &Options,
+) -> Result<Controller<A, NR, NF>, String>
+where
+    Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
+{
+    let settings = SettingsBuilder::<A, NR, NF>::default()
+        .ebar(opts.ebar)
+        .slow_acceleration(opts.slow_acceleration)
+        .gain_law(opts.gains)
+        .vibration(opts.vibration)
+        .max_deflection(setup.experiment.metrics.divergence)
+        .build()
+        .map_err(|e| format!("controller settings: {} ({e})", e.setting()))?;
+    let model = model_with_payload::<A, NR, NF>(setup, opts.controller_payload)
+        .map_err(|e| format!("--controller-payload: {e}"))?;
+    Ok(Controller::with_model(model, settings))
+}
+
+/// The desired path at `t` as the controller's reference.
+fn reference<const NR: usize>(setup: &Setup, t: f64, t_motion: f64) -> Reference<NR> {
+    let d = setup.path.at(t, t_motion);
+    Reference {
+        p: SVector::from_column_slice(&d.p),
+        p_dot: SVector::from_column_slice(&d.p_dot),
+        p_ddot: SVector::from_column_slice(&d.p_ddot),
+    }
+}
+
+fn run_trial<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    setup: &Setup,
+    name: &str,
+    plant: &mut Plant<A, NR, NF>,
+    ctl: &mut Controller<A, NR, NF>,
+    opts: &Options,
+) -> Trial<NR, NF>
+where
+    Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
+{
+    let ts = A::TS;
+    let max_deflection = setup.experiment.metrics.divergence;
+    let n_total = ((opts.t_motion + opts.hold) / ts).round() as usize;
+    let start = *plant.state();
+    plant.set_time(0.0);
+    let mut series: Vec<Sample<NR, NF>> = Vec::with_capacity(n_total + 1);
+    let mut failure = None;
+    let mut last_ebar = SVector::zeros();
+    let mut last_v = SVector::zeros();
+    for k in 0..=n_total {
+        let t = k as f64 * ts;
+        let r = reference::<NR>(setup, t, opts.t_motion);
+        let st = *plant.state();
+        let mut sample = Sample {
+            t,
+            p: plant.tip(),
+            p_d: r.p,
+            e: st.e,
+            e_bar: last_ebar,
+            theta: st.theta,
+            theta_dot: st.theta_dot,
+            theta_ddot: SVector::zeros(),
+            v_ref: last_v,
+        };
+        if k == n_total {
+            // The end state: no tick (the next trial's first tick is at this instant).
+            series.push(sample);
+            break;
+        }
+        let m = plant.measure();
+        let cmd = match ctl.tick(&m, &r) {
+            Ok(c) => c,
+            Err(e) => {
+                failure = Some((t, format!("controller: {e}")));
+                break;
+            }
+        };
+        last_ebar = *ctl.e_bar();
+        last_v = cmd.v_ref;
+        sample.e_bar = last_ebar;
+        sample.v_ref = last_v;
+        series.push(sample);
+        if let Err(e) = plant.step(&cmd.v_ref) {
+            failure = Some((t + ts, format!("plant: {e}")));
+            break;
+        }
+        let s = plant.state();
+        if let Some(i) = s.e.iter().position(|x| x.abs() > max_deflection) {
+            failure = Some((
+                t + ts,
+                format!(
+                    "deflection e[{i}] = {:.4} m beyond {max_deflection} m",
+                    s.e[i]
+                ),
+            ));
+            break;
+        }
+    }
+    joint_accelerations(&mut series);
+    let metrics = failure
+        .is_none()
+        .then(|| metrics(&series, opts.t_motion, setup.experiment.metrics.band));
+    let mut p0 = SVector::zeros();
+    plant.model().tip_position(&start.theta, &start.e, &mut p0);
+    Trial {
+        name: name.into(),
+        t_motion: opts.t_motion,
+        stable: failure.is_none(),
+        failure,
+        theta0: start.theta,
+        e0: start.e,
+        p0,
+        metrics,
+        series: if opts.record { series } else { Vec::new() },
+    }
+}
+
+/// Joint accelerations by central differences of the tachometer-free θ̇.
+fn joint_accelerations<const NR: usize, const NF: usize>(series: &mut [Sample<NR, NF>]) {
+    let n = series.len();
+    for k in 0..n {
+        let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+        if b > a {
+            series[k].theta_ddot =
+                (series[b].theta_dot - series[a].theta_dot) / (series[b].t - series[a].t);
+        }
+    }
+}
