@@ -41,10 +41,11 @@ fn settings(integrator: Integrator) -> PlantSettings {
 
 /// Trial 1's start: at rest in static equilibrium.
 fn start() -> PlantState<3, 4> {
+    let start = &sim::Setup::flebot2().experiment.start;
     static_equilibrium(
         &Model::default(),
-        &V3::from(sim::START),
-        &V3::from(sim::START_GUESS),
+        &V3::from_column_slice(&start.tip),
+        &V3::from_column_slice(&start.guess),
     )
     .expect("static equilibrium")
 }
@@ -378,7 +379,10 @@ fn hostile_integrator_settings_are_rejected() {
             integrator,
             ..Options::default()
         };
-        assert!(o.validate().is_err(), "{integrator:?}");
+        assert!(
+            o.validate::<Model, 3, 4>(sim::Setup::flebot2()).is_err(),
+            "{integrator:?}"
+        );
     }
 }
 

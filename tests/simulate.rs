@@ -10,21 +10,35 @@ fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
+/// The experiment's desired path, as the simulator runs it.
+fn setup() -> &'static sim::Setup {
+    sim::Setup::flebot2()
+}
+
+/// p_d, v_d, a_d at t for a motion of duration T.
+fn desired(t: f64, t_motion: f64) -> [nalgebra::Vector3<f64>; 3] {
+    let d = setup().path.at(t, t_motion);
+    [&d.p, &d.p_dot, &d.p_ddot].map(|v| nalgebra::Vector3::from_column_slice(v))
+}
+
 #[test]
 fn desired_path_and_derivatives() {
-    let t_motion = 4.0;
-    let (p0, v0, a0) = sim::desired(0.0, t_motion);
-    assert!((p0 - nalgebra::Vector3::new(0.59, 0.50, 0.0)).norm() < 1e-15);
+    let t_motion = setup().experiment.t_motion;
+    let [p0, v0, a0] = desired(0.0, t_motion);
+    // p_d(0) is the path's first sample, p(s = 0); before t = 0 the path holds it.
+    let first = nalgebra::Vector3::from_column_slice(&setup().path.samples()[0]);
+    assert!((p0 - first).norm() < 1e-15, "{p0} {first}");
+    assert_eq!(desired(-0.5, t_motion)[0], p0);
     assert_eq!(v0.norm(), 0.0);
     assert_eq!(a0.norm(), 0.0);
-    let (p1, v1, _) = sim::desired(t_motion, t_motion);
+    let [p1, v1, _] = desired(t_motion, t_motion);
     assert!((p1 - p0).norm() < 1e-12, "a closed orbit");
     assert_eq!(v1.norm(), 0.0);
     for t in [0.3, 1.1, 2.0, 3.7] {
         let h = 1e-5;
-        let (pp, vp, _) = sim::desired(t + h, t_motion);
-        let (pm, vm, _) = sim::desired(t - h, t_motion);
-        let (_, v, a) = sim::desired(t, t_motion);
+        let [pp, vp, _] = desired(t + h, t_motion);
+        let [pm, vm, _] = desired(t - h, t_motion);
+        let [_, v, a] = desired(t, t_motion);
         assert!(((pp - pm) / (2.0 * h) - v).norm() < 1e-8);
         assert!(((vp - vm) / (2.0 * h) - a).norm() < 1e-7);
     }
@@ -42,7 +56,8 @@ fn trials_one_and_two_with_the_composite_law() {
     assert!(t1.stable && t2.stable, "{:?} {:?}", t1.failure, t2.failure);
     // The start: the paper's point, elbow branch theta3 < 0 (measured theta =
     // [-0.1164, 1.3915, -1.1713] rad, ey2 = -18.15 mm of static sag).
-    assert!((t1.p0 - nalgebra::Vector3::from(sim::START)).norm() < 1e-12);
+    let tip = nalgebra::Vector3::from_column_slice(&setup().experiment.start.tip);
+    assert!((t1.p0 - tip).norm() < 1e-12);
     assert!((t1.theta0 - nalgebra::Vector3::new(-0.1164, 1.3915, -1.1713)).amax() < 1e-4);
     // Trial 2 starts where trial 1 ends.
     let last = t1.series.last().unwrap();
@@ -203,7 +218,7 @@ fn json_and_files() {
         ..Options::default()
     };
     let trials = sim::run(&opts).unwrap();
-    let j = sim::report_json(&opts, &trials, &[]);
+    let j = sim::report_json(setup(), &opts, &trials, &[]);
     let ts = j["trials"].as_array().unwrap();
     assert_eq!(ts.len(), 2);
     for (t, name) in ts.iter().zip(["trial 1", "trial 2"]) {
@@ -227,7 +242,7 @@ fn json_and_files() {
     assert_eq!(j["ablations"].as_array().unwrap().len(), 0);
 
     let dir = std::env::temp_dir().join(format!("flebot-simulate-test-{}", std::process::id()));
-    let files = sim::write_outputs(&dir, &opts, &trials, &[]).unwrap();
+    let files = sim::write_outputs(setup(), &dir, &opts, &trials, &[]).unwrap();
     let csv = std::fs::read_to_string(dir.join("trial1.csv")).unwrap();
     let mut lines = csv.lines();
     let header = lines.next().unwrap();
@@ -248,7 +263,16 @@ fn json_and_files() {
         let svg = std::fs::read_to_string(dir.join(f)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
     }
-    assert!(html.contains("Fig. 5") && html.contains("Fig. 30"));
+    // Captioned with the paper's figure numbers, from the experiment: trial 1's first
+    // deflection figure, trial 2's third tip trace (y-z).
+    let paper = &setup().experiment.paper;
+    for n in [
+        paper[0].figure("deflection", 0),
+        paper[1].figure("trace", 2),
+    ] {
+        let n = n.expect("the experiment numbers this figure");
+        assert!(html.contains(&format!("Fig. {n}")), "Fig. {n}");
+    }
     // No temporary file left behind.
     for entry in std::fs::read_dir(&dir).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();
@@ -280,10 +304,13 @@ fn cli_simulate() {
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success());
-    assert!(
-        text.contains("[+2.2 -0.5 +0.9]") && text.contains("[-0.6 +0.5 +0.6]"),
-        "{text}"
-    );
+    // The paper's final errors, from the experiment, beside the results.
+    for paper in &setup().experiment.paper {
+        let mm = paper.final_error_mm.as_ref().unwrap();
+        let shown: Vec<String> = mm.iter().map(|x| format!("{x:+.1}")).collect();
+        let shown = format!("[{}]", shown.join(" "));
+        assert!(text.contains(&shown), "{shown}: {text}");
+    }
 
     // Any positive payload, for the plant and the controller.
     let out = std::process::Command::new(exe)
@@ -356,16 +383,18 @@ fn suite_has_the_payload_sweep() {
     let names: Vec<&str> = abl.iter().map(|a| a.name.as_str()).collect();
     assert_eq!(&names[..others.len()], &others[..]);
     assert_eq!(abl.len(), others.len() + 30, "{names:?}");
-    let sweep: Vec<&sim::Ablation> = abl.iter().filter(|a| a.sweep.is_some()).collect();
+    let sweep: Vec<&sim::Ablation<3, 4>> = abl.iter().filter(|a| a.sweep.is_some()).collect();
     assert_eq!(sweep.len(), 30);
     assert!(abl[..others.len()].iter().all(|a| a.sweep.is_none()));
-    let payloads: Vec<f64> = (0..15).map(|i| (10 + 5 * i) as f64 / 100.0).collect();
-    assert_eq!(&sim::SWEEP_PAYLOADS[..], &payloads[..]);
+    // The experiment's sweep, in its order, against its controller payload.
+    let payload = setup().experiment.payload.as_ref().unwrap();
+    let (payloads, believed) = (&payload.sweep, payload.sweep_controller);
+    assert_eq!(payloads.len(), 15);
     for (k, told) in [false, true].into_iter().enumerate() {
         for (i, m) in payloads.iter().enumerate() {
             let a = sweep[15 * k + i];
             let p = a.sweep.unwrap();
-            let ctl = if told { *m } else { 0.3 };
+            let ctl = if told { *m } else { believed };
             assert_eq!(
                 (p.plant_payload, p.controller_payload, p.told),
                 (*m, ctl, told)
@@ -376,14 +405,14 @@ fn suite_has_the_payload_sweep() {
             let name = if told {
                 format!("plant payload {m:.2} kg (controller told)")
             } else {
-                format!("plant payload {m:.2} kg (controller 0.30 kg)")
+                format!("plant payload {m:.2} kg (controller {believed:.2} kg)")
             };
             assert_eq!(a.name, name);
             assert_eq!(a.trials.len(), 2, "{name}");
             // What ran is what the row says (plant payload in the description).
             assert!(a
                 .options
-                .describe()
+                .describe(setup())
                 .contains(&format!("plant payload {m} kg (controller {ctl} kg)")));
         }
     }
@@ -394,8 +423,8 @@ fn suite_has_the_payload_sweep() {
             .find(|a| a.sweep.unwrap().plant_payload == m && a.sweep.unwrap().told == told)
             .unwrap()
     };
-    assert_eq!(row(0.3, false).trials, row(0.3, true).trials);
-    for m in [0.1, 0.45, 0.8] {
+    assert_eq!(row(believed, false).trials, row(believed, true).trials);
+    for m in [payloads[0], payloads[7], *payloads.last().unwrap()] {
         assert_ne!(row(m, false).trials[0], row(m, true).trials[0], "{m}");
     }
 
@@ -404,42 +433,54 @@ fn suite_has_the_payload_sweep() {
     for a in &abl {
         assert!(table.contains(&a.name), "{}", a.name);
     }
-    let st = sim::sweep_table(&abl);
+    let st = sim::sweep_table(setup(), &abl);
     let lines: Vec<&str> = st.lines().collect();
     assert_eq!(lines.len(), 2 + 15, "{st}");
-    for (line, m) in lines[2..].iter().zip(&payloads) {
+    for (line, m) in lines[2..].iter().zip(payloads) {
         assert!(line.trim_start().starts_with(&format!("{m:.2} ")), "{line}");
     }
-    assert!(sim::sweep_table(&abl[..others.len()]).is_empty());
+    assert!(sim::sweep_table(setup(), &abl[..others.len()]).is_empty());
 
     // JSON: each sweep row says where it sits.
-    let j = sim::report_json(&base, &[], &abl);
+    let j = sim::report_json(setup(), &base, &[], &abl);
     let ja = j["ablations"].as_array().unwrap();
     assert_eq!(ja.len(), abl.len());
     let js: Vec<&serde_json::Value> = ja.iter().filter(|a| !a["sweep"].is_null()).collect();
     assert_eq!(js.len(), 30);
-    assert_eq!(js[7]["name"], "plant payload 0.45 kg (controller 0.30 kg)");
-    assert_eq!(js[7]["sweep"]["plant_payload_kg"], 0.45);
-    assert_eq!(js[7]["sweep"]["controller_payload_kg"], 0.3);
+    let m = payloads[7];
+    assert_eq!(
+        js[7]["name"],
+        format!("plant payload {m:.2} kg (controller {believed:.2} kg)")
+    );
+    assert_eq!(js[7]["sweep"]["plant_payload_kg"], m);
+    assert_eq!(js[7]["sweep"]["controller_payload_kg"], believed);
     assert_eq!(js[7]["sweep"]["controller_told"], false);
-    assert_eq!(js[22]["name"], "plant payload 0.45 kg (controller told)");
-    assert_eq!(js[22]["sweep"]["controller_payload_kg"], 0.45);
+    assert_eq!(
+        js[22]["name"],
+        format!("plant payload {m:.2} kg (controller told)")
+    );
+    assert_eq!(js[22]["sweep"]["controller_payload_kg"], m);
     assert_eq!(js[22]["trials"].as_array().unwrap().len(), 2);
 
     // The figure: both series; written with index.html by --out.
-    let svg = sim::sweep_figure(&abl).unwrap().unwrap();
+    let svg = sim::sweep_figure(setup(), &abl).unwrap().unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
-    assert!(svg.contains("controller told the truth") && svg.contains("0.30 kg"));
-    assert!(sim::sweep_figure(&abl[..others.len()]).unwrap().is_none());
+    assert!(
+        svg.contains("controller told the truth") && svg.contains(&format!("{believed:.2} kg"))
+    );
+    assert!(sim::sweep_figure(setup(), &abl[..others.len()])
+        .unwrap()
+        .is_none());
     let dir = std::env::temp_dir().join(format!("flebot-sweep-test-{}", std::process::id()));
-    let files = sim::write_outputs(&dir, &base, &[], &abl).unwrap();
+    let files = sim::write_outputs(setup(), &dir, &base, &[], &abl).unwrap();
     assert!(files.contains(&dir.join(sim::SWEEP_FIGURE)), "{files:?}");
     let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
     assert!(
         html.contains(&format!("<img src=\"{}\"", sim::SWEEP_FIGURE)),
         "{html}"
     );
-    assert!(html.contains("plant payload 0.80 kg (controller told)"));
+    let last = payloads.last().unwrap();
+    assert!(html.contains(&format!("plant payload {last:.2} kg (controller told)")));
     for entry in std::fs::read_dir(&dir).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();
         assert!(!name.contains(".tmp"), "{name}");
