@@ -697,6 +697,18 @@ fn nan_unless_finite(v: &[f64]) -> f64 {
 
 /// The generated tick's coefficients from validated settings (the per-tick fields are
 /// filled by the tick).
+/// The coefficients of eq (46) for one deflection's closed-loop pole pair λ1,2 = a ± b j at
+/// sampling period `ts`: `K1 = c1 M22 − K22` and `K2 = c2 M22` row by row, with
+/// `c1 = (1 − λ1)(1 − λ2) / Ts² = (1 − 2a + a² + b²) / Ts²` and
+/// `c2 = ((1 − λ1) + (1 − λ2)) / Ts = (2 − 2a) / Ts`. The one place eq (46) is written: the
+/// controller, the generator (for the spec's poles) and the tests' references use it.
+pub fn eq46_coefficients([a, b]: [f64; 2], ts: f64) -> (f64, f64) {
+    (
+        (1.0 - 2.0 * a + a * a + b * b) / (ts * ts),
+        (2.0 - 2.0 * a) / ts,
+    )
+}
+
 fn law_input<const NR: usize, const NF: usize>(s: &Settings<NR, NF>) -> ControlInput<NR, NF> {
     let mut x = ControlInput {
         kp: s.kp,
@@ -712,9 +724,8 @@ fn law_input<const NR: usize, const NF: usize>(s: &Settings<NR, NF>) -> ControlI
         },
         ..ControlInput::default()
     };
-    for (i, [a, b]) in s.poles.iter().copied().enumerate() {
-        x.c1[i] = (1.0 - 2.0 * a + a * a + b * b) / (s.ts * s.ts);
-        x.c2[i] = (2.0 - 2.0 * a) / s.ts;
+    for (i, pole) in s.poles.iter().copied().enumerate() {
+        (x.c1[i], x.c2[i]) = eq46_coefficients(pole, s.ts);
     }
     x
 }
@@ -858,19 +869,16 @@ where
             *k2 = t.k2;
             return;
         }
-        // Eq (46) with overridden Ts or poles: K1 = diag(1 - 2a + a² + b²) M22 / Ts² - K22,
-        // K2 = diag(2 - 2a) M22 / Ts.
+        // Eq (46) with overridden Ts or poles: K1 = diag(c1) M22 − K22, K2 = diag(c2) M22.
         let stiff = match s.gains {
             GainLaw::Physical => t.k22_0,
             GainLaw::Paper => t.k22_0 / self.model.scale(),
         };
         for r in 0..NF {
-            let [a, b] = s.poles[r];
-            let c1 = 1.0 - 2.0 * a + a * a + b * b;
-            let c2 = 2.0 - 2.0 * a;
+            let (c1, c2) = eq46_coefficients(s.poles[r], s.ts);
             for c in 0..NF {
-                k1[(r, c)] = c1 * t.m22_0[(r, c)] / (s.ts * s.ts) - stiff[(r, c)];
-                k2[(r, c)] = c2 * t.m22_0[(r, c)] / s.ts;
+                k1[(r, c)] = c1 * t.m22_0[(r, c)] - stiff[(r, c)];
+                k2[(r, c)] = c2 * t.m22_0[(r, c)];
             }
         }
     }
@@ -1068,94 +1076,78 @@ where
             .control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
             .map_err(ControlError::Model)?;
         let t = &self.terms;
-
         // Gross motion, eq (13).
         let err = r.p - t.p;
         let u = r.p_dot + s.kp * err + s.ki * self.state.z;
-        let inv = t.j_theta.try_inverse();
-        let sigma = match &inv {
-            Some(ji) => {
-                let n = ji.norm();
-                if n.is_finite() && n > 0.0 {
-                    1.0 / n
-                } else {
-                    0.0
-                }
-            }
-            None => 0.0,
-        };
-        let mut damped = false;
-        // The map y -> J_theta^-1 y (or its damped least-squares stand-in).
-        let solve = |y: &SVector<f64, NR>| -> Option<SVector<f64, NR>> {
-            match (&inv, sigma >= s.singularity_threshold) {
-                (Some(ji), true) => Some(ji * y),
-                _ => match s.singularity {
-                    SingularityPolicy::Error => None,
-                    SingularityPolicy::DampedLeastSquares { damping } => {
-                        let jjt = t.j_theta * t.j_theta.transpose()
-                            + SMatrix::<f64, NR, NR>::identity() * (damping * damping);
-                        Cholesky::<f64, Const<NR>>::new(jjt).map(|c| {
-                            let mut x: SVector<f64, NR> = *y;
-                            c.solve_mut(&mut x);
-                            t.j_theta.transpose() * x
-                        })
-                    }
-                },
-            }
-        };
-        if !(inv.is_some() && sigma >= s.singularity_threshold) {
-            damped = true;
-        }
-        let Some(qd_cmd) = solve(&u) else {
-            return Err(ControlError::NearSingular {
-                sigma,
-                threshold: s.singularity_threshold,
-            });
-        };
+        let j = JInverse::new(t.j_theta, s.singularity_threshold, s.singularity);
+        let qd_cmd = j.solve(&u).ok_or(j.near_singular())?;
         let v_refg = s.omega.component_mul(&qd_cmd);
-
-        // Vibration damping, eq (18), (24)-(48).
-        let mut v_reff = SVector::<f64, NR>::zeros();
-        let mut chi1_next = self.state.chi1;
-        let mut e_bar = SVector::<f64, NF>::zeros();
-        let mut k1 = SMatrix::<f64, NF, NF>::zeros();
-        if s.vibration {
-            let Some(k22) = Cholesky::<f64, Const<NF>>::new(t.k22_0) else {
-                return Err(ControlError::Model(Singular {
-                    matrix: "K22(theta, 0)",
-                    pivot: 0,
-                }));
-            };
-            let mut load = t.g2_0;
-            if s.ebar == Ebar::Eq18 {
-                let accel = match s.slow_acceleration {
-                    SlowAcceleration::Desired => r.p_ddot - t.jdot_theta_dot,
-                    SlowAcceleration::Commanded => {
-                        r.p_ddot + s.kp * (r.p_dot - t.j_theta * m.theta_dot) + s.ki * err
-                            - t.jdot_theta_dot
-                    }
-                };
-                let Some(qdd) = solve(&accel) else {
-                    return Err(ControlError::NearSingular {
-                        sigma,
-                        threshold: s.singularity_threshold,
-                    });
-                };
-                load += t.m21_0 * qdd + t.h2_0;
+        let vib = if s.vibration {
+            self.vibration(m, r, &err, &j)?
+        } else {
+            Vibration {
+                v_reff: SVector::zeros(),
+                chi1_next: self.state.chi1,
+                e_bar: SVector::zeros(),
+                k1: SMatrix::zeros(),
             }
-            let mut x: SVector<f64, NF> = load;
-            k22.solve_mut(&mut x);
-            e_bar = -x;
-            let chi2 = m.e - e_bar;
-            let mut k2 = SMatrix::<f64, NF, NF>::zeros();
-            self.gains(&mut k1, &mut k2);
-            let w = k1 * self.state.chi1 + k2 * chi2;
-            v_reff = s.omega.component_mul(&(t.m21_pinv * w));
-            chi1_next = self.state.chi1 + chi2 * s.ts;
-        }
+        };
+        self.limit_and_integrate(&err, v_refg, vib, &j)
+    }
 
-        // Driver limit and anti-windup.
-        let mut v_ref = v_refg + v_reff;
+    /// Vibration damping of the reference tick, eq (18), (24)-(48).
+    fn vibration(
+        &self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+        err: &SVector<f64, NR>,
+        j: &JInverse<NR>,
+    ) -> Result<Vibration<NR, NF>, ControlError> {
+        let (s, t) = (&self.settings, &self.terms);
+        let Some(k22) = Cholesky::<f64, Const<NF>>::new(t.k22_0) else {
+            return Err(ControlError::Model(Singular {
+                matrix: "K22(theta, 0)",
+                pivot: 0,
+            }));
+        };
+        let mut load = t.g2_0;
+        if s.ebar == Ebar::Eq18 {
+            let accel = match s.slow_acceleration {
+                SlowAcceleration::Desired => r.p_ddot - t.jdot_theta_dot,
+                SlowAcceleration::Commanded => {
+                    r.p_ddot + s.kp * (r.p_dot - t.j_theta * m.theta_dot) + s.ki * err
+                        - t.jdot_theta_dot
+                }
+            };
+            let qdd = j.solve(&accel).ok_or(j.near_singular())?;
+            load += t.m21_0 * qdd + t.h2_0;
+        }
+        let mut x: SVector<f64, NF> = load;
+        k22.solve_mut(&mut x);
+        let e_bar = -x;
+        let chi2 = m.e - e_bar;
+        let (mut k1, mut k2) = (SMatrix::zeros(), SMatrix::zeros());
+        self.gains(&mut k1, &mut k2);
+        let w = k1 * self.state.chi1 + k2 * chi2;
+        Ok(Vibration {
+            v_reff: s.omega.component_mul(&(t.m21_pinv * w)),
+            chi1_next: self.state.chi1 + chi2 * s.ts,
+            e_bar,
+            k1,
+        })
+    }
+
+    /// The end of the reference tick: the driver limit, conditional integration and the
+    /// integrator bound; commits the state.
+    fn limit_and_integrate(
+        &mut self,
+        err: &SVector<f64, NR>,
+        v_refg: SVector<f64, NR>,
+        vib: Vibration<NR, NF>,
+        j: &JInverse<NR>,
+    ) -> Result<Command<NR>, ControlError> {
+        let (s, t) = (self.settings, &self.terms);
+        let mut v_ref = v_refg + vib.v_reff;
         let mut saturated = false;
         for v in v_ref.iter_mut() {
             if libm::fabs(*v) > s.voltage_limit {
@@ -1166,9 +1158,9 @@ where
         if !v_ref
             .iter()
             .chain(v_refg.iter())
-            .chain(v_reff.iter())
+            .chain(vib.v_reff.iter())
             .all(|x| x.is_finite())
-            || !chi1_next.iter().all(|x| x.is_finite())
+            || !vib.chi1_next.iter().all(|x| x.is_finite())
         {
             return Err(ControlError::NonFiniteCommand);
         }
@@ -1178,15 +1170,15 @@ where
         let (z_next, chi1_cand) = if saturated {
             (self.state.z, self.state.chi1)
         } else {
-            (self.state.z + err * s.ts, chi1_next)
+            (self.state.z + err * s.ts, vib.chi1_next)
         };
         let lim = s.integrator_limit;
-        let z_map = |d: &SVector<f64, NR>| solve(&(s.ki * d)).map(|q| s.omega.component_mul(&q));
+        let z_map = |d: &SVector<f64, NR>| j.solve(&(s.ki * d)).map(|q| s.omega.component_mul(&q));
         let bounded_z =
             bound_state(&z_next, lim, z_map).or_else(|| bound_state(&self.state.z, lim, z_map));
         let bounded_chi1 = if s.vibration {
             let chi_map =
-                |d: &SVector<f64, NF>| Some(s.omega.component_mul(&(t.m21_pinv * (k1 * d))));
+                |d: &SVector<f64, NF>| Some(s.omega.component_mul(&(t.m21_pinv * (vib.k1 * d))));
             bound_state(&chi1_cand, lim, chi_map)
                 .or_else(|| bound_state(&self.state.chi1, lim, chi_map))
         } else {
@@ -1200,14 +1192,111 @@ where
             self.state.chi1 = chi1;
             self.integral_voltage[1] = v;
         }
-        self.e_bar = e_bar;
+        self.e_bar = vib.e_bar;
         Ok(Command {
             v_ref,
             v_refg,
-            v_reff,
+            v_reff: vib.v_reff,
             saturated,
-            damped,
-            sigma,
+            damped: !j.regular,
+            sigma: j.sigma,
         })
+    }
+}
+
+/// What the reference tick's vibration law computes (zeros, and χ1 held, when it is off).
+struct Vibration<const NR: usize, const NF: usize> {
+    v_reff: SVector<f64, NR>,
+    chi1_next: SVector<f64, NF>,
+    e_bar: SVector<f64, NF>,
+    k1: SMatrix<f64, NF, NF>,
+}
+
+/// The map `y ↦ J_θ⁻¹ y` of one reference tick, or its damped least-squares stand-in where
+/// J_θ is singular or below the singularity threshold (`None` under
+/// [`SingularityPolicy::Error`]).
+struct JInverse<const NR: usize> {
+    j: SMatrix<f64, NR, NR>,
+    inv: Option<SMatrix<f64, NR, NR>>,
+    /// σ̂ = 1/‖J_θ⁻¹‖_F (0 where J_θ has no inverse or its norm is not finite).
+    sigma: f64,
+    threshold: f64,
+    /// J_θ⁻¹ exists and σ̂ ≥ the threshold.
+    regular: bool,
+    policy: SingularityPolicy,
+}
+
+impl<const NR: usize> JInverse<NR> {
+    fn new(j: SMatrix<f64, NR, NR>, threshold: f64, policy: SingularityPolicy) -> Self {
+        let inv = j.try_inverse();
+        let sigma = match &inv {
+            Some(ji) => {
+                let n = ji.norm();
+                if n.is_finite() && n > 0.0 {
+                    1.0 / n
+                } else {
+                    0.0
+                }
+            }
+            None => 0.0,
+        };
+        JInverse {
+            j,
+            inv,
+            sigma,
+            threshold,
+            regular: inv.is_some() && sigma >= threshold,
+            policy,
+        }
+    }
+
+    fn near_singular(&self) -> ControlError {
+        ControlError::NearSingular {
+            sigma: self.sigma,
+            threshold: self.threshold,
+        }
+    }
+
+    fn solve(&self, y: &SVector<f64, NR>) -> Option<SVector<f64, NR>> {
+        match (&self.inv, self.regular) {
+            (Some(ji), true) => Some(ji * y),
+            _ => match self.policy {
+                SingularityPolicy::Error => None,
+                SingularityPolicy::DampedLeastSquares { damping } => {
+                    let jjt = self.j * self.j.transpose()
+                        + SMatrix::<f64, NR, NR>::identity() * (damping * damping);
+                    Cholesky::<f64, Const<NR>>::new(jjt).map(|c| {
+                        let mut x: SVector<f64, NR> = *y;
+                        c.solve_mut(&mut x);
+                        self.j.transpose() * x
+                    })
+                }
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::eq46_coefficients;
+
+    /// Per deflection the closed loop of eq (46) is `z² − (2 − c2 Ts) z + (1 − c2 Ts + c1 Ts²)`
+    /// (the M22 of the row cancels): its roots must be the designed pair a ± b j.
+    #[test]
+    fn eq46_coefficients_place_the_pole_pair() {
+        for (a, b, ts) in [(0.9, 0.05, 1.0 / 128.0), (0.5, 0.0, 0.01), (-0.3, 0.7, 2.0)] {
+            let (c1, c2) = eq46_coefficients([a, b], ts);
+            let sum = 2.0 - c2 * ts;
+            let product = 1.0 - c2 * ts + c1 * ts * ts;
+            assert!(
+                (sum - 2.0 * a).abs() < 1e-14,
+                "λ1 + λ2 = {sum}, not {}",
+                2.0 * a
+            );
+            assert!(
+                (product - (a * a + b * b)).abs() < 1e-14,
+                "λ1 λ2 = {product}"
+            );
+        }
     }
 }
