@@ -19,11 +19,12 @@ use nalgebra::SVector;
 type V3 = SVector<f64, 3>;
 
 fn sim(c: &mut Criterion) {
-    // The start of trial 1: at rest in static equilibrium, tip at [0.542, 0.556, -0.065] m.
+    // The start of trial 1: at rest in static equilibrium, tip at the experiment's start point.
+    let start = &flebot::simulate::Setup::flebot2().experiment.start;
     let start = static_equilibrium(
         &Model::default(),
-        &V3::from(flebot::simulate::START),
-        &V3::from(flebot::simulate::START_GUESS),
+        &V3::from_column_slice(&start.tip),
+        &V3::from_column_slice(&start.guess),
     )
     .expect("static equilibrium");
     let v_hold =

@@ -2,8 +2,8 @@
 //! Appendix and eq 54–56) against the first-principles derivation, with dimensional analysis.
 //!
 //! The comparison engine is the `flebot_audit` crate; this module fixes what the paper needs: the
-//! configurations of the working region, the trajectory of eq (50) (for the reach of Table I's
-//! L3), and the two renderings (a table, or JSON with `--json`). Deterministic: the same spec
+//! configurations of the working region and the trajectory of eq (50) (for the reach of Table
+//! I's L3), both from the experiment file experiments/flebot2-trials.toml, and the two renderings (a table, or JSON with `--json`). Deterministic: the same spec
 //! gives the same output, byte for byte.
 
 use flebot_audit::{self as audit, fmt_num, Config, Finding, Options, Report, Status, Targets};
@@ -11,8 +11,12 @@ use serde_json::{json, Value};
 
 /// Number of configurations (each at e = 0 and at one e ≠ 0).
 pub const N_CONFIGS: usize = 24;
-/// Largest deflection component, m.
-pub const E_MAX: f64 = 0.02;
+
+/// The experiment whose working region and path the audit uses (the embedded FLEBOT II
+/// trials, experiments/flebot2-trials.toml).
+fn experiment() -> &'static flebot_model_spec::experiment::Experiment {
+    &crate::simulate::Setup::flebot2().experiment
+}
 
 /// The radical inverse of `i` in `base` (a Halton sequence: deterministic, well spread).
 fn halton(mut i: usize, base: usize) -> f64 {
@@ -26,41 +30,57 @@ fn halton(mut i: usize, base: usize) -> f64 {
     r
 }
 
-/// The working region of the paper's experiments: θ1 ∈ [−1, 1], θ2 ∈ [0.5, 1.3],
-/// θ3 ∈ [−1.8, −0.5] rad, and per configuration one deflection with |e_i| ≤ 2 cm.
+/// The working region of the experiment's `[region]` (FLEBOT II: θ1 ∈ [−1, 1],
+/// θ2 ∈ [0.9, 1.45], θ3 ∈ [−1.5, −0.5] rad), and per configuration one deflection with
+/// |e_i| ≤ its `e_max` (2 cm).
 pub fn configurations(n_f: usize) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    const THETA_BASES: [usize; 3] = [2, 3, 5];
     const E_BASES: [usize; 6] = [7, 11, 13, 17, 19, 23];
+    let region = &experiment().region;
     let mut thetas = Vec::new();
     let mut es = Vec::new();
     // Halton indices from 5: the first points of the sequence sit on the region's mid-lines
     // (theta1 = 0 at index 1), where sines vanish and hide entries.
     for i in 5..5 + N_CONFIGS {
-        thetas.push(vec![
-            -1.0 + 2.0 * halton(i, 2),
-            0.5 + 0.8 * halton(i, 3),
-            -1.8 + 1.3 * halton(i, 5),
-        ]);
+        thetas.push(
+            region
+                .theta
+                .iter()
+                .zip(THETA_BASES)
+                .map(|(&(lo, hi), b)| lo + (hi - lo) * halton(i, b))
+                .collect(),
+        );
         es.push(
             (0..n_f)
-                .map(|j| E_MAX * (2.0 * halton(i, E_BASES[j % E_BASES.len()]) - 1.0))
+                .map(|j| region.e_max * (2.0 * halton(i, E_BASES[j % E_BASES.len()]) - 1.0))
                 .collect(),
         );
     }
     (thetas, es)
 }
 
-/// The desired path of eq (50), in metres: p_d = [0.59 + 0.09 sin 2πs, 0.59 − 0.09 cos 2πs,
-/// 0.09 sin 2πs] for s ∈ [0, 1] (a full circle), sampled at 64 points.
-pub fn trajectory_eq50() -> Targets {
-    let points = (0..64)
-        .map(|k| {
-            let a = 2.0 * std::f64::consts::PI * k as f64 / 64.0;
-            vec![0.59 + 0.09 * a.sin(), 0.59 - 0.09 * a.cos(), 0.09 * a.sin()]
-        })
+/// The region as one line of the JSON summary.
+fn region_summary() -> String {
+    let region = &experiment().region;
+    let boxes: Vec<String> = region
+        .theta
+        .iter()
+        .enumerate()
+        .map(|(i, (lo, hi))| format!("theta{} in [{lo}, {hi}]", i + 1))
         .collect();
+    format!(
+        "{} rad; each at e = 0 and at one e with |e_i| <= {} m",
+        boxes.join(", "),
+        region.e_max
+    )
+}
+
+/// The experiment's desired path p(s) (FLEBOT II: eq (50), a full circle), sampled at its
+/// `samples` points s = k / samples.
+pub fn trajectory_eq50() -> Targets {
     Targets {
         name: "the trajectory of eq (50)".into(),
-        points,
+        points: crate::simulate::Setup::flebot2().path.samples(),
     }
 }
 
@@ -178,7 +198,7 @@ pub fn to_json(r: &Report) -> Value {
             "dimensionally_inconsistent": dim_bad,
             "by_quantity": by_q,
             "configurations": r.configs.len(),
-            "region": "theta1 in [-1, 1], theta2 in [0.5, 1.3], theta3 in [-1.8, -0.5] rad; each at e = 0 and at one e with |e_i| <= 0.02 m",
+            "region": region_summary(),
             "symbolic_tolerance": r.tolerance,
             "configs": r.configs.iter().map(config_json).collect::<Vec<_>>(),
             "notes": r.notes,

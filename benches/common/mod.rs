@@ -31,11 +31,14 @@ use flebot_codegen::{Interpreter, Model};
 // parameters); `Generated<M>` runs any FLEBOT II module.
 use flebot_models::flebot2_folded as gen;
 use flebot_runtime::controller::{
-    Command, ControlError, Controller, Measurement, Reference, SettingsBuilder, State,
+    eq46_coefficients, Command, ControlError, Controller, Measurement, Reference, SettingsBuilder,
+    State,
 };
 use flebot_runtime::ArmModel;
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
+use rand::rngs::SmallRng;
+use rand::{RngExt, SeedableRng};
 
 pub const NR: usize = 3;
 pub const NF: usize = 4;
@@ -60,24 +63,16 @@ pub const FD_STEP: f64 = 6e-6;
 // Inputs
 // ---------------------------------------------------------------------------------------------
 
-/// splitmix64: a seeded generator for the input list (no `rand`).
-pub struct Rng(u64);
+/// The seeded generator of the input lists: rand's `SmallRng`, uniform draws in a box.
+pub struct Rng(SmallRng);
 
 impl Rng {
     pub fn new(seed: u64) -> Self {
-        Rng(seed)
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        Rng(SmallRng::seed_from_u64(seed))
     }
     /// Uniform in [a, b].
     pub fn range(&mut self, a: f64, b: f64) -> f64 {
-        let u = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        a + (b - a) * u
+        self.0.random_range(a..=b)
     }
     pub fn sym(&mut self, m: f64) -> f64 {
         self.range(-m, m)
@@ -92,19 +87,21 @@ pub struct Case {
     pub s: State<NR, NF>,
 }
 
-/// The working region of the benchmarks: θ1 ∈ [-1, 1], θ2 ∈ [0.9, 1.45], θ3 ∈ [-1.5, -0.5].
-pub const THETA_BOX: [(f64, f64); NR] = [(-1.0, 1.0), (0.9, 1.45), (-1.5, -0.5)];
-/// |e_i| ≤ 0.02 m.
-pub const E_MAX: f64 = 0.02;
+/// The working region of the benchmarks: the experiment's (experiments/flebot2-trials.toml,
+/// θ1 ∈ [-1, 1], θ2 ∈ [0.9, 1.45], θ3 ∈ [-1.5, -0.5], |e_i| ≤ 0.02 m).
+pub fn region() -> &'static flebot_model_spec::experiment::Region {
+    &flebot::simulate::Setup::flebot2().experiment.region
+}
 
 /// A fixed, seeded list of `n` tick inputs in the working region: |θ̇| ≤ 2 rad/s, p_d within
 /// 5 cm of p(θ, e), |ṗ_d| ≤ 0.5 m/s, |p̈_d| ≤ 2 m/s², |z| ≤ 0.05 m·s, |χ1| ≤ 1e-4 m·s.
 pub fn cases(n: usize, seed: u64) -> Vec<Case> {
     let mut g = Rng::new(seed);
+    let (theta_box, e_max) = (&region().theta, region().e_max);
     (0..n)
         .map(|_| {
-            let theta = V3::from_fn(|i, _| g.range(THETA_BOX[i].0, THETA_BOX[i].1));
-            let e = V4::from_fn(|_, _| g.sym(E_MAX));
+            let theta = V3::from_fn(|i, _| g.range(theta_box[i].0, theta_box[i].1));
+            let e = V4::from_fn(|_, _| g.sym(e_max));
             let theta_dot = V3::from_fn(|_, _| g.sym(2.0));
             let mut p = V3::zeros();
             gen::Model::default().tip_position(&theta, &e, &mut p);
@@ -133,11 +130,12 @@ pub fn cases(n: usize, seed: u64) -> Vec<Case> {
 /// Model states (θ, e, θ̇, ė) of the working region, for the model-function benchmarks.
 pub fn states(n: usize, seed: u64) -> Vec<(V3, V4, V3, V4)> {
     let mut g = Rng::new(seed);
+    let (theta_box, e_max) = (&region().theta, region().e_max);
     (0..n)
         .map(|_| {
             (
-                V3::from_fn(|i, _| g.range(THETA_BOX[i].0, THETA_BOX[i].1)),
-                V4::from_fn(|_, _| g.sym(E_MAX)),
+                V3::from_fn(|i, _| g.range(theta_box[i].0, theta_box[i].1)),
+                V4::from_fn(|_, _| g.sym(e_max)),
                 V3::from_fn(|_, _| g.sym(2.0)),
                 V4::from_fn(|_, _| g.sym(0.5)),
             )
@@ -188,13 +186,13 @@ impl Law {
             threshold: s.singularity_threshold,
         }
     }
-    /// The diagonals of eq (46): `1 − (λ1 + λ2) + λ1 λ2` and `2 − (λ1 + λ2)`, λ = a ± b j.
+    /// The diagonals of eq (46), `(1 − λ1)(1 − λ2) / Ts²` and `((1 − λ1) + (1 − λ2)) / Ts`
+    /// ([`eq46_coefficients`]): K1 = diag(c1) M22 − K22, K2 = diag(c2) M22.
     fn diagonals(&self) -> ([f64; NF], [f64; NF]) {
         let mut c1 = [0.0; NF];
         let mut c2 = [0.0; NF];
-        for (i, [a, b]) in self.poles.iter().enumerate() {
-            c1[i] = 1.0 - 2.0 * a + (a * a + b * b);
-            c2[i] = 2.0 - 2.0 * a;
+        for (i, pole) in self.poles.iter().enumerate() {
+            (c1[i], c2[i]) = eq46_coefficients(*pole, self.ts);
         }
         (c1, c2)
     }
@@ -381,8 +379,8 @@ pub fn static_law(law: &Law, t: &StaticTerms, c: &Case) -> Result<Out, &'static 
     let (c1, c2) = law.diagonals();
     let d1 = M44::from_diagonal(&V4::from(c1));
     let d2 = M44::from_diagonal(&V4::from(c2));
-    let k1 = d1 * t.m22 / (law.ts * law.ts) - t.k22;
-    let k2 = d2 * t.m22 / law.ts;
+    let k1 = d1 * t.m22 - t.k22;
+    let k2 = d2 * t.m22;
     // Eq (47)-(48).
     let m21p: M34 = t.m21.pseudo_inverse(PINV_EPS)?;
     let v_reff = law
@@ -463,7 +461,7 @@ pub struct DynLaw {
     pub kp: DMatrix<f64>,
     pub ki: DMatrix<f64>,
     pub omega: DVector<f64>,
-    /// Diagonal matrices I − (Λ1+Λ2) + Λ1Λ2 and 2I − (Λ1+Λ2) of eq (46).
+    /// The diagonal matrices of eq (46) ([`eq46_coefficients`], divided by Ts² and Ts).
     pub d1: DMatrix<f64>,
     pub d2: DMatrix<f64>,
     pub voltage_limit: f64,
@@ -533,8 +531,8 @@ pub fn dyn_law(law: &DynLaw, t: &DynTerms, c: &DynCase) -> Result<DynOut, &'stat
     let k22inv = t.k22.clone().try_inverse().ok_or("K22 is singular")?;
     let e_bar = -(k22inv * load);
     let chi2 = &c.e - &e_bar;
-    let k1 = &law.d1 * &t.m22 / (law.ts * law.ts) - &t.k22;
-    let k2 = &law.d2 * &t.m22 / law.ts;
+    let k1 = &law.d1 * &t.m22 - &t.k22;
+    let k2 = &law.d2 * &t.m22;
     let m21p = t.m21.clone().pseudo_inverse(PINV_EPS)?;
     let v_reff = law
         .omega
@@ -899,7 +897,7 @@ pub fn gains_general(law: &DynLaw, theta: &V3) -> (DMatrix<f64>, DMatrix<f64>) {
     let (mut k22, mut k22t) = (M44::zeros(), M44::zeros());
     gen::Model::default().stiffness(theta, &V4::zeros(), &mut k22, &mut k22t);
     let (m22, k22) = (dm(&m22), dm(&k22));
-    let k1 = &law.d1 * &m22 / (law.ts * law.ts) - k22;
-    let k2 = &law.d2 * &m22 / law.ts;
+    let k1 = &law.d1 * &m22 - k22;
+    let k2 = &law.d2 * &m22;
     (k1, k2)
 }

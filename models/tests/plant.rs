@@ -13,17 +13,20 @@ use flebot_runtime::plant::{
 use flebot_runtime::ArmModel;
 use nalgebra::{DMatrix, SMatrix, SVector};
 
+#[path = "common/trials.rs"]
+mod trials;
+
 type V3 = SVector<f64, 3>;
 type V4 = SVector<f64, 4>;
 
 /// Trial 1's start point of the paper, m.
 fn p0() -> V3 {
-    V3::new(0.542, 0.556, -0.065)
+    trials::start_tip()
 }
 
 /// The elbow branch with θ3 < 0 (the working region's).
 fn guess() -> V3 {
-    V3::new(-0.1, 1.3, -1.2)
+    trials::start_guess()
 }
 
 fn start<A: ArmModel<3, 4>>() -> PlantState<3, 4> {

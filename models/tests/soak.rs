@@ -27,6 +27,8 @@ use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
 mod common;
+#[path = "common/trials.rs"]
+mod trials;
 use common::count_allocs;
 
 type V3 = SVector<f64, 3>;
@@ -34,7 +36,7 @@ type V4 = SVector<f64, 4>;
 
 /// Trial 1's start point (section 6 of the paper), m: the home of every segment.
 fn home() -> V3 {
-    V3::new(0.542, 0.556, -0.065)
+    trials::start_tip()
 }
 
 fn omega() -> V3 {
@@ -75,7 +77,7 @@ fn absurd_reference_stays_bounded_and_recovers() {
     let limit = 0.5 * F2::VOLTAGE_LIMIT.unwrap();
     assert_eq!(s.integrator_limit, limit);
     let mut c = Controller::<F2, 3, 4>::new(s);
-    let st = static_equilibrium(&F2::default(), &home(), &V3::new(-0.1, 1.3, -1.2)).unwrap();
+    let st = static_equilibrium(&F2::default(), &home(), &trials::start_guess()).unwrap();
     let v_hold = holding_voltage(&F2::default(), &st.theta, &st.e).unwrap();
     c.hold_at(&st.theta, &st.e, &v_hold).unwrap();
     let ts = s.ts;
@@ -695,7 +697,7 @@ fn to_of(p: &Phase) -> V3 {
 #[ignore = "soak: about 5 minutes in release; cargo test --release -p flebot-models --test soak -- --ignored --nocapture"]
 fn soak() {
     let settings = soak_settings();
-    let st0 = static_equilibrium(&F2::default(), &home(), &V3::new(-0.1, 1.3, -1.2)).unwrap();
+    let st0 = static_equilibrium(&F2::default(), &home(), &trials::start_guess()).unwrap();
     let v_hold = holding_voltage(&F2::default(), &st0.theta, &st0.e).unwrap();
     let mut total = Tally::default();
     let mut allocs = 0usize;

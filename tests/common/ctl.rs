@@ -511,12 +511,13 @@ pub struct Region {
     pub chi1_max: f64,
 }
 
-/// The brief's FLEBOT II working region: θ1 ∈ [-1, 1], θ2 ∈ [0.5, 1.3], θ3 ∈ [-1.8, -0.5],
-/// |e| ≤ 0.02, |θ̇| ≤ 2, p_d within 5 cm of p.
+/// The FLEBOT II working region of experiments/flebot2-trials.toml (θ1 ∈ [-1, 1],
+/// θ2 ∈ [0.9, 1.45], θ3 ∈ [-1.5, -0.5], |e| ≤ 0.02), |θ̇| ≤ 2, p_d within 5 cm of p.
 pub fn flebot2_region() -> Region {
+    let region = &flebot::simulate::Setup::flebot2().experiment.region;
     Region {
-        theta: vec![(-1.0, 1.0), (0.5, 1.3), (-1.8, -0.5)],
-        e_max: 0.02,
+        theta: region.theta.clone(),
+        e_max: region.e_max,
         theta_dot_max: 2.0,
         dp_max: 0.05 / 3f64.sqrt(),
         p_dot_max: 0.5,

@@ -44,13 +44,20 @@ pub struct Region {
 /// included, sigma_min(J_theta) >= 0.088 m/rad with a condition number <= 11.5 (checked by
 /// `working_region_is_well_conditioned`; the proposed box reaches sigma_min = 0).
 pub fn flebot2_region() -> Region {
+    let region = &flebot2_experiment().region;
     Region {
-        theta: vec![(-1.0, 1.0), (0.9, 1.45), (-1.5, -0.5)],
-        e_max: 0.02,
+        theta: region.theta.clone(),
+        e_max: region.e_max,
         n_f: 4,
         theta_dot_max: 2.0,
         e_dot_max: 0.2,
     }
+}
+
+/// The FLEBOT II trials (experiments/flebot2-trials.toml, loaded once): the working region,
+/// the start point and the path the tests use.
+pub fn flebot2_experiment() -> &'static flebot_model_spec::experiment::Experiment {
+    &flebot::simulate::Setup::flebot2().experiment
 }
 
 /// The box the brief proposed for FLEBOT II (for the region check only).
