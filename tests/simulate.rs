@@ -487,3 +487,56 @@ fn suite_has_the_payload_sweep() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `--experiment FILE`: the embedded FLEBOT II trials given as a file run the same trials as
+/// the default; a file the loader refuses is an input error located in the file, and one for
+/// an arm that is not embedded says so.
+#[test]
+fn cli_experiment_file() {
+    let exe = env!("CARGO_BIN_EXE_flebot");
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/experiments/flebot2-trials.toml"
+    );
+    let run = |extra: &[&str]| {
+        let mut args = vec!["simulate", "--json", "--T", "1", "--hold", "0"];
+        args.extend_from_slice(extra);
+        std::process::Command::new(exe)
+            .args(&args)
+            .output()
+            .unwrap()
+    };
+    let default = run(&[]);
+    let from_file = run(&["--experiment", file]);
+    assert!(
+        from_file.status.success(),
+        "{}",
+        String::from_utf8_lossy(&from_file.stderr)
+    );
+    assert_eq!(from_file.stdout, default.stdout);
+
+    let dir = std::env::temp_dir().join(format!("flebot-experiment-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(file).unwrap();
+    for (what, from, to, says) in [
+        ("a bad key", "hold = 1.5", "hold = 1.5\nholdd = 2", "holdd"),
+        (
+            "another arm",
+            "arm = \"flebot2\"",
+            "arm = \"flebot9\"",
+            "flebot9",
+        ),
+    ] {
+        assert!(text.contains(from), "{from}");
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+        let out = run(&["--experiment", path.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && out.stdout.is_empty(), "{what}");
+        assert!(
+            err.contains("bad.toml:") && err.contains(says),
+            "{what}: {err}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -333,7 +333,12 @@ fn check_step<A: ArmModel<3, 4>>(model: A, label: &str) {
 
 #[test]
 fn rk4_step_is_well_inside_the_stability_region() {
-    for mp in [0.1, 0.3, 0.45, 0.6, 0.8] {
+    // Over the payloads of the trials' sweep (0.10 to 0.80 kg).
+    let payload = trials::flebot2_trials()
+        .payload
+        .as_ref()
+        .expect("[payload]");
+    for &mp in &payload.sweep {
         check_step(with_payload(mp), &format!("mp = {mp:.2}"));
     }
 }
