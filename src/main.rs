@@ -347,6 +347,59 @@ fn load_spec(path: Option<&PathBuf>) -> Result<flebot_model_spec::Spec, String> 
     }
 }
 
+/// `flebot codegen`: the generated Rust on stdout; with `stats`, the op counts on stderr (in
+/// both modes when the spec has run-time parameters).
+fn codegen(spec: Option<PathBuf>, stats: bool) -> Result<(), Fail> {
+    let loaded = load_spec(spec.as_ref())?;
+    let origin = spec
+        .map(|p| p.display().to_string())
+        .unwrap_or_else(|| flebot_models::FLEBOT2_PATH.into());
+    let g = flebot_codegen::generate(&loaded, &origin).map_err(|e| e.to_string())?;
+    out(&g.code)?;
+    if stats {
+        let total: usize = g.op_counts.values().map(|c| c.total()).sum();
+        let runtime: Vec<&str> = loaded
+            .parameters
+            .iter()
+            .filter(|p| p.runtime)
+            .map(|p| p.name.as_str())
+            .collect();
+        if runtime.is_empty() {
+            for (name, c) in &g.op_counts {
+                note(&format!("{name:<22} {c}\n"));
+            }
+        } else {
+            // Both modes: the spec's run-time parameters, and every parameter folded.
+            let folded = flebot_codegen::Config::new()
+                .runtime_parameters(&[])
+                .generate(&loaded, &origin)
+                .map_err(|e| e.to_string())?;
+            note(&format!(
+                "{:<22} {:>8} {:>8}  (run-time: {})\n",
+                "function",
+                "run-time",
+                "folded",
+                runtime.join(", ")
+            ));
+            for (name, c) in &g.op_counts {
+                let f = folded
+                    .op_counts
+                    .get(name)
+                    .map_or("-".to_string(), |f| f.total().to_string());
+                note(&format!("{name:<22} {:>8} {f:>8}  {c}\n", c.total()));
+            }
+        }
+        note(&format!(
+            "{}: {} functions, {total} ops, {} IR nodes, derived and emitted in {:.1} ms\n",
+            loaded.name,
+            g.op_counts.len(),
+            g.graph_nodes,
+            g.elapsed.as_secs_f64() * 1e3
+        ));
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<(), Fail> {
     match cli.cmd {
         Cmd::Eval {
@@ -415,56 +468,7 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 out(&eval::to_text(&qs))
             }
         }
-        Cmd::Codegen { spec, stats } => {
-            let loaded = load_spec(spec.as_ref())?;
-            let origin = spec
-                .map(|p| p.display().to_string())
-                .unwrap_or_else(|| flebot_models::FLEBOT2_PATH.into());
-            let g = flebot_codegen::generate(&loaded, &origin).map_err(|e| e.to_string())?;
-            out(&g.code)?;
-            if stats {
-                let total: usize = g.op_counts.values().map(|c| c.total()).sum();
-                let runtime: Vec<&str> = loaded
-                    .parameters
-                    .iter()
-                    .filter(|p| p.runtime)
-                    .map(|p| p.name.as_str())
-                    .collect();
-                if runtime.is_empty() {
-                    for (name, c) in &g.op_counts {
-                        note(&format!("{name:<22} {c}\n"));
-                    }
-                } else {
-                    // Both modes: the spec's run-time parameters, and every parameter folded.
-                    let folded = flebot_codegen::Config::new()
-                        .runtime_parameters(&[])
-                        .generate(&loaded, &origin)
-                        .map_err(|e| e.to_string())?;
-                    note(&format!(
-                        "{:<22} {:>8} {:>8}  (run-time: {})\n",
-                        "function",
-                        "run-time",
-                        "folded",
-                        runtime.join(", ")
-                    ));
-                    for (name, c) in &g.op_counts {
-                        let f = folded
-                            .op_counts
-                            .get(name)
-                            .map_or("-".to_string(), |f| f.total().to_string());
-                        note(&format!("{name:<22} {:>8} {f:>8}  {c}\n", c.total()));
-                    }
-                }
-                note(&format!(
-                    "{}: {} functions, {total} ops, {} IR nodes, derived and emitted in {:.1} ms\n",
-                    loaded.name,
-                    g.op_counts.len(),
-                    g.graph_nodes,
-                    g.elapsed.as_secs_f64() * 1e3
-                ));
-            }
-            Ok(())
-        }
+        Cmd::Codegen { spec, stats } => codegen(spec, stats),
         Cmd::Simulate(a) => simulate(a),
         Cmd::Audit { json } => out(&flebot::audit::run(json)?),
         Cmd::Check { file } => match flebot_model_spec::load_file(&file) {

@@ -355,8 +355,39 @@ fn cli_simulate() {
     }
 }
 
+/// The sweep's figure (both series) and its files (written with index.html by --out).
+fn sweep_figure_and_files(base: &Options, abl: &[sim::Ablation<3, 4>], n_others: usize) {
+    let payload = setup().experiment.payload.as_ref().unwrap();
+    let (payloads, believed) = (&payload.sweep, payload.sweep_controller);
+    // The figure: both series; written with index.html by --out.
+    let svg = sim::sweep_figure(setup(), abl).unwrap().unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
+    assert!(
+        svg.contains("controller told the truth") && svg.contains(&format!("{believed:.2} kg"))
+    );
+    assert!(sim::sweep_figure(setup(), &abl[..n_others])
+        .unwrap()
+        .is_none());
+    let dir = std::env::temp_dir().join(format!("flebot-sweep-test-{}", std::process::id()));
+    let files = sim::write_outputs(setup(), &dir, base, &[], abl).unwrap();
+    assert!(files.contains(&dir.join(sim::SWEEP_FIGURE)), "{files:?}");
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    assert!(
+        html.contains(&format!("<img src=\"{}\"", sim::SWEEP_FIGURE)),
+        "{html}"
+    );
+    let last = payloads.last().unwrap();
+    assert!(html.contains(&format!("plant payload {last:.2} kg (controller told)")));
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp"), "{name}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// The suite: the ablations, then the payload sweep (15 plant payloads, each with the
-/// controller at 0.3 kg and told the truth), in the text, the JSON and the figure. Short
+/// controller at the experiment's sweep controller payload and told the truth), in the text,
+/// the JSON and the figure. Short
 /// motions (T = 1 s, no hold) keep it fast; the T ablations still run their own T.
 #[test]
 fn suite_has_the_payload_sweep() {
@@ -462,30 +493,7 @@ fn suite_has_the_payload_sweep() {
     assert_eq!(js[22]["sweep"]["controller_payload_kg"], m);
     assert_eq!(js[22]["trials"].as_array().unwrap().len(), 2);
 
-    // The figure: both series; written with index.html by --out.
-    let svg = sim::sweep_figure(setup(), &abl).unwrap().unwrap();
-    assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
-    assert!(
-        svg.contains("controller told the truth") && svg.contains(&format!("{believed:.2} kg"))
-    );
-    assert!(sim::sweep_figure(setup(), &abl[..others.len()])
-        .unwrap()
-        .is_none());
-    let dir = std::env::temp_dir().join(format!("flebot-sweep-test-{}", std::process::id()));
-    let files = sim::write_outputs(setup(), &dir, &base, &[], &abl).unwrap();
-    assert!(files.contains(&dir.join(sim::SWEEP_FIGURE)), "{files:?}");
-    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
-    assert!(
-        html.contains(&format!("<img src=\"{}\"", sim::SWEEP_FIGURE)),
-        "{html}"
-    );
-    let last = payloads.last().unwrap();
-    assert!(html.contains(&format!("plant payload {last:.2} kg (controller told)")));
-    for entry in std::fs::read_dir(&dir).unwrap() {
-        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.contains(".tmp"), "{name}");
-    }
-    std::fs::remove_dir_all(&dir).unwrap();
+    sweep_figure_and_files(&base, &abl, others.len());
 }
 
 /// `--experiment FILE`: the embedded FLEBOT II trials given as a file run the same trials as

@@ -220,21 +220,9 @@ fn sweep_series<const NR: usize, const NF: usize>(
 /// The file of the payload sweep's figure in `--out`.
 pub const SWEEP_FIGURE: &str = "payload_sweep.svg";
 
-/// The payload sweep as an SVG: trial 1's rms tracking error over [1 s, T] (mm, log scale)
-/// against the plant's payload, one series with the controller at
-/// the experiment's sweep controller payload and one with the controller told the truth; a run whose
-/// trial 1 diverged or stopped is a cross at the top edge (and a gap in its line). None when
-/// `ablations` has no sweep.
-pub fn sweep_figure<const NR: usize, const NF: usize>(
-    setup: &Setup,
-    ablations: &[Ablation<NR, NF>],
-) -> Result<Option<String>, String> {
-    use plotters::prelude::*;
-    let rows = sweep_rows(ablations);
-    if rows.is_empty() {
-        return Ok(None);
-    }
-    let series = sweep_series(sweep_controller(setup), &rows);
+/// The sweep figure's y axis (log): its range, with room below the smallest value for the
+/// legend and above the largest for the unstable markers, and its labels.
+fn sweep_y_axis(series: &[(String, Vec<(f64, Option<f64>)>)]) -> (f64, f64, Vec<f64>) {
     let finite: Vec<f64> = series
         .iter()
         .flat_map(|(_, p)| p.iter().filter_map(|x| x.1))
@@ -255,6 +243,25 @@ pub fn sweep_figure<const NR: usize, const NF: usize>(
         .flat_map(|k| [1.0, 2.0, 5.0].map(|f| f * 10f64.powi(k)))
         .filter(|y| (y0..=y1).contains(y))
         .collect();
+    (y0, y1, keys)
+}
+
+/// The payload sweep as an SVG: trial 1's rms tracking error over [1 s, T] (mm, log scale)
+/// against the plant's payload, one series with the controller at
+/// the experiment's sweep controller payload and one with the controller told the truth; a run whose
+/// trial 1 diverged or stopped is a cross at the top edge (and a gap in its line). None when
+/// `ablations` has no sweep.
+pub fn sweep_figure<const NR: usize, const NF: usize>(
+    setup: &Setup,
+    ablations: &[Ablation<NR, NF>],
+) -> Result<Option<String>, String> {
+    use plotters::prelude::*;
+    let rows = sweep_rows(ablations);
+    if rows.is_empty() {
+        return Ok(None);
+    }
+    let series = sweep_series(sweep_controller(setup), &rows);
+    let (y0, y1, keys) = sweep_y_axis(&series);
     let x0 = rows[0].0 - 0.03;
     let x1 = rows[rows.len() - 1].0 + 0.03;
     let mut svg = String::new();
