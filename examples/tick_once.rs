@@ -93,10 +93,12 @@ fn plant_steps(n: usize, rk4: Option<usize>) -> f64 {
         holding_voltage, static_equilibrium, Integrator, Plant, PlantSettings,
     };
     type V3 = nalgebra::SVector<f64, 3>;
+    // Trial 1's start, from the experiment (experiments/flebot2-trials.toml).
+    let start = &flebot::simulate::Setup::flebot2().experiment.start;
     let start = static_equilibrium(
         &Model::default(),
-        &V3::from(flebot::simulate::START),
-        &V3::from(flebot::simulate::START_GUESS),
+        &V3::from_column_slice(&start.tip),
+        &V3::from_column_slice(&start.guess),
     )
     .expect("static equilibrium");
     let v_hold = holding_voltage(&Model::default(), &start.theta, &start.e).expect("drivers");

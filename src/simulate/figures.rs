@@ -222,7 +222,7 @@ pub const SWEEP_FIGURE: &str = "payload_sweep.svg";
 
 /// The sweep figure's y axis (log): its range, with room below the smallest value for the
 /// legend and above the largest for the unstable markers, and its labels.
-fn sweep_y_axis(series: &[(String, Vec<(f64, Option<f64>)>)]) -> (f64, f64, Vec<f64>) {
+fn sweep_y_axis(series: &SweepSeries) -> (f64, f64, Vec<f64>) {
     let finite: Vec<f64> = series
         .iter()
         .flat_map(|(_, p)| p.iter().filter_map(|x| x.1))

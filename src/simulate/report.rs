@@ -208,7 +208,9 @@ pub fn trials_table<const NR: usize, const NF: usize>(
         &paper_ct,
     );
     let none = |_| String::new();
-    let rows: [(String, &dyn Fn(&Metrics<NR, NF>) -> String); 5] = [
+    type Row<'a, const NR: usize, const NF: usize> =
+        (String, &'a dyn Fn(&Metrics<NR, NF>) -> String);
+    let rows: [Row<'_, NR, NF>; 5] = [
         ("rms |p_d-p| over [1 s, T] mm".into(), &|m| {
             format!("{:.3}", m.rms_error_mm)
         }),

@@ -71,7 +71,8 @@ pub fn suite_plan<const NR: usize, const NF: usize>(
             trials: Vec::new(),
         })
     };
-    let laws: [(&str, &dyn Fn(&mut Options)); 4] = [
+    type Law<'a> = (&'a str, &'a dyn Fn(&mut Options));
+    let laws: [Law<'_>; 4] = [
         ("PI only (no vibration law)", &|o| o.vibration = false),
         ("gravity-only e_bar", &|o| o.ebar = Ebar::Gravity),
         ("eq 18 e_bar, commanded slow acceleration", &|o| {
