@@ -177,10 +177,18 @@ pub fn pipeline(data: &[u8]) {
         (1e6, 10.0, 1e6, 1e3),
     ] {
         states.push([
-            (0..nr).map(|_| g.random_range(-scale.0..=scale.0)).collect(),
-            (0..nf).map(|_| g.random_range(-scale.1..=scale.1)).collect(),
-            (0..nr).map(|_| g.random_range(-scale.2..=scale.2)).collect(),
-            (0..nf).map(|_| g.random_range(-scale.3..=scale.3)).collect(),
+            (0..nr)
+                .map(|_| g.random_range(-scale.0..=scale.0))
+                .collect(),
+            (0..nf)
+                .map(|_| g.random_range(-scale.1..=scale.1))
+                .collect(),
+            (0..nr)
+                .map(|_| g.random_range(-scale.2..=scale.2))
+                .collect(),
+            (0..nf)
+                .map(|_| g.random_range(-scale.3..=scale.3))
+                .collect(),
         ]);
     }
     let weird = [f64::NAN, f64::INFINITY, -f64::INFINITY, 1e308, -0.0, 5e-324];

@@ -94,15 +94,15 @@ struct SimulateArgs {
     #[arg(long, value_enum, default_value_t = GainsArg::Physical)]
     gains: GainsArg,
     /// Payload of the simulated arm, kg (any value > 0: the experiment's payload parameter,
-    /// `mp` for FLEBOT II; default: the experiment's, 0.3 kg).
+    /// `mp` for FLEBOT II; default: the experiment's).
     #[arg(long = "plant-payload", allow_negative_numbers = true)]
     plant_payload: Option<f64>,
     /// The payload the controller's model believes, kg (any value > 0; independent of the
     /// plant's; default: the experiment's).
     #[arg(long = "controller-payload", allow_negative_numbers = true)]
     controller_payload: Option<f64>,
-    /// Sensor noise at the experiment's levels (FLEBOT II: encoders 3e-5 rad, strain gauges
-    /// 2e-5 m, tachometers 5e-3 rad/s, standard deviations).
+    /// Sensor noise at the experiment's levels (standard deviations of the encoders, strain
+    /// gauges and tachometers; its [noise] section).
     #[arg(long)]
     noise: bool,
     /// Seed of the sensor noise.
@@ -129,8 +129,8 @@ struct SimulateArgs {
     #[arg(long)]
     cold_start: bool,
     /// Run the ablations too (PI only, gravity-only e_bar, paper gains, T = 4..1 s, cold
-    /// start, noise, half the RK4 step) and the experiment's payload sweep (FLEBOT II: plant
-    /// 0.10..0.80 kg, controller at 0.3 kg and told the truth).
+    /// start, noise, half the RK4 step) and the experiment's payload sweep (the plant's
+    /// payloads against a controller at the sweep's payload and one told the truth).
     #[arg(long)]
     suite: bool,
     /// Print one JSON object {"trials": [...], "ablations": [...]}.
