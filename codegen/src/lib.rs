@@ -13,6 +13,7 @@
 pub mod derive;
 pub mod diff;
 pub mod emit;
+pub mod experiment;
 pub mod interp;
 pub mod ir;
 pub mod linalg;

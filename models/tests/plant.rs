@@ -13,17 +13,20 @@ use flebot_runtime::plant::{
 use flebot_runtime::ArmModel;
 use nalgebra::{DMatrix, SMatrix, SVector};
 
+#[path = "common/trials.rs"]
+mod trials;
+
 type V3 = SVector<f64, 3>;
 type V4 = SVector<f64, 4>;
 
 /// Trial 1's start point of the paper, m.
 fn p0() -> V3 {
-    V3::new(0.542, 0.556, -0.065)
+    trials::start_tip()
 }
 
 /// The elbow branch with θ3 < 0 (the working region's).
 fn guess() -> V3 {
-    V3::new(-0.1, 1.3, -1.2)
+    trials::start_guess()
 }
 
 fn start<A: ArmModel<3, 4>>() -> PlantState<3, 4> {
@@ -330,7 +333,12 @@ fn check_step<A: ArmModel<3, 4>>(model: A, label: &str) {
 
 #[test]
 fn rk4_step_is_well_inside_the_stability_region() {
-    for mp in [0.1, 0.3, 0.45, 0.6, 0.8] {
+    // Over the payloads of the trials' sweep (0.10 to 0.80 kg).
+    let payload = trials::flebot2_trials()
+        .payload
+        .as_ref()
+        .expect("[payload]");
+    for &mp in &payload.sweep {
         check_step(with_payload(mp), &format!("mp = {mp:.2}"));
     }
 }
