@@ -131,7 +131,12 @@ fn flebot2_arguments_are_read_where_the_ir_says() {
             let mut put = |name: &str, m: &[f64], rows: usize| {
                 for (i, v) in m.iter().enumerate() {
                     let (r, col) = (i % rows, i / rows);
-                    args.insert(format!("{name}.data.0[{col}][{r}]"), *v);
+                    let access = if m.len() == rows {
+                        format!("{name}[{r}]")
+                    } else {
+                        format!("{name}[({r}, {col})]")
+                    };
+                    args.insert(access, *v);
                 }
             };
             put("f_theta", f_theta.as_slice(), 3);

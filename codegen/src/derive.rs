@@ -4,6 +4,7 @@
 use std::collections::{BTreeSet, HashMap};
 
 use flebot_model_spec::Spec;
+use flebot_runtime::functions::{FunctionDesc, Sizes, FUNCTIONS};
 
 use crate::diff::Differentiator;
 use crate::ir::{Graph, Id, Node, OpCount};
@@ -31,6 +32,24 @@ pub enum Input {
 }
 
 impl Input {
+    /// Every input, in the order of the generated functions' arguments.
+    pub const ALL: [Input; 9] = [
+        Input::Theta,
+        Input::E,
+        Input::ThetaDot,
+        Input::EDot,
+        Input::FTheta,
+        Input::FE,
+        Input::ShiftTheta,
+        Input::ShiftE,
+        Input::Control,
+    ];
+
+    /// The input of this argument name (the table's [`InputDesc::name`](flebot_runtime::functions::InputDesc)).
+    pub fn from_name(name: &str) -> Option<Input> {
+        Input::ALL.into_iter().find(|i| i.name() == name)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Input::Theta => "theta",
@@ -48,7 +67,7 @@ impl Input {
 
 /// An argument vector or matrix of a generated function as IR variables
 /// ([`VarKind::Arg`](crate::ir::VarKind::Arg)): `input`'s field `field` (the argument itself
-/// when `None`), read column-major through nalgebra's storage.
+/// when `None`), read through nalgebra's indexing (`x.kp[(0, 1)]`, `f_e[2]` for a column).
 fn arg_mat(g: &mut Graph, input: Input, field: Option<&str>, rows: usize, cols: usize) -> Mat {
     let arg = input.name();
     let path = match field {
@@ -65,7 +84,11 @@ fn arg_mat(g: &mut Graph, input: Input, field: Option<&str>, rows: usize, cols: 
             };
             let kind = crate::ir::VarKind::Arg {
                 arg: arg.to_string(),
-                access: format!("{path}.data.0[{c}][{r}]"),
+                access: if cols == 1 {
+                    format!("{path}[{r}]")
+                } else {
+                    format!("{path}[({r}, {c})]")
+                },
             };
             data.push(g.var(&name, kind));
         }
@@ -101,6 +124,9 @@ pub struct Function {
     /// Whether the function factorises a matrix and so returns `Result` (even when every
     /// pivot folded to a positive constant for this spec).
     pub fallible: bool,
+    /// Its entry in the table of generated functions (name, doc, inputs, outputs and
+    /// fallibility above are copied from it).
+    pub desc: &'static FunctionDesc,
 }
 
 impl Function {
@@ -176,40 +202,180 @@ fn var_of(g: &Graph, id: Id) -> u32 {
     }
 }
 
-/// Derive every quantity of a spec.
-pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
-    let mut g = Graph::new();
-    let coords = Coords::declare(&mut g, spec);
-    let mut env: Env = base_env(&mut g, spec, &coords, &opts.symbolic);
-    env.bind_all(&mut g, &spec.definitions);
-    let unres = |e: crate::lower::Unresolved| DeriveError(format!("cannot lower `{}`", e.0));
-    let tip = env.lower_vec(&mut g, &spec.tip).map_err(unres)?;
-    env.names.insert("tip".into(), Bound::Vector(tip.clone()));
+/// What every stage of the derivation shares: the graph, the coordinates, the spec's names
+/// and one differentiator per generalised coordinate.
+struct Ctx<'s> {
+    spec: &'s Spec,
+    g: Graph,
+    coords: Coords,
+    env: Env,
+    q: Vec<Id>,
+    diffs: Vec<Differentiator>,
+    n_r: usize,
+    n_f: usize,
+    m: usize,
+    /// e = 0, for the quantities at (θ, 0).
+    e_zero: HashMap<u32, Id>,
+}
 
-    let (n_r, n_f, m) = (spec.n_r(), spec.n_f(), spec.m());
-    let n_q = n_r + n_f;
-    let q = coords.q();
-    let qd = coords.q_dot();
-    let qvars: Vec<u32> = q.iter().map(|&id| var_of(&g, id)).collect();
-    let mut diffs: Vec<Differentiator> = qvars.iter().map(|&v| Differentiator::new(v)).collect();
+fn unres(e: crate::lower::Unresolved) -> DeriveError {
+    DeriveError(format!("cannot lower `{}`", e.0))
+}
 
-    // Kinematics: p, J_theta, J_e (eq 1-4).
-    let j = jacobian(&mut g, &tip, &q, &mut diffs);
-    let j_theta = j.block(0, m, 0, n_r);
-    let j_e = j.block(0, m, n_r, n_q);
+/// The quantities the generated functions are assembled from, derived once in this order
+/// (each stage reads the ones before it).
+struct Quantities {
+    tip: Vec<Id>,
+    j_theta: Mat,
+    j_e: Mat,
+    mass: MassTerms,
+    elastic: Elastic,
+    h1: Mat,
+    h2: Mat,
+    at0: AtZero,
+    /// M21⁺ and R = M21⁺M22 at (θ, 0), and the pivots of their factorisation.
+    m21_pinv: Mat,
+    r_mat: Mat,
+    pinv_guards: Vec<Guard>,
+    gains: Gains,
+    /// G, H of eq (34)-(35) and their pivots, physical time and as printed.
+    fast: (Mat, Mat, Vec<Guard>),
+    fast_paper: (Mat, Mat, Vec<Guard>),
+    e_bar: Mat,
+    e_bar_guards: Vec<Guard>,
+    h2_slow: Mat,
+    jdot_theta_dot: Mat,
+}
 
-    // Mass matrix M = sum m J_b^T J_b + diag(I_m, 0).
-    let mut mass = Mat::zeros(&mut g, n_q, n_q);
+impl Quantities {
+    fn derive(cx: &mut Ctx<'_>) -> Result<Quantities, DeriveError> {
+        let tip = cx.env.lower_vec(&mut cx.g, &cx.spec.tip).map_err(unres)?;
+        cx.env
+            .names
+            .insert("tip".into(), Bound::Vector(tip.clone()));
+        let (j_theta, j_e) = kinematics(cx, &tip);
+        let mass = mass_terms(cx)?;
+        let elastic = elastic_terms(cx, mass.v_grav)?;
+        let (h1, h2) = coriolis_terms(cx, &mass);
+        let at0 = AtZero::derive(cx, &mass, &elastic);
+        let (m21_pinv, r_mat, pinv_guards) = pseudo_inverse(cx, &at0)?;
+        let gains = Gains::derive(cx, &at0);
+        let (fast, fast_paper) = fast_subsystems(cx, &at0)?;
+        let (e_bar, e_bar_guards) = e_bar_gravity(cx, &at0)?;
+        let (h2_slow, jdot_theta_dot) = slow_terms(cx, &h2, &j_theta);
+        Ok(Quantities {
+            tip,
+            j_theta,
+            j_e,
+            mass,
+            elastic,
+            h1,
+            h2,
+            at0,
+            m21_pinv,
+            r_mat,
+            pinv_guards,
+            gains,
+            fast,
+            fast_paper,
+            e_bar,
+            e_bar_guards,
+            h2_slow,
+            jdot_theta_dot,
+        })
+    }
+
+    /// The outputs (in the table's order) and, for a function that factorises, the pivots of
+    /// the table's function `name`; `None` for a function assembled from other functions
+    /// (see [`derive_composed`]).
+    fn outputs(&self, name: &str, n_bodies: usize) -> Option<(Vec<Mat>, Vec<Guard>)> {
+        let ms = &self.mass;
+        let el = &self.elastic;
+        let z = &self.at0;
+        let gn = &self.gains;
+        let col = |v: &[Id]| Mat::col(v.to_vec());
+        let plain = |mats: Vec<&Mat>| Some((mats.into_iter().cloned().collect(), Vec::new()));
+        match name {
+            "tip_position" => plain(vec![&col(&self.tip)]),
+            "jacobians" => plain(vec![&self.j_theta, &self.j_e]),
+            "mass_matrix" => plain(vec![&ms.m11, &ms.m12, &ms.m21, &ms.m22]),
+            "stiffness" => plain(vec![&el.k22, &el.k22_tilde]),
+            "gravity" => plain(vec![&el.g1, &el.g2]),
+            "coriolis" => plain(vec![&self.h1, &self.h2]),
+            "elastic_force" => plain(vec![&el.u1, &el.u2]),
+            "potential" => plain(vec![&col(&[el.u]), &col(&[ms.v_grav])]),
+            "body_positions" => {
+                let r = Mat::new(n_bodies, self.tip.len(), ms.body_pos.clone()).transpose();
+                plain(vec![&r])
+            }
+            "m21_pinv" => Some((vec![self.m21_pinv.clone()], self.pinv_guards.clone())),
+            "r_matrix" => Some((vec![self.r_mat.clone()], self.pinv_guards.clone())),
+            "gains" => plain(vec![&gn.k1, &gn.k2]),
+            "gains_paper" => plain(vec![&gn.k1_paper, &gn.k2]),
+            "fast_subsystem" => Some(fast_outputs(&self.fast)),
+            "fast_subsystem_paper" => Some(fast_outputs(&self.fast_paper)),
+            "e_bar_gravity" => Some((vec![self.e_bar.clone()], self.e_bar_guards.clone())),
+            "control_terms" => Some((
+                vec![
+                    col(&self.tip),
+                    self.j_theta.clone(),
+                    self.m21_pinv.clone(),
+                    gn.k1.clone(),
+                    gn.k1_paper.clone(),
+                    gn.k2.clone(),
+                    z.m21.clone(),
+                    z.m22.clone(),
+                    z.k22.clone(),
+                    z.g2.clone(),
+                    self.h2_slow.clone(),
+                    self.jdot_theta_dot.clone(),
+                ],
+                self.pinv_guards.clone(),
+            )),
+            _ => None,
+        }
+    }
+}
+
+fn fast_outputs(f: &(Mat, Mat, Vec<Guard>)) -> (Vec<Mat>, Vec<Guard>) {
+    (vec![f.0.clone(), f.1.clone()], f.2.clone())
+}
+
+/// Kinematics: J_θ and J_e of the tip p (eq 1-4).
+fn kinematics(cx: &mut Ctx<'_>, tip: &[Id]) -> (Mat, Mat) {
+    let (n_r, n_q, m) = (cx.n_r, cx.n_r + cx.n_f, cx.m);
+    let j = jacobian(&mut cx.g, tip, &cx.q, &mut cx.diffs);
+    (j.block(0, m, 0, n_r), j.block(0, m, n_r, n_q))
+}
+
+/// The mass matrix as built and rewritten, its blocks, the bodies' positions and the
+/// gravitational potential.
+struct MassTerms {
+    built: Mat,
+    rewritten: Mat,
+    m11: Mat,
+    m12: Mat,
+    m21: Mat,
+    m22: Mat,
+    body_pos: Vec<Id>,
+    v_grav: Id,
+}
+
+/// Mass matrix M = Σ m J_bᵀ J_b + diag(I_m, 0) and V_g = −Σ m g·r.
+fn mass_terms(cx: &mut Ctx<'_>) -> Result<MassTerms, DeriveError> {
+    let (n_r, n_q) = (cx.n_r, cx.n_r + cx.n_f);
+    let g = &mut cx.g;
+    let mut mass = Mat::zeros(g, n_q, n_q);
     let mut body_pos = Vec::new();
     let mut v_grav = g.zero();
-    let gvec = env.lower_vec(&mut g, &spec.gravity).map_err(unres)?;
-    for b in &spec.bodies {
-        let mb = env.lower(&mut g, &b.mass).map_err(unres)?;
-        let r = env.lower_vec(&mut g, &b.position).map_err(unres)?;
-        let jb = jacobian(&mut g, &r, &q, &mut diffs);
-        let jtj = jb.transpose().mul(&mut g, &jb);
-        let contrib = jtj.scale(&mut g, mb);
-        mass = mass.add(&mut g, &contrib);
+    let gvec = cx.env.lower_vec(g, &cx.spec.gravity).map_err(unres)?;
+    for b in &cx.spec.bodies {
+        let mb = cx.env.lower(g, &b.mass).map_err(unres)?;
+        let r = cx.env.lower_vec(g, &b.position).map_err(unres)?;
+        let jb = jacobian(g, &r, &cx.q, &mut cx.diffs);
+        let jtj = jb.transpose().mul(g, &jb);
+        let contrib = jtj.scale(g, mb);
+        mass = mass.add(g, &contrib);
         // V_g = -m g . r
         let mut dot = g.zero();
         for (gi, ri) in gvec.iter().zip(&r) {
@@ -220,38 +386,53 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         v_grav = g.sub(v_grav, w);
         body_pos.extend(r);
     }
-    let rotors = env.lower_vec(&mut g, &spec.rotors).map_err(unres)?;
+    let rotors = cx.env.lower_vec(g, &cx.spec.rotors).map_err(unres)?;
     for (i, im) in rotors.iter().enumerate() {
         let v = g.add(mass.at(i, i), *im);
         mass.set(i, i, v);
     }
     // Expanded with sin² + cos² = 1 and rebuilt nested where that is cheaper (trig.rs): the
     // rotational symmetry of the arm shows, and h below is derived from the leaner form.
-    let mass_built = mass.clone();
-    let mass = Mat::new(n_q, n_q, crate::trig::simplify(&mut g, &mass.data));
-    let m11 = mass.block(0, n_r, 0, n_r);
-    let m12 = mass.block(0, n_r, n_r, n_q);
-    let m21 = mass.block(n_r, n_q, 0, n_r);
-    let m22 = mass.block(n_r, n_q, n_r, n_q);
+    let rewritten = Mat::new(n_q, n_q, crate::trig::simplify(g, &mass.data));
+    Ok(MassTerms {
+        m11: rewritten.block(0, n_r, 0, n_r),
+        m12: rewritten.block(0, n_r, n_r, n_q),
+        m21: rewritten.block(n_r, n_q, 0, n_r),
+        m22: rewritten.block(n_r, n_q, n_r, n_q),
+        built: mass,
+        rewritten,
+        body_pos,
+        v_grav,
+    })
+}
 
-    // Potentials and generalised forces.
-    let u = env.lower(&mut g, &spec.elastic).map_err(unres)?;
-    let du: Vec<Id> = diffs.iter_mut().map(|d| d.diff(&mut g, u)).collect();
-    let dv: Vec<Id> = diffs.iter_mut().map(|d| d.diff(&mut g, v_grav)).collect();
-    let g1 = Mat::col(dv[..n_r].to_vec());
-    let g2 = Mat::col(dv[n_r..].to_vec());
-    let u1 = Mat::col(du[..n_r].to_vec());
-    let u2 = Mat::col(du[n_r..].to_vec());
+/// The potentials' generalised forces, the stiffness and the scale factor k.
+struct Elastic {
+    u: Id,
+    g1: Mat,
+    g2: Mat,
+    u1: Mat,
+    u2: Mat,
+    k22: Mat,
+    k22_tilde: Mat,
+    k: Id,
+}
 
-    // K22 = d2U/de2.
-    let mut k22 = Mat::zeros(&mut g, n_f, n_f);
+/// ∂V_g/∂q, ∂U/∂q, K22 = ∂²U/∂e², k and K̃22 = K22/k.
+fn elastic_terms(cx: &mut Ctx<'_>, v_grav: Id) -> Result<Elastic, DeriveError> {
+    let (n_r, n_f) = (cx.n_r, cx.n_f);
+    let g = &mut cx.g;
+    let u = cx.env.lower(g, &cx.spec.elastic).map_err(unres)?;
+    let du: Vec<Id> = cx.diffs.iter_mut().map(|d| d.diff(g, u)).collect();
+    let dv: Vec<Id> = cx.diffs.iter_mut().map(|d| d.diff(g, v_grav)).collect();
+    let mut k22 = Mat::zeros(g, n_f, n_f);
     for i in 0..n_f {
         for jj in 0..n_f {
-            let v = diffs[n_r + jj].diff(&mut g, du[n_r + i]);
+            let v = cx.diffs[n_r + jj].diff(g, du[n_r + i]);
             k22.set(i, jj, v);
         }
     }
-    let k = env.lower(&mut g, &spec.controller.scale).map_err(unres)?;
+    let k = cx.env.lower(g, &cx.spec.controller.scale).map_err(unres)?;
     if let Some(kv) = g.as_const(k) {
         if kv <= 0.0 {
             return Err(DeriveError(format!(
@@ -260,113 +441,170 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         }
     }
     let k22_tilde = k22.map(|&x| g.div(x, k));
+    Ok(Elastic {
+        u,
+        g1: Mat::col(dv[..n_r].to_vec()),
+        g2: Mat::col(dv[n_r..].to_vec()),
+        u1: Mat::col(du[..n_r].to_vec()),
+        u2: Mat::col(du[n_r..].to_vec()),
+        k22,
+        k22_tilde,
+        k,
+    })
+}
 
-    // Coriolis and centrifugal terms: h = Mdot qdot - dT/dq, T = 1/2 qdot^T M qdot, derived
-    // from the rewritten M and from M as built, whichever is cheaper (the rewritten M is
-    // smaller, but its derivatives need not be).
-    let coriolis = |g: &mut Graph, mass: &Mat, diffs: &mut [Differentiator]| -> Vec<Id> {
-        let mqd = mass.mul(g, &Mat::col(qd.clone()));
-        let mut t2 = g.zero();
-        for (a, b) in qd.iter().zip(&mqd.data) {
-            let p = g.mul(*a, *b);
-            t2 = g.add(t2, p);
+/// h = Ṁ q̇ − ∂T/∂q with T = ½ q̇ᵀ M q̇.
+fn coriolis(g: &mut Graph, mass: &Mat, qd: &[Id], diffs: &mut [Differentiator]) -> Vec<Id> {
+    let n_q = qd.len();
+    let mqd = mass.mul(g, &Mat::col(qd.to_vec()));
+    let mut t2 = g.zero();
+    for (a, b) in qd.iter().zip(&mqd.data) {
+        let p = g.mul(*a, *b);
+        t2 = g.add(t2, p);
+    }
+    let half = g.constant(0.5);
+    let kin = g.mul(half, t2);
+    let mut h = Vec::with_capacity(n_q);
+    for i in 0..n_q {
+        let mut acc = g.zero();
+        for kk in 0..n_q {
+            let d = diffs[kk].diff(g, mqd.data[i]);
+            let p = g.mul(d, qd[kk]);
+            acc = g.add(acc, p);
         }
-        let half = g.constant(0.5);
-        let kin = g.mul(half, t2);
-        let mut h = Vec::with_capacity(n_q);
-        for i in 0..n_q {
-            let mut acc = g.zero();
-            for kk in 0..n_q {
-                let d = diffs[kk].diff(g, mqd.data[i]);
-                let p = g.mul(d, qd[kk]);
-                acc = g.add(acc, p);
-            }
-            let dt = diffs[i].diff(g, kin);
-            h.push(g.sub(acc, dt));
-        }
-        h
-    };
-    let h_built = coriolis(&mut g, &mass_built, &mut diffs);
-    let h_rewritten = coriolis(&mut g, &mass, &mut diffs);
-    let h = if crate::trig::cost(&g, &h_rewritten) <= crate::trig::cost(&g, &h_built) {
+        let dt = diffs[i].diff(g, kin);
+        h.push(g.sub(acc, dt));
+    }
+    h
+}
+
+/// Coriolis and centrifugal terms h1, h2, derived from the rewritten M and from M as built,
+/// whichever is cheaper (the rewritten M is smaller, but its derivatives need not be).
+fn coriolis_terms(cx: &mut Ctx<'_>, mass: &MassTerms) -> (Mat, Mat) {
+    let qd = cx.coords.q_dot();
+    let h_built = coriolis(&mut cx.g, &mass.built, &qd, &mut cx.diffs);
+    let h_rewritten = coriolis(&mut cx.g, &mass.rewritten, &qd, &mut cx.diffs);
+    let h = if crate::trig::cost(&cx.g, &h_rewritten) <= crate::trig::cost(&cx.g, &h_built) {
         h_rewritten
     } else {
         h_built
     };
-    let h1 = Mat::col(h[..n_r].to_vec());
-    let h2 = Mat::col(h[n_r..].to_vec());
+    (
+        Mat::col(h[..cx.n_r].to_vec()),
+        Mat::col(h[cx.n_r..].to_vec()),
+    )
+}
 
-    // Quantities at (theta, e = 0).
-    let zero = g.zero();
-    let e_zero: HashMap<u32, Id> = coords.e.iter().map(|&id| (var_of(&g, id), zero)).collect();
-    // At e = 0, with sin² + cos² = 1 applied where it lowers the cost (trig.rs).
-    let at0 = |g: &mut Graph, m: &Mat| -> Mat {
-        let sub = g.substitute(&m.data, &e_zero);
-        Mat::new(m.rows, m.cols, crate::trig::simplify(g, &sub))
-    };
-    let m21_0 = at0(&mut g, &m21);
-    let m22_0 = at0(&mut g, &m22);
-    let k22_0 = at0(&mut g, &k22);
-    let k22t_0 = at0(&mut g, &k22_tilde);
-    let g2_0 = at0(&mut g, &g2);
+/// Quantities at (θ, e = 0), with sin² + cos² = 1 applied where it lowers the cost.
+struct AtZero {
+    m21: Mat,
+    m22: Mat,
+    k22: Mat,
+    k22_tilde: Mat,
+    g2: Mat,
+}
 
-    // M21+ (eq 48) and R = M21+ M22 (eq 56).
-    let mut pinv_guards = Vec::new();
-    let m21t = m21_0.transpose();
-    let (m21_pinv, r_mat) = if n_f >= n_r {
-        let a = m21t.mul(&mut g, &m21_0);
-        let pinv = ldlt_solve(&mut g, &a, &m21t, "M21ᵀM21(theta, 0)", &mut pinv_guards)
-            .map_err(DeriveError)?;
-        let rhs = m21t.mul(&mut g, &m22_0);
-        let mut rg = Vec::new();
-        let r = ldlt_solve(&mut g, &a, &rhs, "M21ᵀM21(theta, 0)", &mut rg).map_err(DeriveError)?;
-        (pinv, r)
+impl AtZero {
+    fn derive(cx: &mut Ctx<'_>, mass: &MassTerms, el: &Elastic) -> AtZero {
+        let zero = cx.g.zero();
+        let g = &cx.g;
+        cx.e_zero = cx.coords.e.iter().map(|&id| (var_of(g, id), zero)).collect();
+        let mut at0 = |m: &Mat| -> Mat {
+            let sub = cx.g.substitute(&m.data, &cx.e_zero);
+            Mat::new(m.rows, m.cols, crate::trig::simplify(&mut cx.g, &sub))
+        };
+        AtZero {
+            m21: at0(&mass.m21),
+            m22: at0(&mass.m22),
+            k22: at0(&el.k22),
+            k22_tilde: at0(&el.k22_tilde),
+            g2: at0(&el.g2),
+        }
+    }
+}
+
+/// M21⁺ (eq 48) and R = M21⁺ M22 (eq 56) at (θ, 0), by LDLᵀ solves of the normal equations.
+fn pseudo_inverse(cx: &mut Ctx<'_>, z: &AtZero) -> Result<(Mat, Mat, Vec<Guard>), DeriveError> {
+    let g = &mut cx.g;
+    let mut guards = Vec::new();
+    let m21t = z.m21.transpose();
+    if cx.n_f >= cx.n_r {
+        let a = m21t.mul(g, &z.m21);
+        let what = "M21ᵀM21(theta, 0)";
+        let pinv = ldlt_solve(g, &a, &m21t, what, &mut guards).map_err(DeriveError)?;
+        let rhs = m21t.mul(g, &z.m22);
+        let r = ldlt_solve(g, &a, &rhs, what, &mut Vec::new()).map_err(DeriveError)?;
+        Ok((pinv, r, guards))
     } else {
-        let a = m21_0.mul(&mut g, &m21t);
-        let x = ldlt_solve(&mut g, &a, &m21_0, "M21M21ᵀ(theta, 0)", &mut pinv_guards)
+        let a = z.m21.mul(g, &m21t);
+        let x = ldlt_solve(g, &a, &z.m21, "M21M21ᵀ(theta, 0)", &mut guards)
             .map_err(DeriveError)?;
         let pinv = x.transpose();
-        let r = pinv.mul(&mut g, &m22_0);
-        (pinv, r)
-    };
+        let r = pinv.mul(g, &z.m22);
+        Ok((pinv, r, guards))
+    }
+}
 
-    // Gains, eq (46): K1 = [I - (L1 + L2) + L1 L2] M22 Ts^-2 - K22, K2 = [2I - (L1 + L2)] M22 / Ts.
-    let ts = spec.controller.ts;
-    let c1: Vec<f64> = spec
-        .controller
-        .poles
-        .iter()
-        .map(|p| 1.0 - 2.0 * p.re + p.re * p.re + p.im * p.im)
-        .collect();
-    let c2: Vec<f64> = spec
-        .controller
-        .poles
-        .iter()
-        .map(|p| 2.0 - 2.0 * p.re)
-        .collect();
-    let d1 = Mat::diag(&mut g, &c1);
-    let d2 = Mat::diag(&mut g, &c2);
-    let inv_ts2 = g.constant(1.0 / (ts * ts));
-    let inv_ts = g.constant(1.0 / ts);
-    let dm = d1.mul(&mut g, &m22_0);
-    let dm = dm.scale(&mut g, inv_ts2);
-    let gain_k1 = dm.sub(&mut g, &k22_0);
-    let gain_k1_paper = dm.sub(&mut g, &k22t_0);
-    let gain_k2 = d2.mul(&mut g, &m22_0);
-    let gain_k2 = gain_k2.scale(&mut g, inv_ts);
-    let (gain_k1_tick, gain_k1_paper_tick, gain_k2_tick) =
-        (gain_k1.clone(), gain_k1_paper.clone(), gain_k2.clone());
-    let (j_theta_tick, m21_pinv_tick) = (j_theta.clone(), m21_pinv.clone());
+/// The gains of eq (46) and the pole coefficients they are made of.
+struct Gains {
+    /// `1 − 2a + a² + b²` and `2 − 2a` per deflection (not yet divided by Ts², Ts).
+    c1: Vec<f64>,
+    c2: Vec<f64>,
+    k1: Mat,
+    k1_paper: Mat,
+    k2: Mat,
+}
 
-    // Fast subsystem, eq (34)-(35): G = [[I, Ts I], [-M22^-1 K22 Ts, I]], H = [0; M22^-1 Ts].
-    let ts_c = g.constant(ts);
-    let eye = Mat::identity(&mut g, n_f);
-    let ts_eye = eye.scale(&mut g, ts_c);
-    let zeros_ff = Mat::zeros(&mut g, n_f, n_f);
+impl Gains {
+    /// Eq (46): K1 = [I − (L1 + L2) + L1 L2] M22 Ts⁻² − K22 (K̃22 as printed),
+    /// K2 = [2I − (L1 + L2)] M22 / Ts, at (θ, 0).
+    fn derive(cx: &mut Ctx<'_>, z: &AtZero) -> Gains {
+        let g = &mut cx.g;
+        let c = &cx.spec.controller;
+        let ts = c.ts;
+        let c1: Vec<f64> = c
+            .poles
+            .iter()
+            .map(|p| 1.0 - 2.0 * p.re + p.re * p.re + p.im * p.im)
+            .collect();
+        let c2: Vec<f64> = c.poles.iter().map(|p| 2.0 - 2.0 * p.re).collect();
+        let d1 = Mat::diag(g, &c1);
+        let d2 = Mat::diag(g, &c2);
+        let inv_ts2 = g.constant(1.0 / (ts * ts));
+        let inv_ts = g.constant(1.0 / ts);
+        let dm = d1.mul(g, &z.m22);
+        let dm = dm.scale(g, inv_ts2);
+        let k1 = dm.sub(g, &z.k22);
+        let k1_paper = dm.sub(g, &z.k22_tilde);
+        let k2 = d2.mul(g, &z.m22);
+        let k2 = k2.scale(g, inv_ts);
+        Gains {
+            c1,
+            c2,
+            k1,
+            k1_paper,
+            k2,
+        }
+    }
+}
+
+/// Fast subsystem, eq (34)-(35): G = [[I, Ts I], [−M22⁻¹ K22 Ts, I]], H = [0; M22⁻¹ Ts], with
+/// K22 (physical time) and with K̃22 (as printed).
+#[allow(clippy::type_complexity)]
+fn fast_subsystems(
+    cx: &mut Ctx<'_>,
+    z: &AtZero,
+) -> Result<((Mat, Mat, Vec<Guard>), (Mat, Mat, Vec<Guard>)), DeriveError> {
+    let n_f = cx.n_f;
+    let g = &mut cx.g;
+    let ts_c = g.constant(cx.spec.controller.ts);
+    let eye = Mat::identity(g, n_f);
+    let ts_eye = eye.scale(g, ts_c);
+    let zeros_ff = Mat::zeros(g, n_f, n_f);
     let fast = |g: &mut Graph, stiff: &Mat| -> Result<(Mat, Mat, Vec<Guard>), DeriveError> {
         let mut guards = Vec::new();
         let rhs = Mat::blocks(stiff, &eye, &zeros_ff, &zeros_ff).block(0, n_f, 0, 2 * n_f);
-        let x = ldlt_solve(g, &m22_0, &rhs, "M22(theta, 0)", &mut guards).map_err(DeriveError)?;
+        let x = ldlt_solve(g, &z.m22, &rhs, "M22(theta, 0)", &mut guards).map_err(DeriveError)?;
         let minv_k = x.block(0, n_f, 0, n_f);
         let minv = x.block(0, n_f, n_f, 2 * n_f);
         let lower_left = minv_k.scale(g, ts_c).neg(g);
@@ -374,213 +612,213 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         let hm = Mat::vstack(&zeros_ff, &minv.scale(g, ts_c));
         Ok((gm, hm, guards))
     };
-    let (gm, hm, fast_guards) = fast(&mut g, &k22_0)?;
-    let (gm_p, hm_p, fast_guards_p) = fast(&mut g, &k22t_0)?;
+    let physical = fast(g, &z.k22)?;
+    let paper = fast(g, &z.k22_tilde)?;
+    Ok((physical, paper))
+}
 
-    // Gravity-only quasi-static deflection: K22 e_bar = -g2 at (theta, 0).
-    let mut eb_guards = Vec::new();
-    let neg_g2 = g2_0.neg(&mut g);
-    let e_bar = ldlt_solve(&mut g, &k22_0, &neg_g2, "K22(theta, 0)", &mut eb_guards)
+/// Gravity-only quasi-static deflection: K22 ē = −g2 at (θ, 0).
+fn e_bar_gravity(cx: &mut Ctx<'_>, z: &AtZero) -> Result<(Mat, Vec<Guard>), DeriveError> {
+    let mut guards = Vec::new();
+    let neg_g2 = z.g2.neg(&mut cx.g);
+    let e_bar = ldlt_solve(&mut cx.g, &z.k22, &neg_g2, "K22(theta, 0)", &mut guards)
         .map_err(DeriveError)?;
+    Ok((e_bar, guards))
+}
 
-    // Terms of the quasi-static deflection of eq (18) along the slow motion, at e = 0, e_dot = 0:
-    // h2(theta, theta_dot, 0, 0) and Jdot_theta theta_dot (for theta_ddot from p_ddot_d).
-    let mut zero_e_ed = e_zero.clone();
-    for &id in &coords.e_dot {
-        zero_e_ed.insert(var_of(&g, id), zero);
+/// The terms of the quasi-static deflection of eq (18) along the slow motion, at e = 0,
+/// ė = 0: h2(θ, θ̇, 0, 0) and J̇_θ θ̇ (for θ̈ from p̈_d).
+fn slow_terms(cx: &mut Ctx<'_>, h2: &Mat, j_theta: &Mat) -> (Mat, Mat) {
+    let g = &mut cx.g;
+    let zero = g.zero();
+    let mut zero_e_ed = cx.e_zero.clone();
+    for &id in &cx.coords.e_dot {
+        zero_e_ed.insert(var_of(g, id), zero);
     }
     let h2_sub = g.substitute(&h2.data, &zero_e_ed);
-    let h2_slow = Mat::new(n_f, 1, crate::trig::simplify(&mut g, &h2_sub));
-    let jtd = j_theta.mul(&mut g, &Mat::col(coords.theta_dot.clone()));
-    let mut jdot_td = Vec::with_capacity(m);
-    for i in 0..m {
+    let h2_slow = Mat::new(cx.n_f, 1, crate::trig::simplify(g, &h2_sub));
+    let jtd = j_theta.mul(g, &Mat::col(cx.coords.theta_dot.clone()));
+    let mut jdot_td = Vec::with_capacity(cx.m);
+    for i in 0..cx.m {
         let mut acc = g.zero();
-        for (dk, &td) in diffs.iter_mut().zip(&coords.theta_dot).take(n_r) {
-            let d = dk.diff(&mut g, jtd.data[i]);
+        for (dk, &td) in cx.diffs.iter_mut().zip(&cx.coords.theta_dot).take(cx.n_r) {
+            let d = dk.diff(g, jtd.data[i]);
             let p = g.mul(d, td);
             acc = g.add(acc, p);
         }
         jdot_td.push(acc);
     }
-    let jdot_sub = g.substitute(&jdot_td, &e_zero);
-    let jdot_td = Mat::new(m, 1, crate::trig::simplify(&mut g, &jdot_sub));
-    let control_guards = pinv_guards.clone();
+    let jdot_sub = g.substitute(&jdot_td, &cx.e_zero);
+    let jdot_td = Mat::new(cx.m, 1, crate::trig::simplify(g, &jdot_sub));
+    (h2_slow, jdot_td)
+}
 
-    let te = vec![Input::Theta, Input::E];
-    let th = vec![Input::Theta];
-    let out = |name: &str, mat: Mat| Output {
-        name: name.to_string(),
-        mat,
-    };
-    // `guards` is Some for a function that factorises a matrix (it returns Result, even when
-    // every pivot folded to a positive constant for this spec), None otherwise.
-    let f = |name: &str,
-             doc: &str,
-             inputs: &[Input],
-             outputs: Vec<Output>,
-             guards: Option<Vec<Guard>>| {
-        Function {
-            name: name.into(),
-            doc: doc.into(),
-            inputs: inputs.to_vec(),
-            outputs,
-            fallible: guards.is_some(),
-            guards: guards.unwrap_or_default(),
-        }
-    };
-    let mut functions = vec![
-        f("tip_position", "Tip position p = f(theta, e), eq (1).", &te, vec![out("p", Mat::col(tip.clone()))], None),
-        f(
-            "jacobians",
-            "Rigid and flexible Jacobians J_theta = dp/dtheta and J_e = dp/de, eq (3)-(4).",
-            &te,
-            vec![out("J_theta", j_theta), out("J_e", j_e)],
-            None,
-        ),
-        f(
-            "mass_matrix",
-            "Blocks of the mass matrix M(q) = sum m J_b^T J_b + diag(I_m, 0), eq (7)-(8).",
-            &te,
-            vec![out("M11", m11), out("M12", m12), out("M21", m21), out("M22", m22)],
-            None,
-        ),
-        f(
-            "stiffness",
-            "Stiffness K22 = d2U/de2 and the scaled K22~ = K22 / k, eq (8), (14)-(16).",
-            &te,
-            vec![out("K22", k22), out("K22_tilde", k22_tilde)],
-            None,
-        ),
-        f("gravity", "Gravity terms g1, g2 = dV_g/dq, eq (7)-(8).", &te, vec![out("g1", g1), out("g2", g2)], None),
-        f(
-            "coriolis",
-            "Coriolis and centrifugal terms h = Mdot qdot - d(1/2 qdot^T M qdot)/dq, eq (7)-(8).",
-            &[Input::Theta, Input::E, Input::ThetaDot, Input::EDot],
-            vec![out("h1", h1), out("h2", h2)],
-            None,
-        ),
-        f(
-            "elastic_force",
-            "Elastic generalised forces dU/dtheta and dU/de (K22 e for a quadratic energy).",
-            &te,
-            vec![out("u1", u1), out("u2", u2)],
-            None,
-        ),
-        f(
-            "potential",
-            "Elastic energy U and gravitational potential V_g (for energy checks).",
-            &te,
-            vec![out("U", Mat::col(vec![u])), out("V_g", Mat::col(vec![v_grav]))],
-            None,
-        ),
-        f(
-            "body_positions",
-            "Positions of the lumped bodies, one column per body, in spec order.",
-            &te,
-            vec![out("r", Mat::new(spec.bodies.len(), m, body_pos).transpose())],
-            None,
-        ),
-        f(
-            "m21_pinv",
-            "Pseudo-inverse M21+ of M21(theta, 0), eq (48), by an LDLᵀ solve of the normal equations.",
-            &th,
-            vec![out("M21_pinv", m21_pinv)],
-            Some(pinv_guards.clone()),
-        ),
-        f("r_matrix", "R = M21+ M22 at (theta, 0), eq (56).", &th, vec![out("R", r_mat)], Some(pinv_guards)),
-        f(
-            "gains",
-            "Pole-assignment gains K1, K2 of eq (46) at (theta, 0) in physical time (K22, not K22~), with the spec's Ts and poles folded in.",
-            &th,
-            vec![out("K1", gain_k1), out("K2", gain_k2.clone())],
-            None,
-        ),
-        f(
-            "gains_paper",
-            "Pole-assignment gains K1, K2 of eq (46) as printed (with K22~ = K22/k), at (theta, 0).",
-            &th,
-            vec![out("K1", gain_k1_paper), out("K2", gain_k2)],
-            None,
-        ),
-        f(
-            "fast_subsystem",
-            "Discrete fast subsystem G, H of eq (34)-(35) at (theta, 0), physical time (K22).",
-            &th,
-            vec![out("G", gm), out("H", hm)],
-            Some(fast_guards),
-        ),
-        f(
-            "fast_subsystem_paper",
-            "Discrete fast subsystem G, H of eq (34)-(35) as printed (K22~), at (theta, 0).",
-            &th,
-            vec![out("G", gm_p), out("H", hm_p)],
-            Some(fast_guards_p),
-        ),
-        f(
-            "e_bar_gravity",
-            "Quasi-static deflection under gravity alone: e_bar = -K22^-1 g2 at (theta, 0), eq (18) without motion terms.",
-            &th,
-            vec![out("e_bar", e_bar)],
-            Some(eb_guards),
-        ),
-        f(
-            "control_terms",
-            "Everything one controller tick reads, in one straight-line function so that shared work is done once: p, J_theta at (theta, e) (eq 13); M21+, the gains K1, K2 (physical) and K1 with K22~ (paper) at (theta, 0) (eq 46-48); M21, K22, g2 and h2(theta, theta_dot, 0, 0) at e = 0 and Jdot_theta theta_dot, the terms of eq (18).",
-            &[Input::Theta, Input::E, Input::ThetaDot],
-            vec![
-                out("p", Mat::col(tip.clone())),
-                out("J_theta", j_theta_tick),
-                out("M21_pinv", m21_pinv_tick),
-                out("K1", gain_k1_tick),
-                out("K1_paper", gain_k1_paper_tick),
-                out("K2", gain_k2_tick),
-                out("M21_0", m21_0.clone()),
-                out("M22_0", m22_0.clone()),
-                out("K22_0", k22_0.clone()),
-                out("g2_0", g2_0.clone()),
-                out("h2_0", h2_slow),
-                out("Jdot_theta_dot", jdot_td),
-            ],
-            Some(control_guards),
-        ),
-    ];
-    for f in &mut functions {
-        simplify_outputs(&mut g, f);
+/// The function of the table's entry `desc` with these outputs (in the table's order) and
+/// pivots, its shapes checked against the table.
+fn assemble(
+    desc: &'static FunctionDesc,
+    mats: Vec<Mat>,
+    guards: Vec<Guard>,
+    sizes: Sizes,
+) -> Result<Function, DeriveError> {
+    let internal = |what: String| DeriveError(format!("internal error: `{}`: {what}", desc.name));
+    if mats.len() != desc.outputs.len() {
+        return Err(internal(format!(
+            "{} outputs derived, {} in the table",
+            mats.len(),
+            desc.outputs.len()
+        )));
     }
-    let fd = forward_dynamics(&mut g, &functions, n_r, n_f)?;
-    functions.push(fd);
-    if n_r <= crate::linalg::MAX_ADJUGATE && m == n_r {
-        let tick = control_tick(&mut g, &functions, &coords, n_r, n_f, None)?;
-        functions.push(tick);
-        // The same tick with the spec's settings folded in, when its drivers are constants.
-        let omega: Option<Vec<Id>> = spec.actuators.as_ref().and_then(|a| {
-            let w: Vec<Id> = a
-                .omega
-                .iter()
-                .filter_map(|e| env.lower(&mut g, e).ok())
-                .collect();
-            (w.len() == n_r && w.iter().all(|&id| g.as_const(id).is_some())).then_some(w)
+    let mut outputs = Vec::with_capacity(mats.len());
+    for (o, mat) in desc.outputs.iter().zip(mats) {
+        let (r, c) = (o.rows.size(sizes), o.cols.size(sizes));
+        if (mat.rows, mat.cols) != (r, c) {
+            return Err(internal(format!(
+                "{} is {}×{}, the table says {r}×{c}",
+                o.ir, mat.rows, mat.cols
+            )));
+        }
+        outputs.push(Output {
+            name: o.ir.to_string(),
+            mat,
         });
-        if let Some(omega) = omega {
-            let c = &spec.controller;
+    }
+    let inputs = desc
+        .inputs
+        .iter()
+        .map(|i| Input::from_name(i.name).ok_or_else(|| internal(format!("input `{}`", i.name))))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Function {
+        name: desc.name.to_string(),
+        doc: desc.doc.to_string(),
+        inputs,
+        outputs,
+        guards,
+        fallible: desc.fallible,
+        desc,
+    })
+}
+
+/// Derive every quantity of a spec: one function per entry of the table
+/// ([`flebot_runtime::functions::FUNCTIONS`]) that this spec has.
+pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
+    let mut g = Graph::new();
+    let coords = Coords::declare(&mut g, spec);
+    let mut env: Env = base_env(&mut g, spec, &coords, &opts.symbolic);
+    env.bind_all(&mut g, &spec.definitions);
+    let q = coords.q();
+    let diffs = q
+        .iter()
+        .map(|&id| Differentiator::new(var_of(&g, id)))
+        .collect();
+    let mut cx = Ctx {
+        spec,
+        g,
+        coords,
+        env,
+        q,
+        diffs,
+        n_r: spec.n_r(),
+        n_f: spec.n_f(),
+        m: spec.m(),
+        e_zero: HashMap::new(),
+    };
+    let quantities = Quantities::derive(&mut cx)?;
+    let sizes = Sizes {
+        n_r: cx.n_r,
+        n_f: cx.n_f,
+        m: cx.m,
+        bodies: spec.bodies.len(),
+    };
+    let mut functions = Vec::new();
+    for desc in FUNCTIONS {
+        if let Some((mats, guards)) = quantities.outputs(desc.name, sizes.bodies) {
+            functions.push(assemble(desc, mats, guards, sizes)?);
+        }
+    }
+    for f in &mut functions {
+        simplify_outputs(&mut cx.g, f);
+    }
+    for desc in FUNCTIONS {
+        if functions.iter().any(|f| f.name == desc.name) {
+            continue;
+        }
+        match derive_composed(&mut cx, &functions, &quantities.gains, desc.name)? {
+            Some((mats, guards)) => functions.push(assemble(desc, mats, guards, sizes)?),
+            None => {}
+        }
+    }
+    expand_angle_sums(&mut cx.g, &mut functions);
+    check_finite(&cx.g, &functions)?;
+    Ok(Model {
+        name: spec.name.clone(),
+        graph: cx.g,
+        coords: cx.coords,
+        n_r: cx.n_r,
+        n_f: cx.n_f,
+        m: cx.m,
+        functions,
+        k: quantities.elastic.k,
+    })
+}
+
+/// The functions assembled from other functions' simplified outputs, by the table's name:
+/// `None` when this spec has no such function (the closed-form ticks need a square J_θ of at
+/// most `MAX_ADJUGATE` joints; the spec-folded one, constant drivers).
+fn derive_composed(
+    cx: &mut Ctx<'_>,
+    functions: &[Function],
+    gains: &Gains,
+    name: &str,
+) -> Result<Option<(Vec<Mat>, Vec<Guard>)>, DeriveError> {
+    let ticks = cx.n_r <= crate::linalg::MAX_ADJUGATE && cx.m == cx.n_r;
+    match name {
+        "forward_dynamics" => forward_dynamics(&mut cx.g, functions, cx.n_r, cx.n_f).map(Some),
+        "control_tick" if ticks => {
+            control_tick(&mut cx.g, functions, &cx.coords, cx.n_r, cx.n_f, None).map(Some)
+        }
+        "control_tick_spec" if ticks => {
+            // The tick with the spec's settings folded in, when its drivers are constants.
+            let Some(omega) = constant_omega(cx) else {
+                return Ok(None);
+            };
+            let c = &cx.spec.controller;
             let folded = SpecLaw {
                 kp: c.kp.clone(),
                 ki: c.ki.clone(),
                 omega,
-                c1: c1.clone(),
-                c2: c2.clone(),
-                ts,
+                c1: gains.c1.clone(),
+                c2: gains.c2.clone(),
+                ts: c.ts,
             };
-            let tick = control_tick(&mut g, &functions, &coords, n_r, n_f, Some(&folded))?;
-            functions.push(tick);
+            control_tick(&mut cx.g, functions, &cx.coords, cx.n_r, cx.n_f, Some(&folded)).map(Some)
         }
+        "control_tick" | "control_tick_spec" => Ok(None),
+        _ => Err(DeriveError(format!(
+            "internal error: no derivation of `{name}`, a function of the table"
+        ))),
     }
-    for f in &mut functions {
-        // A nested sum (sin(a + b + c) beside sin(a + b)) keeps the inner call after one pass
-        // (the expansion reads the original sin(a + b)); a second pass removes it.
+}
+
+/// The drivers' Ω when the spec gives them all as constants.
+fn constant_omega(cx: &mut Ctx<'_>) -> Option<Vec<Id>> {
+    let a = cx.spec.actuators.as_ref()?;
+    let w: Vec<Id> = a
+        .omega
+        .iter()
+        .filter_map(|e| cx.env.lower(&mut cx.g, e).ok())
+        .collect();
+    (w.len() == cx.n_r && w.iter().all(|&id| cx.g.as_const(id).is_some())).then_some(w)
+}
+
+/// Rewrite sines and cosines of sums of angles in every function (trig.rs). A nested sum
+/// (sin(a + b + c) beside sin(a + b)) keeps the inner call after one pass (the expansion
+/// reads the original sin(a + b)); a second pass removes it.
+fn expand_angle_sums(g: &mut Graph, functions: &mut [Function]) {
+    for f in functions {
         let mut new = f.roots();
         for _ in 0..4 {
-            let next = crate::trig::expand_angle_sums(&mut g, &new);
+            let next = crate::trig::expand_angle_sums(g, &new);
             if next == new {
                 break;
             }
@@ -596,17 +834,6 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
             gd.node = it.next().unwrap_or(gd.node);
         }
     }
-    check_finite(&g, &functions)?;
-    Ok(Model {
-        name: spec.name.clone(),
-        graph: g,
-        coords,
-        n_r,
-        n_f,
-        m,
-        functions,
-        k,
-    })
 }
 
 /// One output of an already derived function (the simplified form).
@@ -628,7 +855,7 @@ fn forward_dynamics(
     functions: &[Function],
     n_r: usize,
     n_f: usize,
-) -> Result<Function, DeriveError> {
+) -> Result<(Vec<Mat>, Vec<Guard>), DeriveError> {
     let n_q = n_r + n_f;
     let (m11, m12, m21, m22) = (
         output_of(functions, "mass_matrix", "M11"),
@@ -661,32 +888,8 @@ fn forward_dynamics(
     let rhs = f.sub(g, &h).sub(g, &grav).sub(g, &du);
     let mut guards = Vec::new();
     let qdd = ldlt_solve(g, &mass, &rhs, "M(q) + diag(shift)", &mut guards).map_err(DeriveError)?;
-    Ok(Function {
-        name: "forward_dynamics".into(),
-        doc: "Forward dynamics q_ddot = (M(q) + diag(shift))^-1 (f - h(q, q_dot) - g(q) - dU/dq), f = [f_theta; f_e], by one LDLᵀ of the shifted mass matrix (the plant; shift = 0 for plain forward dynamics).".into(),
-        inputs: vec![
-            Input::Theta,
-            Input::E,
-            Input::ThetaDot,
-            Input::EDot,
-            Input::FTheta,
-            Input::FE,
-            Input::ShiftTheta,
-            Input::ShiftE,
-        ],
-        outputs: vec![
-            Output {
-                name: "theta_ddot".into(),
-                mat: qdd.block(0, n_r, 0, 1),
-            },
-            Output {
-                name: "e_ddot".into(),
-                mat: qdd.block(n_r, n_q, 0, 1),
-            },
-        ],
-        guards,
-        fallible: true,
-    })
+    let outputs = vec![qdd.block(0, n_r, 0, 1), qdd.block(n_r, n_q, 0, 1)];
+    Ok((outputs, guards))
 }
 
 /// The spec's settings, folded into `control_tick_spec`: diagonal K_P and K_I, the drivers'
@@ -726,58 +929,180 @@ fn control_tick(
     n_r: usize,
     n_f: usize,
     folded: Option<&SpecLaw>,
-) -> Result<Function, DeriveError> {
+) -> Result<(Vec<Mat>, Vec<Guard>), DeriveError> {
     let t = |name: &str| output_of(functions, "control_terms", name);
-    let (p, jt, pinv) = (t("p"), t("J_theta"), t("M21_pinv"));
-    let (m21, m22, k22) = (t("M21_0"), t("M22_0"), t("K22_0"));
-    let (g2, h2, jdot) = (t("g2_0"), t("h2_0"), t("Jdot_theta_dot"));
-    let x = Input::Control;
-    let v = |g: &mut Graph, f: &str, n: usize| arg_mat(g, x, Some(f), n, 1);
-    let (p_d, pd_d, pdd_d) = (
-        v(g, "p_d", n_r),
-        v(g, "p_dot_d", n_r),
-        v(g, "p_ddot_d", n_r),
-    );
-    let (z, chi1) = (v(g, "z", n_r), v(g, "chi1", n_f));
-    let (kp, ki, omega, c1, c2, kappa, ts, eq18, commanded) = match folded {
-        None => (
-            arg_mat(g, x, Some("kp"), n_r, n_r),
-            arg_mat(g, x, Some("ki"), n_r, n_r),
-            v(g, "omega", n_r),
-            v(g, "c1", n_f),
-            v(g, "c2", n_f),
-            arg_scalar(g, x, "kappa"),
-            arg_scalar(g, x, "ts"),
-            arg_scalar(g, x, "eq18"),
-            arg_scalar(g, x, "commanded"),
-        ),
-        Some(l) => {
-            let cst =
-                |g: &mut Graph, xs: &[f64]| Mat::col(xs.iter().map(|&v| g.constant(v)).collect());
-            let c1: Vec<f64> = l.c1.iter().map(|c| c / (l.ts * l.ts)).collect();
-            let c2: Vec<f64> = l.c2.iter().map(|c| c / l.ts).collect();
-            (
-                Mat::diag(g, &l.kp),
-                Mat::diag(g, &l.ki),
-                Mat::col(l.omega.clone()),
-                cst(g, &c1),
-                cst(g, &c2),
-                g.constant(1.0),
-                g.constant(l.ts),
-                g.constant(1.0),
-                g.zero(),
-            )
-        }
+    let terms = TickTerms {
+        p: t("p"),
+        jt: t("J_theta"),
+        pinv: t("M21_pinv"),
+        m21: t("M21_0"),
+        m22: t("M22_0"),
+        k22: t("K22_0"),
+        g2: t("g2_0"),
+        h2: t("h2_0"),
+        jdot: t("Jdot_theta_dot"),
     };
+    let law = Law::new(g, n_r, n_f, folded);
     let theta_dot = Mat::col(coords.theta_dot.clone());
     let e = Mat::col(coords.e.clone());
+    let mut gross = gross_motion(g, &terms, &law);
+    let (e_bar, guards) = quasi_static(g, &terms, &law, &mut gross, &theta_dot)?;
+    // The pivots of M21+ (computed in control_terms) stay checked here too.
+    let mut all_guards = functions
+        .iter()
+        .find(|f| f.name == "control_terms")
+        .map(|f| f.guards.clone())
+        .unwrap_or_default();
+    all_guards.extend(guards);
 
-    // Gross motion, eq (13).
-    let err = p_d.sub(g, &p);
-    let kp_err = kp.mul(g, &err);
-    let ki_z = ki.mul(g, &z);
-    let u = pd_d.add(g, &kp_err).add(g, &ki_z);
-    let (adj, det) = crate::linalg::adjugate(g, &jt);
+    // Vibration, eq (46)-(48).
+    let (pinv, omega) = (&terms.pinv, &law.omega);
+    let chi2 = e.sub(g, &e_bar);
+    let m_chi1 = terms.m22.mul(g, &law.chi1);
+    let m_chi2 = terms.m22.mul(g, &chi2);
+    let k_chi1 = terms.k22.mul(g, &law.chi1).scale(g, law.kappa);
+    let k_chi2 = terms.k22.mul(g, &chi2).scale(g, law.kappa);
+    let k1_chi1 = law.c1.hadamard(g, &m_chi1).sub(g, &k_chi1);
+    let k1_chi2 = law.c1.hadamard(g, &m_chi2).sub(g, &k_chi2);
+    let k2_chi2 = law.c2.hadamard(g, &m_chi2);
+    let w = k1_chi1.add(g, &k2_chi2);
+    let pinv_w = pinv.mul(g, &w);
+    let v_reff = omega.hadamard(g, &pinv_w);
+
+    // The integrator bound's voltages.
+    let jinv_ki_z = gross.jinv.mul(g, &gross.ki_z);
+    let vz_held = omega.hadamard(g, &jinv_ki_z);
+    let jinv_ki_err = gross.jinv.mul(g, &gross.ki_err).scale(g, law.ts);
+    let vz_step = omega.hadamard(g, &jinv_ki_err);
+    let pinv_k1_chi1 = pinv.mul(g, &k1_chi1);
+    let vchi_held = omega.hadamard(g, &pinv_k1_chi1);
+    let pinv_k1_chi2 = pinv.mul(g, &k1_chi2).scale(g, law.ts);
+    let vchi_step = omega.hadamard(g, &pinv_k1_chi2);
+    let outputs = vec![
+        gross.v_refg,
+        v_reff,
+        gross.err,
+        chi2,
+        e_bar,
+        Mat::col(vec![gross.sigma]),
+        vz_held,
+        vz_step,
+        vchi_held,
+        vchi_step,
+    ];
+    Ok((outputs, all_guards))
+}
+
+/// The model terms a tick reads (the outputs of `control_terms`).
+struct TickTerms {
+    p: Mat,
+    jt: Mat,
+    pinv: Mat,
+    m21: Mat,
+    m22: Mat,
+    k22: Mat,
+    g2: Mat,
+    h2: Mat,
+    jdot: Mat,
+}
+
+/// The reference, the integrator state and the law's coefficients of a tick: arguments read
+/// from `x`, or the spec's settings folded in.
+struct Law {
+    p_d: Mat,
+    pd_d: Mat,
+    pdd_d: Mat,
+    z: Mat,
+    chi1: Mat,
+    kp: Mat,
+    ki: Mat,
+    omega: Mat,
+    c1: Mat,
+    c2: Mat,
+    kappa: Id,
+    ts: Id,
+    eq18: Id,
+    commanded: Id,
+}
+
+impl Law {
+    fn new(g: &mut Graph, n_r: usize, n_f: usize, folded: Option<&SpecLaw>) -> Law {
+        let x = Input::Control;
+        let v = |g: &mut Graph, f: &str, n: usize| arg_mat(g, x, Some(f), n, 1);
+        let (p_d, pd_d, pdd_d) = (
+            v(g, "p_d", n_r),
+            v(g, "p_dot_d", n_r),
+            v(g, "p_ddot_d", n_r),
+        );
+        let (z, chi1) = (v(g, "z", n_r), v(g, "chi1", n_f));
+        let (kp, ki, omega, c1, c2, kappa, ts, eq18, commanded) = match folded {
+            None => (
+                arg_mat(g, x, Some("kp"), n_r, n_r),
+                arg_mat(g, x, Some("ki"), n_r, n_r),
+                v(g, "omega", n_r),
+                v(g, "c1", n_f),
+                v(g, "c2", n_f),
+                arg_scalar(g, x, "kappa"),
+                arg_scalar(g, x, "ts"),
+                arg_scalar(g, x, "eq18"),
+                arg_scalar(g, x, "commanded"),
+            ),
+            Some(l) => {
+                let cst = |g: &mut Graph, xs: &[f64]| {
+                    Mat::col(xs.iter().map(|&v| g.constant(v)).collect())
+                };
+                let c1: Vec<f64> = l.c1.iter().map(|c| c / (l.ts * l.ts)).collect();
+                let c2: Vec<f64> = l.c2.iter().map(|c| c / l.ts).collect();
+                (
+                    Mat::diag(g, &l.kp),
+                    Mat::diag(g, &l.ki),
+                    Mat::col(l.omega.clone()),
+                    cst(g, &c1),
+                    cst(g, &c2),
+                    g.constant(1.0),
+                    g.constant(l.ts),
+                    g.constant(1.0),
+                    g.zero(),
+                )
+            }
+        };
+        Law {
+            p_d,
+            pd_d,
+            pdd_d,
+            z,
+            chi1,
+            kp,
+            ki,
+            omega,
+            c1,
+            c2,
+            kappa,
+            ts,
+            eq18,
+            commanded,
+        }
+    }
+}
+
+/// The gross-motion law of a tick and what the rest of it reuses.
+struct Gross {
+    err: Mat,
+    ki_z: Mat,
+    ki_err: Mat,
+    jinv: Mat,
+    sigma: Id,
+    v_refg: Mat,
+}
+
+/// Gross motion, eq (13): `err = p_d − p`, `u = ṗ_d + K_P err + K_I z`,
+/// `J⁻¹ = adj(J_θ)/det J_θ`, `σ̂ = 1/‖J⁻¹‖_F`, `V_refg = Ω ∘ J⁻¹ u`.
+fn gross_motion(g: &mut Graph, t: &TickTerms, law: &Law) -> Gross {
+    let err = law.p_d.sub(g, &t.p);
+    let kp_err = law.kp.mul(g, &err);
+    let ki_z = law.ki.mul(g, &law.z);
+    let u = law.pd_d.add(g, &kp_err).add(g, &ki_z);
+    let (adj, det) = crate::linalg::adjugate(g, &t.jt);
     let one = g.constant(1.0);
     let inv_det = g.div(one, det);
     let jinv = adj.scale(g, inv_det);
@@ -789,81 +1114,42 @@ fn control_tick(
     let norm = g.sqrt(sq);
     let sigma = g.div(one, norm);
     let qd_cmd = jinv.mul(g, &u);
-    let v_refg = omega.hadamard(g, &qd_cmd);
+    let v_refg = law.omega.hadamard(g, &qd_cmd);
+    Gross {
+        err,
+        ki_z,
+        ki_err: Mat::col(Vec::new()),
+        jinv,
+        sigma,
+        v_refg,
+    }
+}
 
-    // Quasi-static deflection, eq (18).
-    let jtd = jt.mul(g, &theta_dot);
-    let rate_err = pd_d.sub(g, &jtd);
-    let kp_rate = kp.mul(g, &rate_err);
-    let ki_err = ki.mul(g, &err);
-    let extra = kp_rate.add(g, &ki_err).scale(g, commanded);
-    let accel = pdd_d.sub(g, &jdot).add(g, &extra);
-    let qdd = jinv.mul(g, &accel);
-    let motion = m21.mul(g, &qdd).add(g, &h2).scale(g, eq18);
-    let load = g2.add(g, &motion);
+/// The quasi-static deflection of eq (18):
+/// `θ̈̄ = J⁻¹(p̈_d − J̇θ̇ + commanded·(K_P(ṗ_d − J_θθ̇) + K_I err))`,
+/// `K22 ē = −(g2 + eq18·(M21 θ̈̄ + h2))` (LDLᵀ). Also sets `gross.ki_err`.
+fn quasi_static(
+    g: &mut Graph,
+    t: &TickTerms,
+    law: &Law,
+    gross: &mut Gross,
+    theta_dot: &Mat,
+) -> Result<(Mat, Vec<Guard>), DeriveError> {
+    let jtd = t.jt.mul(g, theta_dot);
+    let rate_err = law.pd_d.sub(g, &jtd);
+    let kp_rate = law.kp.mul(g, &rate_err);
+    let ki_err = law.ki.mul(g, &gross.err);
+    let extra = kp_rate.add(g, &ki_err).scale(g, law.commanded);
+    let accel = law.pdd_d.sub(g, &t.jdot).add(g, &extra);
+    let qdd = gross.jinv.mul(g, &accel);
+    let motion = t.m21.mul(g, &qdd).add(g, &t.h2).scale(g, law.eq18);
+    let load = t.g2.add(g, &motion);
     let mut guards = Vec::new();
-    let e_bar = ldlt_solve(g, &k22, &load, "K22(theta, 0)", &mut guards)
+    let e_bar = ldlt_solve(g, &t.k22, &load, "K22(theta, 0)", &mut guards)
         .map_err(DeriveError)?
         .neg(g);
-    // The pivots of M21+ (computed in control_terms) stay checked here too.
-    let pinv_guards = functions
-        .iter()
-        .find(|f| f.name == "control_terms")
-        .map(|f| f.guards.clone())
-        .unwrap_or_default();
-    let mut all_guards = pinv_guards;
-    all_guards.extend(guards);
-
-    // Vibration, eq (46)-(48).
-    let chi2 = e.sub(g, &e_bar);
-    let m_chi1 = m22.mul(g, &chi1);
-    let m_chi2 = m22.mul(g, &chi2);
-    let k_chi1 = k22.mul(g, &chi1).scale(g, kappa);
-    let k_chi2 = k22.mul(g, &chi2).scale(g, kappa);
-    let k1_chi1 = c1.hadamard(g, &m_chi1).sub(g, &k_chi1);
-    let k1_chi2 = c1.hadamard(g, &m_chi2).sub(g, &k_chi2);
-    let k2_chi2 = c2.hadamard(g, &m_chi2);
-    let w = k1_chi1.add(g, &k2_chi2);
-    let pinv_w = pinv.mul(g, &w);
-    let v_reff = omega.hadamard(g, &pinv_w);
-
-    // The integrator bound's voltages.
-    let jinv_ki_z = jinv.mul(g, &ki_z);
-    let vz_held = omega.hadamard(g, &jinv_ki_z);
-    let jinv_ki_err = jinv.mul(g, &ki_err).scale(g, ts);
-    let vz_step = omega.hadamard(g, &jinv_ki_err);
-    let pinv_k1_chi1 = pinv.mul(g, &k1_chi1);
-    let vchi_held = omega.hadamard(g, &pinv_k1_chi1);
-    let pinv_k1_chi2 = pinv.mul(g, &k1_chi2).scale(g, ts);
-    let vchi_step = omega.hadamard(g, &pinv_k1_chi2);
-
-    let out = |name: &str, mat: Mat| Output {
-        name: name.to_string(),
-        mat,
-    };
-    let (name, doc) = match folded {
-        None => ("control_tick", "One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`."),
-        Some(_) => ("control_tick_spec", "`control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`."),
-    };
-    Ok(Function {
-        name: name.into(),
-        doc: doc.into(),
-        inputs: vec![Input::Theta, Input::E, Input::ThetaDot, Input::Control],
-        outputs: vec![
-            out("v_refg", v_refg),
-            out("v_reff", v_reff),
-            out("err", err),
-            out("chi2", chi2),
-            out("e_bar", e_bar),
-            out("sigma", Mat::col(vec![sigma])),
-            out("vz_held", vz_held),
-            out("vz_step", vz_step),
-            out("vchi_held", vchi_held),
-            out("vchi_step", vchi_step),
-        ],
-        guards: all_guards,
-        fallible: true,
-    })
+    gross.ki_err = ki_err;
+    Ok((e_bar, guards))
 }
 
 /// The last pass over a function: its outputs rewritten together (trig.rs), entry by entry

@@ -6,6 +6,8 @@ use std::collections::{BTreeMap, HashMap};
 use proc_macro2::{Ident, Literal, TokenStream};
 use quote::{format_ident, quote};
 
+use flebot_runtime::functions::Form;
+
 use crate::derive::{Function, Input, Model};
 use crate::ir::{Graph, Id, Node, OpCount, Var, VarKind};
 
@@ -334,7 +336,6 @@ fn emit_function(
     hoist: &Hoist,
 ) -> Result<(TokenStream, OpCount), EmitError> {
     let g = &model.graph;
-    let na = rt(opts, "nalgebra");
     let singular = rt(opts, "Singular");
     let mut em = FnEmitter {
         g,
@@ -353,51 +354,7 @@ fn emit_function(
             em.names.insert(*id, quote!(self.d[#i]));
         }
     }
-    let var_source = |var: &Var| -> Result<TokenStream, EmitError> {
-        let src = match &var.kind {
-            VarKind::Joint(i) => {
-                let i = ulit(*i);
-                quote!(theta.data.0[0][#i])
-            }
-            VarKind::Deflection(i) => {
-                let i = ulit(*i);
-                quote!(e.data.0[0][#i])
-            }
-            VarKind::JointRate(i) => {
-                let i = ulit(*i);
-                quote!(theta_dot.data.0[0][#i])
-            }
-            VarKind::DeflectionRate(i) => {
-                let i = ulit(*i);
-                quote!(e_dot.data.0[0][#i])
-            }
-            VarKind::Param(p) => {
-                return Err(EmitError(format!(
-                    "internal error: run-time parameter `{p}` was not hoisted"
-                )))
-            }
-            VarKind::Arg { access, .. } => syn::parse_str::<syn::Expr>(access)
-                .map(|e| quote!(#e))
-                .map_err(|err| {
-                    EmitError(format!("internal error: argument access `{access}`: {err}"))
-                })?,
-        };
-        let needed = match &var.kind {
-            VarKind::Joint(_) => f.inputs.contains(&Input::Theta),
-            VarKind::Deflection(_) => f.inputs.contains(&Input::E),
-            VarKind::JointRate(_) => f.inputs.contains(&Input::ThetaDot),
-            VarKind::DeflectionRate(_) => f.inputs.contains(&Input::EDot),
-            VarKind::Param(_) => false,
-            VarKind::Arg { arg, .. } => f.inputs.iter().any(|i| i.name() == arg),
-        };
-        if !needed {
-            return Err(EmitError(format!(
-                "function `{}` reads `{}`, which is not among its inputs",
-                f.name, var.name
-            )));
-        }
-        Ok(src)
-    };
+    let var_source = |var: &Var| input_source(f, var);
     // Every `let` opens a lexical scope nested in the previous one, and LLVM's debug-info
     // writer recurses once per level: a few thousand lets in one function overflow the stack
     // of rustc's code-generation threads in a debug build (llvm/llvm-project#92724; here
@@ -417,26 +374,8 @@ fn emit_function(
         em.names = base_names.clone();
         let (stmts, emitted) = emit_body(&mut em, &order, &var_source, in_array)?;
         counts = g.op_count_nodes(emitted);
-        let checks: Vec<TokenStream> = f
-            .guards
-            .iter()
-            .map(|gd| {
-                let v = em.operand(gd.node);
-                let (m, p) = (&gd.matrix, ulit(gd.pivot));
-                quote!(if !(#v > 0.0) { return Err(#singular { matrix: #m, pivot: #p }); })
-            })
-            .collect();
-        let mut writes = Vec::new();
-        for o in &f.outputs {
-            let ident = format_ident!("{}", o.name.to_lowercase());
-            for rr in 0..o.mat.rows {
-                for cc in 0..o.mat.cols {
-                    let v = em.operand(o.mat.at(rr, cc));
-                    let (rr, cc) = (ulit(rr), ulit(cc));
-                    writes.push(quote!(#ident.data.0[#cc][#rr] = #v;));
-                }
-            }
-        }
+        let checks = guard_checks(&em, f, &singular);
+        let writes = output_writes(&em, f);
         bodies.push(quote! {
             #(#stmts)*
             #(#checks)*
@@ -454,6 +393,136 @@ fn emit_function(
     } else {
         bodies.remove(0)
     };
+    let params = signature_params(model, opts, f);
+    Ok((method(f, &params, &body, counts, &singular), counts))
+}
+
+/// Where a generated function reads a variable: its argument, through nalgebra's indexing
+/// (`theta[1]`, `x.kp[(0, 2)]`); an error when the function does not take that argument.
+fn input_source(f: &Function, var: &Var) -> Result<TokenStream, EmitError> {
+    let src = match &var.kind {
+        VarKind::Joint(i) => {
+            let i = ulit(*i);
+            quote!(theta[#i])
+        }
+        VarKind::Deflection(i) => {
+            let i = ulit(*i);
+            quote!(e[#i])
+        }
+        VarKind::JointRate(i) => {
+            let i = ulit(*i);
+            quote!(theta_dot[#i])
+        }
+        VarKind::DeflectionRate(i) => {
+            let i = ulit(*i);
+            quote!(e_dot[#i])
+        }
+        VarKind::Param(p) => {
+            return Err(EmitError(format!(
+                "internal error: run-time parameter `{p}` was not hoisted"
+            )))
+        }
+        VarKind::Arg { access, .. } => syn::parse_str::<syn::Expr>(access)
+            .map(|e| quote!(#e))
+            .map_err(|err| {
+                EmitError(format!("internal error: argument access `{access}`: {err}"))
+            })?,
+    };
+    let needed = match &var.kind {
+        VarKind::Joint(_) => f.inputs.contains(&Input::Theta),
+        VarKind::Deflection(_) => f.inputs.contains(&Input::E),
+        VarKind::JointRate(_) => f.inputs.contains(&Input::ThetaDot),
+        VarKind::DeflectionRate(_) => f.inputs.contains(&Input::EDot),
+        VarKind::Param(_) => false,
+        VarKind::Arg { arg, .. } => f.inputs.iter().any(|i| i.name() == arg),
+    };
+    if !needed {
+        return Err(EmitError(format!(
+            "function `{}` reads `{}`, which is not among its inputs",
+            f.name, var.name
+        )));
+    }
+    Ok(src)
+}
+
+/// The pivot checks of a function: `Err(Singular)` before any output is written.
+fn guard_checks(em: &FnEmitter<'_>, f: &Function, singular: &TokenStream) -> Vec<TokenStream> {
+    f.guards
+        .iter()
+        .map(|gd| {
+            let v = em.operand(gd.node);
+            let (m, p) = (&gd.matrix, ulit(gd.pivot));
+            quote!(if !(#v > 0.0) { return Err(#singular { matrix: #m, pivot: #p }); })
+        })
+        .collect()
+}
+
+/// The marker that [`entry_comments`] turns into a `// NAME(r,c)` comment at the end of the
+/// line before it (prettyplease drops comments, so the token stream carries a string
+/// statement instead).
+const ENTRY_MARKER: &str = "@flebot-entry ";
+
+/// An output's entry as the comment names it, 1-based: `M22(3,2)`, `p(2)` for a column,
+/// `U` for a scalar.
+fn entry_name(name: &str, rows: usize, cols: usize, r: usize, c: usize) -> String {
+    match (rows, cols) {
+        (1, 1) => name.to_string(),
+        (_, 1) => format!("{name}({})", r + 1),
+        _ => format!("{name}({},{})", r + 1, c + 1),
+    }
+}
+
+/// The writes of a function's outputs through nalgebra's indexing (`m22[(2, 1)] = …`,
+/// `p[0] = …` for a column), each followed by its entry's marker.
+fn output_writes(em: &FnEmitter<'_>, f: &Function) -> Vec<TokenStream> {
+    let mut writes = Vec::new();
+    for o in &f.outputs {
+        let ident = format_ident!("{}", o.name.to_lowercase());
+        let (rows, cols) = (o.mat.rows, o.mat.cols);
+        for rr in 0..rows {
+            for cc in 0..cols {
+                let v = em.operand(o.mat.at(rr, cc));
+                let marker = format!("{ENTRY_MARKER}{}", entry_name(&o.name, rows, cols, rr, cc));
+                let (r, c) = (ulit(rr), ulit(cc));
+                writes.push(if cols == 1 {
+                    quote!(#ident[#r] = #v; #marker;)
+                } else {
+                    quote!(#ident[(#r, #c)] = #v; #marker;)
+                });
+            }
+        }
+    }
+    writes
+}
+
+/// Turn every marker line of [`output_writes`] into a comment at the end of the line before.
+fn entry_comments(text: &str) -> String {
+    let mut out: Vec<String> = Vec::new();
+    for line in text.lines() {
+        let t = line.trim();
+        if let Some(name) = t
+            .strip_prefix('"')
+            .and_then(|r| r.strip_prefix(ENTRY_MARKER))
+            .and_then(|r| r.strip_suffix("\";"))
+        {
+            if let Some(prev) = out.last_mut() {
+                prev.push_str(" // ");
+                prev.push_str(name);
+                continue;
+            }
+        }
+        out.push(line.to_string());
+    }
+    let mut s = out.join("\n");
+    if text.ends_with('\n') {
+        s.push('\n');
+    }
+    s
+}
+
+/// The parameters of a generated function: its inputs, then one `&mut` per output.
+fn signature_params(model: &Model, opts: &EmitOptions, f: &Function) -> Vec<TokenStream> {
+    let na = rt(opts, "nalgebra");
     let mut params = Vec::new();
     for i in &f.inputs {
         let ident = format_ident!("{}", i.name());
@@ -465,42 +534,193 @@ fn emit_function(
         let (rl, cl) = (ulit(o.mat.rows), ulit(o.mat.cols));
         params.push(quote!(#ident: &mut #na::SMatrix<f64, #rl, #cl>));
     }
+    params
+}
+
+/// A generated method: its doc (the table's, and the op count), signature and body.
+fn method(
+    f: &Function,
+    params: &[TokenStream],
+    body: &TokenStream,
+    counts: OpCount,
+    singular: &TokenStream,
+) -> TokenStream {
     let name = format_ident!("{}", f.name);
     let doc = format!(" {}", f.doc);
     let doc_ops = format!(" Generated: {counts}.");
     let allow = allow_attrs();
     if !f.fallible {
-        Ok((
-            quote! {
-                #[doc = #doc]
-                #[doc = ""]
-                #[doc = #doc_ops]
-                #[inline]
-                #allow
-                pub fn #name(&self, #(#params),*) {
-                    #body
-                }
-            },
-            counts,
-        ))
+        quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #doc_ops]
+            #[inline]
+            #allow
+            pub fn #name(&self, #(#params),*) {
+                #body
+            }
+        }
     } else {
         let doc_err = " Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).";
-        Ok((
+        quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #doc_ops]
+            #[doc = ""]
+            #[doc = #doc_err]
+            #[inline]
+            #allow
+            pub fn #name(&self, #(#params),*) -> Result<(), #singular> {
+                #body
+                Ok(())
+            }
+        }
+    }
+}
+
+/// The generated `impl RT::ArmModel for Model`: the constants, the parameter methods, and
+/// one method per derived function whose table entry puts it in the trait, delegating to the
+/// generated method as the entry's [`Form`] says.
+fn trait_impl(model: &Model, opts: &EmitOptions, s: &Settings) -> TokenStream {
+    let (n_r, n_f) = (ulit(model.n_r), ulit(model.n_f));
+    let t = rt(opts, "ArmModel");
+    let pinfo = rt(opts, "ParamInfo");
+    let perr = rt(opts, "ParamError");
+    let drivers_ty = rt(opts, "Drivers");
+    let drivers = if s.psi.is_empty() {
+        quote!(None)
+    } else {
+        quote!(Some(#drivers_ty { psi: PSI, omega: OMEGA }))
+    };
+    let methods = model
+        .functions
+        .iter()
+        .map(|f| trait_method(model, opts, f));
+    let allow = allow_attrs();
+    quote! {
+        #allow
+        impl #t<#n_r, #n_f> for Model {
+            type Params = Params;
+            const NAME: &'static str = NAME;
+            const TS: f64 = TS;
+            const POLES: [[f64; 2]; #n_f] = POLES;
+            const KP: [f64; #n_r] = KP;
+            const KI: [f64; #n_r] = KI;
+            const DRIVERS: Option<#drivers_ty<#n_r>> = #drivers;
+            const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
+            const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
+            const PARAM_INFO: &'static [#pinfo] = &PARAM_INFO;
+            #[inline]
+            fn params(&self) -> &Params { Self::params(self) }
+            #[inline]
+            fn set_params(&mut self, p: Params) -> Result<(), #perr> { Self::set_params(self, p) }
+            #[inline]
+            fn param(&self, name: &str) -> Option<f64> { self.params.get(name) }
+            #[inline]
+            fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> { Self::set_param(self, name, value) }
+            #[inline]
+            fn scale(&self) -> f64 { Self::scale(self) }
+            #(#methods)*
+        }
+    }
+}
+
+/// `&mut SVector<f64, r>` for a column, `&mut SMatrix<f64, r, c>` otherwise.
+fn output_type(opts: &EmitOptions, rows: usize, cols: usize) -> TokenStream {
+    let na = rt(opts, "nalgebra");
+    let (r, c) = (ulit(rows), ulit(cols));
+    if cols == 1 {
+        quote!(&mut #na::SVector<f64, #r>)
+    } else {
+        quote!(&mut #na::SMatrix<f64, #r, #c>)
+    }
+}
+
+/// The trait method of one generated function, by its table entry's form (none for
+/// [`Form::Inherent`]).
+fn trait_method(model: &Model, opts: &EmitOptions, f: &Function) -> TokenStream {
+    let singular = rt(opts, "Singular");
+    let na = rt(opts, "nalgebra");
+    let (n_r, n_f) = (ulit(model.n_r), ulit(model.n_f));
+    let name = format_ident!("{}", f.name);
+    let args: Vec<Ident> = f.inputs.iter().map(|i| format_ident!("{}", i.name())).collect();
+    let params: Vec<TokenStream> = f
+        .inputs
+        .iter()
+        .zip(&args)
+        .map(|(i, a)| {
+            let ty = input_type(model, opts, *i);
+            quote!(#a: #ty)
+        })
+        .collect();
+    let outs: Vec<Ident> = f
+        .outputs
+        .iter()
+        .map(|o| format_ident!("{}", o.name.to_lowercase()))
+        .collect();
+    let ret = if f.fallible {
+        quote!(-> Result<(), #singular>)
+    } else {
+        quote!()
+    };
+    match f.desc.form {
+        Form::Inherent => quote!(),
+        Form::Outputs => {
+            let out_params = f.outputs.iter().zip(&outs).map(|(o, id)| {
+                let ty = output_type(opts, o.mat.rows, o.mat.cols);
+                quote!(#id: #ty)
+            });
             quote! {
-                #[doc = #doc]
-                #[doc = ""]
-                #[doc = #doc_ops]
-                #[doc = ""]
-                #[doc = #doc_err]
                 #[inline]
-                #allow
-                pub fn #name(&self, #(#params),*) -> Result<(), #singular> {
-                    #body
-                    Ok(())
+                fn #name(&self, #(#params,)* #(#out_params),*) #ret {
+                    Self::#name(self, #(#args,)* #(#outs),*)
                 }
-            },
-            counts,
-        ))
+            }
+        }
+        Form::Pair => quote! {
+            #[inline]
+            fn #name(&self, #(#params),*) -> (f64, f64) {
+                #(let mut #outs = #na::SVector::<f64, 1>::zeros();)*
+                Self::#name(self, #(#args,)* #(&mut #outs),*);
+                (#(#outs[0]),*)
+            }
+        },
+        Form::Terms => {
+            let ct = rt(opts, "ControlTerms");
+            quote! {
+                #[inline]
+                fn #name(&self, #(#params,)* out: &mut #ct<#n_r, #n_f>) #ret {
+                    Self::#name(self, #(#args,)* #(&mut out.#outs),*)
+                }
+            }
+        }
+        Form::Tick => {
+            let co = rt(opts, "ControlOutput");
+            // A 1 × 1 output is an `f64` field of ControlOutput.
+            let scalars: Vec<&Ident> = f
+                .outputs
+                .iter()
+                .zip(&outs)
+                .filter(|(o, _)| o.mat.data.len() == 1)
+                .map(|(_, id)| id)
+                .collect();
+            let dests = f.outputs.iter().zip(&outs).map(|(o, id)| {
+                if o.mat.data.len() == 1 {
+                    quote!(&mut #id)
+                } else {
+                    quote!(&mut out.#id)
+                }
+            });
+            quote! {
+                #[inline]
+                fn #name(&self, #(#params,)* out: &mut #co<#n_r, #n_f>) -> Option<Result<(), #singular>> {
+                    #(let mut #scalars = #na::SVector::<f64, 1>::zeros();)*
+                    let r = Self::#name(self, #(#args,)* #(#dests),*);
+                    #(out.#scalars = #scalars[0];)*
+                    Some(r)
+                }
+            }
+        }
     }
 }
 
@@ -965,125 +1185,7 @@ pub(crate) fn emit(
         }
     };
     let trait_impl = if opts.model_trait {
-        let t = rt(opts, "ArmModel");
-        let na = rt(opts, "nalgebra");
-        let singular = rt(opts, "Singular");
-        let ct = rt(opts, "ControlTerms");
-        let drivers_ty = rt(opts, "Drivers");
-        let drivers = if s.psi.is_empty() {
-            quote!(None)
-        } else {
-            quote!(Some(#drivers_ty { psi: PSI, omega: OMEGA }))
-        };
-        let ci = rt(opts, "ControlInput");
-        let co = rt(opts, "ControlOutput");
-        let tick_method = |fname: &str| {
-            if model.function(fname).is_none() {
-                return quote!();
-            }
-            let f = format_ident!("{}", fname);
-            quote! {
-                #[inline]
-                fn #f(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, x: &#ci<#n_r, #n_f>, out: &mut #co<#n_r, #n_f>) -> Option<Result<(), #singular>> {
-                    let mut sigma = #na::SVector::<f64, 1>::zeros();
-                    let r = Self::#f(self, theta, e, theta_dot, x, &mut out.v_refg, &mut out.v_reff, &mut out.err, &mut out.chi2, &mut out.e_bar, &mut sigma, &mut out.vz_held, &mut out.vz_step, &mut out.vchi_held, &mut out.vchi_step);
-                    out.sigma = sigma.data.0[0][0];
-                    Some(r)
-                }
-            }
-        };
-        let control_tick = tick_method("control_tick");
-        let control_tick_spec = tick_method("control_tick_spec");
-        quote! {
-            #allow
-            impl #t<#n_r, #n_f> for Model {
-                type Params = Params;
-                const NAME: &'static str = NAME;
-                const TS: f64 = TS;
-                const POLES: [[f64; 2]; #n_f] = POLES;
-                const KP: [f64; #n_r] = KP;
-                const KI: [f64; #n_r] = KI;
-                const DRIVERS: Option<#drivers_ty<#n_r>> = #drivers;
-                const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
-                const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
-                const PARAM_INFO: &'static [#pinfo] = &PARAM_INFO;
-                #[inline]
-                fn params(&self) -> &Params { Self::params(self) }
-                #[inline]
-                fn set_params(&mut self, p: Params) -> Result<(), #perr> { Self::set_params(self, p) }
-                #[inline]
-                fn param(&self, name: &str) -> Option<f64> { self.params.get(name) }
-                #[inline]
-                fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> { Self::set_param(self, name, value) }
-                #[inline]
-                fn scale(&self) -> f64 { Self::scale(self) }
-                #[inline]
-                fn tip_position(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, p: &mut #na::SVector<f64, #n_r>) {
-                    Self::tip_position(self, theta, e, p)
-                }
-                #[inline]
-                fn jacobians(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, j_theta: &mut #na::SMatrix<f64, #n_r, #n_r>, j_e: &mut #na::SMatrix<f64, #n_r, #n_f>) {
-                    Self::jacobians(self, theta, e, j_theta, j_e)
-                }
-                #[inline]
-                fn mass_matrix(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, m11: &mut #na::SMatrix<f64, #n_r, #n_r>, m12: &mut #na::SMatrix<f64, #n_r, #n_f>, m21: &mut #na::SMatrix<f64, #n_f, #n_r>, m22: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Self::mass_matrix(self, theta, e, m11, m12, m21, m22)
-                }
-                #[inline]
-                fn stiffness(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, k22: &mut #na::SMatrix<f64, #n_f, #n_f>, k22_tilde: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Self::stiffness(self, theta, e, k22, k22_tilde)
-                }
-                #[inline]
-                fn gravity(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, g1: &mut #na::SVector<f64, #n_r>, g2: &mut #na::SVector<f64, #n_f>) {
-                    Self::gravity(self, theta, e, g1, g2)
-                }
-                #[inline]
-                fn coriolis(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, h1: &mut #na::SVector<f64, #n_r>, h2: &mut #na::SVector<f64, #n_f>) {
-                    Self::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
-                }
-                #[inline]
-                fn elastic_force(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, u1: &mut #na::SVector<f64, #n_r>, u2: &mut #na::SVector<f64, #n_f>) {
-                    Self::elastic_force(self, theta, e, u1, u2)
-                }
-                #[inline]
-                fn potential(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>) -> (f64, f64) {
-                    let mut u = #na::SVector::<f64, 1>::zeros();
-                    let mut v = #na::SVector::<f64, 1>::zeros();
-                    Self::potential(self, theta, e, &mut u, &mut v);
-                    (u.data.0[0][0], v.data.0[0][0])
-                }
-                #[inline]
-                fn m21_pinv(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
-                    Self::m21_pinv(self, theta, out)
-                }
-                #[inline]
-                fn r_matrix(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
-                    Self::r_matrix(self, theta, out)
-                }
-                #[inline]
-                fn gains(&self, theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Self::gains(self, theta, k1, k2)
-                }
-                #[inline]
-                fn gains_paper(&self, theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Self::gains_paper(self, theta, k1, k2)
-                }
-                #[inline]
-                fn control_terms(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, out: &mut #ct<#n_r, #n_f>) -> Result<(), #singular> {
-                    Self::control_terms(self, theta, e, theta_dot, &mut out.p, &mut out.j_theta, &mut out.m21_pinv, &mut out.k1, &mut out.k1_paper, &mut out.k2, &mut out.m21_0, &mut out.m22_0, &mut out.k22_0, &mut out.g2_0, &mut out.h2_0, &mut out.jdot_theta_dot)
-                }
-                #[inline]
-                fn e_bar_gravity(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
-                    Self::e_bar_gravity(self, theta, out)
-                }
-                #[inline]
-                fn forward_dynamics(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, f_theta: &#na::SVector<f64, #n_r>, f_e: &#na::SVector<f64, #n_f>, shift_theta: &#na::SVector<f64, #n_r>, shift_e: &#na::SVector<f64, #n_f>, theta_ddot: &mut #na::SVector<f64, #n_r>, e_ddot: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
-                    Self::forward_dynamics(self, theta, e, theta_dot, e_dot, f_theta, f_e, shift_theta, shift_e, theta_ddot, e_ddot)
-                }
-                #control_tick
-                #control_tick_spec
-            }
-        }
+        trait_impl(model, opts, &s)
     } else {
         quote!()
     };
@@ -1096,7 +1198,7 @@ pub(crate) fn emit(
             "internal error: generated code does not parse: {e}"
         ))
     })?;
-    let body = prettyplease::unparse(&parsed);
+    let body = entry_comments(&prettyplease::unparse(&parsed));
     let mut header = String::new();
     header.push_str(&format!(
         "// @generated by flebot-codegen from {}. Do not edit: edit the spec.\n",

@@ -305,7 +305,7 @@ pub fn var_values<T: Real>(
 }
 
 /// [`var_values`] with the other arguments from `args`, by the access expression of their
-/// [`VarKind::Arg`] (e.g. `f_theta.data.0[0][1]`, `x.kp.data.0[1][0]`, `x.ts`); 0 where it
+/// [`VarKind::Arg`] (e.g. `f_theta[1]`, `x.kp[(0, 1)]`, `x.ts`); 0 where it
 /// gives none.
 pub fn var_values_with<T: Real>(
     model: &Model,

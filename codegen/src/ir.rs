@@ -30,7 +30,7 @@ pub enum VarKind {
     Param(String),
     /// An entry of another argument of a generated function (a force, a reference, a gain):
     /// `arg` is the function parameter it belongs to, `access` the Rust expression that reads
-    /// it there (e.g. `x.kp.data.0[1][0]`).
+    /// it there (e.g. `x.kp[(0, 1)]`, `f_e[2]`).
     Arg { arg: String, access: String },
 }
 

@@ -3,75 +3,12 @@
 //! written into. Fill it with the free functions below, which allocate nothing and return a
 //! reference to what they computed (Pinocchio's `rnea(model, data, q, v, a)` style).
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SVector;
 
 use crate::{ArmModel, Singular};
 
-/// Every model quantity at one configuration, preallocated.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Data<const NR: usize, const NF: usize> {
-    /// Tip position p(θ, e), m (NR).
-    pub p: SVector<f64, NR>,
-    /// J_θ = ∂p/∂θ (NR × NR).
-    pub j_theta: SMatrix<f64, NR, NR>,
-    /// J_e = ∂p/∂e (NR × NF).
-    pub j_e: SMatrix<f64, NR, NF>,
-    /// Mass-matrix blocks (NR × NR, NR × NF, NF × NR, NF × NF).
-    pub m11: SMatrix<f64, NR, NR>,
-    pub m12: SMatrix<f64, NR, NF>,
-    pub m21: SMatrix<f64, NF, NR>,
-    pub m22: SMatrix<f64, NF, NF>,
-    /// K22 = ∂²U/∂e² and K̃22 = K22/k (NF × NF).
-    pub k22: SMatrix<f64, NF, NF>,
-    pub k22_tilde: SMatrix<f64, NF, NF>,
-    /// Gravity terms (NR, NF).
-    pub g1: SVector<f64, NR>,
-    pub g2: SVector<f64, NF>,
-    /// Coriolis and centrifugal terms (NR, NF).
-    pub h1: SVector<f64, NR>,
-    pub h2: SVector<f64, NF>,
-    /// Elastic forces ∂U/∂θ, ∂U/∂e (NR, NF).
-    pub u1: SVector<f64, NR>,
-    pub u2: SVector<f64, NF>,
-    /// Elastic energy U and gravitational potential V_g, J.
-    pub energy: (f64, f64),
-    /// M21⁺(θ, 0) and R = M21⁺M22 at (θ, 0) (NR × NF).
-    pub m21_pinv: SMatrix<f64, NR, NF>,
-    pub r: SMatrix<f64, NR, NF>,
-    /// Gains of eq (46) at (θ, 0), physical time (NF × NF).
-    pub k1: SMatrix<f64, NF, NF>,
-    pub k2: SMatrix<f64, NF, NF>,
-    /// −K22⁻¹g2 at (θ, 0) (NF).
-    pub e_bar_gravity: SVector<f64, NF>,
-}
-
-impl<const NR: usize, const NF: usize> Default for Data<NR, NF> {
-    fn default() -> Self {
-        Data {
-            p: SVector::zeros(),
-            j_theta: SMatrix::zeros(),
-            j_e: SMatrix::zeros(),
-            m11: SMatrix::zeros(),
-            m12: SMatrix::zeros(),
-            m21: SMatrix::zeros(),
-            m22: SMatrix::zeros(),
-            k22: SMatrix::zeros(),
-            k22_tilde: SMatrix::zeros(),
-            g1: SVector::zeros(),
-            g2: SVector::zeros(),
-            h1: SVector::zeros(),
-            h2: SVector::zeros(),
-            u1: SVector::zeros(),
-            u2: SVector::zeros(),
-            energy: (0.0, 0.0),
-            m21_pinv: SMatrix::zeros(),
-            r: SMatrix::zeros(),
-            k1: SMatrix::zeros(),
-            k2: SMatrix::zeros(),
-            e_bar_gravity: SVector::zeros(),
-        }
-    }
-}
+// `Data`: one field per output of the table of generated functions that names one.
+model_functions!(data_struct);
 
 /// p, J_θ, J_e at (θ, e).
 pub fn kinematics<'d, A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(

@@ -42,6 +42,8 @@ pub struct Drivers<const NR: usize> {
     pub omega: [f64; NR],
 }
 
+#[macro_use]
+pub mod functions;
 pub mod controller;
 pub mod data;
 pub mod math;
@@ -152,54 +154,8 @@ impl core::fmt::Display for ParamError {
 
 impl core::error::Error for ParamError {}
 
-/// Everything one controller tick reads, filled by one generated straight-line function
-/// ([`ArmModel::control_terms`]) so that shared subexpressions are computed once.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ControlTerms<const NR: usize, const NF: usize> {
-    /// Tip position p(theta, e).
-    pub p: SVector<f64, NR>,
-    /// J_theta(theta, e).
-    pub j_theta: SMatrix<f64, NR, NR>,
-    /// M21+(theta, 0), eq (48).
-    pub m21_pinv: SMatrix<f64, NR, NF>,
-    /// K1 of eq (46), physical time (K22).
-    pub k1: SMatrix<f64, NF, NF>,
-    /// K1 of eq (46) as printed (K22~).
-    pub k1_paper: SMatrix<f64, NF, NF>,
-    /// K2 of eq (46).
-    pub k2: SMatrix<f64, NF, NF>,
-    /// M21(theta, 0).
-    pub m21_0: SMatrix<f64, NF, NR>,
-    /// M22(theta, 0).
-    pub m22_0: SMatrix<f64, NF, NF>,
-    /// K22(theta, 0).
-    pub k22_0: SMatrix<f64, NF, NF>,
-    /// g2(theta, 0).
-    pub g2_0: SVector<f64, NF>,
-    /// h2(theta, theta_dot, 0, 0).
-    pub h2_0: SVector<f64, NF>,
-    /// Jdot_theta(theta, 0) theta_dot.
-    pub jdot_theta_dot: SVector<f64, NR>,
-}
-
-impl<const NR: usize, const NF: usize> Default for ControlTerms<NR, NF> {
-    fn default() -> Self {
-        ControlTerms {
-            p: SVector::zeros(),
-            j_theta: SMatrix::zeros(),
-            m21_pinv: SMatrix::zeros(),
-            k1: SMatrix::zeros(),
-            k1_paper: SMatrix::zeros(),
-            k2: SMatrix::zeros(),
-            m21_0: SMatrix::zeros(),
-            m22_0: SMatrix::zeros(),
-            k22_0: SMatrix::zeros(),
-            g2_0: SVector::zeros(),
-            h2_0: SVector::zeros(),
-            jdot_theta_dot: SVector::zeros(),
-        }
-    }
-}
+// `ControlTerms`: the outputs of `control_terms` in the table of generated functions.
+model_functions!(control_terms);
 
 /// The inputs of one generated controller tick ([`ArmModel::control_tick`]) beside the
 /// measurement: the reference, the integrator state and the law's coefficients (filled by the
@@ -325,137 +281,8 @@ pub trait ArmModel<const NR: usize, const NF: usize>: Clone + Default {
     /// Scale factor k of eq (14).
     fn scale(&self) -> f64;
 
-    fn tip_position(
-        &self,
-        theta: &SVector<f64, NR>,
-        e: &SVector<f64, NF>,
-        p: &mut SVector<f64, NR>,
-    );
-    fn jacobians(
-        &self,
-        theta: &SVector<f64, NR>,
-        e: &SVector<f64, NF>,
-        j_theta: &mut SMatrix<f64, NR, NR>,
-        j_e: &mut SMatrix<f64, NR, NF>,
-    );
-    fn mass_matrix(
-        &self,
-        theta: &SVector<f64, NR>,
-        e: &SVector<f64, NF>,
-        m11: &mut SMatrix<f64, NR, NR>,
-        m12: &mut SMatrix<f64, NR, NF>,
-        m21: &mut SMatrix<f64, NF, NR>,
-        m22: &mut SMatrix<f64, NF, NF>,
-    );
-    fn stiffness(
-        &self,
-        theta: &SVector<f64, NR>,
-        e: &SVector<f64, NF>,
-        k22: &mut SMatrix<f64, NF, NF>,
-        k22_tilde: &mut SMatrix<f64, NF, NF>,
-    );
-    fn gravity(
-        &self,
-        theta: &SVector<f64, NR>,
-        e: &SVector<f64, NF>,
-        g1: &mut SVector<f64, NR>,
-        g2: &mut SVector<f64, NF>,
-    );
-    fn coriolis(
-        &self,
-        theta: &SVector<f64, NR>,
-        e: &SVector<f64, NF>,
-        theta_dot: &SVector<f64, NR>,
-        e_dot: &SVector<f64, NF>,
-        h1: &mut SVector<f64, NR>,
-        h2: &mut SVector<f64, NF>,
-    );
-    fn elastic_force(
-        &self,
-        theta: &SVector<f64, NR>,
-        e: &SVector<f64, NF>,
-        u1: &mut SVector<f64, NR>,
-        u2: &mut SVector<f64, NF>,
-    );
-    /// (elastic energy U, gravitational potential V_g).
-    fn potential(&self, theta: &SVector<f64, NR>, e: &SVector<f64, NF>) -> (f64, f64);
-    fn m21_pinv(
-        &self,
-        theta: &SVector<f64, NR>,
-        out: &mut SMatrix<f64, NR, NF>,
-    ) -> Result<(), Singular>;
-    fn r_matrix(
-        &self,
-        theta: &SVector<f64, NR>,
-        out: &mut SMatrix<f64, NR, NF>,
-    ) -> Result<(), Singular>;
-    fn gains(
-        &self,
-        theta: &SVector<f64, NR>,
-        k1: &mut SMatrix<f64, NF, NF>,
-        k2: &mut SMatrix<f64, NF, NF>,
-    );
-    fn gains_paper(
-        &self,
-        theta: &SVector<f64, NR>,
-        k1: &mut SMatrix<f64, NF, NF>,
-        k2: &mut SMatrix<f64, NF, NF>,
-    );
-    fn e_bar_gravity(
-        &self,
-        theta: &SVector<f64, NR>,
-        out: &mut SVector<f64, NF>,
-    ) -> Result<(), Singular>;
-    /// All the terms of one controller tick (see [`ControlTerms`]).
-    fn control_terms(
-        &self,
-        theta: &SVector<f64, NR>,
-        e: &SVector<f64, NF>,
-        theta_dot: &SVector<f64, NR>,
-        out: &mut ControlTerms<NR, NF>,
-    ) -> Result<(), Singular>;
-    /// Forward dynamics for the plant:
-    /// `[θ̈; ë] = (M(q) + diag([shift_theta; shift_e]))⁻¹ ([f_theta; f_e] − h − g − ∂U/∂q)`,
-    /// one straight-line LDLᵀ of the (shifted) mass matrix.
-    #[allow(clippy::too_many_arguments)]
-    fn forward_dynamics(
-        &self,
-        theta: &SVector<f64, NR>,
-        e: &SVector<f64, NF>,
-        theta_dot: &SVector<f64, NR>,
-        e_dot: &SVector<f64, NF>,
-        f_theta: &SVector<f64, NR>,
-        f_e: &SVector<f64, NF>,
-        shift_theta: &SVector<f64, NR>,
-        shift_e: &SVector<f64, NF>,
-        theta_ddot: &mut SVector<f64, NR>,
-        e_ddot: &mut SVector<f64, NF>,
-    ) -> Result<(), Singular>;
-    /// One controller tick as one generated straight-line function (see [`ControlOutput`]),
-    /// or `None` when the model has none (more joints than the generator's closed-form
-    /// J_θ⁻¹ handles): the [`controller`] then runs its reference implementation.
-    fn control_tick(
-        &self,
-        _theta: &SVector<f64, NR>,
-        _e: &SVector<f64, NF>,
-        _theta_dot: &SVector<f64, NR>,
-        _x: &ControlInput<NR, NF>,
-        _out: &mut ControlOutput<NR, NF>,
-    ) -> Option<Result<(), Singular>> {
-        None
-    }
-    /// [`ArmModel::control_tick`] with the spec's settings folded in (diagonal K_P and K_I,
-    /// Ts and the poles, physical time, ē of eq (18) with the desired slow acceleration): the
-    /// controller uses it when its settings are these. Reads only the reference and the
-    /// integrator state from `x`.
-    fn control_tick_spec(
-        &self,
-        _theta: &SVector<f64, NR>,
-        _e: &SVector<f64, NF>,
-        _theta_dot: &SVector<f64, NR>,
-        _x: &ControlInput<NR, NF>,
-        _out: &mut ControlOutput<NR, NF>,
-    ) -> Option<Result<(), Singular>> {
-        None
-    }
+
+    // The model functions: one method per entry of the table of generated functions
+    // ([`functions`]), with its doc, inputs, outputs and fallibility.
+    model_functions!(trait_methods);
 }
