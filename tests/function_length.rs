@@ -45,7 +45,10 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         if path.is_dir() {
             // Build output, fuzzing state, and checked-in generated code (golden files).
-            if !matches!(name.as_str(), "target" | "corpus" | "artifacts" | "golden" | ".git") {
+            if !matches!(
+                name.as_str(),
+                "target" | "corpus" | "artifacts" | "golden" | ".git"
+            ) {
                 rust_files(&path, out);
             }
         } else if name.ends_with(".rs") {
@@ -64,14 +67,24 @@ fn no_hand_written_function_is_longer_than_the_limit() {
     let mut all = Vec::new();
     for path in &files {
         let text = std::fs::read_to_string(path).unwrap();
-        let rel = path.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+        let rel = path
+            .strip_prefix(root)
+            .unwrap()
+            .to_string_lossy()
+            .into_owned();
         let file = syn::parse_file(&text).unwrap_or_else(|e| panic!("{rel}: {e}"));
-        let mut v = Lengths { file: &rel, found: Vec::new() };
+        let mut v = Lengths {
+            file: &rel,
+            found: Vec::new(),
+        };
         v.visit_file(&file);
         all.extend(v.found);
     }
     all.sort_by(|a, b| b.0.cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
-    if let Some(n) = std::env::var("FLEBOT_FN_REPORT").ok().and_then(|s| s.parse::<usize>().ok()) {
+    if let Some(n) = std::env::var("FLEBOT_FN_REPORT")
+        .ok()
+        .and_then(|s| s.parse::<usize>().ok())
+    {
         for (lines, at) in all.iter().take(n) {
             println!("{lines:5} {at}");
         }
@@ -81,6 +94,9 @@ fn no_hand_written_function_is_longer_than_the_limit() {
         long.is_empty(),
         "{} functions are longer than {LIMIT} lines (longest first):\n{}",
         long.len(),
-        long.iter().map(|(l, at)| format!("{l:5} {at}")).collect::<Vec<_>>().join("\n")
+        long.iter()
+            .map(|(l, at)| format!("{l:5} {at}"))
+            .collect::<Vec<_>>()
+            .join("\n")
     );
 }

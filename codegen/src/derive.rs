@@ -508,7 +508,12 @@ impl AtZero {
     fn derive(cx: &mut Ctx<'_>, mass: &MassTerms, el: &Elastic) -> AtZero {
         let zero = cx.g.zero();
         let g = &cx.g;
-        cx.e_zero = cx.coords.e.iter().map(|&id| (var_of(g, id), zero)).collect();
+        cx.e_zero = cx
+            .coords
+            .e
+            .iter()
+            .map(|&id| (var_of(g, id), zero))
+            .collect();
         let mut at0 = |m: &Mat| -> Mat {
             let sub = cx.g.substitute(&m.data, &cx.e_zero);
             Mat::new(m.rows, m.cols, crate::trig::simplify(&mut cx.g, &sub))
@@ -537,8 +542,7 @@ fn pseudo_inverse(cx: &mut Ctx<'_>, z: &AtZero) -> Result<(Mat, Mat, Vec<Guard>)
         Ok((pinv, r, guards))
     } else {
         let a = z.m21.mul(g, &m21t);
-        let x = ldlt_solve(g, &a, &z.m21, "M21M21ᵀ(theta, 0)", &mut guards)
-            .map_err(DeriveError)?;
+        let x = ldlt_solve(g, &a, &z.m21, "M21M21ᵀ(theta, 0)", &mut guards).map_err(DeriveError)?;
         let pinv = x.transpose();
         let r = pinv.mul(g, &z.m22);
         Ok((pinv, r, guards))
@@ -791,7 +795,15 @@ fn derive_composed(
                 c2: gains.c2.clone(),
                 ts: c.ts,
             };
-            control_tick(&mut cx.g, functions, &cx.coords, cx.n_r, cx.n_f, Some(&folded)).map(Some)
+            control_tick(
+                &mut cx.g,
+                functions,
+                &cx.coords,
+                cx.n_r,
+                cx.n_f,
+                Some(&folded),
+            )
+            .map(Some)
         }
         "control_tick" | "control_tick_spec" => Ok(None),
         _ => Err(DeriveError(format!(

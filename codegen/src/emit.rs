@@ -6,7 +6,7 @@ use std::collections::{BTreeMap, HashMap};
 use proc_macro2::{Ident, Literal, TokenStream};
 use quote::{format_ident, quote};
 
-use flebot_runtime::functions::Form;
+use flebot_runtime::functions::{Dim, Form, InputType, OutputDesc, Sizes};
 
 use crate::derive::{Function, Input, Model};
 use crate::ir::{Graph, Id, Node, OpCount, Var, VarKind};
@@ -592,10 +592,7 @@ fn trait_impl(model: &Model, opts: &EmitOptions, s: &Settings) -> TokenStream {
     } else {
         quote!(Some(#drivers_ty { psi: PSI, omega: OMEGA }))
     };
-    let methods = model
-        .functions
-        .iter()
-        .map(|f| trait_method(model, opts, f));
+    let methods = model.functions.iter().map(|f| trait_method(model, opts, f));
     let allow = allow_attrs();
     quote! {
         #allow
@@ -625,11 +622,25 @@ fn trait_impl(model: &Model, opts: &EmitOptions, s: &Settings) -> TokenStream {
     }
 }
 
-/// `&mut SVector<f64, r>` for a column, `&mut SMatrix<f64, r, c>` otherwise.
-fn output_type(opts: &EmitOptions, rows: usize, cols: usize) -> TokenStream {
+/// `&SVector<f64, n>` for an input vector of the trait.
+fn vector_type(opts: &EmitOptions, model: &Model, d: Dim) -> TokenStream {
+    let na = rt(opts, "nalgebra");
+    let sizes = Sizes {
+        n_r: model.n_r,
+        n_f: model.n_f,
+        m: model.m,
+        bodies: 0,
+    };
+    let n = ulit(d.size(sizes));
+    quote!(&#na::SVector<f64, #n>)
+}
+
+/// `&mut SVector<f64, r>` for an output the table makes a column, `&mut SMatrix<f64, r, c>`
+/// otherwise.
+fn output_type(opts: &EmitOptions, rows: usize, cols: usize, column: bool) -> TokenStream {
     let na = rt(opts, "nalgebra");
     let (r, c) = (ulit(rows), ulit(cols));
-    if cols == 1 {
+    if column {
         quote!(&mut #na::SVector<f64, #r>)
     } else {
         quote!(&mut #na::SMatrix<f64, #r, #c>)
@@ -643,13 +654,24 @@ fn trait_method(model: &Model, opts: &EmitOptions, f: &Function) -> TokenStream 
     let na = rt(opts, "nalgebra");
     let (n_r, n_f) = (ulit(model.n_r), ulit(model.n_f));
     let name = format_ident!("{}", f.name);
-    let args: Vec<Ident> = f.inputs.iter().map(|i| format_ident!("{}", i.name())).collect();
+    let args: Vec<Ident> = f
+        .inputs
+        .iter()
+        .map(|i| format_ident!("{}", i.name()))
+        .collect();
     let params: Vec<TokenStream> = f
+        .desc
         .inputs
         .iter()
         .zip(&args)
         .map(|(i, a)| {
-            let ty = input_type(model, opts, *i);
+            let ty = match i.ty {
+                InputType::Vector(d) => vector_type(opts, model, d),
+                InputType::Control => {
+                    let ci = rt(opts, "ControlInput");
+                    quote!(&#ci<#n_r, #n_f>)
+                }
+            };
             quote!(#a: #ty)
         })
         .collect();
@@ -666,10 +688,16 @@ fn trait_method(model: &Model, opts: &EmitOptions, f: &Function) -> TokenStream 
     match f.desc.form {
         Form::Inherent => quote!(),
         Form::Outputs => {
-            let out_params = f.outputs.iter().zip(&outs).map(|(o, id)| {
-                let ty = output_type(opts, o.mat.rows, o.mat.cols);
-                quote!(#id: #ty)
-            });
+            let out_params =
+                f.desc
+                    .outputs
+                    .iter()
+                    .zip(&f.outputs)
+                    .zip(&outs)
+                    .map(|((d, o), id)| {
+                        let ty = output_type(opts, o.mat.rows, o.mat.cols, d.cols == Dim::One);
+                        quote!(#id: #ty)
+                    });
             quote! {
                 #[inline]
                 fn #name(&self, #(#params,)* #(#out_params),*) #ret {
@@ -697,15 +725,17 @@ fn trait_method(model: &Model, opts: &EmitOptions, f: &Function) -> TokenStream 
         Form::Tick => {
             let co = rt(opts, "ControlOutput");
             // A 1 × 1 output is an `f64` field of ControlOutput.
+            let scalar = |o: &OutputDesc| o.rows == Dim::One && o.cols == Dim::One;
             let scalars: Vec<&Ident> = f
+                .desc
                 .outputs
                 .iter()
                 .zip(&outs)
-                .filter(|(o, _)| o.mat.data.len() == 1)
+                .filter(|(o, _)| scalar(o))
                 .map(|(_, id)| id)
                 .collect();
-            let dests = f.outputs.iter().zip(&outs).map(|(o, id)| {
-                if o.mat.data.len() == 1 {
+            let dests = f.desc.outputs.iter().zip(&outs).map(|(o, id)| {
+                if scalar(o) {
                     quote!(&mut #id)
                 } else {
                     quote!(&mut out.#id)

@@ -396,35 +396,69 @@ macro_rules! data_struct {
 }
 
 macro_rules! dim {
-    (NR) => { Dim::NR };
-    (NF) => { Dim::NF };
-    (NF2) => { Dim::NF2 };
-    (M) => { Dim::M };
-    (Bodies) => { Dim::Bodies };
-    (1) => { Dim::One };
+    (NR) => {
+        Dim::NR
+    };
+    (NF) => {
+        Dim::NF
+    };
+    (NF2) => {
+        Dim::NF2
+    };
+    (M) => {
+        Dim::M
+    };
+    (Bodies) => {
+        Dim::Bodies
+    };
+    (1) => {
+        Dim::One
+    };
 }
 
 macro_rules! input_desc {
-    (Control) => { InputType::Control };
-    ($d:tt) => { InputType::Vector(dim!($d)) };
+    (Control) => {
+        InputType::Control
+    };
+    ($d:tt) => {
+        InputType::Vector(dim!($d))
+    };
 }
 
 macro_rules! form {
-    (outputs) => { Form::Outputs };
-    (pair) => { Form::Pair };
-    (terms) => { Form::Terms };
-    (tick) => { Form::Tick };
-    (inherent) => { Form::Inherent };
+    (outputs) => {
+        Form::Outputs
+    };
+    (pair) => {
+        Form::Pair
+    };
+    (terms) => {
+        Form::Terms
+    };
+    (tick) => {
+        Form::Tick
+    };
+    (inherent) => {
+        Form::Inherent
+    };
 }
 
 macro_rules! fallible {
-    (fallible) => { true };
-    (infallible) => { false };
+    (fallible) => {
+        true
+    };
+    (infallible) => {
+        false
+    };
 }
 
 macro_rules! name_of {
-    () => { None };
-    ($f:ident) => { Some(stringify!($f)) };
+    () => {
+        None
+    };
+    ($f:ident) => {
+        Some(stringify!($f))
+    };
 }
 
 /// Callback of `model_functions!`: [`FUNCTIONS`].

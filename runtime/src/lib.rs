@@ -281,7 +281,6 @@ pub trait ArmModel<const NR: usize, const NF: usize>: Clone + Default {
     /// Scale factor k of eq (14).
     fn scale(&self) -> f64;
 
-
     // The model functions: one method per entry of the table of generated functions
     // ([`functions`]), with its doc, inputs, outputs and fallibility.
     model_functions!(trait_methods);
