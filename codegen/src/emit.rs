@@ -868,7 +868,38 @@ pub(crate) fn emit(
         counts.insert(f.name.clone(), c);
         ordered.push((f.name.clone(), c));
     }
-    // Every number written into the module must be finite (a literal cannot be NaN or inf).
+    check_numbers(spec, &s)?;
+    let params = params_items(spec, &runtime, opts);
+    let (derived, set_params) = derived_fn(spec, model, &hoist, opts)?;
+    if !runtime.is_empty() {
+        counts.insert("set_params".to_string(), set_params);
+        ordered.push(("set_params".to_string(), set_params));
+    }
+    let constants = constant_items(spec, model, &s, &ordered);
+    let model_items = model_items(model, opts, &s, &hoist, &items);
+    let trait_impl = if opts.model_trait {
+        trait_impl(model, opts, &s)
+    } else {
+        quote!()
+    };
+    let file = quote! {
+        #constants
+        #params
+        #derived
+        #model_items
+        #trait_impl
+    };
+    let parsed: syn::File = syn::parse2(file).map_err(|e| {
+        EmitError(format!(
+            "internal error: generated code does not parse: {e}"
+        ))
+    })?;
+    let body = entry_comments(&prettyplease::unparse(&parsed));
+    Ok((file_header(model, opts, &ordered) + &body, counts))
+}
+
+/// Every number written into the module must be finite (a literal cannot be NaN or inf).
+fn check_numbers(spec: &flebot_model_spec::Spec, s: &Settings) -> Result<(), EmitError> {
     let mut numbers: Vec<(&str, f64)> = vec![("controller.Ts", s.ts)];
     if let Some(k) = s.k {
         numbers.extend([
@@ -893,6 +924,17 @@ pub(crate) fn emit(
             "{what} = {x} is not finite: it cannot be written into the generated module"
         )));
     }
+    Ok(())
+}
+
+/// The module's constants: name, sizes, the controller's settings, the parameters and the op
+/// counts.
+fn constant_items(
+    spec: &flebot_model_spec::Spec,
+    model: &Model,
+    s: &Settings,
+    ordered: &[(String, OpCount)],
+) -> TokenStream {
     let (n_r, n_f, m) = (ulit(model.n_r), ulit(model.n_f), ulit(model.m));
     let name = &model.name;
     let ts = lit(s.ts);
@@ -917,119 +959,6 @@ pub(crate) fn emit(
     });
     let n_params = ulit(spec.parameters.len());
     let allow = allow_attrs();
-    let pinfo = rt(opts, "ParamInfo");
-    let perr = rt(opts, "ParamError");
-
-    // The run-time parameters: `Params`, their metadata, and the work done once per set.
-    let rparams: Vec<&flebot_model_spec::Parameter> = spec
-        .parameters
-        .iter()
-        .filter(|p| runtime.contains(&p.name))
-        .collect();
-    let fields: Vec<Ident> = rparams
-        .iter()
-        .map(|p| format_ident!("{}", p.name))
-        .collect();
-    let defaults: Vec<TokenStream> = rparams.iter().map(|p| lit(p.value)).collect();
-    let field_docs: Vec<String> = rparams
-        .iter()
-        .map(|p| {
-            let mut d = format!(" `{}`", p.name);
-            if let Some(u) = &p.unit {
-                d.push_str(&format!(", {u}"));
-            }
-            if let Some(src) = &p.source {
-                d.push_str(&format!(" ({src})"));
-            }
-            d
-        })
-        .collect();
-    let infos: Vec<TokenStream> = rparams
-        .iter()
-        .map(|p| {
-            let n = &p.name;
-            let u = p.unit.clone().unwrap_or_default();
-            let src = p.source.clone().unwrap_or_default();
-            let v = lit(p.value);
-            let pos = match flebot_model_spec::consts::positive_quantity(p.unit.as_deref()) {
-                Some(w) => quote!(Some(#w)),
-                None => quote!(None),
-            };
-            quote!(#pinfo { name: #n, unit: #u, source: #src, default: #v, positive: #pos })
-        })
-        .collect();
-    let idx: Vec<Literal> = (0..rparams.len()).map(ulit).collect();
-    let names: Vec<&str> = rparams.iter().map(|p| p.name.as_str()).collect();
-    let n_rt = ulit(rparams.len());
-    // Model::d: the hoisted nodes, computed from `p: &Params`.
-    let mut dem = FnEmitter {
-        g: &model.graph,
-        names: HashMap::new(),
-        math: rt(opts, "math"),
-    };
-    let dorder = model.graph.schedule(&hoist.order);
-    let dsource = |var: &Var| -> Result<TokenStream, EmitError> {
-        match &var.kind {
-            VarKind::Param(p) => {
-                let f = format_ident!("{}", p);
-                Ok(quote!(p.#f))
-            }
-            _ => Err(EmitError(format!(
-                "internal error: a hoisted value reads the coordinate `{}`",
-                var.name
-            ))),
-        }
-    };
-    let (dstmts, demitted) = {
-        let big = computed_count(&dem, &dorder) > MAX_LETS;
-        emit_body(&mut dem, &dorder, &dsource, big)?
-    };
-    // `Model::default()` cannot fail: what depends on the parameters alone must be finite at
-    // the spec's values.
-    if !hoist.order.is_empty() {
-        let n = hoist.order.len();
-        let prog = crate::interp::Program::from_roots(
-            &model.graph,
-            "derived",
-            &[],
-            &[("d".to_string(), n, 1, hoist.order.clone())],
-            &[],
-        );
-        let vars: Vec<f64> = model
-            .graph
-            .vars()
-            .iter()
-            .map(|v| match &v.kind {
-                VarKind::Param(p) => spec
-                    .parameters
-                    .iter()
-                    .find(|q| &q.name == p)
-                    .map_or(f64::NAN, |q| q.value),
-                _ => 0.0,
-            })
-            .collect();
-        let ok = prog
-            .eval::<f64>(&vars)
-            .map(|v| {
-                v.iter()
-                    .all(|o| (0..o.rows).all(|r| o.at(r, 0).is_finite()))
-            })
-            .unwrap_or(false);
-        if !ok {
-            return Err(EmitError(
-                "a value that depends on the run-time parameters alone is not finite at the spec's values".into(),
-            ));
-        }
-    }
-    let dvals: Vec<TokenStream> = hoist.order.iter().map(|id| dem.operand(*id)).collect();
-    let n_d = ulit(hoist.order.len());
-    if !runtime.is_empty() {
-        counts.insert(
-            "set_params".to_string(),
-            model.graph.op_count_nodes(demitted),
-        );
-        ordered.push(("set_params".to_string(), counts["set_params"]));
-    }
     let op_entries = ordered.iter().map(|(n, c)| {
         let t = ulit(c.total());
         quote!((#n, #t))
@@ -1053,14 +982,7 @@ pub(crate) fn emit(
         }
         None => quote!(),
     };
-    let scale_expr = match s.k {
-        Some(_) => quote!(K),
-        None => {
-            let i = ulit(hoist.index[&model.k]);
-            quote!(self.d[#i])
-        }
-    };
-    let header_items = quote! {
+    quote! {
         /// Name of the spec this module was generated from.
         #allow
         pub const NAME: &str = #name;
@@ -1106,6 +1028,59 @@ pub(crate) fn emit(
         #allow
         pub const OP_COUNTS: [(&str, usize); #n_fns] = [#(#op_entries),*];
 
+    }
+}
+
+/// `Params`, `PARAM_INFO` and `impl Params`: the run-time parameters and their metadata.
+fn params_items(
+    spec: &flebot_model_spec::Spec,
+    runtime: &std::collections::BTreeSet<String>,
+    opts: &EmitOptions,
+) -> TokenStream {
+    let allow = allow_attrs();
+    let pinfo = rt(opts, "ParamInfo");
+    let perr = rt(opts, "ParamError");
+    let rparams: Vec<&flebot_model_spec::Parameter> = spec
+        .parameters
+        .iter()
+        .filter(|p| runtime.contains(&p.name))
+        .collect();
+    let fields: Vec<Ident> = rparams
+        .iter()
+        .map(|p| format_ident!("{}", p.name))
+        .collect();
+    let defaults: Vec<TokenStream> = rparams.iter().map(|p| lit(p.value)).collect();
+    let field_docs: Vec<String> = rparams
+        .iter()
+        .map(|p| {
+            let mut d = format!(" `{}`", p.name);
+            if let Some(u) = &p.unit {
+                d.push_str(&format!(", {u}"));
+            }
+            if let Some(src) = &p.source {
+                d.push_str(&format!(" ({src})"));
+            }
+            d
+        })
+        .collect();
+    let infos: Vec<TokenStream> = rparams
+        .iter()
+        .map(|p| {
+            let n = &p.name;
+            let u = p.unit.clone().unwrap_or_default();
+            let src = p.source.clone().unwrap_or_default();
+            let v = lit(p.value);
+            let pos = match flebot_model_spec::consts::positive_quantity(p.unit.as_deref()) {
+                Some(w) => quote!(Some(#w)),
+                None => quote!(None),
+            };
+            quote!(#pinfo { name: #n, unit: #u, source: #src, default: #v, positive: #pos })
+        })
+        .collect();
+    let idx: Vec<Literal> = (0..rparams.len()).map(ulit).collect();
+    let names: Vec<&str> = rparams.iter().map(|p| p.name.as_str()).collect();
+    let n_rt = ulit(rparams.len());
+    quote! {
         /// The run-time parameters (`runtime = true` in the spec, or
         /// `Config::runtime_parameters`); every other parameter is folded into the code.
         /// `Default` is the spec's values.
@@ -1155,6 +1130,44 @@ pub(crate) fn emit(
             }
         }
 
+    }
+}
+
+/// `fn derived(p: &Params)`: the values that depend on the run-time parameters alone
+/// (`Model::d`), and its op count.
+fn derived_fn(
+    spec: &flebot_model_spec::Spec,
+    model: &Model,
+    hoist: &Hoist,
+    opts: &EmitOptions,
+) -> Result<(TokenStream, OpCount), EmitError> {
+    let allow = allow_attrs();
+    let mut dem = FnEmitter {
+        g: &model.graph,
+        names: HashMap::new(),
+        math: rt(opts, "math"),
+    };
+    let dorder = model.graph.schedule(&hoist.order);
+    let dsource = |var: &Var| -> Result<TokenStream, EmitError> {
+        match &var.kind {
+            VarKind::Param(p) => {
+                let f = format_ident!("{}", p);
+                Ok(quote!(p.#f))
+            }
+            _ => Err(EmitError(format!(
+                "internal error: a hoisted value reads the coordinate `{}`",
+                var.name
+            ))),
+        }
+    };
+    let (dstmts, demitted) = {
+        let big = computed_count(&dem, &dorder) > MAX_LETS;
+        emit_body(&mut dem, &dorder, &dsource, big)?
+    };
+    check_derived_finite(spec, model, hoist)?;
+    let dvals: Vec<TokenStream> = hoist.order.iter().map(|id| dem.operand(*id)).collect();
+    let n_d = ulit(hoist.order.len());
+    let item = quote! {
         /// The values that depend on the run-time parameters only, computed once per set.
         #allow
         fn derived(p: &Params) -> [f64; #n_d] {
@@ -1162,73 +1175,132 @@ pub(crate) fn emit(
             [#(#dvals),*]
         }
 
-        /// The generated model with its run-time parameters: the functions are its methods.
-        /// Construction and `set_params` check the parameters and compute what depends on
-        /// them alone; the methods do no allocation and do not panic.
-        #[derive(Clone, Copy, Debug, PartialEq)]
-        #allow
-        pub struct Model {
-            params: Params,
-            d: [f64; #n_d],
-        }
+    };
+    Ok((item, model.graph.op_count_nodes(demitted)))
+}
 
-        #allow
-        impl Default for Model {
-            /// The spec's parameter values (checked when the module was generated).
-            fn default() -> Self {
-                let params = <Params as Default>::default();
-                Model { params, d: derived(&params) }
-            }
+/// `Model::default()` cannot fail: what depends on the parameters alone must be finite at
+/// the spec's values.
+fn check_derived_finite(
+    spec: &flebot_model_spec::Spec,
+    model: &Model,
+    hoist: &Hoist,
+) -> Result<(), EmitError> {
+    if !hoist.order.is_empty() {
+        let n = hoist.order.len();
+        let prog = crate::interp::Program::from_roots(
+            &model.graph,
+            "derived",
+            &[],
+            &[("d".to_string(), n, 1, hoist.order.clone())],
+            &[],
+        );
+        let vars: Vec<f64> = model
+            .graph
+            .vars()
+            .iter()
+            .map(|v| match &v.kind {
+                VarKind::Param(p) => spec
+                    .parameters
+                    .iter()
+                    .find(|q| &q.name == p)
+                    .map_or(f64::NAN, |q| q.value),
+                _ => 0.0,
+            })
+            .collect();
+        let ok = prog
+            .eval::<f64>(&vars)
+            .map(|v| {
+                v.iter()
+                    .all(|o| (0..o.rows).all(|r| o.at(r, 0).is_finite()))
+            })
+            .unwrap_or(false);
+        if !ok {
+            return Err(EmitError(
+                "a value that depends on the run-time parameters alone is not finite at the spec's values".into(),
+            ));
         }
+    }
+    Ok(())
+}
 
-        #allow
-        impl Model {
-            /// The model with these run-time parameters, or the first one that is wrong.
-            pub fn new(params: Params) -> Result<Model, #perr> {
-                params.validate()?;
-                let d = derived(&params);
-                if d.iter().any(|x| !x.is_finite()) {
-                    return Err(#perr::NonFiniteModel);
-                }
-                Ok(Model { params, d })
-            }
-            /// The run-time parameters in force.
-            pub fn params(&self) -> &Params {
-                &self.params
-            }
-            /// Replace the run-time parameters; on an error the model is unchanged.
-            pub fn set_params(&mut self, params: Params) -> Result<(), #perr> {
-                *self = Self::new(params)?;
-                Ok(())
-            }
-            /// Set one run-time parameter by name; on an error the model is unchanged.
-            pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> {
-                let mut p = self.params;
-                p.set(name, value)?;
-                self.set_params(p)
-            }
-            /// The scale factor k of eq (14).
-            pub fn scale(&self) -> f64 {
-                #scale_expr
-            }
-            #(#items)*
+/// `struct Model`, its constructors and parameter methods, and the generated functions
+/// (`items`) as its methods.
+fn model_items(
+    model: &Model,
+    opts: &EmitOptions,
+    s: &Settings,
+    hoist: &Hoist,
+    items: &[TokenStream],
+) -> TokenStream {
+    let allow = allow_attrs();
+    let perr = rt(opts, "ParamError");
+    let n_d = ulit(hoist.order.len());
+    let scale_expr = match s.k {
+        Some(_) => quote!(K),
+        None => {
+            let i = ulit(hoist.index[&model.k]);
+            quote!(self.d[#i])
         }
     };
-    let trait_impl = if opts.model_trait {
-        trait_impl(model, opts, &s)
-    } else {
-        quote!()
-    };
-    let file = quote! {
-        #header_items
-        #trait_impl
-    };
-    let parsed: syn::File = syn::parse2(file).map_err(|e| {
-        EmitError(format!(
-            "internal error: generated code does not parse: {e}"
-        ))
-    })?;
-    let body = entry_comments(&prettyplease::unparse(&parsed));
+    quote! {
+    /// The generated model with its run-time parameters: the functions are its methods.
+    /// Construction and `set_params` check the parameters and compute what depends on
+    /// them alone; the methods do no allocation and do not panic.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    #allow
+    pub struct Model {
+        params: Params,
+        d: [f64; #n_d],
+    }
+
+    #allow
+    impl Default for Model {
+        /// The spec's parameter values (checked when the module was generated).
+        fn default() -> Self {
+            let params = <Params as Default>::default();
+            Model { params, d: derived(&params) }
+        }
+    }
+
+    #allow
+    impl Model {
+        /// The model with these run-time parameters, or the first one that is wrong.
+        pub fn new(params: Params) -> Result<Model, #perr> {
+            params.validate()?;
+            let d = derived(&params);
+            if d.iter().any(|x| !x.is_finite()) {
+                return Err(#perr::NonFiniteModel);
+            }
+            Ok(Model { params, d })
+        }
+        /// The run-time parameters in force.
+        pub fn params(&self) -> &Params {
+            &self.params
+        }
+        /// Replace the run-time parameters; on an error the model is unchanged.
+        pub fn set_params(&mut self, params: Params) -> Result<(), #perr> {
+            *self = Self::new(params)?;
+            Ok(())
+        }
+        /// Set one run-time parameter by name; on an error the model is unchanged.
+        pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> {
+            let mut p = self.params;
+            p.set(name, value)?;
+            self.set_params(p)
+        }
+        /// The scale factor k of eq (14).
+        pub fn scale(&self) -> f64 {
+            #scale_expr
+        }
+        #(#items)*
+    }
+    }
+}
+
+/// The `@generated` header: origin, sizes and op counts.
+fn file_header(model: &Model, opts: &EmitOptions, ordered: &[(String, OpCount)]) -> String {
+    let name = &model.name;
     let mut header = String::new();
     header.push_str(&format!(
         "// @generated by flebot-codegen from {}. Do not edit: edit the spec.\n",
@@ -1242,7 +1314,7 @@ pub(crate) fn emit(
         "// Operation counts (after constant folding and common-subexpression elimination):\n",
     );
     let total: usize = ordered.iter().map(|(_, c)| c.total()).sum();
-    for (n, c) in &ordered {
+    for (n, c) in ordered {
         header.push_str(&format!("//   {n:<22} {c}\n"));
     }
     header.push_str(&format!(
@@ -1250,5 +1322,5 @@ pub(crate) fn emit(
         "total"
     ));
     header.push('\n');
-    Ok((header + &body, counts))
+    header
 }
