@@ -30,7 +30,11 @@ fn every_entry_is_derived_as_the_table_says() {
         let model = derive(&spec, &Options::default()).expect("derives");
         let names: Vec<&str> = model.functions.iter().map(|f| f.name.as_str()).collect();
         let table: Vec<&str> = FUNCTIONS.iter().map(|f| f.name).collect();
-        assert_eq!(names, table, "{}: derived functions vs the table", spec.name);
+        assert_eq!(
+            names, table,
+            "{}: derived functions vs the table",
+            spec.name
+        );
         let sizes = Sizes {
             n_r: model.n_r,
             n_f: model.n_f,
@@ -53,7 +57,10 @@ fn every_entry_is_derived_as_the_table_says() {
                 assert_eq!((o.mat.rows, o.mat.cols), shape, "{}.{}", f.name, o.name);
             }
             if d.form == Form::Pair {
-                assert!(d.outputs.iter().all(|o| o.rows == Dim::One && o.cols == Dim::One));
+                assert!(d
+                    .outputs
+                    .iter()
+                    .all(|o| o.rows == Dim::One && o.cols == Dim::One));
             }
         }
     }
@@ -140,7 +147,13 @@ fn the_table_is_well_formed() {
                 i.name
             );
             let control = i.name == "x";
-            assert_eq!(i.ty == InputType::Control, control, "{}: {}", d.name, i.name);
+            assert_eq!(
+                i.ty == InputType::Control,
+                control,
+                "{}: {}",
+                d.name,
+                i.name
+            );
         }
         let terms = FUNCTIONS.iter().filter(|f| f.form == Form::Terms).count();
         assert_eq!(terms, 1, "one function fills ControlTerms");
