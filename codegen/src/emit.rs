@@ -100,6 +100,8 @@ struct FnEmitter<'a> {
     g: &'a Graph,
     names: HashMap<Id, TokenStream>,
     math: TokenStream,
+    /// The nodes that are the spec's definitions (`crate::lower::definition_labels`).
+    labels: &'a BTreeMap<Id, crate::lower::Label>,
 }
 
 impl FnEmitter<'_> {
@@ -282,44 +284,49 @@ fn emit_body(
         if em.names.contains_key(id) {
             continue;
         }
-        match g.node(*id) {
-            Node::Const(_) => {}
+        let n = match g.node(*id) {
+            Node::Const(_) => continue,
             Node::Var(v) => {
                 let var = g.var_info(v);
                 let name = local_for(var);
                 let src = var_source(var)?;
                 stmts.push(quote!(let #name: f64 = #src;));
                 em.names.insert(*id, quote!(#name));
+                continue;
             }
-            n if in_array => {
-                let i = ulit(tmp);
-                tmp += 1;
-                let e = em.expr(n);
-                stmts.push(quote!(t[#i] = #e;));
-                em.names.insert(*id, quote!(t[#i]));
-                emitted.push(*id);
-            }
-            n => {
-                let name = match n {
-                    Node::Sin(a) | Node::Cos(a) if matches!(g.node(a), Node::Var(_)) => {
-                        let Node::Var(v) = g.node(a) else {
-                            unreachable!()
-                        };
-                        let base = local_for(g.var_info(v));
-                        let pre = if matches!(n, Node::Sin(_)) { "s" } else { "c" };
-                        format_ident!("{}_{}", pre, base)
-                    }
-                    _ => {
-                        tmp += 1;
-                        format_ident!("t_{}", tmp)
-                    }
-                };
-                let e = em.expr(n);
-                stmts.push(quote!(let #name = #e;));
-                em.names.insert(*id, quote!(#name));
-                emitted.push(*id);
-            }
+            n => n,
+        };
+        // A spec definition: named after it, with a comment saying where the spec has it.
+        let label = em.labels.get(id);
+        if let Some(l) = label {
+            stmts.push(crate::comments::comment(&l.comment));
         }
+        let e = em.expr(n);
+        if in_array {
+            let i = ulit(tmp);
+            tmp += 1;
+            stmts.push(quote!(t[#i] = #e;));
+            em.names.insert(*id, quote!(t[#i]));
+        } else {
+            let name = match (label, n) {
+                (Some(l), _) => format_ident!("{}", l.ident),
+                (None, Node::Sin(a) | Node::Cos(a)) if matches!(g.node(a), Node::Var(_)) => {
+                    let Node::Var(v) = g.node(a) else {
+                        unreachable!()
+                    };
+                    let base = local_for(g.var_info(v));
+                    let pre = if matches!(n, Node::Sin(_)) { "s" } else { "c" };
+                    format_ident!("{}_{}", pre, base)
+                }
+                _ => {
+                    tmp += 1;
+                    format_ident!("t_{}", tmp)
+                }
+            };
+            stmts.push(quote!(let #name = #e;));
+            em.names.insert(*id, quote!(#name));
+        }
+        emitted.push(*id);
     }
     Ok((stmts, emitted))
 }
@@ -332,6 +339,7 @@ fn emit_function(
     f: &Function,
     opts: &EmitOptions,
     hoist: &Hoist,
+    labels: &BTreeMap<Id, crate::lower::Label>,
 ) -> Result<(TokenStream, OpCount), EmitError> {
     let g = &model.graph;
     let na = rt(opts, "nalgebra");
@@ -340,6 +348,7 @@ fn emit_function(
         g,
         names: HashMap::new(),
         math: rt(opts, "math"),
+        labels,
     };
     let roots = f.roots();
     let order: Vec<Id> = g
@@ -609,11 +618,12 @@ pub(crate) fn emit(
     let mut all_roots: Vec<Id> = model.functions.iter().flat_map(|f| f.roots()).collect();
     all_roots.push(model.k);
     let hoist = plan_hoist(&model.graph, &all_roots);
+    let labels = crate::lower::definition_labels(&mut model.graph, spec, &model.coords);
     let mut items = Vec::new();
     let mut counts = BTreeMap::new();
     let mut ordered = Vec::new();
     for f in &model.functions {
-        let (item, c) = emit_function(model, f, opts, &hoist)?;
+        let (item, c) = emit_function(model, f, opts, &hoist, &labels)?;
         items.push(item);
         counts.insert(f.name.clone(), c);
         ordered.push((f.name.clone(), c));
@@ -716,6 +726,7 @@ pub(crate) fn emit(
         g: &model.graph,
         names: HashMap::new(),
         math: rt(opts, "math"),
+        labels: &labels,
     };
     let dorder = model.graph.schedule(&hoist.order);
     let dsource = |var: &Var| -> Result<TokenStream, EmitError> {
@@ -1096,7 +1107,7 @@ pub(crate) fn emit(
             "internal error: generated code does not parse: {e}"
         ))
     })?;
-    let body = prettyplease::unparse(&parsed);
+    let body = crate::comments::render(&prettyplease::unparse(&parsed));
     let mut header = String::new();
     header.push_str(&format!(
         "// @generated by flebot-codegen from {}. Do not edit: edit the spec.\n",

@@ -11,6 +11,7 @@
 //! rewrites and hash-consing, and no control flow in generated code except pivot guards.
 
 pub mod audit;
+pub mod comments;
 pub mod derive;
 pub mod diff;
 pub mod emit;

@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use flebot_model_spec::{BinOp, Definition, Expr, ExprKind, Func, Spec, Value};
 
-use crate::ir::{Graph, Id, VarKind};
+use crate::ir::{Graph, Id, Node, VarKind};
 
 /// What a name stands for during lowering.
 #[derive(Clone, Debug)]
@@ -166,4 +166,175 @@ pub fn base_env(g: &mut Graph, spec: &Spec, coords: &Coords, symbolic: &BTreeSet
         env.names.insert(c.name.clone(), Bound::Scalar(*id));
     }
     env
+}
+
+/// The name generated code gives a node that is exactly one of the spec's definitions (or an
+/// entry of one), and the comment that says where the spec defines it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Label {
+    /// The local: `d_<name>` (`d_<name>_<i>` for an entry of a vector, `d_<name>_<i>_<j>` of
+    /// a matrix). The prefix keeps it apart from every other local of generated code (`q_`,
+    /// `qd_`, `p_`, `a_`, `s_`, `c_`, `t_`), from the arguments and the outputs.
+    pub ident: String,
+    /// `D10 (flebot2.toml:74)`: the definition, its entry, and the file and line.
+    pub comment: String,
+}
+
+/// The spec's definitions as nodes of `g`: each definition (each entry of a vector or a matrix)
+/// lowered again, in an environment of `g`'s own variables (the hash-consing makes it the node
+/// derivation built, where that node survived), to its [`Label`]. Only operations are listed
+/// (a definition that folds to a constant, or is a coordinate, is not a statement of generated
+/// code); when two definitions are the same node, or two names would be the same local, the
+/// first keeps it and the other is left out. Lowering may add nodes to `g` (unreachable from
+/// any function: they cost nothing).
+pub fn definition_labels(g: &mut Graph, spec: &Spec, coords: &Coords) -> BTreeMap<Id, Label> {
+    let symbolic: BTreeSet<String> = g
+        .vars()
+        .iter()
+        .filter_map(|v| match &v.kind {
+            VarKind::Param(p) => Some(p.clone()),
+            _ => None,
+        })
+        .collect();
+    let mut env = base_env(g, spec, coords, &symbolic);
+    let file = std::path::Path::new(&spec.source.name)
+        .file_name()
+        .map_or_else(
+            || spec.source.name.clone(),
+            |f| f.to_string_lossy().into_owned(),
+        );
+    let mut labels = BTreeMap::new();
+    let mut used = BTreeSet::new();
+    for d in &spec.definitions {
+        let Ok(bound) = env.lower_value(g, &d.value) else {
+            continue;
+        };
+        let line = spec.source.line_col(d.span.start).0;
+        let entries: Vec<(String, String, Id)> = match &bound {
+            Bound::Scalar(id) => vec![(String::new(), String::new(), *id)],
+            Bound::Vector(v) => v
+                .iter()
+                .enumerate()
+                .map(|(i, id)| (format!("_{i}"), format!("[{i}]"), *id))
+                .collect(),
+            Bound::Matrix(rows) => rows
+                .iter()
+                .enumerate()
+                .flat_map(|(i, r)| {
+                    r.iter()
+                        .enumerate()
+                        .map(move |(j, id)| (format!("_{i}_{j}"), format!("[{i}][{j}]"), *id))
+                })
+                .collect(),
+        };
+        for (suffix, index, id) in entries {
+            if matches!(g.node(id), Node::Const(_) | Node::Var(_)) || labels.contains_key(&id) {
+                continue;
+            }
+            let ident = format!("d_{}{suffix}", d.name);
+            if used.insert(ident.clone()) {
+                let comment = format!("{}{index} ({file}:{line})", d.name);
+                labels.insert(id, Label { ident, comment });
+            }
+        }
+        env.names.insert(d.name.clone(), bound);
+    }
+    labels
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SPEC: &str = r#"
+[model]
+name = "labels"
+[coordinates]
+joints = ["q1", "q2"]
+deflections = ["w"]
+[parameters]
+L = { value = 0.5, unit = "m" }
+k = { value = 100.0, unit = "N/m", runtime = true }
+m = { value = 1.0, unit = "kg" }
+g = { value = 9.81, unit = "m/s^2" }
+[definitions]
+c1 = 'cos(q1)'
+same = 'cos(q1)'
+konst = '2 * L'
+stiff = '3 * k'
+just_q = 'q1'
+v = ['L * c1', 'L * sin(q1)']
+v_0 = 'c1 * c1'
+[kinematics]
+tip = ['v[0] + w * cos(q2)', 'v[1] + w * sin(q2)']
+[[bodies]]
+name = "tip"
+mass = 'm'
+position = ['tip[0]', 'tip[1]']
+[energy]
+elastic = '0.5 * stiff * pow(w, 2)'
+gravity = ['0', '-g']
+[controller]
+Ts = { value = 0.01, unit = "s" }
+scale = 'k'
+poles = [[0.9, 0.1]]
+KP = [1.0, 1.0]
+KI = [1.0, 1.0]
+"#;
+
+    #[test]
+    fn definitions_are_labelled_once_with_their_line() {
+        let spec = flebot_model_spec::load("dir/labels.toml", SPEC).unwrap();
+        let mut g = Graph::new();
+        let coords = Coords::declare(&mut g, &spec);
+        g.var("k", VarKind::Param("k".into()));
+        let labels = definition_labels(&mut g, &spec, &coords);
+        let mut got: Vec<(String, String)> = labels
+            .values()
+            .map(|l| (l.ident.clone(), l.comment.clone()))
+            .collect();
+        got.sort();
+        let want = [
+            // `same` is the node of `c1` (the first keeps it); `konst` folds to a constant,
+            // `just_q` is a coordinate; `v_0` would be the local of `v[0]`.
+            ("d_c1", "c1 (labels.toml:13)"),
+            ("d_stiff", "stiff (labels.toml:16)"),
+            ("d_v_0", "v[0] (labels.toml:18)"),
+            ("d_v_1", "v[1] (labels.toml:18)"),
+        ];
+        let want: Vec<(String, String)> = want
+            .iter()
+            .map(|(a, b)| (a.to_string(), b.to_string()))
+            .collect();
+        assert_eq!(got, want);
+    }
+
+    #[test]
+    fn generated_code_names_the_definitions_it_keeps() {
+        let spec = flebot_model_spec::load("labels.toml", SPEC).unwrap();
+        let code = crate::generate(&spec, "labels.toml").unwrap().code;
+        // Hoisted (it depends on the run-time parameter k alone), in `derived`.
+        assert!(
+            code.contains("    // stiff (labels.toml:16)\n    let d_stiff = 3.0 * p_k;\n"),
+            "{code}"
+        );
+        assert!(code.contains("        // c1 (labels.toml:13)\n        let d_c1 = "));
+        assert!(!code.contains("d_same") && !code.contains("d_konst"));
+        assert!(!code.contains(crate::comments::MARKER));
+    }
+
+    #[test]
+    fn flebot2_with_run_time_stiffnesses_names_d10_and_d12() {
+        let text = include_str!("../../models/flebot2.toml");
+        let spec = flebot_model_spec::load("models/flebot2.toml", text).unwrap();
+        let code = crate::Config::new()
+            .runtime_parameters(&["E2I2", "E3I3", "G2J2", "G3J3"])
+            .generate(&spec, "flebot2.toml")
+            .unwrap()
+            .code;
+        for (d, line) in [("D10", 74), ("D12", 76)] {
+            let want = format!("// {d} (flebot2.toml:{line})\n    let d_{d} = ");
+            assert!(code.contains(&want), "{want}");
+        }
+    }
 }
