@@ -238,7 +238,12 @@ fn reduce(g: &Graph, p: &Poly) -> Option<Poly> {
         }
     }
     if pairs.is_empty() {
-        return Some(p.clone());
+        // Nothing to rewrite, but the terms that cancelled to round-off go all the same (an
+        // earlier pass may have removed the sines that made a pair: the potential of FLEBOT II
+        // kept a -1.1e-13 ey2 ey3 otherwise).
+        let mut out = p.clone();
+        out.prune();
+        return Some(out);
     }
     let mut work: Vec<(Mono, f64, f64)> = p
         .terms
@@ -631,4 +636,73 @@ pub fn expand_angle_sums(g: &mut Graph, roots: &[Id]) -> Vec<Id> {
         new.insert(id, r);
     }
     roots.iter().map(|r| new[r]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ir::VarKind;
+
+    /// Terms whose coefficients cancel to round-off go even where no sine has its cosine
+    /// beside it (nothing to rewrite): 0.30000000000000004·xy − 0.3·xy is 0, not 5.6e-17·xy.
+    #[test]
+    fn round_off_residue_goes_without_a_trig_pair() {
+        let mut g = Graph::new();
+        let x = g.var("x", VarKind::Joint(0));
+        let y = g.var("y", VarKind::Deflection(0));
+        let xy = g.mul(x, y);
+        let a = g.constant(0.1 * 3.0);
+        let b = g.constant(0.3);
+        let (ax, bx) = (g.mul(a, xy), g.mul(b, xy));
+        let r = g.sub(ax, bx);
+        assert_ne!(0.1 * 3.0 - 0.3, 0.0);
+        let out = simplify(&mut g, &[r]);
+        assert!(g.is_zero(out[0]), "{:?}", g.node(out[0]));
+        // A coefficient that does not cancel stays.
+        let c = g.constant(0.2);
+        let cx = g.mul(c, xy);
+        let s = g.sub(ax, cx);
+        let out = simplify(&mut g, &[s]);
+        assert!(!g.is_zero(out[0]));
+    }
+
+    /// No output of a shipped arm's functions (the spec's run-time parameters symbolic, or all
+    /// folded) computes with a constant within round-off of zero: such a residue (FLEBOT II's
+    /// potential had -1.1e-13·ey2·ey3, the K22_0(3,2) -1.1e-13·cos θ3) costs operations
+    /// and turns structural zeros into run-time work. (The pivot tolerance 1e-12 of the
+    /// guards is deliberate; guards are not outputs.)
+    #[test]
+    fn shipped_models_have_no_round_off_constants() {
+        let specs = [
+            ("flebot2.toml", include_str!("../../models/flebot2.toml")),
+            ("planar2.toml", include_str!("../../models/planar2.toml")),
+            ("arm.toml", include_str!("../../examples/own-arm/arm.toml")),
+        ];
+        for (name, text) in specs {
+            let spec = flebot_model_spec::load(name, text).unwrap();
+            let runtime = spec.parameters.iter().filter(|p| p.runtime);
+            for symbolic in [
+                runtime.map(|p| p.name.clone()).collect(),
+                Default::default(),
+            ] {
+                let model = crate::derive(&spec, &crate::Options { symbolic }).unwrap();
+                for f in &model.functions {
+                    let roots: Vec<Id> = f
+                        .outputs
+                        .iter()
+                        .flat_map(|o| o.mat.data.iter().copied())
+                        .collect();
+                    for id in model.graph.schedule(&roots) {
+                        if let Some(c) = model.graph.as_const(id) {
+                            assert!(
+                                c == 0.0 || c.abs() > 1e-9,
+                                "{name}: {} computes with the constant {c:e}",
+                                f.name
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
 }

@@ -8,7 +8,7 @@
 //   gravity                32 ops (10 add/sub, 18 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt)
 //   coriolis               777 ops (317 add/sub, 456 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt)
 //   elastic_force          13 ops (1 add/sub, 10 mul, 0 div, 0 neg, 2 sin/cos/tan/exp/ln, 0 sqrt)
-//   potential              38 ops (12 add/sub, 21 mul, 0 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt)
+//   potential              36 ops (11 add/sub, 20 mul, 0 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt)
 //   body_positions         55 ops (20 add/sub, 28 mul, 0 div, 0 neg, 7 sin/cos/tan/exp/ln, 0 sqrt)
 //   m21_pinv               80 ops (26 add/sub, 46 mul, 3 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt)
 //   r_matrix               123 ops (43 add/sub, 72 mul, 3 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt)
@@ -22,7 +22,7 @@
 //   control_tick           644 ops (232 add/sub, 398 mul, 6 div, 1 neg, 6 sin/cos/tan/exp/ln, 1 sqrt)
 //   control_tick_spec      550 ops (194 add/sub, 342 mul, 6 div, 1 neg, 6 sin/cos/tan/exp/ln, 1 sqrt)
 //   set_params             9 ops (2 add/sub, 7 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt)
-//   total                  4450 ops in all functions (shared work counted per function)
+//   total                  4448 ops in all functions (shared work counted per function)
 
 /// Name of the spec this module was generated from.
 #[allow(
@@ -227,7 +227,7 @@ pub const OP_COUNTS: [(&str, usize); 21] = [
     ("gravity", 32),
     ("coriolis", 777),
     ("elastic_force", 13),
-    ("potential", 38),
+    ("potential", 36),
     ("body_positions", 55),
     ("m21_pinv", 80),
     ("r_matrix", 123),
@@ -1910,7 +1910,7 @@ impl Model {
     }
     /// Elastic energy U and gravitational potential V_g (for energy checks).
     ///
-    /// Generated: 38 ops (12 add/sub, 21 mul, 0 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
+    /// Generated: 36 ops (11 add/sub, 20 mul, 0 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
     #[inline]
     #[allow(
         dead_code,
@@ -1953,32 +1953,30 @@ impl Model {
         let t_6 = q_ey3 * d_S23;
         let t_7 = q_ez2 * q_ez2;
         let t_8 = t_5 - t_4;
-        let t_9 = d_C3 * d_C3;
-        let t_10 = d_S23 * d_phi_z2;
-        let t_11 = q_ey3 * q_ey3;
-        let t_12 = t_6 + t_8;
-        let t_13 = 14.7093 * t_8;
-        let t_14 = t_10 - d_C23;
-        let t_15 = 0.44 * t_14;
-        let t_16 = t_12 + t_15;
-        let t_17 = 9.8062 * t_16;
-        let t_18 = self.d[0] * t_17;
-        let t_19 = t_13 + t_18;
-        let t_20 = 0.00000000000011368683772161603 * q_ey3;
-        let t_21 = 501.84000000000015 * q_ey2;
-        let t_22 = t_21 - t_20;
-        let t_23 = q_ey2 * t_22;
-        let t_24 = 263.80554132669965 * t_9;
-        let t_25 = 559.5845287948666 - t_24;
-        let t_26 = q_ez3 * t_25;
-        let t_27 = q_ez3 * t_26;
-        let t_28 = 295.7789874681669 * t_11;
-        let t_29 = 501.84000000000015 * t_7;
-        let t_30 = t_28 + t_29;
-        let t_31 = t_27 + t_30;
-        let t_32 = t_23 + t_31;
-        u.data.0[0][0] = t_32;
-        v_g.data.0[0][0] = t_19;
+        let t_9 = q_ey2 * q_ey2;
+        let t_10 = d_C3 * d_C3;
+        let t_11 = d_S23 * d_phi_z2;
+        let t_12 = q_ey3 * q_ey3;
+        let t_13 = t_6 + t_8;
+        let t_14 = 14.7093 * t_8;
+        let t_15 = t_11 - d_C23;
+        let t_16 = 0.44 * t_15;
+        let t_17 = t_13 + t_16;
+        let t_18 = 9.8062 * t_17;
+        let t_19 = self.d[0] * t_18;
+        let t_20 = t_14 + t_19;
+        let t_21 = 263.80554132669965 * t_10;
+        let t_22 = 559.5845287948666 - t_21;
+        let t_23 = q_ez3 * t_22;
+        let t_24 = q_ez3 * t_23;
+        let t_25 = 501.84000000000015 * t_9;
+        let t_26 = 295.7789874681669 * t_12;
+        let t_27 = t_25 + t_26;
+        let t_28 = 501.84000000000015 * t_7;
+        let t_29 = t_27 + t_28;
+        let t_30 = t_24 + t_29;
+        u.data.0[0][0] = t_30;
+        v_g.data.0[0][0] = t_20;
     }
     /// Positions of the lumped bodies, one column per body, in spec order.
     ///
