@@ -102,6 +102,8 @@ struct FnEmitter<'a> {
     g: &'a Graph,
     names: HashMap<Id, TokenStream>,
     math: TokenStream,
+    /// The nodes that are the spec's definitions (`crate::lower::definition_labels`).
+    labels: &'a BTreeMap<Id, crate::lower::Label>,
 }
 
 impl FnEmitter<'_> {
@@ -284,44 +286,49 @@ fn emit_body(
         if em.names.contains_key(id) {
             continue;
         }
-        match g.node(*id) {
-            Node::Const(_) => {}
+        let n = match g.node(*id) {
+            Node::Const(_) => continue,
             Node::Var(v) => {
                 let var = g.var_info(v);
                 let name = local_for(var);
                 let src = var_source(var)?;
                 stmts.push(quote!(let #name: f64 = #src;));
                 em.names.insert(*id, quote!(#name));
+                continue;
             }
-            n if in_array => {
-                let i = ulit(tmp);
-                tmp += 1;
-                let e = em.expr(n);
-                stmts.push(quote!(t[#i] = #e;));
-                em.names.insert(*id, quote!(t[#i]));
-                emitted.push(*id);
-            }
-            n => {
-                let name = match n {
-                    Node::Sin(a) | Node::Cos(a) if matches!(g.node(a), Node::Var(_)) => {
-                        let Node::Var(v) = g.node(a) else {
-                            unreachable!()
-                        };
-                        let base = local_for(g.var_info(v));
-                        let pre = if matches!(n, Node::Sin(_)) { "s" } else { "c" };
-                        format_ident!("{}_{}", pre, base)
-                    }
-                    _ => {
-                        tmp += 1;
-                        format_ident!("t_{}", tmp)
-                    }
-                };
-                let e = em.expr(n);
-                stmts.push(quote!(let #name = #e;));
-                em.names.insert(*id, quote!(#name));
-                emitted.push(*id);
-            }
+            n => n,
+        };
+        // A spec definition: named after it, with a comment saying where the spec has it.
+        let label = em.labels.get(id);
+        if let Some(l) = label {
+            stmts.push(crate::comments::comment(&l.comment));
         }
+        let e = em.expr(n);
+        if in_array {
+            let i = ulit(tmp);
+            tmp += 1;
+            stmts.push(quote!(t[#i] = #e;));
+            em.names.insert(*id, quote!(t[#i]));
+        } else {
+            let name = match (label, n) {
+                (Some(l), _) => format_ident!("{}", l.ident),
+                (None, Node::Sin(a) | Node::Cos(a)) if matches!(g.node(a), Node::Var(_)) => {
+                    let Node::Var(v) = g.node(a) else {
+                        unreachable!()
+                    };
+                    let base = local_for(g.var_info(v));
+                    let pre = if matches!(n, Node::Sin(_)) { "s" } else { "c" };
+                    format_ident!("{}_{}", pre, base)
+                }
+                _ => {
+                    tmp += 1;
+                    format_ident!("t_{}", tmp)
+                }
+            };
+            stmts.push(quote!(let #name = #e;));
+            em.names.insert(*id, quote!(#name));
+        }
+        emitted.push(*id);
     }
     Ok((stmts, emitted))
 }
@@ -334,6 +341,7 @@ fn emit_function(
     f: &Function,
     opts: &EmitOptions,
     hoist: &Hoist,
+    labels: &BTreeMap<Id, crate::lower::Label>,
 ) -> Result<(TokenStream, OpCount), EmitError> {
     let g = &model.graph;
     let singular = rt(opts, "Singular");
@@ -341,6 +349,7 @@ fn emit_function(
         g,
         names: HashMap::new(),
         math: rt(opts, "math"),
+        labels,
     };
     let roots = f.roots();
     let order: Vec<Id> = g
@@ -859,18 +868,19 @@ pub(crate) fn emit(
     let mut all_roots: Vec<Id> = model.functions.iter().flat_map(|f| f.roots()).collect();
     all_roots.push(model.k);
     let hoist = plan_hoist(&model.graph, &all_roots);
+    let labels = crate::lower::definition_labels(&mut model.graph, spec, &model.coords);
     let mut items = Vec::new();
     let mut counts = BTreeMap::new();
     let mut ordered = Vec::new();
     for f in &model.functions {
-        let (item, c) = emit_function(model, f, opts, &hoist)?;
+        let (item, c) = emit_function(model, f, opts, &hoist, &labels)?;
         items.push(item);
         counts.insert(f.name.clone(), c);
         ordered.push((f.name.clone(), c));
     }
     check_numbers(spec, &s)?;
     let params = params_items(spec, &runtime, opts);
-    let (derived, set_params) = derived_fn(spec, model, &hoist, opts)?;
+    let (derived, set_params) = derived_fn(spec, model, &hoist, &labels, opts)?;
     if !runtime.is_empty() {
         counts.insert("set_params".to_string(), set_params);
         ordered.push(("set_params".to_string(), set_params));
@@ -894,7 +904,7 @@ pub(crate) fn emit(
             "internal error: generated code does not parse: {e}"
         ))
     })?;
-    let body = entry_comments(&prettyplease::unparse(&parsed));
+    let body = entry_comments(&crate::comments::render(&prettyplease::unparse(&parsed)));
     Ok((file_header(model, opts, &ordered) + &body, counts))
 }
 
@@ -1139,6 +1149,7 @@ fn derived_fn(
     spec: &flebot_model_spec::Spec,
     model: &Model,
     hoist: &Hoist,
+    labels: &BTreeMap<Id, crate::lower::Label>,
     opts: &EmitOptions,
 ) -> Result<(TokenStream, OpCount), EmitError> {
     let allow = allow_attrs();
@@ -1146,6 +1157,7 @@ fn derived_fn(
         g: &model.graph,
         names: HashMap::new(),
         math: rt(opts, "math"),
+        labels,
     };
     let dorder = model.graph.schedule(&hoist.order);
     let dsource = |var: &Var| -> Result<TokenStream, EmitError> {
