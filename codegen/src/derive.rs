@@ -288,7 +288,7 @@ impl Quantities {
     /// The outputs (in the table's order) and, for a function that factorises, the pivots of
     /// the table's function `name`; `None` for a function assembled from other functions
     /// (see [`derive_composed`]).
-    fn outputs(&self, name: &str, n_bodies: usize) -> Option<(Vec<Mat>, Vec<Guard>)> {
+    fn outputs(&self, name: &str, n_bodies: usize) -> Option<Outputs> {
         let ms = &self.mass;
         let el = &self.elastic;
         let z = &self.at0;
@@ -337,7 +337,7 @@ impl Quantities {
     }
 }
 
-fn fast_outputs(f: &(Mat, Mat, Vec<Guard>)) -> (Vec<Mat>, Vec<Guard>) {
+fn fast_outputs(f: &(Mat, Mat, Vec<Guard>)) -> Outputs {
     (vec![f.0.clone(), f.1.clone()], f.2.clone())
 }
 
@@ -747,9 +747,10 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         if functions.iter().any(|f| f.name == desc.name) {
             continue;
         }
-        match derive_composed(&mut cx, &functions, &quantities.gains, desc.name)? {
-            Some((mats, guards)) => functions.push(assemble(desc, mats, guards, sizes)?),
-            None => {}
+        if let Some((mats, guards)) =
+            derive_composed(&mut cx, &functions, &quantities.gains, desc.name)?
+        {
+            functions.push(assemble(desc, mats, guards, sizes)?);
         }
     }
     expand_angle_sums(&mut cx.g, &mut functions);
@@ -766,6 +767,9 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     })
 }
 
+/// A function's output matrices (in the table's order) and its pivot guards.
+type Outputs = (Vec<Mat>, Vec<Guard>);
+
 /// The functions assembled from other functions' simplified outputs, by the table's name:
 /// `None` when this spec has no such function (the closed-form ticks need a square J_θ of at
 /// most `MAX_ADJUGATE` joints; the spec-folded one, constant drivers).
@@ -774,7 +778,7 @@ fn derive_composed(
     functions: &[Function],
     gains: &Gains,
     name: &str,
-) -> Result<Option<(Vec<Mat>, Vec<Guard>)>, DeriveError> {
+) -> Result<Option<Outputs>, DeriveError> {
     let ticks = cx.n_r <= crate::linalg::MAX_ADJUGATE && cx.m == cx.n_r;
     match name {
         "forward_dynamics" => forward_dynamics(&mut cx.g, functions, cx.n_r, cx.n_f).map(Some),
@@ -867,7 +871,7 @@ fn forward_dynamics(
     functions: &[Function],
     n_r: usize,
     n_f: usize,
-) -> Result<(Vec<Mat>, Vec<Guard>), DeriveError> {
+) -> Result<Outputs, DeriveError> {
     let n_q = n_r + n_f;
     let (m11, m12, m21, m22) = (
         output_of(functions, "mass_matrix", "M11"),
@@ -941,7 +945,7 @@ fn control_tick(
     n_r: usize,
     n_f: usize,
     folded: Option<&SpecLaw>,
-) -> Result<(Vec<Mat>, Vec<Guard>), DeriveError> {
+) -> Result<Outputs, DeriveError> {
     let t = |name: &str| output_of(functions, "control_terms", name);
     let terms = TickTerms {
         p: t("p"),
