@@ -551,7 +551,8 @@ fn pseudo_inverse(cx: &mut Ctx<'_>, z: &AtZero) -> Result<(Mat, Mat, Vec<Guard>)
 
 /// The gains of eq (46) and the pole coefficients they are made of.
 struct Gains {
-    /// `1 − 2a + a² + b²` and `2 − 2a` per deflection (not yet divided by Ts², Ts).
+    /// `c1 = (1 − 2a + a² + b²) / Ts²` and `c2 = (2 − 2a) / Ts` per deflection
+    /// ([`flebot_runtime::controller::eq46_coefficients`]).
     c1: Vec<f64>,
     c2: Vec<f64>,
     k1: Mat,
@@ -561,27 +562,20 @@ struct Gains {
 
 impl Gains {
     /// Eq (46): K1 = [I − (L1 + L2) + L1 L2] M22 Ts⁻² − K22 (K̃22 as printed),
-    /// K2 = [2I − (L1 + L2)] M22 / Ts, at (θ, 0).
+    /// K2 = [2I − (L1 + L2)] M22 / Ts, at (θ, 0): `K1 = c1 ∘ M22 − K22`, `K2 = c2 ∘ M22` row
+    /// by row, the coefficients from the runtime's one statement of eq (46).
     fn derive(cx: &mut Ctx<'_>, z: &AtZero) -> Gains {
         let g = &mut cx.g;
         let c = &cx.spec.controller;
-        let ts = c.ts;
-        let c1: Vec<f64> = c
+        let (c1, c2): (Vec<f64>, Vec<f64>) = c
             .poles
             .iter()
-            .map(|p| 1.0 - 2.0 * p.re + p.re * p.re + p.im * p.im)
-            .collect();
-        let c2: Vec<f64> = c.poles.iter().map(|p| 2.0 - 2.0 * p.re).collect();
-        let d1 = Mat::diag(g, &c1);
-        let d2 = Mat::diag(g, &c2);
-        let inv_ts2 = g.constant(1.0 / (ts * ts));
-        let inv_ts = g.constant(1.0 / ts);
-        let dm = d1.mul(g, &z.m22);
-        let dm = dm.scale(g, inv_ts2);
+            .map(|p| flebot_runtime::controller::eq46_coefficients([p.re, p.im], c.ts))
+            .unzip();
+        let dm = Mat::diag(g, &c1).mul(g, &z.m22);
         let k1 = dm.sub(g, &z.k22);
         let k1_paper = dm.sub(g, &z.k22_tilde);
-        let k2 = d2.mul(g, &z.m22);
-        let k2 = k2.scale(g, inv_ts);
+        let k2 = Mat::diag(g, &c2).mul(g, &z.m22);
         Gains {
             c1,
             c2,
@@ -909,8 +903,8 @@ fn forward_dynamics(
 }
 
 /// The spec's settings, folded into `control_tick_spec`: diagonal K_P and K_I, the drivers'
-/// Ω, the pole coefficients `c1 = 1 − 2a + a² + b²` and `c2 = 2 − 2a` (not yet divided by
-/// Ts² and Ts) and Ts; physical time (κ = 1), ē of eq (18) with the desired slow
+/// Ω, the pole coefficients `c1 = (1 − 2a + a² + b²) / Ts²` and `c2 = (2 − 2a) / Ts` of eq (46)
+/// and Ts; physical time (κ = 1), ē of eq (18) with the desired slow
 /// acceleration.
 struct SpecLaw {
     kp: Vec<f64>,
@@ -1067,14 +1061,12 @@ impl Law {
                 let cst = |g: &mut Graph, xs: &[f64]| {
                     Mat::col(xs.iter().map(|&v| g.constant(v)).collect())
                 };
-                let c1: Vec<f64> = l.c1.iter().map(|c| c / (l.ts * l.ts)).collect();
-                let c2: Vec<f64> = l.c2.iter().map(|c| c / l.ts).collect();
                 (
                     Mat::diag(g, &l.kp),
                     Mat::diag(g, &l.ki),
                     Mat::col(l.omega.clone()),
-                    cst(g, &c1),
-                    cst(g, &c2),
+                    cst(g, &l.c1),
+                    cst(g, &l.c2),
                     g.constant(1.0),
                     g.constant(l.ts),
                     g.constant(1.0),

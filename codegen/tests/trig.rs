@@ -176,3 +176,58 @@ fn constants_that_cancel_to_round_off_are_zero() {
     let r2 = g.sub(d, c);
     assert!(g.as_const(r2).is_some_and(|x| (x - 1e-12).abs() < 1e-16));
 }
+
+/// No pivot check of a shipped arm is a constant in disguise: a pivot that the round-off
+/// residue of a structural zero makes depend on the coordinates (K22(θ, 0) with a
+/// −1.1e-13·cos θ3 off the diagonal has a pivot K33 − (1e-13 cos θ3)²/K22) would be checked on
+/// every call although it never changes. Each guard is evaluated at 40 states (the parameters
+/// symbolic or folded, every variable in [0.2, 1.2] along a Weyl sequence); a guard whose
+/// value does not move by more than 1e-9 relative is such a check.
+#[test]
+fn no_pivot_check_is_constant() {
+    let specs = [
+        ("flebot2.toml", include_str!("../../models/flebot2.toml")),
+        ("planar2.toml", include_str!("../../models/planar2.toml")),
+        ("arm.toml", include_str!("../../examples/own-arm/arm.toml")),
+    ];
+    for (name, text) in specs {
+        let spec = flebot_model_spec::load(name, text).unwrap();
+        let runtime: std::collections::BTreeSet<String> = spec
+            .parameters
+            .iter()
+            .filter(|p| p.runtime)
+            .map(|p| p.name.clone())
+            .collect();
+        for symbolic in [runtime, Default::default()] {
+            let model = derive(&spec, &flebot_codegen::Options { symbolic }).unwrap();
+            let n = model.graph.vars().len();
+            let mut checked = 0;
+            for f in &model.functions {
+                for gd in &f.guards {
+                    let values: Vec<f64> = (0..40)
+                        .map(|k| {
+                            let vars: Vec<f64> = (0..n)
+                                .map(|i| {
+                                    let x = (k * n + i) as f64 * 0.618_033_988_749_895;
+                                    0.2 + (x - x.floor())
+                                })
+                                .collect();
+                            eval_root(&model.graph, gd.node, &vars)
+                        })
+                        .collect();
+                    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    assert!(
+                        hi - lo > 1e-9 * hi.abs().max(lo.abs()),
+                        "{name}: {} checks pivot {} of {} although it is {lo:e} at every state",
+                        f.name,
+                        gd.pivot,
+                        gd.matrix
+                    );
+                    checked += 1;
+                }
+            }
+            assert!(checked > 0, "{name}: no pivot checks at all");
+        }
+    }
+}

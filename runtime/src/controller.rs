@@ -695,8 +695,6 @@ fn nan_unless_finite(v: &[f64]) -> f64 {
     v.iter().fold(0.0, |acc, x| acc + x * 0.0)
 }
 
-/// The generated tick's coefficients from validated settings (the per-tick fields are
-/// filled by the tick).
 /// The coefficients of eq (46) for one deflection's closed-loop pole pair λ1,2 = a ± b j at
 /// sampling period `ts`: `K1 = c1 M22 − K22` and `K2 = c2 M22` row by row, with
 /// `c1 = (1 − λ1)(1 − λ2) / Ts² = (1 − 2a + a² + b²) / Ts²` and
@@ -709,6 +707,8 @@ pub fn eq46_coefficients([a, b]: [f64; 2], ts: f64) -> (f64, f64) {
     )
 }
 
+/// The generated tick's coefficients from validated settings (the per-tick fields are
+/// filled by the tick).
 fn law_input<const NR: usize, const NF: usize>(s: &Settings<NR, NF>) -> ControlInput<NR, NF> {
     let mut x = ControlInput {
         kp: s.kp,

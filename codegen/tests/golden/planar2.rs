@@ -946,7 +946,7 @@ impl Model {
         k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
         k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
     ) {
-        k1[0] = 122.22222222222246; // K1
+        k1[0] = 122.2222222222224; // K1
         k2[0] = 19.999999999999996; // K2
     }
     /// Pole-assignment gains K1, K2 of eq (46) as printed (with K22~ = K22/k), at (theta, 0).
@@ -967,7 +967,7 @@ impl Model {
         k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
         k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
     ) {
-        k1[0] = 399.0000000000002; // K1
+        k1[0] = 399.00000000000017; // K1
         k2[0] = 19.999999999999996; // K2
     }
     /// Discrete fast subsystem G, H of eq (34)-(35) at (theta, 0), physical time (K22).
@@ -1169,8 +1169,8 @@ impl Model {
         j_theta[(1, 1)] = t_13; // J_theta(2,2)
         m21_pinv[0] = t_30; // M21_pinv(1)
         m21_pinv[1] = t_31; // M21_pinv(2)
-        k1[0] = 122.22222222222246; // K1
-        k1_paper[0] = 399.0000000000002; // K1_paper
+        k1[0] = 122.2222222222224; // K1
+        k1_paper[0] = 399.00000000000017; // K1_paper
         k2[0] = 19.999999999999996; // K2
         m21_0[(0, 0)] = t_24; // M21_0(1,1)
         m21_0[(0, 1)] = 0.3; // M21_0(1,2)
