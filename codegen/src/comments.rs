@@ -1,9 +1,10 @@
 //! `//` comments in generated code. `prettyplease` formats a syntax tree, and a syntax tree has
-//! no comments; so emission writes a marker where a comment belongs, [`comment`]: a statement
-//! (or an item) `__flebot_comment!("text");` on a line of its own, and [`render`] turns every
-//! marker line of the formatted text into `// text` at the same indentation. A marker that
-//! [`render`] did not replace names a macro that does not exist: the module does not compile,
-//! so a comment is never lost silently.
+//! no comments; so emission writes a marker where a comment belongs: [`comment`], a statement
+//! (or an item) `__flebot_comment!("text");` on a line of its own, which [`render`] turns into
+//! `// text` at the same indentation, or [`trailing`], `__flebot_comment_end!("text");` after a
+//! statement, which [`render`] turns into ` // text` at the end of the line before it (the
+//! `// M22(3,2)` of an output entry). A marker that [`render`] did not replace names a macro
+//! that does not exist: the module does not compile, so a comment is never lost silently.
 
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
@@ -13,12 +14,23 @@ use quote::{format_ident, quote};
 /// `flebot_comment` at once by accident of this module).
 pub const MARKER: &str = "__flebot_comment";
 
+/// The name of the trailing marker's macro ([`MARKER`] with `_end`).
+pub const TRAILING_MARKER: &str = "__flebot_comment_end";
+
 /// The marker of a `// text` line: a statement where statements go, an item where items go.
 /// The text is kept to one printable line (control characters, a newline included, are
 /// written as escapes, so that a comment cannot end early and inject code).
 pub fn comment(text: &str) -> TokenStream {
     let text = one_line(text);
     let m = format_ident!("{}", MARKER);
+    quote!(#m!(#text);)
+}
+
+/// The marker of a ` // text` at the end of the line before it (after the statement that
+/// precedes it in the token stream); one printable line, as [`comment`].
+pub fn trailing(text: &str) -> TokenStream {
+    let text = one_line(text);
+    let m = format_ident!("{}", TRAILING_MARKER);
     quote!(#m!(#text);)
 }
 
@@ -35,8 +47,9 @@ pub fn one_line(s: &str) -> String {
         .collect()
 }
 
-/// The formatted text with each marker replaced by its comment line (every other line as it
-/// was). A marker is one line, or, when `prettyplease` breaks a long one, the lines from
+/// The formatted text with each marker replaced by its comment (every other line as it was):
+/// a [`comment`] by a line of its own, a [`trailing`] marker by ` // text` at the end of the
+/// line before. A marker is one line, or, when `prettyplease` breaks a long one, the lines from
 /// `__flebot_comment!(` to `);`.
 pub fn render(formatted: &str) -> String {
     let mut out = String::with_capacity(formatted.len());
@@ -55,24 +68,31 @@ pub fn render(formatted: &str) -> String {
             marker.push_str(next.trim());
             raw.push_str(next);
         }
-        match marker_text(&marker) {
-            Some(text) => {
+        let trailing = marker_text(&marker, TRAILING_MARKER);
+        match (trailing, marker_text(&marker, MARKER)) {
+            (Some(text), _) if out.ends_with('\n') => {
+                out.pop();
+                out.push_str(" // ");
+                out.push_str(&text);
+                out.push('\n');
+            }
+            (None, Some(text)) => {
                 out.push_str(indent);
                 out.push_str("// ");
                 out.push_str(&text);
                 out.push('\n');
             }
-            None => out.push_str(&raw),
+            _ => out.push_str(&raw),
         }
     }
     out
 }
 
-/// The text of a marker statement `__flebot_comment!("text");` (its lines joined), or `None`
-/// for anything else.
-fn marker_text(marker: &str) -> Option<String> {
+/// The text of a marker statement `NAME!("text");` (its lines joined) of the macro `name`, or
+/// `None` for anything else.
+fn marker_text(marker: &str, name: &str) -> Option<String> {
     let args = marker
-        .strip_prefix(MARKER)?
+        .strip_prefix(name)?
         .trim_start()
         .strip_prefix('!')?
         .trim_start()
@@ -131,6 +151,23 @@ mod tests {
         );
         assert!(!text.contains(MARKER), "{text}");
         assert_eq!(lines.len(), 5, "{text}");
+    }
+
+    #[test]
+    fn trailing_markers_end_the_line_before() {
+        let (a, b) = (trailing("M22(3,2)"), trailing("x\ny"));
+        let text = format(quote! {
+            fn f(m: &mut [f64; 2]) {
+                m[0] = 1.0;
+                #a
+                m[1] = 2.0;
+                #b
+            }
+        });
+        assert_eq!(
+            text,
+            "fn f(m: &mut [f64; 2]) {\n    m[0] = 1.0; // M22(3,2)\n    m[1] = 2.0; // x\\ny\n}\n"
+        );
     }
 
     #[test]

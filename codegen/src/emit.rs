@@ -466,11 +466,6 @@ fn guard_checks(em: &FnEmitter<'_>, f: &Function, singular: &TokenStream) -> Vec
         .collect()
 }
 
-/// The marker that [`entry_comments`] turns into a `// NAME(r,c)` comment at the end of the
-/// line before it (prettyplease drops comments, so the token stream carries a string
-/// statement instead).
-const ENTRY_MARKER: &str = "@flebot-entry ";
-
 /// An output's entry as the comment names it, 1-based: `M22(3,2)`, `p(2)` for a column,
 /// `U` for a scalar.
 fn entry_name(name: &str, rows: usize, cols: usize, r: usize, c: usize) -> String {
@@ -482,7 +477,7 @@ fn entry_name(name: &str, rows: usize, cols: usize, r: usize, c: usize) -> Strin
 }
 
 /// The writes of a function's outputs through nalgebra's indexing (`m22[(2, 1)] = …`,
-/// `p[0] = …` for a column), each followed by its entry's marker.
+/// `p[0] = …` for a column), each followed by its entry's comment (`// M22(3,2)`).
 fn output_writes(em: &FnEmitter<'_>, f: &Function) -> Vec<TokenStream> {
     let mut writes = Vec::new();
     for o in &f.outputs {
@@ -491,42 +486,17 @@ fn output_writes(em: &FnEmitter<'_>, f: &Function) -> Vec<TokenStream> {
         for rr in 0..rows {
             for cc in 0..cols {
                 let v = em.operand(o.mat.at(rr, cc));
-                let marker = format!("{ENTRY_MARKER}{}", entry_name(&o.name, rows, cols, rr, cc));
+                let marker = crate::comments::trailing(&entry_name(&o.name, rows, cols, rr, cc));
                 let (r, c) = (ulit(rr), ulit(cc));
                 writes.push(if cols == 1 {
-                    quote!(#ident[#r] = #v; #marker;)
+                    quote!(#ident[#r] = #v; #marker)
                 } else {
-                    quote!(#ident[(#r, #c)] = #v; #marker;)
+                    quote!(#ident[(#r, #c)] = #v; #marker)
                 });
             }
         }
     }
     writes
-}
-
-/// Turn every marker line of [`output_writes`] into a comment at the end of the line before.
-fn entry_comments(text: &str) -> String {
-    let mut out: Vec<String> = Vec::new();
-    for line in text.lines() {
-        let t = line.trim();
-        if let Some(name) = t
-            .strip_prefix('"')
-            .and_then(|r| r.strip_prefix(ENTRY_MARKER))
-            .and_then(|r| r.strip_suffix("\";"))
-        {
-            if let Some(prev) = out.last_mut() {
-                prev.push_str(" // ");
-                prev.push_str(name);
-                continue;
-            }
-        }
-        out.push(line.to_string());
-    }
-    let mut s = out.join("\n");
-    if text.ends_with('\n') {
-        s.push('\n');
-    }
-    s
 }
 
 /// The parameters of a generated function: its inputs, then one `&mut` per output.
@@ -904,7 +874,7 @@ pub(crate) fn emit(
             "internal error: generated code does not parse: {e}"
         ))
     })?;
-    let body = entry_comments(&crate::comments::render(&prettyplease::unparse(&parsed)));
+    let body = crate::comments::render(&prettyplease::unparse(&parsed));
     Ok((file_header(model, opts, &ordered) + &body, counts))
 }
 
