@@ -365,16 +365,16 @@ fn measure_compile(base: &Path, target: &Path, rows: &mut [Row], codes: &[String
     // generated module.
     let warm = base.join("warmup");
     write_project(&warm, "growth_warmup", "");
-    let t = cargo_build(&warm, &target);
+    let t = cargo_build(&warm, target);
     eprintln!("warm-up build (nalgebra): {:.1} s", t.as_secs_f64());
     // Clean a crate's own artefacts so that its build is from scratch, then build.
     let timed = |dir: &Path, crate_name: &str| {
         let _ = Command::new(env!("CARGO"))
             .args(["clean", "--release", "--offline", "-p", crate_name])
             .current_dir(dir)
-            .env("CARGO_TARGET_DIR", &target)
+            .env("CARGO_TARGET_DIR", target)
             .output();
-        cargo_build(dir, &target)
+        cargo_build(dir, target)
     };
     // The fixed cost of a build (cargo, rustc start-up, the stub, linking nalgebra's
     // metadata): the stub crate without a generated module, best of 3.

@@ -281,7 +281,7 @@ fn random_links(g: &mut Gen, joints: &[String], defl: &[String], lengths: &[Stri
 fn random_bodies(g: &mut Gen, l: &Links, masses: &[String]) -> String {
     let (n_r, n_f, dim) = (l.ends.len(), l.bend.len(), l.ends.len());
     let mut bodies = String::new();
-    for i in 0..n_r {
+    for (i, mass) in masses.iter().enumerate().take(n_r) {
         let pos = if i == n_r - 1 {
             (0..dim).map(|k| format!("tip[{k}]")).collect::<Vec<_>>()
         } else {
@@ -290,13 +290,13 @@ fn random_bodies(g: &mut Gen, l: &Links, masses: &[String]) -> String {
         writeln!(
             bodies,
             "[[bodies]]\nname = \"body{i}\"\nmass = '{}'\nposition = [{}]",
-            masses[i],
+            mass,
             quoted(&pos)
         )
         .unwrap();
     }
     let mid_masses = g.params(n_f, 0.05, 0.5, "kg");
-    for m in 0..n_f {
+    for (m, mid_mass) in mid_masses.iter().enumerate().take(n_f) {
         let i = l.owner[m];
         let pos: Vec<String> = (0..dim)
             .map(|k| {
@@ -311,7 +311,7 @@ fn random_bodies(g: &mut Gen, l: &Links, masses: &[String]) -> String {
         writeln!(
             bodies,
             "[[bodies]]\nname = \"bend{m}\"\nmass = '{}'\nposition = [{}]",
-            mid_masses[m],
+            mid_mass,
             quoted(&pos)
         )
         .unwrap();

@@ -6,6 +6,8 @@ use std::collections::{BTreeMap, HashMap};
 use proc_macro2::{Ident, Literal, TokenStream};
 use quote::{format_ident, quote};
 
+use flebot_runtime::functions::{Dim, Form, InputType, OutputDesc, Sizes};
+
 use crate::derive::{Function, Input, Model};
 use crate::ir::{Graph, Id, Node, OpCount, Var, VarKind};
 
@@ -100,6 +102,8 @@ struct FnEmitter<'a> {
     g: &'a Graph,
     names: HashMap<Id, TokenStream>,
     math: TokenStream,
+    /// The nodes that are the spec's definitions (`crate::lower::definition_labels`).
+    labels: &'a BTreeMap<Id, crate::lower::Label>,
 }
 
 impl FnEmitter<'_> {
@@ -282,44 +286,49 @@ fn emit_body(
         if em.names.contains_key(id) {
             continue;
         }
-        match g.node(*id) {
-            Node::Const(_) => {}
+        let n = match g.node(*id) {
+            Node::Const(_) => continue,
             Node::Var(v) => {
                 let var = g.var_info(v);
                 let name = local_for(var);
                 let src = var_source(var)?;
                 stmts.push(quote!(let #name: f64 = #src;));
                 em.names.insert(*id, quote!(#name));
+                continue;
             }
-            n if in_array => {
-                let i = ulit(tmp);
-                tmp += 1;
-                let e = em.expr(n);
-                stmts.push(quote!(t[#i] = #e;));
-                em.names.insert(*id, quote!(t[#i]));
-                emitted.push(*id);
-            }
-            n => {
-                let name = match n {
-                    Node::Sin(a) | Node::Cos(a) if matches!(g.node(a), Node::Var(_)) => {
-                        let Node::Var(v) = g.node(a) else {
-                            unreachable!()
-                        };
-                        let base = local_for(g.var_info(v));
-                        let pre = if matches!(n, Node::Sin(_)) { "s" } else { "c" };
-                        format_ident!("{}_{}", pre, base)
-                    }
-                    _ => {
-                        tmp += 1;
-                        format_ident!("t_{}", tmp)
-                    }
-                };
-                let e = em.expr(n);
-                stmts.push(quote!(let #name = #e;));
-                em.names.insert(*id, quote!(#name));
-                emitted.push(*id);
-            }
+            n => n,
+        };
+        // A spec definition: named after it, with a comment saying where the spec has it.
+        let label = em.labels.get(id);
+        if let Some(l) = label {
+            stmts.push(crate::comments::comment(&l.comment));
         }
+        let e = em.expr(n);
+        if in_array {
+            let i = ulit(tmp);
+            tmp += 1;
+            stmts.push(quote!(t[#i] = #e;));
+            em.names.insert(*id, quote!(t[#i]));
+        } else {
+            let name = match (label, n) {
+                (Some(l), _) => format_ident!("{}", l.ident),
+                (None, Node::Sin(a) | Node::Cos(a)) if matches!(g.node(a), Node::Var(_)) => {
+                    let Node::Var(v) = g.node(a) else {
+                        unreachable!()
+                    };
+                    let base = local_for(g.var_info(v));
+                    let pre = if matches!(n, Node::Sin(_)) { "s" } else { "c" };
+                    format_ident!("{}_{}", pre, base)
+                }
+                _ => {
+                    tmp += 1;
+                    format_ident!("t_{}", tmp)
+                }
+            };
+            stmts.push(quote!(let #name = #e;));
+            em.names.insert(*id, quote!(#name));
+        }
+        emitted.push(*id);
     }
     Ok((stmts, emitted))
 }
@@ -332,14 +341,15 @@ fn emit_function(
     f: &Function,
     opts: &EmitOptions,
     hoist: &Hoist,
+    labels: &BTreeMap<Id, crate::lower::Label>,
 ) -> Result<(TokenStream, OpCount), EmitError> {
     let g = &model.graph;
-    let na = rt(opts, "nalgebra");
     let singular = rt(opts, "Singular");
     let mut em = FnEmitter {
         g,
         names: HashMap::new(),
         math: rt(opts, "math"),
+        labels,
     };
     let roots = f.roots();
     let order: Vec<Id> = g
@@ -353,51 +363,7 @@ fn emit_function(
             em.names.insert(*id, quote!(self.d[#i]));
         }
     }
-    let var_source = |var: &Var| -> Result<TokenStream, EmitError> {
-        let src = match &var.kind {
-            VarKind::Joint(i) => {
-                let i = ulit(*i);
-                quote!(theta.data.0[0][#i])
-            }
-            VarKind::Deflection(i) => {
-                let i = ulit(*i);
-                quote!(e.data.0[0][#i])
-            }
-            VarKind::JointRate(i) => {
-                let i = ulit(*i);
-                quote!(theta_dot.data.0[0][#i])
-            }
-            VarKind::DeflectionRate(i) => {
-                let i = ulit(*i);
-                quote!(e_dot.data.0[0][#i])
-            }
-            VarKind::Param(p) => {
-                return Err(EmitError(format!(
-                    "internal error: run-time parameter `{p}` was not hoisted"
-                )))
-            }
-            VarKind::Arg { access, .. } => syn::parse_str::<syn::Expr>(access)
-                .map(|e| quote!(#e))
-                .map_err(|err| {
-                    EmitError(format!("internal error: argument access `{access}`: {err}"))
-                })?,
-        };
-        let needed = match &var.kind {
-            VarKind::Joint(_) => f.inputs.contains(&Input::Theta),
-            VarKind::Deflection(_) => f.inputs.contains(&Input::E),
-            VarKind::JointRate(_) => f.inputs.contains(&Input::ThetaDot),
-            VarKind::DeflectionRate(_) => f.inputs.contains(&Input::EDot),
-            VarKind::Param(_) => false,
-            VarKind::Arg { arg, .. } => f.inputs.iter().any(|i| i.name() == arg),
-        };
-        if !needed {
-            return Err(EmitError(format!(
-                "function `{}` reads `{}`, which is not among its inputs",
-                f.name, var.name
-            )));
-        }
-        Ok(src)
-    };
+    let var_source = |var: &Var| input_source(f, var);
     // Every `let` opens a lexical scope nested in the previous one, and LLVM's debug-info
     // writer recurses once per level: a few thousand lets in one function overflow the stack
     // of rustc's code-generation threads in a debug build (llvm/llvm-project#92724; here
@@ -417,26 +383,8 @@ fn emit_function(
         em.names = base_names.clone();
         let (stmts, emitted) = emit_body(&mut em, &order, &var_source, in_array)?;
         counts = g.op_count_nodes(emitted);
-        let checks: Vec<TokenStream> = f
-            .guards
-            .iter()
-            .map(|gd| {
-                let v = em.operand(gd.node);
-                let (m, p) = (&gd.matrix, ulit(gd.pivot));
-                quote!(if !(#v > 0.0) { return Err(#singular { matrix: #m, pivot: #p }); })
-            })
-            .collect();
-        let mut writes = Vec::new();
-        for o in &f.outputs {
-            let ident = format_ident!("{}", o.name.to_lowercase());
-            for rr in 0..o.mat.rows {
-                for cc in 0..o.mat.cols {
-                    let v = em.operand(o.mat.at(rr, cc));
-                    let (rr, cc) = (ulit(rr), ulit(cc));
-                    writes.push(quote!(#ident.data.0[#cc][#rr] = #v;));
-                }
-            }
-        }
+        let checks = guard_checks(&em, f, &singular);
+        let writes = output_writes(&em, f);
         bodies.push(quote! {
             #(#stmts)*
             #(#checks)*
@@ -454,6 +402,106 @@ fn emit_function(
     } else {
         bodies.remove(0)
     };
+    let params = signature_params(model, opts, f);
+    Ok((method(f, &params, &body, counts, &singular), counts))
+}
+
+/// Where a generated function reads a variable: its argument, through nalgebra's indexing
+/// (`theta[1]`, `x.kp[(0, 2)]`); an error when the function does not take that argument.
+fn input_source(f: &Function, var: &Var) -> Result<TokenStream, EmitError> {
+    let src = match &var.kind {
+        VarKind::Joint(i) => {
+            let i = ulit(*i);
+            quote!(theta[#i])
+        }
+        VarKind::Deflection(i) => {
+            let i = ulit(*i);
+            quote!(e[#i])
+        }
+        VarKind::JointRate(i) => {
+            let i = ulit(*i);
+            quote!(theta_dot[#i])
+        }
+        VarKind::DeflectionRate(i) => {
+            let i = ulit(*i);
+            quote!(e_dot[#i])
+        }
+        VarKind::Param(p) => {
+            return Err(EmitError(format!(
+                "internal error: run-time parameter `{p}` was not hoisted"
+            )))
+        }
+        VarKind::Arg { access, .. } => syn::parse_str::<syn::Expr>(access)
+            .map(|e| quote!(#e))
+            .map_err(|err| {
+                EmitError(format!("internal error: argument access `{access}`: {err}"))
+            })?,
+    };
+    let needed = match &var.kind {
+        VarKind::Joint(_) => f.inputs.contains(&Input::Theta),
+        VarKind::Deflection(_) => f.inputs.contains(&Input::E),
+        VarKind::JointRate(_) => f.inputs.contains(&Input::ThetaDot),
+        VarKind::DeflectionRate(_) => f.inputs.contains(&Input::EDot),
+        VarKind::Param(_) => false,
+        VarKind::Arg { arg, .. } => f.inputs.iter().any(|i| i.name() == arg),
+    };
+    if !needed {
+        return Err(EmitError(format!(
+            "function `{}` reads `{}`, which is not among its inputs",
+            f.name, var.name
+        )));
+    }
+    Ok(src)
+}
+
+/// The pivot checks of a function: `Err(Singular)` before any output is written.
+fn guard_checks(em: &FnEmitter<'_>, f: &Function, singular: &TokenStream) -> Vec<TokenStream> {
+    f.guards
+        .iter()
+        .map(|gd| {
+            let v = em.operand(gd.node);
+            let (m, p) = (&gd.matrix, ulit(gd.pivot));
+            quote!(if !(#v > 0.0) { return Err(#singular { matrix: #m, pivot: #p }); })
+        })
+        .collect()
+}
+
+/// An output's entry as the comment names it, 1-based: `M22(3,2)`, `p(2)` for a column,
+/// `U` for a scalar.
+fn entry_name(name: &str, rows: usize, cols: usize, r: usize, c: usize) -> String {
+    match (rows, cols) {
+        (1, 1) => name.to_string(),
+        (_, 1) => format!("{name}({})", r + 1),
+        _ => format!("{name}({},{})", r + 1, c + 1),
+    }
+}
+
+/// The writes of a function's outputs through nalgebra's indexing (`m22[(2, 1)] = …`,
+/// `p[0] = …` for a column), each followed by its entry's comment (`// M22(3,2)`).
+fn output_writes(em: &FnEmitter<'_>, f: &Function) -> Vec<TokenStream> {
+    let mut writes = Vec::new();
+    for o in &f.outputs {
+        let ident = format_ident!("{}", o.name.to_lowercase());
+        let (rows, cols) = (o.mat.rows, o.mat.cols);
+        for rr in 0..rows {
+            for cc in 0..cols {
+                let v = em.operand(o.mat.at(rr, cc));
+                let marker = crate::comments::trailing(&entry_name(&o.name, rows, cols, rr, cc));
+                let (r, c) = (ulit(rr), ulit(cc));
+                writes.push(if cols == 1 {
+                    quote!(#ident[#r] = #v; #marker)
+                } else {
+                    quote!(#ident[(#r, #c)] = #v; #marker)
+                });
+            }
+        }
+    }
+    writes
+}
+
+/// The parameters of a generated function: its inputs, then one `&mut` per output.
+fn signature_params(model: &Model, opts: &EmitOptions, f: &Function) -> Vec<TokenStream> {
+    let na = rt(opts, "nalgebra");
     let mut params = Vec::new();
     for i in &f.inputs {
         let ident = format_ident!("{}", i.name());
@@ -465,42 +513,223 @@ fn emit_function(
         let (rl, cl) = (ulit(o.mat.rows), ulit(o.mat.cols));
         params.push(quote!(#ident: &mut #na::SMatrix<f64, #rl, #cl>));
     }
+    params
+}
+
+/// A generated method: its doc (the table's, and the op count), signature and body.
+fn method(
+    f: &Function,
+    params: &[TokenStream],
+    body: &TokenStream,
+    counts: OpCount,
+    singular: &TokenStream,
+) -> TokenStream {
     let name = format_ident!("{}", f.name);
     let doc = format!(" {}", f.doc);
     let doc_ops = format!(" Generated: {counts}.");
     let allow = allow_attrs();
     if !f.fallible {
-        Ok((
-            quote! {
-                #[doc = #doc]
-                #[doc = ""]
-                #[doc = #doc_ops]
-                #[inline]
-                #allow
-                pub fn #name(&self, #(#params),*) {
-                    #body
-                }
-            },
-            counts,
-        ))
+        quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #doc_ops]
+            #[inline]
+            #allow
+            pub fn #name(&self, #(#params),*) {
+                #body
+            }
+        }
     } else {
         let doc_err = " Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).";
-        Ok((
-            quote! {
-                #[doc = #doc]
-                #[doc = ""]
-                #[doc = #doc_ops]
-                #[doc = ""]
-                #[doc = #doc_err]
-                #[inline]
-                #allow
-                pub fn #name(&self, #(#params),*) -> Result<(), #singular> {
-                    #body
-                    Ok(())
+        quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #doc_ops]
+            #[doc = ""]
+            #[doc = #doc_err]
+            #[inline]
+            #allow
+            pub fn #name(&self, #(#params),*) -> Result<(), #singular> {
+                #body
+                Ok(())
+            }
+        }
+    }
+}
+
+/// The generated `impl RT::ArmModel for Model`: the constants, the parameter methods, and
+/// one method per derived function whose table entry puts it in the trait, delegating to the
+/// generated method as the entry's [`Form`] says.
+fn trait_impl(model: &Model, opts: &EmitOptions, s: &Settings) -> TokenStream {
+    let (n_r, n_f) = (ulit(model.n_r), ulit(model.n_f));
+    let t = rt(opts, "ArmModel");
+    let pinfo = rt(opts, "ParamInfo");
+    let perr = rt(opts, "ParamError");
+    let drivers_ty = rt(opts, "Drivers");
+    let drivers = if s.psi.is_empty() {
+        quote!(None)
+    } else {
+        quote!(Some(#drivers_ty { psi: PSI, omega: OMEGA }))
+    };
+    let methods = model.functions.iter().map(|f| trait_method(model, opts, f));
+    let allow = allow_attrs();
+    quote! {
+        #allow
+        impl #t<#n_r, #n_f> for Model {
+            type Params = Params;
+            const NAME: &'static str = NAME;
+            const TS: f64 = TS;
+            const POLES: [[f64; 2]; #n_f] = POLES;
+            const KP: [f64; #n_r] = KP;
+            const KI: [f64; #n_r] = KI;
+            const DRIVERS: Option<#drivers_ty<#n_r>> = #drivers;
+            const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
+            const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
+            const PARAM_INFO: &'static [#pinfo] = &PARAM_INFO;
+            #[inline]
+            fn params(&self) -> &Params { Self::params(self) }
+            #[inline]
+            fn set_params(&mut self, p: Params) -> Result<(), #perr> { Self::set_params(self, p) }
+            #[inline]
+            fn param(&self, name: &str) -> Option<f64> { self.params.get(name) }
+            #[inline]
+            fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> { Self::set_param(self, name, value) }
+            #[inline]
+            fn scale(&self) -> f64 { Self::scale(self) }
+            #(#methods)*
+        }
+    }
+}
+
+/// `&SVector<f64, n>` for an input vector of the trait.
+fn vector_type(opts: &EmitOptions, model: &Model, d: Dim) -> TokenStream {
+    let na = rt(opts, "nalgebra");
+    let sizes = Sizes {
+        n_r: model.n_r,
+        n_f: model.n_f,
+        m: model.m,
+        bodies: 0,
+    };
+    let n = ulit(d.size(sizes));
+    quote!(&#na::SVector<f64, #n>)
+}
+
+/// `&mut SVector<f64, r>` for an output the table makes a column, `&mut SMatrix<f64, r, c>`
+/// otherwise.
+fn output_type(opts: &EmitOptions, rows: usize, cols: usize, column: bool) -> TokenStream {
+    let na = rt(opts, "nalgebra");
+    let (r, c) = (ulit(rows), ulit(cols));
+    if column {
+        quote!(&mut #na::SVector<f64, #r>)
+    } else {
+        quote!(&mut #na::SMatrix<f64, #r, #c>)
+    }
+}
+
+/// The trait method of one generated function, by its table entry's form (none for
+/// [`Form::Inherent`]).
+fn trait_method(model: &Model, opts: &EmitOptions, f: &Function) -> TokenStream {
+    let singular = rt(opts, "Singular");
+    let na = rt(opts, "nalgebra");
+    let (n_r, n_f) = (ulit(model.n_r), ulit(model.n_f));
+    let name = format_ident!("{}", f.name);
+    let args: Vec<Ident> = f
+        .inputs
+        .iter()
+        .map(|i| format_ident!("{}", i.name()))
+        .collect();
+    let params: Vec<TokenStream> = f
+        .desc
+        .inputs
+        .iter()
+        .zip(&args)
+        .map(|(i, a)| {
+            let ty = match i.ty {
+                InputType::Vector(d) => vector_type(opts, model, d),
+                InputType::Control => {
+                    let ci = rt(opts, "ControlInput");
+                    quote!(&#ci<#n_r, #n_f>)
                 }
-            },
-            counts,
-        ))
+            };
+            quote!(#a: #ty)
+        })
+        .collect();
+    let outs: Vec<Ident> = f
+        .outputs
+        .iter()
+        .map(|o| format_ident!("{}", o.name.to_lowercase()))
+        .collect();
+    let ret = if f.fallible {
+        quote!(-> Result<(), #singular>)
+    } else {
+        quote!()
+    };
+    match f.desc.form {
+        Form::Inherent => quote!(),
+        Form::Outputs => {
+            let out_params =
+                f.desc
+                    .outputs
+                    .iter()
+                    .zip(&f.outputs)
+                    .zip(&outs)
+                    .map(|((d, o), id)| {
+                        let ty = output_type(opts, o.mat.rows, o.mat.cols, d.cols == Dim::One);
+                        quote!(#id: #ty)
+                    });
+            quote! {
+                #[inline]
+                fn #name(&self, #(#params,)* #(#out_params),*) #ret {
+                    Self::#name(self, #(#args,)* #(#outs),*)
+                }
+            }
+        }
+        Form::Pair => quote! {
+            #[inline]
+            fn #name(&self, #(#params),*) -> (f64, f64) {
+                #(let mut #outs = #na::SVector::<f64, 1>::zeros();)*
+                Self::#name(self, #(#args,)* #(&mut #outs),*);
+                (#(#outs[0]),*)
+            }
+        },
+        Form::Terms => {
+            let ct = rt(opts, "ControlTerms");
+            quote! {
+                #[inline]
+                fn #name(&self, #(#params,)* out: &mut #ct<#n_r, #n_f>) #ret {
+                    Self::#name(self, #(#args,)* #(&mut out.#outs),*)
+                }
+            }
+        }
+        Form::Tick => {
+            let co = rt(opts, "ControlOutput");
+            // A 1 × 1 output is an `f64` field of ControlOutput.
+            let scalar = |o: &OutputDesc| o.rows == Dim::One && o.cols == Dim::One;
+            let scalars: Vec<&Ident> = f
+                .desc
+                .outputs
+                .iter()
+                .zip(&outs)
+                .filter(|(o, _)| scalar(o))
+                .map(|(_, id)| id)
+                .collect();
+            let dests = f.desc.outputs.iter().zip(&outs).map(|(o, id)| {
+                if scalar(o) {
+                    quote!(&mut #id)
+                } else {
+                    quote!(&mut out.#id)
+                }
+            });
+            quote! {
+                #[inline]
+                fn #name(&self, #(#params,)* out: &mut #co<#n_r, #n_f>) -> Option<Result<(), #singular>> {
+                    #(let mut #scalars = #na::SVector::<f64, 1>::zeros();)*
+                    let r = Self::#name(self, #(#args,)* #(#dests),*);
+                    #(out.#scalars = #scalars[0];)*
+                    Some(r)
+                }
+            }
+        }
     }
 }
 
@@ -609,16 +838,48 @@ pub(crate) fn emit(
     let mut all_roots: Vec<Id> = model.functions.iter().flat_map(|f| f.roots()).collect();
     all_roots.push(model.k);
     let hoist = plan_hoist(&model.graph, &all_roots);
+    let labels = crate::lower::definition_labels(&mut model.graph, spec, &model.coords);
     let mut items = Vec::new();
     let mut counts = BTreeMap::new();
     let mut ordered = Vec::new();
     for f in &model.functions {
-        let (item, c) = emit_function(model, f, opts, &hoist)?;
+        let (item, c) = emit_function(model, f, opts, &hoist, &labels)?;
         items.push(item);
         counts.insert(f.name.clone(), c);
         ordered.push((f.name.clone(), c));
     }
-    // Every number written into the module must be finite (a literal cannot be NaN or inf).
+    check_numbers(spec, &s)?;
+    let params = params_items(spec, &runtime, opts);
+    let (derived, set_params) = derived_fn(spec, model, &hoist, &labels, opts)?;
+    if !runtime.is_empty() {
+        counts.insert("set_params".to_string(), set_params);
+        ordered.push(("set_params".to_string(), set_params));
+    }
+    let constants = constant_items(spec, model, &s, &ordered);
+    let model_items = model_items(model, opts, &s, &hoist, &items);
+    let trait_impl = if opts.model_trait {
+        trait_impl(model, opts, &s)
+    } else {
+        quote!()
+    };
+    let file = quote! {
+        #constants
+        #params
+        #derived
+        #model_items
+        #trait_impl
+    };
+    let parsed: syn::File = syn::parse2(file).map_err(|e| {
+        EmitError(format!(
+            "internal error: generated code does not parse: {e}"
+        ))
+    })?;
+    let body = crate::comments::render(&prettyplease::unparse(&parsed));
+    Ok((file_header(model, opts, &ordered) + &body, counts))
+}
+
+/// Every number written into the module must be finite (a literal cannot be NaN or inf).
+fn check_numbers(spec: &flebot_model_spec::Spec, s: &Settings) -> Result<(), EmitError> {
     let mut numbers: Vec<(&str, f64)> = vec![("controller.Ts", s.ts)];
     if let Some(k) = s.k {
         numbers.extend([
@@ -643,6 +904,17 @@ pub(crate) fn emit(
             "{what} = {x} is not finite: it cannot be written into the generated module"
         )));
     }
+    Ok(())
+}
+
+/// The module's constants: name, sizes, the controller's settings, the parameters and the op
+/// counts.
+fn constant_items(
+    spec: &flebot_model_spec::Spec,
+    model: &Model,
+    s: &Settings,
+    ordered: &[(String, OpCount)],
+) -> TokenStream {
     let (n_r, n_f, m) = (ulit(model.n_r), ulit(model.n_f), ulit(model.m));
     let name = &model.name;
     let ts = lit(s.ts);
@@ -667,119 +939,6 @@ pub(crate) fn emit(
     });
     let n_params = ulit(spec.parameters.len());
     let allow = allow_attrs();
-    let pinfo = rt(opts, "ParamInfo");
-    let perr = rt(opts, "ParamError");
-
-    // The run-time parameters: `Params`, their metadata, and the work done once per set.
-    let rparams: Vec<&flebot_model_spec::Parameter> = spec
-        .parameters
-        .iter()
-        .filter(|p| runtime.contains(&p.name))
-        .collect();
-    let fields: Vec<Ident> = rparams
-        .iter()
-        .map(|p| format_ident!("{}", p.name))
-        .collect();
-    let defaults: Vec<TokenStream> = rparams.iter().map(|p| lit(p.value)).collect();
-    let field_docs: Vec<String> = rparams
-        .iter()
-        .map(|p| {
-            let mut d = format!(" `{}`", p.name);
-            if let Some(u) = &p.unit {
-                d.push_str(&format!(", {u}"));
-            }
-            if let Some(src) = &p.source {
-                d.push_str(&format!(" ({src})"));
-            }
-            d
-        })
-        .collect();
-    let infos: Vec<TokenStream> = rparams
-        .iter()
-        .map(|p| {
-            let n = &p.name;
-            let u = p.unit.clone().unwrap_or_default();
-            let src = p.source.clone().unwrap_or_default();
-            let v = lit(p.value);
-            let pos = match flebot_model_spec::consts::positive_quantity(p.unit.as_deref()) {
-                Some(w) => quote!(Some(#w)),
-                None => quote!(None),
-            };
-            quote!(#pinfo { name: #n, unit: #u, source: #src, default: #v, positive: #pos })
-        })
-        .collect();
-    let idx: Vec<Literal> = (0..rparams.len()).map(ulit).collect();
-    let names: Vec<&str> = rparams.iter().map(|p| p.name.as_str()).collect();
-    let n_rt = ulit(rparams.len());
-    // Model::d: the hoisted nodes, computed from `p: &Params`.
-    let mut dem = FnEmitter {
-        g: &model.graph,
-        names: HashMap::new(),
-        math: rt(opts, "math"),
-    };
-    let dorder = model.graph.schedule(&hoist.order);
-    let dsource = |var: &Var| -> Result<TokenStream, EmitError> {
-        match &var.kind {
-            VarKind::Param(p) => {
-                let f = format_ident!("{}", p);
-                Ok(quote!(p.#f))
-            }
-            _ => Err(EmitError(format!(
-                "internal error: a hoisted value reads the coordinate `{}`",
-                var.name
-            ))),
-        }
-    };
-    let (dstmts, demitted) = {
-        let big = computed_count(&dem, &dorder) > MAX_LETS;
-        emit_body(&mut dem, &dorder, &dsource, big)?
-    };
-    // `Model::default()` cannot fail: what depends on the parameters alone must be finite at
-    // the spec's values.
-    if !hoist.order.is_empty() {
-        let n = hoist.order.len();
-        let prog = crate::interp::Program::from_roots(
-            &model.graph,
-            "derived",
-            &[],
-            &[("d".to_string(), n, 1, hoist.order.clone())],
-            &[],
-        );
-        let vars: Vec<f64> = model
-            .graph
-            .vars()
-            .iter()
-            .map(|v| match &v.kind {
-                VarKind::Param(p) => spec
-                    .parameters
-                    .iter()
-                    .find(|q| &q.name == p)
-                    .map_or(f64::NAN, |q| q.value),
-                _ => 0.0,
-            })
-            .collect();
-        let ok = prog
-            .eval::<f64>(&vars)
-            .map(|v| {
-                v.iter()
-                    .all(|o| (0..o.rows).all(|r| o.at(r, 0).is_finite()))
-            })
-            .unwrap_or(false);
-        if !ok {
-            return Err(EmitError(
-                "a value that depends on the run-time parameters alone is not finite at the spec's values".into(),
-            ));
-        }
-    }
-    let dvals: Vec<TokenStream> = hoist.order.iter().map(|id| dem.operand(*id)).collect();
-    let n_d = ulit(hoist.order.len());
-    if !runtime.is_empty() {
-        counts.insert(
-            "set_params".to_string(),
-            model.graph.op_count_nodes(demitted),
-        );
-        ordered.push(("set_params".to_string(), counts["set_params"]));
-    }
     let op_entries = ordered.iter().map(|(n, c)| {
         let t = ulit(c.total());
         quote!((#n, #t))
@@ -803,14 +962,7 @@ pub(crate) fn emit(
         }
         None => quote!(),
     };
-    let scale_expr = match s.k {
-        Some(_) => quote!(K),
-        None => {
-            let i = ulit(hoist.index[&model.k]);
-            quote!(self.d[#i])
-        }
-    };
-    let header_items = quote! {
+    quote! {
         /// Name of the spec this module was generated from.
         #allow
         pub const NAME: &str = #name;
@@ -856,6 +1008,59 @@ pub(crate) fn emit(
         #allow
         pub const OP_COUNTS: [(&str, usize); #n_fns] = [#(#op_entries),*];
 
+    }
+}
+
+/// `Params`, `PARAM_INFO` and `impl Params`: the run-time parameters and their metadata.
+fn params_items(
+    spec: &flebot_model_spec::Spec,
+    runtime: &std::collections::BTreeSet<String>,
+    opts: &EmitOptions,
+) -> TokenStream {
+    let allow = allow_attrs();
+    let pinfo = rt(opts, "ParamInfo");
+    let perr = rt(opts, "ParamError");
+    let rparams: Vec<&flebot_model_spec::Parameter> = spec
+        .parameters
+        .iter()
+        .filter(|p| runtime.contains(&p.name))
+        .collect();
+    let fields: Vec<Ident> = rparams
+        .iter()
+        .map(|p| format_ident!("{}", p.name))
+        .collect();
+    let defaults: Vec<TokenStream> = rparams.iter().map(|p| lit(p.value)).collect();
+    let field_docs: Vec<String> = rparams
+        .iter()
+        .map(|p| {
+            let mut d = format!(" `{}`", p.name);
+            if let Some(u) = &p.unit {
+                d.push_str(&format!(", {u}"));
+            }
+            if let Some(src) = &p.source {
+                d.push_str(&format!(" ({src})"));
+            }
+            d
+        })
+        .collect();
+    let infos: Vec<TokenStream> = rparams
+        .iter()
+        .map(|p| {
+            let n = &p.name;
+            let u = p.unit.clone().unwrap_or_default();
+            let src = p.source.clone().unwrap_or_default();
+            let v = lit(p.value);
+            let pos = match flebot_model_spec::consts::positive_quantity(p.unit.as_deref()) {
+                Some(w) => quote!(Some(#w)),
+                None => quote!(None),
+            };
+            quote!(#pinfo { name: #n, unit: #u, source: #src, default: #v, positive: #pos })
+        })
+        .collect();
+    let idx: Vec<Literal> = (0..rparams.len()).map(ulit).collect();
+    let names: Vec<&str> = rparams.iter().map(|p| p.name.as_str()).collect();
+    let n_rt = ulit(rparams.len());
+    quote! {
         /// The run-time parameters (`runtime = true` in the spec, or
         /// `Config::runtime_parameters`); every other parameter is folded into the code.
         /// `Default` is the spec's values.
@@ -905,6 +1110,46 @@ pub(crate) fn emit(
             }
         }
 
+    }
+}
+
+/// `fn derived(p: &Params)`: the values that depend on the run-time parameters alone
+/// (`Model::d`), and its op count.
+fn derived_fn(
+    spec: &flebot_model_spec::Spec,
+    model: &Model,
+    hoist: &Hoist,
+    labels: &BTreeMap<Id, crate::lower::Label>,
+    opts: &EmitOptions,
+) -> Result<(TokenStream, OpCount), EmitError> {
+    let allow = allow_attrs();
+    let mut dem = FnEmitter {
+        g: &model.graph,
+        names: HashMap::new(),
+        math: rt(opts, "math"),
+        labels,
+    };
+    let dorder = model.graph.schedule(&hoist.order);
+    let dsource = |var: &Var| -> Result<TokenStream, EmitError> {
+        match &var.kind {
+            VarKind::Param(p) => {
+                let f = format_ident!("{}", p);
+                Ok(quote!(p.#f))
+            }
+            _ => Err(EmitError(format!(
+                "internal error: a hoisted value reads the coordinate `{}`",
+                var.name
+            ))),
+        }
+    };
+    let (dstmts, demitted) = {
+        let big = computed_count(&dem, &dorder) > MAX_LETS;
+        emit_body(&mut dem, &dorder, &dsource, big)?
+    };
+    check_derived_finite(spec, model, hoist)?;
+    let dvals: Vec<TokenStream> = hoist.order.iter().map(|id| dem.operand(*id)).collect();
+    let n_d = ulit(hoist.order.len());
+    let item = quote! {
         /// The values that depend on the run-time parameters only, computed once per set.
         #allow
         fn derived(p: &Params) -> [f64; #n_d] {
@@ -912,191 +1157,132 @@ pub(crate) fn emit(
             [#(#dvals),*]
         }
 
-        /// The generated model with its run-time parameters: the functions are its methods.
-        /// Construction and `set_params` check the parameters and compute what depends on
-        /// them alone; the methods do no allocation and do not panic.
-        #[derive(Clone, Copy, Debug, PartialEq)]
-        #allow
-        pub struct Model {
-            params: Params,
-            d: [f64; #n_d],
-        }
+    };
+    Ok((item, model.graph.op_count_nodes(demitted)))
+}
 
-        #allow
-        impl Default for Model {
-            /// The spec's parameter values (checked when the module was generated).
-            fn default() -> Self {
-                let params = <Params as Default>::default();
-                Model { params, d: derived(&params) }
-            }
+/// `Model::default()` cannot fail: what depends on the parameters alone must be finite at
+/// the spec's values.
+fn check_derived_finite(
+    spec: &flebot_model_spec::Spec,
+    model: &Model,
+    hoist: &Hoist,
+) -> Result<(), EmitError> {
+    if !hoist.order.is_empty() {
+        let n = hoist.order.len();
+        let prog = crate::interp::Program::from_roots(
+            &model.graph,
+            "derived",
+            &[],
+            &[("d".to_string(), n, 1, hoist.order.clone())],
+            &[],
+        );
+        let vars: Vec<f64> = model
+            .graph
+            .vars()
+            .iter()
+            .map(|v| match &v.kind {
+                VarKind::Param(p) => spec
+                    .parameters
+                    .iter()
+                    .find(|q| &q.name == p)
+                    .map_or(f64::NAN, |q| q.value),
+                _ => 0.0,
+            })
+            .collect();
+        let ok = prog
+            .eval::<f64>(&vars)
+            .map(|v| {
+                v.iter()
+                    .all(|o| (0..o.rows).all(|r| o.at(r, 0).is_finite()))
+            })
+            .unwrap_or(false);
+        if !ok {
+            return Err(EmitError(
+                "a value that depends on the run-time parameters alone is not finite at the spec's values".into(),
+            ));
         }
+    }
+    Ok(())
+}
 
-        #allow
-        impl Model {
-            /// The model with these run-time parameters, or the first one that is wrong.
-            pub fn new(params: Params) -> Result<Model, #perr> {
-                params.validate()?;
-                let d = derived(&params);
-                if d.iter().any(|x| !x.is_finite()) {
-                    return Err(#perr::NonFiniteModel);
-                }
-                Ok(Model { params, d })
-            }
-            /// The run-time parameters in force.
-            pub fn params(&self) -> &Params {
-                &self.params
-            }
-            /// Replace the run-time parameters; on an error the model is unchanged.
-            pub fn set_params(&mut self, params: Params) -> Result<(), #perr> {
-                *self = Self::new(params)?;
-                Ok(())
-            }
-            /// Set one run-time parameter by name; on an error the model is unchanged.
-            pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> {
-                let mut p = self.params;
-                p.set(name, value)?;
-                self.set_params(p)
-            }
-            /// The scale factor k of eq (14).
-            pub fn scale(&self) -> f64 {
-                #scale_expr
-            }
-            #(#items)*
+/// `struct Model`, its constructors and parameter methods, and the generated functions
+/// (`items`) as its methods.
+fn model_items(
+    model: &Model,
+    opts: &EmitOptions,
+    s: &Settings,
+    hoist: &Hoist,
+    items: &[TokenStream],
+) -> TokenStream {
+    let allow = allow_attrs();
+    let perr = rt(opts, "ParamError");
+    let n_d = ulit(hoist.order.len());
+    let scale_expr = match s.k {
+        Some(_) => quote!(K),
+        None => {
+            let i = ulit(hoist.index[&model.k]);
+            quote!(self.d[#i])
         }
     };
-    let trait_impl = if opts.model_trait {
-        let t = rt(opts, "ArmModel");
-        let na = rt(opts, "nalgebra");
-        let singular = rt(opts, "Singular");
-        let ct = rt(opts, "ControlTerms");
-        let drivers_ty = rt(opts, "Drivers");
-        let drivers = if s.psi.is_empty() {
-            quote!(None)
-        } else {
-            quote!(Some(#drivers_ty { psi: PSI, omega: OMEGA }))
-        };
-        let ci = rt(opts, "ControlInput");
-        let co = rt(opts, "ControlOutput");
-        let tick_method = |fname: &str| {
-            if model.function(fname).is_none() {
-                return quote!();
-            }
-            let f = format_ident!("{}", fname);
-            quote! {
-                #[inline]
-                fn #f(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, x: &#ci<#n_r, #n_f>, out: &mut #co<#n_r, #n_f>) -> Option<Result<(), #singular>> {
-                    let mut sigma = #na::SVector::<f64, 1>::zeros();
-                    let r = Self::#f(self, theta, e, theta_dot, x, &mut out.v_refg, &mut out.v_reff, &mut out.err, &mut out.chi2, &mut out.e_bar, &mut sigma, &mut out.vz_held, &mut out.vz_step, &mut out.vchi_held, &mut out.vchi_step);
-                    out.sigma = sigma.data.0[0][0];
-                    Some(r)
-                }
-            }
-        };
-        let control_tick = tick_method("control_tick");
-        let control_tick_spec = tick_method("control_tick_spec");
-        quote! {
-            #allow
-            impl #t<#n_r, #n_f> for Model {
-                type Params = Params;
-                const NAME: &'static str = NAME;
-                const TS: f64 = TS;
-                const POLES: [[f64; 2]; #n_f] = POLES;
-                const KP: [f64; #n_r] = KP;
-                const KI: [f64; #n_r] = KI;
-                const DRIVERS: Option<#drivers_ty<#n_r>> = #drivers;
-                const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
-                const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
-                const PARAM_INFO: &'static [#pinfo] = &PARAM_INFO;
-                #[inline]
-                fn params(&self) -> &Params { Self::params(self) }
-                #[inline]
-                fn set_params(&mut self, p: Params) -> Result<(), #perr> { Self::set_params(self, p) }
-                #[inline]
-                fn param(&self, name: &str) -> Option<f64> { self.params.get(name) }
-                #[inline]
-                fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> { Self::set_param(self, name, value) }
-                #[inline]
-                fn scale(&self) -> f64 { Self::scale(self) }
-                #[inline]
-                fn tip_position(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, p: &mut #na::SVector<f64, #n_r>) {
-                    Self::tip_position(self, theta, e, p)
-                }
-                #[inline]
-                fn jacobians(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, j_theta: &mut #na::SMatrix<f64, #n_r, #n_r>, j_e: &mut #na::SMatrix<f64, #n_r, #n_f>) {
-                    Self::jacobians(self, theta, e, j_theta, j_e)
-                }
-                #[inline]
-                fn mass_matrix(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, m11: &mut #na::SMatrix<f64, #n_r, #n_r>, m12: &mut #na::SMatrix<f64, #n_r, #n_f>, m21: &mut #na::SMatrix<f64, #n_f, #n_r>, m22: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Self::mass_matrix(self, theta, e, m11, m12, m21, m22)
-                }
-                #[inline]
-                fn stiffness(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, k22: &mut #na::SMatrix<f64, #n_f, #n_f>, k22_tilde: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Self::stiffness(self, theta, e, k22, k22_tilde)
-                }
-                #[inline]
-                fn gravity(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, g1: &mut #na::SVector<f64, #n_r>, g2: &mut #na::SVector<f64, #n_f>) {
-                    Self::gravity(self, theta, e, g1, g2)
-                }
-                #[inline]
-                fn coriolis(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, h1: &mut #na::SVector<f64, #n_r>, h2: &mut #na::SVector<f64, #n_f>) {
-                    Self::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
-                }
-                #[inline]
-                fn elastic_force(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, u1: &mut #na::SVector<f64, #n_r>, u2: &mut #na::SVector<f64, #n_f>) {
-                    Self::elastic_force(self, theta, e, u1, u2)
-                }
-                #[inline]
-                fn potential(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>) -> (f64, f64) {
-                    let mut u = #na::SVector::<f64, 1>::zeros();
-                    let mut v = #na::SVector::<f64, 1>::zeros();
-                    Self::potential(self, theta, e, &mut u, &mut v);
-                    (u.data.0[0][0], v.data.0[0][0])
-                }
-                #[inline]
-                fn m21_pinv(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
-                    Self::m21_pinv(self, theta, out)
-                }
-                #[inline]
-                fn r_matrix(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SMatrix<f64, #n_r, #n_f>) -> Result<(), #singular> {
-                    Self::r_matrix(self, theta, out)
-                }
-                #[inline]
-                fn gains(&self, theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Self::gains(self, theta, k1, k2)
-                }
-                #[inline]
-                fn gains_paper(&self, theta: &#na::SVector<f64, #n_r>, k1: &mut #na::SMatrix<f64, #n_f, #n_f>, k2: &mut #na::SMatrix<f64, #n_f, #n_f>) {
-                    Self::gains_paper(self, theta, k1, k2)
-                }
-                #[inline]
-                fn control_terms(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, out: &mut #ct<#n_r, #n_f>) -> Result<(), #singular> {
-                    Self::control_terms(self, theta, e, theta_dot, &mut out.p, &mut out.j_theta, &mut out.m21_pinv, &mut out.k1, &mut out.k1_paper, &mut out.k2, &mut out.m21_0, &mut out.m22_0, &mut out.k22_0, &mut out.g2_0, &mut out.h2_0, &mut out.jdot_theta_dot)
-                }
-                #[inline]
-                fn e_bar_gravity(&self, theta: &#na::SVector<f64, #n_r>, out: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
-                    Self::e_bar_gravity(self, theta, out)
-                }
-                #[inline]
-                fn forward_dynamics(&self, theta: &#na::SVector<f64, #n_r>, e: &#na::SVector<f64, #n_f>, theta_dot: &#na::SVector<f64, #n_r>, e_dot: &#na::SVector<f64, #n_f>, f_theta: &#na::SVector<f64, #n_r>, f_e: &#na::SVector<f64, #n_f>, shift_theta: &#na::SVector<f64, #n_r>, shift_e: &#na::SVector<f64, #n_f>, theta_ddot: &mut #na::SVector<f64, #n_r>, e_ddot: &mut #na::SVector<f64, #n_f>) -> Result<(), #singular> {
-                    Self::forward_dynamics(self, theta, e, theta_dot, e_dot, f_theta, f_e, shift_theta, shift_e, theta_ddot, e_ddot)
-                }
-                #control_tick
-                #control_tick_spec
-            }
+    quote! {
+    /// The generated model with its run-time parameters: the functions are its methods.
+    /// Construction and `set_params` check the parameters and compute what depends on
+    /// them alone; the methods do no allocation and do not panic.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    #allow
+    pub struct Model {
+        params: Params,
+        d: [f64; #n_d],
+    }
+
+    #allow
+    impl Default for Model {
+        /// The spec's parameter values (checked when the module was generated).
+        fn default() -> Self {
+            let params = <Params as Default>::default();
+            Model { params, d: derived(&params) }
         }
-    } else {
-        quote!()
-    };
-    let file = quote! {
-        #header_items
-        #trait_impl
-    };
-    let parsed: syn::File = syn::parse2(file).map_err(|e| {
-        EmitError(format!(
-            "internal error: generated code does not parse: {e}"
-        ))
-    })?;
-    let body = prettyplease::unparse(&parsed);
+    }
+
+    #allow
+    impl Model {
+        /// The model with these run-time parameters, or the first one that is wrong.
+        pub fn new(params: Params) -> Result<Model, #perr> {
+            params.validate()?;
+            let d = derived(&params);
+            if d.iter().any(|x| !x.is_finite()) {
+                return Err(#perr::NonFiniteModel);
+            }
+            Ok(Model { params, d })
+        }
+        /// The run-time parameters in force.
+        pub fn params(&self) -> &Params {
+            &self.params
+        }
+        /// Replace the run-time parameters; on an error the model is unchanged.
+        pub fn set_params(&mut self, params: Params) -> Result<(), #perr> {
+            *self = Self::new(params)?;
+            Ok(())
+        }
+        /// Set one run-time parameter by name; on an error the model is unchanged.
+        pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), #perr> {
+            let mut p = self.params;
+            p.set(name, value)?;
+            self.set_params(p)
+        }
+        /// The scale factor k of eq (14).
+        pub fn scale(&self) -> f64 {
+            #scale_expr
+        }
+        #(#items)*
+    }
+    }
+}
+
+/// The `@generated` header: origin, sizes and op counts.
+fn file_header(model: &Model, opts: &EmitOptions, ordered: &[(String, OpCount)]) -> String {
+    let name = &model.name;
     let mut header = String::new();
     header.push_str(&format!(
         "// @generated by flebot-codegen from {}. Do not edit: edit the spec.\n",
@@ -1110,7 +1296,7 @@ pub(crate) fn emit(
         "// Operation counts (after constant folding and common-subexpression elimination):\n",
     );
     let total: usize = ordered.iter().map(|(_, c)| c.total()).sum();
-    for (n, c) in &ordered {
+    for (n, c) in ordered {
         header.push_str(&format!("//   {n:<22} {c}\n"));
     }
     header.push_str(&format!(
@@ -1118,5 +1304,5 @@ pub(crate) fn emit(
         "total"
     ));
     header.push('\n');
-    Ok((header + &body, counts))
+    header
 }
