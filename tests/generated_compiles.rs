@@ -10,6 +10,8 @@
 //! every generated function must equal the interpreter bit for bit (the scratch program
 //! prints the bits of every output; this test compares them).
 
+mod state_functions;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -155,27 +157,11 @@ fn dump_{model}() {{
     }}
     for s in {states:?} {{
         let (th, e, thd, ed) = (&Vector2::new(s[0], s[1]), &Vector1::new(s[2]), &Vector2::new(s[3], s[4]), &Vector1::new(s[5]));
-        d!(tip_position(th, e) => p);
-        d!(jacobians(th, e) => j_theta, j_e);
-        d!(mass_matrix(th, e) => m11, m12, m21, m22);
-        d!(stiffness(th, e) => k22, k22_tilde);
-        d!(gravity(th, e) => g1, g2);
-        d!(coriolis(th, e, thd, ed) => h1, h2);
-        d!(elastic_force(th, e) => u1, u2);
-        d!(potential(th, e) => u, v_g);
-        d!(body_positions(th, e) => r);
-        d!(m21_pinv(th) => m21_pinv);
-        d!(r_matrix(th) => r);
-        d!(gains(th) => k1, k2);
-        d!(gains_paper(th) => k1, k2);
-        d!(fast_subsystem(th) => g, h);
-        d!(fast_subsystem_paper(th) => g, h);
-        d!(e_bar_gravity(th) => e_bar);
-        d!(control_terms(th, e, thd) => p, j_theta, m21_pinv, k1, k1_paper, k2, m21_0, m22_0, k22_0, g2_0, h2_0, jdot_theta_dot);
-    }}
+{calls}    }}
 }}
 "#,
-        states = STATES
+        states = STATES,
+        calls = state_functions::dump_calls(),
     )
 }
 
@@ -184,25 +170,10 @@ fn expected_lines(model: &str, spec_text: &str) -> Vec<String> {
     let spec = flebot_model_spec::load(model, spec_text).unwrap_or_else(|e| panic!("{e}"));
     let derived = flebot_codegen::derive(&spec, &Default::default()).unwrap();
     let ip = flebot_codegen::Interpreter::new(&derived);
-    let order = [
-        "tip_position",
-        "jacobians",
-        "mass_matrix",
-        "stiffness",
-        "gravity",
-        "coriolis",
-        "elastic_force",
-        "potential",
-        "body_positions",
-        "m21_pinv",
-        "r_matrix",
-        "gains",
-        "gains_paper",
-        "fast_subsystem",
-        "fast_subsystem_paper",
-        "e_bar_gravity",
-        "control_terms",
-    ];
+    let order: Vec<&str> = state_functions::of_the_state()
+        .iter()
+        .map(|f| f.name)
+        .collect();
     let mut lines = Vec::new();
     for s in STATES {
         let vars = flebot_codegen::interp::var_values(
@@ -213,7 +184,7 @@ fn expected_lines(model: &str, spec_text: &str) -> Vec<String> {
             &s[5..6],
             &|_| None,
         );
-        for f in order {
+        for &f in &order {
             match ip.program(f).unwrap().eval::<f64>(&vars) {
                 Err(_) => lines.push(format!("{model} {f} err")),
                 Ok(vals) => {

@@ -20,6 +20,8 @@
 //! Cases: `FLEBOT_RANDOM_SPECS` (default 20), seed `FLEBOT_RANDOM_SPECS_SEED` (default fixed,
 //! so that CI replays the same arms and the scratch build stays cached).
 
+mod state_functions;
+
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -468,46 +470,6 @@ fn states(d: &mut Draw, arm: &Arm) -> Vec<Vec<f64>> {
         .collect()
 }
 
-const FUNCTIONS: &str = r#"
-        d!(tip_position(th, e) => p);
-        d!(jacobians(th, e) => j_theta, j_e);
-        d!(mass_matrix(th, e) => m11, m12, m21, m22);
-        d!(stiffness(th, e) => k22, k22_tilde);
-        d!(gravity(th, e) => g1, g2);
-        d!(coriolis(th, e, thd, ed) => h1, h2);
-        d!(elastic_force(th, e) => u1, u2);
-        d!(potential(th, e) => u, v_g);
-        d!(body_positions(th, e) => r);
-        d!(m21_pinv(th) => m21_pinv);
-        d!(r_matrix(th) => r);
-        d!(gains(th) => k1, k2);
-        d!(gains_paper(th) => k1, k2);
-        d!(fast_subsystem(th) => g, h);
-        d!(fast_subsystem_paper(th) => g, h);
-        d!(e_bar_gravity(th) => e_bar);
-        d!(control_terms(th, e, thd) => p, j_theta, m21_pinv, k1, k1_paper, k2, m21_0, m22_0, k22_0, g2_0, h2_0, jdot_theta_dot);
-"#;
-
-const ORDER: [&str; 17] = [
-    "tip_position",
-    "jacobians",
-    "mass_matrix",
-    "stiffness",
-    "gravity",
-    "coriolis",
-    "elastic_force",
-    "potential",
-    "body_positions",
-    "m21_pinv",
-    "r_matrix",
-    "gains",
-    "gains_paper",
-    "fast_subsystem",
-    "fast_subsystem_paper",
-    "e_bar_gravity",
-    "control_terms",
-];
-
 /// The scratch program's part for one arm: dump every function at every state, then a short
 /// closed loop through the runtime.
 fn dump_fn(arm: &Arm, states: &[Vec<f64>]) -> String {
@@ -542,8 +504,7 @@ fn dump_{name}() {{
         let e = &SVector::<f64, {nf}>::from_column_slice(&s[{nr}..{nr} + {nf}]);
         let thd = &SVector::<f64, {nr}>::from_column_slice(&s[{nr} + {nf}..2 * {nr} + {nf}]);
         let ed = &SVector::<f64, {nf}>::from_column_slice(&s[2 * {nr} + {nf}..]);
-        {FUNCTIONS}
-    }}
+{FUNCTIONS}    }}
     // A short closed loop from the first state at rest: no panic, finite commands.
     let s = &states[0];
     let th0 = SVector::<f64, {nr}>::from_column_slice(&s[0..{nr}]);
@@ -574,7 +535,7 @@ fn dump_{name}() {{
     eprintln!("{name}: closed loop {{ok}} ok, {{err}} errors");
 }}
 "#,
-        FUNCTIONS = FUNCTIONS.trim(),
+        FUNCTIONS = state_functions::dump_calls(),
         len = 2 * nr + 2 * nf,
         count = states.len(),
     )
@@ -598,7 +559,7 @@ fn expected_lines(arm: &Arm, states: &[Vec<f64>]) -> Vec<String> {
             &s[2 * nr + nf..],
             &|_| None,
         );
-        for f in ORDER {
+        for f in state_functions::of_the_state().iter().map(|f| f.name) {
             match ip.program(f).unwrap().eval::<f64>(&vars) {
                 Err(_) => lines.push(format!("{} {f} err", arm.name)),
                 Ok(vals) => {
