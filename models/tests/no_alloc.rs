@@ -75,7 +75,8 @@ fn measure<const NR: usize, const NF: usize>(
     ok
 }
 
-/// Every free function of a generated module, then every `ArmModel` method of its `Model`.
+/// Every generated function of a module: through its `ArmModel` method (which forwards to the
+/// generated method), and the generated methods the trait does not carry directly.
 macro_rules! exercise {
     ($m:ident) => {{
         use flebot_models::$m as gm;
@@ -84,6 +85,7 @@ macro_rules! exercise {
         let mut called = BTreeSet::new();
         let c = &mut called;
 
+        type Mo = gm::Model;
         // Preallocated outputs, reused by every call.
         let mut p = zeros();
         let (mut jt, mut je) = (zeros(), zeros());
@@ -92,7 +94,6 @@ macro_rules! exercise {
         let (mut g1, mut g2) = (zeros(), zeros());
         let (mut h1, mut h2) = (zeros(), zeros());
         let (mut u1, mut u2) = (zeros(), zeros());
-        let (mut u, mut vg) = (zeros(), zeros());
         let mut bodies = zeros();
         let mut pinv = zeros();
         let mut r = zeros();
@@ -110,20 +111,6 @@ macro_rules! exercise {
             ..Default::default()
         };
         let mut tick_out = flebot_runtime::ControlOutput::<NR, NF>::default();
-        let mut ct = (
-            zeros(),
-            zeros(),
-            zeros(),
-            zeros(),
-            zeros(),
-            zeros(),
-            zeros(),
-            zeros(),
-            zeros(),
-            zeros(),
-            zeros(),
-            zeros(),
-        );
 
         // Setting the run-time parameters (a module without any still has `set_params`
         // when its OP_COUNTS lists it: only modules with run-time parameters do).
@@ -132,63 +119,139 @@ macro_rules! exercise {
             let p0 = *model.params();
             measure::<NR, NF>(c, "set_params", |_| model.set_params(black_box(p0)).is_ok());
         }
-        measure::<NR, NF>(c, "tip_position", |x| {
-            gm::Model::default().tip_position(&x.theta, &x.e, &mut p);
-            black_box(&mut p);
-            true
-        });
-        measure::<NR, NF>(c, "jacobians", |x| {
-            gm::Model::default().jacobians(&x.theta, &x.e, &mut jt, &mut je);
-            black_box((&mut jt, &mut je));
-            true
-        });
-        measure::<NR, NF>(c, "mass_matrix", |x| {
-            gm::Model::default()
-                .mass_matrix(&x.theta, &x.e, &mut m11, &mut m12, &mut m21, &mut m22);
-            black_box((&mut m11, &mut m12, &mut m21, &mut m22));
-            true
-        });
-        measure::<NR, NF>(c, "stiffness", |x| {
-            gm::Model::default().stiffness(&x.theta, &x.e, &mut k22, &mut k22t);
-            black_box((&mut k22, &mut k22t));
-            true
-        });
-        measure::<NR, NF>(c, "gravity", |x| {
-            gm::Model::default().gravity(&x.theta, &x.e, &mut g1, &mut g2);
-            black_box((&mut g1, &mut g2));
-            true
-        });
-        measure::<NR, NF>(c, "coriolis", |x| {
-            gm::Model::default().coriolis(&x.theta, &x.e, &x.theta_dot, &x.e_dot, &mut h1, &mut h2);
-            black_box((&mut h1, &mut h2));
-            true
-        });
-        measure::<NR, NF>(c, "elastic_force", |x| {
-            gm::Model::default().elastic_force(&x.theta, &x.e, &mut u1, &mut u2);
-            black_box((&mut u1, &mut u2));
-            true
-        });
-        measure::<NR, NF>(c, "potential", |x| {
-            gm::Model::default().potential(&x.theta, &x.e, &mut u, &mut vg);
-            black_box((&mut u, &mut vg));
-            true
-        });
         measure::<NR, NF>(c, "body_positions", |x| {
             gm::Model::default().body_positions(&x.theta, &x.e, &mut bodies);
             black_box(&mut bodies);
             true
         });
+        measure::<NR, NF>(c, "tip_position", |x| {
+            <Mo as ArmModel<NR, NF>>::tip_position(&Mo::default(), &x.theta, &x.e, &mut p);
+            black_box(&mut p);
+            true
+        });
+        measure::<NR, NF>(c, "jacobians", |x| {
+            <Mo as ArmModel<NR, NF>>::jacobians(&Mo::default(), &x.theta, &x.e, &mut jt, &mut je);
+            black_box((&mut jt, &mut je));
+            true
+        });
+        measure::<NR, NF>(c, "mass_matrix", |x| {
+            <Mo as ArmModel<NR, NF>>::mass_matrix(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+                &mut m11,
+                &mut m12,
+                &mut m21,
+                &mut m22,
+            );
+            black_box((&mut m11, &mut m12, &mut m21, &mut m22));
+            true
+        });
+        measure::<NR, NF>(c, "stiffness", |x| {
+            <Mo as ArmModel<NR, NF>>::stiffness(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+                &mut k22,
+                &mut k22t,
+            );
+            black_box((&mut k22, &mut k22t));
+            true
+        });
+        measure::<NR, NF>(c, "gravity", |x| {
+            <Mo as ArmModel<NR, NF>>::gravity(&Mo::default(), &x.theta, &x.e, &mut g1, &mut g2);
+            black_box((&mut g1, &mut g2));
+            true
+        });
+        measure::<NR, NF>(c, "coriolis", |x| {
+            <Mo as ArmModel<NR, NF>>::coriolis(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+                &x.theta_dot,
+                &x.e_dot,
+                &mut h1,
+                &mut h2,
+            );
+            black_box((&mut h1, &mut h2));
+            true
+        });
+        measure::<NR, NF>(c, "elastic_force", |x| {
+            <Mo as ArmModel<NR, NF>>::elastic_force(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+                &mut u1,
+                &mut u2,
+            );
+            black_box((&mut u1, &mut u2));
+            true
+        });
+        measure::<NR, NF>(c, "potential", |x| {
+            black_box(<Mo as ArmModel<NR, NF>>::potential(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+            ));
+            true
+        });
+        measure::<NR, NF>(c, "gains", |x| {
+            <Mo as ArmModel<NR, NF>>::gains(&Mo::default(), &x.theta, &mut k1, &mut k2);
+            black_box((&mut k1, &mut k2));
+            true
+        });
+        measure::<NR, NF>(c, "gains_paper", |x| {
+            <Mo as ArmModel<NR, NF>>::gains_paper(&Mo::default(), &x.theta, &mut k1, &mut k2);
+            black_box((&mut k1, &mut k2));
+            true
+        });
+        let mut terms = flebot_runtime::ControlTerms::<NR, NF>::default();
         let fallible = [
             (
                 "m21_pinv",
                 measure::<NR, NF>(c, "m21_pinv", |x| {
-                    black_box(gm::Model::default().m21_pinv(&x.theta, &mut pinv)).is_ok()
+                    black_box(<Mo as ArmModel<NR, NF>>::m21_pinv(
+                        &Mo::default(),
+                        &x.theta,
+                        &mut pinv,
+                    ))
+                    .is_ok()
                 }),
             ),
             (
                 "r_matrix",
                 measure::<NR, NF>(c, "r_matrix", |x| {
-                    black_box(gm::Model::default().r_matrix(&x.theta, &mut r)).is_ok()
+                    black_box(<Mo as ArmModel<NR, NF>>::r_matrix(
+                        &Mo::default(),
+                        &x.theta,
+                        &mut r,
+                    ))
+                    .is_ok()
+                }),
+            ),
+            (
+                "e_bar_gravity",
+                measure::<NR, NF>(c, "e_bar_gravity", |x| {
+                    black_box(<Mo as ArmModel<NR, NF>>::e_bar_gravity(
+                        &Mo::default(),
+                        &x.theta,
+                        &mut eb,
+                    ))
+                    .is_ok()
+                }),
+            ),
+            (
+                "control_terms",
+                measure::<NR, NF>(c, "control_terms", |x| {
+                    let r = <Mo as ArmModel<NR, NF>>::control_terms(
+                        &Mo::default(),
+                        &x.theta,
+                        &x.e,
+                        &x.theta_dot,
+                        &mut terms,
+                    );
+                    black_box(&mut terms);
+                    black_box(r).is_ok()
                 }),
             ),
             (
@@ -203,37 +266,6 @@ macro_rules! exercise {
                 measure::<NR, NF>(c, "fast_subsystem_paper", |x| {
                     black_box(gm::Model::default().fast_subsystem_paper(&x.theta, &mut gg, &mut hh))
                         .is_ok()
-                }),
-            ),
-            (
-                "e_bar_gravity",
-                measure::<NR, NF>(c, "e_bar_gravity", |x| {
-                    black_box(gm::Model::default().e_bar_gravity(&x.theta, &mut eb)).is_ok()
-                }),
-            ),
-            (
-                "control_terms",
-                measure::<NR, NF>(c, "control_terms", |x| {
-                    let o = &mut ct;
-                    let r = gm::Model::default().control_terms(
-                        &x.theta,
-                        &x.e,
-                        &x.theta_dot,
-                        &mut o.0,
-                        &mut o.1,
-                        &mut o.2,
-                        &mut o.3,
-                        &mut o.4,
-                        &mut o.5,
-                        &mut o.6,
-                        &mut o.7,
-                        &mut o.8,
-                        &mut o.9,
-                        &mut o.10,
-                        &mut o.11,
-                    );
-                    black_box(&mut *o);
-                    black_box(r).is_ok()
                 }),
             ),
             (
@@ -287,16 +319,6 @@ macro_rules! exercise {
                 }),
             ),
         ];
-        measure::<NR, NF>(c, "gains", |x| {
-            gm::Model::default().gains(&x.theta, &mut k1, &mut k2);
-            black_box((&mut k1, &mut k2));
-            true
-        });
-        measure::<NR, NF>(c, "gains_paper", |x| {
-            gm::Model::default().gains_paper(&x.theta, &mut k1, &mut k2);
-            black_box((&mut k1, &mut k2));
-            true
-        });
         // The Ok path of each fallible function was taken, and the Err path of at least one
         // (a function whose pivots are constant has no run-time guard and never fails).
         for (name, ok) in fallible {
@@ -316,129 +338,6 @@ macro_rules! exercise {
             "the functions called here differ from the ones generated in {}",
             stringify!($m)
         );
-
-        // The same through the trait.
-        type Mo = gm::Model;
-        let mut t = BTreeSet::new();
-        let t = &mut t;
-        measure::<NR, NF>(t, "ArmModel::tip_position", |x| {
-            <Mo as ArmModel<NR, NF>>::tip_position(&Mo::default(), &x.theta, &x.e, &mut p);
-            black_box(&mut p);
-            true
-        });
-        measure::<NR, NF>(t, "ArmModel::jacobians", |x| {
-            <Mo as ArmModel<NR, NF>>::jacobians(&Mo::default(), &x.theta, &x.e, &mut jt, &mut je);
-            black_box((&mut jt, &mut je));
-            true
-        });
-        measure::<NR, NF>(t, "ArmModel::mass_matrix", |x| {
-            <Mo as ArmModel<NR, NF>>::mass_matrix(
-                &Mo::default(),
-                &x.theta,
-                &x.e,
-                &mut m11,
-                &mut m12,
-                &mut m21,
-                &mut m22,
-            );
-            black_box((&mut m11, &mut m12, &mut m21, &mut m22));
-            true
-        });
-        measure::<NR, NF>(t, "ArmModel::stiffness", |x| {
-            <Mo as ArmModel<NR, NF>>::stiffness(
-                &Mo::default(),
-                &x.theta,
-                &x.e,
-                &mut k22,
-                &mut k22t,
-            );
-            black_box((&mut k22, &mut k22t));
-            true
-        });
-        measure::<NR, NF>(t, "ArmModel::gravity", |x| {
-            <Mo as ArmModel<NR, NF>>::gravity(&Mo::default(), &x.theta, &x.e, &mut g1, &mut g2);
-            black_box((&mut g1, &mut g2));
-            true
-        });
-        measure::<NR, NF>(t, "ArmModel::coriolis", |x| {
-            <Mo as ArmModel<NR, NF>>::coriolis(
-                &Mo::default(),
-                &x.theta,
-                &x.e,
-                &x.theta_dot,
-                &x.e_dot,
-                &mut h1,
-                &mut h2,
-            );
-            black_box((&mut h1, &mut h2));
-            true
-        });
-        measure::<NR, NF>(t, "ArmModel::elastic_force", |x| {
-            <Mo as ArmModel<NR, NF>>::elastic_force(
-                &Mo::default(),
-                &x.theta,
-                &x.e,
-                &mut u1,
-                &mut u2,
-            );
-            black_box((&mut u1, &mut u2));
-            true
-        });
-        measure::<NR, NF>(t, "ArmModel::potential", |x| {
-            black_box(<Mo as ArmModel<NR, NF>>::potential(
-                &Mo::default(),
-                &x.theta,
-                &x.e,
-            ));
-            true
-        });
-        measure::<NR, NF>(t, "ArmModel::m21_pinv", |x| {
-            black_box(<Mo as ArmModel<NR, NF>>::m21_pinv(
-                &Mo::default(),
-                &x.theta,
-                &mut pinv,
-            ))
-            .is_ok()
-        });
-        measure::<NR, NF>(t, "ArmModel::r_matrix", |x| {
-            black_box(<Mo as ArmModel<NR, NF>>::r_matrix(
-                &Mo::default(),
-                &x.theta,
-                &mut r,
-            ))
-            .is_ok()
-        });
-        measure::<NR, NF>(t, "ArmModel::gains", |x| {
-            <Mo as ArmModel<NR, NF>>::gains(&Mo::default(), &x.theta, &mut k1, &mut k2);
-            black_box((&mut k1, &mut k2));
-            true
-        });
-        measure::<NR, NF>(t, "ArmModel::gains_paper", |x| {
-            <Mo as ArmModel<NR, NF>>::gains_paper(&Mo::default(), &x.theta, &mut k1, &mut k2);
-            black_box((&mut k1, &mut k2));
-            true
-        });
-        measure::<NR, NF>(t, "ArmModel::e_bar_gravity", |x| {
-            black_box(<Mo as ArmModel<NR, NF>>::e_bar_gravity(
-                &Mo::default(),
-                &x.theta,
-                &mut eb,
-            ))
-            .is_ok()
-        });
-        let mut terms = flebot_runtime::ControlTerms::<NR, NF>::default();
-        measure::<NR, NF>(t, "ArmModel::control_terms", |x| {
-            let r = <Mo as ArmModel<NR, NF>>::control_terms(
-                &Mo::default(),
-                &x.theta,
-                &x.e,
-                &x.theta_dot,
-                &mut terms,
-            );
-            black_box(&mut terms);
-            black_box(r).is_ok()
-        });
-        assert_eq!(t.len(), 14);
     }};
 }
 
