@@ -16,11 +16,11 @@
 
 use std::fmt;
 
-use toml::de::{DeArray, DeTable, DeValue};
-use toml::Spanned;
+use toml::de::{DeTable, DeValue};
 
 use crate::diag::{Diagnostic, ErrorKind, Severity, Source, Span};
 use crate::expr::{self, Expr};
+use crate::load::cx::{sp, Cx, V};
 
 /// Shortest motion T, s (the metrics window is [1 s, T]).
 pub const MIN_T: f64 = 1.0;
@@ -200,10 +200,7 @@ impl std::error::Error for ExperimentError {}
 /// Load and check an experiment from its text (`name` is the file name used in messages).
 pub fn load(name: &str, text: &str) -> Result<Experiment, ExperimentError> {
     let source = Source::new(name, text);
-    let mut cx = Cx {
-        src: &source,
-        diags: Vec::new(),
-    };
+    let mut cx = Cx::new(&source);
     let parsed = match DeTable::parse(text) {
         Ok(t) => t,
         Err(e) => {
@@ -244,43 +241,13 @@ pub fn load_file(path: impl AsRef<std::path::Path>) -> Result<Experiment, Experi
     }
 }
 
-type V<'i> = Spanned<DeValue<'i>>;
-
-/// The entries of a table in file order.
-fn entries<'a, 'i>(t: &'a DeTable<'i>) -> Vec<(String, Span, &'a V<'i>)> {
-    let mut v: Vec<_> = t
-        .iter()
-        .map(|(k, v)| (k.get_ref().to_string(), sp(k), v))
-        .collect();
-    v.sort_by_key(|(_, s, _)| s.start);
-    v
-}
-
-struct Cx<'s> {
-    src: &'s Source,
-    diags: Vec<Diagnostic>,
-}
-
-fn sp<T>(s: &Spanned<T>) -> Span {
-    s.span().into()
-}
-
+/// The experiment's own readers on the loaders' shared context ([`crate::load::cx`]): its
+/// failure, keys with their names, ranged numbers and counts.
 impl Cx<'_> {
     fn fail(&mut self) -> ExperimentError {
         ExperimentError {
             diagnostics: std::mem::take(&mut self.diags),
         }
-    }
-
-    fn error(&mut self, kind: ErrorKind, span: Span, msg: impl Into<String>) {
-        let d = self.src.diagnostic(Severity::Error, kind, span, msg);
-        self.diags.push(d);
-    }
-
-    fn error_help(&mut self, kind: ErrorKind, span: Span, msg: impl Into<String>, help: String) {
-        let mut d = self.src.diagnostic(Severity::Error, kind, span, msg);
-        d.help = Some(help);
-        self.diags.push(d);
     }
 
     /// The entries of a table in file order, unknown keys reported.
@@ -290,102 +257,11 @@ impl Cx<'_> {
         section: &str,
         allowed: &[&str],
     ) -> Vec<(String, Span, &'a V<'i>)> {
-        let v = entries(t);
-        for (k, s, _) in &v {
-            if !allowed.contains(&k.as_str()) {
-                self.error_help(
-                    ErrorKind::UnknownKey,
-                    *s,
-                    format!("unknown key `{k}` in {section}"),
-                    format!("expected one of: {}", allowed.join(", ")),
-                );
-            }
-        }
-        v
-    }
-
-    fn req<'a, 'i>(
-        &mut self,
-        t: &'a DeTable<'i>,
-        key: &str,
-        section: &str,
-        at: Span,
-    ) -> Option<&'a V<'i>> {
-        let r = t.iter().find(|(k, _)| k.get_ref() == key).map(|(_, v)| v);
-        if r.is_none() {
-            self.error(
-                ErrorKind::MissingKey,
-                at,
-                format!("missing key `{key}` in {section}"),
-            );
-        }
-        r
-    }
-
-    fn opt<'a, 'i>(&self, t: &'a DeTable<'i>, key: &str) -> Option<&'a V<'i>> {
-        t.iter().find(|(k, _)| k.get_ref() == key).map(|(_, v)| v)
-    }
-
-    fn table<'a, 'i>(&mut self, v: &'a V<'i>, what: &str) -> Option<&'a DeTable<'i>> {
-        match v.get_ref() {
-            DeValue::Table(t) => Some(t),
-            other => {
-                self.wrong(v, what, "a table", other);
-                None
-            }
-        }
-    }
-
-    fn array<'a, 'i>(&mut self, v: &'a V<'i>, what: &str) -> Option<&'a DeArray<'i>> {
-        match v.get_ref() {
-            DeValue::Array(a) => Some(a),
-            other => {
-                self.wrong(v, what, "an array", other);
-                None
-            }
-        }
-    }
-
-    fn wrong(&mut self, v: &V<'_>, what: &str, expected: &str, found: &DeValue<'_>) {
-        self.error(
-            ErrorKind::WrongType,
-            sp(v),
-            format!("{what} must be {expected}, found {}", found.type_str()),
-        );
-    }
-
-    fn string(&mut self, v: &V<'_>, what: &str) -> Option<String> {
-        match v.get_ref() {
-            DeValue::String(s) => Some(s.to_string()),
-            other => {
-                self.wrong(v, what, "a string", other);
-                None
-            }
-        }
-    }
-
-    fn number(&mut self, v: &V<'_>, what: &str) -> Option<f64> {
-        let parsed = match v.get_ref() {
-            DeValue::Integer(i) => i64::from_str_radix(i.as_str(), i.radix())
-                .ok()
-                .map(|x| x as f64),
-            DeValue::Float(f) => f.as_str().replace('_', "").parse::<f64>().ok(),
-            other => {
-                self.wrong(v, what, "a number", other);
-                return None;
-            }
-        };
-        match parsed {
-            Some(x) if x.is_finite() => Some(x),
-            _ => {
-                self.error(
-                    ErrorKind::NonFinite,
-                    sp(v),
-                    format!("{what} is not a finite number"),
-                );
-                None
-            }
-        }
+        self.check_keys(t, section, allowed);
+        self.entries(t)
+            .into_iter()
+            .map(|(k, v)| (k.get_ref().to_string(), sp(k), v))
+            .collect()
     }
 
     /// A number in `[lo, hi]` (`lo_open`: `> lo`), with the unit for the message.
@@ -407,8 +283,8 @@ impl Cx<'_> {
     fn count(&mut self, v: &V<'_>, what: &str, lo: usize, hi: usize) -> Option<usize> {
         let x = match v.get_ref() {
             DeValue::Integer(i) => i64::from_str_radix(i.as_str(), i.radix()).ok(),
-            other => {
-                self.wrong(v, what, "an integer", other);
+            _ => {
+                self.wrong_type(v, what, "an integer");
                 return None;
             }
         };
@@ -425,8 +301,26 @@ impl Cx<'_> {
         }
     }
 
+    /// Whether `n`, the number of entries of `v`, is in `len`; reports it when not.
+    fn len_in(&mut self, v: &V<'_>, what: &str, n: usize, len: (usize, usize)) -> bool {
+        let ok = (len.0..=len.1).contains(&n);
+        if !ok {
+            let expected = if len.0 == len.1 {
+                len.0.to_string()
+            } else {
+                format!("{} to {}", len.0, len.1)
+            };
+            self.error(
+                ErrorKind::Shape,
+                sp(v),
+                format!("{what} has {n} entries, expected {expected}"),
+            );
+        }
+        ok
+    }
+
     /// An array of numbers, each in `(lo, hi]` or `[lo, hi]`; `len` bounds its length.
-    fn numbers(
+    fn numbers_in(
         &mut self,
         v: &V<'_>,
         what: &str,
@@ -434,20 +328,7 @@ impl Cx<'_> {
         range: Option<(f64, bool, f64)>,
     ) -> Option<Vec<f64>> {
         let a = self.array(v, what)?;
-        if !(len.0..=len.1).contains(&a.len()) {
-            self.error(
-                ErrorKind::Shape,
-                sp(v),
-                format!(
-                    "{what} has {} entries, expected {}",
-                    a.len(),
-                    if len.0 == len.1 {
-                        len.0.to_string()
-                    } else {
-                        format!("{} to {}", len.0, len.1)
-                    }
-                ),
-            );
+        if !self.len_in(v, what, a.len(), len) {
             return None;
         }
         let mut out = Vec::with_capacity(a.len());
@@ -462,48 +343,6 @@ impl Cx<'_> {
             out.extend(x);
         }
         ok.then_some(out)
-    }
-
-    /// Where the content of a string token starts, and whether offsets map 1:1.
-    fn string_content(&self, span: Span) -> (usize, bool) {
-        let raw = self.src.text.get(span.start..span.end).unwrap_or("");
-        let triple = raw.starts_with("'''") || raw.starts_with("\"\"\"");
-        let skip = if triple { 3 } else { 1 };
-        let mut offset = span.start + skip;
-        if triple {
-            let rest = self.src.text.get(offset..).unwrap_or("");
-            offset += if rest.starts_with("\r\n") {
-                2
-            } else {
-                usize::from(rest.starts_with('\n'))
-            };
-        }
-        let exact = raw.starts_with('\'') || !raw.contains('\\');
-        (offset, exact)
-    }
-
-    fn expr(&mut self, v: &V<'_>, what: &str) -> Option<Expr> {
-        let span = sp(v);
-        let DeValue::String(s) = v.get_ref() else {
-            let found = v.get_ref();
-            self.wrong(v, what, "an expression string", found);
-            return None;
-        };
-        let (offset, exact) = self.string_content(span);
-        match expr::parse(s, offset, exact, span) {
-            Ok(e) => Some(e),
-            Err(e) => {
-                let mut d = self.src.diagnostic(
-                    Severity::Error,
-                    e.kind,
-                    e.span,
-                    format!("{what}: {}", e.message),
-                );
-                d.help = e.help;
-                self.diags.push(d);
-                None
-            }
-        }
     }
 }
 
@@ -525,7 +364,7 @@ fn sections(cx: &mut Cx<'_>, root: &DeTable<'_>) -> Option<Experiment> {
     cx.keys(root, "the experiment file", &SECTIONS);
     let section = |cx: &mut Cx<'_>, name: &str| {
         cx.req(root, name, "the experiment file", top)
-            .and_then(|v| cx.table(v, &format!("[{name}]")).map(|t| (t, sp(v))))
+            .and_then(|(_, v)| cx.table(v, &format!("[{name}]")).map(|t| (t, sp(v))))
     };
     let head = section(cx, "experiment").and_then(|(t, s)| experiment_section(cx, t, s));
     let timing = section(cx, "timing").and_then(|(t, s)| timing_section(cx, t, s));
@@ -534,8 +373,8 @@ fn sections(cx: &mut Cx<'_>, root: &DeTable<'_>) -> Option<Experiment> {
     let region = section(cx, "region").and_then(|(t, s)| region_section(cx, t, s));
     let metrics = section(cx, "metrics").and_then(|(t, s)| metrics_section(cx, t, s));
     let optional = |cx: &mut Cx<'_>, name: &str| {
-        cx.opt(root, name)
-            .map(|v| cx.table(v, &format!("[{name}]")).map(|t| (t, sp(v))))
+        cx.get(root, name)
+            .map(|(_, v)| cx.table(v, &format!("[{name}]")).map(|t| (t, sp(v))))
     };
     let payload = optional(cx, "payload").map(|t| t.and_then(|(t, s)| payload_section(cx, t, s)));
     let noise = optional(cx, "noise").map(|t| t.and_then(|(t, _)| noise_section(cx, t)));
@@ -579,13 +418,15 @@ fn experiment_section(
 ) -> Option<(String, String, Span, usize)> {
     cx.keys(t, "[experiment]", &["name", "arm", "trials"]);
     let w = "[experiment]";
-    let name = cx.req(t, "name", w, at).and_then(|v| cx.string(v, "name"));
+    let name = cx
+        .req(t, "name", w, at)
+        .and_then(|(_, v)| cx.string(v, "name"));
     let arm = cx
         .req(t, "arm", w, at)
-        .and_then(|v| cx.string(v, "arm").map(|s| (s, sp(v))));
+        .and_then(|(_, v)| cx.string(v, "arm").map(|s| (s, sp(v))));
     let trials = cx
         .req(t, "trials", w, at)
-        .and_then(|v| cx.count(v, "trials", 1, MAX_TRIALS));
+        .and_then(|(_, v)| cx.count(v, "trials", 1, MAX_TRIALS));
     let (arm, arm_span) = arm?;
     Some((name?, arm, arm_span, trials?))
 }
@@ -594,10 +435,10 @@ fn timing_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<(f64, f6
     cx.keys(t, "[timing]", &["T", "hold"]);
     let t_motion = cx
         .req(t, "T", "[timing]", at)
-        .and_then(|v| cx.ranged(v, "T (s)", MIN_T, false, MAX_T));
+        .and_then(|(_, v)| cx.ranged(v, "T (s)", MIN_T, false, MAX_T));
     let hold = cx
         .req(t, "hold", "[timing]", at)
-        .and_then(|v| cx.ranged(v, "hold (s)", 0.0, false, MAX_HOLD));
+        .and_then(|(_, v)| cx.ranged(v, "hold (s)", 0.0, false, MAX_HOLD));
     Some((t_motion?, hold?))
 }
 
@@ -636,9 +477,10 @@ fn path_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Path> {
     ];
     let mut definitions = Vec::new();
     let mut ok = true;
-    if let Some(v) = cx.opt(t, "definitions") {
+    if let Some((_, v)) = cx.get(t, "definitions") {
         let dt = cx.table(v, "[path.definitions]")?;
-        for (name, span, v) in entries(dt) {
+        for (k, v) in cx.entries(dt) {
+            let (name, span) = (k.get_ref().to_string(), sp(k));
             if scope.iter().any(|(n, _)| *n == name) || !is_ident(&name) {
                 cx.error(
                     ErrorKind::InvalidName,
@@ -651,7 +493,7 @@ fn path_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Path> {
                 ok = false;
                 continue;
             }
-            let Some(e) = cx.expr(v, &format!("path definition `{name}`")) else {
+            let Some(e) = cx.expr_string(v, &format!("path definition `{name}`")) else {
                 ok = false;
                 continue;
             };
@@ -665,27 +507,22 @@ fn path_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Path> {
             });
         }
     }
-    let p = cx.req(t, "p", "[path]", at).and_then(|v| {
+    let p = cx.req(t, "p", "[path]", at).and_then(|(_, v)| {
         let a = cx.array(v, "p")?;
-        if !(1..=MAX_DIM).contains(&a.len()) {
-            cx.error(
-                ErrorKind::Shape,
-                sp(v),
-                format!("p has {} entries, expected 1 to {MAX_DIM}", a.len()),
-            );
+        if !cx.len_in(v, "p", a.len(), (1, MAX_DIM)) {
             return None;
         }
         let mut out = Vec::new();
         for (i, e) in a.iter().enumerate() {
             let what = format!("p entry {i}");
-            let x = cx.expr(e, &what)?;
+            let x = cx.expr_string(e, &what)?;
             let r = reads(cx, &x, &scope, &what)?;
             if r.time {
                 cx.error_help(
                     ErrorKind::NotConstant,
                     x.span,
                     format!("{what} reads the time: p is the geometric path p(s)"),
-                    "write the time law in `s` and let p read s".into(),
+                    "write the time law in `s` and let p read s",
                 );
                 return None;
             }
@@ -693,8 +530,8 @@ fn path_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Path> {
         }
         Some(out)
     });
-    let s = cx.req(t, "s", "[path]", at).and_then(|v| {
-        let x = cx.expr(v, "s")?;
+    let s = cx.req(t, "s", "[path]", at).and_then(|(_, v)| {
+        let x = cx.expr_string(v, "s")?;
         let r = reads(cx, &x, &scope, "s")?;
         if r.s {
             cx.error(
@@ -708,7 +545,7 @@ fn path_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Path> {
     });
     let samples = cx
         .req(t, "samples", "[path]", at)
-        .and_then(|v| cx.count(v, "samples", 1, MAX_SAMPLES));
+        .and_then(|(_, v)| cx.count(v, "samples", 1, MAX_SAMPLES));
     let (p, s, samples) = (p?, s?, samples?);
     ok.then_some(Path {
         p,
@@ -758,10 +595,10 @@ fn start_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Start> {
     cx.keys(t, "[start]", &["tip", "guess"]);
     let tip = cx
         .req(t, "tip", "[start]", at)
-        .and_then(|v| cx.numbers(v, "tip (m)", (1, MAX_DIM), None));
+        .and_then(|(_, v)| cx.numbers_in(v, "tip (m)", (1, MAX_DIM), None));
     let guess = cx
         .req(t, "guess", "[start]", at)
-        .and_then(|v| cx.numbers(v, "guess (rad)", (1, MAX_DIM), None));
+        .and_then(|(_, v)| cx.numbers_in(v, "guess (rad)", (1, MAX_DIM), None));
     Some(Start {
         tip: tip?,
         guess: guess?,
@@ -770,12 +607,12 @@ fn start_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Start> {
 
 fn region_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Region> {
     cx.keys(t, "[region]", &["theta", "e_max"]);
-    let theta = cx.req(t, "theta", "[region]", at).and_then(|v| {
+    let theta = cx.req(t, "theta", "[region]", at).and_then(|(_, v)| {
         let a = cx.array(v, "theta")?;
         let mut out = Vec::new();
         for (i, r) in a.iter().enumerate() {
             let what = format!("theta entry {i} ([low, high], rad)");
-            let lh = cx.numbers(r, &what, (2, 2), None)?;
+            let lh = cx.numbers_in(r, &what, (2, 2), None)?;
             if !(lh[0] < lh[1]) {
                 cx.error(
                     ErrorKind::BadSetting,
@@ -786,19 +623,14 @@ fn region_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Region> 
             }
             out.push((lh[0], lh[1]));
         }
-        if !(1..=MAX_DIM).contains(&out.len()) {
-            cx.error(
-                ErrorKind::Shape,
-                sp(v),
-                format!("theta has {} entries, expected 1 to {MAX_DIM}", out.len()),
-            );
+        if !cx.len_in(v, "theta", out.len(), (1, MAX_DIM)) {
             return None;
         }
         Some(out)
     });
     let e_max = cx
         .req(t, "e_max", "[region]", at)
-        .and_then(|v| cx.ranged(v, "e_max (m)", 0.0, false, 1.0));
+        .and_then(|(_, v)| cx.ranged(v, "e_max (m)", 0.0, false, 1.0));
     Some(Region {
         theta: theta?,
         e_max: e_max?,
@@ -820,17 +652,17 @@ fn payload_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Payload
     );
     let kg = |cx: &mut Cx<'_>, key: &str| {
         cx.req(t, key, w, at)
-            .and_then(|v| cx.ranged(v, &format!("{key} (kg)"), 0.0, true, 1e6))
+            .and_then(|(_, v)| cx.ranged(v, &format!("{key} (kg)"), 0.0, true, 1e6))
     };
     let parameter = cx
         .req(t, "parameter", w, at)
-        .and_then(|v| cx.string(v, "parameter").map(|s| (s, sp(v))));
+        .and_then(|(_, v)| cx.string(v, "parameter").map(|s| (s, sp(v))));
     let plant = kg(cx, "plant");
     let controller = kg(cx, "controller");
     let sweep_controller = kg(cx, "sweep_controller");
     let sweep = cx
         .req(t, "sweep", w, at)
-        .and_then(|v| cx.numbers(v, "sweep (kg)", (1, MAX_SWEEP), Some((0.0, true, 1e6))));
+        .and_then(|(_, v)| cx.numbers_in(v, "sweep (kg)", (1, MAX_SWEEP), Some((0.0, true, 1e6))));
     let (parameter, parameter_span) = parameter?;
     Some(Payload {
         parameter,
@@ -846,10 +678,10 @@ fn metrics_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Metrics
     cx.keys(t, "[metrics]", &["band", "divergence"]);
     let band = cx
         .req(t, "band", "[metrics]", at)
-        .and_then(|v| cx.ranged(v, "band (m)", 0.0, true, 10.0));
+        .and_then(|(_, v)| cx.ranged(v, "band (m)", 0.0, true, 10.0));
     let divergence = cx
         .req(t, "divergence", "[metrics]", at)
-        .and_then(|v| cx.ranged(v, "divergence (m)", 0.0, true, 10.0));
+        .and_then(|(_, v)| cx.ranged(v, "divergence (m)", 0.0, true, 10.0));
     Some(MetricsSettings {
         band: band?,
         divergence: divergence?,
@@ -880,7 +712,7 @@ type Paper = (Vec<PaperTrial>, Vec<(String, String)>);
 fn paper_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Paper> {
     cx.keys(t, "[paper]", &["trials", "deflections"]);
     let mut deflections = Vec::new();
-    if let Some(v) = cx.opt(t, "deflections") {
+    if let Some((_, v)) = cx.get(t, "deflections") {
         for (i, e) in cx.array(v, "deflections")?.iter().enumerate() {
             let what = format!("deflections entry {i} ([name, caption])");
             let a = cx.array(e, &what)?;
@@ -896,7 +728,7 @@ fn paper_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Paper> {
             deflections.push((pair[0].clone(), pair[1].clone()));
         }
     }
-    let v = cx.req(t, "trials", "[paper]", at)?;
+    let (_, v) = cx.req(t, "trials", "[paper]", at)?;
     let a = cx.array(v, "paper.trials")?;
     let mut out = Vec::new();
     for (i, e) in a.iter().enumerate() {
@@ -907,16 +739,16 @@ fn paper_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Paper> {
             &what,
             &["final_error_mm", "convergence_time_s", "figures"],
         );
-        let fe = match cx.opt(tt, "final_error_mm") {
-            Some(v) => Some(cx.numbers(v, "final_error_mm", (1, MAX_DIM), None)?),
+        let fe = match cx.get(tt, "final_error_mm") {
+            Some((_, v)) => Some(cx.numbers_in(v, "final_error_mm", (1, MAX_DIM), None)?),
             None => None,
         };
-        let ct = match cx.opt(tt, "convergence_time_s") {
-            Some(v) => Some(cx.ranged(v, "convergence_time_s", 0.0, false, MAX_T)?),
+        let ct = match cx.get(tt, "convergence_time_s") {
+            Some((_, v)) => Some(cx.ranged(v, "convergence_time_s", 0.0, false, MAX_T)?),
             None => None,
         };
         let mut figures = Vec::new();
-        if let Some(v) = cx.opt(tt, "figures") {
+        if let Some((_, v)) = cx.get(tt, "figures") {
             let ft = cx.table(v, "figures")?;
             for (k, _, n) in cx.keys(ft, "figures", &FIGURES) {
                 let n = cx.count(n, &format!("figure number {k}"), 1, 10_000)?;

@@ -1,6 +1,7 @@
-//! The loader's context: the diagnostics found so far, the names declared in the main scope,
+//! The loaders' context: the diagnostics found so far, the names declared in the main scope,
 //! and typed access to the TOML document (every value read with its span; a value of the wrong
-//! type is reported once, where it is).
+//! type is reported once, where it is). The spec loader and the experiment loader
+//! ([`crate::experiment`], which adds its ranged readers) read through this one context.
 
 use std::collections::BTreeMap;
 
@@ -11,21 +12,21 @@ use crate::diag::{Diagnostic, ErrorKind, Severity, Source, Span, TextSpan};
 use crate::expr::{self, Expr};
 use crate::Value;
 
-pub(super) type V<'i> = Spanned<DeValue<'i>>;
-type Key<'i> = Spanned<std::borrow::Cow<'i, str>>;
+pub(crate) type V<'i> = Spanned<DeValue<'i>>;
+pub(crate) type Key<'i> = Spanned<std::borrow::Cow<'i, str>>;
 
-pub(super) struct Cx<'s> {
-    pub(super) src: &'s Source,
-    pub(super) diags: Vec<Diagnostic>,
+pub(crate) struct Cx<'s> {
+    pub(crate) src: &'s Source,
+    pub(crate) diags: Vec<Diagnostic>,
     /// Names in the main scope, for duplicate detection: name -> span of first definition.
-    pub(super) names: BTreeMap<String, Span>,
+    pub(crate) names: BTreeMap<String, Span>,
 }
 
-pub(super) fn sp<T>(s: &Spanned<T>) -> Span {
+pub(crate) fn sp<T>(s: &Spanned<T>) -> Span {
     s.span().into()
 }
 
-pub(super) fn valid_ident(s: &str) -> bool {
+pub(crate) fn valid_ident(s: &str) -> bool {
     let mut c = s.chars();
     matches!(c.next(), Some(ch) if ch.is_ascii_alphabetic() || ch == '_')
         && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_')
@@ -43,14 +44,14 @@ struct StringContent {
 }
 
 impl<'s> Cx<'s> {
-    pub(super) fn new(src: &'s Source) -> Self {
+    pub(crate) fn new(src: &'s Source) -> Self {
         Cx {
             src,
             diags: Vec::new(),
             names: BTreeMap::new(),
         }
     }
-    pub(super) fn push(
+    pub(crate) fn push(
         &mut self,
         sev: Severity,
         kind: ErrorKind,
@@ -62,10 +63,10 @@ impl<'s> Cx<'s> {
         d.help = help;
         self.diags.push(d);
     }
-    pub(super) fn error(&mut self, kind: ErrorKind, span: Span, msg: impl Into<String>) {
+    pub(crate) fn error(&mut self, kind: ErrorKind, span: Span, msg: impl Into<String>) {
         self.push(Severity::Error, kind, span, msg.into(), None);
     }
-    pub(super) fn error_help(
+    pub(crate) fn error_help(
         &mut self,
         kind: ErrorKind,
         span: Span,
@@ -74,17 +75,17 @@ impl<'s> Cx<'s> {
     ) {
         self.push(Severity::Error, kind, span, msg.into(), Some(help.into()));
     }
-    pub(super) fn has_errors(&self) -> bool {
+    pub(crate) fn has_errors(&self) -> bool {
         self.diags.iter().any(|d| d.severity == Severity::Error)
     }
-    pub(super) fn loc(&self, span: Span) -> String {
+    pub(crate) fn loc(&self, span: Span) -> String {
         let (l, c) = self.src.line_col(span.start);
         format!("line {l}, column {c}")
     }
 
     /// Declare a name of the main scope (coordinate, parameter, definition): it must be a valid
     /// identifier, neither a function name nor a Rust keyword, and not declared before.
-    pub(super) fn declare(&mut self, n: &str, span: Span) -> bool {
+    pub(crate) fn declare(&mut self, n: &str, span: Span) -> bool {
         if !valid_ident(n) {
             self.error(
                 ErrorKind::InvalidName,
@@ -128,13 +129,13 @@ impl<'s> Cx<'s> {
     }
 
     /// The entries of a table in file order.
-    pub(super) fn entries<'a, 'i>(&self, t: &'a DeTable<'i>) -> Vec<(&'a Key<'i>, &'a V<'i>)> {
+    pub(crate) fn entries<'a, 'i>(&self, t: &'a DeTable<'i>) -> Vec<(&'a Key<'i>, &'a V<'i>)> {
         let mut v: Vec<_> = t.iter().collect();
         v.sort_by_key(|(k, _)| k.span().start);
         v
     }
 
-    pub(super) fn check_keys(&mut self, t: &DeTable<'_>, section: &str, allowed: &[&str]) {
+    pub(crate) fn check_keys(&mut self, t: &DeTable<'_>, section: &str, allowed: &[&str]) {
         for (k, _) in self.entries(t) {
             if !allowed.contains(&k.get_ref().as_ref()) {
                 self.error_help(
@@ -147,13 +148,13 @@ impl<'s> Cx<'s> {
         }
     }
 
-    pub(super) fn get<'a, 'i>(&self, t: &'a DeTable<'i>, key: &str) -> Option<(Span, &'a V<'i>)> {
+    pub(crate) fn get<'a, 'i>(&self, t: &'a DeTable<'i>, key: &str) -> Option<(Span, &'a V<'i>)> {
         t.iter()
             .find(|(k, _)| k.get_ref() == key)
             .map(|(k, v)| (sp(k), v))
     }
 
-    pub(super) fn req<'a, 'i>(
+    pub(crate) fn req<'a, 'i>(
         &mut self,
         t: &'a DeTable<'i>,
         key: &str,
@@ -173,7 +174,7 @@ impl<'s> Cx<'s> {
 
     /// A top-level section `[key]` that must be a table: the span of its key and the table.
     /// A required one that is absent is reported at the start of the file.
-    pub(super) fn section<'a, 'i>(
+    pub(crate) fn section<'a, 'i>(
         &mut self,
         root: &'a DeTable<'i>,
         key: &str,
@@ -188,7 +189,7 @@ impl<'s> Cx<'s> {
         Some((ks, t))
     }
 
-    fn wrong_type(&mut self, v: &V<'_>, what: &str, expected: &str) {
+    pub(crate) fn wrong_type(&mut self, v: &V<'_>, what: &str, expected: &str) {
         self.error(
             ErrorKind::WrongType,
             sp(v),
@@ -199,7 +200,7 @@ impl<'s> Cx<'s> {
         );
     }
 
-    pub(super) fn table<'a, 'i>(&mut self, v: &'a V<'i>, what: &str) -> Option<&'a DeTable<'i>> {
+    pub(crate) fn table<'a, 'i>(&mut self, v: &'a V<'i>, what: &str) -> Option<&'a DeTable<'i>> {
         match v.get_ref() {
             DeValue::Table(t) => Some(t),
             _ => {
@@ -209,7 +210,7 @@ impl<'s> Cx<'s> {
         }
     }
 
-    pub(super) fn array<'a, 'i>(&mut self, v: &'a V<'i>, what: &str) -> Option<&'a DeArray<'i>> {
+    pub(crate) fn array<'a, 'i>(&mut self, v: &'a V<'i>, what: &str) -> Option<&'a DeArray<'i>> {
         match v.get_ref() {
             DeValue::Array(a) => Some(a),
             _ => {
@@ -219,7 +220,7 @@ impl<'s> Cx<'s> {
         }
     }
 
-    pub(super) fn string(&mut self, v: &V<'_>, what: &str) -> Option<String> {
+    pub(crate) fn string(&mut self, v: &V<'_>, what: &str) -> Option<String> {
         match v.get_ref() {
             DeValue::String(s) => Some(s.to_string()),
             _ => {
@@ -229,7 +230,7 @@ impl<'s> Cx<'s> {
         }
     }
 
-    pub(super) fn boolean(&mut self, v: &V<'_>, what: &str) -> Option<bool> {
+    pub(crate) fn boolean(&mut self, v: &V<'_>, what: &str) -> Option<bool> {
         match v.get_ref() {
             DeValue::Boolean(b) => Some(*b),
             _ => {
@@ -240,12 +241,12 @@ impl<'s> Cx<'s> {
     }
 
     /// A string with where its text lies in the file (for positions inside it, e.g. in a unit).
-    pub(super) fn text(&mut self, v: &V<'_>, what: &str) -> Option<(String, TextSpan)> {
+    pub(crate) fn text(&mut self, v: &V<'_>, what: &str) -> Option<(String, TextSpan)> {
         let s = self.string(v, what)?;
         Some((s, self.text_span(sp(v))))
     }
 
-    pub(super) fn number(&mut self, v: &V<'_>, what: &str) -> Option<f64> {
+    pub(crate) fn number(&mut self, v: &V<'_>, what: &str) -> Option<f64> {
         let parsed = match v.get_ref() {
             DeValue::Integer(i) => i64::from_str_radix(i.as_str(), i.radix())
                 .ok()
@@ -315,35 +316,38 @@ impl<'s> Cx<'s> {
     }
 
     /// An expression: a string, or a plain number.
-    pub(super) fn expr(&mut self, v: &V<'_>, what: &str) -> Option<Expr> {
-        let span = sp(v);
+    pub(crate) fn expr(&mut self, v: &V<'_>, what: &str) -> Option<Expr> {
         match v.get_ref() {
-            DeValue::String(s) => {
-                let c = self.string_content(span);
-                match expr::parse(s, c.offset, c.exact, span) {
-                    Ok(e) => Some(e),
-                    Err(e) => {
-                        let msg = format!("{what}: {}", e.message);
-                        self.push(Severity::Error, e.kind, e.span, msg, e.help);
-                        None
-                    }
-                }
-            }
             DeValue::Integer(_) | DeValue::Float(_) => {
                 let x = self.number(v, what)?;
                 Some(Expr {
                     kind: crate::ExprKind::Num(x),
-                    span,
+                    span: sp(v),
                 })
             }
-            _ => {
-                self.wrong_type(v, what, "an expression string");
+            _ => self.expr_string(v, what),
+        }
+    }
+
+    /// An expression that must be a string (the experiment's path: a plain number is refused).
+    pub(crate) fn expr_string(&mut self, v: &V<'_>, what: &str) -> Option<Expr> {
+        let span = sp(v);
+        let DeValue::String(s) = v.get_ref() else {
+            self.wrong_type(v, what, "an expression string");
+            return None;
+        };
+        let c = self.string_content(span);
+        match expr::parse(s, c.offset, c.exact, span) {
+            Ok(e) => Some(e),
+            Err(e) => {
+                let msg = format!("{what}: {}", e.message);
+                self.push(Severity::Error, e.kind, e.span, msg, e.help);
                 None
             }
         }
     }
 
-    pub(super) fn expr_vec(
+    pub(crate) fn expr_vec(
         &mut self,
         v: &V<'_>,
         what: &str,
@@ -378,7 +382,7 @@ impl<'s> Cx<'s> {
         a.len() == n
     }
 
-    pub(super) fn numbers(
+    pub(crate) fn numbers(
         &mut self,
         v: &V<'_>,
         what: &str,
@@ -397,7 +401,7 @@ impl<'s> Cx<'s> {
     }
 
     /// A definition value: string (scalar), array of strings (vector), array of arrays (matrix).
-    pub(super) fn value(&mut self, v: &V<'_>, what: &str, allow_matrix: bool) -> Option<Value> {
+    pub(crate) fn value(&mut self, v: &V<'_>, what: &str, allow_matrix: bool) -> Option<Value> {
         let DeValue::Array(a) = v.get_ref() else {
             return self.expr(v, what).map(Value::Scalar);
         };

@@ -6,7 +6,7 @@
 //! [`Spec`], whose parameters and `controller.Ts` keep where their unit strings are.
 
 mod controller;
-mod cx;
+pub(crate) mod cx;
 mod resolve;
 mod sections;
 
