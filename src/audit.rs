@@ -220,8 +220,9 @@ pub fn to_text(r: &Report) -> String {
     );
     let _ = writeln!(
         s,
-        "{} configurations: theta1 in [-1, 1], theta2 in [0.5, 1.3], theta3 in [-1.8, -0.5] rad, each at e = 0 and at one e with |e_i| <= 2 cm; symbolic tolerance {} (relative), printed numbers to their printed precision",
+        "{} configurations: {}; symbolic tolerance {} (relative), printed numbers to their printed precision",
         r.configs.len(),
+        region_summary(),
         fmt_num(r.tolerance)
     );
     let _ = writeln!(
