@@ -210,6 +210,7 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
         }
     };
     Ok(sim::Options {
+        law: base.law,
         t_motion: a.t_motion.unwrap_or(base.t_motion),
         hold: a.hold.unwrap_or(base.hold),
         vibration: !a.no_vibration,

@@ -40,7 +40,7 @@ pub use experiment::{Setup, FLEBOT2_TRIALS_PATH, FLEBOT2_TRIALS_TOML};
 pub use figures::{csv, sweep_figure, write_atomic, write_outputs, SWEEP_FIGURE};
 pub use metrics::Metrics;
 pub use options::{
-    model_with_payload, Options, MAX_GAUGE_FILTER, MAX_HOLD, MAX_SUBSTEPS, MAX_T, MIN_T,
+    model_with_payload, Law, Options, MAX_GAUGE_FILTER, MAX_HOLD, MAX_SUBSTEPS, MAX_T, MIN_T,
 };
 pub use report::{
     ablations_table, failure_kind, report_json, sweep_rows, sweep_table, trial_json, trials_table,

@@ -9,9 +9,34 @@ pub use flebot_model_spec::experiment::{MAX_HOLD, MAX_T, MIN_T};
 
 use super::Setup;
 
+/// Which control law runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Law {
+    /// The paper's composite law: eq (13) plus the pole assignment of eq (46)-(48) (with the
+    /// variants of [`Options::ebar`], [`Options::gains`], …).
+    Paper,
+    /// The full law (issue 13): the vibration law designed on the true input channel
+    /// (three joint inputs through M21, exact ZOH model), the blended catch-up and the online
+    /// payload estimate.
+    Full,
+}
+
+impl Law {
+    pub const ALL: [Law; 2] = [Law::Paper, Law::Full];
+    /// `"paper"` or `"full"` (the `--law` value and the JSON key suffix).
+    pub fn name(self) -> &'static str {
+        match self {
+            Law::Paper => "paper",
+            Law::Full => "full",
+        }
+    }
+}
+
 /// What to simulate.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Options {
+    /// The control law.
+    pub law: Law,
     /// Duration T of the motion, s.
     pub t_motion: f64,
     /// Hold of p_d(T) after T, s.
@@ -64,6 +89,7 @@ impl Options {
             .as_ref()
             .map_or((0.0, 0.0), |p| (p.plant, p.controller));
         Options {
+            law: Law::Paper,
             t_motion: e.t_motion,
             hold: e.hold,
             vibration: true,
