@@ -85,6 +85,16 @@ struct SimulateArgs {
     /// The PI law of eq (13) alone (no vibration law).
     #[arg(long)]
     no_vibration: bool,
+    /// The control law: paper (eq 13 + eq 46-48) or full (the vibration law on the true
+    /// input channel, the catch-up blend and the payload estimate).
+    #[arg(long, value_enum, default_value = "paper")]
+    law: LawArg,
+    /// The full law's pole radius rho^2, in (0, 1).
+    #[arg(long)]
+    full_radius: Option<f64>,
+    /// The full law's catch-up blend time, s (0: none).
+    #[arg(long)]
+    catch_up: Option<f64>,
     /// Quasi-static deflection: eq18 (gravity, h2 and the desired path's acceleration), gravity
     /// (gravity only), or eq18-commanded (eq 18 with the slow acceleration the gross-motion law
     /// commands).
@@ -161,6 +171,12 @@ enum IntegratorArg {
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
+enum LawArg {
+    Paper,
+    Full,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
 enum GainsArg {
     Physical,
     Paper,
@@ -210,7 +226,12 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
         }
     };
     Ok(sim::Options {
-        law: base.law,
+        law: match a.law {
+            LawArg::Paper => sim::Law::Paper,
+            LawArg::Full => sim::Law::Full,
+        },
+        full_radius: a.full_radius.unwrap_or(base.full_radius),
+        catch_up: a.catch_up.unwrap_or(base.catch_up),
         t_motion: a.t_motion.unwrap_or(base.t_motion),
         hold: a.hold.unwrap_or(base.hold),
         vibration: !a.no_vibration,

@@ -50,6 +50,10 @@ use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 
 use crate::{ArmModel, ControlInput, ControlOutput, ControlTerms, ParamError, Singular};
 
+/// The full law's default pole radius ρ² ([`crate::fast`]): every fast-subsystem pole at 0.90
+/// times its open-loop position (the paper's poles of eq (53) have |z| = 0.92 and 0.93).
+pub const DEFAULT_FULL_RADIUS: f64 = 0.90;
+
 /// Which quasi-static deflection ē the vibration law regulates around.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Ebar {
@@ -81,6 +85,22 @@ pub enum GainLaw {
     Physical,
     /// As printed: K̃22 = K22 / k (derived in the stretched time τ = t/ε, sampled in seconds).
     Paper,
+}
+
+/// Which vibration law acts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum VibrationLaw {
+    /// The paper's pole assignment, eq (46)-(48): designed for `n_f` inputs, applied through
+    /// M21⁺ (with n_f > n_r some designed poles are not the ones closed).
+    Paper,
+    /// The full law ([`crate::fast`]): designed on the true input channel (the joints' fast
+    /// velocity through M21) on the exact ZOH model, every pole at `radius` times its
+    /// open-loop position, recomputed every tick at (θ, 0) with the model's run-time
+    /// parameters.
+    Full {
+        /// ρ² in (0, 1) (default [`DEFAULT_FULL_RADIUS`]).
+        radius: f64,
+    },
 }
 
 /// What to do when `J_θ` is near singular.
@@ -124,6 +144,10 @@ pub enum SettingsError {
     DriverGain { joint: usize, value: f64 },
     /// The integrator limit must be finite and > 0 V.
     IntegratorLimit { value: f64 },
+    /// The full law's pole radius must be inside (0, 1).
+    FullRadius { value: f64 },
+    /// The catch-up blend time must be finite and >= 0 s.
+    CatchUp { value: f64 },
 }
 
 impl SettingsError {
@@ -143,6 +167,8 @@ impl SettingsError {
             SettingsError::Range { setting, .. } => setting,
             SettingsError::NoDrivers | SettingsError::DriverGain { .. } => "actuators",
             SettingsError::IntegratorLimit { .. } => "integrator_limit",
+            SettingsError::FullRadius { .. } => "full_radius",
+            SettingsError::CatchUp { .. } => "catch_up",
         }
     }
 }
@@ -182,6 +208,12 @@ impl core::fmt::Display for SettingsError {
             SettingsError::IntegratorLimit { value } => {
                 write!(f, "integrator_limit = {value} must be finite and > 0 V")
             }
+            SettingsError::FullRadius { value } => {
+                write!(f, "full_radius = {value}: the full law's pole radius must be inside (0, 1)")
+            }
+            SettingsError::CatchUp { value } => {
+                write!(f, "catch_up = {value}: the catch-up blend time must be finite and >= 0 s")
+            }
         }
     }
 }
@@ -216,6 +248,16 @@ pub struct Settings<const NR: usize, const NF: usize> {
     /// 10 V): after every successful tick `|Ω J_θ⁻¹ K_I z|_∞ ≤ L` and `|Ω M21⁺ K1 χ1|_∞ ≤ L`
     /// at that tick's configuration (the module doc, step 6).
     pub integrator_limit: f64,
+    /// The vibration law (with `vibration` on).
+    pub law: VibrationLaw,
+    /// Catch-up blend time, s (0: none). With `T_b > 0` the law tracks
+    /// `p_r = p_d + β(τ/T_b) (p₀ − p_d(0))` instead of `p_d`, where `p₀ − p_d(0)` is the tip's
+    /// offset from the reference at the first tick after [`Controller::begin_motion`] and
+    /// `β = 1 − 10x³ + 15x⁴ − 6x⁵` (1 at the start, 0 from `T_b` on, flat at both ends): the
+    /// reference starts where the arm is and blends onto the path, so the catch-up is a
+    /// motion the law is asked to make (ē follows its acceleration) rather than an error the
+    /// integrators and the vibration law fight over.
+    pub catch_up: f64,
 }
 
 impl<const NR: usize, const NF: usize> Settings<NR, NF> {
@@ -229,7 +271,9 @@ impl<const NR: usize, const NF: usize> Settings<NR, NF> {
     /// physical time with ē of eq (18) and the desired slow acceleration: the settings that
     /// [`ArmModel::control_tick_spec`] folds in.
     pub fn is_spec_law<A: ArmModel<NR, NF>>(&self) -> bool {
-        self.spec_gains::<A>()
+        self.law == VibrationLaw::Paper
+            && self.catch_up == 0.0
+            && self.spec_gains::<A>()
             && self.kp == SMatrix::from_diagonal(&SVector::from(A::KP))
             && self.ki == SMatrix::from_diagonal(&SVector::from(A::KI))
             && self.gains == GainLaw::Physical
@@ -258,6 +302,8 @@ pub struct SettingsBuilder<A, const NR: usize, const NF: usize> {
     max_joint_rate: f64,
     /// None: the default of [`SettingsBuilder::integrator_limit`].
     integrator_limit: Option<f64>,
+    law: VibrationLaw,
+    catch_up: f64,
     _a: PhantomData<A>,
 }
 
@@ -305,6 +351,8 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Default for Settings
             max_deflection: 0.1,
             max_joint_rate: 20.0,
             integrator_limit: None,
+            law: VibrationLaw::Paper,
+            catch_up: 0.0,
             _a: PhantomData,
         }
     }
@@ -387,6 +435,18 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
     /// (a heavy payload far out) at the price of wind-up after faults.
     pub fn integrator_limit(mut self, l: f64) -> Self {
         self.integrator_limit = Some(l);
+        self
+    }
+
+    /// The vibration law (default [`VibrationLaw::Paper`]).
+    pub fn law(mut self, law: VibrationLaw) -> Self {
+        self.law = law;
+        self
+    }
+
+    /// Catch-up blend time, s ([`Settings::catch_up`]; default 0: none).
+    pub fn catch_up(mut self, t: f64) -> Self {
+        self.catch_up = t;
         self
     }
 
@@ -477,7 +537,19 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
                 value: integrator_limit,
             });
         }
+        if let VibrationLaw::Full { radius } = self.law {
+            if !(radius > 0.0 && radius < 1.0) {
+                return Err(SettingsError::FullRadius { value: radius });
+            }
+        }
+        if !(self.catch_up.is_finite() && self.catch_up >= 0.0) {
+            return Err(SettingsError::CatchUp {
+                value: self.catch_up,
+            });
+        }
         Ok(Settings {
+            law: self.law,
+            catch_up: self.catch_up,
             ts: self.ts,
             poles,
             kp: self.kp,
@@ -596,6 +668,8 @@ pub enum ControlError {
     Model(Singular),
     /// The command came out non-finite (inputs finite but extreme).
     NonFiniteCommand,
+    /// The full law's design has no gain here ([`crate::fast`]).
+    Design(crate::fast::FastError),
 }
 
 impl core::error::Error for ControlError {}
@@ -614,6 +688,7 @@ impl core::fmt::Display for ControlError {
             ),
             ControlError::Model(s) => write!(f, "{s}"),
             ControlError::NonFiniteCommand => write!(f, "the command is not finite"),
+            ControlError::Design(e) => write!(f, "full law: {e}"),
         }
     }
 }
@@ -655,6 +730,73 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     /// The controller's model of the arm, with its run-time parameters (its belief, e.g.
     /// about the payload: independent of the plant's).
     model: A,
+    /// The catch-up blend ([`Settings::catch_up`]).
+    blend: Blend<NR>,
+    /// `e_bar` is the previous tick's (the full law's ē̇ feed-forward reads it).
+    e_bar_valid: bool,
+    /// The previous tick's gravity part of ē.
+    e_gravity: SVector<f64, NF>,
+    e_bar_rate: SVector<f64, NF>,
+}
+
+/// The catch-up blend's state: the offset `p₀ − p_d(0)` and the time since it was taken.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Blend<const NR: usize> {
+    /// The next tick takes the offset (after [`Controller::begin_motion`]).
+    pending: bool,
+    offset: SVector<f64, NR>,
+    /// Time since the offset was taken, s.
+    t: f64,
+}
+
+impl<const NR: usize> Blend<NR> {
+    fn new() -> Self {
+        Blend {
+            pending: true,
+            offset: SVector::zeros(),
+            t: 0.0,
+        }
+    }
+
+    /// The blended reference at this tick and the blend's next state (`p`: the tip now;
+    /// `duration`: `T_b` > 0).
+    fn apply(
+        &self,
+        r: &Reference<NR>,
+        p: &SVector<f64, NR>,
+        duration: f64,
+        ts: f64,
+    ) -> (Reference<NR>, Blend<NR>) {
+        let (offset, t) = if self.pending {
+            (p - r.p, 0.0)
+        } else {
+            (self.offset, self.t)
+        };
+        let x = t / duration;
+        // β = 1 − (10x³ − 15x⁴ + 6x⁵) on [0, 1], 0 after.
+        let (b, db, ddb) = if x >= 1.0 {
+            (0.0, 0.0, 0.0)
+        } else {
+            let x2 = x * x;
+            (
+                1.0 - x2 * x * (10.0 - 15.0 * x + 6.0 * x2),
+                -30.0 * x2 * (1.0 - 2.0 * x + x2) / duration,
+                -60.0 * x * (1.0 - 3.0 * x + 2.0 * x2) / (duration * duration),
+            )
+        };
+        (
+            Reference {
+                p: r.p + offset * b,
+                p_dot: r.p_dot + offset * db,
+                p_ddot: r.p_ddot + offset * ddb,
+            },
+            Blend {
+                pending: false,
+                offset,
+                t: if x >= 1.0 { t } else { t + ts },
+            },
+        )
+    }
 }
 
 /// The integrator bound of step 6: `x` itself when the voltage it stands for on its own,
@@ -774,6 +916,10 @@ where
             e_bar: SVector::zeros(),
             integral_voltage: [0.0; 2],
             model,
+            blend: Blend::new(),
+            e_bar_valid: false,
+            e_gravity: SVector::zeros(),
+            e_bar_rate: SVector::zeros(),
         }
     }
 
@@ -810,6 +956,15 @@ where
     }
     pub fn reset(&mut self) {
         self.state = State::default();
+        self.blend = Blend::new();
+        self.e_bar_valid = false;
+    }
+
+    /// A new motion starts: with a catch-up blend ([`Settings::catch_up`]), the next tick
+    /// takes the tip's offset from its reference and blends from there onto the reference
+    /// over `catch_up` seconds. (A new controller starts so too.)
+    pub fn begin_motion(&mut self) {
+        self.blend = Blend::new();
     }
     /// Set the integrators for a bumpless start at rest at `(θ, e)` with the reference at
     /// the arm's tip and at rest: `χ1 = 0` and `z` such that the gross-motion command
@@ -899,10 +1054,18 @@ where
         r: &Reference<NR>,
     ) -> Result<Command<NR>, ControlError> {
         self.check_inputs(m, r)?;
-        if let Some(c) = self.generated_unchecked(m, r) {
-            return Ok(c);
+        if self.spec_tick_applies() {
+            if let Some(c) = self.generated_unchecked(m, r) {
+                return Ok(c);
+            }
         }
         self.tick_unchecked(m, r)
+    }
+
+    /// Whether the generated tick implements the settings' law (the paper's, without a
+    /// catch-up blend; the full law is [`Self::tick_reference`]'s alone).
+    fn spec_tick_applies(&self) -> bool {
+        self.settings.law == VibrationLaw::Paper && self.settings.catch_up == 0.0
     }
 
     /// The generated path of [`Self::tick`] alone: the command when the generated tick
@@ -914,6 +1077,9 @@ where
         r: &Reference<NR>,
     ) -> Result<Option<Command<NR>>, ControlError> {
         self.check_inputs(m, r)?;
+        if !self.spec_tick_applies() {
+            return Ok(None);
+        }
         Ok(self.generated_unchecked(m, r))
     }
 
@@ -1076,23 +1242,53 @@ where
             .control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
             .map_err(ControlError::Model)?;
         let t = &self.terms;
+        let (blended, blend) = if s.catch_up > 0.0 {
+            self.blend.apply(r, &t.p, s.catch_up, s.ts)
+        } else {
+            (*r, self.blend)
+        };
+        let r = &blended;
         // Gross motion, eq (13).
         let err = r.p - t.p;
-        let u = r.p_dot + s.kp * err + s.ki * self.state.z;
+        let mut u = r.p_dot + s.kp * err + s.ki * self.state.z;
         let j = JInverse::new(t.j_theta, s.singularity_threshold, s.singularity);
+        let full = s.vibration && matches!(s.law, VibrationLaw::Full { .. });
+        let vib = if s.vibration {
+            Some(self.vibration(m, r, &err, &j)?)
+        } else {
+            None
+        };
+        let mut ebar_rate = SVector::zeros();
+        if let (true, Some(v)) = (full && self.e_bar_valid, &vib) {
+            // The full law's feed-forward of the quasi-static deflection's motion: the tip
+            // moves by J_e ē̇ besides J_θ θ̇, so ask the joints for ṗ − J_e ē̇.
+            let (mut jt, mut je) = (SMatrix::zeros(), SMatrix::zeros());
+            self.model.jacobians(&m.theta, &m.e, &mut jt, &mut je);
+            let raw = (v.e_bar - self.e_bar) / s.ts;
+            let a = s.ts / (FULL_EBAR_RATE_FILTER + s.ts);
+            ebar_rate = self.e_bar_rate + (raw - self.e_bar_rate) * a;
+            u -= je * ebar_rate;
+        }
         let qd_cmd = j.solve(&u).ok_or(j.near_singular())?;
         let v_refg = s.omega.component_mul(&qd_cmd);
-        let vib = if s.vibration {
-            self.vibration(m, r, &err, &j)?
+        let vib = if let Some(v) = vib {
+            v
         } else {
             Vibration {
                 v_reff: SVector::zeros(),
                 chi1_next: self.state.chi1,
                 e_bar: SVector::zeros(),
-                k1: SMatrix::zeros(),
+                e_gravity: SVector::zeros(),
+                chi_gain: SMatrix::zeros(),
             }
         };
-        self.limit_and_integrate(&err, v_refg, vib, &j)
+        let e_gravity = vib.e_gravity;
+        let c = self.limit_and_integrate(&err, v_refg, vib, &j)?;
+        self.blend = blend;
+        self.e_bar_valid = s.vibration;
+        self.e_gravity = e_gravity;
+        self.e_bar_rate = ebar_rate;
+        Ok(c)
     }
 
     /// Vibration damping of the reference tick, eq (18), (24)-(48).
@@ -1110,6 +1306,8 @@ where
                 pivot: 0,
             }));
         };
+        let mut e_gravity: SVector<f64, NF> = -t.g2_0;
+        k22.solve_mut(&mut e_gravity);
         let mut load = t.g2_0;
         if s.ebar == Ebar::Eq18 {
             let accel = match s.slow_acceleration {
@@ -1126,6 +1324,9 @@ where
         k22.solve_mut(&mut x);
         let e_bar = -x;
         let chi2 = m.e - e_bar;
+        if let VibrationLaw::Full { radius } = s.law {
+            return self.full_vibration(chi2, e_bar, e_gravity, radius);
+        }
         let (mut k1, mut k2) = (SMatrix::zeros(), SMatrix::zeros());
         self.gains(&mut k1, &mut k2);
         let w = k1 * self.state.chi1 + k2 * chi2;
@@ -1133,7 +1334,39 @@ where
             v_reff: s.omega.component_mul(&(t.m21_pinv * w)),
             chi1_next: self.state.chi1 + chi2 * s.ts,
             e_bar,
-            k1,
+            e_gravity,
+            chi_gain: t.m21_pinv * k1,
+        })
+    }
+
+    /// The full law's vibration command ([`crate::fast`]): the exact ZOH model of the fast
+    /// subsystem at (θ, 0) and its minimum-energy gain, designed afresh every tick;
+    /// `u_f = −(K1 χ1 + K2 χ2)` (joint velocities), `V_reff = Ω ∘ u_f`. χ1 advances by the
+    /// model's own first row, `χ1⁺ = C χ1 + S χ2 + S2 b u_f`, so that the state the
+    /// controller carries is the state the design closes the loop on.
+    fn full_vibration(
+        &self,
+        chi2: SVector<f64, NF>,
+        e_bar: SVector<f64, NF>,
+        e_gravity: SVector<f64, NF>,
+        radius: f64,
+    ) -> Result<Vibration<NR, NF>, ControlError> {
+        let (s, t) = (&self.settings, &self.terms);
+        let z = crate::fast::zoh(&t.m22_0, &t.k22_0, &t.m21_0, s.ts).map_err(ControlError::Design)?;
+        let g = crate::fast::design(&z, radius, &s.omega).map_err(ControlError::Design)?;
+        let chi1 = self.state.chi1;
+        let u = -(g.k1 * chi1 + g.k2 * chi2);
+        let chi1_next = if FULL_CHI1_MODEL_ROW {
+            z.ad.a * chi1 + z.ad.b * chi2 + z.bd.top * u
+        } else {
+            chi1 + chi2 * s.ts
+        };
+        Ok(Vibration {
+            v_reff: s.omega.component_mul(&u),
+            chi1_next,
+            e_bar,
+            e_gravity,
+            chi_gain: -g.k1,
         })
     }
 
@@ -1146,7 +1379,7 @@ where
         vib: Vibration<NR, NF>,
         j: &JInverse<NR>,
     ) -> Result<Command<NR>, ControlError> {
-        let (s, t) = (self.settings, &self.terms);
+        let s = self.settings;
         let mut v_ref = v_refg + vib.v_reff;
         let mut saturated = false;
         for v in v_ref.iter_mut() {
@@ -1177,8 +1410,7 @@ where
         let bounded_z =
             bound_state(&z_next, lim, z_map).or_else(|| bound_state(&self.state.z, lim, z_map));
         let bounded_chi1 = if s.vibration {
-            let chi_map =
-                |d: &SVector<f64, NF>| Some(s.omega.component_mul(&(t.m21_pinv * (vib.k1 * d))));
+            let chi_map = |d: &SVector<f64, NF>| Some(s.omega.component_mul(&(vib.chi_gain * d)));
             bound_state(&chi1_cand, lim, chi_map)
                 .or_else(|| bound_state(&self.state.chi1, lim, chi_map))
         } else {
@@ -1209,8 +1441,22 @@ struct Vibration<const NR: usize, const NF: usize> {
     v_reff: SVector<f64, NR>,
     chi1_next: SVector<f64, NF>,
     e_bar: SVector<f64, NF>,
-    k1: SMatrix<f64, NF, NF>,
+    /// The gravity part of ē, `−K22⁻¹ g2` at (θ, 0).
+    e_gravity: SVector<f64, NF>,
+    /// `V_χ = Ω ∘ (chi_gain χ1)`: the voltage χ1 stands for (M21⁺K1 for the paper's law,
+    /// −K1 for the full law).
+    chi_gain: SMatrix<f64, NR, NF>,
 }
+
+/// Whether the full law advances χ1 by its model's first row (else by the rectangle rule).
+const FULL_CHI1_MODEL_ROW: bool = true;
+
+/// Time constant of the first-order low-pass on the full law's ē̇ (the finite difference of ē
+/// over one tick), s. Measured on the FLEBOT II trials (README): 0 diverges with the default
+/// sensor noise (the tachometers reach ē through h2 and J̇θ̇, and 1/Ts amplifies them);
+/// 0.01–0.03 s give the same convergence (0.81 s) and final errors ≤ 0.42 mm; longer lags
+/// the feed-forward (rms 1.2 mm at 0.1 s).
+pub const FULL_EBAR_RATE_FILTER: f64 = 0.02;
 
 /// The map `y ↦ J_θ⁻¹ y` of one reference tick, or its damped least-squares stand-in where
 /// J_θ is singular or below the singularity threshold (`None` under
@@ -1300,3 +1546,4 @@ mod tests {
         }
     }
 }
+

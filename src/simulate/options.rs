@@ -37,6 +37,10 @@ impl Law {
 pub struct Options {
     /// The control law.
     pub law: Law,
+    /// The full law's pole radius ρ² ([`flebot_runtime::fast`]).
+    pub full_radius: f64,
+    /// The full law's catch-up blend time, s (0: none).
+    pub catch_up: f64,
     /// Duration T of the motion, s.
     pub t_motion: f64,
     /// Hold of p_d(T) after T, s.
@@ -90,6 +94,8 @@ impl Options {
             .map_or((0.0, 0.0), |p| (p.plant, p.controller));
         Options {
             law: Law::Paper,
+            full_radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
+            catch_up: 1.0,
             t_motion: e.t_motion,
             hold: e.hold,
             vibration: true,

@@ -1,7 +1,7 @@
 //! The run loop: the composite controller on the arm's generated model driving the simulated
 //! arm, tick by tick along the experiment's desired path, trial after trial.
 
-use flebot_runtime::controller::{Controller, Reference, SettingsBuilder};
+use flebot_runtime::controller::{Controller, Reference, SettingsBuilder, VibrationLaw};
 use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
 use flebot_runtime::ArmModel;
 use nalgebra::SVector;
@@ -123,7 +123,15 @@ fn controller<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 where
     Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
 {
-    let settings = SettingsBuilder::<A, NR, NF>::default()
+    let mut b = SettingsBuilder::<A, NR, NF>::default();
+    if opts.law == super::Law::Full {
+        b = b
+            .law(VibrationLaw::Full {
+                radius: opts.full_radius,
+            })
+            .catch_up(opts.catch_up);
+    }
+    let settings = b
         .ebar(opts.ebar)
         .slow_acceleration(opts.slow_acceleration)
         .gain_law(opts.gains)
@@ -161,6 +169,7 @@ where
     let n_total = ((opts.t_motion + opts.hold) / ts).round() as usize;
     let start = *plant.state();
     plant.set_time(0.0);
+    ctl.begin_motion();
     let mut series: Vec<Sample<NR, NF>> = Vec::with_capacity(n_total + 1);
     let mut failure = None;
     let mut last_ebar = SVector::zeros();

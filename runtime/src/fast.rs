@@ -1,0 +1,372 @@
+//! The full law's vibration design (issue 13): the fast subsystem on its true input channel,
+//! discretised exactly, and a gain that achieves every pole it designs.
+//!
+//! **The model.** At `(θ, e = 0)` the deflection rows of the equations of motion, integrated
+//! once, read `M22 χ̈1 + K22 χ1 = −M21 u` with `χ1 = ∫(e − ē) dt`, `χ2 = χ̇1 = e − ē` and `u`
+//! the joints' fast velocity (the drivers turn `V_reff` into `θ̇ = V_reff / Ω` within their
+//! 0.42 ms time constant). So `ẋ = A x + B u` with `x = [χ1; χ2]`,
+//! `A = [[0, I], [−W, 0]]`, `W = M22⁻¹K22`, `B = [0; b]`, `b = −M22⁻¹M21`: three inputs
+//! (all the joints have) acting on the `2 n_f` states through M21, not the `n_f` inputs the
+//! paper's eq (46) designs for.
+//!
+//! **Exact zero-order hold** at `Ts` ([`zoh`]): with `C(t) = cos(√W t)`,
+//! `S(t) = sin(√W t)/√W` and `S2(t) = ∫₀ᵗ S`, all power series in `W t²` (no square root, no
+//! eigenvectors), `A_d = [[C, S], [−W S, C]]`, `B_d = [S2 b; S b]`, computed at
+//! `t = Ts / 2^s` with `|W|∞ t² ≤ 1/8` and brought to `Ts` by the double-angle identities
+//! `C(2t) = 2C² − I`, `S(2t) = 2SC`, `S2(2t) = S2 + S² + C S2`. The Euler model of eq (34)
+//! (`G`, `H`) is its first-order truncation, too coarse here: the modes reach `ωTs ≈ 0.37`.
+//!
+//! **The gain** ([`design`]): the minimum-energy stabilising state feedback `u = −K x` of the
+//! system scaled by `1/ρ` (`A_d/ρ`, `B_d/ρ`), the discrete LQR with `Q = 0` and
+//! `R = diag(Ω)²` (the voltage it spends). Every eigenvalue `λ = e^{±jωTs}` of the scaled
+//! system lies outside the unit circle (`|λ/ρ| = 1/ρ`), and the minimum-energy feedback
+//! reflects each unstable eigenvalue into the circle (`1/λ̄`), so the closed loop
+//! `A_d − B_d K` has exactly the eigenvalues `ρ² e^{±jω_i Ts}`: each mode keeps its frequency
+//! and its radius becomes `r = ρ²`, the design's [`radius`](FullGains::radius). These are the
+//! designed poles, achieved through the three real inputs at every controllable
+//! configuration; a mode the joints cannot excite at all has no finite gain, and the design
+//! says so ([`FastError::Uncontrollable`]).
+//!
+//! The Riccati equation with `Q = 0` is linear in `X = P⁻¹`: the Stein equation
+//! `X = F X Fᵀ + F B R⁻¹ Bᵀ Fᵀ` with `F = (A_d/ρ)⁻¹`, whose eigenvalues have modulus ρ. It is
+//! solved by Smith's doubling, `X ← X + F X Fᵀ`, `F ← F²`, at most [`MAX_DOUBLINGS`] times
+//! (each doubles the number of terms summed; ~10 for ρ² = 0.9): bounded work, no allocation,
+//! no iteration whose count depends on the data beyond that bound. Then
+//! `K = (ρ² R + B_dᵀ X⁻¹ B_d)⁻¹ B_dᵀ X⁻¹ A_d`.
+//!
+//! Everything is written on `n_f × n_f` blocks (nalgebra's fixed sizes: no `2 n_f` const
+//! generic on stable Rust).
+
+use nalgebra::{Cholesky, Const, SMatrix, SVector};
+
+/// Most Smith doublings (2^40 terms of the series: enough for any radius ρ² ≤ 1 − 1e-9).
+pub const MAX_DOUBLINGS: usize = 40;
+/// Most halvings of Ts for the power series of the ZOH (`|W|∞ Ts² ≤ 2^{2·60}/8`).
+pub const MAX_HALVINGS: u32 = 60;
+/// Terms of the power series in `W t²` (with `|W t²|∞ ≤ 1/8` the first omitted term is below
+/// `8^-9 / 18! < 1e-24` of the sum).
+const SERIES_TERMS: usize = 9;
+
+/// Why the design has no gain at a configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FastError {
+    /// An input (M22, K22, M21, Ts, Ω) is not finite.
+    NonFinite,
+    /// M22 is not positive definite (Cholesky failed).
+    MassNotPositive,
+    /// The sampling period is not finite and positive, or so long against the fastest mode
+    /// that the ZOH series cannot be brought to it in [`MAX_HALVINGS`] halvings.
+    SamplingTime { ts: f64 },
+    /// The radius ρ² is not in (0, 1).
+    Radius { value: f64 },
+    /// The Stein series did not converge in [`MAX_DOUBLINGS`] doublings.
+    NotConverged,
+    /// The reachability Gramian is not positive definite: a mode the joints cannot excite
+    /// through M21 here (no finite gain places it).
+    Uncontrollable,
+}
+
+impl core::fmt::Display for FastError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            FastError::NonFinite => write!(f, "a fast-subsystem term (M22, K22, M21) is not finite"),
+            FastError::MassNotPositive => write!(f, "M22(theta, 0) is not positive definite"),
+            FastError::SamplingTime { ts } => write!(
+                f,
+                "sampling period {ts} s: not finite and positive, or too long for the ZOH series"
+            ),
+            FastError::Radius { value } => {
+                write!(f, "pole radius {value}: must be inside (0, 1)")
+            }
+            FastError::NotConverged => write!(
+                f,
+                "the Stein series of the design did not converge in {MAX_DOUBLINGS} doublings"
+            ),
+            FastError::Uncontrollable => write!(
+                f,
+                "a deflection mode the joints cannot excite through M21 here: no finite gain \
+                 places it"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for FastError {}
+
+/// A `2n × 2n` matrix as four `n × n` blocks `[[a, b], [c, d]]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Blocks<const N: usize> {
+    pub a: SMatrix<f64, N, N>,
+    pub b: SMatrix<f64, N, N>,
+    pub c: SMatrix<f64, N, N>,
+    pub d: SMatrix<f64, N, N>,
+}
+
+/// A `2n × m` matrix as two `n × m` blocks `[top; bot]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tall<const N: usize, const M: usize> {
+    pub top: SMatrix<f64, N, M>,
+    pub bot: SMatrix<f64, N, M>,
+}
+
+impl<const N: usize> Blocks<N> {
+    pub fn mul(&self, o: &Self) -> Self {
+        Blocks {
+            a: self.a * o.a + self.b * o.c,
+            b: self.a * o.b + self.b * o.d,
+            c: self.c * o.a + self.d * o.c,
+            d: self.c * o.b + self.d * o.d,
+        }
+    }
+    pub fn mul_tall<const M: usize>(&self, t: &Tall<N, M>) -> Tall<N, M> {
+        Tall {
+            top: self.a * t.top + self.b * t.bot,
+            bot: self.c * t.top + self.d * t.bot,
+        }
+    }
+    pub fn transpose(&self) -> Self {
+        Blocks {
+            a: self.a.transpose(),
+            b: self.c.transpose(),
+            c: self.b.transpose(),
+            d: self.d.transpose(),
+        }
+    }
+    fn add(&self, o: &Self) -> Self {
+        Blocks {
+            a: self.a + o.a,
+            b: self.b + o.b,
+            c: self.c + o.c,
+            d: self.d + o.d,
+        }
+    }
+    fn scale(&self, s: f64) -> Self {
+        Blocks {
+            a: self.a * s,
+            b: self.b * s,
+            c: self.c * s,
+            d: self.d * s,
+        }
+    }
+    /// Largest |entry|.
+    pub fn amax(&self) -> f64 {
+        self.a
+            .amax()
+            .max(self.b.amax())
+            .max(self.c.amax())
+            .max(self.d.amax())
+    }
+    /// Symmetrise (`(X + Xᵀ)/2`), against rounding drift.
+    fn symmetrised(&self) -> Self {
+        let off = (self.b + self.c.transpose()) * 0.5;
+        Blocks {
+            a: (self.a + self.a.transpose()) * 0.5,
+            b: off,
+            c: off.transpose(),
+            d: (self.d + self.d.transpose()) * 0.5,
+        }
+    }
+    /// `X⁻¹ T` for a symmetric positive definite `X` (this), by the Cholesky factors of its
+    /// leading block and of its Schur complement; `None` when either is not positive.
+    pub fn spd_solve<const M: usize>(&self, t: &Tall<N, M>) -> Option<Tall<N, M>> {
+        let l11 = Cholesky::<f64, Const<N>>::new(self.a)?;
+        let x11_inv_x12 = l11.solve(&self.b);
+        let schur = self.d - self.c * x11_inv_x12;
+        let ls = Cholesky::<f64, Const<N>>::new((schur + schur.transpose()) * 0.5)?;
+        let y_top = l11.solve(&t.top);
+        let bot = ls.solve(&(t.bot - self.c * y_top));
+        let top = l11.solve(&(t.top - self.b * bot));
+        Some(Tall { top, bot })
+    }
+}
+
+impl<const N: usize, const M: usize> Tall<N, M> {
+    /// `selfᵀ o` (`M × K`).
+    pub fn tr_mul<const K: usize>(&self, o: &Tall<N, K>) -> SMatrix<f64, M, K> {
+        self.top.transpose() * o.top + self.bot.transpose() * o.bot
+    }
+    /// `selfᵀ X` for a block matrix `X`: the two `M × N` blocks of the `M × 2N` row.
+    pub fn tr_mul_blocks(&self, x: &Blocks<N>) -> (SMatrix<f64, M, N>, SMatrix<f64, M, N>) {
+        (
+            self.top.transpose() * x.a + self.bot.transpose() * x.c,
+            self.top.transpose() * x.b + self.bot.transpose() * x.d,
+        )
+    }
+}
+
+/// The exact zero-order-hold model of the fast subsystem at one configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Zoh<const NR: usize, const NF: usize> {
+    /// `A_d = exp(A Ts)`.
+    pub ad: Blocks<NF>,
+    /// `A_d⁻¹ = exp(−A Ts)`.
+    pub ad_inv: Blocks<NF>,
+    /// `B_d = ∫₀^Ts exp(A s) ds B`.
+    pub bd: Tall<NF, NR>,
+    /// `W = M22⁻¹ K22`.
+    pub w: SMatrix<f64, NF, NF>,
+}
+
+/// The exact ZOH discretisation at `ts` of `M22 χ̈1 + K22 χ1 = −M21 u` (the module doc).
+pub fn zoh<const NR: usize, const NF: usize>(
+    m22: &SMatrix<f64, NF, NF>,
+    k22: &SMatrix<f64, NF, NF>,
+    m21: &SMatrix<f64, NF, NR>,
+    ts: f64,
+) -> Result<Zoh<NR, NF>, FastError> {
+    let finite = |s: &[f64]| s.iter().all(|x| x.is_finite());
+    if !(finite(m22.as_slice()) && finite(k22.as_slice()) && finite(m21.as_slice())) {
+        return Err(FastError::NonFinite);
+    }
+    if !(ts.is_finite() && ts > 0.0) {
+        return Err(FastError::SamplingTime { ts });
+    }
+    let chol = Cholesky::<f64, Const<NF>>::new(*m22).ok_or(FastError::MassNotPositive)?;
+    let w = chol.solve(k22);
+    let b = -chol.solve(m21);
+    if !(finite(w.as_slice()) && finite(b.as_slice())) {
+        return Err(FastError::NonFinite);
+    }
+    // |W|∞ t² ≤ 1/8 at t = ts / 2^s.
+    let norm = (0..NF)
+        .map(|r| w.row(r).iter().map(|x| libm::fabs(*x)).sum::<f64>())
+        .fold(0.0f64, f64::max);
+    let mut s = 0u32;
+    let mut t = ts;
+    while norm * t * t > 0.125 {
+        if s == MAX_HALVINGS {
+            return Err(FastError::SamplingTime { ts });
+        }
+        s += 1;
+        t *= 0.5;
+    }
+    let (mut c, mut sn, mut s2) = series(&w, t);
+    let id = SMatrix::<f64, NF, NF>::identity();
+    for _ in 0..s {
+        let c2 = c * c * 2.0 - id;
+        let sn2 = sn * c * 2.0;
+        s2 = s2 + sn * sn + c * s2;
+        c = c2;
+        sn = sn2;
+    }
+    let ws = w * sn;
+    Ok(Zoh {
+        ad: Blocks {
+            a: c,
+            b: sn,
+            c: -ws,
+            d: c,
+        },
+        ad_inv: Blocks {
+            a: c,
+            b: -sn,
+            c: ws,
+            d: c,
+        },
+        bd: Tall {
+            top: s2 * b,
+            bot: sn * b,
+        },
+        w,
+    })
+}
+
+/// `C(t)`, `S(t)`, `S2(t)` by Horner in `Z = −W t²`:
+/// `C = Σ Zᵏ/(2k)!`, `S = t Σ Zᵏ/(2k+1)!`, `S2 = t² Σ Zᵏ/(2k+2)!`.
+#[allow(clippy::type_complexity)]
+fn series<const N: usize>(
+    w: &SMatrix<f64, N, N>,
+    t: f64,
+) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
+    let z = -w * (t * t);
+    let id = SMatrix::<f64, N, N>::identity();
+    // Horner: Σ_k Zᵏ / (2k + j)! = (1/j!)(I + Z/((j+1)(j+2)) (I + Z/((j+3)(j+4)) (…))).
+    let horner = |j: usize| {
+        let mut acc = id;
+        for k in (1..SERIES_TERMS).rev() {
+            let d = ((2 * k + j - 1) * (2 * k + j)) as f64;
+            acc = id + z * acc / d;
+        }
+        let fact: f64 = (1..=j).map(|i| i as f64).product();
+        acc / fact
+    };
+    (horner(0), horner(1) * t, horner(2) * (t * t))
+}
+
+/// The full law's gains at one configuration: `u = −(K1 χ1 + K2 χ2)` (joint velocities, rad/s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FullGains<const NR: usize, const NF: usize> {
+    pub k1: SMatrix<f64, NR, NF>,
+    pub k2: SMatrix<f64, NR, NF>,
+    /// The radius ρ² of every designed pole.
+    pub radius: f64,
+    /// Smith doublings used.
+    pub doublings: usize,
+}
+
+/// The minimum-energy gain that places every pole of the ZOH model at `radius` times its
+/// open-loop position (the module doc), spending the voltage `Ω u` (`omega`: the drivers'
+/// back-emf coefficients).
+pub fn design<const NR: usize, const NF: usize>(
+    z: &Zoh<NR, NF>,
+    radius: f64,
+    omega: &SVector<f64, NR>,
+) -> Result<FullGains<NR, NF>, FastError> {
+    if !(radius > 0.0 && radius < 1.0) {
+        return Err(FastError::Radius { value: radius });
+    }
+    if !omega.iter().all(|x| x.is_finite() && *x > 0.0) {
+        return Err(FastError::NonFinite);
+    }
+    let rho = libm::sqrt(radius);
+    // F = (A_d/ρ)⁻¹ = ρ A_d⁻¹; F B = A_d⁻¹ B_d (the ρ's cancel).
+    let mut f = z.ad_inv.scale(rho);
+    let v = z.ad_inv.mul_tall(&z.bd);
+    let r_inv = SMatrix::<f64, NR, NR>::from_diagonal(&omega.map(|o| 1.0 / (o * o)));
+    let vr = Tall {
+        top: v.top * r_inv,
+        bot: v.bot * r_inv,
+    };
+    let mut x = Blocks {
+        a: vr.top * v.top.transpose(),
+        b: vr.top * v.bot.transpose(),
+        c: vr.bot * v.top.transpose(),
+        d: vr.bot * v.bot.transpose(),
+    };
+    let mut doublings = 0;
+    loop {
+        let fx = f.mul(&x);
+        let inc = fx.mul(&f.transpose());
+        x = x.add(&inc).symmetrised();
+        doublings += 1;
+        let small = inc.amax() <= 1e-17 * x.amax();
+        if !(x.amax().is_finite()) {
+            return Err(FastError::NonFinite);
+        }
+        if small {
+            break;
+        }
+        if doublings == MAX_DOUBLINGS {
+            return Err(FastError::NotConverged);
+        }
+        f = f.mul(&f);
+    }
+    // K = (ρ² R + B_dᵀ X⁻¹ B_d)⁻¹ B_dᵀ X⁻¹ A_d.
+    let y = x.spd_solve(&z.bd).ok_or(FastError::Uncontrollable)?;
+    let r = SMatrix::<f64, NR, NR>::from_diagonal(&omega.map(|o| o * o));
+    let n = r * radius + z.bd.tr_mul(&y);
+    let (l1, l2) = y.tr_mul_blocks(&z.ad);
+    let chol = Cholesky::<f64, Const<NR>>::new((n + n.transpose()) * 0.5)
+        .ok_or(FastError::Uncontrollable)?;
+    let k1 = chol.solve(&l1);
+    let k2 = chol.solve(&l2);
+    if !(k1.iter().chain(k2.iter()).all(|x| x.is_finite())) {
+        return Err(FastError::NonFinite);
+    }
+    Ok(FullGains {
+        k1,
+        k2,
+        radius,
+        doublings,
+    })
+}
