@@ -87,7 +87,8 @@ struct SimulateArgs {
     no_vibration: bool,
     /// The control law: paper (eq 13 + eq 46-48) or full (the vibration law on the true
     /// input channel, the catch-up blend and the payload estimate).
-    #[arg(long, value_enum, default_value = "paper")]
+    /// Both (the default) runs the two side by side; --suite and --out use the first (paper).
+    #[arg(long, value_enum, default_value = "both")]
     law: LawArg,
     /// The full law's pole radius rho^2, in (0, 1).
     #[arg(long)]
@@ -172,6 +173,7 @@ enum IntegratorArg {
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum LawArg {
+    Both,
     Paper,
     Full,
 }
@@ -227,7 +229,7 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
     };
     Ok(sim::Options {
         law: match a.law {
-            LawArg::Paper => sim::Law::Paper,
+            LawArg::Paper | LawArg::Both => sim::Law::Paper,
             LawArg::Full => sim::Law::Full,
         },
         full_radius: a.full_radius.unwrap_or(base.full_radius),
@@ -313,6 +315,15 @@ where
             })?;
     }
     let trials = sim::run_arm::<A, NR, NF>(setup, &opts)?;
+    let mut runs = vec![(opts.clone(), trials.clone())];
+    if matches!(a.law, LawArg::Both) {
+        let full = sim::Options {
+            law: sim::Law::Full,
+            ..opts.clone()
+        };
+        let t = sim::run_arm::<A, NR, NF>(setup, &full)?;
+        runs.push((full, t));
+    }
     let ablations = if a.suite {
         sim::suite_arm::<A, NR, NF>(setup, &opts)?
     } else {
@@ -327,10 +338,15 @@ where
         ));
     }
     if a.json {
-        let report = sim::report_json(setup, &opts, &trials, &ablations);
+        let mut report = sim::report_json(setup, &opts, &trials, &ablations);
+        report["laws"] = sim::laws_json(setup, &runs);
         return out(&format!("{report}\n"));
     }
-    out(&sim::trials_table(setup, &opts, &trials))?;
+    if runs.len() > 1 {
+        out(&sim::laws_table(setup, &runs))?;
+    } else {
+        out(&sim::trials_table(setup, &opts, &trials))?;
+    }
     if !ablations.is_empty() {
         out(&format!("\n{}", sim::ablations_table(&ablations)))?;
     }

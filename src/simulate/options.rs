@@ -175,15 +175,19 @@ impl Options {
         format!(
             "{} law{}, e_bar {}, gains {}, T = {} s + {} s hold{payload}, \
              Ts = {} ms, plant {}, zeta = {}, noise {}, gauge filter {}, {} start",
-            if self.vibration {
-                "composite"
-            } else {
-                "PI-only"
+            match (self.vibration, self.law) {
+                (false, _) => "PI-only",
+                (true, Law::Paper) => "composite",
+                (true, Law::Full) => "full",
             },
-            if self.vibration {
-                " (eq 13 + eq 46-48)"
-            } else {
-                " (eq 13)"
+            match (self.vibration, self.law) {
+                (false, _) => " (eq 13)".to_string(),
+                (true, Law::Paper) => " (eq 13 + eq 46-48)".to_string(),
+                (true, Law::Full) => format!(
+                    " (eq 13 + J_e e_bar_dot feed-forward + vibration law on the true input \
+                     channel, exact ZOH, pole radius {}; catch-up blend {} s)",
+                    self.full_radius, self.catch_up
+                ),
             },
             match (self.ebar, self.slow_acceleration) {
                 (Ebar::Eq18, SlowAcceleration::Desired) => "eq 18 (desired path's acceleration)",

@@ -395,3 +395,127 @@ pub fn sweep_table<const NR: usize, const NF: usize>(
     }
     out
 }
+
+/// The laws side by side (`flebot simulate`, default `--law both`): per trial the paper's
+/// figures, then each law's value.
+pub fn laws_table<const NR: usize, const NF: usize>(
+    setup: &Setup,
+    runs: &[(Options, Vec<Trial<NR, NF>>)],
+) -> String {
+    let exp = &setup.experiment;
+    let axes = setup.axes().join(",");
+    let joints: Vec<String> = (1..=NR).map(|j| j.to_string()).collect();
+    let mut out = String::new();
+    let _ = writeln!(out, "{} closed-loop simulation, the laws side by side:", exp.name);
+    for (o, _) in runs {
+        let _ = writeln!(out, "  {} law: {}", o.law.name(), o.describe(setup));
+    }
+    if let Some(t1) = runs.first().and_then(|r| r.1.first()) {
+        let _ = writeln!(
+            out,
+            "trial 1 start (static equilibrium): tip {} m, theta {} rad, e {} mm",
+            fmt_v(t1.p0.as_slice(), 4),
+            fmt_v(t1.theta0.as_slice(), 4),
+            fmt_v((t1.e0 * 1e3).as_slice(), 3)
+        );
+    }
+    let n_trials = runs.iter().map(|r| r.1.len()).max().unwrap_or(0);
+    let _ = write!(out, "{:LABEL$}", "");
+    for i in 0..n_trials {
+        let _ = write!(out, "{:PAPER$}", format!("trial {} paper", i + 1));
+        for (o, _) in runs {
+            let _ = write!(out, "{:CELL$}", format!("trial {} {} law", i + 1, o.law.name()));
+        }
+    }
+    out.push('\n');
+    let row = |out: &mut String,
+                   label: &str,
+                   paper: &dyn Fn(usize) -> String,
+                   f: &dyn Fn(&Trial<NR, NF>) -> String| {
+        let _ = write!(out, "{label:LABEL$}");
+        for i in 0..n_trials {
+            let _ = write!(out, "{:PAPER$}", paper(i));
+            for (_, trials) in runs {
+                let cell = trials.get(i).map_or(String::new(), f);
+                let _ = write!(out, "{cell:CELL$}");
+            }
+        }
+        out.push('\n');
+    };
+    let none = |_: usize| String::new();
+    let metric = |f: &dyn Fn(&Metrics<NR, NF>) -> String, t: &Trial<NR, NF>| {
+        t.metrics.as_ref().map_or("-".to_string(), f)
+    };
+    row(&mut out, "stable", &none, &|t| match &t.failure {
+        None => "yes".to_string(),
+        Some((time, _)) => format!("NO at {time:.3} s"),
+    });
+    let paper_fe = |i: usize| {
+        let f = exp.paper.get(i).and_then(|p| p.final_error_mm.as_ref());
+        f.map_or(String::new(), |f| fmt_v(f, 1))
+    };
+    row(
+        &mut out,
+        &format!("final error p_d(T)-p(T) {axes} mm"),
+        &paper_fe,
+        &|t| metric(&|m| fmt_v(&m.final_error_mm, 2), t),
+    );
+    let paper_ct = |i: usize| {
+        let c = exp.paper.get(i).and_then(|p| p.convergence_time_s);
+        c.map_or(String::new(), |c| format!("about {c}"))
+    };
+    let band_mm = exp.metrics.band * 1e3;
+    row(
+        &mut out,
+        &format!("convergence ({band_mm} mm band) s"),
+        &paper_ct,
+        &|t| metric(&|m| fmt_opt(m.convergence_time_s, 3), t),
+    );
+    row(&mut out, "rms |p_d-p| over [1 s, T] mm", &none, &|t| {
+        metric(&|m| format!("{:.3}", m.rms_error_mm), t)
+    });
+    row(&mut out, "max |p_d-p| over [1 s, T] mm", &none, &|t| {
+        metric(&|m| format!("{:.3}", m.max_error_mm), t)
+    });
+    row(
+        &mut out,
+        &format!("peak |e-e_bar| {} mm", setup.deflections.join(",")),
+        &none,
+        &|t| metric(&|m| fmt_v(&m.peak_deflection_mm, 2), t),
+    );
+    row(&mut out, "residual vib. [T+0.5, T+1.5] mm", &none, &|t| {
+        metric(&|m| fmt_v(&m.residual_vibration_mm, 3), t)
+    });
+    row(
+        &mut out,
+        &format!("max |V_ref| joints {} V", joints.join(",")),
+        &none,
+        &|t| metric(&|m| fmt_v(&m.max_vref_v, 3), t),
+    );
+    for (o, trials) in runs {
+        for t in trials {
+            if let Some((time, why)) = &t.failure {
+                let _ = writeln!(out, "{} law, {}: stopped at {time:.3} s: {why}", o.law.name(), t.name);
+            }
+        }
+    }
+    out
+}
+
+/// The laws' runs as JSON, `{"paper": {"options", "trials"}, "full": {…}}`.
+pub fn laws_json<const NR: usize, const NF: usize>(
+    setup: &Setup,
+    runs: &[(Options, Vec<Trial<NR, NF>>)],
+) -> Value {
+    let mut m = serde_json::Map::new();
+    for (o, trials) in runs {
+        m.insert(
+            o.law.name().into(),
+            json!({
+                "options": o.describe(setup),
+                "trials": trials.iter().map(trial_json).collect::<Vec<_>>(),
+            }),
+        );
+    }
+    Value::Object(m)
+}
