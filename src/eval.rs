@@ -1,5 +1,6 @@
 //! `flebot eval`: the model quantities at one configuration.
 
+use nalgebra::DMatrix;
 use nalgebra::{SMatrix, SVector};
 
 /// One quantity: a row-major matrix (a vector when `vector`), or a scalar (1×1, `scalar`).
@@ -105,7 +106,7 @@ pub struct State {
 }
 
 /// The keys of `flebot eval --json`, in order.
-pub const KEYS: [&str; 24] = [
+pub const KEYS: [&str; 25] = [
     "p",
     "J_theta",
     "J_e",
@@ -130,6 +131,7 @@ pub const KEYS: [&str; 24] = [
     "epsilon",
     "poles_designed",
     "poles_achieved",
+    "poles_achieved_full",
 ];
 
 fn dm(q: &Quantity) -> nalgebra::DMatrix<f64> {
@@ -197,6 +199,96 @@ pub fn poles(
         eigen_pairs("poles_designed", designed),
         eigen_pairs("poles_achieved", achieved),
     ]
+}
+
+/// The exact ZOH model `(A_d, B_d)` at `ts` of the fast subsystem `M22 χ̈1 + K22 χ1 = −M21 u`
+/// on the true input channel (the full law's model, `flebot_runtime::fast`), computed
+/// independently of it: nalgebra's matrix exponential of the augmented continuous system
+/// `[[A, B], [0, 0]] ts`.
+pub fn full_law_zoh(
+    m22: &DMatrix<f64>,
+    k22: &DMatrix<f64>,
+    m21: &DMatrix<f64>,
+    ts: f64,
+) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let (nf, nr) = (m21.nrows(), m21.ncols());
+    let m22i = m22.clone().try_inverse()?;
+    let w = &m22i * k22;
+    let b = -(&m22i * m21);
+    let n = 2 * nf + nr;
+    let mut aug = DMatrix::<f64>::zeros(n, n);
+    for i in 0..nf {
+        aug[(i, nf + i)] = 1.0;
+        for j in 0..nf {
+            aug[(nf + i, j)] = -w[(i, j)];
+        }
+        for j in 0..nr {
+            aug[(nf + i, 2 * nf + j)] = b[(i, j)];
+        }
+    }
+    if !aug.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let e = (aug * ts).exp();
+    Some((
+        e.view((0, 0), (2 * nf, 2 * nf)).into_owned(),
+        e.view((0, 2 * nf), (2 * nf, nr)).into_owned(),
+    ))
+}
+
+/// The full law's gain on `(A_d, B_d)` by a road of its own: the minimum-energy feedback of
+/// the system scaled by `1/ρ` (`ρ² = radius`), from the Stein equation `X = F X Fᵀ + G`
+/// (`F = (A_d/ρ)⁻¹`, `G = F B R⁻¹ Bᵀ Fᵀ`) solved as one linear system
+/// `(I − F ⊗ F) vec X = vec G` (LU), then `K = (R + Bᵀ P B)⁻¹ Bᵀ P A`, `P = X⁻¹`,
+/// `R = diag(Ω)²`.
+pub fn full_law_gain(
+    ad: &DMatrix<f64>,
+    bd: &DMatrix<f64>,
+    omega: &[f64],
+    radius: f64,
+) -> Option<DMatrix<f64>> {
+    let n = ad.nrows();
+    let rho = radius.sqrt();
+    let a = ad / rho;
+    let b = bd / rho;
+    let f = a.clone().try_inverse()?;
+    let r = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+        omega.len(),
+        omega.iter().map(|o| o * o),
+    ));
+    let ri = r.clone().try_inverse()?;
+    let g = &f * &b * &ri * b.transpose() * f.transpose();
+    let lhs = DMatrix::<f64>::identity(n * n, n * n) - f.kronecker(&f);
+    let vec_g = DMatrix::from_column_slice(n * n, 1, g.as_slice());
+    let vec_x = lhs.lu().solve(&vec_g)?;
+    let x = DMatrix::from_column_slice(n, n, vec_x.as_slice());
+    let p = x.try_inverse()?;
+    let lhs = &r + b.transpose() * &p * &b;
+    lhs.lu().solve(&(b.transpose() * &p * &a))
+}
+
+/// `poles_achieved_full`: the eigenvalues of `A_d − B_d K` for the full law's gain K at the
+/// default radius, on the exact ZOH model (both from [`full_law_zoh`], [`full_law_gain`]).
+/// The poles do not depend on the weights Ω (only the gain does).
+pub fn poles_full(
+    m22: &DMatrix<f64>,
+    k22: &DMatrix<f64>,
+    m21: &DMatrix<f64>,
+    ts: f64,
+    omega: &[f64],
+) -> Quantity {
+    let name = "poles_achieved_full";
+    let radius = flebot_runtime::controller::DEFAULT_FULL_RADIUS;
+    let Some((ad, bd)) = full_law_zoh(m22, k22, m21, ts) else {
+        return Quantity::missing(name, "M22(theta, 0) is singular or not finite here".into());
+    };
+    match full_law_gain(&ad, &bd, omega, radius) {
+        Some(k) => eigen_pairs(name, &ad - &bd * k),
+        None => Quantity::missing(
+            name,
+            "no finite gain: a deflection mode the joints cannot excite here".into(),
+        ),
+    }
 }
 
 /// Evaluate through a generated module (any module `build.rs` produced: they share names),
@@ -299,6 +391,18 @@ macro_rules! eval_generated {
         };
         let extra = $crate::eval::poles(&out, Some(&m21_0), Some(&pinv_q));
         out.extend(extra);
+        model.stiffness(&theta, &e0, &mut k22, &mut k22t);
+        let omega: Vec<f64> = match <gm::Model as flebot_runtime::ArmModel<NR, NF>>::DRIVERS {
+            Some(d) => d.omega.to_vec(),
+            None => vec![1.0; NR],
+        };
+        out.push($crate::eval::poles_full(
+            &nalgebra::DMatrix::from_fn(NF, NF, |r, c| m22[(r, c)]),
+            &nalgebra::DMatrix::from_fn(NF, NF, |r, c| k22[(r, c)]),
+            &nalgebra::DMatrix::from_fn(NF, NR, |r, c| m21[(r, c)]),
+            <gm::Model as flebot_runtime::ArmModel<NR, NF>>::TS,
+            &omega,
+        ));
         out
     }};
 }
@@ -393,6 +497,17 @@ pub fn eval_interpreted(
     let pinv = pick("m21_pinv", "M21_pinv", &vars0);
     let extra = poles(&out, m21_0.as_ref(), pinv.as_ref());
     out.extend(extra);
+    let m22_0 = pick("mass_matrix", "M22", &vars0);
+    let k22_0 = pick("stiffness", "K22", &vars0);
+    out.push(match (m22_0, k22_0, m21_0) {
+        (Some(m22), Some(k22), Some(m21))
+            if m22.error.is_none() && k22.error.is_none() && m21.error.is_none() =>
+        {
+            // Unit weights: the poles do not depend on them.
+            poles_full(&dm(&m22), &dm(&k22), &dm(&m21), spec.controller.ts, &vec![1.0; s.theta.len()])
+        }
+        _ => Quantity::missing("poles_achieved_full", "M22, K22 or M21 unavailable here".into()),
+    });
     Ok(out)
 }
 

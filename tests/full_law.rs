@@ -42,31 +42,12 @@ fn dyn_of<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64
     DMatrix::from_fn(R, C, |r, c| m[(r, c)])
 }
 
-/// `(A_d, B_d)` by `exp([[A, B], [0, 0]] Ts)`.
+/// `(A_d, B_d)` by `exp([[A, B], [0, 0]] Ts)` (flebot::eval's independent road).
 fn reference_zoh<const NR: usize, const NF: usize>(
     f: &Fast<NR, NF>,
     ts: f64,
 ) -> (DMatrix<f64>, DMatrix<f64>) {
-    let (nf, nr) = (NF, NR);
-    let m22i = dyn_of(&f.m22).try_inverse().unwrap();
-    let w = &m22i * dyn_of(&f.k22);
-    let b = -(&m22i * dyn_of(&f.m21));
-    let n = 2 * nf + nr;
-    let mut aug = DMatrix::<f64>::zeros(n, n);
-    for i in 0..nf {
-        aug[(i, nf + i)] = 1.0;
-        for j in 0..nf {
-            aug[(nf + i, j)] = -w[(i, j)];
-        }
-        for j in 0..nr {
-            aug[(nf + i, 2 * nf + j)] = b[(i, j)];
-        }
-    }
-    let e = (aug * ts).exp();
-    (
-        e.view((0, 0), (2 * nf, 2 * nf)).into_owned(),
-        e.view((0, 2 * nf), (2 * nf, nr)).into_owned(),
-    )
+    flebot::eval::full_law_zoh(&dyn_of(&f.m22), &dyn_of(&f.k22), &dyn_of(&f.m21), ts).unwrap()
 }
 
 fn blocks_dyn<const NR: usize, const NF: usize>(z: &Zoh<NR, NF>) -> (DMatrix<f64>, DMatrix<f64>) {
@@ -97,29 +78,9 @@ fn gain_dyn<const NR: usize, const NF: usize>(g: &FullGains<NR, NF>) -> DMatrix<
     })
 }
 
-/// The minimum-energy gain of the scaled system by a different road: the Stein equation
-/// `X = F X Fᵀ + G` as one linear system `(I − F ⊗ F) vec X = vec G` (LU), then
-/// `K = (R + Bᵀ P B)⁻¹ Bᵀ P A` with `P = X⁻¹` and `A, B` scaled by `1/ρ`.
+/// The minimum-energy gain by the Kronecker-product Stein solve (flebot::eval's road).
 fn reference_gain(ad: &DMatrix<f64>, bd: &DMatrix<f64>, omega: &[f64], radius: f64) -> DMatrix<f64> {
-    let n = ad.nrows();
-    let rho = radius.sqrt();
-    let a = ad / rho;
-    let b = bd / rho;
-    let f = a.clone().try_inverse().unwrap();
-    let r = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
-        omega.len(),
-        omega.iter().map(|o| o * o),
-    ));
-    let ri = r.clone().try_inverse().unwrap();
-    let g = &f * &b * &ri * b.transpose() * f.transpose();
-    let kron = f.kronecker(&f);
-    let lhs = DMatrix::<f64>::identity(n * n, n * n) - kron;
-    let vec_g = DMatrix::from_column_slice(n * n, 1, g.as_slice());
-    let vec_x = lhs.lu().solve(&vec_g).unwrap();
-    let x = DMatrix::from_column_slice(n, n, vec_x.as_slice());
-    let p = x.try_inverse().unwrap();
-    let lhs = &r + b.transpose() * &p * &b;
-    lhs.lu().solve(&(b.transpose() * &p * &a)).unwrap()
+    flebot::eval::full_law_gain(ad, bd, omega, radius).unwrap()
 }
 
 fn max_rel(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
@@ -183,6 +144,7 @@ fn run_region<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 ) {
     let mut runner = TestRunner::new(Config {
         cases: 256,
+        failure_persistence: None,
         ..Config::default()
     });
     let worst = std::cell::Cell::new((0.0f64, 0.0f64, 0.0f64));
@@ -224,4 +186,158 @@ fn flebot2_full_law_achieves_its_designed_poles_over_the_region() {
 #[test]
 fn planar2_full_law_achieves_its_designed_poles() {
     run_region::<P2, 2, 1>(&[(-1.0, 1.0), (0.3, 2.5)], None);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The full law's tick against a DMatrix implementation of the same law
+// ---------------------------------------------------------------------------------------------
+
+use flebot_runtime::controller::{
+    Controller, Measurement, Reference, SettingsBuilder, VibrationLaw, FULL_EBAR_RATE_FILTER,
+};
+
+/// The reference's state between ticks.
+struct RefState {
+    z: DMatrix<f64>,
+    chi1: DMatrix<f64>,
+    e_bar: Option<DMatrix<f64>>,
+    rate: DMatrix<f64>,
+    offset: Option<DMatrix<f64>>,
+    t_blend: f64,
+}
+
+fn col(v: &[f64]) -> DMatrix<f64> {
+    DMatrix::from_column_slice(v.len(), 1, v)
+}
+
+/// One tick of the full law with DMatrix algebra from the generated model terms (no
+/// saturation, regular J_θ, inactive integrator bound: the test stays where these hold and
+/// checks that they do).
+fn reference_tick(
+    model: &F2,
+    st: &mut RefState,
+    m: &Measurement<3, 4>,
+    r: &Reference<3>,
+    catch_up: f64,
+) -> DMatrix<f64> {
+    let ts = <F2 as ArmModel<3, 4>>::TS;
+    let omega = <F2 as ArmModel<3, 4>>::DRIVERS.unwrap().omega;
+    let mut t = flebot_runtime::ControlTerms::<3, 4>::default();
+    <F2 as ArmModel<3, 4>>::control_terms(model, &m.theta, &m.e, &m.theta_dot, &mut t).unwrap();
+    let p = dyn_of(&t.p);
+    let offset = st.offset.get_or_insert_with(|| &p - col(r.p.as_slice())).clone();
+    let x = st.t_blend / catch_up;
+    let (b, db, ddb) = if x >= 1.0 {
+        (0.0, 0.0, 0.0)
+    } else {
+        // β = 1 − s(x), s the quintic 10x³ − 15x⁴ + 6x⁵.
+        let s = 10.0 * x.powi(3) - 15.0 * x.powi(4) + 6.0 * x.powi(5);
+        let ds = (30.0 * x * x - 60.0 * x.powi(3) + 30.0 * x.powi(4)) / catch_up;
+        let dds = (60.0 * x - 180.0 * x * x + 120.0 * x.powi(3)) / (catch_up * catch_up);
+        (1.0 - s, -ds, -dds)
+    };
+    let rp = col(r.p.as_slice()) + &offset * b;
+    let rv = col(r.p_dot.as_slice()) + &offset * db;
+    let ra = col(r.p_ddot.as_slice()) + &offset * ddb;
+    let kp = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(
+        &<F2 as ArmModel<3, 4>>::KP,
+    ));
+    let ki = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(
+        &<F2 as ArmModel<3, 4>>::KI,
+    ));
+    let err = &rp - &p;
+    let mut u = &rv + &kp * &err + &ki * &st.z;
+    let jinv = dyn_of(&t.j_theta).try_inverse().unwrap();
+    let load = dyn_of(&t.g2_0)
+        + dyn_of(&t.m21_0) * &jinv * (&ra - dyn_of(&t.jdot_theta_dot))
+        + dyn_of(&t.h2_0);
+    let e_bar = -(dyn_of(&t.k22_0).lu().solve(&load).unwrap());
+    let chi2 = col(m.e.as_slice()) - &e_bar;
+    if let Some(prev) = &st.e_bar {
+        let raw = (&e_bar - prev) / ts;
+        st.rate = &st.rate + (raw - &st.rate) * (ts / (FULL_EBAR_RATE_FILTER + ts));
+        let (mut jt, mut je) = (SMatrix::<f64, 3, 3>::zeros(), SMatrix::<f64, 3, 4>::zeros());
+        model.jacobians(&m.theta, &m.e, &mut jt, &mut je);
+        u -= dyn_of(&je) * &st.rate;
+    }
+    let om = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&omega));
+    let v_refg = &om * &jinv * &u;
+    let f = Fast::<3, 4> {
+        m22: t.m22_0,
+        k22: t.k22_0,
+        m21: t.m21_0,
+    };
+    let (ad, bd) = reference_zoh(&f, ts);
+    let k = reference_gain(&ad, &bd, &omega, RADIUS);
+    let mut xs = DMatrix::zeros(8, 1);
+    xs.view_mut((0, 0), (4, 1)).copy_from(&st.chi1);
+    xs.view_mut((4, 0), (4, 1)).copy_from(&chi2);
+    let uf = -(&k * &xs);
+    let v_ref = v_refg + &om * &uf;
+    st.chi1 = (&ad * &xs + &bd * &uf).rows(0, 4).into_owned();
+    st.z = &st.z + err * ts;
+    st.e_bar = Some(e_bar);
+    st.t_blend = if x >= 1.0 { st.t_blend } else { st.t_blend + ts };
+    v_ref
+}
+
+/// 600 ticks (4.7 s, through the whole catch-up blend) of measurements drifting through the
+/// working region and the desired path's reference: the controller's full-law tick equals
+/// the DMatrix statement of the same law at every tick.
+#[test]
+fn full_law_tick_matches_a_dmatrix_implementation() {
+    use rand::{RngExt, SeedableRng};
+    let catch_up = 1.0;
+    let settings = SettingsBuilder::<F2, 3, 4>::default()
+        .law(VibrationLaw::Full { radius: RADIUS })
+        .catch_up(catch_up)
+        .build()
+        .unwrap();
+    let mut ctl = Controller::<F2, 3, 4>::new(settings);
+    let model = F2::default();
+    let setup = flebot::simulate::Setup::flebot2();
+    let mut st = RefState {
+        z: DMatrix::zeros(3, 1),
+        chi1: DMatrix::zeros(4, 1),
+        e_bar: None,
+        rate: DMatrix::zeros(4, 1),
+        offset: None,
+        t_blend: 0.0,
+    };
+    let mut rng = rand::rngs::SmallRng::seed_from_u64(13);
+    let ts = <F2 as ArmModel<3, 4>>::TS;
+    let mut theta = SVector::<f64, 3>::new(0.0, 1.2, -1.0);
+    let mut worst = 0.0f64;
+    for k in 0..600 {
+        let t = k as f64 * ts;
+        // A slow random walk inside the region, small deflections and rates.
+        for i in 0..3 {
+            theta[i] += rng.random_range(-2e-3..2e-3);
+        }
+        theta[1] = theta[1].clamp(0.95, 1.4);
+        theta[2] = theta[2].clamp(-1.45, -0.55);
+        let m = Measurement {
+            theta,
+            e: SVector::from_fn(|_, _| rng.random_range(-1e-3..1e-3)),
+            theta_dot: SVector::from_fn(|_, _| rng.random_range(-0.2..0.2)),
+        };
+        let d = setup.path.at(t, 4.0);
+        let r = Reference {
+            p: SVector::from_column_slice(&d.p),
+            p_dot: SVector::from_column_slice(&d.p_dot),
+            p_ddot: SVector::from_column_slice(&d.p_ddot),
+        };
+        let got = ctl.tick(&m, &r).expect("a tick inside the region");
+        assert!(!got.saturated && !got.damped, "tick {k}: the reference assumes neither");
+        assert!(
+            ctl.integral_voltage().iter().all(|v| *v < settings.integrator_limit),
+            "tick {k}: the integrator bound must be inactive for the reference"
+        );
+        let want = reference_tick(&model, &mut st, &m, &r, catch_up);
+        let scale = want.amax().max(1.0);
+        let e = (0..3).map(|i| (got.v_ref[i] - want[i]).abs()).fold(0.0, f64::max) / scale;
+        worst = worst.max(e);
+        assert!(e < 1e-9, "tick {k}: V_ref {:?} vs {want}", got.v_ref);
+    }
+    println!("full-law tick vs DMatrix: worst relative difference {worst:.2e} over 600 ticks");
 }
