@@ -281,12 +281,12 @@ fn reference_tick(
     v_ref
 }
 
-/// 600 ticks (4.7 s, through the whole catch-up blend) of measurements drifting through the
-/// working region and the desired path's reference: the controller's full-law tick equals
-/// the DMatrix statement of the same law at every tick.
+/// The FLEBOT II trial 1 in closed loop with the plant (5.5 s, through the whole catch-up
+/// blend, with the default sensor noise): at every tick the controller's full-law command
+/// equals the DMatrix statement of the same law fed the same measurements.
 #[test]
 fn full_law_tick_matches_a_dmatrix_implementation() {
-    use rand::{RngExt, SeedableRng};
+    use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
     let catch_up = 1.0;
     let settings = SettingsBuilder::<F2, 3, 4>::default()
         .law(VibrationLaw::Full { radius: RADIUS })
@@ -296,48 +296,53 @@ fn full_law_tick_matches_a_dmatrix_implementation() {
     let mut ctl = Controller::<F2, 3, 4>::new(settings);
     let model = F2::default();
     let setup = flebot::simulate::Setup::flebot2();
+    let exp = &setup.experiment;
+    let start = static_equilibrium(
+        &model,
+        &SVector::from_column_slice(&exp.start.tip),
+        &SVector::from_column_slice(&exp.start.guess),
+    )
+    .unwrap();
+    let plant_settings = PlantSettings {
+        noise: setup.noise().unwrap(),
+        ..PlantSettings::for_model::<F2, 3, 4>()
+    };
+    let mut plant = Plant::with_model(model.clone(), start, plant_settings).unwrap();
+    let v = holding_voltage(&model, &start.theta, &start.e).unwrap();
+    ctl.hold_at(&start.theta, &start.e, &v).unwrap();
     let mut st = RefState {
-        z: DMatrix::zeros(3, 1),
+        z: dyn_of(&ctl.state().z),
         chi1: DMatrix::zeros(4, 1),
         e_bar: None,
         rate: DMatrix::zeros(4, 1),
         offset: None,
         t_blend: 0.0,
     };
-    let mut rng = rand::rngs::SmallRng::seed_from_u64(13);
     let ts = <F2 as ArmModel<3, 4>>::TS;
-    let mut theta = SVector::<f64, 3>::new(0.0, 1.2, -1.0);
+    let n = ((exp.t_motion + exp.hold) / ts).round() as usize;
     let mut worst = 0.0f64;
-    for k in 0..600 {
+    for k in 0..n {
         let t = k as f64 * ts;
-        // A slow random walk inside the region, small deflections and rates.
-        for i in 0..3 {
-            theta[i] += rng.random_range(-2e-3..2e-3);
-        }
-        theta[1] = theta[1].clamp(0.95, 1.4);
-        theta[2] = theta[2].clamp(-1.45, -0.55);
-        let m = Measurement {
-            theta,
-            e: SVector::from_fn(|_, _| rng.random_range(-1e-3..1e-3)),
-            theta_dot: SVector::from_fn(|_, _| rng.random_range(-0.2..0.2)),
-        };
-        let d = setup.path.at(t, 4.0);
+        let d = setup.path.at(t, exp.t_motion);
         let r = Reference {
             p: SVector::from_column_slice(&d.p),
             p_dot: SVector::from_column_slice(&d.p_dot),
             p_ddot: SVector::from_column_slice(&d.p_ddot),
         };
-        let got = ctl.tick(&m, &r).expect("a tick inside the region");
+        let m = plant.measure();
+        let got = ctl.tick(&m, &r).expect("a tick of trial 1");
         assert!(!got.saturated && !got.damped, "tick {k}: the reference assumes neither");
         assert!(
             ctl.integral_voltage().iter().all(|v| *v < settings.integrator_limit),
-            "tick {k}: the integrator bound must be inactive for the reference"
+            "tick {k}: the integrator bound must be inactive for the reference: {:?}",
+            ctl.integral_voltage()
         );
         let want = reference_tick(&model, &mut st, &m, &r, catch_up);
         let scale = want.amax().max(1.0);
         let e = (0..3).map(|i| (got.v_ref[i] - want[i]).abs()).fold(0.0, f64::max) / scale;
         worst = worst.max(e);
         assert!(e < 1e-9, "tick {k}: V_ref {:?} vs {want}", got.v_ref);
+        plant.step(&got.v_ref).unwrap();
     }
-    println!("full-law tick vs DMatrix: worst relative difference {worst:.2e} over 600 ticks");
+    println!("full-law tick vs DMatrix: worst relative difference {worst:.2e} over {n} ticks");
 }
