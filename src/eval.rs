@@ -504,9 +504,18 @@ pub fn eval_interpreted(
             if m22.error.is_none() && k22.error.is_none() && m21.error.is_none() =>
         {
             // Unit weights: the poles do not depend on them.
-            poles_full(&dm(&m22), &dm(&k22), &dm(&m21), spec.controller.ts, &vec![1.0; s.theta.len()])
+            poles_full(
+                &dm(&m22),
+                &dm(&k22),
+                &dm(&m21),
+                spec.controller.ts,
+                &vec![1.0; s.theta.len()],
+            )
         }
-        _ => Quantity::missing("poles_achieved_full", "M22, K22 or M21 unavailable here".into()),
+        _ => Quantity::missing(
+            "poles_achieved_full",
+            "M22, K22 or M21 unavailable here".into(),
+        ),
     });
     Ok(out)
 }

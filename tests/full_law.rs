@@ -79,7 +79,12 @@ fn gain_dyn<const NR: usize, const NF: usize>(g: &FullGains<NR, NF>) -> DMatrix<
 }
 
 /// The minimum-energy gain by the Kronecker-product Stein solve (flebot::eval's road).
-fn reference_gain(ad: &DMatrix<f64>, bd: &DMatrix<f64>, omega: &[f64], radius: f64) -> DMatrix<f64> {
+fn reference_gain(
+    ad: &DMatrix<f64>,
+    bd: &DMatrix<f64>,
+    omega: &[f64],
+    radius: f64,
+) -> DMatrix<f64> {
     flebot::eval::full_law_gain(ad, bd, omega, radius).unwrap()
 }
 
@@ -99,7 +104,9 @@ fn same_spectrum(got: &[Complex<f64>], want: &[Complex<f64>], tol: f64) -> Resul
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .ok_or("more achieved poles than designed")?;
         if d > tol {
-            return Err(format!("achieved pole {z} is {d:.3e} from every designed pole {want:?}"));
+            return Err(format!(
+                "achieved pole {z} is {d:.3e} from every designed pole {want:?}"
+            ));
         }
         left.remove(i);
     }
@@ -125,17 +132,18 @@ fn check_at<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     let e_gain = max_rel(&k, &k_ref);
     // Achieved: eig(A_d − B_d K) on the reference ZOH; designed: radius × eig(A_d).
     let achieved = (&ad - &bd * &k).complex_eigenvalues();
-    let designed: Vec<Complex<f64>> = ad.complex_eigenvalues().iter().map(|l| l * RADIUS).collect();
+    let designed: Vec<Complex<f64>> = ad
+        .complex_eigenvalues()
+        .iter()
+        .map(|l| l * RADIUS)
+        .collect();
     same_spectrum(achieved.as_slice(), &designed, 1e-6)?;
     let zmax = achieved.iter().map(|l| l.norm()).fold(0.0, f64::max);
     Ok((e_zoh, e_gain, zmax))
 }
 
 fn region_strategy(region: &[(f64, f64)]) -> impl Strategy<Value = Vec<f64>> {
-    region
-        .iter()
-        .map(|&(lo, hi)| lo..=hi)
-        .collect::<Vec<_>>()
+    region.iter().map(|&(lo, hi)| lo..=hi).collect::<Vec<_>>()
 }
 
 fn run_region<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
@@ -159,7 +167,10 @@ fn run_region<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
             let w = worst.get();
             worst.set((w.0.max(ez), w.1.max(eg), w.2.max(zmax)));
             prop_assert!(ez < 1e-12, "ZOH differs from exp() by {ez:.3e} at {th:?}");
-            prop_assert!(eg < 1e-7, "gain differs from the Kronecker solve by {eg:.3e} at {th:?}");
+            prop_assert!(
+                eg < 1e-7,
+                "gain differs from the Kronecker solve by {eg:.3e} at {th:?}"
+            );
             prop_assert!(zmax <= 0.99, "achieved |z| = {zmax} at {th:?}");
             Ok(())
         })
@@ -225,7 +236,10 @@ fn reference_tick(
     let mut t = flebot_runtime::ControlTerms::<3, 4>::default();
     <F2 as ArmModel<3, 4>>::control_terms(model, &m.theta, &m.e, &m.theta_dot, &mut t).unwrap();
     let p = dyn_of(&t.p);
-    let offset = st.offset.get_or_insert_with(|| &p - col(r.p.as_slice())).clone();
+    let offset = st
+        .offset
+        .get_or_insert_with(|| &p - col(r.p.as_slice()))
+        .clone();
     let x = st.t_blend / catch_up;
     let (b, db, ddb) = if x >= 1.0 {
         (0.0, 0.0, 0.0)
@@ -277,7 +291,11 @@ fn reference_tick(
     st.chi1 = (&ad * &xs + &bd * &uf).rows(0, 4).into_owned();
     st.z = &st.z + err * ts;
     st.e_bar = Some(e_bar);
-    st.t_blend = if x >= 1.0 { st.t_blend } else { st.t_blend + ts };
+    st.t_blend = if x >= 1.0 {
+        st.t_blend
+    } else {
+        st.t_blend + ts
+    };
     v_ref
 }
 
@@ -307,7 +325,7 @@ fn full_law_tick_matches_a_dmatrix_implementation() {
         noise: setup.noise().unwrap(),
         ..PlantSettings::for_model::<F2, 3, 4>()
     };
-    let mut plant = Plant::with_model(model.clone(), start, plant_settings).unwrap();
+    let mut plant = Plant::with_model(model, start, plant_settings).unwrap();
     let v = holding_voltage(&model, &start.theta, &start.e).unwrap();
     ctl.hold_at(&start.theta, &start.e, &v).unwrap();
     let mut st = RefState {
@@ -331,15 +349,23 @@ fn full_law_tick_matches_a_dmatrix_implementation() {
         };
         let m = plant.measure();
         let got = ctl.tick(&m, &r).expect("a tick of trial 1");
-        assert!(!got.saturated && !got.damped, "tick {k}: the reference assumes neither");
         assert!(
-            ctl.integral_voltage().iter().all(|v| *v < settings.integrator_limit),
+            !got.saturated && !got.damped,
+            "tick {k}: the reference assumes neither"
+        );
+        assert!(
+            ctl.integral_voltage()
+                .iter()
+                .all(|v| *v < settings.integrator_limit),
             "tick {k}: the integrator bound must be inactive for the reference: {:?}",
             ctl.integral_voltage()
         );
         let want = reference_tick(&model, &mut st, &m, &r, catch_up);
         let scale = want.amax().max(1.0);
-        let e = (0..3).map(|i| (got.v_ref[i] - want[i]).abs()).fold(0.0, f64::max) / scale;
+        let e = (0..3)
+            .map(|i| (got.v_ref[i] - want[i]).abs())
+            .fold(0.0, f64::max)
+            / scale;
         worst = worst.max(e);
         assert!(e < 1e-9, "tick {k}: V_ref {:?} vs {want}", got.v_ref);
         plant.step(&got.v_ref).unwrap();

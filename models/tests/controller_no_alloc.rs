@@ -13,7 +13,8 @@ use std::hint::black_box;
 
 use flebot_models::flebot2::Model as F2;
 use flebot_runtime::controller::{
-    Controller, Ebar, GainLaw, Measurement, Reference, Settings, SettingsBuilder, SingularityPolicy,
+    Controller, Ebar, GainLaw, Measurement, Reference, Settings, SettingsBuilder,
+    SingularityPolicy, VibrationLaw, DEFAULT_FULL_RADIUS,
 };
 use flebot_runtime::ArmModel;
 use nalgebra::SVector;
@@ -173,6 +174,30 @@ fn ten_thousand_ticks_allocate_nothing() {
                 .unwrap(),
             0.03,
             53,
+        ),
+        (
+            "full law",
+            builder()
+                .law(VibrationLaw::Full {
+                    radius: DEFAULT_FULL_RADIUS,
+                })
+                .catch_up(1.0)
+                .build()
+                .unwrap(),
+            0.03,
+            0,
+        ),
+        (
+            "full law, with faults",
+            builder()
+                .law(VibrationLaw::Full {
+                    radius: DEFAULT_FULL_RADIUS,
+                })
+                .catch_up(1.0)
+                .build()
+                .unwrap(),
+            0.03,
+            97,
         ),
         (
             "vibration law off",

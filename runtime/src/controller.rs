@@ -1352,7 +1352,8 @@ where
         radius: f64,
     ) -> Result<Vibration<NR, NF>, ControlError> {
         let (s, t) = (&self.settings, &self.terms);
-        let z = crate::fast::zoh(&t.m22_0, &t.k22_0, &t.m21_0, s.ts).map_err(ControlError::Design)?;
+        let z =
+            crate::fast::zoh(&t.m22_0, &t.k22_0, &t.m21_0, s.ts).map_err(ControlError::Design)?;
         let g = crate::fast::design(&z, radius, &s.omega).map_err(ControlError::Design)?;
         let chi1 = self.state.chi1;
         let u = -(g.k1 * chi1 + g.k2 * chi2);
@@ -1546,4 +1547,3 @@ mod tests {
         }
     }
 }
-

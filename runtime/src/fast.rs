@@ -69,7 +69,9 @@ pub enum FastError {
 impl core::fmt::Display for FastError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            FastError::NonFinite => write!(f, "a fast-subsystem term (M22, K22, M21) is not finite"),
+            FastError::NonFinite => {
+                write!(f, "a fast-subsystem term (M22, K22, M21) is not finite")
+            }
             FastError::MassNotPositive => write!(f, "M22(theta, 0) is not positive definite"),
             FastError::SamplingTime { ts } => write!(
                 f,

@@ -43,7 +43,8 @@ pub use options::{
     model_with_payload, Law, Options, MAX_GAUGE_FILTER, MAX_HOLD, MAX_SUBSTEPS, MAX_T, MIN_T,
 };
 pub use report::{
-    ablations_table, failure_kind, laws_json, laws_table, report_json, sweep_rows, sweep_table, trial_json, trials_table,
+    ablations_table, failure_kind, laws_json, laws_table, report_json, sweep_rows, sweep_table,
+    trial_json, trials_table,
 };
 pub use run::{run_arm, Sample, Trial};
 pub use suite::{run_ablations, suite_arm, suite_plan, Ablation, SweepPoint};

@@ -406,7 +406,11 @@ pub fn laws_table<const NR: usize, const NF: usize>(
     let axes = setup.axes().join(",");
     let joints: Vec<String> = (1..=NR).map(|j| j.to_string()).collect();
     let mut out = String::new();
-    let _ = writeln!(out, "{} closed-loop simulation, the laws side by side:", exp.name);
+    let _ = writeln!(
+        out,
+        "{} closed-loop simulation, the laws side by side:",
+        exp.name
+    );
     for (o, _) in runs {
         let _ = writeln!(out, "  {} law: {}", o.law.name(), o.describe(setup));
     }
@@ -424,14 +428,18 @@ pub fn laws_table<const NR: usize, const NF: usize>(
     for i in 0..n_trials {
         let _ = write!(out, "{:PAPER$}", format!("trial {} paper", i + 1));
         for (o, _) in runs {
-            let _ = write!(out, "{:CELL$}", format!("trial {} {} law", i + 1, o.law.name()));
+            let _ = write!(
+                out,
+                "{:CELL$}",
+                format!("trial {} {} law", i + 1, o.law.name())
+            );
         }
     }
     out.push('\n');
     let row = |out: &mut String,
-                   label: &str,
-                   paper: &dyn Fn(usize) -> String,
-                   f: &dyn Fn(&Trial<NR, NF>) -> String| {
+               label: &str,
+               paper: &dyn Fn(usize) -> String,
+               f: &dyn Fn(&Trial<NR, NF>) -> String| {
         let _ = write!(out, "{label:LABEL$}");
         for i in 0..n_trials {
             let _ = write!(out, "{:PAPER$}", paper(i));
@@ -495,7 +503,12 @@ pub fn laws_table<const NR: usize, const NF: usize>(
     for (o, trials) in runs {
         for t in trials {
             if let Some((time, why)) = &t.failure {
-                let _ = writeln!(out, "{} law, {}: stopped at {time:.3} s: {why}", o.law.name(), t.name);
+                let _ = writeln!(
+                    out,
+                    "{} law, {}: stopped at {time:.3} s: {why}",
+                    o.law.name(),
+                    t.name
+                );
             }
         }
     }
