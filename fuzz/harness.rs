@@ -268,7 +268,20 @@ pub fn tick_and_plant(data: &[u8]) {
     let flags = r.byte();
 
     // The controller: a few ticks.
-    let mut c = Controller::<F2, 3, 4>::from_spec().expect("the spec's settings build");
+    // Bit 7: the full law (its own design every tick, the catch-up blend) instead of the
+    // paper's (no byte more read: the corpus decodes as before).
+    let mut c = if flags & 128 != 0 {
+        let settings = flebot_runtime::controller::SettingsBuilder::<F2, 3, 4>::default()
+            .law(flebot_runtime::controller::VibrationLaw::Full {
+                radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
+            })
+            .catch_up(1.0)
+            .build()
+            .expect("the full law's settings build");
+        Controller::<F2, 3, 4>::new(settings)
+    } else {
+        Controller::<F2, 3, 4>::from_spec().expect("the spec's settings build")
+    };
     let ticks = 1 + (flags & 3) as usize;
     for _ in 0..ticks {
         let m = Measurement::<3, 4> {
