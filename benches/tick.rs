@@ -4,7 +4,8 @@
 //! every mass and stiffness one), `nalgebra_static` and `nalgebra_dynamic`
 //! (the same law by hand on fixed-size and heap matrices, from the generated non-fused model
 //! functions, with `try_inverse` and the SVD pseudo-inverse), and `interpreter` (the IR
-//! interpreter evaluating the model each tick, then the heap law). `tests/bench_impls.rs`
+//! interpreter evaluating the model each tick, then the heap law). `full_law` is the full law
+//! of issue 13 on the same model (its design every tick). `tests/bench_impls.rs`
 //! checks that all four give the same command to 1e-9.
 //!
 //! Inputs: a fixed seeded list of 64 states of the working region, cycled (no setup in the
@@ -54,6 +55,13 @@ fn tick(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % N_CASES;
             black_box(gen_all.tick(black_box(&cases[i])))
+        })
+    });
+    let mut full = Full::new();
+    g.bench_function("full_law", |b| {
+        b.iter(|| {
+            i = (i + 1) % N_CASES;
+            black_box(full.tick(black_box(&cases[i])))
         })
     });
     g.bench_function("nalgebra_static", |b| {
@@ -152,6 +160,52 @@ fn tick_parts(c: &mut Criterion) {
             i = (i + 1) % N_CASES;
             let d = DynCase::of(black_box(&cases[i]));
             black_box(interp.terms(&d))
+        })
+    });
+    // The full law's design alone (exact ZOH + minimum-energy gain) on precomputed terms:
+    // the runtime's fixed-size block form, and the general DMatrix one of `flebot eval`
+    // (matrix exponential, Kronecker Stein solve).
+    let fast_terms: Vec<ControlTerms<NR, NF>> = cases
+        .iter()
+        .map(|c| {
+            let mut t = ControlTerms::<NR, NF>::default();
+            let (e0, rate0) = (nalgebra::SVector::zeros(), nalgebra::SVector::zeros());
+            ArmModel::control_terms(&model, &c.m.theta, &e0, &rate0, &mut t).expect("regular");
+            t
+        })
+        .collect();
+    let omega = nalgebra::SVector::<f64, NR>::from(
+        <Model as ArmModel<NR, NF>>::DRIVERS
+            .expect("drivers")
+            .omega,
+    );
+    let radius = flebot_runtime::controller::DEFAULT_FULL_RADIUS;
+    let ts = <Model as ArmModel<NR, NF>>::TS;
+    g.bench_function("full_design", |b| {
+        b.iter(|| {
+            i = (i + 1) % N_CASES;
+            let t = black_box(&fast_terms[i]);
+            let z = flebot_runtime::fast::zoh(&t.m22_0, &t.k22_0, &t.m21_0, ts).expect("zoh");
+            black_box(flebot_runtime::fast::design(&z, radius, &omega)).ok();
+        })
+    });
+    let dyn_fast: Vec<_> = fast_terms
+        .iter()
+        .map(|t| {
+            let d = |m: &[f64], r, c| nalgebra::DMatrix::from_column_slice(r, c, m);
+            (
+                d(t.m22_0.as_slice(), NF, NF),
+                d(t.k22_0.as_slice(), NF, NF),
+                d(t.m21_0.as_slice(), NF, NR),
+            )
+        })
+        .collect();
+    g.bench_function("full_design_dmatrix", |b| {
+        b.iter(|| {
+            i = (i + 1) % N_CASES;
+            let (m22, k22, m21) = black_box(&dyn_fast[i]);
+            let (ad, bd) = flebot::eval::full_law_zoh(m22, k22, m21, ts).expect("zoh");
+            black_box(flebot::eval::full_law_gain(&ad, &bd, omega.as_slice(), radius));
         })
     });
     g.finish();

@@ -295,6 +295,40 @@ impl<M: ArmModel<NR, NF>> Generated<M> {
     }
 }
 
+/// The full law (issue 13) on the same model: its own design every tick, the catch-up blend
+/// and the ē̇ feed-forward (`Controller::tick` hands it to the reference path).
+pub struct Full {
+    pub ctl: Controller<gen::Model, NR, NF>,
+}
+
+impl Default for Full {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Full {
+    pub fn new() -> Self {
+        Full {
+            ctl: Controller::new(
+                SettingsBuilder::<gen::Model, NR, NF>::default()
+                    .law(flebot_runtime::controller::VibrationLaw::Full {
+                        radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
+                    })
+                    .catch_up(1.0)
+                    .integrator_limit(1e12)
+                    .build()
+                    .expect("the full law's settings are valid"),
+            ),
+        }
+    }
+    #[inline]
+    pub fn tick(&mut self, c: &Case) -> Result<Command<NR>, ControlError> {
+        self.ctl.set_state(c.s);
+        self.ctl.tick(&c.m, &c.r)
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // nalgebra_static
 // ---------------------------------------------------------------------------------------------
