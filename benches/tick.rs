@@ -175,9 +175,7 @@ fn tick_parts(c: &mut Criterion) {
         })
         .collect();
     let omega = nalgebra::SVector::<f64, NR>::from(
-        <Model as ArmModel<NR, NF>>::DRIVERS
-            .expect("drivers")
-            .omega,
+        <Model as ArmModel<NR, NF>>::DRIVERS.expect("drivers").omega,
     );
     let radius = flebot_runtime::controller::DEFAULT_FULL_RADIUS;
     let ts = <Model as ArmModel<NR, NF>>::TS;
@@ -205,7 +203,12 @@ fn tick_parts(c: &mut Criterion) {
             i = (i + 1) % N_CASES;
             let (m22, k22, m21) = black_box(&dyn_fast[i]);
             let (ad, bd) = flebot::eval::full_law_zoh(m22, k22, m21, ts).expect("zoh");
-            black_box(flebot::eval::full_law_gain(&ad, &bd, omega.as_slice(), radius));
+            black_box(flebot::eval::full_law_gain(
+                &ad,
+                &bd,
+                omega.as_slice(),
+                radius,
+            ));
         })
     });
     g.finish();

@@ -91,10 +91,10 @@ struct SimulateArgs {
     #[arg(long, value_enum, default_value = "both")]
     law: LawArg,
     /// The full law's pole radius rho^2, in (0, 1).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     full_radius: Option<f64>,
     /// The full law's catch-up blend time, s (0: none).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     catch_up: Option<f64>,
     /// Quasi-static deflection: eq18 (gravity, h2 and the desired path's acceleration), gravity
     /// (gravity only), or eq18-commanded (eq 18 with the slow acceleration the gross-motion law

@@ -372,3 +372,107 @@ fn full_law_tick_matches_a_dmatrix_implementation() {
     }
     println!("full-law tick vs DMatrix: worst relative difference {worst:.2e} over {n} ticks");
 }
+
+// ---------------------------------------------------------------------------------------------
+// The trials (issue 13's targets), with the default sensor noise
+// ---------------------------------------------------------------------------------------------
+
+/// The full law on the paper's trials with the experiment's default sensor noise: trial 1
+/// inside the 5 mm band by 1.5 s and staying there until T, final errors per axis no larger
+/// than the paper's trial 1; trial 2 final error ≤ 0.6 mm per axis; residual vibration small.
+#[test]
+fn full_law_meets_the_trial_targets_with_noise() {
+    use flebot::simulate as sim;
+    let setup = sim::Setup::flebot2();
+    let opts = sim::Options {
+        law: sim::Law::Full,
+        noise: setup.noise(),
+        ..sim::Options::default()
+    };
+    let trials = sim::run(&opts).unwrap();
+    let paper = &setup.experiment.paper;
+    let m1 = trials[0].metrics.as_ref().expect("trial 1 completes");
+    let m2 = trials[1].metrics.as_ref().expect("trial 2 completes");
+    println!("full law, noise: trial 1 {m1:?}\ntrial 2 {m2:?}");
+    let conv = m1.convergence_time_s.expect("trial 1 converges");
+    assert!(conv <= 1.5, "trial 1 enters the band at {conv} s");
+    let p1 = paper[0].final_error_mm.as_ref().unwrap();
+    for (axis, (got, paper)) in m1.final_error_mm.iter().zip(p1).enumerate() {
+        assert!(
+            got.abs() <= paper.abs(),
+            "trial 1 axis {axis}: {got} mm vs the paper's {paper}"
+        );
+    }
+    for (axis, got) in m2.final_error_mm.iter().enumerate() {
+        assert!(got.abs() <= 0.6, "trial 2 axis {axis}: {got} mm");
+    }
+    for m in [m1, m2] {
+        assert!(m.residual_vibration_mm.iter().all(|v| *v < 0.1), "{m:?}");
+    }
+}
+
+/// `flebot simulate` shows both laws beside the paper's figures by default; `--json` has
+/// both under `laws` (and the paper law's under `trials`, as before); `--law` picks one;
+/// bad full-law flags are usage errors naming the flag.
+#[test]
+fn cli_laws_side_by_side() {
+    let exe = env!("CARGO_BIN_EXE_flebot");
+    let run = |args: &[&str]| std::process::Command::new(exe).args(args).output().unwrap();
+    let out = run(&["simulate", "--T", "2", "--hold", "0.5"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for want in [
+        "trial 1 paper law",
+        "trial 1 full law",
+        "trial 2 full law",
+        "[+2.2 -0.5 +0.9]",
+    ] {
+        assert!(text.contains(want), "{want}: {text}");
+    }
+    let out = run(&["simulate", "--json", "--T", "2", "--hold", "0.5"]);
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["trials"], j["laws"]["paper"]["trials"]);
+    assert_eq!(j["laws"]["full"]["trials"][1]["name"], "trial 2");
+    assert_ne!(j["laws"]["full"]["trials"], j["laws"]["paper"]["trials"]);
+    let out = run(&[
+        "simulate", "--json", "--law", "full", "--T", "2", "--hold", "0.5",
+    ]);
+    let single: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(single["trials"], j["laws"]["full"]["trials"]);
+    for (flag, v) in [
+        ("--full-radius", "1.5"),
+        ("--full-radius", "0"),
+        ("--catch-up", "-1"),
+    ] {
+        let out = run(&["simulate", flag, v]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag} {v}: {err}");
+        assert!(
+            out.stdout.is_empty() && err.contains(flag),
+            "{flag} {v}: {err}"
+        );
+    }
+}
+
+/// `flebot eval --json` has the full law's achieved poles, all at the design radius.
+#[test]
+fn eval_reports_the_full_laws_poles() {
+    let exe = env!("CARGO_BIN_EXE_flebot");
+    let out = std::process::Command::new(exe)
+        .args(["eval", "--theta", "0.3,1.0,-1.2", "--json"])
+        .output()
+        .unwrap();
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let poles = j["poles_achieved_full"]
+        .as_array()
+        .expect("poles_achieved_full");
+    assert_eq!(poles.len(), 8);
+    for p in poles {
+        let (re, im) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
+        assert!(((re * re + im * im).sqrt() - RADIUS).abs() < 1e-9, "{p}");
+    }
+}

@@ -144,6 +144,18 @@ impl Options {
         ] {
             model_with_payload::<A, NR, NF>(setup, v).map_err(|e| format!("{flag} {v}: {e}"))?;
         }
+        if !(self.full_radius > 0.0 && self.full_radius < 1.0) {
+            return Err(format!(
+                "--full-radius {}: the full law's pole radius must be inside (0, 1)",
+                self.full_radius
+            ));
+        }
+        if !(self.catch_up.is_finite() && (0.0..=MAX_T).contains(&self.catch_up)) {
+            return Err(format!(
+                "--catch-up {}: the catch-up blend time must be between 0 and {MAX_T} s",
+                self.catch_up
+            ));
+        }
         let (flag, n) = match self.integrator {
             Integrator::Rk4 { substeps } => ("--substeps", substeps),
             Integrator::RosenbrockW { steps } => ("--rosw-steps", steps),
