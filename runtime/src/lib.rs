@@ -46,6 +46,7 @@ pub struct Drivers<const NR: usize> {
 pub mod functions;
 pub mod controller;
 pub mod data;
+pub mod estimator;
 pub mod math;
 pub mod plant;
 
