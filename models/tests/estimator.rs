@@ -12,7 +12,8 @@ mod trials;
 use flebot_models::flebot2;
 use flebot_runtime::controller::Measurement;
 use flebot_runtime::estimator::{
-    EstimatorError, EstimatorSettings, EstimatorSettingsError, EstimatorSignal, PayloadEstimator,
+    payload_rows, EstimatorError, EstimatorSettings, EstimatorSettingsError, EstimatorSignal,
+    PayloadEstimator, RowInput,
 };
 use flebot_runtime::plant::{holding_voltage, static_equilibrium, Noise, Plant, PlantSettings};
 use flebot_runtime::ArmModel;
@@ -22,6 +23,7 @@ use proptest::prelude::*;
 type A = flebot2::Model;
 type V3 = SVector<f64, 3>;
 type V4 = SVector<f64, 4>;
+type M33 = SMatrix<f64, 3, 3>;
 
 /// The experiment's payload parameter, as the model's `&'static str`.
 fn payload_parameter() -> &'static str {
@@ -68,32 +70,90 @@ fn motion(theta0: &V3, t: f64) -> (V3, V3) {
     (th, thd)
 }
 
+/// The simulated arm under the joint-space motion: the plant carries the true payload.
+struct Sim {
+    plant: Plant<A, 3, 4>,
+    theta0: V3,
+    v_hold: V3,
+    /// The command held since the last sample.
+    held: V3,
+    k: usize,
+}
+
+impl Sim {
+    fn new(payload: f64, noisy: bool) -> Sim {
+        let truth = with_payload(payload);
+        let start =
+            static_equilibrium(&truth, &trials::start_tip(), &trials::start_guess()).unwrap();
+        let v_hold = holding_voltage(&truth, &start.theta, &start.e).unwrap();
+        let mut ps = PlantSettings::for_model::<A, 3, 4>();
+        if noisy {
+            ps.noise = noise();
+        }
+        Sim {
+            plant: Plant::with_model(truth, start, ps).unwrap(),
+            theta0: start.theta,
+            v_hold,
+            held: v_hold,
+            k: 0,
+        }
+    }
+
+    fn measure(&mut self) -> Measurement<3, 4> {
+        self.plant.measure()
+    }
+
+    /// The command from the measurement `m` of this tick, held for one period.
+    fn advance(&mut self, m: &Measurement<3, 4>) {
+        let omega = A::DRIVERS.unwrap().omega;
+        let (th_d, thd_d) = motion(&self.theta0, self.k as f64 * A::TS);
+        self.held = V3::from_fn(|i, _| {
+            self.v_hold[i] + omega[i] * (thd_d[i] + 5.0 * (th_d[i] - m.theta[i]))
+        });
+        self.plant.step(&self.held).unwrap();
+        self.k += 1;
+    }
+
+    /// `ticks` ticks feeding `est`; panics on an estimator error.
+    fn feed(&mut self, est: &mut PayloadEstimator<3, 4>, belief: &A, ticks: usize) -> Vec<f64> {
+        let (out, refused) = self.feed_counting(est, belief, ticks);
+        assert_eq!(refused, 0, "the estimator refused good data");
+        out
+    }
+
+    /// [`Sim::feed`], counting the samples the estimator refused as implausible instead.
+    fn feed_counting(
+        &mut self,
+        est: &mut PayloadEstimator<3, 4>,
+        belief: &A,
+        ticks: usize,
+    ) -> (Vec<f64>, usize) {
+        let mut out = Vec::with_capacity(ticks);
+        let mut refused = 0;
+        for _ in 0..ticks {
+            let m = self.measure();
+            match est.update(belief, &m, &self.held) {
+                Ok(_) => {}
+                Err(EstimatorError::Implausible { .. }) => refused += 1,
+                Err(e) => panic!("{e}"),
+            }
+            self.advance(&m);
+            out.push(est.estimate());
+        }
+        (out, refused)
+    }
+}
+
+fn ticks(seconds: f64) -> usize {
+    (seconds / A::TS).round() as usize
+}
+
 /// One run: the plant carries `payload` (kg), the estimator starts from its settings'
 /// `initial`; returns the estimate after every tick (index k: time (k + 1) Ts).
 fn run(payload: f64, noisy: bool, s: EstimatorSettings<4>, seconds: f64) -> Vec<f64> {
-    let truth = with_payload(payload);
-    let start = static_equilibrium(&truth, &trials::start_tip(), &trials::start_guess()).unwrap();
-    let v_hold = holding_voltage(&truth, &start.theta, &start.e).unwrap();
-    let mut ps = PlantSettings::for_model::<A, 3, 4>();
-    if noisy {
-        ps.noise = noise();
-    }
-    let mut plant = Plant::with_model(truth, start, ps).unwrap();
     let belief = with_payload(s.initial);
     let mut est = PayloadEstimator::new(&belief, s).unwrap();
-    let omega = A::DRIVERS.unwrap().omega;
-    let ticks = (seconds / A::TS).round() as usize;
-    let mut held = v_hold;
-    let mut out = Vec::with_capacity(ticks);
-    for k in 0..ticks {
-        let m = plant.measure();
-        est.update(&belief, &m, &held).unwrap();
-        let (th_d, thd_d) = motion(&start.theta, k as f64 * A::TS);
-        held = V3::from_fn(|i, _| v_hold[i] + omega[i] * (thd_d[i] + 5.0 * (th_d[i] - m.theta[i])));
-        plant.step(&held).unwrap();
-        out.push(est.estimate());
-    }
-    out
+    Sim::new(payload, noisy).feed(&mut est, &belief, ticks(seconds))
 }
 
 /// Relative error of the estimate at `t` seconds.
@@ -160,4 +220,417 @@ fn explore() {
             println!("{payload:5.2} {noisy:5} {}", errs.join(" "));
         }
     }
+}
+
+type Edit = fn(&mut EstimatorSettings<4>);
+
+#[test]
+fn bad_settings_are_refused_naming_the_setting() {
+    let m = A::default();
+    assert!(PayloadEstimator::new(&m, settings()).is_ok());
+    let cases: [(&str, Edit); 24] = [
+        ("max_regressor", |s| s.max_regressor = 0.0),
+        ("outlier", |s| s.outlier = f64::NAN),
+        ("ts", |s| s.ts = 0.0),
+        ("ts", |s| s.ts = f64::NAN),
+        ("min", |s| s.min = 0.0),
+        ("min", |s| s.min = f64::NEG_INFINITY),
+        ("max", |s| s.max = s.min),
+        ("max", |s| s.max = f64::INFINITY),
+        ("initial", |s| s.initial = 2.0 * s.max),
+        ("initial", |s| s.initial = f64::NAN),
+        ("forgetting", |s| s.forgetting = 0.0),
+        ("forgetting", |s| s.forgetting = 1.01),
+        ("bandwidth", |s| s.bandwidth = 0.0),
+        ("bandwidth", |s| s.bandwidth = 2.0 / s.ts),
+        ("p_min", |s| s.p_min = -1.0),
+        ("p_max", |s| s.p_max = s.p_min / 2.0),
+        ("p_max", |s| s.p_max = f64::INFINITY),
+        ("p_initial", |s| s.p_initial = 2.0 * s.p_max),
+        ("min_excitation", |s| s.min_excitation = -1.0),
+        ("joint_weight", |s| s.joint_weight = f64::NAN),
+        ("damping", |s| s.damping[2] = -0.5),
+        ("max_deflection", |s| s.max_deflection = 0.0),
+        ("max_joint_rate", |s| s.max_joint_rate = f64::NAN),
+        ("max_voltage", |s| s.max_voltage = -1.0),
+    ];
+    for (name, edit) in cases {
+        let mut s = settings();
+        edit(&mut s);
+        let err = PayloadEstimator::new(&m, s).unwrap_err();
+        assert_eq!(err.setting(), name, "{err}");
+        assert!(err.to_string().contains(name), "{err}");
+    }
+    // A folded parameter (FLEBOT II's m3) is not a run-time parameter.
+    let mut s = settings();
+    s.parameter = "m3";
+    let err = PayloadEstimator::new(&m, s).unwrap_err();
+    assert_eq!(err, EstimatorSettingsError::UnknownParameter { name: "m3" });
+    assert_eq!(err.setting(), "parameter");
+    assert_eq!(
+        flebot_runtime::estimator::parameter_name::<A, 3, 4>("mp"),
+        Some("mp")
+    );
+    assert_eq!(
+        flebot_runtime::estimator::parameter_name::<A, 3, 4>("m3"),
+        None
+    );
+}
+
+/// A settled estimator (2 s of good data on a 0.45 kg plant) and its simulation.
+fn settled(s: EstimatorSettings<4>) -> (Sim, PayloadEstimator<3, 4>, A) {
+    let belief = with_payload(s.initial);
+    let mut est = PayloadEstimator::new(&belief, s).unwrap();
+    let mut sim = Sim::new(0.45, true);
+    sim.feed(&mut est, &belief, ticks(2.0));
+    (sim, est, belief)
+}
+
+#[test]
+fn non_finite_inputs_leave_the_estimate_untouched() {
+    let (mut sim, mut est, belief) = settled(settings());
+    let good = sim.measure();
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        for (signal, n) in [
+            (EstimatorSignal::Theta, 3),
+            (EstimatorSignal::E, 4),
+            (EstimatorSignal::ThetaDot, 3),
+            (EstimatorSignal::VRef, 3),
+        ] {
+            for index in 0..n {
+                let (mut m, mut v) = (good, sim.held);
+                match signal {
+                    EstimatorSignal::Theta => m.theta[index] = bad,
+                    EstimatorSignal::E => m.e[index] = bad,
+                    EstimatorSignal::ThetaDot => m.theta_dot[index] = bad,
+                    EstimatorSignal::VRef => v[index] = bad,
+                }
+                let before = (est.estimate(), est.covariance());
+                let r = est.update(&belief, &m, &v);
+                assert_eq!(r, Err(EstimatorError::NonFinite { signal, index }));
+                assert_eq!((est.estimate(), est.covariance()), before);
+                assert!(!est.updated());
+            }
+        }
+    }
+    // Out of the configured ranges: refused the same way.
+    let mut s = settings();
+    s.max_deflection = 0.05;
+    let (mut sim, mut est, belief) = settled(s);
+    let mut m = sim.measure();
+    m.e[1] = 0.2;
+    let before = (est.estimate(), est.covariance());
+    let r = est.update(&belief, &m, &sim.held);
+    assert!(
+        matches!(
+            r,
+            Err(EstimatorError::OutOfRange {
+                signal: EstimatorSignal::E,
+                index: 1,
+                ..
+            })
+        ),
+        "{r:?}"
+    );
+    assert_eq!((est.estimate(), est.covariance()), before);
+}
+
+#[test]
+fn absurd_data_keep_the_estimate_bounded_and_it_recovers() {
+    let s = settings();
+    let (mut sim, mut est, belief) = settled(s);
+    let mut rng = 0x9E37_79B9_7F4A_7C15u64;
+    let mut next = || {
+        // xorshift: a fixed stream of absurd magnitudes and signs.
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        let sign = if rng & 1 == 0 { 1.0 } else { -1.0 };
+        sign * 10f64.powi((rng >> 8) as i32 % 13)
+    };
+    for _ in 0..ticks(1.0) {
+        let mut m = sim.measure();
+        let mut v = sim.held;
+        m.theta[0] += next();
+        m.e[(next().abs() as usize) % 4] = next() * 1e-3;
+        m.theta_dot[2] = next();
+        v[1] = next();
+        let r = est.update(&belief, &m, &v);
+        assert!(
+            matches!(
+                r,
+                Ok(_)
+                    | Err(EstimatorError::NonFiniteRegression | EstimatorError::Implausible { .. })
+            ),
+            "{r:?}"
+        );
+        let (x, p) = (est.estimate(), est.covariance());
+        assert!(x >= s.min && x <= s.max, "estimate {x}");
+        assert!(p >= s.p_min && p <= s.p_max, "covariance {p}");
+        let m = sim.measure();
+        sim.advance(&m);
+    }
+    println!(
+        "after 1 s of garbage: estimate {:.4} kg, P {:.3e}, {} updates",
+        est.estimate(),
+        est.covariance(),
+        est.updates()
+    );
+    // Back to good data: only the samples whose difference window still holds garbage are
+    // refused, and the estimate is within 5 % again after 3 s.
+    let (trace, refused) = sim.feed_counting(&mut est, &belief, ticks(3.0));
+    assert!(refused <= 2, "{refused} good samples refused");
+    let last = *trace.last().unwrap();
+    assert!(((last - 0.45) / 0.45).abs() <= 0.05, "estimate {last} kg");
+}
+
+#[test]
+fn without_excitation_nothing_moves_and_the_covariance_does_not_wind_up() {
+    let mut s = settings();
+    s.min_excitation = 1e30;
+    s.forgetting = 0.9;
+    let belief = with_payload(s.initial);
+    let mut est = PayloadEstimator::new(&belief, s).unwrap();
+    let trace = Sim::new(0.8, true).feed(&mut est, &belief, ticks(3.0));
+    assert!(trace.iter().all(|&x| x == s.initial));
+    assert_eq!(est.updates(), 0);
+    assert_eq!(est.covariance(), s.p_initial);
+    // Excited, with strong forgetting: the covariance stays inside its bounds throughout.
+    let mut s = settings();
+    s.forgetting = 0.9;
+    s.p_min = 1e-4;
+    let belief = with_payload(s.initial);
+    let mut est = PayloadEstimator::new(&belief, s).unwrap();
+    let mut sim = Sim::new(0.8, true);
+    for _ in 0..ticks(3.0) {
+        sim.feed(&mut est, &belief, 1);
+        let p = est.covariance();
+        assert!(p >= s.p_min && p <= s.p_max, "covariance {p}");
+    }
+    assert!(est.updates() > 0);
+}
+
+#[test]
+fn an_update_allocates_nothing() {
+    let (mut sim, mut est, belief) = settled(settings());
+    let ms: Vec<_> = (0..256)
+        .map(|_| {
+            let m = sim.measure();
+            let v = sim.held;
+            sim.advance(&m);
+            (m, v)
+        })
+        .collect();
+    let (n_ok, allocs) = common::count_allocs(|| {
+        ms.iter()
+            .filter(|(m, v)| est.update(&belief, m, v).is_ok())
+            .count()
+    });
+    assert_eq!(n_ok, ms.len());
+    assert_eq!(allocs, 0, "{allocs} allocations in {} updates", ms.len());
+    assert!(est.updated());
+}
+
+#[test]
+fn cost_of_an_update_against_control_terms() {
+    let (mut sim, est, belief) = settled(settings());
+    let ms: Vec<_> = (0..512)
+        .map(|_| {
+            let m = sim.measure();
+            let v = sim.held;
+            sim.advance(&m);
+            (m, v)
+        })
+        .collect();
+    let rounds = 20;
+    let t = std::time::Instant::now();
+    let mut acc = 0.0;
+    for _ in 0..rounds {
+        // Each round from the same state (the samples are one continuous stretch).
+        let mut e = est;
+        for (m, v) in &ms {
+            acc += e.update(&belief, m, v).unwrap();
+        }
+    }
+    let update_ns = t.elapsed().as_nanos() as f64 / (rounds * ms.len()) as f64;
+    let mut terms = flebot_runtime::ControlTerms::<3, 4>::default();
+    let t = std::time::Instant::now();
+    for _ in 0..rounds {
+        for (m, _) in &ms {
+            ArmModel::control_terms(&belief, &m.theta, &m.e, &m.theta_dot, &mut terms).unwrap();
+            acc += std::hint::black_box(&terms).p[0];
+        }
+    }
+    let terms_ns = t.elapsed().as_nanos() as f64 / (rounds * ms.len()) as f64;
+    println!(
+        "update {update_ns:.0} ns, control_terms {terms_ns:.0} ns: {:.2} control_terms per update ({acc:.1})",
+        update_ns / terms_ns
+    );
+    assert!(acc.is_finite());
+    // A real-time budget: at most 1 % of the sampling period.
+    assert!(
+        update_ns < 0.01 * A::TS * 1e9,
+        "an update takes {update_ns:.0} ns"
+    );
+}
+
+/// `f(m) = M(m) q̈ + h(m) + g(m)` of the deflection and joint rows, straight from the model.
+fn f_rows(mp: f64, x: &RowInput<3, 4>) -> (V4, V3) {
+    let m = with_payload(mp);
+    let (mut m11, mut m12, mut m21, mut m22) = (
+        M33::zeros(),
+        SMatrix::<f64, 3, 4>::zeros(),
+        SMatrix::<f64, 4, 3>::zeros(),
+        SMatrix::<f64, 4, 4>::zeros(),
+    );
+    m.mass_matrix(&x.theta, &x.e, &mut m11, &mut m12, &mut m21, &mut m22);
+    let (mut h1, mut h2, mut g1, mut g2) = (V3::zeros(), V4::zeros(), V3::zeros(), V4::zeros());
+    m.coriolis(&x.theta, &x.e, &x.theta_dot, &x.e_dot, &mut h1, &mut h2);
+    m.gravity(&x.theta, &x.e, &mut g1, &mut g2);
+    (
+        m21 * x.theta_ddot + m22 * x.e_ddot + h2 + g2,
+        m11 * x.theta_ddot + m12 * x.e_ddot + h1 + g1,
+    )
+}
+
+fn state() -> impl Strategy<Value = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let region = &trials::flebot2_trials().region;
+    let th: Vec<_> = region.theta.iter().map(|&(lo, hi)| lo..hi).collect();
+    (
+        th,
+        prop::collection::vec(-0.02..0.02f64, 4),
+        prop::collection::vec(-2.0..2.0f64, 3),
+        prop::collection::vec(-0.2..0.2f64, 4),
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The regressor is the derivative of the model in the parameter (central finite
+    /// differences at a random payload), and the regression holds exactly along the model's
+    /// own dynamics: with the accelerations of the forward dynamics at a true payload, a
+    /// random torque and damping, `y = m φ`.
+    #[test]
+    fn regressor_matches_the_model(
+        (th, e, thd, ed) in state(),
+        acc in prop::collection::vec(-20.0..20.0f64, 7),
+        tau in prop::collection::vec(-50.0..50.0f64, 3),
+        m0 in 0.05..4.0f64,
+        d in 0.0..5.0f64,
+    ) {
+        let mut x = RowInput {
+            theta: V3::from_column_slice(&th),
+            e: V4::from_column_slice(&e),
+            theta_dot: V3::from_column_slice(&thd),
+            e_dot: V4::from_column_slice(&ed),
+            theta_ddot: V3::from_column_slice(&acc[..3]),
+            e_ddot: V4::from_column_slice(&acc[3..]),
+            tau: V3::from_column_slice(&tau),
+        };
+        let s = settings();
+        let damping = [d; 4];
+        let rows = payload_rows(&A::default(), s.parameter, (s.min, s.max), &damping, &x).unwrap();
+        let h = 1e-3;
+        let (fp_e, fp_j) = f_rows(m0 + h, &x);
+        let (fm_e, fm_j) = f_rows(m0 - h, &x);
+        let fd_e = (fp_e - fm_e) / (2.0 * h);
+        let fd_j = (fp_j - fm_j) / (2.0 * h);
+        let scale = 1.0 + rows.phi_e.amax().max(rows.phi_j.amax());
+        prop_assert!((rows.phi_e - fd_e).amax() <= 1e-8 * scale, "{} vs {}", rows.phi_e, fd_e);
+        prop_assert!((rows.phi_j - fd_j).amax() <= 1e-8 * scale, "{} vs {}", rows.phi_j, fd_j);
+
+        // Along the dynamics of the model carrying m0.
+        let truth = with_payload(m0);
+        let f_e = -x.e_dot * d;
+        let (mut a, mut b) = (V3::zeros(), V4::zeros());
+        truth
+            .forward_dynamics(&x.theta, &x.e, &x.theta_dot, &x.e_dot, &x.tau, &f_e,
+                &V3::zeros(), &V4::zeros(), &mut a, &mut b)
+            .unwrap();
+        x.theta_ddot = a;
+        x.e_ddot = b;
+        let rows = payload_rows(&A::default(), s.parameter, (s.min, s.max), &damping, &x).unwrap();
+        let scale_e = 1.0 + rows.y_e.amax();
+        let scale_j = 1.0 + rows.y_j.amax();
+        prop_assert!((rows.phi_e * m0 - rows.y_e).amax() <= 1e-9 * scale_e,
+            "deflection rows: {} vs {}", rows.phi_e * m0, rows.y_e);
+        prop_assert!((rows.phi_j * m0 - rows.y_j).amax() <= 1e-9 * scale_j,
+            "joint rows: {} vs {}", rows.phi_j * m0, rows.y_j);
+    }
+}
+
+#[test]
+#[ignore]
+fn explore_cost() {
+    let (mut sim, _est, belief) = settled(settings());
+    let m = sim.measure();
+    let n = 20000;
+    let time = |name: &str, f: &mut dyn FnMut() -> f64| {
+        let t = std::time::Instant::now();
+        let mut acc = 0.0;
+        for _ in 0..n {
+            acc += f();
+        }
+        println!(
+            "{name}: {:.0} ns ({acc:.1})",
+            t.elapsed().as_nanos() as f64 / n as f64
+        );
+    };
+    time("clone+2 set_param", &mut || {
+        let mut s = std::hint::black_box(&belief).clone();
+        s.set_param("mp", 0.01).unwrap();
+        s.set_param("mp", 5.0).unwrap();
+        std::hint::black_box(&s);
+        0.0
+    });
+    let x = RowInput {
+        theta: m.theta,
+        e: m.e,
+        theta_dot: m.theta_dot,
+        e_dot: V4::zeros(),
+        theta_ddot: V3::zeros(),
+        e_ddot: V4::zeros(),
+        tau: V3::zeros(),
+    };
+    time("coriolis", &mut || {
+        let (mut h1, mut h2) = (V3::zeros(), V4::zeros());
+        std::hint::black_box(&belief).coriolis(
+            &std::hint::black_box(x).theta,
+            &x.e,
+            &x.theta_dot,
+            &x.e_dot,
+            &mut h1,
+            &mut h2,
+        );
+        h1[0]
+    });
+    time("mass", &mut || {
+        let (mut m11, mut m12, mut m21, mut m22) = (
+            M33::zeros(),
+            SMatrix::<f64, 3, 4>::zeros(),
+            SMatrix::<f64, 4, 3>::zeros(),
+            SMatrix::<f64, 4, 4>::zeros(),
+        );
+        std::hint::black_box(&belief).mass_matrix(
+            &std::hint::black_box(x).theta,
+            &x.e,
+            &mut m11,
+            &mut m12,
+            &mut m21,
+            &mut m22,
+        );
+        m11[0]
+    });
+    time("payload_rows", &mut || {
+        payload_rows(
+            std::hint::black_box(&belief),
+            "mp",
+            (0.01, 5.0),
+            &[0.0; 4],
+            &std::hint::black_box(x),
+        )
+        .unwrap()
+        .phi_e[0]
+    });
 }

@@ -83,6 +83,15 @@ pub struct EstimatorSettings<const NF: usize> {
     pub warmup: u32,
     /// The dead zone: no update while `G[φ]ᵀ W G[φ]` is below this (≥ 0).
     pub min_excitation: f64,
+    /// The largest plausible regressor `‖G[φ]‖_W`: a deflection row's `φ` is a force per kg,
+    /// an acceleration of the payload (m/s²) projected on the deflections, so this bounds the
+    /// accelerations (gravity included) the arm can give its payload. A sample beyond it is
+    /// data no arm produces and is not used (> 0; infinite: no bound).
+    pub max_regressor: f64,
+    /// The outlier gate: a sample whose own least-squares value `G[φ]ᵀ W G[y] / G[φ]ᵀ W G[φ]`
+    /// lies more than `outlier · (max − min)` outside `[min, max]` is not used (≥ 0; infinite:
+    /// no gate).
+    pub outlier: f64,
     /// Weight of the joint rows (≥ 0; 0: deflection rows only).
     pub joint_weight: f64,
     /// The structural damping `D` on `ė` the model assumes, N·s/m per deflection (≥ 0).
@@ -96,7 +105,7 @@ pub struct EstimatorSettings<const NF: usize> {
 
 impl<const NF: usize> EstimatorSettings<NF> {
     /// The defaults for the parameter `parameter` sampled every `ts`: bounds 0.01–5, start
-    /// 0.3, `λ_f` = 0.995, `λ` = 10 rad/s, `P` in `[1e-9, 1]` starting at 1, dead zone 1e-6,
+    /// 0.3, `λ_f` = 0.995, `λ` = 20 rad/s, a warm-up of 32 samples, `P` in `[1e-9, 1]` starting at 1, dead zone 1e-6,
     /// deflection rows only, no damping, no range limits.
     pub fn new(parameter: &'static str, ts: f64) -> Self {
         EstimatorSettings {
@@ -106,12 +115,14 @@ impl<const NF: usize> EstimatorSettings<NF> {
             max: 5.0,
             initial: 0.3,
             forgetting: 0.995,
-            bandwidth: 10.0,
+            bandwidth: 20.0,
             p_min: 1e-9,
             p_max: 1.0,
             p_initial: 1.0,
-            warmup: 64,
+            warmup: 32,
             min_excitation: 1e-6,
+            max_regressor: 100.0,
+            outlier: 0.5,
             joint_weight: 0.0,
             damping: [0.0; NF],
             max_deflection: f64::INFINITY,
@@ -180,7 +191,11 @@ impl<const NF: usize> EstimatorSettings<NF> {
         if let Some(&d) = self.damping.iter().find(|d| !(d.is_finite() && **d >= 0.0)) {
             return bad("damping", d);
         }
+        if !(self.outlier >= 0.0) {
+            return bad("outlier", self.outlier);
+        }
         for (setting, v) in [
+            ("max_regressor", self.max_regressor),
             ("max_deflection", self.max_deflection),
             ("max_joint_rate", self.max_joint_rate),
             ("max_voltage", self.max_voltage),
@@ -191,6 +206,18 @@ impl<const NF: usize> EstimatorSettings<NF> {
         }
         Ok(index)
     }
+}
+
+/// The `&'static str` of `A`'s run-time parameter `name` (what [`EstimatorSettings::parameter`]
+/// takes, e.g. from an experiment's `[payload] parameter`), or `None` when `A` has none of
+/// that name.
+pub fn parameter_name<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    name: &str,
+) -> Option<&'static str> {
+    A::PARAM_INFO
+        .iter()
+        .find(|p| p.name == name)
+        .map(|p| p.name)
 }
 
 /// A setting of the estimator that failed validation, naming the setting.
@@ -270,6 +297,9 @@ pub enum EstimatorError {
     Model(ParamError),
     /// The regression rows came out non-finite (finite but extreme inputs).
     NonFiniteRegression,
+    /// The sample's rows are data no arm produces: the regressor norm `regressor` is above
+    /// `max_regressor`, or the sample's own least-squares value `own` fails the outlier gate.
+    Implausible { regressor: f64, own: f64 },
 }
 
 impl core::fmt::Display for EstimatorError {
@@ -292,6 +322,10 @@ impl core::fmt::Display for EstimatorError {
             EstimatorError::NonFiniteRegression => {
                 write!(f, "the payload regression is not finite at this sample")
             }
+            EstimatorError::Implausible { regressor, own } => write!(
+                f,
+                "implausible sample: regressor {regressor:.3e}, its own estimate {own:.3e} (max_regressor or outlier gate)"
+            ),
         }
     }
 }
@@ -308,17 +342,18 @@ struct Sample<const NR: usize, const NF: usize> {
     v_ref: SVector<f64, NR>,
 }
 
-/// Rows of the regression (or their filtered values): deflection rows and joint rows.
+/// The rows of the regression `m φ = y` at one instant (see the module doc), or their
+/// filtered values: deflection rows (N, N/kg) and joint rows (N·m, N·m/kg).
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct Rows<const NR: usize, const NF: usize> {
-    phi_e: SVector<f64, NF>,
-    y_e: SVector<f64, NF>,
-    phi_j: SVector<f64, NR>,
-    y_j: SVector<f64, NR>,
+pub struct Rows<const NR: usize, const NF: usize> {
+    pub phi_e: SVector<f64, NF>,
+    pub y_e: SVector<f64, NF>,
+    pub phi_j: SVector<f64, NR>,
+    pub y_j: SVector<f64, NR>,
 }
 
 impl<const NR: usize, const NF: usize> Rows<NR, NF> {
-    fn zeros() -> Self {
+    pub fn zeros() -> Self {
         Rows {
             phi_e: SVector::zeros(),
             y_e: SVector::zeros(),
@@ -326,7 +361,7 @@ impl<const NR: usize, const NF: usize> Rows<NR, NF> {
             y_j: SVector::zeros(),
         }
     }
-    fn is_finite(&self) -> bool {
+    pub fn is_finite(&self) -> bool {
         self.phi_e
             .iter()
             .chain(self.y_e.iter())
@@ -343,22 +378,77 @@ impl<const NR: usize, const NF: usize> Rows<NR, NF> {
     }
 }
 
-/// The terms of one row set at one mass: `f = M q̈ + h + g` per row.
-struct RowTerms<const NR: usize, const NF: usize> {
-    f_e: SVector<f64, NF>,
-    f_j: SVector<f64, NR>,
+/// What the regression reads at one instant (`t_{k−1}` in the estimator): the configuration,
+/// the velocities, the accelerations and the joint torque.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RowInput<const NR: usize, const NF: usize> {
+    pub theta: SVector<f64, NR>,
+    pub e: SVector<f64, NF>,
+    pub theta_dot: SVector<f64, NR>,
+    pub e_dot: SVector<f64, NF>,
+    pub theta_ddot: SVector<f64, NR>,
+    pub e_ddot: SVector<f64, NF>,
+    /// The joint torque, N·m (the estimator: `Ψ (V̄ − Ω θ̄̇)` with the triangular averages of
+    /// the held command and of `θ̇` over the window; the latter is `(θ_k − θ_{k−2}) / (2 Ts)`,
+    /// the exact triangular average of `θ̇` with the trapezoidal rule for `∫θ`, which follows
+    /// the drivers' fast transients after each command step where the tachometers' `θ̇_{k−1}`
+    /// does not).
+    pub tau: SVector<f64, NR>,
 }
 
-/// What the regression reads at `t_{k−1}`: the configuration, velocities and accelerations.
-struct Window<const NR: usize, const NF: usize> {
-    theta: SVector<f64, NR>,
-    e: SVector<f64, NF>,
-    theta_dot: SVector<f64, NR>,
-    e_dot: SVector<f64, NF>,
-    theta_ddot: SVector<f64, NR>,
-    e_ddot: SVector<f64, NF>,
-    /// The triangular average of the held command over the window.
-    v_ref: SVector<f64, NR>,
+/// `f = M q̈ + h + g` per row for `model` at `x`: (deflection rows, joint rows).
+fn row_terms<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
+    x: &RowInput<NR, NF>,
+) -> (SVector<f64, NF>, SVector<f64, NR>) {
+    let mut m11 = SMatrix::<f64, NR, NR>::zeros();
+    let mut m12 = SMatrix::<f64, NR, NF>::zeros();
+    let mut m21 = SMatrix::<f64, NF, NR>::zeros();
+    let mut m22 = SMatrix::<f64, NF, NF>::zeros();
+    model.mass_matrix(&x.theta, &x.e, &mut m11, &mut m12, &mut m21, &mut m22);
+    let (mut h1, mut h2) = (SVector::zeros(), SVector::zeros());
+    model.coriolis(&x.theta, &x.e, &x.theta_dot, &x.e_dot, &mut h1, &mut h2);
+    let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
+    model.gravity(&x.theta, &x.e, &mut g1, &mut g2);
+    (
+        m21 * x.theta_ddot + m22 * x.e_ddot + h2 + g2,
+        m11 * x.theta_ddot + m12 * x.e_ddot + h1 + g1,
+    )
+}
+
+/// The rows of the regression at `x` for the run-time parameter `parameter` of `model`:
+/// `φ = (f(m_b) − f(m_a)) / (m_b − m_a)` from the generated functions evaluated on a scratch
+/// copy of `model` with the parameter at `m_a` and at `m_b` (its other parameters are
+/// `model`'s), `y_e = m_a φ_e − f_e(m_a) − ∂U/∂e − D ė` and
+/// `y_j = m_a φ_j − f_j(m_a) − ∂U/∂θ + τ`, `D = diag(damping)`. Where the model is affine in
+/// the parameter, `m φ = y` holds exactly for the true `m` along any motion of the model.
+pub fn payload_rows<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
+    parameter: &str,
+    (m_a, m_b): (f64, f64),
+    damping: &[f64; NF],
+    x: &RowInput<NR, NF>,
+) -> Result<Rows<NR, NF>, EstimatorError> {
+    let mut scratch = model.clone();
+    scratch
+        .set_param(parameter, m_a)
+        .map_err(EstimatorError::Model)?;
+    let (fa_e, fa_j) = row_terms(&scratch, x);
+    scratch
+        .set_param(parameter, m_b)
+        .map_err(EstimatorError::Model)?;
+    let (fb_e, fb_j) = row_terms(&scratch, x);
+    let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
+    scratch.elastic_force(&x.theta, &x.e, &mut u1, &mut u2);
+    let phi_e = (fb_e - fa_e) / (m_b - m_a);
+    let phi_j = (fb_j - fa_j) / (m_b - m_a);
+    let d_e_dot = SVector::<f64, NF>::from_fn(|i, _| damping[i] * x.e_dot[i]);
+    Ok(Rows {
+        phi_e,
+        y_e: phi_e * m_a - fa_e - u2 - d_e_dot,
+        phi_j,
+        y_j: phi_j * m_a - fa_j - u1 + x.tau,
+    })
 }
 
 /// The online payload estimate (see the module doc). `NR` joints, `NF` deflections.
@@ -480,8 +570,9 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
             self.push(sample);
             return Ok(self.estimate);
         }
-        let w = self.window(&sample);
-        let rows = match self.rows(model, &w) {
+        let x = self.window::<A>(&sample);
+        let st = &self.settings;
+        let rows = match payload_rows(model, st.parameter, (st.min, st.max), &st.damping, &x) {
             Ok(r) if r.is_finite() => r,
             Ok(_) => {
                 self.valid = 0;
@@ -492,9 +583,48 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
                 return Err(e);
             }
         };
+        if let Err(e) = self.plausible(&rows) {
+            self.valid = 0;
+            return Err(e);
+        }
         self.push(sample);
         self.filter_and_update(&rows);
         Ok(self.estimate)
+    }
+
+    /// The gates of `max_regressor` and `outlier` on a row set: `(‖φ‖_W, φᵀ W y / φᵀ W φ)`
+    /// when it passes.
+    fn gates(&self, r: &Rows<NR, NF>) -> Option<(f64, f64)> {
+        let s = &self.settings;
+        let wj = s.joint_weight;
+        let excitation = r.phi_e.dot(&r.phi_e) + wj * r.phi_j.dot(&r.phi_j);
+        let norm = math::sqrt(excitation);
+        if !(norm <= s.max_regressor) {
+            return None;
+        }
+        let own = (r.phi_e.dot(&r.y_e) + wj * r.phi_j.dot(&r.y_j)) / excitation;
+        let margin = s.outlier * (s.max - s.min);
+        // A sample without information (φ = 0) passes: the dead zone handles it.
+        if excitation > 0.0 && !(own >= s.min - margin && own <= s.max + margin) {
+            return None;
+        }
+        Some((norm, own))
+    }
+
+    /// A raw sample no arm produces (see the module doc) is refused before it reaches the
+    /// filter, where it would linger for many filter time constants.
+    fn plausible(&self, r: &Rows<NR, NF>) -> Result<(), EstimatorError> {
+        match self.gates(r) {
+            Some(_) => Ok(()),
+            None => {
+                let wj = self.settings.joint_weight;
+                let excitation = r.phi_e.dot(&r.phi_e) + wj * r.phi_j.dot(&r.phi_j);
+                Err(EstimatorError::Implausible {
+                    regressor: math::sqrt(excitation),
+                    own: (r.phi_e.dot(&r.y_e) + wj * r.phi_j.dot(&r.y_j)) / excitation,
+                })
+            }
+        }
     }
 
     fn check(&self, m: &Measurement<NR, NF>, v: &SVector<f64, NR>) -> Result<(), EstimatorError> {
@@ -535,71 +665,26 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
 
     /// The differences over the last three samples (`history[0]`, `history[1]`, `now`),
     /// centred at `history[1]`.
-    fn window(&self, now: &Sample<NR, NF>) -> Window<NR, NF> {
+    fn window<A: ArmModel<NR, NF>>(&self, now: &Sample<NR, NF>) -> RowInput<NR, NF> {
         let ts = self.settings.ts;
         let [a, b] = &self.history;
-        Window {
+        let v_ref = (b.v_ref + now.v_ref) * 0.5;
+        let theta_rate = (now.theta - a.theta) / (2.0 * ts);
+        let tau = match A::DRIVERS {
+            Some(d) => SVector::<f64, NR>::from_fn(|i, _| {
+                d.psi[i] * (v_ref[i] - d.omega[i] * theta_rate[i])
+            }),
+            None => SVector::zeros(),
+        };
+        RowInput {
             theta: b.theta,
             e: b.e,
             theta_dot: b.theta_dot,
             e_dot: (now.e - a.e) / (2.0 * ts),
             theta_ddot: (now.theta - b.theta * 2.0 + a.theta) / (ts * ts),
             e_ddot: (now.e - b.e * 2.0 + a.e) / (ts * ts),
-            v_ref: (b.v_ref + now.v_ref) * 0.5,
+            tau,
         }
-    }
-
-    /// `f = M q̈ + h + g` of both row sets for `model` at the window.
-    fn row_terms<A: ArmModel<NR, NF>>(model: &A, w: &Window<NR, NF>) -> RowTerms<NR, NF> {
-        let mut m11 = SMatrix::<f64, NR, NR>::zeros();
-        let mut m12 = SMatrix::<f64, NR, NF>::zeros();
-        let mut m21 = SMatrix::<f64, NF, NR>::zeros();
-        let mut m22 = SMatrix::<f64, NF, NF>::zeros();
-        model.mass_matrix(&w.theta, &w.e, &mut m11, &mut m12, &mut m21, &mut m22);
-        let (mut h1, mut h2) = (SVector::zeros(), SVector::zeros());
-        model.coriolis(&w.theta, &w.e, &w.theta_dot, &w.e_dot, &mut h1, &mut h2);
-        let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
-        model.gravity(&w.theta, &w.e, &mut g1, &mut g2);
-        RowTerms {
-            f_e: m21 * w.theta_ddot + m22 * w.e_ddot + h2 + g2,
-            f_j: m11 * w.theta_ddot + m12 * w.e_ddot + h1 + g1,
-        }
-    }
-
-    /// The raw rows `φ`, `y` at the window, from the model at `min` and `max` (scratch copy).
-    fn rows<A: ArmModel<NR, NF>>(
-        &self,
-        model: &A,
-        w: &Window<NR, NF>,
-    ) -> Result<Rows<NR, NF>, EstimatorError> {
-        let s = &self.settings;
-        let (ma, mb) = (s.min, s.max);
-        let mut scratch = model.clone();
-        scratch
-            .set_param(s.parameter, ma)
-            .map_err(EstimatorError::Model)?;
-        let fa = Self::row_terms(&scratch, w);
-        scratch
-            .set_param(s.parameter, mb)
-            .map_err(EstimatorError::Model)?;
-        let fb = Self::row_terms(&scratch, w);
-        let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
-        scratch.elastic_force(&w.theta, &w.e, &mut u1, &mut u2);
-        let phi_e = (fb.f_e - fa.f_e) / (mb - ma);
-        let phi_j = (fb.f_j - fa.f_j) / (mb - ma);
-        let d_e_dot = SVector::<f64, NF>::from_fn(|i, _| s.damping[i] * w.e_dot[i]);
-        let tau = match A::DRIVERS {
-            Some(d) => SVector::<f64, NR>::from_fn(|i, _| {
-                d.psi[i] * (w.v_ref[i] - d.omega[i] * w.theta_dot[i])
-            }),
-            None => SVector::zeros(),
-        };
-        Ok(Rows {
-            phi_e,
-            y_e: phi_e * ma - fa.f_e - u2 - d_e_dot,
-            phi_j,
-            y_j: phi_j * ma - fa.f_j - u1 + tau,
-        })
     }
 
     /// Filter the rows and, when they carry information, take the RLS step.
@@ -625,6 +710,9 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
         let residual_j = g.y_j - g.phi_j * self.estimate;
         let gradient = g.phi_e.dot(&residual_e) + wj * g.phi_j.dot(&residual_j);
         if !(excitation >= s.min_excitation && excitation > 0.0) {
+            return;
+        }
+        if self.gates(g).is_none() {
             return;
         }
         let info = (s.forgetting * self.info + excitation).clamp(1.0 / s.p_max, 1.0 / s.p_min);
