@@ -71,22 +71,30 @@ fn motion(theta0: &V3, t: f64) -> (V3, V3) {
 }
 
 /// The simulated arm under the joint-space motion: the plant carries the true payload.
-struct Sim {
-    plant: Plant<A, 3, 4>,
+struct Sim<M = A> {
+    plant: Plant<M, 3, 4>,
     theta0: V3,
     v_hold: V3,
     /// The command held since the last sample.
     held: V3,
     k: usize,
+    /// Whether the arm follows the motion (or holds still at the start).
+    moving: bool,
 }
 
 impl Sim {
     fn new(payload: f64, noisy: bool) -> Sim {
-        let truth = with_payload(payload);
+        Sim::of(with_payload(payload), noisy)
+    }
+}
+
+impl<M: ArmModel<3, 4>> Sim<M> {
+    /// The plant of `truth` at the experiment's start, holding still there.
+    fn of(truth: M, noisy: bool) -> Sim<M> {
         let start =
             static_equilibrium(&truth, &trials::start_tip(), &trials::start_guess()).unwrap();
         let v_hold = holding_voltage(&truth, &start.theta, &start.e).unwrap();
-        let mut ps = PlantSettings::for_model::<A, 3, 4>();
+        let mut ps = PlantSettings::for_model::<M, 3, 4>();
         if noisy {
             ps.noise = noise();
         }
@@ -96,6 +104,7 @@ impl Sim {
             v_hold,
             held: v_hold,
             k: 0,
+            moving: true,
         }
     }
 
@@ -106,7 +115,11 @@ impl Sim {
     /// The command from the measurement `m` of this tick, held for one period.
     fn advance(&mut self, m: &Measurement<3, 4>) {
         let omega = A::DRIVERS.unwrap().omega;
-        let (th_d, thd_d) = motion(&self.theta0, self.k as f64 * A::TS);
+        let (th_d, thd_d) = if self.moving {
+            motion(&self.theta0, self.k as f64 * A::TS)
+        } else {
+            (self.theta0, V3::zeros())
+        };
         self.held = V3::from_fn(|i, _| {
             self.v_hold[i] + omega[i] * (thd_d[i] + 5.0 * (th_d[i] - m.theta[i]))
         });
@@ -115,7 +128,7 @@ impl Sim {
     }
 
     /// `ticks` ticks feeding `est`; panics on an estimator error.
-    fn feed(&mut self, est: &mut PayloadEstimator<3, 4>, belief: &A, ticks: usize) -> Vec<f64> {
+    fn feed(&mut self, est: &mut PayloadEstimator<3, 4>, belief: &M, ticks: usize) -> Vec<f64> {
         let (out, refused) = self.feed_counting(est, belief, ticks);
         assert_eq!(refused, 0, "the estimator refused good data");
         out
@@ -125,7 +138,7 @@ impl Sim {
     fn feed_counting(
         &mut self,
         est: &mut PayloadEstimator<3, 4>,
-        belief: &A,
+        belief: &M,
         ticks: usize,
     ) -> (Vec<f64>, usize) {
         let mut out = Vec::with_capacity(ticks);
@@ -162,19 +175,20 @@ fn error_at(trace: &[f64], payload: f64, t: f64) -> f64 {
     (trace[k] - payload) / payload
 }
 
-#[test]
-fn estimate_reaches_the_true_payload_within_5_percent_in_5_s() {
+/// The report of one configuration: the error at 1, 2, 3 and 5 s and the worst in [5, 6] s
+/// per payload and noise setting; returns the cases beyond 5 % in [5, 6] s.
+fn report(label: &str, s: EstimatorSettings<4>) -> Vec<(f64, bool, f64)> {
     let mut failures = Vec::new();
+    println!("{label}");
     println!("payload  noise   error at 1 s     2 s      3 s      5 s   worst in [5, 6] s");
     for noisy in [false, true] {
         for payload in [0.1, 0.45, 0.8] {
-            let trace = run(payload, noisy, settings(), 6.0);
+            let trace = run(payload, noisy, s, 6.0);
             let errs: Vec<f64> = [1.0, 2.0, 3.0, 5.0]
                 .iter()
                 .map(|&t| error_at(&trace, payload, t))
                 .collect();
-            let k5 = (5.0 / A::TS).round() as usize - 1;
-            let worst = trace[k5..]
+            let worst = trace[ticks(5.0) - 1..]
                 .iter()
                 .map(|m| ((m - payload) / payload).abs())
                 .fold(0.0f64, f64::max);
@@ -192,32 +206,91 @@ fn estimate_reaches_the_true_payload_within_5_percent_in_5_s() {
             }
         }
     }
+    failures
+}
+
+#[test]
+fn estimate_reaches_the_true_payload_within_5_percent_in_5_s() {
+    let failures = report("joint rows (the default)", settings());
     assert!(failures.is_empty(), "beyond 5 % after 5 s: {failures:?}");
 }
 
 #[test]
-#[ignore]
-fn explore() {
-    let env = |k: &str, d: f64| {
-        std::env::var(k)
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(d)
-    };
-    let mut s = settings();
-    s.bandwidth = env("BW", s.bandwidth);
-    s.forgetting = env("FF", s.forgetting);
-    s.joint_weight = env("JW", s.joint_weight);
-    s.p_initial = env("P0", s.p_initial);
-    s.warmup = env("WU", s.warmup as f64) as u32;
-    for noisy in [false, true] {
-        for payload in [0.1, 0.45, 0.8] {
-            let trace = run(payload, noisy, s, 6.0);
-            let errs: Vec<String> = [0.1, 0.25, 0.5, 1.0, 2.0, 3.0, 5.0, 6.0]
-                .iter()
-                .map(|&t| format!("{:+7.2}", error_at(&trace, payload, t) * 100.0))
-                .collect();
-            println!("{payload:5.2} {noisy:5} {}", errs.join(" "));
+fn with_the_deflection_rows() {
+    for (label, we, wj) in [
+        (
+            "deflection rows alone (deflection_weight = 1, joint_weight = 0)",
+            1.0,
+            0.0,
+        ),
+        ("deflection and joint rows (both weights 1)", 1.0, 1.0),
+    ] {
+        let mut s = settings();
+        s.deflection_weight = we;
+        s.joint_weight = wj;
+        let failures = report(label, s);
+        assert!(
+            failures.is_empty(),
+            "{label}: beyond 5 % after 5 s: {failures:?}"
+        );
+    }
+}
+
+#[test]
+fn at_rest_gravity_alone_identifies_the_payload() {
+    // No motion: the regressor is the gravity term alone (the payload's weight projected on
+    // the joints), and it suffices.
+    for payload in [0.1, 0.8] {
+        let s = settings();
+        let belief = with_payload(s.initial);
+        let mut est = PayloadEstimator::new(&belief, s).unwrap();
+        let mut sim = Sim::new(payload, true);
+        sim.moving = false;
+        let trace = sim.feed(&mut est, &belief, ticks(3.0));
+        let errs: Vec<String> = [0.5, 1.0, 2.0, 3.0]
+            .iter()
+            .map(|&t| format!("{:+.2} %", error_at(&trace, payload, t) * 100.0))
+            .collect();
+        println!(
+            "at rest, {payload} kg, noise: error at 0.5, 1, 2, 3 s: {}",
+            errs.join(", ")
+        );
+        assert!(error_at(&trace, payload, 3.0).abs() <= 0.05);
+    }
+}
+
+#[test]
+fn a_stiffness_error_biases_the_estimate_but_is_never_refused() {
+    // The estimator's model has the spec's stiffness, the plant's links are 20 % stiffer or
+    // softer (FLEBOT II with every stiffness a run-time parameter): ∂U/∂e is then wrong in
+    // every deflection row, which biases the estimate. Measured here: the bias, and that
+    // the plausibility gates keep accepting such data (a gate that refused a mis-modelled arm
+    // would freeze the estimate).
+    type B = flebot_models::flebot2_all::Model;
+    for (label, we, wj) in [("deflection rows", 1.0, 0.0), ("joint rows", 0.0, 1.0)] {
+        for factor in [0.8, 1.2] {
+            for payload in [0.1, 0.8] {
+                let mut truth = B::default();
+                truth.set_param("mp", payload).unwrap();
+                for k in ["E2I2", "E3I3", "G2J2", "G3J3"] {
+                    let v = truth.param(k).unwrap();
+                    truth.set_param(k, v * factor).unwrap();
+                }
+                let mut s = settings();
+                s.deflection_weight = we;
+                s.joint_weight = wj;
+                let mut belief = B::default();
+                belief.set_param("mp", s.initial).unwrap();
+                let mut est = PayloadEstimator::new(&belief, s).unwrap();
+                let mut sim = Sim::of(truth, true);
+                let trace = sim.feed(&mut est, &belief, ticks(5.0));
+                let err = error_at(&trace, payload, 5.0);
+                println!(
+                    "{label}, stiffness x {factor}, {payload} kg: error at 5 s {:+.1} %",
+                    err * 100.0
+                );
+                assert!(est.estimate().is_finite() && est.updates() > 0);
+            }
         }
     }
 }
@@ -228,7 +301,12 @@ type Edit = fn(&mut EstimatorSettings<4>);
 fn bad_settings_are_refused_naming_the_setting() {
     let m = A::default();
     assert!(PayloadEstimator::new(&m, settings()).is_ok());
-    let cases: [(&str, Edit); 24] = [
+    let cases: [(&str, Edit); 26] = [
+        ("deflection_weight", |s| s.deflection_weight = -1.0),
+        ("deflection_weight", |s| {
+            s.deflection_weight = 0.0;
+            s.joint_weight = 0.0;
+        }),
         ("max_regressor", |s| s.max_regressor = 0.0),
         ("outlier", |s| s.outlier = f64::NAN),
         ("ts", |s| s.ts = 0.0),
@@ -558,79 +636,4 @@ proptest! {
         prop_assert!((rows.phi_j * m0 - rows.y_j).amax() <= 1e-9 * scale_j,
             "joint rows: {} vs {}", rows.phi_j * m0, rows.y_j);
     }
-}
-
-#[test]
-#[ignore]
-fn explore_cost() {
-    let (mut sim, _est, belief) = settled(settings());
-    let m = sim.measure();
-    let n = 20000;
-    let time = |name: &str, f: &mut dyn FnMut() -> f64| {
-        let t = std::time::Instant::now();
-        let mut acc = 0.0;
-        for _ in 0..n {
-            acc += f();
-        }
-        println!(
-            "{name}: {:.0} ns ({acc:.1})",
-            t.elapsed().as_nanos() as f64 / n as f64
-        );
-    };
-    time("clone+2 set_param", &mut || {
-        let mut s = std::hint::black_box(&belief).clone();
-        s.set_param("mp", 0.01).unwrap();
-        s.set_param("mp", 5.0).unwrap();
-        std::hint::black_box(&s);
-        0.0
-    });
-    let x = RowInput {
-        theta: m.theta,
-        e: m.e,
-        theta_dot: m.theta_dot,
-        e_dot: V4::zeros(),
-        theta_ddot: V3::zeros(),
-        e_ddot: V4::zeros(),
-        tau: V3::zeros(),
-    };
-    time("coriolis", &mut || {
-        let (mut h1, mut h2) = (V3::zeros(), V4::zeros());
-        std::hint::black_box(&belief).coriolis(
-            &std::hint::black_box(x).theta,
-            &x.e,
-            &x.theta_dot,
-            &x.e_dot,
-            &mut h1,
-            &mut h2,
-        );
-        h1[0]
-    });
-    time("mass", &mut || {
-        let (mut m11, mut m12, mut m21, mut m22) = (
-            M33::zeros(),
-            SMatrix::<f64, 3, 4>::zeros(),
-            SMatrix::<f64, 4, 3>::zeros(),
-            SMatrix::<f64, 4, 4>::zeros(),
-        );
-        std::hint::black_box(&belief).mass_matrix(
-            &std::hint::black_box(x).theta,
-            &x.e,
-            &mut m11,
-            &mut m12,
-            &mut m21,
-            &mut m22,
-        );
-        m11[0]
-    });
-    time("payload_rows", &mut || {
-        payload_rows(
-            std::hint::black_box(&belief),
-            "mp",
-            (0.01, 5.0),
-            &[0.0; 4],
-            &std::hint::black_box(x),
-        )
-        .unwrap()
-        .phi_e[0]
-    });
 }

@@ -22,7 +22,9 @@
 //! `q̈` over `[t_{k−2}, t_k]` with a triangular weight centred at `t_{k−1}`. Every other term is
 //! evaluated at `t_{k−1}` (its triangular average to `O(Ts² f̈ / 12)`); for the joint rows the
 //! torque's held command enters as the triangular average of the two commands held over the
-//! window, `(V_{[k−2, k−1]} + V_{[k−1, k]}) / 2`, which is exact for a zero-order hold. Each
+//! window, `(V_{[k−2, k−1]} + V_{[k−1, k]}) / 2`, which is exact for a zero-order hold, and
+//! its back-emf term `Ω θ̇` the triangular average `(θ_k − θ_{k−2}) / (2 Ts)` (see
+//! [`RowInput::tau`]: the drivers' time constant is shorter than `Ts`). Each
 //! sample's row equation `m φ_k = y_k` therefore holds to second order in `Ts` before any
 //! filtering, and both sides are then passed through the same unity-gain low-pass
 //! `G(z) = ((1 − a) / (1 − a z⁻¹))²`, `a = exp(−λ Ts)`: since `G` is linear and `m` constant,
@@ -32,15 +34,34 @@
 //! tachometers' `θ̇_{k−1}` and the central difference `(e_k − e_{k−2}) / (2 Ts)`, also used
 //! only through `G`.
 //!
+//! # Which rows
+//!
+//! Both row sets identify the payload to a fraction of a percent on a model-exact plant,
+//! with the default sensor noise, moving or at rest (`models/tests/estimator.rs`). They
+//! differ in what a model error does to them: the deflection rows hold `∂U/∂e = K e`, so a
+//! stiffness error of ±20 % biases the estimate by −90 % to +220 % (FLEBOT II, 0.1–0.8 kg),
+//! while the joint rows, which see the payload through its weight and inertia on the joints,
+//! stay within 0.4 % under the same error; they rely instead on the drivers' `Ψ`, `Ω`, the
+//! rotor inertias and no joint friction. The default is the joint rows alone
+//! (`deflection_weight` 0, `joint_weight` 1); mixing both (weights 1 and 10) still carries
+//! most of the stiffness bias.
+//!
 //! # The estimator
 //!
 //! Scalar RLS in information form with forgetting factor `λ_f`: with `s = G[φ]ᵀ W G[φ]`
-//! (`W = diag(1 … 1, w_j … w_j)`: the deflection rows, and the joint rows weighted by
-//! `joint_weight`, 0 by default: see the estimator test's report), `R ← λ_f R + s`,
+//! (`W = diag(w_e … w_e, w_j … w_j)`: the deflection rows weighted by `deflection_weight`,
+//! the joint rows by `joint_weight`), `R ← λ_f R + s`,
 //! `m̂ ← m̂ + G[φ]ᵀ W (G[y] − G[φ] m̂) / R`. Bounded:
 //! - an update happens only when `s ≥ min_excitation` (the dead zone: an uninformative
 //!   sample neither moves the estimate nor forgets, so the covariance `P = 1/R` cannot wind
 //!   up while the arm is not excited);
+//! - a sample no arm produces is not used: a regressor above `max_regressor` (a deflection
+//!   row's `φ` is the payload's acceleration, gravity included, projected on the
+//!   deflections; a joint row's, that acceleration times a lever arm), or a sample whose own
+//!   least-squares value lies far outside `[min, max]` (the `outlier` gate). Both gates
+//!   apply to each raw sample, which is then refused with [`EstimatorError::Implausible`]
+//!   and never enters the filter (where a burst of garbage would linger for many filter
+//!   time constants and pin `R` at its bound), and to the filtered rows;
 //! - `P` is clamped to `[p_min, p_max]` (`p_min` keeps the estimate able to follow a change);
 //! - `m̂` is clamped to `[min, max]`;
 //! - every input is checked first: a NaN, an infinity or a measurement beyond its range
@@ -92,7 +113,10 @@ pub struct EstimatorSettings<const NF: usize> {
     /// lies more than `outlier · (max − min)` outside `[min, max]` is not used (≥ 0; infinite:
     /// no gate).
     pub outlier: f64,
-    /// Weight of the joint rows (≥ 0; 0: deflection rows only).
+    /// Weight of the deflection rows (≥ 0; 0: joint rows only).
+    pub deflection_weight: f64,
+    /// Weight of the joint rows (≥ 0; 0: deflection rows only). One of the two weights must
+    /// be > 0.
     pub joint_weight: f64,
     /// The structural damping `D` on `ė` the model assumes, N·s/m per deflection (≥ 0).
     pub damping: [f64; NF],
@@ -105,8 +129,9 @@ pub struct EstimatorSettings<const NF: usize> {
 
 impl<const NF: usize> EstimatorSettings<NF> {
     /// The defaults for the parameter `parameter` sampled every `ts`: bounds 0.01–5, start
-    /// 0.3, `λ_f` = 0.995, `λ` = 20 rad/s, a warm-up of 32 samples, `P` in `[1e-9, 1]` starting at 1, dead zone 1e-6,
-    /// deflection rows only, no damping, no range limits.
+    /// 0.3, `λ_f` = 0.995, `λ` = 20 rad/s, a warm-up of 32 samples, `P` in `[1e-9, 1]`
+    /// starting at 1, dead zone 1e-6, regressor bound 100, outlier gate 0.5, the joint rows
+    /// alone (see the module doc), no damping, no range limits.
     pub fn new(parameter: &'static str, ts: f64) -> Self {
         EstimatorSettings {
             parameter,
@@ -123,7 +148,8 @@ impl<const NF: usize> EstimatorSettings<NF> {
             min_excitation: 1e-6,
             max_regressor: 100.0,
             outlier: 0.5,
-            joint_weight: 0.0,
+            deflection_weight: 0.0,
+            joint_weight: 1.0,
             damping: [0.0; NF],
             max_deflection: f64::INFINITY,
             max_joint_rate: f64::INFINITY,
@@ -178,11 +204,15 @@ impl<const NF: usize> EstimatorSettings<NF> {
         }
         for (setting, v) in [
             ("min_excitation", self.min_excitation),
+            ("deflection_weight", self.deflection_weight),
             ("joint_weight", self.joint_weight),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(setting, v);
             }
+        }
+        if !(self.deflection_weight > 0.0 || self.joint_weight > 0.0) {
+            return bad("deflection_weight", self.deflection_weight);
         }
         if self.joint_weight > 0.0 && A::DRIVERS.is_none() {
             // The joint rows need the drivers' torque.
@@ -592,39 +622,41 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
         Ok(self.estimate)
     }
 
-    /// The gates of `max_regressor` and `outlier` on a row set: `(‖φ‖_W, φᵀ W y / φᵀ W φ)`
-    /// when it passes.
-    fn gates(&self, r: &Rows<NR, NF>) -> Option<(f64, f64)> {
+    /// `(φᵀ W φ, φᵀ W y, the largest regressor norm of a row set in use)` of a row set.
+    fn weighed(&self, r: &Rows<NR, NF>) -> (f64, f64, f64) {
+        let (we, wj) = (self.settings.deflection_weight, self.settings.joint_weight);
+        let (ee, jj) = (r.phi_e.dot(&r.phi_e), r.phi_j.dot(&r.phi_j));
+        let norm = |w: f64, x: f64| if w > 0.0 { math::sqrt(x) } else { 0.0 };
+        (
+            we * ee + wj * jj,
+            we * r.phi_e.dot(&r.y_e) + wj * r.phi_j.dot(&r.y_j),
+            norm(we, ee).max(norm(wj, jj)),
+        )
+    }
+
+    /// Whether a row set passes the gates of `max_regressor` (on the norm of each row set
+    /// in use) and `outlier`.
+    fn passes(&self, r: &Rows<NR, NF>) -> bool {
         let s = &self.settings;
-        let wj = s.joint_weight;
-        let excitation = r.phi_e.dot(&r.phi_e) + wj * r.phi_j.dot(&r.phi_j);
-        let norm = math::sqrt(excitation);
-        if !(norm <= s.max_regressor) {
-            return None;
-        }
-        let own = (r.phi_e.dot(&r.y_e) + wj * r.phi_j.dot(&r.y_j)) / excitation;
+        let (excitation, cross, norm) = self.weighed(r);
+        let own = cross / excitation;
         let margin = s.outlier * (s.max - s.min);
         // A sample without information (φ = 0) passes: the dead zone handles it.
-        if excitation > 0.0 && !(own >= s.min - margin && own <= s.max + margin) {
-            return None;
-        }
-        Some((norm, own))
+        norm <= s.max_regressor
+            && (excitation == 0.0 || (own >= s.min - margin && own <= s.max + margin))
     }
 
     /// A raw sample no arm produces (see the module doc) is refused before it reaches the
     /// filter, where it would linger for many filter time constants.
     fn plausible(&self, r: &Rows<NR, NF>) -> Result<(), EstimatorError> {
-        match self.gates(r) {
-            Some(_) => Ok(()),
-            None => {
-                let wj = self.settings.joint_weight;
-                let excitation = r.phi_e.dot(&r.phi_e) + wj * r.phi_j.dot(&r.phi_j);
-                Err(EstimatorError::Implausible {
-                    regressor: math::sqrt(excitation),
-                    own: (r.phi_e.dot(&r.y_e) + wj * r.phi_j.dot(&r.y_j)) / excitation,
-                })
-            }
+        if self.passes(r) {
+            return Ok(());
         }
+        let (excitation, cross, norm) = self.weighed(r);
+        Err(EstimatorError::Implausible {
+            regressor: norm,
+            own: cross / excitation,
+        })
     }
 
     fn check(&self, m: &Measurement<NR, NF>, v: &SVector<f64, NR>) -> Result<(), EstimatorError> {
@@ -704,15 +736,10 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
             return;
         }
         let g = &self.stage2;
-        let wj = s.joint_weight;
-        let excitation = g.phi_e.dot(&g.phi_e) + wj * g.phi_j.dot(&g.phi_j);
-        let residual_e = g.y_e - g.phi_e * self.estimate;
-        let residual_j = g.y_j - g.phi_j * self.estimate;
-        let gradient = g.phi_e.dot(&residual_e) + wj * g.phi_j.dot(&residual_j);
-        if !(excitation >= s.min_excitation && excitation > 0.0) {
-            return;
-        }
-        if self.gates(g).is_none() {
+        let (excitation, cross, _) = self.weighed(g);
+        // φᵀ W (y − φ m̂).
+        let gradient = cross - excitation * self.estimate;
+        if !(excitation >= s.min_excitation && excitation > 0.0) || !self.passes(g) {
             return;
         }
         let info = (s.forgetting * self.info + excitation).clamp(1.0 / s.p_max, 1.0 / s.p_min);
