@@ -47,6 +47,7 @@ pub mod functions;
 pub mod controller;
 pub mod data;
 pub mod estimator;
+pub mod fast;
 pub mod math;
 pub mod plant;
 

@@ -37,6 +37,10 @@ impl Law {
 pub struct Options {
     /// The control law.
     pub law: Law,
+    /// The full law's pole radius ρ² ([`flebot_runtime::fast`]).
+    pub full_radius: f64,
+    /// The full law's catch-up blend time, s (0: none).
+    pub catch_up: f64,
     /// Duration T of the motion, s.
     pub t_motion: f64,
     /// Hold of p_d(T) after T, s.
@@ -90,6 +94,8 @@ impl Options {
             .map_or((0.0, 0.0), |p| (p.plant, p.controller));
         Options {
             law: Law::Paper,
+            full_radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
+            catch_up: 1.0,
             t_motion: e.t_motion,
             hold: e.hold,
             vibration: true,
@@ -169,15 +175,19 @@ impl Options {
         format!(
             "{} law{}, e_bar {}, gains {}, T = {} s + {} s hold{payload}, \
              Ts = {} ms, plant {}, zeta = {}, noise {}, gauge filter {}, {} start",
-            if self.vibration {
-                "composite"
-            } else {
-                "PI-only"
+            match (self.vibration, self.law) {
+                (false, _) => "PI-only",
+                (true, Law::Paper) => "composite",
+                (true, Law::Full) => "full",
             },
-            if self.vibration {
-                " (eq 13 + eq 46-48)"
-            } else {
-                " (eq 13)"
+            match (self.vibration, self.law) {
+                (false, _) => " (eq 13)".to_string(),
+                (true, Law::Paper) => " (eq 13 + eq 46-48)".to_string(),
+                (true, Law::Full) => format!(
+                    " (eq 13 + J_e e_bar_dot feed-forward + vibration law on the true input \
+                     channel, exact ZOH, pole radius {}; catch-up blend {} s)",
+                    self.full_radius, self.catch_up
+                ),
             },
             match (self.ebar, self.slow_acceleration) {
                 (Ebar::Eq18, SlowAcceleration::Desired) => "eq 18 (desired path's acceleration)",
