@@ -739,7 +739,7 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
         let (excitation, cross, _) = self.weighed(g);
         // φᵀ W (y − φ m̂).
         let gradient = cross - excitation * self.estimate;
-        if !(excitation >= s.min_excitation && excitation > 0.0) || !self.passes(g) {
+        if !(excitation >= s.min_excitation && excitation > 0.0 && self.passes(g)) {
             return;
         }
         let info = (s.forgetting * self.info + excitation).clamp(1.0 / s.p_max, 1.0 / s.p_min);
