@@ -510,6 +510,21 @@ fn an_update_allocates_nothing() {
 }
 
 #[test]
+fn reset_restarts_the_estimate() {
+    let s = settings();
+    let (_, mut est, _) = settled(s);
+    assert!(est.updates() > 0 && est.covariance() < s.p_initial);
+    est.reset(0.7);
+    assert_eq!(est.estimate(), 0.7);
+    assert_eq!(est.covariance(), s.p_initial);
+    assert_eq!(est.updates(), 0);
+    est.reset(1e9);
+    assert_eq!(est.estimate(), s.max);
+    est.reset(f64::NAN);
+    assert_eq!(est.estimate(), s.initial);
+}
+
+#[test]
 fn cost_of_an_update_against_control_terms() {
     let (mut sim, est, belief) = settled(settings());
     let ms: Vec<_> = (0..512)
@@ -520,26 +535,25 @@ fn cost_of_an_update_against_control_terms() {
             (m, v)
         })
         .collect();
-    let rounds = 20;
-    let t = std::time::Instant::now();
+    // Interleaved batches, the fastest of each kind (the machine is shared).
+    let (mut update_ns, mut terms_ns) = (f64::INFINITY, f64::INFINITY);
     let mut acc = 0.0;
-    for _ in 0..rounds {
-        // Each round from the same state (the samples are one continuous stretch).
+    let mut terms = flebot_runtime::ControlTerms::<3, 4>::default();
+    for _ in 0..15 {
+        // Each batch from the same state (the samples are one continuous stretch).
         let mut e = est;
+        let t = std::time::Instant::now();
         for (m, v) in &ms {
             acc += e.update(&belief, m, v).unwrap();
         }
-    }
-    let update_ns = t.elapsed().as_nanos() as f64 / (rounds * ms.len()) as f64;
-    let mut terms = flebot_runtime::ControlTerms::<3, 4>::default();
-    let t = std::time::Instant::now();
-    for _ in 0..rounds {
+        update_ns = update_ns.min(t.elapsed().as_nanos() as f64 / ms.len() as f64);
+        let t = std::time::Instant::now();
         for (m, _) in &ms {
             ArmModel::control_terms(&belief, &m.theta, &m.e, &m.theta_dot, &mut terms).unwrap();
             acc += std::hint::black_box(&terms).p[0];
         }
+        terms_ns = terms_ns.min(t.elapsed().as_nanos() as f64 / ms.len() as f64);
     }
-    let terms_ns = t.elapsed().as_nanos() as f64 / (rounds * ms.len()) as f64;
     println!(
         "update {update_ns:.0} ns, control_terms {terms_ns:.0} ns: {:.2} control_terms per update ({acc:.1})",
         update_ns / terms_ns
