@@ -96,6 +96,9 @@ struct SimulateArgs {
     /// The full law's catch-up blend time, s (0: none).
     #[arg(long, allow_negative_numbers = true)]
     catch_up: Option<f64>,
+    /// The full law without its online payload estimate (the controller keeps its payload).
+    #[arg(long)]
+    no_payload_estimate: bool,
     /// Quasi-static deflection: eq18 (gravity, h2 and the desired path's acceleration), gravity
     /// (gravity only), or eq18-commanded (eq 18 with the slow acceleration the gross-motion law
     /// commands).
@@ -234,6 +237,7 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
         },
         full_radius: a.full_radius.unwrap_or(base.full_radius),
         catch_up: a.catch_up.unwrap_or(base.catch_up),
+        estimate_payload: !a.no_payload_estimate,
         t_motion: a.t_motion.unwrap_or(base.t_motion),
         hold: a.hold.unwrap_or(base.hold),
         vibration: !a.no_vibration,

@@ -48,6 +48,7 @@ use core::marker::PhantomData;
 
 use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 
+use crate::estimator::PayloadEstimator;
 use crate::{ArmModel, ControlInput, ControlOutput, ControlTerms, ParamError, Singular};
 
 /// The full law's default pole radius ρ² ([`crate::fast`]): every fast-subsystem pole at 0.90
@@ -737,6 +738,10 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     /// The previous tick's gravity part of ē.
     e_gravity: SVector<f64, NF>,
     e_bar_rate: SVector<f64, NF>,
+    /// The online payload estimate ([`Controller::set_estimator`]) and the command the
+    /// drivers hold since the last successful tick (what it regresses on).
+    estimator: Option<PayloadEstimator<NR, NF>>,
+    applied: SVector<f64, NR>,
 }
 
 /// The catch-up blend's state: the offset `p₀ − p_d(0)` and the time since it was taken.
@@ -920,6 +925,8 @@ where
             e_bar_valid: false,
             e_gravity: SVector::zeros(),
             e_bar_rate: SVector::zeros(),
+            estimator: None,
+            applied: SVector::zeros(),
         }
     }
 
@@ -960,6 +967,42 @@ where
         self.e_bar_valid = false;
     }
 
+    /// Learn the model's payload while running: every tick first feeds the measurement and
+    /// the command the drivers held since the previous tick to `estimator`
+    /// ([`crate::estimator`]), then sets the model's parameter (the estimator's
+    /// `settings().parameter`) to the estimate, so that the law of this tick (the full law's
+    /// design, ē, J) uses it. A sample the estimator refuses (a NaN, an implausible row)
+    /// leaves the model as it is and does not fail the tick. `None` stops learning (the
+    /// model keeps its last estimate).
+    pub fn set_estimator(&mut self, estimator: Option<PayloadEstimator<NR, NF>>) {
+        self.estimator = estimator;
+    }
+
+    /// The payload estimator, if one runs.
+    pub fn estimator(&self) -> Option<&PayloadEstimator<NR, NF>> {
+        self.estimator.as_ref()
+    }
+
+    /// The command the drivers hold since the last successful tick (zero before the first;
+    /// [`Self::hold_at`] sets it to the holding voltage).
+    pub fn applied(&self) -> &SVector<f64, NR> {
+        &self.applied
+    }
+
+    /// Feed the estimator (if any) this tick's measurement; update the model's parameter.
+    fn learn(&mut self, m: &Measurement<NR, NF>) {
+        let Some(est) = self.estimator.as_mut() else {
+            return;
+        };
+        if let Ok(v) = est.update(&self.model, m, &self.applied) {
+            let name = est.settings().parameter;
+            if self.model.param(name) != Some(v) {
+                // The estimator keeps v inside the parameter's admissible range.
+                let _ = self.model.set_param(name, v);
+            }
+        }
+    }
+
     /// A new motion starts: with a catch-up blend ([`Settings::catch_up`]), the next tick
     /// takes the tip's offset from its reference and blends from there onto the reference
     /// over `catch_up` seconds. (A new controller starts so too.)
@@ -995,6 +1038,7 @@ where
             z,
             chi1: SVector::zeros(),
         };
+        self.applied = v;
         Ok(())
     }
 
@@ -1054,12 +1098,17 @@ where
         r: &Reference<NR>,
     ) -> Result<Command<NR>, ControlError> {
         self.check_inputs(m, r)?;
-        if self.spec_tick_applies() {
-            if let Some(c) = self.generated_unchecked(m, r) {
-                return Ok(c);
+        self.learn(m);
+        let c = if self.spec_tick_applies() {
+            match self.generated_unchecked(m, r) {
+                Some(c) => c,
+                None => self.tick_unchecked(m, r)?,
             }
-        }
-        self.tick_unchecked(m, r)
+        } else {
+            self.tick_unchecked(m, r)?
+        };
+        self.applied = c.v_ref;
+        Ok(c)
     }
 
     /// Whether the generated tick implements the settings' law (the paper's, without a
@@ -1092,7 +1141,10 @@ where
         r: &Reference<NR>,
     ) -> Result<Command<NR>, ControlError> {
         self.check_inputs(m, r)?;
-        self.tick_unchecked(m, r)
+        self.learn(m);
+        let c = self.tick_unchecked(m, r)?;
+        self.applied = c.v_ref;
+        Ok(c)
     }
 
     /// Every input finite, and the measurements within their ranges.

@@ -41,6 +41,8 @@ pub struct Options {
     pub full_radius: f64,
     /// The full law's catch-up blend time, s (0: none).
     pub catch_up: f64,
+    /// The full law learns the experiment's payload on line (`--no-payload-estimate`: off).
+    pub estimate_payload: bool,
     /// Duration T of the motion, s.
     pub t_motion: f64,
     /// Hold of p_d(T) after T, s.
@@ -96,6 +98,7 @@ impl Options {
             law: Law::Paper,
             full_radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
             catch_up: 1.0,
+            estimate_payload: true,
             t_motion: e.t_motion,
             hold: e.hold,
             vibration: true,

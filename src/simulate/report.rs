@@ -50,6 +50,9 @@ pub fn trial_json<const NR: usize, const NF: usize>(t: &Trial<NR, NF>) -> Value 
         arr(&m.residual_vibration_mm, 4)
     });
     put("max_vref_V", &|m| arr(&m.max_vref_v, 3));
+    if let Some(est) = t.payload_estimate {
+        map.insert("payload_estimate_kg".into(), round(est, 5));
+    }
     o
 }
 
@@ -500,6 +503,15 @@ pub fn laws_table<const NR: usize, const NF: usize>(
         &none,
         &|t| metric(&|m| fmt_v(&m.max_vref_v, 3), t),
     );
+    if runs
+        .iter()
+        .any(|r| r.1.iter().any(|t| t.payload_estimate.is_some()))
+    {
+        row(&mut out, "payload estimate at the end (kg)", &none, &|t| {
+            t.payload_estimate
+                .map_or(String::new(), |v| format!("{v:.4}"))
+        });
+    }
     for (o, trials) in runs {
         for t in trials {
             if let Some((time, why)) = &t.failure {

@@ -2,6 +2,7 @@
 //! arm, tick by tick along the experiment's desired path, trial after trial.
 
 use flebot_runtime::controller::{Controller, Reference, SettingsBuilder, VibrationLaw};
+use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstimator};
 use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
 use flebot_runtime::ArmModel;
 use nalgebra::SVector;
@@ -46,6 +47,8 @@ pub struct Trial<const NR: usize, const NF: usize> {
     pub metrics: Option<Metrics<NR, NF>>,
     /// Time series (when recorded).
     pub series: Vec<Sample<NR, NF>>,
+    /// The controller's payload estimate at the trial's end (the full law's), kg.
+    pub payload_estimate: Option<f64>,
 }
 
 /// The experiment's trials on the arm `A` with `opts`: trial 1 from rest in static
@@ -113,6 +116,7 @@ fn not_run<const NR: usize, const NF: usize>(
         p0: SVector::from_element(f64::NAN),
         metrics: None,
         series: Vec::new(),
+        payload_estimate: None,
     }
 }
 
@@ -141,7 +145,29 @@ where
         .map_err(|e| format!("controller settings: {} ({e})", e.setting()))?;
     let model = model_with_payload::<A, NR, NF>(setup, opts.controller_payload)
         .map_err(|e| format!("--controller-payload: {e}"))?;
-    Ok(Controller::with_model(model, settings))
+    let mut ctl = Controller::with_model(model, settings);
+    if let (super::Law::Full, true, Some(p)) = (
+        opts.law,
+        opts.estimate_payload,
+        setup.experiment.payload.as_ref(),
+    ) {
+        // The full law learns the experiment's payload parameter, starting from what the
+        // controller believes.
+        let name = parameter_name::<A, NR, NF>(&p.parameter).ok_or_else(|| {
+            format!(
+                "[payload] parameter `{}` is not a run-time parameter",
+                p.parameter
+            )
+        })?;
+        let est = EstimatorSettings {
+            initial: opts.controller_payload,
+            ..EstimatorSettings::new(name, settings.ts)
+        };
+        let est = PayloadEstimator::new(ctl.model(), est)
+            .map_err(|e| format!("payload estimator: {} ({e})", e.setting()))?;
+        ctl.set_estimator(Some(est));
+    }
+    Ok(ctl)
 }
 
 /// The desired path at `t` as the controller's reference.
@@ -239,6 +265,7 @@ where
         p0,
         metrics,
         series: if opts.record { series } else { Vec::new() },
+        payload_estimate: ctl.estimator().map(|e| e.estimate()),
     }
 }
 
