@@ -16,6 +16,7 @@ use flebot_runtime::controller::{
     Controller, Ebar, GainLaw, Measurement, Reference, Settings, SettingsBuilder,
     SingularityPolicy, VibrationLaw, DEFAULT_FULL_RADIUS,
 };
+use flebot_runtime::estimator::{EstimatorSettings, PayloadEstimator};
 use flebot_runtime::ArmModel;
 use nalgebra::SVector;
 
@@ -50,10 +51,23 @@ struct Outcome {
     late_error: f64,
 }
 
-/// 10 000 ticks along a moving reference: a circle of radius `r` about the tip's start,
+/// 10 000 ticks along a moving reference (with `learn`, the payload estimator on): a circle of radius `r` about the tip's start,
 /// period 4 s, on a crude kinematic plant. Every `fault_every`-th tick carries a bad input.
-fn run(settings: Settings<3, 4>, theta0: [f64; 3], radius: f64, fault_every: usize) -> Outcome {
+fn run(
+    settings: Settings<3, 4>,
+    theta0: [f64; 3],
+    radius: f64,
+    fault_every: usize,
+    learn: bool,
+) -> Outcome {
     let mut c = Controller::<F2, 3, 4>::new(settings);
+    if learn {
+        // The online payload estimate runs every tick too.
+        let est = EstimatorSettings::new("mp", settings.ts);
+        c.set_estimator(Some(
+            PayloadEstimator::new(c.model(), est).expect("estimator"),
+        ));
+    }
     let ts = settings.ts;
     let omega = SVector::<f64, 3>::from(F2::DRIVERS.expect("flebot2 has drivers").omega);
     let mut theta = SVector::<f64, 3>::from(theta0);
@@ -208,8 +222,9 @@ fn ten_thousand_ticks_allocate_nothing() {
     ];
     for (name, settings, radius, faults) in variants {
         // Warm up outside the measured region (nothing lazy may be left for the count).
-        black_box(run(settings, theta0, radius, faults));
-        let (out, allocs) = count_allocs(|| run(settings, theta0, radius, faults));
+        let learn = name.starts_with("full law");
+        black_box(run(settings, theta0, radius, faults, learn));
+        let (out, allocs) = count_allocs(|| run(settings, theta0, radius, faults, learn));
         println!("[no-alloc] {name}: {out:?}, {allocs} allocations in {TICKS} ticks");
         assert_eq!(allocs, 0, "{name}: {allocs} allocations in {TICKS} ticks");
         let c = &out.counts;

@@ -114,6 +114,47 @@ pub fn suite_plan<const NR: usize, const NF: usize>(
         with(&|o| o.integrator = check),
         None,
     );
+    // The full law (issue 13) and what each of its parts does.
+    let full = |o: &mut Options| o.law = super::Law::Full;
+    push("full law".into(), with(&full), None);
+    if let Some(n) = setup.noise() {
+        push(
+            "full law, sensor noise (default levels)".into(),
+            with(&|o| {
+                full(o);
+                o.noise = Some(n);
+            }),
+            None,
+        );
+    }
+    push(
+        "full law without the catch-up blend".into(),
+        with(&|o| {
+            full(o);
+            o.catch_up = 0.0;
+        }),
+        None,
+    );
+    if let Some(p) = &setup.experiment.payload {
+        let wrong = p.sweep.iter().copied().fold(p.controller, f64::max);
+        push(
+            format!("full law, {wrong} kg plant, not learnt"),
+            with(&|o| {
+                full(o);
+                o.plant_payload = wrong;
+                o.estimate_payload = false;
+            }),
+            None,
+        );
+        push(
+            format!("full law, {wrong} kg plant, learnt"),
+            with(&|o| {
+                full(o);
+                o.plant_payload = wrong;
+            }),
+            None,
+        );
+    }
     let Some(payload) = &setup.experiment.payload else {
         return list;
     };
