@@ -5,7 +5,8 @@
 //! (the same law by hand on fixed-size and heap matrices, from the generated non-fused model
 //! functions, with `try_inverse` and the SVD pseudo-inverse), and `interpreter` (the IR
 //! interpreter evaluating the model each tick, then the heap law). `full_law` is the full law
-//! of issue 13 on the same model (its design every tick). `tests/bench_impls.rs`
+//! of issue 13 on the same model (its design every tick), `full_law_learning` with its online
+//! payload estimate. `tests/bench_impls.rs`
 //! checks that all four give the same command to 1e-9.
 //!
 //! Inputs: a fixed seeded list of 64 states of the working region, cycled (no setup in the
@@ -62,6 +63,13 @@ fn tick(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % N_CASES;
             black_box(full.tick(black_box(&cases[i])))
+        })
+    });
+    let mut learning = Full::learning();
+    g.bench_function("full_law_learning", |b| {
+        b.iter(|| {
+            i = (i + 1) % N_CASES;
+            black_box(learning.tick(black_box(&cases[i])))
         })
     });
     g.bench_function("nalgebra_static", |b| {

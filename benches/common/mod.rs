@@ -322,6 +322,16 @@ impl Full {
             ),
         }
     }
+    /// With the online payload estimate on (its update every tick).
+    pub fn learning() -> Self {
+        let mut f = Self::new();
+        let ts = f.ctl.settings().ts;
+        let est = flebot_runtime::estimator::EstimatorSettings::new("mp", ts);
+        let est = flebot_runtime::estimator::PayloadEstimator::new(f.ctl.model(), est)
+            .expect("the estimator's settings are valid");
+        f.ctl.set_estimator(Some(est));
+        f
+    }
     #[inline]
     pub fn tick(&mut self, c: &Case) -> Result<Command<NR>, ControlError> {
         self.ctl.set_state(c.s);
