@@ -334,7 +334,14 @@ where
         Vec::new()
     };
     if let Some(dir) = &a.out {
-        let files = sim::write_outputs(setup, dir, &opts, &trials, &ablations)?;
+        let mut files = sim::write_outputs(setup, dir, &opts, &trials, &ablations)?;
+        // The second law's figures beside the first's, in a folder of their own.
+        for (o, t) in runs.iter().skip(1) {
+            let sub = dir.join(o.law.name());
+            std::fs::create_dir_all(&sub)
+                .map_err(|e| Fail::Usage(format!("--out {}: {e}", sub.display())))?;
+            files.extend(sim::write_outputs(setup, &sub, o, t, &[])?);
+        }
         note(&format!(
             "wrote {} files to {}\n",
             files.len(),
