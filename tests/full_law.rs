@@ -476,3 +476,63 @@ fn eval_reports_the_full_laws_poles() {
         assert!(((re * re + im * im).sqrt() - RADIUS).abs() < 1e-9, "{p}");
     }
 }
+
+/// Hostile input: any f64 (NaN, ±∞, huge, subnormal) in the measurements and the reference,
+/// a few ticks each, the payload estimator on: the full law never panics, and an `Ok` command
+/// and the state after any tick are finite.
+#[test]
+fn full_law_survives_any_input() {
+    use flebot_runtime::estimator::{EstimatorSettings, PayloadEstimator};
+    let values = prop_oneof![
+        60 => -2.0f64..2.0,
+        1 => any::<f64>(),
+        1 => Just(f64::NAN),
+        1 => Just(f64::INFINITY),
+        1 => Just(1e300),
+    ];
+    let v3 = proptest::collection::vec(values.clone(), 3);
+    let v4 = proptest::collection::vec(values, 4);
+    let tick = (v3.clone(), v4, v3.clone(), v3.clone(), v3.clone(), v3);
+    let mut runner = TestRunner::new(Config {
+        cases: 512,
+        failure_persistence: None,
+        ..Config::default()
+    });
+    runner
+        .run(&proptest::collection::vec(tick, 1..6), |ticks| {
+            let settings = SettingsBuilder::<F2, 3, 4>::default()
+                .law(VibrationLaw::Full { radius: RADIUS })
+                .catch_up(1.0)
+                .build()
+                .unwrap();
+            let mut ctl = Controller::<F2, 3, 4>::new(settings);
+            let est = EstimatorSettings::new("mp", settings.ts);
+            ctl.set_estimator(Some(PayloadEstimator::new(ctl.model(), est).unwrap()));
+            for (th, e, td, p, pd, pdd) in ticks {
+                let m = Measurement {
+                    theta: SVector::from_column_slice(&th),
+                    e: SVector::from_column_slice(&e),
+                    theta_dot: SVector::from_column_slice(&td),
+                };
+                let r = Reference {
+                    p: SVector::from_column_slice(&p),
+                    p_dot: SVector::from_column_slice(&pd),
+                    p_ddot: SVector::from_column_slice(&pdd),
+                };
+                if let Ok(c) = ctl.tick(&m, &r) {
+                    prop_assert!(
+                        c.v_ref.iter().all(|x| x.is_finite()),
+                        "{c:?} for {m:?} {r:?}"
+                    );
+                }
+                let st = ctl.state();
+                prop_assert!(st.z.iter().chain(st.chi1.iter()).all(|x| x.is_finite()));
+                prop_assert!(ctl
+                    .model()
+                    .param("mp")
+                    .is_some_and(|v| v.is_finite() && v > 0.0));
+            }
+            Ok(())
+        })
+        .unwrap();
+}
