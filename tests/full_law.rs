@@ -490,8 +490,14 @@ fn full_law_survives_any_input() {
         1 => Just(f64::INFINITY),
         1 => Just(1e300),
     ];
-    let v3 = proptest::collection::vec(values.clone(), 3);
-    let v4 = proptest::collection::vec(values, 4);
+    let small = prop_oneof![
+        60 => -0.03f64..0.03,
+        1 => any::<f64>(),
+        1 => Just(f64::NAN),
+        1 => Just(-1e300),
+    ];
+    let v3 = proptest::collection::vec(values, 3);
+    let v4 = proptest::collection::vec(small, 4);
     let tick = (v3.clone(), v4, v3.clone(), v3.clone(), v3.clone(), v3);
     let mut runner = TestRunner::new(Config {
         cases: 512,
@@ -508,6 +514,7 @@ fn full_law_survives_any_input() {
             let mut ctl = Controller::<F2, 3, 4>::new(settings);
             let est = EstimatorSettings::new("mp", settings.ts);
             ctl.set_estimator(Some(PayloadEstimator::new(ctl.model(), est).unwrap()));
+            let mut ok = 0;
             for (th, e, td, p, pd, pdd) in ticks {
                 let m = Measurement {
                     theta: SVector::from_column_slice(&th),
@@ -520,6 +527,7 @@ fn full_law_survives_any_input() {
                     p_ddot: SVector::from_column_slice(&pdd),
                 };
                 if let Ok(c) = ctl.tick(&m, &r) {
+                    ok += 1;
                     prop_assert!(
                         c.v_ref.iter().all(|x| x.is_finite()),
                         "{c:?} for {m:?} {r:?}"
@@ -532,7 +540,16 @@ fn full_law_survives_any_input() {
                     .param("mp")
                     .is_some_and(|v| v.is_finite() && v > 0.0));
             }
+            OK_TICKS.fetch_add(ok, std::sync::atomic::Ordering::Relaxed);
             Ok(())
         })
         .unwrap();
+    let ok = OK_TICKS.load(std::sync::atomic::Ordering::Relaxed);
+    println!("full law, hostile input: {ok} ticks returned Ok");
+    assert!(
+        ok > 100,
+        "the strategy must reach the law, not only the input checks: {ok}"
+    );
 }
+
+static OK_TICKS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
