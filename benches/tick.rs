@@ -58,7 +58,7 @@ fn tick(c: &mut Criterion) {
             black_box(gen_all.tick(black_box(&cases[i])))
         })
     });
-    let mut full = Full::new();
+    let mut full: Full = Full::new();
     g.bench_function("full_law", |b| {
         b.iter(|| {
             i = (i + 1) % N_CASES;

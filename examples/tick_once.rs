@@ -9,7 +9,9 @@
 //! Implementations: `generated` (the fully folded module), `handwritten` (its reference tick,
 //! `Controller::tick_reference`), `generated_runtime_mp` (the payload
 //! at run time), `generated_runtime_all` (every mass and stiffness at run time),
-//! `nalgebra_static`, `nalgebra_dynamic`, `interpreter`, `none` (setup only), and
+//! `nalgebra_static`, `nalgebra_dynamic`, `interpreter`, `full_law`, `full_law_runtime_mp` and
+//! `full_law_learning` (the full law of issue 13; the last two with the payload at run time,
+//! the last with its payload estimate), `none` (setup only), and
 //! `plant_step`: N steps of the plant over one sampling period each, from benches/sim.rs's
 //! moving state at the holding voltage (the `sim/plant_step` benchmark: the default
 //! integrator), and `plant_step_rk4_64` the same with RK4 at Ts/64 (`sim/plant_step_rk4_64`). Instructions per tick = the difference of the totals of two runs with
@@ -72,6 +74,24 @@ fn main() {
             let mut it = Interp::new(&law);
             for i in 0..n {
                 sum += black_box(it.tick(black_box(&cases[i % 64])).expect("tick")).v_ref[0];
+            }
+        }
+        "full_law" => {
+            let mut f: Full = Full::new();
+            for i in 0..n {
+                let c = f.tick(black_box(&cases[i % 64])).expect("tick");
+                sum += black_box(c).v_ref[0];
+            }
+        }
+        "full_law_runtime_mp" | "full_law_learning" => {
+            let mut f = if which == "full_law_learning" {
+                Full::learning()
+            } else {
+                Full::<flebot_models::flebot2::Model>::new()
+            };
+            for i in 0..n {
+                let c = f.tick(black_box(&cases[i % 64])).expect("tick");
+                sum += black_box(c).v_ref[0];
             }
         }
         "plant_step" => sum = plant_steps(n, None),

@@ -297,21 +297,21 @@ impl<M: ArmModel<NR, NF>> Generated<M> {
 
 /// The full law (issue 13) on the same model: its own design every tick, the catch-up blend
 /// and the ē̇ feed-forward (`Controller::tick` hands it to the reference path).
-pub struct Full {
-    pub ctl: Controller<gen::Model, NR, NF>,
+pub struct Full<M: ArmModel<NR, NF> = gen::Model> {
+    pub ctl: Controller<M, NR, NF>,
 }
 
-impl Default for Full {
+impl<M: ArmModel<NR, NF>> Default for Full<M> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl Full {
+impl<M: ArmModel<NR, NF>> Full<M> {
     pub fn new() -> Self {
         Full {
             ctl: Controller::new(
-                SettingsBuilder::<gen::Model, NR, NF>::default()
+                SettingsBuilder::<M, NR, NF>::default()
                     .law(flebot_runtime::controller::VibrationLaw::Full {
                         radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
                     })
@@ -322,7 +322,16 @@ impl Full {
             ),
         }
     }
-    /// With the online payload estimate on (its update every tick).
+    #[inline]
+    pub fn tick(&mut self, c: &Case) -> Result<Command<NR>, ControlError> {
+        self.ctl.set_state(c.s);
+        self.ctl.tick(&c.m, &c.r)
+    }
+}
+
+impl Full<flebot_models::flebot2::Model> {
+    /// With the online payload estimate on (its update every tick), on the model whose
+    /// payload `mp` is a run-time parameter.
     pub fn learning() -> Self {
         let mut f = Self::new();
         let ts = f.ctl.settings().ts;
@@ -331,11 +340,6 @@ impl Full {
             .expect("the estimator's settings are valid");
         f.ctl.set_estimator(Some(est));
         f
-    }
-    #[inline]
-    pub fn tick(&mut self, c: &Case) -> Result<Command<NR>, ControlError> {
-        self.ctl.set_state(c.s);
-        self.ctl.tick(&c.m, &c.r)
     }
 }
 
