@@ -748,7 +748,7 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
             self.info = info;
             self.estimate = next;
             self.updated = true;
-            self.updates += 1;
+            self.updates = self.updates.saturating_add(1);
         }
     }
 }
