@@ -57,8 +57,9 @@
 //!   up while the arm is not excited);
 //! - a sample no arm produces is not used: a regressor above `max_regressor` (a deflection
 //!   row's `φ` is the payload's acceleration, gravity included, projected on the
-//!   deflections; a joint row's, that acceleration times a lever arm), or a sample whose own
-//!   least-squares value lies far outside `[min, max]` (the `outlier` gate). Both gates
+//!   deflections; a joint row's, that acceleration times a lever arm), or a sample with a
+//!   large part of `y` along `φ` that no payload in `[min, max]` explains (the `outlier`
+//!   gate). Both gates
 //!   apply to each raw sample, which is then refused with [`EstimatorError::Implausible`]
 //!   and never enters the filter (where a burst of garbage would linger for many filter
 //!   time constants and pin `R` at its bound), and to the filtered rows;
@@ -109,9 +110,13 @@ pub struct EstimatorSettings<const NF: usize> {
     /// accelerations (gravity included) the arm can give its payload. A sample beyond it is
     /// data no arm produces and is not used (> 0; infinite: no bound).
     pub max_regressor: f64,
-    /// The outlier gate: a sample whose own least-squares value `G[φ]ᵀ W G[y] / G[φ]ᵀ W G[φ]`
-    /// lies more than `outlier · (max − min)` outside `[min, max]` is not used (≥ 0; infinite:
-    /// no gate).
+    /// The outlier gate: a sample is not used when the part of its `y` along `φ` that no
+    /// value in `[min, max]` explains, `|m_s − clamp(m_s, min, max)| ‖φ‖_W` with the sample's
+    /// own least-squares value `m_s = φᵀ W y / φᵀ W φ`, exceeds
+    /// `outlier · (max − min) · max_regressor` (what the whole range of payloads under the
+    /// largest plausible acceleration explains). An absolute test: a sample with a small
+    /// regressor has a noisy `m_s` but carries little weight, and passes (≥ 0; infinite: no
+    /// gate).
     pub outlier: f64,
     /// Weight of the deflection rows (≥ 0; 0: joint rows only).
     pub deflection_weight: f64,
@@ -639,11 +644,19 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
     fn passes(&self, r: &Rows<NR, NF>) -> bool {
         let s = &self.settings;
         let (excitation, cross, norm) = self.weighed(r);
-        let own = cross / excitation;
-        let margin = s.outlier * (s.max - s.min);
         // A sample without information (φ = 0) passes: the dead zone handles it.
-        norm <= s.max_regressor
-            && (excitation == 0.0 || (own >= s.min - margin && own <= s.max + margin))
+        if excitation == 0.0 {
+            return norm <= s.max_regressor;
+        }
+        // The part of y along φ that no payload in [min, max] explains, in the rows' unit.
+        let own = cross / excitation;
+        let beyond = (own - own.clamp(s.min, s.max)) * math::sqrt(excitation);
+        let limit = if s.outlier == 0.0 {
+            0.0
+        } else {
+            s.outlier * (s.max - s.min) * s.max_regressor
+        };
+        norm <= s.max_regressor && beyond * beyond <= limit * limit
     }
 
     /// A raw sample no arm produces (see the module doc) is refused before it reaches the
