@@ -41,6 +41,8 @@ pub struct Options {
     pub full_radius: f64,
     /// The full law's catch-up blend time, s (0: none).
     pub catch_up: f64,
+    /// The full law learns the experiment's payload on line (`--no-payload-estimate`: off).
+    pub estimate_payload: bool,
     /// Duration T of the motion, s.
     pub t_motion: f64,
     /// Hold of p_d(T) after T, s.
@@ -96,6 +98,7 @@ impl Options {
             law: Law::Paper,
             full_radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
             catch_up: 1.0,
+            estimate_payload: true,
             t_motion: e.t_motion,
             hold: e.hold,
             vibration: true,
@@ -143,6 +146,18 @@ impl Options {
             ("--controller-payload", self.controller_payload),
         ] {
             model_with_payload::<A, NR, NF>(setup, v).map_err(|e| format!("{flag} {v}: {e}"))?;
+        }
+        if !(self.full_radius > 0.0 && self.full_radius < 1.0) {
+            return Err(format!(
+                "--full-radius {}: the full law's pole radius must be inside (0, 1)",
+                self.full_radius
+            ));
+        }
+        if !(self.catch_up.is_finite() && (0.0..=MAX_T).contains(&self.catch_up)) {
+            return Err(format!(
+                "--catch-up {}: the catch-up blend time must be between 0 and {MAX_T} s",
+                self.catch_up
+            ));
         }
         let (flag, n) = match self.integrator {
             Integrator::Rk4 { substeps } => ("--substeps", substeps),
