@@ -975,7 +975,13 @@ where
     /// leaves the model as it is and does not fail the tick. `None` stops learning (the
     /// model keeps its last estimate).
     pub fn set_estimator(&mut self, estimator: Option<PayloadEstimator<NR, NF>>) {
-        self.estimator = estimator;
+        self.estimator = estimator.map(|mut e| {
+            // It starts from what the model believes now.
+            if let Some(v) = self.model.param(e.settings().parameter) {
+                e.reset(v);
+            }
+            e
+        });
     }
 
     /// The payload estimator, if one runs.
@@ -990,10 +996,10 @@ where
     }
 
     /// Feed the estimator (if any) this tick's measurement; update the model's parameter.
-    fn learn(&mut self, m: &Measurement<NR, NF>) {
-        let Some(est) = self.estimator.as_mut() else {
-            return;
-        };
+    /// Returns what to restore if the tick then fails (the estimator and the model before).
+    fn learn(&mut self, m: &Measurement<NR, NF>) -> Option<(PayloadEstimator<NR, NF>, A)> {
+        let est = self.estimator.as_mut()?;
+        let undo = (*est, self.model.clone());
         if let Ok(v) = est.update(&self.model, m, &self.applied) {
             let name = est.settings().parameter;
             if self.model.param(name) != Some(v) {
@@ -1001,6 +1007,7 @@ where
                 let _ = self.model.set_param(name, v);
             }
         }
+        Some(undo)
     }
 
     /// A new motion starts: with a catch-up blend ([`Settings::catch_up`]), the next tick
@@ -1098,17 +1105,39 @@ where
         r: &Reference<NR>,
     ) -> Result<Command<NR>, ControlError> {
         self.check_inputs(m, r)?;
-        self.learn(m);
+        let undo = self.learn(m);
         let c = if self.spec_tick_applies() {
             match self.generated_unchecked(m, r) {
-                Some(c) => c,
-                None => self.tick_unchecked(m, r)?,
+                Some(c) => Ok(c),
+                None => self.tick_unchecked(m, r),
             }
         } else {
-            self.tick_unchecked(m, r)?
+            self.tick_unchecked(m, r)
         };
-        self.applied = c.v_ref;
-        Ok(c)
+        self.commit_learning(c, undo)
+    }
+
+    /// After a tick: on success the command is what the drivers hold now; on an error the
+    /// estimator and the model's parameter go back to what they were before the tick (the
+    /// state is left untouched, the estimator included).
+    fn commit_learning(
+        &mut self,
+        c: Result<Command<NR>, ControlError>,
+        undo: Option<(PayloadEstimator<NR, NF>, A)>,
+    ) -> Result<Command<NR>, ControlError> {
+        match c {
+            Ok(c) => {
+                self.applied = c.v_ref;
+                Ok(c)
+            }
+            Err(e) => {
+                if let Some((est, model)) = undo {
+                    self.estimator = Some(est);
+                    self.model = model;
+                }
+                Err(e)
+            }
+        }
     }
 
     /// Whether the generated tick implements the settings' law (the paper's, without a
@@ -1141,10 +1170,9 @@ where
         r: &Reference<NR>,
     ) -> Result<Command<NR>, ControlError> {
         self.check_inputs(m, r)?;
-        self.learn(m);
-        let c = self.tick_unchecked(m, r)?;
-        self.applied = c.v_ref;
-        Ok(c)
+        let undo = self.learn(m);
+        let c = self.tick_unchecked(m, r);
+        self.commit_learning(c, undo)
     }
 
     /// Every input finite, and the measurements within their ranges.
@@ -1316,6 +1344,8 @@ where
             // moves by J_e ē̇ besides J_θ θ̇, so ask the joints for ṗ − J_e ē̇.
             let (mut jt, mut je) = (SMatrix::zeros(), SMatrix::zeros());
             self.model.jacobians(&m.theta, &m.e, &mut jt, &mut je);
+            // (ē also moves when the payload estimate does; holding ē̇ on such ticks was
+            // measured and made the 0.8 kg trial slightly worse: README.)
             let raw = (v.e_bar - self.e_bar) / s.ts;
             let a = s.ts / (FULL_EBAR_RATE_FILTER + s.ts);
             ebar_rate = self.e_bar_rate + (raw - self.e_bar_rate) * a;
