@@ -133,7 +133,18 @@ struct SimulateArgs {
     /// payloads against a controller at the sweep's payload and one told the truth).
     #[arg(long)]
     suite: bool,
-    /// Print one JSON object {"trials": [...], "ablations": [...]}.
+    /// Run the experiment's robustness map too (its [sweep]: plant payload x stiffness error
+    /// x sensor noise x Ts, each point both trials, for the paper's and the full law), in
+    /// parallel, with a progress bar on stderr.
+    #[arg(long, conflicts_with_all = ["plant_payload", "noise"])]
+    sweep: bool,
+    /// Threads of the sweep (default: all cores).
+    #[arg(long, requires = "sweep")]
+    jobs: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Print one JSON object {"trials": [...], "ablations": [...]} (and "sweep" with --sweep).
     #[arg(long)]
     json: bool,
     /// Write per-trial CSV time series, SVG figures and index.html into this directory.
@@ -228,6 +239,8 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
         },
         plant_payload: a.plant_payload.unwrap_or(base.plant_payload),
         controller_payload: a.controller_payload.unwrap_or(base.controller_payload),
+        stiffness_error: base.stiffness_error,
+        ts: base.ts,
         noise,
         gauge_filter: a.gauge_filter_ms * 1e-3,
         seed: a.seed,
@@ -297,8 +310,14 @@ where
     } else {
         Vec::new()
     };
+    let map = if a.sweep {
+        Some(sweep::<A, NR, NF>(a, setup, &opts)?)
+    } else {
+        None
+    };
     if let Some(dir) = &a.out {
-        let files = sim::write_outputs(setup, dir, &opts, &trials, &ablations)?;
+        let files =
+            sim::write_outputs_with_map(setup, dir, &opts, &trials, &ablations, map.as_ref())?;
         note(&format!(
             "wrote {} files to {}\n",
             files.len(),
@@ -306,7 +325,10 @@ where
         ));
     }
     if a.json {
-        let report = sim::report_json(setup, &opts, &trials, &ablations);
+        let mut report = sim::report_json(setup, &opts, &trials, &ablations);
+        if let (Some(m), Some(o)) = (&map, report.as_object_mut()) {
+            o.insert("sweep".into(), sim::map_json(m));
+        }
         return out(&format!("{report}\n"));
     }
     out(&sim::trials_table(setup, &opts, &trials))?;
@@ -317,7 +339,56 @@ where
     if !sweep.is_empty() {
         out(&format!("\n{sweep}"))?;
     }
+    if let Some(m) = &map {
+        out(&format!("\n{}", sim::map_table(setup, m)))?;
+    }
     Ok(())
+}
+
+/// `--sweep`: the robustness map around `opts`, with a progress bar on stderr when it is a
+/// terminal (not with --quiet or --json) and the wall time after it (not with --quiet).
+fn sweep<A, const NR: usize, const NF: usize>(
+    a: &SimulateArgs,
+    setup: &sim::Setup,
+    opts: &sim::Options,
+) -> Result<sim::RobustnessMap, Fail>
+where
+    A: flebot_runtime::ArmModel<NR, NF>,
+    nalgebra::Const<NR>: nalgebra::DimMin<nalgebra::Const<NR>, Output = nalgebra::Const<NR>>,
+{
+    use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+    use std::io::IsTerminal;
+    let axes = sim::robustness::axes(setup).map_err(Fail::Usage)?;
+    if a.jobs == Some(0) {
+        return Err(Fail::Usage("--jobs 0: at least one thread".into()));
+    }
+    let laws = sim::Law::ALL;
+    let n = (axes.points() * laws.len()) as u64;
+    let bar = if a.quiet || a.json || !std::io::stderr().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::with_draw_target(Some(n), ProgressDrawTarget::stderr());
+        let style = ProgressStyle::with_template(
+            "sweep {bar:40} {pos}/{len} points, {elapsed} (about {eta} left)",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar());
+        b.set_style(style);
+        b
+    };
+    let start = std::time::Instant::now();
+    let map = sim::sweep_arm::<A, NR, NF>(setup, opts, &laws, a.jobs, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let map = map.map_err(Fail::Usage)?;
+    if !a.quiet {
+        note(&format!(
+            "swept {} points ({} runs of both trials) in {:.2} s on {} threads\n",
+            axes.points(),
+            map.points.len(),
+            start.elapsed().as_secs_f64(),
+            a.jobs.unwrap_or_else(rayon::current_num_threads)
+        ));
+    }
+    Ok(map)
 }
 
 fn parse_list(flag: &str, s: Option<&str>, n: usize) -> Result<Vec<f64>, String> {

@@ -34,6 +34,14 @@ pub const MAX_TRIALS: usize = 16;
 pub const MAX_SAMPLES: usize = 4096;
 /// Most payloads of a sweep.
 pub const MAX_SWEEP: usize = 256;
+/// Most values of one axis of the robustness map ([`Sweep`]).
+pub const MAX_SWEEP_AXIS: usize = 64;
+/// Most points of the robustness map (the product of its axes' lengths).
+pub const MAX_SWEEP_POINTS: usize = 100_000;
+/// Largest relative stiffness error of the robustness map's plants.
+pub const MAX_STIFFNESS_ERROR: f64 = 10.0;
+/// Largest multiple of the `[noise]` levels, and of the arm's sampling period, in the map.
+pub const MAX_SWEEP_FACTOR: f64 = 100.0;
 /// Most task-space dimensions and joints.
 pub const MAX_DIM: usize = 16;
 /// The names a path may read besides its definitions: time, duration, path parameter, π.
@@ -69,6 +77,33 @@ pub struct Experiment {
     /// The deflections in the order of the paper's figures, each with its caption (empty:
     /// the arm's order, no caption).
     pub deflection_figures: Vec<(String, String)>,
+    /// The robustness map of `flebot simulate --sweep` (None: the file has no `[sweep]`).
+    pub sweep: Option<Sweep>,
+}
+
+/// The robustness map (`[sweep]`): a grid of plants and sampling periods, each point both
+/// trials, with the controller believing the experiment's controller payload, the model's
+/// stiffness and the period the grid point runs at.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sweep {
+    /// The plant's payloads, kg (the experiment needs a `[payload]` section).
+    pub payload: Vec<f64>,
+    /// The plant's relative stiffness errors (0: the model's; each in (−1,
+    /// [`MAX_STIFFNESS_ERROR`]]): every elastic force of the plant times `1 + error`.
+    pub stiffness_error: Vec<f64>,
+    /// Sensor noise, multiples of the `[noise]` levels (0: exact sensors; a positive one
+    /// needs a `[noise]` section).
+    pub noise: Vec<f64>,
+    /// Sampling periods of the controller and the plant's zero-order hold, multiples of the
+    /// arm's Ts.
+    pub ts_factor: Vec<f64>,
+}
+
+impl Sweep {
+    /// The number of grid points (per law).
+    pub fn points(&self) -> usize {
+        self.payload.len() * self.stiffness_error.len() * self.noise.len() * self.ts_factor.len()
+    }
 }
 
 /// A named expression of the path.
@@ -346,7 +381,7 @@ impl Cx<'_> {
     }
 }
 
-const SECTIONS: [&str; 9] = [
+const SECTIONS: [&str; 10] = [
     "experiment",
     "timing",
     "path",
@@ -356,6 +391,7 @@ const SECTIONS: [&str; 9] = [
     "metrics",
     "noise",
     "paper",
+    "sweep",
 ];
 
 /// The sections of the file, each by its own reader; None when one of them failed.
@@ -379,6 +415,7 @@ fn sections(cx: &mut Cx<'_>, root: &DeTable<'_>) -> Option<Experiment> {
     let payload = optional(cx, "payload").map(|t| t.and_then(|(t, s)| payload_section(cx, t, s)));
     let noise = optional(cx, "noise").map(|t| t.and_then(|(t, _)| noise_section(cx, t)));
     let paper = optional(cx, "paper").map(|t| t.and_then(|(t, s)| paper_section(cx, t, s)));
+    let sweep = optional(cx, "sweep").map(|t| t.and_then(|(t, s)| sweep_section(cx, t, s)));
     let (paper, deflection_figures) = present(paper)?.unwrap_or_default();
     let ((name, arm, arm_span, trials), (t_motion, hold)) = (head?, timing?);
     let exp = Experiment {
@@ -397,8 +434,10 @@ fn sections(cx: &mut Cx<'_>, root: &DeTable<'_>) -> Option<Experiment> {
         noise: present(noise)?,
         paper,
         deflection_figures,
+        sweep: present(sweep)?,
     };
     dimensions(cx, root, &exp);
+    sweep_needs(cx, root, &exp);
     Some(exp)
 }
 
@@ -705,6 +744,87 @@ fn noise_section(cx: &mut Cx<'_>, t: &DeTable<'_>) -> Option<NoiseLevels> {
         e: x[1],
         theta_dot: x[2],
     })
+}
+
+fn sweep_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Sweep> {
+    let w = "[sweep]";
+    cx.keys(t, w, &["payload", "stiffness_error", "noise", "ts_factor"]);
+    let len = (1, MAX_SWEEP_AXIS);
+    let axis = |cx: &mut Cx<'_>, key: &str, what: &str, range: (f64, bool, f64)| {
+        cx.req(t, key, w, at)
+            .and_then(|(_, v)| cx.numbers_in(v, what, len, Some(range)))
+    };
+    let payload = axis(cx, "payload", "sweep payload (kg)", (0.0, true, 1e6));
+    let stiffness_error = axis(
+        cx,
+        "stiffness_error",
+        "sweep stiffness_error",
+        (-1.0, true, MAX_STIFFNESS_ERROR),
+    );
+    let noise = axis(
+        cx,
+        "noise",
+        "sweep noise (multiple of [noise])",
+        (0.0, false, MAX_SWEEP_FACTOR),
+    );
+    let ts_factor = axis(
+        cx,
+        "ts_factor",
+        "sweep ts_factor (multiple of the arm's Ts)",
+        (0.0, true, MAX_SWEEP_FACTOR),
+    );
+    let s = Sweep {
+        payload: payload?,
+        stiffness_error: stiffness_error?,
+        noise: noise?,
+        ts_factor: ts_factor?,
+    };
+    if s.points() > MAX_SWEEP_POINTS {
+        cx.error(
+            ErrorKind::Shape,
+            at,
+            format!(
+                "[sweep] has {} points (the product of its axes' lengths), more than {MAX_SWEEP_POINTS}",
+                s.points()
+            ),
+        );
+        return None;
+    }
+    Some(s)
+}
+
+/// What `[sweep]` needs of the other sections: `[payload]` for its payloads, `[noise]` for a
+/// positive noise factor.
+fn sweep_needs(cx: &mut Cx<'_>, root: &DeTable<'_>, e: &Experiment) {
+    let Some(s) = &e.sweep else { return };
+    let span_of = |key: &str| -> Span {
+        let Some((_, v)) = root.iter().find(|(k, _)| k.get_ref() == "sweep") else {
+            return Span::default();
+        };
+        match v.get_ref() {
+            DeValue::Table(t) => t
+                .iter()
+                .find(|(k, _)| k.get_ref() == key)
+                .map_or(sp(v), |(_, v)| sp(v)),
+            _ => sp(v),
+        }
+    };
+    if e.payload.is_none() {
+        cx.error(
+            ErrorKind::Shape,
+            span_of("payload"),
+            "[sweep] payload: the experiment has no [payload] section (its parameter and the \
+             controller's payload)",
+        );
+    }
+    if e.noise.is_none() && s.noise.iter().any(|x| *x > 0.0) {
+        cx.error(
+            ErrorKind::Shape,
+            span_of("noise"),
+            "[sweep] noise: a positive multiple of the sensor noise, but the experiment has no \
+             [noise] levels",
+        );
+    }
 }
 
 type Paper = (Vec<PaperTrial>, Vec<(String, String)>);

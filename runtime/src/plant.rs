@@ -105,6 +105,8 @@ pub const DEFAULT_SUBSTEPS: usize = 64;
 pub const DEFAULT_ROSW_STEPS: usize = 8;
 /// Most integration steps per sampling period any integrator accepts.
 pub const MAX_STEPS: usize = 1 << 16;
+/// Largest relative stiffness error of a plant ([`PlantSettings::stiffness_error`]).
+pub const MAX_STIFFNESS_ERROR: f64 = 10.0;
 
 /// The integrator of a [`Plant`] (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -227,6 +229,12 @@ pub struct PlantSettings {
     pub gauge_filter: f64,
     /// Seed of the noise generator.
     pub seed: u64,
+    /// Relative error of the plant's stiffness against its model (0: the model's): every
+    /// elastic force `∂U/∂q` of the plant is `(1 + stiffness_error) ∂U/∂q` of the model, so
+    /// `U`, `K22`, the static sag (`1 / (1 + error)` for an elastic energy quadratic in `e`)
+    /// and the mode frequencies (`√(1 + error)` with the joints held) follow; exact for any
+    /// spec. In (−1, [`MAX_STIFFNESS_ERROR`]].
+    pub stiffness_error: f64,
 }
 
 impl PlantSettings {
@@ -241,7 +249,13 @@ impl PlantSettings {
             noise: Noise::default(),
             gauge_filter: 0.0,
             seed: 1,
+            stiffness_error: 0.0,
         }
+    }
+
+    /// The factor `1 + stiffness_error` of every elastic force.
+    pub fn stiffness_scale(&self) -> f64 {
+        1.0 + self.stiffness_error
     }
 
     fn validate(&self) -> Result<(), PlantError> {
@@ -259,6 +273,9 @@ impl PlantSettings {
         }
         if !(self.damping_ratio.is_finite() && self.damping_ratio >= 0.0) {
             return bad("damping_ratio", self.damping_ratio);
+        }
+        if !(self.stiffness_error > -1.0 && self.stiffness_error <= MAX_STIFFNESS_ERROR) {
+            return bad("stiffness_error", self.stiffness_error);
         }
         for (name, v) in [
             ("noise.theta", self.noise.theta),
@@ -490,7 +507,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         model.stiffness(&initial.theta, &initial.e, &mut k22, &mut k22t);
         let mut damping = SVector::<f64, NF>::zeros();
         for i in 0..NF {
-            let km = k22[(i, i)] * t.m22[(i, i)];
+            let km = settings.stiffness_scale() * k22[(i, i)] * t.m22[(i, i)];
             damping[i] = 2.0 * settings.damping_ratio * math::sqrt(km.max(0.0));
         }
         Ok(Plant {
@@ -560,9 +577,11 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         p
     }
 
-    /// Energy of the true state.
+    /// Energy of the true state (the elastic part scaled by the stiffness error).
     pub fn energy(&self) -> Energy {
-        energy(&self.model, &self.state)
+        let mut e = energy(&self.model, &self.state);
+        e.elastic *= self.settings.stiffness_scale();
+        e
     }
 
     /// Driver torques `Ψ(V_ref − Ω θ̇)` (zero with the drivers off).
@@ -592,9 +611,11 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         (c, self.damping)
     }
 
-    /// `(M(q) + diag(shift))⁻¹ (f − h − g − ∂U/∂q)`, `f = [f_theta; f_e]`: the only
-    /// evaluation of the model any integrator makes (`shift = 0`: the forward dynamics), one
-    /// call of the generated [`ArmModel::forward_dynamics`].
+    /// `(M(q) + diag(shift))⁻¹ (f − h − g − (1 + ε) ∂U/∂q)`, `f = [f_theta; f_e]`, `ε` the
+    /// stiffness error: the only evaluation of the model any integrator makes (`shift = 0`:
+    /// the forward dynamics), one call of the generated [`ArmModel::forward_dynamics`] (which
+    /// subtracts the model's `∂U/∂q`; with `ε ≠ 0` the rest, `ε ∂U/∂q` from
+    /// [`ArmModel::elastic_force`], is taken from `f` first).
     pub fn dynamics(
         &self,
         s: &PlantState<NR, NF>,
@@ -604,14 +625,22 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         shift_e: &SVector<f64, NF>,
     ) -> Result<(SVector<f64, NR>, SVector<f64, NF>), PlantError> {
         let (mut a, mut b) = (SVector::zeros(), SVector::zeros());
+        let (mut f_theta, mut f_e) = (*f_theta, *f_e);
+        let eps = self.settings.stiffness_error;
+        if eps != 0.0 {
+            let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
+            self.model.elastic_force(&s.theta, &s.e, &mut u1, &mut u2);
+            f_theta -= u1 * eps;
+            f_e -= u2 * eps;
+        }
         self.model
             .forward_dynamics(
                 &s.theta,
                 &s.e,
                 &s.theta_dot,
                 &s.e_dot,
-                f_theta,
-                f_e,
+                &f_theta,
+                &f_e,
                 shift_theta,
                 shift_e,
                 &mut a,
@@ -644,10 +673,11 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
             .coriolis(&s.theta, &s.e, &s.theta_dot, &s.e_dot, &mut h1, &mut h2);
         let (mut u1, mut u2) = (SVector::zeros(), SVector::zeros());
         self.model.elastic_force(&s.theta, &s.e, &mut u1, &mut u2);
+        let k = self.settings.stiffness_scale();
         let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
         self.model.gravity(&s.theta, &s.e, &mut g1, &mut g2);
-        let r1 = f_theta - h1 - u1 - g1;
-        let r2 = f_e - h2 - u2 - g2;
+        let r1 = f_theta - h1 - u1 * k - g1;
+        let r2 = f_e - h2 - u2 * k - g2;
         solve_mass(&t, &r1, &r2)
     }
 
@@ -822,7 +852,8 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
             ts.driver_tau_free[i] = free[(i, i)] / po;
         }
         for i in 0..NF {
-            ts.mode_omega[i] = math::sqrt(k22[(i, i)] / t.m22[(i, i)]);
+            let k = self.settings.stiffness_scale() * k22[(i, i)];
+            ts.mode_omega[i] = math::sqrt(k / t.m22[(i, i)]);
         }
         Ok(ts)
     }
@@ -846,9 +877,11 @@ pub fn energy<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     }
 }
 
-/// The static generalised forces at `(θ, e)`: `(u1 + g1, u2 + g2)` (elastic plus gravity).
+/// The static generalised forces at `(θ, e)`: `(k u1 + g1, k u2 + g2)` (elastic, scaled by
+/// `k = 1 + stiffness error`, plus gravity).
 fn static_forces<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     model: &A,
+    k: f64,
     theta: &SVector<f64, NR>,
     e: &SVector<f64, NF>,
 ) -> (SVector<f64, NR>, SVector<f64, NF>) {
@@ -856,7 +889,7 @@ fn static_forces<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     model.elastic_force(theta, e, &mut u1, &mut u2);
     let (mut g1, mut g2) = (SVector::zeros(), SVector::zeros());
     model.gravity(theta, e, &mut g1, &mut g2);
-    (u1 + g1, u2 + g2)
+    (u1 * k + g1, u2 * k + g2)
 }
 
 /// The static deflection at joint angles `θ`: `e` with `u2(θ, e) + g2(θ, e) = 0`, by Newton
@@ -866,13 +899,25 @@ pub fn static_deflection<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     theta: &SVector<f64, NR>,
     e_guess: &SVector<f64, NF>,
 ) -> Result<SVector<f64, NF>, PlantError> {
+    static_deflection_with(model, 0.0, theta, e_guess)
+}
+
+/// [`static_deflection`] of a plant whose elastic forces are `(1 + stiffness_error)` times
+/// the model's ([`PlantSettings::stiffness_error`]): `(1 + ε) u2 + g2 = 0`.
+pub fn static_deflection_with<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
+    stiffness_error: f64,
+    theta: &SVector<f64, NR>,
+    e_guess: &SVector<f64, NF>,
+) -> Result<SVector<f64, NF>, PlantError> {
+    let k = stiffness_factor(stiffness_error)?;
     let mut e = *e_guess;
     let mut residual = f64::INFINITY;
     for _ in 0..50 {
-        let (_, r) = static_forces(model, theta, &e);
+        let (_, r) = static_forces(model, k, theta, &e);
         let (mut k22, mut k22t) = (SMatrix::zeros(), SMatrix::zeros());
         model.stiffness(theta, &e, &mut k22, &mut k22t);
-        let Some(c) = Cholesky::<f64, Const<NF>>::new(k22) else {
+        let Some(c) = Cholesky::<f64, Const<NF>>::new(k22 * k) else {
             return Err(PlantError::Singular(Singular {
                 matrix: "K22(theta, e)",
                 pivot: 0,
@@ -894,6 +939,17 @@ pub fn static_deflection<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     })
 }
 
+/// The factor `1 + ε` of a stiffness error `ε` (checked as [`PlantSettings`] does).
+fn stiffness_factor(stiffness_error: f64) -> Result<f64, PlantError> {
+    if !(stiffness_error > -1.0 && stiffness_error <= MAX_STIFFNESS_ERROR) {
+        return Err(PlantError::Settings {
+            setting: "stiffness_error",
+            value: stiffness_error,
+        });
+    }
+    Ok(1.0 + stiffness_error)
+}
+
 /// `V_ref` that holds the arm at rest at `(θ, e)`: `Ψ⁻¹ (u1 + g1)` (the drivers then give
 /// exactly the static joint torque). [`PlantError::NoDrivers`] for a model without drivers.
 pub fn holding_voltage<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
@@ -901,8 +957,19 @@ pub fn holding_voltage<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     theta: &SVector<f64, NR>,
     e: &SVector<f64, NF>,
 ) -> Result<SVector<f64, NR>, PlantError> {
+    holding_voltage_with(model, 0.0, theta, e)
+}
+
+/// [`holding_voltage`] of a plant with a stiffness error: `Ψ⁻¹ ((1 + ε) u1 + g1)`.
+pub fn holding_voltage_with<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
+    stiffness_error: f64,
+    theta: &SVector<f64, NR>,
+    e: &SVector<f64, NF>,
+) -> Result<SVector<f64, NR>, PlantError> {
+    let k = stiffness_factor(stiffness_error)?;
     let drivers = A::DRIVERS.ok_or(PlantError::NoDrivers)?;
-    let (mut v, _) = static_forces(model, theta, e);
+    let (mut v, _) = static_forces(model, k, theta, e);
     for i in 0..NR {
         v[i] /= drivers.psi[i];
     }
@@ -920,11 +987,25 @@ pub fn static_equilibrium<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>
 where
     Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
 {
+    static_equilibrium_with(model, 0.0, p, theta_guess)
+}
+
+/// [`static_equilibrium`] of a plant with a stiffness error (through
+/// [`static_deflection_with`]).
+pub fn static_equilibrium_with<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
+    stiffness_error: f64,
+    p: &SVector<f64, NR>,
+    theta_guess: &SVector<f64, NR>,
+) -> Result<PlantState<NR, NF>, PlantError>
+where
+    Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
+{
     let mut theta = *theta_guess;
     let mut e = SVector::<f64, NF>::zeros();
     let mut residual = f64::INFINITY;
     for _ in 0..100 {
-        e = static_deflection(model, &theta, &e)?;
+        e = static_deflection_with(model, stiffness_error, &theta, &e)?;
         let mut tip = SVector::zeros();
         model.tip_position(&theta, &e, &mut tip);
         let r = p - tip;

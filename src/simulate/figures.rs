@@ -3,9 +3,11 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use super::map_figures::{map_figure, MapKind, MAP_ERROR_FIGURE, MAP_STABILITY_FIGURE};
 use super::report::{
     ablations_table, sweep_controller, sweep_rows, sweep_table, trials_table, SweepRow,
 };
+use super::robustness::{map_table, RobustnessMap};
 use super::run::Trial;
 use super::suite::Ablation;
 use super::{Options, Setup};
@@ -596,6 +598,54 @@ pub fn write_outputs<const NR: usize, const NF: usize>(
     trials: &[Trial<NR, NF>],
     ablations: &[Ablation<NR, NF>],
 ) -> Result<Vec<PathBuf>, String> {
+    write_outputs_with_map(setup, dir, opts, trials, ablations, None)
+}
+
+/// The robustness map's section of `index.html`, its two heat maps written into `dir`.
+fn map_section(
+    setup: &Setup,
+    dir: &Path,
+    map: &RobustnessMap,
+    written: &mut Vec<PathBuf>,
+) -> Result<String, String> {
+    let mut html = String::from("<h2>Robustness map</h2>\n");
+    let _ = writeln!(html, "<pre>{}</pre>", html_escape(&map_table(setup, map)));
+    for (file, kind, caption) in [
+        (
+            MAP_ERROR_FIGURE,
+            MapKind::FinalError,
+            "Final error (max over trials 1 and 2 and the axes of |p_d(T) - p(T)|, mm, log \
+             colour scale) over the plant's payload and stiffness error; grey with a cross: \
+             a trial diverged or stopped",
+        ),
+        (
+            MAP_STABILITY_FIGURE,
+            MapKind::Stability,
+            "Stability: both trials reached their end (green) or not (red)",
+        ),
+    ] {
+        let path = dir.join(file);
+        write_atomic(&path, map_figure(map, kind)?.as_bytes())?;
+        written.push(path);
+        let _ = writeln!(
+            html,
+            "<figure style=\"width:100%\"><img src=\"{file}\" alt=\"{c}\" \
+             style=\"max-width:100%;width:auto\"><figcaption>{c}</figcaption></figure>",
+            c = html_escape(caption)
+        );
+    }
+    Ok(html)
+}
+
+/// [`write_outputs`] with the robustness map's section and heat maps when `map` is given.
+pub fn write_outputs_with_map<const NR: usize, const NF: usize>(
+    setup: &Setup,
+    dir: &Path,
+    opts: &Options,
+    trials: &[Trial<NR, NF>],
+    ablations: &[Ablation<NR, NF>],
+    map: Option<&RobustnessMap>,
+) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut written = Vec::new();
     let sections = trial_sections(setup, dir, trials, &mut written)?;
@@ -638,6 +688,9 @@ pub fn write_outputs<const NR: usize, const NF: usize>(
             html_escape(&sweep_table(setup, ablations)),
             c = html_escape(&caption)
         );
+    }
+    if let Some(map) = map {
+        html.push_str(&map_section(setup, dir, map, &mut written)?);
     }
     html.push_str(&sections);
     html.push_str("</body></html>\n");

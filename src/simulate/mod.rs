@@ -20,6 +20,8 @@
 //! - The plant may carry a different payload than the controller's model believes: both are
 //!   the experiment's payload parameter (a run-time parameter of one generated model), any
 //!   value > 0 ([`Options::plant_payload`], [`Options::controller_payload`]).
+//! - The robustness map ([`sweep_arm`], `--sweep`) runs the experiment's `[sweep]` grid
+//!   (plant payload × stiffness error × noise × Ts × law) in parallel.
 //! - The suite ([`suite_arm`]) adds ablations of the control law and the experiment's payload
 //!   sweep (the plant's payload against a controller that keeps believing the sweep's
 //!   controller payload and one told the truth).
@@ -30,20 +32,29 @@
 
 pub mod experiment;
 pub mod figures;
+pub mod map_figures;
 pub mod metrics;
 pub mod options;
 pub mod report;
+pub mod robustness;
 pub mod run;
 pub mod suite;
 
 pub use experiment::{Setup, FLEBOT2_TRIALS_PATH, FLEBOT2_TRIALS_TOML};
-pub use figures::{csv, sweep_figure, write_atomic, write_outputs, SWEEP_FIGURE};
+pub use figures::{
+    csv, sweep_figure, write_atomic, write_outputs, write_outputs_with_map, SWEEP_FIGURE,
+};
+pub use map_figures::{map_figure, MapKind, MAP_ERROR_FIGURE, MAP_STABILITY_FIGURE};
 pub use metrics::Metrics;
 pub use options::{
-    model_with_payload, Law, Options, MAX_GAUGE_FILTER, MAX_HOLD, MAX_SUBSTEPS, MAX_T, MIN_T,
+    model_with_payload, Law, Options, MAX_GAUGE_FILTER, MAX_HOLD, MAX_SUBSTEPS, MAX_T, MAX_TS,
+    MIN_T, MIN_TS,
 };
 pub use report::{
     ablations_table, failure_kind, report_json, sweep_rows, sweep_table, trial_json, trials_table,
+};
+pub use robustness::{
+    map_json, map_table, point_options, sweep_arm, GridPoint, PointResult, RobustnessMap,
 };
 pub use run::{run_arm, Sample, Trial};
 pub use suite::{run_ablations, suite_arm, suite_plan, Ablation, SweepPoint};

@@ -53,6 +53,15 @@ pub struct Options {
     pub plant_payload: f64,
     /// The payload the controller's model believes, kg (independent of the plant's).
     pub controller_payload: f64,
+    /// The plant's relative stiffness error (0: the model's): every elastic force of the
+    /// plant times `1 + stiffness_error` ([`PlantSettings::stiffness_error`]); the controller
+    /// keeps the model's.
+    ///
+    /// [`PlantSettings::stiffness_error`]: flebot_runtime::plant::PlantSettings::stiffness_error
+    pub stiffness_error: f64,
+    /// The sampling period, s: the controller's (its gains designed at it) and the plant's
+    /// zero-order hold (default: the arm's Ts).
+    pub ts: f64,
     /// Sensor noise (None: exact sensors).
     pub noise: Option<Noise>,
     /// Time constant of the strain gauges' low-pass, s (0: none).
@@ -79,6 +88,9 @@ impl Default for Options {
 pub const MAX_SUBSTEPS: usize = 1024;
 /// Longest strain-gauge filter time constant, s.
 pub const MAX_GAUGE_FILTER: f64 = 1.0;
+/// Shortest and longest sampling period of a run, s.
+pub const MIN_TS: f64 = 1e-4;
+pub const MAX_TS: f64 = 1.0;
 
 impl Options {
     /// The experiment's own timing and payloads, the composite law, exact sensors.
@@ -98,6 +110,8 @@ impl Options {
             gains: GainLaw::Physical,
             plant_payload,
             controller_payload,
+            stiffness_error: 0.0,
+            ts: setup.ts,
             noise: None,
             gauge_filter: 0.0,
             seed: 1,
@@ -126,6 +140,20 @@ impl Options {
                 self.t_motion, setup.experiment.source.name
             )
         })?;
+        if !(self.ts.is_finite() && (MIN_TS..=MAX_TS).contains(&self.ts)) {
+            return Err(format!(
+                "Ts = {} s: the sampling period must be between {MIN_TS} and {MAX_TS} s",
+                self.ts
+            ));
+        }
+        let most = flebot_model_spec::experiment::MAX_STIFFNESS_ERROR;
+        if !(self.stiffness_error > -1.0 && self.stiffness_error <= most) {
+            return Err(format!(
+                "stiffness error {}: must be in (-1, {most}] (the plant's elastic forces \
+                 times 1 + error)",
+                self.stiffness_error
+            ));
+        }
         if !(self.hold.is_finite() && (0.0..=MAX_HOLD).contains(&self.hold)) {
             return Err(format!(
                 "--hold {}: must be between 0 and {MAX_HOLD} s",
@@ -156,8 +184,13 @@ impl Options {
         Ok(())
     }
 
-    /// One line saying what runs (`ts`: the arm's sampling period, s).
+    /// One line saying what runs.
     pub fn describe(&self, setup: &Setup) -> String {
+        let stiffness = if self.stiffness_error != 0.0 {
+            format!(", plant stiffness {:+} %", self.stiffness_error * 100.0)
+        } else {
+            String::new()
+        };
         let payload = if setup.experiment.payload.is_some() {
             format!(
                 ", plant payload {} kg (controller {} kg)",
@@ -167,7 +200,7 @@ impl Options {
             String::new()
         };
         format!(
-            "{} law{}, e_bar {}, gains {}, T = {} s + {} s hold{payload}, \
+            "{} law{}, e_bar {}, gains {}, T = {} s + {} s hold{payload}{stiffness}, \
              Ts = {} ms, plant {}, zeta = {}, noise {}, gauge filter {}, {} start",
             if self.vibration {
                 "composite"
@@ -191,7 +224,7 @@ impl Options {
             },
             self.t_motion,
             self.hold,
-            setup.ts * 1e3,
+            self.ts * 1e3,
             self.integrator,
             flebot_runtime::plant::DEFAULT_DAMPING_RATIO,
             match self.noise {

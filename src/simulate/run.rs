@@ -2,7 +2,7 @@
 //! arm, tick by tick along the experiment's desired path, trial after trial.
 
 use flebot_runtime::controller::{Controller, Reference, SettingsBuilder};
-use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
+use flebot_runtime::plant::{holding_voltage_with, static_equilibrium_with, Plant, PlantSettings};
 use flebot_runtime::ArmModel;
 use nalgebra::SVector;
 use nalgebra::{Const, DimMin};
@@ -62,13 +62,17 @@ where
     let model = model_with_payload::<A, NR, NF>(setup, opts.plant_payload)
         .map_err(|e| format!("--plant-payload: {e}"))?;
     let exp = &setup.experiment;
-    let start = static_equilibrium(
+    // The plant's own equilibrium (its payload and its stiffness).
+    let start = static_equilibrium_with(
         &model,
+        opts.stiffness_error,
         &SVector::from_column_slice(&exp.start.tip),
         &SVector::from_column_slice(&exp.start.guess),
     )
     .map_err(|e| format!("trial 1 start: {e}"))?;
     let settings = PlantSettings {
+        ts: opts.ts,
+        stiffness_error: opts.stiffness_error,
         integrator: opts.integrator,
         noise: opts.noise.unwrap_or_default(),
         gauge_filter: opts.gauge_filter,
@@ -79,8 +83,8 @@ where
     let mut ctl = controller::<A, NR, NF>(setup, opts)?;
     if !opts.cold_start {
         // The integrators hold the plant's own static equilibrium (with the plant's payload).
-        let v =
-            holding_voltage(plant.model(), &start.theta, &start.e).map_err(|e| e.to_string())?;
+        let v = holding_voltage_with(plant.model(), opts.stiffness_error, &start.theta, &start.e)
+            .map_err(|e| e.to_string())?;
         ctl.hold_at(&start.theta, &start.e, &v)
             .map_err(|e| format!("trial 1 start: {e}"))?;
     }
@@ -124,6 +128,8 @@ where
     Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
 {
     let settings = SettingsBuilder::<A, NR, NF>::default()
+        .ts(opts.ts)
+        .pole_pairs(poles_at::<A, NR, NF>(opts.ts))
         .ebar(opts.ebar)
         .slow_acceleration(opts.slow_acceleration)
         .gain_law(opts.gains)
@@ -134,6 +140,19 @@ where
     let model = model_with_payload::<A, NR, NF>(setup, opts.controller_payload)
         .map_err(|e| format!("--controller-payload: {e}"))?;
     Ok(Controller::with_model(model, settings))
+}
+
+/// The spec's closed-loop poles (z-plane, designed at the arm's Ts) for a controller at `ts`:
+/// `z^(ts / Ts)`, the same continuous-time poles `ln z / Ts` (the spec's own at `ts = Ts`).
+fn poles_at<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(ts: f64) -> [[f64; 2]; NF] {
+    if ts == A::TS {
+        return A::POLES;
+    }
+    let r = ts / A::TS;
+    A::POLES.map(|[a, b]| {
+        let (m, phi) = (a.hypot(b).powf(r), b.atan2(a) * r);
+        [m * phi.cos(), m * phi.sin()]
+    })
 }
 
 /// The desired path at `t` as the controller's reference.
@@ -156,7 +175,7 @@ fn run_trial<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 where
     Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
 {
-    let ts = A::TS;
+    let ts = opts.ts;
     let max_deflection = setup.experiment.metrics.divergence;
     let n_total = ((opts.t_motion + opts.hold) / ts).round() as usize;
     let start = *plant.state();
