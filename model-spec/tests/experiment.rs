@@ -68,3 +68,113 @@ fn refusals_are_located_in_the_file() {
         assert_eq!(d.line, line_of(&text, line_needle), "{what}: {err}");
     }
 }
+
+#[test]
+fn the_sweep_loads_and_is_optional() {
+    let e = load(NAME, TRIALS).unwrap_or_else(|e| panic!("{e}"));
+    let s = e.sweep.as_ref().expect("[sweep]");
+    assert_eq!(s.payload.first(), Some(&0.1));
+    assert_eq!(s.payload.last(), Some(&0.8));
+    assert_eq!(s.stiffness_error.first(), Some(&-0.2));
+    assert_eq!(s.stiffness_error.last(), Some(&0.2));
+    assert!(s.noise.contains(&0.0) && s.noise.contains(&1.0), "{:?}", s.noise);
+    assert!(s.ts_factor.contains(&1.0), "{:?}", s.ts_factor);
+    assert_eq!(
+        s.points(),
+        s.payload.len() * s.stiffness_error.len() * s.noise.len() * s.ts_factor.len()
+    );
+    // Without the section the file loads, without a map.
+    let start = TRIALS.find("[sweep]").expect("[sweep]");
+    let none = load("no-sweep.toml", &TRIALS[..start]).unwrap_or_else(|e| panic!("{e}"));
+    assert!(none.sweep.is_none());
+}
+
+#[test]
+fn bad_sweeps_are_refused_where_they_are() {
+    let sweep = TRIALS.find("[sweep]").expect("[sweep]");
+    for (what, from, to, line_needle, says) in [
+        (
+            "a negative payload",
+            "payload = [0.1, 0.2,",
+            "payload = [-0.1, 0.2,",
+            "payload = [-0.1",
+            "sweep payload (kg) entry 0 = -0.1 is out of its range",
+        ),
+        (
+            "a stiffness error of -100 %",
+            "stiffness_error = [-0.2,",
+            "stiffness_error = [-1.0,",
+            "stiffness_error = [-1.0",
+            "sweep stiffness_error entry 0 = -1 is out of its range",
+        ),
+        (
+            "a zero Ts factor",
+            "ts_factor = [0.5,",
+            "ts_factor = [0.0,",
+            "ts_factor = [0.0",
+            "ts_factor",
+        ),
+        (
+            "a noise factor that is a string",
+            "noise = [0.0, 1.0, 2.0]",
+            "noise = [0.0, 'x', 2.0]",
+            "noise = [0.0, 'x'",
+            "noise",
+        ),
+        (
+            "an empty axis",
+            "noise = [0.0, 1.0, 2.0]",
+            "noise = []",
+            "noise = []",
+            "noise",
+        ),
+        (
+            "an unknown key",
+            "ts_factor = [0.5,",
+            "ts = 1\nts_factor = [0.5,",
+            "ts = 1",
+            "ts",
+        ),
+        (
+            "a missing axis",
+            "ts_factor = [0.5, 1.0, 2.0]",
+            "",
+            "[sweep]",
+            "ts_factor",
+        ),
+    ] {
+        // Only the [sweep] section is edited.
+        let (head, tail) = TRIALS.split_at(sweep);
+        assert!(tail.contains(from), "{what}: {from}");
+        let text = format!("{head}{}", tail.replacen(from, to, 1));
+        let err = load("edited.toml", &text).expect_err(what);
+        let d = err.first();
+        assert!(err.to_string().contains(says), "{what}: {err}");
+        assert_eq!(d.file, "edited.toml", "{what}");
+        assert_eq!(d.line, line_of(&text, line_needle), "{what}: {err}");
+        assert!(d.column >= 1, "{what}: {err}");
+    }
+}
+
+#[test]
+fn a_sweep_needs_the_payload_and_the_noise_it_varies() {
+    let cut = |section: &str| -> String {
+        let start = TRIALS.find(section).expect(section);
+        let end = TRIALS[start + 1..]
+            .find("\n[")
+            .map_or(TRIALS.len(), |i| start + 1 + i + 1);
+        format!("{}{}", &TRIALS[..start], &TRIALS[end..])
+    };
+    let text = cut("[payload]");
+    let err = load("edited.toml", &text).expect_err("no [payload]");
+    assert!(err.to_string().contains("no [payload] section"), "{err}");
+    assert_eq!(err.first().line, line_of(&text, "payload = [0.1"), "{err}");
+    let text = cut("[noise]");
+    let err = load("edited.toml", &text).expect_err("no [noise]");
+    assert!(err.to_string().contains("no [noise] levels"), "{err}");
+    assert_eq!(err.first().line, line_of(&text, "noise = [0.0"), "{err}");
+    // Exact sensors only: no [noise] needed.
+    let exact = text.replacen("noise = [0.0, 1.0, 2.0]", "noise = [0.0]", 1);
+    let e = load("edited.toml", &exact).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(e.sweep.expect("[sweep]").noise, vec![0.0]);
+}
