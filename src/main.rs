@@ -293,6 +293,13 @@ where
 {
     let opts = sim_options(a, setup)?;
     opts.validate::<A, NR, NF>(setup).map_err(Fail::Usage)?;
+    if a.sweep {
+        // Before any run: the experiment has a map to run, on at least one thread.
+        sim::robustness::axes(setup).map_err(Fail::Usage)?;
+        if a.jobs == Some(0) {
+            return Err(Fail::Usage("--jobs 0: at least one thread".into()));
+        }
+    }
     if let Some(dir) = &a.out {
         // Before the run, not after it: the directory must exist (or be made) and be writable.
         std::fs::create_dir_all(dir)
@@ -359,9 +366,6 @@ where
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
     use std::io::IsTerminal;
     let axes = sim::robustness::axes(setup).map_err(Fail::Usage)?;
-    if a.jobs == Some(0) {
-        return Err(Fail::Usage("--jobs 0: at least one thread".into()));
-    }
     let laws = sim::Law::ALL;
     let n = (axes.points() * laws.len()) as u64;
     let bar = if a.quiet || a.json || !std::io::stderr().is_terminal() {

@@ -77,7 +77,11 @@ fn the_sweep_loads_and_is_optional() {
     assert_eq!(s.payload.last(), Some(&0.8));
     assert_eq!(s.stiffness_error.first(), Some(&-0.2));
     assert_eq!(s.stiffness_error.last(), Some(&0.2));
-    assert!(s.noise.contains(&0.0) && s.noise.contains(&1.0), "{:?}", s.noise);
+    assert!(
+        s.noise.contains(&0.0) && s.noise.contains(&1.0),
+        "{:?}",
+        s.noise
+    );
     assert!(s.ts_factor.contains(&1.0), "{:?}", s.ts_factor);
     assert_eq!(
         s.points(),

@@ -33,7 +33,11 @@ fn sag_scales<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(theta: SVec
     for eps in ERRORS {
         let e = static_deflection_with(&m, eps, &theta, &SVector::zeros()).unwrap();
         let d = (e * (1.0 + eps) - e0).norm();
-        assert!(d < 1e-10 * e0.norm(), "{} eps {eps}: {e} vs {e0} / (1 + eps)", A::NAME);
+        assert!(
+            d < 1e-10 * e0.norm(),
+            "{} eps {eps}: {e} vs {e0} / (1 + eps)",
+            A::NAME
+        );
     }
 }
 
@@ -64,7 +68,10 @@ fn the_plant_holds_its_own_sag_and_not_the_models() {
         let (_, b) = plant
             .acceleration(&PlantState::at_rest(s.theta, e_model), &v)
             .unwrap();
-        assert!(b.norm() > 0.1, "eps {eps}: the model's sag accelerates by {b}");
+        assert!(
+            b.norm() > 0.1,
+            "eps {eps}: the model's sag accelerates by {b}"
+        );
     }
 }
 
@@ -128,10 +135,16 @@ fn the_mode_frequencies_scale_by_the_root_of_one_plus_the_error() {
         let scales = p.time_scales().unwrap().mode_omega;
         for i in 0..4 {
             let ratio = scales[i] / scales0[i];
-            assert!((ratio - (1.0 + eps).sqrt()).abs() < 1e-12, "eps {eps}: {ratio}");
+            assert!(
+                (ratio - (1.0 + eps).sqrt()).abs() < 1e-12,
+                "eps {eps}: {ratio}"
+            );
             // The structural damping keeps its ratio ζ: d scales by √(1 + ε) too.
             let ratio = p.damping()[i] / nominal.damping()[i];
-            assert!((ratio - (1.0 + eps).sqrt()).abs() < 1e-12, "eps {eps}: {ratio}");
+            assert!(
+                (ratio - (1.0 + eps).sqrt()).abs() < 1e-12,
+                "eps {eps}: {ratio}"
+            );
         }
     }
 }
@@ -139,14 +152,20 @@ fn the_mode_frequencies_scale_by_the_root_of_one_plus_the_error() {
 #[test]
 fn the_generated_path_agrees_with_the_reference_under_a_stiffness_error() {
     let m = flebot2::Model::default();
-    let s0 = static_equilibrium_with(&m, 0.15, &trials::start_tip(), &trials::start_guess())
-        .unwrap();
+    let s0 =
+        static_equilibrium_with(&m, 0.15, &trials::start_tip(), &trials::start_guess()).unwrap();
     let mut s = s0;
     s.e *= 1.3;
     s.theta_dot = SVector::from([0.3, -0.2, 0.4]);
     s.e_dot = SVector::from([0.01, -0.02, 0.015, 0.005]);
-    let f = (SVector::from([1.0, -2.0, 0.5]), SVector::from([0.1, 0.0, -0.2, 0.3]));
-    let shift = (SVector::from([0.01, 0.02, 0.03]), SVector::from([0.0, 0.1, 0.0, 0.2]));
+    let f = (
+        SVector::from([1.0, -2.0, 0.5]),
+        SVector::from([0.1, 0.0, -0.2, 0.3]),
+    );
+    let shift = (
+        SVector::from([0.01, 0.02, 0.03]),
+        SVector::from([0.0, 0.1, 0.0, 0.2]),
+    );
     let mut previous: Option<(SVector<f64, 3>, SVector<f64, 4>)> = None;
     for eps in [0.0, 0.15] {
         let plant = Plant::with_model(m, s0, settings::<flebot2::Model, 3, 4>(eps)).unwrap();
@@ -155,7 +174,10 @@ fn the_generated_path_agrees_with_the_reference_under_a_stiffness_error() {
             .dynamics_reference(&s, &f.0, &f.1, &shift.0, &shift.1)
             .unwrap();
         let scale = 1.0 + a.norm() + b.norm();
-        assert!((a - ar).norm() + (b - br).norm() < 1e-9 * scale, "eps {eps}");
+        assert!(
+            (a - ar).norm() + (b - br).norm() < 1e-9 * scale,
+            "eps {eps}"
+        );
         if let Some((pa, pb)) = previous {
             let d: f64 = (a - pa).norm() + (b - pb).norm();
             assert!(d > 1e-3 * scale, "the error changes the dynamics: {d}");
@@ -167,17 +189,25 @@ fn the_generated_path_agrees_with_the_reference_under_a_stiffness_error() {
 #[test]
 fn a_stiffness_error_out_of_range_is_refused() {
     let m = flebot2::Model::default();
-    let s = static_equilibrium_with(&m, 0.0, &trials::start_tip(), &trials::start_guess())
-        .unwrap();
+    let s = static_equilibrium_with(&m, 0.0, &trials::start_tip(), &trials::start_guess()).unwrap();
     for eps in [-1.0, -1.5, 10.5, f64::NAN, f64::INFINITY] {
         let r = Plant::with_model(m, s, settings::<flebot2::Model, 3, 4>(eps));
         assert!(
-            matches!(r, Err(PlantError::Settings { setting: "stiffness_error", .. })),
+            matches!(
+                r,
+                Err(PlantError::Settings {
+                    setting: "stiffness_error",
+                    ..
+                })
+            ),
             "eps {eps}"
         );
         assert!(matches!(
             static_deflection_with(&m, eps, &s.theta, &s.e),
-            Err(PlantError::Settings { setting: "stiffness_error", .. })
+            Err(PlantError::Settings {
+                setting: "stiffness_error",
+                ..
+            })
         ));
         assert!(holding_voltage_with(&m, eps, &s.theta, &s.e).is_err());
     }
