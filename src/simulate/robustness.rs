@@ -253,9 +253,19 @@ where
     })
 }
 
-/// Per law: (law, points, stable points, worst and median final error over the stable
-/// points, mm).
-pub fn summary(map: &RobustnessMap) -> Vec<(Law, usize, usize, Option<f64>, Option<f64>)> {
+/// One law's figures over the map.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LawSummary {
+    pub law: Law,
+    pub points: usize,
+    pub stable: usize,
+    /// The worst and the median final error over the stable points, mm.
+    pub worst_mm: Option<f64>,
+    pub median_mm: Option<f64>,
+}
+
+/// Per law: points, stable points, worst and median final error.
+pub fn summary(map: &RobustnessMap) -> Vec<LawSummary> {
     map.laws
         .iter()
         .map(|&law| {
@@ -270,7 +280,13 @@ pub fn summary(map: &RobustnessMap) -> Vec<(Law, usize, usize, Option<f64>, Opti
                     0.5 * (fe[n / 2 - 1] + fe[n / 2])
                 }
             });
-            (law, pts.len(), fe.len(), fe.last().copied(), median)
+            LawSummary {
+                law,
+                points: pts.len(),
+                stable: fe.len(),
+                worst_mm: fe.last().copied(),
+                median_mm: median,
+            }
         })
         .collect()
 }
@@ -309,14 +325,15 @@ pub fn map_table(setup: &Setup, map: &RobustnessMap) -> String {
         "\n{:<8} {:>8} {:>9} {:>22} {:>22}",
         "law", "points", "stable", "worst final error, mm", "median final error, mm"
     );
-    for (law, n, stable, worst, median) in summary(map) {
+    for s in summary(map) {
         let _ = writeln!(
             out,
-            "{:<8} {n:>8} {:>8.1}% {:>22} {:>22}",
-            law.name(),
-            100.0 * stable as f64 / n.max(1) as f64,
-            fmt_mm(worst),
-            fmt_mm(median)
+            "{:<8} {:>8} {:>8.1}% {:>22} {:>22}",
+            s.law.name(),
+            s.points,
+            100.0 * s.stable as f64 / s.points.max(1) as f64,
+            fmt_mm(s.worst_mm),
+            fmt_mm(s.median_mm)
         );
     }
     let _ = writeln!(
@@ -370,12 +387,12 @@ pub fn map_json(map: &RobustnessMap) -> serde_json::Value {
             "laws": map.laws.iter().map(|l| l.name()).collect::<Vec<_>>(),
         },
         "controller_payload_kg": map.controller_payload,
-        "summary": summary(map).iter().map(|(law, n, stable, worst, median)| json!({
-            "law": law.name(),
-            "points": n,
-            "stable": stable,
-            "worst_final_error_mm": worst.map(|x| r(x, 4)),
-            "median_final_error_mm": median.map(|x| r(x, 4)),
+        "summary": summary(map).iter().map(|s| json!({
+            "law": s.law.name(),
+            "points": s.points,
+            "stable": s.stable,
+            "worst_final_error_mm": s.worst_mm.map(|x| r(x, 4)),
+            "median_final_error_mm": s.median_mm.map(|x| r(x, 4)),
         })).collect::<Vec<_>>(),
         "points": map.points.iter().map(|p| json!({
             "law": p.point.law.name(),
