@@ -85,6 +85,20 @@ struct SimulateArgs {
     /// The PI law of eq (13) alone (no vibration law).
     #[arg(long)]
     no_vibration: bool,
+    /// The control law: paper (eq 13 + eq 46-48) or full (the vibration law on the true
+    /// input channel, the catch-up blend and the payload estimate).
+    /// Both (the default) runs the two side by side; --suite and --out use the first (paper).
+    #[arg(long, value_enum, default_value = "both")]
+    law: LawArg,
+    /// The full law's pole radius rho^2, in (0, 1).
+    #[arg(long, allow_negative_numbers = true)]
+    full_radius: Option<f64>,
+    /// The full law's catch-up blend time, s (0: none).
+    #[arg(long, allow_negative_numbers = true)]
+    catch_up: Option<f64>,
+    /// The full law without its online payload estimate (the controller keeps its payload).
+    #[arg(long)]
+    no_payload_estimate: bool,
     /// Quasi-static deflection: eq18 (gravity, h2 and the desired path's acceleration), gravity
     /// (gravity only), or eq18-commanded (eq 18 with the slow acceleration the gross-motion law
     /// commands).
@@ -134,8 +148,8 @@ struct SimulateArgs {
     #[arg(long)]
     suite: bool,
     /// Run the experiment's robustness map too (its [sweep]: plant payload x stiffness error
-    /// x sensor noise x Ts, each point both trials, for the paper's and the full law), in
-    /// parallel, with a progress bar on stderr.
+    /// x sensor noise x Ts, each point both trials, for the laws of --law), in parallel, with
+    /// a progress bar on stderr.
     #[arg(long, conflicts_with_all = ["plant_payload", "noise"])]
     sweep: bool,
     /// Threads of the sweep (default: all cores).
@@ -169,6 +183,13 @@ enum IntegratorArg {
     Rosw,
     /// Classical RK4.
     Rk4,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum LawArg {
+    Both,
+    Paper,
+    Full,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -221,7 +242,13 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
         }
     };
     Ok(sim::Options {
-        law: base.law,
+        law: match a.law {
+            LawArg::Paper | LawArg::Both => sim::Law::Paper,
+            LawArg::Full => sim::Law::Full,
+        },
+        full_radius: a.full_radius.unwrap_or(base.full_radius),
+        catch_up: a.catch_up.unwrap_or(base.catch_up),
+        estimate_payload: !a.no_payload_estimate,
         t_motion: a.t_motion.unwrap_or(base.t_motion),
         hold: a.hold.unwrap_or(base.hold),
         vibration: !a.no_vibration,
@@ -312,6 +339,15 @@ where
             })?;
     }
     let trials = sim::run_arm::<A, NR, NF>(setup, &opts)?;
+    let mut runs = vec![(opts.clone(), trials.clone())];
+    if matches!(a.law, LawArg::Both) {
+        let full = sim::Options {
+            law: sim::Law::Full,
+            ..opts.clone()
+        };
+        let t = sim::run_arm::<A, NR, NF>(setup, &full)?;
+        runs.push((full, t));
+    }
     let ablations = if a.suite {
         sim::suite_arm::<A, NR, NF>(setup, &opts)?
     } else {
@@ -333,12 +369,17 @@ where
     }
     if a.json {
         let mut report = sim::report_json(setup, &opts, &trials, &ablations);
+        report["laws"] = sim::laws_json(setup, &runs);
         if let (Some(m), Some(o)) = (&map, report.as_object_mut()) {
             o.insert("sweep".into(), sim::map_json(m));
         }
         return out(&format!("{report}\n"));
     }
-    out(&sim::trials_table(setup, &opts, &trials))?;
+    if runs.len() > 1 {
+        out(&sim::laws_table(setup, &runs))?;
+    } else {
+        out(&sim::trials_table(setup, &opts, &trials))?;
+    }
     if !ablations.is_empty() {
         out(&format!("\n{}", sim::ablations_table(&ablations)))?;
     }
@@ -366,7 +407,12 @@ where
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
     use std::io::IsTerminal;
     let axes = sim::robustness::axes(setup).map_err(Fail::Usage)?;
-    let laws = sim::Law::ALL;
+    // The laws of --law (both by default).
+    let laws: &[sim::Law] = match a.law {
+        LawArg::Both => &sim::Law::ALL,
+        LawArg::Paper => &[sim::Law::Paper],
+        LawArg::Full => &[sim::Law::Full],
+    };
     let n = (axes.points() * laws.len()) as u64;
     let bar = if a.quiet || a.json || !std::io::stderr().is_terminal() {
         ProgressBar::hidden()
@@ -380,7 +426,7 @@ where
         b
     };
     let start = std::time::Instant::now();
-    let map = sim::sweep_arm::<A, NR, NF>(setup, opts, &laws, a.jobs, &|| bar.inc(1));
+    let map = sim::sweep_arm::<A, NR, NF>(setup, opts, laws, a.jobs, &|| bar.inc(1));
     bar.finish_and_clear();
     let map = map.map_err(Fail::Usage)?;
     if !a.quiet {

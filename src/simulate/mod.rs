@@ -51,7 +51,8 @@ pub use options::{
     MIN_T, MIN_TS,
 };
 pub use report::{
-    ablations_table, failure_kind, report_json, sweep_rows, sweep_table, trial_json, trials_table,
+    ablations_table, failure_kind, laws_json, laws_table, report_json, sweep_rows, sweep_table,
+    trial_json, trials_table,
 };
 pub use robustness::{
     map_json, map_table, point_options, sweep_arm, GridPoint, PointResult, RobustnessMap,

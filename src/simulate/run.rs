@@ -1,7 +1,8 @@
 //! The run loop: the composite controller on the arm's generated model driving the simulated
 //! arm, tick by tick along the experiment's desired path, trial after trial.
 
-use flebot_runtime::controller::{Controller, Reference, SettingsBuilder};
+use flebot_runtime::controller::{Controller, Reference, SettingsBuilder, VibrationLaw};
+use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstimator};
 use flebot_runtime::plant::{holding_voltage_with, static_equilibrium_with, Plant, PlantSettings};
 use flebot_runtime::ArmModel;
 use nalgebra::SVector;
@@ -46,6 +47,8 @@ pub struct Trial<const NR: usize, const NF: usize> {
     pub metrics: Option<Metrics<NR, NF>>,
     /// Time series (when recorded).
     pub series: Vec<Sample<NR, NF>>,
+    /// The controller's payload estimate at the trial's end (the full law's), kg.
+    pub payload_estimate: Option<f64>,
 }
 
 /// The experiment's trials on the arm `A` with `opts`: trial 1 from rest in static
@@ -117,6 +120,7 @@ fn not_run<const NR: usize, const NF: usize>(
         p0: SVector::from_element(f64::NAN),
         metrics: None,
         series: Vec::new(),
+        payload_estimate: None,
     }
 }
 
@@ -127,9 +131,22 @@ fn controller<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 where
     Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
 {
-    let settings = SettingsBuilder::<A, NR, NF>::default()
+    let mut b = SettingsBuilder::<A, NR, NF>::default()
         .ts(opts.ts)
-        .pole_pairs(poles_at::<A, NR, NF>(opts.ts))
+        .pole_pairs(poles_at::<A, NR, NF>(opts.ts));
+    if opts.law == super::Law::Full {
+        b = b
+            .law(VibrationLaw::Full {
+                // Given at the arm's Ts; the same continuous-time decay at the run's.
+                radius: if opts.ts == A::TS {
+                    opts.full_radius
+                } else {
+                    opts.full_radius.powf(opts.ts / A::TS)
+                },
+            })
+            .catch_up(opts.catch_up);
+    }
+    let settings = b
         .ebar(opts.ebar)
         .slow_acceleration(opts.slow_acceleration)
         .gain_law(opts.gains)
@@ -139,7 +156,29 @@ where
         .map_err(|e| format!("controller settings: {} ({e})", e.setting()))?;
     let model = model_with_payload::<A, NR, NF>(setup, opts.controller_payload)
         .map_err(|e| format!("--controller-payload: {e}"))?;
-    Ok(Controller::with_model(model, settings))
+    let mut ctl = Controller::with_model(model, settings);
+    if let (super::Law::Full, true, Some(p)) = (
+        opts.law,
+        opts.estimate_payload,
+        setup.experiment.payload.as_ref(),
+    ) {
+        // The full law learns the experiment's payload parameter, starting from what the
+        // controller believes.
+        let name = parameter_name::<A, NR, NF>(&p.parameter).ok_or_else(|| {
+            format!(
+                "[payload] parameter `{}` is not a run-time parameter",
+                p.parameter
+            )
+        })?;
+        let est = EstimatorSettings {
+            initial: opts.controller_payload,
+            ..EstimatorSettings::new(name, settings.ts)
+        };
+        let est = PayloadEstimator::new(ctl.model(), est)
+            .map_err(|e| format!("payload estimator: {} ({e})", e.setting()))?;
+        ctl.set_estimator(Some(est));
+    }
+    Ok(ctl)
 }
 
 /// The spec's closed-loop poles (z-plane, designed at the arm's Ts) for a controller at `ts`:
@@ -180,6 +219,7 @@ where
     let n_total = ((opts.t_motion + opts.hold) / ts).round() as usize;
     let start = *plant.state();
     plant.set_time(0.0);
+    ctl.begin_motion();
     let mut series: Vec<Sample<NR, NF>> = Vec::with_capacity(n_total + 1);
     let mut failure = None;
     let mut last_ebar = SVector::zeros();
@@ -249,6 +289,7 @@ where
         p0,
         metrics,
         series: if opts.record { series } else { Vec::new() },
+        payload_estimate: ctl.estimator().map(|e| e.estimate()),
     }
 }
 
