@@ -359,8 +359,15 @@ where
         None
     };
     if let Some(dir) = &a.out {
-        let files =
+        let mut files =
             sim::write_outputs_with_map(setup, dir, &opts, &trials, &ablations, map.as_ref())?;
+        // The second law's figures beside the first's, in a folder of their own.
+        for (o, t) in runs.iter().skip(1) {
+            let sub = dir.join(o.law.name());
+            std::fs::create_dir_all(&sub)
+                .map_err(|e| Fail::Usage(format!("--out {}: {e}", sub.display())))?;
+            files.extend(sim::write_outputs(setup, &sub, o, t, &[])?);
+        }
         note(&format!(
             "wrote {} files to {}\n",
             files.len(),
