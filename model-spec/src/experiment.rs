@@ -4,7 +4,8 @@
 //! A file gives the desired tip path (the geometric path `p(s)` and the time law `s(t)`, as
 //! expressions in the spec grammar, [`crate::expr`]), the timing, the start point and the first
 //! guess of its inverse kinematics, the working region, the payload cases, the figures-of-merit
-//! settings, the sensor noise levels and the figures the paper reports. [`load`] returns a
+//! settings, the sensor noise levels, the figures the paper reports and the robustness map's
+//! axes (`[sweep]`, [`Sweep`]). [`load`] returns a
 //! checked [`Experiment`] or an [`ExperimentError`] whose every [`Diagnostic`] names the file,
 //! line, column and offending text, as the spec loader's do. Loading never panics.
 //!
