@@ -262,15 +262,11 @@ fn finite<const N: usize>(v: &SVector<f64, N>) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
-/// Controller ticks and plant steps of FLEBOT II at states and commands from the input.
-pub fn tick_and_plant(data: &[u8]) {
-    let mut r = F64s(data);
-    let flags = r.byte();
-
-    // The controller: a few ticks.
-    // Bit 7: the full law (its own design every tick, the catch-up blend) instead of the
-    // paper's (no byte more read: the corpus decodes as before).
-    let mut c = if flags & 128 != 0 {
+/// The controller of `tick_and_plant`: bit 7 of `flags` picks the full law (its own design
+/// every tick, the catch-up blend) instead of the paper's (no byte more read: the corpus
+/// decodes as before).
+fn controller(flags: u8) -> Controller<F2, 3, 4> {
+    if flags & 128 != 0 {
         let settings = flebot_runtime::controller::SettingsBuilder::<F2, 3, 4>::default()
             .law(flebot_runtime::controller::VibrationLaw::Full {
                 radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
@@ -281,7 +277,16 @@ pub fn tick_and_plant(data: &[u8]) {
         Controller::<F2, 3, 4>::new(settings)
     } else {
         Controller::<F2, 3, 4>::from_spec().expect("the spec's settings build")
-    };
+    }
+}
+
+/// Controller ticks and plant steps of FLEBOT II at states and commands from the input.
+pub fn tick_and_plant(data: &[u8]) {
+    let mut r = F64s(data);
+    let flags = r.byte();
+
+    // The controller: a few ticks.
+    let mut c = controller(flags);
     let ticks = 1 + (flags & 3) as usize;
     for _ in 0..ticks {
         let m = Measurement::<3, 4> {

@@ -102,6 +102,7 @@ fn shapes(nr: usize, nf: usize, m: usize) -> Vec<(&'static str, Shape)> {
         // Eigenvalues of the 2n_f x 2n_f closed loops, one [re, im] row each.
         ("poles_designed", Matrix(2 * nf, 2)),
         ("poles_achieved", Matrix(2 * nf, 2)),
+        ("poles_achieved_full", Matrix(2 * nf, 2)),
     ]
 }
 

@@ -410,6 +410,11 @@ fn suite_has_the_payload_sweep() {
         "cold integrator start",
         "sensor noise (default levels)",
         "RK4 h = Ts/128 (numerical check)",
+        "full law",
+        "full law, sensor noise (default levels)",
+        "full law without the catch-up blend",
+        "full law, 0.8 kg plant, not learnt",
+        "full law, 0.8 kg plant, learnt",
     ];
     let names: Vec<&str> = abl.iter().map(|a| a.name.as_str()).collect();
     assert_eq!(&names[..others.len()], &others[..]);

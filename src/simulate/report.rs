@@ -399,15 +399,13 @@ pub fn sweep_table<const NR: usize, const NF: usize>(
     out
 }
 
-/// The laws side by side (`flebot simulate`, default `--law both`): per trial the paper's
-/// figures, then each law's value.
-pub fn laws_table<const NR: usize, const NF: usize>(
+/// The side-by-side table's header: what each law is, the start, the column titles.
+fn laws_header<const NR: usize, const NF: usize>(
     setup: &Setup,
     runs: &[(Options, Vec<Trial<NR, NF>>)],
+    n_trials: usize,
 ) -> String {
     let exp = &setup.experiment;
-    let axes = setup.axes().join(",");
-    let joints: Vec<String> = (1..=NR).map(|j| j.to_string()).collect();
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -426,7 +424,6 @@ pub fn laws_table<const NR: usize, const NF: usize>(
             fmt_v((t1.e0 * 1e3).as_slice(), 3)
         );
     }
-    let n_trials = runs.iter().map(|r| r.1.len()).max().unwrap_or(0);
     let _ = write!(out, "{:LABEL$}", "");
     for i in 0..n_trials {
         let _ = write!(out, "{:PAPER$}", format!("trial {} paper", i + 1));
@@ -439,6 +436,20 @@ pub fn laws_table<const NR: usize, const NF: usize>(
         }
     }
     out.push('\n');
+    out
+}
+
+/// The laws side by side (`flebot simulate`, default `--law both`): per trial the paper's
+/// figures, then each law's value.
+pub fn laws_table<const NR: usize, const NF: usize>(
+    setup: &Setup,
+    runs: &[(Options, Vec<Trial<NR, NF>>)],
+) -> String {
+    let exp = &setup.experiment;
+    let axes = setup.axes().join(",");
+    let joints: Vec<String> = (1..=NR).map(|j| j.to_string()).collect();
+    let n_trials = runs.iter().map(|r| r.1.len()).max().unwrap_or(0);
+    let mut out = laws_header(setup, runs, n_trials);
     let row = |out: &mut String,
                label: &str,
                paper: &dyn Fn(usize) -> String,

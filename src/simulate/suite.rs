@@ -114,7 +114,39 @@ pub fn suite_plan<const NR: usize, const NF: usize>(
         with(&|o| o.integrator = check),
         None,
     );
-    // The full law (issue 13) and what each of its parts does.
+    for (name, options) in full_law_plan(setup, &with) {
+        push(name, options, None);
+    }
+    let Some(payload) = &setup.experiment.payload else {
+        return list;
+    };
+    for told in [false, true] {
+        for &m in &payload.sweep {
+            let point = SweepPoint {
+                plant_payload: m,
+                controller_payload: if told { m } else { payload.sweep_controller },
+                told,
+            };
+            let options = with(&|o| {
+                o.plant_payload = point.plant_payload;
+                o.controller_payload = point.controller_payload;
+            });
+            push(point.name(), options, Some(point));
+        }
+    }
+    list
+}
+
+/// The full law's rows of the suite (issue 13) and what each of its parts does: as is, with
+/// noise, without the catch-up blend, and a plant at the sweep's heaviest payload with and
+/// without the payload estimate.
+fn full_law_plan(
+    setup: &Setup,
+    with: &dyn Fn(&dyn Fn(&mut Options)) -> Options,
+) -> Vec<(String, Options)> {
+    let mut list = Vec::new();
+    let mut push =
+        |name: String, options: Options, _: Option<SweepPoint>| list.push((name, options));
     let full = |o: &mut Options| o.law = super::Law::Full;
     push("full law".into(), with(&full), None);
     if let Some(n) = setup.noise() {
@@ -154,23 +186,6 @@ pub fn suite_plan<const NR: usize, const NF: usize>(
             }),
             None,
         );
-    }
-    let Some(payload) = &setup.experiment.payload else {
-        return list;
-    };
-    for told in [false, true] {
-        for &m in &payload.sweep {
-            let point = SweepPoint {
-                plant_payload: m,
-                controller_payload: if told { m } else { payload.sweep_controller },
-                told,
-            };
-            let options = with(&|o| {
-                o.plant_payload = point.plant_payload;
-                o.controller_payload = point.controller_payload;
-            });
-            push(point.name(), options, Some(point));
-        }
     }
     list
 }
