@@ -137,12 +137,12 @@ pub fn suite_plan<const NR: usize, const NF: usize>(
     list
 }
 
-/// The full law's rows of the suite (issue 13) and what each of its parts does: as is, with
-/// noise, without the catch-up blend, and a plant at the sweep's heaviest payload with and
-/// without the payload estimate.
 /// The base options with a change applied.
 type With<'a> = &'a dyn Fn(&dyn Fn(&mut Options)) -> Options;
 
+/// The full law's rows of the suite (issue 13) and what each of its parts does: as is, with
+/// noise, without the catch-up blend, and a plant at the sweep's heaviest payload with and
+/// without the payload estimate.
 fn full_law_plan(setup: &Setup, with: With<'_>) -> Vec<(String, Options)> {
     let mut list = Vec::new();
     let mut push =
