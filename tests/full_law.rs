@@ -118,6 +118,7 @@ fn same_spectrum(got: &[Complex<f64>], want: &[Complex<f64>], tol: f64) -> Resul
 fn check_at<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     model: &A,
     theta: &SVector<f64, NR>,
+    radius: f64,
 ) -> Result<(f64, f64, f64), String> {
     let ts = A::TS;
     let omega = A::DRIVERS.unwrap().omega;
@@ -126,16 +127,16 @@ fn check_at<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     let (ad, bd) = reference_zoh(&f, ts);
     let (ad_got, bd_got) = blocks_dyn(&z);
     let e_zoh = max_rel(&ad_got, &ad).max(max_rel(&bd_got, &bd));
-    let g = design(&z, RADIUS, &SVector::from(omega)).map_err(|e| e.to_string())?;
+    let g = design(&z, radius, &SVector::from(omega)).map_err(|e| e.to_string())?;
     let k = gain_dyn(&g);
-    let k_ref = reference_gain(&ad, &bd, &omega, RADIUS);
+    let k_ref = reference_gain(&ad, &bd, &omega, radius);
     let e_gain = max_rel(&k, &k_ref);
     // Achieved: eig(A_d − B_d K) on the reference ZOH; designed: radius × eig(A_d).
     let achieved = (&ad - &bd * &k).complex_eigenvalues();
     let designed: Vec<Complex<f64>> = ad
         .complex_eigenvalues()
         .iter()
-        .map(|l| l * RADIUS)
+        .map(|l| l * radius)
         .collect();
     same_spectrum(achieved.as_slice(), &designed, 1e-6)?;
     let zmax = achieved.iter().map(|l| l.norm()).fold(0.0, f64::max);
@@ -149,6 +150,7 @@ fn region_strategy(region: &[(f64, f64)]) -> impl Strategy<Value = Vec<f64>> {
 fn run_region<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     region: &[(f64, f64)],
     payload: Option<&str>,
+    radii: std::ops::RangeInclusive<f64>,
 ) {
     let mut runner = TestRunner::new(Config {
         cases: 256,
@@ -157,23 +159,32 @@ fn run_region<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     });
     let worst = std::cell::Cell::new((0.0f64, 0.0f64, 0.0f64));
     runner
-        .run(&(region_strategy(region), 0.1f64..=0.8), |(th, mp)| {
-            let mut model = A::default();
-            if let Some(p) = payload {
-                model.set_param(p, mp).unwrap();
-            }
-            let theta = SVector::<f64, NR>::from_column_slice(&th);
-            let (ez, eg, zmax) = check_at(&model, &theta).map_err(TestCaseError::fail)?;
-            let w = worst.get();
-            worst.set((w.0.max(ez), w.1.max(eg), w.2.max(zmax)));
-            prop_assert!(ez < 1e-12, "ZOH differs from exp() by {ez:.3e} at {th:?}");
-            prop_assert!(
-                eg < 1e-7,
-                "gain differs from the Kronecker solve by {eg:.3e} at {th:?}"
-            );
-            prop_assert!(zmax <= 0.99, "achieved |z| = {zmax} at {th:?}");
-            Ok(())
-        })
+        .run(
+            &(region_strategy(region), 0.1f64..=0.8, radii),
+            |(th, mp, radius)| {
+                let mut model = A::default();
+                if let Some(p) = payload {
+                    model.set_param(p, mp).unwrap();
+                }
+                let theta = SVector::<f64, NR>::from_column_slice(&th);
+                let (ez, eg, zmax) =
+                    check_at(&model, &theta, radius).map_err(TestCaseError::fail)?;
+                let w = worst.get();
+                worst.set((w.0.max(ez), w.1.max(eg), w.2.max(zmax)));
+                prop_assert!(ez < 1e-12, "ZOH differs from exp() by {ez:.3e} at {th:?}");
+                prop_assert!(
+                    eg < 1e-7,
+                    "gain differs from the Kronecker solve by {eg:.3e} at {th:?}"
+                );
+                // The designed radius, to rounding; the bound at the default radius.
+                prop_assert!(zmax <= radius + 1e-9, "achieved |z| = {zmax} at {th:?}");
+                prop_assert!(
+                    radius > 0.99 || zmax <= 0.99,
+                    "achieved |z| = {zmax} at {th:?}"
+                );
+                Ok(())
+            },
+        )
         .unwrap();
     let w = worst.get();
     println!(
@@ -191,12 +202,76 @@ use proptest::test_runner::TestCaseError;
 fn flebot2_full_law_achieves_its_designed_poles_over_the_region() {
     let exp = &flebot::simulate::Setup::flebot2().experiment;
     let payload = exp.payload.as_ref().map(|p| p.parameter.as_str());
-    run_region::<F2, 3, 4>(&exp.region.theta, payload);
+    run_region::<F2, 3, 4>(&exp.region.theta, payload, RADIUS..=RADIUS);
+}
+
+/// Every radius the settings accept, at random configurations of the region.
+#[test]
+fn flebot2_full_law_achieves_every_admissible_radius() {
+    use flebot_runtime::controller::{MAX_FULL_RADIUS, MIN_FULL_RADIUS};
+    let exp = &flebot::simulate::Setup::flebot2().experiment;
+    let payload = exp.payload.as_ref().map(|p| p.parameter.as_str());
+    run_region::<F2, 3, 4>(
+        &exp.region.theta,
+        payload,
+        MIN_FULL_RADIUS..=MAX_FULL_RADIUS,
+    );
+}
+
+/// Beyond the working region (the trials reach θ2 = 1.49 and θ3 = −0.27; the reviewer found
+/// modes the joints cannot excite at e.g. θ = (·, 0.3, −1.8697)): a grid over
+/// θ2 ∈ [0.2, 1.6] × θ3 ∈ [−2.5, −0.05] × payload {0.1, 0.3, 0.8} kg, and a scan towards that
+/// uncontrollable point. Wherever the design gives a gain, the loop it closes has exactly the
+/// designed poles (1e-6); elsewhere it refuses with a typed error (ill-conditioned or
+/// uncontrollable), never a gain whose poles are not the designed ones.
+#[test]
+fn flebot2_full_law_refuses_or_places_beyond_the_region() {
+    use flebot_runtime::fast::FastError;
+    let mut points = Vec::new();
+    for mp in [0.1, 0.3, 0.8] {
+        for i in 0..=14 {
+            for j in 0..=20 {
+                let th = [0.0, 0.2 + 0.1 * i as f64, -2.5 + (2.45 / 20.0) * j as f64];
+                points.push((th, mp));
+            }
+        }
+        for d in [0.0, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2] {
+            points.push(([0.0, 0.3, -1.8697026 + d], mp));
+        }
+    }
+    let (mut placed, mut refused, mut min_margin) = (0, 0, f64::INFINITY);
+    for (th, mp) in points {
+        let mut model = F2::default();
+        model.set_param("mp", mp).unwrap();
+        let theta = SVector::<f64, 3>::from(th);
+        let f = fast_terms(&model, &theta);
+        let omega = SVector::from(<F2 as ArmModel<3, 4>>::DRIVERS.unwrap().omega);
+        let ts = <F2 as ArmModel<3, 4>>::TS;
+        let z = zoh(&f.m22, &f.k22, &f.m21, ts).unwrap();
+        match design(&z, RADIUS, &omega) {
+            Ok(g) => {
+                min_margin = min_margin.min(g.margin);
+                check_at(&model, &theta, RADIUS).unwrap_or_else(|e| {
+                    panic!("at {th:?}, {mp} kg (margin {:.2e}): {e}", g.margin)
+                });
+                placed += 1;
+            }
+            Err(FastError::IllConditioned { .. } | FastError::Uncontrollable) => refused += 1,
+            Err(e) => panic!("at {th:?}, {mp} kg: {e}"),
+        }
+    }
+    println!(
+        "beyond the region: {placed} placed (smallest margin {min_margin:.2e}), {refused} refused"
+    );
+    assert!(
+        refused > 0,
+        "the scan towards the uncontrollable point must reach a refusal"
+    );
 }
 
 #[test]
 fn planar2_full_law_achieves_its_designed_poles() {
-    run_region::<P2, 2, 1>(&[(-1.0, 1.0), (0.3, 2.5)], None);
+    run_region::<P2, 2, 1>(&[(-1.0, 1.0), (0.3, 2.5)], None, RADIUS..=RADIUS);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -478,8 +553,9 @@ fn eval_reports_the_full_laws_poles() {
 }
 
 /// Hostile input: any f64 (NaN, ±∞, huge, subnormal) in the measurements and the reference,
-/// a few ticks each, the payload estimator on: the full law never panics, and an `Ok` command
-/// and the state after any tick are finite.
+/// sequences of 40–80 ticks, the payload estimator on: the full law never panics, an `Ok`
+/// command and the state after any tick are finite, and a failed tick changes nothing (the
+/// integrators, the model's payload, the estimator, the held command, ē).
 #[test]
 fn full_law_survives_any_input() {
     use flebot_runtime::estimator::{EstimatorSettings, PayloadEstimator};
@@ -500,12 +576,13 @@ fn full_law_survives_any_input() {
     let v4 = proptest::collection::vec(small, 4);
     let tick = (v3.clone(), v4, v3.clone(), v3.clone(), v3.clone(), v3);
     let mut runner = TestRunner::new(Config {
-        cases: 512,
+        cases: 128,
         failure_persistence: None,
         ..Config::default()
     });
     runner
-        .run(&proptest::collection::vec(tick, 1..6), |ticks| {
+        // Long enough for the estimator to pass its warm-up and update.
+        .run(&proptest::collection::vec(tick, 40..80), |ticks| {
             let settings = SettingsBuilder::<F2, 3, 4>::default()
                 .law(VibrationLaw::Full { radius: RADIUS })
                 .catch_up(1.0)
@@ -526,7 +603,34 @@ fn full_law_survives_any_input() {
                     p_dot: SVector::from_column_slice(&pd),
                     p_ddot: SVector::from_column_slice(&pdd),
                 };
-                if let Ok(c) = ctl.tick(&m, &r) {
+                let before = (
+                    *ctl.state(),
+                    ctl.model().param("mp"),
+                    ctl.estimator().copied(),
+                    *ctl.applied(),
+                    *ctl.e_bar(),
+                );
+                let result = ctl.tick(&m, &r);
+                if result.is_err() {
+                    // On an error nothing changes: the state, the model's payload, the
+                    // estimator, the held command, ē.
+                    let after = (
+                        *ctl.state(),
+                        ctl.model().param("mp"),
+                        ctl.estimator().copied(),
+                        *ctl.applied(),
+                        *ctl.e_bar(),
+                    );
+                    prop_assert!(
+                        after.0 == before.0
+                            && after.1 == before.1
+                            && after.2 == before.2
+                            && after.3 == before.3
+                            && after.4 == before.4,
+                        "a failed tick changed the controller: {result:?}"
+                    );
+                }
+                if let Ok(c) = result {
                     ok += 1;
                     prop_assert!(
                         c.v_ref.iter().all(|x| x.is_finite()),

@@ -54,6 +54,13 @@ use crate::{ArmModel, ControlInput, ControlOutput, ControlTerms, ParamError, Sin
 /// The full law's default pole radius ρ² ([`crate::fast`]): every fast-subsystem pole at 0.90
 /// times its open-loop position (the paper's poles of eq (53) have |z| = 0.92 and 0.93).
 pub const DEFAULT_FULL_RADIUS: f64 = 0.90;
+/// The smallest radius the full law accepts: every mode's amplitude halved per tick, far
+/// beyond what a flexible arm's drivers can do; and towards 0 the Gramian of the design, whose
+/// terms shrink like ρ^2k, becomes singular in f64 (the gain differs from a Kronecker solve by
+/// 3e-7 at 0.1, the poles drift by 3.7e-6 at 0.01).
+pub const MIN_FULL_RADIUS: f64 = 0.5;
+/// The largest radius the full law accepts (1 − 1e-11 needs more than 40 doublings).
+pub const MAX_FULL_RADIUS: f64 = 0.999;
 
 /// Which quasi-static deflection ē the vibration law regulates around.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -99,7 +106,7 @@ pub enum VibrationLaw {
     /// open-loop position, recomputed every tick at (θ, 0) with the model's run-time
     /// parameters.
     Full {
-        /// ρ² in (0, 1) (default [`DEFAULT_FULL_RADIUS`]).
+        /// ρ² in [`MIN_FULL_RADIUS`], [`MAX_FULL_RADIUS`] (default [`DEFAULT_FULL_RADIUS`]).
         radius: f64,
     },
 }
@@ -145,7 +152,7 @@ pub enum SettingsError {
     DriverGain { joint: usize, value: f64 },
     /// The integrator limit must be finite and > 0 V.
     IntegratorLimit { value: f64 },
-    /// The full law's pole radius must be inside (0, 1).
+    /// The full law's pole radius must be in [`MIN_FULL_RADIUS`], [`MAX_FULL_RADIUS`].
     FullRadius { value: f64 },
     /// The catch-up blend time must be finite and >= 0 s.
     CatchUp { value: f64 },
@@ -210,7 +217,7 @@ impl core::fmt::Display for SettingsError {
                 write!(f, "integrator_limit = {value} must be finite and > 0 V")
             }
             SettingsError::FullRadius { value } => {
-                write!(f, "full_radius = {value}: the full law's pole radius must be inside (0, 1)")
+                write!(f, "full_radius = {value}: the full law's pole radius must be between {MIN_FULL_RADIUS} and {MAX_FULL_RADIUS}")
             }
             SettingsError::CatchUp { value } => {
                 write!(f, "catch_up = {value}: the catch-up blend time must be finite and >= 0 s")
@@ -539,7 +546,7 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<A, N
             });
         }
         if let VibrationLaw::Full { radius } = self.law {
-            if !(radius > 0.0 && radius < 1.0) {
+            if !(MIN_FULL_RADIUS..=MAX_FULL_RADIUS).contains(&radius) {
                 return Err(SettingsError::FullRadius { value: radius });
             }
         }
@@ -697,9 +704,10 @@ impl core::fmt::Display for ControlError {
 /// The controller's state between ticks.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State<const NR: usize, const NF: usize> {
-    /// z = ∫(p_d − p) dt, m·s.
+    /// z = ∫(p_d − p) dt, m·s (with a catch-up blend, ∫(p_r − p) dt: the blended reference).
     pub z: SVector<f64, NR>,
-    /// χ1 = ∫(e − ē) dt, m·s.
+    /// χ1 = ∫(e − ē) dt, m·s (the full law advances it by its ZOH model's first row: the
+    /// model's prediction of that integral).
     pub chi1: SVector<f64, NF>,
 }
 
@@ -735,8 +743,6 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     blend: Blend<NR>,
     /// `e_bar` is the previous tick's (the full law's ē̇ feed-forward reads it).
     e_bar_valid: bool,
-    /// The previous tick's gravity part of ē.
-    e_gravity: SVector<f64, NF>,
     e_bar_rate: SVector<f64, NF>,
     /// The online payload estimate ([`Controller::set_estimator`]) and the command the
     /// drivers hold since the last successful tick (what it regresses on).
@@ -923,7 +929,6 @@ where
             model,
             blend: Blend::new(),
             e_bar_valid: false,
-            e_gravity: SVector::zeros(),
             e_bar_rate: SVector::zeros(),
             estimator: None,
             applied: SVector::zeros(),
@@ -1360,15 +1365,12 @@ where
                 v_reff: SVector::zeros(),
                 chi1_next: self.state.chi1,
                 e_bar: SVector::zeros(),
-                e_gravity: SVector::zeros(),
                 chi_gain: SMatrix::zeros(),
             }
         };
-        let e_gravity = vib.e_gravity;
         let c = self.limit_and_integrate(&err, v_refg, vib, &j)?;
         self.blend = blend;
         self.e_bar_valid = s.vibration;
-        self.e_gravity = e_gravity;
         self.e_bar_rate = ebar_rate;
         Ok(c)
     }
@@ -1388,8 +1390,6 @@ where
                 pivot: 0,
             }));
         };
-        let mut e_gravity: SVector<f64, NF> = -t.g2_0;
-        k22.solve_mut(&mut e_gravity);
         let mut load = t.g2_0;
         if s.ebar == Ebar::Eq18 {
             let accel = match s.slow_acceleration {
@@ -1407,7 +1407,7 @@ where
         let e_bar = -x;
         let chi2 = m.e - e_bar;
         if let VibrationLaw::Full { radius } = s.law {
-            return self.full_vibration(chi2, e_bar, e_gravity, radius);
+            return self.full_vibration(chi2, e_bar, radius);
         }
         let (mut k1, mut k2) = (SMatrix::zeros(), SMatrix::zeros());
         self.gains(&mut k1, &mut k2);
@@ -1416,7 +1416,6 @@ where
             v_reff: s.omega.component_mul(&(t.m21_pinv * w)),
             chi1_next: self.state.chi1 + chi2 * s.ts,
             e_bar,
-            e_gravity,
             chi_gain: t.m21_pinv * k1,
         })
     }
@@ -1430,7 +1429,6 @@ where
         &self,
         chi2: SVector<f64, NF>,
         e_bar: SVector<f64, NF>,
-        e_gravity: SVector<f64, NF>,
         radius: f64,
     ) -> Result<Vibration<NR, NF>, ControlError> {
         let (s, t) = (&self.settings, &self.terms);
@@ -1448,7 +1446,6 @@ where
             v_reff: s.omega.component_mul(&u),
             chi1_next,
             e_bar,
-            e_gravity,
             chi_gain: -g.k1,
         })
     }
@@ -1524,8 +1521,6 @@ struct Vibration<const NR: usize, const NF: usize> {
     v_reff: SVector<f64, NR>,
     chi1_next: SVector<f64, NF>,
     e_bar: SVector<f64, NF>,
-    /// The gravity part of ē, `−K22⁻¹ g2` at (θ, 0).
-    e_gravity: SVector<f64, NF>,
     /// `V_χ = Ω ∘ (chi_gain χ1)`: the voltage χ1 stands for (M21⁺K1 for the paper's law,
     /// −K1 for the full law).
     chi_gain: SMatrix<f64, NR, NF>,

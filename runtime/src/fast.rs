@@ -14,18 +14,24 @@
 //! eigenvectors), `A_d = [[C, S], [−W S, C]]`, `B_d = [S2 b; S b]`, computed at
 //! `t = Ts / 2^s` with `|W|∞ t² ≤ 1/8` and brought to `Ts` by the double-angle identities
 //! `C(2t) = 2C² − I`, `S(2t) = 2SC`, `S2(2t) = S2 + S² + C S2`. The Euler model of eq (34)
-//! (`G`, `H`) is its first-order truncation, too coarse here: the modes reach `ωTs ≈ 0.37`.
+//! (`G`, `H`) is its first-order truncation, too coarse here: FLEBOT II's modes reach
+//! `ωTs ≈ 0.40` in the working region at 0.3 kg, 0.55 at 0.1 kg.
 //!
 //! **The gain** ([`design`]): the minimum-energy stabilising state feedback `u = −K x` of the
 //! system scaled by `1/ρ` (`A_d/ρ`, `B_d/ρ`), the discrete LQR with `Q = 0` and
-//! `R = diag(Ω)²` (the voltage it spends). Every eigenvalue `λ = e^{±jωTs}` of the scaled
-//! system lies outside the unit circle (`|λ/ρ| = 1/ρ`), and the minimum-energy feedback
-//! reflects each unstable eigenvalue into the circle (`1/λ̄`), so the closed loop
+//! `R = diag(Ω)²` (the voltage it spends). Every eigenvalue `λ = e^{±jωTs}` of `A_d` gives
+//! the scaled system an eigenvalue `λ/ρ` outside the unit circle, and the minimum-energy
+//! feedback reflects each unstable eigenvalue into the circle (`ρ/λ̄`), so the closed loop
 //! `A_d − B_d K` has exactly the eigenvalues `ρ² e^{±jω_i Ts}`: each mode keeps its frequency
 //! and its radius becomes `r = ρ²`, the design's [`radius`](FullGains::radius). These are the
-//! designed poles, achieved through the three real inputs at every controllable
-//! configuration; a mode the joints cannot excite at all has no finite gain, and the design
-//! says so ([`FastError::Uncontrollable`]).
+//! designed poles, achieved through the three real inputs wherever the pair is
+//! controllable. Controllability is not guaranteed everywhere: for FLEBOT II a horizontal mode
+//! shape can become orthogonal to the one column of M21 that drives it (e.g. near
+//! θ = (·, 0.3, −1.8697) at 0.3 kg, far outside the working region). Near such a point the
+//! gain grows without bound and rounding moves the poles, so the design refuses where the
+//! Gramian's scaled margin falls below [`MIN_MARGIN`] ([`FastError::IllConditioned`], or
+//! [`FastError::Uncontrollable`] where it is singular): over the working region the margin is
+//! at least 0.15.
 //!
 //! The Riccati equation with `Q = 0` is linear in `X = P⁻¹`: the Stein equation
 //! `X = F X Fᵀ + F B R⁻¹ Bᵀ Fᵀ` with `F = (A_d/ρ)⁻¹`, whose eigenvalues have modulus ρ. It is
@@ -38,6 +44,15 @@
 //! generic on stable Rust).
 
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
+
+/// Smallest admissible margin of the Gramian: its smallest squared Cholesky pivot after
+/// scaling by its diagonal, `D X D` with `D = diag(X)^-½` (1 for a diagonal X, 0 for a
+/// singular one). Measured on FLEBOT II (3 589 configurations, θ2 ∈ [0.2, 1.6],
+/// θ3 ∈ [−2.5, −0.05], 0.1–0.8 kg, and a scan towards a configuration where a horizontal mode
+/// is not controllable): the worst distance of an achieved pole from its designed place grows
+/// as the margin falls (1.9e-8 at a margin of 5e-8, 7e-5 at 5e-10, 3e-2 at 3e-12), while
+/// the working region's smallest margin is 0.15. Below 1e-7 the design refuses.
+pub const MIN_MARGIN: f64 = 1e-7;
 
 /// Most Smith doublings (2^40 terms of the series: enough for any radius ρ² ≤ 1 − 1e-9).
 pub const MAX_DOUBLINGS: usize = 40;
@@ -61,6 +76,10 @@ pub enum FastError {
     Radius { value: f64 },
     /// The Stein series did not converge in [`MAX_DOUBLINGS`] doublings.
     NotConverged,
+    /// The reachability Gramian is nearly singular (its smallest pivot, scaled by its
+    /// diagonal, is `margin` < [`MIN_MARGIN`]): a mode the joints can hardly excite here; the
+    /// gain would be huge and its poles not the designed ones.
+    IllConditioned { margin: f64 },
     /// The reachability Gramian is not positive definite: a mode the joints cannot excite
     /// through M21 here (no finite gain places it).
     Uncontrollable,
@@ -83,6 +102,11 @@ impl core::fmt::Display for FastError {
             FastError::NotConverged => write!(
                 f,
                 "the Stein series of the design did not converge in {MAX_DOUBLINGS} doublings"
+            ),
+            FastError::IllConditioned { margin } => write!(
+                f,
+                "a deflection mode the joints can hardly excite here (Gramian margin {margin:.2e} \
+                 < {MIN_MARGIN:e}): the gain would be huge"
             ),
             FastError::Uncontrollable => write!(
                 f,
@@ -157,6 +181,41 @@ impl<const N: usize> Blocks<N> {
             .max(self.b.amax())
             .max(self.c.amax())
             .max(self.d.amax())
+    }
+    /// Every entry finite.
+    pub fn is_finite(&self) -> bool {
+        [&self.a, &self.b, &self.c, &self.d]
+            .iter()
+            .all(|m| m.iter().all(|x| x.is_finite()))
+    }
+    /// For a symmetric X: the smallest squared Cholesky pivot of `D X D`,
+    /// `D = diag(X)^-½` (the leading block's, then its Schur complement's); `None` when a
+    /// diagonal entry or a pivot is not positive.
+    pub fn margin(&self) -> Option<f64> {
+        let inv_sqrt = |m: &SMatrix<f64, N, N>| -> Option<SVector<f64, N>> {
+            let d = m.diagonal();
+            if d.iter().all(|x| *x > 0.0 && x.is_finite()) {
+                Some(d.map(|x| 1.0 / libm::sqrt(x)))
+            } else {
+                None
+            }
+        };
+        let (d1, d2) = (inv_sqrt(&self.a)?, inv_sqrt(&self.d)?);
+        let scale = |m: &SMatrix<f64, N, N>, l: &SVector<f64, N>, r: &SVector<f64, N>| {
+            SMatrix::<f64, N, N>::from_fn(|i, j| m[(i, j)] * l[i] * r[j])
+        };
+        let (a, b, c, d) = (
+            scale(&self.a, &d1, &d1),
+            scale(&self.b, &d1, &d2),
+            scale(&self.c, &d2, &d1),
+            scale(&self.d, &d2, &d2),
+        );
+        let l11 = Cholesky::<f64, Const<N>>::new(a)?;
+        let schur = d - c * l11.solve(&b);
+        let ls = Cholesky::<f64, Const<N>>::new((schur + schur.transpose()) * 0.5)?;
+        let min_pivot =
+            |l: &SMatrix<f64, N, N>| l.diagonal().iter().fold(f64::INFINITY, |m, x| m.min(x * x));
+        Some(min_pivot(&l11.l()).min(min_pivot(&ls.l())))
     }
     /// Symmetrise (`(X + Xᵀ)/2`), against rounding drift.
     fn symmetrised(&self) -> Self {
@@ -300,6 +359,8 @@ fn series<const N: usize>(
 pub struct FullGains<const NR: usize, const NF: usize> {
     pub k1: SMatrix<f64, NR, NF>,
     pub k2: SMatrix<f64, NR, NF>,
+    /// The Gramian's margin ([`Blocks::margin`]; at least [`MIN_MARGIN`]).
+    pub margin: f64,
     /// The radius ρ² of every designed pole.
     pub radius: f64,
     /// Smith doublings used.
@@ -342,7 +403,8 @@ pub fn design<const NR: usize, const NF: usize>(
         x = x.add(&inc).symmetrised();
         doublings += 1;
         let small = inc.amax() <= 1e-17 * x.amax();
-        if !(x.amax().is_finite()) {
+        // (`amax` skips NaN: check every entry.)
+        if !x.is_finite() {
             return Err(FastError::NonFinite);
         }
         if small {
@@ -352,6 +414,10 @@ pub fn design<const NR: usize, const NF: usize>(
             return Err(FastError::NotConverged);
         }
         f = f.mul(&f);
+    }
+    let margin = x.margin().ok_or(FastError::Uncontrollable)?;
+    if margin < MIN_MARGIN {
+        return Err(FastError::IllConditioned { margin });
     }
     // K = (ρ² R + B_dᵀ X⁻¹ B_d)⁻¹ B_dᵀ X⁻¹ A_d.
     let y = x.spd_solve(&z.bd).ok_or(FastError::Uncontrollable)?;
@@ -368,6 +434,7 @@ pub fn design<const NR: usize, const NF: usize>(
     Ok(FullGains {
         k1,
         k2,
+        margin,
         radius,
         doublings,
     })

@@ -175,9 +175,11 @@ impl Options {
         ] {
             model_with_payload::<A, NR, NF>(setup, v).map_err(|e| format!("{flag} {v}: {e}"))?;
         }
-        if !(self.full_radius > 0.0 && self.full_radius < 1.0) {
+        use flebot_runtime::controller::{MAX_FULL_RADIUS, MIN_FULL_RADIUS};
+        if !(MIN_FULL_RADIUS..=MAX_FULL_RADIUS).contains(&self.full_radius) {
             return Err(format!(
-                "--full-radius {}: the full law's pole radius must be inside (0, 1)",
+                "--full-radius {}: the full law's pole radius must be between \
+                 {MIN_FULL_RADIUS} and {MAX_FULL_RADIUS}",
                 self.full_radius
             ));
         }
