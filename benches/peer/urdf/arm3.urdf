@@ -5,7 +5,7 @@
   j2 and j3 along its x axis, slender (0.05 m x 0.05 m section, 1.8 kg; its inertia about the
   long axis is 40 times smaller than about the other two), so a cantilever beam along a2's
   x axis with bending in its y and z planes is the natural annotation, e.g.
-  `--flexible a2=...`. Here it is rigid; the Pinocchio peer compares it with e = 0.
+  the importer option flexible a2=.... Here it is rigid; the Pinocchio peer compares it with e = 0.
   The forearm a3 (0.30 m) is shorter and the shoulder a1 is stocky.
   Joint origins are offset along all three axes with non-trivial rpy (R = Rz(y) Ry(p) Rx(r)),
   tensors are full (off-diagonals nonzero), and a2 has an inertial origin rpy.

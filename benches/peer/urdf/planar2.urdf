@@ -10,7 +10,7 @@
   x = L2; both tensors are zero. Links themselves are massless in the spec.
   The spec's rotor inertias J1 = 0.20, J2 = 0.05 kg m^2 act on the joint angles directly
   (M += diag(J1, J2)); URDF has no field for that, so the peer adds them as Pinocchio's
-  model.armature (`--armature 0.2,0.05`), which pin.crba adds to M's diagonal.
+  model.armature (option armature 0.2,0.05 of the peer), which pin.crba adds to M's diagonal.
 -->
 <robot name="planar2">
   <link name="base_link"/>
