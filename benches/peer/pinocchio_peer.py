@@ -197,6 +197,90 @@ def urdf_inertia_checks(urdf):
     return fails, total
 
 
+def rpy_matrix(r, p, y):
+    """URDF rpy: fixed axes x, y, z in that order, R = Rz(y) Ry(p) Rx(r)."""
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def axis_angle(a, t):
+    """Rotation by t about the unit axis a (Rodrigues)."""
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + math.sin(t) * K + (1 - math.cos(t)) * K @ K
+
+
+def vec(el, attr, default):
+    return np.array([float(x) for x in el.get(attr, default).split()]) if el is not None else np.array([float(x) for x in default.split()])
+
+
+def own_model(urdf, q, gravity, armature, tip):
+    """The importer's recipe, written independently of Pinocchio, for revolute/fixed trees:
+    frame of a child link = frame of the parent * Trans(origin xyz) * Rot(origin rpy) * Rot(axis, q);
+    body b: mass m, com c = R_link c_local + o_link, tensor R_link R_rpy I R_rpy^T R_link^T;
+    M = sum_b m Jv^T Jv + Jw^T I_world Jw + diag(armature), g = -sum_b m Jv^T gravity,
+    J = d p_tip / dq with column a_i x (p - o_i) for every revolute ancestor i."""
+    root = ET.parse(urdf).getroot()
+    joints = {j.find("child").get("link"): j for j in root.iter("joint")}
+    links = {l.get("name"): l for l in root.iter("link")}
+    order = [j.get("name") for j in root.iter("joint") if j.get("type") != "fixed"]
+    qi = {name: k for k, name in enumerate(order)}
+    frames = {}  # link -> (R, o, list of (joint index, world axis, world point))
+
+    def frame(link):
+        if link in frames:
+            return frames[link]
+        if link not in joints:
+            frames[link] = (np.eye(3), np.zeros(3), [])
+            return frames[link]
+        j = joints[link]
+        Rp, op, anc = frame(j.find("parent").get("link"))
+        org = j.find("origin")
+        xyz, rpy = vec(org, "xyz", "0 0 0"), vec(org, "rpy", "0 0 0")
+        R = Rp @ rpy_matrix(*rpy)
+        o = op + Rp @ xyz
+        anc = list(anc)
+        if j.get("type") in ("revolute", "continuous"):
+            a = vec(j.find("axis"), "xyz", "1 0 0")
+            a = a / np.linalg.norm(a)
+            anc.append((qi[j.get("name")], R @ a, o.copy()))
+            R = R @ axis_angle(a, q[qi[j.get("name")]])
+        elif j.get("type") != "fixed":
+            raise SystemExit(f"own_model: joint type {j.get('type')} not handled")
+        frames[link] = (R, o, anc)
+        return frames[link]
+
+    n = len(order)
+    M = np.diag(np.array(armature if armature is not None else np.zeros(n), dtype=float))
+    g = np.zeros(n)
+    for name, l in links.items():
+        inert = l.find("inertial")
+        if inert is None or name not in joints:  # no mass, or the root (fixed to the world)
+            continue
+        R, o, anc = frame(name)
+        m = float(inert.find("mass").get("value"))
+        org = inert.find("origin")
+        c = o + R @ vec(org, "xyz", "0 0 0")
+        Ri = R @ rpy_matrix(*vec(org, "rpy", "0 0 0"))
+        t = inert.find("inertia")
+        I = np.array([[float(t.get("ixx")), float(t.get("ixy")), float(t.get("ixz"))],
+                      [float(t.get("ixy")), float(t.get("iyy")), float(t.get("iyz"))],
+                      [float(t.get("ixz")), float(t.get("iyz")), float(t.get("izz"))]])
+        Jv, Jw = np.zeros((3, n)), np.zeros((3, n))
+        for k, a, p in anc:
+            Jv[:, k] = np.cross(a, c - p)
+            Jw[:, k] = a
+        M += m * Jv.T @ Jv + Jw.T @ (Ri @ I @ Ri.T) @ Jw
+        g -= m * Jv.T @ np.asarray(gravity, dtype=float)
+    R, o, anc = frame(tip)
+    J = np.zeros((3, n))
+    for k, a, p in anc:
+        J[:, k] = np.cross(a, o - p)
+    return {"M": M, "g": g, "J": J, "p": o}
+
+
 def christoffel_h(model, data, q, v, eps=1e-6):
     """h_i = sum_jk (dM_ij/dq_k - 1/2 dM_jk/dq_i) v_j v_k with central differences of crba."""
     n = model.nv
@@ -237,7 +321,7 @@ def selftest(urdfs, n, seed):
             model0 = model.copy()  # the same arm without armature: for the kinetic energy
             model0.armature = np.zeros(model.nv)
             data0 = model0.createData()
-            w = {k: 0.0 for k in ("Msym", "Mpd", "KE", "h0", "hquad", "hchr", "g", "J", "arm")}
+            w = {k: 0.0 for k in ("Msym", "Mpd", "KE", "h0", "hquad", "hchr", "g", "J", "arm", "own")}
             for q, v in samples(model, n, seed):
                 Q = quantities(model, data, tip_id, q, v)
                 Mraw = pin.crba(model, data, q).copy()
@@ -250,6 +334,9 @@ def selftest(urdfs, n, seed):
                 M0 = pin.crba(model0, data0, q).copy()
                 M0 = np.triu(M0) + np.triu(M0, 1).T
                 w["arm"] = max(w["arm"], float(np.max(np.abs(Q["M"] - M0 - np.diag(arm)))) / float(np.max(np.abs(Q["M"]))))
+                # the importer's recipe (URDF conventions written out, no Pinocchio) = Pinocchio
+                mine = own_model(urdf, q, grav, arm, model.frames[tip_id].name)
+                w["own"] = max(w["own"], max(rel_diff(mine[k], Q[k])[0] for k in ("M", "g", "J", "p")))
                 h0 = quantities(model, data, tip_id, q, np.zeros(model.nv))["h"]
                 w["h0"] = max(w["h0"], float(np.max(np.abs(h0))))
                 h2 = quantities(model, data, tip_id, q, 2.0 * v)["h"]
@@ -273,6 +360,7 @@ def selftest(urdfs, n, seed):
             check(f"{tag}: M positive definite (1 = failed)", w["Mpd"], 0.0)
             check(f"{tag}: 1/2 v'Mv = kinetic energy (+ armature, rel)", w["KE"], 1e-12)
             check(f"{tag}: M = M(armature 0) + diag(armature) (rel)", w["arm"], 1e-13)
+            check(f"{tag}: own URDF recipe = Pinocchio: M, g, J, p (rel)", w["own"], 1e-12)
             check(f"{tag}: h(v=0) = 0 (abs)", w["h0"], 1e-12)
             check(f"{tag}: h(2v) = 4 h(v) (rel)", w["hquad"], 1e-12)
             check(f"{tag}: h = Christoffel(FD of M) (rel)", w["hchr"], 1e-7)
