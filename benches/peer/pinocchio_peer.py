@@ -366,6 +366,22 @@ def selftest(urdfs, n, seed):
             check(f"{tag}: h = Christoffel(FD of M) (rel)", w["hchr"], 1e-7)
             check(f"{tag}: g = dV/dq by FD (rel)", w["g"], 1e-7)
             check(f"{tag}: J = dp/dq by FD (rel)", w["J"], 1e-7)
+
+    # the stored reference numbers (urdf/NAME.pinocchio.json) are what this script computes now
+    for urdf in urdfs:
+        ref_path = os.path.splitext(urdf)[0] + ".pinocchio.json"
+        if not os.path.exists(ref_path):
+            continue
+        with open(ref_path) as f:
+            ref = json.load(f)
+        model, data, tip_id = load(urdf, ref["gravity"], ref["armature"], ref["tip"])
+        worst = 0.0
+        pts = samples(model, len(ref["samples"]), ref["seed"])
+        for (q, v), s in zip(pts, ref["samples"]):
+            worst = max(worst, rel_diff(q, s["q"])[0], rel_diff(v, s["v"])[0])
+            Q = quantities(model, data, tip_id, q, v)
+            worst = max([worst] + [rel_diff(Q[k], s[k])[0] for k in ("M", "h", "g", "J", "p")])
+        check(f"{os.path.basename(ref_path)}: regenerated = stored (rel)", worst, 1e-13)
     width = max(len(r[0]) for r in report)
     for name, value, tol, ok in report:
         print(f"{'ok  ' if ok else 'FAIL'} {name:<{width}}  {value:.3e}  (tol {tol:.0e})")
