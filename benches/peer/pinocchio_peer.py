@@ -48,9 +48,15 @@ def parse_floats(text, n=None, what="value"):
     return vals
 
 
-def load(urdf, gravity=(0.0, 0.0, -9.81), armature=None, tip=None):
-    """Pinocchio model and data, gravity and armature set, and the tip frame id."""
+def load(urdf, gravity=(0.0, 0.0, -9.81), armature=None, tip=None, point_masses=False):
+    """Pinocchio model and data, gravity and armature set, and the tip frame id. With
+    point_masses, every joint's body keeps its mass and centre of mass and loses its rotational
+    inertia (exact when one massive link rides on each joint, as in the fixtures)."""
     model = pin.buildModelFromUrdf(urdf)
+    if point_masses:
+        for i in range(1, model.njoints):
+            I = model.inertias[i]
+            model.inertias[i] = pin.Inertia(I.mass, I.lever.copy(), np.zeros((3, 3)))
     model.gravity.linear = np.array(gravity, dtype=float)
     if armature is not None:
         if len(armature) != model.nv:
@@ -400,6 +406,8 @@ def main():
     ap.add_argument("--gravity", default="0,0,-9.81", help="gravity vector x,y,z in m/s^2 (0,0,-9.81)")
     ap.add_argument("--armature", help="rotor inertias a1,...,an added to M's diagonal (model.armature)")
     ap.add_argument("--tip", help="tip frame name (default: the URDF's last link)")
+    ap.add_argument("--point-masses", action="store_true",
+                    help="drop the links' rotational inertia (keep mass, centre of mass): for specs of urdf_point_spec.py")
     ap.add_argument("--json", help="write the JSON here instead of stdout")
     ap.add_argument("--compare-spec", help="compare with `flebot eval --spec SPEC` at the same points")
     ap.add_argument("--flebot", default=os.environ.get("FLEBOT", os.path.join(REPO, "target", "release", "flebot")),
@@ -419,7 +427,7 @@ def main():
     urdf = args.urdf[0]
     gravity = parse_floats(args.gravity, 3, "--gravity")
     armature = parse_floats(args.armature, None, "--armature") if args.armature else None
-    model, data, tip_id = load(urdf, gravity, armature, args.tip)
+    model, data, tip_id = load(urdf, gravity, armature, args.tip, args.point_masses)
     pts = samples(model, args.n, args.seed)
     out = {
         "urdf": os.path.relpath(os.path.abspath(urdf), REPO),
@@ -428,6 +436,7 @@ def main():
         "tip": model.frames[tip_id].name,
         "gravity": gravity,
         "armature": tolist(model.armature),
+        "point_masses": args.point_masses,
         "seed": args.seed,
         "samples": [],
     }
