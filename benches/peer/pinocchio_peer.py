@@ -380,7 +380,7 @@ def selftest(urdfs, n, seed):
             continue
         with open(ref_path) as f:
             ref = json.load(f)
-        model, data, tip_id = load(urdf, ref["gravity"], ref["armature"], ref["tip"])
+        model, data, tip_id = load(urdf, ref["gravity"], ref["armature"], ref["tip"], ref.get("point_masses", False))
         worst = 0.0
         pts = samples(model, len(ref["samples"]), ref["seed"])
         for (q, v), s in zip(pts, ref["samples"]):
