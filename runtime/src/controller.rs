@@ -43,6 +43,15 @@
 //! `σ_min` of `J_θ` (`σ̂ ≤ σ_min ≤ √n_r · σ̂`), in metres per radian. Below the threshold the
 //! tick fails with [`ControlError::NearSingular`], or, when configured, takes a damped
 //! least-squares step `J_θᵀ (J_θ J_θᵀ + λ² I)⁻¹ u`.
+//!
+//! **The full law** ([`VibrationLaw::Full`], issue 13; docs/DESIGN.md 3c) replaces step 4 by a
+//! design on the true input channel ([`crate::fast`]: exact ZOH of the fast subsystem with the
+//! joints' velocities as inputs, every pole at `radius` times its open-loop position), adds the
+//! deflection's motion `−J_e ē̇` to step 2, and with [`Settings::catch_up`] tracks a reference
+//! that blends from the tip onto the path ([`Controller::begin_motion`]). With
+//! [`Controller::set_estimator`] every tick first updates the model's payload from the online
+//! estimate ([`crate::estimator`]); a failed tick undoes that too. The full law runs on
+//! [`Controller::tick_reference`]'s path (no generated tick).
 
 use core::marker::PhantomData;
 
@@ -1152,8 +1161,9 @@ where
     }
 
     /// The generated path of [`Self::tick`] alone: the command when the generated tick
-    /// decides, `Ok(None)` (state untouched) where `tick` falls back on the reference. For
-    /// tests and benchmarks.
+    /// decides, `Ok(None)` (state untouched) where `tick` falls back on the reference, or
+    /// where the settings' law has no generated tick (the full law, a catch-up blend). It
+    /// does not feed the payload estimator. For tests and benchmarks.
     pub fn tick_generated(
         &mut self,
         m: &Measurement<NR, NF>,
