@@ -248,6 +248,9 @@ pub fn full_law_gain(
     radius: f64,
 ) -> Option<DMatrix<f64>> {
     let n = ad.nrows();
+    if n == 0 {
+        return Some(DMatrix::zeros(bd.ncols(), 0));
+    }
     let rho = radius.sqrt();
     let a = ad / rho;
     let b = bd / rho;
@@ -278,6 +281,10 @@ pub fn poles_full(
     omega: &[f64],
 ) -> Quantity {
     let name = "poles_achieved_full";
+    if m22.nrows() == 0 {
+        // A rigid arm: no fast subsystem, no poles (nalgebra's LU of a 0 × 0 system panics).
+        return eigen_pairs(name, DMatrix::zeros(0, 0));
+    }
     let radius = flebot_runtime::controller::DEFAULT_FULL_RADIUS;
     let Some((ad, bd)) = full_law_zoh(m22, k22, m21, ts) else {
         return Quantity::missing(name, "M22(theta, 0) is singular or not finite here".into());

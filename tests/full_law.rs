@@ -657,3 +657,47 @@ fn full_law_survives_any_input() {
 }
 
 static OK_TICKS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// A rigid arm (no deflections: `flebot check` accepts it) through `flebot eval --spec`: no
+/// fast subsystem, so the full law's poles are an empty list, not a panic (found by the issue
+/// 16 peer work: nalgebra's LU of a 0 × 0 system panics).
+#[test]
+fn eval_of_a_rigid_arm_has_no_full_law_poles() {
+    let exe = env!("CARGO_BIN_EXE_flebot");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/models/planar2.toml"))
+        .unwrap();
+    let mut rigid = text.clone();
+    for (from, to) in [
+        ("deflections = [\"w\"]", "deflections = []"),
+        ("'elbow[0] + L2 * c12 - w * s12'", "'elbow[0] + L2 * c12'"),
+        ("'elbow[1] + L2 * s12 + w * c12'", "'elbow[1] + L2 * s12'"),
+        ("elastic = '0.5 * kw * pow(w, 2)'", "elastic = '0'"),
+        ("scale = 'kw'", "scale = '1'"),
+        ("poles = [[0.9, 0.1]]", "poles = []"),
+    ] {
+        assert!(rigid.contains(from), "{from}");
+        rigid = rigid.replacen(from, to, 1);
+    }
+    let path = std::env::temp_dir().join(format!("flebot-rigid-{}.toml", std::process::id()));
+    std::fs::write(&path, rigid).unwrap();
+    let out = std::process::Command::new(exe)
+        .args([
+            "eval",
+            "--spec",
+            path.to_str().unwrap(),
+            "--theta",
+            "0.1,0.2",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    std::fs::remove_file(&path).ok();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["poles_achieved_full"], serde_json::json!([]));
+    assert_eq!(j["M11"].as_array().map(|r| r.len()), Some(2));
+}
