@@ -250,6 +250,7 @@ struct Quantities {
 impl Quantities {
     fn derive(cx: &mut Ctx<'_>) -> Result<Quantities, DeriveError> {
         let tip = cx.env.lower_vec(&mut cx.g, &cx.spec.tip).map_err(unres)?;
+        let tip = first_order(cx, tip);
         cx.env
             .names
             .insert("tip".into(), Bound::Vector(tip.clone()));
@@ -361,21 +362,80 @@ struct MassTerms {
     v_grav: Id,
 }
 
-/// Mass matrix M = Σ m J_bᵀ J_b + diag(I_m, 0) and V_g = −Σ m g·r.
+/// The kinematics to first order in e about e = 0 (`deflection_order = 1` of `[chain]`):
+/// `f(θ, 0) + Σ_i ∂f/∂e_i(θ, 0) e_i`; `f` itself otherwise.
+fn first_order(cx: &mut Ctx<'_>, f: Vec<Id>) -> Vec<Id> {
+    if !cx.spec.first_order_kinematics || cx.n_f == 0 {
+        return f;
+    }
+    let g = &mut cx.g;
+    let zero = g.zero();
+    let e_zero: HashMap<u32, Id> = cx
+        .coords
+        .e
+        .iter()
+        .map(|&id| (var_of(g, id), zero))
+        .collect();
+    let mut out = g.substitute(&f, &e_zero);
+    for (i, &e) in cx.coords.e.iter().enumerate() {
+        let d: Vec<Id> = f.iter().map(|&x| cx.diffs[cx.n_r + i].diff(g, x)).collect();
+        let d0 = g.substitute(&d, &e_zero);
+        for (o, di) in out.iter_mut().zip(d0) {
+            let t = g.mul(di, e);
+            *o = g.add(*o, t);
+        }
+    }
+    out
+}
+
+/// The body-frame angular-velocity Jacobian of a rotation R(q) (9 ids, row-major): column k is
+/// vee(Rᵀ ∂R/∂q_k), since [ω_b]× = Rᵀ Ṙ.
+fn angular_jacobian(g: &mut Graph, r: &[Id], diffs: &mut [Differentiator]) -> Mat {
+    let rm = Mat::new(3, 3, r.to_vec());
+    let rt = rm.transpose();
+    let n_q = diffs.len();
+    let mut j = Mat::zeros(g, 3, n_q);
+    for (k, d) in diffs.iter_mut().enumerate() {
+        let dr: Vec<Id> = r.iter().map(|&x| d.diff(g, x)).collect();
+        let w = rt.mul(g, &Mat::new(3, 3, dr));
+        j.set(0, k, w.at(2, 1));
+        j.set(1, k, w.at(0, 2));
+        j.set(2, k, w.at(1, 0));
+    }
+    j
+}
+
+/// Mass matrix M = Σ (m J_bᵀ J_b + J_ωᵀ I J_ω) + diag(I_m, 0) and V_g = −Σ m g·r, with J_ω the
+/// body-frame angular-velocity Jacobian of a body with an inertia tensor I (in its frame).
 fn mass_terms(cx: &mut Ctx<'_>) -> Result<MassTerms, DeriveError> {
     let (n_r, n_q) = (cx.n_r, cx.n_r + cx.n_f);
-    let g = &mut cx.g;
-    let mut mass = Mat::zeros(g, n_q, n_q);
+    let mut mass = Mat::zeros(&mut cx.g, n_q, n_q);
     let mut body_pos = Vec::new();
-    let mut v_grav = g.zero();
-    let gvec = cx.env.lower_vec(g, &cx.spec.gravity).map_err(unres)?;
+    let mut v_grav = cx.g.zero();
+    let gvec = cx
+        .env
+        .lower_vec(&mut cx.g, &cx.spec.gravity)
+        .map_err(unres)?;
     for b in &cx.spec.bodies {
-        let mb = cx.env.lower(g, &b.mass).map_err(unres)?;
-        let r = cx.env.lower_vec(g, &b.position).map_err(unres)?;
+        let mb = cx.env.lower(&mut cx.g, &b.mass).map_err(unres)?;
+        let r = cx.env.lower_vec(&mut cx.g, &b.position).map_err(unres)?;
+        let r = first_order(cx, r);
+        let g = &mut cx.g;
         let jb = jacobian(g, &r, &cx.q, &mut cx.diffs);
         let jtj = jb.transpose().mul(g, &jb);
         let contrib = jtj.scale(g, mb);
         mass = mass.add(g, &contrib);
+        if let (Some(inertia), Some(rot)) = (&b.inertia, &b.rotation) {
+            let i_b = cx.env.lower_vec(&mut cx.g, inertia).map_err(unres)?;
+            let rot = cx.env.lower_vec(&mut cx.g, rot).map_err(unres)?;
+            let rot = first_order(cx, rot);
+            let g = &mut cx.g;
+            let jw = angular_jacobian(g, &rot, &mut cx.diffs);
+            let iw = Mat::new(3, 3, i_b).mul(g, &jw);
+            let contrib = jw.transpose().mul(g, &iw);
+            mass = mass.add(g, &contrib);
+        }
+        let g = &mut cx.g;
         // V_g = -m g . r
         let mut dot = g.zero();
         for (gi, ri) in gvec.iter().zip(&r) {
@@ -386,6 +446,7 @@ fn mass_terms(cx: &mut Ctx<'_>) -> Result<MassTerms, DeriveError> {
         v_grav = g.sub(v_grav, w);
         body_pos.extend(r);
     }
+    let g = &mut cx.g;
     let rotors = cx.env.lower_vec(g, &cx.spec.rotors).map_err(unres)?;
     for (i, im) in rotors.iter().enumerate() {
         let v = g.add(mass.at(i, i), *im);

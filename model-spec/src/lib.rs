@@ -101,13 +101,80 @@ pub struct Definition {
     pub depends_on_coordinates: bool,
 }
 
-/// A lumped point mass.
+/// A body: a point mass, or a rigid body with an inertia tensor when it is attached to a
+/// frame of the `[chain]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Body {
     pub name: String,
     pub span: Span,
     pub mass: Expr,
+    /// The centre of mass in the base frame (for a body on a chain frame, `o + R·offset`,
+    /// built by the loader from the frame's `o_<frame>` and `R_<frame>`).
     pub position: Vec<Expr>,
+    /// The chain frame the body is attached to (`frame = "…"`), if any.
+    pub frame: Option<String>,
+    /// The centre of mass in the frame's axes, as written (with `frame`).
+    pub offset: Option<Vec<Expr>>,
+    /// The inertia tensor about the centre of mass in the frame's axes, row-major (9 entries,
+    /// symmetric); `None` for a point mass.
+    pub inertia: Option<Vec<Expr>>,
+    /// The frame's rotation matrix (9 entries, row-major, in the base frame), with `inertia`.
+    pub rotation: Option<Vec<Expr>>,
+}
+
+/// How a chain frame follows from its parent.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FrameKind {
+    /// A revolute joint about `axis` (unit, in the frame after `origin`); the frame's name is
+    /// its joint coordinate.
+    Revolute { axis: [f64; 3] },
+    /// A fixed transform.
+    Fixed,
+    /// A flexible segment along its parent's +x: tip at `[length, y, z]`, rotated by
+    /// `I + [phi]x` (small angles).
+    Beam(Beam),
+}
+
+/// A flexible segment of a chain.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Beam {
+    pub length: Expr,
+    /// The deflection coordinates it owns: tip displacement along y and z, twist about x.
+    pub y: Option<String>,
+    pub z: Option<String>,
+    pub twist: Option<String>,
+    /// The tip rotation (phi_x, phi_y, phi_z): as written, or the slope a bare tip force
+    /// gives (`rotation = "free"`, the default: phi_x = twist, phi_y = -3z/2L, phi_z = 3y/2L).
+    pub rotation: [Expr; 3],
+    /// Bending stiffness EI for the deflection along y and along z, torsional stiffness GJ.
+    pub ei_y: Option<Expr>,
+    pub ei_z: Option<Expr>,
+    pub gj: Option<Expr>,
+}
+
+/// One frame of a `[chain]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    pub name: String,
+    pub span: Span,
+    /// `None`: the base.
+    pub parent: Option<String>,
+    /// The fixed transform from the parent's frame (translation, then roll-pitch-yaw about
+    /// fixed axes, R = Rz(yaw) Ry(pitch) Rx(roll), as URDF); zero for a beam.
+    pub xyz: [Expr; 3],
+    pub rpy: [Expr; 3],
+    pub kind: FrameKind,
+}
+
+/// The `[chain]` section: frames in file order (every parent before its children).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Chain {
+    pub frames: Vec<Frame>,
+    /// The frame whose origin is the tip p (when `[kinematics]` does not give it).
+    pub tip: String,
+    /// `deflection_order = 1`: the tip and every body's position and rotation are taken to
+    /// first order in the deflections (the lumped model's kinematics).
+    pub first_order: bool,
 }
 
 /// Motor drivers of speed-reference type, eq (11): `tau = Psi (V_ref - Omega theta_dot)`.
@@ -180,6 +247,11 @@ pub struct Spec {
     pub actuators: Option<Actuators>,
     pub controller: Controller,
     pub printed: Option<Printed>,
+    /// The kinematic chain, when the spec has a `[chain]` section (its frames are already
+    /// definitions `o_<frame>`, `R_<frame>`, read by the tip and the bodies).
+    pub chain: Option<Chain>,
+    /// Whether derive takes the kinematics (tip, bodies) to first order in e.
+    pub first_order_kinematics: bool,
     /// Findings that do not stop the spec from compiling.
     pub warnings: Vec<Diagnostic>,
 }

@@ -5,6 +5,7 @@
 //! then works on what they found; the dimensional and constant checks run on the built
 //! [`Spec`], whose parameters and `controller.Ts` keep where their unit strings are.
 
+mod chain;
 mod controller;
 pub(crate) mod cx;
 mod resolve;
@@ -25,6 +26,7 @@ struct Sections {
     parameters: Vec<Parameter>,
     defs: Vec<RawDef>,
     tip: Vec<Expr>,
+    chain: Option<chain::ChainOut>,
     bodies: Vec<Body>,
     rotors: Vec<Expr>,
     energy: Energy,
@@ -88,6 +90,8 @@ pub(crate) fn load(source: Source) -> Result<Spec, SpecError> {
         actuators: s.actuators,
         controller,
         printed,
+        first_order_kinematics: s.chain.as_ref().is_some_and(|c| c.chain.first_order),
+        chain: s.chain.map(|c| c.chain),
         warnings: cx.diags,
     };
     checked(spec)
@@ -99,16 +103,36 @@ fn read_sections(cx: &mut Cx, root: &DeTable<'_>) -> Sections {
     let model = sections::model(cx, root);
     let coords = sections::coordinates(cx, root);
     let parameters = sections::parameters(cx, root);
-    let defs = sections::definitions(cx, root);
-    let tip = sections::kinematics(cx, root, coords.n_r);
+    let mut defs = sections::definitions(cx, root);
+    let chain = chain::chain(cx, root, &coords);
+    let tip = match (sections::kinematics(cx, root, chain.is_some()), &chain) {
+        (Some(tip), _) => tip,
+        (None, Some(c)) => {
+            let f = c.chain.frames.iter().find(|f| f.name == c.chain.tip);
+            let span = f.map_or(Span::default(), |f| f.span);
+            let b = chain::Build { span };
+            (0..3)
+                .map(|k| b.index(&chain::origin_name(&c.chain.tip), k))
+                .collect()
+        }
+        (None, None) => Vec::new(),
+    };
     let m = if tip.is_empty() {
         coords.n_r
     } else {
         tip.len()
     };
-    let bodies = sections::bodies(cx, root, m);
+    let frames: Vec<String> = chain
+        .iter()
+        .flat_map(|c| c.chain.frames.iter().map(|f| f.name.clone()))
+        .collect();
+    let bodies = sections::bodies(cx, root, m, &frames);
     let rotors = sections::rotors(cx, root, coords.n_r);
-    let energy = sections::energy(cx, root, coords.n_f, m);
+    let beams = chain.as_ref().and_then(|c| c.elastic.clone());
+    let energy = sections::energy(cx, root, coords.n_f, m, beams);
+    if let Some(c) = &chain {
+        defs.extend(c.defs.iter().cloned());
+    }
     let actuators = sections::actuators(cx, root, coords.n_r);
     let controller = controller::controller(cx, root, coords.n_f, m);
     let printed = sections::printed(cx, root);
@@ -118,6 +142,7 @@ fn read_sections(cx: &mut Cx, root: &DeTable<'_>) -> Sections {
         parameters,
         defs,
         tip,
+        chain,
         bodies,
         rotors,
         energy,

@@ -129,8 +129,16 @@ impl Slots<'_> {
             }
             self.check(cx, e, "kinematics.tip", false);
         }
+        if let Some(c) = &s.chain {
+            for (e, what) in &c.constants {
+                self.check(cx, e, what, true);
+            }
+        }
         for b in &s.bodies {
             self.check(cx, &b.mass, &format!("body `{}` mass", b.name), true);
+            for e in b.inertia.iter().flatten() {
+                self.check(cx, e, &format!("body `{}` inertia", b.name), true);
+            }
             for e in &b.position {
                 self.check(cx, e, &format!("body `{}` position", b.name), false);
             }

@@ -3,17 +3,19 @@
 
 use toml::de::{DeTable, DeValue};
 
+use super::chain::Build;
 use super::cx::{sp, valid_ident, Cx, V};
 use crate::diag::{ErrorKind, Span};
 use crate::expr::Expr;
 use crate::{Actuators, Body, Coord, Parameter, Value};
 
 /// The top-level keys of a spec.
-pub(super) const SECTIONS: [&str; 11] = [
+pub(super) const SECTIONS: [&str; 12] = [
     "model",
     "coordinates",
     "parameters",
     "definitions",
+    "chain",
     "kinematics",
     "bodies",
     "rotors",
@@ -215,34 +217,23 @@ pub(super) fn definitions(cx: &mut Cx, root: &DeTable<'_>) -> Vec<RawDef> {
     out
 }
 
-/// `[kinematics]`: the tip position, one entry per joint.
-pub(super) fn kinematics(cx: &mut Cx, root: &DeTable<'_>, n_r: usize) -> Vec<Expr> {
-    let Some((ks, t)) = cx.section(root, "kinematics", true) else {
-        return Vec::new();
-    };
+/// `[kinematics]`: the tip position (optional with a `[chain]`, whose tip frame's origin it is
+/// then). Any dimension: the model functions need none in particular; the Cartesian
+/// controller needs as many entries as joints and says so when built.
+pub(super) fn kinematics(cx: &mut Cx, root: &DeTable<'_>, chain: bool) -> Option<Vec<Expr>> {
+    let (ks, t) = cx.section(root, "kinematics", !chain)?;
     cx.check_keys(t, "[kinematics]", &["tip"]);
-    let Some((_, tv)) = cx.req(t, "tip", "[kinematics]", ks) else {
-        return Vec::new();
-    };
-    let tip = cx.expr_vec(tv, "kinematics.tip", None).unwrap_or_default();
-    if let Some(a) = tv.get_ref().as_array() {
-        if n_r > 0 && a.len() != n_r {
-            cx.error_help(
-                ErrorKind::Shape,
-                sp(tv),
-                format!(
-                    "kinematics.tip has {} entries but there are {n_r} joints",
-                    a.len()
-                ),
-                "the Cartesian law inverts J_theta = dp/dtheta, which must be square",
-            );
-        }
+    let (_, tv) = cx.req(t, "tip", "[kinematics]", ks)?;
+    let tip = cx.expr_vec(tv, "kinematics.tip", None)?;
+    if tip.is_empty() {
+        cx.error(ErrorKind::Shape, sp(tv), "kinematics.tip is empty");
     }
-    tip
+    Some(tip)
 }
 
-/// `[[bodies]]`: point masses, each with a position of `m` entries.
-pub(super) fn bodies(cx: &mut Cx, root: &DeTable<'_>, m: usize) -> Vec<Body> {
+/// `[[bodies]]`: point masses, each with a position of `m` entries, or bodies on a chain frame
+/// (`frame`, `position` an offset in it, `inertia` a 3×3 tensor about the centre of mass).
+pub(super) fn bodies(cx: &mut Cx, root: &DeTable<'_>, m: usize, frames: &[String]) -> Vec<Body> {
     let mut out = Vec::new();
     let Some((_, v)) = cx.req(root, "bodies", "the spec", Span::new(0, 0)) else {
         return out;
@@ -251,14 +242,18 @@ pub(super) fn bodies(cx: &mut Cx, root: &DeTable<'_>, m: usize) -> Vec<Body> {
         return out;
     };
     for (i, b) in a.iter().enumerate() {
-        out.extend(body(cx, i, b, m));
+        out.extend(body(cx, i, b, m, frames));
     }
     out
 }
 
-fn body(cx: &mut Cx, i: usize, b: &V<'_>, m: usize) -> Option<Body> {
+fn body(cx: &mut Cx, i: usize, b: &V<'_>, m: usize, frames: &[String]) -> Option<Body> {
     let bt = cx.table(b, &format!("bodies[{i}]"))?;
-    cx.check_keys(bt, "[[bodies]]", &["name", "mass", "position"]);
+    cx.check_keys(
+        bt,
+        "[[bodies]]",
+        &["name", "mass", "position", "frame", "inertia"],
+    );
     let bname = cx
         .get(bt, "name")
         .and_then(|(_, n)| cx.string(n, "body name"))
@@ -267,19 +262,95 @@ fn body(cx: &mut Cx, i: usize, b: &V<'_>, m: usize) -> Option<Body> {
     let mass = cx
         .req(bt, "mass", &what, sp(b))
         .and_then(|(_, mv)| cx.expr(mv, &format!("{what} mass")));
-    let pos = cx.req(bt, "position", &what, sp(b)).and_then(|(_, pv)| {
-        cx.expr_vec(
+    let frame = match cx.get(bt, "frame") {
+        None => None,
+        Some((_, fv)) => {
+            let f = cx.string(fv, &format!("{what} frame"))?;
+            if f != "base" && !frames.contains(&f) {
+                cx.error_help(
+                    ErrorKind::UnknownSymbol,
+                    sp(fv),
+                    format!("{what} frame `{f}` is not a frame of the chain"),
+                    "a body's frame is \"base\" or a joint, fixed frame or beam of [chain]",
+                );
+                return None;
+            }
+            Some(f)
+        }
+    };
+    let pos = match (&frame, cx.get(bt, "position")) {
+        // On a frame, the position is an offset in it (its origin by default).
+        (Some(_), Some((_, pv))) => cx.expr_vec(
             pv,
             &format!("{what} position"),
-            Some((m, "the dimension of the tip")),
-        )
-    });
+            Some((3, "x, y, z in its frame")),
+        ),
+        (Some(_), None) => Some(vec![Build { span: sp(b) }.num(0.0); 3]),
+        (None, _) => cx.req(bt, "position", &what, sp(b)).and_then(|(_, pv)| {
+            cx.expr_vec(
+                pv,
+                &format!("{what} position"),
+                Some((m, "the dimension of the tip")),
+            )
+        }),
+    };
+    let inertia = match cx.get(bt, "inertia") {
+        None => None,
+        Some((_, iv)) => {
+            if frame.is_none() {
+                cx.error_help(
+                    ErrorKind::Shape,
+                    sp(iv),
+                    format!("{what} has an inertia tensor but no frame"),
+                    "a rigid body's orientation is its frame's: add frame = \"…\" (a frame of [chain], or \"base\")",
+                );
+                return None;
+            }
+            Some(inertia_tensor(cx, iv, &what)?)
+        }
+    };
+    let (mass, offset) = (mass?, pos?);
+    let (position, rotation, offset) = match &frame {
+        Some(f) => {
+            let at = super::chain::attach(f, &offset, sp(b));
+            (
+                at.position,
+                inertia.as_ref().map(|_| at.rotation),
+                Some(offset),
+            )
+        }
+        None => (offset, None, None),
+    };
     Some(Body {
         name: bname,
         span: sp(b),
-        mass: mass?,
-        position: pos?,
+        mass,
+        position,
+        frame,
+        offset,
+        inertia,
+        rotation,
     })
+}
+
+/// `inertia = [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]`, row-major; the symmetry is
+/// checked on the values (consts.rs).
+fn inertia_tensor(cx: &mut Cx, iv: &V<'_>, what: &str) -> Option<Vec<Expr>> {
+    let w = format!("{what} inertia");
+    let rows = cx.array(iv, &w)?;
+    if rows.len() != 3 {
+        cx.error(
+            ErrorKind::Shape,
+            sp(iv),
+            format!("{w} has {} rows, expected 3 (a 3×3 tensor)", rows.len()),
+        );
+        return None;
+    }
+    let mut out = Vec::with_capacity(9);
+    for (i, r) in rows.iter().enumerate() {
+        out.extend(cx.expr_vec(r, &format!("{w} row {}", i + 1), Some((3, "a 3×3 tensor")))?);
+    }
+    Some(out)
 }
 
 /// `[rotors]`: the rotor inertia of each joint (none when the section is absent).
@@ -301,7 +372,13 @@ pub(super) struct Energy {
     pub(super) gravity: Vec<Expr>,
 }
 
-pub(super) fn energy(cx: &mut Cx, root: &DeTable<'_>, n_f: usize, m: usize) -> Energy {
+pub(super) fn energy(
+    cx: &mut Cx,
+    root: &DeTable<'_>,
+    n_f: usize,
+    m: usize,
+    beams: Option<Expr>,
+) -> Energy {
     let mut out = Energy {
         elastic: None,
         gravity: Vec::new(),
@@ -310,8 +387,12 @@ pub(super) fn energy(cx: &mut Cx, root: &DeTable<'_>, n_f: usize, m: usize) -> E
         return out;
     };
     cx.check_keys(t, "[energy]", &["elastic", "gravity"]);
-    // A rigid arm (no deflections) stores no elastic energy: the key may be left out.
-    if n_f == 0 && cx.get(t, "elastic").is_none() {
+    // A rigid arm (no deflections) stores no elastic energy, and the chain's beams may give
+    // it: the key may then be left out.
+    let given = cx.get(t, "elastic").is_some();
+    if let (false, Some(e)) = (given, beams) {
+        out.elastic = Some(e);
+    } else if n_f == 0 && !given {
         out.elastic = Some(Expr {
             kind: crate::ExprKind::Num(0.0),
             span: ks,
