@@ -597,13 +597,30 @@ pub struct Analysis {
 }
 
 /// The dimension expected of a generalised coordinate's rate-free quantity: joints rad,
-/// deflections m.
+/// deflections m (a chain beam's `twist`, rad).
 pub fn coordinate_dims(spec: &Spec) -> Vec<Dim> {
     spec.joints
         .iter()
         .map(|_| Dim::RAD)
-        .chain(spec.deflections.iter().map(|_| Dim::M))
+        .chain(
+            spec.deflections
+                .iter()
+                .map(|c| deflection_dim(spec, &c.name)),
+        )
         .collect()
+}
+
+/// A deflection is a length, unless a chain beam owns it as its twist (an angle).
+fn deflection_dim(spec: &Spec, name: &str) -> Dim {
+    let twist =
+        spec.chain.iter().flat_map(|c| &c.frames).any(
+            |f| matches!(&f.kind, crate::FrameKind::Beam(b) if b.twist.as_deref() == Some(name)),
+        );
+    if twist {
+        Dim::RAD
+    } else {
+        Dim::M
+    }
 }
 
 /// Analyse a spec's dimensions.
@@ -652,7 +669,7 @@ fn base_scope(spec: &Spec, a: &mut Analysis) -> Scope {
         base.insert_scalar(&c.name, Some(Dim::RAD));
     }
     for c in &spec.deflections {
-        base.insert_scalar(&c.name, Some(Dim::M));
+        base.insert_scalar(&c.name, Some(deflection_dim(spec, &c.name)));
     }
     base
 }
@@ -720,6 +737,13 @@ fn model_slots(spec: &Spec, scope: &mut Scope, issues: &mut Vec<Issue>) {
             "",
             Dim::M,
         );
+        if let Some(i) = &b.inertia {
+            let what = format!("body `{}` inertia", b.name);
+            s.entries(i, &what, " (kg*m^2)", Dim::KG.mul(Dim::M.powi(2)));
+        }
+    }
+    if let Some(c) = &spec.chain {
+        chain_slots(&mut s, c);
     }
     // Energies per generalised coordinate: an inertia is energy / (rate of the joint)^2.
     let per_rad2 = Dim::J.mul(Dim::S.powi(2)).div(Dim::RAD.powi(2));
@@ -751,6 +775,36 @@ fn model_slots(spec: &Spec, scope: &mut Scope, issues: &mut Vec<Issue>) {
             "controller.scale (a stiffness: energy per deflection^2)",
             Dim::J.div(Dim::M.powi(2)),
         );
+    }
+}
+
+/// The chain's own slots: origins m (rpy angles), beam lengths m, stiffnesses N·m², tip
+/// rotations dimensionless.
+fn chain_slots(s: &mut Slots<'_>, c: &crate::Chain) {
+    let n_m2 = Dim::N.mul(Dim::M.powi(2));
+    for f in &c.frames {
+        let what = format!("chain frame `{}`", f.name);
+        s.entries(&f.xyz, &format!("{what} origin.xyz"), " (a length)", Dim::M);
+        s.entries(
+            &f.rpy,
+            &format!("{what} origin.rpy"),
+            " (an angle)",
+            Dim::RAD,
+        );
+        if let crate::FrameKind::Beam(b) = &f.kind {
+            s.check(&b.length, &format!("{what} length"), Dim::M);
+            s.entries(
+                &b.rotation,
+                &format!("{what} rotation"),
+                " (a small angle)",
+                Dim::RAD,
+            );
+            for (e, key) in [(&b.ei_y, "ei.y"), (&b.ei_z, "ei.z"), (&b.gj, "gj")] {
+                if let Some(e) = e {
+                    s.check(e, &format!("{what} {key} (N*m^2)"), n_m2);
+                }
+            }
+        }
     }
 }
 
