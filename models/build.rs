@@ -15,5 +15,7 @@ fn main() -> Result<(), flebot_codegen::Error> {
         .compile_specs(&["flebot2.toml"])?;
     flebot_codegen::Config::new()
         .runtime_variant("planar2_all", &["L1", "L2", "EI", "m2", "mp", "J1", "J2"])
-        .compile_specs(&["planar2.toml"])
+        .compile_specs(&["planar2.toml"])?;
+    // FLEBOT II written with the [chain] section (the chain machinery's test arm).
+    flebot_codegen::Config::new().compile_specs(&["flebot2_chain.toml"])
 }

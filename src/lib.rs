@@ -11,11 +11,19 @@ pub mod simulate;
 /// `*_PATH`). They are checked by `flebot-models`' build script, so loading cannot fail.
 pub mod specs {
     use flebot_model_spec::{load, Spec, SpecError};
-    use flebot_models::{FLEBOT2_PATH, FLEBOT2_TOML, PLANAR2_PATH, PLANAR2_TOML};
+    use flebot_models::{
+        FLEBOT2_CHAIN_PATH, FLEBOT2_CHAIN_TOML, FLEBOT2_PATH, FLEBOT2_TOML, PLANAR2_PATH,
+        PLANAR2_TOML,
+    };
 
     /// The embedded FLEBOT II spec.
     pub fn flebot2() -> Spec {
         load(FLEBOT2_PATH, FLEBOT2_TOML).unwrap_or_else(|e| unreachable_spec(e))
+    }
+
+    /// The embedded chain-written FLEBOT II spec.
+    pub fn flebot2_chain() -> Spec {
+        load(FLEBOT2_CHAIN_PATH, FLEBOT2_CHAIN_TOML).unwrap_or_else(|e| unreachable_spec(e))
     }
 
     /// The embedded planar two-link spec.

@@ -77,6 +77,15 @@ fn flebot2_generated_equals_interpreter() {
 }
 
 #[test]
+fn flebot2_chain_generated_equals_interpreter() {
+    compare(
+        common::flebot2_chain(),
+        common::flebot2_region(),
+        "flebot2_chain",
+    );
+}
+
+#[test]
 fn planar2_generated_equals_interpreter() {
     compare(planar2(), common::planar2_region(), "planar2");
 }

@@ -843,7 +843,9 @@ pub(crate) fn emit(
     }
     let constants = constant_items(spec, model, &s, &ordered);
     let model_items = model_items(model, opts, &s, &hoist, &items);
-    let trait_impl = if opts.model_trait {
+    // The runtime's `ArmModel` (the controller's and the plant's model) has a tip of as many
+    // coordinates as joints; a model with another tip dimension has the methods only.
+    let trait_impl = if opts.model_trait && model.m == model.n_r {
         trait_impl(model, opts, &s)
     } else {
         quote!()
@@ -1211,10 +1213,21 @@ fn model_items(
             quote!(self.d[#i])
         }
     };
+    let no_trait = if model.m == model.n_r {
+        quote!()
+    } else {
+        let why = format!(
+            " It does not implement `ArmModel`: its tip has {} coordinates and {} joints, and the \
+             Cartesian controller and the plant need as many tip coordinates as joints.",
+            model.m, model.n_r
+        );
+        quote!(#[doc = ""] #[doc = #why])
+    };
     quote! {
     /// The generated model with its run-time parameters: the functions are its methods.
     /// Construction and `set_params` check the parameters and compute what depends on
     /// them alone; the methods do no allocation and do not panic.
+    #no_trait
     #[derive(Clone, Copy, Debug, PartialEq)]
     #allow
     pub struct Model {

@@ -708,19 +708,23 @@ fn cyclic_definition_self() {
 
 #[test]
 fn tip_with_two_entries() {
+    // A tip of another dimension than the joints is a model (the functions are generated) but
+    // not a controller: a warning says so. The 3-vectors that depend on it are then errors.
     let t = edit("  'S1 * reach + C1 * lateral',\n", "");
-    let (d, err) = check_first(
-        &t,
-        ErrorKind::Shape,
-        "kinematics.tip has 2 entries but there are 3 joints",
-        at(&t, "tip = [", "["),
-        "[",
-    );
-    assert!(help(&d).contains("square"), "{d}");
-    // The tip dimension is then 2: the 3-vectors that depend on it are reported too.
+    let err = load_err(&t);
     assert!(err.errors().any(|e| e
         .message
         .contains("body `payload` position has 3 entries, expected 2")));
+    let w = err
+        .diagnostics
+        .iter()
+        .find(|d| d.severity == Severity::Warning && d.kind == ErrorKind::Shape)
+        .unwrap_or_else(|| panic!("no tip-dimension warning:\n{err}"));
+    assert!(
+        w.message.contains("the tip has 2 coordinates and there are 3 joints"),
+        "{w}"
+    );
+    assert!(help(w).contains("as many tip coordinates as joints"), "{w}");
 }
 
 #[test]

@@ -15,6 +15,12 @@ pub mod planar2 {
     flebot_runtime::include_model!("planar2");
 }
 
+/// FLEBOT II written with the `[chain]` section, generated from `models/flebot2_chain.toml`:
+/// the same model as [`flebot2`] (tests/chain.rs).
+pub mod flebot2_chain {
+    flebot_runtime::include_model!("flebot2_chain");
+}
+
 /// FLEBOT II with every parameter folded (the benchmarks' `generated`, and the reference of
 /// the run-time parameter tests).
 pub mod flebot2_folded {
@@ -35,6 +41,10 @@ pub mod planar2_all {
 pub const FLEBOT2_TOML: &str = include_str!("../flebot2.toml");
 /// Path of the FLEBOT II spec relative to the workspace root.
 pub const FLEBOT2_PATH: &str = "models/flebot2.toml";
+/// The chain-written FLEBOT II spec, embedded.
+pub const FLEBOT2_CHAIN_TOML: &str = include_str!("../flebot2_chain.toml");
+/// Path of the chain-written FLEBOT II spec relative to the workspace root.
+pub const FLEBOT2_CHAIN_PATH: &str = "models/flebot2_chain.toml";
 /// The planar two-link spec, embedded.
 pub const PLANAR2_TOML: &str = include_str!("../planar2.toml");
 /// Path of the planar two-link spec relative to the workspace root.

@@ -204,6 +204,21 @@ pub fn flebot2() -> &'static Ctx {
     })
 }
 
+pub fn flebot2_chain() -> &'static Ctx {
+    static C: OnceLock<Ctx> = OnceLock::new();
+    C.get_or_init(|| {
+        Ctx::new(
+            flebot::specs::flebot2_chain(),
+            gen_flebot2_chain,
+            flebot_models::flebot2_chain::OP_COUNTS
+                .iter()
+                .map(|(n, _)| *n)
+                .filter(|n| *n != "set_params")
+                .collect(),
+        )
+    })
+}
+
 pub fn planar2() -> &'static Ctx {
     static C: OnceLock<Ctx> = OnceLock::new();
     C.get_or_init(|| {
@@ -458,6 +473,7 @@ macro_rules! generated_all {
 
 generated_all!(gen_flebot2, flebot_models::flebot2);
 generated_all!(gen_planar2, flebot_models::planar2);
+generated_all!(gen_flebot2_chain, flebot_models::flebot2_chain);
 
 impl Ctx {
     fn new(

@@ -122,6 +122,19 @@ fn read_sections(cx: &mut Cx, root: &DeTable<'_>) -> Sections {
     } else {
         tip.len()
     };
+    if !tip.is_empty() && coords.n_r > 0 && m != coords.n_r {
+        let span = tip.first().map_or(Span::default(), |e| e.span);
+        cx.push(
+            crate::diag::Severity::Warning,
+            ErrorKind::Shape,
+            span,
+            format!(
+                "the tip has {m} coordinates and there are {} joints: the model functions are generated, but not the controller's tick, and the generated model does not implement ArmModel",
+                coords.n_r
+            ),
+            Some("the Cartesian controller and the plant need as many tip coordinates as joints (J_theta square)".into()),
+        );
+    }
     let frames: Vec<String> = chain
         .iter()
         .flat_map(|c| c.chain.frames.iter().map(|f| f.name.clone()))

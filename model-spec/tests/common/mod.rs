@@ -6,6 +6,7 @@ pub const FLEBOT2_TOML: &str = include_str!("../../../models/flebot2.toml");
 pub const FLEBOT2_PATH: &str = "models/flebot2.toml";
 pub const PLANAR2_TOML: &str = include_str!("../../../models/planar2.toml");
 pub const PLANAR2_PATH: &str = "models/planar2.toml";
+pub const FLEBOT2_CHAIN_TOML: &str = include_str!("../../../models/flebot2_chain.toml");
 
 /// A one-joint, one-deflection arm with every required section.
 pub const MINIMAL: &str = r#"[model]
