@@ -22,7 +22,11 @@ use std::hash::{Hash, Hasher};
 pub const MAX_SPEC_LEN: usize = 64 * 1024;
 
 /// The specs `pipeline`'s edit modes start from.
-pub const BASES: [&str; 2] = [flebot_models::FLEBOT2_TOML, flebot_models::PLANAR2_TOML];
+pub const BASES: [&str; 3] = [
+    flebot_models::FLEBOT2_TOML,
+    flebot_models::PLANAR2_TOML,
+    flebot_models::FLEBOT2_CHAIN_TOML,
+];
 
 // ---------------------------------------------------------------------------------------
 // (a) spec_loader
@@ -41,8 +45,9 @@ pub fn spec_loader(data: &[u8]) {
 /// The spec text an input of `pipeline` stands for.
 ///
 /// The first byte chooses the mode:
-/// - `b'R'` (or any byte that is neither of the two below): the rest is the spec text itself;
-/// - `b'F'`: the FLEBOT II spec edited by the rest; `b'P'`: the planar spec edited by the rest.
+/// - `b'R'` (or any byte that is none of the three below): the rest is the spec text itself;
+/// - `b'F'`: the FLEBOT II spec edited by the rest; `b'P'`: the planar spec edited by the rest;
+///   `b'C'`: the chain-written FLEBOT II spec edited by the rest.
 ///
 /// In the edit modes the rest is text (lossy UTF-8), one edit a line:
 /// `N=TEXT` replaces line N (0-based, modulo the line count) by TEXT, `N+TEXT` inserts TEXT
@@ -59,6 +64,7 @@ pub fn pipeline_text(data: &[u8]) -> String {
     let base = match mode {
         b'F' => BASES[0],
         b'P' => BASES[1],
+        b'C' => BASES[2],
         _ => return String::from_utf8_lossy(rest).into_owned(),
     };
     let mut lines: Vec<String> = base.lines().map(str::to_owned).collect();

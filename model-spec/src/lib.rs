@@ -33,6 +33,8 @@ pub mod limits {
     pub const MAX_OPERATORS: usize = 512;
     /// Largest |n| of `pow(x, n)`.
     pub const MAX_POW_EXPONENT: i32 = 64;
+    /// Most frames (joints, fixed frames and beams) in a `[chain]`.
+    pub const MAX_CHAIN_FRAMES: usize = 256;
 }
 
 pub use diag::{Diagnostic, ErrorKind, Severity, Source, Span, SpecError, TextSpan};

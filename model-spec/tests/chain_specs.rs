@@ -254,3 +254,19 @@ fn free_beams_give_the_elastic_energy() {
     coords.dedup();
     assert_eq!(coords, ["ey3", "ez3"]);
 }
+
+#[test]
+fn at_most_256_frames() {
+    let mut extra = String::new();
+    for i in 0..300 {
+        let parent = if i == 0 { "link3".to_string() } else { format!("f{}", i - 1) };
+        extra.push_str(&format!("\n[[chain.fixed]]\nname = \"f{i}\"\nparent = \"{parent}\"\n"));
+    }
+    let t = edit("\n[[bodies]]\nname = \"payload\"", &format!("{extra}\n[[bodies]]\nname = \"payload\""));
+    let err = load_err(&t);
+    assert!(
+        err.errors()
+            .any(|d| d.kind == ErrorKind::Limit && d.message.contains("more than 256 frames")),
+        "{err}"
+    );
+}

@@ -265,6 +265,17 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
         let Some(arr) = cx.array(a, &format!("chain.{key}")) else {
             continue;
         };
+        if arr.len() + r.frames.len() > crate::limits::MAX_CHAIN_FRAMES {
+            cx.error(
+                ErrorKind::Limit,
+                sp(a),
+                format!(
+                    "[chain] has more than {} frames (joints, fixed frames and beams)",
+                    crate::limits::MAX_CHAIN_FRAMES
+                ),
+            );
+            return None;
+        }
         for (i, v) in arr.iter().enumerate() {
             let what = format!("chain.{key}[{i}]");
             let Some(ft) = cx.table(v, &what) else {
