@@ -16,6 +16,9 @@ fn main() -> Result<(), flebot_codegen::Error> {
     flebot_codegen::Config::new()
         .runtime_variant("planar2_all", &["L1", "L2", "EI", "m2", "mp", "J1", "J2"])
         .compile_specs(&["planar2.toml"])?;
-    // FLEBOT II written with the [chain] section (the chain machinery's test arm).
-    flebot_codegen::Config::new().compile_specs(&["flebot2_chain.toml"])
+    // FLEBOT II written with the [chain] section (the chain machinery's test arm), and a
+    // 6-joint spatial rigid arm imported from a URDF (`flebot import-urdf
+    // benches/peer/urdf/arm6.urdf`: its tip has 3 coordinates, so the module has the model
+    // functions and no ArmModel impl).
+    flebot_codegen::Config::new().compile_specs(&["flebot2_chain.toml", "arm6.toml"])
 }

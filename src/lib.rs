@@ -12,8 +12,8 @@ pub mod simulate;
 pub mod specs {
     use flebot_model_spec::{load, Spec, SpecError};
     use flebot_models::{
-        FLEBOT2_CHAIN_PATH, FLEBOT2_CHAIN_TOML, FLEBOT2_PATH, FLEBOT2_TOML, PLANAR2_PATH,
-        PLANAR2_TOML,
+        ARM6_PATH, ARM6_TOML, FLEBOT2_CHAIN_PATH, FLEBOT2_CHAIN_TOML, FLEBOT2_PATH, FLEBOT2_TOML,
+        PLANAR2_PATH, PLANAR2_TOML,
     };
 
     /// The embedded FLEBOT II spec.
@@ -24,6 +24,11 @@ pub mod specs {
     /// The embedded chain-written FLEBOT II spec.
     pub fn flebot2_chain() -> Spec {
         load(FLEBOT2_CHAIN_PATH, FLEBOT2_CHAIN_TOML).unwrap_or_else(|e| unreachable_spec(e))
+    }
+
+    /// The embedded 6-joint arm imported from a URDF.
+    pub fn arm6() -> Spec {
+        load(ARM6_PATH, ARM6_TOML).unwrap_or_else(|e| unreachable_spec(e))
     }
 
     /// The embedded planar two-link spec.

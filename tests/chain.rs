@@ -23,41 +23,63 @@ fn arg(access: &str) -> Option<f64> {
 #[test]
 fn chain_written_flebot2_equals_the_hand_written_one() {
     let (hand, chain) = (flebot2(), flebot2_chain());
-    let mut a: Vec<&str> = hand.interp.programs.iter().map(|p| p.name.as_str()).collect();
-    let mut b: Vec<&str> = chain.interp.programs.iter().map(|p| p.name.as_str()).collect();
+    let mut a: Vec<&str> = hand
+        .interp
+        .programs
+        .iter()
+        .map(|p| p.name.as_str())
+        .collect();
+    let mut b: Vec<&str> = chain
+        .interp
+        .programs
+        .iter()
+        .map(|p| p.name.as_str())
+        .collect();
     a.sort();
     b.sort();
     assert_eq!(a, b, "the two specs have the same functions");
-    check("flebot2_chain_vs_hand", state(&common::flebot2_region()), |w, s| {
-        let vars = |c: &common::Ctx| {
-            let param = |n: &str| c.spec.parameter(n).map(|p| p.value);
-            var_values_with(&c.model, &s.theta, &s.e, &s.theta_dot, &s.e_dot, &param, &arg)
-        };
-        let (vh, vc) = (vars(hand), vars(chain));
-        for p in &hand.interp.programs {
-            let q = chain.interp.program(&p.name).unwrap();
-            let (Ok(oh), Ok(oc)) = (p.eval::<f64>(&vh), q.eval::<f64>(&vc)) else {
-                return Err(proptest::test_runner::TestCaseError::fail(format!(
-                    "{} fails on one side only or both",
-                    p.name
-                )));
+    check(
+        "flebot2_chain_vs_hand",
+        state(&common::flebot2_region()),
+        |w, s| {
+            let vars = |c: &common::Ctx| {
+                let param = |n: &str| c.spec.parameter(n).map(|p| p.value);
+                var_values_with(
+                    &c.model,
+                    &s.theta,
+                    &s.e,
+                    &s.theta_dot,
+                    &s.e_dot,
+                    &param,
+                    &arg,
+                )
             };
-            for (x, y) in oh.iter().zip(&oc) {
-                let (dx, dy) = (to_d(x), to_d(y));
-                w.close(&format!("{}.{}", p.name, x.name), &dy, &dx, TOL)?;
-            }
-        }
-        // And through the generated modules.
-        let (gh, gc) = (hand.generated(&s), chain.generated(&s));
-        for (func, g) in &gh {
-            if let (Ok(g), Ok(c)) = (g, &gc[func]) {
-                for (out, m) in g {
-                    w.close(&format!("generated {func}.{out}"), &c[out], m, TOL)?;
+            let (vh, vc) = (vars(hand), vars(chain));
+            for p in &hand.interp.programs {
+                let q = chain.interp.program(&p.name).unwrap();
+                let (Ok(oh), Ok(oc)) = (p.eval::<f64>(&vh), q.eval::<f64>(&vc)) else {
+                    return Err(proptest::test_runner::TestCaseError::fail(format!(
+                        "{} fails on one side only or both",
+                        p.name
+                    )));
+                };
+                for (x, y) in oh.iter().zip(&oc) {
+                    let (dx, dy) = (to_d(x), to_d(y));
+                    w.close(&format!("{}.{}", p.name, x.name), &dy, &dx, TOL)?;
                 }
             }
-        }
-        Ok(())
-    });
+            // And through the generated modules.
+            let (gh, gc) = (hand.generated(&s), chain.generated(&s));
+            for (func, g) in &gh {
+                if let (Ok(g), Ok(c)) = (g, &gc[func]) {
+                    for (out, m) in g {
+                        w.close(&format!("generated {func}.{out}"), &c[out], m, TOL)?;
+                    }
+                }
+            }
+            Ok(())
+        },
+    );
 }
 
 fn to_d(v: &flebot_codegen::interp::Value<f64>) -> nalgebra::DMatrix<f64> {

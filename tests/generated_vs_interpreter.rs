@@ -86,6 +86,11 @@ fn flebot2_chain_generated_equals_interpreter() {
 }
 
 #[test]
+fn arm6_generated_equals_interpreter() {
+    compare(common::arm6(), common::arm6_region(), "arm6");
+}
+
+#[test]
 fn planar2_generated_equals_interpreter() {
     compare(planar2(), common::planar2_region(), "planar2");
 }

@@ -721,7 +721,8 @@ fn tip_with_two_entries() {
         .find(|d| d.severity == Severity::Warning && d.kind == ErrorKind::Shape)
         .unwrap_or_else(|| panic!("no tip-dimension warning:\n{err}"));
     assert!(
-        w.message.contains("the tip has 2 coordinates and there are 3 joints"),
+        w.message
+            .contains("the tip has 2 coordinates and there are 3 joints"),
         "{w}"
     );
     assert!(help(w).contains("as many tip coordinates as joints"), "{w}");

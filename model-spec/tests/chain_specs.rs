@@ -25,7 +25,9 @@ fn refused(text: &str, kind: ErrorKind, message: &str, needle: &str) {
     let offset = text
         .find(needle)
         .unwrap_or_else(|| panic!("test bug: {needle:?} not in the text"));
-    let hit = err.errors().find(|d| d.kind == kind && d.message.contains(message));
+    let hit = err
+        .errors()
+        .find(|d| d.kind == kind && d.message.contains(message));
     let d = hit.unwrap_or_else(|| panic!("no {kind:?} error containing {message:?}:\n{err}"));
     assert_eq!(d.severity, Severity::Error);
     assert_eq!(
@@ -44,7 +46,9 @@ fn chain_spec_loads_with_its_frames() {
     assert_eq!(names, ["theta1", "theta2", "link2", "theta3", "link3"]);
     assert_eq!(chain.tip, "link3");
     assert!(chain.first_order && spec.first_order_kinematics);
-    assert!(matches!(chain.frames[0].kind, FrameKind::Revolute { axis } if axis == [1.0, 0.0, 0.0]));
+    assert!(
+        matches!(chain.frames[0].kind, FrameKind::Revolute { axis } if axis == [1.0, 0.0, 0.0])
+    );
     // Every frame is two definitions; the tip reads the tip frame's origin.
     for f in &names {
         assert!(spec.definition(&format!("o_{f}")).is_some(), "o_{f}");
@@ -73,15 +77,19 @@ fn a_loop_of_parents() {
     );
     let err = load_err(&t);
     assert!(
-        err.errors().any(|d| d.kind == ErrorKind::CyclicDefinition
-            && d.message.contains("is its own ancestor")),
+        err.errors()
+            .any(|d| d.kind == ErrorKind::CyclicDefinition
+                && d.message.contains("is its own ancestor")),
         "{err}"
     );
 }
 
 #[test]
 fn joint_that_is_not_a_coordinate() {
-    let t = edit("name = \"theta3\"\nparent = \"link2\"", "name = \"theta9\"\nparent = \"link2\"");
+    let t = edit(
+        "name = \"theta3\"\nparent = \"link2\"",
+        "name = \"theta9\"\nparent = \"link2\"",
+    );
     refused(
         &t,
         ErrorKind::UnknownSymbol,
@@ -215,13 +223,23 @@ fn beam_rotation_words() {
         "rotation = ['0', 'phi_y3', 'phi_z3']",
         "rotation = \"clamped\"",
     );
-    refused(&t, ErrorKind::WrongType, "must be \"free\" or three expressions", "\"clamped\"");
+    refused(
+        &t,
+        ErrorKind::WrongType,
+        "must be \"free\" or three expressions",
+        "\"clamped\"",
+    );
 }
 
 #[test]
 fn deflection_order_words() {
     let t = edit("deflection_order = 1", "deflection_order = 2");
-    refused(&t, ErrorKind::WrongType, "deflection_order must be 1", "2\n");
+    refused(
+        &t,
+        ErrorKind::WrongType,
+        "deflection_order must be 1",
+        "2\n",
+    );
 }
 
 #[test]
@@ -259,10 +277,19 @@ fn free_beams_give_the_elastic_energy() {
 fn at_most_256_frames() {
     let mut extra = String::new();
     for i in 0..300 {
-        let parent = if i == 0 { "link3".to_string() } else { format!("f{}", i - 1) };
-        extra.push_str(&format!("\n[[chain.fixed]]\nname = \"f{i}\"\nparent = \"{parent}\"\n"));
+        let parent = if i == 0 {
+            "link3".to_string()
+        } else {
+            format!("f{}", i - 1)
+        };
+        extra.push_str(&format!(
+            "\n[[chain.fixed]]\nname = \"f{i}\"\nparent = \"{parent}\"\n"
+        ));
     }
-    let t = edit("\n[[bodies]]\nname = \"payload\"", &format!("{extra}\n[[bodies]]\nname = \"payload\""));
+    let t = edit(
+        "\n[[bodies]]\nname = \"payload\"",
+        &format!("{extra}\n[[bodies]]\nname = \"payload\""),
+    );
     let err = load_err(&t);
     assert!(
         err.errors()

@@ -21,6 +21,13 @@ pub mod flebot2_chain {
     flebot_runtime::include_model!("flebot2_chain");
 }
 
+/// A 6-joint spatial rigid arm with full inertia tensors, imported from
+/// `benches/peer/urdf/arm6.urdf` (`models/arm6.toml`): the model functions only (a 3-coordinate
+/// tip for 6 joints: no controller).
+pub mod arm6 {
+    flebot_runtime::include_model!("arm6");
+}
+
 /// FLEBOT II with every parameter folded (the benchmarks' `generated`, and the reference of
 /// the run-time parameter tests).
 pub mod flebot2_folded {
@@ -45,6 +52,10 @@ pub const FLEBOT2_PATH: &str = "models/flebot2.toml";
 pub const FLEBOT2_CHAIN_TOML: &str = include_str!("../flebot2_chain.toml");
 /// Path of the chain-written FLEBOT II spec relative to the workspace root.
 pub const FLEBOT2_CHAIN_PATH: &str = "models/flebot2_chain.toml";
+/// The imported 6-joint arm's spec, embedded.
+pub const ARM6_TOML: &str = include_str!("../arm6.toml");
+/// Path of the 6-joint arm's spec relative to the workspace root.
+pub const ARM6_PATH: &str = "models/arm6.toml";
 /// The planar two-link spec, embedded.
 pub const PLANAR2_TOML: &str = include_str!("../planar2.toml");
 /// Path of the planar two-link spec relative to the workspace root.

@@ -219,6 +219,38 @@ pub fn flebot2_chain() -> &'static Ctx {
     })
 }
 
+pub fn arm6() -> &'static Ctx {
+    static C: OnceLock<Ctx> = OnceLock::new();
+    C.get_or_init(|| {
+        Ctx::new(
+            flebot::specs::arm6(),
+            gen_arm6,
+            flebot_models::arm6::OP_COUNTS
+                .iter()
+                .map(|(n, _)| *n)
+                .collect(),
+        )
+    })
+}
+
+/// The 6-joint arm: within its URDF's joint limits.
+pub fn arm6_region() -> Region {
+    Region {
+        theta: vec![
+            (-3.0, 3.0),
+            (-2.2, 2.2),
+            (-2.6, 2.6),
+            (-3.0, 3.0),
+            (-2.5, 2.5),
+            (-3.1, 3.1),
+        ],
+        e_max: 0.0,
+        n_f: 0,
+        theta_dot_max: 3.0,
+        e_dot_max: 0.0,
+    }
+}
+
 pub fn planar2() -> &'static Ctx {
     static C: OnceLock<Ctx> = OnceLock::new();
     C.get_or_init(|| {
@@ -243,6 +275,17 @@ fn z<const R: usize, const C: usize>() -> SMatrix<f64, R, C> {
 /// Call every generated function of a module (they share names across specs).
 macro_rules! generated_all {
     ($fname:ident, $m:path) => {
+        generated_all!(@impl $fname, $m, ticks);
+    };
+    // A module without `ArmModel` (a tip of another dimension than the joints): no ticks.
+    ($fname:ident, $m:path, functions_only) => {
+        generated_all!(@impl $fname, $m, no_ticks);
+    };
+    (@ticks no_ticks, $gm:ident, $th:ident, $e:ident, $td:ident, $ok:ident, $out:ident) => {};
+    (@ticks ticks, $gm:ident, $th:ident, $e:ident, $td:ident, $ok:ident, $out:ident) => {
+        generated_ticks!($gm, $th, $e, $td, $ok, $out);
+    };
+    (@impl $fname:ident, $m:path, $ticks:ident) => {
         fn $fname(s: &State) -> Outputs {
             use $m as gm;
             let th = SVector::<f64, { gm::N_R }>::from_column_slice(&s.theta);
@@ -432,41 +475,48 @@ macro_rules! generated_all {
                     r.and_then(|()| ok(vec![("theta_ddot", to_d(&a)), ("e_ddot", to_d(&b))])),
                 );
             }
-            for (name, spec_law) in [("control_tick", false), ("control_tick_spec", true)] {
-                let x = flebot_runtime::ControlInput {
-                    kappa: 0.0,
-                    ts: 0.0,
-                    eq18: 0.0,
-                    commanded: 0.0,
-                    ..Default::default()
-                };
-                let mut o = flebot_runtime::ControlOutput::default();
-                let m = gm::Model::default();
-                let r = if spec_law {
-                    flebot_runtime::ArmModel::control_tick_spec(&m, &th, &e, &td, &x, &mut o)
-                } else {
-                    flebot_runtime::ArmModel::control_tick(&m, &th, &e, &td, &x, &mut o)
-                };
-                let Some(r) = r else { continue };
-                out.insert(
-                    name.into(),
-                    r.map_err(|e| e.to_string()).and_then(|()| {
-                        ok(vec![
-                            ("v_refg", to_d(&o.v_refg)),
-                            ("v_reff", to_d(&o.v_reff)),
-                            ("err", to_d(&o.err)),
-                            ("chi2", to_d(&o.chi2)),
-                            ("e_bar", to_d(&o.e_bar)),
-                            ("sigma", DMatrix::from_element(1, 1, o.sigma)),
-                            ("vz_held", to_d(&o.vz_held)),
-                            ("vz_step", to_d(&o.vz_step)),
-                            ("vchi_held", to_d(&o.vchi_held)),
-                            ("vchi_step", to_d(&o.vchi_step)),
-                        ])
-                    }),
-                );
-            }
+            generated_all!(@ticks $ticks, gm, th, e, td, ok, out);
             out
+        }
+    };
+}
+
+/// The generated ticks (`ArmModel::control_tick`, `control_tick_spec`) into `out`.
+macro_rules! generated_ticks {
+    ($gm:ident, $th:ident, $e:ident, $td:ident, $ok:ident, $out:ident) => {
+        for (name, spec_law) in [("control_tick", false), ("control_tick_spec", true)] {
+            let x = flebot_runtime::ControlInput {
+                kappa: 0.0,
+                ts: 0.0,
+                eq18: 0.0,
+                commanded: 0.0,
+                ..Default::default()
+            };
+            let mut o = flebot_runtime::ControlOutput::default();
+            let m = $gm::Model::default();
+            let r = if spec_law {
+                flebot_runtime::ArmModel::control_tick_spec(&m, &$th, &$e, &$td, &x, &mut o)
+            } else {
+                flebot_runtime::ArmModel::control_tick(&m, &$th, &$e, &$td, &x, &mut o)
+            };
+            let Some(r) = r else { continue };
+            $out.insert(
+                name.into(),
+                r.map_err(|e| e.to_string()).and_then(|()| {
+                    $ok(vec![
+                        ("v_refg", to_d(&o.v_refg)),
+                        ("v_reff", to_d(&o.v_reff)),
+                        ("err", to_d(&o.err)),
+                        ("chi2", to_d(&o.chi2)),
+                        ("e_bar", to_d(&o.e_bar)),
+                        ("sigma", DMatrix::from_element(1, 1, o.sigma)),
+                        ("vz_held", to_d(&o.vz_held)),
+                        ("vz_step", to_d(&o.vz_step)),
+                        ("vchi_held", to_d(&o.vchi_held)),
+                        ("vchi_step", to_d(&o.vchi_step)),
+                    ])
+                }),
+            );
         }
     };
 }
@@ -474,6 +524,7 @@ macro_rules! generated_all {
 generated_all!(gen_flebot2, flebot_models::flebot2);
 generated_all!(gen_planar2, flebot_models::planar2);
 generated_all!(gen_flebot2_chain, flebot_models::flebot2_chain);
+generated_all!(gen_arm6, flebot_models::arm6, functions_only);
 
 impl Ctx {
     fn new(
