@@ -195,6 +195,8 @@ fn emit_config() -> flebot_codegen::Config {
 struct Row {
     name: String,
     n: usize,
+    /// The spec's deflections (n for the synthetic chains).
+    n_f: usize,
     load: Duration,
     codegen: Duration,
     graph_nodes: usize,
@@ -218,6 +220,7 @@ fn generate(name: &str, n: usize, text: &str) -> (Row, String) {
     let row = Row {
         name: name.to_string(),
         n,
+        n_f: spec.n_f(),
         load,
         codegen: g.elapsed,
         graph_nodes: g.graph_nodes,
@@ -396,7 +399,7 @@ fn rows_table(rows: &[Row], overhead: Duration) -> String {
     let mut table = String::new();
     writeln!(
         table,
-        "| spec | n_r = n_f | load ms | codegen ms | IR nodes | ops total | control_terms | coriolis | mass_matrix | code KiB | release compile s | net of fixed cost s |"
+        "| spec | n_r = n_f (real arms: n_r / n_f) | load ms | codegen ms | IR nodes | ops total | control_terms | coriolis | mass_matrix | code KiB | release compile s | net of fixed cost s |"
     )
     .unwrap();
     writeln!(table, "|---|---|---|---|---|---|---|---|---|---|---|---|").unwrap();
@@ -406,7 +409,11 @@ fn rows_table(rows: &[Row], overhead: Duration) -> String {
             "| {} | {}{} | {:.2} | {:.1} | {} | {} | {} | {} | {} | {:.0} | {} | {} |",
             r.name,
             r.n,
-            if r.name == "flebot2" { " / 4" } else { "" },
+            if r.name.starts_with("chain") {
+                String::new()
+            } else {
+                format!(" / {}", r.n_f)
+            },
             r.load.as_secs_f64() * 1e3,
             r.codegen.as_secs_f64() * 1e3,
             r.graph_nodes,
@@ -435,7 +442,10 @@ fn rows_table(rows: &[Row], overhead: Duration) -> String {
 
 /// Slopes and fits of each quantity over the chains.
 fn fitted_table(rows: &[Row], overhead: Duration, max_n: usize) -> String {
-    let chain: Vec<&Row> = rows.iter().filter(|r| r.name != "flebot2").collect();
+    let chain: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.name.starts_with("chain"))
+        .collect();
     let mut fitted = String::new();
     let series: Vec<(&str, Box<dyn Fn(&Row) -> f64>)> = vec![
         ("codegen time", Box::new(|r: &Row| r.codegen.as_secs_f64())),
@@ -502,9 +512,15 @@ fn growth_table() {
     let base = workspace_root().join("target/growth");
     let target = base.join("target");
 
-    // FLEBOT II itself, for reference.
-    let text = std::fs::read_to_string(workspace_root().join("models/flebot2.toml")).unwrap();
-    let mut all = vec![("flebot2".to_string(), 3usize, text)];
+    // The shipped arms, for reference: FLEBOT II by hand and as a chain, the 6-joint arm
+    // imported from a URDF (rigid, full inertia tensors).
+    let mut all = Vec::new();
+    for name in ["flebot2", "flebot2_chain", "arm6"] {
+        let path = workspace_root().join(format!("models/{name}.toml"));
+        let text = std::fs::read_to_string(path).unwrap();
+        let n_r = flebot_model_spec::load(name, &text).unwrap().n_r();
+        all.push((name.to_string(), n_r, text));
+    }
     for n in 1..=max_n {
         all.push((format!("chain{n}"), n, chain_spec(n)));
     }
