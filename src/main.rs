@@ -67,6 +67,78 @@ enum Cmd {
     /// Simulate the paper's trials 1 and 2 in closed loop (controller + plant) and print the
     /// figures of merit beside the paper's.
     Simulate(SimulateArgs),
+    /// Write a spec (a [chain] with bodies, drivers and controller defaults) from a URDF:
+    /// revolute, continuous and fixed joints; links made flexible with --flexible.
+    ImportUrdf(ImportArgs),
+    /// Write the rigid part (deflections locked at 0: a beam is a fixed joint) of a spec with
+    /// a [chain] as a URDF.
+    ExportUrdf {
+        spec: PathBuf,
+        /// Write here (atomically: complete or not at all) instead of standard output.
+        #[arg(short = 'o', long = "output")]
+        output: Option<PathBuf>,
+    },
+}
+
+#[derive(clap::Args)]
+struct ImportArgs {
+    urdf: PathBuf,
+    /// Make a link a beam from its origin to its child joint: LINK=EI[,EIz[,GJ]] (N*m^2,
+    /// each > 0; EIz = EI when left out; a twist coordinate with GJ). Repeatable.
+    #[arg(long, value_name = "LINK=EI[,EIz[,GJ]]", allow_hyphen_values = true)]
+    flexible: Vec<String>,
+    /// The link whose origin is the tip (default: the URDF's last link).
+    #[arg(long)]
+    tip: Option<String>,
+    /// Gravity in the root link's frame, m/s^2.
+    #[arg(long, default_value = "0,0,-9.81", allow_hyphen_values = true)]
+    gravity: String,
+    /// Rotor inertias, one per joint (kg*m^2, >= 0): a [rotors] section (URDF has none).
+    #[arg(long, allow_hyphen_values = true)]
+    armature: Option<String>,
+    /// [model] name (default: the robot's name).
+    #[arg(long)]
+    name: Option<String>,
+    /// Write here (atomically: complete or not at all) instead of standard output.
+    #[arg(short = 'o', long = "output")]
+    output: Option<PathBuf>,
+}
+
+/// `flebot import-urdf`.
+fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
+    use flebot::urdf;
+    let usage = |e: urdf::UrdfError| Fail::Usage(e.to_string());
+    let mut opts = urdf::ImportOptions::new(&a.urdf.display().to_string());
+    opts.gravity = urdf::parse_gravity(&a.gravity).map_err(usage)?;
+    opts.flexible = a
+        .flexible
+        .iter()
+        .map(|f| urdf::parse_flexible(f))
+        .collect::<Result<_, _>>()
+        .map_err(usage)?;
+    opts.armature = match &a.armature {
+        Some(s) => Some(urdf::parse_numbers("--armature", s, None).map_err(usage)?),
+        None => None,
+    };
+    opts.tip = a.tip;
+    opts.name = a.name;
+    let robot = urdf::read(&a.urdf).map_err(usage)?;
+    let text = urdf::import(&robot, &opts).map_err(usage)?;
+    match &a.output {
+        Some(path) => urdf::write_atomic(path, &text).map_err(usage),
+        None => out(&text),
+    }
+}
+
+/// `flebot export-urdf`.
+fn export_urdf(spec: PathBuf, output: Option<PathBuf>) -> Result<(), Fail> {
+    use flebot::urdf;
+    let loaded = flebot_model_spec::load_file(&spec).map_err(|e| e.to_string())?;
+    let text = urdf::export(&loaded).map_err(|e| Fail::Usage(e.to_string()))?;
+    match &output {
+        Some(path) => urdf::write_atomic(path, &text).map_err(|e| Fail::Usage(e.to_string())),
+        None => out(&text),
+    }
 }
 
 #[derive(clap::Args)]
@@ -599,6 +671,8 @@ fn run(cli: Cli) -> Result<(), Fail> {
         }
         Cmd::Codegen { spec, stats } => codegen(spec, stats),
         Cmd::Simulate(a) => simulate(a),
+        Cmd::ImportUrdf(a) => import_urdf(a),
+        Cmd::ExportUrdf { spec, output } => export_urdf(spec, output),
         Cmd::Audit { json } => out(&flebot::audit::run(json)?),
         Cmd::Check { file } => match flebot_model_spec::load_file(&file) {
             Ok(mut spec) => {
