@@ -1,11 +1,413 @@
-//! `flebot export-urdf`: the rigid part of a chain spec as a URDF.
+//! `flebot export-urdf`: the rigid part of a chain spec as a URDF (deflections locked at 0).
+//!
+//! Every chain frame is a link (named after the frame) on a joint of the same name: a revolute
+//! joint for a joint of the chain, a fixed joint for a fixed frame, and for a beam a fixed
+//! joint with origin [L, 0, 0] (its tip at e = 0; its tip rotation must vanish there). The base
+//! is the link `base_link`. Parameters and the definitions that read no coordinate are
+//! evaluated to numbers. A body becomes its frame's link's `<inertial>` (centre of mass at its
+//! offset, the tensor in the frame's axes, rpy 0); a second body on the same frame becomes a
+//! link of its own on a fixed joint with the identity origin (exact: no parallel-axis sums).
+//! What URDF has no field for is written as XML comments: the rotor inertias (Pinocchio's
+//! armature) and gravity, one line each that `benches/peer/pinocchio_peer.py` reads.
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+
+use flebot_model_spec::{Expr, ExprKind, FrameKind, Spec, Value};
 
 use super::UrdfError;
 
+/// Values of the names an expression may read.
+#[derive(Default, Clone)]
+struct Env {
+    scalars: HashMap<String, f64>,
+    vectors: HashMap<String, Vec<f64>>,
+}
+
+impl Env {
+    /// Parameters, coordinates (θ as given, e = 0) and every definition that evaluates.
+    fn new(spec: &Spec, theta: &[f64]) -> Env {
+        let mut env = Env::default();
+        for p in &spec.parameters {
+            env.scalars.insert(p.name.clone(), p.value);
+        }
+        for (c, t) in spec.joints.iter().zip(theta) {
+            env.scalars.insert(c.name.clone(), *t);
+        }
+        for c in &spec.deflections {
+            env.scalars.insert(c.name.clone(), 0.0);
+        }
+        for d in &spec.definitions {
+            match &d.value {
+                Value::Scalar(e) => {
+                    if let Ok(x) = env.eval(e) {
+                        env.scalars.insert(d.name.clone(), x);
+                    }
+                }
+                Value::Vector(es) => {
+                    if let Ok(v) = es.iter().map(|e| env.eval(e)).collect() {
+                        env.vectors.insert(d.name.clone(), v);
+                    }
+                }
+                Value::Matrix(_) => {}
+            }
+        }
+        env
+    }
+
+    fn eval(&self, e: &Expr) -> Result<f64, String> {
+        use flebot_model_spec::{BinOp, Func};
+        let x = match &e.kind {
+            ExprKind::Num(x) => *x,
+            ExprKind::Name(n) => *self
+                .scalars
+                .get(n)
+                .ok_or_else(|| format!("`{n}` has no value"))?,
+            ExprKind::Index(n, i, _) => *self
+                .vectors
+                .get(n)
+                .and_then(|v| v.get(*i))
+                .ok_or_else(|| format!("`{n}[{i}]` has no value"))?,
+            ExprKind::Neg(a) => -self.eval(a)?,
+            ExprKind::Bin(op, a, b) => {
+                let (a, b) = (self.eval(a)?, self.eval(b)?);
+                match op {
+                    BinOp::Add => a + b,
+                    BinOp::Sub => a - b,
+                    BinOp::Mul => a * b,
+                    BinOp::Div => a / b,
+                }
+            }
+            ExprKind::Call(f, a) => {
+                let a = self.eval(a)?;
+                match f {
+                    Func::Sin => a.sin(),
+                    Func::Cos => a.cos(),
+                    Func::Tan => a.tan(),
+                    Func::Sqrt => a.sqrt(),
+                    Func::Exp => a.exp(),
+                    Func::Ln => a.ln(),
+                }
+            }
+            ExprKind::Powi(a, n) => self.eval(a)?.powi(*n),
+        };
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(format!("evaluates to {x}"))
+        }
+    }
+}
+
+/// `&`, `<`, `>`, `"` and `'` escaped for an XML attribute.
+fn xml(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+        .replace('\'', "&apos;")
+}
+
+/// A comment's text: no `--` (not allowed inside an XML comment), one line.
+fn comment(s: &str) -> String {
+    let one: String = s
+        .chars()
+        .map(|c| if c.is_control() { ' ' } else { c })
+        .collect();
+    one.replace("--", "- -")
+}
+
+fn nums(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| super::num(*x))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// The URDF of a spec's `[chain]` with every deflection locked at 0.
-pub fn export(spec: &flebot_model_spec::Spec) -> Result<String, UrdfError> {
-    Err(UrdfError::Export {
+pub fn export(spec: &Spec) -> Result<String, UrdfError> {
+    let fail = |message: String| UrdfError::Export {
         spec: spec.source.name.clone(),
-        message: "not yet".into(),
-    })
+        message,
+    };
+    let Some(chain) = &spec.chain else {
+        return Err(fail(
+            "the spec has no [chain] section: only a chain (joints, fixed frames, beams) \
+             says what the links and joints are"
+                .into(),
+        ));
+    };
+    let env = Env::new(spec, &vec![0.0; spec.n_r()]);
+    // A second configuration, to check that a beam's tip rotation vanishes at e = 0 for
+    // every θ, not only at θ = 0.
+    let theta: Vec<f64> = (0..spec.n_r())
+        .map(|k| 0.3 + 0.7 * k as f64 % 2.1 - 1.0)
+        .collect();
+    let env2 = Env::new(spec, &theta);
+    let value = |e: &Expr, what: &str| {
+        env.eval(e)
+            .map_err(|m| fail(format!("{what}: not a constant ({m})")))
+    };
+    let three = |es: &[Expr], what: &str| -> Result<Vec<f64>, UrdfError> {
+        es.iter().map(|e| value(e, what)).collect()
+    };
+    let link = |frame: &str| {
+        if frame == "base" {
+            "base_link".to_string()
+        } else {
+            frame.to_string()
+        }
+    };
+    let mut links: Vec<String> = vec!["base_link".into()];
+    let mut revolute: HashMap<String, String> = HashMap::new();
+    let mut fixed = String::new();
+    for f in &chain.frames {
+        let parent = link(f.parent.as_deref().unwrap_or("base"));
+        links.push(f.name.clone());
+        let (xyz, rpy) = match &f.kind {
+            FrameKind::Beam(b) => {
+                for (k, phi) in b.rotation.iter().enumerate() {
+                    for ev in [&env, &env2] {
+                        let x = ev.eval(phi).map_err(|m| {
+                            fail(format!("beam `{}` rotation[{k}] at e = 0: {m}", f.name))
+                        })?;
+                        if x.abs() > 1e-12 {
+                            return Err(fail(format!(
+                                "beam `{}` rotation[{k}] = {x} at e = 0: a beam whose tip \
+                                 turns with the deflections locked is not a fixed joint",
+                                f.name
+                            )));
+                        }
+                    }
+                }
+                let l = value(&b.length, &format!("beam `{}` length", f.name))?;
+                (vec![l, 0.0, 0.0], vec![0.0; 3])
+            }
+            _ => (
+                three(&f.xyz, &format!("frame `{}` origin xyz", f.name))?,
+                three(&f.rpy, &format!("frame `{}` origin rpy", f.name))?,
+            ),
+        };
+        let origin = format!("<origin xyz=\"{}\" rpy=\"{}\"/>", nums(&xyz), nums(&rpy));
+        let head = |kind: &str| {
+            format!(
+                "  <joint name=\"{n}\" type=\"{kind}\">\n    <parent link=\"{p}\"/>\n    \
+                 <child link=\"{n}\"/>\n    {origin}\n",
+                n = xml(&f.name),
+                p = xml(&parent)
+            )
+        };
+        match &f.kind {
+            FrameKind::Revolute { axis } => {
+                let (effort, velocity) = limits(spec, &env, &f.name);
+                let mut text = String::new();
+                let _ = write!(
+                    text,
+                    "{}    <axis xyz=\"{}\"/>\n    <limit lower=\"{}\" upper=\"{}\" effort=\"{}\" \
+                     velocity=\"{}\"/>\n  </joint>\n",
+                    head("revolute"),
+                    nums(axis),
+                    super::num(-std::f64::consts::PI),
+                    super::num(std::f64::consts::PI),
+                    super::num(effort),
+                    super::num(velocity)
+                );
+                revolute.insert(f.name.clone(), text);
+            }
+            FrameKind::Fixed | FrameKind::Beam(_) => {
+                let what = if matches!(f.kind, FrameKind::Beam(_)) {
+                    "    <!-- a beam, locked: its tip at e = 0 -->\n"
+                } else {
+                    ""
+                };
+                let _ = write!(fixed, "{}{what}  </joint>\n", head("fixed"));
+            }
+        }
+    }
+    let (inertials, extra) = bodies(spec, &env, &fail, &mut links)?;
+    // The revolute joints in the order of the spec's joint coordinates (import-urdf takes
+    // them in document order), and the tip's link last (import-urdf's default tip).
+    let revolute: String = spec
+        .joints
+        .iter()
+        .filter_map(|c| revolute.get(&c.name).cloned())
+        .collect();
+    if let Some(k) = links.iter().position(|l| *l == chain.tip) {
+        let tip = links.remove(k);
+        links.push(tip);
+    }
+    write_document(
+        spec, &env, &fail, &links, &inertials, &revolute, &fixed, &extra,
+    )
+}
+
+/// The URDF `<limit effort velocity>` of a joint, from the spec's drivers the way import-urdf
+/// made them (effort = Psi · V, velocity = V / Omega at the controller's voltage limit, 10 V
+/// without one), or 1 and 1 without `[actuators]`.
+fn limits(spec: &Spec, env: &Env, joint: &str) -> (f64, f64) {
+    let volts = spec.controller.voltage_limit.unwrap_or(super::DRIVER_VOLTS);
+    let k = spec.joints.iter().position(|c| c.name == joint);
+    match (&spec.actuators, k) {
+        (Some(a), Some(k)) => {
+            let psi = env.eval(&a.psi[k]).unwrap_or(f64::NAN);
+            let omega = env.eval(&a.omega[k]).unwrap_or(f64::NAN);
+            let (e, v) = (psi * volts, volts / omega);
+            if e.is_finite() && e > 0.0 && v.is_finite() && v > 0.0 {
+                (e, v)
+            } else {
+                (1.0, 1.0)
+            }
+        }
+        _ => (1.0, 1.0),
+    }
+}
+
+/// Each link's `<inertial>` (by link name), and the extra links and fixed joints of second
+/// bodies on a frame.
+fn bodies(
+    spec: &Spec,
+    env: &Env,
+    fail: &dyn Fn(String) -> UrdfError,
+    links: &mut Vec<String>,
+) -> Result<(HashMap<String, String>, String), UrdfError> {
+    let mut inertials: HashMap<String, String> = HashMap::new();
+    let mut extra = String::new();
+    for b in &spec.bodies {
+        let Some(frame) = &b.frame else {
+            return Err(fail(format!(
+                "body `{}` has no frame: its position is an expression, which URDF cannot say \
+                 (attach it to a chain frame with frame = \"...\")",
+                b.name
+            )));
+        };
+        let what = |s: &str| format!("body `{}` {s}", b.name);
+        let ev = |e: &Expr, s: &str| {
+            env.eval(e)
+                .map_err(|m| fail(format!("{}: not a constant ({m})", what(s))))
+        };
+        let mass = ev(&b.mass, "mass")?;
+        let offset: Vec<f64> = match &b.offset {
+            Some(o) => o
+                .iter()
+                .map(|e| ev(e, "position"))
+                .collect::<Result<_, _>>()?,
+            None => vec![0.0; 3],
+        };
+        let i: Vec<f64> = match &b.inertia {
+            Some(t) => t
+                .iter()
+                .map(|e| ev(e, "inertia"))
+                .collect::<Result<_, _>>()?,
+            None => vec![0.0; 9],
+        };
+        let text = format!(
+            "    <inertial>\n      <!-- body \"{}\" -->\n      <origin xyz=\"{}\" rpy=\"0 0 0\"/>\n      \
+             <mass value=\"{}\"/>\n      <inertia ixx=\"{}\" ixy=\"{}\" ixz=\"{}\" iyy=\"{}\" \
+             iyz=\"{}\" izz=\"{}\"/>\n    </inertial>\n",
+            comment(&b.name),
+            nums(&offset),
+            super::num(mass),
+            super::num(i[0]),
+            super::num(i[1]),
+            super::num(i[2]),
+            super::num(i[4]),
+            super::num(i[5]),
+            super::num(i[8])
+        );
+        let host = if frame == "base" {
+            "base_link".to_string()
+        } else {
+            frame.clone()
+        };
+        if inertials.contains_key(&host) {
+            // A link of its own, fixed to the frame's link at its origin.
+            let mut name = format!("{}_body", b.name);
+            while links.contains(&name) {
+                name.push('_');
+            }
+            let _ = write!(
+                extra,
+                "  <joint name=\"{n}\" type=\"fixed\">\n    <!-- a second body on frame \"{h}\" -->\n    \
+                 <parent link=\"{h}\"/>\n    <child link=\"{n}\"/>\n    <origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>\n  </joint>\n",
+                n = xml(&name),
+                h = xml(&host)
+            );
+            links.push(name.clone());
+            inertials.insert(name, text);
+        } else {
+            inertials.insert(host, text);
+        }
+    }
+    Ok((inertials, extra))
+}
+
+/// The document: header comments (rotors, gravity, what was dropped), links, joints.
+#[allow(clippy::too_many_arguments)]
+fn write_document(
+    spec: &Spec,
+    env: &Env,
+    fail: &dyn Fn(String) -> UrdfError,
+    links: &[String],
+    inertials: &HashMap<String, String>,
+    revolute: &str,
+    fixed: &str,
+    extra: &str,
+) -> Result<String, UrdfError> {
+    let mut s = String::from("<?xml version=\"1.0\"?>\n");
+    let _ = writeln!(
+        s,
+        "<!-- Written by flebot export-urdf from {}: the rigid part of the spec, every \
+         deflection locked at 0 (a beam is a fixed joint at its tip at e = 0). Joint limits \
+         are not in a spec: lower/upper are -pi/pi, effort and velocity come from its drivers. -->",
+        comment(&spec.source.name)
+    );
+    let rotors: Vec<f64> = spec
+        .rotors
+        .iter()
+        .map(|e| env.eval(e).map_err(|m| fail(format!("rotors: {m}"))))
+        .collect::<Result<_, _>>()?;
+    if !rotors.is_empty() {
+        let _ = writeln!(
+            s,
+            "<!-- flebot rotors (kg*m^2, one per joint in the order {}; URDF has no field for \
+             them, Pinocchio's model.armature): armature=\"{}\" -->",
+            comment(
+                &spec
+                    .joints
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            nums(&rotors)
+        );
+    }
+    let gravity: Vec<f64> = spec
+        .gravity
+        .iter()
+        .map(|e| env.eval(e).map_err(|m| fail(format!("gravity: {m}"))))
+        .collect::<Result<_, _>>()?;
+    if gravity.len() == 3 {
+        let _ = writeln!(
+            s,
+            "<!-- flebot gravity (m/s^2, in base_link's frame; not a URDF field): gravity=\"{}\" -->",
+            nums(&gravity)
+        );
+    }
+    let _ = writeln!(s, "<robot name=\"{}\">", xml(&spec.name));
+    for l in links {
+        match inertials.get(l) {
+            Some(i) => {
+                let _ = write!(s, "  <link name=\"{}\">\n{i}  </link>\n", xml(l));
+            }
+            None => {
+                let _ = writeln!(s, "  <link name=\"{}\"/>", xml(l));
+            }
+        }
+    }
+    s.push_str(revolute);
+    s.push_str(fixed);
+    s.push_str(extra);
+    s.push_str("</robot>\n");
+    Ok(s)
 }
