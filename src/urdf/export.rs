@@ -151,19 +151,14 @@ pub fn export(spec: &Spec) -> Result<String, UrdfError> {
     let three = |es: &[Expr], what: &str| -> Result<Vec<f64>, UrdfError> {
         es.iter().map(|e| value(e, what)).collect()
     };
-    let link = |frame: &str| {
-        if frame == "base" {
-            "base_link".to_string()
-        } else {
-            frame.to_string()
-        }
-    };
-    let mut links: Vec<String> = vec!["base_link".into()];
+    let names = link_names(spec);
+    let link = |frame: &str| names[frame].clone();
+    let mut links: Vec<String> = vec![link("base")];
     let mut revolute: HashMap<String, String> = HashMap::new();
     let mut fixed = String::new();
     for f in &chain.frames {
         let parent = link(f.parent.as_deref().unwrap_or("base"));
-        links.push(f.name.clone());
+        links.push(link(&f.name));
         let (xyz, rpy) = match &f.kind {
             FrameKind::Beam(b) => {
                 for (k, phi) in b.rotation.iter().enumerate() {
@@ -192,8 +187,9 @@ pub fn export(spec: &Spec) -> Result<String, UrdfError> {
         let head = |kind: &str| {
             format!(
                 "  <joint name=\"{n}\" type=\"{kind}\">\n    <parent link=\"{p}\"/>\n    \
-                 <child link=\"{n}\"/>\n    {origin}\n",
+                 <child link=\"{c}\"/>\n    {origin}\n",
                 n = xml(&f.name),
+                c = xml(&link(&f.name)),
                 p = xml(&parent)
             )
         };
@@ -224,7 +220,7 @@ pub fn export(spec: &Spec) -> Result<String, UrdfError> {
             }
         }
     }
-    let (inertials, extra) = bodies(spec, &env, &fail, &mut links)?;
+    let (inertials, extra) = bodies(spec, &env, &fail, &names, &mut links)?;
     // The revolute joints in the order of the spec's joint coordinates (import-urdf takes
     // them in document order), and the tip's link last (import-urdf's default tip).
     let revolute: String = spec
@@ -232,13 +228,47 @@ pub fn export(spec: &Spec) -> Result<String, UrdfError> {
         .iter()
         .filter_map(|c| revolute.get(&c.name).cloned())
         .collect();
-    if let Some(k) = links.iter().position(|l| *l == chain.tip) {
+    let tip = link(&chain.tip);
+    if let Some(k) = links.iter().position(|l| *l == tip) {
         let tip = links.remove(k);
         links.push(tip);
     }
     write_document(
         spec, &env, &fail, &links, &inertials, &revolute, &fixed, &extra,
     )
+}
+
+/// The URDF link of each chain frame (and of `base`): the name of the one body on it when
+/// that names nothing else (so that import-urdf's specs keep their link names), else
+/// `<frame>_link` (`base_link` for the base); never a joint's name, which would make a
+/// Pinocchio frame name ambiguous.
+fn link_names(spec: &Spec) -> HashMap<String, String> {
+    let frames: Vec<&str> = spec
+        .chain
+        .iter()
+        .flat_map(|c| c.frames.iter().map(|f| f.name.as_str()))
+        .collect();
+    let mut out = HashMap::new();
+    let mut taken: Vec<String> = frames.iter().map(|f| f.to_string()).collect();
+    for f in std::iter::once("base").chain(frames.iter().copied()) {
+        let on: Vec<&str> = spec
+            .bodies
+            .iter()
+            .filter(|b| b.frame.as_deref() == Some(f))
+            .map(|b| b.name.as_str())
+            .collect();
+        let mut name = match on.as_slice() {
+            [b] if !taken.iter().any(|t| t == b) && *b != "base_link" => b.to_string(),
+            _ if f == "base" => "base_link".to_string(),
+            _ => format!("{f}_link"),
+        };
+        while taken.contains(&name) {
+            name.push('_');
+        }
+        taken.push(name.clone());
+        out.insert(f.to_string(), name);
+    }
+    out
 }
 
 /// The URDF `<limit effort velocity>` of a joint, from the spec's drivers the way import-urdf
@@ -268,6 +298,7 @@ fn bodies(
     spec: &Spec,
     env: &Env,
     fail: &dyn Fn(String) -> UrdfError,
+    names: &HashMap<String, String>,
     links: &mut Vec<String>,
 ) -> Result<(HashMap<String, String>, String), UrdfError> {
     let mut inertials: HashMap<String, String> = HashMap::new();
@@ -314,11 +345,7 @@ fn bodies(
             super::num(i[5]),
             super::num(i[8])
         );
-        let host = if frame == "base" {
-            "base_link".to_string()
-        } else {
-            frame.clone()
-        };
+        let host = names[frame.as_str()].clone();
         if inertials.contains_key(&host) {
             // A link of its own, fixed to the frame's link at its origin.
             let mut name = format!("{}_body", b.name);
@@ -387,6 +414,14 @@ fn write_document(
         .iter()
         .map(|e| env.eval(e).map_err(|m| fail(format!("gravity: {m}"))))
         .collect::<Result<_, _>>()?;
+    if let Some(chain) = &spec.chain {
+        let _ = writeln!(
+            s,
+            "<!-- flebot tip (the origin of [chain] tip \"{}\"): link=\"{}\" -->",
+            comment(&chain.tip),
+            xml(&link_names(spec)[chain.tip.as_str()])
+        );
+    }
     if gravity.len() == 3 {
         let _ = writeln!(
             s,
