@@ -20,5 +20,8 @@ fn main() -> Result<(), flebot_codegen::Error> {
     // 6-joint spatial rigid arm imported from a URDF (`flebot import-urdf
     // benches/peer/urdf/arm6.urdf`: its tip has 3 coordinates, so the module has the model
     // functions and no ArmModel impl).
-    flebot_codegen::Config::new().compile_specs(&["flebot2_chain.toml", "arm6.toml"])
+    flebot_codegen::Config::new().compile_specs(&["flebot2_chain.toml", "arm6.toml"])?;
+    // A 3-joint spatial arm imported from a URDF with its upper arm made flexible
+    // (`models/arm3_flex.toml`), closed-loop in experiments/arm3-flex-trials.toml.
+    flebot_codegen::compile_spec("arm3_flex.toml")
 }

@@ -13,7 +13,7 @@ pub mod urdf;
 pub mod specs {
     use flebot_model_spec::{load, Spec, SpecError};
     use flebot_models::{
-        ARM6_PATH, ARM6_TOML, FLEBOT2_CHAIN_PATH, FLEBOT2_CHAIN_TOML, FLEBOT2_PATH, FLEBOT2_TOML,
+        ARM3_FLEX_PATH, ARM3_FLEX_TOML, ARM6_PATH, ARM6_TOML, FLEBOT2_CHAIN_PATH, FLEBOT2_CHAIN_TOML, FLEBOT2_PATH, FLEBOT2_TOML,
         PLANAR2_PATH, PLANAR2_TOML,
     };
 
@@ -30,6 +30,11 @@ pub mod specs {
     /// The embedded 6-joint arm imported from a URDF.
     pub fn arm6() -> Spec {
         load(ARM6_PATH, ARM6_TOML).unwrap_or_else(|e| unreachable_spec(e))
+    }
+
+    /// The embedded 3-joint arm with a flexible link, imported from a URDF.
+    pub fn arm3_flex() -> Spec {
+        load(ARM3_FLEX_PATH, ARM3_FLEX_TOML).unwrap_or_else(|e| unreachable_spec(e))
     }
 
     /// The embedded planar two-link spec.

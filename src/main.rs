@@ -145,7 +145,7 @@ fn export_urdf(spec: PathBuf, output: Option<PathBuf>) -> Result<(), Fail> {
 struct SimulateArgs {
     /// The experiment to run (default: the FLEBOT II trials, experiments/flebot2-trials.toml,
     /// embedded): its path, start point, timing, payload cases and reported figures. It names
-    /// the embedded arm it runs on (flebot2, planar2 or planar2_all).
+    /// the embedded arm it runs on (flebot2, planar2, planar2_all or arm3_flex).
     #[arg(long)]
     experiment: Option<PathBuf>,
     /// Duration T of the motion, s (default: the experiment's).
@@ -352,7 +352,7 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
 /// `flebot simulate`: load the experiment, and run it on the embedded arm it names.
 fn simulate(a: SimulateArgs) -> Result<(), Fail> {
     use flebot::specs;
-    use flebot_models::{flebot2, planar2, planar2_all};
+    use flebot_models::{arm3_flex, flebot2, planar2, planar2_all};
     let exp = match &a.experiment {
         None => return simulate_arm::<flebot2::Model, 3, 4>(&a, sim::Setup::flebot2()),
         Some(p) => flebot_model_spec::experiment::load_file(p).map_err(|e| e.to_string())?,
@@ -371,11 +371,15 @@ fn simulate(a: SimulateArgs) -> Result<(), Fail> {
             let setup = sim::Setup::new::<planar2_all::Model, 2, 1>(exp, names(specs::planar2()))?;
             simulate_arm::<planar2_all::Model, 2, 1>(&a, &setup)
         }
+        "arm3_flex" => {
+            let setup = sim::Setup::new::<arm3_flex::Model, 3, 2>(exp, names(specs::arm3_flex()))?;
+            simulate_arm::<arm3_flex::Model, 3, 2>(&a, &setup)
+        }
         other => {
             let (l, c) = exp.source.line_col(exp.arm_span.start);
             Err(Fail::Input(format!(
                 "{}:{l}:{c}: arm `{other}` is not an embedded arm (flebot2, planar2, \
-                 planar2_all); a crate of its own runs its arm with flebot::simulate::run_arm",
+                 planar2_all, arm3_flex); a crate of its own runs its arm with flebot::simulate::run_arm",
                 exp.source.name
             )))
         }

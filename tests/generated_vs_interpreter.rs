@@ -86,6 +86,11 @@ fn flebot2_chain_generated_equals_interpreter() {
 }
 
 #[test]
+fn arm3_flex_generated_equals_interpreter() {
+    compare(common::arm3_flex(), common::arm3_flex_region(), "arm3_flex");
+}
+
+#[test]
 fn arm6_generated_equals_interpreter() {
     compare(common::arm6(), common::arm6_region(), "arm6");
 }

@@ -28,6 +28,12 @@ pub mod arm6 {
     flebot_runtime::include_model!("arm6");
 }
 
+/// A 3-joint spatial arm imported from `benches/peer/urdf/arm3.urdf` with its upper arm `a2`
+/// made flexible (`models/arm3_flex.toml`): rigid bodies with inertia tensors and a beam.
+pub mod arm3_flex {
+    flebot_runtime::include_model!("arm3_flex");
+}
+
 /// FLEBOT II with every parameter folded (the benchmarks' `generated`, and the reference of
 /// the run-time parameter tests).
 pub mod flebot2_folded {
@@ -56,6 +62,10 @@ pub const FLEBOT2_CHAIN_PATH: &str = "models/flebot2_chain.toml";
 pub const ARM6_TOML: &str = include_str!("../arm6.toml");
 /// Path of the 6-joint arm's spec relative to the workspace root.
 pub const ARM6_PATH: &str = "models/arm6.toml";
+/// The imported 3-joint arm with a flexible link, embedded.
+pub const ARM3_FLEX_TOML: &str = include_str!("../arm3_flex.toml");
+/// Path of the 3-joint flexible arm's spec relative to the workspace root.
+pub const ARM3_FLEX_PATH: &str = "models/arm3_flex.toml";
 /// The planar two-link spec, embedded.
 pub const PLANAR2_TOML: &str = include_str!("../planar2.toml");
 /// Path of the planar two-link spec relative to the workspace root.

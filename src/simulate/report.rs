@@ -426,7 +426,10 @@ fn laws_header<const NR: usize, const NF: usize>(
     }
     let _ = write!(out, "{:LABEL$}", "");
     for i in 0..n_trials {
-        let _ = write!(out, "{:PAPER$}", format!("trial {} paper", i + 1));
+        // An experiment without a paper's figures has no paper column.
+        if !setup.experiment.paper.is_empty() {
+            let _ = write!(out, "{:PAPER$}", format!("trial {} paper", i + 1));
+        }
         for (o, _) in runs {
             let _ = write!(
                 out,
@@ -456,7 +459,9 @@ pub fn laws_table<const NR: usize, const NF: usize>(
                f: &dyn Fn(&Trial<NR, NF>) -> String| {
         let _ = write!(out, "{label:LABEL$}");
         for i in 0..n_trials {
-            let _ = write!(out, "{:PAPER$}", paper(i));
+            if !exp.paper.is_empty() {
+                let _ = write!(out, "{:PAPER$}", paper(i));
+            }
             for (_, trials) in runs {
                 let cell = trials.get(i).map_or(String::new(), f);
                 let _ = write!(out, "{cell:CELL$}");

@@ -233,6 +233,37 @@ pub fn arm6() -> &'static Ctx {
     })
 }
 
+pub fn arm3_flex() -> &'static Ctx {
+    static C: OnceLock<Ctx> = OnceLock::new();
+    C.get_or_init(|| {
+        Ctx::new(
+            flebot::specs::arm3_flex(),
+            gen_arm3_flex,
+            flebot_models::arm3_flex::OP_COUNTS
+                .iter()
+                .map(|(n, _)| *n)
+                .collect(),
+        )
+    })
+}
+
+/// The imported 3-joint arm with a flexible link: its experiment's working region.
+pub fn arm3_flex_region() -> Region {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/experiments/arm3-flex-trials.toml"
+    ))
+    .unwrap();
+    let exp = flebot_model_spec::experiment::load("arm3-flex-trials.toml", &text).unwrap();
+    Region {
+        theta: exp.region.theta.clone(),
+        e_max: exp.region.e_max,
+        n_f: 2,
+        theta_dot_max: 2.0,
+        e_dot_max: 0.2,
+    }
+}
+
 /// The 6-joint arm: within its URDF's joint limits.
 pub fn arm6_region() -> Region {
     Region {
@@ -525,6 +556,7 @@ generated_all!(gen_flebot2, flebot_models::flebot2);
 generated_all!(gen_planar2, flebot_models::planar2);
 generated_all!(gen_flebot2_chain, flebot_models::flebot2_chain);
 generated_all!(gen_arm6, flebot_models::arm6, functions_only);
+generated_all!(gen_arm3_flex, flebot_models::arm3_flex);
 
 impl Ctx {
     fn new(
