@@ -1052,35 +1052,11 @@ fn write_bodies(p: &Plan<'_>, w: &mut Writer, opts: &ImportOptions) -> Result<St
             p.link_frame(l),
             list(&c)
         );
-        if rotated.iter().flatten().any(|x| *x != 0.0) {
-            let axes = ["x", "y", "z"];
-            let rotated_note = if rpy == [0.0; 3] {
-                String::new()
-            } else {
-                format!(", rotated by its origin rpy {rpy:?}")
-            };
-            let mut e = [
-                [String::new(), String::new(), String::new()],
-                [String::new(), String::new(), String::new()],
-                [String::new(), String::new(), String::new()],
-            ];
-            for a in 0..3 {
-                for b in a..3 {
-                    let key = format!("i{}{}", axes[a], axes[b]);
-                    let v = w.param(
-                        &format!("{ln}_{key}"),
-                        rotated[a][b],
-                        "kg*m^2",
-                        &format!("link `{}` inertial {key}{rotated_note}", link.name),
-                    );
-                    e[a][b] = v.clone();
-                    e[b][a] = v;
-                }
+        match inertia_entry(w, &ln, &link.name, &rotated, rpy) {
+            Some(t) => {
+                let _ = writeln!(out, "inertia = {t}\n");
             }
-            let rows: Vec<String> = e.iter().map(|r| list(r)).collect();
-            let _ = writeln!(out, "inertia = {}\n", list(&rows));
-        } else {
-            out.push('\n');
+            None => out.push('\n'),
         }
     }
     if !out.contains("[[bodies]]") {
@@ -1091,6 +1067,38 @@ fn write_bodies(p: &Plan<'_>, w: &mut Writer, opts: &ImportOptions) -> Result<St
         });
     }
     Ok(out)
+}
+
+/// A body's `inertia = ...` (its upper triangle as parameters, symmetric by construction), or
+/// `None` for a point mass (a zero tensor).
+fn inertia_entry(
+    w: &mut Writer,
+    ln: &str,
+    link: &str,
+    rotated: &M3,
+    rpy: [f64; 3],
+) -> Option<String> {
+    if rotated.iter().flatten().all(|x| *x == 0.0) {
+        return None;
+    }
+    let axes = ["x", "y", "z"];
+    let note = if rpy == [0.0; 3] {
+        String::new()
+    } else {
+        format!(", rotated by its origin rpy {rpy:?}")
+    };
+    let mut e: [[String; 3]; 3] = Default::default();
+    for a in 0..3 {
+        for b in a..3 {
+            let key = format!("i{}{}", axes[a], axes[b]);
+            let source = format!("link `{link}` inertial {key}{note}");
+            let v = w.param(&format!("{ln}_{key}"), rotated[a][b], "kg*m^2", &source);
+            e[a][b] = v.clone();
+            e[b][a] = v;
+        }
+    }
+    let rows: Vec<String> = e.iter().map(|r| list(r)).collect();
+    Some(list(&rows))
 }
 
 /// `[rotors]`, `[energy]`, `[actuators]` and `[controller]`.

@@ -9,7 +9,11 @@
    with the rotors as armature and the gravity the export's comments give, and compared with
    `flebot eval --spec models/flebot2_chain.toml` at e = 0 the same way.
 
-Exit status 1 when any comparison fails its tolerance (1e-10, normwise relative), with the
+3. Two comparisons that must FAIL, so that a comparison that cannot fail is noticed: planar2
+   imported without its rotor inertias against Pinocchio with them, and arm3 imported with
+   gravity 9.8 against Pinocchio's 9.81.
+
+Exit status 1 when any comparison fails its tolerance (or a must-fail one passes) (1e-10, normwise relative), with the
 worst figures per quantity on stderr; --json FILE writes them all.
 """
 
@@ -71,37 +75,41 @@ def main():
     ap.add_argument("--json", help="write the figures here")
     args = ap.parse_args()
     flebot = os.path.abspath(args.flebot)
-    cases = [  # (name, URDF, import flags, peer flags)
-        ("arm6", "arm6.urdf", [], []),
-        ("arm3", "arm3.urdf", [], []),
-        ("arm3 --flexible a2 (e = 0)", "arm3.urdf", ["--flexible", "a2=20,30,15"], []),
-        ("planar2 --armature", "planar2.urdf", ["--armature", "0.2,0.05"], ["--armature", "0.2,0.05"]),
+    cases = [  # (name, URDF, import flags, peer flags, must pass)
+        ("arm6", "arm6.urdf", [], [], True),
+        ("arm3", "arm3.urdf", [], [], True),
+        ("arm3 --flexible a2 (e = 0)", "arm3.urdf", ["--flexible", "a2=20,30,15"], [], True),
+        ("planar2 --armature", "planar2.urdf", ["--armature", "0.2,0.05"], ["--armature", "0.2,0.05"], True),
+        ("planar2 without its armature (must fail)", "planar2.urdf", [], ["--armature", "0.2,0.05"], False),
+        ("arm3 with gravity 9.8 (must fail)", "arm3.urdf", ["--gravity", "0,0,-9.8"], [], False),
     ]
     results, ok = [], True
     with tempfile.TemporaryDirectory(prefix="flebot-urdf-") as tmp:
-        for i, (name, urdf, flags, peer) in enumerate(cases):
+        for i, (name, urdf, flags, peer, must) in enumerate(cases):
             urdf = os.path.join(URDF, urdf)
             spec = os.path.join(tmp, f"case{i}.toml")
             run([flebot, "import-urdf", urdf, "-o", spec] + flags)
             run([flebot, "check", spec])
             worst, passed = compare(flebot, urdf, spec, args.n, args.tol, peer, spec + ".cmp.json")
-            results.append({"case": f"import-urdf {name}", "worst": worst, "pass": passed})
-            ok &= passed
+            results.append({"case": f"import-urdf {name}", "worst": worst, "pass": passed, "expected": must})
+            ok &= passed == must
         chain = os.path.join(REPO, "models", "flebot2_chain.toml")
         exported = os.path.join(tmp, "flebot2_chain.urdf")
         run([flebot, "export-urdf", chain, "-o", exported])
         worst, passed = compare(flebot, exported, chain, args.n, args.tol, exported_extras(exported),
                                 exported + ".cmp.json")
-        results.append({"case": "export-urdf flebot2_chain (e = 0) vs flebot eval", "worst": worst, "pass": passed})
+        results.append({"case": "export-urdf flebot2_chain (e = 0) vs flebot eval", "worst": worst, "pass": passed,
+                        "expected": True})
         ok &= passed
     for r in results:
         figs = ", ".join(f"{k} {v:.1e}" for k, v in r["worst"].items())
-        print(f"{'PASS' if r['pass'] else 'FAIL'} {r['case']}: {figs}", file=sys.stderr)
+        verdict = ("PASS" if r["pass"] else "FAIL") if r["expected"] else ("fails as it must" if not r["pass"] else "PASSES BUT MUST FAIL")
+        print(f"{verdict} {r['case']}: {figs}", file=sys.stderr)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"tol": args.tol, "n": args.n, "results": results}, f, indent=1)
             f.write("\n")
-    print(f"{'all pass' if ok else 'MISMATCH'} at tol {args.tol:g} over {args.n} samples each", file=sys.stderr)
+    print(f"{'all as expected' if ok else 'MISMATCH'} at tol {args.tol:g} over {args.n} samples each", file=sys.stderr)
     sys.exit(0 if ok else 1)
 
 
