@@ -925,11 +925,11 @@ fn write_frames(
                 (p.link_frame(p.tree.link[&j.parent.link]), xyz)
             }
         };
-        let moved = beams
-            .reparent
-            .contains_key(&k)
-            .then_some(" (on the flexible parent link's beam: its offset is the beam's length)")
-            .unwrap_or("");
+        let moved = if beams.reparent.contains_key(&k) {
+            " (on the flexible parent link's beam: its offset is the beam's length)"
+        } else {
+            ""
+        };
         let head = format!(
             "# URDF joint \"{}\" ({}{}): parent link \"{}\", child link \"{}\"{moved}\nname = \"{f}\"\nparent = \"{parent}\"\n\
              origin = {{ xyz = {}, rpy = ['{}', '{}', '{}'] }}\n",

@@ -216,7 +216,7 @@ pub fn export(spec: &Spec) -> Result<String, UrdfError> {
                 } else {
                     ""
                 };
-                let _ = write!(fixed, "{}{what}  </joint>\n", head("fixed"));
+                let _ = writeln!(fixed, "{}{what}  </joint>", head("fixed"));
             }
         }
     }
