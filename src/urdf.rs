@@ -234,12 +234,74 @@ pub fn read(path: &Path) -> Result<urdf_rs::Robot, UrdfError> {
     parse(&name, &text)
 }
 
+/// Deepest element nesting read (a URDF needs 4 or 5): the XML readers behind `urdf-rs`
+/// recurse per level, and 200 000 nested elements overflow the stack.
+pub const MAX_XML_DEPTH: usize = 64;
+
 /// Parse a URDF document.
 pub fn parse(name: &str, text: &str) -> Result<urdf_rs::Robot, UrdfError> {
-    urdf_rs::read_from_string(text).map_err(|e| UrdfError::Malformed {
+    let malformed = |message: String| UrdfError::Malformed {
         path: name.to_string(),
-        message: e.to_string(),
-    })
+        message,
+    };
+    if let Some(at) = too_deep(text, MAX_XML_DEPTH) {
+        return Err(malformed(format!(
+            "elements nested deeper than {MAX_XML_DEPTH} levels (at byte {at})"
+        )));
+    }
+    urdf_rs::read_from_string(text).map_err(|e| malformed(e.to_string()))
+}
+
+/// The byte offset where element nesting first exceeds `max`, if it does. A scan of the
+/// tags only (comments, CDATA, declarations and processing instructions skipped, quoted
+/// attribute values respected), run before any recursive reader sees the text; malformed
+/// XML is left to the reader to report.
+fn too_deep(text: &str, max: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let (mut i, mut depth) = (0, 0usize);
+    let skip_to = |from: usize, end: &str| {
+        text[from..]
+            .find(end)
+            .map_or(b.len(), |k| from + k + end.len())
+    };
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &text[i..];
+        if rest.starts_with("<!--") {
+            i = skip_to(i + 4, "-->");
+        } else if rest.starts_with("<![CDATA[") {
+            i = skip_to(i + 9, "]]>");
+        } else if rest.starts_with("<?") || rest.starts_with("<!") {
+            i = skip_to(i + 2, ">");
+        } else if rest.starts_with("</") {
+            depth = depth.saturating_sub(1);
+            i = skip_to(i + 2, ">");
+        } else {
+            // An opening tag: find its end outside quotes; `/>` closes it at once.
+            let mut j = i + 1;
+            let mut quote = None;
+            while j < b.len() {
+                match (quote, b[j]) {
+                    (None, q @ (b'"' | b'\'')) => quote = Some(q),
+                    (Some(q), c) if c == q => quote = None,
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                j += 1;
+            }
+            if !(j > i + 1 && b[j - 1] == b'/') {
+                depth += 1;
+                if depth > max {
+                    return Some(i);
+                }
+            }
+            i = j + 1;
+        }
+    }
+    None
 }
 
 // ------------------------------------------------------------------------------- geometry

@@ -279,6 +279,16 @@ fn hostile_inputs_give_typed_errors() {
         "<robot name=\"x\"><link name=\"a\"></robot>",
     );
     expect_typed(&["import-urdf", &malformed], "malformed URDF");
+    let n = 200_000;
+    let deep = write(
+        "deep.urdf",
+        &format!(
+            "<robot name=\"r\">{}{}</robot>",
+            "<a>".repeat(n),
+            "</a>".repeat(n)
+        ),
+    );
+    expect_typed(&["import-urdf", &deep], "nested deeper than 64");
     let prismatic = write(
         "prismatic.urdf",
         &arm3.replacen(
