@@ -719,6 +719,27 @@ fn plan<'a>(
                 })
             }
         };
+        // The deflections' inertia is what rides on the beam's tip: without a mass there,
+        // M22 is singular at every configuration.
+        let mut stack = vec![tree.link[&robot.joints[child_joint].child.link]];
+        let mut carried = false;
+        while let Some(l) = stack.pop() {
+            carried |= robot.links[l].inertial.mass.value > 0.0;
+            for &j in &tree.children[l] {
+                stack.push(tree.link[&robot.joints[j].child.link]);
+            }
+        }
+        if !carried {
+            return Err(UrdfError::BadElement {
+                path: opts.path.clone(),
+                element: format!("link `{}`", f.link),
+                message: format!(
+                    "nothing with a mass is beyond its child joint `{}`: a beam there has \
+                     deflections without inertia (M22 singular)",
+                    robot.joints[child_joint].name
+                ),
+            });
+        }
         beams.push(BeamPlan {
             link,
             flex: f.clone(),

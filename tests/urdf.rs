@@ -325,6 +325,10 @@ fn hostile_inputs_give_typed_errors() {
         &["import-urdf", a3, "--flexible", "tool=10"],
         "exactly one child joint",
     );
+    expect_typed(
+        &["import-urdf", a3, "--flexible", "a3=10"],
+        "nothing with a mass",
+    );
     expect_typed(&["import-urdf", a3, "--tip", "nope"], "no link `nope`");
     expect_typed(&["import-urdf", a3, "--tip", "base_link"], "root");
     expect_typed(&["import-urdf", a3, "--gravity", "0,0"], "expected 3");
