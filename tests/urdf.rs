@@ -414,3 +414,63 @@ fn closed_stdout_and_full_disk() {
         assert!(stderr(&o).contains("cannot write to standard output"));
     }
 }
+
+/// Export `spec_text`, import the URDF again with `edit`, and compare M, h, g, J, p at e = 0
+/// at a few configurations.
+fn round_trip(spec_text: &str, edit: impl FnOnce(&mut ImportOptions), tol: f64) -> String {
+    let spec = load(spec_text);
+    let exported = urdf::export(&spec).unwrap();
+    let robot = urdf::parse("exported.urdf", &exported).unwrap();
+    let mut opts = ImportOptions::new("exported.urdf");
+    edit(&mut opts);
+    let again = load(&urdf::import(&robot, &opts).unwrap());
+    let (a, b) = (Quantities::new(&spec), Quantities::new(&again));
+    let n = spec.n_r();
+    for k in 0..4 {
+        let theta: Vec<f64> = (0..n)
+            .map(|i| ((k * 7 + i * 3) as f64).sin() * 2.0)
+            .collect();
+        let rate: Vec<f64> = (0..n).map(|i| ((k * 5 + i * 11) as f64).cos()).collect();
+        for ((key, x), (_, y)) in a.at(&theta, &rate).into_iter().zip(b.at(&theta, &rate)) {
+            let r = rel(&y, &x);
+            assert!(r <= tol, "{key} differs by {r:e} at {theta:?}");
+        }
+    }
+    exported
+}
+
+#[test]
+fn export_of_two_bodies_on_one_frame_and_one_on_the_base() {
+    // A second body on frame j3 becomes a link of its own on a fixed joint; a body on the
+    // base goes to base_link (and, the root being fixed, changes nothing).
+    let text = import("arm3.urdf", |_| {}).unwrap().replacen(
+        "[energy]",
+        "[[bodies]]\nname = \"extra\"\nmass = 'a3_m'\nframe = \"j3\"\nposition = ['a3_cx', 'a3_cz', 'a3_cy']\n\
+         inertia = [['a3_iyy', '0', '0'], ['0', 'a3_izz', '0'], ['0', '0', 'a3_ixx']]\n\n\
+         [[bodies]]\nname = \"plinth\"\nmass = 'a3_m'\nframe = \"base\"\n\n[energy]",
+        1,
+    );
+    let urdf_text = round_trip(&text, |_| {}, 1e-12);
+    assert!(
+        urdf_text.contains("<link name=\"extra_body\">"),
+        "{urdf_text}"
+    );
+    assert!(urdf_text.contains("a second body on frame"), "{urdf_text}");
+}
+
+#[test]
+fn export_of_the_chain_written_flebot2_imports_back_at_zero_deflection() {
+    // The rotors and gravity that URDF cannot hold are given back to the import; the beams
+    // are fixed joints at [L, 0, 0], the lumped bodies point masses on them.
+    let text = std::fs::read_to_string(Path::new(ROOT).join("models/flebot2_chain.toml")).unwrap();
+    let urdf_text = round_trip(
+        &text,
+        |o| {
+            o.armature = Some(vec![0.326, 0.326, 0.041]);
+            o.gravity = [9.8062, 0.0, 0.0];
+        },
+        1e-12,
+    );
+    assert!(urdf_text.contains("armature=\"0.326 0.326 0.041\""));
+    assert!(urdf_text.contains("gravity=\"9.8062 0.0 0.0\""));
+}
