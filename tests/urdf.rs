@@ -119,9 +119,7 @@ fn worst_against_reference(spec: &flebot_model_spec::Spec, reference: &str) -> f
     for s in json["samples"].as_array().unwrap() {
         let ours = q.at(&flat(&s["q"]), &flat(&s["v"]));
         for (key, v) in ours {
-            let r = rel(&v, &flat(&s[key]));
-            assert!(r <= 1e-10, "{reference}: {key} differs by {r:e}");
-            worst = worst.max(r);
+            worst = worst.max(rel(&v, &flat(&s[key])));
         }
     }
     worst
@@ -148,7 +146,7 @@ fn fixtures_import_validate_and_match_pinocchio() {
             .collect();
         assert!(bad.is_empty(), "{urdf_name}: {bad:?}");
         let w = worst_against_reference(&spec, reference);
-        eprintln!("{urdf_name}: worst relative difference {w:e}");
+        assert!(w <= 1e-10, "{urdf_name}: differs from Pinocchio by {w:e}");
     }
 }
 
@@ -156,10 +154,10 @@ fn fixtures_import_validate_and_match_pinocchio() {
 fn planar2_without_its_armature_does_not_match() {
     // The comparison can fail: planar2's reference has the rotor inertias on M's diagonal.
     let spec = load(&import("planar2.urdf", |_| {}).unwrap());
-    let r = std::panic::catch_unwind(|| worst_against_reference(&spec, "planar2.pinocchio.json"));
+    let w = worst_against_reference(&spec, "planar2.pinocchio.json");
     assert!(
-        r.is_err(),
-        "planar2 without --armature matched a reference with armature"
+        w > 0.1,
+        "planar2 without --armature is within {w:e} of the reference"
     );
 }
 
@@ -201,7 +199,11 @@ fn flexible_link_changes_nothing_at_zero_deflection() {
     {
         assert!((k.at(i, i) - want).abs() <= 1e-9 * want, "K22[{i}]");
     }
-    worst_against_reference(&spec, "arm3.pinocchio.json");
+    let w = worst_against_reference(&spec, "arm3.pinocchio.json");
+    assert!(
+        w <= 1e-10,
+        "arm3 with a2 flexible differs from Pinocchio at e = 0 by {w:e}"
+    );
 }
 
 #[test]
