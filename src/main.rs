@@ -73,6 +73,7 @@ enum Cmd {
     /// Write the rigid part (deflections locked at 0: a beam is a fixed joint) of a spec with
     /// a [chain] as a URDF.
     ExportUrdf {
+        /// The spec (with a [chain] section).
         spec: PathBuf,
         /// Write here (atomically: complete or not at all) instead of standard output.
         #[arg(short = 'o', long = "output")]
@@ -82,6 +83,7 @@ enum Cmd {
 
 #[derive(clap::Args)]
 struct ImportArgs {
+    /// The URDF file.
     urdf: PathBuf,
     /// Make a link a beam from its origin to its child joint: LINK=EI[,EIz[,GJ]] (N*m^2,
     /// each > 0; EIz = EI when left out; a twist coordinate with GJ). Repeatable.
