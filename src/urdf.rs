@@ -234,12 +234,74 @@ pub fn read(path: &Path) -> Result<urdf_rs::Robot, UrdfError> {
     parse(&name, &text)
 }
 
+/// Deepest element nesting read (a URDF needs 4 or 5): the XML readers behind `urdf-rs`
+/// recurse per level, and 200 000 nested elements overflow the stack.
+pub const MAX_XML_DEPTH: usize = 64;
+
 /// Parse a URDF document.
 pub fn parse(name: &str, text: &str) -> Result<urdf_rs::Robot, UrdfError> {
-    urdf_rs::read_from_string(text).map_err(|e| UrdfError::Malformed {
+    let malformed = |message: String| UrdfError::Malformed {
         path: name.to_string(),
-        message: e.to_string(),
-    })
+        message,
+    };
+    if let Some(at) = too_deep(text, MAX_XML_DEPTH) {
+        return Err(malformed(format!(
+            "elements nested deeper than {MAX_XML_DEPTH} levels (at byte {at})"
+        )));
+    }
+    urdf_rs::read_from_string(text).map_err(|e| malformed(e.to_string()))
+}
+
+/// The byte offset where element nesting first exceeds `max`, if it does. A scan of the
+/// tags only (comments, CDATA, declarations and processing instructions skipped, quoted
+/// attribute values respected), run before any recursive reader sees the text; malformed
+/// XML is left to the reader to report.
+fn too_deep(text: &str, max: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let (mut i, mut depth) = (0, 0usize);
+    let skip_to = |from: usize, end: &str| {
+        text[from..]
+            .find(end)
+            .map_or(b.len(), |k| from + k + end.len())
+    };
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &text[i..];
+        if rest.starts_with("<!--") {
+            i = skip_to(i + 4, "-->");
+        } else if rest.starts_with("<![CDATA[") {
+            i = skip_to(i + 9, "]]>");
+        } else if rest.starts_with("<?") || rest.starts_with("<!") {
+            i = skip_to(i + 2, ">");
+        } else if rest.starts_with("</") {
+            depth = depth.saturating_sub(1);
+            i = skip_to(i + 2, ">");
+        } else {
+            // An opening tag: find its end outside quotes; `/>` closes it at once.
+            let mut j = i + 1;
+            let mut quote = None;
+            while j < b.len() {
+                match (quote, b[j]) {
+                    (None, q @ (b'"' | b'\'')) => quote = Some(q),
+                    (Some(q), c) if c == q => quote = None,
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                j += 1;
+            }
+            if !(j > i + 1 && b[j - 1] == b'/') {
+                depth += 1;
+                if depth > max {
+                    return Some(i);
+                }
+            }
+            i = j + 1;
+        }
+    }
+    None
 }
 
 // ------------------------------------------------------------------------------- geometry
@@ -657,6 +719,27 @@ fn plan<'a>(
                 })
             }
         };
+        // The deflections' inertia is what rides on the beam's tip: without a mass there,
+        // M22 is singular at every configuration.
+        let mut stack = vec![tree.link[&robot.joints[child_joint].child.link]];
+        let mut carried = false;
+        while let Some(l) = stack.pop() {
+            carried |= robot.links[l].inertial.mass.value > 0.0;
+            for &j in &tree.children[l] {
+                stack.push(tree.link[&robot.joints[j].child.link]);
+            }
+        }
+        if !carried {
+            return Err(UrdfError::BadElement {
+                path: opts.path.clone(),
+                element: format!("link `{}`", f.link),
+                message: format!(
+                    "nothing with a mass is beyond its child joint `{}`: a beam there has \
+                     deflections without inertia (M22 singular)",
+                    robot.joints[child_joint].name
+                ),
+            });
+        }
         beams.push(BeamPlan {
             link,
             flex: f.clone(),
@@ -925,11 +1008,11 @@ fn write_frames(
                 (p.link_frame(p.tree.link[&j.parent.link]), xyz)
             }
         };
-        let moved = beams
-            .reparent
-            .contains_key(&k)
-            .then_some(" (on the flexible parent link's beam: its offset is the beam's length)")
-            .unwrap_or("");
+        let moved = if beams.reparent.contains_key(&k) {
+            " (on the flexible parent link's beam: its offset is the beam's length)"
+        } else {
+            ""
+        };
         let head = format!(
             "# URDF joint \"{}\" ({}{}): parent link \"{}\", child link \"{}\"{moved}\nname = \"{f}\"\nparent = \"{parent}\"\n\
              origin = {{ xyz = {}, rpy = ['{}', '{}', '{}'] }}\n",
@@ -1052,35 +1135,11 @@ fn write_bodies(p: &Plan<'_>, w: &mut Writer, opts: &ImportOptions) -> Result<St
             p.link_frame(l),
             list(&c)
         );
-        if rotated.iter().flatten().any(|x| *x != 0.0) {
-            let axes = ["x", "y", "z"];
-            let rotated_note = if rpy == [0.0; 3] {
-                String::new()
-            } else {
-                format!(", rotated by its origin rpy {rpy:?}")
-            };
-            let mut e = [
-                [String::new(), String::new(), String::new()],
-                [String::new(), String::new(), String::new()],
-                [String::new(), String::new(), String::new()],
-            ];
-            for a in 0..3 {
-                for b in a..3 {
-                    let key = format!("i{}{}", axes[a], axes[b]);
-                    let v = w.param(
-                        &format!("{ln}_{key}"),
-                        rotated[a][b],
-                        "kg*m^2",
-                        &format!("link `{}` inertial {key}{rotated_note}", link.name),
-                    );
-                    e[a][b] = v.clone();
-                    e[b][a] = v;
-                }
+        match inertia_entry(w, &ln, &link.name, &rotated, rpy) {
+            Some(t) => {
+                let _ = writeln!(out, "inertia = {t}\n");
             }
-            let rows: Vec<String> = e.iter().map(|r| list(r)).collect();
-            let _ = writeln!(out, "inertia = {}\n", list(&rows));
-        } else {
-            out.push('\n');
+            None => out.push('\n'),
         }
     }
     if !out.contains("[[bodies]]") {
@@ -1091,6 +1150,38 @@ fn write_bodies(p: &Plan<'_>, w: &mut Writer, opts: &ImportOptions) -> Result<St
         });
     }
     Ok(out)
+}
+
+/// A body's `inertia = ...` (its upper triangle as parameters, symmetric by construction), or
+/// `None` for a point mass (a zero tensor).
+fn inertia_entry(
+    w: &mut Writer,
+    ln: &str,
+    link: &str,
+    rotated: &M3,
+    rpy: [f64; 3],
+) -> Option<String> {
+    if rotated.iter().flatten().all(|x| *x == 0.0) {
+        return None;
+    }
+    let axes = ["x", "y", "z"];
+    let note = if rpy == [0.0; 3] {
+        String::new()
+    } else {
+        format!(", rotated by its origin rpy {rpy:?}")
+    };
+    let mut e: [[String; 3]; 3] = Default::default();
+    for a in 0..3 {
+        for b in a..3 {
+            let key = format!("i{}{}", axes[a], axes[b]);
+            let source = format!("link `{link}` inertial {key}{note}");
+            let v = w.param(&format!("{ln}_{key}"), rotated[a][b], "kg*m^2", &source);
+            e[a][b] = v.clone();
+            e[b][a] = v;
+        }
+    }
+    let rows: Vec<String> = e.iter().map(|r| list(r)).collect();
+    Some(list(&rows))
 }
 
 /// `[rotors]`, `[energy]`, `[actuators]` and `[controller]`.
