@@ -13,8 +13,8 @@ pub mod urdf;
 pub mod specs {
     use flebot_model_spec::{load, Spec, SpecError};
     use flebot_models::{
-        ARM3_FLEX_PATH, ARM3_FLEX_TOML, ARM6_PATH, ARM6_TOML, FLEBOT2_CHAIN_PATH, FLEBOT2_CHAIN_TOML, FLEBOT2_PATH, FLEBOT2_TOML,
-        PLANAR2_PATH, PLANAR2_TOML,
+        ARM3_FLEX_PATH, ARM3_FLEX_TOML, ARM6_PATH, ARM6_TOML, FLEBOT2_CHAIN_PATH,
+        FLEBOT2_CHAIN_TOML, FLEBOT2_PATH, FLEBOT2_TOML, PLANAR2_PATH, PLANAR2_TOML,
     };
 
     /// The embedded FLEBOT II spec.

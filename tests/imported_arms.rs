@@ -84,7 +84,10 @@ fn imported_flexible_arm_in_closed_loop() {
                 .collect();
             // Targets for this arm: within 1 mm at the end of the motion on every axis, within
             // 5 mm along the whole path after the first second, and the link quiet after it.
-            assert!(fe.iter().all(|x| x.abs() < 1.0), "{name}: final error {fe:?} mm");
+            assert!(
+                fe.iter().all(|x| x.abs() < 1.0),
+                "{name}: final error {fe:?} mm"
+            );
             let max = t["max_error_mm"].as_f64().unwrap();
             assert!(max < 5.0, "{name}: max error {max} mm over [1 s, T]");
             for r in t["residual_vibration_mm"].as_array().unwrap() {

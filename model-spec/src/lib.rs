@@ -134,7 +134,7 @@ pub enum FrameKind {
     Fixed,
     /// A flexible segment along its parent's +x: tip at `[length, y, z]`, rotated by
     /// `I + [phi]x` (small angles).
-    Beam(Beam),
+    Beam(Box<Beam>),
 }
 
 /// A flexible segment of a chain.

@@ -661,7 +661,7 @@ impl Reader<'_> {
             parent,
             xyz: zero(),
             rpy: zero(),
-            kind: FrameKind::Beam(Beam {
+            kind: FrameKind::Beam(Box::new(Beam {
                 length,
                 y,
                 z,
@@ -670,7 +670,7 @@ impl Reader<'_> {
                 ei_y,
                 ei_z,
                 gj,
-            }),
+            })),
         })
     }
 

@@ -1,5 +1,6 @@
 //! What the spec tests share: the shipped specs, a small self-contained spec, and positions
 //! computed independently of the loader.
+#![allow(dead_code)]
 
 // The specs flebot ships (they live in the `flebot-models` crate).
 pub const FLEBOT2_TOML: &str = include_str!("../../../models/flebot2.toml");
