@@ -121,6 +121,58 @@ impl<'a> Eval<'a> {
     }
 }
 
+impl Eval<'_> {
+    /// A body's inertia tensor, when constant: symmetric and positive semi-definite (a point
+    /// mass is the zero tensor), else an error at the tensor.
+    fn inertia(&mut self, i: &[Expr], b: &crate::Body) {
+        let vals: Vec<V> = i.iter().map(|e| self.eval(e)).collect();
+        let mut m = [0.0f64; 9];
+        for (k, v) in vals.iter().enumerate() {
+            match v {
+                V::C(x) => m[k] = *x,
+                V::Var => return,
+            }
+        }
+        let scale = m.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let tol = 1e-12 * scale;
+        let asym = [(0, 1), (0, 2), (1, 2)]
+            .into_iter()
+            .map(|(r, c)| (m[3 * r + c] - m[3 * c + r]).abs())
+            .fold(0.0f64, f64::max);
+        // Positive semi-definite: every principal minor >= 0 (to round-off).
+        let minor2 = |a: usize, c: usize| m[4 * a] * m[4 * c] - m[3 * a + c] * m[3 * c + a];
+        let det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6])
+            + m[2] * (m[3] * m[7] - m[4] * m[6]);
+        let psd = [m[0], m[4], m[8]].iter().all(|&x| x >= -tol)
+            && [(0, 1), (0, 2), (1, 2)]
+                .iter()
+                .all(|&(a, c)| minor2(a, c) >= -tol * scale)
+            && det >= -tol * scale * scale;
+        let problem = if asym > tol {
+            Some(format!(
+                "is not symmetric (off-diagonal entries differ by {asym:e})"
+            ))
+        } else if !psd {
+            Some("is not positive semi-definite (a negative principal moment)".to_string())
+        } else {
+            None
+        };
+        if let (Some(p), Some(first)) = (problem, i.first()) {
+            let mut d = self.spec.source.diagnostic(
+                Severity::Error,
+                ErrorKind::Physical,
+                first.span,
+                format!("the inertia tensor of body `{}` {p}", b.name),
+            );
+            d.help = Some(
+                "an inertia tensor about the centre of mass is symmetric with principal moments >= 0"
+                    .into(),
+            );
+            self.out.push(d);
+        }
+    }
+}
+
 /// What sign a parameter of this dimension must have.
 /// What a parameter with this unit is when its unit says it must be > 0 (`"a mass"`, `"a
 /// stiffness"`, …), or `None` (any sign, or no unit). The rule the loader applies to values
@@ -247,6 +299,20 @@ pub(crate) fn check(spec: &Spec) -> Vec<Diagnostic> {
         ev.positive(&b.mass, &format!("the mass of body `{}`", b.name), false);
         for e in &b.position {
             ev.eval(e);
+        }
+        if let Some(i) = &b.inertia {
+            ev.inertia(i, b);
+        }
+    }
+    for f in spec.chain.iter().flat_map(|c| &c.frames) {
+        if let crate::FrameKind::Beam(beam) = &f.kind {
+            let what = format!("chain beam `{}`", f.name);
+            ev.positive(&beam.length, &format!("the length of {what}"), false);
+            for (e, key) in [(&beam.ei_y, "ei.y"), (&beam.ei_z, "ei.z"), (&beam.gj, "gj")] {
+                if let Some(e) = e {
+                    ev.positive(e, &format!("{what} {key}"), false);
+                }
+            }
         }
     }
     for (i, e) in spec.rotors.iter().enumerate() {

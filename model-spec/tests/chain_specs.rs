@@ -297,3 +297,36 @@ fn at_most_256_frames() {
         "{err}"
     );
 }
+
+#[test]
+fn inertia_tensor_symmetric_and_positive() {
+    let base = edit(
+        "m3   = { value = 1.5,   unit = \"kg\",   source = \"Table I\" }",
+        "m3   = { value = 1.5,   unit = \"kg\",   source = \"Table I\" }\nIa = { value = 0.02, unit = \"kg*m^2\" }\nIb = { value = 0.001, unit = \"kg*m^2\" }",
+    );
+    let with = |tensor: &str| {
+        edit_text(
+            &base,
+            "frame = \"link2\"\n",
+            &format!("frame = \"link2\"\ninertia = {tensor}\n"),
+        )
+    };
+    // A valid tensor loads.
+    load(
+        "ok.toml",
+        &with("[['Ia', 'Ib', '0'], ['Ib', 'Ia', '0'], ['0', '0', 'Ia']]"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    refused(
+        &with("[['Ia', 'Ib', '0'], ['0', 'Ia', '0'], ['0', '0', 'Ia']]"),
+        ErrorKind::Physical,
+        "the inertia tensor of body `joint3` is not symmetric",
+        "Ia', 'Ib', '0'], ['0'",
+    );
+    refused(
+        &with("[['Ia', '0', '0'], ['0', '-Ia', '0'], ['0', '0', 'Ia']]"),
+        ErrorKind::Physical,
+        "is not positive semi-definite",
+        "Ia', '0', '0'], ['0', '-Ia'",
+    );
+}
