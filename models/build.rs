@@ -16,12 +16,15 @@ fn main() -> Result<(), flebot_codegen::Error> {
     flebot_codegen::Config::new()
         .runtime_variant("planar2_all", &["L1", "L2", "EI", "m2", "mp", "J1", "J2"])
         .compile_specs(&["planar2.toml"])?;
-    // FLEBOT II written with the [chain] section (the chain machinery's test arm), and a
-    // 6-joint spatial rigid arm imported from a URDF (`flebot import-urdf
-    // benches/peer/urdf/arm6.urdf`: its tip has 3 coordinates, so the module has the model
-    // functions and no ArmModel impl).
-    flebot_codegen::Config::new().compile_specs(&["flebot2_chain.toml", "arm6.toml"])?;
-    // A 3-joint spatial arm imported from a URDF with its upper arm made flexible
-    // (`models/arm3_flex.toml`), closed-loop in experiments/arm3-flex-trials.toml.
-    flebot_codegen::compile_spec("arm3_flex.toml")
+    // FLEBOT II written with the [chain] section (the chain machinery's test arm).
+    flebot_codegen::compile_spec("flebot2_chain.toml")?;
+    // With the `imported` feature: the arms imported from URDFs, a 6-joint spatial rigid arm
+    // (`flebot import-urdf benches/peer/urdf/arm6.urdf`: its tip has 3 coordinates, so the
+    // module has the model functions and no ArmModel impl) and a 3-joint spatial arm with its
+    // upper arm made flexible (`models/arm3_flex.toml`, closed-loop in
+    // experiments/arm3-flex-trials.toml).
+    if std::env::var_os("CARGO_FEATURE_IMPORTED").is_some() {
+        flebot_codegen::Config::new().compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
+    }
+    Ok(())
 }

@@ -24,12 +24,14 @@ pub mod flebot2_chain {
 /// A 6-joint spatial rigid arm with full inertia tensors, imported from
 /// `benches/peer/urdf/arm6.urdf` (`models/arm6.toml`): the model functions only (a 3-coordinate
 /// tip for 6 joints: no controller).
+#[cfg(feature = "imported")]
 pub mod arm6 {
     flebot_runtime::include_model!("arm6");
 }
 
 /// A 3-joint spatial arm imported from `benches/peer/urdf/arm3.urdf` with its upper arm `a2`
 /// made flexible (`models/arm3_flex.toml`): rigid bodies with inertia tensors and a beam.
+#[cfg(feature = "imported")]
 pub mod arm3_flex {
     flebot_runtime::include_model!("arm3_flex");
 }
