@@ -122,6 +122,30 @@ impl<'a> Eval<'a> {
 }
 
 impl Eval<'_> {
+    /// Every body's mass, position and inertia tensor; every beam's length and stiffnesses.
+    fn bodies_and_beams(&mut self, spec: &Spec) {
+        for b in &spec.bodies {
+            self.positive(&b.mass, &format!("the mass of body `{}`", b.name), false);
+            for e in &b.position {
+                self.eval(e);
+            }
+            if let Some(i) = &b.inertia {
+                self.inertia(i, b);
+            }
+        }
+        for f in spec.chain.iter().flat_map(|c| &c.frames) {
+            if let crate::FrameKind::Beam(beam) = &f.kind {
+                let what = format!("chain beam `{}`", f.name);
+                self.positive(&beam.length, &format!("the length of {what}"), false);
+                for (e, key) in [(&beam.ei_y, "ei.y"), (&beam.ei_z, "ei.z"), (&beam.gj, "gj")] {
+                    if let Some(e) = e {
+                        self.positive(e, &format!("{what} {key}"), false);
+                    }
+                }
+            }
+        }
+    }
+
     /// A body's inertia tensor, when constant: symmetric and positive semi-definite (a point
     /// mass is the zero tensor), else an error at the tensor.
     fn inertia(&mut self, i: &[Expr], b: &crate::Body) {
@@ -295,26 +319,7 @@ pub(crate) fn check(spec: &Spec) -> Vec<Diagnostic> {
     for e in &spec.tip {
         ev.eval(e);
     }
-    for b in &spec.bodies {
-        ev.positive(&b.mass, &format!("the mass of body `{}`", b.name), false);
-        for e in &b.position {
-            ev.eval(e);
-        }
-        if let Some(i) = &b.inertia {
-            ev.inertia(i, b);
-        }
-    }
-    for f in spec.chain.iter().flat_map(|c| &c.frames) {
-        if let crate::FrameKind::Beam(beam) = &f.kind {
-            let what = format!("chain beam `{}`", f.name);
-            ev.positive(&beam.length, &format!("the length of {what}"), false);
-            for (e, key) in [(&beam.ei_y, "ei.y"), (&beam.ei_z, "ei.z"), (&beam.gj, "gj")] {
-                if let Some(e) = e {
-                    ev.positive(e, &format!("{what} {key}"), false);
-                }
-            }
-        }
-    }
+    ev.bodies_and_beams(spec);
     for (i, e) in spec.rotors.iter().enumerate() {
         ev.positive(e, &format!("rotors.inertia[{i}]"), true);
     }
