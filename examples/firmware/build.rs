@@ -113,7 +113,10 @@ fn run() -> Result<(), String> {
     }
     let _ = writeln!(s, "];");
     write(&out.join("experiment.rs"), &s)?;
+    linker_scripts(&root, &out)
+}
 
+fn linker_scripts(root: &Path, out: &Path) -> Result<(), String> {
     // The linker scripts: cortex-m-rt's `link.x` INCLUDEs `memory.x`, found on the search path
     // given to each binary: the emulator's memory for the closed loop and the controller of
     // both laws, the budget of issue 28 (64 KiB of flash, 16 KiB of RAM) for the paper's law.

@@ -192,20 +192,22 @@ pub fn exit(result: Result<(), Failure>) -> ! {
 pub const CALIBRATION_DELAY: u32 = 100_000;
 
 /// Starts SysTick and prints `calibration <counts of an empty interval> <counts of
-/// delay(CALIBRATION_DELAY)> <CALIBRATION_DELAY>`.
+/// delay(CALIBRATION_DELAY)> <CALIBRATION_DELAY>`, and `size control <bytes>`: the
+/// controller's state (settings, integrators, the model and its parameters, workspace).
 pub fn start_timer() -> Result<Timer, Failure> {
     let p = cortex_m::Peripherals::take().ok_or(Failure::Usage("the peripherals are taken"))?;
     let timer = Timer::start(p.SYST);
     let ((), empty) = timer.measure(&mut (), |_| ());
     let ((), delay) = timer.measure(&mut (), |_| cortex_m::asm::delay(CALIBRATION_DELAY));
     semihosting::println!("calibration {empty} {delay} {CALIBRATION_DELAY}");
+    semihosting::println!("size control {}", core::mem::size_of::<Control>());
     Ok(timer)
 }
 
 /// The semihosting arguments after the program's name: the replay directory, then each law
 /// named, passed to `f`.
 pub fn for_each_law(mut f: impl FnMut(&str, Law) -> Result<(), Failure>) -> Result<(), Failure> {
-    let args = semihosting::experimental::env::args::<1024>()?;
+    let args = semihosting::experimental::env::args::<256>()?;
     let mut args = (&args).skip(1);
     let bad = Failure::Usage("an argument is not UTF-8");
     let dir = args
@@ -247,8 +249,9 @@ fn read_exact(file: &mut File, buf: &mut [u8]) -> Result<bool, Failure> {
     Ok(true)
 }
 
-/// Replays `DIR/<law>.bin` (`closed-loop --record DIR` on the host) through `tick`: sets
-/// `control` to the header's start, then per record runs one tick and prints its command
+/// Replays `DIR/<law>.bin` (`closed-loop --record DIR` on the host) through `tick`: makes the
+/// controller (`new`, here so that its only copy is in this frame), sets it to the header's
+/// start, then per record runs one tick and prints its command
 /// line and `cost <law> <k> <SysTick counts> <stack bytes below the caller>`; at the end
 /// `stack <law> <bytes in use at the tick's call> <most below it in a tick> <most below it in
 /// the replay's reading and printing>` (the three give the program's stack high-water mark).
@@ -256,7 +259,7 @@ pub fn replay(
     timer: &Timer,
     dir: &str,
     law: Law,
-    mut control: Control,
+    new: impl FnOnce() -> Result<Control, Error>,
     mut tick: impl FnMut(
         &mut Control,
         usize,
@@ -271,6 +274,7 @@ pub fn replay(
         return Err(Failure::Run(Error::Record));
     }
     let hold = wire::decode_header(&header);
+    let mut control = new()?;
     control.hold_at(&hold.theta, &hold.e, &hold.v_hold)?;
     control.begin_motion();
     let mut record = [0u8; RECORD_LEN];

@@ -8,7 +8,13 @@
 //! - `--record DIR` writes `DIR/<law>.bin`, the controller's start and every tick's
 //!   measurement and reference, for the `controller` binary to replay;
 //! - `--check FILE` compares the command lines of FILE (the emulator's output) with its own,
-//!   to 1e-12 V, and exits with status 1 on any difference or missing line.
+//!   to 1e-12 V, and exits with status 1 on any difference or missing line;
+//! - `--cost FILE [--icount-shift S] [--clock-mhz F]` runs nothing: it reads the `calibration`,
+//!   `cost` and `stack` lines of a `controller` or `paper-tick` run under
+//!   `QEMU_ICOUNT=S` (default 7) and prints per law the instructions per tick (SysTick counts
+//!   · 40 ns / 2^S ns, less the empty interval's), their time at F MHz (default 480) at one
+//!   instruction a cycle as a share of Ts, and the stack; with `--max-share P` it exits with
+//!   status 1 when a law's longest tick takes more than P % of Ts there.
 //!
 //! Options (host): `--law paper|full|both` (default both), `--ticks N` (default the whole
 //! trial: (T + hold) / Ts).
@@ -96,6 +102,10 @@ mod host {
         ticks: usize,
         record: Option<PathBuf>,
         check: Option<PathBuf>,
+        cost: Option<PathBuf>,
+        shift: u32,
+        clock_mhz: f64,
+        max_share: Option<f64>,
     }
 
     fn options() -> Result<Options, String> {
@@ -104,6 +114,10 @@ mod host {
             ticks: experiment::TICKS,
             record: None,
             check: None,
+            cost: None,
+            shift: 7,
+            clock_mhz: 480.0,
+            max_share: None,
         };
         let mut args = std::env::args().skip(1);
         while let Some(a) = args.next() {
@@ -126,6 +140,32 @@ mod host {
                         .ok_or(format!("--ticks {v}: 1 to {}", experiment::TICKS))?;
                 }
                 "--record" => o.record = Some(value()?.into()),
+                "--cost" => o.cost = Some(value()?.into()),
+                "--icount-shift" => {
+                    let v = value()?;
+                    o.shift = v
+                        .parse()
+                        .ok()
+                        .filter(|s| (0..=10).contains(s))
+                        .ok_or(format!("--icount-shift {v}: 0 to 10"))?;
+                }
+                "--max-share" => {
+                    let v = value()?;
+                    o.max_share = Some(
+                        v.parse()
+                            .ok()
+                            .filter(|p: &f64| *p > 0.0 && *p <= 100.0)
+                            .ok_or(format!("--max-share {v}: a percentage in (0, 100]"))?,
+                    );
+                }
+                "--clock-mhz" => {
+                    let v = value()?;
+                    o.clock_mhz = v
+                        .parse()
+                        .ok()
+                        .filter(|f: &f64| f.is_finite() && *f > 0.0)
+                        .ok_or(format!("--clock-mhz {v}: a frequency > 0"))?;
+                }
                 "--check" => o.check = Some(value()?.into()),
                 _ => return Err(format!("unknown argument {a}")),
             }
@@ -136,6 +176,8 @@ mod host {
     /// Prints the lines, keeps the commands, and writes the replay file.
     struct Host {
         law: Law,
+        /// Print the command lines (not with `--check`, which prints its verdict).
+        print: bool,
         out: std::io::StdoutLock<'static>,
         commands: BTreeMap<(&'static str, usize), [f64; NR]>,
         replay: Option<Vec<u8>>,
@@ -153,7 +195,9 @@ mod host {
                 k: s.k,
                 command: &s.command,
             };
-            let _ = writeln!(self.out, "{line}");
+            if self.print {
+                let _ = writeln!(self.out, "{line}");
+            }
             self.commands.insert((self.law.name(), s.k), s.command);
             if let Some(r) = &mut self.replay {
                 r.extend_from_slice(&encode(&s.measurement, &s.reference));
@@ -163,10 +207,14 @@ mod host {
 
     pub fn main() -> Result<(), String> {
         let o = options()?;
+        if let Some(file) = &o.cost {
+            return super::cost::report(file, o.shift, o.clock_mhz, o.max_share);
+        }
         let mut commands = BTreeMap::new();
         for &law in &o.laws {
             let mut host = Host {
                 law,
+                print: o.check.is_none(),
                 out: std::io::stdout().lock(),
                 commands: BTreeMap::new(),
                 replay: o.record.as_ref().map(|_| Vec::new()),
@@ -252,5 +300,133 @@ mod host {
             file.display()
         );
         Ok(())
+    }
+}
+
+/// The cost lines of a `controller` or `paper-tick` run, summarised.
+#[cfg(not(target_os = "none"))]
+mod cost {
+    use std::path::Path;
+
+    use flebot_firmware::experiment::TS;
+
+    /// SysTick's clock on QEMU's MPS2 boards (the core clock, `SYSCLK_FRQ`): 25 MHz, 40 ns.
+    const SYSTICK_NS: f64 = 40.0;
+
+    #[derive(Default)]
+    struct Law {
+        counts: Vec<u64>,
+        tick_stack: usize,
+        stack: Option<[usize; 3]>,
+    }
+
+    fn entry<'a>(laws: &'a mut Vec<(String, Law)>, name: &str) -> &'a mut Law {
+        let i = match laws.iter().position(|(n, _)| n == name) {
+            Some(i) => i,
+            None => {
+                laws.push((name.to_string(), Law::default()));
+                laws.len() - 1
+            }
+        };
+        &mut laws[i].1
+    }
+
+    fn numbers<T: std::str::FromStr>(it: std::str::SplitAsciiWhitespace<'_>) -> Option<Vec<T>> {
+        it.map(|x| x.parse().ok()).collect()
+    }
+
+    pub fn report(
+        file: &Path,
+        shift: u32,
+        clock_mhz: f64,
+        max_share: Option<f64>,
+    ) -> Result<(), String> {
+        let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
+        let bad = |line: &str| format!("{}: malformed line `{line}`", file.display());
+        let (mut calibration, mut control) = (None, None);
+        // In the order of the file.
+        let mut laws: Vec<(String, Law)> = Vec::new();
+        for line in text.lines() {
+            let mut it = line.split_ascii_whitespace();
+            match it.next() {
+                Some("calibration") => {
+                    let v: Vec<u64> = numbers(it).filter(|v| v.len() == 3).ok_or(bad(line))?;
+                    calibration = Some((v[0], v[1], v[2]));
+                }
+                Some("size") => {
+                    let v: Vec<String> = it.map(String::from).collect();
+                    if v.len() == 2 && v[0] == "control" {
+                        control = v[1].parse::<usize>().ok();
+                    }
+                }
+                Some("cost") => {
+                    let law = it.next().ok_or(bad(line))?;
+                    let v: Vec<u64> = numbers(it).filter(|v| v.len() == 3).ok_or(bad(line))?;
+                    let l = entry(&mut laws, law);
+                    l.counts.push(v[1]);
+                    l.tick_stack = l.tick_stack.max(v[2] as usize);
+                }
+                Some("stack") => {
+                    let law = it.next().ok_or(bad(line))?;
+                    let v: Vec<usize> = numbers(it).filter(|v| v.len() == 3).ok_or(bad(line))?;
+                    entry(&mut laws, law).stack = Some([v[0], v[1], v[2]]);
+                }
+                _ => {}
+            }
+        }
+        let (empty, delay, n) =
+            calibration.ok_or(format!("{}: no calibration line", file.display()))?;
+        let per_instruction = f64::from(1u32 << shift) / SYSTICK_NS;
+        let instructions =
+            |c: u64| (c.saturating_sub(empty) as f64 / per_instruction).round() as u64;
+        println!(
+            "{}: -icount shift={shift}: {per_instruction} SysTick counts an instruction; an empty \
+             interval {empty} counts (subtracted); cortex_m::asm::delay({n}): {} instructions \
+             measured, {} executed in its loop ({} turns of subs, bne)",
+            file.display(),
+            instructions(delay),
+            2 * (n + 1),
+            n + 1
+        );
+        if let Some(c) = control {
+            println!("the controller's state (size_of::<Control>()): {c} bytes");
+        }
+        println!(
+            "| law | ticks | instructions per tick, min / median / max | max at {clock_mhz} MHz, \
+             1 instruction a cycle | of Ts | stack of a tick | stack in all |"
+        );
+        println!("|---|---:|---:|---:|---:|---:|---:|");
+        let mut over = Vec::new();
+        for (name, l) in &laws {
+            let mut v: Vec<u64> = l.counts.iter().map(|&c| instructions(c)).collect();
+            v.sort_unstable();
+            let (Some(&min), Some(&max)) = (v.first(), v.last()) else {
+                continue;
+            };
+            let median = v[v.len() / 2];
+            let us = max as f64 / clock_mhz;
+            let all = l.stack.map_or("?".to_string(), |[depth, tick, io]| {
+                format!("{} B", depth + tick.max(io))
+            });
+            let share = 100.0 * us * 1e-6 / TS;
+            println!(
+                "| {name} | {} | {min} / {median} / {max} | {us:.1} µs | {share:.2} % | {} B | {all} |",
+                v.len(),
+                l.tick_stack
+            );
+            if max_share.is_some_and(|p| !(share <= p)) {
+                over.push(format!("{name} ({share:.2} %)"));
+            }
+        }
+        if laws.is_empty() {
+            return Err(format!("{}: no cost lines", file.display()));
+        }
+        match (max_share, over.is_empty()) {
+            (Some(p), false) => Err(format!(
+                "a tick takes more than {p} % of Ts at {clock_mhz} MHz: {}",
+                over.join(", ")
+            )),
+            _ => Ok(()),
+        }
     }
 }

@@ -29,9 +29,8 @@ fn main() -> ! {
     mcu::exit((|| {
         let timer = mcu::start_timer()?;
         mcu::for_each_law(|dir, law| {
-            mcu::replay(&timer, dir, law, Control::new(law)?, |c, k, m, r| {
-                c.tick(k, m, r)
-            })
+            let new = || Control::new(law);
+            mcu::replay(&timer, dir, law, new, |c, k, m, r| c.tick(k, m, r))
         })
     })())
 }

@@ -25,8 +25,8 @@ fn main() -> ! {
             if law != Law::Paper {
                 return Err(Failure::Usage("this binary has the paper's law only"));
             }
-            let control = Control::new(Law::Paper)?;
-            mcu::replay(&timer, dir, law, control, |c, k, m, r| {
+            let new = || Control::new(Law::Paper);
+            mcu::replay(&timer, dir, law, new, |c, k, m, r| {
                 c.tick_generated(k, m, r)
             })
         })
