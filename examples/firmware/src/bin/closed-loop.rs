@@ -265,7 +265,7 @@ mod host {
         for (key, ours) in host {
             let Some(v) = theirs.remove(key) else {
                 return Err(format!(
-                    "{}: no command for tick {} of the {} law (the host has {} ticks)",
+                    "{}: no command for tick {} of the {} law (the host ran {} ticks in all)",
                     file.display(),
                     key.1,
                     key.0,
