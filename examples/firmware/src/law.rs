@@ -7,12 +7,25 @@ use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstima
 use flebot_runtime::nalgebra::SVector;
 use flebot_runtime::ArmModel;
 
-pub use flebot_runtime::controller::{Measurement, Reference};
+pub use flebot_runtime::controller::{ControlError, Measurement, Reference};
 
 use crate::{experiment, model_with_payload, Arm, Error, NF, NR};
 
 /// `flebot simulate`'s default catch-up blend of the full law (`--catch-up 1`), s.
 pub const CATCH_UP: f64 = 1.0;
+
+/// What a refused tick's error says, without its values (for a firmware that links no float
+/// formatting).
+pub fn describe(e: &ControlError) -> &'static str {
+    match e {
+        ControlError::NonFinite { .. } => "a measurement or a reference is not finite",
+        ControlError::OutOfRange { .. } => "a measurement is beyond its range",
+        ControlError::NearSingular { .. } => "J_theta is near singular",
+        ControlError::Model(_) => "a matrix of the fast subsystem is singular here",
+        ControlError::NonFiniteCommand => "the command is not finite",
+        ControlError::Design(_) => "the full law's design has no gain here",
+    }
+}
 
 /// Which law runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -117,7 +130,8 @@ impl Control {
     /// the integrator bound), without the hand-written reference tick that `tick` hands over
     /// to where the generated tick cannot decide alone (a failed pivot, J_θ below the
     /// singularity threshold, a value not finite): there it is [`Error::Fallback`]. Under the
-    /// default singularity policy the reference refuses those ticks too, with its own error.
+    /// default singularity policy the reference refuses those ticks too, with its own error
+    /// (but for rounding at the edges of the tests: its σ̂ and pivots are computed otherwise).
     /// What a paper's-law firmware needs, without linking the full law and the reference.
     #[inline(never)]
     pub fn tick_generated(

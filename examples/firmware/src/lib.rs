@@ -51,10 +51,7 @@ pub enum Error {
     /// The plant refused a setting or a step.
     Plant(flebot_runtime::plant::PlantError),
     /// The controller refused tick `k`.
-    Tick {
-        k: usize,
-        error: flebot_runtime::controller::ControlError,
-    },
+    Tick { k: usize, error: law::ControlError },
     /// The generated tick could not decide tick `k` alone, and the reference tick it would
     /// hand over to is not linked ([`law::Control::tick_generated`]).
     Fallback { k: usize },
@@ -87,20 +84,12 @@ impl core::fmt::Display for Error {
 impl Error {
     /// What went wrong, without the values: for a firmware that links no float formatting.
     pub fn what(&self) -> &'static str {
-        use flebot_runtime::controller::ControlError as C;
         match self {
             Error::Experiment(what) => what,
             Error::Settings(_) => "a controller setting was refused",
             Error::Param(_) => "the payload parameter was refused",
             Error::Plant(_) => "the plant refused a setting or a step",
-            Error::Tick { error, .. } => match error {
-                C::NonFinite { .. } => "a measurement or a reference is not finite",
-                C::OutOfRange { .. } => "a measurement is beyond its range",
-                C::NearSingular { .. } => "J_theta is near singular",
-                C::Model(_) => "a matrix of the fast subsystem is singular here",
-                C::NonFiniteCommand => "the command is not finite",
-                C::Design(_) => "the full law's design has no gain here",
-            },
+            Error::Tick { error, .. } => law::describe(error),
             Error::Fallback { .. } => {
                 "the generated tick cannot decide alone, and the reference tick is not linked"
             }

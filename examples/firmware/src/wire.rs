@@ -145,3 +145,100 @@ pub fn decode(bytes: &[u8; RECORD_LEN]) -> (Measurement<NR, NF>, Reference<NR>) 
         },
     )
 }
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use std::string::ToString;
+
+    use super::*;
+
+    fn values(first: f64) -> impl Iterator<Item = f64> {
+        // Signs, zeros of both signs, subnormals, large and small magnitudes.
+        let special = [-0.0, 0.0, 5e-324, -1.7976931348623157e308, 1e-300, -3.25];
+        (0..).map(move |i| special.get(i).copied().unwrap_or(first * (i as f64 + 1.0)))
+    }
+
+    #[test]
+    fn a_record_decodes_to_its_bits() {
+        let mut v = values(0.1);
+        let mut next = || v.next().unwrap_or(f64::NAN);
+        let m = Measurement {
+            theta: SVector::from_fn(|_, _| next()),
+            e: SVector::from_fn(|_, _| next()),
+            theta_dot: SVector::from_fn(|_, _| next()),
+        };
+        let r = Reference {
+            p: SVector::from_fn(|_, _| next()),
+            p_dot: SVector::from_fn(|_, _| next()),
+            p_ddot: SVector::from_fn(|_, _| next()),
+        };
+        let (m2, r2) = decode(&encode(&m, &r));
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<std::vec::Vec<_>>();
+        assert_eq!(bits(m.theta.as_slice()), bits(m2.theta.as_slice()));
+        assert_eq!(bits(m.e.as_slice()), bits(m2.e.as_slice()));
+        assert_eq!(bits(m.theta_dot.as_slice()), bits(m2.theta_dot.as_slice()));
+        assert_eq!(bits(r.p.as_slice()), bits(r2.p.as_slice()));
+        assert_eq!(bits(r.p_dot.as_slice()), bits(r2.p_dot.as_slice()));
+        assert_eq!(bits(r.p_ddot.as_slice()), bits(r2.p_ddot.as_slice()));
+    }
+
+    #[test]
+    fn a_header_decodes_to_its_start() {
+        let mut v = values(-0.7);
+        let mut next = || v.next().unwrap_or(f64::NAN);
+        let h = Hold {
+            theta: SVector::from_fn(|_, _| next()),
+            e: SVector::from_fn(|_, _| next()),
+            v_hold: SVector::from_fn(|_, _| next()),
+        };
+        let h2 = decode_header(&encode_header(&h));
+        assert_eq!(h.theta.map(f64::to_bits), h2.theta.map(f64::to_bits));
+        assert_eq!(h.e.map(f64::to_bits), h2.e.map(f64::to_bits));
+        assert_eq!(h.v_hold.map(f64::to_bits), h2.v_hold.map(f64::to_bits));
+    }
+
+    #[test]
+    fn a_command_line_parses_to_its_bits() {
+        for law in Law::ALL {
+            let mut v = values(1.3);
+            let command: [f64; NR] = core::array::from_fn(|_| v.next().unwrap_or(f64::NAN));
+            let line = CommandLine {
+                law,
+                k: 703,
+                command: &command,
+            }
+            .to_string();
+            let (l, k, c) = parse_command(&line).expect("parses");
+            assert_eq!((l, k), (law, 703));
+            assert_eq!(c.map(f64::to_bits), command.map(f64::to_bits), "{line}");
+        }
+    }
+
+    #[test]
+    fn other_lines_are_not_commands() {
+        let good = CommandLine {
+            law: Law::Paper,
+            k: 1,
+            command: &[1.0; NR],
+        }
+        .to_string();
+        assert!(parse_command(&good).is_some());
+        let fields: std::vec::Vec<&str> = good.split(' ').collect();
+        let mut bad = std::vec![
+            std::string::String::new(),
+            "summary paper: 704 ticks".to_string(),
+            "cost paper 1 5763 3240".to_string(),
+            good.replacen("paper", "other", 1),
+            good.replacen(" 1 ", " -1 ", 1),
+            fields[..fields.len() - 1].join(" "),
+            std::format!("{good} 3ff0000000000000"),
+            good.replacen("3ff", "3fg", 1),
+            std::format!("{good}0"),
+        ];
+        bad.push(good.replacen("cmd", "cmd2", 1));
+        for line in &bad {
+            assert_eq!(parse_command(line), None, "`{line}`");
+        }
+    }
+}
