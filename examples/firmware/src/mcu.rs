@@ -268,7 +268,11 @@ pub fn replay(
     ) -> Result<[f64; NR], Error>,
 ) -> Result<(), Failure> {
     let mut path = [0u8; 256];
-    let mut file = File::open(replay_path(&mut path, dir, law)?)?;
+    let mut file = File::open(replay_path(&mut path, dir, law)?).map_err(|_| {
+        Failure::Usage(
+            "cannot open DIR/<law>.bin (`closed-loop --record DIR` on the host writes it)",
+        )
+    })?;
     let mut header = [0u8; HEADER_LEN];
     if !read_exact(&mut file, &mut header)? {
         return Err(Failure::Run(Error::Record));
