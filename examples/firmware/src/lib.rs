@@ -19,6 +19,9 @@
 #![no_std]
 #![deny(unsafe_code)]
 
+#[cfg(not(target_os = "none"))]
+extern crate std;
+
 pub mod closed_loop;
 pub mod law;
 #[cfg(target_os = "none")]
@@ -38,6 +41,16 @@ pub const NF: usize = arm::N_F;
 
 // The experiment's task space is the arm's.
 const _: () = assert!(experiment::DIM == NR);
+
+/// The `main` of a binary that runs on the microcontroller only, built for the host.
+#[cfg(not(target_os = "none"))]
+pub fn microcontroller_only() -> ! {
+    std::eprintln!(
+        "this binary runs on the microcontroller: build it with --target thumbv7em-none-eabihf \
+         and run it with qemu.sh"
+    );
+    std::process::exit(2)
+}
 
 /// Why a run stopped.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -313,3 +313,26 @@ pub fn replay(
     semihosting::println!("stack {} {depth} {tick_most} {io_most}", law.name());
     Ok(())
 }
+
+/// The `controller` and `paper-tick` binaries: start SysTick, then replay each law the
+/// arguments name. `GENERATED_ONLY` (a constant, so that the other branch is not linked): the
+/// paper's law alone through [`Control::tick_generated`]; else either law through
+/// [`Control::tick`].
+pub fn replay_main<const GENERATED_ONLY: bool>() -> ! {
+    exit((|| {
+        let timer = start_timer()?;
+        for_each_law(|dir, law| {
+            if !GENERATED_ONLY {
+                let new = || Control::new(law);
+                return replay(&timer, dir, law, new, |c, k, m, r| c.tick(k, m, r));
+            }
+            if law != Law::Paper {
+                return Err(Failure::Usage("this binary has the paper's law only"));
+            }
+            let new = || Control::new(Law::Paper);
+            replay(&timer, dir, law, new, |c, k, m, r| {
+                c.tick_generated(k, m, r)
+            })
+        })
+    })())
+}

@@ -14,23 +14,11 @@
 
 #[cfg(not(target_os = "none"))]
 fn main() {
-    eprintln!(
-        "this binary runs on the microcontroller: build it with --target thumbv7em-none-eabihf \
-         and run it with qemu.sh"
-    );
-    std::process::exit(2);
+    flebot_firmware::microcontroller_only()
 }
 
 #[cfg(target_os = "none")]
 #[cortex_m_rt::entry]
 fn main() -> ! {
-    use flebot_firmware::law::Control;
-    use flebot_firmware::mcu;
-    mcu::exit((|| {
-        let timer = mcu::start_timer()?;
-        mcu::for_each_law(|dir, law| {
-            let new = || Control::new(law);
-            mcu::replay(&timer, dir, law, new, |c, k, m, r| c.tick(k, m, r))
-        })
-    })())
+    flebot_firmware::mcu::replay_main::<false>()
 }
