@@ -6,7 +6,6 @@
 pub mod audit;
 pub mod eval;
 pub mod simulate;
-pub mod urdf;
 
 /// The specs flebot ships, loaded (their text and paths are `flebot_models::*_TOML`,
 /// `*_PATH`). They are checked by `flebot-models`' build script, so loading cannot fail.

@@ -89,9 +89,15 @@ struct ImportArgs {
     /// each > 0; EIz = EI when left out; a twist coordinate with GJ). Repeatable.
     #[arg(long, value_name = "LINK=EI[,EIz[,GJ]]", allow_hyphen_values = true)]
     flexible: Vec<String>,
-    /// The link whose origin is the tip (default: the URDF's last link).
+    /// The link whose origin is the tip (default: the end of the longest chain: the link with
+    /// the most free joints above it, then the most joints, then the first in the file).
     #[arg(long)]
     tip: Option<String>,
+    /// Make a joint rigid at VALUE (rad, or m for a prismatic joint; 0 when left out): a
+    /// gripper's fingers, a mimic joint. A mimic joint whose leader is locked is locked with
+    /// it. Repeatable.
+    #[arg(long, value_name = "JOINT[=VALUE]", allow_hyphen_values = true)]
+    lock: Vec<String>,
     /// Gravity in the root link's frame, m/s^2.
     #[arg(long, default_value = "0,0,-9.81", allow_hyphen_values = true)]
     gravity: String,
@@ -108,7 +114,7 @@ struct ImportArgs {
 
 /// `flebot import-urdf`.
 fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
-    use flebot::urdf;
+    use flebot_urdf as urdf;
     let usage = |e: urdf::UrdfError| Fail::Usage(e.to_string());
     let mut opts = urdf::ImportOptions::new(&a.urdf.display().to_string());
     opts.gravity = urdf::parse_gravity(&a.gravity).map_err(usage)?;
@@ -122,10 +128,19 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
         Some(s) => Some(urdf::parse_numbers("--armature", s, None).map_err(usage)?),
         None => None,
     };
+    opts.lock = a
+        .lock
+        .iter()
+        .map(|l| urdf::parse_lock(l))
+        .collect::<Result<_, _>>()
+        .map_err(usage)?;
     opts.tip = a.tip;
     opts.name = a.name;
-    let robot = urdf::read(&a.urdf).map_err(usage)?;
-    let text = urdf::import(&robot, &opts).map_err(usage)?;
+    let imported = urdf::import(&urdf::read(&a.urdf).map_err(usage)?, &opts).map_err(usage)?;
+    for n in &imported.notes {
+        note(&format!("note: {n}\n"));
+    }
+    let text = imported.to_toml();
     match &a.output {
         Some(path) => urdf::write_atomic(path, &text).map_err(usage),
         None => out(&text),
@@ -134,7 +149,7 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
 
 /// `flebot export-urdf`.
 fn export_urdf(spec: PathBuf, output: Option<PathBuf>) -> Result<(), Fail> {
-    use flebot::urdf;
+    use flebot_urdf as urdf;
     let loaded = flebot_model_spec::load_file(&spec).map_err(|e| e.to_string())?;
     let text = urdf::export(&loaded).map_err(|e| Fail::Usage(e.to_string()))?;
     match &output {

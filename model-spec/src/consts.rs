@@ -7,104 +7,70 @@
 
 use std::collections::HashMap;
 
-use crate::diag::{Diagnostic, ErrorKind, Severity};
-use crate::expr::{BinOp, Expr, ExprKind, Func};
+use crate::diag::{Diagnostic, ErrorKind, Severity, Span};
+use crate::eval::{eval_each, Event, Names};
+use crate::expr::Expr;
 use crate::units::{parse_unit, Dim};
 use crate::{Spec, Value};
 
-/// A value of the constant evaluation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum V {
-    /// A finite constant.
-    C(f64),
-    /// Depends on a coordinate (or on something already reported).
-    Var,
+/// The values known so far: `None` for what depends on a coordinate (or on something already
+/// reported).
+#[derive(Default)]
+struct Known<'a> {
+    scalars: HashMap<&'a str, Option<f64>>,
+    vectors: HashMap<&'a str, Vec<Option<f64>>>,
+}
+
+impl Names for Known<'_> {
+    fn scalar(&self, name: &str) -> Option<f64> {
+        self.scalars.get(name).copied().flatten()
+    }
+    fn element(&self, name: &str, i: usize) -> Option<f64> {
+        self.vectors.get(name)?.get(i).copied().flatten()
+    }
 }
 
 struct Eval<'a> {
     spec: &'a Spec,
-    scalars: HashMap<&'a str, V>,
-    vectors: HashMap<&'a str, Vec<V>>,
+    known: Known<'a>,
     out: Vec<Diagnostic>,
 }
 
 impl<'a> Eval<'a> {
-    fn error(&mut self, e: &Expr, message: String, help: &str) {
-        let mut d =
-            self.spec
-                .source
-                .diagnostic(Severity::Error, ErrorKind::NonFinite, e.span, message);
-        d.help = Some(help.to_string());
-        self.out.push(d);
-    }
-
-    fn eval(&mut self, e: &Expr) -> V {
-        let v = match &e.kind {
-            ExprKind::Num(x) => return V::C(*x),
-            ExprKind::Name(n) => return self.scalars.get(n.as_str()).copied().unwrap_or(V::Var),
-            ExprKind::Index(n, i, _) => {
-                return self
-                    .vectors
-                    .get(n.as_str())
-                    .and_then(|v| v.get(*i).copied())
-                    .unwrap_or(V::Var)
+    /// The constant value of `e` (the shared evaluator, [`crate::eval`]), or `None` when it
+    /// reads a coordinate; an error on each innermost constant subexpression that is not
+    /// finite.
+    fn eval(&mut self, e: &Expr) -> Option<f64> {
+        let mut bad: Vec<(Span, f64)> = Vec::new();
+        let v = eval_each(e, &self.known, &mut |ev| {
+            if let Event::NonFinite(at, x) = ev {
+                bad.push((at.span, x));
             }
-            ExprKind::Neg(a) => match self.eval(a) {
-                V::C(x) => -x,
-                V::Var => return V::Var,
-            },
-            ExprKind::Bin(op, a, b) => {
-                let (a, b) = (self.eval(a), self.eval(b));
-                let (V::C(x), V::C(y)) = (a, b) else {
-                    return V::Var;
-                };
-                match op {
-                    BinOp::Add => x + y,
-                    BinOp::Sub => x - y,
-                    BinOp::Mul => x * y,
-                    BinOp::Div => x / y,
-                }
-            }
-            ExprKind::Call(f, a) => {
-                let V::C(x) = self.eval(a) else {
-                    return V::Var;
-                };
-                match f {
-                    Func::Sin => x.sin(),
-                    Func::Cos => x.cos(),
-                    Func::Tan => x.tan(),
-                    Func::Sqrt => x.sqrt(),
-                    Func::Exp => x.exp(),
-                    Func::Ln => x.ln(),
-                }
-            }
-            ExprKind::Powi(a, n) => {
-                let V::C(x) = self.eval(a) else {
-                    return V::Var;
-                };
-                x.powi(*n)
-            }
-        };
-        if v.is_finite() {
-            V::C(v)
-        } else {
+        });
+        for (span, x) in bad {
             let text = self
                 .spec
                 .source
-                .diagnostic(Severity::Error, ErrorKind::NonFinite, e.span, "")
+                .diagnostic(Severity::Error, ErrorKind::NonFinite, span, "")
                 .snippet;
-            self.error(
-                e,
-                format!("`{text}` is a constant that evaluates to {v}"),
-                "a constant subexpression must be finite: check the parameters it reads and divisions by zero",
+            let mut d = self.spec.source.diagnostic(
+                Severity::Error,
+                ErrorKind::NonFinite,
+                span,
+                format!("`{text}` is a constant that evaluates to {x}"),
             );
-            V::Var
+            d.help = Some(
+                "a constant subexpression must be finite: check the parameters it reads and divisions by zero"
+                    .to_string(),
+            );
+            self.out.push(d);
         }
+        v
     }
 
     /// Evaluate `e`, and when it is a constant check it with `ok` (its message on failure).
     fn positive(&mut self, e: &Expr, what: &str, allow_zero: bool) {
-        if let V::C(x) = self.eval(e) {
+        if let Some(x) = self.eval(e) {
             let bad = if allow_zero { x < 0.0 } else { x <= 0.0 };
             if bad {
                 let cmp = if allow_zero { ">= 0" } else { "> 0" };
@@ -149,12 +115,12 @@ impl Eval<'_> {
     /// A body's inertia tensor, when constant: symmetric and positive semi-definite (a point
     /// mass is the zero tensor), else an error at the tensor.
     fn inertia(&mut self, i: &[Expr], b: &crate::Body) {
-        let vals: Vec<V> = i.iter().map(|e| self.eval(e)).collect();
+        let vals: Vec<Option<f64>> = i.iter().map(|e| self.eval(e)).collect();
         let mut m = [0.0f64; 9];
         for (k, v) in vals.iter().enumerate() {
             match v {
-                V::C(x) => m[k] = *x,
-                V::Var => return,
+                Some(x) => m[k] = *x,
+                None => return,
             }
         }
         let scale = m.iter().fold(0.0f64, |a, x| a.max(x.abs()));
@@ -239,12 +205,11 @@ fn sign_of(d: Dim) -> Sign {
 pub(crate) fn check(spec: &Spec) -> Vec<Diagnostic> {
     let mut ev = Eval {
         spec,
-        scalars: HashMap::new(),
-        vectors: HashMap::new(),
+        known: Known::default(),
         out: Vec::new(),
     };
     for p in &spec.parameters {
-        ev.scalars.insert(&p.name, V::C(p.value));
+        ev.known.scalars.insert(&p.name, Some(p.value));
         let dim = p.unit.as_deref().and_then(|u| parse_unit(u).ok());
         let warn = |ev: &mut Eval, message: String, help: &str| {
             let mut d = spec.source.diagnostic(
@@ -297,17 +262,17 @@ pub(crate) fn check(spec: &Spec) -> Vec<Diagnostic> {
         }
     }
     for c in spec.joints.iter().chain(&spec.deflections) {
-        ev.scalars.insert(&c.name, V::Var);
+        ev.known.scalars.insert(&c.name, None);
     }
     for d in &spec.definitions {
         match &d.value {
             Value::Scalar(e) => {
                 let v = ev.eval(e);
-                ev.scalars.insert(&d.name, v);
+                ev.known.scalars.insert(&d.name, v);
             }
             Value::Vector(es) => {
                 let vs = es.iter().map(|e| ev.eval(e)).collect();
-                ev.vectors.insert(&d.name, vs);
+                ev.known.vectors.insert(&d.name, vs);
             }
             Value::Matrix(rows) => {
                 for e in rows.iter().flatten() {

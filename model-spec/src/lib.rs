@@ -13,6 +13,7 @@
 
 pub mod consts;
 pub mod diag;
+pub mod eval;
 pub mod experiment;
 pub mod expr;
 mod load;

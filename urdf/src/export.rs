@@ -13,90 +13,15 @@
 use std::collections::HashMap;
 use std::fmt::Write as _;
 
-use flebot_model_spec::{Expr, ExprKind, FrameKind, Spec, Value};
+use flebot_model_spec::eval::Env;
+use flebot_model_spec::{Expr, FrameKind, Spec};
 
-use super::UrdfError;
+use crate::UrdfError;
 
-/// Values of the names an expression may read.
-#[derive(Default, Clone)]
-struct Env {
-    scalars: HashMap<String, f64>,
-    vectors: HashMap<String, Vec<f64>>,
-}
-
-impl Env {
-    /// Parameters, coordinates (θ as given, e = 0) and every definition that evaluates.
-    fn new(spec: &Spec, theta: &[f64]) -> Env {
-        let mut env = Env::default();
-        for p in &spec.parameters {
-            env.scalars.insert(p.name.clone(), p.value);
-        }
-        for (c, t) in spec.joints.iter().zip(theta) {
-            env.scalars.insert(c.name.clone(), *t);
-        }
-        for c in &spec.deflections {
-            env.scalars.insert(c.name.clone(), 0.0);
-        }
-        for d in &spec.definitions {
-            match &d.value {
-                Value::Scalar(e) => {
-                    if let Ok(x) = env.eval(e) {
-                        env.scalars.insert(d.name.clone(), x);
-                    }
-                }
-                Value::Vector(es) => {
-                    if let Ok(v) = es.iter().map(|e| env.eval(e)).collect() {
-                        env.vectors.insert(d.name.clone(), v);
-                    }
-                }
-                Value::Matrix(_) => {}
-            }
-        }
-        env
-    }
-
-    fn eval(&self, e: &Expr) -> Result<f64, String> {
-        use flebot_model_spec::{BinOp, Func};
-        let x = match &e.kind {
-            ExprKind::Num(x) => *x,
-            ExprKind::Name(n) => *self
-                .scalars
-                .get(n)
-                .ok_or_else(|| format!("`{n}` has no value"))?,
-            ExprKind::Index(n, i, _) => *self
-                .vectors
-                .get(n)
-                .and_then(|v| v.get(*i))
-                .ok_or_else(|| format!("`{n}[{i}]` has no value"))?,
-            ExprKind::Neg(a) => -self.eval(a)?,
-            ExprKind::Bin(op, a, b) => {
-                let (a, b) = (self.eval(a)?, self.eval(b)?);
-                match op {
-                    BinOp::Add => a + b,
-                    BinOp::Sub => a - b,
-                    BinOp::Mul => a * b,
-                    BinOp::Div => a / b,
-                }
-            }
-            ExprKind::Call(f, a) => {
-                let a = self.eval(a)?;
-                match f {
-                    Func::Sin => a.sin(),
-                    Func::Cos => a.cos(),
-                    Func::Tan => a.tan(),
-                    Func::Sqrt => a.sqrt(),
-                    Func::Exp => a.exp(),
-                    Func::Ln => a.ln(),
-                }
-            }
-            ExprKind::Powi(a, n) => self.eval(a)?.powi(*n),
-        };
-        if x.is_finite() {
-            Ok(x)
-        } else {
-            Err(format!("evaluates to {x}"))
-        }
-    }
+/// The values of a spec's names at joint angles `theta` and e = 0 (the shared evaluator of
+/// `flebot_model_spec::eval`).
+fn env_at(spec: &Spec, theta: &[f64]) -> Env {
+    Env::of_spec(spec, Some((theta, &vec![0.0; spec.n_f()])))
 }
 
 /// `&`, `<`, `>`, `"` and `'` escaped for an XML attribute.
@@ -119,7 +44,7 @@ fn comment(s: &str) -> String {
 
 fn nums(v: &[f64]) -> String {
     v.iter()
-        .map(|x| super::num(*x))
+        .map(|x| crate::num(*x))
         .collect::<Vec<_>>()
         .join(" ")
 }
@@ -137,13 +62,13 @@ pub fn export(spec: &Spec) -> Result<String, UrdfError> {
                 .into(),
         ));
     };
-    let env = Env::new(spec, &vec![0.0; spec.n_r()]);
+    let env = env_at(spec, &vec![0.0; spec.n_r()]);
     // A second configuration, to check that a beam's tip rotation vanishes at e = 0 for
     // every θ, not only at θ = 0.
     let theta: Vec<f64> = (0..spec.n_r())
         .map(|k| 0.3 + 0.7 * k as f64 % 2.1 - 1.0)
         .collect();
-    let env2 = Env::new(spec, &theta);
+    let env2 = env_at(spec, &theta);
     let value = |e: &Expr, what: &str| {
         env.eval(e)
             .map_err(|m| fail(format!("{what}: not a constant ({m})")))
@@ -203,10 +128,10 @@ pub fn export(spec: &Spec) -> Result<String, UrdfError> {
                      velocity=\"{}\"/>\n  </joint>\n",
                     head("revolute"),
                     nums(axis),
-                    super::num(-std::f64::consts::PI),
-                    super::num(std::f64::consts::PI),
-                    super::num(effort),
-                    super::num(velocity)
+                    crate::num(-std::f64::consts::PI),
+                    crate::num(std::f64::consts::PI),
+                    crate::num(effort),
+                    crate::num(velocity)
                 );
                 revolute.insert(f.name.clone(), text);
             }
@@ -275,7 +200,7 @@ fn link_names(spec: &Spec) -> HashMap<String, String> {
 /// made them (effort = Psi · V, velocity = V / Omega at the controller's voltage limit, 10 V
 /// without one), or 1 and 1 without `[actuators]`.
 fn limits(spec: &Spec, env: &Env, joint: &str) -> (f64, f64) {
-    let volts = spec.controller.voltage_limit.unwrap_or(super::DRIVER_VOLTS);
+    let volts = spec.controller.voltage_limit.unwrap_or(crate::DRIVER_VOLTS);
     let k = spec.joints.iter().position(|c| c.name == joint);
     match (&spec.actuators, k) {
         (Some(a), Some(k)) => {
@@ -337,13 +262,13 @@ fn bodies(
              iyz=\"{}\" izz=\"{}\"/>\n    </inertial>\n",
             comment(&b.name),
             nums(&offset),
-            super::num(mass),
-            super::num(i[0]),
-            super::num(i[1]),
-            super::num(i[2]),
-            super::num(i[4]),
-            super::num(i[5]),
-            super::num(i[8])
+            crate::num(mass),
+            crate::num(i[0]),
+            crate::num(i[1]),
+            crate::num(i[2]),
+            crate::num(i[4]),
+            crate::num(i[5]),
+            crate::num(i[8])
         );
         let host = names[frame.as_str()].clone();
         if inertials.contains_key(&host) {

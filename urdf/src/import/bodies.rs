@@ -1,0 +1,240 @@
+//! `[[bodies]]`: each path link's inertial on its frame (the root's left out: it is fixed to
+//! the world), and each branch off the path as one rigid body on its parent link's frame,
+//! its links' masses and inertias moved through its fixed and locked joints and composed
+//! ([`Inertial::compose`]).
+
+use std::collections::HashSet;
+
+use super::{finite, Plan, Writer};
+use crate::geometry::{matmul, rpy_matrix, transpose, Inertial, Pose, M3};
+use crate::names::identifier;
+use crate::spec::{Body, SpecDoc};
+use crate::{num, UrdfError};
+
+/// A link's inertial in its own frame (the tensor rotated by the inertial's rpy), checked.
+fn link_inertial(p: &Plan<'_>, l: usize) -> Result<Inertial, UrdfError> {
+    let link = &p.urdf.robot.links[l];
+    let inertial = &link.inertial;
+    let m = inertial.mass.value;
+    let i = &inertial.inertia;
+    let tensor = [
+        [i.ixx, i.ixy, i.ixz],
+        [i.ixy, i.iyy, i.iyz],
+        [i.ixz, i.iyz, i.izz],
+    ];
+    let name = &link.name;
+    finite(p, "link", name, "inertial mass", &[m])?;
+    finite(p, "link", name, "inertial origin xyz", &inertial.origin.xyz.0)?;
+    finite(p, "link", name, "inertial origin rpy", &inertial.origin.rpy.0)?;
+    finite(p, "link", name, "inertia", &tensor.concat())?;
+    let r = rpy_matrix(inertial.origin.rpy.0);
+    let rotated = matmul(&matmul(&r, &tensor), &transpose(&r));
+    if l != p.tree.root {
+        let bad = |message: String| UrdfError::BadElement {
+            at: p.at_link(l),
+            message,
+        };
+        if m < 0.0 {
+            return Err(bad(format!("mass {m} kg is negative")));
+        }
+        if m > 0.0 && (0..3).any(|k| rotated[k][k] < 0.0) {
+            return Err(bad(format!("inertia {tensor:?} has a negative moment")));
+        }
+    }
+    Ok(Inertial {
+        mass: m,
+        com: inertial.origin.xyz.0,
+        inertia: rotated,
+    })
+}
+
+/// A link of a branch in the frame of the branch's parent link: the rigid poses of the joints
+/// from the branch's first joint down to it.
+fn pose_in_branch(p: &Plan<'_>, first_joint: usize, link: usize) -> Pose {
+    let mut joints = Vec::new();
+    let mut at = link;
+    while let Some(j) = p.tree.parent_joint[at] {
+        joints.push(j);
+        if j == first_joint {
+            break;
+        }
+        at = p.tree.parent[j];
+    }
+    joints
+        .iter()
+        .rev()
+        .fold(Pose::IDENTITY, |acc, &j| acc.then(&p.rigid_pose(j)))
+}
+
+/// Where a body's numbers came from, for the parameters' sources.
+struct Sources<'s> {
+    mass: String,
+    com: &'s dyn Fn(usize) -> String,
+    inertia: &'s dyn Fn(&str) -> String,
+}
+
+/// A body's entry on `frame` (its numbers as parameters named after `ln`).
+fn body(
+    w: &mut Writer,
+    ln: &str,
+    name: String,
+    frame: String,
+    comment: String,
+    b: &Inertial,
+    src: &Sources<'_>,
+) -> Body {
+    let mass = w.param(&format!("{ln}_m"), b.mass, "kg", &src.mass);
+    let position = [0, 1, 2].map(|k| {
+        w.param(
+            &format!("{ln}_c{}", ["x", "y", "z"][k]),
+            b.com[k],
+            "m",
+            &(src.com)(k),
+        )
+    });
+    Body {
+        note: Vec::new(),
+        comment,
+        name,
+        frame,
+        mass,
+        position,
+        inertia: inertia_entry(w, ln, &b.inertia, src.inertia),
+    }
+}
+
+/// A body's inertia tensor (its upper triangle as parameters, symmetric by construction), or
+/// `None` for a point mass (a zero tensor).
+fn inertia_entry(
+    w: &mut Writer,
+    ln: &str,
+    tensor: &M3,
+    source: &dyn Fn(&str) -> String,
+) -> Option<[[String; 3]; 3]> {
+    if tensor.iter().flatten().all(|x| *x == 0.0) {
+        return None;
+    }
+    let axes = ["x", "y", "z"];
+    let mut e: [[String; 3]; 3] = Default::default();
+    for a in 0..3 {
+        for b in a..3 {
+            let key = format!("i{}{}", axes[a], axes[b]);
+            let v = w.param(&format!("{ln}_{key}"), tensor[a][b], "kg*m^2", &source(&key));
+            e[a][b] = v.clone();
+            e[b][a] = v;
+        }
+    }
+    Some(e)
+}
+
+fn unique(names: &mut HashSet<String>, ln: &str) -> String {
+    let mut body = ln.to_string();
+    let mut k = 2;
+    while !names.insert(body.clone()) {
+        body = format!("{ln}_{k}");
+        k += 1;
+    }
+    body
+}
+
+/// Each path link's body, and each branch's composite, in the links' document order.
+pub(crate) fn write_bodies(
+    p: &Plan<'_>,
+    w: &mut Writer,
+    spec: &mut SpecDoc,
+) -> Result<(), UrdfError> {
+    let robot = &p.urdf.robot;
+    let mut names = HashSet::new();
+    let mut note: Vec<String> = Vec::new();
+    for (l, link) in robot.links.iter().enumerate() {
+        let inertial = link_inertial(p, l)?;
+        let on_path = l == p.tree.root || p.tree.parent_joint[l].is_some_and(|j| p.on_path[j]);
+        if l == p.tree.root {
+            if inertial.mass != 0.0 {
+                note.push(format!("The root link \"{}\" is fixed to the world: its inertial ({} kg) does not enter the model.", link.name, num(inertial.mass)));
+            }
+            continue;
+        }
+        if on_path {
+            if inertial.mass == 0.0 {
+                continue;
+            }
+            let ln = identifier(&link.name);
+            let rpy = link.inertial.origin.rpy.0;
+            let rotated = if rpy == [0.0; 3] {
+                String::new()
+            } else {
+                format!(", rotated by its origin rpy {rpy:?}")
+            };
+            let (n, r) = (link.name.clone(), rotated);
+            let com = |k: usize| format!("link `{n}` inertial origin xyz[{k}] (the centre of mass)");
+            let tensor = |key: &str| format!("link `{n}` inertial {key}{r}");
+            let src = Sources {
+                mass: format!("link `{}` inertial mass", link.name),
+                com: &com,
+                inertia: &tensor,
+            };
+            let name = unique(&mut names, &ln);
+            let mut b = body(w, &ln, name, p.link_frame(l), format!("URDF link \"{}\"", link.name), &inertial, &src);
+            b.note = std::mem::take(&mut note);
+            spec.bodies.push(b);
+            continue;
+        }
+        let Some(branch) = p.branches.iter().find(|b| p.tree.child[b.joint] == l) else {
+            continue; // a link further down a branch: composed with the branch's first link
+        };
+        let joint = &robot.joints[branch.joint];
+        let mut ordered = branch.links.clone();
+        ordered.sort_unstable();
+        let link_names: Vec<String> = ordered.iter().map(|&k| format!("`{}`", robot.links[k].name)).collect();
+        let what = format!(
+            "the branch at joint `{}` (links {}), off the chain to the tip",
+            joint.name,
+            link_names.join(", ")
+        );
+        let parent = p.tree.parent[branch.joint];
+        if parent == p.tree.root {
+            note.push(format!("{what} hangs from the root link, fixed to the world: it does not enter the model."));
+            continue;
+        }
+        let parts = ordered
+            .iter()
+            .map(|&k| Ok(link_inertial(p, k)?.moved(&pose_in_branch(p, branch.joint, k))))
+            .collect::<Result<Vec<_>, UrdfError>>()?;
+        let Some(c) = Inertial::compose(&parts) else {
+            note.push(format!("{what} has no mass: it does not enter the model."));
+            continue;
+        };
+        let ln = identifier(&link.name);
+        let frame_of = format!("link `{}`'s frame", robot.links[parent].name);
+        let com = |k: usize| format!("composed centre of mass[{k}] of {what}, in {frame_of}");
+        let tensor = |key: &str| format!("composed inertia {key} about that centre of mass (parallel axes) of {what}, in {frame_of}");
+        let src = Sources {
+            mass: format!("total mass of {what}"),
+            com: &com,
+            inertia: &tensor,
+        };
+        let name = unique(&mut names, &ln);
+        let comment = format!(
+            "URDF links {} (the branch at joint \"{}\"): one rigid body on link \"{}\"",
+            link_names.join(", "),
+            joint.name,
+            robot.links[parent].name
+        );
+        let mut b = body(w, &ln, name, p.link_frame(parent), comment, &c, &src);
+        b.note = std::mem::take(&mut note);
+        spec.bodies.push(b);
+    }
+    spec.after_bodies = note;
+    if spec.bodies.is_empty() {
+        return Err(UrdfError::BadElement {
+            at: crate::At {
+                path: p.path.clone(),
+                line: None,
+                element: "links".into(),
+            },
+            message: "no link but the root has a mass: the arm has no inertia".into(),
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,79 @@
+//! URDF names made the spec's identifiers, and the one scope they are given out in.
+
+use std::collections::HashSet;
+
+/// Rust keywords and the spec's function names: a name of the spec can be none of them.
+const RESERVED: &[&str] = &[
+    "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn", "for",
+    "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return",
+    "self", "Self", "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where",
+    "while", "async", "await", "dyn", "abstract", "become", "box", "do", "final", "macro",
+    "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen", "union", "sin",
+    "cos", "tan", "sqrt", "exp", "ln", "pow", "powi", "base",
+];
+
+/// A URDF name made an identifier of the spec: letters, digits and `_`, not starting with a
+/// digit, not a keyword (a `_` is appended).
+pub fn identifier(raw: &str) -> String {
+    let mut s: String = raw
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    if s.is_empty() || s == "_" {
+        s = "unnamed".into();
+    }
+    if s.starts_with(|c: char| c.is_ascii_digit()) {
+        s.insert_str(0, "n_");
+    }
+    if RESERVED.contains(&s.as_str()) {
+        s.push('_');
+    }
+    s
+}
+
+/// The names given out so far (one scope: coordinates, parameters, frames and their `o_`,
+/// `R_` definitions).
+#[derive(Default)]
+pub struct Namer {
+    used: HashSet<String>,
+}
+
+impl Namer {
+    /// `base`, or `base_2`, `base_3`, … when taken; with `frame`, also `o_<name>`, `R_<name>`.
+    pub fn take(&mut self, base: &str, frame: bool) -> String {
+        let free = |n: &str, used: &HashSet<String>| {
+            !used.contains(n)
+                && !(frame
+                    && (used.contains(&format!("o_{n}")) || used.contains(&format!("R_{n}"))))
+        };
+        let mut name = base.to_string();
+        let mut k = 2;
+        while !free(&name, &self.used) {
+            name = format!("{base}_{k}");
+            k += 1;
+        }
+        if frame {
+            self.used.insert(format!("o_{name}"));
+            self.used.insert(format!("R_{name}"));
+        }
+        self.used.insert(name.clone());
+        name
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn identifiers_and_scope() {
+        assert_eq!(identifier("base_link-base_fixed_joint"), "base_link_base_fixed_joint");
+        assert_eq!(identifier("1st"), "n_1st");
+        assert_eq!(identifier("fn"), "fn_");
+        assert_eq!(identifier(""), "unnamed");
+        let mut n = Namer::default();
+        assert_eq!(n.take("j1", true), "j1");
+        assert_eq!(n.take("j1", false), "j1_2");
+        assert_eq!(n.take("o_j1", false), "o_j1_2");
+    }
+}
