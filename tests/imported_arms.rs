@@ -1,10 +1,7 @@
-//! The arms shipped from URDFs: `models/arm6.toml` and `models/arm3_flex.toml` are what
-//! `flebot import-urdf` writes today (from `[model]` on: arm3_flex's opening comment is added by
-//! hand), so a change of the importer shows up here; and the 3-joint arm with its flexible link
-//! goes through derive, codegen, the controller and the plant in closed loop
-//! (`experiments/arm3-flex-trials.toml`), both laws, with sensor noise.
+//! The arms shipped from URDFs (that they are the importer's output: urdf/tests/shipped_specs.rs):
+//! the 3-joint arm with its flexible link goes through derive, codegen, the controller and the
+//! plant in closed loop (`experiments/arm3-flex-trials.toml`), both laws, with sensor noise.
 
-use std::path::Path;
 use std::process::Command;
 
 use serde_json::Value;
@@ -23,41 +20,6 @@ fn flebot(args: &[&str]) -> String {
         String::from_utf8_lossy(&o.stderr)
     );
     String::from_utf8(o.stdout).unwrap()
-}
-
-/// The text from the `[model]` line on.
-fn body(text: &str) -> &str {
-    &text[text.find("\n[model]\n").expect("a [model] section") + 1..]
-}
-
-#[test]
-fn shipped_imported_specs_are_the_importers_output() {
-    for (spec, args) in [
-        (
-            "models/arm6.toml",
-            vec!["import-urdf", "benches/peer/urdf/arm6.urdf"],
-        ),
-        (
-            "models/arm3_flex.toml",
-            vec![
-                "import-urdf",
-                "benches/peer/urdf/arm3.urdf",
-                "--flexible",
-                "a2=20",
-                "--name",
-                "arm3_flex",
-            ],
-        ),
-    ] {
-        let shipped = std::fs::read_to_string(Path::new(ROOT).join(spec)).unwrap();
-        let now = flebot(&args);
-        assert_eq!(
-            body(&shipped),
-            body(&now),
-            "{spec} differs from `flebot {}`",
-            args.join(" ")
-        );
-    }
 }
 
 #[test]

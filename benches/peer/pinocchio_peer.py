@@ -22,6 +22,7 @@ the tip position.
 """
 
 import argparse
+import glob
 import json
 import math
 import os
@@ -48,11 +49,32 @@ def parse_floats(text, n=None, what="value"):
     return vals
 
 
-def load(urdf, gravity=(0.0, 0.0, -9.81), armature=None, tip=None, point_masses=False):
+def parse_locks(items):
+    """--lock JOINT[=VALUE] (repeatable): [(joint, value)], value 0 when left out."""
+    out = []
+    for item in items or []:
+        name, _, value = item.partition("=")
+        out.append((name.strip(), float(value) if value.strip() else 0.0))
+    return out
+
+
+def load(urdf, gravity=(0.0, 0.0, -9.81), armature=None, tip=None, point_masses=False, lock=()):
     """Pinocchio model and data, gravity and armature set, and the tip frame id. With
     point_masses, every joint's body keeps its mass and centre of mass and loses its rotational
-    inertia (exact when one massive link rides on each joint, as in the fixtures)."""
+    inertia (exact when one massive link rides on each joint, as in the fixtures). With lock,
+    [(joint, value)], those joints are made rigid at their values (pin.buildReducedModel: their
+    bodies' inertias are appended to the parent's, the frames kept)."""
     model = pin.buildModelFromUrdf(urdf)
+    if lock:
+        q_ref = pin.neutral(model)
+        ids = []
+        for name, value in lock:
+            if not model.existJointName(name):
+                raise SystemExit(f"--lock: no joint {name!r} in {urdf}")
+            jid = model.getJointId(name)
+            q_ref[model.joints[jid].idx_q] = value
+            ids.append(jid)
+        model = pin.buildReducedModel(model, ids, q_ref)
     if point_masses:
         for i in range(1, model.njoints):
             I = model.inertias[i]
@@ -374,13 +396,13 @@ def selftest(urdfs, n, seed):
             check(f"{tag}: J = dp/dq by FD (rel)", w["J"], 1e-7)
 
     # the stored reference numbers (urdf/NAME.pinocchio.json) are what this script computes now
-    for urdf in urdfs:
-        ref_path = os.path.splitext(urdf)[0] + ".pinocchio.json"
-        if not os.path.exists(ref_path):
-            continue
+    # (every reference file of urdf/, whichever URDF, tip and locks it was made with)
+    for ref_path in sorted(glob.glob(os.path.join(HERE, "urdf", "*.pinocchio.json"))):
         with open(ref_path) as f:
             ref = json.load(f)
-        model, data, tip_id = load(urdf, ref["gravity"], ref["armature"], ref["tip"], ref.get("point_masses", False))
+        urdf = os.path.join(REPO, ref["urdf"])
+        model, data, tip_id = load(urdf, ref["gravity"], ref["armature"], ref["tip"], ref.get("point_masses", False),
+                                   [tuple(x) for x in ref.get("lock", [])])
         worst = 0.0
         pts = samples(model, len(ref["samples"]), ref["seed"])
         for (q, v), s in zip(pts, ref["samples"]):
@@ -408,6 +430,8 @@ def main():
     ap.add_argument("--tip", help="tip frame name (default: the URDF's last link)")
     ap.add_argument("--point-masses", action="store_true",
                     help="drop the links' rotational inertia (keep mass, centre of mass): for specs of urdf_point_spec.py")
+    ap.add_argument("--lock", action="append", metavar="JOINT[=VALUE]",
+                    help="make a joint rigid at VALUE (0 when left out), as flebot import-urdf --lock; repeatable")
     ap.add_argument("--json", help="write the JSON here instead of stdout")
     ap.add_argument("--compare-spec", help="compare with `flebot eval --spec SPEC` at the same points")
     ap.add_argument("--flebot", default=os.environ.get("FLEBOT", os.path.join(REPO, "target", "release", "flebot")),
@@ -427,7 +451,8 @@ def main():
     urdf = args.urdf[0]
     gravity = parse_floats(args.gravity, 3, "--gravity")
     armature = parse_floats(args.armature, None, "--armature") if args.armature else None
-    model, data, tip_id = load(urdf, gravity, armature, args.tip, args.point_masses)
+    lock = parse_locks(args.lock)
+    model, data, tip_id = load(urdf, gravity, armature, args.tip, args.point_masses, lock)
     pts = samples(model, args.n, args.seed)
     out = {
         "urdf": os.path.relpath(os.path.abspath(urdf), REPO),
@@ -437,6 +462,7 @@ def main():
         "gravity": gravity,
         "armature": tolist(model.armature),
         "point_masses": args.point_masses,
+        **({"lock": lock} if lock else {}),
         "seed": args.seed,
         "samples": [],
     }

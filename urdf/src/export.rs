@@ -147,7 +147,9 @@ pub fn export(spec: &Spec) -> Result<String, UrdfError> {
     }
     let (inertials, extra) = bodies(spec, &env, &fail, &names, &mut links)?;
     // The revolute joints in the order of the spec's joint coordinates (import-urdf takes
-    // them in document order), and the tip's link last (import-urdf's default tip).
+    // them in document order), and the tip's link first after the base (import-urdf's default
+    // tip is the end of the longest chain, the first in the document of those as long: the
+    // tip when the chain ends there).
     let revolute: String = spec
         .joints
         .iter()
@@ -156,7 +158,7 @@ pub fn export(spec: &Spec) -> Result<String, UrdfError> {
     let tip = link(&chain.tip);
     if let Some(k) = links.iter().position(|l| *l == tip) {
         let tip = links.remove(k);
-        links.push(tip);
+        links.insert(1.min(links.len()), tip);
     }
     write_document(
         spec, &env, &fail, &links, &inertials, &revolute, &fixed, &extra,

@@ -3,33 +3,14 @@
 //! made), so a change of the importer shows up here. The import is called as
 //! `flebot import-urdf` calls it, with the flags given in each case.
 
+mod common;
+use common::*;
+
 use std::path::Path;
-
-use flebot_urdf::{parse_flexible, parse_lock, ImportOptions};
-
-const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
 
 /// The text from the `[model]` line on.
 fn body(text: &str) -> &str {
     &text[text.find("\n[model]\n").expect("a [model] section") + 1..]
-}
-
-/// `flebot import-urdf URDF FLAGS` through the library: the spec's text.
-fn import(urdf: &str, flags: &[&str]) -> String {
-    let mut opts = ImportOptions::new(urdf);
-    let mut it = flags.iter();
-    while let Some(f) = it.next() {
-        let v = it.next().expect("a flag's value");
-        match *f {
-            "--flexible" => opts.flexible.push(parse_flexible(v).unwrap()),
-            "--lock" => opts.lock.push(parse_lock(v).unwrap()),
-            "--name" => opts.name = Some(v.to_string()),
-            "--tip" => opts.tip = Some(v.to_string()),
-            other => panic!("flag {other} not handled here"),
-        }
-    }
-    let u = flebot_urdf::read(&Path::new(ROOT).join(urdf)).unwrap();
-    flebot_urdf::import(&u, &opts).unwrap().to_toml()
 }
 
 /// (shipped spec, URDF, flags): the commands of the specs' opening comments.
@@ -46,7 +27,8 @@ pub const SHIPPED: &[(&str, &str, &[&str])] = &[
 fn shipped_imported_specs_are_the_importers_output() {
     for (spec, urdf, flags) in SHIPPED {
         let shipped = std::fs::read_to_string(Path::new(ROOT).join(spec)).unwrap();
-        let now = import(urdf, flags);
+        let name = urdf.strip_prefix("benches/peer/urdf/").unwrap();
+        let now = import_with(name, flags, |_| {}).unwrap();
         if std::env::var_os("FLEBOT_BLESS").is_some() && body(&shipped) != body(&now) {
             let head = &shipped[..shipped.find("\n[model]\n").unwrap() + 1];
             let text = if head.starts_with("# Written by `flebot import-urdf`") {

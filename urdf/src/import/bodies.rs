@@ -215,11 +215,24 @@ pub(crate) fn write_bodies(
             inertia: &tensor,
         };
         let name = unique(&mut names, &ln);
+        let locked: Vec<String> = ordered
+            .iter()
+            .filter_map(|&k| p.tree.parent_joint[k])
+            .filter_map(|j| {
+                let l = p.locked[j].as_ref()?;
+                Some(format!("`{}` locked by {}", robot.joints[j].name, l.why))
+            })
+            .collect();
         let comment = format!(
-            "URDF links {} (the branch at joint \"{}\"): one rigid body on link \"{}\"",
+            "URDF links {} (the branch at joint \"{}\"): one rigid body on link \"{}\"{}",
             link_names.join(", "),
             joint.name,
-            robot.links[parent].name
+            robot.links[parent].name,
+            if locked.is_empty() {
+                String::new()
+            } else {
+                format!("; {}", locked.join("; "))
+            }
         );
         let mut b = body(w, &ln, name, p.link_frame(parent), comment, &c, &src);
         b.note = std::mem::take(&mut note);
