@@ -26,5 +26,15 @@ fn main() -> Result<(), flebot_codegen::Error> {
     if std::env::var_os("CARGO_FEATURE_IMPORTED").is_some() {
         flebot_codegen::Config::new().compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
     }
+    // With the `peer-arms` feature (not a default): the real robots of benches/peer/urdf.
+    if std::env::var_os("CARGO_FEATURE_PEER_ARMS").is_some() {
+        flebot_codegen::Config::new().compile_specs(&[
+            "ur5.toml",
+            "panda.toml",
+            "iiwa.toml",
+            "ur5_flex.toml",
+            "panda_flex.toml",
+        ])?;
+    }
     Ok(())
 }

@@ -36,6 +36,30 @@ pub mod arm3_flex {
     flebot_runtime::include_model!("arm3_flex");
 }
 
+/// The real robots imported from their URDFs (`benches/peer/urdf`, LICENSES.md there), with the
+/// `peer-arms` feature: UR5 (`models/ur5.toml`), Panda with its fingers locked
+/// (`models/panda.toml`), KUKA iiwa (`models/iiwa.toml`), and the UR5 and the Panda with their
+/// forearm flexible (`models/ur5_flex.toml`, `models/panda_flex.toml`). Model functions only (a
+/// 3-coordinate tip).
+#[cfg(feature = "peer-arms")]
+pub mod peer_arms {
+    pub mod ur5 {
+        flebot_runtime::include_model!("ur5");
+    }
+    pub mod panda {
+        flebot_runtime::include_model!("panda");
+    }
+    pub mod iiwa {
+        flebot_runtime::include_model!("iiwa");
+    }
+    pub mod ur5_flex {
+        flebot_runtime::include_model!("ur5_flex");
+    }
+    pub mod panda_flex {
+        flebot_runtime::include_model!("panda_flex");
+    }
+}
+
 /// FLEBOT II with every parameter folded (the benchmarks' `generated`, and the reference of
 /// the run-time parameter tests).
 pub mod flebot2_folded {

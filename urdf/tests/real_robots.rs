@@ -16,6 +16,17 @@ fn real_robots_match_pinocchio() {
             "panda.pinocchio.json",
         ),
         ("iiwa.urdf", &[][..], "iiwa.pinocchio.json"),
+        // The arms of issue 26 with their forearm flexible, at e = 0.
+        (
+            "ur5.urdf",
+            &["--flexible", "forearm_link=150"][..],
+            "ur5.pinocchio.json",
+        ),
+        (
+            "panda.urdf",
+            &["--lock", "panda_finger_joint1", "--flexible", "panda_link4=120"][..],
+            "panda.pinocchio.json",
+        ),
     ] {
         let t = std::time::Instant::now();
         let spec = load(&import_with(urdf, flags, |_| {}).unwrap());

@@ -21,12 +21,40 @@ pub const SHIPPED: &[(&str, &str, &[&str])] = &[
         "benches/peer/urdf/arm3.urdf",
         &["--flexible", "a2=20", "--name", "arm3_flex"],
     ),
+    ("models/ur5.toml", "benches/peer/urdf/ur5.urdf", &[]),
+    (
+        "models/panda.toml",
+        "benches/peer/urdf/panda.urdf",
+        &["--lock", "panda_finger_joint1"],
+    ),
+    ("models/iiwa.toml", "benches/peer/urdf/iiwa.urdf", &["--name", "iiwa"]),
+    (
+        "models/ur5_flex.toml",
+        "benches/peer/urdf/ur5.urdf",
+        &["--flexible", "forearm_link=150", "--name", "ur5_flex"],
+    ),
+    (
+        "models/panda_flex.toml",
+        "benches/peer/urdf/panda.urdf",
+        &["--lock", "panda_finger_joint1", "--flexible", "panda_link4=120", "--name", "panda_flex"],
+    ),
 ];
 
 #[test]
 fn shipped_imported_specs_are_the_importers_output() {
     for (spec, urdf, flags) in SHIPPED {
-        let shipped = std::fs::read_to_string(Path::new(ROOT).join(spec)).unwrap();
+        let path = Path::new(ROOT).join(spec);
+        let shipped = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+            if std::env::var_os("FLEBOT_BLESS").is_none() {
+                panic!("{spec}: {e}");
+            }
+            String::new()
+        });
+        if shipped.is_empty() {
+            let name = urdf.strip_prefix("benches/peer/urdf/").unwrap();
+            std::fs::write(&path, import_with(name, flags, |_| {}).unwrap()).unwrap();
+            continue;
+        }
         let name = urdf.strip_prefix("benches/peer/urdf/").unwrap();
         let now = import_with(name, flags, |_| {}).unwrap();
         if std::env::var_os("FLEBOT_BLESS").is_some() && body(&shipped) != body(&now) {
