@@ -71,6 +71,7 @@ def main():
     ap.add_argument("--flebot", default=os.environ.get("FLEBOT", os.path.join(REPO, "target", "release", "flebot")),
                     help="flebot binary ($FLEBOT, else target/release/flebot of this checkout)")
     ap.add_argument("--n", type=int, default=20, help="random samples per comparison (20)")
+    ap.add_argument("--n-real", type=int, default=5, help="random samples for the real robots (5)")
     ap.add_argument("--tol", type=float, default=1e-10, help="worst relative difference allowed (1e-10)")
     ap.add_argument("--json", help="write the figures here")
     args = ap.parse_args()
@@ -82,15 +83,22 @@ def main():
         ("planar2 --armature", "planar2.urdf", ["--armature", "0.2,0.05"], ["--armature", "0.2,0.05"], True),
         ("planar2 without its armature (must fail)", "planar2.urdf", [], ["--armature", "0.2,0.05"], False),
         ("arm3 with gravity 9.8 (must fail)", "arm3.urdf", ["--gravity", "0,0,-9.8"], [], False),
+        # The real robots (benches/peer/urdf/LICENSES.md), imported as a user would: the default
+        # tip, the Panda's fingers locked (its mimic finger with them); fewer samples (each
+        # `flebot eval --spec` derives the 6- or 7-joint model anew).
+        ("ur5", "ur5.urdf", [], ["--tip", "ee_link"], True, args.n_real),
+        ("panda --lock panda_finger_joint1", "panda.urdf", ["--lock", "panda_finger_joint1"],
+         ["--tip", "panda_hand_tcp", "--lock", "panda_finger_joint1", "--lock", "panda_finger_joint2"], True, args.n_real),
+        ("iiwa", "iiwa.urdf", [], [], True, args.n_real),
     ]
     results, ok = [], True
     with tempfile.TemporaryDirectory(prefix="flebot-urdf-") as tmp:
-        for i, (name, urdf, flags, peer, must) in enumerate(cases):
+        for i, (name, urdf, flags, peer, must, *n) in enumerate(cases):
             urdf = os.path.join(URDF, urdf)
             spec = os.path.join(tmp, f"case{i}.toml")
             run([flebot, "import-urdf", urdf, "-o", spec] + flags)
             run([flebot, "check", spec])
-            worst, passed = compare(flebot, urdf, spec, args.n, args.tol, peer, spec + ".cmp.json")
+            worst, passed = compare(flebot, urdf, spec, n[0] if n else args.n, args.tol, peer, spec + ".cmp.json")
             results.append({"case": f"import-urdf {name}", "worst": worst, "pass": passed, "expected": must})
             ok &= passed == must
         chain = os.path.join(REPO, "models", "flebot2_chain.toml")
