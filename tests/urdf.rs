@@ -39,7 +39,6 @@ fn scratch() -> PathBuf {
     d
 }
 
-
 fn load(text: &str) -> flebot_model_spec::Spec {
     flebot_model_spec::load("imported.toml", text)
         .unwrap_or_else(|e| panic!("imported spec does not load:\n{e}\n{text}"))
@@ -93,8 +92,6 @@ fn rel(a: &[f64], b: &[f64]) -> f64 {
     d / s
 }
 
-
-
 #[test]
 fn export_of_a_spec_without_chain_is_an_error() {
     let o = flebot(&["export-urdf", "models/planar2.toml"]);
@@ -102,7 +99,6 @@ fn export_of_a_spec_without_chain_is_an_error() {
     assert!(stderr(&o).contains("no [chain] section"), "{}", stderr(&o));
     assert!(o.stdout.is_empty());
 }
-
 
 fn expect_typed(args: &[&str], needle: &str) {
     let o = flebot(args);
@@ -183,7 +179,10 @@ fn hostile_inputs_give_typed_errors() {
     );
     expect_typed(&["import-urdf", a3, "--tip", "nope"], "no link `nope`");
     expect_typed(&["import-urdf", a3, "--lock", "nope=1"], "no joint `nope`");
-    expect_typed(&["import-urdf", a3, "--lock", "j2=x"], "not a finite number");
+    expect_typed(
+        &["import-urdf", a3, "--lock", "j2=x"],
+        "not a finite number",
+    );
     expect_typed(&["import-urdf", a3, "--tip", "base_link"], "root");
     expect_typed(&["import-urdf", a3, "--gravity", "0,0"], "expected 3");
     expect_typed(

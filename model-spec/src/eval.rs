@@ -282,6 +282,9 @@ mod tests {
             "evaluates to inf",
             "the first problem"
         );
-        assert_eq!(env.eval(&expr("y[2]")).unwrap_err().to_string(), "`y[2]` has no value");
+        assert_eq!(
+            env.eval(&expr("y[2]")).unwrap_err().to_string(),
+            "`y[2]` has no value"
+        );
     }
 }

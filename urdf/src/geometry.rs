@@ -145,11 +145,7 @@ impl Inertial {
                 }
             }
         }
-        Some(Inertial {
-            mass,
-            com,
-            inertia,
-        })
+        Some(Inertial { mass, com, inertia })
     }
 }
 
@@ -167,9 +163,15 @@ mod tests {
     #[test]
     fn rpy_round_trip_and_axis_angle() {
         let rpy = [0.3, -0.4, 1.1];
-        assert!(close(&rpy_matrix(matrix_rpy(&rpy_matrix(rpy))), &rpy_matrix(rpy)));
+        assert!(close(
+            &rpy_matrix(matrix_rpy(&rpy_matrix(rpy))),
+            &rpy_matrix(rpy)
+        ));
         // A rotation about z by a is rpy (0, 0, a).
-        assert!(close(&axis_angle([0.0, 0.0, 1.0], 0.7), &rpy_matrix([0.0, 0.0, 0.7])));
+        assert!(close(
+            &axis_angle([0.0, 0.0, 1.0], 0.7),
+            &rpy_matrix([0.0, 0.0, 0.7])
+        ));
         let u = unit([1.0, -2.0, 2.0]).unwrap();
         assert!(close(
             &matmul(&axis_angle(u, 0.4), &axis_angle(u, -0.4)),
@@ -188,7 +190,10 @@ mod tests {
         let c = Inertial::compose(&[p(1.0), p(-1.0)]).unwrap();
         assert_eq!(c.mass, 2.0);
         assert_eq!(c.com, [0.0; 3]);
-        assert_eq!(c.inertia, [[0.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 2.0]]);
+        assert_eq!(
+            c.inertia,
+            [[0.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 2.0]]
+        );
         assert!(Inertial::compose(&[]).is_none());
     }
 }

@@ -67,7 +67,10 @@ mod tests {
 
     #[test]
     fn identifiers_and_scope() {
-        assert_eq!(identifier("base_link-base_fixed_joint"), "base_link_base_fixed_joint");
+        assert_eq!(
+            identifier("base_link-base_fixed_joint"),
+            "base_link_base_fixed_joint"
+        );
         assert_eq!(identifier("1st"), "n_1st");
         assert_eq!(identifier("fn"), "fn_");
         assert_eq!(identifier(""), "unnamed");

@@ -41,7 +41,9 @@ impl Urdf {
             if !self.text[after..].starts_with(|c: char| c.is_whitespace()) {
                 continue;
             }
-            let end = self.text[after..].find('>').map_or(self.text.len(), |e| after + e);
+            let end = self.text[after..]
+                .find('>')
+                .map_or(self.text.len(), |e| after + e);
             let tag = &self.text[after..end];
             if tag.contains(&format!("name=\"{name}\"")) || tag.contains(&format!("name='{name}'"))
             {
@@ -170,6 +172,9 @@ mod tests {
     #[test]
     fn nesting_is_bounded() {
         let deep = format!("<robot>{}{}</robot>", "<a>".repeat(100), "</a>".repeat(100));
-        assert!(matches!(parse("d", &deep), Err(UrdfError::Malformed { .. })));
+        assert!(matches!(
+            parse("d", &deep),
+            Err(UrdfError::Malformed { .. })
+        ));
     }
 }

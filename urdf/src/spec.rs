@@ -114,7 +114,10 @@ pub fn one_line(s: &str) -> String {
 }
 
 fn comments(lines: &[String]) -> String {
-    lines.iter().map(|l| format!("# {}\n", one_line(l))).collect()
+    lines
+        .iter()
+        .map(|l| format!("# {}\n", one_line(l)))
+        .collect()
 }
 
 /// An expression as a TOML literal string when it can be one, else a basic string.
@@ -143,7 +146,12 @@ fn floats(items: &[f64]) -> Value {
 }
 
 fn names<'a>(items: impl IntoIterator<Item = &'a String>) -> Value {
-    Value::Array(items.into_iter().map(|s| Value::from(s.as_str())).collect::<Array>())
+    Value::Array(
+        items
+            .into_iter()
+            .map(|s| Value::from(s.as_str()))
+            .collect::<Array>(),
+    )
 }
 
 fn inline(pairs: Vec<(&str, Value)>) -> Value {
@@ -208,7 +216,10 @@ fn beam_table(b: &Beam) -> Table {
         ("length", expr(&b.length)),
         ("deflections", inline(defl)),
         ("rotation", Value::from("free")),
-        ("ei", inline(vec![("y", expr(&b.ei_y)), ("z", expr(&b.ei_z))])),
+        (
+            "ei",
+            inline(vec![("y", expr(&b.ei_y)), ("z", expr(&b.ei_z))]),
+        ),
     ];
     if let Some(g) = &b.gj {
         pairs.push(("gj", expr(g)));
@@ -279,7 +290,13 @@ impl SpecDoc {
             vec![("tip", Value::from(self.tip.as_str()))],
         );
         for (key, item) in [
-            ("joints", self.joint_frames.iter().map(frame_table).collect::<Vec<_>>()),
+            (
+                "joints",
+                self.joint_frames
+                    .iter()
+                    .map(frame_table)
+                    .collect::<Vec<_>>(),
+            ),
             ("fixed", self.fixed_frames.iter().map(frame_table).collect()),
             ("beams", self.beams.iter().map(beam_table).collect()),
         ] {

@@ -142,7 +142,9 @@ fn export_of_two_bodies_on_one_frame_and_one_on_the_base() {
 fn export_of_the_chain_written_flebot2_imports_back_at_zero_deflection() {
     // The rotors and gravity that URDF cannot hold are given back to the import; the beams
     // are fixed joints at [L, 0, 0], the lumped bodies point masses on them.
-    let text = std::fs::read_to_string(std::path::Path::new(ROOT).join("models/flebot2_chain.toml")).unwrap();
+    let text =
+        std::fs::read_to_string(std::path::Path::new(ROOT).join("models/flebot2_chain.toml"))
+            .unwrap();
     let urdf_text = round_trip(
         &text,
         |o| {

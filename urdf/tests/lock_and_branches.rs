@@ -13,7 +13,11 @@ fn locked_joints_match_pinocchio_reduced_models() {
     // A revolute joint on the path locked at 0.7 rad (a fixed frame turned by it), and the
     // Panda's fingers open at 30 mm (the second by its <mimic>, locked with the first).
     for (urdf, flags, reference) in [
-        ("arm6.urdf", &["--lock", "j3=0.7"][..], "arm6_j3_locked.pinocchio.json"),
+        (
+            "arm6.urdf",
+            &["--lock", "j3=0.7"][..],
+            "arm6_j3_locked.pinocchio.json",
+        ),
         (
             "panda.urdf",
             &["--lock", "panda_finger_joint1=0.03"][..],
@@ -22,10 +26,14 @@ fn locked_joints_match_pinocchio_reduced_models() {
     ] {
         let spec = load(&import_with(urdf, flags, |_| {}).unwrap());
         let w = worst_against_reference(&spec, reference);
-        assert!(w <= 1e-10, "{urdf} {flags:?}: differs from Pinocchio by {w:e}");
+        assert!(
+            w <= 1e-10,
+            "{urdf} {flags:?}: differs from Pinocchio by {w:e}"
+        );
     }
     // The comparison can fail: the fingers closed against the open reference.
-    let closed = load(&import_with("panda.urdf", &["--lock", "panda_finger_joint1"], |_| {}).unwrap());
+    let closed =
+        load(&import_with("panda.urdf", &["--lock", "panda_finger_joint1"], |_| {}).unwrap());
     let w = worst_against_reference(&closed, "panda_open.pinocchio.json");
     assert!(w > 1e-6, "closed fingers within {w:e} of the open ones");
 }
@@ -80,7 +88,9 @@ fn a_branch_rides_on_its_parent_as_one_rigid_body() {
     // a, against Pinocchio's reduced model (which merges the locked bodies by itself).
     let text = import_text(&branchy(""), locks(&["fb=-0.02", "fc=0.6"])).unwrap();
     assert!(
-        text.contains("URDF links `c`, `d`, `e` (the branch at joint \"fa\"): one rigid body on link \"a\""),
+        text.contains(
+            "URDF links `c`, `d`, `e` (the branch at joint \"fa\"): one rigid body on link \"a\""
+        ),
         "{text}"
     );
     assert!(text.contains("the branch at joint `mount` (links `plinth`), off the chain to the tip hangs from the root link"), "{text}");
@@ -135,7 +145,10 @@ fn what_cannot_be_imported_is_refused_naming_it() {
         "{e}"
     );
     // A revolute <mimic> joint whose leader is free.
-    let e = err(&branchy("<mimic joint=\"j1\" multiplier=\"2\"/>"), locks(&["fb"]));
+    let e = err(
+        &branchy("<mimic joint=\"j1\" multiplier=\"2\"/>"),
+        locks(&["fb"]),
+    );
     assert!(
         e.contains("joint `fc`: <mimic joint=\"j1\">") && e.contains("--lock j1"),
         "{e}"
@@ -153,22 +166,39 @@ fn what_cannot_be_imported_is_refused_naming_it() {
     // --lock: unknown joint, a fixed joint, outside the limits, twice, no name.
     let all = "(its joints: j1, j2, tipj, fa, fb, fc, mount)";
     let e = err(&t, locks(&["nope"]));
-    assert!(e.contains(&format!("--lock nope: the URDF has no joint `nope` {all}")), "{e}");
+    assert!(
+        e.contains(&format!("--lock nope: the URDF has no joint `nope` {all}")),
+        "{e}"
+    );
     let e = err(&t, locks(&["fa"]));
-    assert!(e.contains("joint `fa` is fixed: only revolute, continuous and prismatic joints can be locked"), "{e}");
+    assert!(
+        e.contains(
+            "joint `fa` is fixed: only revolute, continuous and prismatic joints can be locked"
+        ),
+        "{e}"
+    );
     let e = err(&t, locks(&["j2=4"]));
-    assert!(e.contains("4.0 rad is outside joint `j2`'s limits [-3.0, 3.0]"), "{e}");
+    assert!(
+        e.contains("4.0 rad is outside joint `j2`'s limits [-3.0, 3.0]"),
+        "{e}"
+    );
     let e = err(&t, locks(&["fb", "fb"]));
     assert!(e.contains("locked twice"), "{e}");
     assert!(flebot_urdf::parse_lock("=1").is_err());
     assert!(flebot_urdf::parse_lock("j2=nan").is_err());
     // Every free joint locked: nothing moves.
     let e = err(&t, locks(&["j1", "j2", "fb", "fc"]));
-    assert!(e.contains("no revolute or continuous joint (that is not locked)"), "{e}");
+    assert!(
+        e.contains("no revolute or continuous joint (that is not locked)"),
+        "{e}"
+    );
     // A flexible link off the chain to the tip.
     let e = err(&t, |o| {
         locks(&["fb", "fc"])(o);
         o.flexible = vec![flebot_urdf::parse_flexible("c=10").unwrap()];
     });
-    assert!(e.contains("link `c`: it is not on the chain to the tip"), "{e}");
+    assert!(
+        e.contains("link `c`: it is not on the chain to the tip"),
+        "{e}"
+    );
 }

@@ -24,7 +24,12 @@ fn real_robots_match_pinocchio() {
         ),
         (
             "panda.urdf",
-            &["--lock", "panda_finger_joint1", "--flexible", "panda_link4=120"][..],
+            &[
+                "--lock",
+                "panda_finger_joint1",
+                "--flexible",
+                "panda_link4=120",
+            ][..],
             "panda.pinocchio.json",
         ),
     ] {

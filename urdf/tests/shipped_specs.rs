@@ -27,7 +27,11 @@ pub const SHIPPED: &[(&str, &str, &[&str])] = &[
         "benches/peer/urdf/panda.urdf",
         &["--lock", "panda_finger_joint1"],
     ),
-    ("models/iiwa.toml", "benches/peer/urdf/iiwa.urdf", &["--name", "iiwa"]),
+    (
+        "models/iiwa.toml",
+        "benches/peer/urdf/iiwa.urdf",
+        &["--name", "iiwa"],
+    ),
     (
         "models/ur5_flex.toml",
         "benches/peer/urdf/ur5.urdf",
@@ -36,7 +40,14 @@ pub const SHIPPED: &[(&str, &str, &[&str])] = &[
     (
         "models/panda_flex.toml",
         "benches/peer/urdf/panda.urdf",
-        &["--lock", "panda_finger_joint1", "--flexible", "panda_link4=120", "--name", "panda_flex"],
+        &[
+            "--lock",
+            "panda_finger_joint1",
+            "--flexible",
+            "panda_link4=120",
+            "--name",
+            "panda_flex",
+        ],
     ),
 ];
 

@@ -75,11 +75,25 @@ fn main() {
     let mut p = SMatrix::<f64, P, 1>::zeros();
     let s = &states;
     let t_m = time(rounds, n, |i| {
-        model.mass_matrix(black_box(&s[i].0), &e, &mut m11, &mut m12, &mut m21, &mut m22);
+        model.mass_matrix(
+            black_box(&s[i].0),
+            &e,
+            &mut m11,
+            &mut m12,
+            &mut m21,
+            &mut m22,
+        );
         black_box(&mut m11);
     });
     let t_h = time(rounds, n, |i| {
-        model.coriolis(black_box(&s[i].0), &e, black_box(&s[i].1), &e0, &mut h1, &mut h2);
+        model.coriolis(
+            black_box(&s[i].0),
+            &e,
+            black_box(&s[i].1),
+            &e0,
+            &mut h1,
+            &mut h2,
+        );
         black_box(&mut h1);
     });
     let t_g = time(rounds, n, |i| {

@@ -5,6 +5,7 @@
 
 use std::collections::HashSet;
 
+use super::plan::Branch;
 use super::{finite, Plan, Writer};
 use crate::geometry::{matmul, rpy_matrix, transpose, Inertial, Pose, M3};
 use crate::names::identifier;
@@ -24,8 +25,20 @@ fn link_inertial(p: &Plan<'_>, l: usize) -> Result<Inertial, UrdfError> {
     ];
     let name = &link.name;
     finite(p, "link", name, "inertial mass", &[m])?;
-    finite(p, "link", name, "inertial origin xyz", &inertial.origin.xyz.0)?;
-    finite(p, "link", name, "inertial origin rpy", &inertial.origin.rpy.0)?;
+    finite(
+        p,
+        "link",
+        name,
+        "inertial origin xyz",
+        &inertial.origin.xyz.0,
+    )?;
+    finite(
+        p,
+        "link",
+        name,
+        "inertial origin rpy",
+        &inertial.origin.rpy.0,
+    )?;
     finite(p, "link", name, "inertia", &tensor.concat())?;
     let r = rpy_matrix(inertial.origin.rpy.0);
     let rotated = matmul(&matmul(&r, &tensor), &transpose(&r));
@@ -119,7 +132,12 @@ fn inertia_entry(
     for a in 0..3 {
         for b in a..3 {
             let key = format!("i{}{}", axes[a], axes[b]);
-            let v = w.param(&format!("{ln}_{key}"), tensor[a][b], "kg*m^2", &source(&key));
+            let v = w.param(
+                &format!("{ln}_{key}"),
+                tensor[a][b],
+                "kg*m^2",
+                &source(&key),
+            );
             e[a][b] = v.clone();
             e[b][a] = v;
         }
@@ -138,6 +156,124 @@ fn unique(names: &mut HashSet<String>, ln: &str) -> String {
 }
 
 /// Each path link's body, and each branch's composite, in the links' document order.
+/// A path link's body on its own frame (`None` without a mass).
+fn link_body(
+    p: &Plan<'_>,
+    w: &mut Writer,
+    l: usize,
+    inertial: &Inertial,
+    names: &mut HashSet<String>,
+) -> Option<Body> {
+    if inertial.mass == 0.0 {
+        return None;
+    }
+    let link = &p.urdf.robot.links[l];
+    let ln = identifier(&link.name);
+    let rpy = link.inertial.origin.rpy.0;
+    let rotated = if rpy == [0.0; 3] {
+        String::new()
+    } else {
+        format!(", rotated by its origin rpy {rpy:?}")
+    };
+    let (n, r) = (link.name.clone(), rotated);
+    let com = |k: usize| format!("link `{n}` inertial origin xyz[{k}] (the centre of mass)");
+    let tensor = |key: &str| format!("link `{n}` inertial {key}{r}");
+    let src = Sources {
+        mass: format!("link `{}` inertial mass", link.name),
+        com: &com,
+        inertia: &tensor,
+    };
+    let name = unique(names, &ln);
+    Some(body(
+        w,
+        &ln,
+        name,
+        p.link_frame(l),
+        format!("URDF link \"{}\"", link.name),
+        inertial,
+        &src,
+    ))
+}
+
+/// A branch's composite body on its parent link's frame, or why it has none (a note).
+fn branch_body(
+    p: &Plan<'_>,
+    w: &mut Writer,
+    branch: &Branch,
+    names: &mut HashSet<String>,
+) -> Result<Result<Body, String>, UrdfError> {
+    let robot = &p.urdf.robot;
+    let joint = &robot.joints[branch.joint];
+    let mut ordered = branch.links.clone();
+    ordered.sort_unstable();
+    let link_names: Vec<String> = ordered
+        .iter()
+        .map(|&k| format!("`{}`", robot.links[k].name))
+        .collect();
+    let what = format!(
+        "the branch at joint `{}` (links {}), off the chain to the tip",
+        joint.name,
+        link_names.join(", ")
+    );
+    let parent = p.tree.parent[branch.joint];
+    if parent == p.tree.root {
+        return Ok(Err(format!(
+            "{what} hangs from the root link, fixed to the world: it does not enter the model."
+        )));
+    }
+    let parts = ordered
+        .iter()
+        .map(|&k| Ok(link_inertial(p, k)?.moved(&pose_in_branch(p, branch.joint, k))))
+        .collect::<Result<Vec<_>, UrdfError>>()?;
+    let Some(c) = Inertial::compose(&parts) else {
+        return Ok(Err(format!(
+            "{what} has no mass: it does not enter the model."
+        )));
+    };
+    let ln = identifier(&robot.links[p.tree.child[branch.joint]].name);
+    let frame_of = format!("link `{}`'s frame", robot.links[parent].name);
+    let com = |k: usize| format!("composed centre of mass[{k}] of {what}, in {frame_of}");
+    let tensor = |key: &str| {
+        format!("composed inertia {key} about that centre of mass (parallel axes) of {what}, in {frame_of}")
+    };
+    let src = Sources {
+        mass: format!("total mass of {what}"),
+        com: &com,
+        inertia: &tensor,
+    };
+    let name = unique(names, &ln);
+    let locked: Vec<String> = ordered
+        .iter()
+        .filter_map(|&k| p.tree.parent_joint[k])
+        .filter_map(|j| {
+            let l = p.locked[j].as_ref()?;
+            Some(format!("`{}` locked by {}", robot.joints[j].name, l.why))
+        })
+        .collect();
+    let comment = format!(
+        "URDF links {} (the branch at joint \"{}\"): one rigid body on link \"{}\"{}",
+        link_names.join(", "),
+        joint.name,
+        robot.links[parent].name,
+        if locked.is_empty() {
+            String::new()
+        } else {
+            format!("; {}", locked.join("; "))
+        }
+    );
+    Ok(Ok(body(
+        w,
+        &ln,
+        name,
+        p.link_frame(parent),
+        comment,
+        &c,
+        &src,
+    )))
+}
+
+/// Each path link's body, and each branch's composite, in the links' document order (a
+/// branch where its first link is).
 pub(crate) fn write_bodies(
     p: &Plan<'_>,
     w: &mut Writer,
@@ -148,95 +284,28 @@ pub(crate) fn write_bodies(
     let mut note: Vec<String> = Vec::new();
     for (l, link) in robot.links.iter().enumerate() {
         let inertial = link_inertial(p, l)?;
-        let on_path = l == p.tree.root || p.tree.parent_joint[l].is_some_and(|j| p.on_path[j]);
-        if l == p.tree.root {
+        let made = if l == p.tree.root {
             if inertial.mass != 0.0 {
                 note.push(format!("The root link \"{}\" is fixed to the world: its inertial ({} kg) does not enter the model.", link.name, num(inertial.mass)));
             }
-            continue;
-        }
-        if on_path {
-            if inertial.mass == 0.0 {
-                continue;
+            None
+        } else if p.tree.parent_joint[l].is_some_and(|j| p.on_path[j]) {
+            link_body(p, w, l, &inertial, &mut names)
+        } else if let Some(branch) = p.branches.iter().find(|b| p.tree.child[b.joint] == l) {
+            match branch_body(p, w, branch, &mut names)? {
+                Ok(b) => Some(b),
+                Err(why) => {
+                    note.push(why);
+                    None
+                }
             }
-            let ln = identifier(&link.name);
-            let rpy = link.inertial.origin.rpy.0;
-            let rotated = if rpy == [0.0; 3] {
-                String::new()
-            } else {
-                format!(", rotated by its origin rpy {rpy:?}")
-            };
-            let (n, r) = (link.name.clone(), rotated);
-            let com = |k: usize| format!("link `{n}` inertial origin xyz[{k}] (the centre of mass)");
-            let tensor = |key: &str| format!("link `{n}` inertial {key}{r}");
-            let src = Sources {
-                mass: format!("link `{}` inertial mass", link.name),
-                com: &com,
-                inertia: &tensor,
-            };
-            let name = unique(&mut names, &ln);
-            let mut b = body(w, &ln, name, p.link_frame(l), format!("URDF link \"{}\"", link.name), &inertial, &src);
+        } else {
+            None // a link further down a branch: composed with the branch's first link
+        };
+        if let Some(mut b) = made {
             b.note = std::mem::take(&mut note);
             spec.bodies.push(b);
-            continue;
         }
-        let Some(branch) = p.branches.iter().find(|b| p.tree.child[b.joint] == l) else {
-            continue; // a link further down a branch: composed with the branch's first link
-        };
-        let joint = &robot.joints[branch.joint];
-        let mut ordered = branch.links.clone();
-        ordered.sort_unstable();
-        let link_names: Vec<String> = ordered.iter().map(|&k| format!("`{}`", robot.links[k].name)).collect();
-        let what = format!(
-            "the branch at joint `{}` (links {}), off the chain to the tip",
-            joint.name,
-            link_names.join(", ")
-        );
-        let parent = p.tree.parent[branch.joint];
-        if parent == p.tree.root {
-            note.push(format!("{what} hangs from the root link, fixed to the world: it does not enter the model."));
-            continue;
-        }
-        let parts = ordered
-            .iter()
-            .map(|&k| Ok(link_inertial(p, k)?.moved(&pose_in_branch(p, branch.joint, k))))
-            .collect::<Result<Vec<_>, UrdfError>>()?;
-        let Some(c) = Inertial::compose(&parts) else {
-            note.push(format!("{what} has no mass: it does not enter the model."));
-            continue;
-        };
-        let ln = identifier(&link.name);
-        let frame_of = format!("link `{}`'s frame", robot.links[parent].name);
-        let com = |k: usize| format!("composed centre of mass[{k}] of {what}, in {frame_of}");
-        let tensor = |key: &str| format!("composed inertia {key} about that centre of mass (parallel axes) of {what}, in {frame_of}");
-        let src = Sources {
-            mass: format!("total mass of {what}"),
-            com: &com,
-            inertia: &tensor,
-        };
-        let name = unique(&mut names, &ln);
-        let locked: Vec<String> = ordered
-            .iter()
-            .filter_map(|&k| p.tree.parent_joint[k])
-            .filter_map(|j| {
-                let l = p.locked[j].as_ref()?;
-                Some(format!("`{}` locked by {}", robot.joints[j].name, l.why))
-            })
-            .collect();
-        let comment = format!(
-            "URDF links {} (the branch at joint \"{}\"): one rigid body on link \"{}\"{}",
-            link_names.join(", "),
-            joint.name,
-            robot.links[parent].name,
-            if locked.is_empty() {
-                String::new()
-            } else {
-                format!("; {}", locked.join("; "))
-            }
-        );
-        let mut b = body(w, &ln, name, p.link_frame(parent), comment, &c, &src);
-        b.note = std::mem::take(&mut note);
-        spec.bodies.push(b);
     }
     spec.after_bodies = note;
     if spec.bodies.is_empty() {

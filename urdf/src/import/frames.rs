@@ -25,6 +25,55 @@ fn zero3() -> [String; 3] {
     ["0".to_string(), "0".to_string(), "0".to_string()]
 }
 
+/// A beam's length and stiffnesses as parameters, and the flag that made it.
+fn beam_parameters(
+    w: &mut Writer,
+    b: &super::plan::BeamPlan,
+    link_name: &str,
+    joint_name: &str,
+    d: [f64; 3],
+    len: f64,
+) -> (String, String, String, Option<String>, String) {
+    let ln = identifier(link_name);
+    let flag = format!(
+        "flebot import-urdf --flexible {}={},{}{}",
+        b.flex.link,
+        num(b.flex.ei_y),
+        num(b.flex.ei_z),
+        b.flex.gj.map_or(String::new(), |g| format!(",{}", num(g)))
+    );
+    let l = w.plain(
+            &format!("L_{ln}"),
+            len,
+            "m",
+            &format!(
+                "{} joint `{}` origin xyz {:?}: its distance from link `{}`'s origin (the beam's length)",
+                w.path, joint_name, d, link_name
+            ),
+        );
+    let ei_y = w.plain(
+        &format!("EI_{ln}_y"),
+        b.flex.ei_y,
+        "N*m^2",
+        &format!("{flag}: bending stiffness for the deflection along the beam's y"),
+    );
+    let ei_z = w.plain(
+        &format!("EI_{ln}_z"),
+        b.flex.ei_z,
+        "N*m^2",
+        &format!("{flag}: bending stiffness for the deflection along the beam's z"),
+    );
+    let gj = b.flex.gj.map(|g| {
+        w.plain(
+            &format!("GJ_{ln}"),
+            g,
+            "N*m^2",
+            &format!("{flag}: torsional stiffness"),
+        )
+    });
+    (l, ei_y, ei_z, gj, flag)
+}
+
 /// `[[chain.beams]]` and what they need (see [`BeamsOut`]). A beam runs along its parent
 /// frame's +x: when the child joint's origin is not on the link's x axis, a fixed frame
 /// `<link>_align` (rpy = [0, pitch, yaw]) turns x onto it, and `<link>_unalign` after the beam
@@ -57,42 +106,7 @@ pub(crate) fn write_beams(
             .flex
             .gj
             .map(|_| w.names.take(&format!("{ln}_twist"), false));
-        let flag = format!(
-            "flebot import-urdf --flexible {}={},{}{}",
-            b.flex.link,
-            num(b.flex.ei_y),
-            num(b.flex.ei_z),
-            b.flex.gj.map_or(String::new(), |g| format!(",{}", num(g)))
-        );
-        let l = w.plain(
-            &format!("L_{ln}"),
-            len,
-            "m",
-            &format!(
-                "{} joint `{}` origin xyz {:?}: its distance from link `{}`'s origin (the beam's length)",
-                w.path, joint.name, d, link.name
-            ),
-        );
-        let ei_y = w.plain(
-            &format!("EI_{ln}_y"),
-            b.flex.ei_y,
-            "N*m^2",
-            &format!("{flag}: bending stiffness for the deflection along the beam's y"),
-        );
-        let ei_z = w.plain(
-            &format!("EI_{ln}_z"),
-            b.flex.ei_z,
-            "N*m^2",
-            &format!("{flag}: bending stiffness for the deflection along the beam's z"),
-        );
-        let gj = b.flex.gj.map(|g| {
-            w.plain(
-                &format!("GJ_{ln}"),
-                g,
-                "N*m^2",
-                &format!("{flag}: torsional stiffness"),
-            )
-        });
+        let (l, ei_y, ei_z, gj, flag) = beam_parameters(w, b, &link.name, &joint.name, d, len);
         out.scale
             .get_or_insert_with(|| format!("3 * {ei_y} / pow({l}, 3)"));
         let mut parent = p.link_frame(b.link);

@@ -83,7 +83,13 @@ impl Writer {
     }
 }
 
-pub(crate) fn finite(p: &Plan<'_>, kind: &str, name: &str, what: &str, v: &[f64]) -> Result<(), UrdfError> {
+pub(crate) fn finite(
+    p: &Plan<'_>,
+    kind: &str,
+    name: &str,
+    what: &str,
+    v: &[f64],
+) -> Result<(), UrdfError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
@@ -234,8 +240,10 @@ fn write_rest(
         "the URDF's joint limits (a URDF has no driver data).".into(),
     ];
     spec.controller_comment = vec![
-        "DEFAULTS TO EDIT: the sampling period, the scale factor k (the first beam's 3 EI/L^3,".into(),
-        "1 for a rigid arm), one pole pair per deflection and the PI gains per tip coordinate.".into(),
+        "DEFAULTS TO EDIT: the sampling period, the scale factor k (the first beam's 3 EI/L^3,"
+            .into(),
+        "1 for a rigid arm), one pole pair per deflection and the PI gains per tip coordinate."
+            .into(),
     ];
     spec.ts = Param {
         name: "Ts".into(),

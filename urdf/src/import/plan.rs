@@ -313,7 +313,11 @@ pub(crate) fn plan<'a>(
 fn branches(p: &Plan<'_>) -> Result<Vec<Branch>, UrdfError> {
     let robot = &p.urdf.robot;
     let mut path_links = vec![p.tree.root];
-    path_links.extend((0..robot.joints.len()).filter(|&j| p.on_path[j]).map(|j| p.tree.child[j]));
+    path_links.extend(
+        (0..robot.joints.len())
+            .filter(|&j| p.on_path[j])
+            .map(|j| p.tree.child[j]),
+    );
     let mut out = Vec::new();
     for &l in &path_links {
         for &j in &p.tree.children[l] {
@@ -322,7 +326,12 @@ fn branches(p: &Plan<'_>) -> Result<Vec<Branch>, UrdfError> {
             }
             let links = p.tree.subtree(p.tree.child[j]);
             let mut joints = vec![j];
-            joints.extend(links.iter().filter_map(|&b| p.tree.parent_joint[b]).filter(|&k| k != j));
+            joints.extend(
+                links
+                    .iter()
+                    .filter_map(|&b| p.tree.parent_joint[b])
+                    .filter(|&k| k != j),
+            );
             if let Some(&k) = joints.iter().find(|&&k| p.is_free(k)) {
                 return Err(UrdfError::BadElement {
                     at: p.at_joint(k),
