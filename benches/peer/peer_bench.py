@@ -64,7 +64,11 @@ PIN_PACKAGES = ["libpinocchio==4.1.0", "cmeel-eigen==3.4.1", "cmeel-urdfdom-head
 CXX_DEFINES = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
                "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
                "-DPINOCCHIO_WITH_URDFDOM", "-DPINOCCHIO_URDFDOM_HEADERS_MAJOR_VERSION=3",
-               "-DPINOCCHIO_URDFDOM_HEADERS_MINOR_VERSION=0", "-DPINOCCHIO_URDFDOM_HEADERS_PATCH_VERSION=0"]
+               "-DPINOCCHIO_URDFDOM_HEADERS_MINOR_VERSION=0", "-DPINOCCHIO_URDFDOM_HEADERS_PATCH_VERSION=0",
+               # The wheel's libraries are built for generic x86-64 (16-byte Eigen alignment): the
+               # Model its URDF parser fills must have the same layout here, so -march=native's
+               # wider alignment is pinned back (its instructions stay: AVX loads unaligned).
+               "-DEIGEN_MAX_ALIGN_BYTES=16", "-DEIGEN_MAX_STATIC_ALIGN_BYTES=16"]
 
 
 def log(msg):
