@@ -59,16 +59,14 @@ PAIRS = [  # (column, flebot function, Pinocchio function)
     ("tip p", "tip_position", "forwardKinematics"),
 ]
 
-PIN_PACKAGES = ["libpinocchio==4.1.0", "cmeel-eigen==3.4.1", "cmeel-urdfdom-headers==3.0.0", "numpy"]
+# pin: Pinocchio's Python module (the same build as libpinocchio) parses the URDF and locks
+# joints; the C++ side is compiled from libpinocchio's headers with Eigen from cmeel-eigen.
+PIN_PACKAGES = ["pin==4.1.0", "libpinocchio==4.1.0", "cmeel-eigen==3.4.1", "numpy"]
 
+# What the wheel's CMake config gives its users, but PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION
+# (so that every algorithm is instantiated in pinocchio_bench.cpp, at -O3 -march=native).
 CXX_DEFINES = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
-               "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
-               "-DPINOCCHIO_WITH_URDFDOM", "-DPINOCCHIO_URDFDOM_HEADERS_MAJOR_VERSION=3",
-               "-DPINOCCHIO_URDFDOM_HEADERS_MINOR_VERSION=0", "-DPINOCCHIO_URDFDOM_HEADERS_PATCH_VERSION=0",
-               # The wheel's libraries are built for generic x86-64 (16-byte Eigen alignment): the
-               # Model its URDF parser fills must have the same layout here, so -march=native's
-               # wider alignment is pinned back (its instructions stay: AVX loads unaligned).
-               "-DEIGEN_MAX_ALIGN_BYTES=16", "-DEIGEN_MAX_STATIC_ALIGN_BYTES=16"]
+               "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
 
 
 def log(msg):
@@ -92,19 +90,61 @@ def venv(work):
     return py, os.path.join(site, "cmeel.prefix")
 
 
-def build_cpp(work, prefix):
+def start_cpp(work, prefix):
+    """Compile pinocchio_bench.cpp in the background (minutes: every algorithm is instantiated
+    there) unless it is up to date: (the process or None, the executable)."""
     exe = os.path.join(work, "pinocchio_bench")
     src = os.path.join(HERE, "pinocchio_bench.cpp")
     if os.path.exists(exe) and os.path.getmtime(exe) > os.path.getmtime(src):
-        return exe
+        return None, exe
     inc = os.path.join(prefix, "include")
-    lib = os.path.join(prefix, "lib")
+    cmd = ["g++", "-O3", "-march=native", "-DNDEBUG", "-std=c++17"] + CXX_DEFINES + \
+        [f"-I{inc}", f"-I{inc}/eigen3", src, "-o", exe]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True), exe
+
+
+def wait_cpp(proc):
+    if proc is None:
+        return
     t = time.time()
-    run(["g++", "-O3", "-march=native", "-DNDEBUG", "-std=c++17"] + CXX_DEFINES +
-        [f"-I{inc}", f"-I{inc}/eigen3", f"-I{inc}/urdfdom_headers", f"-I{inc}/urdfdom", src, "-o", exe,
-         f"-L{lib}", f"-Wl,-rpath,{lib}", "-lpinocchio_parsers", "-lpinocchio_default"])
-    log(f"pinocchio_bench.cpp compiled in {time.time() - t:.0f} s")
-    return exe
+    out, err = proc.communicate()
+    if proc.returncode != 0:
+        raise SystemExit(f"pinocchio_bench.cpp does not compile:\n{err[-4000:]}")
+    log(f"pinocchio_bench.cpp compiled (waited {time.time() - t:.0f} s)")
+
+
+def model_text(path, urdf, tip, lock):
+    """Pinocchio's model of the URDF (the joints of `lock`, "NAME=VALUE", removed by
+    buildReducedModel) as numbers for pinocchio_bench.cpp (its MODEL format)."""
+    import numpy as np
+    import pinocchio as pin
+    model = pin.buildModelFromUrdf(urdf)
+    if lock:
+        q_ref = pin.neutral(model)
+        ids = []
+        for item in lock:
+            name, _, value = item.partition("=")
+            jid = model.getJointId(name)
+            q_ref[model.joints[jid].idx_q] = float(value or 0.0)
+            ids.append(jid)
+        model = pin.buildReducedModel(model, ids, q_ref)
+    nums = lambda a: " ".join(repr(float(x)) for x in np.asarray(a).flatten())
+    lines = [str(model.njoints - 1)]
+    for i in range(1, model.njoints):
+        kind = model.joints[i].shortname()
+        short = {"JointModelRX": "RX", "JointModelRY": "RY", "JointModelRZ": "RZ",
+                 "JointModelRevoluteUnaligned": "RU"}.get(kind)
+        if short is None:
+            raise SystemExit(f"{urdf}: joint {model.names[i]} is {kind}: not handled by pinocchio_bench.cpp")
+        M, Y = model.jointPlacements[i], model.inertias[i]
+        row = f"{short} {model.parents[i]} {nums(M.rotation)} {nums(M.translation)} {Y.mass!r} {nums(Y.lever)} {nums(Y.inertia)}"
+        if short == "RU":
+            row += " " + nums(model.joints[i].extract().axis)
+        lines.append(row)
+    f = model.frames[model.getFrameId(tip)]
+    lines.append(f"TIP {f.parentJoint} {nums(f.placement.rotation)} {nums(f.placement.translation)}")
+    with open(path, "w") as out:
+        out.write("\n".join(lines) + "\n")
 
 
 def limits(urdf, joints):
@@ -237,6 +277,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--flebot-root", required=True, help="the flebot checkout whose codegen and runtime are measured")
     ap.add_argument("--flebot-bin", help="its release `flebot` binary (else built into WORK/flebot-target)")
+    ap.add_argument("--pinocchio-bench", help="a pinocchio_bench.cpp already compiled (else compiled into WORK)")
     ap.add_argument("--arms", default="arm6,ur5,panda,iiwa", help="comma-separated, of " + ", ".join(ARMS))
     ap.add_argument("--work", default=os.path.join(REPO, "target", "peer-bench"), help="scratch directory")
     ap.add_argument("--states", type=int, default=256)
@@ -249,7 +290,10 @@ def main():
     root = os.path.abspath(args.flebot_root)
     commit = subprocess.run(["git", "-C", root, "log", "-1", "--format=%h"], capture_output=True, text=True).stdout.strip()
     py, prefix = venv(work)
-    cpp = build_cpp(work, prefix)
+    if args.pinocchio_bench:
+        cpp_proc, cpp = None, os.path.abspath(args.pinocchio_bench)
+    else:
+        cpp_proc, cpp = start_cpp(work, prefix)
     flebot = flebot_binary(args, work)
     target = os.path.join(work, "crate-target")
     warm = make_crate(work, "peer-warm", os.path.join(root, "examples", "own-arm", "arm.toml"), root)
@@ -262,10 +306,10 @@ def main():
         import tomllib
         with open(spec, "rb") as f:
             joints = tomllib.load(f)["coordinates"]["joints"]
-        st = os.path.join(work, f"{arm}.states")
-        states_cmd = [py, "-c", f"import sys; sys.path.insert(0, {HERE!r}); import peer_bench as p; "
-                      f"p.states({st!r}, {urdf!r}, {joints!r}, {args.states}, {args.seed})"]
-        run(states_cmd)
+        st, mt = os.path.join(work, f"{arm}.states"), os.path.join(work, f"{arm}.model")
+        run([py, "-c", f"import sys; sys.path.insert(0, {HERE!r}); import peer_bench as p; "
+             f"p.states({st!r}, {urdf!r}, {joints!r}, {args.states}, {args.seed}); "
+             f"p.model_text({mt!r}, {urdf!r}, {tip!r}, {lock!r})"])
         ops, codegen_ms = codegen_stats(flebot, spec)
         crate = f"peer-{arm}"
         d = make_crate(work, crate, spec, root)
@@ -274,15 +318,25 @@ def main():
         log(f"{arm}: building its crate")
         build_s = cargo_build(d, target)
         size = generated_size(target, crate, model_name(spec))
-        ours = json.loads(run([os.path.join(target, "release", crate), st, str(args.rounds)]).stdout)
-        theirs = json.loads(run([cpp, urdf, st, tip, str(args.rounds)] + lock).stdout)
+        log(f"{arm}: built in {build_s:.1f} s, {size / 1e6:.2f} MB")
+        results.append({"arm": arm, "joints": len(joints), "ops": ops, "codegen_ms": codegen_ms,
+                        "source_bytes": size, "crate_build_s": build_s,
+                        "_run": ([os.path.join(target, "release", crate), st, str(args.rounds)], [cpp, mt, st, str(args.rounds)])})
+    wait_cpp(cpp_proc)
+    if not os.path.exists(cpp):
+        log(f"waiting for {cpp}")
+        while not os.path.exists(cpp):
+            time.sleep(10)
+    # The timings, both sides one arm after the other, once everything is built.
+    for r in results:
+        ours_cmd, theirs_cmd = r.pop("_run")
+        ours = json.loads(run(ours_cmd).stdout)
+        theirs = json.loads(run(theirs_cmd).stdout)
         worst = max(rel(ours["first"][k], theirs["first"][k]) for k in ("M", "h", "g", "qdd", "J", "p"))
         if worst > 1e-9:
-            raise SystemExit(f"{arm}: flebot and Pinocchio differ at the first state by {worst:.1e}: not the same arm")
-        log(f"{arm}: built in {build_s:.1f} s, {size / 1e6:.2f} MB; agreement at the first state {worst:.1e}")
-        results.append({"arm": arm, "joints": len(joints), "flebot_ns": ours["ns"], "pinocchio_ns": theirs["ns"],
-                        "ops": ops, "codegen_ms": codegen_ms, "source_bytes": size, "crate_build_s": build_s,
-                        "agreement": worst})
+            raise SystemExit(f"{r['arm']}: flebot and Pinocchio differ at the first state by {worst:.1e}: not the same arm")
+        log(f"{r['arm']}: agreement at the first state {worst:.1e}")
+        r.update({"flebot_ns": ours["ns"], "pinocchio_ns": theirs["ns"], "agreement": worst})
     print(f"flebot {commit} ({root}) vs Pinocchio 4.1.0 (libpinocchio wheel, g++ -O3 -march=native); "
           f"{args.states} states, seed {args.seed}, minimum of {args.rounds} rounds; ratio = Pinocchio / flebot "
           f"(> 1: flebot faster)\n")

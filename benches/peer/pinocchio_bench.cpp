@@ -1,13 +1,20 @@
 // The Pinocchio side of the peer benchmark (benches/peer/README.md "flebot vs Pinocchio: time"):
 // the `libpinocchio` 4.1.0 wheel's headers, compiled into this file at -O3 -march=native (no
-// explicit template instantiation: every algorithm is instantiated here, with these flags),
+// explicit template instantiation: every algorithm is instantiated here, with these flags; no
+// library of the wheel is linked: its generic x86-64 build's Eigen layout differs from
+// -march=native's, and a Model made by its URDF parser does not survive the crossing),
 // timing crba, nonLinearEffects, computeGeneralizedGravity, aba, the tip frame's Jacobian
 // (computeFrameJacobian, LOCAL_WORLD_ALIGNED) and forward kinematics of the tip frame
 // (forwardKinematics + updateFramePlacement) on the states of a file, the minimum over ROUNDS
 // rounds of the mean time per call over the states. Built and run by peer_bench.py.
 //
-//   pinocchio_bench URDF STATES TIP ROUNDS [JOINT=VALUE ...]   (the joints to lock)
+//   pinocchio_bench MODEL STATES ROUNDS
 //
+// MODEL: Pinocchio's own model of the URDF (`pinocchio.buildModelFromUrdf`, the locked joints
+// removed by `buildReducedModel`), written as numbers by peer_bench.py (`model_text`) and
+// rebuilt here joint by joint with the same joint types, placements and inertias: a first
+// line "njoints", then per joint "TYPE parent R(9, rows) p(3) mass lever(3) I(9) [axis(3)]"
+// with TYPE one of RX RY RZ RU (revolute unaligned), then "TIP parent R(9) p(3)".
 // STATES: a first line "n nq", then n lines of q (nq), v (nq) and tau (nq). Prints one JSON
 // object: the nanoseconds per call of each function, and the values at the first state (M, h =
 // nonLinearEffects - gravity, g, qdd, J's position rows, p) for the driver to check that both
@@ -30,7 +37,6 @@
 #include "pinocchio/algorithm/model.hpp"
 #include "pinocchio/algorithm/rnea.hpp"
 #include "pinocchio/multibody.hpp"
-#include "pinocchio/parsers/urdf.hpp"
 
 using Clock = std::chrono::steady_clock;
 
@@ -59,40 +65,67 @@ static void print_matrix(const char* key, const Eigen::MatrixXd& m) {
   std::printf("]");
 }
 
+static Eigen::Matrix3d read3x3(std::istream& in) {
+  Eigen::Matrix3d m;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) in >> m(i, j);
+  return m;
+}
+
+static Eigen::Vector3d read3(std::istream& in) {
+  Eigen::Vector3d v;
+  in >> v[0] >> v[1] >> v[2];
+  return v;
+}
+
 int main(int argc, char** argv) {
-  if (argc < 5) {
-    std::fprintf(stderr, "usage: %s URDF STATES TIP ROUNDS [JOINT=VALUE ...]\n", argv[0]);
+  if (argc != 4) {
+    std::fprintf(stderr, "usage: %s MODEL STATES ROUNDS\n", argv[0]);
     return 2;
   }
-  pinocchio::Model full;
-  pinocchio::urdf::buildModel(argv[1], full);
-  const int rounds = std::stoi(argv[4]);
+  const int rounds = std::stoi(argv[3]);
   pinocchio::Model model;
-  if (argc > 5) {
-    Eigen::VectorXd q_ref = pinocchio::neutral(full);
-    std::vector<pinocchio::JointIndex> lock;
-    for (int a = 5; a < argc; ++a) {
-      std::string s(argv[a]);
-      auto eq = s.find('=');
-      std::string name = s.substr(0, eq);
-      double value = eq == std::string::npos ? 0.0 : std::stod(s.substr(eq + 1));
-      if (!full.existJointName(name)) {
-        std::fprintf(stderr, "no joint %s\n", name.c_str());
-        return 2;
-      }
-      auto id = full.getJointId(name);
-      q_ref[full.joints[id].idx_q()] = value;
-      lock.push_back(id);
+  std::ifstream min(argv[1]);
+  int njoints = 0;
+  min >> njoints;
+  for (int k = 1; k <= njoints; ++k) {
+    std::string type;
+    int parent = 0;
+    min >> type >> parent;
+    Eigen::Matrix3d R = read3x3(min);
+    Eigen::Vector3d p = read3(min);
+    double mass = 0.0;
+    min >> mass;
+    Eigen::Vector3d lever = read3(min);
+    Eigen::Matrix3d I = read3x3(min);
+    const pinocchio::SE3 placement(R, p);
+    const std::string name = "j" + std::to_string(k);
+    pinocchio::JointIndex id;
+    if (type == "RX") {
+      id = model.addJoint(parent, pinocchio::JointModelRX(), placement, name);
+    } else if (type == "RY") {
+      id = model.addJoint(parent, pinocchio::JointModelRY(), placement, name);
+    } else if (type == "RZ") {
+      id = model.addJoint(parent, pinocchio::JointModelRZ(), placement, name);
+    } else if (type == "RU") {
+      id = model.addJoint(parent, pinocchio::JointModelRevoluteUnaligned(read3(min)), placement, name);
+    } else {
+      std::fprintf(stderr, "joint %d: type %s not handled\n", k, type.c_str());
+      return 2;
     }
-    pinocchio::buildReducedModel(full, lock, q_ref, model);
-  } else {
-    model = full;
+    model.appendBodyToJoint(id, pinocchio::Inertia(mass, lever, I));
   }
-  if (!model.existFrame(argv[3])) {
-    std::fprintf(stderr, "no frame %s\n", argv[3]);
+  std::string tag;
+  int tip_parent = 0;
+  min >> tag >> tip_parent;
+  Eigen::Matrix3d R = read3x3(min);
+  Eigen::Vector3d p = read3(min);
+  if (!min || tag != "TIP") {
+    std::fprintf(stderr, "model: the file is malformed\n");
     return 2;
   }
-  const auto tip = model.getFrameId(argv[3]);
+  const auto tip = model.addFrame(
+      pinocchio::Frame("tip", tip_parent, pinocchio::SE3(R, p), pinocchio::OP_FRAME), false);
   pinocchio::Data data(model);
 
   std::ifstream in(argv[2]);
