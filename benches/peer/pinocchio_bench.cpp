@@ -118,14 +118,14 @@ int main(int argc, char** argv) {
   std::string tag;
   int tip_parent = 0;
   min >> tag >> tip_parent;
-  Eigen::Matrix3d R = read3x3(min);
-  Eigen::Vector3d p = read3(min);
+  const Eigen::Matrix3d R_tip = read3x3(min);
+  const Eigen::Vector3d p_tip = read3(min);
   if (!min || tag != "TIP") {
     std::fprintf(stderr, "model: the file is malformed\n");
     return 2;
   }
   const auto tip = model.addFrame(
-      pinocchio::Frame("tip", tip_parent, pinocchio::SE3(R, p), pinocchio::OP_FRAME), false);
+      pinocchio::Frame("tip", tip_parent, pinocchio::SE3(R_tip, p_tip), pinocchio::OP_FRAME), false);
   pinocchio::Data data(model);
 
   std::ifstream in(argv[2]);
