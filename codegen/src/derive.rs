@@ -163,6 +163,8 @@ pub struct Model {
     pub functions: Vec<Function>,
     /// Scale factor k of eq (14) (a node: constant unless parameters stay symbolic).
     pub k: Id,
+    /// How M, h, g, the forward dynamics and the Jacobians were derived, and why.
+    pub dynamics: crate::recursive::Choice,
 }
 
 /// A derivation failure: a property of the model, not of the spec's syntax.
@@ -216,6 +218,8 @@ struct Ctx<'s> {
     m: usize,
     /// e = 0, for the quantities at (θ, 0).
     e_zero: HashMap<u32, Id>,
+    /// The dynamics path (recursive or Lagrangian).
+    choice: crate::recursive::Choice,
 }
 
 fn unres(e: crate::lower::Unresolved) -> DeriveError {
@@ -249,21 +253,51 @@ struct Quantities {
 
 impl Quantities {
     fn derive(cx: &mut Ctx<'_>) -> Result<Quantities, DeriveError> {
-        let tip = cx.env.lower_vec(&mut cx.g, &cx.spec.tip).map_err(unres)?;
-        let tip = first_order(cx, tip);
+        // The recursive path (recursive.rs) gives the tip, its Jacobians, M, h, g and the
+        // bodies' positions from the links' spatial frames; the rest is derived from them
+        // as on the Lagrangian path.
+        let rec = match cx.choice.is_recursive() {
+            true => Some(crate::recursive::derive(
+                &mut cx.g, cx.spec, &cx.env, &cx.coords,
+            )?),
+            false => None,
+        };
+        let tip = match rec.as_ref().and_then(|r| r.tip.clone()) {
+            Some(t) => t,
+            None => {
+                let tip = cx.env.lower_vec(&mut cx.g, &cx.spec.tip).map_err(unres)?;
+                first_order(cx, tip)
+            }
+        };
         cx.env
             .names
             .insert("tip".into(), Bound::Vector(tip.clone()));
-        let (j_theta, j_e) = kinematics(cx, &tip);
-        let mass = mass_terms(cx)?;
-        let elastic = elastic_terms(cx, mass.v_grav)?;
-        let (h1, h2) = coriolis_terms(cx, &mass);
+        let (j_theta, j_e) = match rec.as_ref().and_then(|r| r.jacobian.as_ref()) {
+            Some(j) => (
+                j.block(0, cx.m, 0, cx.n_r),
+                j.block(0, cx.m, cx.n_r, cx.n_r + cx.n_f),
+            ),
+            None => kinematics(cx, &tip),
+        };
+        let mass = match &rec {
+            Some(r) => MassTerms::recursive(cx, r),
+            None => mass_terms(cx)?,
+        };
+        let elastic = elastic_terms(cx, mass.v_grav, rec.as_ref().map(|r| &r.gravity[..]))?;
+        let (h1, h2) = match &rec {
+            Some(r) => (
+                Mat::col(r.h[..cx.n_r].to_vec()),
+                Mat::col(r.h[cx.n_r..].to_vec()),
+            ),
+            None => coriolis_terms(cx, &mass),
+        };
         let at0 = AtZero::derive(cx, &mass, &elastic);
         let (m21_pinv, r_mat, pinv_guards) = pseudo_inverse(cx, &at0)?;
         let gains = Gains::derive(cx, &at0);
         let (fast, fast_paper) = fast_subsystems(cx, &at0)?;
         let (e_bar, e_bar_guards) = e_bar_gravity(cx, &at0)?;
-        let (h2_slow, jdot_theta_dot) = slow_terms(cx, &h2, &j_theta);
+        let tip_bias = rec.as_ref().and_then(|r| r.tip_bias.as_deref());
+        let (h2_slow, jdot_theta_dot) = slow_terms(cx, &h2, &j_theta, tip_bias);
         Ok(Quantities {
             tip,
             j_theta,
@@ -360,6 +394,25 @@ struct MassTerms {
     m22: Mat,
     body_pos: Vec<Id>,
     v_grav: Id,
+}
+
+impl MassTerms {
+    /// The recursive path's M (composite-rigid-body; not rewritten: it is already lean), the
+    /// bodies' positions and V_g.
+    fn recursive(cx: &Ctx<'_>, r: &crate::recursive::Terms) -> MassTerms {
+        let (n_r, n_q) = (cx.n_r, cx.n_r + cx.n_f);
+        let m = &r.mass;
+        MassTerms {
+            m11: m.block(0, n_r, 0, n_r),
+            m12: m.block(0, n_r, n_r, n_q),
+            m21: m.block(n_r, n_q, 0, n_r),
+            m22: m.block(n_r, n_q, n_r, n_q),
+            built: m.clone(),
+            rewritten: m.clone(),
+            body_pos: r.body_pos.clone(),
+            v_grav: r.v_grav,
+        }
+    }
 }
 
 /// The kinematics to first order in e about e = 0 (`deflection_order = 1` of `[chain]`):
@@ -479,13 +532,21 @@ struct Elastic {
     k: Id,
 }
 
-/// ∂V_g/∂q, ∂U/∂q, K22 = ∂²U/∂e², k and K̃22 = K22/k.
-fn elastic_terms(cx: &mut Ctx<'_>, v_grav: Id) -> Result<Elastic, DeriveError> {
+/// ∂V_g/∂q (`grav` when the recursive path gave it), ∂U/∂q, K22 = ∂²U/∂e², k and
+/// K̃22 = K22/k.
+fn elastic_terms(
+    cx: &mut Ctx<'_>,
+    v_grav: Id,
+    grav: Option<&[Id]>,
+) -> Result<Elastic, DeriveError> {
     let (n_r, n_f) = (cx.n_r, cx.n_f);
     let g = &mut cx.g;
     let u = cx.env.lower(g, &cx.spec.elastic).map_err(unres)?;
     let du: Vec<Id> = cx.diffs.iter_mut().map(|d| d.diff(g, u)).collect();
-    let dv: Vec<Id> = cx.diffs.iter_mut().map(|d| d.diff(g, v_grav)).collect();
+    let dv: Vec<Id> = match grav {
+        Some(gr) => gr.to_vec(),
+        None => cx.diffs.iter_mut().map(|d| d.diff(g, v_grav)).collect(),
+    };
     let mut k22 = Mat::zeros(g, n_f, n_f);
     for i in 0..n_f {
         for jj in 0..n_f {
@@ -686,8 +747,9 @@ fn e_bar_gravity(cx: &mut Ctx<'_>, z: &AtZero) -> Result<(Mat, Vec<Guard>), Deri
 }
 
 /// The terms of the quasi-static deflection of eq (18) along the slow motion, at e = 0,
-/// ė = 0: h2(θ, θ̇, 0, 0) and J̇_θ θ̇ (for θ̈ from p̈_d).
-fn slow_terms(cx: &mut Ctx<'_>, h2: &Mat, j_theta: &Mat) -> (Mat, Mat) {
+/// ė = 0: h2(θ, θ̇, 0, 0) and J̇_θ θ̇ (for θ̈ from p̈_d; `tip_bias`, the tip's acceleration
+/// at q̈ = 0, when the recursive path gave it).
+fn slow_terms(cx: &mut Ctx<'_>, h2: &Mat, j_theta: &Mat, tip_bias: Option<&[Id]>) -> (Mat, Mat) {
     let g = &mut cx.g;
     let zero = g.zero();
     let mut zero_e_ed = cx.e_zero.clone();
@@ -696,6 +758,10 @@ fn slow_terms(cx: &mut Ctx<'_>, h2: &Mat, j_theta: &Mat) -> (Mat, Mat) {
     }
     let h2_sub = g.substitute(&h2.data, &zero_e_ed);
     let h2_slow = Mat::new(cx.n_f, 1, crate::trig::simplify(g, &h2_sub));
+    if let Some(bias) = tip_bias {
+        let sub = g.substitute(bias, &zero_e_ed);
+        return (h2_slow, Mat::new(cx.m, 1, sub));
+    }
     let jtd = j_theta.mul(g, &Mat::col(cx.coords.theta_dot.clone()));
     let mut jdot_td = Vec::with_capacity(cx.m);
     for i in 0..cx.m {
@@ -770,6 +836,7 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         .iter()
         .map(|&id| Differentiator::new(var_of(&g, id)))
         .collect();
+    let choice = crate::recursive::choose(spec)?;
     let mut cx = Ctx {
         spec,
         g,
@@ -781,6 +848,7 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         n_f: spec.n_f(),
         m: spec.m(),
         e_zero: HashMap::new(),
+        choice,
     };
     let quantities = Quantities::derive(&mut cx)?;
     let sizes = Sizes {
@@ -819,6 +887,7 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         m: cx.m,
         functions,
         k: quantities.elastic.k,
+        dynamics: cx.choice,
     })
 }
 

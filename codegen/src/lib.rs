@@ -19,6 +19,8 @@ pub mod interp;
 pub mod ir;
 pub mod linalg;
 pub mod lower;
+pub mod recursive;
+pub mod spatial;
 pub mod trig;
 
 use std::collections::{BTreeMap, BTreeSet};

@@ -132,8 +132,8 @@ pub enum FrameKind {
     Revolute { axis: [f64; 3] },
     /// A fixed transform.
     Fixed,
-    /// A flexible segment along its parent's +x: tip at `[length, y, z]`, rotated by
-    /// `I + [phi]x` (small angles).
+    /// A flexible segment along its parent's +x: tip at `[length, y, z]`, rotated by the
+    /// proper rotation whose Gibbs vector is `phi / 2` (Cayley: `I + [phi]x` to first order).
     Beam(Box<Beam>),
 }
 
@@ -177,6 +177,22 @@ pub struct Chain {
     /// `deflection_order = 1`: the tip and every body's position and rotation are taken to
     /// first order in the deflections (the lumped model's kinematics).
     pub first_order: bool,
+    /// `dynamics = "recursive" | "lagrange"`: how M, h, g, the forward dynamics and the
+    /// Jacobians are derived (`None`: the default, recursive wherever it applies; see
+    /// `flebot_codegen::recursive::path`).
+    pub dynamics: Option<DynamicsPath>,
+    /// Where `dynamics` is written (for diagnostics).
+    pub dynamics_span: Option<Span>,
+}
+
+/// The derivation a `[chain]` spec asks for with `dynamics = "…"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DynamicsPath {
+    /// Spatial-algebra recursions (composite-rigid-body M, recursive Newton–Euler h and g),
+    /// written out symbolically at build time.
+    Recursive,
+    /// The Lagrangian derivation: M = Σ Jᵀ m J + J_ωᵀ I J_ω, h from M's derivatives, g = ∂V/∂q.
+    Lagrange,
 }
 
 /// Motor drivers of speed-reference type, eq (11): `tau = Psi (V_ref - Omega theta_dot)`.

@@ -195,19 +195,45 @@ impl Build {
         }
         out
     }
-    /// I + [φ]×.
+    /// The rotation of a beam's tip: the Cayley transform of `[φ/2]×`,
+    /// `R = I + ([φ]× + ½[φ]×²) / (1 + |φ|²/4)`: orthonormal for every φ (a proper rigid
+    /// transform, as the recursive dynamics need) and `I + [φ]×` to first order (its angle is
+    /// `2 atan(|φ|/2) = |φ| − |φ|³/12 + …`). docs/DESIGN.md "Beams as proper rotations".
     fn small_rotation(&self, phi: &[Expr; 3]) -> Vec<Expr> {
-        let (x, y, z) = (phi[0].clone(), phi[1].clone(), phi[2].clone());
+        let sq = |e: &Expr| self.mul(e.clone(), e.clone());
+        let [x, y, z] = phi;
+        let norm2 = self.add(self.add(sq(x), sq(y)), sq(z));
+        let k = self.div(
+            self.num(1.0),
+            self.add(self.num(1.0), self.mul(self.num(0.25), norm2)),
+        );
+        let half = |e: Expr| self.mul(self.num(0.5), e);
+        let diag = |a: &Expr, b: &Expr| {
+            self.sub(
+                self.num(1.0),
+                self.mul(k.clone(), half(self.add(sq(a), sq(b)))),
+            )
+        };
+        // k (±φ_c + ½ φ_a φ_b) for the off-diagonal entry (a, b).
+        let off = |a: &Expr, b: &Expr, c: &Expr, sign: f64| {
+            let pr = half(self.mul(a.clone(), b.clone()));
+            let lin = if sign > 0.0 {
+                c.clone()
+            } else {
+                self.neg(c.clone())
+            };
+            self.mul(k.clone(), self.add(lin, pr))
+        };
         vec![
-            self.num(1.0),
-            self.neg(z.clone()),
-            y.clone(),
-            z,
-            self.num(1.0),
-            self.neg(x.clone()),
-            self.neg(y),
-            x,
-            self.num(1.0),
+            diag(y, z),
+            off(x, y, z, -1.0),
+            off(x, z, y, 1.0),
+            off(x, y, z, 1.0),
+            diag(x, z),
+            off(y, z, x, -1.0),
+            off(x, z, y, -1.0),
+            off(y, z, x, 1.0),
+            diag(x, y),
         ]
     }
 }
@@ -249,7 +275,14 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
     cx.check_keys(
         t,
         "[chain]",
-        &["joints", "fixed", "beams", "tip", "deflection_order"],
+        &[
+            "joints",
+            "fixed",
+            "beams",
+            "tip",
+            "deflection_order",
+            "dynamics",
+        ],
     );
     let mut r = Reader {
         coords,
@@ -332,6 +365,25 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             }
         },
     };
+    let (dynamics, dynamics_span) = match cx.get(t, "dynamics") {
+        None => (None, None),
+        Some((_, v)) => {
+            let path = match v.get_ref().as_str() {
+                Some("recursive") => Some(crate::DynamicsPath::Recursive),
+                Some("lagrange") => Some(crate::DynamicsPath::Lagrange),
+                _ => {
+                    cx.error_help(
+                        ErrorKind::WrongType,
+                        sp(v),
+                        "chain.dynamics must be \"recursive\" or \"lagrange\"",
+                        "recursive: spatial-algebra recursions (the default wherever they apply); lagrange: M from the bodies' Jacobians, h from M's derivatives",
+                    );
+                    None
+                }
+            };
+            (path, Some(sp(v)))
+        }
+    };
     let mut defs = Vec::new();
     for f in &frames {
         let (o, rot) = frame_definitions(f);
@@ -347,6 +399,8 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             frames,
             tip,
             first_order,
+            dynamics,
+            dynamics_span,
         },
         defs,
         constants: r.constants,
