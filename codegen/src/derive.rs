@@ -230,6 +230,9 @@ fn unres(e: crate::lower::Unresolved) -> DeriveError {
 /// (each stage reads the ones before it).
 struct Quantities {
     tip: Vec<Id>,
+    /// The tip as `tip_position` computes it alone (the recursive path's point transforms
+    /// from the tip down to the base; `tip` otherwise).
+    tip_alone: Vec<Id>,
     j_theta: Mat,
     j_e: Mat,
     mass: MassTerms,
@@ -298,8 +301,13 @@ impl Quantities {
         let (e_bar, e_bar_guards) = e_bar_gravity(cx, &at0)?;
         let tip_bias = rec.as_ref().and_then(|r| r.tip_bias.as_deref());
         let (h2_slow, jdot_theta_dot) = slow_terms(cx, &h2, &j_theta, tip_bias);
+        let tip_alone = rec
+            .as_ref()
+            .and_then(|r| r.tip_alone.clone())
+            .unwrap_or_else(|| tip.clone());
         Ok(Quantities {
             tip,
+            tip_alone,
             j_theta,
             j_e,
             mass,
@@ -331,7 +339,7 @@ impl Quantities {
         let col = |v: &[Id]| Mat::col(v.to_vec());
         let plain = |mats: Vec<&Mat>| Some((mats.into_iter().cloned().collect(), Vec::new()));
         match name {
-            "tip_position" => plain(vec![&col(&self.tip)]),
+            "tip_position" => plain(vec![&col(&self.tip_alone)]),
             "jacobians" => plain(vec![&self.j_theta, &self.j_e]),
             "mass_matrix" => plain(vec![&ms.m11, &ms.m12, &ms.m21, &ms.m22]),
             "stiffness" => plain(vec![&el.k22, &el.k22_tilde]),
@@ -864,7 +872,13 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         }
     }
     for f in &mut functions {
-        simplify_outputs(&mut cx.g, f);
+        // On the recursive path the polynomial rewrite runs only where it pays: the
+        // recursions' M, h, J and the tick's terms built from them are left as they are (it
+        // finds little there and costs most of a build: Panda h 936 ops either way, 1.0 s).
+        let rewritten: [&str; 0] = [];
+        if !cx.choice.is_recursive() || rewritten.contains(&f.name.as_str()) {
+            simplify_outputs(&mut cx.g, f);
+        }
     }
     for desc in FUNCTIONS {
         if functions.iter().any(|f| f.name == desc.name) {

@@ -215,6 +215,9 @@ pub struct Terms {
     /// The tip from the links' forward kinematics, when the tip is a frame's origin (`None`:
     /// `[kinematics]` gives it, and it is lowered as written).
     pub tip: Option<Vec<Id>>,
+    /// The same tip by point transforms from its link down to the base (matrix-vector
+    /// products only: cheaper when nothing else needs the links' poses), with `tip`.
+    pub tip_alone: Option<Vec<Id>>,
     /// The tip's Jacobian [J_θ | J_e] from the spatial frames (with `tip`).
     pub jacobian: Option<Mat>,
     /// The tip's acceleration with q̈ = 0 (J̇ q̇), with `tip`.
@@ -598,7 +601,8 @@ pub fn derive(
     let gvec = lower3(g, env, &spec.gravity)?;
     let gravity = tree.gravity(g, &composite, gvec, n_q);
     let world = tree.world(g);
-    let (body_pos, v_grav) = tree.positions(g, spec, env, &world, gvec)?;
+    let (body_pos, fixed_v) = tree.positions(g, spec, env, &world, gvec)?;
+    let v_grav = tree.potential(g, &composite, &world, gvec, fixed_v);
     let tip_frame = spec.chain.as_ref().map(|c| c.tip.as_str()).unwrap_or("");
     let (tip, jacobian, tip_bias) = if tip_is_frame_origin(spec, tip_frame) {
         let (p, j) = tree.tip_jacobian(g, &world, tip_frame, n_q);
@@ -607,8 +611,10 @@ pub fn derive(
     } else {
         (None, None, None)
     };
+    let tip_alone = tip.as_ref().map(|_| tree.tip_alone(g, tip_frame).to_vec());
     Ok(Terms {
         tip,
+        tip_alone,
         jacobian,
         tip_bias,
         mass,
@@ -797,7 +803,28 @@ impl Tree {
         }
     }
 
-    /// The bodies' centres of mass in the base frame and V_g = −Σ m gravity · r.
+    /// V_g = −Σ m gravity · r from the composite masses and first moments of the links on
+    /// the base: `Σ_r (−g)·(mᶜ_r o_r) + (R_rᵀ(−g))·hᶜ_r`, plus `fixed` (the bodies that do not
+    /// move).
+    fn potential(&self, g: &mut Graph, ic: &[Inertia], world: &World, gvec: V3, fixed: Id) -> Id {
+        let up = crate::spatial::neg3(g, gvec);
+        let mut v = fixed;
+        for (i, link) in self.links.iter().enumerate() {
+            if link.parent.is_some() {
+                continue;
+            }
+            let a = mul_mtv(g, &world.r[i], up);
+            let mo = crate::spatial::scale3(g, ic[i].m, world.o[i]);
+            let x = dot(g, &up, &mo);
+            let y = dot(g, &a, &ic[i].h);
+            let xy = g.add(x, y);
+            v = g.add(v, xy);
+        }
+        v
+    }
+
+    /// The bodies' centres of mass in the base frame, and −Σ m gravity · r over the bodies
+    /// that do not move (on the base or on fixed frames off it).
     fn positions(
         &self,
         g: &mut Graph,
@@ -822,13 +849,32 @@ impl Tree {
                 let c = add3(g, place.p, moved);
                 self.point(g, world, place.link, c)
             };
-            let m = env.lower(g, &b.mass).map_err(unres)?;
-            let d = dot(g, &gvec, &r);
-            let w = g.mul(m, d);
-            v = g.sub(v, w);
+            let moves = frame != "base" && self.places[frame].link.is_some();
+            if !moves {
+                let m = env.lower(g, &b.mass).map_err(unres)?;
+                let d = dot(g, &gvec, &r);
+                let w = g.mul(m, d);
+                v = g.sub(v, w);
+            }
             pos.extend(r);
         }
         Ok((pos, v))
+    }
+
+    /// The origin of frame `tip` in the base frame, carried from its link down to the base
+    /// one step at a time (`x ← R x`, `x ← x + p`).
+    fn tip_alone(&self, g: &mut Graph, tip: &str) -> V3 {
+        let place = self.places[tip].clone();
+        let mut x = place.p;
+        for i in self.ancestors(place.link) {
+            for s in self.links[i].steps.iter().rev() {
+                x = match s {
+                    Step::Rot(r) => mul_mv(g, r, x),
+                    Step::Trans(p) => add3(g, x, *p),
+                };
+            }
+        }
+        x
     }
 
     /// The links from `link` up to the base.
