@@ -192,6 +192,9 @@ struct Link {
     parent: Option<usize>,
     /// From the parent link's frame (or the base) to this link's, the joint's own steps last.
     steps: Vec<Step>,
+    /// The same transform with a dense constant rotation merged into the joint's rotation
+    /// (for the recursions, which apply it to many vectors).
+    merged: Vec<Step>,
     /// Indices into q = [θ | e] of the coordinates it owns.
     coords: Vec<usize>,
     /// The motion subspace: one column per coordinate, in the link's coordinates.
@@ -254,6 +257,12 @@ fn compose(g: &mut Graph, a: &M3, b: &M3) -> M3 {
         }
         _ => mul_mm(g, a, b),
     }
+}
+
+/// Whether a rotation is constant with one ±1 per row (applying it costs nothing).
+fn is_signed_permutation(g: &Graph, r: &M3) -> bool {
+    r.iter()
+        .all(|&x| matches!(g.as_const(x), Some(v) if v == 0.0 || v.abs() == 1.0))
 }
 
 fn is_identity(g: &Graph, r: &M3) -> bool {
@@ -391,12 +400,25 @@ impl Tree {
                     let p_c = add3(g, parent.p, moved);
                     let qi = index[f.name.as_str()];
                     let (c, s) = (g.cos(q[qi]), g.sin(q[qi]));
+                    let rz = rot_z(g, c, s);
                     let mut steps = constant_steps(g, p_c, r_c);
-                    steps.push(Step::Rot(rot_z(g, c, s)));
+                    // The recursions, which apply a link's transform to many vectors, may merge
+                    // a constant rotation that is not a signed permutation with the joint's
+                    // (one dense rotation instead of two; `derive` keeps the cheaper); a
+                    // single application (the positions, gravity) keeps them apart.
+                    let mut merged = steps.clone();
+                    match merged.last_mut() {
+                        Some(Step::Rot(r)) if !is_signed_permutation(g, r) => {
+                            *r = mul_mm(g, r, &rz)
+                        }
+                        _ => merged.push(Step::Rot(rz)),
+                    }
+                    steps.push(Step::Rot(rz));
                     let (z, o) = (g.zero(), g.one());
                     tree.links.push(Link {
                         parent: parent.link,
                         steps,
+                        merged,
                         coords: vec![qi],
                         s: vec![Motion {
                             w: [z, z, o],
@@ -486,6 +508,7 @@ impl Tree {
         }
         self.links.push(Link {
             parent: parent.link,
+            merged: steps.clone(),
             steps,
             coords: owned,
             s,
@@ -590,16 +613,35 @@ pub fn derive(
 ) -> Result<Terms, DeriveError> {
     let tree = Tree::build(g, spec, env, coords)?;
     let n_q = spec.n_r() + spec.n_f();
-    let composite = tree.composite(g);
-    let mut mass = tree.mass_matrix(g, &composite, n_q);
     let rotors = env.lower_vec(g, &spec.rotors).map_err(unres)?;
-    for (i, im) in rotors.iter().enumerate() {
-        let v = g.add(mass.at(i, i), *im);
-        mass.set(i, i, v);
-    }
-    let h = tree.bias_forces(g, n_q);
     let gvec = lower3(g, env, &spec.gravity)?;
-    let gravity = tree.gravity(g, &composite, gvec, n_q);
+    // M, h and g with the links' constant rotations apart and merged into the joints': the
+    // variant whose three together (the forward dynamics' work) cost less is kept.
+    let mut best: Option<(usize, Vec<Inertia>, Mat, Vec<Id>, Vec<Id>)> = None;
+    for merged in [false, true] {
+        let composite = tree.composite(g, merged);
+        let mut mass = tree.mass_matrix(g, &composite, n_q, merged);
+        for (i, im) in rotors.iter().enumerate() {
+            let v = g.add(mass.at(i, i), *im);
+            mass.set(i, i, v);
+        }
+        let h = tree.bias_forces(g, n_q, merged);
+        let gravity = tree.gravity(g, &composite, gvec, n_q);
+        let roots: Vec<Id> = mass
+            .data
+            .iter()
+            .chain(&h)
+            .chain(&gravity)
+            .copied()
+            .collect();
+        let cost = g.op_count(&roots).total();
+        if best.as_ref().is_none_or(|b| cost < b.0) {
+            best = Some((cost, composite, mass, h, gravity));
+        }
+    }
+    let Some((_, composite, mass, h, gravity)) = best else {
+        unreachable!("two variants were tried")
+    };
     let world = tree.world(g);
     let (body_pos, fixed_v) = tree.positions(g, spec, env, &world, gvec)?;
     let v_grav = tree.potential(g, &composite, &world, gvec, fixed_v);
@@ -643,12 +685,20 @@ struct World {
 }
 
 impl Tree {
+    /// Link i's transform, with its constant rotation merged into the joint's or not.
+    fn steps(&self, i: usize, merged: bool) -> &[Step] {
+        match merged {
+            true => &self.links[i].merged,
+            false => &self.links[i].steps,
+        }
+    }
+
     /// The composite inertia of each link's subtree, in its coordinates.
-    fn composite(&self, g: &mut Graph) -> Vec<Inertia> {
+    fn composite(&self, g: &mut Graph, merged: bool) -> Vec<Inertia> {
         let mut ic: Vec<Inertia> = self.links.iter().map(|l| l.inertia).collect();
         for i in (0..self.links.len()).rev() {
             if let Some(p) = self.links[i].parent {
-                let up = ic[i].up(g, &self.links[i].steps);
+                let up = ic[i].up(g, self.steps(i, merged));
                 ic[p] = ic[p].add(g, up);
             }
         }
@@ -657,7 +707,7 @@ impl Tree {
 
     /// M by the composite-rigid-body algorithm: `M_ii = Sᵢᵀ Iᶜᵢ Sᵢ`, and `F = Iᶜᵢ Sᵢ`
     /// carried to each ancestor j for `M_ji = Sⱼᵀ F`.
-    fn mass_matrix(&self, g: &mut Graph, ic: &[Inertia], n_q: usize) -> Mat {
+    fn mass_matrix(&self, g: &mut Graph, ic: &[Inertia], n_q: usize, merged: bool) -> Mat {
         let mut m = Mat::zeros(g, n_q, n_q);
         for (i, link) in self.links.iter().enumerate() {
             let mut fs: Vec<Force> = link.s.iter().map(|s| ic[i].mul(g, s)).collect();
@@ -670,7 +720,7 @@ impl Tree {
             }
             let mut j = i;
             while let Some(p) = self.links[j].parent {
-                let steps = &self.links[j].steps;
+                let steps = self.steps(j, merged);
                 fs = fs.into_iter().map(|f| f.up(g, steps)).collect();
                 j = p;
                 let lj = &self.links[j];
@@ -697,17 +747,17 @@ impl Tree {
     }
 
     /// Each link's velocity and its acceleration with q̈ = 0 and no gravity.
-    fn velocities(&self, g: &mut Graph) -> (Vec<Motion>, Vec<Motion>) {
+    fn velocities(&self, g: &mut Graph, merged: bool) -> (Vec<Motion>, Vec<Motion>) {
         let n = self.links.len();
         let (mut v, mut a) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for link in &self.links {
+        for (i, link) in self.links.iter().enumerate() {
             let (vp, ap) = match link.parent {
                 Some(p) => (v[p], a[p]),
                 None => (Motion::zero(g), Motion::zero(g)),
             };
             let vj = self.joint_velocity(g, link);
-            let vi = Motion::down(vp, g, &link.steps).add(g, vj);
-            let ai = Motion::down(ap, g, &link.steps).add(g, link.c_j);
+            let vi = Motion::down(vp, g, self.steps(i, merged)).add(g, vj);
+            let ai = Motion::down(ap, g, self.steps(i, merged)).add(g, link.c_j);
             let cross = vi.cross(g, vj);
             let ai = ai.add(g, cross);
             v.push(vi);
@@ -717,8 +767,8 @@ impl Tree {
     }
 
     /// h(q, q̇) by recursive Newton–Euler with q̈ = 0 and no gravity.
-    fn bias_forces(&self, g: &mut Graph, n_q: usize) -> Vec<Id> {
-        let (v, a) = self.velocities(g);
+    fn bias_forces(&self, g: &mut Graph, n_q: usize, merged: bool) -> Vec<Id> {
+        let (v, a) = self.velocities(g, merged);
         let mut f: Vec<Force> = Vec::with_capacity(self.links.len());
         for (i, link) in self.links.iter().enumerate() {
             let ia = link.inertia.mul(g, &a[i]);
@@ -733,7 +783,7 @@ impl Tree {
                 h[k] = f[i].power(g, s);
             }
             if let Some(p) = link.parent {
-                let up = f[i].up(g, &link.steps);
+                let up = f[i].up(g, self.steps(i, merged));
                 f[p] = f[p].add(g, up);
             }
         }
@@ -919,7 +969,7 @@ impl Tree {
         let Some(l) = place.link else {
             return crate::spatial::zero3(g);
         };
-        let (v, a) = self.velocities(g);
+        let (v, a) = self.velocities(g, false);
         let (v, a) = (v[l], a[l]);
         let c = place.p;
         let wv = cross(g, v.w, v.v);
