@@ -11,7 +11,7 @@
 //!   subspace is the constant `(e_z, 0)`, its transform `Rz(q)` after constant steps, and its
 //!   generalised force the z moment;
 //! - a beam is a joint whose transform reads only its own deflections: the tip at
-//!   `[L, y, z]`, turned by the proper (Cayley) rotation of its tip rotation φ; its motion
+//!   `[L, y, z]`, turned by the proper (Cayley) rotation of its tip rotation φ (the bending's after the twist's); its motion
 //!   subspace `S(e)` (angular part `vee(Rᵀ ∂R/∂e_k)`, linear part `Rᵀ ∂t/∂e_k`, in the tip's
 //!   coordinates) and its velocity-product term `c_J = Σ_k ė_k ∂(S ė)/∂e_k` are derived
 //!   symbolically;
@@ -290,8 +290,16 @@ fn rpy(g: &mut Graph, a: [Id; 3]) -> M3 {
     mul_mm(g, &zy, &rx)
 }
 
-/// The Cayley rotation of a beam's tip rotation φ, as the loader writes it
-/// (`model-spec/src/load/chain.rs`): `I + ([φ]× + ½[φ]×²) / (1 + |φ|²/4)`.
+/// The rotation of a beam's tip rotation φ, as the loader writes it
+/// (`model-spec/src/load/chain.rs`): `C(0, φy, φz) C(φx, 0, 0)`.
+fn beam_rotation(g: &mut Graph, phi: V3) -> M3 {
+    let z = g.zero();
+    let bend = cayley(g, [z, phi[1], phi[2]]);
+    let twist = cayley(g, [phi[0], z, z]);
+    mul_mm(g, &bend, &twist)
+}
+
+/// The Cayley rotation `C(φ) = I + ([φ]× + ½[φ]×²) / (1 + |φ|²/4)`.
 fn cayley(g: &mut Graph, phi: V3) -> M3 {
     let sq: Vec<Id> = phi.iter().map(|&x| g.mul(x, x)).collect();
     let n2 = g.add(sq[0], sq[1]);
@@ -460,7 +468,7 @@ impl Tree {
         };
         let t = [len, coord(g, &b.y), coord(g, &b.z)];
         let phi = lower3(g, env, &b.rotation)?;
-        let r = cayley(g, phi);
+        let r = beam_rotation(g, phi);
         let owned: Vec<usize> = [&b.y, &b.z, &b.twist]
             .into_iter()
             .flatten()

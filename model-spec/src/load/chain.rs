@@ -195,11 +195,24 @@ impl Build {
         }
         out
     }
-    /// The rotation of a beam's tip: the Cayley transform of `[φ/2]×`,
-    /// `R = I + ([φ]× + ½[φ]×²) / (1 + |φ|²/4)`: orthonormal for every φ (a proper rigid
-    /// transform, as the recursive dynamics need) and `I + [φ]×` to first order (its angle is
-    /// `2 atan(|φ|/2) = |φ| − |φ|³/12 + …`). docs/DESIGN.md "Beams as proper rotations".
+    /// The rotation of a beam's tip: the Cayley rotation of the bending `(0, φy, φz)` after
+    /// the one of the twist `(φx, 0, 0)`, each `C(φ) = I + ([φ]× + ½[φ]×²) / (1 + |φ|²/4)`:
+    /// orthonormal for every φ (a proper rigid transform, as the recursive dynamics need) and
+    /// `I + [φ]×` to first order (the angle of `C(φ)` is `2 atan(|φ|/2) = |φ| − |φ|³/12 + …`).
+    /// The twist stands apart so that no sum mixes it (rad) with a slope (a number).
+    /// docs/DESIGN.md "Beams as proper rotations".
     fn small_rotation(&self, phi: &[Expr; 3]) -> Vec<Expr> {
+        let zero = self.num(0.0);
+        let bend = self.cayley(&[zero.clone(), phi[1].clone(), phi[2].clone()]);
+        let twist = self.cayley(&[phi[0].clone(), zero.clone(), zero]);
+        self.matmul(&bend, &twist)
+    }
+
+    /// `C(φ) = I + ([φ]× + ½[φ]×²) / (1 + |φ|²/4)` (row-major).
+    fn cayley(&self, phi: &[Expr; 3]) -> Vec<Expr> {
+        if phi.iter().all(|e| Self::is(e, 0.0)) {
+            return self.identity();
+        }
         let sq = |e: &Expr| self.mul(e.clone(), e.clone());
         let [x, y, z] = phi;
         let norm2 = self.add(self.add(sq(x), sq(y)), sq(z));
