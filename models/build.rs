@@ -26,5 +26,14 @@ fn main() -> Result<(), flebot_codegen::Error> {
     if std::env::var_os("CARGO_FEATURE_IMPORTED").is_some() {
         flebot_codegen::Config::new().compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
     }
+    // With `lagrange-peers`: the same two arms derived the Lagrangian way (the reference the
+    // recursive modules are benchmarked against, benches/recursive.rs), in OUT_DIR/lagrange.
+    if std::env::var_os("CARGO_FEATURE_LAGRANGE_PEERS").is_some() {
+        let out = std::path::PathBuf::from(std::env::var_os("OUT_DIR").unwrap_or_default());
+        flebot_codegen::Config::new()
+            .dynamics(flebot_codegen::DynamicsPath::Lagrange)
+            .out_dir(out.join("lagrange"))
+            .compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
+    }
     Ok(())
 }

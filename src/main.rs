@@ -686,17 +686,23 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 for w in &spec.warnings {
                     note(&w.to_string());
                 }
-                flebot_codegen::derive(&spec, &Default::default())
+                let model = flebot_codegen::derive(&spec, &Default::default())
                     .map_err(|e| format!("{}: model: {e}", file.display()))?;
+                let path = match model.dynamics.path {
+                    flebot_model_spec::DynamicsPath::Recursive => "recursive",
+                    flebot_model_spec::DynamicsPath::Lagrange => "lagrange",
+                };
                 out(&format!(
-                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n",
+                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n{}: dynamics {path}: {}\n",
                     file.display(),
                     spec.n_r(),
                     spec.n_f(),
                     spec.parameters.len(),
                     spec.definitions.len(),
                     spec.warnings.len(),
-                    if spec.warnings.len() == 1 { "" } else { "s" }
+                    if spec.warnings.len() == 1 { "" } else { "s" },
+                    file.display(),
+                    model.dynamics.reason,
                 ))
             }
             Err(e) => Err(e.to_string().into()),

@@ -29,6 +29,7 @@ use std::time::{Duration, Instant};
 
 pub use derive::{derive, Function, Input, Model, Options};
 pub use emit::Settings;
+pub use flebot_model_spec::DynamicsPath;
 pub use interp::{Interpreter, Program, Real};
 pub use ir::{Graph, Id, OpCount};
 
@@ -117,6 +118,8 @@ pub struct Config {
     variants: Vec<Variant>,
     /// None: the spec's `runtime = true` parameters.
     runtime: Option<Vec<String>>,
+    /// None: the spec's `chain.dynamics` (recursive wherever it applies).
+    dynamics: Option<flebot_model_spec::DynamicsPath>,
 }
 
 impl Default for Config {
@@ -135,7 +138,17 @@ impl Config {
             model_trait: true,
             variants: Vec::new(),
             runtime: None,
+            dynamics: None,
         }
+    }
+
+    /// Derive the dynamics of every `[chain]` spec this way, whatever its `chain.dynamics`
+    /// says (e.g. `Lagrange` for a reference module beside the recursive one; a spec the
+    /// recursion does not apply to fails with `Recursive`). Specs without a chain are
+    /// Lagrangian whatever this says.
+    pub fn dynamics(&mut self, path: flebot_model_spec::DynamicsPath) -> &mut Self {
+        self.dynamics = Some(path);
+        self
     }
 
     /// Keep exactly these parameters as run-time data (fields of the generated `Params`,
@@ -247,6 +260,18 @@ impl Config {
     ) -> Result<Generated, Error> {
         let t0 = Instant::now();
         let opts = Self::derive_options(spec, runtime)?;
+        let forced;
+        let spec = match (self.dynamics, &spec.chain) {
+            (Some(path), Some(_)) => {
+                let mut s = spec.clone();
+                if let Some(c) = s.chain.as_mut() {
+                    c.dynamics = Some(path);
+                }
+                forced = s;
+                &forced
+            }
+            _ => spec,
+        };
         let mut model = derive(spec, &opts).map_err(Error::Derive)?;
         let (code, op_counts) = self.emit(spec, &mut model, origin)?;
         Ok(Generated {

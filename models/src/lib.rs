@@ -36,6 +36,21 @@ pub mod arm3_flex {
     flebot_runtime::include_model!("arm3_flex");
 }
 
+/// The imported arms derived the Lagrangian way (M from the bodies' Jacobians, h from M's
+/// derivatives): the reference the recursive modules above are benchmarked against
+/// (`benches/recursive.rs`).
+#[cfg(feature = "lagrange-peers")]
+pub mod lagrange {
+    /// [`crate::arm6`], Lagrangian.
+    pub mod arm6 {
+        flebot_runtime::include_model!("lagrange/arm6");
+    }
+    /// [`crate::arm3_flex`], Lagrangian.
+    pub mod arm3_flex {
+        flebot_runtime::include_model!("lagrange/arm3_flex");
+    }
+}
+
 /// FLEBOT II with every parameter folded (the benchmarks' `generated`, and the reference of
 /// the run-time parameter tests).
 pub mod flebot2_folded {
