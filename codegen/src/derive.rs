@@ -644,9 +644,16 @@ impl AtZero {
             .iter()
             .map(|&id| (var_of(g, id), zero))
             .collect();
+        // (Not rewritten on the recursive path: see `derive`.)
+        let rewrite = !cx.choice.is_recursive();
         let mut at0 = |m: &Mat| -> Mat {
             let sub = cx.g.substitute(&m.data, &cx.e_zero);
-            Mat::new(m.rows, m.cols, crate::trig::simplify(&mut cx.g, &sub))
+            let data = if rewrite {
+                crate::trig::simplify(&mut cx.g, &sub)
+            } else {
+                sub
+            };
+            Mat::new(m.rows, m.cols, data)
         };
         AtZero {
             m21: at0(&mass.m21),
@@ -765,11 +772,12 @@ fn slow_terms(cx: &mut Ctx<'_>, h2: &Mat, j_theta: &Mat, tip_bias: Option<&[Id]>
         zero_e_ed.insert(var_of(g, id), zero);
     }
     let h2_sub = g.substitute(&h2.data, &zero_e_ed);
-    let h2_slow = Mat::new(cx.n_f, 1, crate::trig::simplify(g, &h2_sub));
     if let Some(bias) = tip_bias {
+        // The recursive path: h2 and the tip's bias acceleration as they are (see `derive`).
         let sub = g.substitute(bias, &zero_e_ed);
-        return (h2_slow, Mat::new(cx.m, 1, sub));
+        return (Mat::new(cx.n_f, 1, h2_sub), Mat::new(cx.m, 1, sub));
     }
+    let h2_slow = Mat::new(cx.n_f, 1, crate::trig::simplify(g, &h2_sub));
     let jtd = j_theta.mul(g, &Mat::col(cx.coords.theta_dot.clone()));
     let mut jdot_td = Vec::with_capacity(cx.m);
     for i in 0..cx.m {
@@ -872,11 +880,10 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         }
     }
     for f in &mut functions {
-        // On the recursive path the polynomial rewrite runs only where it pays: the
-        // recursions' M, h, J and the tick's terms built from them are left as they are (it
-        // finds little there and costs most of a build: Panda h 936 ops either way, 1.0 s).
-        let rewritten: [&str; 0] = [];
-        if !cx.choice.is_recursive() || rewritten.contains(&f.name.as_str()) {
+        // The recursive path's outputs are not rewritten: the rewrite finds little in them
+        // and cost most of a build (Panda: h 936 ops either way, 1.0 s of 1.3 s; the potential
+        // and the tip are lean by construction, recursive.rs).
+        if !cx.choice.is_recursive() {
             simplify_outputs(&mut cx.g, f);
         }
     }
