@@ -30,9 +30,14 @@ fn main() -> Result<(), flebot_codegen::Error> {
     // recursive modules are benchmarked against, benches/recursive.rs), in OUT_DIR/lagrange.
     if std::env::var_os("CARGO_FEATURE_LAGRANGE_PEERS").is_some() {
         let out = std::path::PathBuf::from(std::env::var_os("OUT_DIR").unwrap_or_default());
+        let dir = out.join("lagrange");
+        std::fs::create_dir_all(&dir).map_err(|source| flebot_codegen::Error::Io {
+            path: dir.clone(),
+            source,
+        })?;
         flebot_codegen::Config::new()
             .dynamics(flebot_codegen::DynamicsPath::Lagrange)
-            .out_dir(out.join("lagrange"))
+            .out_dir(dir)
             .compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
     }
     Ok(())

@@ -113,6 +113,13 @@ fn obstacle(spec: &Spec) -> Option<String> {
         let FrameKind::Beam(b) = &f.kind else {
             continue;
         };
+        let moves = [&b.y, &b.z, &b.twist].iter().any(|c| c.is_some());
+        if moves && !chain.cayley {
+            return Some(format!(
+                "beam `{}` turns by I + [φ]× (chain.beam_rotation = \"small-angle\", the default), which is not a rigid rotation; chain.beam_rotation = \"cayley\" makes it one",
+                f.name
+            ));
+        }
         let own: BTreeSet<&str> = [&b.y, &b.z, &b.twist]
             .into_iter()
             .flatten()

@@ -112,9 +112,40 @@ fn arm6_recursive_equals_lagrange() {
     assert!(w <= TOL, "{w:e} {at}");
 }
 
+/// A shipped spec with its beams turned by proper rotations (`beam_rotation = "cayley"`).
+fn cayley(file: &str) -> Spec {
+    let path = format!("{}/../models/{file}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let text = text.replacen("\n[chain]\n", "\n[chain]\nbeam_rotation = \"cayley\"\n", 1);
+    load(&path, &text)
+}
+
+#[test]
+fn arm3_flex_keeps_the_lagrangian_path_without_proper_rotations() {
+    let spec = shipped("arm3_flex.toml");
+    let c = flebot_codegen::recursive::choose(&spec).unwrap();
+    assert!(
+        !c.is_recursive() && c.reason.contains("beam_rotation"),
+        "{c:?}"
+    );
+    // Asking for the recursion there is an error that says why.
+    let mut s = spec.clone();
+    s.chain.as_mut().unwrap().dynamics = Some(DynamicsPath::Recursive);
+    let e = flebot_codegen::recursive::choose(&s)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("a2_beam") && e.contains("cayley"), "{e}");
+    // FLEBOT II as a chain: first-order kinematics.
+    let c = flebot_codegen::recursive::choose(&shipped("flebot2_chain.toml")).unwrap();
+    assert!(
+        !c.is_recursive() && c.reason.contains("deflection_order"),
+        "{c:?}"
+    );
+}
+
 #[test]
 fn arm3_flex_recursive_equals_lagrange() {
-    let (w, at) = worst(&shipped("arm3_flex.toml"), 16, 0.05, 2);
+    let (w, at) = worst(&cayley("arm3_flex.toml"), 16, 0.05, 2);
     eprintln!("worst {w:e} {at}");
     assert!(w <= TOL, "{w:e} {at}");
 }
@@ -264,7 +295,7 @@ fn random_chain(rng: &mut SmallRng, n: usize, beams: bool) -> String {
     );
     let tip = "tool";
     format!(
-        "[model]\nname = \"random\"\n[coordinates]\njoints = [{}]\ndeflections = [{}]\n[parameters]\nm_ = {{ value = 1.0, unit = \"m\" }}\nrad_ = {{ value = 1.0, unit = \"rad\" }}\nNpm = {{ value = 1.0, unit = \"N/m\" }}\nkg_ = {{ value = 1.0, unit = \"kg\" }}\nkgm2 = {{ value = 1.0, unit = \"kg*m^2\" }}\nNm2 = {{ value = 1.0, unit = \"N*m^2\" }}\nms2 = {{ value = 1.0, unit = \"m/s^2\" }}\n[chain]\ntip = \"{tip}\"\n\n{chain}{bodies}[rotors]\ninertia = [{}]\n[energy]\ngravity = ['{:.2} * ms2', '{:.2} * ms2', '{:.2} * ms2']\n[controller]\nTs = {{ value = 0.01, unit = \"s\" }}\nscale = 'Npm'\npoles = [{}]\nKP = [1.0, 1.0, 1.0]\nKI = [1.0, 1.0, 1.0]\n",
+        "[model]\nname = \"random\"\n[coordinates]\njoints = [{}]\ndeflections = [{}]\n[parameters]\nm_ = {{ value = 1.0, unit = \"m\" }}\nrad_ = {{ value = 1.0, unit = \"rad\" }}\nNpm = {{ value = 1.0, unit = \"N/m\" }}\nkg_ = {{ value = 1.0, unit = \"kg\" }}\nkgm2 = {{ value = 1.0, unit = \"kg*m^2\" }}\nNm2 = {{ value = 1.0, unit = \"N*m^2\" }}\nms2 = {{ value = 1.0, unit = \"m/s^2\" }}\n[chain]\ntip = \"{tip}\"\nbeam_rotation = \"cayley\"\n\n{chain}{bodies}[rotors]\ninertia = [{}]\n[energy]\ngravity = ['{:.2} * ms2', '{:.2} * ms2', '{:.2} * ms2']\n[controller]\nTs = {{ value = 0.01, unit = \"s\" }}\nscale = 'Npm'\npoles = [{}]\nKP = [1.0, 1.0, 1.0]\nKI = [1.0, 1.0, 1.0]\n",
         q(&joints),
         q(&defl),
         rotors.join(", "),

@@ -132,8 +132,9 @@ pub enum FrameKind {
     Revolute { axis: [f64; 3] },
     /// A fixed transform.
     Fixed,
-    /// A flexible segment along its parent's +x: tip at `[length, y, z]`, rotated by the
-    /// proper rotation whose Gibbs vector is `phi / 2` (Cayley: `I + [phi]x` to first order).
+    /// A flexible segment along its parent's +x: tip at `[length, y, z]`, rotated by
+    /// `I + [phi]x` (small angles), or with `beam_rotation = "cayley"` by the proper rotation
+    /// whose first order that is.
     Beam(Box<Beam>),
 }
 
@@ -183,6 +184,9 @@ pub struct Chain {
     pub dynamics: Option<DynamicsPath>,
     /// Where `dynamics` is written (for diagnostics).
     pub dynamics_span: Option<Span>,
+    /// `beam_rotation = "cayley"`: a beam's tip turns by the proper (Cayley) rotation of φ;
+    /// `false` (`"small-angle"`, the default): by `I + [φ]×`, which is not a rotation.
+    pub cayley: bool,
 }
 
 /// The derivation a `[chain]` spec asks for with `dynamics = "…"`.

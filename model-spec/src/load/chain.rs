@@ -195,13 +195,30 @@ impl Build {
         }
         out
     }
-    /// The rotation of a beam's tip: the Cayley rotation of the bending `(0, φy, φz)` after
+    /// I + [φ]× (`beam_rotation = "small-angle"`, the default): not orthonormal (its columns
+    /// have length √(1 + φ²)), and linear in φ.
+    fn small_rotation(&self, phi: &[Expr; 3]) -> Vec<Expr> {
+        let (x, y, z) = (phi[0].clone(), phi[1].clone(), phi[2].clone());
+        vec![
+            self.num(1.0),
+            self.neg(z.clone()),
+            y.clone(),
+            z,
+            self.num(1.0),
+            self.neg(x.clone()),
+            self.neg(y),
+            x,
+            self.num(1.0),
+        ]
+    }
+
+    /// `beam_rotation = "cayley"`: the Cayley rotation of the bending `(0, φy, φz)` after
     /// the one of the twist `(φx, 0, 0)`, each `C(φ) = I + ([φ]× + ½[φ]×²) / (1 + |φ|²/4)`:
     /// orthonormal for every φ (a proper rigid transform, as the recursive dynamics need) and
     /// `I + [φ]×` to first order (the angle of `C(φ)` is `2 atan(|φ|/2) = |φ| − |φ|³/12 + …`).
     /// The twist stands apart so that no sum mixes it (rad) with a slope (a number).
     /// docs/DESIGN.md "Beams as proper rotations".
-    fn small_rotation(&self, phi: &[Expr; 3]) -> Vec<Expr> {
+    fn proper_rotation(&self, phi: &[Expr; 3]) -> Vec<Expr> {
         let zero = self.num(0.0);
         let bend = self.cayley(&[zero.clone(), phi[1].clone(), phi[2].clone()]);
         let twist = self.cayley(&[phi[0].clone(), zero.clone(), zero]);
@@ -295,6 +312,7 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             "tip",
             "deflection_order",
             "dynamics",
+            "beam_rotation",
         ],
     );
     let mut r = Reader {
@@ -397,9 +415,25 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             (path, Some(sp(v)))
         }
     };
+    let cayley = match cx.get(t, "beam_rotation") {
+        None => false,
+        Some((_, v)) => match v.get_ref().as_str() {
+            Some("small-angle") => false,
+            Some("cayley") => true,
+            _ => {
+                cx.error_help(
+                    ErrorKind::WrongType,
+                    sp(v),
+                    "chain.beam_rotation must be \"small-angle\" or \"cayley\"",
+                    "small-angle (the default): a beam's tip turns by I + [phi]x; cayley: by the proper rotation whose first order that is (the recursive dynamics need it)",
+                );
+                false
+            }
+        },
+    };
     let mut defs = Vec::new();
     for f in &frames {
-        let (o, rot) = frame_definitions(f);
+        let (o, rot) = frame_definitions(f, cayley);
         for (name, value) in [(origin_name(&f.name), o), (rotation_name(&f.name), rot)] {
             if cx.declare(&name, f.span) {
                 defs.push((name, f.span, value));
@@ -414,6 +448,7 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             first_order,
             dynamics,
             dynamics_span,
+            cayley,
         },
         defs,
         constants: r.constants,
@@ -423,7 +458,7 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
 
 /// `o_f = o_parent + R_parent · t`, `R_f = R_parent · R_local`, where (t, R_local) is the
 /// fixed transform (and the joint's rotation), or for a beam `[L, y, z]` and `I + [φ]×`.
-fn frame_definitions(f: &Frame) -> (Value, Value) {
+fn frame_definitions(f: &Frame, cayley: bool) -> (Value, Value) {
     let b = Build { span: f.span };
     let (r_parent, o_parent): (Vec<Expr>, Vec<Expr>) = match &f.parent {
         None => (b.identity(), vec![b.num(0.0), b.num(0.0), b.num(0.0)]),
@@ -442,7 +477,11 @@ fn frame_definitions(f: &Frame) -> (Value, Value) {
             let coord = |c: &Option<String>| c.as_deref().map_or(b.num(0.0), |n| b.name(n));
             (
                 vec![beam.length.clone(), coord(&beam.y), coord(&beam.z)],
-                b.small_rotation(&beam.rotation),
+                if cayley {
+                    b.proper_rotation(&beam.rotation)
+                } else {
+                    b.small_rotation(&beam.rotation)
+                },
             )
         }
     };
