@@ -1,6 +1,6 @@
-//! The recursive modules of the imported arms (composite-rigid-body M, recursive Newton–Euler
+//! The recursive module of the imported arm6 (composite-rigid-body M, recursive Newton–Euler
 //! h, composite gravity, the tip Jacobian from the spatial frames, forward dynamics by the
-//! LDLᵀ of the recursive M) against the Lagrangian modules of the same specs, in the same run:
+//! LDLᵀ of the recursive M) against the Lagrangian module of the same spec, in the same run:
 //!
 //! ```text
 //! cargo bench --features lagrange-peers --bench recursive -- --warm-up-time 1 --measurement-time 3
@@ -117,14 +117,6 @@ fn recursive(c: &mut Criterion) {
         flebot_models::lagrange::arm6,
         6,
         0
-    );
-    arm!(
-        c,
-        "arm3_flex",
-        flebot_models::arm3_flex,
-        flebot_models::lagrange::arm3_flex,
-        3,
-        2
     );
 }
 

@@ -26,8 +26,8 @@ fn main() -> Result<(), flebot_codegen::Error> {
     if std::env::var_os("CARGO_FEATURE_IMPORTED").is_some() {
         flebot_codegen::Config::new().compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
     }
-    // With `lagrange-peers`: the same two arms derived the Lagrangian way (the reference the
-    // recursive modules are benchmarked against, benches/recursive.rs), in OUT_DIR/lagrange.
+    // With `lagrange-peers`: arm6 derived the Lagrangian way (the reference its recursive
+    // module is benchmarked against, benches/recursive.rs), in OUT_DIR/lagrange.
     if std::env::var_os("CARGO_FEATURE_LAGRANGE_PEERS").is_some() {
         let out = std::path::PathBuf::from(std::env::var_os("OUT_DIR").unwrap_or_default());
         let dir = out.join("lagrange");
@@ -38,7 +38,7 @@ fn main() -> Result<(), flebot_codegen::Error> {
         flebot_codegen::Config::new()
             .dynamics(flebot_codegen::DynamicsPath::Lagrange)
             .out_dir(dir)
-            .compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
+            .compile_specs(&["arm6.toml"])?;
     }
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! Op counts, module size and generation time of specs, without building the `flebot`
 //! command: `cargo run --release -p flebot-codegen --example codegen_stats -- SPEC...`
-//! (`FLEBOT_DYNAMICS=lagrange` forces the Lagrangian path of a chain spec).
+//! (`FLEBOT_DYNAMICS=lagrange` forces the Lagrangian path of a chain spec;
+//! `FLEBOT_CODE_DIR=DIR` writes each module to `DIR/<name>.rs`).
 
 fn main() {
     for path in std::env::args().skip(1) {
@@ -19,6 +20,10 @@ fn main() {
         let t = std::time::Instant::now();
         let g = flebot_codegen::generate(&spec, &path).expect("generation");
         let dt = t.elapsed();
+        if let Some(dir) = std::env::var_os("FLEBOT_CODE_DIR") {
+            let out = std::path::Path::new(&dir).join(format!("{}.rs", spec.name));
+            std::fs::write(&out, &g.code).expect("write the module");
+        }
         let total: usize = g.op_counts.values().map(|c| c.total()).sum();
         let pick = |n: &str| g.op_counts.get(n).map_or(0, |c| c.total());
         println!(

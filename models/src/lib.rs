@@ -36,18 +36,14 @@ pub mod arm3_flex {
     flebot_runtime::include_model!("arm3_flex");
 }
 
-/// The imported arms derived the Lagrangian way (M from the bodies' Jacobians, h from M's
-/// derivatives): the reference the recursive modules above are benchmarked against
+/// The imported arm6 derived the Lagrangian way (M from the bodies' Jacobians, h from M's
+/// derivatives): the reference the recursive module above is benchmarked against
 /// (`benches/recursive.rs`).
 #[cfg(feature = "lagrange-peers")]
 pub mod lagrange {
     /// [`crate::arm6`], Lagrangian.
     pub mod arm6 {
         flebot_runtime::include_model!("lagrange/arm6");
-    }
-    /// [`crate::arm3_flex`], Lagrangian.
-    pub mod arm3_flex {
-        flebot_runtime::include_model!("lagrange/arm3_flex");
     }
 }
 
