@@ -183,47 +183,7 @@ fn random_chain(rng: &mut SmallRng, n: usize, beams: bool) -> String {
             frames.push(name);
         } else if beams && u(0.0, 1.0) < 0.35 {
             let name = format!("b{k}");
-            let len = u(0.2, 0.6);
-            let mut d = String::new();
-            let mut owned = Vec::new();
-            for key in ["y", "z", "twist"] {
-                // One twisting beam at most: the unit analysis refuses two in series (rad²
-                // beside rad), as it did before the recursion.
-                let twisted = defl.iter().any(|d: &String| d.ends_with("_twist"));
-                if key == "twist" && twisted && !owned.is_empty() {
-                    continue;
-                }
-                if u(0.0, 1.0) < 0.6
-                    || (key == "twist" && owned.is_empty() && !twisted)
-                    || (key == "z" && owned.is_empty() && twisted)
-                {
-                    let c = format!("{name}_{key}");
-                    d += &format!("{key} = \"{c}\", ");
-                    let unitless = if key == "twist" {
-                        format!("({c} / rad_)")
-                    } else {
-                        format!("({c} / m_)")
-                    };
-                    owned.push((key, unitless));
-                    defl.push(c);
-                }
-            }
-            let rot =
-                if u(0.0, 1.0) < 0.5 {
-                    "\"free\"".to_string()
-                } else {
-                    // A nonlinear rotation of the beam's own deflections.
-                    let c = |i: usize| owned[i % owned.len()].1.clone();
-                    format!(
-                    "['{:.2} * {} + 0.3 * {} * {}', '{:.2} * {}', '{:.2} * {} - 0.5 * pow({}, 2)']",
-                    u(-2.0, 2.0), c(0), c(1), c(2), u(-4.0, 4.0), c(1), u(-4.0, 4.0), c(2), c(0)
-                )
-                };
-            chain += &format!(
-                "[[chain.beams]]\nname = \"{name}\"\nparent = \"{parent}\"\nlength = '{len:.3} * m_'\ndeflections = {{ {} }}\nrotation = {rot}\nei = {{ y = '{:.1} * Nm2', z = '{:.1} * Nm2' }}\ngj = '{:.1} * Nm2'\n\n",
-                d.trim_end_matches(", "),
-                u(5.0, 50.0), u(5.0, 50.0), u(5.0, 50.0),
-            );
+            chain += &random_beam(&mut u, &name, &parent, &mut defl);
             frames.push(name);
         } else {
             let name = format!("j{k}");
@@ -301,6 +261,63 @@ fn random_chain(rng: &mut SmallRng, n: usize, beams: bool) -> String {
         rotors.join(", "),
         u(-5.0, 5.0), u(-5.0, 5.0), u(-10.0, 0.0),
         poles.join(", "),
+    )
+}
+
+/// One random beam's `[[chain.beams]]` entry; its deflections are pushed onto `defl`.
+fn random_beam(
+    u: &mut impl FnMut(f64, f64) -> f64,
+    name: &str,
+    parent: &str,
+    defl: &mut Vec<String>,
+) -> String {
+    let len = u(0.2, 0.6);
+    let mut d = String::new();
+    let mut owned = Vec::new();
+    for key in ["y", "z", "twist"] {
+        // One twisting beam at most: the unit analysis refuses two in series (rad²
+        // beside rad), as it did before the recursion.
+        let twisted = defl.iter().any(|d: &String| d.ends_with("_twist"));
+        if key == "twist" && twisted && !owned.is_empty() {
+            continue;
+        }
+        if u(0.0, 1.0) < 0.6
+            || (key == "twist" && owned.is_empty() && !twisted)
+            || (key == "z" && owned.is_empty() && twisted)
+        {
+            let c = format!("{name}_{key}");
+            d += &format!("{key} = \"{c}\", ");
+            let unitless = if key == "twist" {
+                format!("({c} / rad_)")
+            } else {
+                format!("({c} / m_)")
+            };
+            owned.push((key, unitless));
+            defl.push(c);
+        }
+    }
+    let rot = if u(0.0, 1.0) < 0.5 {
+        "\"free\"".to_string()
+    } else {
+        // A nonlinear rotation of the beam's own deflections.
+        let c = |i: usize| owned[i % owned.len()].1.clone();
+        format!(
+            "['{:.2} * {} + 0.3 * {} * {}', '{:.2} * {}', '{:.2} * {} - 0.5 * pow({}, 2)']",
+            u(-2.0, 2.0),
+            c(0),
+            c(1),
+            c(2),
+            u(-4.0, 4.0),
+            c(1),
+            u(-4.0, 4.0),
+            c(2),
+            c(0)
+        )
+    };
+    format!(
+        "[[chain.beams]]\nname = \"{name}\"\nparent = \"{parent}\"\nlength = '{len:.3} * m_'\ndeflections = {{ {} }}\nrotation = {rot}\nei = {{ y = '{:.1} * Nm2', z = '{:.1} * Nm2' }}\ngj = '{:.1} * Nm2'\n\n",
+        d.trim_end_matches(", "),
+        u(5.0, 50.0), u(5.0, 50.0), u(5.0, 50.0),
     )
 }
 

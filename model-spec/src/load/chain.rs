@@ -396,6 +396,35 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             }
         },
     };
+    let (dynamics, dynamics_span, cayley) = path_keys(cx, t);
+    let mut defs = Vec::new();
+    for f in &frames {
+        let (o, rot) = frame_definitions(f, cayley);
+        for (name, value) in [(origin_name(&f.name), o), (rotation_name(&f.name), rot)] {
+            if cx.declare(&name, f.span) {
+                defs.push((name, f.span, value));
+            }
+        }
+    }
+    let elastic = beam_energy(&frames);
+    Some(ChainOut {
+        chain: Chain {
+            frames,
+            tip,
+            first_order,
+            dynamics,
+            dynamics_span,
+            cayley,
+        },
+        defs,
+        constants: r.constants,
+        elastic,
+    })
+}
+
+/// `dynamics = "recursive" | "lagrange"` (and where it is written) and
+/// `beam_rotation = "small-angle" | "cayley"` of `[chain]`.
+fn path_keys(cx: &mut Cx, t: &DeTable<'_>) -> (Option<crate::DynamicsPath>, Option<Span>, bool) {
     let (dynamics, dynamics_span) = match cx.get(t, "dynamics") {
         None => (None, None),
         Some((_, v)) => {
@@ -431,29 +460,7 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             }
         },
     };
-    let mut defs = Vec::new();
-    for f in &frames {
-        let (o, rot) = frame_definitions(f, cayley);
-        for (name, value) in [(origin_name(&f.name), o), (rotation_name(&f.name), rot)] {
-            if cx.declare(&name, f.span) {
-                defs.push((name, f.span, value));
-            }
-        }
-    }
-    let elastic = beam_energy(&frames);
-    Some(ChainOut {
-        chain: Chain {
-            frames,
-            tip,
-            first_order,
-            dynamics,
-            dynamics_span,
-            cayley,
-        },
-        defs,
-        constants: r.constants,
-        elastic,
-    })
+    (dynamics, dynamics_span, cayley)
 }
 
 /// `o_f = o_parent + R_parent · t`, `R_f = R_parent · R_local`, where (t, R_local) is the
