@@ -619,6 +619,9 @@ fn var_index(g: &Graph, id: Id) -> u32 {
     }
 }
 
+/// One variant of M, h and g: its cost, the composite inertias, M, h, g.
+type Variant = (usize, Vec<Inertia>, Mat, Vec<Id>, Vec<Id>);
+
 /// Every quantity of the recursive path.
 pub fn derive(
     g: &mut Graph,
@@ -632,7 +635,7 @@ pub fn derive(
     let gvec = lower3(g, env, &spec.gravity)?;
     // M, h and g with the links' constant rotations apart and merged into the joints': the
     // variant whose three together (the forward dynamics' work) cost less is kept.
-    let mut best: Option<(usize, Vec<Inertia>, Mat, Vec<Id>, Vec<Id>)> = None;
+    let mut best: Option<Variant> = None;
     for merged in [false, true] {
         let composite = tree.composite(g, merged);
         let mut mass = tree.mass_matrix(g, &composite, n_q, merged);
