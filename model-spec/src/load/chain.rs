@@ -286,6 +286,15 @@ pub(super) struct ChainOut {
     pub(super) elastic: Option<Expr>,
 }
 
+const CHAIN_KEYS: [&str; 7] = [
+    "joints",
+    "fixed",
+    "beams",
+    "tip",
+    "deflection_order",
+    "dynamics",
+    "beam_rotation",
+];
 const JOINT_KEYS: [&str; 5] = ["name", "parent", "origin", "axis", "type"];
 const FIXED_KEYS: [&str; 3] = ["name", "parent", "origin"];
 const BEAM_KEYS: [&str; 8] = [
@@ -302,19 +311,7 @@ const BEAM_KEYS: [&str; 8] = [
 /// `[chain]`, or `None` when the spec has none.
 pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Option<ChainOut> {
     let (ks, t) = cx.section(root, "chain", false)?;
-    cx.check_keys(
-        t,
-        "[chain]",
-        &[
-            "joints",
-            "fixed",
-            "beams",
-            "tip",
-            "deflection_order",
-            "dynamics",
-            "beam_rotation",
-        ],
-    );
+    cx.check_keys(t, "[chain]", &CHAIN_KEYS);
     let mut r = Reader {
         coords,
         frames: Vec::new(),
