@@ -60,6 +60,17 @@ pub mod peer_arms {
     }
 }
 
+/// The imported arm6 derived the Lagrangian way (M from the bodies' Jacobians, h from M's
+/// derivatives): the reference the recursive module above is benchmarked against
+/// (`benches/recursive.rs`).
+#[cfg(feature = "lagrange-peers")]
+pub mod lagrange {
+    /// [`crate::arm6`], Lagrangian.
+    pub mod arm6 {
+        flebot_runtime::include_model!("lagrange/arm6");
+    }
+}
+
 /// FLEBOT II with every parameter folded (the benchmarks' `generated`, and the reference of
 /// the run-time parameter tests).
 pub mod flebot2_folded {
