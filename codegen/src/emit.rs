@@ -193,8 +193,8 @@ fn input_type(model: &Model, opts: &EmitOptions, i: Input) -> TokenStream {
     quote!(&#na::SVector<f64, #n>)
 }
 
-/// Most intermediates a generated function keeps in `let` bindings; a function with more
-/// keeps them in one array `t` (see `emit_function`).
+/// Most intermediates a generated function keeps in one run of `let` bindings; a function
+/// with more computes them in parts (see `emit_function`), and `derived` in one array `t`.
 pub const MAX_LETS: usize = 1536;
 
 /// The run-time parameter plan: the nodes that depend on run-time parameters only (not on
@@ -333,6 +333,72 @@ fn emit_body(
     Ok((stmts, emitted))
 }
 
+/// Most intermediates in one part of a function's body (see [`emit_parts`]).
+pub const PART_LETS: usize = 1024;
+
+/// The statements computing `order` in parts of at most [`PART_LETS`] intermediates: each part
+/// a block of `let`s that ends in the array of its values read after it (by a later part or
+/// by `roots`), `let part_k: [f64; N] = { … };`, so that no more than PART_LETS plus the
+/// number of parts `let`s are ever nested.
+fn emit_parts(
+    em: &mut FnEmitter<'_>,
+    order: &[Id],
+    var_source: &dyn Fn(&Var) -> Result<TokenStream, EmitError>,
+    roots: &[Id],
+) -> Result<(Vec<TokenStream>, Vec<Id>), EmitError> {
+    let g = em.g;
+    let mut parts: Vec<Vec<Id>> = vec![Vec::new()];
+    let mut count = 0;
+    for &id in order {
+        if em.names.contains_key(&id) {
+            continue;
+        }
+        match g.node(id) {
+            Node::Const(_) => continue,
+            Node::Var(_) => {}
+            _ if count == PART_LETS => {
+                parts.push(Vec::new());
+                count = 1;
+            }
+            _ => count += 1,
+        }
+        if let Some(p) = parts.last_mut() {
+            p.push(id);
+        }
+    }
+    // The last part that reads each node (parts.len() for the roots).
+    let mut last: HashMap<Id, usize> = HashMap::new();
+    for (k, part) in parts.iter().enumerate() {
+        for &id in part {
+            for c in g.node(id).children() {
+                let l = last.entry(c).or_insert(k);
+                *l = (*l).max(k);
+            }
+        }
+    }
+    for &r in roots {
+        last.insert(r, parts.len());
+    }
+    let (mut stmts, mut emitted) = (Vec::new(), Vec::new());
+    for (k, part) in parts.iter().enumerate() {
+        let (inner, ids) = emit_body(em, part, var_source, false)?;
+        let out: Vec<Id> = part
+            .iter()
+            .copied()
+            .filter(|id| last.get(id).is_some_and(|&l| l > k))
+            .collect();
+        let vals: Vec<TokenStream> = out.iter().map(|&id| em.operand(id)).collect();
+        let (name, n) = (format_ident!("part_{}", k + 1), ulit(out.len()));
+        stmts.push(quote!(let #name: [f64; #n] = { #(#inner)* [#(#vals),*] };));
+        for (j, id) in out.into_iter().enumerate() {
+            let j = ulit(j);
+            em.names.insert(id, quote!(#name[#j]));
+        }
+        emitted.extend(ids);
+    }
+    Ok((stmts, emitted))
+}
+
 /// Emit one function, as a method of the generated `Model` (it reads the hoisted
 /// parameter-only values from `self.d`). Returns the method and its op count (of the
 /// per-call code: the hoisted work is counted once, in `set_params`).
@@ -367,40 +433,22 @@ fn emit_function(
     // Every `let` opens a lexical scope nested in the previous one, and LLVM's debug-info
     // writer recurses once per level: a few thousand lets in one function overflow the stack
     // of rustc's code-generation threads in a debug build (llvm/llvm-project#92724; here
-    // from about 3 000). A function with more than MAX_LETS intermediates therefore has two
-    // bodies: with debug assertions (the dev profile, which has debug info) its intermediates
-    // are one array; without (release), `let`s, which LLVM compiles about 4 times faster
-    // (a chain of 7 flexible links: 3.3 s against 13.8 s).
-    let two_bodies = computed_count(&em, &order) > MAX_LETS;
-    let base_names = em.names.clone();
-    let mut bodies = Vec::new();
-    let mut counts = OpCount::default();
-    for in_array in if two_bodies {
-        vec![true, false]
+    // from about 3 000). A function with more than MAX_LETS intermediates therefore computes
+    // them in parts of at most PART_LETS, each a block that hands on, in one array, the values
+    // the later parts and the outputs read (`emit_parts`): one body for every profile, as
+    // fast to compile as `let`s.
+    let (stmts, emitted) = if computed_count(&em, &order) > MAX_LETS {
+        emit_parts(&mut em, &order, &var_source, &roots)?
     } else {
-        vec![false]
-    } {
-        em.names = base_names.clone();
-        let (stmts, emitted) = emit_body(&mut em, &order, &var_source, in_array)?;
-        counts = g.op_count_nodes(emitted);
-        let checks = guard_checks(&em, f, &singular);
-        let writes = output_writes(&em, f);
-        bodies.push(quote! {
-            #(#stmts)*
-            #(#checks)*
-            #(#writes)*
-        });
-    }
-    let body = if two_bodies {
-        let (a, b) = (&bodies[0], &bodies[1]);
-        quote! {
-            #[cfg(debug_assertions)]
-            let () = { #a };
-            #[cfg(not(debug_assertions))]
-            let () = { #b };
-        }
-    } else {
-        bodies.remove(0)
+        emit_body(&mut em, &order, &var_source, false)?
+    };
+    let counts = g.op_count_nodes(emitted);
+    let checks = guard_checks(&em, f, &singular);
+    let writes = output_writes(&em, f);
+    let body = quote! {
+        #(#stmts)*
+        #(#checks)*
+        #(#writes)*
     };
     let params = signature_params(model, opts, f);
     Ok((method(f, &params, &body, counts, &singular), counts))
