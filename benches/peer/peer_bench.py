@@ -12,7 +12,8 @@ one run (issue 25's table). A measurement, minutes long: not run by `cargo test`
    read.
 3. The flebot side: for each arm a crate made exactly as README "Your own arm" shows (the spec,
    `build.rs` calling `flebot_codegen::compile_spec`, `flebot-runtime` and `flebot-codegen` by
-   path from --flebot-root, `cargo build --release`), its `main.rs` `flebot_side/main.rs`. The
+   path from --flebot-root, README's `[profile.release.build-override]` line, `cargo build
+   --release`), its `main.rs` `flebot_side/main.rs`. The
    crates share one target directory, warmed first by a crate of examples/own-arm's spec, so
    that an arm's build time is its build script, its codegen and its own compilation.
 4. Both sides time their functions (minimum over 9 rounds of the mean over the 256 states) and
@@ -214,7 +215,7 @@ flebot-codegen = {{ path = "{root}/codegen" }}
 
 # Not a member of any workspace: a crate of its own, as a user's would be.
 [workspace]
-"""
+{profile}"""
 
 BUILD_RS = """fn main() -> Result<(), flebot_codegen::Error> {
     flebot_codegen::compile_spec("arm.toml")
@@ -228,11 +229,20 @@ def model_name(spec):
         return tomllib.load(f)["model"]["name"]
 
 
-def make_crate(work, crate, spec, root):
+# README "Your own arm": the build script (flebot-codegen and its dependencies) optimised in a
+# release build; `--build-override none` leaves it out (cargo's default, opt-level 0).
+PROFILE = """
+[profile.release.build-override]
+opt-level = {level}
+"""
+
+
+def make_crate(work, crate, spec, root, build_override):
     d = os.path.join(work, "crates", crate)
     os.makedirs(os.path.join(d, "src"), exist_ok=True)
+    profile = "" if build_override == "none" else PROFILE.format(level=build_override)
     with open(os.path.join(d, "Cargo.toml"), "w") as f:
-        f.write(CARGO_TOML.format(crate=crate, root=os.path.abspath(root)))
+        f.write(CARGO_TOML.format(crate=crate, root=os.path.abspath(root), profile=profile))
     with open(os.path.join(d, "build.rs"), "w") as f:
         f.write(BUILD_RS)
     shutil.copyfile(spec, os.path.join(d, "arm.toml"))
@@ -284,6 +294,8 @@ def main():
     ap.add_argument("--rounds", type=int, default=9)
     ap.add_argument("--seed", type=int, default=25)
     ap.add_argument("--json", help="write every figure here")
+    ap.add_argument("--build-override", default="3",
+                    help="the crates' [profile.release.build-override] opt-level (README \"Your own arm\": 3), or none")
     args = ap.parse_args()
     work = os.path.abspath(args.work)
     os.makedirs(work, exist_ok=True)
@@ -296,7 +308,8 @@ def main():
         cpp_proc, cpp = start_cpp(work, prefix)
     flebot = flebot_binary(args, work)
     target = os.path.join(work, "crate-target")
-    warm = make_crate(work, "peer-warm", os.path.join(root, "examples", "own-arm", "arm.toml"), root)
+    warm = make_crate(work, "peer-warm", os.path.join(root, "examples", "own-arm", "arm.toml"), root,
+                      args.build_override)
     log("warming the crates' dependencies (a crate of examples/own-arm's spec)")
     cargo_build(warm, target)
     results = []
@@ -312,7 +325,7 @@ def main():
              f"p.model_text({mt!r}, {urdf!r}, {tip!r}, {lock!r})"])
         ops, codegen_ms = codegen_stats(flebot, spec)
         crate = f"peer-{arm}"
-        d = make_crate(work, crate, spec, root)
+        d = make_crate(work, crate, spec, root, args.build_override)
         run(["cargo", "clean", "--release", "-p", crate, "--manifest-path", os.path.join(d, "Cargo.toml")],
             env=dict(os.environ, CARGO_TARGET_DIR=target))
         log(f"{arm}: building its crate")
@@ -339,7 +352,7 @@ def main():
         r.update({"flebot_ns": ours["ns"], "pinocchio_ns": theirs["ns"], "agreement": worst})
     print(f"flebot {commit} ({root}) vs Pinocchio 4.1.0 (libpinocchio wheel, g++ -O3 -march=native); "
           f"{args.states} states, seed {args.seed}, minimum of {args.rounds} rounds; ratio = Pinocchio / flebot "
-          f"(> 1: flebot faster)\n")
+          f"(> 1: flebot faster); crates' build-override opt-level: {args.build_override}\n")
     print("| arm (joints) | " + " | ".join(f"{c} vs `{p}`" for c, _, p in PAIRS) + " |")
     print("|---|" + "---:|" * len(PAIRS))
     for r in results:
@@ -357,7 +370,7 @@ def main():
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"flebot_root": root, "commit": commit, "states": args.states, "rounds": args.rounds,
-                       "seed": args.seed, "results": results}, f, indent=1)
+                       "seed": args.seed, "build_override": args.build_override, "results": results}, f, indent=1)
             f.write("\n")
 
 
