@@ -16,7 +16,8 @@ one run (issue 25's table). A measurement, minutes long: not run by `cargo test`
    --release`), its `main.rs` `flebot_side/main.rs`. The
    crates share one target directory, warmed first by a crate of examples/own-arm's spec, so
    that an arm's build time is its build script, its codegen and its own compilation.
-4. Both sides time their functions (minimum over 9 rounds of the mean over the 256 states) and
+4. Both sides time their functions (minimum over 9 rounds of the mean over the 256 states; the
+   two programs run --repeat times, alternating, and the least of each function is kept) and
    print the values at the first state, which must agree (1e-9, normwise relative) or the run
    fails: both sides computed the same arm on the same states.
 5. `flebot codegen --stats --spec` of --flebot-root's flebot (built into WORK, or --flebot-bin)
@@ -292,6 +293,7 @@ def main():
     ap.add_argument("--work", default=os.path.join(REPO, "target", "peer-bench"), help="scratch directory")
     ap.add_argument("--states", type=int, default=256)
     ap.add_argument("--rounds", type=int, default=9)
+    ap.add_argument("--repeat", type=int, default=3, help="runs of both timing programs per arm, alternating (the least is kept)")
     ap.add_argument("--seed", type=int, default=25)
     ap.add_argument("--json", help="write every figure here")
     ap.add_argument("--build-override", default="3",
@@ -343,15 +345,20 @@ def main():
     # The timings, both sides one arm after the other, once everything is built.
     for r in results:
         ours_cmd, theirs_cmd = r.pop("_run")
-        ours = json.loads(run(ours_cmd).stdout)
-        theirs = json.loads(run(theirs_cmd).stdout)
+        # --repeat times both sides, alternating, keeping each function's least time.
+        for rep in range(args.repeat):
+            o, t = json.loads(run(ours_cmd).stdout), json.loads(run(theirs_cmd).stdout)
+            if rep == 0:
+                ours, theirs = o, t
+            for side, new in ((ours, o), (theirs, t)):
+                side["ns"] = {k: min(v, new["ns"][k]) for k, v in side["ns"].items()}
         worst = max(rel(ours["first"][k], theirs["first"][k]) for k in ("M", "h", "g", "qdd", "J", "p"))
         if worst > 1e-9:
             raise SystemExit(f"{r['arm']}: flebot and Pinocchio differ at the first state by {worst:.1e}: not the same arm")
         log(f"{r['arm']}: agreement at the first state {worst:.1e}")
         r.update({"flebot_ns": ours["ns"], "pinocchio_ns": theirs["ns"], "agreement": worst})
     print(f"flebot {commit} ({root}) vs Pinocchio 4.1.0 (libpinocchio wheel, g++ -O3 -march=native); "
-          f"{args.states} states, seed {args.seed}, minimum of {args.rounds} rounds; ratio = Pinocchio / flebot "
+          f"{args.states} states, seed {args.seed}, minimum of {args.rounds} rounds x {args.repeat} runs; ratio = Pinocchio / flebot "
           f"(> 1: flebot faster); crates' build-override opt-level: {args.build_override}\n")
     print("| arm (joints) | " + " | ".join(f"{c} vs `{p}`" for c, _, p in PAIRS) + " |")
     print("|---|" + "---:|" * len(PAIRS))
@@ -370,7 +377,7 @@ def main():
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"flebot_root": root, "commit": commit, "states": args.states, "rounds": args.rounds,
-                       "seed": args.seed, "build_override": args.build_override, "results": results}, f, indent=1)
+                       "seed": args.seed, "repeat": args.repeat, "build_override": args.build_override, "results": results}, f, indent=1)
             f.write("\n")
 
 
