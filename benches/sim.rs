@@ -20,7 +20,7 @@ type V3 = SVector<f64, 3>;
 
 fn sim(c: &mut Criterion) {
     // The start of trial 1: at rest in static equilibrium, tip at the experiment's start point.
-    let start = &flebot::simulate::Setup::flebot2().experiment.start;
+    let start = &flebot::simulate::flebot2().experiment.start;
     let start = static_equilibrium(
         &Model::default(),
         &V3::from_column_slice(&start.tip),
@@ -84,7 +84,7 @@ fn sim(c: &mut Criterion) {
     let mut g = c.benchmark_group("trial");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(8));
-    let opts = flebot::simulate::Options::default();
+    let opts = flebot::simulate::flebot2_options();
     g.bench_function("trials_1_and_2", |b| {
         b.iter(|| {
             let trials = flebot::simulate::run(black_box(&opts)).expect("trials run");

@@ -17,6 +17,8 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 
 mod common;
+#[path = "../tests/oracles/full_law.rs"]
+mod full_law_oracle;
 use common::*;
 
 const N_CASES: usize = 64;
@@ -109,7 +111,7 @@ fn tick(c: &mut Criterion) {
 /// separately (the law on precomputed model terms).
 fn tick_parts(c: &mut Criterion) {
     use flebot_models::flebot2_folded::Model;
-    use flebot_runtime::{ArmModel, ControlTerms};
+    use flebot_runtime::{ArmModel, ControlModel, ControlTerms};
     let model = Model::default();
     let cases = cases(N_CASES, SEED);
     let gen: Generated = Generated::new();
@@ -127,7 +129,7 @@ fn tick_parts(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % N_CASES;
             let m = &black_box(&cases[i]).m;
-            black_box(ArmModel::control_terms(
+            black_box(ControlModel::control_terms(
                 &model,
                 &m.theta,
                 &m.e,
@@ -178,7 +180,7 @@ fn tick_parts(c: &mut Criterion) {
         .map(|c| {
             let mut t = ControlTerms::<NR, NF>::default();
             let (e0, rate0) = (nalgebra::SVector::zeros(), nalgebra::SVector::zeros());
-            ArmModel::control_terms(&model, &c.m.theta, &e0, &rate0, &mut t).expect("regular");
+            ControlModel::control_terms(&model, &c.m.theta, &e0, &rate0, &mut t).expect("regular");
             t
         })
         .collect();
@@ -210,8 +212,8 @@ fn tick_parts(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % N_CASES;
             let (m22, k22, m21) = black_box(&dyn_fast[i]);
-            let (ad, bd) = flebot::eval::full_law_zoh(m22, k22, m21, ts).expect("zoh");
-            black_box(flebot::eval::full_law_gain(
+            let (ad, bd) = crate::full_law_oracle::full_law_zoh(m22, k22, m21, ts).expect("zoh");
+            black_box(crate::full_law_oracle::full_law_gain(
                 &ad,
                 &bd,
                 omega.as_slice(),

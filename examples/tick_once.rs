@@ -114,7 +114,7 @@ fn plant_steps(n: usize, rk4: Option<usize>) -> f64 {
     };
     type V3 = nalgebra::SVector<f64, 3>;
     // Trial 1's start, from the experiment (experiments/flebot2-trials.toml).
-    let start = &flebot::simulate::Setup::flebot2().experiment.start;
+    let start = &flebot::simulate::flebot2().experiment.start;
     let start = static_equilibrium(
         &Model::default(),
         &V3::from_column_slice(&start.tip),

@@ -214,7 +214,7 @@ pub fn pipeline(data: &[u8]) {
     // The emission of the same derived model (what `generate` does after its derivation).
     let mut model = model;
     let g = flebot_codegen::Config::new()
-        .emit(&spec, &mut model, "fuzz.toml")
+        .emit(&model, "fuzz.toml")
         .map(|(code, _)| code);
     if explain {
         eprintln!(
@@ -274,9 +274,9 @@ fn finite<const N: usize>(v: &SVector<f64, N>) -> bool {
 fn controller(flags: u8) -> Controller<F2, 3, 4> {
     if flags & 128 != 0 {
         let settings = flebot_runtime::controller::SettingsBuilder::<F2, 3, 4>::default()
-            .law(flebot_runtime::controller::VibrationLaw::Full {
-                radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
-            })
+            .law(flebot_runtime::controller::Law::Full(
+                flebot_runtime::controller::FullLaw::default(),
+            ))
             .catch_up(1.0)
             .build()
             .expect("the full law's settings build");

@@ -15,7 +15,7 @@ pub const N_CONFIGS: usize = 24;
 /// The experiment whose working region and path the audit uses (the embedded FLEBOT II
 /// trials, experiments/flebot2-trials.toml).
 fn experiment() -> &'static flebot_model_spec::experiment::Experiment {
-    &crate::simulate::Setup::flebot2().experiment
+    &crate::simulate::flebot2().experiment
 }
 
 /// The radical inverse of `i` in `base` (a Halton sequence: deterministic, well spread).
@@ -80,7 +80,7 @@ fn region_summary() -> String {
 pub fn trajectory_eq50() -> Targets {
     Targets {
         name: "the trajectory of eq (50)".into(),
-        points: crate::simulate::Setup::flebot2().path.samples(),
+        points: crate::simulate::flebot2().path.samples(),
     }
 }
 

@@ -327,12 +327,9 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
         hold: a.hold.unwrap_or(base.hold),
         vibration: !a.no_vibration,
         ebar: match a.ebar {
-            EbarArg::Eq18 | EbarArg::Commanded => Ebar::Eq18,
+            EbarArg::Eq18 => Ebar::Eq18(SlowAcceleration::Desired),
+            EbarArg::Commanded => Ebar::Eq18(SlowAcceleration::Commanded),
             EbarArg::Gravity => Ebar::Gravity,
-        },
-        slow_acceleration: match a.ebar {
-            EbarArg::Commanded => SlowAcceleration::Commanded,
-            _ => SlowAcceleration::Desired,
         },
         gains: match a.gains {
             GainsArg::Physical => GainLaw::Physical,
@@ -353,47 +350,53 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
 
 /// `flebot simulate`: load the experiment, and run it on the embedded arm it names.
 fn simulate(a: SimulateArgs) -> Result<(), Fail> {
-    use flebot::specs;
-    use flebot_models::{arm3_flex, flebot2, planar2, planar2_all};
     let exp = match &a.experiment {
-        None => return simulate_arm::<flebot2::Model, 3, 4>(&a, sim::Setup::flebot2()),
+        None => return simulate_arm::<flebot_models::flebot2::Model, 3, 4>(&a, sim::flebot2()),
         Some(p) => flebot_model_spec::experiment::load_file(p).map_err(|e| e.to_string())?,
     };
-    let names = |s: flebot_model_spec::Spec| s.deflections.into_iter().map(|c| c.name).collect();
-    match exp.arm.as_str() {
-        "flebot2" => {
-            let setup = sim::Setup::new::<flebot2::Model, 3, 4>(exp, names(specs::flebot2()))?;
-            simulate_arm::<flebot2::Model, 3, 4>(&a, &setup)
-        }
-        "planar2" => {
-            let setup = sim::Setup::new::<planar2::Model, 2, 1>(exp, names(specs::planar2()))?;
-            simulate_arm::<planar2::Model, 2, 1>(&a, &setup)
-        }
-        "planar2_all" => {
-            let setup = sim::Setup::new::<planar2_all::Model, 2, 1>(exp, names(specs::planar2()))?;
-            simulate_arm::<planar2_all::Model, 2, 1>(&a, &setup)
-        }
-        "arm3_flex" => {
-            let setup = sim::Setup::new::<arm3_flex::Model, 3, 2>(exp, names(specs::arm3_flex()))?;
-            simulate_arm::<arm3_flex::Model, 3, 2>(&a, &setup)
-        }
-        other => {
+    simulate_embedded(&a, exp)
+}
+
+/// Run `exp` on the embedded arm it names: the arms of `flebot_models::closed_loop_arms!`,
+/// each with its module's name and sizes.
+macro_rules! simulate_embedded {
+    ($($arm:ident $path:ident $toml:ident),* $(,)?) => {
+        fn simulate_embedded(
+            a: &SimulateArgs,
+            exp: flebot_model_spec::experiment::Experiment,
+        ) -> Result<(), Fail> {
+            $(
+                if exp.arm == flebot_models::$arm::NAME {
+                    let spec =
+                        flebot_model_spec::load(flebot_models::$path, flebot_models::$toml)
+                            .map_err(|e| e.to_string())?;
+                    let names = spec.deflections.into_iter().map(|c| c.name).collect();
+                    type M = flebot_models::$arm::Model;
+                    const NR: usize = flebot_models::$arm::N_R;
+                    const NF: usize = flebot_models::$arm::N_F;
+                    let setup = sim::Setup::new::<M, NR, NF>(exp, names)?;
+                    return simulate_arm::<M, NR, NF>(a, &setup);
+                }
+            )*
+            let arms = [$(flebot_models::$arm::NAME),*].join(", ");
             let (l, c) = exp.source.line_col(exp.arm_span.start);
             Err(Fail::Input(format!(
-                "{}:{l}:{c}: arm `{other}` is not an embedded arm (flebot2, planar2, \
-                 planar2_all, arm3_flex); a crate of its own runs its arm with flebot::simulate::run_arm",
-                exp.source.name
+                "{}:{l}:{c}: arm `{}` is not an embedded arm ({arms}); a crate of its own runs \
+                 its arm with flebot_sim::run_arm",
+                exp.source.name, exp.arm
             )))
         }
-    }
+    };
 }
+
+flebot_models::closed_loop_arms!(simulate_embedded);
 
 fn simulate_arm<A, const NR: usize, const NF: usize>(
     a: &SimulateArgs,
     setup: &sim::Setup,
 ) -> Result<(), Fail>
 where
-    A: flebot_runtime::ArmModel<NR, NF> + Send + Sync,
+    A: flebot_runtime::ControlModel<NR, NF> + Send + Sync,
     nalgebra::Const<NR>: nalgebra::DimMin<nalgebra::Const<NR>, Output = nalgebra::Const<NR>>,
 {
     let opts = sim_options(a, setup)?;
@@ -486,7 +489,7 @@ fn sweep<A, const NR: usize, const NF: usize>(
     opts: &sim::Options,
 ) -> Result<sim::RobustnessMap, Fail>
 where
-    A: flebot_runtime::ArmModel<NR, NF>,
+    A: flebot_runtime::ControlModel<NR, NF> + Send + Sync,
     nalgebra::Const<NR>: nalgebra::DimMin<nalgebra::Const<NR>, Output = nalgebra::Const<NR>>,
 {
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};

@@ -34,7 +34,7 @@ use flebot_runtime::controller::{
     eq46_coefficients, Command, ControlError, Controller, Measurement, Reference, SettingsBuilder,
     State,
 };
-use flebot_runtime::ArmModel;
+use flebot_runtime::{ArmModel, ControlModel};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
 use rand::rngs::SmallRng;
@@ -90,7 +90,7 @@ pub struct Case {
 /// The working region of the benchmarks: the experiment's (experiments/flebot2-trials.toml,
 /// θ1 ∈ [-1, 1], θ2 ∈ [0.9, 1.45], θ3 ∈ [-1.5, -0.5], |e_i| ≤ 0.02 m).
 pub fn region() -> &'static flebot_model_spec::experiment::Region {
-    &flebot::simulate::Setup::flebot2().experiment.region
+    &flebot::simulate::flebot2().experiment.region
 }
 
 /// A fixed, seeded list of `n` tick inputs in the working region: |θ̇| ≤ 2 rad/s, p_d within
@@ -174,11 +174,14 @@ pub struct Law {
 }
 
 impl Law {
-    pub fn of<M: ArmModel<NR, NF>>(c: &Controller<M, NR, NF>) -> Law {
+    pub fn of<M: ControlModel<NR, NF>>(c: &Controller<M, NR, NF>) -> Law {
         let s = c.settings();
+        let flebot_runtime::controller::Law::Paper(paper) = s.law else {
+            panic!("the benchmarks' law is the paper's");
+        };
         Law {
             ts: s.ts,
-            poles: s.poles,
+            poles: paper.poles,
             kp: s.kp,
             ki: s.ki,
             omega: V3::from(gen::OMEGA),
@@ -241,17 +244,17 @@ fn finish(
 // generated: the runtime's controller
 // ---------------------------------------------------------------------------------------------
 
-pub struct Generated<M: ArmModel<NR, NF> = gen::Model> {
+pub struct Generated<M: ControlModel<NR, NF> = gen::Model> {
     pub ctl: Controller<M, NR, NF>,
 }
 
-impl<M: ArmModel<NR, NF>> Default for Generated<M> {
+impl<M: ControlModel<NR, NF>> Default for Generated<M> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<M: ArmModel<NR, NF>> Generated<M> {
+impl<M: ControlModel<NR, NF>> Generated<M> {
     pub fn new() -> Self {
         Generated {
             // The baselines implement the paper's law (conditional integration) without the
@@ -297,24 +300,24 @@ impl<M: ArmModel<NR, NF>> Generated<M> {
 
 /// The full law (issue 13) on the same model: its own design every tick, the catch-up blend
 /// and the ē̇ feed-forward (`Controller::tick` hands it to the reference path).
-pub struct Full<M: ArmModel<NR, NF> = gen::Model> {
+pub struct Full<M: ControlModel<NR, NF> = gen::Model> {
     pub ctl: Controller<M, NR, NF>,
 }
 
-impl<M: ArmModel<NR, NF>> Default for Full<M> {
+impl<M: ControlModel<NR, NF>> Default for Full<M> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<M: ArmModel<NR, NF>> Full<M> {
+impl<M: ControlModel<NR, NF>> Full<M> {
     pub fn new() -> Self {
         Full {
             ctl: Controller::new(
                 SettingsBuilder::<M, NR, NF>::default()
-                    .law(flebot_runtime::controller::VibrationLaw::Full {
-                        radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
-                    })
+                    .law(flebot_runtime::controller::Law::Full(
+                        flebot_runtime::controller::FullLaw::default(),
+                    ))
                     .catch_up(1.0)
                     .integrator_limit(1e12)
                     .build()

@@ -1,15 +1,15 @@
 //! Derivation of every generated quantity from a spec's kinematics, bodies and energies.
 //! Nothing here knows about FLEBOT II: it works for any spec that validates.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use flebot_model_spec::Spec;
-use flebot_runtime::functions::{FunctionDesc, Sizes, FUNCTIONS};
+use flebot_contract::functions::{FunctionDesc, FunctionId, Sizes, FUNCTIONS};
 
 use crate::diff::Differentiator;
 use crate::ir::{Graph, Id, Node, OpCount};
 use crate::linalg::{ldlt_solve, Guard, Mat};
-use crate::lower::{base_env, Bound, Coords, Env};
+use crate::lower::{base_env, Bound, Coords, Env, Label};
 
 /// An input argument of a generated function.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -45,7 +45,7 @@ impl Input {
         Input::Control,
     ];
 
-    /// The input of this argument name (the table's [`InputDesc::name`](flebot_runtime::functions::InputDesc)).
+    /// The input of this argument name (the table's [`InputDesc::name`](flebot_contract::functions::InputDesc)).
     pub fn from_name(name: &str) -> Option<Input> {
         Input::ALL.into_iter().find(|i| i.name() == name)
     }
@@ -113,6 +113,14 @@ pub struct Output {
     pub mat: Mat,
 }
 
+/// A named derived quantity inside a generated function (J_θ⁻¹, σ̂, ē, a pivot, …): emission
+/// writes its label as a section comment over the statements that first compute it.
+#[derive(Clone, Debug)]
+pub struct Section {
+    pub label: String,
+    pub roots: Vec<Id>,
+}
+
 /// A generated function: inputs, outputs, the pivots it must check.
 #[derive(Clone, Debug)]
 pub struct Function {
@@ -127,6 +135,9 @@ pub struct Function {
     /// Its entry in the table of generated functions (name, doc, inputs, outputs and
     /// fallibility above are copied from it).
     pub desc: &'static FunctionDesc,
+    /// Named intermediate quantities, in the order they are derived (the outputs and the
+    /// pivots are named by themselves).
+    pub sections: Vec<Section>,
 }
 
 impl Function {
@@ -163,6 +174,15 @@ pub struct Model {
     pub functions: Vec<Function>,
     /// Scale factor k of eq (14) (a node: constant unless parameters stay symbolic).
     pub k: Id,
+    /// What emission writes besides the functions, taken from the spec here so that
+    /// emission reads the derived model alone: the parameters (values, units, sources;
+    /// which of them are run-time ones is the graph's), the `[controller]` settings, the
+    /// drivers' Ψ and Ω as nodes (`None` without `[actuators]`) and the spec's definitions'
+    /// nodes with the names and comments they get in generated code.
+    pub parameters: Vec<flebot_model_spec::Parameter>,
+    pub controller: flebot_model_spec::Controller,
+    pub drivers: Option<(Vec<Id>, Vec<Id>)>,
+    pub labels: BTreeMap<Id, Label>,
 }
 
 /// A derivation failure: a property of the model, not of the spec's syntax.
@@ -287,36 +307,38 @@ impl Quantities {
     }
 
     /// The outputs (in the table's order) and, for a function that factorises, the pivots of
-    /// the table's function `name`; `None` for a function assembled from other functions
-    /// (see [`derive_composed`]).
-    fn outputs(&self, name: &str, n_bodies: usize) -> Option<Outputs> {
+    /// the table's function `id`; `None` for a function assembled from other functions'
+    /// simplified outputs (see [`derive_composed`]). Exhaustive: a new entry of the table
+    /// does not compile until it is derived here.
+    fn outputs(&self, id: FunctionId, n_bodies: usize) -> Option<Outputs> {
         let ms = &self.mass;
         let el = &self.elastic;
         let z = &self.at0;
         let gn = &self.gains;
         let col = |v: &[Id]| Mat::col(v.to_vec());
         let plain = |mats: Vec<&Mat>| Some((mats.into_iter().cloned().collect(), Vec::new()));
-        match name {
-            "tip_position" => plain(vec![&col(&self.tip)]),
-            "jacobians" => plain(vec![&self.j_theta, &self.j_e]),
-            "mass_matrix" => plain(vec![&ms.m11, &ms.m12, &ms.m21, &ms.m22]),
-            "stiffness" => plain(vec![&el.k22, &el.k22_tilde]),
-            "gravity" => plain(vec![&el.g1, &el.g2]),
-            "coriolis" => plain(vec![&self.h1, &self.h2]),
-            "elastic_force" => plain(vec![&el.u1, &el.u2]),
-            "potential" => plain(vec![&col(&[el.u]), &col(&[ms.v_grav])]),
-            "body_positions" => {
+        use FunctionId as F;
+        match id {
+            F::TipPosition => plain(vec![&col(&self.tip)]),
+            F::Jacobians => plain(vec![&self.j_theta, &self.j_e]),
+            F::MassMatrix => plain(vec![&ms.m11, &ms.m12, &ms.m21, &ms.m22]),
+            F::Stiffness => plain(vec![&el.k22, &el.k22_tilde]),
+            F::Gravity => plain(vec![&el.g1, &el.g2]),
+            F::Coriolis => plain(vec![&self.h1, &self.h2]),
+            F::ElasticForce => plain(vec![&el.u1, &el.u2]),
+            F::Potential => plain(vec![&col(&[el.u]), &col(&[ms.v_grav])]),
+            F::BodyPositions => {
                 let r = Mat::new(n_bodies, self.tip.len(), ms.body_pos.clone()).transpose();
                 plain(vec![&r])
             }
-            "m21_pinv" => Some((vec![self.m21_pinv.clone()], self.pinv_guards.clone())),
-            "r_matrix" => Some((vec![self.r_mat.clone()], self.pinv_guards.clone())),
-            "gains" => plain(vec![&gn.k1, &gn.k2]),
-            "gains_paper" => plain(vec![&gn.k1_paper, &gn.k2]),
-            "fast_subsystem" => Some(fast_outputs(&self.fast)),
-            "fast_subsystem_paper" => Some(fast_outputs(&self.fast_paper)),
-            "e_bar_gravity" => Some((vec![self.e_bar.clone()], self.e_bar_guards.clone())),
-            "control_terms" => Some((
+            F::M21Pinv => Some((vec![self.m21_pinv.clone()], self.pinv_guards.clone())),
+            F::RMatrix => Some((vec![self.r_mat.clone()], self.pinv_guards.clone())),
+            F::Gains => plain(vec![&gn.k1, &gn.k2]),
+            F::GainsPaper => plain(vec![&gn.k1_paper, &gn.k2]),
+            F::FastSubsystem => Some(fast_outputs(&self.fast)),
+            F::FastSubsystemPaper => Some(fast_outputs(&self.fast_paper)),
+            F::EBarGravity => Some((vec![self.e_bar.clone()], self.e_bar_guards.clone())),
+            F::ControlTerms => Some((
                 vec![
                     col(&self.tip),
                     self.j_theta.clone(),
@@ -333,7 +355,7 @@ impl Quantities {
                 ],
                 self.pinv_guards.clone(),
             )),
-            _ => None,
+            F::ForwardDynamics | F::ControlTick | F::ControlTickSpec => None,
         }
     }
 }
@@ -613,7 +635,7 @@ fn pseudo_inverse(cx: &mut Ctx<'_>, z: &AtZero) -> Result<(Mat, Mat, Vec<Guard>)
 /// The gains of eq (46) and the pole coefficients they are made of.
 struct Gains {
     /// `c1 = (1 − 2a + a² + b²) / Ts²` and `c2 = (2 − 2a) / Ts` per deflection
-    /// ([`flebot_runtime::controller::eq46_coefficients`]).
+    /// ([`flebot_contract::eq46_coefficients`]).
     c1: Vec<f64>,
     c2: Vec<f64>,
     k1: Mat,
@@ -631,7 +653,7 @@ impl Gains {
         let (c1, c2): (Vec<f64>, Vec<f64>) = c
             .poles
             .iter()
-            .map(|p| flebot_runtime::controller::eq46_coefficients([p.re, p.im], c.ts))
+            .map(|p| flebot_contract::eq46_coefficients([p.re, p.im], c.ts))
             .unzip();
         let dm = Mat::diag(g, &c1).mul(g, &z.m22);
         let k1 = dm.sub(g, &z.k22);
@@ -716,8 +738,7 @@ fn slow_terms(cx: &mut Ctx<'_>, h2: &Mat, j_theta: &Mat) -> (Mat, Mat) {
 /// pivots, its shapes checked against the table.
 fn assemble(
     desc: &'static FunctionDesc,
-    mats: Vec<Mat>,
-    guards: Vec<Guard>,
+    (mats, guards, sections): (Vec<Mat>, Vec<Guard>, Vec<Section>),
     sizes: Sizes,
 ) -> Result<Function, DeriveError> {
     let internal = |what: String| DeriveError(format!("internal error: `{}`: {what}", desc.name));
@@ -755,16 +776,18 @@ fn assemble(
         guards,
         fallible: desc.fallible,
         desc,
+        sections,
     })
 }
 
 /// Derive every quantity of a spec: one function per entry of the table
-/// ([`flebot_runtime::functions::FUNCTIONS`]) that this spec has.
+/// ([`flebot_contract::functions::FUNCTIONS`]) that this spec has.
 pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     let mut g = Graph::new();
     let coords = Coords::declare(&mut g, spec);
     let mut env: Env = base_env(&mut g, spec, &coords, &opts.symbolic);
     env.bind_all(&mut g, &spec.definitions);
+    let labels = crate::lower::definition_labels(&g, spec, &env);
     let q = coords.q();
     let diffs = q
         .iter()
@@ -791,8 +814,8 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     };
     let mut functions = Vec::new();
     for desc in FUNCTIONS {
-        if let Some((mats, guards)) = quantities.outputs(desc.name, sizes.bodies) {
-            functions.push(assemble(desc, mats, guards, sizes)?);
+        if let Some((mats, guards)) = quantities.outputs(desc.id, sizes.bodies) {
+            functions.push(assemble(desc, (mats, guards, Vec::new()), sizes)?);
         }
     }
     for f in &mut functions {
@@ -802,14 +825,19 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         if functions.iter().any(|f| f.name == desc.name) {
             continue;
         }
-        if let Some((mats, guards)) =
-            derive_composed(&mut cx, &functions, &quantities.gains, desc.name)?
-        {
-            functions.push(assemble(desc, mats, guards, sizes)?);
+        if let Some(composed) = derive_composed(&mut cx, &functions, &quantities.gains, desc.id)? {
+            functions.push(assemble(desc, composed, sizes)?);
         }
     }
     expand_angle_sums(&mut cx.g, &mut functions);
     check_finite(&cx.g, &functions)?;
+    let drivers = match &spec.actuators {
+        Some(a) => Some((
+            cx.env.lower_vec(&mut cx.g, &a.psi).map_err(unres)?,
+            cx.env.lower_vec(&mut cx.g, &a.omega).map_err(unres)?,
+        )),
+        None => None,
+    };
     Ok(Model {
         name: spec.name.clone(),
         graph: cx.g,
@@ -819,11 +847,18 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         m: cx.m,
         functions,
         k: quantities.elastic.k,
+        parameters: spec.parameters.clone(),
+        controller: spec.controller.clone(),
+        drivers,
+        labels,
     })
 }
 
 /// A function's output matrices (in the table's order) and its pivot guards.
 type Outputs = (Vec<Mat>, Vec<Guard>);
+
+/// A composed function's outputs, pivots and named intermediate quantities.
+type Composed = (Vec<Mat>, Vec<Guard>, Vec<Section>);
 
 /// The functions assembled from other functions' simplified outputs, by the table's name:
 /// `None` when this spec has no such function (the closed-form ticks need a square J_θ of at
@@ -832,15 +867,17 @@ fn derive_composed(
     cx: &mut Ctx<'_>,
     functions: &[Function],
     gains: &Gains,
-    name: &str,
-) -> Result<Option<Outputs>, DeriveError> {
+    id: FunctionId,
+) -> Result<Option<Composed>, DeriveError> {
+    use FunctionId as F;
     let ticks = cx.n_r <= crate::linalg::MAX_ADJUGATE && cx.m == cx.n_r;
-    match name {
-        "forward_dynamics" => forward_dynamics(&mut cx.g, functions, cx.n_r, cx.n_f).map(Some),
-        "control_tick" if ticks => {
+    match id {
+        F::ForwardDynamics => forward_dynamics(&mut cx.g, functions, cx.n_r, cx.n_f)
+            .map(|(mats, guards)| Some((mats, guards, Vec::new()))),
+        F::ControlTick if ticks => {
             control_tick(&mut cx.g, functions, &cx.coords, cx.n_r, cx.n_f, None).map(Some)
         }
-        "control_tick_spec" if ticks => {
+        F::ControlTickSpec if ticks => {
             // The tick with the spec's settings folded in, when its drivers are constants.
             let Some(omega) = constant_omega(cx) else {
                 return Ok(None);
@@ -864,9 +901,10 @@ fn derive_composed(
             )
             .map(Some)
         }
-        "control_tick" | "control_tick_spec" => Ok(None),
-        _ => Err(DeriveError(format!(
-            "internal error: no derivation of `{name}`, a function of the table"
+        F::ControlTick | F::ControlTickSpec => Ok(None),
+        other => Err(DeriveError(format!(
+            "internal error: `{}` is derived directly, not composed",
+            other.desc().name
         ))),
     }
 }
@@ -888,6 +926,13 @@ fn constant_omega(cx: &mut Ctx<'_>) -> Option<Vec<Id>> {
 fn expand_angle_sums(g: &mut Graph, functions: &mut [Function]) {
     for f in functions {
         let mut new = f.roots();
+        // The sections' roots go through the same rewrite, so that they name the rewritten
+        // nodes; only those the function computes anyway (any other node would widen the
+        // schedule the rewrite reads, and change it).
+        let reach: std::collections::HashSet<Id> = g.schedule(&new).into_iter().collect();
+        for sec in &f.sections {
+            new.extend(sec.roots.iter().copied().filter(|r| reach.contains(r)));
+        }
         for _ in 0..4 {
             let next = crate::trig::expand_angle_sums(g, &new);
             if next == new {
@@ -903,6 +948,12 @@ fn expand_angle_sums(g: &mut Graph, functions: &mut [Function]) {
         }
         for gd in &mut f.guards {
             gd.node = it.next().unwrap_or(gd.node);
+        }
+        for sec in &mut f.sections {
+            sec.roots.retain(|r| reach.contains(r));
+            for r in &mut sec.roots {
+                *r = it.next().unwrap_or(*r);
+            }
         }
     }
 }
@@ -1000,7 +1051,7 @@ fn control_tick(
     n_r: usize,
     n_f: usize,
     folded: Option<&SpecLaw>,
-) -> Result<Outputs, DeriveError> {
+) -> Result<Composed, DeriveError> {
     let t = |name: &str| output_of(functions, "control_terms", name);
     let terms = TickTerms {
         p: t("p"),
@@ -1021,7 +1072,7 @@ fn control_tick(
     // The pivots of M21+ (computed in control_terms) stay checked here too.
     let mut all_guards = functions
         .iter()
-        .find(|f| f.name == "control_terms")
+        .find(|f| f.desc.id == FunctionId::ControlTerms)
         .map(|f| f.guards.clone())
         .unwrap_or_default();
     all_guards.extend(guards);
@@ -1049,6 +1100,7 @@ fn control_tick(
     let vchi_held = omega.hadamard(g, &pinv_k1_chi1);
     let pinv_k1_chi2 = pinv.mul(g, &k1_chi2).scale(g, law.ts);
     let vchi_step = omega.hadamard(g, &pinv_k1_chi2);
+    let gross_u = gross.u.clone();
     let outputs = vec![
         gross.v_refg,
         v_reff,
@@ -1061,7 +1113,34 @@ fn control_tick(
         vchi_held,
         vchi_step,
     ];
-    Ok((outputs, all_guards))
+    let sec = |label: &str, mats: &[&Mat]| Section {
+        label: label.to_string(),
+        roots: mats.iter().flat_map(|m| m.data.iter().copied()).collect(),
+    };
+    let (ts, o) = (&terms, &outputs);
+    let sections = vec![
+        sec("p = f(θ, e), eq (1)", &[&ts.p]),
+        sec("J_θ(θ, e) = ∂p/∂θ, eq (3)", &[&ts.jt]),
+        sec("M21(θ, 0)", &[&ts.m21]),
+        sec("M22(θ, 0)", &[&ts.m22]),
+        sec("M21⁺(θ, 0) = (M21ᵀM21)⁻¹M21ᵀ by LDLᵀ, eq (48)", &[&ts.pinv]),
+        sec("K22(θ, 0)", &[&ts.k22]),
+        sec("g2(θ, 0)", &[&ts.g2]),
+        sec("h2(θ, θ̇, 0, 0)", &[&ts.h2]),
+        sec("J̇_θ θ̇ at e = 0", &[&ts.jdot]),
+        sec("gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z", &[&o[2], &gross_u]),
+        sec("J_θ⁻¹ = adj(J_θ) / det J_θ", &[&gross.jinv]),
+        sec("σ̂ = 1/‖J_θ⁻¹‖_F", &[&o[5]]),
+        sec("V_refg = Ω ∘ J_θ⁻¹ u, eq (13)", &[&o[0]]),
+        sec("ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ", &[&o[4]]),
+        sec("χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)", &[&o[3], &k1_chi1, &k2_chi2]),
+        sec("V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)", &[&o[1]]),
+        sec(
+            "the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each",
+            &[&o[6], &o[7], &o[8], &o[9]],
+        ),
+    ];
+    Ok((outputs, all_guards, sections))
 }
 
 /// The model terms a tick reads (the outputs of `control_terms`).
@@ -1157,6 +1236,7 @@ impl Law {
 /// The gross-motion law of a tick and what the rest of it reuses.
 struct Gross {
     err: Mat,
+    u: Mat,
     ki_z: Mat,
     ki_err: Mat,
     jinv: Mat,
@@ -1186,6 +1266,7 @@ fn gross_motion(g: &mut Graph, t: &TickTerms, law: &Law) -> Gross {
     let v_refg = law.omega.hadamard(g, &qd_cmd);
     Gross {
         err,
+        u,
         ki_z,
         ki_err: Mat::col(Vec::new()),
         jinv,

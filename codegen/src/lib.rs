@@ -190,16 +190,20 @@ impl Config {
     }
 
     /// The path by which generated code names the runtime crate (default
-    /// `::flebot_runtime`; e.g. `::my_runtime` when it is renamed in `Cargo.toml`). The path
-    /// must provide `math`, `Singular`, `ArmModel`, `ControlTerms`, `Drivers`, `ParamInfo`, `ParamError` and `nalgebra`.
+    /// `::flebot_runtime`; e.g. `::my_runtime` when it is renamed in `Cargo.toml`, or
+    /// `::flebot_contract`). The path must provide the contract's items (`flebot_contract`,
+    /// which the runtime re-exports): `math`, `Singular`, `ArmModel`, `ControlModel`,
+    /// `ControlTerms`, `ControlInput`, `ControlOutput`, `Drivers`, `ParamInfo`, `ParamError`
+    /// and `nalgebra`. A relative path (`self::…`, `super::…`) is relative to the module that
+    /// includes the generated file.
     pub fn runtime_path(&mut self, path: impl Into<String>) -> &mut Self {
         self.runtime_path = path.into();
         self
     }
 
-    /// Whether to emit `struct Model` and its `ArmModel` impl (default true). Without it the
-    /// module is free functions and constants, and needs of the runtime path only `math`,
-    /// `Singular` and `nalgebra`.
+    /// Whether to emit the contract's trait impls, `ArmModel` and `ControlModel` (default
+    /// true). Without them the module needs of the runtime path only `math`, `Singular`,
+    /// `ParamInfo`, `ParamError`, `ControlInput` and `nalgebra`.
     pub fn model_trait(&mut self, on: bool) -> &mut Self {
         self.model_trait = on;
         self
@@ -245,8 +249,8 @@ impl Config {
     ) -> Result<Generated, Error> {
         let t0 = Instant::now();
         let opts = Self::derive_options(spec, runtime)?;
-        let mut model = derive(spec, &opts).map_err(Error::Derive)?;
-        let (code, op_counts) = self.emit(spec, &mut model, origin)?;
+        let model = derive(spec, &opts).map_err(Error::Derive)?;
+        let (code, op_counts) = self.emit(&model, origin)?;
         Ok(Generated {
             code,
             op_counts,
@@ -255,16 +259,15 @@ impl Config {
         })
     }
 
-    /// Emit an already derived model of `spec` (e.g. one derived with [`Options`] of its
-    /// own): the module's text and each function's op count.
+    /// Emit an already derived model (e.g. one derived with [`Options`] of its own): the
+    /// module's text and each function's op count. Emission reads the derived model alone.
     pub fn emit(
         &self,
-        spec: &flebot_model_spec::Spec,
-        model: &mut Model,
+        model: &Model,
         origin: &str,
     ) -> Result<(String, BTreeMap<String, OpCount>), Error> {
         let opts = self.emit_options(origin)?;
-        emit::emit(spec, model, &opts).map_err(Error::Emit)
+        emit::emit(model, &opts).map_err(Error::Emit)
     }
 
     /// The spec with a variant's overrides applied, or a [`Error::Config`] naming what is

@@ -180,23 +180,12 @@ pub struct Label {
     pub comment: String,
 }
 
-/// The spec's definitions as nodes of `g`: each definition (each entry of a vector or a matrix)
-/// lowered again, in an environment of `g`'s own variables (the hash-consing makes it the node
-/// derivation built, where that node survived), to its [`Label`]. Only operations are listed
-/// (a definition that folds to a constant, or is a coordinate, is not a statement of generated
-/// code); when two definitions are the same node, or two names would be the same local, the
-/// first keeps it and the other is left out. Lowering may add nodes to `g` (unreachable from
-/// any function: they cost nothing).
-pub fn definition_labels(g: &mut Graph, spec: &Spec, coords: &Coords) -> BTreeMap<Id, Label> {
-    let symbolic: BTreeSet<String> = g
-        .vars()
-        .iter()
-        .filter_map(|v| match &v.kind {
-            VarKind::Param(p) => Some(p.clone()),
-            _ => None,
-        })
-        .collect();
-    let mut env = base_env(g, spec, coords, &symbolic);
+/// The spec's definitions as nodes of `g`: each definition (each entry of a vector or a
+/// matrix) as `env` bound it ([`Env::bind_all`]: derivation's own nodes, no second lowering),
+/// to its [`Label`]. Only operations are listed (a definition that folds to a constant, or is
+/// a coordinate, is not a statement of generated code); when two definitions are the same
+/// node, or two names would be the same local, the first keeps it and the other is left out.
+pub fn definition_labels(g: &Graph, spec: &Spec, env: &Env) -> BTreeMap<Id, Label> {
     let file = std::path::Path::new(&spec.source.name)
         .file_name()
         .map_or_else(
@@ -206,11 +195,12 @@ pub fn definition_labels(g: &mut Graph, spec: &Spec, coords: &Coords) -> BTreeMa
     let mut labels = BTreeMap::new();
     let mut used = BTreeSet::new();
     for d in &spec.definitions {
-        let Ok(bound) = env.lower_value(g, &d.value) else {
+        // What `Env::bind_all` bound to the definition (nothing when it does not lower).
+        let Some(bound) = env.names.get(&d.name) else {
             continue;
         };
         let line = spec.source.line_col(d.span.start).0;
-        let entries: Vec<(String, String, Id)> = match &bound {
+        let entries: Vec<(String, String, Id)> = match bound {
             Bound::Scalar(id) => vec![(String::new(), String::new(), *id)],
             Bound::Vector(v) => v
                 .iter()
@@ -237,7 +227,6 @@ pub fn definition_labels(g: &mut Graph, spec: &Spec, coords: &Coords) -> BTreeMa
                 labels.insert(id, Label { ident, comment });
             }
         }
-        env.names.insert(d.name.clone(), bound);
     }
     labels
 }
@@ -288,7 +277,9 @@ KI = [1.0, 1.0]
         let mut g = Graph::new();
         let coords = Coords::declare(&mut g, &spec);
         g.var("k", VarKind::Param("k".into()));
-        let labels = definition_labels(&mut g, &spec, &coords);
+        let mut env = base_env(&mut g, &spec, &coords, &["k".to_string()].into());
+        env.bind_all(&mut g, &spec.definitions);
+        let labels = definition_labels(&g, &spec, &env);
         let mut got: Vec<(String, String)> = labels
             .values()
             .map(|l| (l.ident.clone(), l.comment.clone()))
@@ -315,10 +306,10 @@ KI = [1.0, 1.0]
         let code = crate::generate(&spec, "labels.toml").unwrap().code;
         // Hoisted (it depends on the run-time parameter k alone), in `derived`.
         assert!(
-            code.contains("    // stiff (labels.toml:16)\n    let d_stiff = 3.0 * p_k;\n"),
+            code.contains("        // stiff (labels.toml:16)\n        let d_stiff = 3.0 * p_k;\n"),
             "{code}"
         );
-        assert!(code.contains("        // c1 (labels.toml:13)\n        let d_c1 = "));
+        assert!(code.contains("            // c1 (labels.toml:13)\n            let d_c1 = "));
         assert!(!code.contains("d_same") && !code.contains("d_konst"));
         assert!(!code.contains(crate::comments::MARKER));
     }
@@ -333,7 +324,7 @@ KI = [1.0, 1.0]
             .unwrap()
             .code;
         for (d, line) in [("D10", 74), ("D12", 76)] {
-            let want = format!("// {d} (flebot2.toml:{line})\n    let d_{d} = ");
+            let want = format!("// {d} (flebot2.toml:{line})\n        let d_{d} = ");
             assert!(code.contains(&want), "{want}");
         }
     }

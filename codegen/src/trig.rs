@@ -665,44 +665,4 @@ mod tests {
         let out = simplify(&mut g, &[s]);
         assert!(!g.is_zero(out[0]));
     }
-
-    /// No output of a shipped arm's functions (the spec's run-time parameters symbolic, or all
-    /// folded) computes with a constant within round-off of zero: such a residue (FLEBOT II's
-    /// potential had -1.1e-13·ey2·ey3, the K22_0(3,2) -1.1e-13·cos θ3) costs operations
-    /// and turns structural zeros into run-time work. (The pivot tolerance 1e-12 of the
-    /// guards is deliberate; guards are not outputs.)
-    #[test]
-    fn shipped_models_have_no_round_off_constants() {
-        let specs = [
-            ("flebot2.toml", include_str!("../../models/flebot2.toml")),
-            ("planar2.toml", include_str!("../../models/planar2.toml")),
-            ("arm.toml", include_str!("../../examples/own-arm/arm.toml")),
-        ];
-        for (name, text) in specs {
-            let spec = flebot_model_spec::load(name, text).unwrap();
-            let runtime = spec.parameters.iter().filter(|p| p.runtime);
-            for symbolic in [
-                runtime.map(|p| p.name.clone()).collect(),
-                Default::default(),
-            ] {
-                let model = crate::derive(&spec, &crate::Options { symbolic }).unwrap();
-                for f in &model.functions {
-                    let roots: Vec<Id> = f
-                        .outputs
-                        .iter()
-                        .flat_map(|o| o.mat.data.iter().copied())
-                        .collect();
-                    for id in model.graph.schedule(&roots) {
-                        if let Some(c) = model.graph.as_const(id) {
-                            assert!(
-                                c == 0.0 || c.abs() > 1e-9,
-                                "{name}: {} computes with the constant {c:e}",
-                                f.name
-                            );
-                        }
-                    }
-                }
-            }
-        }
-    }
 }

@@ -1,11 +1,16 @@
 //! The golden modules of `tests/golden/` (see `tests/golden.rs`) compile, without a warning,
 //! in a crate that names the runtime as a user's crate does (`::flebot_runtime`, the default
-//! runtime path, a dev-dependency of this crate), and each computes what the interpreter
+//! runtime path: here a dev-dependency of this crate that is the contract, `flebot-contract`,
+//! under the runtime's name, since generated code needs nothing else of the runtime), and each computes what the interpreter
 //! computes from its spec, bit for bit: the checked-in text is code that works, not only text
 //! that matches. (A separate test target from `golden.rs`, so that golden files which no longer
 //! compile can still be re-blessed.)
 
 #![deny(warnings)]
+
+// The golden modules name the default runtime path, `::flebot_runtime`: here the contract
+// under that name, since generated code needs nothing else of the runtime.
+extern crate flebot_contract as flebot_runtime;
 
 use std::path::Path;
 

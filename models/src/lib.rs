@@ -72,3 +72,41 @@ pub const ARM3_FLEX_PATH: &str = "models/arm3_flex.toml";
 pub const PLANAR2_TOML: &str = include_str!("../planar2.toml");
 /// Path of the planar two-link spec relative to the workspace root.
 pub const PLANAR2_PATH: &str = "models/planar2.toml";
+/// The FLEBOT II trials (the paper's experiment), embedded: what `flebot simulate` runs
+/// without `--experiment`.
+pub const FLEBOT2_TRIALS_TOML: &str = include_str!("../../experiments/flebot2-trials.toml");
+/// Path of the FLEBOT II trials relative to the workspace root.
+pub const FLEBOT2_TRIALS_PATH: &str = "experiments/flebot2-trials.toml";
+
+/// The arms of this crate a controller runs on (their generated module implements the
+/// controller's contract): `closed_loop_arms!(callback)` expands to
+/// `callback! { module SPEC_PATH SPEC_TOML, … }`: each module with the constants of the spec
+/// it was generated from (a variant's is its spec's). The one list of them, so that a dispatch by name
+/// (`flebot simulate --experiment`) cannot drift from the modules: each module's `NAME`,
+/// `N_R` and `N_F` come with it.
+#[cfg(feature = "imported")]
+#[macro_export]
+macro_rules! closed_loop_arms {
+    ($callback:ident) => {
+        $callback! {
+            flebot2 FLEBOT2_PATH FLEBOT2_TOML,
+            planar2 PLANAR2_PATH PLANAR2_TOML,
+            planar2_all PLANAR2_PATH PLANAR2_TOML,
+            arm3_flex ARM3_FLEX_PATH ARM3_FLEX_TOML,
+        }
+    };
+}
+
+/// The arms of this crate a controller runs on (without the feature `imported`: the arms
+/// imported from URDFs are left out); see the other definition.
+#[cfg(not(feature = "imported"))]
+#[macro_export]
+macro_rules! closed_loop_arms {
+    ($callback:ident) => {
+        $callback! {
+            flebot2 FLEBOT2_PATH FLEBOT2_TOML,
+            planar2 PLANAR2_PATH PLANAR2_TOML,
+            planar2_all PLANAR2_PATH PLANAR2_TOML,
+        }
+    };
+}

@@ -1,14 +1,53 @@
-//! The Model/Data split: the generated `A: ArmModel` holds the constants (it is a unit type
-//! with associated constants), [`Data`] is the preallocated workspace every model quantity is
+//! The Model/Data split: the generated `A: ArmModel` holds the constants and the run-time
+//! parameters, [`Data`] is the preallocated workspace every model quantity is
 //! written into. Fill it with the free functions below, which allocate nothing and return a
 //! reference to what they computed (Pinocchio's `rnea(model, data, q, v, a)` style).
 
 use nalgebra::SVector;
 
-use crate::{ArmModel, Singular};
+use crate::{ArmModel, ControlModel, Singular};
+
+/// The type of an output of the table (`M`, the tip dimension, is `NR`).
+macro_rules! output_ty {
+    (M, $c:tt) => { nalgebra::SMatrix<f64, NR, $c> };
+    ($r:tt, M) => { nalgebra::SMatrix<f64, $r, NR> };
+    ($r:tt, $c:tt) => { nalgebra::SMatrix<f64, $r, $c> };
+}
+
+/// Callback of `model_functions!`: `Data`, one field per output marked `in FIELD` (and per
+/// function marked so, for a pair).
+macro_rules! data_struct {
+    ($(
+        doc $doc:literal;
+        fn $name:ident = $id:ident($($arg:ident: $ty:ident),*) $form:ident $fall:ident $part:ident [
+            $($out:ident = $ir:literal: $r:tt x $c:tt $odoc:literal $(in $field:ident)?),* $(,)?
+        ] $(in $dfield:ident $ddoc:literal)?;
+    )*) => {
+        /// Every model quantity at one configuration, preallocated: one field per output of
+        /// [`functions`](crate::functions) that names one.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub struct Data<const NR: usize, const NF: usize> {
+            $(
+                $( $( #[doc = $odoc] pub $field: output_ty!($r, $c), )? )*
+                $( #[doc = $ddoc] pub $dfield: (f64, f64), )?
+            )*
+        }
+
+        impl<const NR: usize, const NF: usize> Default for Data<NR, NF> {
+            fn default() -> Self {
+                Data {
+                    $(
+                        $( $( $field: nalgebra::SMatrix::zeros(), )? )*
+                        $( $dfield: (0.0, 0.0), )?
+                    )*
+                }
+            }
+        }
+    };
+}
 
 // `Data`: one field per output of the table of generated functions that names one.
-model_functions!(data_struct);
+flebot_contract::model_functions!(data_struct);
 
 /// p, J_θ, J_e at (θ, e).
 pub fn kinematics<'d, A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
@@ -51,7 +90,7 @@ pub fn dynamics<'d, A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 /// M21⁺, R, the gains K1, K2 and the gravity-only ē at (θ, 0): the fast subsystem's terms.
 /// On a singular factorisation the outputs computed before it are kept and the error says
 /// which matrix failed.
-pub fn fast_subsystem<'d, A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+pub fn fast_subsystem<'d, A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(
     model: &A,
     data: &'d mut Data<NR, NF>,
     theta: &SVector<f64, NR>,

@@ -75,7 +75,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::controller::Measurement;
+use crate::Measurement;
 use crate::{math, ArmModel, ParamError};
 
 /// Settings of a [`PayloadEstimator`] (checked by [`PayloadEstimator::new`]).

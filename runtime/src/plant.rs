@@ -96,7 +96,7 @@ use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
-use crate::controller::Measurement;
+use crate::Measurement;
 use crate::{math, ArmModel, Drivers, Singular};
 
 /// Default RK4 substeps per sampling period (for [`Integrator::Rk4`]).

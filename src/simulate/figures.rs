@@ -4,13 +4,13 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::map_figures::{map_figure, MapKind, MAP_ERROR_FIGURE, MAP_STABILITY_FIGURE};
-use super::report::{
+use flebot_sim::report::{
     ablations_table, sweep_controller, sweep_rows, sweep_table, trials_table, SweepRow,
 };
-use super::robustness::{map_table, RobustnessMap};
-use super::run::Trial;
-use super::suite::Ablation;
-use super::{Options, Setup};
+use flebot_sim::robustness::{map_table, RobustnessMap};
+use flebot_sim::run::Trial;
+use flebot_sim::suite::Ablation;
+use flebot_sim::{Options, Setup};
 
 /// Write `contents` to `path` through a temporary file and a rename.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), String> {

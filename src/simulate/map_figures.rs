@@ -4,8 +4,8 @@
 
 use plotters::prelude::*;
 
-use super::robustness::{PointResult, RobustnessMap};
-use super::Law;
+use flebot_sim::robustness::{PointResult, RobustnessMap};
+use flebot_sim::Law;
 
 /// The file of the final-error heat map.
 pub const MAP_ERROR_FIGURE: &str = "robustness_final_error.svg";

@@ -24,6720 +24,6137 @@
 //   set_params             9 ops (2 add/sub, 7 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt)
 //   total                  4448 ops in all functions (shared work counted per function)
 
-/// Name of the spec this module was generated from.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const NAME: &str = "flebot2";
-/// Number of joints (theta).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const N_R: usize = 3;
-/// Number of deflections (e).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const N_F: usize = 4;
-/// Dimension of the tip position p.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const M: usize = 3;
-/// Sampling period Ts, s.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const TS: f64 = 0.0078125;
-/// Scale factor k of eq (14).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const K: f64 = 465.9325694966192;
-/// mu = 1 / k.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const MU: f64 = 0.0021462333081380697;
-/// epsilon = sqrt(mu).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const EPSILON: f64 = 0.046327457389091296;
-/// Closed-loop poles [a, b] (a +- b j), one pair per deflection, eq (53).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const POLES: [[f64; 2]; 4] = [
-    [0.826, 0.398],
-    [0.826, 0.398],
-    [0.913, 0.163],
-    [0.913, 0.163],
-];
-/// Diagonal of K_P, eq (13).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const KP: [f64; 3] = [8.0, 8.0, 4.0];
-/// Diagonal of K_I, eq (13).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const KI: [f64; 3] = [16.0, 16.0, 8.0];
-/// Driver gains Psi, eq (11) (empty when the spec has no actuators).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const PSI: [f64; 3] = [150.7, 150.7, 38.9];
-/// Back-emf coefficients Omega, eq (11).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const OMEGA: [f64; 3] = [2.86, 2.86, 2.52];
-/// Driver voltage limit, V.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const VOLTAGE_LIMIT: Option<f64> = Some(10.0);
-/// Smallest admissible singular value of J_theta.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const SINGULARITY_THRESHOLD: Option<f64> = Some(0.01);
-/// The spec's parameters: (name, value, unit); the run-time ones at their defaults.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const PARAMETERS: [(&str, f64, &str); 19] = [
-    ("L2", 0.5, "m"),
-    ("L3", 0.44, "m"),
-    ("E2I2", 41.82, "N*m^2"),
-    ("E3I3", 13.23, "N*m^2"),
-    ("G2J2", 32.17, "N*m^2"),
-    ("G3J3", 10.18, "N*m^2"),
-    ("m2", 4.0, "kg"),
-    ("m3", 1.5, "kg"),
-    ("mp", 0.3, "kg"),
-    ("Psi1", 150.7, "N*m/V"),
-    ("Psi2", 150.7, "N*m/V"),
-    ("Psi3", 38.9, "N*m/V"),
-    ("Omega1", 2.86, "V*s/rad"),
-    ("Omega2", 2.86, "V*s/rad"),
-    ("Omega3", 2.52, "V*s/rad"),
-    ("Im1", 0.326, "kg*m^2"),
-    ("Im2", 0.326, "kg*m^2"),
-    ("Im3", 0.041, "kg*m^2"),
-    ("g", 9.8062, "m/s^2"),
-];
-/// Operation count of each generated function (per call; `set_params`: once per
-/// parameter set).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const OP_COUNTS: [(&str, usize); 21] = [
-    ("tip_position", 45),
-    ("jacobians", 84),
-    ("mass_matrix", 172),
-    ("stiffness", 6),
-    ("gravity", 32),
-    ("coriolis", 777),
-    ("elastic_force", 13),
-    ("potential", 36),
-    ("body_positions", 55),
-    ("m21_pinv", 80),
-    ("r_matrix", 123),
-    ("gains", 51),
-    ("gains_paper", 51),
-    ("fast_subsystem", 92),
-    ("fast_subsystem_paper", 92),
-    ("e_bar_gravity", 17),
-    ("control_terms", 311),
-    ("forward_dynamics", 1208),
-    ("control_tick", 644),
-    ("control_tick_spec", 550),
-    ("set_params", 9),
-];
-/// The run-time parameters (`runtime = true` in the spec, or
-/// `Config::runtime_parameters`); every other parameter is folded into the code.
-/// `Default` is the spec's values.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub struct Params {
-    /// `mp`, kg (Table I and section 2 (point mass at the tip of link 3))
-    pub mp: f64,
-}
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Default for Params {
-    fn default() -> Self {
-        Params { mp: 0.3 }
+/// The model `flebot2` generated from its spec (re-exported by the module that includes it).
+pub mod generated {
+    #![allow(
+        dead_code,
+        unused_variables,
+        unused_parens,
+        non_snake_case,
+        clippy::all,
+        clippy::pedantic
+    )]
+    use ::flebot_runtime as rt;
+    /// Name of the spec this module was generated from.
+    pub const NAME: &str = "flebot2";
+    /// Number of joints (theta).
+    pub const N_R: usize = 3;
+    /// Number of deflections (e).
+    pub const N_F: usize = 4;
+    /// Dimension of the tip position p.
+    pub const M: usize = 3;
+    /// Sampling period Ts, s.
+    pub const TS: f64 = 0.0078125;
+    /// Scale factor k of eq (14).
+    pub const K: f64 = 465.9325694966192;
+    /// mu = 1 / k.
+    pub const MU: f64 = 0.0021462333081380697;
+    /// epsilon = sqrt(mu).
+    pub const EPSILON: f64 = 0.046327457389091296;
+    /// Closed-loop poles [a, b] (a +- b j), one pair per deflection, eq (53).
+    pub const POLES: [[f64; 2]; 4] = [
+        [0.826, 0.398],
+        [0.826, 0.398],
+        [0.913, 0.163],
+        [0.913, 0.163],
+    ];
+    /// Diagonal of K_P, eq (13).
+    pub const KP: [f64; 3] = [8.0, 8.0, 4.0];
+    /// Diagonal of K_I, eq (13).
+    pub const KI: [f64; 3] = [16.0, 16.0, 8.0];
+    /// Driver gains Psi, eq (11) (empty when the spec has no actuators).
+    pub const PSI: [f64; 3] = [150.7, 150.7, 38.9];
+    /// Back-emf coefficients Omega, eq (11).
+    pub const OMEGA: [f64; 3] = [2.86, 2.86, 2.52];
+    /// Driver voltage limit, V.
+    pub const VOLTAGE_LIMIT: Option<f64> = Some(10.0);
+    /// Smallest admissible singular value of J_theta.
+    pub const SINGULARITY_THRESHOLD: Option<f64> = Some(0.01);
+    /// The spec's parameters: (name, value, unit); the run-time ones at their defaults.
+    pub const PARAMETERS: [(&str, f64, &str); 19] = [
+        ("L2", 0.5, "m"),
+        ("L3", 0.44, "m"),
+        ("E2I2", 41.82, "N*m^2"),
+        ("E3I3", 13.23, "N*m^2"),
+        ("G2J2", 32.17, "N*m^2"),
+        ("G3J3", 10.18, "N*m^2"),
+        ("m2", 4.0, "kg"),
+        ("m3", 1.5, "kg"),
+        ("mp", 0.3, "kg"),
+        ("Psi1", 150.7, "N*m/V"),
+        ("Psi2", 150.7, "N*m/V"),
+        ("Psi3", 38.9, "N*m/V"),
+        ("Omega1", 2.86, "V*s/rad"),
+        ("Omega2", 2.86, "V*s/rad"),
+        ("Omega3", 2.52, "V*s/rad"),
+        ("Im1", 0.326, "kg*m^2"),
+        ("Im2", 0.326, "kg*m^2"),
+        ("Im3", 0.041, "kg*m^2"),
+        ("g", 9.8062, "m/s^2"),
+    ];
+    /// Operation count of each generated function (per call; `set_params`: once per
+    /// parameter set).
+    pub const OP_COUNTS: [(&str, usize); 21] = [
+        ("tip_position", 45),
+        ("jacobians", 84),
+        ("mass_matrix", 172),
+        ("stiffness", 6),
+        ("gravity", 32),
+        ("coriolis", 777),
+        ("elastic_force", 13),
+        ("potential", 36),
+        ("body_positions", 55),
+        ("m21_pinv", 80),
+        ("r_matrix", 123),
+        ("gains", 51),
+        ("gains_paper", 51),
+        ("fast_subsystem", 92),
+        ("fast_subsystem_paper", 92),
+        ("e_bar_gravity", 17),
+        ("control_terms", 311),
+        ("forward_dynamics", 1208),
+        ("control_tick", 644),
+        ("control_tick_spec", 550),
+        ("set_params", 9),
+    ];
+    /// The run-time parameters (`runtime = true` in the spec, or
+    /// `Config::runtime_parameters`); every other parameter is folded into the code.
+    /// `Default` is the spec's values.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct Params {
+        /// `mp`, kg (Table I and section 2 (point mass at the tip of link 3))
+        pub mp: f64,
     }
-}
-/// Name, unit, source, default and sign rule of each run-time parameter, in the order
-/// of the fields of [`Params`].
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const PARAM_INFO: [::flebot_runtime::ParamInfo; 1] = [
-    ::flebot_runtime::ParamInfo {
-        name: "mp",
-        unit: "kg",
-        source: "Table I and section 2 (point mass at the tip of link 3)",
-        default: 0.3,
-        positive: Some("a mass"),
-    },
-];
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Params {
-    /// The value of the run-time parameter `name`.
-    pub fn get(&self, name: &str) -> Option<f64> {
-        match name {
-            "mp" => Some(self.mp),
-            _ => None,
+    impl Default for Params {
+        fn default() -> Self {
+            Params { mp: 0.3 }
         }
     }
-    /// Set the run-time parameter `name` (checked: finite, and > 0 where its unit
-    /// says so).
-    pub fn set(
-        &mut self,
-        name: &str,
-        value: f64,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        match name {
-            "mp" => {
-                PARAM_INFO[0].check(value)?;
-                self.mp = value;
-                Ok(())
+    /// Name, unit, source, default and sign rule of each run-time parameter, in the order
+    /// of the fields of [`Params`].
+    pub const PARAM_INFO: [rt::ParamInfo; 1] = [
+        rt::ParamInfo {
+            name: "mp",
+            unit: "kg",
+            source: "Table I and section 2 (point mass at the tip of link 3)",
+            default: 0.3,
+            positive: Some("a mass"),
+        },
+    ];
+    impl Params {
+        /// The value of the run-time parameter `name`.
+        pub fn get(&self, name: &str) -> Option<f64> {
+            match name {
+                "mp" => Some(self.mp),
+                _ => None,
             }
-            _ => Err(::flebot_runtime::ParamError::Unknown),
+        }
+        /// Set the run-time parameter `name` (checked: finite, and > 0 where its unit
+        /// says so).
+        pub fn set(&mut self, name: &str, value: f64) -> Result<(), rt::ParamError> {
+            match name {
+                "mp" => {
+                    PARAM_INFO[0].check(value)?;
+                    self.mp = value;
+                    Ok(())
+                }
+                _ => Err(rt::ParamError::Unknown),
+            }
+        }
+        /// Check every value: finite, and > 0 where its unit says so.
+        pub fn validate(&self) -> Result<(), rt::ParamError> {
+            PARAM_INFO[0].check(self.mp)?;
+            Ok(())
         }
     }
-    /// Check every value: finite, and > 0 where its unit says so.
-    pub fn validate(&self) -> Result<(), ::flebot_runtime::ParamError> {
-        PARAM_INFO[0].check(self.mp)?;
-        Ok(())
+    /// The values that depend on the run-time parameters only, computed once per set.
+    fn derived(p: &Params) -> [f64; 9] {
+        let p_mp: f64 = p.mp;
+        let t_1 = 1.6119385742534065 * p_mp;
+        let t_2 = 0.5586334289813486 * p_mp;
+        let t_3 = t_2 * t_2;
+        let t_4 = t_1 * t_2;
+        let t_5 = 4983.039101995134 * p_mp;
+        let t_6 = t_5 - 591.5579749363338;
+        let t_7 = t_5 - 1.269621429503065;
+        let t_8 = 71.80219185154375 * p_mp;
+        let t_9 = 0.0000000000016119385742534064 * p_mp;
+        [p_mp, t_1, t_2, t_3, t_4, t_6, t_7, t_8, t_9]
     }
-}
-/// The values that depend on the run-time parameters only, computed once per set.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-fn derived(p: &Params) -> [f64; 9] {
-    let p_mp: f64 = p.mp;
-    let t_1 = 1.6119385742534065 * p_mp;
-    let t_2 = 0.5586334289813486 * p_mp;
-    let t_3 = t_2 * t_2;
-    let t_4 = t_1 * t_2;
-    let t_5 = 4983.039101995134 * p_mp;
-    let t_6 = t_5 - 591.5579749363338;
-    let t_7 = t_5 - 1.269621429503065;
-    let t_8 = 71.80219185154375 * p_mp;
-    let t_9 = 0.0000000000016119385742534064 * p_mp;
-    [p_mp, t_1, t_2, t_3, t_4, t_6, t_7, t_8, t_9]
-}
-/// The generated model with its run-time parameters: the functions are its methods.
-/// Construction and `set_params` check the parameters and compute what depends on
-/// them alone; the methods do no allocation and do not panic.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub struct Model {
-    params: Params,
-    d: [f64; 9],
-}
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Default for Model {
-    /// The spec's parameter values (checked when the module was generated).
-    fn default() -> Self {
-        let params = <Params as Default>::default();
-        Model {
-            params,
-            d: derived(&params),
-        }
-    }
-}
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Model {
-    /// The model with these run-time parameters, or the first one that is wrong.
-    pub fn new(params: Params) -> Result<Model, ::flebot_runtime::ParamError> {
-        params.validate()?;
-        let d = derived(&params);
-        if d.iter().any(|x| !x.is_finite()) {
-            return Err(::flebot_runtime::ParamError::NonFiniteModel);
-        }
-        Ok(Model { params, d })
-    }
-    /// The run-time parameters in force.
-    pub fn params(&self) -> &Params {
-        &self.params
-    }
-    /// Replace the run-time parameters; on an error the model is unchanged.
-    pub fn set_params(
-        &mut self,
+    /// The generated model with its run-time parameters: the functions are its methods.
+    /// Construction and `set_params` check the parameters and compute what depends on
+    /// them alone; the methods do no allocation and do not panic.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct Model {
         params: Params,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        *self = Self::new(params)?;
-        Ok(())
+        d: [f64; 9],
     }
-    /// Set one run-time parameter by name; on an error the model is unchanged.
-    pub fn set_param(
-        &mut self,
-        name: &str,
-        value: f64,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        let mut p = self.params;
-        p.set(name, value)?;
-        self.set_params(p)
+    impl Default for Model {
+        /// The spec's parameter values (checked when the module was generated).
+        fn default() -> Self {
+            let params = <Params as Default>::default();
+            Model {
+                params,
+                d: derived(&params),
+            }
+        }
     }
-    /// The scale factor k of eq (14).
-    pub fn scale(&self) -> f64 {
-        K
+    impl Model {
+        /// The model with these run-time parameters, or the first one that is wrong.
+        pub fn new(params: Params) -> Result<Model, rt::ParamError> {
+            params.validate()?;
+            let d = derived(&params);
+            if d.iter().any(|x| !x.is_finite()) {
+                return Err(rt::ParamError::NonFiniteModel);
+            }
+            Ok(Model { params, d })
+        }
+        /// The run-time parameters in force.
+        pub fn params(&self) -> &Params {
+            &self.params
+        }
+        /// Replace the run-time parameters; on an error the model is unchanged.
+        pub fn set_params(&mut self, params: Params) -> Result<(), rt::ParamError> {
+            *self = Self::new(params)?;
+            Ok(())
+        }
+        /// Set one run-time parameter by name; on an error the model is unchanged.
+        pub fn set_param(
+            &mut self,
+            name: &str,
+            value: f64,
+        ) -> Result<(), rt::ParamError> {
+            let mut p = self.params;
+            p.set(name, value)?;
+            self.set_params(p)
+        }
+        /// The scale factor k of eq (14).
+        pub fn scale(&self) -> f64 {
+            K
+        }
+        /// Tip position p = f(theta, e), eq (1).
+        ///
+        /// Generated: 45 ops (16 add/sub, 22 mul, 0 div, 0 neg, 7 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn tip_position(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            p: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+        ) {
+            let q_theta1: f64 = theta[0];
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            // ── p: Tip position p(θ, e), m (NR)
+            // S1 (flebot2.toml:50)
+            let d_S1 = rt::math::sin(q_theta1);
+            // C1 (flebot2.toml:51)
+            let d_C1 = rt::math::cos(q_theta1);
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_1);
+            // C23 (flebot2.toml:57)
+            let d_C23 = rt::math::cos(t_1);
+            let t_2 = 0.5 * d_C2;
+            let t_3 = 0.5 * d_S2;
+            let t_4 = 0.44 * d_S23;
+            let t_5 = 0.44 * d_C23;
+            let t_6 = q_ey3 * d_C23;
+            let t_7 = q_ey3 * d_S23;
+            let t_8 = 1.32 * d_S23;
+            let t_9 = d_S2 + t_8;
+            let t_10 = 1.32 * d_C23;
+            let t_11 = d_C2 + t_10;
+            let t_12 = 1.32 * d_C3;
+            let t_13 = 1.0 + t_12;
+            let t_14 = d_C3 * d_C3;
+            let t_15 = q_ey2 * t_9;
+            let t_16 = 1.269621429503065 * t_7;
+            let t_17 = 1.1323764793335136 * t_14;
+            let t_18 = t_17 - 2.4019979088365786;
+            let t_19 = q_ey2 * t_11;
+            let t_20 = 1.269621429503065 * t_6;
+            let t_21 = t_3 + t_20;
+            let t_22 = t_4 + t_21;
+            let t_23 = t_19 + t_22;
+            let t_24 = 2.4019979088365786 - t_17;
+            let t_25 = t_2 - t_16;
+            let t_26 = t_5 + t_25;
+            let t_27 = t_26 - t_15;
+            let t_28 = d_C1 * t_23;
+            let t_29 = q_ez2 * t_13;
+            let t_30 = q_ez3 * t_18;
+            let t_31 = t_30 - t_29;
+            let t_32 = d_S1 * t_31;
+            let t_33 = t_28 + t_32;
+            let t_34 = d_S1 * t_23;
+            let t_35 = q_ez3 * t_24;
+            let t_36 = t_29 + t_35;
+            let t_37 = d_C1 * t_36;
+            let t_38 = t_34 + t_37;
+            p[0] = t_27; // p(1)
+            p[1] = t_33; // p(2)
+            p[2] = t_38; // p(3)
+        }
+        /// Rigid and flexible Jacobians J_theta = dp/dtheta and J_e = dp/de, eq (3)-(4).
+        ///
+        /// Generated: 84 ops (23 add/sub, 51 mul, 0 div, 4 neg, 6 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn jacobians(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 3, 3>,
+            j_e: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
+        ) {
+            let q_theta1: f64 = theta[0];
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            // ── J_theta: J_θ = ∂p/∂θ (NR × NR)
+            // S1 (flebot2.toml:50)
+            let d_S1 = rt::math::sin(q_theta1);
+            // C1 (flebot2.toml:51)
+            let d_C1 = rt::math::cos(q_theta1);
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // S3 (flebot2.toml:54)
+            let d_S3 = rt::math::sin(q_theta3);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = 0.5 * d_C2;
+            let t_2 = 0.5 * d_S2;
+            let t_3 = 1.32 * d_C3;
+            let t_4 = 1.0 + t_3;
+            let t_5 = d_C3 * d_C3;
+            let t_6 = 1.32 * q_ey2;
+            let t_7 = 1.269621429503065 * q_ey3;
+            let t_8 = t_6 + t_7;
+            let t_9 = 1.32 * q_ez2;
+            let t_10 = 1.1323764793335136 * t_5;
+            let t_11 = t_10 - 2.4019979088365786;
+            let t_12 = q_ez2 * t_4;
+            let t_13 = q_ez3 * t_11;
+            let t_14 = t_13 - t_12;
+            let t_15 = d_S1 * t_14;
+            let t_16 = d_C1 * t_14;
+            let t_17 = q_ez3 * d_C3;
+            let t_18 = 2.264752958667027 * t_17;
+            let t_19 = t_9 - t_18;
+            let t_20 = d_S3 * t_19;
+            let t_21 = d_S1 * t_20;
+            let t_22 = t_18 - t_9;
+            let t_23 = d_S3 * t_22;
+            let t_24 = d_C1 * t_23;
+            let t_25 = d_S2 * d_C3;
+            let t_26 = d_C2 * d_S3;
+            let t_27 = t_25 + t_26;
+            let t_28 = d_C2 * d_C3;
+            let t_29 = d_S2 * d_S3;
+            let t_30 = t_28 - t_29;
+            let t_31 = 0.44 * t_27;
+            let t_32 = 0.44 * t_30;
+            let t_33 = q_ey3 * t_30;
+            let t_34 = q_ey3 * t_27;
+            let t_35 = 1.32 * t_27;
+            let t_36 = d_S2 + t_35;
+            let t_37 = 1.32 * t_30;
+            let t_38 = d_C2 + t_37;
+            let t_39 = t_8 * t_30;
+            let t_40 = t_31 + t_39;
+            let t_41 = t_8 * t_27;
+            let t_42 = t_32 - t_41;
+            let t_43 = q_ey2 * t_36;
+            let t_44 = 1.269621429503065 * t_34;
+            let t_45 = q_ey2 * t_38;
+            let t_46 = 1.269621429503065 * t_33;
+            let t_47 = t_2 + t_46;
+            let t_48 = t_31 + t_47;
+            let t_49 = t_45 + t_48;
+            let t_50 = t_1 - t_44;
+            let t_51 = t_32 + t_50;
+            let t_52 = t_51 - t_43;
+            let t_53 = d_C1 * t_49;
+            let t_54 = t_15 + t_53;
+            let t_55 = d_S1 * t_49;
+            let t_56 = -t_49;
+            let t_57 = -t_40;
+            let t_58 = t_16 - t_55;
+            let t_59 = d_C1 * t_52;
+            let t_60 = d_C1 * t_42;
+            let t_61 = t_21 + t_60;
+            let t_62 = d_S1 * t_52;
+            let t_63 = d_S1 * t_42;
+            let t_64 = t_24 + t_63;
+            // ── J_e: J_e = ∂p/∂e (NR × NF)
+            let t_65 = d_S1 * t_4;
+            let t_66 = -t_65;
+            let t_67 = d_C1 * t_4;
+            let t_68 = 2.4019979088365786 - t_10;
+            let t_69 = d_S1 * t_11;
+            let t_70 = d_C1 * t_68;
+            let t_71 = -t_36;
+            let t_72 = d_C1 * t_38;
+            let t_73 = d_S1 * t_38;
+            let t_74 = (-1.269621429503065) * t_27;
+            let t_75 = d_C1 * t_30;
+            let t_76 = d_S1 * t_30;
+            let t_77 = 1.269621429503065 * t_75;
+            let t_78 = 1.269621429503065 * t_76;
+            j_theta[(0, 0)] = 0.0; // J_theta(1,1)
+            j_theta[(0, 1)] = t_56; // J_theta(1,2)
+            j_theta[(0, 2)] = t_57; // J_theta(1,3)
+            j_theta[(1, 0)] = t_58; // J_theta(2,1)
+            j_theta[(1, 1)] = t_59; // J_theta(2,2)
+            j_theta[(1, 2)] = t_61; // J_theta(2,3)
+            j_theta[(2, 0)] = t_54; // J_theta(3,1)
+            j_theta[(2, 1)] = t_62; // J_theta(3,2)
+            j_theta[(2, 2)] = t_64; // J_theta(3,3)
+            j_e[(0, 0)] = t_71; // J_e(1,1)
+            j_e[(0, 1)] = t_74; // J_e(1,2)
+            j_e[(0, 2)] = 0.0; // J_e(1,3)
+            j_e[(0, 3)] = 0.0; // J_e(1,4)
+            j_e[(1, 0)] = t_72; // J_e(2,1)
+            j_e[(1, 1)] = t_77; // J_e(2,2)
+            j_e[(1, 2)] = t_66; // J_e(2,3)
+            j_e[(1, 3)] = t_69; // J_e(2,4)
+            j_e[(2, 0)] = t_73; // J_e(3,1)
+            j_e[(2, 1)] = t_78; // J_e(3,2)
+            j_e[(2, 2)] = t_67; // J_e(3,3)
+            j_e[(2, 3)] = t_70; // J_e(3,4)
+        }
+        /// Blocks of the mass matrix M(q) = sum m J_b^T J_b + diag(I_m, 0), eq (7)-(8).
+        ///
+        /// Generated: 172 ops (62 add/sub, 103 mul, 0 div, 3 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn mass_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            m11: &mut rt::nalgebra::SMatrix<f64, 3, 3>,
+            m12: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
+            m21: &mut rt::nalgebra::SMatrix<f64, 4, 3>,
+            m22: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+        ) {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            // ── M11: Mass-matrix block M11 (NR × NR)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // S3 (flebot2.toml:54)
+            let d_S3 = rt::math::sin(q_theta3);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = 3.0 * q_ey2;
+            let t_2 = (-0.6127759761433298) * q_ey3;
+            // phi_z2 (flebot2.toml:80)
+            let d_phi_z2 = t_1 - t_2;
+            let t_3 = 0.44 * d_S3;
+            let t_4 = 3.186358883719497 * d_S3;
+            // phi_x2 (flebot2.toml:78)
+            let d_phi_x2 = q_ez3 * t_4;
+            let t_5 = (-3.0) * q_ez2;
+            let t_6 = 0.44 * d_C3;
+            let t_7 = (-0.6127759761433298) * d_C3;
+            let t_8 = q_ez3 * t_7;
+            // phi_y2 (flebot2.toml:79)
+            let d_phi_y2 = t_5 + t_8;
+            let t_9 = 0.5 * d_C2;
+            let t_10 = q_ey2 * d_S2;
+            // r3[0] (flebot2.toml:84)
+            let d_r3_0 = t_9 - t_10;
+            let t_11 = 0.5 * d_S2;
+            let t_12 = q_ey2 * d_C2;
+            let t_13 = t_11 + t_12;
+            let t_14 = (-0.44) * d_C3;
+            let t_15 = d_phi_y2 * t_14;
+            let t_16 = t_3 * d_phi_x2;
+            let t_17 = t_15 + t_16;
+            let t_18 = q_ez2 + t_17;
+            // lateral (flebot2.toml:91)
+            let d_lateral = q_ez3 + t_18;
+            let t_19 = (-0.5) * d_S2;
+            let t_20 = 3.186358883719497 * d_C3;
+            let t_21 = q_ez3 * t_20;
+            let t_22 = 0.6127759761433298 * d_S3;
+            let t_23 = q_ez3 * t_22;
+            let t_24 = t_14 * t_23;
+            let t_25 = t_3 * d_phi_y2;
+            let t_26 = t_24 + t_25;
+            let t_27 = d_phi_x2 * t_6;
+            let t_28 = t_3 * t_21;
+            let t_29 = t_27 + t_28;
+            let t_30 = t_26 + t_29;
+            let t_31 = t_19 - t_12;
+            let t_32 = t_31 * t_31;
+            let t_33 = self.d[0] * d_lateral;
+            let t_34 = 1.5 * q_ez2;
+            let t_35 = d_r3_0 * t_34;
+            let t_36 = q_ez2 * q_ez2;
+            let t_37 = t_13 * t_13;
+            let t_38 = t_36 + t_37;
+            let t_39 = 1.5 * t_38;
+            let t_40 = d_lateral * d_lateral;
+            let t_41 = d_r3_0 * d_r3_0;
+            let t_42 = t_32 + t_41;
+            let t_43 = 1.5 * t_42;
+            let t_44 = t_30 * t_30;
+            let t_45 = d_S2 * d_C3;
+            let t_46 = d_C2 * d_S3;
+            let t_47 = t_45 + t_46;
+            let t_48 = d_C2 * d_C3;
+            let t_49 = d_S2 * d_S3;
+            let t_50 = t_48 - t_49;
+            let t_51 = 0.44 * t_47;
+            let t_52 = 0.44 * t_50;
+            let t_53 = q_ey3 * t_50;
+            let t_54 = q_ey3 * t_47;
+            let t_55 = t_11 + t_51;
+            let t_56 = d_phi_z2 * t_52;
+            let t_57 = t_55 + t_56;
+            let t_58 = t_12 + t_57;
+            let t_59 = t_53 + t_58;
+            let t_60 = t_9 + t_52;
+            let t_61 = (-0.44) * t_47;
+            let t_62 = t_19 + t_61;
+            let t_63 = t_62 - t_12;
+            let t_64 = t_63 - t_53;
+            let t_65 = t_64 - t_56;
+            let t_66 = t_61 - t_53;
+            let t_67 = t_66 - t_56;
+            let t_68 = d_phi_z2 * t_61;
+            let t_69 = t_60 + t_68;
+            let t_70 = t_69 - t_10;
+            let t_71 = t_70 - t_54;
+            let t_72 = t_52 + t_68;
+            let t_73 = t_72 - t_54;
+            let t_74 = t_65 * t_65;
+            let t_75 = t_65 * t_67;
+            let t_76 = t_67 * t_67;
+            let t_77 = self.d[0] * t_59;
+            let t_78 = t_71 * t_73;
+            let t_79 = t_75 + t_78;
+            let t_80 = self.d[0] * t_79;
+            let t_81 = t_33 * t_71;
+            let t_82 = t_35 + t_81;
+            let t_83 = -t_82;
+            let t_84 = t_59 * t_59;
+            let t_85 = t_40 + t_84;
+            let t_86 = self.d[0] * t_85;
+            let t_87 = 0.326 + t_86;
+            let t_88 = t_39 + t_87;
+            let t_89 = t_71 * t_71;
+            let t_90 = t_74 + t_89;
+            let t_91 = self.d[0] * t_90;
+            let t_92 = 0.326 + t_91;
+            let t_93 = t_43 + t_92;
+            let t_94 = t_73 * t_73;
+            let t_95 = t_44 + t_94;
+            let t_96 = t_76 + t_95;
+            let t_97 = self.d[0] * t_96;
+            let t_98 = 0.041 + t_97;
+            let t_99 = t_30 * t_77;
+            let t_100 = t_33 * t_73;
+            let t_101 = t_99 - t_100;
+            // ── M12: Mass-matrix block M12 (NR × NF)
+            let t_102 = 1.32 * d_C3;
+            let t_103 = 1.0 + t_102;
+            let t_104 = t_7 * t_14;
+            let t_105 = t_3 * t_4;
+            let t_106 = t_104 + t_105;
+            let t_107 = 1.0 + t_106;
+            let t_108 = d_S2 * t_31;
+            let t_109 = self.d[0] * t_30;
+            let t_110 = t_103 * t_109;
+            let t_111 = t_107 * t_109;
+            let t_112 = d_C2 * t_34;
+            let t_113 = 1.5 * t_13;
+            let t_114 = d_C2 * d_r3_0;
+            let t_115 = t_114 - t_108;
+            let t_116 = 1.5 * t_115;
+            let t_117 = 1.32 * t_47;
+            let t_118 = d_S2 + t_117;
+            let t_119 = 1.32 * t_50;
+            let t_120 = d_C2 + t_119;
+            let t_121 = 0.2696214295030651 * t_47;
+            let t_122 = t_47 + t_121;
+            let t_123 = 0.2696214295030651 * t_50;
+            let t_124 = t_50 + t_123;
+            let t_125 = t_118 * t_65;
+            let t_126 = t_65 * t_122;
+            let t_127 = t_118 * t_67;
+            let t_128 = t_33 * t_124;
+            let t_129 = -t_128;
+            let t_130 = t_107 * t_77;
+            let t_131 = t_71 * t_124;
+            let t_132 = t_131 - t_126;
+            let t_133 = self.d[0] * t_132;
+            let t_134 = t_120 * t_73;
+            let t_135 = t_134 - t_127;
+            let t_136 = self.d[0] * t_135;
+            let t_137 = t_33 * t_120;
+            let t_138 = t_112 + t_137;
+            let t_139 = -t_138;
+            let t_140 = t_103 * t_77;
+            let t_141 = t_113 + t_140;
+            let t_142 = t_120 * t_71;
+            let t_143 = t_142 - t_125;
+            let t_144 = self.d[0] * t_143;
+            let t_145 = t_116 + t_144;
+            // ── M22: Mass-matrix block M22 (NF × NF)
+            let t_146 = self.d[0] * t_103;
+            let t_147 = t_107 * t_146;
+            let t_148 = t_107 * t_107;
+            let t_149 = self.d[0] * t_148;
+            let t_150 = t_103 * t_103;
+            let t_151 = self.d[0] * t_150;
+            let t_152 = 1.5 + t_151;
+            let t_153 = t_118 * t_122;
+            let t_154 = t_120 * t_124;
+            let t_155 = t_153 + t_154;
+            let t_156 = self.d[0] * t_155;
+            let t_157 = d_S2 * t_47;
+            let t_158 = d_C2 * t_50;
+            let t_159 = t_157 + t_158;
+            let t_160 = 2.64 * t_159;
+            let t_161 = 2.7424 + t_160;
+            let t_162 = self.d[0] * t_161;
+            let t_163 = 1.5 + t_162;
+            m11[(0, 0)] = t_88; // M11(1,1)
+            m11[(0, 1)] = t_83; // M11(1,2)
+            m11[(0, 2)] = t_101; // M11(1,3)
+            m11[(1, 0)] = t_83; // M11(2,1)
+            m11[(1, 1)] = t_93; // M11(2,2)
+            m11[(1, 2)] = t_80; // M11(2,3)
+            m11[(2, 0)] = t_101; // M11(3,1)
+            m11[(2, 1)] = t_80; // M11(3,2)
+            m11[(2, 2)] = t_98; // M11(3,3)
+            m12[(0, 0)] = t_139; // M12(1,1)
+            m12[(0, 1)] = t_129; // M12(1,2)
+            m12[(0, 2)] = t_141; // M12(1,3)
+            m12[(0, 3)] = t_130; // M12(1,4)
+            m12[(1, 0)] = t_145; // M12(2,1)
+            m12[(1, 1)] = t_133; // M12(2,2)
+            m12[(1, 2)] = 0.0; // M12(2,3)
+            m12[(1, 3)] = 0.0; // M12(2,4)
+            m12[(2, 0)] = t_136; // M12(3,1)
+            m12[(2, 1)] = self.d[2]; // M12(3,2)
+            m12[(2, 2)] = t_110; // M12(3,3)
+            m12[(2, 3)] = t_111; // M12(3,4)
+            m21[(0, 0)] = t_139; // M21(1,1)
+            m21[(0, 1)] = t_145; // M21(1,2)
+            m21[(0, 2)] = t_136; // M21(1,3)
+            m21[(1, 0)] = t_129; // M21(2,1)
+            m21[(1, 1)] = t_133; // M21(2,2)
+            m21[(1, 2)] = self.d[2]; // M21(2,3)
+            m21[(2, 0)] = t_141; // M21(3,1)
+            m21[(2, 1)] = 0.0; // M21(3,2)
+            m21[(2, 2)] = t_110; // M21(3,3)
+            m21[(3, 0)] = t_130; // M21(4,1)
+            m21[(3, 1)] = 0.0; // M21(4,2)
+            m21[(3, 2)] = t_111; // M21(4,3)
+            m22[(0, 0)] = t_163; // M22(1,1)
+            m22[(0, 1)] = t_156; // M22(1,2)
+            m22[(0, 2)] = 0.0; // M22(1,3)
+            m22[(0, 3)] = 0.0; // M22(1,4)
+            m22[(1, 0)] = t_156; // M22(2,1)
+            m22[(1, 1)] = self.d[1]; // M22(2,2)
+            m22[(1, 2)] = 0.0; // M22(2,3)
+            m22[(1, 3)] = 0.0; // M22(2,4)
+            m22[(2, 0)] = 0.0; // M22(3,1)
+            m22[(2, 1)] = 0.0; // M22(3,2)
+            m22[(2, 2)] = t_152; // M22(3,3)
+            m22[(2, 3)] = t_147; // M22(3,4)
+            m22[(3, 0)] = 0.0; // M22(4,1)
+            m22[(3, 1)] = 0.0; // M22(4,2)
+            m22[(3, 2)] = t_147; // M22(4,3)
+            m22[(3, 3)] = t_149; // M22(4,4)
+        }
+        /// Stiffness K22 = d2U/de2 and the scaled K22~ = K22 / k, eq (8), (14)-(16).
+        ///
+        /// Generated: 6 ops (2 add/sub, 3 mul, 0 div, 0 neg, 1 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn stiffness(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            k22: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            k22_tilde: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+        ) {
+            let q_theta3: f64 = theta[2];
+            // ── K22: K22 = ∂²U/∂e² (NF × NF)
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = d_C3 * d_C3;
+            let t_2 = 527.6110826533993 * t_1;
+            let t_3 = 1119.1690575897333 - t_2;
+            // ── K22_tilde: K̃22 = K22/k (NF × NF)
+            let t_4 = 1.1323764793335138 * t_1;
+            let t_5 = 2.401997908836579 - t_4;
+            k22[(0, 0)] = 1003.6800000000003; // K22(1,1)
+            k22[(0, 1)] = 0.0; // K22(1,2)
+            k22[(0, 2)] = 0.0; // K22(1,3)
+            k22[(0, 3)] = 0.0; // K22(1,4)
+            k22[(1, 0)] = 0.0; // K22(2,1)
+            k22[(1, 1)] = 591.5579749363338; // K22(2,2)
+            k22[(1, 2)] = 0.0; // K22(2,3)
+            k22[(1, 3)] = 0.0; // K22(2,4)
+            k22[(2, 0)] = 0.0; // K22(3,1)
+            k22[(2, 1)] = 0.0; // K22(3,2)
+            k22[(2, 2)] = 1003.6800000000003; // K22(3,3)
+            k22[(2, 3)] = 0.0; // K22(3,4)
+            k22[(3, 0)] = 0.0; // K22(4,1)
+            k22[(3, 1)] = 0.0; // K22(4,2)
+            k22[(3, 2)] = 0.0; // K22(4,3)
+            k22[(3, 3)] = t_3; // K22(4,4)
+            k22_tilde[(0, 0)] = 2.1541314467120185; // K22_tilde(1,1)
+            k22_tilde[(0, 1)] = 0.0; // K22_tilde(1,2)
+            k22_tilde[(0, 2)] = 0.0; // K22_tilde(1,3)
+            k22_tilde[(0, 3)] = 0.0; // K22_tilde(1,4)
+            k22_tilde[(1, 0)] = 0.0; // K22_tilde(2,1)
+            k22_tilde[(1, 1)] = 1.269621429503065; // K22_tilde(2,2)
+            k22_tilde[(1, 2)] = 0.0; // K22_tilde(2,3)
+            k22_tilde[(1, 3)] = 0.0; // K22_tilde(2,4)
+            k22_tilde[(2, 0)] = 0.0; // K22_tilde(3,1)
+            k22_tilde[(2, 1)] = 0.0; // K22_tilde(3,2)
+            k22_tilde[(2, 2)] = 2.1541314467120185; // K22_tilde(3,3)
+            k22_tilde[(2, 3)] = 0.0; // K22_tilde(3,4)
+            k22_tilde[(3, 0)] = 0.0; // K22_tilde(4,1)
+            k22_tilde[(3, 1)] = 0.0; // K22_tilde(4,2)
+            k22_tilde[(3, 2)] = 0.0; // K22_tilde(4,3)
+            k22_tilde[(3, 3)] = t_5; // K22_tilde(4,4)
+        }
+        /// Gravity terms g1, g2 = dV_g/dq, eq (7)-(8).
+        ///
+        /// Generated: 32 ops (10 add/sub, 18 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            g1: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            g2: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+        ) {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            // ── g1: Gravity term ∂V_g/∂θ (NR)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            let t_1 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_1);
+            // C23 (flebot2.toml:57)
+            let d_C23 = rt::math::cos(t_1);
+            let t_2 = 3.0 * q_ey2;
+            let t_3 = (-0.6127759761433298) * q_ey3;
+            // phi_z2 (flebot2.toml:80)
+            let d_phi_z2 = t_2 - t_3;
+            let t_4 = q_ey2 * d_C2;
+            let t_5 = (-0.5) * d_S2;
+            let t_6 = (-0.44) * d_S23;
+            let t_7 = t_4 - t_5;
+            let t_8 = 0.44 * d_phi_z2;
+            let t_9 = q_ey3 + t_8;
+            let t_10 = d_C23 * t_9;
+            let t_11 = 14.7093 * t_7;
+            let t_12 = t_7 - t_6;
+            let t_13 = t_10 + t_12;
+            let t_14 = 9.8062 * t_13;
+            let t_15 = self.d[0] * t_14;
+            let t_16 = t_11 + t_15;
+            let t_17 = t_10 - t_6;
+            let t_18 = 9.8062 * t_17;
+            let t_19 = self.d[0] * t_18;
+            // ── g2: Gravity term ∂V_g/∂e (NF)
+            let t_20 = self.d[0] * d_S23;
+            let t_21 = 9.8062 * d_S2;
+            let t_22 = 12.944184000000002 * d_S23;
+            let t_23 = t_21 + t_22;
+            let t_24 = self.d[0] * t_23;
+            let t_25 = 14.7093 * d_S2;
+            let t_26 = t_24 + t_25;
+            let t_27 = 12.450161661992956 * t_20;
+            g1[0] = 0.0; // g1(1)
+            g1[1] = t_16; // g1(2)
+            g1[2] = t_19; // g1(3)
+            g2[0] = t_26; // g2(1)
+            g2[1] = t_27; // g2(2)
+            g2[2] = 0.0; // g2(3)
+            g2[3] = 0.0; // g2(4)
+        }
+        /// Coriolis and centrifugal terms h = Mdot qdot - d(1/2 qdot^T M qdot)/dq, eq (7)-(8).
+        ///
+        /// Generated: 777 ops (317 add/sub, 456 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn coriolis(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3usize>,
+            e_dot: &rt::nalgebra::SVector<f64, 4usize>,
+            h1: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            h2: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+        ) {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            let qd_theta1: f64 = theta_dot[0];
+            let qd_theta2: f64 = theta_dot[1];
+            let qd_theta3: f64 = theta_dot[2];
+            let qd_ey2: f64 = e_dot[0];
+            let qd_ey3: f64 = e_dot[1];
+            let qd_ez2: f64 = e_dot[2];
+            let qd_ez3: f64 = e_dot[3];
+            // ── h1: Coriolis and centrifugal term h1 (NR)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // S3 (flebot2.toml:54)
+            let d_S3 = rt::math::sin(q_theta3);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = 3.0 * q_ey2;
+            let t_2 = (-0.6127759761433298) * q_ey3;
+            // phi_z2 (flebot2.toml:80)
+            let d_phi_z2 = t_1 - t_2;
+            let t_3 = 0.44 * d_S3;
+            let t_4 = 3.186358883719497 * d_S3;
+            // phi_x2 (flebot2.toml:78)
+            let d_phi_x2 = q_ez3 * t_4;
+            let t_5 = (-3.0) * q_ez2;
+            let t_6 = 0.44 * d_C3;
+            let t_7 = (-0.6127759761433298) * d_C3;
+            let t_8 = q_ez3 * t_7;
+            // phi_y2 (flebot2.toml:79)
+            let d_phi_y2 = t_5 + t_8;
+            let t_9 = 0.5 * d_C2;
+            let t_10 = q_ey2 * d_S2;
+            // r3[0] (flebot2.toml:84)
+            let d_r3_0 = t_9 - t_10;
+            let t_11 = 0.5 * d_S2;
+            let t_12 = q_ey2 * d_C2;
+            let t_13 = t_11 + t_12;
+            let t_14 = (-0.44) * d_C3;
+            let t_15 = d_phi_y2 * t_14;
+            let t_16 = t_3 * d_phi_x2;
+            let t_17 = t_15 + t_16;
+            let t_18 = q_ez2 + t_17;
+            // lateral (flebot2.toml:91)
+            let d_lateral = q_ez3 + t_18;
+            let t_19 = (-0.5) * d_S2;
+            let t_20 = 3.186358883719497 * d_C3;
+            let t_21 = q_ez3 * t_20;
+            let t_22 = 0.6127759761433298 * d_S3;
+            let t_23 = q_ez3 * t_22;
+            let t_24 = t_14 * t_23;
+            let t_25 = t_3 * d_phi_y2;
+            let t_26 = t_24 + t_25;
+            let t_27 = d_phi_x2 * t_6;
+            let t_28 = t_3 * t_21;
+            let t_29 = t_27 + t_28;
+            let t_30 = t_26 + t_29;
+            let t_31 = 1.32 * d_C3;
+            let t_32 = 1.0 + t_31;
+            let t_33 = t_7 * t_14;
+            let t_34 = t_3 * t_4;
+            let t_35 = t_33 + t_34;
+            let t_36 = 1.0 + t_35;
+            let t_37 = t_19 - t_12;
+            let t_38 = self.d[0] * d_lateral;
+            let t_39 = self.d[0] * t_30;
+            let t_40 = self.d[0] * t_32;
+            let t_41 = 1.5 * q_ez2;
+            let t_42 = 1.5 * d_C2;
+            let t_43 = (-0.5) * d_C2;
+            let t_44 = 2.0 * t_13;
+            let t_45 = (-0.44) * d_S3;
+            let t_46 = (-3.186358883719497) * d_S3;
+            let t_47 = q_ez3 * t_46;
+            let t_48 = 0.6127759761433298 * d_C3;
+            let t_49 = q_ez3 * t_48;
+            let t_50 = t_3 * t_23;
+            let t_51 = t_14 * t_49;
+            let t_52 = t_50 + t_51;
+            let t_53 = t_6 * d_phi_y2;
+            let t_54 = t_50 + t_53;
+            let t_55 = t_52 + t_54;
+            let t_56 = t_6 * t_21;
+            let t_57 = d_phi_x2 * t_45;
+            let t_58 = t_56 + t_57;
+            let t_59 = t_3 * t_47;
+            let t_60 = t_56 + t_59;
+            let t_61 = t_58 + t_60;
+            let t_62 = t_55 + t_61;
+            let t_63 = (-1.32) * d_S3;
+            let t_64 = t_14 * t_22;
+            let t_65 = t_3 * t_7;
+            let t_66 = t_64 + t_65;
+            let t_67 = t_4 * t_6;
+            let t_68 = t_3 * t_20;
+            let t_69 = t_67 + t_68;
+            let t_70 = t_66 + t_69;
+            let t_71 = t_10 + t_43;
+            let t_72 = t_37 * t_71;
+            let t_73 = t_72 + t_72;
+            let t_74 = d_C2 * t_37;
+            let t_75 = d_S2 * t_71;
+            let t_76 = t_74 + t_75;
+            let t_77 = t_74 + t_74;
+            let t_78 = t_37 * t_41;
+            let t_79 = d_S2 * t_41;
+            let t_80 = 1.5 * d_r3_0;
+            let t_81 = d_r3_0 * t_44;
+            let t_82 = 1.5 * t_81;
+            let t_83 = 2.0 * d_lateral;
+            let t_84 = t_30 * t_83;
+            let t_85 = d_C2 * t_44;
+            let t_86 = 1.5 * t_85;
+            let t_87 = 3.0 * q_ez2;
+            let t_88 = t_32 * t_83;
+            let t_89 = self.d[0] * t_88;
+            let t_90 = t_87 + t_89;
+            let t_91 = qd_theta1 * t_90;
+            let t_92 = self.d[0] * t_36;
+            let t_93 = t_36 * t_83;
+            let t_94 = self.d[0] * t_93;
+            let t_95 = qd_theta1 * t_94;
+            let t_96 = d_S2 * d_r3_0;
+            let t_97 = t_74 - t_96;
+            let t_98 = t_97 - t_76;
+            let t_99 = 1.5 * t_98;
+            let t_100 = 2.0 * d_r3_0;
+            let t_101 = t_37 * t_100;
+            let t_102 = t_73 + t_101;
+            let t_103 = 1.5 * t_102;
+            let t_104 = d_S2 * t_100;
+            let t_105 = t_77 + t_104;
+            let t_106 = (-1.5) * t_105;
+            let t_107 = self.d[0] * t_62;
+            let t_108 = t_39 * t_63;
+            let t_109 = t_32 * t_107;
+            let t_110 = t_108 + t_109;
+            let t_111 = t_39 * t_70;
+            let t_112 = t_36 * t_107;
+            let t_113 = t_111 + t_112;
+            let t_114 = 2.0 * t_30;
+            let t_115 = t_62 * t_114;
+            let t_116 = qd_ez2 * t_110;
+            let t_117 = qd_ez3 * t_113;
+            let t_118 = self.d[0] * t_63;
+            let t_119 = t_32 * t_118;
+            let t_120 = t_36 * t_118;
+            let t_121 = t_63 * t_114;
+            let t_122 = self.d[0] * t_121;
+            let t_123 = qd_theta3 * t_122;
+            let t_124 = qd_ez2 * t_119;
+            let t_125 = qd_ez3 * t_120;
+            let t_126 = self.d[0] * t_70;
+            let t_127 = t_32 * t_126;
+            let t_128 = t_36 * t_126;
+            let t_129 = t_70 * t_114;
+            let t_130 = self.d[0] * t_129;
+            let t_131 = qd_theta3 * t_130;
+            let t_132 = qd_ez2 * t_127;
+            let t_133 = qd_ez3 * t_128;
+            let t_134 = t_40 * t_70;
+            let t_135 = t_120 + t_134;
+            let t_136 = 2.0 * t_36;
+            let t_137 = t_70 * t_136;
+            let t_138 = self.d[0] * t_137;
+            let t_139 = 2.0 * t_32;
+            let t_140 = t_63 * t_139;
+            let t_141 = self.d[0] * t_140;
+            let t_142 = qd_theta3 * t_110;
+            let t_143 = qd_ez2 * t_141;
+            let t_144 = qd_ez3 * t_135;
+            let t_145 = qd_theta3 * t_113;
+            let t_146 = qd_ez2 * t_135;
+            let t_147 = qd_ez3 * t_138;
+            let t_148 = d_S2 * d_C3;
+            let t_149 = d_C2 * d_S3;
+            let t_150 = t_148 + t_149;
+            let t_151 = d_C2 * d_C3;
+            let t_152 = d_S2 * d_S3;
+            let t_153 = t_151 - t_152;
+            let t_154 = 0.44 * t_150;
+            let t_155 = 0.44 * t_153;
+            let t_156 = q_ey3 * t_153;
+            let t_157 = q_ey3 * t_150;
+            let t_158 = 1.32 * t_150;
+            let t_159 = d_S2 + t_158;
+            let t_160 = 1.32 * t_153;
+            let t_161 = d_C2 + t_160;
+            let t_162 = t_11 + t_154;
+            let t_163 = d_phi_z2 * t_155;
+            let t_164 = t_162 + t_163;
+            let t_165 = t_12 + t_164;
+            let t_166 = t_156 + t_165;
+            let t_167 = t_9 + t_155;
+            let t_168 = (-0.44) * t_150;
+            let t_169 = t_19 + t_168;
+            let t_170 = t_169 - t_12;
+            let t_171 = t_170 - t_156;
+            let t_172 = t_171 - t_163;
+            let t_173 = t_168 - t_156;
+            let t_174 = t_173 - t_163;
+            let t_175 = 0.2696214295030651 * t_150;
+            let t_176 = t_150 + t_175;
+            let t_177 = d_phi_z2 * t_168;
+            let t_178 = t_167 + t_177;
+            let t_179 = t_178 - t_10;
+            let t_180 = t_179 - t_157;
+            let t_181 = t_155 + t_177;
+            let t_182 = t_181 - t_157;
+            let t_183 = 0.2696214295030651 * t_153;
+            let t_184 = t_153 + t_183;
+            let t_185 = self.d[0] * t_166;
+            let t_186 = self.d[0] * t_180;
+            let t_187 = self.d[0] * t_182;
+            let t_188 = self.d[0] * t_161;
+            let t_189 = d_S2 * t_153;
+            let t_190 = d_C2 * t_150;
+            let t_191 = (-0.44) * t_153;
+            let t_192 = d_phi_z2 * t_191;
+            let t_193 = t_169 + t_192;
+            let t_194 = t_193 - t_12;
+            let t_195 = t_194 - t_156;
+            let t_196 = t_168 + t_192;
+            let t_197 = t_196 - t_156;
+            let t_198 = (-1.32) * t_150;
+            let t_199 = t_198 - d_S2;
+            let t_200 = (-0.2696214295030651) * t_150;
+            let t_201 = t_200 - t_150;
+            let t_202 = t_43 + t_191;
+            let t_203 = t_10 + t_202;
+            let t_204 = t_157 + t_203;
+            let t_205 = t_204 - t_177;
+            let t_206 = t_157 + t_191;
+            let t_207 = t_206 - t_177;
+            let t_208 = t_172 * t_205;
+            let t_209 = t_208 + t_208;
+            let t_210 = t_174 * t_205;
+            let t_211 = t_172 * t_207;
+            let t_212 = t_210 + t_211;
+            let t_213 = t_159 * t_205;
+            let t_214 = t_161 * t_172;
+            let t_215 = t_213 + t_214;
+            let t_216 = t_176 * t_205;
+            let t_217 = t_172 * t_184;
+            let t_218 = t_216 + t_217;
+            let t_219 = t_211 + t_211;
+            let t_220 = t_174 * t_207;
+            let t_221 = t_211 + t_220;
+            let t_222 = t_159 * t_207;
+            let t_223 = t_160 * t_172;
+            let t_224 = t_222 + t_223;
+            let t_225 = t_176 * t_207;
+            let t_226 = t_217 + t_225;
+            let t_227 = (-1.32) * t_153;
+            let t_228 = t_214 + t_214;
+            let t_229 = t_161 * t_174;
+            let t_230 = t_172 * t_227;
+            let t_231 = t_230 - t_229;
+            let t_232 = t_159 * t_161;
+            let t_233 = t_161 * t_176;
+            let t_234 = t_217 + t_217;
+            let t_235 = t_174 * t_184;
+            let t_236 = t_217 + t_235;
+            let t_237 = t_159 * t_184;
+            let t_238 = t_176 * t_184;
+            let t_239 = t_220 + t_220;
+            let t_240 = t_222 + t_229;
+            let t_241 = t_233 + t_237;
+            let t_242 = t_160 * t_174;
+            let t_243 = t_222 + t_242;
+            let t_244 = t_174 * t_227;
+            let t_245 = t_244 + t_244;
+            let t_246 = t_159 * t_227;
+            let t_247 = t_235 + t_235;
+            let t_248 = t_160 * t_176;
+            let t_249 = t_237 + t_248;
+            let t_250 = t_38 * t_201;
+            let t_251 = t_36 * t_186;
+            let t_252 = t_38 * t_195;
+            let t_253 = t_78 + t_252;
+            let t_254 = t_38 * t_199;
+            let t_255 = t_254 - t_79;
+            let t_256 = t_32 * t_186;
+            let t_257 = t_80 + t_256;
+            let t_258 = 2.0 * t_166;
+            let t_259 = t_180 * t_258;
+            let t_260 = self.d[0] * t_259;
+            let t_261 = t_82 + t_260;
+            let t_262 = t_30 * t_186;
+            let t_263 = t_38 * t_197;
+            let t_264 = t_262 - t_263;
+            let t_265 = qd_theta1 * t_261;
+            let t_266 = qd_theta2 * t_253;
+            let t_267 = t_265 - t_266;
+            let t_268 = qd_theta3 * t_264;
+            let t_269 = t_267 + t_268;
+            let t_270 = qd_ey2 * t_255;
+            let t_271 = t_269 - t_270;
+            let t_272 = qd_ey3 * t_250;
+            let t_273 = t_271 - t_272;
+            let t_274 = qd_ez2 * t_257;
+            let t_275 = t_273 + t_274;
+            let t_276 = qd_ez3 * t_251;
+            let t_277 = t_275 + t_276;
+            let t_278 = qd_theta2 * t_277;
+            let t_279 = t_39 * t_184;
+            let t_280 = t_250 + t_279;
+            let t_281 = t_70 * t_185;
+            let t_282 = t_36 * t_187;
+            let t_283 = t_281 + t_282;
+            let t_284 = t_39 * t_180;
+            let t_285 = t_263 + t_284;
+            let t_286 = t_38 * t_198;
+            let t_287 = t_39 * t_161;
+            let t_288 = t_286 + t_287;
+            let t_289 = t_63 * t_185;
+            let t_290 = t_32 * t_187;
+            let t_291 = t_289 + t_290;
+            let t_292 = t_182 * t_258;
+            let t_293 = t_84 + t_292;
+            let t_294 = self.d[0] * t_293;
+            let t_295 = t_62 * t_185;
+            let t_296 = t_30 * t_187;
+            let t_297 = t_295 + t_296;
+            let t_298 = t_39 * t_182;
+            let t_299 = t_263 + t_298;
+            let t_300 = t_297 - t_299;
+            let t_301 = qd_theta1 * t_294;
+            let t_302 = qd_theta2 * t_285;
+            let t_303 = t_301 - t_302;
+            let t_304 = qd_theta3 * t_300;
+            let t_305 = t_303 + t_304;
+            let t_306 = qd_ey2 * t_288;
+            let t_307 = t_305 - t_306;
+            let t_308 = qd_ey3 * t_280;
+            let t_309 = t_307 - t_308;
+            let t_310 = qd_ez2 * t_291;
+            let t_311 = t_309 + t_310;
+            let t_312 = qd_ez3 * t_283;
+            let t_313 = t_311 + t_312;
+            let t_314 = qd_theta3 * t_313;
+            let t_315 = t_278 + t_314;
+            let t_316 = t_36 * t_188;
+            let t_317 = t_32 * t_188;
+            let t_318 = t_42 + t_317;
+            let t_319 = t_161 * t_258;
+            let t_320 = self.d[0] * t_319;
+            let t_321 = t_86 + t_320;
+            let t_322 = t_30 * t_188;
+            let t_323 = t_322 - t_286;
+            let t_324 = qd_theta1 * t_321;
+            let t_325 = qd_theta2 * t_255;
+            let t_326 = t_324 - t_325;
+            let t_327 = qd_theta3 * t_323;
+            let t_328 = t_326 + t_327;
+            let t_329 = qd_ez2 * t_318;
+            let t_330 = t_328 + t_329;
+            let t_331 = qd_ez3 * t_316;
+            let t_332 = t_330 + t_331;
+            let t_333 = qd_ey2 * t_332;
+            let t_334 = t_315 + t_333;
+            let t_335 = self.d[0] * t_184;
+            let t_336 = t_36 * t_335;
+            let t_337 = t_32 * t_335;
+            let t_338 = t_184 * t_258;
+            let t_339 = self.d[0] * t_338;
+            let t_340 = t_30 * t_335;
+            let t_341 = t_340 - t_250;
+            let t_342 = qd_theta1 * t_339;
+            let t_343 = qd_theta2 * t_250;
+            let t_344 = t_342 - t_343;
+            let t_345 = qd_theta3 * t_341;
+            let t_346 = t_344 + t_345;
+            let t_347 = qd_ez2 * t_337;
+            let t_348 = t_346 + t_347;
+            let t_349 = qd_ez3 * t_336;
+            let t_350 = t_348 + t_349;
+            let t_351 = qd_ey3 * t_350;
+            let t_352 = t_334 + t_351;
+            let t_353 = t_40 * t_184;
+            let t_354 = t_40 * t_180;
+            let t_355 = t_80 + t_354;
+            let t_356 = t_40 * t_161;
+            let t_357 = t_42 + t_356;
+            let t_358 = t_40 * t_182;
+            let t_359 = t_289 - t_358;
+            let t_360 = qd_theta2 * t_355;
+            let t_361 = t_91 - t_360;
+            let t_362 = qd_theta3 * t_359;
+            let t_363 = t_361 + t_362;
+            let t_364 = qd_ey2 * t_357;
+            let t_365 = t_363 - t_364;
+            let t_366 = qd_ey3 * t_353;
+            let t_367 = t_365 - t_366;
+            let t_368 = qd_ez2 * t_367;
+            let t_369 = t_352 + t_368;
+            let t_370 = t_92 * t_184;
+            let t_371 = t_92 * t_180;
+            let t_372 = t_92 * t_161;
+            let t_373 = t_92 * t_182;
+            let t_374 = t_281 - t_373;
+            let t_375 = qd_theta2 * t_371;
+            let t_376 = t_95 - t_375;
+            let t_377 = qd_theta3 * t_374;
+            let t_378 = t_376 + t_377;
+            let t_379 = qd_ey2 * t_372;
+            let t_380 = t_378 - t_379;
+            let t_381 = qd_ey3 * t_370;
+            let t_382 = t_380 - t_381;
+            let t_383 = qd_ez3 * t_382;
+            let t_384 = t_369 + t_383;
+            let t_385 = t_182 * t_195;
+            let t_386 = t_180 * t_197;
+            let t_387 = t_385 + t_386;
+            let t_388 = t_212 + t_387;
+            let t_389 = self.d[0] * t_388;
+            let t_390 = t_184 * t_195;
+            let t_391 = t_180 * t_201;
+            let t_392 = t_390 + t_391;
+            let t_393 = t_392 - t_218;
+            let t_394 = self.d[0] * t_393;
+            let t_395 = t_161 * t_195;
+            let t_396 = t_180 * t_199;
+            let t_397 = t_395 + t_396;
+            let t_398 = t_397 - t_215;
+            let t_399 = self.d[0] * t_398;
+            let t_400 = t_99 + t_399;
+            let t_401 = 2.0 * t_180;
+            let t_402 = t_195 * t_401;
+            let t_403 = t_209 + t_402;
+            let t_404 = self.d[0] * t_403;
+            let t_405 = t_103 + t_404;
+            let t_406 = qd_theta1 * t_253;
+            let t_407 = qd_theta2 * t_405;
+            let t_408 = t_407 - t_406;
+            let t_409 = qd_theta3 * t_389;
+            let t_410 = t_408 + t_409;
+            let t_411 = qd_ey2 * t_400;
+            let t_412 = t_410 + t_411;
+            let t_413 = qd_ey3 * t_394;
+            let t_414 = t_412 + t_413;
+            let t_415 = qd_theta2 * t_414;
+            let t_416 = t_182 * t_197;
+            let t_417 = t_386 + t_416;
+            let t_418 = t_221 + t_417;
+            let t_419 = self.d[0] * t_418;
+            let t_420 = t_184 * t_197;
+            let t_421 = t_391 + t_420;
+            let t_422 = t_421 - t_226;
+            let t_423 = self.d[0] * t_422;
+            let t_424 = t_161 * t_197;
+            let t_425 = t_180 * t_198;
+            let t_426 = t_424 + t_425;
+            let t_427 = t_426 - t_224;
+            let t_428 = self.d[0] * t_427;
+            let t_429 = t_197 * t_401;
+            let t_430 = t_219 + t_429;
+            let t_431 = self.d[0] * t_430;
+            let t_432 = qd_theta1 * t_285;
+            let t_433 = qd_theta2 * t_431;
+            let t_434 = t_433 - t_432;
+            let t_435 = qd_theta3 * t_419;
+            let t_436 = t_434 + t_435;
+            let t_437 = qd_ey2 * t_428;
+            let t_438 = t_436 + t_437;
+            let t_439 = qd_ey3 * t_423;
+            let t_440 = t_438 + t_439;
+            let t_441 = qd_theta3 * t_440;
+            let t_442 = t_415 + t_441;
+            let t_443 = t_182 * t_199;
+            let t_444 = t_425 + t_443;
+            let t_445 = t_231 + t_444;
+            let t_446 = self.d[0] * t_445;
+            let t_447 = t_184 * t_199;
+            let t_448 = t_233 + t_447;
+            let t_449 = self.d[0] * t_448;
+            let t_450 = t_161 * t_199;
+            let t_451 = t_232 + t_450;
+            let t_452 = self.d[0] * t_451;
+            let t_453 = t_199 * t_401;
+            let t_454 = t_453 - t_228;
+            let t_455 = self.d[0] * t_454;
+            let t_456 = t_106 + t_455;
+            let t_457 = qd_theta1 * t_255;
+            let t_458 = qd_theta2 * t_456;
+            let t_459 = t_458 - t_457;
+            let t_460 = qd_theta3 * t_446;
+            let t_461 = t_459 + t_460;
+            let t_462 = qd_ey2 * t_452;
+            let t_463 = t_461 + t_462;
+            let t_464 = qd_ey3 * t_449;
+            let t_465 = t_463 + t_464;
+            let t_466 = qd_ey2 * t_465;
+            let t_467 = t_442 + t_466;
+            let t_468 = t_182 * t_201;
+            let t_469 = t_391 + t_468;
+            let t_470 = t_469 - t_236;
+            let t_471 = self.d[0] * t_470;
+            let t_472 = t_184 * t_201;
+            let t_473 = t_238 + t_472;
+            let t_474 = self.d[0] * t_473;
+            let t_475 = t_161 * t_201;
+            let t_476 = t_237 + t_475;
+            let t_477 = self.d[0] * t_476;
+            let t_478 = t_201 * t_401;
+            let t_479 = t_478 - t_234;
+            let t_480 = self.d[0] * t_479;
+            let t_481 = qd_theta1 * t_250;
+            let t_482 = qd_theta2 * t_480;
+            let t_483 = t_482 - t_481;
+            let t_484 = qd_theta3 * t_471;
+            let t_485 = t_483 + t_484;
+            let t_486 = qd_ey2 * t_477;
+            let t_487 = t_485 + t_486;
+            let t_488 = qd_ey3 * t_474;
+            let t_489 = t_487 + t_488;
+            let t_490 = qd_ey3 * t_489;
+            let t_491 = t_467 + t_490;
+            let t_492 = qd_theta1 * t_355;
+            let t_493 = qd_ez2 * t_492;
+            let t_494 = t_491 - t_493;
+            let t_495 = qd_theta1 * t_371;
+            let t_496 = qd_ez3 * t_495;
+            let t_497 = t_494 - t_496;
+            let t_498 = t_424 + t_443;
+            let t_499 = t_498 - t_240;
+            let t_500 = self.d[0] * t_499;
+            let t_501 = t_447 + t_475;
+            let t_502 = t_241 + t_501;
+            let t_503 = self.d[0] * t_502;
+            let t_504 = 2.0 * t_182;
+            let t_505 = t_197 * t_504;
+            let t_506 = t_239 + t_505;
+            let t_507 = self.d[0] * t_506;
+            let t_508 = t_189 + t_190;
+            let t_509 = 2.64 * t_508;
+            let t_510 = (-2.64) * t_508;
+            let t_511 = t_509 + t_510;
+            let t_512 = self.d[0] * t_511;
+            let t_513 = qd_theta1 * t_264;
+            let t_514 = qd_theta2 * t_389;
+            let t_515 = t_513 + t_514;
+            let t_516 = qd_theta3 * t_507;
+            let t_517 = t_515 + t_516;
+            let t_518 = qd_ey2 * t_500;
+            let t_519 = t_517 + t_518;
+            let t_520 = qd_theta2 * t_400;
+            let t_521 = t_520 - t_457;
+            let t_522 = qd_theta3 * t_500;
+            let t_523 = t_521 + t_522;
+            let t_524 = qd_ey2 * t_512;
+            let t_525 = t_523 + t_524;
+            let t_526 = qd_ey3 * t_503;
+            let t_527 = t_525 + t_526;
+            let t_528 = qd_theta2 * t_394;
+            let t_529 = t_528 - t_481;
+            let t_530 = qd_ey2 * t_503;
+            let t_531 = t_529 + t_530;
+            let t_532 = qd_theta1 * t_257;
+            let t_533 = qd_theta1 * t_251;
+            let t_534 = qd_theta1 * t_277;
+            let t_535 = t_415 + t_534;
+            let t_536 = qd_theta3 * t_519;
+            let t_537 = t_535 + t_536;
+            let t_538 = qd_ey2 * t_527;
+            let t_539 = t_537 + t_538;
+            let t_540 = qd_ey3 * t_531;
+            let t_541 = t_539 + t_540;
+            let t_542 = qd_ez2 * t_532;
+            let t_543 = t_541 + t_542;
+            let t_544 = qd_ez3 * t_533;
+            let t_545 = t_543 + t_544;
+            let t_546 = 0.5 * t_545;
+            let t_547 = t_497 - t_546;
+            let t_548 = qd_theta2 * t_519;
+            let t_549 = t_182 * t_198;
+            let t_550 = t_424 + t_549;
+            let t_551 = t_550 - t_243;
+            let t_552 = self.d[0] * t_551;
+            let t_553 = t_115 + t_505;
+            let t_554 = t_239 + t_553;
+            let t_555 = self.d[0] * t_554;
+            let t_556 = qd_theta1 * t_300;
+            let t_557 = qd_theta2 * t_419;
+            let t_558 = t_556 + t_557;
+            let t_559 = qd_theta3 * t_555;
+            let t_560 = t_558 + t_559;
+            let t_561 = qd_ey2 * t_552;
+            let t_562 = t_560 + t_561;
+            let t_563 = t_116 + t_562;
+            let t_564 = t_117 + t_563;
+            let t_565 = qd_theta3 * t_564;
+            let t_566 = t_548 + t_565;
+            let t_567 = t_161 * t_198;
+            let t_568 = t_567 - t_246;
+            let t_569 = self.d[0] * t_568;
+            let t_570 = t_198 * t_504;
+            let t_571 = t_245 + t_570;
+            let t_572 = self.d[0] * t_571;
+            let t_573 = qd_theta1 * t_323;
+            let t_574 = qd_theta2 * t_446;
+            let t_575 = t_573 + t_574;
+            let t_576 = qd_theta3 * t_572;
+            let t_577 = t_575 + t_576;
+            let t_578 = qd_ey2 * t_569;
+            let t_579 = t_577 + t_578;
+            let t_580 = qd_ey2 * t_579;
+            let t_581 = t_566 + t_580;
+            let t_582 = t_201 * t_504;
+            let t_583 = t_582 - t_247;
+            let t_584 = self.d[0] * t_583;
+            let t_585 = qd_theta1 * t_341;
+            let t_586 = qd_theta2 * t_471;
+            let t_587 = t_585 + t_586;
+            let t_588 = qd_theta3 * t_584;
+            let t_589 = t_587 + t_588;
+            let t_590 = t_486 + t_589;
+            let t_591 = qd_ey3 * t_590;
+            let t_592 = t_581 + t_591;
+            let t_593 = qd_theta1 * t_359;
+            let t_594 = t_123 + t_593;
+            let t_595 = t_124 + t_594;
+            let t_596 = t_125 + t_595;
+            let t_597 = qd_ez2 * t_596;
+            let t_598 = t_592 + t_597;
+            let t_599 = qd_theta1 * t_374;
+            let t_600 = t_131 + t_599;
+            let t_601 = t_132 + t_600;
+            let t_602 = t_133 + t_601;
+            let t_603 = qd_ez3 * t_602;
+            let t_604 = t_598 + t_603;
+            let t_605 = t_184 * t_198;
+            let t_606 = t_475 + t_605;
+            let t_607 = t_249 + t_606;
+            let t_608 = self.d[0] * t_607;
+            let t_609 = 2.64 * t_189;
+            let t_610 = (-2.64) * t_190;
+            let t_611 = t_609 + t_610;
+            let t_612 = self.d[0] * t_611;
+            let t_613 = qd_theta1 * t_288;
+            let t_614 = qd_theta2 * t_428;
+            let t_615 = t_614 - t_613;
+            let t_616 = qd_theta3 * t_552;
+            let t_617 = t_615 + t_616;
+            let t_618 = qd_ey2 * t_612;
+            let t_619 = t_617 + t_618;
+            let t_620 = qd_ey3 * t_608;
+            let t_621 = t_619 + t_620;
+            let t_622 = qd_theta1 * t_280;
+            let t_623 = qd_theta2 * t_423;
+            let t_624 = t_623 - t_622;
+            let t_625 = qd_ey2 * t_608;
+            let t_626 = t_624 + t_625;
+            let t_627 = qd_theta1 * t_291;
+            let t_628 = t_142 + t_627;
+            let t_629 = t_143 + t_628;
+            let t_630 = t_144 + t_629;
+            let t_631 = qd_theta1 * t_283;
+            let t_632 = t_145 + t_631;
+            let t_633 = t_146 + t_632;
+            let t_634 = t_147 + t_633;
+            let t_635 = qd_theta1 * t_313;
+            let t_636 = qd_theta2 * t_440;
+            let t_637 = t_635 + t_636;
+            let t_638 = t_565 + t_637;
+            let t_639 = qd_ey2 * t_621;
+            let t_640 = t_638 + t_639;
+            let t_641 = qd_ey3 * t_626;
+            let t_642 = t_640 + t_641;
+            let t_643 = qd_ez2 * t_630;
+            let t_644 = t_642 + t_643;
+            let t_645 = qd_ez3 * t_634;
+            let t_646 = t_644 + t_645;
+            let t_647 = 0.5 * t_646;
+            let t_648 = t_604 - t_647;
+            // ── h2: Coriolis and centrifugal term h2 (NF)
+            let t_649 = qd_theta3 * t_119;
+            let t_650 = qd_ez2 * t_649;
+            let t_651 = qd_theta3 * t_127;
+            let t_652 = qd_ez3 * t_651;
+            let t_653 = qd_theta3 * t_120;
+            let t_654 = qd_ez3 * t_653;
+            let t_655 = qd_ez2 * t_653;
+            let t_656 = qd_theta3 * t_128;
+            let t_657 = qd_ez3 * t_656;
+            let t_658 = qd_ez2 * t_651;
+            let t_659 = qd_theta2 * t_527;
+            let t_660 = qd_theta3 * t_621;
+            let t_661 = t_659 + t_660;
+            let t_662 = qd_theta2 * t_452;
+            let t_663 = qd_theta3 * t_569;
+            let t_664 = t_662 + t_663;
+            let t_665 = qd_ey2 * t_664;
+            let t_666 = t_661 + t_665;
+            let t_667 = qd_theta2 * t_477;
+            let t_668 = qd_theta3 * t_477;
+            let t_669 = t_667 + t_668;
+            let t_670 = qd_ey3 * t_669;
+            let t_671 = t_666 + t_670;
+            let t_672 = qd_theta1 * t_357;
+            let t_673 = qd_ez2 * t_672;
+            let t_674 = t_671 - t_673;
+            let t_675 = qd_theta1 * t_372;
+            let t_676 = qd_ez3 * t_675;
+            let t_677 = t_674 - t_676;
+            let t_678 = qd_theta2 * t_449;
+            let t_679 = qd_theta1 * t_318;
+            let t_680 = qd_theta1 * t_316;
+            let t_681 = qd_theta1 * t_332;
+            let t_682 = qd_theta2 * t_465;
+            let t_683 = t_681 + t_682;
+            let t_684 = qd_theta3 * t_579;
+            let t_685 = t_683 + t_684;
+            let t_686 = t_665 + t_685;
+            let t_687 = qd_ey3 * t_678;
+            let t_688 = t_686 + t_687;
+            let t_689 = qd_ez2 * t_679;
+            let t_690 = t_688 + t_689;
+            let t_691 = qd_ez3 * t_680;
+            let t_692 = t_690 + t_691;
+            let t_693 = 0.5 * t_692;
+            let t_694 = t_677 - t_693;
+            let t_695 = qd_theta2 * t_531;
+            let t_696 = qd_theta3 * t_626;
+            let t_697 = t_695 + t_696;
+            let t_698 = qd_ey2 * t_678;
+            let t_699 = t_697 + t_698;
+            let t_700 = qd_theta2 * t_474;
+            let t_701 = qd_ey3 * t_700;
+            let t_702 = t_699 + t_701;
+            let t_703 = qd_theta1 * t_353;
+            let t_704 = qd_ez2 * t_703;
+            let t_705 = t_702 - t_704;
+            let t_706 = qd_theta1 * t_370;
+            let t_707 = qd_ez3 * t_706;
+            let t_708 = t_705 - t_707;
+            let t_709 = qd_theta1 * t_337;
+            let t_710 = qd_theta1 * t_336;
+            let t_711 = qd_theta1 * t_350;
+            let t_712 = qd_theta2 * t_489;
+            let t_713 = t_711 + t_712;
+            let t_714 = qd_theta3 * t_590;
+            let t_715 = t_713 + t_714;
+            let t_716 = qd_ey2 * t_669;
+            let t_717 = t_715 + t_716;
+            let t_718 = t_701 + t_717;
+            let t_719 = qd_ez2 * t_709;
+            let t_720 = t_718 + t_719;
+            let t_721 = qd_ez3 * t_710;
+            let t_722 = t_720 + t_721;
+            let t_723 = 0.5 * t_722;
+            let t_724 = t_708 - t_723;
+            let t_725 = qd_theta2 * t_532;
+            let t_726 = qd_theta3 * t_630;
+            let t_727 = t_725 + t_726;
+            let t_728 = qd_ey2 * t_679;
+            let t_729 = t_727 + t_728;
+            let t_730 = qd_ey3 * t_709;
+            let t_731 = t_729 + t_730;
+            let t_732 = t_650 + t_731;
+            let t_733 = t_652 + t_732;
+            let t_734 = qd_theta1 * t_367;
+            let t_735 = qd_theta2 * t_492;
+            let t_736 = t_734 - t_735;
+            let t_737 = qd_theta3 * t_596;
+            let t_738 = t_736 + t_737;
+            let t_739 = qd_ey2 * t_672;
+            let t_740 = t_738 - t_739;
+            let t_741 = qd_ey3 * t_703;
+            let t_742 = t_740 - t_741;
+            let t_743 = t_650 + t_742;
+            let t_744 = t_654 + t_743;
+            let t_745 = 0.5 * t_744;
+            let t_746 = t_733 - t_745;
+            let t_747 = qd_theta2 * t_533;
+            let t_748 = qd_theta3 * t_634;
+            let t_749 = t_747 + t_748;
+            let t_750 = qd_ey2 * t_680;
+            let t_751 = t_749 + t_750;
+            let t_752 = qd_ey3 * t_710;
+            let t_753 = t_751 + t_752;
+            let t_754 = t_655 + t_753;
+            let t_755 = t_657 + t_754;
+            let t_756 = qd_theta1 * t_382;
+            let t_757 = qd_theta2 * t_495;
+            let t_758 = t_756 - t_757;
+            let t_759 = qd_theta3 * t_602;
+            let t_760 = t_758 + t_759;
+            let t_761 = qd_ey2 * t_675;
+            let t_762 = t_760 - t_761;
+            let t_763 = qd_ey3 * t_706;
+            let t_764 = t_762 - t_763;
+            let t_765 = t_658 + t_764;
+            let t_766 = t_657 + t_765;
+            let t_767 = 0.5 * t_766;
+            let t_768 = t_755 - t_767;
+            h1[0] = t_384; // h1(1)
+            h1[1] = t_547; // h1(2)
+            h1[2] = t_648; // h1(3)
+            h2[0] = t_694; // h2(1)
+            h2[1] = t_724; // h2(2)
+            h2[2] = t_746; // h2(3)
+            h2[3] = t_768; // h2(4)
+        }
+        /// Elastic generalised forces dU/dtheta and dU/de (K22 e for a quadratic energy).
+        ///
+        /// Generated: 13 ops (1 add/sub, 10 mul, 0 div, 0 neg, 2 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn elastic_force(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            u1: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            u2: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+        ) {
+            let q_theta3: f64 = theta[2];
+            let q_ez3: f64 = e[3];
+            // ── u1: Elastic force ∂U/∂θ (NR)
+            // S3 (flebot2.toml:54)
+            let d_S3 = rt::math::sin(q_theta3);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = q_ez3 * q_ez3;
+            let t_2 = d_S3 * t_1;
+            let t_3 = d_C3 * t_2;
+            let t_4 = 527.6110826533993 * t_3;
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            // ── u2: Elastic force ∂U/∂e (NF)
+            let t_5 = d_C3 * d_C3;
+            let t_6 = 527.6110826533993 * t_5;
+            let t_7 = 1119.1690575897333 - t_6;
+            let t_8 = 1003.6800000000003 * q_ey2;
+            let t_9 = 591.5579749363338 * q_ey3;
+            let t_10 = 1003.6800000000003 * q_ez2;
+            let t_11 = q_ez3 * t_7;
+            u1[0] = 0.0; // u1(1)
+            u1[1] = 0.0; // u1(2)
+            u1[2] = t_4; // u1(3)
+            u2[0] = t_8; // u2(1)
+            u2[1] = t_9; // u2(2)
+            u2[2] = t_10; // u2(3)
+            u2[3] = t_11; // u2(4)
+        }
+        /// Elastic energy U and gravitational potential V_g (for energy checks).
+        ///
+        /// Generated: 36 ops (11 add/sub, 20 mul, 0 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn potential(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            u: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            v_g: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            let q_theta3: f64 = theta[2];
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            // ── U: Elastic energy U, J
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = q_ez2 * q_ez2;
+            let t_2 = q_ey2 * q_ey2;
+            let t_3 = d_C3 * d_C3;
+            let t_4 = q_ey3 * q_ey3;
+            let t_5 = 263.80554132669965 * t_3;
+            let t_6 = 559.5845287948666 - t_5;
+            let t_7 = q_ez3 * t_6;
+            let t_8 = q_ez3 * t_7;
+            let t_9 = 501.84000000000015 * t_2;
+            let t_10 = 295.7789874681669 * t_4;
+            let t_11 = t_9 + t_10;
+            let t_12 = 501.84000000000015 * t_1;
+            let t_13 = t_11 + t_12;
+            let t_14 = t_8 + t_13;
+            let q_theta2: f64 = theta[1];
+            // ── V_g: Gravitational potential V_g, J
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            let t_15 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_15);
+            // C23 (flebot2.toml:57)
+            let d_C23 = rt::math::cos(t_15);
+            let t_16 = 3.0 * q_ey2;
+            let t_17 = (-0.6127759761433298) * q_ey3;
+            // phi_z2 (flebot2.toml:80)
+            let d_phi_z2 = t_16 - t_17;
+            let t_18 = 0.5 * d_C2;
+            let t_19 = q_ey2 * d_S2;
+            let t_20 = q_ey3 * d_S23;
+            let t_21 = t_19 - t_18;
+            let t_22 = d_S23 * d_phi_z2;
+            let t_23 = t_20 + t_21;
+            let t_24 = 14.7093 * t_21;
+            let t_25 = t_22 - d_C23;
+            let t_26 = 0.44 * t_25;
+            let t_27 = t_23 + t_26;
+            let t_28 = 9.8062 * t_27;
+            let t_29 = self.d[0] * t_28;
+            let t_30 = t_24 + t_29;
+            u[0] = t_14; // U
+            v_g[0] = t_30; // V_g
+        }
+        /// Positions of the lumped bodies, one column per body, in spec order.
+        ///
+        /// Generated: 55 ops (20 add/sub, 28 mul, 0 div, 0 neg, 7 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn body_positions(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            r: &mut rt::nalgebra::SMatrix<f64, 3, 2>,
+        ) {
+            let q_theta1: f64 = theta[0];
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            // ── r: Body positions, one column per body
+            // S1 (flebot2.toml:50)
+            let d_S1 = rt::math::sin(q_theta1);
+            // C1 (flebot2.toml:51)
+            let d_C1 = rt::math::cos(q_theta1);
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_1);
+            // C23 (flebot2.toml:57)
+            let d_C23 = rt::math::cos(t_1);
+            let t_2 = 0.5 * d_C2;
+            let t_3 = q_ey2 * d_S2;
+            // r3[0] (flebot2.toml:84)
+            let d_r3_0 = t_2 - t_3;
+            let t_4 = 0.5 * d_S2;
+            let t_5 = q_ey2 * d_C2;
+            let t_6 = t_4 + t_5;
+            let t_7 = d_C1 * t_6;
+            let t_8 = q_ez2 * d_S1;
+            // r3[1] (flebot2.toml:84)
+            let d_r3_1 = t_7 - t_8;
+            let t_9 = d_S1 * t_6;
+            let t_10 = q_ez2 * d_C1;
+            // r3[2] (flebot2.toml:84)
+            let d_r3_2 = t_9 + t_10;
+            let t_11 = 0.44 * d_S23;
+            let t_12 = 0.44 * d_C23;
+            let t_13 = q_ey3 * d_C23;
+            let t_14 = q_ey3 * d_S23;
+            let t_15 = 1.32 * d_S23;
+            let t_16 = d_S2 + t_15;
+            let t_17 = 1.32 * d_C23;
+            let t_18 = d_C2 + t_17;
+            let t_19 = 1.32 * d_C3;
+            let t_20 = 1.0 + t_19;
+            let t_21 = d_C3 * d_C3;
+            let t_22 = q_ey2 * t_16;
+            let t_23 = 1.269621429503065 * t_14;
+            let t_24 = 1.1323764793335136 * t_21;
+            let t_25 = t_24 - 2.4019979088365786;
+            let t_26 = q_ey2 * t_18;
+            let t_27 = 1.269621429503065 * t_13;
+            let t_28 = t_4 + t_27;
+            let t_29 = t_11 + t_28;
+            let t_30 = t_26 + t_29;
+            let t_31 = 2.4019979088365786 - t_24;
+            let t_32 = t_2 - t_23;
+            let t_33 = t_12 + t_32;
+            let t_34 = t_33 - t_22;
+            let t_35 = d_C1 * t_30;
+            let t_36 = q_ez2 * t_20;
+            let t_37 = q_ez3 * t_25;
+            let t_38 = t_37 - t_36;
+            let t_39 = d_S1 * t_38;
+            let t_40 = t_35 + t_39;
+            let t_41 = d_S1 * t_30;
+            let t_42 = q_ez3 * t_31;
+            let t_43 = t_36 + t_42;
+            let t_44 = d_C1 * t_43;
+            let t_45 = t_41 + t_44;
+            r[(0, 0)] = t_34; // r(1,1)
+            r[(0, 1)] = d_r3_0; // r(1,2)
+            r[(1, 0)] = t_40; // r(2,1)
+            r[(1, 1)] = d_r3_1; // r(2,2)
+            r[(2, 0)] = t_45; // r(3,1)
+            r[(2, 1)] = d_r3_2; // r(3,2)
+        }
+        /// Pseudo-inverse M21+ of M21(theta, 0), eq (48), by an LDLᵀ solve of the normal equations.
+        ///
+        /// Generated: 80 ops (26 add/sub, 46 mul, 3 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn m21_pinv(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            m21_pinv: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
+        ) -> Result<(), rt::Singular> {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_1);
+            let t_2 = 0.5 * d_S2;
+            let t_3 = 0.44 * d_S23;
+            let t_4 = t_2 + t_3;
+            let t_5 = 1.32 * d_C3;
+            let t_6 = 1.0 + t_5;
+            let t_7 = 0.75 * d_S2;
+            let t_8 = d_C3 * d_C3;
+            let t_9 = self.d[0] * t_4;
+            let t_10 = t_6 * t_9;
+            let t_11 = t_7 + t_10;
+            let t_12 = 0.5661882396667568 * t_8;
+            let t_13 = 1.2009989544182893 - t_12;
+            let t_14 = d_S2 * t_13;
+            let t_15 = 0.498245650906746 * t_8;
+            let t_16 = 1.0568790798880945 - t_15;
+            let t_17 = d_S23 * t_16;
+            let t_18 = t_14 + t_17;
+            let t_19 = self.d[0] * t_18;
+            let t_20 = t_11 * t_11;
+            let t_21 = t_19 * t_19;
+            let t_22 = t_20 + t_21;
+            let t_23 = 0.000000000001 * t_22;
+            let t_24 = t_22 - t_23;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // C23 (flebot2.toml:57)
+            let d_C23 = rt::math::cos(t_1);
+            let t_25 = d_S2 * d_S23;
+            let t_26 = d_C2 * d_C23;
+            let t_27 = 0.6348107147515325 * t_25;
+            let t_28 = 0.5586334289813486 + t_27;
+            let t_29 = 0.6348107147515325 * t_26;
+            let t_30 = t_28 + t_29;
+            let t_31 = 1.1 * t_25;
+            let t_32 = 1.0808 + t_31;
+            let t_33 = 1.1 * t_26;
+            let t_34 = t_32 + t_33;
+            let t_35 = self.d[0] * t_30;
+            let t_36 = self.d[0] * t_34;
+            let t_37 = 0.75 + t_36;
+            let t_38 = t_37 * t_37;
+            let t_39 = t_35 * t_35;
+            let t_40 = t_38 + t_39;
+            let t_41 = 0.000000000001 * t_40;
+            let t_42 = t_40 - t_41;
+            // ── pivot 3 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_43 = 0.44 * t_25;
+            let t_44 = 0.44 * t_26;
+            let t_45 = 0.5808 + t_43;
+            let t_46 = t_44 + t_45;
+            let t_47 = self.d[0] * t_46;
+            let t_48 = t_47 * t_37;
+            let t_49 = self.d[2] * t_35;
+            let t_50 = t_48 + t_49;
+            let t_51 = t_47 * t_47;
+            let t_52 = t_51 + self.d[3];
+            let t_53 = 1.0 / t_40;
+            let t_54 = t_50 * t_53;
+            let t_55 = t_54 * t_54;
+            let t_56 = t_40 * t_55;
+            let t_57 = t_52 - t_56;
+            let t_58 = 0.000000000001 * t_52;
+            let t_59 = t_57 - t_58;
+            // ── M21_pinv: M21⁺(θ, 0) (NR × NF)
+            let t_60 = 1.0 / t_22;
+            let t_61 = 1.0 / t_57;
+            let t_62 = t_37 * t_54;
+            let t_63 = t_47 - t_62;
+            let t_64 = t_37 * t_53;
+            let t_65 = t_61 * t_63;
+            let t_66 = t_54 * t_65;
+            let t_67 = t_64 - t_66;
+            let t_68 = t_35 * t_54;
+            let t_69 = self.d[2] - t_68;
+            let t_70 = t_35 * t_53;
+            let t_71 = t_61 * t_69;
+            let t_72 = t_54 * t_71;
+            let t_73 = t_70 - t_72;
+            let t_74 = t_11 * t_60;
+            let t_75 = t_19 * t_60;
+            if !(t_24 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(t_42 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            if !(t_59 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 3,
+                });
+            }
+            m21_pinv[(0, 0)] = 0.0; // M21_pinv(1,1)
+            m21_pinv[(0, 1)] = 0.0; // M21_pinv(1,2)
+            m21_pinv[(0, 2)] = t_74; // M21_pinv(1,3)
+            m21_pinv[(0, 3)] = t_75; // M21_pinv(1,4)
+            m21_pinv[(1, 0)] = t_67; // M21_pinv(2,1)
+            m21_pinv[(1, 1)] = t_73; // M21_pinv(2,2)
+            m21_pinv[(1, 2)] = 0.0; // M21_pinv(2,3)
+            m21_pinv[(1, 3)] = 0.0; // M21_pinv(2,4)
+            m21_pinv[(2, 0)] = t_65; // M21_pinv(3,1)
+            m21_pinv[(2, 1)] = t_71; // M21_pinv(3,2)
+            m21_pinv[(2, 2)] = 0.0; // M21_pinv(3,3)
+            m21_pinv[(2, 3)] = 0.0; // M21_pinv(3,4)
+            Ok(())
+        }
+        /// R = M21+ M22 at (theta, 0), eq (56).
+        ///
+        /// Generated: 123 ops (43 add/sub, 72 mul, 3 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn r_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            r: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
+        ) -> Result<(), rt::Singular> {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_1);
+            let t_2 = 0.5 * d_S2;
+            let t_3 = 0.44 * d_S23;
+            let t_4 = t_2 + t_3;
+            let t_5 = 1.32 * d_C3;
+            let t_6 = 1.0 + t_5;
+            let t_7 = 0.75 * d_S2;
+            let t_8 = d_C3 * d_C3;
+            let t_9 = self.d[0] * t_4;
+            let t_10 = t_6 * t_9;
+            let t_11 = t_7 + t_10;
+            let t_12 = 0.5661882396667568 * t_8;
+            let t_13 = 1.2009989544182893 - t_12;
+            let t_14 = d_S2 * t_13;
+            let t_15 = 0.498245650906746 * t_8;
+            let t_16 = 1.0568790798880945 - t_15;
+            let t_17 = d_S23 * t_16;
+            let t_18 = t_14 + t_17;
+            let t_19 = self.d[0] * t_18;
+            let t_20 = t_11 * t_11;
+            let t_21 = t_19 * t_19;
+            let t_22 = t_20 + t_21;
+            let t_23 = 0.000000000001 * t_22;
+            let t_24 = t_22 - t_23;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // C23 (flebot2.toml:57)
+            let d_C23 = rt::math::cos(t_1);
+            let t_25 = d_S2 * d_S23;
+            let t_26 = d_C2 * d_C23;
+            let t_27 = 0.6348107147515325 * t_25;
+            let t_28 = 0.5586334289813486 + t_27;
+            let t_29 = 0.6348107147515325 * t_26;
+            let t_30 = t_28 + t_29;
+            let t_31 = 1.1 * t_25;
+            let t_32 = 1.0808 + t_31;
+            let t_33 = 1.1 * t_26;
+            let t_34 = t_32 + t_33;
+            let t_35 = self.d[0] * t_30;
+            let t_36 = self.d[0] * t_34;
+            let t_37 = 0.75 + t_36;
+            let t_38 = t_37 * t_37;
+            let t_39 = t_35 * t_35;
+            let t_40 = t_38 + t_39;
+            let t_41 = 0.000000000001 * t_40;
+            let t_42 = t_40 - t_41;
+            // ── pivot 3 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_43 = 0.44 * t_25;
+            let t_44 = 0.44 * t_26;
+            let t_45 = 0.5808 + t_43;
+            let t_46 = t_44 + t_45;
+            let t_47 = self.d[0] * t_46;
+            let t_48 = t_47 * t_37;
+            let t_49 = self.d[2] * t_35;
+            let t_50 = t_48 + t_49;
+            let t_51 = t_47 * t_47;
+            let t_52 = t_51 + self.d[3];
+            let t_53 = 1.0 / t_40;
+            let t_54 = t_50 * t_53;
+            let t_55 = t_54 * t_54;
+            let t_56 = t_40 * t_55;
+            let t_57 = t_52 - t_56;
+            let t_58 = 0.000000000001 * t_52;
+            let t_59 = t_57 - t_58;
+            // ── R: R = M21⁺M22 at (θ, 0) (NR × NF)
+            let t_60 = t_6 * t_6;
+            let t_61 = self.d[0] * t_60;
+            let t_62 = 1.5 + t_61;
+            let t_63 = t_25 + t_26;
+            let t_64 = 1.269621429503065 * t_25;
+            let t_65 = 1.269621429503065 * t_26;
+            let t_66 = 1.4947369527202379 * d_C3;
+            let t_67 = 1.1323764793335136 + t_66;
+            let t_68 = d_C3 * t_67;
+            let t_69 = 3.170637239664284 - t_68;
+            let t_70 = d_C3 * t_69;
+            let t_71 = 2.4019979088365786 + t_70;
+            let t_72 = self.d[0] * t_71;
+            let t_73 = 1.2822764909477633 * t_8;
+            let t_74 = t_73 - 5.439931870749653;
+            let t_75 = d_C3 * t_74;
+            let t_76 = d_C3 * t_75;
+            let t_77 = 5.7695939540552965 + t_76;
+            let t_78 = self.d[0] * t_77;
+            let t_79 = 2.64 * t_63;
+            let t_80 = 2.7424 + t_79;
+            let t_81 = self.d[0] * t_80;
+            let t_82 = 1.5 + t_81;
+            let t_83 = t_64 + 1.675900286944046;
+            let t_84 = t_65 + t_83;
+            let t_85 = self.d[0] * t_84;
+            let t_86 = 1.0 / t_22;
+            let t_87 = 1.0 / t_57;
+            let t_88 = t_62 * t_11;
+            let t_89 = t_72 * t_19;
+            let t_90 = t_88 + t_89;
+            let t_91 = t_72 * t_11;
+            let t_92 = t_78 * t_19;
+            let t_93 = t_91 + t_92;
+            let t_94 = t_37 * t_82;
+            let t_95 = t_35 * t_85;
+            let t_96 = t_94 + t_95;
+            let t_97 = t_37 * t_85;
+            let t_98 = self.d[1] * t_35;
+            let t_99 = t_97 + t_98;
+            let t_100 = t_47 * t_82;
+            let t_101 = self.d[2] * t_85;
+            let t_102 = t_100 + t_101;
+            let t_103 = t_47 * t_85;
+            let t_104 = t_103 + self.d[4];
+            let t_105 = t_54 * t_96;
+            let t_106 = t_102 - t_105;
+            let t_107 = t_53 * t_96;
+            let t_108 = t_87 * t_106;
+            let t_109 = t_54 * t_108;
+            let t_110 = t_107 - t_109;
+            let t_111 = t_54 * t_99;
+            let t_112 = t_104 - t_111;
+            let t_113 = t_53 * t_99;
+            let t_114 = t_87 * t_112;
+            let t_115 = t_54 * t_114;
+            let t_116 = t_113 - t_115;
+            let t_117 = t_86 * t_90;
+            let t_118 = t_86 * t_93;
+            if !(t_24 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(t_42 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            if !(t_59 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 3,
+                });
+            }
+            r[(0, 0)] = 0.0; // R(1,1)
+            r[(0, 1)] = 0.0; // R(1,2)
+            r[(0, 2)] = t_117; // R(1,3)
+            r[(0, 3)] = t_118; // R(1,4)
+            r[(1, 0)] = t_110; // R(2,1)
+            r[(1, 1)] = t_116; // R(2,2)
+            r[(1, 2)] = 0.0; // R(2,3)
+            r[(1, 3)] = 0.0; // R(2,4)
+            r[(2, 0)] = t_108; // R(3,1)
+            r[(2, 1)] = t_114; // R(3,2)
+            r[(2, 2)] = 0.0; // R(3,3)
+            r[(2, 3)] = 0.0; // R(3,4)
+            Ok(())
+        }
+        /// Pole-assignment gains K1, K2 of eq (46) at (theta, 0) in physical time (K22, not K22~), with the spec's Ts and poles folded in.
+        ///
+        /// Generated: 51 ops (16 add/sub, 30 mul, 0 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn gains(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+        ) {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            // ── K1: Gain K1 of eq (46) at (θ, 0), physical time (NF × NF)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_1);
+            // C23 (flebot2.toml:57)
+            let d_C23 = rt::math::cos(t_1);
+            let t_2 = 1.32 * d_C3;
+            let t_3 = 1.0 + t_2;
+            let t_4 = t_3 * t_3;
+            let t_5 = self.d[0] * t_4;
+            let t_6 = 1.5 + t_5;
+            let t_7 = d_C3 * d_C3;
+            let t_8 = d_S2 * d_S23;
+            let t_9 = d_C2 * d_C23;
+            let t_10 = t_8 + t_9;
+            let t_11 = 1.4947369527202379 * d_C3;
+            let t_12 = 1.1323764793335136 + t_11;
+            let t_13 = d_C3 * t_12;
+            let t_14 = 3.170637239664284 - t_13;
+            let t_15 = d_C3 * t_14;
+            let t_16 = 2.4019979088365786 + t_15;
+            let t_17 = self.d[0] * t_16;
+            let t_18 = 1.2822764909477633 * t_7;
+            let t_19 = t_18 - 5.439931870749653;
+            let t_20 = d_C3 * t_19;
+            let t_21 = d_C3 * t_20;
+            let t_22 = 5.7695939540552965 + t_21;
+            let t_23 = self.d[0] * t_22;
+            let t_24 = 2.64 * t_10;
+            let t_25 = 2.7424 + t_24;
+            let t_26 = self.d[0] * t_25;
+            let t_27 = 1.5 + t_26;
+            let t_28 = 527.6110826533993 * t_7;
+            let t_29 = 1119.1690575897333 - t_28;
+            let t_30 = 3091.33312 * t_27;
+            let t_31 = 559.3169920000008 * t_6;
+            let t_32 = 559.3169920000008 * t_17;
+            let t_33 = 559.3169920000008 * t_23;
+            let t_34 = t_30 - 1003.6800000000003;
+            let t_35 = t_31 - 1003.6800000000003;
+            let t_36 = t_33 - t_29;
+            let t_37 = 1.269621429503065 * t_10;
+            let t_38 = 1.675900286944046 + t_37;
+            let t_39 = 3091.33312 * t_38;
+            let t_40 = self.d[0] * t_39;
+            // ── K2: Gain K2 of eq (46) at (θ, 0) (NF × NF)
+            let t_41 = 44.54400000000001 * t_27;
+            let t_42 = 22.27199999999999 * t_6;
+            let t_43 = 22.27199999999999 * t_17;
+            let t_44 = 22.27199999999999 * t_23;
+            let t_45 = 44.54400000000001 * t_38;
+            let t_46 = self.d[0] * t_45;
+            k1[(0, 0)] = t_34; // K1(1,1)
+            k1[(0, 1)] = t_40; // K1(1,2)
+            k1[(0, 2)] = 0.0; // K1(1,3)
+            k1[(0, 3)] = 0.0; // K1(1,4)
+            k1[(1, 0)] = t_40; // K1(2,1)
+            k1[(1, 1)] = self.d[5]; // K1(2,2)
+            k1[(1, 2)] = 0.0; // K1(2,3)
+            k1[(1, 3)] = 0.0; // K1(2,4)
+            k1[(2, 0)] = 0.0; // K1(3,1)
+            k1[(2, 1)] = 0.0; // K1(3,2)
+            k1[(2, 2)] = t_35; // K1(3,3)
+            k1[(2, 3)] = t_32; // K1(3,4)
+            k1[(3, 0)] = 0.0; // K1(4,1)
+            k1[(3, 1)] = 0.0; // K1(4,2)
+            k1[(3, 2)] = t_32; // K1(4,3)
+            k1[(3, 3)] = t_36; // K1(4,4)
+            k2[(0, 0)] = t_41; // K2(1,1)
+            k2[(0, 1)] = t_46; // K2(1,2)
+            k2[(0, 2)] = 0.0; // K2(1,3)
+            k2[(0, 3)] = 0.0; // K2(1,4)
+            k2[(1, 0)] = t_46; // K2(2,1)
+            k2[(1, 1)] = self.d[7]; // K2(2,2)
+            k2[(1, 2)] = 0.0; // K2(2,3)
+            k2[(1, 3)] = 0.0; // K2(2,4)
+            k2[(2, 0)] = 0.0; // K2(3,1)
+            k2[(2, 1)] = 0.0; // K2(3,2)
+            k2[(2, 2)] = t_42; // K2(3,3)
+            k2[(2, 3)] = t_43; // K2(3,4)
+            k2[(3, 0)] = 0.0; // K2(4,1)
+            k2[(3, 1)] = 0.0; // K2(4,2)
+            k2[(3, 2)] = t_43; // K2(4,3)
+            k2[(3, 3)] = t_44; // K2(4,4)
+        }
+        /// Pole-assignment gains K1, K2 of eq (46) as printed (with K22~ = K22/k), at (theta, 0).
+        ///
+        /// Generated: 51 ops (16 add/sub, 30 mul, 0 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn gains_paper(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+        ) {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            // ── K1: Gain K1 of eq (46) as printed (K̃22) (NF × NF)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_1);
+            // C23 (flebot2.toml:57)
+            let d_C23 = rt::math::cos(t_1);
+            let t_2 = 1.32 * d_C3;
+            let t_3 = 1.0 + t_2;
+            let t_4 = t_3 * t_3;
+            let t_5 = self.d[0] * t_4;
+            let t_6 = 1.5 + t_5;
+            let t_7 = d_C3 * d_C3;
+            let t_8 = d_S2 * d_S23;
+            let t_9 = d_C2 * d_C23;
+            let t_10 = t_8 + t_9;
+            let t_11 = 1.4947369527202379 * d_C3;
+            let t_12 = 1.1323764793335136 + t_11;
+            let t_13 = d_C3 * t_12;
+            let t_14 = 3.170637239664284 - t_13;
+            let t_15 = d_C3 * t_14;
+            let t_16 = 2.4019979088365786 + t_15;
+            let t_17 = self.d[0] * t_16;
+            let t_18 = 1.2822764909477633 * t_7;
+            let t_19 = t_18 - 5.439931870749653;
+            let t_20 = d_C3 * t_19;
+            let t_21 = d_C3 * t_20;
+            let t_22 = 5.7695939540552965 + t_21;
+            let t_23 = self.d[0] * t_22;
+            let t_24 = 1.1323764793335136 * t_7;
+            let t_25 = 2.64 * t_10;
+            let t_26 = 2.7424 + t_25;
+            let t_27 = self.d[0] * t_26;
+            let t_28 = 1.5 + t_27;
+            let t_29 = 2.401997908836579 - t_24;
+            let t_30 = 3091.33312 * t_28;
+            let t_31 = 559.3169920000008 * t_6;
+            let t_32 = 559.3169920000008 * t_17;
+            let t_33 = 559.3169920000008 * t_23;
+            let t_34 = t_30 - 2.1541314467120185;
+            let t_35 = t_31 - 2.1541314467120185;
+            let t_36 = t_33 - t_29;
+            let t_37 = 1.269621429503065 * t_10;
+            let t_38 = 1.675900286944046 + t_37;
+            let t_39 = 3091.33312 * t_38;
+            let t_40 = self.d[0] * t_39;
+            // ── K2: Gain K2 of eq (46) (NF × NF)
+            let t_41 = 44.54400000000001 * t_28;
+            let t_42 = 22.27199999999999 * t_6;
+            let t_43 = 22.27199999999999 * t_17;
+            let t_44 = 22.27199999999999 * t_23;
+            let t_45 = 44.54400000000001 * t_38;
+            let t_46 = self.d[0] * t_45;
+            k1[(0, 0)] = t_34; // K1(1,1)
+            k1[(0, 1)] = t_40; // K1(1,2)
+            k1[(0, 2)] = 0.0; // K1(1,3)
+            k1[(0, 3)] = 0.0; // K1(1,4)
+            k1[(1, 0)] = t_40; // K1(2,1)
+            k1[(1, 1)] = self.d[6]; // K1(2,2)
+            k1[(1, 2)] = 0.0; // K1(2,3)
+            k1[(1, 3)] = 0.0; // K1(2,4)
+            k1[(2, 0)] = 0.0; // K1(3,1)
+            k1[(2, 1)] = 0.0; // K1(3,2)
+            k1[(2, 2)] = t_35; // K1(3,3)
+            k1[(2, 3)] = t_32; // K1(3,4)
+            k1[(3, 0)] = 0.0; // K1(4,1)
+            k1[(3, 1)] = 0.0; // K1(4,2)
+            k1[(3, 2)] = t_32; // K1(4,3)
+            k1[(3, 3)] = t_36; // K1(4,4)
+            k2[(0, 0)] = t_41; // K2(1,1)
+            k2[(0, 1)] = t_46; // K2(1,2)
+            k2[(0, 2)] = 0.0; // K2(1,3)
+            k2[(0, 3)] = 0.0; // K2(1,4)
+            k2[(1, 0)] = t_46; // K2(2,1)
+            k2[(1, 1)] = self.d[7]; // K2(2,2)
+            k2[(1, 2)] = 0.0; // K2(2,3)
+            k2[(1, 3)] = 0.0; // K2(2,4)
+            k2[(2, 0)] = 0.0; // K2(3,1)
+            k2[(2, 1)] = 0.0; // K2(3,2)
+            k2[(2, 2)] = t_42; // K2(3,3)
+            k2[(2, 3)] = t_43; // K2(3,4)
+            k2[(3, 0)] = 0.0; // K2(4,1)
+            k2[(3, 1)] = 0.0; // K2(4,2)
+            k2[(3, 2)] = t_43; // K2(4,3)
+            k2[(3, 3)] = t_44; // K2(4,4)
+        }
+        /// Discrete fast subsystem G, H of eq (34)-(35) at (theta, 0), physical time (K22).
+        ///
+        /// Generated: 92 ops (24 add/sub, 59 mul, 4 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn fast_subsystem(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            g: &mut rt::nalgebra::SMatrix<f64, 8, 8>,
+            h: &mut rt::nalgebra::SMatrix<f64, 8, 4>,
+        ) -> Result<(), rt::Singular> {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            // ── pivot 1 of the LDLᵀ of M22(theta, 0)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            let t_1 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_1);
+            // C23 (flebot2.toml:57)
+            let d_C23 = rt::math::cos(t_1);
+            let t_2 = d_S2 * d_S23;
+            let t_3 = d_C2 * d_C23;
+            let t_4 = t_2 + t_3;
+            let t_5 = 2.64 * t_4;
+            let t_6 = 2.7424 + t_5;
+            let t_7 = self.d[0] * t_6;
+            let t_8 = 1.5 + t_7;
+            let t_9 = 0.000000000001 * t_8;
+            let t_10 = t_8 - t_9;
+            // ── pivot 2 of the LDLᵀ of M22(theta, 0)
+            let t_11 = 1.269621429503065 * t_2;
+            let t_12 = 1.269621429503065 * t_3;
+            let t_13 = t_11 + 1.675900286944046;
+            let t_14 = t_12 + t_13;
+            let t_15 = self.d[0] * t_14;
+            let t_16 = 1.0 / t_8;
+            let t_17 = t_15 * t_16;
+            let t_18 = t_17 * t_17;
+            let t_19 = t_8 * t_18;
+            let t_20 = self.d[1] - t_19;
+            let t_21 = t_20 - self.d[8];
+            // ── pivot 3 of the LDLᵀ of M22(theta, 0)
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_22 = 1.32 * d_C3;
+            let t_23 = 1.0 + t_22;
+            let t_24 = t_23 * t_23;
+            let t_25 = self.d[0] * t_24;
+            let t_26 = 1.5 + t_25;
+            let t_27 = 0.000000000001 * t_26;
+            let t_28 = t_26 - t_27;
+            // ── pivot 4 of the LDLᵀ of M22(theta, 0)
+            let t_29 = d_C3 * d_C3;
+            let t_30 = 1.4947369527202379 * d_C3;
+            let t_31 = 1.1323764793335136 + t_30;
+            let t_32 = d_C3 * t_31;
+            let t_33 = 3.170637239664284 - t_32;
+            let t_34 = d_C3 * t_33;
+            let t_35 = 2.4019979088365786 + t_34;
+            let t_36 = self.d[0] * t_35;
+            let t_37 = 1.2822764909477633 * t_29;
+            let t_38 = t_37 - 5.439931870749653;
+            let t_39 = d_C3 * t_38;
+            let t_40 = d_C3 * t_39;
+            let t_41 = 5.7695939540552965 + t_40;
+            let t_42 = self.d[0] * t_41;
+            let t_43 = 1.0 / t_26;
+            let t_44 = t_36 * t_43;
+            let t_45 = t_44 * t_44;
+            let t_46 = t_26 * t_45;
+            let t_47 = t_42 - t_46;
+            let t_48 = 0.000000000001 * t_42;
+            let t_49 = t_47 - t_48;
+            // ── G: G of eq (34) (2NF × 2NF)
+            let t_50 = 527.6110826533993 * t_29;
+            let t_51 = 1119.1690575897333 - t_50;
+            let t_52 = 1.0 / t_20;
+            let t_53 = 1.0 / t_47;
+            let t_54 = (-1003.6800000000003) * t_17;
+            let t_55 = 1003.6800000000003 * t_16;
+            let t_56 = t_52 * t_54;
+            let t_57 = t_17 * t_56;
+            let t_58 = t_55 - t_57;
+            let t_59 = 591.5579749363338 * t_52;
+            let t_60 = t_17 * t_59;
+            let t_61 = (-1003.6800000000003) * t_44;
+            let t_62 = 1003.6800000000003 * t_43;
+            let t_63 = t_53 * t_61;
+            let t_64 = t_44 * t_63;
+            let t_65 = t_62 - t_64;
+            let t_66 = t_51 * t_53;
+            let t_67 = t_44 * t_66;
+            let t_68 = (-0.0078125) * t_58;
+            let t_69 = 0.0078125 * t_60;
+            let t_70 = (-0.0078125) * t_56;
+            let t_71 = (-4.621546679190108) * t_52;
+            let t_72 = (-0.0078125) * t_65;
+            let t_73 = 0.0078125 * t_67;
+            let t_74 = (-0.0078125) * t_63;
+            let t_75 = (-0.0078125) * t_66;
+            // ── H: H of eq (35) (2NF × NF)
+            let t_76 = t_17 * t_52;
+            let t_77 = t_17 * t_76;
+            let t_78 = t_16 + t_77;
+            let t_79 = t_44 * t_53;
+            let t_80 = t_44 * t_79;
+            let t_81 = t_43 + t_80;
+            let t_82 = 0.0078125 * t_78;
+            let t_83 = (-0.0078125) * t_76;
+            let t_84 = 0.0078125 * t_52;
+            let t_85 = 0.0078125 * t_81;
+            let t_86 = (-0.0078125) * t_79;
+            let t_87 = 0.0078125 * t_53;
+            if !(t_10 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(t_21 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            if !(t_28 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 3,
+                });
+            }
+            if !(t_49 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 4,
+                });
+            }
+            g[(0, 0)] = 1.0; // G(1,1)
+            g[(0, 1)] = 0.0; // G(1,2)
+            g[(0, 2)] = 0.0; // G(1,3)
+            g[(0, 3)] = 0.0; // G(1,4)
+            g[(0, 4)] = 0.0078125; // G(1,5)
+            g[(0, 5)] = 0.0; // G(1,6)
+            g[(0, 6)] = 0.0; // G(1,7)
+            g[(0, 7)] = 0.0; // G(1,8)
+            g[(1, 0)] = 0.0; // G(2,1)
+            g[(1, 1)] = 1.0; // G(2,2)
+            g[(1, 2)] = 0.0; // G(2,3)
+            g[(1, 3)] = 0.0; // G(2,4)
+            g[(1, 4)] = 0.0; // G(2,5)
+            g[(1, 5)] = 0.0078125; // G(2,6)
+            g[(1, 6)] = 0.0; // G(2,7)
+            g[(1, 7)] = 0.0; // G(2,8)
+            g[(2, 0)] = 0.0; // G(3,1)
+            g[(2, 1)] = 0.0; // G(3,2)
+            g[(2, 2)] = 1.0; // G(3,3)
+            g[(2, 3)] = 0.0; // G(3,4)
+            g[(2, 4)] = 0.0; // G(3,5)
+            g[(2, 5)] = 0.0; // G(3,6)
+            g[(2, 6)] = 0.0078125; // G(3,7)
+            g[(2, 7)] = 0.0; // G(3,8)
+            g[(3, 0)] = 0.0; // G(4,1)
+            g[(3, 1)] = 0.0; // G(4,2)
+            g[(3, 2)] = 0.0; // G(4,3)
+            g[(3, 3)] = 1.0; // G(4,4)
+            g[(3, 4)] = 0.0; // G(4,5)
+            g[(3, 5)] = 0.0; // G(4,6)
+            g[(3, 6)] = 0.0; // G(4,7)
+            g[(3, 7)] = 0.0078125; // G(4,8)
+            g[(4, 0)] = t_68; // G(5,1)
+            g[(4, 1)] = t_69; // G(5,2)
+            g[(4, 2)] = 0.0; // G(5,3)
+            g[(4, 3)] = 0.0; // G(5,4)
+            g[(4, 4)] = 1.0; // G(5,5)
+            g[(4, 5)] = 0.0; // G(5,6)
+            g[(4, 6)] = 0.0; // G(5,7)
+            g[(4, 7)] = 0.0; // G(5,8)
+            g[(5, 0)] = t_70; // G(6,1)
+            g[(5, 1)] = t_71; // G(6,2)
+            g[(5, 2)] = 0.0; // G(6,3)
+            g[(5, 3)] = 0.0; // G(6,4)
+            g[(5, 4)] = 0.0; // G(6,5)
+            g[(5, 5)] = 1.0; // G(6,6)
+            g[(5, 6)] = 0.0; // G(6,7)
+            g[(5, 7)] = 0.0; // G(6,8)
+            g[(6, 0)] = 0.0; // G(7,1)
+            g[(6, 1)] = 0.0; // G(7,2)
+            g[(6, 2)] = t_72; // G(7,3)
+            g[(6, 3)] = t_73; // G(7,4)
+            g[(6, 4)] = 0.0; // G(7,5)
+            g[(6, 5)] = 0.0; // G(7,6)
+            g[(6, 6)] = 1.0; // G(7,7)
+            g[(6, 7)] = 0.0; // G(7,8)
+            g[(7, 0)] = 0.0; // G(8,1)
+            g[(7, 1)] = 0.0; // G(8,2)
+            g[(7, 2)] = t_74; // G(8,3)
+            g[(7, 3)] = t_75; // G(8,4)
+            g[(7, 4)] = 0.0; // G(8,5)
+            g[(7, 5)] = 0.0; // G(8,6)
+            g[(7, 6)] = 0.0; // G(8,7)
+            g[(7, 7)] = 1.0; // G(8,8)
+            h[(0, 0)] = 0.0; // H(1,1)
+            h[(0, 1)] = 0.0; // H(1,2)
+            h[(0, 2)] = 0.0; // H(1,3)
+            h[(0, 3)] = 0.0; // H(1,4)
+            h[(1, 0)] = 0.0; // H(2,1)
+            h[(1, 1)] = 0.0; // H(2,2)
+            h[(1, 2)] = 0.0; // H(2,3)
+            h[(1, 3)] = 0.0; // H(2,4)
+            h[(2, 0)] = 0.0; // H(3,1)
+            h[(2, 1)] = 0.0; // H(3,2)
+            h[(2, 2)] = 0.0; // H(3,3)
+            h[(2, 3)] = 0.0; // H(3,4)
+            h[(3, 0)] = 0.0; // H(4,1)
+            h[(3, 1)] = 0.0; // H(4,2)
+            h[(3, 2)] = 0.0; // H(4,3)
+            h[(3, 3)] = 0.0; // H(4,4)
+            h[(4, 0)] = t_82; // H(5,1)
+            h[(4, 1)] = t_83; // H(5,2)
+            h[(4, 2)] = 0.0; // H(5,3)
+            h[(4, 3)] = 0.0; // H(5,4)
+            h[(5, 0)] = t_83; // H(6,1)
+            h[(5, 1)] = t_84; // H(6,2)
+            h[(5, 2)] = 0.0; // H(6,3)
+            h[(5, 3)] = 0.0; // H(6,4)
+            h[(6, 0)] = 0.0; // H(7,1)
+            h[(6, 1)] = 0.0; // H(7,2)
+            h[(6, 2)] = t_85; // H(7,3)
+            h[(6, 3)] = t_86; // H(7,4)
+            h[(7, 0)] = 0.0; // H(8,1)
+            h[(7, 1)] = 0.0; // H(8,2)
+            h[(7, 2)] = t_86; // H(8,3)
+            h[(7, 3)] = t_87; // H(8,4)
+            Ok(())
+        }
+        /// Discrete fast subsystem G, H of eq (34)-(35) as printed (K22~), at (theta, 0).
+        ///
+        /// Generated: 92 ops (24 add/sub, 59 mul, 4 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn fast_subsystem_paper(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            g: &mut rt::nalgebra::SMatrix<f64, 8, 8>,
+            h: &mut rt::nalgebra::SMatrix<f64, 8, 4>,
+        ) -> Result<(), rt::Singular> {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            // ── pivot 1 of the LDLᵀ of M22(theta, 0)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            let t_1 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_1);
+            // C23 (flebot2.toml:57)
+            let d_C23 = rt::math::cos(t_1);
+            let t_2 = d_S2 * d_S23;
+            let t_3 = d_C2 * d_C23;
+            let t_4 = t_2 + t_3;
+            let t_5 = 2.64 * t_4;
+            let t_6 = 2.7424 + t_5;
+            let t_7 = self.d[0] * t_6;
+            let t_8 = 1.5 + t_7;
+            let t_9 = 0.000000000001 * t_8;
+            let t_10 = t_8 - t_9;
+            // ── pivot 2 of the LDLᵀ of M22(theta, 0)
+            let t_11 = 1.269621429503065 * t_2;
+            let t_12 = 1.269621429503065 * t_3;
+            let t_13 = t_11 + 1.675900286944046;
+            let t_14 = t_12 + t_13;
+            let t_15 = self.d[0] * t_14;
+            let t_16 = 1.0 / t_8;
+            let t_17 = t_15 * t_16;
+            let t_18 = t_17 * t_17;
+            let t_19 = t_8 * t_18;
+            let t_20 = self.d[1] - t_19;
+            let t_21 = t_20 - self.d[8];
+            // ── pivot 3 of the LDLᵀ of M22(theta, 0)
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_22 = 1.32 * d_C3;
+            let t_23 = 1.0 + t_22;
+            let t_24 = t_23 * t_23;
+            let t_25 = self.d[0] * t_24;
+            let t_26 = 1.5 + t_25;
+            let t_27 = 0.000000000001 * t_26;
+            let t_28 = t_26 - t_27;
+            // ── pivot 4 of the LDLᵀ of M22(theta, 0)
+            let t_29 = d_C3 * d_C3;
+            let t_30 = 1.4947369527202379 * d_C3;
+            let t_31 = 1.1323764793335136 + t_30;
+            let t_32 = d_C3 * t_31;
+            let t_33 = 3.170637239664284 - t_32;
+            let t_34 = d_C3 * t_33;
+            let t_35 = 2.4019979088365786 + t_34;
+            let t_36 = self.d[0] * t_35;
+            let t_37 = 1.2822764909477633 * t_29;
+            let t_38 = t_37 - 5.439931870749653;
+            let t_39 = d_C3 * t_38;
+            let t_40 = d_C3 * t_39;
+            let t_41 = 5.7695939540552965 + t_40;
+            let t_42 = self.d[0] * t_41;
+            let t_43 = 1.0 / t_26;
+            let t_44 = t_36 * t_43;
+            let t_45 = t_44 * t_44;
+            let t_46 = t_26 * t_45;
+            let t_47 = t_42 - t_46;
+            let t_48 = 0.000000000001 * t_42;
+            let t_49 = t_47 - t_48;
+            // ── G: G of eq (34) as printed (2NF × 2NF)
+            let t_50 = 1.1323764793335136 * t_29;
+            let t_51 = 2.401997908836579 - t_50;
+            let t_52 = 1.0 / t_20;
+            let t_53 = 1.0 / t_47;
+            let t_54 = (-2.1541314467120185) * t_17;
+            let t_55 = 2.1541314467120185 * t_16;
+            let t_56 = t_52 * t_54;
+            let t_57 = t_17 * t_56;
+            let t_58 = t_55 - t_57;
+            let t_59 = 1.269621429503065 * t_52;
+            let t_60 = t_17 * t_59;
+            let t_61 = (-2.1541314467120185) * t_44;
+            let t_62 = 2.1541314467120185 * t_43;
+            let t_63 = t_53 * t_61;
+            let t_64 = t_44 * t_63;
+            let t_65 = t_62 - t_64;
+            let t_66 = t_51 * t_53;
+            let t_67 = t_44 * t_66;
+            let t_68 = (-0.0078125) * t_58;
+            let t_69 = 0.0078125 * t_60;
+            let t_70 = (-0.0078125) * t_56;
+            let t_71 = (-0.009918917417992695) * t_52;
+            let t_72 = (-0.0078125) * t_65;
+            let t_73 = 0.0078125 * t_67;
+            let t_74 = (-0.0078125) * t_63;
+            let t_75 = (-0.0078125) * t_66;
+            // ── H: H of eq (35) as printed (2NF × NF)
+            let t_76 = t_17 * t_52;
+            let t_77 = t_17 * t_76;
+            let t_78 = t_16 + t_77;
+            let t_79 = t_44 * t_53;
+            let t_80 = t_44 * t_79;
+            let t_81 = t_43 + t_80;
+            let t_82 = 0.0078125 * t_78;
+            let t_83 = (-0.0078125) * t_76;
+            let t_84 = 0.0078125 * t_52;
+            let t_85 = 0.0078125 * t_81;
+            let t_86 = (-0.0078125) * t_79;
+            let t_87 = 0.0078125 * t_53;
+            if !(t_10 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(t_21 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            if !(t_28 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 3,
+                });
+            }
+            if !(t_49 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 4,
+                });
+            }
+            g[(0, 0)] = 1.0; // G(1,1)
+            g[(0, 1)] = 0.0; // G(1,2)
+            g[(0, 2)] = 0.0; // G(1,3)
+            g[(0, 3)] = 0.0; // G(1,4)
+            g[(0, 4)] = 0.0078125; // G(1,5)
+            g[(0, 5)] = 0.0; // G(1,6)
+            g[(0, 6)] = 0.0; // G(1,7)
+            g[(0, 7)] = 0.0; // G(1,8)
+            g[(1, 0)] = 0.0; // G(2,1)
+            g[(1, 1)] = 1.0; // G(2,2)
+            g[(1, 2)] = 0.0; // G(2,3)
+            g[(1, 3)] = 0.0; // G(2,4)
+            g[(1, 4)] = 0.0; // G(2,5)
+            g[(1, 5)] = 0.0078125; // G(2,6)
+            g[(1, 6)] = 0.0; // G(2,7)
+            g[(1, 7)] = 0.0; // G(2,8)
+            g[(2, 0)] = 0.0; // G(3,1)
+            g[(2, 1)] = 0.0; // G(3,2)
+            g[(2, 2)] = 1.0; // G(3,3)
+            g[(2, 3)] = 0.0; // G(3,4)
+            g[(2, 4)] = 0.0; // G(3,5)
+            g[(2, 5)] = 0.0; // G(3,6)
+            g[(2, 6)] = 0.0078125; // G(3,7)
+            g[(2, 7)] = 0.0; // G(3,8)
+            g[(3, 0)] = 0.0; // G(4,1)
+            g[(3, 1)] = 0.0; // G(4,2)
+            g[(3, 2)] = 0.0; // G(4,3)
+            g[(3, 3)] = 1.0; // G(4,4)
+            g[(3, 4)] = 0.0; // G(4,5)
+            g[(3, 5)] = 0.0; // G(4,6)
+            g[(3, 6)] = 0.0; // G(4,7)
+            g[(3, 7)] = 0.0078125; // G(4,8)
+            g[(4, 0)] = t_68; // G(5,1)
+            g[(4, 1)] = t_69; // G(5,2)
+            g[(4, 2)] = 0.0; // G(5,3)
+            g[(4, 3)] = 0.0; // G(5,4)
+            g[(4, 4)] = 1.0; // G(5,5)
+            g[(4, 5)] = 0.0; // G(5,6)
+            g[(4, 6)] = 0.0; // G(5,7)
+            g[(4, 7)] = 0.0; // G(5,8)
+            g[(5, 0)] = t_70; // G(6,1)
+            g[(5, 1)] = t_71; // G(6,2)
+            g[(5, 2)] = 0.0; // G(6,3)
+            g[(5, 3)] = 0.0; // G(6,4)
+            g[(5, 4)] = 0.0; // G(6,5)
+            g[(5, 5)] = 1.0; // G(6,6)
+            g[(5, 6)] = 0.0; // G(6,7)
+            g[(5, 7)] = 0.0; // G(6,8)
+            g[(6, 0)] = 0.0; // G(7,1)
+            g[(6, 1)] = 0.0; // G(7,2)
+            g[(6, 2)] = t_72; // G(7,3)
+            g[(6, 3)] = t_73; // G(7,4)
+            g[(6, 4)] = 0.0; // G(7,5)
+            g[(6, 5)] = 0.0; // G(7,6)
+            g[(6, 6)] = 1.0; // G(7,7)
+            g[(6, 7)] = 0.0; // G(7,8)
+            g[(7, 0)] = 0.0; // G(8,1)
+            g[(7, 1)] = 0.0; // G(8,2)
+            g[(7, 2)] = t_74; // G(8,3)
+            g[(7, 3)] = t_75; // G(8,4)
+            g[(7, 4)] = 0.0; // G(8,5)
+            g[(7, 5)] = 0.0; // G(8,6)
+            g[(7, 6)] = 0.0; // G(8,7)
+            g[(7, 7)] = 1.0; // G(8,8)
+            h[(0, 0)] = 0.0; // H(1,1)
+            h[(0, 1)] = 0.0; // H(1,2)
+            h[(0, 2)] = 0.0; // H(1,3)
+            h[(0, 3)] = 0.0; // H(1,4)
+            h[(1, 0)] = 0.0; // H(2,1)
+            h[(1, 1)] = 0.0; // H(2,2)
+            h[(1, 2)] = 0.0; // H(2,3)
+            h[(1, 3)] = 0.0; // H(2,4)
+            h[(2, 0)] = 0.0; // H(3,1)
+            h[(2, 1)] = 0.0; // H(3,2)
+            h[(2, 2)] = 0.0; // H(3,3)
+            h[(2, 3)] = 0.0; // H(3,4)
+            h[(3, 0)] = 0.0; // H(4,1)
+            h[(3, 1)] = 0.0; // H(4,2)
+            h[(3, 2)] = 0.0; // H(4,3)
+            h[(3, 3)] = 0.0; // H(4,4)
+            h[(4, 0)] = t_82; // H(5,1)
+            h[(4, 1)] = t_83; // H(5,2)
+            h[(4, 2)] = 0.0; // H(5,3)
+            h[(4, 3)] = 0.0; // H(5,4)
+            h[(5, 0)] = t_83; // H(6,1)
+            h[(5, 1)] = t_84; // H(6,2)
+            h[(5, 2)] = 0.0; // H(6,3)
+            h[(5, 3)] = 0.0; // H(6,4)
+            h[(6, 0)] = 0.0; // H(7,1)
+            h[(6, 1)] = 0.0; // H(7,2)
+            h[(6, 2)] = t_85; // H(7,3)
+            h[(6, 3)] = t_86; // H(7,4)
+            h[(7, 0)] = 0.0; // H(8,1)
+            h[(7, 1)] = 0.0; // H(8,2)
+            h[(7, 2)] = t_86; // H(8,3)
+            h[(7, 3)] = t_87; // H(8,4)
+            Ok(())
+        }
+        /// Quasi-static deflection under gravity alone: e_bar = -K22^-1 g2 at (theta, 0), eq (18) without motion terms.
+        ///
+        /// Generated: 17 ops (5 add/sub, 9 mul, 0 div, 0 neg, 3 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn e_bar_gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_theta3: f64 = theta[2];
+            // ── pivot 4 of the LDLᵀ of K22(theta, 0)
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = d_C3 * d_C3;
+            let t_2 = 527.6110826533993 * t_1;
+            let t_3 = 1119.1690575897333 - t_2;
+            let t_4 = 0.000000000001 * t_3;
+            let t_5 = t_3 - t_4;
+            let q_theta2: f64 = theta[1];
+            // ── e_bar: −K22⁻¹g2 at (θ, 0) (NF)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            let t_6 = q_theta2 + q_theta3;
+            // S23 (flebot2.toml:56)
+            let d_S23 = rt::math::sin(t_6);
+            let t_7 = self.d[0] * d_S2;
+            let t_8 = self.d[0] * d_S23;
+            let t_9 = (-0.021046393066263536) * t_8;
+            let t_10 = (-0.00977024549657261) * t_7;
+            let t_11 = (-0.012896724055475846) * t_8;
+            let t_12 = t_10 + t_11;
+            let t_13 = (-0.014655368244858915) * d_S2;
+            let t_14 = t_12 + t_13;
+            if !(t_5 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "K22(theta, 0)",
+                    pivot: 4,
+                });
+            }
+            e_bar[0] = t_14; // e_bar(1)
+            e_bar[1] = t_9; // e_bar(2)
+            e_bar[2] = 0.0; // e_bar(3)
+            e_bar[3] = 0.0; // e_bar(4)
+            Ok(())
+        }
+        /// Everything one controller tick reads, in one straight-line function so that shared work is done once: p, J_theta at (theta, e) (eq 13); M21+, the gains K1, K2 (physical) and K1 with K22~ (paper) at (theta, 0) (eq 46-48); M21, K22, g2 and h2(theta, theta_dot, 0, 0) at e = 0 and Jdot_theta theta_dot, the terms of eq (18).
+        ///
+        /// Generated: 311 ops (109 add/sub, 190 mul, 3 div, 3 neg, 6 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_terms(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3usize>,
+            p: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 3, 3>,
+            m21_pinv: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            k1_paper: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            m21_0: &mut rt::nalgebra::SMatrix<f64, 4, 3>,
+            m22_0: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            k22_0: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            g2_0: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+            h2_0: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+            jdot_theta_dot: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // S3 (flebot2.toml:54)
+            let d_S3 = rt::math::sin(q_theta3);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = 0.5 * d_S2;
+            let t_2 = 1.32 * d_C3;
+            let t_3 = 1.0 + t_2;
+            let t_4 = 0.75 * d_S2;
+            let t_5 = d_C3 * d_C3;
+            let t_6 = 0.5661882396667568 * t_5;
+            let t_7 = 1.2009989544182893 - t_6;
+            let t_8 = d_S2 * t_7;
+            let t_9 = 0.498245650906746 * t_5;
+            let t_10 = 1.0568790798880945 - t_9;
+            let t_11 = d_S2 * d_C3;
+            let t_12 = d_C2 * d_S3;
+            let t_13 = t_11 + t_12;
+            let t_14 = 0.44 * t_13;
+            let t_15 = t_1 + t_14;
+            let t_16 = self.d[0] * t_15;
+            let t_17 = t_3 * t_16;
+            let t_18 = t_4 + t_17;
+            let t_19 = t_10 * t_13;
+            let t_20 = t_8 + t_19;
+            let t_21 = self.d[0] * t_20;
+            let t_22 = t_18 * t_18;
+            let t_23 = t_21 * t_21;
+            let t_24 = t_22 + t_23;
+            let t_25 = 0.000000000001 * t_24;
+            let t_26 = t_24 - t_25;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_27 = d_C2 * d_C3;
+            let t_28 = d_S2 * d_S3;
+            let t_29 = t_27 - t_28;
+            let t_30 = d_S2 * t_13;
+            let t_31 = d_C2 * t_29;
+            let t_32 = 0.6348107147515325 * t_30;
+            let t_33 = 0.5586334289813486 + t_32;
+            let t_34 = 0.6348107147515325 * t_31;
+            let t_35 = t_33 + t_34;
+            let t_36 = 1.1 * t_30;
+            let t_37 = 1.0808 + t_36;
+            let t_38 = 1.1 * t_31;
+            let t_39 = t_37 + t_38;
+            let t_40 = self.d[0] * t_35;
+            let t_41 = self.d[0] * t_39;
+            let t_42 = 0.75 + t_41;
+            let t_43 = t_42 * t_42;
+            let t_44 = t_40 * t_40;
+            let t_45 = t_43 + t_44;
+            let t_46 = 0.000000000001 * t_45;
+            let t_47 = t_45 - t_46;
+            // ── pivot 3 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_48 = 0.44 * t_30;
+            let t_49 = 0.44 * t_31;
+            let t_50 = 0.5808 + t_48;
+            let t_51 = t_49 + t_50;
+            let t_52 = self.d[0] * t_51;
+            let t_53 = t_52 * t_42;
+            let t_54 = self.d[2] * t_40;
+            let t_55 = t_53 + t_54;
+            let t_56 = t_52 * t_52;
+            let t_57 = self.d[3] + t_56;
+            let t_58 = 1.0 / t_45;
+            let t_59 = t_55 * t_58;
+            let t_60 = t_59 * t_59;
+            let t_61 = t_45 * t_60;
+            let t_62 = t_57 - t_61;
+            let t_63 = 0.000000000001 * t_57;
+            let t_64 = t_62 - t_63;
+            let q_theta1: f64 = theta[0];
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            // ── p: Tip position p(theta, e)
+            // S1 (flebot2.toml:50)
+            let d_S1 = rt::math::sin(q_theta1);
+            // C1 (flebot2.toml:51)
+            let d_C1 = rt::math::cos(q_theta1);
+            let t_65 = 3.0 * q_ey2;
+            let t_66 = (-0.6127759761433298) * q_ey3;
+            // phi_z2 (flebot2.toml:80)
+            let d_phi_z2 = t_65 - t_66;
+            let t_67 = 0.44 * d_S3;
+            let t_68 = 3.186358883719497 * d_S3;
+            // phi_x2 (flebot2.toml:78)
+            let d_phi_x2 = q_ez3 * t_68;
+            let t_69 = (-3.0) * q_ez2;
+            let t_70 = (-0.6127759761433298) * d_C3;
+            let t_71 = q_ez3 * t_70;
+            // phi_y2 (flebot2.toml:79)
+            let d_phi_y2 = t_69 + t_71;
+            let t_72 = 0.5 * d_C2;
+            let t_73 = q_ey2 * d_S2;
+            let t_74 = q_ey2 * d_C2;
+            let t_75 = (-0.44) * d_C3;
+            let t_76 = d_phi_y2 * t_75;
+            let t_77 = t_67 * d_phi_x2;
+            let t_78 = t_76 + t_77;
+            let t_79 = q_ez2 + t_78;
+            // lateral (flebot2.toml:91)
+            let d_lateral = q_ez3 + t_79;
+            let t_80 = d_S1 * d_lateral;
+            let t_81 = d_C1 * d_lateral;
+            let t_82 = 0.44 * t_29;
+            let t_83 = q_ey3 * t_29;
+            let t_84 = q_ey3 * t_13;
+            let t_85 = d_phi_z2 * t_82;
+            let t_86 = t_15 + t_85;
+            let t_87 = t_74 + t_86;
+            let t_88 = t_83 + t_87;
+            let t_89 = t_72 + t_82;
+            let t_90 = t_89 - t_73;
+            let t_91 = t_90 - t_84;
+            let t_92 = d_phi_z2 * t_14;
+            let t_93 = t_91 - t_92;
+            let t_94 = d_C1 * t_88;
+            let t_95 = t_94 - t_80;
+            let t_96 = d_S1 * t_88;
+            let t_97 = t_81 + t_96;
+            // ── J_theta: J_theta(theta, e)
+            let t_98 = 0.44 * d_C3;
+            let t_99 = (-0.5) * d_S2;
+            let t_100 = 3.186358883719497 * d_C3;
+            let t_101 = q_ez3 * t_100;
+            let t_102 = 0.6127759761433298 * d_S3;
+            let t_103 = q_ez3 * t_102;
+            let t_104 = t_75 * t_103;
+            let t_105 = t_67 * d_phi_y2;
+            let t_106 = t_104 + t_105;
+            let t_107 = d_phi_x2 * t_98;
+            let t_108 = t_67 * t_101;
+            let t_109 = t_107 + t_108;
+            let t_110 = t_106 + t_109;
+            let t_111 = d_S1 * t_110;
+            let t_112 = d_C1 * t_110;
+            let t_113 = (-0.44) * t_13;
+            let t_114 = t_99 + t_113;
+            let t_115 = t_114 - t_74;
+            let t_116 = t_115 - t_83;
+            let t_117 = t_116 - t_85;
+            let t_118 = t_113 - t_83;
+            let t_119 = t_118 - t_85;
+            let t_120 = d_phi_z2 * t_113;
+            let t_121 = t_89 + t_120;
+            let t_122 = t_121 - t_73;
+            let t_123 = t_122 - t_84;
+            let t_124 = t_82 + t_120;
+            let t_125 = t_124 - t_84;
+            let t_126 = -t_97;
+            let t_127 = d_C1 * t_123;
+            let t_128 = d_C1 * t_125;
+            let t_129 = t_128 - t_111;
+            let t_130 = d_S1 * t_123;
+            let t_131 = d_S1 * t_125;
+            let t_132 = t_112 + t_131;
+            // ── M21_pinv: M21+(theta, 0), eq (48)
+            let t_133 = 1.0 / t_24;
+            let t_134 = 1.0 / t_62;
+            let t_135 = t_42 * t_59;
+            let t_136 = t_52 - t_135;
+            let t_137 = t_42 * t_58;
+            let t_138 = t_134 * t_136;
+            let t_139 = t_59 * t_138;
+            let t_140 = t_137 - t_139;
+            let t_141 = t_40 * t_59;
+            let t_142 = self.d[2] - t_141;
+            let t_143 = t_40 * t_58;
+            let t_144 = t_134 * t_142;
+            let t_145 = t_59 * t_144;
+            let t_146 = t_143 - t_145;
+            let t_147 = t_18 * t_133;
+            let t_148 = t_21 * t_133;
+            // ── K1: K1 of eq (46), physical time (K22)
+            let t_149 = t_3 * t_3;
+            let t_150 = self.d[0] * t_149;
+            let t_151 = 1.5 + t_150;
+            let t_152 = 1.4947369527202379 * d_C3;
+            let t_153 = 1.1323764793335136 + t_152;
+            let t_154 = d_C3 * t_153;
+            let t_155 = 3.170637239664284 - t_154;
+            let t_156 = d_C3 * t_155;
+            let t_157 = 2.4019979088365786 + t_156;
+            let t_158 = self.d[0] * t_157;
+            let t_159 = 1.2822764909477633 * t_5;
+            let t_160 = t_159 - 5.439931870749653;
+            let t_161 = d_C3 * t_160;
+            let t_162 = d_C3 * t_161;
+            let t_163 = 5.7695939540552965 + t_162;
+            let t_164 = self.d[0] * t_163;
+            let t_165 = 527.6110826533993 * t_5;
+            let t_166 = 1119.1690575897333 - t_165;
+            let t_167 = 559.3169920000008 * t_151;
+            let t_168 = 559.3169920000008 * t_158;
+            let t_169 = 559.3169920000008 * t_164;
+            let t_170 = t_167 - 1003.6800000000003;
+            let t_171 = t_169 - t_166;
+            let t_172 = t_30 + t_31;
+            let t_173 = 2.64 * t_172;
+            let t_174 = 2.7424 + t_173;
+            let t_175 = self.d[0] * t_174;
+            let t_176 = 1.5 + t_175;
+            let t_177 = 1.269621429503065 * t_30;
+            let t_178 = 1.269621429503065 * t_31;
+            let t_179 = 1.675900286944046 + t_177;
+            let t_180 = t_178 + t_179;
+            let t_181 = self.d[0] * t_180;
+            let t_182 = 3091.33312 * t_176;
+            let t_183 = 3091.33312 * t_181;
+            let t_184 = t_182 - 1003.6800000000003;
+            // ── K1_paper: K1 of eq (46) as printed (K22~)
+            let t_185 = 1.1323764793335136 * t_5;
+            let t_186 = 2.401997908836579 - t_185;
+            let t_187 = t_167 - 2.1541314467120185;
+            let t_188 = t_169 - t_186;
+            let t_189 = t_182 - 2.1541314467120185;
+            // ── K2: K2 of eq (46)
+            let t_190 = 22.27199999999999 * t_151;
+            let t_191 = 22.27199999999999 * t_158;
+            let t_192 = 22.27199999999999 * t_164;
+            let t_193 = 44.54400000000001 * t_176;
+            let t_194 = 44.54400000000001 * t_181;
+            // ── g2_0: g2(theta, 0)
+            let t_195 = 9.8062 * d_S2;
+            let t_196 = 14.7093 * d_S2;
+            let t_197 = self.d[0] * t_13;
+            let t_198 = 12.944184000000002 * t_13;
+            let t_199 = t_195 + t_198;
+            let t_200 = self.d[0] * t_199;
+            let t_201 = t_196 + t_200;
+            let t_202 = 12.450161661992956 * t_197;
+            let qd_theta1: f64 = theta_dot[0];
+            let qd_theta2: f64 = theta_dot[1];
+            let qd_theta3: f64 = theta_dot[2];
+            // ── h2_0: h2(theta, theta_dot, 0, 0)
+            let t_203 = d_C2 * t_3;
+            let t_204 = d_S2 * d_C2;
+            let t_205 = qd_theta1 * qd_theta1;
+            let t_206 = qd_theta2 * qd_theta2;
+            let t_207 = qd_theta3 * qd_theta3;
+            let t_208 = 0.6348107147515325 * d_S2;
+            let t_209 = 0.44 * t_207;
+            let t_210 = 0.8800000000000001 * qd_theta3;
+            let t_211 = 0.22000000000000003 * qd_theta2;
+            let t_212 = t_210 - t_211;
+            let t_213 = qd_theta2 * t_212;
+            let t_214 = 0.66 * t_205;
+            let t_215 = t_209 - t_214;
+            let t_216 = t_213 + t_215;
+            let t_217 = t_211 - t_210;
+            let t_218 = qd_theta2 * t_217;
+            let t_219 = t_205 + t_207;
+            let t_220 = 0.44 * t_219;
+            let t_221 = t_218 - t_220;
+            let t_222 = d_C2 * t_221;
+            let t_223 = 1.1616 * d_C3;
+            let t_224 = 0.88 + t_223;
+            let t_225 = qd_theta2 * d_C2;
+            let t_226 = 1.5 * t_225;
+            let t_227 = 2.4019979088365786 - t_185;
+            let t_228 = d_C2 * t_227;
+            let t_229 = 0.9964913018134918 * t_5;
+            let t_230 = 2.113758159776189 - t_229;
+            let t_231 = t_72 * t_205;
+            let t_232 = 0.75 * t_204;
+            let t_233 = t_205 * t_232;
+            let t_234 = t_206 * t_208;
+            let t_235 = d_C2 * t_13;
+            let t_236 = 0.6348107147515325 * t_235;
+            let t_237 = t_216 * t_29;
+            let t_238 = t_205 * t_29;
+            let t_239 = 0.5808 * t_238;
+            let t_240 = t_222 - t_239;
+            let t_241 = t_13 * t_240;
+            let t_242 = 0.5586334289813486 * t_13;
+            let t_243 = t_208 + t_242;
+            let t_244 = qd_theta1 * t_243;
+            let t_245 = qd_theta1 * t_244;
+            let t_246 = t_224 * t_29;
+            let t_247 = t_203 + t_246;
+            let t_248 = qd_theta2 * t_247;
+            let t_249 = qd_theta3 * t_246;
+            let t_250 = t_248 + t_249;
+            let t_251 = self.d[0] * t_250;
+            let t_252 = t_226 + t_251;
+            let t_253 = qd_theta1 * t_252;
+            let t_254 = t_230 * t_29;
+            let t_255 = t_228 + t_254;
+            let t_256 = qd_theta2 * t_255;
+            let t_257 = qd_theta3 * t_254;
+            let t_258 = t_256 + t_257;
+            let t_259 = self.d[0] * t_258;
+            let t_260 = qd_theta1 * t_259;
+            let t_261 = t_237 - t_231;
+            let t_262 = d_S2 * t_261;
+            let t_263 = t_241 + t_262;
+            let t_264 = self.d[0] * t_263;
+            let t_265 = t_264 - t_233;
+            let t_266 = t_234 + t_245;
+            let t_267 = t_29 * t_266;
+            let t_268 = t_206 * t_236;
+            let t_269 = t_268 - t_267;
+            let t_270 = self.d[0] * t_269;
+            // ── Jdot_theta_dot: Jdot_theta(theta, 0) theta_dot
+            let t_271 = 0.88 * qd_theta3;
+            let t_272 = 0.44 * qd_theta2;
+            let t_273 = t_271 + t_272;
+            let t_274 = qd_theta2 * t_273;
+            let t_275 = t_220 + t_274;
+            let t_276 = t_205 + t_206;
+            let t_277 = d_S2 * t_276;
+            let t_278 = 0.5 * t_277;
+            let t_279 = 0.88 * t_29;
+            let t_280 = qd_theta2 * t_89;
+            let t_281 = qd_theta3 * t_29;
+            let t_282 = 0.88 * t_281;
+            let t_283 = t_280 + t_282;
+            let t_284 = qd_theta2 * t_283;
+            let t_285 = t_275 * t_13;
+            let t_286 = t_278 + t_285;
+            let t_287 = d_C1 * t_286;
+            let t_288 = d_C2 + t_279;
+            let t_289 = qd_theta2 * t_288;
+            let t_290 = t_282 + t_289;
+            let t_291 = d_S1 * t_290;
+            let t_292 = qd_theta1 * t_291;
+            let t_293 = t_287 + t_292;
+            let t_294 = -t_293;
+            let t_295 = d_S1 * t_286;
+            let t_296 = d_C1 * t_290;
+            let t_297 = qd_theta1 * t_296;
+            let t_298 = t_297 - t_295;
+            let t_299 = t_207 * t_82;
+            let t_300 = t_284 + t_299;
+            let t_301 = -t_300;
+            if !(t_26 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(t_47 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            if !(t_64 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 3,
+                });
+            }
+            p[0] = t_93; // p(1)
+            p[1] = t_95; // p(2)
+            p[2] = t_97; // p(3)
+            j_theta[(0, 0)] = 0.0; // J_theta(1,1)
+            j_theta[(0, 1)] = t_117; // J_theta(1,2)
+            j_theta[(0, 2)] = t_119; // J_theta(1,3)
+            j_theta[(1, 0)] = t_126; // J_theta(2,1)
+            j_theta[(1, 1)] = t_127; // J_theta(2,2)
+            j_theta[(1, 2)] = t_129; // J_theta(2,3)
+            j_theta[(2, 0)] = t_95; // J_theta(3,1)
+            j_theta[(2, 1)] = t_130; // J_theta(3,2)
+            j_theta[(2, 2)] = t_132; // J_theta(3,3)
+            m21_pinv[(0, 0)] = 0.0; // M21_pinv(1,1)
+            m21_pinv[(0, 1)] = 0.0; // M21_pinv(1,2)
+            m21_pinv[(0, 2)] = t_147; // M21_pinv(1,3)
+            m21_pinv[(0, 3)] = t_148; // M21_pinv(1,4)
+            m21_pinv[(1, 0)] = t_140; // M21_pinv(2,1)
+            m21_pinv[(1, 1)] = t_146; // M21_pinv(2,2)
+            m21_pinv[(1, 2)] = 0.0; // M21_pinv(2,3)
+            m21_pinv[(1, 3)] = 0.0; // M21_pinv(2,4)
+            m21_pinv[(2, 0)] = t_138; // M21_pinv(3,1)
+            m21_pinv[(2, 1)] = t_144; // M21_pinv(3,2)
+            m21_pinv[(2, 2)] = 0.0; // M21_pinv(3,3)
+            m21_pinv[(2, 3)] = 0.0; // M21_pinv(3,4)
+            k1[(0, 0)] = t_184; // K1(1,1)
+            k1[(0, 1)] = t_183; // K1(1,2)
+            k1[(0, 2)] = 0.0; // K1(1,3)
+            k1[(0, 3)] = 0.0; // K1(1,4)
+            k1[(1, 0)] = t_183; // K1(2,1)
+            k1[(1, 1)] = self.d[5]; // K1(2,2)
+            k1[(1, 2)] = 0.0; // K1(2,3)
+            k1[(1, 3)] = 0.0; // K1(2,4)
+            k1[(2, 0)] = 0.0; // K1(3,1)
+            k1[(2, 1)] = 0.0; // K1(3,2)
+            k1[(2, 2)] = t_170; // K1(3,3)
+            k1[(2, 3)] = t_168; // K1(3,4)
+            k1[(3, 0)] = 0.0; // K1(4,1)
+            k1[(3, 1)] = 0.0; // K1(4,2)
+            k1[(3, 2)] = t_168; // K1(4,3)
+            k1[(3, 3)] = t_171; // K1(4,4)
+            k1_paper[(0, 0)] = t_189; // K1_paper(1,1)
+            k1_paper[(0, 1)] = t_183; // K1_paper(1,2)
+            k1_paper[(0, 2)] = 0.0; // K1_paper(1,3)
+            k1_paper[(0, 3)] = 0.0; // K1_paper(1,4)
+            k1_paper[(1, 0)] = t_183; // K1_paper(2,1)
+            k1_paper[(1, 1)] = self.d[6]; // K1_paper(2,2)
+            k1_paper[(1, 2)] = 0.0; // K1_paper(2,3)
+            k1_paper[(1, 3)] = 0.0; // K1_paper(2,4)
+            k1_paper[(2, 0)] = 0.0; // K1_paper(3,1)
+            k1_paper[(2, 1)] = 0.0; // K1_paper(3,2)
+            k1_paper[(2, 2)] = t_187; // K1_paper(3,3)
+            k1_paper[(2, 3)] = t_168; // K1_paper(3,4)
+            k1_paper[(3, 0)] = 0.0; // K1_paper(4,1)
+            k1_paper[(3, 1)] = 0.0; // K1_paper(4,2)
+            k1_paper[(3, 2)] = t_168; // K1_paper(4,3)
+            k1_paper[(3, 3)] = t_188; // K1_paper(4,4)
+            k2[(0, 0)] = t_193; // K2(1,1)
+            k2[(0, 1)] = t_194; // K2(1,2)
+            k2[(0, 2)] = 0.0; // K2(1,3)
+            k2[(0, 3)] = 0.0; // K2(1,4)
+            k2[(1, 0)] = t_194; // K2(2,1)
+            k2[(1, 1)] = self.d[7]; // K2(2,2)
+            k2[(1, 2)] = 0.0; // K2(2,3)
+            k2[(1, 3)] = 0.0; // K2(2,4)
+            k2[(2, 0)] = 0.0; // K2(3,1)
+            k2[(2, 1)] = 0.0; // K2(3,2)
+            k2[(2, 2)] = t_190; // K2(3,3)
+            k2[(2, 3)] = t_191; // K2(3,4)
+            k2[(3, 0)] = 0.0; // K2(4,1)
+            k2[(3, 1)] = 0.0; // K2(4,2)
+            k2[(3, 2)] = t_191; // K2(4,3)
+            k2[(3, 3)] = t_192; // K2(4,4)
+            m21_0[(0, 0)] = 0.0; // M21_0(1,1)
+            m21_0[(0, 1)] = t_42; // M21_0(1,2)
+            m21_0[(0, 2)] = t_52; // M21_0(1,3)
+            m21_0[(1, 0)] = 0.0; // M21_0(2,1)
+            m21_0[(1, 1)] = t_40; // M21_0(2,2)
+            m21_0[(1, 2)] = self.d[2]; // M21_0(2,3)
+            m21_0[(2, 0)] = t_18; // M21_0(3,1)
+            m21_0[(2, 1)] = 0.0; // M21_0(3,2)
+            m21_0[(2, 2)] = 0.0; // M21_0(3,3)
+            m21_0[(3, 0)] = t_21; // M21_0(4,1)
+            m21_0[(3, 1)] = 0.0; // M21_0(4,2)
+            m21_0[(3, 2)] = 0.0; // M21_0(4,3)
+            m22_0[(0, 0)] = t_176; // M22_0(1,1)
+            m22_0[(0, 1)] = t_181; // M22_0(1,2)
+            m22_0[(0, 2)] = 0.0; // M22_0(1,3)
+            m22_0[(0, 3)] = 0.0; // M22_0(1,4)
+            m22_0[(1, 0)] = t_181; // M22_0(2,1)
+            m22_0[(1, 1)] = self.d[1]; // M22_0(2,2)
+            m22_0[(1, 2)] = 0.0; // M22_0(2,3)
+            m22_0[(1, 3)] = 0.0; // M22_0(2,4)
+            m22_0[(2, 0)] = 0.0; // M22_0(3,1)
+            m22_0[(2, 1)] = 0.0; // M22_0(3,2)
+            m22_0[(2, 2)] = t_151; // M22_0(3,3)
+            m22_0[(2, 3)] = t_158; // M22_0(3,4)
+            m22_0[(3, 0)] = 0.0; // M22_0(4,1)
+            m22_0[(3, 1)] = 0.0; // M22_0(4,2)
+            m22_0[(3, 2)] = t_158; // M22_0(4,3)
+            m22_0[(3, 3)] = t_164; // M22_0(4,4)
+            k22_0[(0, 0)] = 1003.6800000000003; // K22_0(1,1)
+            k22_0[(0, 1)] = 0.0; // K22_0(1,2)
+            k22_0[(0, 2)] = 0.0; // K22_0(1,3)
+            k22_0[(0, 3)] = 0.0; // K22_0(1,4)
+            k22_0[(1, 0)] = 0.0; // K22_0(2,1)
+            k22_0[(1, 1)] = 591.5579749363338; // K22_0(2,2)
+            k22_0[(1, 2)] = 0.0; // K22_0(2,3)
+            k22_0[(1, 3)] = 0.0; // K22_0(2,4)
+            k22_0[(2, 0)] = 0.0; // K22_0(3,1)
+            k22_0[(2, 1)] = 0.0; // K22_0(3,2)
+            k22_0[(2, 2)] = 1003.6800000000003; // K22_0(3,3)
+            k22_0[(2, 3)] = 0.0; // K22_0(3,4)
+            k22_0[(3, 0)] = 0.0; // K22_0(4,1)
+            k22_0[(3, 1)] = 0.0; // K22_0(4,2)
+            k22_0[(3, 2)] = 0.0; // K22_0(4,3)
+            k22_0[(3, 3)] = t_166; // K22_0(4,4)
+            g2_0[0] = t_201; // g2_0(1)
+            g2_0[1] = t_202; // g2_0(2)
+            g2_0[2] = 0.0; // g2_0(3)
+            g2_0[3] = 0.0; // g2_0(4)
+            h2_0[0] = t_265; // h2_0(1)
+            h2_0[1] = t_270; // h2_0(2)
+            h2_0[2] = t_253; // h2_0(3)
+            h2_0[3] = t_260; // h2_0(4)
+            jdot_theta_dot[0] = t_301; // Jdot_theta_dot(1)
+            jdot_theta_dot[1] = t_294; // Jdot_theta_dot(2)
+            jdot_theta_dot[2] = t_298; // Jdot_theta_dot(3)
+            Ok(())
+        }
+        /// Forward dynamics q_ddot = (M(q) + diag(shift))^-1 (f - h(q, q_dot) - g(q) - dU/dq), f = [f_theta; f_e], by one LDLᵀ of the shifted mass matrix (the plant; shift = 0 for plain forward dynamics).
+        ///
+        /// Generated: 1208 ops (474 add/sub, 723 mul, 7 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn forward_dynamics(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3usize>,
+            e_dot: &rt::nalgebra::SVector<f64, 4usize>,
+            f_theta: &rt::nalgebra::SVector<f64, 3usize>,
+            f_e: &rt::nalgebra::SVector<f64, 4usize>,
+            shift_theta: &rt::nalgebra::SVector<f64, 3usize>,
+            shift_e: &rt::nalgebra::SVector<f64, 4usize>,
+            theta_ddot: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            e_ddot: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            // ── pivot 1 of the LDLᵀ of M(q) + diag(shift)
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // S3 (flebot2.toml:54)
+            let d_S3 = rt::math::sin(q_theta3);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = 3.0 * q_ey2;
+            let t_2 = (-0.6127759761433298) * q_ey3;
+            // phi_z2 (flebot2.toml:80)
+            let d_phi_z2 = t_1 - t_2;
+            let t_3 = 0.44 * d_S3;
+            let t_4 = 3.186358883719497 * d_S3;
+            // phi_x2 (flebot2.toml:78)
+            let d_phi_x2 = q_ez3 * t_4;
+            let t_5 = (-3.0) * q_ez2;
+            let t_6 = (-0.6127759761433298) * d_C3;
+            let t_7 = q_ez3 * t_6;
+            // phi_y2 (flebot2.toml:79)
+            let d_phi_y2 = t_5 + t_7;
+            let t_8 = 0.5 * d_S2;
+            let t_9 = q_ey2 * d_C2;
+            let t_10 = t_8 + t_9;
+            let t_11 = (-0.44) * d_C3;
+            let t_12 = d_phi_y2 * t_11;
+            let t_13 = t_3 * d_phi_x2;
+            let t_14 = t_12 + t_13;
+            let t_15 = q_ez2 + t_14;
+            // lateral (flebot2.toml:91)
+            let d_lateral = q_ez3 + t_15;
+            let t_16 = q_ez2 * q_ez2;
+            let t_17 = t_10 * t_10;
+            let t_18 = t_16 + t_17;
+            let t_19 = 1.5 * t_18;
+            let t_20 = d_lateral * d_lateral;
+            let a_shift_theta_0: f64 = shift_theta[0];
+            let t_21 = d_S2 * d_C3;
+            let t_22 = d_C2 * d_S3;
+            let t_23 = t_21 + t_22;
+            let t_24 = d_C2 * d_C3;
+            let t_25 = d_S2 * d_S3;
+            let t_26 = t_24 - t_25;
+            let t_27 = 0.44 * t_23;
+            let t_28 = 0.44 * t_26;
+            let t_29 = q_ey3 * t_26;
+            let t_30 = t_8 + t_27;
+            let t_31 = d_phi_z2 * t_28;
+            let t_32 = t_30 + t_31;
+            let t_33 = t_9 + t_32;
+            let t_34 = t_29 + t_33;
+            let t_35 = t_34 * t_34;
+            let t_36 = t_20 + t_35;
+            let t_37 = self.d[0] * t_36;
+            let t_38 = 0.326 + t_37;
+            let t_39 = t_19 + t_38;
+            let t_40 = a_shift_theta_0 + t_39;
+            let t_41 = 0.000000000001 * t_40;
+            let t_42 = t_40 - t_41;
+            // ── pivot 2 of the LDLᵀ of M(q) + diag(shift)
+            let t_43 = 0.5 * d_C2;
+            let t_44 = q_ey2 * d_S2;
+            // r3[0] (flebot2.toml:84)
+            let d_r3_0 = t_43 - t_44;
+            let t_45 = (-0.5) * d_S2;
+            let t_46 = t_45 - t_9;
+            let t_47 = t_46 * t_46;
+            let t_48 = self.d[0] * d_lateral;
+            let t_49 = 1.5 * q_ez2;
+            let t_50 = d_r3_0 * t_49;
+            let t_51 = d_r3_0 * d_r3_0;
+            let t_52 = t_47 + t_51;
+            let t_53 = 1.5 * t_52;
+            let a_shift_theta_1: f64 = shift_theta[1];
+            let t_54 = q_ey3 * t_23;
+            let t_55 = t_43 + t_28;
+            let t_56 = (-0.44) * t_23;
+            let t_57 = t_45 + t_56;
+            let t_58 = t_57 - t_9;
+            let t_59 = t_58 - t_29;
+            let t_60 = t_59 - t_31;
+            let t_61 = d_phi_z2 * t_56;
+            let t_62 = t_55 + t_61;
+            let t_63 = t_62 - t_44;
+            let t_64 = t_63 - t_54;
+            let t_65 = t_60 * t_60;
+            let t_66 = t_48 * t_64;
+            let t_67 = t_50 + t_66;
+            let t_68 = t_64 * t_64;
+            let t_69 = t_65 + t_68;
+            let t_70 = self.d[0] * t_69;
+            let t_71 = 0.326 + t_70;
+            let t_72 = t_53 + t_71;
+            let t_73 = a_shift_theta_1 + t_72;
+            let t_74 = 1.0 / t_40;
+            let t_75 = t_67 * t_74;
+            let t_76 = t_75 * t_75;
+            let t_77 = t_40 * t_76;
+            let t_78 = t_73 - t_77;
+            let t_79 = 0.000000000001 * t_73;
+            let t_80 = t_78 - t_79;
+            // ── pivot 3 of the LDLᵀ of M(q) + diag(shift)
+            let t_81 = 0.44 * d_C3;
+            let t_82 = 3.186358883719497 * d_C3;
+            let t_83 = q_ez3 * t_82;
+            let t_84 = 0.6127759761433298 * d_S3;
+            let t_85 = q_ez3 * t_84;
+            let t_86 = t_11 * t_85;
+            let t_87 = t_3 * d_phi_y2;
+            let t_88 = t_86 + t_87;
+            let t_89 = d_phi_x2 * t_81;
+            let t_90 = t_3 * t_83;
+            let t_91 = t_89 + t_90;
+            let t_92 = t_88 + t_91;
+            let t_93 = t_92 * t_92;
+            let a_shift_theta_2: f64 = shift_theta[2];
+            let t_94 = t_56 - t_29;
+            let t_95 = t_94 - t_31;
+            let t_96 = t_28 + t_61;
+            let t_97 = t_96 - t_54;
+            let t_98 = t_60 * t_95;
+            let t_99 = t_95 * t_95;
+            let t_100 = self.d[0] * t_34;
+            let t_101 = t_64 * t_97;
+            let t_102 = t_98 + t_101;
+            let t_103 = self.d[0] * t_102;
+            let t_104 = t_97 * t_97;
+            let t_105 = t_93 + t_104;
+            let t_106 = t_99 + t_105;
+            let t_107 = self.d[0] * t_106;
+            let t_108 = 0.041 + t_107;
+            let t_109 = t_92 * t_100;
+            let t_110 = t_48 * t_97;
+            let t_111 = t_109 - t_110;
+            let t_112 = a_shift_theta_2 + t_108;
+            let t_113 = t_111 * t_74;
+            let t_114 = 1.0 / t_78;
+            let t_115 = t_75 * t_113;
+            let t_116 = t_40 * t_115;
+            let t_117 = t_103 + t_116;
+            let t_118 = t_114 * t_117;
+            let t_119 = t_113 * t_113;
+            let t_120 = t_40 * t_119;
+            let t_121 = t_112 - t_120;
+            let t_122 = t_118 * t_118;
+            let t_123 = t_78 * t_122;
+            let t_124 = t_121 - t_123;
+            let t_125 = 0.000000000001 * t_112;
+            let t_126 = t_124 - t_125;
+            // ── pivot 4 of the LDLᵀ of M(q) + diag(shift)
+            let t_127 = d_S2 * t_46;
+            let t_128 = d_C2 * t_49;
+            let t_129 = d_C2 * d_r3_0;
+            let t_130 = t_129 - t_127;
+            let t_131 = 1.5 * t_130;
+            let a_shift_e_0: f64 = shift_e[0];
+            let t_132 = 1.32 * t_23;
+            let t_133 = d_S2 + t_132;
+            let t_134 = 1.32 * t_26;
+            let t_135 = d_C2 + t_134;
+            let t_136 = t_133 * t_60;
+            let t_137 = t_133 * t_95;
+            let t_138 = t_135 * t_97;
+            let t_139 = t_138 - t_137;
+            let t_140 = self.d[0] * t_139;
+            let t_141 = t_48 * t_135;
+            let t_142 = t_128 + t_141;
+            let t_143 = t_135 * t_64;
+            let t_144 = t_143 - t_136;
+            let t_145 = self.d[0] * t_144;
+            let t_146 = t_131 + t_145;
+            let t_147 = d_S2 * t_23;
+            let t_148 = d_C2 * t_26;
+            let t_149 = t_147 + t_148;
+            let t_150 = 2.64 * t_149;
+            let t_151 = 2.7424 + t_150;
+            let t_152 = self.d[0] * t_151;
+            let t_153 = 1.5 + t_152;
+            let t_154 = a_shift_e_0 + t_153;
+            let t_155 = t_142 * t_74;
+            let t_156 = t_75 * t_155;
+            let t_157 = t_40 * t_156;
+            let t_158 = t_146 - t_157;
+            let t_159 = t_114 * t_158;
+            let t_160 = 1.0 / t_124;
+            let t_161 = t_113 * t_155;
+            let t_162 = t_40 * t_161;
+            let t_163 = t_140 + t_162;
+            let t_164 = t_118 * t_159;
+            let t_165 = t_78 * t_164;
+            let t_166 = t_163 - t_165;
+            let t_167 = t_160 * t_166;
+            let t_168 = t_155 * t_155;
+            let t_169 = t_40 * t_168;
+            let t_170 = t_154 - t_169;
+            let t_171 = t_159 * t_159;
+            let t_172 = t_78 * t_171;
+            let t_173 = t_170 - t_172;
+            let t_174 = t_167 * t_167;
+            let t_175 = t_124 * t_174;
+            let t_176 = t_173 - t_175;
+            let t_177 = 0.000000000001 * t_154;
+            let t_178 = t_176 - t_177;
+            let a_shift_e_1: f64 = shift_e[1];
+            // ── pivot 5 of the LDLᵀ of M(q) + diag(shift)
+            let t_179 = self.d[1] + a_shift_e_1;
+            let t_180 = 0.000000000001 * t_179;
+            let t_181 = 0.2696214295030651 * t_23;
+            let t_182 = t_23 + t_181;
+            let t_183 = 0.2696214295030651 * t_26;
+            let t_184 = t_26 + t_183;
+            let t_185 = t_60 * t_182;
+            let t_186 = t_133 * t_182;
+            let t_187 = t_48 * t_184;
+            let t_188 = t_64 * t_184;
+            let t_189 = t_188 - t_185;
+            let t_190 = self.d[0] * t_189;
+            let t_191 = t_135 * t_184;
+            let t_192 = t_186 + t_191;
+            let t_193 = self.d[0] * t_192;
+            let t_194 = t_187 * t_74;
+            let t_195 = t_75 * t_194;
+            let t_196 = t_40 * t_195;
+            let t_197 = t_190 - t_196;
+            let t_198 = t_114 * t_197;
+            let t_199 = t_113 * t_194;
+            let t_200 = t_40 * t_199;
+            let t_201 = self.d[2] + t_200;
+            let t_202 = t_118 * t_198;
+            let t_203 = t_78 * t_202;
+            let t_204 = t_201 - t_203;
+            let t_205 = t_160 * t_204;
+            let t_206 = 1.0 / t_176;
+            let t_207 = t_155 * t_194;
+            let t_208 = t_40 * t_207;
+            let t_209 = t_193 - t_208;
+            let t_210 = t_159 * t_198;
+            let t_211 = t_78 * t_210;
+            let t_212 = t_209 - t_211;
+            let t_213 = t_167 * t_205;
+            let t_214 = t_124 * t_213;
+            let t_215 = t_212 - t_214;
+            let t_216 = t_206 * t_215;
+            let t_217 = t_194 * t_194;
+            let t_218 = t_40 * t_217;
+            let t_219 = t_179 - t_218;
+            let t_220 = t_198 * t_198;
+            let t_221 = t_78 * t_220;
+            let t_222 = t_219 - t_221;
+            let t_223 = t_205 * t_205;
+            let t_224 = t_124 * t_223;
+            let t_225 = t_222 - t_224;
+            let t_226 = t_216 * t_216;
+            let t_227 = t_176 * t_226;
+            let t_228 = t_225 - t_227;
+            let t_229 = t_228 - t_180;
+            // ── pivot 6 of the LDLᵀ of M(q) + diag(shift)
+            let t_230 = 1.32 * d_C3;
+            let t_231 = 1.0 + t_230;
+            let t_232 = self.d[0] * t_92;
+            let t_233 = t_231 * t_232;
+            let t_234 = 1.5 * t_10;
+            let t_235 = t_231 * t_231;
+            let t_236 = self.d[0] * t_235;
+            let t_237 = 1.5 + t_236;
+            let a_shift_e_2: f64 = shift_e[2];
+            let t_238 = t_237 + a_shift_e_2;
+            let t_239 = 0.000000000001 * t_238;
+            let t_240 = t_231 * t_100;
+            let t_241 = t_234 + t_240;
+            let t_242 = t_241 * t_74;
+            let t_243 = t_75 * t_242;
+            let t_244 = t_40 * t_243;
+            let t_245 = t_114 * t_244;
+            let t_246 = t_113 * t_242;
+            let t_247 = t_40 * t_246;
+            let t_248 = t_233 - t_247;
+            let t_249 = t_118 * t_245;
+            let t_250 = t_78 * t_249;
+            let t_251 = t_248 - t_250;
+            let t_252 = t_160 * t_251;
+            let t_253 = t_155 * t_242;
+            let t_254 = t_40 * t_253;
+            let t_255 = t_159 * t_245;
+            let t_256 = t_78 * t_255;
+            let t_257 = t_254 - t_256;
+            let t_258 = t_167 * t_252;
+            let t_259 = t_124 * t_258;
+            let t_260 = t_257 - t_259;
+            let t_261 = t_206 * t_260;
+            let t_262 = 1.0 / t_228;
+            let t_263 = t_194 * t_242;
+            let t_264 = t_40 * t_263;
+            let t_265 = t_198 * t_245;
+            let t_266 = t_78 * t_265;
+            let t_267 = t_264 - t_266;
+            let t_268 = t_205 * t_252;
+            let t_269 = t_124 * t_268;
+            let t_270 = t_267 - t_269;
+            let t_271 = t_216 * t_261;
+            let t_272 = t_176 * t_271;
+            let t_273 = t_270 - t_272;
+            let t_274 = t_262 * t_273;
+            let t_275 = t_242 * t_242;
+            let t_276 = t_40 * t_275;
+            let t_277 = t_238 - t_276;
+            let t_278 = t_245 * t_245;
+            let t_279 = t_78 * t_278;
+            let t_280 = t_277 - t_279;
+            let t_281 = t_252 * t_252;
+            let t_282 = t_124 * t_281;
+            let t_283 = t_280 - t_282;
+            let t_284 = t_261 * t_261;
+            let t_285 = t_176 * t_284;
+            let t_286 = t_283 - t_285;
+            let t_287 = t_274 * t_274;
+            let t_288 = t_228 * t_287;
+            let t_289 = t_286 - t_288;
+            let t_290 = t_289 - t_239;
+            // ── pivot 7 of the LDLᵀ of M(q) + diag(shift)
+            let t_291 = t_6 * t_11;
+            let t_292 = t_3 * t_4;
+            let t_293 = t_291 + t_292;
+            let t_294 = 1.0 + t_293;
+            let t_295 = t_294 * t_232;
+            let t_296 = self.d[0] * t_231;
+            let t_297 = t_294 * t_296;
+            let t_298 = t_294 * t_294;
+            let t_299 = self.d[0] * t_298;
+            let a_shift_e_3: f64 = shift_e[3];
+            let t_300 = t_299 + a_shift_e_3;
+            let t_301 = 0.000000000001 * t_300;
+            let t_302 = t_294 * t_100;
+            let t_303 = t_302 * t_74;
+            let t_304 = t_75 * t_303;
+            let t_305 = t_40 * t_304;
+            let t_306 = t_114 * t_305;
+            let t_307 = t_113 * t_303;
+            let t_308 = t_40 * t_307;
+            let t_309 = t_295 - t_308;
+            let t_310 = t_118 * t_306;
+            let t_311 = t_78 * t_310;
+            let t_312 = t_309 - t_311;
+            let t_313 = t_160 * t_312;
+            let t_314 = t_155 * t_303;
+            let t_315 = t_40 * t_314;
+            let t_316 = t_159 * t_306;
+            let t_317 = t_78 * t_316;
+            let t_318 = t_315 - t_317;
+            let t_319 = t_167 * t_313;
+            let t_320 = t_124 * t_319;
+            let t_321 = t_318 - t_320;
+            let t_322 = t_206 * t_321;
+            let t_323 = t_194 * t_303;
+            let t_324 = t_40 * t_323;
+            let t_325 = t_198 * t_306;
+            let t_326 = t_78 * t_325;
+            let t_327 = t_324 - t_326;
+            let t_328 = t_205 * t_313;
+            let t_329 = t_124 * t_328;
+            let t_330 = t_327 - t_329;
+            let t_331 = t_216 * t_322;
+            let t_332 = t_176 * t_331;
+            let t_333 = t_330 - t_332;
+            let t_334 = t_262 * t_333;
+            let t_335 = 1.0 / t_289;
+            let t_336 = t_242 * t_303;
+            let t_337 = t_40 * t_336;
+            let t_338 = t_297 - t_337;
+            let t_339 = t_245 * t_306;
+            let t_340 = t_78 * t_339;
+            let t_341 = t_338 - t_340;
+            let t_342 = t_252 * t_313;
+            let t_343 = t_124 * t_342;
+            let t_344 = t_341 - t_343;
+            let t_345 = t_261 * t_322;
+            let t_346 = t_176 * t_345;
+            let t_347 = t_344 - t_346;
+            let t_348 = t_274 * t_334;
+            let t_349 = t_228 * t_348;
+            let t_350 = t_347 - t_349;
+            let t_351 = t_335 * t_350;
+            let t_352 = t_303 * t_303;
+            let t_353 = t_40 * t_352;
+            let t_354 = t_300 - t_353;
+            let t_355 = t_306 * t_306;
+            let t_356 = t_78 * t_355;
+            let t_357 = t_354 - t_356;
+            let t_358 = t_313 * t_313;
+            let t_359 = t_124 * t_358;
+            let t_360 = t_357 - t_359;
+            let t_361 = t_322 * t_322;
+            let t_362 = t_176 * t_361;
+            let t_363 = t_360 - t_362;
+            let t_364 = t_334 * t_334;
+            let t_365 = t_228 * t_364;
+            let t_366 = t_363 - t_365;
+            let t_367 = t_351 * t_351;
+            let t_368 = t_289 * t_367;
+            let t_369 = t_366 - t_368;
+            let t_370 = t_369 - t_301;
+            let qd_theta1: f64 = theta_dot[0];
+            let qd_theta2: f64 = theta_dot[1];
+            let qd_theta3: f64 = theta_dot[2];
+            let qd_ey2: f64 = e_dot[0];
+            let qd_ey3: f64 = e_dot[1];
+            let qd_ez2: f64 = e_dot[2];
+            let qd_ez3: f64 = e_dot[3];
+            // ── theta_ddot: Joint accelerations θ̈ (NR)
+            let t_371 = 1.5 * d_C2;
+            let t_372 = t_9 - t_45;
+            let t_373 = (-0.5) * d_C2;
+            let t_374 = d_C3 * d_C3;
+            let t_375 = q_ez3 * q_ez3;
+            let t_376 = 0.44 * d_phi_z2;
+            let t_377 = 2.0 * t_10;
+            let t_378 = (-0.44) * d_S3;
+            let t_379 = (-3.186358883719497) * d_S3;
+            let t_380 = q_ez3 * t_379;
+            let t_381 = 0.6127759761433298 * d_C3;
+            let t_382 = q_ez3 * t_381;
+            let t_383 = t_3 * t_85;
+            let t_384 = t_11 * t_382;
+            let t_385 = t_383 + t_384;
+            let t_386 = t_81 * d_phi_y2;
+            let t_387 = t_383 + t_386;
+            let t_388 = t_385 + t_387;
+            let t_389 = t_81 * t_83;
+            let t_390 = d_phi_x2 * t_378;
+            let t_391 = t_389 + t_390;
+            let t_392 = t_3 * t_380;
+            let t_393 = t_389 + t_392;
+            let t_394 = t_391 + t_393;
+            let t_395 = t_388 + t_394;
+            let t_396 = (-1.32) * d_S3;
+            let t_397 = t_11 * t_84;
+            let t_398 = t_3 * t_6;
+            let t_399 = t_397 + t_398;
+            let t_400 = t_4 * t_81;
+            let t_401 = t_3 * t_82;
+            let t_402 = t_400 + t_401;
+            let t_403 = t_399 + t_402;
+            let t_404 = t_44 + t_373;
+            let t_405 = t_46 * t_404;
+            let t_406 = t_405 + t_405;
+            let t_407 = d_C2 * t_46;
+            let t_408 = d_S2 * t_404;
+            let t_409 = t_407 + t_408;
+            let t_410 = t_407 + t_407;
+            let t_411 = t_46 * t_49;
+            let t_412 = d_S2 * t_49;
+            let t_413 = 1.5 * d_r3_0;
+            let t_414 = d_r3_0 * t_377;
+            let t_415 = 1.5 * t_414;
+            let t_416 = 2.0 * d_lateral;
+            let t_417 = t_92 * t_416;
+            let t_418 = d_C2 * t_377;
+            let t_419 = 1.5 * t_418;
+            let t_420 = 3.0 * q_ez2;
+            let t_421 = t_231 * t_416;
+            let t_422 = self.d[0] * t_421;
+            let t_423 = t_420 + t_422;
+            let t_424 = qd_theta1 * t_423;
+            let t_425 = self.d[0] * t_294;
+            let t_426 = t_294 * t_416;
+            let t_427 = self.d[0] * t_426;
+            let t_428 = qd_theta1 * t_427;
+            let t_429 = d_S2 * d_r3_0;
+            let t_430 = t_407 - t_429;
+            let t_431 = t_430 - t_409;
+            let t_432 = 1.5 * t_431;
+            let t_433 = 2.0 * d_r3_0;
+            let t_434 = t_46 * t_433;
+            let t_435 = t_406 + t_434;
+            let t_436 = 1.5 * t_435;
+            let t_437 = d_S2 * t_433;
+            let t_438 = t_410 + t_437;
+            let t_439 = (-1.5) * t_438;
+            let t_440 = self.d[0] * t_395;
+            let t_441 = t_232 * t_396;
+            let t_442 = t_231 * t_440;
+            let t_443 = t_441 + t_442;
+            let t_444 = t_232 * t_403;
+            let t_445 = t_294 * t_440;
+            let t_446 = t_444 + t_445;
+            let t_447 = 2.0 * t_92;
+            let t_448 = t_395 * t_447;
+            let t_449 = qd_ez2 * t_443;
+            let t_450 = qd_ez3 * t_446;
+            let t_451 = self.d[0] * t_396;
+            let t_452 = t_231 * t_451;
+            let t_453 = t_294 * t_451;
+            let t_454 = t_396 * t_447;
+            let t_455 = self.d[0] * t_454;
+            let t_456 = qd_theta3 * t_455;
+            let t_457 = qd_ez2 * t_452;
+            let t_458 = qd_ez3 * t_453;
+            let t_459 = self.d[0] * t_403;
+            let t_460 = t_231 * t_459;
+            let t_461 = t_294 * t_459;
+            let t_462 = t_403 * t_447;
+            let t_463 = self.d[0] * t_462;
+            let t_464 = qd_theta3 * t_463;
+            let t_465 = qd_ez2 * t_460;
+            let t_466 = qd_ez3 * t_461;
+            let t_467 = t_296 * t_403;
+            let t_468 = t_453 + t_467;
+            let t_469 = 2.0 * t_294;
+            let t_470 = t_403 * t_469;
+            let t_471 = self.d[0] * t_470;
+            let t_472 = 2.0 * t_231;
+            let t_473 = t_396 * t_472;
+            let t_474 = self.d[0] * t_473;
+            let t_475 = qd_theta3 * t_443;
+            let t_476 = qd_ez2 * t_474;
+            let t_477 = qd_ez3 * t_468;
+            let t_478 = qd_theta3 * t_446;
+            let t_479 = qd_ez2 * t_468;
+            let t_480 = qd_ez3 * t_471;
+            let t_481 = qd_theta3 * t_452;
+            let t_482 = qd_ez2 * t_481;
+            let t_483 = qd_theta3 * t_460;
+            let t_484 = qd_ez3 * t_483;
+            let t_485 = qd_theta3 * t_453;
+            let t_486 = qd_ez3 * t_485;
+            let t_487 = qd_ez2 * t_485;
+            let t_488 = qd_theta3 * t_461;
+            let t_489 = qd_ez3 * t_488;
+            let t_490 = qd_ez2 * t_483;
+            let t_491 = 527.6110826533993 * t_374;
+            let t_492 = 1119.1690575897333 - t_491;
+            let t_493 = 9.8062 * d_S2;
+            let t_494 = 14.7093 * d_S2;
+            let t_495 = q_ey3 + t_376;
+            let t_496 = 14.7093 * t_372;
+            let t_497 = d_S3 * t_375;
+            let t_498 = d_C3 * t_497;
+            let t_499 = 527.6110826533993 * t_498;
+            let t_500 = 1003.6800000000003 * q_ey2;
+            let t_501 = 591.5579749363338 * q_ey3;
+            let t_502 = 1003.6800000000003 * q_ez2;
+            let t_503 = q_ez3 * t_492;
+            let a_f_theta_0: f64 = f_theta[0];
+            let a_f_theta_1: f64 = f_theta[1];
+            let a_f_theta_2: f64 = f_theta[2];
+            let a_f_e_0: f64 = f_e[0];
+            let a_f_e_1: f64 = f_e[1];
+            let a_f_e_2: f64 = f_e[2];
+            let a_f_e_3: f64 = f_e[3];
+            let t_504 = self.d[0] * t_64;
+            let t_505 = self.d[0] * t_97;
+            let t_506 = self.d[0] * t_135;
+            let t_507 = d_S2 * t_26;
+            let t_508 = d_C2 * t_23;
+            let t_509 = (-0.44) * t_26;
+            let t_510 = d_phi_z2 * t_509;
+            let t_511 = t_57 + t_510;
+            let t_512 = t_511 - t_9;
+            let t_513 = t_512 - t_29;
+            let t_514 = t_56 + t_510;
+            let t_515 = t_514 - t_29;
+            let t_516 = (-1.32) * t_23;
+            let t_517 = t_516 - d_S2;
+            let t_518 = (-0.2696214295030651) * t_23;
+            let t_519 = t_518 - t_23;
+            let t_520 = t_373 + t_509;
+            let t_521 = t_44 + t_520;
+            let t_522 = t_54 + t_521;
+            let t_523 = t_522 - t_61;
+            let t_524 = t_54 + t_509;
+            let t_525 = t_524 - t_61;
+            let t_526 = t_60 * t_523;
+            let t_527 = t_526 + t_526;
+            let t_528 = t_95 * t_523;
+            let t_529 = t_60 * t_525;
+            let t_530 = t_528 + t_529;
+            let t_531 = t_133 * t_523;
+            let t_532 = t_135 * t_60;
+            let t_533 = t_531 + t_532;
+            let t_534 = t_182 * t_523;
+            let t_535 = t_60 * t_184;
+            let t_536 = t_534 + t_535;
+            let t_537 = t_529 + t_529;
+            let t_538 = t_95 * t_525;
+            let t_539 = t_529 + t_538;
+            let t_540 = t_133 * t_525;
+            let t_541 = t_134 * t_60;
+            let t_542 = t_540 + t_541;
+            let t_543 = t_182 * t_525;
+            let t_544 = t_535 + t_543;
+            let t_545 = (-1.32) * t_26;
+            let t_546 = t_532 + t_532;
+            let t_547 = t_135 * t_95;
+            let t_548 = t_60 * t_545;
+            let t_549 = t_548 - t_547;
+            let t_550 = t_133 * t_135;
+            let t_551 = t_135 * t_182;
+            let t_552 = t_535 + t_535;
+            let t_553 = t_95 * t_184;
+            let t_554 = t_535 + t_553;
+            let t_555 = t_133 * t_184;
+            let t_556 = t_182 * t_184;
+            let t_557 = t_538 + t_538;
+            let t_558 = t_540 + t_547;
+            let t_559 = t_551 + t_555;
+            let t_560 = t_134 * t_95;
+            let t_561 = t_540 + t_560;
+            let t_562 = t_95 * t_545;
+            let t_563 = t_562 + t_562;
+            let t_564 = t_133 * t_545;
+            let t_565 = t_553 + t_553;
+            let t_566 = t_134 * t_182;
+            let t_567 = t_555 + t_566;
+            let t_568 = t_48 * t_519;
+            let t_569 = t_294 * t_504;
+            let t_570 = t_48 * t_513;
+            let t_571 = t_411 + t_570;
+            let t_572 = t_48 * t_517;
+            let t_573 = t_572 - t_412;
+            let t_574 = t_231 * t_504;
+            let t_575 = t_413 + t_574;
+            let t_576 = 2.0 * t_34;
+            let t_577 = t_64 * t_576;
+            let t_578 = self.d[0] * t_577;
+            let t_579 = t_415 + t_578;
+            let t_580 = t_92 * t_504;
+            let t_581 = t_48 * t_515;
+            let t_582 = t_580 - t_581;
+            let t_583 = qd_theta1 * t_579;
+            let t_584 = qd_theta2 * t_571;
+            let t_585 = t_583 - t_584;
+            let t_586 = qd_theta3 * t_582;
+            let t_587 = t_585 + t_586;
+            let t_588 = qd_ey2 * t_573;
+            let t_589 = t_587 - t_588;
+            let t_590 = qd_ey3 * t_568;
+            let t_591 = t_589 - t_590;
+            let t_592 = qd_ez2 * t_575;
+            let t_593 = t_591 + t_592;
+            let t_594 = qd_ez3 * t_569;
+            let t_595 = t_593 + t_594;
+            let t_596 = qd_theta2 * t_595;
+            let t_597 = t_232 * t_184;
+            let t_598 = t_568 + t_597;
+            let t_599 = t_403 * t_100;
+            let t_600 = t_294 * t_505;
+            let t_601 = t_599 + t_600;
+            let t_602 = t_232 * t_64;
+            let t_603 = t_581 + t_602;
+            let t_604 = t_48 * t_516;
+            let t_605 = t_232 * t_135;
+            let t_606 = t_604 + t_605;
+            let t_607 = t_396 * t_100;
+            let t_608 = t_231 * t_505;
+            let t_609 = t_607 + t_608;
+            let t_610 = t_97 * t_576;
+            let t_611 = t_417 + t_610;
+            let t_612 = self.d[0] * t_611;
+            let t_613 = t_395 * t_100;
+            let t_614 = t_92 * t_505;
+            let t_615 = t_613 + t_614;
+            let t_616 = t_232 * t_97;
+            let t_617 = t_581 + t_616;
+            let t_618 = t_615 - t_617;
+            let t_619 = qd_theta1 * t_612;
+            let t_620 = qd_theta2 * t_603;
+            let t_621 = t_619 - t_620;
+            let t_622 = qd_theta3 * t_618;
+            let t_623 = t_621 + t_622;
+            let t_624 = qd_ey2 * t_606;
+            let t_625 = t_623 - t_624;
+            let t_626 = qd_ey3 * t_598;
+            let t_627 = t_625 - t_626;
+            let t_628 = qd_ez2 * t_609;
+            let t_629 = t_627 + t_628;
+            let t_630 = qd_ez3 * t_601;
+            let t_631 = t_629 + t_630;
+            let t_632 = qd_theta3 * t_631;
+            let t_633 = t_596 + t_632;
+            let t_634 = t_294 * t_506;
+            let t_635 = t_231 * t_506;
+            let t_636 = t_371 + t_635;
+            let t_637 = t_135 * t_576;
+            let t_638 = self.d[0] * t_637;
+            let t_639 = t_419 + t_638;
+            let t_640 = t_92 * t_506;
+            let t_641 = t_640 - t_604;
+            let t_642 = qd_theta1 * t_639;
+            let t_643 = qd_theta2 * t_573;
+            let t_644 = t_642 - t_643;
+            let t_645 = qd_theta3 * t_641;
+            let t_646 = t_644 + t_645;
+            let t_647 = qd_ez2 * t_636;
+            let t_648 = t_646 + t_647;
+            let t_649 = qd_ez3 * t_634;
+            let t_650 = t_648 + t_649;
+            let t_651 = qd_ey2 * t_650;
+            let t_652 = t_633 + t_651;
+            let t_653 = self.d[0] * t_184;
+            let t_654 = t_294 * t_653;
+            let t_655 = t_231 * t_653;
+            let t_656 = t_184 * t_576;
+            let t_657 = self.d[0] * t_656;
+            let t_658 = t_92 * t_653;
+            let t_659 = t_658 - t_568;
+            let t_660 = qd_theta1 * t_657;
+            let t_661 = qd_theta2 * t_568;
+            let t_662 = t_660 - t_661;
+            let t_663 = qd_theta3 * t_659;
+            let t_664 = t_662 + t_663;
+            let t_665 = qd_ez2 * t_655;
+            let t_666 = t_664 + t_665;
+            let t_667 = qd_ez3 * t_654;
+            let t_668 = t_666 + t_667;
+            let t_669 = qd_ey3 * t_668;
+            let t_670 = t_652 + t_669;
+            let t_671 = t_296 * t_184;
+            let t_672 = t_296 * t_64;
+            let t_673 = t_413 + t_672;
+            let t_674 = t_296 * t_135;
+            let t_675 = t_371 + t_674;
+            let t_676 = t_296 * t_97;
+            let t_677 = t_607 - t_676;
+            let t_678 = qd_theta2 * t_673;
+            let t_679 = t_424 - t_678;
+            let t_680 = qd_theta3 * t_677;
+            let t_681 = t_679 + t_680;
+            let t_682 = qd_ey2 * t_675;
+            let t_683 = t_681 - t_682;
+            let t_684 = qd_ey3 * t_671;
+            let t_685 = t_683 - t_684;
+            let t_686 = qd_ez2 * t_685;
+            let t_687 = t_670 + t_686;
+            let t_688 = t_425 * t_184;
+            let t_689 = t_425 * t_64;
+            let t_690 = t_425 * t_135;
+            let t_691 = t_425 * t_97;
+            let t_692 = t_599 - t_691;
+            let t_693 = qd_theta2 * t_689;
+            let t_694 = t_428 - t_693;
+            let t_695 = qd_theta3 * t_692;
+            let t_696 = t_694 + t_695;
+            let t_697 = qd_ey2 * t_690;
+            let t_698 = t_696 - t_697;
+            let t_699 = qd_ey3 * t_688;
+            let t_700 = t_698 - t_699;
+            let t_701 = qd_ez3 * t_700;
+            let t_702 = t_687 + t_701;
+            let t_703 = t_97 * t_513;
+            let t_704 = t_64 * t_515;
+            let t_705 = t_703 + t_704;
+            let t_706 = t_530 + t_705;
+            let t_707 = self.d[0] * t_706;
+            let t_708 = t_184 * t_513;
+            let t_709 = t_64 * t_519;
+            let t_710 = t_708 + t_709;
+            let t_711 = t_710 - t_536;
+            let t_712 = self.d[0] * t_711;
+            let t_713 = t_135 * t_513;
+            let t_714 = t_64 * t_517;
+            let t_715 = t_713 + t_714;
+            let t_716 = t_715 - t_533;
+            let t_717 = self.d[0] * t_716;
+            let t_718 = t_432 + t_717;
+            let t_719 = 2.0 * t_64;
+            let t_720 = t_513 * t_719;
+            let t_721 = t_527 + t_720;
+            let t_722 = self.d[0] * t_721;
+            let t_723 = t_436 + t_722;
+            let t_724 = qd_theta1 * t_571;
+            let t_725 = qd_theta2 * t_723;
+            let t_726 = t_725 - t_724;
+            let t_727 = qd_theta3 * t_707;
+            let t_728 = t_726 + t_727;
+            let t_729 = qd_ey2 * t_718;
+            let t_730 = t_728 + t_729;
+            let t_731 = qd_ey3 * t_712;
+            let t_732 = t_730 + t_731;
+            let t_733 = qd_theta2 * t_732;
+            let t_734 = t_97 * t_515;
+            let t_735 = t_704 + t_734;
+            let t_736 = t_539 + t_735;
+            let t_737 = self.d[0] * t_736;
+            let t_738 = t_184 * t_515;
+            let t_739 = t_709 + t_738;
+            let t_740 = t_739 - t_544;
+            let t_741 = self.d[0] * t_740;
+            let t_742 = t_135 * t_515;
+            let t_743 = t_64 * t_516;
+            let t_744 = t_742 + t_743;
+            let t_745 = t_744 - t_542;
+            let t_746 = self.d[0] * t_745;
+            let t_747 = t_515 * t_719;
+            let t_748 = t_537 + t_747;
+            let t_749 = self.d[0] * t_748;
+            let t_750 = qd_theta1 * t_603;
+            let t_751 = qd_theta2 * t_749;
+            let t_752 = t_751 - t_750;
+            let t_753 = qd_theta3 * t_737;
+            let t_754 = t_752 + t_753;
+            let t_755 = qd_ey2 * t_746;
+            let t_756 = t_754 + t_755;
+            let t_757 = qd_ey3 * t_741;
+            let t_758 = t_756 + t_757;
+            let t_759 = qd_theta3 * t_758;
+            let t_760 = t_733 + t_759;
+            let t_761 = t_97 * t_517;
+            let t_762 = t_743 + t_761;
+            let t_763 = t_549 + t_762;
+            let t_764 = self.d[0] * t_763;
+            let t_765 = t_184 * t_517;
+            let t_766 = t_551 + t_765;
+            let t_767 = self.d[0] * t_766;
+            let t_768 = t_135 * t_517;
+            let t_769 = t_550 + t_768;
+            let t_770 = self.d[0] * t_769;
+            let t_771 = t_517 * t_719;
+            let t_772 = t_771 - t_546;
+            let t_773 = self.d[0] * t_772;
+            let t_774 = t_439 + t_773;
+            let t_775 = qd_theta1 * t_573;
+            let t_776 = qd_theta2 * t_774;
+            let t_777 = t_776 - t_775;
+            let t_778 = qd_theta3 * t_764;
+            let t_779 = t_777 + t_778;
+            let t_780 = qd_ey2 * t_770;
+            let t_781 = t_779 + t_780;
+            let t_782 = qd_ey3 * t_767;
+            let t_783 = t_781 + t_782;
+            let t_784 = qd_ey2 * t_783;
+            let t_785 = t_760 + t_784;
+            let t_786 = t_97 * t_519;
+            let t_787 = t_709 + t_786;
+            let t_788 = t_787 - t_554;
+            let t_789 = self.d[0] * t_788;
+            let t_790 = t_184 * t_519;
+            let t_791 = t_556 + t_790;
+            let t_792 = self.d[0] * t_791;
+            let t_793 = t_135 * t_519;
+            let t_794 = t_555 + t_793;
+            let t_795 = self.d[0] * t_794;
+            let t_796 = t_519 * t_719;
+            let t_797 = t_796 - t_552;
+            let t_798 = self.d[0] * t_797;
+            let t_799 = qd_theta1 * t_568;
+            let t_800 = qd_theta2 * t_798;
+            let t_801 = t_800 - t_799;
+            let t_802 = qd_theta3 * t_789;
+            let t_803 = t_801 + t_802;
+            let t_804 = qd_ey2 * t_795;
+            let t_805 = t_803 + t_804;
+            let t_806 = qd_ey3 * t_792;
+            let t_807 = t_805 + t_806;
+            let t_808 = qd_ey3 * t_807;
+            let t_809 = t_785 + t_808;
+            let t_810 = qd_theta1 * t_673;
+            let t_811 = qd_ez2 * t_810;
+            let t_812 = t_809 - t_811;
+            let t_813 = qd_theta1 * t_689;
+            let t_814 = qd_ez3 * t_813;
+            let t_815 = t_812 - t_814;
+            let t_816 = t_742 + t_761;
+            let t_817 = t_816 - t_558;
+            let t_818 = self.d[0] * t_817;
+            let t_819 = t_765 + t_793;
+            let t_820 = t_559 + t_819;
+            let t_821 = self.d[0] * t_820;
+            let t_822 = 2.0 * t_97;
+            let t_823 = t_515 * t_822;
+            let t_824 = t_557 + t_823;
+            let t_825 = self.d[0] * t_824;
+            let t_826 = t_507 + t_508;
+            let t_827 = 2.64 * t_826;
+            let t_828 = (-2.64) * t_826;
+            let t_829 = t_827 + t_828;
+            let t_830 = self.d[0] * t_829;
+            let t_831 = qd_theta1 * t_582;
+            let t_832 = qd_theta2 * t_707;
+            let t_833 = t_831 + t_832;
+            let t_834 = qd_theta3 * t_825;
+            let t_835 = t_833 + t_834;
+            let t_836 = qd_ey2 * t_818;
+            let t_837 = t_835 + t_836;
+            let t_838 = qd_theta2 * t_718;
+            let t_839 = t_838 - t_775;
+            let t_840 = qd_theta3 * t_818;
+            let t_841 = t_839 + t_840;
+            let t_842 = qd_ey2 * t_830;
+            let t_843 = t_841 + t_842;
+            let t_844 = qd_ey3 * t_821;
+            let t_845 = t_843 + t_844;
+            let t_846 = qd_theta2 * t_712;
+            let t_847 = t_846 - t_799;
+            let t_848 = qd_ey2 * t_821;
+            let t_849 = t_847 + t_848;
+            let t_850 = qd_theta1 * t_575;
+            let t_851 = qd_theta1 * t_569;
+            let t_852 = qd_theta1 * t_595;
+            let t_853 = t_733 + t_852;
+            let t_854 = qd_theta3 * t_837;
+            let t_855 = t_853 + t_854;
+            let t_856 = qd_ey2 * t_845;
+            let t_857 = t_855 + t_856;
+            let t_858 = qd_ey3 * t_849;
+            let t_859 = t_857 + t_858;
+            let t_860 = qd_ez2 * t_850;
+            let t_861 = t_859 + t_860;
+            let t_862 = qd_ez3 * t_851;
+            let t_863 = t_861 + t_862;
+            let t_864 = 0.5 * t_863;
+            let t_865 = t_815 - t_864;
+            let t_866 = qd_theta2 * t_837;
+            let t_867 = t_97 * t_516;
+            let t_868 = t_742 + t_867;
+            let t_869 = t_868 - t_561;
+            let t_870 = self.d[0] * t_869;
+            let t_871 = t_448 + t_823;
+            let t_872 = t_557 + t_871;
+            let t_873 = self.d[0] * t_872;
+            let t_874 = qd_theta1 * t_618;
+            let t_875 = qd_theta2 * t_737;
+            let t_876 = t_874 + t_875;
+            let t_877 = qd_theta3 * t_873;
+            let t_878 = t_876 + t_877;
+            let t_879 = qd_ey2 * t_870;
+            let t_880 = t_878 + t_879;
+            let t_881 = t_449 + t_880;
+            let t_882 = t_450 + t_881;
+            let t_883 = qd_theta3 * t_882;
+            let t_884 = t_866 + t_883;
+            let t_885 = t_135 * t_516;
+            let t_886 = t_885 - t_564;
+            let t_887 = self.d[0] * t_886;
+            let t_888 = t_516 * t_822;
+            let t_889 = t_563 + t_888;
+            let t_890 = self.d[0] * t_889;
+            let t_891 = qd_theta1 * t_641;
+            let t_892 = qd_theta2 * t_764;
+            let t_893 = t_891 + t_892;
+            let t_894 = qd_theta3 * t_890;
+            let t_895 = t_893 + t_894;
+            let t_896 = qd_ey2 * t_887;
+            let t_897 = t_895 + t_896;
+            let t_898 = qd_ey2 * t_897;
+            let t_899 = t_884 + t_898;
+            let t_900 = t_519 * t_822;
+            let t_901 = t_900 - t_565;
+            let t_902 = self.d[0] * t_901;
+            let t_903 = qd_theta1 * t_659;
+            let t_904 = qd_theta2 * t_789;
+            let t_905 = t_903 + t_904;
+            let t_906 = qd_theta3 * t_902;
+            let t_907 = t_905 + t_906;
+            let t_908 = t_804 + t_907;
+            let t_909 = qd_ey3 * t_908;
+            let t_910 = t_899 + t_909;
+            let t_911 = qd_theta1 * t_677;
+            let t_912 = t_456 + t_911;
+            let t_913 = t_457 + t_912;
+            let t_914 = t_458 + t_913;
+            let t_915 = qd_ez2 * t_914;
+            let t_916 = t_910 + t_915;
+            let t_917 = qd_theta1 * t_692;
+            let t_918 = t_464 + t_917;
+            let t_919 = t_465 + t_918;
+            let t_920 = t_466 + t_919;
+            let t_921 = qd_ez3 * t_920;
+            let t_922 = t_916 + t_921;
+            let t_923 = t_184 * t_516;
+            let t_924 = t_793 + t_923;
+            let t_925 = t_567 + t_924;
+            let t_926 = self.d[0] * t_925;
+            let t_927 = 2.64 * t_507;
+            let t_928 = (-2.64) * t_508;
+            let t_929 = t_927 + t_928;
+            let t_930 = self.d[0] * t_929;
+            let t_931 = qd_theta1 * t_606;
+            let t_932 = qd_theta2 * t_746;
+            let t_933 = t_932 - t_931;
+            let t_934 = qd_theta3 * t_870;
+            let t_935 = t_933 + t_934;
+            let t_936 = qd_ey2 * t_930;
+            let t_937 = t_935 + t_936;
+            let t_938 = qd_ey3 * t_926;
+            let t_939 = t_937 + t_938;
+            let t_940 = qd_theta1 * t_598;
+            let t_941 = qd_theta2 * t_741;
+            let t_942 = t_941 - t_940;
+            let t_943 = qd_ey2 * t_926;
+            let t_944 = t_942 + t_943;
+            let t_945 = qd_theta1 * t_609;
+            let t_946 = t_475 + t_945;
+            let t_947 = t_476 + t_946;
+            let t_948 = t_477 + t_947;
+            let t_949 = qd_theta1 * t_601;
+            let t_950 = t_478 + t_949;
+            let t_951 = t_479 + t_950;
+            let t_952 = t_480 + t_951;
+            let t_953 = qd_theta1 * t_631;
+            let t_954 = qd_theta2 * t_758;
+            let t_955 = t_953 + t_954;
+            let t_956 = t_883 + t_955;
+            let t_957 = qd_ey2 * t_939;
+            let t_958 = t_956 + t_957;
+            let t_959 = qd_ey3 * t_944;
+            let t_960 = t_958 + t_959;
+            let t_961 = qd_ez2 * t_948;
+            let t_962 = t_960 + t_961;
+            let t_963 = qd_ez3 * t_952;
+            let t_964 = t_962 + t_963;
+            let t_965 = 0.5 * t_964;
+            let t_966 = t_922 - t_965;
+            let t_967 = qd_theta2 * t_845;
+            let t_968 = qd_theta3 * t_939;
+            let t_969 = t_967 + t_968;
+            let t_970 = qd_theta2 * t_770;
+            let t_971 = qd_theta3 * t_887;
+            let t_972 = t_970 + t_971;
+            let t_973 = qd_ey2 * t_972;
+            let t_974 = t_969 + t_973;
+            let t_975 = qd_theta2 * t_795;
+            let t_976 = qd_theta3 * t_795;
+            let t_977 = t_975 + t_976;
+            let t_978 = qd_ey3 * t_977;
+            let t_979 = t_974 + t_978;
+            let t_980 = qd_theta1 * t_675;
+            let t_981 = qd_ez2 * t_980;
+            let t_982 = t_979 - t_981;
+            let t_983 = qd_theta1 * t_690;
+            let t_984 = qd_ez3 * t_983;
+            let t_985 = t_982 - t_984;
+            let t_986 = qd_theta2 * t_767;
+            let t_987 = qd_theta1 * t_636;
+            let t_988 = qd_theta1 * t_634;
+            let t_989 = qd_theta1 * t_650;
+            let t_990 = qd_theta2 * t_783;
+            let t_991 = t_989 + t_990;
+            let t_992 = qd_theta3 * t_897;
+            let t_993 = t_991 + t_992;
+            let t_994 = t_973 + t_993;
+            let t_995 = qd_ey3 * t_986;
+            let t_996 = t_994 + t_995;
+            let t_997 = qd_ez2 * t_987;
+            let t_998 = t_996 + t_997;
+            let t_999 = qd_ez3 * t_988;
+            let t_1000 = t_998 + t_999;
+            let t_1001 = 0.5 * t_1000;
+            let t_1002 = t_985 - t_1001;
+            let t_1003 = qd_theta2 * t_849;
+            let t_1004 = qd_theta3 * t_944;
+            let t_1005 = t_1003 + t_1004;
+            let t_1006 = qd_ey2 * t_986;
+            let t_1007 = t_1005 + t_1006;
+            let t_1008 = qd_theta2 * t_792;
+            let t_1009 = qd_ey3 * t_1008;
+            let t_1010 = t_1007 + t_1009;
+            let t_1011 = qd_theta1 * t_671;
+            let t_1012 = qd_ez2 * t_1011;
+            let t_1013 = t_1010 - t_1012;
+            let t_1014 = qd_theta1 * t_688;
+            let t_1015 = qd_ez3 * t_1014;
+            let t_1016 = t_1013 - t_1015;
+            let t_1017 = qd_theta1 * t_655;
+            let t_1018 = qd_theta1 * t_654;
+            let t_1019 = qd_theta1 * t_668;
+            let t_1020 = qd_theta2 * t_807;
+            let t_1021 = t_1019 + t_1020;
+            let t_1022 = qd_theta3 * t_908;
+            let t_1023 = t_1021 + t_1022;
+            let t_1024 = qd_ey2 * t_977;
+            let t_1025 = t_1023 + t_1024;
+            let t_1026 = t_1009 + t_1025;
+            let t_1027 = qd_ez2 * t_1017;
+            let t_1028 = t_1026 + t_1027;
+            let t_1029 = qd_ez3 * t_1018;
+            let t_1030 = t_1028 + t_1029;
+            let t_1031 = 0.5 * t_1030;
+            let t_1032 = t_1016 - t_1031;
+            let t_1033 = qd_theta2 * t_850;
+            let t_1034 = qd_theta3 * t_948;
+            let t_1035 = t_1033 + t_1034;
+            let t_1036 = qd_ey2 * t_987;
+            let t_1037 = t_1035 + t_1036;
+            let t_1038 = qd_ey3 * t_1017;
+            let t_1039 = t_1037 + t_1038;
+            let t_1040 = t_482 + t_1039;
+            let t_1041 = t_484 + t_1040;
+            let t_1042 = qd_theta1 * t_685;
+            let t_1043 = qd_theta2 * t_810;
+            let t_1044 = t_1042 - t_1043;
+            let t_1045 = qd_theta3 * t_914;
+            let t_1046 = t_1044 + t_1045;
+            let t_1047 = qd_ey2 * t_980;
+            let t_1048 = t_1046 - t_1047;
+            let t_1049 = qd_ey3 * t_1011;
+            let t_1050 = t_1048 - t_1049;
+            let t_1051 = t_482 + t_1050;
+            let t_1052 = t_486 + t_1051;
+            let t_1053 = 0.5 * t_1052;
+            let t_1054 = t_1041 - t_1053;
+            let t_1055 = qd_theta2 * t_851;
+            let t_1056 = qd_theta3 * t_952;
+            let t_1057 = t_1055 + t_1056;
+            let t_1058 = qd_ey2 * t_988;
+            let t_1059 = t_1057 + t_1058;
+            let t_1060 = qd_ey3 * t_1018;
+            let t_1061 = t_1059 + t_1060;
+            let t_1062 = t_487 + t_1061;
+            let t_1063 = t_489 + t_1062;
+            let t_1064 = qd_theta1 * t_700;
+            let t_1065 = qd_theta2 * t_813;
+            let t_1066 = t_1064 - t_1065;
+            let t_1067 = qd_theta3 * t_920;
+            let t_1068 = t_1066 + t_1067;
+            let t_1069 = qd_ey2 * t_983;
+            let t_1070 = t_1068 - t_1069;
+            let t_1071 = qd_ey3 * t_1014;
+            let t_1072 = t_1070 - t_1071;
+            let t_1073 = t_490 + t_1072;
+            let t_1074 = t_489 + t_1073;
+            let t_1075 = 0.5 * t_1074;
+            let t_1076 = t_1063 - t_1075;
+            let t_1077 = self.d[0] * t_23;
+            let t_1078 = 12.944184000000002 * t_23;
+            let t_1079 = t_493 + t_1078;
+            let t_1080 = self.d[0] * t_1079;
+            let t_1081 = t_494 + t_1080;
+            let t_1082 = 12.450161661992956 * t_1077;
+            let t_1083 = t_495 * t_26;
+            let t_1084 = t_372 - t_56;
+            let t_1085 = t_1083 + t_1084;
+            let t_1086 = 9.8062 * t_1085;
+            let t_1087 = self.d[0] * t_1086;
+            let t_1088 = t_496 + t_1087;
+            let t_1089 = t_1083 - t_56;
+            let t_1090 = 9.8062 * t_1089;
+            let t_1091 = self.d[0] * t_1090;
+            let t_1092 = a_f_theta_0 - t_702;
+            let t_1093 = a_f_theta_1 - t_865;
+            let t_1094 = a_f_theta_2 - t_966;
+            let t_1095 = a_f_e_0 - t_1002;
+            let t_1096 = a_f_e_1 - t_1032;
+            let t_1097 = a_f_e_2 - t_1054;
+            let t_1098 = a_f_e_3 - t_1076;
+            let t_1099 = t_1093 - t_1088;
+            let t_1100 = t_1094 - t_1091;
+            let t_1101 = t_1095 - t_1081;
+            let t_1102 = t_1096 - t_1082;
+            let t_1103 = t_1100 - t_499;
+            let t_1104 = t_1101 - t_500;
+            let t_1105 = t_1102 - t_501;
+            let t_1106 = t_1097 - t_502;
+            let t_1107 = t_1098 - t_503;
+            let t_1108 = 1.0 / t_369;
+            let t_1109 = t_1092 * t_75;
+            let t_1110 = t_1099 + t_1109;
+            let t_1111 = t_1092 * t_113;
+            let t_1112 = t_1103 - t_1111;
+            let t_1113 = t_118 * t_1110;
+            let t_1114 = t_1112 - t_1113;
+            let t_1115 = t_1092 * t_155;
+            let t_1116 = t_1104 + t_1115;
+            let t_1117 = t_159 * t_1110;
+            let t_1118 = t_1116 - t_1117;
+            let t_1119 = t_167 * t_1114;
+            let t_1120 = t_1118 - t_1119;
+            let t_1121 = t_1092 * t_194;
+            let t_1122 = t_1105 + t_1121;
+            let t_1123 = t_198 * t_1110;
+            let t_1124 = t_1122 - t_1123;
+            let t_1125 = t_205 * t_1114;
+            let t_1126 = t_1124 - t_1125;
+            let t_1127 = t_216 * t_1120;
+            let t_1128 = t_1126 - t_1127;
+            let t_1129 = t_1092 * t_242;
+            let t_1130 = t_1106 - t_1129;
+            let t_1131 = t_245 * t_1110;
+            let t_1132 = t_1130 - t_1131;
+            let t_1133 = t_252 * t_1114;
+            let t_1134 = t_1132 - t_1133;
+            let t_1135 = t_261 * t_1120;
+            let t_1136 = t_1134 - t_1135;
+            let t_1137 = t_274 * t_1128;
+            let t_1138 = t_1136 - t_1137;
+            let t_1139 = t_1092 * t_303;
+            let t_1140 = t_1107 - t_1139;
+            let t_1141 = t_306 * t_1110;
+            let t_1142 = t_1140 - t_1141;
+            let t_1143 = t_313 * t_1114;
+            let t_1144 = t_1142 - t_1143;
+            let t_1145 = t_322 * t_1120;
+            let t_1146 = t_1144 - t_1145;
+            let t_1147 = t_334 * t_1128;
+            let t_1148 = t_1146 - t_1147;
+            let t_1149 = t_351 * t_1138;
+            let t_1150 = t_1148 - t_1149;
+            let t_1151 = t_1092 * t_74;
+            let t_1152 = t_114 * t_1110;
+            let t_1153 = t_160 * t_1114;
+            let t_1154 = t_206 * t_1120;
+            let t_1155 = t_262 * t_1128;
+            let t_1156 = t_335 * t_1138;
+            let t_1157 = t_1108 * t_1150;
+            let t_1158 = t_351 * t_1157;
+            let t_1159 = t_1156 - t_1158;
+            let t_1160 = t_274 * t_1159;
+            let t_1161 = t_1155 - t_1160;
+            let t_1162 = t_334 * t_1157;
+            let t_1163 = t_1161 - t_1162;
+            let t_1164 = t_216 * t_1163;
+            let t_1165 = t_1154 - t_1164;
+            let t_1166 = t_261 * t_1159;
+            let t_1167 = t_1165 - t_1166;
+            let t_1168 = t_322 * t_1157;
+            let t_1169 = t_1167 - t_1168;
+            let t_1170 = t_167 * t_1169;
+            let t_1171 = t_1153 - t_1170;
+            let t_1172 = t_205 * t_1163;
+            let t_1173 = t_1171 - t_1172;
+            let t_1174 = t_252 * t_1159;
+            let t_1175 = t_1173 - t_1174;
+            let t_1176 = t_313 * t_1157;
+            let t_1177 = t_1175 - t_1176;
+            let t_1178 = t_118 * t_1177;
+            let t_1179 = t_1152 - t_1178;
+            let t_1180 = t_159 * t_1169;
+            let t_1181 = t_1179 - t_1180;
+            let t_1182 = t_198 * t_1163;
+            let t_1183 = t_1181 - t_1182;
+            let t_1184 = t_245 * t_1159;
+            let t_1185 = t_1183 - t_1184;
+            let t_1186 = t_306 * t_1157;
+            let t_1187 = t_1185 - t_1186;
+            let t_1188 = t_75 * t_1187;
+            let t_1189 = t_1151 + t_1188;
+            let t_1190 = t_113 * t_1177;
+            let t_1191 = t_1189 - t_1190;
+            let t_1192 = t_155 * t_1169;
+            let t_1193 = t_1191 + t_1192;
+            let t_1194 = t_194 * t_1163;
+            let t_1195 = t_1193 + t_1194;
+            let t_1196 = t_242 * t_1159;
+            let t_1197 = t_1195 - t_1196;
+            let t_1198 = t_303 * t_1157;
+            let t_1199 = t_1197 - t_1198;
+            if !(t_42 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 1,
+                });
+            }
+            if !(t_80 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 2,
+                });
+            }
+            if !(t_126 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 3,
+                });
+            }
+            if !(t_178 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 4,
+                });
+            }
+            if !(t_229 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 5,
+                });
+            }
+            if !(t_290 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 6,
+                });
+            }
+            if !(t_370 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 7,
+                });
+            }
+            theta_ddot[0] = t_1199; // theta_ddot(1)
+            theta_ddot[1] = t_1187; // theta_ddot(2)
+            theta_ddot[2] = t_1177; // theta_ddot(3)
+            e_ddot[0] = t_1169; // e_ddot(1)
+            e_ddot[1] = t_1163; // e_ddot(2)
+            e_ddot[2] = t_1159; // e_ddot(3)
+            e_ddot[3] = t_1157; // e_ddot(4)
+            Ok(())
+        }
+        /// What `control_tick` and `control_tick_spec` both compute (nothing here reads a setting `control_tick_spec` folds in): computed once, read by both from the 60 values returned.
+        #[inline(always)]
+        fn control_tick_shared(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3usize>,
+            x: &rt::ControlInput<3, 4>,
+        ) -> [f64; 60] {
+            let q_theta1: f64 = theta[0];
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            // ── p = f(θ, e), eq (1)
+            // S1 (flebot2.toml:50)
+            let d_S1 = rt::math::sin(q_theta1);
+            // C1 (flebot2.toml:51)
+            let d_C1 = rt::math::cos(q_theta1);
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // S3 (flebot2.toml:54)
+            let d_S3 = rt::math::sin(q_theta3);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = 3.0 * q_ey2;
+            let t_2 = (-0.6127759761433298) * q_ey3;
+            // phi_z2 (flebot2.toml:80)
+            let d_phi_z2 = t_1 - t_2;
+            let t_3 = 0.44 * d_S3;
+            let t_4 = 3.186358883719497 * d_S3;
+            // phi_x2 (flebot2.toml:78)
+            let d_phi_x2 = q_ez3 * t_4;
+            let t_5 = (-3.0) * q_ez2;
+            let t_6 = (-0.6127759761433298) * d_C3;
+            let t_7 = q_ez3 * t_6;
+            // phi_y2 (flebot2.toml:79)
+            let d_phi_y2 = t_5 + t_7;
+            let t_8 = 0.5 * d_C2;
+            let t_9 = q_ey2 * d_S2;
+            let t_10 = 0.5 * d_S2;
+            let t_11 = q_ey2 * d_C2;
+            let t_12 = (-0.44) * d_C3;
+            let t_13 = d_phi_y2 * t_12;
+            let t_14 = t_3 * d_phi_x2;
+            let t_15 = t_13 + t_14;
+            let t_16 = q_ez2 + t_15;
+            // lateral (flebot2.toml:91)
+            let d_lateral = q_ez3 + t_16;
+            let t_17 = d_S1 * d_lateral;
+            let t_18 = d_C1 * d_lateral;
+            let t_19 = d_S2 * d_C3;
+            let t_20 = d_C2 * d_S3;
+            let t_21 = t_19 + t_20;
+            let t_22 = d_C2 * d_C3;
+            let t_23 = d_S2 * d_S3;
+            let t_24 = t_22 - t_23;
+            let t_25 = 0.44 * t_21;
+            let t_26 = 0.44 * t_24;
+            let t_27 = q_ey3 * t_24;
+            let t_28 = q_ey3 * t_21;
+            let t_29 = t_10 + t_25;
+            let t_30 = d_phi_z2 * t_26;
+            let t_31 = t_29 + t_30;
+            let t_32 = t_11 + t_31;
+            let t_33 = t_27 + t_32;
+            let t_34 = t_8 + t_26;
+            let t_35 = t_34 - t_9;
+            let t_36 = t_35 - t_28;
+            let t_37 = d_phi_z2 * t_25;
+            let t_38 = t_36 - t_37;
+            let t_39 = d_C1 * t_33;
+            let t_40 = t_39 - t_17;
+            let t_41 = d_S1 * t_33;
+            let t_42 = t_18 + t_41;
+            // ── J_θ(θ, e) = ∂p/∂θ, eq (3)
+            let t_43 = 0.44 * d_C3;
+            let t_44 = (-0.5) * d_S2;
+            let t_45 = 3.186358883719497 * d_C3;
+            let t_46 = q_ez3 * t_45;
+            let t_47 = 0.6127759761433298 * d_S3;
+            let t_48 = q_ez3 * t_47;
+            let t_49 = t_12 * t_48;
+            let t_50 = t_3 * d_phi_y2;
+            let t_51 = t_49 + t_50;
+            let t_52 = d_phi_x2 * t_43;
+            let t_53 = t_3 * t_46;
+            let t_54 = t_52 + t_53;
+            let t_55 = t_51 + t_54;
+            let t_56 = d_S1 * t_55;
+            let t_57 = d_C1 * t_55;
+            let t_58 = (-0.44) * t_21;
+            let t_59 = t_44 + t_58;
+            let t_60 = t_59 - t_11;
+            let t_61 = t_60 - t_27;
+            let t_62 = t_61 - t_30;
+            let t_63 = t_58 - t_27;
+            let t_64 = t_63 - t_30;
+            let t_65 = d_phi_z2 * t_58;
+            let t_66 = t_34 + t_65;
+            let t_67 = t_66 - t_9;
+            let t_68 = t_67 - t_28;
+            let t_69 = t_26 + t_65;
+            let t_70 = t_69 - t_28;
+            let t_71 = d_C1 * t_68;
+            let t_72 = d_C1 * t_70;
+            let t_73 = t_72 - t_56;
+            let t_74 = d_S1 * t_68;
+            let t_75 = d_S1 * t_70;
+            let t_76 = t_57 + t_75;
+            // ── M21(θ, 0)
+            let t_77 = 1.32 * d_C3;
+            let t_78 = 1.0 + t_77;
+            let t_79 = 0.75 * d_S2;
+            let t_80 = d_C3 * d_C3;
+            let t_81 = 0.5661882396667568 * t_80;
+            let t_82 = 1.2009989544182893 - t_81;
+            let t_83 = d_S2 * t_82;
+            let t_84 = 0.498245650906746 * t_80;
+            let t_85 = 1.0568790798880945 - t_84;
+            let t_86 = d_S2 * t_21;
+            let t_87 = d_C2 * t_24;
+            let t_88 = 0.6348107147515325 * t_86;
+            let t_89 = 0.5586334289813486 + t_88;
+            let t_90 = 0.6348107147515325 * t_87;
+            let t_91 = t_89 + t_90;
+            let t_92 = 1.1 * t_86;
+            let t_93 = 1.0808 + t_92;
+            let t_94 = 1.1 * t_87;
+            let t_95 = t_93 + t_94;
+            let t_96 = 0.44 * t_86;
+            let t_97 = 0.44 * t_87;
+            let t_98 = self.d[0] * t_29;
+            let t_99 = t_78 * t_98;
+            let t_100 = t_79 + t_99;
+            let t_101 = t_85 * t_21;
+            let t_102 = t_83 + t_101;
+            let t_103 = self.d[0] * t_102;
+            let t_104 = self.d[0] * t_91;
+            let t_105 = 0.5808 + t_96;
+            let t_106 = t_97 + t_105;
+            let t_107 = self.d[0] * t_106;
+            let t_108 = self.d[0] * t_95;
+            let t_109 = 0.75 + t_108;
+            // ── M22(θ, 0)
+            let t_110 = t_78 * t_78;
+            let t_111 = self.d[0] * t_110;
+            let t_112 = 1.5 + t_111;
+            let t_113 = 1.4947369527202379 * d_C3;
+            let t_114 = 1.1323764793335136 + t_113;
+            let t_115 = d_C3 * t_114;
+            let t_116 = 3.170637239664284 - t_115;
+            let t_117 = d_C3 * t_116;
+            let t_118 = 2.4019979088365786 + t_117;
+            let t_119 = self.d[0] * t_118;
+            let t_120 = 1.2822764909477633 * t_80;
+            let t_121 = t_120 - 5.439931870749653;
+            let t_122 = d_C3 * t_121;
+            let t_123 = d_C3 * t_122;
+            let t_124 = 5.7695939540552965 + t_123;
+            let t_125 = self.d[0] * t_124;
+            let t_126 = t_86 + t_87;
+            let t_127 = 2.64 * t_126;
+            let t_128 = 2.7424 + t_127;
+            let t_129 = self.d[0] * t_128;
+            let t_130 = 1.5 + t_129;
+            let t_131 = 1.269621429503065 * t_86;
+            let t_132 = 1.269621429503065 * t_87;
+            let t_133 = 1.675900286944046 + t_131;
+            let t_134 = t_132 + t_133;
+            let t_135 = self.d[0] * t_134;
+            // ── M21⁺(θ, 0) = (M21ᵀM21)⁻¹M21ᵀ by LDLᵀ, eq (48)
+            let t_136 = t_100 * t_100;
+            let t_137 = t_103 * t_103;
+            let t_138 = t_136 + t_137;
+            let t_139 = t_109 * t_109;
+            let t_140 = t_104 * t_104;
+            let t_141 = t_139 + t_140;
+            let t_142 = t_107 * t_109;
+            let t_143 = self.d[2] * t_104;
+            let t_144 = t_142 + t_143;
+            let t_145 = t_107 * t_107;
+            let t_146 = self.d[3] + t_145;
+            let t_147 = 1.0 / t_138;
+            let t_148 = 1.0 / t_141;
+            let t_149 = t_144 * t_148;
+            let t_150 = t_149 * t_149;
+            let t_151 = t_141 * t_150;
+            let t_152 = t_146 - t_151;
+            let t_153 = 1.0 / t_152;
+            let t_154 = t_109 * t_149;
+            let t_155 = t_107 - t_154;
+            let t_156 = t_109 * t_148;
+            let t_157 = t_153 * t_155;
+            let t_158 = t_149 * t_157;
+            let t_159 = t_156 - t_158;
+            let t_160 = t_104 * t_149;
+            let t_161 = self.d[2] - t_160;
+            let t_162 = t_104 * t_148;
+            let t_163 = t_153 * t_161;
+            let t_164 = t_149 * t_163;
+            let t_165 = t_162 - t_164;
+            let t_166 = t_100 * t_147;
+            let t_167 = t_103 * t_147;
+            // ── K22(θ, 0)
+            let t_168 = 527.6110826533993 * t_80;
+            let t_169 = 1119.1690575897333 - t_168;
+            // ── g2(θ, 0)
+            let t_170 = 9.8062 * d_S2;
+            let t_171 = 14.7093 * d_S2;
+            let t_172 = self.d[0] * t_21;
+            let t_173 = 12.944184000000002 * t_21;
+            let t_174 = t_170 + t_173;
+            let t_175 = self.d[0] * t_174;
+            let t_176 = t_171 + t_175;
+            let t_177 = 12.450161661992956 * t_172;
+            let qd_theta1: f64 = theta_dot[0];
+            let qd_theta2: f64 = theta_dot[1];
+            let qd_theta3: f64 = theta_dot[2];
+            // ── h2(θ, θ̇, 0, 0)
+            let t_178 = d_C2 * t_78;
+            let t_179 = 1.1323764793335136 * t_80;
+            let t_180 = d_S2 * d_C2;
+            let t_181 = qd_theta1 * qd_theta1;
+            let t_182 = qd_theta2 * qd_theta2;
+            let t_183 = qd_theta3 * qd_theta3;
+            let t_184 = 0.6348107147515325 * d_S2;
+            let t_185 = 0.44 * t_183;
+            let t_186 = 0.8800000000000001 * qd_theta3;
+            let t_187 = 0.22000000000000003 * qd_theta2;
+            let t_188 = t_186 - t_187;
+            let t_189 = qd_theta2 * t_188;
+            let t_190 = 0.66 * t_181;
+            let t_191 = t_185 - t_190;
+            let t_192 = t_189 + t_191;
+            let t_193 = t_187 - t_186;
+            let t_194 = qd_theta2 * t_193;
+            let t_195 = t_181 + t_183;
+            let t_196 = 0.44 * t_195;
+            let t_197 = t_194 - t_196;
+            let t_198 = d_C2 * t_197;
+            let t_199 = 1.1616 * d_C3;
+            let t_200 = 0.88 + t_199;
+            let t_201 = qd_theta2 * d_C2;
+            let t_202 = 1.5 * t_201;
+            let t_203 = 2.4019979088365786 - t_179;
+            let t_204 = d_C2 * t_203;
+            let t_205 = 0.9964913018134918 * t_80;
+            let t_206 = 2.113758159776189 - t_205;
+            let t_207 = t_8 * t_181;
+            let t_208 = 0.75 * t_180;
+            let t_209 = t_181 * t_208;
+            let t_210 = t_182 * t_184;
+            let t_211 = d_C2 * t_21;
+            let t_212 = 0.6348107147515325 * t_211;
+            let t_213 = t_192 * t_24;
+            let t_214 = t_181 * t_24;
+            let t_215 = 0.5808 * t_214;
+            let t_216 = t_198 - t_215;
+            let t_217 = t_21 * t_216;
+            let t_218 = 0.5586334289813486 * t_21;
+            let t_219 = t_184 + t_218;
+            let t_220 = qd_theta1 * t_219;
+            let t_221 = qd_theta1 * t_220;
+            let t_222 = t_200 * t_24;
+            let t_223 = t_178 + t_222;
+            let t_224 = qd_theta2 * t_223;
+            let t_225 = qd_theta3 * t_222;
+            let t_226 = t_224 + t_225;
+            let t_227 = self.d[0] * t_226;
+            let t_228 = t_202 + t_227;
+            let t_229 = qd_theta1 * t_228;
+            let t_230 = t_206 * t_24;
+            let t_231 = t_204 + t_230;
+            let t_232 = qd_theta2 * t_231;
+            let t_233 = qd_theta3 * t_230;
+            let t_234 = t_232 + t_233;
+            let t_235 = self.d[0] * t_234;
+            let t_236 = qd_theta1 * t_235;
+            let t_237 = t_213 - t_207;
+            let t_238 = d_S2 * t_237;
+            let t_239 = t_217 + t_238;
+            let t_240 = self.d[0] * t_239;
+            let t_241 = t_240 - t_209;
+            let t_242 = t_210 + t_221;
+            let t_243 = t_24 * t_242;
+            let t_244 = t_182 * t_212;
+            let t_245 = t_244 - t_243;
+            let t_246 = self.d[0] * t_245;
+            // ── J̇_θ θ̇ at e = 0
+            let t_247 = 0.88 * qd_theta3;
+            let t_248 = 0.44 * qd_theta2;
+            let t_249 = t_247 + t_248;
+            let t_250 = qd_theta2 * t_249;
+            let t_251 = t_196 + t_250;
+            let t_252 = t_181 + t_182;
+            let t_253 = d_S2 * t_252;
+            let t_254 = 0.5 * t_253;
+            let t_255 = 0.88 * t_24;
+            let t_256 = qd_theta3 * t_24;
+            let t_257 = 0.88 * t_256;
+            let t_258 = t_251 * t_21;
+            let t_259 = t_254 + t_258;
+            let t_260 = d_C2 + t_255;
+            let t_261 = qd_theta2 * t_260;
+            let t_262 = t_257 + t_261;
+            let t_263 = d_S1 * t_259;
+            let t_264 = d_C1 * t_262;
+            let t_265 = qd_theta1 * t_264;
+            let t_266 = t_265 - t_263;
+            let a_x_p_d_0: f64 = x.p_d[0];
+            let a_x_p_d_1: f64 = x.p_d[1];
+            let a_x_p_d_2: f64 = x.p_d[2];
+            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
+            let t_267 = a_x_p_d_0 - t_38;
+            let t_268 = a_x_p_d_1 - t_40;
+            let t_269 = a_x_p_d_2 - t_42;
+            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
+            let t_270 = t_40 * t_71;
+            let t_271 = t_42 * t_74;
+            let t_272 = t_40 * t_73;
+            let t_273 = t_42 * t_76;
+            let t_274 = t_73 * t_74;
+            let t_275 = t_71 * t_76;
+            let t_276 = t_275 - t_274;
+            let t_277 = t_272 + t_273;
+            let t_278 = t_270 + t_271;
+            let t_279 = t_62 * t_76;
+            let t_280 = t_64 * t_74;
+            let t_281 = t_280 - t_279;
+            let t_282 = t_62 * t_40;
+            let t_283 = t_62 * t_73;
+            let t_284 = t_64 * t_71;
+            let t_285 = t_283 - t_284;
+            let t_286 = t_62 * t_42;
+            let t_287 = t_62 * t_277;
+            let t_288 = t_64 * t_278;
+            let t_289 = t_287 - t_288;
+            let t_290 = 1.0 / t_289;
+            let t_291 = t_276 * t_290;
+            let t_292 = t_281 * t_290;
+            let t_293 = t_285 * t_290;
+            let t_294 = t_277 * t_290;
+            let t_295 = t_282 * t_290;
+            let t_296 = t_286 * t_290;
+            // ── σ̂ = 1/‖J_θ⁻¹‖_F
+            let t_297 = t_64 * t_40;
+            let t_298 = t_64 * t_42;
+            let t_299 = t_297 * t_290;
+            let t_300 = t_298 * t_290;
+            let t_301 = t_278 * t_290;
+            let t_302 = t_291 * t_291;
+            let t_303 = t_292 * t_292;
+            let t_304 = t_302 + t_303;
+            let t_305 = t_293 * t_293;
+            let t_306 = t_304 + t_305;
+            let t_307 = t_294 * t_294;
+            let t_308 = t_306 + t_307;
+            let t_309 = t_299 * t_299;
+            let t_310 = t_308 + t_309;
+            let t_311 = t_300 * t_300;
+            let t_312 = t_310 + t_311;
+            let t_313 = t_301 * t_301;
+            let t_314 = t_312 + t_313;
+            let t_315 = t_295 * t_295;
+            let t_316 = t_314 + t_315;
+            let t_317 = t_296 * t_296;
+            let t_318 = t_316 + t_317;
+            let t_319 = rt::math::sqrt(t_318);
+            let t_320 = 1.0 / t_319;
+            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
+            let t_321 = 1.0 / t_169;
+            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
+            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
+            let a_x_p_ddot_d_2: f64 = x.p_ddot_d[2];
+            let t_322 = qd_theta2 * t_34;
+            let t_323 = t_322 + t_257;
+            let t_324 = qd_theta2 * t_323;
+            let t_325 = d_C1 * t_259;
+            let t_326 = d_S1 * t_262;
+            let t_327 = qd_theta1 * t_326;
+            let t_328 = t_325 + t_327;
+            let t_329 = t_183 * t_26;
+            let t_330 = t_324 + t_329;
+            let t_331 = a_x_p_ddot_d_0 + t_330;
+            let t_332 = a_x_p_ddot_d_1 + t_328;
+            let t_333 = a_x_p_ddot_d_2 - t_266;
+            let a_x_chi1_0: f64 = x.chi1[0];
+            let a_x_chi1_1: f64 = x.chi1[1];
+            let a_x_chi1_2: f64 = x.chi1[2];
+            let a_x_chi1_3: f64 = x.chi1[3];
+            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
+            let t_334 = self.d[1] * a_x_chi1_1;
+            let t_335 = t_112 * a_x_chi1_2;
+            let t_336 = t_119 * a_x_chi1_3;
+            let t_337 = t_335 + t_336;
+            let t_338 = t_119 * a_x_chi1_2;
+            let t_339 = t_125 * a_x_chi1_3;
+            let t_340 = t_338 + t_339;
+            let t_341 = 1003.6800000000003 * a_x_chi1_0;
+            let t_342 = 591.5579749363338 * a_x_chi1_1;
+            let t_343 = 1003.6800000000003 * a_x_chi1_2;
+            let t_344 = t_169 * a_x_chi1_3;
+            let t_345 = a_x_chi1_0 * t_130;
+            let t_346 = a_x_chi1_1 * t_135;
+            let t_347 = t_345 + t_346;
+            let t_348 = a_x_chi1_0 * t_135;
+            let t_349 = t_334 + t_348;
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_350 = 0.000000000001 * t_138;
+            let t_351 = t_138 - t_350;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_352 = 0.000000000001 * t_141;
+            let t_353 = t_141 - t_352;
+            // ── pivot 3 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_354 = 0.000000000001 * t_146;
+            let t_355 = t_152 - t_354;
+            // ── pivot 4 of the LDLᵀ of K22(theta, 0)
+            let t_356 = 0.000000000001 * t_169;
+            let t_357 = t_169 - t_356;
+            [
+                t_112,
+                t_119,
+                t_125,
+                t_169,
+                t_321,
+                t_357,
+                t_337,
+                t_340,
+                t_341,
+                t_342,
+                t_343,
+                t_344,
+                t_62,
+                t_64,
+                t_130,
+                t_40,
+                t_42,
+                t_71,
+                t_73,
+                t_74,
+                t_76,
+                t_100,
+                t_103,
+                t_104,
+                t_107,
+                t_109,
+                t_135,
+                t_176,
+                t_177,
+                t_351,
+                t_353,
+                t_355,
+                t_157,
+                t_159,
+                t_163,
+                t_165,
+                t_166,
+                t_167,
+                t_229,
+                t_236,
+                t_241,
+                t_246,
+                t_267,
+                t_268,
+                t_269,
+                t_291,
+                t_292,
+                t_293,
+                t_294,
+                t_299,
+                t_300,
+                t_301,
+                t_295,
+                t_296,
+                t_320,
+                t_331,
+                t_332,
+                t_333,
+                t_347,
+                t_349,
+            ]
+        }
+        /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
+        ///
+        /// Generated: 644 ops (232 add/sub, 398 mul, 6 div, 1 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_tick(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3usize>,
+            x: &rt::ControlInput<3, 4>,
+            v_refg: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            v_reff: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            err: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            chi2: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            vz_held: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            vz_step: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            vchi_held: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            vchi_step: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+        ) -> Result<(), rt::Singular> {
+            let shared = self.control_tick_shared(theta, e, theta_dot, x);
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            let qd_theta1: f64 = theta_dot[0];
+            let qd_theta2: f64 = theta_dot[1];
+            let qd_theta3: f64 = theta_dot[2];
+            let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
+            let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
+            let a_x_p_dot_d_2: f64 = x.p_dot_d[2];
+            let a_x_z_0: f64 = x.z[0];
+            let a_x_z_1: f64 = x.z[1];
+            let a_x_z_2: f64 = x.z[2];
+            let a_x_kp_0_0: f64 = x.kp[(0, 0)];
+            let a_x_kp_0_1: f64 = x.kp[(0, 1)];
+            let a_x_kp_0_2: f64 = x.kp[(0, 2)];
+            let a_x_kp_1_0: f64 = x.kp[(1, 0)];
+            let a_x_kp_1_1: f64 = x.kp[(1, 1)];
+            let a_x_kp_1_2: f64 = x.kp[(1, 2)];
+            let a_x_kp_2_0: f64 = x.kp[(2, 0)];
+            let a_x_kp_2_1: f64 = x.kp[(2, 1)];
+            let a_x_kp_2_2: f64 = x.kp[(2, 2)];
+            let a_x_ki_0_0: f64 = x.ki[(0, 0)];
+            let a_x_ki_0_1: f64 = x.ki[(0, 1)];
+            let a_x_ki_0_2: f64 = x.ki[(0, 2)];
+            let a_x_ki_1_0: f64 = x.ki[(1, 0)];
+            let a_x_ki_1_1: f64 = x.ki[(1, 1)];
+            let a_x_ki_1_2: f64 = x.ki[(1, 2)];
+            let a_x_ki_2_0: f64 = x.ki[(2, 0)];
+            let a_x_ki_2_1: f64 = x.ki[(2, 1)];
+            let a_x_ki_2_2: f64 = x.ki[(2, 2)];
+            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
+            let t_1 = a_x_z_0 * a_x_ki_0_0;
+            let t_2 = a_x_z_1 * a_x_ki_0_1;
+            let t_3 = t_1 + t_2;
+            let t_4 = a_x_z_2 * a_x_ki_0_2;
+            let t_5 = t_3 + t_4;
+            let t_6 = a_x_z_0 * a_x_ki_1_0;
+            let t_7 = a_x_z_1 * a_x_ki_1_1;
+            let t_8 = t_6 + t_7;
+            let t_9 = a_x_z_2 * a_x_ki_1_2;
+            let t_10 = t_8 + t_9;
+            let t_11 = a_x_z_0 * a_x_ki_2_0;
+            let t_12 = a_x_z_1 * a_x_ki_2_1;
+            let t_13 = t_11 + t_12;
+            let t_14 = a_x_z_2 * a_x_ki_2_2;
+            let t_15 = t_13 + t_14;
+            let t_16 = a_x_kp_0_0 * shared[42];
+            let t_17 = a_x_kp_0_1 * shared[43];
+            let t_18 = t_16 + t_17;
+            let t_19 = a_x_kp_0_2 * shared[44];
+            let t_20 = t_18 + t_19;
+            let t_21 = a_x_kp_1_0 * shared[42];
+            let t_22 = a_x_kp_1_1 * shared[43];
+            let t_23 = t_21 + t_22;
+            let t_24 = a_x_kp_1_2 * shared[44];
+            let t_25 = t_23 + t_24;
+            let t_26 = a_x_kp_2_0 * shared[42];
+            let t_27 = a_x_kp_2_1 * shared[43];
+            let t_28 = t_26 + t_27;
+            let t_29 = a_x_kp_2_2 * shared[44];
+            let t_30 = t_28 + t_29;
+            let t_31 = a_x_p_dot_d_0 + t_20;
+            let t_32 = a_x_p_dot_d_1 + t_25;
+            let t_33 = a_x_p_dot_d_2 + t_30;
+            let t_34 = t_5 + t_31;
+            let t_35 = t_10 + t_32;
+            let t_36 = t_15 + t_33;
+            let a_x_omega_0: f64 = x.omega[0];
+            let a_x_omega_1: f64 = x.omega[1];
+            let a_x_omega_2: f64 = x.omega[2];
+            // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
+            let t_37 = t_34 * shared[45];
+            let t_38 = t_35 * shared[46];
+            let t_39 = t_37 + t_38;
+            let t_40 = t_36 * shared[47];
+            let t_41 = t_39 + t_40;
+            let t_42 = t_34 * shared[48];
+            let t_43 = t_35 * shared[49];
+            let t_44 = t_42 - t_43;
+            let t_45 = t_36 * shared[50];
+            let t_46 = t_44 - t_45;
+            let t_47 = t_34 * shared[51];
+            let t_48 = t_35 * shared[52];
+            let t_49 = t_48 - t_47;
+            let t_50 = t_36 * shared[53];
+            let t_51 = t_49 + t_50;
+            let t_52 = a_x_omega_0 * t_41;
+            let t_53 = a_x_omega_1 * t_46;
+            let t_54 = a_x_omega_2 * t_51;
+            let a_x_eq18: f64 = x.eq18;
+            let a_x_commanded: f64 = x.commanded;
+            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
+            let t_55 = qd_theta2 * shared[12];
+            let t_56 = qd_theta3 * shared[13];
+            let t_57 = t_55 + t_56;
+            let t_58 = qd_theta1 * shared[16];
+            let t_59 = qd_theta2 * shared[17];
+            let t_60 = t_59 - t_58;
+            let t_61 = qd_theta3 * shared[18];
+            let t_62 = t_60 + t_61;
+            let t_63 = qd_theta1 * shared[15];
+            let t_64 = qd_theta2 * shared[19];
+            let t_65 = t_63 + t_64;
+            let t_66 = qd_theta3 * shared[20];
+            let t_67 = t_65 + t_66;
+            let t_68 = a_x_p_dot_d_0 - t_57;
+            let t_69 = a_x_p_dot_d_1 - t_62;
+            let t_70 = a_x_p_dot_d_2 - t_67;
+            let t_71 = a_x_kp_0_0 * t_68;
+            let t_72 = a_x_kp_0_1 * t_69;
+            let t_73 = t_71 + t_72;
+            let t_74 = a_x_kp_0_2 * t_70;
+            let t_75 = t_73 + t_74;
+            let t_76 = a_x_kp_1_0 * t_68;
+            let t_77 = a_x_kp_1_1 * t_69;
+            let t_78 = t_76 + t_77;
+            let t_79 = a_x_kp_1_2 * t_70;
+            let t_80 = t_78 + t_79;
+            let t_81 = a_x_kp_2_0 * t_68;
+            let t_82 = a_x_kp_2_1 * t_69;
+            let t_83 = t_81 + t_82;
+            let t_84 = a_x_kp_2_2 * t_70;
+            let t_85 = t_83 + t_84;
+            let t_86 = a_x_ki_0_0 * shared[42];
+            let t_87 = a_x_ki_0_1 * shared[43];
+            let t_88 = t_86 + t_87;
+            let t_89 = a_x_ki_0_2 * shared[44];
+            let t_90 = t_88 + t_89;
+            let t_91 = a_x_ki_1_0 * shared[42];
+            let t_92 = a_x_ki_1_1 * shared[43];
+            let t_93 = t_91 + t_92;
+            let t_94 = a_x_ki_1_2 * shared[44];
+            let t_95 = t_93 + t_94;
+            let t_96 = a_x_ki_2_0 * shared[42];
+            let t_97 = a_x_ki_2_1 * shared[43];
+            let t_98 = t_96 + t_97;
+            let t_99 = a_x_ki_2_2 * shared[44];
+            let t_100 = t_98 + t_99;
+            let t_101 = t_75 + t_90;
+            let t_102 = t_80 + t_95;
+            let t_103 = t_85 + t_100;
+            let t_104 = a_x_commanded * t_101;
+            let t_105 = a_x_commanded * t_102;
+            let t_106 = a_x_commanded * t_103;
+            let t_107 = t_104 + shared[55];
+            let t_108 = t_105 + shared[56];
+            let t_109 = t_106 + shared[57];
+            let t_110 = shared[45] * t_107;
+            let t_111 = shared[46] * t_108;
+            let t_112 = t_110 + t_111;
+            let t_113 = shared[47] * t_109;
+            let t_114 = t_112 + t_113;
+            let t_115 = shared[48] * t_107;
+            let t_116 = shared[49] * t_108;
+            let t_117 = t_115 - t_116;
+            let t_118 = shared[50] * t_109;
+            let t_119 = t_117 - t_118;
+            let t_120 = shared[51] * t_107;
+            let t_121 = shared[52] * t_108;
+            let t_122 = t_121 - t_120;
+            let t_123 = shared[53] * t_109;
+            let t_124 = t_122 + t_123;
+            let t_125 = shared[25] * t_119;
+            let t_126 = shared[24] * t_124;
+            let t_127 = t_125 + t_126;
+            let t_128 = shared[23] * t_119;
+            let t_129 = self.d[2] * t_124;
+            let t_130 = t_128 + t_129;
+            let t_131 = shared[21] * t_114;
+            let t_132 = shared[22] * t_114;
+            let t_133 = shared[40] + t_127;
+            let t_134 = shared[41] + t_130;
+            let t_135 = shared[38] + t_131;
+            let t_136 = shared[39] + t_132;
+            let t_137 = a_x_eq18 * t_133;
+            let t_138 = a_x_eq18 * t_134;
+            let t_139 = a_x_eq18 * t_135;
+            let t_140 = a_x_eq18 * t_136;
+            let t_141 = shared[27] + t_137;
+            let t_142 = shared[28] + t_138;
+            let t_143 = shared[4] * t_140;
+            let t_144 = (-0.0009963334927466918) * t_141;
+            let t_145 = (-0.001690451388315109) * t_142;
+            let t_146 = (-0.0009963334927466918) * t_139;
+            let t_147 = -t_143;
+            let a_x_c1_0: f64 = x.c1[0];
+            let a_x_c1_1: f64 = x.c1[1];
+            let a_x_c1_2: f64 = x.c1[2];
+            let a_x_c1_3: f64 = x.c1[3];
+            let a_x_c2_0: f64 = x.c2[0];
+            let a_x_c2_1: f64 = x.c2[1];
+            let a_x_c2_2: f64 = x.c2[2];
+            let a_x_c2_3: f64 = x.c2[3];
+            let a_x_kappa: f64 = x.kappa;
+            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
+            let t_148 = a_x_kappa * shared[8];
+            let t_149 = a_x_kappa * shared[9];
+            let t_150 = a_x_kappa * shared[10];
+            let t_151 = a_x_kappa * shared[11];
+            let t_152 = a_x_c1_2 * shared[6];
+            let t_153 = a_x_c1_3 * shared[7];
+            let t_154 = t_152 - t_150;
+            let t_155 = t_153 - t_151;
+            let t_156 = q_ey2 - t_144;
+            let t_157 = q_ey3 - t_145;
+            let t_158 = q_ez2 - t_146;
+            let t_159 = q_ez3 + t_143;
+            let t_160 = shared[14] * t_156;
+            let t_161 = shared[26] * t_157;
+            let t_162 = t_160 + t_161;
+            let t_163 = shared[26] * t_156;
+            let t_164 = self.d[1] * t_157;
+            let t_165 = t_163 + t_164;
+            let t_166 = shared[0] * t_158;
+            let t_167 = shared[1] * t_159;
+            let t_168 = t_166 + t_167;
+            let t_169 = shared[1] * t_158;
+            let t_170 = shared[2] * t_159;
+            let t_171 = t_169 + t_170;
+            let t_172 = a_x_c1_0 * shared[58];
+            let t_173 = a_x_c1_1 * shared[59];
+            let t_174 = t_172 - t_148;
+            let t_175 = t_173 - t_149;
+            let t_176 = a_x_c2_0 * t_162;
+            let t_177 = a_x_c2_1 * t_165;
+            let t_178 = a_x_c2_2 * t_168;
+            let t_179 = a_x_c2_3 * t_171;
+            // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
+            let t_180 = t_174 + t_176;
+            let t_181 = t_175 + t_177;
+            let t_182 = t_154 + t_178;
+            let t_183 = t_155 + t_179;
+            let t_184 = shared[36] * t_182;
+            let t_185 = shared[37] * t_183;
+            let t_186 = t_184 + t_185;
+            let t_187 = shared[33] * t_180;
+            let t_188 = shared[35] * t_181;
+            let t_189 = t_187 + t_188;
+            let t_190 = shared[32] * t_180;
+            let t_191 = shared[34] * t_181;
+            let t_192 = t_190 + t_191;
+            let t_193 = a_x_omega_0 * t_186;
+            let t_194 = a_x_omega_1 * t_189;
+            let t_195 = a_x_omega_2 * t_192;
+            let a_x_ts: f64 = x.ts;
+            // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
+            let t_196 = 1003.6800000000003 * t_156;
+            let t_197 = 591.5579749363338 * t_157;
+            let t_198 = 1003.6800000000003 * t_158;
+            let t_199 = shared[3] * t_159;
+            let t_200 = a_x_kappa * t_196;
+            let t_201 = a_x_kappa * t_197;
+            let t_202 = a_x_kappa * t_198;
+            let t_203 = a_x_kappa * t_199;
+            let t_204 = a_x_c1_0 * t_162;
+            let t_205 = a_x_c1_1 * t_165;
+            let t_206 = a_x_c1_2 * t_168;
+            let t_207 = a_x_c1_3 * t_171;
+            let t_208 = t_204 - t_200;
+            let t_209 = t_205 - t_201;
+            let t_210 = t_206 - t_202;
+            let t_211 = t_207 - t_203;
+            let t_212 = t_5 * shared[45];
+            let t_213 = t_10 * shared[46];
+            let t_214 = t_212 + t_213;
+            let t_215 = t_15 * shared[47];
+            let t_216 = t_214 + t_215;
+            let t_217 = t_5 * shared[48];
+            let t_218 = t_10 * shared[49];
+            let t_219 = t_217 - t_218;
+            let t_220 = t_15 * shared[50];
+            let t_221 = t_219 - t_220;
+            let t_222 = t_5 * shared[51];
+            let t_223 = t_10 * shared[52];
+            let t_224 = t_223 - t_222;
+            let t_225 = t_15 * shared[53];
+            let t_226 = t_224 + t_225;
+            let t_227 = a_x_omega_0 * t_216;
+            let t_228 = a_x_omega_1 * t_221;
+            let t_229 = a_x_omega_2 * t_226;
+            let t_230 = shared[45] * t_90;
+            let t_231 = shared[46] * t_95;
+            let t_232 = t_230 + t_231;
+            let t_233 = shared[47] * t_100;
+            let t_234 = t_232 + t_233;
+            let t_235 = shared[48] * t_90;
+            let t_236 = shared[49] * t_95;
+            let t_237 = t_235 - t_236;
+            let t_238 = shared[50] * t_100;
+            let t_239 = t_237 - t_238;
+            let t_240 = shared[51] * t_90;
+            let t_241 = shared[52] * t_95;
+            let t_242 = t_241 - t_240;
+            let t_243 = shared[53] * t_100;
+            let t_244 = t_242 + t_243;
+            let t_245 = a_x_ts * t_234;
+            let t_246 = a_x_ts * t_239;
+            let t_247 = a_x_ts * t_244;
+            let t_248 = a_x_omega_0 * t_245;
+            let t_249 = a_x_omega_1 * t_246;
+            let t_250 = a_x_omega_2 * t_247;
+            let t_251 = t_154 * shared[36];
+            let t_252 = t_155 * shared[37];
+            let t_253 = t_251 + t_252;
+            let t_254 = shared[33] * t_174;
+            let t_255 = shared[35] * t_175;
+            let t_256 = t_254 + t_255;
+            let t_257 = shared[32] * t_174;
+            let t_258 = shared[34] * t_175;
+            let t_259 = t_257 + t_258;
+            let t_260 = a_x_omega_0 * t_253;
+            let t_261 = a_x_omega_1 * t_256;
+            let t_262 = a_x_omega_2 * t_259;
+            let t_263 = shared[36] * t_210;
+            let t_264 = shared[37] * t_211;
+            let t_265 = t_263 + t_264;
+            let t_266 = shared[33] * t_208;
+            let t_267 = shared[35] * t_209;
+            let t_268 = t_266 + t_267;
+            let t_269 = shared[32] * t_208;
+            let t_270 = shared[34] * t_209;
+            let t_271 = t_269 + t_270;
+            let t_272 = a_x_ts * t_265;
+            let t_273 = a_x_ts * t_268;
+            let t_274 = a_x_ts * t_271;
+            let t_275 = a_x_omega_0 * t_272;
+            let t_276 = a_x_omega_1 * t_273;
+            let t_277 = a_x_omega_2 * t_274;
+            if !(shared[29] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(shared[30] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            if !(shared[31] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 3,
+                });
+            }
+            if !(shared[5] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "K22(theta, 0)",
+                    pivot: 4,
+                });
+            }
+            v_refg[0] = t_52; // v_refg(1)
+            v_refg[1] = t_53; // v_refg(2)
+            v_refg[2] = t_54; // v_refg(3)
+            v_reff[0] = t_193; // v_reff(1)
+            v_reff[1] = t_194; // v_reff(2)
+            v_reff[2] = t_195; // v_reff(3)
+            err[0] = shared[42]; // err(1)
+            err[1] = shared[43]; // err(2)
+            err[2] = shared[44]; // err(3)
+            chi2[0] = t_156; // chi2(1)
+            chi2[1] = t_157; // chi2(2)
+            chi2[2] = t_158; // chi2(3)
+            chi2[3] = t_159; // chi2(4)
+            e_bar[0] = t_144; // e_bar(1)
+            e_bar[1] = t_145; // e_bar(2)
+            e_bar[2] = t_146; // e_bar(3)
+            e_bar[3] = t_147; // e_bar(4)
+            sigma[0] = shared[54]; // sigma
+            vz_held[0] = t_227; // vz_held(1)
+            vz_held[1] = t_228; // vz_held(2)
+            vz_held[2] = t_229; // vz_held(3)
+            vz_step[0] = t_248; // vz_step(1)
+            vz_step[1] = t_249; // vz_step(2)
+            vz_step[2] = t_250; // vz_step(3)
+            vchi_held[0] = t_260; // vchi_held(1)
+            vchi_held[1] = t_261; // vchi_held(2)
+            vchi_held[2] = t_262; // vchi_held(3)
+            vchi_step[0] = t_275; // vchi_step(1)
+            vchi_step[1] = t_276; // vchi_step(2)
+            vchi_step[2] = t_277; // vchi_step(3)
+            Ok(())
+        }
+        /// `control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`.
+        ///
+        /// Generated: 550 ops (194 add/sub, 342 mul, 6 div, 1 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_tick_spec(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3usize>,
+            e: &rt::nalgebra::SVector<f64, 4usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3usize>,
+            x: &rt::ControlInput<3, 4>,
+            v_refg: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            v_reff: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            err: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            chi2: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            vz_held: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            vz_step: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            vchi_held: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            vchi_step: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+        ) -> Result<(), rt::Singular> {
+            let shared = self.control_tick_shared(theta, e, theta_dot, x);
+            let q_ey2: f64 = e[0];
+            let q_ey3: f64 = e[1];
+            let q_ez2: f64 = e[2];
+            let q_ez3: f64 = e[3];
+            let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
+            let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
+            let a_x_p_dot_d_2: f64 = x.p_dot_d[2];
+            let a_x_z_0: f64 = x.z[0];
+            let a_x_z_1: f64 = x.z[1];
+            let a_x_z_2: f64 = x.z[2];
+            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
+            let t_1 = 16.0 * a_x_z_0;
+            let t_2 = 16.0 * a_x_z_1;
+            let t_3 = 8.0 * a_x_z_2;
+            let t_4 = 8.0 * shared[42];
+            let t_5 = 8.0 * shared[43];
+            let t_6 = 4.0 * shared[44];
+            let t_7 = a_x_p_dot_d_0 + t_4;
+            let t_8 = a_x_p_dot_d_1 + t_5;
+            let t_9 = a_x_p_dot_d_2 + t_6;
+            let t_10 = t_1 + t_7;
+            let t_11 = t_2 + t_8;
+            let t_12 = t_3 + t_9;
+            // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
+            let t_13 = shared[45] * t_10;
+            let t_14 = shared[46] * t_11;
+            let t_15 = t_13 + t_14;
+            let t_16 = shared[47] * t_12;
+            let t_17 = t_15 + t_16;
+            let t_18 = shared[48] * t_10;
+            let t_19 = shared[49] * t_11;
+            let t_20 = t_18 - t_19;
+            let t_21 = shared[50] * t_12;
+            let t_22 = t_20 - t_21;
+            let t_23 = shared[51] * t_10;
+            let t_24 = shared[52] * t_11;
+            let t_25 = t_24 - t_23;
+            let t_26 = shared[53] * t_12;
+            let t_27 = t_25 + t_26;
+            let t_28 = 2.86 * t_17;
+            let t_29 = 2.86 * t_22;
+            let t_30 = 2.52 * t_27;
+            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
+            let t_31 = shared[45] * shared[55];
+            let t_32 = shared[46] * shared[56];
+            let t_33 = t_31 + t_32;
+            let t_34 = shared[47] * shared[57];
+            let t_35 = t_33 + t_34;
+            let t_36 = shared[48] * shared[55];
+            let t_37 = shared[49] * shared[56];
+            let t_38 = t_36 - t_37;
+            let t_39 = shared[50] * shared[57];
+            let t_40 = t_38 - t_39;
+            let t_41 = shared[51] * shared[55];
+            let t_42 = shared[52] * shared[56];
+            let t_43 = t_42 - t_41;
+            let t_44 = shared[53] * shared[57];
+            let t_45 = t_43 + t_44;
+            let t_46 = shared[25] * t_40;
+            let t_47 = shared[24] * t_45;
+            let t_48 = t_46 + t_47;
+            let t_49 = shared[23] * t_40;
+            let t_50 = self.d[2] * t_45;
+            let t_51 = t_49 + t_50;
+            let t_52 = shared[21] * t_35;
+            let t_53 = shared[22] * t_35;
+            let t_54 = shared[40] + t_48;
+            let t_55 = shared[41] + t_51;
+            let t_56 = shared[38] + t_52;
+            let t_57 = shared[39] + t_53;
+            let t_58 = shared[27] + t_54;
+            let t_59 = shared[28] + t_55;
+            let t_60 = shared[4] * t_57;
+            let t_61 = (-0.0009963334927466918) * t_58;
+            let t_62 = (-0.001690451388315109) * t_59;
+            let t_63 = (-0.0009963334927466918) * t_56;
+            let t_64 = -t_60;
+            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
+            let t_65 = 559.3169920000008 * shared[6];
+            let t_66 = 559.3169920000008 * shared[7];
+            let t_67 = t_65 - shared[10];
+            let t_68 = t_66 - shared[11];
+            let t_69 = q_ey2 - t_61;
+            let t_70 = q_ey3 - t_62;
+            let t_71 = q_ez2 - t_63;
+            let t_72 = q_ez3 + t_60;
+            let t_73 = shared[14] * t_69;
+            let t_74 = shared[26] * t_70;
+            let t_75 = t_73 + t_74;
+            let t_76 = shared[26] * t_69;
+            let t_77 = self.d[1] * t_70;
+            let t_78 = t_76 + t_77;
+            let t_79 = shared[0] * t_71;
+            let t_80 = shared[1] * t_72;
+            let t_81 = t_79 + t_80;
+            let t_82 = shared[1] * t_71;
+            let t_83 = shared[2] * t_72;
+            let t_84 = t_82 + t_83;
+            let t_85 = 3091.33312 * shared[58];
+            let t_86 = 3091.33312 * shared[59];
+            let t_87 = t_85 - shared[8];
+            let t_88 = t_86 - shared[9];
+            let t_89 = 44.54400000000001 * t_75;
+            let t_90 = 44.54400000000001 * t_78;
+            let t_91 = 22.27199999999999 * t_81;
+            let t_92 = 22.27199999999999 * t_84;
+            // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
+            let t_93 = t_87 + t_89;
+            let t_94 = t_88 + t_90;
+            let t_95 = t_67 + t_91;
+            let t_96 = t_68 + t_92;
+            let t_97 = shared[36] * t_95;
+            let t_98 = shared[37] * t_96;
+            let t_99 = t_97 + t_98;
+            let t_100 = shared[33] * t_93;
+            let t_101 = shared[35] * t_94;
+            let t_102 = t_100 + t_101;
+            let t_103 = shared[32] * t_93;
+            let t_104 = shared[34] * t_94;
+            let t_105 = t_103 + t_104;
+            let t_106 = 2.86 * t_99;
+            let t_107 = 2.86 * t_102;
+            let t_108 = 2.52 * t_105;
+            // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
+            let t_109 = 16.0 * shared[42];
+            let t_110 = 16.0 * shared[43];
+            let t_111 = 8.0 * shared[44];
+            let t_112 = 1003.6800000000003 * t_69;
+            let t_113 = 591.5579749363338 * t_70;
+            let t_114 = 1003.6800000000003 * t_71;
+            let t_115 = shared[3] * t_72;
+            let t_116 = 3091.33312 * t_75;
+            let t_117 = 3091.33312 * t_78;
+            let t_118 = 559.3169920000008 * t_81;
+            let t_119 = 559.3169920000008 * t_84;
+            let t_120 = t_116 - t_112;
+            let t_121 = t_117 - t_113;
+            let t_122 = t_118 - t_114;
+            let t_123 = t_119 - t_115;
+            let t_124 = t_1 * shared[45];
+            let t_125 = t_2 * shared[46];
+            let t_126 = t_124 + t_125;
+            let t_127 = t_3 * shared[47];
+            let t_128 = t_126 + t_127;
+            let t_129 = t_1 * shared[48];
+            let t_130 = t_2 * shared[49];
+            let t_131 = t_129 - t_130;
+            let t_132 = t_3 * shared[50];
+            let t_133 = t_131 - t_132;
+            let t_134 = t_1 * shared[51];
+            let t_135 = t_2 * shared[52];
+            let t_136 = t_135 - t_134;
+            let t_137 = t_3 * shared[53];
+            let t_138 = t_136 + t_137;
+            let t_139 = 2.86 * t_128;
+            let t_140 = 2.86 * t_133;
+            let t_141 = 2.52 * t_138;
+            let t_142 = shared[45] * t_109;
+            let t_143 = shared[46] * t_110;
+            let t_144 = t_142 + t_143;
+            let t_145 = shared[47] * t_111;
+            let t_146 = t_144 + t_145;
+            let t_147 = shared[48] * t_109;
+            let t_148 = shared[49] * t_110;
+            let t_149 = t_147 - t_148;
+            let t_150 = shared[50] * t_111;
+            let t_151 = t_149 - t_150;
+            let t_152 = shared[51] * t_109;
+            let t_153 = shared[52] * t_110;
+            let t_154 = t_153 - t_152;
+            let t_155 = shared[53] * t_111;
+            let t_156 = t_154 + t_155;
+            let t_157 = 0.02234375 * t_146;
+            let t_158 = 0.02234375 * t_151;
+            let t_159 = 0.0196875 * t_156;
+            let t_160 = t_67 * shared[36];
+            let t_161 = t_68 * shared[37];
+            let t_162 = t_160 + t_161;
+            let t_163 = shared[33] * t_87;
+            let t_164 = shared[35] * t_88;
+            let t_165 = t_163 + t_164;
+            let t_166 = shared[32] * t_87;
+            let t_167 = shared[34] * t_88;
+            let t_168 = t_166 + t_167;
+            let t_169 = 2.86 * t_162;
+            let t_170 = 2.86 * t_165;
+            let t_171 = 2.52 * t_168;
+            let t_172 = shared[36] * t_122;
+            let t_173 = shared[37] * t_123;
+            let t_174 = t_172 + t_173;
+            let t_175 = shared[33] * t_120;
+            let t_176 = shared[35] * t_121;
+            let t_177 = t_175 + t_176;
+            let t_178 = shared[32] * t_120;
+            let t_179 = shared[34] * t_121;
+            let t_180 = t_178 + t_179;
+            let t_181 = 0.02234375 * t_174;
+            let t_182 = 0.02234375 * t_177;
+            let t_183 = 0.0196875 * t_180;
+            if !(shared[29] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(shared[30] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            if !(shared[31] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 3,
+                });
+            }
+            if !(shared[5] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "K22(theta, 0)",
+                    pivot: 4,
+                });
+            }
+            v_refg[0] = t_28; // v_refg(1)
+            v_refg[1] = t_29; // v_refg(2)
+            v_refg[2] = t_30; // v_refg(3)
+            v_reff[0] = t_106; // v_reff(1)
+            v_reff[1] = t_107; // v_reff(2)
+            v_reff[2] = t_108; // v_reff(3)
+            err[0] = shared[42]; // err(1)
+            err[1] = shared[43]; // err(2)
+            err[2] = shared[44]; // err(3)
+            chi2[0] = t_69; // chi2(1)
+            chi2[1] = t_70; // chi2(2)
+            chi2[2] = t_71; // chi2(3)
+            chi2[3] = t_72; // chi2(4)
+            e_bar[0] = t_61; // e_bar(1)
+            e_bar[1] = t_62; // e_bar(2)
+            e_bar[2] = t_63; // e_bar(3)
+            e_bar[3] = t_64; // e_bar(4)
+            sigma[0] = shared[54]; // sigma
+            vz_held[0] = t_139; // vz_held(1)
+            vz_held[1] = t_140; // vz_held(2)
+            vz_held[2] = t_141; // vz_held(3)
+            vz_step[0] = t_157; // vz_step(1)
+            vz_step[1] = t_158; // vz_step(2)
+            vz_step[2] = t_159; // vz_step(3)
+            vchi_held[0] = t_169; // vchi_held(1)
+            vchi_held[1] = t_170; // vchi_held(2)
+            vchi_held[2] = t_171; // vchi_held(3)
+            vchi_step[0] = t_181; // vchi_step(1)
+            vchi_step[1] = t_182; // vchi_step(2)
+            vchi_step[2] = t_183; // vchi_step(3)
+            Ok(())
+        }
     }
-    /// Tip position p = f(theta, e), eq (1).
-    ///
-    /// Generated: 45 ops (16 add/sub, 22 mul, 0 div, 0 neg, 7 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn tip_position(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        p: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-    ) {
-        let q_theta1: f64 = theta[0];
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        // S1 (flebot2.toml:50)
-        let d_S1 = ::flebot_runtime::math::sin(q_theta1);
-        // C1 (flebot2.toml:51)
-        let d_C1 = ::flebot_runtime::math::cos(q_theta1);
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        // C23 (flebot2.toml:57)
-        let d_C23 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = 0.5 * d_C2;
-        let t_3 = 0.5 * d_S2;
-        let t_4 = 0.44 * d_S23;
-        let t_5 = 0.44 * d_C23;
-        let t_6 = q_ey3 * d_C23;
-        let t_7 = q_ey3 * d_S23;
-        let t_8 = 1.32 * d_S23;
-        let t_9 = d_S2 + t_8;
-        let t_10 = 1.32 * d_C23;
-        let t_11 = d_C2 + t_10;
-        let t_12 = 1.32 * d_C3;
-        let t_13 = 1.0 + t_12;
-        let t_14 = d_C3 * d_C3;
-        let t_15 = q_ey2 * t_9;
-        let t_16 = 1.269621429503065 * t_7;
-        let t_17 = 1.1323764793335136 * t_14;
-        let t_18 = t_17 - 2.4019979088365786;
-        let t_19 = q_ey2 * t_11;
-        let t_20 = 1.269621429503065 * t_6;
-        let t_21 = t_3 + t_20;
-        let t_22 = t_4 + t_21;
-        let t_23 = t_19 + t_22;
-        let t_24 = 2.4019979088365786 - t_17;
-        let t_25 = t_2 - t_16;
-        let t_26 = t_5 + t_25;
-        let t_27 = t_26 - t_15;
-        let t_28 = d_C1 * t_23;
-        let t_29 = q_ez2 * t_13;
-        let t_30 = q_ez3 * t_18;
-        let t_31 = t_30 - t_29;
-        let t_32 = d_S1 * t_31;
-        let t_33 = t_28 + t_32;
-        let t_34 = d_S1 * t_23;
-        let t_35 = q_ez3 * t_24;
-        let t_36 = t_29 + t_35;
-        let t_37 = d_C1 * t_36;
-        let t_38 = t_34 + t_37;
-        p[0] = t_27; // p(1)
-        p[1] = t_33; // p(2)
-        p[2] = t_38; // p(3)
+    impl rt::ArmModel<3, 4> for Model {
+        type Params = Params;
+        const NAME: &'static str = NAME;
+        const TS: f64 = TS;
+        const DRIVERS: Option<rt::Drivers<3>> = Some(rt::Drivers {
+            psi: PSI,
+            omega: OMEGA,
+        });
+        const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
+        const PARAM_INFO: &'static [rt::ParamInfo] = &PARAM_INFO;
+        #[inline]
+        fn params(&self) -> &Params {
+            Self::params(self)
+        }
+        #[inline]
+        fn set_params(&mut self, p: Params) -> Result<(), rt::ParamError> {
+            Self::set_params(self, p)
+        }
+        #[inline]
+        fn param(&self, name: &str) -> Option<f64> {
+            self.params.get(name)
+        }
+        #[inline]
+        fn set_param(&mut self, name: &str, value: f64) -> Result<(), rt::ParamError> {
+            Self::set_param(self, name, value)
+        }
+        #[inline]
+        fn scale(&self) -> f64 {
+            Self::scale(self)
+        }
+        #[inline]
+        fn tip_position(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            p: &mut rt::nalgebra::SVector<f64, 3>,
+        ) {
+            Self::tip_position(self, theta, e, p)
+        }
+        #[inline]
+        fn jacobians(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 3, 3>,
+            j_e: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
+        ) {
+            Self::jacobians(self, theta, e, j_theta, j_e)
+        }
+        #[inline]
+        fn mass_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            m11: &mut rt::nalgebra::SMatrix<f64, 3, 3>,
+            m12: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
+            m21: &mut rt::nalgebra::SMatrix<f64, 4, 3>,
+            m22: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+        ) {
+            Self::mass_matrix(self, theta, e, m11, m12, m21, m22)
+        }
+        #[inline]
+        fn stiffness(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            k22: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            k22_tilde: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+        ) {
+            Self::stiffness(self, theta, e, k22, k22_tilde)
+        }
+        #[inline]
+        fn gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            g1: &mut rt::nalgebra::SVector<f64, 3>,
+            g2: &mut rt::nalgebra::SVector<f64, 4>,
+        ) {
+            Self::gravity(self, theta, e, g1, g2)
+        }
+        #[inline]
+        fn coriolis(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3>,
+            e_dot: &rt::nalgebra::SVector<f64, 4>,
+            h1: &mut rt::nalgebra::SVector<f64, 3>,
+            h2: &mut rt::nalgebra::SVector<f64, 4>,
+        ) {
+            Self::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
+        }
+        #[inline]
+        fn elastic_force(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            u1: &mut rt::nalgebra::SVector<f64, 3>,
+            u2: &mut rt::nalgebra::SVector<f64, 4>,
+        ) {
+            Self::elastic_force(self, theta, e, u1, u2)
+        }
+        #[inline]
+        fn potential(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+        ) -> (f64, f64) {
+            let mut u = rt::nalgebra::SVector::<f64, 1>::zeros();
+            let mut v_g = rt::nalgebra::SVector::<f64, 1>::zeros();
+            Self::potential(self, theta, e, &mut u, &mut v_g);
+            (u[0], v_g[0])
+        }
+        #[inline]
+        fn forward_dynamics(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3>,
+            e_dot: &rt::nalgebra::SVector<f64, 4>,
+            f_theta: &rt::nalgebra::SVector<f64, 3>,
+            f_e: &rt::nalgebra::SVector<f64, 4>,
+            shift_theta: &rt::nalgebra::SVector<f64, 3>,
+            shift_e: &rt::nalgebra::SVector<f64, 4>,
+            theta_ddot: &mut rt::nalgebra::SVector<f64, 3>,
+            e_ddot: &mut rt::nalgebra::SVector<f64, 4>,
+        ) -> Result<(), rt::Singular> {
+            Self::forward_dynamics(
+                self,
+                theta,
+                e,
+                theta_dot,
+                e_dot,
+                f_theta,
+                f_e,
+                shift_theta,
+                shift_e,
+                theta_ddot,
+                e_ddot,
+            )
+        }
     }
-    /// Rigid and flexible Jacobians J_theta = dp/dtheta and J_e = dp/de, eq (3)-(4).
-    ///
-    /// Generated: 84 ops (23 add/sub, 51 mul, 0 div, 4 neg, 6 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn jacobians(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        j_theta: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 3>,
-        j_e: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 4>,
-    ) {
-        let q_theta1: f64 = theta[0];
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        // S1 (flebot2.toml:50)
-        let d_S1 = ::flebot_runtime::math::sin(q_theta1);
-        // C1 (flebot2.toml:51)
-        let d_C1 = ::flebot_runtime::math::cos(q_theta1);
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // S3 (flebot2.toml:54)
-        let d_S3 = ::flebot_runtime::math::sin(q_theta3);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = 0.5 * d_C2;
-        let t_2 = 0.5 * d_S2;
-        let t_3 = 1.32 * d_C3;
-        let t_4 = 1.0 + t_3;
-        let t_5 = d_S1 * t_4;
-        let t_6 = -t_5;
-        let t_7 = d_C1 * t_4;
-        let t_8 = d_C3 * d_C3;
-        let t_9 = 1.32 * q_ey2;
-        let t_10 = 1.269621429503065 * q_ey3;
-        let t_11 = t_9 + t_10;
-        let t_12 = 1.32 * q_ez2;
-        let t_13 = 1.1323764793335136 * t_8;
-        let t_14 = t_13 - 2.4019979088365786;
-        let t_15 = 2.4019979088365786 - t_13;
-        let t_16 = q_ez2 * t_4;
-        let t_17 = q_ez3 * t_14;
-        let t_18 = t_17 - t_16;
-        let t_19 = d_S1 * t_18;
-        let t_20 = d_C1 * t_18;
-        let t_21 = q_ez3 * d_C3;
-        let t_22 = 2.264752958667027 * t_21;
-        let t_23 = t_12 - t_22;
-        let t_24 = d_S3 * t_23;
-        let t_25 = d_S1 * t_24;
-        let t_26 = d_S1 * t_14;
-        let t_27 = t_22 - t_12;
-        let t_28 = d_S3 * t_27;
-        let t_29 = d_C1 * t_28;
-        let t_30 = d_C1 * t_15;
-        let t_31 = d_S2 * d_C3;
-        let t_32 = d_C2 * d_S3;
-        let t_33 = t_31 + t_32;
-        let t_34 = d_C2 * d_C3;
-        let t_35 = d_S2 * d_S3;
-        let t_36 = t_34 - t_35;
-        let t_37 = 0.44 * t_33;
-        let t_38 = 0.44 * t_36;
-        let t_39 = q_ey3 * t_36;
-        let t_40 = q_ey3 * t_33;
-        let t_41 = 1.32 * t_33;
-        let t_42 = d_S2 + t_41;
-        let t_43 = -t_42;
-        let t_44 = 1.32 * t_36;
-        let t_45 = d_C2 + t_44;
-        let t_46 = d_C1 * t_45;
-        let t_47 = d_S1 * t_45;
-        let t_48 = t_11 * t_36;
-        let t_49 = t_37 + t_48;
-        let t_50 = t_11 * t_33;
-        let t_51 = t_38 - t_50;
-        let t_52 = q_ey2 * t_42;
-        let t_53 = 1.269621429503065 * t_40;
-        let t_54 = q_ey2 * t_45;
-        let t_55 = 1.269621429503065 * t_39;
-        let t_56 = t_2 + t_55;
-        let t_57 = t_37 + t_56;
-        let t_58 = t_54 + t_57;
-        let t_59 = t_1 - t_53;
-        let t_60 = t_38 + t_59;
-        let t_61 = t_60 - t_52;
-        let t_62 = d_C1 * t_58;
-        let t_63 = t_19 + t_62;
-        let t_64 = d_S1 * t_58;
-        let t_65 = (-1.269621429503065) * t_33;
-        let t_66 = d_C1 * t_36;
-        let t_67 = d_S1 * t_36;
-        let t_68 = -t_58;
-        let t_69 = -t_49;
-        let t_70 = t_20 - t_64;
-        let t_71 = d_C1 * t_61;
-        let t_72 = d_C1 * t_51;
-        let t_73 = t_25 + t_72;
-        let t_74 = 1.269621429503065 * t_66;
-        let t_75 = d_S1 * t_61;
-        let t_76 = d_S1 * t_51;
-        let t_77 = t_29 + t_76;
-        let t_78 = 1.269621429503065 * t_67;
-        j_theta[(0, 0)] = 0.0; // J_theta(1,1)
-        j_theta[(0, 1)] = t_68; // J_theta(1,2)
-        j_theta[(0, 2)] = t_69; // J_theta(1,3)
-        j_theta[(1, 0)] = t_70; // J_theta(2,1)
-        j_theta[(1, 1)] = t_71; // J_theta(2,2)
-        j_theta[(1, 2)] = t_73; // J_theta(2,3)
-        j_theta[(2, 0)] = t_63; // J_theta(3,1)
-        j_theta[(2, 1)] = t_75; // J_theta(3,2)
-        j_theta[(2, 2)] = t_77; // J_theta(3,3)
-        j_e[(0, 0)] = t_43; // J_e(1,1)
-        j_e[(0, 1)] = t_65; // J_e(1,2)
-        j_e[(0, 2)] = 0.0; // J_e(1,3)
-        j_e[(0, 3)] = 0.0; // J_e(1,4)
-        j_e[(1, 0)] = t_46; // J_e(2,1)
-        j_e[(1, 1)] = t_74; // J_e(2,2)
-        j_e[(1, 2)] = t_6; // J_e(2,3)
-        j_e[(1, 3)] = t_26; // J_e(2,4)
-        j_e[(2, 0)] = t_47; // J_e(3,1)
-        j_e[(2, 1)] = t_78; // J_e(3,2)
-        j_e[(2, 2)] = t_7; // J_e(3,3)
-        j_e[(2, 3)] = t_30; // J_e(3,4)
-    }
-    /// Blocks of the mass matrix M(q) = sum m J_b^T J_b + diag(I_m, 0), eq (7)-(8).
-    ///
-    /// Generated: 172 ops (62 add/sub, 103 mul, 0 div, 3 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn mass_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        m11: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 3>,
-        m12: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 4>,
-        m21: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 3>,
-        m22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-    ) {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // S3 (flebot2.toml:54)
-        let d_S3 = ::flebot_runtime::math::sin(q_theta3);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = 3.0 * q_ey2;
-        let t_2 = (-0.6127759761433298) * q_ey3;
-        // phi_z2 (flebot2.toml:80)
-        let d_phi_z2 = t_1 - t_2;
-        let t_3 = 0.44 * d_S3;
-        let t_4 = 3.186358883719497 * d_S3;
-        // phi_x2 (flebot2.toml:78)
-        let d_phi_x2 = q_ez3 * t_4;
-        let t_5 = (-3.0) * q_ez2;
-        let t_6 = 0.44 * d_C3;
-        let t_7 = (-0.6127759761433298) * d_C3;
-        let t_8 = q_ez3 * t_7;
-        // phi_y2 (flebot2.toml:79)
-        let d_phi_y2 = t_5 + t_8;
-        let t_9 = 0.5 * d_C2;
-        let t_10 = q_ey2 * d_S2;
-        // r3[0] (flebot2.toml:84)
-        let d_r3_0 = t_9 - t_10;
-        let t_11 = 0.5 * d_S2;
-        let t_12 = q_ey2 * d_C2;
-        let t_13 = t_11 + t_12;
-        let t_14 = (-0.44) * d_C3;
-        let t_15 = d_phi_y2 * t_14;
-        let t_16 = t_3 * d_phi_x2;
-        let t_17 = t_15 + t_16;
-        let t_18 = q_ez2 + t_17;
-        // lateral (flebot2.toml:91)
-        let d_lateral = q_ez3 + t_18;
-        let t_19 = (-0.5) * d_S2;
-        let t_20 = 3.186358883719497 * d_C3;
-        let t_21 = q_ez3 * t_20;
-        let t_22 = 0.6127759761433298 * d_S3;
-        let t_23 = q_ez3 * t_22;
-        let t_24 = t_14 * t_23;
-        let t_25 = t_3 * d_phi_y2;
-        let t_26 = t_24 + t_25;
-        let t_27 = d_phi_x2 * t_6;
-        let t_28 = t_3 * t_21;
-        let t_29 = t_27 + t_28;
-        let t_30 = t_26 + t_29;
-        let t_31 = 1.32 * d_C3;
-        let t_32 = 1.0 + t_31;
-        let t_33 = t_7 * t_14;
-        let t_34 = t_3 * t_4;
-        let t_35 = t_33 + t_34;
-        let t_36 = 1.0 + t_35;
-        let t_37 = t_19 - t_12;
-        let t_38 = t_37 * t_37;
-        let t_39 = d_S2 * t_37;
-        let t_40 = self.d[0] * d_lateral;
-        let t_41 = self.d[0] * t_30;
-        let t_42 = t_32 * t_41;
-        let t_43 = t_36 * t_41;
-        let t_44 = self.d[0] * t_32;
-        let t_45 = t_36 * t_44;
-        let t_46 = t_36 * t_36;
-        let t_47 = self.d[0] * t_46;
-        let t_48 = 1.5 * q_ez2;
-        let t_49 = d_r3_0 * t_48;
-        let t_50 = d_C2 * t_48;
-        let t_51 = 1.5 * t_13;
-        let t_52 = d_C2 * d_r3_0;
-        let t_53 = t_52 - t_39;
-        let t_54 = 1.5 * t_53;
-        let t_55 = t_32 * t_32;
-        let t_56 = self.d[0] * t_55;
-        let t_57 = 1.5 + t_56;
-        let t_58 = q_ez2 * q_ez2;
-        let t_59 = t_13 * t_13;
-        let t_60 = t_58 + t_59;
-        let t_61 = 1.5 * t_60;
-        let t_62 = d_lateral * d_lateral;
-        let t_63 = d_r3_0 * d_r3_0;
-        let t_64 = t_38 + t_63;
-        let t_65 = 1.5 * t_64;
-        let t_66 = t_30 * t_30;
-        let t_67 = d_S2 * d_C3;
-        let t_68 = d_C2 * d_S3;
-        let t_69 = t_67 + t_68;
-        let t_70 = d_C2 * d_C3;
-        let t_71 = d_S2 * d_S3;
-        let t_72 = t_70 - t_71;
-        let t_73 = 0.44 * t_69;
-        let t_74 = 0.44 * t_72;
-        let t_75 = q_ey3 * t_72;
-        let t_76 = q_ey3 * t_69;
-        let t_77 = 1.32 * t_69;
-        let t_78 = d_S2 + t_77;
-        let t_79 = 1.32 * t_72;
-        let t_80 = d_C2 + t_79;
-        let t_81 = t_11 + t_73;
-        let t_82 = d_phi_z2 * t_74;
-        let t_83 = t_81 + t_82;
-        let t_84 = t_12 + t_83;
-        let t_85 = t_75 + t_84;
-        let t_86 = t_9 + t_74;
-        let t_87 = (-0.44) * t_69;
-        let t_88 = t_19 + t_87;
-        let t_89 = t_88 - t_12;
-        let t_90 = t_89 - t_75;
-        let t_91 = t_90 - t_82;
-        let t_92 = t_87 - t_75;
-        let t_93 = t_92 - t_82;
-        let t_94 = 0.2696214295030651 * t_69;
-        let t_95 = t_69 + t_94;
-        let t_96 = d_phi_z2 * t_87;
-        let t_97 = t_86 + t_96;
-        let t_98 = t_97 - t_10;
-        let t_99 = t_98 - t_76;
-        let t_100 = t_74 + t_96;
-        let t_101 = t_100 - t_76;
-        let t_102 = 0.2696214295030651 * t_72;
-        let t_103 = t_72 + t_102;
-        let t_104 = t_91 * t_91;
-        let t_105 = t_91 * t_93;
-        let t_106 = t_78 * t_91;
-        let t_107 = t_91 * t_95;
-        let t_108 = t_93 * t_93;
-        let t_109 = t_78 * t_93;
-        let t_110 = t_78 * t_95;
-        let t_111 = t_40 * t_103;
-        let t_112 = -t_111;
-        let t_113 = self.d[0] * t_85;
-        let t_114 = t_36 * t_113;
-        let t_115 = t_99 * t_101;
-        let t_116 = t_105 + t_115;
-        let t_117 = self.d[0] * t_116;
-        let t_118 = t_99 * t_103;
-        let t_119 = t_118 - t_107;
-        let t_120 = self.d[0] * t_119;
-        let t_121 = t_80 * t_101;
-        let t_122 = t_121 - t_109;
-        let t_123 = self.d[0] * t_122;
-        let t_124 = t_80 * t_103;
-        let t_125 = t_110 + t_124;
-        let t_126 = self.d[0] * t_125;
-        let t_127 = t_40 * t_99;
-        let t_128 = t_49 + t_127;
-        let t_129 = -t_128;
-        let t_130 = t_40 * t_80;
-        let t_131 = t_50 + t_130;
-        let t_132 = -t_131;
-        let t_133 = t_32 * t_113;
-        let t_134 = t_51 + t_133;
-        let t_135 = t_80 * t_99;
-        let t_136 = t_135 - t_106;
-        let t_137 = self.d[0] * t_136;
-        let t_138 = t_54 + t_137;
-        let t_139 = t_85 * t_85;
-        let t_140 = t_62 + t_139;
-        let t_141 = self.d[0] * t_140;
-        let t_142 = 0.326 + t_141;
-        let t_143 = t_61 + t_142;
-        let t_144 = t_99 * t_99;
-        let t_145 = t_104 + t_144;
-        let t_146 = self.d[0] * t_145;
-        let t_147 = 0.326 + t_146;
-        let t_148 = t_65 + t_147;
-        let t_149 = t_101 * t_101;
-        let t_150 = t_66 + t_149;
-        let t_151 = t_108 + t_150;
-        let t_152 = self.d[0] * t_151;
-        let t_153 = 0.041 + t_152;
-        let t_154 = t_30 * t_113;
-        let t_155 = t_40 * t_101;
-        let t_156 = t_154 - t_155;
-        let t_157 = d_S2 * t_69;
-        let t_158 = d_C2 * t_72;
-        let t_159 = t_157 + t_158;
-        let t_160 = 2.64 * t_159;
-        let t_161 = 2.7424 + t_160;
-        let t_162 = self.d[0] * t_161;
-        let t_163 = 1.5 + t_162;
-        m11[(0, 0)] = t_143; // M11(1,1)
-        m11[(0, 1)] = t_129; // M11(1,2)
-        m11[(0, 2)] = t_156; // M11(1,3)
-        m11[(1, 0)] = t_129; // M11(2,1)
-        m11[(1, 1)] = t_148; // M11(2,2)
-        m11[(1, 2)] = t_117; // M11(2,3)
-        m11[(2, 0)] = t_156; // M11(3,1)
-        m11[(2, 1)] = t_117; // M11(3,2)
-        m11[(2, 2)] = t_153; // M11(3,3)
-        m12[(0, 0)] = t_132; // M12(1,1)
-        m12[(0, 1)] = t_112; // M12(1,2)
-        m12[(0, 2)] = t_134; // M12(1,3)
-        m12[(0, 3)] = t_114; // M12(1,4)
-        m12[(1, 0)] = t_138; // M12(2,1)
-        m12[(1, 1)] = t_120; // M12(2,2)
-        m12[(1, 2)] = 0.0; // M12(2,3)
-        m12[(1, 3)] = 0.0; // M12(2,4)
-        m12[(2, 0)] = t_123; // M12(3,1)
-        m12[(2, 1)] = self.d[2]; // M12(3,2)
-        m12[(2, 2)] = t_42; // M12(3,3)
-        m12[(2, 3)] = t_43; // M12(3,4)
-        m21[(0, 0)] = t_132; // M21(1,1)
-        m21[(0, 1)] = t_138; // M21(1,2)
-        m21[(0, 2)] = t_123; // M21(1,3)
-        m21[(1, 0)] = t_112; // M21(2,1)
-        m21[(1, 1)] = t_120; // M21(2,2)
-        m21[(1, 2)] = self.d[2]; // M21(2,3)
-        m21[(2, 0)] = t_134; // M21(3,1)
-        m21[(2, 1)] = 0.0; // M21(3,2)
-        m21[(2, 2)] = t_42; // M21(3,3)
-        m21[(3, 0)] = t_114; // M21(4,1)
-        m21[(3, 1)] = 0.0; // M21(4,2)
-        m21[(3, 2)] = t_43; // M21(4,3)
-        m22[(0, 0)] = t_163; // M22(1,1)
-        m22[(0, 1)] = t_126; // M22(1,2)
-        m22[(0, 2)] = 0.0; // M22(1,3)
-        m22[(0, 3)] = 0.0; // M22(1,4)
-        m22[(1, 0)] = t_126; // M22(2,1)
-        m22[(1, 1)] = self.d[1]; // M22(2,2)
-        m22[(1, 2)] = 0.0; // M22(2,3)
-        m22[(1, 3)] = 0.0; // M22(2,4)
-        m22[(2, 0)] = 0.0; // M22(3,1)
-        m22[(2, 1)] = 0.0; // M22(3,2)
-        m22[(2, 2)] = t_57; // M22(3,3)
-        m22[(2, 3)] = t_45; // M22(3,4)
-        m22[(3, 0)] = 0.0; // M22(4,1)
-        m22[(3, 1)] = 0.0; // M22(4,2)
-        m22[(3, 2)] = t_45; // M22(4,3)
-        m22[(3, 3)] = t_47; // M22(4,4)
-    }
-    /// Stiffness K22 = d2U/de2 and the scaled K22~ = K22 / k, eq (8), (14)-(16).
-    ///
-    /// Generated: 6 ops (2 add/sub, 3 mul, 0 div, 0 neg, 1 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn stiffness(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        k22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        k22_tilde: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-    ) {
-        let q_theta3: f64 = theta[2];
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = d_C3 * d_C3;
-        let t_2 = 527.6110826533993 * t_1;
-        let t_3 = 1119.1690575897333 - t_2;
-        let t_4 = 1.1323764793335138 * t_1;
-        let t_5 = 2.401997908836579 - t_4;
-        k22[(0, 0)] = 1003.6800000000003; // K22(1,1)
-        k22[(0, 1)] = 0.0; // K22(1,2)
-        k22[(0, 2)] = 0.0; // K22(1,3)
-        k22[(0, 3)] = 0.0; // K22(1,4)
-        k22[(1, 0)] = 0.0; // K22(2,1)
-        k22[(1, 1)] = 591.5579749363338; // K22(2,2)
-        k22[(1, 2)] = 0.0; // K22(2,3)
-        k22[(1, 3)] = 0.0; // K22(2,4)
-        k22[(2, 0)] = 0.0; // K22(3,1)
-        k22[(2, 1)] = 0.0; // K22(3,2)
-        k22[(2, 2)] = 1003.6800000000003; // K22(3,3)
-        k22[(2, 3)] = 0.0; // K22(3,4)
-        k22[(3, 0)] = 0.0; // K22(4,1)
-        k22[(3, 1)] = 0.0; // K22(4,2)
-        k22[(3, 2)] = 0.0; // K22(4,3)
-        k22[(3, 3)] = t_3; // K22(4,4)
-        k22_tilde[(0, 0)] = 2.1541314467120185; // K22_tilde(1,1)
-        k22_tilde[(0, 1)] = 0.0; // K22_tilde(1,2)
-        k22_tilde[(0, 2)] = 0.0; // K22_tilde(1,3)
-        k22_tilde[(0, 3)] = 0.0; // K22_tilde(1,4)
-        k22_tilde[(1, 0)] = 0.0; // K22_tilde(2,1)
-        k22_tilde[(1, 1)] = 1.269621429503065; // K22_tilde(2,2)
-        k22_tilde[(1, 2)] = 0.0; // K22_tilde(2,3)
-        k22_tilde[(1, 3)] = 0.0; // K22_tilde(2,4)
-        k22_tilde[(2, 0)] = 0.0; // K22_tilde(3,1)
-        k22_tilde[(2, 1)] = 0.0; // K22_tilde(3,2)
-        k22_tilde[(2, 2)] = 2.1541314467120185; // K22_tilde(3,3)
-        k22_tilde[(2, 3)] = 0.0; // K22_tilde(3,4)
-        k22_tilde[(3, 0)] = 0.0; // K22_tilde(4,1)
-        k22_tilde[(3, 1)] = 0.0; // K22_tilde(4,2)
-        k22_tilde[(3, 2)] = 0.0; // K22_tilde(4,3)
-        k22_tilde[(3, 3)] = t_5; // K22_tilde(4,4)
-    }
-    /// Gravity terms g1, g2 = dV_g/dq, eq (7)-(8).
-    ///
-    /// Generated: 32 ops (10 add/sub, 18 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        g1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        g2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-    ) {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        // C23 (flebot2.toml:57)
-        let d_C23 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = 3.0 * q_ey2;
-        let t_3 = (-0.6127759761433298) * q_ey3;
-        // phi_z2 (flebot2.toml:80)
-        let d_phi_z2 = t_2 - t_3;
-        let t_4 = q_ey2 * d_C2;
-        let t_5 = (-0.5) * d_S2;
-        let t_6 = (-0.44) * d_S23;
-        let t_7 = t_4 - t_5;
-        let t_8 = 0.44 * d_phi_z2;
-        let t_9 = self.d[0] * d_S23;
-        let t_10 = 9.8062 * d_S2;
-        let t_11 = 12.944184000000002 * d_S23;
-        let t_12 = t_10 + t_11;
-        let t_13 = self.d[0] * t_12;
-        let t_14 = 14.7093 * d_S2;
-        let t_15 = t_13 + t_14;
-        let t_16 = 12.450161661992956 * t_9;
-        let t_17 = q_ey3 + t_8;
-        let t_18 = d_C23 * t_17;
-        let t_19 = 14.7093 * t_7;
-        let t_20 = t_7 - t_6;
-        let t_21 = t_18 + t_20;
-        let t_22 = 9.8062 * t_21;
-        let t_23 = self.d[0] * t_22;
-        let t_24 = t_19 + t_23;
-        let t_25 = t_18 - t_6;
-        let t_26 = 9.8062 * t_25;
-        let t_27 = self.d[0] * t_26;
-        g1[0] = 0.0; // g1(1)
-        g1[1] = t_24; // g1(2)
-        g1[2] = t_27; // g1(3)
-        g2[0] = t_15; // g2(1)
-        g2[1] = t_16; // g2(2)
-        g2[2] = 0.0; // g2(3)
-        g2[3] = 0.0; // g2(4)
-    }
-    /// Coriolis and centrifugal terms h = Mdot qdot - d(1/2 qdot^T M qdot)/dq, eq (7)-(8).
-    ///
-    /// Generated: 777 ops (317 add/sub, 456 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn coriolis(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        h1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        h2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-    ) {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        let qd_theta1: f64 = theta_dot[0];
-        let qd_theta2: f64 = theta_dot[1];
-        let qd_theta3: f64 = theta_dot[2];
-        let qd_ey2: f64 = e_dot[0];
-        let qd_ey3: f64 = e_dot[1];
-        let qd_ez2: f64 = e_dot[2];
-        let qd_ez3: f64 = e_dot[3];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // S3 (flebot2.toml:54)
-        let d_S3 = ::flebot_runtime::math::sin(q_theta3);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = 3.0 * q_ey2;
-        let t_2 = (-0.6127759761433298) * q_ey3;
-        // phi_z2 (flebot2.toml:80)
-        let d_phi_z2 = t_1 - t_2;
-        let t_3 = 0.44 * d_S3;
-        let t_4 = 3.186358883719497 * d_S3;
-        // phi_x2 (flebot2.toml:78)
-        let d_phi_x2 = q_ez3 * t_4;
-        let t_5 = (-3.0) * q_ez2;
-        let t_6 = 0.44 * d_C3;
-        let t_7 = (-0.6127759761433298) * d_C3;
-        let t_8 = q_ez3 * t_7;
-        // phi_y2 (flebot2.toml:79)
-        let d_phi_y2 = t_5 + t_8;
-        let t_9 = 0.5 * d_C2;
-        let t_10 = q_ey2 * d_S2;
-        // r3[0] (flebot2.toml:84)
-        let d_r3_0 = t_9 - t_10;
-        let t_11 = 0.5 * d_S2;
-        let t_12 = q_ey2 * d_C2;
-        let t_13 = t_11 + t_12;
-        let t_14 = (-0.44) * d_C3;
-        let t_15 = d_phi_y2 * t_14;
-        let t_16 = t_3 * d_phi_x2;
-        let t_17 = t_15 + t_16;
-        let t_18 = q_ez2 + t_17;
-        // lateral (flebot2.toml:91)
-        let d_lateral = q_ez3 + t_18;
-        let t_19 = (-0.5) * d_S2;
-        let t_20 = 3.186358883719497 * d_C3;
-        let t_21 = q_ez3 * t_20;
-        let t_22 = 0.6127759761433298 * d_S3;
-        let t_23 = q_ez3 * t_22;
-        let t_24 = t_14 * t_23;
-        let t_25 = t_3 * d_phi_y2;
-        let t_26 = t_24 + t_25;
-        let t_27 = d_phi_x2 * t_6;
-        let t_28 = t_3 * t_21;
-        let t_29 = t_27 + t_28;
-        let t_30 = t_26 + t_29;
-        let t_31 = 1.32 * d_C3;
-        let t_32 = 1.0 + t_31;
-        let t_33 = t_7 * t_14;
-        let t_34 = t_3 * t_4;
-        let t_35 = t_33 + t_34;
-        let t_36 = 1.0 + t_35;
-        let t_37 = t_19 - t_12;
-        let t_38 = self.d[0] * d_lateral;
-        let t_39 = self.d[0] * t_30;
-        let t_40 = self.d[0] * t_32;
-        let t_41 = 1.5 * q_ez2;
-        let t_42 = 1.5 * d_C2;
-        let t_43 = (-0.5) * d_C2;
-        let t_44 = 2.0 * t_13;
-        let t_45 = (-0.44) * d_S3;
-        let t_46 = (-3.186358883719497) * d_S3;
-        let t_47 = q_ez3 * t_46;
-        let t_48 = 0.6127759761433298 * d_C3;
-        let t_49 = q_ez3 * t_48;
-        let t_50 = t_3 * t_23;
-        let t_51 = t_14 * t_49;
-        let t_52 = t_50 + t_51;
-        let t_53 = t_6 * d_phi_y2;
-        let t_54 = t_50 + t_53;
-        let t_55 = t_52 + t_54;
-        let t_56 = t_6 * t_21;
-        let t_57 = d_phi_x2 * t_45;
-        let t_58 = t_56 + t_57;
-        let t_59 = t_3 * t_47;
-        let t_60 = t_56 + t_59;
-        let t_61 = t_58 + t_60;
-        let t_62 = t_55 + t_61;
-        let t_63 = (-1.32) * d_S3;
-        let t_64 = t_14 * t_22;
-        let t_65 = t_3 * t_7;
-        let t_66 = t_64 + t_65;
-        let t_67 = t_4 * t_6;
-        let t_68 = t_3 * t_20;
-        let t_69 = t_67 + t_68;
-        let t_70 = t_66 + t_69;
-        let t_71 = t_10 + t_43;
-        let t_72 = t_37 * t_71;
-        let t_73 = t_72 + t_72;
-        let t_74 = d_C2 * t_37;
-        let t_75 = d_S2 * t_71;
-        let t_76 = t_74 + t_75;
-        let t_77 = t_74 + t_74;
-        let t_78 = t_37 * t_41;
-        let t_79 = d_S2 * t_41;
-        let t_80 = 1.5 * d_r3_0;
-        let t_81 = d_r3_0 * t_44;
-        let t_82 = 1.5 * t_81;
-        let t_83 = 2.0 * d_lateral;
-        let t_84 = t_30 * t_83;
-        let t_85 = d_C2 * t_44;
-        let t_86 = 1.5 * t_85;
-        let t_87 = 3.0 * q_ez2;
-        let t_88 = t_32 * t_83;
-        let t_89 = self.d[0] * t_88;
-        let t_90 = t_87 + t_89;
-        let t_91 = qd_theta1 * t_90;
-        let t_92 = self.d[0] * t_36;
-        let t_93 = t_36 * t_83;
-        let t_94 = self.d[0] * t_93;
-        let t_95 = qd_theta1 * t_94;
-        let t_96 = d_S2 * d_r3_0;
-        let t_97 = t_74 - t_96;
-        let t_98 = t_97 - t_76;
-        let t_99 = 1.5 * t_98;
-        let t_100 = 2.0 * d_r3_0;
-        let t_101 = t_37 * t_100;
-        let t_102 = t_73 + t_101;
-        let t_103 = 1.5 * t_102;
-        let t_104 = d_S2 * t_100;
-        let t_105 = t_77 + t_104;
-        let t_106 = (-1.5) * t_105;
-        let t_107 = self.d[0] * t_62;
-        let t_108 = t_39 * t_63;
-        let t_109 = t_32 * t_107;
-        let t_110 = t_108 + t_109;
-        let t_111 = t_39 * t_70;
-        let t_112 = t_36 * t_107;
-        let t_113 = t_111 + t_112;
-        let t_114 = 2.0 * t_30;
-        let t_115 = t_62 * t_114;
-        let t_116 = qd_ez2 * t_110;
-        let t_117 = qd_ez3 * t_113;
-        let t_118 = self.d[0] * t_63;
-        let t_119 = t_32 * t_118;
-        let t_120 = t_36 * t_118;
-        let t_121 = t_63 * t_114;
-        let t_122 = self.d[0] * t_121;
-        let t_123 = qd_theta3 * t_122;
-        let t_124 = qd_ez2 * t_119;
-        let t_125 = qd_ez3 * t_120;
-        let t_126 = self.d[0] * t_70;
-        let t_127 = t_32 * t_126;
-        let t_128 = t_36 * t_126;
-        let t_129 = t_70 * t_114;
-        let t_130 = self.d[0] * t_129;
-        let t_131 = qd_theta3 * t_130;
-        let t_132 = qd_ez2 * t_127;
-        let t_133 = qd_ez3 * t_128;
-        let t_134 = t_40 * t_70;
-        let t_135 = t_120 + t_134;
-        let t_136 = 2.0 * t_36;
-        let t_137 = t_70 * t_136;
-        let t_138 = self.d[0] * t_137;
-        let t_139 = 2.0 * t_32;
-        let t_140 = t_63 * t_139;
-        let t_141 = self.d[0] * t_140;
-        let t_142 = qd_theta3 * t_110;
-        let t_143 = qd_ez2 * t_141;
-        let t_144 = qd_ez3 * t_135;
-        let t_145 = qd_theta3 * t_113;
-        let t_146 = qd_ez2 * t_135;
-        let t_147 = qd_ez3 * t_138;
-        let t_148 = qd_theta3 * t_119;
-        let t_149 = qd_ez2 * t_148;
-        let t_150 = qd_theta3 * t_127;
-        let t_151 = qd_ez3 * t_150;
-        let t_152 = qd_theta3 * t_120;
-        let t_153 = qd_ez3 * t_152;
-        let t_154 = qd_ez2 * t_152;
-        let t_155 = qd_theta3 * t_128;
-        let t_156 = qd_ez3 * t_155;
-        let t_157 = qd_ez2 * t_150;
-        let t_158 = d_S2 * d_C3;
-        let t_159 = d_C2 * d_S3;
-        let t_160 = t_158 + t_159;
-        let t_161 = d_C2 * d_C3;
-        let t_162 = d_S2 * d_S3;
-        let t_163 = t_161 - t_162;
-        let t_164 = 0.44 * t_160;
-        let t_165 = 0.44 * t_163;
-        let t_166 = q_ey3 * t_163;
-        let t_167 = q_ey3 * t_160;
-        let t_168 = 1.32 * t_160;
-        let t_169 = d_S2 + t_168;
-        let t_170 = 1.32 * t_163;
-        let t_171 = d_C2 + t_170;
-        let t_172 = t_11 + t_164;
-        let t_173 = d_phi_z2 * t_165;
-        let t_174 = t_172 + t_173;
-        let t_175 = t_12 + t_174;
-        let t_176 = t_166 + t_175;
-        let t_177 = t_9 + t_165;
-        let t_178 = (-0.44) * t_160;
-        let t_179 = t_19 + t_178;
-        let t_180 = t_179 - t_12;
-        let t_181 = t_180 - t_166;
-        let t_182 = t_181 - t_173;
-        let t_183 = t_178 - t_166;
-        let t_184 = t_183 - t_173;
-        let t_185 = 0.2696214295030651 * t_160;
-        let t_186 = t_160 + t_185;
-        let t_187 = d_phi_z2 * t_178;
-        let t_188 = t_177 + t_187;
-        let t_189 = t_188 - t_10;
-        let t_190 = t_189 - t_167;
-        let t_191 = t_165 + t_187;
-        let t_192 = t_191 - t_167;
-        let t_193 = 0.2696214295030651 * t_163;
-        let t_194 = t_163 + t_193;
-        let t_195 = self.d[0] * t_176;
-        let t_196 = self.d[0] * t_190;
-        let t_197 = self.d[0] * t_192;
-        let t_198 = self.d[0] * t_171;
-        let t_199 = d_S2 * t_163;
-        let t_200 = d_C2 * t_160;
-        let t_201 = (-0.44) * t_163;
-        let t_202 = d_phi_z2 * t_201;
-        let t_203 = t_179 + t_202;
-        let t_204 = t_203 - t_12;
-        let t_205 = t_204 - t_166;
-        let t_206 = t_178 + t_202;
-        let t_207 = t_206 - t_166;
-        let t_208 = (-1.32) * t_160;
-        let t_209 = t_208 - d_S2;
-        let t_210 = (-0.2696214295030651) * t_160;
-        let t_211 = t_210 - t_160;
-        let t_212 = t_43 + t_201;
-        let t_213 = t_10 + t_212;
-        let t_214 = t_167 + t_213;
-        let t_215 = t_214 - t_187;
-        let t_216 = t_167 + t_201;
-        let t_217 = t_216 - t_187;
-        let t_218 = t_182 * t_215;
-        let t_219 = t_218 + t_218;
-        let t_220 = t_184 * t_215;
-        let t_221 = t_182 * t_217;
-        let t_222 = t_220 + t_221;
-        let t_223 = t_169 * t_215;
-        let t_224 = t_171 * t_182;
-        let t_225 = t_223 + t_224;
-        let t_226 = t_186 * t_215;
-        let t_227 = t_182 * t_194;
-        let t_228 = t_226 + t_227;
-        let t_229 = t_221 + t_221;
-        let t_230 = t_184 * t_217;
-        let t_231 = t_221 + t_230;
-        let t_232 = t_169 * t_217;
-        let t_233 = t_170 * t_182;
-        let t_234 = t_232 + t_233;
-        let t_235 = t_186 * t_217;
-        let t_236 = t_227 + t_235;
-        let t_237 = (-1.32) * t_163;
-        let t_238 = t_224 + t_224;
-        let t_239 = t_171 * t_184;
-        let t_240 = t_182 * t_237;
-        let t_241 = t_240 - t_239;
-        let t_242 = t_169 * t_171;
-        let t_243 = t_171 * t_186;
-        let t_244 = t_227 + t_227;
-        let t_245 = t_184 * t_194;
-        let t_246 = t_227 + t_245;
-        let t_247 = t_169 * t_194;
-        let t_248 = t_186 * t_194;
-        let t_249 = t_230 + t_230;
-        let t_250 = t_232 + t_239;
-        let t_251 = t_243 + t_247;
-        let t_252 = t_170 * t_184;
-        let t_253 = t_232 + t_252;
-        let t_254 = t_184 * t_237;
-        let t_255 = t_254 + t_254;
-        let t_256 = t_169 * t_237;
-        let t_257 = t_245 + t_245;
-        let t_258 = t_170 * t_186;
-        let t_259 = t_247 + t_258;
-        let t_260 = t_38 * t_211;
-        let t_261 = t_36 * t_196;
-        let t_262 = t_38 * t_205;
-        let t_263 = t_78 + t_262;
-        let t_264 = t_38 * t_209;
-        let t_265 = t_264 - t_79;
-        let t_266 = t_32 * t_196;
-        let t_267 = t_80 + t_266;
-        let t_268 = 2.0 * t_176;
-        let t_269 = t_190 * t_268;
-        let t_270 = self.d[0] * t_269;
-        let t_271 = t_82 + t_270;
-        let t_272 = t_30 * t_196;
-        let t_273 = t_38 * t_207;
-        let t_274 = t_272 - t_273;
-        let t_275 = qd_theta1 * t_271;
-        let t_276 = qd_theta2 * t_263;
-        let t_277 = t_275 - t_276;
-        let t_278 = qd_theta3 * t_274;
-        let t_279 = t_277 + t_278;
-        let t_280 = qd_ey2 * t_265;
-        let t_281 = t_279 - t_280;
-        let t_282 = qd_ey3 * t_260;
-        let t_283 = t_281 - t_282;
-        let t_284 = qd_ez2 * t_267;
-        let t_285 = t_283 + t_284;
-        let t_286 = qd_ez3 * t_261;
-        let t_287 = t_285 + t_286;
-        let t_288 = qd_theta2 * t_287;
-        let t_289 = t_39 * t_194;
-        let t_290 = t_260 + t_289;
-        let t_291 = t_70 * t_195;
-        let t_292 = t_36 * t_197;
-        let t_293 = t_291 + t_292;
-        let t_294 = t_39 * t_190;
-        let t_295 = t_273 + t_294;
-        let t_296 = t_38 * t_208;
-        let t_297 = t_39 * t_171;
-        let t_298 = t_296 + t_297;
-        let t_299 = t_63 * t_195;
-        let t_300 = t_32 * t_197;
-        let t_301 = t_299 + t_300;
-        let t_302 = t_192 * t_268;
-        let t_303 = t_84 + t_302;
-        let t_304 = self.d[0] * t_303;
-        let t_305 = t_62 * t_195;
-        let t_306 = t_30 * t_197;
-        let t_307 = t_305 + t_306;
-        let t_308 = t_39 * t_192;
-        let t_309 = t_273 + t_308;
-        let t_310 = t_307 - t_309;
-        let t_311 = qd_theta1 * t_304;
-        let t_312 = qd_theta2 * t_295;
-        let t_313 = t_311 - t_312;
-        let t_314 = qd_theta3 * t_310;
-        let t_315 = t_313 + t_314;
-        let t_316 = qd_ey2 * t_298;
-        let t_317 = t_315 - t_316;
-        let t_318 = qd_ey3 * t_290;
-        let t_319 = t_317 - t_318;
-        let t_320 = qd_ez2 * t_301;
-        let t_321 = t_319 + t_320;
-        let t_322 = qd_ez3 * t_293;
-        let t_323 = t_321 + t_322;
-        let t_324 = qd_theta3 * t_323;
-        let t_325 = t_288 + t_324;
-        let t_326 = t_36 * t_198;
-        let t_327 = t_32 * t_198;
-        let t_328 = t_42 + t_327;
-        let t_329 = t_171 * t_268;
-        let t_330 = self.d[0] * t_329;
-        let t_331 = t_86 + t_330;
-        let t_332 = t_30 * t_198;
-        let t_333 = t_332 - t_296;
-        let t_334 = qd_theta1 * t_331;
-        let t_335 = qd_theta2 * t_265;
-        let t_336 = t_334 - t_335;
-        let t_337 = qd_theta3 * t_333;
-        let t_338 = t_336 + t_337;
-        let t_339 = qd_ez2 * t_328;
-        let t_340 = t_338 + t_339;
-        let t_341 = qd_ez3 * t_326;
-        let t_342 = t_340 + t_341;
-        let t_343 = qd_ey2 * t_342;
-        let t_344 = t_325 + t_343;
-        let t_345 = self.d[0] * t_194;
-        let t_346 = t_36 * t_345;
-        let t_347 = t_32 * t_345;
-        let t_348 = t_194 * t_268;
-        let t_349 = self.d[0] * t_348;
-        let t_350 = t_30 * t_345;
-        let t_351 = t_350 - t_260;
-        let t_352 = qd_theta1 * t_349;
-        let t_353 = qd_theta2 * t_260;
-        let t_354 = t_352 - t_353;
-        let t_355 = qd_theta3 * t_351;
-        let t_356 = t_354 + t_355;
-        let t_357 = qd_ez2 * t_347;
-        let t_358 = t_356 + t_357;
-        let t_359 = qd_ez3 * t_346;
-        let t_360 = t_358 + t_359;
-        let t_361 = qd_ey3 * t_360;
-        let t_362 = t_344 + t_361;
-        let t_363 = t_40 * t_194;
-        let t_364 = t_40 * t_190;
-        let t_365 = t_80 + t_364;
-        let t_366 = t_40 * t_171;
-        let t_367 = t_42 + t_366;
-        let t_368 = t_40 * t_192;
-        let t_369 = t_299 - t_368;
-        let t_370 = qd_theta2 * t_365;
-        let t_371 = t_91 - t_370;
-        let t_372 = qd_theta3 * t_369;
-        let t_373 = t_371 + t_372;
-        let t_374 = qd_ey2 * t_367;
-        let t_375 = t_373 - t_374;
-        let t_376 = qd_ey3 * t_363;
-        let t_377 = t_375 - t_376;
-        let t_378 = qd_ez2 * t_377;
-        let t_379 = t_362 + t_378;
-        let t_380 = t_92 * t_194;
-        let t_381 = t_92 * t_190;
-        let t_382 = t_92 * t_171;
-        let t_383 = t_92 * t_192;
-        let t_384 = t_291 - t_383;
-        let t_385 = qd_theta2 * t_381;
-        let t_386 = t_95 - t_385;
-        let t_387 = qd_theta3 * t_384;
-        let t_388 = t_386 + t_387;
-        let t_389 = qd_ey2 * t_382;
-        let t_390 = t_388 - t_389;
-        let t_391 = qd_ey3 * t_380;
-        let t_392 = t_390 - t_391;
-        let t_393 = qd_ez3 * t_392;
-        let t_394 = t_379 + t_393;
-        let t_395 = t_192 * t_205;
-        let t_396 = t_190 * t_207;
-        let t_397 = t_395 + t_396;
-        let t_398 = t_222 + t_397;
-        let t_399 = self.d[0] * t_398;
-        let t_400 = t_194 * t_205;
-        let t_401 = t_190 * t_211;
-        let t_402 = t_400 + t_401;
-        let t_403 = t_402 - t_228;
-        let t_404 = self.d[0] * t_403;
-        let t_405 = t_171 * t_205;
-        let t_406 = t_190 * t_209;
-        let t_407 = t_405 + t_406;
-        let t_408 = t_407 - t_225;
-        let t_409 = self.d[0] * t_408;
-        let t_410 = t_99 + t_409;
-        let t_411 = 2.0 * t_190;
-        let t_412 = t_205 * t_411;
-        let t_413 = t_219 + t_412;
-        let t_414 = self.d[0] * t_413;
-        let t_415 = t_103 + t_414;
-        let t_416 = qd_theta1 * t_263;
-        let t_417 = qd_theta2 * t_415;
-        let t_418 = t_417 - t_416;
-        let t_419 = qd_theta3 * t_399;
-        let t_420 = t_418 + t_419;
-        let t_421 = qd_ey2 * t_410;
-        let t_422 = t_420 + t_421;
-        let t_423 = qd_ey3 * t_404;
-        let t_424 = t_422 + t_423;
-        let t_425 = qd_theta2 * t_424;
-        let t_426 = t_192 * t_207;
-        let t_427 = t_396 + t_426;
-        let t_428 = t_231 + t_427;
-        let t_429 = self.d[0] * t_428;
-        let t_430 = t_194 * t_207;
-        let t_431 = t_401 + t_430;
-        let t_432 = t_431 - t_236;
-        let t_433 = self.d[0] * t_432;
-        let t_434 = t_171 * t_207;
-        let t_435 = t_190 * t_208;
-        let t_436 = t_434 + t_435;
-        let t_437 = t_436 - t_234;
-        let t_438 = self.d[0] * t_437;
-        let t_439 = t_207 * t_411;
-        let t_440 = t_229 + t_439;
-        let t_441 = self.d[0] * t_440;
-        let t_442 = qd_theta1 * t_295;
-        let t_443 = qd_theta2 * t_441;
-        let t_444 = t_443 - t_442;
-        let t_445 = qd_theta3 * t_429;
-        let t_446 = t_444 + t_445;
-        let t_447 = qd_ey2 * t_438;
-        let t_448 = t_446 + t_447;
-        let t_449 = qd_ey3 * t_433;
-        let t_450 = t_448 + t_449;
-        let t_451 = qd_theta3 * t_450;
-        let t_452 = t_425 + t_451;
-        let t_453 = t_192 * t_209;
-        let t_454 = t_435 + t_453;
-        let t_455 = t_241 + t_454;
-        let t_456 = self.d[0] * t_455;
-        let t_457 = t_194 * t_209;
-        let t_458 = t_243 + t_457;
-        let t_459 = self.d[0] * t_458;
-        let t_460 = t_171 * t_209;
-        let t_461 = t_242 + t_460;
-        let t_462 = self.d[0] * t_461;
-        let t_463 = t_209 * t_411;
-        let t_464 = t_463 - t_238;
-        let t_465 = self.d[0] * t_464;
-        let t_466 = t_106 + t_465;
-        let t_467 = qd_theta1 * t_265;
-        let t_468 = qd_theta2 * t_466;
-        let t_469 = t_468 - t_467;
-        let t_470 = qd_theta3 * t_456;
-        let t_471 = t_469 + t_470;
-        let t_472 = qd_ey2 * t_462;
-        let t_473 = t_471 + t_472;
-        let t_474 = qd_ey3 * t_459;
-        let t_475 = t_473 + t_474;
-        let t_476 = qd_ey2 * t_475;
-        let t_477 = t_452 + t_476;
-        let t_478 = t_192 * t_211;
-        let t_479 = t_401 + t_478;
-        let t_480 = t_479 - t_246;
-        let t_481 = self.d[0] * t_480;
-        let t_482 = t_194 * t_211;
-        let t_483 = t_248 + t_482;
-        let t_484 = self.d[0] * t_483;
-        let t_485 = t_171 * t_211;
-        let t_486 = t_247 + t_485;
-        let t_487 = self.d[0] * t_486;
-        let t_488 = t_211 * t_411;
-        let t_489 = t_488 - t_244;
-        let t_490 = self.d[0] * t_489;
-        let t_491 = qd_theta1 * t_260;
-        let t_492 = qd_theta2 * t_490;
-        let t_493 = t_492 - t_491;
-        let t_494 = qd_theta3 * t_481;
-        let t_495 = t_493 + t_494;
-        let t_496 = qd_ey2 * t_487;
-        let t_497 = t_495 + t_496;
-        let t_498 = qd_ey3 * t_484;
-        let t_499 = t_497 + t_498;
-        let t_500 = qd_ey3 * t_499;
-        let t_501 = t_477 + t_500;
-        let t_502 = qd_theta1 * t_365;
-        let t_503 = qd_ez2 * t_502;
-        let t_504 = t_501 - t_503;
-        let t_505 = qd_theta1 * t_381;
-        let t_506 = qd_ez3 * t_505;
-        let t_507 = t_504 - t_506;
-        let t_508 = t_434 + t_453;
-        let t_509 = t_508 - t_250;
-        let t_510 = self.d[0] * t_509;
-        let t_511 = t_457 + t_485;
-        let t_512 = t_251 + t_511;
-        let t_513 = self.d[0] * t_512;
-        let t_514 = 2.0 * t_192;
-        let t_515 = t_207 * t_514;
-        let t_516 = t_249 + t_515;
-        let t_517 = self.d[0] * t_516;
-        let t_518 = t_199 + t_200;
-        let t_519 = 2.64 * t_518;
-        let t_520 = (-2.64) * t_518;
-        let t_521 = t_519 + t_520;
-        let t_522 = self.d[0] * t_521;
-        let t_523 = qd_theta1 * t_274;
-        let t_524 = qd_theta2 * t_399;
-        let t_525 = t_523 + t_524;
-        let t_526 = qd_theta3 * t_517;
-        let t_527 = t_525 + t_526;
-        let t_528 = qd_ey2 * t_510;
-        let t_529 = t_527 + t_528;
-        let t_530 = qd_theta2 * t_410;
-        let t_531 = t_530 - t_467;
-        let t_532 = qd_theta3 * t_510;
-        let t_533 = t_531 + t_532;
-        let t_534 = qd_ey2 * t_522;
-        let t_535 = t_533 + t_534;
-        let t_536 = qd_ey3 * t_513;
-        let t_537 = t_535 + t_536;
-        let t_538 = qd_theta2 * t_404;
-        let t_539 = t_538 - t_491;
-        let t_540 = qd_ey2 * t_513;
-        let t_541 = t_539 + t_540;
-        let t_542 = qd_theta1 * t_267;
-        let t_543 = qd_theta1 * t_261;
-        let t_544 = qd_theta1 * t_287;
-        let t_545 = t_425 + t_544;
-        let t_546 = qd_theta3 * t_529;
-        let t_547 = t_545 + t_546;
-        let t_548 = qd_ey2 * t_537;
-        let t_549 = t_547 + t_548;
-        let t_550 = qd_ey3 * t_541;
-        let t_551 = t_549 + t_550;
-        let t_552 = qd_ez2 * t_542;
-        let t_553 = t_551 + t_552;
-        let t_554 = qd_ez3 * t_543;
-        let t_555 = t_553 + t_554;
-        let t_556 = 0.5 * t_555;
-        let t_557 = t_507 - t_556;
-        let t_558 = qd_theta2 * t_529;
-        let t_559 = t_192 * t_208;
-        let t_560 = t_434 + t_559;
-        let t_561 = t_560 - t_253;
-        let t_562 = self.d[0] * t_561;
-        let t_563 = t_115 + t_515;
-        let t_564 = t_249 + t_563;
-        let t_565 = self.d[0] * t_564;
-        let t_566 = qd_theta1 * t_310;
-        let t_567 = qd_theta2 * t_429;
-        let t_568 = t_566 + t_567;
-        let t_569 = qd_theta3 * t_565;
-        let t_570 = t_568 + t_569;
-        let t_571 = qd_ey2 * t_562;
-        let t_572 = t_570 + t_571;
-        let t_573 = t_116 + t_572;
-        let t_574 = t_117 + t_573;
-        let t_575 = qd_theta3 * t_574;
-        let t_576 = t_558 + t_575;
-        let t_577 = t_171 * t_208;
-        let t_578 = t_577 - t_256;
-        let t_579 = self.d[0] * t_578;
-        let t_580 = t_208 * t_514;
-        let t_581 = t_255 + t_580;
-        let t_582 = self.d[0] * t_581;
-        let t_583 = qd_theta1 * t_333;
-        let t_584 = qd_theta2 * t_456;
-        let t_585 = t_583 + t_584;
-        let t_586 = qd_theta3 * t_582;
-        let t_587 = t_585 + t_586;
-        let t_588 = qd_ey2 * t_579;
-        let t_589 = t_587 + t_588;
-        let t_590 = qd_ey2 * t_589;
-        let t_591 = t_576 + t_590;
-        let t_592 = t_211 * t_514;
-        let t_593 = t_592 - t_257;
-        let t_594 = self.d[0] * t_593;
-        let t_595 = qd_theta1 * t_351;
-        let t_596 = qd_theta2 * t_481;
-        let t_597 = t_595 + t_596;
-        let t_598 = qd_theta3 * t_594;
-        let t_599 = t_597 + t_598;
-        let t_600 = t_496 + t_599;
-        let t_601 = qd_ey3 * t_600;
-        let t_602 = t_591 + t_601;
-        let t_603 = qd_theta1 * t_369;
-        let t_604 = t_123 + t_603;
-        let t_605 = t_124 + t_604;
-        let t_606 = t_125 + t_605;
-        let t_607 = qd_ez2 * t_606;
-        let t_608 = t_602 + t_607;
-        let t_609 = qd_theta1 * t_384;
-        let t_610 = t_131 + t_609;
-        let t_611 = t_132 + t_610;
-        let t_612 = t_133 + t_611;
-        let t_613 = qd_ez3 * t_612;
-        let t_614 = t_608 + t_613;
-        let t_615 = t_194 * t_208;
-        let t_616 = t_485 + t_615;
-        let t_617 = t_259 + t_616;
-        let t_618 = self.d[0] * t_617;
-        let t_619 = 2.64 * t_199;
-        let t_620 = (-2.64) * t_200;
-        let t_621 = t_619 + t_620;
-        let t_622 = self.d[0] * t_621;
-        let t_623 = qd_theta1 * t_298;
-        let t_624 = qd_theta2 * t_438;
-        let t_625 = t_624 - t_623;
-        let t_626 = qd_theta3 * t_562;
-        let t_627 = t_625 + t_626;
-        let t_628 = qd_ey2 * t_622;
-        let t_629 = t_627 + t_628;
-        let t_630 = qd_ey3 * t_618;
-        let t_631 = t_629 + t_630;
-        let t_632 = qd_theta1 * t_290;
-        let t_633 = qd_theta2 * t_433;
-        let t_634 = t_633 - t_632;
-        let t_635 = qd_ey2 * t_618;
-        let t_636 = t_634 + t_635;
-        let t_637 = qd_theta1 * t_301;
-        let t_638 = t_142 + t_637;
-        let t_639 = t_143 + t_638;
-        let t_640 = t_144 + t_639;
-        let t_641 = qd_theta1 * t_293;
-        let t_642 = t_145 + t_641;
-        let t_643 = t_146 + t_642;
-        let t_644 = t_147 + t_643;
-        let t_645 = qd_theta1 * t_323;
-        let t_646 = qd_theta2 * t_450;
-        let t_647 = t_645 + t_646;
-        let t_648 = t_575 + t_647;
-        let t_649 = qd_ey2 * t_631;
-        let t_650 = t_648 + t_649;
-        let t_651 = qd_ey3 * t_636;
-        let t_652 = t_650 + t_651;
-        let t_653 = qd_ez2 * t_640;
-        let t_654 = t_652 + t_653;
-        let t_655 = qd_ez3 * t_644;
-        let t_656 = t_654 + t_655;
-        let t_657 = 0.5 * t_656;
-        let t_658 = t_614 - t_657;
-        let t_659 = qd_theta2 * t_537;
-        let t_660 = qd_theta3 * t_631;
-        let t_661 = t_659 + t_660;
-        let t_662 = qd_theta2 * t_462;
-        let t_663 = qd_theta3 * t_579;
-        let t_664 = t_662 + t_663;
-        let t_665 = qd_ey2 * t_664;
-        let t_666 = t_661 + t_665;
-        let t_667 = qd_theta2 * t_487;
-        let t_668 = qd_theta3 * t_487;
-        let t_669 = t_667 + t_668;
-        let t_670 = qd_ey3 * t_669;
-        let t_671 = t_666 + t_670;
-        let t_672 = qd_theta1 * t_367;
-        let t_673 = qd_ez2 * t_672;
-        let t_674 = t_671 - t_673;
-        let t_675 = qd_theta1 * t_382;
-        let t_676 = qd_ez3 * t_675;
-        let t_677 = t_674 - t_676;
-        let t_678 = qd_theta2 * t_459;
-        let t_679 = qd_theta1 * t_328;
-        let t_680 = qd_theta1 * t_326;
-        let t_681 = qd_theta1 * t_342;
-        let t_682 = qd_theta2 * t_475;
-        let t_683 = t_681 + t_682;
-        let t_684 = qd_theta3 * t_589;
-        let t_685 = t_683 + t_684;
-        let t_686 = t_665 + t_685;
-        let t_687 = qd_ey3 * t_678;
-        let t_688 = t_686 + t_687;
-        let t_689 = qd_ez2 * t_679;
-        let t_690 = t_688 + t_689;
-        let t_691 = qd_ez3 * t_680;
-        let t_692 = t_690 + t_691;
-        let t_693 = 0.5 * t_692;
-        let t_694 = t_677 - t_693;
-        let t_695 = qd_theta2 * t_541;
-        let t_696 = qd_theta3 * t_636;
-        let t_697 = t_695 + t_696;
-        let t_698 = qd_ey2 * t_678;
-        let t_699 = t_697 + t_698;
-        let t_700 = qd_theta2 * t_484;
-        let t_701 = qd_ey3 * t_700;
-        let t_702 = t_699 + t_701;
-        let t_703 = qd_theta1 * t_363;
-        let t_704 = qd_ez2 * t_703;
-        let t_705 = t_702 - t_704;
-        let t_706 = qd_theta1 * t_380;
-        let t_707 = qd_ez3 * t_706;
-        let t_708 = t_705 - t_707;
-        let t_709 = qd_theta1 * t_347;
-        let t_710 = qd_theta1 * t_346;
-        let t_711 = qd_theta1 * t_360;
-        let t_712 = qd_theta2 * t_499;
-        let t_713 = t_711 + t_712;
-        let t_714 = qd_theta3 * t_600;
-        let t_715 = t_713 + t_714;
-        let t_716 = qd_ey2 * t_669;
-        let t_717 = t_715 + t_716;
-        let t_718 = t_701 + t_717;
-        let t_719 = qd_ez2 * t_709;
-        let t_720 = t_718 + t_719;
-        let t_721 = qd_ez3 * t_710;
-        let t_722 = t_720 + t_721;
-        let t_723 = 0.5 * t_722;
-        let t_724 = t_708 - t_723;
-        let t_725 = qd_theta2 * t_542;
-        let t_726 = qd_theta3 * t_640;
-        let t_727 = t_725 + t_726;
-        let t_728 = qd_ey2 * t_679;
-        let t_729 = t_727 + t_728;
-        let t_730 = qd_ey3 * t_709;
-        let t_731 = t_729 + t_730;
-        let t_732 = t_149 + t_731;
-        let t_733 = t_151 + t_732;
-        let t_734 = qd_theta1 * t_377;
-        let t_735 = qd_theta2 * t_502;
-        let t_736 = t_734 - t_735;
-        let t_737 = qd_theta3 * t_606;
-        let t_738 = t_736 + t_737;
-        let t_739 = qd_ey2 * t_672;
-        let t_740 = t_738 - t_739;
-        let t_741 = qd_ey3 * t_703;
-        let t_742 = t_740 - t_741;
-        let t_743 = t_149 + t_742;
-        let t_744 = t_153 + t_743;
-        let t_745 = 0.5 * t_744;
-        let t_746 = t_733 - t_745;
-        let t_747 = qd_theta2 * t_543;
-        let t_748 = qd_theta3 * t_644;
-        let t_749 = t_747 + t_748;
-        let t_750 = qd_ey2 * t_680;
-        let t_751 = t_749 + t_750;
-        let t_752 = qd_ey3 * t_710;
-        let t_753 = t_751 + t_752;
-        let t_754 = t_154 + t_753;
-        let t_755 = t_156 + t_754;
-        let t_756 = qd_theta1 * t_392;
-        let t_757 = qd_theta2 * t_505;
-        let t_758 = t_756 - t_757;
-        let t_759 = qd_theta3 * t_612;
-        let t_760 = t_758 + t_759;
-        let t_761 = qd_ey2 * t_675;
-        let t_762 = t_760 - t_761;
-        let t_763 = qd_ey3 * t_706;
-        let t_764 = t_762 - t_763;
-        let t_765 = t_157 + t_764;
-        let t_766 = t_156 + t_765;
-        let t_767 = 0.5 * t_766;
-        let t_768 = t_755 - t_767;
-        h1[0] = t_394; // h1(1)
-        h1[1] = t_557; // h1(2)
-        h1[2] = t_658; // h1(3)
-        h2[0] = t_694; // h2(1)
-        h2[1] = t_724; // h2(2)
-        h2[2] = t_746; // h2(3)
-        h2[3] = t_768; // h2(4)
-    }
-    /// Elastic generalised forces dU/dtheta and dU/de (K22 e for a quadratic energy).
-    ///
-    /// Generated: 13 ops (1 add/sub, 10 mul, 0 div, 0 neg, 2 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn elastic_force(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        u1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        u2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-    ) {
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        // S3 (flebot2.toml:54)
-        let d_S3 = ::flebot_runtime::math::sin(q_theta3);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = d_C3 * d_C3;
-        let t_2 = q_ez3 * q_ez3;
-        let t_3 = 527.6110826533993 * t_1;
-        let t_4 = 1119.1690575897333 - t_3;
-        let t_5 = d_S3 * t_2;
-        let t_6 = d_C3 * t_5;
-        let t_7 = 527.6110826533993 * t_6;
-        let t_8 = 1003.6800000000003 * q_ey2;
-        let t_9 = 591.5579749363338 * q_ey3;
-        let t_10 = 1003.6800000000003 * q_ez2;
-        let t_11 = q_ez3 * t_4;
-        u1[0] = 0.0; // u1(1)
-        u1[1] = 0.0; // u1(2)
-        u1[2] = t_7; // u1(3)
-        u2[0] = t_8; // u2(1)
-        u2[1] = t_9; // u2(2)
-        u2[2] = t_10; // u2(3)
-        u2[3] = t_11; // u2(4)
-    }
-    /// Elastic energy U and gravitational potential V_g (for energy checks).
-    ///
-    /// Generated: 36 ops (11 add/sub, 20 mul, 0 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn potential(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        u: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        v_g: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        // C23 (flebot2.toml:57)
-        let d_C23 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = 3.0 * q_ey2;
-        let t_3 = (-0.6127759761433298) * q_ey3;
-        // phi_z2 (flebot2.toml:80)
-        let d_phi_z2 = t_2 - t_3;
-        let t_4 = 0.5 * d_C2;
-        let t_5 = q_ey2 * d_S2;
-        let t_6 = q_ey3 * d_S23;
-        let t_7 = q_ez2 * q_ez2;
-        let t_8 = t_5 - t_4;
-        let t_9 = q_ey2 * q_ey2;
-        let t_10 = d_C3 * d_C3;
-        let t_11 = d_S23 * d_phi_z2;
-        let t_12 = q_ey3 * q_ey3;
-        let t_13 = t_6 + t_8;
-        let t_14 = 14.7093 * t_8;
-        let t_15 = t_11 - d_C23;
-        let t_16 = 0.44 * t_15;
-        let t_17 = t_13 + t_16;
-        let t_18 = 9.8062 * t_17;
-        let t_19 = self.d[0] * t_18;
-        let t_20 = t_14 + t_19;
-        let t_21 = 263.80554132669965 * t_10;
-        let t_22 = 559.5845287948666 - t_21;
-        let t_23 = q_ez3 * t_22;
-        let t_24 = q_ez3 * t_23;
-        let t_25 = 501.84000000000015 * t_9;
-        let t_26 = 295.7789874681669 * t_12;
-        let t_27 = t_25 + t_26;
-        let t_28 = 501.84000000000015 * t_7;
-        let t_29 = t_27 + t_28;
-        let t_30 = t_24 + t_29;
-        u[0] = t_30; // U
-        v_g[0] = t_20; // V_g
-    }
-    /// Positions of the lumped bodies, one column per body, in spec order.
-    ///
-    /// Generated: 55 ops (20 add/sub, 28 mul, 0 div, 0 neg, 7 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn body_positions(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        r: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 2>,
-    ) {
-        let q_theta1: f64 = theta[0];
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        // S1 (flebot2.toml:50)
-        let d_S1 = ::flebot_runtime::math::sin(q_theta1);
-        // C1 (flebot2.toml:51)
-        let d_C1 = ::flebot_runtime::math::cos(q_theta1);
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        // C23 (flebot2.toml:57)
-        let d_C23 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = 0.5 * d_C2;
-        let t_3 = q_ey2 * d_S2;
-        // r3[0] (flebot2.toml:84)
-        let d_r3_0 = t_2 - t_3;
-        let t_4 = 0.5 * d_S2;
-        let t_5 = q_ey2 * d_C2;
-        let t_6 = t_4 + t_5;
-        let t_7 = d_C1 * t_6;
-        let t_8 = q_ez2 * d_S1;
-        // r3[1] (flebot2.toml:84)
-        let d_r3_1 = t_7 - t_8;
-        let t_9 = d_S1 * t_6;
-        let t_10 = q_ez2 * d_C1;
-        // r3[2] (flebot2.toml:84)
-        let d_r3_2 = t_9 + t_10;
-        let t_11 = 0.44 * d_S23;
-        let t_12 = 0.44 * d_C23;
-        let t_13 = q_ey3 * d_C23;
-        let t_14 = q_ey3 * d_S23;
-        let t_15 = 1.32 * d_S23;
-        let t_16 = d_S2 + t_15;
-        let t_17 = 1.32 * d_C23;
-        let t_18 = d_C2 + t_17;
-        let t_19 = 1.32 * d_C3;
-        let t_20 = 1.0 + t_19;
-        let t_21 = d_C3 * d_C3;
-        let t_22 = q_ey2 * t_16;
-        let t_23 = 1.269621429503065 * t_14;
-        let t_24 = 1.1323764793335136 * t_21;
-        let t_25 = t_24 - 2.4019979088365786;
-        let t_26 = q_ey2 * t_18;
-        let t_27 = 1.269621429503065 * t_13;
-        let t_28 = t_4 + t_27;
-        let t_29 = t_11 + t_28;
-        let t_30 = t_26 + t_29;
-        let t_31 = 2.4019979088365786 - t_24;
-        let t_32 = t_2 - t_23;
-        let t_33 = t_12 + t_32;
-        let t_34 = t_33 - t_22;
-        let t_35 = d_C1 * t_30;
-        let t_36 = q_ez2 * t_20;
-        let t_37 = q_ez3 * t_25;
-        let t_38 = t_37 - t_36;
-        let t_39 = d_S1 * t_38;
-        let t_40 = t_35 + t_39;
-        let t_41 = d_S1 * t_30;
-        let t_42 = q_ez3 * t_31;
-        let t_43 = t_36 + t_42;
-        let t_44 = d_C1 * t_43;
-        let t_45 = t_41 + t_44;
-        r[(0, 0)] = t_34; // r(1,1)
-        r[(0, 1)] = d_r3_0; // r(1,2)
-        r[(1, 0)] = t_40; // r(2,1)
-        r[(1, 1)] = d_r3_1; // r(2,2)
-        r[(2, 0)] = t_45; // r(3,1)
-        r[(2, 1)] = d_r3_2; // r(3,2)
-    }
-    /// Pseudo-inverse M21+ of M21(theta, 0), eq (48), by an LDLᵀ solve of the normal equations.
-    ///
-    /// Generated: 80 ops (26 add/sub, 46 mul, 3 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn m21_pinv(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        m21_pinv: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 4>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        // C23 (flebot2.toml:57)
-        let d_C23 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = 0.5 * d_S2;
-        let t_3 = 0.44 * d_S23;
-        let t_4 = t_2 + t_3;
-        let t_5 = 1.32 * d_C3;
-        let t_6 = 1.0 + t_5;
-        let t_7 = 0.75 * d_S2;
-        let t_8 = d_C3 * d_C3;
-        let t_9 = d_S2 * d_S23;
-        let t_10 = d_C2 * d_C23;
-        let t_11 = 0.6348107147515325 * t_9;
-        let t_12 = 0.5586334289813486 + t_11;
-        let t_13 = 0.6348107147515325 * t_10;
-        let t_14 = t_12 + t_13;
-        let t_15 = 1.1 * t_9;
-        let t_16 = 1.0808 + t_15;
-        let t_17 = 1.1 * t_10;
-        let t_18 = t_16 + t_17;
-        let t_19 = 0.44 * t_9;
-        let t_20 = 0.44 * t_10;
-        let t_21 = self.d[0] * t_4;
-        let t_22 = t_6 * t_21;
-        let t_23 = t_7 + t_22;
-        let t_24 = 0.5661882396667568 * t_8;
-        let t_25 = 1.2009989544182893 - t_24;
-        let t_26 = d_S2 * t_25;
-        let t_27 = 0.498245650906746 * t_8;
-        let t_28 = 1.0568790798880945 - t_27;
-        let t_29 = d_S23 * t_28;
-        let t_30 = t_26 + t_29;
-        let t_31 = self.d[0] * t_30;
-        let t_32 = self.d[0] * t_14;
-        let t_33 = 0.5808 + t_19;
-        let t_34 = t_20 + t_33;
-        let t_35 = self.d[0] * t_34;
-        let t_36 = self.d[0] * t_18;
-        let t_37 = 0.75 + t_36;
-        let t_38 = t_23 * t_23;
-        let t_39 = t_31 * t_31;
-        let t_40 = t_38 + t_39;
-        let t_41 = t_37 * t_37;
-        let t_42 = t_32 * t_32;
-        let t_43 = t_41 + t_42;
-        let t_44 = t_35 * t_37;
-        let t_45 = self.d[2] * t_32;
-        let t_46 = t_44 + t_45;
-        let t_47 = t_35 * t_35;
-        let t_48 = t_47 + self.d[3];
-        let t_49 = 1.0 / t_40;
-        let t_50 = 0.000000000001 * t_40;
-        let t_51 = t_40 - t_50;
-        let t_52 = 1.0 / t_43;
-        let t_53 = 0.000000000001 * t_43;
-        let t_54 = t_43 - t_53;
-        let t_55 = t_46 * t_52;
-        let t_56 = t_55 * t_55;
-        let t_57 = t_43 * t_56;
-        let t_58 = t_48 - t_57;
-        let t_59 = 1.0 / t_58;
-        let t_60 = 0.000000000001 * t_48;
-        let t_61 = t_58 - t_60;
-        let t_62 = t_37 * t_55;
-        let t_63 = t_35 - t_62;
-        let t_64 = t_37 * t_52;
-        let t_65 = t_59 * t_63;
-        let t_66 = t_55 * t_65;
-        let t_67 = t_64 - t_66;
-        let t_68 = t_32 * t_55;
-        let t_69 = self.d[2] - t_68;
-        let t_70 = t_32 * t_52;
-        let t_71 = t_59 * t_69;
-        let t_72 = t_55 * t_71;
-        let t_73 = t_70 - t_72;
-        let t_74 = t_23 * t_49;
-        let t_75 = t_31 * t_49;
-        if !(t_51 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 1,
-            });
+    impl rt::ControlModel<3, 4> for Model {
+        const POLES: [[f64; 2]; 4] = POLES;
+        const KP: [f64; 3] = KP;
+        const KI: [f64; 3] = KI;
+        const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
+        #[inline]
+        fn m21_pinv(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            m21_pinv: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
+        ) -> Result<(), rt::Singular> {
+            Self::m21_pinv(self, theta, m21_pinv)
         }
-        if !(t_54 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 2,
-            });
+        #[inline]
+        fn r_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            r: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
+        ) -> Result<(), rt::Singular> {
+            Self::r_matrix(self, theta, r)
         }
-        if !(t_61 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 3,
-            });
+        #[inline]
+        fn gains(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+        ) {
+            Self::gains(self, theta, k1, k2)
         }
-        m21_pinv[(0, 0)] = 0.0; // M21_pinv(1,1)
-        m21_pinv[(0, 1)] = 0.0; // M21_pinv(1,2)
-        m21_pinv[(0, 2)] = t_74; // M21_pinv(1,3)
-        m21_pinv[(0, 3)] = t_75; // M21_pinv(1,4)
-        m21_pinv[(1, 0)] = t_67; // M21_pinv(2,1)
-        m21_pinv[(1, 1)] = t_73; // M21_pinv(2,2)
-        m21_pinv[(1, 2)] = 0.0; // M21_pinv(2,3)
-        m21_pinv[(1, 3)] = 0.0; // M21_pinv(2,4)
-        m21_pinv[(2, 0)] = t_65; // M21_pinv(3,1)
-        m21_pinv[(2, 1)] = t_71; // M21_pinv(3,2)
-        m21_pinv[(2, 2)] = 0.0; // M21_pinv(3,3)
-        m21_pinv[(2, 3)] = 0.0; // M21_pinv(3,4)
-        Ok(())
-    }
-    /// R = M21+ M22 at (theta, 0), eq (56).
-    ///
-    /// Generated: 123 ops (43 add/sub, 72 mul, 3 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn r_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        r: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 4>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        // C23 (flebot2.toml:57)
-        let d_C23 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = 0.5 * d_S2;
-        let t_3 = 0.44 * d_S23;
-        let t_4 = t_2 + t_3;
-        let t_5 = 1.32 * d_C3;
-        let t_6 = 1.0 + t_5;
-        let t_7 = t_6 * t_6;
-        let t_8 = self.d[0] * t_7;
-        let t_9 = 1.5 + t_8;
-        let t_10 = 0.75 * d_S2;
-        let t_11 = d_C3 * d_C3;
-        let t_12 = d_S2 * d_S23;
-        let t_13 = d_C2 * d_C23;
-        let t_14 = t_12 + t_13;
-        let t_15 = 1.269621429503065 * t_12;
-        let t_16 = 1.269621429503065 * t_13;
-        let t_17 = 0.6348107147515325 * t_12;
-        let t_18 = 0.5586334289813486 + t_17;
-        let t_19 = 0.6348107147515325 * t_13;
-        let t_20 = t_18 + t_19;
-        let t_21 = 1.4947369527202379 * d_C3;
-        let t_22 = 1.1323764793335136 + t_21;
-        let t_23 = d_C3 * t_22;
-        let t_24 = 3.170637239664284 - t_23;
-        let t_25 = d_C3 * t_24;
-        let t_26 = 2.4019979088365786 + t_25;
-        let t_27 = self.d[0] * t_26;
-        let t_28 = 1.2822764909477633 * t_11;
-        let t_29 = t_28 - 5.439931870749653;
-        let t_30 = d_C3 * t_29;
-        let t_31 = d_C3 * t_30;
-        let t_32 = 5.7695939540552965 + t_31;
-        let t_33 = self.d[0] * t_32;
-        let t_34 = 1.1 * t_12;
-        let t_35 = 1.0808 + t_34;
-        let t_36 = 1.1 * t_13;
-        let t_37 = t_35 + t_36;
-        let t_38 = 0.44 * t_12;
-        let t_39 = 0.44 * t_13;
-        let t_40 = self.d[0] * t_4;
-        let t_41 = t_6 * t_40;
-        let t_42 = t_10 + t_41;
-        let t_43 = 0.5661882396667568 * t_11;
-        let t_44 = 1.2009989544182893 - t_43;
-        let t_45 = d_S2 * t_44;
-        let t_46 = 0.498245650906746 * t_11;
-        let t_47 = 1.0568790798880945 - t_46;
-        let t_48 = d_S23 * t_47;
-        let t_49 = t_45 + t_48;
-        let t_50 = self.d[0] * t_49;
-        let t_51 = self.d[0] * t_20;
-        let t_52 = 0.5808 + t_38;
-        let t_53 = t_39 + t_52;
-        let t_54 = self.d[0] * t_53;
-        let t_55 = self.d[0] * t_37;
-        let t_56 = 0.75 + t_55;
-        let t_57 = 2.64 * t_14;
-        let t_58 = 2.7424 + t_57;
-        let t_59 = self.d[0] * t_58;
-        let t_60 = 1.5 + t_59;
-        let t_61 = t_15 + 1.675900286944046;
-        let t_62 = t_16 + t_61;
-        let t_63 = self.d[0] * t_62;
-        let t_64 = t_42 * t_42;
-        let t_65 = t_50 * t_50;
-        let t_66 = t_64 + t_65;
-        let t_67 = t_56 * t_56;
-        let t_68 = t_51 * t_51;
-        let t_69 = t_67 + t_68;
-        let t_70 = t_54 * t_56;
-        let t_71 = self.d[2] * t_51;
-        let t_72 = t_70 + t_71;
-        let t_73 = t_54 * t_54;
-        let t_74 = t_73 + self.d[3];
-        let t_75 = 1.0 / t_66;
-        let t_76 = 0.000000000001 * t_66;
-        let t_77 = t_66 - t_76;
-        let t_78 = 1.0 / t_69;
-        let t_79 = 0.000000000001 * t_69;
-        let t_80 = t_69 - t_79;
-        let t_81 = t_72 * t_78;
-        let t_82 = t_81 * t_81;
-        let t_83 = t_69 * t_82;
-        let t_84 = t_74 - t_83;
-        let t_85 = 1.0 / t_84;
-        let t_86 = 0.000000000001 * t_74;
-        let t_87 = t_84 - t_86;
-        let t_88 = t_9 * t_42;
-        let t_89 = t_27 * t_50;
-        let t_90 = t_88 + t_89;
-        let t_91 = t_27 * t_42;
-        let t_92 = t_33 * t_50;
-        let t_93 = t_91 + t_92;
-        let t_94 = t_56 * t_60;
-        let t_95 = t_51 * t_63;
-        let t_96 = t_94 + t_95;
-        let t_97 = t_56 * t_63;
-        let t_98 = self.d[1] * t_51;
-        let t_99 = t_97 + t_98;
-        let t_100 = t_54 * t_60;
-        let t_101 = self.d[2] * t_63;
-        let t_102 = t_100 + t_101;
-        let t_103 = t_54 * t_63;
-        let t_104 = t_103 + self.d[4];
-        let t_105 = t_81 * t_96;
-        let t_106 = t_102 - t_105;
-        let t_107 = t_78 * t_96;
-        let t_108 = t_85 * t_106;
-        let t_109 = t_81 * t_108;
-        let t_110 = t_107 - t_109;
-        let t_111 = t_81 * t_99;
-        let t_112 = t_104 - t_111;
-        let t_113 = t_78 * t_99;
-        let t_114 = t_85 * t_112;
-        let t_115 = t_81 * t_114;
-        let t_116 = t_113 - t_115;
-        let t_117 = t_75 * t_90;
-        let t_118 = t_75 * t_93;
-        if !(t_77 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 1,
-            });
+        #[inline]
+        fn gains_paper(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+        ) {
+            Self::gains_paper(self, theta, k1, k2)
         }
-        if !(t_80 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 2,
-            });
+        #[inline]
+        fn e_bar_gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e_bar: &mut rt::nalgebra::SVector<f64, 4>,
+        ) -> Result<(), rt::Singular> {
+            Self::e_bar_gravity(self, theta, e_bar)
         }
-        if !(t_87 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 3,
-            });
+        #[inline]
+        fn control_terms(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3>,
+            out: &mut rt::ControlTerms<3, 4>,
+        ) -> Result<(), rt::Singular> {
+            Self::control_terms(
+                self,
+                theta,
+                e,
+                theta_dot,
+                &mut out.p,
+                &mut out.j_theta,
+                &mut out.m21_pinv,
+                &mut out.k1,
+                &mut out.k1_paper,
+                &mut out.k2,
+                &mut out.m21_0,
+                &mut out.m22_0,
+                &mut out.k22_0,
+                &mut out.g2_0,
+                &mut out.h2_0,
+                &mut out.jdot_theta_dot,
+            )
         }
-        r[(0, 0)] = 0.0; // R(1,1)
-        r[(0, 1)] = 0.0; // R(1,2)
-        r[(0, 2)] = t_117; // R(1,3)
-        r[(0, 3)] = t_118; // R(1,4)
-        r[(1, 0)] = t_110; // R(2,1)
-        r[(1, 1)] = t_116; // R(2,2)
-        r[(1, 2)] = 0.0; // R(2,3)
-        r[(1, 3)] = 0.0; // R(2,4)
-        r[(2, 0)] = t_108; // R(3,1)
-        r[(2, 1)] = t_114; // R(3,2)
-        r[(2, 2)] = 0.0; // R(3,3)
-        r[(2, 3)] = 0.0; // R(3,4)
-        Ok(())
-    }
-    /// Pole-assignment gains K1, K2 of eq (46) at (theta, 0) in physical time (K22, not K22~), with the spec's Ts and poles folded in.
-    ///
-    /// Generated: 51 ops (16 add/sub, 30 mul, 0 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn gains(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-    ) {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        // C23 (flebot2.toml:57)
-        let d_C23 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = 1.32 * d_C3;
-        let t_3 = 1.0 + t_2;
-        let t_4 = t_3 * t_3;
-        let t_5 = self.d[0] * t_4;
-        let t_6 = 1.5 + t_5;
-        let t_7 = d_C3 * d_C3;
-        let t_8 = d_S2 * d_S23;
-        let t_9 = d_C2 * d_C23;
-        let t_10 = t_8 + t_9;
-        let t_11 = 1.4947369527202379 * d_C3;
-        let t_12 = 1.1323764793335136 + t_11;
-        let t_13 = d_C3 * t_12;
-        let t_14 = 3.170637239664284 - t_13;
-        let t_15 = d_C3 * t_14;
-        let t_16 = 2.4019979088365786 + t_15;
-        let t_17 = self.d[0] * t_16;
-        let t_18 = 1.2822764909477633 * t_7;
-        let t_19 = t_18 - 5.439931870749653;
-        let t_20 = d_C3 * t_19;
-        let t_21 = d_C3 * t_20;
-        let t_22 = 5.7695939540552965 + t_21;
-        let t_23 = self.d[0] * t_22;
-        let t_24 = 2.64 * t_10;
-        let t_25 = 2.7424 + t_24;
-        let t_26 = self.d[0] * t_25;
-        let t_27 = 1.5 + t_26;
-        let t_28 = 527.6110826533993 * t_7;
-        let t_29 = 1119.1690575897333 - t_28;
-        let t_30 = 3091.33312 * t_27;
-        let t_31 = 559.3169920000008 * t_6;
-        let t_32 = 559.3169920000008 * t_17;
-        let t_33 = 559.3169920000008 * t_23;
-        let t_34 = t_30 - 1003.6800000000003;
-        let t_35 = t_31 - 1003.6800000000003;
-        let t_36 = t_33 - t_29;
-        let t_37 = 44.54400000000001 * t_27;
-        let t_38 = 22.27199999999999 * t_6;
-        let t_39 = 22.27199999999999 * t_17;
-        let t_40 = 22.27199999999999 * t_23;
-        let t_41 = 1.269621429503065 * t_10;
-        let t_42 = 1.675900286944046 + t_41;
-        let t_43 = 3091.33312 * t_42;
-        let t_44 = self.d[0] * t_43;
-        let t_45 = 44.54400000000001 * t_42;
-        let t_46 = self.d[0] * t_45;
-        k1[(0, 0)] = t_34; // K1(1,1)
-        k1[(0, 1)] = t_44; // K1(1,2)
-        k1[(0, 2)] = 0.0; // K1(1,3)
-        k1[(0, 3)] = 0.0; // K1(1,4)
-        k1[(1, 0)] = t_44; // K1(2,1)
-        k1[(1, 1)] = self.d[5]; // K1(2,2)
-        k1[(1, 2)] = 0.0; // K1(2,3)
-        k1[(1, 3)] = 0.0; // K1(2,4)
-        k1[(2, 0)] = 0.0; // K1(3,1)
-        k1[(2, 1)] = 0.0; // K1(3,2)
-        k1[(2, 2)] = t_35; // K1(3,3)
-        k1[(2, 3)] = t_32; // K1(3,4)
-        k1[(3, 0)] = 0.0; // K1(4,1)
-        k1[(3, 1)] = 0.0; // K1(4,2)
-        k1[(3, 2)] = t_32; // K1(4,3)
-        k1[(3, 3)] = t_36; // K1(4,4)
-        k2[(0, 0)] = t_37; // K2(1,1)
-        k2[(0, 1)] = t_46; // K2(1,2)
-        k2[(0, 2)] = 0.0; // K2(1,3)
-        k2[(0, 3)] = 0.0; // K2(1,4)
-        k2[(1, 0)] = t_46; // K2(2,1)
-        k2[(1, 1)] = self.d[7]; // K2(2,2)
-        k2[(1, 2)] = 0.0; // K2(2,3)
-        k2[(1, 3)] = 0.0; // K2(2,4)
-        k2[(2, 0)] = 0.0; // K2(3,1)
-        k2[(2, 1)] = 0.0; // K2(3,2)
-        k2[(2, 2)] = t_38; // K2(3,3)
-        k2[(2, 3)] = t_39; // K2(3,4)
-        k2[(3, 0)] = 0.0; // K2(4,1)
-        k2[(3, 1)] = 0.0; // K2(4,2)
-        k2[(3, 2)] = t_39; // K2(4,3)
-        k2[(3, 3)] = t_40; // K2(4,4)
-    }
-    /// Pole-assignment gains K1, K2 of eq (46) as printed (with K22~ = K22/k), at (theta, 0).
-    ///
-    /// Generated: 51 ops (16 add/sub, 30 mul, 0 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn gains_paper(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-    ) {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        // C23 (flebot2.toml:57)
-        let d_C23 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = 1.32 * d_C3;
-        let t_3 = 1.0 + t_2;
-        let t_4 = t_3 * t_3;
-        let t_5 = self.d[0] * t_4;
-        let t_6 = 1.5 + t_5;
-        let t_7 = d_C3 * d_C3;
-        let t_8 = d_S2 * d_S23;
-        let t_9 = d_C2 * d_C23;
-        let t_10 = t_8 + t_9;
-        let t_11 = 1.4947369527202379 * d_C3;
-        let t_12 = 1.1323764793335136 + t_11;
-        let t_13 = d_C3 * t_12;
-        let t_14 = 3.170637239664284 - t_13;
-        let t_15 = d_C3 * t_14;
-        let t_16 = 2.4019979088365786 + t_15;
-        let t_17 = self.d[0] * t_16;
-        let t_18 = 1.2822764909477633 * t_7;
-        let t_19 = t_18 - 5.439931870749653;
-        let t_20 = d_C3 * t_19;
-        let t_21 = d_C3 * t_20;
-        let t_22 = 5.7695939540552965 + t_21;
-        let t_23 = self.d[0] * t_22;
-        let t_24 = 1.1323764793335136 * t_7;
-        let t_25 = 2.64 * t_10;
-        let t_26 = 2.7424 + t_25;
-        let t_27 = self.d[0] * t_26;
-        let t_28 = 1.5 + t_27;
-        let t_29 = 2.401997908836579 - t_24;
-        let t_30 = 3091.33312 * t_28;
-        let t_31 = 559.3169920000008 * t_6;
-        let t_32 = 559.3169920000008 * t_17;
-        let t_33 = 559.3169920000008 * t_23;
-        let t_34 = t_30 - 2.1541314467120185;
-        let t_35 = t_31 - 2.1541314467120185;
-        let t_36 = t_33 - t_29;
-        let t_37 = 44.54400000000001 * t_28;
-        let t_38 = 22.27199999999999 * t_6;
-        let t_39 = 22.27199999999999 * t_17;
-        let t_40 = 22.27199999999999 * t_23;
-        let t_41 = 1.269621429503065 * t_10;
-        let t_42 = 1.675900286944046 + t_41;
-        let t_43 = 3091.33312 * t_42;
-        let t_44 = self.d[0] * t_43;
-        let t_45 = 44.54400000000001 * t_42;
-        let t_46 = self.d[0] * t_45;
-        k1[(0, 0)] = t_34; // K1(1,1)
-        k1[(0, 1)] = t_44; // K1(1,2)
-        k1[(0, 2)] = 0.0; // K1(1,3)
-        k1[(0, 3)] = 0.0; // K1(1,4)
-        k1[(1, 0)] = t_44; // K1(2,1)
-        k1[(1, 1)] = self.d[6]; // K1(2,2)
-        k1[(1, 2)] = 0.0; // K1(2,3)
-        k1[(1, 3)] = 0.0; // K1(2,4)
-        k1[(2, 0)] = 0.0; // K1(3,1)
-        k1[(2, 1)] = 0.0; // K1(3,2)
-        k1[(2, 2)] = t_35; // K1(3,3)
-        k1[(2, 3)] = t_32; // K1(3,4)
-        k1[(3, 0)] = 0.0; // K1(4,1)
-        k1[(3, 1)] = 0.0; // K1(4,2)
-        k1[(3, 2)] = t_32; // K1(4,3)
-        k1[(3, 3)] = t_36; // K1(4,4)
-        k2[(0, 0)] = t_37; // K2(1,1)
-        k2[(0, 1)] = t_46; // K2(1,2)
-        k2[(0, 2)] = 0.0; // K2(1,3)
-        k2[(0, 3)] = 0.0; // K2(1,4)
-        k2[(1, 0)] = t_46; // K2(2,1)
-        k2[(1, 1)] = self.d[7]; // K2(2,2)
-        k2[(1, 2)] = 0.0; // K2(2,3)
-        k2[(1, 3)] = 0.0; // K2(2,4)
-        k2[(2, 0)] = 0.0; // K2(3,1)
-        k2[(2, 1)] = 0.0; // K2(3,2)
-        k2[(2, 2)] = t_38; // K2(3,3)
-        k2[(2, 3)] = t_39; // K2(3,4)
-        k2[(3, 0)] = 0.0; // K2(4,1)
-        k2[(3, 1)] = 0.0; // K2(4,2)
-        k2[(3, 2)] = t_39; // K2(4,3)
-        k2[(3, 3)] = t_40; // K2(4,4)
-    }
-    /// Discrete fast subsystem G, H of eq (34)-(35) at (theta, 0), physical time (K22).
-    ///
-    /// Generated: 92 ops (24 add/sub, 59 mul, 4 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn fast_subsystem(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        g: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 8, 8>,
-        h: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 8, 4>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        // C23 (flebot2.toml:57)
-        let d_C23 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = 1.32 * d_C3;
-        let t_3 = 1.0 + t_2;
-        let t_4 = t_3 * t_3;
-        let t_5 = self.d[0] * t_4;
-        let t_6 = 1.5 + t_5;
-        let t_7 = d_C3 * d_C3;
-        let t_8 = d_S2 * d_S23;
-        let t_9 = d_C2 * d_C23;
-        let t_10 = t_8 + t_9;
-        let t_11 = 1.269621429503065 * t_8;
-        let t_12 = 1.269621429503065 * t_9;
-        let t_13 = 1.4947369527202379 * d_C3;
-        let t_14 = 1.1323764793335136 + t_13;
-        let t_15 = d_C3 * t_14;
-        let t_16 = 3.170637239664284 - t_15;
-        let t_17 = d_C3 * t_16;
-        let t_18 = 2.4019979088365786 + t_17;
-        let t_19 = self.d[0] * t_18;
-        let t_20 = 1.2822764909477633 * t_7;
-        let t_21 = t_20 - 5.439931870749653;
-        let t_22 = d_C3 * t_21;
-        let t_23 = d_C3 * t_22;
-        let t_24 = 5.7695939540552965 + t_23;
-        let t_25 = self.d[0] * t_24;
-        let t_26 = 2.64 * t_10;
-        let t_27 = 2.7424 + t_26;
-        let t_28 = self.d[0] * t_27;
-        let t_29 = 1.5 + t_28;
-        let t_30 = t_11 + 1.675900286944046;
-        let t_31 = t_12 + t_30;
-        let t_32 = self.d[0] * t_31;
-        let t_33 = 527.6110826533993 * t_7;
-        let t_34 = 1119.1690575897333 - t_33;
-        let t_35 = 1.0 / t_29;
-        let t_36 = 0.000000000001 * t_29;
-        let t_37 = t_29 - t_36;
-        let t_38 = t_32 * t_35;
-        let t_39 = t_38 * t_38;
-        let t_40 = t_29 * t_39;
-        let t_41 = self.d[1] - t_40;
-        let t_42 = 1.0 / t_41;
-        let t_43 = t_41 - self.d[8];
-        let t_44 = 1.0 / t_6;
-        let t_45 = 0.000000000001 * t_6;
-        let t_46 = t_6 - t_45;
-        let t_47 = t_19 * t_44;
-        let t_48 = t_47 * t_47;
-        let t_49 = t_6 * t_48;
-        let t_50 = t_25 - t_49;
-        let t_51 = 1.0 / t_50;
-        let t_52 = 0.000000000001 * t_25;
-        let t_53 = t_50 - t_52;
-        let t_54 = (-1003.6800000000003) * t_38;
-        let t_55 = 1003.6800000000003 * t_35;
-        let t_56 = t_42 * t_54;
-        let t_57 = t_38 * t_56;
-        let t_58 = t_55 - t_57;
-        let t_59 = 591.5579749363338 * t_42;
-        let t_60 = t_38 * t_59;
-        let t_61 = (-1003.6800000000003) * t_47;
-        let t_62 = 1003.6800000000003 * t_44;
-        let t_63 = t_51 * t_61;
-        let t_64 = t_47 * t_63;
-        let t_65 = t_62 - t_64;
-        let t_66 = t_34 * t_51;
-        let t_67 = t_47 * t_66;
-        let t_68 = t_38 * t_42;
-        let t_69 = t_38 * t_68;
-        let t_70 = t_35 + t_69;
-        let t_71 = t_47 * t_51;
-        let t_72 = t_47 * t_71;
-        let t_73 = t_44 + t_72;
-        let t_74 = (-0.0078125) * t_58;
-        let t_75 = 0.0078125 * t_60;
-        let t_76 = (-0.0078125) * t_56;
-        let t_77 = (-4.621546679190108) * t_42;
-        let t_78 = (-0.0078125) * t_65;
-        let t_79 = 0.0078125 * t_67;
-        let t_80 = (-0.0078125) * t_63;
-        let t_81 = (-0.0078125) * t_66;
-        let t_82 = 0.0078125 * t_70;
-        let t_83 = (-0.0078125) * t_68;
-        let t_84 = 0.0078125 * t_42;
-        let t_85 = 0.0078125 * t_73;
-        let t_86 = (-0.0078125) * t_71;
-        let t_87 = 0.0078125 * t_51;
-        if !(t_37 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 1,
-            });
+        #[inline]
+        fn control_tick(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3>,
+            x: &rt::ControlInput<3, 4>,
+            out: &mut rt::ControlOutput<3, 4>,
+        ) -> Option<Result<(), rt::Singular>> {
+            let mut sigma = rt::nalgebra::SVector::<f64, 1>::zeros();
+            let r = Self::control_tick(
+                self,
+                theta,
+                e,
+                theta_dot,
+                x,
+                &mut out.v_refg,
+                &mut out.v_reff,
+                &mut out.err,
+                &mut out.chi2,
+                &mut out.e_bar,
+                &mut sigma,
+                &mut out.vz_held,
+                &mut out.vz_step,
+                &mut out.vchi_held,
+                &mut out.vchi_step,
+            );
+            out.sigma = sigma[0];
+            Some(r)
         }
-        if !(t_43 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 2,
-            });
+        #[inline]
+        fn control_tick_spec(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            theta_dot: &rt::nalgebra::SVector<f64, 3>,
+            x: &rt::ControlInput<3, 4>,
+            out: &mut rt::ControlOutput<3, 4>,
+        ) -> Option<Result<(), rt::Singular>> {
+            let mut sigma = rt::nalgebra::SVector::<f64, 1>::zeros();
+            let r = Self::control_tick_spec(
+                self,
+                theta,
+                e,
+                theta_dot,
+                x,
+                &mut out.v_refg,
+                &mut out.v_reff,
+                &mut out.err,
+                &mut out.chi2,
+                &mut out.e_bar,
+                &mut sigma,
+                &mut out.vz_held,
+                &mut out.vz_step,
+                &mut out.vchi_held,
+                &mut out.vchi_step,
+            );
+            out.sigma = sigma[0];
+            Some(r)
         }
-        if !(t_46 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 3,
-            });
-        }
-        if !(t_53 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 4,
-            });
-        }
-        g[(0, 0)] = 1.0; // G(1,1)
-        g[(0, 1)] = 0.0; // G(1,2)
-        g[(0, 2)] = 0.0; // G(1,3)
-        g[(0, 3)] = 0.0; // G(1,4)
-        g[(0, 4)] = 0.0078125; // G(1,5)
-        g[(0, 5)] = 0.0; // G(1,6)
-        g[(0, 6)] = 0.0; // G(1,7)
-        g[(0, 7)] = 0.0; // G(1,8)
-        g[(1, 0)] = 0.0; // G(2,1)
-        g[(1, 1)] = 1.0; // G(2,2)
-        g[(1, 2)] = 0.0; // G(2,3)
-        g[(1, 3)] = 0.0; // G(2,4)
-        g[(1, 4)] = 0.0; // G(2,5)
-        g[(1, 5)] = 0.0078125; // G(2,6)
-        g[(1, 6)] = 0.0; // G(2,7)
-        g[(1, 7)] = 0.0; // G(2,8)
-        g[(2, 0)] = 0.0; // G(3,1)
-        g[(2, 1)] = 0.0; // G(3,2)
-        g[(2, 2)] = 1.0; // G(3,3)
-        g[(2, 3)] = 0.0; // G(3,4)
-        g[(2, 4)] = 0.0; // G(3,5)
-        g[(2, 5)] = 0.0; // G(3,6)
-        g[(2, 6)] = 0.0078125; // G(3,7)
-        g[(2, 7)] = 0.0; // G(3,8)
-        g[(3, 0)] = 0.0; // G(4,1)
-        g[(3, 1)] = 0.0; // G(4,2)
-        g[(3, 2)] = 0.0; // G(4,3)
-        g[(3, 3)] = 1.0; // G(4,4)
-        g[(3, 4)] = 0.0; // G(4,5)
-        g[(3, 5)] = 0.0; // G(4,6)
-        g[(3, 6)] = 0.0; // G(4,7)
-        g[(3, 7)] = 0.0078125; // G(4,8)
-        g[(4, 0)] = t_74; // G(5,1)
-        g[(4, 1)] = t_75; // G(5,2)
-        g[(4, 2)] = 0.0; // G(5,3)
-        g[(4, 3)] = 0.0; // G(5,4)
-        g[(4, 4)] = 1.0; // G(5,5)
-        g[(4, 5)] = 0.0; // G(5,6)
-        g[(4, 6)] = 0.0; // G(5,7)
-        g[(4, 7)] = 0.0; // G(5,8)
-        g[(5, 0)] = t_76; // G(6,1)
-        g[(5, 1)] = t_77; // G(6,2)
-        g[(5, 2)] = 0.0; // G(6,3)
-        g[(5, 3)] = 0.0; // G(6,4)
-        g[(5, 4)] = 0.0; // G(6,5)
-        g[(5, 5)] = 1.0; // G(6,6)
-        g[(5, 6)] = 0.0; // G(6,7)
-        g[(5, 7)] = 0.0; // G(6,8)
-        g[(6, 0)] = 0.0; // G(7,1)
-        g[(6, 1)] = 0.0; // G(7,2)
-        g[(6, 2)] = t_78; // G(7,3)
-        g[(6, 3)] = t_79; // G(7,4)
-        g[(6, 4)] = 0.0; // G(7,5)
-        g[(6, 5)] = 0.0; // G(7,6)
-        g[(6, 6)] = 1.0; // G(7,7)
-        g[(6, 7)] = 0.0; // G(7,8)
-        g[(7, 0)] = 0.0; // G(8,1)
-        g[(7, 1)] = 0.0; // G(8,2)
-        g[(7, 2)] = t_80; // G(8,3)
-        g[(7, 3)] = t_81; // G(8,4)
-        g[(7, 4)] = 0.0; // G(8,5)
-        g[(7, 5)] = 0.0; // G(8,6)
-        g[(7, 6)] = 0.0; // G(8,7)
-        g[(7, 7)] = 1.0; // G(8,8)
-        h[(0, 0)] = 0.0; // H(1,1)
-        h[(0, 1)] = 0.0; // H(1,2)
-        h[(0, 2)] = 0.0; // H(1,3)
-        h[(0, 3)] = 0.0; // H(1,4)
-        h[(1, 0)] = 0.0; // H(2,1)
-        h[(1, 1)] = 0.0; // H(2,2)
-        h[(1, 2)] = 0.0; // H(2,3)
-        h[(1, 3)] = 0.0; // H(2,4)
-        h[(2, 0)] = 0.0; // H(3,1)
-        h[(2, 1)] = 0.0; // H(3,2)
-        h[(2, 2)] = 0.0; // H(3,3)
-        h[(2, 3)] = 0.0; // H(3,4)
-        h[(3, 0)] = 0.0; // H(4,1)
-        h[(3, 1)] = 0.0; // H(4,2)
-        h[(3, 2)] = 0.0; // H(4,3)
-        h[(3, 3)] = 0.0; // H(4,4)
-        h[(4, 0)] = t_82; // H(5,1)
-        h[(4, 1)] = t_83; // H(5,2)
-        h[(4, 2)] = 0.0; // H(5,3)
-        h[(4, 3)] = 0.0; // H(5,4)
-        h[(5, 0)] = t_83; // H(6,1)
-        h[(5, 1)] = t_84; // H(6,2)
-        h[(5, 2)] = 0.0; // H(6,3)
-        h[(5, 3)] = 0.0; // H(6,4)
-        h[(6, 0)] = 0.0; // H(7,1)
-        h[(6, 1)] = 0.0; // H(7,2)
-        h[(6, 2)] = t_85; // H(7,3)
-        h[(6, 3)] = t_86; // H(7,4)
-        h[(7, 0)] = 0.0; // H(8,1)
-        h[(7, 1)] = 0.0; // H(8,2)
-        h[(7, 2)] = t_86; // H(8,3)
-        h[(7, 3)] = t_87; // H(8,4)
-        Ok(())
-    }
-    /// Discrete fast subsystem G, H of eq (34)-(35) as printed (K22~), at (theta, 0).
-    ///
-    /// Generated: 92 ops (24 add/sub, 59 mul, 4 div, 0 neg, 5 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn fast_subsystem_paper(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        g: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 8, 8>,
-        h: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 8, 4>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        // C23 (flebot2.toml:57)
-        let d_C23 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = 1.32 * d_C3;
-        let t_3 = 1.0 + t_2;
-        let t_4 = t_3 * t_3;
-        let t_5 = self.d[0] * t_4;
-        let t_6 = 1.5 + t_5;
-        let t_7 = d_C3 * d_C3;
-        let t_8 = d_S2 * d_S23;
-        let t_9 = d_C2 * d_C23;
-        let t_10 = t_8 + t_9;
-        let t_11 = 1.269621429503065 * t_8;
-        let t_12 = 1.269621429503065 * t_9;
-        let t_13 = 1.4947369527202379 * d_C3;
-        let t_14 = 1.1323764793335136 + t_13;
-        let t_15 = d_C3 * t_14;
-        let t_16 = 3.170637239664284 - t_15;
-        let t_17 = d_C3 * t_16;
-        let t_18 = 2.4019979088365786 + t_17;
-        let t_19 = self.d[0] * t_18;
-        let t_20 = 1.2822764909477633 * t_7;
-        let t_21 = t_20 - 5.439931870749653;
-        let t_22 = d_C3 * t_21;
-        let t_23 = d_C3 * t_22;
-        let t_24 = 5.7695939540552965 + t_23;
-        let t_25 = self.d[0] * t_24;
-        let t_26 = 1.1323764793335136 * t_7;
-        let t_27 = 2.64 * t_10;
-        let t_28 = 2.7424 + t_27;
-        let t_29 = self.d[0] * t_28;
-        let t_30 = 1.5 + t_29;
-        let t_31 = t_11 + 1.675900286944046;
-        let t_32 = t_12 + t_31;
-        let t_33 = self.d[0] * t_32;
-        let t_34 = 2.401997908836579 - t_26;
-        let t_35 = 1.0 / t_30;
-        let t_36 = 0.000000000001 * t_30;
-        let t_37 = t_30 - t_36;
-        let t_38 = t_33 * t_35;
-        let t_39 = t_38 * t_38;
-        let t_40 = t_30 * t_39;
-        let t_41 = self.d[1] - t_40;
-        let t_42 = 1.0 / t_41;
-        let t_43 = t_41 - self.d[8];
-        let t_44 = 1.0 / t_6;
-        let t_45 = 0.000000000001 * t_6;
-        let t_46 = t_6 - t_45;
-        let t_47 = t_19 * t_44;
-        let t_48 = t_47 * t_47;
-        let t_49 = t_6 * t_48;
-        let t_50 = t_25 - t_49;
-        let t_51 = 1.0 / t_50;
-        let t_52 = 0.000000000001 * t_25;
-        let t_53 = t_50 - t_52;
-        let t_54 = t_38 * t_42;
-        let t_55 = t_38 * t_54;
-        let t_56 = t_35 + t_55;
-        let t_57 = t_47 * t_51;
-        let t_58 = t_47 * t_57;
-        let t_59 = t_44 + t_58;
-        let t_60 = 0.0078125 * t_56;
-        let t_61 = (-0.0078125) * t_54;
-        let t_62 = 0.0078125 * t_42;
-        let t_63 = 0.0078125 * t_59;
-        let t_64 = (-0.0078125) * t_57;
-        let t_65 = 0.0078125 * t_51;
-        let t_66 = (-2.1541314467120185) * t_38;
-        let t_67 = 2.1541314467120185 * t_35;
-        let t_68 = t_42 * t_66;
-        let t_69 = t_38 * t_68;
-        let t_70 = t_67 - t_69;
-        let t_71 = 1.269621429503065 * t_42;
-        let t_72 = t_38 * t_71;
-        let t_73 = (-2.1541314467120185) * t_47;
-        let t_74 = 2.1541314467120185 * t_44;
-        let t_75 = t_51 * t_73;
-        let t_76 = t_47 * t_75;
-        let t_77 = t_74 - t_76;
-        let t_78 = t_34 * t_51;
-        let t_79 = t_47 * t_78;
-        let t_80 = (-0.0078125) * t_70;
-        let t_81 = 0.0078125 * t_72;
-        let t_82 = (-0.0078125) * t_68;
-        let t_83 = (-0.009918917417992695) * t_42;
-        let t_84 = (-0.0078125) * t_77;
-        let t_85 = 0.0078125 * t_79;
-        let t_86 = (-0.0078125) * t_75;
-        let t_87 = (-0.0078125) * t_78;
-        if !(t_37 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 1,
-            });
-        }
-        if !(t_43 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 2,
-            });
-        }
-        if !(t_46 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 3,
-            });
-        }
-        if !(t_53 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 4,
-            });
-        }
-        g[(0, 0)] = 1.0; // G(1,1)
-        g[(0, 1)] = 0.0; // G(1,2)
-        g[(0, 2)] = 0.0; // G(1,3)
-        g[(0, 3)] = 0.0; // G(1,4)
-        g[(0, 4)] = 0.0078125; // G(1,5)
-        g[(0, 5)] = 0.0; // G(1,6)
-        g[(0, 6)] = 0.0; // G(1,7)
-        g[(0, 7)] = 0.0; // G(1,8)
-        g[(1, 0)] = 0.0; // G(2,1)
-        g[(1, 1)] = 1.0; // G(2,2)
-        g[(1, 2)] = 0.0; // G(2,3)
-        g[(1, 3)] = 0.0; // G(2,4)
-        g[(1, 4)] = 0.0; // G(2,5)
-        g[(1, 5)] = 0.0078125; // G(2,6)
-        g[(1, 6)] = 0.0; // G(2,7)
-        g[(1, 7)] = 0.0; // G(2,8)
-        g[(2, 0)] = 0.0; // G(3,1)
-        g[(2, 1)] = 0.0; // G(3,2)
-        g[(2, 2)] = 1.0; // G(3,3)
-        g[(2, 3)] = 0.0; // G(3,4)
-        g[(2, 4)] = 0.0; // G(3,5)
-        g[(2, 5)] = 0.0; // G(3,6)
-        g[(2, 6)] = 0.0078125; // G(3,7)
-        g[(2, 7)] = 0.0; // G(3,8)
-        g[(3, 0)] = 0.0; // G(4,1)
-        g[(3, 1)] = 0.0; // G(4,2)
-        g[(3, 2)] = 0.0; // G(4,3)
-        g[(3, 3)] = 1.0; // G(4,4)
-        g[(3, 4)] = 0.0; // G(4,5)
-        g[(3, 5)] = 0.0; // G(4,6)
-        g[(3, 6)] = 0.0; // G(4,7)
-        g[(3, 7)] = 0.0078125; // G(4,8)
-        g[(4, 0)] = t_80; // G(5,1)
-        g[(4, 1)] = t_81; // G(5,2)
-        g[(4, 2)] = 0.0; // G(5,3)
-        g[(4, 3)] = 0.0; // G(5,4)
-        g[(4, 4)] = 1.0; // G(5,5)
-        g[(4, 5)] = 0.0; // G(5,6)
-        g[(4, 6)] = 0.0; // G(5,7)
-        g[(4, 7)] = 0.0; // G(5,8)
-        g[(5, 0)] = t_82; // G(6,1)
-        g[(5, 1)] = t_83; // G(6,2)
-        g[(5, 2)] = 0.0; // G(6,3)
-        g[(5, 3)] = 0.0; // G(6,4)
-        g[(5, 4)] = 0.0; // G(6,5)
-        g[(5, 5)] = 1.0; // G(6,6)
-        g[(5, 6)] = 0.0; // G(6,7)
-        g[(5, 7)] = 0.0; // G(6,8)
-        g[(6, 0)] = 0.0; // G(7,1)
-        g[(6, 1)] = 0.0; // G(7,2)
-        g[(6, 2)] = t_84; // G(7,3)
-        g[(6, 3)] = t_85; // G(7,4)
-        g[(6, 4)] = 0.0; // G(7,5)
-        g[(6, 5)] = 0.0; // G(7,6)
-        g[(6, 6)] = 1.0; // G(7,7)
-        g[(6, 7)] = 0.0; // G(7,8)
-        g[(7, 0)] = 0.0; // G(8,1)
-        g[(7, 1)] = 0.0; // G(8,2)
-        g[(7, 2)] = t_86; // G(8,3)
-        g[(7, 3)] = t_87; // G(8,4)
-        g[(7, 4)] = 0.0; // G(8,5)
-        g[(7, 5)] = 0.0; // G(8,6)
-        g[(7, 6)] = 0.0; // G(8,7)
-        g[(7, 7)] = 1.0; // G(8,8)
-        h[(0, 0)] = 0.0; // H(1,1)
-        h[(0, 1)] = 0.0; // H(1,2)
-        h[(0, 2)] = 0.0; // H(1,3)
-        h[(0, 3)] = 0.0; // H(1,4)
-        h[(1, 0)] = 0.0; // H(2,1)
-        h[(1, 1)] = 0.0; // H(2,2)
-        h[(1, 2)] = 0.0; // H(2,3)
-        h[(1, 3)] = 0.0; // H(2,4)
-        h[(2, 0)] = 0.0; // H(3,1)
-        h[(2, 1)] = 0.0; // H(3,2)
-        h[(2, 2)] = 0.0; // H(3,3)
-        h[(2, 3)] = 0.0; // H(3,4)
-        h[(3, 0)] = 0.0; // H(4,1)
-        h[(3, 1)] = 0.0; // H(4,2)
-        h[(3, 2)] = 0.0; // H(4,3)
-        h[(3, 3)] = 0.0; // H(4,4)
-        h[(4, 0)] = t_60; // H(5,1)
-        h[(4, 1)] = t_61; // H(5,2)
-        h[(4, 2)] = 0.0; // H(5,3)
-        h[(4, 3)] = 0.0; // H(5,4)
-        h[(5, 0)] = t_61; // H(6,1)
-        h[(5, 1)] = t_62; // H(6,2)
-        h[(5, 2)] = 0.0; // H(6,3)
-        h[(5, 3)] = 0.0; // H(6,4)
-        h[(6, 0)] = 0.0; // H(7,1)
-        h[(6, 1)] = 0.0; // H(7,2)
-        h[(6, 2)] = t_63; // H(7,3)
-        h[(6, 3)] = t_64; // H(7,4)
-        h[(7, 0)] = 0.0; // H(8,1)
-        h[(7, 1)] = 0.0; // H(8,2)
-        h[(7, 2)] = t_64; // H(8,3)
-        h[(7, 3)] = t_65; // H(8,4)
-        Ok(())
-    }
-    /// Quasi-static deflection under gravity alone: e_bar = -K22^-1 g2 at (theta, 0), eq (18) without motion terms.
-    ///
-    /// Generated: 17 ops (5 add/sub, 9 mul, 0 div, 0 neg, 3 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn e_bar_gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = q_theta2 + q_theta3;
-        // S23 (flebot2.toml:56)
-        let d_S23 = ::flebot_runtime::math::sin(t_1);
-        let t_2 = self.d[0] * d_S2;
-        let t_3 = d_C3 * d_C3;
-        let t_4 = self.d[0] * d_S23;
-        let t_5 = 527.6110826533993 * t_3;
-        let t_6 = 1119.1690575897333 - t_5;
-        let t_7 = 0.000000000001 * t_6;
-        let t_8 = t_6 - t_7;
-        let t_9 = (-0.021046393066263536) * t_4;
-        let t_10 = (-0.00977024549657261) * t_2;
-        let t_11 = (-0.012896724055475846) * t_4;
-        let t_12 = t_10 + t_11;
-        let t_13 = (-0.014655368244858915) * d_S2;
-        let t_14 = t_12 + t_13;
-        if !(t_8 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "K22(theta, 0)",
-                pivot: 4,
-            });
-        }
-        e_bar[0] = t_14; // e_bar(1)
-        e_bar[1] = t_9; // e_bar(2)
-        e_bar[2] = 0.0; // e_bar(3)
-        e_bar[3] = 0.0; // e_bar(4)
-        Ok(())
-    }
-    /// Everything one controller tick reads, in one straight-line function so that shared work is done once: p, J_theta at (theta, e) (eq 13); M21+, the gains K1, K2 (physical) and K1 with K22~ (paper) at (theta, 0) (eq 46-48); M21, K22, g2 and h2(theta, theta_dot, 0, 0) at e = 0 and Jdot_theta theta_dot, the terms of eq (18).
-    ///
-    /// Generated: 311 ops (109 add/sub, 190 mul, 3 div, 3 neg, 6 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn control_terms(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        p: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        j_theta: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 3>,
-        m21_pinv: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 4>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        k1_paper: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        m21_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 3>,
-        m22_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        k22_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        g2_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-        h2_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-        jdot_theta_dot: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_theta1: f64 = theta[0];
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        let qd_theta1: f64 = theta_dot[0];
-        let qd_theta2: f64 = theta_dot[1];
-        let qd_theta3: f64 = theta_dot[2];
-        // S1 (flebot2.toml:50)
-        let d_S1 = ::flebot_runtime::math::sin(q_theta1);
-        // C1 (flebot2.toml:51)
-        let d_C1 = ::flebot_runtime::math::cos(q_theta1);
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // S3 (flebot2.toml:54)
-        let d_S3 = ::flebot_runtime::math::sin(q_theta3);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = 3.0 * q_ey2;
-        let t_2 = (-0.6127759761433298) * q_ey3;
-        // phi_z2 (flebot2.toml:80)
-        let d_phi_z2 = t_1 - t_2;
-        let t_3 = 0.44 * d_S3;
-        let t_4 = 3.186358883719497 * d_S3;
-        // phi_x2 (flebot2.toml:78)
-        let d_phi_x2 = q_ez3 * t_4;
-        let t_5 = (-3.0) * q_ez2;
-        let t_6 = 0.44 * d_C3;
-        let t_7 = (-0.6127759761433298) * d_C3;
-        let t_8 = q_ez3 * t_7;
-        // phi_y2 (flebot2.toml:79)
-        let d_phi_y2 = t_5 + t_8;
-        let t_9 = 0.5 * d_C2;
-        let t_10 = q_ey2 * d_S2;
-        let t_11 = 0.5 * d_S2;
-        let t_12 = q_ey2 * d_C2;
-        let t_13 = (-0.44) * d_C3;
-        let t_14 = d_phi_y2 * t_13;
-        let t_15 = t_3 * d_phi_x2;
-        let t_16 = t_14 + t_15;
-        let t_17 = q_ez2 + t_16;
-        // lateral (flebot2.toml:91)
-        let d_lateral = q_ez3 + t_17;
-        let t_18 = d_S1 * d_lateral;
-        let t_19 = d_C1 * d_lateral;
-        let t_20 = (-0.5) * d_S2;
-        let t_21 = 3.186358883719497 * d_C3;
-        let t_22 = q_ez3 * t_21;
-        let t_23 = 0.6127759761433298 * d_S3;
-        let t_24 = q_ez3 * t_23;
-        let t_25 = t_13 * t_24;
-        let t_26 = t_3 * d_phi_y2;
-        let t_27 = t_25 + t_26;
-        let t_28 = d_phi_x2 * t_6;
-        let t_29 = t_3 * t_22;
-        let t_30 = t_28 + t_29;
-        let t_31 = t_27 + t_30;
-        let t_32 = d_S1 * t_31;
-        let t_33 = 1.32 * d_C3;
-        let t_34 = 1.0 + t_33;
-        let t_35 = d_C1 * t_31;
-        let t_36 = t_34 * t_34;
-        let t_37 = self.d[0] * t_36;
-        let t_38 = 1.5 + t_37;
-        let t_39 = 0.75 * d_S2;
-        let t_40 = d_C3 * d_C3;
-        let t_41 = 1.4947369527202379 * d_C3;
-        let t_42 = 1.1323764793335136 + t_41;
-        let t_43 = d_C3 * t_42;
-        let t_44 = 3.170637239664284 - t_43;
-        let t_45 = d_C3 * t_44;
-        let t_46 = 2.4019979088365786 + t_45;
-        let t_47 = self.d[0] * t_46;
-        let t_48 = 1.2822764909477633 * t_40;
-        let t_49 = t_48 - 5.439931870749653;
-        let t_50 = d_C3 * t_49;
-        let t_51 = d_C3 * t_50;
-        let t_52 = 5.7695939540552965 + t_51;
-        let t_53 = self.d[0] * t_52;
-        let t_54 = d_C2 * t_34;
-        let t_55 = 1.1323764793335136 * t_40;
-        let t_56 = d_S2 * d_C2;
-        let t_57 = 0.5661882396667568 * t_40;
-        let t_58 = 1.2009989544182893 - t_57;
-        let t_59 = d_S2 * t_58;
-        let t_60 = 0.498245650906746 * t_40;
-        let t_61 = 1.0568790798880945 - t_60;
-        let t_62 = 527.6110826533993 * t_40;
-        let t_63 = 1119.1690575897333 - t_62;
-        let t_64 = 2.401997908836579 - t_55;
-        let t_65 = 9.8062 * d_S2;
-        let t_66 = 14.7093 * d_S2;
-        let t_67 = 559.3169920000008 * t_38;
-        let t_68 = 559.3169920000008 * t_47;
-        let t_69 = 559.3169920000008 * t_53;
-        let t_70 = t_67 - 1003.6800000000003;
-        let t_71 = t_69 - t_63;
-        let t_72 = t_67 - 2.1541314467120185;
-        let t_73 = t_69 - t_64;
-        let t_74 = 22.27199999999999 * t_38;
-        let t_75 = 22.27199999999999 * t_47;
-        let t_76 = 22.27199999999999 * t_53;
-        let t_77 = qd_theta1 * qd_theta1;
-        let t_78 = qd_theta2 * qd_theta2;
-        let t_79 = qd_theta3 * qd_theta3;
-        let t_80 = 0.6348107147515325 * d_S2;
-        let t_81 = 0.44 * t_79;
-        let t_82 = 0.8800000000000001 * qd_theta3;
-        let t_83 = 0.22000000000000003 * qd_theta2;
-        let t_84 = t_82 - t_83;
-        let t_85 = qd_theta2 * t_84;
-        let t_86 = 0.66 * t_77;
-        let t_87 = t_81 - t_86;
-        let t_88 = t_85 + t_87;
-        let t_89 = t_83 - t_82;
-        let t_90 = qd_theta2 * t_89;
-        let t_91 = t_77 + t_79;
-        let t_92 = 0.44 * t_91;
-        let t_93 = t_90 - t_92;
-        let t_94 = d_C2 * t_93;
-        let t_95 = 1.1616 * d_C3;
-        let t_96 = 0.88 + t_95;
-        let t_97 = qd_theta2 * d_C2;
-        let t_98 = 1.5 * t_97;
-        let t_99 = 2.4019979088365786 - t_55;
-        let t_100 = d_C2 * t_99;
-        let t_101 = 0.9964913018134918 * t_40;
-        let t_102 = 2.113758159776189 - t_101;
-        let t_103 = 0.88 * qd_theta3;
-        let t_104 = 0.44 * qd_theta2;
-        let t_105 = t_103 + t_104;
-        let t_106 = qd_theta2 * t_105;
-        let t_107 = t_92 + t_106;
-        let t_108 = t_77 + t_78;
-        let t_109 = d_S2 * t_108;
-        let t_110 = 0.5 * t_109;
-        let t_111 = t_9 * t_77;
-        let t_112 = 0.75 * t_56;
-        let t_113 = t_77 * t_112;
-        let t_114 = t_78 * t_80;
-        let t_115 = d_S2 * d_C3;
-        let t_116 = d_C2 * d_S3;
-        let t_117 = t_115 + t_116;
-        let t_118 = d_C2 * d_C3;
-        let t_119 = d_S2 * d_S3;
-        let t_120 = t_118 - t_119;
-        let t_121 = 0.44 * t_117;
-        let t_122 = 0.44 * t_120;
-        let t_123 = q_ey3 * t_120;
-        let t_124 = q_ey3 * t_117;
-        let t_125 = t_11 + t_121;
-        let t_126 = d_phi_z2 * t_122;
-        let t_127 = t_125 + t_126;
-        let t_128 = t_12 + t_127;
-        let t_129 = t_123 + t_128;
-        let t_130 = t_9 + t_122;
-        let t_131 = (-0.44) * t_117;
-        let t_132 = t_20 + t_131;
-        let t_133 = t_132 - t_12;
-        let t_134 = t_133 - t_123;
-        let t_135 = t_134 - t_126;
-        let t_136 = t_131 - t_123;
-        let t_137 = t_136 - t_126;
-        let t_138 = d_phi_z2 * t_131;
-        let t_139 = t_130 + t_138;
-        let t_140 = t_139 - t_10;
-        let t_141 = t_140 - t_124;
-        let t_142 = t_122 + t_138;
-        let t_143 = t_142 - t_124;
-        let t_144 = d_S2 * t_117;
-        let t_145 = d_C2 * t_120;
-        let t_146 = t_144 + t_145;
-        let t_147 = 2.64 * t_146;
-        let t_148 = 2.7424 + t_147;
-        let t_149 = self.d[0] * t_148;
-        let t_150 = 1.5 + t_149;
-        let t_151 = d_C2 * t_117;
-        let t_152 = t_130 - t_10;
-        let t_153 = t_152 - t_124;
-        let t_154 = d_phi_z2 * t_121;
-        let t_155 = t_153 - t_154;
-        let t_156 = d_C1 * t_129;
-        let t_157 = t_156 - t_18;
-        let t_158 = d_S1 * t_129;
-        let t_159 = t_19 + t_158;
-        let t_160 = -t_159;
-        let t_161 = d_C1 * t_141;
-        let t_162 = d_C1 * t_143;
-        let t_163 = t_162 - t_32;
-        let t_164 = d_S1 * t_141;
-        let t_165 = d_S1 * t_143;
-        let t_166 = t_35 + t_165;
-        let t_167 = 0.88 * t_120;
-        let t_168 = self.d[0] * t_117;
-        let t_169 = 1.269621429503065 * t_144;
-        let t_170 = 1.269621429503065 * t_145;
-        let t_171 = 0.6348107147515325 * t_151;
-        let t_172 = 0.6348107147515325 * t_144;
-        let t_173 = 0.5586334289813486 + t_172;
-        let t_174 = 0.6348107147515325 * t_145;
-        let t_175 = t_173 + t_174;
-        let t_176 = 1.1 * t_144;
-        let t_177 = 1.0808 + t_176;
-        let t_178 = 1.1 * t_145;
-        let t_179 = t_177 + t_178;
-        let t_180 = 0.44 * t_144;
-        let t_181 = 0.44 * t_145;
-        let t_182 = self.d[0] * t_125;
-        let t_183 = t_34 * t_182;
-        let t_184 = t_39 + t_183;
-        let t_185 = t_61 * t_117;
-        let t_186 = t_59 + t_185;
-        let t_187 = self.d[0] * t_186;
-        let t_188 = self.d[0] * t_175;
-        let t_189 = 0.5808 + t_180;
-        let t_190 = t_181 + t_189;
-        let t_191 = self.d[0] * t_190;
-        let t_192 = self.d[0] * t_179;
-        let t_193 = 0.75 + t_192;
-        let t_194 = 1.675900286944046 + t_169;
-        let t_195 = t_170 + t_194;
-        let t_196 = self.d[0] * t_195;
-        let t_197 = 12.944184000000002 * t_117;
-        let t_198 = t_65 + t_197;
-        let t_199 = self.d[0] * t_198;
-        let t_200 = t_66 + t_199;
-        let t_201 = 12.450161661992956 * t_168;
-        let t_202 = t_184 * t_184;
-        let t_203 = t_187 * t_187;
-        let t_204 = t_202 + t_203;
-        let t_205 = t_193 * t_193;
-        let t_206 = t_188 * t_188;
-        let t_207 = t_205 + t_206;
-        let t_208 = t_191 * t_193;
-        let t_209 = self.d[2] * t_188;
-        let t_210 = t_208 + t_209;
-        let t_211 = t_191 * t_191;
-        let t_212 = self.d[3] + t_211;
-        let t_213 = 1.0 / t_204;
-        let t_214 = 0.000000000001 * t_204;
-        let t_215 = t_204 - t_214;
-        let t_216 = 1.0 / t_207;
-        let t_217 = 0.000000000001 * t_207;
-        let t_218 = t_207 - t_217;
-        let t_219 = t_210 * t_216;
-        let t_220 = t_219 * t_219;
-        let t_221 = t_207 * t_220;
-        let t_222 = t_212 - t_221;
-        let t_223 = 1.0 / t_222;
-        let t_224 = 0.000000000001 * t_212;
-        let t_225 = t_222 - t_224;
-        let t_226 = t_193 * t_219;
-        let t_227 = t_191 - t_226;
-        let t_228 = t_193 * t_216;
-        let t_229 = t_223 * t_227;
-        let t_230 = t_219 * t_229;
-        let t_231 = t_228 - t_230;
-        let t_232 = t_188 * t_219;
-        let t_233 = self.d[2] - t_232;
-        let t_234 = t_188 * t_216;
-        let t_235 = t_223 * t_233;
-        let t_236 = t_219 * t_235;
-        let t_237 = t_234 - t_236;
-        let t_238 = t_184 * t_213;
-        let t_239 = t_187 * t_213;
-        let t_240 = 3091.33312 * t_150;
-        let t_241 = 3091.33312 * t_196;
-        let t_242 = t_240 - 1003.6800000000003;
-        let t_243 = t_240 - 2.1541314467120185;
-        let t_244 = 44.54400000000001 * t_150;
-        let t_245 = 44.54400000000001 * t_196;
-        let t_246 = t_88 * t_120;
-        let t_247 = t_77 * t_120;
-        let t_248 = 0.5808 * t_247;
-        let t_249 = t_94 - t_248;
-        let t_250 = t_117 * t_249;
-        let t_251 = 0.5586334289813486 * t_117;
-        let t_252 = t_80 + t_251;
-        let t_253 = qd_theta1 * t_252;
-        let t_254 = qd_theta1 * t_253;
-        let t_255 = t_96 * t_120;
-        let t_256 = t_54 + t_255;
-        let t_257 = qd_theta2 * t_256;
-        let t_258 = qd_theta3 * t_255;
-        let t_259 = t_257 + t_258;
-        let t_260 = self.d[0] * t_259;
-        let t_261 = t_98 + t_260;
-        let t_262 = qd_theta1 * t_261;
-        let t_263 = t_102 * t_120;
-        let t_264 = t_100 + t_263;
-        let t_265 = qd_theta2 * t_264;
-        let t_266 = qd_theta3 * t_263;
-        let t_267 = t_265 + t_266;
-        let t_268 = self.d[0] * t_267;
-        let t_269 = qd_theta1 * t_268;
-        let t_270 = qd_theta2 * t_130;
-        let t_271 = qd_theta3 * t_120;
-        let t_272 = 0.88 * t_271;
-        let t_273 = t_270 + t_272;
-        let t_274 = qd_theta2 * t_273;
-        let t_275 = t_107 * t_117;
-        let t_276 = t_110 + t_275;
-        let t_277 = d_C1 * t_276;
-        let t_278 = d_C2 + t_167;
-        let t_279 = qd_theta2 * t_278;
-        let t_280 = t_272 + t_279;
-        let t_281 = d_S1 * t_280;
-        let t_282 = qd_theta1 * t_281;
-        let t_283 = t_277 + t_282;
-        let t_284 = -t_283;
-        let t_285 = d_S1 * t_276;
-        let t_286 = d_C1 * t_280;
-        let t_287 = qd_theta1 * t_286;
-        let t_288 = t_287 - t_285;
-        let t_289 = t_246 - t_111;
-        let t_290 = d_S2 * t_289;
-        let t_291 = t_250 + t_290;
-        let t_292 = self.d[0] * t_291;
-        let t_293 = t_292 - t_113;
-        let t_294 = t_114 + t_254;
-        let t_295 = t_120 * t_294;
-        let t_296 = t_78 * t_171;
-        let t_297 = t_296 - t_295;
-        let t_298 = self.d[0] * t_297;
-        let t_299 = t_79 * t_122;
-        let t_300 = t_274 + t_299;
-        let t_301 = -t_300;
-        if !(t_215 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 1,
-            });
-        }
-        if !(t_218 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 2,
-            });
-        }
-        if !(t_225 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 3,
-            });
-        }
-        p[0] = t_155; // p(1)
-        p[1] = t_157; // p(2)
-        p[2] = t_159; // p(3)
-        j_theta[(0, 0)] = 0.0; // J_theta(1,1)
-        j_theta[(0, 1)] = t_135; // J_theta(1,2)
-        j_theta[(0, 2)] = t_137; // J_theta(1,3)
-        j_theta[(1, 0)] = t_160; // J_theta(2,1)
-        j_theta[(1, 1)] = t_161; // J_theta(2,2)
-        j_theta[(1, 2)] = t_163; // J_theta(2,3)
-        j_theta[(2, 0)] = t_157; // J_theta(3,1)
-        j_theta[(2, 1)] = t_164; // J_theta(3,2)
-        j_theta[(2, 2)] = t_166; // J_theta(3,3)
-        m21_pinv[(0, 0)] = 0.0; // M21_pinv(1,1)
-        m21_pinv[(0, 1)] = 0.0; // M21_pinv(1,2)
-        m21_pinv[(0, 2)] = t_238; // M21_pinv(1,3)
-        m21_pinv[(0, 3)] = t_239; // M21_pinv(1,4)
-        m21_pinv[(1, 0)] = t_231; // M21_pinv(2,1)
-        m21_pinv[(1, 1)] = t_237; // M21_pinv(2,2)
-        m21_pinv[(1, 2)] = 0.0; // M21_pinv(2,3)
-        m21_pinv[(1, 3)] = 0.0; // M21_pinv(2,4)
-        m21_pinv[(2, 0)] = t_229; // M21_pinv(3,1)
-        m21_pinv[(2, 1)] = t_235; // M21_pinv(3,2)
-        m21_pinv[(2, 2)] = 0.0; // M21_pinv(3,3)
-        m21_pinv[(2, 3)] = 0.0; // M21_pinv(3,4)
-        k1[(0, 0)] = t_242; // K1(1,1)
-        k1[(0, 1)] = t_241; // K1(1,2)
-        k1[(0, 2)] = 0.0; // K1(1,3)
-        k1[(0, 3)] = 0.0; // K1(1,4)
-        k1[(1, 0)] = t_241; // K1(2,1)
-        k1[(1, 1)] = self.d[5]; // K1(2,2)
-        k1[(1, 2)] = 0.0; // K1(2,3)
-        k1[(1, 3)] = 0.0; // K1(2,4)
-        k1[(2, 0)] = 0.0; // K1(3,1)
-        k1[(2, 1)] = 0.0; // K1(3,2)
-        k1[(2, 2)] = t_70; // K1(3,3)
-        k1[(2, 3)] = t_68; // K1(3,4)
-        k1[(3, 0)] = 0.0; // K1(4,1)
-        k1[(3, 1)] = 0.0; // K1(4,2)
-        k1[(3, 2)] = t_68; // K1(4,3)
-        k1[(3, 3)] = t_71; // K1(4,4)
-        k1_paper[(0, 0)] = t_243; // K1_paper(1,1)
-        k1_paper[(0, 1)] = t_241; // K1_paper(1,2)
-        k1_paper[(0, 2)] = 0.0; // K1_paper(1,3)
-        k1_paper[(0, 3)] = 0.0; // K1_paper(1,4)
-        k1_paper[(1, 0)] = t_241; // K1_paper(2,1)
-        k1_paper[(1, 1)] = self.d[6]; // K1_paper(2,2)
-        k1_paper[(1, 2)] = 0.0; // K1_paper(2,3)
-        k1_paper[(1, 3)] = 0.0; // K1_paper(2,4)
-        k1_paper[(2, 0)] = 0.0; // K1_paper(3,1)
-        k1_paper[(2, 1)] = 0.0; // K1_paper(3,2)
-        k1_paper[(2, 2)] = t_72; // K1_paper(3,3)
-        k1_paper[(2, 3)] = t_68; // K1_paper(3,4)
-        k1_paper[(3, 0)] = 0.0; // K1_paper(4,1)
-        k1_paper[(3, 1)] = 0.0; // K1_paper(4,2)
-        k1_paper[(3, 2)] = t_68; // K1_paper(4,3)
-        k1_paper[(3, 3)] = t_73; // K1_paper(4,4)
-        k2[(0, 0)] = t_244; // K2(1,1)
-        k2[(0, 1)] = t_245; // K2(1,2)
-        k2[(0, 2)] = 0.0; // K2(1,3)
-        k2[(0, 3)] = 0.0; // K2(1,4)
-        k2[(1, 0)] = t_245; // K2(2,1)
-        k2[(1, 1)] = self.d[7]; // K2(2,2)
-        k2[(1, 2)] = 0.0; // K2(2,3)
-        k2[(1, 3)] = 0.0; // K2(2,4)
-        k2[(2, 0)] = 0.0; // K2(3,1)
-        k2[(2, 1)] = 0.0; // K2(3,2)
-        k2[(2, 2)] = t_74; // K2(3,3)
-        k2[(2, 3)] = t_75; // K2(3,4)
-        k2[(3, 0)] = 0.0; // K2(4,1)
-        k2[(3, 1)] = 0.0; // K2(4,2)
-        k2[(3, 2)] = t_75; // K2(4,3)
-        k2[(3, 3)] = t_76; // K2(4,4)
-        m21_0[(0, 0)] = 0.0; // M21_0(1,1)
-        m21_0[(0, 1)] = t_193; // M21_0(1,2)
-        m21_0[(0, 2)] = t_191; // M21_0(1,3)
-        m21_0[(1, 0)] = 0.0; // M21_0(2,1)
-        m21_0[(1, 1)] = t_188; // M21_0(2,2)
-        m21_0[(1, 2)] = self.d[2]; // M21_0(2,3)
-        m21_0[(2, 0)] = t_184; // M21_0(3,1)
-        m21_0[(2, 1)] = 0.0; // M21_0(3,2)
-        m21_0[(2, 2)] = 0.0; // M21_0(3,3)
-        m21_0[(3, 0)] = t_187; // M21_0(4,1)
-        m21_0[(3, 1)] = 0.0; // M21_0(4,2)
-        m21_0[(3, 2)] = 0.0; // M21_0(4,3)
-        m22_0[(0, 0)] = t_150; // M22_0(1,1)
-        m22_0[(0, 1)] = t_196; // M22_0(1,2)
-        m22_0[(0, 2)] = 0.0; // M22_0(1,3)
-        m22_0[(0, 3)] = 0.0; // M22_0(1,4)
-        m22_0[(1, 0)] = t_196; // M22_0(2,1)
-        m22_0[(1, 1)] = self.d[1]; // M22_0(2,2)
-        m22_0[(1, 2)] = 0.0; // M22_0(2,3)
-        m22_0[(1, 3)] = 0.0; // M22_0(2,4)
-        m22_0[(2, 0)] = 0.0; // M22_0(3,1)
-        m22_0[(2, 1)] = 0.0; // M22_0(3,2)
-        m22_0[(2, 2)] = t_38; // M22_0(3,3)
-        m22_0[(2, 3)] = t_47; // M22_0(3,4)
-        m22_0[(3, 0)] = 0.0; // M22_0(4,1)
-        m22_0[(3, 1)] = 0.0; // M22_0(4,2)
-        m22_0[(3, 2)] = t_47; // M22_0(4,3)
-        m22_0[(3, 3)] = t_53; // M22_0(4,4)
-        k22_0[(0, 0)] = 1003.6800000000003; // K22_0(1,1)
-        k22_0[(0, 1)] = 0.0; // K22_0(1,2)
-        k22_0[(0, 2)] = 0.0; // K22_0(1,3)
-        k22_0[(0, 3)] = 0.0; // K22_0(1,4)
-        k22_0[(1, 0)] = 0.0; // K22_0(2,1)
-        k22_0[(1, 1)] = 591.5579749363338; // K22_0(2,2)
-        k22_0[(1, 2)] = 0.0; // K22_0(2,3)
-        k22_0[(1, 3)] = 0.0; // K22_0(2,4)
-        k22_0[(2, 0)] = 0.0; // K22_0(3,1)
-        k22_0[(2, 1)] = 0.0; // K22_0(3,2)
-        k22_0[(2, 2)] = 1003.6800000000003; // K22_0(3,3)
-        k22_0[(2, 3)] = 0.0; // K22_0(3,4)
-        k22_0[(3, 0)] = 0.0; // K22_0(4,1)
-        k22_0[(3, 1)] = 0.0; // K22_0(4,2)
-        k22_0[(3, 2)] = 0.0; // K22_0(4,3)
-        k22_0[(3, 3)] = t_63; // K22_0(4,4)
-        g2_0[0] = t_200; // g2_0(1)
-        g2_0[1] = t_201; // g2_0(2)
-        g2_0[2] = 0.0; // g2_0(3)
-        g2_0[3] = 0.0; // g2_0(4)
-        h2_0[0] = t_293; // h2_0(1)
-        h2_0[1] = t_298; // h2_0(2)
-        h2_0[2] = t_262; // h2_0(3)
-        h2_0[3] = t_269; // h2_0(4)
-        jdot_theta_dot[0] = t_301; // Jdot_theta_dot(1)
-        jdot_theta_dot[1] = t_284; // Jdot_theta_dot(2)
-        jdot_theta_dot[2] = t_288; // Jdot_theta_dot(3)
-        Ok(())
-    }
-    /// Forward dynamics q_ddot = (M(q) + diag(shift))^-1 (f - h(q, q_dot) - g(q) - dU/dq), f = [f_theta; f_e], by one LDLᵀ of the shifted mass matrix (the plant; shift = 0 for plain forward dynamics).
-    ///
-    /// Generated: 1208 ops (474 add/sub, 723 mul, 7 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn forward_dynamics(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        f_theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        f_e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        shift_theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        shift_e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        theta_ddot: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        e_ddot: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        let qd_theta1: f64 = theta_dot[0];
-        let qd_theta2: f64 = theta_dot[1];
-        let qd_theta3: f64 = theta_dot[2];
-        let qd_ey2: f64 = e_dot[0];
-        let qd_ey3: f64 = e_dot[1];
-        let qd_ez2: f64 = e_dot[2];
-        let qd_ez3: f64 = e_dot[3];
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // S3 (flebot2.toml:54)
-        let d_S3 = ::flebot_runtime::math::sin(q_theta3);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = 3.0 * q_ey2;
-        let t_2 = (-0.6127759761433298) * q_ey3;
-        // phi_z2 (flebot2.toml:80)
-        let d_phi_z2 = t_1 - t_2;
-        let t_3 = 0.44 * d_S3;
-        let t_4 = 3.186358883719497 * d_S3;
-        // phi_x2 (flebot2.toml:78)
-        let d_phi_x2 = q_ez3 * t_4;
-        let t_5 = (-3.0) * q_ez2;
-        let t_6 = 0.44 * d_C3;
-        let t_7 = (-0.6127759761433298) * d_C3;
-        let t_8 = q_ez3 * t_7;
-        // phi_y2 (flebot2.toml:79)
-        let d_phi_y2 = t_5 + t_8;
-        let t_9 = 0.5 * d_C2;
-        let t_10 = q_ey2 * d_S2;
-        // r3[0] (flebot2.toml:84)
-        let d_r3_0 = t_9 - t_10;
-        let t_11 = 0.5 * d_S2;
-        let t_12 = q_ey2 * d_C2;
-        let t_13 = t_11 + t_12;
-        let t_14 = (-0.44) * d_C3;
-        let t_15 = d_phi_y2 * t_14;
-        let t_16 = t_3 * d_phi_x2;
-        let t_17 = t_15 + t_16;
-        let t_18 = q_ez2 + t_17;
-        // lateral (flebot2.toml:91)
-        let d_lateral = q_ez3 + t_18;
-        let t_19 = (-0.5) * d_S2;
-        let t_20 = 3.186358883719497 * d_C3;
-        let t_21 = q_ez3 * t_20;
-        let t_22 = 0.6127759761433298 * d_S3;
-        let t_23 = q_ez3 * t_22;
-        let t_24 = t_14 * t_23;
-        let t_25 = t_3 * d_phi_y2;
-        let t_26 = t_24 + t_25;
-        let t_27 = d_phi_x2 * t_6;
-        let t_28 = t_3 * t_21;
-        let t_29 = t_27 + t_28;
-        let t_30 = t_26 + t_29;
-        let t_31 = 1.32 * d_C3;
-        let t_32 = 1.0 + t_31;
-        let t_33 = t_7 * t_14;
-        let t_34 = t_3 * t_4;
-        let t_35 = t_33 + t_34;
-        let t_36 = 1.0 + t_35;
-        let t_37 = t_19 - t_12;
-        let t_38 = t_37 * t_37;
-        let t_39 = d_S2 * t_37;
-        let t_40 = self.d[0] * d_lateral;
-        let t_41 = self.d[0] * t_30;
-        let t_42 = t_32 * t_41;
-        let t_43 = t_36 * t_41;
-        let t_44 = self.d[0] * t_32;
-        let t_45 = t_36 * t_44;
-        let t_46 = t_36 * t_36;
-        let t_47 = self.d[0] * t_46;
-        let t_48 = 1.5 * q_ez2;
-        let t_49 = d_r3_0 * t_48;
-        let t_50 = d_C2 * t_48;
-        let t_51 = 1.5 * t_13;
-        let t_52 = d_C2 * d_r3_0;
-        let t_53 = t_52 - t_39;
-        let t_54 = 1.5 * t_53;
-        let t_55 = t_32 * t_32;
-        let t_56 = self.d[0] * t_55;
-        let t_57 = 1.5 + t_56;
-        let t_58 = q_ez2 * q_ez2;
-        let t_59 = t_13 * t_13;
-        let t_60 = t_58 + t_59;
-        let t_61 = 1.5 * t_60;
-        let t_62 = d_lateral * d_lateral;
-        let t_63 = d_r3_0 * d_r3_0;
-        let t_64 = t_38 + t_63;
-        let t_65 = 1.5 * t_64;
-        let t_66 = t_30 * t_30;
-        let t_67 = 1.5 * d_C2;
-        let t_68 = t_12 - t_19;
-        let t_69 = (-0.5) * d_C2;
-        let t_70 = d_C3 * d_C3;
-        let t_71 = q_ez3 * q_ez3;
-        let t_72 = 0.44 * d_phi_z2;
-        let t_73 = 2.0 * t_13;
-        let t_74 = (-0.44) * d_S3;
-        let t_75 = (-3.186358883719497) * d_S3;
-        let t_76 = q_ez3 * t_75;
-        let t_77 = 0.6127759761433298 * d_C3;
-        let t_78 = q_ez3 * t_77;
-        let t_79 = t_3 * t_23;
-        let t_80 = t_14 * t_78;
-        let t_81 = t_79 + t_80;
-        let t_82 = t_6 * d_phi_y2;
-        let t_83 = t_79 + t_82;
-        let t_84 = t_81 + t_83;
-        let t_85 = t_6 * t_21;
-        let t_86 = d_phi_x2 * t_74;
-        let t_87 = t_85 + t_86;
-        let t_88 = t_3 * t_76;
-        let t_89 = t_85 + t_88;
-        let t_90 = t_87 + t_89;
-        let t_91 = t_84 + t_90;
-        let t_92 = (-1.32) * d_S3;
-        let t_93 = t_14 * t_22;
-        let t_94 = t_3 * t_7;
-        let t_95 = t_93 + t_94;
-        let t_96 = t_4 * t_6;
-        let t_97 = t_3 * t_20;
-        let t_98 = t_96 + t_97;
-        let t_99 = t_95 + t_98;
-        let t_100 = t_10 + t_69;
-        let t_101 = t_37 * t_100;
-        let t_102 = t_101 + t_101;
-        let t_103 = d_C2 * t_37;
-        let t_104 = d_S2 * t_100;
-        let t_105 = t_103 + t_104;
-        let t_106 = t_103 + t_103;
-        let t_107 = t_37 * t_48;
-        let t_108 = d_S2 * t_48;
-        let t_109 = 1.5 * d_r3_0;
-        let t_110 = d_r3_0 * t_73;
-        let t_111 = 1.5 * t_110;
-        let t_112 = 2.0 * d_lateral;
-        let t_113 = t_30 * t_112;
-        let t_114 = d_C2 * t_73;
-        let t_115 = 1.5 * t_114;
-        let t_116 = 3.0 * q_ez2;
-        let t_117 = t_32 * t_112;
-        let t_118 = self.d[0] * t_117;
-        let t_119 = t_116 + t_118;
-        let t_120 = qd_theta1 * t_119;
-        let t_121 = self.d[0] * t_36;
-        let t_122 = t_36 * t_112;
-        let t_123 = self.d[0] * t_122;
-        let t_124 = qd_theta1 * t_123;
-        let t_125 = d_S2 * d_r3_0;
-        let t_126 = t_103 - t_125;
-        let t_127 = t_126 - t_105;
-        let t_128 = 1.5 * t_127;
-        let t_129 = 2.0 * d_r3_0;
-        let t_130 = t_37 * t_129;
-        let t_131 = t_102 + t_130;
-        let t_132 = 1.5 * t_131;
-        let t_133 = d_S2 * t_129;
-        let t_134 = t_106 + t_133;
-        let t_135 = (-1.5) * t_134;
-        let t_136 = self.d[0] * t_91;
-        let t_137 = t_41 * t_92;
-        let t_138 = t_32 * t_136;
-        let t_139 = t_137 + t_138;
-        let t_140 = t_41 * t_99;
-        let t_141 = t_36 * t_136;
-        let t_142 = t_140 + t_141;
-        let t_143 = 2.0 * t_30;
-        let t_144 = t_91 * t_143;
-        let t_145 = qd_ez2 * t_139;
-        let t_146 = qd_ez3 * t_142;
-        let t_147 = self.d[0] * t_92;
-        let t_148 = t_32 * t_147;
-        let t_149 = t_36 * t_147;
-        let t_150 = t_92 * t_143;
-        let t_151 = self.d[0] * t_150;
-        let t_152 = qd_theta3 * t_151;
-        let t_153 = qd_ez2 * t_148;
-        let t_154 = qd_ez3 * t_149;
-        let t_155 = self.d[0] * t_99;
-        let t_156 = t_32 * t_155;
-        let t_157 = t_36 * t_155;
-        let t_158 = t_99 * t_143;
-        let t_159 = self.d[0] * t_158;
-        let t_160 = qd_theta3 * t_159;
-        let t_161 = qd_ez2 * t_156;
-        let t_162 = qd_ez3 * t_157;
-        let t_163 = t_44 * t_99;
-        let t_164 = t_149 + t_163;
-        let t_165 = 2.0 * t_36;
-        let t_166 = t_99 * t_165;
-        let t_167 = self.d[0] * t_166;
-        let t_168 = 2.0 * t_32;
-        let t_169 = t_92 * t_168;
-        let t_170 = self.d[0] * t_169;
-        let t_171 = qd_theta3 * t_139;
-        let t_172 = qd_ez2 * t_170;
-        let t_173 = qd_ez3 * t_164;
-        let t_174 = qd_theta3 * t_142;
-        let t_175 = qd_ez2 * t_164;
-        let t_176 = qd_ez3 * t_167;
-        let t_177 = qd_theta3 * t_148;
-        let t_178 = qd_ez2 * t_177;
-        let t_179 = qd_theta3 * t_156;
-        let t_180 = qd_ez3 * t_179;
-        let t_181 = qd_theta3 * t_149;
-        let t_182 = qd_ez3 * t_181;
-        let t_183 = qd_ez2 * t_181;
-        let t_184 = qd_theta3 * t_157;
-        let t_185 = qd_ez3 * t_184;
-        let t_186 = qd_ez2 * t_179;
-        let t_187 = 527.6110826533993 * t_70;
-        let t_188 = 1119.1690575897333 - t_187;
-        let t_189 = 9.8062 * d_S2;
-        let t_190 = 14.7093 * d_S2;
-        let t_191 = q_ey3 + t_72;
-        let t_192 = 14.7093 * t_68;
-        let t_193 = d_S3 * t_71;
-        let t_194 = d_C3 * t_193;
-        let t_195 = 527.6110826533993 * t_194;
-        let t_196 = 1003.6800000000003 * q_ey2;
-        let t_197 = 591.5579749363338 * q_ey3;
-        let t_198 = 1003.6800000000003 * q_ez2;
-        let t_199 = q_ez3 * t_188;
-        let a_shift_theta_0: f64 = shift_theta[0];
-        let a_shift_theta_1: f64 = shift_theta[1];
-        let a_shift_theta_2: f64 = shift_theta[2];
-        let a_shift_e_0: f64 = shift_e[0];
-        let a_shift_e_1: f64 = shift_e[1];
-        let a_shift_e_2: f64 = shift_e[2];
-        let a_shift_e_3: f64 = shift_e[3];
-        let t_200 = self.d[1] + a_shift_e_1;
-        let t_201 = t_57 + a_shift_e_2;
-        let t_202 = t_47 + a_shift_e_3;
-        let a_f_theta_0: f64 = f_theta[0];
-        let a_f_theta_1: f64 = f_theta[1];
-        let a_f_theta_2: f64 = f_theta[2];
-        let a_f_e_0: f64 = f_e[0];
-        let a_f_e_1: f64 = f_e[1];
-        let a_f_e_2: f64 = f_e[2];
-        let a_f_e_3: f64 = f_e[3];
-        let t_203 = 0.000000000001 * t_200;
-        let t_204 = 0.000000000001 * t_201;
-        let t_205 = 0.000000000001 * t_202;
-        let t_206 = d_S2 * d_C3;
-        let t_207 = d_C2 * d_S3;
-        let t_208 = t_206 + t_207;
-        let t_209 = d_C2 * d_C3;
-        let t_210 = d_S2 * d_S3;
-        let t_211 = t_209 - t_210;
-        let t_212 = 0.44 * t_208;
-        let t_213 = 0.44 * t_211;
-        let t_214 = q_ey3 * t_211;
-        let t_215 = q_ey3 * t_208;
-        let t_216 = 1.32 * t_208;
-        let t_217 = d_S2 + t_216;
-        let t_218 = 1.32 * t_211;
-        let t_219 = d_C2 + t_218;
-        let t_220 = t_11 + t_212;
-        let t_221 = d_phi_z2 * t_213;
-        let t_222 = t_220 + t_221;
-        let t_223 = t_12 + t_222;
-        let t_224 = t_214 + t_223;
-        let t_225 = t_9 + t_213;
-        let t_226 = (-0.44) * t_208;
-        let t_227 = t_19 + t_226;
-        let t_228 = t_227 - t_12;
-        let t_229 = t_228 - t_214;
-        let t_230 = t_229 - t_221;
-        let t_231 = t_226 - t_214;
-        let t_232 = t_231 - t_221;
-        let t_233 = 0.2696214295030651 * t_208;
-        let t_234 = t_208 + t_233;
-        let t_235 = d_phi_z2 * t_226;
-        let t_236 = t_225 + t_235;
-        let t_237 = t_236 - t_10;
-        let t_238 = t_237 - t_215;
-        let t_239 = t_213 + t_235;
-        let t_240 = t_239 - t_215;
-        let t_241 = 0.2696214295030651 * t_211;
-        let t_242 = t_211 + t_241;
-        let t_243 = t_230 * t_230;
-        let t_244 = t_230 * t_232;
-        let t_245 = t_217 * t_230;
-        let t_246 = t_230 * t_234;
-        let t_247 = t_232 * t_232;
-        let t_248 = t_217 * t_232;
-        let t_249 = t_217 * t_234;
-        let t_250 = t_40 * t_242;
-        let t_251 = self.d[0] * t_224;
-        let t_252 = t_36 * t_251;
-        let t_253 = t_238 * t_240;
-        let t_254 = t_244 + t_253;
-        let t_255 = self.d[0] * t_254;
-        let t_256 = t_238 * t_242;
-        let t_257 = t_256 - t_246;
-        let t_258 = self.d[0] * t_257;
-        let t_259 = t_219 * t_240;
-        let t_260 = t_259 - t_248;
-        let t_261 = self.d[0] * t_260;
-        let t_262 = t_219 * t_242;
-        let t_263 = t_249 + t_262;
-        let t_264 = self.d[0] * t_263;
-        let t_265 = t_40 * t_238;
-        let t_266 = t_49 + t_265;
-        let t_267 = t_40 * t_219;
-        let t_268 = t_50 + t_267;
-        let t_269 = t_32 * t_251;
-        let t_270 = t_51 + t_269;
-        let t_271 = t_219 * t_238;
-        let t_272 = t_271 - t_245;
-        let t_273 = self.d[0] * t_272;
-        let t_274 = t_54 + t_273;
-        let t_275 = t_224 * t_224;
-        let t_276 = t_62 + t_275;
-        let t_277 = self.d[0] * t_276;
-        let t_278 = 0.326 + t_277;
-        let t_279 = t_61 + t_278;
-        let t_280 = t_238 * t_238;
-        let t_281 = t_243 + t_280;
-        let t_282 = self.d[0] * t_281;
-        let t_283 = 0.326 + t_282;
-        let t_284 = t_65 + t_283;
-        let t_285 = t_240 * t_240;
-        let t_286 = t_66 + t_285;
-        let t_287 = t_247 + t_286;
-        let t_288 = self.d[0] * t_287;
-        let t_289 = 0.041 + t_288;
-        let t_290 = t_30 * t_251;
-        let t_291 = t_40 * t_240;
-        let t_292 = t_290 - t_291;
-        let t_293 = d_S2 * t_208;
-        let t_294 = d_C2 * t_211;
-        let t_295 = t_293 + t_294;
-        let t_296 = 2.64 * t_295;
-        let t_297 = 2.7424 + t_296;
-        let t_298 = self.d[0] * t_297;
-        let t_299 = 1.5 + t_298;
-        let t_300 = self.d[0] * t_238;
-        let t_301 = self.d[0] * t_240;
-        let t_302 = self.d[0] * t_219;
-        let t_303 = d_S2 * t_211;
-        let t_304 = d_C2 * t_208;
-        let t_305 = (-0.44) * t_211;
-        let t_306 = d_phi_z2 * t_305;
-        let t_307 = t_227 + t_306;
-        let t_308 = t_307 - t_12;
-        let t_309 = t_308 - t_214;
-        let t_310 = t_226 + t_306;
-        let t_311 = t_310 - t_214;
-        let t_312 = (-1.32) * t_208;
-        let t_313 = t_312 - d_S2;
-        let t_314 = (-0.2696214295030651) * t_208;
-        let t_315 = t_314 - t_208;
-        let t_316 = t_69 + t_305;
-        let t_317 = t_10 + t_316;
-        let t_318 = t_215 + t_317;
-        let t_319 = t_318 - t_235;
-        let t_320 = t_215 + t_305;
-        let t_321 = t_320 - t_235;
-        let t_322 = t_230 * t_319;
-        let t_323 = t_322 + t_322;
-        let t_324 = t_232 * t_319;
-        let t_325 = t_230 * t_321;
-        let t_326 = t_324 + t_325;
-        let t_327 = t_217 * t_319;
-        let t_328 = t_219 * t_230;
-        let t_329 = t_327 + t_328;
-        let t_330 = t_234 * t_319;
-        let t_331 = t_230 * t_242;
-        let t_332 = t_330 + t_331;
-        let t_333 = t_325 + t_325;
-        let t_334 = t_232 * t_321;
-        let t_335 = t_325 + t_334;
-        let t_336 = t_217 * t_321;
-        let t_337 = t_218 * t_230;
-        let t_338 = t_336 + t_337;
-        let t_339 = t_234 * t_321;
-        let t_340 = t_331 + t_339;
-        let t_341 = (-1.32) * t_211;
-        let t_342 = t_328 + t_328;
-        let t_343 = t_219 * t_232;
-        let t_344 = t_230 * t_341;
-        let t_345 = t_344 - t_343;
-        let t_346 = t_217 * t_219;
-        let t_347 = t_219 * t_234;
-        let t_348 = t_331 + t_331;
-        let t_349 = t_232 * t_242;
-        let t_350 = t_331 + t_349;
-        let t_351 = t_217 * t_242;
-        let t_352 = t_234 * t_242;
-        let t_353 = t_334 + t_334;
-        let t_354 = t_336 + t_343;
-        let t_355 = t_347 + t_351;
-        let t_356 = t_218 * t_232;
-        let t_357 = t_336 + t_356;
-        let t_358 = t_232 * t_341;
-        let t_359 = t_358 + t_358;
-        let t_360 = t_217 * t_341;
-        let t_361 = t_349 + t_349;
-        let t_362 = t_218 * t_234;
-        let t_363 = t_351 + t_362;
-        let t_364 = t_40 * t_315;
-        let t_365 = t_36 * t_300;
-        let t_366 = t_40 * t_309;
-        let t_367 = t_107 + t_366;
-        let t_368 = t_40 * t_313;
-        let t_369 = t_368 - t_108;
-        let t_370 = t_32 * t_300;
-        let t_371 = t_109 + t_370;
-        let t_372 = 2.0 * t_224;
-        let t_373 = t_238 * t_372;
-        let t_374 = self.d[0] * t_373;
-        let t_375 = t_111 + t_374;
-        let t_376 = t_30 * t_300;
-        let t_377 = t_40 * t_311;
-        let t_378 = t_376 - t_377;
-        let t_379 = qd_theta1 * t_375;
-        let t_380 = qd_theta2 * t_367;
-        let t_381 = t_379 - t_380;
-        let t_382 = qd_theta3 * t_378;
-        let t_383 = t_381 + t_382;
-        let t_384 = qd_ey2 * t_369;
-        let t_385 = t_383 - t_384;
-        let t_386 = qd_ey3 * t_364;
-        let t_387 = t_385 - t_386;
-        let t_388 = qd_ez2 * t_371;
-        let t_389 = t_387 + t_388;
-        let t_390 = qd_ez3 * t_365;
-        let t_391 = t_389 + t_390;
-        let t_392 = qd_theta2 * t_391;
-        let t_393 = t_41 * t_242;
-        let t_394 = t_364 + t_393;
-        let t_395 = t_99 * t_251;
-        let t_396 = t_36 * t_301;
-        let t_397 = t_395 + t_396;
-        let t_398 = t_41 * t_238;
-        let t_399 = t_377 + t_398;
-        let t_400 = t_40 * t_312;
-        let t_401 = t_41 * t_219;
-        let t_402 = t_400 + t_401;
-        let t_403 = t_92 * t_251;
-        let t_404 = t_32 * t_301;
-        let t_405 = t_403 + t_404;
-        let t_406 = t_240 * t_372;
-        let t_407 = t_113 + t_406;
-        let t_408 = self.d[0] * t_407;
-        let t_409 = t_91 * t_251;
-        let t_410 = t_30 * t_301;
-        let t_411 = t_409 + t_410;
-        let t_412 = t_41 * t_240;
-        let t_413 = t_377 + t_412;
-        let t_414 = t_411 - t_413;
-        let t_415 = qd_theta1 * t_408;
-        let t_416 = qd_theta2 * t_399;
-        let t_417 = t_415 - t_416;
-        let t_418 = qd_theta3 * t_414;
-        let t_419 = t_417 + t_418;
-        let t_420 = qd_ey2 * t_402;
-        let t_421 = t_419 - t_420;
-        let t_422 = qd_ey3 * t_394;
-        let t_423 = t_421 - t_422;
-        let t_424 = qd_ez2 * t_405;
-        let t_425 = t_423 + t_424;
-        let t_426 = qd_ez3 * t_397;
-        let t_427 = t_425 + t_426;
-        let t_428 = qd_theta3 * t_427;
-        let t_429 = t_392 + t_428;
-        let t_430 = t_36 * t_302;
-        let t_431 = t_32 * t_302;
-        let t_432 = t_67 + t_431;
-        let t_433 = t_219 * t_372;
-        let t_434 = self.d[0] * t_433;
-        let t_435 = t_115 + t_434;
-        let t_436 = t_30 * t_302;
-        let t_437 = t_436 - t_400;
-        let t_438 = qd_theta1 * t_435;
-        let t_439 = qd_theta2 * t_369;
-        let t_440 = t_438 - t_439;
-        let t_441 = qd_theta3 * t_437;
-        let t_442 = t_440 + t_441;
-        let t_443 = qd_ez2 * t_432;
-        let t_444 = t_442 + t_443;
-        let t_445 = qd_ez3 * t_430;
-        let t_446 = t_444 + t_445;
-        let t_447 = qd_ey2 * t_446;
-        let t_448 = t_429 + t_447;
-        let t_449 = self.d[0] * t_242;
-        let t_450 = t_36 * t_449;
-        let t_451 = t_32 * t_449;
-        let t_452 = t_242 * t_372;
-        let t_453 = self.d[0] * t_452;
-        let t_454 = t_30 * t_449;
-        let t_455 = t_454 - t_364;
-        let t_456 = qd_theta1 * t_453;
-        let t_457 = qd_theta2 * t_364;
-        let t_458 = t_456 - t_457;
-        let t_459 = qd_theta3 * t_455;
-        let t_460 = t_458 + t_459;
-        let t_461 = qd_ez2 * t_451;
-        let t_462 = t_460 + t_461;
-        let t_463 = qd_ez3 * t_450;
-        let t_464 = t_462 + t_463;
-        let t_465 = qd_ey3 * t_464;
-        let t_466 = t_448 + t_465;
-        let t_467 = t_44 * t_242;
-        let t_468 = t_44 * t_238;
-        let t_469 = t_109 + t_468;
-        let t_470 = t_44 * t_219;
-        let t_471 = t_67 + t_470;
-        let t_472 = t_44 * t_240;
-        let t_473 = t_403 - t_472;
-        let t_474 = qd_theta2 * t_469;
-        let t_475 = t_120 - t_474;
-        let t_476 = qd_theta3 * t_473;
-        let t_477 = t_475 + t_476;
-        let t_478 = qd_ey2 * t_471;
-        let t_479 = t_477 - t_478;
-        let t_480 = qd_ey3 * t_467;
-        let t_481 = t_479 - t_480;
-        let t_482 = qd_ez2 * t_481;
-        let t_483 = t_466 + t_482;
-        let t_484 = t_121 * t_242;
-        let t_485 = t_121 * t_238;
-        let t_486 = t_121 * t_219;
-        let t_487 = t_121 * t_240;
-        let t_488 = t_395 - t_487;
-        let t_489 = qd_theta2 * t_485;
-        let t_490 = t_124 - t_489;
-        let t_491 = qd_theta3 * t_488;
-        let t_492 = t_490 + t_491;
-        let t_493 = qd_ey2 * t_486;
-        let t_494 = t_492 - t_493;
-        let t_495 = qd_ey3 * t_484;
-        let t_496 = t_494 - t_495;
-        let t_497 = qd_ez3 * t_496;
-        let t_498 = t_483 + t_497;
-        let t_499 = t_240 * t_309;
-        let t_500 = t_238 * t_311;
-        let t_501 = t_499 + t_500;
-        let t_502 = t_326 + t_501;
-        let t_503 = self.d[0] * t_502;
-        let t_504 = t_242 * t_309;
-        let t_505 = t_238 * t_315;
-        let t_506 = t_504 + t_505;
-        let t_507 = t_506 - t_332;
-        let t_508 = self.d[0] * t_507;
-        let t_509 = t_219 * t_309;
-        let t_510 = t_238 * t_313;
-        let t_511 = t_509 + t_510;
-        let t_512 = t_511 - t_329;
-        let t_513 = self.d[0] * t_512;
-        let t_514 = t_128 + t_513;
-        let t_515 = 2.0 * t_238;
-        let t_516 = t_309 * t_515;
-        let t_517 = t_323 + t_516;
-        let t_518 = self.d[0] * t_517;
-        let t_519 = t_132 + t_518;
-        let t_520 = qd_theta1 * t_367;
-        let t_521 = qd_theta2 * t_519;
-        let t_522 = t_521 - t_520;
-        let t_523 = qd_theta3 * t_503;
-        let t_524 = t_522 + t_523;
-        let t_525 = qd_ey2 * t_514;
-        let t_526 = t_524 + t_525;
-        let t_527 = qd_ey3 * t_508;
-        let t_528 = t_526 + t_527;
-        let t_529 = qd_theta2 * t_528;
-        let t_530 = t_240 * t_311;
-        let t_531 = t_500 + t_530;
-        let t_532 = t_335 + t_531;
-        let t_533 = self.d[0] * t_532;
-        let t_534 = t_242 * t_311;
-        let t_535 = t_505 + t_534;
-        let t_536 = t_535 - t_340;
-        let t_537 = self.d[0] * t_536;
-        let t_538 = t_219 * t_311;
-        let t_539 = t_238 * t_312;
-        let t_540 = t_538 + t_539;
-        let t_541 = t_540 - t_338;
-        let t_542 = self.d[0] * t_541;
-        let t_543 = t_311 * t_515;
-        let t_544 = t_333 + t_543;
-        let t_545 = self.d[0] * t_544;
-        let t_546 = qd_theta1 * t_399;
-        let t_547 = qd_theta2 * t_545;
-        let t_548 = t_547 - t_546;
-        let t_549 = qd_theta3 * t_533;
-        let t_550 = t_548 + t_549;
-        let t_551 = qd_ey2 * t_542;
-        let t_552 = t_550 + t_551;
-        let t_553 = qd_ey3 * t_537;
-        let t_554 = t_552 + t_553;
-        let t_555 = qd_theta3 * t_554;
-        let t_556 = t_529 + t_555;
-        let t_557 = t_240 * t_313;
-        let t_558 = t_539 + t_557;
-        let t_559 = t_345 + t_558;
-        let t_560 = self.d[0] * t_559;
-        let t_561 = t_242 * t_313;
-        let t_562 = t_347 + t_561;
-        let t_563 = self.d[0] * t_562;
-        let t_564 = t_219 * t_313;
-        let t_565 = t_346 + t_564;
-        let t_566 = self.d[0] * t_565;
-        let t_567 = t_313 * t_515;
-        let t_568 = t_567 - t_342;
-        let t_569 = self.d[0] * t_568;
-        let t_570 = t_135 + t_569;
-        let t_571 = qd_theta1 * t_369;
-        let t_572 = qd_theta2 * t_570;
-        let t_573 = t_572 - t_571;
-        let t_574 = qd_theta3 * t_560;
-        let t_575 = t_573 + t_574;
-        let t_576 = qd_ey2 * t_566;
-        let t_577 = t_575 + t_576;
-        let t_578 = qd_ey3 * t_563;
-        let t_579 = t_577 + t_578;
-        let t_580 = qd_ey2 * t_579;
-        let t_581 = t_556 + t_580;
-        let t_582 = t_240 * t_315;
-        let t_583 = t_505 + t_582;
-        let t_584 = t_583 - t_350;
-        let t_585 = self.d[0] * t_584;
-        let t_586 = t_242 * t_315;
-        let t_587 = t_352 + t_586;
-        let t_588 = self.d[0] * t_587;
-        let t_589 = t_219 * t_315;
-        let t_590 = t_351 + t_589;
-        let t_591 = self.d[0] * t_590;
-        let t_592 = t_315 * t_515;
-        let t_593 = t_592 - t_348;
-        let t_594 = self.d[0] * t_593;
-        let t_595 = qd_theta1 * t_364;
-        let t_596 = qd_theta2 * t_594;
-        let t_597 = t_596 - t_595;
-        let t_598 = qd_theta3 * t_585;
-        let t_599 = t_597 + t_598;
-        let t_600 = qd_ey2 * t_591;
-        let t_601 = t_599 + t_600;
-        let t_602 = qd_ey3 * t_588;
-        let t_603 = t_601 + t_602;
-        let t_604 = qd_ey3 * t_603;
-        let t_605 = t_581 + t_604;
-        let t_606 = qd_theta1 * t_469;
-        let t_607 = qd_ez2 * t_606;
-        let t_608 = t_605 - t_607;
-        let t_609 = qd_theta1 * t_485;
-        let t_610 = qd_ez3 * t_609;
-        let t_611 = t_608 - t_610;
-        let t_612 = t_538 + t_557;
-        let t_613 = t_612 - t_354;
-        let t_614 = self.d[0] * t_613;
-        let t_615 = t_561 + t_589;
-        let t_616 = t_355 + t_615;
-        let t_617 = self.d[0] * t_616;
-        let t_618 = 2.0 * t_240;
-        let t_619 = t_311 * t_618;
-        let t_620 = t_353 + t_619;
-        let t_621 = self.d[0] * t_620;
-        let t_622 = t_303 + t_304;
-        let t_623 = 2.64 * t_622;
-        let t_624 = (-2.64) * t_622;
-        let t_625 = t_623 + t_624;
-        let t_626 = self.d[0] * t_625;
-        let t_627 = qd_theta1 * t_378;
-        let t_628 = qd_theta2 * t_503;
-        let t_629 = t_627 + t_628;
-        let t_630 = qd_theta3 * t_621;
-        let t_631 = t_629 + t_630;
-        let t_632 = qd_ey2 * t_614;
-        let t_633 = t_631 + t_632;
-        let t_634 = qd_theta2 * t_514;
-        let t_635 = t_634 - t_571;
-        let t_636 = qd_theta3 * t_614;
-        let t_637 = t_635 + t_636;
-        let t_638 = qd_ey2 * t_626;
-        let t_639 = t_637 + t_638;
-        let t_640 = qd_ey3 * t_617;
-        let t_641 = t_639 + t_640;
-        let t_642 = qd_theta2 * t_508;
-        let t_643 = t_642 - t_595;
-        let t_644 = qd_ey2 * t_617;
-        let t_645 = t_643 + t_644;
-        let t_646 = qd_theta1 * t_371;
-        let t_647 = qd_theta1 * t_365;
-        let t_648 = qd_theta1 * t_391;
-        let t_649 = t_529 + t_648;
-        let t_650 = qd_theta3 * t_633;
-        let t_651 = t_649 + t_650;
-        let t_652 = qd_ey2 * t_641;
-        let t_653 = t_651 + t_652;
-        let t_654 = qd_ey3 * t_645;
-        let t_655 = t_653 + t_654;
-        let t_656 = qd_ez2 * t_646;
-        let t_657 = t_655 + t_656;
-        let t_658 = qd_ez3 * t_647;
-        let t_659 = t_657 + t_658;
-        let t_660 = 0.5 * t_659;
-        let t_661 = t_611 - t_660;
-        let t_662 = qd_theta2 * t_633;
-        let t_663 = t_240 * t_312;
-        let t_664 = t_538 + t_663;
-        let t_665 = t_664 - t_357;
-        let t_666 = self.d[0] * t_665;
-        let t_667 = t_144 + t_619;
-        let t_668 = t_353 + t_667;
-        let t_669 = self.d[0] * t_668;
-        let t_670 = qd_theta1 * t_414;
-        let t_671 = qd_theta2 * t_533;
-        let t_672 = t_670 + t_671;
-        let t_673 = qd_theta3 * t_669;
-        let t_674 = t_672 + t_673;
-        let t_675 = qd_ey2 * t_666;
-        let t_676 = t_674 + t_675;
-        let t_677 = t_145 + t_676;
-        let t_678 = t_146 + t_677;
-        let t_679 = qd_theta3 * t_678;
-        let t_680 = t_662 + t_679;
-        let t_681 = t_219 * t_312;
-        let t_682 = t_681 - t_360;
-        let t_683 = self.d[0] * t_682;
-        let t_684 = t_312 * t_618;
-        let t_685 = t_359 + t_684;
-        let t_686 = self.d[0] * t_685;
-        let t_687 = qd_theta1 * t_437;
-        let t_688 = qd_theta2 * t_560;
-        let t_689 = t_687 + t_688;
-        let t_690 = qd_theta3 * t_686;
-        let t_691 = t_689 + t_690;
-        let t_692 = qd_ey2 * t_683;
-        let t_693 = t_691 + t_692;
-        let t_694 = qd_ey2 * t_693;
-        let t_695 = t_680 + t_694;
-        let t_696 = t_315 * t_618;
-        let t_697 = t_696 - t_361;
-        let t_698 = self.d[0] * t_697;
-        let t_699 = qd_theta1 * t_455;
-        let t_700 = qd_theta2 * t_585;
-        let t_701 = t_699 + t_700;
-        let t_702 = qd_theta3 * t_698;
-        let t_703 = t_701 + t_702;
-        let t_704 = t_600 + t_703;
-        let t_705 = qd_ey3 * t_704;
-        let t_706 = t_695 + t_705;
-        let t_707 = qd_theta1 * t_473;
-        let t_708 = t_152 + t_707;
-        let t_709 = t_153 + t_708;
-        let t_710 = t_154 + t_709;
-        let t_711 = qd_ez2 * t_710;
-        let t_712 = t_706 + t_711;
-        let t_713 = qd_theta1 * t_488;
-        let t_714 = t_160 + t_713;
-        let t_715 = t_161 + t_714;
-        let t_716 = t_162 + t_715;
-        let t_717 = qd_ez3 * t_716;
-        let t_718 = t_712 + t_717;
-        let t_719 = t_242 * t_312;
-        let t_720 = t_589 + t_719;
-        let t_721 = t_363 + t_720;
-        let t_722 = self.d[0] * t_721;
-        let t_723 = 2.64 * t_303;
-        let t_724 = (-2.64) * t_304;
-        let t_725 = t_723 + t_724;
-        let t_726 = self.d[0] * t_725;
-        let t_727 = qd_theta1 * t_402;
-        let t_728 = qd_theta2 * t_542;
-        let t_729 = t_728 - t_727;
-        let t_730 = qd_theta3 * t_666;
-        let t_731 = t_729 + t_730;
-        let t_732 = qd_ey2 * t_726;
-        let t_733 = t_731 + t_732;
-        let t_734 = qd_ey3 * t_722;
-        let t_735 = t_733 + t_734;
-        let t_736 = qd_theta1 * t_394;
-        let t_737 = qd_theta2 * t_537;
-        let t_738 = t_737 - t_736;
-        let t_739 = qd_ey2 * t_722;
-        let t_740 = t_738 + t_739;
-        let t_741 = qd_theta1 * t_405;
-        let t_742 = t_171 + t_741;
-        let t_743 = t_172 + t_742;
-        let t_744 = t_173 + t_743;
-        let t_745 = qd_theta1 * t_397;
-        let t_746 = t_174 + t_745;
-        let t_747 = t_175 + t_746;
-        let t_748 = t_176 + t_747;
-        let t_749 = qd_theta1 * t_427;
-        let t_750 = qd_theta2 * t_554;
-        let t_751 = t_749 + t_750;
-        let t_752 = t_679 + t_751;
-        let t_753 = qd_ey2 * t_735;
-        let t_754 = t_752 + t_753;
-        let t_755 = qd_ey3 * t_740;
-        let t_756 = t_754 + t_755;
-        let t_757 = qd_ez2 * t_744;
-        let t_758 = t_756 + t_757;
-        let t_759 = qd_ez3 * t_748;
-        let t_760 = t_758 + t_759;
-        let t_761 = 0.5 * t_760;
-        let t_762 = t_718 - t_761;
-        let t_763 = qd_theta2 * t_641;
-        let t_764 = qd_theta3 * t_735;
-        let t_765 = t_763 + t_764;
-        let t_766 = qd_theta2 * t_566;
-        let t_767 = qd_theta3 * t_683;
-        let t_768 = t_766 + t_767;
-        let t_769 = qd_ey2 * t_768;
-        let t_770 = t_765 + t_769;
-        let t_771 = qd_theta2 * t_591;
-        let t_772 = qd_theta3 * t_591;
-        let t_773 = t_771 + t_772;
-        let t_774 = qd_ey3 * t_773;
-        let t_775 = t_770 + t_774;
-        let t_776 = qd_theta1 * t_471;
-        let t_777 = qd_ez2 * t_776;
-        let t_778 = t_775 - t_777;
-        let t_779 = qd_theta1 * t_486;
-        let t_780 = qd_ez3 * t_779;
-        let t_781 = t_778 - t_780;
-        let t_782 = qd_theta2 * t_563;
-        let t_783 = qd_theta1 * t_432;
-        let t_784 = qd_theta1 * t_430;
-        let t_785 = qd_theta1 * t_446;
-        let t_786 = qd_theta2 * t_579;
-        let t_787 = t_785 + t_786;
-        let t_788 = qd_theta3 * t_693;
-        let t_789 = t_787 + t_788;
-        let t_790 = t_769 + t_789;
-        let t_791 = qd_ey3 * t_782;
-        let t_792 = t_790 + t_791;
-        let t_793 = qd_ez2 * t_783;
-        let t_794 = t_792 + t_793;
-        let t_795 = qd_ez3 * t_784;
-        let t_796 = t_794 + t_795;
-        let t_797 = 0.5 * t_796;
-        let t_798 = t_781 - t_797;
-        let t_799 = qd_theta2 * t_645;
-        let t_800 = qd_theta3 * t_740;
-        let t_801 = t_799 + t_800;
-        let t_802 = qd_ey2 * t_782;
-        let t_803 = t_801 + t_802;
-        let t_804 = qd_theta2 * t_588;
-        let t_805 = qd_ey3 * t_804;
-        let t_806 = t_803 + t_805;
-        let t_807 = qd_theta1 * t_467;
-        let t_808 = qd_ez2 * t_807;
-        let t_809 = t_806 - t_808;
-        let t_810 = qd_theta1 * t_484;
-        let t_811 = qd_ez3 * t_810;
-        let t_812 = t_809 - t_811;
-        let t_813 = qd_theta1 * t_451;
-        let t_814 = qd_theta1 * t_450;
-        let t_815 = qd_theta1 * t_464;
-        let t_816 = qd_theta2 * t_603;
-        let t_817 = t_815 + t_816;
-        let t_818 = qd_theta3 * t_704;
-        let t_819 = t_817 + t_818;
-        let t_820 = qd_ey2 * t_773;
-        let t_821 = t_819 + t_820;
-        let t_822 = t_805 + t_821;
-        let t_823 = qd_ez2 * t_813;
-        let t_824 = t_822 + t_823;
-        let t_825 = qd_ez3 * t_814;
-        let t_826 = t_824 + t_825;
-        let t_827 = 0.5 * t_826;
-        let t_828 = t_812 - t_827;
-        let t_829 = qd_theta2 * t_646;
-        let t_830 = qd_theta3 * t_744;
-        let t_831 = t_829 + t_830;
-        let t_832 = qd_ey2 * t_783;
-        let t_833 = t_831 + t_832;
-        let t_834 = qd_ey3 * t_813;
-        let t_835 = t_833 + t_834;
-        let t_836 = t_178 + t_835;
-        let t_837 = t_180 + t_836;
-        let t_838 = qd_theta1 * t_481;
-        let t_839 = qd_theta2 * t_606;
-        let t_840 = t_838 - t_839;
-        let t_841 = qd_theta3 * t_710;
-        let t_842 = t_840 + t_841;
-        let t_843 = qd_ey2 * t_776;
-        let t_844 = t_842 - t_843;
-        let t_845 = qd_ey3 * t_807;
-        let t_846 = t_844 - t_845;
-        let t_847 = t_178 + t_846;
-        let t_848 = t_182 + t_847;
-        let t_849 = 0.5 * t_848;
-        let t_850 = t_837 - t_849;
-        let t_851 = qd_theta2 * t_647;
-        let t_852 = qd_theta3 * t_748;
-        let t_853 = t_851 + t_852;
-        let t_854 = qd_ey2 * t_784;
-        let t_855 = t_853 + t_854;
-        let t_856 = qd_ey3 * t_814;
-        let t_857 = t_855 + t_856;
-        let t_858 = t_183 + t_857;
-        let t_859 = t_185 + t_858;
-        let t_860 = qd_theta1 * t_496;
-        let t_861 = qd_theta2 * t_609;
-        let t_862 = t_860 - t_861;
-        let t_863 = qd_theta3 * t_716;
-        let t_864 = t_862 + t_863;
-        let t_865 = qd_ey2 * t_779;
-        let t_866 = t_864 - t_865;
-        let t_867 = qd_ey3 * t_810;
-        let t_868 = t_866 - t_867;
-        let t_869 = t_186 + t_868;
-        let t_870 = t_185 + t_869;
-        let t_871 = 0.5 * t_870;
-        let t_872 = t_859 - t_871;
-        let t_873 = self.d[0] * t_208;
-        let t_874 = 12.944184000000002 * t_208;
-        let t_875 = t_189 + t_874;
-        let t_876 = self.d[0] * t_875;
-        let t_877 = t_190 + t_876;
-        let t_878 = 12.450161661992956 * t_873;
-        let t_879 = t_191 * t_211;
-        let t_880 = t_68 - t_226;
-        let t_881 = t_879 + t_880;
-        let t_882 = 9.8062 * t_881;
-        let t_883 = self.d[0] * t_882;
-        let t_884 = t_192 + t_883;
-        let t_885 = t_879 - t_226;
-        let t_886 = 9.8062 * t_885;
-        let t_887 = self.d[0] * t_886;
-        let t_888 = a_shift_theta_0 + t_279;
-        let t_889 = a_shift_theta_1 + t_284;
-        let t_890 = a_shift_theta_2 + t_289;
-        let t_891 = a_shift_e_0 + t_299;
-        let t_892 = a_f_theta_0 - t_498;
-        let t_893 = a_f_theta_1 - t_661;
-        let t_894 = a_f_theta_2 - t_762;
-        let t_895 = a_f_e_0 - t_798;
-        let t_896 = a_f_e_1 - t_828;
-        let t_897 = a_f_e_2 - t_850;
-        let t_898 = a_f_e_3 - t_872;
-        let t_899 = t_893 - t_884;
-        let t_900 = t_894 - t_887;
-        let t_901 = t_895 - t_877;
-        let t_902 = t_896 - t_878;
-        let t_903 = t_900 - t_195;
-        let t_904 = t_901 - t_196;
-        let t_905 = t_902 - t_197;
-        let t_906 = t_897 - t_198;
-        let t_907 = t_898 - t_199;
-        let t_908 = 1.0 / t_888;
-        let t_909 = 0.000000000001 * t_888;
-        let t_910 = t_888 - t_909;
-        let t_911 = t_266 * t_908;
-        let t_912 = t_292 * t_908;
-        let t_913 = t_268 * t_908;
-        let t_914 = t_250 * t_908;
-        let t_915 = t_270 * t_908;
-        let t_916 = t_252 * t_908;
-        let t_917 = t_911 * t_911;
-        let t_918 = t_888 * t_917;
-        let t_919 = t_889 - t_918;
-        let t_920 = 1.0 / t_919;
-        let t_921 = 0.000000000001 * t_889;
-        let t_922 = t_919 - t_921;
-        let t_923 = t_911 * t_912;
-        let t_924 = t_888 * t_923;
-        let t_925 = t_255 + t_924;
-        let t_926 = t_920 * t_925;
-        let t_927 = t_911 * t_913;
-        let t_928 = t_888 * t_927;
-        let t_929 = t_274 - t_928;
-        let t_930 = t_920 * t_929;
-        let t_931 = t_911 * t_914;
-        let t_932 = t_888 * t_931;
-        let t_933 = t_258 - t_932;
-        let t_934 = t_920 * t_933;
-        let t_935 = t_911 * t_915;
-        let t_936 = t_888 * t_935;
-        let t_937 = t_920 * t_936;
-        let t_938 = t_911 * t_916;
-        let t_939 = t_888 * t_938;
-        let t_940 = t_920 * t_939;
-        let t_941 = t_912 * t_912;
-        let t_942 = t_888 * t_941;
-        let t_943 = t_890 - t_942;
-        let t_944 = t_926 * t_926;
-        let t_945 = t_919 * t_944;
-        let t_946 = t_943 - t_945;
-        let t_947 = 1.0 / t_946;
-        let t_948 = 0.000000000001 * t_890;
-        let t_949 = t_946 - t_948;
-        let t_950 = t_912 * t_913;
-        let t_951 = t_888 * t_950;
-        let t_952 = t_261 + t_951;
-        let t_953 = t_926 * t_930;
-        let t_954 = t_919 * t_953;
-        let t_955 = t_952 - t_954;
-        let t_956 = t_947 * t_955;
-        let t_957 = t_912 * t_914;
-        let t_958 = t_888 * t_957;
-        let t_959 = self.d[2] + t_958;
-        let t_960 = t_926 * t_934;
-        let t_961 = t_919 * t_960;
-        let t_962 = t_959 - t_961;
-        let t_963 = t_947 * t_962;
-        let t_964 = t_912 * t_915;
-        let t_965 = t_888 * t_964;
-        let t_966 = t_42 - t_965;
-        let t_967 = t_926 * t_937;
-        let t_968 = t_919 * t_967;
-        let t_969 = t_966 - t_968;
-        let t_970 = t_947 * t_969;
-        let t_971 = t_912 * t_916;
-        let t_972 = t_888 * t_971;
-        let t_973 = t_43 - t_972;
-        let t_974 = t_926 * t_940;
-        let t_975 = t_919 * t_974;
-        let t_976 = t_973 - t_975;
-        let t_977 = t_947 * t_976;
-        let t_978 = t_913 * t_913;
-        let t_979 = t_888 * t_978;
-        let t_980 = t_891 - t_979;
-        let t_981 = t_930 * t_930;
-        let t_982 = t_919 * t_981;
-        let t_983 = t_980 - t_982;
-        let t_984 = t_956 * t_956;
-        let t_985 = t_946 * t_984;
-        let t_986 = t_983 - t_985;
-        let t_987 = 1.0 / t_986;
-        let t_988 = 0.000000000001 * t_891;
-        let t_989 = t_986 - t_988;
-        let t_990 = t_913 * t_914;
-        let t_991 = t_888 * t_990;
-        let t_992 = t_264 - t_991;
-        let t_993 = t_930 * t_934;
-        let t_994 = t_919 * t_993;
-        let t_995 = t_992 - t_994;
-        let t_996 = t_956 * t_963;
-        let t_997 = t_946 * t_996;
-        let t_998 = t_995 - t_997;
-        let t_999 = t_987 * t_998;
-        let t_1000 = t_913 * t_915;
-        let t_1001 = t_888 * t_1000;
-        let t_1002 = t_930 * t_937;
-        let t_1003 = t_919 * t_1002;
-        let t_1004 = t_1001 - t_1003;
-        let t_1005 = t_956 * t_970;
-        let t_1006 = t_946 * t_1005;
-        let t_1007 = t_1004 - t_1006;
-        let t_1008 = t_987 * t_1007;
-        let t_1009 = t_913 * t_916;
-        let t_1010 = t_888 * t_1009;
-        let t_1011 = t_930 * t_940;
-        let t_1012 = t_919 * t_1011;
-        let t_1013 = t_1010 - t_1012;
-        let t_1014 = t_956 * t_977;
-        let t_1015 = t_946 * t_1014;
-        let t_1016 = t_1013 - t_1015;
-        let t_1017 = t_987 * t_1016;
-        let t_1018 = t_914 * t_914;
-        let t_1019 = t_888 * t_1018;
-        let t_1020 = t_200 - t_1019;
-        let t_1021 = t_934 * t_934;
-        let t_1022 = t_919 * t_1021;
-        let t_1023 = t_1020 - t_1022;
-        let t_1024 = t_963 * t_963;
-        let t_1025 = t_946 * t_1024;
-        let t_1026 = t_1023 - t_1025;
-        let t_1027 = t_999 * t_999;
-        let t_1028 = t_986 * t_1027;
-        let t_1029 = t_1026 - t_1028;
-        let t_1030 = 1.0 / t_1029;
-        let t_1031 = t_1029 - t_203;
-        let t_1032 = t_914 * t_915;
-        let t_1033 = t_888 * t_1032;
-        let t_1034 = t_934 * t_937;
-        let t_1035 = t_919 * t_1034;
-        let t_1036 = t_1033 - t_1035;
-        let t_1037 = t_963 * t_970;
-        let t_1038 = t_946 * t_1037;
-        let t_1039 = t_1036 - t_1038;
-        let t_1040 = t_999 * t_1008;
-        let t_1041 = t_986 * t_1040;
-        let t_1042 = t_1039 - t_1041;
-        let t_1043 = t_1030 * t_1042;
-        let t_1044 = t_914 * t_916;
-        let t_1045 = t_888 * t_1044;
-        let t_1046 = t_934 * t_940;
-        let t_1047 = t_919 * t_1046;
-        let t_1048 = t_1045 - t_1047;
-        let t_1049 = t_963 * t_977;
-        let t_1050 = t_946 * t_1049;
-        let t_1051 = t_1048 - t_1050;
-        let t_1052 = t_999 * t_1017;
-        let t_1053 = t_986 * t_1052;
-        let t_1054 = t_1051 - t_1053;
-        let t_1055 = t_1030 * t_1054;
-        let t_1056 = t_915 * t_915;
-        let t_1057 = t_888 * t_1056;
-        let t_1058 = t_201 - t_1057;
-        let t_1059 = t_937 * t_937;
-        let t_1060 = t_919 * t_1059;
-        let t_1061 = t_1058 - t_1060;
-        let t_1062 = t_970 * t_970;
-        let t_1063 = t_946 * t_1062;
-        let t_1064 = t_1061 - t_1063;
-        let t_1065 = t_1008 * t_1008;
-        let t_1066 = t_986 * t_1065;
-        let t_1067 = t_1064 - t_1066;
-        let t_1068 = t_1043 * t_1043;
-        let t_1069 = t_1029 * t_1068;
-        let t_1070 = t_1067 - t_1069;
-        let t_1071 = 1.0 / t_1070;
-        let t_1072 = t_1070 - t_204;
-        let t_1073 = t_915 * t_916;
-        let t_1074 = t_888 * t_1073;
-        let t_1075 = t_45 - t_1074;
-        let t_1076 = t_937 * t_940;
-        let t_1077 = t_919 * t_1076;
-        let t_1078 = t_1075 - t_1077;
-        let t_1079 = t_970 * t_977;
-        let t_1080 = t_946 * t_1079;
-        let t_1081 = t_1078 - t_1080;
-        let t_1082 = t_1008 * t_1017;
-        let t_1083 = t_986 * t_1082;
-        let t_1084 = t_1081 - t_1083;
-        let t_1085 = t_1043 * t_1055;
-        let t_1086 = t_1029 * t_1085;
-        let t_1087 = t_1084 - t_1086;
-        let t_1088 = t_1071 * t_1087;
-        let t_1089 = t_916 * t_916;
-        let t_1090 = t_888 * t_1089;
-        let t_1091 = t_202 - t_1090;
-        let t_1092 = t_940 * t_940;
-        let t_1093 = t_919 * t_1092;
-        let t_1094 = t_1091 - t_1093;
-        let t_1095 = t_977 * t_977;
-        let t_1096 = t_946 * t_1095;
-        let t_1097 = t_1094 - t_1096;
-        let t_1098 = t_1017 * t_1017;
-        let t_1099 = t_986 * t_1098;
-        let t_1100 = t_1097 - t_1099;
-        let t_1101 = t_1055 * t_1055;
-        let t_1102 = t_1029 * t_1101;
-        let t_1103 = t_1100 - t_1102;
-        let t_1104 = t_1088 * t_1088;
-        let t_1105 = t_1070 * t_1104;
-        let t_1106 = t_1103 - t_1105;
-        let t_1107 = 1.0 / t_1106;
-        let t_1108 = t_1106 - t_205;
-        let t_1109 = t_892 * t_911;
-        let t_1110 = t_899 + t_1109;
-        let t_1111 = t_892 * t_912;
-        let t_1112 = t_903 - t_1111;
-        let t_1113 = t_926 * t_1110;
-        let t_1114 = t_1112 - t_1113;
-        let t_1115 = t_892 * t_913;
-        let t_1116 = t_904 + t_1115;
-        let t_1117 = t_930 * t_1110;
-        let t_1118 = t_1116 - t_1117;
-        let t_1119 = t_956 * t_1114;
-        let t_1120 = t_1118 - t_1119;
-        let t_1121 = t_892 * t_914;
-        let t_1122 = t_905 + t_1121;
-        let t_1123 = t_934 * t_1110;
-        let t_1124 = t_1122 - t_1123;
-        let t_1125 = t_963 * t_1114;
-        let t_1126 = t_1124 - t_1125;
-        let t_1127 = t_999 * t_1120;
-        let t_1128 = t_1126 - t_1127;
-        let t_1129 = t_892 * t_915;
-        let t_1130 = t_906 - t_1129;
-        let t_1131 = t_937 * t_1110;
-        let t_1132 = t_1130 - t_1131;
-        let t_1133 = t_970 * t_1114;
-        let t_1134 = t_1132 - t_1133;
-        let t_1135 = t_1008 * t_1120;
-        let t_1136 = t_1134 - t_1135;
-        let t_1137 = t_1043 * t_1128;
-        let t_1138 = t_1136 - t_1137;
-        let t_1139 = t_892 * t_916;
-        let t_1140 = t_907 - t_1139;
-        let t_1141 = t_940 * t_1110;
-        let t_1142 = t_1140 - t_1141;
-        let t_1143 = t_977 * t_1114;
-        let t_1144 = t_1142 - t_1143;
-        let t_1145 = t_1017 * t_1120;
-        let t_1146 = t_1144 - t_1145;
-        let t_1147 = t_1055 * t_1128;
-        let t_1148 = t_1146 - t_1147;
-        let t_1149 = t_1088 * t_1138;
-        let t_1150 = t_1148 - t_1149;
-        let t_1151 = t_892 * t_908;
-        let t_1152 = t_920 * t_1110;
-        let t_1153 = t_947 * t_1114;
-        let t_1154 = t_987 * t_1120;
-        let t_1155 = t_1030 * t_1128;
-        let t_1156 = t_1071 * t_1138;
-        let t_1157 = t_1107 * t_1150;
-        let t_1158 = t_1088 * t_1157;
-        let t_1159 = t_1156 - t_1158;
-        let t_1160 = t_1043 * t_1159;
-        let t_1161 = t_1155 - t_1160;
-        let t_1162 = t_1055 * t_1157;
-        let t_1163 = t_1161 - t_1162;
-        let t_1164 = t_999 * t_1163;
-        let t_1165 = t_1154 - t_1164;
-        let t_1166 = t_1008 * t_1159;
-        let t_1167 = t_1165 - t_1166;
-        let t_1168 = t_1017 * t_1157;
-        let t_1169 = t_1167 - t_1168;
-        let t_1170 = t_956 * t_1169;
-        let t_1171 = t_1153 - t_1170;
-        let t_1172 = t_963 * t_1163;
-        let t_1173 = t_1171 - t_1172;
-        let t_1174 = t_970 * t_1159;
-        let t_1175 = t_1173 - t_1174;
-        let t_1176 = t_977 * t_1157;
-        let t_1177 = t_1175 - t_1176;
-        let t_1178 = t_926 * t_1177;
-        let t_1179 = t_1152 - t_1178;
-        let t_1180 = t_930 * t_1169;
-        let t_1181 = t_1179 - t_1180;
-        let t_1182 = t_934 * t_1163;
-        let t_1183 = t_1181 - t_1182;
-        let t_1184 = t_937 * t_1159;
-        let t_1185 = t_1183 - t_1184;
-        let t_1186 = t_940 * t_1157;
-        let t_1187 = t_1185 - t_1186;
-        let t_1188 = t_911 * t_1187;
-        let t_1189 = t_1151 + t_1188;
-        let t_1190 = t_912 * t_1177;
-        let t_1191 = t_1189 - t_1190;
-        let t_1192 = t_913 * t_1169;
-        let t_1193 = t_1191 + t_1192;
-        let t_1194 = t_914 * t_1163;
-        let t_1195 = t_1193 + t_1194;
-        let t_1196 = t_915 * t_1159;
-        let t_1197 = t_1195 - t_1196;
-        let t_1198 = t_916 * t_1157;
-        let t_1199 = t_1197 - t_1198;
-        if !(t_910 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 1,
-            });
-        }
-        if !(t_922 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 2,
-            });
-        }
-        if !(t_949 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 3,
-            });
-        }
-        if !(t_989 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 4,
-            });
-        }
-        if !(t_1031 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 5,
-            });
-        }
-        if !(t_1072 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 6,
-            });
-        }
-        if !(t_1108 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 7,
-            });
-        }
-        theta_ddot[0] = t_1199; // theta_ddot(1)
-        theta_ddot[1] = t_1187; // theta_ddot(2)
-        theta_ddot[2] = t_1177; // theta_ddot(3)
-        e_ddot[0] = t_1169; // e_ddot(1)
-        e_ddot[1] = t_1163; // e_ddot(2)
-        e_ddot[2] = t_1159; // e_ddot(3)
-        e_ddot[3] = t_1157; // e_ddot(4)
-        Ok(())
-    }
-    /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
-    ///
-    /// Generated: 644 ops (232 add/sub, 398 mul, 6 div, 1 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn control_tick(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        x: &::flebot_runtime::ControlInput<3, 4>,
-        v_refg: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        v_reff: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        err: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        chi2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-        sigma: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        vz_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        vz_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        vchi_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        vchi_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_theta1: f64 = theta[0];
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        let qd_theta1: f64 = theta_dot[0];
-        let qd_theta2: f64 = theta_dot[1];
-        let qd_theta3: f64 = theta_dot[2];
-        // S1 (flebot2.toml:50)
-        let d_S1 = ::flebot_runtime::math::sin(q_theta1);
-        // C1 (flebot2.toml:51)
-        let d_C1 = ::flebot_runtime::math::cos(q_theta1);
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // S3 (flebot2.toml:54)
-        let d_S3 = ::flebot_runtime::math::sin(q_theta3);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = 3.0 * q_ey2;
-        let t_2 = (-0.6127759761433298) * q_ey3;
-        // phi_z2 (flebot2.toml:80)
-        let d_phi_z2 = t_1 - t_2;
-        let t_3 = 0.44 * d_S3;
-        let t_4 = 3.186358883719497 * d_S3;
-        // phi_x2 (flebot2.toml:78)
-        let d_phi_x2 = q_ez3 * t_4;
-        let t_5 = (-3.0) * q_ez2;
-        let t_6 = 0.44 * d_C3;
-        let t_7 = (-0.6127759761433298) * d_C3;
-        let t_8 = q_ez3 * t_7;
-        // phi_y2 (flebot2.toml:79)
-        let d_phi_y2 = t_5 + t_8;
-        let t_9 = 0.5 * d_C2;
-        let t_10 = q_ey2 * d_S2;
-        let t_11 = 0.5 * d_S2;
-        let t_12 = q_ey2 * d_C2;
-        let t_13 = (-0.44) * d_C3;
-        let t_14 = d_phi_y2 * t_13;
-        let t_15 = t_3 * d_phi_x2;
-        let t_16 = t_14 + t_15;
-        let t_17 = q_ez2 + t_16;
-        // lateral (flebot2.toml:91)
-        let d_lateral = q_ez3 + t_17;
-        let t_18 = d_S1 * d_lateral;
-        let t_19 = d_C1 * d_lateral;
-        let t_20 = (-0.5) * d_S2;
-        let t_21 = 3.186358883719497 * d_C3;
-        let t_22 = q_ez3 * t_21;
-        let t_23 = 0.6127759761433298 * d_S3;
-        let t_24 = q_ez3 * t_23;
-        let t_25 = t_13 * t_24;
-        let t_26 = t_3 * d_phi_y2;
-        let t_27 = t_25 + t_26;
-        let t_28 = d_phi_x2 * t_6;
-        let t_29 = t_3 * t_22;
-        let t_30 = t_28 + t_29;
-        let t_31 = t_27 + t_30;
-        let t_32 = d_S1 * t_31;
-        let t_33 = 1.32 * d_C3;
-        let t_34 = 1.0 + t_33;
-        let t_35 = d_C1 * t_31;
-        let t_36 = t_34 * t_34;
-        let t_37 = self.d[0] * t_36;
-        let t_38 = 1.5 + t_37;
-        let t_39 = 0.75 * d_S2;
-        let t_40 = d_C3 * d_C3;
-        let t_41 = 1.4947369527202379 * d_C3;
-        let t_42 = 1.1323764793335136 + t_41;
-        let t_43 = d_C3 * t_42;
-        let t_44 = 3.170637239664284 - t_43;
-        let t_45 = d_C3 * t_44;
-        let t_46 = 2.4019979088365786 + t_45;
-        let t_47 = self.d[0] * t_46;
-        let t_48 = 1.2822764909477633 * t_40;
-        let t_49 = t_48 - 5.439931870749653;
-        let t_50 = d_C3 * t_49;
-        let t_51 = d_C3 * t_50;
-        let t_52 = 5.7695939540552965 + t_51;
-        let t_53 = self.d[0] * t_52;
-        let t_54 = d_C2 * t_34;
-        let t_55 = 1.1323764793335136 * t_40;
-        let t_56 = d_S2 * d_C2;
-        let t_57 = 0.5661882396667568 * t_40;
-        let t_58 = 1.2009989544182893 - t_57;
-        let t_59 = d_S2 * t_58;
-        let t_60 = 0.498245650906746 * t_40;
-        let t_61 = 1.0568790798880945 - t_60;
-        let t_62 = 527.6110826533993 * t_40;
-        let t_63 = 1119.1690575897333 - t_62;
-        let t_64 = 9.8062 * d_S2;
-        let t_65 = 14.7093 * d_S2;
-        let t_66 = 1.0 / t_63;
-        let t_67 = 0.000000000001 * t_63;
-        let t_68 = t_63 - t_67;
-        let t_69 = qd_theta1 * qd_theta1;
-        let t_70 = qd_theta2 * qd_theta2;
-        let t_71 = qd_theta3 * qd_theta3;
-        let t_72 = 0.6348107147515325 * d_S2;
-        let t_73 = 0.44 * t_71;
-        let t_74 = 0.8800000000000001 * qd_theta3;
-        let t_75 = 0.22000000000000003 * qd_theta2;
-        let t_76 = t_74 - t_75;
-        let t_77 = qd_theta2 * t_76;
-        let t_78 = 0.66 * t_69;
-        let t_79 = t_73 - t_78;
-        let t_80 = t_77 + t_79;
-        let t_81 = t_75 - t_74;
-        let t_82 = qd_theta2 * t_81;
-        let t_83 = t_69 + t_71;
-        let t_84 = 0.44 * t_83;
-        let t_85 = t_82 - t_84;
-        let t_86 = d_C2 * t_85;
-        let t_87 = 1.1616 * d_C3;
-        let t_88 = 0.88 + t_87;
-        let t_89 = qd_theta2 * d_C2;
-        let t_90 = 1.5 * t_89;
-        let t_91 = 2.4019979088365786 - t_55;
-        let t_92 = d_C2 * t_91;
-        let t_93 = 0.9964913018134918 * t_40;
-        let t_94 = 2.113758159776189 - t_93;
-        let t_95 = 0.88 * qd_theta3;
-        let t_96 = 0.44 * qd_theta2;
-        let t_97 = t_95 + t_96;
-        let t_98 = qd_theta2 * t_97;
-        let t_99 = t_84 + t_98;
-        let t_100 = t_69 + t_70;
-        let t_101 = d_S2 * t_100;
-        let t_102 = 0.5 * t_101;
-        let t_103 = t_9 * t_69;
-        let t_104 = 0.75 * t_56;
-        let t_105 = t_69 * t_104;
-        let t_106 = t_70 * t_72;
-        let a_x_p_d_0: f64 = x.p_d[0];
-        let a_x_p_d_1: f64 = x.p_d[1];
-        let a_x_p_d_2: f64 = x.p_d[2];
-        let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
-        let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
-        let a_x_p_dot_d_2: f64 = x.p_dot_d[2];
-        let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
-        let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
-        let a_x_p_ddot_d_2: f64 = x.p_ddot_d[2];
-        let a_x_z_0: f64 = x.z[0];
-        let a_x_z_1: f64 = x.z[1];
-        let a_x_z_2: f64 = x.z[2];
-        let a_x_chi1_0: f64 = x.chi1[0];
-        let a_x_chi1_1: f64 = x.chi1[1];
-        let a_x_chi1_2: f64 = x.chi1[2];
-        let a_x_chi1_3: f64 = x.chi1[3];
-        let a_x_kp_0_0: f64 = x.kp[(0, 0)];
-        let a_x_kp_0_1: f64 = x.kp[(0, 1)];
-        let a_x_kp_0_2: f64 = x.kp[(0, 2)];
-        let a_x_kp_1_0: f64 = x.kp[(1, 0)];
-        let a_x_kp_1_1: f64 = x.kp[(1, 1)];
-        let a_x_kp_1_2: f64 = x.kp[(1, 2)];
-        let a_x_kp_2_0: f64 = x.kp[(2, 0)];
-        let a_x_kp_2_1: f64 = x.kp[(2, 1)];
-        let a_x_kp_2_2: f64 = x.kp[(2, 2)];
-        let a_x_ki_0_0: f64 = x.ki[(0, 0)];
-        let a_x_ki_0_1: f64 = x.ki[(0, 1)];
-        let a_x_ki_0_2: f64 = x.ki[(0, 2)];
-        let a_x_ki_1_0: f64 = x.ki[(1, 0)];
-        let a_x_ki_1_1: f64 = x.ki[(1, 1)];
-        let a_x_ki_1_2: f64 = x.ki[(1, 2)];
-        let a_x_ki_2_0: f64 = x.ki[(2, 0)];
-        let a_x_ki_2_1: f64 = x.ki[(2, 1)];
-        let a_x_ki_2_2: f64 = x.ki[(2, 2)];
-        let a_x_omega_0: f64 = x.omega[0];
-        let a_x_omega_1: f64 = x.omega[1];
-        let a_x_omega_2: f64 = x.omega[2];
-        let a_x_c1_0: f64 = x.c1[0];
-        let a_x_c1_1: f64 = x.c1[1];
-        let a_x_c1_2: f64 = x.c1[2];
-        let a_x_c1_3: f64 = x.c1[3];
-        let a_x_c2_0: f64 = x.c2[0];
-        let a_x_c2_1: f64 = x.c2[1];
-        let a_x_c2_2: f64 = x.c2[2];
-        let a_x_c2_3: f64 = x.c2[3];
-        let a_x_kappa: f64 = x.kappa;
-        let a_x_ts: f64 = x.ts;
-        let a_x_eq18: f64 = x.eq18;
-        let a_x_commanded: f64 = x.commanded;
-        let t_107 = a_x_z_0 * a_x_ki_0_0;
-        let t_108 = a_x_z_1 * a_x_ki_0_1;
-        let t_109 = t_107 + t_108;
-        let t_110 = a_x_z_2 * a_x_ki_0_2;
-        let t_111 = t_109 + t_110;
-        let t_112 = a_x_z_0 * a_x_ki_1_0;
-        let t_113 = a_x_z_1 * a_x_ki_1_1;
-        let t_114 = t_112 + t_113;
-        let t_115 = a_x_z_2 * a_x_ki_1_2;
-        let t_116 = t_114 + t_115;
-        let t_117 = a_x_z_0 * a_x_ki_2_0;
-        let t_118 = a_x_z_1 * a_x_ki_2_1;
-        let t_119 = t_117 + t_118;
-        let t_120 = a_x_z_2 * a_x_ki_2_2;
-        let t_121 = t_119 + t_120;
-        let t_122 = self.d[1] * a_x_chi1_1;
-        let t_123 = t_38 * a_x_chi1_2;
-        let t_124 = t_47 * a_x_chi1_3;
-        let t_125 = t_123 + t_124;
-        let t_126 = t_47 * a_x_chi1_2;
-        let t_127 = t_53 * a_x_chi1_3;
-        let t_128 = t_126 + t_127;
-        let t_129 = 1003.6800000000003 * a_x_chi1_0;
-        let t_130 = 591.5579749363338 * a_x_chi1_1;
-        let t_131 = 1003.6800000000003 * a_x_chi1_2;
-        let t_132 = t_63 * a_x_chi1_3;
-        let t_133 = a_x_kappa * t_129;
-        let t_134 = a_x_kappa * t_130;
-        let t_135 = a_x_kappa * t_131;
-        let t_136 = a_x_kappa * t_132;
-        let t_137 = a_x_c1_2 * t_125;
-        let t_138 = a_x_c1_3 * t_128;
-        let t_139 = t_137 - t_135;
-        let t_140 = t_138 - t_136;
-        let t_141 = d_S2 * d_C3;
-        let t_142 = d_C2 * d_S3;
-        let t_143 = t_141 + t_142;
-        let t_144 = d_C2 * d_C3;
-        let t_145 = d_S2 * d_S3;
-        let t_146 = t_144 - t_145;
-        let t_147 = 0.44 * t_143;
-        let t_148 = 0.44 * t_146;
-        let t_149 = q_ey3 * t_146;
-        let t_150 = q_ey3 * t_143;
-        let t_151 = t_11 + t_147;
-        let t_152 = d_phi_z2 * t_148;
-        let t_153 = t_151 + t_152;
-        let t_154 = t_12 + t_153;
-        let t_155 = t_149 + t_154;
-        let t_156 = t_9 + t_148;
-        let t_157 = (-0.44) * t_143;
-        let t_158 = t_20 + t_157;
-        let t_159 = t_158 - t_12;
-        let t_160 = t_159 - t_149;
-        let t_161 = t_160 - t_152;
-        let t_162 = t_157 - t_149;
-        let t_163 = t_162 - t_152;
-        let t_164 = d_phi_z2 * t_157;
-        let t_165 = t_156 + t_164;
-        let t_166 = t_165 - t_10;
-        let t_167 = t_166 - t_150;
-        let t_168 = t_148 + t_164;
-        let t_169 = t_168 - t_150;
-        let t_170 = d_S2 * t_143;
-        let t_171 = d_C2 * t_146;
-        let t_172 = t_170 + t_171;
-        let t_173 = 2.64 * t_172;
-        let t_174 = 2.7424 + t_173;
-        let t_175 = self.d[0] * t_174;
-        let t_176 = 1.5 + t_175;
-        let t_177 = d_C2 * t_143;
-        let t_178 = t_156 - t_10;
-        let t_179 = t_178 - t_150;
-        let t_180 = d_phi_z2 * t_147;
-        let t_181 = t_179 - t_180;
-        let t_182 = d_C1 * t_155;
-        let t_183 = t_182 - t_18;
-        let t_184 = d_S1 * t_155;
-        let t_185 = t_19 + t_184;
-        let t_186 = d_C1 * t_167;
-        let t_187 = d_C1 * t_169;
-        let t_188 = t_187 - t_32;
-        let t_189 = d_S1 * t_167;
-        let t_190 = d_S1 * t_169;
-        let t_191 = t_35 + t_190;
-        let t_192 = 0.88 * t_146;
-        let t_193 = self.d[0] * t_143;
-        let t_194 = 1.269621429503065 * t_170;
-        let t_195 = 1.269621429503065 * t_171;
-        let t_196 = 0.6348107147515325 * t_177;
-        let t_197 = 0.6348107147515325 * t_170;
-        let t_198 = 0.5586334289813486 + t_197;
-        let t_199 = 0.6348107147515325 * t_171;
-        let t_200 = t_198 + t_199;
-        let t_201 = 1.1 * t_170;
-        let t_202 = 1.0808 + t_201;
-        let t_203 = 1.1 * t_171;
-        let t_204 = t_202 + t_203;
-        let t_205 = 0.44 * t_170;
-        let t_206 = 0.44 * t_171;
-        let t_207 = self.d[0] * t_151;
-        let t_208 = t_34 * t_207;
-        let t_209 = t_39 + t_208;
-        let t_210 = t_61 * t_143;
-        let t_211 = t_59 + t_210;
-        let t_212 = self.d[0] * t_211;
-        let t_213 = self.d[0] * t_200;
-        let t_214 = 0.5808 + t_205;
-        let t_215 = t_206 + t_214;
-        let t_216 = self.d[0] * t_215;
-        let t_217 = self.d[0] * t_204;
-        let t_218 = 0.75 + t_217;
-        let t_219 = 1.675900286944046 + t_194;
-        let t_220 = t_195 + t_219;
-        let t_221 = self.d[0] * t_220;
-        let t_222 = 12.944184000000002 * t_143;
-        let t_223 = t_64 + t_222;
-        let t_224 = self.d[0] * t_223;
-        let t_225 = t_65 + t_224;
-        let t_226 = 12.450161661992956 * t_193;
-        let t_227 = t_209 * t_209;
-        let t_228 = t_212 * t_212;
-        let t_229 = t_227 + t_228;
-        let t_230 = t_218 * t_218;
-        let t_231 = t_213 * t_213;
-        let t_232 = t_230 + t_231;
-        let t_233 = t_216 * t_218;
-        let t_234 = self.d[2] * t_213;
-        let t_235 = t_233 + t_234;
-        let t_236 = t_216 * t_216;
-        let t_237 = self.d[3] + t_236;
-        let t_238 = 1.0 / t_229;
-        let t_239 = 0.000000000001 * t_229;
-        let t_240 = t_229 - t_239;
-        let t_241 = 1.0 / t_232;
-        let t_242 = 0.000000000001 * t_232;
-        let t_243 = t_232 - t_242;
-        let t_244 = t_235 * t_241;
-        let t_245 = t_244 * t_244;
-        let t_246 = t_232 * t_245;
-        let t_247 = t_237 - t_246;
-        let t_248 = 1.0 / t_247;
-        let t_249 = 0.000000000001 * t_237;
-        let t_250 = t_247 - t_249;
-        let t_251 = t_218 * t_244;
-        let t_252 = t_216 - t_251;
-        let t_253 = t_218 * t_241;
-        let t_254 = t_248 * t_252;
-        let t_255 = t_244 * t_254;
-        let t_256 = t_253 - t_255;
-        let t_257 = t_213 * t_244;
-        let t_258 = self.d[2] - t_257;
-        let t_259 = t_213 * t_241;
-        let t_260 = t_248 * t_258;
-        let t_261 = t_244 * t_260;
-        let t_262 = t_259 - t_261;
-        let t_263 = t_209 * t_238;
-        let t_264 = t_212 * t_238;
-        let t_265 = t_80 * t_146;
-        let t_266 = t_69 * t_146;
-        let t_267 = 0.5808 * t_266;
-        let t_268 = t_86 - t_267;
-        let t_269 = t_143 * t_268;
-        let t_270 = 0.5586334289813486 * t_143;
-        let t_271 = t_72 + t_270;
-        let t_272 = qd_theta1 * t_271;
-        let t_273 = qd_theta1 * t_272;
-        let t_274 = t_88 * t_146;
-        let t_275 = t_54 + t_274;
-        let t_276 = qd_theta2 * t_275;
-        let t_277 = qd_theta3 * t_274;
-        let t_278 = t_276 + t_277;
-        let t_279 = self.d[0] * t_278;
-        let t_280 = t_90 + t_279;
-        let t_281 = qd_theta1 * t_280;
-        let t_282 = t_94 * t_146;
-        let t_283 = t_92 + t_282;
-        let t_284 = qd_theta2 * t_283;
-        let t_285 = qd_theta3 * t_282;
-        let t_286 = t_284 + t_285;
-        let t_287 = self.d[0] * t_286;
-        let t_288 = qd_theta1 * t_287;
-        let t_289 = qd_theta2 * t_156;
-        let t_290 = qd_theta3 * t_146;
-        let t_291 = 0.88 * t_290;
-        let t_292 = t_289 + t_291;
-        let t_293 = qd_theta2 * t_292;
-        let t_294 = t_99 * t_143;
-        let t_295 = t_102 + t_294;
-        let t_296 = d_C1 * t_295;
-        let t_297 = d_C2 + t_192;
-        let t_298 = qd_theta2 * t_297;
-        let t_299 = t_291 + t_298;
-        let t_300 = d_S1 * t_299;
-        let t_301 = qd_theta1 * t_300;
-        let t_302 = t_296 + t_301;
-        let t_303 = d_S1 * t_295;
-        let t_304 = d_C1 * t_299;
-        let t_305 = qd_theta1 * t_304;
-        let t_306 = t_305 - t_303;
-        let t_307 = t_265 - t_103;
-        let t_308 = d_S2 * t_307;
-        let t_309 = t_269 + t_308;
-        let t_310 = self.d[0] * t_309;
-        let t_311 = t_310 - t_105;
-        let t_312 = t_106 + t_273;
-        let t_313 = t_146 * t_312;
-        let t_314 = t_70 * t_196;
-        let t_315 = t_314 - t_313;
-        let t_316 = self.d[0] * t_315;
-        let t_317 = t_71 * t_148;
-        let t_318 = t_293 + t_317;
-        let t_319 = t_183 * t_186;
-        let t_320 = t_185 * t_189;
-        let t_321 = t_183 * t_188;
-        let t_322 = t_185 * t_191;
-        let t_323 = t_188 * t_189;
-        let t_324 = t_186 * t_191;
-        let t_325 = qd_theta2 * t_161;
-        let t_326 = qd_theta3 * t_163;
-        let t_327 = t_325 + t_326;
-        let t_328 = qd_theta1 * t_185;
-        let t_329 = qd_theta2 * t_186;
-        let t_330 = t_329 - t_328;
-        let t_331 = qd_theta3 * t_188;
-        let t_332 = t_330 + t_331;
-        let t_333 = qd_theta1 * t_183;
-        let t_334 = qd_theta2 * t_189;
-        let t_335 = t_333 + t_334;
-        let t_336 = qd_theta3 * t_191;
-        let t_337 = t_335 + t_336;
-        let t_338 = a_x_p_d_0 - t_181;
-        let t_339 = a_x_p_d_1 - t_183;
-        let t_340 = a_x_p_d_2 - t_185;
-        let t_341 = a_x_kp_0_0 * t_338;
-        let t_342 = a_x_kp_0_1 * t_339;
-        let t_343 = t_341 + t_342;
-        let t_344 = a_x_kp_0_2 * t_340;
-        let t_345 = t_343 + t_344;
-        let t_346 = a_x_kp_1_0 * t_338;
-        let t_347 = a_x_kp_1_1 * t_339;
-        let t_348 = t_346 + t_347;
-        let t_349 = a_x_kp_1_2 * t_340;
-        let t_350 = t_348 + t_349;
-        let t_351 = a_x_kp_2_0 * t_338;
-        let t_352 = a_x_kp_2_1 * t_339;
-        let t_353 = t_351 + t_352;
-        let t_354 = a_x_kp_2_2 * t_340;
-        let t_355 = t_353 + t_354;
-        let t_356 = a_x_p_dot_d_0 + t_345;
-        let t_357 = a_x_p_dot_d_1 + t_350;
-        let t_358 = a_x_p_dot_d_2 + t_355;
-        let t_359 = t_111 + t_356;
-        let t_360 = t_116 + t_357;
-        let t_361 = t_121 + t_358;
-        let t_362 = t_324 - t_323;
-        let t_363 = t_321 + t_322;
-        let t_364 = t_319 + t_320;
-        let t_365 = t_161 * t_191;
-        let t_366 = t_163 * t_189;
-        let t_367 = t_366 - t_365;
-        let t_368 = t_163 * t_183;
-        let t_369 = t_161 * t_183;
-        let t_370 = t_161 * t_188;
-        let t_371 = t_163 * t_186;
-        let t_372 = t_370 - t_371;
-        let t_373 = t_163 * t_185;
-        let t_374 = t_161 * t_185;
-        let t_375 = t_161 * t_363;
-        let t_376 = t_163 * t_364;
-        let t_377 = t_375 - t_376;
-        let t_378 = 1.0 / t_377;
-        let t_379 = t_362 * t_378;
-        let t_380 = t_367 * t_378;
-        let t_381 = t_372 * t_378;
-        let t_382 = t_363 * t_378;
-        let t_383 = t_368 * t_378;
-        let t_384 = t_373 * t_378;
-        let t_385 = t_364 * t_378;
-        let t_386 = t_369 * t_378;
-        let t_387 = t_374 * t_378;
-        let t_388 = t_379 * t_379;
-        let t_389 = t_380 * t_380;
-        let t_390 = t_388 + t_389;
-        let t_391 = t_381 * t_381;
-        let t_392 = t_390 + t_391;
-        let t_393 = t_382 * t_382;
-        let t_394 = t_392 + t_393;
-        let t_395 = t_383 * t_383;
-        let t_396 = t_394 + t_395;
-        let t_397 = t_384 * t_384;
-        let t_398 = t_396 + t_397;
-        let t_399 = t_385 * t_385;
-        let t_400 = t_398 + t_399;
-        let t_401 = t_386 * t_386;
-        let t_402 = t_400 + t_401;
-        let t_403 = t_387 * t_387;
-        let t_404 = t_402 + t_403;
-        let t_405 = ::flebot_runtime::math::sqrt(t_404);
-        let t_406 = 1.0 / t_405;
-        let t_407 = t_359 * t_379;
-        let t_408 = t_360 * t_380;
-        let t_409 = t_407 + t_408;
-        let t_410 = t_361 * t_381;
-        let t_411 = t_409 + t_410;
-        let t_412 = t_359 * t_382;
-        let t_413 = t_360 * t_383;
-        let t_414 = t_412 - t_413;
-        let t_415 = t_361 * t_384;
-        let t_416 = t_414 - t_415;
-        let t_417 = t_359 * t_385;
-        let t_418 = t_360 * t_386;
-        let t_419 = t_418 - t_417;
-        let t_420 = t_361 * t_387;
-        let t_421 = t_419 + t_420;
-        let t_422 = a_x_omega_0 * t_411;
-        let t_423 = a_x_omega_1 * t_416;
-        let t_424 = a_x_omega_2 * t_421;
-        let t_425 = a_x_p_dot_d_0 - t_327;
-        let t_426 = a_x_p_dot_d_1 - t_332;
-        let t_427 = a_x_p_dot_d_2 - t_337;
-        let t_428 = a_x_kp_0_0 * t_425;
-        let t_429 = a_x_kp_0_1 * t_426;
-        let t_430 = t_428 + t_429;
-        let t_431 = a_x_kp_0_2 * t_427;
-        let t_432 = t_430 + t_431;
-        let t_433 = a_x_kp_1_0 * t_425;
-        let t_434 = a_x_kp_1_1 * t_426;
-        let t_435 = t_433 + t_434;
-        let t_436 = a_x_kp_1_2 * t_427;
-        let t_437 = t_435 + t_436;
-        let t_438 = a_x_kp_2_0 * t_425;
-        let t_439 = a_x_kp_2_1 * t_426;
-        let t_440 = t_438 + t_439;
-        let t_441 = a_x_kp_2_2 * t_427;
-        let t_442 = t_440 + t_441;
-        let t_443 = a_x_ki_0_0 * t_338;
-        let t_444 = a_x_ki_0_1 * t_339;
-        let t_445 = t_443 + t_444;
-        let t_446 = a_x_ki_0_2 * t_340;
-        let t_447 = t_445 + t_446;
-        let t_448 = a_x_ki_1_0 * t_338;
-        let t_449 = a_x_ki_1_1 * t_339;
-        let t_450 = t_448 + t_449;
-        let t_451 = a_x_ki_1_2 * t_340;
-        let t_452 = t_450 + t_451;
-        let t_453 = a_x_ki_2_0 * t_338;
-        let t_454 = a_x_ki_2_1 * t_339;
-        let t_455 = t_453 + t_454;
-        let t_456 = a_x_ki_2_2 * t_340;
-        let t_457 = t_455 + t_456;
-        let t_458 = t_432 + t_447;
-        let t_459 = t_437 + t_452;
-        let t_460 = t_442 + t_457;
-        let t_461 = a_x_commanded * t_458;
-        let t_462 = a_x_commanded * t_459;
-        let t_463 = a_x_commanded * t_460;
-        let t_464 = a_x_p_ddot_d_0 + t_318;
-        let t_465 = a_x_p_ddot_d_1 + t_302;
-        let t_466 = a_x_p_ddot_d_2 - t_306;
-        let t_467 = t_461 + t_464;
-        let t_468 = t_462 + t_465;
-        let t_469 = t_463 + t_466;
-        let t_470 = t_379 * t_467;
-        let t_471 = t_380 * t_468;
-        let t_472 = t_470 + t_471;
-        let t_473 = t_381 * t_469;
-        let t_474 = t_472 + t_473;
-        let t_475 = t_382 * t_467;
-        let t_476 = t_383 * t_468;
-        let t_477 = t_475 - t_476;
-        let t_478 = t_384 * t_469;
-        let t_479 = t_477 - t_478;
-        let t_480 = t_385 * t_467;
-        let t_481 = t_386 * t_468;
-        let t_482 = t_481 - t_480;
-        let t_483 = t_387 * t_469;
-        let t_484 = t_482 + t_483;
-        let t_485 = t_218 * t_479;
-        let t_486 = t_216 * t_484;
-        let t_487 = t_485 + t_486;
-        let t_488 = t_213 * t_479;
-        let t_489 = self.d[2] * t_484;
-        let t_490 = t_488 + t_489;
-        let t_491 = t_209 * t_474;
-        let t_492 = t_212 * t_474;
-        let t_493 = t_311 + t_487;
-        let t_494 = t_316 + t_490;
-        let t_495 = t_281 + t_491;
-        let t_496 = t_288 + t_492;
-        let t_497 = a_x_eq18 * t_493;
-        let t_498 = a_x_eq18 * t_494;
-        let t_499 = a_x_eq18 * t_495;
-        let t_500 = a_x_eq18 * t_496;
-        let t_501 = t_225 + t_497;
-        let t_502 = t_226 + t_498;
-        let t_503 = t_66 * t_500;
-        let t_504 = (-0.0009963334927466918) * t_501;
-        let t_505 = (-0.001690451388315109) * t_502;
-        let t_506 = (-0.0009963334927466918) * t_499;
-        let t_507 = -t_503;
-        let t_508 = q_ey2 - t_504;
-        let t_509 = q_ey3 - t_505;
-        let t_510 = q_ez2 - t_506;
-        let t_511 = q_ez3 + t_503;
-        let t_512 = a_x_chi1_0 * t_176;
-        let t_513 = a_x_chi1_1 * t_221;
-        let t_514 = t_512 + t_513;
-        let t_515 = a_x_chi1_0 * t_221;
-        let t_516 = t_122 + t_515;
-        let t_517 = t_176 * t_508;
-        let t_518 = t_221 * t_509;
-        let t_519 = t_517 + t_518;
-        let t_520 = t_221 * t_508;
-        let t_521 = self.d[1] * t_509;
-        let t_522 = t_520 + t_521;
-        let t_523 = t_38 * t_510;
-        let t_524 = t_47 * t_511;
-        let t_525 = t_523 + t_524;
-        let t_526 = t_47 * t_510;
-        let t_527 = t_53 * t_511;
-        let t_528 = t_526 + t_527;
-        let t_529 = 1003.6800000000003 * t_508;
-        let t_530 = 591.5579749363338 * t_509;
-        let t_531 = 1003.6800000000003 * t_510;
-        let t_532 = t_63 * t_511;
-        let t_533 = a_x_kappa * t_529;
-        let t_534 = a_x_kappa * t_530;
-        let t_535 = a_x_kappa * t_531;
-        let t_536 = a_x_kappa * t_532;
-        let t_537 = a_x_c1_0 * t_514;
-        let t_538 = a_x_c1_1 * t_516;
-        let t_539 = t_537 - t_133;
-        let t_540 = t_538 - t_134;
-        let t_541 = a_x_c1_0 * t_519;
-        let t_542 = a_x_c1_1 * t_522;
-        let t_543 = a_x_c1_2 * t_525;
-        let t_544 = a_x_c1_3 * t_528;
-        let t_545 = t_541 - t_533;
-        let t_546 = t_542 - t_534;
-        let t_547 = t_543 - t_535;
-        let t_548 = t_544 - t_536;
-        let t_549 = a_x_c2_0 * t_519;
-        let t_550 = a_x_c2_1 * t_522;
-        let t_551 = a_x_c2_2 * t_525;
-        let t_552 = a_x_c2_3 * t_528;
-        let t_553 = t_539 + t_549;
-        let t_554 = t_540 + t_550;
-        let t_555 = t_139 + t_551;
-        let t_556 = t_140 + t_552;
-        let t_557 = t_263 * t_555;
-        let t_558 = t_264 * t_556;
-        let t_559 = t_557 + t_558;
-        let t_560 = t_256 * t_553;
-        let t_561 = t_262 * t_554;
-        let t_562 = t_560 + t_561;
-        let t_563 = t_254 * t_553;
-        let t_564 = t_260 * t_554;
-        let t_565 = t_563 + t_564;
-        let t_566 = a_x_omega_0 * t_559;
-        let t_567 = a_x_omega_1 * t_562;
-        let t_568 = a_x_omega_2 * t_565;
-        let t_569 = t_111 * t_379;
-        let t_570 = t_116 * t_380;
-        let t_571 = t_569 + t_570;
-        let t_572 = t_121 * t_381;
-        let t_573 = t_571 + t_572;
-        let t_574 = t_111 * t_382;
-        let t_575 = t_116 * t_383;
-        let t_576 = t_574 - t_575;
-        let t_577 = t_121 * t_384;
-        let t_578 = t_576 - t_577;
-        let t_579 = t_111 * t_385;
-        let t_580 = t_116 * t_386;
-        let t_581 = t_580 - t_579;
-        let t_582 = t_121 * t_387;
-        let t_583 = t_581 + t_582;
-        let t_584 = a_x_omega_0 * t_573;
-        let t_585 = a_x_omega_1 * t_578;
-        let t_586 = a_x_omega_2 * t_583;
-        let t_587 = t_379 * t_447;
-        let t_588 = t_380 * t_452;
-        let t_589 = t_587 + t_588;
-        let t_590 = t_381 * t_457;
-        let t_591 = t_589 + t_590;
-        let t_592 = t_382 * t_447;
-        let t_593 = t_383 * t_452;
-        let t_594 = t_592 - t_593;
-        let t_595 = t_384 * t_457;
-        let t_596 = t_594 - t_595;
-        let t_597 = t_385 * t_447;
-        let t_598 = t_386 * t_452;
-        let t_599 = t_598 - t_597;
-        let t_600 = t_387 * t_457;
-        let t_601 = t_599 + t_600;
-        let t_602 = a_x_ts * t_591;
-        let t_603 = a_x_ts * t_596;
-        let t_604 = a_x_ts * t_601;
-        let t_605 = a_x_omega_0 * t_602;
-        let t_606 = a_x_omega_1 * t_603;
-        let t_607 = a_x_omega_2 * t_604;
-        let t_608 = t_139 * t_263;
-        let t_609 = t_140 * t_264;
-        let t_610 = t_608 + t_609;
-        let t_611 = t_256 * t_539;
-        let t_612 = t_262 * t_540;
-        let t_613 = t_611 + t_612;
-        let t_614 = t_254 * t_539;
-        let t_615 = t_260 * t_540;
-        let t_616 = t_614 + t_615;
-        let t_617 = a_x_omega_0 * t_610;
-        let t_618 = a_x_omega_1 * t_613;
-        let t_619 = a_x_omega_2 * t_616;
-        let t_620 = t_263 * t_547;
-        let t_621 = t_264 * t_548;
-        let t_622 = t_620 + t_621;
-        let t_623 = t_256 * t_545;
-        let t_624 = t_262 * t_546;
-        let t_625 = t_623 + t_624;
-        let t_626 = t_254 * t_545;
-        let t_627 = t_260 * t_546;
-        let t_628 = t_626 + t_627;
-        let t_629 = a_x_ts * t_622;
-        let t_630 = a_x_ts * t_625;
-        let t_631 = a_x_ts * t_628;
-        let t_632 = a_x_omega_0 * t_629;
-        let t_633 = a_x_omega_1 * t_630;
-        let t_634 = a_x_omega_2 * t_631;
-        if !(t_240 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 1,
-            });
-        }
-        if !(t_243 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 2,
-            });
-        }
-        if !(t_250 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 3,
-            });
-        }
-        if !(t_68 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "K22(theta, 0)",
-                pivot: 4,
-            });
-        }
-        v_refg[0] = t_422; // v_refg(1)
-        v_refg[1] = t_423; // v_refg(2)
-        v_refg[2] = t_424; // v_refg(3)
-        v_reff[0] = t_566; // v_reff(1)
-        v_reff[1] = t_567; // v_reff(2)
-        v_reff[2] = t_568; // v_reff(3)
-        err[0] = t_338; // err(1)
-        err[1] = t_339; // err(2)
-        err[2] = t_340; // err(3)
-        chi2[0] = t_508; // chi2(1)
-        chi2[1] = t_509; // chi2(2)
-        chi2[2] = t_510; // chi2(3)
-        chi2[3] = t_511; // chi2(4)
-        e_bar[0] = t_504; // e_bar(1)
-        e_bar[1] = t_505; // e_bar(2)
-        e_bar[2] = t_506; // e_bar(3)
-        e_bar[3] = t_507; // e_bar(4)
-        sigma[0] = t_406; // sigma
-        vz_held[0] = t_584; // vz_held(1)
-        vz_held[1] = t_585; // vz_held(2)
-        vz_held[2] = t_586; // vz_held(3)
-        vz_step[0] = t_605; // vz_step(1)
-        vz_step[1] = t_606; // vz_step(2)
-        vz_step[2] = t_607; // vz_step(3)
-        vchi_held[0] = t_617; // vchi_held(1)
-        vchi_held[1] = t_618; // vchi_held(2)
-        vchi_held[2] = t_619; // vchi_held(3)
-        vchi_step[0] = t_632; // vchi_step(1)
-        vchi_step[1] = t_633; // vchi_step(2)
-        vchi_step[2] = t_634; // vchi_step(3)
-        Ok(())
-    }
-    /// `control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`.
-    ///
-    /// Generated: 550 ops (194 add/sub, 342 mul, 6 div, 1 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn control_tick_spec(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 3usize>,
-        x: &::flebot_runtime::ControlInput<3, 4>,
-        v_refg: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        v_reff: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        err: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        chi2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 1>,
-        sigma: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        vz_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        vz_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        vchi_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-        vchi_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_theta1: f64 = theta[0];
-        let q_theta2: f64 = theta[1];
-        let q_theta3: f64 = theta[2];
-        let q_ey2: f64 = e[0];
-        let q_ey3: f64 = e[1];
-        let q_ez2: f64 = e[2];
-        let q_ez3: f64 = e[3];
-        let qd_theta1: f64 = theta_dot[0];
-        let qd_theta2: f64 = theta_dot[1];
-        let qd_theta3: f64 = theta_dot[2];
-        // S1 (flebot2.toml:50)
-        let d_S1 = ::flebot_runtime::math::sin(q_theta1);
-        // C1 (flebot2.toml:51)
-        let d_C1 = ::flebot_runtime::math::cos(q_theta1);
-        // S2 (flebot2.toml:52)
-        let d_S2 = ::flebot_runtime::math::sin(q_theta2);
-        // C2 (flebot2.toml:53)
-        let d_C2 = ::flebot_runtime::math::cos(q_theta2);
-        // S3 (flebot2.toml:54)
-        let d_S3 = ::flebot_runtime::math::sin(q_theta3);
-        // C3 (flebot2.toml:55)
-        let d_C3 = ::flebot_runtime::math::cos(q_theta3);
-        let t_1 = 3.0 * q_ey2;
-        let t_2 = (-0.6127759761433298) * q_ey3;
-        // phi_z2 (flebot2.toml:80)
-        let d_phi_z2 = t_1 - t_2;
-        let t_3 = 0.44 * d_S3;
-        let t_4 = 3.186358883719497 * d_S3;
-        // phi_x2 (flebot2.toml:78)
-        let d_phi_x2 = q_ez3 * t_4;
-        let t_5 = (-3.0) * q_ez2;
-        let t_6 = 0.44 * d_C3;
-        let t_7 = (-0.6127759761433298) * d_C3;
-        let t_8 = q_ez3 * t_7;
-        // phi_y2 (flebot2.toml:79)
-        let d_phi_y2 = t_5 + t_8;
-        let t_9 = 0.5 * d_C2;
-        let t_10 = q_ey2 * d_S2;
-        let t_11 = 0.5 * d_S2;
-        let t_12 = q_ey2 * d_C2;
-        let t_13 = (-0.44) * d_C3;
-        let t_14 = d_phi_y2 * t_13;
-        let t_15 = t_3 * d_phi_x2;
-        let t_16 = t_14 + t_15;
-        let t_17 = q_ez2 + t_16;
-        // lateral (flebot2.toml:91)
-        let d_lateral = q_ez3 + t_17;
-        let t_18 = d_S1 * d_lateral;
-        let t_19 = d_C1 * d_lateral;
-        let t_20 = (-0.5) * d_S2;
-        let t_21 = 3.186358883719497 * d_C3;
-        let t_22 = q_ez3 * t_21;
-        let t_23 = 0.6127759761433298 * d_S3;
-        let t_24 = q_ez3 * t_23;
-        let t_25 = t_13 * t_24;
-        let t_26 = t_3 * d_phi_y2;
-        let t_27 = t_25 + t_26;
-        let t_28 = d_phi_x2 * t_6;
-        let t_29 = t_3 * t_22;
-        let t_30 = t_28 + t_29;
-        let t_31 = t_27 + t_30;
-        let t_32 = d_S1 * t_31;
-        let t_33 = 1.32 * d_C3;
-        let t_34 = 1.0 + t_33;
-        let t_35 = d_C1 * t_31;
-        let t_36 = t_34 * t_34;
-        let t_37 = self.d[0] * t_36;
-        let t_38 = 1.5 + t_37;
-        let t_39 = 0.75 * d_S2;
-        let t_40 = d_C3 * d_C3;
-        let t_41 = 1.4947369527202379 * d_C3;
-        let t_42 = 1.1323764793335136 + t_41;
-        let t_43 = d_C3 * t_42;
-        let t_44 = 3.170637239664284 - t_43;
-        let t_45 = d_C3 * t_44;
-        let t_46 = 2.4019979088365786 + t_45;
-        let t_47 = self.d[0] * t_46;
-        let t_48 = 1.2822764909477633 * t_40;
-        let t_49 = t_48 - 5.439931870749653;
-        let t_50 = d_C3 * t_49;
-        let t_51 = d_C3 * t_50;
-        let t_52 = 5.7695939540552965 + t_51;
-        let t_53 = self.d[0] * t_52;
-        let t_54 = d_C2 * t_34;
-        let t_55 = 1.1323764793335136 * t_40;
-        let t_56 = d_S2 * d_C2;
-        let t_57 = 0.5661882396667568 * t_40;
-        let t_58 = 1.2009989544182893 - t_57;
-        let t_59 = d_S2 * t_58;
-        let t_60 = 0.498245650906746 * t_40;
-        let t_61 = 1.0568790798880945 - t_60;
-        let t_62 = 527.6110826533993 * t_40;
-        let t_63 = 1119.1690575897333 - t_62;
-        let t_64 = 9.8062 * d_S2;
-        let t_65 = 14.7093 * d_S2;
-        let t_66 = 1.0 / t_63;
-        let t_67 = 0.000000000001 * t_63;
-        let t_68 = t_63 - t_67;
-        let t_69 = qd_theta1 * qd_theta1;
-        let t_70 = qd_theta2 * qd_theta2;
-        let t_71 = qd_theta3 * qd_theta3;
-        let t_72 = 0.6348107147515325 * d_S2;
-        let t_73 = 0.44 * t_71;
-        let t_74 = 0.8800000000000001 * qd_theta3;
-        let t_75 = 0.22000000000000003 * qd_theta2;
-        let t_76 = t_74 - t_75;
-        let t_77 = qd_theta2 * t_76;
-        let t_78 = 0.66 * t_69;
-        let t_79 = t_73 - t_78;
-        let t_80 = t_77 + t_79;
-        let t_81 = t_75 - t_74;
-        let t_82 = qd_theta2 * t_81;
-        let t_83 = t_69 + t_71;
-        let t_84 = 0.44 * t_83;
-        let t_85 = t_82 - t_84;
-        let t_86 = d_C2 * t_85;
-        let t_87 = 1.1616 * d_C3;
-        let t_88 = 0.88 + t_87;
-        let t_89 = qd_theta2 * d_C2;
-        let t_90 = 1.5 * t_89;
-        let t_91 = 2.4019979088365786 - t_55;
-        let t_92 = d_C2 * t_91;
-        let t_93 = 0.9964913018134918 * t_40;
-        let t_94 = 2.113758159776189 - t_93;
-        let t_95 = 0.88 * qd_theta3;
-        let t_96 = 0.44 * qd_theta2;
-        let t_97 = t_95 + t_96;
-        let t_98 = qd_theta2 * t_97;
-        let t_99 = t_84 + t_98;
-        let t_100 = t_69 + t_70;
-        let t_101 = d_S2 * t_100;
-        let t_102 = 0.5 * t_101;
-        let t_103 = t_9 * t_69;
-        let t_104 = 0.75 * t_56;
-        let t_105 = t_69 * t_104;
-        let t_106 = t_70 * t_72;
-        let a_x_p_d_0: f64 = x.p_d[0];
-        let a_x_p_d_1: f64 = x.p_d[1];
-        let a_x_p_d_2: f64 = x.p_d[2];
-        let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
-        let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
-        let a_x_p_dot_d_2: f64 = x.p_dot_d[2];
-        let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
-        let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
-        let a_x_p_ddot_d_2: f64 = x.p_ddot_d[2];
-        let a_x_z_0: f64 = x.z[0];
-        let a_x_z_1: f64 = x.z[1];
-        let a_x_z_2: f64 = x.z[2];
-        let a_x_chi1_0: f64 = x.chi1[0];
-        let a_x_chi1_1: f64 = x.chi1[1];
-        let a_x_chi1_2: f64 = x.chi1[2];
-        let a_x_chi1_3: f64 = x.chi1[3];
-        let t_107 = self.d[1] * a_x_chi1_1;
-        let t_108 = t_38 * a_x_chi1_2;
-        let t_109 = t_47 * a_x_chi1_3;
-        let t_110 = t_108 + t_109;
-        let t_111 = t_47 * a_x_chi1_2;
-        let t_112 = t_53 * a_x_chi1_3;
-        let t_113 = t_111 + t_112;
-        let t_114 = 1003.6800000000003 * a_x_chi1_0;
-        let t_115 = 591.5579749363338 * a_x_chi1_1;
-        let t_116 = 1003.6800000000003 * a_x_chi1_2;
-        let t_117 = t_63 * a_x_chi1_3;
-        let t_118 = 16.0 * a_x_z_0;
-        let t_119 = 16.0 * a_x_z_1;
-        let t_120 = 8.0 * a_x_z_2;
-        let t_121 = 559.3169920000008 * t_110;
-        let t_122 = 559.3169920000008 * t_113;
-        let t_123 = t_121 - t_116;
-        let t_124 = t_122 - t_117;
-        let t_125 = d_S2 * d_C3;
-        let t_126 = d_C2 * d_S3;
-        let t_127 = t_125 + t_126;
-        let t_128 = d_C2 * d_C3;
-        let t_129 = d_S2 * d_S3;
-        let t_130 = t_128 - t_129;
-        let t_131 = 0.44 * t_127;
-        let t_132 = 0.44 * t_130;
-        let t_133 = q_ey3 * t_130;
-        let t_134 = q_ey3 * t_127;
-        let t_135 = t_11 + t_131;
-        let t_136 = d_phi_z2 * t_132;
-        let t_137 = t_135 + t_136;
-        let t_138 = t_12 + t_137;
-        let t_139 = t_133 + t_138;
-        let t_140 = t_9 + t_132;
-        let t_141 = (-0.44) * t_127;
-        let t_142 = t_20 + t_141;
-        let t_143 = t_142 - t_12;
-        let t_144 = t_143 - t_133;
-        let t_145 = t_144 - t_136;
-        let t_146 = t_141 - t_133;
-        let t_147 = t_146 - t_136;
-        let t_148 = d_phi_z2 * t_141;
-        let t_149 = t_140 + t_148;
-        let t_150 = t_149 - t_10;
-        let t_151 = t_150 - t_134;
-        let t_152 = t_132 + t_148;
-        let t_153 = t_152 - t_134;
-        let t_154 = d_S2 * t_127;
-        let t_155 = d_C2 * t_130;
-        let t_156 = t_154 + t_155;
-        let t_157 = 2.64 * t_156;
-        let t_158 = 2.7424 + t_157;
-        let t_159 = self.d[0] * t_158;
-        let t_160 = 1.5 + t_159;
-        let t_161 = d_C2 * t_127;
-        let t_162 = t_140 - t_10;
-        let t_163 = t_162 - t_134;
-        let t_164 = d_phi_z2 * t_131;
-        let t_165 = t_163 - t_164;
-        let t_166 = d_C1 * t_139;
-        let t_167 = t_166 - t_18;
-        let t_168 = d_S1 * t_139;
-        let t_169 = t_19 + t_168;
-        let t_170 = d_C1 * t_151;
-        let t_171 = d_C1 * t_153;
-        let t_172 = t_171 - t_32;
-        let t_173 = d_S1 * t_151;
-        let t_174 = d_S1 * t_153;
-        let t_175 = t_35 + t_174;
-        let t_176 = 0.88 * t_130;
-        let t_177 = self.d[0] * t_127;
-        let t_178 = 1.269621429503065 * t_154;
-        let t_179 = 1.269621429503065 * t_155;
-        let t_180 = 0.6348107147515325 * t_161;
-        let t_181 = 0.6348107147515325 * t_154;
-        let t_182 = 0.5586334289813486 + t_181;
-        let t_183 = 0.6348107147515325 * t_155;
-        let t_184 = t_182 + t_183;
-        let t_185 = 1.1 * t_154;
-        let t_186 = 1.0808 + t_185;
-        let t_187 = 1.1 * t_155;
-        let t_188 = t_186 + t_187;
-        let t_189 = 0.44 * t_154;
-        let t_190 = 0.44 * t_155;
-        let t_191 = self.d[0] * t_135;
-        let t_192 = t_34 * t_191;
-        let t_193 = t_39 + t_192;
-        let t_194 = t_61 * t_127;
-        let t_195 = t_59 + t_194;
-        let t_196 = self.d[0] * t_195;
-        let t_197 = self.d[0] * t_184;
-        let t_198 = 0.5808 + t_189;
-        let t_199 = t_190 + t_198;
-        let t_200 = self.d[0] * t_199;
-        let t_201 = self.d[0] * t_188;
-        let t_202 = 0.75 + t_201;
-        let t_203 = 1.675900286944046 + t_178;
-        let t_204 = t_179 + t_203;
-        let t_205 = self.d[0] * t_204;
-        let t_206 = 12.944184000000002 * t_127;
-        let t_207 = t_64 + t_206;
-        let t_208 = self.d[0] * t_207;
-        let t_209 = t_65 + t_208;
-        let t_210 = 12.450161661992956 * t_177;
-        let t_211 = t_193 * t_193;
-        let t_212 = t_196 * t_196;
-        let t_213 = t_211 + t_212;
-        let t_214 = t_202 * t_202;
-        let t_215 = t_197 * t_197;
-        let t_216 = t_214 + t_215;
-        let t_217 = t_200 * t_202;
-        let t_218 = self.d[2] * t_197;
-        let t_219 = t_217 + t_218;
-        let t_220 = t_200 * t_200;
-        let t_221 = self.d[3] + t_220;
-        let t_222 = 1.0 / t_213;
-        let t_223 = 0.000000000001 * t_213;
-        let t_224 = t_213 - t_223;
-        let t_225 = 1.0 / t_216;
-        let t_226 = 0.000000000001 * t_216;
-        let t_227 = t_216 - t_226;
-        let t_228 = t_219 * t_225;
-        let t_229 = t_228 * t_228;
-        let t_230 = t_216 * t_229;
-        let t_231 = t_221 - t_230;
-        let t_232 = 1.0 / t_231;
-        let t_233 = 0.000000000001 * t_221;
-        let t_234 = t_231 - t_233;
-        let t_235 = t_202 * t_228;
-        let t_236 = t_200 - t_235;
-        let t_237 = t_202 * t_225;
-        let t_238 = t_232 * t_236;
-        let t_239 = t_228 * t_238;
-        let t_240 = t_237 - t_239;
-        let t_241 = t_197 * t_228;
-        let t_242 = self.d[2] - t_241;
-        let t_243 = t_197 * t_225;
-        let t_244 = t_232 * t_242;
-        let t_245 = t_228 * t_244;
-        let t_246 = t_243 - t_245;
-        let t_247 = t_193 * t_222;
-        let t_248 = t_196 * t_222;
-        let t_249 = t_80 * t_130;
-        let t_250 = t_69 * t_130;
-        let t_251 = 0.5808 * t_250;
-        let t_252 = t_86 - t_251;
-        let t_253 = t_127 * t_252;
-        let t_254 = 0.5586334289813486 * t_127;
-        let t_255 = t_72 + t_254;
-        let t_256 = qd_theta1 * t_255;
-        let t_257 = qd_theta1 * t_256;
-        let t_258 = t_88 * t_130;
-        let t_259 = t_54 + t_258;
-        let t_260 = qd_theta2 * t_259;
-        let t_261 = qd_theta3 * t_258;
-        let t_262 = t_260 + t_261;
-        let t_263 = self.d[0] * t_262;
-        let t_264 = t_90 + t_263;
-        let t_265 = qd_theta1 * t_264;
-        let t_266 = t_94 * t_130;
-        let t_267 = t_92 + t_266;
-        let t_268 = qd_theta2 * t_267;
-        let t_269 = qd_theta3 * t_266;
-        let t_270 = t_268 + t_269;
-        let t_271 = self.d[0] * t_270;
-        let t_272 = qd_theta1 * t_271;
-        let t_273 = qd_theta2 * t_140;
-        let t_274 = qd_theta3 * t_130;
-        let t_275 = 0.88 * t_274;
-        let t_276 = t_273 + t_275;
-        let t_277 = qd_theta2 * t_276;
-        let t_278 = t_99 * t_127;
-        let t_279 = t_102 + t_278;
-        let t_280 = d_C1 * t_279;
-        let t_281 = d_C2 + t_176;
-        let t_282 = qd_theta2 * t_281;
-        let t_283 = t_275 + t_282;
-        let t_284 = d_S1 * t_283;
-        let t_285 = qd_theta1 * t_284;
-        let t_286 = t_280 + t_285;
-        let t_287 = d_S1 * t_279;
-        let t_288 = d_C1 * t_283;
-        let t_289 = qd_theta1 * t_288;
-        let t_290 = t_289 - t_287;
-        let t_291 = t_249 - t_103;
-        let t_292 = d_S2 * t_291;
-        let t_293 = t_253 + t_292;
-        let t_294 = self.d[0] * t_293;
-        let t_295 = t_294 - t_105;
-        let t_296 = t_106 + t_257;
-        let t_297 = t_130 * t_296;
-        let t_298 = t_70 * t_180;
-        let t_299 = t_298 - t_297;
-        let t_300 = self.d[0] * t_299;
-        let t_301 = t_71 * t_132;
-        let t_302 = t_277 + t_301;
-        let t_303 = t_167 * t_170;
-        let t_304 = t_169 * t_173;
-        let t_305 = t_167 * t_172;
-        let t_306 = t_169 * t_175;
-        let t_307 = t_172 * t_173;
-        let t_308 = t_170 * t_175;
-        let t_309 = a_x_p_d_0 - t_165;
-        let t_310 = a_x_p_d_1 - t_167;
-        let t_311 = a_x_p_d_2 - t_169;
-        let t_312 = t_308 - t_307;
-        let t_313 = t_305 + t_306;
-        let t_314 = t_303 + t_304;
-        let t_315 = t_145 * t_175;
-        let t_316 = t_147 * t_173;
-        let t_317 = t_316 - t_315;
-        let t_318 = t_147 * t_167;
-        let t_319 = t_145 * t_167;
-        let t_320 = t_145 * t_172;
-        let t_321 = t_147 * t_170;
-        let t_322 = t_320 - t_321;
-        let t_323 = t_147 * t_169;
-        let t_324 = t_145 * t_169;
-        let t_325 = t_145 * t_313;
-        let t_326 = t_147 * t_314;
-        let t_327 = t_325 - t_326;
-        let t_328 = 1.0 / t_327;
-        let t_329 = t_312 * t_328;
-        let t_330 = t_317 * t_328;
-        let t_331 = t_322 * t_328;
-        let t_332 = t_313 * t_328;
-        let t_333 = t_318 * t_328;
-        let t_334 = t_323 * t_328;
-        let t_335 = t_314 * t_328;
-        let t_336 = t_319 * t_328;
-        let t_337 = t_324 * t_328;
-        let t_338 = t_329 * t_329;
-        let t_339 = t_330 * t_330;
-        let t_340 = t_338 + t_339;
-        let t_341 = t_331 * t_331;
-        let t_342 = t_340 + t_341;
-        let t_343 = t_332 * t_332;
-        let t_344 = t_342 + t_343;
-        let t_345 = t_333 * t_333;
-        let t_346 = t_344 + t_345;
-        let t_347 = t_334 * t_334;
-        let t_348 = t_346 + t_347;
-        let t_349 = t_335 * t_335;
-        let t_350 = t_348 + t_349;
-        let t_351 = t_336 * t_336;
-        let t_352 = t_350 + t_351;
-        let t_353 = t_337 * t_337;
-        let t_354 = t_352 + t_353;
-        let t_355 = ::flebot_runtime::math::sqrt(t_354);
-        let t_356 = 1.0 / t_355;
-        let t_357 = a_x_p_ddot_d_0 + t_302;
-        let t_358 = a_x_p_ddot_d_1 + t_286;
-        let t_359 = a_x_p_ddot_d_2 - t_290;
-        let t_360 = a_x_chi1_0 * t_160;
-        let t_361 = a_x_chi1_1 * t_205;
-        let t_362 = t_360 + t_361;
-        let t_363 = a_x_chi1_0 * t_205;
-        let t_364 = t_107 + t_363;
-        let t_365 = 8.0 * t_309;
-        let t_366 = 8.0 * t_310;
-        let t_367 = 4.0 * t_311;
-        let t_368 = a_x_p_dot_d_0 + t_365;
-        let t_369 = a_x_p_dot_d_1 + t_366;
-        let t_370 = a_x_p_dot_d_2 + t_367;
-        let t_371 = t_118 + t_368;
-        let t_372 = t_119 + t_369;
-        let t_373 = t_120 + t_370;
-        let t_374 = t_329 * t_371;
-        let t_375 = t_330 * t_372;
-        let t_376 = t_374 + t_375;
-        let t_377 = t_331 * t_373;
-        let t_378 = t_376 + t_377;
-        let t_379 = t_332 * t_371;
-        let t_380 = t_333 * t_372;
-        let t_381 = t_379 - t_380;
-        let t_382 = t_334 * t_373;
-        let t_383 = t_381 - t_382;
-        let t_384 = t_335 * t_371;
-        let t_385 = t_336 * t_372;
-        let t_386 = t_385 - t_384;
-        let t_387 = t_337 * t_373;
-        let t_388 = t_386 + t_387;
-        let t_389 = 2.86 * t_378;
-        let t_390 = 2.86 * t_383;
-        let t_391 = 2.52 * t_388;
-        let t_392 = 16.0 * t_309;
-        let t_393 = 16.0 * t_310;
-        let t_394 = 8.0 * t_311;
-        let t_395 = t_329 * t_357;
-        let t_396 = t_330 * t_358;
-        let t_397 = t_395 + t_396;
-        let t_398 = t_331 * t_359;
-        let t_399 = t_397 + t_398;
-        let t_400 = t_332 * t_357;
-        let t_401 = t_333 * t_358;
-        let t_402 = t_400 - t_401;
-        let t_403 = t_334 * t_359;
-        let t_404 = t_402 - t_403;
-        let t_405 = t_335 * t_357;
-        let t_406 = t_336 * t_358;
-        let t_407 = t_406 - t_405;
-        let t_408 = t_337 * t_359;
-        let t_409 = t_407 + t_408;
-        let t_410 = t_202 * t_404;
-        let t_411 = t_200 * t_409;
-        let t_412 = t_410 + t_411;
-        let t_413 = t_197 * t_404;
-        let t_414 = self.d[2] * t_409;
-        let t_415 = t_413 + t_414;
-        let t_416 = t_193 * t_399;
-        let t_417 = t_196 * t_399;
-        let t_418 = t_295 + t_412;
-        let t_419 = t_300 + t_415;
-        let t_420 = t_265 + t_416;
-        let t_421 = t_272 + t_417;
-        let t_422 = t_209 + t_418;
-        let t_423 = t_210 + t_419;
-        let t_424 = t_66 * t_421;
-        let t_425 = (-0.0009963334927466918) * t_422;
-        let t_426 = (-0.001690451388315109) * t_423;
-        let t_427 = (-0.0009963334927466918) * t_420;
-        let t_428 = -t_424;
-        let t_429 = q_ey2 - t_425;
-        let t_430 = q_ey3 - t_426;
-        let t_431 = q_ez2 - t_427;
-        let t_432 = q_ez3 + t_424;
-        let t_433 = t_160 * t_429;
-        let t_434 = t_205 * t_430;
-        let t_435 = t_433 + t_434;
-        let t_436 = t_205 * t_429;
-        let t_437 = self.d[1] * t_430;
-        let t_438 = t_436 + t_437;
-        let t_439 = t_38 * t_431;
-        let t_440 = t_47 * t_432;
-        let t_441 = t_439 + t_440;
-        let t_442 = t_47 * t_431;
-        let t_443 = t_53 * t_432;
-        let t_444 = t_442 + t_443;
-        let t_445 = 1003.6800000000003 * t_429;
-        let t_446 = 591.5579749363338 * t_430;
-        let t_447 = 1003.6800000000003 * t_431;
-        let t_448 = t_63 * t_432;
-        let t_449 = 3091.33312 * t_362;
-        let t_450 = 3091.33312 * t_364;
-        let t_451 = t_449 - t_114;
-        let t_452 = t_450 - t_115;
-        let t_453 = 3091.33312 * t_435;
-        let t_454 = 3091.33312 * t_438;
-        let t_455 = 559.3169920000008 * t_441;
-        let t_456 = 559.3169920000008 * t_444;
-        let t_457 = t_453 - t_445;
-        let t_458 = t_454 - t_446;
-        let t_459 = t_455 - t_447;
-        let t_460 = t_456 - t_448;
-        let t_461 = 44.54400000000001 * t_435;
-        let t_462 = 44.54400000000001 * t_438;
-        let t_463 = 22.27199999999999 * t_441;
-        let t_464 = 22.27199999999999 * t_444;
-        let t_465 = t_451 + t_461;
-        let t_466 = t_452 + t_462;
-        let t_467 = t_123 + t_463;
-        let t_468 = t_124 + t_464;
-        let t_469 = t_247 * t_467;
-        let t_470 = t_248 * t_468;
-        let t_471 = t_469 + t_470;
-        let t_472 = t_240 * t_465;
-        let t_473 = t_246 * t_466;
-        let t_474 = t_472 + t_473;
-        let t_475 = t_238 * t_465;
-        let t_476 = t_244 * t_466;
-        let t_477 = t_475 + t_476;
-        let t_478 = 2.86 * t_471;
-        let t_479 = 2.86 * t_474;
-        let t_480 = 2.52 * t_477;
-        let t_481 = t_118 * t_329;
-        let t_482 = t_119 * t_330;
-        let t_483 = t_481 + t_482;
-        let t_484 = t_120 * t_331;
-        let t_485 = t_483 + t_484;
-        let t_486 = t_118 * t_332;
-        let t_487 = t_119 * t_333;
-        let t_488 = t_486 - t_487;
-        let t_489 = t_120 * t_334;
-        let t_490 = t_488 - t_489;
-        let t_491 = t_118 * t_335;
-        let t_492 = t_119 * t_336;
-        let t_493 = t_492 - t_491;
-        let t_494 = t_120 * t_337;
-        let t_495 = t_493 + t_494;
-        let t_496 = 2.86 * t_485;
-        let t_497 = 2.86 * t_490;
-        let t_498 = 2.52 * t_495;
-        let t_499 = t_329 * t_392;
-        let t_500 = t_330 * t_393;
-        let t_501 = t_499 + t_500;
-        let t_502 = t_331 * t_394;
-        let t_503 = t_501 + t_502;
-        let t_504 = t_332 * t_392;
-        let t_505 = t_333 * t_393;
-        let t_506 = t_504 - t_505;
-        let t_507 = t_334 * t_394;
-        let t_508 = t_506 - t_507;
-        let t_509 = t_335 * t_392;
-        let t_510 = t_336 * t_393;
-        let t_511 = t_510 - t_509;
-        let t_512 = t_337 * t_394;
-        let t_513 = t_511 + t_512;
-        let t_514 = 0.02234375 * t_503;
-        let t_515 = 0.02234375 * t_508;
-        let t_516 = 0.0196875 * t_513;
-        let t_517 = t_123 * t_247;
-        let t_518 = t_124 * t_248;
-        let t_519 = t_517 + t_518;
-        let t_520 = t_240 * t_451;
-        let t_521 = t_246 * t_452;
-        let t_522 = t_520 + t_521;
-        let t_523 = t_238 * t_451;
-        let t_524 = t_244 * t_452;
-        let t_525 = t_523 + t_524;
-        let t_526 = 2.86 * t_519;
-        let t_527 = 2.86 * t_522;
-        let t_528 = 2.52 * t_525;
-        let t_529 = t_247 * t_459;
-        let t_530 = t_248 * t_460;
-        let t_531 = t_529 + t_530;
-        let t_532 = t_240 * t_457;
-        let t_533 = t_246 * t_458;
-        let t_534 = t_532 + t_533;
-        let t_535 = t_238 * t_457;
-        let t_536 = t_244 * t_458;
-        let t_537 = t_535 + t_536;
-        let t_538 = 0.02234375 * t_531;
-        let t_539 = 0.02234375 * t_534;
-        let t_540 = 0.0196875 * t_537;
-        if !(t_224 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 1,
-            });
-        }
-        if !(t_227 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 2,
-            });
-        }
-        if !(t_234 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 3,
-            });
-        }
-        if !(t_68 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "K22(theta, 0)",
-                pivot: 4,
-            });
-        }
-        v_refg[0] = t_389; // v_refg(1)
-        v_refg[1] = t_390; // v_refg(2)
-        v_refg[2] = t_391; // v_refg(3)
-        v_reff[0] = t_478; // v_reff(1)
-        v_reff[1] = t_479; // v_reff(2)
-        v_reff[2] = t_480; // v_reff(3)
-        err[0] = t_309; // err(1)
-        err[1] = t_310; // err(2)
-        err[2] = t_311; // err(3)
-        chi2[0] = t_429; // chi2(1)
-        chi2[1] = t_430; // chi2(2)
-        chi2[2] = t_431; // chi2(3)
-        chi2[3] = t_432; // chi2(4)
-        e_bar[0] = t_425; // e_bar(1)
-        e_bar[1] = t_426; // e_bar(2)
-        e_bar[2] = t_427; // e_bar(3)
-        e_bar[3] = t_428; // e_bar(4)
-        sigma[0] = t_356; // sigma
-        vz_held[0] = t_496; // vz_held(1)
-        vz_held[1] = t_497; // vz_held(2)
-        vz_held[2] = t_498; // vz_held(3)
-        vz_step[0] = t_514; // vz_step(1)
-        vz_step[1] = t_515; // vz_step(2)
-        vz_step[2] = t_516; // vz_step(3)
-        vchi_held[0] = t_526; // vchi_held(1)
-        vchi_held[1] = t_527; // vchi_held(2)
-        vchi_held[2] = t_528; // vchi_held(3)
-        vchi_step[0] = t_538; // vchi_step(1)
-        vchi_step[1] = t_539; // vchi_step(2)
-        vchi_step[2] = t_540; // vchi_step(3)
-        Ok(())
     }
 }
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl ::flebot_runtime::ArmModel<3, 4> for Model {
-    type Params = Params;
-    const NAME: &'static str = NAME;
-    const TS: f64 = TS;
-    const POLES: [[f64; 2]; 4] = POLES;
-    const KP: [f64; 3] = KP;
-    const KI: [f64; 3] = KI;
-    const DRIVERS: Option<::flebot_runtime::Drivers<3>> = Some(::flebot_runtime::Drivers {
-        psi: PSI,
-        omega: OMEGA,
-    });
-    const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
-    const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
-    const PARAM_INFO: &'static [::flebot_runtime::ParamInfo] = &PARAM_INFO;
-    #[inline]
-    fn params(&self) -> &Params {
-        Self::params(self)
-    }
-    #[inline]
-    fn set_params(&mut self, p: Params) -> Result<(), ::flebot_runtime::ParamError> {
-        Self::set_params(self, p)
-    }
-    #[inline]
-    fn param(&self, name: &str) -> Option<f64> {
-        self.params.get(name)
-    }
-    #[inline]
-    fn set_param(
-        &mut self,
-        name: &str,
-        value: f64,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        Self::set_param(self, name, value)
-    }
-    #[inline]
-    fn scale(&self) -> f64 {
-        Self::scale(self)
-    }
-    #[inline]
-    fn tip_position(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        p: &mut ::flebot_runtime::nalgebra::SVector<f64, 3>,
-    ) {
-        Self::tip_position(self, theta, e, p)
-    }
-    #[inline]
-    fn jacobians(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        j_theta: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 3>,
-        j_e: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 4>,
-    ) {
-        Self::jacobians(self, theta, e, j_theta, j_e)
-    }
-    #[inline]
-    fn mass_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        m11: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 3>,
-        m12: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 4>,
-        m21: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 3>,
-        m22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-    ) {
-        Self::mass_matrix(self, theta, e, m11, m12, m21, m22)
-    }
-    #[inline]
-    fn stiffness(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        k22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        k22_tilde: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-    ) {
-        Self::stiffness(self, theta, e, k22, k22_tilde)
-    }
-    #[inline]
-    fn gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        g1: &mut ::flebot_runtime::nalgebra::SVector<f64, 3>,
-        g2: &mut ::flebot_runtime::nalgebra::SVector<f64, 4>,
-    ) {
-        Self::gravity(self, theta, e, g1, g2)
-    }
-    #[inline]
-    fn coriolis(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        h1: &mut ::flebot_runtime::nalgebra::SVector<f64, 3>,
-        h2: &mut ::flebot_runtime::nalgebra::SVector<f64, 4>,
-    ) {
-        Self::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
-    }
-    #[inline]
-    fn elastic_force(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        u1: &mut ::flebot_runtime::nalgebra::SVector<f64, 3>,
-        u2: &mut ::flebot_runtime::nalgebra::SVector<f64, 4>,
-    ) {
-        Self::elastic_force(self, theta, e, u1, u2)
-    }
-    #[inline]
-    fn potential(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-    ) -> (f64, f64) {
-        let mut u = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        let mut v_g = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        Self::potential(self, theta, e, &mut u, &mut v_g);
-        (u[0], v_g[0])
-    }
-    #[inline]
-    fn m21_pinv(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        m21_pinv: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 4>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::m21_pinv(self, theta, m21_pinv)
-    }
-    #[inline]
-    fn r_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        r: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 3, 4>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::r_matrix(self, theta, r)
-    }
-    #[inline]
-    fn gains(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-    ) {
-        Self::gains(self, theta, k1, k2)
-    }
-    #[inline]
-    fn gains_paper(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-    ) {
-        Self::gains_paper(self, theta, k1, k2)
-    }
-    #[inline]
-    fn e_bar_gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SVector<f64, 4>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::e_bar_gravity(self, theta, e_bar)
-    }
-    #[inline]
-    fn control_terms(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        out: &mut ::flebot_runtime::ControlTerms<3, 4>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::control_terms(
-            self,
-            theta,
-            e,
-            theta_dot,
-            &mut out.p,
-            &mut out.j_theta,
-            &mut out.m21_pinv,
-            &mut out.k1,
-            &mut out.k1_paper,
-            &mut out.k2,
-            &mut out.m21_0,
-            &mut out.m22_0,
-            &mut out.k22_0,
-            &mut out.g2_0,
-            &mut out.h2_0,
-            &mut out.jdot_theta_dot,
-        )
-    }
-    #[inline]
-    fn forward_dynamics(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        f_theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        f_e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        shift_theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        shift_e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        theta_ddot: &mut ::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e_ddot: &mut ::flebot_runtime::nalgebra::SVector<f64, 4>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::forward_dynamics(
-            self,
-            theta,
-            e,
-            theta_dot,
-            e_dot,
-            f_theta,
-            f_e,
-            shift_theta,
-            shift_e,
-            theta_ddot,
-            e_ddot,
-        )
-    }
-    #[inline]
-    fn control_tick(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        x: &::flebot_runtime::ControlInput<3, 4>,
-        out: &mut ::flebot_runtime::ControlOutput<3, 4>,
-    ) -> Option<Result<(), ::flebot_runtime::Singular>> {
-        let mut sigma = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        let r = Self::control_tick(
-            self,
-            theta,
-            e,
-            theta_dot,
-            x,
-            &mut out.v_refg,
-            &mut out.v_reff,
-            &mut out.err,
-            &mut out.chi2,
-            &mut out.e_bar,
-            &mut sigma,
-            &mut out.vz_held,
-            &mut out.vz_step,
-            &mut out.vchi_held,
-            &mut out.vchi_step,
-        );
-        out.sigma = sigma[0];
-        Some(r)
-    }
-    #[inline]
-    fn control_tick_spec(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 4>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 3>,
-        x: &::flebot_runtime::ControlInput<3, 4>,
-        out: &mut ::flebot_runtime::ControlOutput<3, 4>,
-    ) -> Option<Result<(), ::flebot_runtime::Singular>> {
-        let mut sigma = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        let r = Self::control_tick_spec(
-            self,
-            theta,
-            e,
-            theta_dot,
-            x,
-            &mut out.v_refg,
-            &mut out.v_reff,
-            &mut out.err,
-            &mut out.chi2,
-            &mut out.e_bar,
-            &mut sigma,
-            &mut out.vz_held,
-            &mut out.vz_step,
-            &mut out.vchi_held,
-            &mut out.vchi_step,
-        );
-        out.sigma = sigma[0];
-        Some(r)
-    }
-}
+pub use self::generated::*;

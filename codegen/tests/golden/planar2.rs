@@ -23,2162 +23,1795 @@
 //   control_tick_spec      147 ops (48 add/sub, 91 mul, 3 div, 0 neg, 4 sin/cos/tan/exp/ln, 1 sqrt)
 //   total                  736 ops in all functions (shared work counted per function)
 
-/// Name of the spec this module was generated from.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const NAME: &str = "planar2";
-/// Number of joints (theta).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const N_R: usize = 2;
-/// Number of deflections (e).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const N_F: usize = 1;
-/// Dimension of the tip position p.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const M: usize = 2;
-/// Sampling period Ts, s.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const TS: f64 = 0.005;
-/// Scale factor k of eq (14).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const K: f64 = 277.77777777777777;
-/// mu = 1 / k.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const MU: f64 = 0.0036;
-/// epsilon = sqrt(mu).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const EPSILON: f64 = 0.06;
-/// Closed-loop poles [a, b] (a +- b j), one pair per deflection, eq (53).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const POLES: [[f64; 2]; 1] = [[0.9, 0.1]];
-/// Diagonal of K_P, eq (13).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const KP: [f64; 2] = [5.0, 5.0];
-/// Diagonal of K_I, eq (13).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const KI: [f64; 2] = [10.0, 10.0];
-/// Driver gains Psi, eq (11) (empty when the spec has no actuators).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const PSI: [f64; 2] = [100.0, 40.0];
-/// Back-emf coefficients Omega, eq (11).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const OMEGA: [f64; 2] = [2.0, 2.0];
-/// Driver voltage limit, V.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const VOLTAGE_LIMIT: Option<f64> = Some(10.0);
-/// Smallest admissible singular value of J_theta.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const SINGULARITY_THRESHOLD: Option<f64> = Some(0.01);
-/// The spec's parameters: (name, value, unit); the run-time ones at their defaults.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const PARAMETERS: [(&str, f64, &str); 12] = [
-    ("L1", 0.4, "m"),
-    ("L2", 0.6, "m"),
-    ("EI", 20.0, "N*m^2"),
-    ("m2", 2.0, "kg"),
-    ("mp", 0.5, "kg"),
-    ("J1", 0.2, "kg*m^2"),
-    ("J2", 0.05, "kg*m^2"),
-    ("K1", 100.0, "N*m/V"),
-    ("K2", 40.0, "N*m/V"),
-    ("W1", 2.0, "V*s/rad"),
-    ("W2", 2.0, "V*s/rad"),
-    ("g", 9.81, "m/s^2"),
-];
-/// Operation count of each generated function (per call; `set_params`: once per
-/// parameter set).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const OP_COUNTS: [(&str, usize); 20] = [
-    ("tip_position", 15),
-    ("jacobians", 16),
-    ("mass_matrix", 32),
-    ("stiffness", 0),
-    ("gravity", 12),
-    ("coriolis", 61),
-    ("elastic_force", 1),
-    ("potential", 12),
-    ("body_positions", 15),
-    ("m21_pinv", 17),
-    ("r_matrix", 18),
-    ("gains", 0),
-    ("gains_paper", 0),
-    ("fast_subsystem", 0),
-    ("fast_subsystem_paper", 0),
-    ("e_bar_gravity", 3),
-    ("control_terms", 58),
-    ("forward_dynamics", 141),
-    ("control_tick", 188),
-    ("control_tick_spec", 147),
-];
-/// The run-time parameters (`runtime = true` in the spec, or
-/// `Config::runtime_parameters`); every other parameter is folded into the code.
-/// `Default` is the spec's values.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub struct Params {}
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Default for Params {
-    fn default() -> Self {
-        Params {}
-    }
-}
-/// Name, unit, source, default and sign rule of each run-time parameter, in the order
-/// of the fields of [`Params`].
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const PARAM_INFO: [::flebot_runtime::ParamInfo; 0] = [];
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Params {
-    /// The value of the run-time parameter `name`.
-    pub fn get(&self, name: &str) -> Option<f64> {
-        match name {
-            _ => None,
+/// The model `planar2` generated from its spec (re-exported by the module that includes it).
+pub mod generated {
+    #![allow(
+        dead_code,
+        unused_variables,
+        unused_parens,
+        non_snake_case,
+        clippy::all,
+        clippy::pedantic
+    )]
+    use ::flebot_runtime as rt;
+    /// Name of the spec this module was generated from.
+    pub const NAME: &str = "planar2";
+    /// Number of joints (theta).
+    pub const N_R: usize = 2;
+    /// Number of deflections (e).
+    pub const N_F: usize = 1;
+    /// Dimension of the tip position p.
+    pub const M: usize = 2;
+    /// Sampling period Ts, s.
+    pub const TS: f64 = 0.005;
+    /// Scale factor k of eq (14).
+    pub const K: f64 = 277.77777777777777;
+    /// mu = 1 / k.
+    pub const MU: f64 = 0.0036;
+    /// epsilon = sqrt(mu).
+    pub const EPSILON: f64 = 0.06;
+    /// Closed-loop poles [a, b] (a +- b j), one pair per deflection, eq (53).
+    pub const POLES: [[f64; 2]; 1] = [[0.9, 0.1]];
+    /// Diagonal of K_P, eq (13).
+    pub const KP: [f64; 2] = [5.0, 5.0];
+    /// Diagonal of K_I, eq (13).
+    pub const KI: [f64; 2] = [10.0, 10.0];
+    /// Driver gains Psi, eq (11) (empty when the spec has no actuators).
+    pub const PSI: [f64; 2] = [100.0, 40.0];
+    /// Back-emf coefficients Omega, eq (11).
+    pub const OMEGA: [f64; 2] = [2.0, 2.0];
+    /// Driver voltage limit, V.
+    pub const VOLTAGE_LIMIT: Option<f64> = Some(10.0);
+    /// Smallest admissible singular value of J_theta.
+    pub const SINGULARITY_THRESHOLD: Option<f64> = Some(0.01);
+    /// The spec's parameters: (name, value, unit); the run-time ones at their defaults.
+    pub const PARAMETERS: [(&str, f64, &str); 12] = [
+        ("L1", 0.4, "m"),
+        ("L2", 0.6, "m"),
+        ("EI", 20.0, "N*m^2"),
+        ("m2", 2.0, "kg"),
+        ("mp", 0.5, "kg"),
+        ("J1", 0.2, "kg*m^2"),
+        ("J2", 0.05, "kg*m^2"),
+        ("K1", 100.0, "N*m/V"),
+        ("K2", 40.0, "N*m/V"),
+        ("W1", 2.0, "V*s/rad"),
+        ("W2", 2.0, "V*s/rad"),
+        ("g", 9.81, "m/s^2"),
+    ];
+    /// Operation count of each generated function (per call; `set_params`: once per
+    /// parameter set).
+    pub const OP_COUNTS: [(&str, usize); 20] = [
+        ("tip_position", 15),
+        ("jacobians", 16),
+        ("mass_matrix", 32),
+        ("stiffness", 0),
+        ("gravity", 12),
+        ("coriolis", 61),
+        ("elastic_force", 1),
+        ("potential", 12),
+        ("body_positions", 15),
+        ("m21_pinv", 17),
+        ("r_matrix", 18),
+        ("gains", 0),
+        ("gains_paper", 0),
+        ("fast_subsystem", 0),
+        ("fast_subsystem_paper", 0),
+        ("e_bar_gravity", 3),
+        ("control_terms", 58),
+        ("forward_dynamics", 141),
+        ("control_tick", 188),
+        ("control_tick_spec", 147),
+    ];
+    /// The run-time parameters (`runtime = true` in the spec, or
+    /// `Config::runtime_parameters`); every other parameter is folded into the code.
+    /// `Default` is the spec's values.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct Params {}
+    impl Default for Params {
+        fn default() -> Self {
+            Params {}
         }
     }
-    /// Set the run-time parameter `name` (checked: finite, and > 0 where its unit
-    /// says so).
-    pub fn set(
-        &mut self,
-        name: &str,
-        value: f64,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        match name {
-            _ => Err(::flebot_runtime::ParamError::Unknown),
+    /// Name, unit, source, default and sign rule of each run-time parameter, in the order
+    /// of the fields of [`Params`].
+    pub const PARAM_INFO: [rt::ParamInfo; 0] = [];
+    impl Params {
+        /// The value of the run-time parameter `name`.
+        pub fn get(&self, name: &str) -> Option<f64> {
+            match name {
+                _ => None,
+            }
+        }
+        /// Set the run-time parameter `name` (checked: finite, and > 0 where its unit
+        /// says so).
+        pub fn set(&mut self, name: &str, value: f64) -> Result<(), rt::ParamError> {
+            match name {
+                _ => Err(rt::ParamError::Unknown),
+            }
+        }
+        /// Check every value: finite, and > 0 where its unit says so.
+        pub fn validate(&self) -> Result<(), rt::ParamError> {
+            Ok(())
         }
     }
-    /// Check every value: finite, and > 0 where its unit says so.
-    pub fn validate(&self) -> Result<(), ::flebot_runtime::ParamError> {
-        Ok(())
+    /// The values that depend on the run-time parameters only, computed once per set.
+    fn derived(p: &Params) -> [f64; 0] {
+        []
     }
-}
-/// The values that depend on the run-time parameters only, computed once per set.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-fn derived(p: &Params) -> [f64; 0] {
-    []
-}
-/// The generated model with its run-time parameters: the functions are its methods.
-/// Construction and `set_params` check the parameters and compute what depends on
-/// them alone; the methods do no allocation and do not panic.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub struct Model {
-    params: Params,
-    d: [f64; 0],
-}
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Default for Model {
-    /// The spec's parameter values (checked when the module was generated).
-    fn default() -> Self {
-        let params = <Params as Default>::default();
-        Model {
-            params,
-            d: derived(&params),
-        }
-    }
-}
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Model {
-    /// The model with these run-time parameters, or the first one that is wrong.
-    pub fn new(params: Params) -> Result<Model, ::flebot_runtime::ParamError> {
-        params.validate()?;
-        let d = derived(&params);
-        if d.iter().any(|x| !x.is_finite()) {
-            return Err(::flebot_runtime::ParamError::NonFiniteModel);
-        }
-        Ok(Model { params, d })
-    }
-    /// The run-time parameters in force.
-    pub fn params(&self) -> &Params {
-        &self.params
-    }
-    /// Replace the run-time parameters; on an error the model is unchanged.
-    pub fn set_params(
-        &mut self,
+    /// The generated model with its run-time parameters: the functions are its methods.
+    /// Construction and `set_params` check the parameters and compute what depends on
+    /// them alone; the methods do no allocation and do not panic.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct Model {
         params: Params,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        *self = Self::new(params)?;
-        Ok(())
+        d: [f64; 0],
     }
-    /// Set one run-time parameter by name; on an error the model is unchanged.
-    pub fn set_param(
-        &mut self,
-        name: &str,
-        value: f64,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        let mut p = self.params;
-        p.set(name, value)?;
-        self.set_params(p)
-    }
-    /// The scale factor k of eq (14).
-    pub fn scale(&self) -> f64 {
-        K
-    }
-    /// Tip position p = f(theta, e), eq (1).
-    ///
-    /// Generated: 15 ops (5 add/sub, 6 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn tip_position(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        p: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        // elbow[0] (planar2.toml:34)
-        let d_elbow_0 = 0.4 * d_c1;
-        // elbow[1] (planar2.toml:34)
-        let d_elbow_1 = 0.4 * d_s1;
-        let t_2 = 0.6 * d_c12;
-        let t_3 = d_elbow_0 + t_2;
-        let t_4 = q_w * d_s12;
-        let t_5 = t_3 - t_4;
-        let t_6 = 0.6 * d_s12;
-        let t_7 = d_elbow_1 + t_6;
-        let t_8 = q_w * d_c12;
-        let t_9 = t_7 + t_8;
-        p[0] = t_5; // p(1)
-        p[1] = t_9; // p(2)
-    }
-    /// Rigid and flexible Jacobians J_theta = dp/dtheta and J_e = dp/de, eq (3)-(4).
-    ///
-    /// Generated: 16 ops (5 add/sub, 6 mul, 0 div, 1 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn jacobians(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        j_theta: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        j_e: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        // elbow[0] (planar2.toml:34)
-        let d_elbow_0 = 0.4 * d_c1;
-        let t_2 = 0.6 * d_c12;
-        let t_3 = q_w * d_s12;
-        let t_4 = q_w * d_c12;
-        let t_5 = -d_s12;
-        let t_6 = (-0.4) * d_s1;
-        let t_7 = (-0.6) * d_s12;
-        let t_8 = t_7 - t_4;
-        let t_9 = t_2 - t_3;
-        let t_10 = d_elbow_0 + t_9;
-        let t_11 = t_6 + t_8;
-        j_theta[(0, 0)] = t_11; // J_theta(1,1)
-        j_theta[(0, 1)] = t_8; // J_theta(1,2)
-        j_theta[(1, 0)] = t_10; // J_theta(2,1)
-        j_theta[(1, 1)] = t_9; // J_theta(2,2)
-        j_e[0] = t_5; // J_e(1)
-        j_e[1] = d_c12; // J_e(2)
-    }
-    /// Blocks of the mass matrix M(q) = sum m J_b^T J_b + diag(I_m, 0), eq (7)-(8).
-    ///
-    /// Generated: 32 ops (12 add/sub, 16 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn mass_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        m11: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m12: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        m21: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 2>,
-        m22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        // elbow[1] (planar2.toml:34)
-        let d_elbow_1 = 0.4 * d_s1;
-        let t_2 = q_w * q_w;
-        let t_3 = 0.5 * t_2;
-        let t_4 = d_c1 * d_s12;
-        let t_5 = d_c1 * d_c12;
-        let t_6 = d_s1 * d_s12;
-        let t_7 = t_3 + 0.22999999999999998;
-        let t_8 = (-0.2) * t_4;
-        let t_9 = (-0.4) * t_4;
-        let t_10 = t_5 + t_6;
-        let t_11 = 0.2 * t_10;
-        let t_12 = 0.3 + t_11;
-        let t_13 = 0.2 * d_s1;
-        let t_14 = d_c12 * t_13;
-        let t_15 = t_8 + t_14;
-        let t_16 = q_w * t_15;
-        let t_17 = 0.12 * t_10;
-        let t_18 = t_3 + 0.18;
-        let t_19 = t_17 + t_18;
-        let t_20 = t_16 + t_19;
-        let t_21 = d_c12 * d_elbow_1;
-        let t_22 = t_9 + t_21;
-        let t_23 = q_w * t_22;
-        let t_24 = 0.24 * t_10;
-        let t_25 = t_3 + 0.78;
-        let t_26 = t_24 + t_25;
-        let t_27 = t_23 + t_26;
-        m11[(0, 0)] = t_27; // M11(1,1)
-        m11[(0, 1)] = t_20; // M11(1,2)
-        m11[(1, 0)] = t_20; // M11(2,1)
-        m11[(1, 1)] = t_7; // M11(2,2)
-        m12[0] = t_12; // M12(1)
-        m12[1] = 0.3; // M12(2)
-        m21[(0, 0)] = t_12; // M21(1,1)
-        m21[(0, 1)] = 0.3; // M21(1,2)
-        m22[0] = 0.5; // M22
-    }
-    /// Stiffness K22 = d2U/de2 and the scaled K22~ = K22 / k, eq (8), (14)-(16).
-    ///
-    /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn stiffness(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        k22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        k22_tilde: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        k22[0] = 277.77777777777777; // K22
-        k22_tilde[0] = 1.0; // K22_tilde
-    }
-    /// Gravity terms g1, g2 = dV_g/dq, eq (7)-(8).
-    ///
-    /// Generated: 12 ops (4 add/sub, 5 mul, 0 div, 0 neg, 3 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        g1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        g2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        let t_2 = q_w * d_s12;
-        let t_3 = 4.905 * d_c12;
-        let t_4 = 2.943 * d_c12;
-        let t_5 = 4.905 * t_2;
-        let t_6 = 9.81 * d_c1;
-        let t_7 = t_6 - t_5;
-        let t_8 = t_4 + t_7;
-        let t_9 = t_4 - t_5;
-        g1[0] = t_8; // g1(1)
-        g1[1] = t_9; // g1(2)
-        g2[0] = t_3; // g2
-    }
-    /// Coriolis and centrifugal terms h = Mdot qdot - d(1/2 qdot^T M qdot)/dq, eq (7)-(8).
-    ///
-    /// Generated: 61 ops (20 add/sub, 37 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn coriolis(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        h1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        h2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        let qd_q1: f64 = theta_dot[0];
-        let qd_q2: f64 = theta_dot[1];
-        let qd_w: f64 = e_dot[0];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        let t_2 = 0.5 * q_w;
-        let t_3 = d_c1 * d_s12;
-        let t_4 = 0.2 * t_3;
-        let t_5 = d_s1 * d_c12;
-        let t_6 = 0.2 * t_5;
-        let t_7 = d_c1 * d_c12;
-        let t_8 = d_s1 * d_s12;
-        let t_9 = 0.4 * t_3;
-        let t_10 = q_w * qd_q2;
-        let t_11 = t_7 + t_8;
-        let t_12 = 0.2 * t_11;
-        let t_13 = t_3 - t_5;
-        let t_14 = qd_q2 * qd_q2;
-        let t_15 = q_w * qd_w;
-        let t_16 = qd_w * t_10;
-        let t_17 = q_w * t_14;
-        let t_18 = 0.4 * t_7;
-        let t_19 = 0.4000000000000001 * t_8;
-        let t_20 = t_18 + t_19;
-        let t_21 = qd_q1 * t_20;
-        let t_22 = qd_q2 * t_12;
-        let t_23 = qd_w - t_22;
-        let t_24 = t_23 - t_21;
-        let t_25 = q_w * t_24;
-        let t_26 = 0.24 * qd_q1;
-        let t_27 = 0.4 * qd_w;
-        let t_28 = t_26 + t_27;
-        let t_29 = 0.12 * qd_q2;
-        let t_30 = t_28 + t_29;
-        let t_31 = d_s12 * t_30;
-        let t_32 = d_c1 * t_31;
-        let t_33 = d_c12 * t_30;
-        let t_34 = d_s1 * t_33;
-        let t_35 = t_34 - t_32;
-        let t_36 = t_25 + t_35;
-        let t_37 = qd_q2 * t_36;
-        let t_38 = q_w - t_9;
-        let t_39 = 0.4000000000000001 * t_5;
-        let t_40 = t_38 + t_39;
-        let t_41 = qd_w * t_40;
-        let t_42 = qd_q1 * t_41;
-        let t_43 = t_37 + t_42;
-        let t_44 = q_w * t_12;
-        let t_45 = 0.12 * t_13;
-        let t_46 = t_44 + t_45;
-        let t_47 = qd_q1 * t_46;
-        let t_48 = t_15 + t_47;
-        let t_49 = qd_q1 * t_48;
-        let t_50 = t_16 + t_49;
-        let t_51 = t_4 - t_2;
-        let t_52 = t_51 - t_6;
-        let t_53 = qd_q1 * t_52;
-        let t_54 = t_53 - t_10;
-        let t_55 = qd_q1 * t_54;
-        let t_56 = 0.5 * t_17;
-        let t_57 = t_55 - t_56;
-        h1[0] = t_43; // h1(1)
-        h1[1] = t_50; // h1(2)
-        h2[0] = t_57; // h2
-    }
-    /// Elastic generalised forces dU/dtheta and dU/de (K22 e for a quadratic energy).
-    ///
-    /// Generated: 1 ops (0 add/sub, 1 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn elastic_force(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        u1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        u2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        let q_w: f64 = e[0];
-        let t_1 = 277.77777777777777 * q_w;
-        u1[0] = 0.0; // u1(1)
-        u1[1] = 0.0; // u1(2)
-        u2[0] = t_1; // u2
-    }
-    /// Elastic energy U and gravitational potential V_g (for energy checks).
-    ///
-    /// Generated: 12 ops (3 add/sub, 6 mul, 0 div, 0 neg, 3 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn potential(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        u: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        v_g: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        let t_2 = q_w * d_c12;
-        let t_3 = q_w * q_w;
-        let t_4 = 138.88888888888889 * t_3;
-        let t_5 = 4.905 * t_2;
-        let t_6 = 2.943 * d_s12;
-        let t_7 = 9.81 * d_s1;
-        let t_8 = t_5 + t_7;
-        let t_9 = t_6 + t_8;
-        u[0] = t_4; // U
-        v_g[0] = t_9; // V_g
-    }
-    /// Positions of the lumped bodies, one column per body, in spec order.
-    ///
-    /// Generated: 15 ops (5 add/sub, 6 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn body_positions(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        r: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        // elbow[0] (planar2.toml:34)
-        let d_elbow_0 = 0.4 * d_c1;
-        // elbow[1] (planar2.toml:34)
-        let d_elbow_1 = 0.4 * d_s1;
-        let t_2 = 0.6 * d_c12;
-        let t_3 = d_elbow_0 + t_2;
-        let t_4 = q_w * d_s12;
-        let t_5 = t_3 - t_4;
-        let t_6 = 0.6 * d_s12;
-        let t_7 = d_elbow_1 + t_6;
-        let t_8 = q_w * d_c12;
-        let t_9 = t_7 + t_8;
-        r[(0, 0)] = d_elbow_0; // r(1,1)
-        r[(0, 1)] = t_5; // r(1,2)
-        r[(1, 0)] = d_elbow_1; // r(2,1)
-        r[(1, 1)] = t_9; // r(2,2)
-    }
-    /// Pseudo-inverse M21+ of M21(theta, 0), eq (48), by an LDLᵀ solve of the normal equations.
-    ///
-    /// Generated: 17 ops (5 add/sub, 7 mul, 1 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn m21_pinv(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        m21_pinv: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        let t_2 = d_c1 * d_c12;
-        let t_3 = d_s1 * d_s12;
-        let t_4 = t_2 + t_3;
-        let t_5 = 0.2 * t_4;
-        let t_6 = 0.3 + t_5;
-        let t_7 = t_6 * t_6;
-        let t_8 = t_7 + 0.09;
-        let t_9 = 1.0 / t_8;
-        let t_10 = 0.000000000001 * t_8;
-        let t_11 = t_8 - t_10;
-        let t_12 = t_6 * t_9;
-        let t_13 = 0.3 * t_9;
-        if !(t_11 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21M21ᵀ(theta, 0)",
-                pivot: 1,
-            });
+    impl Default for Model {
+        /// The spec's parameter values (checked when the module was generated).
+        fn default() -> Self {
+            let params = <Params as Default>::default();
+            Model {
+                params,
+                d: derived(&params),
+            }
         }
-        m21_pinv[0] = t_12; // M21_pinv(1)
-        m21_pinv[1] = t_13; // M21_pinv(2)
-        Ok(())
     }
-    /// R = M21+ M22 at (theta, 0), eq (56).
-    ///
-    /// Generated: 18 ops (5 add/sub, 8 mul, 1 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn r_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        r: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        let t_2 = d_c1 * d_c12;
-        let t_3 = d_s1 * d_s12;
-        let t_4 = t_2 + t_3;
-        let t_5 = 0.2 * t_4;
-        let t_6 = 0.3 + t_5;
-        let t_7 = t_6 * t_6;
-        let t_8 = t_7 + 0.09;
-        let t_9 = 1.0 / t_8;
-        let t_10 = 0.000000000001 * t_8;
-        let t_11 = t_8 - t_10;
-        let t_12 = t_6 * t_9;
-        let t_13 = 0.5 * t_12;
-        let t_14 = 0.15 * t_9;
-        if !(t_11 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21M21ᵀ(theta, 0)",
-                pivot: 1,
-            });
+    impl Model {
+        /// The model with these run-time parameters, or the first one that is wrong.
+        pub fn new(params: Params) -> Result<Model, rt::ParamError> {
+            params.validate()?;
+            let d = derived(&params);
+            if d.iter().any(|x| !x.is_finite()) {
+                return Err(rt::ParamError::NonFiniteModel);
+            }
+            Ok(Model { params, d })
         }
-        r[0] = t_13; // R(1)
-        r[1] = t_14; // R(2)
-        Ok(())
-    }
-    /// Pole-assignment gains K1, K2 of eq (46) at (theta, 0) in physical time (K22, not K22~), with the spec's Ts and poles folded in.
-    ///
-    /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn gains(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        k1[0] = 122.2222222222224; // K1
-        k2[0] = 19.999999999999996; // K2
-    }
-    /// Pole-assignment gains K1, K2 of eq (46) as printed (with K22~ = K22/k), at (theta, 0).
-    ///
-    /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn gains_paper(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        k1[0] = 399.00000000000017; // K1
-        k2[0] = 19.999999999999996; // K2
-    }
-    /// Discrete fast subsystem G, H of eq (34)-(35) at (theta, 0), physical time (K22).
-    ///
-    /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn fast_subsystem(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        g: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        h: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        g[(0, 0)] = 1.0; // G(1,1)
-        g[(0, 1)] = 0.005; // G(1,2)
-        g[(1, 0)] = (-2.7777777777777777); // G(2,1)
-        g[(1, 1)] = 1.0; // G(2,2)
-        h[0] = 0.0; // H(1)
-        h[1] = 0.01; // H(2)
-        Ok(())
-    }
-    /// Discrete fast subsystem G, H of eq (34)-(35) as printed (K22~), at (theta, 0).
-    ///
-    /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn fast_subsystem_paper(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        g: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        h: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        g[(0, 0)] = 1.0; // G(1,1)
-        g[(0, 1)] = 0.005; // G(1,2)
-        g[(1, 0)] = (-0.01); // G(2,1)
-        g[(1, 1)] = 1.0; // G(2,2)
-        h[0] = 0.0; // H(1)
-        h[1] = 0.01; // H(2)
-        Ok(())
-    }
-    /// Quasi-static deflection under gravity alone: e_bar = -K22^-1 g2 at (theta, 0), eq (18) without motion terms.
-    ///
-    /// Generated: 3 ops (1 add/sub, 1 mul, 0 div, 0 neg, 1 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn e_bar_gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        let t_2 = (-0.017658) * d_c12;
-        e_bar[0] = t_2; // e_bar
-        Ok(())
-    }
-    /// Everything one controller tick reads, in one straight-line function so that shared work is done once: p, J_theta at (theta, e) (eq 13); M21+, the gains K1, K2 (physical) and K1 with K22~ (paper) at (theta, 0) (eq 46-48); M21, K22, g2 and h2(theta, theta_dot, 0, 0) at e = 0 and Jdot_theta theta_dot, the terms of eq (18).
-    ///
-    /// Generated: 58 ops (20 add/sub, 33 mul, 1 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn control_terms(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        p: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        j_theta: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m21_pinv: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        k1_paper: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        m21_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 2>,
-        m22_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        k22_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        g2_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        h2_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        jdot_theta_dot: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        let qd_q1: f64 = theta_dot[0];
-        let qd_q2: f64 = theta_dot[1];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        // elbow[0] (planar2.toml:34)
-        let d_elbow_0 = 0.4 * d_c1;
-        // elbow[1] (planar2.toml:34)
-        let d_elbow_1 = 0.4 * d_s1;
-        let t_2 = 0.6 * d_c12;
-        let t_3 = q_w * d_s12;
-        let t_4 = 0.6 * d_s12;
-        let t_5 = d_elbow_1 + t_4;
-        let t_6 = q_w * d_c12;
-        let t_7 = t_5 + t_6;
-        let t_8 = (-0.4) * d_s1;
-        let t_9 = (-0.6) * d_s12;
-        let t_10 = t_8 + t_9;
-        let t_11 = t_10 - t_6;
-        let t_12 = t_9 - t_6;
-        let t_13 = t_2 - t_3;
-        let t_14 = d_c1 * d_s12;
-        let t_15 = d_s1 * d_c12;
-        let t_16 = d_c1 * d_c12;
-        let t_17 = d_s1 * d_s12;
-        let t_18 = 4.905 * d_c12;
-        let t_19 = (-0.4) * d_c1;
-        let t_20 = (-0.6) * d_c12;
-        let t_21 = t_19 + t_20;
-        let t_22 = t_16 + t_17;
-        let t_23 = 0.2 * t_22;
-        let t_24 = 0.3 + t_23;
-        let t_25 = t_24 * t_24;
-        let t_26 = t_25 + 0.09;
-        let t_27 = 1.0 / t_26;
-        let t_28 = 0.000000000001 * t_26;
-        let t_29 = t_26 - t_28;
-        let t_30 = t_24 * t_27;
-        let t_31 = 0.3 * t_27;
-        let t_32 = t_14 - t_15;
-        let t_33 = qd_q1 * t_32;
-        let t_34 = qd_q1 * t_33;
-        let t_35 = 0.2 * t_34;
-        let t_36 = qd_q1 * t_10;
-        let t_37 = qd_q2 * t_9;
-        let t_38 = t_36 + t_37;
-        let t_39 = qd_q1 * t_21;
-        let t_40 = qd_q2 * t_20;
-        let t_41 = t_39 + t_40;
-        let t_42 = qd_q1 * t_41;
-        let t_43 = qd_q1 * t_20;
-        let t_44 = t_40 + t_43;
-        let t_45 = qd_q2 * t_44;
-        let t_46 = t_42 + t_45;
-        let t_47 = qd_q1 * t_38;
-        let t_48 = qd_q1 * t_9;
-        let t_49 = t_37 + t_48;
-        let t_50 = qd_q2 * t_49;
-        let t_51 = t_47 + t_50;
-        let t_52 = d_elbow_0 + t_13;
-        if !(t_29 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21M21ᵀ(theta, 0)",
-                pivot: 1,
-            });
+        /// The run-time parameters in force.
+        pub fn params(&self) -> &Params {
+            &self.params
         }
-        p[0] = t_52; // p(1)
-        p[1] = t_7; // p(2)
-        j_theta[(0, 0)] = t_11; // J_theta(1,1)
-        j_theta[(0, 1)] = t_12; // J_theta(1,2)
-        j_theta[(1, 0)] = t_52; // J_theta(2,1)
-        j_theta[(1, 1)] = t_13; // J_theta(2,2)
-        m21_pinv[0] = t_30; // M21_pinv(1)
-        m21_pinv[1] = t_31; // M21_pinv(2)
-        k1[0] = 122.2222222222224; // K1
-        k1_paper[0] = 399.00000000000017; // K1_paper
-        k2[0] = 19.999999999999996; // K2
-        m21_0[(0, 0)] = t_24; // M21_0(1,1)
-        m21_0[(0, 1)] = 0.3; // M21_0(1,2)
-        m22_0[0] = 0.5; // M22_0
-        k22_0[0] = 277.77777777777777; // K22_0
-        g2_0[0] = t_18; // g2_0
-        h2_0[0] = t_35; // h2_0
-        jdot_theta_dot[0] = t_46; // Jdot_theta_dot(1)
-        jdot_theta_dot[1] = t_51; // Jdot_theta_dot(2)
-        Ok(())
+        /// Replace the run-time parameters; on an error the model is unchanged.
+        pub fn set_params(&mut self, params: Params) -> Result<(), rt::ParamError> {
+            *self = Self::new(params)?;
+            Ok(())
+        }
+        /// Set one run-time parameter by name; on an error the model is unchanged.
+        pub fn set_param(
+            &mut self,
+            name: &str,
+            value: f64,
+        ) -> Result<(), rt::ParamError> {
+            let mut p = self.params;
+            p.set(name, value)?;
+            self.set_params(p)
+        }
+        /// The scale factor k of eq (14).
+        pub fn scale(&self) -> f64 {
+            K
+        }
+        /// Tip position p = f(theta, e), eq (1).
+        ///
+        /// Generated: 15 ops (5 add/sub, 6 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn tip_position(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            p: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w: f64 = e[0];
+            // ── p: Tip position p(θ, e), m (NR)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            // elbow[0] (planar2.toml:34)
+            let d_elbow_0 = 0.4 * d_c1;
+            // elbow[1] (planar2.toml:34)
+            let d_elbow_1 = 0.4 * d_s1;
+            let t_2 = 0.6 * d_c12;
+            let t_3 = d_elbow_0 + t_2;
+            let t_4 = q_w * d_s12;
+            let t_5 = t_3 - t_4;
+            let t_6 = 0.6 * d_s12;
+            let t_7 = d_elbow_1 + t_6;
+            let t_8 = q_w * d_c12;
+            let t_9 = t_7 + t_8;
+            p[0] = t_5; // p(1)
+            p[1] = t_9; // p(2)
+        }
+        /// Rigid and flexible Jacobians J_theta = dp/dtheta and J_e = dp/de, eq (3)-(4).
+        ///
+        /// Generated: 16 ops (5 add/sub, 6 mul, 0 div, 1 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn jacobians(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            j_e: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w: f64 = e[0];
+            // ── J_theta: J_θ = ∂p/∂θ (NR × NR)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            // elbow[0] (planar2.toml:34)
+            let d_elbow_0 = 0.4 * d_c1;
+            let t_2 = 0.6 * d_c12;
+            let t_3 = q_w * d_s12;
+            let t_4 = q_w * d_c12;
+            let t_5 = (-0.4) * d_s1;
+            let t_6 = (-0.6) * d_s12;
+            let t_7 = t_6 - t_4;
+            let t_8 = t_2 - t_3;
+            let t_9 = d_elbow_0 + t_8;
+            let t_10 = t_5 + t_7;
+            // ── J_e: J_e = ∂p/∂e (NR × NF)
+            let t_11 = -d_s12;
+            j_theta[(0, 0)] = t_10; // J_theta(1,1)
+            j_theta[(0, 1)] = t_7; // J_theta(1,2)
+            j_theta[(1, 0)] = t_9; // J_theta(2,1)
+            j_theta[(1, 1)] = t_8; // J_theta(2,2)
+            j_e[0] = t_11; // J_e(1)
+            j_e[1] = d_c12; // J_e(2)
+        }
+        /// Blocks of the mass matrix M(q) = sum m J_b^T J_b + diag(I_m, 0), eq (7)-(8).
+        ///
+        /// Generated: 32 ops (12 add/sub, 16 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn mass_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            m11: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m12: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            m21: &mut rt::nalgebra::SMatrix<f64, 1, 2>,
+            m22: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w: f64 = e[0];
+            // ── M11: Mass-matrix block M11 (NR × NR)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            // elbow[1] (planar2.toml:34)
+            let d_elbow_1 = 0.4 * d_s1;
+            let t_2 = q_w * q_w;
+            let t_3 = 0.5 * t_2;
+            let t_4 = d_c1 * d_s12;
+            let t_5 = d_c1 * d_c12;
+            let t_6 = d_s1 * d_s12;
+            let t_7 = t_3 + 0.22999999999999998;
+            let t_8 = (-0.2) * t_4;
+            let t_9 = (-0.4) * t_4;
+            let t_10 = t_5 + t_6;
+            let t_11 = 0.2 * d_s1;
+            let t_12 = d_c12 * t_11;
+            let t_13 = t_8 + t_12;
+            let t_14 = q_w * t_13;
+            let t_15 = 0.12 * t_10;
+            let t_16 = t_3 + 0.18;
+            let t_17 = t_15 + t_16;
+            let t_18 = t_14 + t_17;
+            let t_19 = d_c12 * d_elbow_1;
+            let t_20 = t_9 + t_19;
+            let t_21 = q_w * t_20;
+            let t_22 = 0.24 * t_10;
+            let t_23 = t_3 + 0.78;
+            let t_24 = t_22 + t_23;
+            let t_25 = t_21 + t_24;
+            // ── M12: Mass-matrix block M12 (NR × NF)
+            let t_26 = 0.2 * t_10;
+            let t_27 = 0.3 + t_26;
+            m11[(0, 0)] = t_25; // M11(1,1)
+            m11[(0, 1)] = t_18; // M11(1,2)
+            m11[(1, 0)] = t_18; // M11(2,1)
+            m11[(1, 1)] = t_7; // M11(2,2)
+            m12[0] = t_27; // M12(1)
+            m12[1] = 0.3; // M12(2)
+            m21[(0, 0)] = t_27; // M21(1,1)
+            m21[(0, 1)] = 0.3; // M21(1,2)
+            m22[0] = 0.5; // M22
+        }
+        /// Stiffness K22 = d2U/de2 and the scaled K22~ = K22 / k, eq (8), (14)-(16).
+        ///
+        /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn stiffness(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            k22: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            k22_tilde: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            k22[0] = 277.77777777777777; // K22
+            k22_tilde[0] = 1.0; // K22_tilde
+        }
+        /// Gravity terms g1, g2 = dV_g/dq, eq (7)-(8).
+        ///
+        /// Generated: 12 ops (4 add/sub, 5 mul, 0 div, 0 neg, 3 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            g1: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            g2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w: f64 = e[0];
+            // ── g1: Gravity term ∂V_g/∂θ (NR)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            let t_2 = q_w * d_s12;
+            let t_3 = 2.943 * d_c12;
+            let t_4 = 4.905 * t_2;
+            let t_5 = 9.81 * d_c1;
+            let t_6 = t_5 - t_4;
+            let t_7 = t_3 + t_6;
+            let t_8 = t_3 - t_4;
+            // ── g2: Gravity term ∂V_g/∂e (NF)
+            let t_9 = 4.905 * d_c12;
+            g1[0] = t_7; // g1(1)
+            g1[1] = t_8; // g1(2)
+            g2[0] = t_9; // g2
+        }
+        /// Coriolis and centrifugal terms h = Mdot qdot - d(1/2 qdot^T M qdot)/dq, eq (7)-(8).
+        ///
+        /// Generated: 61 ops (20 add/sub, 37 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn coriolis(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            e_dot: &rt::nalgebra::SVector<f64, 1usize>,
+            h1: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            h2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w: f64 = e[0];
+            let qd_q1: f64 = theta_dot[0];
+            let qd_q2: f64 = theta_dot[1];
+            let qd_w: f64 = e_dot[0];
+            // ── h1: Coriolis and centrifugal term h1 (NR)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            let t_2 = d_c1 * d_s12;
+            let t_3 = d_s1 * d_c12;
+            let t_4 = d_c1 * d_c12;
+            let t_5 = d_s1 * d_s12;
+            let t_6 = 0.4 * t_2;
+            let t_7 = q_w * qd_q2;
+            let t_8 = t_4 + t_5;
+            let t_9 = 0.2 * t_8;
+            let t_10 = t_2 - t_3;
+            let t_11 = q_w * qd_w;
+            let t_12 = qd_w * t_7;
+            let t_13 = 0.4 * t_4;
+            let t_14 = 0.4000000000000001 * t_5;
+            let t_15 = t_13 + t_14;
+            let t_16 = qd_q1 * t_15;
+            let t_17 = qd_q2 * t_9;
+            let t_18 = qd_w - t_17;
+            let t_19 = t_18 - t_16;
+            let t_20 = q_w * t_19;
+            let t_21 = 0.24 * qd_q1;
+            let t_22 = 0.4 * qd_w;
+            let t_23 = t_21 + t_22;
+            let t_24 = 0.12 * qd_q2;
+            let t_25 = t_23 + t_24;
+            let t_26 = d_s12 * t_25;
+            let t_27 = d_c1 * t_26;
+            let t_28 = d_c12 * t_25;
+            let t_29 = d_s1 * t_28;
+            let t_30 = t_29 - t_27;
+            let t_31 = t_20 + t_30;
+            let t_32 = qd_q2 * t_31;
+            let t_33 = q_w - t_6;
+            let t_34 = 0.4000000000000001 * t_3;
+            let t_35 = t_33 + t_34;
+            let t_36 = qd_w * t_35;
+            let t_37 = qd_q1 * t_36;
+            let t_38 = t_32 + t_37;
+            let t_39 = q_w * t_9;
+            let t_40 = 0.12 * t_10;
+            let t_41 = t_39 + t_40;
+            let t_42 = qd_q1 * t_41;
+            let t_43 = t_11 + t_42;
+            let t_44 = qd_q1 * t_43;
+            let t_45 = t_12 + t_44;
+            // ── h2: Coriolis and centrifugal term h2 (NF)
+            let t_46 = 0.5 * q_w;
+            let t_47 = 0.2 * t_2;
+            let t_48 = 0.2 * t_3;
+            let t_49 = qd_q2 * qd_q2;
+            let t_50 = q_w * t_49;
+            let t_51 = t_47 - t_46;
+            let t_52 = t_51 - t_48;
+            let t_53 = qd_q1 * t_52;
+            let t_54 = t_53 - t_7;
+            let t_55 = qd_q1 * t_54;
+            let t_56 = 0.5 * t_50;
+            let t_57 = t_55 - t_56;
+            h1[0] = t_38; // h1(1)
+            h1[1] = t_45; // h1(2)
+            h2[0] = t_57; // h2
+        }
+        /// Elastic generalised forces dU/dtheta and dU/de (K22 e for a quadratic energy).
+        ///
+        /// Generated: 1 ops (0 add/sub, 1 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn elastic_force(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            u1: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            u2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            let q_w: f64 = e[0];
+            // ── u2: Elastic force ∂U/∂e (NF)
+            let t_1 = 277.77777777777777 * q_w;
+            u1[0] = 0.0; // u1(1)
+            u1[1] = 0.0; // u1(2)
+            u2[0] = t_1; // u2
+        }
+        /// Elastic energy U and gravitational potential V_g (for energy checks).
+        ///
+        /// Generated: 12 ops (3 add/sub, 6 mul, 0 div, 0 neg, 3 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn potential(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            u: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            v_g: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            let q_w: f64 = e[0];
+            // ── U: Elastic energy U, J
+            let t_1 = q_w * q_w;
+            let t_2 = 138.88888888888889 * t_1;
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── V_g: Gravitational potential V_g, J
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_3 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_3);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_3);
+            let t_4 = q_w * d_c12;
+            let t_5 = 4.905 * t_4;
+            let t_6 = 2.943 * d_s12;
+            let t_7 = 9.81 * d_s1;
+            let t_8 = t_5 + t_7;
+            let t_9 = t_6 + t_8;
+            u[0] = t_2; // U
+            v_g[0] = t_9; // V_g
+        }
+        /// Positions of the lumped bodies, one column per body, in spec order.
+        ///
+        /// Generated: 15 ops (5 add/sub, 6 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn body_positions(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            r: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w: f64 = e[0];
+            // ── r: Body positions, one column per body
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            // elbow[0] (planar2.toml:34)
+            let d_elbow_0 = 0.4 * d_c1;
+            // elbow[1] (planar2.toml:34)
+            let d_elbow_1 = 0.4 * d_s1;
+            let t_2 = 0.6 * d_c12;
+            let t_3 = d_elbow_0 + t_2;
+            let t_4 = q_w * d_s12;
+            let t_5 = t_3 - t_4;
+            let t_6 = 0.6 * d_s12;
+            let t_7 = d_elbow_1 + t_6;
+            let t_8 = q_w * d_c12;
+            let t_9 = t_7 + t_8;
+            r[(0, 0)] = d_elbow_0; // r(1,1)
+            r[(0, 1)] = t_5; // r(1,2)
+            r[(1, 0)] = d_elbow_1; // r(2,1)
+            r[(1, 1)] = t_9; // r(2,2)
+        }
+        /// Pseudo-inverse M21+ of M21(theta, 0), eq (48), by an LDLᵀ solve of the normal equations.
+        ///
+        /// Generated: 17 ops (5 add/sub, 7 mul, 1 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn m21_pinv(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            m21_pinv: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── pivot 1 of the LDLᵀ of M21M21ᵀ(theta, 0)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            let t_2 = d_c1 * d_c12;
+            let t_3 = d_s1 * d_s12;
+            let t_4 = t_2 + t_3;
+            let t_5 = 0.2 * t_4;
+            let t_6 = 0.3 + t_5;
+            let t_7 = t_6 * t_6;
+            let t_8 = t_7 + 0.09;
+            let t_9 = 0.000000000001 * t_8;
+            let t_10 = t_8 - t_9;
+            // ── M21_pinv: M21⁺(θ, 0) (NR × NF)
+            let t_11 = 1.0 / t_8;
+            let t_12 = t_6 * t_11;
+            let t_13 = 0.3 * t_11;
+            if !(t_10 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21M21ᵀ(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            m21_pinv[0] = t_12; // M21_pinv(1)
+            m21_pinv[1] = t_13; // M21_pinv(2)
+            Ok(())
+        }
+        /// R = M21+ M22 at (theta, 0), eq (56).
+        ///
+        /// Generated: 18 ops (5 add/sub, 8 mul, 1 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn r_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            r: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── pivot 1 of the LDLᵀ of M21M21ᵀ(theta, 0)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            let t_2 = d_c1 * d_c12;
+            let t_3 = d_s1 * d_s12;
+            let t_4 = t_2 + t_3;
+            let t_5 = 0.2 * t_4;
+            let t_6 = 0.3 + t_5;
+            let t_7 = t_6 * t_6;
+            let t_8 = t_7 + 0.09;
+            let t_9 = 0.000000000001 * t_8;
+            let t_10 = t_8 - t_9;
+            // ── R: R = M21⁺M22 at (θ, 0) (NR × NF)
+            let t_11 = 1.0 / t_8;
+            let t_12 = t_6 * t_11;
+            let t_13 = 0.5 * t_12;
+            let t_14 = 0.15 * t_11;
+            if !(t_10 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21M21ᵀ(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            r[0] = t_13; // R(1)
+            r[1] = t_14; // R(2)
+            Ok(())
+        }
+        /// Pole-assignment gains K1, K2 of eq (46) at (theta, 0) in physical time (K22, not K22~), with the spec's Ts and poles folded in.
+        ///
+        /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn gains(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            k1[0] = 122.2222222222224; // K1
+            k2[0] = 19.999999999999996; // K2
+        }
+        /// Pole-assignment gains K1, K2 of eq (46) as printed (with K22~ = K22/k), at (theta, 0).
+        ///
+        /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn gains_paper(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            k1[0] = 399.00000000000017; // K1
+            k2[0] = 19.999999999999996; // K2
+        }
+        /// Discrete fast subsystem G, H of eq (34)-(35) at (theta, 0), physical time (K22).
+        ///
+        /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn fast_subsystem(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            g: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            h: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            g[(0, 0)] = 1.0; // G(1,1)
+            g[(0, 1)] = 0.005; // G(1,2)
+            g[(1, 0)] = (-2.7777777777777777); // G(2,1)
+            g[(1, 1)] = 1.0; // G(2,2)
+            h[0] = 0.0; // H(1)
+            h[1] = 0.01; // H(2)
+            Ok(())
+        }
+        /// Discrete fast subsystem G, H of eq (34)-(35) as printed (K22~), at (theta, 0).
+        ///
+        /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn fast_subsystem_paper(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            g: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            h: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            g[(0, 0)] = 1.0; // G(1,1)
+            g[(0, 1)] = 0.005; // G(1,2)
+            g[(1, 0)] = (-0.01); // G(2,1)
+            g[(1, 1)] = 1.0; // G(2,2)
+            h[0] = 0.0; // H(1)
+            h[1] = 0.01; // H(2)
+            Ok(())
+        }
+        /// Quasi-static deflection under gravity alone: e_bar = -K22^-1 g2 at (theta, 0), eq (18) without motion terms.
+        ///
+        /// Generated: 3 ops (1 add/sub, 1 mul, 0 div, 0 neg, 1 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn e_bar_gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── e_bar: −K22⁻¹g2 at (θ, 0) (NF)
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            let t_2 = (-0.017658) * d_c12;
+            e_bar[0] = t_2; // e_bar
+            Ok(())
+        }
+        /// Everything one controller tick reads, in one straight-line function so that shared work is done once: p, J_theta at (theta, e) (eq 13); M21+, the gains K1, K2 (physical) and K1 with K22~ (paper) at (theta, 0) (eq 46-48); M21, K22, g2 and h2(theta, theta_dot, 0, 0) at e = 0 and Jdot_theta theta_dot, the terms of eq (18).
+        ///
+        /// Generated: 58 ops (20 add/sub, 33 mul, 1 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_terms(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            p: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m21_pinv: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            k1_paper: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            m21_0: &mut rt::nalgebra::SMatrix<f64, 1, 2>,
+            m22_0: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            k22_0: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            g2_0: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            h2_0: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            jdot_theta_dot: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── pivot 1 of the LDLᵀ of M21M21ᵀ(theta, 0)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            let t_2 = d_c1 * d_c12;
+            let t_3 = d_s1 * d_s12;
+            let t_4 = t_2 + t_3;
+            let t_5 = 0.2 * t_4;
+            let t_6 = 0.3 + t_5;
+            let t_7 = t_6 * t_6;
+            let t_8 = t_7 + 0.09;
+            let t_9 = 0.000000000001 * t_8;
+            let t_10 = t_8 - t_9;
+            let q_w: f64 = e[0];
+            // ── p: Tip position p(theta, e)
+            // elbow[0] (planar2.toml:34)
+            let d_elbow_0 = 0.4 * d_c1;
+            // elbow[1] (planar2.toml:34)
+            let d_elbow_1 = 0.4 * d_s1;
+            let t_11 = 0.6 * d_c12;
+            let t_12 = q_w * d_s12;
+            let t_13 = 0.6 * d_s12;
+            let t_14 = d_elbow_1 + t_13;
+            let t_15 = q_w * d_c12;
+            let t_16 = t_14 + t_15;
+            let t_17 = t_11 - t_12;
+            let t_18 = d_elbow_0 + t_17;
+            // ── J_theta: J_theta(theta, e)
+            let t_19 = (-0.4) * d_s1;
+            let t_20 = (-0.6) * d_s12;
+            let t_21 = t_19 + t_20;
+            let t_22 = t_21 - t_15;
+            let t_23 = t_20 - t_15;
+            // ── M21_pinv: M21+(theta, 0), eq (48)
+            let t_24 = 1.0 / t_8;
+            let t_25 = t_6 * t_24;
+            let t_26 = 0.3 * t_24;
+            // ── g2_0: g2(theta, 0)
+            let t_27 = 4.905 * d_c12;
+            let qd_q1: f64 = theta_dot[0];
+            // ── h2_0: h2(theta, theta_dot, 0, 0)
+            let t_28 = d_c1 * d_s12;
+            let t_29 = d_s1 * d_c12;
+            let t_30 = t_28 - t_29;
+            let t_31 = qd_q1 * t_30;
+            let t_32 = qd_q1 * t_31;
+            let t_33 = 0.2 * t_32;
+            let qd_q2: f64 = theta_dot[1];
+            // ── Jdot_theta_dot: Jdot_theta(theta, 0) theta_dot
+            let t_34 = (-0.4) * d_c1;
+            let t_35 = (-0.6) * d_c12;
+            let t_36 = t_34 + t_35;
+            let t_37 = qd_q1 * t_21;
+            let t_38 = qd_q2 * t_20;
+            let t_39 = t_37 + t_38;
+            let t_40 = qd_q1 * t_36;
+            let t_41 = qd_q2 * t_35;
+            let t_42 = t_40 + t_41;
+            let t_43 = qd_q1 * t_42;
+            let t_44 = qd_q1 * t_35;
+            let t_45 = t_41 + t_44;
+            let t_46 = qd_q2 * t_45;
+            let t_47 = t_43 + t_46;
+            let t_48 = qd_q1 * t_39;
+            let t_49 = qd_q1 * t_20;
+            let t_50 = t_38 + t_49;
+            let t_51 = qd_q2 * t_50;
+            let t_52 = t_48 + t_51;
+            if !(t_10 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21M21ᵀ(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            p[0] = t_18; // p(1)
+            p[1] = t_16; // p(2)
+            j_theta[(0, 0)] = t_22; // J_theta(1,1)
+            j_theta[(0, 1)] = t_23; // J_theta(1,2)
+            j_theta[(1, 0)] = t_18; // J_theta(2,1)
+            j_theta[(1, 1)] = t_17; // J_theta(2,2)
+            m21_pinv[0] = t_25; // M21_pinv(1)
+            m21_pinv[1] = t_26; // M21_pinv(2)
+            k1[0] = 122.2222222222224; // K1
+            k1_paper[0] = 399.00000000000017; // K1_paper
+            k2[0] = 19.999999999999996; // K2
+            m21_0[(0, 0)] = t_6; // M21_0(1,1)
+            m21_0[(0, 1)] = 0.3; // M21_0(1,2)
+            m22_0[0] = 0.5; // M22_0
+            k22_0[0] = 277.77777777777777; // K22_0
+            g2_0[0] = t_27; // g2_0
+            h2_0[0] = t_33; // h2_0
+            jdot_theta_dot[0] = t_47; // Jdot_theta_dot(1)
+            jdot_theta_dot[1] = t_52; // Jdot_theta_dot(2)
+            Ok(())
+        }
+        /// Forward dynamics q_ddot = (M(q) + diag(shift))^-1 (f - h(q, q_dot) - g(q) - dU/dq), f = [f_theta; f_e], by one LDLᵀ of the shifted mass matrix (the plant; shift = 0 for plain forward dynamics).
+        ///
+        /// Generated: 141 ops (56 add/sub, 78 mul, 3 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn forward_dynamics(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            e_dot: &rt::nalgebra::SVector<f64, 1usize>,
+            f_theta: &rt::nalgebra::SVector<f64, 2usize>,
+            f_e: &rt::nalgebra::SVector<f64, 1usize>,
+            shift_theta: &rt::nalgebra::SVector<f64, 2usize>,
+            shift_e: &rt::nalgebra::SVector<f64, 1usize>,
+            theta_ddot: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            e_ddot: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w: f64 = e[0];
+            // ── pivot 1 of the LDLᵀ of M(q) + diag(shift)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            // elbow[1] (planar2.toml:34)
+            let d_elbow_1 = 0.4 * d_s1;
+            let t_2 = q_w * q_w;
+            let t_3 = 0.5 * t_2;
+            let t_4 = d_c1 * d_s12;
+            let t_5 = d_c1 * d_c12;
+            let t_6 = d_s1 * d_s12;
+            let t_7 = (-0.4) * t_4;
+            let t_8 = t_5 + t_6;
+            let t_9 = d_c12 * d_elbow_1;
+            let t_10 = t_7 + t_9;
+            let t_11 = q_w * t_10;
+            let t_12 = 0.24 * t_8;
+            let t_13 = t_3 + 0.78;
+            let t_14 = t_12 + t_13;
+            let t_15 = t_11 + t_14;
+            let a_shift_theta_0: f64 = shift_theta[0];
+            let t_16 = t_15 + a_shift_theta_0;
+            let t_17 = 0.000000000001 * t_16;
+            let t_18 = t_16 - t_17;
+            // ── pivot 2 of the LDLᵀ of M(q) + diag(shift)
+            let t_19 = t_3 + 0.22999999999999998;
+            let t_20 = (-0.2) * t_4;
+            let t_21 = 0.2 * d_s1;
+            let t_22 = d_c12 * t_21;
+            let t_23 = t_20 + t_22;
+            let t_24 = q_w * t_23;
+            let t_25 = 0.12 * t_8;
+            let t_26 = t_3 + 0.18;
+            let t_27 = t_25 + t_26;
+            let t_28 = t_24 + t_27;
+            let a_shift_theta_1: f64 = shift_theta[1];
+            let t_29 = t_19 + a_shift_theta_1;
+            let t_30 = 1.0 / t_16;
+            let t_31 = t_28 * t_30;
+            let t_32 = t_31 * t_31;
+            let t_33 = t_16 * t_32;
+            let t_34 = t_29 - t_33;
+            let t_35 = 0.000000000001 * t_29;
+            let t_36 = t_34 - t_35;
+            // ── pivot 3 of the LDLᵀ of M(q) + diag(shift)
+            let t_37 = 0.2 * t_8;
+            let t_38 = 0.3 + t_37;
+            let a_shift_e_0: f64 = shift_e[0];
+            let t_39 = 0.5 + a_shift_e_0;
+            let t_40 = t_38 * t_30;
+            let t_41 = 1.0 / t_34;
+            let t_42 = t_31 * t_40;
+            let t_43 = t_16 * t_42;
+            let t_44 = 0.3 - t_43;
+            let t_45 = t_41 * t_44;
+            let t_46 = t_40 * t_40;
+            let t_47 = t_16 * t_46;
+            let t_48 = t_39 - t_47;
+            let t_49 = t_45 * t_45;
+            let t_50 = t_34 * t_49;
+            let t_51 = t_48 - t_50;
+            let t_52 = 0.000000000001 * t_39;
+            let t_53 = t_51 - t_52;
+            let qd_q1: f64 = theta_dot[0];
+            let qd_q2: f64 = theta_dot[1];
+            let qd_w: f64 = e_dot[0];
+            // ── theta_ddot: Joint accelerations θ̈ (NR)
+            let t_54 = q_w * d_s12;
+            let t_55 = 0.5 * q_w;
+            let t_56 = 0.2 * t_4;
+            let t_57 = d_s1 * d_c12;
+            let t_58 = 0.2 * t_57;
+            let t_59 = 0.4 * t_4;
+            let t_60 = 277.77777777777777 * q_w;
+            let t_61 = 4.905 * d_c12;
+            let t_62 = q_w * qd_q2;
+            let t_63 = t_4 - t_57;
+            let t_64 = qd_q2 * qd_q2;
+            let t_65 = 2.943 * d_c12;
+            let t_66 = 4.905 * t_54;
+            let t_67 = 9.81 * d_c1;
+            let t_68 = t_67 - t_66;
+            let t_69 = t_65 + t_68;
+            let t_70 = t_65 - t_66;
+            let t_71 = q_w * qd_w;
+            let t_72 = qd_w * t_62;
+            let t_73 = q_w * t_64;
+            let t_74 = 0.4 * t_5;
+            let t_75 = 0.4000000000000001 * t_6;
+            let t_76 = t_74 + t_75;
+            let t_77 = qd_q1 * t_76;
+            let t_78 = qd_q2 * t_37;
+            let t_79 = qd_w - t_78;
+            let t_80 = t_79 - t_77;
+            let t_81 = q_w * t_80;
+            let t_82 = 0.24 * qd_q1;
+            let t_83 = 0.4 * qd_w;
+            let t_84 = t_82 + t_83;
+            let t_85 = 0.12 * qd_q2;
+            let t_86 = t_84 + t_85;
+            let t_87 = d_s12 * t_86;
+            let t_88 = d_c1 * t_87;
+            let t_89 = d_c12 * t_86;
+            let t_90 = d_s1 * t_89;
+            let t_91 = t_90 - t_88;
+            let t_92 = t_81 + t_91;
+            let t_93 = qd_q2 * t_92;
+            let t_94 = q_w - t_59;
+            let t_95 = 0.4000000000000001 * t_57;
+            let t_96 = t_94 + t_95;
+            let t_97 = qd_w * t_96;
+            let t_98 = qd_q1 * t_97;
+            let t_99 = t_93 + t_98;
+            let t_100 = q_w * t_37;
+            let t_101 = 0.12 * t_63;
+            let t_102 = t_100 + t_101;
+            let t_103 = qd_q1 * t_102;
+            let t_104 = t_71 + t_103;
+            let t_105 = qd_q1 * t_104;
+            let t_106 = t_72 + t_105;
+            let t_107 = t_56 - t_55;
+            let t_108 = t_107 - t_58;
+            let t_109 = qd_q1 * t_108;
+            let t_110 = t_109 - t_62;
+            let t_111 = qd_q1 * t_110;
+            let t_112 = 0.5 * t_73;
+            let t_113 = t_111 - t_112;
+            let a_f_theta_0: f64 = f_theta[0];
+            let a_f_theta_1: f64 = f_theta[1];
+            let a_f_e_0: f64 = f_e[0];
+            let t_114 = a_f_theta_0 - t_99;
+            let t_115 = a_f_theta_1 - t_106;
+            let t_116 = a_f_e_0 - t_113;
+            let t_117 = t_114 - t_69;
+            let t_118 = t_115 - t_70;
+            let t_119 = t_116 - t_61;
+            let t_120 = t_119 - t_60;
+            let t_121 = 1.0 / t_51;
+            let t_122 = t_117 * t_31;
+            let t_123 = t_118 - t_122;
+            let t_124 = t_117 * t_40;
+            let t_125 = t_120 - t_124;
+            let t_126 = t_45 * t_123;
+            let t_127 = t_125 - t_126;
+            let t_128 = t_117 * t_30;
+            let t_129 = t_41 * t_123;
+            let t_130 = t_121 * t_127;
+            let t_131 = t_45 * t_130;
+            let t_132 = t_129 - t_131;
+            let t_133 = t_31 * t_132;
+            let t_134 = t_128 - t_133;
+            let t_135 = t_40 * t_130;
+            let t_136 = t_134 - t_135;
+            if !(t_18 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 1,
+                });
+            }
+            if !(t_36 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 2,
+                });
+            }
+            if !(t_53 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 3,
+                });
+            }
+            theta_ddot[0] = t_136; // theta_ddot(1)
+            theta_ddot[1] = t_132; // theta_ddot(2)
+            e_ddot[0] = t_130; // e_ddot
+            Ok(())
+        }
+        /// What `control_tick` and `control_tick_spec` both compute (nothing here reads a setting `control_tick_spec` folds in): computed once, read by both from the 20 values returned.
+        #[inline(always)]
+        fn control_tick_shared(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            x: &rt::ControlInput<2, 1>,
+        ) -> [f64; 20] {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w: f64 = e[0];
+            // ── p = f(θ, e), eq (1)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            // elbow[0] (planar2.toml:34)
+            let d_elbow_0 = 0.4 * d_c1;
+            // elbow[1] (planar2.toml:34)
+            let d_elbow_1 = 0.4 * d_s1;
+            let t_2 = 0.6 * d_c12;
+            let t_3 = q_w * d_s12;
+            let t_4 = 0.6 * d_s12;
+            let t_5 = d_elbow_1 + t_4;
+            let t_6 = q_w * d_c12;
+            let t_7 = t_5 + t_6;
+            let t_8 = t_2 - t_3;
+            let t_9 = d_elbow_0 + t_8;
+            // ── J_θ(θ, e) = ∂p/∂θ, eq (3)
+            let t_10 = (-0.4) * d_s1;
+            let t_11 = (-0.6) * d_s12;
+            let t_12 = t_10 + t_11;
+            let t_13 = t_12 - t_6;
+            let t_14 = t_11 - t_6;
+            // ── M21(θ, 0)
+            let t_15 = d_c1 * d_c12;
+            let t_16 = d_s1 * d_s12;
+            let t_17 = t_15 + t_16;
+            let t_18 = 0.2 * t_17;
+            let t_19 = 0.3 + t_18;
+            // ── M21⁺(θ, 0) = (M21ᵀM21)⁻¹M21ᵀ by LDLᵀ, eq (48)
+            let t_20 = t_19 * t_19;
+            let t_21 = t_20 + 0.09;
+            let t_22 = 1.0 / t_21;
+            let t_23 = t_19 * t_22;
+            let t_24 = 0.3 * t_22;
+            // ── g2(θ, 0)
+            let t_25 = 4.905 * d_c12;
+            let qd_q1: f64 = theta_dot[0];
+            // ── h2(θ, θ̇, 0, 0)
+            let t_26 = d_c1 * d_s12;
+            let t_27 = d_s1 * d_c12;
+            let t_28 = t_26 - t_27;
+            let t_29 = qd_q1 * t_28;
+            let t_30 = qd_q1 * t_29;
+            let t_31 = 0.2 * t_30;
+            let qd_q2: f64 = theta_dot[1];
+            // ── J̇_θ θ̇ at e = 0
+            let t_32 = (-0.4) * d_c1;
+            let t_33 = (-0.6) * d_c12;
+            let t_34 = t_32 + t_33;
+            let t_35 = qd_q1 * t_12;
+            let t_36 = qd_q2 * t_11;
+            let t_37 = t_35 + t_36;
+            let t_38 = qd_q1 * t_34;
+            let t_39 = qd_q2 * t_33;
+            let t_40 = t_38 + t_39;
+            let t_41 = qd_q1 * t_40;
+            let t_42 = qd_q1 * t_33;
+            let t_43 = t_39 + t_42;
+            let t_44 = qd_q2 * t_43;
+            let t_45 = t_41 + t_44;
+            let t_46 = qd_q1 * t_37;
+            let t_47 = qd_q1 * t_11;
+            let t_48 = t_36 + t_47;
+            let t_49 = qd_q2 * t_48;
+            let t_50 = t_46 + t_49;
+            let a_x_p_d_0: f64 = x.p_d[0];
+            let a_x_p_d_1: f64 = x.p_d[1];
+            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
+            let t_51 = a_x_p_d_0 - t_9;
+            let t_52 = a_x_p_d_1 - t_7;
+            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
+            let t_53 = t_13 * t_8;
+            let t_54 = t_6 - t_11;
+            let t_55 = t_14 * t_9;
+            let t_56 = t_53 - t_55;
+            let t_57 = 1.0 / t_56;
+            let t_58 = t_8 * t_57;
+            let t_59 = t_54 * t_57;
+            let t_60 = t_13 * t_57;
+            // ── σ̂ = 1/‖J_θ⁻¹‖_F
+            let t_61 = t_9 * t_57;
+            let t_62 = t_58 * t_58;
+            let t_63 = t_59 * t_59;
+            let t_64 = t_62 + t_63;
+            let t_65 = t_61 * t_61;
+            let t_66 = t_64 + t_65;
+            let t_67 = t_60 * t_60;
+            let t_68 = t_66 + t_67;
+            let t_69 = rt::math::sqrt(t_68);
+            let t_70 = 1.0 / t_69;
+            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
+            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
+            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
+            let t_71 = a_x_p_ddot_d_0 - t_45;
+            let t_72 = a_x_p_ddot_d_1 - t_50;
+            let a_x_chi1_0: f64 = x.chi1[0];
+            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
+            let t_73 = 277.77777777777777 * a_x_chi1_0;
+            // ── pivot 1 of the LDLᵀ of M21M21ᵀ(theta, 0)
+            let t_74 = 0.000000000001 * t_21;
+            let t_75 = t_21 - t_74;
+            [
+                t_13,
+                t_14,
+                t_8,
+                t_25,
+                t_19,
+                t_75,
+                t_23,
+                t_24,
+                t_31,
+                t_9,
+                t_51,
+                t_52,
+                t_58,
+                t_59,
+                t_61,
+                t_60,
+                t_70,
+                t_71,
+                t_72,
+                t_73,
+            ]
+        }
+        /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
+        ///
+        /// Generated: 188 ops (64 add/sub, 116 mul, 3 div, 0 neg, 4 sin/cos/tan/exp/ln, 1 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_tick(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            x: &rt::ControlInput<2, 1>,
+            v_refg: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            v_reff: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            err: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            chi2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            vz_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vz_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            let shared = self.control_tick_shared(theta, e, theta_dot, x);
+            let q_w: f64 = e[0];
+            let qd_q1: f64 = theta_dot[0];
+            let qd_q2: f64 = theta_dot[1];
+            let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
+            let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
+            let a_x_z_0: f64 = x.z[0];
+            let a_x_z_1: f64 = x.z[1];
+            let a_x_kp_0_0: f64 = x.kp[(0, 0)];
+            let a_x_kp_0_1: f64 = x.kp[(0, 1)];
+            let a_x_kp_1_0: f64 = x.kp[(1, 0)];
+            let a_x_kp_1_1: f64 = x.kp[(1, 1)];
+            let a_x_ki_0_0: f64 = x.ki[(0, 0)];
+            let a_x_ki_0_1: f64 = x.ki[(0, 1)];
+            let a_x_ki_1_0: f64 = x.ki[(1, 0)];
+            let a_x_ki_1_1: f64 = x.ki[(1, 1)];
+            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
+            let t_1 = a_x_kp_0_0 * shared[10];
+            let t_2 = a_x_kp_0_1 * shared[11];
+            let t_3 = t_1 + t_2;
+            let t_4 = a_x_kp_1_0 * shared[10];
+            let t_5 = a_x_kp_1_1 * shared[11];
+            let t_6 = t_4 + t_5;
+            let t_7 = a_x_z_0 * a_x_ki_0_0;
+            let t_8 = a_x_z_1 * a_x_ki_0_1;
+            let t_9 = t_7 + t_8;
+            let t_10 = a_x_z_0 * a_x_ki_1_0;
+            let t_11 = a_x_z_1 * a_x_ki_1_1;
+            let t_12 = t_10 + t_11;
+            let t_13 = a_x_p_dot_d_0 + t_3;
+            let t_14 = a_x_p_dot_d_1 + t_6;
+            let t_15 = t_9 + t_13;
+            let t_16 = t_12 + t_14;
+            let a_x_omega_0: f64 = x.omega[0];
+            let a_x_omega_1: f64 = x.omega[1];
+            // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
+            let t_17 = t_15 * shared[12];
+            let t_18 = t_16 * shared[13];
+            let t_19 = t_17 + t_18;
+            let t_20 = t_15 * shared[14];
+            let t_21 = t_16 * shared[15];
+            let t_22 = t_21 - t_20;
+            let t_23 = a_x_omega_0 * t_19;
+            let t_24 = a_x_omega_1 * t_22;
+            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
+            let t_25 = qd_q1 * shared[0];
+            let t_26 = qd_q2 * shared[1];
+            let t_27 = t_25 + t_26;
+            let t_28 = qd_q2 * shared[2];
+            let a_x_eq18: f64 = x.eq18;
+            let a_x_commanded: f64 = x.commanded;
+            let t_29 = qd_q1 * shared[9];
+            let t_30 = t_28 + t_29;
+            let t_31 = a_x_p_dot_d_0 - t_27;
+            let t_32 = a_x_p_dot_d_1 - t_30;
+            let t_33 = a_x_kp_0_0 * t_31;
+            let t_34 = a_x_kp_0_1 * t_32;
+            let t_35 = t_33 + t_34;
+            let t_36 = a_x_kp_1_0 * t_31;
+            let t_37 = a_x_kp_1_1 * t_32;
+            let t_38 = t_36 + t_37;
+            let t_39 = a_x_ki_0_0 * shared[10];
+            let t_40 = a_x_ki_0_1 * shared[11];
+            let t_41 = t_39 + t_40;
+            let t_42 = a_x_ki_1_0 * shared[10];
+            let t_43 = a_x_ki_1_1 * shared[11];
+            let t_44 = t_42 + t_43;
+            let t_45 = t_35 + t_41;
+            let t_46 = t_38 + t_44;
+            let t_47 = a_x_commanded * t_45;
+            let t_48 = a_x_commanded * t_46;
+            let t_49 = t_47 + shared[17];
+            let t_50 = t_48 + shared[18];
+            let t_51 = shared[12] * t_49;
+            let t_52 = shared[13] * t_50;
+            let t_53 = t_51 + t_52;
+            let t_54 = shared[14] * t_49;
+            let t_55 = shared[15] * t_50;
+            let t_56 = t_55 - t_54;
+            let t_57 = shared[4] * t_53;
+            let t_58 = 0.3 * t_56;
+            let t_59 = t_57 + t_58;
+            let t_60 = shared[8] + t_59;
+            let t_61 = a_x_eq18 * t_60;
+            let t_62 = shared[3] + t_61;
+            let t_63 = (-0.0036) * t_62;
+            let a_x_chi1_0: f64 = x.chi1[0];
+            let a_x_c1_0: f64 = x.c1[0];
+            let a_x_c2_0: f64 = x.c2[0];
+            let a_x_kappa: f64 = x.kappa;
+            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
+            let t_64 = q_w - t_63;
+            let t_65 = 0.5 * a_x_chi1_0;
+            let t_66 = 0.5 * t_64;
+            let t_67 = a_x_kappa * shared[19];
+            let t_68 = a_x_c1_0 * t_65;
+            let t_69 = t_68 - t_67;
+            let t_70 = a_x_c2_0 * t_66;
+            // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
+            let t_71 = t_69 + t_70;
+            let t_72 = shared[6] * t_71;
+            let t_73 = shared[7] * t_71;
+            let t_74 = a_x_omega_0 * t_72;
+            let t_75 = a_x_omega_1 * t_73;
+            let a_x_ts: f64 = x.ts;
+            // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
+            let t_76 = 277.77777777777777 * t_64;
+            let t_77 = a_x_kappa * t_76;
+            let t_78 = a_x_c1_0 * t_66;
+            let t_79 = t_78 - t_77;
+            let t_80 = t_9 * shared[12];
+            let t_81 = t_12 * shared[13];
+            let t_82 = t_80 + t_81;
+            let t_83 = t_9 * shared[14];
+            let t_84 = t_12 * shared[15];
+            let t_85 = t_84 - t_83;
+            let t_86 = a_x_omega_0 * t_82;
+            let t_87 = a_x_omega_1 * t_85;
+            let t_88 = shared[12] * t_41;
+            let t_89 = shared[13] * t_44;
+            let t_90 = t_88 + t_89;
+            let t_91 = shared[14] * t_41;
+            let t_92 = shared[15] * t_44;
+            let t_93 = t_92 - t_91;
+            let t_94 = a_x_ts * t_90;
+            let t_95 = a_x_ts * t_93;
+            let t_96 = a_x_omega_0 * t_94;
+            let t_97 = a_x_omega_1 * t_95;
+            let t_98 = shared[6] * t_69;
+            let t_99 = shared[7] * t_69;
+            let t_100 = a_x_omega_0 * t_98;
+            let t_101 = a_x_omega_1 * t_99;
+            let t_102 = shared[6] * t_79;
+            let t_103 = shared[7] * t_79;
+            let t_104 = a_x_ts * t_102;
+            let t_105 = a_x_ts * t_103;
+            let t_106 = a_x_omega_0 * t_104;
+            let t_107 = a_x_omega_1 * t_105;
+            if !(shared[5] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21M21ᵀ(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            v_refg[0] = t_23; // v_refg(1)
+            v_refg[1] = t_24; // v_refg(2)
+            v_reff[0] = t_74; // v_reff(1)
+            v_reff[1] = t_75; // v_reff(2)
+            err[0] = shared[10]; // err(1)
+            err[1] = shared[11]; // err(2)
+            chi2[0] = t_64; // chi2
+            e_bar[0] = t_63; // e_bar
+            sigma[0] = shared[16]; // sigma
+            vz_held[0] = t_86; // vz_held(1)
+            vz_held[1] = t_87; // vz_held(2)
+            vz_step[0] = t_96; // vz_step(1)
+            vz_step[1] = t_97; // vz_step(2)
+            vchi_held[0] = t_100; // vchi_held(1)
+            vchi_held[1] = t_101; // vchi_held(2)
+            vchi_step[0] = t_106; // vchi_step(1)
+            vchi_step[1] = t_107; // vchi_step(2)
+            Ok(())
+        }
+        /// `control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`.
+        ///
+        /// Generated: 147 ops (48 add/sub, 91 mul, 3 div, 0 neg, 4 sin/cos/tan/exp/ln, 1 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_tick_spec(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 1usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            x: &rt::ControlInput<2, 1>,
+            v_refg: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            v_reff: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            err: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            chi2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            vz_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vz_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            let shared = self.control_tick_shared(theta, e, theta_dot, x);
+            let q_w: f64 = e[0];
+            let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
+            let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
+            let a_x_z_0: f64 = x.z[0];
+            let a_x_z_1: f64 = x.z[1];
+            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
+            let t_1 = 5.0 * shared[10];
+            let t_2 = 5.0 * shared[11];
+            let t_3 = 10.0 * a_x_z_0;
+            let t_4 = 10.0 * a_x_z_1;
+            let t_5 = a_x_p_dot_d_0 + t_1;
+            let t_6 = a_x_p_dot_d_1 + t_2;
+            let t_7 = t_3 + t_5;
+            let t_8 = t_4 + t_6;
+            // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
+            let t_9 = shared[12] * t_7;
+            let t_10 = shared[13] * t_8;
+            let t_11 = t_9 + t_10;
+            let t_12 = shared[14] * t_7;
+            let t_13 = shared[15] * t_8;
+            let t_14 = t_13 - t_12;
+            let t_15 = 2.0 * t_11;
+            let t_16 = 2.0 * t_14;
+            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
+            let t_17 = shared[12] * shared[17];
+            let t_18 = shared[13] * shared[18];
+            let t_19 = t_17 + t_18;
+            let t_20 = shared[14] * shared[17];
+            let t_21 = shared[15] * shared[18];
+            let t_22 = t_21 - t_20;
+            let t_23 = shared[4] * t_19;
+            let t_24 = 0.3 * t_22;
+            let t_25 = t_23 + t_24;
+            let t_26 = shared[8] + t_25;
+            let t_27 = shared[3] + t_26;
+            let t_28 = (-0.0036) * t_27;
+            let a_x_chi1_0: f64 = x.chi1[0];
+            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
+            let t_29 = q_w - t_28;
+            let t_30 = 400.00000000000017 * a_x_chi1_0;
+            let t_31 = t_30 - shared[19];
+            let t_32 = 19.999999999999996 * t_29;
+            // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
+            let t_33 = t_31 + t_32;
+            let t_34 = shared[6] * t_33;
+            let t_35 = shared[7] * t_33;
+            let t_36 = 2.0 * t_34;
+            let t_37 = 2.0 * t_35;
+            // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
+            let t_38 = 10.0 * shared[10];
+            let t_39 = 10.0 * shared[11];
+            let t_40 = 277.77777777777777 * t_29;
+            let t_41 = 400.00000000000017 * t_29;
+            let t_42 = t_41 - t_40;
+            let t_43 = shared[12] * t_3;
+            let t_44 = shared[13] * t_4;
+            let t_45 = t_43 + t_44;
+            let t_46 = shared[14] * t_3;
+            let t_47 = shared[15] * t_4;
+            let t_48 = t_47 - t_46;
+            let t_49 = 2.0 * t_45;
+            let t_50 = 2.0 * t_48;
+            let t_51 = shared[12] * t_38;
+            let t_52 = shared[13] * t_39;
+            let t_53 = t_51 + t_52;
+            let t_54 = shared[14] * t_38;
+            let t_55 = shared[15] * t_39;
+            let t_56 = t_55 - t_54;
+            let t_57 = 0.01 * t_53;
+            let t_58 = 0.01 * t_56;
+            let t_59 = shared[6] * t_31;
+            let t_60 = shared[7] * t_31;
+            let t_61 = 2.0 * t_59;
+            let t_62 = 2.0 * t_60;
+            let t_63 = shared[6] * t_42;
+            let t_64 = shared[7] * t_42;
+            let t_65 = 0.01 * t_63;
+            let t_66 = 0.01 * t_64;
+            if !(shared[5] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21M21ᵀ(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            v_refg[0] = t_15; // v_refg(1)
+            v_refg[1] = t_16; // v_refg(2)
+            v_reff[0] = t_36; // v_reff(1)
+            v_reff[1] = t_37; // v_reff(2)
+            err[0] = shared[10]; // err(1)
+            err[1] = shared[11]; // err(2)
+            chi2[0] = t_29; // chi2
+            e_bar[0] = t_28; // e_bar
+            sigma[0] = shared[16]; // sigma
+            vz_held[0] = t_49; // vz_held(1)
+            vz_held[1] = t_50; // vz_held(2)
+            vz_step[0] = t_57; // vz_step(1)
+            vz_step[1] = t_58; // vz_step(2)
+            vchi_held[0] = t_61; // vchi_held(1)
+            vchi_held[1] = t_62; // vchi_held(2)
+            vchi_step[0] = t_65; // vchi_step(1)
+            vchi_step[1] = t_66; // vchi_step(2)
+            Ok(())
+        }
     }
-    /// Forward dynamics q_ddot = (M(q) + diag(shift))^-1 (f - h(q, q_dot) - g(q) - dU/dq), f = [f_theta; f_e], by one LDLᵀ of the shifted mass matrix (the plant; shift = 0 for plain forward dynamics).
-    ///
-    /// Generated: 141 ops (56 add/sub, 78 mul, 3 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn forward_dynamics(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        f_theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        f_e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        shift_theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        shift_e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        theta_ddot: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        e_ddot: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        let qd_q1: f64 = theta_dot[0];
-        let qd_q2: f64 = theta_dot[1];
-        let qd_w: f64 = e_dot[0];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        // elbow[1] (planar2.toml:34)
-        let d_elbow_1 = 0.4 * d_s1;
-        let t_2 = q_w * d_s12;
-        let t_3 = q_w * q_w;
-        let t_4 = 0.5 * q_w;
-        let t_5 = 0.5 * t_3;
-        let t_6 = d_c1 * d_s12;
-        let t_7 = 0.2 * t_6;
-        let t_8 = d_s1 * d_c12;
-        let t_9 = 0.2 * t_8;
-        let t_10 = d_c1 * d_c12;
-        let t_11 = d_s1 * d_s12;
-        let t_12 = 0.4 * t_6;
-        let t_13 = t_5 + 0.22999999999999998;
-        let t_14 = 277.77777777777777 * q_w;
-        let t_15 = 4.905 * d_c12;
-        let t_16 = (-0.2) * t_6;
-        let t_17 = (-0.4) * t_6;
-        let t_18 = q_w * qd_q2;
-        let t_19 = t_10 + t_11;
-        let t_20 = 0.2 * t_19;
-        let t_21 = 0.3 + t_20;
-        let t_22 = 0.2 * d_s1;
-        let t_23 = d_c12 * t_22;
-        let t_24 = t_16 + t_23;
-        let t_25 = t_6 - t_8;
-        let t_26 = qd_q2 * qd_q2;
-        let t_27 = q_w * t_24;
-        let t_28 = 0.12 * t_19;
-        let t_29 = t_5 + 0.18;
-        let t_30 = t_28 + t_29;
-        let t_31 = t_27 + t_30;
-        let t_32 = d_c12 * d_elbow_1;
-        let t_33 = t_17 + t_32;
-        let t_34 = q_w * t_33;
-        let t_35 = 0.24 * t_19;
-        let t_36 = t_5 + 0.78;
-        let t_37 = t_35 + t_36;
-        let t_38 = t_34 + t_37;
-        let t_39 = 2.943 * d_c12;
-        let t_40 = 4.905 * t_2;
-        let t_41 = 9.81 * d_c1;
-        let t_42 = t_41 - t_40;
-        let t_43 = t_39 + t_42;
-        let t_44 = t_39 - t_40;
-        let t_45 = q_w * qd_w;
-        let t_46 = qd_w * t_18;
-        let t_47 = q_w * t_26;
-        let t_48 = 0.4 * t_10;
-        let t_49 = 0.4000000000000001 * t_11;
-        let t_50 = t_48 + t_49;
-        let t_51 = qd_q1 * t_50;
-        let t_52 = qd_q2 * t_20;
-        let t_53 = qd_w - t_52;
-        let t_54 = t_53 - t_51;
-        let t_55 = q_w * t_54;
-        let t_56 = 0.24 * qd_q1;
-        let t_57 = 0.4 * qd_w;
-        let t_58 = t_56 + t_57;
-        let t_59 = 0.12 * qd_q2;
-        let t_60 = t_58 + t_59;
-        let t_61 = d_s12 * t_60;
-        let t_62 = d_c1 * t_61;
-        let t_63 = d_c12 * t_60;
-        let t_64 = d_s1 * t_63;
-        let t_65 = t_64 - t_62;
-        let t_66 = t_55 + t_65;
-        let t_67 = qd_q2 * t_66;
-        let t_68 = q_w - t_12;
-        let t_69 = 0.4000000000000001 * t_8;
-        let t_70 = t_68 + t_69;
-        let t_71 = qd_w * t_70;
-        let t_72 = qd_q1 * t_71;
-        let t_73 = t_67 + t_72;
-        let t_74 = q_w * t_20;
-        let t_75 = 0.12 * t_25;
-        let t_76 = t_74 + t_75;
-        let t_77 = qd_q1 * t_76;
-        let t_78 = t_45 + t_77;
-        let t_79 = qd_q1 * t_78;
-        let t_80 = t_46 + t_79;
-        let t_81 = t_7 - t_4;
-        let t_82 = t_81 - t_9;
-        let t_83 = qd_q1 * t_82;
-        let t_84 = t_83 - t_18;
-        let t_85 = qd_q1 * t_84;
-        let t_86 = 0.5 * t_47;
-        let t_87 = t_85 - t_86;
-        let a_shift_theta_0: f64 = shift_theta[0];
-        let a_shift_theta_1: f64 = shift_theta[1];
-        let a_shift_e_0: f64 = shift_e[0];
-        let t_88 = t_38 + a_shift_theta_0;
-        let t_89 = t_13 + a_shift_theta_1;
-        let t_90 = 0.5 + a_shift_e_0;
-        let a_f_theta_0: f64 = f_theta[0];
-        let a_f_theta_1: f64 = f_theta[1];
-        let a_f_e_0: f64 = f_e[0];
-        let t_91 = a_f_theta_0 - t_73;
-        let t_92 = a_f_theta_1 - t_80;
-        let t_93 = a_f_e_0 - t_87;
-        let t_94 = t_91 - t_43;
-        let t_95 = t_92 - t_44;
-        let t_96 = t_93 - t_15;
-        let t_97 = t_96 - t_14;
-        let t_98 = 1.0 / t_88;
-        let t_99 = 0.000000000001 * t_88;
-        let t_100 = t_88 - t_99;
-        let t_101 = t_31 * t_98;
-        let t_102 = t_21 * t_98;
-        let t_103 = t_101 * t_101;
-        let t_104 = t_88 * t_103;
-        let t_105 = t_89 - t_104;
-        let t_106 = 1.0 / t_105;
-        let t_107 = 0.000000000001 * t_89;
-        let t_108 = t_105 - t_107;
-        let t_109 = t_101 * t_102;
-        let t_110 = t_88 * t_109;
-        let t_111 = 0.3 - t_110;
-        let t_112 = t_106 * t_111;
-        let t_113 = t_102 * t_102;
-        let t_114 = t_88 * t_113;
-        let t_115 = t_90 - t_114;
-        let t_116 = t_112 * t_112;
-        let t_117 = t_105 * t_116;
-        let t_118 = t_115 - t_117;
-        let t_119 = 1.0 / t_118;
-        let t_120 = 0.000000000001 * t_90;
-        let t_121 = t_118 - t_120;
-        let t_122 = t_94 * t_101;
-        let t_123 = t_95 - t_122;
-        let t_124 = t_94 * t_102;
-        let t_125 = t_97 - t_124;
-        let t_126 = t_112 * t_123;
-        let t_127 = t_125 - t_126;
-        let t_128 = t_94 * t_98;
-        let t_129 = t_106 * t_123;
-        let t_130 = t_119 * t_127;
-        let t_131 = t_112 * t_130;
-        let t_132 = t_129 - t_131;
-        let t_133 = t_101 * t_132;
-        let t_134 = t_128 - t_133;
-        let t_135 = t_102 * t_130;
-        let t_136 = t_134 - t_135;
-        if !(t_100 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 1,
-            });
+    impl rt::ArmModel<2, 1> for Model {
+        type Params = Params;
+        const NAME: &'static str = NAME;
+        const TS: f64 = TS;
+        const DRIVERS: Option<rt::Drivers<2>> = Some(rt::Drivers {
+            psi: PSI,
+            omega: OMEGA,
+        });
+        const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
+        const PARAM_INFO: &'static [rt::ParamInfo] = &PARAM_INFO;
+        #[inline]
+        fn params(&self) -> &Params {
+            Self::params(self)
         }
-        if !(t_108 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 2,
-            });
+        #[inline]
+        fn set_params(&mut self, p: Params) -> Result<(), rt::ParamError> {
+            Self::set_params(self, p)
         }
-        if !(t_121 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 3,
-            });
+        #[inline]
+        fn param(&self, name: &str) -> Option<f64> {
+            self.params.get(name)
         }
-        theta_ddot[0] = t_136; // theta_ddot(1)
-        theta_ddot[1] = t_132; // theta_ddot(2)
-        e_ddot[0] = t_130; // e_ddot
-        Ok(())
+        #[inline]
+        fn set_param(&mut self, name: &str, value: f64) -> Result<(), rt::ParamError> {
+            Self::set_param(self, name, value)
+        }
+        #[inline]
+        fn scale(&self) -> f64 {
+            Self::scale(self)
+        }
+        #[inline]
+        fn tip_position(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            p: &mut rt::nalgebra::SVector<f64, 2>,
+        ) {
+            Self::tip_position(self, theta, e, p)
+        }
+        #[inline]
+        fn jacobians(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            j_e: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) {
+            Self::jacobians(self, theta, e, j_theta, j_e)
+        }
+        #[inline]
+        fn mass_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            m11: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m12: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            m21: &mut rt::nalgebra::SMatrix<f64, 1, 2>,
+            m22: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            Self::mass_matrix(self, theta, e, m11, m12, m21, m22)
+        }
+        #[inline]
+        fn stiffness(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            k22: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            k22_tilde: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            Self::stiffness(self, theta, e, k22, k22_tilde)
+        }
+        #[inline]
+        fn gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            g1: &mut rt::nalgebra::SVector<f64, 2>,
+            g2: &mut rt::nalgebra::SVector<f64, 1>,
+        ) {
+            Self::gravity(self, theta, e, g1, g2)
+        }
+        #[inline]
+        fn coriolis(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2>,
+            e_dot: &rt::nalgebra::SVector<f64, 1>,
+            h1: &mut rt::nalgebra::SVector<f64, 2>,
+            h2: &mut rt::nalgebra::SVector<f64, 1>,
+        ) {
+            Self::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
+        }
+        #[inline]
+        fn elastic_force(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            u1: &mut rt::nalgebra::SVector<f64, 2>,
+            u2: &mut rt::nalgebra::SVector<f64, 1>,
+        ) {
+            Self::elastic_force(self, theta, e, u1, u2)
+        }
+        #[inline]
+        fn potential(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+        ) -> (f64, f64) {
+            let mut u = rt::nalgebra::SVector::<f64, 1>::zeros();
+            let mut v_g = rt::nalgebra::SVector::<f64, 1>::zeros();
+            Self::potential(self, theta, e, &mut u, &mut v_g);
+            (u[0], v_g[0])
+        }
+        #[inline]
+        fn forward_dynamics(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2>,
+            e_dot: &rt::nalgebra::SVector<f64, 1>,
+            f_theta: &rt::nalgebra::SVector<f64, 2>,
+            f_e: &rt::nalgebra::SVector<f64, 1>,
+            shift_theta: &rt::nalgebra::SVector<f64, 2>,
+            shift_e: &rt::nalgebra::SVector<f64, 1>,
+            theta_ddot: &mut rt::nalgebra::SVector<f64, 2>,
+            e_ddot: &mut rt::nalgebra::SVector<f64, 1>,
+        ) -> Result<(), rt::Singular> {
+            Self::forward_dynamics(
+                self,
+                theta,
+                e,
+                theta_dot,
+                e_dot,
+                f_theta,
+                f_e,
+                shift_theta,
+                shift_e,
+                theta_ddot,
+                e_ddot,
+            )
+        }
     }
-    /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
-    ///
-    /// Generated: 188 ops (64 add/sub, 116 mul, 3 div, 0 neg, 4 sin/cos/tan/exp/ln, 1 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn control_tick(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        x: &::flebot_runtime::ControlInput<2, 1>,
-        v_refg: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        v_reff: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        err: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        chi2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        sigma: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        vz_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vz_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vchi_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vchi_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        let qd_q1: f64 = theta_dot[0];
-        let qd_q2: f64 = theta_dot[1];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        // elbow[0] (planar2.toml:34)
-        let d_elbow_0 = 0.4 * d_c1;
-        // elbow[1] (planar2.toml:34)
-        let d_elbow_1 = 0.4 * d_s1;
-        let t_2 = 0.6 * d_c12;
-        let t_3 = q_w * d_s12;
-        let t_4 = 0.6 * d_s12;
-        let t_5 = d_elbow_1 + t_4;
-        let t_6 = q_w * d_c12;
-        let t_7 = t_5 + t_6;
-        let t_8 = (-0.4) * d_s1;
-        let t_9 = (-0.6) * d_s12;
-        let t_10 = t_8 + t_9;
-        let t_11 = t_10 - t_6;
-        let t_12 = t_9 - t_6;
-        let t_13 = t_2 - t_3;
-        let t_14 = d_c1 * d_s12;
-        let t_15 = d_s1 * d_c12;
-        let t_16 = d_c1 * d_c12;
-        let t_17 = d_s1 * d_s12;
-        let t_18 = 4.905 * d_c12;
-        let t_19 = (-0.4) * d_c1;
-        let t_20 = (-0.6) * d_c12;
-        let t_21 = t_19 + t_20;
-        let t_22 = t_11 * t_13;
-        let t_23 = t_16 + t_17;
-        let t_24 = 0.2 * t_23;
-        let t_25 = 0.3 + t_24;
-        let t_26 = t_25 * t_25;
-        let t_27 = t_26 + 0.09;
-        let t_28 = 1.0 / t_27;
-        let t_29 = 0.000000000001 * t_27;
-        let t_30 = t_27 - t_29;
-        let t_31 = t_25 * t_28;
-        let t_32 = 0.3 * t_28;
-        let t_33 = t_14 - t_15;
-        let t_34 = qd_q1 * t_33;
-        let t_35 = qd_q1 * t_34;
-        let t_36 = 0.2 * t_35;
-        let t_37 = qd_q1 * t_11;
-        let t_38 = qd_q2 * t_12;
-        let t_39 = t_37 + t_38;
-        let t_40 = qd_q2 * t_13;
-        let t_41 = qd_q1 * t_10;
-        let t_42 = qd_q2 * t_9;
-        let t_43 = t_41 + t_42;
-        let t_44 = qd_q1 * t_21;
-        let t_45 = qd_q2 * t_20;
-        let t_46 = t_44 + t_45;
-        let t_47 = qd_q1 * t_46;
-        let t_48 = qd_q1 * t_20;
-        let t_49 = t_45 + t_48;
-        let t_50 = qd_q2 * t_49;
-        let t_51 = t_47 + t_50;
-        let t_52 = qd_q1 * t_43;
-        let t_53 = qd_q1 * t_9;
-        let t_54 = t_42 + t_53;
-        let t_55 = qd_q2 * t_54;
-        let t_56 = t_52 + t_55;
-        let t_57 = d_elbow_0 + t_13;
-        let a_x_p_d_0: f64 = x.p_d[0];
-        let a_x_p_d_1: f64 = x.p_d[1];
-        let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
-        let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
-        let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
-        let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
-        let a_x_z_0: f64 = x.z[0];
-        let a_x_z_1: f64 = x.z[1];
-        let a_x_chi1_0: f64 = x.chi1[0];
-        let a_x_kp_0_0: f64 = x.kp[(0, 0)];
-        let a_x_kp_0_1: f64 = x.kp[(0, 1)];
-        let a_x_kp_1_0: f64 = x.kp[(1, 0)];
-        let a_x_kp_1_1: f64 = x.kp[(1, 1)];
-        let a_x_ki_0_0: f64 = x.ki[(0, 0)];
-        let a_x_ki_0_1: f64 = x.ki[(0, 1)];
-        let a_x_ki_1_0: f64 = x.ki[(1, 0)];
-        let a_x_ki_1_1: f64 = x.ki[(1, 1)];
-        let a_x_omega_0: f64 = x.omega[0];
-        let a_x_omega_1: f64 = x.omega[1];
-        let a_x_c1_0: f64 = x.c1[0];
-        let a_x_c2_0: f64 = x.c2[0];
-        let a_x_kappa: f64 = x.kappa;
-        let a_x_ts: f64 = x.ts;
-        let a_x_eq18: f64 = x.eq18;
-        let a_x_commanded: f64 = x.commanded;
-        let t_58 = a_x_p_d_0 - t_57;
-        let t_59 = a_x_p_d_1 - t_7;
-        let t_60 = a_x_kp_0_0 * t_58;
-        let t_61 = a_x_kp_0_1 * t_59;
-        let t_62 = t_60 + t_61;
-        let t_63 = a_x_kp_1_0 * t_58;
-        let t_64 = a_x_kp_1_1 * t_59;
-        let t_65 = t_63 + t_64;
-        let t_66 = a_x_z_0 * a_x_ki_0_0;
-        let t_67 = a_x_z_1 * a_x_ki_0_1;
-        let t_68 = t_66 + t_67;
-        let t_69 = a_x_z_0 * a_x_ki_1_0;
-        let t_70 = a_x_z_1 * a_x_ki_1_1;
-        let t_71 = t_69 + t_70;
-        let t_72 = a_x_p_dot_d_0 + t_62;
-        let t_73 = a_x_p_dot_d_1 + t_65;
-        let t_74 = t_68 + t_72;
-        let t_75 = t_71 + t_73;
-        let t_76 = t_6 - t_9;
-        let t_77 = t_12 * t_57;
-        let t_78 = t_22 - t_77;
-        let t_79 = 1.0 / t_78;
-        let t_80 = t_13 * t_79;
-        let t_81 = t_76 * t_79;
-        let t_82 = t_57 * t_79;
-        let t_83 = t_11 * t_79;
-        let t_84 = t_80 * t_80;
-        let t_85 = t_81 * t_81;
-        let t_86 = t_84 + t_85;
-        let t_87 = t_82 * t_82;
-        let t_88 = t_86 + t_87;
-        let t_89 = t_83 * t_83;
-        let t_90 = t_88 + t_89;
-        let t_91 = ::flebot_runtime::math::sqrt(t_90);
-        let t_92 = 1.0 / t_91;
-        let t_93 = t_74 * t_80;
-        let t_94 = t_75 * t_81;
-        let t_95 = t_93 + t_94;
-        let t_96 = t_74 * t_82;
-        let t_97 = t_75 * t_83;
-        let t_98 = t_97 - t_96;
-        let t_99 = a_x_omega_0 * t_95;
-        let t_100 = a_x_omega_1 * t_98;
-        let t_101 = qd_q1 * t_57;
-        let t_102 = t_40 + t_101;
-        let t_103 = a_x_p_dot_d_0 - t_39;
-        let t_104 = a_x_p_dot_d_1 - t_102;
-        let t_105 = a_x_kp_0_0 * t_103;
-        let t_106 = a_x_kp_0_1 * t_104;
-        let t_107 = t_105 + t_106;
-        let t_108 = a_x_kp_1_0 * t_103;
-        let t_109 = a_x_kp_1_1 * t_104;
-        let t_110 = t_108 + t_109;
-        let t_111 = a_x_ki_0_0 * t_58;
-        let t_112 = a_x_ki_0_1 * t_59;
-        let t_113 = t_111 + t_112;
-        let t_114 = a_x_ki_1_0 * t_58;
-        let t_115 = a_x_ki_1_1 * t_59;
-        let t_116 = t_114 + t_115;
-        let t_117 = t_107 + t_113;
-        let t_118 = t_110 + t_116;
-        let t_119 = a_x_commanded * t_117;
-        let t_120 = a_x_commanded * t_118;
-        let t_121 = a_x_p_ddot_d_0 - t_51;
-        let t_122 = a_x_p_ddot_d_1 - t_56;
-        let t_123 = t_119 + t_121;
-        let t_124 = t_120 + t_122;
-        let t_125 = t_80 * t_123;
-        let t_126 = t_81 * t_124;
-        let t_127 = t_125 + t_126;
-        let t_128 = t_82 * t_123;
-        let t_129 = t_83 * t_124;
-        let t_130 = t_129 - t_128;
-        let t_131 = t_25 * t_127;
-        let t_132 = 0.3 * t_130;
-        let t_133 = t_131 + t_132;
-        let t_134 = t_36 + t_133;
-        let t_135 = a_x_eq18 * t_134;
-        let t_136 = t_18 + t_135;
-        let t_137 = (-0.0036) * t_136;
-        let t_138 = q_w - t_137;
-        let t_139 = 0.5 * a_x_chi1_0;
-        let t_140 = 0.5 * t_138;
-        let t_141 = 277.77777777777777 * a_x_chi1_0;
-        let t_142 = a_x_kappa * t_141;
-        let t_143 = 277.77777777777777 * t_138;
-        let t_144 = a_x_kappa * t_143;
-        let t_145 = a_x_c1_0 * t_139;
-        let t_146 = t_145 - t_142;
-        let t_147 = a_x_c1_0 * t_140;
-        let t_148 = t_147 - t_144;
-        let t_149 = a_x_c2_0 * t_140;
-        let t_150 = t_146 + t_149;
-        let t_151 = t_31 * t_150;
-        let t_152 = t_32 * t_150;
-        let t_153 = a_x_omega_0 * t_151;
-        let t_154 = a_x_omega_1 * t_152;
-        let t_155 = t_68 * t_80;
-        let t_156 = t_71 * t_81;
-        let t_157 = t_155 + t_156;
-        let t_158 = t_68 * t_82;
-        let t_159 = t_71 * t_83;
-        let t_160 = t_159 - t_158;
-        let t_161 = a_x_omega_0 * t_157;
-        let t_162 = a_x_omega_1 * t_160;
-        let t_163 = t_80 * t_113;
-        let t_164 = t_81 * t_116;
-        let t_165 = t_163 + t_164;
-        let t_166 = t_82 * t_113;
-        let t_167 = t_83 * t_116;
-        let t_168 = t_167 - t_166;
-        let t_169 = a_x_ts * t_165;
-        let t_170 = a_x_ts * t_168;
-        let t_171 = a_x_omega_0 * t_169;
-        let t_172 = a_x_omega_1 * t_170;
-        let t_173 = t_31 * t_146;
-        let t_174 = t_32 * t_146;
-        let t_175 = a_x_omega_0 * t_173;
-        let t_176 = a_x_omega_1 * t_174;
-        let t_177 = t_31 * t_148;
-        let t_178 = t_32 * t_148;
-        let t_179 = a_x_ts * t_177;
-        let t_180 = a_x_ts * t_178;
-        let t_181 = a_x_omega_0 * t_179;
-        let t_182 = a_x_omega_1 * t_180;
-        if !(t_30 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21M21ᵀ(theta, 0)",
-                pivot: 1,
-            });
+    impl rt::ControlModel<2, 1> for Model {
+        const POLES: [[f64; 2]; 1] = POLES;
+        const KP: [f64; 2] = KP;
+        const KI: [f64; 2] = KI;
+        const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
+        #[inline]
+        fn m21_pinv(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            m21_pinv: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            Self::m21_pinv(self, theta, m21_pinv)
         }
-        v_refg[0] = t_99; // v_refg(1)
-        v_refg[1] = t_100; // v_refg(2)
-        v_reff[0] = t_153; // v_reff(1)
-        v_reff[1] = t_154; // v_reff(2)
-        err[0] = t_58; // err(1)
-        err[1] = t_59; // err(2)
-        chi2[0] = t_138; // chi2
-        e_bar[0] = t_137; // e_bar
-        sigma[0] = t_92; // sigma
-        vz_held[0] = t_161; // vz_held(1)
-        vz_held[1] = t_162; // vz_held(2)
-        vz_step[0] = t_171; // vz_step(1)
-        vz_step[1] = t_172; // vz_step(2)
-        vchi_held[0] = t_175; // vchi_held(1)
-        vchi_held[1] = t_176; // vchi_held(2)
-        vchi_step[0] = t_181; // vchi_step(1)
-        vchi_step[1] = t_182; // vchi_step(2)
-        Ok(())
-    }
-    /// `control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`.
-    ///
-    /// Generated: 147 ops (48 add/sub, 91 mul, 3 div, 0 neg, 4 sin/cos/tan/exp/ln, 1 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn control_tick_spec(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        x: &::flebot_runtime::ControlInput<2, 1>,
-        v_refg: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        v_reff: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        err: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        chi2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        sigma: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        vz_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vz_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vchi_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vchi_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w: f64 = e[0];
-        let qd_q1: f64 = theta_dot[0];
-        let qd_q2: f64 = theta_dot[1];
-        // c1 (planar2.toml:29)
-        let d_c1 = ::flebot_runtime::math::cos(q_q1);
-        // s1 (planar2.toml:30)
-        let d_s1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        // c12 (planar2.toml:31)
-        let d_c12 = ::flebot_runtime::math::cos(t_1);
-        // s12 (planar2.toml:32)
-        let d_s12 = ::flebot_runtime::math::sin(t_1);
-        // elbow[0] (planar2.toml:34)
-        let d_elbow_0 = 0.4 * d_c1;
-        // elbow[1] (planar2.toml:34)
-        let d_elbow_1 = 0.4 * d_s1;
-        let t_2 = 0.6 * d_c12;
-        let t_3 = q_w * d_s12;
-        let t_4 = 0.6 * d_s12;
-        let t_5 = d_elbow_1 + t_4;
-        let t_6 = q_w * d_c12;
-        let t_7 = t_5 + t_6;
-        let t_8 = (-0.4) * d_s1;
-        let t_9 = (-0.6) * d_s12;
-        let t_10 = t_8 + t_9;
-        let t_11 = t_10 - t_6;
-        let t_12 = t_9 - t_6;
-        let t_13 = t_2 - t_3;
-        let t_14 = d_c1 * d_s12;
-        let t_15 = d_s1 * d_c12;
-        let t_16 = d_c1 * d_c12;
-        let t_17 = d_s1 * d_s12;
-        let t_18 = 4.905 * d_c12;
-        let t_19 = (-0.4) * d_c1;
-        let t_20 = (-0.6) * d_c12;
-        let t_21 = t_19 + t_20;
-        let t_22 = t_11 * t_13;
-        let t_23 = t_16 + t_17;
-        let t_24 = 0.2 * t_23;
-        let t_25 = 0.3 + t_24;
-        let t_26 = t_25 * t_25;
-        let t_27 = t_26 + 0.09;
-        let t_28 = 1.0 / t_27;
-        let t_29 = 0.000000000001 * t_27;
-        let t_30 = t_27 - t_29;
-        let t_31 = t_25 * t_28;
-        let t_32 = 0.3 * t_28;
-        let t_33 = t_14 - t_15;
-        let t_34 = qd_q1 * t_33;
-        let t_35 = qd_q1 * t_34;
-        let t_36 = 0.2 * t_35;
-        let t_37 = qd_q1 * t_10;
-        let t_38 = qd_q2 * t_9;
-        let t_39 = t_37 + t_38;
-        let t_40 = qd_q1 * t_21;
-        let t_41 = qd_q2 * t_20;
-        let t_42 = t_40 + t_41;
-        let t_43 = qd_q1 * t_42;
-        let t_44 = qd_q1 * t_20;
-        let t_45 = t_41 + t_44;
-        let t_46 = qd_q2 * t_45;
-        let t_47 = t_43 + t_46;
-        let t_48 = qd_q1 * t_39;
-        let t_49 = qd_q1 * t_9;
-        let t_50 = t_38 + t_49;
-        let t_51 = qd_q2 * t_50;
-        let t_52 = t_48 + t_51;
-        let t_53 = d_elbow_0 + t_13;
-        let a_x_p_d_0: f64 = x.p_d[0];
-        let a_x_p_d_1: f64 = x.p_d[1];
-        let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
-        let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
-        let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
-        let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
-        let a_x_z_0: f64 = x.z[0];
-        let a_x_z_1: f64 = x.z[1];
-        let a_x_chi1_0: f64 = x.chi1[0];
-        let t_54 = a_x_p_d_0 - t_53;
-        let t_55 = a_x_p_d_1 - t_7;
-        let t_56 = t_6 - t_9;
-        let t_57 = t_12 * t_53;
-        let t_58 = t_22 - t_57;
-        let t_59 = 1.0 / t_58;
-        let t_60 = t_13 * t_59;
-        let t_61 = t_56 * t_59;
-        let t_62 = t_53 * t_59;
-        let t_63 = t_11 * t_59;
-        let t_64 = t_60 * t_60;
-        let t_65 = t_61 * t_61;
-        let t_66 = t_64 + t_65;
-        let t_67 = t_62 * t_62;
-        let t_68 = t_66 + t_67;
-        let t_69 = t_63 * t_63;
-        let t_70 = t_68 + t_69;
-        let t_71 = ::flebot_runtime::math::sqrt(t_70);
-        let t_72 = 1.0 / t_71;
-        let t_73 = a_x_p_ddot_d_0 - t_47;
-        let t_74 = a_x_p_ddot_d_1 - t_52;
-        let t_75 = 277.77777777777777 * a_x_chi1_0;
-        let t_76 = 5.0 * t_54;
-        let t_77 = 5.0 * t_55;
-        let t_78 = 10.0 * a_x_z_0;
-        let t_79 = 10.0 * a_x_z_1;
-        let t_80 = a_x_p_dot_d_0 + t_76;
-        let t_81 = a_x_p_dot_d_1 + t_77;
-        let t_82 = t_78 + t_80;
-        let t_83 = t_79 + t_81;
-        let t_84 = t_60 * t_82;
-        let t_85 = t_61 * t_83;
-        let t_86 = t_84 + t_85;
-        let t_87 = t_62 * t_82;
-        let t_88 = t_63 * t_83;
-        let t_89 = t_88 - t_87;
-        let t_90 = 2.0 * t_86;
-        let t_91 = 2.0 * t_89;
-        let t_92 = 10.0 * t_54;
-        let t_93 = 10.0 * t_55;
-        let t_94 = t_60 * t_73;
-        let t_95 = t_61 * t_74;
-        let t_96 = t_94 + t_95;
-        let t_97 = t_62 * t_73;
-        let t_98 = t_63 * t_74;
-        let t_99 = t_98 - t_97;
-        let t_100 = t_25 * t_96;
-        let t_101 = 0.3 * t_99;
-        let t_102 = t_100 + t_101;
-        let t_103 = t_36 + t_102;
-        let t_104 = t_18 + t_103;
-        let t_105 = (-0.0036) * t_104;
-        let t_106 = q_w - t_105;
-        let t_107 = 277.77777777777777 * t_106;
-        let t_108 = 400.00000000000017 * a_x_chi1_0;
-        let t_109 = t_108 - t_75;
-        let t_110 = 400.00000000000017 * t_106;
-        let t_111 = t_110 - t_107;
-        let t_112 = 19.999999999999996 * t_106;
-        let t_113 = t_109 + t_112;
-        let t_114 = t_31 * t_113;
-        let t_115 = t_32 * t_113;
-        let t_116 = 2.0 * t_114;
-        let t_117 = 2.0 * t_115;
-        let t_118 = t_60 * t_78;
-        let t_119 = t_61 * t_79;
-        let t_120 = t_118 + t_119;
-        let t_121 = t_62 * t_78;
-        let t_122 = t_63 * t_79;
-        let t_123 = t_122 - t_121;
-        let t_124 = 2.0 * t_120;
-        let t_125 = 2.0 * t_123;
-        let t_126 = t_60 * t_92;
-        let t_127 = t_61 * t_93;
-        let t_128 = t_126 + t_127;
-        let t_129 = t_62 * t_92;
-        let t_130 = t_63 * t_93;
-        let t_131 = t_130 - t_129;
-        let t_132 = 0.01 * t_128;
-        let t_133 = 0.01 * t_131;
-        let t_134 = t_31 * t_109;
-        let t_135 = t_32 * t_109;
-        let t_136 = 2.0 * t_134;
-        let t_137 = 2.0 * t_135;
-        let t_138 = t_31 * t_111;
-        let t_139 = t_32 * t_111;
-        let t_140 = 0.01 * t_138;
-        let t_141 = 0.01 * t_139;
-        if !(t_30 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21M21ᵀ(theta, 0)",
-                pivot: 1,
-            });
+        #[inline]
+        fn r_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            r: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            Self::r_matrix(self, theta, r)
         }
-        v_refg[0] = t_90; // v_refg(1)
-        v_refg[1] = t_91; // v_refg(2)
-        v_reff[0] = t_116; // v_reff(1)
-        v_reff[1] = t_117; // v_reff(2)
-        err[0] = t_54; // err(1)
-        err[1] = t_55; // err(2)
-        chi2[0] = t_106; // chi2
-        e_bar[0] = t_105; // e_bar
-        sigma[0] = t_72; // sigma
-        vz_held[0] = t_124; // vz_held(1)
-        vz_held[1] = t_125; // vz_held(2)
-        vz_step[0] = t_132; // vz_step(1)
-        vz_step[1] = t_133; // vz_step(2)
-        vchi_held[0] = t_136; // vchi_held(1)
-        vchi_held[1] = t_137; // vchi_held(2)
-        vchi_step[0] = t_140; // vchi_step(1)
-        vchi_step[1] = t_141; // vchi_step(2)
-        Ok(())
+        #[inline]
+        fn gains(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            Self::gains(self, theta, k1, k2)
+        }
+        #[inline]
+        fn gains_paper(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            Self::gains_paper(self, theta, k1, k2)
+        }
+        #[inline]
+        fn e_bar_gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e_bar: &mut rt::nalgebra::SVector<f64, 1>,
+        ) -> Result<(), rt::Singular> {
+            Self::e_bar_gravity(self, theta, e_bar)
+        }
+        #[inline]
+        fn control_terms(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2>,
+            out: &mut rt::ControlTerms<2, 1>,
+        ) -> Result<(), rt::Singular> {
+            Self::control_terms(
+                self,
+                theta,
+                e,
+                theta_dot,
+                &mut out.p,
+                &mut out.j_theta,
+                &mut out.m21_pinv,
+                &mut out.k1,
+                &mut out.k1_paper,
+                &mut out.k2,
+                &mut out.m21_0,
+                &mut out.m22_0,
+                &mut out.k22_0,
+                &mut out.g2_0,
+                &mut out.h2_0,
+                &mut out.jdot_theta_dot,
+            )
+        }
+        #[inline]
+        fn control_tick(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2>,
+            x: &rt::ControlInput<2, 1>,
+            out: &mut rt::ControlOutput<2, 1>,
+        ) -> Option<Result<(), rt::Singular>> {
+            let mut sigma = rt::nalgebra::SVector::<f64, 1>::zeros();
+            let r = Self::control_tick(
+                self,
+                theta,
+                e,
+                theta_dot,
+                x,
+                &mut out.v_refg,
+                &mut out.v_reff,
+                &mut out.err,
+                &mut out.chi2,
+                &mut out.e_bar,
+                &mut sigma,
+                &mut out.vz_held,
+                &mut out.vz_step,
+                &mut out.vchi_held,
+                &mut out.vchi_step,
+            );
+            out.sigma = sigma[0];
+            Some(r)
+        }
+        #[inline]
+        fn control_tick_spec(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2>,
+            x: &rt::ControlInput<2, 1>,
+            out: &mut rt::ControlOutput<2, 1>,
+        ) -> Option<Result<(), rt::Singular>> {
+            let mut sigma = rt::nalgebra::SVector::<f64, 1>::zeros();
+            let r = Self::control_tick_spec(
+                self,
+                theta,
+                e,
+                theta_dot,
+                x,
+                &mut out.v_refg,
+                &mut out.v_reff,
+                &mut out.err,
+                &mut out.chi2,
+                &mut out.e_bar,
+                &mut sigma,
+                &mut out.vz_held,
+                &mut out.vz_step,
+                &mut out.vchi_held,
+                &mut out.vchi_step,
+            );
+            out.sigma = sigma[0];
+            Some(r)
+        }
     }
 }
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl ::flebot_runtime::ArmModel<2, 1> for Model {
-    type Params = Params;
-    const NAME: &'static str = NAME;
-    const TS: f64 = TS;
-    const POLES: [[f64; 2]; 1] = POLES;
-    const KP: [f64; 2] = KP;
-    const KI: [f64; 2] = KI;
-    const DRIVERS: Option<::flebot_runtime::Drivers<2>> = Some(::flebot_runtime::Drivers {
-        psi: PSI,
-        omega: OMEGA,
-    });
-    const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
-    const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
-    const PARAM_INFO: &'static [::flebot_runtime::ParamInfo] = &PARAM_INFO;
-    #[inline]
-    fn params(&self) -> &Params {
-        Self::params(self)
-    }
-    #[inline]
-    fn set_params(&mut self, p: Params) -> Result<(), ::flebot_runtime::ParamError> {
-        Self::set_params(self, p)
-    }
-    #[inline]
-    fn param(&self, name: &str) -> Option<f64> {
-        self.params.get(name)
-    }
-    #[inline]
-    fn set_param(
-        &mut self,
-        name: &str,
-        value: f64,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        Self::set_param(self, name, value)
-    }
-    #[inline]
-    fn scale(&self) -> f64 {
-        Self::scale(self)
-    }
-    #[inline]
-    fn tip_position(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        p: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-    ) {
-        Self::tip_position(self, theta, e, p)
-    }
-    #[inline]
-    fn jacobians(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        j_theta: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        j_e: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) {
-        Self::jacobians(self, theta, e, j_theta, j_e)
-    }
-    #[inline]
-    fn mass_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        m11: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m12: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        m21: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 2>,
-        m22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        Self::mass_matrix(self, theta, e, m11, m12, m21, m22)
-    }
-    #[inline]
-    fn stiffness(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        k22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        k22_tilde: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        Self::stiffness(self, theta, e, k22, k22_tilde)
-    }
-    #[inline]
-    fn gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        g1: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-        g2: &mut ::flebot_runtime::nalgebra::SVector<f64, 1>,
-    ) {
-        Self::gravity(self, theta, e, g1, g2)
-    }
-    #[inline]
-    fn coriolis(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        h1: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-        h2: &mut ::flebot_runtime::nalgebra::SVector<f64, 1>,
-    ) {
-        Self::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
-    }
-    #[inline]
-    fn elastic_force(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        u1: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-        u2: &mut ::flebot_runtime::nalgebra::SVector<f64, 1>,
-    ) {
-        Self::elastic_force(self, theta, e, u1, u2)
-    }
-    #[inline]
-    fn potential(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-    ) -> (f64, f64) {
-        let mut u = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        let mut v_g = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        Self::potential(self, theta, e, &mut u, &mut v_g);
-        (u[0], v_g[0])
-    }
-    #[inline]
-    fn m21_pinv(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        m21_pinv: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::m21_pinv(self, theta, m21_pinv)
-    }
-    #[inline]
-    fn r_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        r: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::r_matrix(self, theta, r)
-    }
-    #[inline]
-    fn gains(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        Self::gains(self, theta, k1, k2)
-    }
-    #[inline]
-    fn gains_paper(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        Self::gains_paper(self, theta, k1, k2)
-    }
-    #[inline]
-    fn e_bar_gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SVector<f64, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::e_bar_gravity(self, theta, e_bar)
-    }
-    #[inline]
-    fn control_terms(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        out: &mut ::flebot_runtime::ControlTerms<2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::control_terms(
-            self,
-            theta,
-            e,
-            theta_dot,
-            &mut out.p,
-            &mut out.j_theta,
-            &mut out.m21_pinv,
-            &mut out.k1,
-            &mut out.k1_paper,
-            &mut out.k2,
-            &mut out.m21_0,
-            &mut out.m22_0,
-            &mut out.k22_0,
-            &mut out.g2_0,
-            &mut out.h2_0,
-            &mut out.jdot_theta_dot,
-        )
-    }
-    #[inline]
-    fn forward_dynamics(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        f_theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        f_e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        shift_theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        shift_e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        theta_ddot: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e_ddot: &mut ::flebot_runtime::nalgebra::SVector<f64, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::forward_dynamics(
-            self,
-            theta,
-            e,
-            theta_dot,
-            e_dot,
-            f_theta,
-            f_e,
-            shift_theta,
-            shift_e,
-            theta_ddot,
-            e_ddot,
-        )
-    }
-    #[inline]
-    fn control_tick(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        x: &::flebot_runtime::ControlInput<2, 1>,
-        out: &mut ::flebot_runtime::ControlOutput<2, 1>,
-    ) -> Option<Result<(), ::flebot_runtime::Singular>> {
-        let mut sigma = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        let r = Self::control_tick(
-            self,
-            theta,
-            e,
-            theta_dot,
-            x,
-            &mut out.v_refg,
-            &mut out.v_reff,
-            &mut out.err,
-            &mut out.chi2,
-            &mut out.e_bar,
-            &mut sigma,
-            &mut out.vz_held,
-            &mut out.vz_step,
-            &mut out.vchi_held,
-            &mut out.vchi_step,
-        );
-        out.sigma = sigma[0];
-        Some(r)
-    }
-    #[inline]
-    fn control_tick_spec(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 1>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        x: &::flebot_runtime::ControlInput<2, 1>,
-        out: &mut ::flebot_runtime::ControlOutput<2, 1>,
-    ) -> Option<Result<(), ::flebot_runtime::Singular>> {
-        let mut sigma = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        let r = Self::control_tick_spec(
-            self,
-            theta,
-            e,
-            theta_dot,
-            x,
-            &mut out.v_refg,
-            &mut out.v_reff,
-            &mut out.err,
-            &mut out.chi2,
-            &mut out.e_bar,
-            &mut sigma,
-            &mut out.vz_held,
-            &mut out.vz_step,
-            &mut out.vchi_held,
-            &mut out.vchi_step,
-        );
-        out.sigma = sigma[0];
-        Some(r)
-    }
-}
+pub use self::generated::*;

@@ -23,3310 +23,2904 @@
 //   control_tick_spec      253 ops (91 add/sub, 151 mul, 4 div, 0 neg, 6 sin/cos/tan/exp/ln, 1 sqrt)
 //   total                  1738 ops in all functions (shared work counted per function)
 
-/// Name of the spec this module was generated from.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const NAME: &str = "twoflex";
-/// Number of joints (theta).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const N_R: usize = 2;
-/// Number of deflections (e).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const N_F: usize = 2;
-/// Dimension of the tip position p.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const M: usize = 2;
-/// Sampling period Ts, s.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const TS: f64 = 0.004;
-/// Scale factor k of eq (14).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const K: f64 = 493.8271604938271;
-/// mu = 1 / k.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const MU: f64 = 0.0020250000000000003;
-/// epsilon = sqrt(mu).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const EPSILON: f64 = 0.045000000000000005;
-/// Closed-loop poles [a, b] (a +- b j), one pair per deflection, eq (53).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const POLES: [[f64; 2]; 2] = [[0.9, 0.1], [0.9, 0.1]];
-/// Diagonal of K_P, eq (13).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const KP: [f64; 2] = [10.0, 10.0];
-/// Diagonal of K_I, eq (13).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const KI: [f64; 2] = [30.0, 30.0];
-/// Driver gains Psi, eq (11) (empty when the spec has no actuators).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const PSI: [f64; 2] = [80.0, 30.0];
-/// Back-emf coefficients Omega, eq (11).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const OMEGA: [f64; 2] = [1.5, 1.5];
-/// Driver voltage limit, V.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const VOLTAGE_LIMIT: Option<f64> = Some(12.0);
-/// Smallest admissible singular value of J_theta.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const SINGULARITY_THRESHOLD: Option<f64> = Some(0.01);
-/// The spec's parameters: (name, value, unit); the run-time ones at their defaults.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const PARAMETERS: [(&str, f64, &str); 13] = [
-    ("L1", 0.5, "m"),
-    ("L2", 0.45, "m"),
-    ("EI1", 200.0, "N*m^2"),
-    ("EI2", 15.0, "N*m^2"),
-    ("m_elbow", 1.5, "kg"),
-    ("m_tip", 0.4, "kg"),
-    ("J1", 0.15, "kg*m^2"),
-    ("J2", 0.04, "kg*m^2"),
-    ("Psi1", 80.0, "N*m/V"),
-    ("Psi2", 30.0, "N*m/V"),
-    ("Omega1", 1.5, "V*s/rad"),
-    ("Omega2", 1.5, "V*s/rad"),
-    ("g", 9.81, "m/s^2"),
-];
-/// Operation count of each generated function (per call; `set_params`: once per
-/// parameter set).
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const OP_COUNTS: [(&str, usize); 20] = [
-    ("tip_position", 21),
-    ("jacobians", 30),
-    ("mass_matrix", 80),
-    ("stiffness", 0),
-    ("gravity", 23),
-    ("coriolis", 222),
-    ("elastic_force", 2),
-    ("potential", 21),
-    ("body_positions", 21),
-    ("m21_pinv", 49),
-    ("r_matrix", 68),
-    ("gains", 17),
-    ("gains_paper", 17),
-    ("fast_subsystem", 41),
-    ("fast_subsystem_paper", 39),
-    ("e_bar_gravity", 7),
-    ("control_terms", 131),
-    ("forward_dynamics", 401),
-    ("control_tick", 295),
-    ("control_tick_spec", 253),
-];
-/// The run-time parameters (`runtime = true` in the spec, or
-/// `Config::runtime_parameters`); every other parameter is folded into the code.
-/// `Default` is the spec's values.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub struct Params {}
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Default for Params {
-    fn default() -> Self {
-        Params {}
-    }
-}
-/// Name, unit, source, default and sign rule of each run-time parameter, in the order
-/// of the fields of [`Params`].
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub const PARAM_INFO: [::flebot_runtime::ParamInfo; 0] = [];
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Params {
-    /// The value of the run-time parameter `name`.
-    pub fn get(&self, name: &str) -> Option<f64> {
-        match name {
-            _ => None,
+/// The model `twoflex` generated from its spec (re-exported by the module that includes it).
+pub mod generated {
+    #![allow(
+        dead_code,
+        unused_variables,
+        unused_parens,
+        non_snake_case,
+        clippy::all,
+        clippy::pedantic
+    )]
+    use ::flebot_runtime as rt;
+    /// Name of the spec this module was generated from.
+    pub const NAME: &str = "twoflex";
+    /// Number of joints (theta).
+    pub const N_R: usize = 2;
+    /// Number of deflections (e).
+    pub const N_F: usize = 2;
+    /// Dimension of the tip position p.
+    pub const M: usize = 2;
+    /// Sampling period Ts, s.
+    pub const TS: f64 = 0.004;
+    /// Scale factor k of eq (14).
+    pub const K: f64 = 493.8271604938271;
+    /// mu = 1 / k.
+    pub const MU: f64 = 0.0020250000000000003;
+    /// epsilon = sqrt(mu).
+    pub const EPSILON: f64 = 0.045000000000000005;
+    /// Closed-loop poles [a, b] (a +- b j), one pair per deflection, eq (53).
+    pub const POLES: [[f64; 2]; 2] = [[0.9, 0.1], [0.9, 0.1]];
+    /// Diagonal of K_P, eq (13).
+    pub const KP: [f64; 2] = [10.0, 10.0];
+    /// Diagonal of K_I, eq (13).
+    pub const KI: [f64; 2] = [30.0, 30.0];
+    /// Driver gains Psi, eq (11) (empty when the spec has no actuators).
+    pub const PSI: [f64; 2] = [80.0, 30.0];
+    /// Back-emf coefficients Omega, eq (11).
+    pub const OMEGA: [f64; 2] = [1.5, 1.5];
+    /// Driver voltage limit, V.
+    pub const VOLTAGE_LIMIT: Option<f64> = Some(12.0);
+    /// Smallest admissible singular value of J_theta.
+    pub const SINGULARITY_THRESHOLD: Option<f64> = Some(0.01);
+    /// The spec's parameters: (name, value, unit); the run-time ones at their defaults.
+    pub const PARAMETERS: [(&str, f64, &str); 13] = [
+        ("L1", 0.5, "m"),
+        ("L2", 0.45, "m"),
+        ("EI1", 200.0, "N*m^2"),
+        ("EI2", 15.0, "N*m^2"),
+        ("m_elbow", 1.5, "kg"),
+        ("m_tip", 0.4, "kg"),
+        ("J1", 0.15, "kg*m^2"),
+        ("J2", 0.04, "kg*m^2"),
+        ("Psi1", 80.0, "N*m/V"),
+        ("Psi2", 30.0, "N*m/V"),
+        ("Omega1", 1.5, "V*s/rad"),
+        ("Omega2", 1.5, "V*s/rad"),
+        ("g", 9.81, "m/s^2"),
+    ];
+    /// Operation count of each generated function (per call; `set_params`: once per
+    /// parameter set).
+    pub const OP_COUNTS: [(&str, usize); 20] = [
+        ("tip_position", 21),
+        ("jacobians", 30),
+        ("mass_matrix", 80),
+        ("stiffness", 0),
+        ("gravity", 23),
+        ("coriolis", 222),
+        ("elastic_force", 2),
+        ("potential", 21),
+        ("body_positions", 21),
+        ("m21_pinv", 49),
+        ("r_matrix", 68),
+        ("gains", 17),
+        ("gains_paper", 17),
+        ("fast_subsystem", 41),
+        ("fast_subsystem_paper", 39),
+        ("e_bar_gravity", 7),
+        ("control_terms", 131),
+        ("forward_dynamics", 401),
+        ("control_tick", 295),
+        ("control_tick_spec", 253),
+    ];
+    /// The run-time parameters (`runtime = true` in the spec, or
+    /// `Config::runtime_parameters`); every other parameter is folded into the code.
+    /// `Default` is the spec's values.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct Params {}
+    impl Default for Params {
+        fn default() -> Self {
+            Params {}
         }
     }
-    /// Set the run-time parameter `name` (checked: finite, and > 0 where its unit
-    /// says so).
-    pub fn set(
-        &mut self,
-        name: &str,
-        value: f64,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        match name {
-            _ => Err(::flebot_runtime::ParamError::Unknown),
+    /// Name, unit, source, default and sign rule of each run-time parameter, in the order
+    /// of the fields of [`Params`].
+    pub const PARAM_INFO: [rt::ParamInfo; 0] = [];
+    impl Params {
+        /// The value of the run-time parameter `name`.
+        pub fn get(&self, name: &str) -> Option<f64> {
+            match name {
+                _ => None,
+            }
+        }
+        /// Set the run-time parameter `name` (checked: finite, and > 0 where its unit
+        /// says so).
+        pub fn set(&mut self, name: &str, value: f64) -> Result<(), rt::ParamError> {
+            match name {
+                _ => Err(rt::ParamError::Unknown),
+            }
+        }
+        /// Check every value: finite, and > 0 where its unit says so.
+        pub fn validate(&self) -> Result<(), rt::ParamError> {
+            Ok(())
         }
     }
-    /// Check every value: finite, and > 0 where its unit says so.
-    pub fn validate(&self) -> Result<(), ::flebot_runtime::ParamError> {
-        Ok(())
+    /// The values that depend on the run-time parameters only, computed once per set.
+    fn derived(p: &Params) -> [f64; 0] {
+        []
     }
-}
-/// The values that depend on the run-time parameters only, computed once per set.
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-fn derived(p: &Params) -> [f64; 0] {
-    []
-}
-/// The generated model with its run-time parameters: the functions are its methods.
-/// Construction and `set_params` check the parameters and compute what depends on
-/// them alone; the methods do no allocation and do not panic.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-pub struct Model {
-    params: Params,
-    d: [f64; 0],
-}
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Default for Model {
-    /// The spec's parameter values (checked when the module was generated).
-    fn default() -> Self {
-        let params = <Params as Default>::default();
-        Model {
-            params,
-            d: derived(&params),
-        }
-    }
-}
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl Model {
-    /// The model with these run-time parameters, or the first one that is wrong.
-    pub fn new(params: Params) -> Result<Model, ::flebot_runtime::ParamError> {
-        params.validate()?;
-        let d = derived(&params);
-        if d.iter().any(|x| !x.is_finite()) {
-            return Err(::flebot_runtime::ParamError::NonFiniteModel);
-        }
-        Ok(Model { params, d })
-    }
-    /// The run-time parameters in force.
-    pub fn params(&self) -> &Params {
-        &self.params
-    }
-    /// Replace the run-time parameters; on an error the model is unchanged.
-    pub fn set_params(
-        &mut self,
+    /// The generated model with its run-time parameters: the functions are its methods.
+    /// Construction and `set_params` check the parameters and compute what depends on
+    /// them alone; the methods do no allocation and do not panic.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct Model {
         params: Params,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        *self = Self::new(params)?;
-        Ok(())
+        d: [f64; 0],
     }
-    /// Set one run-time parameter by name; on an error the model is unchanged.
-    pub fn set_param(
-        &mut self,
-        name: &str,
-        value: f64,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        let mut p = self.params;
-        p.set(name, value)?;
-        self.set_params(p)
-    }
-    /// The scale factor k of eq (14).
-    pub fn scale(&self) -> f64 {
-        K
-    }
-    /// Tip position p = f(theta, e), eq (1).
-    ///
-    /// Generated: 21 ops (8 add/sub, 9 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn tip_position(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        p: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let t_3 = 0.5 * c_q_q1;
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_4 = q_w1 * s_q_q1;
-        // elbow[0] (arm.toml:33)
-        let d_elbow_0 = t_3 - t_4;
-        let t_5 = 0.5 * s_q_q1;
-        let t_6 = q_w1 * c_q_q1;
-        // elbow[1] (arm.toml:33)
-        let d_elbow_1 = t_5 + t_6;
-        let t_7 = ::flebot_runtime::math::cos(d_a2);
-        let t_8 = 0.45 * t_7;
-        let t_9 = d_elbow_0 + t_8;
-        let t_10 = ::flebot_runtime::math::sin(d_a2);
-        let t_11 = q_w2 * t_10;
-        let t_12 = t_9 - t_11;
-        let t_13 = 0.45 * t_10;
-        let t_14 = d_elbow_1 + t_13;
-        let t_15 = q_w2 * t_7;
-        let t_16 = t_14 + t_15;
-        p[0] = t_12; // p(1)
-        p[1] = t_16; // p(2)
-    }
-    /// Rigid and flexible Jacobians J_theta = dp/dtheta and J_e = dp/de, eq (3)-(4).
-    ///
-    /// Generated: 30 ops (12 add/sub, 13 mul, 0 div, 1 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn jacobians(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        j_theta: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        j_e: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let t_3 = 0.5 * c_q_q1;
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_4 = q_w1 * s_q_q1;
-        // elbow[0] (arm.toml:33)
-        let d_elbow_0 = t_3 - t_4;
-        let t_5 = q_w1 * c_q_q1;
-        let t_6 = ::flebot_runtime::math::cos(d_a2);
-        let t_7 = 0.45 * t_6;
-        let t_8 = ::flebot_runtime::math::sin(d_a2);
-        let t_9 = q_w2 * t_8;
-        let t_10 = q_w2 * t_6;
-        let t_11 = (-0.5) * s_q_q1;
-        let t_12 = t_11 - t_5;
-        let t_13 = -t_8;
-        let t_14 = (-0.45) * t_8;
-        let t_15 = t_14 - t_10;
-        let t_16 = (-1.35) * t_8;
-        let t_17 = t_7 - t_9;
-        let t_18 = 1.35 * t_6;
-        let t_19 = (-3.0) * t_10;
-        let t_20 = d_elbow_0 + t_17;
-        let t_21 = t_12 + t_15;
-        let t_22 = (-3.0) * t_9;
-        let t_23 = c_q_q1 + t_22;
-        let t_24 = t_18 + t_23;
-        let t_25 = t_19 - s_q_q1;
-        let t_26 = t_16 + t_25;
-        j_theta[(0, 0)] = t_21; // J_theta(1,1)
-        j_theta[(0, 1)] = t_15; // J_theta(1,2)
-        j_theta[(1, 0)] = t_20; // J_theta(2,1)
-        j_theta[(1, 1)] = t_17; // J_theta(2,2)
-        j_e[(0, 0)] = t_26; // J_e(1,1)
-        j_e[(0, 1)] = t_13; // J_e(1,2)
-        j_e[(1, 0)] = t_24; // J_e(2,1)
-        j_e[(1, 1)] = t_6; // J_e(2,2)
-    }
-    /// Blocks of the mass matrix M(q) = sum m J_b^T J_b + diag(I_m, 0), eq (7)-(8).
-    ///
-    /// Generated: 80 ops (29 add/sub, 47 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn mass_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        m11: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m12: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m21: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let t_3 = 0.5 * c_q_q1;
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_4 = q_w1 * s_q_q1;
-        // elbow[0] (arm.toml:33)
-        let d_elbow_0 = t_3 - t_4;
-        let t_5 = q_w1 * c_q_q1;
-        let t_6 = ::flebot_runtime::math::cos(d_a2);
-        let t_7 = 0.45 * t_6;
-        let t_8 = d_elbow_0 + t_7;
-        let t_9 = ::flebot_runtime::math::sin(d_a2);
-        let t_10 = q_w2 * t_9;
-        let t_11 = t_8 - t_10;
-        let t_12 = q_w2 * t_6;
-        let t_13 = (-0.5) * s_q_q1;
-        let t_14 = t_13 - t_5;
-        let t_15 = (-0.45) * t_9;
-        let t_16 = t_14 + t_15;
-        let t_17 = t_16 - t_12;
-        let t_18 = t_15 - t_12;
-        let t_19 = (-3.0) * t_9;
-        let t_20 = (-1.35) * t_9;
-        let t_21 = t_20 - s_q_q1;
-        let t_22 = 3.0 * t_6;
-        let t_23 = q_w2 * t_22;
-        let t_24 = t_21 - t_23;
-        let t_25 = t_7 - t_10;
-        let t_26 = 1.35 * t_6;
-        let t_27 = c_q_q1 + t_26;
-        let t_28 = q_w2 * t_19;
-        let t_29 = t_27 + t_28;
-        let t_30 = t_14 * t_14;
-        let t_31 = d_elbow_0 * d_elbow_0;
-        let t_32 = t_30 + t_31;
-        let t_33 = s_q_q1 * t_14;
-        let t_34 = c_q_q1 * d_elbow_0;
-        let t_35 = t_34 - t_33;
-        let t_36 = s_q_q1 * s_q_q1;
-        let t_37 = c_q_q1 * c_q_q1;
-        let t_38 = t_36 + t_37;
-        let t_39 = 1.5 * t_32;
-        let t_40 = 1.5 * t_35;
-        let t_41 = 1.5 * t_38;
-        let t_42 = t_17 * t_17;
-        let t_43 = t_11 * t_11;
-        let t_44 = t_42 + t_43;
-        let t_45 = t_17 * t_18;
-        let t_46 = t_11 * t_25;
-        let t_47 = t_45 + t_46;
-        let t_48 = t_17 * t_24;
-        let t_49 = t_11 * t_29;
-        let t_50 = t_48 + t_49;
-        let t_51 = t_9 * t_17;
-        let t_52 = t_6 * t_11;
-        let t_53 = t_52 - t_51;
-        let t_54 = t_18 * t_24;
-        let t_55 = t_25 * t_29;
-        let t_56 = t_54 + t_55;
-        let t_57 = t_24 * t_24;
-        let t_58 = t_29 * t_29;
-        let t_59 = t_57 + t_58;
-        let t_60 = t_9 * t_24;
-        let t_61 = t_6 * t_29;
-        let t_62 = t_61 - t_60;
-        let t_63 = 0.4 * t_44;
-        let t_64 = 0.4 * t_47;
-        let t_65 = 0.4 * t_50;
-        let t_66 = 0.4 * t_53;
-        let t_67 = 0.4 * t_56;
-        let t_68 = 0.4 * t_59;
-        let t_69 = 0.4 * t_62;
-        let t_70 = t_39 + t_63;
-        let t_71 = t_40 + t_65;
-        let t_72 = t_41 + t_68;
-        let t_73 = 0.15 + t_70;
-        let t_74 = q_w2 * q_w2;
-        let t_75 = 0.4 * t_74;
-        let t_76 = t_75 + 0.12100000000000002;
-        m11[(0, 0)] = t_73; // M11(1,1)
-        m11[(0, 1)] = t_64; // M11(1,2)
-        m11[(1, 0)] = t_64; // M11(2,1)
-        m11[(1, 1)] = t_76; // M11(2,2)
-        m12[(0, 0)] = t_71; // M12(1,1)
-        m12[(0, 1)] = t_66; // M12(1,2)
-        m12[(1, 0)] = t_67; // M12(2,1)
-        m12[(1, 1)] = 0.18000000000000002; // M12(2,2)
-        m21[(0, 0)] = t_71; // M21(1,1)
-        m21[(0, 1)] = t_67; // M21(1,2)
-        m21[(1, 0)] = t_66; // M21(2,1)
-        m21[(1, 1)] = 0.18000000000000002; // M21(2,2)
-        m22[(0, 0)] = t_72; // M22(1,1)
-        m22[(0, 1)] = t_69; // M22(1,2)
-        m22[(1, 0)] = t_69; // M22(2,1)
-        m22[(1, 1)] = 0.4; // M22(2,2)
-    }
-    /// Stiffness K22 = d2U/de2 and the scaled K22~ = K22 / k, eq (8), (14)-(16).
-    ///
-    /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn stiffness(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        k22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        k22_tilde: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        k22[(0, 0)] = 4800.0; // K22(1,1)
-        k22[(0, 1)] = 0.0; // K22(1,2)
-        k22[(1, 0)] = 0.0; // K22(2,1)
-        k22[(1, 1)] = 493.8271604938271; // K22(2,2)
-        k22_tilde[(0, 0)] = 9.720000000000002; // K22_tilde(1,1)
-        k22_tilde[(0, 1)] = 0.0; // K22_tilde(1,2)
-        k22_tilde[(1, 0)] = 0.0; // K22_tilde(2,1)
-        k22_tilde[(1, 1)] = 1.0; // K22_tilde(2,2)
-    }
-    /// Gravity terms g1, g2 = dV_g/dq, eq (7)-(8).
-    ///
-    /// Generated: 23 ops (8 add/sub, 11 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        g1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        g2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_3 = q_w1 * s_q_q1;
-        let t_4 = ::flebot_runtime::math::cos(d_a2);
-        let t_5 = ::flebot_runtime::math::sin(d_a2);
-        let t_6 = q_w2 * t_5;
-        let t_7 = 3.9240000000000004 * t_4;
-        let t_8 = 18.639 * c_q_q1;
-        let t_9 = 1.7658000000000003 * t_4;
-        let t_10 = 5.2974000000000006 * t_4;
-        let t_11 = 3.9240000000000004 * t_6;
-        let t_12 = 11.772000000000002 * t_6;
-        let t_13 = 18.639 * t_3;
-        let t_14 = t_11 + t_13;
-        let t_15 = 9.3195 * c_q_q1;
-        let t_16 = t_15 - t_14;
-        let t_17 = t_9 + t_16;
-        let t_18 = t_9 - t_11;
-        let t_19 = t_8 - t_12;
-        let t_20 = t_10 + t_19;
-        g1[0] = t_17; // g1(1)
-        g1[1] = t_18; // g1(2)
-        g2[0] = t_20; // g2(1)
-        g2[1] = t_7; // g2(2)
-    }
-    /// Coriolis and centrifugal terms h = Mdot qdot - d(1/2 qdot^T M qdot)/dq, eq (7)-(8).
-    ///
-    /// Generated: 222 ops (82 add/sub, 136 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn coriolis(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        h1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        h2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let qd_q1: f64 = theta_dot[0];
-        let qd_q2: f64 = theta_dot[1];
-        let qd_w1: f64 = e_dot[0];
-        let qd_w2: f64 = e_dot[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_3 = ::flebot_runtime::math::cos(d_a2);
-        let t_4 = ::flebot_runtime::math::sin(d_a2);
-        let t_5 = c_q_q1 * t_4;
-        let t_6 = s_q_q1 * t_4;
-        let t_7 = c_q_q1 * t_3;
-        let t_8 = 0.4 * q_w2;
-        let t_9 = t_6 + t_7;
-        let t_10 = 0.4 * t_9;
-        let t_11 = q_w1 * t_10;
-        let t_12 = 0.2 * t_5;
-        let t_13 = s_q_q1 * t_3;
-        let t_14 = 0.2 * t_13;
-        let t_15 = t_5 - t_13;
-        let t_16 = 0.4 * t_15;
-        let t_17 = 0.4 * t_5;
-        let t_18 = 0.4 * t_13;
-        let t_19 = t_13 - t_5;
-        let t_20 = 2.4000000000000004 * t_5;
-        let t_21 = 2.4000000000000004 * t_13;
-        let t_22 = 0.8 * t_9;
-        let t_23 = q_w2 * t_22;
-        let t_24 = 0.18000000000000002 * qd_q2;
-        let t_25 = 0.4 * qd_w2;
-        let t_26 = 0.8 * q_w2;
-        let t_27 = qd_w1 * qd_w1;
-        let t_28 = q_w2 * qd_q2;
-        let t_29 = 1.08 * qd_q1;
-        let t_30 = 1.08 * qd_q2;
-        let t_31 = t_29 + t_30;
-        let t_32 = 2.4000000000000004 * qd_w2;
-        let t_33 = t_31 + t_32;
-        let t_34 = 1.6200000000000003 * qd_w1;
-        let t_35 = t_33 + t_34;
-        let t_36 = t_3 * t_35;
-        let t_37 = 2.4000000000000004 * qd_q1;
-        let t_38 = 2.4000000000000004 * qd_q2;
-        let t_39 = t_37 + t_38;
-        let t_40 = 3.6 * qd_w1;
-        let t_41 = t_39 + t_40;
-        let t_42 = t_4 * t_41;
-        let t_43 = q_w2 * t_42;
-        let t_44 = t_36 - t_43;
-        let t_45 = c_q_q1 * t_44;
-        let t_46 = t_4 * t_35;
-        let t_47 = t_3 * t_41;
-        let t_48 = q_w2 * t_47;
-        let t_49 = t_46 + t_48;
-        let t_50 = s_q_q1 * t_49;
-        let t_51 = 3.8 * qd_q1;
-        let t_52 = t_50 + t_51;
-        let t_53 = t_45 + t_52;
-        let t_54 = q_w1 * t_53;
-        let t_55 = 0.4 * qd_q1;
-        let t_56 = 1.2 * qd_q2;
-        let t_57 = t_55 + t_56;
-        let t_58 = 1.8 * qd_w1;
-        let t_59 = t_57 + t_58;
-        let t_60 = t_3 * t_59;
-        let t_61 = c_q_q1 * t_60;
-        let t_62 = t_4 * t_59;
-        let t_63 = s_q_q1 * t_62;
-        let t_64 = t_32 - t_63;
-        let t_65 = t_64 - t_61;
-        let t_66 = q_w2 * t_65;
-        let t_67 = 0.18000000000000005 * qd_q1;
-        let t_68 = 0.54 * qd_q2;
-        let t_69 = t_67 + t_68;
-        let t_70 = 1.2 * qd_w2;
-        let t_71 = t_69 + t_70;
-        let t_72 = 0.8100000000000002 * qd_w1;
-        let t_73 = t_71 + t_72;
-        let t_74 = t_4 * t_73;
-        let t_75 = c_q_q1 * t_74;
-        let t_76 = t_3 * t_73;
-        let t_77 = s_q_q1 * t_76;
-        let t_78 = t_77 - t_75;
-        let t_79 = t_66 + t_78;
-        let t_80 = t_54 + t_79;
-        let t_81 = qd_w1 * t_80;
-        let t_82 = 0.36000000000000004 * qd_q1;
-        let t_83 = 0.8 * qd_w2;
-        let t_84 = t_82 + t_83;
-        let t_85 = t_24 + t_84;
-        let t_86 = t_3 * t_85;
-        let t_87 = 0.8 * qd_q1;
-        let t_88 = 0.4 * qd_q2;
-        let t_89 = t_87 + t_88;
-        let t_90 = t_4 * t_89;
-        let t_91 = q_w2 * t_90;
-        let t_92 = t_86 - t_91;
-        let t_93 = c_q_q1 * t_92;
-        let t_94 = t_4 * t_85;
-        let t_95 = t_3 * t_89;
-        let t_96 = q_w2 * t_95;
-        let t_97 = t_94 + t_96;
-        let t_98 = s_q_q1 * t_97;
-        let t_99 = t_93 + t_98;
-        let t_100 = q_w1 * t_99;
-        let t_101 = qd_q1 * t_10;
-        let t_102 = 0.2 * t_9;
-        let t_103 = qd_q2 * t_102;
-        let t_104 = t_83 - t_103;
-        let t_105 = t_104 - t_101;
-        let t_106 = q_w2 * t_105;
-        let t_107 = 0.18000000000000002 * qd_q1;
-        let t_108 = t_25 + t_107;
-        let t_109 = 0.09000000000000001 * qd_q2;
-        let t_110 = t_108 + t_109;
-        let t_111 = t_4 * t_110;
-        let t_112 = c_q_q1 * t_111;
-        let t_113 = t_3 * t_110;
-        let t_114 = s_q_q1 * t_113;
-        let t_115 = t_114 - t_112;
-        let t_116 = t_106 + t_115;
-        let t_117 = t_100 + t_116;
-        let t_118 = qd_q2 * t_117;
-        let t_119 = q_w1 * t_22;
-        let t_120 = t_26 - t_17;
-        let t_121 = t_18 + t_120;
-        let t_122 = t_119 + t_121;
-        let t_123 = qd_w2 * t_122;
-        let t_124 = qd_q1 * t_123;
-        let t_125 = t_118 + t_124;
-        let t_126 = t_81 + t_125;
-        let t_127 = q_w2 * t_16;
-        let t_128 = 0.18000000000000002 * t_9;
-        let t_129 = t_127 - t_128;
-        let t_130 = q_w1 * t_129;
-        let t_131 = q_w2 * t_102;
-        let t_132 = 0.09000000000000001 * t_15;
-        let t_133 = t_131 + t_132;
-        let t_134 = t_130 + t_133;
-        let t_135 = qd_q1 * t_134;
-        let t_136 = 0.36 * t_15;
-        let t_137 = t_23 + t_136;
-        let t_138 = qd_w1 * t_137;
-        let t_139 = q_w2 * qd_w2;
-        let t_140 = 0.8 * t_139;
-        let t_141 = t_138 + t_140;
-        let t_142 = t_135 + t_141;
-        let t_143 = qd_q1 * t_142;
-        let t_144 = 0.8 * qd_q2;
-        let t_145 = 2.4000000000000004 * qd_w1;
-        let t_146 = t_144 + t_145;
-        let t_147 = qd_w2 * t_146;
-        let t_148 = q_w2 * t_147;
-        let t_149 = t_143 + t_148;
-        let t_150 = 1.2000000000000002 * t_15;
-        let t_151 = q_w2 * t_150;
-        let t_152 = 0.54 * t_7;
-        let t_153 = 1.9 + t_152;
-        let t_154 = 0.54 * t_6;
-        let t_155 = t_153 + t_154;
-        let t_156 = t_151 - t_155;
-        let t_157 = q_w1 * t_156;
-        let t_158 = 0.09000000000000002 * t_15;
-        let t_159 = t_131 + t_158;
-        let t_160 = t_157 + t_159;
-        let t_161 = qd_q1 * t_160;
-        let t_162 = 0.36 * t_19;
-        let t_163 = t_162 - t_23;
-        let t_164 = qd_q2 * t_163;
-        let t_165 = 2.4000000000000004 * q_w2;
-        let t_166 = 0.8 * t_5;
-        let t_167 = t_165 - t_166;
-        let t_168 = 0.8 * t_13;
-        let t_169 = t_167 + t_168;
-        let t_170 = qd_w2 * t_169;
-        let t_171 = t_164 + t_170;
-        let t_172 = t_161 + t_171;
-        let t_173 = qd_q1 * t_172;
-        let t_174 = qd_q2 * t_10;
-        let t_175 = qd_w1 * t_9;
-        let t_176 = qd_w2 - t_175;
-        let t_177 = 2.4000000000000004 * t_176;
-        let t_178 = t_177 - t_174;
-        let t_179 = q_w2 * t_178;
-        let t_180 = 1.08 * qd_w1;
-        let t_181 = t_83 + t_180;
-        let t_182 = t_24 + t_181;
-        let t_183 = t_4 * t_182;
-        let t_184 = c_q_q1 * t_183;
-        let t_185 = t_3 * t_182;
-        let t_186 = s_q_q1 * t_185;
-        let t_187 = t_186 - t_184;
-        let t_188 = t_179 + t_187;
-        let t_189 = qd_q2 * t_188;
-        let t_190 = 3.6 * t_9;
-        let t_191 = q_w2 * t_190;
-        let t_192 = 1.6200000000000003 * t_19;
-        let t_193 = t_192 - t_191;
-        let t_194 = qd_w1 * t_193;
-        let t_195 = 7.2 * q_w2;
-        let t_196 = t_195 - t_20;
-        let t_197 = t_21 + t_196;
-        let t_198 = qd_w2 * t_197;
-        let t_199 = t_194 + t_198;
-        let t_200 = qd_w1 * t_199;
-        let t_201 = t_189 + t_200;
-        let t_202 = t_173 + t_201;
-        let t_203 = t_12 - t_8;
-        let t_204 = t_203 - t_14;
-        let t_205 = t_204 - t_11;
-        let t_206 = qd_q1 * t_205;
-        let t_207 = t_166 - t_165;
-        let t_208 = t_207 - t_168;
-        let t_209 = qd_w1 * t_208;
-        let t_210 = 0.8 * t_28;
-        let t_211 = t_209 - t_210;
-        let t_212 = t_206 + t_211;
-        let t_213 = qd_q1 * t_212;
-        let t_214 = t_88 + t_145;
-        let t_215 = qd_q2 * t_214;
-        let t_216 = 3.6 * t_27;
-        let t_217 = t_215 + t_216;
-        let t_218 = q_w2 * t_217;
-        let t_219 = t_213 - t_218;
-        h1[0] = t_126; // h1(1)
-        h1[1] = t_149; // h1(2)
-        h2[0] = t_202; // h2(1)
-        h2[1] = t_219; // h2(2)
-    }
-    /// Elastic generalised forces dU/dtheta and dU/de (K22 e for a quadratic energy).
-    ///
-    /// Generated: 2 ops (0 add/sub, 2 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn elastic_force(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        u1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        u2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) {
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let t_1 = 4800.0 * q_w1;
-        let t_2 = 493.8271604938271 * q_w2;
-        u1[0] = 0.0; // u1(1)
-        u1[1] = 0.0; // u1(2)
-        u2[0] = t_1; // u2(1)
-        u2[1] = t_2; // u2(2)
-    }
-    /// Elastic energy U and gravitational potential V_g (for energy checks).
-    ///
-    /// Generated: 21 ops (6 add/sub, 11 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn potential(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        u: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        v_g: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_3 = q_w1 * c_q_q1;
-        let t_4 = ::flebot_runtime::math::cos(d_a2);
-        let t_5 = ::flebot_runtime::math::sin(d_a2);
-        let t_6 = q_w2 * t_4;
-        let t_7 = q_w1 * q_w1;
-        let t_8 = q_w2 * q_w2;
-        let t_9 = 2400.0 * t_7;
-        let t_10 = 246.91358024691354 * t_8;
-        let t_11 = t_9 + t_10;
-        let t_12 = 1.7658000000000003 * t_5;
-        let t_13 = 3.9240000000000004 * t_6;
-        let t_14 = 18.639 * t_3;
-        let t_15 = t_13 + t_14;
-        let t_16 = 9.3195 * s_q_q1;
-        let t_17 = t_15 + t_16;
-        let t_18 = t_12 + t_17;
-        u[0] = t_11; // U
-        v_g[0] = t_18; // V_g
-    }
-    /// Positions of the lumped bodies, one column per body, in spec order.
-    ///
-    /// Generated: 21 ops (8 add/sub, 9 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn body_positions(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        r: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let t_3 = 0.5 * c_q_q1;
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_4 = q_w1 * s_q_q1;
-        // elbow[0] (arm.toml:33)
-        let d_elbow_0 = t_3 - t_4;
-        let t_5 = 0.5 * s_q_q1;
-        let t_6 = q_w1 * c_q_q1;
-        // elbow[1] (arm.toml:33)
-        let d_elbow_1 = t_5 + t_6;
-        let t_7 = ::flebot_runtime::math::cos(d_a2);
-        let t_8 = 0.45 * t_7;
-        let t_9 = d_elbow_0 + t_8;
-        let t_10 = ::flebot_runtime::math::sin(d_a2);
-        let t_11 = q_w2 * t_10;
-        let t_12 = t_9 - t_11;
-        let t_13 = 0.45 * t_10;
-        let t_14 = d_elbow_1 + t_13;
-        let t_15 = q_w2 * t_7;
-        let t_16 = t_14 + t_15;
-        r[(0, 0)] = d_elbow_0; // r(1,1)
-        r[(0, 1)] = t_12; // r(1,2)
-        r[(1, 0)] = d_elbow_1; // r(2,1)
-        r[(1, 1)] = t_16; // r(2,2)
-    }
-    /// Pseudo-inverse M21+ of M21(theta, 0), eq (48), by an LDLᵀ solve of the normal equations.
-    ///
-    /// Generated: 49 ops (17 add/sub, 26 mul, 2 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn m21_pinv(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        m21_pinv: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        let t_2 = ::flebot_runtime::math::cos(t_1);
-        let t_3 = ::flebot_runtime::math::sin(t_1);
-        let t_4 = s_q_q1 * t_3;
-        let t_5 = c_q_q1 * t_2;
-        let t_6 = 0.2 * t_5;
-        let t_7 = 0.18000000000000002 + t_6;
-        let t_8 = 0.2 * t_4;
-        let t_9 = t_7 + t_8;
-        let t_10 = 0.18000000000000002 * t_5;
-        let t_11 = 0.24300000000000002 + t_10;
-        let t_12 = 0.18000000000000002 * t_4;
-        let t_13 = t_11 + t_12;
-        let t_14 = 0.45 * t_5;
-        let t_15 = 1.193 + t_14;
-        let t_16 = 0.45 * t_4;
-        let t_17 = t_15 + t_16;
-        let t_18 = t_17 * t_17;
-        let t_19 = t_9 * t_9;
-        let t_20 = t_18 + t_19;
-        let t_21 = t_13 * t_17;
-        let t_22 = 0.18000000000000002 * t_9;
-        let t_23 = t_21 + t_22;
-        let t_24 = t_13 * t_13;
-        let t_25 = t_24 + 0.032400000000000005;
-        let t_26 = 1.0 / t_20;
-        let t_27 = 0.000000000001 * t_20;
-        let t_28 = t_20 - t_27;
-        let t_29 = t_23 * t_26;
-        let t_30 = t_29 * t_29;
-        let t_31 = t_20 * t_30;
-        let t_32 = t_25 - t_31;
-        let t_33 = 1.0 / t_32;
-        let t_34 = 0.000000000001 * t_25;
-        let t_35 = t_32 - t_34;
-        let t_36 = t_17 * t_29;
-        let t_37 = t_13 - t_36;
-        let t_38 = t_17 * t_26;
-        let t_39 = t_33 * t_37;
-        let t_40 = t_29 * t_39;
-        let t_41 = t_38 - t_40;
-        let t_42 = t_9 * t_29;
-        let t_43 = 0.18000000000000002 - t_42;
-        let t_44 = t_9 * t_26;
-        let t_45 = t_33 * t_43;
-        let t_46 = t_29 * t_45;
-        let t_47 = t_44 - t_46;
-        if !(t_28 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 1,
-            });
+    impl Default for Model {
+        /// The spec's parameter values (checked when the module was generated).
+        fn default() -> Self {
+            let params = <Params as Default>::default();
+            Model {
+                params,
+                d: derived(&params),
+            }
         }
-        if !(t_35 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 2,
-            });
-        }
-        m21_pinv[(0, 0)] = t_41; // M21_pinv(1,1)
-        m21_pinv[(0, 1)] = t_47; // M21_pinv(1,2)
-        m21_pinv[(1, 0)] = t_39; // M21_pinv(2,1)
-        m21_pinv[(1, 1)] = t_45; // M21_pinv(2,2)
-        Ok(())
     }
-    /// R = M21+ M22 at (theta, 0), eq (56).
-    ///
-    /// Generated: 68 ops (25 add/sub, 37 mul, 2 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn r_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        r: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        let t_2 = ::flebot_runtime::math::cos(t_1);
-        let t_3 = ::flebot_runtime::math::sin(t_1);
-        let t_4 = s_q_q1 * t_3;
-        let t_5 = c_q_q1 * t_2;
-        let t_6 = 0.2 * t_5;
-        let t_7 = 0.18000000000000002 + t_6;
-        let t_8 = 0.2 * t_4;
-        let t_9 = t_7 + t_8;
-        let t_10 = 0.18000000000000002 * t_5;
-        let t_11 = 0.24300000000000002 + t_10;
-        let t_12 = 0.18000000000000002 * t_4;
-        let t_13 = t_11 + t_12;
-        let t_14 = 0.45 * t_5;
-        let t_15 = 1.193 + t_14;
-        let t_16 = 0.45 * t_4;
-        let t_17 = t_15 + t_16;
-        let t_18 = 0.4 * t_5;
-        let t_19 = 0.54 + t_18;
-        let t_20 = 0.4 * t_4;
-        let t_21 = t_19 + t_20;
-        let t_22 = 1.08 * t_5;
-        let t_23 = 2.629 + t_22;
-        let t_24 = 1.08 * t_4;
-        let t_25 = t_23 + t_24;
-        let t_26 = t_17 * t_17;
-        let t_27 = t_9 * t_9;
-        let t_28 = t_26 + t_27;
-        let t_29 = t_13 * t_17;
-        let t_30 = 0.18000000000000002 * t_9;
-        let t_31 = t_29 + t_30;
-        let t_32 = t_13 * t_13;
-        let t_33 = t_32 + 0.032400000000000005;
-        let t_34 = 1.0 / t_28;
-        let t_35 = 0.000000000001 * t_28;
-        let t_36 = t_28 - t_35;
-        let t_37 = t_31 * t_34;
-        let t_38 = t_37 * t_37;
-        let t_39 = t_28 * t_38;
-        let t_40 = t_33 - t_39;
-        let t_41 = 1.0 / t_40;
-        let t_42 = 0.000000000001 * t_33;
-        let t_43 = t_40 - t_42;
-        let t_44 = t_17 * t_25;
-        let t_45 = t_9 * t_21;
-        let t_46 = t_44 + t_45;
-        let t_47 = t_17 * t_21;
-        let t_48 = 0.4 * t_9;
-        let t_49 = t_47 + t_48;
-        let t_50 = t_13 * t_25;
-        let t_51 = 0.18000000000000002 * t_21;
-        let t_52 = t_50 + t_51;
-        let t_53 = t_13 * t_21;
-        let t_54 = t_53 + 0.07200000000000001;
-        let t_55 = t_37 * t_46;
-        let t_56 = t_52 - t_55;
-        let t_57 = t_34 * t_46;
-        let t_58 = t_41 * t_56;
-        let t_59 = t_37 * t_58;
-        let t_60 = t_57 - t_59;
-        let t_61 = t_37 * t_49;
-        let t_62 = t_54 - t_61;
-        let t_63 = t_34 * t_49;
-        let t_64 = t_41 * t_62;
-        let t_65 = t_37 * t_64;
-        let t_66 = t_63 - t_65;
-        if !(t_36 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 1,
-            });
+    impl Model {
+        /// The model with these run-time parameters, or the first one that is wrong.
+        pub fn new(params: Params) -> Result<Model, rt::ParamError> {
+            params.validate()?;
+            let d = derived(&params);
+            if d.iter().any(|x| !x.is_finite()) {
+                return Err(rt::ParamError::NonFiniteModel);
+            }
+            Ok(Model { params, d })
         }
-        if !(t_43 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 2,
-            });
+        /// The run-time parameters in force.
+        pub fn params(&self) -> &Params {
+            &self.params
         }
-        r[(0, 0)] = t_60; // R(1,1)
-        r[(0, 1)] = t_66; // R(1,2)
-        r[(1, 0)] = t_58; // R(2,1)
-        r[(1, 1)] = t_64; // R(2,2)
-        Ok(())
+        /// Replace the run-time parameters; on an error the model is unchanged.
+        pub fn set_params(&mut self, params: Params) -> Result<(), rt::ParamError> {
+            *self = Self::new(params)?;
+            Ok(())
+        }
+        /// Set one run-time parameter by name; on an error the model is unchanged.
+        pub fn set_param(
+            &mut self,
+            name: &str,
+            value: f64,
+        ) -> Result<(), rt::ParamError> {
+            let mut p = self.params;
+            p.set(name, value)?;
+            self.set_params(p)
+        }
+        /// The scale factor k of eq (14).
+        pub fn scale(&self) -> f64 {
+            K
+        }
+        /// Tip position p = f(theta, e), eq (1).
+        ///
+        /// Generated: 21 ops (8 add/sub, 9 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn tip_position(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            p: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            // ── p: Tip position p(θ, e), m (NR)
+            let t_1 = 3.0 * q_w1;
+            let t_2 = q_q1 + t_1;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_2;
+            let c_q_q1 = rt::math::cos(q_q1);
+            let t_3 = 0.5 * c_q_q1;
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_4 = q_w1 * s_q_q1;
+            // elbow[0] (arm.toml:33)
+            let d_elbow_0 = t_3 - t_4;
+            let t_5 = 0.5 * s_q_q1;
+            let t_6 = q_w1 * c_q_q1;
+            // elbow[1] (arm.toml:33)
+            let d_elbow_1 = t_5 + t_6;
+            let t_7 = rt::math::cos(d_a2);
+            let t_8 = 0.45 * t_7;
+            let t_9 = d_elbow_0 + t_8;
+            let t_10 = rt::math::sin(d_a2);
+            let t_11 = q_w2 * t_10;
+            let t_12 = t_9 - t_11;
+            let t_13 = 0.45 * t_10;
+            let t_14 = d_elbow_1 + t_13;
+            let t_15 = q_w2 * t_7;
+            let t_16 = t_14 + t_15;
+            p[0] = t_12; // p(1)
+            p[1] = t_16; // p(2)
+        }
+        /// Rigid and flexible Jacobians J_theta = dp/dtheta and J_e = dp/de, eq (3)-(4).
+        ///
+        /// Generated: 30 ops (12 add/sub, 13 mul, 0 div, 1 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn jacobians(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            j_e: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            // ── J_theta: J_θ = ∂p/∂θ (NR × NR)
+            let t_1 = 3.0 * q_w1;
+            let t_2 = q_q1 + t_1;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_2;
+            let c_q_q1 = rt::math::cos(q_q1);
+            let t_3 = 0.5 * c_q_q1;
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_4 = q_w1 * s_q_q1;
+            // elbow[0] (arm.toml:33)
+            let d_elbow_0 = t_3 - t_4;
+            let t_5 = q_w1 * c_q_q1;
+            let t_6 = rt::math::cos(d_a2);
+            let t_7 = 0.45 * t_6;
+            let t_8 = rt::math::sin(d_a2);
+            let t_9 = q_w2 * t_8;
+            let t_10 = q_w2 * t_6;
+            let t_11 = (-0.5) * s_q_q1;
+            let t_12 = t_11 - t_5;
+            let t_13 = (-0.45) * t_8;
+            let t_14 = t_13 - t_10;
+            let t_15 = t_7 - t_9;
+            let t_16 = d_elbow_0 + t_15;
+            let t_17 = t_12 + t_14;
+            // ── J_e: J_e = ∂p/∂e (NR × NF)
+            let t_18 = -t_8;
+            let t_19 = (-1.35) * t_8;
+            let t_20 = 1.35 * t_6;
+            let t_21 = (-3.0) * t_10;
+            let t_22 = (-3.0) * t_9;
+            let t_23 = c_q_q1 + t_22;
+            let t_24 = t_20 + t_23;
+            let t_25 = t_21 - s_q_q1;
+            let t_26 = t_19 + t_25;
+            j_theta[(0, 0)] = t_17; // J_theta(1,1)
+            j_theta[(0, 1)] = t_14; // J_theta(1,2)
+            j_theta[(1, 0)] = t_16; // J_theta(2,1)
+            j_theta[(1, 1)] = t_15; // J_theta(2,2)
+            j_e[(0, 0)] = t_26; // J_e(1,1)
+            j_e[(0, 1)] = t_18; // J_e(1,2)
+            j_e[(1, 0)] = t_24; // J_e(2,1)
+            j_e[(1, 1)] = t_6; // J_e(2,2)
+        }
+        /// Blocks of the mass matrix M(q) = sum m J_b^T J_b + diag(I_m, 0), eq (7)-(8).
+        ///
+        /// Generated: 80 ops (29 add/sub, 47 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn mass_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            m11: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m12: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m21: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m22: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            // ── M11: Mass-matrix block M11 (NR × NR)
+            let t_1 = 3.0 * q_w1;
+            let t_2 = q_q1 + t_1;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_2;
+            let c_q_q1 = rt::math::cos(q_q1);
+            let t_3 = 0.5 * c_q_q1;
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_4 = q_w1 * s_q_q1;
+            // elbow[0] (arm.toml:33)
+            let d_elbow_0 = t_3 - t_4;
+            let t_5 = q_w1 * c_q_q1;
+            let t_6 = rt::math::cos(d_a2);
+            let t_7 = 0.45 * t_6;
+            let t_8 = d_elbow_0 + t_7;
+            let t_9 = rt::math::sin(d_a2);
+            let t_10 = q_w2 * t_9;
+            let t_11 = t_8 - t_10;
+            let t_12 = q_w2 * t_6;
+            let t_13 = (-0.5) * s_q_q1;
+            let t_14 = t_13 - t_5;
+            let t_15 = (-0.45) * t_9;
+            let t_16 = t_14 + t_15;
+            let t_17 = t_16 - t_12;
+            let t_18 = t_15 - t_12;
+            let t_19 = t_7 - t_10;
+            let t_20 = t_14 * t_14;
+            let t_21 = d_elbow_0 * d_elbow_0;
+            let t_22 = t_20 + t_21;
+            let t_23 = 1.5 * t_22;
+            let t_24 = t_17 * t_17;
+            let t_25 = t_11 * t_11;
+            let t_26 = t_24 + t_25;
+            let t_27 = t_17 * t_18;
+            let t_28 = t_11 * t_19;
+            let t_29 = t_27 + t_28;
+            let t_30 = 0.4 * t_26;
+            let t_31 = 0.4 * t_29;
+            let t_32 = t_23 + t_30;
+            let t_33 = 0.15 + t_32;
+            let t_34 = q_w2 * q_w2;
+            let t_35 = 0.4 * t_34;
+            let t_36 = t_35 + 0.12100000000000002;
+            // ── M12: Mass-matrix block M12 (NR × NF)
+            let t_37 = (-3.0) * t_9;
+            let t_38 = (-1.35) * t_9;
+            let t_39 = t_38 - s_q_q1;
+            let t_40 = 3.0 * t_6;
+            let t_41 = q_w2 * t_40;
+            let t_42 = t_39 - t_41;
+            let t_43 = 1.35 * t_6;
+            let t_44 = c_q_q1 + t_43;
+            let t_45 = q_w2 * t_37;
+            let t_46 = t_44 + t_45;
+            let t_47 = s_q_q1 * t_14;
+            let t_48 = c_q_q1 * d_elbow_0;
+            let t_49 = t_48 - t_47;
+            let t_50 = 1.5 * t_49;
+            let t_51 = t_17 * t_42;
+            let t_52 = t_11 * t_46;
+            let t_53 = t_51 + t_52;
+            let t_54 = t_9 * t_17;
+            let t_55 = t_6 * t_11;
+            let t_56 = t_55 - t_54;
+            let t_57 = t_18 * t_42;
+            let t_58 = t_19 * t_46;
+            let t_59 = t_57 + t_58;
+            let t_60 = 0.4 * t_53;
+            let t_61 = 0.4 * t_56;
+            let t_62 = 0.4 * t_59;
+            let t_63 = t_50 + t_60;
+            // ── M22: Mass-matrix block M22 (NF × NF)
+            let t_64 = s_q_q1 * s_q_q1;
+            let t_65 = c_q_q1 * c_q_q1;
+            let t_66 = t_64 + t_65;
+            let t_67 = 1.5 * t_66;
+            let t_68 = t_42 * t_42;
+            let t_69 = t_46 * t_46;
+            let t_70 = t_68 + t_69;
+            let t_71 = t_9 * t_42;
+            let t_72 = t_6 * t_46;
+            let t_73 = t_72 - t_71;
+            let t_74 = 0.4 * t_70;
+            let t_75 = 0.4 * t_73;
+            let t_76 = t_67 + t_74;
+            m11[(0, 0)] = t_33; // M11(1,1)
+            m11[(0, 1)] = t_31; // M11(1,2)
+            m11[(1, 0)] = t_31; // M11(2,1)
+            m11[(1, 1)] = t_36; // M11(2,2)
+            m12[(0, 0)] = t_63; // M12(1,1)
+            m12[(0, 1)] = t_61; // M12(1,2)
+            m12[(1, 0)] = t_62; // M12(2,1)
+            m12[(1, 1)] = 0.18000000000000002; // M12(2,2)
+            m21[(0, 0)] = t_63; // M21(1,1)
+            m21[(0, 1)] = t_62; // M21(1,2)
+            m21[(1, 0)] = t_61; // M21(2,1)
+            m21[(1, 1)] = 0.18000000000000002; // M21(2,2)
+            m22[(0, 0)] = t_76; // M22(1,1)
+            m22[(0, 1)] = t_75; // M22(1,2)
+            m22[(1, 0)] = t_75; // M22(2,1)
+            m22[(1, 1)] = 0.4; // M22(2,2)
+        }
+        /// Stiffness K22 = d2U/de2 and the scaled K22~ = K22 / k, eq (8), (14)-(16).
+        ///
+        /// Generated: 0 ops (0 add/sub, 0 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn stiffness(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            k22: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            k22_tilde: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            k22[(0, 0)] = 4800.0; // K22(1,1)
+            k22[(0, 1)] = 0.0; // K22(1,2)
+            k22[(1, 0)] = 0.0; // K22(2,1)
+            k22[(1, 1)] = 493.8271604938271; // K22(2,2)
+            k22_tilde[(0, 0)] = 9.720000000000002; // K22_tilde(1,1)
+            k22_tilde[(0, 1)] = 0.0; // K22_tilde(1,2)
+            k22_tilde[(1, 0)] = 0.0; // K22_tilde(2,1)
+            k22_tilde[(1, 1)] = 1.0; // K22_tilde(2,2)
+        }
+        /// Gravity terms g1, g2 = dV_g/dq, eq (7)-(8).
+        ///
+        /// Generated: 23 ops (8 add/sub, 11 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            g1: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            g2: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            // ── g1: Gravity term ∂V_g/∂θ (NR)
+            let t_1 = 3.0 * q_w1;
+            let t_2 = q_q1 + t_1;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_2;
+            let c_q_q1 = rt::math::cos(q_q1);
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_3 = q_w1 * s_q_q1;
+            let t_4 = rt::math::cos(d_a2);
+            let t_5 = rt::math::sin(d_a2);
+            let t_6 = q_w2 * t_5;
+            let t_7 = 1.7658000000000003 * t_4;
+            let t_8 = 3.9240000000000004 * t_6;
+            let t_9 = 18.639 * t_3;
+            let t_10 = t_8 + t_9;
+            let t_11 = 9.3195 * c_q_q1;
+            let t_12 = t_11 - t_10;
+            let t_13 = t_7 + t_12;
+            let t_14 = t_7 - t_8;
+            // ── g2: Gravity term ∂V_g/∂e (NF)
+            let t_15 = 3.9240000000000004 * t_4;
+            let t_16 = 18.639 * c_q_q1;
+            let t_17 = 5.2974000000000006 * t_4;
+            let t_18 = 11.772000000000002 * t_6;
+            let t_19 = t_16 - t_18;
+            let t_20 = t_17 + t_19;
+            g1[0] = t_13; // g1(1)
+            g1[1] = t_14; // g1(2)
+            g2[0] = t_20; // g2(1)
+            g2[1] = t_15; // g2(2)
+        }
+        /// Coriolis and centrifugal terms h = Mdot qdot - d(1/2 qdot^T M qdot)/dq, eq (7)-(8).
+        ///
+        /// Generated: 222 ops (82 add/sub, 136 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn coriolis(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            e_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            h1: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            h2: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            let qd_q1: f64 = theta_dot[0];
+            let qd_q2: f64 = theta_dot[1];
+            let qd_w1: f64 = e_dot[0];
+            let qd_w2: f64 = e_dot[1];
+            // ── h1: Coriolis and centrifugal term h1 (NR)
+            let t_1 = 3.0 * q_w1;
+            let t_2 = q_q1 + t_1;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_2;
+            let c_q_q1 = rt::math::cos(q_q1);
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_3 = rt::math::cos(d_a2);
+            let t_4 = rt::math::sin(d_a2);
+            let t_5 = c_q_q1 * t_4;
+            let t_6 = s_q_q1 * t_4;
+            let t_7 = c_q_q1 * t_3;
+            let t_8 = t_6 + t_7;
+            let t_9 = 0.4 * t_8;
+            let t_10 = s_q_q1 * t_3;
+            let t_11 = t_5 - t_10;
+            let t_12 = 0.4 * t_11;
+            let t_13 = 0.4 * t_5;
+            let t_14 = 0.4 * t_10;
+            let t_15 = 0.8 * t_8;
+            let t_16 = q_w2 * t_15;
+            let t_17 = 0.18000000000000002 * qd_q2;
+            let t_18 = 0.4 * qd_w2;
+            let t_19 = 0.8 * q_w2;
+            let t_20 = 1.08 * qd_q1;
+            let t_21 = 1.08 * qd_q2;
+            let t_22 = t_20 + t_21;
+            let t_23 = 2.4000000000000004 * qd_w2;
+            let t_24 = t_22 + t_23;
+            let t_25 = 1.6200000000000003 * qd_w1;
+            let t_26 = t_24 + t_25;
+            let t_27 = t_3 * t_26;
+            let t_28 = 2.4000000000000004 * qd_q1;
+            let t_29 = 2.4000000000000004 * qd_q2;
+            let t_30 = t_28 + t_29;
+            let t_31 = 3.6 * qd_w1;
+            let t_32 = t_30 + t_31;
+            let t_33 = t_4 * t_32;
+            let t_34 = q_w2 * t_33;
+            let t_35 = t_27 - t_34;
+            let t_36 = c_q_q1 * t_35;
+            let t_37 = t_4 * t_26;
+            let t_38 = t_3 * t_32;
+            let t_39 = q_w2 * t_38;
+            let t_40 = t_37 + t_39;
+            let t_41 = s_q_q1 * t_40;
+            let t_42 = 3.8 * qd_q1;
+            let t_43 = t_41 + t_42;
+            let t_44 = t_36 + t_43;
+            let t_45 = q_w1 * t_44;
+            let t_46 = 0.4 * qd_q1;
+            let t_47 = 1.2 * qd_q2;
+            let t_48 = t_46 + t_47;
+            let t_49 = 1.8 * qd_w1;
+            let t_50 = t_48 + t_49;
+            let t_51 = t_3 * t_50;
+            let t_52 = c_q_q1 * t_51;
+            let t_53 = t_4 * t_50;
+            let t_54 = s_q_q1 * t_53;
+            let t_55 = t_23 - t_54;
+            let t_56 = t_55 - t_52;
+            let t_57 = q_w2 * t_56;
+            let t_58 = 0.18000000000000005 * qd_q1;
+            let t_59 = 0.54 * qd_q2;
+            let t_60 = t_58 + t_59;
+            let t_61 = 1.2 * qd_w2;
+            let t_62 = t_60 + t_61;
+            let t_63 = 0.8100000000000002 * qd_w1;
+            let t_64 = t_62 + t_63;
+            let t_65 = t_4 * t_64;
+            let t_66 = c_q_q1 * t_65;
+            let t_67 = t_3 * t_64;
+            let t_68 = s_q_q1 * t_67;
+            let t_69 = t_68 - t_66;
+            let t_70 = t_57 + t_69;
+            let t_71 = t_45 + t_70;
+            let t_72 = qd_w1 * t_71;
+            let t_73 = 0.36000000000000004 * qd_q1;
+            let t_74 = 0.8 * qd_w2;
+            let t_75 = t_73 + t_74;
+            let t_76 = t_17 + t_75;
+            let t_77 = t_3 * t_76;
+            let t_78 = 0.8 * qd_q1;
+            let t_79 = 0.4 * qd_q2;
+            let t_80 = t_78 + t_79;
+            let t_81 = t_4 * t_80;
+            let t_82 = q_w2 * t_81;
+            let t_83 = t_77 - t_82;
+            let t_84 = c_q_q1 * t_83;
+            let t_85 = t_4 * t_76;
+            let t_86 = t_3 * t_80;
+            let t_87 = q_w2 * t_86;
+            let t_88 = t_85 + t_87;
+            let t_89 = s_q_q1 * t_88;
+            let t_90 = t_84 + t_89;
+            let t_91 = q_w1 * t_90;
+            let t_92 = qd_q1 * t_9;
+            let t_93 = 0.2 * t_8;
+            let t_94 = qd_q2 * t_93;
+            let t_95 = t_74 - t_94;
+            let t_96 = t_95 - t_92;
+            let t_97 = q_w2 * t_96;
+            let t_98 = 0.18000000000000002 * qd_q1;
+            let t_99 = t_18 + t_98;
+            let t_100 = 0.09000000000000001 * qd_q2;
+            let t_101 = t_99 + t_100;
+            let t_102 = t_4 * t_101;
+            let t_103 = c_q_q1 * t_102;
+            let t_104 = t_3 * t_101;
+            let t_105 = s_q_q1 * t_104;
+            let t_106 = t_105 - t_103;
+            let t_107 = t_97 + t_106;
+            let t_108 = t_91 + t_107;
+            let t_109 = qd_q2 * t_108;
+            let t_110 = q_w1 * t_15;
+            let t_111 = t_19 - t_13;
+            let t_112 = t_14 + t_111;
+            let t_113 = t_110 + t_112;
+            let t_114 = qd_w2 * t_113;
+            let t_115 = qd_q1 * t_114;
+            let t_116 = t_109 + t_115;
+            let t_117 = t_72 + t_116;
+            let t_118 = q_w2 * t_12;
+            let t_119 = 0.18000000000000002 * t_8;
+            let t_120 = t_118 - t_119;
+            let t_121 = q_w1 * t_120;
+            let t_122 = q_w2 * t_93;
+            let t_123 = 0.09000000000000001 * t_11;
+            let t_124 = t_122 + t_123;
+            let t_125 = t_121 + t_124;
+            let t_126 = qd_q1 * t_125;
+            let t_127 = 0.36 * t_11;
+            let t_128 = t_16 + t_127;
+            let t_129 = qd_w1 * t_128;
+            let t_130 = q_w2 * qd_w2;
+            let t_131 = 0.8 * t_130;
+            let t_132 = t_129 + t_131;
+            let t_133 = t_126 + t_132;
+            let t_134 = qd_q1 * t_133;
+            let t_135 = 0.8 * qd_q2;
+            let t_136 = 2.4000000000000004 * qd_w1;
+            let t_137 = t_135 + t_136;
+            let t_138 = qd_w2 * t_137;
+            let t_139 = q_w2 * t_138;
+            let t_140 = t_134 + t_139;
+            // ── h2: Coriolis and centrifugal term h2 (NF)
+            let t_141 = 0.4 * q_w2;
+            let t_142 = q_w1 * t_9;
+            let t_143 = 0.2 * t_5;
+            let t_144 = 0.2 * t_10;
+            let t_145 = t_10 - t_5;
+            let t_146 = 2.4000000000000004 * t_5;
+            let t_147 = 2.4000000000000004 * t_10;
+            let t_148 = qd_w1 * qd_w1;
+            let t_149 = q_w2 * qd_q2;
+            let t_150 = 1.2000000000000002 * t_11;
+            let t_151 = q_w2 * t_150;
+            let t_152 = 0.54 * t_7;
+            let t_153 = 1.9 + t_152;
+            let t_154 = 0.54 * t_6;
+            let t_155 = t_153 + t_154;
+            let t_156 = t_151 - t_155;
+            let t_157 = q_w1 * t_156;
+            let t_158 = 0.09000000000000002 * t_11;
+            let t_159 = t_122 + t_158;
+            let t_160 = t_157 + t_159;
+            let t_161 = qd_q1 * t_160;
+            let t_162 = 0.36 * t_145;
+            let t_163 = t_162 - t_16;
+            let t_164 = qd_q2 * t_163;
+            let t_165 = 2.4000000000000004 * q_w2;
+            let t_166 = 0.8 * t_5;
+            let t_167 = t_165 - t_166;
+            let t_168 = 0.8 * t_10;
+            let t_169 = t_167 + t_168;
+            let t_170 = qd_w2 * t_169;
+            let t_171 = t_164 + t_170;
+            let t_172 = t_161 + t_171;
+            let t_173 = qd_q1 * t_172;
+            let t_174 = qd_q2 * t_9;
+            let t_175 = qd_w1 * t_8;
+            let t_176 = qd_w2 - t_175;
+            let t_177 = 2.4000000000000004 * t_176;
+            let t_178 = t_177 - t_174;
+            let t_179 = q_w2 * t_178;
+            let t_180 = 1.08 * qd_w1;
+            let t_181 = t_74 + t_180;
+            let t_182 = t_17 + t_181;
+            let t_183 = t_4 * t_182;
+            let t_184 = c_q_q1 * t_183;
+            let t_185 = t_3 * t_182;
+            let t_186 = s_q_q1 * t_185;
+            let t_187 = t_186 - t_184;
+            let t_188 = t_179 + t_187;
+            let t_189 = qd_q2 * t_188;
+            let t_190 = 3.6 * t_8;
+            let t_191 = q_w2 * t_190;
+            let t_192 = 1.6200000000000003 * t_145;
+            let t_193 = t_192 - t_191;
+            let t_194 = qd_w1 * t_193;
+            let t_195 = 7.2 * q_w2;
+            let t_196 = t_195 - t_146;
+            let t_197 = t_147 + t_196;
+            let t_198 = qd_w2 * t_197;
+            let t_199 = t_194 + t_198;
+            let t_200 = qd_w1 * t_199;
+            let t_201 = t_189 + t_200;
+            let t_202 = t_173 + t_201;
+            let t_203 = t_143 - t_141;
+            let t_204 = t_203 - t_144;
+            let t_205 = t_204 - t_142;
+            let t_206 = qd_q1 * t_205;
+            let t_207 = t_166 - t_165;
+            let t_208 = t_207 - t_168;
+            let t_209 = qd_w1 * t_208;
+            let t_210 = 0.8 * t_149;
+            let t_211 = t_209 - t_210;
+            let t_212 = t_206 + t_211;
+            let t_213 = qd_q1 * t_212;
+            let t_214 = t_79 + t_136;
+            let t_215 = qd_q2 * t_214;
+            let t_216 = 3.6 * t_148;
+            let t_217 = t_215 + t_216;
+            let t_218 = q_w2 * t_217;
+            let t_219 = t_213 - t_218;
+            h1[0] = t_117; // h1(1)
+            h1[1] = t_140; // h1(2)
+            h2[0] = t_202; // h2(1)
+            h2[1] = t_219; // h2(2)
+        }
+        /// Elastic generalised forces dU/dtheta and dU/de (K22 e for a quadratic energy).
+        ///
+        /// Generated: 2 ops (0 add/sub, 2 mul, 0 div, 0 neg, 0 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn elastic_force(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            u1: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            u2: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) {
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            // ── u2: Elastic force ∂U/∂e (NF)
+            let t_1 = 4800.0 * q_w1;
+            let t_2 = 493.8271604938271 * q_w2;
+            u1[0] = 0.0; // u1(1)
+            u1[1] = 0.0; // u1(2)
+            u2[0] = t_1; // u2(1)
+            u2[1] = t_2; // u2(2)
+        }
+        /// Elastic energy U and gravitational potential V_g (for energy checks).
+        ///
+        /// Generated: 21 ops (6 add/sub, 11 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn potential(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            u: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            v_g: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+        ) {
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            // ── U: Elastic energy U, J
+            let t_1 = q_w1 * q_w1;
+            let t_2 = q_w2 * q_w2;
+            let t_3 = 2400.0 * t_1;
+            let t_4 = 246.91358024691354 * t_2;
+            let t_5 = t_3 + t_4;
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── V_g: Gravitational potential V_g, J
+            let t_6 = 3.0 * q_w1;
+            let t_7 = q_q1 + t_6;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_7;
+            let c_q_q1 = rt::math::cos(q_q1);
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_8 = q_w1 * c_q_q1;
+            let t_9 = rt::math::cos(d_a2);
+            let t_10 = rt::math::sin(d_a2);
+            let t_11 = q_w2 * t_9;
+            let t_12 = 1.7658000000000003 * t_10;
+            let t_13 = 3.9240000000000004 * t_11;
+            let t_14 = 18.639 * t_8;
+            let t_15 = t_13 + t_14;
+            let t_16 = 9.3195 * s_q_q1;
+            let t_17 = t_15 + t_16;
+            let t_18 = t_12 + t_17;
+            u[0] = t_5; // U
+            v_g[0] = t_18; // V_g
+        }
+        /// Positions of the lumped bodies, one column per body, in spec order.
+        ///
+        /// Generated: 21 ops (8 add/sub, 9 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn body_positions(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            r: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            // ── r: Body positions, one column per body
+            let t_1 = 3.0 * q_w1;
+            let t_2 = q_q1 + t_1;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_2;
+            let c_q_q1 = rt::math::cos(q_q1);
+            let t_3 = 0.5 * c_q_q1;
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_4 = q_w1 * s_q_q1;
+            // elbow[0] (arm.toml:33)
+            let d_elbow_0 = t_3 - t_4;
+            let t_5 = 0.5 * s_q_q1;
+            let t_6 = q_w1 * c_q_q1;
+            // elbow[1] (arm.toml:33)
+            let d_elbow_1 = t_5 + t_6;
+            let t_7 = rt::math::cos(d_a2);
+            let t_8 = 0.45 * t_7;
+            let t_9 = d_elbow_0 + t_8;
+            let t_10 = rt::math::sin(d_a2);
+            let t_11 = q_w2 * t_10;
+            let t_12 = t_9 - t_11;
+            let t_13 = 0.45 * t_10;
+            let t_14 = d_elbow_1 + t_13;
+            let t_15 = q_w2 * t_7;
+            let t_16 = t_14 + t_15;
+            r[(0, 0)] = d_elbow_0; // r(1,1)
+            r[(0, 1)] = t_12; // r(1,2)
+            r[(1, 0)] = d_elbow_1; // r(2,1)
+            r[(1, 1)] = t_16; // r(2,2)
+        }
+        /// Pseudo-inverse M21+ of M21(theta, 0), eq (48), by an LDLᵀ solve of the normal equations.
+        ///
+        /// Generated: 49 ops (17 add/sub, 26 mul, 2 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn m21_pinv(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            m21_pinv: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let c_q_q1 = rt::math::cos(q_q1);
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            let t_2 = rt::math::cos(t_1);
+            let t_3 = rt::math::sin(t_1);
+            let t_4 = s_q_q1 * t_3;
+            let t_5 = c_q_q1 * t_2;
+            let t_6 = 0.2 * t_5;
+            let t_7 = 0.18000000000000002 + t_6;
+            let t_8 = 0.2 * t_4;
+            let t_9 = t_7 + t_8;
+            let t_10 = 0.45 * t_5;
+            let t_11 = 1.193 + t_10;
+            let t_12 = 0.45 * t_4;
+            let t_13 = t_11 + t_12;
+            let t_14 = t_13 * t_13;
+            let t_15 = t_9 * t_9;
+            let t_16 = t_14 + t_15;
+            let t_17 = 0.000000000001 * t_16;
+            let t_18 = t_16 - t_17;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_19 = 0.18000000000000002 * t_5;
+            let t_20 = 0.24300000000000002 + t_19;
+            let t_21 = 0.18000000000000002 * t_4;
+            let t_22 = t_20 + t_21;
+            let t_23 = t_22 * t_13;
+            let t_24 = 0.18000000000000002 * t_9;
+            let t_25 = t_23 + t_24;
+            let t_26 = t_22 * t_22;
+            let t_27 = t_26 + 0.032400000000000005;
+            let t_28 = 1.0 / t_16;
+            let t_29 = t_25 * t_28;
+            let t_30 = t_29 * t_29;
+            let t_31 = t_16 * t_30;
+            let t_32 = t_27 - t_31;
+            let t_33 = 0.000000000001 * t_27;
+            let t_34 = t_32 - t_33;
+            // ── M21_pinv: M21⁺(θ, 0) (NR × NF)
+            let t_35 = 1.0 / t_32;
+            let t_36 = t_13 * t_29;
+            let t_37 = t_22 - t_36;
+            let t_38 = t_13 * t_28;
+            let t_39 = t_35 * t_37;
+            let t_40 = t_29 * t_39;
+            let t_41 = t_38 - t_40;
+            let t_42 = t_9 * t_29;
+            let t_43 = 0.18000000000000002 - t_42;
+            let t_44 = t_9 * t_28;
+            let t_45 = t_35 * t_43;
+            let t_46 = t_29 * t_45;
+            let t_47 = t_44 - t_46;
+            if !(t_18 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(t_34 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            m21_pinv[(0, 0)] = t_41; // M21_pinv(1,1)
+            m21_pinv[(0, 1)] = t_47; // M21_pinv(1,2)
+            m21_pinv[(1, 0)] = t_39; // M21_pinv(2,1)
+            m21_pinv[(1, 1)] = t_45; // M21_pinv(2,2)
+            Ok(())
+        }
+        /// R = M21+ M22 at (theta, 0), eq (56).
+        ///
+        /// Generated: 68 ops (25 add/sub, 37 mul, 2 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn r_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            r: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let c_q_q1 = rt::math::cos(q_q1);
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            let t_2 = rt::math::cos(t_1);
+            let t_3 = rt::math::sin(t_1);
+            let t_4 = s_q_q1 * t_3;
+            let t_5 = c_q_q1 * t_2;
+            let t_6 = 0.2 * t_5;
+            let t_7 = 0.18000000000000002 + t_6;
+            let t_8 = 0.2 * t_4;
+            let t_9 = t_7 + t_8;
+            let t_10 = 0.45 * t_5;
+            let t_11 = 1.193 + t_10;
+            let t_12 = 0.45 * t_4;
+            let t_13 = t_11 + t_12;
+            let t_14 = t_13 * t_13;
+            let t_15 = t_9 * t_9;
+            let t_16 = t_14 + t_15;
+            let t_17 = 0.000000000001 * t_16;
+            let t_18 = t_16 - t_17;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_19 = 0.18000000000000002 * t_5;
+            let t_20 = 0.24300000000000002 + t_19;
+            let t_21 = 0.18000000000000002 * t_4;
+            let t_22 = t_20 + t_21;
+            let t_23 = t_22 * t_13;
+            let t_24 = 0.18000000000000002 * t_9;
+            let t_25 = t_23 + t_24;
+            let t_26 = t_22 * t_22;
+            let t_27 = t_26 + 0.032400000000000005;
+            let t_28 = 1.0 / t_16;
+            let t_29 = t_25 * t_28;
+            let t_30 = t_29 * t_29;
+            let t_31 = t_16 * t_30;
+            let t_32 = t_27 - t_31;
+            let t_33 = 0.000000000001 * t_27;
+            let t_34 = t_32 - t_33;
+            // ── R: R = M21⁺M22 at (θ, 0) (NR × NF)
+            let t_35 = 0.4 * t_5;
+            let t_36 = 0.54 + t_35;
+            let t_37 = 0.4 * t_4;
+            let t_38 = t_36 + t_37;
+            let t_39 = 1.08 * t_5;
+            let t_40 = 2.629 + t_39;
+            let t_41 = 1.08 * t_4;
+            let t_42 = t_40 + t_41;
+            let t_43 = 1.0 / t_32;
+            let t_44 = t_13 * t_42;
+            let t_45 = t_9 * t_38;
+            let t_46 = t_44 + t_45;
+            let t_47 = t_13 * t_38;
+            let t_48 = 0.4 * t_9;
+            let t_49 = t_47 + t_48;
+            let t_50 = t_22 * t_42;
+            let t_51 = 0.18000000000000002 * t_38;
+            let t_52 = t_50 + t_51;
+            let t_53 = t_22 * t_38;
+            let t_54 = t_53 + 0.07200000000000001;
+            let t_55 = t_29 * t_46;
+            let t_56 = t_52 - t_55;
+            let t_57 = t_28 * t_46;
+            let t_58 = t_43 * t_56;
+            let t_59 = t_29 * t_58;
+            let t_60 = t_57 - t_59;
+            let t_61 = t_29 * t_49;
+            let t_62 = t_54 - t_61;
+            let t_63 = t_28 * t_49;
+            let t_64 = t_43 * t_62;
+            let t_65 = t_29 * t_64;
+            let t_66 = t_63 - t_65;
+            if !(t_18 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(t_34 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            r[(0, 0)] = t_60; // R(1,1)
+            r[(0, 1)] = t_66; // R(1,2)
+            r[(1, 0)] = t_58; // R(2,1)
+            r[(1, 1)] = t_64; // R(2,2)
+            Ok(())
+        }
+        /// Pole-assignment gains K1, K2 of eq (46) at (theta, 0) in physical time (K22, not K22~), with the spec's Ts and poles folded in.
+        ///
+        /// Generated: 17 ops (5 add/sub, 8 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn gains(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── K1: Gain K1 of eq (46) at (θ, 0), physical time (NF × NF)
+            let c_q_q1 = rt::math::cos(q_q1);
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            let t_2 = rt::math::cos(t_1);
+            let t_3 = rt::math::sin(t_1);
+            let t_4 = s_q_q1 * t_3;
+            let t_5 = c_q_q1 * t_2;
+            let t_6 = t_4 + t_5;
+            let t_7 = 1.08 * t_6;
+            let t_8 = 2.629 + t_7;
+            let t_9 = 0.4 * t_6;
+            let t_10 = 0.54 + t_9;
+            let t_11 = 1250.0000000000007 * t_10;
+            let t_12 = 1250.0000000000007 * t_8;
+            let t_13 = t_12 - 4800.0;
+            // ── K2: Gain K2 of eq (46) at (θ, 0) (NF × NF)
+            let t_14 = 49.999999999999986 * t_8;
+            let t_15 = 49.999999999999986 * t_10;
+            k1[(0, 0)] = t_13; // K1(1,1)
+            k1[(0, 1)] = t_11; // K1(1,2)
+            k1[(1, 0)] = t_11; // K1(2,1)
+            k1[(1, 1)] = 6.172839506173204; // K1(2,2)
+            k2[(0, 0)] = t_14; // K2(1,1)
+            k2[(0, 1)] = t_15; // K2(1,2)
+            k2[(1, 0)] = t_15; // K2(2,1)
+            k2[(1, 1)] = 19.999999999999996; // K2(2,2)
+        }
+        /// Pole-assignment gains K1, K2 of eq (46) as printed (with K22~ = K22/k), at (theta, 0).
+        ///
+        /// Generated: 17 ops (5 add/sub, 8 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        #[inline]
+        pub fn gains_paper(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── K1: Gain K1 of eq (46) as printed (K̃22) (NF × NF)
+            let c_q_q1 = rt::math::cos(q_q1);
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            let t_2 = rt::math::cos(t_1);
+            let t_3 = rt::math::sin(t_1);
+            let t_4 = s_q_q1 * t_3;
+            let t_5 = c_q_q1 * t_2;
+            let t_6 = t_4 + t_5;
+            let t_7 = 1.08 * t_6;
+            let t_8 = 2.629 + t_7;
+            let t_9 = 0.4 * t_6;
+            let t_10 = 0.54 + t_9;
+            let t_11 = 1250.0000000000007 * t_10;
+            let t_12 = 1250.0000000000007 * t_8;
+            let t_13 = t_12 - 9.720000000000002;
+            // ── K2: Gain K2 of eq (46) (NF × NF)
+            let t_14 = 49.999999999999986 * t_8;
+            let t_15 = 49.999999999999986 * t_10;
+            k1[(0, 0)] = t_13; // K1(1,1)
+            k1[(0, 1)] = t_11; // K1(1,2)
+            k1[(1, 0)] = t_11; // K1(2,1)
+            k1[(1, 1)] = 499.0000000000003; // K1(2,2)
+            k2[(0, 0)] = t_14; // K2(1,1)
+            k2[(0, 1)] = t_15; // K2(1,2)
+            k2[(1, 0)] = t_15; // K2(2,1)
+            k2[(1, 1)] = 19.999999999999996; // K2(2,2)
+        }
+        /// Discrete fast subsystem G, H of eq (34)-(35) at (theta, 0), physical time (K22).
+        ///
+        /// Generated: 41 ops (10 add/sub, 25 mul, 2 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn fast_subsystem(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            g: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            h: &mut rt::nalgebra::SMatrix<f64, 4, 2>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── pivot 1 of the LDLᵀ of M22(theta, 0)
+            let c_q_q1 = rt::math::cos(q_q1);
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            let t_2 = rt::math::cos(t_1);
+            let t_3 = rt::math::sin(t_1);
+            let t_4 = s_q_q1 * t_3;
+            let t_5 = c_q_q1 * t_2;
+            let t_6 = 1.08 * t_5;
+            let t_7 = 2.629 + t_6;
+            let t_8 = 1.08 * t_4;
+            let t_9 = t_7 + t_8;
+            let t_10 = 0.000000000001 * t_9;
+            let t_11 = t_9 - t_10;
+            // ── pivot 2 of the LDLᵀ of M22(theta, 0)
+            let t_12 = 0.4 * t_5;
+            let t_13 = 0.54 + t_12;
+            let t_14 = 0.4 * t_4;
+            let t_15 = t_13 + t_14;
+            let t_16 = 1.0 / t_9;
+            let t_17 = t_15 * t_16;
+            let t_18 = t_17 * t_17;
+            let t_19 = t_9 * t_18;
+            let t_20 = 0.4 - t_19;
+            let t_21 = t_20 - 0.0000000000004;
+            // ── G: G of eq (34) (2NF × 2NF)
+            let t_22 = 1.0 / t_20;
+            let t_23 = (-4800.0) * t_17;
+            let t_24 = 4800.0 * t_16;
+            let t_25 = t_22 * t_23;
+            let t_26 = t_17 * t_25;
+            let t_27 = t_24 - t_26;
+            let t_28 = 493.8271604938271 * t_22;
+            let t_29 = t_17 * t_28;
+            let t_30 = (-0.004) * t_27;
+            let t_31 = 0.004 * t_29;
+            let t_32 = (-0.004) * t_25;
+            let t_33 = (-1.9753086419753083) * t_22;
+            // ── H: H of eq (35) (2NF × NF)
+            let t_34 = t_17 * t_22;
+            let t_35 = t_17 * t_34;
+            let t_36 = t_16 + t_35;
+            let t_37 = 0.004 * t_36;
+            let t_38 = (-0.004) * t_34;
+            let t_39 = 0.004 * t_22;
+            if !(t_11 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(t_21 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            g[(0, 0)] = 1.0; // G(1,1)
+            g[(0, 1)] = 0.0; // G(1,2)
+            g[(0, 2)] = 0.004; // G(1,3)
+            g[(0, 3)] = 0.0; // G(1,4)
+            g[(1, 0)] = 0.0; // G(2,1)
+            g[(1, 1)] = 1.0; // G(2,2)
+            g[(1, 2)] = 0.0; // G(2,3)
+            g[(1, 3)] = 0.004; // G(2,4)
+            g[(2, 0)] = t_30; // G(3,1)
+            g[(2, 1)] = t_31; // G(3,2)
+            g[(2, 2)] = 1.0; // G(3,3)
+            g[(2, 3)] = 0.0; // G(3,4)
+            g[(3, 0)] = t_32; // G(4,1)
+            g[(3, 1)] = t_33; // G(4,2)
+            g[(3, 2)] = 0.0; // G(4,3)
+            g[(3, 3)] = 1.0; // G(4,4)
+            h[(0, 0)] = 0.0; // H(1,1)
+            h[(0, 1)] = 0.0; // H(1,2)
+            h[(1, 0)] = 0.0; // H(2,1)
+            h[(1, 1)] = 0.0; // H(2,2)
+            h[(2, 0)] = t_37; // H(3,1)
+            h[(2, 1)] = t_38; // H(3,2)
+            h[(3, 0)] = t_38; // H(4,1)
+            h[(3, 1)] = t_39; // H(4,2)
+            Ok(())
+        }
+        /// Discrete fast subsystem G, H of eq (34)-(35) as printed (K22~), at (theta, 0).
+        ///
+        /// Generated: 39 ops (10 add/sub, 23 mul, 2 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn fast_subsystem_paper(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            g: &mut rt::nalgebra::SMatrix<f64, 4, 4>,
+            h: &mut rt::nalgebra::SMatrix<f64, 4, 2>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── pivot 1 of the LDLᵀ of M22(theta, 0)
+            let c_q_q1 = rt::math::cos(q_q1);
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            let t_2 = rt::math::cos(t_1);
+            let t_3 = rt::math::sin(t_1);
+            let t_4 = s_q_q1 * t_3;
+            let t_5 = c_q_q1 * t_2;
+            let t_6 = 1.08 * t_5;
+            let t_7 = 2.629 + t_6;
+            let t_8 = 1.08 * t_4;
+            let t_9 = t_7 + t_8;
+            let t_10 = 0.000000000001 * t_9;
+            let t_11 = t_9 - t_10;
+            // ── pivot 2 of the LDLᵀ of M22(theta, 0)
+            let t_12 = 0.4 * t_5;
+            let t_13 = 0.54 + t_12;
+            let t_14 = 0.4 * t_4;
+            let t_15 = t_13 + t_14;
+            let t_16 = 1.0 / t_9;
+            let t_17 = t_15 * t_16;
+            let t_18 = t_17 * t_17;
+            let t_19 = t_9 * t_18;
+            let t_20 = 0.4 - t_19;
+            let t_21 = t_20 - 0.0000000000004;
+            // ── G: G of eq (34) as printed (2NF × 2NF)
+            let t_22 = 1.0 / t_20;
+            let t_23 = t_17 * t_22;
+            let t_24 = (-9.720000000000002) * t_17;
+            let t_25 = 9.720000000000002 * t_16;
+            let t_26 = t_22 * t_24;
+            let t_27 = t_17 * t_26;
+            let t_28 = t_25 - t_27;
+            let t_29 = (-0.004) * t_28;
+            let t_30 = 0.004 * t_23;
+            let t_31 = (-0.004) * t_26;
+            let t_32 = (-0.004) * t_22;
+            // ── H: H of eq (35) as printed (2NF × NF)
+            let t_33 = t_17 * t_23;
+            let t_34 = t_16 + t_33;
+            let t_35 = 0.004 * t_34;
+            let t_36 = (-0.004) * t_23;
+            let t_37 = 0.004 * t_22;
+            if !(t_11 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(t_21 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M22(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            g[(0, 0)] = 1.0; // G(1,1)
+            g[(0, 1)] = 0.0; // G(1,2)
+            g[(0, 2)] = 0.004; // G(1,3)
+            g[(0, 3)] = 0.0; // G(1,4)
+            g[(1, 0)] = 0.0; // G(2,1)
+            g[(1, 1)] = 1.0; // G(2,2)
+            g[(1, 2)] = 0.0; // G(2,3)
+            g[(1, 3)] = 0.004; // G(2,4)
+            g[(2, 0)] = t_29; // G(3,1)
+            g[(2, 1)] = t_30; // G(3,2)
+            g[(2, 2)] = 1.0; // G(3,3)
+            g[(2, 3)] = 0.0; // G(3,4)
+            g[(3, 0)] = t_31; // G(4,1)
+            g[(3, 1)] = t_32; // G(4,2)
+            g[(3, 2)] = 0.0; // G(4,3)
+            g[(3, 3)] = 1.0; // G(4,4)
+            h[(0, 0)] = 0.0; // H(1,1)
+            h[(0, 1)] = 0.0; // H(1,2)
+            h[(1, 0)] = 0.0; // H(2,1)
+            h[(1, 1)] = 0.0; // H(2,2)
+            h[(2, 0)] = t_35; // H(3,1)
+            h[(2, 1)] = t_36; // H(3,2)
+            h[(3, 0)] = t_36; // H(4,1)
+            h[(3, 1)] = t_37; // H(4,2)
+            Ok(())
+        }
+        /// Quasi-static deflection under gravity alone: e_bar = -K22^-1 g2 at (theta, 0), eq (18) without motion terms.
+        ///
+        /// Generated: 7 ops (2 add/sub, 3 mul, 0 div, 0 neg, 2 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn e_bar_gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── e_bar: −K22⁻¹g2 at (θ, 0) (NF)
+            let c_q_q1 = rt::math::cos(q_q1);
+            let t_1 = q_q1 + q_q2;
+            let t_2 = rt::math::cos(t_1);
+            let t_3 = (-0.007946100000000003) * t_2;
+            let t_4 = (-0.0038831250000000003) * c_q_q1;
+            let t_5 = (-0.0011036250000000002) * t_2;
+            let t_6 = t_4 + t_5;
+            e_bar[0] = t_6; // e_bar(1)
+            e_bar[1] = t_3; // e_bar(2)
+            Ok(())
+        }
+        /// Everything one controller tick reads, in one straight-line function so that shared work is done once: p, J_theta at (theta, e) (eq 13); M21+, the gains K1, K2 (physical) and K1 with K22~ (paper) at (theta, 0) (eq 46-48); M21, K22, g2 and h2(theta, theta_dot, 0, 0) at e = 0 and Jdot_theta theta_dot, the terms of eq (18).
+        ///
+        /// Generated: 131 ops (48 add/sub, 75 mul, 2 div, 0 neg, 6 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_terms(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            p: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m21_pinv: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            k1_paper: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m21_0: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m22_0: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            k22_0: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            g2_0: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            h2_0: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            jdot_theta_dot: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let c_q_q1 = rt::math::cos(q_q1);
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            let t_2 = rt::math::cos(t_1);
+            let t_3 = rt::math::sin(t_1);
+            let t_4 = s_q_q1 * t_3;
+            let t_5 = c_q_q1 * t_2;
+            let t_6 = 0.2 * t_5;
+            let t_7 = 0.18000000000000002 + t_6;
+            let t_8 = 0.2 * t_4;
+            let t_9 = t_7 + t_8;
+            let t_10 = 0.45 * t_5;
+            let t_11 = 1.193 + t_10;
+            let t_12 = 0.45 * t_4;
+            let t_13 = t_11 + t_12;
+            let t_14 = t_13 * t_13;
+            let t_15 = t_9 * t_9;
+            let t_16 = t_14 + t_15;
+            let t_17 = 0.000000000001 * t_16;
+            let t_18 = t_16 - t_17;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_19 = 0.18000000000000002 * t_5;
+            let t_20 = 0.24300000000000002 + t_19;
+            let t_21 = 0.18000000000000002 * t_4;
+            let t_22 = t_20 + t_21;
+            let t_23 = t_22 * t_13;
+            let t_24 = 0.18000000000000002 * t_9;
+            let t_25 = t_23 + t_24;
+            let t_26 = t_22 * t_22;
+            let t_27 = t_26 + 0.032400000000000005;
+            let t_28 = 1.0 / t_16;
+            let t_29 = t_25 * t_28;
+            let t_30 = t_29 * t_29;
+            let t_31 = t_16 * t_30;
+            let t_32 = t_27 - t_31;
+            let t_33 = 0.000000000001 * t_27;
+            let t_34 = t_32 - t_33;
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            // ── p: Tip position p(theta, e)
+            let t_35 = 3.0 * q_w1;
+            let t_36 = q_q1 + t_35;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_36;
+            let t_37 = 0.5 * c_q_q1;
+            let t_38 = q_w1 * s_q_q1;
+            // elbow[0] (arm.toml:33)
+            let d_elbow_0 = t_37 - t_38;
+            let t_39 = 0.5 * s_q_q1;
+            let t_40 = q_w1 * c_q_q1;
+            // elbow[1] (arm.toml:33)
+            let d_elbow_1 = t_39 + t_40;
+            let t_41 = rt::math::cos(d_a2);
+            let t_42 = 0.45 * t_41;
+            let t_43 = rt::math::sin(d_a2);
+            let t_44 = q_w2 * t_43;
+            let t_45 = 0.45 * t_43;
+            let t_46 = q_w2 * t_41;
+            let t_47 = t_42 - t_44;
+            let t_48 = d_elbow_0 + t_47;
+            let t_49 = t_45 + t_46;
+            let t_50 = d_elbow_1 + t_49;
+            // ── J_theta: J_theta(theta, e)
+            let t_51 = (-0.5) * s_q_q1;
+            let t_52 = t_51 - t_40;
+            let t_53 = (-0.45) * t_43;
+            let t_54 = t_53 - t_46;
+            let t_55 = t_52 + t_54;
+            // ── M21_pinv: M21+(theta, 0), eq (48)
+            let t_56 = 1.0 / t_32;
+            let t_57 = t_13 * t_29;
+            let t_58 = t_22 - t_57;
+            let t_59 = t_13 * t_28;
+            let t_60 = t_56 * t_58;
+            let t_61 = t_29 * t_60;
+            let t_62 = t_59 - t_61;
+            let t_63 = t_9 * t_29;
+            let t_64 = 0.18000000000000002 - t_63;
+            let t_65 = t_9 * t_28;
+            let t_66 = t_56 * t_64;
+            let t_67 = t_29 * t_66;
+            let t_68 = t_65 - t_67;
+            // ── K1: K1 of eq (46), physical time (K22)
+            let t_69 = 0.4 * t_5;
+            let t_70 = 0.54 + t_69;
+            let t_71 = 0.4 * t_4;
+            let t_72 = t_70 + t_71;
+            let t_73 = 1.08 * t_5;
+            let t_74 = 2.629 + t_73;
+            let t_75 = 1.08 * t_4;
+            let t_76 = t_74 + t_75;
+            let t_77 = 1250.0000000000007 * t_76;
+            let t_78 = 1250.0000000000007 * t_72;
+            let t_79 = t_77 - 4800.0;
+            // ── K1_paper: K1 of eq (46) as printed (K22~)
+            let t_80 = t_77 - 9.720000000000002;
+            // ── K2: K2 of eq (46)
+            let t_81 = 49.999999999999986 * t_76;
+            let t_82 = 49.999999999999986 * t_72;
+            // ── g2_0: g2(theta, 0)
+            let t_83 = 3.9240000000000004 * t_2;
+            let t_84 = 18.639 * c_q_q1;
+            let t_85 = 5.2974000000000006 * t_2;
+            let t_86 = t_84 + t_85;
+            let qd_q1: f64 = theta_dot[0];
+            let qd_q2: f64 = theta_dot[1];
+            // ── h2_0: h2(theta, theta_dot, 0, 0)
+            let t_87 = c_q_q1 * t_3;
+            let t_88 = s_q_q1 * t_2;
+            let t_89 = t_87 - t_88;
+            let t_90 = 0.09000000000000002 * t_89;
+            let t_91 = qd_q1 * t_90;
+            let t_92 = 0.36000000000000004 * t_87;
+            let t_93 = 0.36 * t_88;
+            let t_94 = t_93 - t_92;
+            let t_95 = qd_q2 * t_94;
+            let t_96 = t_91 + t_95;
+            let t_97 = qd_q1 * t_96;
+            let t_98 = t_88 - t_87;
+            let t_99 = qd_q2 * t_98;
+            let t_100 = qd_q2 * t_99;
+            let t_101 = 0.18000000000000002 * t_100;
+            let t_102 = t_97 + t_101;
+            let t_103 = qd_q1 * t_89;
+            let t_104 = qd_q1 * t_103;
+            let t_105 = 0.2 * t_104;
+            // ── Jdot_theta_dot: Jdot_theta(theta, 0) theta_dot
+            let t_106 = (-0.5) * c_q_q1;
+            let t_107 = (-0.45) * t_3;
+            let t_108 = t_51 + t_107;
+            let t_109 = (-0.45) * t_2;
+            let t_110 = t_106 + t_109;
+            let t_111 = qd_q1 * t_108;
+            let t_112 = qd_q2 * t_107;
+            let t_113 = t_111 + t_112;
+            let t_114 = qd_q1 * t_110;
+            let t_115 = qd_q2 * t_109;
+            let t_116 = t_114 + t_115;
+            let t_117 = qd_q1 * t_116;
+            let t_118 = qd_q1 * t_109;
+            let t_119 = t_115 + t_118;
+            let t_120 = qd_q2 * t_119;
+            let t_121 = t_117 + t_120;
+            let t_122 = qd_q1 * t_113;
+            let t_123 = qd_q1 * t_107;
+            let t_124 = t_112 + t_123;
+            let t_125 = qd_q2 * t_124;
+            let t_126 = t_122 + t_125;
+            if !(t_18 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(t_34 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            p[0] = t_48; // p(1)
+            p[1] = t_50; // p(2)
+            j_theta[(0, 0)] = t_55; // J_theta(1,1)
+            j_theta[(0, 1)] = t_54; // J_theta(1,2)
+            j_theta[(1, 0)] = t_48; // J_theta(2,1)
+            j_theta[(1, 1)] = t_47; // J_theta(2,2)
+            m21_pinv[(0, 0)] = t_62; // M21_pinv(1,1)
+            m21_pinv[(0, 1)] = t_68; // M21_pinv(1,2)
+            m21_pinv[(1, 0)] = t_60; // M21_pinv(2,1)
+            m21_pinv[(1, 1)] = t_66; // M21_pinv(2,2)
+            k1[(0, 0)] = t_79; // K1(1,1)
+            k1[(0, 1)] = t_78; // K1(1,2)
+            k1[(1, 0)] = t_78; // K1(2,1)
+            k1[(1, 1)] = 6.172839506173204; // K1(2,2)
+            k1_paper[(0, 0)] = t_80; // K1_paper(1,1)
+            k1_paper[(0, 1)] = t_78; // K1_paper(1,2)
+            k1_paper[(1, 0)] = t_78; // K1_paper(2,1)
+            k1_paper[(1, 1)] = 499.0000000000003; // K1_paper(2,2)
+            k2[(0, 0)] = t_81; // K2(1,1)
+            k2[(0, 1)] = t_82; // K2(1,2)
+            k2[(1, 0)] = t_82; // K2(2,1)
+            k2[(1, 1)] = 19.999999999999996; // K2(2,2)
+            m21_0[(0, 0)] = t_13; // M21_0(1,1)
+            m21_0[(0, 1)] = t_22; // M21_0(1,2)
+            m21_0[(1, 0)] = t_9; // M21_0(2,1)
+            m21_0[(1, 1)] = 0.18000000000000002; // M21_0(2,2)
+            m22_0[(0, 0)] = t_76; // M22_0(1,1)
+            m22_0[(0, 1)] = t_72; // M22_0(1,2)
+            m22_0[(1, 0)] = t_72; // M22_0(2,1)
+            m22_0[(1, 1)] = 0.4; // M22_0(2,2)
+            k22_0[(0, 0)] = 4800.0; // K22_0(1,1)
+            k22_0[(0, 1)] = 0.0; // K22_0(1,2)
+            k22_0[(1, 0)] = 0.0; // K22_0(2,1)
+            k22_0[(1, 1)] = 493.8271604938271; // K22_0(2,2)
+            g2_0[0] = t_86; // g2_0(1)
+            g2_0[1] = t_83; // g2_0(2)
+            h2_0[0] = t_102; // h2_0(1)
+            h2_0[1] = t_105; // h2_0(2)
+            jdot_theta_dot[0] = t_121; // Jdot_theta_dot(1)
+            jdot_theta_dot[1] = t_126; // Jdot_theta_dot(2)
+            Ok(())
+        }
+        /// Forward dynamics q_ddot = (M(q) + diag(shift))^-1 (f - h(q, q_dot) - g(q) - dU/dq), f = [f_theta; f_e], by one LDLᵀ of the shifted mass matrix (the plant; shift = 0 for plain forward dynamics).
+        ///
+        /// Generated: 401 ops (155 add/sub, 238 mul, 4 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn forward_dynamics(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            e_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            f_theta: &rt::nalgebra::SVector<f64, 2usize>,
+            f_e: &rt::nalgebra::SVector<f64, 2usize>,
+            shift_theta: &rt::nalgebra::SVector<f64, 2usize>,
+            shift_e: &rt::nalgebra::SVector<f64, 2usize>,
+            theta_ddot: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            e_ddot: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            // ── pivot 1 of the LDLᵀ of M(q) + diag(shift)
+            let t_1 = 3.0 * q_w1;
+            let t_2 = q_q1 + t_1;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_2;
+            let c_q_q1 = rt::math::cos(q_q1);
+            let t_3 = 0.5 * c_q_q1;
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_4 = q_w1 * s_q_q1;
+            // elbow[0] (arm.toml:33)
+            let d_elbow_0 = t_3 - t_4;
+            let t_5 = q_w1 * c_q_q1;
+            let t_6 = rt::math::cos(d_a2);
+            let t_7 = 0.45 * t_6;
+            let t_8 = d_elbow_0 + t_7;
+            let t_9 = rt::math::sin(d_a2);
+            let t_10 = q_w2 * t_9;
+            let t_11 = t_8 - t_10;
+            let t_12 = q_w2 * t_6;
+            let t_13 = (-0.5) * s_q_q1;
+            let t_14 = t_13 - t_5;
+            let t_15 = (-0.45) * t_9;
+            let t_16 = t_14 + t_15;
+            let t_17 = t_16 - t_12;
+            let t_18 = t_14 * t_14;
+            let t_19 = d_elbow_0 * d_elbow_0;
+            let t_20 = t_18 + t_19;
+            let t_21 = 1.5 * t_20;
+            let t_22 = t_17 * t_17;
+            let t_23 = t_11 * t_11;
+            let t_24 = t_22 + t_23;
+            let t_25 = 0.4 * t_24;
+            let t_26 = t_21 + t_25;
+            let t_27 = 0.15 + t_26;
+            let a_shift_theta_0: f64 = shift_theta[0];
+            let t_28 = t_27 + a_shift_theta_0;
+            let t_29 = 0.000000000001 * t_28;
+            let t_30 = t_28 - t_29;
+            // ── pivot 2 of the LDLᵀ of M(q) + diag(shift)
+            let t_31 = t_15 - t_12;
+            let t_32 = t_7 - t_10;
+            let t_33 = t_17 * t_31;
+            let t_34 = t_11 * t_32;
+            let t_35 = t_33 + t_34;
+            let t_36 = 0.4 * t_35;
+            let t_37 = q_w2 * q_w2;
+            let t_38 = 0.4 * t_37;
+            let t_39 = t_38 + 0.12100000000000002;
+            let a_shift_theta_1: f64 = shift_theta[1];
+            let t_40 = t_39 + a_shift_theta_1;
+            let t_41 = 1.0 / t_28;
+            let t_42 = t_36 * t_41;
+            let t_43 = t_42 * t_42;
+            let t_44 = t_28 * t_43;
+            let t_45 = t_40 - t_44;
+            let t_46 = 0.000000000001 * t_40;
+            let t_47 = t_45 - t_46;
+            // ── pivot 3 of the LDLᵀ of M(q) + diag(shift)
+            let t_48 = (-3.0) * t_9;
+            let t_49 = (-1.35) * t_9;
+            let t_50 = t_49 - s_q_q1;
+            let t_51 = 3.0 * t_6;
+            let t_52 = q_w2 * t_51;
+            let t_53 = t_50 - t_52;
+            let t_54 = 1.35 * t_6;
+            let t_55 = c_q_q1 + t_54;
+            let t_56 = q_w2 * t_48;
+            let t_57 = t_55 + t_56;
+            let t_58 = s_q_q1 * t_14;
+            let t_59 = c_q_q1 * d_elbow_0;
+            let t_60 = t_59 - t_58;
+            let t_61 = s_q_q1 * s_q_q1;
+            let t_62 = c_q_q1 * c_q_q1;
+            let t_63 = t_61 + t_62;
+            let t_64 = 1.5 * t_60;
+            let t_65 = 1.5 * t_63;
+            let t_66 = t_17 * t_53;
+            let t_67 = t_11 * t_57;
+            let t_68 = t_66 + t_67;
+            let t_69 = t_31 * t_53;
+            let t_70 = t_32 * t_57;
+            let t_71 = t_69 + t_70;
+            let t_72 = t_53 * t_53;
+            let t_73 = t_57 * t_57;
+            let t_74 = t_72 + t_73;
+            let t_75 = 0.4 * t_68;
+            let t_76 = 0.4 * t_71;
+            let t_77 = 0.4 * t_74;
+            let t_78 = t_64 + t_75;
+            let t_79 = t_65 + t_77;
+            let a_shift_e_0: f64 = shift_e[0];
+            let t_80 = t_79 + a_shift_e_0;
+            let t_81 = t_78 * t_41;
+            let t_82 = 1.0 / t_45;
+            let t_83 = t_42 * t_81;
+            let t_84 = t_28 * t_83;
+            let t_85 = t_76 - t_84;
+            let t_86 = t_82 * t_85;
+            let t_87 = t_81 * t_81;
+            let t_88 = t_28 * t_87;
+            let t_89 = t_80 - t_88;
+            let t_90 = t_86 * t_86;
+            let t_91 = t_45 * t_90;
+            let t_92 = t_89 - t_91;
+            let t_93 = 0.000000000001 * t_80;
+            let t_94 = t_92 - t_93;
+            // ── pivot 4 of the LDLᵀ of M(q) + diag(shift)
+            let t_95 = t_9 * t_17;
+            let t_96 = t_6 * t_11;
+            let t_97 = t_96 - t_95;
+            let t_98 = t_9 * t_53;
+            let t_99 = t_6 * t_57;
+            let t_100 = t_99 - t_98;
+            let t_101 = 0.4 * t_97;
+            let t_102 = 0.4 * t_100;
+            let a_shift_e_1: f64 = shift_e[1];
+            let t_103 = 0.4 + a_shift_e_1;
+            let t_104 = t_101 * t_41;
+            let t_105 = t_42 * t_104;
+            let t_106 = t_28 * t_105;
+            let t_107 = 0.18000000000000002 - t_106;
+            let t_108 = t_82 * t_107;
+            let t_109 = 1.0 / t_92;
+            let t_110 = t_81 * t_104;
+            let t_111 = t_28 * t_110;
+            let t_112 = t_102 - t_111;
+            let t_113 = t_86 * t_108;
+            let t_114 = t_45 * t_113;
+            let t_115 = t_112 - t_114;
+            let t_116 = t_109 * t_115;
+            let t_117 = t_104 * t_104;
+            let t_118 = t_28 * t_117;
+            let t_119 = t_103 - t_118;
+            let t_120 = t_108 * t_108;
+            let t_121 = t_45 * t_120;
+            let t_122 = t_119 - t_121;
+            let t_123 = t_116 * t_116;
+            let t_124 = t_92 * t_123;
+            let t_125 = t_122 - t_124;
+            let t_126 = 0.000000000001 * t_103;
+            let t_127 = t_125 - t_126;
+            let qd_q1: f64 = theta_dot[0];
+            let qd_q2: f64 = theta_dot[1];
+            let qd_w1: f64 = e_dot[0];
+            let qd_w2: f64 = e_dot[1];
+            // ── theta_ddot: Joint accelerations θ̈ (NR)
+            let t_128 = c_q_q1 * t_9;
+            let t_129 = s_q_q1 * t_9;
+            let t_130 = c_q_q1 * t_6;
+            let t_131 = 0.4 * q_w2;
+            let t_132 = t_129 + t_130;
+            let t_133 = 0.4 * t_132;
+            let t_134 = q_w1 * t_133;
+            let t_135 = 0.2 * t_128;
+            let t_136 = s_q_q1 * t_6;
+            let t_137 = 0.2 * t_136;
+            let t_138 = t_128 - t_136;
+            let t_139 = 0.4 * t_138;
+            let t_140 = 0.4 * t_128;
+            let t_141 = 0.4 * t_136;
+            let t_142 = t_136 - t_128;
+            let t_143 = 2.4000000000000004 * t_128;
+            let t_144 = 2.4000000000000004 * t_136;
+            let t_145 = 0.8 * t_132;
+            let t_146 = q_w2 * t_145;
+            let t_147 = 4800.0 * q_w1;
+            let t_148 = 493.8271604938271 * q_w2;
+            let t_149 = 3.9240000000000004 * t_6;
+            let t_150 = 0.18000000000000002 * qd_q2;
+            let t_151 = 0.4 * qd_w2;
+            let t_152 = 0.8 * q_w2;
+            let t_153 = 18.639 * c_q_q1;
+            let t_154 = 1.7658000000000003 * t_6;
+            let t_155 = 5.2974000000000006 * t_6;
+            let t_156 = 3.9240000000000004 * t_10;
+            let t_157 = 11.772000000000002 * t_10;
+            let t_158 = 18.639 * t_4;
+            let t_159 = t_156 + t_158;
+            let t_160 = 9.3195 * c_q_q1;
+            let t_161 = t_160 - t_159;
+            let t_162 = t_154 + t_161;
+            let t_163 = t_154 - t_156;
+            let t_164 = t_153 - t_157;
+            let t_165 = t_155 + t_164;
+            let t_166 = qd_w1 * qd_w1;
+            let t_167 = q_w2 * qd_q2;
+            let t_168 = 1.08 * qd_q1;
+            let t_169 = 1.08 * qd_q2;
+            let t_170 = t_168 + t_169;
+            let t_171 = 2.4000000000000004 * qd_w2;
+            let t_172 = t_170 + t_171;
+            let t_173 = 1.6200000000000003 * qd_w1;
+            let t_174 = t_172 + t_173;
+            let t_175 = t_6 * t_174;
+            let t_176 = 2.4000000000000004 * qd_q1;
+            let t_177 = 2.4000000000000004 * qd_q2;
+            let t_178 = t_176 + t_177;
+            let t_179 = 3.6 * qd_w1;
+            let t_180 = t_178 + t_179;
+            let t_181 = t_9 * t_180;
+            let t_182 = q_w2 * t_181;
+            let t_183 = t_175 - t_182;
+            let t_184 = c_q_q1 * t_183;
+            let t_185 = t_9 * t_174;
+            let t_186 = t_6 * t_180;
+            let t_187 = q_w2 * t_186;
+            let t_188 = t_185 + t_187;
+            let t_189 = s_q_q1 * t_188;
+            let t_190 = 3.8 * qd_q1;
+            let t_191 = t_189 + t_190;
+            let t_192 = t_184 + t_191;
+            let t_193 = q_w1 * t_192;
+            let t_194 = 0.4 * qd_q1;
+            let t_195 = 1.2 * qd_q2;
+            let t_196 = t_194 + t_195;
+            let t_197 = 1.8 * qd_w1;
+            let t_198 = t_196 + t_197;
+            let t_199 = t_6 * t_198;
+            let t_200 = c_q_q1 * t_199;
+            let t_201 = t_9 * t_198;
+            let t_202 = s_q_q1 * t_201;
+            let t_203 = t_171 - t_202;
+            let t_204 = t_203 - t_200;
+            let t_205 = q_w2 * t_204;
+            let t_206 = 0.18000000000000005 * qd_q1;
+            let t_207 = 0.54 * qd_q2;
+            let t_208 = t_206 + t_207;
+            let t_209 = 1.2 * qd_w2;
+            let t_210 = t_208 + t_209;
+            let t_211 = 0.8100000000000002 * qd_w1;
+            let t_212 = t_210 + t_211;
+            let t_213 = t_9 * t_212;
+            let t_214 = c_q_q1 * t_213;
+            let t_215 = t_6 * t_212;
+            let t_216 = s_q_q1 * t_215;
+            let t_217 = t_216 - t_214;
+            let t_218 = t_205 + t_217;
+            let t_219 = t_193 + t_218;
+            let t_220 = qd_w1 * t_219;
+            let t_221 = 0.36000000000000004 * qd_q1;
+            let t_222 = 0.8 * qd_w2;
+            let t_223 = t_221 + t_222;
+            let t_224 = t_150 + t_223;
+            let t_225 = t_6 * t_224;
+            let t_226 = 0.8 * qd_q1;
+            let t_227 = 0.4 * qd_q2;
+            let t_228 = t_226 + t_227;
+            let t_229 = t_9 * t_228;
+            let t_230 = q_w2 * t_229;
+            let t_231 = t_225 - t_230;
+            let t_232 = c_q_q1 * t_231;
+            let t_233 = t_9 * t_224;
+            let t_234 = t_6 * t_228;
+            let t_235 = q_w2 * t_234;
+            let t_236 = t_233 + t_235;
+            let t_237 = s_q_q1 * t_236;
+            let t_238 = t_232 + t_237;
+            let t_239 = q_w1 * t_238;
+            let t_240 = qd_q1 * t_133;
+            let t_241 = 0.2 * t_132;
+            let t_242 = qd_q2 * t_241;
+            let t_243 = t_222 - t_242;
+            let t_244 = t_243 - t_240;
+            let t_245 = q_w2 * t_244;
+            let t_246 = 0.18000000000000002 * qd_q1;
+            let t_247 = t_151 + t_246;
+            let t_248 = 0.09000000000000001 * qd_q2;
+            let t_249 = t_247 + t_248;
+            let t_250 = t_9 * t_249;
+            let t_251 = c_q_q1 * t_250;
+            let t_252 = t_6 * t_249;
+            let t_253 = s_q_q1 * t_252;
+            let t_254 = t_253 - t_251;
+            let t_255 = t_245 + t_254;
+            let t_256 = t_239 + t_255;
+            let t_257 = qd_q2 * t_256;
+            let t_258 = q_w1 * t_145;
+            let t_259 = t_152 - t_140;
+            let t_260 = t_141 + t_259;
+            let t_261 = t_258 + t_260;
+            let t_262 = qd_w2 * t_261;
+            let t_263 = qd_q1 * t_262;
+            let t_264 = t_257 + t_263;
+            let t_265 = t_220 + t_264;
+            let t_266 = q_w2 * t_139;
+            let t_267 = 0.18000000000000002 * t_132;
+            let t_268 = t_266 - t_267;
+            let t_269 = q_w1 * t_268;
+            let t_270 = q_w2 * t_241;
+            let t_271 = 0.09000000000000001 * t_138;
+            let t_272 = t_270 + t_271;
+            let t_273 = t_269 + t_272;
+            let t_274 = qd_q1 * t_273;
+            let t_275 = 0.36 * t_138;
+            let t_276 = t_146 + t_275;
+            let t_277 = qd_w1 * t_276;
+            let t_278 = q_w2 * qd_w2;
+            let t_279 = 0.8 * t_278;
+            let t_280 = t_277 + t_279;
+            let t_281 = t_274 + t_280;
+            let t_282 = qd_q1 * t_281;
+            let t_283 = 0.8 * qd_q2;
+            let t_284 = 2.4000000000000004 * qd_w1;
+            let t_285 = t_283 + t_284;
+            let t_286 = qd_w2 * t_285;
+            let t_287 = q_w2 * t_286;
+            let t_288 = t_282 + t_287;
+            let t_289 = 1.2000000000000002 * t_138;
+            let t_290 = q_w2 * t_289;
+            let t_291 = 0.54 * t_130;
+            let t_292 = 1.9 + t_291;
+            let t_293 = 0.54 * t_129;
+            let t_294 = t_292 + t_293;
+            let t_295 = t_290 - t_294;
+            let t_296 = q_w1 * t_295;
+            let t_297 = 0.09000000000000002 * t_138;
+            let t_298 = t_270 + t_297;
+            let t_299 = t_296 + t_298;
+            let t_300 = qd_q1 * t_299;
+            let t_301 = 0.36 * t_142;
+            let t_302 = t_301 - t_146;
+            let t_303 = qd_q2 * t_302;
+            let t_304 = 2.4000000000000004 * q_w2;
+            let t_305 = 0.8 * t_128;
+            let t_306 = t_304 - t_305;
+            let t_307 = 0.8 * t_136;
+            let t_308 = t_306 + t_307;
+            let t_309 = qd_w2 * t_308;
+            let t_310 = t_303 + t_309;
+            let t_311 = t_300 + t_310;
+            let t_312 = qd_q1 * t_311;
+            let t_313 = qd_q2 * t_133;
+            let t_314 = qd_w1 * t_132;
+            let t_315 = qd_w2 - t_314;
+            let t_316 = 2.4000000000000004 * t_315;
+            let t_317 = t_316 - t_313;
+            let t_318 = q_w2 * t_317;
+            let t_319 = 1.08 * qd_w1;
+            let t_320 = t_222 + t_319;
+            let t_321 = t_150 + t_320;
+            let t_322 = t_9 * t_321;
+            let t_323 = c_q_q1 * t_322;
+            let t_324 = t_6 * t_321;
+            let t_325 = s_q_q1 * t_324;
+            let t_326 = t_325 - t_323;
+            let t_327 = t_318 + t_326;
+            let t_328 = qd_q2 * t_327;
+            let t_329 = 3.6 * t_132;
+            let t_330 = q_w2 * t_329;
+            let t_331 = 1.6200000000000003 * t_142;
+            let t_332 = t_331 - t_330;
+            let t_333 = qd_w1 * t_332;
+            let t_334 = 7.2 * q_w2;
+            let t_335 = t_334 - t_143;
+            let t_336 = t_144 + t_335;
+            let t_337 = qd_w2 * t_336;
+            let t_338 = t_333 + t_337;
+            let t_339 = qd_w1 * t_338;
+            let t_340 = t_328 + t_339;
+            let t_341 = t_312 + t_340;
+            let t_342 = t_135 - t_131;
+            let t_343 = t_342 - t_137;
+            let t_344 = t_343 - t_134;
+            let t_345 = qd_q1 * t_344;
+            let t_346 = t_305 - t_304;
+            let t_347 = t_346 - t_307;
+            let t_348 = qd_w1 * t_347;
+            let t_349 = 0.8 * t_167;
+            let t_350 = t_348 - t_349;
+            let t_351 = t_345 + t_350;
+            let t_352 = qd_q1 * t_351;
+            let t_353 = t_227 + t_284;
+            let t_354 = qd_q2 * t_353;
+            let t_355 = 3.6 * t_166;
+            let t_356 = t_354 + t_355;
+            let t_357 = q_w2 * t_356;
+            let t_358 = t_352 - t_357;
+            let a_f_theta_0: f64 = f_theta[0];
+            let a_f_theta_1: f64 = f_theta[1];
+            let a_f_e_0: f64 = f_e[0];
+            let a_f_e_1: f64 = f_e[1];
+            let t_359 = a_f_theta_0 - t_265;
+            let t_360 = a_f_theta_1 - t_288;
+            let t_361 = a_f_e_0 - t_341;
+            let t_362 = a_f_e_1 - t_358;
+            let t_363 = t_359 - t_162;
+            let t_364 = t_360 - t_163;
+            let t_365 = t_361 - t_165;
+            let t_366 = t_362 - t_149;
+            let t_367 = t_365 - t_147;
+            let t_368 = t_366 - t_148;
+            let t_369 = 1.0 / t_125;
+            let t_370 = t_363 * t_42;
+            let t_371 = t_364 - t_370;
+            let t_372 = t_363 * t_81;
+            let t_373 = t_367 - t_372;
+            let t_374 = t_86 * t_371;
+            let t_375 = t_373 - t_374;
+            let t_376 = t_363 * t_104;
+            let t_377 = t_368 - t_376;
+            let t_378 = t_108 * t_371;
+            let t_379 = t_377 - t_378;
+            let t_380 = t_116 * t_375;
+            let t_381 = t_379 - t_380;
+            let t_382 = t_363 * t_41;
+            let t_383 = t_82 * t_371;
+            let t_384 = t_109 * t_375;
+            let t_385 = t_369 * t_381;
+            let t_386 = t_116 * t_385;
+            let t_387 = t_384 - t_386;
+            let t_388 = t_86 * t_387;
+            let t_389 = t_383 - t_388;
+            let t_390 = t_108 * t_385;
+            let t_391 = t_389 - t_390;
+            let t_392 = t_42 * t_391;
+            let t_393 = t_382 - t_392;
+            let t_394 = t_81 * t_387;
+            let t_395 = t_393 - t_394;
+            let t_396 = t_104 * t_385;
+            let t_397 = t_395 - t_396;
+            if !(t_30 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 1,
+                });
+            }
+            if !(t_47 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 2,
+                });
+            }
+            if !(t_94 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 3,
+                });
+            }
+            if !(t_127 > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M(q) + diag(shift)",
+                    pivot: 4,
+                });
+            }
+            theta_ddot[0] = t_397; // theta_ddot(1)
+            theta_ddot[1] = t_391; // theta_ddot(2)
+            e_ddot[0] = t_387; // e_ddot(1)
+            e_ddot[1] = t_385; // e_ddot(2)
+            Ok(())
+        }
+        /// What `control_tick` and `control_tick_spec` both compute (nothing here reads a setting `control_tick_spec` folds in): computed once, read by both from the 32 values returned.
+        #[inline(always)]
+        fn control_tick_shared(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            x: &rt::ControlInput<2, 2>,
+        ) -> [f64; 32] {
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            // ── p = f(θ, e), eq (1)
+            let t_1 = 3.0 * q_w1;
+            let t_2 = q_q1 + t_1;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_2;
+            let c_q_q1 = rt::math::cos(q_q1);
+            let t_3 = 0.5 * c_q_q1;
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_4 = q_w1 * s_q_q1;
+            // elbow[0] (arm.toml:33)
+            let d_elbow_0 = t_3 - t_4;
+            let t_5 = 0.5 * s_q_q1;
+            let t_6 = q_w1 * c_q_q1;
+            // elbow[1] (arm.toml:33)
+            let d_elbow_1 = t_5 + t_6;
+            let t_7 = rt::math::cos(d_a2);
+            let t_8 = 0.45 * t_7;
+            let t_9 = rt::math::sin(d_a2);
+            let t_10 = q_w2 * t_9;
+            let t_11 = 0.45 * t_9;
+            let t_12 = q_w2 * t_7;
+            let t_13 = t_8 - t_10;
+            let t_14 = d_elbow_0 + t_13;
+            let t_15 = t_11 + t_12;
+            let t_16 = d_elbow_1 + t_15;
+            // ── J_θ(θ, e) = ∂p/∂θ, eq (3)
+            let t_17 = (-0.5) * s_q_q1;
+            let t_18 = t_17 - t_6;
+            let t_19 = (-0.45) * t_9;
+            let t_20 = t_19 - t_12;
+            let t_21 = t_18 + t_20;
+            // ── M21(θ, 0)
+            let t_22 = q_q1 + q_q2;
+            let t_23 = rt::math::cos(t_22);
+            let t_24 = rt::math::sin(t_22);
+            let t_25 = s_q_q1 * t_24;
+            let t_26 = c_q_q1 * t_23;
+            let t_27 = 0.2 * t_26;
+            let t_28 = 0.18000000000000002 + t_27;
+            let t_29 = 0.2 * t_25;
+            let t_30 = t_28 + t_29;
+            let t_31 = 0.18000000000000002 * t_26;
+            let t_32 = 0.24300000000000002 + t_31;
+            let t_33 = 0.18000000000000002 * t_25;
+            let t_34 = t_32 + t_33;
+            let t_35 = 0.45 * t_26;
+            let t_36 = 1.193 + t_35;
+            let t_37 = 0.45 * t_25;
+            let t_38 = t_36 + t_37;
+            // ── M22(θ, 0)
+            let t_39 = 0.4 * t_26;
+            let t_40 = 0.54 + t_39;
+            let t_41 = 0.4 * t_25;
+            let t_42 = t_40 + t_41;
+            let t_43 = 1.08 * t_26;
+            let t_44 = 2.629 + t_43;
+            let t_45 = 1.08 * t_25;
+            let t_46 = t_44 + t_45;
+            // ── M21⁺(θ, 0) = (M21ᵀM21)⁻¹M21ᵀ by LDLᵀ, eq (48)
+            let t_47 = t_38 * t_38;
+            let t_48 = t_30 * t_30;
+            let t_49 = t_47 + t_48;
+            let t_50 = t_34 * t_38;
+            let t_51 = 0.18000000000000002 * t_30;
+            let t_52 = t_50 + t_51;
+            let t_53 = t_34 * t_34;
+            let t_54 = t_53 + 0.032400000000000005;
+            let t_55 = 1.0 / t_49;
+            let t_56 = t_52 * t_55;
+            let t_57 = t_56 * t_56;
+            let t_58 = t_49 * t_57;
+            let t_59 = t_54 - t_58;
+            let t_60 = 1.0 / t_59;
+            let t_61 = t_38 * t_56;
+            let t_62 = t_34 - t_61;
+            let t_63 = t_38 * t_55;
+            let t_64 = t_60 * t_62;
+            let t_65 = t_56 * t_64;
+            let t_66 = t_63 - t_65;
+            let t_67 = t_30 * t_56;
+            let t_68 = 0.18000000000000002 - t_67;
+            let t_69 = t_30 * t_55;
+            let t_70 = t_60 * t_68;
+            let t_71 = t_56 * t_70;
+            let t_72 = t_69 - t_71;
+            // ── g2(θ, 0)
+            let t_73 = 3.9240000000000004 * t_23;
+            let t_74 = 18.639 * c_q_q1;
+            let t_75 = 5.2974000000000006 * t_23;
+            let t_76 = t_74 + t_75;
+            let qd_q1: f64 = theta_dot[0];
+            let qd_q2: f64 = theta_dot[1];
+            // ── h2(θ, θ̇, 0, 0)
+            let t_77 = c_q_q1 * t_24;
+            let t_78 = s_q_q1 * t_23;
+            let t_79 = t_77 - t_78;
+            let t_80 = 0.09000000000000002 * t_79;
+            let t_81 = qd_q1 * t_80;
+            let t_82 = 0.36000000000000004 * t_77;
+            let t_83 = 0.36 * t_78;
+            let t_84 = t_83 - t_82;
+            let t_85 = qd_q2 * t_84;
+            let t_86 = t_81 + t_85;
+            let t_87 = qd_q1 * t_86;
+            let t_88 = t_78 - t_77;
+            let t_89 = qd_q2 * t_88;
+            let t_90 = qd_q2 * t_89;
+            let t_91 = 0.18000000000000002 * t_90;
+            let t_92 = t_87 + t_91;
+            let t_93 = qd_q1 * t_79;
+            let t_94 = qd_q1 * t_93;
+            let t_95 = 0.2 * t_94;
+            // ── J̇_θ θ̇ at e = 0
+            let t_96 = (-0.5) * c_q_q1;
+            let t_97 = (-0.45) * t_24;
+            let t_98 = t_17 + t_97;
+            let t_99 = (-0.45) * t_23;
+            let t_100 = t_96 + t_99;
+            let t_101 = qd_q1 * t_98;
+            let t_102 = qd_q2 * t_97;
+            let t_103 = t_101 + t_102;
+            let t_104 = qd_q1 * t_100;
+            let t_105 = qd_q2 * t_99;
+            let t_106 = t_104 + t_105;
+            let t_107 = qd_q1 * t_106;
+            let t_108 = qd_q1 * t_99;
+            let t_109 = t_105 + t_108;
+            let t_110 = qd_q2 * t_109;
+            let t_111 = t_107 + t_110;
+            let t_112 = qd_q1 * t_103;
+            let t_113 = qd_q1 * t_97;
+            let t_114 = t_102 + t_113;
+            let t_115 = qd_q2 * t_114;
+            let t_116 = t_112 + t_115;
+            let a_x_p_d_0: f64 = x.p_d[0];
+            let a_x_p_d_1: f64 = x.p_d[1];
+            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
+            let t_117 = a_x_p_d_0 - t_14;
+            let t_118 = a_x_p_d_1 - t_16;
+            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
+            let t_119 = t_12 - t_19;
+            let t_120 = t_13 * t_21;
+            let t_121 = t_20 * t_14;
+            let t_122 = t_120 - t_121;
+            let t_123 = 1.0 / t_122;
+            let t_124 = t_13 * t_123;
+            let t_125 = t_119 * t_123;
+            let t_126 = t_21 * t_123;
+            // ── σ̂ = 1/‖J_θ⁻¹‖_F
+            let t_127 = t_14 * t_123;
+            let t_128 = t_124 * t_124;
+            let t_129 = t_125 * t_125;
+            let t_130 = t_128 + t_129;
+            let t_131 = t_127 * t_127;
+            let t_132 = t_130 + t_131;
+            let t_133 = t_126 * t_126;
+            let t_134 = t_132 + t_133;
+            let t_135 = rt::math::sqrt(t_134);
+            let t_136 = 1.0 / t_135;
+            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
+            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
+            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
+            let t_137 = a_x_p_ddot_d_0 - t_111;
+            let t_138 = a_x_p_ddot_d_1 - t_116;
+            let a_x_chi1_0: f64 = x.chi1[0];
+            let a_x_chi1_1: f64 = x.chi1[1];
+            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
+            let t_139 = t_46 * a_x_chi1_0;
+            let t_140 = t_42 * a_x_chi1_1;
+            let t_141 = t_139 + t_140;
+            let t_142 = t_42 * a_x_chi1_0;
+            let t_143 = 0.4 * a_x_chi1_1;
+            let t_144 = t_142 + t_143;
+            let t_145 = 4800.0 * a_x_chi1_0;
+            let t_146 = 493.8271604938271 * a_x_chi1_1;
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_147 = 0.000000000001 * t_49;
+            let t_148 = t_49 - t_147;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_149 = 0.000000000001 * t_54;
+            let t_150 = t_59 - t_149;
+            [
+                t_20,
+                t_13,
+                t_30,
+                t_34,
+                t_38,
+                t_42,
+                t_46,
+                t_73,
+                t_76,
+                t_148,
+                t_150,
+                t_64,
+                t_66,
+                t_70,
+                t_72,
+                t_92,
+                t_95,
+                t_14,
+                t_21,
+                t_117,
+                t_118,
+                t_124,
+                t_125,
+                t_127,
+                t_126,
+                t_136,
+                t_137,
+                t_138,
+                t_141,
+                t_144,
+                t_145,
+                t_146,
+            ]
+        }
+        /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
+        ///
+        /// Generated: 295 ops (107 add/sub, 177 mul, 4 div, 0 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_tick(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            x: &rt::ControlInput<2, 2>,
+            v_refg: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            v_reff: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            err: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            chi2: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            vz_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vz_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            let shared = self.control_tick_shared(theta, e, theta_dot, x);
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            let qd_q1: f64 = theta_dot[0];
+            let qd_q2: f64 = theta_dot[1];
+            let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
+            let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
+            let a_x_z_0: f64 = x.z[0];
+            let a_x_z_1: f64 = x.z[1];
+            let a_x_kp_0_0: f64 = x.kp[(0, 0)];
+            let a_x_kp_0_1: f64 = x.kp[(0, 1)];
+            let a_x_kp_1_0: f64 = x.kp[(1, 0)];
+            let a_x_kp_1_1: f64 = x.kp[(1, 1)];
+            let a_x_ki_0_0: f64 = x.ki[(0, 0)];
+            let a_x_ki_0_1: f64 = x.ki[(0, 1)];
+            let a_x_ki_1_0: f64 = x.ki[(1, 0)];
+            let a_x_ki_1_1: f64 = x.ki[(1, 1)];
+            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
+            let t_1 = a_x_kp_0_0 * shared[19];
+            let t_2 = a_x_kp_0_1 * shared[20];
+            let t_3 = t_1 + t_2;
+            let t_4 = a_x_kp_1_0 * shared[19];
+            let t_5 = a_x_kp_1_1 * shared[20];
+            let t_6 = t_4 + t_5;
+            let t_7 = a_x_z_0 * a_x_ki_0_0;
+            let t_8 = a_x_z_1 * a_x_ki_0_1;
+            let t_9 = t_7 + t_8;
+            let t_10 = a_x_z_0 * a_x_ki_1_0;
+            let t_11 = a_x_z_1 * a_x_ki_1_1;
+            let t_12 = t_10 + t_11;
+            let t_13 = a_x_p_dot_d_0 + t_3;
+            let t_14 = a_x_p_dot_d_1 + t_6;
+            let t_15 = t_9 + t_13;
+            let t_16 = t_12 + t_14;
+            let a_x_omega_0: f64 = x.omega[0];
+            let a_x_omega_1: f64 = x.omega[1];
+            // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
+            let t_17 = t_15 * shared[21];
+            let t_18 = t_16 * shared[22];
+            let t_19 = t_17 + t_18;
+            let t_20 = t_15 * shared[23];
+            let t_21 = t_16 * shared[24];
+            let t_22 = t_21 - t_20;
+            let t_23 = a_x_omega_0 * t_19;
+            let t_24 = a_x_omega_1 * t_22;
+            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
+            let t_25 = qd_q2 * shared[0];
+            let t_26 = qd_q2 * shared[1];
+            let a_x_eq18: f64 = x.eq18;
+            let a_x_commanded: f64 = x.commanded;
+            let t_27 = qd_q1 * shared[18];
+            let t_28 = t_25 + t_27;
+            let t_29 = qd_q1 * shared[17];
+            let t_30 = t_26 + t_29;
+            let t_31 = a_x_p_dot_d_0 - t_28;
+            let t_32 = a_x_p_dot_d_1 - t_30;
+            let t_33 = a_x_kp_0_0 * t_31;
+            let t_34 = a_x_kp_0_1 * t_32;
+            let t_35 = t_33 + t_34;
+            let t_36 = a_x_kp_1_0 * t_31;
+            let t_37 = a_x_kp_1_1 * t_32;
+            let t_38 = t_36 + t_37;
+            let t_39 = a_x_ki_0_0 * shared[19];
+            let t_40 = a_x_ki_0_1 * shared[20];
+            let t_41 = t_39 + t_40;
+            let t_42 = a_x_ki_1_0 * shared[19];
+            let t_43 = a_x_ki_1_1 * shared[20];
+            let t_44 = t_42 + t_43;
+            let t_45 = t_35 + t_41;
+            let t_46 = t_38 + t_44;
+            let t_47 = a_x_commanded * t_45;
+            let t_48 = a_x_commanded * t_46;
+            let t_49 = t_47 + shared[26];
+            let t_50 = t_48 + shared[27];
+            let t_51 = shared[21] * t_49;
+            let t_52 = shared[22] * t_50;
+            let t_53 = t_51 + t_52;
+            let t_54 = shared[23] * t_49;
+            let t_55 = shared[24] * t_50;
+            let t_56 = t_55 - t_54;
+            let t_57 = shared[4] * t_53;
+            let t_58 = shared[3] * t_56;
+            let t_59 = t_57 + t_58;
+            let t_60 = shared[2] * t_53;
+            let t_61 = 0.18000000000000002 * t_56;
+            let t_62 = t_60 + t_61;
+            let t_63 = shared[15] + t_59;
+            let t_64 = shared[16] + t_62;
+            let t_65 = a_x_eq18 * t_63;
+            let t_66 = a_x_eq18 * t_64;
+            let t_67 = shared[8] + t_65;
+            let t_68 = shared[7] + t_66;
+            let t_69 = (-0.00020833333333333335) * t_67;
+            let t_70 = (-0.0020250000000000003) * t_68;
+            let a_x_c1_0: f64 = x.c1[0];
+            let a_x_c1_1: f64 = x.c1[1];
+            let a_x_c2_0: f64 = x.c2[0];
+            let a_x_c2_1: f64 = x.c2[1];
+            let a_x_kappa: f64 = x.kappa;
+            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
+            let t_71 = q_w1 - t_69;
+            let t_72 = q_w2 - t_70;
+            let t_73 = shared[6] * t_71;
+            let t_74 = shared[5] * t_72;
+            let t_75 = t_73 + t_74;
+            let t_76 = shared[5] * t_71;
+            let t_77 = 0.4 * t_72;
+            let t_78 = t_76 + t_77;
+            let t_79 = a_x_kappa * shared[30];
+            let t_80 = a_x_kappa * shared[31];
+            let t_81 = a_x_c1_0 * shared[28];
+            let t_82 = a_x_c1_1 * shared[29];
+            let t_83 = t_81 - t_79;
+            let t_84 = t_82 - t_80;
+            let t_85 = a_x_c2_0 * t_75;
+            let t_86 = a_x_c2_1 * t_78;
+            // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
+            let t_87 = t_83 + t_85;
+            let t_88 = t_84 + t_86;
+            let t_89 = shared[12] * t_87;
+            let t_90 = shared[14] * t_88;
+            let t_91 = t_89 + t_90;
+            let t_92 = shared[11] * t_87;
+            let t_93 = shared[13] * t_88;
+            let t_94 = t_92 + t_93;
+            let t_95 = a_x_omega_0 * t_91;
+            let t_96 = a_x_omega_1 * t_94;
+            let a_x_ts: f64 = x.ts;
+            // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
+            let t_97 = 4800.0 * t_71;
+            let t_98 = 493.8271604938271 * t_72;
+            let t_99 = a_x_kappa * t_97;
+            let t_100 = a_x_kappa * t_98;
+            let t_101 = a_x_c1_0 * t_75;
+            let t_102 = a_x_c1_1 * t_78;
+            let t_103 = t_101 - t_99;
+            let t_104 = t_102 - t_100;
+            let t_105 = t_9 * shared[21];
+            let t_106 = t_12 * shared[22];
+            let t_107 = t_105 + t_106;
+            let t_108 = t_9 * shared[23];
+            let t_109 = t_12 * shared[24];
+            let t_110 = t_109 - t_108;
+            let t_111 = a_x_omega_0 * t_107;
+            let t_112 = a_x_omega_1 * t_110;
+            let t_113 = shared[21] * t_41;
+            let t_114 = shared[22] * t_44;
+            let t_115 = t_113 + t_114;
+            let t_116 = shared[23] * t_41;
+            let t_117 = shared[24] * t_44;
+            let t_118 = t_117 - t_116;
+            let t_119 = a_x_ts * t_115;
+            let t_120 = a_x_ts * t_118;
+            let t_121 = a_x_omega_0 * t_119;
+            let t_122 = a_x_omega_1 * t_120;
+            let t_123 = shared[12] * t_83;
+            let t_124 = shared[14] * t_84;
+            let t_125 = t_123 + t_124;
+            let t_126 = shared[11] * t_83;
+            let t_127 = shared[13] * t_84;
+            let t_128 = t_126 + t_127;
+            let t_129 = a_x_omega_0 * t_125;
+            let t_130 = a_x_omega_1 * t_128;
+            let t_131 = shared[12] * t_103;
+            let t_132 = shared[14] * t_104;
+            let t_133 = t_131 + t_132;
+            let t_134 = shared[11] * t_103;
+            let t_135 = shared[13] * t_104;
+            let t_136 = t_134 + t_135;
+            let t_137 = a_x_ts * t_133;
+            let t_138 = a_x_ts * t_136;
+            let t_139 = a_x_omega_0 * t_137;
+            let t_140 = a_x_omega_1 * t_138;
+            if !(shared[9] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(shared[10] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            v_refg[0] = t_23; // v_refg(1)
+            v_refg[1] = t_24; // v_refg(2)
+            v_reff[0] = t_95; // v_reff(1)
+            v_reff[1] = t_96; // v_reff(2)
+            err[0] = shared[19]; // err(1)
+            err[1] = shared[20]; // err(2)
+            chi2[0] = t_71; // chi2(1)
+            chi2[1] = t_72; // chi2(2)
+            e_bar[0] = t_69; // e_bar(1)
+            e_bar[1] = t_70; // e_bar(2)
+            sigma[0] = shared[25]; // sigma
+            vz_held[0] = t_111; // vz_held(1)
+            vz_held[1] = t_112; // vz_held(2)
+            vz_step[0] = t_121; // vz_step(1)
+            vz_step[1] = t_122; // vz_step(2)
+            vchi_held[0] = t_129; // vchi_held(1)
+            vchi_held[1] = t_130; // vchi_held(2)
+            vchi_step[0] = t_139; // vchi_step(1)
+            vchi_step[1] = t_140; // vchi_step(2)
+            Ok(())
+        }
+        /// `control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`.
+        ///
+        /// Generated: 253 ops (91 add/sub, 151 mul, 4 div, 0 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_tick_spec(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2usize>,
+            e: &rt::nalgebra::SVector<f64, 2usize>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
+            x: &rt::ControlInput<2, 2>,
+            v_refg: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            v_reff: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            err: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            chi2: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            vz_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vz_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
+            let shared = self.control_tick_shared(theta, e, theta_dot, x);
+            let q_w1: f64 = e[0];
+            let q_w2: f64 = e[1];
+            let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
+            let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
+            let a_x_z_0: f64 = x.z[0];
+            let a_x_z_1: f64 = x.z[1];
+            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
+            let t_1 = 10.0 * shared[19];
+            let t_2 = 10.0 * shared[20];
+            let t_3 = 30.0 * a_x_z_0;
+            let t_4 = 30.0 * a_x_z_1;
+            let t_5 = a_x_p_dot_d_0 + t_1;
+            let t_6 = a_x_p_dot_d_1 + t_2;
+            let t_7 = t_3 + t_5;
+            let t_8 = t_4 + t_6;
+            // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
+            let t_9 = shared[21] * t_7;
+            let t_10 = shared[22] * t_8;
+            let t_11 = t_9 + t_10;
+            let t_12 = shared[23] * t_7;
+            let t_13 = shared[24] * t_8;
+            let t_14 = t_13 - t_12;
+            let t_15 = 1.5 * t_11;
+            let t_16 = 1.5 * t_14;
+            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
+            let t_17 = shared[21] * shared[26];
+            let t_18 = shared[22] * shared[27];
+            let t_19 = t_17 + t_18;
+            let t_20 = shared[23] * shared[26];
+            let t_21 = shared[24] * shared[27];
+            let t_22 = t_21 - t_20;
+            let t_23 = shared[4] * t_19;
+            let t_24 = shared[3] * t_22;
+            let t_25 = t_23 + t_24;
+            let t_26 = shared[2] * t_19;
+            let t_27 = 0.18000000000000002 * t_22;
+            let t_28 = t_26 + t_27;
+            let t_29 = shared[15] + t_25;
+            let t_30 = shared[16] + t_28;
+            let t_31 = shared[8] + t_29;
+            let t_32 = shared[7] + t_30;
+            let t_33 = (-0.00020833333333333335) * t_31;
+            let t_34 = (-0.0020250000000000003) * t_32;
+            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
+            let t_35 = q_w1 - t_33;
+            let t_36 = q_w2 - t_34;
+            let t_37 = shared[6] * t_35;
+            let t_38 = shared[5] * t_36;
+            let t_39 = t_37 + t_38;
+            let t_40 = shared[5] * t_35;
+            let t_41 = 0.4 * t_36;
+            let t_42 = t_40 + t_41;
+            let t_43 = 1250.0000000000007 * shared[28];
+            let t_44 = 1250.0000000000007 * shared[29];
+            let t_45 = t_43 - shared[30];
+            let t_46 = t_44 - shared[31];
+            let t_47 = 49.999999999999986 * t_39;
+            let t_48 = 49.999999999999986 * t_42;
+            // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
+            let t_49 = t_45 + t_47;
+            let t_50 = t_46 + t_48;
+            let t_51 = shared[12] * t_49;
+            let t_52 = shared[14] * t_50;
+            let t_53 = t_51 + t_52;
+            let t_54 = shared[11] * t_49;
+            let t_55 = shared[13] * t_50;
+            let t_56 = t_54 + t_55;
+            let t_57 = 1.5 * t_53;
+            let t_58 = 1.5 * t_56;
+            // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
+            let t_59 = 30.0 * shared[19];
+            let t_60 = 30.0 * shared[20];
+            let t_61 = 4800.0 * t_35;
+            let t_62 = 493.8271604938271 * t_36;
+            let t_63 = 1250.0000000000007 * t_39;
+            let t_64 = 1250.0000000000007 * t_42;
+            let t_65 = t_63 - t_61;
+            let t_66 = t_64 - t_62;
+            let t_67 = shared[21] * t_3;
+            let t_68 = shared[22] * t_4;
+            let t_69 = t_67 + t_68;
+            let t_70 = shared[23] * t_3;
+            let t_71 = shared[24] * t_4;
+            let t_72 = t_71 - t_70;
+            let t_73 = 1.5 * t_69;
+            let t_74 = 1.5 * t_72;
+            let t_75 = shared[21] * t_59;
+            let t_76 = shared[22] * t_60;
+            let t_77 = t_75 + t_76;
+            let t_78 = shared[23] * t_59;
+            let t_79 = shared[24] * t_60;
+            let t_80 = t_79 - t_78;
+            let t_81 = 0.006 * t_77;
+            let t_82 = 0.006 * t_80;
+            let t_83 = shared[12] * t_45;
+            let t_84 = shared[14] * t_46;
+            let t_85 = t_83 + t_84;
+            let t_86 = shared[11] * t_45;
+            let t_87 = shared[13] * t_46;
+            let t_88 = t_86 + t_87;
+            let t_89 = 1.5 * t_85;
+            let t_90 = 1.5 * t_88;
+            let t_91 = shared[12] * t_65;
+            let t_92 = shared[14] * t_66;
+            let t_93 = t_91 + t_92;
+            let t_94 = shared[11] * t_65;
+            let t_95 = shared[13] * t_66;
+            let t_96 = t_94 + t_95;
+            let t_97 = 0.006 * t_93;
+            let t_98 = 0.006 * t_96;
+            if !(shared[9] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 1,
+                });
+            }
+            if !(shared[10] > 0.0) {
+                return Err(rt::Singular {
+                    matrix: "M21ᵀM21(theta, 0)",
+                    pivot: 2,
+                });
+            }
+            v_refg[0] = t_15; // v_refg(1)
+            v_refg[1] = t_16; // v_refg(2)
+            v_reff[0] = t_57; // v_reff(1)
+            v_reff[1] = t_58; // v_reff(2)
+            err[0] = shared[19]; // err(1)
+            err[1] = shared[20]; // err(2)
+            chi2[0] = t_35; // chi2(1)
+            chi2[1] = t_36; // chi2(2)
+            e_bar[0] = t_33; // e_bar(1)
+            e_bar[1] = t_34; // e_bar(2)
+            sigma[0] = shared[25]; // sigma
+            vz_held[0] = t_73; // vz_held(1)
+            vz_held[1] = t_74; // vz_held(2)
+            vz_step[0] = t_81; // vz_step(1)
+            vz_step[1] = t_82; // vz_step(2)
+            vchi_held[0] = t_89; // vchi_held(1)
+            vchi_held[1] = t_90; // vchi_held(2)
+            vchi_step[0] = t_97; // vchi_step(1)
+            vchi_step[1] = t_98; // vchi_step(2)
+            Ok(())
+        }
     }
-    /// Pole-assignment gains K1, K2 of eq (46) at (theta, 0) in physical time (K22, not K22~), with the spec's Ts and poles folded in.
-    ///
-    /// Generated: 17 ops (5 add/sub, 8 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn gains(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        let t_2 = ::flebot_runtime::math::cos(t_1);
-        let t_3 = ::flebot_runtime::math::sin(t_1);
-        let t_4 = s_q_q1 * t_3;
-        let t_5 = c_q_q1 * t_2;
-        let t_6 = t_4 + t_5;
-        let t_7 = 1.08 * t_6;
-        let t_8 = 2.629 + t_7;
-        let t_9 = 0.4 * t_6;
-        let t_10 = 0.54 + t_9;
-        let t_11 = 1250.0000000000007 * t_10;
-        let t_12 = 1250.0000000000007 * t_8;
-        let t_13 = t_12 - 4800.0;
-        let t_14 = 49.999999999999986 * t_8;
-        let t_15 = 49.999999999999986 * t_10;
-        k1[(0, 0)] = t_13; // K1(1,1)
-        k1[(0, 1)] = t_11; // K1(1,2)
-        k1[(1, 0)] = t_11; // K1(2,1)
-        k1[(1, 1)] = 6.172839506173204; // K1(2,2)
-        k2[(0, 0)] = t_14; // K2(1,1)
-        k2[(0, 1)] = t_15; // K2(1,2)
-        k2[(1, 0)] = t_15; // K2(2,1)
-        k2[(1, 1)] = 19.999999999999996; // K2(2,2)
+    impl rt::ArmModel<2, 2> for Model {
+        type Params = Params;
+        const NAME: &'static str = NAME;
+        const TS: f64 = TS;
+        const DRIVERS: Option<rt::Drivers<2>> = Some(rt::Drivers {
+            psi: PSI,
+            omega: OMEGA,
+        });
+        const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
+        const PARAM_INFO: &'static [rt::ParamInfo] = &PARAM_INFO;
+        #[inline]
+        fn params(&self) -> &Params {
+            Self::params(self)
+        }
+        #[inline]
+        fn set_params(&mut self, p: Params) -> Result<(), rt::ParamError> {
+            Self::set_params(self, p)
+        }
+        #[inline]
+        fn param(&self, name: &str) -> Option<f64> {
+            self.params.get(name)
+        }
+        #[inline]
+        fn set_param(&mut self, name: &str, value: f64) -> Result<(), rt::ParamError> {
+            Self::set_param(self, name, value)
+        }
+        #[inline]
+        fn scale(&self) -> f64 {
+            Self::scale(self)
+        }
+        #[inline]
+        fn tip_position(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            p: &mut rt::nalgebra::SVector<f64, 2>,
+        ) {
+            Self::tip_position(self, theta, e, p)
+        }
+        #[inline]
+        fn jacobians(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            j_e: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            Self::jacobians(self, theta, e, j_theta, j_e)
+        }
+        #[inline]
+        fn mass_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            m11: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m12: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m21: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            m22: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            Self::mass_matrix(self, theta, e, m11, m12, m21, m22)
+        }
+        #[inline]
+        fn stiffness(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            k22: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            k22_tilde: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            Self::stiffness(self, theta, e, k22, k22_tilde)
+        }
+        #[inline]
+        fn gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            g1: &mut rt::nalgebra::SVector<f64, 2>,
+            g2: &mut rt::nalgebra::SVector<f64, 2>,
+        ) {
+            Self::gravity(self, theta, e, g1, g2)
+        }
+        #[inline]
+        fn coriolis(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2>,
+            e_dot: &rt::nalgebra::SVector<f64, 2>,
+            h1: &mut rt::nalgebra::SVector<f64, 2>,
+            h2: &mut rt::nalgebra::SVector<f64, 2>,
+        ) {
+            Self::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
+        }
+        #[inline]
+        fn elastic_force(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            u1: &mut rt::nalgebra::SVector<f64, 2>,
+            u2: &mut rt::nalgebra::SVector<f64, 2>,
+        ) {
+            Self::elastic_force(self, theta, e, u1, u2)
+        }
+        #[inline]
+        fn potential(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+        ) -> (f64, f64) {
+            let mut u = rt::nalgebra::SVector::<f64, 1>::zeros();
+            let mut v_g = rt::nalgebra::SVector::<f64, 1>::zeros();
+            Self::potential(self, theta, e, &mut u, &mut v_g);
+            (u[0], v_g[0])
+        }
+        #[inline]
+        fn forward_dynamics(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2>,
+            e_dot: &rt::nalgebra::SVector<f64, 2>,
+            f_theta: &rt::nalgebra::SVector<f64, 2>,
+            f_e: &rt::nalgebra::SVector<f64, 2>,
+            shift_theta: &rt::nalgebra::SVector<f64, 2>,
+            shift_e: &rt::nalgebra::SVector<f64, 2>,
+            theta_ddot: &mut rt::nalgebra::SVector<f64, 2>,
+            e_ddot: &mut rt::nalgebra::SVector<f64, 2>,
+        ) -> Result<(), rt::Singular> {
+            Self::forward_dynamics(
+                self,
+                theta,
+                e,
+                theta_dot,
+                e_dot,
+                f_theta,
+                f_e,
+                shift_theta,
+                shift_e,
+                theta_ddot,
+                e_ddot,
+            )
+        }
     }
-    /// Pole-assignment gains K1, K2 of eq (46) as printed (with K22~ = K22/k), at (theta, 0).
-    ///
-    /// Generated: 17 ops (5 add/sub, 8 mul, 0 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn gains_paper(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        let t_2 = ::flebot_runtime::math::cos(t_1);
-        let t_3 = ::flebot_runtime::math::sin(t_1);
-        let t_4 = s_q_q1 * t_3;
-        let t_5 = c_q_q1 * t_2;
-        let t_6 = t_4 + t_5;
-        let t_7 = 1.08 * t_6;
-        let t_8 = 2.629 + t_7;
-        let t_9 = 0.4 * t_6;
-        let t_10 = 0.54 + t_9;
-        let t_11 = 1250.0000000000007 * t_10;
-        let t_12 = 1250.0000000000007 * t_8;
-        let t_13 = 49.999999999999986 * t_8;
-        let t_14 = 49.999999999999986 * t_10;
-        let t_15 = t_12 - 9.720000000000002;
-        k1[(0, 0)] = t_15; // K1(1,1)
-        k1[(0, 1)] = t_11; // K1(1,2)
-        k1[(1, 0)] = t_11; // K1(2,1)
-        k1[(1, 1)] = 499.0000000000003; // K1(2,2)
-        k2[(0, 0)] = t_13; // K2(1,1)
-        k2[(0, 1)] = t_14; // K2(1,2)
-        k2[(1, 0)] = t_14; // K2(2,1)
-        k2[(1, 1)] = 19.999999999999996; // K2(2,2)
-    }
-    /// Discrete fast subsystem G, H of eq (34)-(35) at (theta, 0), physical time (K22).
-    ///
-    /// Generated: 41 ops (10 add/sub, 25 mul, 2 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn fast_subsystem(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        g: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        h: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 2>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        let t_2 = ::flebot_runtime::math::cos(t_1);
-        let t_3 = ::flebot_runtime::math::sin(t_1);
-        let t_4 = s_q_q1 * t_3;
-        let t_5 = c_q_q1 * t_2;
-        let t_6 = 0.4 * t_5;
-        let t_7 = 0.54 + t_6;
-        let t_8 = 0.4 * t_4;
-        let t_9 = t_7 + t_8;
-        let t_10 = 1.08 * t_5;
-        let t_11 = 2.629 + t_10;
-        let t_12 = 1.08 * t_4;
-        let t_13 = t_11 + t_12;
-        let t_14 = 1.0 / t_13;
-        let t_15 = 0.000000000001 * t_13;
-        let t_16 = t_13 - t_15;
-        let t_17 = t_9 * t_14;
-        let t_18 = t_17 * t_17;
-        let t_19 = t_13 * t_18;
-        let t_20 = 0.4 - t_19;
-        let t_21 = 1.0 / t_20;
-        let t_22 = t_20 - 0.0000000000004;
-        let t_23 = (-4800.0) * t_17;
-        let t_24 = 4800.0 * t_14;
-        let t_25 = t_21 * t_23;
-        let t_26 = t_17 * t_25;
-        let t_27 = t_24 - t_26;
-        let t_28 = 493.8271604938271 * t_21;
-        let t_29 = t_17 * t_28;
-        let t_30 = t_17 * t_21;
-        let t_31 = t_17 * t_30;
-        let t_32 = t_14 + t_31;
-        let t_33 = (-0.004) * t_27;
-        let t_34 = 0.004 * t_29;
-        let t_35 = (-0.004) * t_25;
-        let t_36 = (-1.9753086419753083) * t_21;
-        let t_37 = 0.004 * t_32;
-        let t_38 = (-0.004) * t_30;
-        let t_39 = 0.004 * t_21;
-        if !(t_16 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 1,
-            });
+    impl rt::ControlModel<2, 2> for Model {
+        const POLES: [[f64; 2]; 2] = POLES;
+        const KP: [f64; 2] = KP;
+        const KI: [f64; 2] = KI;
+        const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
+        #[inline]
+        fn m21_pinv(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            m21_pinv: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) -> Result<(), rt::Singular> {
+            Self::m21_pinv(self, theta, m21_pinv)
         }
-        if !(t_22 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 2,
-            });
+        #[inline]
+        fn r_matrix(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            r: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) -> Result<(), rt::Singular> {
+            Self::r_matrix(self, theta, r)
         }
-        g[(0, 0)] = 1.0; // G(1,1)
-        g[(0, 1)] = 0.0; // G(1,2)
-        g[(0, 2)] = 0.004; // G(1,3)
-        g[(0, 3)] = 0.0; // G(1,4)
-        g[(1, 0)] = 0.0; // G(2,1)
-        g[(1, 1)] = 1.0; // G(2,2)
-        g[(1, 2)] = 0.0; // G(2,3)
-        g[(1, 3)] = 0.004; // G(2,4)
-        g[(2, 0)] = t_33; // G(3,1)
-        g[(2, 1)] = t_34; // G(3,2)
-        g[(2, 2)] = 1.0; // G(3,3)
-        g[(2, 3)] = 0.0; // G(3,4)
-        g[(3, 0)] = t_35; // G(4,1)
-        g[(3, 1)] = t_36; // G(4,2)
-        g[(3, 2)] = 0.0; // G(4,3)
-        g[(3, 3)] = 1.0; // G(4,4)
-        h[(0, 0)] = 0.0; // H(1,1)
-        h[(0, 1)] = 0.0; // H(1,2)
-        h[(1, 0)] = 0.0; // H(2,1)
-        h[(1, 1)] = 0.0; // H(2,2)
-        h[(2, 0)] = t_37; // H(3,1)
-        h[(2, 1)] = t_38; // H(3,2)
-        h[(3, 0)] = t_38; // H(4,1)
-        h[(3, 1)] = t_39; // H(4,2)
-        Ok(())
-    }
-    /// Discrete fast subsystem G, H of eq (34)-(35) as printed (K22~), at (theta, 0).
-    ///
-    /// Generated: 39 ops (10 add/sub, 23 mul, 2 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn fast_subsystem_paper(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        g: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 4>,
-        h: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 4, 2>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_1 = q_q1 + q_q2;
-        let t_2 = ::flebot_runtime::math::cos(t_1);
-        let t_3 = ::flebot_runtime::math::sin(t_1);
-        let t_4 = s_q_q1 * t_3;
-        let t_5 = c_q_q1 * t_2;
-        let t_6 = 0.4 * t_5;
-        let t_7 = 0.54 + t_6;
-        let t_8 = 0.4 * t_4;
-        let t_9 = t_7 + t_8;
-        let t_10 = 1.08 * t_5;
-        let t_11 = 2.629 + t_10;
-        let t_12 = 1.08 * t_4;
-        let t_13 = t_11 + t_12;
-        let t_14 = 1.0 / t_13;
-        let t_15 = 0.000000000001 * t_13;
-        let t_16 = t_13 - t_15;
-        let t_17 = t_9 * t_14;
-        let t_18 = t_17 * t_17;
-        let t_19 = t_13 * t_18;
-        let t_20 = 0.4 - t_19;
-        let t_21 = 1.0 / t_20;
-        let t_22 = t_20 - 0.0000000000004;
-        let t_23 = t_17 * t_21;
-        let t_24 = t_17 * t_23;
-        let t_25 = t_14 + t_24;
-        let t_26 = 0.004 * t_25;
-        let t_27 = (-0.004) * t_23;
-        let t_28 = 0.004 * t_21;
-        let t_29 = (-9.720000000000002) * t_17;
-        let t_30 = 9.720000000000002 * t_14;
-        let t_31 = t_21 * t_29;
-        let t_32 = t_17 * t_31;
-        let t_33 = t_30 - t_32;
-        let t_34 = (-0.004) * t_33;
-        let t_35 = 0.004 * t_23;
-        let t_36 = (-0.004) * t_31;
-        let t_37 = (-0.004) * t_21;
-        if !(t_16 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 1,
-            });
+        #[inline]
+        fn gains(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            Self::gains(self, theta, k1, k2)
         }
-        if !(t_22 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M22(theta, 0)",
-                pivot: 2,
-            });
+        #[inline]
+        fn gains_paper(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            k1: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            k2: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+        ) {
+            Self::gains_paper(self, theta, k1, k2)
         }
-        g[(0, 0)] = 1.0; // G(1,1)
-        g[(0, 1)] = 0.0; // G(1,2)
-        g[(0, 2)] = 0.004; // G(1,3)
-        g[(0, 3)] = 0.0; // G(1,4)
-        g[(1, 0)] = 0.0; // G(2,1)
-        g[(1, 1)] = 1.0; // G(2,2)
-        g[(1, 2)] = 0.0; // G(2,3)
-        g[(1, 3)] = 0.004; // G(2,4)
-        g[(2, 0)] = t_34; // G(3,1)
-        g[(2, 1)] = t_35; // G(3,2)
-        g[(2, 2)] = 1.0; // G(3,3)
-        g[(2, 3)] = 0.0; // G(3,4)
-        g[(3, 0)] = t_36; // G(4,1)
-        g[(3, 1)] = t_37; // G(4,2)
-        g[(3, 2)] = 0.0; // G(4,3)
-        g[(3, 3)] = 1.0; // G(4,4)
-        h[(0, 0)] = 0.0; // H(1,1)
-        h[(0, 1)] = 0.0; // H(1,2)
-        h[(1, 0)] = 0.0; // H(2,1)
-        h[(1, 1)] = 0.0; // H(2,2)
-        h[(2, 0)] = t_26; // H(3,1)
-        h[(2, 1)] = t_27; // H(3,2)
-        h[(3, 0)] = t_27; // H(4,1)
-        h[(3, 1)] = t_28; // H(4,2)
-        Ok(())
-    }
-    /// Quasi-static deflection under gravity alone: e_bar = -K22^-1 g2 at (theta, 0), eq (18) without motion terms.
-    ///
-    /// Generated: 7 ops (2 add/sub, 3 mul, 0 div, 0 neg, 2 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn e_bar_gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let t_1 = q_q1 + q_q2;
-        let t_2 = ::flebot_runtime::math::cos(t_1);
-        let t_3 = (-0.007946100000000003) * t_2;
-        let t_4 = (-0.0038831250000000003) * c_q_q1;
-        let t_5 = (-0.0011036250000000002) * t_2;
-        let t_6 = t_4 + t_5;
-        e_bar[0] = t_6; // e_bar(1)
-        e_bar[1] = t_3; // e_bar(2)
-        Ok(())
-    }
-    /// Everything one controller tick reads, in one straight-line function so that shared work is done once: p, J_theta at (theta, e) (eq 13); M21+, the gains K1, K2 (physical) and K1 with K22~ (paper) at (theta, 0) (eq 46-48); M21, K22, g2 and h2(theta, theta_dot, 0, 0) at e = 0 and Jdot_theta theta_dot, the terms of eq (18).
-    ///
-    /// Generated: 131 ops (48 add/sub, 75 mul, 2 div, 0 neg, 6 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn control_terms(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        p: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        j_theta: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m21_pinv: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        k1_paper: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m21_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m22_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        k22_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        g2_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        h2_0: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        jdot_theta_dot: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let qd_q1: f64 = theta_dot[0];
-        let qd_q2: f64 = theta_dot[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let t_3 = 0.5 * c_q_q1;
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_4 = q_w1 * s_q_q1;
-        // elbow[0] (arm.toml:33)
-        let d_elbow_0 = t_3 - t_4;
-        let t_5 = 0.5 * s_q_q1;
-        let t_6 = q_w1 * c_q_q1;
-        // elbow[1] (arm.toml:33)
-        let d_elbow_1 = t_5 + t_6;
-        let t_7 = ::flebot_runtime::math::cos(d_a2);
-        let t_8 = 0.45 * t_7;
-        let t_9 = ::flebot_runtime::math::sin(d_a2);
-        let t_10 = q_w2 * t_9;
-        let t_11 = 0.45 * t_9;
-        let t_12 = q_w2 * t_7;
-        let t_13 = (-0.5) * s_q_q1;
-        let t_14 = t_13 - t_6;
-        let t_15 = (-0.45) * t_9;
-        let t_16 = t_15 - t_12;
-        let t_17 = t_8 - t_10;
-        let t_18 = (-0.5) * c_q_q1;
-        let t_19 = q_q1 + q_q2;
-        let t_20 = ::flebot_runtime::math::cos(t_19);
-        let t_21 = ::flebot_runtime::math::sin(t_19);
-        let t_22 = (-0.45) * t_21;
-        let t_23 = t_13 + t_22;
-        let t_24 = s_q_q1 * t_21;
-        let t_25 = c_q_q1 * t_20;
-        let t_26 = 0.2 * t_25;
-        let t_27 = 0.18000000000000002 + t_26;
-        let t_28 = 0.2 * t_24;
-        let t_29 = t_27 + t_28;
-        let t_30 = 0.18000000000000002 * t_25;
-        let t_31 = 0.24300000000000002 + t_30;
-        let t_32 = 0.18000000000000002 * t_24;
-        let t_33 = t_31 + t_32;
-        let t_34 = 0.45 * t_25;
-        let t_35 = 1.193 + t_34;
-        let t_36 = 0.45 * t_24;
-        let t_37 = t_35 + t_36;
-        let t_38 = 0.4 * t_25;
-        let t_39 = 0.54 + t_38;
-        let t_40 = 0.4 * t_24;
-        let t_41 = t_39 + t_40;
-        let t_42 = 1.08 * t_25;
-        let t_43 = 2.629 + t_42;
-        let t_44 = 1.08 * t_24;
-        let t_45 = t_43 + t_44;
-        let t_46 = 3.9240000000000004 * t_20;
-        let t_47 = 18.639 * c_q_q1;
-        let t_48 = 5.2974000000000006 * t_20;
-        let t_49 = t_47 + t_48;
-        let t_50 = t_37 * t_37;
-        let t_51 = t_29 * t_29;
-        let t_52 = t_50 + t_51;
-        let t_53 = t_33 * t_37;
-        let t_54 = 0.18000000000000002 * t_29;
-        let t_55 = t_53 + t_54;
-        let t_56 = t_33 * t_33;
-        let t_57 = t_56 + 0.032400000000000005;
-        let t_58 = 1.0 / t_52;
-        let t_59 = 0.000000000001 * t_52;
-        let t_60 = t_52 - t_59;
-        let t_61 = t_55 * t_58;
-        let t_62 = t_61 * t_61;
-        let t_63 = t_52 * t_62;
-        let t_64 = t_57 - t_63;
-        let t_65 = 1.0 / t_64;
-        let t_66 = 0.000000000001 * t_57;
-        let t_67 = t_64 - t_66;
-        let t_68 = t_37 * t_61;
-        let t_69 = t_33 - t_68;
-        let t_70 = t_37 * t_58;
-        let t_71 = t_65 * t_69;
-        let t_72 = t_61 * t_71;
-        let t_73 = t_70 - t_72;
-        let t_74 = t_29 * t_61;
-        let t_75 = 0.18000000000000002 - t_74;
-        let t_76 = t_29 * t_58;
-        let t_77 = t_65 * t_75;
-        let t_78 = t_61 * t_77;
-        let t_79 = t_76 - t_78;
-        let t_80 = 1250.0000000000007 * t_45;
-        let t_81 = 1250.0000000000007 * t_41;
-        let t_82 = t_80 - 4800.0;
-        let t_83 = t_80 - 9.720000000000002;
-        let t_84 = 49.999999999999986 * t_45;
-        let t_85 = 49.999999999999986 * t_41;
-        let t_86 = (-0.45) * t_20;
-        let t_87 = t_18 + t_86;
-        let t_88 = c_q_q1 * t_21;
-        let t_89 = s_q_q1 * t_20;
-        let t_90 = t_88 - t_89;
-        let t_91 = 0.09000000000000002 * t_90;
-        let t_92 = qd_q1 * t_91;
-        let t_93 = 0.36000000000000004 * t_88;
-        let t_94 = 0.36 * t_89;
-        let t_95 = t_94 - t_93;
-        let t_96 = qd_q2 * t_95;
-        let t_97 = t_92 + t_96;
-        let t_98 = qd_q1 * t_97;
-        let t_99 = t_89 - t_88;
-        let t_100 = qd_q2 * t_99;
-        let t_101 = qd_q2 * t_100;
-        let t_102 = 0.18000000000000002 * t_101;
-        let t_103 = t_98 + t_102;
-        let t_104 = qd_q1 * t_90;
-        let t_105 = qd_q1 * t_104;
-        let t_106 = 0.2 * t_105;
-        let t_107 = qd_q1 * t_23;
-        let t_108 = qd_q2 * t_22;
-        let t_109 = t_107 + t_108;
-        let t_110 = qd_q1 * t_87;
-        let t_111 = qd_q2 * t_86;
-        let t_112 = t_110 + t_111;
-        let t_113 = qd_q1 * t_112;
-        let t_114 = qd_q1 * t_86;
-        let t_115 = t_111 + t_114;
-        let t_116 = qd_q2 * t_115;
-        let t_117 = t_113 + t_116;
-        let t_118 = qd_q1 * t_109;
-        let t_119 = qd_q1 * t_22;
-        let t_120 = t_108 + t_119;
-        let t_121 = qd_q2 * t_120;
-        let t_122 = t_118 + t_121;
-        let t_123 = d_elbow_0 + t_17;
-        let t_124 = t_11 + t_12;
-        let t_125 = d_elbow_1 + t_124;
-        let t_126 = t_14 + t_16;
-        if !(t_60 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 1,
-            });
+        #[inline]
+        fn e_bar_gravity(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e_bar: &mut rt::nalgebra::SVector<f64, 2>,
+        ) -> Result<(), rt::Singular> {
+            Self::e_bar_gravity(self, theta, e_bar)
         }
-        if !(t_67 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 2,
-            });
+        #[inline]
+        fn control_terms(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2>,
+            out: &mut rt::ControlTerms<2, 2>,
+        ) -> Result<(), rt::Singular> {
+            Self::control_terms(
+                self,
+                theta,
+                e,
+                theta_dot,
+                &mut out.p,
+                &mut out.j_theta,
+                &mut out.m21_pinv,
+                &mut out.k1,
+                &mut out.k1_paper,
+                &mut out.k2,
+                &mut out.m21_0,
+                &mut out.m22_0,
+                &mut out.k22_0,
+                &mut out.g2_0,
+                &mut out.h2_0,
+                &mut out.jdot_theta_dot,
+            )
         }
-        p[0] = t_123; // p(1)
-        p[1] = t_125; // p(2)
-        j_theta[(0, 0)] = t_126; // J_theta(1,1)
-        j_theta[(0, 1)] = t_16; // J_theta(1,2)
-        j_theta[(1, 0)] = t_123; // J_theta(2,1)
-        j_theta[(1, 1)] = t_17; // J_theta(2,2)
-        m21_pinv[(0, 0)] = t_73; // M21_pinv(1,1)
-        m21_pinv[(0, 1)] = t_79; // M21_pinv(1,2)
-        m21_pinv[(1, 0)] = t_71; // M21_pinv(2,1)
-        m21_pinv[(1, 1)] = t_77; // M21_pinv(2,2)
-        k1[(0, 0)] = t_82; // K1(1,1)
-        k1[(0, 1)] = t_81; // K1(1,2)
-        k1[(1, 0)] = t_81; // K1(2,1)
-        k1[(1, 1)] = 6.172839506173204; // K1(2,2)
-        k1_paper[(0, 0)] = t_83; // K1_paper(1,1)
-        k1_paper[(0, 1)] = t_81; // K1_paper(1,2)
-        k1_paper[(1, 0)] = t_81; // K1_paper(2,1)
-        k1_paper[(1, 1)] = 499.0000000000003; // K1_paper(2,2)
-        k2[(0, 0)] = t_84; // K2(1,1)
-        k2[(0, 1)] = t_85; // K2(1,2)
-        k2[(1, 0)] = t_85; // K2(2,1)
-        k2[(1, 1)] = 19.999999999999996; // K2(2,2)
-        m21_0[(0, 0)] = t_37; // M21_0(1,1)
-        m21_0[(0, 1)] = t_33; // M21_0(1,2)
-        m21_0[(1, 0)] = t_29; // M21_0(2,1)
-        m21_0[(1, 1)] = 0.18000000000000002; // M21_0(2,2)
-        m22_0[(0, 0)] = t_45; // M22_0(1,1)
-        m22_0[(0, 1)] = t_41; // M22_0(1,2)
-        m22_0[(1, 0)] = t_41; // M22_0(2,1)
-        m22_0[(1, 1)] = 0.4; // M22_0(2,2)
-        k22_0[(0, 0)] = 4800.0; // K22_0(1,1)
-        k22_0[(0, 1)] = 0.0; // K22_0(1,2)
-        k22_0[(1, 0)] = 0.0; // K22_0(2,1)
-        k22_0[(1, 1)] = 493.8271604938271; // K22_0(2,2)
-        g2_0[0] = t_49; // g2_0(1)
-        g2_0[1] = t_46; // g2_0(2)
-        h2_0[0] = t_103; // h2_0(1)
-        h2_0[1] = t_106; // h2_0(2)
-        jdot_theta_dot[0] = t_117; // Jdot_theta_dot(1)
-        jdot_theta_dot[1] = t_122; // Jdot_theta_dot(2)
-        Ok(())
-    }
-    /// Forward dynamics q_ddot = (M(q) + diag(shift))^-1 (f - h(q, q_dot) - g(q) - dU/dq), f = [f_theta; f_e], by one LDLᵀ of the shifted mass matrix (the plant; shift = 0 for plain forward dynamics).
-    ///
-    /// Generated: 401 ops (155 add/sub, 238 mul, 4 div, 0 neg, 4 sin/cos/tan/exp/ln, 0 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn forward_dynamics(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        f_theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        f_e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        shift_theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        shift_e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        theta_ddot: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        e_ddot: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let qd_q1: f64 = theta_dot[0];
-        let qd_q2: f64 = theta_dot[1];
-        let qd_w1: f64 = e_dot[0];
-        let qd_w2: f64 = e_dot[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let t_3 = 0.5 * c_q_q1;
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_4 = q_w1 * s_q_q1;
-        // elbow[0] (arm.toml:33)
-        let d_elbow_0 = t_3 - t_4;
-        let t_5 = q_w1 * c_q_q1;
-        let t_6 = ::flebot_runtime::math::cos(d_a2);
-        let t_7 = 0.45 * t_6;
-        let t_8 = d_elbow_0 + t_7;
-        let t_9 = ::flebot_runtime::math::sin(d_a2);
-        let t_10 = q_w2 * t_9;
-        let t_11 = t_8 - t_10;
-        let t_12 = q_w2 * t_6;
-        let t_13 = (-0.5) * s_q_q1;
-        let t_14 = t_13 - t_5;
-        let t_15 = (-0.45) * t_9;
-        let t_16 = t_14 + t_15;
-        let t_17 = t_16 - t_12;
-        let t_18 = t_15 - t_12;
-        let t_19 = (-3.0) * t_9;
-        let t_20 = (-1.35) * t_9;
-        let t_21 = t_20 - s_q_q1;
-        let t_22 = 3.0 * t_6;
-        let t_23 = q_w2 * t_22;
-        let t_24 = t_21 - t_23;
-        let t_25 = t_7 - t_10;
-        let t_26 = 1.35 * t_6;
-        let t_27 = c_q_q1 + t_26;
-        let t_28 = q_w2 * t_19;
-        let t_29 = t_27 + t_28;
-        let t_30 = t_14 * t_14;
-        let t_31 = d_elbow_0 * d_elbow_0;
-        let t_32 = t_30 + t_31;
-        let t_33 = s_q_q1 * t_14;
-        let t_34 = c_q_q1 * d_elbow_0;
-        let t_35 = t_34 - t_33;
-        let t_36 = s_q_q1 * s_q_q1;
-        let t_37 = c_q_q1 * c_q_q1;
-        let t_38 = t_36 + t_37;
-        let t_39 = 1.5 * t_32;
-        let t_40 = 1.5 * t_35;
-        let t_41 = 1.5 * t_38;
-        let t_42 = t_17 * t_17;
-        let t_43 = t_11 * t_11;
-        let t_44 = t_42 + t_43;
-        let t_45 = t_17 * t_18;
-        let t_46 = t_11 * t_25;
-        let t_47 = t_45 + t_46;
-        let t_48 = t_17 * t_24;
-        let t_49 = t_11 * t_29;
-        let t_50 = t_48 + t_49;
-        let t_51 = t_9 * t_17;
-        let t_52 = t_6 * t_11;
-        let t_53 = t_52 - t_51;
-        let t_54 = t_18 * t_24;
-        let t_55 = t_25 * t_29;
-        let t_56 = t_54 + t_55;
-        let t_57 = t_24 * t_24;
-        let t_58 = t_29 * t_29;
-        let t_59 = t_57 + t_58;
-        let t_60 = t_9 * t_24;
-        let t_61 = t_6 * t_29;
-        let t_62 = t_61 - t_60;
-        let t_63 = 0.4 * t_44;
-        let t_64 = 0.4 * t_47;
-        let t_65 = 0.4 * t_50;
-        let t_66 = 0.4 * t_53;
-        let t_67 = 0.4 * t_56;
-        let t_68 = 0.4 * t_59;
-        let t_69 = 0.4 * t_62;
-        let t_70 = t_39 + t_63;
-        let t_71 = t_40 + t_65;
-        let t_72 = t_41 + t_68;
-        let t_73 = 0.15 + t_70;
-        let t_74 = c_q_q1 * t_9;
-        let t_75 = s_q_q1 * t_9;
-        let t_76 = c_q_q1 * t_6;
-        let t_77 = q_w2 * q_w2;
-        let t_78 = 0.4 * q_w2;
-        let t_79 = 0.4 * t_77;
-        let t_80 = t_75 + t_76;
-        let t_81 = 0.4 * t_80;
-        let t_82 = q_w1 * t_81;
-        let t_83 = 0.2 * t_74;
-        let t_84 = s_q_q1 * t_6;
-        let t_85 = 0.2 * t_84;
-        let t_86 = t_74 - t_84;
-        let t_87 = 0.4 * t_86;
-        let t_88 = 0.4 * t_74;
-        let t_89 = 0.4 * t_84;
-        let t_90 = t_84 - t_74;
-        let t_91 = 2.4000000000000004 * t_74;
-        let t_92 = 2.4000000000000004 * t_84;
-        let t_93 = 0.8 * t_80;
-        let t_94 = q_w2 * t_93;
-        let t_95 = t_79 + 0.12100000000000002;
-        let t_96 = 4800.0 * q_w1;
-        let t_97 = 493.8271604938271 * q_w2;
-        let t_98 = 3.9240000000000004 * t_6;
-        let t_99 = 0.18000000000000002 * qd_q2;
-        let t_100 = 0.4 * qd_w2;
-        let t_101 = 0.8 * q_w2;
-        let t_102 = 18.639 * c_q_q1;
-        let t_103 = 1.7658000000000003 * t_6;
-        let t_104 = 5.2974000000000006 * t_6;
-        let t_105 = 3.9240000000000004 * t_10;
-        let t_106 = 11.772000000000002 * t_10;
-        let t_107 = 18.639 * t_4;
-        let t_108 = t_105 + t_107;
-        let t_109 = 9.3195 * c_q_q1;
-        let t_110 = t_109 - t_108;
-        let t_111 = t_103 + t_110;
-        let t_112 = t_103 - t_105;
-        let t_113 = t_102 - t_106;
-        let t_114 = t_104 + t_113;
-        let t_115 = qd_w1 * qd_w1;
-        let t_116 = q_w2 * qd_q2;
-        let t_117 = 1.08 * qd_q1;
-        let t_118 = 1.08 * qd_q2;
-        let t_119 = t_117 + t_118;
-        let t_120 = 2.4000000000000004 * qd_w2;
-        let t_121 = t_119 + t_120;
-        let t_122 = 1.6200000000000003 * qd_w1;
-        let t_123 = t_121 + t_122;
-        let t_124 = t_6 * t_123;
-        let t_125 = 2.4000000000000004 * qd_q1;
-        let t_126 = 2.4000000000000004 * qd_q2;
-        let t_127 = t_125 + t_126;
-        let t_128 = 3.6 * qd_w1;
-        let t_129 = t_127 + t_128;
-        let t_130 = t_9 * t_129;
-        let t_131 = q_w2 * t_130;
-        let t_132 = t_124 - t_131;
-        let t_133 = c_q_q1 * t_132;
-        let t_134 = t_9 * t_123;
-        let t_135 = t_6 * t_129;
-        let t_136 = q_w2 * t_135;
-        let t_137 = t_134 + t_136;
-        let t_138 = s_q_q1 * t_137;
-        let t_139 = 3.8 * qd_q1;
-        let t_140 = t_138 + t_139;
-        let t_141 = t_133 + t_140;
-        let t_142 = q_w1 * t_141;
-        let t_143 = 0.4 * qd_q1;
-        let t_144 = 1.2 * qd_q2;
-        let t_145 = t_143 + t_144;
-        let t_146 = 1.8 * qd_w1;
-        let t_147 = t_145 + t_146;
-        let t_148 = t_6 * t_147;
-        let t_149 = c_q_q1 * t_148;
-        let t_150 = t_9 * t_147;
-        let t_151 = s_q_q1 * t_150;
-        let t_152 = t_120 - t_151;
-        let t_153 = t_152 - t_149;
-        let t_154 = q_w2 * t_153;
-        let t_155 = 0.18000000000000005 * qd_q1;
-        let t_156 = 0.54 * qd_q2;
-        let t_157 = t_155 + t_156;
-        let t_158 = 1.2 * qd_w2;
-        let t_159 = t_157 + t_158;
-        let t_160 = 0.8100000000000002 * qd_w1;
-        let t_161 = t_159 + t_160;
-        let t_162 = t_9 * t_161;
-        let t_163 = c_q_q1 * t_162;
-        let t_164 = t_6 * t_161;
-        let t_165 = s_q_q1 * t_164;
-        let t_166 = t_165 - t_163;
-        let t_167 = t_154 + t_166;
-        let t_168 = t_142 + t_167;
-        let t_169 = qd_w1 * t_168;
-        let t_170 = 0.36000000000000004 * qd_q1;
-        let t_171 = 0.8 * qd_w2;
-        let t_172 = t_170 + t_171;
-        let t_173 = t_99 + t_172;
-        let t_174 = t_6 * t_173;
-        let t_175 = 0.8 * qd_q1;
-        let t_176 = 0.4 * qd_q2;
-        let t_177 = t_175 + t_176;
-        let t_178 = t_9 * t_177;
-        let t_179 = q_w2 * t_178;
-        let t_180 = t_174 - t_179;
-        let t_181 = c_q_q1 * t_180;
-        let t_182 = t_9 * t_173;
-        let t_183 = t_6 * t_177;
-        let t_184 = q_w2 * t_183;
-        let t_185 = t_182 + t_184;
-        let t_186 = s_q_q1 * t_185;
-        let t_187 = t_181 + t_186;
-        let t_188 = q_w1 * t_187;
-        let t_189 = qd_q1 * t_81;
-        let t_190 = 0.2 * t_80;
-        let t_191 = qd_q2 * t_190;
-        let t_192 = t_171 - t_191;
-        let t_193 = t_192 - t_189;
-        let t_194 = q_w2 * t_193;
-        let t_195 = 0.18000000000000002 * qd_q1;
-        let t_196 = t_100 + t_195;
-        let t_197 = 0.09000000000000001 * qd_q2;
-        let t_198 = t_196 + t_197;
-        let t_199 = t_9 * t_198;
-        let t_200 = c_q_q1 * t_199;
-        let t_201 = t_6 * t_198;
-        let t_202 = s_q_q1 * t_201;
-        let t_203 = t_202 - t_200;
-        let t_204 = t_194 + t_203;
-        let t_205 = t_188 + t_204;
-        let t_206 = qd_q2 * t_205;
-        let t_207 = q_w1 * t_93;
-        let t_208 = t_101 - t_88;
-        let t_209 = t_89 + t_208;
-        let t_210 = t_207 + t_209;
-        let t_211 = qd_w2 * t_210;
-        let t_212 = qd_q1 * t_211;
-        let t_213 = t_206 + t_212;
-        let t_214 = t_169 + t_213;
-        let t_215 = q_w2 * t_87;
-        let t_216 = 0.18000000000000002 * t_80;
-        let t_217 = t_215 - t_216;
-        let t_218 = q_w1 * t_217;
-        let t_219 = q_w2 * t_190;
-        let t_220 = 0.09000000000000001 * t_86;
-        let t_221 = t_219 + t_220;
-        let t_222 = t_218 + t_221;
-        let t_223 = qd_q1 * t_222;
-        let t_224 = 0.36 * t_86;
-        let t_225 = t_94 + t_224;
-        let t_226 = qd_w1 * t_225;
-        let t_227 = q_w2 * qd_w2;
-        let t_228 = 0.8 * t_227;
-        let t_229 = t_226 + t_228;
-        let t_230 = t_223 + t_229;
-        let t_231 = qd_q1 * t_230;
-        let t_232 = 0.8 * qd_q2;
-        let t_233 = 2.4000000000000004 * qd_w1;
-        let t_234 = t_232 + t_233;
-        let t_235 = qd_w2 * t_234;
-        let t_236 = q_w2 * t_235;
-        let t_237 = t_231 + t_236;
-        let t_238 = 1.2000000000000002 * t_86;
-        let t_239 = q_w2 * t_238;
-        let t_240 = 0.54 * t_76;
-        let t_241 = 1.9 + t_240;
-        let t_242 = 0.54 * t_75;
-        let t_243 = t_241 + t_242;
-        let t_244 = t_239 - t_243;
-        let t_245 = q_w1 * t_244;
-        let t_246 = 0.09000000000000002 * t_86;
-        let t_247 = t_219 + t_246;
-        let t_248 = t_245 + t_247;
-        let t_249 = qd_q1 * t_248;
-        let t_250 = 0.36 * t_90;
-        let t_251 = t_250 - t_94;
-        let t_252 = qd_q2 * t_251;
-        let t_253 = 2.4000000000000004 * q_w2;
-        let t_254 = 0.8 * t_74;
-        let t_255 = t_253 - t_254;
-        let t_256 = 0.8 * t_84;
-        let t_257 = t_255 + t_256;
-        let t_258 = qd_w2 * t_257;
-        let t_259 = t_252 + t_258;
-        let t_260 = t_249 + t_259;
-        let t_261 = qd_q1 * t_260;
-        let t_262 = qd_q2 * t_81;
-        let t_263 = qd_w1 * t_80;
-        let t_264 = qd_w2 - t_263;
-        let t_265 = 2.4000000000000004 * t_264;
-        let t_266 = t_265 - t_262;
-        let t_267 = q_w2 * t_266;
-        let t_268 = 1.08 * qd_w1;
-        let t_269 = t_171 + t_268;
-        let t_270 = t_99 + t_269;
-        let t_271 = t_9 * t_270;
-        let t_272 = c_q_q1 * t_271;
-        let t_273 = t_6 * t_270;
-        let t_274 = s_q_q1 * t_273;
-        let t_275 = t_274 - t_272;
-        let t_276 = t_267 + t_275;
-        let t_277 = qd_q2 * t_276;
-        let t_278 = 3.6 * t_80;
-        let t_279 = q_w2 * t_278;
-        let t_280 = 1.6200000000000003 * t_90;
-        let t_281 = t_280 - t_279;
-        let t_282 = qd_w1 * t_281;
-        let t_283 = 7.2 * q_w2;
-        let t_284 = t_283 - t_91;
-        let t_285 = t_92 + t_284;
-        let t_286 = qd_w2 * t_285;
-        let t_287 = t_282 + t_286;
-        let t_288 = qd_w1 * t_287;
-        let t_289 = t_277 + t_288;
-        let t_290 = t_261 + t_289;
-        let t_291 = t_83 - t_78;
-        let t_292 = t_291 - t_85;
-        let t_293 = t_292 - t_82;
-        let t_294 = qd_q1 * t_293;
-        let t_295 = t_254 - t_253;
-        let t_296 = t_295 - t_256;
-        let t_297 = qd_w1 * t_296;
-        let t_298 = 0.8 * t_116;
-        let t_299 = t_297 - t_298;
-        let t_300 = t_294 + t_299;
-        let t_301 = qd_q1 * t_300;
-        let t_302 = t_176 + t_233;
-        let t_303 = qd_q2 * t_302;
-        let t_304 = 3.6 * t_115;
-        let t_305 = t_303 + t_304;
-        let t_306 = q_w2 * t_305;
-        let t_307 = t_301 - t_306;
-        let a_shift_theta_0: f64 = shift_theta[0];
-        let a_shift_theta_1: f64 = shift_theta[1];
-        let a_shift_e_0: f64 = shift_e[0];
-        let a_shift_e_1: f64 = shift_e[1];
-        let t_308 = t_73 + a_shift_theta_0;
-        let t_309 = t_95 + a_shift_theta_1;
-        let t_310 = t_72 + a_shift_e_0;
-        let t_311 = 0.4 + a_shift_e_1;
-        let a_f_theta_0: f64 = f_theta[0];
-        let a_f_theta_1: f64 = f_theta[1];
-        let a_f_e_0: f64 = f_e[0];
-        let a_f_e_1: f64 = f_e[1];
-        let t_312 = a_f_theta_0 - t_214;
-        let t_313 = a_f_theta_1 - t_237;
-        let t_314 = a_f_e_0 - t_290;
-        let t_315 = a_f_e_1 - t_307;
-        let t_316 = t_312 - t_111;
-        let t_317 = t_313 - t_112;
-        let t_318 = t_314 - t_114;
-        let t_319 = t_315 - t_98;
-        let t_320 = t_318 - t_96;
-        let t_321 = t_319 - t_97;
-        let t_322 = 1.0 / t_308;
-        let t_323 = 0.000000000001 * t_308;
-        let t_324 = t_308 - t_323;
-        let t_325 = t_64 * t_322;
-        let t_326 = t_71 * t_322;
-        let t_327 = t_66 * t_322;
-        let t_328 = t_325 * t_325;
-        let t_329 = t_308 * t_328;
-        let t_330 = t_309 - t_329;
-        let t_331 = 1.0 / t_330;
-        let t_332 = 0.000000000001 * t_309;
-        let t_333 = t_330 - t_332;
-        let t_334 = t_325 * t_326;
-        let t_335 = t_308 * t_334;
-        let t_336 = t_67 - t_335;
-        let t_337 = t_331 * t_336;
-        let t_338 = t_325 * t_327;
-        let t_339 = t_308 * t_338;
-        let t_340 = 0.18000000000000002 - t_339;
-        let t_341 = t_331 * t_340;
-        let t_342 = t_326 * t_326;
-        let t_343 = t_308 * t_342;
-        let t_344 = t_310 - t_343;
-        let t_345 = t_337 * t_337;
-        let t_346 = t_330 * t_345;
-        let t_347 = t_344 - t_346;
-        let t_348 = 1.0 / t_347;
-        let t_349 = 0.000000000001 * t_310;
-        let t_350 = t_347 - t_349;
-        let t_351 = t_326 * t_327;
-        let t_352 = t_308 * t_351;
-        let t_353 = t_69 - t_352;
-        let t_354 = t_337 * t_341;
-        let t_355 = t_330 * t_354;
-        let t_356 = t_353 - t_355;
-        let t_357 = t_348 * t_356;
-        let t_358 = t_327 * t_327;
-        let t_359 = t_308 * t_358;
-        let t_360 = t_311 - t_359;
-        let t_361 = t_341 * t_341;
-        let t_362 = t_330 * t_361;
-        let t_363 = t_360 - t_362;
-        let t_364 = t_357 * t_357;
-        let t_365 = t_347 * t_364;
-        let t_366 = t_363 - t_365;
-        let t_367 = 1.0 / t_366;
-        let t_368 = 0.000000000001 * t_311;
-        let t_369 = t_366 - t_368;
-        let t_370 = t_316 * t_325;
-        let t_371 = t_317 - t_370;
-        let t_372 = t_316 * t_326;
-        let t_373 = t_320 - t_372;
-        let t_374 = t_337 * t_371;
-        let t_375 = t_373 - t_374;
-        let t_376 = t_316 * t_327;
-        let t_377 = t_321 - t_376;
-        let t_378 = t_341 * t_371;
-        let t_379 = t_377 - t_378;
-        let t_380 = t_357 * t_375;
-        let t_381 = t_379 - t_380;
-        let t_382 = t_316 * t_322;
-        let t_383 = t_331 * t_371;
-        let t_384 = t_348 * t_375;
-        let t_385 = t_367 * t_381;
-        let t_386 = t_357 * t_385;
-        let t_387 = t_384 - t_386;
-        let t_388 = t_337 * t_387;
-        let t_389 = t_383 - t_388;
-        let t_390 = t_341 * t_385;
-        let t_391 = t_389 - t_390;
-        let t_392 = t_325 * t_391;
-        let t_393 = t_382 - t_392;
-        let t_394 = t_326 * t_387;
-        let t_395 = t_393 - t_394;
-        let t_396 = t_327 * t_385;
-        let t_397 = t_395 - t_396;
-        if !(t_324 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 1,
-            });
+        #[inline]
+        fn control_tick(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2>,
+            x: &rt::ControlInput<2, 2>,
+            out: &mut rt::ControlOutput<2, 2>,
+        ) -> Option<Result<(), rt::Singular>> {
+            let mut sigma = rt::nalgebra::SVector::<f64, 1>::zeros();
+            let r = Self::control_tick(
+                self,
+                theta,
+                e,
+                theta_dot,
+                x,
+                &mut out.v_refg,
+                &mut out.v_reff,
+                &mut out.err,
+                &mut out.chi2,
+                &mut out.e_bar,
+                &mut sigma,
+                &mut out.vz_held,
+                &mut out.vz_step,
+                &mut out.vchi_held,
+                &mut out.vchi_step,
+            );
+            out.sigma = sigma[0];
+            Some(r)
         }
-        if !(t_333 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 2,
-            });
+        #[inline]
+        fn control_tick_spec(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 2>,
+            theta_dot: &rt::nalgebra::SVector<f64, 2>,
+            x: &rt::ControlInput<2, 2>,
+            out: &mut rt::ControlOutput<2, 2>,
+        ) -> Option<Result<(), rt::Singular>> {
+            let mut sigma = rt::nalgebra::SVector::<f64, 1>::zeros();
+            let r = Self::control_tick_spec(
+                self,
+                theta,
+                e,
+                theta_dot,
+                x,
+                &mut out.v_refg,
+                &mut out.v_reff,
+                &mut out.err,
+                &mut out.chi2,
+                &mut out.e_bar,
+                &mut sigma,
+                &mut out.vz_held,
+                &mut out.vz_step,
+                &mut out.vchi_held,
+                &mut out.vchi_step,
+            );
+            out.sigma = sigma[0];
+            Some(r)
         }
-        if !(t_350 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 3,
-            });
-        }
-        if !(t_369 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M(q) + diag(shift)",
-                pivot: 4,
-            });
-        }
-        theta_ddot[0] = t_397; // theta_ddot(1)
-        theta_ddot[1] = t_391; // theta_ddot(2)
-        e_ddot[0] = t_387; // e_ddot(1)
-        e_ddot[1] = t_385; // e_ddot(2)
-        Ok(())
-    }
-    /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
-    ///
-    /// Generated: 295 ops (107 add/sub, 177 mul, 4 div, 0 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn control_tick(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        x: &::flebot_runtime::ControlInput<2, 2>,
-        v_refg: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        v_reff: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        err: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        chi2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        sigma: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        vz_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vz_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vchi_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vchi_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let qd_q1: f64 = theta_dot[0];
-        let qd_q2: f64 = theta_dot[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let t_3 = 0.5 * c_q_q1;
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_4 = q_w1 * s_q_q1;
-        // elbow[0] (arm.toml:33)
-        let d_elbow_0 = t_3 - t_4;
-        let t_5 = 0.5 * s_q_q1;
-        let t_6 = q_w1 * c_q_q1;
-        // elbow[1] (arm.toml:33)
-        let d_elbow_1 = t_5 + t_6;
-        let t_7 = ::flebot_runtime::math::cos(d_a2);
-        let t_8 = 0.45 * t_7;
-        let t_9 = ::flebot_runtime::math::sin(d_a2);
-        let t_10 = q_w2 * t_9;
-        let t_11 = 0.45 * t_9;
-        let t_12 = q_w2 * t_7;
-        let t_13 = (-0.5) * s_q_q1;
-        let t_14 = t_13 - t_6;
-        let t_15 = (-0.45) * t_9;
-        let t_16 = t_15 - t_12;
-        let t_17 = t_8 - t_10;
-        let t_18 = (-0.5) * c_q_q1;
-        let t_19 = t_12 - t_15;
-        let t_20 = q_q1 + q_q2;
-        let t_21 = ::flebot_runtime::math::cos(t_20);
-        let t_22 = ::flebot_runtime::math::sin(t_20);
-        let t_23 = (-0.45) * t_22;
-        let t_24 = t_13 + t_23;
-        let t_25 = s_q_q1 * t_22;
-        let t_26 = c_q_q1 * t_21;
-        let t_27 = 0.2 * t_26;
-        let t_28 = 0.18000000000000002 + t_27;
-        let t_29 = 0.2 * t_25;
-        let t_30 = t_28 + t_29;
-        let t_31 = 0.18000000000000002 * t_26;
-        let t_32 = 0.24300000000000002 + t_31;
-        let t_33 = 0.18000000000000002 * t_25;
-        let t_34 = t_32 + t_33;
-        let t_35 = 0.45 * t_26;
-        let t_36 = 1.193 + t_35;
-        let t_37 = 0.45 * t_25;
-        let t_38 = t_36 + t_37;
-        let t_39 = 0.4 * t_26;
-        let t_40 = 0.54 + t_39;
-        let t_41 = 0.4 * t_25;
-        let t_42 = t_40 + t_41;
-        let t_43 = 1.08 * t_26;
-        let t_44 = 2.629 + t_43;
-        let t_45 = 1.08 * t_25;
-        let t_46 = t_44 + t_45;
-        let t_47 = 3.9240000000000004 * t_21;
-        let t_48 = 18.639 * c_q_q1;
-        let t_49 = 5.2974000000000006 * t_21;
-        let t_50 = t_48 + t_49;
-        let t_51 = t_38 * t_38;
-        let t_52 = t_30 * t_30;
-        let t_53 = t_51 + t_52;
-        let t_54 = t_34 * t_38;
-        let t_55 = 0.18000000000000002 * t_30;
-        let t_56 = t_54 + t_55;
-        let t_57 = t_34 * t_34;
-        let t_58 = t_57 + 0.032400000000000005;
-        let t_59 = 1.0 / t_53;
-        let t_60 = 0.000000000001 * t_53;
-        let t_61 = t_53 - t_60;
-        let t_62 = t_56 * t_59;
-        let t_63 = t_62 * t_62;
-        let t_64 = t_53 * t_63;
-        let t_65 = t_58 - t_64;
-        let t_66 = 1.0 / t_65;
-        let t_67 = 0.000000000001 * t_58;
-        let t_68 = t_65 - t_67;
-        let t_69 = t_38 * t_62;
-        let t_70 = t_34 - t_69;
-        let t_71 = t_38 * t_59;
-        let t_72 = t_66 * t_70;
-        let t_73 = t_62 * t_72;
-        let t_74 = t_71 - t_73;
-        let t_75 = t_30 * t_62;
-        let t_76 = 0.18000000000000002 - t_75;
-        let t_77 = t_30 * t_59;
-        let t_78 = t_66 * t_76;
-        let t_79 = t_62 * t_78;
-        let t_80 = t_77 - t_79;
-        let t_81 = (-0.45) * t_21;
-        let t_82 = t_18 + t_81;
-        let t_83 = c_q_q1 * t_22;
-        let t_84 = s_q_q1 * t_21;
-        let t_85 = t_83 - t_84;
-        let t_86 = 0.09000000000000002 * t_85;
-        let t_87 = qd_q1 * t_86;
-        let t_88 = 0.36000000000000004 * t_83;
-        let t_89 = 0.36 * t_84;
-        let t_90 = t_89 - t_88;
-        let t_91 = qd_q2 * t_90;
-        let t_92 = t_87 + t_91;
-        let t_93 = qd_q1 * t_92;
-        let t_94 = t_84 - t_83;
-        let t_95 = qd_q2 * t_94;
-        let t_96 = qd_q2 * t_95;
-        let t_97 = 0.18000000000000002 * t_96;
-        let t_98 = t_93 + t_97;
-        let t_99 = qd_q1 * t_85;
-        let t_100 = qd_q1 * t_99;
-        let t_101 = 0.2 * t_100;
-        let t_102 = qd_q2 * t_16;
-        let t_103 = qd_q2 * t_17;
-        let t_104 = qd_q1 * t_24;
-        let t_105 = qd_q2 * t_23;
-        let t_106 = t_104 + t_105;
-        let t_107 = qd_q1 * t_82;
-        let t_108 = qd_q2 * t_81;
-        let t_109 = t_107 + t_108;
-        let t_110 = qd_q1 * t_109;
-        let t_111 = qd_q1 * t_81;
-        let t_112 = t_108 + t_111;
-        let t_113 = qd_q2 * t_112;
-        let t_114 = t_110 + t_113;
-        let t_115 = qd_q1 * t_106;
-        let t_116 = qd_q1 * t_23;
-        let t_117 = t_105 + t_116;
-        let t_118 = qd_q2 * t_117;
-        let t_119 = t_115 + t_118;
-        let t_120 = d_elbow_0 + t_17;
-        let t_121 = t_11 + t_12;
-        let t_122 = d_elbow_1 + t_121;
-        let t_123 = t_14 + t_16;
-        let a_x_p_d_0: f64 = x.p_d[0];
-        let a_x_p_d_1: f64 = x.p_d[1];
-        let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
-        let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
-        let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
-        let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
-        let a_x_z_0: f64 = x.z[0];
-        let a_x_z_1: f64 = x.z[1];
-        let a_x_chi1_0: f64 = x.chi1[0];
-        let a_x_chi1_1: f64 = x.chi1[1];
-        let a_x_kp_0_0: f64 = x.kp[(0, 0)];
-        let a_x_kp_0_1: f64 = x.kp[(0, 1)];
-        let a_x_kp_1_0: f64 = x.kp[(1, 0)];
-        let a_x_kp_1_1: f64 = x.kp[(1, 1)];
-        let a_x_ki_0_0: f64 = x.ki[(0, 0)];
-        let a_x_ki_0_1: f64 = x.ki[(0, 1)];
-        let a_x_ki_1_0: f64 = x.ki[(1, 0)];
-        let a_x_ki_1_1: f64 = x.ki[(1, 1)];
-        let a_x_omega_0: f64 = x.omega[0];
-        let a_x_omega_1: f64 = x.omega[1];
-        let a_x_c1_0: f64 = x.c1[0];
-        let a_x_c1_1: f64 = x.c1[1];
-        let a_x_c2_0: f64 = x.c2[0];
-        let a_x_c2_1: f64 = x.c2[1];
-        let a_x_kappa: f64 = x.kappa;
-        let a_x_ts: f64 = x.ts;
-        let a_x_eq18: f64 = x.eq18;
-        let a_x_commanded: f64 = x.commanded;
-        let t_124 = a_x_p_d_0 - t_120;
-        let t_125 = a_x_p_d_1 - t_122;
-        let t_126 = a_x_kp_0_0 * t_124;
-        let t_127 = a_x_kp_0_1 * t_125;
-        let t_128 = t_126 + t_127;
-        let t_129 = a_x_kp_1_0 * t_124;
-        let t_130 = a_x_kp_1_1 * t_125;
-        let t_131 = t_129 + t_130;
-        let t_132 = a_x_z_0 * a_x_ki_0_0;
-        let t_133 = a_x_z_1 * a_x_ki_0_1;
-        let t_134 = t_132 + t_133;
-        let t_135 = a_x_z_0 * a_x_ki_1_0;
-        let t_136 = a_x_z_1 * a_x_ki_1_1;
-        let t_137 = t_135 + t_136;
-        let t_138 = a_x_p_dot_d_0 + t_128;
-        let t_139 = a_x_p_dot_d_1 + t_131;
-        let t_140 = t_134 + t_138;
-        let t_141 = t_137 + t_139;
-        let t_142 = t_17 * t_123;
-        let t_143 = t_16 * t_120;
-        let t_144 = t_142 - t_143;
-        let t_145 = 1.0 / t_144;
-        let t_146 = t_17 * t_145;
-        let t_147 = t_19 * t_145;
-        let t_148 = t_120 * t_145;
-        let t_149 = t_123 * t_145;
-        let t_150 = t_146 * t_146;
-        let t_151 = t_147 * t_147;
-        let t_152 = t_150 + t_151;
-        let t_153 = t_148 * t_148;
-        let t_154 = t_152 + t_153;
-        let t_155 = t_149 * t_149;
-        let t_156 = t_154 + t_155;
-        let t_157 = ::flebot_runtime::math::sqrt(t_156);
-        let t_158 = 1.0 / t_157;
-        let t_159 = t_140 * t_146;
-        let t_160 = t_141 * t_147;
-        let t_161 = t_159 + t_160;
-        let t_162 = t_140 * t_148;
-        let t_163 = t_141 * t_149;
-        let t_164 = t_163 - t_162;
-        let t_165 = a_x_omega_0 * t_161;
-        let t_166 = a_x_omega_1 * t_164;
-        let t_167 = qd_q1 * t_123;
-        let t_168 = t_102 + t_167;
-        let t_169 = qd_q1 * t_120;
-        let t_170 = t_103 + t_169;
-        let t_171 = a_x_p_dot_d_0 - t_168;
-        let t_172 = a_x_p_dot_d_1 - t_170;
-        let t_173 = a_x_kp_0_0 * t_171;
-        let t_174 = a_x_kp_0_1 * t_172;
-        let t_175 = t_173 + t_174;
-        let t_176 = a_x_kp_1_0 * t_171;
-        let t_177 = a_x_kp_1_1 * t_172;
-        let t_178 = t_176 + t_177;
-        let t_179 = a_x_ki_0_0 * t_124;
-        let t_180 = a_x_ki_0_1 * t_125;
-        let t_181 = t_179 + t_180;
-        let t_182 = a_x_ki_1_0 * t_124;
-        let t_183 = a_x_ki_1_1 * t_125;
-        let t_184 = t_182 + t_183;
-        let t_185 = t_175 + t_181;
-        let t_186 = t_178 + t_184;
-        let t_187 = a_x_commanded * t_185;
-        let t_188 = a_x_commanded * t_186;
-        let t_189 = a_x_p_ddot_d_0 - t_114;
-        let t_190 = a_x_p_ddot_d_1 - t_119;
-        let t_191 = t_187 + t_189;
-        let t_192 = t_188 + t_190;
-        let t_193 = t_146 * t_191;
-        let t_194 = t_147 * t_192;
-        let t_195 = t_193 + t_194;
-        let t_196 = t_148 * t_191;
-        let t_197 = t_149 * t_192;
-        let t_198 = t_197 - t_196;
-        let t_199 = t_38 * t_195;
-        let t_200 = t_34 * t_198;
-        let t_201 = t_199 + t_200;
-        let t_202 = t_30 * t_195;
-        let t_203 = 0.18000000000000002 * t_198;
-        let t_204 = t_202 + t_203;
-        let t_205 = t_98 + t_201;
-        let t_206 = t_101 + t_204;
-        let t_207 = a_x_eq18 * t_205;
-        let t_208 = a_x_eq18 * t_206;
-        let t_209 = t_50 + t_207;
-        let t_210 = t_47 + t_208;
-        let t_211 = (-0.00020833333333333335) * t_209;
-        let t_212 = (-0.0020250000000000003) * t_210;
-        let t_213 = q_w1 - t_211;
-        let t_214 = q_w2 - t_212;
-        let t_215 = t_46 * a_x_chi1_0;
-        let t_216 = t_42 * a_x_chi1_1;
-        let t_217 = t_215 + t_216;
-        let t_218 = t_42 * a_x_chi1_0;
-        let t_219 = 0.4 * a_x_chi1_1;
-        let t_220 = t_218 + t_219;
-        let t_221 = t_46 * t_213;
-        let t_222 = t_42 * t_214;
-        let t_223 = t_221 + t_222;
-        let t_224 = t_42 * t_213;
-        let t_225 = 0.4 * t_214;
-        let t_226 = t_224 + t_225;
-        let t_227 = 4800.0 * a_x_chi1_0;
-        let t_228 = 493.8271604938271 * a_x_chi1_1;
-        let t_229 = a_x_kappa * t_227;
-        let t_230 = a_x_kappa * t_228;
-        let t_231 = 4800.0 * t_213;
-        let t_232 = 493.8271604938271 * t_214;
-        let t_233 = a_x_kappa * t_231;
-        let t_234 = a_x_kappa * t_232;
-        let t_235 = a_x_c1_0 * t_217;
-        let t_236 = a_x_c1_1 * t_220;
-        let t_237 = t_235 - t_229;
-        let t_238 = t_236 - t_230;
-        let t_239 = a_x_c1_0 * t_223;
-        let t_240 = a_x_c1_1 * t_226;
-        let t_241 = t_239 - t_233;
-        let t_242 = t_240 - t_234;
-        let t_243 = a_x_c2_0 * t_223;
-        let t_244 = a_x_c2_1 * t_226;
-        let t_245 = t_237 + t_243;
-        let t_246 = t_238 + t_244;
-        let t_247 = t_74 * t_245;
-        let t_248 = t_80 * t_246;
-        let t_249 = t_247 + t_248;
-        let t_250 = t_72 * t_245;
-        let t_251 = t_78 * t_246;
-        let t_252 = t_250 + t_251;
-        let t_253 = a_x_omega_0 * t_249;
-        let t_254 = a_x_omega_1 * t_252;
-        let t_255 = t_134 * t_146;
-        let t_256 = t_137 * t_147;
-        let t_257 = t_255 + t_256;
-        let t_258 = t_134 * t_148;
-        let t_259 = t_137 * t_149;
-        let t_260 = t_259 - t_258;
-        let t_261 = a_x_omega_0 * t_257;
-        let t_262 = a_x_omega_1 * t_260;
-        let t_263 = t_146 * t_181;
-        let t_264 = t_147 * t_184;
-        let t_265 = t_263 + t_264;
-        let t_266 = t_148 * t_181;
-        let t_267 = t_149 * t_184;
-        let t_268 = t_267 - t_266;
-        let t_269 = a_x_ts * t_265;
-        let t_270 = a_x_ts * t_268;
-        let t_271 = a_x_omega_0 * t_269;
-        let t_272 = a_x_omega_1 * t_270;
-        let t_273 = t_74 * t_237;
-        let t_274 = t_80 * t_238;
-        let t_275 = t_273 + t_274;
-        let t_276 = t_72 * t_237;
-        let t_277 = t_78 * t_238;
-        let t_278 = t_276 + t_277;
-        let t_279 = a_x_omega_0 * t_275;
-        let t_280 = a_x_omega_1 * t_278;
-        let t_281 = t_74 * t_241;
-        let t_282 = t_80 * t_242;
-        let t_283 = t_281 + t_282;
-        let t_284 = t_72 * t_241;
-        let t_285 = t_78 * t_242;
-        let t_286 = t_284 + t_285;
-        let t_287 = a_x_ts * t_283;
-        let t_288 = a_x_ts * t_286;
-        let t_289 = a_x_omega_0 * t_287;
-        let t_290 = a_x_omega_1 * t_288;
-        if !(t_61 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 1,
-            });
-        }
-        if !(t_68 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 2,
-            });
-        }
-        v_refg[0] = t_165; // v_refg(1)
-        v_refg[1] = t_166; // v_refg(2)
-        v_reff[0] = t_253; // v_reff(1)
-        v_reff[1] = t_254; // v_reff(2)
-        err[0] = t_124; // err(1)
-        err[1] = t_125; // err(2)
-        chi2[0] = t_213; // chi2(1)
-        chi2[1] = t_214; // chi2(2)
-        e_bar[0] = t_211; // e_bar(1)
-        e_bar[1] = t_212; // e_bar(2)
-        sigma[0] = t_158; // sigma
-        vz_held[0] = t_261; // vz_held(1)
-        vz_held[1] = t_262; // vz_held(2)
-        vz_step[0] = t_271; // vz_step(1)
-        vz_step[1] = t_272; // vz_step(2)
-        vchi_held[0] = t_279; // vchi_held(1)
-        vchi_held[1] = t_280; // vchi_held(2)
-        vchi_step[0] = t_289; // vchi_step(1)
-        vchi_step[1] = t_290; // vchi_step(2)
-        Ok(())
-    }
-    /// `control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`.
-    ///
-    /// Generated: 253 ops (91 add/sub, 151 mul, 4 div, 0 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
-    ///
-    /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-    #[inline]
-    #[allow(
-        dead_code,
-        unused_variables,
-        unused_parens,
-        non_snake_case,
-        clippy::all,
-        clippy::pedantic
-    )]
-    pub fn control_tick_spec(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2usize>,
-        x: &::flebot_runtime::ControlInput<2, 2>,
-        v_refg: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        v_reff: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        err: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        chi2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        sigma: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 1, 1>,
-        vz_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vz_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vchi_held: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-        vchi_step: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 1>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        let q_q1: f64 = theta[0];
-        let q_q2: f64 = theta[1];
-        let q_w1: f64 = e[0];
-        let q_w2: f64 = e[1];
-        let qd_q1: f64 = theta_dot[0];
-        let qd_q2: f64 = theta_dot[1];
-        let t_1 = 3.0 * q_w1;
-        let t_2 = q_q1 + t_1;
-        // a2 (arm.toml:32)
-        let d_a2 = q_q2 + t_2;
-        let c_q_q1 = ::flebot_runtime::math::cos(q_q1);
-        let t_3 = 0.5 * c_q_q1;
-        let s_q_q1 = ::flebot_runtime::math::sin(q_q1);
-        let t_4 = q_w1 * s_q_q1;
-        // elbow[0] (arm.toml:33)
-        let d_elbow_0 = t_3 - t_4;
-        let t_5 = 0.5 * s_q_q1;
-        let t_6 = q_w1 * c_q_q1;
-        // elbow[1] (arm.toml:33)
-        let d_elbow_1 = t_5 + t_6;
-        let t_7 = ::flebot_runtime::math::cos(d_a2);
-        let t_8 = 0.45 * t_7;
-        let t_9 = ::flebot_runtime::math::sin(d_a2);
-        let t_10 = q_w2 * t_9;
-        let t_11 = 0.45 * t_9;
-        let t_12 = q_w2 * t_7;
-        let t_13 = (-0.5) * s_q_q1;
-        let t_14 = t_13 - t_6;
-        let t_15 = (-0.45) * t_9;
-        let t_16 = t_15 - t_12;
-        let t_17 = t_8 - t_10;
-        let t_18 = (-0.5) * c_q_q1;
-        let t_19 = t_12 - t_15;
-        let t_20 = q_q1 + q_q2;
-        let t_21 = ::flebot_runtime::math::cos(t_20);
-        let t_22 = ::flebot_runtime::math::sin(t_20);
-        let t_23 = (-0.45) * t_22;
-        let t_24 = t_13 + t_23;
-        let t_25 = s_q_q1 * t_22;
-        let t_26 = c_q_q1 * t_21;
-        let t_27 = 0.2 * t_26;
-        let t_28 = 0.18000000000000002 + t_27;
-        let t_29 = 0.2 * t_25;
-        let t_30 = t_28 + t_29;
-        let t_31 = 0.18000000000000002 * t_26;
-        let t_32 = 0.24300000000000002 + t_31;
-        let t_33 = 0.18000000000000002 * t_25;
-        let t_34 = t_32 + t_33;
-        let t_35 = 0.45 * t_26;
-        let t_36 = 1.193 + t_35;
-        let t_37 = 0.45 * t_25;
-        let t_38 = t_36 + t_37;
-        let t_39 = 0.4 * t_26;
-        let t_40 = 0.54 + t_39;
-        let t_41 = 0.4 * t_25;
-        let t_42 = t_40 + t_41;
-        let t_43 = 1.08 * t_26;
-        let t_44 = 2.629 + t_43;
-        let t_45 = 1.08 * t_25;
-        let t_46 = t_44 + t_45;
-        let t_47 = 3.9240000000000004 * t_21;
-        let t_48 = 18.639 * c_q_q1;
-        let t_49 = 5.2974000000000006 * t_21;
-        let t_50 = t_48 + t_49;
-        let t_51 = t_38 * t_38;
-        let t_52 = t_30 * t_30;
-        let t_53 = t_51 + t_52;
-        let t_54 = t_34 * t_38;
-        let t_55 = 0.18000000000000002 * t_30;
-        let t_56 = t_54 + t_55;
-        let t_57 = t_34 * t_34;
-        let t_58 = t_57 + 0.032400000000000005;
-        let t_59 = 1.0 / t_53;
-        let t_60 = 0.000000000001 * t_53;
-        let t_61 = t_53 - t_60;
-        let t_62 = t_56 * t_59;
-        let t_63 = t_62 * t_62;
-        let t_64 = t_53 * t_63;
-        let t_65 = t_58 - t_64;
-        let t_66 = 1.0 / t_65;
-        let t_67 = 0.000000000001 * t_58;
-        let t_68 = t_65 - t_67;
-        let t_69 = t_38 * t_62;
-        let t_70 = t_34 - t_69;
-        let t_71 = t_38 * t_59;
-        let t_72 = t_66 * t_70;
-        let t_73 = t_62 * t_72;
-        let t_74 = t_71 - t_73;
-        let t_75 = t_30 * t_62;
-        let t_76 = 0.18000000000000002 - t_75;
-        let t_77 = t_30 * t_59;
-        let t_78 = t_66 * t_76;
-        let t_79 = t_62 * t_78;
-        let t_80 = t_77 - t_79;
-        let t_81 = (-0.45) * t_21;
-        let t_82 = t_18 + t_81;
-        let t_83 = c_q_q1 * t_22;
-        let t_84 = s_q_q1 * t_21;
-        let t_85 = t_83 - t_84;
-        let t_86 = 0.09000000000000002 * t_85;
-        let t_87 = qd_q1 * t_86;
-        let t_88 = 0.36000000000000004 * t_83;
-        let t_89 = 0.36 * t_84;
-        let t_90 = t_89 - t_88;
-        let t_91 = qd_q2 * t_90;
-        let t_92 = t_87 + t_91;
-        let t_93 = qd_q1 * t_92;
-        let t_94 = t_84 - t_83;
-        let t_95 = qd_q2 * t_94;
-        let t_96 = qd_q2 * t_95;
-        let t_97 = 0.18000000000000002 * t_96;
-        let t_98 = t_93 + t_97;
-        let t_99 = qd_q1 * t_85;
-        let t_100 = qd_q1 * t_99;
-        let t_101 = 0.2 * t_100;
-        let t_102 = qd_q1 * t_24;
-        let t_103 = qd_q2 * t_23;
-        let t_104 = t_102 + t_103;
-        let t_105 = qd_q1 * t_82;
-        let t_106 = qd_q2 * t_81;
-        let t_107 = t_105 + t_106;
-        let t_108 = qd_q1 * t_107;
-        let t_109 = qd_q1 * t_81;
-        let t_110 = t_106 + t_109;
-        let t_111 = qd_q2 * t_110;
-        let t_112 = t_108 + t_111;
-        let t_113 = qd_q1 * t_104;
-        let t_114 = qd_q1 * t_23;
-        let t_115 = t_103 + t_114;
-        let t_116 = qd_q2 * t_115;
-        let t_117 = t_113 + t_116;
-        let t_118 = d_elbow_0 + t_17;
-        let t_119 = t_11 + t_12;
-        let t_120 = d_elbow_1 + t_119;
-        let t_121 = t_14 + t_16;
-        let a_x_p_d_0: f64 = x.p_d[0];
-        let a_x_p_d_1: f64 = x.p_d[1];
-        let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
-        let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
-        let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
-        let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
-        let a_x_z_0: f64 = x.z[0];
-        let a_x_z_1: f64 = x.z[1];
-        let a_x_chi1_0: f64 = x.chi1[0];
-        let a_x_chi1_1: f64 = x.chi1[1];
-        let t_122 = a_x_p_d_0 - t_118;
-        let t_123 = a_x_p_d_1 - t_120;
-        let t_124 = t_17 * t_121;
-        let t_125 = t_16 * t_118;
-        let t_126 = t_124 - t_125;
-        let t_127 = 1.0 / t_126;
-        let t_128 = t_17 * t_127;
-        let t_129 = t_19 * t_127;
-        let t_130 = t_118 * t_127;
-        let t_131 = t_121 * t_127;
-        let t_132 = t_128 * t_128;
-        let t_133 = t_129 * t_129;
-        let t_134 = t_132 + t_133;
-        let t_135 = t_130 * t_130;
-        let t_136 = t_134 + t_135;
-        let t_137 = t_131 * t_131;
-        let t_138 = t_136 + t_137;
-        let t_139 = ::flebot_runtime::math::sqrt(t_138);
-        let t_140 = 1.0 / t_139;
-        let t_141 = a_x_p_ddot_d_0 - t_112;
-        let t_142 = a_x_p_ddot_d_1 - t_117;
-        let t_143 = t_46 * a_x_chi1_0;
-        let t_144 = t_42 * a_x_chi1_1;
-        let t_145 = t_143 + t_144;
-        let t_146 = t_42 * a_x_chi1_0;
-        let t_147 = 0.4 * a_x_chi1_1;
-        let t_148 = t_146 + t_147;
-        let t_149 = 4800.0 * a_x_chi1_0;
-        let t_150 = 493.8271604938271 * a_x_chi1_1;
-        let t_151 = 10.0 * t_122;
-        let t_152 = 10.0 * t_123;
-        let t_153 = 30.0 * a_x_z_0;
-        let t_154 = 30.0 * a_x_z_1;
-        let t_155 = a_x_p_dot_d_0 + t_151;
-        let t_156 = a_x_p_dot_d_1 + t_152;
-        let t_157 = t_153 + t_155;
-        let t_158 = t_154 + t_156;
-        let t_159 = t_128 * t_157;
-        let t_160 = t_129 * t_158;
-        let t_161 = t_159 + t_160;
-        let t_162 = t_130 * t_157;
-        let t_163 = t_131 * t_158;
-        let t_164 = t_163 - t_162;
-        let t_165 = 1.5 * t_161;
-        let t_166 = 1.5 * t_164;
-        let t_167 = 30.0 * t_122;
-        let t_168 = 30.0 * t_123;
-        let t_169 = t_128 * t_141;
-        let t_170 = t_129 * t_142;
-        let t_171 = t_169 + t_170;
-        let t_172 = t_130 * t_141;
-        let t_173 = t_131 * t_142;
-        let t_174 = t_173 - t_172;
-        let t_175 = t_38 * t_171;
-        let t_176 = t_34 * t_174;
-        let t_177 = t_175 + t_176;
-        let t_178 = t_30 * t_171;
-        let t_179 = 0.18000000000000002 * t_174;
-        let t_180 = t_178 + t_179;
-        let t_181 = t_98 + t_177;
-        let t_182 = t_101 + t_180;
-        let t_183 = t_50 + t_181;
-        let t_184 = t_47 + t_182;
-        let t_185 = (-0.00020833333333333335) * t_183;
-        let t_186 = (-0.0020250000000000003) * t_184;
-        let t_187 = q_w1 - t_185;
-        let t_188 = q_w2 - t_186;
-        let t_189 = t_46 * t_187;
-        let t_190 = t_42 * t_188;
-        let t_191 = t_189 + t_190;
-        let t_192 = t_42 * t_187;
-        let t_193 = 0.4 * t_188;
-        let t_194 = t_192 + t_193;
-        let t_195 = 4800.0 * t_187;
-        let t_196 = 493.8271604938271 * t_188;
-        let t_197 = 1250.0000000000007 * t_145;
-        let t_198 = 1250.0000000000007 * t_148;
-        let t_199 = t_197 - t_149;
-        let t_200 = t_198 - t_150;
-        let t_201 = 1250.0000000000007 * t_191;
-        let t_202 = 1250.0000000000007 * t_194;
-        let t_203 = t_201 - t_195;
-        let t_204 = t_202 - t_196;
-        let t_205 = 49.999999999999986 * t_191;
-        let t_206 = 49.999999999999986 * t_194;
-        let t_207 = t_199 + t_205;
-        let t_208 = t_200 + t_206;
-        let t_209 = t_74 * t_207;
-        let t_210 = t_80 * t_208;
-        let t_211 = t_209 + t_210;
-        let t_212 = t_72 * t_207;
-        let t_213 = t_78 * t_208;
-        let t_214 = t_212 + t_213;
-        let t_215 = 1.5 * t_211;
-        let t_216 = 1.5 * t_214;
-        let t_217 = t_128 * t_153;
-        let t_218 = t_129 * t_154;
-        let t_219 = t_217 + t_218;
-        let t_220 = t_130 * t_153;
-        let t_221 = t_131 * t_154;
-        let t_222 = t_221 - t_220;
-        let t_223 = 1.5 * t_219;
-        let t_224 = 1.5 * t_222;
-        let t_225 = t_128 * t_167;
-        let t_226 = t_129 * t_168;
-        let t_227 = t_225 + t_226;
-        let t_228 = t_130 * t_167;
-        let t_229 = t_131 * t_168;
-        let t_230 = t_229 - t_228;
-        let t_231 = 0.006 * t_227;
-        let t_232 = 0.006 * t_230;
-        let t_233 = t_74 * t_199;
-        let t_234 = t_80 * t_200;
-        let t_235 = t_233 + t_234;
-        let t_236 = t_72 * t_199;
-        let t_237 = t_78 * t_200;
-        let t_238 = t_236 + t_237;
-        let t_239 = 1.5 * t_235;
-        let t_240 = 1.5 * t_238;
-        let t_241 = t_74 * t_203;
-        let t_242 = t_80 * t_204;
-        let t_243 = t_241 + t_242;
-        let t_244 = t_72 * t_203;
-        let t_245 = t_78 * t_204;
-        let t_246 = t_244 + t_245;
-        let t_247 = 0.006 * t_243;
-        let t_248 = 0.006 * t_246;
-        if !(t_61 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 1,
-            });
-        }
-        if !(t_68 > 0.0) {
-            return Err(::flebot_runtime::Singular {
-                matrix: "M21ᵀM21(theta, 0)",
-                pivot: 2,
-            });
-        }
-        v_refg[0] = t_165; // v_refg(1)
-        v_refg[1] = t_166; // v_refg(2)
-        v_reff[0] = t_215; // v_reff(1)
-        v_reff[1] = t_216; // v_reff(2)
-        err[0] = t_122; // err(1)
-        err[1] = t_123; // err(2)
-        chi2[0] = t_187; // chi2(1)
-        chi2[1] = t_188; // chi2(2)
-        e_bar[0] = t_185; // e_bar(1)
-        e_bar[1] = t_186; // e_bar(2)
-        sigma[0] = t_140; // sigma
-        vz_held[0] = t_223; // vz_held(1)
-        vz_held[1] = t_224; // vz_held(2)
-        vz_step[0] = t_231; // vz_step(1)
-        vz_step[1] = t_232; // vz_step(2)
-        vchi_held[0] = t_239; // vchi_held(1)
-        vchi_held[1] = t_240; // vchi_held(2)
-        vchi_step[0] = t_247; // vchi_step(1)
-        vchi_step[1] = t_248; // vchi_step(2)
-        Ok(())
     }
 }
-#[allow(
-    dead_code,
-    unused_variables,
-    unused_parens,
-    non_snake_case,
-    clippy::all,
-    clippy::pedantic
-)]
-impl ::flebot_runtime::ArmModel<2, 2> for Model {
-    type Params = Params;
-    const NAME: &'static str = NAME;
-    const TS: f64 = TS;
-    const POLES: [[f64; 2]; 2] = POLES;
-    const KP: [f64; 2] = KP;
-    const KI: [f64; 2] = KI;
-    const DRIVERS: Option<::flebot_runtime::Drivers<2>> = Some(::flebot_runtime::Drivers {
-        psi: PSI,
-        omega: OMEGA,
-    });
-    const VOLTAGE_LIMIT: Option<f64> = VOLTAGE_LIMIT;
-    const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
-    const PARAM_INFO: &'static [::flebot_runtime::ParamInfo] = &PARAM_INFO;
-    #[inline]
-    fn params(&self) -> &Params {
-        Self::params(self)
-    }
-    #[inline]
-    fn set_params(&mut self, p: Params) -> Result<(), ::flebot_runtime::ParamError> {
-        Self::set_params(self, p)
-    }
-    #[inline]
-    fn param(&self, name: &str) -> Option<f64> {
-        self.params.get(name)
-    }
-    #[inline]
-    fn set_param(
-        &mut self,
-        name: &str,
-        value: f64,
-    ) -> Result<(), ::flebot_runtime::ParamError> {
-        Self::set_param(self, name, value)
-    }
-    #[inline]
-    fn scale(&self) -> f64 {
-        Self::scale(self)
-    }
-    #[inline]
-    fn tip_position(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        p: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-    ) {
-        Self::tip_position(self, theta, e, p)
-    }
-    #[inline]
-    fn jacobians(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        j_theta: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        j_e: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        Self::jacobians(self, theta, e, j_theta, j_e)
-    }
-    #[inline]
-    fn mass_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        m11: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m12: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m21: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        m22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        Self::mass_matrix(self, theta, e, m11, m12, m21, m22)
-    }
-    #[inline]
-    fn stiffness(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        k22: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        k22_tilde: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        Self::stiffness(self, theta, e, k22, k22_tilde)
-    }
-    #[inline]
-    fn gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        g1: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-        g2: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-    ) {
-        Self::gravity(self, theta, e, g1, g2)
-    }
-    #[inline]
-    fn coriolis(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        h1: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-        h2: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-    ) {
-        Self::coriolis(self, theta, e, theta_dot, e_dot, h1, h2)
-    }
-    #[inline]
-    fn elastic_force(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        u1: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-        u2: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-    ) {
-        Self::elastic_force(self, theta, e, u1, u2)
-    }
-    #[inline]
-    fn potential(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-    ) -> (f64, f64) {
-        let mut u = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        let mut v_g = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        Self::potential(self, theta, e, &mut u, &mut v_g);
-        (u[0], v_g[0])
-    }
-    #[inline]
-    fn m21_pinv(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        m21_pinv: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::m21_pinv(self, theta, m21_pinv)
-    }
-    #[inline]
-    fn r_matrix(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        r: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::r_matrix(self, theta, r)
-    }
-    #[inline]
-    fn gains(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        Self::gains(self, theta, k1, k2)
-    }
-    #[inline]
-    fn gains_paper(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        k1: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-        k2: &mut ::flebot_runtime::nalgebra::SMatrix<f64, 2, 2>,
-    ) {
-        Self::gains_paper(self, theta, k1, k2)
-    }
-    #[inline]
-    fn e_bar_gravity(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e_bar: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::e_bar_gravity(self, theta, e_bar)
-    }
-    #[inline]
-    fn control_terms(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        out: &mut ::flebot_runtime::ControlTerms<2, 2>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::control_terms(
-            self,
-            theta,
-            e,
-            theta_dot,
-            &mut out.p,
-            &mut out.j_theta,
-            &mut out.m21_pinv,
-            &mut out.k1,
-            &mut out.k1_paper,
-            &mut out.k2,
-            &mut out.m21_0,
-            &mut out.m22_0,
-            &mut out.k22_0,
-            &mut out.g2_0,
-            &mut out.h2_0,
-            &mut out.jdot_theta_dot,
-        )
-    }
-    #[inline]
-    fn forward_dynamics(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        f_theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        f_e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        shift_theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        shift_e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        theta_ddot: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e_ddot: &mut ::flebot_runtime::nalgebra::SVector<f64, 2>,
-    ) -> Result<(), ::flebot_runtime::Singular> {
-        Self::forward_dynamics(
-            self,
-            theta,
-            e,
-            theta_dot,
-            e_dot,
-            f_theta,
-            f_e,
-            shift_theta,
-            shift_e,
-            theta_ddot,
-            e_ddot,
-        )
-    }
-    #[inline]
-    fn control_tick(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        x: &::flebot_runtime::ControlInput<2, 2>,
-        out: &mut ::flebot_runtime::ControlOutput<2, 2>,
-    ) -> Option<Result<(), ::flebot_runtime::Singular>> {
-        let mut sigma = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        let r = Self::control_tick(
-            self,
-            theta,
-            e,
-            theta_dot,
-            x,
-            &mut out.v_refg,
-            &mut out.v_reff,
-            &mut out.err,
-            &mut out.chi2,
-            &mut out.e_bar,
-            &mut sigma,
-            &mut out.vz_held,
-            &mut out.vz_step,
-            &mut out.vchi_held,
-            &mut out.vchi_step,
-        );
-        out.sigma = sigma[0];
-        Some(r)
-    }
-    #[inline]
-    fn control_tick_spec(
-        &self,
-        theta: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        e: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        theta_dot: &::flebot_runtime::nalgebra::SVector<f64, 2>,
-        x: &::flebot_runtime::ControlInput<2, 2>,
-        out: &mut ::flebot_runtime::ControlOutput<2, 2>,
-    ) -> Option<Result<(), ::flebot_runtime::Singular>> {
-        let mut sigma = ::flebot_runtime::nalgebra::SVector::<f64, 1>::zeros();
-        let r = Self::control_tick_spec(
-            self,
-            theta,
-            e,
-            theta_dot,
-            x,
-            &mut out.v_refg,
-            &mut out.v_reff,
-            &mut out.err,
-            &mut out.chi2,
-            &mut out.e_bar,
-            &mut sigma,
-            &mut out.vz_held,
-            &mut out.vz_step,
-            &mut out.vchi_held,
-            &mut out.vchi_step,
-        );
-        out.sigma = sigma[0];
-        Some(r)
-    }
-}
+pub use self::generated::*;

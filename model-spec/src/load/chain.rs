@@ -6,7 +6,7 @@
 use toml::de::{DeTable, DeValue};
 
 use super::cx::{sp, valid_ident, Cx};
-use super::sections::{Coordinates, RawDef};
+use super::cx::{Coordinates, RawDef};
 use crate::diag::{ErrorKind, Span};
 use crate::expr::{BinOp, Expr, ExprKind, Func};
 use crate::{Beam, Chain, Frame, FrameKind, Value};

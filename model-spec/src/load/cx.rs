@@ -10,7 +10,7 @@ use toml::Spanned;
 
 use crate::diag::{Diagnostic, ErrorKind, Severity, Source, Span, TextSpan};
 use crate::expr::{self, Expr};
-use crate::Value;
+use crate::{Coord, Value};
 
 pub(crate) type V<'i> = Spanned<DeValue<'i>>;
 pub(crate) type Key<'i> = Spanned<std::borrow::Cow<'i, str>>;
@@ -464,3 +464,18 @@ impl<'s> Cx<'s> {
         ok.then_some(rows)
     }
 }
+
+/// `[coordinates]`: the joints and the deflections.
+#[derive(Default)]
+pub(super) struct Coordinates {
+    pub(super) joints: Vec<Coord>,
+    pub(super) deflections: Vec<Coord>,
+    /// How many joints and deflections the spec declares, valid or not: the shape checks of
+    /// the other sections must not report every vector as too long because one name was
+    /// rejected.
+    pub(super) n_r: usize,
+    pub(super) n_f: usize,
+}
+
+/// A named value before resolution: name, span of the name, value.
+pub(super) type RawDef = (String, Span, Value);

@@ -17,7 +17,8 @@ use crate::diag::{ErrorKind, Severity, Source, Span, SpecError};
 use crate::expr::Expr;
 use crate::{Actuators, Body, Controller, Parameter, Spec};
 use cx::Cx;
-use sections::{Coordinates, Energy, Model, RawDef, RawPrinted};
+use cx::{Coordinates, RawDef};
+use sections::{Energy, Model, RawPrinted};
 
 /// What the sections hold, read but not yet resolved.
 struct Sections {

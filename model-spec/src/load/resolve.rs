@@ -5,7 +5,8 @@
 use std::collections::BTreeMap;
 
 use super::cx::Cx;
-use super::sections::{RawDef, RawPrinted};
+use super::cx::RawDef;
+use super::sections::RawPrinted;
 use super::Sections;
 use crate::diag::{levenshtein, ErrorKind, Severity, Span};
 use crate::expr::Expr;

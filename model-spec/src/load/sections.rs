@@ -4,10 +4,10 @@
 use toml::de::{DeTable, DeValue};
 
 use super::chain::Build;
-use super::cx::{sp, valid_ident, Cx, V};
+use super::cx::{sp, valid_ident, Coordinates, Cx, RawDef, V};
 use crate::diag::{ErrorKind, Span};
 use crate::expr::Expr;
-use crate::{Actuators, Body, Coord, Parameter, Value};
+use crate::{Actuators, Body, Coord, Parameter};
 
 /// The top-level keys of a spec.
 pub(super) const SECTIONS: [&str; 12] = [
@@ -62,18 +62,6 @@ pub(super) fn model(cx: &mut Cx, root: &DeTable<'_>) -> Model {
         .get(t, "reference")
         .and_then(|(_, v)| cx.string(v, "model.reference"));
     out
-}
-
-/// `[coordinates]`: the joints and the deflections.
-#[derive(Default)]
-pub(super) struct Coordinates {
-    pub(super) joints: Vec<Coord>,
-    pub(super) deflections: Vec<Coord>,
-    /// How many joints and deflections the spec declares, valid or not: the shape checks of
-    /// the other sections must not report every vector as too long because one name was
-    /// rejected.
-    pub(super) n_r: usize,
-    pub(super) n_f: usize,
 }
 
 pub(super) fn coordinates(cx: &mut Cx, root: &DeTable<'_>) -> Coordinates {
@@ -196,8 +184,6 @@ fn parameter_table(cx: &mut Cx, pt: &DeTable<'_>, what: &str, p: &mut Parameter)
     Some(())
 }
 
-/// A named value before resolution: name, span of the name, value.
-pub(super) type RawDef = (String, Span, Value);
 
 /// `[definitions]`: scalars and vectors of expressions.
 pub(super) fn definitions(cx: &mut Cx, root: &DeTable<'_>) -> Vec<RawDef> {

@@ -2,7 +2,7 @@
 //! of this crate: linking it installs its counting global allocator in every test binary).
 //! It counts only the allocations of the calling thread inside a measured region, so the test
 //! harness's other threads cannot disturb a count; a reallocation counts as an allocation.
-//! Each test binary that uses it declares `mod common;`.
+//! Each test binary of this crate declares it in its `main.rs`.
 
 /// Run `f` and return how many allocations this thread made during it.
 pub fn count_allocs<R>(f: impl FnOnce() -> R) -> (R, usize) {

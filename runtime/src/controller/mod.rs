@@ -1,0 +1,489 @@
+//! The composite controller of the paper, one tick per sampling period: the Cartesian PI law
+//! for gross motion, eq (13), plus the pole-assignment law that damps the vibrations,
+//! eq (24)-(48). Generic over any generated [`ArmModel`]; no allocation, no panic for any
+//! `f64` input.
+//!
+//! Steps 1–5 below (and the voltages step 6 bounds) are one generated straight-line function
+//! per spec, [`ControlModel::control_tick_spec`] (the spec's settings folded in) or
+//! [`ControlModel::control_tick`] (any settings); [`Controller::tick`] keeps the branches and
+//! hands over to the hand-written statement of the same steps, [`Controller::tick_reference`],
+//! wherever the generated function cannot decide alone (see [`Controller::tick`]).
+//!
+//! Per tick (`Ts` seconds, the command held by the drivers until the next tick):
+//! 1. `p = f(θ, e)`, `J_θ(θ, e)` and the fast-subsystem terms at `(θ, 0)` from one generated
+//!    function ([`ControlModel::control_terms`], in the reference).
+//! 2. Gross motion: `u = ṗ_d + K_P (p_d − p) + K_I z`, `V_refg = Ω J_θ⁻¹ u`, with
+//!    `z = ∫(p_d − p) dt`.
+//! 3. Quasi-static deflection ē, eq (18): `K22 ē = −(g2 + M21 θ̈̄ + h2)` at e = 0 with, by
+//!    default, `θ̈̄ = J_θ⁻¹(p̈_d − J̇_θ θ̇)`, the joint acceleration the desired path asks for
+//!    (from the reference and the tachometers: no derivative of a strain signal); or the
+//!    acceleration the PI law commands ([`SlowAcceleration`]); or gravity only.
+//! 4. Vibration: `χ2 = e − ē`, `χ1 = ∫ χ2 dt`, `V_reff = Ω M21⁺ (K1 χ1 + K2 χ2)`.
+//! 5. `V_ref = V_refg + V_reff`, clamped per joint at the driver limit; while any channel is
+//!    clamped both integrators hold (conditional integration: no wind-up).
+//! 6. Integrator bound (clamping anti-windup, for hostile inputs): after every successful
+//!    tick, the voltage each integral term stands for on its own at that tick's
+//!    configuration, `V_z = Ω J_θ⁻¹ K_I z` and `V_χ = Ω M21⁺ K1 χ1`, is at most
+//!    `integrator_limit` per joint (`|V_z|_∞ ≤ L`, `|V_χ|_∞ ≤ L`); a state beyond it is scaled
+//!    back onto it along its own direction. Conditional integration alone cannot prevent
+//!    wind-up under a reference whose feed-forward cancels its error (unsaturated ticks with
+//!    a huge error), near singularities (where the damped step keeps the command small while
+//!    the error is large) nor with no driver limit; a wound-up state then holds the drivers
+//!    in saturation, where it is frozen, or in a saturating limit cycle, for ever. The default
+//!    `L` ([`SettingsBuilder::integrator_limit`]) is half the spec's driver limit, so that the
+//!    two integral terms together cannot ask more than the drivers can give: once the error
+//!    is small the command leaves saturation and the integrators unwind. It is inactive in
+//!    the paper's trials (the integrators stand for at most 3.1 V there, χ1 for 2.4 V) and
+//!    in the static holding of the working region; the soak test
+//!    (`models/tests/soak.rs`) measured the alternatives: with `L` = 20 × the driver limit
+//!    the arm failed to come back after 25 of 31 faults, with `L` = the driver limit after 11
+//!    of 49, with half of it after none of 75.
+//!
+//! Singularity measure: `σ̂ = 1 / ‖J_θ⁻¹‖_F`, a lower bound of the smallest singular value
+//! `σ_min` of `J_θ` (`σ̂ ≤ σ_min ≤ √n_r · σ̂`), in metres per radian. Below the threshold the
+//! tick fails with [`ControlError::NearSingular`], or, when configured, takes a damped
+//! least-squares step `J_θᵀ (J_θ J_θᵀ + λ² I)⁻¹ u`.
+//!
+//! **The full law** ([`Law::Full`], issue 13; docs/DESIGN.md 3c) replaces step 4 by a
+//! design on the true input channel ([`crate::fast`]: exact ZOH of the fast subsystem with the
+//! joints' velocities as inputs, every pole at `radius` times its open-loop position), adds the
+//! deflection's motion `−J_e ē̇` to step 2, and with [`Settings::catch_up`] tracks a reference
+//! that blends from the tip onto the path ([`Controller::begin_motion`]). With
+//! [`Controller::set_estimator`] every tick first updates the model's payload from the online
+//! estimate ([`crate::estimator`]); a failed tick undoes that too. The full law runs on
+//! [`Controller::tick_reference`]'s path (no generated tick).
+
+//!
+//! The parts: [`settings`](Settings) (what every law shares, and the [`Law`] with only its
+//! own settings), the signals ([`Reference`], [`Command`], [`State`], [`ControlError`]), the
+//! generated path (`generated.rs`), the reference path's laws (`ebar.rs`: eq (18);
+//! `paper.rs`: eq (46)-(48); `full.rs`: the full law), J_θ⁻¹ (`jinverse.rs`), the catch-up
+//! blend (`blend.rs`), what it learns (`learning.rs`), and the end of every tick, one path
+//! for both (`limits.rs`: the driver limit, conditional integration, the integrator bound).
+
+mod blend;
+mod ebar;
+mod full;
+mod generated;
+mod jinverse;
+mod learning;
+mod limits;
+mod paper;
+mod settings;
+mod signals;
+
+use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
+
+use self::blend::Blend;
+use self::jinverse::JInverse;
+use self::learning::{Estimators, Undo};
+use self::limits::{IntegralVoltage, LawOutput, Refused};
+use crate::estimator::PayloadEstimator;
+use crate::{ControlInput, ControlModel, ControlTerms, ParamError};
+
+pub use self::full::FULL_EBAR_RATE_FILTER;
+pub use self::settings::{
+    Ebar, FullLaw, GainLaw, Law, PaperLaw, Settings, SettingsBuilder, SettingsError,
+    SingularityPolicy, SlowAcceleration, DEFAULT_FULL_RADIUS, DEFAULT_SINGULARITY_THRESHOLD,
+    INTEGRATOR_SHARE, MAX_FULL_RADIUS, MIN_FULL_RADIUS, UNLIMITED_INTEGRATOR_LIMIT,
+};
+pub use self::signals::{Command, ControlError, Reference, Signal, State};
+/// The measurement of a tick (defined in [`crate::measurement`], which the estimator and the
+/// plant share).
+pub use crate::Measurement;
+
+/// The eq (46) coefficients (defined in the contract, [`crate::eq46_coefficients`]).
+pub use crate::eq46_coefficients;
+
+/// The composite controller (Model: the generated `A` and the settings; Data: the state and
+/// a preallocated workspace).
+#[derive(Clone, Debug)]
+pub struct Controller<A, const NR: usize, const NF: usize> {
+    settings: Settings<NR, NF>,
+    state: State<NR, NF>,
+    terms: ControlTerms<NR, NF>,
+    /// The generated tick's coefficients, set once from the settings (the reference and
+    /// the state are filled per tick).
+    input: ControlInput<NR, NF>,
+    /// Whether the settings are the spec's, so that `control_tick_spec` applies.
+    spec_tick: bool,
+    /// ē of the last successful tick.
+    e_bar: SVector<f64, NF>,
+    /// `[|Ω J_θ⁻¹ K_I z|_∞, |Ω M21⁺ K1 χ1|_∞]` after the last successful tick, V.
+    integral_voltage: [f64; 2],
+    /// The controller's model of the arm, with its run-time parameters (its belief, e.g.
+    /// about the payload: independent of the plant's).
+    model: A,
+    /// The catch-up blend ([`Settings::catch_up`]).
+    blend: Blend<NR>,
+    /// The full law's ē̇ feed-forward.
+    full: full::FullState<NF>,
+    /// The online estimates ([`Controller::set_estimator`]) and the command the drivers
+    /// hold since the last successful tick (what they regress on).
+    estimators: Estimators<NR, NF>,
+    applied: SVector<f64, NR>,
+}
+
+/// What the reference tick's vibration law computes (zeros, and χ1 held, when it is off).
+struct Vibration<const NR: usize, const NF: usize> {
+    v_reff: SVector<f64, NR>,
+    chi1_next: SVector<f64, NF>,
+    e_bar: SVector<f64, NF>,
+    /// `V_χ = Ω ∘ (chi_gain χ1)`: the voltage χ1 stands for (M21⁺K1 for the paper's law,
+    /// −K1 for the full law).
+    chi_gain: SMatrix<f64, NR, NF>,
+}
+
+impl<A, const NR: usize, const NF: usize> Controller<A, NR, NF>
+where
+    A: ControlModel<NR, NF>,
+    Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
+{
+    /// With the model's default run-time parameters (the spec's values).
+    pub fn new(settings: Settings<NR, NF>) -> Self {
+        Self::with_model(A::default(), settings)
+    }
+
+    /// With a model whose run-time parameters are already set.
+    pub fn with_model(model: A, settings: Settings<NR, NF>) -> Self {
+        Controller {
+            settings,
+            state: State::default(),
+            terms: ControlTerms::default(),
+            input: generated::input(&settings),
+            spec_tick: settings.is_spec_law::<A>(),
+            e_bar: SVector::zeros(),
+            integral_voltage: [0.0; 2],
+            model,
+            blend: Blend::new(),
+            full: full::FullState::new(),
+            estimators: Estimators::none(),
+            applied: SVector::zeros(),
+        }
+    }
+
+    /// With the spec's settings (the paper's law at the spec's poles).
+    pub fn from_spec() -> Result<Self, SettingsError> {
+        Ok(Self::new(SettingsBuilder::<A, NR, NF>::default().build()?))
+    }
+
+    /// With the spec's settings and this law.
+    pub fn with_law(law: Law<NF>) -> Result<Self, SettingsError> {
+        Ok(Self::new(
+            SettingsBuilder::<A, NR, NF>::default().law(law).build()?,
+        ))
+    }
+
+    /// The controller's model (and its run-time parameters).
+    pub fn model(&self) -> &A {
+        &self.model
+    }
+
+    /// Replace the model's run-time parameters (checked; on an error nothing changes). The
+    /// integrator state is kept.
+    pub fn set_params(&mut self, p: A::Params) -> Result<(), ParamError> {
+        self.model.set_params(p)
+    }
+
+    /// Set one run-time parameter of the model by name (checked).
+    pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), ParamError> {
+        self.model.set_param(name, value)
+    }
+
+    pub fn settings(&self) -> &Settings<NR, NF> {
+        &self.settings
+    }
+    pub fn state(&self) -> &State<NR, NF> {
+        &self.state
+    }
+    /// Set the integrator state (e.g. to continue from an earlier run).
+    pub fn set_state(&mut self, s: State<NR, NF>) {
+        self.state = s;
+    }
+    pub fn reset(&mut self) {
+        self.state = State::default();
+        self.blend = Blend::new();
+        self.full.e_bar_valid = false;
+    }
+
+    /// Learn the model's payload while running: every tick first feeds the measurement and
+    /// the command the drivers held since the previous tick to `estimator`
+    /// ([`crate::estimator`]), then sets the model's parameter (the estimator's
+    /// `settings().parameter`) to the estimate, so that the law of this tick (the full law's
+    /// design, ē, J) uses it. A sample the estimator refuses (a NaN, an implausible row)
+    /// leaves the model as it is and does not fail the tick. `None` stops learning (the
+    /// model keeps its last estimate).
+    pub fn set_estimator(&mut self, estimator: Option<PayloadEstimator<NR, NF>>) {
+        self.estimators.payload = estimator.map(|mut e| {
+            // It starts from what the model believes now.
+            if let Some(v) = self.model.param(e.settings().parameter) {
+                e.reset(v);
+            }
+            e
+        });
+    }
+
+    /// The payload estimator, if one runs.
+    pub fn estimator(&self) -> Option<&PayloadEstimator<NR, NF>> {
+        self.estimators.payload.as_ref()
+    }
+
+    /// The command the drivers hold since the last successful tick (zero before the first;
+    /// [`Self::hold_at`] sets it to the holding voltage).
+    pub fn applied(&self) -> &SVector<f64, NR> {
+        &self.applied
+    }
+
+    /// A new motion starts: with a catch-up blend ([`Settings::catch_up`]), the next tick
+    /// takes the tip's offset from its reference and blends from there onto the reference
+    /// over `catch_up` seconds. (A new controller starts so too.)
+    pub fn begin_motion(&mut self) {
+        self.blend = Blend::new();
+    }
+
+    /// Set the integrators for a bumpless start at rest at `(θ, e)` with the reference at
+    /// the arm's tip and at rest: `χ1 = 0` and `z` such that the gross-motion command
+    /// `V_refg = Ω J_θ⁻¹ K_I z` equals `v_hold`, the voltage that holds the arm there
+    /// (e.g. [`crate::plant::holding_voltage`] at a static equilibrium), so that the first
+    /// tick neither drops nor jerks the arm.
+    pub fn hold_at(
+        &mut self,
+        theta: &SVector<f64, NR>,
+        e: &SVector<f64, NF>,
+        v_hold: &SVector<f64, NR>,
+    ) -> Result<(), ControlError> {
+        let v = *v_hold;
+        let (mut jt, mut je) = (
+            SMatrix::<f64, NR, NR>::zeros(),
+            SMatrix::<f64, NR, NF>::zeros(),
+        );
+        self.model.jacobians(theta, e, &mut jt, &mut je);
+        let qd = v.component_div(&self.settings.omega);
+        let mut z: SVector<f64, NR> = jt * qd;
+        Cholesky::<f64, Const<NR>>::new(self.settings.ki)
+            .ok_or(ControlError::NonFiniteCommand)?
+            .solve_mut(&mut z);
+        if !z.iter().all(|x| x.is_finite()) {
+            return Err(ControlError::NonFiniteCommand);
+        }
+        self.state = State {
+            z,
+            chi1: SVector::zeros(),
+        };
+        self.applied = v;
+        Ok(())
+    }
+
+    /// ē of the last successful tick.
+    pub fn e_bar(&self) -> &SVector<f64, NF> {
+        &self.e_bar
+    }
+
+    /// The voltages the integrators stand for on their own after the last successful tick,
+    /// at its configuration: `[|Ω J_θ⁻¹ K_I z|_∞, |Ω M21⁺ K1 χ1|_∞]`, V; each at most
+    /// `settings().integrator_limit` (the module doc, step 6). Zeros before the first tick;
+    /// the second is 0 without a vibration law (χ1 then commands nothing).
+    pub fn integral_voltage(&self) -> [f64; 2] {
+        self.integral_voltage
+    }
+
+    /// One tick. On error the state is left untouched.
+    ///
+    /// Runs the model's generated tick ([`ControlModel::control_tick`]: the whole law as one
+    /// straight-line function) and keeps here only the branches: the input checks, the
+    /// singularity test, the driver limit, conditional integration and the integrator bound.
+    /// Whenever the generated tick cannot decide alone — the model has none, a pivot check
+    /// failed, J_θ is below the singularity threshold (an error, or the damped step), or a
+    /// value is not finite — the tick is the reference implementation's
+    /// ([`Self::tick_reference`]), so the two give the same result on every input (to
+    /// rounding: `tests/generated_tick.rs`).
+    pub fn tick(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+    ) -> Result<Command<NR>, ControlError> {
+        self.check_inputs(m, r)?;
+        let undo = self.estimators.learn(&mut self.model, m, &self.applied);
+        let c = if generated::applies(&self.settings) {
+            match self.generated_unchecked(m, r) {
+                Some(c) => Ok(c),
+                None => self.tick_unchecked(m, r),
+            }
+        } else {
+            self.tick_unchecked(m, r)
+        };
+        self.commit_learning(c, undo)
+    }
+
+    /// After a tick: on success the command is what the drivers hold now; on an error the
+    /// estimators and the model's parameters go back to what they were before the tick (the
+    /// state is left untouched, the estimators included).
+    fn commit_learning(
+        &mut self,
+        c: Result<Command<NR>, ControlError>,
+        undo: Option<Undo<A, NR, NF>>,
+    ) -> Result<Command<NR>, ControlError> {
+        match c {
+            Ok(c) => {
+                self.applied = c.v_ref;
+                Ok(c)
+            }
+            Err(e) => {
+                if let Some(u) = undo {
+                    u.restore(&mut self.estimators, &mut self.model);
+                }
+                Err(e)
+            }
+        }
+    }
+
+    /// The generated path of [`Self::tick`] alone: the command when the generated tick
+    /// decides, `Ok(None)` (state untouched) where `tick` falls back on the reference, or
+    /// where the settings' law has no generated tick (the full law, a catch-up blend). It
+    /// does not feed the estimators. For tests and benchmarks.
+    pub fn tick_generated(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+    ) -> Result<Option<Command<NR>>, ControlError> {
+        self.check_inputs(m, r)?;
+        if !generated::applies(&self.settings) {
+            return Ok(None);
+        }
+        Ok(self.generated_unchecked(m, r))
+    }
+
+    /// The reference implementation of [`Self::tick`], by hand from the generated model
+    /// terms ([`ControlModel::control_terms`]) with nalgebra: the readable statement of the
+    /// law, and what the generated tick is tested against.
+    pub fn tick_reference(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+    ) -> Result<Command<NR>, ControlError> {
+        self.check_inputs(m, r)?;
+        let undo = self.estimators.learn(&mut self.model, m, &self.applied);
+        let c = self.tick_unchecked(m, r);
+        self.commit_learning(c, undo)
+    }
+
+    /// Every input finite, and the measurements within their ranges.
+    #[inline(always)]
+    fn check_inputs(&self, m: &Measurement<NR, NF>, r: &Reference<NR>) -> Result<(), ControlError> {
+        let s = &self.settings;
+        signals::check_inputs(m, r, s.max_deflection, s.max_joint_rate)
+    }
+
+    /// The tick through the generated law, or `None` when it must be the reference's (see
+    /// [`Self::tick`]). Changes the state only when it returns `Some`.
+    fn generated_unchecked(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+    ) -> Option<Command<NR>> {
+        let s = &self.settings;
+        let (law, volt) = generated::law(
+            &self.model,
+            s,
+            self.spec_tick,
+            &mut self.input,
+            &self.state,
+            m,
+            r,
+        )?;
+        match limits::finish(s, &mut self.state, &mut self.integral_voltage, &law, volt) {
+            Ok(c) => {
+                self.e_bar = law.e_bar;
+                Some(c)
+            }
+            Err(_) => None,
+        }
+    }
+
+    /// The reference tick after the input checks.
+    fn tick_unchecked(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+    ) -> Result<Command<NR>, ControlError> {
+        let s = self.settings;
+        self.model
+            .control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
+            .map_err(ControlError::Model)?;
+        let t = &self.terms;
+        let (blended, blend) = if s.catch_up > 0.0 {
+            self.blend.apply(r, &t.p, s.catch_up, s.ts)
+        } else {
+            (*r, self.blend)
+        };
+        let r = &blended;
+        // Gross motion, eq (13).
+        let err = r.p - t.p;
+        let mut u = r.p_dot + s.kp * err + s.ki * self.state.z;
+        let j = JInverse::new(t.j_theta, s.singularity_threshold, s.singularity);
+        let vib = self.vibration(m, r, &err, &j)?;
+        let mut ebar_rate = SVector::zeros();
+        if let (Law::Full(_), true, Some(v)) = (s.law, self.full.e_bar_valid, &vib) {
+            ebar_rate = self.full.e_bar_rate(&v.e_bar, &self.e_bar, s.ts);
+            u -= full::deflection_motion(&self.model, m, &ebar_rate);
+        }
+        let qd_cmd = j.solve(&u).ok_or(j.near_singular())?;
+        let v_refg = s.omega.component_mul(&qd_cmd);
+        let vib = vib.unwrap_or(Vibration {
+            v_reff: SVector::zeros(),
+            chi1_next: self.state.chi1,
+            e_bar: SVector::zeros(),
+            chi_gain: SMatrix::zeros(),
+        });
+        let law = LawOutput {
+            v_refg,
+            v_reff: vib.v_reff,
+            err,
+            chi1_next: vib.chi1_next,
+            e_bar: vib.e_bar,
+            sigma: j.sigma,
+            damped: !j.regular,
+        };
+        let volt = IntegralVoltage::Mapped {
+            j: &j,
+            chi_gain: vib.chi_gain,
+        };
+        let c = match limits::finish(&s, &mut self.state, &mut self.integral_voltage, &law, volt)
+        {
+            Ok(c) => c,
+            Err(Refused::Error(e)) => return Err(e),
+            Err(Refused::Fallback) => return Err(ControlError::NonFiniteCommand),
+        };
+        self.e_bar = law.e_bar;
+        self.blend = blend;
+        self.full.e_bar_valid = s.law.vibration();
+        self.full.e_bar_rate = ebar_rate;
+        Ok(c)
+    }
+
+    /// The vibration law of the reference tick (`None` for the PI law alone): ē of eq (18),
+    /// then the paper's law or the full law.
+    fn vibration(
+        &self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+        err: &SVector<f64, NR>,
+        j: &JInverse<NR>,
+    ) -> Result<Option<Vibration<NR, NF>>, ControlError> {
+        let (s, t) = (&self.settings, &self.terms);
+        let (kp, ki, chi1) = (&s.kp, &s.ki, &self.state.chi1);
+        Ok(Some(match s.law {
+            Law::Pi => return Ok(None),
+            Law::Paper(p) => {
+                let e_bar = ebar::quasi_static(p.ebar, t, kp, ki, m, r, err, j)?;
+                let chi2 = m.e - e_bar;
+                paper::vibration(&p, s, t, &self.model, chi1, chi2, e_bar)
+            }
+            Law::Full(f) => {
+                let e_bar = ebar::quasi_static(f.ebar, t, kp, ki, m, r, err, j)?;
+                let chi2 = full::deflection(m) - e_bar;
+                full::vibration(&f, s, t, chi1, chi2, e_bar)?
+            }
+        }))
+    }
+}

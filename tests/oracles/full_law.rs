@@ -1,0 +1,78 @@
+//! The full law's vibration design by general `DMatrix` algorithms that share none of
+//! `flebot_runtime::fast`'s code: the exact ZOH by nalgebra's matrix exponential of the
+//! augmented continuous system, the minimum-energy gain by a Kronecker-product solve of the
+//! Stein equation. The oracle of `tests/control/full_law.rs` and of the benchmark
+//! `full_law_dmatrix` (`benches/tick.rs`); `flebot eval` prints `poles_achieved_full` from it
+//! too (`src/eval.rs` includes this file), so that figure checks the controller's own design.
+#![allow(dead_code)]
+
+use nalgebra::DMatrix;
+
+/// The exact ZOH model `(A_d, B_d)` at `ts` of the fast subsystem `M22 χ̈1 + K22 χ1 = −M21 u`
+/// on the true input channel (the full law's model, `flebot_runtime::fast`), computed
+/// independently of it: nalgebra's matrix exponential of the augmented continuous system
+/// `[[A, B], [0, 0]] ts`.
+pub fn full_law_zoh(
+    m22: &DMatrix<f64>,
+    k22: &DMatrix<f64>,
+    m21: &DMatrix<f64>,
+    ts: f64,
+) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let (nf, nr) = (m21.nrows(), m21.ncols());
+    let m22i = m22.clone().try_inverse()?;
+    let w = &m22i * k22;
+    let b = -(&m22i * m21);
+    let n = 2 * nf + nr;
+    let mut aug = DMatrix::<f64>::zeros(n, n);
+    for i in 0..nf {
+        aug[(i, nf + i)] = 1.0;
+        for j in 0..nf {
+            aug[(nf + i, j)] = -w[(i, j)];
+        }
+        for j in 0..nr {
+            aug[(nf + i, 2 * nf + j)] = b[(i, j)];
+        }
+    }
+    if !aug.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let e = (aug * ts).exp();
+    Some((
+        e.view((0, 0), (2 * nf, 2 * nf)).into_owned(),
+        e.view((0, 2 * nf), (2 * nf, nr)).into_owned(),
+    ))
+}
+
+/// The full law's gain on `(A_d, B_d)` by a road of its own: the minimum-energy feedback of
+/// the system scaled by `1/ρ` (`ρ² = radius`), from the Stein equation `X = F X Fᵀ + G`
+/// (`F = (A_d/ρ)⁻¹`, `G = F B R⁻¹ Bᵀ Fᵀ`) solved as one linear system
+/// `(I − F ⊗ F) vec X = vec G` (LU), then `K = (R + Bᵀ P B)⁻¹ Bᵀ P A`, `P = X⁻¹`,
+/// `R = diag(Ω)²`.
+pub fn full_law_gain(
+    ad: &DMatrix<f64>,
+    bd: &DMatrix<f64>,
+    omega: &[f64],
+    radius: f64,
+) -> Option<DMatrix<f64>> {
+    let n = ad.nrows();
+    if n == 0 {
+        return Some(DMatrix::zeros(bd.ncols(), 0));
+    }
+    let rho = radius.sqrt();
+    let a = ad / rho;
+    let b = bd / rho;
+    let f = a.clone().try_inverse()?;
+    let r = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+        omega.len(),
+        omega.iter().map(|o| o * o),
+    ));
+    let ri = r.clone().try_inverse()?;
+    let g = &f * &b * &ri * b.transpose() * f.transpose();
+    let lhs = DMatrix::<f64>::identity(n * n, n * n) - f.kronecker(&f);
+    let vec_g = DMatrix::from_column_slice(n * n, 1, g.as_slice());
+    let vec_x = lhs.lu().solve(&vec_g)?;
+    let x = DMatrix::from_column_slice(n, n, vec_x.as_slice());
+    let p = x.try_inverse()?;
+    let lhs = &r + b.transpose() * &p * &b;
+    lhs.lu().solve(&(b.transpose() * &p * &a))
+}
