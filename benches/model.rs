@@ -1,5 +1,5 @@
 //! Single model functions of FLEBOT II: each generated function against the general
-//! implementation it is tested against (benches/common/mod.rs; `tests/bench_impls.rs` checks
+//! implementation it is tested against (benches/common/mod.rs; `tests/control/bench_impls.rs` checks
 //! that they agree):
 //! - `mass_matrix`: `Σ m J_bᵀ J_b + diag(I_m, 0)` with body Jacobians by central differences
 //!   of the generated `body_positions`, on `DMatrix`;

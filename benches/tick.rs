@@ -6,7 +6,7 @@
 //! functions, with `try_inverse` and the SVD pseudo-inverse), and `interpreter` (the IR
 //! interpreter evaluating the model each tick, then the heap law). `full_law` is the full law
 //! of issue 13 on the same model (its design every tick), `full_law_learning` with its online
-//! payload estimate. `tests/bench_impls.rs`
+//! payload estimate. `tests/control/bench_impls.rs`
 //! checks that all four give the same command to 1e-9.
 //!
 //! Inputs: a fixed seeded list of 64 states of the working region, cycled (no setup in the

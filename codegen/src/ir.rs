@@ -129,7 +129,7 @@ pub struct Graph {
 
 /// Term operations the polynomial rewrite may do in one derivation (FLEBOT II's derivation
 /// does about 76 000, 1/27 of it; the synthetic chain of ten flexible links of
-/// tests/growth.rs would do about 7 million, and stops at this bound).
+/// tests/generator/growth.rs would do about 7 million, and stops at this bound).
 pub const REWRITE_BUDGET: usize = 1 << 21;
 
 /// Relative size below which a sum of constants that cancel is taken as exactly zero

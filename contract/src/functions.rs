@@ -385,6 +385,7 @@ macro_rules! terms_struct {
         }
 
         impl<const NR: usize, const NF: usize> Default for ControlTerms<NR, NF> {
+            #[inline]
             fn default() -> Self {
                 ControlTerms { $( $out: $crate::nalgebra::SMatrix::zeros(), )* }
             }

@@ -40,6 +40,7 @@ pub struct ControlInput<const NR: usize, const NF: usize> {
 }
 
 impl<const NR: usize, const NF: usize> Default for ControlInput<NR, NF> {
+    #[inline]
     fn default() -> Self {
         ControlInput {
             p_d: SVector::zeros(),
@@ -84,6 +85,7 @@ pub struct ControlOutput<const NR: usize, const NF: usize> {
 }
 
 impl<const NR: usize, const NF: usize> Default for ControlOutput<NR, NF> {
+    #[inline]
     fn default() -> Self {
         ControlOutput {
             v_refg: SVector::zeros(),

@@ -4,7 +4,7 @@
 //! The generated modules call `flebot_runtime::math`, which is `std`'s functions with the
 //! runtime's `std` feature and `libm`'s without it. This test compares every generated
 //! function of every model against the IR interpreter (which runs on `std`'s f64 functions):
-//! bit-identical with `std` (as `tests/generated_vs_interpreter.rs` at the root asserts), and
+//! bit-identical with `std` (as `tests/model/generated_vs_interpreter.rs` at the root asserts), and
 //! within 1e-12 with libm, which CI checks by running this test with the feature off:
 //!
 //!     cargo test -p flebot-models --no-default-features --test libm_matches_std

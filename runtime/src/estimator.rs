@@ -37,7 +37,7 @@
 //! # Which rows
 //!
 //! Both row sets identify the payload to a fraction of a percent on a model-exact plant,
-//! with the default sensor noise, moving or at rest (`models/tests/estimator.rs`). They
+//! with the default sensor noise, moving or at rest (`models/tests/runtime/estimator.rs`). They
 //! differ in what a model error does to them: the deflection rows hold `∂U/∂e = K e`, so a
 //! stiffness error of ±20 % biases the estimate by −90 % to +220 % (FLEBOT II, 0.1–0.8 kg),
 //! while the joint rows, which see the payload through its weight and inertia on the joints,

@@ -50,7 +50,7 @@
 //!   constants (Ts/8), see [`Plant::time_scales`] (|λ h| < 2.78 on the real axis, < 2.83 on
 //!   the imaginary one).
 //!
-//! Measured on FLEBOT II (`tests/plant_integrator.rs`, `integrator_study`; reference RK4 at
+//! Measured on FLEBOT II (`models/tests/runtime/integrator.rs`, `integrator_study`; reference RK4 at
 //! `Ts/1024`; the forced run is 4 s open loop from a moving state under the holding voltage
 //! plus a sine and a square wave per joint; the trials are `flebot simulate`'s 1 and 2 in
 //! closed loop; energy drift: max |E − E0| / (E0 − E_eq) over 5 s, drivers off, ζ = 0, from a

@@ -1,7 +1,7 @@
 //! The composite controller (`flebot_runtime::controller`) against implementations that share none
 //! of its code:
 //! 1. one tick against a reference written from eq (13), (18), (46)-(48) on `DMatrix`es with
-//!    the interpreter's non-fused programs (`tests/common/ctl.rs`), to 1e-9 relative, for the
+//!    the interpreter's non-fused programs (`tests/oracles/tick.rs`), to 1e-9 relative, for the
 //!    default settings, ē by gravity only, the paper's gain law, overridden Ts/poles (the
 //!    runtime gain formula), and a driver limit with the damped least-squares policy;
 //! 2. the generated gains against numeric pole placement by the block companion transform of

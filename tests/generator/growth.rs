@@ -13,7 +13,7 @@
 //! is `[x, y, L_3 a_3, …, L_n a_n]` (absolute link angles beyond the first two, as arc
 //! lengths so that every entry is in metres), and for n = 1 just `[x]`.
 //!
-//! `cargo test --release --test growth -- --ignored --nocapture` prints the table (minutes:
+//! `cargo test --release --test generator -- --ignored --nocapture growth::` prints the table (minutes:
 //! it compiles six generated modules in release mode). The quick test checks that the small
 //! chains load and generate.
 #![allow(clippy::type_complexity)]
@@ -539,7 +539,7 @@ fn growth_table() {
 
 /// Write the chain specs to `target/growth/chainN.toml` (n = 1..GROWTH_MAX_N, default 6), for
 /// `flebot codegen --stats --spec target/growth/chain8.toml` and the like:
-/// `cargo test --release --test growth -- --ignored write_chain_specs`.
+/// `cargo test --release --test generator -- --ignored write_chain_specs`.
 #[test]
 #[ignore]
 fn write_chain_specs() {

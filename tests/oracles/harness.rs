@@ -194,7 +194,7 @@ pub fn flebot2() -> &'static Ctx {
             flebot::specs::flebot2(),
             gen_flebot2,
             // `set_params` is the once-per-parameter-set work, not a function with outputs
-            // (`models/tests/runtime_params.rs` covers it).
+            // (`models/tests/runtime/runtime_params.rs` covers it).
             flebot_models::flebot2::OP_COUNTS
                 .iter()
                 .map(|(n, _)| *n)
@@ -495,7 +495,7 @@ macro_rules! generated_all {
             }
             {
                 // The other arguments are 0, as `var_values` gives them to the interpreter
-                // (`tests/generated_tick.rs` and the plant tests cover them at other values).
+                // (`tests/control/generated_tick.rs` and the plant tests cover them at other values).
                 let (zr, zf) = (z(), z());
                 let (mut a, mut b) = (z(), z());
                 let r = gm::Model::default()

@@ -87,9 +87,12 @@ impl<'a> FnEmitter<'a> {
             }
             self.section_labels.push(label);
         }
-        let mut grouped: Vec<Id> = order.to_vec();
         // Stable: ids stay in schedule order within a section; a node of no section (none
-        // reaches it) has no child in one, so it may come last.
+        // reaches it) has no child in one, so it may come last. Besides reading better, the
+        // grouping keeps values near their uses: FLEBOT II's spec tick is 10 instructions
+        // shorter than in plain id order (callgrind, BENCHMARKS.md "The generated module's
+        // layout").
+        let mut grouped: Vec<Id> = order.to_vec();
         grouped.sort_by_key(|id| self.owner.get(id).map_or(usize::MAX, |k| *k));
         grouped
     }
@@ -271,22 +274,9 @@ pub(super) fn emit_body(
 }
 
 /// The schedule of `roots` (children first) that a method computes: without the values that
-/// depend on run-time parameters alone, except the hoisted ones it reads from `self.d`; a
-/// node of `leaves` is read, not computed (its children are not visited).
-pub(super) fn order_of(g: &Graph, hoist: &Hoist, roots: &[Id], leaves: &HashMap<Id, usize>) -> Vec<Id> {
-    let mut seen = HashSet::new();
-    let mut stack: Vec<Id> = roots.to_vec();
-    let mut out = Vec::new();
-    while let Some(id) = stack.pop() {
-        if !seen.insert(id) {
-            continue;
-        }
-        out.push(id);
-        if !leaves.contains_key(&id) {
-            stack.extend(g.node(id).children());
-        }
-    }
-    out.sort_unstable();
+/// depend on run-time parameters alone, except the hoisted ones it reads from `self.d`.
+pub(super) fn order_of(g: &Graph, hoist: &Hoist, roots: &[Id]) -> Vec<Id> {
+    let mut out = g.schedule(roots);
     out.retain(|id| !hoist.param_only[id.index()] || hoist.index.contains_key(id));
     out
 }

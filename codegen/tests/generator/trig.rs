@@ -99,7 +99,7 @@ fn flebot2_fast_subsystem_does_not_depend_on_theta1() {
         assert!(f.roots().iter().any(|r| model.graph.depends_on(*r, t1)));
     }
     // And the values are those of the unsimplified expressions: the interpreter's R equals
-    // the SVD route elsewhere (tests/controller.rs); here, R is the same at two θ1.
+    // the SVD route elsewhere (tests/model/control_terms.rs); here, R is the same at two θ1.
     let interp = flebot_codegen::Interpreter::new(&model);
     let prog = interp.program("r_matrix").unwrap();
     let at = |t1: f64| {

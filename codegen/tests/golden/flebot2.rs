@@ -4702,15 +4702,29 @@ pub mod generated {
             e_ddot[3] = t_1157; // e_ddot(4)
             Ok(())
         }
-        /// What `control_tick` and `control_tick_spec` both compute (nothing here reads a setting `control_tick_spec` folds in): computed once, read by both from the 60 values returned.
-        #[inline(always)]
-        fn control_tick_shared(
+        /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
+        ///
+        /// Generated: 644 ops (232 add/sub, 398 mul, 6 div, 1 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_tick(
             &self,
             theta: &rt::nalgebra::SVector<f64, 3usize>,
             e: &rt::nalgebra::SVector<f64, 4usize>,
             theta_dot: &rt::nalgebra::SVector<f64, 3usize>,
             x: &rt::ControlInput<3, 4>,
-        ) -> [f64; 60] {
+            v_refg: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            v_reff: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            err: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            chi2: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
+            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            vz_held: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            vz_step: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            vchi_held: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+            vchi_step: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
+        ) -> Result<(), rt::Singular> {
             let q_theta1: f64 = theta[0];
             let q_theta2: f64 = theta[1];
             let q_theta3: f64 = theta[2];
@@ -5019,207 +5033,6 @@ pub mod generated {
             let a_x_p_d_0: f64 = x.p_d[0];
             let a_x_p_d_1: f64 = x.p_d[1];
             let a_x_p_d_2: f64 = x.p_d[2];
-            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
-            let t_267 = a_x_p_d_0 - t_38;
-            let t_268 = a_x_p_d_1 - t_40;
-            let t_269 = a_x_p_d_2 - t_42;
-            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
-            let t_270 = t_40 * t_71;
-            let t_271 = t_42 * t_74;
-            let t_272 = t_40 * t_73;
-            let t_273 = t_42 * t_76;
-            let t_274 = t_73 * t_74;
-            let t_275 = t_71 * t_76;
-            let t_276 = t_275 - t_274;
-            let t_277 = t_272 + t_273;
-            let t_278 = t_270 + t_271;
-            let t_279 = t_62 * t_76;
-            let t_280 = t_64 * t_74;
-            let t_281 = t_280 - t_279;
-            let t_282 = t_62 * t_40;
-            let t_283 = t_62 * t_73;
-            let t_284 = t_64 * t_71;
-            let t_285 = t_283 - t_284;
-            let t_286 = t_62 * t_42;
-            let t_287 = t_62 * t_277;
-            let t_288 = t_64 * t_278;
-            let t_289 = t_287 - t_288;
-            let t_290 = 1.0 / t_289;
-            let t_291 = t_276 * t_290;
-            let t_292 = t_281 * t_290;
-            let t_293 = t_285 * t_290;
-            let t_294 = t_277 * t_290;
-            let t_295 = t_282 * t_290;
-            let t_296 = t_286 * t_290;
-            // ── σ̂ = 1/‖J_θ⁻¹‖_F
-            let t_297 = t_64 * t_40;
-            let t_298 = t_64 * t_42;
-            let t_299 = t_297 * t_290;
-            let t_300 = t_298 * t_290;
-            let t_301 = t_278 * t_290;
-            let t_302 = t_291 * t_291;
-            let t_303 = t_292 * t_292;
-            let t_304 = t_302 + t_303;
-            let t_305 = t_293 * t_293;
-            let t_306 = t_304 + t_305;
-            let t_307 = t_294 * t_294;
-            let t_308 = t_306 + t_307;
-            let t_309 = t_299 * t_299;
-            let t_310 = t_308 + t_309;
-            let t_311 = t_300 * t_300;
-            let t_312 = t_310 + t_311;
-            let t_313 = t_301 * t_301;
-            let t_314 = t_312 + t_313;
-            let t_315 = t_295 * t_295;
-            let t_316 = t_314 + t_315;
-            let t_317 = t_296 * t_296;
-            let t_318 = t_316 + t_317;
-            let t_319 = rt::math::sqrt(t_318);
-            let t_320 = 1.0 / t_319;
-            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
-            let t_321 = 1.0 / t_169;
-            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
-            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
-            let a_x_p_ddot_d_2: f64 = x.p_ddot_d[2];
-            let t_322 = qd_theta2 * t_34;
-            let t_323 = t_322 + t_257;
-            let t_324 = qd_theta2 * t_323;
-            let t_325 = d_C1 * t_259;
-            let t_326 = d_S1 * t_262;
-            let t_327 = qd_theta1 * t_326;
-            let t_328 = t_325 + t_327;
-            let t_329 = t_183 * t_26;
-            let t_330 = t_324 + t_329;
-            let t_331 = a_x_p_ddot_d_0 + t_330;
-            let t_332 = a_x_p_ddot_d_1 + t_328;
-            let t_333 = a_x_p_ddot_d_2 - t_266;
-            let a_x_chi1_0: f64 = x.chi1[0];
-            let a_x_chi1_1: f64 = x.chi1[1];
-            let a_x_chi1_2: f64 = x.chi1[2];
-            let a_x_chi1_3: f64 = x.chi1[3];
-            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
-            let t_334 = self.d[1] * a_x_chi1_1;
-            let t_335 = t_112 * a_x_chi1_2;
-            let t_336 = t_119 * a_x_chi1_3;
-            let t_337 = t_335 + t_336;
-            let t_338 = t_119 * a_x_chi1_2;
-            let t_339 = t_125 * a_x_chi1_3;
-            let t_340 = t_338 + t_339;
-            let t_341 = 1003.6800000000003 * a_x_chi1_0;
-            let t_342 = 591.5579749363338 * a_x_chi1_1;
-            let t_343 = 1003.6800000000003 * a_x_chi1_2;
-            let t_344 = t_169 * a_x_chi1_3;
-            let t_345 = a_x_chi1_0 * t_130;
-            let t_346 = a_x_chi1_1 * t_135;
-            let t_347 = t_345 + t_346;
-            let t_348 = a_x_chi1_0 * t_135;
-            let t_349 = t_334 + t_348;
-            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
-            let t_350 = 0.000000000001 * t_138;
-            let t_351 = t_138 - t_350;
-            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
-            let t_352 = 0.000000000001 * t_141;
-            let t_353 = t_141 - t_352;
-            // ── pivot 3 of the LDLᵀ of M21ᵀM21(theta, 0)
-            let t_354 = 0.000000000001 * t_146;
-            let t_355 = t_152 - t_354;
-            // ── pivot 4 of the LDLᵀ of K22(theta, 0)
-            let t_356 = 0.000000000001 * t_169;
-            let t_357 = t_169 - t_356;
-            [
-                t_112,
-                t_119,
-                t_125,
-                t_169,
-                t_321,
-                t_357,
-                t_337,
-                t_340,
-                t_341,
-                t_342,
-                t_343,
-                t_344,
-                t_62,
-                t_64,
-                t_130,
-                t_40,
-                t_42,
-                t_71,
-                t_73,
-                t_74,
-                t_76,
-                t_100,
-                t_103,
-                t_104,
-                t_107,
-                t_109,
-                t_135,
-                t_176,
-                t_177,
-                t_351,
-                t_353,
-                t_355,
-                t_157,
-                t_159,
-                t_163,
-                t_165,
-                t_166,
-                t_167,
-                t_229,
-                t_236,
-                t_241,
-                t_246,
-                t_267,
-                t_268,
-                t_269,
-                t_291,
-                t_292,
-                t_293,
-                t_294,
-                t_299,
-                t_300,
-                t_301,
-                t_295,
-                t_296,
-                t_320,
-                t_331,
-                t_332,
-                t_333,
-                t_347,
-                t_349,
-            ]
-        }
-        /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
-        ///
-        /// Generated: 644 ops (232 add/sub, 398 mul, 6 div, 1 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
-        ///
-        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-        #[inline]
-        pub fn control_tick(
-            &self,
-            theta: &rt::nalgebra::SVector<f64, 3usize>,
-            e: &rt::nalgebra::SVector<f64, 4usize>,
-            theta_dot: &rt::nalgebra::SVector<f64, 3usize>,
-            x: &rt::ControlInput<3, 4>,
-            v_refg: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
-            v_reff: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
-            err: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
-            chi2: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
-            e_bar: &mut rt::nalgebra::SMatrix<f64, 4, 1>,
-            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
-            vz_held: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
-            vz_step: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
-            vchi_held: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
-            vchi_step: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
-        ) -> Result<(), rt::Singular> {
-            let shared = self.control_tick_shared(theta, e, theta_dot, x);
-            let q_ey2: f64 = e[0];
-            let q_ey3: f64 = e[1];
-            let q_ez2: f64 = e[2];
-            let q_ez3: f64 = e[3];
-            let qd_theta1: f64 = theta_dot[0];
-            let qd_theta2: f64 = theta_dot[1];
-            let qd_theta3: f64 = theta_dot[2];
             let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
             let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
             let a_x_p_dot_d_2: f64 = x.p_dot_d[2];
@@ -5245,160 +5058,236 @@ pub mod generated {
             let a_x_ki_2_1: f64 = x.ki[(2, 1)];
             let a_x_ki_2_2: f64 = x.ki[(2, 2)];
             // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
-            let t_1 = a_x_z_0 * a_x_ki_0_0;
-            let t_2 = a_x_z_1 * a_x_ki_0_1;
-            let t_3 = t_1 + t_2;
-            let t_4 = a_x_z_2 * a_x_ki_0_2;
-            let t_5 = t_3 + t_4;
-            let t_6 = a_x_z_0 * a_x_ki_1_0;
-            let t_7 = a_x_z_1 * a_x_ki_1_1;
-            let t_8 = t_6 + t_7;
-            let t_9 = a_x_z_2 * a_x_ki_1_2;
-            let t_10 = t_8 + t_9;
-            let t_11 = a_x_z_0 * a_x_ki_2_0;
-            let t_12 = a_x_z_1 * a_x_ki_2_1;
-            let t_13 = t_11 + t_12;
-            let t_14 = a_x_z_2 * a_x_ki_2_2;
-            let t_15 = t_13 + t_14;
-            let t_16 = a_x_kp_0_0 * shared[42];
-            let t_17 = a_x_kp_0_1 * shared[43];
-            let t_18 = t_16 + t_17;
-            let t_19 = a_x_kp_0_2 * shared[44];
-            let t_20 = t_18 + t_19;
-            let t_21 = a_x_kp_1_0 * shared[42];
-            let t_22 = a_x_kp_1_1 * shared[43];
-            let t_23 = t_21 + t_22;
-            let t_24 = a_x_kp_1_2 * shared[44];
-            let t_25 = t_23 + t_24;
-            let t_26 = a_x_kp_2_0 * shared[42];
-            let t_27 = a_x_kp_2_1 * shared[43];
-            let t_28 = t_26 + t_27;
-            let t_29 = a_x_kp_2_2 * shared[44];
-            let t_30 = t_28 + t_29;
-            let t_31 = a_x_p_dot_d_0 + t_20;
-            let t_32 = a_x_p_dot_d_1 + t_25;
-            let t_33 = a_x_p_dot_d_2 + t_30;
-            let t_34 = t_5 + t_31;
-            let t_35 = t_10 + t_32;
-            let t_36 = t_15 + t_33;
+            let t_267 = a_x_z_0 * a_x_ki_0_0;
+            let t_268 = a_x_z_1 * a_x_ki_0_1;
+            let t_269 = t_267 + t_268;
+            let t_270 = a_x_z_2 * a_x_ki_0_2;
+            let t_271 = t_269 + t_270;
+            let t_272 = a_x_z_0 * a_x_ki_1_0;
+            let t_273 = a_x_z_1 * a_x_ki_1_1;
+            let t_274 = t_272 + t_273;
+            let t_275 = a_x_z_2 * a_x_ki_1_2;
+            let t_276 = t_274 + t_275;
+            let t_277 = a_x_z_0 * a_x_ki_2_0;
+            let t_278 = a_x_z_1 * a_x_ki_2_1;
+            let t_279 = t_277 + t_278;
+            let t_280 = a_x_z_2 * a_x_ki_2_2;
+            let t_281 = t_279 + t_280;
+            let t_282 = a_x_p_d_0 - t_38;
+            let t_283 = a_x_p_d_1 - t_40;
+            let t_284 = a_x_p_d_2 - t_42;
+            let t_285 = a_x_kp_0_0 * t_282;
+            let t_286 = a_x_kp_0_1 * t_283;
+            let t_287 = t_285 + t_286;
+            let t_288 = a_x_kp_0_2 * t_284;
+            let t_289 = t_287 + t_288;
+            let t_290 = a_x_kp_1_0 * t_282;
+            let t_291 = a_x_kp_1_1 * t_283;
+            let t_292 = t_290 + t_291;
+            let t_293 = a_x_kp_1_2 * t_284;
+            let t_294 = t_292 + t_293;
+            let t_295 = a_x_kp_2_0 * t_282;
+            let t_296 = a_x_kp_2_1 * t_283;
+            let t_297 = t_295 + t_296;
+            let t_298 = a_x_kp_2_2 * t_284;
+            let t_299 = t_297 + t_298;
+            let t_300 = a_x_p_dot_d_0 + t_289;
+            let t_301 = a_x_p_dot_d_1 + t_294;
+            let t_302 = a_x_p_dot_d_2 + t_299;
+            let t_303 = t_271 + t_300;
+            let t_304 = t_276 + t_301;
+            let t_305 = t_281 + t_302;
+            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
+            let t_306 = t_40 * t_71;
+            let t_307 = t_42 * t_74;
+            let t_308 = t_40 * t_73;
+            let t_309 = t_42 * t_76;
+            let t_310 = t_73 * t_74;
+            let t_311 = t_71 * t_76;
+            let t_312 = t_311 - t_310;
+            let t_313 = t_308 + t_309;
+            let t_314 = t_306 + t_307;
+            let t_315 = t_62 * t_76;
+            let t_316 = t_64 * t_74;
+            let t_317 = t_316 - t_315;
+            let t_318 = t_62 * t_40;
+            let t_319 = t_62 * t_73;
+            let t_320 = t_64 * t_71;
+            let t_321 = t_319 - t_320;
+            let t_322 = t_62 * t_42;
+            let t_323 = t_62 * t_313;
+            let t_324 = t_64 * t_314;
+            let t_325 = t_323 - t_324;
+            let t_326 = 1.0 / t_325;
+            let t_327 = t_312 * t_326;
+            let t_328 = t_317 * t_326;
+            let t_329 = t_321 * t_326;
+            let t_330 = t_313 * t_326;
+            let t_331 = t_318 * t_326;
+            let t_332 = t_322 * t_326;
+            // ── σ̂ = 1/‖J_θ⁻¹‖_F
+            let t_333 = t_64 * t_40;
+            let t_334 = t_64 * t_42;
+            let t_335 = t_333 * t_326;
+            let t_336 = t_334 * t_326;
+            let t_337 = t_314 * t_326;
+            let t_338 = t_327 * t_327;
+            let t_339 = t_328 * t_328;
+            let t_340 = t_338 + t_339;
+            let t_341 = t_329 * t_329;
+            let t_342 = t_340 + t_341;
+            let t_343 = t_330 * t_330;
+            let t_344 = t_342 + t_343;
+            let t_345 = t_335 * t_335;
+            let t_346 = t_344 + t_345;
+            let t_347 = t_336 * t_336;
+            let t_348 = t_346 + t_347;
+            let t_349 = t_337 * t_337;
+            let t_350 = t_348 + t_349;
+            let t_351 = t_331 * t_331;
+            let t_352 = t_350 + t_351;
+            let t_353 = t_332 * t_332;
+            let t_354 = t_352 + t_353;
+            let t_355 = rt::math::sqrt(t_354);
+            let t_356 = 1.0 / t_355;
             let a_x_omega_0: f64 = x.omega[0];
             let a_x_omega_1: f64 = x.omega[1];
             let a_x_omega_2: f64 = x.omega[2];
             // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
-            let t_37 = t_34 * shared[45];
-            let t_38 = t_35 * shared[46];
-            let t_39 = t_37 + t_38;
-            let t_40 = t_36 * shared[47];
-            let t_41 = t_39 + t_40;
-            let t_42 = t_34 * shared[48];
-            let t_43 = t_35 * shared[49];
-            let t_44 = t_42 - t_43;
-            let t_45 = t_36 * shared[50];
-            let t_46 = t_44 - t_45;
-            let t_47 = t_34 * shared[51];
-            let t_48 = t_35 * shared[52];
-            let t_49 = t_48 - t_47;
-            let t_50 = t_36 * shared[53];
-            let t_51 = t_49 + t_50;
-            let t_52 = a_x_omega_0 * t_41;
-            let t_53 = a_x_omega_1 * t_46;
-            let t_54 = a_x_omega_2 * t_51;
+            let t_357 = t_303 * t_327;
+            let t_358 = t_304 * t_328;
+            let t_359 = t_357 + t_358;
+            let t_360 = t_305 * t_329;
+            let t_361 = t_359 + t_360;
+            let t_362 = t_303 * t_330;
+            let t_363 = t_304 * t_335;
+            let t_364 = t_362 - t_363;
+            let t_365 = t_305 * t_336;
+            let t_366 = t_364 - t_365;
+            let t_367 = t_303 * t_337;
+            let t_368 = t_304 * t_331;
+            let t_369 = t_368 - t_367;
+            let t_370 = t_305 * t_332;
+            let t_371 = t_369 + t_370;
+            let t_372 = a_x_omega_0 * t_361;
+            let t_373 = a_x_omega_1 * t_366;
+            let t_374 = a_x_omega_2 * t_371;
+            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
+            let t_375 = 1.0 / t_169;
+            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
+            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
+            let a_x_p_ddot_d_2: f64 = x.p_ddot_d[2];
             let a_x_eq18: f64 = x.eq18;
             let a_x_commanded: f64 = x.commanded;
-            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
-            let t_55 = qd_theta2 * shared[12];
-            let t_56 = qd_theta3 * shared[13];
-            let t_57 = t_55 + t_56;
-            let t_58 = qd_theta1 * shared[16];
-            let t_59 = qd_theta2 * shared[17];
-            let t_60 = t_59 - t_58;
-            let t_61 = qd_theta3 * shared[18];
-            let t_62 = t_60 + t_61;
-            let t_63 = qd_theta1 * shared[15];
-            let t_64 = qd_theta2 * shared[19];
-            let t_65 = t_63 + t_64;
-            let t_66 = qd_theta3 * shared[20];
-            let t_67 = t_65 + t_66;
-            let t_68 = a_x_p_dot_d_0 - t_57;
-            let t_69 = a_x_p_dot_d_1 - t_62;
-            let t_70 = a_x_p_dot_d_2 - t_67;
-            let t_71 = a_x_kp_0_0 * t_68;
-            let t_72 = a_x_kp_0_1 * t_69;
-            let t_73 = t_71 + t_72;
-            let t_74 = a_x_kp_0_2 * t_70;
-            let t_75 = t_73 + t_74;
-            let t_76 = a_x_kp_1_0 * t_68;
-            let t_77 = a_x_kp_1_1 * t_69;
-            let t_78 = t_76 + t_77;
-            let t_79 = a_x_kp_1_2 * t_70;
-            let t_80 = t_78 + t_79;
-            let t_81 = a_x_kp_2_0 * t_68;
-            let t_82 = a_x_kp_2_1 * t_69;
-            let t_83 = t_81 + t_82;
-            let t_84 = a_x_kp_2_2 * t_70;
-            let t_85 = t_83 + t_84;
-            let t_86 = a_x_ki_0_0 * shared[42];
-            let t_87 = a_x_ki_0_1 * shared[43];
-            let t_88 = t_86 + t_87;
-            let t_89 = a_x_ki_0_2 * shared[44];
-            let t_90 = t_88 + t_89;
-            let t_91 = a_x_ki_1_0 * shared[42];
-            let t_92 = a_x_ki_1_1 * shared[43];
-            let t_93 = t_91 + t_92;
-            let t_94 = a_x_ki_1_2 * shared[44];
-            let t_95 = t_93 + t_94;
-            let t_96 = a_x_ki_2_0 * shared[42];
-            let t_97 = a_x_ki_2_1 * shared[43];
-            let t_98 = t_96 + t_97;
-            let t_99 = a_x_ki_2_2 * shared[44];
-            let t_100 = t_98 + t_99;
-            let t_101 = t_75 + t_90;
-            let t_102 = t_80 + t_95;
-            let t_103 = t_85 + t_100;
-            let t_104 = a_x_commanded * t_101;
-            let t_105 = a_x_commanded * t_102;
-            let t_106 = a_x_commanded * t_103;
-            let t_107 = t_104 + shared[55];
-            let t_108 = t_105 + shared[56];
-            let t_109 = t_106 + shared[57];
-            let t_110 = shared[45] * t_107;
-            let t_111 = shared[46] * t_108;
-            let t_112 = t_110 + t_111;
-            let t_113 = shared[47] * t_109;
-            let t_114 = t_112 + t_113;
-            let t_115 = shared[48] * t_107;
-            let t_116 = shared[49] * t_108;
-            let t_117 = t_115 - t_116;
-            let t_118 = shared[50] * t_109;
-            let t_119 = t_117 - t_118;
-            let t_120 = shared[51] * t_107;
-            let t_121 = shared[52] * t_108;
-            let t_122 = t_121 - t_120;
-            let t_123 = shared[53] * t_109;
-            let t_124 = t_122 + t_123;
-            let t_125 = shared[25] * t_119;
-            let t_126 = shared[24] * t_124;
-            let t_127 = t_125 + t_126;
-            let t_128 = shared[23] * t_119;
-            let t_129 = self.d[2] * t_124;
-            let t_130 = t_128 + t_129;
-            let t_131 = shared[21] * t_114;
-            let t_132 = shared[22] * t_114;
-            let t_133 = shared[40] + t_127;
-            let t_134 = shared[41] + t_130;
-            let t_135 = shared[38] + t_131;
-            let t_136 = shared[39] + t_132;
-            let t_137 = a_x_eq18 * t_133;
-            let t_138 = a_x_eq18 * t_134;
-            let t_139 = a_x_eq18 * t_135;
-            let t_140 = a_x_eq18 * t_136;
-            let t_141 = shared[27] + t_137;
-            let t_142 = shared[28] + t_138;
-            let t_143 = shared[4] * t_140;
-            let t_144 = (-0.0009963334927466918) * t_141;
-            let t_145 = (-0.001690451388315109) * t_142;
-            let t_146 = (-0.0009963334927466918) * t_139;
-            let t_147 = -t_143;
+            let t_376 = qd_theta2 * t_34;
+            let t_377 = t_376 + t_257;
+            let t_378 = qd_theta2 * t_377;
+            let t_379 = d_C1 * t_259;
+            let t_380 = d_S1 * t_262;
+            let t_381 = qd_theta1 * t_380;
+            let t_382 = t_379 + t_381;
+            let t_383 = t_183 * t_26;
+            let t_384 = t_378 + t_383;
+            let t_385 = qd_theta2 * t_62;
+            let t_386 = qd_theta3 * t_64;
+            let t_387 = t_385 + t_386;
+            let t_388 = qd_theta1 * t_42;
+            let t_389 = qd_theta2 * t_71;
+            let t_390 = t_389 - t_388;
+            let t_391 = qd_theta3 * t_73;
+            let t_392 = t_390 + t_391;
+            let t_393 = qd_theta1 * t_40;
+            let t_394 = qd_theta2 * t_74;
+            let t_395 = t_393 + t_394;
+            let t_396 = qd_theta3 * t_76;
+            let t_397 = t_395 + t_396;
+            let t_398 = a_x_p_dot_d_0 - t_387;
+            let t_399 = a_x_p_dot_d_1 - t_392;
+            let t_400 = a_x_p_dot_d_2 - t_397;
+            let t_401 = a_x_kp_0_0 * t_398;
+            let t_402 = a_x_kp_0_1 * t_399;
+            let t_403 = t_401 + t_402;
+            let t_404 = a_x_kp_0_2 * t_400;
+            let t_405 = t_403 + t_404;
+            let t_406 = a_x_kp_1_0 * t_398;
+            let t_407 = a_x_kp_1_1 * t_399;
+            let t_408 = t_406 + t_407;
+            let t_409 = a_x_kp_1_2 * t_400;
+            let t_410 = t_408 + t_409;
+            let t_411 = a_x_kp_2_0 * t_398;
+            let t_412 = a_x_kp_2_1 * t_399;
+            let t_413 = t_411 + t_412;
+            let t_414 = a_x_kp_2_2 * t_400;
+            let t_415 = t_413 + t_414;
+            let t_416 = a_x_ki_0_0 * t_282;
+            let t_417 = a_x_ki_0_1 * t_283;
+            let t_418 = t_416 + t_417;
+            let t_419 = a_x_ki_0_2 * t_284;
+            let t_420 = t_418 + t_419;
+            let t_421 = a_x_ki_1_0 * t_282;
+            let t_422 = a_x_ki_1_1 * t_283;
+            let t_423 = t_421 + t_422;
+            let t_424 = a_x_ki_1_2 * t_284;
+            let t_425 = t_423 + t_424;
+            let t_426 = a_x_ki_2_0 * t_282;
+            let t_427 = a_x_ki_2_1 * t_283;
+            let t_428 = t_426 + t_427;
+            let t_429 = a_x_ki_2_2 * t_284;
+            let t_430 = t_428 + t_429;
+            let t_431 = t_405 + t_420;
+            let t_432 = t_410 + t_425;
+            let t_433 = t_415 + t_430;
+            let t_434 = a_x_commanded * t_431;
+            let t_435 = a_x_commanded * t_432;
+            let t_436 = a_x_commanded * t_433;
+            let t_437 = a_x_p_ddot_d_0 + t_384;
+            let t_438 = a_x_p_ddot_d_1 + t_382;
+            let t_439 = a_x_p_ddot_d_2 - t_266;
+            let t_440 = t_434 + t_437;
+            let t_441 = t_435 + t_438;
+            let t_442 = t_436 + t_439;
+            let t_443 = t_327 * t_440;
+            let t_444 = t_328 * t_441;
+            let t_445 = t_443 + t_444;
+            let t_446 = t_329 * t_442;
+            let t_447 = t_445 + t_446;
+            let t_448 = t_330 * t_440;
+            let t_449 = t_335 * t_441;
+            let t_450 = t_448 - t_449;
+            let t_451 = t_336 * t_442;
+            let t_452 = t_450 - t_451;
+            let t_453 = t_337 * t_440;
+            let t_454 = t_331 * t_441;
+            let t_455 = t_454 - t_453;
+            let t_456 = t_332 * t_442;
+            let t_457 = t_455 + t_456;
+            let t_458 = t_109 * t_452;
+            let t_459 = t_107 * t_457;
+            let t_460 = t_458 + t_459;
+            let t_461 = t_104 * t_452;
+            let t_462 = self.d[2] * t_457;
+            let t_463 = t_461 + t_462;
+            let t_464 = t_100 * t_447;
+            let t_465 = t_103 * t_447;
+            let t_466 = t_241 + t_460;
+            let t_467 = t_246 + t_463;
+            let t_468 = t_229 + t_464;
+            let t_469 = t_236 + t_465;
+            let t_470 = a_x_eq18 * t_466;
+            let t_471 = a_x_eq18 * t_467;
+            let t_472 = a_x_eq18 * t_468;
+            let t_473 = a_x_eq18 * t_469;
+            let t_474 = t_176 + t_470;
+            let t_475 = t_177 + t_471;
+            let t_476 = t_375 * t_473;
+            let t_477 = (-0.0009963334927466918) * t_474;
+            let t_478 = (-0.001690451388315109) * t_475;
+            let t_479 = (-0.0009963334927466918) * t_472;
+            let t_480 = -t_476;
+            let a_x_chi1_0: f64 = x.chi1[0];
+            let a_x_chi1_1: f64 = x.chi1[1];
+            let a_x_chi1_2: f64 = x.chi1[2];
+            let a_x_chi1_3: f64 = x.chi1[3];
             let a_x_c1_0: f64 = x.c1[0];
             let a_x_c1_1: f64 = x.c1[1];
             let a_x_c1_2: f64 = x.c1[2];
@@ -5409,193 +5298,221 @@ pub mod generated {
             let a_x_c2_3: f64 = x.c2[3];
             let a_x_kappa: f64 = x.kappa;
             // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
-            let t_148 = a_x_kappa * shared[8];
-            let t_149 = a_x_kappa * shared[9];
-            let t_150 = a_x_kappa * shared[10];
-            let t_151 = a_x_kappa * shared[11];
-            let t_152 = a_x_c1_2 * shared[6];
-            let t_153 = a_x_c1_3 * shared[7];
-            let t_154 = t_152 - t_150;
-            let t_155 = t_153 - t_151;
-            let t_156 = q_ey2 - t_144;
-            let t_157 = q_ey3 - t_145;
-            let t_158 = q_ez2 - t_146;
-            let t_159 = q_ez3 + t_143;
-            let t_160 = shared[14] * t_156;
-            let t_161 = shared[26] * t_157;
-            let t_162 = t_160 + t_161;
-            let t_163 = shared[26] * t_156;
-            let t_164 = self.d[1] * t_157;
-            let t_165 = t_163 + t_164;
-            let t_166 = shared[0] * t_158;
-            let t_167 = shared[1] * t_159;
-            let t_168 = t_166 + t_167;
-            let t_169 = shared[1] * t_158;
-            let t_170 = shared[2] * t_159;
-            let t_171 = t_169 + t_170;
-            let t_172 = a_x_c1_0 * shared[58];
-            let t_173 = a_x_c1_1 * shared[59];
-            let t_174 = t_172 - t_148;
-            let t_175 = t_173 - t_149;
-            let t_176 = a_x_c2_0 * t_162;
-            let t_177 = a_x_c2_1 * t_165;
-            let t_178 = a_x_c2_2 * t_168;
-            let t_179 = a_x_c2_3 * t_171;
+            let t_481 = self.d[1] * a_x_chi1_1;
+            let t_482 = t_112 * a_x_chi1_2;
+            let t_483 = t_119 * a_x_chi1_3;
+            let t_484 = t_482 + t_483;
+            let t_485 = t_119 * a_x_chi1_2;
+            let t_486 = t_125 * a_x_chi1_3;
+            let t_487 = t_485 + t_486;
+            let t_488 = 1003.6800000000003 * a_x_chi1_0;
+            let t_489 = 591.5579749363338 * a_x_chi1_1;
+            let t_490 = 1003.6800000000003 * a_x_chi1_2;
+            let t_491 = t_169 * a_x_chi1_3;
+            let t_492 = a_x_kappa * t_488;
+            let t_493 = a_x_kappa * t_489;
+            let t_494 = a_x_kappa * t_490;
+            let t_495 = a_x_kappa * t_491;
+            let t_496 = a_x_c1_2 * t_484;
+            let t_497 = a_x_c1_3 * t_487;
+            let t_498 = t_496 - t_494;
+            let t_499 = t_497 - t_495;
+            let t_500 = q_ey2 - t_477;
+            let t_501 = q_ey3 - t_478;
+            let t_502 = q_ez2 - t_479;
+            let t_503 = q_ez3 + t_476;
+            let t_504 = a_x_chi1_0 * t_130;
+            let t_505 = a_x_chi1_1 * t_135;
+            let t_506 = t_504 + t_505;
+            let t_507 = a_x_chi1_0 * t_135;
+            let t_508 = t_481 + t_507;
+            let t_509 = t_130 * t_500;
+            let t_510 = t_135 * t_501;
+            let t_511 = t_509 + t_510;
+            let t_512 = t_135 * t_500;
+            let t_513 = self.d[1] * t_501;
+            let t_514 = t_512 + t_513;
+            let t_515 = t_112 * t_502;
+            let t_516 = t_119 * t_503;
+            let t_517 = t_515 + t_516;
+            let t_518 = t_119 * t_502;
+            let t_519 = t_125 * t_503;
+            let t_520 = t_518 + t_519;
+            let t_521 = a_x_c1_0 * t_506;
+            let t_522 = a_x_c1_1 * t_508;
+            let t_523 = t_521 - t_492;
+            let t_524 = t_522 - t_493;
+            let t_525 = a_x_c2_0 * t_511;
+            let t_526 = a_x_c2_1 * t_514;
+            let t_527 = a_x_c2_2 * t_517;
+            let t_528 = a_x_c2_3 * t_520;
             // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
-            let t_180 = t_174 + t_176;
-            let t_181 = t_175 + t_177;
-            let t_182 = t_154 + t_178;
-            let t_183 = t_155 + t_179;
-            let t_184 = shared[36] * t_182;
-            let t_185 = shared[37] * t_183;
-            let t_186 = t_184 + t_185;
-            let t_187 = shared[33] * t_180;
-            let t_188 = shared[35] * t_181;
-            let t_189 = t_187 + t_188;
-            let t_190 = shared[32] * t_180;
-            let t_191 = shared[34] * t_181;
-            let t_192 = t_190 + t_191;
-            let t_193 = a_x_omega_0 * t_186;
-            let t_194 = a_x_omega_1 * t_189;
-            let t_195 = a_x_omega_2 * t_192;
+            let t_529 = t_523 + t_525;
+            let t_530 = t_524 + t_526;
+            let t_531 = t_498 + t_527;
+            let t_532 = t_499 + t_528;
+            let t_533 = t_166 * t_531;
+            let t_534 = t_167 * t_532;
+            let t_535 = t_533 + t_534;
+            let t_536 = t_159 * t_529;
+            let t_537 = t_165 * t_530;
+            let t_538 = t_536 + t_537;
+            let t_539 = t_157 * t_529;
+            let t_540 = t_163 * t_530;
+            let t_541 = t_539 + t_540;
+            let t_542 = a_x_omega_0 * t_535;
+            let t_543 = a_x_omega_1 * t_538;
+            let t_544 = a_x_omega_2 * t_541;
             let a_x_ts: f64 = x.ts;
             // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
-            let t_196 = 1003.6800000000003 * t_156;
-            let t_197 = 591.5579749363338 * t_157;
-            let t_198 = 1003.6800000000003 * t_158;
-            let t_199 = shared[3] * t_159;
-            let t_200 = a_x_kappa * t_196;
-            let t_201 = a_x_kappa * t_197;
-            let t_202 = a_x_kappa * t_198;
-            let t_203 = a_x_kappa * t_199;
-            let t_204 = a_x_c1_0 * t_162;
-            let t_205 = a_x_c1_1 * t_165;
-            let t_206 = a_x_c1_2 * t_168;
-            let t_207 = a_x_c1_3 * t_171;
-            let t_208 = t_204 - t_200;
-            let t_209 = t_205 - t_201;
-            let t_210 = t_206 - t_202;
-            let t_211 = t_207 - t_203;
-            let t_212 = t_5 * shared[45];
-            let t_213 = t_10 * shared[46];
-            let t_214 = t_212 + t_213;
-            let t_215 = t_15 * shared[47];
-            let t_216 = t_214 + t_215;
-            let t_217 = t_5 * shared[48];
-            let t_218 = t_10 * shared[49];
-            let t_219 = t_217 - t_218;
-            let t_220 = t_15 * shared[50];
-            let t_221 = t_219 - t_220;
-            let t_222 = t_5 * shared[51];
-            let t_223 = t_10 * shared[52];
-            let t_224 = t_223 - t_222;
-            let t_225 = t_15 * shared[53];
-            let t_226 = t_224 + t_225;
-            let t_227 = a_x_omega_0 * t_216;
-            let t_228 = a_x_omega_1 * t_221;
-            let t_229 = a_x_omega_2 * t_226;
-            let t_230 = shared[45] * t_90;
-            let t_231 = shared[46] * t_95;
-            let t_232 = t_230 + t_231;
-            let t_233 = shared[47] * t_100;
-            let t_234 = t_232 + t_233;
-            let t_235 = shared[48] * t_90;
-            let t_236 = shared[49] * t_95;
-            let t_237 = t_235 - t_236;
-            let t_238 = shared[50] * t_100;
-            let t_239 = t_237 - t_238;
-            let t_240 = shared[51] * t_90;
-            let t_241 = shared[52] * t_95;
-            let t_242 = t_241 - t_240;
-            let t_243 = shared[53] * t_100;
-            let t_244 = t_242 + t_243;
-            let t_245 = a_x_ts * t_234;
-            let t_246 = a_x_ts * t_239;
-            let t_247 = a_x_ts * t_244;
-            let t_248 = a_x_omega_0 * t_245;
-            let t_249 = a_x_omega_1 * t_246;
-            let t_250 = a_x_omega_2 * t_247;
-            let t_251 = t_154 * shared[36];
-            let t_252 = t_155 * shared[37];
-            let t_253 = t_251 + t_252;
-            let t_254 = shared[33] * t_174;
-            let t_255 = shared[35] * t_175;
-            let t_256 = t_254 + t_255;
-            let t_257 = shared[32] * t_174;
-            let t_258 = shared[34] * t_175;
-            let t_259 = t_257 + t_258;
-            let t_260 = a_x_omega_0 * t_253;
-            let t_261 = a_x_omega_1 * t_256;
-            let t_262 = a_x_omega_2 * t_259;
-            let t_263 = shared[36] * t_210;
-            let t_264 = shared[37] * t_211;
-            let t_265 = t_263 + t_264;
-            let t_266 = shared[33] * t_208;
-            let t_267 = shared[35] * t_209;
-            let t_268 = t_266 + t_267;
-            let t_269 = shared[32] * t_208;
-            let t_270 = shared[34] * t_209;
-            let t_271 = t_269 + t_270;
-            let t_272 = a_x_ts * t_265;
-            let t_273 = a_x_ts * t_268;
-            let t_274 = a_x_ts * t_271;
-            let t_275 = a_x_omega_0 * t_272;
-            let t_276 = a_x_omega_1 * t_273;
-            let t_277 = a_x_omega_2 * t_274;
-            if !(shared[29] > 0.0) {
+            let t_545 = 1003.6800000000003 * t_500;
+            let t_546 = 591.5579749363338 * t_501;
+            let t_547 = 1003.6800000000003 * t_502;
+            let t_548 = t_169 * t_503;
+            let t_549 = a_x_kappa * t_545;
+            let t_550 = a_x_kappa * t_546;
+            let t_551 = a_x_kappa * t_547;
+            let t_552 = a_x_kappa * t_548;
+            let t_553 = a_x_c1_0 * t_511;
+            let t_554 = a_x_c1_1 * t_514;
+            let t_555 = a_x_c1_2 * t_517;
+            let t_556 = a_x_c1_3 * t_520;
+            let t_557 = t_553 - t_549;
+            let t_558 = t_554 - t_550;
+            let t_559 = t_555 - t_551;
+            let t_560 = t_556 - t_552;
+            let t_561 = t_271 * t_327;
+            let t_562 = t_276 * t_328;
+            let t_563 = t_561 + t_562;
+            let t_564 = t_281 * t_329;
+            let t_565 = t_563 + t_564;
+            let t_566 = t_271 * t_330;
+            let t_567 = t_276 * t_335;
+            let t_568 = t_566 - t_567;
+            let t_569 = t_281 * t_336;
+            let t_570 = t_568 - t_569;
+            let t_571 = t_271 * t_337;
+            let t_572 = t_276 * t_331;
+            let t_573 = t_572 - t_571;
+            let t_574 = t_281 * t_332;
+            let t_575 = t_573 + t_574;
+            let t_576 = a_x_omega_0 * t_565;
+            let t_577 = a_x_omega_1 * t_570;
+            let t_578 = a_x_omega_2 * t_575;
+            let t_579 = t_327 * t_420;
+            let t_580 = t_328 * t_425;
+            let t_581 = t_579 + t_580;
+            let t_582 = t_329 * t_430;
+            let t_583 = t_581 + t_582;
+            let t_584 = t_330 * t_420;
+            let t_585 = t_335 * t_425;
+            let t_586 = t_584 - t_585;
+            let t_587 = t_336 * t_430;
+            let t_588 = t_586 - t_587;
+            let t_589 = t_337 * t_420;
+            let t_590 = t_331 * t_425;
+            let t_591 = t_590 - t_589;
+            let t_592 = t_332 * t_430;
+            let t_593 = t_591 + t_592;
+            let t_594 = a_x_ts * t_583;
+            let t_595 = a_x_ts * t_588;
+            let t_596 = a_x_ts * t_593;
+            let t_597 = a_x_omega_0 * t_594;
+            let t_598 = a_x_omega_1 * t_595;
+            let t_599 = a_x_omega_2 * t_596;
+            let t_600 = t_498 * t_166;
+            let t_601 = t_499 * t_167;
+            let t_602 = t_600 + t_601;
+            let t_603 = t_159 * t_523;
+            let t_604 = t_165 * t_524;
+            let t_605 = t_603 + t_604;
+            let t_606 = t_157 * t_523;
+            let t_607 = t_163 * t_524;
+            let t_608 = t_606 + t_607;
+            let t_609 = a_x_omega_0 * t_602;
+            let t_610 = a_x_omega_1 * t_605;
+            let t_611 = a_x_omega_2 * t_608;
+            let t_612 = t_166 * t_559;
+            let t_613 = t_167 * t_560;
+            let t_614 = t_612 + t_613;
+            let t_615 = t_159 * t_557;
+            let t_616 = t_165 * t_558;
+            let t_617 = t_615 + t_616;
+            let t_618 = t_157 * t_557;
+            let t_619 = t_163 * t_558;
+            let t_620 = t_618 + t_619;
+            let t_621 = a_x_ts * t_614;
+            let t_622 = a_x_ts * t_617;
+            let t_623 = a_x_ts * t_620;
+            let t_624 = a_x_omega_0 * t_621;
+            let t_625 = a_x_omega_1 * t_622;
+            let t_626 = a_x_omega_2 * t_623;
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_627 = 0.000000000001 * t_138;
+            let t_628 = t_138 - t_627;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_629 = 0.000000000001 * t_141;
+            let t_630 = t_141 - t_629;
+            // ── pivot 3 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_631 = 0.000000000001 * t_146;
+            let t_632 = t_152 - t_631;
+            // ── pivot 4 of the LDLᵀ of K22(theta, 0)
+            let t_633 = 0.000000000001 * t_169;
+            let t_634 = t_169 - t_633;
+            if !(t_628 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21ᵀM21(theta, 0)",
                     pivot: 1,
                 });
             }
-            if !(shared[30] > 0.0) {
+            if !(t_630 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21ᵀM21(theta, 0)",
                     pivot: 2,
                 });
             }
-            if !(shared[31] > 0.0) {
+            if !(t_632 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21ᵀM21(theta, 0)",
                     pivot: 3,
                 });
             }
-            if !(shared[5] > 0.0) {
+            if !(t_634 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "K22(theta, 0)",
                     pivot: 4,
                 });
             }
-            v_refg[0] = t_52; // v_refg(1)
-            v_refg[1] = t_53; // v_refg(2)
-            v_refg[2] = t_54; // v_refg(3)
-            v_reff[0] = t_193; // v_reff(1)
-            v_reff[1] = t_194; // v_reff(2)
-            v_reff[2] = t_195; // v_reff(3)
-            err[0] = shared[42]; // err(1)
-            err[1] = shared[43]; // err(2)
-            err[2] = shared[44]; // err(3)
-            chi2[0] = t_156; // chi2(1)
-            chi2[1] = t_157; // chi2(2)
-            chi2[2] = t_158; // chi2(3)
-            chi2[3] = t_159; // chi2(4)
-            e_bar[0] = t_144; // e_bar(1)
-            e_bar[1] = t_145; // e_bar(2)
-            e_bar[2] = t_146; // e_bar(3)
-            e_bar[3] = t_147; // e_bar(4)
-            sigma[0] = shared[54]; // sigma
-            vz_held[0] = t_227; // vz_held(1)
-            vz_held[1] = t_228; // vz_held(2)
-            vz_held[2] = t_229; // vz_held(3)
-            vz_step[0] = t_248; // vz_step(1)
-            vz_step[1] = t_249; // vz_step(2)
-            vz_step[2] = t_250; // vz_step(3)
-            vchi_held[0] = t_260; // vchi_held(1)
-            vchi_held[1] = t_261; // vchi_held(2)
-            vchi_held[2] = t_262; // vchi_held(3)
-            vchi_step[0] = t_275; // vchi_step(1)
-            vchi_step[1] = t_276; // vchi_step(2)
-            vchi_step[2] = t_277; // vchi_step(3)
+            v_refg[0] = t_372; // v_refg(1)
+            v_refg[1] = t_373; // v_refg(2)
+            v_refg[2] = t_374; // v_refg(3)
+            v_reff[0] = t_542; // v_reff(1)
+            v_reff[1] = t_543; // v_reff(2)
+            v_reff[2] = t_544; // v_reff(3)
+            err[0] = t_282; // err(1)
+            err[1] = t_283; // err(2)
+            err[2] = t_284; // err(3)
+            chi2[0] = t_500; // chi2(1)
+            chi2[1] = t_501; // chi2(2)
+            chi2[2] = t_502; // chi2(3)
+            chi2[3] = t_503; // chi2(4)
+            e_bar[0] = t_477; // e_bar(1)
+            e_bar[1] = t_478; // e_bar(2)
+            e_bar[2] = t_479; // e_bar(3)
+            e_bar[3] = t_480; // e_bar(4)
+            sigma[0] = t_356; // sigma
+            vz_held[0] = t_576; // vz_held(1)
+            vz_held[1] = t_577; // vz_held(2)
+            vz_held[2] = t_578; // vz_held(3)
+            vz_step[0] = t_597; // vz_step(1)
+            vz_step[1] = t_598; // vz_step(2)
+            vz_step[2] = t_599; // vz_step(3)
+            vchi_held[0] = t_609; // vchi_held(1)
+            vchi_held[1] = t_610; // vchi_held(2)
+            vchi_held[2] = t_611; // vchi_held(3)
+            vchi_step[0] = t_624; // vchi_step(1)
+            vchi_step[1] = t_625; // vchi_step(2)
+            vchi_step[2] = t_626; // vchi_step(3)
             Ok(())
         }
         /// `control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`.
@@ -5621,11 +5538,314 @@ pub mod generated {
             vchi_held: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
             vchi_step: &mut rt::nalgebra::SMatrix<f64, 3, 1>,
         ) -> Result<(), rt::Singular> {
-            let shared = self.control_tick_shared(theta, e, theta_dot, x);
+            let q_theta1: f64 = theta[0];
+            let q_theta2: f64 = theta[1];
+            let q_theta3: f64 = theta[2];
             let q_ey2: f64 = e[0];
             let q_ey3: f64 = e[1];
             let q_ez2: f64 = e[2];
             let q_ez3: f64 = e[3];
+            // ── p = f(θ, e), eq (1)
+            // S1 (flebot2.toml:50)
+            let d_S1 = rt::math::sin(q_theta1);
+            // C1 (flebot2.toml:51)
+            let d_C1 = rt::math::cos(q_theta1);
+            // S2 (flebot2.toml:52)
+            let d_S2 = rt::math::sin(q_theta2);
+            // C2 (flebot2.toml:53)
+            let d_C2 = rt::math::cos(q_theta2);
+            // S3 (flebot2.toml:54)
+            let d_S3 = rt::math::sin(q_theta3);
+            // C3 (flebot2.toml:55)
+            let d_C3 = rt::math::cos(q_theta3);
+            let t_1 = 3.0 * q_ey2;
+            let t_2 = (-0.6127759761433298) * q_ey3;
+            // phi_z2 (flebot2.toml:80)
+            let d_phi_z2 = t_1 - t_2;
+            let t_3 = 0.44 * d_S3;
+            let t_4 = 3.186358883719497 * d_S3;
+            // phi_x2 (flebot2.toml:78)
+            let d_phi_x2 = q_ez3 * t_4;
+            let t_5 = (-3.0) * q_ez2;
+            let t_6 = (-0.6127759761433298) * d_C3;
+            let t_7 = q_ez3 * t_6;
+            // phi_y2 (flebot2.toml:79)
+            let d_phi_y2 = t_5 + t_7;
+            let t_8 = 0.5 * d_C2;
+            let t_9 = q_ey2 * d_S2;
+            let t_10 = 0.5 * d_S2;
+            let t_11 = q_ey2 * d_C2;
+            let t_12 = (-0.44) * d_C3;
+            let t_13 = d_phi_y2 * t_12;
+            let t_14 = t_3 * d_phi_x2;
+            let t_15 = t_13 + t_14;
+            let t_16 = q_ez2 + t_15;
+            // lateral (flebot2.toml:91)
+            let d_lateral = q_ez3 + t_16;
+            let t_17 = d_S1 * d_lateral;
+            let t_18 = d_C1 * d_lateral;
+            let t_19 = d_S2 * d_C3;
+            let t_20 = d_C2 * d_S3;
+            let t_21 = t_19 + t_20;
+            let t_22 = d_C2 * d_C3;
+            let t_23 = d_S2 * d_S3;
+            let t_24 = t_22 - t_23;
+            let t_25 = 0.44 * t_21;
+            let t_26 = 0.44 * t_24;
+            let t_27 = q_ey3 * t_24;
+            let t_28 = q_ey3 * t_21;
+            let t_29 = t_10 + t_25;
+            let t_30 = d_phi_z2 * t_26;
+            let t_31 = t_29 + t_30;
+            let t_32 = t_11 + t_31;
+            let t_33 = t_27 + t_32;
+            let t_34 = t_8 + t_26;
+            let t_35 = t_34 - t_9;
+            let t_36 = t_35 - t_28;
+            let t_37 = d_phi_z2 * t_25;
+            let t_38 = t_36 - t_37;
+            let t_39 = d_C1 * t_33;
+            let t_40 = t_39 - t_17;
+            let t_41 = d_S1 * t_33;
+            let t_42 = t_18 + t_41;
+            // ── J_θ(θ, e) = ∂p/∂θ, eq (3)
+            let t_43 = 0.44 * d_C3;
+            let t_44 = (-0.5) * d_S2;
+            let t_45 = 3.186358883719497 * d_C3;
+            let t_46 = q_ez3 * t_45;
+            let t_47 = 0.6127759761433298 * d_S3;
+            let t_48 = q_ez3 * t_47;
+            let t_49 = t_12 * t_48;
+            let t_50 = t_3 * d_phi_y2;
+            let t_51 = t_49 + t_50;
+            let t_52 = d_phi_x2 * t_43;
+            let t_53 = t_3 * t_46;
+            let t_54 = t_52 + t_53;
+            let t_55 = t_51 + t_54;
+            let t_56 = d_S1 * t_55;
+            let t_57 = d_C1 * t_55;
+            let t_58 = (-0.44) * t_21;
+            let t_59 = t_44 + t_58;
+            let t_60 = t_59 - t_11;
+            let t_61 = t_60 - t_27;
+            let t_62 = t_61 - t_30;
+            let t_63 = t_58 - t_27;
+            let t_64 = t_63 - t_30;
+            let t_65 = d_phi_z2 * t_58;
+            let t_66 = t_34 + t_65;
+            let t_67 = t_66 - t_9;
+            let t_68 = t_67 - t_28;
+            let t_69 = t_26 + t_65;
+            let t_70 = t_69 - t_28;
+            let t_71 = d_C1 * t_68;
+            let t_72 = d_C1 * t_70;
+            let t_73 = t_72 - t_56;
+            let t_74 = d_S1 * t_68;
+            let t_75 = d_S1 * t_70;
+            let t_76 = t_57 + t_75;
+            // ── M21(θ, 0)
+            let t_77 = 1.32 * d_C3;
+            let t_78 = 1.0 + t_77;
+            let t_79 = 0.75 * d_S2;
+            let t_80 = d_C3 * d_C3;
+            let t_81 = 0.5661882396667568 * t_80;
+            let t_82 = 1.2009989544182893 - t_81;
+            let t_83 = d_S2 * t_82;
+            let t_84 = 0.498245650906746 * t_80;
+            let t_85 = 1.0568790798880945 - t_84;
+            let t_86 = d_S2 * t_21;
+            let t_87 = d_C2 * t_24;
+            let t_88 = 0.6348107147515325 * t_86;
+            let t_89 = 0.5586334289813486 + t_88;
+            let t_90 = 0.6348107147515325 * t_87;
+            let t_91 = t_89 + t_90;
+            let t_92 = 1.1 * t_86;
+            let t_93 = 1.0808 + t_92;
+            let t_94 = 1.1 * t_87;
+            let t_95 = t_93 + t_94;
+            let t_96 = 0.44 * t_86;
+            let t_97 = 0.44 * t_87;
+            let t_98 = self.d[0] * t_29;
+            let t_99 = t_78 * t_98;
+            let t_100 = t_79 + t_99;
+            let t_101 = t_85 * t_21;
+            let t_102 = t_83 + t_101;
+            let t_103 = self.d[0] * t_102;
+            let t_104 = self.d[0] * t_91;
+            let t_105 = 0.5808 + t_96;
+            let t_106 = t_97 + t_105;
+            let t_107 = self.d[0] * t_106;
+            let t_108 = self.d[0] * t_95;
+            let t_109 = 0.75 + t_108;
+            // ── M22(θ, 0)
+            let t_110 = t_78 * t_78;
+            let t_111 = self.d[0] * t_110;
+            let t_112 = 1.5 + t_111;
+            let t_113 = 1.4947369527202379 * d_C3;
+            let t_114 = 1.1323764793335136 + t_113;
+            let t_115 = d_C3 * t_114;
+            let t_116 = 3.170637239664284 - t_115;
+            let t_117 = d_C3 * t_116;
+            let t_118 = 2.4019979088365786 + t_117;
+            let t_119 = self.d[0] * t_118;
+            let t_120 = 1.2822764909477633 * t_80;
+            let t_121 = t_120 - 5.439931870749653;
+            let t_122 = d_C3 * t_121;
+            let t_123 = d_C3 * t_122;
+            let t_124 = 5.7695939540552965 + t_123;
+            let t_125 = self.d[0] * t_124;
+            let t_126 = t_86 + t_87;
+            let t_127 = 2.64 * t_126;
+            let t_128 = 2.7424 + t_127;
+            let t_129 = self.d[0] * t_128;
+            let t_130 = 1.5 + t_129;
+            let t_131 = 1.269621429503065 * t_86;
+            let t_132 = 1.269621429503065 * t_87;
+            let t_133 = 1.675900286944046 + t_131;
+            let t_134 = t_132 + t_133;
+            let t_135 = self.d[0] * t_134;
+            // ── M21⁺(θ, 0) = (M21ᵀM21)⁻¹M21ᵀ by LDLᵀ, eq (48)
+            let t_136 = t_100 * t_100;
+            let t_137 = t_103 * t_103;
+            let t_138 = t_136 + t_137;
+            let t_139 = t_109 * t_109;
+            let t_140 = t_104 * t_104;
+            let t_141 = t_139 + t_140;
+            let t_142 = t_107 * t_109;
+            let t_143 = self.d[2] * t_104;
+            let t_144 = t_142 + t_143;
+            let t_145 = t_107 * t_107;
+            let t_146 = self.d[3] + t_145;
+            let t_147 = 1.0 / t_138;
+            let t_148 = 1.0 / t_141;
+            let t_149 = t_144 * t_148;
+            let t_150 = t_149 * t_149;
+            let t_151 = t_141 * t_150;
+            let t_152 = t_146 - t_151;
+            let t_153 = 1.0 / t_152;
+            let t_154 = t_109 * t_149;
+            let t_155 = t_107 - t_154;
+            let t_156 = t_109 * t_148;
+            let t_157 = t_153 * t_155;
+            let t_158 = t_149 * t_157;
+            let t_159 = t_156 - t_158;
+            let t_160 = t_104 * t_149;
+            let t_161 = self.d[2] - t_160;
+            let t_162 = t_104 * t_148;
+            let t_163 = t_153 * t_161;
+            let t_164 = t_149 * t_163;
+            let t_165 = t_162 - t_164;
+            let t_166 = t_100 * t_147;
+            let t_167 = t_103 * t_147;
+            // ── K22(θ, 0)
+            let t_168 = 527.6110826533993 * t_80;
+            let t_169 = 1119.1690575897333 - t_168;
+            // ── g2(θ, 0)
+            let t_170 = 9.8062 * d_S2;
+            let t_171 = 14.7093 * d_S2;
+            let t_172 = self.d[0] * t_21;
+            let t_173 = 12.944184000000002 * t_21;
+            let t_174 = t_170 + t_173;
+            let t_175 = self.d[0] * t_174;
+            let t_176 = t_171 + t_175;
+            let t_177 = 12.450161661992956 * t_172;
+            let qd_theta1: f64 = theta_dot[0];
+            let qd_theta2: f64 = theta_dot[1];
+            let qd_theta3: f64 = theta_dot[2];
+            // ── h2(θ, θ̇, 0, 0)
+            let t_178 = d_C2 * t_78;
+            let t_179 = 1.1323764793335136 * t_80;
+            let t_180 = d_S2 * d_C2;
+            let t_181 = qd_theta1 * qd_theta1;
+            let t_182 = qd_theta2 * qd_theta2;
+            let t_183 = qd_theta3 * qd_theta3;
+            let t_184 = 0.6348107147515325 * d_S2;
+            let t_185 = 0.44 * t_183;
+            let t_186 = 0.8800000000000001 * qd_theta3;
+            let t_187 = 0.22000000000000003 * qd_theta2;
+            let t_188 = t_186 - t_187;
+            let t_189 = qd_theta2 * t_188;
+            let t_190 = 0.66 * t_181;
+            let t_191 = t_185 - t_190;
+            let t_192 = t_189 + t_191;
+            let t_193 = t_187 - t_186;
+            let t_194 = qd_theta2 * t_193;
+            let t_195 = t_181 + t_183;
+            let t_196 = 0.44 * t_195;
+            let t_197 = t_194 - t_196;
+            let t_198 = d_C2 * t_197;
+            let t_199 = 1.1616 * d_C3;
+            let t_200 = 0.88 + t_199;
+            let t_201 = qd_theta2 * d_C2;
+            let t_202 = 1.5 * t_201;
+            let t_203 = 2.4019979088365786 - t_179;
+            let t_204 = d_C2 * t_203;
+            let t_205 = 0.9964913018134918 * t_80;
+            let t_206 = 2.113758159776189 - t_205;
+            let t_207 = t_8 * t_181;
+            let t_208 = 0.75 * t_180;
+            let t_209 = t_181 * t_208;
+            let t_210 = t_182 * t_184;
+            let t_211 = d_C2 * t_21;
+            let t_212 = 0.6348107147515325 * t_211;
+            let t_213 = t_192 * t_24;
+            let t_214 = t_181 * t_24;
+            let t_215 = 0.5808 * t_214;
+            let t_216 = t_198 - t_215;
+            let t_217 = t_21 * t_216;
+            let t_218 = 0.5586334289813486 * t_21;
+            let t_219 = t_184 + t_218;
+            let t_220 = qd_theta1 * t_219;
+            let t_221 = qd_theta1 * t_220;
+            let t_222 = t_200 * t_24;
+            let t_223 = t_178 + t_222;
+            let t_224 = qd_theta2 * t_223;
+            let t_225 = qd_theta3 * t_222;
+            let t_226 = t_224 + t_225;
+            let t_227 = self.d[0] * t_226;
+            let t_228 = t_202 + t_227;
+            let t_229 = qd_theta1 * t_228;
+            let t_230 = t_206 * t_24;
+            let t_231 = t_204 + t_230;
+            let t_232 = qd_theta2 * t_231;
+            let t_233 = qd_theta3 * t_230;
+            let t_234 = t_232 + t_233;
+            let t_235 = self.d[0] * t_234;
+            let t_236 = qd_theta1 * t_235;
+            let t_237 = t_213 - t_207;
+            let t_238 = d_S2 * t_237;
+            let t_239 = t_217 + t_238;
+            let t_240 = self.d[0] * t_239;
+            let t_241 = t_240 - t_209;
+            let t_242 = t_210 + t_221;
+            let t_243 = t_24 * t_242;
+            let t_244 = t_182 * t_212;
+            let t_245 = t_244 - t_243;
+            let t_246 = self.d[0] * t_245;
+            // ── J̇_θ θ̇ at e = 0
+            let t_247 = 0.88 * qd_theta3;
+            let t_248 = 0.44 * qd_theta2;
+            let t_249 = t_247 + t_248;
+            let t_250 = qd_theta2 * t_249;
+            let t_251 = t_196 + t_250;
+            let t_252 = t_181 + t_182;
+            let t_253 = d_S2 * t_252;
+            let t_254 = 0.5 * t_253;
+            let t_255 = 0.88 * t_24;
+            let t_256 = qd_theta3 * t_24;
+            let t_257 = 0.88 * t_256;
+            let t_258 = t_251 * t_21;
+            let t_259 = t_254 + t_258;
+            let t_260 = d_C2 + t_255;
+            let t_261 = qd_theta2 * t_260;
+            let t_262 = t_257 + t_261;
+            let t_263 = d_S1 * t_259;
+            let t_264 = d_C1 * t_262;
+            let t_265 = qd_theta1 * t_264;
+            let t_266 = t_265 - t_263;
+            let a_x_p_d_0: f64 = x.p_d[0];
+            let a_x_p_d_1: f64 = x.p_d[1];
+            let a_x_p_d_2: f64 = x.p_d[2];
             let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
             let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
             let a_x_p_dot_d_2: f64 = x.p_dot_d[2];
@@ -5633,248 +5853,352 @@ pub mod generated {
             let a_x_z_1: f64 = x.z[1];
             let a_x_z_2: f64 = x.z[2];
             // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
-            let t_1 = 16.0 * a_x_z_0;
-            let t_2 = 16.0 * a_x_z_1;
-            let t_3 = 8.0 * a_x_z_2;
-            let t_4 = 8.0 * shared[42];
-            let t_5 = 8.0 * shared[43];
-            let t_6 = 4.0 * shared[44];
-            let t_7 = a_x_p_dot_d_0 + t_4;
-            let t_8 = a_x_p_dot_d_1 + t_5;
-            let t_9 = a_x_p_dot_d_2 + t_6;
-            let t_10 = t_1 + t_7;
-            let t_11 = t_2 + t_8;
-            let t_12 = t_3 + t_9;
+            let t_267 = 16.0 * a_x_z_0;
+            let t_268 = 16.0 * a_x_z_1;
+            let t_269 = 8.0 * a_x_z_2;
+            let t_270 = a_x_p_d_0 - t_38;
+            let t_271 = a_x_p_d_1 - t_40;
+            let t_272 = a_x_p_d_2 - t_42;
+            let t_273 = 8.0 * t_270;
+            let t_274 = 8.0 * t_271;
+            let t_275 = 4.0 * t_272;
+            let t_276 = a_x_p_dot_d_0 + t_273;
+            let t_277 = a_x_p_dot_d_1 + t_274;
+            let t_278 = a_x_p_dot_d_2 + t_275;
+            let t_279 = t_267 + t_276;
+            let t_280 = t_268 + t_277;
+            let t_281 = t_269 + t_278;
+            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
+            let t_282 = t_40 * t_71;
+            let t_283 = t_42 * t_74;
+            let t_284 = t_40 * t_73;
+            let t_285 = t_42 * t_76;
+            let t_286 = t_73 * t_74;
+            let t_287 = t_71 * t_76;
+            let t_288 = t_287 - t_286;
+            let t_289 = t_284 + t_285;
+            let t_290 = t_282 + t_283;
+            let t_291 = t_62 * t_76;
+            let t_292 = t_64 * t_74;
+            let t_293 = t_292 - t_291;
+            let t_294 = t_62 * t_40;
+            let t_295 = t_62 * t_73;
+            let t_296 = t_64 * t_71;
+            let t_297 = t_295 - t_296;
+            let t_298 = t_62 * t_42;
+            let t_299 = t_62 * t_289;
+            let t_300 = t_64 * t_290;
+            let t_301 = t_299 - t_300;
+            let t_302 = 1.0 / t_301;
+            let t_303 = t_288 * t_302;
+            let t_304 = t_293 * t_302;
+            let t_305 = t_297 * t_302;
+            let t_306 = t_289 * t_302;
+            let t_307 = t_294 * t_302;
+            let t_308 = t_298 * t_302;
+            // ── σ̂ = 1/‖J_θ⁻¹‖_F
+            let t_309 = t_64 * t_40;
+            let t_310 = t_64 * t_42;
+            let t_311 = t_309 * t_302;
+            let t_312 = t_310 * t_302;
+            let t_313 = t_290 * t_302;
+            let t_314 = t_303 * t_303;
+            let t_315 = t_304 * t_304;
+            let t_316 = t_314 + t_315;
+            let t_317 = t_305 * t_305;
+            let t_318 = t_316 + t_317;
+            let t_319 = t_306 * t_306;
+            let t_320 = t_318 + t_319;
+            let t_321 = t_311 * t_311;
+            let t_322 = t_320 + t_321;
+            let t_323 = t_312 * t_312;
+            let t_324 = t_322 + t_323;
+            let t_325 = t_313 * t_313;
+            let t_326 = t_324 + t_325;
+            let t_327 = t_307 * t_307;
+            let t_328 = t_326 + t_327;
+            let t_329 = t_308 * t_308;
+            let t_330 = t_328 + t_329;
+            let t_331 = rt::math::sqrt(t_330);
+            let t_332 = 1.0 / t_331;
             // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
-            let t_13 = shared[45] * t_10;
-            let t_14 = shared[46] * t_11;
-            let t_15 = t_13 + t_14;
-            let t_16 = shared[47] * t_12;
-            let t_17 = t_15 + t_16;
-            let t_18 = shared[48] * t_10;
-            let t_19 = shared[49] * t_11;
-            let t_20 = t_18 - t_19;
-            let t_21 = shared[50] * t_12;
-            let t_22 = t_20 - t_21;
-            let t_23 = shared[51] * t_10;
-            let t_24 = shared[52] * t_11;
-            let t_25 = t_24 - t_23;
-            let t_26 = shared[53] * t_12;
-            let t_27 = t_25 + t_26;
-            let t_28 = 2.86 * t_17;
-            let t_29 = 2.86 * t_22;
-            let t_30 = 2.52 * t_27;
+            let t_333 = t_303 * t_279;
+            let t_334 = t_304 * t_280;
+            let t_335 = t_333 + t_334;
+            let t_336 = t_305 * t_281;
+            let t_337 = t_335 + t_336;
+            let t_338 = t_306 * t_279;
+            let t_339 = t_311 * t_280;
+            let t_340 = t_338 - t_339;
+            let t_341 = t_312 * t_281;
+            let t_342 = t_340 - t_341;
+            let t_343 = t_313 * t_279;
+            let t_344 = t_307 * t_280;
+            let t_345 = t_344 - t_343;
+            let t_346 = t_308 * t_281;
+            let t_347 = t_345 + t_346;
+            let t_348 = 2.86 * t_337;
+            let t_349 = 2.86 * t_342;
+            let t_350 = 2.52 * t_347;
             // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
-            let t_31 = shared[45] * shared[55];
-            let t_32 = shared[46] * shared[56];
-            let t_33 = t_31 + t_32;
-            let t_34 = shared[47] * shared[57];
-            let t_35 = t_33 + t_34;
-            let t_36 = shared[48] * shared[55];
-            let t_37 = shared[49] * shared[56];
-            let t_38 = t_36 - t_37;
-            let t_39 = shared[50] * shared[57];
-            let t_40 = t_38 - t_39;
-            let t_41 = shared[51] * shared[55];
-            let t_42 = shared[52] * shared[56];
-            let t_43 = t_42 - t_41;
-            let t_44 = shared[53] * shared[57];
-            let t_45 = t_43 + t_44;
-            let t_46 = shared[25] * t_40;
-            let t_47 = shared[24] * t_45;
-            let t_48 = t_46 + t_47;
-            let t_49 = shared[23] * t_40;
-            let t_50 = self.d[2] * t_45;
-            let t_51 = t_49 + t_50;
-            let t_52 = shared[21] * t_35;
-            let t_53 = shared[22] * t_35;
-            let t_54 = shared[40] + t_48;
-            let t_55 = shared[41] + t_51;
-            let t_56 = shared[38] + t_52;
-            let t_57 = shared[39] + t_53;
-            let t_58 = shared[27] + t_54;
-            let t_59 = shared[28] + t_55;
-            let t_60 = shared[4] * t_57;
-            let t_61 = (-0.0009963334927466918) * t_58;
-            let t_62 = (-0.001690451388315109) * t_59;
-            let t_63 = (-0.0009963334927466918) * t_56;
-            let t_64 = -t_60;
+            let t_351 = 1.0 / t_169;
+            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
+            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
+            let a_x_p_ddot_d_2: f64 = x.p_ddot_d[2];
+            let t_352 = qd_theta2 * t_34;
+            let t_353 = t_352 + t_257;
+            let t_354 = qd_theta2 * t_353;
+            let t_355 = d_C1 * t_259;
+            let t_356 = d_S1 * t_262;
+            let t_357 = qd_theta1 * t_356;
+            let t_358 = t_355 + t_357;
+            let t_359 = t_183 * t_26;
+            let t_360 = t_354 + t_359;
+            let t_361 = a_x_p_ddot_d_0 + t_360;
+            let t_362 = a_x_p_ddot_d_1 + t_358;
+            let t_363 = a_x_p_ddot_d_2 - t_266;
+            let t_364 = t_303 * t_361;
+            let t_365 = t_304 * t_362;
+            let t_366 = t_364 + t_365;
+            let t_367 = t_305 * t_363;
+            let t_368 = t_366 + t_367;
+            let t_369 = t_306 * t_361;
+            let t_370 = t_311 * t_362;
+            let t_371 = t_369 - t_370;
+            let t_372 = t_312 * t_363;
+            let t_373 = t_371 - t_372;
+            let t_374 = t_313 * t_361;
+            let t_375 = t_307 * t_362;
+            let t_376 = t_375 - t_374;
+            let t_377 = t_308 * t_363;
+            let t_378 = t_376 + t_377;
+            let t_379 = t_109 * t_373;
+            let t_380 = t_107 * t_378;
+            let t_381 = t_379 + t_380;
+            let t_382 = t_104 * t_373;
+            let t_383 = self.d[2] * t_378;
+            let t_384 = t_382 + t_383;
+            let t_385 = t_100 * t_368;
+            let t_386 = t_103 * t_368;
+            let t_387 = t_241 + t_381;
+            let t_388 = t_246 + t_384;
+            let t_389 = t_229 + t_385;
+            let t_390 = t_236 + t_386;
+            let t_391 = t_176 + t_387;
+            let t_392 = t_177 + t_388;
+            let t_393 = t_351 * t_390;
+            let t_394 = (-0.0009963334927466918) * t_391;
+            let t_395 = (-0.001690451388315109) * t_392;
+            let t_396 = (-0.0009963334927466918) * t_389;
+            let t_397 = -t_393;
+            let a_x_chi1_0: f64 = x.chi1[0];
+            let a_x_chi1_1: f64 = x.chi1[1];
+            let a_x_chi1_2: f64 = x.chi1[2];
+            let a_x_chi1_3: f64 = x.chi1[3];
             // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
-            let t_65 = 559.3169920000008 * shared[6];
-            let t_66 = 559.3169920000008 * shared[7];
-            let t_67 = t_65 - shared[10];
-            let t_68 = t_66 - shared[11];
-            let t_69 = q_ey2 - t_61;
-            let t_70 = q_ey3 - t_62;
-            let t_71 = q_ez2 - t_63;
-            let t_72 = q_ez3 + t_60;
-            let t_73 = shared[14] * t_69;
-            let t_74 = shared[26] * t_70;
-            let t_75 = t_73 + t_74;
-            let t_76 = shared[26] * t_69;
-            let t_77 = self.d[1] * t_70;
-            let t_78 = t_76 + t_77;
-            let t_79 = shared[0] * t_71;
-            let t_80 = shared[1] * t_72;
-            let t_81 = t_79 + t_80;
-            let t_82 = shared[1] * t_71;
-            let t_83 = shared[2] * t_72;
-            let t_84 = t_82 + t_83;
-            let t_85 = 3091.33312 * shared[58];
-            let t_86 = 3091.33312 * shared[59];
-            let t_87 = t_85 - shared[8];
-            let t_88 = t_86 - shared[9];
-            let t_89 = 44.54400000000001 * t_75;
-            let t_90 = 44.54400000000001 * t_78;
-            let t_91 = 22.27199999999999 * t_81;
-            let t_92 = 22.27199999999999 * t_84;
+            let t_398 = self.d[1] * a_x_chi1_1;
+            let t_399 = t_112 * a_x_chi1_2;
+            let t_400 = t_119 * a_x_chi1_3;
+            let t_401 = t_399 + t_400;
+            let t_402 = t_119 * a_x_chi1_2;
+            let t_403 = t_125 * a_x_chi1_3;
+            let t_404 = t_402 + t_403;
+            let t_405 = 1003.6800000000003 * a_x_chi1_0;
+            let t_406 = 591.5579749363338 * a_x_chi1_1;
+            let t_407 = 1003.6800000000003 * a_x_chi1_2;
+            let t_408 = t_169 * a_x_chi1_3;
+            let t_409 = 559.3169920000008 * t_401;
+            let t_410 = 559.3169920000008 * t_404;
+            let t_411 = t_409 - t_407;
+            let t_412 = t_410 - t_408;
+            let t_413 = a_x_chi1_0 * t_130;
+            let t_414 = a_x_chi1_1 * t_135;
+            let t_415 = t_413 + t_414;
+            let t_416 = a_x_chi1_0 * t_135;
+            let t_417 = t_398 + t_416;
+            let t_418 = q_ey2 - t_394;
+            let t_419 = q_ey3 - t_395;
+            let t_420 = q_ez2 - t_396;
+            let t_421 = q_ez3 + t_393;
+            let t_422 = t_130 * t_418;
+            let t_423 = t_135 * t_419;
+            let t_424 = t_422 + t_423;
+            let t_425 = t_135 * t_418;
+            let t_426 = self.d[1] * t_419;
+            let t_427 = t_425 + t_426;
+            let t_428 = t_112 * t_420;
+            let t_429 = t_119 * t_421;
+            let t_430 = t_428 + t_429;
+            let t_431 = t_119 * t_420;
+            let t_432 = t_125 * t_421;
+            let t_433 = t_431 + t_432;
+            let t_434 = 3091.33312 * t_415;
+            let t_435 = 3091.33312 * t_417;
+            let t_436 = t_434 - t_405;
+            let t_437 = t_435 - t_406;
+            let t_438 = 44.54400000000001 * t_424;
+            let t_439 = 44.54400000000001 * t_427;
+            let t_440 = 22.27199999999999 * t_430;
+            let t_441 = 22.27199999999999 * t_433;
             // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
-            let t_93 = t_87 + t_89;
-            let t_94 = t_88 + t_90;
-            let t_95 = t_67 + t_91;
-            let t_96 = t_68 + t_92;
-            let t_97 = shared[36] * t_95;
-            let t_98 = shared[37] * t_96;
-            let t_99 = t_97 + t_98;
-            let t_100 = shared[33] * t_93;
-            let t_101 = shared[35] * t_94;
-            let t_102 = t_100 + t_101;
-            let t_103 = shared[32] * t_93;
-            let t_104 = shared[34] * t_94;
-            let t_105 = t_103 + t_104;
-            let t_106 = 2.86 * t_99;
-            let t_107 = 2.86 * t_102;
-            let t_108 = 2.52 * t_105;
+            let t_442 = t_436 + t_438;
+            let t_443 = t_437 + t_439;
+            let t_444 = t_411 + t_440;
+            let t_445 = t_412 + t_441;
+            let t_446 = t_166 * t_444;
+            let t_447 = t_167 * t_445;
+            let t_448 = t_446 + t_447;
+            let t_449 = t_159 * t_442;
+            let t_450 = t_165 * t_443;
+            let t_451 = t_449 + t_450;
+            let t_452 = t_157 * t_442;
+            let t_453 = t_163 * t_443;
+            let t_454 = t_452 + t_453;
+            let t_455 = 2.86 * t_448;
+            let t_456 = 2.86 * t_451;
+            let t_457 = 2.52 * t_454;
             // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
-            let t_109 = 16.0 * shared[42];
-            let t_110 = 16.0 * shared[43];
-            let t_111 = 8.0 * shared[44];
-            let t_112 = 1003.6800000000003 * t_69;
-            let t_113 = 591.5579749363338 * t_70;
-            let t_114 = 1003.6800000000003 * t_71;
-            let t_115 = shared[3] * t_72;
-            let t_116 = 3091.33312 * t_75;
-            let t_117 = 3091.33312 * t_78;
-            let t_118 = 559.3169920000008 * t_81;
-            let t_119 = 559.3169920000008 * t_84;
-            let t_120 = t_116 - t_112;
-            let t_121 = t_117 - t_113;
-            let t_122 = t_118 - t_114;
-            let t_123 = t_119 - t_115;
-            let t_124 = t_1 * shared[45];
-            let t_125 = t_2 * shared[46];
-            let t_126 = t_124 + t_125;
-            let t_127 = t_3 * shared[47];
-            let t_128 = t_126 + t_127;
-            let t_129 = t_1 * shared[48];
-            let t_130 = t_2 * shared[49];
-            let t_131 = t_129 - t_130;
-            let t_132 = t_3 * shared[50];
-            let t_133 = t_131 - t_132;
-            let t_134 = t_1 * shared[51];
-            let t_135 = t_2 * shared[52];
-            let t_136 = t_135 - t_134;
-            let t_137 = t_3 * shared[53];
-            let t_138 = t_136 + t_137;
-            let t_139 = 2.86 * t_128;
-            let t_140 = 2.86 * t_133;
-            let t_141 = 2.52 * t_138;
-            let t_142 = shared[45] * t_109;
-            let t_143 = shared[46] * t_110;
-            let t_144 = t_142 + t_143;
-            let t_145 = shared[47] * t_111;
-            let t_146 = t_144 + t_145;
-            let t_147 = shared[48] * t_109;
-            let t_148 = shared[49] * t_110;
-            let t_149 = t_147 - t_148;
-            let t_150 = shared[50] * t_111;
-            let t_151 = t_149 - t_150;
-            let t_152 = shared[51] * t_109;
-            let t_153 = shared[52] * t_110;
-            let t_154 = t_153 - t_152;
-            let t_155 = shared[53] * t_111;
-            let t_156 = t_154 + t_155;
-            let t_157 = 0.02234375 * t_146;
-            let t_158 = 0.02234375 * t_151;
-            let t_159 = 0.0196875 * t_156;
-            let t_160 = t_67 * shared[36];
-            let t_161 = t_68 * shared[37];
-            let t_162 = t_160 + t_161;
-            let t_163 = shared[33] * t_87;
-            let t_164 = shared[35] * t_88;
-            let t_165 = t_163 + t_164;
-            let t_166 = shared[32] * t_87;
-            let t_167 = shared[34] * t_88;
-            let t_168 = t_166 + t_167;
-            let t_169 = 2.86 * t_162;
-            let t_170 = 2.86 * t_165;
-            let t_171 = 2.52 * t_168;
-            let t_172 = shared[36] * t_122;
-            let t_173 = shared[37] * t_123;
-            let t_174 = t_172 + t_173;
-            let t_175 = shared[33] * t_120;
-            let t_176 = shared[35] * t_121;
-            let t_177 = t_175 + t_176;
-            let t_178 = shared[32] * t_120;
-            let t_179 = shared[34] * t_121;
-            let t_180 = t_178 + t_179;
-            let t_181 = 0.02234375 * t_174;
-            let t_182 = 0.02234375 * t_177;
-            let t_183 = 0.0196875 * t_180;
-            if !(shared[29] > 0.0) {
+            let t_458 = 16.0 * t_270;
+            let t_459 = 16.0 * t_271;
+            let t_460 = 8.0 * t_272;
+            let t_461 = 1003.6800000000003 * t_418;
+            let t_462 = 591.5579749363338 * t_419;
+            let t_463 = 1003.6800000000003 * t_420;
+            let t_464 = t_169 * t_421;
+            let t_465 = 3091.33312 * t_424;
+            let t_466 = 3091.33312 * t_427;
+            let t_467 = 559.3169920000008 * t_430;
+            let t_468 = 559.3169920000008 * t_433;
+            let t_469 = t_465 - t_461;
+            let t_470 = t_466 - t_462;
+            let t_471 = t_467 - t_463;
+            let t_472 = t_468 - t_464;
+            let t_473 = t_267 * t_303;
+            let t_474 = t_268 * t_304;
+            let t_475 = t_473 + t_474;
+            let t_476 = t_269 * t_305;
+            let t_477 = t_475 + t_476;
+            let t_478 = t_267 * t_306;
+            let t_479 = t_268 * t_311;
+            let t_480 = t_478 - t_479;
+            let t_481 = t_269 * t_312;
+            let t_482 = t_480 - t_481;
+            let t_483 = t_267 * t_313;
+            let t_484 = t_268 * t_307;
+            let t_485 = t_484 - t_483;
+            let t_486 = t_269 * t_308;
+            let t_487 = t_485 + t_486;
+            let t_488 = 2.86 * t_477;
+            let t_489 = 2.86 * t_482;
+            let t_490 = 2.52 * t_487;
+            let t_491 = t_303 * t_458;
+            let t_492 = t_304 * t_459;
+            let t_493 = t_491 + t_492;
+            let t_494 = t_305 * t_460;
+            let t_495 = t_493 + t_494;
+            let t_496 = t_306 * t_458;
+            let t_497 = t_311 * t_459;
+            let t_498 = t_496 - t_497;
+            let t_499 = t_312 * t_460;
+            let t_500 = t_498 - t_499;
+            let t_501 = t_313 * t_458;
+            let t_502 = t_307 * t_459;
+            let t_503 = t_502 - t_501;
+            let t_504 = t_308 * t_460;
+            let t_505 = t_503 + t_504;
+            let t_506 = 0.02234375 * t_495;
+            let t_507 = 0.02234375 * t_500;
+            let t_508 = 0.0196875 * t_505;
+            let t_509 = t_411 * t_166;
+            let t_510 = t_412 * t_167;
+            let t_511 = t_509 + t_510;
+            let t_512 = t_159 * t_436;
+            let t_513 = t_165 * t_437;
+            let t_514 = t_512 + t_513;
+            let t_515 = t_157 * t_436;
+            let t_516 = t_163 * t_437;
+            let t_517 = t_515 + t_516;
+            let t_518 = 2.86 * t_511;
+            let t_519 = 2.86 * t_514;
+            let t_520 = 2.52 * t_517;
+            let t_521 = t_166 * t_471;
+            let t_522 = t_167 * t_472;
+            let t_523 = t_521 + t_522;
+            let t_524 = t_159 * t_469;
+            let t_525 = t_165 * t_470;
+            let t_526 = t_524 + t_525;
+            let t_527 = t_157 * t_469;
+            let t_528 = t_163 * t_470;
+            let t_529 = t_527 + t_528;
+            let t_530 = 0.02234375 * t_523;
+            let t_531 = 0.02234375 * t_526;
+            let t_532 = 0.0196875 * t_529;
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_533 = 0.000000000001 * t_138;
+            let t_534 = t_138 - t_533;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_535 = 0.000000000001 * t_141;
+            let t_536 = t_141 - t_535;
+            // ── pivot 3 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_537 = 0.000000000001 * t_146;
+            let t_538 = t_152 - t_537;
+            // ── pivot 4 of the LDLᵀ of K22(theta, 0)
+            let t_539 = 0.000000000001 * t_169;
+            let t_540 = t_169 - t_539;
+            if !(t_534 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21ᵀM21(theta, 0)",
                     pivot: 1,
                 });
             }
-            if !(shared[30] > 0.0) {
+            if !(t_536 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21ᵀM21(theta, 0)",
                     pivot: 2,
                 });
             }
-            if !(shared[31] > 0.0) {
+            if !(t_538 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21ᵀM21(theta, 0)",
                     pivot: 3,
                 });
             }
-            if !(shared[5] > 0.0) {
+            if !(t_540 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "K22(theta, 0)",
                     pivot: 4,
                 });
             }
-            v_refg[0] = t_28; // v_refg(1)
-            v_refg[1] = t_29; // v_refg(2)
-            v_refg[2] = t_30; // v_refg(3)
-            v_reff[0] = t_106; // v_reff(1)
-            v_reff[1] = t_107; // v_reff(2)
-            v_reff[2] = t_108; // v_reff(3)
-            err[0] = shared[42]; // err(1)
-            err[1] = shared[43]; // err(2)
-            err[2] = shared[44]; // err(3)
-            chi2[0] = t_69; // chi2(1)
-            chi2[1] = t_70; // chi2(2)
-            chi2[2] = t_71; // chi2(3)
-            chi2[3] = t_72; // chi2(4)
-            e_bar[0] = t_61; // e_bar(1)
-            e_bar[1] = t_62; // e_bar(2)
-            e_bar[2] = t_63; // e_bar(3)
-            e_bar[3] = t_64; // e_bar(4)
-            sigma[0] = shared[54]; // sigma
-            vz_held[0] = t_139; // vz_held(1)
-            vz_held[1] = t_140; // vz_held(2)
-            vz_held[2] = t_141; // vz_held(3)
-            vz_step[0] = t_157; // vz_step(1)
-            vz_step[1] = t_158; // vz_step(2)
-            vz_step[2] = t_159; // vz_step(3)
-            vchi_held[0] = t_169; // vchi_held(1)
-            vchi_held[1] = t_170; // vchi_held(2)
-            vchi_held[2] = t_171; // vchi_held(3)
-            vchi_step[0] = t_181; // vchi_step(1)
-            vchi_step[1] = t_182; // vchi_step(2)
-            vchi_step[2] = t_183; // vchi_step(3)
+            v_refg[0] = t_348; // v_refg(1)
+            v_refg[1] = t_349; // v_refg(2)
+            v_refg[2] = t_350; // v_refg(3)
+            v_reff[0] = t_455; // v_reff(1)
+            v_reff[1] = t_456; // v_reff(2)
+            v_reff[2] = t_457; // v_reff(3)
+            err[0] = t_270; // err(1)
+            err[1] = t_271; // err(2)
+            err[2] = t_272; // err(3)
+            chi2[0] = t_418; // chi2(1)
+            chi2[1] = t_419; // chi2(2)
+            chi2[2] = t_420; // chi2(3)
+            chi2[3] = t_421; // chi2(4)
+            e_bar[0] = t_394; // e_bar(1)
+            e_bar[1] = t_395; // e_bar(2)
+            e_bar[2] = t_396; // e_bar(3)
+            e_bar[3] = t_397; // e_bar(4)
+            sigma[0] = t_332; // sigma
+            vz_held[0] = t_488; // vz_held(1)
+            vz_held[1] = t_489; // vz_held(2)
+            vz_held[2] = t_490; // vz_held(3)
+            vz_step[0] = t_506; // vz_step(1)
+            vz_step[1] = t_507; // vz_step(2)
+            vz_step[2] = t_508; // vz_step(3)
+            vchi_held[0] = t_518; // vchi_held(1)
+            vchi_held[1] = t_519; // vchi_held(2)
+            vchi_held[2] = t_520; // vchi_held(3)
+            vchi_step[0] = t_530; // vchi_step(1)
+            vchi_step[1] = t_531; // vchi_step(2)
+            vchi_step[2] = t_532; // vchi_step(3)
             Ok(())
         }
     }

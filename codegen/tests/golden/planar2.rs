@@ -1079,15 +1079,29 @@ pub mod generated {
             e_ddot[0] = t_130; // e_ddot
             Ok(())
         }
-        /// What `control_tick` and `control_tick_spec` both compute (nothing here reads a setting `control_tick_spec` folds in): computed once, read by both from the 20 values returned.
-        #[inline(always)]
-        fn control_tick_shared(
+        /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
+        ///
+        /// Generated: 188 ops (64 add/sub, 116 mul, 3 div, 0 neg, 4 sin/cos/tan/exp/ln, 1 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_tick(
             &self,
             theta: &rt::nalgebra::SVector<f64, 2usize>,
             e: &rt::nalgebra::SVector<f64, 1usize>,
             theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
             x: &rt::ControlInput<2, 1>,
-        ) -> [f64; 20] {
+            v_refg: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            v_reff: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            err: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            chi2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            vz_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vz_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
             let q_q1: f64 = theta[0];
             let q_q2: f64 = theta[1];
             let q_w: f64 = e[0];
@@ -1164,90 +1178,6 @@ pub mod generated {
             let t_50 = t_46 + t_49;
             let a_x_p_d_0: f64 = x.p_d[0];
             let a_x_p_d_1: f64 = x.p_d[1];
-            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
-            let t_51 = a_x_p_d_0 - t_9;
-            let t_52 = a_x_p_d_1 - t_7;
-            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
-            let t_53 = t_13 * t_8;
-            let t_54 = t_6 - t_11;
-            let t_55 = t_14 * t_9;
-            let t_56 = t_53 - t_55;
-            let t_57 = 1.0 / t_56;
-            let t_58 = t_8 * t_57;
-            let t_59 = t_54 * t_57;
-            let t_60 = t_13 * t_57;
-            // ── σ̂ = 1/‖J_θ⁻¹‖_F
-            let t_61 = t_9 * t_57;
-            let t_62 = t_58 * t_58;
-            let t_63 = t_59 * t_59;
-            let t_64 = t_62 + t_63;
-            let t_65 = t_61 * t_61;
-            let t_66 = t_64 + t_65;
-            let t_67 = t_60 * t_60;
-            let t_68 = t_66 + t_67;
-            let t_69 = rt::math::sqrt(t_68);
-            let t_70 = 1.0 / t_69;
-            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
-            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
-            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
-            let t_71 = a_x_p_ddot_d_0 - t_45;
-            let t_72 = a_x_p_ddot_d_1 - t_50;
-            let a_x_chi1_0: f64 = x.chi1[0];
-            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
-            let t_73 = 277.77777777777777 * a_x_chi1_0;
-            // ── pivot 1 of the LDLᵀ of M21M21ᵀ(theta, 0)
-            let t_74 = 0.000000000001 * t_21;
-            let t_75 = t_21 - t_74;
-            [
-                t_13,
-                t_14,
-                t_8,
-                t_25,
-                t_19,
-                t_75,
-                t_23,
-                t_24,
-                t_31,
-                t_9,
-                t_51,
-                t_52,
-                t_58,
-                t_59,
-                t_61,
-                t_60,
-                t_70,
-                t_71,
-                t_72,
-                t_73,
-            ]
-        }
-        /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
-        ///
-        /// Generated: 188 ops (64 add/sub, 116 mul, 3 div, 0 neg, 4 sin/cos/tan/exp/ln, 1 sqrt).
-        ///
-        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-        #[inline]
-        pub fn control_tick(
-            &self,
-            theta: &rt::nalgebra::SVector<f64, 2usize>,
-            e: &rt::nalgebra::SVector<f64, 1usize>,
-            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
-            x: &rt::ControlInput<2, 1>,
-            v_refg: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            v_reff: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            err: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            chi2: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
-            e_bar: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
-            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
-            vz_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            vz_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            vchi_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            vchi_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-        ) -> Result<(), rt::Singular> {
-            let shared = self.control_tick_shared(theta, e, theta_dot, x);
-            let q_w: f64 = e[0];
-            let qd_q1: f64 = theta_dot[0];
-            let qd_q2: f64 = theta_dot[1];
             let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
             let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
             let a_x_z_0: f64 = x.z[0];
@@ -1261,150 +1191,180 @@ pub mod generated {
             let a_x_ki_1_0: f64 = x.ki[(1, 0)];
             let a_x_ki_1_1: f64 = x.ki[(1, 1)];
             // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
-            let t_1 = a_x_kp_0_0 * shared[10];
-            let t_2 = a_x_kp_0_1 * shared[11];
-            let t_3 = t_1 + t_2;
-            let t_4 = a_x_kp_1_0 * shared[10];
-            let t_5 = a_x_kp_1_1 * shared[11];
-            let t_6 = t_4 + t_5;
-            let t_7 = a_x_z_0 * a_x_ki_0_0;
-            let t_8 = a_x_z_1 * a_x_ki_0_1;
-            let t_9 = t_7 + t_8;
-            let t_10 = a_x_z_0 * a_x_ki_1_0;
-            let t_11 = a_x_z_1 * a_x_ki_1_1;
-            let t_12 = t_10 + t_11;
-            let t_13 = a_x_p_dot_d_0 + t_3;
-            let t_14 = a_x_p_dot_d_1 + t_6;
-            let t_15 = t_9 + t_13;
-            let t_16 = t_12 + t_14;
+            let t_51 = a_x_p_d_0 - t_9;
+            let t_52 = a_x_p_d_1 - t_7;
+            let t_53 = a_x_kp_0_0 * t_51;
+            let t_54 = a_x_kp_0_1 * t_52;
+            let t_55 = t_53 + t_54;
+            let t_56 = a_x_kp_1_0 * t_51;
+            let t_57 = a_x_kp_1_1 * t_52;
+            let t_58 = t_56 + t_57;
+            let t_59 = a_x_z_0 * a_x_ki_0_0;
+            let t_60 = a_x_z_1 * a_x_ki_0_1;
+            let t_61 = t_59 + t_60;
+            let t_62 = a_x_z_0 * a_x_ki_1_0;
+            let t_63 = a_x_z_1 * a_x_ki_1_1;
+            let t_64 = t_62 + t_63;
+            let t_65 = a_x_p_dot_d_0 + t_55;
+            let t_66 = a_x_p_dot_d_1 + t_58;
+            let t_67 = t_61 + t_65;
+            let t_68 = t_64 + t_66;
+            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
+            let t_69 = t_13 * t_8;
+            let t_70 = t_6 - t_11;
+            let t_71 = t_14 * t_9;
+            let t_72 = t_69 - t_71;
+            let t_73 = 1.0 / t_72;
+            let t_74 = t_8 * t_73;
+            let t_75 = t_70 * t_73;
+            let t_76 = t_13 * t_73;
+            // ── σ̂ = 1/‖J_θ⁻¹‖_F
+            let t_77 = t_9 * t_73;
+            let t_78 = t_74 * t_74;
+            let t_79 = t_75 * t_75;
+            let t_80 = t_78 + t_79;
+            let t_81 = t_77 * t_77;
+            let t_82 = t_80 + t_81;
+            let t_83 = t_76 * t_76;
+            let t_84 = t_82 + t_83;
+            let t_85 = rt::math::sqrt(t_84);
+            let t_86 = 1.0 / t_85;
             let a_x_omega_0: f64 = x.omega[0];
             let a_x_omega_1: f64 = x.omega[1];
             // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
-            let t_17 = t_15 * shared[12];
-            let t_18 = t_16 * shared[13];
-            let t_19 = t_17 + t_18;
-            let t_20 = t_15 * shared[14];
-            let t_21 = t_16 * shared[15];
-            let t_22 = t_21 - t_20;
-            let t_23 = a_x_omega_0 * t_19;
-            let t_24 = a_x_omega_1 * t_22;
+            let t_87 = t_67 * t_74;
+            let t_88 = t_68 * t_75;
+            let t_89 = t_87 + t_88;
+            let t_90 = t_67 * t_77;
+            let t_91 = t_68 * t_76;
+            let t_92 = t_91 - t_90;
+            let t_93 = a_x_omega_0 * t_89;
+            let t_94 = a_x_omega_1 * t_92;
             // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
-            let t_25 = qd_q1 * shared[0];
-            let t_26 = qd_q2 * shared[1];
-            let t_27 = t_25 + t_26;
-            let t_28 = qd_q2 * shared[2];
+            let t_95 = qd_q1 * t_13;
+            let t_96 = qd_q2 * t_14;
+            let t_97 = t_95 + t_96;
+            let t_98 = qd_q2 * t_8;
+            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
+            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
             let a_x_eq18: f64 = x.eq18;
             let a_x_commanded: f64 = x.commanded;
-            let t_29 = qd_q1 * shared[9];
-            let t_30 = t_28 + t_29;
-            let t_31 = a_x_p_dot_d_0 - t_27;
-            let t_32 = a_x_p_dot_d_1 - t_30;
-            let t_33 = a_x_kp_0_0 * t_31;
-            let t_34 = a_x_kp_0_1 * t_32;
-            let t_35 = t_33 + t_34;
-            let t_36 = a_x_kp_1_0 * t_31;
-            let t_37 = a_x_kp_1_1 * t_32;
-            let t_38 = t_36 + t_37;
-            let t_39 = a_x_ki_0_0 * shared[10];
-            let t_40 = a_x_ki_0_1 * shared[11];
-            let t_41 = t_39 + t_40;
-            let t_42 = a_x_ki_1_0 * shared[10];
-            let t_43 = a_x_ki_1_1 * shared[11];
-            let t_44 = t_42 + t_43;
-            let t_45 = t_35 + t_41;
-            let t_46 = t_38 + t_44;
-            let t_47 = a_x_commanded * t_45;
-            let t_48 = a_x_commanded * t_46;
-            let t_49 = t_47 + shared[17];
-            let t_50 = t_48 + shared[18];
-            let t_51 = shared[12] * t_49;
-            let t_52 = shared[13] * t_50;
-            let t_53 = t_51 + t_52;
-            let t_54 = shared[14] * t_49;
-            let t_55 = shared[15] * t_50;
-            let t_56 = t_55 - t_54;
-            let t_57 = shared[4] * t_53;
-            let t_58 = 0.3 * t_56;
-            let t_59 = t_57 + t_58;
-            let t_60 = shared[8] + t_59;
-            let t_61 = a_x_eq18 * t_60;
-            let t_62 = shared[3] + t_61;
-            let t_63 = (-0.0036) * t_62;
+            let t_99 = qd_q1 * t_9;
+            let t_100 = t_98 + t_99;
+            let t_101 = a_x_p_dot_d_0 - t_97;
+            let t_102 = a_x_p_dot_d_1 - t_100;
+            let t_103 = a_x_kp_0_0 * t_101;
+            let t_104 = a_x_kp_0_1 * t_102;
+            let t_105 = t_103 + t_104;
+            let t_106 = a_x_kp_1_0 * t_101;
+            let t_107 = a_x_kp_1_1 * t_102;
+            let t_108 = t_106 + t_107;
+            let t_109 = a_x_ki_0_0 * t_51;
+            let t_110 = a_x_ki_0_1 * t_52;
+            let t_111 = t_109 + t_110;
+            let t_112 = a_x_ki_1_0 * t_51;
+            let t_113 = a_x_ki_1_1 * t_52;
+            let t_114 = t_112 + t_113;
+            let t_115 = t_105 + t_111;
+            let t_116 = t_108 + t_114;
+            let t_117 = a_x_commanded * t_115;
+            let t_118 = a_x_commanded * t_116;
+            let t_119 = a_x_p_ddot_d_0 - t_45;
+            let t_120 = a_x_p_ddot_d_1 - t_50;
+            let t_121 = t_117 + t_119;
+            let t_122 = t_118 + t_120;
+            let t_123 = t_74 * t_121;
+            let t_124 = t_75 * t_122;
+            let t_125 = t_123 + t_124;
+            let t_126 = t_77 * t_121;
+            let t_127 = t_76 * t_122;
+            let t_128 = t_127 - t_126;
+            let t_129 = t_19 * t_125;
+            let t_130 = 0.3 * t_128;
+            let t_131 = t_129 + t_130;
+            let t_132 = t_31 + t_131;
+            let t_133 = a_x_eq18 * t_132;
+            let t_134 = t_25 + t_133;
+            let t_135 = (-0.0036) * t_134;
             let a_x_chi1_0: f64 = x.chi1[0];
             let a_x_c1_0: f64 = x.c1[0];
             let a_x_c2_0: f64 = x.c2[0];
             let a_x_kappa: f64 = x.kappa;
             // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
-            let t_64 = q_w - t_63;
-            let t_65 = 0.5 * a_x_chi1_0;
-            let t_66 = 0.5 * t_64;
-            let t_67 = a_x_kappa * shared[19];
-            let t_68 = a_x_c1_0 * t_65;
-            let t_69 = t_68 - t_67;
-            let t_70 = a_x_c2_0 * t_66;
+            let t_136 = q_w - t_135;
+            let t_137 = 0.5 * a_x_chi1_0;
+            let t_138 = 0.5 * t_136;
+            let t_139 = 277.77777777777777 * a_x_chi1_0;
+            let t_140 = a_x_kappa * t_139;
+            let t_141 = a_x_c1_0 * t_137;
+            let t_142 = t_141 - t_140;
+            let t_143 = a_x_c2_0 * t_138;
             // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
-            let t_71 = t_69 + t_70;
-            let t_72 = shared[6] * t_71;
-            let t_73 = shared[7] * t_71;
-            let t_74 = a_x_omega_0 * t_72;
-            let t_75 = a_x_omega_1 * t_73;
+            let t_144 = t_142 + t_143;
+            let t_145 = t_23 * t_144;
+            let t_146 = t_24 * t_144;
+            let t_147 = a_x_omega_0 * t_145;
+            let t_148 = a_x_omega_1 * t_146;
             let a_x_ts: f64 = x.ts;
             // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
-            let t_76 = 277.77777777777777 * t_64;
-            let t_77 = a_x_kappa * t_76;
-            let t_78 = a_x_c1_0 * t_66;
-            let t_79 = t_78 - t_77;
-            let t_80 = t_9 * shared[12];
-            let t_81 = t_12 * shared[13];
-            let t_82 = t_80 + t_81;
-            let t_83 = t_9 * shared[14];
-            let t_84 = t_12 * shared[15];
-            let t_85 = t_84 - t_83;
-            let t_86 = a_x_omega_0 * t_82;
-            let t_87 = a_x_omega_1 * t_85;
-            let t_88 = shared[12] * t_41;
-            let t_89 = shared[13] * t_44;
-            let t_90 = t_88 + t_89;
-            let t_91 = shared[14] * t_41;
-            let t_92 = shared[15] * t_44;
-            let t_93 = t_92 - t_91;
-            let t_94 = a_x_ts * t_90;
-            let t_95 = a_x_ts * t_93;
-            let t_96 = a_x_omega_0 * t_94;
-            let t_97 = a_x_omega_1 * t_95;
-            let t_98 = shared[6] * t_69;
-            let t_99 = shared[7] * t_69;
-            let t_100 = a_x_omega_0 * t_98;
-            let t_101 = a_x_omega_1 * t_99;
-            let t_102 = shared[6] * t_79;
-            let t_103 = shared[7] * t_79;
-            let t_104 = a_x_ts * t_102;
-            let t_105 = a_x_ts * t_103;
-            let t_106 = a_x_omega_0 * t_104;
-            let t_107 = a_x_omega_1 * t_105;
-            if !(shared[5] > 0.0) {
+            let t_149 = 277.77777777777777 * t_136;
+            let t_150 = a_x_kappa * t_149;
+            let t_151 = a_x_c1_0 * t_138;
+            let t_152 = t_151 - t_150;
+            let t_153 = t_61 * t_74;
+            let t_154 = t_64 * t_75;
+            let t_155 = t_153 + t_154;
+            let t_156 = t_61 * t_77;
+            let t_157 = t_64 * t_76;
+            let t_158 = t_157 - t_156;
+            let t_159 = a_x_omega_0 * t_155;
+            let t_160 = a_x_omega_1 * t_158;
+            let t_161 = t_74 * t_111;
+            let t_162 = t_75 * t_114;
+            let t_163 = t_161 + t_162;
+            let t_164 = t_77 * t_111;
+            let t_165 = t_76 * t_114;
+            let t_166 = t_165 - t_164;
+            let t_167 = a_x_ts * t_163;
+            let t_168 = a_x_ts * t_166;
+            let t_169 = a_x_omega_0 * t_167;
+            let t_170 = a_x_omega_1 * t_168;
+            let t_171 = t_23 * t_142;
+            let t_172 = t_24 * t_142;
+            let t_173 = a_x_omega_0 * t_171;
+            let t_174 = a_x_omega_1 * t_172;
+            let t_175 = t_23 * t_152;
+            let t_176 = t_24 * t_152;
+            let t_177 = a_x_ts * t_175;
+            let t_178 = a_x_ts * t_176;
+            let t_179 = a_x_omega_0 * t_177;
+            let t_180 = a_x_omega_1 * t_178;
+            // ── pivot 1 of the LDLᵀ of M21M21ᵀ(theta, 0)
+            let t_181 = 0.000000000001 * t_21;
+            let t_182 = t_21 - t_181;
+            if !(t_182 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21M21ᵀ(theta, 0)",
                     pivot: 1,
                 });
             }
-            v_refg[0] = t_23; // v_refg(1)
-            v_refg[1] = t_24; // v_refg(2)
-            v_reff[0] = t_74; // v_reff(1)
-            v_reff[1] = t_75; // v_reff(2)
-            err[0] = shared[10]; // err(1)
-            err[1] = shared[11]; // err(2)
-            chi2[0] = t_64; // chi2
-            e_bar[0] = t_63; // e_bar
-            sigma[0] = shared[16]; // sigma
-            vz_held[0] = t_86; // vz_held(1)
-            vz_held[1] = t_87; // vz_held(2)
-            vz_step[0] = t_96; // vz_step(1)
-            vz_step[1] = t_97; // vz_step(2)
-            vchi_held[0] = t_100; // vchi_held(1)
-            vchi_held[1] = t_101; // vchi_held(2)
-            vchi_step[0] = t_106; // vchi_step(1)
-            vchi_step[1] = t_107; // vchi_step(2)
+            v_refg[0] = t_93; // v_refg(1)
+            v_refg[1] = t_94; // v_refg(2)
+            v_reff[0] = t_147; // v_reff(1)
+            v_reff[1] = t_148; // v_reff(2)
+            err[0] = t_51; // err(1)
+            err[1] = t_52; // err(2)
+            chi2[0] = t_136; // chi2
+            e_bar[0] = t_135; // e_bar
+            sigma[0] = t_86; // sigma
+            vz_held[0] = t_159; // vz_held(1)
+            vz_held[1] = t_160; // vz_held(2)
+            vz_step[0] = t_169; // vz_step(1)
+            vz_step[1] = t_170; // vz_step(2)
+            vchi_held[0] = t_173; // vchi_held(1)
+            vchi_held[1] = t_174; // vchi_held(2)
+            vchi_step[0] = t_179; // vchi_step(1)
+            vchi_step[1] = t_180; // vchi_step(2)
             Ok(())
         }
         /// `control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`.
@@ -1430,108 +1390,212 @@ pub mod generated {
             vchi_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
             vchi_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
         ) -> Result<(), rt::Singular> {
-            let shared = self.control_tick_shared(theta, e, theta_dot, x);
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
             let q_w: f64 = e[0];
+            // ── p = f(θ, e), eq (1)
+            // c1 (planar2.toml:29)
+            let d_c1 = rt::math::cos(q_q1);
+            // s1 (planar2.toml:30)
+            let d_s1 = rt::math::sin(q_q1);
+            let t_1 = q_q1 + q_q2;
+            // c12 (planar2.toml:31)
+            let d_c12 = rt::math::cos(t_1);
+            // s12 (planar2.toml:32)
+            let d_s12 = rt::math::sin(t_1);
+            // elbow[0] (planar2.toml:34)
+            let d_elbow_0 = 0.4 * d_c1;
+            // elbow[1] (planar2.toml:34)
+            let d_elbow_1 = 0.4 * d_s1;
+            let t_2 = 0.6 * d_c12;
+            let t_3 = q_w * d_s12;
+            let t_4 = 0.6 * d_s12;
+            let t_5 = d_elbow_1 + t_4;
+            let t_6 = q_w * d_c12;
+            let t_7 = t_5 + t_6;
+            let t_8 = t_2 - t_3;
+            let t_9 = d_elbow_0 + t_8;
+            // ── J_θ(θ, e) = ∂p/∂θ, eq (3)
+            let t_10 = (-0.4) * d_s1;
+            let t_11 = (-0.6) * d_s12;
+            let t_12 = t_10 + t_11;
+            let t_13 = t_12 - t_6;
+            let t_14 = t_11 - t_6;
+            // ── M21(θ, 0)
+            let t_15 = d_c1 * d_c12;
+            let t_16 = d_s1 * d_s12;
+            let t_17 = t_15 + t_16;
+            let t_18 = 0.2 * t_17;
+            let t_19 = 0.3 + t_18;
+            // ── M21⁺(θ, 0) = (M21ᵀM21)⁻¹M21ᵀ by LDLᵀ, eq (48)
+            let t_20 = t_19 * t_19;
+            let t_21 = t_20 + 0.09;
+            let t_22 = 1.0 / t_21;
+            let t_23 = t_19 * t_22;
+            let t_24 = 0.3 * t_22;
+            // ── g2(θ, 0)
+            let t_25 = 4.905 * d_c12;
+            let qd_q1: f64 = theta_dot[0];
+            // ── h2(θ, θ̇, 0, 0)
+            let t_26 = d_c1 * d_s12;
+            let t_27 = d_s1 * d_c12;
+            let t_28 = t_26 - t_27;
+            let t_29 = qd_q1 * t_28;
+            let t_30 = qd_q1 * t_29;
+            let t_31 = 0.2 * t_30;
+            let qd_q2: f64 = theta_dot[1];
+            // ── J̇_θ θ̇ at e = 0
+            let t_32 = (-0.4) * d_c1;
+            let t_33 = (-0.6) * d_c12;
+            let t_34 = t_32 + t_33;
+            let t_35 = qd_q1 * t_12;
+            let t_36 = qd_q2 * t_11;
+            let t_37 = t_35 + t_36;
+            let t_38 = qd_q1 * t_34;
+            let t_39 = qd_q2 * t_33;
+            let t_40 = t_38 + t_39;
+            let t_41 = qd_q1 * t_40;
+            let t_42 = qd_q1 * t_33;
+            let t_43 = t_39 + t_42;
+            let t_44 = qd_q2 * t_43;
+            let t_45 = t_41 + t_44;
+            let t_46 = qd_q1 * t_37;
+            let t_47 = qd_q1 * t_11;
+            let t_48 = t_36 + t_47;
+            let t_49 = qd_q2 * t_48;
+            let t_50 = t_46 + t_49;
+            let a_x_p_d_0: f64 = x.p_d[0];
+            let a_x_p_d_1: f64 = x.p_d[1];
             let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
             let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
             let a_x_z_0: f64 = x.z[0];
             let a_x_z_1: f64 = x.z[1];
             // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
-            let t_1 = 5.0 * shared[10];
-            let t_2 = 5.0 * shared[11];
-            let t_3 = 10.0 * a_x_z_0;
-            let t_4 = 10.0 * a_x_z_1;
-            let t_5 = a_x_p_dot_d_0 + t_1;
-            let t_6 = a_x_p_dot_d_1 + t_2;
-            let t_7 = t_3 + t_5;
-            let t_8 = t_4 + t_6;
+            let t_51 = a_x_p_d_0 - t_9;
+            let t_52 = a_x_p_d_1 - t_7;
+            let t_53 = 5.0 * t_51;
+            let t_54 = 5.0 * t_52;
+            let t_55 = 10.0 * a_x_z_0;
+            let t_56 = 10.0 * a_x_z_1;
+            let t_57 = a_x_p_dot_d_0 + t_53;
+            let t_58 = a_x_p_dot_d_1 + t_54;
+            let t_59 = t_55 + t_57;
+            let t_60 = t_56 + t_58;
+            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
+            let t_61 = t_13 * t_8;
+            let t_62 = t_6 - t_11;
+            let t_63 = t_14 * t_9;
+            let t_64 = t_61 - t_63;
+            let t_65 = 1.0 / t_64;
+            let t_66 = t_8 * t_65;
+            let t_67 = t_62 * t_65;
+            let t_68 = t_13 * t_65;
+            // ── σ̂ = 1/‖J_θ⁻¹‖_F
+            let t_69 = t_9 * t_65;
+            let t_70 = t_66 * t_66;
+            let t_71 = t_67 * t_67;
+            let t_72 = t_70 + t_71;
+            let t_73 = t_69 * t_69;
+            let t_74 = t_72 + t_73;
+            let t_75 = t_68 * t_68;
+            let t_76 = t_74 + t_75;
+            let t_77 = rt::math::sqrt(t_76);
+            let t_78 = 1.0 / t_77;
             // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
-            let t_9 = shared[12] * t_7;
-            let t_10 = shared[13] * t_8;
-            let t_11 = t_9 + t_10;
-            let t_12 = shared[14] * t_7;
-            let t_13 = shared[15] * t_8;
-            let t_14 = t_13 - t_12;
-            let t_15 = 2.0 * t_11;
-            let t_16 = 2.0 * t_14;
+            let t_79 = t_66 * t_59;
+            let t_80 = t_67 * t_60;
+            let t_81 = t_79 + t_80;
+            let t_82 = t_69 * t_59;
+            let t_83 = t_68 * t_60;
+            let t_84 = t_83 - t_82;
+            let t_85 = 2.0 * t_81;
+            let t_86 = 2.0 * t_84;
+            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
+            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
             // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
-            let t_17 = shared[12] * shared[17];
-            let t_18 = shared[13] * shared[18];
-            let t_19 = t_17 + t_18;
-            let t_20 = shared[14] * shared[17];
-            let t_21 = shared[15] * shared[18];
-            let t_22 = t_21 - t_20;
-            let t_23 = shared[4] * t_19;
-            let t_24 = 0.3 * t_22;
-            let t_25 = t_23 + t_24;
-            let t_26 = shared[8] + t_25;
-            let t_27 = shared[3] + t_26;
-            let t_28 = (-0.0036) * t_27;
+            let t_87 = a_x_p_ddot_d_0 - t_45;
+            let t_88 = a_x_p_ddot_d_1 - t_50;
+            let t_89 = t_66 * t_87;
+            let t_90 = t_67 * t_88;
+            let t_91 = t_89 + t_90;
+            let t_92 = t_69 * t_87;
+            let t_93 = t_68 * t_88;
+            let t_94 = t_93 - t_92;
+            let t_95 = t_19 * t_91;
+            let t_96 = 0.3 * t_94;
+            let t_97 = t_95 + t_96;
+            let t_98 = t_31 + t_97;
+            let t_99 = t_25 + t_98;
+            let t_100 = (-0.0036) * t_99;
             let a_x_chi1_0: f64 = x.chi1[0];
             // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
-            let t_29 = q_w - t_28;
-            let t_30 = 400.00000000000017 * a_x_chi1_0;
-            let t_31 = t_30 - shared[19];
-            let t_32 = 19.999999999999996 * t_29;
+            let t_101 = 277.77777777777777 * a_x_chi1_0;
+            let t_102 = q_w - t_100;
+            let t_103 = 400.00000000000017 * a_x_chi1_0;
+            let t_104 = t_103 - t_101;
+            let t_105 = 19.999999999999996 * t_102;
             // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
-            let t_33 = t_31 + t_32;
-            let t_34 = shared[6] * t_33;
-            let t_35 = shared[7] * t_33;
-            let t_36 = 2.0 * t_34;
-            let t_37 = 2.0 * t_35;
+            let t_106 = t_104 + t_105;
+            let t_107 = t_23 * t_106;
+            let t_108 = t_24 * t_106;
+            let t_109 = 2.0 * t_107;
+            let t_110 = 2.0 * t_108;
             // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
-            let t_38 = 10.0 * shared[10];
-            let t_39 = 10.0 * shared[11];
-            let t_40 = 277.77777777777777 * t_29;
-            let t_41 = 400.00000000000017 * t_29;
-            let t_42 = t_41 - t_40;
-            let t_43 = shared[12] * t_3;
-            let t_44 = shared[13] * t_4;
-            let t_45 = t_43 + t_44;
-            let t_46 = shared[14] * t_3;
-            let t_47 = shared[15] * t_4;
-            let t_48 = t_47 - t_46;
-            let t_49 = 2.0 * t_45;
-            let t_50 = 2.0 * t_48;
-            let t_51 = shared[12] * t_38;
-            let t_52 = shared[13] * t_39;
-            let t_53 = t_51 + t_52;
-            let t_54 = shared[14] * t_38;
-            let t_55 = shared[15] * t_39;
-            let t_56 = t_55 - t_54;
-            let t_57 = 0.01 * t_53;
-            let t_58 = 0.01 * t_56;
-            let t_59 = shared[6] * t_31;
-            let t_60 = shared[7] * t_31;
-            let t_61 = 2.0 * t_59;
-            let t_62 = 2.0 * t_60;
-            let t_63 = shared[6] * t_42;
-            let t_64 = shared[7] * t_42;
-            let t_65 = 0.01 * t_63;
-            let t_66 = 0.01 * t_64;
-            if !(shared[5] > 0.0) {
+            let t_111 = 10.0 * t_51;
+            let t_112 = 10.0 * t_52;
+            let t_113 = 277.77777777777777 * t_102;
+            let t_114 = 400.00000000000017 * t_102;
+            let t_115 = t_114 - t_113;
+            let t_116 = t_66 * t_55;
+            let t_117 = t_67 * t_56;
+            let t_118 = t_116 + t_117;
+            let t_119 = t_69 * t_55;
+            let t_120 = t_68 * t_56;
+            let t_121 = t_120 - t_119;
+            let t_122 = 2.0 * t_118;
+            let t_123 = 2.0 * t_121;
+            let t_124 = t_66 * t_111;
+            let t_125 = t_67 * t_112;
+            let t_126 = t_124 + t_125;
+            let t_127 = t_69 * t_111;
+            let t_128 = t_68 * t_112;
+            let t_129 = t_128 - t_127;
+            let t_130 = 0.01 * t_126;
+            let t_131 = 0.01 * t_129;
+            let t_132 = t_23 * t_104;
+            let t_133 = t_24 * t_104;
+            let t_134 = 2.0 * t_132;
+            let t_135 = 2.0 * t_133;
+            let t_136 = t_23 * t_115;
+            let t_137 = t_24 * t_115;
+            let t_138 = 0.01 * t_136;
+            let t_139 = 0.01 * t_137;
+            // ── pivot 1 of the LDLᵀ of M21M21ᵀ(theta, 0)
+            let t_140 = 0.000000000001 * t_21;
+            let t_141 = t_21 - t_140;
+            if !(t_141 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21M21ᵀ(theta, 0)",
                     pivot: 1,
                 });
             }
-            v_refg[0] = t_15; // v_refg(1)
-            v_refg[1] = t_16; // v_refg(2)
-            v_reff[0] = t_36; // v_reff(1)
-            v_reff[1] = t_37; // v_reff(2)
-            err[0] = shared[10]; // err(1)
-            err[1] = shared[11]; // err(2)
-            chi2[0] = t_29; // chi2
-            e_bar[0] = t_28; // e_bar
-            sigma[0] = shared[16]; // sigma
-            vz_held[0] = t_49; // vz_held(1)
-            vz_held[1] = t_50; // vz_held(2)
-            vz_step[0] = t_57; // vz_step(1)
-            vz_step[1] = t_58; // vz_step(2)
-            vchi_held[0] = t_61; // vchi_held(1)
-            vchi_held[1] = t_62; // vchi_held(2)
-            vchi_step[0] = t_65; // vchi_step(1)
-            vchi_step[1] = t_66; // vchi_step(2)
+            v_refg[0] = t_85; // v_refg(1)
+            v_refg[1] = t_86; // v_refg(2)
+            v_reff[0] = t_109; // v_reff(1)
+            v_reff[1] = t_110; // v_reff(2)
+            err[0] = t_51; // err(1)
+            err[1] = t_52; // err(2)
+            chi2[0] = t_102; // chi2
+            e_bar[0] = t_100; // e_bar
+            sigma[0] = t_78; // sigma
+            vz_held[0] = t_122; // vz_held(1)
+            vz_held[1] = t_123; // vz_held(2)
+            vz_step[0] = t_130; // vz_step(1)
+            vz_step[1] = t_131; // vz_step(2)
+            vchi_held[0] = t_134; // vchi_held(1)
+            vchi_held[1] = t_135; // vchi_held(2)
+            vchi_step[0] = t_138; // vchi_step(1)
+            vchi_step[1] = t_139; // vchi_step(2)
             Ok(())
         }
     }

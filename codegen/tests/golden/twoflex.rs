@@ -2018,15 +2018,29 @@ pub mod generated {
             e_ddot[1] = t_385; // e_ddot(2)
             Ok(())
         }
-        /// What `control_tick` and `control_tick_spec` both compute (nothing here reads a setting `control_tick_spec` folds in): computed once, read by both from the 32 values returned.
-        #[inline(always)]
-        fn control_tick_shared(
+        /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
+        ///
+        /// Generated: 295 ops (107 add/sub, 177 mul, 4 div, 0 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
+        ///
+        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
+        #[inline]
+        pub fn control_tick(
             &self,
             theta: &rt::nalgebra::SVector<f64, 2usize>,
             e: &rt::nalgebra::SVector<f64, 2usize>,
             theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
             x: &rt::ControlInput<2, 2>,
-        ) -> [f64; 32] {
+            v_refg: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            v_reff: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            err: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            chi2: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            e_bar: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
+            vz_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vz_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+            vchi_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) -> Result<(), rt::Singular> {
             let q_q1: f64 = theta[0];
             let q_q2: f64 = theta[1];
             let q_w1: f64 = e[0];
@@ -2167,114 +2181,6 @@ pub mod generated {
             let t_116 = t_112 + t_115;
             let a_x_p_d_0: f64 = x.p_d[0];
             let a_x_p_d_1: f64 = x.p_d[1];
-            // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
-            let t_117 = a_x_p_d_0 - t_14;
-            let t_118 = a_x_p_d_1 - t_16;
-            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
-            let t_119 = t_12 - t_19;
-            let t_120 = t_13 * t_21;
-            let t_121 = t_20 * t_14;
-            let t_122 = t_120 - t_121;
-            let t_123 = 1.0 / t_122;
-            let t_124 = t_13 * t_123;
-            let t_125 = t_119 * t_123;
-            let t_126 = t_21 * t_123;
-            // ── σ̂ = 1/‖J_θ⁻¹‖_F
-            let t_127 = t_14 * t_123;
-            let t_128 = t_124 * t_124;
-            let t_129 = t_125 * t_125;
-            let t_130 = t_128 + t_129;
-            let t_131 = t_127 * t_127;
-            let t_132 = t_130 + t_131;
-            let t_133 = t_126 * t_126;
-            let t_134 = t_132 + t_133;
-            let t_135 = rt::math::sqrt(t_134);
-            let t_136 = 1.0 / t_135;
-            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
-            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
-            // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
-            let t_137 = a_x_p_ddot_d_0 - t_111;
-            let t_138 = a_x_p_ddot_d_1 - t_116;
-            let a_x_chi1_0: f64 = x.chi1[0];
-            let a_x_chi1_1: f64 = x.chi1[1];
-            // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
-            let t_139 = t_46 * a_x_chi1_0;
-            let t_140 = t_42 * a_x_chi1_1;
-            let t_141 = t_139 + t_140;
-            let t_142 = t_42 * a_x_chi1_0;
-            let t_143 = 0.4 * a_x_chi1_1;
-            let t_144 = t_142 + t_143;
-            let t_145 = 4800.0 * a_x_chi1_0;
-            let t_146 = 493.8271604938271 * a_x_chi1_1;
-            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
-            let t_147 = 0.000000000001 * t_49;
-            let t_148 = t_49 - t_147;
-            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
-            let t_149 = 0.000000000001 * t_54;
-            let t_150 = t_59 - t_149;
-            [
-                t_20,
-                t_13,
-                t_30,
-                t_34,
-                t_38,
-                t_42,
-                t_46,
-                t_73,
-                t_76,
-                t_148,
-                t_150,
-                t_64,
-                t_66,
-                t_70,
-                t_72,
-                t_92,
-                t_95,
-                t_14,
-                t_21,
-                t_117,
-                t_118,
-                t_124,
-                t_125,
-                t_127,
-                t_126,
-                t_136,
-                t_137,
-                t_138,
-                t_141,
-                t_144,
-                t_145,
-                t_146,
-            ]
-        }
-        /// One controller tick, straight-line from the model terms to the commands: the gross-motion law of eq (13) with J_theta^-1 = adj/det and the singularity measure, e_bar of eq (18), the vibration law of eq (46)-(48) through M21+, and the voltages the integrator bound needs; every setting read from `x`.
-        ///
-        /// Generated: 295 ops (107 add/sub, 177 mul, 4 div, 0 neg, 6 sin/cos/tan/exp/ln, 1 sqrt).
-        ///
-        /// Returns `Err(Singular)` without touching the outputs when a pivot of the factorised matrix is not positive (the matrix is singular or a value is not finite).
-        #[inline]
-        pub fn control_tick(
-            &self,
-            theta: &rt::nalgebra::SVector<f64, 2usize>,
-            e: &rt::nalgebra::SVector<f64, 2usize>,
-            theta_dot: &rt::nalgebra::SVector<f64, 2usize>,
-            x: &rt::ControlInput<2, 2>,
-            v_refg: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            v_reff: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            err: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            chi2: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            e_bar: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            sigma: &mut rt::nalgebra::SMatrix<f64, 1, 1>,
-            vz_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            vz_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            vchi_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-            vchi_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-        ) -> Result<(), rt::Singular> {
-            let shared = self.control_tick_shared(theta, e, theta_dot, x);
-            let q_w1: f64 = e[0];
-            let q_w2: f64 = e[1];
-            let qd_q1: f64 = theta_dot[0];
-            let qd_q2: f64 = theta_dot[1];
             let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
             let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
             let a_x_z_0: f64 = x.z[0];
@@ -2288,192 +2194,234 @@ pub mod generated {
             let a_x_ki_1_0: f64 = x.ki[(1, 0)];
             let a_x_ki_1_1: f64 = x.ki[(1, 1)];
             // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
-            let t_1 = a_x_kp_0_0 * shared[19];
-            let t_2 = a_x_kp_0_1 * shared[20];
-            let t_3 = t_1 + t_2;
-            let t_4 = a_x_kp_1_0 * shared[19];
-            let t_5 = a_x_kp_1_1 * shared[20];
-            let t_6 = t_4 + t_5;
-            let t_7 = a_x_z_0 * a_x_ki_0_0;
-            let t_8 = a_x_z_1 * a_x_ki_0_1;
-            let t_9 = t_7 + t_8;
-            let t_10 = a_x_z_0 * a_x_ki_1_0;
-            let t_11 = a_x_z_1 * a_x_ki_1_1;
-            let t_12 = t_10 + t_11;
-            let t_13 = a_x_p_dot_d_0 + t_3;
-            let t_14 = a_x_p_dot_d_1 + t_6;
-            let t_15 = t_9 + t_13;
-            let t_16 = t_12 + t_14;
+            let t_117 = a_x_p_d_0 - t_14;
+            let t_118 = a_x_p_d_1 - t_16;
+            let t_119 = a_x_kp_0_0 * t_117;
+            let t_120 = a_x_kp_0_1 * t_118;
+            let t_121 = t_119 + t_120;
+            let t_122 = a_x_kp_1_0 * t_117;
+            let t_123 = a_x_kp_1_1 * t_118;
+            let t_124 = t_122 + t_123;
+            let t_125 = a_x_z_0 * a_x_ki_0_0;
+            let t_126 = a_x_z_1 * a_x_ki_0_1;
+            let t_127 = t_125 + t_126;
+            let t_128 = a_x_z_0 * a_x_ki_1_0;
+            let t_129 = a_x_z_1 * a_x_ki_1_1;
+            let t_130 = t_128 + t_129;
+            let t_131 = a_x_p_dot_d_0 + t_121;
+            let t_132 = a_x_p_dot_d_1 + t_124;
+            let t_133 = t_127 + t_131;
+            let t_134 = t_130 + t_132;
+            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
+            let t_135 = t_12 - t_19;
+            let t_136 = t_13 * t_21;
+            let t_137 = t_20 * t_14;
+            let t_138 = t_136 - t_137;
+            let t_139 = 1.0 / t_138;
+            let t_140 = t_13 * t_139;
+            let t_141 = t_135 * t_139;
+            let t_142 = t_21 * t_139;
+            // ── σ̂ = 1/‖J_θ⁻¹‖_F
+            let t_143 = t_14 * t_139;
+            let t_144 = t_140 * t_140;
+            let t_145 = t_141 * t_141;
+            let t_146 = t_144 + t_145;
+            let t_147 = t_143 * t_143;
+            let t_148 = t_146 + t_147;
+            let t_149 = t_142 * t_142;
+            let t_150 = t_148 + t_149;
+            let t_151 = rt::math::sqrt(t_150);
+            let t_152 = 1.0 / t_151;
             let a_x_omega_0: f64 = x.omega[0];
             let a_x_omega_1: f64 = x.omega[1];
             // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
-            let t_17 = t_15 * shared[21];
-            let t_18 = t_16 * shared[22];
-            let t_19 = t_17 + t_18;
-            let t_20 = t_15 * shared[23];
-            let t_21 = t_16 * shared[24];
-            let t_22 = t_21 - t_20;
-            let t_23 = a_x_omega_0 * t_19;
-            let t_24 = a_x_omega_1 * t_22;
+            let t_153 = t_133 * t_140;
+            let t_154 = t_134 * t_141;
+            let t_155 = t_153 + t_154;
+            let t_156 = t_133 * t_143;
+            let t_157 = t_134 * t_142;
+            let t_158 = t_157 - t_156;
+            let t_159 = a_x_omega_0 * t_155;
+            let t_160 = a_x_omega_1 * t_158;
             // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
-            let t_25 = qd_q2 * shared[0];
-            let t_26 = qd_q2 * shared[1];
+            let t_161 = qd_q2 * t_20;
+            let t_162 = qd_q2 * t_13;
+            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
+            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
             let a_x_eq18: f64 = x.eq18;
             let a_x_commanded: f64 = x.commanded;
-            let t_27 = qd_q1 * shared[18];
-            let t_28 = t_25 + t_27;
-            let t_29 = qd_q1 * shared[17];
-            let t_30 = t_26 + t_29;
-            let t_31 = a_x_p_dot_d_0 - t_28;
-            let t_32 = a_x_p_dot_d_1 - t_30;
-            let t_33 = a_x_kp_0_0 * t_31;
-            let t_34 = a_x_kp_0_1 * t_32;
-            let t_35 = t_33 + t_34;
-            let t_36 = a_x_kp_1_0 * t_31;
-            let t_37 = a_x_kp_1_1 * t_32;
-            let t_38 = t_36 + t_37;
-            let t_39 = a_x_ki_0_0 * shared[19];
-            let t_40 = a_x_ki_0_1 * shared[20];
-            let t_41 = t_39 + t_40;
-            let t_42 = a_x_ki_1_0 * shared[19];
-            let t_43 = a_x_ki_1_1 * shared[20];
-            let t_44 = t_42 + t_43;
-            let t_45 = t_35 + t_41;
-            let t_46 = t_38 + t_44;
-            let t_47 = a_x_commanded * t_45;
-            let t_48 = a_x_commanded * t_46;
-            let t_49 = t_47 + shared[26];
-            let t_50 = t_48 + shared[27];
-            let t_51 = shared[21] * t_49;
-            let t_52 = shared[22] * t_50;
-            let t_53 = t_51 + t_52;
-            let t_54 = shared[23] * t_49;
-            let t_55 = shared[24] * t_50;
-            let t_56 = t_55 - t_54;
-            let t_57 = shared[4] * t_53;
-            let t_58 = shared[3] * t_56;
-            let t_59 = t_57 + t_58;
-            let t_60 = shared[2] * t_53;
-            let t_61 = 0.18000000000000002 * t_56;
-            let t_62 = t_60 + t_61;
-            let t_63 = shared[15] + t_59;
-            let t_64 = shared[16] + t_62;
-            let t_65 = a_x_eq18 * t_63;
-            let t_66 = a_x_eq18 * t_64;
-            let t_67 = shared[8] + t_65;
-            let t_68 = shared[7] + t_66;
-            let t_69 = (-0.00020833333333333335) * t_67;
-            let t_70 = (-0.0020250000000000003) * t_68;
+            let t_163 = qd_q1 * t_21;
+            let t_164 = t_161 + t_163;
+            let t_165 = qd_q1 * t_14;
+            let t_166 = t_162 + t_165;
+            let t_167 = a_x_p_dot_d_0 - t_164;
+            let t_168 = a_x_p_dot_d_1 - t_166;
+            let t_169 = a_x_kp_0_0 * t_167;
+            let t_170 = a_x_kp_0_1 * t_168;
+            let t_171 = t_169 + t_170;
+            let t_172 = a_x_kp_1_0 * t_167;
+            let t_173 = a_x_kp_1_1 * t_168;
+            let t_174 = t_172 + t_173;
+            let t_175 = a_x_ki_0_0 * t_117;
+            let t_176 = a_x_ki_0_1 * t_118;
+            let t_177 = t_175 + t_176;
+            let t_178 = a_x_ki_1_0 * t_117;
+            let t_179 = a_x_ki_1_1 * t_118;
+            let t_180 = t_178 + t_179;
+            let t_181 = t_171 + t_177;
+            let t_182 = t_174 + t_180;
+            let t_183 = a_x_commanded * t_181;
+            let t_184 = a_x_commanded * t_182;
+            let t_185 = a_x_p_ddot_d_0 - t_111;
+            let t_186 = a_x_p_ddot_d_1 - t_116;
+            let t_187 = t_183 + t_185;
+            let t_188 = t_184 + t_186;
+            let t_189 = t_140 * t_187;
+            let t_190 = t_141 * t_188;
+            let t_191 = t_189 + t_190;
+            let t_192 = t_143 * t_187;
+            let t_193 = t_142 * t_188;
+            let t_194 = t_193 - t_192;
+            let t_195 = t_38 * t_191;
+            let t_196 = t_34 * t_194;
+            let t_197 = t_195 + t_196;
+            let t_198 = t_30 * t_191;
+            let t_199 = 0.18000000000000002 * t_194;
+            let t_200 = t_198 + t_199;
+            let t_201 = t_92 + t_197;
+            let t_202 = t_95 + t_200;
+            let t_203 = a_x_eq18 * t_201;
+            let t_204 = a_x_eq18 * t_202;
+            let t_205 = t_76 + t_203;
+            let t_206 = t_73 + t_204;
+            let t_207 = (-0.00020833333333333335) * t_205;
+            let t_208 = (-0.0020250000000000003) * t_206;
+            let a_x_chi1_0: f64 = x.chi1[0];
+            let a_x_chi1_1: f64 = x.chi1[1];
             let a_x_c1_0: f64 = x.c1[0];
             let a_x_c1_1: f64 = x.c1[1];
             let a_x_c2_0: f64 = x.c2[0];
             let a_x_c2_1: f64 = x.c2[1];
             let a_x_kappa: f64 = x.kappa;
             // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
-            let t_71 = q_w1 - t_69;
-            let t_72 = q_w2 - t_70;
-            let t_73 = shared[6] * t_71;
-            let t_74 = shared[5] * t_72;
-            let t_75 = t_73 + t_74;
-            let t_76 = shared[5] * t_71;
-            let t_77 = 0.4 * t_72;
-            let t_78 = t_76 + t_77;
-            let t_79 = a_x_kappa * shared[30];
-            let t_80 = a_x_kappa * shared[31];
-            let t_81 = a_x_c1_0 * shared[28];
-            let t_82 = a_x_c1_1 * shared[29];
-            let t_83 = t_81 - t_79;
-            let t_84 = t_82 - t_80;
-            let t_85 = a_x_c2_0 * t_75;
-            let t_86 = a_x_c2_1 * t_78;
+            let t_209 = q_w1 - t_207;
+            let t_210 = q_w2 - t_208;
+            let t_211 = t_46 * a_x_chi1_0;
+            let t_212 = t_42 * a_x_chi1_1;
+            let t_213 = t_211 + t_212;
+            let t_214 = t_42 * a_x_chi1_0;
+            let t_215 = 0.4 * a_x_chi1_1;
+            let t_216 = t_214 + t_215;
+            let t_217 = t_46 * t_209;
+            let t_218 = t_42 * t_210;
+            let t_219 = t_217 + t_218;
+            let t_220 = t_42 * t_209;
+            let t_221 = 0.4 * t_210;
+            let t_222 = t_220 + t_221;
+            let t_223 = 4800.0 * a_x_chi1_0;
+            let t_224 = 493.8271604938271 * a_x_chi1_1;
+            let t_225 = a_x_kappa * t_223;
+            let t_226 = a_x_kappa * t_224;
+            let t_227 = a_x_c1_0 * t_213;
+            let t_228 = a_x_c1_1 * t_216;
+            let t_229 = t_227 - t_225;
+            let t_230 = t_228 - t_226;
+            let t_231 = a_x_c2_0 * t_219;
+            let t_232 = a_x_c2_1 * t_222;
             // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
-            let t_87 = t_83 + t_85;
-            let t_88 = t_84 + t_86;
-            let t_89 = shared[12] * t_87;
-            let t_90 = shared[14] * t_88;
-            let t_91 = t_89 + t_90;
-            let t_92 = shared[11] * t_87;
-            let t_93 = shared[13] * t_88;
-            let t_94 = t_92 + t_93;
-            let t_95 = a_x_omega_0 * t_91;
-            let t_96 = a_x_omega_1 * t_94;
+            let t_233 = t_229 + t_231;
+            let t_234 = t_230 + t_232;
+            let t_235 = t_66 * t_233;
+            let t_236 = t_72 * t_234;
+            let t_237 = t_235 + t_236;
+            let t_238 = t_64 * t_233;
+            let t_239 = t_70 * t_234;
+            let t_240 = t_238 + t_239;
+            let t_241 = a_x_omega_0 * t_237;
+            let t_242 = a_x_omega_1 * t_240;
             let a_x_ts: f64 = x.ts;
             // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
-            let t_97 = 4800.0 * t_71;
-            let t_98 = 493.8271604938271 * t_72;
-            let t_99 = a_x_kappa * t_97;
-            let t_100 = a_x_kappa * t_98;
-            let t_101 = a_x_c1_0 * t_75;
-            let t_102 = a_x_c1_1 * t_78;
-            let t_103 = t_101 - t_99;
-            let t_104 = t_102 - t_100;
-            let t_105 = t_9 * shared[21];
-            let t_106 = t_12 * shared[22];
-            let t_107 = t_105 + t_106;
-            let t_108 = t_9 * shared[23];
-            let t_109 = t_12 * shared[24];
-            let t_110 = t_109 - t_108;
-            let t_111 = a_x_omega_0 * t_107;
-            let t_112 = a_x_omega_1 * t_110;
-            let t_113 = shared[21] * t_41;
-            let t_114 = shared[22] * t_44;
-            let t_115 = t_113 + t_114;
-            let t_116 = shared[23] * t_41;
-            let t_117 = shared[24] * t_44;
-            let t_118 = t_117 - t_116;
-            let t_119 = a_x_ts * t_115;
-            let t_120 = a_x_ts * t_118;
-            let t_121 = a_x_omega_0 * t_119;
-            let t_122 = a_x_omega_1 * t_120;
-            let t_123 = shared[12] * t_83;
-            let t_124 = shared[14] * t_84;
-            let t_125 = t_123 + t_124;
-            let t_126 = shared[11] * t_83;
-            let t_127 = shared[13] * t_84;
-            let t_128 = t_126 + t_127;
-            let t_129 = a_x_omega_0 * t_125;
-            let t_130 = a_x_omega_1 * t_128;
-            let t_131 = shared[12] * t_103;
-            let t_132 = shared[14] * t_104;
-            let t_133 = t_131 + t_132;
-            let t_134 = shared[11] * t_103;
-            let t_135 = shared[13] * t_104;
-            let t_136 = t_134 + t_135;
-            let t_137 = a_x_ts * t_133;
-            let t_138 = a_x_ts * t_136;
-            let t_139 = a_x_omega_0 * t_137;
-            let t_140 = a_x_omega_1 * t_138;
-            if !(shared[9] > 0.0) {
+            let t_243 = 4800.0 * t_209;
+            let t_244 = 493.8271604938271 * t_210;
+            let t_245 = a_x_kappa * t_243;
+            let t_246 = a_x_kappa * t_244;
+            let t_247 = a_x_c1_0 * t_219;
+            let t_248 = a_x_c1_1 * t_222;
+            let t_249 = t_247 - t_245;
+            let t_250 = t_248 - t_246;
+            let t_251 = t_127 * t_140;
+            let t_252 = t_130 * t_141;
+            let t_253 = t_251 + t_252;
+            let t_254 = t_127 * t_143;
+            let t_255 = t_130 * t_142;
+            let t_256 = t_255 - t_254;
+            let t_257 = a_x_omega_0 * t_253;
+            let t_258 = a_x_omega_1 * t_256;
+            let t_259 = t_140 * t_177;
+            let t_260 = t_141 * t_180;
+            let t_261 = t_259 + t_260;
+            let t_262 = t_143 * t_177;
+            let t_263 = t_142 * t_180;
+            let t_264 = t_263 - t_262;
+            let t_265 = a_x_ts * t_261;
+            let t_266 = a_x_ts * t_264;
+            let t_267 = a_x_omega_0 * t_265;
+            let t_268 = a_x_omega_1 * t_266;
+            let t_269 = t_66 * t_229;
+            let t_270 = t_72 * t_230;
+            let t_271 = t_269 + t_270;
+            let t_272 = t_64 * t_229;
+            let t_273 = t_70 * t_230;
+            let t_274 = t_272 + t_273;
+            let t_275 = a_x_omega_0 * t_271;
+            let t_276 = a_x_omega_1 * t_274;
+            let t_277 = t_66 * t_249;
+            let t_278 = t_72 * t_250;
+            let t_279 = t_277 + t_278;
+            let t_280 = t_64 * t_249;
+            let t_281 = t_70 * t_250;
+            let t_282 = t_280 + t_281;
+            let t_283 = a_x_ts * t_279;
+            let t_284 = a_x_ts * t_282;
+            let t_285 = a_x_omega_0 * t_283;
+            let t_286 = a_x_omega_1 * t_284;
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_287 = 0.000000000001 * t_49;
+            let t_288 = t_49 - t_287;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_289 = 0.000000000001 * t_54;
+            let t_290 = t_59 - t_289;
+            if !(t_288 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21ᵀM21(theta, 0)",
                     pivot: 1,
                 });
             }
-            if !(shared[10] > 0.0) {
+            if !(t_290 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21ᵀM21(theta, 0)",
                     pivot: 2,
                 });
             }
-            v_refg[0] = t_23; // v_refg(1)
-            v_refg[1] = t_24; // v_refg(2)
-            v_reff[0] = t_95; // v_reff(1)
-            v_reff[1] = t_96; // v_reff(2)
-            err[0] = shared[19]; // err(1)
-            err[1] = shared[20]; // err(2)
-            chi2[0] = t_71; // chi2(1)
-            chi2[1] = t_72; // chi2(2)
-            e_bar[0] = t_69; // e_bar(1)
-            e_bar[1] = t_70; // e_bar(2)
-            sigma[0] = shared[25]; // sigma
-            vz_held[0] = t_111; // vz_held(1)
-            vz_held[1] = t_112; // vz_held(2)
-            vz_step[0] = t_121; // vz_step(1)
-            vz_step[1] = t_122; // vz_step(2)
-            vchi_held[0] = t_129; // vchi_held(1)
-            vchi_held[1] = t_130; // vchi_held(2)
-            vchi_step[0] = t_139; // vchi_step(1)
-            vchi_step[1] = t_140; // vchi_step(2)
+            v_refg[0] = t_159; // v_refg(1)
+            v_refg[1] = t_160; // v_refg(2)
+            v_reff[0] = t_241; // v_reff(1)
+            v_reff[1] = t_242; // v_reff(2)
+            err[0] = t_117; // err(1)
+            err[1] = t_118; // err(2)
+            chi2[0] = t_209; // chi2(1)
+            chi2[1] = t_210; // chi2(2)
+            e_bar[0] = t_207; // e_bar(1)
+            e_bar[1] = t_208; // e_bar(2)
+            sigma[0] = t_152; // sigma
+            vz_held[0] = t_257; // vz_held(1)
+            vz_held[1] = t_258; // vz_held(2)
+            vz_step[0] = t_267; // vz_step(1)
+            vz_step[1] = t_268; // vz_step(2)
+            vchi_held[0] = t_275; // vchi_held(1)
+            vchi_held[1] = t_276; // vchi_held(2)
+            vchi_step[0] = t_285; // vchi_step(1)
+            vchi_step[1] = t_286; // vchi_step(2)
             Ok(())
         }
         /// `control_tick` with the spec's settings folded in (diagonal K_P, K_I, the drivers' Omega, Ts and the poles; physical time; e_bar of eq (18) with the desired slow acceleration): only the reference and the integrator state are read from `x`.
@@ -2499,148 +2447,327 @@ pub mod generated {
             vchi_held: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
             vchi_step: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
         ) -> Result<(), rt::Singular> {
-            let shared = self.control_tick_shared(theta, e, theta_dot, x);
+            let q_q1: f64 = theta[0];
+            let q_q2: f64 = theta[1];
             let q_w1: f64 = e[0];
             let q_w2: f64 = e[1];
+            // ── p = f(θ, e), eq (1)
+            let t_1 = 3.0 * q_w1;
+            let t_2 = q_q1 + t_1;
+            // a2 (arm.toml:32)
+            let d_a2 = q_q2 + t_2;
+            let c_q_q1 = rt::math::cos(q_q1);
+            let t_3 = 0.5 * c_q_q1;
+            let s_q_q1 = rt::math::sin(q_q1);
+            let t_4 = q_w1 * s_q_q1;
+            // elbow[0] (arm.toml:33)
+            let d_elbow_0 = t_3 - t_4;
+            let t_5 = 0.5 * s_q_q1;
+            let t_6 = q_w1 * c_q_q1;
+            // elbow[1] (arm.toml:33)
+            let d_elbow_1 = t_5 + t_6;
+            let t_7 = rt::math::cos(d_a2);
+            let t_8 = 0.45 * t_7;
+            let t_9 = rt::math::sin(d_a2);
+            let t_10 = q_w2 * t_9;
+            let t_11 = 0.45 * t_9;
+            let t_12 = q_w2 * t_7;
+            let t_13 = t_8 - t_10;
+            let t_14 = d_elbow_0 + t_13;
+            let t_15 = t_11 + t_12;
+            let t_16 = d_elbow_1 + t_15;
+            // ── J_θ(θ, e) = ∂p/∂θ, eq (3)
+            let t_17 = (-0.5) * s_q_q1;
+            let t_18 = t_17 - t_6;
+            let t_19 = (-0.45) * t_9;
+            let t_20 = t_19 - t_12;
+            let t_21 = t_18 + t_20;
+            // ── M21(θ, 0)
+            let t_22 = q_q1 + q_q2;
+            let t_23 = rt::math::cos(t_22);
+            let t_24 = rt::math::sin(t_22);
+            let t_25 = s_q_q1 * t_24;
+            let t_26 = c_q_q1 * t_23;
+            let t_27 = 0.2 * t_26;
+            let t_28 = 0.18000000000000002 + t_27;
+            let t_29 = 0.2 * t_25;
+            let t_30 = t_28 + t_29;
+            let t_31 = 0.18000000000000002 * t_26;
+            let t_32 = 0.24300000000000002 + t_31;
+            let t_33 = 0.18000000000000002 * t_25;
+            let t_34 = t_32 + t_33;
+            let t_35 = 0.45 * t_26;
+            let t_36 = 1.193 + t_35;
+            let t_37 = 0.45 * t_25;
+            let t_38 = t_36 + t_37;
+            // ── M22(θ, 0)
+            let t_39 = 0.4 * t_26;
+            let t_40 = 0.54 + t_39;
+            let t_41 = 0.4 * t_25;
+            let t_42 = t_40 + t_41;
+            let t_43 = 1.08 * t_26;
+            let t_44 = 2.629 + t_43;
+            let t_45 = 1.08 * t_25;
+            let t_46 = t_44 + t_45;
+            // ── M21⁺(θ, 0) = (M21ᵀM21)⁻¹M21ᵀ by LDLᵀ, eq (48)
+            let t_47 = t_38 * t_38;
+            let t_48 = t_30 * t_30;
+            let t_49 = t_47 + t_48;
+            let t_50 = t_34 * t_38;
+            let t_51 = 0.18000000000000002 * t_30;
+            let t_52 = t_50 + t_51;
+            let t_53 = t_34 * t_34;
+            let t_54 = t_53 + 0.032400000000000005;
+            let t_55 = 1.0 / t_49;
+            let t_56 = t_52 * t_55;
+            let t_57 = t_56 * t_56;
+            let t_58 = t_49 * t_57;
+            let t_59 = t_54 - t_58;
+            let t_60 = 1.0 / t_59;
+            let t_61 = t_38 * t_56;
+            let t_62 = t_34 - t_61;
+            let t_63 = t_38 * t_55;
+            let t_64 = t_60 * t_62;
+            let t_65 = t_56 * t_64;
+            let t_66 = t_63 - t_65;
+            let t_67 = t_30 * t_56;
+            let t_68 = 0.18000000000000002 - t_67;
+            let t_69 = t_30 * t_55;
+            let t_70 = t_60 * t_68;
+            let t_71 = t_56 * t_70;
+            let t_72 = t_69 - t_71;
+            // ── g2(θ, 0)
+            let t_73 = 3.9240000000000004 * t_23;
+            let t_74 = 18.639 * c_q_q1;
+            let t_75 = 5.2974000000000006 * t_23;
+            let t_76 = t_74 + t_75;
+            let qd_q1: f64 = theta_dot[0];
+            let qd_q2: f64 = theta_dot[1];
+            // ── h2(θ, θ̇, 0, 0)
+            let t_77 = c_q_q1 * t_24;
+            let t_78 = s_q_q1 * t_23;
+            let t_79 = t_77 - t_78;
+            let t_80 = 0.09000000000000002 * t_79;
+            let t_81 = qd_q1 * t_80;
+            let t_82 = 0.36000000000000004 * t_77;
+            let t_83 = 0.36 * t_78;
+            let t_84 = t_83 - t_82;
+            let t_85 = qd_q2 * t_84;
+            let t_86 = t_81 + t_85;
+            let t_87 = qd_q1 * t_86;
+            let t_88 = t_78 - t_77;
+            let t_89 = qd_q2 * t_88;
+            let t_90 = qd_q2 * t_89;
+            let t_91 = 0.18000000000000002 * t_90;
+            let t_92 = t_87 + t_91;
+            let t_93 = qd_q1 * t_79;
+            let t_94 = qd_q1 * t_93;
+            let t_95 = 0.2 * t_94;
+            // ── J̇_θ θ̇ at e = 0
+            let t_96 = (-0.5) * c_q_q1;
+            let t_97 = (-0.45) * t_24;
+            let t_98 = t_17 + t_97;
+            let t_99 = (-0.45) * t_23;
+            let t_100 = t_96 + t_99;
+            let t_101 = qd_q1 * t_98;
+            let t_102 = qd_q2 * t_97;
+            let t_103 = t_101 + t_102;
+            let t_104 = qd_q1 * t_100;
+            let t_105 = qd_q2 * t_99;
+            let t_106 = t_104 + t_105;
+            let t_107 = qd_q1 * t_106;
+            let t_108 = qd_q1 * t_99;
+            let t_109 = t_105 + t_108;
+            let t_110 = qd_q2 * t_109;
+            let t_111 = t_107 + t_110;
+            let t_112 = qd_q1 * t_103;
+            let t_113 = qd_q1 * t_97;
+            let t_114 = t_102 + t_113;
+            let t_115 = qd_q2 * t_114;
+            let t_116 = t_112 + t_115;
+            let a_x_p_d_0: f64 = x.p_d[0];
+            let a_x_p_d_1: f64 = x.p_d[1];
             let a_x_p_dot_d_0: f64 = x.p_dot_d[0];
             let a_x_p_dot_d_1: f64 = x.p_dot_d[1];
             let a_x_z_0: f64 = x.z[0];
             let a_x_z_1: f64 = x.z[1];
             // ── gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z
-            let t_1 = 10.0 * shared[19];
-            let t_2 = 10.0 * shared[20];
-            let t_3 = 30.0 * a_x_z_0;
-            let t_4 = 30.0 * a_x_z_1;
-            let t_5 = a_x_p_dot_d_0 + t_1;
-            let t_6 = a_x_p_dot_d_1 + t_2;
-            let t_7 = t_3 + t_5;
-            let t_8 = t_4 + t_6;
+            let t_117 = a_x_p_d_0 - t_14;
+            let t_118 = a_x_p_d_1 - t_16;
+            let t_119 = 10.0 * t_117;
+            let t_120 = 10.0 * t_118;
+            let t_121 = 30.0 * a_x_z_0;
+            let t_122 = 30.0 * a_x_z_1;
+            let t_123 = a_x_p_dot_d_0 + t_119;
+            let t_124 = a_x_p_dot_d_1 + t_120;
+            let t_125 = t_121 + t_123;
+            let t_126 = t_122 + t_124;
+            // ── J_θ⁻¹ = adj(J_θ) / det J_θ
+            let t_127 = t_12 - t_19;
+            let t_128 = t_13 * t_21;
+            let t_129 = t_20 * t_14;
+            let t_130 = t_128 - t_129;
+            let t_131 = 1.0 / t_130;
+            let t_132 = t_13 * t_131;
+            let t_133 = t_127 * t_131;
+            let t_134 = t_21 * t_131;
+            // ── σ̂ = 1/‖J_θ⁻¹‖_F
+            let t_135 = t_14 * t_131;
+            let t_136 = t_132 * t_132;
+            let t_137 = t_133 * t_133;
+            let t_138 = t_136 + t_137;
+            let t_139 = t_135 * t_135;
+            let t_140 = t_138 + t_139;
+            let t_141 = t_134 * t_134;
+            let t_142 = t_140 + t_141;
+            let t_143 = rt::math::sqrt(t_142);
+            let t_144 = 1.0 / t_143;
             // ── V_refg = Ω ∘ J_θ⁻¹ u, eq (13)
-            let t_9 = shared[21] * t_7;
-            let t_10 = shared[22] * t_8;
-            let t_11 = t_9 + t_10;
-            let t_12 = shared[23] * t_7;
-            let t_13 = shared[24] * t_8;
-            let t_14 = t_13 - t_12;
-            let t_15 = 1.5 * t_11;
-            let t_16 = 1.5 * t_14;
+            let t_145 = t_132 * t_125;
+            let t_146 = t_133 * t_126;
+            let t_147 = t_145 + t_146;
+            let t_148 = t_135 * t_125;
+            let t_149 = t_134 * t_126;
+            let t_150 = t_149 - t_148;
+            let t_151 = 1.5 * t_147;
+            let t_152 = 1.5 * t_150;
+            let a_x_p_ddot_d_0: f64 = x.p_ddot_d[0];
+            let a_x_p_ddot_d_1: f64 = x.p_ddot_d[1];
             // ── ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ
-            let t_17 = shared[21] * shared[26];
-            let t_18 = shared[22] * shared[27];
-            let t_19 = t_17 + t_18;
-            let t_20 = shared[23] * shared[26];
-            let t_21 = shared[24] * shared[27];
-            let t_22 = t_21 - t_20;
-            let t_23 = shared[4] * t_19;
-            let t_24 = shared[3] * t_22;
-            let t_25 = t_23 + t_24;
-            let t_26 = shared[2] * t_19;
-            let t_27 = 0.18000000000000002 * t_22;
-            let t_28 = t_26 + t_27;
-            let t_29 = shared[15] + t_25;
-            let t_30 = shared[16] + t_28;
-            let t_31 = shared[8] + t_29;
-            let t_32 = shared[7] + t_30;
-            let t_33 = (-0.00020833333333333335) * t_31;
-            let t_34 = (-0.0020250000000000003) * t_32;
+            let t_153 = a_x_p_ddot_d_0 - t_111;
+            let t_154 = a_x_p_ddot_d_1 - t_116;
+            let t_155 = t_132 * t_153;
+            let t_156 = t_133 * t_154;
+            let t_157 = t_155 + t_156;
+            let t_158 = t_135 * t_153;
+            let t_159 = t_134 * t_154;
+            let t_160 = t_159 - t_158;
+            let t_161 = t_38 * t_157;
+            let t_162 = t_34 * t_160;
+            let t_163 = t_161 + t_162;
+            let t_164 = t_30 * t_157;
+            let t_165 = 0.18000000000000002 * t_160;
+            let t_166 = t_164 + t_165;
+            let t_167 = t_92 + t_163;
+            let t_168 = t_95 + t_166;
+            let t_169 = t_76 + t_167;
+            let t_170 = t_73 + t_168;
+            let t_171 = (-0.00020833333333333335) * t_169;
+            let t_172 = (-0.0020250000000000003) * t_170;
+            let a_x_chi1_0: f64 = x.chi1[0];
+            let a_x_chi1_1: f64 = x.chi1[1];
             // ── χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)
-            let t_35 = q_w1 - t_33;
-            let t_36 = q_w2 - t_34;
-            let t_37 = shared[6] * t_35;
-            let t_38 = shared[5] * t_36;
-            let t_39 = t_37 + t_38;
-            let t_40 = shared[5] * t_35;
-            let t_41 = 0.4 * t_36;
-            let t_42 = t_40 + t_41;
-            let t_43 = 1250.0000000000007 * shared[28];
-            let t_44 = 1250.0000000000007 * shared[29];
-            let t_45 = t_43 - shared[30];
-            let t_46 = t_44 - shared[31];
-            let t_47 = 49.999999999999986 * t_39;
-            let t_48 = 49.999999999999986 * t_42;
+            let t_173 = t_46 * a_x_chi1_0;
+            let t_174 = t_42 * a_x_chi1_1;
+            let t_175 = t_173 + t_174;
+            let t_176 = t_42 * a_x_chi1_0;
+            let t_177 = 0.4 * a_x_chi1_1;
+            let t_178 = t_176 + t_177;
+            let t_179 = 4800.0 * a_x_chi1_0;
+            let t_180 = 493.8271604938271 * a_x_chi1_1;
+            let t_181 = q_w1 - t_171;
+            let t_182 = q_w2 - t_172;
+            let t_183 = t_46 * t_181;
+            let t_184 = t_42 * t_182;
+            let t_185 = t_183 + t_184;
+            let t_186 = t_42 * t_181;
+            let t_187 = 0.4 * t_182;
+            let t_188 = t_186 + t_187;
+            let t_189 = 1250.0000000000007 * t_175;
+            let t_190 = 1250.0000000000007 * t_178;
+            let t_191 = t_189 - t_179;
+            let t_192 = t_190 - t_180;
+            let t_193 = 49.999999999999986 * t_185;
+            let t_194 = 49.999999999999986 * t_188;
             // ── V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)
-            let t_49 = t_45 + t_47;
-            let t_50 = t_46 + t_48;
-            let t_51 = shared[12] * t_49;
-            let t_52 = shared[14] * t_50;
-            let t_53 = t_51 + t_52;
-            let t_54 = shared[11] * t_49;
-            let t_55 = shared[13] * t_50;
-            let t_56 = t_54 + t_55;
-            let t_57 = 1.5 * t_53;
-            let t_58 = 1.5 * t_56;
+            let t_195 = t_191 + t_193;
+            let t_196 = t_192 + t_194;
+            let t_197 = t_66 * t_195;
+            let t_198 = t_72 * t_196;
+            let t_199 = t_197 + t_198;
+            let t_200 = t_64 * t_195;
+            let t_201 = t_70 * t_196;
+            let t_202 = t_200 + t_201;
+            let t_203 = 1.5 * t_199;
+            let t_204 = 1.5 * t_202;
             // ── the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each
-            let t_59 = 30.0 * shared[19];
-            let t_60 = 30.0 * shared[20];
-            let t_61 = 4800.0 * t_35;
-            let t_62 = 493.8271604938271 * t_36;
-            let t_63 = 1250.0000000000007 * t_39;
-            let t_64 = 1250.0000000000007 * t_42;
-            let t_65 = t_63 - t_61;
-            let t_66 = t_64 - t_62;
-            let t_67 = shared[21] * t_3;
-            let t_68 = shared[22] * t_4;
-            let t_69 = t_67 + t_68;
-            let t_70 = shared[23] * t_3;
-            let t_71 = shared[24] * t_4;
-            let t_72 = t_71 - t_70;
-            let t_73 = 1.5 * t_69;
-            let t_74 = 1.5 * t_72;
-            let t_75 = shared[21] * t_59;
-            let t_76 = shared[22] * t_60;
-            let t_77 = t_75 + t_76;
-            let t_78 = shared[23] * t_59;
-            let t_79 = shared[24] * t_60;
-            let t_80 = t_79 - t_78;
-            let t_81 = 0.006 * t_77;
-            let t_82 = 0.006 * t_80;
-            let t_83 = shared[12] * t_45;
-            let t_84 = shared[14] * t_46;
-            let t_85 = t_83 + t_84;
-            let t_86 = shared[11] * t_45;
-            let t_87 = shared[13] * t_46;
-            let t_88 = t_86 + t_87;
-            let t_89 = 1.5 * t_85;
-            let t_90 = 1.5 * t_88;
-            let t_91 = shared[12] * t_65;
-            let t_92 = shared[14] * t_66;
-            let t_93 = t_91 + t_92;
-            let t_94 = shared[11] * t_65;
-            let t_95 = shared[13] * t_66;
-            let t_96 = t_94 + t_95;
-            let t_97 = 0.006 * t_93;
-            let t_98 = 0.006 * t_96;
-            if !(shared[9] > 0.0) {
+            let t_205 = 30.0 * t_117;
+            let t_206 = 30.0 * t_118;
+            let t_207 = 4800.0 * t_181;
+            let t_208 = 493.8271604938271 * t_182;
+            let t_209 = 1250.0000000000007 * t_185;
+            let t_210 = 1250.0000000000007 * t_188;
+            let t_211 = t_209 - t_207;
+            let t_212 = t_210 - t_208;
+            let t_213 = t_132 * t_121;
+            let t_214 = t_133 * t_122;
+            let t_215 = t_213 + t_214;
+            let t_216 = t_135 * t_121;
+            let t_217 = t_134 * t_122;
+            let t_218 = t_217 - t_216;
+            let t_219 = 1.5 * t_215;
+            let t_220 = 1.5 * t_218;
+            let t_221 = t_132 * t_205;
+            let t_222 = t_133 * t_206;
+            let t_223 = t_221 + t_222;
+            let t_224 = t_135 * t_205;
+            let t_225 = t_134 * t_206;
+            let t_226 = t_225 - t_224;
+            let t_227 = 0.006 * t_223;
+            let t_228 = 0.006 * t_226;
+            let t_229 = t_66 * t_191;
+            let t_230 = t_72 * t_192;
+            let t_231 = t_229 + t_230;
+            let t_232 = t_64 * t_191;
+            let t_233 = t_70 * t_192;
+            let t_234 = t_232 + t_233;
+            let t_235 = 1.5 * t_231;
+            let t_236 = 1.5 * t_234;
+            let t_237 = t_66 * t_211;
+            let t_238 = t_72 * t_212;
+            let t_239 = t_237 + t_238;
+            let t_240 = t_64 * t_211;
+            let t_241 = t_70 * t_212;
+            let t_242 = t_240 + t_241;
+            let t_243 = 0.006 * t_239;
+            let t_244 = 0.006 * t_242;
+            // ── pivot 1 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_245 = 0.000000000001 * t_49;
+            let t_246 = t_49 - t_245;
+            // ── pivot 2 of the LDLᵀ of M21ᵀM21(theta, 0)
+            let t_247 = 0.000000000001 * t_54;
+            let t_248 = t_59 - t_247;
+            if !(t_246 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21ᵀM21(theta, 0)",
                     pivot: 1,
                 });
             }
-            if !(shared[10] > 0.0) {
+            if !(t_248 > 0.0) {
                 return Err(rt::Singular {
                     matrix: "M21ᵀM21(theta, 0)",
                     pivot: 2,
                 });
             }
-            v_refg[0] = t_15; // v_refg(1)
-            v_refg[1] = t_16; // v_refg(2)
-            v_reff[0] = t_57; // v_reff(1)
-            v_reff[1] = t_58; // v_reff(2)
-            err[0] = shared[19]; // err(1)
-            err[1] = shared[20]; // err(2)
-            chi2[0] = t_35; // chi2(1)
-            chi2[1] = t_36; // chi2(2)
-            e_bar[0] = t_33; // e_bar(1)
-            e_bar[1] = t_34; // e_bar(2)
-            sigma[0] = shared[25]; // sigma
-            vz_held[0] = t_73; // vz_held(1)
-            vz_held[1] = t_74; // vz_held(2)
-            vz_step[0] = t_81; // vz_step(1)
-            vz_step[1] = t_82; // vz_step(2)
-            vchi_held[0] = t_89; // vchi_held(1)
-            vchi_held[1] = t_90; // vchi_held(2)
-            vchi_step[0] = t_97; // vchi_step(1)
-            vchi_step[1] = t_98; // vchi_step(2)
+            v_refg[0] = t_151; // v_refg(1)
+            v_refg[1] = t_152; // v_refg(2)
+            v_reff[0] = t_203; // v_reff(1)
+            v_reff[1] = t_204; // v_reff(2)
+            err[0] = t_117; // err(1)
+            err[1] = t_118; // err(2)
+            chi2[0] = t_181; // chi2(1)
+            chi2[1] = t_182; // chi2(2)
+            e_bar[0] = t_171; // e_bar(1)
+            e_bar[1] = t_172; // e_bar(2)
+            sigma[0] = t_144; // sigma
+            vz_held[0] = t_219; // vz_held(1)
+            vz_held[1] = t_220; // vz_held(2)
+            vz_step[0] = t_227; // vz_step(1)
+            vz_step[1] = t_228; // vz_step(2)
+            vchi_held[0] = t_235; // vchi_held(1)
+            vchi_held[1] = t_236; // vchi_held(2)
+            vchi_step[0] = t_243; // vchi_step(1)
+            vchi_step[1] = t_244; // vchi_step(2)
             Ok(())
         }
     }

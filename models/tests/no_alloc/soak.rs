@@ -1,10 +1,10 @@
-//! Hostile input: the integrator bound of the controller (`runtime/src/controller.rs`, module
+//! Hostile input: the integrator bound of the controller (`runtime/src/controller/mod.rs`, module
 //! doc step 6) under absurd references, and a long soak of the closed loop.
 //!
 //! - `absurd_reference_stays_bounded_and_recovers` (fast, not ignored): 10^5 ticks of an
 //!   absurd reference on a kinematic plant, then a sane one.
 //! - `soak` (ignored; about 5 min in release on a 2-core machine):
-//!   `cargo test --release -p flebot-models --test soak -- --ignored --nocapture`.
+//!   `cargo test --release -p flebot-models --test no_alloc -- --ignored --nocapture soak::`.
 //!   At least 10^6 ticks and 10^4 s of the simulated arm (the plant with its default
 //!   substeps) under random references in and out of the workspace, noise bursts, NaN/inf
 //!   injections into measurements and references and sensor dropouts, with the checks listed
@@ -669,7 +669,7 @@ fn to_of(p: &Phase) -> V3 {
 /// the damped least-squares step at singular configurations (σ̂ < 0.01 m/rad: the faults
 /// throw the arm into them, where the `Error` policy would leave it, and the plant, stuck).
 #[test]
-#[ignore = "soak: about 5 minutes in release; cargo test --release -p flebot-models --test soak -- --ignored --nocapture"]
+#[ignore = "soak: about 5 minutes in release; cargo test --release -p flebot-models --test no_alloc -- --ignored --nocapture soak::"]
 fn soak() {
     let settings = soak_settings();
     let st0 = static_equilibrium(&F2::default(), &home(), &trials::start_guess()).unwrap();

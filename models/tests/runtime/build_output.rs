@@ -1,6 +1,6 @@
 //! The modules `build.rs` wrote to `OUT_DIR` (and that this crate compiled) are exactly what
 //! `flebot_codegen::generate` produces for the specs, run-time variants included, which is also what
-//! `flebot codegen` prints (`tests/cli.rs` at the workspace root checks that half).
+//! `flebot codegen` prints (`tests/cli/cli.rs` at the workspace root checks that half).
 
 use flebot_model_spec::Spec;
 

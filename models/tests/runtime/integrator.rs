@@ -7,7 +7,7 @@
 //! `integrator_study`:
 //!
 //! ```text
-//! cargo test --release --test plant_integrator -- --ignored --nocapture integrator_study
+//! cargo test --release -p flebot-models --test runtime -- --ignored --nocapture integrator_study
 //! ```
 
 use std::time::Instant;

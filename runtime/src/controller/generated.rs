@@ -6,8 +6,8 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::limits::{IntegralVoltage, LawOutput};
-use super::{Ebar, GainLaw, Law, Reference, Settings, SlowAcceleration, State};
+use super::limits::{self, IntegralVoltage, LawOutput};
+use super::{Command, Ebar, GainLaw, Law, Reference, Settings, SlowAcceleration, State};
 use crate::{eq46_coefficients, ControlInput, ControlModel, ControlOutput, Measurement};
 
 impl<const NR: usize, const NF: usize> Settings<NR, NF> {
@@ -71,37 +71,63 @@ pub(super) fn input<const NR: usize, const NF: usize>(
     x
 }
 
-/// Whether the generated tick implements the settings' law: the PI law alone or the
-/// paper's, without a catch-up blend (the full law is the reference tick's alone).
-pub(super) fn applies<const NR: usize, const NF: usize>(s: &Settings<NR, NF>) -> bool {
-    matches!(s.law, Law::Pi | Law::Paper(_)) && s.catch_up == 0.0
+/// What a controller's settings decide once, for every tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Flags {
+    /// The generated tick implements the settings' law: the PI law alone or the paper's,
+    /// without a catch-up blend (the full law is the reference tick's alone).
+    pub generated: bool,
+    /// The settings are the spec's ([`Settings::is_spec_law`]): `control_tick_spec` applies.
+    pub spec_tick: bool,
+    /// A vibration law acts (not the PI law alone).
+    pub vibration: bool,
+    /// The paper's law with the gains as printed (κ = 1/k).
+    pub paper_gains: bool,
 }
 
-/// Run the generated tick: what the law asks and the integrator bound's voltages, or `None`
-/// where the reference must decide (no generated tick, a failed pivot, σ̂ below the
-/// threshold or not finite).
+impl Flags {
+    pub(super) fn of<A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(
+        s: &Settings<NR, NF>,
+    ) -> Flags {
+        Flags {
+            generated: matches!(s.law, Law::Pi | Law::Paper(_)) && s.catch_up == 0.0,
+            spec_tick: s.is_spec_law::<A>(),
+            vibration: s.law.vibration(),
+            paper_gains: matches!(&s.law, Law::Paper(p) if p.gains == GainLaw::Paper),
+        }
+    }
+}
+
+/// The tick through the generated law: the model's generated tick computes what the law
+/// asks and the integrator bound's voltages, and [`limits::finish`] ends the tick (committing
+/// `state`, `integral_voltage` and `e_bar`). `None`, with nothing changed, where the reference
+/// must decide (no generated tick, a failed pivot, σ̂ below the threshold or not finite, a
+/// value not finite). One function, so that the generated tick's outputs stay locals.
 #[inline(always)]
-pub(super) fn law<A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(
+#[allow(clippy::too_many_arguments)]
+pub(super) fn tick<A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(
     model: &A,
     s: &Settings<NR, NF>,
-    spec_tick: bool,
+    f: Flags,
     x: &mut ControlInput<NR, NF>,
-    state: &State<NR, NF>,
+    state: &mut State<NR, NF>,
+    integral_voltage: &mut [f64; 2],
+    e_bar: &mut SVector<f64, NF>,
     m: &Measurement<NR, NF>,
     r: &Reference<NR>,
-) -> Option<(LawOutput<NR, NF>, IntegralVoltage<'static, NR, NF>)> {
+) -> Option<Command<NR>> {
     x.p_d = r.p;
     x.p_dot_d = r.p_dot;
     x.p_ddot_d = r.p_ddot;
     x.z = state.z;
     x.chi1 = state.chi1;
-    if matches!(s.law, Law::Paper(p) if p.gains == GainLaw::Paper) {
+    if f.paper_gains {
         x.kappa = 1.0 / model.scale();
     }
     // A local, not a field: once the generated function is inlined its outputs stay in
     // registers.
     let mut out = ControlOutput::default();
-    let r = if spec_tick {
+    let r = if f.spec_tick {
         model.control_tick_spec(&m.theta, &m.e, &m.theta_dot, x, &mut out)
     } else {
         model.control_tick(&m.theta, &m.e, &m.theta_dot, x, &mut out)
@@ -117,26 +143,31 @@ pub(super) fn law<A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(
     if !(o.sigma >= s.singularity_threshold && o.sigma < f64::INFINITY) {
         return None;
     }
-    let (v_reff, chi1_next, e_bar) = if s.law.vibration() {
+    let (v_reff, chi1_next, e_bar_now) = if f.vibration {
         (o.v_reff, state.chi1 + o.chi2 * s.ts, o.e_bar)
     } else {
         (SVector::zeros(), state.chi1, SVector::zeros())
     };
-    Some((
-        LawOutput {
-            v_refg: o.v_refg,
-            v_reff,
-            err: o.err,
-            chi1_next,
-            e_bar,
-            sigma: o.sigma,
-            damped: false,
-        },
-        IntegralVoltage::Linear {
-            vz_held: o.vz_held,
-            vz_step: o.vz_step,
-            vchi_held: o.vchi_held,
-            vchi_step: o.vchi_step,
-        },
-    ))
+    let law = LawOutput {
+        v_refg: o.v_refg,
+        v_reff,
+        err: o.err,
+        chi1_next,
+        e_bar: e_bar_now,
+        sigma: o.sigma,
+        damped: false,
+    };
+    let volt = IntegralVoltage::Linear {
+        vz_held: o.vz_held,
+        vz_step: o.vz_step,
+        vchi_held: o.vchi_held,
+        vchi_step: o.vchi_step,
+    };
+    match limits::finish(s, f.vibration, state, integral_voltage, &law, volt) {
+        Ok(c) => {
+            *e_bar = law.e_bar;
+            Some(c)
+        }
+        Err(_) => None,
+    }
 }

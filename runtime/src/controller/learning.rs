@@ -27,6 +27,7 @@ impl<const NR: usize, const NF: usize> Estimators<NR, NF> {
     /// Feed every estimator this tick's measurement and update the model's parameters. A
     /// sample an estimator refuses (a NaN, an implausible row) leaves the model as it is.
     /// Returns what to restore if the tick then fails (`None` when nothing learns).
+    #[inline(never)]
     pub(super) fn learn<A: ArmModel<NR, NF>>(
         &mut self,
         model: &mut A,

@@ -58,11 +58,13 @@ pub(super) enum Refused {
     Error(ControlError),
 }
 
-/// The driver limit, conditional integration and the integrator bound, then the commit of
-/// `state` and `integral_voltage` (nothing changes on an error). The caller commits ē.
+/// The driver limit, conditional integration and the integrator bound (of χ1 only with a
+/// vibration law, `vibration`), then the commit of `state` and `integral_voltage` (nothing
+/// changes on an error). The caller commits ē.
 #[inline(always)]
 pub(super) fn finish<const NR: usize, const NF: usize>(
     s: &Settings<NR, NF>,
+    vibration: bool,
     state: &mut State<NR, NF>,
     integral_voltage: &mut [f64; 2],
     law: &LawOutput<NR, NF>,
@@ -82,7 +84,6 @@ pub(super) fn finish<const NR: usize, const NF: usize>(
     } else {
         (state.z + law.err * s.ts, law.chi1_next)
     };
-    let vibration = s.law.vibration();
     let lim = s.integrator_limit;
     match volt {
         IntegralVoltage::Linear {

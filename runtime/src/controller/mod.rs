@@ -35,7 +35,7 @@
 //!    is small the command leaves saturation and the integrators unwind. It is inactive in
 //!    the paper's trials (the integrators stand for at most 3.1 V there, χ1 for 2.4 V) and
 //!    in the static holding of the working region; the soak test
-//!    (`models/tests/soak.rs`) measured the alternatives: with `L` = 20 × the driver limit
+//!    (`models/tests/no_alloc/soak.rs`) measured the alternatives: with `L` = 20 × the driver limit
 //!    the arm failed to come back after 25 of 31 faults, with `L` = the driver limit after 11
 //!    of 49, with half of it after none of 75.
 //!
@@ -105,8 +105,8 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     /// The generated tick's coefficients, set once from the settings (the reference and
     /// the state are filled per tick).
     input: ControlInput<NR, NF>,
-    /// Whether the settings are the spec's, so that `control_tick_spec` applies.
-    spec_tick: bool,
+    /// What the settings decide once (they do not change after construction).
+    flags: generated::Flags,
     /// ē of the last successful tick.
     e_bar: SVector<f64, NF>,
     /// `[|Ω J_θ⁻¹ K_I z|_∞, |Ω M21⁺ K1 χ1|_∞]` after the last successful tick, V.
@@ -151,7 +151,7 @@ where
             state: State::default(),
             terms: ControlTerms::default(),
             input: generated::input(&settings),
-            spec_tick: settings.is_spec_law::<A>(),
+            flags: generated::Flags::of::<A, NR, NF>(&settings),
             e_bar: SVector::zeros(),
             integral_voltage: [0.0; 2],
             model,
@@ -296,15 +296,19 @@ where
     /// failed, J_θ is below the singularity threshold (an error, or the damped step), or a
     /// value is not finite — the tick is the reference implementation's
     /// ([`Self::tick_reference`]), so the two give the same result on every input (to
-    /// rounding: `tests/generated_tick.rs`).
+    /// rounding: `tests/control/generated_tick.rs`).
     pub fn tick(
         &mut self,
         m: &Measurement<NR, NF>,
         r: &Reference<NR>,
     ) -> Result<Command<NR>, ControlError> {
         self.check_inputs(m, r)?;
-        let undo = self.estimators.learn(&mut self.model, m, &self.applied);
-        let c = if generated::applies(&self.settings) {
+        // (Tested here, not only in `learn`: the tick that learns nothing is the common one.)
+        let undo = match self.estimators.payload {
+            None => None,
+            Some(_) => self.estimators.learn(&mut self.model, m, &self.applied),
+        };
+        let c = if self.flags.generated {
             match self.generated_unchecked(m, r) {
                 Some(c) => Ok(c),
                 None => self.tick_unchecked(m, r),
@@ -347,7 +351,7 @@ where
         r: &Reference<NR>,
     ) -> Result<Option<Command<NR>>, ControlError> {
         self.check_inputs(m, r)?;
-        if !generated::applies(&self.settings) {
+        if !self.flags.generated {
             return Ok(None);
         }
         Ok(self.generated_unchecked(m, r))
@@ -381,23 +385,17 @@ where
         m: &Measurement<NR, NF>,
         r: &Reference<NR>,
     ) -> Option<Command<NR>> {
-        let s = &self.settings;
-        let (law, volt) = generated::law(
+        generated::tick(
             &self.model,
-            s,
-            self.spec_tick,
+            &self.settings,
+            self.flags,
             &mut self.input,
-            &self.state,
+            &mut self.state,
+            &mut self.integral_voltage,
+            &mut self.e_bar,
             m,
             r,
-        )?;
-        match limits::finish(s, &mut self.state, &mut self.integral_voltage, &law, volt) {
-            Ok(c) => {
-                self.e_bar = law.e_bar;
-                Some(c)
-            }
-            Err(_) => None,
-        }
+        )
     }
 
     /// The reference tick after the input checks.
@@ -448,15 +446,15 @@ where
             j: &j,
             chi_gain: vib.chi_gain,
         };
-        let c = match limits::finish(&s, &mut self.state, &mut self.integral_voltage, &law, volt)
-        {
+        let (state, iv) = (&mut self.state, &mut self.integral_voltage);
+        let c = match limits::finish(&s, self.flags.vibration, state, iv, &law, volt) {
             Ok(c) => c,
             Err(Refused::Error(e)) => return Err(e),
             Err(Refused::Fallback) => return Err(ControlError::NonFiniteCommand),
         };
         self.e_bar = law.e_bar;
         self.blend = blend;
-        self.full.e_bar_valid = s.law.vibration();
+        self.full.e_bar_valid = self.flags.vibration;
         self.full.e_bar_rate = ebar_rate;
         Ok(c)
     }
