@@ -1,4 +1,7 @@
 //! `flebot`: compile, inspect and check flexible-arm model specs.
+//!
+//! This file is long: the command line (clap's argument types) and its dispatch; each
+//! subcommand's work is in the library.
 
 use std::path::PathBuf;
 use std::process::ExitCode;

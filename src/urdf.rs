@@ -6,6 +6,9 @@
 //! its tensor, the root link fixed to the world.
 //!
 //! Nothing here knows a particular arm: every number of the spec comes from the URDF or a flag.
+//!
+//! This file is long: the URDF importer (issue 25's `urdf` branch moves it into the `flebot-
+//! urdf` crate).
 
 use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;

@@ -158,7 +158,10 @@ fn module_of(src: &Path, file: &Path) -> String {
         .components()
         .map(|c| c.as_os_str().to_string_lossy().into_owned())
         .collect();
-    if matches!(parts.last().map(String::as_str), Some("mod" | "lib" | "main")) {
+    if matches!(
+        parts.last().map(String::as_str),
+        Some("mod" | "lib" | "main")
+    ) {
         parts.pop();
     }
     parts.join("::")
@@ -291,8 +294,10 @@ fn no_two_modules_import_each_other() {
         let edges = module_imports(&src);
         n_edges += edges.len();
         // Any cycle, not only pairs: a depth-first search over the import graph.
-        let nodes: std::collections::BTreeSet<&str> =
-            edges.iter().flat_map(|(a, b)| [a.as_str(), b.as_str()]).collect();
+        let nodes: std::collections::BTreeSet<&str> = edges
+            .iter()
+            .flat_map(|(a, b)| [a.as_str(), b.as_str()])
+            .collect();
         for start in &nodes {
             let mut stack = vec![(start.to_string(), vec![start.to_string()])];
             while let Some((at, path)) = stack.pop() {
@@ -314,5 +319,9 @@ fn no_two_modules_import_each_other() {
         }
     }
     assert!(n_edges > 20, "found only {n_edges} imports between modules");
-    assert!(cycles.is_empty(), "modules that import each other:\n{}", cycles.join("\n"));
+    assert!(
+        cycles.is_empty(),
+        "modules that import each other:\n{}",
+        cycles.join("\n")
+    );
 }

@@ -19,6 +19,9 @@
 //! `Σ m J_bᵀ J_b` from central-difference body Jacobians, h from central-difference ∂M/∂q,
 //! J by central differences of `tip_position`, R by the SVD pseudo-inverse, K1, K2 by eq (46)
 //! on `DMatrix`.
+//!
+//! This file is long: every implementation the benchmarks time, side by side, so that they
+//! visibly compute the same law.
 #![allow(
     dead_code,
     clippy::too_many_arguments,

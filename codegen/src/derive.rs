@@ -1,10 +1,13 @@
 //! Derivation of every generated quantity from a spec's kinematics, bodies and energies.
 //! Nothing here knows about FLEBOT II: it works for any spec that validates.
+//!
+//! This file is long: every quantity's derivation in dependency order; issue 25 (recursive
+//! dynamics) changes its dynamics path in another branch, so it is split after that merge.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
-use flebot_model_spec::Spec;
 use flebot_contract::functions::{FunctionDesc, FunctionId, Sizes, FUNCTIONS};
+use flebot_model_spec::Spec;
 
 use crate::diff::Differentiator;
 use crate::ir::{Graph, Id, Node, OpCount};

@@ -19,6 +19,9 @@
 //! Expansion gives up beyond [`MAX_TERMS`] terms, after [`EXPAND_BUDGET`] term operations in
 //! one pass, and once a derivation has spent [`crate::ir::REWRITE_BUDGET`]: the rewrite is
 //! best-effort, and the generator's time stays polynomial in the size of the arm.
+//!
+//! This file is long: one rewrite, sines and cosines as polynomials, with its cost model, its
+//! budgets and its tests; its passes share the polynomial type.
 
 use std::collections::BTreeMap;
 

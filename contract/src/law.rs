@@ -102,7 +102,6 @@ impl<const NR: usize, const NF: usize> Default for ControlOutput<NR, NF> {
     }
 }
 
-
 /// The terms of the paper's composite law a generated model provides beside its dynamics:
 /// the spec's `[controller]` settings (the poles of eq (53), K_P and K_I of eq (52), the
 /// singularity threshold), the fast subsystem's terms at (θ, 0) (M21⁺, R, K1 and K2 of

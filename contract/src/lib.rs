@@ -50,4 +50,3 @@ impl core::fmt::Display for Singular {
 }
 
 impl core::error::Error for Singular {}
-

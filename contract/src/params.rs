@@ -82,4 +82,3 @@ impl core::fmt::Display for ParamError {
 }
 
 impl core::error::Error for ParamError {}
-

@@ -14,6 +14,9 @@
 //! the reported errors have one length; the guess and the region another). The dimensions
 //! against an arm, and the path's values, are checked where the arm and an evaluator are (the
 //! `flebot` CLI and `flebot_codegen::experiment`).
+//!
+//! This file is long: the experiment format, one loader per section with its checks, sharing the
+//! located errors of this file.
 
 use std::fmt;
 

@@ -29,6 +29,9 @@
 //! scale factor k N/m (energy per deflection²), `controller.Ts` s. Mismatches in the model are
 //! errors (the loader fails on them: the code is generated from the model); in a printed
 //! transcription they are warnings, findings about the source.
+//!
+//! This file is long: the unit algebra and the dimensional analysis of every section of a spec,
+//! which share one checker.
 
 use std::collections::BTreeMap;
 use std::fmt;

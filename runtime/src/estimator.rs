@@ -72,6 +72,9 @@
 //!
 //! No allocation, no panic, no_std: the state is a few fixed-size vectors, the model is
 //! cloned onto the stack.
+//!
+//! This file is long: one estimator: its module doc states the regression, the filters and the
+//! gates, and the code is their one state machine.
 
 use nalgebra::{SMatrix, SVector};
 

@@ -89,6 +89,9 @@
 //! `e`); [`static_equilibrium`] adds Newton on `p(θ, e*(θ)) = p_target` from a guess of `θ` (the
 //! guess picks the inverse-kinematics branch); [`holding_voltage`] is the `V_ref` that holds
 //! a configuration at rest, `Ψ⁻¹ (u1 + g1)`.
+//!
+//! This file is long: one type, the plant, with its integrators; its module doc keeps the
+//! measurements behind the default integrator.
 
 use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 

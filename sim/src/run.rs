@@ -1,9 +1,7 @@
 //! The run loop: the composite controller on the arm's generated model driving the simulated
 //! arm, tick by tick along the experiment's desired path, trial after trial.
 
-use flebot_runtime::controller::{
-    Controller, FullLaw, Law, PaperLaw, Reference, SettingsBuilder,
-};
+use flebot_runtime::controller::{Controller, FullLaw, Law, PaperLaw, Reference, SettingsBuilder};
 use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstimator};
 use flebot_runtime::plant::{holding_voltage_with, static_equilibrium_with, Plant, PlantSettings};
 use flebot_runtime::ControlModel;

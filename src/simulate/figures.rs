@@ -1,4 +1,7 @@
 //! Files: the time series as CSV, the figures as SVG (plotters), and `index.html` with them.
+//!
+//! This file is long: every CSV, SVG and HTML output of a run, one function per figure kind,
+//! sharing the plot helpers.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

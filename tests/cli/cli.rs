@@ -1,5 +1,8 @@
 //! The `flebot` command line: `eval --json` (keys, shapes, values; generated vs interpreter
 //! path; the planar spec), input validation, `check` and `codegen`.
+//!
+//! This file is long: the command's `eval`, `check` and `codegen` checks share the shape table
+//! and the runner of this file.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};

@@ -15,6 +15,9 @@
 //!
 //! (8, allocation, is `models/tests/no_alloc/controller.rs`.) Run with `--nocapture` to see
 //! the worst errors.
+//!
+//! This file is long: the controller's numbered properties (see the list above) share the
+//! reference tick's runner and tallies of this file.
 
 use crate::ctl;
 
@@ -640,7 +643,11 @@ fn assert_rejects(b: F2Builder, want: SettingsError, setting: &str) {
 }
 
 /// The builder's (or a pole list's) error is `want`, naming `setting`.
-fn assert_refused<T: std::fmt::Debug>(r: Result<T, SettingsError>, want: SettingsError, setting: &str) {
+fn assert_refused<T: std::fmt::Debug>(
+    r: Result<T, SettingsError>,
+    want: SettingsError,
+    setting: &str,
+) {
     let e = r.expect_err("must be rejected");
     // NaN fields compare unequal: compare the variants' texts for those.
     let same = e == want || format!("{e:?}") == format!("{want:?}");
@@ -696,10 +703,18 @@ fn settings_validation_pole_pairs() {
     }
     let mut p = spec;
     p[2] = [f64::NAN, 0.1];
-    assert_rejects(b().paper(|x| PaperLaw { poles: p, ..x }), E::PoleNotFinite { index: 4 }, "poles");
+    assert_rejects(
+        b().paper(|x| PaperLaw { poles: p, ..x }),
+        E::PoleNotFinite { index: 4 },
+        "poles",
+    );
     let mut p = spec;
     p[1] = [0.5, f64::INFINITY];
-    assert_rejects(b().paper(|x| PaperLaw { poles: p, ..x }), E::PoleNotFinite { index: 2 }, "poles");
+    assert_rejects(
+        b().paper(|x| PaperLaw { poles: p, ..x }),
+        E::PoleNotFinite { index: 2 },
+        "poles",
+    );
 }
 
 /// The settings with the paper's poles given as a list (checked for conjugacy first).
@@ -742,16 +757,13 @@ fn settings_validation_pole_lists() {
     // pole of another pair.
     let mut l = list(&spec, false);
     l[1] = (l[1].0, -l[1].1);
-    assert_refused(
-        listed(&l), E::PolesNotConjugate { index: 0 }, "poles");
+    assert_refused(listed(&l), E::PolesNotConjugate { index: 0 }, "poles");
     let mut l = list(&spec, false);
     l[5].0 += 0.01;
-    assert_refused(
-        listed(&l), E::PolesNotConjugate { index: 4 }, "poles");
+    assert_refused(listed(&l), E::PolesNotConjugate { index: 4 }, "poles");
     let mut l = list(&spec, false);
     l.swap(3, 4);
-    assert_refused(
-        listed(&l), E::PolesNotConjugate { index: 2 }, "poles");
+    assert_refused(listed(&l), E::PolesNotConjugate { index: 2 }, "poles");
     // A conjugate pair outside the unit circle, given as a list.
     let mut l = list(&spec, false);
     l[6] = (0.9, 0.9);
@@ -767,13 +779,12 @@ fn settings_validation_pole_lists() {
     );
     let mut l = list(&spec, false);
     l[3] = (f64::NAN, 0.0);
-    assert_refused(
-        listed(&l), E::PoleNotFinite { index: 3 }, "poles");
+    assert_refused(listed(&l), E::PoleNotFinite { index: 3 }, "poles");
     // Wrong pole count.
     for len in [0, 1, 4, 6, 7, 9, 16] {
         let l: Vec<(f64, f64)> = list(&spec, false).into_iter().cycle().take(len).collect();
         assert_refused(
-        listed(&l),
+            listed(&l),
             E::PoleCount {
                 expected: 8,
                 found: len,

@@ -4,6 +4,9 @@
 //! linear solve, the closed-loop poles by a Schur decomposition. Over the working region of
 //! experiments/flebot2-trials.toml and payloads 0.1–0.8 kg (the controller's model follows
 //! its payload estimate), FLEBOT II and planar2.
+//!
+//! This file is long: the full law's three oracles (ZOH, gain, closed-loop tick) share the fast-
+//! subsystem terms and the region's sampling of this file.
 
 use flebot_runtime::fast::{design, zoh, FullGains, Zoh};
 use flebot_runtime::{ArmModel, ControlModel};
@@ -47,7 +50,8 @@ fn reference_zoh<const NR: usize, const NF: usize>(
     f: &Fast<NR, NF>,
     ts: f64,
 ) -> (DMatrix<f64>, DMatrix<f64>) {
-    crate::full_law_oracle::full_law_zoh(&dyn_of(&f.m22), &dyn_of(&f.k22), &dyn_of(&f.m21), ts).unwrap()
+    crate::full_law_oracle::full_law_zoh(&dyn_of(&f.m22), &dyn_of(&f.k22), &dyn_of(&f.m21), ts)
+        .unwrap()
 }
 
 fn blocks_dyn<const NR: usize, const NF: usize>(z: &Zoh<NR, NF>) -> (DMatrix<f64>, DMatrix<f64>) {
@@ -382,7 +386,10 @@ fn full_law_tick_matches_a_dmatrix_implementation() {
     use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
     let catch_up = 1.0;
     let settings = SettingsBuilder::<F2, 3, 4>::default()
-        .full(|f| FullLaw { radius: RADIUS, ..f })
+        .full(|f| FullLaw {
+            radius: RADIUS,
+            ..f
+        })
         .catch_up(catch_up)
         .build()
         .unwrap();
@@ -584,7 +591,10 @@ fn full_law_survives_any_input() {
         // Long enough for the estimator to pass its warm-up and update.
         .run(&proptest::collection::vec(tick, 40..80), |ticks| {
             let settings = SettingsBuilder::<F2, 3, 4>::default()
-                .full(|f| FullLaw { radius: RADIUS, ..f })
+                .full(|f| FullLaw {
+                    radius: RADIUS,
+                    ..f
+                })
                 .catch_up(1.0)
                 .build()
                 .unwrap();

@@ -15,6 +15,9 @@
 //!
 //! (`tests/control/controller_tick.rs` checks `tick` against a third implementation on `DMatrix`es
 //! written from the paper's equations.)
+//!
+//! This file is long: one property (the generated tick equals the hand-written one) over every
+//! setting, with the scales and tallies it shares; a file per setting would repeat them.
 
 use crate::ctl;
 
@@ -317,7 +320,9 @@ fn variant(nf: usize) -> impl Strategy<Value = Variant> {
         )
 }
 
-fn build<A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(v: &Variant) -> Settings<NR, NF> {
+fn build<A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(
+    v: &Variant,
+) -> Settings<NR, NF> {
     let mut pairs = [[0.0; 2]; NF];
     for (d, &(a, f)) in pairs.iter_mut().zip(&v.poles) {
         let bmax = (0.99f64 * 0.99 - a * a).max(0.0).sqrt();

@@ -250,7 +250,9 @@ fn generated_modules_compile_without_warnings_in_a_user_crate() {
     let out = Command::new(env!("CARGO"))
         .args(["run", "--offline", "--quiet"])
         .current_dir(&dir)
-        .env("CARGO_TARGET_DIR", dir.join("target"))
+        // One target directory for the scratch crates of this binary: their dependencies
+        // (the runtime, nalgebra, …) build once.
+        .env("CARGO_TARGET_DIR", root().join("target/scratch/target"))
         .env_remove("RUSTFLAGS")
         .env_remove("CARGO_ENCODED_RUSTFLAGS")
         .output()

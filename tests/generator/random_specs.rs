@@ -19,6 +19,9 @@
 //!
 //! Cases: `FLEBOT_RANDOM_SPECS` (default 20), seed `FLEBOT_RANDOM_SPECS_SEED` (default fixed,
 //! so that CI replays the same arms and the scratch build stays cached).
+//!
+//! This file is long: the random arm's generator, the scratch crate it writes and the comparison
+//! are one test; the generator is most of it.
 
 use crate::state_functions;
 
@@ -634,7 +637,9 @@ fn random_specs_generated_code_equals_interpreter() {
     let out = Command::new(env!("CARGO"))
         .args(["run", "--offline", "--quiet"])
         .current_dir(&dir)
-        .env("CARGO_TARGET_DIR", dir.join("target"))
+        // One target directory for the scratch crates of this binary: their dependencies
+        // (the runtime, nalgebra, …) build once.
+        .env("CARGO_TARGET_DIR", root().join("target/scratch/target"))
         .env_remove("RUSTFLAGS")
         .env_remove("CARGO_ENCODED_RUSTFLAGS")
         .output()

@@ -250,7 +250,8 @@ fn flebot2_arguments_are_read_where_the_ir_says() {
             let have = r.map(|()| a1.iter().chain(b1.iter()).copied().collect());
             same_bits(&ip, "forward_dynamics", &vars, have)?;
             let mut o = ControlOutput::<3, 4>::default();
-            let r = flebot_runtime::ControlModel::control_tick(&m, &th, &e, &td, &args.x, &mut o).expect("generated");
+            let r = flebot_runtime::ControlModel::control_tick(&m, &th, &e, &td, &args.x, &mut o)
+                .expect("generated");
             let have = r.map(|()| {
                 let mut have: Vec<f64> = Vec::new();
                 for vv in [&o.v_refg, &o.v_reff, &o.err] {

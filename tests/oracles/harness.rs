@@ -2,6 +2,9 @@
 //! models and their interpreters, every generated function evaluated into `DMatrix`es, dual-
 //! number evaluations of the interpreter programs, relative-error checks, and a runner that
 //! records the worst error of every check (printed with `--nocapture`).
+//!
+//! This file is long: the harness the model tests share: working regions, derived models and
+//! interpreters, dual numbers and the error recorder.
 #![allow(dead_code)]
 
 use std::collections::BTreeMap;

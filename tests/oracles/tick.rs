@@ -6,6 +6,9 @@
 //! conversions to the runtime's fixed-size types; and a recorder of the worst errors.
 //!
 //! Shares no code with `flebot_runtime::controller` and no generated function.
+//!
+//! This file is long: one oracle: a controller tick from the paper's equations on `DMatrix`es,
+//! with the interpreter's programs it reads and the strategies of its inputs.
 #![allow(dead_code)]
 
 use std::cell::RefCell;

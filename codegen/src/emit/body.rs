@@ -8,7 +8,6 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
 
-
 use super::{lit, rt, ulit, EmitError, Hoist};
 use crate::derive::{Function, Input, Model};
 use crate::ir::{Graph, Id, Node, OpCount, Var, VarKind};
@@ -69,7 +68,11 @@ impl<'a> FnEmitter<'a> {
     /// whose roots reach it. Returns `order` grouped by section, in the sections' order (the
     /// nodes of no section last), each group in `order`'s order: a schedule still, since a
     /// node's children belong to its section or to an earlier one.
-    pub(super) fn set_sections(&mut self, order: &[Id], sections: Vec<(String, Vec<Id>)>) -> Vec<Id> {
+    pub(super) fn set_sections(
+        &mut self,
+        order: &[Id],
+        sections: Vec<(String, Vec<Id>)>,
+    ) -> Vec<Id> {
         let in_order: HashSet<Id> = order.iter().copied().collect();
         // Through nodes this body does not compute too (a tick's shared values, the roots of
         // the ticks for their shared method), claiming only those it does.
@@ -235,7 +238,10 @@ pub(super) fn emit_body(
         // The first statement of a run of one derived quantity: its name.
         if let Some(&k) = em.owner.get(id) {
             if section != Some(k) {
-                stmts.push(crate::comments::comment(&format!("── {}", em.section_labels[k])));
+                stmts.push(crate::comments::comment(&format!(
+                    "── {}",
+                    em.section_labels[k]
+                )));
                 section = Some(k);
             }
         }
@@ -392,7 +398,11 @@ pub(super) fn input_source(f: &Function, var: &Var) -> Result<TokenStream, EmitE
 }
 
 /// The pivot checks of a function: `Err(Singular)` before any output is written.
-pub(super) fn guard_checks(em: &FnEmitter<'_>, f: &Function, singular: &TokenStream) -> Vec<TokenStream> {
+pub(super) fn guard_checks(
+    em: &FnEmitter<'_>,
+    f: &Function,
+    singular: &TokenStream,
+) -> Vec<TokenStream> {
     f.guards
         .iter()
         .map(|gd| {
@@ -491,4 +501,3 @@ pub(super) fn method(
         }
     }
 }
-

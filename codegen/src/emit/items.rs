@@ -234,10 +234,7 @@ pub(super) fn derived_fn(
 
 /// `Model::default()` cannot fail: what depends on the parameters alone must be finite at
 /// the spec's values.
-fn check_derived_finite(
-    model: &Model,
-    hoist: &Hoist,
-) -> Result<(), EmitError> {
+fn check_derived_finite(model: &Model, hoist: &Hoist) -> Result<(), EmitError> {
     if !hoist.order.is_empty() {
         let n = hoist.order.len();
         let prog = crate::interp::Program::from_roots(
@@ -355,4 +352,3 @@ pub(super) fn model_items(
     }
     }
 }
-

@@ -29,7 +29,12 @@ fn emit_function(
 ) -> Result<(TokenStream, OpCount), EmitError> {
     let g = &model.graph;
     let order = order_of(g, hoist, &f.roots());
-    let counts = g.op_count_nodes(order.iter().copied().filter(|id| !hoist.index.contains_key(id)));
+    let counts = g.op_count_nodes(
+        order
+            .iter()
+            .copied()
+            .filter(|id| !hoist.index.contains_key(id)),
+    );
     let mut em = FnEmitter::new(model, hoist, &order);
     let order = em.set_sections(&order, sections_of(f));
     let singular = rt("Singular");

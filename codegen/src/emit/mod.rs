@@ -70,8 +70,7 @@ fn rt(name: &str) -> TokenStream {
 fn runtime_use_path(opts: &EmitOptions) -> TokenStream {
     let p = &opts.runtime;
     let relative = p.leading_colon.is_none()
-        && p
-            .segments
+        && p.segments
             .first()
             .is_some_and(|s| s.ident == "self" || s.ident == "super");
     if !relative {
@@ -100,7 +99,6 @@ fn lit(x: f64) -> TokenStream {
         quote!(#l)
     }
 }
-
 
 fn ulit(n: usize) -> Literal {
     Literal::usize_unsuffixed(n)
@@ -142,10 +140,7 @@ pub fn settings(model: &Model) -> Result<Settings, EmitError> {
             .collect()
     };
     let (psi, omega) = match &model.drivers {
-        Some((psi, omega)) => (
-            vals(psi, "actuators.psi")?,
-            vals(omega, "actuators.omega")?,
-        ),
+        Some((psi, omega)) => (vals(psi, "actuators.psi")?, vals(omega, "actuators.omega")?),
         None => (vec![], vec![]),
     };
     let c = &model.controller;

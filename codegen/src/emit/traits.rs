@@ -197,4 +197,3 @@ fn trait_method(model: &Model, f: &Function) -> TokenStream {
         }
     }
 }
-

@@ -252,7 +252,11 @@ fn generated_code_names_the_runtime_only_through_its_path() {
     compile_with(&dir, Config::new().runtime_path("::my_rt"), text).unwrap();
     let code = fs::read_to_string(dir.path().join("planar2.rs")).unwrap();
     // The runtime path is named once, by the one `use` of the wrapping module.
-    assert_eq!(code.matches("::my_rt").count(), 1, "the runtime path named once");
+    assert_eq!(
+        code.matches("::my_rt").count(),
+        1,
+        "the runtime path named once"
+    );
     assert!(code.contains("use ::my_rt as rt;"));
     assert!(
         code.contains("rt::nalgebra::SVector"),

@@ -89,9 +89,10 @@ fn signatures(code: &str) -> Vec<(Option<String>, String, Vec<String>)> {
         if !is_model {
             continue;
         }
-        let tr = imp.trait_.as_ref().map(|(_, p, _)| {
-            p.segments.last().expect("a trait path").ident.to_string()
-        });
+        let tr = imp
+            .trait_
+            .as_ref()
+            .map(|(_, p, _)| p.segments.last().expect("a trait path").ident.to_string());
         for it in imp.items {
             let syn::ImplItem::Fn(m) = it else { continue };
             let args = m

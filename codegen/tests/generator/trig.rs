@@ -188,7 +188,10 @@ fn no_pivot_check_is_constant() {
     let specs = [
         ("flebot2.toml", include_str!("../../../models/flebot2.toml")),
         ("planar2.toml", include_str!("../../../models/planar2.toml")),
-        ("arm.toml", include_str!("../../../examples/own-arm/arm.toml")),
+        (
+            "arm.toml",
+            include_str!("../../../examples/own-arm/arm.toml"),
+        ),
     ];
     for (name, text) in specs {
         let spec = flebot_model_spec::load(name, text).unwrap();
@@ -242,7 +245,10 @@ fn shipped_models_have_no_round_off_constants() {
     let specs = [
         ("flebot2.toml", include_str!("../../../models/flebot2.toml")),
         ("planar2.toml", include_str!("../../../models/planar2.toml")),
-        ("arm.toml", include_str!("../../../examples/own-arm/arm.toml")),
+        (
+            "arm.toml",
+            include_str!("../../../examples/own-arm/arm.toml"),
+        ),
     ];
     for (name, text) in specs {
         let spec = flebot_model_spec::load(name, text).unwrap();
@@ -251,7 +257,8 @@ fn shipped_models_have_no_round_off_constants() {
             runtime.map(|p| p.name.clone()).collect(),
             Default::default(),
         ] {
-            let model = flebot_codegen::derive(&spec, &flebot_codegen::Options { symbolic }).unwrap();
+            let model =
+                flebot_codegen::derive(&spec, &flebot_codegen::Options { symbolic }).unwrap();
             for f in &model.functions {
                 let roots: Vec<flebot_codegen::Id> = f
                     .outputs

@@ -2,6 +2,9 @@
 //! to definitions: every frame `f` becomes `o_<f>` (its origin, 3 entries) and `R_<f>` (its
 //! rotation matrix, 9 entries row-major), both in the base frame, each written in terms of its
 //! parent's. The tip and the bodies read them; so may any definition.
+//!
+//! This file is long: the `[chain]` loader and its lowering to definitions; issue 25 (recursive
+//! dynamics) adds its key here in another branch, so it is split after that merge.
 
 use toml::de::{DeTable, DeValue};
 

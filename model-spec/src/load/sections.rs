@@ -184,7 +184,6 @@ fn parameter_table(cx: &mut Cx, pt: &DeTable<'_>, what: &str, p: &mut Parameter)
     Some(())
 }
 
-
 /// `[definitions]`: scalars and vectors of expressions.
 pub(super) fn definitions(cx: &mut Cx, root: &DeTable<'_>) -> Vec<RawDef> {
     let mut out = Vec::new();

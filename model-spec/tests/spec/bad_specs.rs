@@ -2,6 +2,8 @@
 //! kind, message, line, column and offending text. Expected positions are computed from the
 //! edited text itself (the byte offset of the offending text, converted to line and column), so
 //! they stay exact without hard-coded numbers.
+//!
+//! This file is long: a table of bad specs, one case each with its expected located error.
 
 use crate::common;
 

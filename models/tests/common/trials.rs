@@ -34,11 +34,15 @@ pub fn start_guess() -> SVector<f64, 3> {
 pub fn flebot2() -> &'static flebot_sim::Setup {
     static SETUP: OnceLock<flebot_sim::Setup> = OnceLock::new();
     SETUP.get_or_init(|| {
-        let spec = flebot_model_spec::load(flebot_models::FLEBOT2_PATH, flebot_models::FLEBOT2_TOML)
-            .unwrap_or_else(|e| panic!("the FLEBOT II spec does not load:\n{e}"));
+        let spec =
+            flebot_model_spec::load(flebot_models::FLEBOT2_PATH, flebot_models::FLEBOT2_TOML)
+                .unwrap_or_else(|e| panic!("the FLEBOT II spec does not load:\n{e}"));
         let names = spec.deflections.into_iter().map(|c| c.name).collect();
-        flebot_sim::Setup::new::<flebot_models::flebot2::Model, 3, 4>(flebot2_trials().clone(), names)
-            .unwrap_or_else(|e| panic!("the FLEBOT II trials do not fit FLEBOT II: {e}"))
+        flebot_sim::Setup::new::<flebot_models::flebot2::Model, 3, 4>(
+            flebot2_trials().clone(),
+            names,
+        )
+        .unwrap_or_else(|e| panic!("the FLEBOT II trials do not fit FLEBOT II: {e}"))
     })
 }
 

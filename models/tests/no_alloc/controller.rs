@@ -13,8 +13,8 @@ use std::hint::black_box;
 
 use flebot_models::flebot2::Model as F2;
 use flebot_runtime::controller::{
-    Controller, Ebar, GainLaw, Measurement, Reference, Settings, SettingsBuilder,
-    SingularityPolicy, FullLaw, Law, PaperLaw, DEFAULT_FULL_RADIUS,
+    Controller, Ebar, FullLaw, GainLaw, Law, Measurement, PaperLaw, Reference, Settings,
+    SettingsBuilder, SingularityPolicy, DEFAULT_FULL_RADIUS,
 };
 use flebot_runtime::estimator::{EstimatorSettings, PayloadEstimator};
 use flebot_runtime::ArmModel;

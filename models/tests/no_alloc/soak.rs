@@ -9,6 +9,9 @@
 //!   substeps) under random references in and out of the workspace, noise bursts, NaN/inf
 //!   injections into measurements and references and sensor dropouts, with the checks listed
 //!   at [`soak`].
+//!
+//! This file is long: one soak (faults of eight kinds against the closed loop for 10⁴ s): its
+//! fault models and its tally belong together.
 
 use std::hint::black_box;
 use std::time::Instant;

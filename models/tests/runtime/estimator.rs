@@ -4,6 +4,9 @@
 //! the vibration law), with and without the experiment's sensor noise; bad data; zero
 //! allocations per update; the regressor against finite differences of the model in the
 //! parameter.
+//!
+//! This file is long: the estimator's properties share one simulated arm (`Sim`) and its
+//! settling; split by property they would each rebuild it.
 
 use crate::common;
 use crate::trials;
@@ -548,7 +551,14 @@ fn cost_of_an_update_against_control_terms() {
         update_ns = update_ns.min(t.elapsed().as_nanos() as f64 / ms.len() as f64);
         let t = std::time::Instant::now();
         for (m, _) in &ms {
-            flebot_runtime::ControlModel::control_terms(&belief, &m.theta, &m.e, &m.theta_dot, &mut terms).unwrap();
+            flebot_runtime::ControlModel::control_terms(
+                &belief,
+                &m.theta,
+                &m.e,
+                &m.theta_dot,
+                &mut terms,
+            )
+            .unwrap();
             acc += std::hint::black_box(&terms).p[0];
         }
         terms_ns = terms_ns.min(t.elapsed().as_nanos() as f64 / ms.len() as f64);

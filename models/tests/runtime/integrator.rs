@@ -13,13 +13,13 @@
 use std::time::Instant;
 
 use crate::trials as sim;
-use flebot_sim::Options;
 use flebot_models::flebot2::Model;
 use flebot_runtime::plant::{
     holding_voltage, static_equilibrium, Integrator, Plant, PlantError, PlantSettings, PlantState,
     MAX_STEPS,
 };
 use flebot_runtime::ArmModel;
+use flebot_sim::Options;
 use nalgebra::SVector;
 
 type V3 = SVector<f64, 3>;

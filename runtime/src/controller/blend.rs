@@ -65,4 +65,3 @@ impl<const NR: usize> Blend<NR> {
         )
     }
 }
-

@@ -68,4 +68,3 @@ impl<const NR: usize> JInverse<NR> {
         }
     }
 }
-

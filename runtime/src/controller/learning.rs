@@ -26,7 +26,9 @@ impl<const NR: usize, const NF: usize> Estimators<NR, NF> {
 
     /// Feed every estimator this tick's measurement and update the model's parameters. A
     /// sample an estimator refuses (a NaN, an implausible row) leaves the model as it is.
-    /// Returns what to restore if the tick then fails (`None` when nothing learns).
+    /// Returns what to restore if the tick then fails (`None` when nothing learns). Out of
+    /// line: inlined, its code made the tick that learns nothing 3 instructions longer
+    /// (callgrind).
     #[inline(never)]
     pub(super) fn learn<A: ArmModel<NR, NF>>(
         &mut self,
@@ -34,9 +36,7 @@ impl<const NR: usize, const NF: usize> Estimators<NR, NF> {
         m: &Measurement<NR, NF>,
         applied: &SVector<f64, NR>,
     ) -> Option<Undo<A, NR, NF>> {
-        if self.payload.is_none() {
-            return None;
-        }
+        // (The controller calls this only when something learns: the clone is not wasted.)
         let undo = Undo {
             estimators: *self,
             model: model.clone(),

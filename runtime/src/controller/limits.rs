@@ -142,8 +142,7 @@ pub(super) fn finish<const NR: usize, const NF: usize>(
                 bound_state(&z, lim, z_map).or_else(|| bound_state(&state.z, lim, z_map));
             let bounded_chi1 = if vibration {
                 let chi_map = |d: &SVector<f64, NF>| Some(s.omega.component_mul(&(chi_gain * d)));
-                bound_state(&chi1, lim, chi_map)
-                    .or_else(|| bound_state(&state.chi1, lim, chi_map))
+                bound_state(&chi1, lim, chi_map).or_else(|| bound_state(&state.chi1, lim, chi_map))
             } else {
                 Some((chi1, 0.0))
             };

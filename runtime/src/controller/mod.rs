@@ -303,11 +303,7 @@ where
         r: &Reference<NR>,
     ) -> Result<Command<NR>, ControlError> {
         self.check_inputs(m, r)?;
-        // (Tested here, not only in `learn`: the tick that learns nothing is the common one.)
-        let undo = match self.estimators.payload {
-            None => None,
-            Some(_) => self.estimators.learn(&mut self.model, m, &self.applied),
-        };
+        let undo = self.learn(m);
         let c = if self.flags.generated {
             match self.generated_unchecked(m, r) {
                 Some(c) => Ok(c),
@@ -317,6 +313,17 @@ where
             self.tick_unchecked(m, r)
         };
         self.commit_learning(c, undo)
+    }
+
+    /// Feed the estimators (if any) this tick's measurement and update the model's
+    /// parameters; what to restore if the tick then fails. (The test is here, the work out of
+    /// line: the tick that learns nothing is the common one.)
+    #[inline(always)]
+    fn learn(&mut self, m: &Measurement<NR, NF>) -> Option<Undo<A, NR, NF>> {
+        match self.estimators.payload {
+            None => None,
+            Some(_) => self.estimators.learn(&mut self.model, m, &self.applied),
+        }
     }
 
     /// After a tick: on success the command is what the drivers hold now; on an error the
@@ -366,7 +373,7 @@ where
         r: &Reference<NR>,
     ) -> Result<Command<NR>, ControlError> {
         self.check_inputs(m, r)?;
-        let undo = self.estimators.learn(&mut self.model, m, &self.applied);
+        let undo = self.learn(m);
         let c = self.tick_unchecked(m, r);
         self.commit_learning(c, undo)
     }

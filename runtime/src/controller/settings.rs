@@ -200,7 +200,6 @@ pub enum SingularityPolicy {
     DampedLeastSquares { damping: f64 },
 }
 
-
 /// A setting that failed validation, naming the setting.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SettingsError {
