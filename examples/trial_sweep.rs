@@ -29,7 +29,7 @@ fn main() {
                 }
                 let opts = flebot::simulate::Options {
                     plant_payload: 0.1 + 0.7 * (k % 15) as f64 / 14.0,
-                    ..Default::default()
+                    ..flebot::simulate::flebot2_options()
                 };
                 if let Ok(trials) = flebot::simulate::run(&opts) {
                     let ok = trials.iter().filter(|t| t.stable).count();

@@ -212,7 +212,6 @@ pub fn pipeline(data: &[u8]) {
         }
     }
     // The emission of the same derived model (what `generate` does after its derivation).
-    let mut model = model;
     let g = flebot_codegen::Config::new()
         .emit(&model, "fuzz.toml")
         .map(|(code, _)| code);

@@ -37,7 +37,7 @@ use flebot_runtime::controller::{
     eq46_coefficients, Command, ControlError, Controller, Measurement, Reference, SettingsBuilder,
     State,
 };
-use flebot_runtime::{ArmModel, ControlModel};
+use flebot_runtime::ControlModel;
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
 use rand::rngs::SmallRng;

@@ -33,7 +33,7 @@ const TINY: &str = "[sweep]\npayload = [0.3]\nstiffness_error = [0.0, 0.1]\n\
 fn setup(sweep: &str) -> Setup {
     let exp = flebot_model_spec::experiment::load("small.toml", &experiment_text(sweep))
         .unwrap_or_else(|e| panic!("{e}"));
-    Setup::new::<flebot2::Model, 3, 4>(exp, sim::experiment::flebot2_deflections()).unwrap()
+    Setup::new::<flebot2::Model, 3, 4>(exp, sim::flebot2_deflections()).unwrap()
 }
 
 fn sweep(setup: &Setup, jobs: Option<usize>) -> sim::RobustnessMap {

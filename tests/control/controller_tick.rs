@@ -307,7 +307,7 @@ fn apply<A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(
     b: SettingsBuilder<A, NR, NF>,
     o: &Override,
 ) -> SettingsBuilder<A, NR, NF> {
-    b.ts(o.ts).paper(|p| PaperLaw {
+    b.ts(o.ts).paper(|_| PaperLaw {
         poles: pole_pairs::<NF>(o),
         gains: if o.paper {
             GainLaw::Paper

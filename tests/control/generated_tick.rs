@@ -29,7 +29,7 @@ use flebot_runtime::controller::{
     eq46_coefficients, Command, Controller, Ebar, GainLaw, Law, PaperLaw, Settings,
     SettingsBuilder, SingularityPolicy, SlowAcceleration,
 };
-use flebot_runtime::{ArmModel, ControlModel};
+use flebot_runtime::ControlModel;
 use nalgebra::{Const, DimMin, SMatrix, SVector};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;

@@ -7,7 +7,7 @@ use common::{check, flebot2, planar2, state, Ctx, Region};
 use flebot_codegen::interp::var_values_with;
 use flebot_codegen::Interpreter;
 use flebot_models::flebot2_folded as gm;
-use flebot_runtime::{ArmModel, ControlInput, ControlOutput};
+use flebot_runtime::{ControlInput, ControlOutput};
 use nalgebra::{SMatrix, SVector};
 use proptest::test_runner::TestCaseError;
 use std::collections::HashMap;

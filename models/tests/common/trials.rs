@@ -58,4 +58,5 @@ pub fn run(opts: &flebot_sim::Options) -> Result<Vec<flebot_sim::Trial<3, 4>>, S
     flebot_sim::run_arm::<flebot_models::flebot2::Model, 3, 4>(flebot2(), opts)
 }
 
+#[allow(unused_imports)]
 pub use flebot_sim::MAX_SUBSTEPS;
