@@ -133,8 +133,11 @@ fn replay(target: &str) {
     let mut children = 0;
     while from < files.len() {
         children += 1;
+        // The child test's name in this binary: its path without the crate's name.
+        let child_test = concat!(module_path!(), "::replay_child");
+        let child_test = child_test.split_once("::").map_or(child_test, |(_, t)| t);
         let mut child = Command::new(&exe)
-            .args(["--exact", "replay_child", "--nocapture", "--test-threads=1"])
+            .args(["--exact", child_test, "--nocapture", "--test-threads=1"])
             .env(TARGET_VAR, target)
             .env(FROM_VAR, from.to_string())
             .env("RUST_BACKTRACE", "0")

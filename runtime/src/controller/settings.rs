@@ -6,13 +6,13 @@
 //! paper's poles and gain law belong to [`PaperLaw`], the full law's pole radius to
 //! [`FullLaw`], and the PI law alone has neither.
 //!
-//! ```compile_fail
+//! ```compile_fail,E0560
 //! use flebot_runtime::controller::{Ebar, FullLaw, GainLaw, Law};
 //! // The full law has no gain law of eq (46): this does not compile.
 //! let law: Law<4> = Law::Full(FullLaw { radius: 0.9, ebar: Ebar::default(), gains: GainLaw::Paper });
 //! ```
 //!
-//! ```compile_fail
+//! ```compile_fail,E0560
 //! use flebot_runtime::controller::{Law, PaperLaw};
 //! // The paper's law has no pole radius.
 //! let law: Law<4> = Law::Paper(PaperLaw { radius: 0.9, ..PaperLaw::new([[0.9, 0.1]; 4]) });
