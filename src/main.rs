@@ -354,7 +354,7 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
 /// `flebot simulate`: load the experiment, and run it on the embedded arm it names.
 fn simulate(a: SimulateArgs) -> Result<(), Fail> {
     let exp = match &a.experiment {
-        None => return simulate_arm::<flebot_models::flebot2::Model, 3, 4>(&a, sim::flebot2()),
+        None => return simulate_arm::<sim::Flebot2, { sim::NR }, { sim::NF }>(&a, sim::flebot2()),
         Some(p) => flebot_model_spec::experiment::load_file(p).map_err(|e| e.to_string())?,
     };
     simulate_embedded(&a, exp)

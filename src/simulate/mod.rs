@@ -16,8 +16,12 @@ use std::sync::OnceLock;
 
 pub use flebot_models::{FLEBOT2_TRIALS_PATH, FLEBOT2_TRIALS_TOML};
 
-/// The FLEBOT II model.
+/// The FLEBOT II model, and its numbers of joints and deflections (the generated module's).
 pub type Flebot2 = flebot_models::flebot2::Model;
+/// FLEBOT II's joints.
+pub const NR: usize = flebot_models::flebot2::N_R;
+/// FLEBOT II's deflections.
+pub const NF: usize = flebot_models::flebot2::N_F;
 
 /// The FLEBOT II trials (`experiments/flebot2-trials.toml`, embedded) on the generated
 /// FLEBOT II model (loaded once).
@@ -26,7 +30,7 @@ pub fn flebot2() -> &'static Setup {
     SETUP.get_or_init(|| {
         let exp = flebot_model_spec::experiment::load(FLEBOT2_TRIALS_PATH, FLEBOT2_TRIALS_TOML)
             .unwrap_or_else(|e| panic!("the embedded experiment does not load:\n{e}"));
-        Setup::new::<Flebot2, 3, 4>(exp, flebot2_deflections())
+        Setup::new::<Flebot2, NR, NF>(exp, flebot2_deflections())
             .unwrap_or_else(|e| panic!("the embedded experiment does not fit FLEBOT II: {e}"))
     })
 }
@@ -46,11 +50,11 @@ pub fn flebot2_options() -> Options {
 }
 
 /// The FLEBOT II trials ([`flebot2`]) with `opts`.
-pub fn run(opts: &Options) -> Result<Vec<Trial<3, 4>>, String> {
-    run_arm::<Flebot2, 3, 4>(flebot2(), opts)
+pub fn run(opts: &Options) -> Result<Vec<Trial<NR, NF>>, String> {
+    run_arm::<Flebot2, NR, NF>(flebot2(), opts)
 }
 
 /// The FLEBOT II suite around `base`.
-pub fn suite(base: &Options) -> Result<Vec<Ablation<3, 4>>, String> {
-    suite_arm::<Flebot2, 3, 4>(flebot2(), base)
+pub fn suite(base: &Options) -> Result<Vec<Ablation<NR, NF>>, String> {
+    suite_arm::<Flebot2, NR, NF>(flebot2(), base)
 }
