@@ -26,5 +26,29 @@ fn main() -> Result<(), flebot_codegen::Error> {
     if std::env::var_os("CARGO_FEATURE_IMPORTED").is_some() {
         flebot_codegen::Config::new().compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
     }
+    // With the `peer-arms` feature (not a default): the real robots of benches/peer/urdf.
+    if std::env::var_os("CARGO_FEATURE_PEER_ARMS").is_some() {
+        flebot_codegen::Config::new().compile_specs(&[
+            "ur5.toml",
+            "panda.toml",
+            "iiwa.toml",
+            "ur5_flex.toml",
+            "panda_flex.toml",
+        ])?;
+    }
+    // With `lagrange-peers`: arm6 derived the Lagrangian way (the reference its recursive
+    // module is benchmarked against, benches/recursive.rs), in OUT_DIR/lagrange.
+    if std::env::var_os("CARGO_FEATURE_LAGRANGE_PEERS").is_some() {
+        let out = std::path::PathBuf::from(std::env::var_os("OUT_DIR").unwrap_or_default());
+        let dir = out.join("lagrange");
+        std::fs::create_dir_all(&dir).map_err(|source| flebot_codegen::Error::Io {
+            path: dir.clone(),
+            source,
+        })?;
+        flebot_codegen::Config::new()
+            .dynamics(flebot_codegen::DynamicsPath::Lagrange)
+            .out_dir(dir)
+            .compile_specs(&["arm6.toml"])?;
+    }
     Ok(())
 }

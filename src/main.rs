@@ -92,9 +92,15 @@ struct ImportArgs {
     /// each > 0; EIz = EI when left out; a twist coordinate with GJ). Repeatable.
     #[arg(long, value_name = "LINK=EI[,EIz[,GJ]]", allow_hyphen_values = true)]
     flexible: Vec<String>,
-    /// The link whose origin is the tip (default: the URDF's last link).
+    /// The link whose origin is the tip (default: the end of the longest chain: the link with
+    /// the most free joints above it, then the most joints, then the first in the file).
     #[arg(long)]
     tip: Option<String>,
+    /// Make a joint rigid at VALUE (rad, or m for a prismatic joint; 0 when left out): a
+    /// gripper's fingers, a mimic joint. A mimic joint whose leader is locked is locked with
+    /// it. Repeatable.
+    #[arg(long, value_name = "JOINT[=VALUE]", allow_hyphen_values = true)]
+    lock: Vec<String>,
     /// Gravity in the root link's frame, m/s^2.
     #[arg(long, default_value = "0,0,-9.81", allow_hyphen_values = true)]
     gravity: String,
@@ -111,7 +117,7 @@ struct ImportArgs {
 
 /// `flebot import-urdf`.
 fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
-    use flebot::urdf;
+    use flebot_urdf as urdf;
     let usage = |e: urdf::UrdfError| Fail::Usage(e.to_string());
     let mut opts = urdf::ImportOptions::new(&a.urdf.display().to_string());
     opts.gravity = urdf::parse_gravity(&a.gravity).map_err(usage)?;
@@ -125,10 +131,19 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
         Some(s) => Some(urdf::parse_numbers("--armature", s, None).map_err(usage)?),
         None => None,
     };
+    opts.lock = a
+        .lock
+        .iter()
+        .map(|l| urdf::parse_lock(l))
+        .collect::<Result<_, _>>()
+        .map_err(usage)?;
     opts.tip = a.tip;
     opts.name = a.name;
-    let robot = urdf::read(&a.urdf).map_err(usage)?;
-    let text = urdf::import(&robot, &opts).map_err(usage)?;
+    let imported = urdf::import(&urdf::read(&a.urdf).map_err(usage)?, &opts).map_err(usage)?;
+    for n in &imported.notes {
+        note(&format!("note: {n}\n"));
+    }
+    let text = imported.to_toml();
     match &a.output {
         Some(path) => urdf::write_atomic(path, &text).map_err(usage),
         None => out(&text),
@@ -137,7 +152,7 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
 
 /// `flebot export-urdf`.
 fn export_urdf(spec: PathBuf, output: Option<PathBuf>) -> Result<(), Fail> {
-    use flebot::urdf;
+    use flebot_urdf as urdf;
     let loaded = flebot_model_spec::load_file(&spec).map_err(|e| e.to_string())?;
     let text = urdf::export(&loaded).map_err(|e| Fail::Usage(e.to_string()))?;
     match &output {
@@ -692,17 +707,23 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 for w in &spec.warnings {
                     note(&w.to_string());
                 }
-                flebot_codegen::derive(&spec, &Default::default())
+                let model = flebot_codegen::derive(&spec, &Default::default())
                     .map_err(|e| format!("{}: model: {e}", file.display()))?;
+                let path = match model.dynamics.path {
+                    flebot_model_spec::DynamicsPath::Recursive => "recursive",
+                    flebot_model_spec::DynamicsPath::Lagrange => "lagrange",
+                };
                 out(&format!(
-                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n",
+                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n{}: dynamics {path}: {}\n",
                     file.display(),
                     spec.n_r(),
                     spec.n_f(),
                     spec.parameters.len(),
                     spec.definitions.len(),
                     spec.warnings.len(),
-                    if spec.warnings.len() == 1 { "" } else { "s" }
+                    if spec.warnings.len() == 1 { "" } else { "s" },
+                    file.display(),
+                    model.dynamics.reason,
                 ))
             }
             Err(e) => Err(e.to_string().into()),

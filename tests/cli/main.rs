@@ -9,3 +9,4 @@ mod hostile;
 mod readme;
 mod simulate;
 mod sweep;
+mod urdf;

@@ -5,5 +5,6 @@
 
 mod build_errors;
 mod function_table;
+mod recursive;
 mod symbolic_params;
 mod trig;
