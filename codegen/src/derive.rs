@@ -10,6 +10,7 @@ use flebot_contract::functions::{FunctionDesc, FunctionId, Sizes, FUNCTIONS};
 use flebot_model_spec::Spec;
 
 use crate::diff::Differentiator;
+use crate::error::unres;
 use crate::ir::{Graph, Id, Node, OpCount};
 use crate::linalg::{ldlt_solve, Guard, Mat};
 use crate::lower::{base_env, Bound, Coords, Env, Label};
@@ -190,16 +191,7 @@ pub struct Model {
     pub dynamics: crate::recursive::Choice,
 }
 
-/// A derivation failure: a property of the model, not of the spec's syntax.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DeriveError(pub String);
-
-impl std::fmt::Display for DeriveError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}", self.0)
-    }
-}
-impl std::error::Error for DeriveError {}
+pub use crate::error::DeriveError;
 
 impl Model {
     pub fn function(&self, name: &str) -> Option<&Function> {
@@ -243,10 +235,6 @@ struct Ctx<'s> {
     e_zero: HashMap<u32, Id>,
     /// The dynamics path (recursive or Lagrangian).
     choice: crate::recursive::Choice,
-}
-
-fn unres(e: crate::lower::Unresolved) -> DeriveError {
-    DeriveError(format!("cannot lower `{}`", e.0))
 }
 
 /// The quantities the generated functions are assembled from, derived once in this order

@@ -14,6 +14,7 @@ pub mod comments;
 pub mod derive;
 pub mod diff;
 pub mod emit;
+mod error;
 pub mod experiment;
 pub mod interp;
 pub mod ir;

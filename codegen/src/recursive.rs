@@ -22,13 +22,17 @@
 //! the recursions run in the links' own coordinates; only the tip's Jacobians and the
 //! positions are in the base frame. The work is linear in the number of links except the mass
 //! matrix's off-diagonal blocks (one force transform per ancestor pair).
+//!
+//! This file is long: the recursions and what they need of the chain (its links, frames,
+//! beams and bodies in the links' coordinates) read together; the spatial algebra itself is
+//! `spatial.rs`.
 
 use std::collections::{BTreeMap, BTreeSet};
 
 use flebot_model_spec::{DynamicsPath, ExprKind, FrameKind, Spec};
 
-use crate::derive::DeriveError;
 use crate::diff::Differentiator;
+use crate::error::{unres, DeriveError};
 use crate::ir::{Graph, Id, Node};
 use crate::linalg::Mat;
 use crate::lower::{Coords, Env};
@@ -242,10 +246,6 @@ pub struct Terms {
     pub body_pos: Vec<Id>,
     /// V_g = −Σ m gravity · r.
     pub v_grav: Id,
-}
-
-fn unres(e: crate::lower::Unresolved) -> DeriveError {
-    DeriveError(format!("cannot lower `{}`", e.0))
 }
 
 fn all_const(g: &Graph, xs: &[Id]) -> Option<Vec<f64>> {

@@ -1,5 +1,5 @@
 //! Trial 1 of the experiment in closed loop, as `flebot simulate` runs it
-//! (`src/simulate/run.rs`): the plant (the same generated model, its forward dynamics
+//! (`sim/src/run.rs`): the plant (the same generated model, its forward dynamics
 //! integrated by ROS34PW2 at Ts/8, exact sensors) starts at rest in static equilibrium with the
 //! tip at the experiment's start point, the controller's integrators hold it there, and every
 //! tick the controller reads the plant's measurement and the tabulated reference, and the

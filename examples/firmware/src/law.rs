@@ -1,11 +1,13 @@
-//! The controller, as `flebot simulate` builds it (`src/simulate/run.rs`, `controller`): the
+//! The controller, as `flebot simulate` builds it (`sim/src/run.rs`, `controller`): the
 //! only module that names `flebot_runtime::controller` and `flebot_runtime::estimator`, so
 //! that a change of the controller's API is a change here.
 
-use flebot_runtime::controller::{Controller, SettingsBuilder, VibrationLaw, DEFAULT_FULL_RADIUS};
+use flebot_runtime::controller::{
+    Controller, FullLaw, Law as ControlLaw, PaperLaw, SettingsBuilder, DEFAULT_FULL_RADIUS,
+};
 use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstimator};
 use flebot_runtime::nalgebra::SVector;
-use flebot_runtime::ArmModel;
+use flebot_runtime::{ArmModel, ControlModel};
 
 pub use flebot_runtime::controller::{ControlError, Measurement, Reference};
 
@@ -65,16 +67,18 @@ impl Control {
     /// the full law radius 0.90, a 1 s catch-up and the payload estimate), the divergence
     /// limit of the experiment as the largest admissible deflection.
     pub fn new(law: Law) -> Result<Control, Error> {
-        let mut b = SettingsBuilder::<Arm, NR, NF>::default()
-            .ts(<Arm as ArmModel<NR, NF>>::TS)
-            .pole_pairs(<Arm as ArmModel<NR, NF>>::POLES);
-        if law == Law::Full {
-            b = b
-                .law(VibrationLaw::Full {
+        let b = SettingsBuilder::<Arm, NR, NF>::default().ts(<Arm as ArmModel<NR, NF>>::TS);
+        let b = match law {
+            Law::Paper => b.law(ControlLaw::Paper(PaperLaw::new(
+                <Arm as ControlModel<NR, NF>>::POLES,
+            ))),
+            Law::Full => b
+                .law(ControlLaw::Full(FullLaw {
                     radius: DEFAULT_FULL_RADIUS,
-                })
-                .catch_up(CATCH_UP);
-        }
+                    ..FullLaw::default()
+                }))
+                .catch_up(CATCH_UP),
+        };
         let settings = b
             .max_deflection(experiment::DIVERGENCE)
             .build()
