@@ -1,4 +1,4 @@
-//! The arms shipped from URDFs (that they are the importer's output: urdf/tests/shipped_specs.rs):
+//! The arms shipped from URDFs (that they are the importer's output: urdf/tests/urdf/shipped_specs.rs):
 //! the 3-joint arm with its flexible link goes through derive, codegen, the controller and the
 //! plant in closed loop (`experiments/arm3-flex-trials.toml`), both laws, with sensor noise.
 
