@@ -110,6 +110,10 @@ struct ImportArgs {
     /// [model] name (default: the robot's name).
     #[arg(long)]
     name: Option<String>,
+    /// How the --flexible links' beams turn: small-angle (I + [phi]x, the default) or cayley
+    /// (proper rotations: `beam_rotation = "cayley"`, which the recursive dynamics need).
+    #[arg(long, value_name = "small-angle|cayley")]
+    beam_rotation: Option<String>,
     /// Write here (atomically: complete or not at all) instead of standard output.
     #[arg(short = 'o', long = "output")]
     output: Option<PathBuf>,
@@ -138,6 +142,9 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
         .collect::<Result<_, _>>()
         .map_err(usage)?;
     opts.tip = a.tip;
+    if let Some(r) = &a.beam_rotation {
+        opts.cayley = urdf::parse_beam_rotation(r).map_err(usage)?;
+    }
     opts.name = a.name;
     let imported = urdf::import(&urdf::read(&a.urdf).map_err(usage)?, &opts).map_err(usage)?;
     for n in &imported.notes {

@@ -165,6 +165,9 @@ pub struct ImportOptions {
     pub name: Option<String>,
     /// Rotor inertias per joint, kg·m² (`[rotors]`; Pinocchio's armature).
     pub armature: Option<Vec<f64>>,
+    /// `--beam-rotation cayley`: `[chain] beam_rotation = "cayley"` (the beams turn by proper
+    /// rotations, which the recursive dynamics need); false writes no key (small angles).
+    pub cayley: bool,
 }
 
 impl ImportOptions {
@@ -177,6 +180,7 @@ impl ImportOptions {
             gravity: [0.0, 0.0, -9.81],
             name: None,
             armature: None,
+            cayley: false,
         }
     }
 }
@@ -257,6 +261,18 @@ pub fn parse_flexible(s: &str) -> Result<Flexible, UrdfError> {
         ei_z: v.get(1).copied().unwrap_or(v[0]),
         gj: v.get(2).copied(),
     })
+}
+
+/// `--beam-rotation small-angle|cayley`: whether the beams turn by proper (Cayley) rotations.
+pub fn parse_beam_rotation(s: &str) -> Result<bool, UrdfError> {
+    match s.trim() {
+        "small-angle" => Ok(false),
+        "cayley" => Ok(true),
+        _ => Err(flag_error(
+            "--beam-rotation",
+            format!("expected small-angle or cayley, found `{s}`"),
+        )),
+    }
 }
 
 /// `--lock JOINT[=VALUE]` (VALUE a finite number: rad, or m for a prismatic joint).

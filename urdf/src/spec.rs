@@ -73,6 +73,8 @@ pub struct SpecDoc {
     pub parameters: Vec<Param>,
     pub tip_comment: String,
     pub tip: String,
+    /// `beam_rotation = "cayley"` in `[chain]`.
+    pub cayley: bool,
     pub joint_frames: Vec<Frame>,
     pub fixed_frames: Vec<Frame>,
     pub beams: Vec<Beam>,
@@ -289,6 +291,9 @@ impl SpecDoc {
             &comments(std::slice::from_ref(&self.tip_comment)),
             vec![("tip", Value::from(self.tip.as_str()))],
         );
+        if self.cayley {
+            chain.insert("beam_rotation", Item::Value(Value::from("cayley")));
+        }
         for (key, item) in [
             (
                 "joints",

@@ -163,6 +163,13 @@ pub fn import(urdf: &Urdf, opts: &ImportOptions) -> Result<Imported, UrdfError> 
     };
     spec.joints = joints.iter().map(|&j| p.frame[j].clone()).collect();
     spec.deflections = beams.deflections.clone();
+    if opts.cayley && beams.deflections.is_empty() {
+        return Err(crate::flag_error(
+            "--beam-rotation",
+            "cayley turns beams, and no link is --flexible".into(),
+        ));
+    }
+    spec.cayley = opts.cayley;
     spec.parameters = std::mem::take(&mut w.params);
     spec.tip_comment = format!(
         "The tip p: the origin of URDF link \"{}\"{}.",

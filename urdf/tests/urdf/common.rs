@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use flebot_urdf::{parse_flexible, parse_lock, ImportOptions, UrdfError};
+use flebot_urdf::{parse_beam_rotation, parse_flexible, parse_lock, ImportOptions, UrdfError};
 use serde_json::Value;
 
 pub const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -29,6 +29,7 @@ pub fn import_with(
             "--lock" => opts.lock.push(parse_lock(v)?),
             "--name" => opts.name = Some(v.to_string()),
             "--tip" => opts.tip = Some(v.to_string()),
+            "--beam-rotation" => opts.cayley = parse_beam_rotation(v)?,
             other => panic!("flag {other} not handled here"),
         }
     }

@@ -34,7 +34,14 @@ pub const SHIPPED: &[(&str, &str, &[&str])] = &[
     (
         "models/ur5_flex.toml",
         "benches/peer/urdf/ur5.urdf",
-        &["--flexible", "forearm_link=150", "--name", "ur5_flex"],
+        &[
+            "--flexible",
+            "forearm_link=150",
+            "--beam-rotation",
+            "cayley",
+            "--name",
+            "ur5_flex",
+        ],
     ),
     (
         "models/panda_flex.toml",
@@ -44,6 +51,8 @@ pub const SHIPPED: &[(&str, &str, &[&str])] = &[
             "panda_finger_joint1",
             "--flexible",
             "panda_link4=120",
+            "--beam-rotation",
+            "cayley",
             "--name",
             "panda_flex",
         ],
