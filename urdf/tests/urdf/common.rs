@@ -14,7 +14,7 @@ pub fn fixture(name: &str) -> PathBuf {
 }
 
 /// `flebot import-urdf benches/peer/urdf/NAME FLAGS` through the library (the flags it takes:
-/// --flexible, --lock, --name, --tip), with `edit` applied last.
+/// --flexible, --lock, --name, --tip, --beam-rotation), with `edit` applied last.
 pub fn import_with(
     name: &str,
     flags: &[&str],

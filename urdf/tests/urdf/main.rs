@@ -3,6 +3,7 @@
 //! the importer wrote. One test binary (the command's own tests are in the root's
 //! `tests/cli/urdf.rs`); see `tests/README.md` at the root.
 
+mod beam_rotation;
 mod common;
 mod fixtures;
 mod lock_and_branches;
