@@ -159,9 +159,11 @@ struct SimulateArgs {
     /// The PI law of eq (13) alone (no vibration law).
     #[arg(long)]
     no_vibration: bool,
-    /// The control law: paper (eq 13 + eq 46-48) or full (the vibration law on the true
-    /// input channel, the catch-up blend and the payload estimate).
-    /// Both (the default) runs the two side by side; --suite and --out use the first (paper).
+    /// The control law: paper (eq 13 + eq 46-48), full (the vibration law on the true
+    /// input channel, the catch-up blend and the payload estimate) or observed (the full law
+    /// on a Kalman filter's estimate of its fast state, stiffness learnt beside the payload).
+    /// Both (the default) runs paper and full side by side, all the three; --suite and --out
+    /// use the first (paper).
     #[arg(long, value_enum, default_value = "both")]
     law: LawArg,
     /// The full law's pole radius rho^2, in (0, 1).
@@ -264,6 +266,10 @@ enum LawArg {
     Both,
     Paper,
     Full,
+    /// The full law with its senses (issue 29): observer of the fast state, stiffness learnt.
+    Observed,
+    /// The three side by side (paper, full, observed).
+    All,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -317,8 +323,9 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
     };
     Ok(sim::Options {
         law: match a.law {
-            LawArg::Paper | LawArg::Both => sim::Law::Paper,
+            LawArg::Paper | LawArg::Both | LawArg::All => sim::Law::Paper,
             LawArg::Full => sim::Law::Full,
+            LawArg::Observed => sim::Law::Observed,
         },
         full_radius: a.full_radius.unwrap_or(base.full_radius),
         catch_up: a.catch_up.unwrap_or(base.catch_up),
@@ -418,13 +425,15 @@ where
     }
     let trials = sim::run_arm::<A, NR, NF>(setup, &opts)?;
     let mut runs = vec![(opts.clone(), trials.clone())];
-    if matches!(a.law, LawArg::Both) {
-        let full = sim::Options {
-            law: sim::Law::Full,
-            ..opts.clone()
-        };
-        let t = sim::run_arm::<A, NR, NF>(setup, &full)?;
-        runs.push((full, t));
+    let others: &[sim::Law] = match a.law {
+        LawArg::Both => &[sim::Law::Full],
+        LawArg::All => &[sim::Law::Full, sim::Law::Observed],
+        _ => &[],
+    };
+    for &law in others {
+        let o = sim::Options { law, ..opts.clone() };
+        let t = sim::run_arm::<A, NR, NF>(setup, &o)?;
+        runs.push((o, t));
     }
     let ablations = if a.suite {
         sim::suite_arm::<A, NR, NF>(setup, &opts)?
@@ -495,8 +504,10 @@ where
     // The laws of --law (both by default).
     let laws: &[sim::Law] = match a.law {
         LawArg::Both => &sim::Law::ALL,
+        LawArg::All => &sim::Law::EVERY,
         LawArg::Paper => &[sim::Law::Paper],
         LawArg::Full => &[sim::Law::Full],
+        LawArg::Observed => &[sim::Law::Observed],
     };
     let n = (axes.points() * laws.len()) as u64;
     let bar = if a.quiet || a.json || !std::io::stderr().is_terminal() {

@@ -58,6 +58,7 @@ use core::marker::PhantomData;
 use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 
 use crate::estimator::PayloadEstimator;
+use crate::observer::FastObserver;
 use crate::{ArmModel, ControlInput, ControlOutput, ControlTerms, ParamError, Singular};
 
 /// The full law's default pole radius ρ² ([`crate::fast`]): every fast-subsystem pole at 0.90
@@ -687,6 +688,8 @@ pub enum ControlError {
     NonFiniteCommand,
     /// The full law's design has no gain here ([`crate::fast`]).
     Design(crate::fast::FastError),
+    /// The full law's observer refused the tick ([`crate::observer`]).
+    Observer(crate::observer::ObserverError),
 }
 
 impl core::error::Error for ControlError {}
@@ -706,6 +709,7 @@ impl core::fmt::Display for ControlError {
             ControlError::Model(s) => write!(f, "{s}"),
             ControlError::NonFiniteCommand => write!(f, "the command is not finite"),
             ControlError::Design(e) => write!(f, "full law: {e}"),
+            ControlError::Observer(e) => write!(f, "full law: {e}"),
         }
     }
 }
@@ -757,6 +761,9 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     /// drivers hold since the last successful tick (what it regresses on).
     estimator: Option<PayloadEstimator<NR, NF>>,
     applied: SVector<f64, NR>,
+    /// issue 29 hook: the full law's observer of the fast state ([`crate::observer`];
+    /// [`Controller::set_observer`]).
+    observer: Option<FastObserver<NF>>,
 }
 
 /// The catch-up blend's state: the offset `p₀ − p_d(0)` and the time since it was taken.
@@ -941,6 +948,7 @@ where
             e_bar_rate: SVector::zeros(),
             estimator: None,
             applied: SVector::zeros(),
+            observer: None,
         }
     }
 
@@ -979,6 +987,22 @@ where
         self.state = State::default();
         self.blend = Blend::new();
         self.e_bar_valid = false;
+        if let Some(o) = self.observer.as_mut() {
+            o.reset();
+        }
+    }
+
+    /// issue 29 hook: the full law estimates its fast state with `observer`
+    /// ([`crate::observer`]) from this tick's `e − ē` and acts on the estimate; `χ1` of the
+    /// state is then the observer's prediction. `None`: the present full law (χ2 measured,
+    /// χ1 advanced by the model). Only the full law reads it.
+    pub fn set_observer(&mut self, observer: Option<FastObserver<NF>>) {
+        self.observer = observer;
+    }
+
+    /// The observer of the fast state, if one runs.
+    pub fn observer(&self) -> Option<&FastObserver<NF>> {
+        self.observer.as_ref()
     }
 
     /// Learn the model's payload while running: every tick first feeds the measurement and
@@ -1060,6 +1084,9 @@ where
             chi1: SVector::zeros(),
         };
         self.applied = v;
+        if let Some(o) = self.observer.as_mut() {
+            o.reset();
+        }
         Ok(())
     }
 
@@ -1376,9 +1403,10 @@ where
                 chi1_next: self.state.chi1,
                 e_bar: SVector::zeros(),
                 chi_gain: SMatrix::zeros(),
+                observed: None,
             }
         };
-        let c = self.limit_and_integrate(&err, v_refg, vib, &j)?;
+        let c = self.limit_and_integrate(&err, v_refg, vib, &j, &ebar_rate)?;
         self.blend = blend;
         self.e_bar_valid = s.vibration;
         self.e_bar_rate = ebar_rate;
@@ -1427,6 +1455,7 @@ where
             chi1_next: self.state.chi1 + chi2 * s.ts,
             e_bar,
             chi_gain: t.m21_pinv * k1,
+            observed: None,
         })
     }
 
@@ -1445,6 +1474,24 @@ where
         let z =
             crate::fast::zoh(&t.m22_0, &t.k22_0, &t.m21_0, s.ts).map_err(ControlError::Design)?;
         let g = crate::fast::design(&z, radius, &s.omega).map_err(ControlError::Design)?;
+        if let Some(mut observer) = self.observer {
+            // issue 29 hook: act on the observer's estimate (corrected by e − ē).
+            observer.correct(&chi2).map_err(ControlError::Observer)?;
+            let x = observer.estimate();
+            let u = -(g.k1 * x.chi1 + g.k2 * x.chi2);
+            return Ok(Vibration {
+                v_reff: s.omega.component_mul(&u),
+                // Replaced by the observer's prediction at the commit.
+                chi1_next: x.chi1,
+                e_bar,
+                chi_gain: -g.k1,
+                observed: Some(Observed {
+                    observer,
+                    zoh: z,
+                    u,
+                }),
+            });
+        }
         let chi1 = self.state.chi1;
         let u = -(g.k1 * chi1 + g.k2 * chi2);
         let chi1_next = if FULL_CHI1_MODEL_ROW {
@@ -1457,6 +1504,7 @@ where
             chi1_next,
             e_bar,
             chi_gain: -g.k1,
+            observed: None,
         })
     }
 
@@ -1466,8 +1514,9 @@ where
         &mut self,
         err: &SVector<f64, NR>,
         v_refg: SVector<f64, NR>,
-        vib: Vibration<NR, NF>,
+        mut vib: Vibration<NR, NF>,
         j: &JInverse<NR>,
+        ebar_rate: &SVector<f64, NF>,
     ) -> Result<Command<NR>, ControlError> {
         let s = self.settings;
         let mut v_ref = v_refg + vib.v_reff;
@@ -1487,14 +1536,29 @@ where
         {
             return Err(ControlError::NonFiniteCommand);
         }
+        // issue 29 hook: the observer predicts the next tick with the fast input applied
+        // (the driver limit's cut counted against it); its χ̂1 is the state's χ1.
+        let mut observer = None;
+        if let Some(o) = &vib.observed {
+            let cut = (v_ref - (v_refg + vib.v_reff)).component_div(&s.omega);
+            let mut next = o.observer;
+            next.predict(&o.zoh, &(o.u + cut), ebar_rate)
+                .map_err(ControlError::Observer)?;
+            vib.chi1_next = next.estimate().chi1;
+            observer = Some(next);
+        }
         // Conditional integration, then the integrator bound (step 6), applied to the held
         // state too: a state beyond the bound (wound up, set from outside, or from another
         // configuration) is brought back onto it. A candidate that is not finite is not taken.
-        let (z_next, chi1_cand) = if saturated {
+        let (z_next, mut chi1_cand) = if saturated {
             (self.state.z, self.state.chi1)
         } else {
             (self.state.z + err * s.ts, vib.chi1_next)
         };
+        if observer.is_some() {
+            // The observer's χ̂1 is an estimate, not an integral: it never holds.
+            chi1_cand = vib.chi1_next;
+        }
         let lim = s.integrator_limit;
         let z_map = |d: &SVector<f64, NR>| j.solve(&(s.ki * d)).map(|q| s.omega.component_mul(&q));
         let bounded_z =
@@ -1513,6 +1577,10 @@ where
         if let Some((chi1, v)) = bounded_chi1 {
             self.state.chi1 = chi1;
             self.integral_voltage[1] = v;
+        }
+        if let Some(mut o) = observer {
+            o.set_chi1(&self.state.chi1);
+            self.observer = Some(o);
         }
         self.e_bar = vib.e_bar;
         Ok(Command {
@@ -1534,6 +1602,16 @@ struct Vibration<const NR: usize, const NF: usize> {
     /// `V_χ = Ω ∘ (chi_gain χ1)`: the voltage χ1 stands for (M21⁺K1 for the paper's law,
     /// −K1 for the full law).
     chi_gain: SMatrix<f64, NR, NF>,
+    /// issue 29 hook: the observer corrected by this tick's measurement, the tick's ZOH model
+    /// and the fast input commanded (predicted at the commit with the input applied).
+    observed: Option<Observed<NR, NF>>,
+}
+
+/// The observer's part of one full-law tick (issue 29).
+struct Observed<const NR: usize, const NF: usize> {
+    observer: FastObserver<NF>,
+    zoh: crate::fast::Zoh<NR, NF>,
+    u: SVector<f64, NR>,
 }
 
 /// Whether the full law advances χ1 by its model's first row (else by the rectangle rule).

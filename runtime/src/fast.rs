@@ -266,6 +266,9 @@ pub struct Zoh<const NR: usize, const NF: usize> {
     pub bd: Tall<NF, NR>,
     /// `W = M22⁻¹ K22`.
     pub w: SMatrix<f64, NF, NF>,
+    /// `S2(Ts) = ∫₀^Ts S`: with `C`, `S` (the blocks of `A_d`) the ZOH of a forcing held
+    /// on the `χ2` row (`χ̇2 = … + w`: `[S2 w; S w]`; [`crate::observer`]).
+    pub s2: SMatrix<f64, NF, NF>,
 }
 
 /// The exact ZOH discretisation at `ts` of `M22 χ̈1 + K22 χ1 = −M21 u` (the module doc).
@@ -329,6 +332,7 @@ pub fn zoh<const NR: usize, const NF: usize>(
             bot: sn * b,
         },
         w,
+        s2,
     })
 }
 

@@ -49,6 +49,7 @@ pub mod data;
 pub mod estimator;
 pub mod fast;
 pub mod math;
+pub mod observer;
 pub mod plant;
 
 /// A factorisation in a generated function met a non-positive pivot: the matrix is singular

@@ -38,6 +38,7 @@ pub mod options;
 pub mod report;
 pub mod robustness;
 pub mod run;
+pub mod senses;
 pub mod suite;
 
 pub use experiment::{Setup, FLEBOT2_TRIALS_PATH, FLEBOT2_TRIALS_TOML};

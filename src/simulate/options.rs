@@ -19,16 +19,29 @@ pub enum Law {
     /// (three joint inputs through M21, exact ZOH model), the blended catch-up and the online
     /// payload estimate.
     Full,
+    /// The full law with its senses (issue 29): the full law acting on a Kalman filter's
+    /// estimate of its fast state ([`flebot_runtime::observer`], the experiment's `[noise]`
+    /// levels as its covariances) and learning the stiffness beside the payload
+    /// (`flebot_runtime::stiffness`).
+    Observed,
 }
 
 impl Law {
+    /// The paper's and today's full law (`--law both`, the default).
     pub const ALL: [Law; 2] = [Law::Paper, Law::Full];
-    /// `"paper"` or `"full"` (the `--law` value and the JSON key suffix).
+    /// Every law (`--law all`).
+    pub const EVERY: [Law; 3] = [Law::Paper, Law::Full, Law::Observed];
+    /// `"paper"`, `"full"` or `"observed"` (the `--law` value and the JSON key suffix).
     pub fn name(self) -> &'static str {
         match self {
             Law::Paper => "paper",
             Law::Full => "full",
+            Law::Observed => "observed",
         }
+    }
+    /// The full law, with or without its senses.
+    pub fn is_full(self) -> bool {
+        matches!(self, Law::Full | Law::Observed)
     }
 }
 
@@ -229,6 +242,7 @@ impl Options {
                 (false, _) => "PI-only",
                 (true, Law::Paper) => "composite",
                 (true, Law::Full) => "full",
+                (true, Law::Observed) => "observed full",
             },
             match (self.vibration, self.law) {
                 (false, _) => " (eq 13)".to_string(),
@@ -236,6 +250,11 @@ impl Options {
                 (true, Law::Full) => format!(
                     " (eq 13 + J_e e_bar_dot feed-forward + vibration law on the true input \
                      channel, exact ZOH, pole radius {}; catch-up blend {} s)",
+                    self.full_radius, self.catch_up
+                ),
+                (true, Law::Observed) => format!(
+                    " (the full law, pole radius {}, catch-up blend {} s, acting on a Kalman \
+                     filter's estimate of its fast state; stiffness learnt beside the payload)",
                     self.full_radius, self.catch_up
                 ),
             },

@@ -134,7 +134,7 @@ where
     let mut b = SettingsBuilder::<A, NR, NF>::default()
         .ts(opts.ts)
         .pole_pairs(poles_at::<A, NR, NF>(opts.ts));
-    if opts.law == super::Law::Full {
+    if opts.law.is_full() {
         b = b
             .law(VibrationLaw::Full {
                 // Given at the arm's Ts; the same continuous-time decay at the run's.
@@ -157,6 +157,10 @@ where
     let model = model_with_payload::<A, NR, NF>(setup, opts.controller_payload)
         .map_err(|e| format!("--controller-payload: {e}"))?;
     let mut ctl = Controller::with_model(model, settings);
+    if opts.law == super::Law::Observed {
+        super::senses::attach::<A, NR, NF>(setup, opts, &mut ctl)?;
+        return Ok(ctl);
+    }
     if let (super::Law::Full, true, Some(p)) = (
         opts.law,
         opts.estimate_payload,
