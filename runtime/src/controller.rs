@@ -59,6 +59,7 @@ use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 
 use crate::estimator::PayloadEstimator;
 use crate::observer::FastObserver;
+use crate::stiffness::StiffnessEstimator;
 use crate::{ArmModel, ControlInput, ControlOutput, ControlTerms, ParamError, Singular};
 
 /// The full law's default pole radius ρ² ([`crate::fast`]): every fast-subsystem pole at 0.90
@@ -764,7 +765,15 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     /// issue 29 hook: the full law's observer of the fast state ([`crate::observer`];
     /// [`Controller::set_observer`]).
     observer: Option<FastObserver<NF>>,
+    /// issue 29 hook: the stiffness scale learnt beside the payload
+    /// ([`Controller::set_stiffness_estimator`]).
+    stiffness: Option<StiffnessEstimator>,
 }
+
+/// What a failed tick restores of the learning: the payload estimator, the model, the
+/// stiffness estimator.
+type Undo<const NR: usize, const NF: usize, A> =
+    (PayloadEstimator<NR, NF>, A, Option<StiffnessEstimator>);
 
 /// The catch-up blend's state: the offset `p₀ − p_d(0)` and the time since it was taken.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -949,6 +958,7 @@ where
             estimator: None,
             applied: SVector::zeros(),
             observer: None,
+            stiffness: None,
         }
     }
 
@@ -1035,17 +1045,40 @@ where
 
     /// Feed the estimator (if any) this tick's measurement; update the model's parameter.
     /// Returns what to restore if the tick then fails (the estimator and the model before).
-    fn learn(&mut self, m: &Measurement<NR, NF>) -> Option<(PayloadEstimator<NR, NF>, A)> {
+    fn learn(&mut self, m: &Measurement<NR, NF>) -> Option<Undo<NR, NF, A>> {
         let est = self.estimator.as_mut()?;
-        let undo = (*est, self.model.clone());
+        let undo = (*est, self.model.clone(), self.stiffness);
         if let Ok(v) = est.update(&self.model, m, &self.applied) {
             let name = est.settings().parameter;
             if self.model.param(name) != Some(v) {
                 // The estimator keeps v inside the parameter's admissible range.
                 let _ = self.model.set_param(name, v);
             }
+            if let Some(st) = self.stiffness.as_mut() {
+                // issue 29 hook: the stiffness scale from the same rows (a refused sample
+                // leaves it as it is).
+                let _ = st.update(est);
+            }
         }
         Some(undo)
+    }
+
+    /// issue 29 hook: learn a stiffness scale beside the payload ([`crate::stiffness`]; it
+    /// needs the payload estimator of [`Self::set_estimator`], whose rows it regresses on).
+    /// The full law's K22 (its ē and its design) is then the model's times the scale, once the
+    /// scale is identifiable. `None`: the model's stiffness.
+    pub fn set_stiffness_estimator(&mut self, st: Option<StiffnessEstimator>) {
+        self.stiffness = st;
+    }
+
+    /// The stiffness estimator, if one runs.
+    pub fn stiffness_estimator(&self) -> Option<&StiffnessEstimator> {
+        self.stiffness.as_ref()
+    }
+
+    /// The stiffness scale the full law applies to the model's K22 (1 without an estimator).
+    pub fn stiffness_scale(&self) -> f64 {
+        self.stiffness.map_or(1.0, |s| s.scale())
     }
 
     /// A new motion starts: with a catch-up blend ([`Settings::catch_up`]), the next tick
@@ -1164,7 +1197,7 @@ where
     fn commit_learning(
         &mut self,
         c: Result<Command<NR>, ControlError>,
-        undo: Option<(PayloadEstimator<NR, NF>, A)>,
+        undo: Option<Undo<NR, NF, A>>,
     ) -> Result<Command<NR>, ControlError> {
         match c {
             Ok(c) => {
@@ -1172,9 +1205,10 @@ where
                 Ok(c)
             }
             Err(e) => {
-                if let Some((est, model)) = undo {
+                if let Some((est, model, stiffness)) = undo {
                     self.estimator = Some(est);
                     self.model = model;
+                    self.stiffness = stiffness;
                 }
                 Err(e)
             }
@@ -1363,6 +1397,13 @@ where
         self.model
             .control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
             .map_err(ControlError::Model)?;
+        if let (VibrationLaw::Full { .. }, Some(st)) = (s.law, &self.stiffness) {
+            // issue 29 hook: the learnt stiffness scale on the full law's K22.
+            let k = st.scale();
+            if k != 1.0 {
+                self.terms.k22_0 *= k;
+            }
+        }
         let t = &self.terms;
         let (blended, blend) = if s.catch_up > 0.0 {
             self.blend.apply(r, &t.p, s.catch_up, s.ts)

@@ -385,6 +385,10 @@ pub struct Rows<const NR: usize, const NF: usize> {
     pub y_e: SVector<f64, NF>,
     pub phi_j: SVector<f64, NR>,
     pub y_j: SVector<f64, NR>,
+    /// issue 29: the model's elastic forces `∂U/∂e`, `∂U/∂θ` at the instant (already in `y`,
+    /// with the model's stiffness): the regressor of a stiffness scale ([`crate::stiffness`]).
+    pub u_e: SVector<f64, NF>,
+    pub u_j: SVector<f64, NR>,
 }
 
 impl<const NR: usize, const NF: usize> Rows<NR, NF> {
@@ -394,6 +398,8 @@ impl<const NR: usize, const NF: usize> Rows<NR, NF> {
             y_e: SVector::zeros(),
             phi_j: SVector::zeros(),
             y_j: SVector::zeros(),
+            u_e: SVector::zeros(),
+            u_j: SVector::zeros(),
         }
     }
     pub fn is_finite(&self) -> bool {
@@ -402,6 +408,8 @@ impl<const NR: usize, const NF: usize> Rows<NR, NF> {
             .chain(self.y_e.iter())
             .chain(self.phi_j.iter())
             .chain(self.y_j.iter())
+            .chain(self.u_e.iter())
+            .chain(self.u_j.iter())
             .all(|x| x.is_finite())
     }
     /// `self += (u − self) (1 − a)`: one first-order low-pass stage.
@@ -410,6 +418,8 @@ impl<const NR: usize, const NF: usize> Rows<NR, NF> {
         self.y_e += (u.y_e - self.y_e) * b;
         self.phi_j += (u.phi_j - self.phi_j) * b;
         self.y_j += (u.y_j - self.y_j) * b;
+        self.u_e += (u.u_e - self.u_e) * b;
+        self.u_j += (u.u_j - self.u_j) * b;
     }
 }
 
@@ -483,6 +493,8 @@ pub fn payload_rows<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
         y_e: phi_e * m_a - fa_e - u2 - d_e_dot,
         phi_j,
         y_j: phi_j * m_a - fa_j - u1 + x.tau,
+        u_e: u2,
+        u_j: u1,
     })
 }
 
@@ -560,6 +572,15 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
     /// How many updates moved the estimate since the start (or the last reset).
     pub fn updates(&self) -> u64 {
         self.updates
+    }
+
+    /// issue 29 hook: the low-passed rows `G[φ]`, `G[y]`, `G[∂U]` of the last accepted sample,
+    /// once the filter is past its warm-up (what [`crate::stiffness`] regresses on).
+    /// With the rows, how many row sets the filter has taken since it was primed (it grows by
+    /// one with every accepted sample).
+    pub fn filtered(&self) -> Option<(&Rows<NR, NF>, u32)> {
+        (self.primed && self.filtered > self.settings.warmup)
+            .then_some((&self.stage2, self.filtered))
     }
 
     /// Restart at `value` (clamped to `[min, max]`; a non-finite value keeps the settings'

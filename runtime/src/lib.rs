@@ -51,6 +51,7 @@ pub mod fast;
 pub mod math;
 pub mod observer;
 pub mod plant;
+pub mod stiffness;
 
 /// A factorisation in a generated function met a non-positive pivot: the matrix is singular
 /// at this configuration (or an input was not finite).

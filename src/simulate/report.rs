@@ -53,6 +53,10 @@ pub fn trial_json<const NR: usize, const NF: usize>(t: &Trial<NR, NF>) -> Value 
     if let Some(est) = t.payload_estimate {
         map.insert("payload_estimate_kg".into(), round(est, 5));
     }
+    if let Some((est, identifiable)) = t.stiffness_estimate {
+        map.insert("stiffness_scale_estimate".into(), round(est, 5));
+        map.insert("stiffness_identifiable".into(), identifiable.into());
+    }
     o
 }
 
@@ -526,6 +530,15 @@ pub fn laws_table<const NR: usize, const NF: usize>(
         row(&mut out, "payload estimate at the end (kg)", &none, &|t| {
             t.payload_estimate
                 .map_or(String::new(), |v| format!("{v:.4}"))
+        });
+    }
+    if runs
+        .iter()
+        .any(|r| r.1.iter().any(|t| t.stiffness_estimate.is_some()))
+    {
+        row(&mut out, "stiffness scale at the end", &none, &|t| {
+            t.stiffness_estimate
+                .map_or(String::new(), |(v, _)| format!("{v:.4}"))
         });
     }
     for (o, trials) in runs {

@@ -34,6 +34,9 @@ pub struct TrialOutcome {
     pub final_error_mm: Option<Vec<f64>>,
     /// RMS of |p_d − p| over [1 s, T], mm.
     pub rms_error_mm: Option<f64>,
+    /// The observed full law's stiffness scale at the trial's end and whether it was
+    /// identifiable (issue 29; None for the other laws).
+    pub stiffness_estimate: Option<(f64, bool)>,
 }
 
 /// The outcome of one grid point.
@@ -163,6 +166,7 @@ pub fn outcome<const NR: usize, const NF: usize>(
         .map(|t| TrialOutcome {
             final_error_mm: t.metrics.as_ref().map(|m| m.final_error_mm.to_vec()),
             rms_error_mm: t.metrics.as_ref().map(|m| m.rms_error_mm),
+            stiffness_estimate: t.stiffness_estimate,
         })
         .collect();
     let stable = trials.iter().all(|t| t.stable && t.metrics.is_some());
@@ -406,10 +410,17 @@ pub fn map_json(map: &RobustnessMap) -> serde_json::Value {
             "final_error_mm": v(&p.final_error_mm),
             "final_error_max_mm": p.final_error_max_mm.map(|x| r(x, 4)),
             "rms_error_max_mm": p.rms_error_max_mm.map(|x| r(x, 4)),
-            "trials": p.trials.iter().map(|t| json!({
-                "final_error_mm": v(&t.final_error_mm),
-                "rms_error_mm": t.rms_error_mm.map(|x| r(x, 4)),
-            })).collect::<Vec<_>>(),
+            "trials": p.trials.iter().map(|t| {
+                let mut o = json!({
+                    "final_error_mm": v(&t.final_error_mm),
+                    "rms_error_mm": t.rms_error_mm.map(|x| r(x, 4)),
+                });
+                if let (Some((est, id)), Some(m)) = (t.stiffness_estimate, o.as_object_mut()) {
+                    m.insert("stiffness_scale_estimate".into(), r(est, 5).into());
+                    m.insert("stiffness_identifiable".into(), id.into());
+                }
+                o
+            }).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
     })
 }

@@ -49,6 +49,9 @@ pub struct Trial<const NR: usize, const NF: usize> {
     pub series: Vec<Sample<NR, NF>>,
     /// The controller's payload estimate at the trial's end (the full law's), kg.
     pub payload_estimate: Option<f64>,
+    /// The observed full law's stiffness scale at the trial's end (1 + the plant's stiffness
+    /// error when learnt exactly) and whether it was identifiable (issue 29).
+    pub stiffness_estimate: Option<(f64, bool)>,
 }
 
 /// The experiment's trials on the arm `A` with `opts`: trial 1 from rest in static
@@ -121,6 +124,7 @@ fn not_run<const NR: usize, const NF: usize>(
         metrics: None,
         series: Vec::new(),
         payload_estimate: None,
+        stiffness_estimate: None,
     }
 }
 
@@ -294,6 +298,9 @@ where
         metrics,
         series: if opts.record { series } else { Vec::new() },
         payload_estimate: ctl.estimator().map(|e| e.estimate()),
+        stiffness_estimate: ctl
+            .stiffness_estimator()
+            .map(|s| (s.estimate(), s.identifiable())),
     }
 }
 

@@ -6,6 +6,7 @@
 use flebot_runtime::controller::Controller;
 use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstimator};
 use flebot_runtime::observer::{FastObserver, ObserverSettings};
+use flebot_runtime::stiffness::{StiffnessEstimator, StiffnessSettings};
 use flebot_runtime::ArmModel;
 use nalgebra::{Const, DimMin};
 
@@ -60,6 +61,11 @@ where
         let est = PayloadEstimator::new(ctl.model(), est)
             .map_err(|e| format!("payload estimator: {} ({e})", e.setting()))?;
         ctl.set_estimator(Some(est));
+        if env("FLEBOT_OBS_STIFF", 1.0) > 0.0 {
+            let st = StiffnessEstimator::new(StiffnessSettings::default())
+                .map_err(|e| format!("stiffness estimator: {e}"))?;
+            ctl.set_stiffness_estimator(Some(st));
+        }
     }
     Ok(())
 }
