@@ -63,14 +63,15 @@ pub struct ObserverSettings {
 
 impl ObserverSettings {
     /// The defaults for strain gauges of noise `sigma_e` (m): `σ_u` = 5e-3 rad/s (FLEBOT II's
-    /// tachometer level), `σ_x` = 0, a bias walking by `σ_e / 8` per tick, first deviations
-    /// of 1e-4 m·s, 1e-4 m and 1e-3 m, the forcing on.
+    /// tachometer level), `σ_x` = 0, no bias state (on FLEBOT II it made the heavy, soft
+    /// plants of the sweep fail at Ts/2 and the trial's deflection peaks larger: README), first
+    /// deviations of 1e-4 m·s, 1e-4 m and 1e-3 m, the forcing on.
     pub fn new(sigma_e: f64) -> Self {
         ObserverSettings {
             sigma_e,
             sigma_u: 5e-3,
             sigma_x: 0.0,
-            sigma_bias: sigma_e / 8.0,
+            sigma_bias: 0.0,
             initial: [1e-4, 1e-4, 1e-3],
             forcing: true,
         }

@@ -15,24 +15,17 @@ use super::{Options, Setup};
 /// The strain gauges' noise the observer assumes when the experiment has no `[noise]`, m.
 pub const DEFAULT_GAUGE_SIGMA: f64 = 2e-5;
 
-fn env(name: &str, default: f64) -> f64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
 /// The observer's settings for `setup`: `σ_e` the experiment's strain-gauge level (whether or
 /// not the run itself has noise: the filter is designed for the sensors the experiment
-/// states).
+/// states; [`DEFAULT_GAUGE_SIGMA`] when it states none or zero), the other settings
+/// [`ObserverSettings::new`]'s.
 pub fn observer_settings(setup: &Setup) -> ObserverSettings {
-    let sigma_e = setup.noise().map_or(DEFAULT_GAUGE_SIGMA, |n| n.e);
-    let mut s = ObserverSettings::new(sigma_e);
-    s.sigma_u = env("FLEBOT_OBS_SIGMA_U", s.sigma_u);
-    s.sigma_x = env("FLEBOT_OBS_SIGMA_X", s.sigma_x);
-    s.sigma_bias = env("FLEBOT_OBS_BIAS", s.sigma_bias / sigma_e) * sigma_e;
-    s.forcing = env("FLEBOT_OBS_FORCING", 1.0) > 0.0;
-    s
+    let sigma_e = setup
+        .noise()
+        .map(|n| n.e)
+        .filter(|e| *e > 0.0)
+        .unwrap_or(DEFAULT_GAUGE_SIGMA);
+    ObserverSettings::new(sigma_e)
 }
 
 /// Attach the senses to the full law's controller `ctl`.
@@ -61,11 +54,9 @@ where
         let est = PayloadEstimator::new(ctl.model(), est)
             .map_err(|e| format!("payload estimator: {} ({e})", e.setting()))?;
         ctl.set_estimator(Some(est));
-        if env("FLEBOT_OBS_STIFF", 1.0) > 0.0 {
-            let st = StiffnessEstimator::new(StiffnessSettings::default())
-                .map_err(|e| format!("stiffness estimator: {e}"))?;
-            ctl.set_stiffness_estimator(Some(st));
-        }
+        let st = StiffnessEstimator::new(StiffnessSettings::default())
+            .map_err(|e| format!("stiffness estimator: {e}"))?;
+        ctl.set_stiffness_estimator(Some(st));
     }
     Ok(())
 }
