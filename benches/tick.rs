@@ -6,7 +6,8 @@
 //! functions, with `try_inverse` and the SVD pseudo-inverse), and `interpreter` (the IR
 //! interpreter evaluating the model each tick, then the heap law). `full_law` is the full law
 //! of issue 13 on the same model (its design every tick), `full_law_learning` with its online
-//! payload estimate. `tests/bench_impls.rs`
+//! payload estimate, `full_law_observed` the observed full law of issue 29 (the learning one
+//! plus the stiffness scale and the Kalman filter of the fast state). `tests/bench_impls.rs`
 //! checks that all four give the same command to 1e-9.
 //!
 //! Inputs: a fixed seeded list of 64 states of the working region, cycled (no setup in the
@@ -70,6 +71,13 @@ fn tick(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % N_CASES;
             black_box(learning.tick(black_box(&cases[i])))
+        })
+    });
+    let mut observed = Full::observed();
+    g.bench_function("full_law_observed", |b| {
+        b.iter(|| {
+            i = (i + 1) % N_CASES;
+            black_box(observed.tick(black_box(&cases[i])))
         })
     });
     g.bench_function("nalgebra_static", |b| {

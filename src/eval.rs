@@ -106,7 +106,7 @@ pub struct State {
 }
 
 /// The keys of `flebot eval --json`, in order.
-pub const KEYS: [&str; 25] = [
+pub const KEYS: [&str; 26] = [
     "p",
     "J_theta",
     "J_e",
@@ -132,6 +132,7 @@ pub const KEYS: [&str; 25] = [
     "poles_designed",
     "poles_achieved",
     "poles_achieved_full",
+    "poles_observer",
 ];
 
 fn dm(q: &Quantity) -> nalgebra::DMatrix<f64> {
@@ -298,6 +299,65 @@ pub fn poles_full(
     }
 }
 
+/// `poles_observer` (issue 29): the poles of the observed full law's stationary Kalman
+/// filter at this configuration, the eigenvalues of its error dynamics `(I − K H) A_d` on the
+/// exact ZOH model (`H = [0 I]`: the strain gauges read `χ2`), with the default noise model
+/// of `flebot_runtime::observer::ObserverSettings::new` (strain gauges 2e-5 m, the fast
+/// input's uncertainty 5e-3 rad/s per tick: `Q = B_d σ_u² B_dᵀ`, `R = σ_e² I`). Computed by a
+/// road of its own: DMatrix algebra, the Riccati recursion
+/// `P ← A (P − P Hᵀ (H P Hᵀ + R)⁻¹ H P) Aᵀ + Q` iterated from `P = Q` to a fixed point.
+/// By the separation principle the closed loop of the observed law has these poles and
+/// `poles_achieved_full`.
+pub fn poles_observer(
+    m22: &DMatrix<f64>,
+    k22: &DMatrix<f64>,
+    m21: &DMatrix<f64>,
+    ts: f64,
+) -> Quantity {
+    let name = "poles_observer";
+    let nf = m22.nrows();
+    if nf == 0 {
+        return eigen_pairs(name, DMatrix::zeros(0, 0));
+    }
+    let Some((ad, bd)) = full_law_zoh(m22, k22, m21, ts) else {
+        return Quantity::missing(name, "M22(theta, 0) is singular or not finite here".into());
+    };
+    let d = flebot_runtime::observer::ObserverSettings::new(
+        crate::simulate::senses::DEFAULT_GAUGE_SIGMA,
+    );
+    let n = 2 * nf;
+    let mut h = DMatrix::<f64>::zeros(nf, n);
+    for i in 0..nf {
+        h[(i, nf + i)] = 1.0;
+    }
+    let r = DMatrix::<f64>::identity(nf, nf) * (d.sigma_e * d.sigma_e);
+    let q = &bd * bd.transpose() * (d.sigma_u * d.sigma_u);
+    let mut p = q.clone();
+    for _ in 0..100_000 {
+        let s = &h * &p * h.transpose() + &r;
+        let Some(si) = s.try_inverse() else {
+            return Quantity::missing(name, "the innovation covariance is singular".into());
+        };
+        let post = &p - &p * h.transpose() * &si * &h * &p;
+        let next = &ad * &post * ad.transpose() + &q;
+        let change = (&next - &p).amax();
+        p = next;
+        if !p.iter().all(|x| x.is_finite()) {
+            return Quantity::missing(name, "the Riccati recursion diverged".into());
+        }
+        if change <= 1e-13 * p.amax() {
+            let s = &h * &p * h.transpose() + &r;
+            let Some(si) = s.try_inverse() else {
+                return Quantity::missing(name, "the innovation covariance is singular".into());
+            };
+            let k = &p * h.transpose() * si;
+            let id = DMatrix::<f64>::identity(n, n);
+            return eigen_pairs(name, (id - k * &h) * &ad);
+        }
+    }
+    Quantity::missing(name, "the Riccati recursion did not settle".into())
+}
+
 /// Evaluate through a generated module (any module `build.rs` produced: they share names),
 /// with its default model (the spec's values), or with the given model value (e.g. one whose
 /// run-time parameters were set with `set_param`).
@@ -410,6 +470,12 @@ macro_rules! eval_generated {
             <gm::Model as flebot_runtime::ArmModel<NR, NF>>::TS,
             &omega,
         ));
+        out.push($crate::eval::poles_observer(
+            &nalgebra::DMatrix::from_fn(NF, NF, |r, c| m22[(r, c)]),
+            &nalgebra::DMatrix::from_fn(NF, NF, |r, c| k22[(r, c)]),
+            &nalgebra::DMatrix::from_fn(NF, NR, |r, c| m21[(r, c)]),
+            <gm::Model as flebot_runtime::ArmModel<NR, NF>>::TS,
+        ));
         out
     }};
 }
@@ -506,23 +572,27 @@ pub fn eval_interpreted(
     out.extend(extra);
     let m22_0 = pick("mass_matrix", "M22", &vars0);
     let k22_0 = pick("stiffness", "K22", &vars0);
-    out.push(match (m22_0, k22_0, m21_0) {
+    let fast = match (m22_0, k22_0, m21_0) {
         (Some(m22), Some(k22), Some(m21))
             if m22.error.is_none() && k22.error.is_none() && m21.error.is_none() =>
         {
-            // Unit weights: the poles do not depend on them.
-            poles_full(
-                &dm(&m22),
-                &dm(&k22),
-                &dm(&m21),
-                spec.controller.ts,
-                &vec![1.0; s.theta.len()],
-            )
+            Some((dm(&m22), dm(&k22), dm(&m21)))
         }
-        _ => Quantity::missing(
+        _ => None,
+    };
+    out.push(match &fast {
+        // Unit weights: the poles do not depend on them.
+        Some((m22, k22, m21)) => {
+            poles_full(m22, k22, m21, spec.controller.ts, &vec![1.0; s.theta.len()])
+        }
+        None => Quantity::missing(
             "poles_achieved_full",
             "M22, K22 or M21 unavailable here".into(),
         ),
+    });
+    out.push(match &fast {
+        Some((m22, k22, m21)) => poles_observer(m22, k22, m21, spec.controller.ts),
+        None => Quantity::missing("poles_observer", "M22, K22 or M21 unavailable here".into()),
     });
     Ok(out)
 }

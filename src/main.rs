@@ -431,7 +431,10 @@ where
         _ => &[],
     };
     for &law in others {
-        let o = sim::Options { law, ..opts.clone() };
+        let o = sim::Options {
+            law,
+            ..opts.clone()
+        };
         let t = sim::run_arm::<A, NR, NF>(setup, &o)?;
         runs.push((o, t));
     }

@@ -103,6 +103,7 @@ fn shapes(nr: usize, nf: usize, m: usize) -> Vec<(&'static str, Shape)> {
         ("poles_designed", Matrix(2 * nf, 2)),
         ("poles_achieved", Matrix(2 * nf, 2)),
         ("poles_achieved_full", Matrix(2 * nf, 2)),
+        ("poles_observer", Matrix(2 * nf, 2)),
     ]
 }
 

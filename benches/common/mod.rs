@@ -341,6 +341,23 @@ impl Full<flebot_models::flebot2::Model> {
         f.ctl.set_estimator(Some(est));
         f
     }
+
+    /// issue 29: the observed full law, with the payload estimate, the stiffness scale and
+    /// the observer of the fast state (the experiment's strain-gauge noise).
+    pub fn observed() -> Self {
+        let mut f = Self::learning();
+        f.ctl.set_observer(Some(
+            flebot_runtime::observer::FastObserver::new(
+                flebot_runtime::observer::ObserverSettings::new(2e-5),
+            )
+            .expect("the observer's settings are valid"),
+        ));
+        f.ctl.set_stiffness_estimator(Some(
+            flebot_runtime::stiffness::StiffnessEstimator::new(Default::default())
+                .expect("the stiffness estimator's settings are valid"),
+        ));
+        f
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

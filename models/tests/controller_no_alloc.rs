@@ -59,6 +59,7 @@ fn run(
     radius: f64,
     fault_every: usize,
     learn: bool,
+    senses: bool,
 ) -> Outcome {
     let mut c = Controller::<F2, 3, 4>::new(settings);
     if learn {
@@ -66,6 +67,17 @@ fn run(
         let est = EstimatorSettings::new("mp", settings.ts);
         c.set_estimator(Some(
             PayloadEstimator::new(c.model(), est).expect("estimator"),
+        ));
+    }
+    if senses {
+        // issue 29: the observer of the fast state and the stiffness scale.
+        use flebot_runtime::observer::{FastObserver, ObserverSettings};
+        use flebot_runtime::stiffness::{StiffnessEstimator, StiffnessSettings};
+        c.set_observer(Some(
+            FastObserver::new(ObserverSettings::new(2e-5)).expect("observer"),
+        ));
+        c.set_stiffness_estimator(Some(
+            StiffnessEstimator::new(StiffnessSettings::default()).expect("stiffness"),
         ));
     }
     let ts = settings.ts;
@@ -214,6 +226,30 @@ fn ten_thousand_ticks_allocate_nothing() {
             97,
         ),
         (
+            "full law, observed",
+            builder()
+                .law(VibrationLaw::Full {
+                    radius: DEFAULT_FULL_RADIUS,
+                })
+                .catch_up(1.0)
+                .build()
+                .unwrap(),
+            0.03,
+            0,
+        ),
+        (
+            "full law, observed, with faults",
+            builder()
+                .law(VibrationLaw::Full {
+                    radius: DEFAULT_FULL_RADIUS,
+                })
+                .catch_up(1.0)
+                .build()
+                .unwrap(),
+            0.03,
+            97,
+        ),
+        (
             "vibration law off",
             builder().vibration(false).build().unwrap(),
             0.03,
@@ -223,8 +259,9 @@ fn ten_thousand_ticks_allocate_nothing() {
     for (name, settings, radius, faults) in variants {
         // Warm up outside the measured region (nothing lazy may be left for the count).
         let learn = name.starts_with("full law");
-        black_box(run(settings, theta0, radius, faults, learn));
-        let (out, allocs) = count_allocs(|| run(settings, theta0, radius, faults, learn));
+        let senses = name.contains("observed");
+        black_box(run(settings, theta0, radius, faults, learn, senses));
+        let (out, allocs) = count_allocs(|| run(settings, theta0, radius, faults, learn, senses));
         println!("[no-alloc] {name}: {out:?}, {allocs} allocations in {TICKS} ticks");
         assert_eq!(allocs, 0, "{name}: {allocs} allocations in {TICKS} ticks");
         let c = &out.counts;

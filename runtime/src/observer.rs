@@ -252,8 +252,7 @@ impl<const NF: usize> FastObserver<NF> {
         let sv = ph[1] + ph[2];
         let r = Block::<NF>::identity() * (s.sigma_e * s.sigma_e);
         let innov_cov = (sv + sv.transpose()) * 0.5 + r;
-        let chol =
-            Cholesky::<f64, Const<NF>>::new(innov_cov).ok_or(ObserverError::Innovation)?;
+        let chol = Cholesky::<f64, Const<NF>>::new(innov_cov).ok_or(ObserverError::Innovation)?;
         let nu = y - (self.x.chi2 + self.x.bias);
         // K_i = (P Hᵀ)_i S⁻¹; S symmetric, so K_iᵀ = S⁻¹ (P Hᵀ)_iᵀ.
         let kt = ph.map(|b| chol.solve(&b.transpose()));

@@ -127,9 +127,14 @@ impl StiffnessSettings {
 /// Why a step was refused or a setting is wrong (the estimate is untouched).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum StiffnessError {
-    Setting { setting: &'static str, value: f64 },
+    Setting {
+        setting: &'static str,
+        value: f64,
+    },
     /// The sample's own value `own` is beyond the bounds by more than the outlier gate.
-    Implausible { own: f64 },
+    Implausible {
+        own: f64,
+    },
     /// The rows came out non-finite.
     NonFinite,
 }
@@ -138,7 +143,10 @@ impl core::fmt::Display for StiffnessError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match *self {
             StiffnessError::Setting { setting, value } => {
-                write!(f, "stiffness estimator setting {setting} = {value} is out of range")
+                write!(
+                    f,
+                    "stiffness estimator setting {setting} = {value} is out of range"
+                )
             }
             StiffnessError::Implausible { own } => write!(
                 f,
@@ -257,7 +265,8 @@ impl StiffnessEstimator {
         }
         let info = (s.forgetting * self.info + excitation).clamp(1.0 / s.p_max, 1.0 / s.p_min);
         self.gathered = s.forgetting * self.gathered + excitation;
-        let next = (self.estimate + (cross - excitation * self.estimate) / info).clamp(s.min, s.max);
+        let next =
+            (self.estimate + (cross - excitation * self.estimate) / info).clamp(s.min, s.max);
         if info.is_finite() && next.is_finite() {
             self.info = info;
             self.estimate = next;

@@ -37,8 +37,8 @@ pub fn attach<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
 where
     Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
 {
-    let obs = FastObserver::<NF>::new(observer_settings(setup))
-        .map_err(|e| format!("observer: {e}"))?;
+    let obs =
+        FastObserver::<NF>::new(observer_settings(setup)).map_err(|e| format!("observer: {e}"))?;
     ctl.set_observer(Some(obs));
     if let (true, Some(p)) = (opts.estimate_payload, setup.experiment.payload.as_ref()) {
         let name = parameter_name::<A, NR, NF>(&p.parameter).ok_or_else(|| {
