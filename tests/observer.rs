@@ -482,6 +482,19 @@ fn observer_and_stiffness_refuse_bad_input() {
             other => panic!("{setting}: {other:?}"),
         }
     }
+    // And the design itself is the full law's.
+    let _ = design(
+        &z,
+        RADIUS,
+        &SVector::from(<F2 as ArmModel<3, 4>>::DRIVERS.unwrap().omega),
+    )
+    .unwrap();
+}
+
+/// The controller with the observer: a NaN strain gauge fails the tick and leaves its state
+/// and the observer as they were.
+#[test]
+fn observed_controller_refuses_a_nan_and_keeps_its_state() {
     // The controller: a NaN strain gauge fails the tick and leaves state and observer as
     // they were.
     let settings = SettingsBuilder::<F2, 3, 4>::default()
@@ -513,11 +526,4 @@ fn observer_and_stiffness_refuse_bad_input() {
     };
     assert!(ctl.tick(&bad, &r).is_err());
     assert_eq!((*ctl.state(), *ctl.observer().unwrap()), (state, obs));
-    // And the design itself is the full law's.
-    let _ = design(
-        &z,
-        RADIUS,
-        &SVector::from(<F2 as ArmModel<3, 4>>::DRIVERS.unwrap().omega),
-    )
-    .unwrap();
 }

@@ -381,12 +381,11 @@ pub fn steady_state<const NR: usize, const NF: usize>(
         o.predict(z, &zero_u, &zero_f).ok()?;
         let prior = o.p;
         o.correct(&y).ok()?;
-        let diff = o
-            .p
-            .iter()
-            .flatten()
-            .zip(last.iter().flatten())
-            .fold(0.0f64, |m, (a, b)| m.max((a - b).amax()));
+        let diff =
+            o.p.iter()
+                .flatten()
+                .zip(last.iter().flatten())
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).amax()));
         last = o.p;
         if step > 1 && diff <= 1e-12 * amax(&o.p) {
             // The gain of this step, from its prior: K_i = (P⁻ Hᵀ)_i S⁻¹.
