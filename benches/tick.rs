@@ -7,7 +7,8 @@
 //! interpreter evaluating the model each tick, then the heap law). `full_law` is the full law
 //! of issue 13 on the same model (its design every tick), `full_law_learning` with its online
 //! payload estimate, `full_law_observed` the observed full law of issue 29 (the learning one
-//! plus the stiffness scale and the Kalman filter of the fast state). `tests/bench_impls.rs`
+//! plus the stiffness scale and the Kalman filter of the fast state), `full_law_observed_lq`
+//! the same with its LQ gain (Newton on the Riccati equation every tick). `tests/bench_impls.rs`
 //! checks that all four give the same command to 1e-9.
 //!
 //! Inputs: a fixed seeded list of 64 states of the working region, cycled (no setup in the
@@ -78,6 +79,13 @@ fn tick(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % N_CASES;
             black_box(observed.tick(black_box(&cases[i])))
+        })
+    });
+    let mut observed_lq = Full::observed_lq();
+    g.bench_function("full_law_observed_lq", |b| {
+        b.iter(|| {
+            i = (i + 1) % N_CASES;
+            black_box(observed_lq.tick(black_box(&cases[i])))
         })
     });
     g.bench_function("nalgebra_static", |b| {

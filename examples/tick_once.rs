@@ -11,7 +11,9 @@
 //! at run time), `generated_runtime_all` (every mass and stiffness at run time),
 //! `nalgebra_static`, `nalgebra_dynamic`, `interpreter`, `full_law`, `full_law_runtime_mp` and
 //! `full_law_learning` (the full law of issue 13; the last two with the payload at run time,
-//! the last with its payload estimate), `none` (setup only), and
+//! the last with its payload estimate), `full_law_observed` and `full_law_observed_lq` (the
+//! observed full law of issue 29 with its minimum-energy and its LQ gain), `none` (setup
+//! only), and
 //! `plant_step`: N steps of the plant over one sampling period each, from benches/sim.rs's
 //! moving state at the holding voltage (the `sim/plant_step` benchmark: the default
 //! integrator), and `plant_step_rk4_64` the same with RK4 at Ts/64 (`sim/plant_step_rk4_64`). Instructions per tick = the difference of the totals of two runs with
@@ -88,6 +90,19 @@ fn main() {
                 Full::learning()
             } else {
                 Full::<flebot_models::flebot2::Model>::new()
+            };
+            for i in 0..n {
+                let c = f.tick(black_box(&cases[i % 64])).expect("tick");
+                sum += black_box(c).v_ref[0];
+            }
+        }
+        "full_law_observed" | "full_law_observed_lq" => {
+            // issue 29: the observed full law (observer, payload and stiffness learnt), with
+            // the minimum-energy or the LQ gain.
+            let mut f = if which == "full_law_observed_lq" {
+                Full::observed_lq()
+            } else {
+                Full::observed()
             };
             for i in 0..n {
                 let c = f.tick(black_box(&cases[i % 64])).expect("tick");

@@ -271,6 +271,50 @@ pub fn full_law_gain(
     lhs.lu().solve(&(b.transpose() * &p * &a))
 }
 
+/// The LQ gain of the full law with state weights `q` (`2n_f × 2n_f`, on `[χ1; χ2]`) on
+/// `(A_d, B_d)` scaled by `1/ρ` (`ρ² = radius`), `R = diag(Ω)²` (issue 29), by a road of its
+/// own: DMatrix algebra, the Riccati recursion
+/// `P ← ÂᵀPÂ − ÂᵀPB̂(R + B̂ᵀPB̂)⁻¹B̂ᵀPÂ + Q` (`Â = A_d/ρ`, `B̂ = B_d/ρ`) iterated from
+/// `P = Q` to a fixed point (at most `max_steps`), then `K = (R + B̂ᵀPB̂)⁻¹B̂ᵀPÂ`; `None` when it
+/// does not settle. The runtime's `flebot_runtime::fast::design_lq` solves the same equation
+/// by Newton's method from the minimum-energy gain.
+pub fn full_law_lq_gain(
+    ad: &DMatrix<f64>,
+    bd: &DMatrix<f64>,
+    omega: &[f64],
+    radius: f64,
+    q: &DMatrix<f64>,
+    max_steps: usize,
+) -> Option<DMatrix<f64>> {
+    let rho = radius.sqrt();
+    let a = ad / rho;
+    let b = bd / rho;
+    let r = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+        omega.len(),
+        omega.iter().map(|o| o * o),
+    ));
+    let gain = |p: &DMatrix<f64>| {
+        (&r + b.transpose() * p * &b)
+            .lu()
+            .solve(&(b.transpose() * p * &a))
+    };
+    let mut p = q.clone();
+    for _ in 0..max_steps {
+        let k = gain(&p)?;
+        let next = a.transpose() * &p * &a - a.transpose() * &p * &b * &k + q;
+        let next = (&next + next.transpose()) * 0.5;
+        let change = (&next - &p).amax();
+        p = next;
+        if !p.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        if change <= 1e-15 * p.amax() {
+            return gain(&p);
+        }
+    }
+    None
+}
+
 /// `poles_achieved_full`: the eigenvalues of `A_d − B_d K` for the full law's gain K at the
 /// default radius, on the exact ZOH model (both from [`full_law_zoh`], [`full_law_gain`]).
 /// The poles do not depend on the weights Ω (only the gain does).

@@ -172,6 +172,14 @@ struct SimulateArgs {
     /// The full law's catch-up blend time, s (0: none).
     #[arg(long, allow_negative_numbers = true)]
     catch_up: Option<f64>,
+    /// The observed law's LQ state weights CHI1,CHI2 (Q = blockdiag(CHI1 K22, CHI2 M22)
+    /// against the voltage; default 1e4,1e4; 0,0: the minimum-energy gain at --full-radius).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    lq: Option<Vec<f64>>,
+    /// The observed law's LQ design: every pole inside the circle of radius sqrt(R), R in
+    /// (0, 1) (default 0.99).
+    #[arg(long, allow_negative_numbers = true)]
+    lq_radius: Option<f64>,
     /// The full law without its online payload estimate (the controller keeps its payload).
     #[arg(long)]
     no_payload_estimate: bool,
@@ -329,6 +337,17 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
         },
         full_radius: a.full_radius.unwrap_or(base.full_radius),
         catch_up: a.catch_up.unwrap_or(base.catch_up),
+        lq: match a.lq.as_deref() {
+            None => base.lq,
+            Some(&[chi1, chi2]) => [chi1, chi2],
+            Some(w) => {
+                return Err(Fail::Usage(format!(
+                    "--lq: two weights CHI1,CHI2, got {}",
+                    w.len()
+                )))
+            }
+        },
+        lq_radius: a.lq_radius.unwrap_or(base.lq_radius),
         estimate_payload: !a.no_payload_estimate,
         t_motion: a.t_motion.unwrap_or(base.t_motion),
         hold: a.hold.unwrap_or(base.hold),

@@ -358,7 +358,21 @@ impl Full<flebot_models::flebot2::Model> {
         ));
         f
     }
+
+    /// issue 29: the observed full law with the LQ gain of `simulate --law observed --lq`'s
+    /// weights ([`LQ_WEIGHTS`]).
+    pub fn observed_lq() -> Self {
+        let mut f = Self::observed();
+        f.ctl.set_lq_weights(Some(LQ_WEIGHTS));
+        f
+    }
 }
+
+/// The LQ weights the `full_law_observed_lq` benchmark runs with.
+pub const LQ_WEIGHTS: flebot_runtime::fast::LqWeights = flebot_runtime::fast::LqWeights {
+    chi1: 1e3,
+    chi2: 1e3,
+};
 
 // ---------------------------------------------------------------------------------------------
 // nalgebra_static

@@ -60,6 +60,7 @@ fn run(
     fault_every: usize,
     learn: bool,
     senses: bool,
+    lq: bool,
 ) -> Outcome {
     let mut c = Controller::<F2, 3, 4>::new(settings);
     if learn {
@@ -79,6 +80,14 @@ fn run(
         c.set_stiffness_estimator(Some(
             StiffnessEstimator::new(StiffnessSettings::default()).expect("stiffness"),
         ));
+    }
+    if lq {
+        // issue 29: the LQ gain (Newton on the Riccati equation) in place of the
+        // minimum-energy one.
+        c.set_lq_weights(Some(flebot_runtime::fast::LqWeights {
+            chi1: 1e3,
+            chi2: 1e3,
+        }));
     }
     let ts = settings.ts;
     let omega = SVector::<f64, 3>::from(F2::DRIVERS.expect("flebot2 has drivers").omega);
@@ -250,6 +259,30 @@ fn ten_thousand_ticks_allocate_nothing() {
             97,
         ),
         (
+            "full law, observed, LQ",
+            builder()
+                .law(VibrationLaw::Full {
+                    radius: DEFAULT_FULL_RADIUS,
+                })
+                .catch_up(1.0)
+                .build()
+                .unwrap(),
+            0.03,
+            0,
+        ),
+        (
+            "full law, observed, LQ, with faults",
+            builder()
+                .law(VibrationLaw::Full {
+                    radius: DEFAULT_FULL_RADIUS,
+                })
+                .catch_up(1.0)
+                .build()
+                .unwrap(),
+            0.03,
+            97,
+        ),
+        (
             "vibration law off",
             builder().vibration(false).build().unwrap(),
             0.03,
@@ -260,8 +293,10 @@ fn ten_thousand_ticks_allocate_nothing() {
         // Warm up outside the measured region (nothing lazy may be left for the count).
         let learn = name.starts_with("full law");
         let senses = name.contains("observed");
-        black_box(run(settings, theta0, radius, faults, learn, senses));
-        let (out, allocs) = count_allocs(|| run(settings, theta0, radius, faults, learn, senses));
+        let lq = name.contains("LQ");
+        black_box(run(settings, theta0, radius, faults, learn, senses, lq));
+        let (out, allocs) =
+            count_allocs(|| run(settings, theta0, radius, faults, learn, senses, lq));
         println!("[no-alloc] {name}: {out:?}, {allocs} allocations in {TICKS} ticks");
         assert_eq!(allocs, 0, "{name}: {allocs} allocations in {TICKS} ticks");
         let c = &out.counts;

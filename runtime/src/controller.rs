@@ -768,6 +768,8 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     /// issue 29 hook: the stiffness scale learnt beside the payload
     /// ([`Controller::set_stiffness_estimator`]).
     stiffness: Option<StiffnessEstimator>,
+    /// issue 29 hook: the full law's LQ state weights ([`Controller::set_lq_weights`]).
+    lq: Option<crate::fast::LqWeights>,
 }
 
 /// What a failed tick restores of the learning: the payload estimator, the model, the
@@ -959,6 +961,7 @@ where
             applied: SVector::zeros(),
             observer: None,
             stiffness: None,
+            lq: None,
         }
     }
 
@@ -1069,6 +1072,20 @@ where
     /// scale is identifiable. `None`: the model's stiffness.
     pub fn set_stiffness_estimator(&mut self, st: Option<StiffnessEstimator>) {
         self.stiffness = st;
+    }
+
+    /// issue 29 hook: the full law's gain is the LQ gain with these state weights
+    /// ([`crate::fast::design_lq`]: `Q = blockdiag(chi1 K22, chi2 M22)` against the voltage,
+    /// every pole inside the radius ρ of [`VibrationLaw::Full`]'s ρ²) instead of the
+    /// minimum-energy gain. `None` or both weights 0: the minimum-energy gain. Weights not
+    /// finite or negative make every full-law tick fail with a typed error.
+    pub fn set_lq_weights(&mut self, w: Option<crate::fast::LqWeights>) {
+        self.lq = w;
+    }
+
+    /// The full law's LQ state weights, if any.
+    pub fn lq_weights(&self) -> Option<&crate::fast::LqWeights> {
+        self.lq.as_ref()
     }
 
     /// The stiffness estimator, if one runs.
@@ -1514,7 +1531,12 @@ where
         let (s, t) = (&self.settings, &self.terms);
         let z =
             crate::fast::zoh(&t.m22_0, &t.k22_0, &t.m21_0, s.ts).map_err(ControlError::Design)?;
-        let g = crate::fast::design(&z, radius, &s.omega).map_err(ControlError::Design)?;
+        let g = match &self.lq {
+            // issue 29 hook: the LQ gain with Q > 0.
+            Some(w) => crate::fast::design_lq(&z, radius, &s.omega, w, &t.k22_0, &t.m22_0),
+            None => crate::fast::design(&z, radius, &s.omega),
+        }
+        .map_err(ControlError::Design)?;
         if let Some(mut observer) = self.observer {
             // issue 29 hook: act on the observer's estimate (corrected by e − ē).
             observer.correct(&chi2).map_err(ControlError::Observer)?;

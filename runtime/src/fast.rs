@@ -83,6 +83,8 @@ pub enum FastError {
     /// The reachability Gramian is not positive definite: a mode the joints cannot excite
     /// through M21 here (no finite gain places it).
     Uncontrollable,
+    /// An LQ state weight ([`LqWeights`]) is negative or not finite.
+    Weights { chi1: f64, chi2: f64 },
 }
 
 impl core::fmt::Display for FastError {
@@ -108,6 +110,9 @@ impl core::fmt::Display for FastError {
                 "a deflection mode the joints can hardly excite here (Gramian margin {margin:.2e} \
                  < {MIN_MARGIN:e}): the gain would be huge"
             ),
+            FastError::Weights { chi1, chi2 } => {
+                write!(f, "LQ weights {chi1}, {chi2}: must be finite and >= 0")
+            }
             FastError::Uncontrollable => write!(
                 f,
                 "a deflection mode the joints cannot excite through M21 here: no finite gain \
@@ -442,4 +447,135 @@ pub fn design<const NR: usize, const NF: usize>(
         radius,
         doublings,
     })
+}
+
+/// Most Newton steps of the LQ design ([`design_lq`]); each solves one Stein equation by at
+/// most [`MAX_DOUBLINGS`] doublings.
+pub const MAX_NEWTON: usize = 30;
+
+/// The state weights of an LQ design of the fast subsystem ([`design_lq`]):
+/// `Q = blockdiag(chi1 · K22, chi2 · M22)` on `x = [χ1; χ2]` against `R = diag(Ω)²`, V² per
+/// kg m². With `chi1 = chi2 = q` the weighted quantity is twice the fast subsystem's energy,
+/// `χ2ᵀM22χ2 + χ1ᵀK22χ1` (kinetic and elastic, of the integrated deflection rows): one knob,
+/// independent of how the deflections are measured. Both 0: the minimum-energy design.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LqWeights {
+    pub chi1: f64,
+    pub chi2: f64,
+}
+
+impl LqWeights {
+    /// Both weights finite and ≥ 0.
+    pub fn is_valid(&self) -> bool {
+        [self.chi1, self.chi2]
+            .iter()
+            .all(|w| w.is_finite() && *w >= 0.0)
+    }
+    /// Both weights 0 (the minimum-energy design).
+    pub fn is_zero(&self) -> bool {
+        self.chi1 == 0.0 && self.chi2 == 0.0
+    }
+}
+
+/// `X = Σ_k (Fᵀ)^k C F^k`, the solution of the Stein equation `X = Fᵀ X F + C` for a
+/// spectral radius of `F` below 1, by Smith's doubling (at most [`MAX_DOUBLINGS`]); with the
+/// doublings used.
+fn stein<const N: usize>(mut f: Blocks<N>, c: Blocks<N>) -> Result<(Blocks<N>, usize), FastError> {
+    let mut x = c.symmetrised();
+    let mut doublings = 0;
+    loop {
+        let inc = f.transpose().mul(&x).mul(&f);
+        x = x.add(&inc).symmetrised();
+        doublings += 1;
+        if !x.is_finite() {
+            return Err(FastError::NonFinite);
+        }
+        if inc.amax() <= 1e-17 * x.amax() {
+            return Ok((x, doublings));
+        }
+        if doublings == MAX_DOUBLINGS {
+            return Err(FastError::NotConverged);
+        }
+        f = f.mul(&f);
+    }
+}
+
+/// The LQ gain of the fast subsystem with the state weights `w` ([`LqWeights`]) on the system
+/// scaled by `1/ρ` (`ρ² = radius`), `R = diag(Ω)²`: the stabilising solution `P` of
+/// `P = ÂᵀPÂ − ÂᵀPB̂(R + B̂ᵀPB̂)⁻¹B̂ᵀPÂ + Q` (`Â = A_d/ρ`, `B̂ = B_d/ρ`) and
+/// `K = (ρ²R + B_dᵀPB_d)⁻¹B_dᵀPA_d`. Every closed-loop pole of `A_d − B_d K` lies inside
+/// the circle of radius `ρ`; as `Q → 0` they tend to [`design`]'s `ρ² e^{±jωTs}`.
+///
+/// Solved by Newton's method on the Riccati equation (Hewer's iteration): from the
+/// minimum-energy gain [`design`] (stabilising for the scaled system: its scaled poles have
+/// modulus ρ), each step solves the Stein equation of the scaled closed loop,
+/// `P = Â_cᵀ P Â_c + Q + KᵀRK` ([`MAX_DOUBLINGS`] doublings at most), and takes the gain of
+/// that `P`; the iterates stay stabilising and `P` decreases monotonically to the stabilising
+/// solution, quadratically near it. At most [`MAX_NEWTON`] steps, until the gain changes by
+/// less than 1e-12 of its size: bounded work, no allocation. With both weights 0 the result is
+/// [`design`]'s, bit for bit. `doublings` counts every doubling (the minimum-energy design's
+/// and the Newton steps').
+pub fn design_lq<const NR: usize, const NF: usize>(
+    z: &Zoh<NR, NF>,
+    radius: f64,
+    omega: &SVector<f64, NR>,
+    w: &LqWeights,
+    k22: &SMatrix<f64, NF, NF>,
+    m22: &SMatrix<f64, NF, NF>,
+) -> Result<FullGains<NR, NF>, FastError> {
+    if !w.is_valid() {
+        return Err(FastError::Weights {
+            chi1: w.chi1,
+            chi2: w.chi2,
+        });
+    }
+    let mut g = design(z, radius, omega)?;
+    if !(k22.iter().chain(m22.iter()).all(|x| x.is_finite())) {
+        return Err(FastError::NonFinite);
+    }
+    if w.is_zero() {
+        return Ok(g);
+    }
+    let inv_rho = 1.0 / libm::sqrt(radius);
+    let r = SMatrix::<f64, NR, NR>::from_diagonal(&omega.map(|o| o * o));
+    let q1 = (k22 + k22.transpose()) * (0.5 * w.chi1);
+    let q2 = (m22 + m22.transpose()) * (0.5 * w.chi2);
+    let (bt, bb) = (&z.bd.top, &z.bd.bot);
+    for _ in 0..MAX_NEWTON {
+        let (k1, k2) = (g.k1, g.k2);
+        let ac = Blocks {
+            a: z.ad.a - bt * k1,
+            b: z.ad.b - bt * k2,
+            c: z.ad.c - bb * k1,
+            d: z.ad.d - bb * k2,
+        }
+        .scale(inv_rho);
+        let (rk1, rk2) = (r * k1, r * k2);
+        let c = Blocks {
+            a: q1 + k1.transpose() * rk1,
+            b: k1.transpose() * rk2,
+            c: k2.transpose() * rk1,
+            d: q2 + k2.transpose() * rk2,
+        };
+        let (p, used) = stein(ac, c)?;
+        g.doublings += used;
+        // K = (ρ²R + B_dᵀ P B_d)⁻¹ B_dᵀ P A_d.
+        let pb = p.mul_tall(&z.bd);
+        let n = r * radius + z.bd.tr_mul(&pb);
+        let (l1, l2) = pb.tr_mul_blocks(&z.ad);
+        let chol = Cholesky::<f64, Const<NR>>::new((n + n.transpose()) * 0.5)
+            .ok_or(FastError::Uncontrollable)?;
+        let (n1, n2) = (chol.solve(&l1), chol.solve(&l2));
+        if !(n1.iter().chain(n2.iter()).all(|x| x.is_finite())) {
+            return Err(FastError::NonFinite);
+        }
+        let change = (n1 - k1).amax().max((n2 - k2).amax());
+        let size = n1.amax().max(n2.amax());
+        g.k1 = n1;
+        g.k2 = n2;
+        if change <= 1e-12 * size {
+            return Ok(g);
+        }
+    }
+    Err(FastError::NotConverged)
 }

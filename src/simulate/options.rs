@@ -54,6 +54,12 @@ pub struct Options {
     pub full_radius: f64,
     /// The full law's catch-up blend time, s (0: none).
     pub catch_up: f64,
+    /// The observed law's LQ state weights `[χ1, χ2]` (issue 29,
+    /// [`flebot_runtime::fast::LqWeights`]; both 0: the minimum-energy gain at
+    /// `full_radius`, as the full law's).
+    pub lq: [f64; 2],
+    /// The observed law's LQ design's radius bound ρ² (every pole inside ρ), at the arm's Ts.
+    pub lq_radius: f64,
     /// The full law learns the experiment's payload on line (`--no-payload-estimate`: off).
     pub estimate_payload: bool,
     /// Duration T of the motion, s.
@@ -107,6 +113,14 @@ impl Default for Options {
 pub const MAX_SUBSTEPS: usize = 1024;
 /// Longest strain-gauge filter time constant, s.
 pub const MAX_GAUGE_FILTER: f64 = 1.0;
+/// The observed law's LQ weights (issue 29): `Q = 1e4 · blockdiag(K22, M22)` against
+/// `R = diag(Ω)²`, the fast subsystem's energy weighted against the voltage (README "The full
+/// law with its senses": measured against the minimum-energy gain).
+pub const DEFAULT_LQ: [f64; 2] = [1e4, 1e4];
+/// The observed LQ design's radius bound ρ² (its poles inside ρ; the LQ weights, not the
+/// bound, place them).
+pub const DEFAULT_LQ_RADIUS: f64 = 0.99;
+
 /// Shortest and longest sampling period of a run, s.
 pub const MIN_TS: f64 = 1e-4;
 pub const MAX_TS: f64 = 1.0;
@@ -123,6 +137,8 @@ impl Options {
             law: Law::Paper,
             full_radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
             catch_up: 1.0,
+            lq: DEFAULT_LQ,
+            lq_radius: DEFAULT_LQ_RADIUS,
             estimate_payload: true,
             t_motion: e.t_motion,
             hold: e.hold,
@@ -196,6 +212,19 @@ impl Options {
                 self.full_radius
             ));
         }
+        if !(MIN_FULL_RADIUS..=MAX_FULL_RADIUS).contains(&self.lq_radius) {
+            return Err(format!(
+                "--lq-radius {}: the LQ design's radius bound must be between \
+                 {MIN_FULL_RADIUS} and {MAX_FULL_RADIUS}",
+                self.lq_radius
+            ));
+        }
+        if !self.lq.iter().all(|w| w.is_finite() && *w >= 0.0) {
+            return Err(format!(
+                "--lq {},{}: the LQ weights must be finite and >= 0",
+                self.lq[0], self.lq[1]
+            ));
+        }
         if !(self.catch_up.is_finite() && (0.0..=MAX_T).contains(&self.catch_up)) {
             return Err(format!(
                 "--catch-up {}: the catch-up blend time must be between 0 and {MAX_T} s",
@@ -253,9 +282,17 @@ impl Options {
                     self.full_radius, self.catch_up
                 ),
                 (true, Law::Observed) => format!(
-                    " (the full law, pole radius {}, catch-up blend {} s, acting on a Kalman \
-                     filter's estimate of its fast state; stiffness learnt beside the payload)",
-                    self.full_radius, self.catch_up
+                    " (the full law, {}, catch-up blend {} s, acting on a Kalman filter's \
+                     estimate of its fast state; stiffness learnt beside the payload)",
+                    if self.lq == [0.0, 0.0] {
+                        format!("pole radius {}", self.full_radius)
+                    } else {
+                        format!(
+                            "LQ gain Q = blockdiag({:e} K22, {:e} M22), poles inside radius {}",
+                            self.lq[0], self.lq[1], self.lq_radius
+                        )
+                    },
+                    self.catch_up
                 ),
             },
             match (self.ebar, self.slow_acceleration) {

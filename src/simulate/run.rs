@@ -141,11 +141,19 @@ where
     if opts.law.is_full() {
         b = b
             .law(VibrationLaw::Full {
-                // Given at the arm's Ts; the same continuous-time decay at the run's.
-                radius: if opts.ts == A::TS {
-                    opts.full_radius
-                } else {
-                    opts.full_radius.powf(opts.ts / A::TS)
+                // Given at the arm's Ts; the same continuous-time decay at the run's. The
+                // observed law's LQ design has a radius bound of its own (issue 29 hook).
+                radius: {
+                    let r = if opts.law == super::Law::Observed && opts.lq != [0.0, 0.0] {
+                        opts.lq_radius
+                    } else {
+                        opts.full_radius
+                    };
+                    if opts.ts == A::TS {
+                        r
+                    } else {
+                        r.powf(opts.ts / A::TS)
+                    }
                 },
             })
             .catch_up(opts.catch_up);

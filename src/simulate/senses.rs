@@ -5,6 +5,7 @@
 
 use flebot_runtime::controller::Controller;
 use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstimator};
+use flebot_runtime::fast::LqWeights;
 use flebot_runtime::observer::{FastObserver, ObserverSettings};
 use flebot_runtime::stiffness::{StiffnessEstimator, StiffnessSettings};
 use flebot_runtime::ArmModel;
@@ -40,6 +41,12 @@ where
     let obs =
         FastObserver::<NF>::new(observer_settings(setup)).map_err(|e| format!("observer: {e}"))?;
     ctl.set_observer(Some(obs));
+    if opts.lq != [0.0, 0.0] {
+        ctl.set_lq_weights(Some(LqWeights {
+            chi1: opts.lq[0],
+            chi2: opts.lq[1],
+        }));
+    }
     if let (true, Some(p)) = (opts.estimate_payload, setup.experiment.payload.as_ref()) {
         let name = parameter_name::<A, NR, NF>(&p.parameter).ok_or_else(|| {
             format!(

@@ -41,7 +41,9 @@ impl TickCounts {
             Err(ControlError::NonFinite { .. }) => self.non_finite += 1,
             Err(ControlError::OutOfRange { .. }) => self.out_of_range += 1,
             Err(ControlError::NearSingular { .. }) => self.near_singular += 1,
-            Err(ControlError::Model(_)) | Err(ControlError::Design(_)) => self.model += 1,
+            Err(ControlError::Model(_))
+            | Err(ControlError::Design(_))
+            | Err(ControlError::Observer(_)) => self.model += 1,
             Err(ControlError::NonFiniteCommand) => self.non_finite_command += 1,
         }
     }

@@ -1,0 +1,171 @@
+//! The full law's LQ design with Q > 0 (issue 29, `flebot_runtime::fast::design_lq`) against a
+//! DMatrix Riccati recursion of its own (`flebot::eval::full_law_lq_gain`) over the working
+//! region and payloads 0.1–0.8 kg; Q = 0 is the minimum-energy design bit for bit; the poles
+//! lie inside the radius ρ; bad weights are typed errors.
+
+use flebot_runtime::controller::DEFAULT_FULL_RADIUS;
+use flebot_runtime::fast::{design, design_lq, zoh, FastError, LqWeights};
+use flebot_runtime::ArmModel;
+use nalgebra::{DMatrix, SMatrix, SVector};
+
+type F2 = flebot_models::flebot2::Model;
+
+fn dyn_of<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> DMatrix<f64> {
+    DMatrix::from_fn(R, C, |r, c| m[(r, c)])
+}
+
+fn halton(mut i: usize, b: usize) -> f64 {
+    let (mut f, mut r) = (1.0, 0.0);
+    while i > 0 {
+        f /= b as f64;
+        r += f * (i % b) as f64;
+        i /= b;
+    }
+    r
+}
+
+/// The model's fast terms at the n-th Halton point of the working region and payload.
+fn terms_at(n: usize) -> flebot_runtime::ControlTerms<3, 4> {
+    let setup = flebot::simulate::Setup::flebot2();
+    let region = &setup.experiment.region.theta;
+    let theta = SVector::<f64, 3>::from_fn(|i, _| {
+        let (lo, hi) = region[i];
+        lo + (hi - lo) * halton(n, [2, 3, 5][i])
+    });
+    let mut model = F2::default();
+    <F2 as ArmModel<3, 4>>::set_param(&mut model, "mp", 0.1 + 0.7 * halton(n, 7)).unwrap();
+    let mut t = flebot_runtime::ControlTerms::<3, 4>::default();
+    <F2 as ArmModel<3, 4>>::control_terms(
+        &model,
+        &theta,
+        &SVector::zeros(),
+        &SVector::zeros(),
+        &mut t,
+    )
+    .unwrap();
+    t
+}
+
+fn omega() -> SVector<f64, 3> {
+    SVector::from(<F2 as ArmModel<3, 4>>::DRIVERS.unwrap().omega)
+}
+
+/// The weights the tests use: the energy weight q on both blocks, and each block alone.
+const WEIGHTS: [LqWeights; 3] = [
+    LqWeights {
+        chi1: 1e3,
+        chi2: 1e3,
+    },
+    LqWeights {
+        chi1: 3e4,
+        chi2: 0.0,
+    },
+    LqWeights {
+        chi1: 0.0,
+        chi2: 1e4,
+    },
+];
+
+#[test]
+fn lq_gain_matches_a_dmatrix_riccati_recursion_and_its_poles_lie_inside_rho() {
+    let ts = <F2 as ArmModel<3, 4>>::TS;
+    let om = omega();
+    let mut worst = 0.0f64;
+    let mut worst_radius = 0.0f64;
+    for n in 1..=12 {
+        let t = terms_at(n);
+        let z = zoh(&t.m22_0, &t.k22_0, &t.m21_0, ts).unwrap();
+        let (ad, bd) =
+            flebot::eval::full_law_zoh(&dyn_of(&t.m22_0), &dyn_of(&t.k22_0), &dyn_of(&t.m21_0), ts)
+                .unwrap();
+        for w in WEIGHTS {
+            let g = design_lq(&z, DEFAULT_FULL_RADIUS, &om, &w, &t.k22_0, &t.m22_0).unwrap();
+            let mut q = DMatrix::<f64>::zeros(8, 8);
+            let (k22, m22) = (dyn_of(&t.k22_0), dyn_of(&t.m22_0));
+            q.view_mut((0, 0), (4, 4)).copy_from(&(&k22 * w.chi1));
+            q.view_mut((4, 4), (4, 4)).copy_from(&(&m22 * w.chi2));
+            let want = flebot::eval::full_law_lq_gain(
+                &ad,
+                &bd,
+                om.as_slice(),
+                DEFAULT_FULL_RADIUS,
+                &q,
+                200_000,
+            )
+            .expect("the recursion settles");
+            let got = DMatrix::from_fn(3, 8, |i, j| {
+                if j < 4 {
+                    g.k1[(i, j)]
+                } else {
+                    g.k2[(i, j - 4)]
+                }
+            });
+            let d = (&got - &want).amax() / want.amax();
+            worst = worst.max(d);
+            assert!(
+                d < 1e-7,
+                "point {n}, {w:?}: gain differs by {d:.2e}\n{got}\n{want}"
+            );
+            let r = (&ad - &bd * &got)
+                .complex_eigenvalues()
+                .iter()
+                .fold(0.0f64, |m, z| m.max(z.norm()));
+            worst_radius = worst_radius.max(r);
+            assert!(
+                r < DEFAULT_FULL_RADIUS.sqrt(),
+                "point {n}, {w:?}: a pole at |z| = {r}"
+            );
+        }
+    }
+    println!(
+        "LQ gain vs DMatrix Riccati recursion: worst relative difference {worst:.2e}; largest \
+         pole modulus {worst_radius:.4} (rho = {:.4})",
+        DEFAULT_FULL_RADIUS.sqrt()
+    );
+}
+
+#[test]
+fn zero_weights_are_the_minimum_energy_design_and_bad_weights_are_typed_errors() {
+    let ts = <F2 as ArmModel<3, 4>>::TS;
+    let t = terms_at(3);
+    let z = zoh(&t.m22_0, &t.k22_0, &t.m21_0, ts).unwrap();
+    let zero = LqWeights {
+        chi1: 0.0,
+        chi2: 0.0,
+    };
+    assert_eq!(
+        design_lq(&z, DEFAULT_FULL_RADIUS, &omega(), &zero, &t.k22_0, &t.m22_0).unwrap(),
+        design(&z, DEFAULT_FULL_RADIUS, &omega()).unwrap()
+    );
+    // A tiny weight: the poles tend to the minimum-energy design's ρ² e^{±jωTs}.
+    let tiny = LqWeights {
+        chi1: 1e-9,
+        chi2: 1e-9,
+    };
+    let a = design_lq(&z, DEFAULT_FULL_RADIUS, &omega(), &tiny, &t.k22_0, &t.m22_0).unwrap();
+    let b = design(&z, DEFAULT_FULL_RADIUS, &omega()).unwrap();
+    let d = (a.k1 - b.k1).amax().max((a.k2 - b.k2).amax()) / b.k1.amax().max(b.k2.amax());
+    assert!(d < 1e-6, "a tiny weight moves the gain by {d:.2e}");
+    for bad in [
+        LqWeights {
+            chi1: -1.0,
+            chi2: 0.0,
+        },
+        LqWeights {
+            chi1: 0.0,
+            chi2: f64::NAN,
+        },
+        LqWeights {
+            chi1: f64::INFINITY,
+            chi2: 1.0,
+        },
+    ] {
+        assert!(
+            matches!(
+                design_lq(&z, DEFAULT_FULL_RADIUS, &omega(), &bad, &t.k22_0, &t.m22_0),
+                Err(FastError::Weights { .. })
+            ),
+            "{bad:?}"
+        );
+    }
+}
