@@ -173,7 +173,7 @@ struct SimulateArgs {
     #[arg(long, allow_negative_numbers = true)]
     catch_up: Option<f64>,
     /// The observed law's LQ state weights CHI1,CHI2 (Q = blockdiag(CHI1 K22, CHI2 M22)
-    /// against the voltage; default 1e4,1e4; 0,0: the minimum-energy gain at --full-radius).
+    /// against the voltage; default 3e3,3e3; 0,0: the minimum-energy gain at --full-radius).
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     lq: Option<Vec<f64>>,
     /// The observed law's LQ design: every pole inside the circle of radius sqrt(R), R in

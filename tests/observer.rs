@@ -314,7 +314,8 @@ fn steady_state_filter_matches_a_dmatrix_riccati_recursion() {
 
 /// The observed law on the paper's trials with the default noise: every present full-law
 /// target (into the 5 mm band by 1.5 s and staying there, trial 1 final errors per axis no
-/// larger than the paper's, trial 2 ≤ 0.6 mm), and the stiffness scale learnt (1 ± 1 %).
+/// larger than the paper's, trial 2 ≤ 0.6 mm), the residual vibration at or below the paper
+/// law's on every deflection, and the stiffness scale learnt (1 ± 1 %).
 #[test]
 fn observed_law_meets_the_full_laws_trial_targets_with_noise() {
     use flebot::simulate as sim;
@@ -339,6 +340,30 @@ fn observed_law_meets_the_full_laws_trial_targets_with_noise() {
     }
     for (axis, got) in m2.final_error_mm.iter().enumerate() {
         assert!(got.abs() <= 0.6, "trial 2 axis {axis}: {got} mm");
+    }
+    // The residual vibration at or below the paper law's on every deflection, same noise
+    // (the default LQ gain; the minimum-energy gain misses it on ez2).
+    let paper_opts = sim::Options {
+        law: sim::Law::Paper,
+        ..opts.clone()
+    };
+    let paper_trials = sim::run(&paper_opts).unwrap();
+    for (t, p) in trials.iter().zip(&paper_trials) {
+        let got = t.metrics.as_ref().unwrap().residual_vibration_mm;
+        let want = p
+            .metrics
+            .as_ref()
+            .expect("the paper law's trial completes")
+            .residual_vibration_mm;
+        for i in 0..4 {
+            assert!(
+                got[i] <= want[i],
+                "{} deflection {i}: residual {} mm vs the paper law's {}",
+                t.name,
+                got[i],
+                want[i]
+            );
+        }
     }
     for t in &trials {
         let (s, identifiable) = t.stiffness_estimate.expect("the stiffness is learnt");

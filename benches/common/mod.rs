@@ -370,8 +370,8 @@ impl Full<flebot_models::flebot2::Model> {
 
 /// The LQ weights the `full_law_observed_lq` benchmark runs with.
 pub const LQ_WEIGHTS: flebot_runtime::fast::LqWeights = flebot_runtime::fast::LqWeights {
-    chi1: 1e3,
-    chi2: 1e3,
+    chi1: 3e3,
+    chi2: 3e3,
 };
 
 // ---------------------------------------------------------------------------------------------

@@ -85,8 +85,8 @@ fn run(
         // issue 29: the LQ gain (Newton on the Riccati equation) in place of the
         // minimum-energy one.
         c.set_lq_weights(Some(flebot_runtime::fast::LqWeights {
-            chi1: 1e3,
-            chi2: 1e3,
+            chi1: 3e3,
+            chi2: 3e3,
         }));
     }
     let ts = settings.ts;

@@ -113,10 +113,10 @@ impl Default for Options {
 pub const MAX_SUBSTEPS: usize = 1024;
 /// Longest strain-gauge filter time constant, s.
 pub const MAX_GAUGE_FILTER: f64 = 1.0;
-/// The observed law's LQ weights (issue 29): `Q = 1e4 · blockdiag(K22, M22)` against
+/// The observed law's LQ weights (issue 29): `Q = 3e3 · blockdiag(K22, M22)` against
 /// `R = diag(Ω)²`, the fast subsystem's energy weighted against the voltage (README "The full
 /// law with its senses": measured against the minimum-energy gain).
-pub const DEFAULT_LQ: [f64; 2] = [1e4, 1e4];
+pub const DEFAULT_LQ: [f64; 2] = [3e3, 3e3];
 /// The observed LQ design's radius bound ρ² (its poles inside ρ; the LQ weights, not the
 /// bound, place them).
 pub const DEFAULT_LQ_RADIUS: f64 = 0.99;
