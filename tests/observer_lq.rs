@@ -1,6 +1,7 @@
 //! The full law's LQ design with Q > 0 (issue 29, `flebot_runtime::fast::design_lq`) against a
 //! DMatrix Riccati recursion of its own (`flebot::eval::full_law_lq_gain`) over the working
-//! region and payloads 0.1–0.8 kg; Q = 0 is the minimum-energy design bit for bit; the poles
+//! region and payloads 0.1–0.8 kg, at the full law's radius and with the observed law's
+//! default weights and radius bound; Q = 0 is the minimum-energy design bit for bit; the poles
 //! lie inside the radius ρ; bad weights are typed errors.
 
 use flebot_runtime::controller::DEFAULT_FULL_RADIUS;
@@ -72,14 +73,29 @@ fn lq_gain_matches_a_dmatrix_riccati_recursion_and_its_poles_lie_inside_rho() {
     let om = omega();
     let mut worst = 0.0f64;
     let mut worst_radius = 0.0f64;
+    let mut worst_margin = 0.0f64;
+    let (mut fewest, mut most) = (usize::MAX, 0usize);
     for n in 1..=12 {
         let t = terms_at(n);
         let z = zoh(&t.m22_0, &t.k22_0, &t.m21_0, ts).unwrap();
         let (ad, bd) =
             flebot::eval::full_law_zoh(&dyn_of(&t.m22_0), &dyn_of(&t.k22_0), &dyn_of(&t.m21_0), ts)
                 .unwrap();
-        for w in WEIGHTS {
-            let g = design_lq(&z, DEFAULT_FULL_RADIUS, &om, &w, &t.k22_0, &t.m22_0).unwrap();
+        // The three weightings at the full law's radius, and the observed law's default.
+        let [q1, q2] = flebot::simulate::options::DEFAULT_LQ;
+        let default = (
+            LqWeights { chi1: q1, chi2: q2 },
+            flebot::simulate::options::DEFAULT_LQ_RADIUS,
+        );
+        for (w, radius) in WEIGHTS
+            .iter()
+            .map(|w| (*w, DEFAULT_FULL_RADIUS))
+            .chain([default])
+        {
+            let g = design_lq(&z, radius, &om, &w, &t.k22_0, &t.m22_0).unwrap();
+            let me = design(&z, radius, &om).unwrap().doublings;
+            fewest = fewest.min(g.doublings - me);
+            most = most.max(g.doublings - me);
             let mut q = DMatrix::<f64>::zeros(8, 8);
             let (k22, m22) = (dyn_of(&t.k22_0), dyn_of(&t.m22_0));
             q.view_mut((0, 0), (4, 4)).copy_from(&(&k22 * w.chi1));
@@ -111,16 +127,14 @@ fn lq_gain_matches_a_dmatrix_riccati_recursion_and_its_poles_lie_inside_rho() {
                 .iter()
                 .fold(0.0f64, |m, z| m.max(z.norm()));
             worst_radius = worst_radius.max(r);
-            assert!(
-                r < DEFAULT_FULL_RADIUS.sqrt(),
-                "point {n}, {w:?}: a pole at |z| = {r}"
-            );
+            assert!(r < radius.sqrt(), "point {n}, {w:?}: a pole at |z| = {r}");
+            worst_margin = worst_margin.max(r / radius.sqrt());
         }
     }
     println!(
         "LQ gain vs DMatrix Riccati recursion: worst relative difference {worst:.2e}; largest \
-         pole modulus {worst_radius:.4} (rho = {:.4})",
-        DEFAULT_FULL_RADIUS.sqrt()
+         pole modulus {worst_radius:.4} (at most {worst_margin:.4} rho); the Newton steps' \
+         doublings {fewest}..={most}"
     );
 }
 
