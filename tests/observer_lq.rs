@@ -100,15 +100,8 @@ fn lq_gain_matches_a_dmatrix_riccati_recursion_and_its_poles_lie_inside_rho() {
             let (k22, m22) = (dyn_of(&t.k22_0), dyn_of(&t.m22_0));
             q.view_mut((0, 0), (4, 4)).copy_from(&(&k22 * w.chi1));
             q.view_mut((4, 4), (4, 4)).copy_from(&(&m22 * w.chi2));
-            let want = flebot::eval::full_law_lq_gain(
-                &ad,
-                &bd,
-                om.as_slice(),
-                DEFAULT_FULL_RADIUS,
-                &q,
-                200_000,
-            )
-            .expect("the recursion settles");
+            let want = flebot::eval::full_law_lq_gain(&ad, &bd, om.as_slice(), radius, &q, 400_000)
+                .expect("the recursion settles");
             let got = DMatrix::from_fn(3, 8, |i, j| {
                 if j < 4 {
                     g.k1[(i, j)]
