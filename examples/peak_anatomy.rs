@@ -6,6 +6,9 @@
 //! cargo run --release --example peak_anatomy [-- paper|full|observed [LQ_CHI1 LQ_CHI2]]
 //! ```
 //!
+//! (`observed` alone: the simulator's default LQ weights; `observed 0 0`: the minimum-energy
+//! gain.)
+//!
 //! Along the trial's own motion (the recorded θ and the controller's ē, ē̈ by central second
 //! differences of ē over the ticks), the deflection rows `M22 ë + K22 e + M21 θ̈ + g2 + h2 = 0`
 //! and eq (18)'s `K22 ē = −(g2 + h2 + M21 θ̈̄)` give, to first order in the slow/fast ratio:
@@ -39,9 +42,10 @@ fn main() {
             std::process::exit(2);
         }
     };
+    // The observed law's LQ weights: the simulator's default unless given.
     let lq = match (args.get(1), args.get(2)) {
         (Some(a), Some(b)) => [a.parse().expect("LQ_CHI1"), b.parse().expect("LQ_CHI2")],
-        _ => [0.0, 0.0],
+        _ => sim::Options::default().lq,
     };
     let opts = sim::Options {
         law,
