@@ -176,3 +176,32 @@ fn zero_weights_are_the_minimum_energy_design_and_bad_weights_are_typed_errors()
         );
     }
 }
+
+/// `simulate --lq` and `--lq-radius` out of range: a usage error naming the flag, nothing on
+/// stdout.
+#[test]
+fn simulate_refuses_bad_lq_flags() {
+    let exe = env!("CARGO_BIN_EXE_flebot");
+    let cases: [&[&str]; 6] = [
+        &["--lq", "1"],
+        &["--lq", "1,2,3"],
+        &["--lq=-1,0"],
+        &["--lq", "nan,0"],
+        &["--lq-radius", "1.5"],
+        &["--lq-radius", "0"],
+    ];
+    for args in cases {
+        let out = std::process::Command::new(exe)
+            .arg("simulate")
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        let flag = args[0].split('=').next().unwrap();
+        assert!(
+            out.stdout.is_empty() && err.contains(flag),
+            "{args:?}: {err}"
+        );
+    }
+}
