@@ -8,7 +8,7 @@
 //! of issue 13 on the same model (its design every tick), `full_law_learning` with its online
 //! payload estimate, `full_law_observed` the observed full law of issue 29 (the learning one
 //! plus the stiffness scale and the Kalman filter of the fast state), `full_law_observed_lq`
-//! the same with its LQ gain (Newton on the Riccati equation every tick). `tests/bench_impls.rs`
+//! the same with its LQ gain (Newton on the Riccati equation every tick). `tests/control/bench_impls.rs`
 //! checks that all four give the same command to 1e-9.
 //!
 //! Inputs: a fixed seeded list of 64 states of the working region, cycled (no setup in the
@@ -19,6 +19,8 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 
 mod common;
+#[path = "../tests/oracles/full_law.rs"]
+mod full_law_oracle;
 use common::*;
 
 const N_CASES: usize = 64;
@@ -125,7 +127,7 @@ fn tick(c: &mut Criterion) {
 /// separately (the law on precomputed model terms).
 fn tick_parts(c: &mut Criterion) {
     use flebot_models::flebot2_folded::Model;
-    use flebot_runtime::{ArmModel, ControlTerms};
+    use flebot_runtime::{ArmModel, ControlModel, ControlTerms};
     let model = Model::default();
     let cases = cases(N_CASES, SEED);
     let gen: Generated = Generated::new();
@@ -143,7 +145,7 @@ fn tick_parts(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % N_CASES;
             let m = &black_box(&cases[i]).m;
-            black_box(ArmModel::control_terms(
+            black_box(ControlModel::control_terms(
                 &model,
                 &m.theta,
                 &m.e,
@@ -194,7 +196,7 @@ fn tick_parts(c: &mut Criterion) {
         .map(|c| {
             let mut t = ControlTerms::<NR, NF>::default();
             let (e0, rate0) = (nalgebra::SVector::zeros(), nalgebra::SVector::zeros());
-            ArmModel::control_terms(&model, &c.m.theta, &e0, &rate0, &mut t).expect("regular");
+            ControlModel::control_terms(&model, &c.m.theta, &e0, &rate0, &mut t).expect("regular");
             t
         })
         .collect();
@@ -226,8 +228,8 @@ fn tick_parts(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % N_CASES;
             let (m22, k22, m21) = black_box(&dyn_fast[i]);
-            let (ad, bd) = flebot::eval::full_law_zoh(m22, k22, m21, ts).expect("zoh");
-            black_box(flebot::eval::full_law_gain(
+            let (ad, bd) = crate::full_law_oracle::full_law_zoh(m22, k22, m21, ts).expect("zoh");
+            black_box(crate::full_law_oracle::full_law_gain(
                 &ad,
                 &bd,
                 omega.as_slice(),

@@ -26,7 +26,7 @@
 //! vibration).
 
 use flebot::simulate::{self as sim, Law};
-use flebot_runtime::ArmModel;
+use flebot_runtime::ControlModel;
 use nalgebra::{SMatrix, SVector};
 
 type F2 = flebot_models::flebot2::Model;
@@ -45,17 +45,17 @@ fn main() {
     // The observed law's LQ weights: the simulator's default unless given.
     let lq = match (args.get(1), args.get(2)) {
         (Some(a), Some(b)) => [a.parse().expect("LQ_CHI1"), b.parse().expect("LQ_CHI2")],
-        _ => sim::Options::default().lq,
+        _ => sim::flebot2_options().lq,
     };
     let opts = sim::Options {
         law,
         lq,
         record: true,
-        ..sim::Options::default()
+        ..sim::flebot2_options()
     };
     let trials = sim::run(&opts).expect("the trials run");
     let model = F2::default();
-    let names = &sim::Setup::flebot2().deflections;
+    let names = &sim::flebot2().deflections;
     println!("law {} (LQ weights {lq:?}), no noise", law.name());
     for tr in &trials {
         let s = &tr.series;
@@ -69,7 +69,7 @@ fn main() {
             let x = &s[k];
             let e_bar_dd = (s[k + 1].e_bar - x.e_bar * 2.0 + s[k - 1].e_bar) / (dt * dt);
             let mut t = flebot_runtime::ControlTerms::<3, 4>::default();
-            <F2 as ArmModel<3, 4>>::control_terms(
+            <F2 as ControlModel<3, 4>>::control_terms(
                 &model,
                 &x.theta,
                 &SVector::zeros(),

@@ -1,4 +1,7 @@
 //! `flebot`: compile, inspect and check flexible-arm model specs.
+//!
+//! This file is long: the command line (clap's argument types) and its dispatch; each
+//! subcommand's work is in the library.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -89,9 +92,15 @@ struct ImportArgs {
     /// each > 0; EIz = EI when left out; a twist coordinate with GJ). Repeatable.
     #[arg(long, value_name = "LINK=EI[,EIz[,GJ]]", allow_hyphen_values = true)]
     flexible: Vec<String>,
-    /// The link whose origin is the tip (default: the URDF's last link).
+    /// The link whose origin is the tip (default: the end of the longest chain: the link with
+    /// the most free joints above it, then the most joints, then the first in the file).
     #[arg(long)]
     tip: Option<String>,
+    /// Make a joint rigid at VALUE (rad, or m for a prismatic joint; 0 when left out): a
+    /// gripper's fingers, a mimic joint. A mimic joint whose leader is locked is locked with
+    /// it. Repeatable.
+    #[arg(long, value_name = "JOINT[=VALUE]", allow_hyphen_values = true)]
+    lock: Vec<String>,
     /// Gravity in the root link's frame, m/s^2.
     #[arg(long, default_value = "0,0,-9.81", allow_hyphen_values = true)]
     gravity: String,
@@ -108,7 +117,7 @@ struct ImportArgs {
 
 /// `flebot import-urdf`.
 fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
-    use flebot::urdf;
+    use flebot_urdf as urdf;
     let usage = |e: urdf::UrdfError| Fail::Usage(e.to_string());
     let mut opts = urdf::ImportOptions::new(&a.urdf.display().to_string());
     opts.gravity = urdf::parse_gravity(&a.gravity).map_err(usage)?;
@@ -122,10 +131,19 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
         Some(s) => Some(urdf::parse_numbers("--armature", s, None).map_err(usage)?),
         None => None,
     };
+    opts.lock = a
+        .lock
+        .iter()
+        .map(|l| urdf::parse_lock(l))
+        .collect::<Result<_, _>>()
+        .map_err(usage)?;
     opts.tip = a.tip;
     opts.name = a.name;
-    let robot = urdf::read(&a.urdf).map_err(usage)?;
-    let text = urdf::import(&robot, &opts).map_err(usage)?;
+    let imported = urdf::import(&urdf::read(&a.urdf).map_err(usage)?, &opts).map_err(usage)?;
+    for n in &imported.notes {
+        note(&format!("note: {n}\n"));
+    }
+    let text = imported.to_toml();
     match &a.output {
         Some(path) => urdf::write_atomic(path, &text).map_err(usage),
         None => out(&text),
@@ -134,7 +152,7 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
 
 /// `flebot export-urdf`.
 fn export_urdf(spec: PathBuf, output: Option<PathBuf>) -> Result<(), Fail> {
-    use flebot::urdf;
+    use flebot_urdf as urdf;
     let loaded = flebot_model_spec::load_file(&spec).map_err(|e| e.to_string())?;
     let text = urdf::export(&loaded).map_err(|e| Fail::Usage(e.to_string()))?;
     match &output {
@@ -353,12 +371,9 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
         hold: a.hold.unwrap_or(base.hold),
         vibration: !a.no_vibration,
         ebar: match a.ebar {
-            EbarArg::Eq18 | EbarArg::Commanded => Ebar::Eq18,
+            EbarArg::Eq18 => Ebar::Eq18(SlowAcceleration::Desired),
+            EbarArg::Commanded => Ebar::Eq18(SlowAcceleration::Commanded),
             EbarArg::Gravity => Ebar::Gravity,
-        },
-        slow_acceleration: match a.ebar {
-            EbarArg::Commanded => SlowAcceleration::Commanded,
-            _ => SlowAcceleration::Desired,
         },
         gains: match a.gains {
             GainsArg::Physical => GainLaw::Physical,
@@ -379,47 +394,53 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
 
 /// `flebot simulate`: load the experiment, and run it on the embedded arm it names.
 fn simulate(a: SimulateArgs) -> Result<(), Fail> {
-    use flebot::specs;
-    use flebot_models::{arm3_flex, flebot2, planar2, planar2_all};
     let exp = match &a.experiment {
-        None => return simulate_arm::<flebot2::Model, 3, 4>(&a, sim::Setup::flebot2()),
+        None => return simulate_arm::<sim::Flebot2, { sim::NR }, { sim::NF }>(&a, sim::flebot2()),
         Some(p) => flebot_model_spec::experiment::load_file(p).map_err(|e| e.to_string())?,
     };
-    let names = |s: flebot_model_spec::Spec| s.deflections.into_iter().map(|c| c.name).collect();
-    match exp.arm.as_str() {
-        "flebot2" => {
-            let setup = sim::Setup::new::<flebot2::Model, 3, 4>(exp, names(specs::flebot2()))?;
-            simulate_arm::<flebot2::Model, 3, 4>(&a, &setup)
-        }
-        "planar2" => {
-            let setup = sim::Setup::new::<planar2::Model, 2, 1>(exp, names(specs::planar2()))?;
-            simulate_arm::<planar2::Model, 2, 1>(&a, &setup)
-        }
-        "planar2_all" => {
-            let setup = sim::Setup::new::<planar2_all::Model, 2, 1>(exp, names(specs::planar2()))?;
-            simulate_arm::<planar2_all::Model, 2, 1>(&a, &setup)
-        }
-        "arm3_flex" => {
-            let setup = sim::Setup::new::<arm3_flex::Model, 3, 2>(exp, names(specs::arm3_flex()))?;
-            simulate_arm::<arm3_flex::Model, 3, 2>(&a, &setup)
-        }
-        other => {
+    simulate_embedded(&a, exp)
+}
+
+/// Run `exp` on the embedded arm it names: the arms of `flebot_models::closed_loop_arms!`,
+/// each with its module's name and sizes.
+macro_rules! simulate_embedded {
+    ($($arm:ident $path:ident $toml:ident),* $(,)?) => {
+        fn simulate_embedded(
+            a: &SimulateArgs,
+            exp: flebot_model_spec::experiment::Experiment,
+        ) -> Result<(), Fail> {
+            $(
+                if exp.arm == flebot_models::$arm::NAME {
+                    let spec =
+                        flebot_model_spec::load(flebot_models::$path, flebot_models::$toml)
+                            .map_err(|e| e.to_string())?;
+                    let names = spec.deflections.into_iter().map(|c| c.name).collect();
+                    type M = flebot_models::$arm::Model;
+                    const NR: usize = flebot_models::$arm::N_R;
+                    const NF: usize = flebot_models::$arm::N_F;
+                    let setup = sim::Setup::new::<M, NR, NF>(exp, names)?;
+                    return simulate_arm::<M, NR, NF>(a, &setup);
+                }
+            )*
+            let arms = [$(flebot_models::$arm::NAME),*].join(", ");
             let (l, c) = exp.source.line_col(exp.arm_span.start);
             Err(Fail::Input(format!(
-                "{}:{l}:{c}: arm `{other}` is not an embedded arm (flebot2, planar2, \
-                 planar2_all, arm3_flex); a crate of its own runs its arm with flebot::simulate::run_arm",
-                exp.source.name
+                "{}:{l}:{c}: arm `{}` is not an embedded arm ({arms}); a crate of its own runs \
+                 its arm with flebot_sim::run_arm",
+                exp.source.name, exp.arm
             )))
         }
-    }
+    };
 }
+
+flebot_models::closed_loop_arms!(simulate_embedded);
 
 fn simulate_arm<A, const NR: usize, const NF: usize>(
     a: &SimulateArgs,
     setup: &sim::Setup,
 ) -> Result<(), Fail>
 where
-    A: flebot_runtime::ArmModel<NR, NF> + Send + Sync,
+    A: flebot_runtime::ControlModel<NR, NF> + Send + Sync,
     nalgebra::Const<NR>: nalgebra::DimMin<nalgebra::Const<NR>, Output = nalgebra::Const<NR>>,
 {
     let opts = sim_options(a, setup)?;
@@ -517,7 +538,7 @@ fn sweep<A, const NR: usize, const NF: usize>(
     opts: &sim::Options,
 ) -> Result<sim::RobustnessMap, Fail>
 where
-    A: flebot_runtime::ArmModel<NR, NF>,
+    A: flebot_runtime::ControlModel<NR, NF> + Send + Sync,
     nalgebra::Const<NR>: nalgebra::DimMin<nalgebra::Const<NR>, Output = nalgebra::Const<NR>>,
 {
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -719,17 +740,23 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 for w in &spec.warnings {
                     note(&w.to_string());
                 }
-                flebot_codegen::derive(&spec, &Default::default())
+                let model = flebot_codegen::derive(&spec, &Default::default())
                     .map_err(|e| format!("{}: model: {e}", file.display()))?;
+                let path = match model.dynamics.path {
+                    flebot_model_spec::DynamicsPath::Recursive => "recursive",
+                    flebot_model_spec::DynamicsPath::Lagrange => "lagrange",
+                };
                 out(&format!(
-                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n",
+                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n{}: dynamics {path}: {}\n",
                     file.display(),
                     spec.n_r(),
                     spec.n_f(),
                     spec.parameters.len(),
                     spec.definitions.len(),
                     spec.warnings.len(),
-                    if spec.warnings.len() == 1 { "" } else { "s" }
+                    if spec.warnings.len() == 1 { "" } else { "s" },
+                    file.display(),
+                    model.dynamics.reason,
                 ))
             }
             Err(e) => Err(e.to_string().into()),

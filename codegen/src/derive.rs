@@ -1,15 +1,19 @@
 //! Derivation of every generated quantity from a spec's kinematics, bodies and energies.
 //! Nothing here knows about FLEBOT II: it works for any spec that validates.
+//!
+//! This file is long: every quantity's derivation in dependency order; issue 25 (recursive
+//! dynamics) changes its dynamics path in another branch, so it is split after that merge.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 
+use flebot_contract::functions::{FunctionDesc, FunctionId, Sizes, FUNCTIONS};
 use flebot_model_spec::Spec;
-use flebot_runtime::functions::{FunctionDesc, Sizes, FUNCTIONS};
 
 use crate::diff::Differentiator;
+use crate::error::unres;
 use crate::ir::{Graph, Id, Node, OpCount};
 use crate::linalg::{ldlt_solve, Guard, Mat};
-use crate::lower::{base_env, Bound, Coords, Env};
+use crate::lower::{base_env, Bound, Coords, Env, Label};
 
 /// An input argument of a generated function.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -45,7 +49,7 @@ impl Input {
         Input::Control,
     ];
 
-    /// The input of this argument name (the table's [`InputDesc::name`](flebot_runtime::functions::InputDesc)).
+    /// The input of this argument name (the table's [`InputDesc::name`](flebot_contract::functions::InputDesc)).
     pub fn from_name(name: &str) -> Option<Input> {
         Input::ALL.into_iter().find(|i| i.name() == name)
     }
@@ -113,6 +117,14 @@ pub struct Output {
     pub mat: Mat,
 }
 
+/// A named derived quantity inside a generated function (J_θ⁻¹, σ̂, ē, a pivot, …): emission
+/// writes its label as a section comment over the statements that first compute it.
+#[derive(Clone, Debug)]
+pub struct Section {
+    pub label: String,
+    pub roots: Vec<Id>,
+}
+
 /// A generated function: inputs, outputs, the pivots it must check.
 #[derive(Clone, Debug)]
 pub struct Function {
@@ -127,6 +139,9 @@ pub struct Function {
     /// Its entry in the table of generated functions (name, doc, inputs, outputs and
     /// fallibility above are copied from it).
     pub desc: &'static FunctionDesc,
+    /// Named intermediate quantities, in the order they are derived (the outputs and the
+    /// pivots are named by themselves).
+    pub sections: Vec<Section>,
 }
 
 impl Function {
@@ -163,18 +178,20 @@ pub struct Model {
     pub functions: Vec<Function>,
     /// Scale factor k of eq (14) (a node: constant unless parameters stay symbolic).
     pub k: Id,
+    /// What emission writes besides the functions, taken from the spec here so that
+    /// emission reads the derived model alone: the parameters (values, units, sources;
+    /// which of them are run-time ones is the graph's), the `[controller]` settings, the
+    /// drivers' Ψ and Ω as nodes (`None` without `[actuators]`) and the spec's definitions'
+    /// nodes with the names and comments they get in generated code.
+    pub parameters: Vec<flebot_model_spec::Parameter>,
+    pub controller: flebot_model_spec::Controller,
+    pub drivers: Option<(Vec<Id>, Vec<Id>)>,
+    pub labels: BTreeMap<Id, Label>,
+    /// How M, h, g, the forward dynamics and the Jacobians were derived, and why.
+    pub dynamics: crate::recursive::Choice,
 }
 
-/// A derivation failure: a property of the model, not of the spec's syntax.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DeriveError(pub String);
-
-impl std::fmt::Display for DeriveError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}", self.0)
-    }
-}
-impl std::error::Error for DeriveError {}
+pub use crate::error::DeriveError;
 
 impl Model {
     pub fn function(&self, name: &str) -> Option<&Function> {
@@ -216,16 +233,17 @@ struct Ctx<'s> {
     m: usize,
     /// e = 0, for the quantities at (θ, 0).
     e_zero: HashMap<u32, Id>,
-}
-
-fn unres(e: crate::lower::Unresolved) -> DeriveError {
-    DeriveError(format!("cannot lower `{}`", e.0))
+    /// The dynamics path (recursive or Lagrangian).
+    choice: crate::recursive::Choice,
 }
 
 /// The quantities the generated functions are assembled from, derived once in this order
 /// (each stage reads the ones before it).
 struct Quantities {
     tip: Vec<Id>,
+    /// The tip as `tip_position` computes it alone (the recursive path's point transforms
+    /// from the tip down to the base; `tip` otherwise).
+    tip_alone: Vec<Id>,
     j_theta: Mat,
     j_e: Mat,
     mass: MassTerms,
@@ -249,23 +267,58 @@ struct Quantities {
 
 impl Quantities {
     fn derive(cx: &mut Ctx<'_>) -> Result<Quantities, DeriveError> {
-        let tip = cx.env.lower_vec(&mut cx.g, &cx.spec.tip).map_err(unres)?;
-        let tip = first_order(cx, tip);
+        // The recursive path (recursive.rs) gives the tip, its Jacobians, M, h, g and the
+        // bodies' positions from the links' spatial frames; the rest is derived from them
+        // as on the Lagrangian path.
+        let rec = match cx.choice.is_recursive() {
+            true => Some(crate::recursive::derive(
+                &mut cx.g, cx.spec, &cx.env, &cx.coords,
+            )?),
+            false => None,
+        };
+        let tip = match rec.as_ref().and_then(|r| r.tip.clone()) {
+            Some(t) => t,
+            None => {
+                let tip = cx.env.lower_vec(&mut cx.g, &cx.spec.tip).map_err(unres)?;
+                first_order(cx, tip)
+            }
+        };
         cx.env
             .names
             .insert("tip".into(), Bound::Vector(tip.clone()));
-        let (j_theta, j_e) = kinematics(cx, &tip);
-        let mass = mass_terms(cx)?;
-        let elastic = elastic_terms(cx, mass.v_grav)?;
-        let (h1, h2) = coriolis_terms(cx, &mass);
+        let (j_theta, j_e) = match rec.as_ref().and_then(|r| r.jacobian.as_ref()) {
+            Some(j) => (
+                j.block(0, cx.m, 0, cx.n_r),
+                j.block(0, cx.m, cx.n_r, cx.n_r + cx.n_f),
+            ),
+            None => kinematics(cx, &tip),
+        };
+        let mass = match &rec {
+            Some(r) => MassTerms::recursive(cx, r),
+            None => mass_terms(cx)?,
+        };
+        let elastic = elastic_terms(cx, mass.v_grav, rec.as_ref().map(|r| &r.gravity[..]))?;
+        let (h1, h2) = match &rec {
+            Some(r) => (
+                Mat::col(r.h[..cx.n_r].to_vec()),
+                Mat::col(r.h[cx.n_r..].to_vec()),
+            ),
+            None => coriolis_terms(cx, &mass),
+        };
         let at0 = AtZero::derive(cx, &mass, &elastic);
         let (m21_pinv, r_mat, pinv_guards) = pseudo_inverse(cx, &at0)?;
         let gains = Gains::derive(cx, &at0);
         let (fast, fast_paper) = fast_subsystems(cx, &at0)?;
         let (e_bar, e_bar_guards) = e_bar_gravity(cx, &at0)?;
-        let (h2_slow, jdot_theta_dot) = slow_terms(cx, &h2, &j_theta);
+        let tip_bias = rec.as_ref().and_then(|r| r.tip_bias.as_deref());
+        let (h2_slow, jdot_theta_dot) = slow_terms(cx, &h2, &j_theta, tip_bias);
+        let tip_alone = rec
+            .as_ref()
+            .and_then(|r| r.tip_alone.clone())
+            .unwrap_or_else(|| tip.clone());
         Ok(Quantities {
             tip,
+            tip_alone,
             j_theta,
             j_e,
             mass,
@@ -287,36 +340,38 @@ impl Quantities {
     }
 
     /// The outputs (in the table's order) and, for a function that factorises, the pivots of
-    /// the table's function `name`; `None` for a function assembled from other functions
-    /// (see [`derive_composed`]).
-    fn outputs(&self, name: &str, n_bodies: usize) -> Option<Outputs> {
+    /// the table's function `id`; `None` for a function assembled from other functions'
+    /// simplified outputs (see [`derive_composed`]). Exhaustive: a new entry of the table
+    /// does not compile until it is derived here.
+    fn outputs(&self, id: FunctionId, n_bodies: usize) -> Option<Outputs> {
         let ms = &self.mass;
         let el = &self.elastic;
         let z = &self.at0;
         let gn = &self.gains;
         let col = |v: &[Id]| Mat::col(v.to_vec());
         let plain = |mats: Vec<&Mat>| Some((mats.into_iter().cloned().collect(), Vec::new()));
-        match name {
-            "tip_position" => plain(vec![&col(&self.tip)]),
-            "jacobians" => plain(vec![&self.j_theta, &self.j_e]),
-            "mass_matrix" => plain(vec![&ms.m11, &ms.m12, &ms.m21, &ms.m22]),
-            "stiffness" => plain(vec![&el.k22, &el.k22_tilde]),
-            "gravity" => plain(vec![&el.g1, &el.g2]),
-            "coriolis" => plain(vec![&self.h1, &self.h2]),
-            "elastic_force" => plain(vec![&el.u1, &el.u2]),
-            "potential" => plain(vec![&col(&[el.u]), &col(&[ms.v_grav])]),
-            "body_positions" => {
+        use FunctionId as F;
+        match id {
+            F::TipPosition => plain(vec![&col(&self.tip_alone)]),
+            F::Jacobians => plain(vec![&self.j_theta, &self.j_e]),
+            F::MassMatrix => plain(vec![&ms.m11, &ms.m12, &ms.m21, &ms.m22]),
+            F::Stiffness => plain(vec![&el.k22, &el.k22_tilde]),
+            F::Gravity => plain(vec![&el.g1, &el.g2]),
+            F::Coriolis => plain(vec![&self.h1, &self.h2]),
+            F::ElasticForce => plain(vec![&el.u1, &el.u2]),
+            F::Potential => plain(vec![&col(&[el.u]), &col(&[ms.v_grav])]),
+            F::BodyPositions => {
                 let r = Mat::new(n_bodies, self.tip.len(), ms.body_pos.clone()).transpose();
                 plain(vec![&r])
             }
-            "m21_pinv" => Some((vec![self.m21_pinv.clone()], self.pinv_guards.clone())),
-            "r_matrix" => Some((vec![self.r_mat.clone()], self.pinv_guards.clone())),
-            "gains" => plain(vec![&gn.k1, &gn.k2]),
-            "gains_paper" => plain(vec![&gn.k1_paper, &gn.k2]),
-            "fast_subsystem" => Some(fast_outputs(&self.fast)),
-            "fast_subsystem_paper" => Some(fast_outputs(&self.fast_paper)),
-            "e_bar_gravity" => Some((vec![self.e_bar.clone()], self.e_bar_guards.clone())),
-            "control_terms" => Some((
+            F::M21Pinv => Some((vec![self.m21_pinv.clone()], self.pinv_guards.clone())),
+            F::RMatrix => Some((vec![self.r_mat.clone()], self.pinv_guards.clone())),
+            F::Gains => plain(vec![&gn.k1, &gn.k2]),
+            F::GainsPaper => plain(vec![&gn.k1_paper, &gn.k2]),
+            F::FastSubsystem => Some(fast_outputs(&self.fast)),
+            F::FastSubsystemPaper => Some(fast_outputs(&self.fast_paper)),
+            F::EBarGravity => Some((vec![self.e_bar.clone()], self.e_bar_guards.clone())),
+            F::ControlTerms => Some((
                 vec![
                     col(&self.tip),
                     self.j_theta.clone(),
@@ -333,7 +388,7 @@ impl Quantities {
                 ],
                 self.pinv_guards.clone(),
             )),
-            _ => None,
+            F::ForwardDynamics | F::ControlTick | F::ControlTickSpec => None,
         }
     }
 }
@@ -360,6 +415,25 @@ struct MassTerms {
     m22: Mat,
     body_pos: Vec<Id>,
     v_grav: Id,
+}
+
+impl MassTerms {
+    /// The recursive path's M (composite-rigid-body; not rewritten: it is already lean), the
+    /// bodies' positions and V_g.
+    fn recursive(cx: &Ctx<'_>, r: &crate::recursive::Terms) -> MassTerms {
+        let (n_r, n_q) = (cx.n_r, cx.n_r + cx.n_f);
+        let m = &r.mass;
+        MassTerms {
+            m11: m.block(0, n_r, 0, n_r),
+            m12: m.block(0, n_r, n_r, n_q),
+            m21: m.block(n_r, n_q, 0, n_r),
+            m22: m.block(n_r, n_q, n_r, n_q),
+            built: m.clone(),
+            rewritten: m.clone(),
+            body_pos: r.body_pos.clone(),
+            v_grav: r.v_grav,
+        }
+    }
 }
 
 /// The kinematics to first order in e about e = 0 (`deflection_order = 1` of `[chain]`):
@@ -479,13 +553,21 @@ struct Elastic {
     k: Id,
 }
 
-/// ∂V_g/∂q, ∂U/∂q, K22 = ∂²U/∂e², k and K̃22 = K22/k.
-fn elastic_terms(cx: &mut Ctx<'_>, v_grav: Id) -> Result<Elastic, DeriveError> {
+/// ∂V_g/∂q (`grav` when the recursive path gave it), ∂U/∂q, K22 = ∂²U/∂e², k and
+/// K̃22 = K22/k.
+fn elastic_terms(
+    cx: &mut Ctx<'_>,
+    v_grav: Id,
+    grav: Option<&[Id]>,
+) -> Result<Elastic, DeriveError> {
     let (n_r, n_f) = (cx.n_r, cx.n_f);
     let g = &mut cx.g;
     let u = cx.env.lower(g, &cx.spec.elastic).map_err(unres)?;
     let du: Vec<Id> = cx.diffs.iter_mut().map(|d| d.diff(g, u)).collect();
-    let dv: Vec<Id> = cx.diffs.iter_mut().map(|d| d.diff(g, v_grav)).collect();
+    let dv: Vec<Id> = match grav {
+        Some(gr) => gr.to_vec(),
+        None => cx.diffs.iter_mut().map(|d| d.diff(g, v_grav)).collect(),
+    };
     let mut k22 = Mat::zeros(g, n_f, n_f);
     for i in 0..n_f {
         for jj in 0..n_f {
@@ -575,9 +657,16 @@ impl AtZero {
             .iter()
             .map(|&id| (var_of(g, id), zero))
             .collect();
+        // (Not rewritten on the recursive path: see `derive`.)
+        let rewrite = !cx.choice.is_recursive();
         let mut at0 = |m: &Mat| -> Mat {
             let sub = cx.g.substitute(&m.data, &cx.e_zero);
-            Mat::new(m.rows, m.cols, crate::trig::simplify(&mut cx.g, &sub))
+            let data = if rewrite {
+                crate::trig::simplify(&mut cx.g, &sub)
+            } else {
+                sub
+            };
+            Mat::new(m.rows, m.cols, data)
         };
         AtZero {
             m21: at0(&mass.m21),
@@ -613,7 +702,7 @@ fn pseudo_inverse(cx: &mut Ctx<'_>, z: &AtZero) -> Result<(Mat, Mat, Vec<Guard>)
 /// The gains of eq (46) and the pole coefficients they are made of.
 struct Gains {
     /// `c1 = (1 − 2a + a² + b²) / Ts²` and `c2 = (2 − 2a) / Ts` per deflection
-    /// ([`flebot_runtime::controller::eq46_coefficients`]).
+    /// ([`flebot_contract::eq46_coefficients`]).
     c1: Vec<f64>,
     c2: Vec<f64>,
     k1: Mat,
@@ -631,7 +720,7 @@ impl Gains {
         let (c1, c2): (Vec<f64>, Vec<f64>) = c
             .poles
             .iter()
-            .map(|p| flebot_runtime::controller::eq46_coefficients([p.re, p.im], c.ts))
+            .map(|p| flebot_contract::eq46_coefficients([p.re, p.im], c.ts))
             .unzip();
         let dm = Mat::diag(g, &c1).mul(g, &z.m22);
         let k1 = dm.sub(g, &z.k22);
@@ -686,8 +775,9 @@ fn e_bar_gravity(cx: &mut Ctx<'_>, z: &AtZero) -> Result<(Mat, Vec<Guard>), Deri
 }
 
 /// The terms of the quasi-static deflection of eq (18) along the slow motion, at e = 0,
-/// ė = 0: h2(θ, θ̇, 0, 0) and J̇_θ θ̇ (for θ̈ from p̈_d).
-fn slow_terms(cx: &mut Ctx<'_>, h2: &Mat, j_theta: &Mat) -> (Mat, Mat) {
+/// ė = 0: h2(θ, θ̇, 0, 0) and J̇_θ θ̇ (for θ̈ from p̈_d; `tip_bias`, the tip's acceleration
+/// at q̈ = 0, when the recursive path gave it).
+fn slow_terms(cx: &mut Ctx<'_>, h2: &Mat, j_theta: &Mat, tip_bias: Option<&[Id]>) -> (Mat, Mat) {
     let g = &mut cx.g;
     let zero = g.zero();
     let mut zero_e_ed = cx.e_zero.clone();
@@ -695,6 +785,11 @@ fn slow_terms(cx: &mut Ctx<'_>, h2: &Mat, j_theta: &Mat) -> (Mat, Mat) {
         zero_e_ed.insert(var_of(g, id), zero);
     }
     let h2_sub = g.substitute(&h2.data, &zero_e_ed);
+    if let Some(bias) = tip_bias {
+        // The recursive path: h2 and the tip's bias acceleration as they are (see `derive`).
+        let sub = g.substitute(bias, &zero_e_ed);
+        return (Mat::new(cx.n_f, 1, h2_sub), Mat::new(cx.m, 1, sub));
+    }
     let h2_slow = Mat::new(cx.n_f, 1, crate::trig::simplify(g, &h2_sub));
     let jtd = j_theta.mul(g, &Mat::col(cx.coords.theta_dot.clone()));
     let mut jdot_td = Vec::with_capacity(cx.m);
@@ -716,8 +811,7 @@ fn slow_terms(cx: &mut Ctx<'_>, h2: &Mat, j_theta: &Mat) -> (Mat, Mat) {
 /// pivots, its shapes checked against the table.
 fn assemble(
     desc: &'static FunctionDesc,
-    mats: Vec<Mat>,
-    guards: Vec<Guard>,
+    (mats, guards, sections): (Vec<Mat>, Vec<Guard>, Vec<Section>),
     sizes: Sizes,
 ) -> Result<Function, DeriveError> {
     let internal = |what: String| DeriveError(format!("internal error: `{}`: {what}", desc.name));
@@ -755,21 +849,24 @@ fn assemble(
         guards,
         fallible: desc.fallible,
         desc,
+        sections,
     })
 }
 
 /// Derive every quantity of a spec: one function per entry of the table
-/// ([`flebot_runtime::functions::FUNCTIONS`]) that this spec has.
+/// ([`flebot_contract::functions::FUNCTIONS`]) that this spec has.
 pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     let mut g = Graph::new();
     let coords = Coords::declare(&mut g, spec);
     let mut env: Env = base_env(&mut g, spec, &coords, &opts.symbolic);
     env.bind_all(&mut g, &spec.definitions);
+    let labels = crate::lower::definition_labels(&g, spec, &env);
     let q = coords.q();
     let diffs = q
         .iter()
         .map(|&id| Differentiator::new(var_of(&g, id)))
         .collect();
+    let choice = crate::recursive::choose(spec)?;
     let mut cx = Ctx {
         spec,
         g,
@@ -781,6 +878,7 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         n_f: spec.n_f(),
         m: spec.m(),
         e_zero: HashMap::new(),
+        choice,
     };
     let quantities = Quantities::derive(&mut cx)?;
     let sizes = Sizes {
@@ -791,25 +889,35 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
     };
     let mut functions = Vec::new();
     for desc in FUNCTIONS {
-        if let Some((mats, guards)) = quantities.outputs(desc.name, sizes.bodies) {
-            functions.push(assemble(desc, mats, guards, sizes)?);
+        if let Some((mats, guards)) = quantities.outputs(desc.id, sizes.bodies) {
+            functions.push(assemble(desc, (mats, guards, Vec::new()), sizes)?);
         }
     }
     for f in &mut functions {
-        simplify_outputs(&mut cx.g, f);
+        // The recursive path's outputs are not rewritten: the rewrite finds little in them
+        // and cost most of a build (Panda: h 936 ops either way, 1.0 s of 1.3 s; the potential
+        // and the tip are lean by construction, recursive.rs).
+        if !cx.choice.is_recursive() {
+            simplify_outputs(&mut cx.g, f);
+        }
     }
     for desc in FUNCTIONS {
         if functions.iter().any(|f| f.name == desc.name) {
             continue;
         }
-        if let Some((mats, guards)) =
-            derive_composed(&mut cx, &functions, &quantities.gains, desc.name)?
-        {
-            functions.push(assemble(desc, mats, guards, sizes)?);
+        if let Some(composed) = derive_composed(&mut cx, &functions, &quantities.gains, desc.id)? {
+            functions.push(assemble(desc, composed, sizes)?);
         }
     }
     expand_angle_sums(&mut cx.g, &mut functions);
     check_finite(&cx.g, &functions)?;
+    let drivers = match &spec.actuators {
+        Some(a) => Some((
+            cx.env.lower_vec(&mut cx.g, &a.psi).map_err(unres)?,
+            cx.env.lower_vec(&mut cx.g, &a.omega).map_err(unres)?,
+        )),
+        None => None,
+    };
     Ok(Model {
         name: spec.name.clone(),
         graph: cx.g,
@@ -819,11 +927,19 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         m: cx.m,
         functions,
         k: quantities.elastic.k,
+        parameters: spec.parameters.clone(),
+        controller: spec.controller.clone(),
+        drivers,
+        labels,
+        dynamics: cx.choice,
     })
 }
 
 /// A function's output matrices (in the table's order) and its pivot guards.
 type Outputs = (Vec<Mat>, Vec<Guard>);
+
+/// A composed function's outputs, pivots and named intermediate quantities.
+type Composed = (Vec<Mat>, Vec<Guard>, Vec<Section>);
 
 /// The functions assembled from other functions' simplified outputs, by the table's name:
 /// `None` when this spec has no such function (the closed-form ticks need a square J_θ of at
@@ -832,15 +948,17 @@ fn derive_composed(
     cx: &mut Ctx<'_>,
     functions: &[Function],
     gains: &Gains,
-    name: &str,
-) -> Result<Option<Outputs>, DeriveError> {
+    id: FunctionId,
+) -> Result<Option<Composed>, DeriveError> {
+    use FunctionId as F;
     let ticks = cx.n_r <= crate::linalg::MAX_ADJUGATE && cx.m == cx.n_r;
-    match name {
-        "forward_dynamics" => forward_dynamics(&mut cx.g, functions, cx.n_r, cx.n_f).map(Some),
-        "control_tick" if ticks => {
+    match id {
+        F::ForwardDynamics => forward_dynamics(&mut cx.g, functions, cx.n_r, cx.n_f)
+            .map(|(mats, guards)| Some((mats, guards, Vec::new()))),
+        F::ControlTick if ticks => {
             control_tick(&mut cx.g, functions, &cx.coords, cx.n_r, cx.n_f, None).map(Some)
         }
-        "control_tick_spec" if ticks => {
+        F::ControlTickSpec if ticks => {
             // The tick with the spec's settings folded in, when its drivers are constants.
             let Some(omega) = constant_omega(cx) else {
                 return Ok(None);
@@ -864,9 +982,10 @@ fn derive_composed(
             )
             .map(Some)
         }
-        "control_tick" | "control_tick_spec" => Ok(None),
-        _ => Err(DeriveError(format!(
-            "internal error: no derivation of `{name}`, a function of the table"
+        F::ControlTick | F::ControlTickSpec => Ok(None),
+        other => Err(DeriveError(format!(
+            "internal error: `{}` is derived directly, not composed",
+            other.desc().name
         ))),
     }
 }
@@ -888,6 +1007,13 @@ fn constant_omega(cx: &mut Ctx<'_>) -> Option<Vec<Id>> {
 fn expand_angle_sums(g: &mut Graph, functions: &mut [Function]) {
     for f in functions {
         let mut new = f.roots();
+        // The sections' roots go through the same rewrite, so that they name the rewritten
+        // nodes; only those the function computes anyway (any other node would widen the
+        // schedule the rewrite reads, and change it).
+        let reach: std::collections::HashSet<Id> = g.schedule(&new).into_iter().collect();
+        for sec in &f.sections {
+            new.extend(sec.roots.iter().copied().filter(|r| reach.contains(r)));
+        }
         for _ in 0..4 {
             let next = crate::trig::expand_angle_sums(g, &new);
             if next == new {
@@ -903,6 +1029,12 @@ fn expand_angle_sums(g: &mut Graph, functions: &mut [Function]) {
         }
         for gd in &mut f.guards {
             gd.node = it.next().unwrap_or(gd.node);
+        }
+        for sec in &mut f.sections {
+            sec.roots.retain(|r| reach.contains(r));
+            for r in &mut sec.roots {
+                *r = it.next().unwrap_or(*r);
+            }
         }
     }
 }
@@ -1000,7 +1132,7 @@ fn control_tick(
     n_r: usize,
     n_f: usize,
     folded: Option<&SpecLaw>,
-) -> Result<Outputs, DeriveError> {
+) -> Result<Composed, DeriveError> {
     let t = |name: &str| output_of(functions, "control_terms", name);
     let terms = TickTerms {
         p: t("p"),
@@ -1021,7 +1153,7 @@ fn control_tick(
     // The pivots of M21+ (computed in control_terms) stay checked here too.
     let mut all_guards = functions
         .iter()
-        .find(|f| f.name == "control_terms")
+        .find(|f| f.desc.id == FunctionId::ControlTerms)
         .map(|f| f.guards.clone())
         .unwrap_or_default();
     all_guards.extend(guards);
@@ -1049,6 +1181,7 @@ fn control_tick(
     let vchi_held = omega.hadamard(g, &pinv_k1_chi1);
     let pinv_k1_chi2 = pinv.mul(g, &k1_chi2).scale(g, law.ts);
     let vchi_step = omega.hadamard(g, &pinv_k1_chi2);
+    let gross_u = gross.u.clone();
     let outputs = vec![
         gross.v_refg,
         v_reff,
@@ -1061,7 +1194,34 @@ fn control_tick(
         vchi_held,
         vchi_step,
     ];
-    Ok((outputs, all_guards))
+    let sec = |label: &str, mats: &[&Mat]| Section {
+        label: label.to_string(),
+        roots: mats.iter().flat_map(|m| m.data.iter().copied()).collect(),
+    };
+    let (ts, o) = (&terms, &outputs);
+    let sections = vec![
+        sec("p = f(θ, e), eq (1)", &[&ts.p]),
+        sec("J_θ(θ, e) = ∂p/∂θ, eq (3)", &[&ts.jt]),
+        sec("M21(θ, 0)", &[&ts.m21]),
+        sec("M22(θ, 0)", &[&ts.m22]),
+        sec("M21⁺(θ, 0) = (M21ᵀM21)⁻¹M21ᵀ by LDLᵀ, eq (48)", &[&ts.pinv]),
+        sec("K22(θ, 0)", &[&ts.k22]),
+        sec("g2(θ, 0)", &[&ts.g2]),
+        sec("h2(θ, θ̇, 0, 0)", &[&ts.h2]),
+        sec("J̇_θ θ̇ at e = 0", &[&ts.jdot]),
+        sec("gross motion, eq (13): u = ṗ_d + K_P (p_d − p) + K_I z", &[&o[2], &gross_u]),
+        sec("J_θ⁻¹ = adj(J_θ) / det J_θ", &[&gross.jinv]),
+        sec("σ̂ = 1/‖J_θ⁻¹‖_F", &[&o[5]]),
+        sec("V_refg = Ω ∘ J_θ⁻¹ u, eq (13)", &[&o[0]]),
+        sec("ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ", &[&o[4]]),
+        sec("χ2 = e − ē and K1 χ1, K2 χ2 of eq (46)", &[&o[3], &k1_chi1, &k2_chi2]),
+        sec("V_reff = Ω ∘ M21⁺ (K1 χ1 + K2 χ2), eq (47)", &[&o[1]]),
+        sec(
+            "the integrator bound's voltages: Ω ∘ J_θ⁻¹ K_I z, Ω ∘ M21⁺ K1 χ1, and one step of each",
+            &[&o[6], &o[7], &o[8], &o[9]],
+        ),
+    ];
+    Ok((outputs, all_guards, sections))
 }
 
 /// The model terms a tick reads (the outputs of `control_terms`).
@@ -1157,6 +1317,7 @@ impl Law {
 /// The gross-motion law of a tick and what the rest of it reuses.
 struct Gross {
     err: Mat,
+    u: Mat,
     ki_z: Mat,
     ki_err: Mat,
     jinv: Mat,
@@ -1186,6 +1347,7 @@ fn gross_motion(g: &mut Graph, t: &TickTerms, law: &Law) -> Gross {
     let v_refg = law.omega.hadamard(g, &qd_cmd);
     Gross {
         err,
+        u,
         ki_z,
         ki_err: Mat::col(Vec::new()),
         jinv,

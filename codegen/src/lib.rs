@@ -14,11 +14,14 @@ pub mod comments;
 pub mod derive;
 pub mod diff;
 pub mod emit;
+mod error;
 pub mod experiment;
 pub mod interp;
 pub mod ir;
 pub mod linalg;
 pub mod lower;
+pub mod recursive;
+pub mod spatial;
 pub mod trig;
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -27,6 +30,7 @@ use std::time::{Duration, Instant};
 
 pub use derive::{derive, Function, Input, Model, Options};
 pub use emit::Settings;
+pub use flebot_model_spec::DynamicsPath;
 pub use interp::{Interpreter, Program, Real};
 pub use ir::{Graph, Id, OpCount};
 
@@ -115,6 +119,8 @@ pub struct Config {
     variants: Vec<Variant>,
     /// None: the spec's `runtime = true` parameters.
     runtime: Option<Vec<String>>,
+    /// None: the spec's `chain.dynamics` (recursive wherever it applies).
+    dynamics: Option<flebot_model_spec::DynamicsPath>,
 }
 
 impl Default for Config {
@@ -133,7 +139,17 @@ impl Config {
             model_trait: true,
             variants: Vec::new(),
             runtime: None,
+            dynamics: None,
         }
+    }
+
+    /// Derive the dynamics of every `[chain]` spec this way, whatever its `chain.dynamics`
+    /// says (e.g. `Lagrange` for a reference module beside the recursive one; a spec the
+    /// recursion does not apply to fails with `Recursive`). Specs without a chain are
+    /// Lagrangian whatever this says.
+    pub fn dynamics(&mut self, path: flebot_model_spec::DynamicsPath) -> &mut Self {
+        self.dynamics = Some(path);
+        self
     }
 
     /// Keep exactly these parameters as run-time data (fields of the generated `Params`,
@@ -190,16 +206,20 @@ impl Config {
     }
 
     /// The path by which generated code names the runtime crate (default
-    /// `::flebot_runtime`; e.g. `::my_runtime` when it is renamed in `Cargo.toml`). The path
-    /// must provide `math`, `Singular`, `ArmModel`, `ControlTerms`, `Drivers`, `ParamInfo`, `ParamError` and `nalgebra`.
+    /// `::flebot_runtime`; e.g. `::my_runtime` when it is renamed in `Cargo.toml`, or
+    /// `::flebot_contract`). The path must provide the contract's items (`flebot_contract`,
+    /// which the runtime re-exports): `math`, `Singular`, `ArmModel`, `ControlModel`,
+    /// `ControlTerms`, `ControlInput`, `ControlOutput`, `Drivers`, `ParamInfo`, `ParamError`
+    /// and `nalgebra`. A relative path (`self::…`, `super::…`) is relative to the module that
+    /// includes the generated file.
     pub fn runtime_path(&mut self, path: impl Into<String>) -> &mut Self {
         self.runtime_path = path.into();
         self
     }
 
-    /// Whether to emit `struct Model` and its `ArmModel` impl (default true). Without it the
-    /// module is free functions and constants, and needs of the runtime path only `math`,
-    /// `Singular` and `nalgebra`.
+    /// Whether to emit the contract's trait impls, `ArmModel` and `ControlModel` (default
+    /// true). Without them the module needs of the runtime path only `math`, `Singular`,
+    /// `ParamInfo`, `ParamError`, `ControlInput` and `nalgebra`.
     pub fn model_trait(&mut self, on: bool) -> &mut Self {
         self.model_trait = on;
         self
@@ -245,8 +265,20 @@ impl Config {
     ) -> Result<Generated, Error> {
         let t0 = Instant::now();
         let opts = Self::derive_options(spec, runtime)?;
-        let mut model = derive(spec, &opts).map_err(Error::Derive)?;
-        let (code, op_counts) = self.emit(spec, &mut model, origin)?;
+        let forced;
+        let spec = match (self.dynamics, &spec.chain) {
+            (Some(path), Some(_)) => {
+                let mut s = spec.clone();
+                if let Some(c) = s.chain.as_mut() {
+                    c.dynamics = Some(path);
+                }
+                forced = s;
+                &forced
+            }
+            _ => spec,
+        };
+        let model = derive(spec, &opts).map_err(Error::Derive)?;
+        let (code, op_counts) = self.emit(&model, origin)?;
         Ok(Generated {
             code,
             op_counts,
@@ -255,16 +287,15 @@ impl Config {
         })
     }
 
-    /// Emit an already derived model of `spec` (e.g. one derived with [`Options`] of its
-    /// own): the module's text and each function's op count.
+    /// Emit an already derived model (e.g. one derived with [`Options`] of its own): the
+    /// module's text and each function's op count. Emission reads the derived model alone.
     pub fn emit(
         &self,
-        spec: &flebot_model_spec::Spec,
-        model: &mut Model,
+        model: &Model,
         origin: &str,
     ) -> Result<(String, BTreeMap<String, OpCount>), Error> {
         let opts = self.emit_options(origin)?;
-        emit::emit(spec, model, &opts).map_err(Error::Emit)
+        emit::emit(model, &opts).map_err(Error::Emit)
     }
 
     /// The spec with a variant's overrides applied, or a [`Error::Config`] naming what is

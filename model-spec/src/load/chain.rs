@@ -2,11 +2,14 @@
 //! to definitions: every frame `f` becomes `o_<f>` (its origin, 3 entries) and `R_<f>` (its
 //! rotation matrix, 9 entries row-major), both in the base frame, each written in terms of its
 //! parent's. The tip and the bodies read them; so may any definition.
+//!
+//! This file is long: the `[chain]` loader and its lowering to definitions; issue 25 (recursive
+//! dynamics) adds its key here in another branch, so it is split after that merge.
 
 use toml::de::{DeTable, DeValue};
 
 use super::cx::{sp, valid_ident, Cx};
-use super::sections::{Coordinates, RawDef};
+use super::cx::{Coordinates, RawDef};
 use crate::diag::{ErrorKind, Span};
 use crate::expr::{BinOp, Expr, ExprKind, Func};
 use crate::{Beam, Chain, Frame, FrameKind, Value};
@@ -195,7 +198,8 @@ impl Build {
         }
         out
     }
-    /// I + [φ]×.
+    /// I + [φ]× (`beam_rotation = "small-angle"`, the default): not orthonormal (its columns
+    /// have length √(1 + φ²)), and linear in φ.
     fn small_rotation(&self, phi: &[Expr; 3]) -> Vec<Expr> {
         let (x, y, z) = (phi[0].clone(), phi[1].clone(), phi[2].clone());
         vec![
@@ -208,6 +212,61 @@ impl Build {
             self.neg(y),
             x,
             self.num(1.0),
+        ]
+    }
+
+    /// `beam_rotation = "cayley"`: the Cayley rotation of the bending `(0, φy, φz)` after
+    /// the one of the twist `(φx, 0, 0)`, each `C(φ) = I + ([φ]× + ½[φ]×²) / (1 + |φ|²/4)`:
+    /// orthonormal for every φ (a proper rigid transform, as the recursive dynamics need) and
+    /// `I + [φ]×` to first order (the angle of `C(φ)` is `2 atan(|φ|/2) = |φ| − |φ|³/12 + …`).
+    /// The twist stands apart so that no sum mixes it (rad) with a slope (a number).
+    /// docs/DESIGN.md "Beams as proper rotations".
+    fn proper_rotation(&self, phi: &[Expr; 3]) -> Vec<Expr> {
+        let zero = self.num(0.0);
+        let bend = self.cayley(&[zero.clone(), phi[1].clone(), phi[2].clone()]);
+        let twist = self.cayley(&[phi[0].clone(), zero.clone(), zero]);
+        self.matmul(&bend, &twist)
+    }
+
+    /// `C(φ) = I + ([φ]× + ½[φ]×²) / (1 + |φ|²/4)` (row-major).
+    fn cayley(&self, phi: &[Expr; 3]) -> Vec<Expr> {
+        if phi.iter().all(|e| Self::is(e, 0.0)) {
+            return self.identity();
+        }
+        let sq = |e: &Expr| self.mul(e.clone(), e.clone());
+        let [x, y, z] = phi;
+        let norm2 = self.add(self.add(sq(x), sq(y)), sq(z));
+        let k = self.div(
+            self.num(1.0),
+            self.add(self.num(1.0), self.mul(self.num(0.25), norm2)),
+        );
+        let half = |e: Expr| self.mul(self.num(0.5), e);
+        let diag = |a: &Expr, b: &Expr| {
+            self.sub(
+                self.num(1.0),
+                self.mul(k.clone(), half(self.add(sq(a), sq(b)))),
+            )
+        };
+        // k (±φ_c + ½ φ_a φ_b) for the off-diagonal entry (a, b).
+        let off = |a: &Expr, b: &Expr, c: &Expr, sign: f64| {
+            let pr = half(self.mul(a.clone(), b.clone()));
+            let lin = if sign > 0.0 {
+                c.clone()
+            } else {
+                self.neg(c.clone())
+            };
+            self.mul(k.clone(), self.add(lin, pr))
+        };
+        vec![
+            diag(y, z),
+            off(x, y, z, -1.0),
+            off(x, z, y, 1.0),
+            off(x, y, z, 1.0),
+            diag(x, z),
+            off(y, z, x, -1.0),
+            off(x, z, y, -1.0),
+            off(y, z, x, 1.0),
+            diag(x, y),
         ]
     }
 }
@@ -230,6 +289,15 @@ pub(super) struct ChainOut {
     pub(super) elastic: Option<Expr>,
 }
 
+const CHAIN_KEYS: [&str; 7] = [
+    "joints",
+    "fixed",
+    "beams",
+    "tip",
+    "deflection_order",
+    "dynamics",
+    "beam_rotation",
+];
 const JOINT_KEYS: [&str; 5] = ["name", "parent", "origin", "axis", "type"];
 const FIXED_KEYS: [&str; 3] = ["name", "parent", "origin"];
 const BEAM_KEYS: [&str; 8] = [
@@ -246,11 +314,7 @@ const BEAM_KEYS: [&str; 8] = [
 /// `[chain]`, or `None` when the spec has none.
 pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Option<ChainOut> {
     let (ks, t) = cx.section(root, "chain", false)?;
-    cx.check_keys(
-        t,
-        "[chain]",
-        &["joints", "fixed", "beams", "tip", "deflection_order"],
-    );
+    cx.check_keys(t, "[chain]", &CHAIN_KEYS);
     let mut r = Reader {
         coords,
         frames: Vec::new(),
@@ -332,9 +396,10 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             }
         },
     };
+    let (dynamics, dynamics_span, cayley) = path_keys(cx, t);
     let mut defs = Vec::new();
     for f in &frames {
-        let (o, rot) = frame_definitions(f);
+        let (o, rot) = frame_definitions(f, cayley);
         for (name, value) in [(origin_name(&f.name), o), (rotation_name(&f.name), rot)] {
             if cx.declare(&name, f.span) {
                 defs.push((name, f.span, value));
@@ -347,6 +412,9 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             frames,
             tip,
             first_order,
+            dynamics,
+            dynamics_span,
+            cayley,
         },
         defs,
         constants: r.constants,
@@ -354,9 +422,50 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
     })
 }
 
+/// `dynamics = "recursive" | "lagrange"` (and where it is written) and
+/// `beam_rotation = "small-angle" | "cayley"` of `[chain]`.
+fn path_keys(cx: &mut Cx, t: &DeTable<'_>) -> (Option<crate::DynamicsPath>, Option<Span>, bool) {
+    let (dynamics, dynamics_span) = match cx.get(t, "dynamics") {
+        None => (None, None),
+        Some((_, v)) => {
+            let path = match v.get_ref().as_str() {
+                Some("recursive") => Some(crate::DynamicsPath::Recursive),
+                Some("lagrange") => Some(crate::DynamicsPath::Lagrange),
+                _ => {
+                    cx.error_help(
+                        ErrorKind::WrongType,
+                        sp(v),
+                        "chain.dynamics must be \"recursive\" or \"lagrange\"",
+                        "recursive: spatial-algebra recursions (the default wherever they apply); lagrange: M from the bodies' Jacobians, h from M's derivatives",
+                    );
+                    None
+                }
+            };
+            (path, Some(sp(v)))
+        }
+    };
+    let cayley = match cx.get(t, "beam_rotation") {
+        None => false,
+        Some((_, v)) => match v.get_ref().as_str() {
+            Some("small-angle") => false,
+            Some("cayley") => true,
+            _ => {
+                cx.error_help(
+                    ErrorKind::WrongType,
+                    sp(v),
+                    "chain.beam_rotation must be \"small-angle\" or \"cayley\"",
+                    "small-angle (the default): a beam's tip turns by I + [phi]x; cayley: by the proper rotation whose first order that is (the recursive dynamics need it)",
+                );
+                false
+            }
+        },
+    };
+    (dynamics, dynamics_span, cayley)
+}
+
 /// `o_f = o_parent + R_parent · t`, `R_f = R_parent · R_local`, where (t, R_local) is the
 /// fixed transform (and the joint's rotation), or for a beam `[L, y, z]` and `I + [φ]×`.
-fn frame_definitions(f: &Frame) -> (Value, Value) {
+fn frame_definitions(f: &Frame, cayley: bool) -> (Value, Value) {
     let b = Build { span: f.span };
     let (r_parent, o_parent): (Vec<Expr>, Vec<Expr>) = match &f.parent {
         None => (b.identity(), vec![b.num(0.0), b.num(0.0), b.num(0.0)]),
@@ -375,7 +484,11 @@ fn frame_definitions(f: &Frame) -> (Value, Value) {
             let coord = |c: &Option<String>| c.as_deref().map_or(b.num(0.0), |n| b.name(n));
             (
                 vec![beam.length.clone(), coord(&beam.y), coord(&beam.z)],
-                b.small_rotation(&beam.rotation),
+                if cayley {
+                    b.proper_rotation(&beam.rotation)
+                } else {
+                    b.small_rotation(&beam.rotation)
+                },
             )
         }
     };
