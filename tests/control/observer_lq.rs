@@ -216,3 +216,70 @@ fn simulate_refuses_bad_lq_flags() {
         );
     }
 }
+
+/// The observed law's own settings out of range are refused by the settings builder, each
+/// with a typed error naming the setting (not at the first tick).
+#[test]
+fn observed_law_settings_out_of_range_are_typed_errors() {
+    use flebot_runtime::controller::{Law, ObservedLaw, SettingsBuilder};
+    use flebot_runtime::observer::ObserverSettings;
+    let build = |o: ObservedLaw| {
+        SettingsBuilder::<F2, 3, 4>::default()
+            .law(Law::Observed(o))
+            .build()
+    };
+    let d = ObservedLaw::default();
+    assert!(build(d).is_ok());
+    let cases = [
+        (ObservedLaw { radius: 1.0, ..d }, "full_radius"),
+        (
+            ObservedLaw {
+                radius: f64::NAN,
+                ..d
+            },
+            "full_radius",
+        ),
+        (
+            ObservedLaw {
+                lq: LqWeights {
+                    chi1: -1.0,
+                    chi2: 0.0,
+                },
+                ..d
+            },
+            "lq",
+        ),
+        (
+            ObservedLaw {
+                lq: LqWeights {
+                    chi1: 1.0,
+                    chi2: f64::INFINITY,
+                },
+                ..d
+            },
+            "lq",
+        ),
+        (
+            ObservedLaw {
+                observer: ObserverSettings::new(0.0),
+                ..d
+            },
+            "sigma_e",
+        ),
+        (
+            ObservedLaw {
+                observer: ObserverSettings {
+                    sigma_u: f64::NAN,
+                    ..ObserverSettings::new(2e-5)
+                },
+                ..d
+            },
+            "sigma_u",
+        ),
+    ];
+    for (o, setting) in cases {
+        let e = build(o).expect_err(setting);
+        assert_eq!(e.setting(), setting, "{o:?}: {e}");
+        assert!(e.to_string().contains(setting), "{e}");
+    }
+}
