@@ -1,4 +1,8 @@
 //! `flebot eval`: the model quantities at one configuration.
+//!
+//! This file is long: every quantity `eval` prints, from the generated module (one macro) and
+//! from the interpreter, with the designs it derives from them (the paper's poles, the full
+//! law's, the observed law's filter) side by side, so that the two paths stay one list.
 
 use nalgebra::DMatrix;
 

@@ -577,7 +577,7 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
         self.updates
     }
 
-    /// issue 29 hook: the low-passed rows `G[φ]`, `G[y]`, `G[∂U]` of the last accepted sample,
+    /// issue 29: the low-passed rows `G[φ]`, `G[y]`, `G[∂U]` of the last accepted sample,
     /// once the filter is past its warm-up (what [`crate::stiffness`] regresses on).
     /// With the rows, how many row sets the filter has taken since it was primed (it grows by
     /// one with every accepted sample).

@@ -126,8 +126,8 @@ pub fn full_law_lq_gain(
 /// The error dynamics `(I − K H) A_d` of the stationary Kalman filter of the fast state on
 /// `(A_d, B_d)` (issue 29: `H = [0 I]`, the strain gauges read `χ2`; `Q = B_d σ_u² B_dᵀ`,
 /// `R = σ_e² I`), by DMatrix algebra: the Riccati recursion
-/// `P ← A (P − P Hᵀ (H P Hᵀ + R)⁻¹ H P) Aᵀ + Q` iterated from `P = Q` to a fixed point,
-/// `K = P Hᵀ (H P Hᵀ + R)⁻¹`. `flebot eval` prints its eigenvalues as `poles_observer`.
+/// `P ← A (P − P Hᵀ (H P Hᵀ + R)⁻¹ H P) Aᵀ + Q` iterated from `P = Q` to a fixed point (a
+/// step changing `P` by at most 1e-15 of its largest entry), `K = P Hᵀ (H P Hᵀ + R)⁻¹`. `flebot eval` prints its eigenvalues as `poles_observer`.
 pub fn observer_error_dynamics(
     ad: &DMatrix<f64>,
     bd: &DMatrix<f64>,
@@ -158,7 +158,10 @@ pub fn observer_error_dynamics(
         if !p.iter().all(|x| x.is_finite()) {
             return Err("the Riccati recursion diverged");
         }
-        if change <= 1e-13 * p.amax() {
+        // To round-off: the error contracts by about the filter's slowest pole squared per
+        // step (0.95 on FLEBOT II), so a looser stop leaves the fixed point 20× the last
+        // change away, and two models equal to a few ulps then give poles that differ at 1e-12.
+        if change <= 1e-15 * p.amax() {
             let k = gain(&p)?;
             let id = DMatrix::<f64>::identity(n, n);
             return Ok((id - k * &h) * ad);

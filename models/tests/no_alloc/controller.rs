@@ -153,10 +153,10 @@ fn builder() -> SettingsBuilder<F2, 3, 4> {
     SettingsBuilder::default()
 }
 
-#[test]
-fn ten_thousand_ticks_allocate_nothing() {
-    let theta0 = [0.2, 1.0, -1.1];
-    let variants: Vec<(&str, Settings<3, 4>, f64, usize)> = vec![
+/// The laws and settings the no-allocation test runs: name, settings, the motion's radius, a
+/// fault every that many ticks (0: none).
+fn variants() -> Vec<(&'static str, Settings<3, 4>, f64, usize)> {
+    let mut v = vec![
         ("spec settings", builder().build().unwrap(), 0.03, 0),
         (
             "spec settings, with faults",
@@ -232,6 +232,21 @@ fn ten_thousand_ticks_allocate_nothing() {
             97,
         ),
         (
+            "vibration law off",
+            builder().law(Law::Pi).build().unwrap(),
+            0.03,
+            0,
+        ),
+    ];
+    v.extend(observed_variants());
+    v
+}
+
+/// The observed law's variants (issue 29): with its minimum-energy gain and with its LQ gain,
+/// without and with faults.
+fn observed_variants() -> Vec<(&'static str, Settings<3, 4>, f64, usize)> {
+    vec![
+        (
             "full law, observed",
             builder()
                 .law(Law::Observed(ObservedLaw {
@@ -285,14 +300,13 @@ fn ten_thousand_ticks_allocate_nothing() {
             0.03,
             97,
         ),
-        (
-            "vibration law off",
-            builder().law(Law::Pi).build().unwrap(),
-            0.03,
-            0,
-        ),
-    ];
-    for (name, settings, radius, faults) in variants {
+    ]
+}
+
+#[test]
+fn ten_thousand_ticks_allocate_nothing() {
+    let theta0 = [0.2, 1.0, -1.1];
+    for (name, settings, radius, faults) in variants() {
         // Warm up outside the measured region (nothing lazy may be left for the count).
         let learn = name.starts_with("full law");
         let senses = name.contains("observed");

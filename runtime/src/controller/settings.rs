@@ -2,6 +2,10 @@
 //! settings ([`Law`]), their builder ([`SettingsBuilder`], from the spec's values) and the
 //! typed error of a setting that fails validation.
 //!
+//! This file is long: every setting of every law, its builder, its validation and its typed
+//! error in one place, so that a setting and its check cannot drift apart (the observed law's
+//! own settings are in `observed.rs`).
+//!
 //! A law carries only what it reads, so that no nonsense combination can be said: the
 //! paper's poles and gain law belong to [`PaperLaw`], the full law's pole radius to
 //! [`FullLaw`], and the PI law alone has neither.
@@ -31,6 +35,10 @@ use core::marker::PhantomData;
 
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
+use super::observed::check_observed;
+pub use super::observed::{
+    ObservedLaw, DEFAULT_GAUGE_SIGMA, DEFAULT_OBSERVED_LQ, DEFAULT_OBSERVED_RADIUS,
+};
 use crate::ControlModel;
 
 /// The full law's default pole radius ρ² ([`crate::fast`]): every fast-subsystem pole at 0.90
@@ -159,50 +167,6 @@ impl Default for FullLaw {
     fn default() -> Self {
         FullLaw {
             radius: DEFAULT_FULL_RADIUS,
-            ebar: Ebar::default(),
-        }
-    }
-}
-
-/// The observed law's default LQ state weights (issue 29; [`crate::fast::LqWeights`]):
-/// `Q = 3e3 · blockdiag(K22, M22)` against `R = diag(Ω)²`, the fast subsystem's energy
-/// weighted against the voltage (README "The full law with its senses": measured against the
-/// minimum-energy gain; 1e4 lost the 1.5 s band at 0.7–0.8 kg).
-pub const DEFAULT_OBSERVED_LQ: crate::fast::LqWeights = crate::fast::LqWeights {
-    chi1: 3e3,
-    chi2: 3e3,
-};
-/// The observed law's default radius bound ρ² of its LQ design (every pole inside ρ; the
-/// weights, not the bound, place them).
-pub const DEFAULT_OBSERVED_RADIUS: f64 = 0.99;
-/// The strain gauges' noise the observed law's observer assumes by default, m.
-pub const DEFAULT_GAUGE_SIGMA: f64 = 2e-5;
-
-/// The observed law (issue 29; docs/DESIGN.md 3d): the full law acting on a Kalman filter's
-/// estimate of its fast state ([`crate::observer`]) instead of the raw strain gauges, with an
-/// LQ gain ([`crate::fast::design_lq`]). The stiffness scale it may learn beside the payload is
-/// an estimator of the controller ([`Controller::set_stiffness_estimator`](super::Controller::set_stiffness_estimator)).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ObservedLaw {
-    /// ρ² in [`MIN_FULL_RADIUS`], [`MAX_FULL_RADIUS`]: with LQ weights, the bound every pole
-    /// lies inside (ρ); with both weights 0, the minimum-energy design's radius, as
-    /// [`FullLaw::radius`]. Default [`DEFAULT_OBSERVED_RADIUS`].
-    pub radius: f64,
-    /// The LQ state weights (finite, ≥ 0; both 0: the minimum-energy gain). Default
-    /// [`DEFAULT_OBSERVED_LQ`].
-    pub lq: crate::fast::LqWeights,
-    /// The observer's covariances (default: [`ObserverSettings::new`] at
-    /// [`DEFAULT_GAUGE_SIGMA`]).
-    pub observer: crate::observer::ObserverSettings,
-    pub ebar: Ebar,
-}
-
-impl Default for ObservedLaw {
-    fn default() -> Self {
-        ObservedLaw {
-            radius: DEFAULT_OBSERVED_RADIUS,
-            lq: DEFAULT_OBSERVED_LQ,
-            observer: crate::observer::ObserverSettings::new(DEFAULT_GAUGE_SIGMA),
             ebar: Ebar::default(),
         }
     }
@@ -612,25 +576,6 @@ impl<A: ControlModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<
             catch_up: self.catch_up,
             law: self.law,
         })
-    }
-}
-
-/// The observed law's radius, LQ weights and observer settings in their ranges.
-fn check_observed(o: &ObservedLaw) -> Result<(), SettingsError> {
-    if !(MIN_FULL_RADIUS..=MAX_FULL_RADIUS).contains(&o.radius) {
-        return Err(SettingsError::FullRadius { value: o.radius });
-    }
-    if !o.lq.is_valid() {
-        return Err(SettingsError::LqWeights {
-            chi1: o.lq.chi1,
-            chi2: o.lq.chi2,
-        });
-    }
-    match crate::observer::FastObserver::<1>::new(o.observer) {
-        Err(crate::observer::ObserverError::Setting { setting, value }) => {
-            Err(SettingsError::Observer { setting, value })
-        }
-        _ => Ok(()),
     }
 }
 
