@@ -1,4 +1,8 @@
 //! `flebot eval`: the model quantities at one configuration.
+//!
+//! This file is long: every quantity `eval` prints, from the generated module (one macro) and
+//! from the interpreter, with the designs it derives from them (the paper's poles, the full
+//! law's, the observed law's filter) side by side, so that the two paths stay one list.
 
 use nalgebra::DMatrix;
 
@@ -111,7 +115,7 @@ pub struct State {
 }
 
 /// The keys of `flebot eval --json`, in order.
-pub const KEYS: [&str; 25] = [
+pub const KEYS: [&str; 26] = [
     "p",
     "J_theta",
     "J_e",
@@ -137,6 +141,7 @@ pub const KEYS: [&str; 25] = [
     "poles_designed",
     "poles_achieved",
     "poles_achieved_full",
+    "poles_observer",
 ];
 
 fn dm(q: &Quantity) -> nalgebra::DMatrix<f64> {
@@ -234,6 +239,39 @@ pub fn poles_full(
             name,
             "no finite gain: a deflection mode the joints cannot excite here".into(),
         ),
+    }
+}
+
+/// `poles_observer` (issue 29): the poles of the observed full law's stationary Kalman
+/// filter at this configuration, the eigenvalues of its error dynamics `(I − K H) A_d` on the
+/// exact ZOH model (`H = [0 I]`: the strain gauges read `χ2`), with the default noise model
+/// of `flebot_runtime::observer::ObserverSettings::new` (strain gauges 2e-5 m, the fast
+/// input's uncertainty 5e-3 rad/s per tick: `Q = B_d σ_u² B_dᵀ`, `R = σ_e² I`). Computed by a
+/// road of its own: DMatrix algebra, the Riccati recursion
+/// `P ← A (P − P Hᵀ (H P Hᵀ + R)⁻¹ H P) Aᵀ + Q` iterated from `P = Q` to a fixed point
+/// (`tests/oracles/full_law.rs`, `observer_error_dynamics`).
+/// By the separation principle the closed loop of the observed law has these poles and
+/// `poles_achieved_full`.
+pub fn poles_observer(
+    m22: &DMatrix<f64>,
+    k22: &DMatrix<f64>,
+    m21: &DMatrix<f64>,
+    ts: f64,
+) -> Quantity {
+    let name = "poles_observer";
+    let nf = m22.nrows();
+    if nf == 0 {
+        return eigen_pairs(name, DMatrix::zeros(0, 0));
+    }
+    let Some((ad, bd)) = full_law_oracle::full_law_zoh(m22, k22, m21, ts) else {
+        return Quantity::missing(name, "M22(theta, 0) is singular or not finite here".into());
+    };
+    let d = flebot_runtime::observer::ObserverSettings::new(
+        flebot_runtime::controller::DEFAULT_GAUGE_SIGMA,
+    );
+    match full_law_oracle::observer_error_dynamics(&ad, &bd, d.sigma_e, d.sigma_u) {
+        Ok(f) => eigen_pairs(name, f),
+        Err(why) => Quantity::missing(name, why.into()),
     }
 }
 
@@ -349,6 +387,12 @@ macro_rules! eval_generated {
             <gm::Model as flebot_runtime::ArmModel<NR, NF>>::TS,
             &omega,
         ));
+        out.push($crate::eval::poles_observer(
+            &nalgebra::DMatrix::from_fn(NF, NF, |r, c| m22[(r, c)]),
+            &nalgebra::DMatrix::from_fn(NF, NF, |r, c| k22[(r, c)]),
+            &nalgebra::DMatrix::from_fn(NF, NR, |r, c| m21[(r, c)]),
+            <gm::Model as flebot_runtime::ArmModel<NR, NF>>::TS,
+        ));
         out
     }};
 }
@@ -445,23 +489,27 @@ pub fn eval_interpreted(
     out.extend(extra);
     let m22_0 = pick("mass_matrix", "M22", &vars0);
     let k22_0 = pick("stiffness", "K22", &vars0);
-    out.push(match (m22_0, k22_0, m21_0) {
+    let fast = match (m22_0, k22_0, m21_0) {
         (Some(m22), Some(k22), Some(m21))
             if m22.error.is_none() && k22.error.is_none() && m21.error.is_none() =>
         {
-            // Unit weights: the poles do not depend on them.
-            poles_full(
-                &dm(&m22),
-                &dm(&k22),
-                &dm(&m21),
-                spec.controller.ts,
-                &vec![1.0; s.theta.len()],
-            )
+            Some((dm(&m22), dm(&k22), dm(&m21)))
         }
-        _ => Quantity::missing(
+        _ => None,
+    };
+    out.push(match &fast {
+        // Unit weights: the poles do not depend on them.
+        Some((m22, k22, m21)) => {
+            poles_full(m22, k22, m21, spec.controller.ts, &vec![1.0; s.theta.len()])
+        }
+        None => Quantity::missing(
             "poles_achieved_full",
             "M22, K22 or M21 unavailable here".into(),
         ),
+    });
+    out.push(match &fast {
+        Some((m22, k22, m21)) => poles_observer(m22, k22, m21, spec.controller.ts),
+        None => Quantity::missing("poles_observer", "M22, K22 or M21 unavailable here".into()),
     });
     Ok(out)
 }

@@ -184,9 +184,11 @@ struct SimulateArgs {
     /// The PI law of eq (13) alone (no vibration law).
     #[arg(long)]
     no_vibration: bool,
-    /// The control law: paper (eq 13 + eq 46-48) or full (the vibration law on the true
-    /// input channel, the catch-up blend and the payload estimate).
-    /// Both (the default) runs the two side by side; --suite and --out use the first (paper).
+    /// The control law: paper (eq 13 + eq 46-48), full (the vibration law on the true
+    /// input channel, the catch-up blend and the payload estimate) or observed (the full law
+    /// on a Kalman filter's estimate of its fast state, stiffness learnt beside the payload).
+    /// Both (the default) runs paper and full side by side, all the three; --suite and --out
+    /// use the first (paper).
     #[arg(long, value_enum, default_value = "both")]
     law: LawArg,
     /// The full law's pole radius rho^2, in (0, 1).
@@ -195,6 +197,14 @@ struct SimulateArgs {
     /// The full law's catch-up blend time, s (0: none).
     #[arg(long, allow_negative_numbers = true)]
     catch_up: Option<f64>,
+    /// The observed law's LQ state weights CHI1,CHI2 (Q = blockdiag(CHI1 K22, CHI2 M22)
+    /// against the voltage; default 3e3,3e3; 0,0: the minimum-energy gain at --full-radius).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    lq: Option<Vec<f64>>,
+    /// The observed law's LQ design: every pole inside the circle of radius sqrt(R), R in
+    /// (0, 1) (default 0.99).
+    #[arg(long, allow_negative_numbers = true)]
+    lq_radius: Option<f64>,
     /// The full law without its online payload estimate (the controller keeps its payload).
     #[arg(long)]
     no_payload_estimate: bool,
@@ -289,6 +299,10 @@ enum LawArg {
     Both,
     Paper,
     Full,
+    /// The full law with its senses (issue 29): observer of the fast state, stiffness learnt.
+    Observed,
+    /// The three side by side (paper, full, observed).
+    All,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -342,11 +356,23 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
     };
     Ok(sim::Options {
         law: match a.law {
-            LawArg::Paper | LawArg::Both => sim::Law::Paper,
+            LawArg::Paper | LawArg::Both | LawArg::All => sim::Law::Paper,
             LawArg::Full => sim::Law::Full,
+            LawArg::Observed => sim::Law::Observed,
         },
         full_radius: a.full_radius.unwrap_or(base.full_radius),
         catch_up: a.catch_up.unwrap_or(base.catch_up),
+        lq: match a.lq.as_deref() {
+            None => base.lq,
+            Some(&[chi1, chi2]) => [chi1, chi2],
+            Some(w) => {
+                return Err(Fail::Usage(format!(
+                    "--lq: two weights CHI1,CHI2, got {}",
+                    w.len()
+                )))
+            }
+        },
+        lq_radius: a.lq_radius.unwrap_or(base.lq_radius),
         estimate_payload: !a.no_payload_estimate,
         t_motion: a.t_motion.unwrap_or(base.t_motion),
         hold: a.hold.unwrap_or(base.hold),
@@ -446,13 +472,18 @@ where
     }
     let trials = sim::run_arm::<A, NR, NF>(setup, &opts)?;
     let mut runs = vec![(opts.clone(), trials.clone())];
-    if matches!(a.law, LawArg::Both) {
-        let full = sim::Options {
-            law: sim::Law::Full,
+    let others: &[sim::Law] = match a.law {
+        LawArg::Both => &[sim::Law::Full],
+        LawArg::All => &[sim::Law::Full, sim::Law::Observed],
+        _ => &[],
+    };
+    for &law in others {
+        let o = sim::Options {
+            law,
             ..opts.clone()
         };
-        let t = sim::run_arm::<A, NR, NF>(setup, &full)?;
-        runs.push((full, t));
+        let t = sim::run_arm::<A, NR, NF>(setup, &o)?;
+        runs.push((o, t));
     }
     let ablations = if a.suite {
         sim::suite_arm::<A, NR, NF>(setup, &opts)?
@@ -523,8 +554,10 @@ where
     // The laws of --law (both by default).
     let laws: &[sim::Law] = match a.law {
         LawArg::Both => &sim::Law::ALL,
+        LawArg::All => &sim::Law::EVERY,
         LawArg::Paper => &[sim::Law::Paper],
         LawArg::Full => &[sim::Law::Full],
+        LawArg::Observed => &[sim::Law::Observed],
     };
     let n = (axes.points() * laws.len()) as u64;
     let bar = if a.quiet || a.json || !std::io::stderr().is_terminal() {

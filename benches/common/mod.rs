@@ -315,12 +315,16 @@ impl<M: ControlModel<NR, NF>> Default for Full<M> {
 
 impl<M: ControlModel<NR, NF>> Full<M> {
     pub fn new() -> Self {
+        Self::with_law(flebot_runtime::controller::Law::Full(
+            flebot_runtime::controller::FullLaw::default(),
+        ))
+    }
+    /// The full law or the observed law (issue 29) `law`, with the catch-up blend.
+    pub fn with_law(law: flebot_runtime::controller::Law<NF>) -> Self {
         Full {
             ctl: Controller::new(
                 SettingsBuilder::<M, NR, NF>::default()
-                    .law(flebot_runtime::controller::Law::Full(
-                        flebot_runtime::controller::FullLaw::default(),
-                    ))
+                    .law(law)
                     .catch_up(1.0)
                     .integrator_limit(1e12)
                     .build()
@@ -345,6 +349,42 @@ impl Full<flebot_models::flebot2::Model> {
         let est = flebot_runtime::estimator::PayloadEstimator::new(f.ctl.model(), est)
             .expect("the estimator's settings are valid");
         f.ctl.set_estimator(Some(est));
+        f
+    }
+
+    /// issue 29: the observed law with the minimum-energy gain at the full law's radius (its
+    /// LQ weights 0), with the payload estimate, the stiffness scale and the observer of the
+    /// fast state (the experiment's strain-gauge noise, the default's).
+    pub fn observed() -> Self {
+        use flebot_runtime::controller::{ObservedLaw, DEFAULT_FULL_RADIUS};
+        Self::observed_with(ObservedLaw {
+            radius: DEFAULT_FULL_RADIUS,
+            lq: flebot_runtime::fast::LqWeights {
+                chi1: 0.0,
+                chi2: 0.0,
+            },
+            ..ObservedLaw::default()
+        })
+    }
+
+    /// issue 29: the observed law at its defaults (`simulate --law observed`'s LQ gain,
+    /// [`ObservedLaw::default`](flebot_runtime::controller::ObservedLaw)), learning as
+    /// [`Self::observed`].
+    pub fn observed_lq() -> Self {
+        Self::observed_with(flebot_runtime::controller::ObservedLaw::default())
+    }
+
+    fn observed_with(law: flebot_runtime::controller::ObservedLaw) -> Self {
+        let mut f = Self::with_law(flebot_runtime::controller::Law::Observed(law));
+        let ts = f.ctl.settings().ts;
+        let est = flebot_runtime::estimator::EstimatorSettings::new("mp", ts);
+        let est = flebot_runtime::estimator::PayloadEstimator::new(f.ctl.model(), est)
+            .expect("the estimator's settings are valid");
+        f.ctl.set_estimator(Some(est));
+        f.ctl.set_stiffness_estimator(Some(
+            flebot_runtime::stiffness::StiffnessEstimator::new(Default::default())
+                .expect("the stiffness estimator's settings are valid"),
+        ));
         f
     }
 }

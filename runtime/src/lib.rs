@@ -38,6 +38,8 @@ pub mod data;
 pub mod estimator;
 pub mod fast;
 pub mod measurement;
+pub mod observer;
 pub mod plant;
+pub mod stiffness;
 
 pub use measurement::Measurement;

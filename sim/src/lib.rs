@@ -43,6 +43,7 @@ pub mod options;
 pub mod report;
 pub mod robustness;
 pub mod run;
+pub mod senses;
 pub mod series;
 pub mod suite;
 

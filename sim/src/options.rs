@@ -19,16 +19,29 @@ pub enum Law {
     /// (three joint inputs through M21, exact ZOH model), the blended catch-up and the online
     /// payload estimate.
     Full,
+    /// The full law with its senses (issue 29): the full law acting on a Kalman filter's
+    /// estimate of its fast state ([`flebot_runtime::observer`], the experiment's `[noise]`
+    /// levels as its covariances) and learning the stiffness beside the payload
+    /// (`flebot_runtime::stiffness`).
+    Observed,
 }
 
 impl Law {
+    /// The paper's and today's full law (`--law both`, the default).
     pub const ALL: [Law; 2] = [Law::Paper, Law::Full];
-    /// `"paper"` or `"full"` (the `--law` value and the JSON key suffix).
+    /// Every law (`--law all`).
+    pub const EVERY: [Law; 3] = [Law::Paper, Law::Full, Law::Observed];
+    /// `"paper"`, `"full"` or `"observed"` (the `--law` value and the JSON key suffix).
     pub fn name(self) -> &'static str {
         match self {
             Law::Paper => "paper",
             Law::Full => "full",
+            Law::Observed => "observed",
         }
+    }
+    /// The full law, with or without its senses.
+    pub fn is_full(self) -> bool {
+        matches!(self, Law::Full | Law::Observed)
     }
 }
 
@@ -41,6 +54,12 @@ pub struct Options {
     pub full_radius: f64,
     /// The full law's catch-up blend time, s (0: none).
     pub catch_up: f64,
+    /// The observed law's LQ state weights `[χ1, χ2]` (issue 29,
+    /// [`flebot_runtime::fast::LqWeights`]; both 0: the minimum-energy gain at
+    /// `full_radius`, as the full law's).
+    pub lq: [f64; 2],
+    /// The observed law's LQ design's radius bound ρ² (every pole inside ρ), at the arm's Ts.
+    pub lq_radius: f64,
     /// The full law learns the experiment's payload on line (`--no-payload-estimate`: off).
     pub estimate_payload: bool,
     /// Duration T of the motion, s.
@@ -87,6 +106,17 @@ pub struct Options {
 pub const MAX_SUBSTEPS: usize = 1024;
 /// Longest strain-gauge filter time constant, s.
 pub const MAX_GAUGE_FILTER: f64 = 1.0;
+/// The observed law's LQ weights `[χ1, χ2]` (issue 29): the runtime's
+/// [`DEFAULT_OBSERVED_LQ`](flebot_runtime::controller::DEFAULT_OBSERVED_LQ).
+pub const DEFAULT_LQ: [f64; 2] = [
+    flebot_runtime::controller::DEFAULT_OBSERVED_LQ.chi1,
+    flebot_runtime::controller::DEFAULT_OBSERVED_LQ.chi2,
+];
+/// The observed LQ design's radius bound ρ² (its poles inside ρ; the LQ weights, not the
+/// bound, place them): the runtime's
+/// [`DEFAULT_OBSERVED_RADIUS`](flebot_runtime::controller::DEFAULT_OBSERVED_RADIUS).
+pub const DEFAULT_LQ_RADIUS: f64 = flebot_runtime::controller::DEFAULT_OBSERVED_RADIUS;
+
 /// Shortest and longest sampling period of a run, s.
 pub const MIN_TS: f64 = 1e-4;
 pub const MAX_TS: f64 = 1.0;
@@ -103,6 +133,8 @@ impl Options {
             law: Law::Paper,
             full_radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
             catch_up: 1.0,
+            lq: DEFAULT_LQ,
+            lq_radius: DEFAULT_LQ_RADIUS,
             estimate_payload: true,
             t_motion: e.t_motion,
             hold: e.hold,
@@ -175,6 +207,19 @@ impl Options {
                 self.full_radius
             ));
         }
+        if !(MIN_FULL_RADIUS..=MAX_FULL_RADIUS).contains(&self.lq_radius) {
+            return Err(format!(
+                "--lq-radius {}: the LQ design's radius bound must be between \
+                 {MIN_FULL_RADIUS} and {MAX_FULL_RADIUS}",
+                self.lq_radius
+            ));
+        }
+        if !self.lq.iter().all(|w| w.is_finite() && *w >= 0.0) {
+            return Err(format!(
+                "--lq {},{}: the LQ weights must be finite and >= 0",
+                self.lq[0], self.lq[1]
+            ));
+        }
         if !(self.catch_up.is_finite() && (0.0..=MAX_T).contains(&self.catch_up)) {
             return Err(format!(
                 "--catch-up {}: the catch-up blend time must be between 0 and {MAX_T} s",
@@ -221,6 +266,7 @@ impl Options {
                 (false, _) => "PI-only",
                 (true, Law::Paper) => "composite",
                 (true, Law::Full) => "full",
+                (true, Law::Observed) => "observed full",
             },
             match (self.vibration, self.law) {
                 (false, _) => " (eq 13)".to_string(),
@@ -229,6 +275,19 @@ impl Options {
                     " (eq 13 + J_e e_bar_dot feed-forward + vibration law on the true input \
                      channel, exact ZOH, pole radius {}; catch-up blend {} s)",
                     self.full_radius, self.catch_up
+                ),
+                (true, Law::Observed) => format!(
+                    " (the full law, {}, catch-up blend {} s, acting on a Kalman filter's \
+                     estimate of its fast state; stiffness learnt beside the payload)",
+                    if self.lq == [0.0, 0.0] {
+                        format!("pole radius {}", self.full_radius)
+                    } else {
+                        format!(
+                            "LQ gain Q = blockdiag({:e} K22, {:e} M22), poles inside radius {}",
+                            self.lq[0], self.lq[1], self.lq_radius
+                        )
+                    },
+                    self.catch_up
                 ),
             },
             match self.ebar {

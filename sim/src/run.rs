@@ -31,6 +31,9 @@ pub struct Trial<const NR: usize, const NF: usize> {
     pub series: Vec<Sample<NR, NF>>,
     /// The controller's payload estimate at the trial's end (the full law's), kg.
     pub payload_estimate: Option<f64>,
+    /// The observed full law's stiffness scale at the trial's end (1 + the plant's stiffness
+    /// error when learnt exactly) and whether it was identifiable (issue 29).
+    pub stiffness_estimate: Option<(f64, bool)>,
 }
 
 /// The experiment's trials on the arm `A` with `opts`: trial 1 from rest in static
@@ -103,6 +106,7 @@ fn not_run<const NR: usize, const NF: usize>(
         metrics: None,
         series: Vec::new(),
         payload_estimate: None,
+        stiffness_estimate: None,
     }
 }
 
@@ -129,9 +133,12 @@ where
             },
             ebar: opts.ebar,
         }),
+        (true, crate::Law::Observed) => {
+            Law::Observed(crate::senses::observed_law::<A, NR, NF>(setup, opts))
+        }
     };
     let mut b = SettingsBuilder::<A, NR, NF>::default().ts(opts.ts).law(law);
-    if opts.law == crate::Law::Full {
+    if opts.law.is_full() {
         b = b.catch_up(opts.catch_up);
     }
     let settings = b
@@ -141,6 +148,10 @@ where
     let model = model_with_payload::<A, NR, NF>(setup, opts.controller_payload)
         .map_err(|e| format!("--controller-payload: {e}"))?;
     let mut ctl = Controller::with_model(model, settings);
+    if opts.law == crate::Law::Observed {
+        crate::senses::attach::<A, NR, NF>(setup, opts, &mut ctl)?;
+        return Ok(ctl);
+    }
     if let (crate::Law::Full, true, Some(p)) = (
         opts.law,
         opts.estimate_payload,
@@ -274,6 +285,9 @@ where
         metrics,
         series: if opts.record { series } else { Vec::new() },
         payload_estimate: ctl.estimator().map(|e| e.estimate()),
+        stiffness_estimate: ctl
+            .stiffness_estimator()
+            .map(|s| (s.estimate(), s.identifiable())),
     }
 }
 

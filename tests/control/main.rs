@@ -15,3 +15,5 @@ mod bench_impls;
 mod controller_tick;
 mod full_law;
 mod generated_tick;
+mod observer;
+mod observer_lq;

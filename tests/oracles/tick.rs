@@ -214,7 +214,7 @@ impl RefSettings {
         let (poles, ebar, paper, vibration) = match s.law {
             Law::Paper(p) => (p.poles.to_vec(), p.ebar, p.gains == GainLaw::Paper, true),
             Law::Pi => (vec![[0.0; 2]; NF], Ebar::default(), false, false),
-            Law::Full(_) => panic!("the reference tick states the paper's law"),
+            Law::Full(_) | Law::Observed(_) => panic!("the reference tick states the paper's law"),
         };
         RefSettings {
             ts: s.ts,

@@ -13,10 +13,11 @@ use std::hint::black_box;
 
 use flebot_models::flebot2::Model as F2;
 use flebot_runtime::controller::{
-    Controller, Ebar, FullLaw, GainLaw, Law, Measurement, PaperLaw, Reference, Settings,
-    SettingsBuilder, SingularityPolicy, DEFAULT_FULL_RADIUS,
+    Controller, Ebar, FullLaw, GainLaw, Law, Measurement, ObservedLaw, PaperLaw, Reference,
+    Settings, SettingsBuilder, SingularityPolicy, DEFAULT_FULL_RADIUS,
 };
 use flebot_runtime::estimator::{EstimatorSettings, PayloadEstimator};
+use flebot_runtime::fast::LqWeights;
 use flebot_runtime::ArmModel;
 use nalgebra::SVector;
 
@@ -59,6 +60,7 @@ fn run(
     radius: f64,
     fault_every: usize,
     learn: bool,
+    senses: bool,
 ) -> Outcome {
     let mut c = Controller::<F2, 3, 4>::new(settings);
     if learn {
@@ -66,6 +68,14 @@ fn run(
         let est = EstimatorSettings::new("mp", settings.ts);
         c.set_estimator(Some(
             PayloadEstimator::new(c.model(), est).expect("estimator"),
+        ));
+    }
+    if senses {
+        // issue 29: the stiffness scale beside the payload (the observed law's observer
+        // comes with its settings).
+        use flebot_runtime::stiffness::{StiffnessEstimator, StiffnessSettings};
+        c.set_stiffness_estimator(Some(
+            StiffnessEstimator::new(StiffnessSettings::default()).expect("stiffness"),
         ));
     }
     let ts = settings.ts;
@@ -143,10 +153,10 @@ fn builder() -> SettingsBuilder<F2, 3, 4> {
     SettingsBuilder::default()
 }
 
-#[test]
-fn ten_thousand_ticks_allocate_nothing() {
-    let theta0 = [0.2, 1.0, -1.1];
-    let variants: Vec<(&str, Settings<3, 4>, f64, usize)> = vec![
+/// The laws and settings the no-allocation test runs: name, settings, the motion's radius, a
+/// fault every that many ticks (0: none).
+fn variants() -> Vec<(&'static str, Settings<3, 4>, f64, usize)> {
+    let mut v = vec![
         ("spec settings", builder().build().unwrap(), 0.03, 0),
         (
             "spec settings, with faults",
@@ -228,11 +238,80 @@ fn ten_thousand_ticks_allocate_nothing() {
             0,
         ),
     ];
-    for (name, settings, radius, faults) in variants {
+    v.extend(observed_variants());
+    v
+}
+
+/// The observed law's variants (issue 29): with its minimum-energy gain and with its LQ gain,
+/// without and with faults.
+fn observed_variants() -> Vec<(&'static str, Settings<3, 4>, f64, usize)> {
+    vec![
+        (
+            "full law, observed",
+            builder()
+                .law(Law::Observed(ObservedLaw {
+                    radius: DEFAULT_FULL_RADIUS,
+                    lq: LqWeights {
+                        chi1: 0.0,
+                        chi2: 0.0,
+                    },
+                    ..ObservedLaw::default()
+                }))
+                .catch_up(1.0)
+                .build()
+                .unwrap(),
+            0.03,
+            0,
+        ),
+        (
+            "full law, observed, with faults",
+            builder()
+                .law(Law::Observed(ObservedLaw {
+                    radius: DEFAULT_FULL_RADIUS,
+                    lq: LqWeights {
+                        chi1: 0.0,
+                        chi2: 0.0,
+                    },
+                    ..ObservedLaw::default()
+                }))
+                .catch_up(1.0)
+                .build()
+                .unwrap(),
+            0.03,
+            97,
+        ),
+        (
+            "full law, observed, LQ",
+            builder()
+                .law(Law::Observed(ObservedLaw::default()))
+                .catch_up(1.0)
+                .build()
+                .unwrap(),
+            0.03,
+            0,
+        ),
+        (
+            "full law, observed, LQ, with faults",
+            builder()
+                .law(Law::Observed(ObservedLaw::default()))
+                .catch_up(1.0)
+                .build()
+                .unwrap(),
+            0.03,
+            97,
+        ),
+    ]
+}
+
+#[test]
+fn ten_thousand_ticks_allocate_nothing() {
+    let theta0 = [0.2, 1.0, -1.1];
+    for (name, settings, radius, faults) in variants() {
         // Warm up outside the measured region (nothing lazy may be left for the count).
         let learn = name.starts_with("full law");
-        black_box(run(settings, theta0, radius, faults, learn));
-        let (out, allocs) = count_allocs(|| run(settings, theta0, radius, faults, learn));
+        let senses = name.contains("observed");
+        black_box(run(settings, theta0, radius, faults, learn, senses));
+        let (out, allocs) = count_allocs(|| run(settings, theta0, radius, faults, learn, senses));
         println!("[no-alloc] {name}: {out:?}, {allocs} allocations in {TICKS} ticks");
         assert_eq!(allocs, 0, "{name}: {allocs} allocations in {TICKS} ticks");
         let c = &out.counts;

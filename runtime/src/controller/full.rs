@@ -3,10 +3,10 @@
 //! ([`crate::fast`]), and the feed-forward of the quasi-static deflection's motion `−J_e ē̇`
 //! in the gross-motion command.
 //!
-//! Where the full law will grow: the deflection state it closes the loop on is the measured
-//! `e` (with `χ2 = e − ē`), taken in one place, [`deflection`]; an observer of the vibration
-//! state (issue 29) replaces that measurement there. The parameters it learns are the
-//! controller's [`Estimators`](super::learning::Estimators).
+//! Where the full law grows: the deflection state it closes the loop on is the measured `e`
+//! (with `χ2 = e − ē`), taken in one place, [`deflection`]; the observed law (issue 29,
+//! `observed.rs`) corrects its observer with it instead of acting on it. The parameters it
+//! learns are the controller's [`Estimators`](super::learning::Estimators).
 
 use nalgebra::{SMatrix, SVector};
 

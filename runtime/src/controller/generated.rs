@@ -29,7 +29,7 @@ impl<const NR: usize, const NF: usize> Settings<NR, NF> {
                     && p.gains == GainLaw::Physical
                     && p.ebar == Ebar::Eq18(SlowAcceleration::Desired)
             }
-            Law::Full(_) => false,
+            Law::Full(_) | Law::Observed(_) => false,
         };
         law && self.catch_up == 0.0
             && self.ts == A::TS

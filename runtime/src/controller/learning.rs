@@ -1,9 +1,11 @@
 //! What the controller learns while it runs: every tick, before the law, each estimator is
 //! fed the measurement and the command the drivers held since the previous tick, and the
-//! model's parameter is set to its estimate; a tick that fails undoes it. Today the payload
-//! ([`crate::estimator`]); another estimated parameter is another field of [`Estimators`].
+//! model's parameter is set to its estimate; a tick that fails undoes it: the payload
+//! ([`crate::estimator`]) and, from the same rows, a stiffness scale ([`crate::stiffness`],
+//! issue 29) that the full laws apply to the model's K22 once it is identifiable.
 
 use crate::estimator::PayloadEstimator;
+use crate::stiffness::StiffnessEstimator;
 use crate::{ArmModel, Measurement};
 use nalgebra::SVector;
 
@@ -11,6 +13,9 @@ use nalgebra::SVector;
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Estimators<const NR: usize, const NF: usize> {
     pub payload: Option<PayloadEstimator<NR, NF>>,
+    /// The stiffness scale learnt beside the payload (it regresses on the payload
+    /// estimator's rows: without one it is not fed).
+    pub stiffness: Option<StiffnessEstimator>,
 }
 
 /// What a failed tick restores: the estimators and the model before the tick.
@@ -21,7 +26,10 @@ pub(super) struct Undo<A, const NR: usize, const NF: usize> {
 
 impl<const NR: usize, const NF: usize> Estimators<NR, NF> {
     pub(super) fn none() -> Self {
-        Estimators { payload: None }
+        Estimators {
+            payload: None,
+            stiffness: None,
+        }
     }
 
     /// Feed every estimator this tick's measurement and update the model's parameters. A
@@ -48,8 +56,20 @@ impl<const NR: usize, const NF: usize> Estimators<NR, NF> {
                 // The estimator keeps v inside the parameter's admissible range.
                 let _ = model.set_param(name, v);
             }
+            if let Some(st) = self.stiffness.as_mut() {
+                // The stiffness scale from the same rows (a refused sample leaves it as it is).
+                let _ = st.update(est);
+            }
         }
         Some(undo)
+    }
+}
+
+impl<const NR: usize, const NF: usize> Estimators<NR, NF> {
+    /// The stiffness scale the full laws apply to the model's K22 (1 without an estimator, or
+    /// before it is identifiable).
+    pub(super) fn stiffness_scale(&self) -> f64 {
+        self.stiffness.map_or(1.0, |s| s.scale())
     }
 }
 

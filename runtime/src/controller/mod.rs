@@ -52,12 +52,18 @@
 //! [`Controller::set_estimator`] every tick first updates the model's payload from the online
 //! estimate ([`crate::estimator`]); a failed tick undoes that too. The full law runs on
 //! [`Controller::tick_reference`]'s path (no generated tick).
+//!
+//! **The observed law** ([`Law::Observed`], issue 29; docs/DESIGN.md 3d) is the full law
+//! acting on a Kalman filter's estimate of its fast state ([`crate::observer`]) with an LQ gain
+//! ([`crate::fast::design_lq`]); with [`Controller::set_stiffness_estimator`] the full laws
+//! also learn a stiffness scale beside the payload ([`crate::stiffness`]) and apply it to the
+//! model's K22.
 
 //!
 //! The parts: [`settings`](Settings) (what every law shares, and the [`Law`] with only its
 //! own settings), the signals ([`Reference`], [`Command`], [`State`], [`ControlError`]), the
 //! generated path (`generated.rs`), the reference path's laws (`ebar.rs`: eq (18);
-//! `paper.rs`: eq (46)-(48); `full.rs`: the full law), J_θ⁻¹ (`jinverse.rs`), the catch-up
+//! `paper.rs`: eq (46)-(48); `full.rs`: the full law; `observed.rs`: its observer), J_θ⁻¹ (`jinverse.rs`), the catch-up
 //! blend (`blend.rs`), what it learns (`learning.rs`), and the end of every tick, one path
 //! for both (`limits.rs`: the driver limit, conditional integration, the integrator bound).
 
@@ -68,6 +74,7 @@ mod generated;
 mod jinverse;
 mod learning;
 mod limits;
+mod observed;
 mod paper;
 mod settings;
 mod signals;
@@ -79,13 +86,16 @@ use self::jinverse::JInverse;
 use self::learning::{Estimators, Undo};
 use self::limits::{IntegralVoltage, LawOutput, Refused};
 use crate::estimator::PayloadEstimator;
+use crate::observer::FastObserver;
+use crate::stiffness::StiffnessEstimator;
 use crate::{ControlInput, ControlModel, ControlTerms, ParamError};
 
 pub use self::full::FULL_EBAR_RATE_FILTER;
 pub use self::settings::{
-    Ebar, FullLaw, GainLaw, Law, PaperLaw, Settings, SettingsBuilder, SettingsError,
-    SingularityPolicy, SlowAcceleration, DEFAULT_FULL_RADIUS, DEFAULT_SINGULARITY_THRESHOLD,
-    INTEGRATOR_SHARE, MAX_FULL_RADIUS, MIN_FULL_RADIUS, UNLIMITED_INTEGRATOR_LIMIT,
+    Ebar, FullLaw, GainLaw, Law, ObservedLaw, PaperLaw, Settings, SettingsBuilder, SettingsError,
+    SingularityPolicy, SlowAcceleration, DEFAULT_FULL_RADIUS, DEFAULT_GAUGE_SIGMA,
+    DEFAULT_OBSERVED_LQ, DEFAULT_OBSERVED_RADIUS, DEFAULT_SINGULARITY_THRESHOLD, INTEGRATOR_SHARE,
+    MAX_FULL_RADIUS, MIN_FULL_RADIUS, UNLIMITED_INTEGRATOR_LIMIT,
 };
 pub use self::signals::{Command, ControlError, Reference, Signal, State};
 /// The measurement of a tick (defined in [`crate::measurement`], which the estimator and the
@@ -122,6 +132,8 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     /// hold since the last successful tick (what they regress on).
     estimators: Estimators<NR, NF>,
     applied: SVector<f64, NR>,
+    /// The observed law's observer of the fast state (issue 29; `None` for the other laws).
+    observer: Option<FastObserver<NF>>,
 }
 
 /// What the reference tick's vibration law computes (zeros, and χ1 held, when it is off).
@@ -159,6 +171,7 @@ where
             full: full::FullState::new(),
             estimators: Estimators::none(),
             applied: SVector::zeros(),
+            observer: observed::observer_of(&settings),
         }
     }
 
@@ -204,6 +217,9 @@ where
         self.state = State::default();
         self.blend = Blend::new();
         self.full.e_bar_valid = false;
+        if let Some(o) = self.observer.as_mut() {
+            o.reset();
+        }
     }
 
     /// Learn the model's payload while running: every tick first feeds the measurement and
@@ -226,6 +242,29 @@ where
     /// The payload estimator, if one runs.
     pub fn estimator(&self) -> Option<&PayloadEstimator<NR, NF>> {
         self.estimators.payload.as_ref()
+    }
+
+    /// Learn a stiffness scale beside the payload ([`crate::stiffness`], issue 29; it needs
+    /// the payload estimator of [`Self::set_estimator`], whose rows it regresses on). The full
+    /// laws' K22 (their ē and their design) is then the model's times the scale, once the
+    /// scale is identifiable. `None`: the model's stiffness.
+    pub fn set_stiffness_estimator(&mut self, st: Option<StiffnessEstimator>) {
+        self.estimators.stiffness = st;
+    }
+
+    /// The stiffness estimator, if one runs.
+    pub fn stiffness_estimator(&self) -> Option<&StiffnessEstimator> {
+        self.estimators.stiffness.as_ref()
+    }
+
+    /// The stiffness scale the full laws apply to the model's K22 (1 without an estimator).
+    pub fn stiffness_scale(&self) -> f64 {
+        self.estimators.stiffness_scale()
+    }
+
+    /// The observed law's observer of the fast state ([`Law::Observed`]), if it runs.
+    pub fn observer(&self) -> Option<&FastObserver<NF>> {
+        self.observer.as_ref()
     }
 
     /// The command the drivers hold since the last successful tick (zero before the first;
@@ -271,6 +310,9 @@ where
             chi1: SVector::zeros(),
         };
         self.applied = v;
+        if let Some(o) = self.observer.as_mut() {
+            o.reset();
+        }
         Ok(())
     }
 
@@ -415,6 +457,13 @@ where
         self.model
             .control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
             .map_err(ControlError::Model)?;
+        if s.law.is_full() {
+            // The learnt stiffness scale on the full laws' K22 (issue 29).
+            let k = self.estimators.stiffness_scale();
+            if k != 1.0 {
+                self.terms.k22_0 *= k;
+            }
+        }
         let t = &self.terms;
         let (blended, blend) = if s.catch_up > 0.0 {
             self.blend.apply(r, &t.p, s.catch_up, s.ts)
@@ -426,9 +475,9 @@ where
         let err = r.p - t.p;
         let mut u = r.p_dot + s.kp * err + s.ki * self.state.z;
         let j = JInverse::new(t.j_theta, s.singularity_threshold, s.singularity);
-        let vib = self.vibration(m, r, &err, &j)?;
+        let (vib, observed) = self.vibration(m, r, &err, &j)?;
         let mut ebar_rate = SVector::zeros();
-        if let (Law::Full(_), true, Some(v)) = (s.law, self.full.e_bar_valid, &vib) {
+        if let (true, true, Some(v)) = (s.law.is_full(), self.full.e_bar_valid, &vib) {
             ebar_rate = self.full.e_bar_rate(&v.e_bar, &self.e_bar, s.ts);
             u -= full::deflection_motion(&self.model, m, &ebar_rate);
         }
@@ -440,11 +489,21 @@ where
             e_bar: SVector::zeros(),
             chi_gain: SMatrix::zeros(),
         });
+        // The observed law: the observer's prediction is the next χ1 (it does not hold).
+        let held = self.state.chi1;
+        let (chi1_next, observer) = match &observed {
+            Some(o) => {
+                let next = observed::predict(o, &s, &v_refg, &vib.v_reff, &ebar_rate)?;
+                self.state.chi1 = next.estimate().chi1;
+                (self.state.chi1, Some(next))
+            }
+            None => (vib.chi1_next, None),
+        };
         let law = LawOutput {
             v_refg,
             v_reff: vib.v_reff,
             err,
-            chi1_next: vib.chi1_next,
+            chi1_next,
             e_bar: vib.e_bar,
             sigma: j.sigma,
             damped: !j.regular,
@@ -456,9 +515,18 @@ where
         let (state, iv) = (&mut self.state, &mut self.integral_voltage);
         let c = match limits::finish(&s, self.flags.vibration, state, iv, &law, volt) {
             Ok(c) => c,
-            Err(Refused::Error(e)) => return Err(e),
-            Err(Refused::Fallback) => return Err(ControlError::NonFiniteCommand),
+            Err(r) => {
+                self.state.chi1 = held;
+                return Err(match r {
+                    Refused::Error(e) => e,
+                    Refused::Fallback => ControlError::NonFiniteCommand,
+                });
+            }
         };
+        if let Some(mut o) = observer {
+            o.set_chi1(&self.state.chi1);
+            self.observer = Some(o);
+        }
         self.e_bar = law.e_bar;
         self.blend = blend;
         self.full.e_bar_valid = self.flags.vibration;
@@ -474,11 +542,17 @@ where
         r: &Reference<NR>,
         err: &SVector<f64, NR>,
         j: &JInverse<NR>,
-    ) -> Result<Option<Vibration<NR, NF>>, ControlError> {
+    ) -> Result<
+        (
+            Option<Vibration<NR, NF>>,
+            Option<observed::Observed<NR, NF>>,
+        ),
+        ControlError,
+    > {
         let (s, t) = (&self.settings, &self.terms);
         let (kp, ki, chi1) = (&s.kp, &s.ki, &self.state.chi1);
-        Ok(Some(match s.law {
-            Law::Pi => return Ok(None),
+        let v = match s.law {
+            Law::Pi => return Ok((None, None)),
             Law::Paper(p) => {
                 let e_bar = ebar::quasi_static(p.ebar, t, kp, ki, m, r, err, j)?;
                 let chi2 = m.e - e_bar;
@@ -489,6 +563,14 @@ where
                 let chi2 = full::deflection(m) - e_bar;
                 full::vibration(&f, s, t, chi1, chi2, e_bar)?
             }
-        }))
+            Law::Observed(o) => {
+                let e_bar = ebar::quasi_static(o.ebar, t, kp, ki, m, r, err, j)?;
+                let chi2 = full::deflection(m) - e_bar;
+                let obs = self.observer.as_ref();
+                let (v, observed) = observed::vibration(&o, s, t, obs, chi2, e_bar)?;
+                return Ok((Some(v), Some(observed)));
+            }
+        };
+        Ok((Some(v), None))
     }
 }

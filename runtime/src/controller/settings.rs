@@ -2,6 +2,10 @@
 //! settings ([`Law`]), their builder ([`SettingsBuilder`], from the spec's values) and the
 //! typed error of a setting that fails validation.
 //!
+//! This file is long: every setting of every law, its builder, its validation and its typed
+//! error in one place, so that a setting and its check cannot drift apart (the observed law's
+//! own settings are in `observed.rs`).
+//!
 //! A law carries only what it reads, so that no nonsense combination can be said: the
 //! paper's poles and gain law belong to [`PaperLaw`], the full law's pole radius to
 //! [`FullLaw`], and the PI law alone has neither.
@@ -31,6 +35,10 @@ use core::marker::PhantomData;
 
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
+use super::observed::check_observed;
+pub use super::observed::{
+    ObservedLaw, DEFAULT_GAUGE_SIGMA, DEFAULT_OBSERVED_LQ, DEFAULT_OBSERVED_RADIUS,
+};
 use crate::ControlModel;
 
 /// The full law's default pole radius ρ² ([`crate::fast`]): every fast-subsystem pole at 0.90
@@ -173,6 +181,8 @@ pub enum Law<const NF: usize> {
     Paper(PaperLaw<NF>),
     /// The full law (issue 13).
     Full(FullLaw),
+    /// The full law on an observer's estimate of its fast state, with an LQ gain (issue 29).
+    Observed(ObservedLaw),
 }
 
 impl<const NF: usize> Law<NF> {
@@ -187,7 +197,14 @@ impl<const NF: usize> Law<NF> {
             Law::Pi => None,
             Law::Paper(p) => Some(p.ebar),
             Law::Full(f) => Some(f.ebar),
+            Law::Observed(o) => Some(o.ebar),
         }
+    }
+
+    /// Whether the law is the full law, with or without its observer (the laws of
+    /// [`crate::fast`]'s design).
+    pub fn is_full(&self) -> bool {
+        matches!(self, Law::Full(_) | Law::Observed(_))
     }
 }
 
@@ -236,6 +253,10 @@ pub enum SettingsError {
     FullRadius { value: f64 },
     /// The catch-up blend time must be finite and >= 0 s.
     CatchUp { value: f64 },
+    /// The observed law's LQ weights must be finite and >= 0.
+    LqWeights { chi1: f64, chi2: f64 },
+    /// An observer setting out of its range (the observed law).
+    Observer { setting: &'static str, value: f64 },
 }
 
 impl SettingsError {
@@ -257,6 +278,8 @@ impl SettingsError {
             SettingsError::IntegratorLimit { .. } => "integrator_limit",
             SettingsError::FullRadius { .. } => "full_radius",
             SettingsError::CatchUp { .. } => "catch_up",
+            SettingsError::LqWeights { .. } => "lq",
+            SettingsError::Observer { setting, .. } => setting,
         }
     }
 }
@@ -301,6 +324,12 @@ impl core::fmt::Display for SettingsError {
             }
             SettingsError::CatchUp { value } => {
                 write!(f, "catch_up = {value}: the catch-up blend time must be finite and >= 0 s")
+            }
+            SettingsError::LqWeights { chi1, chi2 } => {
+                write!(f, "lq = {chi1},{chi2}: the LQ weights must be finite and >= 0")
+            }
+            SettingsError::Observer { setting, value } => {
+                write!(f, "observer {setting} = {value} is out of its range")
             }
         }
     }
@@ -413,6 +442,16 @@ impl<A: ControlModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<
         self.law = Law::Full(f(l));
         self
     }
+    /// The observed law with `f` applied to its settings in force (its defaults, when the law
+    /// was another): `.observed(|o| ObservedLaw { radius: 0.95, ..o })`.
+    pub fn observed(mut self, f: impl FnOnce(ObservedLaw) -> ObservedLaw) -> Self {
+        let l = match self.law {
+            Law::Observed(l) => l,
+            _ => ObservedLaw::default(),
+        };
+        self.law = Law::Observed(f(l));
+        self
+    }
     pub fn ts(mut self, ts: f64) -> Self {
         self.ts = ts;
         self
@@ -514,6 +553,9 @@ impl<A: ControlModel<NR, NF>, const NR: usize, const NF: usize> SettingsBuilder<
             if !(MIN_FULL_RADIUS..=MAX_FULL_RADIUS).contains(&f.radius) {
                 return Err(SettingsError::FullRadius { value: f.radius });
             }
+        }
+        if let Law::Observed(o) = &self.law {
+            check_observed(o)?;
         }
         if !(self.catch_up.is_finite() && self.catch_up >= 0.0) {
             return Err(SettingsError::CatchUp {

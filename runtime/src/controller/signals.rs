@@ -94,6 +94,8 @@ pub enum ControlError {
     NonFiniteCommand,
     /// The full law's design has no gain here ([`crate::fast`]).
     Design(crate::fast::FastError),
+    /// The observed law's observer refused the tick ([`crate::observer`]).
+    Observer(crate::observer::ObserverError),
 }
 
 impl core::error::Error for ControlError {}
@@ -112,6 +114,7 @@ impl core::fmt::Display for ControlError {
             ControlError::Model(s) => write!(f, "{s}"),
             ControlError::NonFiniteCommand => write!(f, "the command is not finite"),
             ControlError::Design(e) => write!(f, "full law: {e}"),
+            ControlError::Observer(e) => write!(f, "observed law: {e}"),
         }
     }
 }

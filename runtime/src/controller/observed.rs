@@ -1,0 +1,164 @@
+//! The observed law's parts in the reference tick (issue 29; docs/DESIGN.md 3d): the full
+//! law acting on a Kalman filter's estimate of its fast state ([`crate::observer`]) instead of
+//! the raw strain gauges, with the LQ gain of [`crate::fast::design_lq`].
+//!
+//! Per tick: the observer is corrected by this tick's `χ2 = e − ē`; the law acts on the
+//! estimate, `u_f = −(K1 χ̂1 + K2 χ̂2)`; once the driver limit has cut the command, the
+//! observer predicts the next tick with the fast input the drivers actually get (the cut
+//! counted against `u_f`) and `ē̇` as known forcing; its `χ̂1` is the controller's `χ1` (an
+//! estimate, not an integral: it does not hold while the drivers saturate), brought onto the
+//! integrator bound with the rest of the state.
+
+use nalgebra::SVector;
+
+use super::{ControlError, Ebar, Settings, SettingsError, Vibration};
+use super::{MAX_FULL_RADIUS, MIN_FULL_RADIUS};
+use crate::fast::Zoh;
+use crate::observer::FastObserver;
+use crate::ControlTerms;
+
+/// The observed law's default LQ state weights (issue 29; [`crate::fast::LqWeights`]):
+/// `Q = 3e3 · blockdiag(K22, M22)` against `R = diag(Ω)²`, the fast subsystem's energy
+/// weighted against the voltage (README "The full law with its senses": measured against the
+/// minimum-energy gain; 1e4 lost the 1.5 s band at 0.7–0.8 kg).
+pub const DEFAULT_OBSERVED_LQ: crate::fast::LqWeights = crate::fast::LqWeights {
+    chi1: 3e3,
+    chi2: 3e3,
+};
+/// The observed law's default radius bound ρ² of its LQ design (every pole inside ρ; the
+/// weights, not the bound, place them).
+pub const DEFAULT_OBSERVED_RADIUS: f64 = 0.99;
+/// The strain gauges' noise the observed law's observer assumes by default, m.
+pub const DEFAULT_GAUGE_SIGMA: f64 = 2e-5;
+
+/// The observed law (issue 29; docs/DESIGN.md 3d): the full law acting on a Kalman filter's
+/// estimate of its fast state ([`crate::observer`]) instead of the raw strain gauges, with an
+/// LQ gain ([`crate::fast::design_lq`]). The stiffness scale it may learn beside the payload is
+/// an estimator of the controller ([`Controller::set_stiffness_estimator`](super::Controller::set_stiffness_estimator)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObservedLaw {
+    /// ρ² in [`MIN_FULL_RADIUS`], [`MAX_FULL_RADIUS`]: with LQ weights, the bound every pole
+    /// lies inside (ρ); with both weights 0, the minimum-energy design's radius, as
+    /// [`FullLaw::radius`]. Default [`DEFAULT_OBSERVED_RADIUS`].
+    pub radius: f64,
+    /// The LQ state weights (finite, ≥ 0; both 0: the minimum-energy gain). Default
+    /// [`DEFAULT_OBSERVED_LQ`].
+    pub lq: crate::fast::LqWeights,
+    /// The observer's covariances (default: [`ObserverSettings::new`] at
+    /// [`DEFAULT_GAUGE_SIGMA`]).
+    pub observer: crate::observer::ObserverSettings,
+    pub ebar: Ebar,
+}
+
+impl Default for ObservedLaw {
+    fn default() -> Self {
+        ObservedLaw {
+            radius: DEFAULT_OBSERVED_RADIUS,
+            lq: DEFAULT_OBSERVED_LQ,
+            observer: crate::observer::ObserverSettings::new(DEFAULT_GAUGE_SIGMA),
+            ebar: Ebar::default(),
+        }
+    }
+}
+
+/// The observed law's radius, LQ weights and observer settings in their ranges.
+pub(super) fn check_observed(o: &ObservedLaw) -> Result<(), SettingsError> {
+    if !(MIN_FULL_RADIUS..=MAX_FULL_RADIUS).contains(&o.radius) {
+        return Err(SettingsError::FullRadius { value: o.radius });
+    }
+    if !o.lq.is_valid() {
+        return Err(SettingsError::LqWeights {
+            chi1: o.lq.chi1,
+            chi2: o.lq.chi2,
+        });
+    }
+    match crate::observer::FastObserver::<1>::new(o.observer) {
+        Err(crate::observer::ObserverError::Setting { setting, value }) => {
+            Err(SettingsError::Observer { setting, value })
+        }
+        _ => Ok(()),
+    }
+}
+
+/// The observer's part of one observed-law tick: the observer corrected by this tick's
+/// measurement, the tick's ZOH model and the fast input commanded.
+pub(super) struct Observed<const NR: usize, const NF: usize> {
+    observer: FastObserver<NF>,
+    zoh: Zoh<NR, NF>,
+    u: SVector<f64, NR>,
+}
+
+/// The observer the observed law starts with (`None` for another law, or settings the
+/// builder did not check: the first tick then reports the observer's error).
+pub(super) fn observer_of<const NR: usize, const NF: usize>(
+    s: &Settings<NR, NF>,
+) -> Option<FastObserver<NF>> {
+    match s.law {
+        super::Law::Observed(o) => FastObserver::new(o.observer).ok(),
+        _ => None,
+    }
+}
+
+/// The observed law's vibration command from this tick's `χ2 = e − ē`: the LQ gain on the
+/// exact ZOH model at (θ, 0), the observer corrected by `χ2`, the command on its estimate.
+/// `chi1_next` is the estimate's χ̂1 until [`predict`] replaces it.
+pub(super) fn vibration<const NR: usize, const NF: usize>(
+    law: &ObservedLaw,
+    s: &Settings<NR, NF>,
+    t: &ControlTerms<NR, NF>,
+    observer: Option<&FastObserver<NF>>,
+    chi2: SVector<f64, NF>,
+    e_bar: SVector<f64, NF>,
+) -> Result<(Vibration<NR, NF>, Observed<NR, NF>), ControlError> {
+    let z = crate::fast::zoh(&t.m22_0, &t.k22_0, &t.m21_0, s.ts).map_err(ControlError::Design)?;
+    let g = crate::fast::design_lq(&z, law.radius, &s.omega, &law.lq, &t.k22_0, &t.m22_0)
+        .map_err(ControlError::Design)?;
+    let mut observer = match observer {
+        Some(o) => *o,
+        None => FastObserver::new(law.observer).map_err(ControlError::Observer)?,
+    };
+    observer.correct(&chi2).map_err(ControlError::Observer)?;
+    let x = observer.estimate();
+    let u = -(g.k1 * x.chi1 + g.k2 * x.chi2);
+    Ok((
+        Vibration {
+            v_reff: s.omega.component_mul(&u),
+            chi1_next: x.chi1,
+            e_bar,
+            chi_gain: -g.k1,
+        },
+        Observed {
+            observer,
+            zoh: z,
+            u,
+        },
+    ))
+}
+
+/// The observer predicted to the next tick with the fast input the drivers get: the command
+/// `v_refg + v_reff` cut at the driver limit as [`super::limits::finish`] cuts it, the cut
+/// counted against `u_f`. A command that is not finite is refused as the finish refuses it.
+pub(super) fn predict<const NR: usize, const NF: usize>(
+    o: &Observed<NR, NF>,
+    s: &Settings<NR, NF>,
+    v_refg: &SVector<f64, NR>,
+    v_reff: &SVector<f64, NR>,
+    e_bar_rate: &SVector<f64, NF>,
+) -> Result<FastObserver<NF>, ControlError> {
+    let wanted = v_refg + v_reff;
+    if !wanted.iter().all(|x| x.is_finite()) {
+        return Err(ControlError::NonFiniteCommand);
+    }
+    let v_ref = wanted.map(|v| {
+        if libm::fabs(v) > s.voltage_limit {
+            libm::copysign(s.voltage_limit, v)
+        } else {
+            v
+        }
+    });
+    let cut = (v_ref - wanted).component_div(&s.omega);
+    let mut next = o.observer;
+    next.predict(&o.zoh, &(o.u + cut), e_bar_rate)
+        .map_err(ControlError::Observer)?;
+    Ok(next)
+}
