@@ -26,6 +26,7 @@ pub fn describe(e: &ControlError) -> &'static str {
         ControlError::Model(_) => "a matrix of the fast subsystem is singular here",
         ControlError::NonFiniteCommand => "the command is not finite",
         ControlError::Design(_) => "the full law's design has no gain here",
+        ControlError::Observer(_) => "the observer's filter has no gain here",
     }
 }
 
