@@ -149,6 +149,10 @@ impl<const N: usize> Blocks<N> {
             d: self.c * o.b + self.d * o.d,
         }
     }
+    // `#[inline]`, like `is_finite`: with the LQ design as a second caller LLVM put both out
+    // of line, 900 instructions more in the full law's tick (callgrind); `inline(always)`
+    // instead made the Cortex-M7's full-law tick 700 instructions longer (examples/firmware).
+    #[inline]
     pub fn mul_tall<const M: usize>(&self, t: &Tall<N, M>) -> Tall<N, M> {
         Tall {
             top: self.a * t.top + self.b * t.bot,
@@ -188,6 +192,7 @@ impl<const N: usize> Blocks<N> {
             .max(self.d.amax())
     }
     /// Every entry finite.
+    #[inline]
     pub fn is_finite(&self) -> bool {
         [&self.a, &self.b, &self.c, &self.d]
             .iter()

@@ -9,6 +9,8 @@ use super::{ControlError, Ebar, Reference, SlowAcceleration};
 use crate::{ControlTerms, Measurement, Singular};
 
 /// ē at this tick from the model terms `t` (at (θ, 0)); `err = p_r − p`.
+// Inlined: out of line (three callers) it cost every law's tick 161 instructions (callgrind).
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn quasi_static<const NR: usize, const NF: usize>(
     ebar: Ebar,

@@ -80,6 +80,9 @@ pub(super) fn deflection_motion<A: ArmModel<NR, NF>, const NR: usize, const NF: 
 /// velocities), `V_reff = Ω ∘ u_f`. χ1 advances by the model's own first row,
 /// `χ1⁺ = C χ1 + S χ2 + S2 b u_f`, so that the state the controller carries is the state the
 /// design closes the loop on.
+// Inlined: out of line (two callers since the observed law) it cost the full law's tick
+// 322 instructions more than at c412558 (callgrind, examples/tick_once full_law).
+#[inline(always)]
 pub(super) fn vibration<const NR: usize, const NF: usize>(
     law: &FullLaw,
     s: &Settings<NR, NF>,

@@ -18,10 +18,13 @@ pub(super) struct Estimators<const NR: usize, const NF: usize> {
     pub stiffness: Option<StiffnessEstimator>,
 }
 
-/// What a failed tick restores: the estimators and the model before the tick.
-pub(super) struct Undo<A, const NR: usize, const NF: usize> {
+/// What a failed tick restores: the estimators and the model's run-time parameters before
+/// the tick (the parameters, not a clone of the model: what a model holds besides them it
+/// computes from them, and a clone cost the tick that learns a copy of the whole model,
+/// 100 instructions, callgrind `examples/tick_once full_law_learning`).
+pub(super) struct Undo<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> {
     estimators: Estimators<NR, NF>,
-    model: A,
+    params: A::Params,
 }
 
 impl<const NR: usize, const NF: usize> Estimators<NR, NF> {
@@ -44,10 +47,10 @@ impl<const NR: usize, const NF: usize> Estimators<NR, NF> {
         m: &Measurement<NR, NF>,
         applied: &SVector<f64, NR>,
     ) -> Option<Undo<A, NR, NF>> {
-        // (The controller calls this only when something learns: the clone is not wasted.)
+        // (The controller calls this only when something learns: the copy is not wasted.)
         let undo = Undo {
             estimators: *self,
-            model: model.clone(),
+            params: *model.params(),
         };
         let est = self.payload.as_mut()?;
         if let Ok(v) = est.update(model, m, applied) {
@@ -73,10 +76,12 @@ impl<const NR: usize, const NF: usize> Estimators<NR, NF> {
     }
 }
 
-impl<A, const NR: usize, const NF: usize> Undo<A, NR, NF> {
-    /// Put the estimators and the model back as they were before the tick.
+impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Undo<A, NR, NF> {
+    /// Put the estimators and the model back as they were before the tick. The parameters
+    /// were in force before it, so setting them again cannot fail (and a model refuses a
+    /// value without changing).
     pub(super) fn restore(self, estimators: &mut Estimators<NR, NF>, model: &mut A) {
         *estimators = self.estimators;
-        *model = self.model;
+        let _ = model.set_params(self.params);
     }
 }

@@ -358,8 +358,7 @@ where
     }
 
     /// Feed the estimators (if any) this tick's measurement and update the model's
-    /// parameters; what to restore if the tick then fails. (The test is here, the work out of
-    /// line: the tick that learns nothing is the common one.)
+    /// parameters; what to restore if the tick then fails.
     #[inline(always)]
     fn learn(&mut self, m: &Measurement<NR, NF>) -> Option<Undo<A, NR, NF>> {
         match self.estimators.payload {
@@ -453,7 +452,7 @@ where
         m: &Measurement<NR, NF>,
         r: &Reference<NR>,
     ) -> Result<Command<NR>, ControlError> {
-        let s = self.settings;
+        let s = &self.settings;
         self.model
             .control_terms(&m.theta, &m.e, &m.theta_dot, &mut self.terms)
             .map_err(ControlError::Model)?;
@@ -475,7 +474,10 @@ where
         let err = r.p - t.p;
         let mut u = r.p_dot + s.kp * err + s.ki * self.state.z;
         let j = JInverse::new(t.j_theta, s.singularity_threshold, s.singularity);
-        let (vib, observed) = self.vibration(m, r, &err, &j)?;
+        // The observed law's output is written in place, not returned: moved by value, its
+        // blocks cost every law's tick a copy (issue 27's instruction count).
+        let mut observed = None;
+        let vib = self.vibration(m, r, &err, &j, &mut observed)?;
         let mut ebar_rate = SVector::zeros();
         if let (true, true, Some(v)) = (s.law.is_full(), self.full.e_bar_valid, &vib) {
             ebar_rate = self.full.e_bar_rate(&v.e_bar, &self.e_bar, s.ts);
@@ -493,7 +495,7 @@ where
         let held = self.state.chi1;
         let (chi1_next, observer) = match &observed {
             Some(o) => {
-                let next = observed::predict(o, &s, &v_refg, &vib.v_reff, &ebar_rate)?;
+                let next = observed::predict(o, s, &v_refg, &vib.v_reff, &ebar_rate)?;
                 self.state.chi1 = next.estimate().chi1;
                 (self.state.chi1, Some(next))
             }
@@ -513,7 +515,7 @@ where
             chi_gain: vib.chi_gain,
         };
         let (state, iv) = (&mut self.state, &mut self.integral_voltage);
-        let c = match limits::finish(&s, self.flags.vibration, state, iv, &law, volt) {
+        let c = match limits::finish(s, self.flags.vibration, state, iv, &law, volt) {
             Ok(c) => c,
             Err(r) => {
                 self.state.chi1 = held;
@@ -542,17 +544,12 @@ where
         r: &Reference<NR>,
         err: &SVector<f64, NR>,
         j: &JInverse<NR>,
-    ) -> Result<
-        (
-            Option<Vibration<NR, NF>>,
-            Option<observed::Observed<NR, NF>>,
-        ),
-        ControlError,
-    > {
+        observed: &mut Option<observed::Observed<NR, NF>>,
+    ) -> Result<Option<Vibration<NR, NF>>, ControlError> {
         let (s, t) = (&self.settings, &self.terms);
         let (kp, ki, chi1) = (&s.kp, &s.ki, &self.state.chi1);
         let v = match s.law {
-            Law::Pi => return Ok((None, None)),
+            Law::Pi => return Ok(None),
             Law::Paper(p) => {
                 let e_bar = ebar::quasi_static(p.ebar, t, kp, ki, m, r, err, j)?;
                 let chi2 = m.e - e_bar;
@@ -567,10 +564,11 @@ where
                 let e_bar = ebar::quasi_static(o.ebar, t, kp, ki, m, r, err, j)?;
                 let chi2 = full::deflection(m) - e_bar;
                 let obs = self.observer.as_ref();
-                let (v, observed) = observed::vibration(&o, s, t, obs, chi2, e_bar)?;
-                return Ok((Some(v), Some(observed)));
+                let (v, out) = observed::vibration(&o, s, t, obs, chi2, e_bar)?;
+                *observed = Some(out);
+                v
             }
         };
-        Ok((Some(v), None))
+        Ok(Some(v))
     }
 }
