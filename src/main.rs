@@ -114,6 +114,10 @@ struct ImportArgs {
     /// (proper rotations: `beam_rotation = "cayley"`, which the recursive dynamics need).
     #[arg(long, value_name = "small-angle|cayley")]
     beam_rotation: Option<String>,
+    /// The task: position (the tip link's origin, the default) or pose (its frame: origin
+    /// and rotation, `[chain] task = "pose"`, six gains per PI matrix).
+    #[arg(long, value_name = "position|pose")]
+    task: Option<String>,
     /// Write here (atomically: complete or not at all) instead of standard output.
     #[arg(short = 'o', long = "output")]
     output: Option<PathBuf>,
@@ -144,6 +148,9 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
     opts.tip = a.tip;
     if let Some(r) = &a.beam_rotation {
         opts.cayley = urdf::parse_beam_rotation(r).map_err(usage)?;
+    }
+    if let Some(t) = &a.task {
+        opts.pose = urdf::parse_task(t).map_err(usage)?;
     }
     opts.name = a.name;
     let imported = urdf::import(&urdf::read(&a.urdf).map_err(usage)?, &opts).map_err(usage)?;

@@ -263,6 +263,8 @@ struct Quantities {
     e_bar_guards: Vec<Guard>,
     h2_slow: Mat,
     jdot_theta_dot: Mat,
+    /// A pose task's tip frame, its pose Jacobians and its twist acceleration (issue 26).
+    pose: Option<crate::pose::Pose>,
 }
 
 impl Quantities {
@@ -316,6 +318,16 @@ impl Quantities {
             .as_ref()
             .and_then(|r| r.tip_alone.clone())
             .unwrap_or_else(|| tip.clone());
+        let pose = match cx.spec.pose_task() {
+            true => Some(pose_quantities(
+                cx,
+                &tip,
+                (&j_theta, &j_e),
+                &jdot_theta_dot,
+                rec.as_ref().and_then(|r| r.tip_frame.as_ref()),
+            )?),
+            false => None,
+        };
         Ok(Quantities {
             tip,
             tip_alone,
@@ -336,6 +348,7 @@ impl Quantities {
             e_bar_guards,
             h2_slow,
             jdot_theta_dot,
+            pose,
         })
     }
 
@@ -389,8 +402,97 @@ impl Quantities {
                 self.pinv_guards.clone(),
             )),
             F::ForwardDynamics | F::ControlTick | F::ControlTickSpec => None,
+            F::TipFrame => self.pose.as_ref().and_then(|p| plain(vec![&p.p, &p.r])),
+            F::PoseJacobians => self
+                .pose
+                .as_ref()
+                .and_then(|p| plain(vec![&p.j_theta, &p.j_e])),
+            F::PoseTerms => self.pose.as_ref().and_then(|p| {
+                plain(vec![
+                    &p.p,
+                    &p.r,
+                    &p.j_theta,
+                    &p.j_e,
+                    &z.m21,
+                    &z.m22,
+                    &z.k22,
+                    &z.g2,
+                    &self.h2_slow,
+                    &p.bias,
+                ])
+            }),
         }
     }
+
+    /// Whether a function the table has is one this spec does not have (rather than one
+    /// assembled from others: [`derive_composed`]).
+    fn absent(&self, id: FunctionId) -> bool {
+        use FunctionId as F;
+        matches!(id, F::TipFrame | F::PoseJacobians | F::PoseTerms) && self.pose.is_none()
+    }
+}
+
+/// A pose task's quantities (issue 26; `crate::pose`): the tip frame from the recursive
+/// path's spatial frames when it gave them (`rec`), else from the loader's definition of the
+/// tip frame's rotation, differentiated; the linear rows are the tip's (`j`, `jdot_theta_dot`).
+fn pose_quantities(
+    cx: &mut Ctx<'_>,
+    tip: &[Id],
+    j: (&Mat, &Mat),
+    jdot_theta_dot: &Mat,
+    rec: Option<&(Vec<Id>, Mat, Vec<Id>)>,
+) -> Result<crate::pose::Pose, DeriveError> {
+    let j_v = Mat::hstack(j.0, j.1);
+    if let Some((r, j_w, alpha)) = rec {
+        let g = &mut cx.g;
+        let zero = g.zero();
+        let mut zero_e_ed = cx.e_zero.clone();
+        for &id in &cx.coords.e_dot {
+            zero_e_ed.insert(var_of(g, id), zero);
+        }
+        let alpha = g.substitute(alpha, &zero_e_ed);
+        return Ok(crate::pose::assemble(
+            tip,
+            r,
+            &j_v,
+            j_w,
+            cx.n_r,
+            &jdot_theta_dot.data,
+            &alpha,
+        ));
+    }
+    let frame = cx.spec.chain.as_ref().map(|c| c.tip.clone()).unwrap_or_default();
+    let name = format!("R_{frame}");
+    let r: Vec<Id> = match cx.env.names.get(&name) {
+        Some(Bound::Vector(v)) if v.len() == 9 => v.clone(),
+        Some(Bound::Matrix(m)) if m.len() == 3 && m.iter().all(|row| row.len() == 3) => {
+            m.iter().flatten().copied().collect()
+        }
+        _ => {
+            return Err(DeriveError(format!(
+                "the pose task's tip frame `{frame}` has no rotation `{name}`"
+            )))
+        }
+    };
+    let r = first_order(cx, r);
+    let j_w = crate::pose::spatial_angular_jacobian(&mut cx.g, &r, &mut cx.diffs);
+    let j_w_theta = j_w.block(0, 3, 0, cx.n_r);
+    let alpha = crate::pose::angular_bias(
+        &mut cx.g,
+        &j_w_theta,
+        &cx.coords.theta_dot,
+        &mut cx.diffs[..cx.n_r],
+        &cx.e_zero,
+    );
+    Ok(crate::pose::assemble(
+        tip,
+        &r,
+        &j_v,
+        &j_w,
+        cx.n_r,
+        &jdot_theta_dot.data,
+        &alpha,
+    ))
 }
 
 fn fast_outputs(f: &(Mat, Mat, Vec<Guard>)) -> Outputs {
@@ -902,7 +1004,7 @@ pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
         }
     }
     for desc in FUNCTIONS {
-        if functions.iter().any(|f| f.name == desc.name) {
+        if functions.iter().any(|f| f.name == desc.name) || quantities.absent(desc.id) {
             continue;
         }
         if let Some(composed) = derive_composed(&mut cx, &functions, &quantities.gains, desc.id)? {

@@ -20,6 +20,7 @@ pub mod interp;
 pub mod ir;
 pub mod linalg;
 pub mod lower;
+mod pose;
 pub mod recursive;
 pub mod spatial;
 pub mod trig;

@@ -96,6 +96,15 @@ impl Mat {
         }
         Mat::new(rows, cols, data)
     }
+    /// [a, b]
+    pub fn hstack(a: &Mat, b: &Mat) -> Mat {
+        let mut data = Vec::with_capacity(a.rows * (a.cols + b.cols));
+        for r in 0..a.rows {
+            data.extend((0..a.cols).map(|k| a.at(r, k)));
+            data.extend((0..b.cols).map(|k| b.at(r, k)));
+        }
+        Mat::new(a.rows, a.cols + b.cols, data)
+    }
     /// [a; b]
     pub fn vstack(a: &Mat, b: &Mat) -> Mat {
         let mut data = a.data.clone();

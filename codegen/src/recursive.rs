@@ -236,6 +236,10 @@ pub struct Terms {
     pub jacobian: Option<Mat>,
     /// The tip's acceleration with q̈ = 0 (J̇ q̇), with `tip`.
     pub tip_bias: Option<Vec<Id>>,
+    /// A pose task's (issue 26; with `tip`): the tip frame's rotation in the base frame
+    /// (row-major), the angular rows of its Jacobian (3 × n_q: ω = J_ω q̇ in the base frame)
+    /// and its angular acceleration with q̈ = 0 (J̇_ω q̇).
+    pub tip_frame: Option<(Vec<Id>, Mat, Vec<Id>)>,
     /// The full mass matrix (rotors included).
     pub mass: Mat,
     /// h(q, q̇): bias forces without gravity.
@@ -672,11 +676,16 @@ pub fn derive(
         (None, None, None)
     };
     let tip_alone = tip.as_ref().map(|_| tree.tip_alone(g, tip_frame).to_vec());
+    let pose = match (&tip, spec.pose_task()) {
+        (Some(_), true) => Some(tree.tip_rotation(g, &world, tip_frame, n_q)),
+        _ => None,
+    };
     Ok(Terms {
         tip,
         tip_alone,
         jacobian,
         tip_bias,
+        tip_frame: pose,
         mass,
         h,
         gravity,
@@ -977,6 +986,34 @@ impl Tree {
             }
         }
         (p, j)
+    }
+
+    /// A pose task's rotation terms of frame `tip` (issue 26): its rotation `R_l · R_place`
+    /// in the base frame, the angular rows of its Jacobian (column k of link i is its motion
+    /// subspace's angular part turned into the base frame, `R_i ω_k`: the frame rides on the
+    /// link, so its angular velocity is its link's) and its angular acceleration at q̈ = 0,
+    /// `R_l ω̇_l` with ω̇_l the link's bias acceleration (spatial and classical angular
+    /// accelerations are the same; `d(R_l ω_l)/dt = R_l ω̇_l` since `ω × ω = 0`).
+    fn tip_rotation(&self, g: &mut Graph, world: &World, tip: &str, n_q: usize) -> (Vec<Id>, Mat, Vec<Id>) {
+        let place = self.places[tip].clone();
+        let mut j = Mat::zeros(g, 3, n_q);
+        let Some(l) = place.link else {
+            let zero = crate::spatial::zero3(g);
+            return (place.r.to_vec(), j, zero.to_vec());
+        };
+        let r = compose(g, &world.r[l], &place.r);
+        for i in self.ancestors(place.link) {
+            let link = &self.links[i];
+            for (s, &k) in link.s.iter().zip(&link.coords) {
+                let w = mul_mv(g, &world.r[i], s.w);
+                for (row, &x) in w.iter().enumerate() {
+                    j.set(row, k, x);
+                }
+            }
+        }
+        let (_, a) = self.velocities(g, false);
+        let alpha = mul_mv(g, &world.r[l], a[l].w);
+        (r.to_vec(), j, alpha.to_vec())
     }
 
     /// The tip's acceleration with q̈ = 0, J̇ q̇, in the base frame: the classical

@@ -16,7 +16,7 @@ use std::path::Path;
 
 use flebot_codegen::{derive, interp, Interpreter, Options};
 use flebot_runtime::nalgebra::{SMatrix, SVector};
-use flebot_runtime::ArmModel;
+use flebot_runtime::TipModel;
 
 mod planar2 {
     include!("golden/planar2.rs");
@@ -58,7 +58,7 @@ fn state<const N: usize>(base: f64) -> SVector<f64, N> {
 }
 
 /// The generated `tip_position` and `mass_matrix` of `A` against the interpreter's.
-fn check<A: ArmModel<R, F>, const R: usize, const F: usize>(name: &str, spec: &str) {
+fn check<A: TipModel<R, F>, const R: usize, const F: usize>(name: &str, spec: &str) {
     let (model, int, loaded) = interpreter(spec);
     let (theta, e) = (state::<R>(0.3), state::<F>(0.01));
     let vars = interp::var_values(

@@ -20,9 +20,14 @@
 //! An entry reads
 //! `doc "…"; fn NAME = Id(INPUT: TYPE, …) FORM FALLIBILITY PART [OUTPUT = "IR name": ROWS x COLS "doc" (in DATA_FIELD)?, …];`
 //! with TYPE `NR`, `NF` (a vector of that length) or `Control` (the tick's
-//! [`ControlInput`](crate::ControlInput), argument `x`); ROWS and COLS `NR`, `NF` or `1`; FORM
-//! one of [`Form`]'s variants in snake case; FALLIBILITY `fallible` (factorises a matrix:
-//! returns `Result<(), Singular>`) or `infallible`; PART `dynamics` or `law` ([`Part`]).
+//! [`ControlInput`](crate::ControlInput), argument `x`); ROWS and COLS `NR`, `NF`, `M`, `1`,
+//! or `3` and `6` (a pose task's fixed sizes); FORM one of [`Form`]'s variants in snake case;
+//! FALLIBILITY `fallible` (factorises a matrix: returns `Result<(), Singular>`) or
+//! `infallible`; PART `dynamics`, `tip`, `law` or `pose` ([`Part`]).
+//!
+//! A generated model has the entries of its task: every model those of part `dynamics`; a
+//! model whose tip is a point with as many coordinates as joints those of `tip` and `law`;
+//! a model whose tip is a frame (`[chain] task = "pose"`) those of `pose`.
 
 /// A dimension of an input or output: the number of joints, of deflections, or one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -35,6 +40,10 @@ pub enum Dim {
     NF2,
     /// The tip dimension (`NR` in the trait, which requires a square J_θ).
     M,
+    /// Three (a pose task's position and the rows of its rotation).
+    Three,
+    /// Six (a pose task: three rows of position, three of orientation).
+    Six,
     /// The number of lumped bodies.
     Bodies,
     One,
@@ -57,6 +66,8 @@ impl Dim {
             Dim::NF => s.n_f,
             Dim::NF2 => 2 * s.n_f,
             Dim::M => s.m,
+            Dim::Three => 3,
+            Dim::Six => 6,
             Dim::Bodies => s.bodies,
             Dim::One => 1,
         }
@@ -119,12 +130,18 @@ pub enum Form {
 /// Which contract a generated function belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Part {
-    /// The arm's kinematics and dynamics: [`ArmModel`](crate::ArmModel) (what the plant, the
-    /// estimator and any controller read).
+    /// The arm's dynamics, whatever its tip: [`ArmModel`](crate::ArmModel) (what the plant,
+    /// the estimator and any controller read).
     Dynamics,
+    /// The tip as a point of as many coordinates as joints, and its Jacobians:
+    /// [`TipModel`](crate::TipModel) (the Cartesian law of eq (13) and the plant's tip).
+    Tip,
     /// The terms of the paper's composite law (eq 13, 18, 46-48) and its generated ticks:
     /// [`ControlModel`](crate::ControlModel).
     Law,
+    /// The tip as a frame (a pose task, `[chain] task = "pose"`): its origin and rotation,
+    /// the 6-row pose Jacobians and what the pose law reads: [`PoseModel`](crate::PoseModel).
+    Pose,
 }
 
 /// One generated function.
@@ -174,11 +191,11 @@ macro_rules! model_functions {
     (@entries $callback:ident; [$($args:tt)*]) => {
         $callback! { $($args)*
             doc "Tip position p = f(theta, e), eq (1).";
-            fn tip_position = TipPosition(theta: NR, e: NF) outputs infallible dynamics [
+            fn tip_position = TipPosition(theta: NR, e: NF) outputs infallible tip [
                 p = "p": M x 1 "Tip position p(θ, e), m (NR)." in p,
             ];
             doc "Rigid and flexible Jacobians J_theta = dp/dtheta and J_e = dp/de, eq (3)-(4).";
-            fn jacobians = Jacobians(theta: NR, e: NF) outputs infallible dynamics [
+            fn jacobians = Jacobians(theta: NR, e: NF) outputs infallible tip [
                 j_theta = "J_theta": M x NR "J_θ = ∂p/∂θ (NR × NR)." in j_theta,
                 j_e = "J_e": M x NF "J_e = ∂p/∂e (NR × NF)." in j_e,
             ];
@@ -215,7 +232,7 @@ macro_rules! model_functions {
                 v_g = "V_g": 1 x 1 "Gravitational potential V_g, J.",
             ] in energy "Elastic energy U and gravitational potential V_g, J.";
             doc "Positions of the lumped bodies, one column per body, in spec order.";
-            fn body_positions = BodyPositions(theta: NR, e: NF) inherent infallible dynamics [
+            fn body_positions = BodyPositions(theta: NR, e: NF) inherent infallible tip [
                 r = "r": M x Bodies "Body positions, one column per body.",
             ];
             doc "Pseudo-inverse M21+ of M21(theta, 0), eq (48), by an LDLᵀ solve of the normal equations.";
@@ -264,6 +281,29 @@ macro_rules! model_functions {
                 g2_0 = "g2_0": NF x 1 "g2(theta, 0).",
                 h2_0 = "h2_0": NF x 1 "h2(theta, theta_dot, 0, 0).",
                 jdot_theta_dot = "Jdot_theta_dot": M x 1 "Jdot_theta(theta, 0) theta_dot.",
+            ];
+            doc "Tip frame of a pose task: its origin p and rotation R in the base frame (the chain's tip frame, `[chain] task = \"pose\"`).";
+            fn tip_frame = TipFrame(theta: NR, e: NF) outputs infallible pose [
+                p = "p": 3 x 1 "Origin p(θ, e) of the tip frame, m.",
+                r = "R": 3 x 3 "Rotation R(θ, e) of the tip frame (its axes in the base frame).",
+            ];
+            doc "Pose Jacobians of the tip frame: the twist [v; omega] = J_theta theta_dot + J_e e_dot in the base frame (rows: the origin's velocity, then the angular velocity).";
+            fn pose_jacobians = PoseJacobians(theta: NR, e: NF) outputs infallible pose [
+                j_theta = "J_theta": 6 x NR "[J_v; J_ω] of the joints (6 × NR).",
+                j_e = "J_e": 6 x NF "[J_v; J_ω] of the deflections (6 × NF).",
+            ];
+            doc "Everything one pose-law tick reads, in one straight-line function: the tip frame and its pose Jacobians at (theta, e); M21, M22, K22, g2 at (theta, 0), h2(theta, theta_dot, 0, 0) and the tip's twist acceleration at zero joint acceleration (Jdot qdot at e = 0, e_dot = 0), the terms of eq (18).";
+            fn pose_terms = PoseTerms(theta: NR, e: NF, theta_dot: NR) outputs infallible pose [
+                p = "p": 3 x 1 "Origin of the tip frame at (θ, e).",
+                r = "R": 3 x 3 "Rotation of the tip frame at (θ, e).",
+                j_theta = "J_theta": 6 x NR "Pose Jacobian of the joints at (θ, e).",
+                j_e = "J_e": 6 x NF "Pose Jacobian of the deflections at (θ, e).",
+                m21_0 = "M21_0": NF x NR "M21(θ, 0).",
+                m22_0 = "M22_0": NF x NF "M22(θ, 0).",
+                k22_0 = "K22_0": NF x NF "K22(θ, 0).",
+                g2_0 = "g2_0": NF x 1 "g2(θ, 0).",
+                h2_0 = "h2_0": NF x 1 "h2(θ, θ̇, 0, 0).",
+                pose_bias = "pose_bias": 6 x 1 "[a; α] of the tip frame at q̈ = 0, e = 0, ė = 0 (J̇θ̇ of the pose Jacobian).",
             ];
             doc "Forward dynamics q_ddot = (M(q) + diag(shift))^-1 (f - h(q, q_dot) - g(q) - dU/dq), f = [f_theta; f_e], by one LDLᵀ of the shifted mass matrix (the plant; shift = 0 for plain forward dynamics).";
             fn forward_dynamics = ForwardDynamics(theta: NR, e: NF, theta_dot: NR, e_dot: NF, f_theta: NR, f_e: NF, shift_theta: NR, shift_e: NF) outputs fallible dynamics [
@@ -354,13 +394,16 @@ macro_rules! trait_method {
 /// The trait method of an entry when its part is the one asked for.
 macro_rules! trait_method_of {
     (dynamics dynamics; $($rest:tt)*) => { trait_method!($($rest)*); };
+    (tip tip; $($rest:tt)*) => { trait_method!($($rest)*); };
     (law law; $($rest:tt)*) => { trait_method!($($rest)*); };
+    (pose pose; $($rest:tt)*) => { trait_method!($($rest)*); };
     ($want:ident $part:ident; $($rest:tt)*) => {};
 }
 
 /// Callback of `model_functions!` (`model_functions!(trait_methods, PART)`): the model
-/// methods of the trait of `PART` (`dynamics`: [`ArmModel`](crate::ArmModel); `law`:
-/// [`ControlModel`](crate::ControlModel)).
+/// methods of the trait of `PART` (`dynamics`: [`ArmModel`](crate::ArmModel); `tip`:
+/// [`TipModel`](crate::TipModel); `law`: [`ControlModel`](crate::ControlModel); `pose`:
+/// [`PoseModel`](crate::PoseModel)).
 macro_rules! trait_methods {
     ($want:ident; $(
         doc $doc:literal;
@@ -419,6 +462,12 @@ macro_rules! dim {
     (M) => {
         Dim::M
     };
+    (3) => {
+        Dim::Three
+    };
+    (6) => {
+        Dim::Six
+    };
     (Bodies) => {
         Dim::Bodies
     };
@@ -476,8 +525,14 @@ macro_rules! part {
     (dynamics) => {
         Part::Dynamics
     };
+    (tip) => {
+        Part::Tip
+    };
     (law) => {
         Part::Law
+    };
+    (pose) => {
+        Part::Pose
     };
 }
 

@@ -4,7 +4,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::ArmModel;
+use crate::TipModel;
 
 // `ControlTerms`: the outputs of `control_terms` in the table of generated functions.
 model_functions!(control_terms);
@@ -106,8 +106,8 @@ impl<const NR: usize, const NF: usize> Default for ControlOutput<NR, NF> {
 /// the spec's `[controller]` settings (the poles of eq (53), K_P and K_I of eq (52), the
 /// singularity threshold), the fast subsystem's terms at (θ, 0) (M21⁺, R, K1 and K2 of
 /// eq (46), ē under gravity), everything one tick reads ([`ControlTerms`]) and the generated
-/// ticks. What the controller needs of a model beyond [`ArmModel`].
-pub trait ControlModel<const NR: usize, const NF: usize>: ArmModel<NR, NF> {
+/// ticks. What the controller needs of a model beyond [`TipModel`].
+pub trait ControlModel<const NR: usize, const NF: usize>: TipModel<NR, NF> {
     /// Closed-loop poles [a, b] per deflection (a ± b j), eq (53).
     const POLES: [[f64; 2]; NF];
     /// Diagonal of K_P, eq (13).

@@ -1,6 +1,7 @@
 //! The contract between flebot's generator, the code it generates and the runtime that runs
-//! it: the traits a generated model implements ([`ArmModel`], the arm's kinematics and
-//! dynamics; [`ControlModel`], the composite law's terms and generated ticks), the table of
+//! it: the traits a generated model implements ([`ArmModel`], the arm's dynamics;
+//! [`TipModel`], a point tip and its Jacobians; [`ControlModel`], the composite law's terms
+//! and generated ticks; [`PoseModel`], a frame tip for pose tasks), the table of
 //! generated functions they are expanded from ([`functions`], with [`FunctionId`](functions::FunctionId)),
 //! the scalar functions generated code calls ([`math`]: std or libm), the types generated
 //! signatures name ([`Singular`], [`ParamInfo`], [`ParamError`], [`Drivers`], [`ControlInput`],
@@ -26,7 +27,7 @@ mod model;
 mod params;
 
 pub use law::{eq46_coefficients, ControlInput, ControlModel, ControlOutput, ControlTerms};
-pub use model::{ArmModel, Drivers};
+pub use model::{ArmModel, Drivers, PoseModel, TipModel};
 pub use params::{ParamError, ParamInfo};
 
 /// A factorisation in a generated function met a non-positive pivot: the matrix is singular

@@ -12,9 +12,10 @@ pub struct Drivers<const NR: usize> {
     pub omega: [f64; NR],
 }
 
-/// A generated arm model with `NR` joints and `NF` deflections (tip dimension `NR`): its
-/// kinematics, dynamics, drivers and run-time parameters, what the plant simulator, the
-/// parameter estimator and any control law read. Every function writes into caller-provided
+/// A generated arm model with `NR` joints and `NF` deflections, whatever its tip: its
+/// dynamics, drivers and run-time parameters, what the plant simulator, the parameter
+/// estimator and any control law read. Its tip is [`TipModel`] (a point with as many
+/// coordinates as joints) or [`PoseModel`] (a frame). Every function writes into caller-provided
 /// fixed-size buffers: no allocation. The paper's law's terms are [`ControlModel`](crate::ControlModel).
 pub trait ArmModel<const NR: usize, const NF: usize>: Clone + Default {
     /// The generated `Params`: one `f64` field per run-time parameter (empty when all are
@@ -48,4 +49,32 @@ pub trait ArmModel<const NR: usize, const NF: usize>: Clone + Default {
     // ([`functions`](crate::functions)) of part `dynamics`, with its doc, inputs, outputs and
     // fallibility.
     model_functions!(trait_methods, dynamics);
+}
+
+/// A generated arm whose tip is a point with as many coordinates as joints (`NR`, so that
+/// J_θ is square): the tip `p(θ, e)` and its Jacobians, what the Cartesian law of eq (13) and
+/// the plant's tip (the runtime's `Plant::tip`) read.
+pub trait TipModel<const NR: usize, const NF: usize>: ArmModel<NR, NF> {
+    // One method per entry of the table of generated functions of part `tip`.
+    model_functions!(trait_methods, tip);
+}
+
+/// A generated arm whose tip is a frame (a pose task, `[chain] task = "pose"`; any number of
+/// joints): its origin and rotation, the 6-row pose Jacobians (the tip's twist `[v; ω]` in
+/// the base frame) and everything the pose law's tick reads, with the task's settings from
+/// the spec's `[controller]` (one gain per task coordinate: three of position, then three of
+/// orientation).
+pub trait PoseModel<const NR: usize, const NF: usize>: ArmModel<NR, NF> {
+    /// Closed-loop poles [a, b] per deflection (a ± b j), as the spec gives them.
+    const POLES: [[f64; 2]; NF];
+    /// Diagonal of K_P: x, y, z (1/s), then the rotation vector's three (1/s).
+    const KP: [f64; 6];
+    /// Diagonal of K_I: x, y, z (1/s²), then the rotation vector's three (1/s²).
+    const KI: [f64; 6];
+    /// Smallest admissible singular value of the pose Jacobian (`None`: the controller's
+    /// default).
+    const SINGULARITY_THRESHOLD: Option<f64>;
+
+    // One method per entry of the table of generated functions of part `pose`.
+    model_functions!(trait_methods, pose);
 }

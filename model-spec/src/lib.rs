@@ -188,6 +188,10 @@ pub struct Chain {
     /// `beam_rotation = "cayley"`: a beam's tip turns by the proper (Cayley) rotation of φ;
     /// `false` (`"small-angle"`, the default): by `I + [φ]×`, which is not a rotation.
     pub cayley: bool,
+    /// `task = "pose"` (issue 26; where it is written): the tip is the frame `tip`, its
+    /// origin and its rotation, six task coordinates (`None`: `"position"`, the default, the
+    /// tip is the frame's origin).
+    pub pose: Option<Span>,
 }
 
 /// The derivation a `[chain]` spec asks for with `dynamics = "…"`.
@@ -289,6 +293,18 @@ impl Spec {
     /// Dimension of the tip position p.
     pub fn m(&self) -> usize {
         self.tip.len()
+    }
+    /// Whether the task is the pose of the chain's tip frame (`[chain] task = "pose"`).
+    pub fn pose_task(&self) -> bool {
+        self.chain.as_ref().is_some_and(|c| c.pose.is_some())
+    }
+    /// The task's dimension: 6 for a pose task, else the tip's [`Spec::m`].
+    pub fn task_dim(&self) -> usize {
+        if self.pose_task() {
+            6
+        } else {
+            self.m()
+        }
     }
     pub fn parameter(&self, name: &str) -> Option<&Parameter> {
         self.parameters.iter().find(|p| p.name == name)

@@ -50,7 +50,7 @@ macro_rules! data_struct {
 flebot_contract::model_functions!(data_struct);
 
 /// p, J_θ, J_e at (θ, e).
-pub fn kinematics<'d, A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+pub fn kinematics<'d, A: crate::TipModel<NR, NF>, const NR: usize, const NF: usize>(
     model: &A,
     data: &'d mut Data<NR, NF>,
     theta: &SVector<f64, NR>,

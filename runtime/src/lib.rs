@@ -40,6 +40,7 @@ pub mod fast;
 pub mod measurement;
 pub mod observer;
 pub mod plant;
+pub mod so3;
 pub mod stiffness;
 
 pub use measurement::Measurement;

@@ -100,7 +100,7 @@ use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
 use crate::Measurement;
-use crate::{math, ArmModel, Drivers, Singular};
+use crate::{math, ArmModel, Drivers, Singular, TipModel};
 
 /// Default RK4 substeps per sampling period (for [`Integrator::Rk4`]).
 pub const DEFAULT_SUBSTEPS: usize = 64;
@@ -572,13 +572,6 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         self.settings.ts / self.settings.integrator.steps() as f64
     }
 
-    /// Tip position `p(θ, e)` of the true state.
-    pub fn tip(&self) -> SVector<f64, NR> {
-        let mut p = SVector::zeros();
-        self.model
-            .tip_position(&self.state.theta, &self.state.e, &mut p);
-        p
-    }
 
     /// Energy of the true state (the elastic part scaled by the stiffness error).
     pub fn energy(&self) -> Energy {
@@ -862,6 +855,16 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
     }
 }
 
+impl<A: TipModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
+    /// Tip position `p(θ, e)` of the true state (a point tip: [`TipModel`]).
+    pub fn tip(&self) -> SVector<f64, NR> {
+        let mut p = SVector::zeros();
+        self.model
+            .tip_position(&self.state.theta, &self.state.e, &mut p);
+        p
+    }
+}
+
 /// `T + U + V_g` parts of a state of model `A`.
 pub fn energy<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
     model: &A,
@@ -982,7 +985,7 @@ pub fn holding_voltage_with<A: ArmModel<NR, NF>, const NR: usize, const NF: usiz
 /// The arm at rest in static equilibrium under gravity with its tip at `p`: Newton on
 /// `p(θ, e*(θ)) = p` from `theta_guess` (which selects the inverse-kinematics branch), with
 /// `e*(θ)` from [`static_deflection`] and the step `J_θ(θ, e*)⁻¹ (p − p(θ, e*))`.
-pub fn static_equilibrium<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+pub fn static_equilibrium<A: TipModel<NR, NF>, const NR: usize, const NF: usize>(
     model: &A,
     p: &SVector<f64, NR>,
     theta_guess: &SVector<f64, NR>,
@@ -995,7 +998,7 @@ where
 
 /// [`static_equilibrium`] of a plant with a stiffness error (through
 /// [`static_deflection_with`]).
-pub fn static_equilibrium_with<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+pub fn static_equilibrium_with<A: TipModel<NR, NF>, const NR: usize, const NF: usize>(
     model: &A,
     stiffness_error: f64,
     p: &SVector<f64, NR>,

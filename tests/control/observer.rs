@@ -10,7 +10,7 @@ use flebot_runtime::controller::{
 use flebot_runtime::fast::{design, zoh, LqWeights};
 use flebot_runtime::observer::{steady_state, FastObserver, ObserverError, ObserverSettings};
 use flebot_runtime::stiffness::{StiffnessError, StiffnessEstimator, StiffnessSettings};
-use flebot_runtime::{ArmModel, ControlModel};
+use flebot_runtime::{ArmModel, ControlModel, TipModel};
 use nalgebra::{DMatrix, SMatrix, SVector};
 
 type F2 = flebot_models::flebot2::Model;
@@ -548,7 +548,7 @@ fn observed_controller_refuses_a_nan_and_keeps_its_state() {
     let mut ctl = Controller::<F2, 3, 4>::new(settings);
     let theta = SVector::<f64, 3>::new(0.0, 1.2, -1.0);
     let mut p = SVector::zeros();
-    <F2 as ArmModel<3, 4>>::tip_position(&F2::default(), &theta, &SVector::zeros(), &mut p);
+    <F2 as TipModel<3, 4>>::tip_position(&F2::default(), &theta, &SVector::zeros(), &mut p);
     let r = Reference {
         p,
         p_dot: SVector::zeros(),

@@ -168,6 +168,9 @@ pub struct ImportOptions {
     /// `--beam-rotation cayley`: `[chain] beam_rotation = "cayley"` (the beams turn by proper
     /// rotations, which the recursive dynamics need); false writes no key (small angles).
     pub cayley: bool,
+    /// `--task pose`: `[chain] task = "pose"` (issue 26: the tip frame's pose is the task, six
+    /// gains per PI matrix); false writes no key (a position task).
+    pub pose: bool,
 }
 
 impl ImportOptions {
@@ -181,6 +184,7 @@ impl ImportOptions {
             name: None,
             armature: None,
             cayley: false,
+            pose: false,
         }
     }
 }
@@ -271,6 +275,18 @@ pub fn parse_beam_rotation(s: &str) -> Result<bool, UrdfError> {
         _ => Err(flag_error(
             "--beam-rotation",
             format!("expected small-angle or cayley, found `{s}`"),
+        )),
+    }
+}
+
+/// `--task position|pose`: whether the task is the tip frame's pose (issue 26).
+pub fn parse_task(s: &str) -> Result<bool, UrdfError> {
+    match s.trim() {
+        "position" => Ok(false),
+        "pose" => Ok(true),
+        _ => Err(flag_error(
+            "--task",
+            format!("expected position or pose, found `{s}`"),
         )),
     }
 }

@@ -75,6 +75,8 @@ pub struct SpecDoc {
     pub tip: String,
     /// `beam_rotation = "cayley"` in `[chain]`.
     pub cayley: bool,
+    /// `task = "pose"` in `[chain]` (issue 26).
+    pub pose: bool,
     pub joint_frames: Vec<Frame>,
     pub fixed_frames: Vec<Frame>,
     pub beams: Vec<Beam>,
@@ -293,6 +295,9 @@ impl SpecDoc {
         );
         if self.cayley {
             chain.insert("beam_rotation", Item::Value(Value::from("cayley")));
+        }
+        if self.pose {
+            chain.insert("task", Item::Value(Value::from("pose")));
         }
         for (key, item) in [
             (

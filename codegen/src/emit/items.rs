@@ -18,6 +18,8 @@ pub(super) fn constant_items(
     ordered: &[(String, OpCount)],
 ) -> TokenStream {
     let (n_r, n_f, m) = (ulit(model.n_r), ulit(model.n_f), ulit(model.m));
+    // One gain per task coordinate: the tip's, or six for a pose task.
+    let n_gains = ulit(s.kp.len());
     let name = &model.name;
     let ts = lit(s.ts);
     let poles: Vec<TokenStream> = s.poles.iter().map(|p| arr(p)).collect();
@@ -75,9 +77,9 @@ pub(super) fn constant_items(
         /// Closed-loop poles [a, b] (a +- b j), one pair per deflection, eq (53).
         pub const POLES: [[f64; 2]; #n_f] = [#(#poles),*];
         /// Diagonal of K_P, eq (13).
-        pub const KP: [f64; #m] = #kp;
+        pub const KP: [f64; #n_gains] = #kp;
         /// Diagonal of K_I, eq (13).
-        pub const KI: [f64; #m] = #ki;
+        pub const KI: [f64; #n_gains] = #ki;
         /// Driver gains Psi, eq (11) (empty when the spec has no actuators).
         pub const PSI: [f64; #n_act] = #psi;
         /// Back-emf coefficients Omega, eq (11).
@@ -290,12 +292,14 @@ pub(super) fn model_items(
             quote!(self.d[#i])
         }
     };
-    let no_trait = if model.m == model.n_r {
+    let pose = model.functions.iter().any(|f| f.name == "pose_terms");
+    let no_trait = if model.m == model.n_r || pose {
         quote!()
     } else {
         let why = format!(
-            " It does not implement `ArmModel`: its tip has {} coordinates and {} joints, and the \
-             Cartesian controller and the plant need as many tip coordinates as joints.",
+            " It implements `ArmModel` but not `TipModel` nor `ControlModel`: its tip has {} \
+             coordinates and {} joints, and the Cartesian controller needs as many tip \
+             coordinates as joints (or a pose task, `[chain] task = \"pose\"`).",
             model.m, model.n_r
         );
         quote!(#[doc = ""] #[doc = #why])

@@ -182,9 +182,9 @@ pub(crate) fn emit(
     }
     let constants = items::constant_items(model, &s, &ordered);
     let model_items = items::model_items(model, &s, &hoist, &fn_items);
-    // The contract's traits (the controller's and the plant's model) have a tip of as many
-    // coordinates as joints; a model with another tip dimension has the methods only.
-    let trait_impl = if opts.model_trait && model.m == model.n_r {
+    // The contract's traits: the dynamics for every model, the point tip's and the paper's
+    // law's where the tip has as many coordinates as joints, the pose task's for a frame tip.
+    let trait_impl = if opts.model_trait {
         traits::trait_impls(model, &s)
     } else {
         quote!()

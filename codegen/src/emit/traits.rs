@@ -1,6 +1,7 @@
-//! The generated impls of the contract's traits: `rt::ArmModel` (the dynamics) and
-//! `rt::ControlModel` (the composite law's terms), each method delegating to the generated
-//! one as its table entry's [`Form`] says.
+//! The generated impls of the contract's traits: `rt::ArmModel` (the dynamics, every model),
+//! `rt::TipModel` and `rt::ControlModel` (a point tip with as many coordinates as joints, and
+//! the composite law's terms) and `rt::PoseModel` (a frame tip, a pose task), each method
+//! delegating to the generated one as its table entry's [`Form`] says.
 
 use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
@@ -10,7 +11,8 @@ use flebot_contract::functions::{Dim, Form, InputType, OutputDesc, Part, Sizes};
 use super::{rt, ulit, Settings};
 use crate::derive::{Function, Model};
 
-/// The generated `impl rt::ArmModel for Model` and `impl rt::ControlModel for Model`: the
+/// The generated `impl rt::ArmModel for Model`, with `rt::TipModel` and `rt::ControlModel`
+/// when the tip has as many coordinates as joints, and `rt::PoseModel` for a pose task: the
 /// constants, the parameter methods, and one method per derived function whose table entry
 /// puts it in that trait ([`Part`]), delegating to the generated method as the entry's
 /// [`Form`] says.
@@ -33,8 +35,45 @@ pub(super) fn trait_impls(model: &Model, s: &Settings) -> TokenStream {
             .map(|f| trait_method(model, f))
             .collect::<Vec<_>>()
     };
-    let (dynamics, law) = (methods(Part::Dynamics), methods(Part::Law));
-    let law_trait = rt("ControlModel");
+    let (dynamics, tip, law, pose) = (
+        methods(Part::Dynamics),
+        methods(Part::Tip),
+        methods(Part::Law),
+        methods(Part::Pose),
+    );
+    let (tip_trait, law_trait, pose_trait) = (rt("TipModel"), rt("ControlModel"), rt("PoseModel"));
+    // A point tip of as many coordinates as joints: the Cartesian law of eq (13).
+    let point = if model.m == model.n_r {
+        quote! {
+            impl #tip_trait<#n_r, #n_f> for Model {
+                #(#tip)*
+            }
+
+            impl #law_trait<#n_r, #n_f> for Model {
+                const POLES: [[f64; 2]; #n_f] = POLES;
+                const KP: [f64; #n_r] = KP;
+                const KI: [f64; #n_r] = KI;
+                const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
+                #(#law)*
+            }
+        }
+    } else {
+        quote!()
+    };
+    // A frame tip (a pose task, issue 26).
+    let frame = if pose.is_empty() {
+        quote!()
+    } else {
+        quote! {
+            impl #pose_trait<#n_r, #n_f> for Model {
+                const POLES: [[f64; 2]; #n_f] = POLES;
+                const KP: [f64; 6] = KP;
+                const KI: [f64; 6] = KI;
+                const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
+                #(#pose)*
+            }
+        }
+    };
     quote! {
         impl #t<#n_r, #n_f> for Model {
             type Params = Params;
@@ -56,13 +95,8 @@ pub(super) fn trait_impls(model: &Model, s: &Settings) -> TokenStream {
             #(#dynamics)*
         }
 
-        impl #law_trait<#n_r, #n_f> for Model {
-            const POLES: [[f64; 2]; #n_f] = POLES;
-            const KP: [f64; #n_r] = KP;
-            const KI: [f64; #n_r] = KI;
-            const SINGULARITY_THRESHOLD: Option<f64> = SINGULARITY_THRESHOLD;
-            #(#law)*
-        }
+        #point
+        #frame
     }
 }
 

@@ -18,10 +18,26 @@ fn specs() -> Vec<flebot_model_spec::Spec> {
             "models/planar2.toml",
             include_str!("../../../models/planar2.toml"),
         ),
+        (
+            "models/ur5_flex.toml",
+            include_str!("../../../models/ur5_flex.toml"),
+        ),
     ]
     .into_iter()
     .map(|(n, t)| flebot_model_spec::load(n, t).expect("shipped spec loads"))
     .collect()
+}
+
+/// Whether a spec of this task has the table's entry `f`: a point task (as many tip
+/// coordinates as joints) every entry but a pose task's; a pose task (the UR5's, six joints)
+/// the pose entries and everything but the closed-form ticks (its tip point has three
+/// coordinates for six joints).
+fn has_entry(pose: bool, f: &flebot_contract::functions::FunctionDesc) -> bool {
+    use flebot_contract::functions::FunctionId as F;
+    match pose {
+        false => f.part != Part::Pose,
+        true => !matches!(f.id, F::ControlTick | F::ControlTickSpec),
+    }
 }
 
 #[test]
@@ -29,7 +45,14 @@ fn every_entry_is_derived_as_the_table_says() {
     for spec in specs() {
         let model = derive(&spec, &Options::default()).expect("derives");
         let names: Vec<&str> = model.functions.iter().map(|f| f.name.as_str()).collect();
-        let table: Vec<&str> = FUNCTIONS.iter().map(|f| f.name).collect();
+        // A point-tip spec has every entry but a pose task's; a pose task's (UR5, six joints
+        // on a three-coordinate tip point) no point law's and no closed-form tick.
+        let pose = spec.pose_task();
+        let table: Vec<&str> = FUNCTIONS
+            .iter()
+            .filter(|f| has_entry(pose, f))
+            .map(|f| f.name)
+            .collect();
         assert_eq!(
             names, table,
             "{}: derived functions vs the table",
@@ -123,7 +146,7 @@ fn every_entry_is_emitted_and_implemented_as_the_table_says() {
             .filter(|(t, _, _)| t.is_none())
             .map(|(_, n, a)| (n.clone(), a.clone()))
             .collect();
-        for d in FUNCTIONS {
+        for d in FUNCTIONS.iter().filter(|f| has_entry(spec.pose_task(), f)) {
             let inputs = d.inputs.iter().map(|i| i.name.to_string());
             let mut want: Vec<String> = inputs.clone().collect();
             want.extend(d.outputs.iter().map(|o| o.arg.to_string()));
@@ -137,7 +160,9 @@ fn every_entry_is_emitted_and_implemented_as_the_table_says() {
             );
             let trait_name = match d.part {
                 Part::Dynamics => "ArmModel",
+                Part::Tip => "TipModel",
                 Part::Law => "ControlModel",
+                Part::Pose => "PoseModel",
             };
             let imp = sigs
                 .iter()
@@ -147,6 +172,11 @@ fn every_entry_is_emitted_and_implemented_as_the_table_says() {
                     a
                 });
             let mut want: Vec<String> = inputs.collect();
+            if spec.pose_task() && matches!(d.part, Part::Tip | Part::Law) {
+                // No point tip of as many coordinates as joints: no TipModel, no ControlModel.
+                assert_eq!(imp, None, "{}: {} is in no trait", spec.name, d.name);
+                continue;
+            }
             match d.form {
                 Form::Inherent => {
                     assert_eq!(imp, None, "{}: {} is not in the trait", spec.name, d.name);

@@ -5,6 +5,7 @@
 
 mod build_errors;
 mod function_table;
+mod pose;
 mod recursive;
 mod symbolic_params;
 mod trig;

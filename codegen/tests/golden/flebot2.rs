@@ -6233,25 +6233,6 @@ pub mod generated {
             Self::scale(self)
         }
         #[inline]
-        fn tip_position(
-            &self,
-            theta: &rt::nalgebra::SVector<f64, 3>,
-            e: &rt::nalgebra::SVector<f64, 4>,
-            p: &mut rt::nalgebra::SVector<f64, 3>,
-        ) {
-            Self::tip_position(self, theta, e, p)
-        }
-        #[inline]
-        fn jacobians(
-            &self,
-            theta: &rt::nalgebra::SVector<f64, 3>,
-            e: &rt::nalgebra::SVector<f64, 4>,
-            j_theta: &mut rt::nalgebra::SMatrix<f64, 3, 3>,
-            j_e: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
-        ) {
-            Self::jacobians(self, theta, e, j_theta, j_e)
-        }
-        #[inline]
         fn mass_matrix(
             &self,
             theta: &rt::nalgebra::SVector<f64, 3>,
@@ -6343,6 +6324,27 @@ pub mod generated {
                 theta_ddot,
                 e_ddot,
             )
+        }
+    }
+    impl rt::TipModel<3, 4> for Model {
+        #[inline]
+        fn tip_position(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            p: &mut rt::nalgebra::SVector<f64, 3>,
+        ) {
+            Self::tip_position(self, theta, e, p)
+        }
+        #[inline]
+        fn jacobians(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 3>,
+            e: &rt::nalgebra::SVector<f64, 4>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 3, 3>,
+            j_e: &mut rt::nalgebra::SMatrix<f64, 3, 4>,
+        ) {
+            Self::jacobians(self, theta, e, j_theta, j_e)
         }
     }
     impl rt::ControlModel<3, 4> for Model {

@@ -1630,25 +1630,6 @@ pub mod generated {
             Self::scale(self)
         }
         #[inline]
-        fn tip_position(
-            &self,
-            theta: &rt::nalgebra::SVector<f64, 2>,
-            e: &rt::nalgebra::SVector<f64, 1>,
-            p: &mut rt::nalgebra::SVector<f64, 2>,
-        ) {
-            Self::tip_position(self, theta, e, p)
-        }
-        #[inline]
-        fn jacobians(
-            &self,
-            theta: &rt::nalgebra::SVector<f64, 2>,
-            e: &rt::nalgebra::SVector<f64, 1>,
-            j_theta: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
-            j_e: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
-        ) {
-            Self::jacobians(self, theta, e, j_theta, j_e)
-        }
-        #[inline]
         fn mass_matrix(
             &self,
             theta: &rt::nalgebra::SVector<f64, 2>,
@@ -1740,6 +1721,27 @@ pub mod generated {
                 theta_ddot,
                 e_ddot,
             )
+        }
+    }
+    impl rt::TipModel<2, 1> for Model {
+        #[inline]
+        fn tip_position(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            p: &mut rt::nalgebra::SVector<f64, 2>,
+        ) {
+            Self::tip_position(self, theta, e, p)
+        }
+        #[inline]
+        fn jacobians(
+            &self,
+            theta: &rt::nalgebra::SVector<f64, 2>,
+            e: &rt::nalgebra::SVector<f64, 1>,
+            j_theta: &mut rt::nalgebra::SMatrix<f64, 2, 2>,
+            j_e: &mut rt::nalgebra::SMatrix<f64, 2, 1>,
+        ) {
+            Self::jacobians(self, theta, e, j_theta, j_e)
         }
     }
     impl rt::ControlModel<2, 1> for Model {

@@ -289,7 +289,7 @@ pub(super) struct ChainOut {
     pub(super) elastic: Option<Expr>,
 }
 
-const CHAIN_KEYS: [&str; 7] = [
+const CHAIN_KEYS: [&str; 8] = [
     "joints",
     "fixed",
     "beams",
@@ -297,6 +297,7 @@ const CHAIN_KEYS: [&str; 7] = [
     "deflection_order",
     "dynamics",
     "beam_rotation",
+    "task",
 ];
 const JOINT_KEYS: [&str; 5] = ["name", "parent", "origin", "axis", "type"];
 const FIXED_KEYS: [&str; 3] = ["name", "parent", "origin"];
@@ -397,6 +398,7 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
         },
     };
     let (dynamics, dynamics_span, cayley) = path_keys(cx, t);
+    let pose = task_key(cx, t);
     let mut defs = Vec::new();
     for f in &frames {
         let (o, rot) = frame_definitions(f, cayley);
@@ -415,11 +417,31 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             dynamics,
             dynamics_span,
             cayley,
+            pose,
         },
         defs,
         constants: r.constants,
         elastic,
     })
+}
+
+/// `task = "position" | "pose"` of `[chain]` (issue 26): whether the tip is a point (its
+/// origin) or a frame (its origin and its rotation); `Some(span)` for a pose task.
+fn task_key(cx: &mut Cx, t: &DeTable<'_>) -> Option<Span> {
+    let (_, v) = cx.get(t, "task")?;
+    match v.get_ref().as_str() {
+        Some("position") => None,
+        Some("pose") => Some(sp(v)),
+        _ => {
+            cx.error_help(
+                ErrorKind::WrongType,
+                sp(v),
+                "chain.task must be \"position\" or \"pose\"",
+                "position (the default): the tip is the origin of chain.tip; pose: the tip is the frame chain.tip, its origin and its rotation (six task coordinates)",
+            );
+            None
+        }
+    }
 }
 
 /// `dynamics = "recursive" | "lagrange"` (and where it is written) and

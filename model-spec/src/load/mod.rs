@@ -106,7 +106,17 @@ fn read_sections(cx: &mut Cx, root: &DeTable<'_>) -> Sections {
     let parameters = sections::parameters(cx, root);
     let mut defs = sections::definitions(cx, root);
     let chain = chain::chain(cx, root, &coords);
-    let tip = match (sections::kinematics(cx, root, chain.is_some()), &chain) {
+    let kinematics_tip = sections::kinematics(cx, root, chain.is_some());
+    let pose = chain.as_ref().and_then(|c| c.chain.pose);
+    if let (Some(span), Some(_)) = (pose, &kinematics_tip) {
+        cx.error_help(
+            ErrorKind::Shape,
+            span,
+            "chain.task = \"pose\" needs the tip to be the frame chain.tip, and [kinematics] gives another tip",
+            "remove [kinematics] tip (the pose task is the frame chain.tip: its origin and its rotation)",
+        );
+    }
+    let tip = match (kinematics_tip, &chain) {
         (Some(tip), _) => tip,
         (None, Some(c)) => {
             let f = c.chain.frames.iter().find(|f| f.name == c.chain.tip);
@@ -123,7 +133,32 @@ fn read_sections(cx: &mut Cx, root: &DeTable<'_>) -> Sections {
     } else {
         tip.len()
     };
-    if !tip.is_empty() && coords.n_r > 0 && m != coords.n_r {
+    // The task's dimension: the tip's, or six for a pose task.
+    let task = if pose.is_some() { 6 } else { m };
+    if pose.is_some() && task < coords.n_r {
+        cx.push(
+            crate::diag::Severity::Warning,
+            ErrorKind::Shape,
+            pose.unwrap_or_default(),
+            format!(
+                "the pose task has 6 coordinates and there are {} joints: the model functions and the pose terms are generated, but the pose law does not yet resolve the redundancy (issue 26, phase 2)",
+                coords.n_r
+            ),
+            None,
+        );
+    }
+    if pose.is_some() && task > coords.n_r {
+        cx.error_help(
+            ErrorKind::Shape,
+            pose.unwrap_or_default(),
+            format!(
+                "chain.task = \"pose\" has 6 task coordinates and there are {} joints: the pose cannot be controlled",
+                coords.n_r
+            ),
+            "a pose task needs at least six joints; a position task (the default) needs as many joints as tip coordinates",
+        );
+    }
+    if pose.is_none() && !tip.is_empty() && coords.n_r > 0 && m != coords.n_r {
         let span = tip.first().map_or(Span::default(), |e| e.span);
         cx.push(
             crate::diag::Severity::Warning,
@@ -148,7 +183,7 @@ fn read_sections(cx: &mut Cx, root: &DeTable<'_>) -> Sections {
         defs.extend(c.defs.iter().cloned());
     }
     let actuators = sections::actuators(cx, root, coords.n_r);
-    let controller = controller::controller(cx, root, coords.n_f, m);
+    let controller = controller::controller(cx, root, coords.n_f, task);
     let printed = sections::printed(cx, root);
     Sections {
         model,

@@ -18,7 +18,7 @@ use flebot_runtime::estimator::{
     PayloadEstimator, RowInput,
 };
 use flebot_runtime::plant::{holding_voltage, static_equilibrium, Noise, Plant, PlantSettings};
-use flebot_runtime::ArmModel;
+use flebot_runtime::{ArmModel, TipModel};
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
 
@@ -90,7 +90,7 @@ impl Sim {
     }
 }
 
-impl<M: ArmModel<3, 4>> Sim<M> {
+impl<M: TipModel<3, 4>> Sim<M> {
     /// The plant of `truth` at the experiment's start, holding still there.
     fn of(truth: M, noisy: bool) -> Sim<M> {
         let start =

@@ -10,7 +10,7 @@ use flebot_runtime::plant::{
     energy, holding_voltage, static_deflection, static_equilibrium, Integrator, Noise, Plant,
     PlantSettings, PlantState, DEFAULT_SUBSTEPS,
 };
-use flebot_runtime::ArmModel;
+use flebot_runtime::{ArmModel, TipModel};
 use nalgebra::{DMatrix, SMatrix, SVector};
 
 use crate::trials;
@@ -28,11 +28,11 @@ fn guess() -> V3 {
     trials::start_guess()
 }
 
-fn start<A: ArmModel<3, 4>>() -> PlantState<3, 4> {
+fn start<A: TipModel<3, 4>>() -> PlantState<3, 4> {
     start_of(&A::default())
 }
 
-fn start_of<A: ArmModel<3, 4>>(model: &A) -> PlantState<3, 4> {
+fn start_of<A: TipModel<3, 4>>(model: &A) -> PlantState<3, 4> {
     static_equilibrium(model, &p0(), &guess()).expect("static equilibrium")
 }
 
@@ -270,7 +270,7 @@ fn linearise<A: ArmModel<3, 4>>(
     j
 }
 
-fn check_step<A: ArmModel<3, 4>>(model: A, label: &str) {
+fn check_step<A: TipModel<3, 4>>(model: A, label: &str) {
     let s = start_of(&model);
     let v = holding_voltage(&model, &s.theta, &s.e).unwrap();
     // RK4 at its default step (the default integrator is ROS34PW2: see plant_integrator.rs).

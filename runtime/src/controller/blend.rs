@@ -39,18 +39,7 @@ impl<const NR: usize> Blend<NR> {
         } else {
             (self.offset, self.t)
         };
-        let x = t / duration;
-        // β = 1 − (10x³ − 15x⁴ + 6x⁵) on [0, 1], 0 after.
-        let (b, db, ddb) = if x >= 1.0 {
-            (0.0, 0.0, 0.0)
-        } else {
-            let x2 = x * x;
-            (
-                1.0 - x2 * x * (10.0 - 15.0 * x + 6.0 * x2),
-                -30.0 * x2 * (1.0 - 2.0 * x + x2) / duration,
-                -60.0 * x * (1.0 - 3.0 * x + 2.0 * x2) / (duration * duration),
-            )
-        };
+        let (x, (b, db, ddb)) = (t / duration, beta(t, duration));
         (
             Reference {
                 p: r.p + offset * b,
@@ -62,6 +51,22 @@ impl<const NR: usize> Blend<NR> {
                 offset,
                 t: if x >= 1.0 { t } else { t + ts },
             },
+        )
+    }
+}
+
+/// The blend's weight at `t` of `duration`: β = 1 − (10x³ − 15x⁴ + 6x⁵), x = t/duration, on
+/// [0, 1], 0 after; with its first and second time derivatives.
+pub(super) fn beta(t: f64, duration: f64) -> (f64, f64, f64) {
+    let x = t / duration;
+    if x >= 1.0 {
+        (0.0, 0.0, 0.0)
+    } else {
+        let x2 = x * x;
+        (
+            1.0 - x2 * x * (10.0 - 15.0 * x + 6.0 * x2),
+            -30.0 * x2 * (1.0 - 2.0 * x + x2) / duration,
+            -60.0 * x * (1.0 - 3.0 * x + 2.0 * x2) / (duration * duration),
         )
     }
 }

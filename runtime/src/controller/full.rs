@@ -11,7 +11,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::{ControlError, FullLaw, Settings, Vibration};
-use crate::{ArmModel, ControlTerms, Measurement};
+use crate::{ControlTerms, Measurement, TipModel};
 
 /// Whether the full law advances χ1 by its model's first row (else by the rectangle rule).
 const FULL_CHI1_MODEL_ROW: bool = true;
@@ -65,7 +65,7 @@ impl<const NF: usize> FullState<NF> {
 
 /// The feed-forward of the quasi-static deflection's motion: the tip moves by `J_e ē̇` besides
 /// `J_θ θ̇`, so the joints are asked for `ṗ − J_e ē̇` (`u` minus the returned term).
-pub(super) fn deflection_motion<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+pub(super) fn deflection_motion<A: TipModel<NR, NF>, const NR: usize, const NF: usize>(
     model: &A,
     m: &Measurement<NR, NF>,
     e_bar_rate: &SVector<f64, NF>,

@@ -170,7 +170,7 @@ pub(super) fn finish<const NR: usize, const NF: usize>(
 /// `|map(x)|_∞`, is at most `limit`, else `x` scaled back along its direction onto the bound;
 /// with that voltage. Computed on `x / |x|_∞` so that no intermediate overflows. `None` when
 /// `x` or the map is not finite.
-fn bound_state<const N: usize, const M: usize>(
+pub(super) fn bound_state<const N: usize, const M: usize>(
     x: &SVector<f64, N>,
     limit: f64,
     map: impl Fn(&SVector<f64, N>) -> Option<SVector<f64, M>>,

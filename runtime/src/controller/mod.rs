@@ -66,6 +66,10 @@
 //! `paper.rs`: eq (46)-(48); `full.rs`: the full law; `observed.rs`: its observer), J_θ⁻¹ (`jinverse.rs`), the catch-up
 //! blend (`blend.rs`), what it learns (`learning.rs`), and the end of every tick, one path
 //! for both (`limits.rs`: the driver limit, conditional integration, the integrator bound).
+//!
+//! **The pose law** ([`PoseController`], issue 26; docs/DESIGN.md 3e) is a controller of its
+//! own for arms whose tip is a frame ([`crate::PoseModel`]): the rigid-body PI on SO(3) with
+//! the full law's vibration part (`pose.rs`, its signals and settings `pose_signals.rs`).
 
 mod blend;
 mod ebar;
@@ -76,6 +80,8 @@ mod learning;
 mod limits;
 mod observed;
 mod paper;
+pub mod pose;
+mod pose_signals;
 mod settings;
 mod signals;
 
@@ -96,6 +102,9 @@ pub use self::settings::{
     SingularityPolicy, SlowAcceleration, DEFAULT_FULL_RADIUS, DEFAULT_GAUGE_SIGMA,
     DEFAULT_OBSERVED_LQ, DEFAULT_OBSERVED_RADIUS, DEFAULT_SINGULARITY_THRESHOLD, INTEGRATOR_SHARE,
     MAX_FULL_RADIUS, MIN_FULL_RADIUS, UNLIMITED_INTEGRATOR_LIMIT,
+};
+pub use self::pose::{
+    PoseCommand, PoseController, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState,
 };
 pub use self::signals::{Command, ControlError, Reference, Signal, State};
 /// The measurement of a tick (defined in [`crate::measurement`], which the estimator and the

@@ -181,6 +181,26 @@ pub fn import(urdf: &Urdf, opts: &ImportOptions) -> Result<Imported, UrdfError> 
         }
     );
     spec.tip = p.link_frame(p.tip);
+    if opts.pose {
+        // A pose task (issue 26): the tip is the frame, six task coordinates.
+        spec.pose = true;
+        spec.tip_comment = format!(
+            "The task: the pose (origin and rotation) of the frame of URDF link \"{}\"{}.",
+            robot.links[p.tip].name,
+            if opts.tip.is_none() {
+                ", the end of the longest chain (--tip LINK picks another)"
+            } else {
+                ""
+            }
+        );
+        if let Some(c) = spec.controller_comment.get_mut(1) {
+            *c = "1 for a rigid arm), one pole pair per deflection and the PI gains per task \
+                  coordinate (x, y, z, then the rotation vector's three)."
+                .into();
+        }
+        spec.kp = vec![8.0; 6];
+        spec.ki = vec![16.0; 6];
+    }
     Ok(Imported {
         spec,
         notes: p.notes.clone(),

@@ -30,6 +30,7 @@ pub fn import_with(
             "--name" => opts.name = Some(v.to_string()),
             "--tip" => opts.tip = Some(v.to_string()),
             "--beam-rotation" => opts.cayley = parse_beam_rotation(v)?,
+            "--task" => opts.pose = flebot_urdf::parse_task(v)?,
             other => panic!("flag {other} not handled here"),
         }
     }

@@ -39,6 +39,8 @@ pub const SHIPPED: &[(&str, &str, &[&str])] = &[
             "forearm_link=150",
             "--beam-rotation",
             "cayley",
+            "--task",
+            "pose",
             "--name",
             "ur5_flex",
         ],
