@@ -22,9 +22,14 @@ fn main() -> Result<(), flebot_codegen::Error> {
     // (`flebot import-urdf benches/peer/urdf/arm6.urdf`: its tip has 3 coordinates, so the
     // module has the model functions and no ArmModel impl) and a 3-joint spatial arm with its
     // upper arm made flexible (`models/arm3_flex.toml`, closed-loop in
-    // experiments/arm3-flex-trials.toml).
+    // experiments/arm3-flex-trials.toml), and the UR5 with its forearm flexible as a pose task
+    // (`models/ur5_flex.toml`, issue 26: the pose law's closed loop).
     if std::env::var_os("CARGO_FEATURE_IMPORTED").is_some() {
-        flebot_codegen::Config::new().compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
+        flebot_codegen::Config::new().compile_specs(&[
+            "arm6.toml",
+            "arm3_flex.toml",
+            "ur5_flex.toml",
+        ])?;
     }
     // With the `peer-arms` feature (not a default): the real robots of benches/peer/urdf.
     if std::env::var_os("CARGO_FEATURE_PEER_ARMS").is_some() {
@@ -32,7 +37,6 @@ fn main() -> Result<(), flebot_codegen::Error> {
             "ur5.toml",
             "panda.toml",
             "iiwa.toml",
-            "ur5_flex.toml",
             "panda_flex.toml",
         ])?;
     }

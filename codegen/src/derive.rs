@@ -461,7 +461,12 @@ fn pose_quantities(
             &alpha,
         ));
     }
-    let frame = cx.spec.chain.as_ref().map(|c| c.tip.clone()).unwrap_or_default();
+    let frame = cx
+        .spec
+        .chain
+        .as_ref()
+        .map(|c| c.tip.clone())
+        .unwrap_or_default();
     let name = format!("R_{frame}");
     let r: Vec<Id> = match cx.env.names.get(&name) {
         Some(Bound::Vector(v)) if v.len() == 9 => v.clone(),

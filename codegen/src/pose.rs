@@ -30,7 +30,11 @@ pub(crate) struct Pose {
 
 /// The angular rows of a rotation's Jacobian in the base frame (the spatial angular
 /// velocity): column k is `vee(∂R/∂q_k Rᵀ)`, since `[ω]× = Ṙ Rᵀ` (R row-major, 9 ids).
-pub(crate) fn spatial_angular_jacobian(g: &mut Graph, r: &[Id], diffs: &mut [Differentiator]) -> Mat {
+pub(crate) fn spatial_angular_jacobian(
+    g: &mut Graph,
+    r: &[Id],
+    diffs: &mut [Differentiator],
+) -> Mat {
     let rm = Mat::new(3, 3, r.to_vec());
     let rt = rm.transpose();
     let n_q = diffs.len();

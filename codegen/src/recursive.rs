@@ -994,7 +994,13 @@ impl Tree {
     /// link, so its angular velocity is its link's) and its angular acceleration at q̈ = 0,
     /// `R_l ω̇_l` with ω̇_l the link's bias acceleration (spatial and classical angular
     /// accelerations are the same; `d(R_l ω_l)/dt = R_l ω̇_l` since `ω × ω = 0`).
-    fn tip_rotation(&self, g: &mut Graph, world: &World, tip: &str, n_q: usize) -> (Vec<Id>, Mat, Vec<Id>) {
+    fn tip_rotation(
+        &self,
+        g: &mut Graph,
+        world: &World,
+        tip: &str,
+        n_q: usize,
+    ) -> (Vec<Id>, Mat, Vec<Id>) {
         let place = self.places[tip].clone();
         let mut j = Mat::zeros(g, 3, n_q);
         let Some(l) = place.link else {

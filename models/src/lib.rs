@@ -36,11 +36,19 @@ pub mod arm3_flex {
     flebot_runtime::include_model!("arm3_flex");
 }
 
+/// The UR5 with its forearm flexible, a pose task (`models/ur5_flex.toml`, issue 26): its tip
+/// is a frame, so the module implements `ArmModel` and `PoseModel` (the pose law,
+/// `flebot_runtime::controller::PoseController`).
+#[cfg(feature = "imported")]
+pub mod ur5_flex {
+    flebot_runtime::include_model!("ur5_flex");
+}
+
 /// The real robots imported from their URDFs (`benches/peer/urdf`, LICENSES.md there), with the
 /// `peer-arms` feature: UR5 (`models/ur5.toml`), Panda with its fingers locked
-/// (`models/panda.toml`), KUKA iiwa (`models/iiwa.toml`), and the UR5 and the Panda with their
-/// forearm flexible (`models/ur5_flex.toml`, `models/panda_flex.toml`). Model functions only (a
-/// 3-coordinate tip).
+/// (`models/panda.toml`), KUKA iiwa (`models/iiwa.toml`), and the Panda with its forearm
+/// flexible (`models/panda_flex.toml`). Model functions only (a 3-coordinate tip); the
+/// flexible UR5 is [`ur5_flex`] (default feature `imported`).
 #[cfg(feature = "peer-arms")]
 pub mod peer_arms {
     pub mod ur5 {
@@ -51,9 +59,6 @@ pub mod peer_arms {
     }
     pub mod iiwa {
         flebot_runtime::include_model!("iiwa");
-    }
-    pub mod ur5_flex {
-        flebot_runtime::include_model!("ur5_flex");
     }
     pub mod panda_flex {
         flebot_runtime::include_model!("panda_flex");

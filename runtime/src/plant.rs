@@ -572,7 +572,6 @@ impl<A: ArmModel<NR, NF>, const NR: usize, const NF: usize> Plant<A, NR, NF> {
         self.settings.ts / self.settings.integrator.steps() as f64
     }
 
-
     /// Energy of the true state (the elastic part scaled by the stiffness error).
     pub fn energy(&self) -> Energy {
         let mut e = energy(&self.model, &self.state);

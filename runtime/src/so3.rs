@@ -31,7 +31,10 @@ pub fn vee_skew(r: &Matrix3<f64>) -> Vector3<f64> {
 fn sinc_cosc(t: f64) -> (f64, f64) {
     let th = libm::sqrt(t);
     if th < SMALL {
-        (1.0 - t / 6.0 + t * t / 120.0, 0.5 - t / 24.0 + t * t / 720.0)
+        (
+            1.0 - t / 6.0 + t * t / 120.0,
+            0.5 - t / 24.0 + t * t / 720.0,
+        )
     } else {
         let h = libm::sin(0.5 * th);
         (libm::sin(th) / th, 2.0 * h * h / t)
@@ -138,7 +141,7 @@ mod tests {
             2.6,
             2.7,
             3.0,
-            3.14,
+            3.1,
             core::f64::consts::PI - 1e-9,
         ] {
             let phi = axis * th;
@@ -172,7 +175,10 @@ mod tests {
                 let rm = exp(&(phi - d));
                 let w = vee_skew(&(r.transpose() * (rp - rm))) / (2.0 * h);
                 let col = jr.column(k);
-                assert!((w - col).amax() < 1e-8, "φ = {phi}, column {k}: {w} vs {col}");
+                assert!(
+                    (w - col).amax() < 1e-8,
+                    "φ = {phi}, column {k}: {w} vs {col}"
+                );
             }
             assert!((jr * phi - phi).amax() < 1e-15);
         }

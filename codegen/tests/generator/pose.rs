@@ -136,8 +136,14 @@ fn ur5_flex_pose_jacobians_are_the_tip_frames_derivatives() {
     }
     eprintln!("ur5_flex pose: J vs differences {worst_j:.1e}, bias {worst_b:.1e}, |RᵀR − I| {worst_r:.1e}");
     assert!(worst_r < 1e-14, "R is not a rotation: {worst_r:e}");
-    assert!(worst_j < 1e-8, "pose Jacobian vs central differences: {worst_j:e}");
-    assert!(worst_b < 1e-7, "pose bias vs central differences: {worst_b:e}");
+    assert!(
+        worst_j < 1e-8,
+        "pose Jacobian vs central differences: {worst_j:e}"
+    );
+    assert!(
+        worst_b < 1e-7,
+        "pose bias vs central differences: {worst_b:e}"
+    );
 }
 
 #[test]
@@ -145,8 +151,16 @@ fn arm6_pose_terms_recursive_equal_lagrange() {
     let (path, text) = shipped("arm6.toml");
     let text = text
         .replacen("\n[chain]\n", "\n[chain]\ntask = \"pose\"\n", 1)
-        .replacen("KP = [8.0, 8.0, 8.0]", "KP = [8.0, 8.0, 8.0, 8.0, 8.0, 8.0]", 1)
-        .replacen("KI = [16.0, 16.0, 16.0]", "KI = [16.0, 16.0, 16.0, 16.0, 16.0, 16.0]", 1);
+        .replacen(
+            "KP = [8.0, 8.0, 8.0]",
+            "KP = [8.0, 8.0, 8.0, 8.0, 8.0, 8.0]",
+            1,
+        )
+        .replacen(
+            "KI = [16.0, 16.0, 16.0]",
+            "KI = [16.0, 16.0, 16.0, 16.0, 16.0, 16.0]",
+            1,
+        );
     let spec = load(&path, &text);
     assert!(spec.pose_task());
     let with = |p: DynamicsPath| {
@@ -177,10 +191,17 @@ fn arm6_pose_terms_recursive_equal_lagrange() {
 fn a_pose_task_needs_six_joints_and_a_known_word() {
     let (path, text) = shipped("arm3_flex.toml");
     let three = text.replacen("\n[chain]\n", "\n[chain]\ntask = \"pose\"\n", 1);
-    let e = flebot_model_spec::load(&path, &three).unwrap_err().to_string();
-    assert!(e.contains("6 task coordinates") && e.contains("3 joints"), "{e}");
+    let e = flebot_model_spec::load(&path, &three)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("6 task coordinates") && e.contains("3 joints"),
+        "{e}"
+    );
     let bad = text.replacen("\n[chain]\n", "\n[chain]\ntask = \"orientation\"\n", 1);
-    let e = flebot_model_spec::load(&path, &bad).unwrap_err().to_string();
+    let e = flebot_model_spec::load(&path, &bad)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("chain.task must be"), "{e}");
     // A position task is what no key says.
     let pos = text.replacen("\n[chain]\n", "\n[chain]\ntask = \"position\"\n", 1);

@@ -10,4 +10,5 @@ mod trials;
 
 mod controller;
 mod model_functions;
+mod pose;
 mod soak;

@@ -125,12 +125,23 @@ macro_rules! exercise {
             true
         });
         measure::<NR, NF>(c, "tip_position", |x| {
-            <Mo as flebot_runtime::TipModel<NR, NF>>::tip_position(&Mo::default(), &x.theta, &x.e, &mut p);
+            <Mo as flebot_runtime::TipModel<NR, NF>>::tip_position(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+                &mut p,
+            );
             black_box(&mut p);
             true
         });
         measure::<NR, NF>(c, "jacobians", |x| {
-            <Mo as flebot_runtime::TipModel<NR, NF>>::jacobians(&Mo::default(), &x.theta, &x.e, &mut jt, &mut je);
+            <Mo as flebot_runtime::TipModel<NR, NF>>::jacobians(
+                &Mo::default(),
+                &x.theta,
+                &x.e,
+                &mut jt,
+                &mut je,
+            );
             black_box((&mut jt, &mut je));
             true
         });

@@ -97,14 +97,14 @@ use crate::stiffness::StiffnessEstimator;
 use crate::{ControlInput, ControlModel, ControlTerms, ParamError};
 
 pub use self::full::FULL_EBAR_RATE_FILTER;
+pub use self::pose::{
+    PoseCommand, PoseController, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState,
+};
 pub use self::settings::{
     Ebar, FullLaw, GainLaw, Law, ObservedLaw, PaperLaw, Settings, SettingsBuilder, SettingsError,
     SingularityPolicy, SlowAcceleration, DEFAULT_FULL_RADIUS, DEFAULT_GAUGE_SIGMA,
     DEFAULT_OBSERVED_LQ, DEFAULT_OBSERVED_RADIUS, DEFAULT_SINGULARITY_THRESHOLD, INTEGRATOR_SHARE,
     MAX_FULL_RADIUS, MIN_FULL_RADIUS, UNLIMITED_INTEGRATOR_LIMIT,
-};
-pub use self::pose::{
-    PoseCommand, PoseController, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState,
 };
 pub use self::signals::{Command, ControlError, Reference, Signal, State};
 /// The measurement of a tick (defined in [`crate::measurement`], which the estimator and the

@@ -152,7 +152,9 @@ impl<const NR: usize> PoseInverse<NR> {
             (true, _) => chol,
             (false, SingularityPolicy::Error) => None,
             (false, SingularityPolicy::DampedLeastSquares { damping }) => {
-                Cholesky::<f64, Const<6>>::new(a + SMatrix::<f64, 6, 6>::identity() * (damping * damping))
+                Cholesky::<f64, Const<6>>::new(
+                    a + SMatrix::<f64, 6, 6>::identity() * (damping * damping),
+                )
             }
         };
         PoseInverse {

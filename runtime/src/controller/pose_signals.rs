@@ -330,7 +330,11 @@ pub(super) fn check_inputs<const NR: usize, const NF: usize>(
     finite(r.omega.as_slice(), PoseSignal::Omega)?;
     finite(r.alpha.as_slice(), PoseSignal::Alpha)?;
     range(m.e.as_slice(), PoseSignal::E, s.max_deflection)?;
-    range(m.theta_dot.as_slice(), PoseSignal::ThetaDot, s.max_joint_rate)?;
+    range(
+        m.theta_dot.as_slice(),
+        PoseSignal::ThetaDot,
+        s.max_joint_rate,
+    )?;
     let defect = crate::so3::rotation_defect(&r.r);
     if !(defect <= s.rotation_tolerance) {
         return Err(PoseError::NotARotation {

@@ -195,11 +195,15 @@ pub fn import(urdf: &Urdf, opts: &ImportOptions) -> Result<Imported, UrdfError> 
         );
         if let Some(c) = spec.controller_comment.get_mut(1) {
             *c = "1 for a rigid arm), one pole pair per deflection and the PI gains per task \
-                  coordinate (x, y, z, then the rotation vector's three)."
+                  coordinate (x, y, z, then the rotation vector's three): (s + 8)^2, critically \
+                  damped at 8 rad/s."
                 .into();
         }
-        spec.kp = vec![8.0; 6];
-        spec.ki = vec![16.0; 6];
+        // Measured on the flexible UR5 (tests/control/pose_law.rs): the position task's
+        // (8, 16) leaves 1.3 mm and 1.7 mrad at the end of a 3 s motion with these drivers
+        // (their velocity loop is slow: Ψ Ω of 10 V at stall and no-load speed).
+        spec.kp = vec![16.0; 6];
+        spec.ki = vec![64.0; 6];
     }
     Ok(Imported {
         spec,
