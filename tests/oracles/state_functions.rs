@@ -3,7 +3,7 @@
 //! `generated_compiles` and `random_specs` call each of them, so a new entry in the table is
 //! covered there without editing either test.
 
-use flebot_runtime::functions::{FunctionDesc, FUNCTIONS};
+use flebot_runtime::functions::{FunctionDesc, Part, FUNCTIONS};
 
 /// The short names the scratch programs give the state's arguments.
 fn short(input: &str) -> Option<&'static str> {
@@ -16,10 +16,13 @@ fn short(input: &str) -> Option<&'static str> {
     }
 }
 
-/// The table's functions whose inputs are all of the state, in the table's order.
+/// The table's functions whose inputs are all of the state, in the table's order, but a pose
+/// task's (the scratch crates' specs have a point tip; the pose entries are checked in
+/// `codegen/tests/generator/pose.rs` and `tests/control/pose_law.rs`).
 pub fn of_the_state() -> Vec<&'static FunctionDesc> {
     FUNCTIONS
         .iter()
+        .filter(|f| f.part != Part::Pose)
         .filter(|f| f.inputs.iter().all(|i| short(i.name).is_some()))
         .collect()
 }
