@@ -842,8 +842,20 @@ fn assemble(
 
 /// Derive every quantity of a spec: one function per entry of the table
 /// ([`flebot_runtime::functions::FUNCTIONS`]) that this spec has.
+///
+/// Within the default budget ([`crate::budget`]): a model too large to derive and emit
+/// ends in a budget error ([`crate::budget::derive`] returns it typed).
 pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
-    let mut g = Graph::new();
+    crate::budget::derive(spec, opts, Default::default()).map_err(Into::into)
+}
+
+/// [`derive`] on a graph whose growth is charged to `meter` ([`crate::budget`]).
+pub(crate) fn derive_metered(
+    spec: &Spec,
+    opts: &Options,
+    meter: Option<std::sync::Arc<crate::budget::Meter>>,
+) -> Result<Model, DeriveError> {
+    let mut g = Graph::metered(meter);
     let coords = Coords::declare(&mut g, spec);
     let mut env: Env = base_env(&mut g, spec, &coords, &opts.symbolic);
     env.bind_all(&mut g, &spec.definitions);

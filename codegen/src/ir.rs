@@ -3,7 +3,11 @@
 //! elimination for free). Constructors fold constants and apply a few rewrites that only ever
 //! make an expression smaller (x + 0, x * 1, x * 0, -(-x), c1 * (c2 * x), ...).
 
+use std::sync::Arc;
+
 use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
+
+use crate::budget::Meter;
 
 /// A node's index in the arena.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -125,6 +129,9 @@ pub struct Graph {
     /// rewrite stops when it reaches [`REWRITE_BUDGET`], so that a large arm's derivation
     /// stays fast (its code is then less lean, never wrong).
     pub rewrite_work: usize,
+    /// The derivation's budget (crate::budget): when it is exhausted the graph stops growing
+    /// and every node asked for is the constant 0.
+    meter: Option<Arc<Meter>>,
 }
 
 /// Term operations the polynomial rewrite may do in one derivation (FLEBOT II's derivation
@@ -148,6 +155,32 @@ fn bits(x: f64) -> u64 {
 impl Graph {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// A graph whose growth and traversals are charged to `meter` (none: unbounded).
+    pub fn metered(meter: Option<Arc<Meter>>) -> Self {
+        Graph {
+            meter,
+            ..Self::default()
+        }
+    }
+
+    /// Charge this graph's growth to `meter` from now on (none: unbounded).
+    pub fn set_meter(&mut self, meter: Option<Arc<Meter>>) {
+        self.meter = meter;
+    }
+
+    /// Charge `units` of work done on this graph outside its constructors (a rewrite's term
+    /// operations, a traversal's visits) to its budget.
+    pub fn charge(&self, units: u64) {
+        if let Some(m) = &self.meter {
+            m.charge(units, self.nodes.len());
+        }
+    }
+
+    /// Whether the graph stopped growing because its budget is exhausted.
+    pub fn out_of_budget(&self) -> bool {
+        self.meter.as_ref().is_some_and(|m| m.tripped().is_some())
     }
 
     pub fn len(&self) -> usize {
@@ -190,12 +223,30 @@ impl Graph {
     }
 
     fn intern(&mut self, n: Node) -> Id {
+        if let Some(m) = &self.meter {
+            if !m.charge(1, self.nodes.len()) {
+                return self.stopped();
+            }
+        }
         if let Some(&id) = self.memo.get(&n) {
             return id;
         }
         let id = Id(self.nodes.len() as u32);
         self.nodes.push(n);
         self.memo.insert(n, id);
+        id
+    }
+
+    /// The one node of a graph out of budget: the constant 0 (built once past the limit).
+    #[cold]
+    fn stopped(&mut self) -> Id {
+        let z = Node::Const(0);
+        if let Some(&id) = self.memo.get(&z) {
+            return id;
+        }
+        let id = Id(self.nodes.len() as u32);
+        self.nodes.push(z);
+        self.memo.insert(z, id);
         id
     }
 
@@ -473,6 +524,9 @@ impl Graph {
             stack.extend(self.nodes[id.index()].children());
         }
         out.sort_unstable();
+        if let Some(m) = &self.meter {
+            m.charge(out.len() as u64, self.nodes.len());
+        }
         out
     }
 

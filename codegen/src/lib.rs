@@ -10,6 +10,7 @@
 //! It is not a general computer-algebra system: no simplification beyond folding, local
 //! rewrites and hash-consing, and no control flow in generated code except pivot guards.
 
+pub mod budget;
 pub mod comments;
 pub mod derive;
 pub mod diff;
@@ -56,6 +57,8 @@ pub enum Error {
     Derive(derive::DeriveError),
     /// Emission failed.
     Emit(emit::EmitError),
+    /// The model is too large for the derivation's or the emission's budget ([`budget`]).
+    Budget(budget::BudgetError),
     /// A [`Config`] setting is wrong (a variant names no parameter, `OUT_DIR` unset, …).
     Config(String),
     /// Reading a spec or writing a module failed.
@@ -71,6 +74,7 @@ impl std::fmt::Display for Error {
             Error::Spec(e) => write!(f, "{e}"),
             Error::Derive(e) => write!(f, "model: {e}"),
             Error::Emit(e) => write!(f, "emission: {e}"),
+            Error::Budget(e) => write!(f, "model: {e}"),
             Error::Config(e) => write!(f, "flebot-codegen configuration: {e}"),
             Error::Io { path, source } => write!(f, "{}: {source}", path.display()),
         }
@@ -120,6 +124,8 @@ pub struct Config {
     runtime: Option<Vec<String>>,
     /// None: the spec's `chain.dynamics` (recursive wherever it applies).
     dynamics: Option<flebot_model_spec::DynamicsPath>,
+    /// The derivation's and emission's limits ([`budget`]).
+    budget: budget::Budget,
 }
 
 impl Default for Config {
@@ -139,7 +145,15 @@ impl Config {
             variants: Vec::new(),
             runtime: None,
             dynamics: None,
+            budget: budget::Budget::default(),
         }
+    }
+
+    /// The work and memory limits of each spec's derivation and emission (default:
+    /// [`budget::Budget::default`]); past one, generation ends in [`Error::Budget`].
+    pub fn budget(&mut self, budget: budget::Budget) -> &mut Self {
+        self.budget = budget;
+        self
     }
 
     /// Derive the dynamics of every `[chain]` spec this way, whatever its `chain.dynamics`
@@ -272,7 +286,11 @@ impl Config {
             }
             _ => spec,
         };
-        let mut model = derive(spec, &opts).map_err(Error::Derive)?;
+        let mut model = budget::derive(spec, &opts, self.budget).map_err(|f| match f {
+            budget::Failure::Derive(e) => Error::Derive(e),
+            budget::Failure::Budget(e) => Error::Budget(e),
+        })?;
+        budget::check_emission(spec, &model, self.budget).map_err(Error::Budget)?;
         let (code, op_counts) = self.emit(spec, &mut model, origin)?;
         Ok(Generated {
             code,

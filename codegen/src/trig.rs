@@ -463,8 +463,11 @@ fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) 
         limit: EXPAND_BUDGET.min(crate::ir::REWRITE_BUDGET.saturating_sub(g.rewrite_work)),
     };
     let polys = ex.polys(roots);
+    let ex_nodes = ex.memo.len() as u64;
     let work = ex.work;
     g.rewrite_work = g.rewrite_work.saturating_add(work);
+    // A term operation costs a few ns, a tenth of a node built or visited.
+    g.charge(work as u64 / 16 + ex_nodes);
     let reduced: Vec<Option<Poly>> = polys
         .iter()
         .map(|p| p.as_ref().and_then(|p| reduce(g, p)))
@@ -475,7 +478,9 @@ fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) 
     // Two candidate forms per root: nested, and the flat sum of the older rewrite.
     let mut best: Vec<Id> = roots.to_vec();
     let with_fixed = |v: &[Id]| -> Vec<Id> { v.iter().chain(fixed).copied().collect() };
-    let mut best_cost = Live::new(g, &with_fixed(&best)).cost;
+    let first = Live::new(g, &with_fixed(&best));
+    g.charge(first.visits);
+    let mut best_cost = first.cost;
     for build in [rebuild_horner as fn(&mut Graph, &Poly) -> Id, rebuild_flat] {
         let cand: Vec<Id> = roots
             .iter()
@@ -486,7 +491,9 @@ fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) 
             continue;
         }
         // All rewritten, then entry by entry whichever of the two forms is cheaper overall.
-        let mut cur = if Live::new(g, &with_fixed(&cand)).cost < best_cost {
+        let all = Live::new(g, &with_fixed(&cand));
+        g.charge(all.visits);
+        let mut cur = if all.cost < best_cost {
             cand.clone()
         } else {
             best.clone()
@@ -507,6 +514,7 @@ fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) 
                 live.add(g, cur[i]);
             }
         }
+        g.charge(live.visits);
         if live.cost < best_cost {
             best = cur;
             best_cost = live.cost;
@@ -541,6 +549,8 @@ pub fn cost(g: &Graph, roots: &[Id]) -> usize {
 struct Live {
     count: HashMap<Id, u32>,
     cost: usize,
+    /// Nodes visited so far (charged to the derivation's budget, crate::budget).
+    visits: u64,
 }
 
 impl Live {
@@ -548,6 +558,7 @@ impl Live {
         let mut l = Live {
             count: HashMap::default(),
             cost: 0,
+            visits: 0,
         };
         for &r in roots {
             l.add(g, r);
@@ -557,6 +568,7 @@ impl Live {
     fn add(&mut self, g: &Graph, root: Id) {
         let mut stack = vec![root];
         while let Some(id) = stack.pop() {
+            self.visits += 1;
             let c = self.count.entry(id).or_insert(0);
             *c += 1;
             if *c == 1 {
@@ -568,6 +580,7 @@ impl Live {
     fn remove(&mut self, g: &Graph, root: Id) {
         let mut stack = vec![root];
         while let Some(id) = stack.pop() {
+            self.visits += 1;
             let Some(c) = self.count.get_mut(&id) else {
                 continue;
             };

@@ -36,6 +36,9 @@ pub mod limits {
     pub const MAX_POW_EXPONENT: i32 = 64;
     /// Most frames (joints, fixed frames and beams) in a `[chain]`.
     pub const MAX_CHAIN_FRAMES: usize = 256;
+    /// Most coordinates (joints and deflections together): a pre-check of the derivation's
+    /// size (flebot-codegen's budget bounds its work and memory).
+    pub const MAX_COORDINATES: usize = 128;
 }
 
 pub use diag::{Diagnostic, ErrorKind, Severity, Source, Span, SpecError, TextSpan};

@@ -1,6 +1,6 @@
 //! URDF names made the spec's identifiers, and the one scope they are given out in.
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 
 /// Rust keywords and the spec's function names: a name of the spec can be none of them.
 const RESERVED: &[&str] = &[
@@ -36,6 +36,10 @@ pub fn identifier(raw: &str) -> String {
 #[derive(Default)]
 pub struct Namer {
     used: HashSet<String>,
+    /// Per base, the first suffix not yet tried: names are only ever added, so a suffix
+    /// found taken stays taken, and many names that sanitise alike cost linear time, not
+    /// quadratic.
+    next: HashMap<(String, bool), usize>,
 }
 
 impl Namer {
@@ -47,10 +51,15 @@ impl Namer {
                     && (used.contains(&format!("o_{n}")) || used.contains(&format!("R_{n}"))))
         };
         let mut name = base.to_string();
-        let mut k = 2;
-        while !free(&name, &self.used) {
+        if !free(&name, &self.used) {
+            let key = (base.to_string(), frame);
+            let mut k = self.next.get(&key).copied().unwrap_or(2);
             name = format!("{base}_{k}");
-            k += 1;
+            while !free(&name, &self.used) {
+                k += 1;
+                name = format!("{base}_{k}");
+            }
+            self.next.insert(key, k + 1);
         }
         if frame {
             self.used.insert(format!("o_{name}"));

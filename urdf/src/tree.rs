@@ -113,16 +113,36 @@ impl Tree {
             parent,
             root,
         };
-        // Every link must reach the root: a cycle of joints away from it is a loop.
-        for start in 0..n {
-            if tree.path_to(start).is_none() {
-                return Err(not_tree(format!(
-                    "the joints above link `{}` form a loop",
-                    robot.links[start].name
-                )));
-            }
+        // Every link must reach the root: a cycle of joints away from it is a loop. One walk
+        // down from the root (not a walk up from every link: a long chain would make that
+        // quadratic).
+        let depth = tree.depths();
+        if let Some(start) = (0..n).find(|&l| depth[l].is_none()) {
+            return Err(not_tree(format!(
+                "the joints above link `{}` form a loop",
+                robot.links[start].name
+            )));
         }
         Ok(tree)
+    }
+
+    /// Per link, the joints between it and the root (`None` for a link the root does not
+    /// reach: it hangs below a loop), in one walk down the tree.
+    fn depths(&self) -> Vec<Option<usize>> {
+        let mut depth = vec![None; self.parent_joint.len()];
+        depth[self.root] = Some(0);
+        let mut stack = vec![self.root];
+        while let Some(l) = stack.pop() {
+            let d = depth[l].unwrap_or(0);
+            for &j in &self.children[l] {
+                let c = self.child[j];
+                if depth[c].is_none() {
+                    depth[c] = Some(d + 1);
+                    stack.push(c);
+                }
+            }
+        }
+        depth
     }
 
     /// The joints from the root down to `link`, root first (`None` on a loop).
@@ -144,12 +164,21 @@ impl Tree {
     /// ones) between it and the root, then the most joints of any kind, then the first in
     /// document order.
     pub fn default_tip(&self, counts: &dyn Fn(usize) -> bool) -> usize {
+        // Each link's key from its parent's, top down (one pass, not a path per link).
+        let n = self.parent_joint.len();
+        let mut key: Vec<(usize, usize)> = vec![(0, 0); n];
+        let mut stack = vec![self.root];
+        while let Some(l) = stack.pop() {
+            for &j in &self.children[l] {
+                let c = self.child[j];
+                key[c] = (key[l].0 + usize::from(counts(j)), key[l].1 + 1);
+                stack.push(c);
+            }
+        }
         let mut best = (self.root, (0usize, 0usize));
-        for l in 0..self.parent_joint.len() {
-            let path = self.path_to(l).unwrap_or_default();
-            let key = (path.iter().filter(|&&j| counts(j)).count(), path.len());
-            if key > best.1 {
-                best = (l, key);
+        for (l, &k) in key.iter().enumerate() {
+            if k > best.1 {
+                best = (l, k);
             }
         }
         best.0

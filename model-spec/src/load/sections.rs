@@ -88,6 +88,21 @@ pub(super) fn coordinates(cx: &mut Cx, root: &DeTable<'_>) -> Coordinates {
     if let Some((names, n)) = coordinate_list(cx, t, ks, "deflections") {
         (out.deflections, out.n_f) = (names, n);
     }
+    // A pre-check of the derivation's size, before any work: the derivation's own budget
+    // (flebot-codegen's `budget`) bounds the rest.
+    let max = crate::limits::MAX_COORDINATES;
+    if out.n_r + out.n_f > max {
+        cx.error_help(
+            ErrorKind::Limit,
+            ks,
+            format!(
+                "{} joints and {} deflections: at most {max} coordinates",
+                out.n_r, out.n_f
+            ),
+            "the derivation's work grows with a high power of the coordinates; lock joints or \
+             drop deflections (README \"Limits and failure behaviour\")",
+        );
+    }
     out
 }
 

@@ -117,10 +117,15 @@ fn locks(
     opts: &ImportOptions,
 ) -> Result<(Vec<Option<Locked>>, Vec<String>), UrdfError> {
     let joints = &urdf.robot.joints;
+    let index: std::collections::HashMap<&str, usize> = joints
+        .iter()
+        .enumerate()
+        .map(|(k, j)| (j.name.as_str(), k))
+        .collect();
     let find = |flag: &str, name: &str| {
-        joints
-            .iter()
-            .position(|j| j.name == name)
+        index
+            .get(name)
+            .copied()
             .ok_or_else(|| UrdfError::UnknownJoint {
                 flag: flag.to_string(),
                 joint: name.to_string(),
@@ -173,21 +178,44 @@ fn locks(
             why: format!("{flag} ({} {unit})", num(v)),
         });
     }
-    // A mimic joint follows its leader: locked with it (q = multiplier q_leader + offset).
+    // A mimic joint follows its leader: locked with it (q = multiplier q_leader + offset),
+    // down chains of mimics, in one walk from the locked joints (each joint's followers in
+    // document order).
+    let mut followers: Vec<Vec<usize>> = vec![Vec::new(); joints.len()];
+    for (j, joint) in joints.iter().enumerate() {
+        if let Some(m) = &joint.mimic {
+            let leader = find(&format!("joint `{}` <mimic joint>", joint.name), &m.joint)?;
+            followers[leader].push(j);
+        }
+    }
     let mut notes = Vec::new();
-    loop {
-        let mut changed = false;
-        for (j, joint) in joints.iter().enumerate() {
-            let Some(m) = &joint.mimic else { continue };
+    let mut queue: std::collections::VecDeque<usize> =
+        (0..joints.len()).filter(|&j| locked[j].is_some()).collect();
+    while let Some(leader) = queue.pop_front() {
+        let lv = locked[leader].as_ref().map_or(0.0, |l| l.value);
+        for &j in &followers[leader] {
             if locked[j].is_some() {
                 continue;
             }
-            let leader = find(&format!("joint `{}` <mimic joint>", joint.name), &m.joint)?;
-            let Some(lv) = locked[leader].as_ref().map(|l| l.value) else {
-                continue;
-            };
+            let joint = &joints[j];
+            let Some(m) = &joint.mimic else { continue };
             let (k, o) = (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
             let v = k * lv + o;
+            if !v.is_finite() {
+                return Err(UrdfError::BadElement {
+                    at: urdf.at(&opts.path, "joint", &joint.name),
+                    message: format!(
+                        "<mimic joint=\"{}\" multiplier=\"{}\" offset=\"{}\">: the locked \
+                         value {} * {} + {} is not finite",
+                        m.joint,
+                        num(k),
+                        num(o),
+                        num(k),
+                        num(lv),
+                        num(o)
+                    ),
+                });
+            }
             let why = format!(
                 "its <mimic joint=\"{}\"> (q = {} q_{} + {}) with `{}` locked at {}",
                 m.joint,
@@ -203,10 +231,7 @@ fn locks(
                 num(v)
             ));
             locked[j] = Some(Locked { value: v, why });
-            changed = true;
-        }
-        if !changed {
-            break;
+            queue.push_back(j);
         }
     }
     Ok((locked, notes))
@@ -218,7 +243,9 @@ fn check_kinds(urdf: &Urdf, path: &str, locked: &[Option<Locked>]) -> Result<(),
         if locked[j].is_some() {
             continue;
         }
-        let at = urdf.at(path, "joint", &joint.name);
+        // Where the joint is, found only for an error (a scan of the text per joint would
+        // make a long URDF quadratic).
+        let at = || urdf.at(path, "joint", &joint.name);
         let t = &joint.joint_type;
         if !matches!(t, JointType::Fixed) && !is_revolute(t) {
             let hint = if matches!(t, JointType::Prismatic) {
@@ -230,14 +257,14 @@ fn check_kinds(urdf: &Urdf, path: &str, locked: &[Option<Locked>]) -> Result<(),
                 String::new()
             };
             return Err(UrdfError::UnsupportedJoint {
-                at,
+                at: at(),
                 kind: kind_name(t).to_string(),
                 hint,
             });
         }
         if let (Some(m), true) = (&joint.mimic, is_revolute(t)) {
             return Err(UrdfError::BadElement {
-                at,
+                at: at(),
                 message: format!(
                     "<mimic joint=\"{}\">: it moves with joint `{}`, which a spec's independent \
                      coordinates cannot say; lock the leader (--lock {}[=VALUE]: this joint then \
