@@ -33,13 +33,22 @@ fn xml(s: &str) -> String {
         .replace('\'', "&apos;")
 }
 
-/// A comment's text: no `--` (not allowed inside an XML comment), one line.
+/// A comment's text: one line, no `--` (not allowed inside an XML comment: a space goes
+/// between two dashes, so that `---` cannot leave one), and no `-` at its end (which would
+/// make `--->`).
 fn comment(s: &str) -> String {
-    let one: String = s
-        .chars()
-        .map(|c| if c.is_control() { ' ' } else { c })
-        .collect();
-    one.replace("--", "- -")
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        let c = if c.is_control() { ' ' } else { c };
+        if c == '-' && out.ends_with('-') {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    if out.ends_with('-') {
+        out.push(' ');
+    }
+    out
 }
 
 fn nums(v: &[f64]) -> String {

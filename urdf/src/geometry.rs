@@ -70,7 +70,39 @@ pub fn apply(a: &M3, v: V3) -> V3 {
 /// `v` normalised, or `None` when it has no direction.
 pub fn unit(v: V3) -> Option<V3> {
     let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    (n > 1e-12 && n.is_finite()).then(|| v.map(|x| x / n))
+    if n > 1e-12 && n.is_finite() {
+        return Some(v.map(|x| x / n));
+    }
+    // Beyond the range where the squares are exact enough (1e200 overflows, 1e-300
+    // underflows): scaled by the largest entry first.
+    let big = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if !(big > 0.0 && big.is_finite()) {
+        return None;
+    }
+    let s = v.map(|x| x / big);
+    let n = s.iter().map(|x| x * x).sum::<f64>().sqrt();
+    Some(s.map(|x| x / n))
+}
+
+/// The eigenvalues of a symmetric 3×3 matrix, ascending (the trigonometric closed form).
+pub fn symmetric_eigenvalues(a: &M3) -> V3 {
+    let p1 = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
+    let q = (a[0][0] + a[1][1] + a[2][2]) / 3.0;
+    if p1 == 0.0 {
+        let mut d = [a[0][0], a[1][1], a[2][2]];
+        d.sort_by(f64::total_cmp);
+        return d;
+    }
+    let p2 = (a[0][0] - q).powi(2) + (a[1][1] - q).powi(2) + (a[2][2] - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    let b: M3 = [0, 1, 2].map(|i| [0, 1, 2].map(|j| (a[i][j] - if i == j { q } else { 0.0 }) / p));
+    let det = b[0][0] * (b[1][1] * b[2][2] - b[1][2] * b[2][1])
+        - b[0][1] * (b[1][0] * b[2][2] - b[1][2] * b[2][0])
+        + b[0][2] * (b[1][0] * b[2][1] - b[1][1] * b[2][0]);
+    let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+    let hi = q + 2.0 * p * phi.cos();
+    let lo = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
+    [lo, 3.0 * q - hi - lo, hi]
 }
 
 /// A frame's pose in another: x_parent = r · x_child + p.
@@ -177,6 +209,17 @@ mod tests {
             &matmul(&axis_angle(u, 0.4), &axis_angle(u, -0.4)),
             &IDENTITY
         ));
+    }
+
+    #[test]
+    fn eigenvalues_of_a_rotated_diagonal() {
+        let r = rpy_matrix([0.3, -0.7, 1.1]);
+        let d = [[1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 4.0]];
+        let a = matmul(&matmul(&r, &d), &transpose(&r));
+        let e = symmetric_eigenvalues(&a);
+        for (x, want) in e.iter().zip([1.0, 2.0, 4.0]) {
+            assert!((x - want).abs() < 1e-12, "{e:?}");
+        }
     }
 
     #[test]

@@ -36,6 +36,12 @@ use std::path::Path;
 /// `<limit effort>` at stall and its `<limit velocity>` at no load.
 pub const DRIVER_VOLTS: f64 = 10.0;
 
+/// The range of a beam's tip stiffness an import admits (3 EI/L^3 in N/m, GJ/L in N·m/rad).
+pub const BEAM_STIFFNESS: (f64, f64) = (1e-6, 1e12);
+
+/// Most frames (joints, fixed frames, beams) of an imported chain: the spec's limit.
+pub const MAX_FRAMES: usize = flebot_model_spec::limits::MAX_CHAIN_FRAMES;
+
 /// Where in the URDF something is: the element (`joint `j2``), and its line when known.
 #[derive(Clone, Debug, PartialEq)]
 pub struct At {
@@ -87,6 +93,9 @@ pub enum UrdfError {
     BadElement { at: At, message: String },
     /// `export-urdf` of a spec without a `[chain]`, or with something URDF cannot say.
     Export { spec: String, message: String },
+    /// The spec the import built does not load (a bug of the import: every URDF it cannot
+    /// say should have been refused with its reason before).
+    Unsound { path: String, message: String },
     /// The output cannot be written (nothing is left behind).
     Write { path: String, message: String },
 }
@@ -124,6 +133,11 @@ impl std::fmt::Display for UrdfError {
             UrdfError::BadElement { at, message } => write!(f, "{at}: {message}"),
             UrdfError::Export { spec, message } => write!(f, "{spec}: export-urdf: {message}"),
             UrdfError::Write { path, message } => write!(f, "{path}: cannot write: {message}"),
+            UrdfError::Unsound { path, message } => write!(
+                f,
+                "{path}: import-urdf built a spec that does not load, and wrote nothing (a bug \
+                 of import-urdf, please report it with the URDF): {message}"
+            ),
         }
     }
 }

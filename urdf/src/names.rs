@@ -12,12 +12,19 @@ const RESERVED: &[&str] = &[
     "cos", "tan", "sqrt", "exp", "ln", "pow", "powi", "base",
 ];
 
+/// Longest identifier made of a URDF name, bytes: the names made from it (`o_`, `R_`,
+/// `Omega_`, `_unalign`, a `_2` suffix, …) then stay within the spec's 64-byte limit
+/// (`flebot_model_spec::limits::MAX_TOKEN_BYTES`); a longer name is cut (the URDF name is
+/// kept in the spec's comments and sources, and the scope makes the cut names distinct).
+pub const MAX_IDENTIFIER_BYTES: usize = 36;
+
 /// A URDF name made an identifier of the spec: letters, digits and `_`, not starting with a
-/// digit, not a keyword (a `_` is appended).
+/// digit, not a keyword (a `_` is appended), at most [`MAX_IDENTIFIER_BYTES`].
 pub fn identifier(raw: &str) -> String {
     let mut s: String = raw
         .chars()
         .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .take(MAX_IDENTIFIER_BYTES)
         .collect();
     if s.is_empty() || s == "_" {
         s = "unnamed".into();

@@ -95,12 +95,165 @@ pub fn parse(name: &str, text: &str) -> Result<Urdf, UrdfError> {
             "elements nested deeper than {MAX_XML_DEPTH} levels (at byte {at})"
         )));
     }
-    let robot = urdf_rs::read_from_string(text).map_err(|e| malformed(e.to_string()))?;
+    if let Some(why) = not_urdf(text) {
+        return Err(malformed(why));
+    }
+    let robot = urdf_rs::read_from_string(text).map_err(|e| {
+        // The reader's message names no element, attribute or line: a scan of the numbers
+        // does, when one of them is what it stumbled on.
+        malformed(bad_number(text).unwrap_or_else(|| e.to_string()))
+    })?;
     Ok(Urdf {
         name: name.to_string(),
         robot,
         text: text.to_string(),
     })
+}
+
+/// The root element's name and the text's first bytes after it, skipping the XML
+/// declaration, comments, processing instructions and the doctype.
+fn root_element(text: &str) -> Option<(&str, usize)> {
+    let mut rest = text.trim_start_matches('\u{feff}');
+    let base = text.len() - rest.len();
+    loop {
+        rest = rest.trim_start();
+        if let Some(r) = rest.strip_prefix("<!--") {
+            rest = &r[r.find("-->")? + 3..];
+        } else if rest.starts_with("<?") || rest.starts_with("<!") {
+            rest = &rest[rest.find('>')? + 1..];
+        } else if let Some(r) = rest.strip_prefix('<') {
+            let end = r
+                .find(|c: char| c.is_whitespace() || c == '>' || c == '/')
+                .unwrap_or(r.len());
+            return Some((&r[..end], base + (text.len() - base - r.len())));
+        } else {
+            return None;
+        }
+    }
+}
+
+/// Why the text is not a URDF the reader can take, when its root says so: an unexpanded
+/// xacro file, or another XML document.
+fn not_urdf(text: &str) -> Option<String> {
+    // Expanded URDFs keep the namespace declaration: only its elements mark a xacro file.
+    let xacro = text.contains("<xacro:");
+    match root_element(text) {
+        None if text.trim().is_empty() => {
+            Some("the file is empty: a URDF is a <robot> element".into())
+        }
+        None => Some("no XML element: a URDF is a <robot> element".into()),
+        Some(("robot", _)) if xacro => Some(
+            "an unexpanded xacro file (it has <xacro:...> elements): expand it \
+             first, `xacro FILE.urdf.xacro > FILE.urdf`, and import that"
+                .into(),
+        ),
+        Some(("robot", _)) => None,
+        Some((root, at)) => Some(format!(
+            "line {}: the root element is <{root}>, not <robot>: not a URDF{}",
+            line_at(text, at),
+            if root == "sdf" {
+                " (an SDF file: convert it to URDF first)"
+            } else if root.starts_with("xacro") {
+                " (a xacro file: expand it first, `xacro FILE > FILE.urdf`)"
+            } else {
+                ""
+            }
+        )),
+    }
+}
+
+fn line_at(text: &str, byte: usize) -> usize {
+    text[..byte.min(text.len())].matches('\n').count() + 1
+}
+
+/// The numeric attributes of the elements the import reads: element, attribute, how many
+/// numbers.
+const NUMBERS: &[(&str, &str, usize)] = &[
+    ("origin", "xyz", 3),
+    ("origin", "rpy", 3),
+    ("axis", "xyz", 3),
+    ("mass", "value", 1),
+    ("inertia", "ixx", 1),
+    ("inertia", "ixy", 1),
+    ("inertia", "ixz", 1),
+    ("inertia", "iyy", 1),
+    ("inertia", "iyz", 1),
+    ("inertia", "izz", 1),
+    ("limit", "lower", 1),
+    ("limit", "upper", 1),
+    ("limit", "effort", 1),
+    ("limit", "velocity", 1),
+    ("mimic", "multiplier", 1),
+    ("mimic", "offset", 1),
+    ("dynamics", "damping", 1),
+    ("dynamics", "friction", 1),
+    ("box", "size", 3),
+    ("cylinder", "radius", 1),
+    ("cylinder", "length", 1),
+    ("sphere", "radius", 1),
+    ("mesh", "scale", 3),
+    ("color", "rgba", 4),
+];
+
+/// The first numeric attribute (of [`NUMBERS`]) that does not hold its numbers, with its
+/// line, element and attribute: `line 12: <origin xyz="0 0">: expected 3 numbers, found 2`.
+fn bad_number(text: &str) -> Option<String> {
+    let mut from = 0;
+    while let Some(k) = text[from..].find('<') {
+        let start = from + k;
+        from = start + 1;
+        let rest = &text[start + 1..];
+        let name_end = rest
+            .find(|c: char| c.is_whitespace() || c == '>' || c == '/')
+            .unwrap_or(rest.len());
+        let element = &rest[..name_end];
+        if !NUMBERS.iter().any(|(e, _, _)| *e == element) {
+            continue;
+        }
+        let tag = &rest[..rest.find('>').unwrap_or(rest.len())];
+        for &(e, attr, n) in NUMBERS.iter().filter(|(e, _, _)| *e == element) {
+            let Some(value) = attribute(tag, attr) else {
+                continue;
+            };
+            let parts: Vec<&str> = value.split_whitespace().collect();
+            let where_ = format!("line {}: <{e} {attr}=\"{value}\">", line_at(text, start));
+            if parts.len() != n {
+                return Some(format!(
+                    "{where_}: expected {n} number{}, found {}",
+                    if n == 1 { "" } else { "s" },
+                    parts.len()
+                ));
+            }
+            if let Some(p) = parts.iter().find(|p| p.parse::<f64>().is_err()) {
+                return Some(format!("{where_}: `{p}` is not a number"));
+            }
+        }
+    }
+    None
+}
+
+/// The value of `name="…"` (or `'…'`) in a start tag's text.
+fn attribute<'t>(tag: &'t str, name: &str) -> Option<&'t str> {
+    let mut from = 0;
+    while let Some(k) = tag[from..].find(name) {
+        let at = from + k;
+        from = at + name.len();
+        let before_ok = tag[..at].ends_with(|c: char| c.is_whitespace());
+        let after = tag[from..].trim_start();
+        let Some(after) = after.strip_prefix('=') else {
+            continue;
+        };
+        let after = after.trim_start();
+        let Some(q) = after.chars().next().filter(|c| *c == '"' || *c == '\'') else {
+            continue;
+        };
+        if !before_ok {
+            continue;
+        }
+        let body = &after[1..];
+        return body.find(q).map(|e| &body[..e]);
+    }
+    None
 }
 
 /// The byte offset where element nesting first exceeds `max`, if it does. A scan of the

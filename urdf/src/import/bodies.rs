@@ -3,14 +3,53 @@
 //! its links' masses and inertias moved through its fixed and locked joints and composed
 //! ([`Inertial::compose`]).
 
-use std::collections::HashSet;
+use std::collections::HashMap;
 
 use super::plan::Branch;
 use super::{finite, Plan, Writer};
 use crate::geometry::{matmul, rpy_matrix, transpose, Inertial, Pose, M3};
-use crate::names::identifier;
+use crate::names::{identifier, Namer};
 use crate::spec::{Body, SpecDoc};
 use crate::{num, UrdfError};
+
+/// A link's mass and inertia tensor as a rigid body can have them: a tensor with a mass (a
+/// body of no mass has no rotational inertia either: flebot's bodies need a mass, and
+/// dropping the tensor would change M), positive semi-definite, its principal moments
+/// obeying the triangle inequality (I1 + I2 >= I3: no real body breaks it). A relative
+/// tolerance of 1e-9 of the largest moment admits the rounding of printed URDFs.
+fn physical_inertia(m: f64, tensor: &M3) -> Result<(), String> {
+    let nonzero = tensor.iter().flatten().any(|x| *x != 0.0);
+    if m == 0.0 {
+        return if nonzero {
+            Err(format!(
+                "mass 0 kg with a non-zero inertia tensor {tensor:?}: a body of no mass cannot \
+                 have rotational inertia here (it would be dropped and M would be wrong); give \
+                 the link its mass, or a zero tensor"
+            ))
+        } else {
+            Ok(())
+        };
+    }
+    if !nonzero {
+        return Ok(());
+    }
+    let e = crate::geometry::symmetric_eigenvalues(tensor);
+    let tol = 1e-9 * e[2].abs().max(f64::MIN_POSITIVE);
+    if e[0] < -tol {
+        return Err(format!(
+            "inertia {tensor:?} is not positive semi-definite (principal moments {e:?} kg*m^2): \
+             no rigid body has a negative moment"
+        ));
+    }
+    if e[0] + e[1] < e[2] - tol {
+        return Err(format!(
+            "inertia {tensor:?} has principal moments {e:?} kg*m^2 that break the triangle \
+             inequality ({} + {} < {}): no rigid body has them",
+            e[0], e[1], e[2]
+        ));
+    }
+    Ok(())
+}
 
 /// A link's inertial in its own frame (the tensor rotated by the inertial's rpy), checked.
 fn link_inertial(p: &Plan<'_>, l: usize) -> Result<Inertial, UrdfError> {
@@ -50,9 +89,7 @@ fn link_inertial(p: &Plan<'_>, l: usize) -> Result<Inertial, UrdfError> {
         if m < 0.0 {
             return Err(bad(format!("mass {m} kg is negative")));
         }
-        if m > 0.0 && (0..3).any(|k| rotated[k][k] < 0.0) {
-            return Err(bad(format!("inertia {tensor:?} has a negative moment")));
-        }
+        physical_inertia(m, &tensor).map_err(bad)?;
     }
     Ok(Inertial {
         mass: m,
@@ -61,22 +98,23 @@ fn link_inertial(p: &Plan<'_>, l: usize) -> Result<Inertial, UrdfError> {
     })
 }
 
-/// A link of a branch in the frame of the branch's parent link: the rigid poses of the joints
-/// from the branch's first joint down to it.
-fn pose_in_branch(p: &Plan<'_>, first_joint: usize, link: usize) -> Pose {
-    let mut joints = Vec::new();
-    let mut at = link;
-    while let Some(j) = p.tree.parent_joint[at] {
-        joints.push(j);
-        if j == first_joint {
-            break;
+/// Each link of a branch in the frame of the branch's parent link: the rigid poses of the
+/// joints from the branch's first joint down to it, composed top down in one walk (not a walk
+/// up from every link: a long fixed chain would make that quadratic).
+fn branch_poses(p: &Plan<'_>, branch: &Branch) -> HashMap<usize, Pose> {
+    let first = p.tree.child[branch.joint];
+    let mut out = HashMap::new();
+    out.insert(first, Pose::IDENTITY.then(&p.rigid_pose(branch.joint)));
+    let mut stack = vec![first];
+    while let Some(l) = stack.pop() {
+        let at = out[&l];
+        for &j in &p.tree.children[l] {
+            let c = p.tree.child[j];
+            out.insert(c, at.then(&p.rigid_pose(j)));
+            stack.push(c);
         }
-        at = p.tree.parent[j];
     }
-    joints
-        .iter()
-        .rev()
-        .fold(Pose::IDENTITY, |acc, &j| acc.then(&p.rigid_pose(j)))
+    out
 }
 
 /// Where a body's numbers came from, for the parameters' sources.
@@ -145,16 +183,6 @@ fn inertia_entry(
     Some(e)
 }
 
-fn unique(names: &mut HashSet<String>, ln: &str) -> String {
-    let mut body = ln.to_string();
-    let mut k = 2;
-    while !names.insert(body.clone()) {
-        body = format!("{ln}_{k}");
-        k += 1;
-    }
-    body
-}
-
 /// Each path link's body, and each branch's composite, in the links' document order.
 /// A path link's body on its own frame (`None` without a mass).
 fn link_body(
@@ -162,7 +190,7 @@ fn link_body(
     w: &mut Writer,
     l: usize,
     inertial: &Inertial,
-    names: &mut HashSet<String>,
+    names: &mut Namer,
 ) -> Option<Body> {
     if inertial.mass == 0.0 {
         return None;
@@ -183,7 +211,7 @@ fn link_body(
         com: &com,
         inertia: &tensor,
     };
-    let name = unique(names, &ln);
+    let name = names.take(&ln, false);
     Some(body(
         w,
         &ln,
@@ -200,7 +228,7 @@ fn branch_body(
     p: &Plan<'_>,
     w: &mut Writer,
     branch: &Branch,
-    names: &mut HashSet<String>,
+    names: &mut Namer,
 ) -> Result<Result<Body, String>, UrdfError> {
     let robot = &p.urdf.robot;
     let joint = &robot.joints[branch.joint];
@@ -221,9 +249,10 @@ fn branch_body(
             "{what} hangs from the root link, fixed to the world: it does not enter the model."
         )));
     }
+    let poses = branch_poses(p, branch);
     let parts = ordered
         .iter()
-        .map(|&k| Ok(link_inertial(p, k)?.moved(&pose_in_branch(p, branch.joint, k))))
+        .map(|&k| Ok(link_inertial(p, k)?.moved(&poses[&k])))
         .collect::<Result<Vec<_>, UrdfError>>()?;
     let Some(c) = Inertial::compose(&parts) else {
         return Ok(Err(format!(
@@ -241,7 +270,7 @@ fn branch_body(
         com: &com,
         inertia: &tensor,
     };
-    let name = unique(names, &ln);
+    let name = names.take(&ln, false);
     let locked: Vec<String> = ordered
         .iter()
         .filter_map(|&k| p.tree.parent_joint[k])
@@ -280,8 +309,13 @@ pub(crate) fn write_bodies(
     spec: &mut SpecDoc,
 ) -> Result<(), UrdfError> {
     let robot = &p.urdf.robot;
-    let mut names = HashSet::new();
+    let mut names = Namer::default();
     let mut note: Vec<String> = Vec::new();
+    let branch_of: HashMap<usize, &Branch> = p
+        .branches
+        .iter()
+        .map(|b| (p.tree.child[b.joint], b))
+        .collect();
     for (l, link) in robot.links.iter().enumerate() {
         let inertial = link_inertial(p, l)?;
         let made = if l == p.tree.root {
@@ -291,7 +325,7 @@ pub(crate) fn write_bodies(
             None
         } else if p.tree.parent_joint[l].is_some_and(|j| p.on_path[j]) {
             link_body(p, w, l, &inertial, &mut names)
-        } else if let Some(branch) = p.branches.iter().find(|b| p.tree.child[b.joint] == l) {
+        } else if let Some(&branch) = branch_of.get(&l) {
             match branch_body(p, w, branch, &mut names)? {
                 Ok(b) => Some(b),
                 Err(why) => {

@@ -74,6 +74,35 @@ fn beam_parameters(
     (l, ei_y, ei_z, gj, flag)
 }
 
+/// The beam's stiffnesses at its tip (3 EI/L^3 for each bending direction, GJ/L for the
+/// twist) within [`crate::BEAM_STIFFNESS`]: outside it the model's numbers overflow, or its
+/// vibration is faster or slower than any controller period can say.
+fn beam_stiffness_in_range(
+    b: &super::plan::BeamPlan,
+    link: &str,
+    len: f64,
+) -> Result<(), UrdfError> {
+    let (lo, hi) = crate::BEAM_STIFFNESS;
+    let k = [
+        ("3 EI/L^3 (y)", 3.0 * b.flex.ei_y / len.powi(3), "N/m"),
+        ("3 EI/L^3 (z)", 3.0 * b.flex.ei_z / len.powi(3), "N/m"),
+        ("GJ/L", b.flex.gj.map_or(1.0, |g| g / len), "N*m/rad"),
+    ];
+    for (what, x, unit) in k {
+        if !(x >= lo && x <= hi) {
+            return Err(crate::flag_error(
+                &format!("--flexible {}", b.flex.link),
+                format!(
+                    "link `{link}` (beam length {} m): {what} = {x:e} {unit}, outside [{lo:e}, \
+                     {hi:e}]: give a stiffness a real beam of that length can have",
+                    num(len)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// `[[chain.beams]]` and what they need (see [`BeamsOut`]). A beam runs along its parent
 /// frame's +x: when the child joint's origin is not on the link's x axis, a fixed frame
 /// `<link>_align` (rpy = [0, pitch, yaw]) turns x onto it, and `<link>_unalign` after the beam
@@ -100,6 +129,7 @@ pub(crate) fn write_beams(
                 ),
             });
         }
+        beam_stiffness_in_range(b, &link.name, len)?;
         let y = w.names.take(&format!("{ln}_y"), false);
         let z = w.names.take(&format!("{ln}_z"), false);
         let twist = b
@@ -244,13 +274,16 @@ pub(crate) fn write_frames(
         if p.is_free(k) {
             let a = j.axis.xyz.0;
             finite(p, "joint", &j.name, "axis", &a)?;
-            if !(a.iter().map(|x| x * x).sum::<f64>() > 1e-24) {
+            let Some(u) = crate::geometry::unit(a) else {
                 return Err(UrdfError::BadElement {
                     at: p.at_joint(k),
                     message: format!("axis {a:?} has no direction"),
                 });
-            }
-            frame.axis = Some(a);
+            };
+            // The axis as written (the spec normalises it), unless its length is out of the
+            // range a spec's check admits: then its direction.
+            let n = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+            frame.axis = Some(if (1e-6..=1e6).contains(&n) { a } else { u });
             spec.joint_frames.push(frame);
         } else {
             spec.fixed_frames.push(frame);

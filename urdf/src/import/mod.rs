@@ -174,9 +174,38 @@ pub fn import(urdf: &Urdf, opts: &ImportOptions) -> Result<Imported, UrdfError> 
         }
     );
     spec.tip = p.link_frame(p.tip);
-    Ok(Imported {
+    frame_count(&p, &spec)?;
+    let imported = Imported {
         spec,
         notes: p.notes.clone(),
+    };
+    // What is written must load: the spec's own loader is the judge.
+    if let Err(e) = flebot_model_spec::load(&opts.path, &imported.to_toml()) {
+        return Err(UrdfError::Unsound {
+            path: opts.path.clone(),
+            message: e.first().to_string(),
+        });
+    }
+    Ok(imported)
+}
+
+/// The chain's frames within the spec's limit ([`crate::MAX_FRAMES`]).
+fn frame_count(p: &Plan<'_>, spec: &SpecDoc) -> Result<(), UrdfError> {
+    let n = spec.joint_frames.len() + spec.fixed_frames.len() + spec.beams.len();
+    if n <= crate::MAX_FRAMES {
+        return Ok(());
+    }
+    Err(UrdfError::BadElement {
+        at: p.at_link(p.tip),
+        message: format!(
+            "the chain from the root to this tip has {n} frames ({} joints, {} fixed or locked \
+             joints and beams' frames, {} beams): a spec holds at most {}; pick a tip nearer \
+             the root (--tip LINK), or merge the URDF's chains of fixed joints",
+            spec.joint_frames.len(),
+            spec.fixed_frames.len(),
+            spec.beams.len(),
+            crate::MAX_FRAMES
+        ),
     })
 }
 

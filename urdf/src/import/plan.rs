@@ -322,6 +322,7 @@ pub(crate) fn plan<'a>(
         notes,
         tree,
     };
+    tip_moves(&plan, &path)?;
     plan.branches = branches(&plan)?;
     plan.beams = beams(&plan, opts)?;
     plan.frame = (0..robot.joints.len())
@@ -334,6 +335,57 @@ pub(crate) fn plan<'a>(
         })
         .collect();
     Ok(plan)
+}
+
+/// The tip must move with the joints: at three configurations, some free joint on the path
+/// moves it (the column `axis × (p − o)` of J_θ), else every controller law divides by zero
+/// (a joint axis through the tip, a tip on the root's side of every joint).
+fn tip_moves(p: &Plan<'_>, path: &[usize]) -> Result<(), UrdfError> {
+    let robot = &p.urdf.robot;
+    let mut scale = 0.0f64;
+    for &j in path {
+        let d = robot.joints[j].origin.xyz.0;
+        scale += (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    }
+    for config in 0..3 {
+        let mut pose = Pose::IDENTITY;
+        let mut axes: Vec<([f64; 3], [f64; 3])> = Vec::new();
+        for (k, &j) in path.iter().enumerate() {
+            if p.is_free(j) {
+                let joint = &robot.joints[j];
+                let o = pose.then(&Pose::origin(joint.origin.xyz.0, joint.origin.rpy.0));
+                let u = unit(joint.axis.xyz.0).unwrap_or([0.0; 3]);
+                let theta = 0.4 + 0.9 * ((3 * k + 5 * config) % 7) as f64;
+                axes.push((crate::geometry::apply(&o.r, u), o.p));
+                pose = o.then(&Pose {
+                    r: axis_angle(u, theta),
+                    p: [0.0; 3],
+                });
+            } else {
+                pose = pose.then(&p.rigid_pose(j));
+            }
+        }
+        let tip = pose.p;
+        let moves = axes.iter().any(|(a, o)| {
+            let r = [tip[0] - o[0], tip[1] - o[1], tip[2] - o[2]];
+            let c = [
+                a[1] * r[2] - a[2] * r[1],
+                a[2] * r[0] - a[0] * r[2],
+                a[0] * r[1] - a[1] * r[0],
+            ];
+            c.iter().map(|x| x * x).sum::<f64>().sqrt() > 1e-9 * scale.max(1e-300)
+        });
+        if moves {
+            return Ok(());
+        }
+    }
+    Err(UrdfError::BadElement {
+        at: p.at_link(p.tip),
+        message: "the tip never moves: every free joint on the chain to it turns about an axis \
+                  through its origin (J_theta = 0 at every configuration, and a controller \
+                  cannot steer it); pick another tip (--tip LINK)"
+            .into(),
+    })
 }
 
 /// The subtrees off the path (from the root and every link on it), each checked rigid.
