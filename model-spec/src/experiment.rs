@@ -260,20 +260,24 @@ pub fn load(name: &str, text: &str) -> Result<Experiment, ExperimentError> {
 pub fn load_file(path: impl AsRef<std::path::Path>) -> Result<Experiment, ExperimentError> {
     let path = path.as_ref();
     let name = path.display().to_string();
-    match std::fs::read_to_string(path) {
-        Ok(text) => load(&name, &text),
-        Err(e) => {
-            let src = Source::new(name, "");
-            let d = src.diagnostic(
-                Severity::Error,
-                ErrorKind::Io,
-                Span::default(),
-                format!("cannot read the experiment: {e}"),
-            );
-            Err(ExperimentError {
-                diagnostics: vec![d],
-            })
-        }
+    let fail = |kind, message: String| {
+        let src = Source::new(name.clone(), "");
+        let d = src.diagnostic(Severity::Error, kind, Span::default(), message);
+        Err(ExperimentError {
+            diagnostics: vec![d],
+        })
+    };
+    // Bounded before it is read to the end (`--experiment /dev/zero` stops at once).
+    match crate::read_bounded(path, crate::limits::MAX_FILE_BYTES) {
+        Ok(Some(text)) => load(&name, &text),
+        Ok(None) => fail(
+            ErrorKind::Limit,
+            format!(
+                "cannot read the experiment: larger than {} MiB",
+                crate::limits::MAX_FILE_BYTES >> 20
+            ),
+        ),
+        Err(e) => fail(ErrorKind::Io, format!("cannot read the experiment: {e}")),
     }
 }
 

@@ -22,7 +22,7 @@ pub mod units;
 /// The limits of the format, each checked before the work it bounds, with a typed error
 /// ([`ErrorKind::Limit`]) naming the place (README "Limits and failure behaviour").
 pub mod limits {
-    /// Largest spec file, bytes (checked before it is read to the end).
+    /// Largest spec or experiment file, bytes (checked before it is read to the end).
     pub const MAX_FILE_BYTES: u64 = 4 << 20;
     /// Longest expression, bytes.
     pub const MAX_EXPR_BYTES: usize = 4096;
@@ -331,7 +331,7 @@ pub fn load_file(path: impl AsRef<std::path::Path>) -> Result<Spec, SpecError> {
 
 /// The file's text, or `None` if it holds more than `max` bytes (read no further than that:
 /// `/dev/zero` ends at once), or an I/O or UTF-8 error.
-fn read_bounded(path: &std::path::Path, max: u64) -> std::io::Result<Option<String>> {
+pub(crate) fn read_bounded(path: &std::path::Path, max: u64) -> std::io::Result<Option<String>> {
     use std::io::Read;
     let f = std::fs::File::open(path)?;
     let mut bytes = Vec::new();

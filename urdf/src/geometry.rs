@@ -84,8 +84,18 @@ pub fn unit(v: V3) -> Option<V3> {
     Some(s.map(|x| x / n))
 }
 
-/// The eigenvalues of a symmetric 3×3 matrix, ascending (the trigonometric closed form).
+/// The eigenvalues of a symmetric 3×3 matrix, ascending (the trigonometric closed form, on
+/// the matrix scaled by its largest entry so that no square overflows or underflows).
 pub fn symmetric_eigenvalues(a: &M3) -> V3 {
+    let s = a.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+    if !(s > 0.0 && s.is_finite()) {
+        return [s * 0.0; 3];
+    }
+    let scaled = a.map(|r| r.map(|x| x / s));
+    scaled_eigenvalues(&scaled).map(|x| x * s)
+}
+
+fn scaled_eigenvalues(a: &M3) -> V3 {
     let p1 = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
     let q = (a[0][0] + a[1][1] + a[2][2]) / 3.0;
     if p1 == 0.0 {

@@ -25,7 +25,8 @@ fn fixed(name: &str, parent: &str, child: &str, xyz: &str) -> String {
 /// A three-joint arm base → l1 → l2 → l3 (the tip), each link's inertial given by `inertial`
 /// (the link's name → its `<inertial>`), the axes by `axes`.
 fn arm(inertial: &dyn Fn(&str) -> String, axes: [&str; 3]) -> String {
-    let mut s = String::from("<?xml version=\"1.0\"?>\n<robot name=\"arm\">\n<link name=\"base\"/>\n");
+    let mut s =
+        String::from("<?xml version=\"1.0\"?>\n<robot name=\"arm\">\n<link name=\"base\"/>\n");
     for l in ["l1", "l2", "l3"] {
         let _ = writeln!(s, "<link name=\"{l}\">{}</link>", inertial(l));
     }
@@ -91,7 +92,8 @@ const AXES: [&str; 3] = ["0 0 1", "0 1 0", "0 1 0"];
 /// one body) or on the path to the tip, and a revolute joint to the tip; link names that all
 /// sanitise alike (`f-1-x`, `f.1.x`, … → `f_1_x`) when `alike`.
 fn long_chain(n: usize, on_path: bool, alike: bool) -> String {
-    let mut s = String::from("<?xml version=\"1.0\"?>\n<robot name=\"long\">\n<link name=\"base\"/>\n");
+    let mut s =
+        String::from("<?xml version=\"1.0\"?>\n<robot name=\"long\">\n<link name=\"base\"/>\n");
     let _ = writeln!(s, "<link name=\"l0\">{INERTIAL}</link>");
     let _ = writeln!(s, "{}", revolute("j1", "base", "l0", "0 0 0.1", "0 0 1"));
     let seps = ['-', '.', ':', '+', '~', '!', '@', '$', '%', '^', '(', ')'];
@@ -115,7 +117,11 @@ fn long_chain(n: usize, on_path: bool, alike: bool) -> String {
     }
     let tip_parent = if on_path { prev } else { "l0".to_string() };
     let _ = writeln!(s, "<link name=\"tip\">{INERTIAL}</link>");
-    let _ = writeln!(s, "{}", revolute("j2", &tip_parent, "tip", "0.1 0 0", "0 1 0"));
+    let _ = writeln!(
+        s,
+        "{}",
+        revolute("j2", &tip_parent, "tip", "0.1 0 0", "0 1 0")
+    );
     s.push_str("</robot>\n");
     s
 }
@@ -206,7 +212,10 @@ fn inertias_no_rigid_body_has_are_refused_naming_the_link() {
         &["link `l2`", "mass 0 kg with a non-zero inertia"],
     );
     // The edge cases a real body has: a thin rod (I1 = 0, I2 = I3), a point mass.
-    for ok in [with("0", "0", "0.01", "0.01", "1"), with("0", "0", "0", "0", "1")] {
+    for ok in [
+        with("0", "0", "0.01", "0.01", "1"),
+        with("0", "0", "0", "0", "1"),
+    ] {
         loads_and_checks(&import_text(&arm(&ok, AXES), |_| {}).unwrap());
     }
 }
@@ -276,7 +285,11 @@ fn number_errors_name_the_line_the_element_and_the_attribute() {
         (
             r#"<origin xyz="0.3 0 0""#,
             r#"<origin xyz="0.3 0""#,
-            &["line 8", "<origin xyz=\"0.3 0\">", "expected 3 numbers, found 2"][..],
+            &[
+                "line 8",
+                "<origin xyz=\"0.3 0\">",
+                "expected 3 numbers, found 2",
+            ][..],
         ),
         (
             r#"<mass value="1"/>"#,
@@ -335,7 +348,11 @@ fn a_tip_that_never_moves_is_refused_naming_it() {
         revolute("j1", "base", "l1", "0 0 0.1", "0 0 1"),
         fixed("tool", "l1", "tip", "0 0 0.4").replace("0.0001", "0")
     );
-    refused(&text, |_| {}, &["link `tip`", "the tip never moves", "--tip"]);
+    refused(
+        &text,
+        |_| {},
+        &["link `tip`", "the tip never moves", "--tip"],
+    );
 }
 
 // ---- class 8: export's comments ----

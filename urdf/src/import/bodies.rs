@@ -35,13 +35,13 @@ fn physical_inertia(m: f64, tensor: &M3) -> Result<(), String> {
     }
     let e = crate::geometry::symmetric_eigenvalues(tensor);
     let tol = 1e-9 * e[2].abs().max(f64::MIN_POSITIVE);
-    if e[0] < -tol {
+    if !(e[0] >= -tol) {
         return Err(format!(
             "inertia {tensor:?} is not positive semi-definite (principal moments {e:?} kg*m^2): \
              no rigid body has a negative moment"
         ));
     }
-    if e[0] + e[1] < e[2] - tol {
+    if !(e[0] + e[1] >= e[2] - tol) {
         return Err(format!(
             "inertia {tensor:?} has principal moments {e:?} kg*m^2 that break the triangle \
              inequality ({} + {} < {}): no rigid body has them",
