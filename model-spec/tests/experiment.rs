@@ -182,3 +182,29 @@ fn a_sweep_needs_the_payload_and_the_noise_it_varies() {
     let e = load("edited.toml", &exact).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(e.sweep.expect("[sweep]").noise, vec![0.0]);
 }
+
+#[test]
+fn an_experiment_file_is_read_no_further_than_the_limit() {
+    // `--experiment /dev/zero` took 7 GB in 11 s before: the read stops at the limit.
+    let t0 = std::time::Instant::now();
+    let e = flebot_model_spec::experiment::load_file("/dev/zero").unwrap_err();
+    assert!(t0.elapsed().as_secs() < 5, "{:?}", t0.elapsed());
+    let d = e.first();
+    assert_eq!(d.kind, flebot_model_spec::ErrorKind::Limit, "{e}");
+    assert!(d.message.contains("larger than 4 MiB"), "{e}");
+    // A file just over the limit, and one at it (which is read, and fails as TOML).
+    let dir = std::env::temp_dir().join(format!("flebot-exp-limit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let max = flebot_model_spec::limits::MAX_FILE_BYTES as usize;
+    for (len, limit) in [(max + 1, true), (max, false)] {
+        let p = dir.join(format!("e{len}.toml"));
+        std::fs::write(&p, "#".repeat(len - 1) + "\n").unwrap();
+        let e = flebot_model_spec::experiment::load_file(&p).unwrap_err();
+        assert_eq!(
+            e.first().kind == flebot_model_spec::ErrorKind::Limit,
+            limit,
+            "{len}: {e}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
