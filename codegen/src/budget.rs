@@ -28,10 +28,11 @@ use crate::derive::{DeriveError, Model, Options};
 /// bytes each, so about 600 MB; the largest shipped model builds 117 513).
 pub const MAX_NODES: usize = 2_000_000;
 /// Most work units a derivation may do: a node built or looked up, a node visited by a
-/// traversal, 16 term operations of the trigonometric rewrite; 25 to 250 ns each (more in a
-/// larger graph). The largest shipped model does 10.6 million; a Lagrangian chain of 20
-/// joints 77 million (17 s).
-pub const MAX_WORK: u64 = 100_000_000;
+/// traversal, 16 term operations of the trigonometric rewrite; 25 ns to 1 µs each (more in
+/// a larger graph, and on a loaded machine). The largest shipped model does 10.6 million; a
+/// Lagrangian chain of 16 joints 37 million (4 s), one of 20 joints 77 million (17 s alone,
+/// 63 s on the loaded machine) and is refused.
+pub const MAX_WORK: u64 = 40_000_000;
 /// Most operations the generated module may have (the sum of its functions' op counts):
 /// emission costs about 8 KB and 0.1 ms per operation.
 pub const MAX_EMITTED_OPS: usize = 300_000;

@@ -401,10 +401,17 @@ fn horner(g: &mut Graph, terms: Vec<(Mono, f64)>) -> (Id, bool) {
 /// The (sin x, cos x) pairs that occur in `roots`.
 fn trig_pairs(g: &Graph, roots: &[Id]) -> Vec<(Id, Id)> {
     let sched = g.schedule(roots);
+    // Each argument's first cosine in the schedule (a lookup, not a scan per sine).
+    let mut cos_of: HashMap<Id, Id> = HashMap::default();
+    for &c in &sched {
+        if let Node::Cos(x) = g.node(c) {
+            cos_of.entry(x).or_insert(c);
+        }
+    }
     let mut pairs = Vec::new();
     for &a in &sched {
         if let Node::Sin(x) = g.node(a) {
-            if let Some(&c) = sched.iter().find(|&&c| g.node(c) == Node::Cos(x)) {
+            if let Some(&c) = cos_of.get(&x) {
                 pairs.push((a, c));
             }
         }
@@ -441,6 +448,10 @@ pub fn simplify_beside(g: &mut Graph, roots: &[Id], fixed: &[Id]) -> Vec<Id> {
 fn simplify_distinct(g: &mut Graph, roots: &[Id], fixed: &[Id]) -> Vec<Id> {
     let mut cur = roots.to_vec();
     for (s, c) in trig_pairs(g, roots) {
+        if g.out_of_budget() {
+            // The derivation's budget is spent (crate::budget): its result is discarded.
+            return cur;
+        }
         let sched = g.schedule(&cur);
         let mut dep = HashSet::default();
         for id in sched {
@@ -455,6 +466,9 @@ fn simplify_distinct(g: &mut Graph, roots: &[Id], fixed: &[Id]) -> Vec<Id> {
 
 /// One expansion pass (see [`simplify`]).
 fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) -> Vec<Id> {
+    if g.out_of_budget() {
+        return roots.to_vec();
+    }
     let mut ex = Expander {
         g,
         memo: HashMap::default(),
@@ -500,6 +514,12 @@ fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) 
         };
         let mut live = Live::new(g, &with_fixed(&cur));
         for i in 0..cur.len() {
+            if live.visits > 1 << 16 {
+                g.charge(std::mem::take(&mut live.visits));
+                if g.out_of_budget() {
+                    return roots.to_vec();
+                }
+            }
             let alt = if cur[i] == cand[i] { best[i] } else { cand[i] };
             if alt == cur[i] {
                 continue;

@@ -176,12 +176,13 @@ fn a_chain_of_many_beams_ends_in_the_emission_budget() {
 }
 
 #[test]
-fn a_long_lagrangian_chain_ends_in_the_derivation_budget() {
-    // 28 joints on the Lagrangian path: before the budget, a chain of 20 took 17 s to check
-    // and one of 16 more than 100 s and 8 GB to generate.
-    let text = chain(&mut SmallRng::seed_from_u64(2), 28, 0, Some("lagrange"));
+fn the_longest_lagrangian_chain_ends_in_the_derivation_budget() {
+    // 64 joints on the Lagrangian path (the slowest to give up: its work grows fastest):
+    // before the budget, a chain of 20 took 17 s to check, one of 16 more than 100 s and 8 GB
+    // to generate, and `check` of 64 joints ran past 300 s.
+    let text = chain(&mut SmallRng::seed_from_u64(2), 64, 0, Some("lagrange"));
     assert!(matches!(
-        through_pipeline("28 joints, lagrange", &text),
+        through_pipeline("64 joints, lagrange", &text),
         Outcome::Budget(Limit::Work | Limit::Nodes)
     ));
 }

@@ -58,25 +58,12 @@ fn loads_and_checks(toml: &str) -> flebot_model_spec::Spec {
 }
 
 fn refused(text: &str, edit: impl FnOnce(&mut ImportOptions), wants: &[&str]) {
-    let e = import_text(text, edit)
-        .map(|t| format!("imported:\n{t}"))
-        .unwrap_err_or_self();
+    let e = match import_text(text, edit) {
+        Ok(t) => panic!("imported, not refused:\n{t}"),
+        Err(e) => e.to_string(),
+    };
     for w in wants {
         assert!(e.contains(w), "`{w}` not in: {e}");
-    }
-}
-
-/// `Result<String, UrdfError>` → the error's text, or the success's (which then fails the
-/// caller's assertions with the spec in view).
-trait ErrText {
-    fn unwrap_err_or_self(self) -> String;
-}
-impl ErrText for Result<String, UrdfError> {
-    fn unwrap_err_or_self(self) -> String {
-        match self {
-            Ok(t) => t,
-            Err(e) => e.to_string(),
-        }
     }
 }
 
