@@ -107,10 +107,9 @@ impl std::fmt::Display for BudgetError {
             f,
             "budget exhausted: the {stage} of a model of {} joints and {} deflections{}{path} \
              needs more than {} {what}{}; make the model smaller (fewer coordinates: lock \
-             joints, fewer beams or deflections per beam), use chain.dynamics = \"recursive\" \
-             where it applies (its cost grows far slower than the Lagrangian path's), or raise \
-             the limit in a build script (flebot_codegen::Config::budget) on a machine that has \
-             the memory (README \"Limits and failure behaviour\")",
+             joints, fewer beams or deflections per beam){}, or raise the limit in a build \
+             script (flebot_codegen::Config::budget) on a machine that has the memory (README \
+             \"Limits and failure behaviour\")",
             self.joints,
             self.deflections,
             if self.frames > 0 {
@@ -123,6 +122,12 @@ impl std::fmt::Display for BudgetError {
                 format!(" (it would have {})", self.used)
             } else {
                 String::new()
+            },
+            if self.path == Some("recursive") {
+                ""
+            } else {
+                ", use chain.dynamics = \"recursive\" where it applies (its cost grows far \
+                 slower than the Lagrangian path's)"
             }
         )
     }

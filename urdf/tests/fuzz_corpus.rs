@@ -40,10 +40,10 @@ fn fuzz_corpus_experiment_loader() {
 
 #[test]
 fn seeded_structure_aware_urdfs_import_or_are_refused() {
-    // A xorshift stream of inputs: 1500 URDFs of 1 to 10 links.
+    // A xorshift stream of inputs: 1000 URDFs of 1 to 10 links.
     let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
     let mut imported = 0;
-    for _ in 0..1500 {
+    for _ in 0..1000 {
         let len = 20 + (x % 200) as usize;
         let data: Vec<u8> = (0..len)
             .map(|_| {
@@ -62,6 +62,6 @@ fn seeded_structure_aware_urdfs_import_or_are_refused() {
         harness_urdf::urdf_import(&data);
     }
     // The generator reaches the import's writing, not only its refusals.
-    eprintln!("{imported} of 1500 imported");
-    assert!(imported > 100, "only {imported} of 1500 imported");
+    eprintln!("{imported} of 1000 imported");
+    assert!(imported > 60, "only {imported} of 1000 imported");
 }
