@@ -178,6 +178,19 @@ fn locks(
             why: format!("{flag} ({} {unit})", num(v)),
         });
     }
+    let notes = follow_mimics(urdf, opts, &find, &mut locked)?;
+    Ok((locked, notes))
+}
+
+/// Every `<mimic>` joint whose leader is locked, locked with it (see [`locks`]); the notes
+/// that say so.
+fn follow_mimics(
+    urdf: &Urdf,
+    opts: &ImportOptions,
+    find: &dyn Fn(&str, &str) -> Result<usize, UrdfError>,
+    locked: &mut [Option<Locked>],
+) -> Result<Vec<String>, UrdfError> {
+    let joints = &urdf.robot.joints;
     // A mimic joint follows its leader: locked with it (q = multiplier q_leader + offset),
     // down chains of mimics, in one walk from the locked joints (each joint's followers in
     // document order).
@@ -234,7 +247,7 @@ fn locks(
             queue.push_back(j);
         }
     }
-    Ok((locked, notes))
+    Ok(notes)
 }
 
 /// Every joint the chain cannot have is locked; no free `<mimic>` joint.
