@@ -1,6 +1,6 @@
 //! The `urdf_import` and `experiment_loader` targets' logic, as plain functions with no
 //! libFuzzer dependency and only `flebot-urdf` and `flebot-model-spec` behind them, so that
-//! the stable replay tests (`urdf/tests/fuzz_corpus.rs`, `model-spec/tests/fuzz_corpus.rs`)
+//! the stable replay tests (`urdf/tests/urdf/fuzz_corpus.rs`)
 //! run exactly the code the cargo-fuzz targets run.
 //!
 //! `urdf_import` is structure-aware: the input's bytes choose a URDF (links, joints, their

@@ -1,6 +1,15 @@
 //! `flebot eval`: the model quantities at one configuration.
+//!
+//! This file is long: every quantity `eval` prints, from the generated module (one macro) and
+//! from the interpreter, with the designs it derives from them (the paper's poles, the full
+//! law's, the observed law's filter) side by side, so that the two paths stay one list.
 
 use nalgebra::DMatrix;
+
+/// The full law's design by general `DMatrix` algorithms: the test oracle of
+/// `flebot_runtime::fast`, which `flebot eval` prints `poles_achieved_full` from.
+#[path = "../tests/oracles/full_law.rs"]
+mod full_law_oracle;
 use nalgebra::{SMatrix, SVector};
 
 /// One quantity: a row-major matrix (a vector when `vector`), or a scalar (1×1, `scalar`).
@@ -106,7 +115,7 @@ pub struct State {
 }
 
 /// The keys of `flebot eval --json`, in order.
-pub const KEYS: [&str; 25] = [
+pub const KEYS: [&str; 26] = [
     "p",
     "J_theta",
     "J_e",
@@ -132,6 +141,7 @@ pub const KEYS: [&str; 25] = [
     "poles_designed",
     "poles_achieved",
     "poles_achieved_full",
+    "poles_observer",
 ];
 
 fn dm(q: &Quantity) -> nalgebra::DMatrix<f64> {
@@ -201,77 +211,11 @@ pub fn poles(
     ]
 }
 
-/// The exact ZOH model `(A_d, B_d)` at `ts` of the fast subsystem `M22 χ̈1 + K22 χ1 = −M21 u`
-/// on the true input channel (the full law's model, `flebot_runtime::fast`), computed
-/// independently of it: nalgebra's matrix exponential of the augmented continuous system
-/// `[[A, B], [0, 0]] ts`.
-pub fn full_law_zoh(
-    m22: &DMatrix<f64>,
-    k22: &DMatrix<f64>,
-    m21: &DMatrix<f64>,
-    ts: f64,
-) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
-    let (nf, nr) = (m21.nrows(), m21.ncols());
-    let m22i = m22.clone().try_inverse()?;
-    let w = &m22i * k22;
-    let b = -(&m22i * m21);
-    let n = 2 * nf + nr;
-    let mut aug = DMatrix::<f64>::zeros(n, n);
-    for i in 0..nf {
-        aug[(i, nf + i)] = 1.0;
-        for j in 0..nf {
-            aug[(nf + i, j)] = -w[(i, j)];
-        }
-        for j in 0..nr {
-            aug[(nf + i, 2 * nf + j)] = b[(i, j)];
-        }
-    }
-    if !aug.iter().all(|x| x.is_finite()) {
-        return None;
-    }
-    let e = (aug * ts).exp();
-    Some((
-        e.view((0, 0), (2 * nf, 2 * nf)).into_owned(),
-        e.view((0, 2 * nf), (2 * nf, nr)).into_owned(),
-    ))
-}
-
-/// The full law's gain on `(A_d, B_d)` by a road of its own: the minimum-energy feedback of
-/// the system scaled by `1/ρ` (`ρ² = radius`), from the Stein equation `X = F X Fᵀ + G`
-/// (`F = (A_d/ρ)⁻¹`, `G = F B R⁻¹ Bᵀ Fᵀ`) solved as one linear system
-/// `(I − F ⊗ F) vec X = vec G` (LU), then `K = (R + Bᵀ P B)⁻¹ Bᵀ P A`, `P = X⁻¹`,
-/// `R = diag(Ω)²`.
-pub fn full_law_gain(
-    ad: &DMatrix<f64>,
-    bd: &DMatrix<f64>,
-    omega: &[f64],
-    radius: f64,
-) -> Option<DMatrix<f64>> {
-    let n = ad.nrows();
-    if n == 0 {
-        return Some(DMatrix::zeros(bd.ncols(), 0));
-    }
-    let rho = radius.sqrt();
-    let a = ad / rho;
-    let b = bd / rho;
-    let f = a.clone().try_inverse()?;
-    let r = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
-        omega.len(),
-        omega.iter().map(|o| o * o),
-    ));
-    let ri = r.clone().try_inverse()?;
-    let g = &f * &b * &ri * b.transpose() * f.transpose();
-    let lhs = DMatrix::<f64>::identity(n * n, n * n) - f.kronecker(&f);
-    let vec_g = DMatrix::from_column_slice(n * n, 1, g.as_slice());
-    let vec_x = lhs.lu().solve(&vec_g)?;
-    let x = DMatrix::from_column_slice(n, n, vec_x.as_slice());
-    let p = x.try_inverse()?;
-    let lhs = &r + b.transpose() * &p * &b;
-    lhs.lu().solve(&(b.transpose() * &p * &a))
-}
-
 /// `poles_achieved_full`: the eigenvalues of `A_d − B_d K` for the full law's gain K at the
-/// default radius, on the exact ZOH model (both from [`full_law_zoh`], [`full_law_gain`]).
+/// default radius, on the exact ZOH model, both by the tests' oracle of the full law
+/// (`tests/oracles/full_law.rs`: a matrix exponential and a Kronecker-product Stein solve,
+/// none of `flebot_runtime::fast`'s code), so that the figure `flebot eval` prints is an
+/// independent check of the controller's own design.
 /// The poles do not depend on the weights Ω (only the gain does).
 pub fn poles_full(
     m22: &DMatrix<f64>,
@@ -286,15 +230,48 @@ pub fn poles_full(
         return eigen_pairs(name, DMatrix::zeros(0, 0));
     }
     let radius = flebot_runtime::controller::DEFAULT_FULL_RADIUS;
-    let Some((ad, bd)) = full_law_zoh(m22, k22, m21, ts) else {
+    let Some((ad, bd)) = full_law_oracle::full_law_zoh(m22, k22, m21, ts) else {
         return Quantity::missing(name, "M22(theta, 0) is singular or not finite here".into());
     };
-    match full_law_gain(&ad, &bd, omega, radius) {
+    match full_law_oracle::full_law_gain(&ad, &bd, omega, radius) {
         Some(k) => eigen_pairs(name, &ad - &bd * k),
         None => Quantity::missing(
             name,
             "no finite gain: a deflection mode the joints cannot excite here".into(),
         ),
+    }
+}
+
+/// `poles_observer` (issue 29): the poles of the observed full law's stationary Kalman
+/// filter at this configuration, the eigenvalues of its error dynamics `(I − K H) A_d` on the
+/// exact ZOH model (`H = [0 I]`: the strain gauges read `χ2`), with the default noise model
+/// of `flebot_runtime::observer::ObserverSettings::new` (strain gauges 2e-5 m, the fast
+/// input's uncertainty 5e-3 rad/s per tick: `Q = B_d σ_u² B_dᵀ`, `R = σ_e² I`). Computed by a
+/// road of its own: DMatrix algebra, the Riccati recursion
+/// `P ← A (P − P Hᵀ (H P Hᵀ + R)⁻¹ H P) Aᵀ + Q` iterated from `P = Q` to a fixed point
+/// (`tests/oracles/full_law.rs`, `observer_error_dynamics`).
+/// By the separation principle the closed loop of the observed law has these poles and
+/// `poles_achieved_full`.
+pub fn poles_observer(
+    m22: &DMatrix<f64>,
+    k22: &DMatrix<f64>,
+    m21: &DMatrix<f64>,
+    ts: f64,
+) -> Quantity {
+    let name = "poles_observer";
+    let nf = m22.nrows();
+    if nf == 0 {
+        return eigen_pairs(name, DMatrix::zeros(0, 0));
+    }
+    let Some((ad, bd)) = full_law_oracle::full_law_zoh(m22, k22, m21, ts) else {
+        return Quantity::missing(name, "M22(theta, 0) is singular or not finite here".into());
+    };
+    let d = flebot_runtime::observer::ObserverSettings::new(
+        flebot_runtime::controller::DEFAULT_GAUGE_SIGMA,
+    );
+    match full_law_oracle::observer_error_dynamics(&ad, &bd, d.sigma_e, d.sigma_u) {
+        Ok(f) => eigen_pairs(name, f),
+        Err(why) => Quantity::missing(name, why.into()),
     }
 }
 
@@ -410,6 +387,12 @@ macro_rules! eval_generated {
             <gm::Model as flebot_runtime::ArmModel<NR, NF>>::TS,
             &omega,
         ));
+        out.push($crate::eval::poles_observer(
+            &nalgebra::DMatrix::from_fn(NF, NF, |r, c| m22[(r, c)]),
+            &nalgebra::DMatrix::from_fn(NF, NF, |r, c| k22[(r, c)]),
+            &nalgebra::DMatrix::from_fn(NF, NR, |r, c| m21[(r, c)]),
+            <gm::Model as flebot_runtime::ArmModel<NR, NF>>::TS,
+        ));
         out
     }};
 }
@@ -506,23 +489,27 @@ pub fn eval_interpreted(
     out.extend(extra);
     let m22_0 = pick("mass_matrix", "M22", &vars0);
     let k22_0 = pick("stiffness", "K22", &vars0);
-    out.push(match (m22_0, k22_0, m21_0) {
+    let fast = match (m22_0, k22_0, m21_0) {
         (Some(m22), Some(k22), Some(m21))
             if m22.error.is_none() && k22.error.is_none() && m21.error.is_none() =>
         {
-            // Unit weights: the poles do not depend on them.
-            poles_full(
-                &dm(&m22),
-                &dm(&k22),
-                &dm(&m21),
-                spec.controller.ts,
-                &vec![1.0; s.theta.len()],
-            )
+            Some((dm(&m22), dm(&k22), dm(&m21)))
         }
-        _ => Quantity::missing(
+        _ => None,
+    };
+    out.push(match &fast {
+        // Unit weights: the poles do not depend on them.
+        Some((m22, k22, m21)) => {
+            poles_full(m22, k22, m21, spec.controller.ts, &vec![1.0; s.theta.len()])
+        }
+        None => Quantity::missing(
             "poles_achieved_full",
             "M22, K22 or M21 unavailable here".into(),
         ),
+    });
+    out.push(match &fast {
+        Some((m22, k22, m21)) => poles_observer(m22, k22, m21, spec.controller.ts),
+        None => Quantity::missing("poles_observer", "M22, K22 or M21 unavailable here".into()),
     });
     Ok(out)
 }

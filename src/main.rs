@@ -1,4 +1,7 @@
 //! `flebot`: compile, inspect and check flexible-arm model specs.
+//!
+//! This file is long: the command line (clap's argument types) and its dispatch; each
+//! subcommand's work is in the library.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -107,6 +110,10 @@ struct ImportArgs {
     /// [model] name (default: the robot's name).
     #[arg(long)]
     name: Option<String>,
+    /// How the --flexible links' beams turn: small-angle (I + [phi]x, the default) or cayley
+    /// (proper rotations: `beam_rotation = "cayley"`, which the recursive dynamics need).
+    #[arg(long, value_name = "small-angle|cayley")]
+    beam_rotation: Option<String>,
     /// Write here (atomically: complete or not at all) instead of standard output.
     #[arg(short = 'o', long = "output")]
     output: Option<PathBuf>,
@@ -135,6 +142,9 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
         .collect::<Result<_, _>>()
         .map_err(usage)?;
     opts.tip = a.tip;
+    if let Some(r) = &a.beam_rotation {
+        opts.cayley = urdf::parse_beam_rotation(r).map_err(usage)?;
+    }
     opts.name = a.name;
     let imported = urdf::import(&urdf::read(&a.urdf).map_err(usage)?, &opts).map_err(usage)?;
     for n in &imported.notes {
@@ -174,9 +184,11 @@ struct SimulateArgs {
     /// The PI law of eq (13) alone (no vibration law).
     #[arg(long)]
     no_vibration: bool,
-    /// The control law: paper (eq 13 + eq 46-48) or full (the vibration law on the true
-    /// input channel, the catch-up blend and the payload estimate).
-    /// Both (the default) runs the two side by side; --suite and --out use the first (paper).
+    /// The control law: paper (eq 13 + eq 46-48), full (the vibration law on the true
+    /// input channel, the catch-up blend and the payload estimate) or observed (the full law
+    /// on a Kalman filter's estimate of its fast state, stiffness learnt beside the payload).
+    /// Both (the default) runs paper and full side by side, all the three; --suite and --out
+    /// use the first (paper).
     #[arg(long, value_enum, default_value = "both")]
     law: LawArg,
     /// The full law's pole radius rho^2, in (0, 1).
@@ -185,6 +197,14 @@ struct SimulateArgs {
     /// The full law's catch-up blend time, s (0: none).
     #[arg(long, allow_negative_numbers = true)]
     catch_up: Option<f64>,
+    /// The observed law's LQ state weights CHI1,CHI2 (Q = blockdiag(CHI1 K22, CHI2 M22)
+    /// against the voltage; default 3e3,3e3; 0,0: the minimum-energy gain at --full-radius).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    lq: Option<Vec<f64>>,
+    /// The observed law's LQ design: every pole inside the circle of radius sqrt(R), R in
+    /// (0, 1) (default 0.99).
+    #[arg(long, allow_negative_numbers = true)]
+    lq_radius: Option<f64>,
     /// The full law without its online payload estimate (the controller keeps its payload).
     #[arg(long)]
     no_payload_estimate: bool,
@@ -279,6 +299,10 @@ enum LawArg {
     Both,
     Paper,
     Full,
+    /// The full law with its senses (issue 29): observer of the fast state, stiffness learnt.
+    Observed,
+    /// The three side by side (paper, full, observed).
+    All,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -332,22 +356,31 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
     };
     Ok(sim::Options {
         law: match a.law {
-            LawArg::Paper | LawArg::Both => sim::Law::Paper,
+            LawArg::Paper | LawArg::Both | LawArg::All => sim::Law::Paper,
             LawArg::Full => sim::Law::Full,
+            LawArg::Observed => sim::Law::Observed,
         },
         full_radius: a.full_radius.unwrap_or(base.full_radius),
         catch_up: a.catch_up.unwrap_or(base.catch_up),
+        lq: match a.lq.as_deref() {
+            None => base.lq,
+            Some(&[chi1, chi2]) => [chi1, chi2],
+            Some(w) => {
+                return Err(Fail::Usage(format!(
+                    "--lq: two weights CHI1,CHI2, got {}",
+                    w.len()
+                )))
+            }
+        },
+        lq_radius: a.lq_radius.unwrap_or(base.lq_radius),
         estimate_payload: !a.no_payload_estimate,
         t_motion: a.t_motion.unwrap_or(base.t_motion),
         hold: a.hold.unwrap_or(base.hold),
         vibration: !a.no_vibration,
         ebar: match a.ebar {
-            EbarArg::Eq18 | EbarArg::Commanded => Ebar::Eq18,
+            EbarArg::Eq18 => Ebar::Eq18(SlowAcceleration::Desired),
+            EbarArg::Commanded => Ebar::Eq18(SlowAcceleration::Commanded),
             EbarArg::Gravity => Ebar::Gravity,
-        },
-        slow_acceleration: match a.ebar {
-            EbarArg::Commanded => SlowAcceleration::Commanded,
-            _ => SlowAcceleration::Desired,
         },
         gains: match a.gains {
             GainsArg::Physical => GainLaw::Physical,
@@ -368,47 +401,53 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
 
 /// `flebot simulate`: load the experiment, and run it on the embedded arm it names.
 fn simulate(a: SimulateArgs) -> Result<(), Fail> {
-    use flebot::specs;
-    use flebot_models::{arm3_flex, flebot2, planar2, planar2_all};
     let exp = match &a.experiment {
-        None => return simulate_arm::<flebot2::Model, 3, 4>(&a, sim::Setup::flebot2()),
+        None => return simulate_arm::<sim::Flebot2, { sim::NR }, { sim::NF }>(&a, sim::flebot2()),
         Some(p) => flebot_model_spec::experiment::load_file(p).map_err(|e| e.to_string())?,
     };
-    let names = |s: flebot_model_spec::Spec| s.deflections.into_iter().map(|c| c.name).collect();
-    match exp.arm.as_str() {
-        "flebot2" => {
-            let setup = sim::Setup::new::<flebot2::Model, 3, 4>(exp, names(specs::flebot2()))?;
-            simulate_arm::<flebot2::Model, 3, 4>(&a, &setup)
-        }
-        "planar2" => {
-            let setup = sim::Setup::new::<planar2::Model, 2, 1>(exp, names(specs::planar2()))?;
-            simulate_arm::<planar2::Model, 2, 1>(&a, &setup)
-        }
-        "planar2_all" => {
-            let setup = sim::Setup::new::<planar2_all::Model, 2, 1>(exp, names(specs::planar2()))?;
-            simulate_arm::<planar2_all::Model, 2, 1>(&a, &setup)
-        }
-        "arm3_flex" => {
-            let setup = sim::Setup::new::<arm3_flex::Model, 3, 2>(exp, names(specs::arm3_flex()))?;
-            simulate_arm::<arm3_flex::Model, 3, 2>(&a, &setup)
-        }
-        other => {
+    simulate_embedded(&a, exp)
+}
+
+/// Run `exp` on the embedded arm it names: the arms of `flebot_models::closed_loop_arms!`,
+/// each with its module's name and sizes.
+macro_rules! simulate_embedded {
+    ($($arm:ident $path:ident $toml:ident),* $(,)?) => {
+        fn simulate_embedded(
+            a: &SimulateArgs,
+            exp: flebot_model_spec::experiment::Experiment,
+        ) -> Result<(), Fail> {
+            $(
+                if exp.arm == flebot_models::$arm::NAME {
+                    let spec =
+                        flebot_model_spec::load(flebot_models::$path, flebot_models::$toml)
+                            .map_err(|e| e.to_string())?;
+                    let names = spec.deflections.into_iter().map(|c| c.name).collect();
+                    type M = flebot_models::$arm::Model;
+                    const NR: usize = flebot_models::$arm::N_R;
+                    const NF: usize = flebot_models::$arm::N_F;
+                    let setup = sim::Setup::new::<M, NR, NF>(exp, names)?;
+                    return simulate_arm::<M, NR, NF>(a, &setup);
+                }
+            )*
+            let arms = [$(flebot_models::$arm::NAME),*].join(", ");
             let (l, c) = exp.source.line_col(exp.arm_span.start);
             Err(Fail::Input(format!(
-                "{}:{l}:{c}: arm `{other}` is not an embedded arm (flebot2, planar2, \
-                 planar2_all, arm3_flex); a crate of its own runs its arm with flebot::simulate::run_arm",
-                exp.source.name
+                "{}:{l}:{c}: arm `{}` is not an embedded arm ({arms}); a crate of its own runs \
+                 its arm with flebot_sim::run_arm",
+                exp.source.name, exp.arm
             )))
         }
-    }
+    };
 }
+
+flebot_models::closed_loop_arms!(simulate_embedded);
 
 fn simulate_arm<A, const NR: usize, const NF: usize>(
     a: &SimulateArgs,
     setup: &sim::Setup,
 ) -> Result<(), Fail>
 where
-    A: flebot_runtime::ArmModel<NR, NF> + Send + Sync,
+    A: flebot_runtime::ControlModel<NR, NF> + Send + Sync,
     nalgebra::Const<NR>: nalgebra::DimMin<nalgebra::Const<NR>, Output = nalgebra::Const<NR>>,
 {
     let opts = sim_options(a, setup)?;
@@ -433,13 +472,18 @@ where
     }
     let trials = sim::run_arm::<A, NR, NF>(setup, &opts)?;
     let mut runs = vec![(opts.clone(), trials.clone())];
-    if matches!(a.law, LawArg::Both) {
-        let full = sim::Options {
-            law: sim::Law::Full,
+    let others: &[sim::Law] = match a.law {
+        LawArg::Both => &[sim::Law::Full],
+        LawArg::All => &[sim::Law::Full, sim::Law::Observed],
+        _ => &[],
+    };
+    for &law in others {
+        let o = sim::Options {
+            law,
             ..opts.clone()
         };
-        let t = sim::run_arm::<A, NR, NF>(setup, &full)?;
-        runs.push((full, t));
+        let t = sim::run_arm::<A, NR, NF>(setup, &o)?;
+        runs.push((o, t));
     }
     let ablations = if a.suite {
         sim::suite_arm::<A, NR, NF>(setup, &opts)?
@@ -501,7 +545,7 @@ fn sweep<A, const NR: usize, const NF: usize>(
     opts: &sim::Options,
 ) -> Result<sim::RobustnessMap, Fail>
 where
-    A: flebot_runtime::ArmModel<NR, NF>,
+    A: flebot_runtime::ControlModel<NR, NF> + Send + Sync,
     nalgebra::Const<NR>: nalgebra::DimMin<nalgebra::Const<NR>, Output = nalgebra::Const<NR>>,
 {
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -510,8 +554,10 @@ where
     // The laws of --law (both by default).
     let laws: &[sim::Law] = match a.law {
         LawArg::Both => &sim::Law::ALL,
+        LawArg::All => &sim::Law::EVERY,
         LawArg::Paper => &[sim::Law::Paper],
         LawArg::Full => &[sim::Law::Full],
+        LawArg::Observed => &[sim::Law::Observed],
     };
     let n = (axes.points() * laws.len()) as u64;
     let bar = if a.quiet || a.json || !std::io::stderr().is_terminal() {

@@ -19,6 +19,9 @@
 //! `Σ m J_bᵀ J_b` from central-difference body Jacobians, h from central-difference ∂M/∂q,
 //! J by central differences of `tip_position`, R by the SVD pseudo-inverse, K1, K2 by eq (46)
 //! on `DMatrix`.
+//!
+//! This file is long: every implementation the benchmarks time, side by side, so that they
+//! visibly compute the same law.
 #![allow(
     dead_code,
     clippy::too_many_arguments,
@@ -34,7 +37,7 @@ use flebot_runtime::controller::{
     eq46_coefficients, Command, ControlError, Controller, Measurement, Reference, SettingsBuilder,
     State,
 };
-use flebot_runtime::ArmModel;
+use flebot_runtime::ControlModel;
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::Dual64;
 use rand::rngs::SmallRng;
@@ -90,7 +93,7 @@ pub struct Case {
 /// The working region of the benchmarks: the experiment's (experiments/flebot2-trials.toml,
 /// θ1 ∈ [-1, 1], θ2 ∈ [0.9, 1.45], θ3 ∈ [-1.5, -0.5], |e_i| ≤ 0.02 m).
 pub fn region() -> &'static flebot_model_spec::experiment::Region {
-    &flebot::simulate::Setup::flebot2().experiment.region
+    &flebot::simulate::flebot2().experiment.region
 }
 
 /// A fixed, seeded list of `n` tick inputs in the working region: |θ̇| ≤ 2 rad/s, p_d within
@@ -174,11 +177,14 @@ pub struct Law {
 }
 
 impl Law {
-    pub fn of<M: ArmModel<NR, NF>>(c: &Controller<M, NR, NF>) -> Law {
+    pub fn of<M: ControlModel<NR, NF>>(c: &Controller<M, NR, NF>) -> Law {
         let s = c.settings();
+        let flebot_runtime::controller::Law::Paper(paper) = s.law else {
+            panic!("the benchmarks' law is the paper's");
+        };
         Law {
             ts: s.ts,
-            poles: s.poles,
+            poles: paper.poles,
             kp: s.kp,
             ki: s.ki,
             omega: V3::from(gen::OMEGA),
@@ -241,17 +247,17 @@ fn finish(
 // generated: the runtime's controller
 // ---------------------------------------------------------------------------------------------
 
-pub struct Generated<M: ArmModel<NR, NF> = gen::Model> {
+pub struct Generated<M: ControlModel<NR, NF> = gen::Model> {
     pub ctl: Controller<M, NR, NF>,
 }
 
-impl<M: ArmModel<NR, NF>> Default for Generated<M> {
+impl<M: ControlModel<NR, NF>> Default for Generated<M> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<M: ArmModel<NR, NF>> Generated<M> {
+impl<M: ControlModel<NR, NF>> Generated<M> {
     pub fn new() -> Self {
         Generated {
             // The baselines implement the paper's law (conditional integration) without the
@@ -297,24 +303,28 @@ impl<M: ArmModel<NR, NF>> Generated<M> {
 
 /// The full law (issue 13) on the same model: its own design every tick, the catch-up blend
 /// and the ē̇ feed-forward (`Controller::tick` hands it to the reference path).
-pub struct Full<M: ArmModel<NR, NF> = gen::Model> {
+pub struct Full<M: ControlModel<NR, NF> = gen::Model> {
     pub ctl: Controller<M, NR, NF>,
 }
 
-impl<M: ArmModel<NR, NF>> Default for Full<M> {
+impl<M: ControlModel<NR, NF>> Default for Full<M> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<M: ArmModel<NR, NF>> Full<M> {
+impl<M: ControlModel<NR, NF>> Full<M> {
     pub fn new() -> Self {
+        Self::with_law(flebot_runtime::controller::Law::Full(
+            flebot_runtime::controller::FullLaw::default(),
+        ))
+    }
+    /// The full law or the observed law (issue 29) `law`, with the catch-up blend.
+    pub fn with_law(law: flebot_runtime::controller::Law<NF>) -> Self {
         Full {
             ctl: Controller::new(
                 SettingsBuilder::<M, NR, NF>::default()
-                    .law(flebot_runtime::controller::VibrationLaw::Full {
-                        radius: flebot_runtime::controller::DEFAULT_FULL_RADIUS,
-                    })
+                    .law(law)
                     .catch_up(1.0)
                     .integrator_limit(1e12)
                     .build()
@@ -339,6 +349,42 @@ impl Full<flebot_models::flebot2::Model> {
         let est = flebot_runtime::estimator::PayloadEstimator::new(f.ctl.model(), est)
             .expect("the estimator's settings are valid");
         f.ctl.set_estimator(Some(est));
+        f
+    }
+
+    /// issue 29: the observed law with the minimum-energy gain at the full law's radius (its
+    /// LQ weights 0), with the payload estimate, the stiffness scale and the observer of the
+    /// fast state (the experiment's strain-gauge noise, the default's).
+    pub fn observed() -> Self {
+        use flebot_runtime::controller::{ObservedLaw, DEFAULT_FULL_RADIUS};
+        Self::observed_with(ObservedLaw {
+            radius: DEFAULT_FULL_RADIUS,
+            lq: flebot_runtime::fast::LqWeights {
+                chi1: 0.0,
+                chi2: 0.0,
+            },
+            ..ObservedLaw::default()
+        })
+    }
+
+    /// issue 29: the observed law at its defaults (`simulate --law observed`'s LQ gain,
+    /// [`ObservedLaw::default`](flebot_runtime::controller::ObservedLaw)), learning as
+    /// [`Self::observed`].
+    pub fn observed_lq() -> Self {
+        Self::observed_with(flebot_runtime::controller::ObservedLaw::default())
+    }
+
+    fn observed_with(law: flebot_runtime::controller::ObservedLaw) -> Self {
+        let mut f = Self::with_law(flebot_runtime::controller::Law::Observed(law));
+        let ts = f.ctl.settings().ts;
+        let est = flebot_runtime::estimator::EstimatorSettings::new("mp", ts);
+        let est = flebot_runtime::estimator::PayloadEstimator::new(f.ctl.model(), est)
+            .expect("the estimator's settings are valid");
+        f.ctl.set_estimator(Some(est));
+        f.ctl.set_stiffness_estimator(Some(
+            flebot_runtime::stiffness::StiffnessEstimator::new(Default::default())
+                .expect("the stiffness estimator's settings are valid"),
+        ));
         f
     }
 }

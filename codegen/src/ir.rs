@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
-use crate::budget::Meter;
+use crate::meter::Meter;
 
 /// A node's index in the arena.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -136,7 +136,7 @@ pub struct Graph {
 
 /// Term operations the polynomial rewrite may do in one derivation (FLEBOT II's derivation
 /// does about 76 000, 1/27 of it; the synthetic chain of ten flexible links of
-/// tests/growth.rs would do about 7 million, and stops at this bound).
+/// tests/generator/growth.rs would do about 7 million, and stops at this bound).
 pub const REWRITE_BUDGET: usize = 1 << 21;
 
 /// Relative size below which a sum of constants that cancel is taken as exactly zero
@@ -223,30 +223,17 @@ impl Graph {
     }
 
     fn intern(&mut self, n: Node) -> Id {
-        if let Some(m) = &self.meter {
-            if !m.charge(1, self.nodes.len()) {
-                return self.stopped();
-            }
-        }
+        // Out of budget, the graph stops growing: every node asked for is the constant 0.
+        let n = match &self.meter {
+            Some(m) if !m.charge(1, self.nodes.len()) => Node::Const(0),
+            _ => n,
+        };
         if let Some(&id) = self.memo.get(&n) {
             return id;
         }
         let id = Id(self.nodes.len() as u32);
         self.nodes.push(n);
         self.memo.insert(n, id);
-        id
-    }
-
-    /// The one node of a graph out of budget: the constant 0 (built once past the limit).
-    #[cold]
-    fn stopped(&mut self) -> Id {
-        let z = Node::Const(0);
-        if let Some(&id) = self.memo.get(&z) {
-            return id;
-        }
-        let id = Id(self.nodes.len() as u32);
-        self.nodes.push(z);
-        self.memo.insert(z, id);
         id
     }
 

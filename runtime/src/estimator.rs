@@ -37,7 +37,7 @@
 //! # Which rows
 //!
 //! Both row sets identify the payload to a fraction of a percent on a model-exact plant,
-//! with the default sensor noise, moving or at rest (`models/tests/estimator.rs`). They
+//! with the default sensor noise, moving or at rest (`models/tests/runtime/estimator.rs`). They
 //! differ in what a model error does to them: the deflection rows hold `∂U/∂e = K e`, so a
 //! stiffness error of ±20 % biases the estimate by −90 % to +220 % (FLEBOT II, 0.1–0.8 kg),
 //! while the joint rows, which see the payload through its weight and inertia on the joints,
@@ -72,10 +72,13 @@
 //!
 //! No allocation, no panic, no_std: the state is a few fixed-size vectors, the model is
 //! cloned onto the stack.
+//!
+//! This file is long: one estimator: its module doc states the regression, the filters and the
+//! gates, and the code is their one state machine.
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::controller::Measurement;
+use crate::Measurement;
 use crate::{math, ArmModel, ParamError};
 
 /// Settings of a [`PayloadEstimator`] (checked by [`PayloadEstimator::new`]).
@@ -385,6 +388,10 @@ pub struct Rows<const NR: usize, const NF: usize> {
     pub y_e: SVector<f64, NF>,
     pub phi_j: SVector<f64, NR>,
     pub y_j: SVector<f64, NR>,
+    /// issue 29: the model's elastic forces `∂U/∂e`, `∂U/∂θ` at the instant (already in `y`,
+    /// with the model's stiffness): the regressor of a stiffness scale ([`crate::stiffness`]).
+    pub u_e: SVector<f64, NF>,
+    pub u_j: SVector<f64, NR>,
 }
 
 impl<const NR: usize, const NF: usize> Rows<NR, NF> {
@@ -394,6 +401,8 @@ impl<const NR: usize, const NF: usize> Rows<NR, NF> {
             y_e: SVector::zeros(),
             phi_j: SVector::zeros(),
             y_j: SVector::zeros(),
+            u_e: SVector::zeros(),
+            u_j: SVector::zeros(),
         }
     }
     pub fn is_finite(&self) -> bool {
@@ -402,6 +411,8 @@ impl<const NR: usize, const NF: usize> Rows<NR, NF> {
             .chain(self.y_e.iter())
             .chain(self.phi_j.iter())
             .chain(self.y_j.iter())
+            .chain(self.u_e.iter())
+            .chain(self.u_j.iter())
             .all(|x| x.is_finite())
     }
     /// `self += (u − self) (1 − a)`: one first-order low-pass stage.
@@ -410,6 +421,8 @@ impl<const NR: usize, const NF: usize> Rows<NR, NF> {
         self.y_e += (u.y_e - self.y_e) * b;
         self.phi_j += (u.phi_j - self.phi_j) * b;
         self.y_j += (u.y_j - self.y_j) * b;
+        self.u_e += (u.u_e - self.u_e) * b;
+        self.u_j += (u.u_j - self.u_j) * b;
     }
 }
 
@@ -483,6 +496,8 @@ pub fn payload_rows<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
         y_e: phi_e * m_a - fa_e - u2 - d_e_dot,
         phi_j,
         y_j: phi_j * m_a - fa_j - u1 + x.tau,
+        u_e: u2,
+        u_j: u1,
     })
 }
 
@@ -560,6 +575,15 @@ impl<const NR: usize, const NF: usize> PayloadEstimator<NR, NF> {
     /// How many updates moved the estimate since the start (or the last reset).
     pub fn updates(&self) -> u64 {
         self.updates
+    }
+
+    /// issue 29: the low-passed rows `G[φ]`, `G[y]`, `G[∂U]` of the last accepted sample,
+    /// once the filter is past its warm-up (what [`crate::stiffness`] regresses on).
+    /// With the rows, how many row sets the filter has taken since it was primed (it grows by
+    /// one with every accepted sample).
+    pub fn filtered(&self) -> Option<(&Rows<NR, NF>, u32)> {
+        (self.primed && self.filtered > self.settings.warmup)
+            .then_some((&self.stage2, self.filtered))
     }
 
     /// Restart at `value` (clamped to `[min, max]`; a non-finite value keeps the settings'

@@ -50,7 +50,7 @@
 //!   constants (Ts/8), see [`Plant::time_scales`] (|λ h| < 2.78 on the real axis, < 2.83 on
 //!   the imaginary one).
 //!
-//! Measured on FLEBOT II (`tests/plant_integrator.rs`, `integrator_study`; reference RK4 at
+//! Measured on FLEBOT II (`models/tests/runtime/integrator.rs`, `integrator_study`; reference RK4 at
 //! `Ts/1024`; the forced run is 4 s open loop from a moving state under the holding voltage
 //! plus a sine and a square wave per joint; the trials are `flebot simulate`'s 1 and 2 in
 //! closed loop; energy drift: max |E − E0| / (E0 − E_eq) over 5 s, drivers off, ζ = 0, from a
@@ -89,6 +89,9 @@
 //! `e`); [`static_equilibrium`] adds Newton on `p(θ, e*(θ)) = p_target` from a guess of `θ` (the
 //! guess picks the inverse-kinematics branch); [`holding_voltage`] is the `V_ref` that holds
 //! a configuration at rest, `Ψ⁻¹ (u1 + g1)`.
+//!
+//! This file is long: one type, the plant, with its integrators; its module doc keeps the
+//! measurements behind the default integrator.
 
 use nalgebra::{Cholesky, Const, DimMin, SMatrix, SVector};
 
@@ -96,7 +99,7 @@ use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
-use crate::controller::Measurement;
+use crate::Measurement;
 use crate::{math, ArmModel, Drivers, Singular};
 
 /// Default RK4 substeps per sampling period (for [`Integrator::Rk4`]).
