@@ -57,9 +57,15 @@ enum Cmd {
         /// Print op counts and the generation time to stderr.
         #[arg(long)]
         stats: bool,
+        #[command(flatten)]
+        budget: BudgetArgs,
     },
     /// Validate a spec; exits non-zero with file:line:column diagnostics on errors.
-    Check { file: PathBuf },
+    Check {
+        file: PathBuf,
+        #[command(flatten)]
+        budget: BudgetArgs,
+    },
     /// Audit the paper's printed model (the spec's [printed] transcription) against the
     /// first-principles derivation, with dimensional analysis.
     Audit {
@@ -82,6 +88,46 @@ enum Cmd {
         #[arg(short = 'o', long = "output")]
         output: Option<PathBuf>,
     },
+}
+
+/// The derivation's and emission's budget (README "Limits and failure behaviour"): past a
+/// limit, `check` and `codegen` end in a budget error naming the flag that raises it.
+#[derive(clap::Args)]
+struct BudgetArgs {
+    /// Most units of work of the derivation (time; default 40000000).
+    #[arg(long = "budget-work", value_name = "N")]
+    work: Option<u64>,
+    /// Most IR nodes of the derivation (memory; default 2000000).
+    #[arg(long = "budget-nodes", value_name = "N")]
+    nodes: Option<usize>,
+    /// Most operations of the generated module (emission's time and memory; default 300000).
+    #[arg(long = "budget-ops", value_name = "N")]
+    ops: Option<usize>,
+}
+
+impl BudgetArgs {
+    fn budget(&self) -> Result<flebot_codegen::budget::Budget, Fail> {
+        let d = flebot_codegen::budget::Budget::default();
+        let b = flebot_codegen::budget::Budget {
+            max_work: self.work.unwrap_or(d.max_work),
+            max_nodes: self.nodes.unwrap_or(d.max_nodes),
+            max_emitted_ops: self.ops.unwrap_or(d.max_emitted_ops),
+        };
+        // A graph's node index is a u32.
+        if b.max_nodes > u32::MAX as usize / 2 {
+            return Err(Fail::Usage(format!(
+                "--budget-nodes {}: at most {} (the IR's node index is 32 bits)",
+                b.max_nodes,
+                u32::MAX / 2
+            )));
+        }
+        if b.max_work == 0 || b.max_nodes == 0 || b.max_emitted_ops == 0 {
+            return Err(Fail::Usage(
+                "--budget-work, --budget-nodes, --budget-ops: each at least 1".into(),
+            ));
+        }
+        Ok(b)
+    }
 }
 
 #[derive(clap::Args)]
@@ -152,7 +198,7 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
     }
     let text = imported.to_toml();
     match &a.output {
-        Some(path) => urdf::write_atomic(path, &text).map_err(usage),
+        Some(path) => urdf::write_atomic(path, &text).map_err(|e| Fail::Input(e.to_string())),
         None => out(&text),
     }
 }
@@ -163,7 +209,7 @@ fn export_urdf(spec: PathBuf, output: Option<PathBuf>) -> Result<(), Fail> {
     let loaded = flebot_model_spec::load_file(&spec).map_err(|e| e.to_string())?;
     let text = urdf::export(&loaded).map_err(|e| Fail::Usage(e.to_string()))?;
     match &output {
-        Some(path) => urdf::write_atomic(path, &text).map_err(|e| Fail::Usage(e.to_string())),
+        Some(path) => urdf::write_atomic(path, &text).map_err(|e| Fail::Input(e.to_string())),
         None => out(&text),
     }
 }
@@ -261,9 +307,14 @@ struct SimulateArgs {
     /// a progress bar on stderr.
     #[arg(long, conflicts_with_all = ["plant_payload", "noise"])]
     sweep: bool,
-    /// Threads of the sweep (default: all cores).
+    /// Threads of the sweep (default: all cores; at most 256).
     #[arg(long, requires = "sweep")]
     jobs: Option<usize>,
+    /// Most plant model evaluations the whole command may run (the trials, --suite and
+    /// --sweep together, estimated before any runs): a run estimated beyond it is refused.
+    /// FLEBOT II costs about 0.8 us per evaluation.
+    #[arg(long = "max-work", value_name = "N", default_value_t = sim::work::MAX_WORK)]
+    max_work: u64,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -451,21 +502,36 @@ where
     nalgebra::Const<NR>: nalgebra::DimMin<nalgebra::Const<NR>, Output = nalgebra::Const<NR>>,
 {
     let opts = sim_options(a, setup)?;
-    opts.validate::<A, NR, NF>(setup).map_err(Fail::Usage)?;
+    // Every law's options before anything runs (the full law's payload range is its own).
+    for &law in laws(a) {
+        let o = sim::Options {
+            law,
+            ..opts.clone()
+        };
+        o.validate::<A, NR, NF>(setup).map_err(Fail::Usage)?;
+    }
     if a.sweep {
-        // Before any run: the experiment has a map to run, on at least one thread.
+        // Before any run: the experiment has a map to run, on 1 to MAX_JOBS threads.
         sim::robustness::axes(setup).map_err(Fail::Usage)?;
-        if a.jobs == Some(0) {
-            return Err(Fail::Usage("--jobs 0: at least one thread".into()));
+        let most = sim::work::MAX_JOBS;
+        if let Some(n) = a.jobs.filter(|n| !(1..=most).contains(n)) {
+            return Err(Fail::Usage(format!(
+                "--jobs {n}: between 1 and {most} threads (more than the machine's cores gain \
+                 nothing)"
+            )));
         }
     }
+    work::<NR, NF>(a, setup, &opts)
+        .check(a.max_work)
+        .map_err(Fail::Usage)?;
     if let Some(dir) = &a.out {
         // Before the run, not after it: the directory must exist (or be made) and be writable.
         std::fs::create_dir_all(dir)
             .map_err(|e| Fail::Usage(format!("--out {}: {e}", dir.display())))?;
-        let probe = dir.join(".flebot-write-test");
-        std::fs::write(&probe, b"")
-            .and_then(|()| std::fs::remove_file(&probe))
+        // A name of our own, created with O_EXCL: never a file (or a link) someone else made.
+        let probe = dir.join(format!(".flebot-write-test-{}", std::process::id()));
+        std::fs::File::create_new(&probe)
+            .and_then(|_| std::fs::remove_file(&probe))
             .map_err(|e| {
                 Fail::Usage(format!("--out {}: cannot write there: {e}", dir.display()))
             })?;
@@ -537,6 +603,40 @@ where
     Ok(())
 }
 
+/// The laws of `--law` (both by default).
+fn laws(a: &SimulateArgs) -> &'static [sim::Law] {
+    match a.law {
+        LawArg::Both => &sim::Law::ALL,
+        LawArg::All => &sim::Law::EVERY,
+        LawArg::Paper => &[sim::Law::Paper],
+        LawArg::Full => &[sim::Law::Full],
+        LawArg::Observed => &[sim::Law::Observed],
+    }
+}
+
+/// The work of the whole command, before any of it runs: the trials for each law of `--law`,
+/// the suite's ablations, the sweep's points.
+fn work<const NR: usize, const NF: usize>(
+    a: &SimulateArgs,
+    setup: &sim::Setup,
+    opts: &sim::Options,
+) -> sim::Work {
+    let laws = laws(a);
+    let mut w = sim::Work::of(setup, opts);
+    w.runs *= laws.len();
+    w.evaluations *= laws.len() as f64;
+    if a.suite {
+        let plan = sim::suite_plan::<NR, NF>(setup, opts);
+        w = w.plus(sim::Work::sum(setup, plan.iter().map(|p| &p.options)));
+    }
+    if let (true, Ok(axes)) = (a.sweep, sim::robustness::axes(setup)) {
+        for p in sim::robustness::grid(axes, laws) {
+            w = w.plus(sim::Work::of(setup, &sim::point_options(setup, opts, &p)));
+        }
+    }
+    w
+}
+
 /// `--sweep`: the robustness map around `opts`, with a progress bar on stderr when it is a
 /// terminal (not with --quiet or --json) and the wall time after it (not with --quiet).
 fn sweep<A, const NR: usize, const NF: usize>(
@@ -551,14 +651,7 @@ where
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
     use std::io::IsTerminal;
     let axes = sim::robustness::axes(setup).map_err(Fail::Usage)?;
-    // The laws of --law (both by default).
-    let laws: &[sim::Law] = match a.law {
-        LawArg::Both => &sim::Law::ALL,
-        LawArg::All => &sim::Law::EVERY,
-        LawArg::Paper => &[sim::Law::Paper],
-        LawArg::Full => &[sim::Law::Full],
-        LawArg::Observed => &[sim::Law::Observed],
-    };
+    let laws = laws(a);
     let n = (axes.points() * laws.len()) as u64;
     let bar = if a.quiet || a.json || !std::io::stderr().is_terminal() {
         ProgressBar::hidden()
@@ -617,12 +710,16 @@ fn load_spec(path: Option<&PathBuf>) -> Result<flebot_model_spec::Spec, String> 
 
 /// `flebot codegen`: the generated Rust on stdout; with `stats`, the op counts on stderr (in
 /// both modes when the spec has run-time parameters).
-fn codegen(spec: Option<PathBuf>, stats: bool) -> Result<(), Fail> {
+fn codegen(spec: Option<PathBuf>, stats: bool, budget: &BudgetArgs) -> Result<(), Fail> {
+    let budget = budget.budget()?;
     let loaded = load_spec(spec.as_ref())?;
     let origin = spec
         .map(|p| p.display().to_string())
         .unwrap_or_else(|| flebot_models::FLEBOT2_PATH.into());
-    let g = flebot_codegen::generate(&loaded, &origin).map_err(|e| e.to_string())?;
+    let g = flebot_codegen::Config::new()
+        .budget(budget)
+        .generate(&loaded, &origin)
+        .map_err(|e| e.to_string())?;
     out(&g.code)?;
     if stats {
         let total: usize = g.op_counts.values().map(|c| c.total()).sum();
@@ -639,6 +736,7 @@ fn codegen(spec: Option<PathBuf>, stats: bool) -> Result<(), Fail> {
         } else {
             // Both modes: the spec's run-time parameters, and every parameter folded.
             let folded = flebot_codegen::Config::new()
+                .budget(budget)
                 .runtime_parameters(&[])
                 .generate(&loaded, &origin)
                 .map_err(|e| e.to_string())?;
@@ -736,24 +834,35 @@ fn run(cli: Cli) -> Result<(), Fail> {
                 out(&eval::to_text(&qs))
             }
         }
-        Cmd::Codegen { spec, stats } => codegen(spec, stats),
+        Cmd::Codegen {
+            spec,
+            stats,
+            budget,
+        } => codegen(spec, stats, &budget),
         Cmd::Simulate(a) => simulate(a),
         Cmd::ImportUrdf(a) => import_urdf(a),
         Cmd::ExportUrdf { spec, output } => export_urdf(spec, output),
         Cmd::Audit { json } => out(&flebot::audit::run(json)?),
-        Cmd::Check { file } => match flebot_model_spec::load_file(&file) {
-            Ok(mut spec) => {
-                spec.warnings.extend(flebot_model_spec::units::check(&spec));
-                for w in &spec.warnings {
-                    note(&w.to_string());
-                }
-                let model = flebot_codegen::derive(&spec, &Default::default())
-                    .map_err(|e| format!("{}: model: {e}", file.display()))?;
-                let path = match model.dynamics.path {
-                    flebot_model_spec::DynamicsPath::Recursive => "recursive",
-                    flebot_model_spec::DynamicsPath::Lagrange => "lagrange",
-                };
-                out(&format!(
+        Cmd::Check { file, budget } => check(&file, &budget),
+    }
+}
+
+/// `flebot check`: the spec loads, its units agree, and its model derives within the budget.
+fn check(file: &std::path::Path, budget: &BudgetArgs) -> Result<(), Fail> {
+    let budget = budget.budget()?;
+    match flebot_model_spec::load_file(file) {
+        Ok(mut spec) => {
+            spec.warnings.extend(flebot_model_spec::units::check(&spec));
+            for w in &spec.warnings {
+                note(&w.to_string());
+            }
+            let model = flebot_codegen::budget::derive(&spec, &Default::default(), budget)
+                .map_err(|e| format!("{}: model: {e}", file.display()))?;
+            let path = match model.dynamics.path {
+                flebot_model_spec::DynamicsPath::Recursive => "recursive",
+                flebot_model_spec::DynamicsPath::Lagrange => "lagrange",
+            };
+            out(&format!(
                     "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n{}: dynamics {path}: {}\n",
                     file.display(),
                     spec.n_r(),
@@ -765,9 +874,8 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     file.display(),
                     model.dynamics.reason,
                 ))
-            }
-            Err(e) => Err(e.to_string().into()),
-        },
+        }
+        Err(e) => Err(e.to_string().into()),
     }
 }
 
@@ -805,8 +913,34 @@ impl From<String> for Fail {
     }
 }
 
+/// The command line, or what to print instead: `--help` and `--version` on standard output
+/// through [`out`] (so that `flebot --help > /dev/full` fails with status 1, and a closed pipe
+/// ends quietly), a usage error on standard error with status 2.
+fn parse() -> Result<Cli, ExitCode> {
+    let e = match Cli::try_parse() {
+        Ok(cli) => return Ok(cli),
+        Err(e) => e,
+    };
+    let text = e.render().to_string();
+    if e.use_stderr() {
+        note(&text);
+        return Err(ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2)));
+    }
+    match out(&text) {
+        Ok(()) => Err(ExitCode::SUCCESS),
+        Err(Fail::Input(m) | Fail::Usage(m)) => {
+            note(&format!("{m}\n"));
+            Err(ExitCode::from(1))
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = match parse() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(Fail::Input(e)) => {
             note(&format!("{e}\n"));

@@ -19,12 +19,10 @@
 
 use flebot_model_spec::Spec;
 
-use crate::derive::{Model, Options};
 pub use crate::derive::Failure;
-pub use crate::meter::{
-    Budget, BudgetError, Limit, Meter, MAX_EMITTED_OPS, MAX_NODES, MAX_WORK,
-};
+use crate::derive::{Model, Options};
 use crate::meter::size_error;
+pub use crate::meter::{Budget, BudgetError, Limit, Meter, MAX_EMITTED_OPS, MAX_NODES, MAX_WORK};
 
 fn path_name(m: &Model) -> &'static str {
     if m.dynamics.is_recursive() {

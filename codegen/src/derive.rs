@@ -915,7 +915,6 @@ pub(crate) fn derive_within(
     Ok(model)
 }
 
-
 /// [`derive`] on a graph whose growth is charged to `meter` ([`crate::budget`]).
 pub(crate) fn derive_metered(
     spec: &Spec,

@@ -6,7 +6,6 @@ use std::sync::{Arc, OnceLock};
 
 use flebot_model_spec::Spec;
 
-
 /// Most IR nodes a derivation may build (memory: with the derivation's tables about 300
 /// bytes each, so about 600 MB; the largest shipped model builds 117 513).
 pub const MAX_NODES: usize = 2_000_000;
@@ -212,4 +211,3 @@ pub(crate) fn size_error(
         path,
     }
 }
-

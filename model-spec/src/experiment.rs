@@ -853,6 +853,21 @@ fn paper_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Paper> {
                 );
                 return None;
             }
+            if deflections
+                .iter()
+                .any(|(n, _): &(String, String)| *n == pair[0])
+            {
+                cx.error(
+                    ErrorKind::Shape,
+                    sp(e),
+                    format!(
+                        "{what}: the deflection `{}` is named twice (each figure shows one \
+                         deflection once)",
+                        pair[0]
+                    ),
+                );
+                return None;
+            }
             deflections.push((pair[0].clone(), pair[1].clone()));
         }
     }

@@ -17,6 +17,7 @@ pub mod eval;
 pub mod experiment;
 pub mod expr;
 mod load;
+pub mod output;
 pub mod units;
 
 /// The limits of the format, each checked before the work it bounds, with a typed error

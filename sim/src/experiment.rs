@@ -17,6 +17,9 @@ pub struct Setup {
     pub ts: f64,
     /// The arm's deflection names, in coordinate order (tables, CSV, figures).
     pub deflections: Vec<String>,
+    /// The (T, Ts) pairs whose ticks [`Setup::check_path_at_ticks`] found the path finite at
+    /// (a sweep's points share a few).
+    checked: std::sync::Arc<std::sync::Mutex<Vec<(u64, u64)>>>,
 }
 
 impl Setup {
@@ -53,6 +56,15 @@ impl Setup {
         if deflections.len() != NF {
             return Err(format!("{} deflection names for {arm}", deflections.len()));
         }
+        for (i, (name, _)) in experiment.deflection_figures.iter().enumerate() {
+            if !deflections.contains(name) {
+                return Err(format!(
+                    "{file}: [paper] deflections entry {i}: `{name}` is not a deflection of \
+                     {arm} (it has: {}); its figure would be missing",
+                    deflections.join(", ")
+                ));
+            }
+        }
         if experiment.arm != A::NAME {
             return Err(format!(
                 "{}: the experiment is for the arm `{}`, not {arm}",
@@ -81,7 +93,40 @@ impl Setup {
             path,
             ts: A::TS,
             deflections,
+            checked: Default::default(),
         })
+    }
+
+    /// The desired path at every tick of a run of `t_motion` s sampled every `ts` s: p, ṗ
+    /// and p̈ finite (the loader checks them at 1001 instants of [0, T]; a path can be
+    /// non-finite between them, and a run must not find out by stopping a trial). The error
+    /// names the file, the quantity and the instant.
+    pub fn check_path_at_ticks(&self, t_motion: f64, ts: f64) -> Result<(), String> {
+        let key = (t_motion.to_bits(), ts.to_bits());
+        let seen = |s: &Self| s.checked.lock().is_ok_and(|c| c.contains(&key));
+        if seen(self) {
+            return Ok(());
+        }
+        let n = (t_motion / ts).ceil() as usize;
+        for k in 0..=n {
+            let t = (k as f64 * ts).min(t_motion);
+            let d = self.path.at(t, t_motion);
+            for (what, v) in [("p", &d.p), ("p_dot", &d.p_dot), ("p_ddot", &d.p_ddot)] {
+                if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                    return Err(format!(
+                        "{}: [path]: the desired path's {what}[{i}] is {} at t = {t} s (tick {k} \
+                         of a run at Ts = {} ms), between the instants the loader checks",
+                        self.experiment.source.name,
+                        v[i],
+                        ts * 1e3
+                    ));
+                }
+            }
+        }
+        if let Ok(mut c) = self.checked.lock() {
+            c.push(key);
+        }
+        Ok(())
     }
 
     /// The sensor noise of `--noise` (None: the experiment gives no levels).

@@ -34,7 +34,8 @@
 //!
 //! Modules: [`experiment`] (the experiment on an arm), [`options`], [`run`](mod@run) (the
 //! loop), [`series`] (the recorded samples), [`metrics`], [`suite`](mod@suite),
-//! [`robustness`], [`report`] (JSON, text). It depends on the runtime, the spec format and
+//! [`robustness`], [`report`] (JSON, text), [`work`] (a run's work, estimated before it
+//! starts). It depends on the runtime, the spec format and
 //! the generator's IR (for the path), not on clap, plotters or any arm.
 
 pub mod experiment;
@@ -46,6 +47,7 @@ pub mod run;
 pub mod senses;
 pub mod series;
 pub mod suite;
+pub mod work;
 
 pub use experiment::Setup;
 pub use metrics::Metrics;
@@ -63,3 +65,4 @@ pub use robustness::{
 pub use run::{run_arm, Trial};
 pub use series::Sample;
 pub use suite::{run_ablations, suite_arm, suite_plan, Ablation, SweepPoint};
+pub use work::Work;

@@ -15,11 +15,15 @@ pub struct Metrics<const NR: usize, const NF: usize> {
     pub max_error_mm: f64,
     /// max |e_i − ē_i| over the trial, per deflection, mm.
     pub peak_deflection_mm: [f64; NF],
-    /// max |e_i − ē_i| over [T + 0.5, T + 1.5], per deflection, mm.
-    pub residual_vibration_mm: [f64; NF],
+    /// max |e_i − ē_i| over [T + 0.5, T + 1.5], per deflection, mm (None: the run ends before
+    /// T + 1.5, a hold under 1.5 s: the window is not measured).
+    pub residual_vibration_mm: Option<[f64; NF]>,
     /// max |V_ref,i| per joint, V.
     pub max_vref_v: [f64; NR],
 }
+
+/// The window of the residual vibration, s after T: [T + 0.5, T + 1.5].
+pub const RESIDUAL_WINDOW: (f64, f64) = (0.5, 1.5);
 
 /// The metrics of `series` for a motion of `t_end` s and a convergence band of `band` m.
 pub fn metrics<const NR: usize, const NF: usize>(
@@ -62,7 +66,7 @@ pub fn metrics<const NR: usize, const NF: usize>(
         for i in 0..NF {
             let d = (s.e[i] - s.e_bar[i]).abs() * 1e3;
             peak[i] = peak[i].max(d);
-            if s.t >= t_end + 0.5 - tol && s.t <= t_end + 1.5 + tol {
+            if s.t >= t_end + RESIDUAL_WINDOW.0 - tol && s.t <= t_end + RESIDUAL_WINDOW.1 + tol {
                 residual[i] = residual[i].max(d);
             }
         }
@@ -76,7 +80,10 @@ pub fn metrics<const NR: usize, const NF: usize>(
         rms_error_mm: rms * 1e3,
         max_error_mm: max * 1e3,
         peak_deflection_mm: peak,
-        residual_vibration_mm: residual,
+        residual_vibration_mm: series
+            .last()
+            .is_some_and(|s| s.t >= t_end + RESIDUAL_WINDOW.1 - tol)
+            .then_some(residual),
         max_vref_v: vmax,
     }
 }

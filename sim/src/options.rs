@@ -199,6 +199,27 @@ impl Options {
         ] {
             model_with_payload::<A, NR, NF>(setup, v).map_err(|e| format!("{flag} {v}: {e}"))?;
         }
+        if let (true, true, Some(p)) = (
+            self.law.is_full(),
+            self.estimate_payload,
+            setup.experiment.payload.as_ref(),
+        ) {
+            // The full law learns the payload from what the controller believes: within the
+            // estimator's bounds (flebot_runtime::estimator::EstimatorSettings::new).
+            let est = flebot_runtime::estimator::EstimatorSettings::<NF>::new("", self.ts);
+            let v = self.controller_payload;
+            if !(est.min..=est.max).contains(&v) {
+                return Err(format!(
+                    "--controller-payload {v}: the {} law learns the payload `{}` within \
+                     [{}, {}] and starts from the controller's: give one in that range, or \
+                     --law paper, or --no-payload-estimate",
+                    self.law.name(),
+                    p.parameter,
+                    est.min,
+                    est.max
+                ));
+            }
+        }
         use flebot_runtime::controller::{MAX_FULL_RADIUS, MIN_FULL_RADIUS};
         if !(MIN_FULL_RADIUS..=MAX_FULL_RADIUS).contains(&self.full_radius) {
             return Err(format!(

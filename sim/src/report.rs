@@ -47,7 +47,9 @@ pub fn trial_json<const NR: usize, const NF: usize>(t: &Trial<NR, NF>) -> Value 
     put("max_error_mm", &|m| round(m.max_error_mm, 3));
     put("peak_deflection_mm", &|m| arr(&m.peak_deflection_mm, 3));
     put("residual_vibration_mm", &|m| {
-        arr(&m.residual_vibration_mm, 4)
+        m.residual_vibration_mm
+            .as_ref()
+            .map_or(Value::Null, |r| arr(r, 4))
     });
     put("max_vref_V", &|m| arr(&m.max_vref_v, 3));
     if let Some(est) = t.payload_estimate {
@@ -105,6 +107,17 @@ pub fn report_json<const NR: usize, const NF: usize>(
 pub fn fmt_v(v: &[f64], prec: usize) -> String {
     let parts: Vec<String> = v.iter().map(|x| format!("{x:+.prec$}")).collect();
     format!("[{}]", parts.join(" "))
+}
+
+/// The residual vibration, or why there is none (the run ends before T + 1.5 s).
+fn fmt_residual<const NR: usize, const NF: usize>(m: &Metrics<NR, NF>) -> String {
+    match &m.residual_vibration_mm {
+        Some(r) => fmt_v(r, 3),
+        None => format!(
+            "- (not measured: the hold is under {} s)",
+            crate::metrics::RESIDUAL_WINDOW.1
+        ),
+    }
 }
 
 fn fmt_opt(x: Option<f64>, prec: usize) -> String {
@@ -229,7 +242,7 @@ pub fn trials_table<const NR: usize, const NF: usize>(
             &|m| fmt_v(&m.peak_deflection_mm, 2),
         ),
         ("residual vib. [T+0.5, T+1.5] mm".into(), &|m| {
-            fmt_v(&m.residual_vibration_mm, 3)
+            fmt_residual(m)
         }),
         (format!("max |V_ref| joints {} V", joints.join(",")), &|m| {
             fmt_v(&m.max_vref_v, 3)
@@ -269,7 +282,7 @@ pub fn ablations_table<const NR: usize, const NF: usize>(ablations: &[Ablation<N
                 (Some(m), _) => {
                     let _ = writeln!(
                         out,
-                        "{:42} {:7} {:6} {:24} {:>7} {:>8.3} {:>8.3} {:>9.3} {:>9.4} {:>8.3}",
+                        "{:42} {:7} {:6} {:24} {:>7} {:>8.3} {:>8.3} {:>9.3} {:>9} {:>8.3}",
                         a.name,
                         tn,
                         "yes",
@@ -278,7 +291,8 @@ pub fn ablations_table<const NR: usize, const NF: usize>(ablations: &[Ablation<N
                         m.rms_error_mm,
                         m.max_error_mm,
                         max_of(&m.peak_deflection_mm),
-                        max_of(&m.residual_vibration_mm),
+                        m.residual_vibration_mm
+                            .map_or("-".into(), |r| format!("{:.4}", max_of(&r))),
                         max_of(&m.max_vref_v),
                     );
                 }
@@ -515,7 +529,7 @@ pub fn laws_table<const NR: usize, const NF: usize>(
         &|t| metric(&|m| fmt_v(&m.peak_deflection_mm, 2), t),
     );
     row(&mut out, "residual vib. [T+0.5, T+1.5] mm", &none, &|t| {
-        metric(&|m| fmt_v(&m.residual_vibration_mm, 3), t)
+        metric(&fmt_residual, t)
     });
     row(
         &mut out,

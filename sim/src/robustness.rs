@@ -66,10 +66,30 @@ pub struct RobustnessMap {
     pub ts_arm: f64,
     /// What the controller believes, kg.
     pub controller_payload: f64,
+    /// The experiment's trials, each point's.
+    pub trials: usize,
     pub points: Vec<PointResult>,
 }
 
 impl RobustnessMap {
+    /// Every trial of a point reaching its end, in words (the stability figure's legend).
+    pub fn all_reached(&self) -> &'static str {
+        match self.trials {
+            1 => "the trial reached its end",
+            2 => "both trials reached their end",
+            _ => "every trial reached its end",
+        }
+    }
+
+    /// The trials a figure's maximum is over: `trial 1`, `trials 1 and 2`, `trials 1 to n`.
+    pub fn trials_named(&self) -> String {
+        match self.trials {
+            1 => "trial 1".into(),
+            2 => "trials 1 and 2".into(),
+            n => format!("trials 1 to {n}"),
+        }
+    }
+
     /// The point of `law` at the given axis indices (payload, stiffness, noise, Ts).
     pub fn at(&self, law: Law, ip: usize, is: usize, inz: usize, its: usize) -> &PointResult {
         let a = &self.axes;
@@ -229,8 +249,16 @@ where
             )
         })?;
     }
-    if jobs == Some(0) {
-        return Err("--jobs 0: at least one thread".into());
+    // The path at every point's ticks (a few Ts, each checked once): a path that is not
+    // finite at one is the experiment's error, not an unstable point.
+    for o in &opts {
+        setup.check_path_at_ticks(o.t_motion, o.ts)?;
+    }
+    if let Some(n) = jobs.filter(|n| !(1..=crate::work::MAX_JOBS).contains(n)) {
+        return Err(format!(
+            "--jobs {n}: between 1 and {} threads (more than the machine's cores gain nothing)",
+            crate::work::MAX_JOBS
+        ));
     }
     let run = |(p, o): (&GridPoint, &Options)| {
         let r = outcome(*p, o.ts, run_arm::<A, NR, NF>(setup, o));
@@ -254,6 +282,7 @@ where
         laws: laws.to_vec(),
         ts_arm: setup.ts,
         controller_payload,
+        trials: setup.experiment.trials,
         points: results,
     })
 }
@@ -311,10 +340,15 @@ pub fn map_table(setup: &Setup, map: &RobustnessMap) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "Robustness map of {} ({} points per law, each trial 1 and trial 2; the controller \
-         believes {} kg, the nominal stiffness and the point's Ts)",
+        "Robustness map of {} ({} points per law, each {}; the controller believes {} kg, \
+         the nominal stiffness and the point's Ts)",
         setup.experiment.name,
         a.points(),
+        match map.trials {
+            1 => "trial 1 alone".to_string(),
+            2 => "trial 1 and trial 2".to_string(),
+            n => format!("trials 1 to {n}"),
+        },
         map.controller_payload
     );
     let _ = writeln!(

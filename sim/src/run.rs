@@ -47,6 +47,7 @@ where
     Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
 {
     opts.validate::<A, NR, NF>(setup)?;
+    setup.check_path_at_ticks(opts.t_motion, opts.ts)?;
     let model = model_with_payload::<A, NR, NF>(setup, opts.plant_payload)
         .map_err(|e| format!("--plant-payload: {e}"))?;
     let exp = &setup.experiment;
@@ -57,7 +58,13 @@ where
         &SVector::from_column_slice(&exp.start.tip),
         &SVector::from_column_slice(&exp.start.guess),
     )
-    .map_err(|e| format!("trial 1 start: {e}"))?;
+    .map_err(|e| match &exp.payload {
+        Some(p) => format!(
+            "trial 1 start (the plant's {} = {}, --plant-payload; its stiffness error {}): {e}",
+            p.parameter, opts.plant_payload, opts.stiffness_error
+        ),
+        None => format!("trial 1 start: {e}"),
+    })?;
     let settings = PlantSettings {
         ts: opts.ts,
         stiffness_error: opts.stiffness_error,

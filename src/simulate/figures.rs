@@ -15,18 +15,10 @@ use flebot_sim::run::Trial;
 use flebot_sim::suite::Ablation;
 use flebot_sim::{Options, Setup};
 
-/// Write `contents` to `path` through a temporary file and a rename.
+/// Write `contents` to `path` through a temporary file and a rename, never over what is not
+/// a regular file ([`flebot_model_spec::output::write_atomic`]).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), String> {
-    let file = path
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{file}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, contents).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("{}: {e}", path.display())
-    })
+    flebot_model_spec::output::write_atomic(path, contents).map_err(|e| e.to_string())
 }
 
 /// The time series of a trial as CSV.
@@ -617,14 +609,17 @@ fn map_section(
         (
             MAP_ERROR_FIGURE,
             MapKind::FinalError,
-            "Final error (max over trials 1 and 2 and the axes of |p_d(T) - p(T)|, mm, log \
-             colour scale) over the plant's payload and stiffness error; grey with a cross: \
-             a trial diverged or stopped",
+            format!(
+                "Final error (max over {} and the axes of |p_d(T) - p(T)|, mm, log colour \
+                 scale) over the plant's payload and stiffness error; grey with a cross: a \
+                 trial diverged or stopped",
+                map.trials_named()
+            ),
         ),
         (
             MAP_STABILITY_FIGURE,
             MapKind::Stability,
-            "Stability: both trials reached their end (green) or not (red)",
+            format!("Stability: {} (green) or not (red)", map.all_reached()),
         ),
     ] {
         let path = dir.join(file);
@@ -634,7 +629,7 @@ fn map_section(
             html,
             "<figure style=\"width:100%\"><img src=\"{file}\" alt=\"{c}\" \
              style=\"max-width:100%;width:auto\"><figcaption>{c}</figcaption></figure>",
-            c = html_escape(caption)
+            c = html_escape(&caption)
         );
     }
     Ok(html)

@@ -212,13 +212,14 @@ pub fn map_figure(map: &RobustnessMap, kind: MapKind) -> Result<String, String> 
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let title = match kind {
-            MapKind::FinalError => {
-                "Robustness map: final error, max over trials 1 and 2 and the axes of |p_d(T) - p(T)|"
-            }
-            MapKind::Stability => "Robustness map: stability (both trials reached their end)",
+            MapKind::FinalError => format!(
+                "Robustness map: final error, max over {} and the axes of |p_d(T) - p(T)|",
+                map.trials_named()
+            ),
+            MapKind::Stability => format!("Robustness map: stability ({})", map.all_reached()),
         };
         let root = root
-            .titled(title, ("sans-serif", 16))
+            .titled(&title, ("sans-serif", 16))
             .map_err(|e| e.to_string())?;
         let (grid, bar) = root.split_horizontally(cols as u32 * pw);
         let panels = grid.split_evenly((rows, cols));

@@ -6,6 +6,7 @@
 mod audit;
 mod cli;
 mod hostile;
+mod hostile_runs;
 mod readme;
 mod simulate;
 mod sweep;

@@ -79,7 +79,11 @@ fn trials_one_and_two_with_the_composite_law() {
         "{:?}",
         m1.peak_deflection_mm
     );
-    assert!(m1.residual_vibration_mm.iter().all(|d| *d < 0.05));
+    assert!(m1
+        .residual_vibration_mm
+        .expect("a hold of 1.5 s")
+        .iter()
+        .all(|d| *d < 0.05));
     assert!(
         m1.max_vref_v.iter().all(|v| *v < 3.5),
         "{:?}",
@@ -96,7 +100,11 @@ fn trials_one_and_two_with_the_composite_law() {
         m2.convergence_time_s
     );
     assert!(m2.peak_deflection_mm.iter().all(|d| *d < 0.2));
-    assert!(m2.residual_vibration_mm.iter().all(|d| *d < 0.05));
+    assert!(m2
+        .residual_vibration_mm
+        .expect("a hold of 1.5 s")
+        .iter()
+        .all(|d| *d < 0.05));
     // Trial 2 is better than trial 1, as in the paper.
     assert!(m2.rms_error_mm < m1.rms_error_mm / 2.0);
     assert!(norm(&m2.peak_deflection_mm) < norm(&m1.peak_deflection_mm) / 10.0);

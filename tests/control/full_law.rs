@@ -489,7 +489,13 @@ fn full_law_meets_the_trial_targets_with_noise() {
         assert!(got.abs() <= 0.6, "trial 2 axis {axis}: {got} mm");
     }
     for m in [m1, m2] {
-        assert!(m.residual_vibration_mm.iter().all(|v| *v < 0.1), "{m:?}");
+        assert!(
+            m.residual_vibration_mm
+                .expect("a hold of 1.5 s")
+                .iter()
+                .all(|v| *v < 0.1),
+            "{m:?}"
+        );
     }
 }
 

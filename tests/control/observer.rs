@@ -360,12 +360,13 @@ fn observed_law_meets_the_full_laws_trial_targets_with_noise() {
     };
     let paper_trials = sim::run(&paper_opts).unwrap();
     for (t, p) in trials.iter().zip(&paper_trials) {
-        let got = t.metrics.as_ref().unwrap().residual_vibration_mm;
+        let got = t.metrics.as_ref().unwrap().residual_vibration_mm.unwrap();
         let want = p
             .metrics
             .as_ref()
             .expect("the paper law's trial completes")
-            .residual_vibration_mm;
+            .residual_vibration_mm
+            .unwrap();
         for i in 0..4 {
             assert!(
                 got[i] <= want[i],

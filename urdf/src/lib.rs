@@ -315,35 +315,12 @@ pub(crate) fn num(x: f64) -> String {
     format!("{x:?}")
 }
 
-/// Write `text` to `path` atomically: a temporary file in the same directory, then a rename,
-/// so that `path` is either untouched or complete; the temporary file never stays behind.
+/// Write `text` to `path` atomically and never over what is not a regular file
+/// ([`flebot_model_spec::output::write_atomic`]: `path` is either untouched or complete, a
+/// symbolic link or a device is refused, the temporary file never stays behind).
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), UrdfError> {
-    use std::io::Write;
-    let fail = |message: String| UrdfError::Write {
+    flebot_model_spec::output::write_atomic(path, text.as_bytes()).map_err(|e| UrdfError::Write {
         path: path.display().to_string(),
-        message,
-    };
-    let file_name = path
-        .file_name()
-        .ok_or_else(|| fail("not a file name".into()))?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        file_name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = std::fs::File::create_new(&tmp)
-        .and_then(|mut f| {
-            f.write_all(text.as_bytes())?;
-            f.sync_all()
-        })
-        .and_then(|()| std::fs::rename(&tmp, path));
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(fail(e.to_string()));
-    }
-    Ok(())
+        message: e.message,
+    })
 }
