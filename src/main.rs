@@ -198,7 +198,7 @@ fn import_urdf(a: ImportArgs) -> Result<(), Fail> {
     }
     let text = imported.to_toml();
     match &a.output {
-        Some(path) => urdf::write_atomic(path, &text).map_err(|e| Fail::Input(e.to_string())),
+        Some(path) => urdf::write_atomic(path, &text).map_err(|e| Fail::Usage(e.to_string())),
         None => out(&text),
     }
 }
@@ -209,7 +209,7 @@ fn export_urdf(spec: PathBuf, output: Option<PathBuf>) -> Result<(), Fail> {
     let loaded = flebot_model_spec::load_file(&spec).map_err(|e| e.to_string())?;
     let text = urdf::export(&loaded).map_err(|e| Fail::Usage(e.to_string()))?;
     match &output {
-        Some(path) => urdf::write_atomic(path, &text).map_err(|e| Fail::Input(e.to_string())),
+        Some(path) => urdf::write_atomic(path, &text).map_err(|e| Fail::Usage(e.to_string())),
         None => out(&text),
     }
 }

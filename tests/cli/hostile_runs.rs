@@ -194,8 +194,9 @@ fn writers_refuse_links_and_special_files_and_leave_them_as_they_were() {
     }
     for (t, what) in &targets {
         let t = t.to_str().unwrap();
-        fails(&["export-urdf", CHAIN_SPEC, "-o", t], 1, 10, &[t, what]);
-        fails(&["import-urdf", URDF, "-o", t], 1, 10, &[t, what]);
+        // Status 2: the value of -o (as every write error of the URDF commands).
+        fails(&["export-urdf", CHAIN_SPEC, "-o", t], 2, 10, &[t, what]);
+        fails(&["import-urdf", URDF, "-o", t], 2, 10, &[t, what]);
     }
     assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep me");
     let kind = |p: &Path| std::fs::symlink_metadata(p).unwrap().file_type();
@@ -270,7 +271,7 @@ fn a_full_disk_leaves_no_temporary_file_and_the_old_output_intact() {
         ),
     ] {
         let o = with_file_limit(1, &args);
-        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(stderr(&o).contains("cannot write"), "{}", stderr(&o));
         assert!(std::fs::read_to_string(target)
             .unwrap()
