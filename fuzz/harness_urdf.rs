@@ -296,5 +296,10 @@ pub fn experiment_loader(data: &[u8]) {
         if let Some(s) = &e.sweep {
             assert!(s.points() <= x::MAX_SWEEP_POINTS, "{} points", s.points());
         }
+        // Each deflection of the paper's figures once.
+        let names = &e.deflection_figures;
+        for (i, (n, _)) in names.iter().enumerate() {
+            assert!(!names[..i].iter().any(|(m, _)| m == n), "`{n}` twice");
+        }
     }
 }
