@@ -312,7 +312,7 @@ struct SimulateArgs {
     jobs: Option<usize>,
     /// Most plant model evaluations the whole command may run (the trials, --suite and
     /// --sweep together, estimated before any runs): a run estimated beyond it is refused.
-    /// FLEBOT II costs about 0.8 us per evaluation.
+    /// FLEBOT II costs about 0.6-0.7 us per evaluation.
     #[arg(long = "max-work", value_name = "N", default_value_t = sim::work::MAX_WORK)]
     max_work: u64,
     /// No progress bar.

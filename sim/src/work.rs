@@ -8,8 +8,7 @@
 use crate::{Options, Setup};
 
 /// Most plant model evaluations a `flebot simulate` runs without `--max-work`: 4·10⁹, about
-/// an hour of CPU for FLEBOT II on the reference machine (README "Limits and failure
-/// behaviour": 0.8 µs per evaluation measured, the controller's ticks included).
+/// an hour of CPU for FLEBOT II at [`SECONDS_PER_EVALUATION`].
 pub const MAX_WORK: u64 = 4_000_000_000;
 
 /// Most threads of `--jobs` (more than the machine's cores gain nothing; each thread costs its
@@ -70,6 +69,8 @@ impl Work {
     }
 }
 
-/// CPU time of one plant model evaluation of FLEBOT II with its controller's share, measured
-/// (README "Limits and failure behaviour"), for the error's estimate of hours.
+/// CPU time of one plant model evaluation of FLEBOT II with its controller's share, for the
+/// error's estimate of hours: measured 0.60 µs with the paper's law and 0.70 µs with the full
+/// law (`flebot simulate --law full --T 100 --hold 100`: 1.64·10⁶ evaluations in 1.15 s of
+/// user time, release build, README "Limits and failure behaviour"), rounded up.
 pub const SECONDS_PER_EVALUATION: f64 = 0.8e-6;
