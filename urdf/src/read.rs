@@ -103,6 +103,12 @@ pub fn parse(name: &str, text: &str) -> Result<Urdf, UrdfError> {
         // does, when one of them is what it stumbled on.
         malformed(bad_number(text).unwrap_or_else(|| e.to_string()))
     })?;
+    // The reader takes `inf`, `nan` and `1e999` for numbers: the kinematics and the inertias
+    // must be finite (found by the fuzz target urdf_import: an infinite rpy of a fixed joint
+    // off the chain made a branch's centre of mass NaN).
+    if let Some(why) = non_finite_number(text) {
+        return Err(malformed(why));
+    }
     Ok(Urdf {
         name: name.to_string(),
         robot,
@@ -226,6 +232,43 @@ fn bad_number(text: &str) -> Option<String> {
             }
             if let Some(p) = parts.iter().find(|p| p.parse::<f64>().is_err()) {
                 return Some(format!("{where_}: `{p}` is not a number"));
+            }
+        }
+    }
+    None
+}
+
+/// The elements whose numbers must be finite (a limit may be infinite: the import treats it as
+/// none).
+const FINITE: &[&str] = &["origin", "axis", "mass", "inertia", "mimic"];
+
+/// The first number of an element of [`FINITE`] that is not finite, with its line, element and
+/// attribute: `line 12: <origin rpy="0 inf 0">: `inf` is not a finite number`.
+fn non_finite_number(text: &str) -> Option<String> {
+    let mut from = 0;
+    while let Some(k) = text[from..].find('<') {
+        let start = from + k;
+        from = start + 1;
+        let rest = &text[start + 1..];
+        let Some(&element) = FINITE.iter().find(|e| {
+            rest.strip_prefix(**e)
+                .is_some_and(|r| r.starts_with(|c: char| c.is_whitespace() || c == '/' || c == '>'))
+        }) else {
+            continue;
+        };
+        let tag = &rest[..rest.find('>').unwrap_or(rest.len())];
+        for &(_, attr, _) in NUMBERS.iter().filter(|(e, _, _)| *e == element) {
+            let Some(value) = attribute(tag, attr) else {
+                continue;
+            };
+            let bad = value
+                .split_whitespace()
+                .find(|p| p.parse::<f64>().is_ok_and(|x| !x.is_finite()));
+            if let Some(p) = bad {
+                return Some(format!(
+                    "line {}: <{element} {attr}=\"{value}\">: `{p}` is not a finite number",
+                    line_at(text, start)
+                ));
             }
         }
     }

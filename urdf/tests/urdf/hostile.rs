@@ -304,6 +304,36 @@ fn number_errors_name_the_line_the_element_and_the_attribute() {
 }
 
 #[test]
+fn numbers_that_are_not_finite_are_refused_naming_the_line() {
+    // Found by the fuzz target urdf_import (fuzz/REPORT.md): an infinite rpy of a fixed joint
+    // off the chain to the tip made a branch's centre of mass NaN, and the spec did not load.
+    let base = arm(&|l| if l == "l2" { INERTIAL.to_string() } else { String::new() }, AXES);
+    let branch = format!(
+        "{}\n<link name=\"side\">{INERTIAL}</link>\n</robot>",
+        fixed("side_joint", "l1", "side", "0.2 0.2 0.2")
+    );
+    let base = base.replacen("</robot>", &branch, 1);
+    assert!(import_text(&base, |_| {}).is_ok());
+    for (from, to, bad) in [
+        (r#"rpy="0 0 0.0001""#, r#"rpy="-0.4 inf 0.1""#, "inf"),
+        (r#"rpy="0 0 0.0001""#, r#"rpy="nan 0 0""#, "nan"),
+        (r#"xyz="0.2 0.2 0.2""#, r#"xyz="0.2 1e999 0.2""#, "1e999"),
+        (r#"<mass value="1"/>"#, r#"<mass value="-inf"/>"#, "-inf"),
+        (r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="0 NaN 0"/>"#, "NaN"),
+    ] {
+        let text = base.replacen(from, to, 1);
+        assert_ne!(text, base, "{from}");
+        let e = urdf::parse("bad.urdf", &text).unwrap_err().to_string();
+        for w in ["bad.urdf", "line ", &format!("`{bad}` is not a finite number")] {
+            assert!(e.contains(w), "`{w}` not in: {e}");
+        }
+    }
+    // An infinite limit is no limit (the import writes no driver limit for it).
+    let open = base.replacen(r#"effort="10""#, r#"effort="inf""#, 1);
+    assert!(urdf::parse("open.urdf", &open).is_ok());
+}
+
+#[test]
 fn files_that_are_not_urdf_are_called_what_they_are() {
     let xacro = "<?xml version=\"1.0\"?>\n<robot name=\"r\" xmlns:xacro=\"http://www.ros.org/wiki/xacro\">\n<xacro:macro name=\"m\" params=\"x\"><link name=\"${x}\"/></xacro:macro>\n<xacro:m x=\"a\"/>\n</robot>\n";
     let sdf = "<?xml version=\"1.0\"?>\n<!-- a world -->\n<sdf version=\"1.6\"><model name=\"m\"/></sdf>\n";
