@@ -55,15 +55,20 @@ impl Work {
         if self.evaluations <= limit as f64 {
             return Ok(());
         }
+        let seconds = self.evaluations * SECONDS_PER_EVALUATION;
+        let cpu = if seconds < 3600.0 {
+            format!("{:.1} CPU-minutes", seconds / 60.0)
+        } else {
+            format!("{:.1} CPU-hours", seconds / 3600.0)
+        };
         Err(format!(
             "--max-work {limit}: this run is estimated at {:.2e} plant model evaluations ({} \
-             runs of the experiment's trials; about {:.1} CPU-hours at FLEBOT II's {} µs per \
+             runs of the experiment's trials; about {cpu} at FLEBOT II's {:.1} µs per \
              evaluation): raise the limit with --max-work N if that is meant, or make the run \
              smaller (--T, --hold, fewer trials or [sweep] points, one --law, fewer \
              --substeps or --rosw-steps, --sweep or --suite alone)",
             self.evaluations,
             self.runs,
-            self.evaluations * SECONDS_PER_EVALUATION / 3600.0,
             SECONDS_PER_EVALUATION * 1e6,
         ))
     }

@@ -117,7 +117,11 @@ fn a_run_whose_limits_multiply_is_refused_before_it_starts() {
         &["simulate", "--experiment", &f, "--sweep", "--quiet"],
         2,
         20,
-        &["--max-work", "plant model evaluations", "CPU-hours"],
+        &[
+            "--max-work",
+            "plant model evaluations",
+            "CPU-hours at FLEBOT II's 0.8 µs",
+        ],
     );
     // The suite of the embedded trials at the longest T and hold and the finest RK4 step.
     fails(

@@ -307,7 +307,16 @@ fn number_errors_name_the_line_the_element_and_the_attribute() {
 fn numbers_that_are_not_finite_are_refused_naming_the_line() {
     // Found by the fuzz target urdf_import (fuzz/REPORT.md): an infinite rpy of a fixed joint
     // off the chain to the tip made a branch's centre of mass NaN, and the spec did not load.
-    let base = arm(&|l| if l == "l2" { INERTIAL.to_string() } else { String::new() }, AXES);
+    let base = arm(
+        &|l| {
+            if l == "l2" {
+                INERTIAL.to_string()
+            } else {
+                String::new()
+            }
+        },
+        AXES,
+    );
     let branch = format!(
         "{}\n<link name=\"side\">{INERTIAL}</link>\n</robot>",
         fixed("side_joint", "l1", "side", "0.2 0.2 0.2")
@@ -324,7 +333,11 @@ fn numbers_that_are_not_finite_are_refused_naming_the_line() {
         let text = base.replacen(from, to, 1);
         assert_ne!(text, base, "{from}");
         let e = urdf::parse("bad.urdf", &text).unwrap_err().to_string();
-        for w in ["bad.urdf", "line ", &format!("`{bad}` is not a finite number")] {
+        for w in [
+            "bad.urdf",
+            "line ",
+            &format!("`{bad}` is not a finite number"),
+        ] {
             assert!(e.contains(w), "`{w}` not in: {e}");
         }
     }
