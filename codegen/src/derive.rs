@@ -962,8 +962,73 @@ fn assemble(
 
 /// Derive every quantity of a spec: one function per entry of the table
 /// ([`flebot_contract::functions::FUNCTIONS`]) that this spec has.
+///
+/// Within the default budget ([`crate::budget`]): a model too large to derive and emit
+/// ends in a budget error ([`crate::budget::derive`] returns it typed).
 pub fn derive(spec: &Spec, opts: &Options) -> Result<Model, DeriveError> {
-    let mut g = Graph::new();
+    derive_within(spec, opts, Default::default()).map_err(Into::into)
+}
+
+/// Why a budgeted derivation failed: the model (a property of the spec), or the budget.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Failure {
+    Derive(DeriveError),
+    Budget(crate::meter::BudgetError),
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Failure::Derive(e) => write!(f, "{e}"),
+            Failure::Budget(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for Failure {}
+
+impl From<Failure> for DeriveError {
+    fn from(f: Failure) -> DeriveError {
+        match f {
+            Failure::Derive(e) => e,
+            Failure::Budget(e) => DeriveError(e.to_string()),
+        }
+    }
+}
+
+/// [`derive`] within `budget` ([`crate::budget::derive`]): the model, the derivation's failure, or the budget error
+/// (which wins over whatever the derivation made of a graph that stopped growing).
+pub(crate) fn derive_within(
+    spec: &Spec,
+    opts: &Options,
+    budget: crate::meter::Budget,
+) -> Result<Model, Failure> {
+    let meter = crate::meter::Meter::new(budget);
+    let result = derive_metered(spec, opts, Some(meter.clone()));
+    if let Some((limit, used)) = meter.tripped() {
+        let path = crate::recursive::choose(spec).ok().map(|c| {
+            if c.is_recursive() {
+                "recursive"
+            } else {
+                "lagrange"
+            }
+        });
+        return Err(Failure::Budget(meter.error(spec, limit, used, path)));
+    }
+    let mut model = result.map_err(Failure::Derive)?;
+    // Emission may add nodes to the graph: it is bounded by `check_emission` instead, and a
+    // graph that stopped growing would emit wrong code.
+    model.graph.set_meter(None);
+    Ok(model)
+}
+
+/// [`derive`] on a graph whose growth is charged to `meter` ([`crate::budget`]).
+pub(crate) fn derive_metered(
+    spec: &Spec,
+    opts: &Options,
+    meter: Option<std::sync::Arc<crate::meter::Meter>>,
+) -> Result<Model, DeriveError> {
+    let mut g = Graph::metered(meter);
     let coords = Coords::declare(&mut g, spec);
     let mut env: Env = base_env(&mut g, spec, &coords, &opts.symbolic);
     env.bind_all(&mut g, &spec.definitions);

@@ -404,10 +404,17 @@ fn horner(g: &mut Graph, terms: Vec<(Mono, f64)>) -> (Id, bool) {
 /// The (sin x, cos x) pairs that occur in `roots`.
 fn trig_pairs(g: &Graph, roots: &[Id]) -> Vec<(Id, Id)> {
     let sched = g.schedule(roots);
+    // Each argument's first cosine in the schedule (a lookup, not a scan per sine).
+    let mut cos_of: HashMap<Id, Id> = HashMap::default();
+    for &c in &sched {
+        if let Node::Cos(x) = g.node(c) {
+            cos_of.entry(x).or_insert(c);
+        }
+    }
     let mut pairs = Vec::new();
     for &a in &sched {
         if let Node::Sin(x) = g.node(a) {
-            if let Some(&c) = sched.iter().find(|&&c| g.node(c) == Node::Cos(x)) {
+            if let Some(&c) = cos_of.get(&x) {
                 pairs.push((a, c));
             }
         }
@@ -444,6 +451,10 @@ pub fn simplify_beside(g: &mut Graph, roots: &[Id], fixed: &[Id]) -> Vec<Id> {
 fn simplify_distinct(g: &mut Graph, roots: &[Id], fixed: &[Id]) -> Vec<Id> {
     let mut cur = roots.to_vec();
     for (s, c) in trig_pairs(g, roots) {
+        if g.out_of_budget() {
+            // The derivation's budget is spent (crate::budget): its result is discarded.
+            return cur;
+        }
         let sched = g.schedule(&cur);
         let mut dep = HashSet::default();
         for id in sched {
@@ -458,6 +469,9 @@ fn simplify_distinct(g: &mut Graph, roots: &[Id], fixed: &[Id]) -> Vec<Id> {
 
 /// One expansion pass (see [`simplify`]).
 fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) -> Vec<Id> {
+    if g.out_of_budget() {
+        return roots.to_vec();
+    }
     let mut ex = Expander {
         g,
         memo: HashMap::default(),
@@ -466,8 +480,11 @@ fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) 
         limit: EXPAND_BUDGET.min(crate::ir::REWRITE_BUDGET.saturating_sub(g.rewrite_work)),
     };
     let polys = ex.polys(roots);
+    let ex_nodes = ex.memo.len() as u64;
     let work = ex.work;
     g.rewrite_work = g.rewrite_work.saturating_add(work);
+    // A term operation costs a few ns, a tenth of a node built or visited.
+    g.charge(work as u64 / 16 + ex_nodes);
     let reduced: Vec<Option<Poly>> = polys
         .iter()
         .map(|p| p.as_ref().and_then(|p| reduce(g, p)))
@@ -478,7 +495,9 @@ fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) 
     // Two candidate forms per root: nested, and the flat sum of the older rewrite.
     let mut best: Vec<Id> = roots.to_vec();
     let with_fixed = |v: &[Id]| -> Vec<Id> { v.iter().chain(fixed).copied().collect() };
-    let mut best_cost = Live::new(g, &with_fixed(&best)).cost;
+    let first = Live::new(g, &with_fixed(&best));
+    g.charge(first.visits);
+    let mut best_cost = first.cost;
     for build in [rebuild_horner as fn(&mut Graph, &Poly) -> Id, rebuild_flat] {
         let cand: Vec<Id> = roots
             .iter()
@@ -489,13 +508,21 @@ fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) 
             continue;
         }
         // All rewritten, then entry by entry whichever of the two forms is cheaper overall.
-        let mut cur = if Live::new(g, &with_fixed(&cand)).cost < best_cost {
+        let all = Live::new(g, &with_fixed(&cand));
+        g.charge(all.visits);
+        let mut cur = if all.cost < best_cost {
             cand.clone()
         } else {
             best.clone()
         };
         let mut live = Live::new(g, &with_fixed(&cur));
         for i in 0..cur.len() {
+            if live.visits > 1 << 16 {
+                g.charge(std::mem::take(&mut live.visits));
+                if g.out_of_budget() {
+                    return roots.to_vec();
+                }
+            }
             let alt = if cur[i] == cand[i] { best[i] } else { cand[i] };
             if alt == cur[i] {
                 continue;
@@ -510,6 +537,7 @@ fn pass(g: &mut Graph, roots: &[Id], fixed: &[Id], expand: Option<HashSet<Id>>) 
                 live.add(g, cur[i]);
             }
         }
+        g.charge(live.visits);
         if live.cost < best_cost {
             best = cur;
             best_cost = live.cost;
@@ -544,6 +572,8 @@ pub fn cost(g: &Graph, roots: &[Id]) -> usize {
 struct Live {
     count: HashMap<Id, u32>,
     cost: usize,
+    /// Nodes visited so far (charged to the derivation's budget, crate::budget).
+    visits: u64,
 }
 
 impl Live {
@@ -551,6 +581,7 @@ impl Live {
         let mut l = Live {
             count: HashMap::default(),
             cost: 0,
+            visits: 0,
         };
         for &r in roots {
             l.add(g, r);
@@ -560,6 +591,7 @@ impl Live {
     fn add(&mut self, g: &Graph, root: Id) {
         let mut stack = vec![root];
         while let Some(id) = stack.pop() {
+            self.visits += 1;
             let c = self.count.entry(id).or_insert(0);
             *c += 1;
             if *c == 1 {
@@ -571,6 +603,7 @@ impl Live {
     fn remove(&mut self, g: &Graph, root: Id) {
         let mut stack = vec![root];
         while let Some(id) = stack.pop() {
+            self.visits += 1;
             let Some(c) = self.count.get_mut(&id) else {
                 continue;
             };

@@ -17,12 +17,13 @@ pub mod eval;
 pub mod experiment;
 pub mod expr;
 mod load;
+pub mod output;
 pub mod units;
 
 /// The limits of the format, each checked before the work it bounds, with a typed error
 /// ([`ErrorKind::Limit`]) naming the place (README "Limits and failure behaviour").
 pub mod limits {
-    /// Largest spec file, bytes (checked before it is read to the end).
+    /// Largest spec or experiment file, bytes (checked before it is read to the end).
     pub const MAX_FILE_BYTES: u64 = 4 << 20;
     /// Longest expression, bytes.
     pub const MAX_EXPR_BYTES: usize = 4096;
@@ -36,6 +37,9 @@ pub mod limits {
     pub const MAX_POW_EXPONENT: i32 = 64;
     /// Most frames (joints, fixed frames and beams) in a `[chain]`.
     pub const MAX_CHAIN_FRAMES: usize = 256;
+    /// Most coordinates (joints and deflections together): a pre-check of the derivation's
+    /// size (flebot-codegen's budget bounds its work and memory).
+    pub const MAX_COORDINATES: usize = 128;
 }
 
 pub use diag::{Diagnostic, ErrorKind, Severity, Source, Span, SpecError, TextSpan};
@@ -344,7 +348,7 @@ pub fn load_file(path: impl AsRef<std::path::Path>) -> Result<Spec, SpecError> {
 
 /// The file's text, or `None` if it holds more than `max` bytes (read no further than that:
 /// `/dev/zero` ends at once), or an I/O or UTF-8 error.
-fn read_bounded(path: &std::path::Path, max: u64) -> std::io::Result<Option<String>> {
+pub(crate) fn read_bounded(path: &std::path::Path, max: u64) -> std::io::Result<Option<String>> {
     use std::io::Read;
     let f = std::fs::File::open(path)?;
     let mut bytes = Vec::new();

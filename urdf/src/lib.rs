@@ -36,6 +36,12 @@ use std::path::Path;
 /// `<limit effort>` at stall and its `<limit velocity>` at no load.
 pub const DRIVER_VOLTS: f64 = 10.0;
 
+/// The range of a beam's tip stiffness an import admits (3 EI/L^3 in N/m, GJ/L in N·m/rad).
+pub const BEAM_STIFFNESS: (f64, f64) = (1e-6, 1e12);
+
+/// Most frames (joints, fixed frames, beams) of an imported chain: the spec's limit.
+pub const MAX_FRAMES: usize = flebot_model_spec::limits::MAX_CHAIN_FRAMES;
+
 /// Where in the URDF something is: the element (`joint `j2``), and its line when known.
 #[derive(Clone, Debug, PartialEq)]
 pub struct At {
@@ -87,6 +93,9 @@ pub enum UrdfError {
     BadElement { at: At, message: String },
     /// `export-urdf` of a spec without a `[chain]`, or with something URDF cannot say.
     Export { spec: String, message: String },
+    /// The spec the import built does not load (a bug of the import: every URDF it cannot
+    /// say should have been refused with its reason before).
+    Unsound { path: String, message: String },
     /// The output cannot be written (nothing is left behind).
     Write { path: String, message: String },
 }
@@ -124,6 +133,11 @@ impl std::fmt::Display for UrdfError {
             UrdfError::BadElement { at, message } => write!(f, "{at}: {message}"),
             UrdfError::Export { spec, message } => write!(f, "{spec}: export-urdf: {message}"),
             UrdfError::Write { path, message } => write!(f, "{path}: cannot write: {message}"),
+            UrdfError::Unsound { path, message } => write!(
+                f,
+                "{path}: import-urdf built a spec that does not load, and wrote nothing (a bug \
+                 of import-urdf, please report it with the URDF): {message}"
+            ),
         }
     }
 }
@@ -317,35 +331,12 @@ pub(crate) fn num(x: f64) -> String {
     format!("{x:?}")
 }
 
-/// Write `text` to `path` atomically: a temporary file in the same directory, then a rename,
-/// so that `path` is either untouched or complete; the temporary file never stays behind.
+/// Write `text` to `path` atomically and never over what is not a regular file
+/// ([`flebot_model_spec::output::write_atomic`]: `path` is either untouched or complete, a
+/// symbolic link or a device is refused, the temporary file never stays behind).
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), UrdfError> {
-    use std::io::Write;
-    let fail = |message: String| UrdfError::Write {
+    flebot_model_spec::output::write_atomic(path, text.as_bytes()).map_err(|e| UrdfError::Write {
         path: path.display().to_string(),
-        message,
-    };
-    let file_name = path
-        .file_name()
-        .ok_or_else(|| fail("not a file name".into()))?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        file_name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = std::fs::File::create_new(&tmp)
-        .and_then(|mut f| {
-            f.write_all(text.as_bytes())?;
-            f.sync_all()
-        })
-        .and_then(|()| std::fs::rename(&tmp, path));
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(fail(e.to_string()));
-    }
-    Ok(())
+        message: e.message,
+    })
 }

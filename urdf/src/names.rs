@@ -1,6 +1,6 @@
 //! URDF names made the spec's identifiers, and the one scope they are given out in.
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 
 /// Rust keywords and the spec's function names: a name of the spec can be none of them.
 const RESERVED: &[&str] = &[
@@ -12,12 +12,19 @@ const RESERVED: &[&str] = &[
     "cos", "tan", "sqrt", "exp", "ln", "pow", "powi", "base",
 ];
 
+/// Longest identifier made of a URDF name, bytes: the names made from it (`o_`, `R_`,
+/// `Omega_`, `_unalign`, a `_2` suffix, …) then stay within the spec's 64-byte limit
+/// (`flebot_model_spec::limits::MAX_TOKEN_BYTES`); a longer name is cut (the URDF name is
+/// kept in the spec's comments and sources, and the scope makes the cut names distinct).
+pub const MAX_IDENTIFIER_BYTES: usize = 36;
+
 /// A URDF name made an identifier of the spec: letters, digits and `_`, not starting with a
-/// digit, not a keyword (a `_` is appended).
+/// digit, not a keyword (a `_` is appended), at most [`MAX_IDENTIFIER_BYTES`].
 pub fn identifier(raw: &str) -> String {
     let mut s: String = raw
         .chars()
         .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .take(MAX_IDENTIFIER_BYTES)
         .collect();
     if s.is_empty() || s == "_" {
         s = "unnamed".into();
@@ -36,6 +43,10 @@ pub fn identifier(raw: &str) -> String {
 #[derive(Default)]
 pub struct Namer {
     used: HashSet<String>,
+    /// Per base, the first suffix not yet tried: names are only ever added, so a suffix
+    /// found taken stays taken, and many names that sanitise alike cost linear time, not
+    /// quadratic.
+    next: HashMap<(String, bool), usize>,
 }
 
 impl Namer {
@@ -47,10 +58,15 @@ impl Namer {
                     && (used.contains(&format!("o_{n}")) || used.contains(&format!("R_{n}"))))
         };
         let mut name = base.to_string();
-        let mut k = 2;
-        while !free(&name, &self.used) {
+        if !free(&name, &self.used) {
+            let key = (base.to_string(), frame);
+            let mut k = self.next.get(&key).copied().unwrap_or(2);
             name = format!("{base}_{k}");
-            k += 1;
+            while !free(&name, &self.used) {
+                k += 1;
+                name = format!("{base}_{k}");
+            }
+            self.next.insert(key, k + 1);
         }
         if frame {
             self.used.insert(format!("o_{name}"));

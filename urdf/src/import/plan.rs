@@ -117,10 +117,15 @@ fn locks(
     opts: &ImportOptions,
 ) -> Result<(Vec<Option<Locked>>, Vec<String>), UrdfError> {
     let joints = &urdf.robot.joints;
+    let index: std::collections::HashMap<&str, usize> = joints
+        .iter()
+        .enumerate()
+        .map(|(k, j)| (j.name.as_str(), k))
+        .collect();
     let find = |flag: &str, name: &str| {
-        joints
-            .iter()
-            .position(|j| j.name == name)
+        index
+            .get(name)
+            .copied()
             .ok_or_else(|| UrdfError::UnknownJoint {
                 flag: flag.to_string(),
                 joint: name.to_string(),
@@ -173,21 +178,57 @@ fn locks(
             why: format!("{flag} ({} {unit})", num(v)),
         });
     }
-    // A mimic joint follows its leader: locked with it (q = multiplier q_leader + offset).
+    let notes = follow_mimics(urdf, opts, &find, &mut locked)?;
+    Ok((locked, notes))
+}
+
+/// Every `<mimic>` joint whose leader is locked, locked with it (see [`locks`]); the notes
+/// that say so.
+fn follow_mimics(
+    urdf: &Urdf,
+    opts: &ImportOptions,
+    find: &dyn Fn(&str, &str) -> Result<usize, UrdfError>,
+    locked: &mut [Option<Locked>],
+) -> Result<Vec<String>, UrdfError> {
+    let joints = &urdf.robot.joints;
+    // A mimic joint follows its leader: locked with it (q = multiplier q_leader + offset),
+    // down chains of mimics, in one walk from the locked joints (each joint's followers in
+    // document order).
+    let mut followers: Vec<Vec<usize>> = vec![Vec::new(); joints.len()];
+    for (j, joint) in joints.iter().enumerate() {
+        if let Some(m) = &joint.mimic {
+            let leader = find(&format!("joint `{}` <mimic joint>", joint.name), &m.joint)?;
+            followers[leader].push(j);
+        }
+    }
     let mut notes = Vec::new();
-    loop {
-        let mut changed = false;
-        for (j, joint) in joints.iter().enumerate() {
-            let Some(m) = &joint.mimic else { continue };
+    let mut queue: std::collections::VecDeque<usize> =
+        (0..joints.len()).filter(|&j| locked[j].is_some()).collect();
+    while let Some(leader) = queue.pop_front() {
+        let lv = locked[leader].as_ref().map_or(0.0, |l| l.value);
+        for &j in &followers[leader] {
             if locked[j].is_some() {
                 continue;
             }
-            let leader = find(&format!("joint `{}` <mimic joint>", joint.name), &m.joint)?;
-            let Some(lv) = locked[leader].as_ref().map(|l| l.value) else {
-                continue;
-            };
+            let joint = &joints[j];
+            let Some(m) = &joint.mimic else { continue };
             let (k, o) = (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
             let v = k * lv + o;
+            if !v.is_finite() {
+                return Err(UrdfError::BadElement {
+                    at: urdf.at(&opts.path, "joint", &joint.name),
+                    message: format!(
+                        "<mimic joint=\"{}\" multiplier=\"{}\" offset=\"{}\">: the locked \
+                         value {} * {} + {} is not finite",
+                        m.joint,
+                        num(k),
+                        num(o),
+                        num(k),
+                        num(lv),
+                        num(o)
+                    ),
+                });
+            }
             let why = format!(
                 "its <mimic joint=\"{}\"> (q = {} q_{} + {}) with `{}` locked at {}",
                 m.joint,
@@ -203,13 +244,10 @@ fn locks(
                 num(v)
             ));
             locked[j] = Some(Locked { value: v, why });
-            changed = true;
-        }
-        if !changed {
-            break;
+            queue.push_back(j);
         }
     }
-    Ok((locked, notes))
+    Ok(notes)
 }
 
 /// Every joint the chain cannot have is locked; no free `<mimic>` joint.
@@ -218,7 +256,9 @@ fn check_kinds(urdf: &Urdf, path: &str, locked: &[Option<Locked>]) -> Result<(),
         if locked[j].is_some() {
             continue;
         }
-        let at = urdf.at(path, "joint", &joint.name);
+        // Where the joint is, found only for an error (a scan of the text per joint would
+        // make a long URDF quadratic).
+        let at = || urdf.at(path, "joint", &joint.name);
         let t = &joint.joint_type;
         if !matches!(t, JointType::Fixed) && !is_revolute(t) {
             let hint = if matches!(t, JointType::Prismatic) {
@@ -230,14 +270,14 @@ fn check_kinds(urdf: &Urdf, path: &str, locked: &[Option<Locked>]) -> Result<(),
                 String::new()
             };
             return Err(UrdfError::UnsupportedJoint {
-                at,
+                at: at(),
                 kind: kind_name(t).to_string(),
                 hint,
             });
         }
         if let (Some(m), true) = (&joint.mimic, is_revolute(t)) {
             return Err(UrdfError::BadElement {
-                at,
+                at: at(),
                 message: format!(
                     "<mimic joint=\"{}\">: it moves with joint `{}`, which a spec's independent \
                      coordinates cannot say; lock the leader (--lock {}[=VALUE]: this joint then \
@@ -295,6 +335,7 @@ pub(crate) fn plan<'a>(
         notes,
         tree,
     };
+    tip_moves(&plan, &path)?;
     plan.branches = branches(&plan)?;
     plan.beams = beams(&plan, opts)?;
     plan.frame = (0..robot.joints.len())
@@ -307,6 +348,57 @@ pub(crate) fn plan<'a>(
         })
         .collect();
     Ok(plan)
+}
+
+/// The tip must move with the joints: at three configurations, some free joint on the path
+/// moves it (the column `axis × (p − o)` of J_θ), else every controller law divides by zero
+/// (a joint axis through the tip, a tip on the root's side of every joint).
+fn tip_moves(p: &Plan<'_>, path: &[usize]) -> Result<(), UrdfError> {
+    let robot = &p.urdf.robot;
+    let mut scale = 0.0f64;
+    for &j in path {
+        let d = robot.joints[j].origin.xyz.0;
+        scale += (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    }
+    for config in 0..3 {
+        let mut pose = Pose::IDENTITY;
+        let mut axes: Vec<([f64; 3], [f64; 3])> = Vec::new();
+        for (k, &j) in path.iter().enumerate() {
+            if p.is_free(j) {
+                let joint = &robot.joints[j];
+                let o = pose.then(&Pose::origin(joint.origin.xyz.0, joint.origin.rpy.0));
+                let u = unit(joint.axis.xyz.0).unwrap_or([0.0; 3]);
+                let theta = 0.4 + 0.9 * ((3 * k + 5 * config) % 7) as f64;
+                axes.push((crate::geometry::apply(&o.r, u), o.p));
+                pose = o.then(&Pose {
+                    r: axis_angle(u, theta),
+                    p: [0.0; 3],
+                });
+            } else {
+                pose = pose.then(&p.rigid_pose(j));
+            }
+        }
+        let tip = pose.p;
+        let moves = axes.iter().any(|(a, o)| {
+            let r = [tip[0] - o[0], tip[1] - o[1], tip[2] - o[2]];
+            let c = [
+                a[1] * r[2] - a[2] * r[1],
+                a[2] * r[0] - a[0] * r[2],
+                a[0] * r[1] - a[1] * r[0],
+            ];
+            c.iter().map(|x| x * x).sum::<f64>().sqrt() > 1e-9 * scale.max(1e-300)
+        });
+        if moves {
+            return Ok(());
+        }
+    }
+    Err(UrdfError::BadElement {
+        at: p.at_link(p.tip),
+        message: "the tip never moves: every free joint on the chain to it turns about an axis \
+                  through its origin (J_theta = 0 at every configuration, and a controller \
+                  cannot steer it); pick another tip (--tip LINK)"
+            .into(),
+    })
 }
 
 /// The subtrees off the path (from the root and every link on it), each checked rigid.

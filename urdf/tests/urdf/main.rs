@@ -6,6 +6,8 @@
 mod beam_rotation;
 mod common;
 mod fixtures;
+mod fuzz_corpus;
+mod hostile;
 mod lock_and_branches;
 mod real_robots;
 mod shipped_specs;
