@@ -210,7 +210,9 @@ fn write_crate(dir: &Path) {
     std::fs::create_dir_all(dir.join("src")).unwrap();
     let manifest = format!(
         "[package]\nname = \"generated-compiles\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n\
-         [dependencies]\nflebot-runtime = {{ path = {:?} }}\n\n[workspace]\n",
+         [dependencies]\nflebot-runtime = {{ path = {:?} }}\n\n[workspace]\n\n\
+         # No debug information: nothing reads it, and it costs build time.\n\
+         [profile.dev]\ndebug = false\n",
         root().join("runtime").display().to_string()
     );
     std::fs::write(dir.join("Cargo.toml"), manifest).unwrap();

@@ -590,7 +590,9 @@ fn write_crate(dir: &Path, arms: &[(Arm, Vec<Vec<f64>>)]) {
     std::fs::create_dir_all(dir.join("specs")).unwrap();
     let manifest = format!(
         "[package]\nname = \"random-specs\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n\
-         [dependencies]\nflebot-runtime = {{ path = {:?} }}\n\n[workspace]\n",
+         [dependencies]\nflebot-runtime = {{ path = {:?} }}\n\n[workspace]\n\n\
+         # No debug information: nothing reads it, and it costs build time.\n\
+         [profile.dev]\ndebug = false\n",
         root().join("runtime").display().to_string()
     );
     flebot_codegen::write_if_changed(&dir.join("Cargo.toml"), &manifest).unwrap();
