@@ -25,11 +25,13 @@ fn main() -> Result<(), flebot_codegen::Error> {
     // experiments/arm3-flex-trials.toml), and the UR5 with its forearm flexible as a pose task
     // (`models/ur5_flex.toml`, issue 26: the pose law's closed loop).
     if std::env::var_os("CARGO_FEATURE_IMPORTED").is_some() {
-        flebot_codegen::Config::new().compile_specs(&[
-            "arm6.toml",
-            "arm3_flex.toml",
-            "ur5_flex.toml",
-        ])?;
+        flebot_codegen::Config::new().compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
+        // The flexible UR5's last link's mass at run time: the payload axis of its sweep (a
+        // payload at wrist_3's origin adds to it; experiments/ur5-flex-pose.toml), as
+        // FLEBOT II's `mp`. Its spec stays the importer's output exactly.
+        flebot_codegen::Config::new()
+            .runtime_parameters(&["wrist_3_link_m"])
+            .compile_specs(&["ur5_flex.toml"])?;
     }
     // With the `peer-arms` feature (not a default): the real robots of benches/peer/urdf.
     if std::env::var_os("CARGO_FEATURE_PEER_ARMS").is_some() {

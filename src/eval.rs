@@ -6,6 +6,8 @@
 
 use nalgebra::DMatrix;
 
+pub mod pose;
+
 /// The full law's design by general `DMatrix` algorithms: the test oracle of
 /// `flebot_runtime::fast`, which `flebot eval` prints `poles_achieved_full` from.
 #[path = "../tests/oracles/full_law.rs"]
@@ -144,7 +146,7 @@ pub const KEYS: [&str; 26] = [
     "poles_observer",
 ];
 
-fn dm(q: &Quantity) -> nalgebra::DMatrix<f64> {
+pub(crate) fn dm(q: &Quantity) -> nalgebra::DMatrix<f64> {
     nalgebra::DMatrix::from_row_slice(q.rows, q.cols, &q.data)
 }
 

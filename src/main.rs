@@ -26,8 +26,18 @@ enum Cmd {
     /// Print the model quantities at a configuration (radians, metres, SI).
     Eval {
         /// Joint angles theta, comma-separated (rad).
-        #[arg(long, allow_hyphen_values = true)]
-        theta: String,
+        #[arg(long, allow_hyphen_values = true, required_unless_present = "random")]
+        theta: Option<String>,
+        /// A pose task's spec (--spec): the full law's vibration poles, achieved against
+        /// designed, at N configurations drawn from the [region] of --experiment instead.
+        #[arg(long, requires_all = ["experiment", "spec"], conflicts_with = "theta")]
+        random: Option<usize>,
+        /// The experiment whose [region] --random draws from.
+        #[arg(long, requires = "random")]
+        experiment: Option<PathBuf>,
+        /// Seed of --random.
+        #[arg(long, default_value_t = 1, requires = "random")]
+        seed: u64,
         /// Deflections e, comma-separated (m); zeros when omitted.
         #[arg(long, allow_hyphen_values = true)]
         e: Option<String>,
@@ -225,7 +235,8 @@ fn export_urdf(spec: PathBuf, output: Option<PathBuf>) -> Result<(), Fail> {
 struct SimulateArgs {
     /// The experiment to run (default: the FLEBOT II trials, experiments/flebot2-trials.toml,
     /// embedded): its path, start point, timing, payload cases and reported figures. It names
-    /// the embedded arm it runs on (flebot2, planar2, planar2_all or arm3_flex).
+    /// the embedded arm it runs on (flebot2, planar2, planar2_all, arm3_flex, or ur5_flex, a
+    /// pose task: its path has an orientation and the pose law runs).
     #[arg(long)]
     experiment: Option<PathBuf>,
     /// Duration T of the motion, s (default: the experiment's).
@@ -463,7 +474,119 @@ fn simulate(a: SimulateArgs) -> Result<(), Fail> {
         None => return simulate_arm::<sim::Flebot2, { sim::NR }, { sim::NF }>(&a, sim::flebot2()),
         Some(p) => flebot_model_spec::experiment::load_file(p).map_err(|e| e.to_string())?,
     };
+    if POSE_ARMS.contains(&exp.arm.as_str()) {
+        return simulate_pose_embedded(&a, exp);
+    }
     simulate_embedded(&a, exp)
+}
+
+/// Run `exp` on the embedded pose-task arm it names (`flebot_models::pose_arms!`), and the
+/// names of those arms.
+macro_rules! simulate_pose_embedded {
+    ($($arm:ident $path:ident $toml:ident),* $(,)?) => {
+        /// The embedded arms with a pose task.
+        const POSE_ARMS: &[&str] = &[$(flebot_models::$arm::NAME),*];
+
+        fn simulate_pose_embedded(
+            a: &SimulateArgs,
+            exp: flebot_model_spec::experiment::Experiment,
+        ) -> Result<(), Fail> {
+            $(
+                if exp.arm == flebot_models::$arm::NAME {
+                    let spec =
+                        flebot_model_spec::load(flebot_models::$path, flebot_models::$toml)
+                            .map_err(|e| e.to_string())?;
+                    let names = spec.deflections.into_iter().map(|c| c.name).collect();
+                    type M = flebot_models::$arm::Model;
+                    const NR: usize = flebot_models::$arm::N_R;
+                    const NF: usize = flebot_models::$arm::N_F;
+                    let setup = sim::Setup::new_pose::<M, NR, NF>(exp, names)?;
+                    return simulate_pose_arm::<M, NR, NF>(a, &setup);
+                }
+            )*
+            Err(Fail::Input(format!("arm `{}` is not an embedded pose arm", exp.arm)))
+        }
+    };
+}
+
+flebot_models::pose_arms!(simulate_pose_embedded);
+
+/// `flebot simulate` on a pose-task arm: the pose law (the full law's options) on the
+/// experiment's trials, the errors per axis in mm and mrad.
+fn simulate_pose_arm<A, const NR: usize, const NF: usize>(
+    a: &SimulateArgs,
+    setup: &sim::Setup,
+) -> Result<(), Fail>
+where
+    A: flebot_runtime::PoseModel<NR, NF> + Send + Sync,
+{
+    let arm = &setup.experiment.arm;
+    let refuse = |flag: &str, why: &str| {
+        Err(Fail::Usage(format!(
+            "{flag}: the arm `{arm}` has a pose task ({why}; DESIGN 3e)"
+        )))
+    };
+    match a.law {
+        LawArg::Both | LawArg::Full => {}
+        _ => {
+            return refuse(
+                "--law",
+                "the pose law is the full law's, the paper's law needs as many deflections as \
+                 joints: --law full, the default here",
+            )
+        }
+    }
+    if a.no_vibration {
+        return refuse("--no-vibration", "the pose law has no PI-only variant");
+    }
+    if a.suite {
+        return refuse("--suite", "the suite's ablations are the point law's");
+    }
+    if a.out.is_some() {
+        return refuse("--out", "no CSV or figures for a pose task yet: --json");
+    }
+    // The pose law has no payload estimate (yet).
+    let opts = sim::Options {
+        law: sim::Law::Full,
+        estimate_payload: false,
+        ..sim_options(a, setup)?
+    };
+    opts.validate::<A, NR, NF>(setup).map_err(Fail::Usage)?;
+    let most = sim::work::MAX_JOBS;
+    if let Some(n) = a.jobs.filter(|n| !(1..=most).contains(n)) {
+        return Err(Fail::Usage(format!(
+            "--jobs {n}: between 1 and {most} threads (more than the machine's cores gain \
+             nothing)"
+        )));
+    }
+    let mut work = sim::Work::of(setup, &opts);
+    if a.sweep {
+        let axes = sim::robustness::axes(setup).map_err(Fail::Usage)?;
+        for p in sim::robustness::grid(axes, &[sim::Law::Full]) {
+            work = work.plus(sim::Work::of(setup, &sim::point_options(setup, &opts, &p)));
+        }
+    }
+    work.check(a.max_work).map_err(Fail::Usage)?;
+    let trials = sim::run_pose_arm::<A, NR, NF>(setup, &opts)?;
+    let map = if a.sweep {
+        Some(sweep_with(a, setup, 1, &|done| {
+            sim::pose::sweep_pose_arm::<A, NR, NF>(setup, &opts, a.jobs, done)
+        })?)
+    } else {
+        None
+    };
+    if a.json {
+        let mut report = sim::pose_report_json(setup, &opts, &trials);
+        if let (Some(m), Some(o)) = (&map, report.as_object_mut()) {
+            o.insert("sweep".into(), sim::map_json(m));
+        }
+        return out(&format!("{report}\n"));
+    }
+    out(&sim::pose_trials_table(setup, &opts, &trials))?;
+    if let Some(m) = &map {
+        out(&format!("\n{}", sim::map_table(setup, m)))?;
+    }
+    Ok(())
 }
 
 /// Run `exp` on the embedded arm it names: the arms of `flebot_models::closed_loop_arms!`,
@@ -487,7 +610,12 @@ macro_rules! simulate_embedded {
                     return simulate_arm::<M, NR, NF>(a, &setup);
                 }
             )*
-            let arms = [$(flebot_models::$arm::NAME),*].join(", ");
+            let arms = [$(flebot_models::$arm::NAME),*]
+                .iter()
+                .chain(POSE_ARMS)
+                .copied()
+                .collect::<Vec<_>>()
+                .join(", ");
             let (l, c) = exp.source.line_col(exp.arm_span.start);
             Err(Fail::Input(format!(
                 "{}:{l}:{c}: arm `{}` is not an embedded arm ({arms}); a crate of its own runs \
@@ -655,11 +783,24 @@ where
     A: flebot_runtime::ControlModel<NR, NF> + Send + Sync,
     nalgebra::Const<NR>: nalgebra::DimMin<nalgebra::Const<NR>, Output = nalgebra::Const<NR>>,
 {
+    let laws = laws(a);
+    sweep_with(a, setup, laws.len(), &|done| {
+        sim::sweep_arm::<A, NR, NF>(setup, opts, laws, a.jobs, done)
+    })
+}
+
+/// A robustness map of `laws` laws run by `run` (given the progress callback), with the
+/// progress bar and the wall time of [`sweep`].
+fn sweep_with(
+    a: &SimulateArgs,
+    setup: &sim::Setup,
+    laws: usize,
+    run: &dyn Fn(&(dyn Fn() + Sync)) -> Result<sim::RobustnessMap, String>,
+) -> Result<sim::RobustnessMap, Fail> {
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
     use std::io::IsTerminal;
     let axes = sim::robustness::axes(setup).map_err(Fail::Usage)?;
-    let laws = laws(a);
-    let n = (axes.points() * laws.len()) as u64;
+    let n = (axes.points() * laws) as u64;
     let bar = if a.quiet || a.json || !std::io::stderr().is_terminal() {
         ProgressBar::hidden()
     } else {
@@ -672,7 +813,7 @@ where
         b
     };
     let start = std::time::Instant::now();
-    let map = sim::sweep_arm::<A, NR, NF>(setup, opts, laws, a.jobs, &|| bar.inc(1));
+    let map = run(&|| bar.inc(1));
     bar.finish_and_clear();
     let map = map.map_err(Fail::Usage)?;
     if !a.quiet {
@@ -685,6 +826,39 @@ where
         ));
     }
     Ok(map)
+}
+
+/// `flebot eval --spec POSE.toml --random N --experiment FILE`: the full law's vibration
+/// poles at N configurations of the experiment's [region].
+fn eval_random(
+    spec: Option<&PathBuf>,
+    experiment: &std::path::Path,
+    n: usize,
+    seed: u64,
+    json: bool,
+) -> Result<(), Fail> {
+    const MOST: usize = 100_000;
+    if !(1..=MOST).contains(&n) {
+        return Err(Fail::Usage(format!(
+            "--random {n}: between 1 and {MOST} configurations"
+        )));
+    }
+    let loaded = load_spec(spec)?;
+    if !loaded.pose_task() {
+        return Err(Fail::Usage(format!(
+            "--random: {} is not a pose task ([chain] task = \"pose\"); a point task's \
+             poles are eval's at --theta",
+            loaded.source.name
+        )));
+    }
+    let exp = flebot_model_spec::experiment::load_file(experiment).map_err(|e| e.to_string())?;
+    let samples = eval::pose::random_vibration_poles(&loaded, &exp.region.theta, n, seed)
+        .map_err(|e| Fail::Input(format!("--experiment {}: {e}", experiment.display())))?;
+    if json {
+        out(&format!("{}\n", eval::pose::random_json(&samples, seed)))
+    } else {
+        out(&eval::pose::random_text(&samples, seed))
+    }
 }
 
 fn parse_list(flag: &str, s: Option<&str>, n: usize) -> Result<Vec<f64>, String> {
@@ -783,7 +957,14 @@ fn run(cli: Cli) -> Result<(), Fail> {
             json,
             spec,
             param,
+            random,
+            experiment,
+            seed,
         } => {
+            if let (Some(n), Some(exp)) = (random, &experiment) {
+                return eval_random(spec.as_ref(), exp, n, seed, json);
+            }
+            let theta = theta.unwrap_or_default();
             let mut params: Vec<(String, f64)> = Vec::new();
             for p in &param {
                 let (name, value) = eval::parse_param(p).map_err(Fail::Usage)?;
@@ -828,7 +1009,11 @@ fn run(cli: Cli) -> Result<(), Fail> {
                     eval::ParamIssue::Unknown(m) => Fail::Usage(m),
                     eval::ParamIssue::Refused(m) => Fail::Input(m),
                 })?;
-                eval::eval_interpreted(&loaded, &state)?
+                if loaded.pose_task() {
+                    eval::pose::eval_pose_interpreted(&loaded, &state)?
+                } else {
+                    eval::eval_interpreted(&loaded, &state)?
+                }
             })?;
             for q in &qs {
                 if let Some(err) = &q.error {
@@ -869,8 +1054,24 @@ fn check(file: &std::path::Path, budget: &BudgetArgs) -> Result<(), Fail> {
                 flebot_model_spec::DynamicsPath::Recursive => "recursive",
                 flebot_model_spec::DynamicsPath::Lagrange => "lagrange",
             };
+            let task = match spec.chain.as_ref().filter(|_| spec.pose_task()) {
+                Some(c) => format!(
+                    "pose, m = 6 (the tip frame `{}`: its origin's 3 coordinates and its \
+                     orientation's 3; the pose law)",
+                    c.tip
+                ),
+                None => format!(
+                    "position, m = {} (the tip's coordinates; {})",
+                    spec.m(),
+                    if spec.m() == spec.n_r() {
+                        "the point law"
+                    } else {
+                        "no controller: the point law needs m = n_r"
+                    }
+                ),
+            };
             out(&format!(
-                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n{}: dynamics {path}: {}\n",
+                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n{}: dynamics {path}: {}\n{}: task {task}\n",
                     file.display(),
                     spec.n_r(),
                     spec.n_f(),
@@ -880,6 +1081,7 @@ fn check(file: &std::path::Path, budget: &BudgetArgs) -> Result<(), Fail> {
                     if spec.warnings.len() == 1 { "" } else { "s" },
                     file.display(),
                     model.dynamics.reason,
+                    file.display(),
                 ))
         }
         Err(e) => Err(e.to_string().into()),

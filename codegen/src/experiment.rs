@@ -28,6 +28,8 @@ pub struct DesiredPath {
     timed: Program,
     /// p of s (the geometric path).
     geometric: Program,
+    /// s, ṡ, s̈ of (t, T) (an orientation path's time law).
+    time_law: Program,
     samples: usize,
 }
 
@@ -98,6 +100,16 @@ impl DesiredPath {
         let outputs = [("p", p), ("p_dot", v), ("p_ddot", a), ("s", vec![s])]
             .map(|(name, ids)| (name.to_string(), ids.len(), 1, ids));
         let timed = Program::from_roots(&g, "desired_path", &[], &outputs, &[]);
+        // The time law and its derivatives, after (and apart from) the path's program.
+        let sd = d.diff(&mut g, s);
+        let sdd = d.diff(&mut g, sd);
+        let time_law = Program::from_roots(
+            &g,
+            "time_law",
+            &[],
+            &[("s".to_string(), 3, 1, vec![s, sd, sdd])],
+            &[],
+        );
         let mut g2 = Graph::new();
         let mut env2 = base_env(&mut g2);
         let sv = arg(&mut g2, "s");
@@ -114,6 +126,7 @@ impl DesiredPath {
             dim: n,
             timed,
             geometric,
+            time_law,
             samples: path.samples,
         })
     }
@@ -155,6 +168,31 @@ impl DesiredPath {
         self.eval_timed(t, t_motion)
             .get(3)
             .map_or(f64::NAN, |v| v.data[0])
+    }
+
+    /// `(s, ṡ, s̈)` at `t` for a motion of duration `t_motion`, as [`DesiredPath::at`] holds
+    /// the path: s(0) at rest before 0, s(T) at rest after T.
+    pub fn time_law(&self, t: f64, t_motion: f64) -> [f64; 3] {
+        let (tc, moving) = if t >= t_motion {
+            (t_motion, false)
+        } else if t <= 0.0 {
+            (0.0, false)
+        } else {
+            (t, true)
+        };
+        let v = self
+            .time_law
+            .eval(&[tc, t_motion])
+            .ok()
+            .and_then(|o| o.into_iter().next())
+            .map(|v| v.data)
+            .unwrap_or_default();
+        let get = |i: usize| v.get(i).copied().unwrap_or(f64::NAN);
+        if moving {
+            [get(0), get(1), get(2)]
+        } else {
+            [get(0), 0.0, 0.0]
+        }
     }
 
     /// The points of the geometric path at s = k / samples, k = 0 .. samples − 1.

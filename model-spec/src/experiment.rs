@@ -130,6 +130,42 @@ pub struct Path {
     pub definitions: Vec<PathDefinition>,
     /// Points of p(s) at s = k / samples (the audit's targets).
     pub samples: usize,
+    /// The tip frame's orientation along the path (`[path.orientation]`, a pose task's; None:
+    /// a position path).
+    pub orientation: Option<Orientation>,
+}
+
+/// Most keyframes of an orientation path.
+pub const MAX_KEYFRAMES: usize = 256;
+/// Largest departure of a keyframe quaternion's norm from 1.
+pub const QUATERNION_TOLERANCE: f64 = 1e-6;
+
+/// The orientation path of a pose task (`[path.orientation]`): keyframes of the tip frame's
+/// rotation (its axes in the base frame) at knots of the path parameter s, with the path's
+/// time law s(t); between two knots the rotation moves along the geodesic of SO(3) from one
+/// keyframe to the next, `R(s) = R_k exp(σ log(R_kᵀ R_(k+1)))`, σ = (s − s_k)/(s_(k+1) − s_k)
+/// (slerp), before the first knot and after the last it holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Orientation {
+    /// The keyframes as unit quaternions `[w, x, y, z]` (given so, normalised, or from
+    /// rotation vectors `r`: `[cos(|r|/2), sin(|r|/2) r/|r|]`).
+    pub keyframes: Vec<[f64; 4]>,
+    /// The knots s_k, strictly increasing (default `k / (n − 1)`, `[0]` for one keyframe).
+    pub at: Vec<f64>,
+    /// Where the file gives the keyframes.
+    pub span: Span,
+}
+
+/// The unit quaternion `[w, x, y, z]` of the rotation vector `r` (rad).
+pub fn quaternion_of_rotation_vector(r: [f64; 3]) -> [f64; 4] {
+    let a = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+    if a < 1e-8 {
+        // sin(a/2)/a = 1/2 − a²/48 + …
+        let k = 0.5 - a * a / 48.0;
+        return [1.0 - a * a / 8.0, k * r[0], k * r[1], k * r[2]];
+    }
+    let k = (0.5 * a).sin() / a;
+    [(0.5 * a).cos(), k * r[0], k * r[1], k * r[2]]
 }
 
 impl Path {
@@ -145,6 +181,9 @@ impl Path {
 pub struct Start {
     pub tip: Vec<f64>,
     pub guess: Vec<f64>,
+    /// A pose task's start orientation, a unit quaternion `[w, x, y, z]` (`[start]
+    /// orientation`, a rotation vector in the file; None: the orientation path's at s(0)).
+    pub orientation: Option<[f64; 4]>,
 }
 
 /// The working region: a box of joint angles, rad, and |e_i| ≤ e_max, m.
@@ -497,7 +536,11 @@ struct Reads {
 }
 
 fn path_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Path> {
-    cx.keys(t, "[path]", &["p", "s", "samples", "definitions"]);
+    cx.keys(
+        t,
+        "[path]",
+        &["p", "s", "samples", "definitions", "orientation"],
+    );
     let mut scope: Vec<(String, Reads)> = vec![
         (
             "t".into(),
@@ -593,12 +636,111 @@ fn path_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Path> {
     let samples = cx
         .req(t, "samples", "[path]", at)
         .and_then(|(_, v)| cx.count(v, "samples", 1, MAX_SAMPLES));
+    let orientation = match cx.get(t, "orientation") {
+        Some((_, v)) => Some(orientation_section(cx, v)),
+        None => None,
+    };
+    let orientation = present(orientation)?;
     let (p, s, samples) = (p?, s?, samples?);
     ok.then_some(Path {
         p,
         s,
         definitions,
         samples,
+        orientation,
+    })
+}
+
+/// `[path.orientation]`: `rotation_vectors` (rad) or `quaternions` (`[w, x, y, z]`, unit to
+/// [`QUATERNION_TOLERANCE`]), exactly one of them, and the optional knots `at`.
+fn orientation_section(cx: &mut Cx<'_>, v: &V<'_>) -> Option<Orientation> {
+    let w = "[path.orientation]";
+    let t = cx.table(v, w)?;
+    let at_span = sp(v);
+    cx.keys(t, w, &["rotation_vectors", "quaternions", "at"]);
+    let rv = cx.get(t, "rotation_vectors");
+    let qs = cx.get(t, "quaternions");
+    let (key, kv) = match (rv, qs) {
+        (Some(r), None) => ("rotation_vectors", r.1),
+        (None, Some(q)) => ("quaternions", q.1),
+        (Some(_), Some((_, q))) => {
+            cx.error(
+                ErrorKind::Shape,
+                sp(q),
+                format!("{w}: rotation_vectors and quaternions both given (one of them)"),
+            );
+            return None;
+        }
+        (None, None) => {
+            cx.error_help(
+                ErrorKind::MissingKey,
+                at_span,
+                format!("{w}: no keyframes"),
+                "give rotation_vectors = [[rx, ry, rz], ...] (rad) or quaternions = [[w, x, y, z], ...]",
+            );
+            return None;
+        }
+    };
+    let a = cx.array(kv, key)?;
+    if !cx.len_in(kv, key, a.len(), (1, MAX_KEYFRAMES)) {
+        return None;
+    }
+    let mut keyframes = Vec::with_capacity(a.len());
+    let mut ok = true;
+    for (i, e) in a.iter().enumerate() {
+        let what = format!("{w} {key}[{i}]");
+        let n = if key == "quaternions" { 4 } else { 3 };
+        let Some(x) = cx.numbers_in(e, &what, (n, n), None) else {
+            ok = false;
+            continue;
+        };
+        if n == 3 {
+            keyframes.push(quaternion_of_rotation_vector([x[0], x[1], x[2]]));
+            continue;
+        }
+        let norm = x.iter().map(|c| c * c).sum::<f64>().sqrt();
+        if !((norm - 1.0).abs() <= QUATERNION_TOLERANCE) {
+            cx.error_help(
+                ErrorKind::BadSetting,
+                sp(e),
+                format!(
+                    "{what} is not a rotation: the quaternion [w, x, y, z] has norm {norm}, \
+                     not 1 (to {QUATERNION_TOLERANCE:e})"
+                ),
+                "write a unit quaternion (w first), or the keyframe as a rotation vector",
+            );
+            ok = false;
+            continue;
+        }
+        keyframes.push([x[0] / norm, x[1] / norm, x[2] / norm, x[3] / norm]);
+    }
+    let n = a.len();
+    let at = match cx.get(t, "at") {
+        None if n == 1 => vec![0.0],
+        None => (0..n).map(|k| k as f64 / (n - 1) as f64).collect(),
+        Some((_, av)) => {
+            let knots = cx.numbers_in(av, &format!("{w} at"), (n, n), None)?;
+            if let Some(k) = (1..n).find(|&k| !(knots[k] > knots[k - 1])) {
+                cx.error(
+                    ErrorKind::BadSetting,
+                    sp(av),
+                    format!(
+                        "{w} at: the knots must increase strictly, but entry {k} ({}) is not \
+                         above entry {} ({})",
+                        knots[k],
+                        k - 1,
+                        knots[k - 1]
+                    ),
+                );
+                return None;
+            }
+            knots
+        }
+    };
+    ok.then_some(Orientation {
+        keyframes,
+        at,
+        span: sp(kv),
     })
 }
 
@@ -639,7 +781,20 @@ fn reads(cx: &mut Cx<'_>, e: &Expr, scope: &[(String, Reads)], what: &str) -> Op
 }
 
 fn start_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Start> {
-    cx.keys(t, "[start]", &["tip", "guess"]);
+    cx.keys(t, "[start]", &["tip", "guess", "orientation"]);
+    let orientation = match cx.get(t, "orientation") {
+        Some((_, v)) => Some(
+            cx.numbers_in(
+                v,
+                "[start] orientation (a rotation vector, rad)",
+                (3, 3),
+                None,
+            )
+            .map(|r| quaternion_of_rotation_vector([r[0], r[1], r[2]])),
+        ),
+        None => None,
+    };
+    let orientation = present(orientation)?;
     let tip = cx
         .req(t, "tip", "[start]", at)
         .and_then(|(_, v)| cx.numbers_in(v, "tip (m)", (1, MAX_DIM), None));
@@ -649,6 +804,7 @@ fn start_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Start> {
     Some(Start {
         tip: tip?,
         guess: guess?,
+        orientation,
     })
 }
 
@@ -931,6 +1087,24 @@ fn dimensions(cx: &mut Cx<'_>, root: &DeTable<'_>, e: &Experiment) {
             format!(
                 "tip has {} entries, but the path p has {m} (one per task-space coordinate)",
                 e.start.tip.len()
+            ),
+        );
+    }
+    if e.start.orientation.is_some() && e.path.orientation.is_none() {
+        cx.error(
+            ErrorKind::Shape,
+            span_of("start", "orientation"),
+            "[start] orientation: the path has no orientation ([path.orientation]: a pose \
+             task's keyframes)",
+        );
+    }
+    if e.path.orientation.is_some() && m != 3 {
+        cx.error(
+            ErrorKind::Shape,
+            span_of("path", "orientation"),
+            format!(
+                "[path.orientation]: a pose task's path p has 3 entries (the tip frame's \
+                 origin), this one has {m}"
             ),
         );
     }

@@ -108,6 +108,10 @@ pub const ARM6_PATH: &str = "models/arm6.toml";
 pub const ARM3_FLEX_TOML: &str = include_str!("../arm3_flex.toml");
 /// Path of the 3-joint flexible arm's spec relative to the workspace root.
 pub const ARM3_FLEX_PATH: &str = "models/arm3_flex.toml";
+/// The flexible UR5's spec (a pose task), embedded.
+pub const UR5_FLEX_TOML: &str = include_str!("../ur5_flex.toml");
+/// Path of the flexible UR5's spec relative to the workspace root.
+pub const UR5_FLEX_PATH: &str = "models/ur5_flex.toml";
 /// The planar two-link spec, embedded.
 pub const PLANAR2_TOML: &str = include_str!("../planar2.toml");
 /// Path of the planar two-link spec relative to the workspace root.
@@ -134,6 +138,29 @@ macro_rules! closed_loop_arms {
             planar2_all PLANAR2_PATH PLANAR2_TOML,
             arm3_flex ARM3_FLEX_PATH ARM3_FLEX_TOML,
         }
+    };
+}
+
+/// The arms of this crate the pose law runs on (a pose task, `[chain] task = "pose"`: their
+/// generated module implements `PoseModel`): `pose_arms!(callback)` expands to
+/// `callback! { module SPEC_PATH SPEC_TOML, … }`, as [`closed_loop_arms!`] does for the
+/// point-task arms.
+#[cfg(feature = "imported")]
+#[macro_export]
+macro_rules! pose_arms {
+    ($callback:ident) => {
+        $callback! {
+            ur5_flex UR5_FLEX_PATH UR5_FLEX_TOML,
+        }
+    };
+}
+
+/// The arms of this crate the pose law runs on: none without the feature `imported`.
+#[cfg(not(feature = "imported"))]
+#[macro_export]
+macro_rules! pose_arms {
+    ($callback:ident) => {
+        $callback! {}
     };
 }
 

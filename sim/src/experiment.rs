@@ -17,6 +17,8 @@ pub struct Setup {
     pub ts: f64,
     /// The arm's deflection names, in coordinate order (tables, CSV, figures).
     pub deflections: Vec<String>,
+    /// A pose task's orientation path on SO(3) (None: a position task).
+    pub orientation: Option<crate::pose::OrientationPath>,
     /// The (T, Ts) pairs whose ticks [`Setup::check_path_at_ticks`] found the path finite at
     /// (a sweep's points share a few).
     checked: std::sync::Arc<std::sync::Mutex<Vec<(u64, u64)>>>,
@@ -30,6 +32,46 @@ impl Setup {
         experiment: Experiment,
         deflections: Vec<String>,
     ) -> Result<Self, String> {
+        if let Some(o) = &experiment.path.orientation {
+            let (l, c) = experiment.source.line_col(o.span.start);
+            return Err(format!(
+                "{}:{l}:{c}: [path.orientation]: the arm `{}` has a point task (a tip of {NR} \
+                 coordinates); an orientation path is a pose task's (`[chain] task = \"pose\"`)",
+                experiment.source.name,
+                A::NAME
+            ));
+        }
+        Self::build::<A, NR, NF>(experiment, deflections, NR)
+    }
+
+    /// Prepare `experiment` for the pose-task arm `A` (a [`flebot_runtime::PoseModel`]): as
+    /// [`Setup::new`], with a path of the tip frame's origin (3 coordinates) and its
+    /// orientation (`[path.orientation]`, required), the start's tip a position.
+    pub fn new_pose<A: flebot_runtime::PoseModel<NR, NF>, const NR: usize, const NF: usize>(
+        experiment: Experiment,
+        deflections: Vec<String>,
+    ) -> Result<Self, String> {
+        let Some(o) = &experiment.path.orientation else {
+            return Err(format!(
+                "{}: [path]: the arm `{}` has a pose task (`[chain] task = \"pose\"`): its path \
+                 needs the tip frame's orientation, [path.orientation] (rotation_vectors or \
+                 quaternions; README \"Experiments\")",
+                experiment.source.name,
+                A::NAME
+            ));
+        };
+        let orientation = crate::pose::OrientationPath::new(o);
+        let mut s = Self::build::<A, NR, NF>(experiment, deflections, 3)?;
+        s.orientation = Some(orientation);
+        Ok(s)
+    }
+
+    /// [`Setup::new`] for a task of `task` coordinates (the path's and the start tip's).
+    fn build<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+        experiment: Experiment,
+        deflections: Vec<String>,
+        task: usize,
+    ) -> Result<Self, String> {
         let file = experiment.source.name.clone();
         let path = DesiredPath::new(&experiment.path).map_err(|e| format!("{file}: {e}"))?;
         path.check(experiment.t_motion)
@@ -40,17 +82,25 @@ impl Setup {
         };
         let arm = format!("the arm `{}` ({NR} joints, {NF} deflections)", A::NAME);
         let dims = [
-            ("the path p", experiment.path.dim()),
-            ("the start tip", experiment.start.tip.len()),
-            ("the start guess", experiment.start.guess.len()),
-            ("the region's theta", experiment.region.theta.len()),
+            ("the path p", experiment.path.dim(), task),
+            ("the start tip", experiment.start.tip.len(), task),
+            ("the start guess", experiment.start.guess.len(), NR),
+            ("the region's theta", experiment.region.theta.len(), NR),
         ];
-        for (what, n) in dims {
-            if n != NR {
-                return Err(format!(
-                    "{file}: {what} has {n} entries, but {arm} needs {NR} (one per joint and \
-                     task-space coordinate)"
-                ));
+        for (what, n, want) in dims {
+            if n != want {
+                return Err(if task == NR {
+                    format!(
+                        "{file}: {what} has {n} entries, but {arm} needs {NR} (one per joint and \
+                         task-space coordinate)"
+                    )
+                } else {
+                    format!(
+                        "{file}: {what} has {n} entries, but {arm} needs {want} (a pose task: \
+                         the path and the start tip are the frame's origin, the guess and the \
+                         region one entry per joint)"
+                    )
+                });
             }
         }
         if deflections.len() != NF {
@@ -93,6 +143,7 @@ impl Setup {
             path,
             ts: A::TS,
             deflections,
+            orientation: None,
             checked: Default::default(),
         })
     }

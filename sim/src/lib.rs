@@ -32,6 +32,11 @@
 //!   sweep (the plant's payload against a controller that keeps believing the sweep's
 //!   controller payload and one told the truth).
 //!
+//! A pose task's arm (its tip a frame, `[chain] task = "pose"`, issue 26) runs its experiment
+//! (a path with an orientation, `[path.orientation]`) with [`Setup::new_pose`] and
+//! [`run_pose_arm`]: the pose law ([`flebot_runtime::controller::PoseController`]), the
+//! errors per axis in mm and mrad ([`pose`], [`pose_report`]).
+//!
 //! Modules: [`experiment`] (the experiment on an arm), [`options`], [`run`](mod@run) (the
 //! loop), [`series`] (the recorded samples), [`metrics`], [`suite`](mod@suite),
 //! [`robustness`], [`report`] (JSON, text), [`work`] (a run's work, estimated before it
@@ -41,6 +46,8 @@
 pub mod experiment;
 pub mod metrics;
 pub mod options;
+pub mod pose;
+pub mod pose_report;
 pub mod report;
 pub mod robustness;
 pub mod run;
@@ -55,6 +62,8 @@ pub use options::{
     model_with_payload, Law, Options, MAX_GAUGE_FILTER, MAX_HOLD, MAX_SUBSTEPS, MAX_T, MAX_TS,
     MIN_T, MIN_TS,
 };
+pub use pose::{run_pose_arm, PoseMetrics, PoseSample, PoseTrial};
+pub use pose_report::{pose_report_json, pose_trials_table};
 pub use report::{
     ablations_table, failure_kind, laws_json, laws_table, report_json, sweep_rows, sweep_table,
     trial_json, trials_table,

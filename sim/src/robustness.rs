@@ -36,6 +36,9 @@ pub struct TrialOutcome {
     /// The observed full law's stiffness scale at the trial's end and whether it was
     /// identifiable (issue 29; None for the other laws).
     pub stiffness_estimate: Option<(f64, bool)>,
+    /// A pose task's orientation error `log(R_d(T) R(T)ᵀ)` per axis, mrad (None: a point
+    /// task, or the trial did not reach its end).
+    pub final_error_mrad: Option<Vec<f64>>,
 }
 
 /// The outcome of one grid point.
@@ -55,6 +58,10 @@ pub struct PointResult {
     pub final_error_max_mm: Option<f64>,
     /// The largest of the trials' RMS errors, mm.
     pub rms_error_max_mm: Option<f64>,
+    /// A pose task's: max over the trials of the orientation error at T per axis, mrad, and
+    /// the largest of those (None: a point task, or not stable).
+    pub final_error_mrad: Option<Vec<f64>>,
+    pub final_error_max_mrad: Option<f64>,
 }
 
 /// The robustness map: its axes and every point's outcome, in [`grid`] order.
@@ -167,18 +174,7 @@ pub fn outcome<const NR: usize, const NF: usize>(
 ) -> PointResult {
     let trials = match run {
         Ok(t) => t,
-        Err(e) => {
-            return PointResult {
-                point: p,
-                ts,
-                stable: false,
-                failure: Some(format!("did not start: {e}")),
-                trials: Vec::new(),
-                final_error_mm: None,
-                final_error_max_mm: None,
-                rms_error_max_mm: None,
-            }
-        }
+        Err(e) => return not_started(p, ts, &e),
     };
     let outcomes: Vec<TrialOutcome> = trials
         .iter()
@@ -186,6 +182,7 @@ pub fn outcome<const NR: usize, const NF: usize>(
             final_error_mm: t.metrics.as_ref().map(|m| m.final_error_mm.to_vec()),
             rms_error_mm: t.metrics.as_ref().map(|m| m.rms_error_mm),
             stiffness_estimate: t.stiffness_estimate,
+            final_error_mrad: None,
         })
         .collect();
     let stable = trials.iter().all(|t| t.stable && t.metrics.is_some());
@@ -193,7 +190,21 @@ pub fn outcome<const NR: usize, const NF: usize>(
         Some((time, why)) => format!("{} at {time:.3} s: {why}", t.name),
         None => format!("{}: failed", t.name),
     });
-    let (mut fe, mut rms) = (vec![0.0f64; NR], 0.0f64);
+    aggregate(p, ts, outcomes, stable, failure, NR)
+}
+
+/// A point's result from its trials' outcomes (`m` task-space axes of position): the largest
+/// final errors per axis and RMS error over the trials, and a pose task's orientation errors.
+pub(crate) fn aggregate(
+    p: GridPoint,
+    ts: f64,
+    outcomes: Vec<TrialOutcome>,
+    stable: bool,
+    failure: Option<String>,
+    m: usize,
+) -> PointResult {
+    let (mut fe, mut rms) = (vec![0.0f64; m], 0.0f64);
+    let mut fo: Option<Vec<f64>> = None;
     for o in &outcomes {
         if let (Some(f), Some(r)) = (&o.final_error_mm, o.rms_error_mm) {
             for (m, x) in fe.iter_mut().zip(f) {
@@ -201,8 +212,15 @@ pub fn outcome<const NR: usize, const NF: usize>(
             }
             rms = rms.max(r);
         }
+        if let Some(f) = &o.final_error_mrad {
+            let acc = fo.get_or_insert_with(|| vec![0.0; f.len()]);
+            for (m, x) in acc.iter_mut().zip(f) {
+                *m = m.max(x.abs());
+            }
+        }
     }
     let max = fe.iter().fold(0.0f64, |m, x| m.max(*x));
+    let max_mrad = fo.as_ref().map(|f| f.iter().fold(0.0f64, |m, x| m.max(*x)));
     PointResult {
         point: p,
         ts,
@@ -212,6 +230,24 @@ pub fn outcome<const NR: usize, const NF: usize>(
         final_error_mm: stable.then_some(fe),
         final_error_max_mm: stable.then_some(max),
         rms_error_max_mm: stable.then_some(rms),
+        final_error_mrad: fo.filter(|_| stable),
+        final_error_max_mrad: max_mrad.filter(|_| stable),
+    }
+}
+
+/// A point that did not start.
+pub(crate) fn not_started(p: GridPoint, ts: f64, e: &str) -> PointResult {
+    PointResult {
+        point: p,
+        ts,
+        stable: false,
+        failure: Some(format!("did not start: {e}")),
+        trials: Vec::new(),
+        final_error_mm: None,
+        final_error_max_mm: None,
+        rms_error_max_mm: None,
+        final_error_mrad: None,
+        final_error_max_mrad: None,
     }
 }
 
@@ -260,23 +296,12 @@ where
             crate::work::MAX_JOBS
         ));
     }
-    let run = |(p, o): (&GridPoint, &Options)| {
+    let run = |p: &GridPoint, o: &Options| {
         let r = outcome(*p, o.ts, run_arm::<A, NR, NF>(setup, o));
         done();
         r
     };
-    #[cfg(feature = "parallel")]
-    let results: Vec<PointResult> = {
-        use rayon::prelude::*;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(jobs.unwrap_or(0))
-            .build()
-            .map_err(|e| format!("--jobs: cannot start the thread pool: {e}"))?;
-        pool.install(|| points.par_iter().zip(opts.par_iter()).map(run).collect())
-    };
-    // Without the feature `parallel`: one point after the other (the results are the same).
-    #[cfg(not(feature = "parallel"))]
-    let results: Vec<PointResult> = points.iter().zip(opts.iter()).map(run).collect();
+    let results = run_points(&points, &opts, jobs, &run)?;
     Ok(RobustnessMap {
         axes: axes.clone(),
         laws: laws.to_vec(),
@@ -285,6 +310,42 @@ where
         trials: setup.experiment.trials,
         points: results,
     })
+}
+
+/// Every grid point's `run`, on `jobs` threads with the feature `parallel` (None: all
+/// cores), in grid order.
+pub(crate) fn run_points(
+    points: &[GridPoint],
+    opts: &[Options],
+    jobs: Option<usize>,
+    run: &(dyn Fn(&GridPoint, &Options) -> PointResult + Sync),
+) -> Result<Vec<PointResult>, String> {
+    #[cfg(feature = "parallel")]
+    let results: Vec<PointResult> = {
+        use rayon::prelude::*;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(jobs.unwrap_or(0))
+            .build()
+            .map_err(|e| format!("--jobs: cannot start the thread pool: {e}"))?;
+        pool.install(|| {
+            points
+                .par_iter()
+                .zip(opts.par_iter())
+                .map(|(p, o)| run(p, o))
+                .collect()
+        })
+    };
+    // Without the feature `parallel`: one point after the other (the results are the same).
+    #[cfg(not(feature = "parallel"))]
+    let results: Vec<PointResult> = {
+        let _ = jobs;
+        points
+            .iter()
+            .zip(opts.iter())
+            .map(|(p, o)| run(p, o))
+            .collect()
+    };
+    Ok(results)
 }
 
 /// One law's figures over the map.
@@ -411,10 +472,6 @@ pub fn map_json(map: &RobustnessMap) -> serde_json::Value {
         let f = 10f64.powi(d);
         (x * f).round() / f
     };
-    let v = |x: &Option<Vec<f64>>| {
-        x.as_ref()
-            .map(|v| v.iter().map(|x| r(*x, 4)).collect::<Vec<_>>())
-    };
     let a = &map.axes;
     json!({
         "axes": {
@@ -433,29 +490,54 @@ pub fn map_json(map: &RobustnessMap) -> serde_json::Value {
             "worst_final_error_mm": s.worst_mm.map(|x| r(x, 4)),
             "median_final_error_mm": s.median_mm.map(|x| r(x, 4)),
         })).collect::<Vec<_>>(),
-        "points": map.points.iter().map(|p| json!({
-            "law": p.point.law.name(),
-            "plant_payload_kg": p.point.plant_payload,
-            "stiffness_error": p.point.stiffness_error,
-            "noise_factor": p.point.noise,
-            "ts_factor": p.point.ts_factor,
-            "ts_s": p.ts,
-            "stable": p.stable,
-            "failure": p.failure,
-            "final_error_mm": v(&p.final_error_mm),
-            "final_error_max_mm": p.final_error_max_mm.map(|x| r(x, 4)),
-            "rms_error_max_mm": p.rms_error_max_mm.map(|x| r(x, 4)),
-            "trials": p.trials.iter().map(|t| {
-                let mut o = json!({
-                    "final_error_mm": v(&t.final_error_mm),
-                    "rms_error_mm": t.rms_error_mm.map(|x| r(x, 4)),
-                });
-                if let (Some((est, id)), Some(m)) = (t.stiffness_estimate, o.as_object_mut()) {
-                    m.insert("stiffness_scale_estimate".into(), r(est, 5).into());
-                    m.insert("stiffness_identifiable".into(), id.into());
-                }
-                o
-            }).collect::<Vec<_>>(),
-        })).collect::<Vec<_>>(),
+        "points": map.points.iter().map(point_json).collect::<Vec<_>>(),
     })
+}
+
+/// One point of the map as JSON (a pose task's orientation figures beside the position's).
+fn point_json(p: &PointResult) -> serde_json::Value {
+    use serde_json::json;
+    let r = |x: f64, d: i32| {
+        let f = 10f64.powi(d);
+        (x * f).round() / f
+    };
+    let v = |x: &Option<Vec<f64>>| {
+        x.as_ref()
+            .map(|v| v.iter().map(|x| r(*x, 4)).collect::<Vec<_>>())
+    };
+    let mut o = json!({
+        "law": p.point.law.name(),
+        "plant_payload_kg": p.point.plant_payload,
+        "stiffness_error": p.point.stiffness_error,
+        "noise_factor": p.point.noise,
+        "ts_factor": p.point.ts_factor,
+        "ts_s": p.ts,
+        "stable": p.stable,
+        "failure": p.failure,
+        "final_error_mm": v(&p.final_error_mm),
+        "final_error_max_mm": p.final_error_max_mm.map(|x| r(x, 4)),
+        "rms_error_max_mm": p.rms_error_max_mm.map(|x| r(x, 4)),
+        "trials": p.trials.iter().map(|t| {
+            let mut o = json!({
+                "final_error_mm": v(&t.final_error_mm),
+                "rms_error_mm": t.rms_error_mm.map(|x| r(x, 4)),
+            });
+            if let (Some((est, id)), Some(m)) = (t.stiffness_estimate, o.as_object_mut()) {
+                m.insert("stiffness_scale_estimate".into(), r(est, 5).into());
+                m.insert("stiffness_identifiable".into(), id.into());
+            }
+            if let (Some(_), Some(m)) = (&t.final_error_mrad, o.as_object_mut()) {
+                m.insert("final_error_mrad".into(), json!(v(&t.final_error_mrad)));
+            }
+            o
+        }).collect::<Vec<_>>(),
+    });
+    if let (Some(_), Some(m)) = (&p.final_error_mrad, o.as_object_mut()) {
+        m.insert("final_error_mrad".into(), json!(v(&p.final_error_mrad)));
+        m.insert(
+            "final_error_max_mrad".into(),
+            json!(p.final_error_max_mrad.map(|x| r(x, 4))),
+        );
+    }
+    o
 }

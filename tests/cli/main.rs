@@ -7,6 +7,7 @@ mod audit;
 mod cli;
 mod hostile;
 mod hostile_runs;
+mod pose_experiment;
 mod readme;
 mod simulate;
 mod sweep;

@@ -1,0 +1,176 @@
+//! `flebot simulate --experiment experiments/ur5-flex-pose.toml` (issue 26): the pose law in
+//! closed loop on the UR5 with its forearm flexible (`models/ur5_flex.toml`), through the
+//! binary, with sensor noise at the experiment's levels, against the issue's targets read from
+//! `--json`: within 0.5 mm and 1 mrad of the path's end on every axis, within 5 mm and 10 mrad
+//! along it after the catch-up, the residual vibration under 0.05 mm; and the orientation
+//! path's bad input as typed errors naming the file and the key.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+const EXPERIMENT: &str = "experiments/ur5-flex-pose.toml";
+
+fn flebot(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flebot"))
+        .args(args)
+        .current_dir(ROOT)
+        .output()
+        .expect("run flebot")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap_or_else(|| panic!("not an array: {v}"))
+        .iter()
+        .map(|x| x.as_f64().unwrap_or_else(|| panic!("not a number: {x}")))
+        .collect()
+}
+
+#[test]
+fn ur5_flex_tracks_its_6d_path_with_noise_within_the_targets() {
+    let t0 = std::time::Instant::now();
+    let o = flebot(&["simulate", "--experiment", EXPERIMENT, "--noise", "--json"]);
+    let took = t0.elapsed();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(v["task"], "pose");
+    assert_eq!(v["arm"], "ur5_flex");
+    assert!(
+        v["options"].as_str().unwrap().contains("noise on"),
+        "{}",
+        v["options"]
+    );
+    let trials = v["trials"].as_array().expect("trials");
+    assert_eq!(trials.len(), 2);
+    for t in trials {
+        let name = &t["name"];
+        assert_eq!(t["stable"], true, "{name}: {}", t["failure"]);
+        let (fp, fo) = (
+            numbers(&t["final_error_mm"]),
+            numbers(&t["final_error_mrad"]),
+        );
+        assert!(fp.iter().all(|x| x.abs() < 0.5), "{name}: final {fp:?} mm");
+        assert!(
+            fo.iter().all(|x| x.abs() < 1.0),
+            "{name}: final {fo:?} mrad"
+        );
+        let (mp, mo) = (
+            t["max_error_norm_mm"].as_f64().unwrap(),
+            t["max_error_norm_mrad"].as_f64().unwrap(),
+        );
+        assert!(mp < 5.0, "{name}: {mp} mm after the catch-up");
+        assert!(mo < 10.0, "{name}: {mo} mrad after the catch-up");
+        let residual = t["residual_vibration_mm"].as_object().expect("measured");
+        assert_eq!(residual.len(), 2, "{residual:?}");
+        for (d, x) in residual {
+            let x = x.as_f64().unwrap();
+            assert!(x < 0.05, "{name}: residual vibration of {d} {x} mm");
+        }
+        // Not a trivial run: the tip moved (the deflections left ē during the motion).
+        let peak = t["peak_deflection_mm"].as_object().unwrap();
+        assert!(
+            peak.values().any(|x| x.as_f64().unwrap() > 0.05),
+            "{peak:?}"
+        );
+    }
+    eprintln!("ur5-flex-pose.toml, both trials with noise: {took:?}");
+}
+
+/// The experiment file with `from` replaced by `to`, written to a scratch file.
+fn variant(name: &str, from: &str, to: &str) -> PathBuf {
+    let text = std::fs::read_to_string(PathBuf::from(ROOT).join(EXPERIMENT)).unwrap();
+    assert!(text.contains(from), "`{from}` not in the experiment");
+    let dir = PathBuf::from(ROOT).join("target/scratch/pose_experiment");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+    path
+}
+
+/// `simulate --experiment` of the variant fails with `code`, naming the file and each needle.
+fn refused(name: &str, from: &str, to: &str, code: i32, needles: &[&str]) {
+    let path = variant(name, from, to);
+    let p = path.to_str().unwrap();
+    let o = flebot(&["simulate", "--experiment", p, "--json"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(code), "{name}: {err}");
+    assert!(!err.contains("panicked"), "{name}: {err}");
+    assert!(o.stdout.is_empty(), "{name}: printed {:?}", o.stdout);
+    assert!(
+        err.contains(&format!("{name}.toml")),
+        "{name}: no file in {err}"
+    );
+    for n in needles {
+        assert!(err.contains(n), "{name}: `{n}` not in\n{err}");
+    }
+}
+
+#[test]
+fn bad_orientation_input_is_a_typed_error_naming_the_key_and_the_file() {
+    const KEYS: &str = "rotation_vectors = [";
+    // A quaternion that is not a unit one is not a rotation.
+    refused(
+        "not_a_rotation",
+        KEYS,
+        "quaternions = [[1.0, 0.2, 0.0, 0.0], ",
+        1,
+        &["quaternions[0] is not a rotation", "norm"],
+    );
+    // A quaternion of three entries.
+    refused(
+        "short_quaternion",
+        KEYS,
+        "quaternions = [[1.0, 0.0, 0.0], ",
+        1,
+        &["quaternions[0] has 3 entries, expected 4"],
+    );
+    // NaN in a rotation vector.
+    refused(
+        "nan_keyframe",
+        KEYS,
+        "rotation_vectors = [[nan, 0.0, 0.0], ",
+        1,
+        &["rotation_vectors[0] entry 0 is not a finite number"],
+    );
+    // An unknown key of [path.orientation].
+    refused(
+        "unknown_key",
+        KEYS,
+        "slerp = true\nrotation_vectors = [",
+        1,
+        &["slerp", "[path.orientation]"],
+    );
+    // Knots that do not increase.
+    refused(
+        "knots",
+        KEYS,
+        "at = [0.5, 0.5]\nrotation_vectors = [",
+        1,
+        &["[path.orientation] at", "increase strictly"],
+    );
+    // No orientation path for a pose arm.
+    refused(
+        "no_orientation",
+        "[path.orientation]",
+        "[path.no_orientation]",
+        1,
+        &["no_orientation"],
+    );
+    // An orientation path on a point-task arm.
+    refused(
+        "point_arm",
+        "arm = \"ur5_flex\"",
+        "arm = \"arm3_flex\"",
+        1,
+        &["[path.orientation]", "point task"],
+    );
+    // The paper's law on a pose arm is a usage error naming the flag.
+    let o = flebot(&["simulate", "--experiment", EXPERIMENT, "--law", "paper"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--law"), "{}", stderr(&o));
+}
