@@ -71,13 +71,15 @@ fn ur5_flex_tracks_its_6d_path_with_noise_within_the_targets() {
             let x = x.as_f64().unwrap();
             assert!(x < 0.05, "{name}: residual vibration of {d} {x} mm");
         }
-        // Not a trivial run: the tip moved (the deflections left ē during the motion).
-        let peak = t["peak_deflection_mm"].as_object().unwrap();
-        assert!(
-            peak.values().any(|x| x.as_f64().unwrap() > 0.05),
-            "{peak:?}"
-        );
     }
+    // The orientation path was followed: trial 2 starts where trial 1 ended, at the last
+    // keyframe (31 degrees from the first), and catches up with the path's start.
+    let r2 = numbers(&trials[1]["start"]["rotation_vector_rad"]);
+    let last = [0.1035, 1.6141, 0.4657];
+    assert!(
+        r2.iter().zip(last).all(|(a, b)| (a - b).abs() < 2e-3),
+        "trial 2 starts at {r2:?}, not at the last keyframe {last:?}"
+    );
     eprintln!("ur5-flex-pose.toml, both trials with noise: {took:?}");
 }
 
@@ -173,4 +175,119 @@ fn bad_orientation_input_is_a_typed_error_naming_the_key_and_the_file() {
     let o = flebot(&["simulate", "--experiment", EXPERIMENT, "--law", "paper"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--law"), "{}", stderr(&o));
+}
+
+/// `--sweep` on the pose demonstration: its payload axis (the last link's mass, a run-time
+/// parameter of the generated module) × stiffness error, every point stable, the controller
+/// believing no payload; the orientation's final errors beside the position's.
+#[test]
+fn the_sweep_runs_on_the_pose_demo_with_a_payload_axis() {
+    let o = flebot(&[
+        "simulate",
+        "--experiment",
+        EXPERIMENT,
+        "--sweep",
+        "--json",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    let map = &v["sweep"];
+    let payloads = numbers(&map["axes"]["plant_payload_kg"]);
+    assert_eq!(payloads.len(), 4);
+    assert!(payloads.iter().any(|p| *p > 2.0), "{payloads:?}");
+    let points = map["points"].as_array().unwrap();
+    assert_eq!(points.len(), 12);
+    let mut seen = Vec::new();
+    for p in points {
+        assert_eq!(p["stable"], true, "{p}");
+        assert_eq!(p["law"], "full");
+        let (fp, fo) = (
+            numbers(&p["final_error_mm"]),
+            numbers(&p["final_error_mrad"]),
+        );
+        assert_eq!((fp.len(), fo.len()), (3, 3));
+        assert!(
+            fp.iter().all(|x| *x < 1.0) && fo.iter().all(|x| *x < 2.0),
+            "{p}"
+        );
+        seen.push(p["plant_payload_kg"].as_f64().unwrap());
+    }
+    // The plant's payload changes the run (not only its label).
+    let finals: Vec<f64> = points
+        .iter()
+        .map(|p| p["final_error_max_mm"].as_f64().unwrap())
+        .collect();
+    assert!(finals.windows(2).any(|w| w[0] != w[1]), "{finals:?}");
+    assert_eq!(map["summary"][0]["stable"], 12);
+}
+
+/// `flebot eval --random` on the pose arm: the full law's vibration poles achieved (the
+/// oracle's gain on its exact ZOH model) equal the designed `ρ² e^{±jω_i Ts}` at random
+/// configurations of the experiment's working region; and `eval` at one configuration reports
+/// both lists.
+#[test]
+fn eval_reports_the_pose_arms_vibration_poles_as_designed() {
+    let o = flebot(&[
+        "eval",
+        "--spec",
+        "models/ur5_flex.toml",
+        "--random",
+        "16",
+        "--seed",
+        "26",
+        "--experiment",
+        EXPERIMENT,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(v["configurations"], 16);
+    assert_eq!(v["failed"], 0);
+    let worst = v["worst_poles_error_full"].as_f64().unwrap();
+    assert!(worst < 1e-9, "{worst:e}");
+    let o = flebot(&[
+        "eval",
+        "--spec",
+        "models/ur5_flex.toml",
+        "--theta",
+        "0.3,-1.1,1.5,-1.8,-1.4,0.5",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    let d = v["poles_designed_full"].as_array().unwrap();
+    let a = v["poles_achieved_full"].as_array().unwrap();
+    assert_eq!((d.len(), a.len()), (4, 4));
+    for p in d {
+        let (re, im) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
+        assert!((re.hypot(im) - 0.9).abs() < 1e-12, "{p}");
+    }
+    assert!(v["poles_error_full"].as_f64().unwrap() < 1e-9);
+    assert_eq!(numbers(&v["J_theta"][0]).len(), 6);
+    assert_eq!(v["J_theta"].as_array().unwrap().len(), 6);
+    // --random is for a pose task.
+    let o = flebot(&[
+        "eval",
+        "--spec",
+        "models/arm3_flex.toml",
+        "--random",
+        "4",
+        "--experiment",
+        "experiments/arm3-flex-trials.toml",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("not a pose task"), "{}", stderr(&o));
+}
+
+/// `flebot check` says the task: a pose (m = 6) or a position.
+#[test]
+fn check_prints_the_task() {
+    let o = flebot(&["check", "models/ur5_flex.toml"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("task pose, m = 6"), "{out}");
+    let o = flebot(&["check", "models/arm3_flex.toml"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("task position, m = 3"), "{out}");
 }
