@@ -789,13 +789,16 @@ where
     })
 }
 
+/// What runs a robustness map, given the callback after each point.
+type SweepRun<'a> = dyn Fn(&(dyn Fn() + Sync)) -> Result<sim::RobustnessMap, String> + 'a;
+
 /// A robustness map of `laws` laws run by `run` (given the progress callback), with the
 /// progress bar and the wall time of [`sweep`].
 fn sweep_with(
     a: &SimulateArgs,
     setup: &sim::Setup,
     laws: usize,
-    run: &dyn Fn(&(dyn Fn() + Sync)) -> Result<sim::RobustnessMap, String>,
+    run: &SweepRun<'_>,
 ) -> Result<sim::RobustnessMap, Fail> {
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
     use std::io::IsTerminal;

@@ -636,10 +636,9 @@ fn path_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Path> {
     let samples = cx
         .req(t, "samples", "[path]", at)
         .and_then(|(_, v)| cx.count(v, "samples", 1, MAX_SAMPLES));
-    let orientation = match cx.get(t, "orientation") {
-        Some((_, v)) => Some(orientation_section(cx, v)),
-        None => None,
-    };
+    let orientation = cx
+        .get(t, "orientation")
+        .map(|(_, v)| orientation_section(cx, v));
     let orientation = present(orientation)?;
     let (p, s, samples) = (p?, s?, samples?);
     ok.then_some(Path {
@@ -782,25 +781,18 @@ fn reads(cx: &mut Cx<'_>, e: &Expr, scope: &[(String, Reads)], what: &str) -> Op
 
 fn start_section(cx: &mut Cx<'_>, t: &DeTable<'_>, at: Span) -> Option<Start> {
     cx.keys(t, "[start]", &["tip", "guess", "orientation"]);
-    let orientation = match cx.get(t, "orientation") {
-        Some((_, v)) => Some(
-            cx.numbers_in(
-                v,
-                "[start] orientation (a rotation vector, rad)",
-                (3, 3),
-                None,
-            )
-            .map(|r| quaternion_of_rotation_vector([r[0], r[1], r[2]])),
-        ),
-        None => None,
-    };
-    let orientation = present(orientation)?;
+    let orientation = cx.get(t, "orientation").map(|(_, v)| {
+        let what = "[start] orientation (a rotation vector, rad)";
+        cx.numbers_in(v, what, (3, 3), None)
+            .map(|r| quaternion_of_rotation_vector([r[0], r[1], r[2]]))
+    });
     let tip = cx
         .req(t, "tip", "[start]", at)
         .and_then(|(_, v)| cx.numbers_in(v, "tip (m)", (1, MAX_DIM), None));
     let guess = cx
         .req(t, "guess", "[start]", at)
         .and_then(|(_, v)| cx.numbers_in(v, "guess (rad)", (1, MAX_DIM), None));
+    let orientation = present(orientation)?;
     Some(Start {
         tip: tip?,
         guess: guess?,

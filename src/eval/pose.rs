@@ -31,9 +31,10 @@ const SOURCES: [(&str, &str, &str, Kind); 14] = [
 ];
 
 /// The keys of `flebot eval --json` for a pose task, in order.
-pub const KEYS: [&str; 20] = [
+pub const KEYS: [&str; 21] = [
     "p",
     "R_tip",
+    "rotation_vector_tip",
     "J_theta",
     "J_e",
     "M11",
@@ -118,6 +119,19 @@ pub fn eval_pose_interpreted(
             ..q
         });
     }
+    // The tip's rotation as a rotation vector (what an experiment's keyframes are written in).
+    let r = out.iter().find(|q| q.name == "R_tip" && q.error.is_none());
+    out.insert(
+        2,
+        match r {
+            Some(q) => {
+                let m = nalgebra::Matrix3::from_row_slice(&q.data);
+                let v = flebot_runtime::so3::log(&m);
+                Quantity::vector("rotation_vector_tip", &v)
+            }
+            None => Quantity::missing("rotation_vector_tip", "R_tip unavailable here".into()),
+        },
+    );
     let k = model
         .graph
         .as_const(model.k)
