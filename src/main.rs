@@ -570,7 +570,7 @@ where
     let trials = sim::run_pose_arm::<A, NR, NF>(setup, &opts)?;
     let map = if a.sweep {
         Some(sweep_with(a, setup, 1, &|done| {
-            sim::pose::sweep_pose_arm::<A, NR, NF>(setup, &opts, a.jobs, done)
+            sim::sweep_pose_arm::<A, NR, NF>(setup, &opts, a.jobs, done)
         })?)
     } else {
         None

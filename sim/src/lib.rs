@@ -35,7 +35,7 @@
 //! A pose task's arm (its tip a frame, `[chain] task = "pose"`, issue 26) runs its experiment
 //! (a path with an orientation, `[path.orientation]`) with [`Setup::new_pose`] and
 //! [`run_pose_arm`]: the pose law ([`flebot_runtime::controller::PoseController`]), the
-//! errors per axis in mm and mrad ([`pose`], [`pose_report`]).
+//! errors per axis in mm and mrad ([`pose`], [`pose_report`], [`pose_sweep`]).
 //!
 //! Modules: [`experiment`] (the experiment on an arm), [`options`], [`run`](mod@run) (the
 //! loop), [`series`] (the recorded samples), [`metrics`], [`suite`](mod@suite),
@@ -48,6 +48,7 @@ pub mod metrics;
 pub mod options;
 pub mod pose;
 pub mod pose_report;
+pub mod pose_sweep;
 pub mod report;
 pub mod robustness;
 pub mod run;
@@ -64,6 +65,7 @@ pub use options::{
 };
 pub use pose::{run_pose_arm, PoseMetrics, PoseSample, PoseTrial};
 pub use pose_report::{pose_report_json, pose_trials_table};
+pub use pose_sweep::sweep_pose_arm;
 pub use report::{
     ablations_table, failure_kind, laws_json, laws_table, report_json, sweep_rows, sweep_table,
     trial_json, trials_table,
