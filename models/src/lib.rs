@@ -38,7 +38,8 @@ pub mod arm3_flex {
 
 /// The UR5 with its forearm flexible, a pose task (`models/ur5_flex.toml`, issue 26): its tip
 /// is a frame, so the module implements `ArmModel` and `PoseModel` (the pose law,
-/// `flebot_runtime::controller::PoseController`).
+/// `flebot_runtime::controller::PoseController`). Its last link's mass `wrist_3_link_m` is a
+/// run-time parameter (`build.rs`): the payload axis of `experiments/ur5-flex-pose.toml`.
 #[cfg(feature = "imported")]
 pub mod ur5_flex {
     flebot_runtime::include_model!("ur5_flex");

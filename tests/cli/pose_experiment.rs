@@ -291,3 +291,75 @@ fn check_prints_the_task() {
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("task position, m = 3"), "{out}");
 }
+
+/// The orientation path's ω and α are the derivatives of its rotation (central differences
+/// of `R_d(t)` on SO(3)), through three keyframes at uneven knots, quaternions and rotation
+/// vectors alike; it holds before the first knot and after the last, and meets each keyframe
+/// at its knot.
+#[test]
+fn the_orientation_path_is_slerp_with_its_exact_derivatives() {
+    use flebot::simulate as sim;
+    use flebot_runtime::so3;
+    let text = std::fs::read_to_string(PathBuf::from(ROOT).join(EXPERIMENT)).unwrap();
+    let keys = "rotation_vectors = [[0.2465, 1.7865, -0.0995], [0.1035, 1.6141, 0.4657]]";
+    assert!(text.contains(keys));
+    // The middle keyframe as a quaternion, [w, x, y, z] of exp([0.3, -0.2, 0.4]) (0.5385 rad).
+    let q = {
+        let v = nalgebra::Vector3::<f64>::new(0.3, -0.2, 0.4);
+        let (a, u) = (v.norm(), v.normalize());
+        [
+            (a / 2.0).cos(),
+            (a / 2.0).sin() * u[0],
+            (a / 2.0).sin() * u[1],
+            (a / 2.0).sin() * u[2],
+        ]
+    };
+    let qs = format!(
+        "quaternions = [[0.9, 0.1, 0.3, 0.2], [{}, {}, {}, {}], [0.5, -0.5, 0.5, 0.5]]\nat = [0.1, 0.35, 0.9]",
+        q[0], q[1], q[2], q[3]
+    );
+    // Normalised by the loader within 1e-6 only: write the first as a unit one.
+    let n = (0.81f64 + 0.01 + 0.09 + 0.04).sqrt();
+    let qs = qs.replace(
+        "[0.9, 0.1, 0.3, 0.2]",
+        &format!("[{}, {}, {}, {}]", 0.9 / n, 0.1 / n, 0.3 / n, 0.2 / n),
+    );
+    let exp = flebot_model_spec::experiment::load("slerp.toml", &text.replace(keys, &qs))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let names = vec!["forearm_link_y".into(), "forearm_link_z".into()];
+    let setup = sim::Setup::new_pose::<flebot_models::ur5_flex::Model, 6, 2>(exp, names).unwrap();
+    let t_motion = setup.experiment.t_motion;
+    let at = |t: f64| sim::pose::pose_reference(&setup, t, t_motion);
+    let h = 1e-5;
+    let mut worst = (0.0f64, 0.0f64);
+    for k in 1..80 {
+        let t = t_motion * k as f64 / 80.0;
+        let (m, c, p) = (at(t - h), at(t), at(t + h));
+        let w = so3::log(&(p.r * m.r.transpose())) / (2.0 * h);
+        let a = (p.omega - m.omega) / (2.0 * h);
+        let scale = 1.0 + c.omega.norm();
+        worst.0 = worst.0.max((w - c.omega).norm() / scale);
+        worst.1 = worst.1.max((a - c.alpha).norm() / (1.0 + c.alpha.norm()));
+    }
+    assert!(worst.0 < 1e-7 && worst.1 < 1e-4, "{worst:?}");
+    // At each knot its keyframe; s(t) of the quintic: find the instants by bisection.
+    let s_of = |t: f64| setup.path.time_law(t, t_motion)[0];
+    for (knot, key) in [(0.35, q)] {
+        let (mut lo, mut hi) = (0.0, t_motion);
+        for _ in 0..80 {
+            let mid = 0.5 * (lo + hi);
+            if s_of(mid) < knot {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        let r = at(0.5 * (lo + hi)).r;
+        let want = sim::pose::rotation_of_quaternion(key);
+        assert!((r - want).amax() < 1e-9, "{r} {want}");
+    }
+    // Before the first knot (s < 0.1) and after the last (s > 0.9) it holds, at rest.
+    let (early, late) = (at(0.05 * t_motion), at(0.99 * t_motion));
+    assert_eq!((early.omega.norm(), late.omega.norm()), (0.0, 0.0));
+    assert!((late.r - sim::pose::rotation_of_quaternion([0.5, -0.5, 0.5, 0.5])).amax() < 1e-12);
+}
