@@ -7,7 +7,7 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use flebot_contract::functions::{FunctionDesc, FunctionId, Sizes, FUNCTIONS};
-use flebot_model_spec::Spec;
+use flebot_model_spec::{ForwardMethod, Spec};
 
 use crate::diff::Differentiator;
 use crate::error::unres;
@@ -265,6 +265,9 @@ struct Quantities {
     jdot_theta_dot: Mat,
     /// A pose task's tip frame, its pose Jacobians and its twist acceleration (issue 26).
     pose: Option<crate::pose::Pose>,
+    /// The recursive path's chain, for the forward dynamics by the articulated-body
+    /// recursion (`None` on the Lagrangian path).
+    forward: Option<crate::recursive::ForwardInputs>,
 }
 
 impl Quantities {
@@ -349,6 +352,7 @@ impl Quantities {
             h2_slow,
             jdot_theta_dot,
             pose,
+            forward: rec.map(|r| r.forward),
         })
     }
 
@@ -1077,7 +1081,7 @@ pub(crate) fn derive_metered(
         if functions.iter().any(|f| f.name == desc.name) || quantities.absent(desc.id) {
             continue;
         }
-        if let Some(composed) = derive_composed(&mut cx, &functions, &quantities.gains, desc.id)? {
+        if let Some(composed) = derive_composed(&mut cx, &functions, &quantities, desc.id)? {
             functions.push(assemble(desc, composed, sizes)?);
         }
     }
@@ -1119,14 +1123,20 @@ type Composed = (Vec<Mat>, Vec<Guard>, Vec<Section>);
 fn derive_composed(
     cx: &mut Ctx<'_>,
     functions: &[Function],
-    gains: &Gains,
+    quantities: &Quantities,
     id: FunctionId,
 ) -> Result<Option<Composed>, DeriveError> {
     use FunctionId as F;
+    let gains = &quantities.gains;
     let ticks = cx.n_r <= crate::linalg::MAX_ADJUGATE && cx.m == cx.n_r;
     match id {
-        F::ForwardDynamics => forward_dynamics(&mut cx.g, functions, cx.n_r, cx.n_f)
-            .map(|(mats, guards)| Some((mats, guards, Vec::new()))),
+        F::ForwardDynamics => {
+            let articulated = quantities.forward.as_ref().filter(|_| {
+                crate::recursive::forward_method(cx.spec) == ForwardMethod::Articulated
+            });
+            forward_dynamics(&mut cx.g, functions, cx.n_r, cx.n_f, articulated)
+                .map(|(mats, guards)| Some((mats, guards, Vec::new())))
+        }
         F::ControlTick if ticks => {
             control_tick(&mut cx.g, functions, &cx.coords, cx.n_r, cx.n_f, None).map(Some)
         }
@@ -1230,8 +1240,12 @@ fn forward_dynamics(
     functions: &[Function],
     n_r: usize,
     n_f: usize,
+    articulated: Option<&crate::recursive::ForwardInputs>,
 ) -> Result<Outputs, DeriveError> {
     let n_q = n_r + n_f;
+    if let Some(fi) = articulated {
+        return forward_articulated(g, functions, n_r, n_f, fi);
+    }
     let (m11, m12, m21, m22) = (
         output_of(functions, "mass_matrix", "M11"),
         output_of(functions, "mass_matrix", "M12"),
@@ -1263,6 +1277,37 @@ fn forward_dynamics(
     let rhs = f.sub(g, &h).sub(g, &grav).sub(g, &du);
     let mut guards = Vec::new();
     let qdd = ldlt_solve(g, &mass, &rhs, "M(q) + diag(shift)", &mut guards).map_err(DeriveError)?;
+    let outputs = vec![qdd.block(0, n_r, 0, 1), qdd.block(n_r, n_q, 0, 1)];
+    Ok((outputs, guards))
+}
+
+/// The forward dynamics of [`forward_dynamics`] by the articulated-body recursion on the
+/// recursive path's chain (recursive/articulated.rs): `tau = f − ∂U/∂q` (the simplified
+/// elastic forces), h and g from the recursion itself, `diag(shift)` and the rotors as
+/// armature on its pivots.
+fn forward_articulated(
+    g: &mut Graph,
+    functions: &[Function],
+    n_r: usize,
+    n_f: usize,
+    fi: &crate::recursive::ForwardInputs,
+) -> Result<Outputs, DeriveError> {
+    let n_q = n_r + n_f;
+    let shift = Mat::vstack(
+        &arg_mat(g, Input::ShiftTheta, None, n_r, 1),
+        &arg_mat(g, Input::ShiftE, None, n_f, 1),
+    );
+    let f = Mat::vstack(
+        &arg_mat(g, Input::FTheta, None, n_r, 1),
+        &arg_mat(g, Input::FE, None, n_f, 1),
+    );
+    let du = Mat::vstack(
+        &output_of(functions, "elastic_force", "u1"),
+        &output_of(functions, "elastic_force", "u2"),
+    );
+    let tau = f.sub(g, &du);
+    let (qdd, guards) = fi.articulated(g, &tau.data, &shift.data)?;
+    let qdd = Mat::col(qdd);
     let outputs = vec![qdd.block(0, n_r, 0, 1), qdd.block(n_r, n_q, 0, 1)];
     Ok((outputs, guards))
 }

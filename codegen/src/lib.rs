@@ -33,7 +33,7 @@ use std::time::{Duration, Instant};
 
 pub use derive::{derive, Function, Input, Model, Options};
 pub use emit::Settings;
-pub use flebot_model_spec::DynamicsPath;
+pub use flebot_model_spec::{DynamicsPath, ForwardMethod};
 pub use interp::{Interpreter, Program, Real};
 pub use ir::{Graph, Id, OpCount};
 
@@ -127,6 +127,8 @@ pub struct Config {
     runtime: Option<Vec<String>>,
     /// None: the spec's `chain.dynamics` (recursive wherever it applies).
     dynamics: Option<flebot_model_spec::DynamicsPath>,
+    /// None: the spec's `chain.forward_dynamics` (the articulated-body recursion).
+    forward: Option<flebot_model_spec::ForwardMethod>,
     /// The derivation's and emission's limits ([`budget`]).
     budget: budget::Budget,
 }
@@ -148,6 +150,7 @@ impl Config {
             variants: Vec::new(),
             runtime: None,
             dynamics: None,
+            forward: None,
             budget: budget::Budget::default(),
         }
     }
@@ -165,6 +168,13 @@ impl Config {
     /// Lagrangian whatever this says.
     pub fn dynamics(&mut self, path: flebot_model_spec::DynamicsPath) -> &mut Self {
         self.dynamics = Some(path);
+        self
+    }
+
+    /// Compute the forward dynamics of every spec on the recursive path this way, whatever
+    /// its `chain.forward_dynamics` says (the Lagrangian path always uses the LDLᵀ).
+    pub fn forward_dynamics(&mut self, method: flebot_model_spec::ForwardMethod) -> &mut Self {
+        self.forward = Some(method);
         self
     }
 
@@ -282,16 +292,17 @@ impl Config {
         let t0 = Instant::now();
         let opts = Self::derive_options(spec, runtime)?;
         let forced;
-        let spec = match (self.dynamics, &spec.chain) {
-            (Some(path), Some(_)) => {
+        let spec = match (self.dynamics, self.forward, &spec.chain) {
+            (None, None, _) | (_, _, None) => spec,
+            (path, forward, Some(_)) => {
                 let mut s = spec.clone();
                 if let Some(c) = s.chain.as_mut() {
-                    c.dynamics = Some(path);
+                    c.dynamics = path.or(c.dynamics);
+                    c.forward = forward.or(c.forward);
                 }
                 forced = s;
                 &forced
             }
-            _ => spec,
         };
         let model = budget::derive(spec, &opts, self.budget).map_err(|f| match f {
             budget::Failure::Derive(e) => Error::Derive(e),

@@ -178,6 +178,20 @@ pub fn ldlt_solve(
     name: &str,
     guards: &mut Vec<Guard>,
 ) -> Result<Mat, String> {
+    ldlt_solve_relative(g, a, b, None, name, guards)
+}
+
+/// [`ldlt_solve`] with each pivot guarded relative to `reference[j]` instead of `A_jj`
+/// (`d_j > PIVOT_TOL · reference[j]`): the articulated-body recursion factorises a small
+/// block whose diagonal is already reduced, and guards it against its link's own inertia.
+pub fn ldlt_solve_relative(
+    g: &mut Graph,
+    a: &Mat,
+    b: &Mat,
+    reference: Option<&[Id]>,
+    name: &str,
+    guards: &mut Vec<Guard>,
+) -> Result<Mat, String> {
     let n = a.rows;
     assert_eq!(a.cols, n, "ldlt of a non-square matrix");
     assert_eq!(b.rows, n, "ldlt right-hand side of wrong height");
@@ -209,7 +223,7 @@ pub fn ldlt_solve(
             }
             None => {
                 let tol = g.constant(PIVOT_TOL);
-                let scaled = g.mul(tol, a.at(j, j));
+                let scaled = g.mul(tol, reference.map_or(a.at(j, j), |r| r[j]));
                 let node = g.sub(s, scaled);
                 guards.push(Guard {
                     node,

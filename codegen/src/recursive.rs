@@ -29,7 +29,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use flebot_model_spec::{DynamicsPath, ExprKind, FrameKind, Spec};
+use flebot_model_spec::{DynamicsPath, ExprKind, ForwardMethod, FrameKind, Spec};
 
 use crate::diff::Differentiator;
 use crate::error::{unres, DeriveError};
@@ -40,6 +40,9 @@ use crate::spatial::{
     add3, constant_rotation, cross, dot, identity3, mul_mm, mul_mtv, mul_mv, mul_numbers, rot_z,
     rpy_matrix, sub3, sym_congruence, z_onto, Force, Inertia, Motion, Step, Sym3, M3, V3,
 };
+
+mod articulated;
+pub use articulated::{ForwardInputs, PIVOTS};
 
 /// Which derivation of the dynamics a spec gets, and why.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -87,6 +90,16 @@ pub fn choose(spec: &Spec) -> Result<Choice, DeriveError> {
         ))),
         Some(why) => lagrange(why),
     }
+}
+
+/// How the recursive path computes the forward dynamics: the spec's
+/// `chain.forward_dynamics`, else the articulated-body recursion (measured faster than the
+/// LDLᵀ of the recursive M on every shipped arm: BENCHMARKS.md).
+pub fn forward_method(spec: &Spec) -> ForwardMethod {
+    spec.chain
+        .as_ref()
+        .and_then(|c| c.forward)
+        .unwrap_or(ForwardMethod::Articulated)
 }
 
 /// Why the recursion cannot reproduce a chain spec's model, if it cannot.
@@ -250,6 +263,8 @@ pub struct Terms {
     pub body_pos: Vec<Id>,
     /// V_g = −Σ m gravity · r.
     pub v_grav: Id,
+    /// The chain, for the forward dynamics by the articulated-body recursion.
+    pub forward: ForwardInputs,
 }
 
 fn all_const(g: &Graph, xs: &[Id]) -> Option<Vec<f64>> {
@@ -691,6 +706,11 @@ pub fn derive(
         gravity,
         body_pos,
         v_grav,
+        forward: ForwardInputs {
+            tree,
+            gravity: gvec,
+            rotors,
+        },
     })
 }
 

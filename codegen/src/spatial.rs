@@ -422,6 +422,141 @@ impl Inertia {
     }
 }
 
+/// `[p]×`, the cross-product matrix of a 3-vector (`[p]× x = p × x`).
+pub fn skew(g: &mut Graph, p: V3) -> M3 {
+    let z = g.zero();
+    let n = neg3(g, p);
+    [z, n[2], p[1], p[2], z, n[0], n[1], p[0], z]
+}
+
+/// The full matrix of a symmetric one.
+pub fn sym_full(s: &Sym3) -> M3 {
+    let e = |i, j| s[sym_index(i, j)];
+    [
+        e(0, 0),
+        e(0, 1),
+        e(0, 2),
+        e(1, 0),
+        e(1, 1),
+        e(1, 2),
+        e(2, 0),
+        e(2, 1),
+        e(2, 2),
+    ]
+}
+
+/// R M Rᵀ for a general M.
+fn congruence(g: &mut Graph, r: &M3, m: &M3) -> M3 {
+    let rm = mul_mm(g, r, m);
+    let rt = [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]];
+    mul_mm(g, &rm, &rt)
+}
+
+/// An articulated-body inertia: a symmetric spatial matrix `[[A, B], [Bᵀ, C]]` taking a
+/// motion `(ω, v)` to the force `(A ω + B v, Bᵀ ω + C v)`, in a frame's coordinates
+/// (a rigid-body inertia `(m, h, Ī)` is `A = Ī`, `B = [h]×`, `C = m 1`; an articulated one
+/// is not of that form, Featherstone, *Rigid Body Dynamics Algorithms*, §7.1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Articulated {
+    pub a: Sym3,
+    pub b: M3,
+    pub c: Sym3,
+}
+
+impl Articulated {
+    pub fn rigid(g: &mut Graph, i: &Inertia) -> Articulated {
+        let z = g.zero();
+        Articulated {
+            a: i.i,
+            b: skew(g, i.h),
+            c: [i.m, z, z, i.m, z, i.m],
+        }
+    }
+
+    pub fn add(self, g: &mut Graph, o: Articulated) -> Articulated {
+        let mut out = self;
+        for (x, y) in out.a.iter_mut().zip(o.a) {
+            *x = g.add(*x, y);
+        }
+        for (x, y) in out.b.iter_mut().zip(o.b) {
+            *x = g.add(*x, y);
+        }
+        for (x, y) in out.c.iter_mut().zip(o.c) {
+            *x = g.add(*x, y);
+        }
+        out
+    }
+
+    /// The force of a motion.
+    pub fn mul(&self, g: &mut Graph, m: &Motion) -> Force {
+        let aw = sym_mul(g, &self.a, m.w);
+        let bv = mul_mv(g, &self.b, m.v);
+        let btw = mul_mtv(g, &self.b, m.w);
+        let cv = sym_mul(g, &self.c, m.v);
+        Force {
+            n: add3(g, aw, bv),
+            f: add3(g, btw, cv),
+        }
+    }
+
+    /// `self − u wᵀ` for two force-shaped columns whose outer product is known to be
+    /// symmetric in sum (the caller subtracts `U D⁻¹ Uᵀ` column by column).
+    pub fn sub_outer(self, g: &mut Graph, u: &Force, w: &Force) -> Articulated {
+        let mut out = self;
+        for j in 0..3 {
+            for k in j..3 {
+                let s = sym_index(j, k);
+                let x = g.mul(u.n[j], w.n[k]);
+                out.a[s] = g.sub(out.a[s], x);
+                let y = g.mul(u.f[j], w.f[k]);
+                out.c[s] = g.sub(out.c[s], y);
+            }
+            for k in 0..3 {
+                let x = g.mul(u.n[j], w.f[k]);
+                out.b[3 * j + k] = g.sub(out.b[3 * j + k], x);
+            }
+        }
+        out
+    }
+
+    /// The same inertia in A's coordinates, across one step from A to B: `X* I X`.
+    pub fn to_parent(self, g: &mut Graph, step: &Step) -> Articulated {
+        match step {
+            Step::Rot(r) => Articulated {
+                a: sym_congruence(g, r, &self.a),
+                b: congruence(g, r, &self.b),
+                c: sym_congruence(g, r, &self.c),
+            },
+            Step::Trans(p) => {
+                // With P = [p]×: A' = A − (B P + (B P)ᵀ) − P C P, B' = B + P C, C' = C.
+                let pm = skew(g, *p);
+                let bp = mul_mm(g, &self.b, &pm);
+                let pc = mul_mm(g, &pm, &sym_full(&self.c));
+                let pcp = mul_mm(g, &pc, &pm);
+                let mut a = self.a;
+                for j in 0..3 {
+                    for k in j..3 {
+                        let s = sym_index(j, k);
+                        let x = g.add(bp[3 * j + k], bp[3 * k + j]);
+                        let x = g.add(x, pcp[3 * j + k]);
+                        a[s] = g.sub(a[s], x);
+                    }
+                }
+                let mut b = self.b;
+                for (x, y) in b.iter_mut().zip(pc) {
+                    *x = g.add(*x, y);
+                }
+                Articulated { a, b, c: self.c }
+            }
+        }
+    }
+
+    /// The same inertia in a parent's coordinates across `steps` (parent to child order).
+    pub fn up(self, g: &mut Graph, steps: &[Step]) -> Articulated {
+        steps.iter().rev().fold(self, |x, s| x.to_parent(g, s))
+    }
+}
+
 /// The rotation taking z onto the unit vector `a` (about `z × a`; the identity for z and a
 /// half turn about x for −z), as numbers.
 pub fn z_onto(a: [f64; 3]) -> [f64; 9] {

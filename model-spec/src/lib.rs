@@ -189,6 +189,10 @@ pub struct Chain {
     pub dynamics: Option<DynamicsPath>,
     /// Where `dynamics` is written (for diagnostics).
     pub dynamics_span: Option<Span>,
+    /// `forward_dynamics = "articulated" | "ldlt"`: on the recursive path, q̈ by the
+    /// articulated-body recursion or by the LDLᵀ of the recursive M (`None`: the default,
+    /// `flebot_codegen::recursive::forward_method`).
+    pub forward: Option<ForwardMethod>,
     /// `beam_rotation = "cayley"`: a beam's tip turns by the proper (Cayley) rotation of φ;
     /// `false` (`"small-angle"`, the default): by `I + [φ]×`, which is not a rotation.
     pub cayley: bool,
@@ -206,6 +210,16 @@ pub enum DynamicsPath {
     Recursive,
     /// The Lagrangian derivation: M = Σ Jᵀ m J + J_ωᵀ I J_ω, h from M's derivatives, g = ∂V/∂q.
     Lagrange,
+}
+
+/// How the recursive path computes the forward dynamics (`forward_dynamics = "…"` of
+/// `[chain]`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ForwardMethod {
+    /// The articulated-body algorithm, unrolled (three passes over the links).
+    Articulated,
+    /// The LDLᵀ of the whole `M + diag(shift)` from the recursive M, h and g.
+    Ldlt,
 }
 
 /// Motor drivers of speed-reference type, eq (11): `tau = Psi (V_ref - Omega theta_dot)`.

@@ -289,13 +289,14 @@ pub(super) struct ChainOut {
     pub(super) elastic: Option<Expr>,
 }
 
-const CHAIN_KEYS: [&str; 8] = [
+const CHAIN_KEYS: [&str; 9] = [
     "joints",
     "fixed",
     "beams",
     "tip",
     "deflection_order",
     "dynamics",
+    "forward_dynamics",
     "beam_rotation",
     "task",
 ];
@@ -399,6 +400,7 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
     };
     let (dynamics, dynamics_span, cayley) = path_keys(cx, t);
     let pose = task_key(cx, t);
+    let forward = forward_key(cx, t);
     let mut defs = Vec::new();
     for f in &frames {
         let (o, rot) = frame_definitions(f, cayley);
@@ -416,6 +418,7 @@ pub(super) fn chain(cx: &mut Cx, root: &DeTable<'_>, coords: &Coordinates) -> Op
             first_order,
             dynamics,
             dynamics_span,
+            forward,
             cayley,
             pose,
         },
@@ -438,6 +441,24 @@ fn task_key(cx: &mut Cx, t: &DeTable<'_>) -> Option<Span> {
                 sp(v),
                 "chain.task must be \"position\" or \"pose\"",
                 "position (the default): the tip is the origin of chain.tip; pose: the tip is the frame chain.tip, its origin and its rotation (six task coordinates)",
+            );
+            None
+        }
+    }
+}
+
+/// `forward_dynamics = "articulated" | "ldlt"` of `[chain]`.
+fn forward_key(cx: &mut Cx, t: &DeTable<'_>) -> Option<crate::ForwardMethod> {
+    let (_, v) = cx.get(t, "forward_dynamics")?;
+    match v.get_ref().as_str() {
+        Some("articulated") => Some(crate::ForwardMethod::Articulated),
+        Some("ldlt") => Some(crate::ForwardMethod::Ldlt),
+        _ => {
+            cx.error_help(
+                ErrorKind::WrongType,
+                sp(v),
+                "chain.forward_dynamics must be \"articulated\" or \"ldlt\"",
+                "articulated: the articulated-body recursion (the default); ldlt: the LDLᵀ of the recursive mass matrix (both on the recursive path only)",
             );
             None
         }
