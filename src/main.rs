@@ -869,8 +869,21 @@ fn check(file: &std::path::Path, budget: &BudgetArgs) -> Result<(), Fail> {
                 flebot_model_spec::DynamicsPath::Recursive => "recursive",
                 flebot_model_spec::DynamicsPath::Lagrange => "lagrange",
             };
+            // On the recursive path, how q̈ is computed (chain.forward_dynamics).
+            let forward = match (
+                model.dynamics.is_recursive(),
+                flebot_codegen::recursive::forward_method(&spec),
+            ) {
+                (false, _) => "",
+                (true, flebot_model_spec::ForwardMethod::Articulated) => {
+                    "; forward dynamics by the articulated-body recursion"
+                }
+                (true, flebot_model_spec::ForwardMethod::Ldlt) => {
+                    "; forward dynamics by the LDLᵀ of the recursive M"
+                }
+            };
             out(&format!(
-                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n{}: dynamics {path}: {}\n",
+                    "{}: ok ({} joints, {} deflections, {} parameters, {} definitions, {} warning{})\n{}: dynamics {path}: {}{forward}\n",
                     file.display(),
                     spec.n_r(),
                     spec.n_f(),

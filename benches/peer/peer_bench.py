@@ -296,6 +296,8 @@ def main():
     ap.add_argument("--repeat", type=int, default=3, help="runs of both timing programs per arm, alternating (the least is kept)")
     ap.add_argument("--seed", type=int, default=25)
     ap.add_argument("--json", help="write every figure here")
+    ap.add_argument("--forward", choices=["articulated", "ldlt"],
+                    help="the specs' chain.forward_dynamics (else the generator's default)")
     ap.add_argument("--build-override", default="3",
                     help="the crates' [profile.release.build-override] opt-level (README \"Your own arm\": 3), or none")
     args = ap.parse_args()
@@ -325,6 +327,13 @@ def main():
         run([py, "-c", f"import sys; sys.path.insert(0, {HERE!r}); import peer_bench as p; "
              f"p.states({st!r}, {urdf!r}, {joints!r}, {args.states}, {args.seed}); "
              f"p.model_text({mt!r}, {urdf!r}, {tip!r}, {lock!r})"])
+        if args.forward:
+            # The same spec with the forward dynamics asked for (written beside the states).
+            with open(spec) as f:
+                text = f.read().replace("\n[chain]\n", f'\n[chain]\nforward_dynamics = "{args.forward}"\n', 1)
+            spec = os.path.join(work, f"{arm}-{args.forward}.toml")
+            with open(spec, "w") as f:
+                f.write(text)
         ops, codegen_ms = codegen_stats(flebot, spec)
         crate = f"peer-{arm}"
         d = make_crate(work, crate, spec, root, args.build_override)
@@ -357,7 +366,8 @@ def main():
             raise SystemExit(f"{r['arm']}: flebot and Pinocchio differ at the first state by {worst:.1e}: not the same arm")
         log(f"{r['arm']}: agreement at the first state {worst:.1e}")
         r.update({"flebot_ns": ours["ns"], "pinocchio_ns": theirs["ns"], "agreement": worst})
-    print(f"flebot {commit} ({root}) vs Pinocchio 4.1.0 (libpinocchio wheel, g++ -O3 -march=native); "
+    forward = f"; forward dynamics: {args.forward}" if args.forward else ""
+    print(f"flebot {commit} ({root}{forward}) vs Pinocchio 4.1.0 (libpinocchio wheel, g++ -O3 -march=native); "
           f"{args.states} states, seed {args.seed}, minimum of {args.rounds} rounds x {args.repeat} runs; ratio = Pinocchio / flebot "
           f"(> 1: flebot faster); crates' build-override opt-level: {args.build_override}\n")
     print("| arm (joints) | " + " | ".join(f"{c} vs `{p}`" for c, _, p in PAIRS) + " |")

@@ -43,7 +43,8 @@ impl ForwardInputs {
     /// `q̈ = (M(q) + diag(shift))⁻¹ (tau − h(q, q̇) − g(q))` by the articulated-body
     /// algorithm, `tau = f − ∂U/∂q`; with the links' constant rotations apart and merged
     /// into the joints' (as the other recursions), the cheaper kept. The pivots' guards are
-    /// in the order of the coordinates.
+    /// in the order they are computed, from the tip to the base (a pivot that vanishes
+    /// makes every one after it NaN: the first failing names it).
     pub fn articulated(
         &self,
         g: &mut Graph,
@@ -157,7 +158,6 @@ impl Tree {
             }
             acc.push(ai);
         }
-        guards.sort_by_key(|x| x.pivot);
         Ok((qdd, guards))
     }
 }

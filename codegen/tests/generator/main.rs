@@ -3,6 +3,7 @@
 //! parameters, and the trigonometric rewrites. One test binary (the golden files are
 //! `golden.rs` and `golden_compiled.rs`); see `tests/README.md` at the root.
 
+mod articulated;
 mod budget;
 mod build_errors;
 mod function_table;

@@ -155,7 +155,7 @@ fn arm3_flex_recursive_equals_lagrange() {
 /// their own deflections), fixed frames between them, a tree (a parent anywhere before), point
 /// bodies and bodies with full inertia tensors on joints, beams, fixed frames and the base,
 /// rotors, gravity in any direction.
-fn random_chain(rng: &mut SmallRng, n: usize, beams: bool) -> String {
+pub(super) fn random_chain(rng: &mut SmallRng, n: usize, beams: bool) -> String {
     let mut u = |a: f64, b: f64| rng.random_range(a..b);
     let mut frames: Vec<String> = vec!["base".into()];
     let (mut joints, mut defl) = (Vec::new(), Vec::new());
