@@ -193,3 +193,26 @@ fn on_or_after(spec: &Spec, f: Option<&str>, frame: &str) -> bool {
         _ => false,
     }
 }
+
+/// The key is read, and a value it does not know is a typed error naming it.
+#[test]
+fn forward_dynamics_key() {
+    let path = format!("{}/../models/ur5.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let with_key = |v: &str| {
+        text.replacen(
+            "\n[chain]\n",
+            &format!("\n[chain]\nforward_dynamics = {v}\n"),
+            1,
+        )
+    };
+    let s = load(&path, &with_key("\"ldlt\""));
+    assert_eq!(s.chain.unwrap().forward, Some(ForwardMethod::Ldlt));
+    let s = load(&path, &with_key("\"articulated\""));
+    assert_eq!(s.chain.unwrap().forward, Some(ForwardMethod::Articulated));
+    let e = flebot_model_spec::load(&path, &with_key("\"fast\"")).unwrap_err();
+    assert!(
+        e.to_string().contains("chain.forward_dynamics must be"),
+        "{e}"
+    );
+}
