@@ -1,7 +1,7 @@
 //! Op counts, module size and generation time of specs, without building the `flebot`
 //! command: `cargo run --release -p flebot-codegen --example codegen_stats -- SPEC...`
 //! (`FLEBOT_DYNAMICS=lagrange` forces the Lagrangian path of a chain spec;
-//! `FLEBOT_FORWARD=ldlt` the LDLᵀ forward dynamics on the recursive path;
+//! `FLEBOT_FORWARD=articulated|ldlt` the forward dynamics' method on the recursive path;
 //! `FLEBOT_CODE_DIR=DIR` writes each module to `DIR/<name>.rs`).
 
 fn main() {
@@ -14,11 +14,14 @@ fn main() {
         ) {
             c.dynamics = Some(flebot_model_spec::DynamicsPath::Lagrange);
         }
-        if let (Ok("ldlt"), Some(c)) = (
-            std::env::var("FLEBOT_FORWARD").as_deref(),
-            spec.chain.as_mut(),
-        ) {
-            c.forward = Some(flebot_model_spec::ForwardMethod::Ldlt);
+        if let Some(c) = spec.chain.as_mut() {
+            match std::env::var("FLEBOT_FORWARD").as_deref() {
+                Ok("ldlt") => c.forward = Some(flebot_model_spec::ForwardMethod::Ldlt),
+                Ok("articulated") => {
+                    c.forward = Some(flebot_model_spec::ForwardMethod::Articulated)
+                }
+                _ => {}
+            }
         }
         let t = std::time::Instant::now();
         let m = flebot_codegen::derive(&spec, &Default::default()).expect("derivation");

@@ -127,7 +127,7 @@ pub struct Config {
     runtime: Option<Vec<String>>,
     /// None: the spec's `chain.dynamics` (recursive wherever it applies).
     dynamics: Option<flebot_model_spec::DynamicsPath>,
-    /// None: the spec's `chain.forward_dynamics` (the articulated-body recursion).
+    /// None: the spec's `chain.forward_dynamics` (the LDLᵀ of the recursive M).
     forward: Option<flebot_model_spec::ForwardMethod>,
     /// The derivation's and emission's limits ([`budget`]).
     budget: budget::Budget,

@@ -93,13 +93,14 @@ pub fn choose(spec: &Spec) -> Result<Choice, DeriveError> {
 }
 
 /// How the recursive path computes the forward dynamics: the spec's
-/// `chain.forward_dynamics`, else the articulated-body recursion (measured faster than the
-/// LDLᵀ of the recursive M on every shipped arm: BENCHMARKS.md).
+/// `chain.forward_dynamics`, else the LDLᵀ of the recursive M (measured faster than the
+/// articulated-body recursion on every shipped arm, with 15-32 % fewer operations:
+/// BENCHMARKS.md "Forward dynamics: the articulated-body recursion against the LDLᵀ").
 pub fn forward_method(spec: &Spec) -> ForwardMethod {
     spec.chain
         .as_ref()
         .and_then(|c| c.forward)
-        .unwrap_or(ForwardMethod::Articulated)
+        .unwrap_or(ForwardMethod::Ldlt)
 }
 
 /// Why the recursion cannot reproduce a chain spec's model, if it cannot.

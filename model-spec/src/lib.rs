@@ -191,7 +191,7 @@ pub struct Chain {
     pub dynamics_span: Option<Span>,
     /// `forward_dynamics = "articulated" | "ldlt"`: on the recursive path, q̈ by the
     /// articulated-body recursion or by the LDLᵀ of the recursive M (`None`: the default,
-    /// `flebot_codegen::recursive::forward_method`).
+    /// the LDLᵀ, `flebot_codegen::recursive::forward_method`).
     pub forward: Option<ForwardMethod>,
     /// `beam_rotation = "cayley"`: a beam's tip turns by the proper (Cayley) rotation of φ;
     /// `false` (`"small-angle"`, the default): by `I + [φ]×`, which is not a rotation.

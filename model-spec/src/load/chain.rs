@@ -458,7 +458,7 @@ fn forward_key(cx: &mut Cx, t: &DeTable<'_>) -> Option<crate::ForwardMethod> {
                 ErrorKind::WrongType,
                 sp(v),
                 "chain.forward_dynamics must be \"articulated\" or \"ldlt\"",
-                "articulated: the articulated-body recursion (the default); ldlt: the LDLᵀ of the recursive mass matrix (both on the recursive path only)",
+                "ldlt: the LDLᵀ of the recursive mass matrix (the default); articulated: the articulated-body recursion (both on the recursive path only)",
             );
             None
         }
