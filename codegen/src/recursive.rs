@@ -94,7 +94,8 @@ pub fn choose(spec: &Spec) -> Result<Choice, DeriveError> {
 
 /// How the recursive path computes the forward dynamics: the spec's
 /// `chain.forward_dynamics`, else the LDLᵀ of the recursive M (measured faster than the
-/// articulated-body recursion on every shipped arm, with 15-32 % fewer operations:
+/// articulated-body recursion on arm6, UR5, Panda and iiwa, with 5-24 % fewer operations
+/// on every shipped chain:
 /// BENCHMARKS.md "Forward dynamics: the articulated-body recursion against the LDLᵀ").
 pub fn forward_method(spec: &Spec) -> ForwardMethod {
     spec.chain
