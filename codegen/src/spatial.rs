@@ -14,6 +14,9 @@
 //! - a rigid-body inertia is `(m, h, Ī)` about the frame's origin in its coordinates:
 //!   `h = m c` (c the centre of mass), `Ī` the rotational inertia about the origin
 //!   (symmetric, six entries).
+//!
+//! This file is long: the spatial types (motions, forces, rigid and articulated inertias)
+//! and the elementary steps they cross are one algebra, read together.
 
 use crate::ir::{Graph, Id};
 
