@@ -2,7 +2,7 @@
 //! one line that describes them.
 
 use flebot_runtime::controller::{Ebar, GainLaw, SlowAcceleration};
-use flebot_runtime::plant::{Integrator, Noise};
+use flebot_runtime::plant::{Integrator, Noise, PlantSettings};
 use flebot_runtime::ArmModel;
 
 pub use flebot_model_spec::experiment::{MAX_HOLD, MAX_T, MIN_T};
@@ -122,6 +122,23 @@ pub const MIN_TS: f64 = 1e-4;
 pub const MAX_TS: f64 = 1.0;
 
 impl Options {
+    /// The plant's settings these options ask for (step, stiffness error, integrator, noise,
+    /// gauge filter, seed), model `A`'s defaults for the rest: one place for the point and the
+    /// pose trials.
+    pub(crate) fn plant_settings<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+        &self,
+    ) -> PlantSettings {
+        PlantSettings {
+            ts: self.ts,
+            stiffness_error: self.stiffness_error,
+            integrator: self.integrator,
+            noise: self.noise.unwrap_or_default(),
+            gauge_filter: self.gauge_filter,
+            seed: self.seed,
+            ..PlantSettings::for_model::<A, NR, NF>()
+        }
+    }
+
     /// The experiment's own timing and payloads, the composite law, exact sensors.
     pub fn for_setup(setup: &Setup) -> Self {
         let e = &setup.experiment;

@@ -17,7 +17,7 @@
 use flebot_model_spec::experiment::Orientation;
 use flebot_runtime::controller::{PoseController, PoseReference, PoseSettings};
 use flebot_runtime::plant::{
-    holding_voltage_with, static_deflection_with, Plant, PlantError, PlantSettings, PlantState,
+    holding_voltage_with, static_deflection_with, Plant, PlantError, PlantState,
 };
 use flebot_runtime::{so3, Measurement, PoseModel, Singular};
 use nalgebra::{Cholesky, Const, Matrix3, Quaternion, SMatrix, SVector, UnitQuaternion, Vector3};
@@ -389,15 +389,7 @@ pub fn run_pose_arm<A: PoseModel<NR, NF>, const NR: usize, const NF: usize>(
         &SVector::from_iterator(exp.start.guess.iter().copied()),
     )
     .map_err(|e| format!("trial 1 start (the start pose): {e}"))?;
-    let settings = PlantSettings {
-        ts: opts.ts,
-        stiffness_error: opts.stiffness_error,
-        integrator: opts.integrator,
-        noise: opts.noise.unwrap_or_default(),
-        gauge_filter: opts.gauge_filter,
-        seed: opts.seed,
-        ..PlantSettings::for_model::<A, NR, NF>()
-    };
+    let settings = opts.plant_settings::<A, NR, NF>();
     let mut plant = Plant::with_model(model, start, settings).map_err(|e| e.to_string())?;
     let mut ctl = pose_controller::<A, NR, NF>(setup, opts)?;
     if !opts.cold_start {

@@ -3,7 +3,7 @@
 
 use flebot_runtime::controller::{Controller, FullLaw, Law, PaperLaw, Reference, SettingsBuilder};
 use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstimator};
-use flebot_runtime::plant::{holding_voltage_with, static_equilibrium_with, Plant, PlantSettings};
+use flebot_runtime::plant::{holding_voltage_with, static_equilibrium_with, Plant};
 use flebot_runtime::ControlModel;
 use nalgebra::SVector;
 use nalgebra::{Const, DimMin};
@@ -65,15 +65,7 @@ where
         ),
         None => format!("trial 1 start: {e}"),
     })?;
-    let settings = PlantSettings {
-        ts: opts.ts,
-        stiffness_error: opts.stiffness_error,
-        integrator: opts.integrator,
-        noise: opts.noise.unwrap_or_default(),
-        gauge_filter: opts.gauge_filter,
-        seed: opts.seed,
-        ..PlantSettings::for_model::<A, NR, NF>()
-    };
+    let settings = opts.plant_settings::<A, NR, NF>();
     let mut plant = Plant::with_model(model, start, settings).map_err(|e| e.to_string())?;
     let mut ctl = controller::<A, NR, NF>(setup, opts)?;
     if !opts.cold_start {
