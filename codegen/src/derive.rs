@@ -142,6 +142,10 @@ pub struct Function {
     /// Named intermediate quantities, in the order they are derived (the outputs and the
     /// pivots are named by themselves).
     pub sections: Vec<Section>,
+    /// The functions whose outputs this one reads by calling them instead of inlining their
+    /// work (a forward dynamics of more than `emit::MAX_LETS` operations: M, h, g and ∂U/∂q;
+    /// see `derive` and `emit::methods::calls_of`). Empty for the others.
+    pub composed_from: Vec<FunctionId>,
 }
 
 impl Function {
@@ -961,6 +965,7 @@ fn assemble(
         fallible: desc.fallible,
         desc,
         sections,
+        composed_from: Vec::new(),
     })
 }
 
@@ -1085,7 +1090,41 @@ pub(crate) fn derive_metered(
             functions.push(assemble(desc, composed, sizes)?);
         }
     }
+    // A large forward dynamics by the LDLᵀ is emitted as calls of M, h, g and ∂U/∂q's
+    // bodies (emit/methods.rs, `calls_of`): it is then assembled from their outputs as
+    // rewritten below, so that the calls compute exactly its nodes (the rewrite of a function
+    // depends on the sines and cosines it holds, and the forward dynamics holds all of
+    // theirs). A small one stays one schedule, derived and rewritten as before.
+    let by_calls = functions.iter().position(|f| {
+        f.desc.id == FunctionId::ForwardDynamics
+            && !(crate::recursive::forward_method(cx.spec) == ForwardMethod::Articulated
+                && quantities.forward.is_some())
+            && cx.g.op_count(&f.roots()).total() > crate::emit::MAX_LETS
+    });
+    let by_calls = by_calls.map(|i| (i, functions.remove(i)));
     expand_angle_sums(&mut cx.g, &mut functions);
+    if let Some((i, old)) = by_calls {
+        let callees = [
+            FunctionId::MassMatrix,
+            FunctionId::Coriolis,
+            FunctionId::Gravity,
+            FunctionId::ElasticForce,
+        ];
+        // Their outputs as atoms: the solve reads each entry whole (the value the call gives).
+        let atoms: Vec<Id> = functions
+            .iter()
+            .filter(|f| callees.contains(&f.desc.id))
+            .flat_map(|f| f.outputs.iter().flat_map(|o| o.mat.data.iter().copied()))
+            .collect();
+        cx.g.set_opaque(atoms);
+        let composed = derive_composed(&mut cx, &functions, &quantities, old.desc.id);
+        cx.g.set_opaque([]);
+        let composed = composed?
+            .ok_or_else(|| DeriveError("internal error: the forward dynamics vanished".into()))?;
+        let mut f = assemble(old.desc, composed, sizes)?;
+        f.composed_from = callees.to_vec();
+        functions.insert(i, f);
+    }
     check_finite(&cx.g, &functions)?;
     let drivers = match &spec.actuators {
         Some(a) => Some((

@@ -132,6 +132,10 @@ pub struct Graph {
     /// The derivation's budget (crate::budget): when it is exhausted the graph stops growing
     /// and every node asked for is the constant 0.
     meter: Option<Arc<Meter>>,
+    /// Nodes the constructors treat as atoms: they do not look into them (no `-(-x)`, no
+    /// `c1 (c2 x)` through them), so that an expression built on them keeps them as they
+    /// are ([`Graph::set_opaque`]).
+    opaque: HashSet<Id>,
 }
 
 /// Term operations the polynomial rewrite may do in one derivation (FLEBOT II's derivation
@@ -191,6 +195,26 @@ impl Graph {
     }
     pub fn node(&self, id: Id) -> Node {
         self.nodes[id.index()]
+    }
+
+    /// What a constructor sees of a node: the node, or a leaf for an opaque one.
+    fn peek(&self, id: Id) -> Node {
+        if self.opaque.contains(&id) {
+            Node::Var(u32::MAX)
+        } else {
+            self.nodes[id.index()]
+        }
+    }
+
+    /// Make the constructors treat `ids` as atoms until the next call (empty: none): an
+    /// expression built meanwhile on them reads each of them whole, as a function that
+    /// receives their values from another function does (the forward dynamics by calls of
+    /// M, h, g: derive.rs). Constants are never opaque (they fold as before).
+    pub fn set_opaque(&mut self, ids: impl IntoIterator<Item = Id>) {
+        self.opaque = ids
+            .into_iter()
+            .filter(|&id| !matches!(self.nodes[id.index()], Node::Const(_)))
+            .collect();
     }
     pub fn vars(&self) -> &[Var] {
         &self.vars
@@ -286,10 +310,10 @@ impl Graph {
             (None, Some(0.0)) => return a,
             _ => {}
         }
-        if let Node::Neg(nb) = self.node(b) {
+        if let Node::Neg(nb) = self.peek(b) {
             return self.sub(a, nb);
         }
-        if let Node::Neg(na) = self.node(a) {
+        if let Node::Neg(na) = self.peek(a) {
             return self.sub(b, na);
         }
         let (a, b) = if a <= b { (a, b) } else { (b, a) };
@@ -310,10 +334,10 @@ impl Graph {
             (None, Some(0.0)) => return a,
             _ => {}
         }
-        if let Node::Neg(nb) = self.node(b) {
+        if let Node::Neg(nb) = self.peek(b) {
             return self.add(a, nb);
         }
-        if let Node::Neg(na) = self.node(a) {
+        if let Node::Neg(na) = self.peek(a) {
             // -x - b = -(x + b)
             let s = self.add(na, b);
             return self.neg(s);
@@ -343,7 +367,7 @@ impl Graph {
                 if x == -1.0 {
                     return self.neg(b);
                 }
-                match self.node(b) {
+                match self.peek(b) {
                     // c1 * (c2 * y) = (c1 c2) * y
                     Node::Mul(c2, y) if self.as_const(c2).is_some() => {
                         let cc = self.mul(a, c2);
@@ -361,7 +385,7 @@ impl Graph {
             }
             _ => {}
         }
-        match (self.node(a), self.node(b)) {
+        match (self.peek(a), self.peek(b)) {
             (Node::Neg(x), Node::Neg(y)) => return self.mul(x, y),
             (Node::Neg(x), _) if self.as_const(b).is_none() => {
                 let p = self.mul(x, b);
@@ -401,7 +425,7 @@ impl Graph {
             // x / x: valid wherever the expression is defined at all.
             return self.one();
         }
-        if let Node::Neg(x) = self.node(a) {
+        if let Node::Neg(x) = self.peek(a) {
             let q = self.div(x, b);
             return self.neg(q);
         }
@@ -412,7 +436,7 @@ impl Graph {
         if let Some(x) = self.as_const(a) {
             return self.constant(-x);
         }
-        match self.node(a) {
+        match self.peek(a) {
             Node::Neg(x) => x,
             Node::Sub(x, y) => self.sub(y, x),
             Node::Mul(c, y) if self.as_const(c).is_some() => {
@@ -435,7 +459,7 @@ impl Graph {
                 return c;
             }
         }
-        if let Node::Powi(x, m) = self.node(a) {
+        if let Node::Powi(x, m) = self.peek(a) {
             if let Some(k) = m.checked_mul(n) {
                 return self.powi(x, k);
             }
@@ -452,14 +476,14 @@ impl Graph {
         self.intern(mk(a))
     }
     pub fn sin(&mut self, a: Id) -> Id {
-        if let Node::Neg(x) = self.node(a) {
+        if let Node::Neg(x) = self.peek(a) {
             let s = self.sin(x);
             return self.neg(s);
         }
         self.unary(a, f64::sin, Node::Sin)
     }
     pub fn cos(&mut self, a: Id) -> Id {
-        if let Node::Neg(x) = self.node(a) {
+        if let Node::Neg(x) = self.peek(a) {
             return self.cos(x);
         }
         self.unary(a, f64::cos, Node::Cos)
@@ -509,6 +533,29 @@ impl Graph {
             }
             out.push(id);
             stack.extend(self.nodes[id.index()].children());
+        }
+        out.sort_unstable();
+        if let Some(m) = &self.meter {
+            m.charge(out.len() as u64, self.nodes.len());
+        }
+        out
+    }
+
+    /// [`schedule`](Self::schedule) of `roots` that does not descend below the nodes of
+    /// which `stop` holds (they are in it, their operands only where something else reaches them): a
+    /// function that receives those values computed by another.
+    pub fn schedule_until(&self, roots: &[Id], stop: impl Fn(Id) -> bool) -> Vec<Id> {
+        let mut seen = HashSet::default();
+        let mut stack: Vec<Id> = roots.to_vec();
+        let mut out = Vec::new();
+        while let Some(id) = stack.pop() {
+            if !seen.insert(id) {
+                continue;
+            }
+            out.push(id);
+            if !stop(id) {
+                stack.extend(self.nodes[id.index()].children());
+            }
         }
         out.sort_unstable();
         if let Some(m) = &self.meter {

@@ -515,6 +515,15 @@ pub(super) fn signature_params(model: &Model, f: &Function, outputs: bool) -> Ve
     params
 }
 
+/// Most operations of a generated method marked `#[inline]` (the size from which a body is
+/// computed in parts, [`MAX_LETS`]). `#[inline]` makes a function compiled again in every
+/// crate that calls it (every test binary, every example); a function this large is compiled
+/// once, in the crate that includes the module, and called. Below it the hint stays: taking
+/// FLEBOT II's 644-operation tick out of line costs `Controller::tick` 152 instructions of
+/// 1 742 (callgrind, `examples/tick_once generated`), the inlined tick keeping its outputs in
+/// registers (BENCHMARKS.md "Generated functions out of line").
+pub const INLINE_OPS: usize = MAX_LETS;
+
 /// A generated method: its doc (the table's, and the op count), signature and body.
 pub(super) fn method(
     f: &Function,
@@ -526,12 +535,19 @@ pub(super) fn method(
     let name = format_ident!("{}", f.name);
     let doc = format!(" {}", f.doc);
     let doc_ops = format!(" Generated: {counts}.");
+    // A small function is offered for inlining into its callers' crates; a large one is
+    // compiled once, in the crate that includes the module (see [`INLINE_OPS`]).
+    let inline = if counts.total() <= INLINE_OPS {
+        quote!(#[inline])
+    } else {
+        quote!()
+    };
     if !f.fallible {
         quote! {
             #[doc = #doc]
             #[doc = ""]
             #[doc = #doc_ops]
-            #[inline]
+            #inline
             pub fn #name(&self, #(#params),*) {
                 #body
             }
@@ -544,7 +560,7 @@ pub(super) fn method(
             #[doc = #doc_ops]
             #[doc = ""]
             #[doc = #doc_err]
-            #[inline]
+            #inline
             pub fn #name(&self, #(#params),*) -> Result<(), #singular> {
                 #body
                 Ok(())
