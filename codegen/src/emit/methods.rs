@@ -120,7 +120,11 @@ fn trig_fill(
     let g = &model.graph;
     let math = rt("math");
     let n = ulit(table.len());
-    let mut stmts = vec![quote!(let mut trig = [0.0f64; #n];)];
+    let mut stmts = vec![if fill.is_empty() {
+        quote!(let trig = [0.0f64; #n];)
+    } else {
+        quote!(let mut trig = [0.0f64; #n];)
+    }];
     for &k in fill {
         let (fname, a) = match g.node(table[k]) {
             Node::Sin(a) => ("sin", a),
