@@ -316,6 +316,10 @@ def main():
                       args.build_override)
     log("warming the crates' dependencies (a crate of examples/own-arm's spec)")
     cargo_build(warm, target)
+    # The C++ compile (about a minute of one core, with -O3 on Pinocchio's templates) ends
+    # before the timed crate builds start: beside them it made each take 20 s instead of 2.
+    wait_cpp(cpp_proc)
+    cpp_proc = None
     results = []
     for arm in args.arms.split(","):
         urdf, spec, tip, lock = ARMS[arm]
