@@ -9,7 +9,7 @@
 //! Inputs: 64 seeded states about the demonstration's start (±0.3 rad per joint, deflections
 //! of up to 2 mm, joint rates of up to 0.5 rad/s), the reference the tip frame 1 cm and
 //! 10 mrad away, moving; the controllers' state reset every tick (no setup in the timed loop
-//! but that copy). `cargo bench --bench pose_tick -- --warm-up-time 1 --measurement-time 3`.
+//! but that copy). `cargo bench --features bench --bench pose_tick -- --warm-up-time 1 --measurement-time 3`.
 
 use std::hint::black_box;
 

@@ -3,7 +3,7 @@
 //! LDLᵀ of the recursive M) against the Lagrangian module of the same spec, in the same run:
 //!
 //! ```text
-//! cargo bench --features lagrange-peers --bench recursive -- --warm-up-time 1 --measurement-time 3
+//! cargo bench --features bench,lagrange-peers --bench recursive -- --warm-up-time 1 --measurement-time 3
 //! ```
 //!
 //! Inputs: 64 seeded states (θ in ±π, e in ±2 cm, rates in ±2), cycled.
