@@ -143,7 +143,7 @@ pub struct Function {
     /// pivots are named by themselves).
     pub sections: Vec<Section>,
     /// The functions whose outputs this one reads by calling them instead of inlining their
-    /// work (a forward dynamics of more than `emit::MAX_LETS` operations: M, h, g and ∂U/∂q;
+    /// work (a forward dynamics of more than [`FORWARD_BY_CALLS_OPS`]: M, h, g and ∂U/∂q;
     /// see `derive` and `emit::methods::calls_of`). Empty for the others.
     pub composed_from: Vec<FunctionId>,
 }
@@ -1099,7 +1099,7 @@ pub(crate) fn derive_metered(
         f.desc.id == FunctionId::ForwardDynamics
             && !(crate::recursive::forward_method(cx.spec) == ForwardMethod::Articulated
                 && quantities.forward.is_some())
-            && cx.g.op_count(&f.roots()).total() > crate::emit::MAX_LETS
+            && cx.g.op_count(&f.roots()).total() > FORWARD_BY_CALLS_OPS
     });
     let by_calls = by_calls.map(|i| (i, functions.remove(i)));
     expand_angle_sums(&mut cx.g, &mut functions);
@@ -1149,6 +1149,12 @@ pub(crate) fn derive_metered(
         dynamics: cx.choice,
     })
 }
+
+/// Operations above which the LDLᵀ forward dynamics calls M, h, g and ∂U/∂q instead of
+/// inlining them (the size from which emission computes a body in parts, `emit::MAX_LETS`):
+/// FLEBOT II's 1 208 and the UR5's 997 stay one schedule, arm6's 2 558 and the Panda's 1 756
+/// call (docs/DESIGN.md section 7).
+pub const FORWARD_BY_CALLS_OPS: usize = 1536;
 
 /// A function's output matrices (in the table's order) and its pivot guards.
 type Outputs = (Vec<Mat>, Vec<Guard>);

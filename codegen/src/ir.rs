@@ -9,6 +9,8 @@ use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 use crate::meter::Meter;
 
+mod traverse;
+
 /// A node's index in the arena.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Id(pub u32);
@@ -132,9 +134,7 @@ pub struct Graph {
     /// The derivation's budget (crate::budget): when it is exhausted the graph stops growing
     /// and every node asked for is the constant 0.
     meter: Option<Arc<Meter>>,
-    /// Nodes the constructors treat as atoms: they do not look into them (no `-(-x)`, no
-    /// `c1 (c2 x)` through them), so that an expression built on them keeps them as they
-    /// are ([`Graph::set_opaque`]).
+    /// Nodes the constructors do not look into ([`Graph::set_opaque`]).
     opaque: HashSet<Id>,
 }
 
@@ -206,10 +206,8 @@ impl Graph {
         }
     }
 
-    /// Make the constructors treat `ids` as atoms until the next call (empty: none): an
-    /// expression built meanwhile on them reads each of them whole, as a function that
-    /// receives their values from another function does (the forward dynamics by calls of
-    /// M, h, g: derive.rs). Constants are never opaque (they fold as before).
+    /// Make the constructors treat `ids` (constants excepted) as atoms until the next call:
+    /// what is built on them reads each whole, as values received from a call (derive.rs).
     pub fn set_opaque(&mut self, ids: impl IntoIterator<Item = Id>) {
         self.opaque = ids
             .into_iter()
@@ -518,121 +516,5 @@ impl Graph {
             Node::Exp(a) => self.exp(map(a)),
             Node::Ln(a) => self.ln(map(a)),
         }
-    }
-
-    /// Every node reachable from `roots`, in arena order (children before parents).
-    pub fn schedule(&self, roots: &[Id]) -> Vec<Id> {
-        // Sparse: the rewrites leave many unreachable nodes in the arena, and a schedule of a
-        // few roots should not cost a pass over all of them.
-        let mut seen = HashSet::default();
-        let mut stack: Vec<Id> = roots.to_vec();
-        let mut out = Vec::new();
-        while let Some(id) = stack.pop() {
-            if !seen.insert(id) {
-                continue;
-            }
-            out.push(id);
-            stack.extend(self.nodes[id.index()].children());
-        }
-        out.sort_unstable();
-        if let Some(m) = &self.meter {
-            m.charge(out.len() as u64, self.nodes.len());
-        }
-        out
-    }
-
-    /// [`schedule`](Self::schedule) of `roots` that does not descend below the nodes of
-    /// which `stop` holds (they are in it, their operands only where something else reaches them): a
-    /// function that receives those values computed by another.
-    pub fn schedule_until(&self, roots: &[Id], stop: impl Fn(Id) -> bool) -> Vec<Id> {
-        let mut seen = HashSet::default();
-        let mut stack: Vec<Id> = roots.to_vec();
-        let mut out = Vec::new();
-        while let Some(id) = stack.pop() {
-            if !seen.insert(id) {
-                continue;
-            }
-            out.push(id);
-            if !stop(id) {
-                stack.extend(self.nodes[id.index()].children());
-            }
-        }
-        out.sort_unstable();
-        if let Some(m) = &self.meter {
-            m.charge(out.len() as u64, self.nodes.len());
-        }
-        out
-    }
-
-    /// Operation counts of the nodes reachable from `roots` (each shared node counted once).
-    pub fn op_count(&self, roots: &[Id]) -> OpCount {
-        self.op_count_nodes(self.schedule(roots))
-    }
-
-    /// Operations of exactly these nodes (each counted once per appearance).
-    pub fn op_count_nodes(&self, ids: impl IntoIterator<Item = Id>) -> OpCount {
-        let mut c = OpCount::default();
-        for id in ids {
-            match self.node(id) {
-                Node::Const(_) | Node::Var(_) => {}
-                Node::Add(..) | Node::Sub(..) => c.add += 1,
-                Node::Mul(..) => c.mul += 1,
-                Node::Div(..) => c.div += 1,
-                Node::Neg(_) => c.neg += 1,
-                Node::Powi(_, n) => {
-                    let k = n.unsigned_abs();
-                    // x^n by repeated multiplication: n - 1 multiplies (and a division if n < 0).
-                    c.mul += (k.saturating_sub(1)) as usize;
-                    if n < 0 {
-                        c.div += 1;
-                    }
-                }
-                Node::Sin(_) | Node::Cos(_) | Node::Tan(_) | Node::Exp(_) | Node::Ln(_) => {
-                    c.transcendental += 1
-                }
-                Node::Sqrt(_) => c.sqrt += 1,
-            }
-        }
-        c
-    }
-
-    /// Whether `root` depends on variable `v`.
-    pub fn depends_on(&self, root: Id, v: u32) -> bool {
-        self.schedule(&[root])
-            .iter()
-            .any(|&id| self.node(id) == Node::Var(v))
-    }
-
-    /// Replace variables by expressions (e.g. the deflections by 0) and refold.
-    pub fn substitute<S: std::hash::BuildHasher>(
-        &mut self,
-        roots: &[Id],
-        map: &std::collections::HashMap<u32, Id, S>,
-    ) -> Vec<Id> {
-        let order = self.schedule(roots);
-        let mut new: HashMap<Id, Id> =
-            HashMap::with_capacity_and_hasher(order.len(), Default::default());
-        for id in order {
-            let n = self.node(id);
-            let r = match n {
-                Node::Var(v) => map.get(&v).copied().unwrap_or(id),
-                _ => {
-                    let m = &new;
-                    let kids: Vec<(Id, Id)> = n.children().map(|c| (c, m[&c])).collect();
-                    if kids.iter().all(|(a, b)| a == b) {
-                        id
-                    } else {
-                        self.rebuild(n, |c| {
-                            kids.iter()
-                                .find(|(a, _)| *a == c)
-                                .map(|(_, b)| *b)
-                                .unwrap_or(c)
-                        })
-                    }
-                }
-            };
-            new.insert(id, r);
-        }
-        roots.iter().map(|r| new[r]).collect()
     }
 }
