@@ -13,7 +13,8 @@ pub mod specs {
     use flebot_model_spec::{load, Spec, SpecError};
     use flebot_models::{
         ARM3_FLEX_PATH, ARM3_FLEX_TOML, ARM6_PATH, ARM6_TOML, FLEBOT2_CHAIN_PATH,
-        FLEBOT2_CHAIN_TOML, FLEBOT2_PATH, FLEBOT2_TOML, PLANAR2_PATH, PLANAR2_TOML,
+        FLEBOT2_CHAIN_TOML, FLEBOT2_PATH, FLEBOT2_TOML, PLANAR2_PATH, PLANAR2_TOML, UR5_FLEX_PATH,
+        UR5_FLEX_TOML,
     };
 
     /// The embedded FLEBOT II spec.
@@ -34,6 +35,11 @@ pub mod specs {
     /// The embedded 3-joint arm with a flexible link, imported from a URDF.
     pub fn arm3_flex() -> Spec {
         load(ARM3_FLEX_PATH, ARM3_FLEX_TOML).unwrap_or_else(|e| unreachable_spec(e))
+    }
+
+    /// The embedded UR5 with its forearm flexible (a pose task), imported from its URDF.
+    pub fn ur5_flex() -> Spec {
+        load(UR5_FLEX_PATH, UR5_FLEX_TOML).unwrap_or_else(|e| unreachable_spec(e))
     }
 
     /// The embedded planar two-link spec.

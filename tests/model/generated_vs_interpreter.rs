@@ -96,6 +96,11 @@ fn arm6_generated_equals_interpreter() {
 }
 
 #[test]
+fn ur5_flex_generated_equals_interpreter() {
+    compare(common::ur5_flex(), common::ur5_flex_region(), "ur5_flex");
+}
+
+#[test]
 fn planar2_generated_equals_interpreter() {
     compare(planar2(), common::planar2_region(), "planar2");
 }

@@ -236,6 +236,40 @@ pub fn arm6() -> &'static Ctx {
     })
 }
 
+/// The UR5 with its forearm flexible, a pose task (its module keeps the last link's mass at
+/// run time, at its default here; the interpreter's model has it folded).
+pub fn ur5_flex() -> &'static Ctx {
+    static C: OnceLock<Ctx> = OnceLock::new();
+    C.get_or_init(|| {
+        Ctx::new(
+            flebot::specs::ur5_flex(),
+            gen_ur5_flex,
+            flebot_models::ur5_flex::OP_COUNTS
+                .iter()
+                .map(|(n, _)| *n)
+                .filter(|n| *n != "set_params")
+                .collect(),
+        )
+    })
+}
+
+/// The flexible UR5: its pose experiment's working region.
+pub fn ur5_flex_region() -> Region {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/experiments/ur5-flex-pose.toml"
+    ))
+    .unwrap();
+    let exp = flebot_model_spec::experiment::load("ur5-flex-pose.toml", &text).unwrap();
+    Region {
+        theta: exp.region.theta.clone(),
+        e_max: exp.region.e_max,
+        n_f: 2,
+        theta_dot_max: 2.0,
+        e_dot_max: 0.2,
+    }
+}
+
 pub fn arm3_flex() -> &'static Ctx {
     static C: OnceLock<Ctx> = OnceLock::new();
     C.get_or_init(|| {
@@ -315,7 +349,14 @@ macro_rules! generated_all {
     ($fname:ident, $m:path, functions_only) => {
         generated_all!(@impl $fname, $m, no_ticks);
     };
+    // A pose task's module: no ticks, the tip frame's functions.
+    ($fname:ident, $m:path, pose) => {
+        generated_all!(@impl $fname, $m, pose);
+    };
     (@ticks no_ticks, $gm:ident, $th:ident, $e:ident, $td:ident, $ok:ident, $out:ident) => {};
+    (@ticks pose, $gm:ident, $th:ident, $e:ident, $td:ident, $ok:ident, $out:ident) => {
+        generated_pose!($gm, $th, $e, $td, $ok, $out);
+    };
     (@ticks ticks, $gm:ident, $th:ident, $e:ident, $td:ident, $ok:ident, $out:ident) => {
         generated_ticks!($gm, $th, $e, $td, $ok, $out);
     };
@@ -515,6 +556,52 @@ macro_rules! generated_all {
     };
 }
 
+/// The pose task's functions (`tip_frame`, `pose_jacobians`, `pose_terms`) into `out`.
+macro_rules! generated_pose {
+    ($gm:ident, $th:ident, $e:ident, $td:ident, $ok:ident, $out:ident) => {
+        let m = $gm::Model::default();
+        {
+            let (mut p, mut r) = (z(), z());
+            m.tip_frame(&$th, &$e, &mut p, &mut r);
+            $out.insert(
+                "tip_frame".into(),
+                $ok(vec![("p", to_d(&p)), ("R", to_d(&r))]),
+            );
+        }
+        {
+            let (mut a, mut b) = (z(), z());
+            m.pose_jacobians(&$th, &$e, &mut a, &mut b);
+            $out.insert(
+                "pose_jacobians".into(),
+                $ok(vec![("J_theta", to_d(&a)), ("J_e", to_d(&b))]),
+            );
+        }
+        {
+            let (mut p, mut r, mut jt, mut je, mut m21) = (z(), z(), z(), z(), z());
+            let (mut m22, mut k22, mut g2, mut h2, mut bias) = (z(), z(), z(), z(), z());
+            m.pose_terms(
+                &$th, &$e, &$td, &mut p, &mut r, &mut jt, &mut je, &mut m21, &mut m22, &mut k22,
+                &mut g2, &mut h2, &mut bias,
+            );
+            $out.insert(
+                "pose_terms".into(),
+                $ok(vec![
+                    ("p", to_d(&p)),
+                    ("R", to_d(&r)),
+                    ("J_theta", to_d(&jt)),
+                    ("J_e", to_d(&je)),
+                    ("M21_0", to_d(&m21)),
+                    ("M22_0", to_d(&m22)),
+                    ("K22_0", to_d(&k22)),
+                    ("g2_0", to_d(&g2)),
+                    ("h2_0", to_d(&h2)),
+                    ("pose_bias", to_d(&bias)),
+                ]),
+            );
+        }
+    };
+}
+
 /// The generated ticks (`ControlModel::control_tick`, `control_tick_spec`) into `out`.
 macro_rules! generated_ticks {
     ($gm:ident, $th:ident, $e:ident, $td:ident, $ok:ident, $out:ident) => {
@@ -560,6 +647,7 @@ generated_all!(gen_planar2, flebot_models::planar2);
 generated_all!(gen_flebot2_chain, flebot_models::flebot2_chain);
 generated_all!(gen_arm6, flebot_models::arm6, functions_only);
 generated_all!(gen_arm3_flex, flebot_models::arm3_flex);
+generated_all!(gen_ur5_flex, flebot_models::ur5_flex, pose);
 
 impl Ctx {
     fn new(
