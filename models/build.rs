@@ -22,8 +22,9 @@ fn main() -> Result<(), flebot_codegen::Error> {
     // (`flebot import-urdf benches/peer/urdf/arm6.urdf`: its tip has 3 coordinates, so the
     // module has the model functions and no ArmModel impl) and a 3-joint spatial arm with its
     // upper arm made flexible (`models/arm3_flex.toml`, closed-loop in
-    // experiments/arm3-flex-trials.toml), and the UR5 with its forearm flexible as a pose task
-    // (`models/ur5_flex.toml`, issue 26: the pose law's closed loop).
+    // experiments/arm3-flex-trials.toml), and the UR5 and the Panda with a forearm flexible as
+    // pose tasks (`models/ur5_flex.toml`, `models/panda_flex.toml`, issue 26: the pose law's
+    // closed loop).
     if std::env::var_os("CARGO_FEATURE_IMPORTED").is_some() {
         flebot_codegen::Config::new().compile_specs(&["arm6.toml", "arm3_flex.toml"])?;
         // The flexible UR5's last link's mass at run time: the payload axis of its sweep (a
@@ -32,6 +33,12 @@ fn main() -> Result<(), flebot_codegen::Error> {
         flebot_codegen::Config::new()
             .runtime_parameters(&["wrist_3_link_m"])
             .compile_specs(&["ur5_flex.toml"])?;
+        // The flexible Panda (7 joints, a pose task with a posture for its spare joint;
+        // experiments/panda-flex-pose.toml): its hand's mass at run time, the payload axis of
+        // its sweep (a payload held at the hand's centre of mass adds to it).
+        flebot_codegen::Config::new()
+            .runtime_parameters(&["panda_hand_m"])
+            .compile_specs(&["panda_flex.toml"])?;
     }
     // With the `peer-arms` feature (not a default): the real robots of benches/peer/urdf.
     if std::env::var_os("CARGO_FEATURE_PEER_ARMS").is_some() {
@@ -39,7 +46,6 @@ fn main() -> Result<(), flebot_codegen::Error> {
             "ur5.toml",
             "panda.toml",
             "iiwa.toml",
-            "panda_flex.toml",
         ])?;
     }
     // With `lagrange-peers`: arm6 derived the Lagrangian way (the reference its recursive

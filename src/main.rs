@@ -500,7 +500,8 @@ macro_rules! simulate_pose_embedded {
                     type M = flebot_models::$arm::Model;
                     const NR: usize = flebot_models::$arm::N_R;
                     const NF: usize = flebot_models::$arm::N_F;
-                    let setup = sim::Setup::new_pose::<M, NR, NF>(exp, names)?;
+                    let setup = sim::Setup::new_pose::<M, NR, NF>(exp, names)?
+                        .with_posture(spec.controller.posture);
                     return simulate_pose_arm::<M, NR, NF>(a, &setup);
                 }
             )*

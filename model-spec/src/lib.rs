@@ -258,6 +258,20 @@ pub struct Controller {
     pub voltage_limit: Option<f64>,
     /// Smallest admissible singular value of J_theta, m/rad (optional).
     pub singularity_threshold: Option<f64>,
+    /// The posture objective of a redundant pose task (`posture`, `posture_gain`; DESIGN 3e).
+    pub posture: Option<Posture>,
+}
+
+/// The posture objective of a redundant pose task (more than six joints): the spare joints'
+/// motion `(I − J⁺J) k_0 W⁻¹ (θ_0 − θ)` in the null space of the pose Jacobian (DESIGN 3e).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Posture {
+    /// θ_0, rad, one per joint.
+    pub theta: Vec<f64>,
+    /// k_0 >= 0, 1/s.
+    pub gain: f64,
+    /// Where `controller.posture` is written.
+    pub span: Span,
 }
 
 /// A transcription of a printed model: its own definitions and the quantities as printed.

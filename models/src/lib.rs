@@ -45,11 +45,21 @@ pub mod ur5_flex {
     flebot_runtime::include_model!("ur5_flex");
 }
 
+/// The Panda with its fingers locked and its forearm (link 4) flexible, a pose task
+/// (`models/panda_flex.toml`, issue 26): seven joints for the six task coordinates, the spare
+/// joint drawn to the spec's `[controller] posture` in the null space of the pose Jacobian.
+/// Its hand's mass `panda_hand_m` is a run-time parameter (`build.rs`): the payload axis of
+/// `experiments/panda-flex-pose.toml`.
+#[cfg(feature = "imported")]
+pub mod panda_flex {
+    flebot_runtime::include_model!("panda_flex");
+}
+
 /// The real robots imported from their URDFs (`benches/peer/urdf`, LICENSES.md there), with the
 /// `peer-arms` feature: UR5 (`models/ur5.toml`), Panda with its fingers locked
-/// (`models/panda.toml`), KUKA iiwa (`models/iiwa.toml`), and the Panda with its forearm
-/// flexible (`models/panda_flex.toml`). Model functions only (a 3-coordinate tip); the
-/// flexible UR5 is [`ur5_flex`] (default feature `imported`).
+/// (`models/panda.toml`) and KUKA iiwa (`models/iiwa.toml`). Model functions only (a
+/// 3-coordinate tip); the flexible UR5 and Panda are [`ur5_flex`] and [`panda_flex`] (default
+/// feature `imported`).
 #[cfg(feature = "peer-arms")]
 pub mod peer_arms {
     pub mod ur5 {
@@ -60,9 +70,6 @@ pub mod peer_arms {
     }
     pub mod iiwa {
         flebot_runtime::include_model!("iiwa");
-    }
-    pub mod panda_flex {
-        flebot_runtime::include_model!("panda_flex");
     }
 }
 
@@ -113,6 +120,10 @@ pub const ARM3_FLEX_PATH: &str = "models/arm3_flex.toml";
 pub const UR5_FLEX_TOML: &str = include_str!("../ur5_flex.toml");
 /// Path of the flexible UR5's spec relative to the workspace root.
 pub const UR5_FLEX_PATH: &str = "models/ur5_flex.toml";
+/// The flexible Panda's spec (a pose task with a posture), embedded.
+pub const PANDA_FLEX_TOML: &str = include_str!("../panda_flex.toml");
+/// Path of the flexible Panda's spec relative to the workspace root.
+pub const PANDA_FLEX_PATH: &str = "models/panda_flex.toml";
 /// The planar two-link spec, embedded.
 pub const PLANAR2_TOML: &str = include_str!("../planar2.toml");
 /// Path of the planar two-link spec relative to the workspace root.
@@ -152,6 +163,7 @@ macro_rules! pose_arms {
     ($callback:ident) => {
         $callback! {
             ur5_flex UR5_FLEX_PATH UR5_FLEX_TOML,
+            panda_flex PANDA_FLEX_PATH PANDA_FLEX_TOML,
         }
     };
 }

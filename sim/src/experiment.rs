@@ -19,6 +19,9 @@ pub struct Setup {
     pub deflections: Vec<String>,
     /// A pose task's orientation path on SO(3) (None: a position task).
     pub orientation: Option<crate::pose::OrientationPath>,
+    /// A redundant pose task's posture objective, the arm's spec's `[controller] posture` and
+    /// `posture_gain` (None: none; set by whoever loads the spec, [`Setup::with_posture`]).
+    pub posture: Option<flebot_model_spec::Posture>,
     /// The (T, Ts) pairs whose ticks [`Setup::check_path_at_ticks`] found the path finite at
     /// (a sweep's points share a few).
     checked: std::sync::Arc<std::sync::Mutex<Vec<(u64, u64)>>>,
@@ -144,8 +147,17 @@ impl Setup {
             ts: A::TS,
             deflections,
             orientation: None,
+            posture: None,
             checked: Default::default(),
         })
+    }
+
+    /// With the posture objective of the arm's spec (`spec.controller.posture`): the pose
+    /// law's spare joints are drawn to it (DESIGN 3e). Its length is checked against the
+    /// arm's joints when the controller is made.
+    pub fn with_posture(mut self, posture: Option<flebot_model_spec::Posture>) -> Self {
+        self.posture = posture;
+        self
     }
 
     /// The desired path at every tick of a run of `t_motion` s sampled every `ts` s: p, ṗ

@@ -15,7 +15,7 @@
 //! motion through several keyframes stops at them (a time law per segment is for later).
 
 use flebot_model_spec::experiment::Orientation;
-use flebot_runtime::controller::{PoseController, PoseReference, PoseSettings};
+use flebot_runtime::controller::{PoseController, PoseReference, PoseSettings, Posture};
 use flebot_runtime::plant::{
     holding_voltage_with, static_deflection_with, Plant, PlantError, PlantState,
 };
@@ -324,7 +324,8 @@ pub struct PoseTrial<const NR: usize, const NF: usize> {
 
 /// The pose law of `opts` on the arm `A`: the spec's settings at the run's Ts, the full law's
 /// radius (given at the arm's Ts: the same continuous-time decay at the run's), ē, the
-/// catch-up blend, the experiment's divergence as the largest admissible deflection.
+/// catch-up blend, the experiment's divergence as the largest admissible deflection, the
+/// setup's posture objective (the spec's, [`Setup::with_posture`]).
 pub fn pose_controller<A: PoseModel<NR, NF>, const NR: usize, const NF: usize>(
     setup: &Setup,
     opts: &Options,
@@ -342,6 +343,20 @@ pub fn pose_controller<A: PoseModel<NR, NF>, const NR: usize, const NF: usize>(
     s.ebar = opts.ebar;
     s.catch_up = opts.catch_up;
     s.max_deflection = setup.experiment.metrics.divergence;
+    s.posture = match &setup.posture {
+        None => None,
+        Some(p) if p.theta.len() != NR => {
+            return Err(format!(
+                "the spec's controller.posture has {} entries, but the arm `{}` has {NR} joints",
+                p.theta.len(),
+                A::NAME
+            ))
+        }
+        Some(p) => Some(Posture {
+            theta: SVector::from_iterator(p.theta.iter().copied()),
+            gain: p.gain,
+        }),
+    };
     let model = model_with_payload::<A, NR, NF>(setup, opts.controller_payload)
         .map_err(|e| format!("--controller-payload: {e}"))?;
     PoseController::with_model(model, s).map_err(bad)

@@ -143,6 +143,8 @@ fn run(offset: (Vector3<f64>, Vector3<f64>), catch_up: f64) -> Run {
             voltage_limit: s.voltage_limit,
             integrator_limit: s.integrator_limit,
             ebar_filter: flebot_runtime::controller::FULL_EBAR_RATE_FILTER,
+            weights: vec![1.0; NR],
+            posture: None,
         },
         NF,
     );
@@ -165,6 +167,7 @@ fn run(offset: (Vector3<f64>, Vector3<f64>), catch_up: f64) -> Run {
             .tick(
                 &oracle_terms(&model, &m),
                 &oracle_ref(&r),
+                &DVector::from_column_slice(m.theta.as_slice()),
                 &DVector::from_column_slice(m.e.as_slice()),
             )
             .expect("oracle");

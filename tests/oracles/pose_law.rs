@@ -2,7 +2,8 @@
 //! of `tests/control/pose_law.rs`: the orientation error from nalgebra's quaternion of the
 //! rotation (Shepperd's method, then `2 atan2(|v|, w)`), not from the trace and the skew part;
 //! the right Jacobian of SO(3) by its power series; the exponential by nalgebra's
-//! `Rotation3`; the task inverse by an SVD pseudo-inverse of `J W^(-1/2)`; ē by LU; the full
+//! `Rotation3`; the task inverse by an SVD pseudo-inverse of `J W^(-1/2)`, and a redundant
+//! arm's posture term with the projector `I − J⁺J` formed as a matrix; ē by LU; the full
 //! law's design by a matrix exponential and a Kronecker-product Stein solve
 //! (`full_law.rs`). It carries its own state (the integrators, the previous ē, the filtered
 //! ē̇, the catch-up blend) and is fed the same measurements as the controller.
@@ -49,6 +50,10 @@ pub struct OracleSettings {
     pub integrator_limit: f64,
     /// The time constant of the low-pass on ē̇, s.
     pub ebar_filter: f64,
+    /// The joint weights W of the task inverse.
+    pub weights: Vec<f64>,
+    /// The posture objective (θ_0, k_0) of a redundant arm.
+    pub posture: Option<(Vec<f64>, f64)>,
 }
 
 /// The oracle's state between ticks.
@@ -145,11 +150,13 @@ impl PoseOracle {
         }
     }
 
-    /// One tick; `None` where a matrix has no inverse. `e` is the measured deflection.
+    /// One tick; `None` where a matrix has no inverse. `theta` and `e` are the measured joint
+    /// angles and deflections.
     pub fn tick(
         &mut self,
         t: &OracleTerms,
         r: &OracleReference,
+        theta: &DVector<f64>,
         e: &DVector<f64>,
     ) -> Option<OracleCommand> {
         let r = self.blended(r, t);
@@ -165,8 +172,22 @@ impl PoseOracle {
         let lin = r.p_dot + Vector3::new(pi[0], pi[1], pi[2]);
         let ang = e_rot.transpose() * r.omega + jr * pi_o;
         let mut u = stack(&lin, &ang);
-        // J⁺ by the SVD (unit weights).
-        let jp = t.j.clone().pseudo_inverse(1e-300).ok()?;
+        // J⁺ = W^(-1/2) (J W^(-1/2))⁺ by the SVD.
+        let n_r = t.j.ncols();
+        let w_half = DMatrix::from_diagonal(&DVector::from_iterator(
+            n_r,
+            s.weights.iter().map(|w| 1.0 / w.sqrt()),
+        ));
+        let jp = &w_half * (&t.j * &w_half).pseudo_inverse(1e-300).ok()?;
+        // The posture's motion in the null space: (I − J⁺J) k_0 W⁻¹ (θ_0 − θ).
+        let null_motion = match &s.posture {
+            None => DVector::zeros(n_r),
+            Some((theta0, k0)) => {
+                let projector = DMatrix::identity(n_r, n_r) - &jp * &t.j;
+                let w_inv = &w_half * &w_half;
+                projector * w_inv * (DVector::from_column_slice(theta0) - theta) * *k0
+            }
+        };
         // ē of eq (18) along the desired motion.
         let acc = stack(&r.p_ddot, &r.alpha) - &t.bias;
         let qdd = &jp * acc;
@@ -187,7 +208,7 @@ impl PoseOracle {
         }
         u -= &t.j_e * &self.e_bar_rate;
         let omega = DVector::from_column_slice(&s.omega);
-        let v_refg = omega.component_mul(&(&jp * u));
+        let v_refg = omega.component_mul(&(&jp * u + null_motion));
         let v_reff = omega.component_mul(&u_f);
         let mut v_ref = &v_refg + &v_reff;
         let saturated = v_ref.iter().any(|v| v.abs() > s.voltage_limit);

@@ -97,6 +97,8 @@ pub struct SpecDoc {
     pub kp: Vec<f64>,
     pub ki: Vec<f64>,
     pub voltage_limit: f64,
+    /// `posture` and `posture_gain` (a redundant pose task's spare joints, issue 26).
+    pub posture: Option<(Vec<f64>, f64)>,
 }
 
 impl Default for Param {
@@ -358,7 +360,12 @@ impl SpecDoc {
                     ("KP", floats(&self.kp)),
                     ("KI", floats(&self.ki)),
                     ("voltage_limit", float(self.voltage_limit)),
-                ],
+                ]
+                .into_iter()
+                .chain(self.posture.iter().flat_map(|(theta, gain)| {
+                    [("posture", floats(theta)), ("posture_gain", float(*gain))]
+                }))
+                .collect(),
             )),
         );
         // Tables in the order they were inserted (arrays of tables element by element).

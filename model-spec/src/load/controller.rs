@@ -6,9 +6,9 @@ use toml::de::{DeTable, DeValue};
 use super::cx::{sp, Cx, V};
 use crate::diag::{ErrorKind, Span, TextSpan};
 use crate::expr::Expr;
-use crate::{Controller, PolePair};
+use crate::{Controller, PolePair, Posture};
 
-const KEYS: [&str; 7] = [
+const KEYS: [&str; 9] = [
     "Ts",
     "scale",
     "poles",
@@ -16,13 +16,19 @@ const KEYS: [&str; 7] = [
     "KI",
     "voltage_limit",
     "singularity_threshold",
+    "posture",
+    "posture_gain",
 ];
 
+/// `[controller]` of a spec whose task has `m` coordinates and `n_r` joints (`pose`: the
+/// span of `chain.task = "pose"`, for a pose task).
 pub(super) fn controller(
     cx: &mut Cx,
     root: &DeTable<'_>,
     n_f: usize,
     m: usize,
+    n_r: usize,
+    pose: Option<Span>,
 ) -> Option<Controller> {
     let (ks, t) = cx.section(root, "controller", true)?;
     cx.check_keys(t, "[controller]", &KEYS);
@@ -37,6 +43,7 @@ pub(super) fn controller(
     let ki = gains(cx, t, ks, "KI", m);
     let voltage_limit = optional_positive(cx, t, "voltage_limit");
     let singularity_threshold = optional_positive(cx, t, "singularity_threshold");
+    let posture = posture(cx, t, n_r, m, pose);
     let (ts, scale, (poles, poles_span), kp, ki) = (ts?, scale?, poles?, kp?, ki?);
     Some(Controller {
         ts: ts.value,
@@ -50,7 +57,89 @@ pub(super) fn controller(
         ki,
         voltage_limit,
         singularity_threshold,
+        posture: posture?,
     })
+}
+
+/// Whether `[controller]` writes a posture (the loader's warning on a redundant pose task).
+pub(super) fn has_posture(root: &DeTable<'_>) -> bool {
+    let is = |k: &super::cx::Key<'_>, name: &str| k.get_ref() == name;
+    root.iter()
+        .find(|(k, _)| is(k, "controller"))
+        .and_then(|(_, v)| match v.get_ref() {
+            DeValue::Table(t) => Some(t),
+            _ => None,
+        })
+        .is_some_and(|t| t.iter().any(|(k, _)| is(k, "posture")))
+}
+
+/// `controller.posture` (rad, one per joint) and `controller.posture_gain` (1/s, >= 0), given
+/// together: the spare joints' objective of a redundant pose task (n_r > 6, DESIGN 3e),
+/// refused where there is no spare joint (a posture there could have no effect). `None`
+/// inside: an error was reported; `Some(None)`: no posture.
+fn posture(
+    cx: &mut Cx,
+    t: &DeTable<'_>,
+    n_r: usize,
+    m: usize,
+    pose: Option<Span>,
+) -> Option<Option<Posture>> {
+    let theta = cx.get(t, "posture");
+    let gain = cx.get(t, "posture_gain");
+    let (theta, gain) = match (theta, gain) {
+        (None, None) => return Some(None),
+        (Some((_, v)), None) | (None, Some((_, v))) => {
+            let (given, missing) = if theta.is_some() {
+                ("posture", "posture_gain")
+            } else {
+                ("posture_gain", "posture")
+            };
+            cx.error_help(
+                ErrorKind::MissingKey,
+                sp(v),
+                format!("controller.{given} is given without controller.{missing}"),
+                "the posture objective is the pair: posture = [rad, one per joint] and posture_gain = k0 (1/s)",
+            );
+            return None;
+        }
+        (Some((_, a)), Some((_, b))) => (a, b),
+    };
+    if pose.is_none() || n_r <= m {
+        let task = if pose.is_some() { "pose" } else { "position" };
+        cx.error_help(
+            ErrorKind::BadSetting,
+            sp(theta),
+            format!(
+                "controller.posture: the arm has no spare joint ({n_r} joints for a {task} task of {m} coordinates), so a posture objective could have no effect"
+            ),
+            "a posture is for a redundant pose task (chain.task = \"pose\" on more than six joints): remove posture and posture_gain",
+        );
+        return None;
+    }
+    let th = cx.numbers(
+        theta,
+        "controller.posture",
+        n_r,
+        "the posture, rad, one per joint",
+    );
+    let k0 = cx.number(gain, "controller.posture_gain");
+    let k0 = match k0 {
+        Some(k) if k < 0.0 => {
+            cx.error_help(
+                ErrorKind::BadSetting,
+                sp(gain),
+                format!("controller.posture_gain = {k}: the posture gain must be >= 0 (1/s)"),
+                "a negative gain drives the spare joints away from the posture",
+            );
+            None
+        }
+        k => k,
+    };
+    Some(Some(Posture {
+        theta: th?,
+        gain: k0?,
+        span: sp(theta),
+    }))
 }
 
 /// `controller.Ts`, a number or a table { value, unit, source }.

@@ -135,16 +135,16 @@ fn read_sections(cx: &mut Cx, root: &DeTable<'_>) -> Sections {
     };
     // The task's dimension: the tip's, or six for a pose task.
     let task = if pose.is_some() { 6 } else { m };
-    if pose.is_some() && task < coords.n_r {
+    if pose.is_some() && task < coords.n_r && !controller::has_posture(root) {
         cx.push(
             crate::diag::Severity::Warning,
             ErrorKind::Shape,
             pose.unwrap_or_default(),
             format!(
-                "the pose task has 6 coordinates and there are {} joints: the model functions and the pose terms are generated, but the pose law does not yet resolve the redundancy (issue 26, phase 2)",
+                "the pose task has 6 coordinates and there are {} joints, and [controller] gives no posture: the pose law takes the weighted minimum-velocity solution and leaves the spare joints' self-motion free (under gravity it drifts)",
                 coords.n_r
             ),
-            None,
+            Some("give [controller] posture = [rad, one per joint] and posture_gain = k0 (1/s): the spare joints are drawn to the posture in the null space of the pose Jacobian (DESIGN 3e)".into()),
         );
     }
     if pose.is_some() && task > coords.n_r {
@@ -183,7 +183,7 @@ fn read_sections(cx: &mut Cx, root: &DeTable<'_>) -> Sections {
         defs.extend(c.defs.iter().cloned());
     }
     let actuators = sections::actuators(cx, root, coords.n_r);
-    let controller = controller::controller(cx, root, coords.n_f, task);
+    let controller = controller::controller(cx, root, coords.n_f, task, coords.n_r, pose);
     let printed = sections::printed(cx, root);
     Sections {
         model,

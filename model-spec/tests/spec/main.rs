@@ -7,4 +7,5 @@ mod common;
 mod bad_specs;
 mod chain_specs;
 mod experiment;
+mod posture;
 mod units;

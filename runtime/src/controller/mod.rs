@@ -98,7 +98,8 @@ use crate::{ControlInput, ControlModel, ControlTerms, ParamError};
 
 pub use self::full::FULL_EBAR_RATE_FILTER;
 pub use self::pose::{
-    PoseCommand, PoseController, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState,
+    Posture, PoseCommand, PoseController, PoseError, PoseReference, PoseSettings, PoseSignal,
+    PoseState,
 };
 pub use self::settings::{
     Ebar, FullLaw, GainLaw, Law, ObservedLaw, PaperLaw, Settings, SettingsBuilder, SettingsError,

@@ -27,9 +27,12 @@
 //! `J⁺ = W⁻¹Jᵀ(J W⁻¹ Jᵀ)⁻¹` (the inverse for six joints), with `σ̂ = ‖(J W⁻¹ Jᵀ)⁻¹‖_F^(-½)`, a
 //! lower bound of the smallest singular value of `J W^(-½)`; below the threshold the tick
 //! fails with [`PoseError::NearSingular`] or takes the damped step
-//! `W⁻¹Jᵀ(J W⁻¹ Jᵀ + λ² I)⁻¹`. A redundant arm's null-space motion (a posture objective) is
-//! the next phase of issue 26: with more than six joints the law today takes the weighted
-//! minimum-velocity solution.
+//! `W⁻¹Jᵀ(J W⁻¹ Jᵀ + λ² I)⁻¹`. With more than six joints, [`PoseSettings::posture`] adds the
+//! spare joints' motion in the null space of J: `θ̇_g = J⁺ u + (I − J⁺J) k_0 W⁻¹ (θ_0 − θ)`,
+//! `V_refg = Ω ∘ θ̇_g` (the damped J⁺ in both terms where damped); without it the law takes the
+//! weighted minimum-velocity solution `J⁺ u`. The posture term has no integrator (the bound of
+//! step 6 is the task's), and ē's slow acceleration (step 4) is the task's: the posture's own
+//! acceleration, of order `k_0² |θ_0 − θ|`, is left out.
 
 use nalgebra::{Cholesky, Const, Matrix3, SMatrix, SVector, Vector3};
 
@@ -42,7 +45,7 @@ use crate::so3;
 use crate::{Measurement, PoseModel, Singular};
 
 pub use super::pose_signals::{
-    PoseCommand, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState,
+    PoseCommand, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState, Posture,
 };
 
 /// The pose terms of one tick (the outputs of [`PoseModel::pose_terms`]).
@@ -164,6 +167,20 @@ impl<const NR: usize> PoseInverse<NR> {
             regular,
             threshold: s.singularity_threshold,
         }
+    }
+
+    /// The posture's null-space motion `(I − J⁺J) k_0 W⁻¹ (θ_0 − θ)` (zero without a posture).
+    fn posture(
+        &self,
+        j: &SMatrix<f64, 6, NR>,
+        theta: &SVector<f64, NR>,
+        s: &PoseSettings<NR>,
+    ) -> Result<SVector<f64, NR>, PoseError> {
+        let Some(p) = &s.posture else {
+            return Ok(SVector::zeros());
+        };
+        let y = (p.theta - theta).component_div(&s.weights) * p.gain;
+        Ok(y - self.solve(&(j * y))?)
     }
 
     fn solve(&self, y: &SVector<f64, 6>) -> Result<SVector<f64, NR>, PoseError> {
@@ -356,7 +373,7 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
             SVector::zeros()
         };
         let u = u - t.j_e * e_bar_rate;
-        let v_refg = s.omega.component_mul(&j.solve(&u)?);
+        let v_refg = s.omega.component_mul(&(j.solve(&u)? + j.posture(&t.j_theta, &m.theta, &s)?));
         let v_reff = s.omega.component_mul(&u_f);
         let c = self.finish(&v_refg, &v_reff, &error, &chi1_next, &jr, &j, &g.k1)?;
         self.e_bar = e_bar;

@@ -164,6 +164,17 @@ impl core::fmt::Display for PoseError {
     }
 }
 
+/// The posture objective of a redundant arm (more than six joints; DESIGN 3e): the spare
+/// joints' command `(I − J⁺J) k_0 W⁻¹ (θ_0 − θ)`, in the null space of the pose Jacobian, so
+/// that it moves no task coordinate (to first order).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Posture<const NR: usize> {
+    /// θ_0, rad.
+    pub theta: SVector<f64, NR>,
+    /// k_0 >= 0, 1/s.
+    pub gain: f64,
+}
+
 /// The pose law's settings (validated by [`PoseSettings::validate`], which the controller's
 /// constructor calls). [`PoseSettings::spec`] gives the spec's.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -197,12 +208,17 @@ pub struct PoseSettings<const NR: usize> {
     pub max_joint_rate: f64,
     /// Largest admissible defect of the reference's rotation.
     pub rotation_tolerance: f64,
+    /// The posture objective (None: the weighted minimum-velocity solution). Only for more
+    /// than six joints: [`PoseSettings::validate`] refuses it on six.
+    pub posture: Option<Posture<NR>>,
 }
 
 impl<const NR: usize> PoseSettings<NR> {
     /// The spec's settings: its Ts, gains, drivers and voltage limit, the full law at
     /// [`DEFAULT_FULL_RADIUS`] with ē of eq (18) along the desired motion, no catch-up blend,
-    /// unit joint weights, the integrator bound at [`INTEGRATOR_SHARE`] of the driver limit.
+    /// unit joint weights, the integrator bound at [`INTEGRATOR_SHARE`] of the driver limit, no
+    /// posture (the spec's `[controller] posture` is not a generated constant: a caller that
+    /// loads the spec sets [`PoseSettings::posture`] from it, as `flebot_sim` does).
     pub fn spec<A: PoseModel<NR, NF>, const NF: usize>() -> Result<Self, SettingsError> {
         let drivers = A::DRIVERS.ok_or(SettingsError::NoDrivers)?;
         let voltage_limit = A::VOLTAGE_LIMIT.unwrap_or(f64::INFINITY);
@@ -227,6 +243,7 @@ impl<const NR: usize> PoseSettings<NR> {
             max_deflection: 0.1,
             max_joint_rate: 20.0,
             rotation_tolerance: 1e-6,
+            posture: None,
         };
         s.validate()?;
         Ok(s)
@@ -290,6 +307,20 @@ impl<const NR: usize> PoseSettings<NR> {
         ] {
             if !(value > 0.0) {
                 return Err(SettingsError::Range { setting, value });
+            }
+        }
+        if let Some(p) = &self.posture {
+            if NR <= 6 {
+                return Err(SettingsError::PostureWithoutSpareJoint { joints: NR });
+            }
+            if let Some(joint) = p.theta.iter().position(|x| !x.is_finite()) {
+                return Err(SettingsError::Posture {
+                    joint,
+                    value: p.theta[joint],
+                });
+            }
+            if !(p.gain.is_finite() && p.gain >= 0.0) {
+                return Err(SettingsError::PostureGain { value: p.gain });
             }
         }
         Ok(())

@@ -257,6 +257,13 @@ pub enum SettingsError {
     LqWeights { chi1: f64, chi2: f64 },
     /// An observer setting out of its range (the observed law).
     Observer { setting: &'static str, value: f64 },
+    /// The pose law's posture θ_0 has an entry that is not finite.
+    Posture { joint: usize, value: f64 },
+    /// The pose law's posture gain k_0 must be finite and >= 0 (1/s).
+    PostureGain { value: f64 },
+    /// A posture objective on an arm with no spare joint (six joints or fewer for the six
+    /// task coordinates): it could have no effect, so it is refused.
+    PostureWithoutSpareJoint { joints: usize },
 }
 
 impl SettingsError {
@@ -280,6 +287,10 @@ impl SettingsError {
             SettingsError::CatchUp { .. } => "catch_up",
             SettingsError::LqWeights { .. } => "lq",
             SettingsError::Observer { setting, .. } => setting,
+            SettingsError::Posture { .. } | SettingsError::PostureWithoutSpareJoint { .. } => {
+                "posture"
+            }
+            SettingsError::PostureGain { .. } => "posture_gain",
         }
     }
 }
@@ -331,6 +342,16 @@ impl core::fmt::Display for SettingsError {
             SettingsError::Observer { setting, value } => {
                 write!(f, "observer {setting} = {value} is out of its range")
             }
+            SettingsError::Posture { joint, value } => {
+                write!(f, "posture[{joint}] = {value} is not finite")
+            }
+            SettingsError::PostureGain { value } => {
+                write!(f, "posture_gain = {value}: the posture gain must be finite and >= 0 (1/s)")
+            }
+            SettingsError::PostureWithoutSpareJoint { joints } => write!(
+                f,
+                "posture: an arm of {joints} joints has no spare joint for the pose task's six coordinates, so a posture objective could have no effect"
+            ),
         }
     }
 }

@@ -204,6 +204,18 @@ pub fn import(urdf: &Urdf, opts: &ImportOptions) -> Result<Imported, UrdfError> 
         // (their velocity loop is slow: Ψ Ω of 10 V at stall and no-load speed).
         spec.kp = vec![16.0; 6];
         spec.ki = vec![64.0; 6];
+        if joints.len() > 6 {
+            spec.posture = Some((posture(&p, &joints), POSTURE_GAIN));
+            spec.controller_comment.extend([
+                format!(
+                    "{} joints for 6 task coordinates: the spare joints are drawn to the posture, rad",
+                    joints.len()
+                ),
+                "(the middle of each joint's URDF limits) at the rate posture_gain, 1/s, in the null"
+                    .into(),
+                "space of the pose Jacobian (DESIGN 3e).".into(),
+            ]);
+        }
     }
     frame_count(&p, &spec)?;
     let imported = Imported {
@@ -218,6 +230,35 @@ pub fn import(urdf: &Urdf, opts: &ImportOptions) -> Result<Imported, UrdfError> 
         });
     }
     Ok(imported)
+}
+
+/// The posture gain a redundant pose task is imported with, 1/s. Measured on the flexible
+/// Panda (experiments/panda-flex-pose.toml with noise, the spec's posture_gain edited): with 0
+/// the self-motion drifts under gravity (joint 1 by 0.28 rad over trial 1), with 1, 2, 5, 10
+/// by 0.021, 0.006, 0.003, 0.002 rad; the final errors stay within 0.13 mm and 0.87 mrad and
+/// the errors along the path within 3.3 mm and 7.8 mrad at every gain; 5 keeps the posture's
+/// motion below the task's 8 rad/s.
+const POSTURE_GAIN: f64 = 5.0;
+
+/// The middle of each joint's URDF limits, rad (0 for a continuous joint or one without
+/// limits): the posture objective of a redundant pose task, away from the limits.
+fn posture(p: &Plan<'_>, joints: &[usize]) -> Vec<f64> {
+    joints
+        .iter()
+        .map(|&j| {
+            let joint = &p.urdf.robot.joints[j];
+            let (lo, hi) = (joint.limit.lower, joint.limit.upper);
+            let limited = !matches!(joint.joint_type, urdf_rs::JointType::Continuous)
+                && lo.is_finite()
+                && hi.is_finite()
+                && lo < hi;
+            if limited {
+                0.5 * (lo + hi)
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 /// The chain's frames within the spec's limit ([`crate::MAX_FRAMES`]).

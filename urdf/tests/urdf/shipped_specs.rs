@@ -55,6 +55,8 @@ pub const SHIPPED: &[(&str, &str, &[&str])] = &[
             "panda_link4=120",
             "--beam-rotation",
             "cayley",
+            "--task",
+            "pose",
             "--name",
             "panda_flex",
         ],
