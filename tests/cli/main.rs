@@ -7,6 +7,7 @@ mod audit;
 mod cli;
 mod hostile;
 mod hostile_runs;
+mod panda_pose_experiment;
 mod pose_experiment;
 mod readme;
 mod simulate;
