@@ -42,11 +42,7 @@ fn main() -> Result<(), flebot_codegen::Error> {
     }
     // With the `peer-arms` feature (not a default): the real robots of benches/peer/urdf.
     if std::env::var_os("CARGO_FEATURE_PEER_ARMS").is_some() {
-        flebot_codegen::Config::new().compile_specs(&[
-            "ur5.toml",
-            "panda.toml",
-            "iiwa.toml",
-        ])?;
+        flebot_codegen::Config::new().compile_specs(&["ur5.toml", "panda.toml", "iiwa.toml"])?;
     }
     // With `lagrange-peers`: arm6 derived the Lagrangian way (the reference its recursive
     // module is benchmarked against, benches/recursive.rs), in OUT_DIR/lagrange.

@@ -99,7 +99,11 @@ fn panda_flex_tracks_its_6d_path_with_noise_and_a_posture_within_the_targets() {
     for t in trials {
         let theta = numbers(&t["start"]["theta_rad"]);
         let r = posture_residual(&theta);
-        assert!(r < 0.01, "{}: (I - J+J)(theta_0 - theta) = {r} rad", t["name"]);
+        assert!(
+            r < 0.01,
+            "{}: (I - J+J)(theta_0 - theta) = {r} rad",
+            t["name"]
+        );
     }
     let r2 = numbers(&trials[1]["start"]["rotation_vector_rad"]);
     let last = [-1.5413, -0.7015, 0.0088];

@@ -21,3 +21,4 @@ mod generated_tick;
 mod observer;
 mod observer_lq;
 mod pose_law;
+mod pose_posture;

@@ -38,7 +38,10 @@ fn refused(text: &str, kind: ErrorKind, needle: &str, words: &[&str]) {
     assert_eq!(d.kind, kind, "{d}");
     let want = line_col(text, text.find(needle).expect("needle")).0;
     let got = line_col(text, d.span.start).0;
-    assert_eq!(got, want, "{d}: at line {got}, not at `{needle}` (line {want})");
+    assert_eq!(
+        got, want,
+        "{d}: at line {got}, not at `{needle}` (line {want})"
+    );
     let shown = d.to_string();
     for w in words {
         assert!(shown.contains(w), "`{w}` not in {shown}");
@@ -87,21 +90,33 @@ fn a_bad_posture_is_a_located_typed_error() {
     let gain = gain_line();
     // One entry short.
     refused(
-        &edit_text(PANDA, line, "posture = [0.0, 0.0, 0.0, -1.5708, 0.0, 1.8675]"),
+        &edit_text(
+            PANDA,
+            line,
+            "posture = [0.0, 0.0, 0.0, -1.5708, 0.0, 1.8675]",
+        ),
         ErrorKind::Shape,
         "posture = [",
         &["controller.posture", "6", "7"],
     );
     // Not a finite number.
     refused(
-        &edit_text(PANDA, line, "posture = [0.0, nan, 0.0, -1.5708, 0.0, 1.8675, 0.0]"),
+        &edit_text(
+            PANDA,
+            line,
+            "posture = [0.0, nan, 0.0, -1.5708, 0.0, 1.8675, 0.0]",
+        ),
         ErrorKind::NonFinite,
         "nan",
         &["controller.posture entry 1", "not a finite number"],
     );
     // Not a number.
     refused(
-        &edit_text(PANDA, line, "posture = [0.0, \"up\", 0.0, -1.5708, 0.0, 1.8675, 0.0]"),
+        &edit_text(
+            PANDA,
+            line,
+            "posture = [0.0, \"up\", 0.0, -1.5708, 0.0, 1.8675, 0.0]",
+        ),
         ErrorKind::WrongType,
         "\"up\"",
         &["controller.posture entry 1"],

@@ -98,8 +98,8 @@ use crate::{ControlInput, ControlModel, ControlTerms, ParamError};
 
 pub use self::full::FULL_EBAR_RATE_FILTER;
 pub use self::pose::{
-    Posture, PoseCommand, PoseController, PoseError, PoseReference, PoseSettings, PoseSignal,
-    PoseState,
+    PoseCommand, PoseController, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState,
+    Posture,
 };
 pub use self::settings::{
     Ebar, FullLaw, GainLaw, Law, ObservedLaw, PaperLaw, Settings, SettingsBuilder, SettingsError,

@@ -373,7 +373,9 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
             SVector::zeros()
         };
         let u = u - t.j_e * e_bar_rate;
-        let v_refg = s.omega.component_mul(&(j.solve(&u)? + j.posture(&t.j_theta, &m.theta, &s)?));
+        let v_refg = s
+            .omega
+            .component_mul(&(j.solve(&u)? + j.posture(&t.j_theta, &m.theta, &s)?));
         let v_reff = s.omega.component_mul(&u_f);
         let c = self.finish(&v_refg, &v_reff, &error, &chi1_next, &jr, &j, &g.k1)?;
         self.e_bar = e_bar;
