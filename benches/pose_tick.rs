@@ -97,6 +97,8 @@ fn pose_tick(c: &mut Criterion) {
             voltage_limit: s.voltage_limit,
             integrator_limit: s.integrator_limit,
             ebar_filter: flebot_runtime::controller::FULL_EBAR_RATE_FILTER,
+            weights: s.weights.iter().copied().collect(),
+            posture: None,
         },
         NF,
     );
@@ -125,10 +127,11 @@ fn pose_tick(c: &mut Criterion) {
                 omega: r.omega,
                 alpha: r.alpha,
             };
+            let theta = DVector::from_column_slice(m.theta.as_slice());
             let e = DVector::from_column_slice(m.e.as_slice());
             black_box(
                 oracle
-                    .tick(&terms, black_box(&reference), &e)
+                    .tick(&terms, black_box(&reference), &theta, &e)
                     .map(|c| c.v_ref),
             )
         })

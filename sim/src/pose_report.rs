@@ -32,6 +32,10 @@ pub fn pose_describe(setup: &Setup, opts: &Options) -> String {
         ),
         None => String::new(),
     };
+    let posture = match &setup.posture {
+        Some(p) => format!(", posture k_0 = {} 1/s (spec)", p.gain),
+        None => String::new(),
+    };
     let stiffness = if opts.stiffness_error != 0.0 {
         format!(", plant stiffness {:+} %", opts.stiffness_error * 100.0)
     } else {
@@ -39,7 +43,7 @@ pub fn pose_describe(setup: &Setup, opts: &Options) -> String {
     };
     format!(
         "pose law (PI on SO(3) + the full law's vibration part on the true input channel, \
-         exact ZOH, pole radius {}; catch-up blend {} s), e_bar {}, T = {} s + {} s \
+         exact ZOH, pole radius {}; catch-up blend {} s{posture}), e_bar {}, T = {} s + {} s \
          hold{payload}{stiffness}, Ts = {} ms, plant {}, noise {}, {} start",
         opts.full_radius,
         opts.catch_up,

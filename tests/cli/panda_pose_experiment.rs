@@ -9,7 +9,6 @@
 
 use std::process::{Command, Output};
 
-use flebot_runtime::PoseModel;
 use nalgebra::{SMatrix, SVector};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
@@ -65,6 +64,7 @@ fn panda_flex_tracks_its_6d_path_with_noise_and_a_posture_within_the_targets() {
     assert_eq!(v["arm"], "panda_flex");
     let options = v["options"].as_str().unwrap();
     assert!(options.contains("noise on"), "{options}");
+    assert!(options.contains("posture k_0 = 5 1/s"), "{options}");
     let trials = v["trials"].as_array().expect("trials");
     assert_eq!(trials.len(), 2);
     for t in trials {

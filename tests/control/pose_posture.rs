@@ -14,7 +14,7 @@ use flebot_runtime::controller::{
     PoseController, PoseReference, PoseSettings, Posture, SettingsError,
 };
 use flebot_runtime::plant::{holding_voltage, static_deflection, Noise, Plant, PlantSettings};
-use flebot_runtime::{so3, Measurement, PoseModel};
+use flebot_runtime::{so3, Measurement};
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
 
 use crate::pose_oracle::{OracleReference, OracleSettings, OracleTerms, PoseOracle};

@@ -56,7 +56,15 @@ fn the_shipped_panda_loads_its_posture_without_a_warning() {
     assert!(p.gain > 0.0);
     // The middle of the Panda's joint limits (benches/peer/urdf/panda.urdf): joint 4 in
     // [-3.0718, -0.0698], joint 6 in [-0.0175, 3.7525], the others symmetric.
-    let want = [0.0, 0.0, 0.0, -1.5708, 0.0, 1.8675, 0.0];
+    let want = [
+        0.0,
+        0.0,
+        0.0,
+        0.5 * (-3.0718 - 0.0698),
+        0.0,
+        0.5 * (-0.0175 + 3.7525),
+        0.0,
+    ];
     for (a, b) in p.theta.iter().zip(want) {
         assert!((a - b).abs() < 1e-9, "{:?}", p.theta);
     }

@@ -11,4 +11,5 @@ mod trials;
 mod controller;
 mod model_functions;
 mod pose;
+mod pose_posture;
 mod soak;

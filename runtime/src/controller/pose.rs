@@ -20,7 +20,7 @@
 //! 4. ē of eq (18) with the slow joint acceleration `J⁺([p̈_r; α_r] − J̇q̇)`.
 //! 5. The full law's vibration command, designed afresh on the exact ZOH model of the fast
 //!    subsystem at (θ, 0) (`crate::fast`), `u_f = −(K1 χ1 + K2 χ2)`, χ2 = e − ē.
-//! 6. `V_refg = Ω ∘ J⁺ u`, `V_reff = Ω ∘ u_f`, the driver limit, conditional integration and
+//! 6. `V_refg = Ω ∘ (J⁺ u + posture term)`, `V_reff = Ω ∘ u_f`, the driver limit, conditional integration and
 //!    the integrator bound (`|Ω ∘ J⁺ [K_I,p z_p; J_r(φ) K_I,o z_o]|_∞ ≤ L`,
 //!    `|Ω ∘ K1 χ1|_∞ ≤ L`), as the point law's (module doc of [`crate::controller`], step 6).
 //!
@@ -309,7 +309,10 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
     }
 
     /// Set the integrators for a bumpless start at rest: `χ1 = 0` and `z` such that the
-    /// gross-motion command `Ω ∘ J⁺ [K_I,p z_p; K_I,o z_o]` (at zero error) is `v_hold`.
+    /// gross-motion command `Ω ∘ J⁺ [K_I,p z_p; K_I,o z_o]` (at zero error) is `v_hold`. With
+    /// more than six joints the integrators reach only the part of `Ω⁻¹ v_hold` in the range
+    /// of `J⁺`; the rest (gravity's share along the self-motion) is the posture term's to hold,
+    /// which at a start where `(I − J⁺J)(θ_0 − θ) = 0` begins at zero: the bump is that share.
     pub fn hold_at(
         &mut self,
         m: &Measurement<NR, NF>,
