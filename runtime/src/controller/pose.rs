@@ -20,9 +20,10 @@
 //! 4. ē of eq (18) with the slow joint acceleration `J⁺([p̈_r; α_r] − J̇q̇)`.
 //! 5. The full law's vibration command, designed afresh on the exact ZOH model of the fast
 //!    subsystem at (θ, 0) (`crate::fast`), `u_f = −(K1 χ1 + K2 χ2)`, χ2 = e − ē.
-//! 6. `V_refg = Ω ∘ (J⁺ u + posture term)`, `V_reff = Ω ∘ u_f`, the driver limit, conditional integration and
-//!    the integrator bound (`|Ω ∘ J⁺ [K_I,p z_p; J_r(φ) K_I,o z_o]|_∞ ≤ L`,
-//!    `|Ω ∘ K1 χ1|_∞ ≤ L`), as the point law's (module doc of [`crate::controller`], step 6).
+//! 6. `V_refg = Ω ∘ (J⁺ u + the posture term)`, `V_reff = Ω ∘ u_f`, the driver limit,
+//!    conditional integration and the integrator bound
+//!    (`|Ω ∘ J⁺ [K_I,p z_p; J_r(φ) K_I,o z_o]|_∞ ≤ L`, `|Ω ∘ K1 χ1|_∞ ≤ L`), as the point
+//!    law's (module doc of [`crate::controller`], step 6).
 //!
 //! `J⁺ = W⁻¹Jᵀ(J W⁻¹ Jᵀ)⁻¹` (the inverse for six joints), with `σ̂ = ‖(J W⁻¹ Jᵀ)⁻¹‖_F^(-½)`, a
 //! lower bound of the smallest singular value of `J W^(-½)`; below the threshold the tick

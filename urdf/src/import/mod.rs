@@ -182,40 +182,7 @@ pub fn import(urdf: &Urdf, opts: &ImportOptions) -> Result<Imported, UrdfError> 
     );
     spec.tip = p.link_frame(p.tip);
     if opts.pose {
-        // A pose task (issue 26): the tip is the frame, six task coordinates.
-        spec.pose = true;
-        spec.tip_comment = format!(
-            "The task: the pose (origin and rotation) of the frame of URDF link \"{}\"{}.",
-            robot.links[p.tip].name,
-            if opts.tip.is_none() {
-                ", the end of the longest chain (--tip LINK picks another)"
-            } else {
-                ""
-            }
-        );
-        if let Some(c) = spec.controller_comment.get_mut(1) {
-            *c = "1 for a rigid arm), one pole pair per deflection and the PI gains per task \
-                  coordinate (x, y, z, then the rotation vector's three): (s + 8)^2, critically \
-                  damped at 8 rad/s."
-                .into();
-        }
-        // Measured on the flexible UR5 (tests/control/pose_law.rs): the position task's
-        // (8, 16) leaves 1.3 mm and 1.7 mrad at the end of a 3 s motion with these drivers
-        // (their velocity loop is slow: Ψ Ω of 10 V at stall and no-load speed).
-        spec.kp = vec![16.0; 6];
-        spec.ki = vec![64.0; 6];
-        if joints.len() > 6 {
-            spec.posture = Some((posture(&p, &joints), POSTURE_GAIN));
-            spec.controller_comment.extend([
-                format!(
-                    "{} joints for 6 task coordinates: the spare joints are drawn to the posture, rad",
-                    joints.len()
-                ),
-                "(the middle of each joint's URDF limits) at the rate posture_gain, 1/s, in the null"
-                    .into(),
-                "space of the pose Jacobian (DESIGN 3e).".into(),
-            ]);
-        }
+        pose_task(&mut spec, &p, &joints, opts);
     }
     frame_count(&p, &spec)?;
     let imported = Imported {
@@ -230,6 +197,45 @@ pub fn import(urdf: &Urdf, opts: &ImportOptions) -> Result<Imported, UrdfError> 
         });
     }
     Ok(imported)
+}
+
+/// A pose task (`--task pose`): the tip frame's comment, the task's gains, and for more than six
+/// joints the posture of the spare joints.
+fn pose_task(spec: &mut SpecDoc, p: &Plan<'_>, joints: &[usize], opts: &ImportOptions) {
+    // A pose task (issue 26): the tip is the frame, six task coordinates.
+    spec.pose = true;
+    spec.tip_comment = format!(
+        "The task: the pose (origin and rotation) of the frame of URDF link \"{}\"{}.",
+        p.urdf.robot.links[p.tip].name,
+        if opts.tip.is_none() {
+            ", the end of the longest chain (--tip LINK picks another)"
+        } else {
+            ""
+        }
+    );
+    if let Some(c) = spec.controller_comment.get_mut(1) {
+        *c = "1 for a rigid arm), one pole pair per deflection and the PI gains per task \
+              coordinate (x, y, z, then the rotation vector's three): (s + 8)^2, critically \
+              damped at 8 rad/s."
+            .into();
+    }
+    // Measured on the flexible UR5 (tests/control/pose_law.rs): the position task's
+    // (8, 16) leaves 1.3 mm and 1.7 mrad at the end of a 3 s motion with these drivers
+    // (their velocity loop is slow: Ψ Ω of 10 V at stall and no-load speed).
+    spec.kp = vec![16.0; 6];
+    spec.ki = vec![64.0; 6];
+    if joints.len() > 6 {
+        spec.posture = Some((posture(p, joints), POSTURE_GAIN));
+        spec.controller_comment.extend([
+            format!(
+                "{} joints for 6 task coordinates: the spare joints are drawn to the posture, rad",
+                joints.len()
+            ),
+            "(the middle of each joint's URDF limits) at the rate posture_gain, 1/s, in the null"
+                .into(),
+            "space of the pose Jacobian (DESIGN 3e).".into(),
+        ]);
+    }
 }
 
 /// The posture gain a redundant pose task is imported with, 1/s. Measured on the flexible
