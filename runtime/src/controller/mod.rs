@@ -99,6 +99,7 @@ use crate::{ControlInput, ControlModel, ControlTerms, ParamError};
 pub use self::full::FULL_EBAR_RATE_FILTER;
 pub use self::pose::{
     PoseCommand, PoseController, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState,
+    Posture,
 };
 pub use self::settings::{
     Ebar, FullLaw, GainLaw, Law, ObservedLaw, PaperLaw, Settings, SettingsBuilder, SettingsError,

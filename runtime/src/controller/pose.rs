@@ -20,16 +20,20 @@
 //! 4. ē of eq (18) with the slow joint acceleration `J⁺([p̈_r; α_r] − J̇q̇)`.
 //! 5. The full law's vibration command, designed afresh on the exact ZOH model of the fast
 //!    subsystem at (θ, 0) (`crate::fast`), `u_f = −(K1 χ1 + K2 χ2)`, χ2 = e − ē.
-//! 6. `V_refg = Ω ∘ J⁺ u`, `V_reff = Ω ∘ u_f`, the driver limit, conditional integration and
-//!    the integrator bound (`|Ω ∘ J⁺ [K_I,p z_p; J_r(φ) K_I,o z_o]|_∞ ≤ L`,
-//!    `|Ω ∘ K1 χ1|_∞ ≤ L`), as the point law's (module doc of [`crate::controller`], step 6).
+//! 6. `V_refg = Ω ∘ (J⁺ u + the posture term)`, `V_reff = Ω ∘ u_f`, the driver limit,
+//!    conditional integration and the integrator bound
+//!    (`|Ω ∘ J⁺ [K_I,p z_p; J_r(φ) K_I,o z_o]|_∞ ≤ L`, `|Ω ∘ K1 χ1|_∞ ≤ L`), as the point
+//!    law's (module doc of [`crate::controller`], step 6).
 //!
 //! `J⁺ = W⁻¹Jᵀ(J W⁻¹ Jᵀ)⁻¹` (the inverse for six joints), with `σ̂ = ‖(J W⁻¹ Jᵀ)⁻¹‖_F^(-½)`, a
 //! lower bound of the smallest singular value of `J W^(-½)`; below the threshold the tick
 //! fails with [`PoseError::NearSingular`] or takes the damped step
-//! `W⁻¹Jᵀ(J W⁻¹ Jᵀ + λ² I)⁻¹`. A redundant arm's null-space motion (a posture objective) is
-//! the next phase of issue 26: with more than six joints the law today takes the weighted
-//! minimum-velocity solution.
+//! `W⁻¹Jᵀ(J W⁻¹ Jᵀ + λ² I)⁻¹`. With more than six joints, [`PoseSettings::posture`] adds the
+//! spare joints' motion in the null space of J: `θ̇_g = J⁺ u + (I − J⁺J) k_0 W⁻¹ (θ_0 − θ)`,
+//! `V_refg = Ω ∘ θ̇_g` (the damped J⁺ in both terms where damped); without it the law takes the
+//! weighted minimum-velocity solution `J⁺ u`. The posture term has no integrator (the bound of
+//! step 6 is the task's), and ē's slow acceleration (step 4) is the task's: the posture's own
+//! acceleration, of order `k_0² |θ_0 − θ|`, is left out.
 
 use nalgebra::{Cholesky, Const, Matrix3, SMatrix, SVector, Vector3};
 
@@ -42,7 +46,7 @@ use crate::so3;
 use crate::{Measurement, PoseModel, Singular};
 
 pub use super::pose_signals::{
-    PoseCommand, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState,
+    PoseCommand, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState, Posture,
 };
 
 /// The pose terms of one tick (the outputs of [`PoseModel::pose_terms`]).
@@ -164,6 +168,20 @@ impl<const NR: usize> PoseInverse<NR> {
             regular,
             threshold: s.singularity_threshold,
         }
+    }
+
+    /// The posture's null-space motion `(I − J⁺J) k_0 W⁻¹ (θ_0 − θ)` (zero without a posture).
+    fn posture(
+        &self,
+        j: &SMatrix<f64, 6, NR>,
+        theta: &SVector<f64, NR>,
+        s: &PoseSettings<NR>,
+    ) -> Result<SVector<f64, NR>, PoseError> {
+        let Some(p) = &s.posture else {
+            return Ok(SVector::zeros());
+        };
+        let y = (p.theta - theta).component_div(&s.weights) * p.gain;
+        Ok(y - self.solve(&(j * y))?)
     }
 
     fn solve(&self, y: &SVector<f64, 6>) -> Result<SVector<f64, NR>, PoseError> {
@@ -292,7 +310,10 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
     }
 
     /// Set the integrators for a bumpless start at rest: `χ1 = 0` and `z` such that the
-    /// gross-motion command `Ω ∘ J⁺ [K_I,p z_p; K_I,o z_o]` (at zero error) is `v_hold`.
+    /// gross-motion command `Ω ∘ J⁺ [K_I,p z_p; K_I,o z_o]` (at zero error) is `v_hold`. With
+    /// more than six joints the integrators reach only the part of `Ω⁻¹ v_hold` in the range
+    /// of `J⁺`; the rest (gravity's share along the self-motion) is the posture term's to hold,
+    /// which at a start where `(I − J⁺J)(θ_0 − θ) = 0` begins at zero: the bump is that share.
     pub fn hold_at(
         &mut self,
         m: &Measurement<NR, NF>,
@@ -356,7 +377,9 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
             SVector::zeros()
         };
         let u = u - t.j_e * e_bar_rate;
-        let v_refg = s.omega.component_mul(&j.solve(&u)?);
+        let v_refg = s
+            .omega
+            .component_mul(&(j.solve(&u)? + j.posture(&t.j_theta, &m.theta, &s)?));
         let v_reff = s.omega.component_mul(&u_f);
         let c = self.finish(&v_refg, &v_reff, &error, &chi1_next, &jr, &j, &g.k1)?;
         self.e_bar = e_bar;
