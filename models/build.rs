@@ -44,6 +44,20 @@ fn main() -> Result<(), flebot_codegen::Error> {
     if std::env::var_os("CARGO_FEATURE_PEER_ARMS").is_some() {
         flebot_codegen::Config::new().compile_specs(&["ur5.toml", "panda.toml", "iiwa.toml"])?;
     }
+    // With `libm-twins`: FLEBOT II and the planar arm again, naming `crate::libm::runtime`
+    // (whose `math` is libm's) instead of the runtime: tests/libm_matches_std.rs.
+    if std::env::var_os("CARGO_FEATURE_LIBM_TWINS").is_some() {
+        let out = std::path::PathBuf::from(std::env::var_os("OUT_DIR").unwrap_or_default());
+        let dir = out.join("libm");
+        std::fs::create_dir_all(&dir).map_err(|source| flebot_codegen::Error::Io {
+            path: dir.clone(),
+            source,
+        })?;
+        flebot_codegen::Config::new()
+            .runtime_path("crate::libm::runtime")
+            .out_dir(dir)
+            .compile_specs(&["flebot2.toml", "planar2.toml"])?;
+    }
     // With `lagrange-peers`: arm6 derived the Lagrangian way (the reference its recursive
     // module is benchmarked against, benches/recursive.rs), in OUT_DIR/lagrange.
     if std::env::var_os("CARGO_FEATURE_LAGRANGE_PEERS").is_some() {

@@ -3,7 +3,8 @@
 //!
 //! Both sets are modules of their own: [`libm_fns`] is always compiled (libm is always a
 //! dependency), so that a build with `std` can check the no_std path against the std one
-//! without building the crate twice (see `tests/libm_matches_std.rs`).
+//! without building the crate twice (`flebot_models::libm`, generated code naming a runtime
+//! path whose `math` is [`libm_fns`]; `models/tests/libm_matches_std.rs`).
 
 /// The `std` implementations (only with the `std` feature).
 #[cfg(feature = "std")]

@@ -84,6 +84,30 @@ pub mod lagrange {
     }
 }
 
+/// FLEBOT II and the planar arm generated a second time with `libm`'s functions (the
+/// `libm-twins` feature, for `tests/libm_matches_std.rs`): the same code as [`crate::flebot2`]
+/// and [`crate::planar2`], byte for byte but for the runtime path they name (`rt`, this
+/// module's [`runtime`]), so that one `std` build compares the libm path of generated code
+/// with the std path and the interpreter. (That the runtime and the modules build without
+/// `std` at all is the firmware's build, `examples/firmware`.)
+#[cfg(feature = "libm-twins")]
+pub mod libm {
+    /// The runtime as the twins see it: everything of `flebot_runtime`, with `math` its
+    /// `libm` implementations whatever the `std` feature.
+    pub mod runtime {
+        pub use flebot_runtime::math::libm_fns as math;
+        pub use flebot_runtime::*;
+    }
+    /// [`crate::flebot2`] on libm.
+    pub mod flebot2 {
+        flebot_runtime::include_model!("libm/flebot2");
+    }
+    /// [`crate::planar2`] on libm.
+    pub mod planar2 {
+        flebot_runtime::include_model!("libm/planar2");
+    }
+}
+
 /// FLEBOT II with every parameter folded (the benchmarks' `generated`, and the reference of
 /// the run-time parameter tests).
 pub mod flebot2_folded {

@@ -1,13 +1,20 @@
 //! The no_std (libm) path of the generated code agrees with the std path to 1e-12 relative
 //! (normwise per output: see [`Stats::cmp`]).
 //!
-//! The generated modules call `flebot_runtime::math`, which is `std`'s functions with the
-//! runtime's `std` feature and `libm`'s without it. This test compares every generated
-//! function of every model against the IR interpreter (which runs on `std`'s f64 functions):
-//! bit-identical with `std` (as `tests/model/generated_vs_interpreter.rs` at the root asserts), and
-//! within 1e-12 with libm, which CI checks by running this test with the feature off:
+//! The generated modules call `rt::math`: `flebot_runtime::math` is `std`'s functions with the
+//! runtime's `std` feature and `libm`'s without it. `flebot_models::libm` (the `libm-twins`
+//! feature) holds FLEBOT II and the planar arm generated a second time naming a runtime path
+//! whose `math` is libm's (`crate::libm::runtime`), so that one std build has both paths of
+//! the same generated code. This test compares every generated function of both against the
+//! IR interpreter (which runs on `std`'s f64 functions): the std modules within 1e-12 (the
+//! planar arm's, whose parameters are all folded as the interpreter's, bit for bit; as
+//! `tests/model/generated_vs_interpreter.rs` at the root asserts for the folded modules) and
+//! the libm twins within 1e-12. It runs in the workspace's tests (`cargo test --workspace` turns the feature on), or:
 //!
-//!     cargo test -p flebot-models --no-default-features --test libm_matches_std
+//!     cargo test -p flebot-models --features libm-twins --test libm_matches_std
+//!
+//! That the runtime and flebot-models compile without `std` at all is checked by the
+//! firmware's build (`examples/firmware/ci.sh`, for thumbv7em-none-eabihf).
 
 use rand::rngs::SmallRng;
 use rand::{RngExt, SeedableRng};
@@ -117,12 +124,12 @@ macro_rules! fallible {
 }
 
 macro_rules! compare {
-    ($l:ident, $toml:expr) => {{
-        use flebot_models::$l as lm;
+    ($name:literal, $l:path, $toml:expr) => {{
+        use $l as lm;
         use lm as sm;
         const NR: usize = sm::N_R;
         const NF: usize = sm::N_F;
-        let spec = flebot_model_spec::load(stringify!($l), $toml).unwrap();
+        let spec = flebot_model_spec::load($name, $toml).unwrap();
         let model = flebot_codegen::derive(&spec, &Default::default()).unwrap();
         let ip = Interpreter::new(&model);
         let mut st = Stats::default();
@@ -192,26 +199,35 @@ macro_rules! compare {
     }};
 }
 
-/// Which math the generated code calls in this build.
-const PATH: &str = if cfg!(feature = "std") { "std" } else { "libm" };
-
+/// (Not bit for bit: the module keeps the payload `mp` at run time, the interpreter's model
+/// has it folded, and folding reassociates products of constants.)
 #[test]
-fn flebot2_libm_matches_std() {
-    eprintln!("generated code on the {PATH} path");
-    let st = compare!(flebot2, flebot_models::FLEBOT2_TOML);
+fn flebot2_std_matches_the_interpreter() {
+    let st = compare!("flebot2", flebot_models::flebot2, flebot_models::FLEBOT2_TOML);
     assert!(st.compared > 100_000);
 }
 
 #[test]
+fn flebot2_libm_matches_std() {
+    let st = compare!("flebot2", flebot_models::libm::flebot2, flebot_models::FLEBOT2_TOML);
+    assert!(st.compared > 100_000);
+}
+
+#[test]
+fn planar2_std_matches_the_interpreter() {
+    let st = compare!("planar2", flebot_models::planar2, flebot_models::PLANAR2_TOML);
+    assert!(st.compared > 10_000);
+    assert_eq!(st.differing, 0, "the std path is the interpreter's, bit for bit");
+}
+
+#[test]
 fn planar2_libm_matches_std() {
-    eprintln!("generated code on the {PATH} path");
-    let st = compare!(planar2, flebot_models::PLANAR2_TOML);
+    let st = compare!("planar2", flebot_models::libm::planar2, flebot_models::PLANAR2_TOML);
     assert!(st.compared > 10_000);
 }
 
 /// The comparison is not vacuous: the two math modules are different implementations (they
-/// disagree in the last bit somewhere), and this build's generated code calls the one its
-/// feature says.
+/// disagree in the last bit somewhere), the twins call libm's and the modules std's.
 #[test]
 fn the_two_paths_are_different_code() {
     let xs = (1..20_000).map(|i| i as f64 * 1.2345e-3);
@@ -222,14 +238,27 @@ fn the_two_paths_are_different_code() {
         .map(|i| i as f64 * 1.2345e-3)
         .find(|&x| x.sin() != libm::sin(x))
         .unwrap();
-    let want = if cfg!(feature = "std") {
-        x.sin()
-    } else {
-        libm::sin(x)
-    };
+    assert_eq!(
+        flebot_models::libm::runtime::math::sin(x).to_bits(),
+        libm::sin(x).to_bits(),
+        "the twins' path"
+    );
     assert_eq!(
         flebot_runtime::math::sin(x).to_bits(),
-        want.to_bits(),
-        "{PATH} path"
+        x.sin().to_bits(),
+        "the std path"
     );
+    // And a twin's output differs from its std module's somewhere: it does call libm.
+    let (mut a, mut b) = (
+        nalgebra::SMatrix::<f64, 3, 1>::zeros(),
+        nalgebra::SMatrix::<f64, 3, 1>::zeros(),
+    );
+    let differs = (1..2_000).any(|i| {
+        let th = nalgebra::SVector::<f64, 3>::from_fn(|k, _| (i * (k + 1)) as f64 * 1.7e-3);
+        let e = nalgebra::SVector::<f64, 4>::zeros();
+        flebot_models::flebot2::Model::default().tip_position(&th, &e, &mut a);
+        flebot_models::libm::flebot2::Model::default().tip_position(&th, &e, &mut b);
+        a != b
+    });
+    assert!(differs, "the libm twin computes what the std module does to the bit");
 }
