@@ -203,26 +203,45 @@ macro_rules! compare {
 /// has it folded, and folding reassociates products of constants.)
 #[test]
 fn flebot2_std_matches_the_interpreter() {
-    let st = compare!("flebot2", flebot_models::flebot2, flebot_models::FLEBOT2_TOML);
+    let st = compare!(
+        "flebot2",
+        flebot_models::flebot2,
+        flebot_models::FLEBOT2_TOML
+    );
     assert!(st.compared > 100_000);
 }
 
 #[test]
 fn flebot2_libm_matches_std() {
-    let st = compare!("flebot2", flebot_models::libm::flebot2, flebot_models::FLEBOT2_TOML);
+    let st = compare!(
+        "flebot2",
+        flebot_models::libm::flebot2,
+        flebot_models::FLEBOT2_TOML
+    );
     assert!(st.compared > 100_000);
 }
 
 #[test]
 fn planar2_std_matches_the_interpreter() {
-    let st = compare!("planar2", flebot_models::planar2, flebot_models::PLANAR2_TOML);
+    let st = compare!(
+        "planar2",
+        flebot_models::planar2,
+        flebot_models::PLANAR2_TOML
+    );
     assert!(st.compared > 10_000);
-    assert_eq!(st.differing, 0, "the std path is the interpreter's, bit for bit");
+    assert_eq!(
+        st.differing, 0,
+        "the std path is the interpreter's, bit for bit"
+    );
 }
 
 #[test]
 fn planar2_libm_matches_std() {
-    let st = compare!("planar2", flebot_models::libm::planar2, flebot_models::PLANAR2_TOML);
+    let st = compare!(
+        "planar2",
+        flebot_models::libm::planar2,
+        flebot_models::PLANAR2_TOML
+    );
     assert!(st.compared > 10_000);
 }
 
@@ -260,5 +279,8 @@ fn the_two_paths_are_different_code() {
         flebot_models::libm::flebot2::Model::default().tip_position(&th, &e, &mut b);
         a != b
     });
-    assert!(differs, "the libm twin computes what the std module does to the bit");
+    assert!(
+        differs,
+        "the libm twin computes what the std module does to the bit"
+    );
 }
