@@ -255,19 +255,7 @@ pub fn ur5_flex() -> &'static Ctx {
 
 /// The flexible UR5: its pose experiment's working region.
 pub fn ur5_flex_region() -> Region {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/experiments/ur5-flex-pose.toml"
-    ))
-    .unwrap();
-    let exp = flebot_model_spec::experiment::load("ur5-flex-pose.toml", &text).unwrap();
-    Region {
-        theta: exp.region.theta.clone(),
-        e_max: exp.region.e_max,
-        n_f: 2,
-        theta_dot_max: 2.0,
-        e_dot_max: 0.2,
-    }
+    experiment_region("ur5-flex-pose.toml", 2)
 }
 
 pub fn arm3_flex() -> &'static Ctx {
@@ -286,16 +274,19 @@ pub fn arm3_flex() -> &'static Ctx {
 
 /// The imported 3-joint arm with a flexible link: its experiment's working region.
 pub fn arm3_flex_region() -> Region {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/experiments/arm3-flex-trials.toml"
-    ))
-    .unwrap();
-    let exp = flebot_model_spec::experiment::load("arm3-flex-trials.toml", &text).unwrap();
+    experiment_region("arm3-flex-trials.toml", 2)
+}
+
+/// The working region of the shipped experiment `experiments/FILE` (its `[region]`), rates
+/// up to 2 rad/s and 0.2 m/s, for an arm of `n_f` deflections.
+fn experiment_region(file: &str, n_f: usize) -> Region {
+    let path = format!("{}/experiments/{file}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let exp = flebot_model_spec::experiment::load(file, &text).unwrap();
     Region {
         theta: exp.region.theta.clone(),
         e_max: exp.region.e_max,
-        n_f: 2,
+        n_f,
         theta_dot_max: 2.0,
         e_dot_max: 0.2,
     }
