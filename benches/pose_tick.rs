@@ -15,10 +15,9 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use flebot_runtime::controller::pose::PoseTerms;
 use flebot_runtime::controller::{PoseController, PoseReference, PoseSettings, PoseState, Posture};
 use flebot_runtime::{so3, Measurement};
-use nalgebra::{DMatrix, DVector, Matrix3, SVector, Vector3};
+use nalgebra::{DVector, Matrix3, SVector, Vector3};
 use rand::{RngExt, SeedableRng};
 
 #[path = "../tests/oracles/full_law.rs"]
@@ -27,7 +26,7 @@ mod full_law_oracle;
 #[path = "../tests/oracles/pose_law.rs"]
 mod pose_oracle;
 
-use pose_oracle::{OracleReference, OracleSettings, OracleTerms, PoseOracle};
+use pose_oracle::PoseOracle;
 
 /// The two ticks of one arm, in a module of their own.
 macro_rules! pose_bench {
@@ -74,23 +73,6 @@ macro_rules! pose_bench {
                     .collect()
             }
 
-            fn oracle_terms(model: &U, m: &Measurement<NR, NF>) -> OracleTerms {
-                let t = PoseTerms::at(model, m);
-                let d = |x: &[f64], r: usize, c: usize| DMatrix::from_column_slice(r, c, x);
-                OracleTerms {
-                    p: t.p,
-                    r: t.r,
-                    j: d(t.j_theta.as_slice(), 6, NR),
-                    j_e: d(t.j_e.as_slice(), 6, NF),
-                    m21: d(t.m21_0.as_slice(), NF, NR),
-                    m22: d(t.m22_0.as_slice(), NF, NF),
-                    k22: d(t.k22_0.as_slice(), NF, NF),
-                    g2: DVector::from_column_slice(t.g2_0.as_slice()),
-                    h2: DVector::from_column_slice(t.h2_0.as_slice()),
-                    bias: DVector::from_column_slice(t.bias.as_slice()),
-                }
-            }
-
             pub fn pose_tick(c: &mut Criterion) {
                 let cases = cases();
                 let model = U::default();
@@ -102,24 +84,7 @@ macro_rules! pose_bench {
                     gain: p.gain,
                 });
                 let mut ctl = PoseController::<U, NR, NF>::new(s).expect("controller");
-                let mut oracle = PoseOracle::new(
-                    OracleSettings {
-                        ts: s.ts,
-                        kp: s.kp.into(),
-                        ki: s.ki.into(),
-                        omega: s.omega.iter().copied().collect(),
-                        radius: s.radius,
-                        catch_up: s.catch_up,
-                        voltage_limit: s.voltage_limit,
-                        integrator_limit: s.integrator_limit,
-                        ebar_filter: flebot_runtime::controller::FULL_EBAR_RATE_FILTER,
-                        weights: s.weights.iter().copied().collect(),
-                        posture: s
-                            .posture
-                            .map(|p| (p.theta.iter().copied().collect(), p.gain)),
-                    },
-                    NF,
-                );
+                let mut oracle = PoseOracle::new(pose_oracle::settings_of(&s), NF);
                 let mut g = c.benchmark_group(GROUP);
                 let mut i = 0usize;
                 g.bench_function("generated", |b| {
@@ -136,15 +101,8 @@ macro_rules! pose_bench {
                         oracle.z = DVector::zeros(6);
                         oracle.chi1 = DVector::zeros(NF);
                         let (m, r) = &cases[i];
-                        let terms = oracle_terms(&model, black_box(m));
-                        let reference = OracleReference {
-                            p: r.p,
-                            p_dot: r.p_dot,
-                            p_ddot: r.p_ddot,
-                            r: r.r,
-                            omega: r.omega,
-                            alpha: r.alpha,
-                        };
+                        let terms = pose_oracle::terms_of(&model, black_box(m));
+                        let reference = pose_oracle::reference_of(r);
                         let theta = DVector::from_column_slice(m.theta.as_slice());
                         let e = DVector::from_column_slice(m.e.as_slice());
                         black_box(

@@ -15,7 +15,7 @@ use flebot_runtime::plant::{holding_voltage, static_deflection, Noise, Plant, Pl
 use flebot_runtime::so3;
 use nalgebra::{DMatrix, DVector, Matrix3, SVector, Vector3};
 
-use crate::pose_oracle::{OracleReference, OracleSettings, OracleTerms, PoseOracle};
+use crate::pose_oracle::{reference_of, terms_of, OracleSettings, PoseOracle};
 
 type U = flebot_models::ur5_flex::Model;
 const NR: usize = 6;
@@ -62,34 +62,6 @@ fn frame(
     let (mut p, mut r) = (SVector::<f64, 3>::zeros(), Matrix3::zeros());
     model.tip_frame(theta, e, &mut p, &mut r);
     (p, r)
-}
-
-fn oracle_terms(model: &U, m: &flebot_runtime::Measurement<NR, NF>) -> OracleTerms {
-    let t = flebot_runtime::controller::pose::PoseTerms::at(model, m);
-    let d = |x: &[f64], r: usize, c: usize| DMatrix::from_column_slice(r, c, x);
-    OracleTerms {
-        p: t.p,
-        r: t.r,
-        j: d(t.j_theta.as_slice(), 6, NR),
-        j_e: d(t.j_e.as_slice(), 6, NF),
-        m21: d(t.m21_0.as_slice(), NF, NR),
-        m22: d(t.m22_0.as_slice(), NF, NF),
-        k22: d(t.k22_0.as_slice(), NF, NF),
-        g2: DVector::from_column_slice(t.g2_0.as_slice()),
-        h2: DVector::from_column_slice(t.h2_0.as_slice()),
-        bias: DVector::from_column_slice(t.bias.as_slice()),
-    }
-}
-
-fn oracle_ref(r: &PoseReference) -> OracleReference {
-    OracleReference {
-        p: r.p,
-        p_dot: r.p_dot,
-        p_ddot: r.p_ddot,
-        r: r.r,
-        omega: r.omega,
-        alpha: r.alpha,
-    }
 }
 
 /// What one closed-loop run measured.
@@ -165,8 +137,8 @@ fn run(offset: (Vector3<f64>, Vector3<f64>), catch_up: f64) -> Run {
         let c = ctl.tick(&m, &r).unwrap_or_else(|e| panic!("t = {t}: {e}"));
         let o = oracle
             .tick(
-                &oracle_terms(&model, &m),
-                &oracle_ref(&r),
+                &terms_of(&model, &m),
+                &reference_of(&r),
                 &DVector::from_column_slice(m.theta.as_slice()),
                 &DVector::from_column_slice(m.e.as_slice()),
             )
@@ -325,7 +297,7 @@ fn ur5_flex_vibration_poles_are_the_designed_ones() {
         let t = flebot_runtime::controller::pose::PoseTerms::at(&model, &m);
         let z = flebot_runtime::fast::zoh(&t.m22_0, &t.k22_0, &t.m21_0, s.ts).unwrap();
         let g = flebot_runtime::fast::design(&z, s.radius, &s.omega).unwrap();
-        let o = oracle_terms(&model, &m);
+        let o = terms_of(&model, &m);
         let (ad, bd) = crate::full_law_oracle::full_law_zoh(&o.m22, &o.k22, &o.m21, s.ts).unwrap();
         let mut k = DMatrix::zeros(NR, 2 * NF);
         k.view_mut((0, 0), (NR, NF))

@@ -15,9 +15,9 @@ use flebot_runtime::controller::{
 };
 use flebot_runtime::plant::{holding_voltage, static_deflection, Noise, Plant, PlantSettings};
 use flebot_runtime::{so3, Measurement};
-use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{DVector, Matrix3, SMatrix, SVector, Vector3};
 
-use crate::pose_oracle::{OracleReference, OracleSettings, OracleTerms, PoseOracle};
+use crate::pose_oracle::{reference_of, settings_of, terms_of, PoseOracle};
 
 type P = flebot_models::panda_flex::Model;
 const NR: usize = 7;
@@ -80,44 +80,6 @@ fn frame(model: &P, th: &SVector<f64, NR>, e: &SVector<f64, NF>) -> (Vector3<f64
     (p, r)
 }
 
-fn oracle_terms(model: &P, m: &Measurement<NR, NF>) -> OracleTerms {
-    let t = flebot_runtime::controller::pose::PoseTerms::at(model, m);
-    let d = |x: &[f64], r: usize, c: usize| DMatrix::from_column_slice(r, c, x);
-    OracleTerms {
-        p: t.p,
-        r: t.r,
-        j: d(t.j_theta.as_slice(), 6, NR),
-        j_e: d(t.j_e.as_slice(), 6, NF),
-        m21: d(t.m21_0.as_slice(), NF, NR),
-        m22: d(t.m22_0.as_slice(), NF, NF),
-        k22: d(t.k22_0.as_slice(), NF, NF),
-        g2: DVector::from_column_slice(t.g2_0.as_slice()),
-        h2: DVector::from_column_slice(t.h2_0.as_slice()),
-        bias: DVector::from_column_slice(t.bias.as_slice()),
-    }
-}
-
-fn oracle_for(s: &PoseSettings<NR>) -> PoseOracle {
-    PoseOracle::new(
-        OracleSettings {
-            ts: s.ts,
-            kp: s.kp.into(),
-            ki: s.ki.into(),
-            omega: s.omega.iter().copied().collect(),
-            radius: s.radius,
-            catch_up: s.catch_up,
-            voltage_limit: s.voltage_limit,
-            integrator_limit: s.integrator_limit,
-            ebar_filter: flebot_runtime::controller::FULL_EBAR_RATE_FILTER,
-            weights: s.weights.iter().copied().collect(),
-            posture: s
-                .posture
-                .map(|p| (p.theta.iter().copied().collect(), p.gain)),
-        },
-        NF,
-    )
-}
-
 struct Run {
     oracle: f64,
     /// At the end of the motion: mm (x, y, z), then mrad.
@@ -150,7 +112,7 @@ fn run(posture: bool, check: bool) -> Run {
     let (p0, r0) = frame(&model, &th0, &e0);
     let m0 = plant.measure();
     ctl.hold_at(&m0, &v_hold).unwrap();
-    let mut oracle = oracle_for(&s);
+    let mut oracle = PoseOracle::new(settings_of(&s), NF);
     oracle.z = DVector::from_column_slice(ctl.state().z.as_slice());
     let mut out = Run {
         oracle: 0.0,
@@ -169,15 +131,8 @@ fn run(posture: bool, check: bool) -> Run {
         if check {
             let o = oracle
                 .tick(
-                    &oracle_terms(&model, &m),
-                    &OracleReference {
-                        p: r.p,
-                        p_dot: r.p_dot,
-                        p_ddot: r.p_ddot,
-                        r: r.r,
-                        omega: r.omega,
-                        alpha: r.alpha,
-                    },
+                    &terms_of(&model, &m),
+                    &reference_of(&r),
                     &DVector::from_column_slice(m.theta.as_slice()),
                     &DVector::from_column_slice(m.e.as_slice()),
                 )

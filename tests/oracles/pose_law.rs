@@ -76,6 +76,64 @@ pub struct OracleCommand {
     pub error: DVector<f64>,
 }
 
+/// The oracle's inputs from the runtime's types (data only: no code of the law is shared):
+/// the generated `pose_terms` at a measured state, as heap matrices.
+pub fn terms_of<A, const NR: usize, const NF: usize>(
+    model: &A,
+    m: &flebot_runtime::Measurement<NR, NF>,
+) -> OracleTerms
+where
+    A: flebot_runtime::PoseModel<NR, NF>,
+{
+    let t = flebot_runtime::controller::pose::PoseTerms::at(model, m);
+    let d = |x: &[f64], r: usize, c: usize| DMatrix::from_column_slice(r, c, x);
+    OracleTerms {
+        p: t.p,
+        r: t.r,
+        j: d(t.j_theta.as_slice(), 6, NR),
+        j_e: d(t.j_e.as_slice(), 6, NF),
+        m21: d(t.m21_0.as_slice(), NF, NR),
+        m22: d(t.m22_0.as_slice(), NF, NF),
+        k22: d(t.k22_0.as_slice(), NF, NF),
+        g2: DVector::from_column_slice(t.g2_0.as_slice()),
+        h2: DVector::from_column_slice(t.h2_0.as_slice()),
+        bias: DVector::from_column_slice(t.bias.as_slice()),
+    }
+}
+
+/// The oracle's reference from the runtime's.
+pub fn reference_of(r: &flebot_runtime::controller::PoseReference) -> OracleReference {
+    OracleReference {
+        p: r.p,
+        p_dot: r.p_dot,
+        p_ddot: r.p_ddot,
+        r: r.r,
+        omega: r.omega,
+        alpha: r.alpha,
+    }
+}
+
+/// The oracle's settings from the runtime's (its weights and posture included).
+pub fn settings_of<const NR: usize>(
+    s: &flebot_runtime::controller::PoseSettings<NR>,
+) -> OracleSettings {
+    OracleSettings {
+        ts: s.ts,
+        kp: s.kp.into(),
+        ki: s.ki.into(),
+        omega: s.omega.iter().copied().collect(),
+        radius: s.radius,
+        catch_up: s.catch_up,
+        voltage_limit: s.voltage_limit,
+        integrator_limit: s.integrator_limit,
+        ebar_filter: flebot_runtime::controller::FULL_EBAR_RATE_FILTER,
+        weights: s.weights.iter().copied().collect(),
+        posture: s
+            .posture
+            .map(|p| (p.theta.iter().copied().collect(), p.gain)),
+    }
+}
+
 /// The rotation vector of `r` from its unit quaternion: `2 atan2(|v|, w) v / |v|`.
 pub fn log_quaternion(r: &Matrix3<f64>) -> Vector3<f64> {
     let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
