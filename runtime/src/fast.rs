@@ -184,12 +184,23 @@ impl<const N: usize> Blocks<N> {
         }
     }
     /// Largest |entry|.
+    ///
+    /// A NaN entry is skipped, as nalgebra's `amax` skips it (callers check finiteness
+    /// apart). Written as a compare-and-select rather than four `amax` folds of `f64::max`
+    /// (whose NaN rule costs three instructions an entry): the same value, and a tenth of
+    /// the full law's tick was these folds in the Smith doubling (callgrind,
+    /// `examples/tick_once full_law`).
     pub fn amax(&self) -> f64 {
-        self.a
-            .amax()
-            .max(self.b.amax())
-            .max(self.c.amax())
-            .max(self.d.amax())
+        let mut m = 0.0f64;
+        for block in [&self.a, &self.b, &self.c, &self.d] {
+            for x in block.iter() {
+                let a = x.abs();
+                if a > m {
+                    m = a;
+                }
+            }
+        }
+        m
     }
     /// Every entry finite.
     #[inline]
