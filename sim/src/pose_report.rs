@@ -173,7 +173,11 @@ pub fn pose_trials_table<const NR: usize, const NF: usize>(
     let mut row = |label: &str, f: &dyn Fn(&PoseTrial<NR, NF>) -> String| {
         let _ = write!(out, "{label:LABEL$}");
         for tr in trials {
-            let _ = write!(out, "{:CELL$}", f(tr));
+            // A cell wider than the column (seven joints' voltages) keeps two spaces before
+            // the next.
+            let cell = f(tr);
+            let width = CELL.max(cell.chars().count() + 2);
+            let _ = write!(out, "{cell:width$}");
         }
         out.push('\n');
     };
