@@ -512,6 +512,19 @@ macro_rules! simulate_pose_embedded {
 
 flebot_models::pose_arms!(simulate_pose_embedded);
 
+/// `--out DIR`, before the run rather than after it: the directory must exist (or be made)
+/// and be writable.
+fn check_out_dir(a: &SimulateArgs) -> Result<(), Fail> {
+    let Some(dir) = &a.out else { return Ok(()) };
+    std::fs::create_dir_all(dir)
+        .map_err(|e| Fail::Usage(format!("--out {}: {e}", dir.display())))?;
+    // A name of our own, created with O_EXCL: never a file (or a link) someone else made.
+    let probe = dir.join(format!(".flebot-write-test-{}", std::process::id()));
+    std::fs::File::create_new(&probe)
+        .and_then(|_| std::fs::remove_file(&probe))
+        .map_err(|e| Fail::Usage(format!("--out {}: cannot write there: {e}", dir.display())))
+}
+
 /// `flebot simulate` on a pose-task arm: the pose law (the full law's options) on the
 /// experiment's trials, the errors per axis in mm and mrad.
 fn simulate_pose_arm<A, const NR: usize, const NF: usize>(
@@ -543,9 +556,6 @@ where
     if a.suite {
         return refuse("--suite", "the suite's ablations are the point law's");
     }
-    if a.out.is_some() {
-        return refuse("--out", "no CSV or figures for a pose task yet: --json");
-    }
     // The pose law has no payload estimate (yet).
     let opts = sim::Options {
         law: sim::Law::Full,
@@ -568,6 +578,7 @@ where
         }
     }
     work.check(a.max_work).map_err(Fail::Usage)?;
+    check_out_dir(a)?;
     let trials = sim::run_pose_arm::<A, NR, NF>(setup, &opts)?;
     let map = if a.sweep {
         Some(sweep_with(a, setup, 1, &|done| {
@@ -576,6 +587,14 @@ where
     } else {
         None
     };
+    if let Some(dir) = &a.out {
+        let files = sim::write_pose_outputs(setup, dir, &opts, &trials, map.as_ref())?;
+        note(&format!(
+            "wrote {} files to {}\n",
+            files.len(),
+            dir.display()
+        ));
+    }
     if a.json {
         let mut report = sim::pose_report_json(setup, &opts, &trials);
         if let (Some(m), Some(o)) = (&map, report.as_object_mut()) {
@@ -660,18 +679,7 @@ where
     work::<NR, NF>(a, setup, &opts)
         .check(a.max_work)
         .map_err(Fail::Usage)?;
-    if let Some(dir) = &a.out {
-        // Before the run, not after it: the directory must exist (or be made) and be writable.
-        std::fs::create_dir_all(dir)
-            .map_err(|e| Fail::Usage(format!("--out {}: {e}", dir.display())))?;
-        // A name of our own, created with O_EXCL: never a file (or a link) someone else made.
-        let probe = dir.join(format!(".flebot-write-test-{}", std::process::id()));
-        std::fs::File::create_new(&probe)
-            .and_then(|_| std::fs::remove_file(&probe))
-            .map_err(|e| {
-                Fail::Usage(format!("--out {}: cannot write there: {e}", dir.display()))
-            })?;
-    }
+    check_out_dir(a)?;
     let trials = sim::run_arm::<A, NR, NF>(setup, &opts)?;
     let mut runs = vec![(opts.clone(), trials.clone())];
     let others: &[sim::Law] = match a.law {

@@ -63,7 +63,7 @@ pub fn csv<const NR: usize, const NF: usize>(setup: &Setup, t: &Trial<NR, NF>) -
 }
 
 /// A line of a figure.
-struct Line {
+pub(super) struct Line {
     label: String,
     points: Vec<(f64, f64)>,
     /// The desired path / reference: dashed.
@@ -100,7 +100,7 @@ fn bounds(lines: &[Line]) -> ((f64, f64), (f64, f64)) {
     ((x0, if x1 > x0 { x1 } else { x0 + 1.0 }), pad(y0, y1))
 }
 
-fn figure(
+pub(super) fn figure(
     title: &str,
     x_label: &str,
     y_label: &str,
@@ -138,10 +138,15 @@ fn figure(
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(|e| e.to_string())?;
+        // (Seven for a seven-joint arm's voltages; the first three as before.)
         let colors = [
             RGBColor(31, 119, 180),
             RGBColor(214, 39, 40),
             RGBColor(44, 160, 44),
+            RGBColor(255, 127, 14),
+            RGBColor(148, 103, 189),
+            RGBColor(140, 86, 75),
+            RGBColor(227, 119, 194),
         ];
         for (i, l) in lines.iter().enumerate() {
             let color = if l.dashed {
@@ -347,16 +352,16 @@ pub fn sweep_figure<const NR: usize, const NF: usize>(
     Ok(Some(svg))
 }
 
-fn html_escape(s: &str) -> String {
+pub(super) fn html_escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
 }
 
 /// (file name, caption) of a figure written.
-struct Fig {
-    file: String,
-    caption: String,
+pub(super) struct Fig {
+    pub(super) file: String,
+    pub(super) caption: String,
 }
 
 /// A figure of a trial before it is drawn.
@@ -373,7 +378,7 @@ struct Plot {
     equal: bool,
 }
 
-fn line(label: &str, points: Vec<(f64, f64)>, dashed: bool) -> Line {
+pub(super) fn line(label: &str, points: Vec<(f64, f64)>, dashed: bool) -> Line {
     Line {
         label: label.into(),
         points,
@@ -597,7 +602,7 @@ pub fn write_outputs<const NR: usize, const NF: usize>(
 }
 
 /// The robustness map's section of `index.html`, its two heat maps written into `dir`.
-fn map_section(
+pub(super) fn map_section(
     setup: &Setup,
     dir: &Path,
     map: &RobustnessMap,

@@ -1,16 +1,18 @@
 //! `flebot simulate`: the simulation library ([`flebot_sim`], re-exported whole) with what
 //! the command adds: the FLEBOT II trials embedded ([`flebot2`], [`run`], [`suite`]) and the
-//! CSV, SVG and HTML outputs ([`figures`], [`map_figures`], on plotters).
+//! CSV, SVG and HTML outputs ([`figures`], [`map_figures`], [`pose_figures`], on plotters).
 
 pub use flebot_sim::*;
 
 pub mod figures;
 pub mod map_figures;
+pub mod pose_figures;
 
 pub use figures::{
     csv, sweep_figure, write_atomic, write_outputs, write_outputs_with_map, SWEEP_FIGURE,
 };
 pub use map_figures::{map_figure, MapKind, MAP_ERROR_FIGURE, MAP_STABILITY_FIGURE};
+pub use pose_figures::{pose_csv, write_pose_outputs};
 
 use std::sync::OnceLock;
 
