@@ -3,7 +3,8 @@
 //! binary, with sensor noise at the experiment's levels, against the targets read from
 //! `--json`: within 0.5 mm and 1 mrad of the path's end on every axis, within 5 mm and 10 mrad
 //! along it after the catch-up, the residual vibration under 0.05 mm; and the orientation
-//! path's bad input as typed errors naming the file and the key.
+//! path's bad input as typed errors naming the file and the key; `--out`'s CSV and figures
+//! against the same run's report.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -34,10 +35,23 @@ fn numbers(v: &serde_json::Value) -> Vec<f64> {
 #[test]
 fn ur5_flex_tracks_its_6d_path_with_noise_within_the_targets() {
     let t0 = std::time::Instant::now();
-    let o = flebot(&["simulate", "--experiment", EXPERIMENT, "--noise", "--json"]);
+    // With --out: the same run's CSV and figures, checked against its JSON below.
+    let dir = std::env::temp_dir().join(format!("flebot-pose-out-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let o = flebot(&[
+        "simulate",
+        "--experiment",
+        EXPERIMENT,
+        "--noise",
+        "--json",
+        "--out",
+        dir.to_str().expect("a UTF-8 temporary directory"),
+    ]);
     let took = t0.elapsed();
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    outputs_agree_with_the_report(&dir, &v);
+    let _ = std::fs::remove_dir_all(&dir);
     assert_eq!(v["task"], "pose");
     assert_eq!(v["arm"], "ur5_flex");
     assert!(
@@ -81,6 +95,64 @@ fn ur5_flex_tracks_its_6d_path_with_noise_within_the_targets() {
         "trial 2 starts at {r2:?}, not at the last keyframe {last:?}"
     );
     eprintln!("ur5-flex-pose.toml, both trials with noise: {took:?}");
+}
+
+/// `--out`'s files against the run's `--json`: per trial a CSV (t, p, p_d, φ, the deflections
+/// and ē, the joints, the commands) whose row at T gives the final errors the report prints and
+/// whose first row is the start, its figures, and `index.html` naming every figure.
+fn outputs_agree_with_the_report(dir: &std::path::Path, v: &serde_json::Value) {
+    let (nr, nf) = (6, 2);
+    let index = std::fs::read_to_string(dir.join("index.html")).expect("index.html");
+    for (i, t) in v["trials"].as_array().expect("trials").iter().enumerate() {
+        let csv = std::fs::read_to_string(dir.join(format!("trial{}.csv", i + 1))).expect("csv");
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+        assert_eq!(header.len(), 1 + 9 + 2 * nf + 2 * nr, "{header:?}");
+        assert_eq!(&header[..4], ["t", "p_x", "p_y", "p_z"]);
+        assert_eq!(header[7], "phi_x");
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| l.split(',').map(|x| x.parse().expect("a number")).collect())
+            .collect();
+        assert!(rows
+            .iter()
+            .all(|r| r.len() == header.len() && r.iter().all(|x| x.is_finite())));
+        let start = numbers(&t["start"]["p_m"]);
+        assert!(
+            (0..3).all(|k| (rows[0][1 + k] - start[k]).abs() < 1e-6),
+            "{start:?}"
+        );
+        let t_end = numbers(&t["window_s"])[1];
+        let end = rows
+            .iter()
+            .find(|r| r[0] >= t_end - 1e-9)
+            .expect("a row at T");
+        let (fp, fo) = (
+            numbers(&t["final_error_mm"]),
+            numbers(&t["final_error_mrad"]),
+        );
+        for k in 0..3 {
+            let (ep, eo) = ((end[4 + k] - end[1 + k]) * 1e3, end[7 + k] * 1e3);
+            assert!(
+                (ep - fp[k]).abs() < 1e-4,
+                "axis {k}: CSV {ep} mm, report {}",
+                fp[k]
+            );
+            assert!(
+                (eo - fo[k]).abs() < 1e-4,
+                "axis {k}: CSV {eo} mrad, report {}",
+                fo[k]
+            );
+        }
+        for stem in ["tracking_x", "error_z", "orientation_error", "voltages"] {
+            let file = format!("trial{}_{stem}.svg", i + 1);
+            let svg = std::fs::read_to_string(dir.join(&file)).expect("a figure");
+            assert!(
+                svg.starts_with("<svg") && svg.contains("<polyline"),
+                "{file}"
+            );
+            assert!(index.contains(&file), "index.html does not show {file}");
+        }
+    }
 }
 
 /// The experiment file with `from` replaced by `to`, written to a scratch file.
