@@ -44,7 +44,6 @@ pub fn csv<const NR: usize, const NF: usize>(setup: &Setup, t: &Trial<NR, NF>) -
     }
     out.push('\n');
     for s in &t.series {
-        let _ = write!(out, "{}", s.t);
         let vals =
             s.p.iter()
                 .chain(s.p_d.iter())
@@ -54,12 +53,18 @@ pub fn csv<const NR: usize, const NF: usize>(setup: &Setup, t: &Trial<NR, NF>) -
                 .chain(s.theta_dot.iter())
                 .chain(s.theta_ddot.iter())
                 .chain(s.v_ref.iter());
-        for v in vals {
-            let _ = write!(out, ",{v:e}");
-        }
-        out.push('\n');
+        csv_row(&mut out, s.t, vals);
     }
     out
+}
+
+/// One CSV row: the time, then the values in `e` notation.
+pub(super) fn csv_row<'a>(out: &mut String, t: f64, vals: impl Iterator<Item = &'a f64>) {
+    let _ = write!(out, "{t}");
+    for v in vals {
+        let _ = write!(out, ",{v:e}");
+    }
+    out.push('\n');
 }
 
 /// A line of a figure.
@@ -570,24 +575,46 @@ fn trial_sections<const NR: usize, const NF: usize>(
         write_atomic(&path, csv(setup, t).as_bytes())?;
         written.push(path);
         let figs = trial_figures(setup, dir, t, i)?;
-        let _ = writeln!(
-            sections,
-            "<h2>{}</h2>\n<p>Time series: <a href=\"{file}\">{file}</a></p>\n<div class=\"figs\">",
-            html_escape(&t.name)
-        );
-        for f in &figs {
-            let _ = writeln!(
-                sections,
-                "<figure><img src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>",
-                f.file,
-                html_escape(&f.caption),
-                html_escape(&f.caption)
-            );
-            written.push(dir.join(&f.file));
-        }
-        sections.push_str("</div>\n");
+        written.extend(figs.iter().map(|f| dir.join(&f.file)));
+        sections.push_str(&trial_section(&t.name, &file, &figs));
     }
     Ok(sections)
+}
+
+/// A trial's section of `index.html`: its name, its CSV's link and its figures.
+pub(super) fn trial_section(name: &str, csv_file: &str, figs: &[Fig]) -> String {
+    let mut html = String::new();
+    let _ = writeln!(
+        html,
+        "<h2>{}</h2>\n<p>Time series: <a href=\"{csv_file}\">{csv_file}</a></p>\n<div class=\"figs\">",
+        html_escape(name)
+    );
+    for f in figs {
+        let _ = writeln!(
+            html,
+            "<figure><img src=\"{}\" alt=\"{}\"><figcaption>{}</figcaption></figure>",
+            f.file,
+            html_escape(&f.caption),
+            html_escape(&f.caption)
+        );
+    }
+    html.push_str("</div>\n");
+    html
+}
+
+/// The start of `index.html`: its style, the experiment's name, the run's description (when
+/// given) and the results table.
+pub(super) fn page_head(name: &str, describe: Option<&str>, table: &str) -> String {
+    let name = html_escape(name);
+    let describe = describe.map_or(String::new(), |d| format!("<p>{}</p>\n", html_escape(d)));
+    format!(
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{name} simulation</title>\n\
+         <style>body{{font-family:sans-serif;margin:2em}} pre{{background:#f6f6f6;padding:1em;overflow-x:auto}} \
+         .figs{{display:flex;flex-wrap:wrap;gap:8px}} figure{{margin:0;width:640px}} img{{width:640px}} \
+         figcaption{{font-size:0.85em;color:#444}}</style></head><body>\n\
+         <h1>{name} closed-loop simulation</h1>\n{describe}<h2>Results</h2>\n<pre>{}</pre>\n",
+        html_escape(table)
+    )
 }
 
 /// Write per-trial CSV, the SVG figures and `index.html` into `dir`.
@@ -652,19 +679,10 @@ pub fn write_outputs_with_map<const NR: usize, const NF: usize>(
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut written = Vec::new();
     let sections = trial_sections(setup, dir, trials, &mut written)?;
-    let name = &setup.experiment.name;
-    let mut html = String::new();
-    let _ = write!(
-        html,
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{} simulation</title>\n\
-         <style>body{{font-family:sans-serif;margin:2em}} pre{{background:#f6f6f6;padding:1em;overflow-x:auto}} \
-         .figs{{display:flex;flex-wrap:wrap;gap:8px}} figure{{margin:0;width:640px}} img{{width:640px}} \
-         figcaption{{font-size:0.85em;color:#444}}</style></head><body>\n\
-         <h1>{} closed-loop simulation</h1>\n<p>{}</p>\n<h2>Results</h2>\n<pre>{}</pre>\n",
-        html_escape(name),
-        html_escape(name),
-        html_escape(&opts.describe(setup)),
-        html_escape(&trials_table(setup, opts, trials))
+    let mut html = page_head(
+        &setup.experiment.name,
+        Some(&opts.describe(setup)),
+        &trials_table(setup, opts, trials),
     );
     if !ablations.is_empty() {
         let _ = write!(

@@ -7,7 +7,9 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::figures::{figure, html_escape, line, map_section, write_atomic, Fig, Line};
+use super::figures::{
+    csv_row, figure, line, map_section, page_head, trial_section, write_atomic, Fig, Line,
+};
 use flebot_sim::pose::PoseTrial;
 use flebot_sim::robustness::RobustnessMap;
 use flebot_sim::{pose_trials_table, Options, Setup};
@@ -37,7 +39,6 @@ pub fn pose_csv<const NR: usize, const NF: usize>(setup: &Setup, t: &PoseTrial<N
     }
     out.push('\n');
     for s in &t.series {
-        let _ = write!(out, "{}", s.t);
         let vals =
             s.p.iter()
                 .chain(s.p_d.iter())
@@ -46,10 +47,7 @@ pub fn pose_csv<const NR: usize, const NF: usize>(setup: &Setup, t: &PoseTrial<N
                 .chain(s.e_bar.iter())
                 .chain(s.theta.iter())
                 .chain(s.v_ref.iter());
-        for v in vals {
-            let _ = write!(out, ",{v:e}");
-        }
-        out.push('\n');
+        csv_row(&mut out, s.t, vals);
     }
     out
 }
@@ -150,20 +148,7 @@ fn pose_sections<const NR: usize, const NF: usize>(
                 caption: title,
             });
         }
-        let _ = writeln!(
-            sections,
-            "<h2>{}</h2>\n<p>Time series: <a href=\"{file}\">{file}</a></p>\n<div class=\"figs\">",
-            html_escape(&t.name)
-        );
-        for f in &figs {
-            let c = html_escape(&f.caption);
-            let _ = writeln!(
-                sections,
-                "<figure><img src=\"{}\" alt=\"{c}\"><figcaption>{c}</figcaption></figure>",
-                f.file
-            );
-        }
-        sections.push_str("</div>\n");
+        sections.push_str(&trial_section(&t.name, &file, &figs));
     }
     Ok(sections)
 }
@@ -180,16 +165,10 @@ pub fn write_pose_outputs<const NR: usize, const NF: usize>(
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut written = Vec::new();
     let sections = pose_sections(setup, dir, trials, &mut written)?;
-    let name = html_escape(&setup.experiment.name);
-    let mut html = String::new();
-    let _ = write!(
-        html,
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{name} simulation</title>\n\
-         <style>body{{font-family:sans-serif;margin:2em}} pre{{background:#f6f6f6;padding:1em;overflow-x:auto}} \
-         .figs{{display:flex;flex-wrap:wrap;gap:8px}} figure{{margin:0;width:640px}} img{{width:640px}} \
-         figcaption{{font-size:0.85em;color:#444}}</style></head><body>\n\
-         <h1>{name} closed-loop simulation</h1>\n<h2>Results</h2>\n<pre>{}</pre>\n",
-        html_escape(&pose_trials_table(setup, opts, trials))
+    let mut html = page_head(
+        &setup.experiment.name,
+        None,
+        &pose_trials_table(setup, opts, trials),
     );
     if let Some(map) = map {
         html.push_str(&map_section(setup, dir, map, &mut written)?);
