@@ -556,10 +556,8 @@ where
     if a.suite {
         return refuse("--suite", "the suite's ablations are the point law's");
     }
-    // The pose law has no payload estimate (yet).
     let opts = sim::Options {
         law: sim::Law::Full,
-        estimate_payload: false,
         ..sim_options(a, setup)?
     };
     opts.validate::<A, NR, NF>(setup).map_err(Fail::Usage)?;

@@ -2,6 +2,7 @@
 //! one line that describes them.
 
 use flebot_runtime::controller::{Ebar, GainLaw, SlowAcceleration};
+use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstimator};
 use flebot_runtime::plant::{Integrator, Noise, PlantSettings};
 use flebot_runtime::ArmModel;
 
@@ -371,4 +372,31 @@ pub fn model_with_payload<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>
         m.set_param(&p.parameter, payload)?;
     }
     Ok(m)
+}
+
+/// The payload estimator of a full law (`estimate_payload` and the experiment's `[payload]`;
+/// `None` otherwise) on the model `model` ticking every `ts`: it learns the experiment's
+/// payload parameter, starting from what the controller believes (`controller_payload`).
+pub fn payload_estimator<A: ArmModel<NR, NF>, const NR: usize, const NF: usize>(
+    setup: &Setup,
+    opts: &Options,
+    ts: f64,
+    model: &A,
+) -> Result<Option<PayloadEstimator<NR, NF>>, String> {
+    let (true, Some(p)) = (opts.estimate_payload, setup.experiment.payload.as_ref()) else {
+        return Ok(None);
+    };
+    let name = parameter_name::<A, NR, NF>(&p.parameter).ok_or_else(|| {
+        format!(
+            "[payload] parameter `{}` is not a run-time parameter",
+            p.parameter
+        )
+    })?;
+    let est = EstimatorSettings {
+        initial: opts.controller_payload,
+        ..EstimatorSettings::new(name, ts)
+    };
+    PayloadEstimator::new(model, est)
+        .map(Some)
+        .map_err(|e| format!("payload estimator: {} ({e})", e.setting()))
 }

@@ -23,7 +23,7 @@ use flebot_runtime::{so3, Measurement, PoseModel, Singular};
 use nalgebra::{Cholesky, Const, Matrix3, Quaternion, SMatrix, SVector, UnitQuaternion, Vector3};
 
 use crate::metrics::RESIDUAL_WINDOW;
-use crate::options::model_with_payload;
+use crate::options::{model_with_payload, payload_estimator};
 use crate::{Law, Options, Setup};
 
 /// An orientation path compiled: the keyframes' rotations, the knots, and per segment its
@@ -318,6 +318,8 @@ pub struct PoseTrial<const NR: usize, const NF: usize> {
     pub r0: Vector3<f64>,
     /// None when the trial did not reach its end.
     pub metrics: Option<PoseMetrics<NR, NF>>,
+    /// The controller's payload estimate at the trial's end, kg (when it learns one).
+    pub payload_estimate: Option<f64>,
     /// Time series (when recorded).
     pub series: Vec<PoseSample<NR, NF>>,
 }
@@ -359,7 +361,10 @@ pub fn pose_controller<A: PoseModel<NR, NF>, const NR: usize, const NF: usize>(
     };
     let model = model_with_payload::<A, NR, NF>(setup, opts.controller_payload)
         .map_err(|e| format!("--controller-payload: {e}"))?;
-    PoseController::with_model(model, s).map_err(bad)
+    let mut ctl = PoseController::with_model(model, s).map_err(bad)?;
+    // The full law's payload estimate, as a point task's (`estimate_payload`, `[payload]`).
+    ctl.set_estimator(payload_estimator(setup, opts, s.ts, ctl.model())?);
+    Ok(ctl)
 }
 
 /// The experiment's trials on the pose-task arm `A` with `opts` (the full law's options:
@@ -384,12 +389,7 @@ pub fn run_pose_arm<A: PoseModel<NR, NF>, const NR: usize, const NF: usize>(
             setup.experiment.source.name
         ));
     }
-    // No payload estimate for the pose law (yet): its range does not apply.
-    Options {
-        estimate_payload: false,
-        ..opts.clone()
-    }
-    .validate::<A, NR, NF>(setup)?;
+    opts.validate::<A, NR, NF>(setup)?;
     setup.check_path_at_ticks(opts.t_motion, opts.ts)?;
     check_time_law_at_ticks(setup, opts)?;
     let model = model_with_payload::<A, NR, NF>(setup, opts.plant_payload)
@@ -433,6 +433,7 @@ pub fn run_pose_arm<A: PoseModel<NR, NF>, const NR: usize, const NF: usize>(
                 p0: Vector3::from_element(f64::NAN),
                 r0: Vector3::from_element(f64::NAN),
                 metrics: None,
+                payload_estimate: None,
                 series: Vec::new(),
             },
             None => run_pose_trial(setup, &name, &mut plant, &mut ctl, opts),
@@ -537,6 +538,7 @@ fn run_pose_trial<A: PoseModel<NR, NF>, const NR: usize, const NF: usize>(
         p0,
         r0: so3::log(&r0),
         metrics,
+        payload_estimate: ctl.estimator().map(|e| e.estimate()),
         series: if opts.record { series } else { Vec::new() },
     }
 }

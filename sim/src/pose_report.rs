@@ -113,6 +113,9 @@ pub fn pose_trial_json<const NR: usize, const NF: usize>(
             .map_or(Value::Null, |r| named(r, 5))
     });
     put("max_vref_V", &|m| arr(&m.max_vref_v, 3));
+    if let Some(est) = t.payload_estimate {
+        map.insert("payload_estimate_kg".into(), round(est, 5));
+    }
     o
 }
 
@@ -228,5 +231,16 @@ pub fn pose_trials_table<const NR: usize, const NF: usize>(
         "max |V_ref| V",
         &metric::<NR, NF>(&|m| fmt_v(&m.max_vref_v, 2)),
     );
+    if trials.iter().any(|t| t.payload_estimate.is_some()) {
+        let name = setup
+            .experiment
+            .payload
+            .as_ref()
+            .map_or("", |p| &p.parameter);
+        row(&format!("payload estimate {name} (kg)"), &|tr| {
+            tr.payload_estimate
+                .map_or("-".into(), |v| format!("{v:.4}"))
+        });
+    }
     out
 }

@@ -32,11 +32,7 @@ pub fn sweep_pose_arm<A: PoseModel<NR, NF>, const NR: usize, const NF: usize>(
         .map(|p| crate::point_options(setup, base, p))
         .collect();
     for (p, o) in points.iter().zip(&opts) {
-        let unestimated = Options {
-            estimate_payload: false,
-            ..o.clone()
-        };
-        unestimated.validate::<A, NR, NF>(setup).map_err(|e| {
+        o.validate::<A, NR, NF>(setup).map_err(|e| {
             format!(
                 "--sweep: the point (payload {} kg, stiffness error {}, noise x{}, Ts x{}): {e}",
                 p.plant_payload, p.stiffness_error, p.noise, p.ts_factor

@@ -2,7 +2,6 @@
 //! arm, tick by tick along the experiment's desired path, trial after trial.
 
 use flebot_runtime::controller::{Controller, FullLaw, Law, PaperLaw, Reference, SettingsBuilder};
-use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstimator};
 use flebot_runtime::plant::{holding_voltage_with, static_equilibrium_with, Plant};
 use flebot_runtime::ControlModel;
 use nalgebra::SVector;
@@ -151,26 +150,13 @@ where
         crate::senses::attach::<A, NR, NF>(setup, opts, &mut ctl)?;
         return Ok(ctl);
     }
-    if let (crate::Law::Full, true, Some(p)) = (
-        opts.law,
-        opts.estimate_payload,
-        setup.experiment.payload.as_ref(),
-    ) {
-        // The full law learns the experiment's payload parameter, starting from what the
-        // controller believes.
-        let name = parameter_name::<A, NR, NF>(&p.parameter).ok_or_else(|| {
-            format!(
-                "[payload] parameter `{}` is not a run-time parameter",
-                p.parameter
-            )
-        })?;
-        let est = EstimatorSettings {
-            initial: opts.controller_payload,
-            ..EstimatorSettings::new(name, settings.ts)
-        };
-        let est = PayloadEstimator::new(ctl.model(), est)
-            .map_err(|e| format!("payload estimator: {} ({e})", e.setting()))?;
-        ctl.set_estimator(Some(est));
+    if opts.law == crate::Law::Full {
+        ctl.set_estimator(crate::options::payload_estimator(
+            setup,
+            opts,
+            settings.ts,
+            ctl.model(),
+        )?);
     }
     Ok(ctl)
 }

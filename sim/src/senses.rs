@@ -4,7 +4,6 @@
 //! estimate of the payload and of the stiffness scale beside it.
 
 use flebot_runtime::controller::{Controller, ObservedLaw, DEFAULT_GAUGE_SIGMA};
-use flebot_runtime::estimator::{parameter_name, EstimatorSettings, PayloadEstimator};
 use flebot_runtime::fast::LqWeights;
 use flebot_runtime::observer::ObserverSettings;
 use flebot_runtime::stiffness::{StiffnessEstimator, StiffnessSettings};
@@ -64,19 +63,9 @@ pub fn attach<A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(
 where
     Const<NR>: DimMin<Const<NR>, Output = Const<NR>>,
 {
-    if let (true, Some(p)) = (opts.estimate_payload, setup.experiment.payload.as_ref()) {
-        let name = parameter_name::<A, NR, NF>(&p.parameter).ok_or_else(|| {
-            format!(
-                "[payload] parameter `{}` is not a run-time parameter",
-                p.parameter
-            )
-        })?;
-        let est = EstimatorSettings {
-            initial: opts.controller_payload,
-            ..EstimatorSettings::new(name, ctl.settings().ts)
-        };
-        let est = PayloadEstimator::new(ctl.model(), est)
-            .map_err(|e| format!("payload estimator: {} ({e})", e.setting()))?;
+    if let Some(est) =
+        crate::options::payload_estimator(setup, opts, ctl.settings().ts, ctl.model())?
+    {
         ctl.set_estimator(Some(est));
         let st = StiffnessEstimator::new(StiffnessSettings::default())
             .map_err(|e| format!("stiffness estimator: {e}"))?;

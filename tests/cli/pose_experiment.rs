@@ -435,3 +435,39 @@ fn the_orientation_path_is_slerp_with_its_exact_derivatives() {
     assert_eq!((early.omega.norm(), late.omega.norm()), (0.0, 0.0));
     assert!((late.r - sim::pose::rotation_of_quaternion([0.5, -0.5, 0.5, 0.5])).amax() < 1e-12);
 }
+
+/// The pose law learns the payload (its `[payload]` parameter, the last link's mass) as the
+/// point law does: the UR5 carrying 2 kg more than its controller believes, with noise. The
+/// estimate ends within 1 % of the plant's at the end of each trial, and the targets
+/// hold.
+#[test]
+fn the_pose_law_learns_a_payload_it_was_not_told() {
+    let o = flebot(&[
+        "simulate",
+        "--experiment",
+        EXPERIMENT,
+        "--noise",
+        "--plant-payload",
+        "2.1879",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    for t in v["trials"].as_array().expect("trials") {
+        let name = &t["name"];
+        assert_eq!(t["stable"], true, "{name}: {}", t["failure"]);
+        let est = t["payload_estimate_kg"].as_f64().expect("an estimate");
+        assert!((est - 2.1879).abs() < 0.01 * 2.1879, "{name}: {est} kg");
+        let fp = numbers(&t["final_error_mm"]);
+        let fo = numbers(&t["final_error_mrad"]);
+        assert!(fp.iter().all(|x| x.abs() < 0.5), "{name}: final {fp:?} mm");
+        assert!(
+            fo.iter().all(|x| x.abs() < 1.0),
+            "{name}: final {fo:?} mrad"
+        );
+        for (d, x) in t["residual_vibration_mm"].as_object().expect("measured") {
+            let x = x.as_f64().unwrap();
+            assert!(x < 0.05, "{name}: residual vibration of {d} {x} mm");
+        }
+    }
+}

@@ -1,12 +1,14 @@
 //! The pose law's tick (issue 26, `PoseController`) never touches the heap: the flexible UR5
 //! in closed loop with the plant simulator along a 6-D path for 2 000 ticks, with failing
 //! ticks mixed in (a NaN, a reference rotation that is not one, a deflection beyond its
-//! range), with the spec's settings and with the damped step and a catch-up blend.
+//! range), with the spec's settings, with the damped step and a catch-up blend, and learning
+//! the payload (its last link's mass).
 
 use std::hint::black_box;
 
 use flebot_models::ur5_flex::Model as U;
 use flebot_runtime::controller::{PoseController, PoseReference, PoseSettings, SingularityPolicy};
+use flebot_runtime::estimator::{EstimatorSettings, PayloadEstimator};
 use flebot_runtime::plant::{holding_voltage, static_deflection, Plant, PlantSettings, PlantState};
 use flebot_runtime::so3;
 use nalgebra::{Matrix3, SVector, Vector3};
@@ -15,8 +17,8 @@ use crate::common::count_allocs;
 
 const TICKS: usize = 2_000;
 
-/// (successful ticks, failed ticks).
-fn run(settings: PoseSettings<6>) -> (usize, usize) {
+/// (successful ticks, failed ticks), learning the payload if `learn`.
+fn run(settings: PoseSettings<6>, learn: bool) -> (usize, usize) {
     let model = U::default();
     let th0 = SVector::<f64, 6>::from([0.3, -1.1, 1.5, -1.8, -1.4, 0.5]);
     let e0 = static_deflection(&model, &th0, &SVector::zeros()).unwrap();
@@ -27,6 +29,10 @@ fn run(settings: PoseSettings<6>) -> (usize, usize) {
     )
     .unwrap();
     let mut ctl = PoseController::<U, 6, 2>::new(settings).unwrap();
+    if learn {
+        let est = EstimatorSettings::new("wrist_3_link_m", settings.ts);
+        ctl.set_estimator(Some(PayloadEstimator::new(ctl.model(), est).unwrap()));
+    }
     let (mut p0, mut r0) = (SVector::<f64, 3>::zeros(), Matrix3::zeros());
     model.tip_frame(&th0, &e0, &mut p0, &mut r0);
     let mut m = plant.measure();
@@ -80,9 +86,13 @@ fn pose_ticks_allocate_nothing() {
     damped.singularity = SingularityPolicy::DampedLeastSquares { damping: 1e-3 };
     damped.singularity_threshold = 0.05;
     damped.catch_up = 0.5;
-    for (name, s) in [("spec", spec), ("damped, catch-up", damped)] {
-        black_box(run(s));
-        let ((ok, failed), allocs) = count_allocs(|| run(s));
+    for (name, s, learn) in [
+        ("spec", spec, false),
+        ("damped, catch-up", damped, false),
+        ("spec, learning the payload", spec, true),
+    ] {
+        black_box(run(s, learn));
+        let ((ok, failed), allocs) = count_allocs(|| run(s, learn));
         println!("[no-alloc] pose law, {name}: {ok} ticks, {failed} failed, {allocs} allocations");
         assert_eq!(allocs, 0, "{name}: {allocs} allocations");
         // Only the faulty ticks failed.

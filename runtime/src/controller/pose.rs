@@ -6,6 +6,9 @@
 //! `f64` input, typed errors ([`PoseError`]), the state untouched by a failed tick.
 //!
 //! Per tick (`Ts` seconds; the command held by the drivers until the next):
+//! 0. With an estimator ([`PoseController::set_estimator`]), the payload learnt from this
+//!    measurement and the command held since the last tick, the model's parameter set to it
+//!    (undone if the tick then fails), as the point controller does.
 //! 1. The pose terms from one generated function ([`PoseModel::pose_terms`]): the tip frame
 //!    `(p, R)` and its pose Jacobians `[J_v; J_ω]` at (θ, e); M21, M22, K22, g2, h2 and the
 //!    twist acceleration `J̇q̇` at (θ, 0).
@@ -39,9 +42,11 @@ use nalgebra::{Cholesky, Const, Matrix3, SMatrix, SVector, Vector3};
 
 use super::blend::beta;
 use super::full::FullState;
+use super::learning::Estimators;
 use super::limits::bound_state;
 use super::pose_signals::check_inputs;
 use super::{Ebar, SettingsError, SingularityPolicy, SlowAcceleration};
+use crate::estimator::PayloadEstimator;
 use crate::so3;
 use crate::{Measurement, PoseModel, Singular};
 
@@ -262,6 +267,10 @@ pub struct PoseController<A, const NR: usize, const NF: usize> {
     full: FullState<NF>,
     e_bar: SVector<f64, NF>,
     integral_voltage: [f64; 2],
+    /// What it learns (the payload), as the point controller ([`Self::set_estimator`]).
+    estimators: Estimators<NR, NF>,
+    /// The command the drivers hold since the last successful tick (the estimator's input).
+    applied: SVector<f64, NR>,
 }
 
 impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, NR, NF> {
@@ -281,7 +290,35 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
             full: FullState::new(),
             e_bar: SVector::zeros(),
             integral_voltage: [0.0; 2],
+            estimators: Estimators::none(),
+            applied: SVector::zeros(),
         })
+    }
+
+    /// Learn the model's payload while running, as [`super::Controller::set_estimator`]
+    /// does for a point task: every tick first feeds the measurement and the command held
+    /// since the previous tick to `estimator` ([`crate::estimator`]: the joint rows of the
+    /// equations of motion, whatever the task) and sets the model's parameter to the
+    /// estimate, so that this tick's pose terms, ē and design use it; a failed tick undoes
+    /// that. `None` stops learning (the model keeps its last estimate).
+    pub fn set_estimator(&mut self, estimator: Option<PayloadEstimator<NR, NF>>) {
+        self.estimators.payload = estimator.map(|mut e| {
+            // It starts from what the model believes now.
+            if let Some(v) = self.model.param(e.settings().parameter) {
+                e.reset(v);
+            }
+            e
+        });
+    }
+
+    /// The payload estimator, if one runs.
+    pub fn estimator(&self) -> Option<&PayloadEstimator<NR, NF>> {
+        self.estimators.payload.as_ref()
+    }
+
+    /// The command the drivers hold since the last successful tick (or [`Self::hold_at`]'s).
+    pub fn applied(&self) -> &SVector<f64, NR> {
+        &self.applied
     }
 
     pub fn settings(&self) -> &PoseSettings<NR> {
@@ -333,17 +370,43 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
             chi1: SVector::zeros(),
         };
         self.full = FullState::new();
+        self.applied = *v_hold;
         Ok(())
     }
 
-    /// One tick. On error the state is left untouched.
+    /// One tick. On error the state is left untouched (the estimator and the model's
+    /// parameters included).
     pub fn tick(
         &mut self,
         m: &Measurement<NR, NF>,
         r: &PoseReference,
     ) -> Result<PoseCommand<NR>, PoseError> {
+        check_inputs(m, r, &self.settings)?;
+        let undo = match self.estimators.payload {
+            None => None,
+            Some(_) => self.estimators.learn(&mut self.model, m, &self.applied),
+        };
+        match self.tick_law(m, r) {
+            Ok(c) => {
+                self.applied = c.v_ref;
+                Ok(c)
+            }
+            Err(e) => {
+                if let Some(u) = undo {
+                    u.restore(&mut self.estimators, &mut self.model);
+                }
+                Err(e)
+            }
+        }
+    }
+
+    /// The law of [`Self::tick`] on checked inputs, with the model as it is.
+    fn tick_law(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &PoseReference,
+    ) -> Result<PoseCommand<NR>, PoseError> {
         let s = self.settings;
-        check_inputs(m, r, &s)?;
         let t = PoseTerms::at(&self.model, m);
         if !t.is_finite() {
             return Err(PoseError::NonFiniteModel);
