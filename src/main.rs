@@ -235,8 +235,8 @@ fn export_urdf(spec: PathBuf, output: Option<PathBuf>) -> Result<(), Fail> {
 struct SimulateArgs {
     /// The experiment to run (default: the FLEBOT II trials, experiments/flebot2-trials.toml,
     /// embedded): its path, start point, timing, payload cases and reported figures. It names
-    /// the embedded arm it runs on (flebot2, planar2, planar2_all, arm3_flex, or ur5_flex, a
-    /// pose task: its path has an orientation and the pose law runs).
+    /// the embedded arm it runs on (flebot2, planar2, planar2_all, arm3_flex, or a pose task,
+    /// ur5_flex or panda_flex: its path has an orientation and the pose law runs).
     #[arg(long)]
     experiment: Option<PathBuf>,
     /// Duration T of the motion, s (default: the experiment's).
@@ -637,8 +637,10 @@ macro_rules! simulate_embedded {
             let (l, c) = exp.source.line_col(exp.arm_span.start);
             Err(Fail::Input(format!(
                 "{}:{l}:{c}: arm `{}` is not an embedded arm ({arms}); a crate of its own runs \
-                 its arm with flebot_sim::run_arm",
-                exp.source.name, exp.arm
+                 its arm with flebot_sim::{} (README \"Your own arm\")",
+                exp.source.name,
+                exp.arm,
+                if exp.path.orientation.is_some() { "run_pose_arm" } else { "run_arm" }
             )))
         }
     };
@@ -862,6 +864,14 @@ fn eval_random(
         )));
     }
     let exp = flebot_model_spec::experiment::load_file(experiment).map_err(|e| e.to_string())?;
+    if exp.arm != loaded.name {
+        let (l, c) = exp.source.line_col(exp.arm_span.start);
+        return Err(Fail::Input(format!(
+            "{}:{l}:{c}: the experiment is for the arm `{}`, but {} is `{}` ([model] name): \
+             its region would be another arm's",
+            exp.source.name, exp.arm, loaded.source.name, loaded.name
+        )));
+    }
     let samples = eval::pose::random_vibration_poles(&loaded, &exp.region.theta, n, seed)
         .map_err(|e| Fail::Input(format!("--experiment {}: {e}", experiment.display())))?;
     if json {

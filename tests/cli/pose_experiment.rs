@@ -471,3 +471,22 @@ fn the_pose_law_learns_a_payload_it_was_not_told() {
         }
     }
 }
+
+/// `eval --random --experiment` on another arm's experiment is refused, naming both arms (its
+/// region is the other arm's joints).
+#[test]
+fn eval_refuses_another_arms_experiment() {
+    let o = flebot(&[
+        "eval",
+        "--spec",
+        "models/ur5_flex.toml",
+        "--random",
+        "2",
+        "--experiment",
+        "experiments/panda-flex-pose.toml",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("panda_flex") && e.contains("ur5_flex"), "{e}");
+    assert!(e.contains("experiments/panda-flex-pose.toml:"), "{e}");
+}
