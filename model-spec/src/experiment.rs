@@ -1101,11 +1101,15 @@ fn dimensions(cx: &mut Cx<'_>, root: &DeTable<'_>, e: &Experiment) {
         );
     }
     if e.region.theta.len() != e.start.guess.len() {
+        // Located at the region; the message names the guess's line too: either may be the
+        // one that is wrong.
+        let (l, _) = cx.src.line_col(span_of("start", "guess").start);
         cx.error(
             ErrorKind::Shape,
             span_of("region", "theta"),
             format!(
-                "theta has {} ranges, but the start's guess has {} joint angles",
+                "theta has {} ranges, but the start's guess (line {l}) has {} joint angles: \
+                 both take one per joint of the arm",
                 e.region.theta.len(),
                 e.start.guess.len()
             ),

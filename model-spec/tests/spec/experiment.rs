@@ -59,6 +59,14 @@ fn refusals_are_located_in_the_file() {
             "['ey2']",
             "deflections entry 0",
         ),
+        (
+            "a guess of two joint angles beside a region of three",
+            "guess = [-0.1, 1.3, -1.2]",
+            "guess = [-0.1, 1.3]",
+            "theta = [[-1.0",
+            // Located at the region, naming the guess's line (40) as well.
+            "the start's guess (line 40) has 2 joint angles",
+        ),
     ] {
         let text = TRIALS.replacen(from, to, 1);
         let err = edited(from, to).expect_err(what);
