@@ -1070,6 +1070,11 @@ fn check(file: &std::path::Path, budget: &BudgetArgs) -> Result<(), Fail> {
             }
             let model = flebot_codegen::budget::derive(&spec, &Default::default(), budget)
                 .map_err(|e| format!("{}: model: {e}", file.display()))?;
+            let posture = eval::pose::posture_warning(&spec, &model);
+            if let Some(w) = &posture {
+                note(&format!("{w}\n"));
+            }
+            let warnings = spec.warnings.len() + usize::from(posture.is_some());
             let path = match model.dynamics.path {
                 flebot_model_spec::DynamicsPath::Recursive => "recursive",
                 flebot_model_spec::DynamicsPath::Lagrange => "lagrange",
@@ -1110,8 +1115,8 @@ fn check(file: &std::path::Path, budget: &BudgetArgs) -> Result<(), Fail> {
                     spec.n_f(),
                     spec.parameters.len(),
                     spec.definitions.len(),
-                    spec.warnings.len(),
-                    if spec.warnings.len() == 1 { "" } else { "s" },
+                    warnings,
+                    if warnings == 1 { "" } else { "s" },
                     file.display(),
                     model.dynamics.reason,
                     file.display(),

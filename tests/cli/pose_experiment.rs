@@ -490,3 +490,37 @@ fn eval_refuses_another_arms_experiment() {
     assert!(e.contains("panda_flex") && e.contains("ur5_flex"), "{e}");
     assert!(e.contains("experiments/panda-flex-pose.toml:"), "{e}");
 }
+
+/// `check` warns when a redundant pose task's posture is a singular configuration: the iiwa
+/// imported as a pose task gets the middle of its joint limits, all zeros, straight up (the
+/// pose Jacobian of rank 3 there); the Panda's shipped posture is regular.
+#[test]
+fn check_warns_of_a_singular_posture() {
+    let dir = std::env::temp_dir().join(format!("flebot-posture-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("iiwa_flex.toml");
+    let o = flebot(&[
+        "import-urdf",
+        "benches/peer/urdf/iiwa.urdf",
+        "--flexible",
+        "lbr_iiwa_link_4=60",
+        "--beam-rotation",
+        "cayley",
+        "--task",
+        "pose",
+        "--name",
+        "iiwa_flex",
+        "-o",
+        spec.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = flebot(&["check", spec.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), stderr(&o));
+    assert!(err.contains("posture is a singular configuration"), "{err}");
+    assert!(err.contains("3 of 6 singular values"), "{err}");
+    assert!(out.contains("1 warning)"), "{out}");
+    let o = flebot(&["check", "models/panda_flex.toml"]);
+    assert!(!stderr(&o).contains("singular"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
