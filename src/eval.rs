@@ -542,10 +542,12 @@ pub fn to_text(qs: &[Quantity]) -> String {
             Kind::Matrix => {
                 s.push_str(&format!("{} ({}x{}) =\n", q.name, q.rows, q.cols));
                 for r in 0..q.rows {
+                    // 13 columns and a space: the same as 14 columns for any entry that fits,
+                    // and a space before one that does not (a huge or absurd input's).
                     let row: Vec<String> = (0..q.cols)
-                        .map(|c| format!("{:>14.6}", q.at(r, c)))
+                        .map(|c| format!("{:>13.6}", q.at(r, c)))
                         .collect();
-                    s.push_str(&format!("  [{} ]\n", row.join("")));
+                    s.push_str(&format!("  [ {} ]\n", row.join(" ")));
                 }
             }
         }
