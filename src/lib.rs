@@ -4,6 +4,7 @@
 //! simulation of the paper's trials ([`simulate`]).
 
 pub mod audit;
+pub mod check;
 pub mod eval;
 pub mod simulate;
 

@@ -1070,11 +1070,11 @@ fn check(file: &std::path::Path, budget: &BudgetArgs) -> Result<(), Fail> {
             }
             let model = flebot_codegen::budget::derive(&spec, &Default::default(), budget)
                 .map_err(|e| format!("{}: model: {e}", file.display()))?;
-            let posture = eval::pose::posture_warning(&spec, &model);
-            if let Some(w) = &posture {
+            let more = flebot::check::warnings(&spec, &model);
+            for w in &more {
                 note(&format!("{w}\n"));
             }
-            let warnings = spec.warnings.len() + usize::from(posture.is_some());
+            let warnings = spec.warnings.len() + more.len();
             let path = match model.dynamics.path {
                 flebot_model_spec::DynamicsPath::Recursive => "recursive",
                 flebot_model_spec::DynamicsPath::Lagrange => "lagrange",

@@ -56,7 +56,7 @@ pub const KEYS: [&str; 21] = [
 ];
 
 /// The output `output` of the interpreted function `func` at `vars`.
-fn pick(
+pub(crate) fn pick(
     interp: &flebot_codegen::Interpreter,
     func: &str,
     output: &str,
@@ -344,49 +344,4 @@ pub fn random_text(samples: &[PoleSample], seed: u64) -> String {
         }
     }
     out
-}
-
-/// `flebot check` on a redundant pose task: a warning when the spec's posture θ_0 is a
-/// singular configuration of the tip frame (the smallest singular value of the pose Jacobian
-/// `J_θ(θ_0, 0)` below ten times the controller's singularity threshold): the posture term
-/// pulls the arm towards it. `None` without a posture, or when it is regular.
-pub fn posture_warning(
-    spec: &flebot_model_spec::Spec,
-    model: &flebot_codegen::Model,
-) -> Option<String> {
-    let posture = spec.controller.posture.as_ref()?;
-    if !spec.pose_task() || posture.theta.len() != spec.n_r() {
-        return None;
-    }
-    let interp = flebot_codegen::Interpreter::new(model);
-    let zeros = vec![0.0; spec.n_f()];
-    let vars = flebot_codegen::interp::var_values(
-        model,
-        &posture.theta,
-        &zeros,
-        &vec![0.0; spec.n_r()],
-        &zeros,
-        &|_| None,
-    );
-    let j = pick(&interp, "pose_jacobians", "J_theta", Kind::Matrix, &vars);
-    if j.error.is_some() || j.data.len() != j.rows * j.cols {
-        return None;
-    }
-    let jm = DMatrix::from_row_slice(j.rows, j.cols, &j.data);
-    let sv = jm.singular_values();
-    let smallest = sv.iter().copied().fold(f64::INFINITY, f64::min);
-    let threshold = spec
-        .controller
-        .singularity_threshold
-        .unwrap_or(flebot_runtime::controller::DEFAULT_SINGULARITY_THRESHOLD);
-    (smallest < 10.0 * threshold).then(|| {
-        let rank = sv.iter().filter(|&&x| x >= 10.0 * threshold).count();
-        format!(
-            "{}: warning: the posture [controller] posture is a singular configuration of the \
-             tip frame (the pose Jacobian there has {rank} of 6 singular values above 10 x the \
-             singularity threshold {threshold:e}, the smallest {smallest:.2e}): the posture term \
-             pulls the arm towards it; pick a posture inside the working region",
-            spec.source.name
-        )
-    })
 }

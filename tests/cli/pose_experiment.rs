@@ -493,7 +493,8 @@ fn eval_refuses_another_arms_experiment() {
 
 /// `check` warns when a redundant pose task's posture is a singular configuration: the iiwa
 /// imported as a pose task gets the middle of its joint limits, all zeros, straight up (the
-/// pose Jacobian of rank 3 there); the Panda's shipped posture is regular.
+/// pose Jacobian of rank 3 there); the Panda's shipped posture is regular. And when a mode is
+/// above the Nyquist frequency of the spec's Ts.
 #[test]
 fn check_warns_of_a_singular_posture() {
     let dir = std::env::temp_dir().join(format!("flebot-posture-{}", std::process::id()));
@@ -521,6 +522,21 @@ fn check_warns_of_a_singular_posture() {
     assert!(err.contains("3 of 6 singular values"), "{err}");
     assert!(out.contains("1 warning)"), "{out}");
     let o = flebot(&["check", "models/panda_flex.toml"]);
-    assert!(!stderr(&o).contains("singular"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
+    // A Ts whose Nyquist frequency is below the modes (the UR5's 5.5 Hz at Ts = 0.2 s).
+    let text = std::fs::read_to_string(format!("{ROOT}/models/ur5_flex.toml")).unwrap();
+    let slow = dir.join("ur5_slow.toml");
+    let from = "Ts = { value = 0.0078125";
+    assert!(text.contains(from));
+    std::fs::write(&slow, text.replacen(from, "Ts = { value = 0.2", 1)).unwrap();
+    let o = flebot(&["check", slow.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("above the Nyquist frequency"),
+        "{}",
+        stderr(&o)
+    );
+    let o = flebot(&["check", "models/ur5_flex.toml"]);
+    assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
