@@ -33,11 +33,14 @@ pub enum Input {
     /// The rest of a controller tick's inputs, `x: &ControlInput` (the reference, the
     /// integrator state and the law's coefficients; see the runtime's `ControlInput`).
     Control,
+    /// The rest of a pose tick's inputs, `y: &PoseInput` (the model terms, the blended
+    /// reference, the state, the design and the settings; see the runtime's `PoseInput`).
+    Pose,
 }
 
 impl Input {
     /// Every input, in the order of the generated functions' arguments.
-    pub const ALL: [Input; 9] = [
+    pub const ALL: [Input; 10] = [
         Input::Theta,
         Input::E,
         Input::ThetaDot,
@@ -47,6 +50,7 @@ impl Input {
         Input::ShiftTheta,
         Input::ShiftE,
         Input::Control,
+        Input::Pose,
     ];
 
     /// The input of this argument name (the table's [`InputDesc::name`](flebot_contract::functions::InputDesc)).
@@ -65,6 +69,7 @@ impl Input {
             Input::ShiftTheta => "shift_theta",
             Input::ShiftE => "shift_e",
             Input::Control => "x",
+            Input::Pose => "y",
         }
     }
 }
@@ -72,7 +77,13 @@ impl Input {
 /// An argument vector or matrix of a generated function as IR variables
 /// ([`VarKind::Arg`](crate::ir::VarKind::Arg)): `input`'s field `field` (the argument itself
 /// when `None`), read through nalgebra's indexing (`x.kp[(0, 1)]`, `f_e[2]` for a column).
-fn arg_mat(g: &mut Graph, input: Input, field: Option<&str>, rows: usize, cols: usize) -> Mat {
+pub(crate) fn arg_mat(
+    g: &mut Graph,
+    input: Input,
+    field: Option<&str>,
+    rows: usize,
+    cols: usize,
+) -> Mat {
     let arg = input.name();
     let path = match field {
         Some(f) => format!("{arg}.{f}"),
@@ -101,7 +112,7 @@ fn arg_mat(g: &mut Graph, input: Input, field: Option<&str>, rows: usize, cols: 
 }
 
 /// A scalar field of an argument (`x.ts`).
-fn arg_scalar(g: &mut Graph, input: Input, field: &str) -> Id {
+pub(crate) fn arg_scalar(g: &mut Graph, input: Input, field: &str) -> Id {
     let arg = input.name();
     let kind = crate::ir::VarKind::Arg {
         arg: arg.to_string(),
@@ -409,7 +420,7 @@ impl Quantities {
                 ],
                 self.pinv_guards.clone(),
             )),
-            F::ForwardDynamics | F::ControlTick | F::ControlTickSpec => None,
+            F::ForwardDynamics | F::ControlTick | F::ControlTickSpec | F::PoseTick => None,
             F::TipFrame => self.pose.as_ref().and_then(|p| plain(vec![&p.p, &p.r])),
             F::PoseJacobians => self
                 .pose
@@ -436,7 +447,10 @@ impl Quantities {
     /// assembled from others: [`derive_composed`]).
     fn absent(&self, id: FunctionId) -> bool {
         use FunctionId as F;
-        matches!(id, F::TipFrame | F::PoseJacobians | F::PoseTerms) && self.pose.is_none()
+        matches!(
+            id,
+            F::TipFrame | F::PoseJacobians | F::PoseTerms | F::PoseTick
+        ) && self.pose.is_none()
     }
 }
 
@@ -1210,6 +1224,12 @@ fn derive_composed(
             .map(Some)
         }
         F::ControlTick | F::ControlTickSpec => Ok(None),
+        // The pose law's tick, up to the size where it pays (pose_tick.rs).
+        F::PoseTick if cx.n_r <= crate::pose_tick::MAX_POSE_TICK_JOINTS => {
+            let c = &cx.coords;
+            crate::pose_tick::pose_tick(&mut cx.g, &c.theta, &c.e, &c.theta_dot).map(Some)
+        }
+        F::PoseTick => Ok(None),
         other => Err(DeriveError(format!(
             "internal error: `{}` is derived directly, not composed",
             other.desc().name

@@ -23,6 +23,7 @@ pub mod linalg;
 pub mod lower;
 mod meter;
 mod pose;
+mod pose_tick;
 pub mod recursive;
 pub mod spatial;
 pub mod trig;

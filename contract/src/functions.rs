@@ -19,8 +19,9 @@
 //!
 //! An entry reads
 //! `doc "…"; fn NAME = Id(INPUT: TYPE, …) FORM FALLIBILITY PART [OUTPUT = "IR name": ROWS x COLS "doc" (in DATA_FIELD)?, …];`
-//! with TYPE `NR`, `NF` (a vector of that length) or `Control` (the tick's
-//! [`ControlInput`](crate::ControlInput), argument `x`); ROWS and COLS `NR`, `NF`, `M`, `1`,
+//! with TYPE `NR`, `NF` (a vector of that length), `Control` (the tick's
+//! [`ControlInput`](crate::ControlInput), argument `x`) or `Pose` (the pose tick's
+//! [`PoseInput`](crate::PoseInput), argument `y`); ROWS and COLS `NR`, `NF`, `M`, `1`,
 //! or `3` and `6` (a pose task's fixed sizes); FORM one of [`Form`]'s variants in snake case;
 //! FALLIBILITY `fallible` (factorises a matrix: returns `Result<(), Singular>`) or
 //! `infallible`; PART `dynamics`, `tip`, `law` or `pose` ([`Part`]).
@@ -81,13 +82,15 @@ pub enum InputType {
     Vector(Dim),
     /// `&ControlInput<NR, NF>` (the tick's reference, integrator state and coefficients).
     Control,
+    /// `&PoseInput<NR, NF>` (the pose tick's terms, reference, state and settings).
+    Pose,
 }
 
 /// An input argument of a generated function.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct InputDesc {
     /// The argument's name (`theta`, `e`, `theta_dot`, `e_dot`, `f_theta`, `f_e`,
-    /// `shift_theta`, `shift_e`, `x`).
+    /// `shift_theta`, `shift_e`, `x`, `y`).
     pub name: &'static str,
     pub ty: InputType,
 }
@@ -123,6 +126,8 @@ pub enum Form {
     /// output is an `f64` field) and returning `Option<Result<(), Singular>>`: `None` (the
     /// trait's default) when the model has no such function.
     Tick,
+    /// As [`Form::Tick`], into a [`PoseOutput`](crate::PoseOutput) (the pose law's tick).
+    PoseTick,
     /// A method of the generated `Model` only (the audit and the tests read it).
     Inherent,
 }
@@ -336,6 +341,20 @@ macro_rules! model_functions {
                 vchi_held = "vchi_held": NR x 1 "Ω ∘ M21⁺ K1 χ1.",
                 vchi_step = "vchi_step": NR x 1 "Ω ∘ M21⁺ K1 χ2 Ts.",
             ];
+            doc "One pose-law tick from the model terms to the commands, straight-line (the settings read from `y`): J W^-1 J^T by LDL^T with its pivots guarded, sigma = ||(J W^-1 J^T)^-1||_F^(-1/2), J+ = W^-1 J^T (J W^-1 J^T)^-1, the gross-motion twist on SO(3), e_bar of eq (18) (K22 by LDL^T), the posture term (more than six joints), the full law's vibration command and chi1 from the gains the runtime designed, and the voltages the integrator bound needs.";
+            fn pose_tick = PoseTick(theta: NR, e: NF, theta_dot: NR, y: Pose) pose_tick fallible pose [
+                v_refg = "v_refg": NR x 1 "Gross-motion command.",
+                v_reff = "v_reff": NR x 1 "Vibration command.",
+                err = "err": 6 x 1 "[p_r − p; φ].",
+                chi1_next = "chi1_next": NF x 1 "The next χ1.",
+                e_bar = "e_bar": NF x 1 "ē of eq (18).",
+                e_bar_rate = "e_bar_rate": NF x 1 "ē̇, filtered.",
+                sigma = "sigma": 1 x 1 "σ̂ = ‖(J W⁻¹ Jᵀ)⁻¹‖_F^(−½).",
+                vz_held = "vz_held": NR x 1 "Ω ∘ J⁺ [K_I,p z_p; J_r K_I,o z_o].",
+                vz_step = "vz_step": NR x 1 "The same of [e_p; φ] Ts.",
+                vchi_held = "vchi_held": NR x 1 "Ω ∘ K1 χ1.",
+                vchi_step = "vchi_step": NR x 1 "Ω ∘ K1 (χ1_next − χ1).",
+            ];
         }
     };
 }
@@ -344,6 +363,7 @@ macro_rules! model_functions {
 /// `ControlInput`).
 macro_rules! input_ty {
     (Control) => { &$crate::ControlInput<NR, NF> };
+    (Pose) => { &$crate::PoseInput<NR, NF> };
     (NR) => { &$crate::nalgebra::SVector<f64, NR> };
     (NF) => { &$crate::nalgebra::SVector<f64, NF> };
 }
@@ -385,6 +405,15 @@ macro_rules! trait_method {
         #[doc = "Writes a [`ControlOutput`](crate::ControlOutput); `None` when the model has no such function (more joints than the generator's closed-form J_θ⁻¹ handles, or, for the spec-folded tick, drivers that are not constants): the runtime's controller then runs its reference implementation."]
         #[allow(unused_variables)]
         fn $name(&self, $($arg: input_ty!($ty),)* out: &mut $crate::ControlOutput<NR, NF>) -> Option<Result<(), $crate::Singular>> {
+            None
+        }
+    };
+    (pose_tick fallible; $doc:literal; $name:ident($($arg:ident: $ty:ident),*) [$($out:ident: $r:tt x $c:tt),*]) => {
+        #[doc = $doc]
+        #[doc = ""]
+        #[doc = "Writes a [`PoseOutput`](crate::PoseOutput); `None` when the model has no such function (beyond the generator's size limit of the pose tick): the runtime's controller then runs its reference implementation."]
+        #[allow(unused_variables)]
+        fn $name(&self, $($arg: input_ty!($ty),)* out: &mut $crate::PoseOutput<NR, NF>) -> Option<Result<(), $crate::Singular>> {
             None
         }
     };
@@ -480,6 +509,9 @@ macro_rules! input_desc {
     (Control) => {
         InputType::Control
     };
+    (Pose) => {
+        InputType::Pose
+    };
     ($d:tt) => {
         InputType::Vector(dim!($d))
     };
@@ -497,6 +529,9 @@ macro_rules! form {
     };
     (tick) => {
         Form::Tick
+    };
+    (pose_tick) => {
+        Form::PoseTick
     };
     (inherent) => {
         Form::Inherent

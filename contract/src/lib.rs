@@ -5,7 +5,7 @@
 //! generated functions they are expanded from ([`functions`], with [`FunctionId`](functions::FunctionId)),
 //! the scalar functions generated code calls ([`math`]: std or libm), the types generated
 //! signatures name ([`Singular`], [`ParamInfo`], [`ParamError`], [`Drivers`], [`ControlInput`],
-//! [`ControlOutput`], [`ControlTerms`]) and the one statement of eq (46)'s coefficients
+//! [`ControlOutput`], [`ControlTerms`], [`PoseInput`], [`PoseOutput`]) and the one statement of eq (46)'s coefficients
 //! ([`eq46_coefficients`]).
 //!
 //! It is what `flebot-codegen` (so every build script) and generated code depend on, and
@@ -25,10 +25,12 @@ mod law;
 pub mod math;
 mod model;
 mod params;
+mod pose_law;
 
 pub use law::{eq46_coefficients, ControlInput, ControlModel, ControlOutput, ControlTerms};
 pub use model::{ArmModel, Drivers, PoseModel, TipModel};
 pub use params::{ParamError, ParamInfo};
+pub use pose_law::{PoseInput, PoseOutput};
 
 /// A factorisation in a generated function met a non-positive pivot: the matrix is singular
 /// at this configuration (or an input was not finite).

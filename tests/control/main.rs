@@ -20,5 +20,6 @@ mod full_law;
 mod generated_tick;
 mod observer;
 mod observer_lq;
+mod pose_generated;
 mod pose_law;
 mod pose_posture;

@@ -3,7 +3,9 @@
 //! Hz with the joints clamped) tracking a 6-D path (a translation and a rotation of 31°,
 //! each along a quintic), with sensor noise, in closed loop with the plant simulator:
 //! - every tick against the `DMatrix` oracle (`tests/oracles/pose_law.rs`), which carries its
-//!   own state and shares no code with the controller, to 1e-9 of the command's scale;
+//!   own state and shares no code with the controller, to 1e-9 of the command's scale: the
+//!   controller's `tick` (the generated pose tick where it decides) driving the plant, and a
+//!   second controller's `tick_reference` (the reference path) on the same measurements;
 //! - the targets: within 0.5 mm and 1 mrad of the path's end on every axis at the end
 //!   of the motion, within 5 mm and 10 mrad along it after the first second, the deflection's
 //!   departure from ē under 0.05 mm from 0.5 s to 1.5 s after the motion;
@@ -99,11 +101,13 @@ fn run(offset: (Vector3<f64>, Vector3<f64>), catch_up: f64) -> Run {
     s.catch_up = catch_up;
 
     let mut ctl = PoseController::<U, NR, NF>::new(s).expect("controller");
+    assert!(ctl.has_generated(), "ur5_flex has a generated pose tick");
     let (p_tip, r_tip) = frame(&model, &th0, &e0);
     let p0 = p_tip + offset.0;
     let r0 = so3::exp(&offset.1) * r_tip;
     let m0 = plant.measure();
     ctl.hold_at(&m0, &v_hold).expect("hold");
+    let mut refc = ctl.clone();
     let mut oracle = PoseOracle::new(
         OracleSettings {
             ts: s.ts,
@@ -143,14 +147,14 @@ fn run(offset: (Vector3<f64>, Vector3<f64>), catch_up: f64) -> Run {
                 &DVector::from_column_slice(m.e.as_slice()),
             )
             .expect("oracle");
-        let scale = c.v_ref.amax().max(1.0);
-        let dv = (DVector::from_column_slice(c.v_ref.as_slice()) - &o.v_ref).amax() / scale;
-        let dg = (DVector::from_column_slice(c.v_refg.as_slice()) - &o.v_refg).amax() / scale;
-        let df = (DVector::from_column_slice(c.v_reff.as_slice()) - &o.v_reff).amax() / scale;
-        // The task error, relative to a millimetre (a milliradian).
-        let de = (DVector::from_column_slice(c.error.as_slice()) - &o.error).amax()
-            / c.error.amax().max(1e-3);
-        out.oracle = out.oracle.max(dv).max(dg).max(df).max(de);
+        // The generated path (`tick`) and the reference path (`tick_reference`, a second
+        // controller on the same measurements) against the oracle.
+        let cr = refc
+            .tick_reference(&m, &r)
+            .unwrap_or_else(|e| panic!("t = {t}: the reference path: {e}"));
+        for c in [&c, &cr] {
+            out.oracle = out.oracle.max(departure(c, &o));
+        }
         // The true tip against the path (not the blended reference).
         plant.step(&c.v_ref).expect("plant step");
         let st = *plant.state();
@@ -180,6 +184,20 @@ fn run(offset: (Vector3<f64>, Vector3<f64>), catch_up: f64) -> Run {
         }
     }
     out
+}
+
+/// A command's departure from the oracle's: the voltages relative to the command's scale
+/// (at least 1 V), the task error relative to a millimetre (a milliradian).
+pub(crate) fn departure<const N: usize>(
+    c: &flebot_runtime::controller::PoseCommand<N>,
+    o: &crate::pose_oracle::OracleCommand,
+) -> f64 {
+    let scale = c.v_ref.amax().max(1.0);
+    let d = |a: &[f64], b: &DVector<f64>| (DVector::from_column_slice(a) - b).amax();
+    (d(c.v_ref.as_slice(), &o.v_ref) / scale)
+        .max(d(c.v_refg.as_slice(), &o.v_refg) / scale)
+        .max(d(c.v_reff.as_slice(), &o.v_reff) / scale)
+        .max(d(c.error.as_slice(), &o.error) / c.error.amax().max(1e-3))
 }
 
 fn report(name: &str, r: &Run) {

@@ -112,6 +112,8 @@ fn run(posture: bool, check: bool) -> Run {
     let (p0, r0) = frame(&model, &th0, &e0);
     let m0 = plant.measure();
     ctl.hold_at(&m0, &v_hold).unwrap();
+    assert!(ctl.has_generated(), "panda_flex has a generated pose tick");
+    let mut refc = ctl.clone();
     let mut oracle = PoseOracle::new(settings_of(&s), NF);
     oracle.z = DVector::from_column_slice(ctl.state().z.as_slice());
     let mut out = Run {
@@ -137,14 +139,12 @@ fn run(posture: bool, check: bool) -> Run {
                     &DVector::from_column_slice(m.e.as_slice()),
                 )
                 .expect("oracle");
-            let scale = c.v_ref.amax().max(1.0);
-            let dv = |a: &[f64], b: &DVector<f64>| (DVector::from_column_slice(a) - b).amax();
-            out.oracle = out
-                .oracle
-                .max(dv(c.v_ref.as_slice(), &o.v_ref) / scale)
-                .max(dv(c.v_refg.as_slice(), &o.v_refg) / scale)
-                .max(dv(c.v_reff.as_slice(), &o.v_reff) / scale)
-                .max(dv(c.error.as_slice(), &o.error) / c.error.amax().max(1e-3));
+            let cr = refc
+                .tick_reference(&m, &r)
+                .unwrap_or_else(|e| panic!("t = {t}: the reference path: {e}"));
+            for c in [&c, &cr] {
+                out.oracle = out.oracle.max(crate::pose_law::departure(c, &o));
+            }
         }
         plant.step(&c.v_ref).unwrap();
         let st = *plant.state();

@@ -184,6 +184,11 @@ fn input_type(model: &Model, i: Input) -> TokenStream {
             let (r, f) = (ulit(model.n_r), ulit(model.n_f));
             return quote!(&#ci<#r, #f>);
         }
+        Input::Pose => {
+            let pi = rt("PoseInput");
+            let (r, f) = (ulit(model.n_r), ulit(model.n_f));
+            return quote!(&#pi<#r, #f>);
+        }
     };
     quote!(&#na::SVector<f64, #n>)
 }

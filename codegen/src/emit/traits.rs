@@ -149,6 +149,10 @@ fn trait_method(model: &Model, f: &Function) -> TokenStream {
                     let ci = rt("ControlInput");
                     quote!(&#ci<#n_r, #n_f>)
                 }
+                InputType::Pose => {
+                    let pi = rt("PoseInput");
+                    quote!(&#pi<#n_r, #n_f>)
+                }
             };
             quote!(#a: #ty)
         })
@@ -200,8 +204,12 @@ fn trait_method(model: &Model, f: &Function) -> TokenStream {
                 }
             }
         }
-        Form::Tick => {
-            let co = rt("ControlOutput");
+        Form::Tick | Form::PoseTick => {
+            let co = if f.desc.form == Form::Tick {
+                rt("ControlOutput")
+            } else {
+                rt("PoseOutput")
+            };
             // A 1 × 1 output is an `f64` field of ControlOutput.
             let scalar = |o: &OutputDesc| o.rows == Dim::One && o.cols == Dim::One;
             let scalars: Vec<&Ident> = f

@@ -184,7 +184,7 @@ fn every_entry_is_emitted_and_implemented_as_the_table_says() {
                 }
                 Form::Outputs => want.extend(d.outputs.iter().map(|o| o.arg.to_string())),
                 Form::Pair => {}
-                Form::Terms | Form::Tick => want.push("out".into()),
+                Form::Terms | Form::Tick | Form::PoseTick => want.push("out".into()),
             }
             assert_eq!(imp, Some(&want), "{}: trait method {}", spec.name, d.name);
         }

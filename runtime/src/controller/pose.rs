@@ -43,7 +43,10 @@ use super::limits::bound_state;
 use super::pose_signals::check_inputs;
 use super::{Ebar, SettingsError, SingularityPolicy, SlowAcceleration};
 use crate::so3;
-use crate::{Measurement, PoseModel, Singular};
+use crate::{Measurement, PoseInput, PoseModel, Singular};
+
+#[path = "pose_generated.rs"]
+mod generated;
 
 pub use super::pose_signals::{
     PoseCommand, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState, Posture,
@@ -262,6 +265,10 @@ pub struct PoseController<A, const NR: usize, const NF: usize> {
     full: FullState<NF>,
     e_bar: SVector<f64, NF>,
     integral_voltage: [f64; 2],
+    /// The generated tick's inputs (the settings' fields filled once), and whether the
+    /// model has a generated tick.
+    input: PoseInput<NR, NF>,
+    generated: bool,
 }
 
 impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, NR, NF> {
@@ -273,7 +280,10 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
     /// With a model whose run-time parameters are already set.
     pub fn with_model(model: A, settings: PoseSettings<NR>) -> Result<Self, SettingsError> {
         settings.validate()?;
+        let generated = generated::has_pose_tick(&model);
         Ok(PoseController {
+            input: generated::input(&settings),
+            generated,
             settings,
             state: PoseState::default(),
             model,
@@ -336,8 +346,46 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
         Ok(())
     }
 
-    /// One tick. On error the state is left untouched.
+    /// One tick: through the model's generated pose tick where it has one and its guards
+    /// pass, through the reference path otherwise (module doc of `pose_generated.rs`). On
+    /// error the state is left untouched.
     pub fn tick(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &PoseReference,
+    ) -> Result<PoseCommand<NR>, PoseError> {
+        if self.generated {
+            check_inputs(m, r, &self.settings)?;
+            if let Some(c) = self.tick_generated_unchecked(m, r) {
+                return Ok(c);
+            }
+        }
+        self.tick_reference(m, r)
+    }
+
+    /// The generated path of [`Self::tick`] alone: the command when the generated tick
+    /// decides, `Ok(None)` (nothing changed) where `tick` falls back on the reference path
+    /// or the model has no generated pose tick. For tests and benchmarks.
+    pub fn tick_generated(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &PoseReference,
+    ) -> Result<Option<PoseCommand<NR>>, PoseError> {
+        check_inputs(m, r, &self.settings)?;
+        if !self.generated {
+            return Ok(None);
+        }
+        Ok(self.tick_generated_unchecked(m, r))
+    }
+
+    /// Whether the model has a generated pose tick ([`PoseModel::pose_tick`]).
+    pub fn has_generated(&self) -> bool {
+        self.generated
+    }
+
+    /// One tick through the reference path alone (the hand-written fixed-size law; what the
+    /// tests and benches compare the generated tick with). On error the state is untouched.
+    pub fn tick_reference(
         &mut self,
         m: &Measurement<NR, NF>,
         r: &PoseReference,

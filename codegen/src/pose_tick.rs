@@ -1,0 +1,254 @@
+//! The pose law's generated tick (issue 26; docs/DESIGN.md 3e), `pose_tick`: the part of the
+//! runtime's `PoseController::tick` that is straight-line algebra on fixed sizes, from the
+//! model terms (the outputs of `pose_terms`, read from `y`) to the commands. The runtime
+//! keeps what branches or iterates: the input checks, the catch-up blend, the SO(3) log map
+//! and `J_r(φ)` (passed in: both branch near the identity and a half turn), the full law's
+//! design (Smith doubling, passed in as its gains and ZOH blocks), the singularity test,
+//! the driver limit, the conditional integration and the bound's decision.
+//!
+//! - `A = J W⁻¹ Jᵀ` by LDLᵀ (its pivots guarded), `A⁻¹` from it, `σ̂ = ‖A⁻¹‖_F^(−½)`,
+//!   `J⁺ = W⁻¹ Jᵀ A⁻¹`;
+//! - `err = [p_r − p; φ]`, `u = [ṗ_r + K_P,p e_p + K_I,p z_p; Eᵀω_r + J_r(K_P,o φ + K_I,o z_o)]`;
+//! - ē of eq (18): `K22 ē = −(g2 + eq18·(M21 J⁺(ẍ − J̇q̇) + h2))`, `ẍ = [p̈_r; α_r]
+//!   + commanded·(K_P([ṗ_r; ω_r] − J θ̇) + K_I err)` (LDLᵀ), and its filtered rate;
+//! - `θ̇_g = J⁺(u − J_e ē̇) + (I − J⁺J) k_0 W⁻¹(θ_0 − θ)` (the posture term with more than
+//!   six joints), `V_refg = Ω ∘ θ̇_g`;
+//! - `χ2 = e − ē`, `u_f = −(K1 χ1 + K2 χ2)`, `χ1' = A_d,11 χ1 + A_d,12 χ2 + B_d,1 u_f`,
+//!   `V_reff = Ω ∘ u_f`;
+//! - the integrator bound's voltages, by linearity (as `control_tick`'s).
+
+use crate::derive::{arg_mat, arg_scalar, DeriveError, Input, Section};
+use crate::ir::{Graph, Id};
+use crate::linalg::{ldlt_solve, Guard, Mat};
+
+/// Most joints for which the pose tick is generated (docs/DESIGN.md 3e: where it pays).
+pub const MAX_POSE_TICK_JOINTS: usize = 7;
+
+/// The pose tick's arguments, read from `y` (every setting an argument).
+struct Args {
+    p: Mat,
+    jt: Mat,
+    je: Mat,
+    m21: Mat,
+    k22: Mat,
+    g2: Mat,
+    h2: Mat,
+    bias: Mat,
+    p_r: Mat,
+    pd_r: Mat,
+    pdd_r: Mat,
+    w_r: Mat,
+    a_r: Mat,
+    w_e: Mat,
+    phi: Mat,
+    jr: Mat,
+    z: Mat,
+    chi1: Mat,
+    e_bar_prev: Mat,
+    rate_prev: Mat,
+    rate_on: Id,
+    rate_gain: Id,
+    k1: Mat,
+    k2: Mat,
+    ad_a: Mat,
+    ad_b: Mat,
+    bd_top: Mat,
+    kp: Mat,
+    ki: Mat,
+    omega: Mat,
+    inv_w: Mat,
+    ts: Id,
+    eq18: Id,
+    commanded: Id,
+    post_theta: Mat,
+    post_gain: Id,
+}
+
+impl Args {
+    fn new(g: &mut Graph, n_r: usize, n_f: usize) -> Args {
+        let y = Input::Pose;
+        let m = |g: &mut Graph, f: &str, r: usize, c: usize| arg_mat(g, y, Some(f), r, c);
+        Args {
+            p: m(g, "p", 3, 1),
+            jt: m(g, "j_theta", 6, n_r),
+            je: m(g, "j_e", 6, n_f),
+            m21: m(g, "m21_0", n_f, n_r),
+            k22: m(g, "k22_0", n_f, n_f),
+            g2: m(g, "g2_0", n_f, 1),
+            h2: m(g, "h2_0", n_f, 1),
+            bias: m(g, "bias", 6, 1),
+            p_r: m(g, "p_r", 3, 1),
+            pd_r: m(g, "p_dot_r", 3, 1),
+            pdd_r: m(g, "p_ddot_r", 3, 1),
+            w_r: m(g, "omega_r", 3, 1),
+            a_r: m(g, "alpha_r", 3, 1),
+            w_e: m(g, "omega_e", 3, 1),
+            phi: m(g, "phi", 3, 1),
+            jr: m(g, "jr", 3, 3),
+            z: m(g, "z", 6, 1),
+            chi1: m(g, "chi1", n_f, 1),
+            e_bar_prev: m(g, "e_bar_prev", n_f, 1),
+            rate_prev: m(g, "e_bar_rate_prev", n_f, 1),
+            rate_on: arg_scalar(g, y, "rate_on"),
+            rate_gain: arg_scalar(g, y, "rate_gain"),
+            k1: m(g, "k1", n_r, n_f),
+            k2: m(g, "k2", n_r, n_f),
+            ad_a: m(g, "ad_a", n_f, n_f),
+            ad_b: m(g, "ad_b", n_f, n_f),
+            bd_top: m(g, "bd_top", n_f, n_r),
+            kp: m(g, "kp", 6, 1),
+            ki: m(g, "ki", 6, 1),
+            omega: m(g, "omega", n_r, 1),
+            inv_w: m(g, "inv_weights", n_r, 1),
+            ts: arg_scalar(g, y, "ts"),
+            eq18: arg_scalar(g, y, "eq18"),
+            commanded: arg_scalar(g, y, "commanded"),
+            post_theta: m(g, "posture_theta", n_r, 1),
+            post_gain: arg_scalar(g, y, "posture_gain"),
+        }
+    }
+}
+
+/// `[a; b]` of two 3-vectors.
+fn stack(a: &Mat, b: &Mat) -> Mat {
+    Mat::vstack(a, b)
+}
+
+/// `J⁺ = W⁻¹Jᵀ (J W⁻¹ Jᵀ)⁻¹` by LDLᵀ and `σ̂ = ‖(J W⁻¹ Jᵀ)⁻¹‖_F^(−½)`.
+fn pseudo_inverse(g: &mut Graph, a: &Args, guards: &mut Vec<Guard>) -> Result<(Mat, Id), String> {
+    let n_r = a.jt.cols;
+    let mut wjt = a.jt.transpose();
+    for r in 0..n_r {
+        for c in 0..6 {
+            let v = g.mul(a.inv_w.at(r, 0), wjt.at(r, c));
+            wjt.set(r, c, v);
+        }
+    }
+    let jwj = a.jt.mul(g, &wjt);
+    let eye = Mat::identity(g, 6);
+    let inv = ldlt_solve(g, &jwj, &eye, "J W^-1 J^T", guards)?;
+    let mut sq = g.zero();
+    for &x in &inv.data {
+        let x2 = g.mul(x, x);
+        sq = g.add(sq, x2);
+    }
+    let norm = g.sqrt(sq);
+    let root = g.sqrt(norm);
+    let one = g.constant(1.0);
+    let sigma = g.div(one, root);
+    Ok((wjt.mul(g, &inv), sigma))
+}
+
+/// The pose tick: its outputs in the table's order, its pivots and its sections.
+pub(crate) fn pose_tick(
+    g: &mut Graph,
+    theta: &[Id],
+    e: &[Id],
+    theta_dot: &[Id],
+) -> Result<(Vec<Mat>, Vec<Guard>, Vec<Section>), DeriveError> {
+    let (n_r, n_f) = (theta.len(), e.len());
+    let a = Args::new(g, n_r, n_f);
+    let mut guards = Vec::new();
+    let (pinv, sigma) = pseudo_inverse(g, &a, &mut guards).map_err(DeriveError)?;
+    // The gross-motion twist on SO(3).
+    let e_p = a.p_r.sub(g, &a.p);
+    let err = stack(&e_p, &a.phi);
+    let pi = a.kp.hadamard(g, &err);
+    let ki_z = a.ki.hadamard(g, &a.z);
+    let pi = pi.add(g, &ki_z);
+    let lin = a.pd_r.add(g, &pi.block(0, 3, 0, 1));
+    let jr_pi = a.jr.mul(g, &pi.block(3, 6, 0, 1));
+    let ang = a.w_e.add(g, &jr_pi);
+    let u = stack(&lin, &ang);
+    // ē of eq (18) and its rate.
+    let qd = Mat::col(theta_dot.to_vec());
+    let twist = a.jt.mul(g, &qd);
+    let v_r = stack(&a.pd_r, &a.w_r).sub(g, &twist);
+    let kp_v = a.kp.hadamard(g, &v_r);
+    let ki_err = a.ki.hadamard(g, &err);
+    let extra = kp_v.add(g, &ki_err).scale(g, a.commanded);
+    let acc = stack(&a.pdd_r, &a.a_r).add(g, &extra).sub(g, &a.bias);
+    let qdd = pinv.mul(g, &acc);
+    let motion = a.m21.mul(g, &qdd).add(g, &a.h2).scale(g, a.eq18);
+    let load = a.g2.add(g, &motion);
+    let e_bar = ldlt_solve(g, &a.k22, &load, "K22(theta, 0)", &mut guards)
+        .map_err(DeriveError)?
+        .neg(g);
+    let one = g.constant(1.0);
+    let inv_ts = g.div(one, a.ts);
+    let raw = e_bar.sub(g, &a.e_bar_prev).scale(g, inv_ts);
+    let step = raw.sub(g, &a.rate_prev).scale(g, a.rate_gain);
+    let rate = a.rate_prev.add(g, &step).scale(g, a.rate_on);
+    // The gross-motion command, with the posture term beyond six joints.
+    let je_rate = a.je.mul(g, &rate);
+    let u = u.sub(g, &je_rate);
+    let mut qd_cmd = pinv.mul(g, &u);
+    if n_r > 6 {
+        let th = Mat::col(theta.to_vec());
+        let yv = a
+            .post_theta
+            .sub(g, &th)
+            .hadamard(g, &a.inv_w)
+            .scale(g, a.post_gain);
+        let jy = a.jt.mul(g, &yv);
+        let back = pinv.mul(g, &jy);
+        let post = yv.sub(g, &back);
+        qd_cmd = qd_cmd.add(g, &post);
+    }
+    let v_refg = a.omega.hadamard(g, &qd_cmd);
+    // The full law's vibration command and χ1's next value.
+    let chi2 = Mat::col(e.to_vec()).sub(g, &e_bar);
+    let k1_chi1 = a.k1.mul(g, &a.chi1);
+    let k2_chi2 = a.k2.mul(g, &chi2);
+    let u_f = k1_chi1.add(g, &k2_chi2).neg(g);
+    let (ad_chi1, ad_chi2) = (a.ad_a.mul(g, &a.chi1), a.ad_b.mul(g, &chi2));
+    let bd_u = a.bd_top.mul(g, &u_f);
+    let chi1_next = ad_chi1.add(g, &ad_chi2).add(g, &bd_u);
+    let v_reff = a.omega.hadamard(g, &u_f);
+    // The integrator bound's voltages.
+    let z_volt = |g: &mut Graph, d: &Mat| {
+        let w = a.ki.hadamard(g, d);
+        let o = a.jr.mul(g, &w.block(3, 6, 0, 1));
+        let w = stack(&w.block(0, 3, 0, 1), &o);
+        let q = pinv.mul(g, &w);
+        a.omega.hadamard(g, &q)
+    };
+    let vz_held = z_volt(g, &a.z);
+    let err_ts = err.scale(g, a.ts);
+    let vz_step = z_volt(g, &err_ts);
+    let vchi_held = a.omega.hadamard(g, &k1_chi1);
+    let dchi = chi1_next.sub(g, &a.chi1);
+    let k1_dchi = a.k1.mul(g, &dchi);
+    let vchi_step = a.omega.hadamard(g, &k1_dchi);
+    let sec = |label: &str, mats: &[&Mat]| Section {
+        label: label.to_string(),
+        roots: mats.iter().flat_map(|m| m.data.iter().copied()).collect(),
+    };
+    let sections = vec![
+        sec("J⁺ = W⁻¹Jᵀ (J W⁻¹ Jᵀ)⁻¹ by LDLᵀ", &[&pinv]),
+        sec("σ̂ = ‖(J W⁻¹ Jᵀ)⁻¹‖_F^(−½)", &[&Mat::col(vec![sigma])]),
+        sec(
+            "ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ",
+            &[&e_bar],
+        ),
+        sec(
+            "V_refg = Ω ∘ (J⁺ (u − J_e ē̇) + the posture term)",
+            &[&v_refg],
+        ),
+        sec("V_reff = Ω ∘ u_f, u_f = −(K1 χ1 + K2 χ2)", &[&v_reff]),
+    ];
+    let outputs = vec![
+        v_refg,
+        v_reff,
+        err,
+        chi1_next,
+        e_bar,
+        rate,
+        Mat::col(vec![sigma]),
+        vz_held,
+        vz_step,
+        vchi_held,
+        vchi_step,
+    ];
+    Ok((outputs, guards, sections))
+}
