@@ -193,8 +193,53 @@ pub fn ldlt_solve_relative(
     guards: &mut Vec<Guard>,
 ) -> Result<Mat, String> {
     let n = a.rows;
-    assert_eq!(a.cols, n, "ldlt of a non-square matrix");
     assert_eq!(b.rows, n, "ldlt right-hand side of wrong height");
+    let zero = g.zero();
+    let (l, inv_d) = ldlt_factor(g, a, reference, name, guards)?;
+    let mut x = Mat::zeros(g, n, b.cols);
+    for c in 0..b.cols {
+        // L y = b
+        let mut y = vec![zero; n];
+        for i in 0..n {
+            let mut s = b.at(i, c);
+            for k in 0..i {
+                let t = g.mul(l[i * n + k], y[k]);
+                s = g.sub(s, t);
+            }
+            y[i] = s;
+        }
+        // D z = y
+        let z: Vec<Id> = (0..n).map(|i| g.mul(y[i], inv_d[i])).collect();
+        // Lᵀ x = z
+        let mut xs = vec![zero; n];
+        for i in (0..n).rev() {
+            let mut s = z[i];
+            for k in i + 1..n {
+                let t = g.mul(l[k * n + i], xs[k]);
+                s = g.sub(s, t);
+            }
+            xs[i] = s;
+        }
+        for (i, &xi) in xs.iter().enumerate().take(n) {
+            x.set(i, c, xi);
+        }
+    }
+    Ok(x)
+}
+
+/// The LDLᵀ factor of a symmetric A without pivoting (only its lower triangle is read): the
+/// unit lower triangle L (row-major, n × n) and the pivots' inverses 1/d_j. Pushes one guard
+/// per pivot that is not a positive constant (`d_j > PIVOT_TOL · reference[j]`, `A_jj` without
+/// a reference); fails when a pivot is a non-positive constant.
+pub fn ldlt_factor(
+    g: &mut Graph,
+    a: &Mat,
+    reference: Option<&[Id]>,
+    name: &str,
+    guards: &mut Vec<Guard>,
+) -> Result<(Vec<Id>, Vec<Id>), String> {
+    let n = a.rows;
+    assert_eq!(a.cols, n, "ldlt of a non-square matrix");
     let zero = g.zero();
     let one = g.constant(1.0);
     let mut l = vec![zero; n * n];
@@ -243,35 +288,7 @@ pub fn ldlt_solve_relative(
             l[i * n + j] = g.mul(s, inv_d[j]);
         }
     }
-    let mut x = Mat::zeros(g, n, b.cols);
-    for c in 0..b.cols {
-        // L y = b
-        let mut y = vec![zero; n];
-        for i in 0..n {
-            let mut s = b.at(i, c);
-            for k in 0..i {
-                let t = g.mul(l[i * n + k], y[k]);
-                s = g.sub(s, t);
-            }
-            y[i] = s;
-        }
-        // D z = y
-        let z: Vec<Id> = (0..n).map(|i| g.mul(y[i], inv_d[i])).collect();
-        // Lᵀ x = z
-        let mut xs = vec![zero; n];
-        for i in (0..n).rev() {
-            let mut s = z[i];
-            for k in i + 1..n {
-                let t = g.mul(l[k * n + i], xs[k]);
-                s = g.sub(s, t);
-            }
-            xs[i] = s;
-        }
-        for (i, &xi) in xs.iter().enumerate().take(n) {
-            x.set(i, c, xi);
-        }
-    }
-    Ok(x)
+    Ok((l, inv_d))
 }
 
 /// The adjugate and the determinant of a small square matrix, by cofactors (straight-line, no

@@ -7,12 +7,12 @@
 //! the driver limit, the conditional integration and the bound's decision.
 //!
 //! - `A = J W⁻¹ Jᵀ` by LDLᵀ (its pivots guarded), `A⁻¹` from it, `σ̂ = ‖A⁻¹‖_F^(−½)`,
-//!   `J⁺ = W⁻¹ Jᵀ A⁻¹`;
+//!   `J⁺ y = W⁻¹ Jᵀ (A⁻¹ y)` for each vector it maps;
 //! - `err = [p_r − p; φ]`, `u = [ṗ_r + K_P,p e_p + K_I,p z_p; Eᵀω_r + J_r(K_P,o φ + K_I,o z_o)]`;
 //! - ē of eq (18): `K22 ē = −(g2 + eq18·(M21 J⁺(ẍ − J̇q̇) + h2))`, `ẍ = [p̈_r; α_r]
 //!   + commanded·(K_P([ṗ_r; ω_r] − J θ̇) + K_I err)` (LDLᵀ), and its filtered rate;
-//! - `θ̇_g = J⁺(u − J_e ē̇) + (I − J⁺J) k_0 W⁻¹(θ_0 − θ)` (the posture term with more than
-//!   six joints), `V_refg = Ω ∘ θ̇_g`;
+//! - `θ̇_g = J⁺(u − J_e ē̇) + (I − J⁺J) y`, `y = k_0 W⁻¹(θ_0 − θ)` (the posture term with
+//!   more than six joints), as `J⁺(u − J_e ē̇ − J y) + y`; `V_refg = Ω ∘ θ̇_g`;
 //! - `χ2 = e − ē`, `u_f = −(K1 χ1 + K2 χ2)`, `χ1' = A_d,11 χ1 + A_d,12 χ2 + B_d,1 u_f`,
 //!   `V_reff = Ω ∘ u_f`;
 //! - the integrator bound's voltages, by linearity (as `control_tick`'s).
@@ -114,8 +114,67 @@ fn stack(a: &Mat, b: &Mat) -> Mat {
     Mat::vstack(a, b)
 }
 
-/// `J⁺ = W⁻¹Jᵀ (J W⁻¹ Jᵀ)⁻¹` by LDLᵀ and `σ̂ = ‖(J W⁻¹ Jᵀ)⁻¹‖_F^(−½)`.
-fn pseudo_inverse(g: &mut Graph, a: &Args, guards: &mut Vec<Guard>) -> Result<(Mat, Id), String> {
+/// `y ↦ J⁺ y = W⁻¹Jᵀ (J W⁻¹ Jᵀ)⁻¹ y`: `W⁻¹Jᵀ` and the inverse `(J W⁻¹ Jᵀ)⁻¹` (symmetric,
+/// from its LDLᵀ: `L⁻ᵀ D⁻¹ L⁻¹`), applied to each vector rather than multiplied out (fewer
+/// operations for the four vectors a tick maps).
+struct PseudoInverse {
+    wjt: Mat,
+    inv: Mat,
+}
+
+impl PseudoInverse {
+    fn apply(&self, g: &mut Graph, y: &Mat) -> Mat {
+        let w = self.inv.mul(g, y);
+        self.wjt.mul(g, &w)
+    }
+}
+
+/// The inverse of a symmetric positive definite A from its LDLᵀ (pivots guarded):
+/// `X = L⁻¹` (unit lower triangular), `(A⁻¹)_ij = Σ_k X_ki X_kj / d_k`, each entry once.
+fn symmetric_inverse(
+    g: &mut Graph,
+    a: &Mat,
+    name: &str,
+    guards: &mut Vec<Guard>,
+) -> Result<Mat, String> {
+    let n = a.rows;
+    let (l, inv_d) = crate::linalg::ldlt_factor(g, a, None, name, guards)?;
+    let (zero, one) = (g.zero(), g.constant(1.0));
+    // X = L⁻¹, row-major: X_jj = 1, X_ij = −Σ_{k=j}^{i−1} L_ik X_kj.
+    let mut x = vec![zero; n * n];
+    for j in 0..n {
+        x[j * n + j] = one;
+        for i in j + 1..n {
+            let mut s = g.zero();
+            for k in j..i {
+                let t = g.mul(l[i * n + k], x[k * n + j]);
+                s = g.sub(s, t);
+            }
+            x[i * n + j] = s;
+        }
+    }
+    let mut inv = Mat::zeros(g, n, n);
+    for i in 0..n {
+        for j in i..n {
+            let mut s = g.zero();
+            for k in j..n {
+                let t = g.mul(x[k * n + i], x[k * n + j]);
+                let t = g.mul(t, inv_d[k]);
+                s = g.add(s, t);
+            }
+            inv.set(i, j, s);
+            inv.set(j, i, s);
+        }
+    }
+    Ok(inv)
+}
+
+/// `J⁺` and `σ̂ = ‖(J W⁻¹ Jᵀ)⁻¹‖_F^(−½)`.
+fn pseudo_inverse(
+    g: &mut Graph,
+    a: &Args,
+    guards: &mut Vec<Guard>,
+) -> Result<(PseudoInverse, Id), String> {
     let n_r = a.jt.cols;
     let mut wjt = a.jt.transpose();
     for r in 0..n_r {
@@ -125,18 +184,22 @@ fn pseudo_inverse(g: &mut Graph, a: &Args, guards: &mut Vec<Guard>) -> Result<(M
         }
     }
     let jwj = a.jt.mul(g, &wjt);
-    let eye = Mat::identity(g, 6);
-    let inv = ldlt_solve(g, &jwj, &eye, "J W^-1 J^T", guards)?;
+    let inv = symmetric_inverse(g, &jwj, "J W^-1 J^T", guards)?;
     let mut sq = g.zero();
-    for &x in &inv.data {
-        let x2 = g.mul(x, x);
-        sq = g.add(sq, x2);
+    for i in 0..6 {
+        for j in i..6 {
+            let x = inv.at(i, j);
+            let x2 = g.mul(x, x);
+            // An entry off the diagonal counts twice.
+            let x2 = if i == j { x2 } else { g.add(x2, x2) };
+            sq = g.add(sq, x2);
+        }
     }
     let norm = g.sqrt(sq);
     let root = g.sqrt(norm);
     let one = g.constant(1.0);
     let sigma = g.div(one, root);
-    Ok((wjt.mul(g, &inv), sigma))
+    Ok((PseudoInverse { wjt, inv }, sigma))
 }
 
 /// The pose tick: its outputs in the table's order, its pivots and its sections.
@@ -168,7 +231,7 @@ pub(crate) fn pose_tick(
     let ki_err = a.ki.hadamard(g, &err);
     let extra = kp_v.add(g, &ki_err).scale(g, a.commanded);
     let acc = stack(&a.pdd_r, &a.a_r).add(g, &extra).sub(g, &a.bias);
-    let qdd = pinv.mul(g, &acc);
+    let qdd = pinv.apply(g, &acc);
     let motion = a.m21.mul(g, &qdd).add(g, &a.h2).scale(g, a.eq18);
     let load = a.g2.add(g, &motion);
     let e_bar = ldlt_solve(g, &a.k22, &load, "K22(theta, 0)", &mut guards)
@@ -182,8 +245,8 @@ pub(crate) fn pose_tick(
     // The gross-motion command, with the posture term beyond six joints.
     let je_rate = a.je.mul(g, &rate);
     let u = u.sub(g, &je_rate);
-    let mut qd_cmd = pinv.mul(g, &u);
-    if n_r > 6 {
+    // J⁺ u + (I − J⁺J) y = J⁺ (u − J y) + y: one mapping.
+    let qd_cmd = if n_r > 6 {
         let th = Mat::col(theta.to_vec());
         let yv = a
             .post_theta
@@ -191,10 +254,11 @@ pub(crate) fn pose_tick(
             .hadamard(g, &a.inv_w)
             .scale(g, a.post_gain);
         let jy = a.jt.mul(g, &yv);
-        let back = pinv.mul(g, &jy);
-        let post = yv.sub(g, &back);
-        qd_cmd = qd_cmd.add(g, &post);
-    }
+        let u_post = u.sub(g, &jy);
+        pinv.apply(g, &u_post).add(g, &yv)
+    } else {
+        pinv.apply(g, &u)
+    };
     let v_refg = a.omega.hadamard(g, &qd_cmd);
     // The full law's vibration command and χ1's next value.
     let chi2 = Mat::col(e.to_vec()).sub(g, &e_bar);
@@ -210,7 +274,7 @@ pub(crate) fn pose_tick(
         let w = a.ki.hadamard(g, d);
         let o = a.jr.mul(g, &w.block(3, 6, 0, 1));
         let w = stack(&w.block(0, 3, 0, 1), &o);
-        let q = pinv.mul(g, &w);
+        let q = pinv.apply(g, &w);
         a.omega.hadamard(g, &q)
     };
     let vz_held = z_volt(g, &a.z);
@@ -225,7 +289,7 @@ pub(crate) fn pose_tick(
         roots: mats.iter().flat_map(|m| m.data.iter().copied()).collect(),
     };
     let sections = vec![
-        sec("J⁺ = W⁻¹Jᵀ (J W⁻¹ Jᵀ)⁻¹ by LDLᵀ", &[&pinv]),
+        sec("(J W⁻¹ Jᵀ)⁻¹ by LDLᵀ", &[&pinv.inv]),
         sec("σ̂ = ‖(J W⁻¹ Jᵀ)⁻¹‖_F^(−½)", &[&Mat::col(vec![sigma])]),
         sec(
             "ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ",

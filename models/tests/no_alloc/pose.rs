@@ -1,7 +1,9 @@
 //! The pose law's tick (issue 26, `PoseController`) never touches the heap: the flexible UR5
 //! in closed loop with the plant simulator along a 6-D path for 2 000 ticks, with failing
 //! ticks mixed in (a NaN, a reference rotation that is not one, a deflection beyond its
-//! range), with the spec's settings and with the damped step and a catch-up blend.
+//! range), with the spec's settings (the generated pose tick deciding) and with the damped
+//! step and a catch-up blend (the reference path deciding below the threshold), and through
+//! the reference path alone (`tick_reference`).
 
 use std::hint::black_box;
 
@@ -16,7 +18,7 @@ use crate::common::count_allocs;
 const TICKS: usize = 2_000;
 
 /// (successful ticks, failed ticks).
-fn run(settings: PoseSettings<6>) -> (usize, usize) {
+fn run(settings: PoseSettings<6>, reference: bool) -> (usize, usize) {
     let model = U::default();
     let th0 = SVector::<f64, 6>::from([0.3, -1.1, 1.5, -1.8, -1.4, 0.5]);
     let e0 = static_deflection(&model, &th0, &SVector::zeros()).unwrap();
@@ -57,7 +59,12 @@ fn run(settings: PoseSettings<6>) -> (usize, usize) {
             61 => mm.e[1] = 1.0,
             _ => {}
         }
-        match ctl.tick(black_box(&mm), black_box(&r)) {
+        let c = if reference {
+            ctl.tick_reference(black_box(&mm), black_box(&r))
+        } else {
+            ctl.tick(black_box(&mm), black_box(&r))
+        };
+        match c {
             Ok(c) => {
                 ok += 1;
                 held = c.v_ref;
@@ -80,9 +87,13 @@ fn pose_ticks_allocate_nothing() {
     damped.singularity = SingularityPolicy::DampedLeastSquares { damping: 1e-3 };
     damped.singularity_threshold = 0.05;
     damped.catch_up = 0.5;
-    for (name, s) in [("spec", spec), ("damped, catch-up", damped)] {
-        black_box(run(s));
-        let ((ok, failed), allocs) = count_allocs(|| run(s));
+    for (name, s, reference) in [
+        ("spec", spec, false),
+        ("damped, catch-up", damped, false),
+        ("spec, the reference path", spec, true),
+    ] {
+        black_box(run(s, reference));
+        let ((ok, failed), allocs) = count_allocs(|| run(s, reference));
         println!("[no-alloc] pose law, {name}: {ok} ticks, {failed} failed, {allocs} allocations");
         assert_eq!(allocs, 0, "{name}: {allocs} allocations");
         // Only the faulty ticks failed.
