@@ -10,7 +10,9 @@
 //! objective on). Parts: `tick` (`PoseController::tick`), `reference` (its reference path,
 //! `PoseController::tick_reference`), `terms` (the generated `pose_terms` alone), `so3`
 //! (what the tick computes of SO(3): `log(R_r Rᵀ)`, `J_r(φ)`), `zoh` (the full law's exact
-//! ZOH model, `fast::zoh`), `design` (`fast::zoh` then `fast::design`), `none` (setup only).
+//! ZOH model, `fast::zoh`), `design` (`fast::zoh` then `fast::design`), `none` (setup only);
+//! and `time` (not for callgrind: the wall time per tick of `tick` and `tick_reference`, the
+//! fastest of alternating blocks of 1 000 ticks, `pose_tick_once ur5 time 400000`).
 //! Instructions per tick = the difference of the totals of two runs with different N,
 //! divided by the difference of N (setup cancels).
 
@@ -89,10 +91,50 @@ fn run<U: PoseModel<NR, NF>, const NR: usize, const NF: usize>(
                 let z = fast::zoh(&m22, &k22, &m21, s.ts).expect("zoh");
                 black_box(fast::design(&z, s.radius, &s.omega).expect("design")).k1[0]
             }
+            "time" => return race(&mut ctl, &cases, n),
             "none" => 0.0,
             other => panic!("unknown part `{other}`"),
         };
     }
+    sum
+}
+
+/// `time`: the wall time per tick of `tick` and `tick_reference`, alternating blocks of 1 000
+/// ticks of each, the fastest block of each (the one least disturbed by other processes on a
+/// shared machine), printed in ns per tick.
+fn race<U: PoseModel<NR, NF>, const NR: usize, const NF: usize>(
+    ctl: &mut PoseController<U, NR, NF>,
+    cases: &[(
+        Measurement<NR, NF>,
+        flebot_runtime::controller::PoseReference,
+    )],
+    n: usize,
+) -> f64 {
+    const BLOCK: usize = 1000;
+    let mut best = [f64::INFINITY; 2];
+    let mut sum = 0.0;
+    for _ in 0..(n / BLOCK).max(1) {
+        for (k, b) in best.iter_mut().enumerate() {
+            let t0 = std::time::Instant::now();
+            for i in 0..BLOCK {
+                let (m, r) = black_box(&cases[i % N_CASES]);
+                ctl.set_state(PoseState::default());
+                let c = if k == 0 {
+                    ctl.tick(m, r)
+                } else {
+                    ctl.tick_reference(m, r)
+                };
+                sum += black_box(c.expect("tick")).v_ref[0];
+            }
+            *b = b.min(t0.elapsed().as_secs_f64() * 1e9 / BLOCK as f64);
+        }
+    }
+    println!(
+        "tick {:.0} ns, tick_reference {:.0} ns (the fastest of {} blocks of {BLOCK})",
+        best[0],
+        best[1],
+        (n / BLOCK).max(1)
+    );
     sum
 }
 

@@ -112,7 +112,7 @@ pub(crate) fn arg_mat(
 }
 
 /// A scalar field of an argument (`x.ts`).
-pub(crate) fn arg_scalar(g: &mut Graph, input: Input, field: &str) -> Id {
+fn arg_scalar(g: &mut Graph, input: Input, field: &str) -> Id {
     let arg = input.name();
     let kind = crate::ir::VarKind::Arg {
         arg: arg.to_string(),
@@ -1227,7 +1227,21 @@ fn derive_composed(
         // The pose law's tick, up to the size where it pays (pose_tick.rs).
         F::PoseTick if cx.n_r <= crate::pose_tick::MAX_POSE_TICK_JOINTS => {
             let c = &cx.coords;
-            crate::pose_tick::pose_tick(&mut cx.g, &c.theta, &c.e, &c.theta_dot).map(Some)
+            let y = crate::pose_tick::Fields {
+                mat: &|g, f, r, c| arg_mat(g, Input::Pose, Some(f), r, c),
+                scalar: &|g, f| arg_scalar(g, Input::Pose, f),
+            };
+            let (mats, guards, sections) =
+                crate::pose_tick::pose_tick(&mut cx.g, &c.theta, &c.e, &c.theta_dot, &y)
+                    .map_err(DeriveError)?;
+            let sections = sections
+                .into_iter()
+                .map(|(label, roots)| Section {
+                    label: label.to_string(),
+                    roots,
+                })
+                .collect();
+            Ok(Some((mats, guards, sections)))
         }
         F::PoseTick => Ok(None),
         other => Err(DeriveError(format!(

@@ -17,7 +17,6 @@
 //!   `V_reff = Ω ∘ u_f`;
 //! - the integrator bound's voltages, by linearity (as `control_tick`'s).
 
-use crate::derive::{arg_mat, arg_scalar, DeriveError, Input, Section};
 use crate::ir::{Graph, Id};
 use crate::linalg::{ldlt_solve, Guard, Mat};
 
@@ -64,10 +63,17 @@ struct Args {
     post_gain: Id,
 }
 
+/// The fields of the pose tick's input argument as IR variables: `mat(g, field, rows, cols)`
+/// and `scalar(g, field)` (the derivation's `arg_mat` and `arg_scalar` of `y`).
+pub(crate) struct Fields<'a> {
+    pub mat: &'a dyn Fn(&mut Graph, &str, usize, usize) -> Mat,
+    pub scalar: &'a dyn Fn(&mut Graph, &str) -> Id,
+}
+
 impl Args {
-    fn new(g: &mut Graph, n_r: usize, n_f: usize) -> Args {
-        let y = Input::Pose;
-        let m = |g: &mut Graph, f: &str, r: usize, c: usize| arg_mat(g, y, Some(f), r, c);
+    fn new(g: &mut Graph, n_r: usize, n_f: usize, y: &Fields<'_>) -> Args {
+        let m = |g: &mut Graph, f: &str, r: usize, c: usize| (y.mat)(g, f, r, c);
+        let s = |g: &mut Graph, f: &str| (y.scalar)(g, f);
         Args {
             p: m(g, "p", 3, 1),
             jt: m(g, "j_theta", 6, n_r),
@@ -89,8 +95,8 @@ impl Args {
             chi1: m(g, "chi1", n_f, 1),
             e_bar_prev: m(g, "e_bar_prev", n_f, 1),
             rate_prev: m(g, "e_bar_rate_prev", n_f, 1),
-            rate_on: arg_scalar(g, y, "rate_on"),
-            rate_gain: arg_scalar(g, y, "rate_gain"),
+            rate_on: s(g, "rate_on"),
+            rate_gain: s(g, "rate_gain"),
             k1: m(g, "k1", n_r, n_f),
             k2: m(g, "k2", n_r, n_f),
             ad_a: m(g, "ad_a", n_f, n_f),
@@ -100,11 +106,11 @@ impl Args {
             ki: m(g, "ki", 6, 1),
             omega: m(g, "omega", n_r, 1),
             inv_w: m(g, "inv_weights", n_r, 1),
-            ts: arg_scalar(g, y, "ts"),
-            eq18: arg_scalar(g, y, "eq18"),
-            commanded: arg_scalar(g, y, "commanded"),
+            ts: s(g, "ts"),
+            eq18: s(g, "eq18"),
+            commanded: s(g, "commanded"),
             post_theta: m(g, "posture_theta", n_r, 1),
-            post_gain: arg_scalar(g, y, "posture_gain"),
+            post_gain: s(g, "posture_gain"),
         }
     }
 }
@@ -202,17 +208,21 @@ fn pseudo_inverse(
     Ok((PseudoInverse { wjt, inv }, sigma))
 }
 
+/// The pose tick's outputs (in the table's order), its pivots and its named sections.
+pub(crate) type PoseTick = (Vec<Mat>, Vec<Guard>, Vec<(&'static str, Vec<Id>)>);
+
 /// The pose tick: its outputs in the table's order, its pivots and its sections.
 pub(crate) fn pose_tick(
     g: &mut Graph,
     theta: &[Id],
     e: &[Id],
     theta_dot: &[Id],
-) -> Result<(Vec<Mat>, Vec<Guard>, Vec<Section>), DeriveError> {
+    y: &Fields<'_>,
+) -> Result<PoseTick, String> {
     let (n_r, n_f) = (theta.len(), e.len());
-    let a = Args::new(g, n_r, n_f);
+    let a = Args::new(g, n_r, n_f, y);
     let mut guards = Vec::new();
-    let (pinv, sigma) = pseudo_inverse(g, &a, &mut guards).map_err(DeriveError)?;
+    let (pinv, sigma) = pseudo_inverse(g, &a, &mut guards)?;
     // The gross-motion twist on SO(3).
     let e_p = a.p_r.sub(g, &a.p);
     let err = stack(&e_p, &a.phi);
@@ -234,9 +244,7 @@ pub(crate) fn pose_tick(
     let qdd = pinv.apply(g, &acc);
     let motion = a.m21.mul(g, &qdd).add(g, &a.h2).scale(g, a.eq18);
     let load = a.g2.add(g, &motion);
-    let e_bar = ldlt_solve(g, &a.k22, &load, "K22(theta, 0)", &mut guards)
-        .map_err(DeriveError)?
-        .neg(g);
+    let e_bar = ldlt_solve(g, &a.k22, &load, "K22(theta, 0)", &mut guards)?.neg(g);
     let one = g.constant(1.0);
     let inv_ts = g.div(one, a.ts);
     let raw = e_bar.sub(g, &a.e_bar_prev).scale(g, inv_ts);
@@ -284,9 +292,9 @@ pub(crate) fn pose_tick(
     let dchi = chi1_next.sub(g, &a.chi1);
     let k1_dchi = a.k1.mul(g, &dchi);
     let vchi_step = a.omega.hadamard(g, &k1_dchi);
-    let sec = |label: &str, mats: &[&Mat]| Section {
-        label: label.to_string(),
-        roots: mats.iter().flat_map(|m| m.data.iter().copied()).collect(),
+    let sec = |label: &'static str, mats: &[&Mat]| {
+        let roots = mats.iter().flat_map(|m| m.data.iter().copied()).collect();
+        (label, roots)
     };
     let sections = vec![
         sec("(J W⁻¹ Jᵀ)⁻¹ by LDLᵀ", &[&pinv.inv]),

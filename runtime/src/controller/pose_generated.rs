@@ -10,9 +10,8 @@
 
 use nalgebra::SVector;
 
-use super::super::full::FULL_EBAR_RATE_FILTER;
-use super::{PoseCommand, PoseController, PoseReference, PoseSettings};
-use crate::controller::{Ebar, SlowAcceleration};
+use crate::controller::pose::{PoseCommand, PoseController, PoseReference, PoseSettings};
+use crate::controller::{Ebar, SlowAcceleration, FULL_EBAR_RATE_FILTER};
 use crate::{so3, Measurement, PoseInput, PoseModel, PoseOutput};
 
 /// The generated tick's inputs that the settings fix, once (the per-tick fields are filled
