@@ -29,6 +29,9 @@
 //! A generated model has the entries of its task: every model those of part `dynamics`; a
 //! model whose tip is a point with as many coordinates as joints those of `tip` and `law`;
 //! a model whose tip is a frame (`[chain] task = "pose"`) those of `pose`.
+//!
+//! This file is long: the table is one macro, and the descriptors and callbacks that read it
+//! belong beside it.
 
 /// A dimension of an input or output: the number of joints, of deflections, or one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -266,3 +266,47 @@ fn panda_flex_generated_pose_tick_with_its_posture_equals_the_reference_path() {
     let theta0 = [0.132, -0.3028, -0.113, -2.2027, 1.1755, 1.6321, 0.3107];
     compare::<P, 7, 2>("panda_flex", theta0, s, 0x26B);
 }
+
+/// The orientation error at the identity (the reference at the tip's own rotation), near a
+/// half turn, and hostile magnitudes (a reference or an integrator state at 1e300, the
+/// generated path's values overflowing): `tick` and `tick_reference` decide the same, to
+/// 1e-12 where both give a command, the same error otherwise.
+#[test]
+fn ur5_flex_generated_pose_tick_at_the_identity_a_half_turn_and_hostile_magnitudes() {
+    type U = flebot_models::ur5_flex::Model;
+    let model = U::default();
+    let s = PoseSettings::spec::<U, 2>().unwrap();
+    let theta0 = SVector::from([0.3, -1.1, 1.5, -1.8, -1.4, 0.5]);
+    let mut rng = SmallRng::seed_from_u64(0x26C);
+    let (mut generated, mut worst) = (0, 0.0f64);
+    for k in 0..40 {
+        let (m, mut r, mut state) = case::<U, 6, 2>(&model, &theta0, &mut rng);
+        let (mut p, mut rot) = (SVector::<f64, 3>::zeros(), Matrix3::zeros());
+        model.tip_frame(&m.theta, &m.e, &mut p, &mut rot);
+        let axis = Vector3::new(0.3, -0.5, 0.8).normalize();
+        match k % 5 {
+            0 => r.r = rot,
+            1 => r.r = so3::exp(&(axis * (std::f64::consts::PI - 1e-7))) * rot,
+            2 => r.r = so3::exp(&(axis * std::f64::consts::PI)) * rot,
+            3 => r.p[0] = 1e300,
+            _ => state.z[4] = 1e300,
+        }
+        let mut gen = PoseController::<U, 6, 2>::new(s).unwrap();
+        gen.set_state(state);
+        let mut refc = gen.clone();
+        let took = gen.clone().tick_generated(&m, &r).ok().flatten().is_some();
+        generated += took as usize;
+        match (gen.tick(&m, &r), refc.tick_reference(&m, &r)) {
+            (Ok(a), Ok(b)) => {
+                let v_scale = vibration_scale(&model, &s, &m, &refc);
+                worst = worst.max(command_difference(&a, &b, v_scale));
+                worst = worst.max(rel(&gen.state().z, &refc.state().z, 0.0));
+            }
+            (a, b) => assert_eq!(a, b, "case {k}"),
+        }
+    }
+    eprintln!("ur5_flex, identity / half turn / hostile: generated decided {generated}/40, worst {worst:.1e}");
+    assert!(worst < TOL, "{worst:e}");
+    // The identity and the half turns are the generated path's (24 of the 40 cases).
+    assert!(generated >= 24, "{generated}");
+}

@@ -5,6 +5,13 @@
 //! weighted, damped pseudo-inverse of the pose Jacobian); no allocation, no panic for any
 //! `f64` input, typed errors ([`PoseError`]), the state untouched by a failed tick.
 //!
+//! Two paths compute the same tick: the generated one ([`PoseModel::pose_tick`], steps 3-6's
+//! straight-line algebra in one generated function; `pose_generated.rs`), which
+//! [`PoseController::tick`] takes where the model has it and it can decide, and the reference
+//! path below ([`PoseController::tick_reference`], by hand on fixed-size matrices), which
+//! decides everywhere else (no generated tick, a failed pivot, σ̂ below the threshold, a design
+//! error, a value not finite).
+//!
 //! Per tick (`Ts` seconds; the command held by the drivers until the next):
 //! 1. The pose terms from one generated function ([`PoseModel::pose_terms`]): the tip frame
 //!    `(p, R)` and its pose Jacobians `[J_v; J_ω]` at (θ, e); M21, M22, K22, g2, h2 and the
