@@ -10,7 +10,7 @@
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
-use flebot_codegen::interp::{var_values, Value};
+use flebot_codegen::interp::{var_values_with, Value};
 use flebot_codegen::{Interpreter, Model, Program, Real};
 use flebot_model_spec::Spec;
 use nalgebra::{DMatrix, SMatrix, SVector};
@@ -547,6 +547,94 @@ macro_rules! generated_all {
     };
 }
 
+/// The pose tick's input `y` of the tests (`pose_tick` has every matrix an argument, so the
+/// interpreter's default of 0 would make J W⁻¹ Jᵀ singular): entry (r, c) of field `field`,
+/// a well-conditioned J_θ (the identity's first six columns plus a small dense part), an SPD
+/// K22, positive weights and settings, small values elsewhere; the same values on both sides.
+pub fn pose_field(field: &str, r: usize, c: usize) -> f64 {
+    let small = 0.1 * (1.0 + r as f64 + 3.0 * c as f64 + field.len() as f64).sin();
+    match field {
+        "j_theta" => f64::from(u8::from(r == c)) + small,
+        "k22_0" => 100.0 * f64::from(u8::from(r == c)) + 1.0,
+        "inv_weights" | "omega" | "kp" | "ki" => 1.0 + 0.1 * r as f64,
+        "ts" => 0.01,
+        "rate_on" | "eq18" | "commanded" => 1.0,
+        "rate_gain" => 0.3,
+        "posture_gain" => 0.5,
+        _ => small,
+    }
+}
+
+/// [`pose_field`] by the access expression of a `y` argument (`y.j_theta[(0, 1)]`,
+/// `y.kp[3]`, `y.ts`); `None` for any other argument.
+pub fn pose_arg(access: &str) -> Option<f64> {
+    let rest = access.strip_prefix("y.")?;
+    let (field, idx) = match rest.split_once('[') {
+        None => (rest, Vec::new()),
+        Some((f, i)) => {
+            let i = i
+                .trim_end_matches(']')
+                .trim_matches(|c| c == '(' || c == ')');
+            (
+                f,
+                i.split(',')
+                    .map(|x| x.trim().parse::<usize>().ok())
+                    .collect::<Option<Vec<_>>>()?,
+            )
+        }
+    };
+    let r = idx.first().copied().unwrap_or(0);
+    let c = idx.get(1).copied().unwrap_or(0);
+    Some(pose_field(field, r, c))
+}
+
+/// A `PoseInput` of [`pose_field`]'s values.
+pub fn pose_input<const NR: usize, const NF: usize>() -> flebot_runtime::PoseInput<NR, NF> {
+    fn f<const R: usize, const C: usize>(name: &str) -> SMatrix<f64, R, C> {
+        SMatrix::from_fn(|r, c| pose_field(name, r, c))
+    }
+    flebot_runtime::PoseInput {
+        p: f("p"),
+        r: f("r"),
+        j_theta: f("j_theta"),
+        j_e: f("j_e"),
+        m21_0: f("m21_0"),
+        m22_0: f("m22_0"),
+        k22_0: f("k22_0"),
+        g2_0: f("g2_0"),
+        h2_0: f("h2_0"),
+        bias: f("bias"),
+        p_r: f("p_r"),
+        p_dot_r: f("p_dot_r"),
+        p_ddot_r: f("p_ddot_r"),
+        omega_r: f("omega_r"),
+        alpha_r: f("alpha_r"),
+        omega_e: f("omega_e"),
+        phi: f("phi"),
+        jr: f("jr"),
+        z: f("z"),
+        chi1: f("chi1"),
+        e_bar_prev: f("e_bar_prev"),
+        e_bar_rate_prev: f("e_bar_rate_prev"),
+        rate_on: pose_field("rate_on", 0, 0),
+        rate_gain: pose_field("rate_gain", 0, 0),
+        k1: f("k1"),
+        k2: f("k2"),
+        ad_a: f("ad_a"),
+        ad_b: f("ad_b"),
+        bd_top: f("bd_top"),
+        kp: f("kp"),
+        ki: f("ki"),
+        omega: f("omega"),
+        inv_weights: f("inv_weights"),
+        ts: pose_field("ts", 0, 0),
+        eq18: pose_field("eq18", 0, 0),
+        commanded: pose_field("commanded", 0, 0),
+        posture_theta: f("posture_theta"),
+        posture_gain: pose_field("posture_gain", 0, 0),
+    }
+}
+
 /// The pose task's functions (`tip_frame`, `pose_jacobians`, `pose_terms`) into `out`.
 macro_rules! generated_pose {
     ($gm:ident, $th:ident, $e:ident, $td:ident, $ok:ident, $out:ident) => {
@@ -589,6 +677,30 @@ macro_rules! generated_pose {
                     ("pose_bias", to_d(&bias)),
                 ]),
             );
+        }
+        {
+            let y = pose_input();
+            let mut o = flebot_runtime::PoseOutput::default();
+            if let Some(r) = flebot_runtime::PoseModel::pose_tick(&m, &$th, &$e, &$td, &y, &mut o) {
+                $out.insert(
+                    "pose_tick".into(),
+                    r.map_err(|e| e.to_string()).and_then(|()| {
+                        $ok(vec![
+                            ("v_refg", to_d(&o.v_refg)),
+                            ("v_reff", to_d(&o.v_reff)),
+                            ("err", to_d(&o.err)),
+                            ("chi1_next", to_d(&o.chi1_next)),
+                            ("e_bar", to_d(&o.e_bar)),
+                            ("e_bar_rate", to_d(&o.e_bar_rate)),
+                            ("sigma", DMatrix::from_element(1, 1, o.sigma)),
+                            ("vz_held", to_d(&o.vz_held)),
+                            ("vz_step", to_d(&o.vz_step)),
+                            ("vchi_held", to_d(&o.vchi_held)),
+                            ("vchi_step", to_d(&o.vchi_step)),
+                        ])
+                    }),
+                );
+            }
         }
     };
 }
@@ -717,9 +829,15 @@ impl Ctx {
 
     pub fn vars<T: Real>(&self, theta: &[T], e: &[T], theta_dot: &[T], e_dot: &[T]) -> Vec<T> {
         let spec = &self.spec;
-        var_values(&self.model, theta, e, theta_dot, e_dot, &|n| {
-            spec.parameter(n).map(|p| T::cst(p.value))
-        })
+        var_values_with(
+            &self.model,
+            theta,
+            e,
+            theta_dot,
+            e_dot,
+            &|n| spec.parameter(n).map(|p| T::cst(p.value)),
+            &|access| pose_arg(access).map(T::cst),
+        )
     }
 
     /// Run a program on any `Real` (panics on a singular pivot).
