@@ -268,9 +268,9 @@ fn panda_flex_generated_pose_tick_with_its_posture_equals_the_reference_path() {
 }
 
 /// The orientation error at the identity (the reference at the tip's own rotation), near a
-/// half turn, and hostile magnitudes (a reference or an integrator state at 1e300, the
-/// generated path's values overflowing): `tick` and `tick_reference` decide the same, to
-/// 1e-12 where both give a command, the same error otherwise.
+/// half turn, and hostile magnitudes (a reference or an integrator state at 1e300):
+/// `tick` and `tick_reference` decide the same, to 1e-12 where both give a command, the same
+/// error otherwise.
 #[test]
 fn ur5_flex_generated_pose_tick_at_the_identity_a_half_turn_and_hostile_magnitudes() {
     type U = flebot_models::ur5_flex::Model;
