@@ -1,8 +1,10 @@
 //! The pose law's tick (issue 26, `PoseController`) never touches the heap: the flexible UR5
 //! in closed loop with the plant simulator along a 6-D path for 2 000 ticks, with failing
 //! ticks mixed in (a NaN, a reference rotation that is not one, a deflection beyond its
-//! range), with the spec's settings, with the damped step and a catch-up blend, and learning
-//! the payload (its last link's mass).
+//! range), with the spec's settings (the generated pose tick deciding) and with the damped
+//! step and a catch-up blend (the reference path deciding below the threshold), through
+//! the reference path alone (`tick_reference`), and learning the payload (its last link's
+//! mass).
 
 use std::hint::black_box;
 
@@ -17,8 +19,9 @@ use crate::common::count_allocs;
 
 const TICKS: usize = 2_000;
 
-/// (successful ticks, failed ticks), learning the payload if `learn`.
-fn run(settings: PoseSettings<6>, learn: bool) -> (usize, usize) {
+/// (successful ticks, failed ticks), by the reference path alone if `reference`, learning the
+/// payload if `learn`.
+fn run(settings: PoseSettings<6>, reference: bool, learn: bool) -> (usize, usize) {
     let model = U::default();
     let th0 = SVector::<f64, 6>::from([0.3, -1.1, 1.5, -1.8, -1.4, 0.5]);
     let e0 = static_deflection(&model, &th0, &SVector::zeros()).unwrap();
@@ -63,7 +66,12 @@ fn run(settings: PoseSettings<6>, learn: bool) -> (usize, usize) {
             61 => mm.e[1] = 1.0,
             _ => {}
         }
-        match ctl.tick(black_box(&mm), black_box(&r)) {
+        let c = if reference {
+            ctl.tick_reference(black_box(&mm), black_box(&r))
+        } else {
+            ctl.tick(black_box(&mm), black_box(&r))
+        };
+        match c {
             Ok(c) => {
                 ok += 1;
                 held = c.v_ref;
@@ -86,13 +94,14 @@ fn pose_ticks_allocate_nothing() {
     damped.singularity = SingularityPolicy::DampedLeastSquares { damping: 1e-3 };
     damped.singularity_threshold = 0.05;
     damped.catch_up = 0.5;
-    for (name, s, learn) in [
-        ("spec", spec, false),
-        ("damped, catch-up", damped, false),
-        ("spec, learning the payload", spec, true),
+    for (name, s, reference, learn) in [
+        ("spec", spec, false, false),
+        ("damped, catch-up", damped, false, false),
+        ("spec, the reference path", spec, true, false),
+        ("spec, learning the payload", spec, false, true),
     ] {
-        black_box(run(s, learn));
-        let ((ok, failed), allocs) = count_allocs(|| run(s, learn));
+        black_box(run(s, reference, learn));
+        let ((ok, failed), allocs) = count_allocs(|| run(s, reference, learn));
         println!("[no-alloc] pose law, {name}: {ok} ticks, {failed} failed, {allocs} allocations");
         assert_eq!(allocs, 0, "{name}: {allocs} allocations");
         // Only the faulty ticks failed.

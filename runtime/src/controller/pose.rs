@@ -5,6 +5,13 @@
 //! weighted, damped pseudo-inverse of the pose Jacobian); no allocation, no panic for any
 //! `f64` input, typed errors ([`PoseError`]), the state untouched by a failed tick.
 //!
+//! Two paths compute the same tick: the generated one ([`PoseModel::pose_tick`], steps 3-6's
+//! straight-line algebra in one generated function; `pose_generated.rs`), which
+//! [`PoseController::tick`] takes where the model has it and it can decide, and the reference
+//! path below ([`PoseController::tick_reference`], by hand on fixed-size matrices), which
+//! decides everywhere else (no generated tick, a failed pivot, σ̂ below the threshold, a design
+//! error, a value not finite).
+//!
 //! Per tick (`Ts` seconds; the command held by the drivers until the next):
 //! 0. With an estimator ([`PoseController::set_estimator`]), the payload learnt from this
 //!    measurement and the command held since the last tick, the model's parameter set to it
@@ -42,13 +49,16 @@ use nalgebra::{Cholesky, Const, Matrix3, SMatrix, SVector, Vector3};
 
 use super::blend::beta;
 use super::full::FullState;
-use super::learning::Estimators;
+use super::learning::{Estimators, Undo};
 use super::limits::bound_state;
 use super::pose_signals::check_inputs;
 use super::{Ebar, SettingsError, SingularityPolicy, SlowAcceleration};
 use crate::estimator::PayloadEstimator;
 use crate::so3;
-use crate::{Measurement, PoseModel, Singular};
+use crate::{Measurement, PoseInput, PoseModel, Singular};
+
+#[path = "pose_generated.rs"]
+mod generated;
 
 pub use super::pose_signals::{
     PoseCommand, PoseError, PoseReference, PoseSettings, PoseSignal, PoseState, Posture,
@@ -271,6 +281,10 @@ pub struct PoseController<A, const NR: usize, const NF: usize> {
     estimators: Estimators<NR, NF>,
     /// The command the drivers hold since the last successful tick (the estimator's input).
     applied: SVector<f64, NR>,
+    /// The generated tick's inputs (the settings' fields filled once), and whether the
+    /// model has a generated tick.
+    input: PoseInput<NR, NF>,
+    generated: bool,
 }
 
 impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, NR, NF> {
@@ -282,7 +296,10 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
     /// With a model whose run-time parameters are already set.
     pub fn with_model(model: A, settings: PoseSettings<NR>) -> Result<Self, SettingsError> {
         settings.validate()?;
+        let generated = generated::has_pose_tick(&model);
         Ok(PoseController {
+            input: generated::input(&settings),
+            generated,
             settings,
             state: PoseState::default(),
             model,
@@ -374,19 +391,44 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
         Ok(())
     }
 
-    /// One tick. On error the state is left untouched (the estimator and the model's
-    /// parameters included).
+    /// One tick: through the model's generated pose tick where it has one and its guards
+    /// pass, through the reference path otherwise (module doc of `pose_generated.rs`). On
+    /// error the state is left untouched (the estimator and the model's parameters included).
     pub fn tick(
         &mut self,
         m: &Measurement<NR, NF>,
         r: &PoseReference,
     ) -> Result<PoseCommand<NR>, PoseError> {
         check_inputs(m, r, &self.settings)?;
-        let undo = match self.estimators.payload {
+        let undo = self.learn(m);
+        let c = match self.generated {
+            true => match self.tick_generated_unchecked(m, r) {
+                Some(c) => Ok(c),
+                None => self.tick_law(m, r),
+            },
+            false => self.tick_law(m, r),
+        };
+        self.commit_learning(c, undo)
+    }
+
+    /// Feed the estimator (if any) this tick's measurement and set the model's parameter to
+    /// its estimate; what to restore if the tick then fails.
+    #[inline(always)]
+    fn learn(&mut self, m: &Measurement<NR, NF>) -> Option<Undo<A, NR, NF>> {
+        match self.estimators.payload {
             None => None,
             Some(_) => self.estimators.learn(&mut self.model, m, &self.applied),
-        };
-        match self.tick_law(m, r) {
+        }
+    }
+
+    /// After a tick: on success the command is what the drivers hold now; on an error the
+    /// estimator and the model's parameters go back to what they were before the tick.
+    fn commit_learning(
+        &mut self,
+        c: Result<PoseCommand<NR>, PoseError>,
+        undo: Option<Undo<A, NR, NF>>,
+    ) -> Result<PoseCommand<NR>, PoseError> {
+        match c {
             Ok(c) => {
                 self.applied = c.v_ref;
                 Ok(c)
@@ -400,7 +442,42 @@ impl<A: PoseModel<NR, NF>, const NR: usize, const NF: usize> PoseController<A, N
         }
     }
 
-    /// The law of [`Self::tick`] on checked inputs, with the model as it is.
+    /// The generated path of [`Self::tick`] alone: the command when the generated tick
+    /// decides, `Ok(None)` (nothing changed) where `tick` falls back on the reference path
+    /// or the model has no generated pose tick. It does not feed the estimator. For tests and
+    /// benchmarks.
+    pub fn tick_generated(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &PoseReference,
+    ) -> Result<Option<PoseCommand<NR>>, PoseError> {
+        check_inputs(m, r, &self.settings)?;
+        if !self.generated {
+            return Ok(None);
+        }
+        Ok(self.tick_generated_unchecked(m, r))
+    }
+
+    /// Whether the model has a generated pose tick ([`PoseModel::pose_tick`]).
+    pub fn has_generated(&self) -> bool {
+        self.generated
+    }
+
+    /// One tick through the reference path alone (the hand-written fixed-size law; what the
+    /// tests and benches compare the generated tick with), learning as [`Self::tick`] does.
+    /// On error the state is untouched.
+    pub fn tick_reference(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &PoseReference,
+    ) -> Result<PoseCommand<NR>, PoseError> {
+        check_inputs(m, r, &self.settings)?;
+        let undo = self.learn(m);
+        let c = self.tick_law(m, r);
+        self.commit_learning(c, undo)
+    }
+
+    /// The reference path's law on checked inputs, with the model as it is.
     fn tick_law(
         &mut self,
         m: &Measurement<NR, NF>,
