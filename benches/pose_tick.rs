@@ -8,7 +8,9 @@
 //! `tests/oracles/pose_law.rs`, on the same generated `pose_terms`: an SVD pseudo-inverse, a
 //! matrix exponential and a Kronecker-product Stein solve for the design, heap matrices). The
 //! three agree to 1e-9 in closed loop (`tests/control/pose_law.rs`), the first two to 1e-12
-//! at random inputs (`tests/control/pose_generated.rs`).
+//! at random inputs (`tests/control/pose_generated.rs`). The Panda's seven joints are past the
+//! generated tick's size limit (six, docs/DESIGN.md 3e): its `generated` is `tick`, which is
+//! there the reference path.
 //!
 //! Inputs (`benches/common/pose.rs`, shared with `examples/pose_tick_once.rs`): 64 seeded
 //! states about each demonstration's start (±0.3 rad per joint, deflections of up to 2 mm,

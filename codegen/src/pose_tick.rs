@@ -11,8 +11,7 @@
 //! - `err = [p_r − p; φ]`, `u = [ṗ_r + K_P,p e_p + K_I,p z_p; Eᵀω_r + J_r(K_P,o φ + K_I,o z_o)]`;
 //! - ē of eq (18): `K22 ē = −(g2 + eq18·(M21 J⁺(ẍ − J̇q̇) + h2))`, `ẍ = [p̈_r; α_r]
 //!   + commanded·(K_P([ṗ_r; ω_r] − J θ̇) + K_I err)` (LDLᵀ), and its filtered rate;
-//! - `θ̇_g = J⁺(u − J_e ē̇) + (I − J⁺J) y`, `y = k_0 W⁻¹(θ_0 − θ)` (the posture term with
-//!   more than six joints), as `J⁺(u − J_e ē̇ − J y) + y`; `V_refg = Ω ∘ θ̇_g`;
+//! - `θ̇_g = J⁺(u − J_e ē̇)`, `V_refg = Ω ∘ θ̇_g` (six joints at most: no posture term);
 //! - `χ2 = e − ē`, `u_f = −(K1 χ1 + K2 χ2)`, `χ1' = A_d,11 χ1 + A_d,12 χ2 + B_d,1 u_f`,
 //!   `V_reff = Ω ∘ u_f`;
 //! - the integrator bound's voltages, by linearity (as `control_tick`'s).
@@ -20,8 +19,11 @@
 use crate::ir::{Graph, Id};
 use crate::linalg::{ldlt_solve, Guard, Mat};
 
-/// Most joints for which the pose tick is generated (docs/DESIGN.md 3e: where it pays).
-pub const MAX_POSE_TICK_JOINTS: usize = 7;
+/// Most joints for which the pose tick is generated (docs/DESIGN.md 3e: where it pays). Six:
+/// on the flexible Panda (seven joints, a posture) it saved 6.7 % of the tick's instructions
+/// but grew the module by 113 kB to 664 kB, past the 600 kB build budget of a flexible 7-joint
+/// arm (issue 25); with a square J there is no posture term in it either.
+pub const MAX_POSE_TICK_JOINTS: usize = 6;
 
 /// The pose tick's arguments, read from `y` (every setting an argument).
 struct Args {
@@ -59,8 +61,6 @@ struct Args {
     ts: Id,
     eq18: Id,
     commanded: Id,
-    post_theta: Mat,
-    post_gain: Id,
 }
 
 /// The fields of the pose tick's input argument as IR variables: `mat(g, field, rows, cols)`
@@ -109,8 +109,6 @@ impl Args {
             ts: s(g, "ts"),
             eq18: s(g, "eq18"),
             commanded: s(g, "commanded"),
-            post_theta: m(g, "posture_theta", n_r, 1),
-            post_gain: s(g, "posture_gain"),
         }
     }
 }
@@ -250,23 +248,10 @@ pub(crate) fn pose_tick(
     let raw = e_bar.sub(g, &a.e_bar_prev).scale(g, inv_ts);
     let step = raw.sub(g, &a.rate_prev).scale(g, a.rate_gain);
     let rate = a.rate_prev.add(g, &step).scale(g, a.rate_on);
-    // The gross-motion command, with the posture term beyond six joints.
+    // The gross-motion command.
     let je_rate = a.je.mul(g, &rate);
     let u = u.sub(g, &je_rate);
-    // J⁺ u + (I − J⁺J) y = J⁺ (u − J y) + y: one mapping.
-    let qd_cmd = if n_r > 6 {
-        let th = Mat::col(theta.to_vec());
-        let yv = a
-            .post_theta
-            .sub(g, &th)
-            .hadamard(g, &a.inv_w)
-            .scale(g, a.post_gain);
-        let jy = a.jt.mul(g, &yv);
-        let u_post = u.sub(g, &jy);
-        pinv.apply(g, &u_post).add(g, &yv)
-    } else {
-        pinv.apply(g, &u)
-    };
+    let qd_cmd = pinv.apply(g, &u);
     let v_refg = a.omega.hadamard(g, &qd_cmd);
     // The full law's vibration command and χ1's next value.
     let chi2 = Mat::col(e.to_vec()).sub(g, &e_bar);
@@ -303,10 +288,7 @@ pub(crate) fn pose_tick(
             "ē of eq (18): K22(θ, 0) ē = −(g2 + M21 θ̈̄ + h2), LDLᵀ",
             &[&e_bar],
         ),
-        sec(
-            "V_refg = Ω ∘ (J⁺ (u − J_e ē̇) + the posture term)",
-            &[&v_refg],
-        ),
+        sec("V_refg = Ω ∘ J⁺ (u − J_e ē̇)", &[&v_refg]),
         sec("V_reff = Ω ∘ u_f, u_f = −(K1 χ1 + K2 χ2)", &[&v_reff]),
     ];
     let outputs = vec![

@@ -51,7 +51,7 @@ pub struct PoseInput<const NR: usize, const NF: usize> {
     pub bd_top: SMatrix<f64, NF, NR>,
     /// The settings: diagonals of K_P and K_I, the drivers' Ω, `W⁻¹` (the inverse joint
     /// weights), Ts, 1 for ē of eq (18) with the motion terms (0: gravity only), 1 for the
-    /// commanded slow acceleration (0: the desired one), the posture's θ_0 and k_0 (0: none).
+    /// commanded slow acceleration (0: the desired one).
     pub kp: SVector<f64, 6>,
     pub ki: SVector<f64, 6>,
     pub omega: SVector<f64, NR>,
@@ -59,8 +59,6 @@ pub struct PoseInput<const NR: usize, const NF: usize> {
     pub ts: f64,
     pub eq18: f64,
     pub commanded: f64,
-    pub posture_theta: SVector<f64, NR>,
-    pub posture_gain: f64,
 }
 
 impl<const NR: usize, const NF: usize> Default for PoseInput<NR, NF> {
@@ -102,8 +100,6 @@ impl<const NR: usize, const NF: usize> Default for PoseInput<NR, NF> {
             ts: 1.0,
             eq18: 1.0,
             commanded: 0.0,
-            posture_theta: SVector::zeros(),
-            posture_gain: 0.0,
         }
     }
 }
@@ -111,7 +107,7 @@ impl<const NR: usize, const NF: usize> Default for PoseInput<NR, NF> {
 /// What one generated pose tick computes (see [`PoseModel::pose_tick`](crate::PoseModel::pose_tick)).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PoseOutput<const NR: usize, const NF: usize> {
-    /// `Ω ∘ (J⁺ (u − J_e ē̇) + the posture term)`, before the driver limit.
+    /// `Ω ∘ J⁺ (u − J_e ē̇)`, before the driver limit.
     pub v_refg: SVector<f64, NR>,
     /// `Ω ∘ u_f`, `u_f = −(K1 χ1 + K2 χ2)`.
     pub v_reff: SVector<f64, NR>,

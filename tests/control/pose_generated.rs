@@ -1,7 +1,7 @@
 //! The generated pose tick (`PoseModel::pose_tick`, through `PoseController::tick`) against
 //! the reference path (`PoseController::tick_reference`, the hand-written fixed-size law), on
-//! the flexible UR5 (six joints, a square J) and the flexible Panda (seven, with its posture
-//! objective and random joint weights), at random inputs about each demonstration's start
+//! the flexible UR5 (six joints, a square J; seven are past the size limit, so the Panda has
+//! none), at random inputs about the demonstration's start
 //! (±0.6 rad per joint, deflections up to 3 mm, joint rates up to 1 rad/s, the reference up
 //! to 3 cm and 0.1 rad away and moving, random integrator states), three ticks per case so
 //! that ē's rate and the blend's state carry over, under every setting the generated tick
@@ -21,8 +21,8 @@
 //! pass by always falling back.
 
 use flebot_runtime::controller::{
-    Ebar, PoseCommand, PoseController, PoseReference, PoseSettings, PoseState, Posture,
-    SingularityPolicy, SlowAcceleration,
+    Ebar, PoseCommand, PoseController, PoseReference, PoseSettings, PoseState, SingularityPolicy,
+    SlowAcceleration,
 };
 use flebot_runtime::{so3, Measurement, PoseModel};
 use nalgebra::{Matrix3, SVector, Vector3};
@@ -249,22 +249,14 @@ fn ur5_flex_generated_pose_tick_equals_the_reference_path() {
     compare::<U, 6, 2>("ur5_flex", [0.3, -1.1, 1.5, -1.8, -1.4, 0.5], s, 0x26A);
 }
 
+/// Seven joints are past the generated tick's size limit (`MAX_POSE_TICK_JOINTS`, six;
+/// docs/DESIGN.md 3e): the Panda's module has none, and its ticks are the reference path's.
 #[test]
-fn panda_flex_generated_pose_tick_with_its_posture_equals_the_reference_path() {
+fn panda_flex_has_no_generated_pose_tick() {
     type P = flebot_models::panda_flex::Model;
-    let mut s = PoseSettings::spec::<P, 2>().unwrap();
-    let doc = flebot_model_spec::load("panda_flex", flebot_models::PANDA_FLEX_TOML).unwrap();
-    let p = doc
-        .controller
-        .posture
-        .as_ref()
-        .expect("the Panda's posture");
-    s.posture = Some(Posture {
-        theta: SVector::from_iterator(p.theta.iter().copied()),
-        gain: p.gain,
-    });
-    let theta0 = [0.132, -0.3028, -0.113, -2.2027, 1.1755, 1.6321, 0.3107];
-    compare::<P, 7, 2>("panda_flex", theta0, s, 0x26B);
+    let s = PoseSettings::spec::<P, 2>().unwrap();
+    let ctl = PoseController::<P, 7, 2>::new(s).unwrap();
+    assert!(!ctl.has_generated());
 }
 
 /// The orientation error at the identity (the reference at the tip's own rotation), near a

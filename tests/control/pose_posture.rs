@@ -112,7 +112,11 @@ fn run(posture: bool, check: bool) -> Run {
     let (p0, r0) = frame(&model, &th0, &e0);
     let m0 = plant.measure();
     ctl.hold_at(&m0, &v_hold).unwrap();
-    assert!(ctl.has_generated(), "panda_flex has a generated pose tick");
+    // (Seven joints: past the generated tick's size limit, the reference path's law.)
+    assert!(
+        !ctl.has_generated(),
+        "panda_flex has no generated pose tick"
+    );
     let mut refc = ctl.clone();
     let mut oracle = PoseOracle::new(settings_of(&s), NF);
     oracle.z = DVector::from_column_slice(ctl.state().z.as_slice());

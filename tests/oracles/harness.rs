@@ -560,7 +560,6 @@ pub fn pose_field(field: &str, r: usize, c: usize) -> f64 {
         "ts" => 0.01,
         "rate_on" | "eq18" | "commanded" => 1.0,
         "rate_gain" => 0.3,
-        "posture_gain" => 0.5,
         _ => small,
     }
 }
@@ -630,8 +629,6 @@ pub fn pose_input<const NR: usize, const NF: usize>() -> flebot_runtime::PoseInp
         ts: pose_field("ts", 0, 0),
         eq18: pose_field("eq18", 0, 0),
         commanded: pose_field("commanded", 0, 0),
-        posture_theta: f("posture_theta"),
-        posture_gain: pose_field("posture_gain", 0, 0),
     }
 }
 

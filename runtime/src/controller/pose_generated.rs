@@ -1,6 +1,6 @@
 //! The generated path of a pose tick (docs/DESIGN.md 3e): the model's straight-line
 //! [`PoseModel::pose_tick`] computes the pseudo-inverse and σ̂, the gross-motion twist, ē of
-//! eq (18) and its rate, the posture term, the vibration command and the voltages of the
+//! eq (18) and its rate, the vibration command and the voltages of the
 //! integrator bound; the controller keeps what branches or iterates: the catch-up blend,
 //! `φ = log(R_r Rᵀ)` and `J_r(φ)` (both branch near the identity and a half turn), the full
 //! law's design, the singularity test, the driver limit, the conditional integration and the
@@ -22,10 +22,6 @@ pub(super) fn input<const NR: usize, const NF: usize>(s: &PoseSettings<NR>) -> P
         Ebar::Eq18(SlowAcceleration::Desired) => (1.0, 0.0),
         Ebar::Eq18(SlowAcceleration::Commanded) => (1.0, 1.0),
     };
-    let (posture_theta, posture_gain) = match &s.posture {
-        Some(p) => (p.theta, p.gain),
-        None => (SVector::zeros(), 0.0),
-    };
     PoseInput {
         kp: s.kp,
         ki: s.ki,
@@ -34,8 +30,6 @@ pub(super) fn input<const NR: usize, const NF: usize>(s: &PoseSettings<NR>) -> P
         ts: s.ts,
         eq18,
         commanded,
-        posture_theta,
-        posture_gain,
         rate_gain: s.ts / (FULL_EBAR_RATE_FILTER + s.ts),
         ..PoseInput::default()
     }
