@@ -269,6 +269,11 @@ struct SimulateArgs {
     /// (0, 1) (default 0.99).
     #[arg(long, allow_negative_numbers = true)]
     lq_radius: Option<f64>,
+    /// The observed law's slow motion of e_bar and its rate: reference (the default: eq 18 at
+    /// the reference's joint velocity, its rate from the model along the reference's motion)
+    /// or measured (at the tachometers' rates, the rate a filtered difference, as the full law)
+    #[arg(long, value_enum, default_value = "reference")]
+    slow_motion: SlowMotionArg,
     /// The full law without its online payload estimate (the controller keeps its payload).
     #[arg(long)]
     no_payload_estimate: bool,
@@ -353,6 +358,15 @@ enum EbarArg {
     /// Eq (18) with the slow acceleration the gross-motion law commands.
     #[value(name = "eq18-commanded")]
     Commanded,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum SlowMotionArg {
+    /// Eq (18) at the reference's joint velocity, e_bar_dot from the model along the
+    /// reference's motion (the default).
+    Reference,
+    /// Eq (18) at the tachometers' rates, e_bar_dot a filtered difference (the full law's).
+    Measured,
 }
 
 #[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
@@ -442,6 +456,10 @@ fn sim_options(a: &SimulateArgs, setup: &sim::Setup) -> Result<sim::Options, Fai
             }
         },
         lq_radius: a.lq_radius.unwrap_or(base.lq_radius),
+        slow_motion: match a.slow_motion {
+            SlowMotionArg::Reference => flebot_runtime::controller::SlowMotion::Reference,
+            SlowMotionArg::Measured => flebot_runtime::controller::SlowMotion::Measured,
+        },
         estimate_payload: !a.no_payload_estimate,
         t_motion: a.t_motion.unwrap_or(base.t_motion),
         hold: a.hold.unwrap_or(base.hold),

@@ -60,6 +60,9 @@ pub struct Options {
     pub lq: [f64; 2],
     /// The observed law's LQ design's radius bound ρ² (every pole inside ρ), at the arm's Ts.
     pub lq_radius: f64,
+    /// The observed law's slow motion of ē and ē̇ (issue 29,
+    /// [`flebot_runtime::controller::SlowMotion`]; `--slow-motion`).
+    pub slow_motion: flebot_runtime::controller::SlowMotion,
     /// The full law learns the experiment's payload on line (`--no-payload-estimate`: off).
     pub estimate_payload: bool,
     /// Duration T of the motion, s.
@@ -152,6 +155,7 @@ impl Options {
             catch_up: 1.0,
             lq: DEFAULT_LQ,
             lq_radius: DEFAULT_LQ_RADIUS,
+            slow_motion: flebot_runtime::controller::SlowMotion::Reference,
             estimate_payload: true,
             t_motion: e.t_motion,
             hold: e.hold,
@@ -316,7 +320,7 @@ impl Options {
                 ),
                 (true, Law::Observed) => format!(
                     " (the full law, {}, catch-up blend {} s, acting on a Kalman filter's \
-                     estimate of its fast state; stiffness learnt beside the payload)",
+                     estimate of its fast state; {}; stiffness learnt beside the payload)",
                     if self.lq == [0.0, 0.0] {
                         format!("pole radius {}", self.full_radius)
                     } else {
@@ -325,7 +329,13 @@ impl Options {
                             self.lq[0], self.lq[1], self.lq_radius
                         )
                     },
-                    self.catch_up
+                    self.catch_up,
+                    match self.slow_motion {
+                        flebot_runtime::controller::SlowMotion::Reference =>
+                            "e_bar and its rate along the reference's motion",
+                        flebot_runtime::controller::SlowMotion::Measured =>
+                            "e_bar at the measured joint rates, its rate filtered",
+                    }
                 ),
             },
             match self.ebar {

@@ -51,6 +51,7 @@ pub fn observed_law<A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(
         lq,
         observer: observer_settings(setup),
         ebar: opts.ebar,
+        slow_motion: opts.slow_motion,
     }
 }
 

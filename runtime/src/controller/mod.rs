@@ -103,9 +103,9 @@ pub use self::pose::{
 };
 pub use self::settings::{
     Ebar, FullLaw, GainLaw, Law, ObservedLaw, PaperLaw, Settings, SettingsBuilder, SettingsError,
-    SingularityPolicy, SlowAcceleration, DEFAULT_FULL_RADIUS, DEFAULT_GAUGE_SIGMA,
+    SingularityPolicy, SlowAcceleration, SlowMotion, DEFAULT_FULL_RADIUS, DEFAULT_GAUGE_SIGMA,
     DEFAULT_OBSERVED_LQ, DEFAULT_OBSERVED_RADIUS, DEFAULT_SINGULARITY_THRESHOLD, INTEGRATOR_SHARE,
-    MAX_FULL_RADIUS, MIN_FULL_RADIUS, UNLIMITED_INTEGRATOR_LIMIT,
+    MAX_FULL_RADIUS, MIN_FULL_RADIUS, REFERENCE_RATE_HORIZON, UNLIMITED_INTEGRATOR_LIMIT,
 };
 pub use self::signals::{Command, ControlError, Reference, Signal, State};
 /// The measurement of a tick (defined in [`crate::measurement`], which the estimator and the
@@ -138,6 +138,11 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     blend: Blend<NR>,
     /// The full law's ē̇ feed-forward.
     full: full::FullState<NF>,
+    /// The observed law along the reference ([`SlowMotion::Reference`]): the model's terms
+    /// at the points it evaluates eq (18) at, and the reference's acceleration at the last
+    /// successful tick (its jerk).
+    terms_ahead: ControlTerms<NR, NF>,
+    p_ddot_prev: SVector<f64, NR>,
     /// The online estimates ([`Controller::set_estimator`]) and the command the drivers
     /// hold since the last successful tick (what they regress on).
     estimators: Estimators<NR, NF>,
@@ -179,6 +184,8 @@ where
             model,
             blend: Blend::new(),
             full: full::FullState::new(),
+            terms_ahead: ControlTerms::default(),
+            p_ddot_prev: SVector::zeros(),
             estimators: Estimators::none(),
             applied: SVector::zeros(),
             observer: observed::observer_of(&settings),
@@ -484,14 +491,36 @@ where
         let err = r.p - t.p;
         let mut u = r.p_dot + s.kp * err + s.ki * self.state.z;
         let j = JInverse::new(t.j_theta, s.singularity_threshold, s.singularity);
+        // The observed law along the reference: its ē and ē̇ from the model (issue 29).
+        let along = match s.law {
+            Law::Observed(o) if o.slow_motion == SlowMotion::Reference => {
+                Some(self.along_reference(o.ebar, m, r, &err, &j)?)
+            }
+            _ => None,
+        };
+        let s = &self.settings;
         // The observed law's output is written in place, not returned: moved by value, its
         // blocks cost every law's tick a copy (issue 27's instruction count).
         let mut observed = None;
-        let vib = self.vibration(m, r, &err, &j, &mut observed)?;
+        let e_bar_along = along.as_ref().map(|a| a.e_bar);
+        let vib = self.vibration(m, r, &err, &j, &mut observed, e_bar_along)?;
         let mut ebar_rate = SVector::zeros();
+        // The ē̇ the observer is forced by (the observed law).
+        let mut forcing = SVector::zeros();
         if let (true, true, Some(v)) = (s.law.is_full(), self.full.e_bar_valid, &vib) {
-            ebar_rate = self.full.e_bar_rate(&v.e_bar, &self.e_bar, s.ts);
-            u -= full::deflection_motion(&self.model, m, &ebar_rate);
+            match &along {
+                None => {
+                    ebar_rate = self.full.e_bar_rate(&v.e_bar, &self.e_bar, s.ts);
+                    u -= full::deflection_motion(&self.model, m, &ebar_rate);
+                    forcing = ebar_rate;
+                }
+                Some(a) => {
+                    ebar_rate = a.rate;
+                    let je_rate = a.je * ebar_rate;
+                    u -= je_rate;
+                    forcing = observed::forcing(&self.terms, &j, &je_rate, &ebar_rate)?;
+                }
+            }
         }
         let qd_cmd = j.solve(&u).ok_or(j.near_singular())?;
         let v_refg = s.omega.component_mul(&qd_cmd);
@@ -505,7 +534,7 @@ where
         let held = self.state.chi1;
         let (chi1_next, observer) = match &observed {
             Some(o) => {
-                let next = observed::predict(o, s, &v_refg, &vib.v_reff, &ebar_rate)?;
+                let next = observed::predict(o, s, &v_refg, &vib.v_reff, &forcing)?;
                 self.state.chi1 = next.estimate().chi1;
                 (self.state.chi1, Some(next))
             }
@@ -543,7 +572,46 @@ where
         self.blend = blend;
         self.full.e_bar_valid = self.flags.vibration;
         self.full.e_bar_rate = ebar_rate;
+        self.p_ddot_prev = r.p_ddot;
         Ok(c)
+    }
+
+    /// ē and ē̇ of the observed law along the reference ([`SlowMotion::Reference`]): the
+    /// reference's joint velocity `θ̇_r = J_θ⁻¹(ṗ_r − J_e ē̇)` (the previous tick's ē̇), its
+    /// acceleration [`REFERENCE_RATE_HORIZON`] ticks ahead by the change of `p̈_r` over the last
+    /// tick, and eq (18) at both points (`ebar.rs`).
+    fn along_reference(
+        &mut self,
+        ebar: Ebar,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+        err: &SVector<f64, NR>,
+        j: &JInverse<NR>,
+    ) -> Result<observed::AlongReference<NR, NF>, ControlError> {
+        let s = &self.settings;
+        let (mut jt, mut je) = (SMatrix::zeros(), SMatrix::zeros());
+        self.model.jacobians(&m.theta, &m.e, &mut jt, &mut je);
+        let previous = self.full.e_bar_rate;
+        let qd_r = j
+            .solve(&(r.p_dot - je * previous))
+            .ok_or(j.near_singular())?;
+        let h = REFERENCE_RATE_HORIZON * s.ts;
+        let jerk = (r.p_ddot - self.p_ddot_prev) / s.ts;
+        let (e_bar, rate) = ebar::along_reference(
+            &self.model,
+            &mut self.terms_ahead,
+            ebar,
+            s,
+            self.estimators.stiffness_scale(),
+            m,
+            r,
+            err,
+            &qd_r,
+            &previous,
+            &(r.p_ddot + jerk * h),
+            h,
+        )?;
+        Ok(observed::AlongReference { e_bar, rate, je })
     }
 
     /// The vibration law of the reference tick (`None` for the PI law alone): ē of eq (18),
@@ -555,6 +623,7 @@ where
         err: &SVector<f64, NR>,
         j: &JInverse<NR>,
         observed: &mut Option<observed::Observed<NR, NF>>,
+        e_bar_along: Option<SVector<f64, NF>>,
     ) -> Result<Option<Vibration<NR, NF>>, ControlError> {
         let (s, t) = (&self.settings, &self.terms);
         let (kp, ki, chi1) = (&s.kp, &s.ki, &self.state.chi1);
@@ -571,7 +640,10 @@ where
                 full::vibration(&f, s, t, chi1, chi2, e_bar)?
             }
             Law::Observed(o) => {
-                let e_bar = ebar::quasi_static(o.ebar, t, kp, ki, m, r, err, j)?;
+                let e_bar = match e_bar_along {
+                    Some(e_bar) => e_bar,
+                    None => ebar::quasi_static(o.ebar, t, kp, ki, m, r, err, j)?,
+                };
                 let chi2 = full::deflection(m) - e_bar;
                 let obs = self.observer.as_ref();
                 let (v, out) = observed::vibration(&o, s, t, obs, chi2, e_bar)?;

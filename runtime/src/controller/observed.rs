@@ -9,13 +9,14 @@
 //! estimate, not an integral: it does not hold while the drivers saturate), brought onto the
 //! integrator bound with the rest of the state.
 
-use nalgebra::SVector;
+use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
+use super::jinverse::JInverse;
 use super::{ControlError, Ebar, Settings, SettingsError, Vibration};
 use super::{MAX_FULL_RADIUS, MIN_FULL_RADIUS};
 use crate::fast::Zoh;
 use crate::observer::FastObserver;
-use crate::ControlTerms;
+use crate::{ControlTerms, Singular};
 
 /// The observed law's default LQ state weights (issue 29; [`crate::fast::LqWeights`]):
 /// `Q = 3e3 · blockdiag(K22, M22)` against `R = diag(Ω)²`, the fast subsystem's energy
@@ -30,6 +31,33 @@ pub const DEFAULT_OBSERVED_LQ: crate::fast::LqWeights = crate::fast::LqWeights {
 pub const DEFAULT_OBSERVED_RADIUS: f64 = 0.99;
 /// The strain gauges' noise the observed law's observer assumes by default, m.
 pub const DEFAULT_GAUGE_SIGMA: f64 = 2e-5;
+/// The horizon of the observed law's ē̇ along the reference ([`SlowMotion::Reference`]), in
+/// ticks: `ē̇ = (ē(t + h) − ē(t)) / h`, `h = 2 Ts`. Measured on the FLEBOT II trials with the
+/// default noise, seeds 1–5 (README "The full law with its senses"): the largest trial-2 peak
+/// of `|e − ē|` 0.105 mm at 1 tick (the mean over the tick the command is held), 0.100 at 1.5,
+/// 0.099 at 2, 0.113 at 2.5, 0.128 at 3; the residual vibration the same at every horizon.
+pub const REFERENCE_RATE_HORIZON: f64 = 2.0;
+
+/// Which joint motion the observed law takes for the slow motion of eq (18), whose ē it
+/// regulates around and whose ē̇ it feeds forward (issue 29; docs/DESIGN.md 3d).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SlowMotion {
+    /// The measured one, as the full law: ē of eq (18) at the tachometers' θ̇, ē̇ the
+    /// tick-to-tick change of ē through the low-pass [`FULL_EBAR_RATE_FILTER`](super::FULL_EBAR_RATE_FILTER), the observer
+    /// forced by ē̇ on its χ2 row (the observed law until 2026-12-24).
+    Measured,
+    /// The reference's (the default): ē of eq (18) at the joint velocity the reference asks
+    /// for, `θ̇_r = J_θ⁻¹(ṗ_r − J_e ē̇)` (the previous tick's ē̇), and ē̇ from the model along
+    /// the reference's own joint motion, `(ē(t + h) − ē(t)) / h` with ē(t + h) of eq (18) at
+    /// `θ + h θ̇_r + h²/2 θ̈̄`, `θ̇_r + h θ̈̄` and the reference's acceleration `h` ahead (its
+    /// jerk the change of the reference's acceleration over the last tick), `h` =
+    /// [`REFERENCE_RATE_HORIZON`] ticks: no tachometer reading and no difference of a
+    /// measured signal reaches ē or ē̇. The observer's known forcing is then the part of ē̇
+    /// the feed-forward `−J_e ē̇` does not carry: `(I − M22⁻¹ M21 J_θ⁻¹ J_e) ē̇` (the deflection
+    /// rows, with the joints moved by the feed-forward: 0 for a massless link whose payload
+    /// is at the tip).
+    Reference,
+}
 
 /// The observed law (issue 29; docs/DESIGN.md 3d): the full law acting on a Kalman filter's
 /// estimate of its fast state ([`crate::observer`]) instead of the raw strain gauges, with an
@@ -48,6 +76,8 @@ pub struct ObservedLaw {
     /// [`DEFAULT_GAUGE_SIGMA`]).
     pub observer: crate::observer::ObserverSettings,
     pub ebar: Ebar,
+    /// The slow motion of ē and ē̇ (default [`SlowMotion::Reference`]).
+    pub slow_motion: SlowMotion,
 }
 
 impl Default for ObservedLaw {
@@ -57,6 +87,7 @@ impl Default for ObservedLaw {
             lq: DEFAULT_OBSERVED_LQ,
             observer: crate::observer::ObserverSettings::new(DEFAULT_GAUGE_SIGMA),
             ebar: Ebar::default(),
+            slow_motion: SlowMotion::Reference,
         }
     }
 }
@@ -161,4 +192,35 @@ pub(super) fn predict<const NR: usize, const NF: usize>(
     next.predict(&o.zoh, &(o.u + cut), e_bar_rate)
         .map_err(ControlError::Observer)?;
     Ok(next)
+}
+
+/// The observer's known forcing under [`SlowMotion::Reference`]: the part of ē̇ the
+/// feed-forward does not carry, `ē̇ − M22⁻¹ M21 J_θ⁻¹ (J_e ē̇)` at (θ, 0) (`je_rate`: `J_e ē̇`,
+/// the feed-forward's tip velocity). The deflection rows with the joints moved by `−J_e ē̇`
+/// give `M22 χ̈1 + K22 χ1 = −M21 u − (M22 − M21 J_θ⁻¹ J_e) ē̇`, of which the observer's
+/// `−[S2; S] f` is the ZOH with `f` the returned vector.
+pub(super) fn forcing<const NR: usize, const NF: usize>(
+    t: &ControlTerms<NR, NF>,
+    j: &JInverse<NR>,
+    je_rate: &SVector<f64, NR>,
+    e_bar_rate: &SVector<f64, NF>,
+) -> Result<SVector<f64, NF>, ControlError> {
+    let qd = j.solve(je_rate).ok_or(j.near_singular())?;
+    let Some(m22) = Cholesky::<f64, Const<NF>>::new(t.m22_0) else {
+        return Err(ControlError::Model(Singular {
+            matrix: "M22(theta, 0)",
+            pivot: 0,
+        }));
+    };
+    let mut carried: SVector<f64, NF> = t.m21_0 * qd;
+    m22.solve_mut(&mut carried);
+    Ok(e_bar_rate - carried)
+}
+
+/// ē and ē̇ of one observed-law tick along the reference ([`SlowMotion::Reference`]), and
+/// `J_e(θ, e)` (the feed-forward reads it).
+pub(super) struct AlongReference<const NR: usize, const NF: usize> {
+    pub e_bar: SVector<f64, NF>,
+    pub rate: SVector<f64, NF>,
+    pub je: SMatrix<f64, NR, NF>,
 }

@@ -37,7 +37,8 @@ use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
 use super::observed::check_observed;
 pub use super::observed::{
-    ObservedLaw, DEFAULT_GAUGE_SIGMA, DEFAULT_OBSERVED_LQ, DEFAULT_OBSERVED_RADIUS,
+    ObservedLaw, SlowMotion, DEFAULT_GAUGE_SIGMA, DEFAULT_OBSERVED_LQ, DEFAULT_OBSERVED_RADIUS,
+    REFERENCE_RATE_HORIZON,
 };
 use crate::ControlModel;
 
