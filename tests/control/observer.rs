@@ -4,8 +4,8 @@
 //! targets it meets; hostile inputs.
 
 use flebot_runtime::controller::{
-    Controller, Law, Measurement, ObservedLaw, Reference, SettingsBuilder, DEFAULT_FULL_RADIUS,
-    FULL_EBAR_RATE_FILTER,
+    Controller, Law, Measurement, ObservedLaw, Reference, SettingsBuilder, SlowMotion,
+    DEFAULT_FULL_RADIUS, FULL_EBAR_RATE_FILTER,
 };
 use flebot_runtime::fast::{design, zoh, LqWeights};
 use flebot_runtime::observer::{steady_state, FastObserver, ObserverError, ObserverSettings};
@@ -66,6 +66,34 @@ struct RefState {
     rate: DMatrix<f64>,
     offset: Option<DMatrix<f64>>,
     t_blend: f64,
+    /// `SlowMotion::Reference`: ē and ē̇ along the reference; the previous tick's blended
+    /// reference acceleration.
+    along: bool,
+    ra_prev: DMatrix<f64>,
+}
+
+/// ē of eq (18) at (θ, e, θ̇) for the reference acceleration `ra`, and θ̈̄ there.
+fn ebar_at(
+    model: &F2,
+    theta: &DMatrix<f64>,
+    e: &DMatrix<f64>,
+    theta_dot: &DMatrix<f64>,
+    ra: &DMatrix<f64>,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let sv3 = |m: &DMatrix<f64>| SVector::<f64, 3>::from_column_slice(m.as_slice());
+    let mut t = flebot_runtime::ControlTerms::<3, 4>::default();
+    <F2 as ControlModel<3, 4>>::control_terms(
+        model,
+        &sv3(theta),
+        &SVector::<f64, 4>::from_column_slice(e.as_slice()),
+        &sv3(theta_dot),
+        &mut t,
+    )
+    .unwrap();
+    let jinv = dyn_of(&t.j_theta).try_inverse().unwrap();
+    let qdd = &jinv * (ra - dyn_of(&t.jdot_theta_dot));
+    let load = dyn_of(&t.g2_0) + dyn_of(&t.m21_0) * &qdd + dyn_of(&t.h2_0);
+    (-(dyn_of(&t.k22_0).lu().solve(&load).unwrap()), qdd)
 }
 
 /// One tick of the observed full law with DMatrix algebra (no saturation, regular J_θ,
@@ -108,17 +136,49 @@ fn reference_tick_observed(
     let err = &rp - &p;
     let mut u = &rv + &kp * &err + &ki * &st.z;
     let jinv = dyn_of(&t.j_theta).try_inverse().unwrap();
-    let load = dyn_of(&t.g2_0)
-        + dyn_of(&t.m21_0) * &jinv * (&ra - dyn_of(&t.jdot_theta_dot))
-        + dyn_of(&t.h2_0);
-    let e_bar = -(dyn_of(&t.k22_0).lu().solve(&load).unwrap());
-    let chi2 = col(m.e.as_slice()) - &e_bar;
+    let (mut jt, mut je) = (SMatrix::<f64, 3, 3>::zeros(), SMatrix::<f64, 3, 4>::zeros());
+    model.jacobians(&m.theta, &m.e, &mut jt, &mut je);
+    let je = dyn_of(&je);
+    let (theta, e) = (col(m.theta.as_slice()), col(m.e.as_slice()));
+    // SlowMotion::Reference: eq (18) at the reference's joint velocity, and h = 2 Ts ahead
+    // along the reference's joint motion.
+    let (e_bar, rate_along) = if st.along {
+        let qd_r = &jinv * (&rv - &je * &st.rate);
+        let (e_bar, qdd) = ebar_at(model, &theta, &e, &qd_r, &ra);
+        let h = 2.0 * ts;
+        let ra_ahead = &ra + (&ra - &st.ra_prev) * (h / ts);
+        let theta1 = &theta + &qd_r * h + &qdd * (0.5 * h * h);
+        let e1 = &e + &st.rate * h;
+        let (e_ahead, _) = ebar_at(model, &theta1, &e1, &(&qd_r + &qdd * h), &ra_ahead);
+        let rate = (&e_ahead - &e_bar) / h;
+        (e_bar, Some(rate))
+    } else {
+        let load = dyn_of(&t.g2_0)
+            + dyn_of(&t.m21_0) * &jinv * (&ra - dyn_of(&t.jdot_theta_dot))
+            + dyn_of(&t.h2_0);
+        (-(dyn_of(&t.k22_0).lu().solve(&load).unwrap()), None)
+    };
+    let chi2 = &e - &e_bar;
+    // The observer's known forcing: ē̇ (measured), or the part of it the feed-forward does
+    // not carry (reference).
+    let mut forcing = DMatrix::zeros(4, 1);
     if let Some(prev) = &st.e_bar {
-        let raw = (&e_bar - prev) / ts;
-        st.rate = &st.rate + (raw - &st.rate) * (ts / (FULL_EBAR_RATE_FILTER + ts));
-        let (mut jt, mut je) = (SMatrix::<f64, 3, 3>::zeros(), SMatrix::<f64, 3, 4>::zeros());
-        model.jacobians(&m.theta, &m.e, &mut jt, &mut je);
-        u -= dyn_of(&je) * &st.rate;
+        match rate_along {
+            None => {
+                let raw = (&e_bar - prev) / ts;
+                st.rate = &st.rate + (raw - &st.rate) * (ts / (FULL_EBAR_RATE_FILTER + ts));
+                forcing = st.rate.clone();
+            }
+            Some(rate) => {
+                st.rate = rate;
+                let carried = dyn_of(&t.m22_0)
+                    .lu()
+                    .solve(&(dyn_of(&t.m21_0) * &jinv * &je * &st.rate))
+                    .unwrap();
+                forcing = &st.rate - carried;
+            }
+        }
+        u -= &je * &st.rate;
     }
     let om = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&omega));
     let v_refg = &om * &jinv * &u;
@@ -140,10 +200,11 @@ fn reference_tick_observed(
         ts,
     )
     .unwrap();
-    st.x = &ad * &st.x + &bd * &uf - bw * &st.rate;
+    st.x = &ad * &st.x + &bd * &uf - bw * &forcing;
     st.p = &ad * &st.p * ad.transpose() + &bd * bd.transpose() * (SIGMA_U * SIGMA_U);
     st.z = &st.z + err * ts;
     st.e_bar = Some(e_bar);
+    st.ra_prev = ra;
     st.t_blend = if x >= 1.0 {
         st.t_blend
     } else {
@@ -154,9 +215,21 @@ fn reference_tick_observed(
 
 /// Trial 1 of FLEBOT II in closed loop with the plant and the default sensor noise (5.5 s,
 /// through the catch-up blend): at every tick the observed full law's command equals the
-/// DMatrix statement of the same law and filter fed the same measurements.
+/// DMatrix statement of the same law and filter fed the same measurements, with ē and ē̇ of
+/// the measured slow motion (the full law's).
 #[test]
 fn observed_law_tick_matches_a_dmatrix_implementation() {
+    observed_tick_against_dmatrix(SlowMotion::Measured);
+}
+
+/// As [`observed_law_tick_matches_a_dmatrix_implementation`], with ē and ē̇ along the
+/// reference's motion (the observed law's default, issue 29).
+#[test]
+fn observed_law_along_the_reference_matches_a_dmatrix_implementation() {
+    observed_tick_against_dmatrix(SlowMotion::Reference);
+}
+
+fn observed_tick_against_dmatrix(slow_motion: SlowMotion) {
     use flebot_runtime::plant::{holding_voltage, static_equilibrium, Plant, PlantSettings};
     let catch_up = 1.0;
     let settings = SettingsBuilder::<F2, 3, 4>::default()
@@ -167,6 +240,7 @@ fn observed_law_tick_matches_a_dmatrix_implementation() {
                 chi2: 0.0,
             },
             observer: ObserverSettings::new(SIGMA_E),
+            slow_motion,
             ..ObservedLaw::default()
         }))
         .catch_up(catch_up)
@@ -203,6 +277,8 @@ fn observed_law_tick_matches_a_dmatrix_implementation() {
         rate: DMatrix::zeros(4, 1),
         offset: None,
         t_blend: 0.0,
+        along: slow_motion == SlowMotion::Reference,
+        ra_prev: DMatrix::zeros(3, 1),
     };
     let ts = <F2 as ArmModel<3, 4>>::TS;
     let n = ((exp.t_motion + exp.hold) / ts).round() as usize;
@@ -239,7 +315,8 @@ fn observed_law_tick_matches_a_dmatrix_implementation() {
         plant.step(&got.v_ref).unwrap();
     }
     println!(
-        "observed full-law tick vs DMatrix: worst relative difference {worst:.2e} over {n} ticks"
+        "observed full-law tick ({slow_motion:?}) vs DMatrix: worst relative difference \
+         {worst:.2e} over {n} ticks"
     );
 }
 
@@ -325,8 +402,9 @@ fn steady_state_filter_matches_a_dmatrix_riccati_recursion() {
 
 /// The observed law on the paper's trials with the default noise: every present full-law
 /// target (into the 5 mm band by 1.5 s and staying there, trial 1 final errors per axis no
-/// larger than the paper's, trial 2 ≤ 0.6 mm), the residual vibration at or below the paper
-/// law's on every deflection, and the stiffness scale learnt (1 ± 1 %).
+/// larger than the paper's, trial 2 ≤ 0.6 mm), the trial-2 peak of |e − ē| at most 0.1 mm,
+/// the residual vibration at or below the paper law's on every deflection, and the stiffness
+/// scale learnt (1 ± 1 %).
 #[test]
 fn observed_law_meets_the_full_laws_trial_targets_with_noise() {
     use flebot::simulate as sim;
@@ -351,6 +429,15 @@ fn observed_law_meets_the_full_laws_trial_targets_with_noise() {
     }
     for (axis, got) in m2.final_error_mm.iter().enumerate() {
         assert!(got.abs() <= 0.6, "trial 2 axis {axis}: {got} mm");
+    }
+    // Issue 29's trial-2 peak of |e − ē| (the tip's acceleration error, docs/DESIGN.md 3d):
+    // at most 0.1 mm on every deflection with ē and ē̇ along the reference (0.094 mm measured;
+    // 0.389 mm with the measured slow motion).
+    for (i, got) in m2.peak_deflection_mm.iter().enumerate() {
+        assert!(
+            *got <= 0.1,
+            "trial 2 deflection {i}: peak {got} mm > 0.1 mm"
+        );
     }
     // The residual vibration at or below the paper law's on every deflection, same noise
     // (the default LQ gain; the minimum-energy gain misses it on ez2).
