@@ -2,6 +2,9 @@
 //! (`flebot_runtime::observer`) and the stiffness scale (`flebot_runtime::stiffness`) against
 //! DMatrix statements written here, in closed loop with the plant; the trial and robustness
 //! targets it meets; hostile inputs.
+//!
+//! This file is long: the DMatrix statement of the observed tick (both slow motions of ē and
+//! ē̇) sits beside the closed-loop tests that compare against it.
 
 use flebot_runtime::controller::{
     Controller, Law, Measurement, ObservedLaw, Reference, SettingsBuilder, SlowMotion,

@@ -49,6 +49,9 @@ impl<const NF: usize> FullState<NF> {
     }
 
     /// The filtered ē̇ of this tick from this tick's ē and the previous one's.
+    // Inlined: out of line (since the observed law's ē̇ along the reference) it and
+    // `deflection_motion` cost the full law's tick 517 instructions (callgrind).
+    #[inline(always)]
     pub(super) fn e_bar_rate(
         &self,
         e_bar: &SVector<f64, NF>,
@@ -65,6 +68,7 @@ impl<const NF: usize> FullState<NF> {
 
 /// The feed-forward of the quasi-static deflection's motion: the tip moves by `J_e ē̇` besides
 /// `J_θ θ̇`, so the joints are asked for `ṗ − J_e ē̇` (`u` minus the returned term).
+#[inline(always)]
 pub(super) fn deflection_motion<A: TipModel<NR, NF>, const NR: usize, const NF: usize>(
     model: &A,
     m: &Measurement<NR, NF>,

@@ -3,6 +3,10 @@
 //! eq (24)-(48). Generic over any generated [`ArmModel`]; no allocation, no panic for any
 //! `f64` input.
 //!
+//! This file is long: the controller's type, its state between ticks and the two paths of
+//! its tick (the generated one's branches, the reference's statement) in one place; each law's
+//! parts are in their own files below.
+//!
 //! Steps 1–5 below (and the voltages step 6 bounds) are one generated straight-line function
 //! per spec, [`ControlModel::control_tick_spec`] (the spec's settings folded in) or
 //! [`ControlModel::control_tick`] (any settings); [`Controller::tick`] keeps the branches and
@@ -138,9 +142,7 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     blend: Blend<NR>,
     /// The full law's ē̇ feed-forward.
     full: full::FullState<NF>,
-    /// The observed law along the reference ([`SlowMotion::Reference`]): the model's terms
-    /// at the points it evaluates eq (18) at, and the reference's acceleration at the last
-    /// successful tick (its jerk).
+    /// The observed law along the reference: the terms at its points, the last p̈_r (its jerk).
     terms_ahead: ControlTerms<NR, NF>,
     p_ddot_prev: SVector<f64, NR>,
     /// The online estimates ([`Controller::set_estimator`]) and the command the drivers
@@ -494,7 +496,21 @@ where
         // The observed law along the reference: its ē and ē̇ from the model (issue 29).
         let along = match s.law {
             Law::Observed(o) if o.slow_motion == SlowMotion::Reference => {
-                Some(self.along_reference(o.ebar, m, r, &err, &j)?)
+                let scale = self.estimators.stiffness_scale();
+                let rate = (&self.full.e_bar_rate, &self.p_ddot_prev);
+                let scratch = &mut self.terms_ahead;
+                Some(observed::along_reference(
+                    &self.model,
+                    scratch,
+                    s,
+                    scale,
+                    o.ebar,
+                    m,
+                    r,
+                    &err,
+                    &j,
+                    rate,
+                )?)
             }
             _ => None,
         };
@@ -574,44 +590,6 @@ where
         self.full.e_bar_rate = ebar_rate;
         self.p_ddot_prev = r.p_ddot;
         Ok(c)
-    }
-
-    /// ē and ē̇ of the observed law along the reference ([`SlowMotion::Reference`]): the
-    /// reference's joint velocity `θ̇_r = J_θ⁻¹(ṗ_r − J_e ē̇)` (the previous tick's ē̇), its
-    /// acceleration [`REFERENCE_RATE_HORIZON`] ticks ahead by the change of `p̈_r` over the last
-    /// tick, and eq (18) at both points (`ebar.rs`).
-    fn along_reference(
-        &mut self,
-        ebar: Ebar,
-        m: &Measurement<NR, NF>,
-        r: &Reference<NR>,
-        err: &SVector<f64, NR>,
-        j: &JInverse<NR>,
-    ) -> Result<observed::AlongReference<NR, NF>, ControlError> {
-        let s = &self.settings;
-        let (mut jt, mut je) = (SMatrix::zeros(), SMatrix::zeros());
-        self.model.jacobians(&m.theta, &m.e, &mut jt, &mut je);
-        let previous = self.full.e_bar_rate;
-        let qd_r = j
-            .solve(&(r.p_dot - je * previous))
-            .ok_or(j.near_singular())?;
-        let h = REFERENCE_RATE_HORIZON * s.ts;
-        let jerk = (r.p_ddot - self.p_ddot_prev) / s.ts;
-        let (e_bar, rate) = ebar::along_reference(
-            &self.model,
-            &mut self.terms_ahead,
-            ebar,
-            s,
-            self.estimators.stiffness_scale(),
-            m,
-            r,
-            err,
-            &qd_r,
-            &previous,
-            &(r.p_ddot + jerk * h),
-            h,
-        )?;
-        Ok(observed::AlongReference { e_bar, rate, je })
     }
 
     /// The vibration law of the reference tick (`None` for the PI law alone): ē of eq (18),

@@ -13,10 +13,11 @@ use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
 use super::jinverse::JInverse;
 use super::{ControlError, Ebar, Settings, SettingsError, Vibration};
+use super::{Measurement, Reference};
 use super::{MAX_FULL_RADIUS, MIN_FULL_RADIUS};
 use crate::fast::Zoh;
 use crate::observer::FastObserver;
-use crate::{ControlTerms, Singular};
+use crate::{ControlModel, ControlTerms, Singular};
 
 /// The observed law's default LQ state weights (issue 29; [`crate::fast::LqWeights`]):
 /// `Q = 3e3 · blockdiag(K22, M22)` against `R = diag(Ω)²`, the fast subsystem's energy
@@ -223,4 +224,34 @@ pub(super) struct AlongReference<const NR: usize, const NF: usize> {
     pub e_bar: SVector<f64, NF>,
     pub rate: SVector<f64, NF>,
     pub je: SMatrix<f64, NR, NF>,
+}
+
+/// ē and ē̇ of the observed law along the reference ([`SlowMotion::Reference`]): the
+/// reference's joint velocity `θ̇_r = J_θ⁻¹(ṗ_r − J_e ē̇)` (`previous.0`: the previous tick's
+/// ē̇), its acceleration [`REFERENCE_RATE_HORIZON`] ticks ahead by the change of `p̈_r` since
+/// the last tick (`previous.1`), and eq (18) at both points (`ebar.rs`, in `scratch`).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn along_reference<A: ControlModel<NR, NF>, const NR: usize, const NF: usize>(
+    model: &A,
+    scratch: &mut ControlTerms<NR, NF>,
+    s: &Settings<NR, NF>,
+    scale: f64,
+    ebar: Ebar,
+    m: &Measurement<NR, NF>,
+    r: &Reference<NR>,
+    err: &SVector<f64, NR>,
+    j: &JInverse<NR>,
+    previous: (&SVector<f64, NF>, &SVector<f64, NR>),
+) -> Result<AlongReference<NR, NF>, ControlError> {
+    let (rate, p_ddot) = previous;
+    let (mut jt, mut je) = (SMatrix::zeros(), SMatrix::zeros());
+    model.jacobians(&m.theta, &m.e, &mut jt, &mut je);
+    let qd_r = j.solve(&(r.p_dot - je * rate)).ok_or(j.near_singular())?;
+    let h = REFERENCE_RATE_HORIZON * s.ts;
+    let jerk = (r.p_ddot - p_ddot) / s.ts;
+    let ahead = r.p_ddot + jerk * h;
+    let (e_bar, rate) = super::ebar::along_reference(
+        model, scratch, ebar, s, scale, m, r, err, &qd_r, rate, &ahead, h,
+    )?;
+    Ok(AlongReference { e_bar, rate, je })
 }
