@@ -59,7 +59,8 @@
 //!
 //! **The observed law** ([`Law::Observed`], issue 29; docs/DESIGN.md 3d) is the full law
 //! acting on a Kalman filter's estimate of its fast state ([`crate::observer`]) with an LQ gain
-//! ([`crate::fast::design_lq`]); with [`Controller::set_stiffness_estimator`] the full laws
+//! ([`crate::fast::design_lq`]), its ē and ē̇ taken along the reference's motion by default
+//! ([`SlowMotion`]); with [`Controller::set_stiffness_estimator`] the full laws
 //! also learn a stiffness scale beside the payload ([`crate::stiffness`]) and apply it to the
 //! model's K22.
 

@@ -34,9 +34,9 @@ pub const DEFAULT_OBSERVED_RADIUS: f64 = 0.99;
 pub const DEFAULT_GAUGE_SIGMA: f64 = 2e-5;
 /// The horizon of the observed law's ē̇ along the reference ([`SlowMotion::Reference`]), in
 /// ticks: `ē̇ = (ē(t + h) − ē(t)) / h`, `h = 2 Ts`. Measured on the FLEBOT II trials with the
-/// default noise, seeds 1–5 (README "The full law with its senses"): the largest trial-2 peak
-/// of `|e − ē|` 0.105 mm at 1 tick (the mean over the tick the command is held), 0.100 at 1.5,
-/// 0.099 at 2, 0.113 at 2.5, 0.128 at 3; the residual vibration the same at every horizon.
+/// default noise, seeds 1–5, with a temporary knob (docs/DESIGN.md 3d): the largest trial-2
+/// peak of `|e − ē|` 0.105 mm at 1 tick (the mean over the tick the command is held), 0.100 at
+/// 1.5, 0.099 at 2, 0.113 at 2.5, 0.128 at 3; the residual vibration the same at every horizon.
 pub const REFERENCE_RATE_HORIZON: f64 = 2.0;
 
 /// Which joint motion the observed law takes for the slow motion of eq (18), whose ē it
