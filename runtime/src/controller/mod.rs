@@ -494,51 +494,18 @@ where
         let err = r.p - t.p;
         let mut u = r.p_dot + s.kp * err + s.ki * self.state.z;
         let j = JInverse::new(t.j_theta, s.singularity_threshold, s.singularity);
-        // The observed law along the reference: its ē and ē̇ from the model (issue 29).
-        let along = match s.law {
-            Law::Observed(o) if o.slow_motion == SlowMotion::Reference => {
-                let scale = self.estimators.stiffness_scale();
-                let rate = (&self.full.e_bar_rate, &self.p_ddot_prev);
-                let scratch = &mut self.terms_ahead;
-                Some(observed::along_reference(
-                    &self.model,
-                    scratch,
-                    s,
-                    scale,
-                    o.ebar,
-                    m,
-                    r,
-                    &err,
-                    &j,
-                    rate,
-                )?)
-            }
-            _ => None,
-        };
+        let along = self.along_reference(m, r, &err, &j)?;
         let s = &self.settings;
         // The observed law's output is written in place, not returned: moved by value, its
         // blocks cost every law's tick a copy (issue 27's instruction count).
         let mut observed = None;
         let e_bar_along = along.as_ref().map(|a| a.e_bar);
         let vib = self.vibration(m, r, &err, &j, &mut observed, e_bar_along)?;
-        let mut ebar_rate = SVector::zeros();
-        // The ē̇ the observer is forced by (the observed law).
-        let mut forcing = SVector::zeros();
-        if let (true, true, Some(v)) = (s.law.is_full(), self.full.e_bar_valid, &vib) {
-            match &along {
-                None => {
-                    ebar_rate = self.full.e_bar_rate(&v.e_bar, &self.e_bar, s.ts);
-                    u -= full::deflection_motion(&self.model, m, &ebar_rate);
-                    forcing = ebar_rate;
-                }
-                Some(a) => {
-                    ebar_rate = a.rate;
-                    let je_rate = a.je * ebar_rate;
-                    u -= je_rate;
-                    forcing = observed::forcing(&self.terms, &j, &je_rate, &ebar_rate)?;
-                }
-            }
-        }
+        // ē̇, and the ē̇ the observed law's observer is forced by.
+        let (ebar_rate, forcing) = match (s.law.is_full(), self.full.e_bar_valid, &vib) {
+            (true, true, Some(v)) => self.deflection_rate(m, v, along.as_ref(), &j, &mut u)?,
+            _ => (SVector::zeros(), SVector::zeros()),
+        };
         let qd_cmd = j.solve(&u).ok_or(j.near_singular())?;
         let v_refg = s.omega.component_mul(&qd_cmd);
         let vib = vib.unwrap_or(Vibration {
@@ -591,6 +558,62 @@ where
         self.full.e_bar_rate = ebar_rate;
         self.p_ddot_prev = r.p_ddot;
         Ok(c)
+    }
+
+    /// The observed law's ē and ē̇ along the reference (issue 29; `None` for the other laws and
+    /// [`SlowMotion::Measured`]).
+    #[inline(always)]
+    fn along_reference(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+        err: &SVector<f64, NR>,
+        j: &JInverse<NR>,
+    ) -> Result<Option<observed::AlongReference<NR, NF>>, ControlError> {
+        let s = &self.settings;
+        let Law::Observed(o) = s.law else {
+            return Ok(None);
+        };
+        if o.slow_motion != SlowMotion::Reference {
+            return Ok(None);
+        }
+        let scale = self.estimators.stiffness_scale();
+        let previous = (&self.full.e_bar_rate, &self.p_ddot_prev);
+        let scratch = &mut self.terms_ahead;
+        let model = &self.model;
+        observed::along_reference(model, scratch, s, scale, o.ebar, m, r, err, j, previous)
+            .map(Some)
+    }
+
+    /// The full laws' ē̇ of this tick with its feed-forward `−J_e ē̇` taken off `u`, and the ē̇
+    /// the observed law's observer is forced by: the filtered difference of ē and ē̇ itself,
+    /// or ē̇ along the reference and the part of it the feed-forward does not carry.
+    #[inline(always)]
+    fn deflection_rate(
+        &self,
+        m: &Measurement<NR, NF>,
+        v: &Vibration<NR, NF>,
+        along: Option<&observed::AlongReference<NR, NF>>,
+        j: &JInverse<NR>,
+        u: &mut SVector<f64, NR>,
+    ) -> Result<(SVector<f64, NF>, SVector<f64, NF>), ControlError> {
+        match along {
+            None => {
+                let rate = self
+                    .full
+                    .e_bar_rate(&v.e_bar, &self.e_bar, self.settings.ts);
+                *u -= full::deflection_motion(&self.model, m, &rate);
+                Ok((rate, rate))
+            }
+            Some(a) => {
+                let je_rate = a.je * a.rate;
+                *u -= je_rate;
+                Ok((
+                    a.rate,
+                    observed::forcing(&self.terms, j, &je_rate, &a.rate)?,
+                ))
+            }
+        }
     }
 
     /// The vibration law of the reference tick (`None` for the PI law alone): ē of eq (18),
