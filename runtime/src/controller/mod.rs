@@ -3,6 +3,10 @@
 //! eq (24)-(48). Generic over any generated [`ArmModel`]; no allocation, no panic for any
 //! `f64` input.
 //!
+//! This file is long: the controller's type, its state between ticks and the two paths of
+//! its tick (the generated one's branches, the reference's statement) in one place; each law's
+//! parts are in their own files below.
+//!
 //! Steps 1–5 below (and the voltages step 6 bounds) are one generated straight-line function
 //! per spec, [`ControlModel::control_tick_spec`] (the spec's settings folded in) or
 //! [`ControlModel::control_tick`] (any settings); [`Controller::tick`] keeps the branches and
@@ -55,7 +59,8 @@
 //!
 //! **The observed law** ([`Law::Observed`], issue 29; docs/DESIGN.md 3d) is the full law
 //! acting on a Kalman filter's estimate of its fast state ([`crate::observer`]) with an LQ gain
-//! ([`crate::fast::design_lq`]); with [`Controller::set_stiffness_estimator`] the full laws
+//! ([`crate::fast::design_lq`]), its ē and ē̇ taken along the reference's motion by default
+//! ([`SlowMotion`]); with [`Controller::set_stiffness_estimator`] the full laws
 //! also learn a stiffness scale beside the payload ([`crate::stiffness`]) and apply it to the
 //! model's K22.
 
@@ -103,9 +108,9 @@ pub use self::pose::{
 };
 pub use self::settings::{
     Ebar, FullLaw, GainLaw, Law, ObservedLaw, PaperLaw, Settings, SettingsBuilder, SettingsError,
-    SingularityPolicy, SlowAcceleration, DEFAULT_FULL_RADIUS, DEFAULT_GAUGE_SIGMA,
+    SingularityPolicy, SlowAcceleration, SlowMotion, DEFAULT_FULL_RADIUS, DEFAULT_GAUGE_SIGMA,
     DEFAULT_OBSERVED_LQ, DEFAULT_OBSERVED_RADIUS, DEFAULT_SINGULARITY_THRESHOLD, INTEGRATOR_SHARE,
-    MAX_FULL_RADIUS, MIN_FULL_RADIUS, UNLIMITED_INTEGRATOR_LIMIT,
+    MAX_FULL_RADIUS, MIN_FULL_RADIUS, REFERENCE_RATE_HORIZON, UNLIMITED_INTEGRATOR_LIMIT,
 };
 pub use self::signals::{Command, ControlError, Reference, Signal, State};
 /// The measurement of a tick (defined in [`crate::measurement`], which the estimator and the
@@ -138,6 +143,9 @@ pub struct Controller<A, const NR: usize, const NF: usize> {
     blend: Blend<NR>,
     /// The full law's ē̇ feed-forward.
     full: full::FullState<NF>,
+    /// The observed law along the reference: the terms at its points, the last p̈_r (its jerk).
+    terms_ahead: ControlTerms<NR, NF>,
+    p_ddot_prev: SVector<f64, NR>,
     /// The online estimates ([`Controller::set_estimator`]) and the command the drivers
     /// hold since the last successful tick (what they regress on).
     estimators: Estimators<NR, NF>,
@@ -179,6 +187,8 @@ where
             model,
             blend: Blend::new(),
             full: full::FullState::new(),
+            terms_ahead: ControlTerms::default(),
+            p_ddot_prev: SVector::zeros(),
             estimators: Estimators::none(),
             applied: SVector::zeros(),
             observer: observed::observer_of(&settings),
@@ -484,15 +494,18 @@ where
         let err = r.p - t.p;
         let mut u = r.p_dot + s.kp * err + s.ki * self.state.z;
         let j = JInverse::new(t.j_theta, s.singularity_threshold, s.singularity);
+        let along = self.along_reference(m, r, &err, &j)?;
+        let s = &self.settings;
         // The observed law's output is written in place, not returned: moved by value, its
         // blocks cost every law's tick a copy (issue 27's instruction count).
         let mut observed = None;
-        let vib = self.vibration(m, r, &err, &j, &mut observed)?;
-        let mut ebar_rate = SVector::zeros();
-        if let (true, true, Some(v)) = (s.law.is_full(), self.full.e_bar_valid, &vib) {
-            ebar_rate = self.full.e_bar_rate(&v.e_bar, &self.e_bar, s.ts);
-            u -= full::deflection_motion(&self.model, m, &ebar_rate);
-        }
+        let e_bar_along = along.as_ref().map(|a| a.e_bar);
+        let vib = self.vibration(m, r, &err, &j, &mut observed, e_bar_along)?;
+        // ē̇, and the ē̇ the observed law's observer is forced by.
+        let (ebar_rate, forcing) = match (s.law.is_full(), self.full.e_bar_valid, &vib) {
+            (true, true, Some(v)) => self.deflection_rate(m, v, along.as_ref(), &j, &mut u)?,
+            _ => (SVector::zeros(), SVector::zeros()),
+        };
         let qd_cmd = j.solve(&u).ok_or(j.near_singular())?;
         let v_refg = s.omega.component_mul(&qd_cmd);
         let vib = vib.unwrap_or(Vibration {
@@ -505,7 +518,7 @@ where
         let held = self.state.chi1;
         let (chi1_next, observer) = match &observed {
             Some(o) => {
-                let next = observed::predict(o, s, &v_refg, &vib.v_reff, &ebar_rate)?;
+                let next = observed::predict(o, s, &v_refg, &vib.v_reff, &forcing)?;
                 self.state.chi1 = next.estimate().chi1;
                 (self.state.chi1, Some(next))
             }
@@ -543,7 +556,64 @@ where
         self.blend = blend;
         self.full.e_bar_valid = self.flags.vibration;
         self.full.e_bar_rate = ebar_rate;
+        self.p_ddot_prev = r.p_ddot;
         Ok(c)
+    }
+
+    /// The observed law's ē and ē̇ along the reference (issue 29; `None` for the other laws and
+    /// [`SlowMotion::Measured`]).
+    #[inline(always)]
+    fn along_reference(
+        &mut self,
+        m: &Measurement<NR, NF>,
+        r: &Reference<NR>,
+        err: &SVector<f64, NR>,
+        j: &JInverse<NR>,
+    ) -> Result<Option<observed::AlongReference<NR, NF>>, ControlError> {
+        let s = &self.settings;
+        let Law::Observed(o) = s.law else {
+            return Ok(None);
+        };
+        if o.slow_motion != SlowMotion::Reference {
+            return Ok(None);
+        }
+        let scale = self.estimators.stiffness_scale();
+        let previous = (&self.full.e_bar_rate, &self.p_ddot_prev);
+        let scratch = &mut self.terms_ahead;
+        let model = &self.model;
+        observed::along_reference(model, scratch, s, scale, o.ebar, m, r, err, j, previous)
+            .map(Some)
+    }
+
+    /// The full laws' ē̇ of this tick with its feed-forward `−J_e ē̇` taken off `u`, and the ē̇
+    /// the observed law's observer is forced by: the filtered difference of ē and ē̇ itself,
+    /// or ē̇ along the reference and the part of it the feed-forward does not carry.
+    #[inline(always)]
+    fn deflection_rate(
+        &self,
+        m: &Measurement<NR, NF>,
+        v: &Vibration<NR, NF>,
+        along: Option<&observed::AlongReference<NR, NF>>,
+        j: &JInverse<NR>,
+        u: &mut SVector<f64, NR>,
+    ) -> Result<(SVector<f64, NF>, SVector<f64, NF>), ControlError> {
+        match along {
+            None => {
+                let rate = self
+                    .full
+                    .e_bar_rate(&v.e_bar, &self.e_bar, self.settings.ts);
+                *u -= full::deflection_motion(&self.model, m, &rate);
+                Ok((rate, rate))
+            }
+            Some(a) => {
+                let je_rate = a.je * a.rate;
+                *u -= je_rate;
+                Ok((
+                    a.rate,
+                    observed::forcing(&self.terms, j, &je_rate, &a.rate)?,
+                ))
+            }
+        }
     }
 
     /// The vibration law of the reference tick (`None` for the PI law alone): ē of eq (18),
@@ -555,6 +625,7 @@ where
         err: &SVector<f64, NR>,
         j: &JInverse<NR>,
         observed: &mut Option<observed::Observed<NR, NF>>,
+        e_bar_along: Option<SVector<f64, NF>>,
     ) -> Result<Option<Vibration<NR, NF>>, ControlError> {
         let (s, t) = (&self.settings, &self.terms);
         let (kp, ki, chi1) = (&s.kp, &s.ki, &self.state.chi1);
@@ -571,7 +642,10 @@ where
                 full::vibration(&f, s, t, chi1, chi2, e_bar)?
             }
             Law::Observed(o) => {
-                let e_bar = ebar::quasi_static(o.ebar, t, kp, ki, m, r, err, j)?;
+                let e_bar = match e_bar_along {
+                    Some(e_bar) => e_bar,
+                    None => ebar::quasi_static(o.ebar, t, kp, ki, m, r, err, j)?,
+                };
                 let chi2 = full::deflection(m) - e_bar;
                 let obs = self.observer.as_ref();
                 let (v, out) = observed::vibration(&o, s, t, obs, chi2, e_bar)?;
