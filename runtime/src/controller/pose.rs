@@ -5,6 +5,10 @@
 //! weighted, damped pseudo-inverse of the pose Jacobian); no allocation, no panic for any
 //! `f64` input, typed errors ([`PoseError`]), the state untouched by a failed tick.
 //!
+//! This file is long: one controller, its state and its tick's entry points (the generated
+//! path's is `pose_generated.rs`), what it learns around both paths, and the reference path's
+//! law step by step with the helpers only it uses (the pose terms, the task inverse).
+//!
 //! Two paths compute the same tick: the generated one ([`PoseModel::pose_tick`], steps 3-6's
 //! straight-line algebra in one generated function; `pose_generated.rs`), which
 //! [`PoseController::tick`] takes where the model has it and it can decide, and the reference
